@@ -1,0 +1,39 @@
+# Quick start:  make demo   (set up and run the main job)
+#               make test   (set up and run the whole test suite)
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+
+.PHONY: demo test setup setup-test sysdeps bench clean
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --upgrade pip >/dev/null
+
+$(VENV)/.stamp-run: pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install -e . 
+	touch $@
+
+$(VENV)/.stamp-test: pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install -e '.[test]'
+	touch $(VENV)/.stamp-run $@
+
+setup: $(VENV)/.stamp-run
+setup-test: $(VENV)/.stamp-test
+
+# System tools used by some tests (check_urdf, headless chromium). Installed
+# when we are root and they are missing; the tests skip without them unless CI=true.
+sysdeps:
+	@bash scripts/install_sysdeps.sh
+
+demo: setup
+	$(BIN)/ntheo demo
+
+test: setup-test sysdeps
+	$(BIN)/python -m pytest -q
+
+bench: setup
+	$(BIN)/python scripts/bench.py
+
+clean:
+	rm -rf $(VENV) build *.egg-info

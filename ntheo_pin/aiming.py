@@ -1,0 +1,351 @@
+"""Aiming (inverse kinematics): angles that put the beam through a target point.
+
+The paper's linear model (section 3, eqs. 11-24, Fig. 6) is implemented by
+:func:`aim_linear`:
+
+1. Initial estimate theta0 from the orthogonal approximation (eq. 14), made
+   general with Paden-Kahan subproblem 2: the zero-offset direction problem
+   ``R1(theta1) R2(theta2) VL = unit(T - C)`` solved exactly, C being the point
+   of the horizontal axis nearest the vertical axis.  Its two solutions are the
+   two faces.
+2. Repeated linear correction ``theta <- theta + (J^T J)^-1 J^T r0`` (eq. 24)
+   with J of eq. 22 and ``r0 = (T - P) x V`` (eq. 12), until the applied step is
+   below ``step_tol`` (quadratic convergence: the error left is of the order of
+   the square of the last step) or ``max_iter`` is reached.
+
+Faces: face 1 is the solution with theta2 in (0, pi), face 2 the one with
+theta2 in (-pi, 0); theta1 is wrapped to (-pi, pi].  A solution must have the
+target in front of the laser (range k > 0, eq. 11).
+
+Statuses (never a silent NaN):
+
+``ok``
+    converged, residual <= ``residual_tol`` x max(range, instrument size), k > 0,
+    theta2 on the requested face.
+``not_converged``
+    the iteration did not reach such a solution (too many iterations, a
+    back-solution with k <= 0, or the other face).
+``unreachable``
+    no laser line passes through the target (the iteration settles on a
+    non-zero least-squares residual, or the exact diagnosis says so).
+``singular``
+    the target is within ``singular_tol`` (angle seen from the vertical axis,
+    i.e. axis distance / distance) of the vertical axis line, where theta1 is
+    undefined.
+``out_of_limits``
+    (URDF chains) no solution lies within the joint limits.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import SolverError
+from .kinematics import _dot, rotate_about_line, rotate_vector, wrap_angle
+
+__all__ = [
+    "AimResult",
+    "STATUSES",
+    "aim",
+    "aim_linear",
+    "orthogonal_estimate",
+    "axis_distance",
+    "check_targets",
+]
+
+STATUSES = ("ok", "not_converged", "unreachable", "singular", "out_of_limits")
+
+#: Default tolerances (documented in :func:`aim_linear`).
+STEP_TOL = 1e-12
+RESIDUAL_TOL = 1e-10
+SINGULAR_TOL = 1e-9
+MAX_ITER = 50
+
+
+@dataclass
+class AimResult:
+    """Result of aiming at N targets (one row per returned solution).
+
+    Attributes:
+        theta: ``(M, 2)`` angles [rad]; theta1 wrapped to (-pi, pi].
+        residual: ``(M,)`` perpendicular distance target-beam [instrument unit].
+        range: ``(M,)`` signed distance k along the beam from the moved laser point (eq. 11).
+        iterations: ``(M,)`` iterations used (0 for closed-form steps).
+        status: ``(M,)`` strings from :data:`STATUSES`.
+        face: ``(M,)`` 1 (theta2 in (0, pi)), 2 (theta2 in (-pi, 0)), 0 if none.
+        index: ``(M,)`` index of the target each row belongs to.
+        axis_distance: ``(M,)`` distance of the target from the vertical axis line
+            [instrument unit] (theta1 is undefined at 0; its sensitivity to target
+            errors grows as 1 / axis_distance).
+        targets: ``(M, 3)`` the target of each row [instrument unit].
+        method: ``"linear"`` or ``"exact"``.
+    """
+
+    theta: np.ndarray
+    residual: np.ndarray
+    range: np.ndarray
+    iterations: np.ndarray
+    status: np.ndarray
+    face: np.ndarray
+    index: np.ndarray
+    axis_distance: np.ndarray
+    targets: np.ndarray
+    method: str = "linear"
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def ok(self) -> np.ndarray:
+        """``(M,)`` boolean mask of rows with status ``ok``."""
+        return self.status == "ok"
+
+    def __len__(self) -> int:
+        return int(self.theta.shape[0])
+
+    def counts(self) -> dict:
+        """Number of rows per status."""
+        return {s: int(np.count_nonzero(self.status == s)) for s in STATUSES
+                if np.any(self.status == s)}
+
+
+def check_targets(targets: np.ndarray) -> np.ndarray:
+    """Validate targets: finite, shape ``(N, 3)`` (a single ``(3,)`` is promoted).
+
+    Raises:
+        SolverError: wrong shape or non-finite values (index given).
+    """
+    T = np.asarray(targets, dtype=float)
+    if T.ndim == 1:
+        T = T[None, :]
+    if T.ndim != 2 or T.shape[1] != 3:
+        raise SolverError(f"targets must have shape (N, 3), got {np.shape(targets)}")
+    bad = ~np.isfinite(T).all(axis=1)
+    if bad.any():
+        raise SolverError(f"target {int(np.flatnonzero(bad)[0])} is not finite: {T[bad][0]}")
+    return T
+
+
+def axis_distance(theo, targets: np.ndarray) -> np.ndarray:
+    """Distance of points from the vertical axis line, shape ``(N,)`` [instrument unit]."""
+    d = np.asarray(targets, dtype=float) - theo.vertical.point
+    return np.linalg.norm(np.cross(d, theo.vertical.direction), axis=-1)
+
+
+def _instrument_centre(theo) -> np.ndarray:
+    """Point of the horizontal axis nearest to the vertical axis line (3,)."""
+    w1, p1 = theo.vertical.direction, theo.vertical.point
+    w2, p2 = theo.horizontal.direction, theo.horizontal.point
+    c = float(w1 @ w2)
+    d = p2 - p1
+    # minimise |p2 + s w2 - p1 - t w1|: normal equations
+    den = 1.0 - c * c
+    s = (c * (d @ w1) - (d @ w2)) / den
+    return p2 + s * w2
+
+
+def _angle_about(w: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Angle [rad] of the rotation about unit w taking a's projection to b's (subproblem 1)."""
+    ap = a - w * _dot(a, w)[..., None]
+    bp = b - w * _dot(b, w)[..., None]
+    return np.arctan2(_dot(np.broadcast_to(w, ap.shape), np.cross(ap, bp)), _dot(ap, bp))
+
+
+def orthogonal_estimate(theo, targets: np.ndarray, face: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """Initial estimate theta0 by the orthogonal, zero-offset approximation (eq. 14).
+
+    Treats the three axes as lines through one centre C and solves
+    ``R1(theta1) R2(theta2) VL = u``, ``u = unit(T - C)`` exactly (Paden-Kahan
+    subproblem 2): the intermediate ``z = R2 VL = R1^T u`` satisfies
+    ``w1.z = w1.u``, ``w2.z = w2.VL``, ``|z| = 1``, so
+    ``z = a w1 + b w2 + g (w1 x w2)`` with two signs of g (the two faces).
+
+    Args:
+        theo: Instrument.
+        targets: ``(N, 3)`` [instrument unit].
+        face: 1 or 2; the branch whose theta2 is in (0, pi) or (-pi, 0).
+
+    Returns:
+        ``(theta0 (N, 2), exact (N,) bool)``: ``exact`` is False where no direction
+        solution exists (g^2 < 0 was clamped to 0).
+    """
+    T = np.asarray(targets, dtype=float)
+    w1, w2, vl = theo.vertical.direction, theo.horizontal.direction, theo.laser.direction
+    u = T - _instrument_centre(theo)
+    n = np.linalg.norm(u, axis=-1)
+    n = np.where(n > 0, n, 1.0)
+    u = u / n[..., None]
+    c = float(w1 @ w2)
+    den = 1.0 - c * c
+    a1 = u @ w1
+    a2 = float(w2 @ vl)
+    alpha = (a1 - c * a2) / den
+    beta = (a2 - c * a1) / den
+    g2 = (1.0 - alpha * alpha - beta * beta - 2.0 * alpha * beta * c) / den
+    exact = g2 >= 0.0
+    g = np.sqrt(np.maximum(g2, 0.0))
+    n12 = np.cross(w1, w2)
+    best = None
+    for sign in (1.0, -1.0):
+        z = alpha[..., None] * w1 + beta[..., None] * w2 + (sign * g)[..., None] * n12
+        t2 = _angle_about(w2, vl, z)
+        t1 = _angle_about(w1, z, u)
+        th = np.stack([wrap_angle(t1), wrap_angle(t2)], axis=-1)
+        if best is None:
+            best = th
+        else:
+            want_pos = face == 1
+            take = (th[..., 1] > 0) == want_pos
+            take &= (best[..., 1] > 0) != want_pos
+            best = np.where(take[..., None], th, best)
+    return best, exact
+
+
+def _gauss_newton(theo, T: np.ndarray, theta: np.ndarray, step_tol: float,
+                  max_iter: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Vectorised iteration of eq. 24 (component arithmetic).
+
+    Returns ``(theta (N, 2), iterations (N,), converged (N,))``.
+    """
+    w1, p1 = theo.vertical.direction, theo.vertical.point
+    w2, p2 = theo.horizontal.direction, theo.horizontal.point
+    pl, vl = theo.laser.point, theo.laser.direction
+    m1 = np.cross(p1, w1)
+    theta = theta.copy()
+    N = theta.shape[0]
+    iters = np.zeros(N, dtype=np.int64)
+    conv = np.zeros(N, dtype=bool)
+    active = np.arange(N)
+    for _ in range(max_iter):
+        if active.size == 0:
+            break
+        th = theta[active]
+        t1, t2 = th[:, 0], th[:, 1]
+        Tn = T[active]
+        # forward (eqs. 9-10)
+        X = rotate_about_line(w2, p2, t2, np.broadcast_to(pl, (active.size, 3)))
+        P = rotate_about_line(w1, p1, t1, X)
+        V = rotate_vector(w1, t1, rotate_vector(w2, t2, np.broadcast_to(vl, (active.size, 3))))
+        # spatial twists (eq. 17)
+        w2m = rotate_vector(w1, t1, np.broadcast_to(w2, (active.size, 3)))
+        p2m = rotate_about_line(w1, p1, t1, np.broadcast_to(p2, (active.size, 3)))
+        v2m = np.cross(p2m, w2m)
+        D = Tn - P
+        r = np.cross(D, V)
+        # eq. 22: J[:, i] = dP x V - D x dV
+        dP1 = np.cross(w1, P) + m1
+        dV1 = np.cross(w1, V)
+        J1 = np.cross(dP1, V) - np.cross(D, dV1)
+        dP2 = np.cross(w2m, P) + v2m
+        dV2 = np.cross(w2m, V)
+        J2 = np.cross(dP2, V) - np.cross(D, dV2)
+        a = _dot(J1, J1)
+        b = _dot(J1, J2)
+        d = _dot(J2, J2)
+        g1 = _dot(J1, r)
+        g2 = _dot(J2, r)
+        det = a * d - b * b
+        good = np.isfinite(det) & (det > 0)
+        det = np.where(good, det, 1.0)
+        s1 = np.where(good, (d * g1 - b * g2) / det, 0.0)
+        s2 = np.where(good, (a * g2 - b * g1) / det, 0.0)
+        step = np.maximum(np.abs(s1), np.abs(s2))
+        theta[active, 0] = t1 + s1
+        theta[active, 1] = t2 + s2
+        iters[active] += 1
+        done = good & (step <= step_tol)
+        conv[active[done]] = True
+        stop = done | ~good | ~np.isfinite(step)
+        active = active[~stop]
+    return theta, iters, conv
+
+
+def aim_linear(theo, targets: np.ndarray, face: int = 1, *, step_tol: float = STEP_TOL,
+               residual_tol: float = RESIDUAL_TOL, singular_tol: float = SINGULAR_TOL,
+               max_iter: int = MAX_ITER, theta0: np.ndarray | None = None) -> AimResult:
+    """Aim by the paper's linear model (eqs. 11-24, Fig. 6), vectorised over targets.
+
+    Args:
+        theo: Instrument.
+        targets: ``(N, 3)`` target points in the base frame [instrument unit].
+        face: 1 (theta2 in (0, pi)) or 2 (theta2 in (-pi, 0)).
+        step_tol: Convergence when the applied correction's largest component
+            is at most this [rad].
+        residual_tol: ``ok`` needs residual <= residual_tol x max(range, size).
+        singular_tol: ``singular`` when axis_distance <= singular_tol x
+            max(distance from P1, size).
+        max_iter: Iteration limit.
+        theta0: Optional ``(N, 2)`` start instead of the orthogonal estimate.
+
+    Returns:
+        :class:`AimResult` with one row per target.
+
+    Raises:
+        SolverError: bad targets shape, non-finite targets, face not 1 or 2.
+    """
+    if face not in (1, 2):
+        raise SolverError(f"face must be 1 or 2 for the linear method, got {face!r}")
+    T = check_targets(targets)
+    N = T.shape[0]
+    if theta0 is None:
+        theta0, _ = orthogonal_estimate(theo, T, face)
+    else:
+        theta0 = np.asarray(theta0, dtype=float).reshape(N, 2)
+    theta, iters, conv = _gauss_newton(theo, T, theta0, step_tol, max_iter)
+    bad = ~np.isfinite(theta).all(axis=1)
+    theta[bad] = theta0[bad]
+    conv &= ~bad
+    theta = np.stack([wrap_angle(theta[:, 0]), wrap_angle(theta[:, 1])], axis=1)
+    return _finish(theo, T, theta, iters, conv, face, "linear",
+                   residual_tol=residual_tol, singular_tol=singular_tol)
+
+
+def _finish(theo, T, theta, iters, conv, face, method, *, residual_tol, singular_tol,
+            index=None) -> AimResult:
+    """Residual, range, face and status of candidate solutions."""
+    from .kinematics import forward
+    P, V = forward(theo, theta)
+    D = T - P
+    k = _dot(D, V)
+    res = np.linalg.norm(np.cross(D, V), axis=1)
+    size = theo.size
+    ad = axis_distance(theo, T)
+    dist = np.linalg.norm(T - theo.vertical.point, axis=1)
+    singular = ad <= singular_tol * np.maximum(dist, size)
+    scale = np.maximum(np.abs(k), size)
+    fits = res <= residual_tol * scale
+    f = np.where(theta[:, 1] > 0, 1, np.where(theta[:, 1] < 0, 2, 0))
+    status = np.full(T.shape[0], "not_converged", dtype="<U13")
+    ok = conv & fits & (k > 0) & (f == face)
+    status[ok] = "ok"
+    status[conv & ~fits] = "unreachable"
+    status[singular] = "singular"
+    return AimResult(theta=theta, residual=res, range=k, iterations=iters, status=status,
+                     face=np.where(status == "ok", f, 0) if face != "all" else f,
+                     index=np.arange(T.shape[0]) if index is None else index,
+                     axis_distance=ad, targets=T, method=method)
+
+
+def aim(theo, targets: np.ndarray, face: int | str = 1, method: str = "linear",
+        **kw) -> AimResult:
+    """Aim the instrument at targets.
+
+    Args:
+        theo: Instrument.
+        targets: ``(N, 3)`` target points [instrument unit], base frame.
+        face: 1, 2, or ``"all"`` (every front solution; exact method only).
+        method: ``"linear"`` (the paper's model, :func:`aim_linear`) or ``"exact"``
+            (closed-form all-branch solver, :mod:`ntheo_pin.exact`).
+        **kw: Tolerances passed to the method.
+
+    Returns:
+        :class:`AimResult`.
+    """
+    if method == "linear":
+        if face == "all":
+            raise SolverError("face='all' needs method='exact'")
+        return aim_linear(theo, targets, face=face, **kw)
+    if method == "exact":
+        from .exact import aim_exact
+        return aim_exact(theo, targets, face=face, **kw)
+    raise SolverError(f"unknown method {method!r}; use 'linear' or 'exact'")

@@ -1,0 +1,66 @@
+"""Exceptions raised by ntheo_pin.
+
+One base class, :class:`NTheoError`, with specific subclasses.  Every error
+raised for bad user input names what is wrong: the field (``laser_axis.direction``),
+and where known the file and the line.  The command line turns these into a
+message on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+__all__ = ["NTheoError", "InstrumentError", "InputFileError", "SolverError"]
+
+
+class NTheoError(Exception):
+    """Base class of every error raised on purpose by ntheo_pin."""
+
+
+def _where(file: str | None, line: int | None) -> str:
+    if file is None:
+        return ""
+    if line is None:
+        return f"{file}: "
+    return f"{file}:{line}: "
+
+
+class InstrumentError(NTheoError, ValueError):
+    """An instrument description is invalid.
+
+    Attributes:
+        field: Dotted name of the offending field, e.g. ``"laser_axis.direction"``.
+        file: Path of the file being read, or None for in-memory data.
+        line: 1-based line number in that file where the field is, or None.
+    """
+
+    def __init__(self, message: str, field: str | None = None,
+                 file: str | None = None, line: int | None = None) -> None:
+        self.field = field
+        self.file = file
+        self.line = line
+        self.reason = message
+        prefix = _where(file, line)
+        fld = f"field '{field}': " if field else ""
+        super().__init__(f"{prefix}{fld}{message}")
+
+
+class InputFileError(NTheoError, ValueError):
+    """A data file (CSV, NPY, JSON map) is unusable.
+
+    Attributes:
+        file: Path of the file.
+        line: 1-based line number of the first bad line, or None.
+        column: Name of the offending column, or None.
+    """
+
+    def __init__(self, message: str, file: str | None = None,
+                 line: int | None = None, column: str | None = None) -> None:
+        self.file = file
+        self.line = line
+        self.column = column
+        self.reason = message
+        col = f"column '{column}': " if column else ""
+        super().__init__(f"{_where(file, line)}{col}{message}")
+
+
+class SolverError(NTheoError, ValueError):
+    """A solver was called with arguments it cannot use (bad shapes, bad face...)."""

@@ -1,0 +1,254 @@
+"""File input and output: tables in CSV or NPY, and atomic writes.
+
+The only module (with the CLI) that touches files.  Conventions:
+
+* CSV tables have a header line; columns are found by name, extra columns are
+  ignored.  Floats are written with round-trip precision (``repr``).
+* ``.npy`` (chosen by file extension) holds either a plain float array
+  ``(N, k)`` whose columns are the required columns in order, or a structured
+  array with named fields.  Output ``.npy`` is a structured array (numeric
+  fields as float64/int64, text fields as fixed-width unicode), loadable with
+  ``np.load(path)`` (no pickle).
+* Every writer is atomic: data goes to a temporary file in the destination
+  folder, which is renamed over the destination only when complete, so a
+  failed run leaves no half-written file.
+* Bad input raises :class:`~ntheo_pin.errors.InputFileError` naming the file,
+  the 1-based line (the header is line 1) and the column.
+"""
+
+from __future__ import annotations
+
+import csv
+import io as _io
+import math
+import os
+import sys
+import tempfile
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from .errors import InputFileError
+
+__all__ = [
+    "atomic_write_text",
+    "atomic_write_bytes",
+    "read_table",
+    "TableWriter",
+    "format_float",
+    "is_npy",
+]
+
+
+def is_npy(path: str | os.PathLike | None) -> bool:
+    """True when ``path`` ends in ``.npy`` (case-insensitive)."""
+    return path is not None and os.fspath(path).lower().endswith(".npy")
+
+
+def _atomic_write(path: str | os.PathLike, write) -> None:
+    path = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=os.path.basename(path), dir=folder)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            write(fh)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def atomic_write_text(path: str | os.PathLike, text: str) -> None:
+    """Write text (UTF-8) to ``path`` atomically."""
+    _atomic_write(path, lambda fh: fh.write(text.encode("utf-8")))
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
+    """Write bytes to ``path`` atomically."""
+    _atomic_write(path, lambda fh: fh.write(data))
+
+
+def format_float(x: float) -> str:
+    """Shortest round-trip text of a float (``repr``)."""
+    return repr(float(x))
+
+
+def _read_npy(path: str, columns: Sequence[str], finite: bool) -> dict[str, np.ndarray]:
+    try:
+        arr = np.load(path, mmap_mode="r", allow_pickle=False)
+    except (OSError, ValueError) as exc:
+        raise InputFileError(f"cannot read .npy file: {exc}", file=path) from exc
+    out = {}
+    if arr.dtype.names:
+        for c in columns:
+            if c not in arr.dtype.names:
+                raise InputFileError(f"missing field; the array has {list(arr.dtype.names)}",
+                                     file=path, column=c)
+            out[c] = np.asarray(arr[c], dtype=float)
+    else:
+        if arr.ndim != 2 or arr.shape[1] < len(columns):
+            raise InputFileError(
+                f"expected a float array of shape (N, {len(columns)}) with columns "
+                f"{list(columns)}, got shape {arr.shape}", file=path)
+        if not np.issubdtype(arr.dtype, np.number):
+            raise InputFileError(f"expected a numeric array, got dtype {arr.dtype}", file=path)
+        for i, c in enumerate(columns):
+            out[c] = np.asarray(arr[:, i], dtype=float)
+    n = len(next(iter(out.values()))) if out else 0
+    if n == 0:
+        raise InputFileError("the file holds no rows", file=path)
+    if finite:
+        for c in columns:
+            bad = ~np.isfinite(out[c])
+            if bad.any():
+                raise InputFileError(f"row {int(np.flatnonzero(bad)[0])} is not finite",
+                                     file=path, column=c)
+    return out
+
+
+def read_table(path: str | os.PathLike, columns: Sequence[str], *,
+               finite: bool = True) -> dict[str, np.ndarray]:
+    """Read named float columns from a CSV (with header) or ``.npy`` file.
+
+    Args:
+        path: File path; ``-`` reads CSV from stdin.
+        columns: Names of the required columns (other columns are ignored).
+        finite: Reject NaN and infinity.
+
+    Returns:
+        Dict column name -> ``(N,)`` float array (N >= 1).
+
+    Raises:
+        InputFileError: unreadable or empty file, missing column, a field that
+            is not a number, a non-finite value, a short row; the message names
+            the file, the line and the column.
+    """
+    path = os.fspath(path)
+    if is_npy(path):
+        return _read_npy(path, columns, finite)
+    try:
+        if path == "-":
+            text = sys.stdin.read()
+        else:
+            with open(path, encoding="utf-8", newline="") as fh:
+                text = fh.read()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputFileError(f"cannot read file: {exc}", file=path) from exc
+    reader = csv.reader(_io.StringIO(text))
+    header = None
+    for row in reader:
+        if any(cell.strip() for cell in row):
+            header = [cell.strip() for cell in row]
+            break
+    if header is None:
+        raise InputFileError("the file is empty (a header line is needed)", file=path, line=1)
+    hline = reader.line_num
+    index = {}
+    for c in columns:
+        if c not in header:
+            raise InputFileError(f"missing column; the header has {header}", file=path,
+                                 line=hline, column=c)
+        index[c] = header.index(c)
+    cols = {c: [] for c in columns}
+    need = max(index.values()) + 1
+    for row in reader:
+        if not any(cell.strip() for cell in row):
+            continue
+        line = reader.line_num
+        if len(row) < need:
+            raise InputFileError(f"row has {len(row)} fields, the header {len(header)}",
+                                 file=path, line=line)
+        for c, j in index.items():
+            cell = row[j].strip()
+            try:
+                x = float(cell)
+            except ValueError:
+                raise InputFileError(f"{cell!r} is not a number", file=path, line=line,
+                                     column=c) from None
+            if finite and not math.isfinite(x):
+                raise InputFileError(f"{cell!r} is not a finite number", file=path, line=line,
+                                     column=c)
+            cols[c].append(x)
+    out = {c: np.asarray(v, dtype=float) for c, v in cols.items()}
+    if not out or len(out[columns[0]]) == 0:
+        raise InputFileError("the file has a header but no data rows", file=path, line=hline + 1)
+    return out
+
+
+class TableWriter:
+    """Collects table chunks and writes them atomically as CSV or NPY on :meth:`close`.
+
+    Use as a context manager; on an exception nothing is written.  ``path=None``
+    writes CSV to stdout at close.
+
+    Args:
+        path: Output path (``.npy`` by extension, else CSV) or None for stdout.
+        columns: Column names in order.
+    """
+
+    def __init__(self, path: str | os.PathLike | None, columns: Sequence[str]) -> None:
+        self.path = None if path is None else os.fspath(path)
+        self.columns = list(columns)
+        self._chunks: list[dict[str, np.ndarray]] = []
+
+    def write(self, data: dict[str, Iterable]) -> None:
+        """Append rows: a dict column -> 1-D array (all the same length)."""
+        missing = [c for c in self.columns if c not in data]
+        if missing:
+            raise KeyError(f"missing columns {missing}")
+        self._chunks.append({c: np.asarray(data[c]) for c in self.columns})
+
+    def _merged(self) -> dict[str, np.ndarray]:
+        if not self._chunks:
+            return {c: np.zeros(0) for c in self.columns}
+        return {c: np.concatenate([ch[c] for ch in self._chunks]) for c in self.columns}
+
+    def _csv_text(self) -> str:
+        data = self._merged()
+        cols = []
+        for c in self.columns:
+            a = data[c]
+            if np.issubdtype(a.dtype, np.floating):
+                cols.append([repr(x) for x in a.astype(float).tolist()])
+            else:
+                cols.append([str(x) for x in a.tolist()])
+        lines = [",".join(self.columns)]
+        lines.extend(",".join(r) for r in zip(*cols))
+        return "\n".join(lines) + "\n"
+
+    def close(self) -> None:
+        """Write everything collected."""
+        if self.path is None:
+            sys.stdout.write(self._csv_text())
+            sys.stdout.flush()
+        elif is_npy(self.path):
+            data = self._merged()
+            fields = []
+            for c in self.columns:
+                a = data[c]
+                if np.issubdtype(a.dtype, np.floating):
+                    fields.append((c, "<f8"))
+                elif np.issubdtype(a.dtype, np.integer) or a.dtype == bool:
+                    fields.append((c, "<i8"))
+                else:
+                    width = max(1, max((len(str(x)) for x in a.tolist()), default=1))
+                    fields.append((c, f"<U{width}"))
+            n = len(data[self.columns[0]]) if self.columns else 0
+            arr = np.empty(n, dtype=fields)
+            for c in self.columns:
+                arr[c] = data[c]
+            buf = _io.BytesIO()
+            np.save(buf, arr, allow_pickle=False)
+            atomic_write_bytes(self.path, buf.getvalue())
+        else:
+            atomic_write_text(self.path, self._csv_text())
+
+    def __enter__(self) -> "TableWriter":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.close()
