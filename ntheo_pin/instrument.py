@@ -64,7 +64,11 @@ class Axis:
 
 
 def _line_of(text: str | None, path: list[str]) -> int | None:
-    """Best-effort 1-based line of a dotted key path in JSON text."""
+    """Best-effort 1-based line of a dotted key path in JSON text.
+
+    Falls back to the line of the deepest key of the path that is present (the
+    enclosing object for a missing key), and to line 1 for the top level.
+    """
     if not text:
         return None
     pos = 0
@@ -73,9 +77,7 @@ def _line_of(text: str | None, path: list[str]) -> int | None:
         if m is None:
             break
         pos = m.start()
-    else:
-        return text.count("\n", 0, pos) + 1
-    return text.count("\n", 0, pos) + 1 if pos else None
+    return text.count("\n", 0, pos) + 1
 
 
 def _angle_between_lines(a: np.ndarray, b: np.ndarray) -> float:
@@ -165,7 +167,8 @@ class Theodolite:
             if not n > 1e-300 or not math.isfinite(n):
                 raise err("direction has zero length", [key, "direction"])
             p = vec(a["point"], [key, "point"])
-            axes[key] = Axis(d / n, p)
+            # keep an already-unit vector bit for bit, so JSON round trips are exact
+            axes[key] = Axis(d if abs(n - 1.0) <= 4e-16 else d / n, p)
 
         limits = (-math.pi, math.pi)
         if "horizontal_limits" in data:
