@@ -12,11 +12,13 @@ from .errors import InputFileError, InstrumentError, NTheoError, SolverError
 from .instrument import Axis, Theodolite
 from .aiming import AimResult, aim, aim_linear, orthogonal_estimate
 from .kinematics import aim_jacobian, aim_residual, forward, spatial_jacobian
+from .chain import ChainAimer
 
 __all__ = [
     "Axis",
     "Theodolite",
     "AimResult",
+    "ChainAimer",
     "aim",
     "aim_linear",
     "orthogonal_estimate",

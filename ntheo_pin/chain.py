@@ -1,0 +1,460 @@
+"""Aiming any URDF pan-tilt chain: the paper's linear model on two revolute joints of a robot.
+
+A URDF chain with a "pan" joint, a "tilt" joint further down the tree and a
+frame carrying a ray (a laser, a camera's optical axis, ...) is an N-theodolite:
+with every other joint held at ``q0``, the product of exponentials
+``g(theta) = exp(xi1 theta1) exp(xi2 theta2) g0`` (eq. 9) holds with xi1, xi2
+the joints' spatial twists at ``theta = 0``.  :class:`ChainAimer`
+
+1. builds the Pinocchio model and reads, once, at the configuration
+   ``q_home`` (pan = tilt = 0, other joints at ``q0``): the two joint axis
+   lines from Pinocchio's WORLD joint Jacobians (Plücker coordinates
+   ``[v; omega]``, point ``omega x v``) and the ray ``(VL, PL)`` from ``oMf``;
+2. solves the zero-offset direction problem (Paden-Kahan subproblem 2 with the
+   joints' current world axes; no assumption on the chain's orientation) for
+   both branches as initial estimates (eq. 14);
+3. iterates the linear model, Gauss-Newton on ``r = (T - P) x V`` (eqs. 22-24),
+   vectorised with numpy on those lines (``jacobian="numpy"``, default) or per
+   target with Pinocchio's frame Jacobians (``jacobian="pinocchio"``);
+4. maps each solution into the URDF joint limits (a revolute joint's angle is
+   moved by multiples of 2 pi when that brings it inside), and verifies the
+   chosen rows with Pinocchio's forward kinematics: residual and range in the
+   result are Pinocchio's.
+
+Faces.  For a chain, face 1 is the solution whose ray lies on the positive
+side of the plane of the pan axis and the current tilt axis,
+``V . (w2(theta1) x w1) > 0``, face 2 the other one.  For the paper's
+instrument (V ~ w1 at home) this is theta2 in (0, pi) except within about
+0.03 deg of the zenith/nadir; for a head with pan +z, tilt +y and camera +x
+it is "looking forward", face 2 "looking over the top".  When the limits
+exclude the requested face's solution, the other face is tried.
+
+Units: targets, residual and range in metres, in the URDF root frame; angles
+in radians (joint coordinates of the URDF).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+from .aiming import (MAX_ITER, RESIDUAL_TOL, SINGULAR_TOL, STEP_TOL, AimResult, _gauss_newton,
+                     check_targets)
+from .errors import InputFileError, InstrumentError, SolverError
+from .instrument import Theodolite
+from .kinematics import _dot, rotate_vector, wrap_angle
+from .urdf import BEAM_AXES
+
+__all__ = ["ChainAimer", "direction_branches"]
+
+#: Two branch solutions closer than this [rad] are the same solution (face="all").
+SAME_SOLUTION_TOL = 1e-9
+
+
+def _angle_about(w: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Angle [rad] of the rotation about unit ``w`` taking a's projection to b's (subproblem 1)."""
+    ap = a - w * _dot(a, w)[..., None]
+    bp = b - w * _dot(b, w)[..., None]
+    return np.arctan2(_dot(np.broadcast_to(w, ap.shape), np.cross(ap, bp)), _dot(ap, bp))
+
+
+def direction_branches(w1: np.ndarray, w2: np.ndarray, vl: np.ndarray,
+                       u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Both solutions of ``R1(t1) R2(t2) vl = u`` (Paden-Kahan subproblem 2), eq. 14 generalised.
+
+    ``z = R2 vl = R1^T u`` satisfies ``w1.z = w1.u``, ``w2.z = w2.vl``, ``|z| = 1``,
+    so ``z = a w1 + b w2 + g (w1 x w2)`` with ``g = +-sqrt(...)``.
+
+    Args:
+        w1, w2: Unit pan and tilt axis directions at theta = 0, (3,).
+        vl: Unit ray direction at theta = 0, (3,).
+        u: Unit desired directions, (N, 3).
+
+    Returns:
+        ``(theta (N, 2 branches, 2), exact (N,))``; branch 0 has g >= 0.
+        ``exact`` is False where no direction solution exists (g^2 < 0 clamped).
+    """
+    c = float(w1 @ w2)
+    den = 1.0 - c * c
+    a1 = u @ w1
+    a2 = float(w2 @ vl)
+    alpha = (a1 - c * a2) / den
+    beta = (a2 - c * a1) / den
+    g2 = (1.0 - alpha * alpha - beta * beta - 2.0 * alpha * beta * c) / den
+    g = np.sqrt(np.maximum(g2, 0.0))
+    n12 = np.cross(w1, w2)
+    out = np.empty(u.shape[:-1] + (2, 2))
+    for b, sign in enumerate((1.0, -1.0)):
+        z = alpha[..., None] * w1 + beta[..., None] * w2 + (sign * g)[..., None] * n12
+        out[..., b, 1] = _angle_about(w2, np.broadcast_to(vl, z.shape), z)
+        out[..., b, 0] = _angle_about(w1, z, u)
+    return out, g2 >= 0.0
+
+
+class ChainAimer:
+    """Aim the ray of a URDF frame at points by turning two revolute joints (pan, tilt).
+
+    Attributes:
+        model, data: Pinocchio model (metres) and data.
+        joints: ``(pan, tilt)`` joint names; ``joint_ids`` their Pinocchio indices.
+        frame: Frame carrying the ray; ``beam`` its direction in that frame (3,).
+        q_home: ``(nq,)`` configuration at theta = 0 with the other joints at q0.
+        lines: Equivalent :class:`Theodolite` in metres (pan axis, tilt axis, ray at q_home).
+        limits: ``(2, 2)`` [[lo, hi] pan, [lo, hi] tilt] [rad]; +-inf for continuous joints.
+        continuous: ``(2,)`` bool, joints without limits (nq = 2).
+    """
+
+    def __init__(self, model, joints: tuple[str, str], frame: str, axis: str = "x",
+                 q0: dict | None = None, *, file: str | None = None,
+                 name: str = "chain") -> None:
+        import pinocchio as pin
+
+        from .pinocchio_backend import frame_id, is_revolute, joint_id, set_joint_angle
+
+        self.file = file
+        if len(joints) != 2:
+            raise SolverError(f"joints must be (pan, tilt), got {joints!r}")
+        if axis not in BEAM_AXES:
+            raise SolverError(f"unknown axis {axis!r}; use one of {list(BEAM_AXES)}")
+        self.model = model
+        self.data = model.createData()
+        self.joints = (str(joints[0]), str(joints[1]))
+        self.joint_ids = tuple(joint_id(model, n, file) for n in self.joints)
+        if self.joint_ids[0] == self.joint_ids[1]:
+            raise InputFileError(f"pan and tilt are the same joint '{self.joints[0]}'", file=file)
+        for n, jid in zip(self.joints, self.joint_ids):
+            if not is_revolute(model, jid):
+                raise InputFileError(f"joint '{n}' is {model.joints[jid].shortname()}, "
+                                     "not a revolute (or continuous) joint", file=file)
+        self.frame = str(frame)
+        self.frame_id = frame_id(model, self.frame, file)
+        self.axis = axis
+        self.beam = BEAM_AXES[axis].copy()
+        pan, tilt = self.joint_ids
+        fr = model.frames[self.frame_id]
+        fjoint = fr.parentJoint if hasattr(fr, "parentJoint") else fr.parent  # pin >= 3 / 2.x
+        if tilt not in list(model.supports[fjoint]):
+            raise InputFileError(f"frame '{self.frame}' is not moved by joint '{self.joints[1]}'",
+                                 file=file)
+        if pan not in list(model.supports[tilt]):
+            raise InputFileError(f"joint '{self.joints[0]}' (pan) does not carry joint "
+                                 f"'{self.joints[1]}' (tilt); give the joint nearer the root first",
+                                 file=file)
+        self.idx_v = tuple(int(model.joints[j].idx_v) for j in self.joint_ids)
+        self.continuous = np.array([model.joints[j].nq == 2 for j in self.joint_ids])
+        lim = np.empty((2, 2))
+        for i, j in enumerate(self.joint_ids):
+            if self.continuous[i]:
+                lim[i] = (-np.inf, np.inf)
+            else:
+                iq = model.joints[j].idx_q
+                lim[i] = (model.lowerPositionLimit[iq], model.upperPositionLimit[iq])
+                if not (np.all(np.isfinite(lim[i])) and lim[i, 0] <= lim[i, 1]):
+                    raise InputFileError(f"joint '{self.joints[i]}' has invalid limits {lim[i]}",
+                                         file=file)
+        self.limits = lim
+
+        q = pin.neutral(model)
+        for key, value in (q0 or {}).items():
+            if not model.existJointName(str(key)) or key == "universe":
+                raise InputFileError(f"q0: no joint named '{key}'; joints: "
+                                     f"{[n for n in model.names if n != 'universe']}", file=file)
+            if key in self.joints:
+                raise InputFileError(f"q0: '{key}' is an aimed joint; q0 only sets the other "
+                                     "joints", file=file)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+                    not math.isfinite(value):
+                raise InputFileError(f"q0: value of '{key}' must be a finite number, got "
+                                     f"{value!r}", file=file)
+            jid = int(model.getJointId(str(key)))
+            if model.joints[jid].nv != 1:
+                raise InputFileError(f"q0: joint '{key}' has {model.joints[jid].nv} degrees of "
+                                     "freedom; only 1-dof joints can be set", file=file)
+            set_joint_angle(model, q, jid, float(value))
+        for j in self.joint_ids:
+            set_joint_angle(model, q, j, 0.0)
+        self.q_home = q
+
+        # axis lines and ray at q_home, from Pinocchio (metres, root frame)
+        pin.computeJointJacobians(model, self.data, q)
+        pin.updateFramePlacements(model, self.data)
+        lines = []
+        for j in self.joint_ids:
+            Jj = np.array(pin.getJointJacobian(model, self.data, j, pin.WORLD))
+            col = Jj[:, model.joints[j].idx_v]
+            v, w = col[:3], col[3:]
+            n = float(np.linalg.norm(w))
+            w, v = w / n, v / n
+            lines.append((w, np.cross(w, v)))  # direction, foot point of the axis line
+        M = self.data.oMf[self.frame_id]
+        vl = np.array(M.rotation) @ self.beam
+        pl = np.array(M.translation)
+        try:
+            self.lines = Theodolite.from_axes(lines[0][0], lines[0][1], lines[1][0], lines[1][1],
+                                              vl, pl, unit="m", name=name)
+        except InstrumentError as exc:
+            raise InputFileError(f"joints {self.joints} and frame '{self.frame}' cannot aim: "
+                                 f"{exc.reason}", file=file) from exc
+
+    # ------------------------------------------------------------------ creation
+    @classmethod
+    def from_urdf(cls, path: str | os.PathLike, joints: tuple[str, str], frame: str,
+                  axis: str = "x", q0: dict | None = None) -> "ChainAimer":
+        """Load a URDF (securely parsed) and set up the chain.
+
+        Args:
+            path: URDF file (lengths in metres).
+            joints: ``(pan, tilt)`` names of two revolute/continuous joints, pan
+                nearer the root.
+            frame: Name of the frame (link, joint or fixed joint) carrying the ray.
+            axis: Ray direction in that frame: ``x``, ``y``, ``z``, ``-x``, ``-y``, ``-z``.
+            q0: Optional map joint name -> value [rad or m] for the other joints
+                (default: Pinocchio's neutral configuration).
+
+        Raises:
+            InputFileError: naming the file for unreadable or unsafe URDF,
+                unknown joints/frames (the existing ones are listed),
+                non-revolute joints, wrong joint order, bad q0 keys or values.
+        """
+        from .pinocchio_backend import model_from_urdf_file
+
+        path = os.fspath(path)
+        model = model_from_urdf_file(path)
+        return cls(model, joints, frame, axis, q0, file=path, name=model.name or "chain")
+
+    # ------------------------------------------------------------------ kinematics
+    def q(self, theta: np.ndarray) -> np.ndarray:
+        """Pinocchio configuration ``(nq,)`` at ``theta = (pan, tilt)`` [rad], others at q0."""
+        from .pinocchio_backend import set_joint_angle
+        q = self.q_home.copy()
+        for j, t in zip(self.joint_ids, theta):
+            set_joint_angle(self.model, q, j, float(t))
+        return q
+
+    def forward(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Ray ``(P, V)`` by Pinocchio's forward kinematics, ``theta (..., 2)`` -> ``(..., 3)`` each [m].
+
+        ``P = oMf.translation``, ``V = oMf.rotation @ beam``.
+        """
+        import pinocchio as pin
+        th = np.asarray(theta, dtype=float)
+        flat = th.reshape(-1, 2)
+        P = np.empty((flat.shape[0], 3))
+        V = np.empty((flat.shape[0], 3))
+        for i, t in enumerate(flat):
+            pin.forwardKinematics(self.model, self.data, self.q(t))
+            M = pin.updateFramePlacement(self.model, self.data, self.frame_id)
+            P[i] = M.translation
+            V[i] = M.rotation @ self.beam
+        return P.reshape(th.shape[:-1] + (3,)), V.reshape(th.shape[:-1] + (3,))
+
+    def face_of(self, theta: np.ndarray) -> np.ndarray:
+        """Face of angles ``theta (N, 2)``: 1 if ``V . (w2(theta1) x w1) > 0``, 2 if < 0, 0 on the plane."""
+        th = np.asarray(theta, dtype=float).reshape(-1, 2)
+        w1, w2 = self.lines.vertical.direction, self.lines.horizontal.direction
+        _, V = self.lines.forward(th)
+        w2m = rotate_vector(w1, th[:, 0], np.broadcast_to(w2, (th.shape[0], 3)))
+        s = _dot(V, np.cross(w2m, w1))
+        return np.where(s > 0, 1, np.where(s < 0, 2, 0))
+
+    def in_limits(self, theta: np.ndarray) -> np.ndarray:
+        """``(N,)`` True where both joint coordinates are within the URDF limits."""
+        th = np.asarray(theta, dtype=float).reshape(-1, 2)
+        return np.all((th >= self.limits[:, 0]) & (th <= self.limits[:, 1]), axis=1)
+
+    def to_limits(self, theta: np.ndarray) -> np.ndarray:
+        """Representative of each angle modulo 2 pi: inside the limits when one is, else wrapped.
+
+        Continuous joints are wrapped to (-pi, pi]; a revolute joint's wrapped
+        angle is shifted by the multiple of 2 pi nearest to the limits' middle
+        that lands inside ``[lo, hi]``, if any.
+        """
+        th = np.stack([wrap_angle(theta[..., 0]), wrap_angle(theta[..., 1])], axis=-1)
+        for i in range(2):
+            if self.continuous[i]:
+                continue
+            lo, hi = self.limits[i]
+            mid = 0.5 * (lo + hi)
+            k = np.round((mid - th[..., i]) / (2 * np.pi))
+            best = th[..., i].copy()
+            found = (best >= lo) & (best <= hi)
+            for dk in (0.0, -1.0, 1.0, -2.0, 2.0):
+                cand = th[..., i] + 2 * np.pi * (k + dk)
+                take = ~found & (cand >= lo) & (cand <= hi)
+                best = np.where(take, cand, best)
+                found |= take
+            th[..., i] = best
+        return th
+
+    # ------------------------------------------------------------------ solving
+    def _gauss_newton_pinocchio(self, T: np.ndarray, theta: np.ndarray, step_tol: float,
+                                max_iter: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Eq. 24 per target with Pinocchio's frame Jacobian (LOCAL_WORLD_ALIGNED).
+
+        Its columns give ``dP`` (velocity of the frame origin) and ``omega``;
+        ``dV = omega x V`` and ``J[:, i] = dP x V - (T - P) x dV`` (eq. 22).
+        """
+        import pinocchio as pin
+        theta = theta.copy()
+        N = T.shape[0]
+        iters = np.zeros(N, dtype=np.int64)
+        conv = np.zeros(N, dtype=bool)
+        cols = list(self.idx_v)
+        for n in range(N):
+            th = theta[n].copy()
+            for _ in range(max_iter):
+                q = self.q(th)
+                pin.computeJointJacobians(self.model, self.data, q)
+                M = pin.updateFramePlacement(self.model, self.data, self.frame_id)
+                J6 = pin.getFrameJacobian(self.model, self.data, self.frame_id,
+                                          pin.LOCAL_WORLD_ALIGNED)[:, cols]
+                P = np.array(M.translation)
+                V = np.array(M.rotation) @ self.beam
+                D = T[n] - P
+                r = np.cross(D, V)
+                J = np.empty((3, 2))
+                for i in range(2):
+                    J[:, i] = np.cross(J6[:3, i], V) - np.cross(D, np.cross(J6[3:, i], V))
+                JtJ = J.T @ J
+                if not (np.all(np.isfinite(JtJ)) and np.linalg.det(JtJ) > 0):
+                    break
+                step = np.linalg.solve(JtJ, J.T @ r)
+                th = th + step
+                iters[n] += 1
+                if np.max(np.abs(step)) <= step_tol:
+                    conv[n] = True
+                    break
+            theta[n] = th
+        return theta, iters, conv
+
+    def aim(self, targets: np.ndarray, face: int | str = 1, *, jacobian: str = "numpy",
+            step_tol: float = STEP_TOL, residual_tol: float = RESIDUAL_TOL,
+            singular_tol: float = SINGULAR_TOL, max_iter: int = MAX_ITER) -> AimResult:
+        """Joint angles that put the ray through each target, within the URDF limits.
+
+        Linear model (eqs. 22-24) from both direction-problem branches; per
+        target, the solution on the requested ``face`` inside the limits, else
+        the other face's inside the limits, else ``out_of_limits`` (angles of the
+        out-of-limit solution), else the failure status (``singular``,
+        ``unreachable``, ``not_converged``; see :mod:`ntheo_pin.aiming`).
+
+        Args:
+            targets: ``(N, 3)`` points [m] in the URDF root frame.
+            face: 1, 2 (see the module docstring), or ``"all"`` (every distinct
+                solution found, ok or out_of_limits, several rows per target).
+            jacobian: ``"numpy"`` (vectorised, lines from Pinocchio) or
+                ``"pinocchio"`` (Pinocchio frame Jacobian at every step).
+            step_tol, residual_tol, singular_tol, max_iter: as in
+                :func:`ntheo_pin.aiming.aim_linear`; lengths relative to
+                ``max(range, size)``.
+
+        Returns:
+            :class:`~ntheo_pin.aiming.AimResult` [m, rad]; residual and range
+            from Pinocchio's forward kinematics; ``extra["in_limits"]`` (M,) bool.
+
+        Raises:
+            SolverError: bad targets, face, or jacobian option.
+        """
+        if face not in (1, 2, "all"):
+            raise SolverError(f"face must be 1, 2 or 'all', got {face!r}")
+        if jacobian not in ("numpy", "pinocchio"):
+            raise SolverError(f"unknown jacobian {jacobian!r}; use 'numpy' or 'pinocchio'")
+        T = check_targets(targets)
+        N = T.shape[0]
+        L = self.lines
+        w1, p1 = L.vertical.direction, L.vertical.point
+        w2, p2 = L.horizontal.direction, L.horizontal.point
+        c = float(w1 @ w2)
+        d = p2 - p1
+        centre = p2 + w2 * ((c * float(d @ w1) - float(d @ w2)) / (1.0 - c * c))
+        u = T - centre
+        nu = np.linalg.norm(u, axis=1)
+        u = u / np.where(nu > 0, nu, 1.0)[:, None]
+        starts, _ = direction_branches(w1, w2, L.laser.direction, u)
+
+        size = L.size
+        sol = np.empty((N, 2, 2))
+        its = np.zeros((N, 2), dtype=np.int64)
+        conv = np.zeros((N, 2), dtype=bool)
+        for b in range(2):
+            if jacobian == "numpy":
+                th, it, cv = _gauss_newton(L, T, starts[:, b], step_tol, max_iter)
+            else:
+                th, it, cv = self._gauss_newton_pinocchio(T, starts[:, b], step_tol, max_iter)
+            bad = ~np.isfinite(th).all(axis=1)
+            th[bad] = starts[bad, b]
+            cv &= ~bad
+            sol[:, b] = self.to_limits(th)
+            its[:, b], conv[:, b] = it, cv
+        flat = sol.reshape(-1, 2)
+        P, V = L.forward(flat)
+        Tb = np.repeat(T, 2, axis=0)
+        D = Tb - P
+        k = _dot(D, V).reshape(N, 2)
+        res = np.linalg.norm(np.cross(D, V), axis=1).reshape(N, 2)
+        fits = res <= residual_tol * np.maximum(np.abs(k), size)
+        good = conv & fits & (k > 0)
+        fc = self.face_of(flat).reshape(N, 2)
+        inlim = self.in_limits(flat).reshape(N, 2)
+        ad = np.linalg.norm(np.cross(T - p1, w1), axis=1)
+        dist = np.linalg.norm(T - p1, axis=1)
+        singular = ad <= singular_tol * np.maximum(dist, size)
+
+        rows: list[tuple[int, int, str]] = []  # (target, branch, status)
+        for n in range(N):
+            if singular[n]:
+                want = face if face in (1, 2) else 1
+                b = int(np.argmax(fc[n] == want)) if np.any(fc[n] == want) else 0
+                rows.append((n, b, "singular"))
+                continue
+            if face == "all":
+                picked = []
+                for b in np.argsort(~inlim[n], kind="stable"):
+                    if good[n, b] and not any(
+                            np.max(np.abs(wrap_angle(sol[n, b] - sol[n, p]))) <= SAME_SOLUTION_TOL
+                            for p in picked):
+                        picked.append(int(b))
+                for b in sorted(picked, key=lambda b: fc[n, b]):
+                    rows.append((n, b, "ok" if inlim[n, b] else "out_of_limits"))
+                if picked:
+                    continue
+            else:
+                other = 3 - face
+                choice = None
+                for f, lim_ok in ((face, True), (other, True), (face, False), (other, False)):
+                    m = good[n] & (fc[n] == f) & (inlim[n] == lim_ok)
+                    if np.any(m):
+                        choice = (int(np.argmax(m)), "ok" if lim_ok else "out_of_limits")
+                        break
+                if choice is not None:
+                    rows.append((n, choice[0], choice[1]))
+                    continue
+            # failure: report the branch on the requested face if any
+            want = face if face in (1, 2) else 1
+            b = int(np.argmax(fc[n] == want)) if np.any(fc[n] == want) else 0
+            # converged to a non-zero least-squares residual on every converged branch
+            settled = conv[n] & ~fits[n]
+            status = ("unreachable" if np.any(settled) and not np.any(conv[n] & fits[n])
+                      else "not_converged")
+            rows.append((n, b, status))
+
+        idx = np.array([r[0] for r in rows], dtype=np.int64)
+        br = np.array([r[1] for r in rows], dtype=np.int64)
+        status = np.array([r[2] for r in rows], dtype="<U13")
+        theta = sol[idx, br]
+        # verification with Pinocchio's forward kinematics
+        Pp, Vp = self.forward(theta)
+        Dp = T[idx] - Pp
+        kp = _dot(Dp, Vp)
+        rp = np.linalg.norm(np.cross(Dp, Vp), axis=1)
+        verified = (rp <= residual_tol * np.maximum(np.abs(kp), size)) & (kp > 0)
+        status = np.where(np.isin(status, ("ok", "out_of_limits")) & ~verified,
+                          "not_converged", status)
+        solved = np.isin(status, ("ok", "out_of_limits"))
+        return AimResult(theta=theta, residual=rp, range=kp, iterations=its[idx, br],
+                         status=status, face=np.where(solved, fc[idx, br], 0), index=idx,
+                         axis_distance=ad[idx], targets=T[idx], method="linear",
+                         extra={"in_limits": inlim[idx, br], "jacobian": jacobian,
+                                "joints": self.joints, "frame": self.frame})

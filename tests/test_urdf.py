@@ -1,0 +1,250 @@
+"""URDF generation and loading: structure, round trip, check_urdf, checked-in file, hostile XML."""
+
+from __future__ import annotations
+
+import math
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import random_instrument
+
+from ntheo_pin import InputFileError, InstrumentError, Theodolite
+from ntheo_pin.cli import main
+from ntheo_pin.urdf import instrument_to_urdf, parse_urdf_file, parse_urdf_text
+
+REPO = Path(__file__).resolve().parents[1]
+CHECKED_IN = REPO / "urdf" / "paper-table1.urdf"
+
+#: Round trip instrument -> URDF text -> instrument: the text holds shortest round-trip
+#: floats, the laser frame goes through rpy (a few ulps), mm -> m -> mm scaling: 1e-12
+#: relative to the instrument size is exact algebra with margin.
+ROUND_TRIP_TOL = 1e-12
+
+
+def _instruments(n, seed):
+    rng = np.random.default_rng(seed)
+    return [random_instrument(rng) for _ in range(n)]
+
+
+def _same_instrument(a: Theodolite, b: Theodolite, tol: float) -> None:
+    assert a.unit == b.unit and a.name == b.name
+    for x, y in ((a.vertical, b.vertical), (a.horizontal, b.horizontal), (a.laser, b.laser)):
+        np.testing.assert_allclose(y.direction, x.direction, rtol=0, atol=tol)
+        np.testing.assert_allclose(y.point, x.point, rtol=0, atol=tol * a.size)
+    np.testing.assert_allclose(b.horizontal_limits, a.horizontal_limits, rtol=0, atol=1e-15)
+
+
+def test_structure_joint_types_origins_and_axes(paper):
+    robot = parse_urdf_text(instrument_to_urdf(paper))
+    assert [ln.name for ln in robot.links] == ["base", "alidade", "telescope", "laser"]
+    j = {x.name: x for x in robot.joints}
+    assert [(x.name, x.type, x.parent, x.child) for x in robot.joints] == [
+        ("vertical", "continuous", "base", "alidade"),
+        ("horizontal", "revolute", "alidade", "telescope"),
+        ("laser_joint", "fixed", "telescope", "laser")]
+    m = paper.metres_per_unit
+    # identity rotations on the joint origins: the axis is the direction, origins at the points
+    np.testing.assert_allclose(j["vertical"].origin[:3, :3], np.eye(3), atol=1e-15)
+    np.testing.assert_allclose(j["horizontal"].origin[:3, :3], np.eye(3), atol=1e-15)
+    np.testing.assert_allclose(j["vertical"].origin[:3, 3], paper.vertical.point * m, atol=1e-16)
+    np.testing.assert_allclose(j["vertical"].origin[:3, 3] + j["horizontal"].origin[:3, 3],
+                               paper.horizontal.point * m, atol=1e-16)
+    np.testing.assert_allclose(j["vertical"].axis, paper.vertical.direction, atol=1e-16)
+    np.testing.assert_allclose(j["horizontal"].axis, paper.horizontal.direction, atol=1e-16)
+    lim = j["horizontal"].limit
+    assert (lim.lower, lim.upper) == (-math.pi, math.pi)
+    assert lim.effort > 0 and lim.velocity > 0
+    # laser frame: +x is the beam (REP 103)
+    R = j["laser_joint"].origin[:3, :3]
+    np.testing.assert_allclose(R[:, 0], paper.laser.direction, atol=1e-14)
+    np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-14)
+
+
+def test_links_have_named_visuals_of_instrument_size(paper):
+    robot = parse_urdf_text(instrument_to_urdf(paper))
+    names = {ln.name: [v.name for v in ln.visuals] for ln in robot.links}
+    assert names == {"base": ["base_cylinder"], "alidade": ["alidade_yoke"],
+                     "telescope": ["telescope_tube"], "laser": ["laser_aperture"]}
+    for ln in robot.links:
+        g = ln.visuals[0].geometry
+        dims = [g.cylinder.radius, g.cylinder.length] if g.cylinder else \
+            list(g.box.size) if g.box else [g.sphere.radius]
+        assert all(1e-3 <= d <= 0.2 for d in dims), (ln.name, dims)  # mm..dm: desk-top size [m]
+
+
+def test_urdf_lengths_are_metres_for_a_metre_instrument(paper):
+    a = parse_urdf_text(instrument_to_urdf(paper))
+    b = parse_urdf_text(instrument_to_urdf(paper.in_unit("m")))
+    for ja, jb in zip(a.joints, b.joints):
+        np.testing.assert_allclose(jb.origin, ja.origin, rtol=0, atol=1e-15)
+
+
+def test_write_then_read_round_trip_random_instruments(tmp_path):
+    for i, theo in enumerate(_instruments(20, seed=3)):
+        lim = (-2.0 + 0.01 * i, 1.5)
+        theo = Theodolite.from_axes(theo.vertical.direction, theo.vertical.point,
+                                    theo.horizontal.direction, theo.horizontal.point,
+                                    theo.laser.direction, theo.laser.point,
+                                    name=f"random-{i}", horizontal_limits=lim)
+        path = tmp_path / f"r{i}.urdf"
+        theo.to_urdf(path)
+        back = Theodolite.from_urdf(path)
+        _same_instrument(theo, back, ROUND_TRIP_TOL)
+        back_m = Theodolite.from_urdf(path, unit="m")
+        np.testing.assert_allclose(back_m.laser.point, theo.laser.point * 1e-3,
+                                   rtol=0, atol=ROUND_TRIP_TOL * theo.size * 1e-3)
+
+
+def test_round_trip_paper_instrument(tmp_path, paper):
+    path = tmp_path / "p.urdf"
+    text = paper.to_urdf(path)
+    assert path.read_text(encoding="utf-8") == text
+    _same_instrument(paper, Theodolite.from_urdf(path), ROUND_TRIP_TOL)
+
+
+def test_from_urdf_with_other_beam_axis_and_joint_frame(tmp_path, paper):
+    """The laser frame's y axis is V2 made perpendicular to VL; a joint name is a frame too."""
+    path = tmp_path / "p.urdf"
+    paper.to_urdf(path)
+    y = Theodolite.from_urdf(path, beam_axis="y")
+    w2, vl = paper.horizontal.direction, paper.laser.direction
+    expect = w2 - vl * (w2 @ vl)
+    np.testing.assert_allclose(y.laser.direction, expect / np.linalg.norm(expect), atol=1e-12)
+    j = Theodolite.from_urdf(path, laser_frame="laser_joint")
+    np.testing.assert_allclose(j.laser.direction, paper.laser.direction, atol=1e-12)
+
+
+@pytest.mark.skipif(shutil.which("check_urdf") is None and os.environ.get("CI") != "true",
+                    reason="check_urdf (Debian liburdfdom-tools) not installed")
+def test_check_urdf_accepts_generated_files(tmp_path, paper):
+    exe = shutil.which("check_urdf")
+    assert exe is not None, "check_urdf missing in CI (scripts/install_sysdeps.sh installs it)"
+    for i, theo in enumerate([paper] + _instruments(3, seed=5)):
+        path = tmp_path / f"i{i}.urdf"
+        theo.to_urdf(path)
+        out = subprocess.run([exe, str(path)], capture_output=True, text=True, timeout=60)
+        assert out.returncode == 0, out.stdout + out.stderr
+        assert "Successfully Parsed XML" in out.stdout
+        assert "root Link: base" in out.stdout
+
+
+def test_checked_in_urdf_equals_regenerated(paper):
+    assert CHECKED_IN.read_text(encoding="utf-8") == instrument_to_urdf(paper), (
+        "urdf/paper-table1.urdf drifted: regenerate with `ntheo urdf -o urdf/paper-table1.urdf`")
+
+
+def test_awkward_instrument_name_survives_xml(tmp_path, paper):
+    import dataclasses
+    theo = dataclasses.replace(paper, name='a--b <&> "c"-')
+    path = tmp_path / "n.urdf"
+    theo.to_urdf(path)
+    assert Theodolite.from_urdf(path).name == theo.name
+
+
+def test_generation_is_deterministic(paper):
+    assert instrument_to_urdf(paper) == instrument_to_urdf(Theodolite.paper())
+
+
+def test_cli_urdf_writes_file_equal_to_library(tmp_path, capsys, paper):
+    out = tmp_path / "x.urdf"
+    assert main(["urdf", "-o", str(out)]) == 0
+    assert out.read_text(encoding="utf-8") == instrument_to_urdf(paper)
+    theo = _instruments(1, seed=9)[0]
+    js = tmp_path / "i.json"
+    theo.to_json(js)
+    out2 = tmp_path / "y.urdf"
+    assert main(["urdf", "--instrument", str(js), "-o", str(out2)]) == 0
+    _same_instrument(theo, Theodolite.from_urdf(out2), ROUND_TRIP_TOL)
+
+
+def test_cli_urdf_bad_instrument_exit_2_and_no_output(tmp_path, capsys):
+    js = tmp_path / "bad.json"
+    js.write_text('{"name": "x", "unit": "mm",\n "vertical_axis": {"direction": [0, 0, 0], '
+                  '"point": [0, 0, 0]}}\n')
+    out = tmp_path / "never.urdf"
+    assert main(["urdf", "--instrument", str(js), "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "bad.json" in err and "ntheo: error:" in err
+    assert not out.exists()
+    assert main(["urdf", "-o", str(tmp_path / "no" / "dir.urdf")]) == 2
+    assert "dir.urdf" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------ hostile and malformed input
+def test_external_entity_is_not_resolved(tmp_path):
+    secret = tmp_path / "secret.txt"
+    secret.write_text("TOPSECRET")
+    dtd = f'<!DOCTYPE robot [<!ENTITY x SYSTEM "file://{secret}">]>'
+    for body in ('<robot name="&x;"><link name="base"/></robot>',
+                 '<robot name="r"><link name="base"/>&x;</robot>'):
+        path = tmp_path / "xxe.urdf"
+        path.write_text(f'<?xml version="1.0"?>\n{dtd}\n{body}\n')
+        with pytest.raises(InputFileError, match=r"DOCTYPE|external entity") as exc:
+            parse_urdf_file(path)
+        assert "TOPSECRET" not in str(exc.value)
+        with pytest.raises(InputFileError):
+            Theodolite.from_urdf(path)
+
+
+def test_billion_laughs_is_refused(tmp_path):
+    ents = '<!ENTITY a "aaaaaaaaaa">' + "".join(
+        f'<!ENTITY {c} "{("&" + p + ";") * 10}">' for p, c in zip("abcdefg", "bcdefgh"))
+    path = tmp_path / "lol.urdf"
+    path.write_text(f'<?xml version="1.0"?><!DOCTYPE robot [{ents}]><robot name="&h;"/>')
+    with pytest.raises(InputFileError, match=r"DOCTYPE|amplification"):
+        parse_urdf_file(path)
+
+
+def test_malformed_xml_names_file_and_line(tmp_path):
+    path = tmp_path / "broken.urdf"
+    path.write_text('<?xml version="1.0"?>\n<robot name="r">\n  <link name="base">\n</robot>\n')
+    with pytest.raises(InputFileError) as exc:
+        parse_urdf_file(path)
+    assert exc.value.file == str(path) and exc.value.line is not None
+    with pytest.raises(InputFileError, match="not found"):
+        parse_urdf_file(tmp_path / "missing.urdf")
+    path.write_text('<robot name="r"><link name="a"/><joint name="j" type="fixed">'
+                    '<parent link="a"/></joint></robot>')
+    with pytest.raises(InputFileError, match="child"):
+        parse_urdf_file(path)
+    path.write_text('<notrobot/>')
+    with pytest.raises(InputFileError, match="robot"):
+        parse_urdf_file(path)
+
+
+def test_from_urdf_errors_list_what_exists(tmp_path, paper):
+    path = tmp_path / "p.urdf"
+    paper.to_urdf(path)
+    with pytest.raises(InputFileError, match=r"no joint named 'pan'.*horizontal.*vertical"):
+        Theodolite.from_urdf(path, vertical_joint="pan")
+    with pytest.raises(InputFileError, match=r"no link or joint named 'cam'.*laser"):
+        Theodolite.from_urdf(path, laser_frame="cam")
+    with pytest.raises(InputFileError, match="laser_joint.*fixed"):
+        Theodolite.from_urdf(path, horizontal_joint="laser_joint")
+    with pytest.raises(InputFileError, match="then 'vertical'"):
+        Theodolite.from_urdf(path, vertical_joint="horizontal", horizontal_joint="vertical")
+    with pytest.raises(InstrumentError, match="beam"):
+        Theodolite.from_urdf(path, beam_axis="w")
+    # the laser frame's z is perpendicular to V2 (V2 lies in its x-y plane): a valid instrument
+    assert abs(Theodolite.from_urdf(path, beam_axis="z").laser.direction @
+               paper.horizontal.direction) < 1e-12
+
+
+def test_from_hand_written_urdf_matches_pinocchio_lines():
+    """Loading a URDF not written by us: lines agree with the Pinocchio-extracted ones."""
+    from ntheo_pin.chain import ChainAimer
+    path = REPO / "tests" / "data" / "pan_tilt.urdf"
+    theo = Theodolite.from_urdf(path, vertical_joint="head_pan", horizontal_joint="head_tilt",
+                                laser_frame="camera_link", unit="m")
+    c = ChainAimer.from_urdf(path, joints=("head_pan", "head_tilt"), frame="camera_link")
+    assert theo.horizontal_limits == (-0.9, 1.2)
+    for a, b in ((theo.vertical, c.lines.vertical), (theo.horizontal, c.lines.horizontal)):
+        np.testing.assert_allclose(a.direction, b.direction, atol=1e-12)
+        # same line: the point difference is along the direction
+        assert np.linalg.norm(np.cross(a.point - b.point, a.direction)) < 1e-12
+    np.testing.assert_allclose(theo.laser.direction, c.lines.laser.direction, atol=1e-12)
+    np.testing.assert_allclose(theo.laser.point, c.lines.laser.point, atol=1e-12)
