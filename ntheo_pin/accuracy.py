@@ -1,0 +1,1048 @@
+"""Accuracy simulation: error model, first-order propagation, Monte Carlo, experiment, error map.
+
+The paper's stated purpose for the inverse model is to "simulate the spatial
+distribution of measurement error" (section 6).  This module does that for the
+error sources of its experiment (section 5):
+
+``turntable``
+    angle reading/positioning error of each axis (ALIO gimbal: +-3" accuracy).
+``tracker``
+    error of the laser-tracker coordinates of a point, ``a + b d`` with d the
+    distance [m] from the base origin (AT960-LR: +-(7.5 um + 3 um/m)), per coordinate.
+``psd``
+    error of the laser-spot centroid on the PSD target, ``a + b k`` with k the
+    beam range [m], per coordinate (only in the experiment: it measures the spot).
+``vertical_axis``, ``horizontal_axis``, ``laser_axis``
+    calibration error of each axis line: direction error [urad] and position
+    error [um], each as two components perpendicular to the nominal axis (the
+    components along the line do not change the line).
+
+Distributions: ``"uniform"`` takes the value as a half-width ``a`` (sigma =
+a / sqrt(3), the GUM rectangular rule for a +-a bound), ``"gaussian"`` takes it
+as the standard deviation.
+
+First-order propagation (implicit function theorem).  The aiming condition is
+``r(theta, T, p) = (T - P) x V = 0`` (eq. 12), with ``-dr/dtheta = J`` (eq. 22,
+:func:`ntheo_pin.kinematics.aim_jacobian`), ``dr/dT = -hat(V)`` and
+``dr/dp = M_p`` (analytic, :func:`sensitivities`).  Both ``dr/dT dT`` and the
+columns of J lie in the plane normal to V, where J has rank 2, so the least
+squares ``dtheta = J^+ (dr/dT dT + M_p dp)`` with ``J^+ = (J^T J)^-1 J^T`` is the
+exact first-order solution (not an approximation of it).
+
+Two uses are propagated:
+
+* **measurement** (the experiment): angles computed from a tracker-measured spot
+  with the calibrated model, minus the turntable readings:
+  ``e = J^+ (dr/dT (dT_tracker + dT_psd) + M_p dp) - e_turntable``.
+* **pointing** (aiming at a known point): miss vector of the true beam at the
+  target when the calibrated model aims at a tracker-measured point and the
+  turntable positions with its error: ``m = -J e_turntable - M_p dp - dr/dT dT``
+  (its norm is the perpendicular miss distance, ``|m| / k`` the angular error).
+
+Frames and units: base frame of the instrument at home; lengths in the
+instrument unit inside the math (error-model figures are converted from um,
+urad, arcsec on use); angles in rad.  Plotting lives in :mod:`ntheo_pin.errormap`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import sys
+from dataclasses import dataclass, field, replace
+from importlib import resources
+from typing import Any, Sequence
+
+import numpy as np
+
+from .errors import NTheoError, SolverError
+from .instrument import Axis, Theodolite
+from .kinematics import _dot, aim_jacobian, forward, rotate_about_line, rotate_vector, wrap_angle
+
+__all__ = [
+    "ARCSEC",
+    "SOURCES",
+    "AXIS_SOURCES",
+    "DISTRIBUTIONS",
+    "PAPER_TABLE3",
+    "ErrorModelError",
+    "ErrorModel",
+    "perpendicular_basis",
+    "nominal_params",
+    "perturbed_params",
+    "perturbed_instrument",
+    "forward_params",
+    "aim_jacobian_params",
+    "solve_params",
+    "sensitivities",
+    "angle_covariance",
+    "pointing_covariance",
+    "monte_carlo_angles",
+    "monte_carlo_pointing",
+    "experiment_targets",
+    "simulate_experiment",
+    "ExperimentResult",
+    "experiment_report",
+    "plane_grid",
+    "sphere_grid",
+    "sphere_frame",
+    "instrument_centre",
+    "error_map",
+]
+
+#: One second of arc [rad].
+ARCSEC = math.pi / (180.0 * 3600.0)
+
+#: Error sources, in budget order.
+AXIS_SOURCES = ("vertical_axis", "horizontal_axis", "laser_axis")
+SOURCES = ("turntable", "tracker", "psd") + AXIS_SOURCES
+
+#: Allowed distributions and their sigma per unit value.
+DISTRIBUTIONS = {"uniform": 1.0 / math.sqrt(3.0), "gaussian": 1.0}
+
+#: The paper's Table 3, computed angles minus turntable readings [mrad].
+PAPER_TABLE3 = {"theta1_mean": 0.019, "theta2_mean": 0.013,
+                "theta1_rmse": 0.021, "theta2_rmse": 0.016}
+
+#: Random-number stream of each part of a simulation (independent, seeded).
+_STREAM = {"targets": 0, "turntable": 1, "tracker": 2, "psd": 3,
+           "vertical_axis": 4, "horizontal_axis": 5, "laser_axis": 6}
+
+
+# =========================================================================== error model
+class ErrorModelError(NTheoError, ValueError):
+    """An error-model description is invalid.
+
+    Attributes:
+        field: Dotted name of the offending field (``"tracker.a_um"``) or None.
+        file: Path of the file, or None for in-memory data.
+        line: 1-based line of the field in the file, or None.
+    """
+
+    def __init__(self, message: str, field: str | None = None,
+                 file: str | None = None, line: int | None = None) -> None:
+        self.field, self.file, self.line, self.reason = field, file, line, message
+        where = "" if file is None else (f"{file}: " if line is None else f"{file}:{line}: ")
+        fld = f"field '{field}': " if field else ""
+        super().__init__(f"{where}{fld}{message}")
+
+
+def _line_of(text: str | None, path: Sequence[str]) -> int | None:
+    """Best-effort 1-based line of a dotted key path in JSON text."""
+    if not text or not path:
+        return None
+    pos = 0
+    for key in path:
+        m = re.compile(r'"%s"\s*:' % re.escape(key)).search(text, pos)
+        if m is None:
+            return None
+        pos = m.start()
+    return text.count("\n", 0, pos) + 1
+
+
+_SECTION_KEYS = {
+    "turntable": {"distribution", "theta1_arcsec", "theta2_arcsec"},
+    "tracker": {"distribution", "a_um", "b_um_per_m"},
+    "psd": {"distribution", "a_um", "b_um_per_m"},
+    "axes": {"distribution", *AXIS_SOURCES},
+}
+_AXIS_KEYS = {"direction_urad", "point_um"}
+_TOP_KEYS = {"comment", *_SECTION_KEYS}
+
+
+@dataclass(frozen=True)
+class ErrorModel:
+    """Error figures of the instrument, the tracker, the PSD and the axis calibration.
+
+    Values are half-widths for ``"uniform"`` and standard deviations for
+    ``"gaussian"`` (see the module docstring); all are >= 0.
+
+    Attributes:
+        turntable_arcsec: ``(theta1, theta2)`` angle error ["].
+        turntable_distribution: ``"uniform"`` or ``"gaussian"``.
+        tracker_a_um, tracker_b_um_per_m: tracker point error ``a + b d`` per
+            coordinate [um], d = distance of the point from the base origin [m].
+        tracker_distribution: distribution of each coordinate error.
+        psd_a_um, psd_b_um_per_m: spot centroid error ``a + b k`` per coordinate
+            [um], k = beam range [m].
+        psd_distribution: distribution of each coordinate error.
+        axis_direction_urad: ``(vertical, horizontal, laser)`` direction error of
+            each perpendicular component [urad].
+        axis_point_um: ``(vertical, horizontal, laser)`` line position error of
+            each perpendicular component [um].
+        axes_distribution: distribution of the axis-parameter errors.
+        comment: free text.
+    """
+
+    turntable_arcsec: tuple[float, float] = (0.0, 0.0)
+    turntable_distribution: str = "uniform"
+    tracker_a_um: float = 0.0
+    tracker_b_um_per_m: float = 0.0
+    tracker_distribution: str = "uniform"
+    psd_a_um: float = 0.0
+    psd_b_um_per_m: float = 0.0
+    psd_distribution: str = "uniform"
+    axis_direction_urad: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    axis_point_um: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    axes_distribution: str = "gaussian"
+    comment: str = ""
+
+    # ------------------------------------------------------------------ creation
+    @classmethod
+    def from_dict(cls, data: Any, *, file: str | None = None,
+                  text: str | None = None) -> "ErrorModel":
+        """Build and validate an error model from a parsed JSON object.
+
+        Every section (``turntable``, ``tracker``, ``psd``, ``axes``) and every
+        number is optional (missing = 0).
+
+        Raises:
+            ErrorModelError: naming the field (and file/line) for unknown keys,
+                values that are not numbers, negative or non-finite values, and
+                unknown distributions.
+        """
+
+        def err(msg: str, path: list[str]) -> ErrorModelError:
+            return ErrorModelError(msg, field=".".join(path) or None, file=file,
+                                   line=_line_of(text, path))
+
+        def obj(value: Any, allowed: set, path: list[str]) -> dict:
+            if not isinstance(value, dict):
+                raise err("must be a JSON object", path)
+            unknown = sorted(set(value) - allowed)
+            if unknown:
+                raise err(f"unknown key(s) {unknown}; allowed: {sorted(allowed)}",
+                          path + [unknown[0]])
+            return value
+
+        def num(section: dict, key: str, path: list[str]) -> float:
+            if key not in section:
+                return 0.0
+            x = section[key]
+            p = path + [key]
+            if isinstance(x, bool) or not isinstance(x, (int, float)):
+                raise err(f"must be a number, got {x!r}", p)
+            if not math.isfinite(x):
+                raise err("NaN or infinity is not allowed", p)
+            if x < 0:
+                raise err(f"must be >= 0 (a half-width or a standard deviation), got {x!r}", p)
+            return float(x)
+
+        def dist(section: dict, default: str, path: list[str]) -> str:
+            d = section.get("distribution", default)
+            if d not in DISTRIBUTIONS:
+                raise err(f"unknown distribution {d!r}; use one of {sorted(DISTRIBUTIONS)}",
+                          path + ["distribution"])
+            return d
+
+        top = obj(data, _TOP_KEYS, [])
+        kw: dict[str, Any] = {}
+        if "comment" in top:
+            if not isinstance(top["comment"], str):
+                raise err("must be a string", ["comment"])
+            kw["comment"] = top["comment"]
+        if "turntable" in top:
+            s = obj(top["turntable"], _SECTION_KEYS["turntable"], ["turntable"])
+            kw["turntable_arcsec"] = (num(s, "theta1_arcsec", ["turntable"]),
+                                      num(s, "theta2_arcsec", ["turntable"]))
+            kw["turntable_distribution"] = dist(s, "uniform", ["turntable"])
+        for name in ("tracker", "psd"):
+            if name in top:
+                s = obj(top[name], _SECTION_KEYS[name], [name])
+                kw[f"{name}_a_um"] = num(s, "a_um", [name])
+                kw[f"{name}_b_um_per_m"] = num(s, "b_um_per_m", [name])
+                kw[f"{name}_distribution"] = dist(s, "uniform", [name])
+        if "axes" in top:
+            s = obj(top["axes"], _SECTION_KEYS["axes"], ["axes"])
+            kw["axes_distribution"] = dist(s, "gaussian", ["axes"])
+            dirs, pts = [], []
+            for ax in AXIS_SOURCES:
+                a = obj(s.get(ax, {}), _AXIS_KEYS, ["axes", ax])
+                dirs.append(num(a, "direction_urad", ["axes", ax]))
+                pts.append(num(a, "point_um", ["axes", ax]))
+            kw["axis_direction_urad"] = tuple(dirs)
+            kw["axis_point_um"] = tuple(pts)
+        return cls(**kw)
+
+    @classmethod
+    def from_json(cls, path: str | os.PathLike) -> "ErrorModel":
+        """Read an error-model JSON file (format: :meth:`to_dict`).
+
+        Raises:
+            ErrorModelError: unreadable file, invalid JSON (with line), or invalid content.
+        """
+        path = os.fspath(path)
+        try:
+            with open(path, encoding="utf-8") as fh:
+                text = fh.read()
+        except OSError as exc:
+            raise ErrorModelError(f"cannot read error-model file: {exc.strerror}", file=path) from exc
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise ErrorModelError(f"invalid JSON: {exc.msg}", file=path, line=exc.lineno) from exc
+        return cls.from_dict(data, file=path, text=text)
+
+    @classmethod
+    def paper(cls) -> "ErrorModel":
+        """The default model of the paper's experiment (``data/error-model-paper.json``)."""
+        ref = resources.files("ntheo_pin") / "data" / "error-model-paper.json"
+        text = ref.read_text(encoding="utf-8")
+        return cls.from_dict(json.loads(text), file=str(ref), text=text)
+
+    @classmethod
+    def zero(cls) -> "ErrorModel":
+        """No errors at all."""
+        return cls()
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict, the file format read by :meth:`from_dict`."""
+        out: dict[str, Any] = {}
+        if self.comment:
+            out["comment"] = self.comment
+        out["turntable"] = {"distribution": self.turntable_distribution,
+                            "theta1_arcsec": self.turntable_arcsec[0],
+                            "theta2_arcsec": self.turntable_arcsec[1]}
+        out["tracker"] = {"distribution": self.tracker_distribution,
+                          "a_um": self.tracker_a_um, "b_um_per_m": self.tracker_b_um_per_m}
+        out["psd"] = {"distribution": self.psd_distribution,
+                      "a_um": self.psd_a_um, "b_um_per_m": self.psd_b_um_per_m}
+        out["axes"] = {"distribution": self.axes_distribution}
+        for i, ax in enumerate(AXIS_SOURCES):
+            out["axes"][ax] = {"direction_urad": self.axis_direction_urad[i],
+                               "point_um": self.axis_point_um[i]}
+        return out
+
+    # ------------------------------------------------------------------ selection
+    def only(self, source: str) -> "ErrorModel":
+        """The same model with every source but ``source`` set to zero (distributions kept)."""
+        if source not in SOURCES:
+            raise ErrorModelError(f"unknown error source {source!r}; use one of {list(SOURCES)}")
+        z = ErrorModel(turntable_distribution=self.turntable_distribution,
+                       tracker_distribution=self.tracker_distribution,
+                       psd_distribution=self.psd_distribution,
+                       axes_distribution=self.axes_distribution, comment=self.comment)
+        if source == "turntable":
+            return replace(z, turntable_arcsec=self.turntable_arcsec)
+        if source in ("tracker", "psd"):
+            return replace(z, **{f"{source}_a_um": getattr(self, f"{source}_a_um"),
+                                 f"{source}_b_um_per_m": getattr(self, f"{source}_b_um_per_m")})
+        i = AXIS_SOURCES.index(source)
+        d = [0.0, 0.0, 0.0]
+        p = [0.0, 0.0, 0.0]
+        d[i], p[i] = self.axis_direction_urad[i], self.axis_point_um[i]
+        return replace(z, axis_direction_urad=tuple(d), axis_point_um=tuple(p))
+
+    # ------------------------------------------------------------------ sigmas (SI / instrument unit)
+    def turntable_sigma(self) -> np.ndarray:
+        """Standard deviation of the two angle errors, shape (2,) [rad]."""
+        return np.asarray(self.turntable_arcsec) * ARCSEC * DISTRIBUTIONS[self.turntable_distribution]
+
+    def point_sigma(self, source: str, distance_m: np.ndarray) -> np.ndarray:
+        """Per-coordinate standard deviation [m] of ``tracker`` or ``psd`` at distances [m]."""
+        a = getattr(self, f"{source}_a_um")
+        b = getattr(self, f"{source}_b_um_per_m")
+        s = DISTRIBUTIONS[getattr(self, f"{source}_distribution")]
+        return (a + b * np.asarray(distance_m, dtype=float)) * 1e-6 * s
+
+    def axis_sigma(self, metres_per_unit: float) -> np.ndarray:
+        """Standard deviation of the 12 axis parameters (:func:`sensitivities` order).
+
+        Per axis ``[direction n1, direction n2, point n1, point n2]``: [rad] and
+        [instrument unit].
+        """
+        s = DISTRIBUTIONS[self.axes_distribution]
+        out = []
+        for i in range(3):
+            d = self.axis_direction_urad[i] * 1e-6 * s
+            p = self.axis_point_um[i] * 1e-6 / metres_per_unit * s
+            out += [d, d, p, p]
+        return np.asarray(out)
+
+
+def _draw(rng: np.random.Generator, distribution: str, shape) -> np.ndarray:
+    """Unit draws: uniform on [-1, 1] or standard normal."""
+    if distribution == "uniform":
+        return rng.uniform(-1.0, 1.0, size=shape)
+    return rng.standard_normal(size=shape)
+
+
+def _rng(seed: int, stream: str) -> np.random.Generator:
+    return np.random.default_rng([int(seed), _STREAM[stream]])
+
+
+# =========================================================================== parameters
+def perpendicular_basis(d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors ``n1, n2`` with ``(n1, n2, d)`` right-handed orthonormal, for unit d (3,)."""
+    d = np.asarray(d, dtype=float)
+    e = np.eye(3)[int(np.argmin(np.abs(d)))]
+    n1 = e - d * float(e @ d)
+    n1 /= np.linalg.norm(n1)
+    return n1, np.cross(d, n1)
+
+
+_PKEYS = (("w1", "p1"), ("w2", "p2"), ("wl", "pl"))
+
+
+def nominal_params(theo: Theodolite) -> dict[str, np.ndarray]:
+    """Axis lines as a dict ``w1, p1, w2, p2, wl, pl`` of (3,) arrays [instrument unit]."""
+    out = {}
+    for (wk, pk), ax in zip(_PKEYS, (theo.vertical, theo.horizontal, theo.laser)):
+        out[wk] = np.array(ax.direction, dtype=float)
+        out[pk] = np.array(ax.point, dtype=float)
+    return out
+
+
+def perturbed_params(theo: Theodolite, model: ErrorModel, rng_for, shape: tuple) -> dict:
+    """Axis lines with calibration errors drawn from ``model``, arrays of shape ``shape + (3,)``.
+
+    Each line is turned about its point by a direction error ``a1 n1 + a2 n2``
+    (then re-normalised) and moved by ``b1 n1 + b2 n2``, with ``n1, n2`` from
+    :func:`perpendicular_basis` of the nominal direction.
+
+    Args:
+        theo: Nominal ('true') instrument.
+        model: Error model (only the axis figures are used).
+        rng_for: callable ``source name -> np.random.Generator``.
+        shape: Batch shape.
+    """
+    nom = nominal_params(theo)
+    sig = model.axis_sigma(theo.metres_per_unit) / DISTRIBUTIONS[model.axes_distribution]
+    out = {}
+    for i, ((wk, pk), src) in enumerate(zip(_PKEYS, AXIS_SOURCES)):
+        w, p = nom[wk], nom[pk]
+        sd, sp = sig[4 * i], sig[4 * i + 2]
+        if sd == 0.0 and sp == 0.0:
+            out[wk] = np.broadcast_to(w, tuple(shape) + (3,)).copy()
+            out[pk] = np.broadcast_to(p, tuple(shape) + (3,)).copy()
+            continue
+        n1, n2 = perpendicular_basis(w)
+        z = _draw(rng_for(src), model.axes_distribution, tuple(shape) + (4,))
+        wd = w + (sd * z[..., 0:1]) * n1 + (sd * z[..., 1:2]) * n2
+        out[wk] = wd / np.linalg.norm(wd, axis=-1, keepdims=True)
+        out[pk] = p + (sp * z[..., 2:3]) * n1 + (sp * z[..., 3:4]) * n2
+    return out
+
+
+def perturbed_instrument(theo: Theodolite, model: ErrorModel, seed: int) -> Theodolite:
+    """One calibrated instrument: ``theo`` with one draw of the axis errors (seeded)."""
+    p = perturbed_params(theo, model, lambda s: _rng(seed, s), ())
+    return Theodolite(name=f"{theo.name}-calibrated", unit=theo.unit,
+                      vertical=Axis(p["w1"], p["p1"]), horizontal=Axis(p["w2"], p["p2"]),
+                      laser=Axis(p["wl"], p["pl"]), horizontal_limits=theo.horizontal_limits)
+
+
+# =========================================================================== batched kinematics
+def forward_params(params: dict, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Moved laser line (eqs. 9-10) for batches of axis parameters.
+
+    Args:
+        params: ``w1, p1, w2, p2, wl, pl`` arrays broadcastable to ``(..., 3)``.
+        theta: ``(..., 2)`` [rad].
+
+    Returns:
+        ``(P, V)`` each ``(..., 3)``, base frame.
+    """
+    theta = np.asarray(theta, dtype=float)
+    t1, t2 = theta[..., 0], theta[..., 1]
+    X = rotate_about_line(params["w2"], params["p2"], t2, params["pl"])
+    P = rotate_about_line(params["w1"], params["p1"], t1, X)
+    V = rotate_vector(params["w1"], t1, rotate_vector(params["w2"], t2, params["wl"]))
+    return P, V
+
+
+def aim_jacobian_params(params: dict, theta: np.ndarray, targets: np.ndarray):
+    """Residual ``r = (T - P) x V`` (eq. 12) and J of eq. 22 for batches of parameters.
+
+    Returns:
+        ``(r (..., 3), J1 (..., 3), J2 (..., 3))``, the two columns of J = -dr/dtheta.
+    """
+    theta = np.asarray(theta, dtype=float)
+    t1 = theta[..., 0]
+    P, V = forward_params(params, theta)
+    D = np.asarray(targets, dtype=float) - P
+    w1, p1 = params["w1"], params["p1"]
+    w2m = rotate_vector(w1, t1, params["w2"])
+    p2m = rotate_about_line(w1, p1, t1, params["p2"])
+    cols = []
+    for w, v in ((w1, np.cross(p1, w1)), (w2m, np.cross(p2m, w2m))):
+        dP = np.cross(w, P) + v
+        dV = np.cross(w, V)
+        cols.append(np.cross(dP, V) - np.cross(D, dV))
+    return np.cross(D, V), cols[0], cols[1]
+
+
+def solve_params(params: dict, targets: np.ndarray, theta0: np.ndarray, *,
+                 step_tol: float = 1e-14, max_iter: int = 30) -> np.ndarray:
+    """Aim batches of instruments at batches of targets by iterating eq. 24 from ``theta0``.
+
+    Meant for small perturbations of a solved pose (Monte Carlo); every sample
+    runs the same number of iterations until the largest step is below
+    ``step_tol`` [rad].
+
+    Args:
+        params: Axis arrays broadcastable to ``(..., 3)``.
+        targets: ``(..., 3)`` [instrument unit].
+        theta0: ``(..., 2)`` start [rad], e.g. the nominal solution.
+
+    Returns:
+        ``(..., 2)`` angles [rad] (not wrapped).
+
+    Raises:
+        SolverError: some sample did not converge or hit a singular J.
+    """
+    th = np.array(np.broadcast_to(theta0, np.broadcast_shapes(
+        np.shape(theta0), np.shape(targets)[:-1] + (2,))), dtype=float)
+    for _ in range(max_iter):
+        r, J1, J2 = aim_jacobian_params(params, th, targets)
+        a, b, d = _dot(J1, J1), _dot(J1, J2), _dot(J2, J2)
+        g1, g2 = _dot(J1, r), _dot(J2, r)
+        det = a * d - b * b
+        if not np.all(np.isfinite(det) & (det > 0)):
+            raise SolverError("singular aiming Jacobian in the Monte Carlo solve "
+                              "(target on the vertical axis?)")
+        s1 = (d * g1 - b * g2) / det
+        s2 = (a * g2 - b * g1) / det
+        th[..., 0] += s1
+        th[..., 1] += s2
+        if max(float(np.max(np.abs(s1))), float(np.max(np.abs(s2)))) <= step_tol:
+            return th
+    raise SolverError(f"Monte Carlo solve did not converge in {max_iter} iterations")
+
+
+# =========================================================================== first order
+def _ad_line(w: np.ndarray, p: np.ndarray, theta: np.ndarray, om: np.ndarray,
+             v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Adjoint (eq. 18) of the rotation about the line (w, p) by theta, on twists ``[om; v]``.
+
+    ``Ad(g) [om; v] = [R om; R v + b x R om]`` with ``b = (I - R) p``.
+    """
+    Rom = rotate_vector(w, theta, om)
+    Rv = rotate_vector(w, theta, v)
+    b = p - rotate_vector(w, theta, np.broadcast_to(p, Rom.shape))
+    return Rom, Rv + np.cross(b, Rom)
+
+
+def sensitivities(theo: Theodolite, theta: np.ndarray, targets: np.ndarray) -> dict:
+    """Derivatives of the aiming residual ``r = (T - P) x V`` (eq. 12) at a solved pose.
+
+    Parameters p (12): for each of the vertical, horizontal and laser axes
+    ``[direction n1, direction n2, point n1, point n2]`` (basis of
+    :func:`perpendicular_basis`): a direction change ``delta d = a n`` is the
+    small rotation ``phi = d x delta d`` of the line about its point, a point
+    change ``b n`` a translation.  Each is the small rigid motion ``eta`` (twist
+    ``[phi; p x phi]`` or ``[0; n]``) applied to that line; it moves the
+    laser line by the spatial twist (eq. 18 adjoints, E_i = exp(xi_i^ theta_i))
+
+    * vertical:   ``Delta = eta - Ad(E1) eta``
+    * horizontal: ``Delta = Ad(E1) (eta - Ad(E2) eta)``
+    * laser:      ``Delta = Ad(E1 E2) eta``
+
+    and ``dP = w x P + v``, ``dV = w x V``, ``dr = -dP x V + (T - P) x dV``.
+
+    Args:
+        theo: Nominal instrument.
+        theta: ``(N, 2)`` angles [rad] (normally the solution for ``targets``).
+        targets: ``(N, 3)`` [instrument unit].
+
+    Returns:
+        Dict with ``J`` (N, 3, 2) = -dr/dtheta (eq. 22, [unit/rad]), ``Jpinv``
+        (N, 2, 3), ``M_T`` (N, 3, 3) = dr/dT, ``M_p`` (N, 3, 12) = dr/dp
+        ([unit/rad] for directions, dimensionless for points), ``P``, ``V``
+        (N, 3) and ``range`` (N,) = (T - P).V [instrument unit].
+    """
+    theta = np.asarray(theta, dtype=float)
+    T = np.asarray(targets, dtype=float)
+    P, V = forward(theo, theta)
+    D = T - P
+    J = aim_jacobian(theo, theta, T)
+    JtJ = np.swapaxes(J, -1, -2) @ J
+    Jpinv = np.linalg.solve(JtJ, np.swapaxes(J, -1, -2))
+    hatV = np.zeros(V.shape[:-1] + (3, 3))
+    hatV[..., 0, 1], hatV[..., 0, 2] = -V[..., 2], V[..., 1]
+    hatV[..., 1, 0], hatV[..., 1, 2] = V[..., 2], -V[..., 0]
+    hatV[..., 2, 0], hatV[..., 2, 1] = -V[..., 1], V[..., 0]
+    M_T = -hatV
+    # twists eta of the 12 parameters, (12, 3) each
+    etas_om, etas_v = [], []
+    for ax in (theo.vertical, theo.horizontal, theo.laser):
+        n1, n2 = perpendicular_basis(ax.direction)
+        for n in (n1, n2):
+            phi = np.cross(ax.direction, n)
+            etas_om.append(phi)
+            etas_v.append(np.cross(ax.point, phi))
+        for n in (n1, n2):
+            etas_om.append(np.zeros(3))
+            etas_v.append(n)
+    eo = np.broadcast_to(np.asarray(etas_om), theta.shape[:-1] + (12, 3))
+    ev = np.broadcast_to(np.asarray(etas_v), theta.shape[:-1] + (12, 3))
+    t1 = theta[..., 0][..., None]
+    t2 = theta[..., 1][..., None]
+    w1, p1 = theo.vertical.direction, theo.vertical.point
+    w2, p2 = theo.horizontal.direction, theo.horizontal.point
+    # vertical (columns 0-3): eta - Ad(E1) eta
+    a_om, a_v = _ad_line(w1, p1, t1, eo, ev)
+    d_om, d_v = eo - a_om, ev - a_v
+    # horizontal (4-7): Ad(E1) (eta - Ad(E2) eta)
+    b_om, b_v = _ad_line(w2, p2, t2, eo, ev)
+    h_om, h_v = _ad_line(w1, p1, t1, eo - b_om, ev - b_v)
+    # laser (8-11): Ad(E1) Ad(E2) eta
+    l_om, l_v = _ad_line(w1, p1, t1, b_om, b_v)
+    sel = np.repeat(np.arange(3), 4)
+    om = np.where((sel == 0)[:, None], d_om, np.where((sel == 1)[:, None], h_om, l_om))
+    v = np.where((sel == 0)[:, None], d_v, np.where((sel == 1)[:, None], h_v, l_v))
+    Pb, Vb, Db = P[..., None, :], V[..., None, :], D[..., None, :]
+    dP = np.cross(om, Pb) + v
+    dV = np.cross(om, Vb)
+    dr = -np.cross(dP, Vb) + np.cross(Db, dV)          # (N, 12, 3)
+    return {"J": J, "Jpinv": Jpinv, "M_T": M_T, "M_p": np.swapaxes(dr, -1, -2),
+            "P": P, "V": V, "range": _dot(D, V)}
+
+
+def _sandwich(A: np.ndarray, s2: np.ndarray) -> np.ndarray:
+    """``A diag(s2) A^T`` over a batch: A (..., m, k), s2 (k,) or (..., k)."""
+    return (A * s2[..., None, :]) @ np.swapaxes(A, -1, -2)
+
+
+def _distance_m(theo: Theodolite, T: np.ndarray) -> np.ndarray:
+    return np.linalg.norm(T, axis=-1) * theo.metres_per_unit
+
+
+def angle_covariance(theo: Theodolite, model: ErrorModel, targets: np.ndarray,
+                     theta: np.ndarray | None = None, sens: dict | None = None) -> dict:
+    """First-order covariance of computed angles minus turntable readings, per source.
+
+    ``e = J^+ (M_T (dT_tracker + dT_psd) + M_p dp) - e_turntable`` (module docstring).
+
+    Args:
+        theo: Nominal instrument.
+        model: Error model.
+        targets: ``(N, 3)`` [instrument unit].
+        theta: ``(N, 2)`` solution for the targets (default: ``theo.aim``, face 1).
+        sens: Precomputed :func:`sensitivities` (optional).
+
+    Returns:
+        Dict source -> ``(N, 2, 2)`` covariance [rad^2] for each of :data:`SOURCES`,
+        plus ``"all"`` (their sum; the sources are independent).
+
+    Raises:
+        SolverError: when ``theta`` is not given and some target cannot be aimed at.
+    """
+    T = np.asarray(targets, dtype=float)
+    if theta is None:
+        theta = _aim_ok(theo, T)
+    s = sens if sens is not None else sensitivities(theo, theta, T)
+    N = T.shape[0]
+    G = s["Jpinv"] @ s["M_T"]                     # (N, 2, 3)
+    GGt = G @ np.swapaxes(G, -1, -2)
+    out = {"turntable": np.broadcast_to(np.diag(model.turntable_sigma() ** 2), (N, 2, 2)).copy()}
+    unit = theo.metres_per_unit
+    out["tracker"] = GGt * ((model.point_sigma("tracker", _distance_m(theo, T)) / unit) ** 2)[:, None, None]
+    out["psd"] = GGt * ((model.point_sigma("psd", s["range"] * unit) / unit) ** 2)[:, None, None]
+    H = s["Jpinv"] @ s["M_p"]                     # (N, 2, 12)
+    sig2 = model.axis_sigma(unit) ** 2
+    for i, src in enumerate(AXIS_SOURCES):
+        m = np.zeros(12)
+        m[4 * i:4 * i + 4] = 1.0
+        out[src] = _sandwich(H, sig2 * m)
+    out["all"] = sum(out[k] for k in SOURCES)
+    return out
+
+
+def pointing_covariance(theo: Theodolite, model: ErrorModel, targets: np.ndarray,
+                        theta: np.ndarray | None = None, sens: dict | None = None) -> dict:
+    """First-order covariance of the miss vector at the target when aiming, per source.
+
+    ``m = -J e_turntable - M_p dp - M_T dT_tracker`` (module docstring): the
+    calibrated model aims at the tracker-measured target and the turntable
+    positions with its error.  The PSD term is zero here (no spot is measured).
+
+    Returns:
+        Dict source -> ``(N, 3, 3)`` covariance [instrument unit^2] for each of
+        :data:`SOURCES` and ``"all"``; the RMS miss distance is
+        ``sqrt(trace)``, the RMS angular error ``sqrt(trace) / range``.
+    """
+    T = np.asarray(targets, dtype=float)
+    if theta is None:
+        theta = _aim_ok(theo, T)
+    s = sens if sens is not None else sensitivities(theo, theta, T)
+    N = T.shape[0]
+    unit = theo.metres_per_unit
+    out = {"turntable": _sandwich(s["J"], np.broadcast_to(model.turntable_sigma() ** 2, (N, 2)))}
+    MMt = s["M_T"] @ np.swapaxes(s["M_T"], -1, -2)
+    out["tracker"] = MMt * ((model.point_sigma("tracker", _distance_m(theo, T)) / unit) ** 2)[:, None, None]
+    out["psd"] = np.zeros((N, 3, 3))
+    sig2 = model.axis_sigma(unit) ** 2
+    for i, src in enumerate(AXIS_SOURCES):
+        m = np.zeros(12)
+        m[4 * i:4 * i + 4] = 1.0
+        out[src] = _sandwich(s["M_p"], sig2 * m)
+    out["all"] = sum(out[k] for k in SOURCES)
+    return out
+
+
+def _aim_ok(theo: Theodolite, T: np.ndarray) -> np.ndarray:
+    res = theo.aim(T, face=1)
+    if not np.all(res.ok):
+        bad = int(np.flatnonzero(~res.ok)[0])
+        raise SolverError(f"target {bad} {T[bad].tolist()} cannot be aimed at "
+                          f"(status {res.status[bad]})")
+    return res.theta
+
+
+# =========================================================================== Monte Carlo
+def _progress(total: int, enable: bool | None, desc: str):
+    from tqdm import tqdm
+    disable = (total < 20) if enable is None else not enable
+    return tqdm(total=total, desc=desc, unit="chunk", disable=disable, file=sys.stderr, leave=False)
+
+
+def _chunks(n: int, chunk: int):
+    return [(i, min(n, i + chunk)) for i in range(0, n, chunk)]
+
+
+def monte_carlo_angles(theo: Theodolite, model: ErrorModel, targets: np.ndarray,
+                       n_samples: int, seed: int = 0, *, chunk: int = 5000,
+                       progress: bool | None = None) -> np.ndarray:
+    """Monte Carlo of the experiment's angle error at fixed targets (seeded, vectorised).
+
+    Per sample: a calibrated instrument (axis errors), the spot measured with
+    tracker and PSD errors, the turntable reading with its error; the
+    calibrated model is solved for the measured spot (eq. 24 iterated to
+    convergence) and the reading subtracted.  No linearisation.
+
+    Args:
+        theo: Nominal ('true') instrument.
+        model: Error model.
+        targets: ``(N, 3)`` points on the true beam [instrument unit].
+        n_samples: Number of samples.
+        seed: Seed of all draws.
+        chunk: Samples per vectorised chunk (bounds memory).
+        progress: Show a tqdm bar (None: only for 20 or more chunks).
+
+    Returns:
+        ``(n_samples, N, 2)`` errors computed minus reading [rad].
+    """
+    T = np.asarray(targets, dtype=float)
+    theta = _aim_ok(theo, T)
+    N = T.shape[0]
+    unit = theo.metres_per_unit
+    s = sensitivities(theo, theta, T)
+    sd_tr = model.point_sigma("tracker", _distance_m(theo, T)) / unit \
+        / DISTRIBUTIONS[model.tracker_distribution]
+    sd_psd = model.point_sigma("psd", s["range"] * unit) / unit / DISTRIBUTIONS[model.psd_distribution]
+    sd_tt = model.turntable_sigma() / DISTRIBUTIONS[model.turntable_distribution]
+    out = np.empty((n_samples, N, 2))
+    parts = _chunks(n_samples, chunk)
+    with _progress(len(parts), progress, "Monte Carlo") as bar:
+        for k, (a, b) in enumerate(parts):
+            rng = lambda src: np.random.default_rng([int(seed), _STREAM[src], k])  # noqa: E731
+            n = b - a
+            e_tt = _draw(rng("turntable"), model.turntable_distribution, (n, N, 2)) * sd_tt
+            dT = (_draw(rng("tracker"), model.tracker_distribution, (n, N, 3)) * sd_tr[:, None]
+                  + _draw(rng("psd"), model.psd_distribution, (n, N, 3)) * sd_psd[:, None])
+            params = perturbed_params(theo, model, rng, (n, 1))
+            th = solve_params(params, T + dT, theta)
+            out[a:b] = wrap_angle(th - theta - e_tt)
+            bar.update(1)
+    return out
+
+
+def monte_carlo_pointing(theo: Theodolite, model: ErrorModel, targets: np.ndarray,
+                         n_samples: int, seed: int = 0, *, chunk: int = 5000,
+                         progress: bool | None = None) -> np.ndarray:
+    """Monte Carlo of the miss vector when aiming at fixed targets (seeded, vectorised).
+
+    Per sample: a calibrated instrument aims (eq. 24 iterated) at the
+    tracker-measured target; the true turntable angle adds the turntable error;
+    the miss is ``(T - P) x V`` of the true beam at the true target.
+
+    Returns:
+        ``(n_samples, N, 3)`` miss vectors [instrument unit].
+    """
+    T = np.asarray(targets, dtype=float)
+    theta = _aim_ok(theo, T)
+    N = T.shape[0]
+    unit = theo.metres_per_unit
+    nom = nominal_params(theo)
+    sd_tr = model.point_sigma("tracker", _distance_m(theo, T)) / unit \
+        / DISTRIBUTIONS[model.tracker_distribution]
+    sd_tt = model.turntable_sigma() / DISTRIBUTIONS[model.turntable_distribution]
+    out = np.empty((n_samples, N, 3))
+    parts = _chunks(n_samples, chunk)
+    with _progress(len(parts), progress, "Monte Carlo") as bar:
+        for k, (a, b) in enumerate(parts):
+            rng = lambda src: np.random.default_rng([int(seed), _STREAM[src], k])  # noqa: E731
+            n = b - a
+            e_tt = _draw(rng("turntable"), model.turntable_distribution, (n, N, 2)) * sd_tt
+            dT = _draw(rng("tracker"), model.tracker_distribution, (n, N, 3)) * sd_tr[:, None]
+            params = perturbed_params(theo, model, rng, (n, 1))
+            th_cmd = solve_params(params, T + dT, theta)
+            P, V = forward_params(nom, th_cmd + e_tt)
+            out[a:b] = np.cross(T - P, V)
+            bar.update(1)
+    return out
+
+
+# =========================================================================== the experiment
+@dataclass
+class ExperimentResult:
+    """One simulated run of the paper's experiment (section 5).
+
+    Attributes:
+        targets: ``(N, 3)`` true spot points on the true beam [instrument unit].
+        theta_true: ``(N, 2)`` true turntable angles [rad].
+        readings: ``(N, 2)`` turntable readings = true + reading error [rad].
+        measured: ``(N, 3)`` tracker/PSD-measured spot points [instrument unit].
+        computed: ``(N, 2)`` angles computed by the calibrated model [rad].
+        error_mrad: ``(N, 2)`` computed minus readings [mrad] (theta1 wrapped).
+        status: ``(N,)`` aiming status of the computation.
+        range_m: ``(N,)`` beam range of the true spot [m].
+        predicted_rmse_mrad: ``(2,)`` first-order RMS error over these targets and
+            over calibration draws [mrad].
+        calibrated: the calibrated instrument used.
+    """
+
+    targets: np.ndarray
+    theta_true: np.ndarray
+    readings: np.ndarray
+    measured: np.ndarray
+    computed: np.ndarray
+    error_mrad: np.ndarray
+    status: np.ndarray
+    range_m: np.ndarray
+    predicted_rmse_mrad: np.ndarray
+    calibrated: Theodolite = field(repr=False, default=None)
+
+    def stats(self) -> dict:
+        """Mean, mean |e|, RMSE, max |e| per angle over the ``ok`` rows [mrad]."""
+        ok = self.status == "ok"
+        e = self.error_mrad[ok]
+        out = {"n": int(len(ok)), "ok": int(np.count_nonzero(ok))}
+        for i in (0, 1):
+            x = e[:, i]
+            out[f"theta{i + 1}"] = {
+                "mean_mrad": float(x.mean()) if x.size else None,
+                "mean_abs_mrad": float(np.abs(x).mean()) if x.size else None,
+                "rmse_mrad": float(np.sqrt((x ** 2).mean())) if x.size else None,
+                "max_abs_mrad": float(np.abs(x).max()) if x.size else None,
+                "predicted_rmse_mrad": float(self.predicted_rmse_mrad[i]),
+            }
+        return out
+
+
+def experiment_targets(theo: Theodolite, n_targets: int, seed: int, *,
+                       range_m: tuple[float, float] = (2.0, 10.0),
+                       zenith_deg: tuple[float, float] = (10.0, 170.0)):
+    """Random poses and spots of the experiment: ``(theta_true (N, 2), targets (N, 3), k_m (N,))``.
+
+    theta1 uniform in (-pi, pi]; theta2 with cos(theta2) uniform between the
+    cosines of ``zenith_deg`` (beam directions uniform over that band of the
+    sphere, face 1); the spot at range k uniform in ``range_m`` along the true
+    beam: ``T = P + k V`` (eq. 11).  "Random positions within 10 m" (section 5).
+    """
+    rng = _rng(seed, "targets")
+    t1 = wrap_angle(rng.uniform(-math.pi, math.pi, n_targets))
+    c = rng.uniform(math.cos(math.radians(zenith_deg[1])), math.cos(math.radians(zenith_deg[0])),
+                    n_targets)
+    th = np.stack([t1, np.arccos(c)], axis=1)
+    k_m = rng.uniform(range_m[0], range_m[1], n_targets)
+    P, V = theo.forward(th)
+    return th, P + (k_m / theo.metres_per_unit)[:, None] * V, k_m
+
+
+def simulate_experiment(theo: Theodolite, model: ErrorModel, n_targets: int = 100,
+                        seed: int = 0, *, range_m: tuple[float, float] = (2.0, 10.0),
+                        zenith_deg: tuple[float, float] = (10.0, 170.0)) -> ExperimentResult:
+    """Simulate the paper's experiment (section 5, Table 3) once.
+
+    The nominal ``theo`` is the truth.  One calibrated instrument is drawn from
+    the axis errors (it is used for all targets, as one calibration is in a
+    real run); the turntable goes to random true angles and reads them with its
+    error; the spot on the true beam is measured with tracker and PSD errors;
+    the calibrated model computes the angles from the measured spot
+    (``theo.aim``, face 1, the paper's linear model) and the readings are
+    subtracted.  Each source draws from its own seeded stream, so a run with
+    one source alone uses the same draws as the full run.
+
+    Args:
+        theo: True instrument.
+        model: Error model.
+        n_targets: Number of random targets (>= 1).
+        seed: Seed of every draw.
+        range_m, zenith_deg: Target sampling (:func:`experiment_targets`).
+
+    Returns:
+        :class:`ExperimentResult`.
+
+    Raises:
+        ErrorModelError: ``n_targets < 1`` or bad ranges.
+    """
+    if int(n_targets) < 1:
+        raise ErrorModelError(f"the number of targets must be >= 1, got {n_targets}")
+    if not (0 < range_m[0] <= range_m[1]) or not (0 < zenith_deg[0] <= zenith_deg[1] < 180):
+        raise ErrorModelError(f"bad target ranges {range_m} m / zenith {zenith_deg} deg")
+    n = int(n_targets)
+    unit = theo.metres_per_unit
+    th, T, k_m = experiment_targets(theo, n, seed, range_m=range_m, zenith_deg=zenith_deg)
+    e_tt = _draw(_rng(seed, "turntable"), model.turntable_distribution, (n, 2)) \
+        * (model.turntable_sigma() / DISTRIBUTIONS[model.turntable_distribution])
+    readings = th + e_tt
+    sd_tr = model.point_sigma("tracker", _distance_m(theo, T)) / DISTRIBUTIONS[model.tracker_distribution]
+    sd_psd = model.point_sigma("psd", k_m) / DISTRIBUTIONS[model.psd_distribution]
+    dT = (_draw(_rng(seed, "tracker"), model.tracker_distribution, (n, 3)) * sd_tr[:, None]
+          + _draw(_rng(seed, "psd"), model.psd_distribution, (n, 3)) * sd_psd[:, None]) / unit
+    measured = T + dT
+    cal = perturbed_instrument(theo, model, seed)
+    res = cal.aim(measured, face=1)
+    err = wrap_angle(res.theta - readings) * 1e3
+    cov = angle_covariance(theo, model, T, theta=th)["all"]
+    pred = np.sqrt(np.mean(cov[:, [0, 1], [0, 1]], axis=0)) * 1e3
+    return ExperimentResult(targets=T, theta_true=th, readings=readings, measured=measured,
+                            computed=res.theta, error_mrad=err, status=res.status,
+                            range_m=k_m, predicted_rmse_mrad=pred, calibrated=cal)
+
+
+def experiment_report(theo: Theodolite, model: ErrorModel, n_targets: int = 100,
+                      seed: int = 0) -> dict:
+    """Experiment with all sources, and the budget with each source alone (same seed).
+
+    Returns:
+        ``{"theta1": {...}, "theta2": {...}, "budget": {source: {"theta1_rmse_mrad",
+        "theta2_rmse_mrad", ...}}, "paper_table3": ..., "n", "ok", "seed", "error_model"}``;
+        the per-angle dicts are :meth:`ExperimentResult.stats` entries.
+    """
+    full = simulate_experiment(theo, model, n_targets, seed)
+    out = full.stats()
+    out["seed"] = int(seed)
+    budget = {}
+    for src in SOURCES:
+        st = simulate_experiment(theo, model.only(src), n_targets, seed).stats()
+        budget[src] = {"theta1_rmse_mrad": st["theta1"]["rmse_mrad"],
+                       "theta2_rmse_mrad": st["theta2"]["rmse_mrad"],
+                       "theta1_predicted_rmse_mrad": st["theta1"]["predicted_rmse_mrad"],
+                       "theta2_predicted_rmse_mrad": st["theta2"]["predicted_rmse_mrad"]}
+    out["budget"] = budget
+    out["paper_table3"] = {"theta1": {"mean_mrad": PAPER_TABLE3["theta1_mean"],
+                                      "rmse_mrad": PAPER_TABLE3["theta1_rmse"]},
+                           "theta2": {"mean_mrad": PAPER_TABLE3["theta2_mean"],
+                                      "rmse_mrad": PAPER_TABLE3["theta2_rmse"]}}
+    out["error_model"] = model.to_dict()
+    return out
+
+
+# =========================================================================== error map
+def instrument_centre(theo: Theodolite) -> np.ndarray:
+    """Point of the horizontal axis nearest the vertical axis, (3,) [instrument unit]."""
+    w1, p1 = theo.vertical.direction, theo.vertical.point
+    w2, p2 = theo.horizontal.direction, theo.horizontal.point
+    c = float(w1 @ w2)
+    d = p2 - p1
+    s = (c * float(d @ w1) - float(d @ w2)) / (1.0 - c * c)
+    return p2 + s * w2
+
+
+def plane_grid(axis: str, value: float, extent: Sequence[float],
+               resolution: Sequence[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple]:
+    """Targets on the plane ``axis = value`` (base frame).
+
+    The grid spans the two other coordinates in order (x: y, z; y: x, z; z: x, y).
+
+    Args:
+        axis: ``"x"``, ``"y"`` or ``"z"``.
+        value: Plane offset [instrument unit].
+        extent: ``(u_min, u_max, v_min, v_max)`` [instrument unit].
+        resolution: ``(n_u, n_v)`` points, each >= 2.
+
+    Returns:
+        ``(targets (n_v, n_u, 3), u (n_u,), v (n_v,), (u_name, v_name))``.
+    """
+    idx = "xyz".index(axis)
+    ui, vi = [i for i in range(3) if i != idx]
+    u = np.linspace(extent[0], extent[1], int(resolution[0]))
+    v = np.linspace(extent[2], extent[3], int(resolution[1]))
+    U, Vg = np.meshgrid(u, v)
+    T = np.empty(U.shape + (3,))
+    T[..., idx] = value
+    T[..., ui] = U
+    T[..., vi] = Vg
+    return T, u, v, ("xyz"[ui], "xyz"[vi])
+
+
+def sphere_frame(theo: Theodolite) -> np.ndarray:
+    """Rows ``(e1, e2, up)``: up = vertical axis, e1 = base x (or z) made perpendicular to it."""
+    up = theo.vertical.direction
+    e = np.array([1.0, 0.0, 0.0]) if abs(up[0]) < 0.9 else np.array([0.0, 0.0, 1.0])
+    e1 = e - up * float(e @ up)
+    e1 /= np.linalg.norm(e1)
+    return np.stack([e1, np.cross(up, e1), up])
+
+
+def sphere_grid(theo: Theodolite, radius: float, extent_deg: Sequence[float],
+                resolution: Sequence[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Targets on a sphere about :func:`instrument_centre`, by azimuth and elevation.
+
+    Elevation is measured from the plane normal to the vertical axis, azimuth
+    about it from the frame of :func:`sphere_frame`.
+
+    Args:
+        radius: [instrument unit].
+        extent_deg: ``(az_min, az_max, el_min, el_max)`` [deg].
+        resolution: ``(n_az, n_el)``.
+
+    Returns:
+        ``(targets (n_el, n_az, 3), az_deg (n_az,), el_deg (n_el,))``.
+    """
+    az = np.linspace(extent_deg[0], extent_deg[1], int(resolution[0]))
+    el = np.linspace(extent_deg[2], extent_deg[3], int(resolution[1]))
+    A, E = np.meshgrid(np.radians(az), np.radians(el))
+    d = np.stack([np.cos(E) * np.cos(A), np.cos(E) * np.sin(A), np.sin(E)], axis=-1)
+    return instrument_centre(theo) + radius * (d @ sphere_frame(theo)), az, el
+
+
+def error_map(theo: Theodolite, model: ErrorModel, targets: np.ndarray) -> dict:
+    """First-order pointing and measurement errors at many targets (fast, vectorised).
+
+    Targets that cannot be aimed at (status not ``ok``) get NaN values and their
+    status; the caller must report them.
+
+    Args:
+        theo: Nominal instrument.
+        model: Error model.
+        targets: ``(M, 3)`` [instrument unit].
+
+    Returns:
+        Dict of ``(M,)`` arrays: ``status``, ``range_m``, ``miss_um`` (RMS miss
+        distance at the target when aiming), ``angle_urad`` (miss / range),
+        ``theta1_urad``, ``theta2_urad`` (standard deviation of the computed
+        angles minus readings, the experiment's error), and ``miss_um_<source>``
+        per source.
+    """
+    T = np.asarray(targets, dtype=float).reshape(-1, 3)
+    M = T.shape[0]
+    res = theo.aim(T, face=1)
+    ok = res.ok
+    unit = theo.metres_per_unit
+    out: dict[str, np.ndarray] = {"status": res.status.copy()}
+    nan = np.full(M, np.nan)
+    names = ["range_m", "miss_um", "angle_urad", "theta1_urad", "theta2_urad"] + \
+        [f"miss_um_{s}" for s in SOURCES]
+    for k in names:
+        out[k] = nan.copy()
+    if np.any(ok):
+        Tk, th = T[ok], res.theta[ok]
+        s = sensitivities(theo, th, Tk)
+        pc = pointing_covariance(theo, model, Tk, theta=th, sens=s)
+        ac = angle_covariance(theo, model, Tk, theta=th, sens=s)["all"]
+        rng_m = s["range"] * unit
+        miss = np.sqrt(np.trace(pc["all"], axis1=-2, axis2=-1)) * unit * 1e6
+        out["range_m"][ok] = rng_m
+        out["miss_um"][ok] = miss
+        out["angle_urad"][ok] = miss / rng_m
+        out["theta1_urad"][ok] = np.sqrt(ac[:, 0, 0]) * 1e6
+        out["theta2_urad"][ok] = np.sqrt(ac[:, 1, 1]) * 1e6
+        for src in SOURCES:
+            out[f"miss_um_{src}"][ok] = np.sqrt(np.trace(pc[src], axis1=-2, axis2=-1)) * unit * 1e6
+    return out

@@ -1,0 +1,369 @@
+"""Accuracy simulation: error model, analytic derivatives, first order vs Monte Carlo, experiment, map."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+
+import numpy as np
+import pytest
+
+from ntheo_pin import Theodolite
+from ntheo_pin import accuracy as A
+from ntheo_pin.accuracy import ErrorModel, ErrorModelError
+from ntheo_pin.cli import main
+from ntheo_pin.errormap import plot_error_map
+from ntheo_pin.kinematics import aim_residual, wrap_angle
+
+from conftest import random_instrument
+
+# Targets at 2..9 m in different directions, away from the zenith singularity [mm].
+TARGETS_MM = np.array([
+    [2000.0, 1500.0, 3000.0],
+    [-4000.0, 2500.0, 1000.0],
+    [500.0, 8000.0, -2500.0],
+    [-1500.0, -1000.0, -6000.0],
+    [7000.0, 300.0, 0.0],
+])
+
+
+def run(argv, capsys):
+    rc = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def write(tmp_path, name, text):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+# ----------------------------------------------------------------------------- error model
+def test_paper_model_holds_the_papers_figures_and_converts_units():
+    m = ErrorModel.paper()
+    assert m.turntable_arcsec == (3.0, 3.0) and m.turntable_distribution == "uniform"
+    assert (m.tracker_a_um, m.tracker_b_um_per_m) == (7.5, 3.0)
+    # uniform +-a -> sigma a / sqrt(3); exact arithmetic up to rounding (1e-15 relative)
+    assert np.allclose(m.turntable_sigma(), 3.0 * math.pi / 648000 / math.sqrt(3), rtol=1e-15)
+    assert np.isclose(m.point_sigma("tracker", 2.0), (7.5 + 6.0) * 1e-6 / math.sqrt(3), rtol=1e-15)
+    s = m.axis_sigma(1e-3)   # mm instrument: 15 um -> 0.015 mm; gaussian: sigma = value
+    assert np.isclose(s[10], 0.015, rtol=1e-15) and np.isclose(s[8], 2.5e-6, rtol=1e-15)
+
+
+def test_error_model_round_trips_through_its_dict():
+    m = ErrorModel.paper()
+    assert ErrorModel.from_dict(json.loads(json.dumps(m.to_dict()))) == m
+
+
+def test_only_keeps_one_source():
+    m = ErrorModel.paper()
+    t = m.only("laser_axis")
+    assert t.turntable_arcsec == (0.0, 0.0) and t.tracker_a_um == 0.0 and t.psd_a_um == 0.0
+    assert t.axis_direction_urad == (0.0, 0.0, 2.5) and t.axis_point_um == (0.0, 0.0, 15.0)
+    with pytest.raises(ErrorModelError, match="unknown error source"):
+        m.only("wind")
+
+
+@pytest.mark.parametrize("text, field, words", [
+    ('{"turntable": {"theta1_arcsec": 3}, "wind": 1}', "wind", "unknown key"),
+    ('{"tracker": {"a_um": 7.5, "c_um": 1}}', "tracker.c_um", "unknown key"),
+    ('{"axes": {"laser_axis": {"direction_urad": 1, "pointum": 2}}}', "axes.laser_axis.pointum",
+     "unknown key"),
+    ('{"tracker": {"a_um": -7.5}}', "tracker.a_um", ">= 0"),
+    ('{"axes": {"vertical_axis": {"point_um": -1e-9}}}', "axes.vertical_axis.point_um", ">= 0"),
+    ('{"turntable": {"theta2_arcsec": "3"}}', "turntable.theta2_arcsec", "must be a number"),
+    ('{"turntable": {"theta2_arcsec": true}}', "turntable.theta2_arcsec", "must be a number"),
+    ('{"psd": {"a_um": [1]}}', "psd.a_um", "must be a number"),
+    ('{"psd": {"a_um": NaN}}', "psd.a_um", "NaN"),
+    ('{"psd": {"distribution": "triangular"}}', "psd.distribution", "unknown distribution"),
+    ('{"tracker": 7.5}', "tracker", "JSON object"),
+    ('{"comment": 3}', "comment", "string"),
+])
+def test_bad_error_model_is_rejected_naming_field_and_file(tmp_path, text, field, words):
+    p = write(tmp_path, "model.json", "\n" + text + "\n")
+    with pytest.raises(ErrorModelError) as ei:
+        ErrorModel.from_json(p)
+    msg = str(ei.value)
+    assert ei.value.field == field and f"'{field}'" in msg
+    assert str(p) in msg and words in msg
+    assert ei.value.line == 2           # the text starts on line 2 of the file
+
+
+def test_invalid_json_and_top_level_type_are_rejected(tmp_path):
+    with pytest.raises(ErrorModelError, match=r"model.json:2: invalid JSON"):
+        ErrorModel.from_json(write(tmp_path, "model.json", '{\n "tracker": }'))
+    with pytest.raises(ErrorModelError, match="must be a JSON object"):
+        ErrorModel.from_json(write(tmp_path, "list.json", "[1, 2]"))
+    with pytest.raises(ErrorModelError, match="cannot read"):
+        ErrorModel.from_json(tmp_path / "missing.json")
+
+
+# ----------------------------------------------------------------------------- derivatives
+def _instruments():
+    return [Theodolite.paper(), random_instrument(np.random.default_rng(7), 10.0, 80.0)]
+
+
+def _shift_axis(theo, i, kind, n, h):
+    """theo with axis i turned about its point (direction + h n) or moved by h n."""
+    axes = [theo.vertical, theo.horizontal, theo.laser]
+    args = []
+    for j, ax in enumerate(axes):
+        d, p = ax.direction.copy(), ax.point.copy()
+        if j == i:
+            if kind == "dir":
+                d = d + h * n
+            else:
+                p = p + h * n
+        args += [d, p]
+    return Theodolite.from_axes(*args, unit=theo.unit)
+
+
+@pytest.mark.parametrize("theo", _instruments(), ids=["paper", "random"])
+def test_residual_derivatives_match_central_differences(theo):
+    T = TARGETS_MM
+    th = theo.aim(T).theta
+    s = A.sensitivities(theo, th, T)
+    # dr/dT: step 1e-3 mm; r is linear in T so the difference is exact up to rounding
+    for k in range(3):
+        e = np.zeros(3)
+        e[k] = 1e-3
+        fd = (aim_residual(theo, th, T + e) - aim_residual(theo, th, T - e)) / 2e-3
+        np.testing.assert_allclose(s["M_T"][:, :, k], fd, atol=1e-9)
+    # dr/dp: directions stepped 1e-6 rad, points 1e-4 mm.  Truncation error of the
+    # central difference ~ h^2 |r'''| with |r'''| ~ range: 1e-12 * 1e4 = 1e-8 (direction);
+    # rounding ~ 1e-16 * 1e4 / 1e-6 = 1e-6 mm/rad against columns of size ~1e4.
+    for i, ax in enumerate([theo.vertical, theo.horizontal, theo.laser]):
+        n1, n2 = A.perpendicular_basis(ax.direction)
+        for j, n in enumerate((n1, n2)):
+            for kind, h, col in (("dir", 1e-6, 4 * i + j), ("pt", 1e-4, 4 * i + 2 + j)):
+                rp = aim_residual(_shift_axis(theo, i, kind, n, h), th, T)
+                rm = aim_residual(_shift_axis(theo, i, kind, n, -h), th, T)
+                fd = (rp - rm) / (2 * h)
+                scale = max(1.0, float(np.abs(fd).max()))
+                np.testing.assert_allclose(s["M_p"][:, :, col], fd, atol=1e-8 * scale,
+                                           err_msg=f"axis {i} {kind} {j}")
+
+
+@pytest.mark.parametrize("theo", _instruments(), ids=["paper", "random"])
+def test_implicit_function_theorem_matches_re_aiming(theo):
+    """J^+ dr/dp and J^+ dr/dT against central differences of the solved angles (theo.aim)."""
+    T = TARGETS_MM
+    th = theo.aim(T).theta
+    s = A.sensitivities(theo, th, T)
+    H = s["Jpinv"] @ s["M_p"]
+    G = s["Jpinv"] @ s["M_T"]
+    # aim converges to ~1e-15 rad; with h = 1e-6 the difference quotient carries ~1e-9
+    # rounding, truncation h^2 ~ 1e-12: compare at 1e-7 of the largest entry.
+    for i, ax in enumerate([theo.vertical, theo.horizontal, theo.laser]):
+        n1, _ = A.perpendicular_basis(ax.direction)
+        for kind, h, col in (("dir", 1e-6, 4 * i), ("pt", 1e-3, 4 * i + 2)):
+            tp = _shift_axis(theo, i, kind, n1, h).aim(T).theta
+            tm = _shift_axis(theo, i, kind, n1, -h).aim(T).theta
+            fd = (tp - tm) / (2 * h)
+            np.testing.assert_allclose(H[:, :, col], fd, atol=1e-6 * max(1e-3, np.abs(fd).max()))
+    for k in range(3):
+        e = np.zeros(3)
+        e[k] = 1e-2
+        fd = (theo.aim(T + e).theta - theo.aim(T - e).theta) / 2e-2
+        np.testing.assert_allclose(G[:, :, k], fd, atol=1e-6 * np.abs(fd).max())
+
+
+def test_batched_solver_matches_aim_on_a_perturbed_instrument():
+    theo = Theodolite.paper()
+    cal = A.perturbed_instrument(theo, ErrorModel.paper(), seed=5)
+    T = TARGETS_MM
+    th = A.solve_params(A.nominal_params(cal), T, theo.aim(T).theta)
+    np.testing.assert_allclose(wrap_angle(th), cal.aim(T).theta, atol=1e-13)  # both converged
+
+
+# ----------------------------------------------------------------------------- first order vs MC
+SAMPLES = 10_000
+# Sampling error of a standard deviation from n = 1e4 samples is ~1/sqrt(2n) = 0.7 %
+# (less for uniform draws); the 5 % band of the issue is > 6 of those.
+TOL = 0.05
+
+
+@pytest.mark.parametrize("source", A.SOURCES + ("all",))
+def test_first_order_angle_std_matches_monte_carlo(source):
+    theo = Theodolite.paper()
+    m = ErrorModel.paper() if source == "all" else ErrorModel.paper().only(source)
+    cov = A.angle_covariance(theo, m, TARGETS_MM)["all"]
+    fo = np.sqrt(cov[:, [0, 1], [0, 1]])
+    mc = A.monte_carlo_angles(theo, m, TARGETS_MM, SAMPLES, seed=12345).std(axis=0)
+    assert np.all(fo > 0)
+    np.testing.assert_allclose(mc / fo, 1.0, atol=TOL)
+
+
+@pytest.mark.parametrize("source", [s for s in A.SOURCES if s != "psd"] + ["all"])
+def test_first_order_miss_distance_matches_monte_carlo(source):
+    theo = Theodolite.paper()
+    m = ErrorModel.paper() if source == "all" else ErrorModel.paper().only(source)
+    cov = A.pointing_covariance(theo, m, TARGETS_MM)["all"]
+    fo = np.sqrt(np.trace(cov, axis1=1, axis2=2))
+    miss = A.monte_carlo_pointing(theo, m, TARGETS_MM, SAMPLES, seed=777)
+    mc = np.sqrt(((miss - miss.mean(axis=0)) ** 2).sum(-1).mean(axis=0))
+    np.testing.assert_allclose(mc / fo, 1.0, atol=TOL)
+
+
+def test_psd_does_not_enter_pointing_and_sources_add_up():
+    theo = Theodolite.paper()
+    pc = A.pointing_covariance(theo, ErrorModel.paper(), TARGETS_MM)
+    assert np.all(pc["psd"] == 0.0)
+    np.testing.assert_allclose(pc["all"], sum(pc[s] for s in A.SOURCES), rtol=1e-14)
+
+
+def test_vertical_axis_error_vanishes_at_theta1_zero():
+    """Rotation by theta1 = 0 about any axis is the identity: its calibration cannot matter."""
+    theo = Theodolite.paper()
+    P, V = theo.forward(np.array([[0.0, 1.2]]))
+    T = P + 5000.0 * V
+    out = A.error_map(theo, ErrorModel.paper(), T)
+    assert out["status"][0] == "ok"
+    assert out["miss_um_vertical_axis"][0] < 1e-6        # 1e-6 um: rounding only
+    assert out["miss_um_horizontal_axis"][0] > 10.0      # the other axis still matters
+
+
+# ----------------------------------------------------------------------------- experiment
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_experiment_with_zero_errors_reproduces_the_readings(seed):
+    r = A.simulate_experiment(Theodolite.paper(), ErrorModel.zero(), 300, seed)
+    assert np.all(r.status == "ok")
+    # 1e-12 mrad = 1e-15 rad: a few ulp of pi (4.4e-16 rad); the solver converges quadratically
+    assert np.abs(r.error_mrad).max() <= 1e-12
+
+
+def test_experiment_with_the_papers_figures_is_of_the_order_of_table_3():
+    theo = Theodolite.paper()
+    rep = A.experiment_report(theo, ErrorModel.paper(), n_targets=100, seed=0)
+    assert rep["ok"] == rep["n"] == 100
+    for i, paper_rmse in ((1, 0.021), (2, 0.016)):
+        rmse = rep[f"theta{i}"]["rmse_mrad"]
+        # honest broad band: a factor 10 either way of Table 3
+        assert paper_rmse / 10 < rmse < paper_rmse * 10, rmse
+        assert paper_rmse / 10 < rep[f"theta{i}"]["predicted_rmse_mrad"] < paper_rmse * 10
+    # turntable alone: computed minus reading is minus the reading error, uniform +-3"
+    # -> RMSE 3"/sqrt(3) = 0.0084 mrad; 100 samples give ~5 % scatter, 20 % band
+    for i in (1, 2):
+        assert rep["budget"]["turntable"][f"theta{i}_rmse_mrad"] == pytest.approx(
+            3 * math.pi / 648000 / math.sqrt(3) * 1e3, rel=0.2)
+    assert set(rep["budget"]) == set(A.SOURCES)
+
+
+def test_experiment_errors_are_the_sum_of_the_single_source_errors():
+    """Same seeded streams per source and a linear model: e_all = sum of e_source to 2nd order."""
+    theo = Theodolite.paper()
+    m = ErrorModel.paper()
+    full = A.simulate_experiment(theo, m, 50, seed=9).error_mrad
+    parts = sum(A.simulate_experiment(theo, m.only(s), 50, seed=9).error_mrad for s in A.SOURCES)
+    # second-order terms ~ (1e-5 rad)^2 relative: 1e-3 of the largest error is generous
+    np.testing.assert_allclose(full, parts, atol=1e-3 * np.abs(full).max())
+
+
+def test_experiment_rejects_bad_arguments():
+    with pytest.raises(ErrorModelError, match=">= 1"):
+        A.simulate_experiment(Theodolite.paper(), ErrorModel.zero(), 0)
+
+
+# ----------------------------------------------------------------------------- grids and plot
+def test_sphere_grid_geometry():
+    theo = Theodolite.paper()
+    T, az, el = A.sphere_grid(theo, 5000.0, (-180, 180, -60, 60), (13, 7))
+    d = T - A.instrument_centre(theo)
+    np.testing.assert_allclose(np.linalg.norm(d, axis=-1), 5000.0, rtol=1e-14)
+    elev = np.degrees(np.arcsin(d @ theo.vertical.direction / 5000.0))
+    np.testing.assert_allclose(elev, np.broadcast_to(el[:, None], elev.shape), atol=1e-9)
+
+
+def test_plot_returns_png_with_masked_cells():
+    u = np.linspace(0, 1, 5)
+    v = np.linspace(0, 2, 4)
+    vals = np.outer(v, u)
+    vals[0, 0] = np.nan
+    png = plot_error_map(u, v, vals, quantity="miss_um", xlabel="x [mm]", ylabel="z [mm]",
+                         title="t", instrument_uv=(0.5, 1.0))
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+# ----------------------------------------------------------------------------- CLI
+def test_cli_experiment_json_shape(capsys):
+    rc, out, err = run(["experiment", "--targets", "20", "--seed", "3", "--json"], capsys)
+    assert rc == 0, err
+    d = json.loads(out)
+    for k in ("theta1", "theta2"):
+        assert set(d[k]) >= {"mean_mrad", "rmse_mrad"}
+        assert all(isinstance(d[k][x], float) for x in ("mean_mrad", "rmse_mrad"))
+    assert set(d["budget"]) == set(A.SOURCES)
+    for b in d["budget"].values():
+        assert set(b) >= {"theta1_rmse_mrad", "theta2_rmse_mrad"}
+    # same seed -> same numbers
+    rc2, out2, _ = run(["experiment", "--targets", "20", "--seed", "3", "--json"], capsys)
+    assert json.loads(out2)["theta1"] == d["theta1"]
+
+
+def test_cli_experiment_text_table(capsys):
+    rc, out, err = run(["experiment", "--targets", "10"], capsys)
+    assert rc == 0, err
+    assert "paper Table 3, RMSE" in out and "turntable" in out and "laser_axis" in out
+
+
+@pytest.mark.parametrize("text", ['{"tracker": {"a_um": -1}}', '{"foo": 1}', "{"])
+def test_cli_experiment_bad_model_exits_2(tmp_path, capsys, text):
+    p = write(tmp_path, "m.json", text)
+    rc, out, err = run(["experiment", "--error-model", p], capsys)
+    assert rc == 2 and out == "" and "ntheo: error:" in err and "m.json" in err
+
+
+def test_cli_experiment_bad_targets_exit_2(capsys):
+    with pytest.raises(SystemExit) as ei:
+        main(["experiment", "--targets", "0"])
+    assert ei.value.code == 2
+
+
+def test_cli_error_map_writes_png_and_csv(tmp_path, capsys):
+    png, out_csv = tmp_path / "map.png", tmp_path / "map.csv"
+    rc, out, err = run(["error-map", "--plane", "z=5000", "--resolution", "9", "7",
+                        "--mc-check", "2", "--mc-samples", "400", "-o", png, "--csv", out_csv],
+                       capsys)
+    assert rc == 0, err
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    rows = list(csv.DictReader(io.StringIO(out_csv.read_text())))
+    assert len(rows) == 63 and {r["status"] for r in rows} == {"ok"}
+    assert all(float(r["z"]) == 5000.0 and float(r["miss_um"]) > 0 for r in rows)
+    assert out.count("MC check") == 2
+    # 400 samples: ~4 % scatter of an RMS; the spot checks must agree within 20 %
+    ratios = [float(line.rsplit("ratio", 1)[1]) for line in out.splitlines() if "ratio" in line]
+    assert all(abs(r - 1) < 0.2 for r in ratios)
+
+
+def test_cli_error_map_sphere_default(tmp_path, capsys):
+    png = tmp_path / "s.png"
+    rc, out, err = run(["error-map", "--resolution", "12", "6", "--mc-check", "0", "-o", png],
+                       capsys)
+    assert rc == 0, err
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "sphere of radius 5000 mm" in out
+
+
+@pytest.mark.parametrize("extra", [
+    ["--plane", "w=3"],
+    ["--plane", "z=abc"],
+    ["--plane", "z=5000", "--extent", "1", "0", "0", "1"],
+    ["--plane", "z=5000", "--resolution", "1"],
+    ["--sphere", "-5"],
+    ["--error-model", "BAD"],
+])
+def test_cli_error_map_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, extra):
+    bad = write(tmp_path, "bad.json", '{"axes": {"vertical_axis": {"direction_urad": -3}}}')
+    extra = [str(bad) if x == "BAD" else x for x in extra]
+    png, out_csv = tmp_path / "map.png", tmp_path / "map.csv"
+    rc, out, err = run(["error-map", *extra, "-o", png, "--csv", out_csv], capsys)
+    assert rc == 2 and "ntheo: error:" in err
+    assert not png.exists() and not out_csv.exists()
+
+
+def test_cli_error_map_missing_output_directory_exits_2(tmp_path, capsys):
+    rc, out, err = run(["error-map", "-o", tmp_path / "nope" / "map.png"], capsys)
+    assert rc == 2 and "does not exist" in err
