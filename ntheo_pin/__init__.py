@@ -13,12 +13,26 @@ from .instrument import Axis, Theodolite
 from .aiming import AimResult, aim, aim_linear, orthogonal_estimate
 from .kinematics import aim_jacobian, aim_residual, forward, spatial_jacobian
 from .chain import ChainAimer
+from .accuracy import ErrorModel, ErrorModelError, angle_covariance, pointing_covariance, simulate_experiment
+from .calibration import CalibrationResult, calibrate
+from .intersection import GuideResult, IntersectionResult, guide, intersect
 
 __all__ = [
     "Axis",
     "Theodolite",
     "AimResult",
     "ChainAimer",
+    "ErrorModel",
+    "ErrorModelError",
+    "angle_covariance",
+    "pointing_covariance",
+    "simulate_experiment",
+    "CalibrationResult",
+    "calibrate",
+    "GuideResult",
+    "IntersectionResult",
+    "guide",
+    "intersect",
     "aim",
     "aim_linear",
     "orthogonal_estimate",
