@@ -13,7 +13,7 @@ if [ "$(id -u)" != "0" ]; then
 fi
 echo "install_sysdeps: installing ${need[*]}" >&2
 export DEBIAN_FRONTEND=noninteractive
-if ! { apt-get update -qq && apt-get install -y -qq --no-install-recommends "${need[@]}" >/dev/null; }; then
+if ! { apt-get update -qq && apt-get install -y -qq "${need[@]}" >/dev/null; }; then
   echo "install_sysdeps: apt-get failed" >&2
   [ "${CI:-}" = "true" ] && exit 1
 fi

@@ -1,0 +1,508 @@
+"""meshcat viewer: display instrument, drawn scene, static page in Chromium, live server on 127.0.0.1.
+
+Independent checks used here:
+
+* exaggeration: angles and line distances recomputed with plain vector formulas;
+* drawn poses: the animation keyframes (meshcat's position + quaternion, composed
+  here with our own quaternion-to-matrix code) must put the home laser point on
+  the beam start computed by :func:`ntheo_pin.kinematics.forward` and the laser
+  direction through the target;
+* browser: the page is rendered by headless Chromium with networking disabled,
+  and the colours are looked for where this file's own pinhole projection
+  (three.js ``PerspectiveCamera`` conventions) puts the targets and beams;
+* live server: the listening sockets of a real ``ntheo view`` process, from psutil.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+import urllib.request
+from html.parser import HTMLParser
+
+import numpy as np
+import pytest
+
+from ntheo_pin import Theodolite
+from ntheo_pin import viewer
+from ntheo_pin.cli import DEMO_TARGETS_MM, main
+from ntheo_pin.errors import NTheoError
+
+from conftest import random_instrument
+
+#: Demo targets plus one on the vertical axis (status "singular": not reached) [mm].
+SINGULAR_TARGET_MM = np.array([[0.0, 5000.0, 0.0]])
+
+
+# ----------------------------------------------------------------------------- helpers
+def _line_distance(d1, p1, d2, p2) -> float:
+    """Distance between two lines (unit directions), by the common perpendicular."""
+    n = np.cross(d1, d2)
+    return abs(float((p2 - p1) @ n)) / float(np.linalg.norm(n))
+
+
+def _point_line_distance(x, d, p) -> float:
+    return float(np.linalg.norm(np.cross(x - p, d)))
+
+
+def _deviation_from_perpendicular(a, b) -> float:
+    """|90 deg - angle(a, b)| [rad] for unit a, b."""
+    return abs(math.asin(max(-1.0, min(1.0, float(a @ b)))))
+
+
+class _RecordingWindow:
+    """Stand-in for meshcat's ViewerWindow that keeps every command (lowered)."""
+
+    def __init__(self) -> None:
+        self.commands: list[dict] = []
+
+    def send(self, command) -> None:
+        self.commands.append(command.lower())
+
+
+def _recording_visualizer():
+    import meshcat
+    window = _RecordingWindow()
+    return meshcat.Visualizer(window=window), window
+
+
+def _quat_xyzw_to_matrix(q) -> np.ndarray:
+    x, y, z, w = q
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def _track_pose(clip: dict, frame: int) -> np.ndarray:
+    """4x4 pose at an exact keyframe of a lowered meshcat clip."""
+    tracks = {t["name"]: t for t in clip["tracks"]}
+    pos = next(k["value"] for k in tracks[".position"]["keys"] if k["time"] == frame)
+    quat = next(k["value"] for k in tracks[".quaternion"]["keys"] if k["time"] == frame)
+    T = np.eye(4)
+    T[:3, :3] = _quat_xyzw_to_matrix(quat)
+    T[:3, 3] = pos
+    return T
+
+
+def _project(X: np.ndarray, cam: np.ndarray, width: int, height: int,
+             fov_deg: float = 75.0) -> tuple[np.ndarray, np.ndarray]:
+    """Pixel coordinates (N, 2) and depth (N,) of world points seen by a three.js
+    PerspectiveCamera (vertical fov) at ``cam`` looking at the origin, +z up."""
+    f = -cam / np.linalg.norm(cam)
+    r = np.cross(f, [0.0, 0.0, 1.0])
+    r /= np.linalg.norm(r)
+    u = np.cross(r, f)
+    d = np.atleast_2d(X) - cam
+    x, y, z = d @ r, d @ u, d @ f
+    t = math.tan(math.radians(fov_deg) / 2)
+    px = width / 2 + (x / z) / (t * width / height) * width / 2
+    py = height / 2 - (y / z) / t * height / 2
+    return np.stack([px, py], axis=1), z
+
+
+def _demo_result_with_miss(theo: Theodolite, face: int = 1):
+    T = np.concatenate([DEMO_TARGETS_MM, SINGULAR_TARGET_MM])
+    return theo.aim(T, face=face, method="linear")
+
+
+# ----------------------------------------------------------------------------- exaggeration
+def test_exaggerate_one_keeps_the_true_lines() -> None:
+    rng = np.random.default_rng(4)
+    theo = random_instrument(rng)
+    disp = viewer.exaggerated_instrument(theo, 1.0)
+    t = theo.in_unit("m")
+    for a, b in ((t.vertical, disp.vertical), (t.horizontal, disp.horizontal),
+                 (t.laser, disp.laser)):
+        # same direction and the new point on the old line (exact algebra, 1e-12)
+        np.testing.assert_allclose(b.direction, a.direction, atol=1e-12)
+        assert _point_line_distance(b.point, a.direction, a.point) < 1e-12
+
+
+def test_exaggerate_zero_gives_orthogonal_intersecting_axes() -> None:
+    rng = np.random.default_rng(5)
+    theo = random_instrument(rng)
+    d = viewer.exaggerated_instrument(theo, 0.0)
+    w1, w2, vl = d.vertical.direction, d.horizontal.direction, d.laser.direction
+    assert abs(w1 @ w2) < 1e-12 and abs(vl @ w2) < 1e-12
+    # all three lines pass through one point: pairwise line distances vanish
+    assert _line_distance(w1, d.vertical.point, w2, d.horizontal.point) < 1e-12
+    assert _line_distance(vl, d.laser.point, w2, d.horizontal.point) < 1e-12
+    assert _line_distance(vl, d.laser.point, w1, d.vertical.point) < 1e-12
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_exaggerate_scales_deviations_and_offsets(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    theo = random_instrument(rng, max_tilt_deg=1.0, max_offset_mm=30.0).in_unit("m")
+    F = 7.0
+    d = viewer.exaggerated_instrument(theo, F)
+    w1, w2 = theo.vertical.direction, theo.horizontal.direction
+    # horizontal vs vertical non-perpendicularity scales by F (rotation in their plane)
+    dev = _deviation_from_perpendicular(w1, w2)
+    dev_f = _deviation_from_perpendicular(d.vertical.direction, d.horizontal.direction)
+    assert dev_f == pytest.approx(F * dev, rel=1e-9)
+    # laser vs the ideal (orthogonalised) horizontal direction
+    w2o = (w2 - w1 * (w2 @ w1)) / np.linalg.norm(w2 - w1 * (w2 @ w1))
+    assert _deviation_from_perpendicular(d.laser.direction, w2o) == pytest.approx(
+        F * _deviation_from_perpendicular(theo.laser.direction, w2o), rel=1e-9)
+    # vertical-horizontal common-perpendicular length scales by F
+    dist = _line_distance(w1, theo.vertical.point, w2, theo.horizontal.point)
+    dist_f = _line_distance(d.vertical.direction, d.vertical.point,
+                            d.horizontal.direction, d.horizontal.point)
+    assert dist_f == pytest.approx(F * dist, rel=1e-9)
+
+
+def test_exaggerate_paper_is_visible_and_bounded() -> None:
+    paper = Theodolite.paper()
+    d = viewer.exaggerated_instrument(paper, viewer.DEMO_EXAGGERATE)
+    C = np.zeros(3)   # paper: horizontal axis through the origin, vertical axis meets it there
+    off = _point_line_distance(C, d.laser.direction, d.laser.point)
+    true_off = _point_line_distance(C, paper.laser.direction, paper.laser.point * 1e-3)
+    # laser offset ~19.5 mm -> about 25 x; a few tens of cm on screen
+    assert true_off == pytest.approx(0.01948, abs=1e-4)
+    assert 0.3 < off < 0.7
+    dev = math.degrees(_deviation_from_perpendicular(d.laser.direction, d.horizontal.direction))
+    assert 4.0 < dev < 8.0          # 25 x 0.2347 deg, minus the horizontal's own tilt (none here)
+
+
+@pytest.mark.parametrize("factor", [-1.0, float("nan"), float("inf"), 1000.0])
+def test_exaggerate_rejects_bad_factors(factor: float) -> None:
+    with pytest.raises(NTheoError, match="exaggerate"):
+        viewer.exaggerated_instrument(Theodolite.paper(), factor)
+
+
+# ----------------------------------------------------------------------------- drawn scene
+@pytest.mark.parametrize("exaggerate,face", [(1.0, 1), (25.0, 1), (25.0, 2)])
+def test_drawn_animation_turns_onto_each_target(exaggerate: float, face: int) -> None:
+    theo = Theodolite.paper()
+    res = _demo_result_with_miss(theo, face)
+    vis, window = _recording_visualizer()
+    info = viewer.draw_aimed(vis, theo, res, face=face, exaggerate=exaggerate)
+    anim = [c for c in window.commands if c["type"] == "set_animation"]
+    assert len(anim) == 1
+    clips = {a["path"]: a["clip"] for a in anim[0]["animations"]}
+    ali = clips["/meshcat/ntheo/instrument/alidade"]
+    tel = clips["/meshcat/ntheo/instrument/alidade/telescope"]
+    disp = info.display
+    T_m = res.targets * theo.metres_per_unit
+    hold, move = viewer.HOLD_FRAMES, viewer.MOVE_FRAMES
+    for i in range(len(res)):
+        frame = hold + (i + 1) * move + i * hold       # last frame of the turn onto target i
+        g = _track_pose(ali, frame) @ _track_pose(tel, frame)
+        P = g[:3, :3] @ disp.laser.point + g[:3, 3]
+        V = g[:3, :3] @ disp.laser.direction
+        P_ref, V_ref = disp.forward(info.display_theta[i])
+        # keyframes are float64 positions/quaternions: 1e-9 m / 1e-9 rad
+        np.testing.assert_allclose(P, P_ref, atol=1e-9)
+        np.testing.assert_allclose(V, V_ref, atol=1e-9)
+        D = T_m[i] - P
+        miss = np.linalg.norm(np.cross(D, V))
+        if res.status[i] == "ok":
+            # the displayed beam passes through the target (aim tolerance, 1e-7 m at 10 m)
+            assert miss < 1e-7 and D @ V > 0
+            assert (info.display_theta[i, 1] > 0) == (face == 1)
+    assert info.reached.tolist() == [True] * len(DEMO_TARGETS_MM) + [False]
+
+
+def test_drawn_beams_and_targets_are_where_computed() -> None:
+    theo = Theodolite.paper()
+    res = _demo_result_with_miss(theo)
+    vis, window = _recording_visualizer()
+    info = viewer.draw_aimed(vis, theo, res, face=1, exaggerate=25.0)
+    objs = {c["path"]: c for c in window.commands if c["type"] == "set_object"}
+    tfs = {c["path"]: c for c in window.commands if c["type"] == "set_transform"}
+    T_root = np.array(tfs["/meshcat/ntheo"]["matrix"]).reshape(4, 4).T   # column-major
+    R = T_root[:3, :3]
+    np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-12)
+    # the instrument's vertical axis is drawn upright (meshcat +z)
+    np.testing.assert_allclose(R @ theo.vertical.direction, [0, 0, 1], atol=1e-12)
+    T_m = res.targets * theo.metres_per_unit
+    for i in range(len(res)):
+        sph = objs[f"/meshcat/ntheo/targets/{i}"]["object"]
+        colour = sph["materials"][0]["color"]
+        want = viewer.COLOURS["reached" if res.status[i] == "ok" else "not_reached"]
+        assert colour == want
+        pos = np.array(tfs[f"/meshcat/ntheo/targets/{i}"]["matrix"]).reshape(4, 4).T[:3, 3]
+        np.testing.assert_allclose(pos, T_m[i], atol=1e-12)
+        np.testing.assert_allclose(T_root[:3, :3] @ T_m[i] + T_root[:3, 3],
+                                   info.targets_world[i], atol=1e-12)
+        beam = objs[f"/meshcat/ntheo/beams/{i}"]["object"]
+        assert beam["object"]["type"] == "Line"
+        xyz = _beam_vertices(beam)
+        P_ref, _ = info.display.forward(info.display_theta[i])
+        np.testing.assert_allclose(xyz[0], P_ref, atol=1e-5)   # float32 positions: 1e-5 m
+        if res.status[i] == "ok":
+            np.testing.assert_allclose(xyz[1], T_m[i], atol=1e-5)
+            assert beam["materials"][0]["color"] == viewer.COLOURS["beam"]
+        else:
+            assert beam["materials"][0]["color"] == viewer.COLOURS["beam_missed"]
+    # the camera frames every target (this file's own projection)
+    px, depth = _project(info.targets_world, info.camera_world, 1024, 768)
+    assert np.all(depth > 0)
+    assert np.all((px[:, 0] > 0) & (px[:, 0] < 1024) & (px[:, 1] > 0) & (px[:, 1] < 768))
+
+
+def test_draw_rejects_empty_result_and_bad_face() -> None:
+    theo = Theodolite.paper()
+    vis, _ = _recording_visualizer()
+    empty = theo.aim(np.zeros((0, 3)), face=1)
+    with pytest.raises(NTheoError, match="no targets"):
+        viewer.draw_aimed(vis, theo, empty)
+    with pytest.raises(NTheoError, match="face"):
+        viewer.draw_aimed(vis, theo, theo.aim(DEMO_TARGETS_MM, face=1), face=3)
+
+
+# ----------------------------------------------------------------------------- static page
+class _ResourceScanner(HTMLParser):
+    """Collects every attribute of the page that could make the browser load something."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.loads: list[str] = []
+        self.tags: set[str] = set()
+
+    def handle_starttag(self, tag, attrs):
+        self.tags.add(tag)
+        for k, v in attrs:
+            if k in ("src", "href", "data", "poster", "srcset", "action") and v:
+                self.loads.append(f"{tag}.{k}={v}")
+
+
+def test_static_page_is_self_contained(tmp_path) -> None:
+    theo = Theodolite.paper()
+    out = tmp_path / "page.html"
+    viewer.write_page(out, theo, _demo_result_with_miss(theo), exaggerate=25.0)
+    html = out.read_text(encoding="utf-8")
+    scanner = _ResourceScanner()
+    scanner.feed(html)
+    assert scanner.loads == []
+    assert "script" in scanner.tags
+    assert "MeshCat.Viewer" in html
+    # scene commands are fetched from data: URIs only; one per drawn command at least
+    fetched = re.findall(r'fetch\("([^"]*)"\)', html)
+    assert len(fetched) > 20 and all(u.startswith("data:") for u in fetched)
+    # no URL to fetch anywhere; the only http text is the XHTML namespace name
+    urls = set(re.findall(r"https?://[^\s\"'`)]+", html))
+    assert urls <= {"http://www.w3.org/1999/xhtml"}
+    assert "ws://" not in html.replace("ws://${", "")   # the live viewer's websocket template only
+
+
+def test_write_demo_page_default_name(tmp_path, monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    path = viewer.write_demo_page()
+    assert path == "ntheo-demo.html"
+    assert (tmp_path / "ntheo-demo.html").stat().st_size > 100_000
+    assert [p.name for p in tmp_path.iterdir()] == ["ntheo-demo.html"]   # no temp file left
+
+
+def test_cli_view_html_exit_codes(tmp_path, capsys) -> None:
+    csv = tmp_path / "t.csv"
+    csv.write_text("x,y,z\n2000,1500,3000\n-4000,2500,1000\n")
+    out = tmp_path / "v.html"
+    assert main(["view", str(csv), "--html", str(out), "--exaggerate", "10"]) == 0
+    assert out.exists() and capsys.readouterr().out.strip() == str(out)
+    csv.write_text("x,y,z\n2000,1500,3000\n0,5000,0\n")       # second one singular
+    assert main(["view", str(csv), "--html", str(out), "--face", "2"]) == 3
+
+
+def test_cli_view_bad_input_writes_nothing(tmp_path, capsys) -> None:
+    csv = tmp_path / "t.csv"
+    csv.write_text("x,y,z\n2000,1500,3000\n")
+    out = tmp_path / "v.html"
+    assert main(["view", str(csv), "--html", str(out), "--exaggerate", "1000"]) == 2
+    assert "exaggerate" in capsys.readouterr().err
+    csv.write_text("x,y,z\n2000,oops,3000\n")
+    assert main(["view", str(csv), "--html", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "t.csv" in err and ":2" in err
+    assert main(["view", str(csv), "--html", str(out), "--joints", "a", "b"]) == 2
+    csv.write_text("x,y,z\n2000,1500,3000\n")
+    assert main(["view", str(csv), "--html", str(tmp_path / "no" / "v.html")]) == 2
+    assert "cannot write" in capsys.readouterr().err
+    assert not out.exists()
+    assert [p.name for p in tmp_path.iterdir()] == ["t.csv"]
+
+
+def _beam_vertices(obj: dict) -> np.ndarray:
+    arr = obj["geometries"][0]["data"]["attributes"]["position"]["array"]
+    return np.frombuffer(getattr(arr, "data", arr), dtype=np.float32).reshape(-1, 3)
+
+
+def test_urdf_chain_view_draws_pinocchio_poses(tmp_path) -> None:
+    chain_mod = pytest.importorskip("ntheo_pin.chain")
+    pytest.importorskip("ntheo_pin.urdf")
+    theo = Theodolite.paper()
+    urdf = tmp_path / "paper.urdf"
+    theo.to_urdf(urdf)
+    chain = chain_mod.ChainAimer.from_urdf(urdf, joints=("vertical", "horizontal"),
+                                           frame="laser", axis="x")
+    T = np.array([[2.0, 1.5, 3.0], [-4.0, 2.5, 1.0]])
+    res = chain.aim(T, face=1)
+    assert list(res.status) == ["ok", "ok"]
+    vis, window = _recording_visualizer()
+    viewer.draw_aimed(vis, chain.lines, res, face=1)
+    objs = {c["path"]: c for c in window.commands if c["type"] == "set_object"}
+    P_pin, _ = chain.forward(res.theta)            # Pinocchio's forward kinematics
+    for i in range(2):
+        xyz = _beam_vertices(objs[f"/meshcat/ntheo/beams/{i}"]["object"])
+        np.testing.assert_allclose(xyz[0], P_pin[i], atol=1e-5)   # float32 vertices
+        np.testing.assert_allclose(xyz[1], T[i], atol=1e-5)
+    # the command line form
+    csv = tmp_path / "t.csv"
+    csv.write_text("x,y,z\n2.0,1.5,3.0\n-4.0,2.5,1.0\n")
+    out = tmp_path / "u.html"
+    rc = main(["view", str(csv), "--urdf", str(urdf), "--joints", "vertical", "horizontal",
+               "--frame", "laser", "--axis", "x", "--html", str(out), "--exaggerate", "10"])
+    assert rc == 0 and out.stat().st_size > 100_000
+
+
+# ----------------------------------------------------------------------------- browser
+def _chromium() -> str | None:
+    exe = shutil.which("chromium") or shutil.which("chromium-browser")
+    if exe is None and os.environ.get("CI") == "true":
+        pytest.fail("chromium is required in CI (scripts/install_sysdeps.sh installs it)")
+    return exe
+
+
+def _screenshot(exe: str, page: str, png: str, width: int = 1024, height: int = 768) -> None:
+    with tempfile.TemporaryDirectory(prefix="ntheo-chromium-") as profile:
+        cmd = [exe, "--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
+               "--disable-quic", "--no-first-run", "--disable-background-networking",
+               "--disable-component-update", "--disable-sync", f"--user-data-dir={profile}",
+               # offline: every host name fails to resolve and any proxy use hits a closed port
+               "--host-resolver-rules=MAP * ~NOTFOUND", "--proxy-server=http://127.0.0.1:9",
+               f"--screenshot={png}", f"--window-size={width},{height}",
+               "--virtual-time-budget=3000", "--run-all-compositor-stages-before-draw",
+               "file://" + os.path.abspath(page)]
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+        assert proc.returncode == 0 and os.path.exists(png), proc.stderr[-2000:]
+
+
+def _is_beam(px: np.ndarray) -> np.ndarray:
+    r, g, b = (px[..., k].astype(int) for k in range(3))
+    return (r > 200) & (g < 70) & (b < 70)
+
+
+def _is_reached(px: np.ndarray) -> np.ndarray:
+    r, g, b = (px[..., k].astype(int) for k in range(3))
+    return (g > 60) & (g > 2 * r) & (g > 2 * b)
+
+
+def _is_not_reached(px: np.ndarray) -> np.ndarray:     # violet 0x8a2be2, shaded
+    r, g, b = (px[..., k].astype(int) for k in range(3))
+    return (b > 60) & (r > 0.35 * b) & (g < 0.55 * r) & (b > g + 40)
+
+
+def test_static_page_renders_in_headless_chromium(tmp_path) -> None:
+    exe = _chromium()
+    if exe is None:
+        pytest.skip("chromium not installed")
+    from PIL import Image
+    theo = Theodolite.paper()
+    res = _demo_result_with_miss(theo)
+    page = tmp_path / "page.html"
+    info = viewer.write_page(page, theo, res, exaggerate=viewer.DEMO_EXAGGERATE)
+    png = str(tmp_path / "shot.png")
+    W, H = 1024, 768
+    _screenshot(exe, str(page), png, W, H)
+    img = np.asarray(Image.open(png).convert("RGB"))
+    assert img.shape == (H, W, 3)
+
+    # background: the top-left area is the page's gradient top colour (white), nothing drawn
+    corner = img[30:120, 10:150].reshape(-1, 3).astype(int)
+    assert np.all(np.abs(corner - 255) <= 12)
+
+    # target spheres: status colour fills the disc around the projected centre
+    px, depth = _project(info.targets_world, info.camera_world, W, H)
+    focal = H / 2 / math.tan(math.radians(75.0) / 2)
+    for i in range(len(res)):
+        rad = info.target_radius * focal / depth[i]       # projected radius [px]
+        assert rad > 3, "targets too small to check"
+        x, y = px[i]
+        yy, xx = np.mgrid[0:H, 0:W]
+        disc = (xx - x) ** 2 + (yy - y) ** 2 <= (0.6 * rad) ** 2
+        test = _is_reached if info.reached[i] else _is_not_reached
+        frac = float(np.mean(test(img[disc])))
+        assert frac > 0.5, f"target {i} at ({x:.0f}, {y:.0f}): {frac:.2f} of the disc in colour"
+        # and the colour does not appear far from any target (e.g. the top-left area)
+    assert not np.any(_is_reached(img[30:120, 10:150])) and not np.any(_is_beam(img[30:120, 10:150]))
+
+    # beams: red pixels along the projected segment of each reached target's beam
+    a, _ = _project(info.beam_start_world, info.camera_world, W, H)
+    b, _ = _project(info.beam_end_world, info.camera_world, W, H)
+    red = _is_beam(img)
+    for i in np.flatnonzero(info.reached):
+        hits = 0
+        samples = np.linspace(0.25, 0.75, 21)
+        for s in samples:
+            x, y = (a[i] + s * (b[i] - a[i])).round().astype(int)
+            win = red[max(y - 2, 0):y + 3, max(x - 2, 0):x + 3]
+            hits += bool(win.any())
+        assert hits >= 0.8 * len(samples), f"beam {i}: red at {hits}/{len(samples)} samples"
+    # the red does not fill the picture: beams are thin lines
+    assert 100 < int(red.sum()) < 0.02 * W * H
+
+
+# ----------------------------------------------------------------------------- live server
+def _listening(proc_pid: int) -> list:
+    import psutil
+    p = psutil.Process(proc_pid)
+    conns = p.net_connections(kind="inet") if hasattr(p, "net_connections") else p.connections("inet")
+    return [c for c in conns if c.status == psutil.CONN_LISTEN]
+
+
+def test_live_server_thread_binds_loopback_and_stops() -> None:
+    server = viewer.LocalMeshcatServer().start()
+    try:
+        mine = _listening(os.getpid())
+        ports = {int(server.web_url.rsplit(":", 1)[1].split("/")[0]),
+                 int(server.zmq_url.rsplit(":", 1)[1])}
+        ours = [c for c in mine if c.laddr.port in ports]
+        assert len(ours) == 2
+        assert all(c.laddr.ip == "127.0.0.1" for c in ours)
+        with urllib.request.urlopen(server.web_url, timeout=10) as r:
+            assert r.status == 200 and b"meshcat" in r.read().lower()
+    finally:
+        server.stop()
+    # zmq closes its listener asynchronously in its I/O thread: allow it up to 5 s
+    deadline = time.monotonic() + 5.0
+    while True:
+        left = [c for c in _listening(os.getpid()) if c.laddr.port in ports]
+        if not left or time.monotonic() > deadline:
+            break
+        time.sleep(0.05)
+    assert left == []
+
+
+def test_live_view_command_listens_on_loopback_only(tmp_path) -> None:
+    csv = tmp_path / "t.csv"
+    csv.write_text("x,y,z\n2000,1500,3000\n-4000,2500,1000\n")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "ntheo_pin.cli", "view", str(csv), "--exaggerate", "20"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    try:
+        url = proc.stdout.readline().strip()
+        assert url.startswith("http://127.0.0.1:"), (url, proc.stderr.read() if proc.poll() else "")
+        listening = _listening(proc.pid)
+        assert len(listening) >= 2                      # web (tornado) and zmq
+        assert all(c.laddr.ip == "127.0.0.1" for c in listening), listening
+        with urllib.request.urlopen(url, timeout=10) as r:
+            assert r.status == 200
+        proc.send_signal(signal.SIGINT)                 # Ctrl-C
+        assert proc.wait(timeout=15) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=10)
+        proc.stdout.close()
+        proc.stderr.close()
