@@ -1,25 +1,10 @@
-"""Accuracy simulation: error model, first-order propagation, Monte Carlo, experiment, error map.
+"""Accuracy simulation: first-order propagation, Monte Carlo and the paper's experiment.
 
 The paper's stated purpose for the inverse model is to "simulate the spatial
-distribution of measurement error" (section 6).  This module does that for the
-error sources of its experiment (section 5):
-
-``turntable``
-    angle reading/positioning error of each axis (ALIO gimbal: +-3" accuracy).
-``tracker``
-    error of the laser-tracker coordinates of a point, ``a + b d`` with d the
-    distance [m] from the base origin (AT960-LR: +-(7.5 um + 3 um/m)), per coordinate.
-``psd``
-    error of the laser-spot centroid on the PSD target, ``a + b k`` with k the
-    beam range [m], per coordinate (only in the experiment: it measures the spot).
-``vertical_axis``, ``horizontal_axis``, ``laser_axis``
-    calibration error of each axis line: direction error [urad] and position
-    error [um], each as two components perpendicular to the nominal axis (the
-    components along the line do not change the line).
-
-Distributions: ``"uniform"`` takes the value as a half-width ``a`` (sigma =
-a / sqrt(3), the GUM rectangular rule for a +-a bound), ``"gaussian"`` takes it
-as the standard deviation.
+distribution of measurement error" (section 6).  This module propagates the
+error sources of its experiment (section 5), described by
+:class:`ntheo_pin.error_model.ErrorModel` (sources, figures, distributions), to
+the turntable angles and to the beam at the target.
 
 First-order propagation (implicit function theorem).  The aiming condition is
 ``r(theta, T, p) = (T - P) x V = 0`` (eq. 12), with ``-dr/dtheta = J`` (eq. 22,
@@ -41,34 +26,36 @@ Two uses are propagated:
 
 Frames and units: base frame of the instrument at home; lengths in the
 instrument unit inside the math (error-model figures are converted from um,
-urad, arcsec on use); angles in rad.  Plotting lives in :mod:`ntheo_pin.errormap`.
+urad, arcsec on use); angles in rad.  Grids of targets, error maps and their
+plotting live in :mod:`ntheo_pin.errormap`.
+
+Every public name of :mod:`ntheo_pin.error_model` can also be imported from here.
 """
 
 from __future__ import annotations
 
-import json
 import math
-import os
-import re
 import sys
-from dataclasses import dataclass, field, replace
-from importlib import resources
-from typing import Any, Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import NTheoError, SolverError
+from .error_model import (ARCSEC, AXIS_SOURCES, DISTRIBUTIONS, SOURCES, ErrorModel,
+                          ErrorModelError, _draw)
+from .errors import SolverError
 from .instrument import Axis, Theodolite
 from .kinematics import _dot, aim_jacobian, forward, rotate_about_line, rotate_vector, wrap_angle
 
 __all__ = [
+    # re-exported from ntheo_pin.error_model
     "ARCSEC",
     "SOURCES",
     "AXIS_SOURCES",
     "DISTRIBUTIONS",
-    "PAPER_TABLE3",
     "ErrorModelError",
     "ErrorModel",
+    # defined here
+    "PAPER_TABLE3",
     "perpendicular_basis",
     "nominal_params",
     "perturbed_params",
@@ -85,22 +72,7 @@ __all__ = [
     "simulate_experiment",
     "ExperimentResult",
     "experiment_report",
-    "plane_grid",
-    "sphere_grid",
-    "sphere_frame",
-    "instrument_centre",
-    "error_map",
 ]
-
-#: One second of arc [rad].
-ARCSEC = math.pi / (180.0 * 3600.0)
-
-#: Error sources, in budget order.
-AXIS_SOURCES = ("vertical_axis", "horizontal_axis", "laser_axis")
-SOURCES = ("turntable", "tracker", "psd") + AXIS_SOURCES
-
-#: Allowed distributions and their sigma per unit value.
-DISTRIBUTIONS = {"uniform": 1.0 / math.sqrt(3.0), "gaussian": 1.0}
 
 #: The paper's Table 3, computed angles minus turntable readings [mrad].
 PAPER_TABLE3 = {"theta1_mean": 0.019, "theta2_mean": 0.013,
@@ -109,264 +81,6 @@ PAPER_TABLE3 = {"theta1_mean": 0.019, "theta2_mean": 0.013,
 #: Random-number stream of each part of a simulation (independent, seeded).
 _STREAM = {"targets": 0, "turntable": 1, "tracker": 2, "psd": 3,
            "vertical_axis": 4, "horizontal_axis": 5, "laser_axis": 6}
-
-
-# =========================================================================== error model
-class ErrorModelError(NTheoError, ValueError):
-    """An error-model description is invalid.
-
-    Attributes:
-        field: Dotted name of the offending field (``"tracker.a_um"``) or None.
-        file: Path of the file, or None for in-memory data.
-        line: 1-based line of the field in the file, or None.
-    """
-
-    def __init__(self, message: str, field: str | None = None,
-                 file: str | None = None, line: int | None = None) -> None:
-        self.field, self.file, self.line, self.reason = field, file, line, message
-        where = "" if file is None else (f"{file}: " if line is None else f"{file}:{line}: ")
-        fld = f"field '{field}': " if field else ""
-        super().__init__(f"{where}{fld}{message}")
-
-
-def _line_of(text: str | None, path: Sequence[str]) -> int | None:
-    """Best-effort 1-based line of a dotted key path in JSON text."""
-    if not text or not path:
-        return None
-    pos = 0
-    for key in path:
-        m = re.compile(r'"%s"\s*:' % re.escape(key)).search(text, pos)
-        if m is None:
-            return None
-        pos = m.start()
-    return text.count("\n", 0, pos) + 1
-
-
-_SECTION_KEYS = {
-    "turntable": {"distribution", "theta1_arcsec", "theta2_arcsec"},
-    "tracker": {"distribution", "a_um", "b_um_per_m"},
-    "psd": {"distribution", "a_um", "b_um_per_m"},
-    "axes": {"distribution", *AXIS_SOURCES},
-}
-_AXIS_KEYS = {"direction_urad", "point_um"}
-_TOP_KEYS = {"comment", *_SECTION_KEYS}
-
-
-@dataclass(frozen=True)
-class ErrorModel:
-    """Error figures of the instrument, the tracker, the PSD and the axis calibration.
-
-    Values are half-widths for ``"uniform"`` and standard deviations for
-    ``"gaussian"`` (see the module docstring); all are >= 0.
-
-    Attributes:
-        turntable_arcsec: ``(theta1, theta2)`` angle error ["].
-        turntable_distribution: ``"uniform"`` or ``"gaussian"``.
-        tracker_a_um, tracker_b_um_per_m: tracker point error ``a + b d`` per
-            coordinate [um], d = distance of the point from the base origin [m].
-        tracker_distribution: distribution of each coordinate error.
-        psd_a_um, psd_b_um_per_m: spot centroid error ``a + b k`` per coordinate
-            [um], k = beam range [m].
-        psd_distribution: distribution of each coordinate error.
-        axis_direction_urad: ``(vertical, horizontal, laser)`` direction error of
-            each perpendicular component [urad].
-        axis_point_um: ``(vertical, horizontal, laser)`` line position error of
-            each perpendicular component [um].
-        axes_distribution: distribution of the axis-parameter errors.
-        comment: free text.
-    """
-
-    turntable_arcsec: tuple[float, float] = (0.0, 0.0)
-    turntable_distribution: str = "uniform"
-    tracker_a_um: float = 0.0
-    tracker_b_um_per_m: float = 0.0
-    tracker_distribution: str = "uniform"
-    psd_a_um: float = 0.0
-    psd_b_um_per_m: float = 0.0
-    psd_distribution: str = "uniform"
-    axis_direction_urad: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    axis_point_um: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    axes_distribution: str = "gaussian"
-    comment: str = ""
-
-    # ------------------------------------------------------------------ creation
-    @classmethod
-    def from_dict(cls, data: Any, *, file: str | None = None,
-                  text: str | None = None) -> "ErrorModel":
-        """Build and validate an error model from a parsed JSON object.
-
-        Every section (``turntable``, ``tracker``, ``psd``, ``axes``) and every
-        number is optional (missing = 0).
-
-        Raises:
-            ErrorModelError: naming the field (and file/line) for unknown keys,
-                values that are not numbers, negative or non-finite values, and
-                unknown distributions.
-        """
-
-        def err(msg: str, path: list[str]) -> ErrorModelError:
-            return ErrorModelError(msg, field=".".join(path) or None, file=file,
-                                   line=_line_of(text, path))
-
-        def obj(value: Any, allowed: set, path: list[str]) -> dict:
-            if not isinstance(value, dict):
-                raise err("must be a JSON object", path)
-            unknown = sorted(set(value) - allowed)
-            if unknown:
-                raise err(f"unknown key(s) {unknown}; allowed: {sorted(allowed)}",
-                          path + [unknown[0]])
-            return value
-
-        def num(section: dict, key: str, path: list[str]) -> float:
-            if key not in section:
-                return 0.0
-            x = section[key]
-            p = path + [key]
-            if isinstance(x, bool) or not isinstance(x, (int, float)):
-                raise err(f"must be a number, got {x!r}", p)
-            if not math.isfinite(x):
-                raise err("NaN or infinity is not allowed", p)
-            if x < 0:
-                raise err(f"must be >= 0 (a half-width or a standard deviation), got {x!r}", p)
-            return float(x)
-
-        def dist(section: dict, default: str, path: list[str]) -> str:
-            d = section.get("distribution", default)
-            if d not in DISTRIBUTIONS:
-                raise err(f"unknown distribution {d!r}; use one of {sorted(DISTRIBUTIONS)}",
-                          path + ["distribution"])
-            return d
-
-        top = obj(data, _TOP_KEYS, [])
-        kw: dict[str, Any] = {}
-        if "comment" in top:
-            if not isinstance(top["comment"], str):
-                raise err("must be a string", ["comment"])
-            kw["comment"] = top["comment"]
-        if "turntable" in top:
-            s = obj(top["turntable"], _SECTION_KEYS["turntable"], ["turntable"])
-            kw["turntable_arcsec"] = (num(s, "theta1_arcsec", ["turntable"]),
-                                      num(s, "theta2_arcsec", ["turntable"]))
-            kw["turntable_distribution"] = dist(s, "uniform", ["turntable"])
-        for name in ("tracker", "psd"):
-            if name in top:
-                s = obj(top[name], _SECTION_KEYS[name], [name])
-                kw[f"{name}_a_um"] = num(s, "a_um", [name])
-                kw[f"{name}_b_um_per_m"] = num(s, "b_um_per_m", [name])
-                kw[f"{name}_distribution"] = dist(s, "uniform", [name])
-        if "axes" in top:
-            s = obj(top["axes"], _SECTION_KEYS["axes"], ["axes"])
-            kw["axes_distribution"] = dist(s, "gaussian", ["axes"])
-            dirs, pts = [], []
-            for ax in AXIS_SOURCES:
-                a = obj(s.get(ax, {}), _AXIS_KEYS, ["axes", ax])
-                dirs.append(num(a, "direction_urad", ["axes", ax]))
-                pts.append(num(a, "point_um", ["axes", ax]))
-            kw["axis_direction_urad"] = tuple(dirs)
-            kw["axis_point_um"] = tuple(pts)
-        return cls(**kw)
-
-    @classmethod
-    def from_json(cls, path: str | os.PathLike) -> "ErrorModel":
-        """Read an error-model JSON file (format: :meth:`to_dict`).
-
-        Raises:
-            ErrorModelError: unreadable file, invalid JSON (with line), or invalid content.
-        """
-        path = os.fspath(path)
-        try:
-            with open(path, encoding="utf-8") as fh:
-                text = fh.read()
-        except OSError as exc:
-            raise ErrorModelError(f"cannot read error-model file: {exc.strerror}", file=path) from exc
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise ErrorModelError(f"invalid JSON: {exc.msg}", file=path, line=exc.lineno) from exc
-        return cls.from_dict(data, file=path, text=text)
-
-    @classmethod
-    def paper(cls) -> "ErrorModel":
-        """The default model of the paper's experiment (``data/error-model-paper.json``)."""
-        ref = resources.files("ntheo_pin") / "data" / "error-model-paper.json"
-        text = ref.read_text(encoding="utf-8")
-        return cls.from_dict(json.loads(text), file=str(ref), text=text)
-
-    @classmethod
-    def zero(cls) -> "ErrorModel":
-        """No errors at all."""
-        return cls()
-
-    def to_dict(self) -> dict:
-        """JSON-ready dict, the file format read by :meth:`from_dict`."""
-        out: dict[str, Any] = {}
-        if self.comment:
-            out["comment"] = self.comment
-        out["turntable"] = {"distribution": self.turntable_distribution,
-                            "theta1_arcsec": self.turntable_arcsec[0],
-                            "theta2_arcsec": self.turntable_arcsec[1]}
-        out["tracker"] = {"distribution": self.tracker_distribution,
-                          "a_um": self.tracker_a_um, "b_um_per_m": self.tracker_b_um_per_m}
-        out["psd"] = {"distribution": self.psd_distribution,
-                      "a_um": self.psd_a_um, "b_um_per_m": self.psd_b_um_per_m}
-        out["axes"] = {"distribution": self.axes_distribution}
-        for i, ax in enumerate(AXIS_SOURCES):
-            out["axes"][ax] = {"direction_urad": self.axis_direction_urad[i],
-                               "point_um": self.axis_point_um[i]}
-        return out
-
-    # ------------------------------------------------------------------ selection
-    def only(self, source: str) -> "ErrorModel":
-        """The same model with every source but ``source`` set to zero (distributions kept)."""
-        if source not in SOURCES:
-            raise ErrorModelError(f"unknown error source {source!r}; use one of {list(SOURCES)}")
-        z = ErrorModel(turntable_distribution=self.turntable_distribution,
-                       tracker_distribution=self.tracker_distribution,
-                       psd_distribution=self.psd_distribution,
-                       axes_distribution=self.axes_distribution, comment=self.comment)
-        if source == "turntable":
-            return replace(z, turntable_arcsec=self.turntable_arcsec)
-        if source in ("tracker", "psd"):
-            return replace(z, **{f"{source}_a_um": getattr(self, f"{source}_a_um"),
-                                 f"{source}_b_um_per_m": getattr(self, f"{source}_b_um_per_m")})
-        i = AXIS_SOURCES.index(source)
-        d = [0.0, 0.0, 0.0]
-        p = [0.0, 0.0, 0.0]
-        d[i], p[i] = self.axis_direction_urad[i], self.axis_point_um[i]
-        return replace(z, axis_direction_urad=tuple(d), axis_point_um=tuple(p))
-
-    # ------------------------------------------------------------------ sigmas (SI / instrument unit)
-    def turntable_sigma(self) -> np.ndarray:
-        """Standard deviation of the two angle errors, shape (2,) [rad]."""
-        return np.asarray(self.turntable_arcsec) * ARCSEC * DISTRIBUTIONS[self.turntable_distribution]
-
-    def point_sigma(self, source: str, distance_m: np.ndarray) -> np.ndarray:
-        """Per-coordinate standard deviation [m] of ``tracker`` or ``psd`` at distances [m]."""
-        a = getattr(self, f"{source}_a_um")
-        b = getattr(self, f"{source}_b_um_per_m")
-        s = DISTRIBUTIONS[getattr(self, f"{source}_distribution")]
-        return (a + b * np.asarray(distance_m, dtype=float)) * 1e-6 * s
-
-    def axis_sigma(self, metres_per_unit: float) -> np.ndarray:
-        """Standard deviation of the 12 axis parameters (:func:`sensitivities` order).
-
-        Per axis ``[direction n1, direction n2, point n1, point n2]``: [rad] and
-        [instrument unit].
-        """
-        s = DISTRIBUTIONS[self.axes_distribution]
-        out = []
-        for i in range(3):
-            d = self.axis_direction_urad[i] * 1e-6 * s
-            p = self.axis_point_um[i] * 1e-6 / metres_per_unit * s
-            out += [d, d, p, p]
-        return np.asarray(out)
-
-
-def _draw(rng: np.random.Generator, distribution: str, shape) -> np.ndarray:
-    """Unit draws: uniform on [-1, 1] or standard normal."""
-    if distribution == "uniform":
-        return rng.uniform(-1.0, 1.0, size=shape)
-    return rng.standard_normal(size=shape)
 
 
 def _rng(seed: int, stream: str) -> np.random.Generator:
@@ -930,119 +644,4 @@ def experiment_report(theo: Theodolite, model: ErrorModel, n_targets: int = 100,
                            "theta2": {"mean_mrad": PAPER_TABLE3["theta2_mean"],
                                       "rmse_mrad": PAPER_TABLE3["theta2_rmse"]}}
     out["error_model"] = model.to_dict()
-    return out
-
-
-# =========================================================================== error map
-def instrument_centre(theo: Theodolite) -> np.ndarray:
-    """Point of the horizontal axis nearest the vertical axis, (3,) [instrument unit]."""
-    w1, p1 = theo.vertical.direction, theo.vertical.point
-    w2, p2 = theo.horizontal.direction, theo.horizontal.point
-    c = float(w1 @ w2)
-    d = p2 - p1
-    s = (c * float(d @ w1) - float(d @ w2)) / (1.0 - c * c)
-    return p2 + s * w2
-
-
-def plane_grid(axis: str, value: float, extent: Sequence[float],
-               resolution: Sequence[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple]:
-    """Targets on the plane ``axis = value`` (base frame).
-
-    The grid spans the two other coordinates in order (x: y, z; y: x, z; z: x, y).
-
-    Args:
-        axis: ``"x"``, ``"y"`` or ``"z"``.
-        value: Plane offset [instrument unit].
-        extent: ``(u_min, u_max, v_min, v_max)`` [instrument unit].
-        resolution: ``(n_u, n_v)`` points, each >= 2.
-
-    Returns:
-        ``(targets (n_v, n_u, 3), u (n_u,), v (n_v,), (u_name, v_name))``.
-    """
-    idx = "xyz".index(axis)
-    ui, vi = [i for i in range(3) if i != idx]
-    u = np.linspace(extent[0], extent[1], int(resolution[0]))
-    v = np.linspace(extent[2], extent[3], int(resolution[1]))
-    U, Vg = np.meshgrid(u, v)
-    T = np.empty(U.shape + (3,))
-    T[..., idx] = value
-    T[..., ui] = U
-    T[..., vi] = Vg
-    return T, u, v, ("xyz"[ui], "xyz"[vi])
-
-
-def sphere_frame(theo: Theodolite) -> np.ndarray:
-    """Rows ``(e1, e2, up)``: up = vertical axis, e1 = base x (or z) made perpendicular to it."""
-    up = theo.vertical.direction
-    e = np.array([1.0, 0.0, 0.0]) if abs(up[0]) < 0.9 else np.array([0.0, 0.0, 1.0])
-    e1 = e - up * float(e @ up)
-    e1 /= np.linalg.norm(e1)
-    return np.stack([e1, np.cross(up, e1), up])
-
-
-def sphere_grid(theo: Theodolite, radius: float, extent_deg: Sequence[float],
-                resolution: Sequence[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Targets on a sphere about :func:`instrument_centre`, by azimuth and elevation.
-
-    Elevation is measured from the plane normal to the vertical axis, azimuth
-    about it from the frame of :func:`sphere_frame`.
-
-    Args:
-        radius: [instrument unit].
-        extent_deg: ``(az_min, az_max, el_min, el_max)`` [deg].
-        resolution: ``(n_az, n_el)``.
-
-    Returns:
-        ``(targets (n_el, n_az, 3), az_deg (n_az,), el_deg (n_el,))``.
-    """
-    az = np.linspace(extent_deg[0], extent_deg[1], int(resolution[0]))
-    el = np.linspace(extent_deg[2], extent_deg[3], int(resolution[1]))
-    A, E = np.meshgrid(np.radians(az), np.radians(el))
-    d = np.stack([np.cos(E) * np.cos(A), np.cos(E) * np.sin(A), np.sin(E)], axis=-1)
-    return instrument_centre(theo) + radius * (d @ sphere_frame(theo)), az, el
-
-
-def error_map(theo: Theodolite, model: ErrorModel, targets: np.ndarray) -> dict:
-    """First-order pointing and measurement errors at many targets (fast, vectorised).
-
-    Targets that cannot be aimed at (status not ``ok``) get NaN values and their
-    status; the caller must report them.
-
-    Args:
-        theo: Nominal instrument.
-        model: Error model.
-        targets: ``(M, 3)`` [instrument unit].
-
-    Returns:
-        Dict of ``(M,)`` arrays: ``status``, ``range_m``, ``miss_um`` (RMS miss
-        distance at the target when aiming), ``angle_urad`` (miss / range),
-        ``theta1_urad``, ``theta2_urad`` (standard deviation of the computed
-        angles minus readings, the experiment's error), and ``miss_um_<source>``
-        per source.
-    """
-    T = np.asarray(targets, dtype=float).reshape(-1, 3)
-    M = T.shape[0]
-    res = theo.aim(T, face=1)
-    ok = res.ok
-    unit = theo.metres_per_unit
-    out: dict[str, np.ndarray] = {"status": res.status.copy()}
-    nan = np.full(M, np.nan)
-    names = ["range_m", "miss_um", "angle_urad", "theta1_urad", "theta2_urad"] + \
-        [f"miss_um_{s}" for s in SOURCES]
-    for k in names:
-        out[k] = nan.copy()
-    if np.any(ok):
-        Tk, th = T[ok], res.theta[ok]
-        s = sensitivities(theo, th, Tk)
-        pc = pointing_covariance(theo, model, Tk, theta=th, sens=s)
-        ac = angle_covariance(theo, model, Tk, theta=th, sens=s)["all"]
-        rng_m = s["range"] * unit
-        miss = np.sqrt(np.trace(pc["all"], axis1=-2, axis2=-1)) * unit * 1e6
-        out["range_m"][ok] = rng_m
-        out["miss_um"][ok] = miss
-        out["angle_urad"][ok] = miss / rng_m
-        out["theta1_urad"][ok] = np.sqrt(ac[:, 0, 0]) * 1e6
-        out["theta2_urad"][ok] = np.sqrt(ac[:, 1, 1]) * 1e6
-        for src in SOURCES:
-            out[f"miss_um_{src}"][ok] = np.sqrt(np.trace(pc[src], axis1=-2, axis2=-1)) * unit * 1e6
     return out

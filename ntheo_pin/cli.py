@@ -21,7 +21,7 @@ import numpy as np
 from . import __version__
 from .errors import InputFileError, NTheoError
 from .instrument import Theodolite
-from .io import TableWriter, is_npy, read_table
+from .io import TableWriter, read_table
 
 __all__ = ["main", "build_parser", "load_instrument", "add_instrument_arg",
            "EXIT_OK", "EXIT_INPUT", "EXIT_NOT_OK"]

@@ -28,13 +28,12 @@ from __future__ import annotations
 import json
 import math
 import os
-import re
 from dataclasses import dataclass
-from importlib import resources
 from typing import Any
 
 import numpy as np
 
+from ._jsonutil import line_of, read_data_json, read_json
 from .errors import InstrumentError
 
 __all__ = ["Axis", "Theodolite", "UNITS", "PARALLEL_TOL"]
@@ -61,23 +60,6 @@ class Axis:
     def moment(self) -> np.ndarray:
         """Plücker moment ``p x direction``, the ``v`` of the unit twist (eq. 2), shape (3,)."""
         return np.cross(self.point, self.direction)
-
-
-def _line_of(text: str | None, path: list[str]) -> int | None:
-    """Best-effort 1-based line of a dotted key path in JSON text.
-
-    Falls back to the line of the deepest key of the path that is present (the
-    enclosing object for a missing key), and to line 1 for the top level.
-    """
-    if not text:
-        return None
-    pos = 0
-    for key in path:
-        m = re.compile(r'"%s"\s*:' % re.escape(key)).search(text, pos)
-        if m is None:
-            break
-        pos = m.start()
-    return text.count("\n", 0, pos) + 1
 
 
 def _angle_between_lines(a: np.ndarray, b: np.ndarray) -> float:
@@ -121,7 +103,7 @@ class Theodolite:
 
         def err(msg: str, path: list[str]) -> InstrumentError:
             return InstrumentError(msg, field=".".join(path) or None, file=file,
-                                   line=_line_of(text, path))
+                                   line=line_of(text, path))
 
         if not isinstance(data, dict):
             raise err("the instrument must be a JSON object", [])
@@ -197,24 +179,14 @@ class Theodolite:
         Raises:
             InstrumentError: naming file, line and field for any invalid content.
         """
-        path = os.fspath(path)
-        try:
-            with open(path, encoding="utf-8") as fh:
-                text = fh.read()
-        except OSError as exc:
-            raise InstrumentError(f"cannot read instrument file: {exc.strerror}", file=path) from exc
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise InstrumentError(f"invalid JSON: {exc.msg}", file=path, line=exc.lineno) from exc
-        return cls.from_dict(data, file=path, text=text)
+        data, text = read_json(path, InstrumentError, "instrument")
+        return cls.from_dict(data, file=os.fspath(path), text=text)
 
     @classmethod
     def paper(cls) -> "Theodolite":
         """The paper's Table 1 instrument (points in mm), the embedded default."""
-        ref = resources.files("ntheo_pin") / "data" / "paper-table1.json"
-        text = ref.read_text(encoding="utf-8")
-        return cls.from_dict(json.loads(text), file=str(ref), text=text)
+        data, text, file = read_data_json("paper-table1.json")
+        return cls.from_dict(data, file=file, text=text)
 
     @classmethod
     def from_axes(cls, v1, p1, v2, p2, vl, pl, *, unit: str = "mm",

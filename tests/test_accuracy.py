@@ -6,14 +6,19 @@ import csv
 import io
 import json
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
 
 from ntheo_pin import Theodolite
 from ntheo_pin import accuracy as A
-from ntheo_pin.accuracy import ErrorModel, ErrorModelError
+from ntheo_pin import error_model as error_model_module
+from ntheo_pin import errormap as M
+from ntheo_pin._jsonutil import line_of
 from ntheo_pin.cli import main
+from ntheo_pin.error_model import SOURCES, ErrorModel, ErrorModelError
 from ntheo_pin.errormap import plot_error_map
 from ntheo_pin.kinematics import aim_residual, wrap_angle
 
@@ -101,6 +106,75 @@ def test_invalid_json_and_top_level_type_are_rejected(tmp_path):
         ErrorModel.from_json(tmp_path / "missing.json")
 
 
+# JSON text with known line numbers for the line_of tests: "a_um" stands under both
+# sections, so the search must start at the parent key; "bxum" precedes "b.um",
+# so an unescaped "." would match the wrong key.
+_LINE_TEXT = """{
+  "comment": "tracker and psd",
+  "tracker": {
+    "a_um": 7.5
+  },
+  "psd": {"distribution": "uniform",
+    "a_um": 10.0,
+    "bxum": 0.0,
+    "b.um": 1.0
+  }
+}"""
+
+
+@pytest.mark.parametrize("path, line", [
+    ([], 1),                            # top level
+    (["tracker"], 3),
+    (["tracker", "a_um"], 4),
+    (["psd", "a_um"], 7),               # the second "a_um", not the tracker's
+    (["psd", "b.um"], 9),               # regex metacharacters are taken literally
+    (["psd", "distribution"], 6),
+    (["psd", "missing"], 6),            # missing key: the deepest present one
+    (["missing", "a_um"], 1),           # missing section: the top level
+    (["comment"], 2),
+])
+def test_line_of_finds_keys_and_falls_back_to_the_deepest_present(path, line):
+    assert line_of(_LINE_TEXT, path) == line
+    assert line_of(_LINE_TEXT, tuple(path)) == line
+    assert line_of("", path) is None and line_of(None, path) is None
+
+
+def test_top_level_error_model_error_gives_line_1(tmp_path):
+    # line_of's top-level fallback (as in instrument.py): a non-object file is at line 1
+    with pytest.raises(ErrorModelError) as ei:
+        ErrorModel.from_json(write(tmp_path, "list.json", "\n[1, 2]"))
+    assert ei.value.line == 1 and ei.value.field is None and "list.json:1:" in str(ei.value)
+
+
+# ----------------------------------------------------------------------------- module layout
+def test_every_accuracy_name_is_importable_from_accuracy_and_is_its_homes_object():
+    homes = {"error_model": error_model_module, "errormap": M, "accuracy": A}
+    moved = {name: "error_model" for name in error_model_module.__all__}
+    for name in A.__all__:
+        obj = getattr(A, name)
+        home = homes[moved.get(name, "accuracy")]
+        assert obj is getattr(home, name), name
+        if callable(obj):                   # defined in its home, not copied there
+            assert obj.__module__ == home.__name__, name
+    ns: dict = {}
+    exec("from ntheo_pin.accuracy import *", ns)
+    assert set(A.__all__) <= set(ns)
+    assert set(moved) <= set(A.__all__) and set(moved) <= set(dir(A))
+    import ntheo_pin
+    for name in ("ErrorModel", "ErrorModelError", "angle_covariance", "pointing_covariance",
+                 "simulate_experiment"):
+        assert getattr(ntheo_pin, name) is getattr(A, name)
+    with pytest.raises(AttributeError):
+        A.no_such_name  # noqa: B018
+
+
+def test_importing_the_package_and_errormap_does_not_import_matplotlib():
+    code = ("import sys, ntheo_pin, ntheo_pin.errormap, ntheo_pin.accuracy as a; "
+            "print(sorted(m for m in sys.modules if m.split('.')[0] == 'matplotlib'))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+
+
 # ----------------------------------------------------------------------------- derivatives
 def _instruments():
     return [Theodolite.paper(), random_instrument(np.random.default_rng(7), 10.0, 80.0)]
@@ -186,7 +260,7 @@ SAMPLES = 10_000
 TOL = 0.05
 
 
-@pytest.mark.parametrize("source", A.SOURCES + ("all",))
+@pytest.mark.parametrize("source", SOURCES + ("all",))
 def test_first_order_angle_std_matches_monte_carlo(source):
     theo = Theodolite.paper()
     m = ErrorModel.paper() if source == "all" else ErrorModel.paper().only(source)
@@ -197,7 +271,7 @@ def test_first_order_angle_std_matches_monte_carlo(source):
     np.testing.assert_allclose(mc / fo, 1.0, atol=TOL)
 
 
-@pytest.mark.parametrize("source", [s for s in A.SOURCES if s != "psd"] + ["all"])
+@pytest.mark.parametrize("source", [s for s in SOURCES if s != "psd"] + ["all"])
 def test_first_order_miss_distance_matches_monte_carlo(source):
     theo = Theodolite.paper()
     m = ErrorModel.paper() if source == "all" else ErrorModel.paper().only(source)
@@ -212,7 +286,7 @@ def test_psd_does_not_enter_pointing_and_sources_add_up():
     theo = Theodolite.paper()
     pc = A.pointing_covariance(theo, ErrorModel.paper(), TARGETS_MM)
     assert np.all(pc["psd"] == 0.0)
-    np.testing.assert_allclose(pc["all"], sum(pc[s] for s in A.SOURCES), rtol=1e-14)
+    np.testing.assert_allclose(pc["all"], sum(pc[s] for s in SOURCES), rtol=1e-14)
 
 
 def test_vertical_axis_error_vanishes_at_theta1_zero():
@@ -220,7 +294,7 @@ def test_vertical_axis_error_vanishes_at_theta1_zero():
     theo = Theodolite.paper()
     P, V = theo.forward(np.array([[0.0, 1.2]]))
     T = P + 5000.0 * V
-    out = A.error_map(theo, ErrorModel.paper(), T)
+    out = M.error_map(theo, ErrorModel.paper(), T)
     assert out["status"][0] == "ok"
     assert out["miss_um_vertical_axis"][0] < 1e-6        # 1e-6 um: rounding only
     assert out["miss_um_horizontal_axis"][0] > 10.0      # the other axis still matters
@@ -249,7 +323,7 @@ def test_experiment_with_the_papers_figures_is_of_the_order_of_table_3():
     for i in (1, 2):
         assert rep["budget"]["turntable"][f"theta{i}_rmse_mrad"] == pytest.approx(
             3 * math.pi / 648000 / math.sqrt(3) * 1e3, rel=0.2)
-    assert set(rep["budget"]) == set(A.SOURCES)
+    assert set(rep["budget"]) == set(SOURCES)
 
 
 def test_experiment_errors_are_the_sum_of_the_single_source_errors():
@@ -257,7 +331,7 @@ def test_experiment_errors_are_the_sum_of_the_single_source_errors():
     theo = Theodolite.paper()
     m = ErrorModel.paper()
     full = A.simulate_experiment(theo, m, 50, seed=9).error_mrad
-    parts = sum(A.simulate_experiment(theo, m.only(s), 50, seed=9).error_mrad for s in A.SOURCES)
+    parts = sum(A.simulate_experiment(theo, m.only(s), 50, seed=9).error_mrad for s in SOURCES)
     # second-order terms ~ (1e-5 rad)^2 relative: 1e-3 of the largest error is generous
     np.testing.assert_allclose(full, parts, atol=1e-3 * np.abs(full).max())
 
@@ -270,8 +344,8 @@ def test_experiment_rejects_bad_arguments():
 # ----------------------------------------------------------------------------- grids and plot
 def test_sphere_grid_geometry():
     theo = Theodolite.paper()
-    T, az, el = A.sphere_grid(theo, 5000.0, (-180, 180, -60, 60), (13, 7))
-    d = T - A.instrument_centre(theo)
+    T, az, el = M.sphere_grid(theo, 5000.0, (-180, 180, -60, 60), (13, 7))
+    d = T - M.instrument_centre(theo)
     np.testing.assert_allclose(np.linalg.norm(d, axis=-1), 5000.0, rtol=1e-14)
     elev = np.degrees(np.arcsin(d @ theo.vertical.direction / 5000.0))
     np.testing.assert_allclose(elev, np.broadcast_to(el[:, None], elev.shape), atol=1e-9)
@@ -295,7 +369,7 @@ def test_cli_experiment_json_shape(capsys):
     for k in ("theta1", "theta2"):
         assert set(d[k]) >= {"mean_mrad", "rmse_mrad"}
         assert all(isinstance(d[k][x], float) for x in ("mean_mrad", "rmse_mrad"))
-    assert set(d["budget"]) == set(A.SOURCES)
+    assert set(d["budget"]) == set(SOURCES)
     for b in d["budget"].values():
         assert set(b) >= {"theta1_rmse_mrad", "theta2_rmse_mrad"}
     # same seed -> same numbers

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from ntheo_pin.kinematics import aim_jacobian, aim_residual, beam_range, forward, spatial_jacobian, wrap_angle
+from ntheo_pin.kinematics import aim_residual, beam_range, wrap_angle
 from ntheo_pin.lie import adjoint, exp_twist, hat, rotation, swap_twist_order, unit_twist
 
 from conftest import random_instrument

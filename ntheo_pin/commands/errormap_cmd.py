@@ -1,7 +1,7 @@
 """``ntheo error-map``: spatial distribution of the pointing error, as a PNG heat map.
 
 First-order propagation over a grid of targets on a plane or a sphere
-(:func:`ntheo_pin.accuracy.error_map`), Monte Carlo spot checks at a few grid
+(:func:`ntheo_pin.errormap.error_map`), Monte Carlo spot checks at a few grid
 points, PNG (and optional CSV) written atomically after everything is computed.
 Lengths on the command line are in the instrument unit (mm for the paper's).
 """
@@ -79,10 +79,10 @@ def _parse_plane(text: str) -> tuple[str, float]:
 
 def run(args) -> int:
     """Compute, draw and write the map; 0 if every grid point was aimed at, else 3."""
-    from ..accuracy import (ErrorModel, error_map, instrument_centre, monte_carlo_pointing,
-                            plane_grid, sphere_grid, pointing_covariance)
+    from ..accuracy import monte_carlo_pointing, pointing_covariance
     from ..cli import EXIT_NOT_OK, EXIT_OK, load_instrument
-    from ..errormap import plot_error_map
+    from ..error_model import ErrorModel
+    from ..errormap import error_map, instrument_centre, plane_grid, plot_error_map, sphere_grid
     from ..errors import NTheoError, SolverError
     from ..io import TableWriter, atomic_write_bytes
 

@@ -3,7 +3,8 @@
 Random targets within 10 m, a calibrated instrument perturbed by the axis
 uncertainty, tracker/PSD-measured spots, turntable readings with their error;
 computed angles minus readings, mean and RMSE per angle beside Table 3, and the
-budget (each error source alone, same seed).  See :mod:`ntheo_pin.accuracy`.
+budget (each error source alone, same seed).  See :mod:`ntheo_pin.accuracy` and
+:mod:`ntheo_pin.error_model`.
 """
 
 from __future__ import annotations
@@ -47,8 +48,9 @@ def _f(x) -> str:
 
 def run(args) -> int:
     """Run the simulation and print the table (or JSON); 0 if every target was aimed, else 3."""
-    from ..accuracy import SOURCES, ErrorModel, experiment_report
+    from ..accuracy import experiment_report
     from ..cli import EXIT_NOT_OK, EXIT_OK, load_instrument
+    from ..error_model import SOURCES, ErrorModel
     model = ErrorModel.paper() if args.error_model is None else ErrorModel.from_json(args.error_model)
     theo = load_instrument(args.instrument)
     rep = experiment_report(theo, model, n_targets=args.targets, seed=args.seed)

@@ -1,0 +1,77 @@
+"""Helpers for JSON input files: reading them, and where in the text a field stands."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+from importlib import resources
+from typing import Any, Callable, Sequence
+
+__all__ = ["line_of", "read_json", "read_data_json"]
+
+
+def read_json(path: str | os.PathLike, error: Callable[..., Exception],
+              what: str) -> tuple[Any, str]:
+    """Read and parse a UTF-8 JSON file, returning ``(data, text)``.
+
+    The text is returned too, so that validation errors can name a line
+    (:func:`line_of`).
+
+    Args:
+        path: The file.
+        error: Exception class called as ``error(message, file=, line=)``, e.g.
+            :class:`ntheo_pin.errors.InstrumentError`.
+        what: What the file holds, for the message (``"error-model"``).
+
+    Raises:
+        error: ``"cannot read <what> file: ..."`` (no line) or
+            ``"invalid JSON: ..."`` with the line of the syntax error.
+    """
+    path = os.fspath(path)
+    try:
+        with open(path, encoding="utf-8") as fh:
+            text = fh.read()
+    except OSError as exc:
+        raise error(f"cannot read {what} file: {exc.strerror}", file=path) from exc
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise error(f"invalid JSON: {exc.msg}", file=path, line=exc.lineno) from exc
+    return data, text
+
+
+def read_data_json(name: str) -> tuple[Any, str, str]:
+    """Read and parse a JSON file shipped in ``ntheo_pin/data``: ``(data, text, file)``.
+
+    ``file`` is the path of the resource, for error messages.
+    """
+    ref = resources.files("ntheo_pin") / "data" / name
+    text = ref.read_text(encoding="utf-8")
+    return json.loads(text), text, str(ref)
+
+
+def line_of(text: str | None, path: Sequence[str]) -> int | None:
+    """Best-effort 1-based line of a dotted key path in JSON text.
+
+    Each key of ``path`` (``["tracker", "a_um"]`` for ``tracker.a_um``) is
+    searched as ``"key":`` from the position of the key before it.  Falls back
+    to the line of the deepest key of the path that is present (the enclosing
+    object for a missing key), and to line 1 for the top level (empty path).
+
+    Args:
+        text: The JSON text, or None / empty for in-memory data.
+        path: Keys from the top level down.
+
+    Returns:
+        The line number (>= 1), or None when there is no text.
+    """
+    if not text:
+        return None
+    pos = 0
+    for key in path:
+        m = re.compile(r'"%s"\s*:' % re.escape(key)).search(text, pos)
+        if m is None:
+            break
+        pos = m.start()
+    return text.count("\n", 0, pos) + 1
