@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import json
 import pkgutil
 import sys
 from typing import Sequence
@@ -19,6 +18,7 @@ from typing import Sequence
 import numpy as np
 
 from . import __version__
+from ._jsonutil import read_json
 from .errors import InputFileError, NTheoError
 from .instrument import Theodolite
 from .io import TableWriter, read_table
@@ -34,7 +34,7 @@ EXIT_NOT_OK = 3
 #: Rows processed per chunk by ``ntheo aim`` (bounds memory on big inputs).
 CHUNK_ROWS = 262144
 
-AIM_COLUMNS = ["x", "y", "z", "face", "theta1", "theta2", "residual", "range",
+AIM_COLUMNS = ["target", "x", "y", "z", "face", "theta1", "theta2", "residual", "range",
                "iterations", "status", "axis_distance"]
 
 
@@ -70,14 +70,15 @@ def cmd_aim(args) -> int:
     if args.urdf:
         if not args.joints or len(args.joints) != 2 or not args.frame:
             raise NTheoError("--urdf needs --joints PAN TILT and --frame FRAME")
+        if args.instrument:
+            raise NTheoError("--instrument and --urdf exclude each other")
+        if args.method_given:
+            raise NTheoError("--method applies to the instrument form; a URDF chain is aimed "
+                             "by the linear model with Pinocchio's Jacobians")
         from .chain import ChainAimer
         q0 = None
         if args.q0:
-            try:
-                with open(args.q0, encoding="utf-8") as fh:
-                    q0 = json.load(fh)
-            except (OSError, json.JSONDecodeError) as exc:
-                raise InputFileError(f"cannot read the --q0 JSON map: {exc}", file=args.q0) from exc
+            q0, _ = read_json(args.q0, InputFileError, "--q0")
             if not isinstance(q0, dict) or not all(
                     isinstance(v, (int, float)) and not isinstance(v, bool) for v in q0.values()):
                 raise InputFileError("--q0 must be a JSON object mapping joint names to numbers",
@@ -86,6 +87,8 @@ def cmd_aim(args) -> int:
                                      axis=args.axis, q0=q0)
         aimer = lambda chunk: chain.aim(chunk, face=face)  # noqa: E731
     else:
+        if args.joints or args.frame or args.q0:
+            raise NTheoError("--joints/--frame/--q0 need --urdf")
         theo = load_instrument(args.instrument)
         method = args.method
         aimer = lambda chunk: theo.aim(chunk, face=face, method=method)  # noqa: E731
@@ -94,6 +97,7 @@ def cmd_aim(args) -> int:
         for res in _aim_chunks(aimer, T, args):
             all_ok &= bool(np.all(res.status == "ok"))
             out.write({
+                "target": res.index.astype(np.int64),
                 "x": res.targets[:, 0], "y": res.targets[:, 1], "z": res.targets[:, 2],
                 "face": res.face.astype(np.int64),
                 "theta1": _angle_out(res.theta[:, 0], args.degrees),
@@ -159,6 +163,11 @@ DEMO_TARGETS_MM = np.array([
 
 def cmd_demo(args) -> int:
     theo = Theodolite.paper()
+    try:
+        from .viewer import write_demo_page
+    except ImportError:  # pragma: no cover - the viewer ships with the package
+        write_demo_page = None
+    page = write_demo_page(args.html) if write_demo_page else None
     print(f"ntheo demo: instrument '{theo.name}' (paper Table 1, unit {theo.unit})")
     res = theo.aim(DEMO_TARGETS_MM, face=1)
     print(f"{'x':>9s}{'y':>9s}{'z':>9s}{'theta1 deg':>16s}{'theta2 deg':>16s}"
@@ -170,12 +179,8 @@ def cmd_demo(args) -> int:
               f"{res.range[i]:10.1f}  {res.status[i]}")
     print()
     rc = cmd_reproduce(argparse.Namespace(instrument=None, method="both"))
-    try:
-        from .viewer import write_demo_page
-    except ImportError:
-        return rc
-    path = write_demo_page(args.html)
-    print(f"\nmeshcat page: {path}")
+    if page:
+        print(f"\nmeshcat page: {page}")
     return rc
 
 
@@ -234,6 +239,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ntheo`` console script; returns the exit code."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.method_given = getattr(args, "method", None) is not None
     if getattr(args, "method", "x") is None:
         args.method = _default_method()
     try:
@@ -242,6 +248,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"ntheo: error: {exc}", file=sys.stderr)
         return EXIT_INPUT
     except BrokenPipeError:
+        # the reader went away (e.g. `| head`): stop quietly, without a second
+        # error when Python flushes stdout at exit
+        import os
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
         return EXIT_OK
 
 

@@ -44,6 +44,9 @@ UNITS = {"mm": 1e-3, "m": 1.0}
 #: Two axes closer than this angle [rad] to parallel are rejected.
 PARALLEL_TOL = 1e-9
 
+#: Largest accepted magnitude of a coordinate in an instrument file.
+MAX_COORD = 1e12
+
 _AXES = ("vertical_axis", "horizontal_axis", "laser_axis")
 _TOP_KEYS = {"name", "unit", *_AXES, "horizontal_limits"}
 _REQUIRED = {"name", "unit", *_AXES}
@@ -56,6 +59,13 @@ class Axis:
 
     direction: np.ndarray
     point: np.ndarray
+
+    def __post_init__(self) -> None:
+        # frozen means frozen: the arrays are copied and made read-only
+        for name in ("direction", "point"):
+            a = np.array(getattr(self, name), dtype=float)
+            a.setflags(write=False)
+            object.__setattr__(self, name, a)
 
     def moment(self) -> np.ndarray:
         """Plücker moment ``p x direction``, the ``v`` of the unit twist (eq. 2), shape (3,)."""
@@ -129,6 +139,8 @@ class Theodolite:
                     raise err(f"element {x!r} is not a number", path)
                 if not math.isfinite(x):
                     raise err("NaN or infinity is not allowed", path)
+                if abs(x) > MAX_COORD:
+                    raise err(f"{x!r} is out of range (|value| <= {MAX_COORD:g})", path)
                 out.append(float(x))
             return np.array(out)
 
@@ -145,9 +157,13 @@ class Theodolite:
             if missing:
                 raise err(f"missing key(s) {missing}", [key, missing[0]])
             d = vec(a["direction"], [key, "direction"])
-            n = float(np.linalg.norm(d))
-            if not n > 1e-300 or not math.isfinite(n):
+            big = float(np.abs(d).max())
+            if not big > 0.0:
                 raise err("direction has zero length", [key, "direction"])
+            n = float(np.linalg.norm(d))
+            if not (1e-150 < n < 1e150):
+                d = d / big          # rescale first: no overflow or underflow in the norm
+                n = float(np.linalg.norm(d))
             p = vec(a["point"], [key, "point"])
             # keep an already-unit vector bit for bit, so JSON round trips are exact
             axes[key] = Axis(d if abs(n - 1.0) <= 4e-16 else d / n, p)

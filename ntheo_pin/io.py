@@ -22,6 +22,7 @@ import csv
 import io as _io
 import math
 import os
+import re
 import sys
 import tempfile
 from typing import Iterable, Sequence
@@ -31,6 +32,7 @@ import numpy as np
 from .errors import InputFileError
 
 __all__ = [
+    "check_output_path",
     "atomic_write_text",
     "atomic_write_bytes",
     "read_table",
@@ -45,23 +47,63 @@ def is_npy(path: str | os.PathLike | None) -> bool:
     return path is not None and os.fspath(path).lower().endswith(".npy")
 
 
+def check_output_path(path: str | os.PathLike) -> str:
+    """Check, before any work, that ``path`` can be written; return its real path.
+
+    Symbolic links are followed (the link's target is written, the link stays).
+
+    Raises:
+        InputFileError: the path is a directory, its folder does not exist or
+            is not writable.
+    """
+    shown = os.fspath(path)
+    real = os.path.realpath(shown)
+    if os.path.isdir(real):
+        raise InputFileError("cannot write the output: the output path is a directory", file=shown)
+    if os.path.exists(real):
+        if not os.access(real, os.W_OK):
+            raise InputFileError("cannot write the output: the output file is not writable", file=shown)
+        return real
+    folder = os.path.dirname(real)
+    if not os.path.isdir(folder):
+        raise InputFileError(f"cannot write the output: the output folder {folder!r} does not exist", file=shown)
+    if not os.access(folder, os.W_OK):
+        raise InputFileError(f"cannot write the output: the output folder {folder!r} is not writable", file=shown)
+    return real
+
+
 def _atomic_write(path: str | os.PathLike, write) -> None:
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=os.path.basename(path), dir=folder)
+    """Write through ``write(fh)`` to a temporary file, then rename it over ``path``.
+
+    Symbolic links are followed.  A destination that exists but is not a
+    regular file (``/dev/null``, a FIFO, a terminal) is written directly: it
+    cannot be replaced, and must not be.
+    """
+    shown = os.fspath(path)
+    real = check_output_path(shown)
     try:
-        with os.fdopen(fd, "wb") as fh:
-            write(fh)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the usual permissions
-        os.replace(tmp, path)
-    except BaseException:
+        if os.path.exists(real) and not os.path.isfile(real):
+            with open(real, "wb") as fh:
+                write(fh)
+            return
+        folder = os.path.dirname(real)
+        fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix="-" + os.path.basename(real), dir=folder)
         try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+            with os.fdopen(fd, "wb") as fh:
+                write(fh)
+            umask = os.umask(0)
+            os.umask(umask)
+            mode = (os.stat(real).st_mode & 0o7777) if os.path.exists(real) else 0o666 & ~umask
+            os.chmod(tmp, mode)  # mkstemp makes 0600; keep the usual (or the old) permissions
+            os.replace(tmp, real)
+        except BaseException:
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass
+            raise
+    except OSError as exc:
+        raise InputFileError(f"cannot write the output: {exc.strerror or exc}", file=shown) from exc
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> None:
@@ -82,22 +124,33 @@ def format_float(x: float) -> str:
 def _read_npy(path: str, columns: Sequence[str], finite: bool) -> dict[str, np.ndarray]:
     try:
         arr = np.load(path, mmap_mode="r", allow_pickle=False)
-    except (OSError, ValueError) as exc:
-        raise InputFileError(f"cannot read .npy file: {exc}", file=path) from exc
+    except OSError as exc:
+        raise InputFileError(f"cannot read .npy file: {exc.strerror or exc}", file=path) from exc
+    except ValueError as exc:
+        msg = str(exc)
+        if "pickle" in msg:
+            msg = "not a .npy file of numbers (object arrays and other formats are refused)"
+        raise InputFileError(f"cannot read .npy file: {msg}", file=path) from exc
     out = {}
     if arr.dtype.names:
+        if arr.ndim != 1:
+            raise InputFileError(f"a structured array must be 1-D, got shape {arr.shape}", file=path)
         for c in columns:
             if c not in arr.dtype.names:
                 raise InputFileError(f"missing field; the array has {list(arr.dtype.names)}",
                                      file=path, column=c)
+            kind = arr.dtype.fields[c][0]
+            if kind.kind not in "iuf":
+                raise InputFileError(f"field has dtype {kind}, not a real number", file=path, column=c)
             out[c] = np.asarray(arr[c], dtype=float)
     else:
-        if arr.ndim != 2 or arr.shape[1] < len(columns):
+        if arr.dtype.kind not in "iuf":
+            raise InputFileError(f"expected an array of real numbers, got dtype {arr.dtype}", file=path)
+        if arr.ndim != 2 or arr.shape[1] != len(columns):
             raise InputFileError(
                 f"expected a float array of shape (N, {len(columns)}) with columns "
-                f"{list(columns)}, got shape {arr.shape}", file=path)
-        if not np.issubdtype(arr.dtype, np.number):
-            raise InputFileError(f"expected a numeric array, got dtype {arr.dtype}", file=path)
+                f"{list(columns)}, got shape {arr.shape} (use a structured array with named "
+                "fields to carry extra columns)", file=path)
         for i, c in enumerate(columns):
             out[c] = np.asarray(arr[:, i], dtype=float)
     n = len(next(iter(out.values()))) if out else 0
@@ -110,6 +163,9 @@ def _read_npy(path: str, columns: Sequence[str], finite: bool) -> dict[str, np.n
                 raise InputFileError(f"row {int(np.flatnonzero(bad)[0])} is not finite",
                                      file=path, column=c)
     return out
+
+
+_NUMBER = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$|^[+-]?(nan|inf|infinity)$", re.I)
 
 
 def read_table(path: str | os.PathLike, columns: Sequence[str], *,
@@ -134,12 +190,17 @@ def read_table(path: str | os.PathLike, columns: Sequence[str], *,
         return _read_npy(path, columns, finite)
     try:
         if path == "-":
-            text = sys.stdin.read()
+            raw = sys.stdin.buffer.read()
         else:
-            with open(path, encoding="utf-8", newline="") as fh:
-                text = fh.read()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputFileError(f"cannot read file: {exc}", file=path) from exc
+            with open(path, "rb") as fh:
+                raw = fh.read()
+    except OSError as exc:
+        raise InputFileError(f"cannot read file: {exc.strerror or exc}", file=path) from exc
+    try:
+        text = raw.decode("utf-8-sig")  # Excel's "CSV UTF-8" starts with a BOM
+    except UnicodeDecodeError as exc:
+        raise InputFileError(f"not UTF-8 text (byte {exc.start})", file=path,
+                             line=raw.count(b"\n", 0, exc.start) + 1) from None
     reader = csv.reader(_io.StringIO(text))
     header = None
     for row in reader:
@@ -149,6 +210,12 @@ def read_table(path: str | os.PathLike, columns: Sequence[str], *,
     if header is None:
         raise InputFileError("the file is empty (a header line is needed)", file=path, line=1)
     hline = reader.line_num
+    seen = set()
+    for c in header:
+        if c and c in seen:
+            raise InputFileError(f"duplicate column name {c!r} in the header", file=path,
+                                 line=hline, column=c)
+        seen.add(c)
     index = {}
     for c in columns:
         if c not in header:
@@ -161,16 +228,16 @@ def read_table(path: str | os.PathLike, columns: Sequence[str], *,
         if not any(cell.strip() for cell in row):
             continue
         line = reader.line_num
-        if len(row) < need:
+        if len(row) != len(header):
+            short = [c for c, j in index.items() if j >= len(row)]
             raise InputFileError(f"row has {len(row)} fields, the header {len(header)}",
-                                 file=path, line=line)
+                                 file=path, line=line, column=short[0] if short else None)
         for c, j in index.items():
             cell = row[j].strip()
-            try:
-                x = float(cell)
-            except ValueError:
+            if not _NUMBER.match(cell):
                 raise InputFileError(f"{cell!r} is not a number", file=path, line=line,
-                                     column=c) from None
+                                     column=c)
+            x = float(cell)
             if finite and not math.isfinite(x):
                 raise InputFileError(f"{cell!r} is not a finite number", file=path, line=line,
                                      column=c)
@@ -194,6 +261,8 @@ class TableWriter:
 
     def __init__(self, path: str | os.PathLike | None, columns: Sequence[str]) -> None:
         self.path = None if path is None else os.fspath(path)
+        if self.path is not None:
+            check_output_path(self.path)  # fail before any work, not after it
         self.columns = list(columns)
         self._chunks: list[dict[str, np.ndarray]] = []
 

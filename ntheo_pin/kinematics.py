@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .errors import SolverError
+
 __all__ = [
     "rotate_about_line",
     "rotate_vector",
@@ -71,7 +73,9 @@ def rotate_about_line(w: np.ndarray, p: np.ndarray, theta: np.ndarray,
 def _split_theta(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     theta = np.asarray(theta, dtype=float)
     if theta.shape[-1:] != (2,):
-        raise ValueError(f"theta must have shape (..., 2), got {theta.shape}")
+        raise SolverError(f"theta must have shape (..., 2), got {theta.shape}")
+    if not np.isfinite(theta).all():
+        raise SolverError("theta holds NaN or infinity")
     return theta[..., 0], theta[..., 1]
 
 

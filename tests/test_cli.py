@@ -155,6 +155,6 @@ def test_console_script_entry_point(targets_csv):
     p = subprocess.run([exe, "aim", str(targets_csv), "--method", "linear"],
                        capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr
-    assert p.stdout.startswith("x,y,z,")
+    assert p.stdout.startswith("target,x,y,z,")
     p = subprocess.run([exe, "aim", "/nonexistent.csv"], capture_output=True, text=True, timeout=120)
     assert p.returncode == 2 and "/nonexistent.csv" in p.stderr
