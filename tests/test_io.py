@@ -1,0 +1,191 @@
+"""File input/output: atomic writes, symlinks and devices, strict CSV/NPY parsing, JSON keys."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+from ntheo_pin import InputFileError, InstrumentError, Theodolite
+from ntheo_pin.cli import main
+from ntheo_pin.io import TableWriter, atomic_write_text, read_table
+
+
+def test_write_through_a_symlink_keeps_the_link(tmp_path):
+    real = tmp_path / "real.csv"
+    real.write_text("old\n")
+    link = tmp_path / "link.csv"
+    link.symlink_to(real)
+    atomic_write_text(link, "new\n")
+    assert link.is_symlink()
+    assert real.read_text() == "new\n"
+
+
+def test_special_files_are_written_not_replaced(tmp_path):
+    # a FIFO stands in for /dev/null, /dev/stdout...: it must be written through, not replaced
+    import stat
+    import threading
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    got = []
+    reader = threading.Thread(target=lambda: got.append(open(fifo).read()), daemon=True)
+    reader.start()
+    atomic_write_text(fifo, "x\n")
+    reader.join(10)
+    assert got == ["x\n"]
+    assert stat.S_ISFIFO(os.stat(fifo).st_mode)
+
+
+def test_rewrite_keeps_permissions(tmp_path):
+    p = tmp_path / "a.csv"
+    p.write_text("a\n")
+    os.chmod(p, 0o640)
+    atomic_write_text(p, "b\n")
+    assert (os.stat(p).st_mode & 0o777) == 0o640
+
+
+@pytest.mark.parametrize("where", ["missing-folder", "directory"])
+def test_bad_output_path_fails_before_any_work(tmp_path, capsys, where):
+    src = tmp_path / "t.csv"
+    src.write_text("x,y,z\n1000,2000,3000\n")
+    out = tmp_path / "nope" / "o.csv" if where == "missing-folder" else tmp_path
+    with pytest.raises(InputFileError, match="cannot write the output"):
+        TableWriter(out, ["a"])
+    assert main(["aim", str(src), "-o", str(out)]) == 2
+    assert "cannot write the output" in capsys.readouterr().err
+
+
+def _csv(tmp_path, text, name="t.csv", mode="w"):
+    p = tmp_path / name
+    if mode == "wb":
+        p.write_bytes(text)
+    else:
+        p.write_text(text)
+    return p
+
+
+def test_bom_crlf_whitespace_and_column_order_are_accepted(tmp_path):
+    p = _csv(tmp_path, "\ufeffz , x,y,extra\r\n 3 ,1e3,2,foo\r\n", mode="w")
+    t = read_table(p, ["x", "y", "z"])
+    assert t["x"][0] == 1000.0 and t["y"][0] == 2.0 and t["z"][0] == 3.0
+
+
+@pytest.mark.parametrize("text,line,words", [
+    ("x,y,z,x\n1,2,3,4\n", 1, "duplicate column"),
+    ("x,y,z\n1_000,2,3\n", 2, "not a number"),
+    ("x,y,z\n1,2,3,4\n", 2, "fields"),
+    ("x,y,z\n1,2\n", 2, "column 'z'"),
+    ("x,y,z\n0x10,2,3\n", 2, "not a number"),
+])
+def test_strict_csv(tmp_path, text, line, words):
+    p = _csv(tmp_path, text)
+    with pytest.raises(InputFileError) as ei:
+        read_table(p, ["x", "y", "z"])
+    assert ei.value.line == line and words in str(ei.value)
+
+
+def test_non_utf8_csv_names_the_line(tmp_path):
+    p = _csv(tmp_path, b"x,y,z\n1,2,3\n4,\xff,6\n", mode="wb")
+    with pytest.raises(InputFileError) as ei:
+        read_table(p, ["x", "y", "z"])
+    assert ei.value.line == 3 and "UTF-8" in str(ei.value)
+
+
+def test_npy_plain_and_structured(tmp_path):
+    a = np.arange(6.0).reshape(2, 3)
+    np.save(tmp_path / "a.npy", a)
+    t = read_table(tmp_path / "a.npy", ["x", "y", "z"])
+    np.testing.assert_array_equal(t["z"], a[:, 2])
+    s = np.zeros(2, dtype=[("z", "<f8"), ("x", "<f4"), ("y", "<i8"), ("name", "<U3")])
+    s["x"] = [1, 2]
+    np.save(tmp_path / "s.npy", s)
+    t = read_table(tmp_path / "s.npy", ["x", "y", "z"])
+    np.testing.assert_array_equal(t["x"], [1.0, 2.0])
+
+
+@pytest.mark.parametrize("make,words", [
+    (lambda: np.zeros((2, 4)), "shape (N, 3)"),
+    (lambda: np.zeros((2, 3), dtype=complex), "real numbers"),
+    (lambda: np.zeros(2, dtype=[("x", "<U3"), ("y", "<f8"), ("z", "<f8")]), "not a real number"),
+    (lambda: np.zeros((2, 2), dtype=[("x", "<f8"), ("y", "<f8"), ("z", "<f8")]), "1-D"),
+    (lambda: np.array([[1.0, np.nan, 3.0]]), "not finite"),
+    (lambda: np.zeros((0, 3)), "no rows"),
+])
+def test_bad_npy_is_refused_naming_the_file(tmp_path, make, words):
+    p = tmp_path / "b.npy"
+    np.save(p, make())
+    with pytest.raises(InputFileError) as ei:
+        read_table(p, ["x", "y", "z"])
+    assert words in str(ei.value) and str(p) in str(ei.value)
+
+
+def test_text_file_named_npy_is_refused(tmp_path):
+    p = tmp_path / "fake.npy"
+    p.write_text("x,y,z\n1,2,3\n")
+    with pytest.raises(InputFileError, match="cannot read .npy"):
+        read_table(p, ["x", "y", "z"])
+
+
+def test_duplicate_json_keys_are_refused(tmp_path):
+    d = Theodolite.paper().to_dict()
+    text = json.dumps(d, indent=1).replace('"unit": "mm"', '"unit": "mm",\n "unit": "m"')
+    p = tmp_path / "dup.json"
+    p.write_text(text)
+    with pytest.raises(InstrumentError) as ei:
+        Theodolite.from_json(p)
+    assert "duplicate key 'unit'" in str(ei.value)
+    assert text.splitlines()[ei.value.line - 1].strip().startswith('"unit": "m"')
+
+
+def test_json_with_bom_is_accepted(tmp_path):
+    p = tmp_path / "bom.json"
+    p.write_bytes(b"\xef\xbb\xbf" + json.dumps(Theodolite.paper().to_dict()).encode())
+    assert Theodolite.from_json(p).name == "paper-table1"
+
+
+def test_huge_coordinates_and_directions(tmp_path):
+    d = Theodolite.paper().to_dict()
+    d["laser_axis"]["point"] = [1e308, 0, 0]
+    p = tmp_path / "big.json"
+    p.write_text(json.dumps(d))
+    with pytest.raises(InstrumentError, match="out of range"):
+        Theodolite.from_json(p)
+    d = Theodolite.paper().to_dict()
+    d["laser_axis"]["direction"] = [1e308, 1e308, 0]
+    p.write_text(json.dumps(d))
+    with pytest.raises(InstrumentError, match="laser_axis.direction.*out of range"):
+        Theodolite.from_json(p)
+    d["laser_axis"]["direction"] = [1e-200, 1e-200, 0]   # tiny but not zero: normalised safely
+    p.write_text(json.dumps(d))
+    theo = Theodolite.from_json(p)
+    np.testing.assert_allclose(theo.laser.direction, [2 ** -0.5, 2 ** -0.5, 0], atol=1e-16)
+
+
+def test_instrument_arrays_are_read_only(paper):
+    with pytest.raises(ValueError):
+        paper.vertical.direction[0] = 99.0
+
+
+def test_forward_refuses_nan(paper):
+    from ntheo_pin import SolverError
+    with pytest.raises(SolverError, match="NaN"):
+        paper.forward([np.nan, 0.0])
+
+
+def test_face_all_rows_carry_the_target_index(tmp_path, capsys):
+    src = _csv(tmp_path, "x,y,z\n1000,2000,3000\n1000,2000,3000\n")
+    rc = main(["aim", str(src)])
+    out = capsys.readouterr().out.splitlines()
+    assert rc == 0 and out[0].startswith("target,")
+    assert [r.split(",")[0] for r in out[1:]] == ["0", "1"]
+
+
+def test_urdf_options_conflict(tmp_path, capsys):
+    src = _csv(tmp_path, "x,y,z\n1,2,3\n")
+    assert main(["aim", str(src), "--joints", "a", "b"]) == 2
+    assert "--urdf" in capsys.readouterr().err
+    assert main(["aim", str(src), "--urdf", "urdf/paper-table1.urdf", "--joints", "vertical",
+                 "horizontal", "--frame", "laser", "--instrument", "x.json"]) == 2
+    assert "exclude" in capsys.readouterr().err
