@@ -13,6 +13,7 @@ from .instrument import Axis, Theodolite
 from .aiming import AimResult, aim, aim_linear, orthogonal_estimate
 from .kinematics import aim_jacobian, aim_residual, forward, spatial_jacobian
 from .chain import ChainAimer
+from .exact import aim_exact
 from .accuracy import ErrorModel, ErrorModelError, angle_covariance, pointing_covariance, simulate_experiment
 from .calibration import CalibrationResult, calibrate
 from .intersection import GuideResult, IntersectionResult, guide, intersect
@@ -35,6 +36,7 @@ __all__ = [
     "intersect",
     "aim",
     "aim_linear",
+    "aim_exact",
     "orthogonal_estimate",
     "forward",
     "spatial_jacobian",

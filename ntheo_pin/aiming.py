@@ -23,11 +23,12 @@ Statuses (never a silent NaN):
     converged, residual <= ``residual_tol`` x max(range, instrument size), k > 0,
     theta2 on the requested face.
 ``not_converged``
-    the iteration did not reach such a solution (too many iterations, a
-    back-solution with k <= 0, or the other face).
+    a solution exists on the requested face (exact diagnosis) but the
+    iteration did not reach it (too many iterations, a back-solution with
+    k <= 0, or the other face).
 ``unreachable``
-    no laser line passes through the target (the iteration settles on a
-    non-zero least-squares residual, or the exact diagnosis says so).
+    no laser line through the target has it in front on the requested face
+    (exact diagnosis, :mod:`ntheo_pin.exact`).
 ``singular``
     the target is within ``singular_tol`` (angle seen from the vertical axis,
     i.e. axis distance / distance) of the vertical axis line, where theta1 is
@@ -262,7 +263,8 @@ def _gauss_newton(theo, T: np.ndarray, theta: np.ndarray, step_tol: float,
 
 def aim_linear(theo, targets: np.ndarray, face: int = 1, *, step_tol: float = STEP_TOL,
                residual_tol: float = RESIDUAL_TOL, singular_tol: float = SINGULAR_TOL,
-               max_iter: int = MAX_ITER, theta0: np.ndarray | None = None) -> AimResult:
+               max_iter: int = MAX_ITER, theta0: np.ndarray | None = None,
+               diagnose: bool = True) -> AimResult:
     """Aim by the paper's linear model (eqs. 11-24, Fig. 6), vectorised over targets.
 
     Args:
@@ -276,6 +278,9 @@ def aim_linear(theo, targets: np.ndarray, face: int = 1, *, step_tol: float = ST
             max(distance from P1, size).
         max_iter: Iteration limit.
         theta0: Optional ``(N, 2)`` start instead of the orthogonal estimate.
+        diagnose: Take the statuses ``singular`` / ``unreachable`` from the
+            exact diagnosis (:func:`ntheo_pin.exact.aim_exact`), and report
+            ``not_converged`` where a solution exists but the iteration missed it.
 
     Returns:
         :class:`AimResult` with one row per target.
@@ -296,8 +301,31 @@ def aim_linear(theo, targets: np.ndarray, face: int = 1, *, step_tol: float = ST
     theta[bad] = theta0[bad]
     conv &= ~bad
     theta = np.stack([wrap_angle(theta[:, 0]), wrap_angle(theta[:, 1])], axis=1)
-    return _finish(theo, T, theta, iters, conv, face, "linear",
-                   residual_tol=residual_tol, singular_tol=singular_tol)
+    res = _finish(theo, T, theta, iters, conv, face, "linear",
+                  residual_tol=residual_tol, singular_tol=singular_tol)
+    if diagnose:
+        _diagnose(theo, T, face, res, residual_tol=residual_tol, singular_tol=singular_tol)
+    return res
+
+
+def _diagnose(theo, T, face, res, *, residual_tol, singular_tol) -> None:
+    """Make the linear method's statuses those of the exact diagnosis (in place).
+
+    Where the exact solver (:mod:`ntheo_pin.exact`) finds the target singular
+    or without a front solution on ``face``, the row gets that status whatever
+    the iteration did (it cannot have found a valid solution); where the exact
+    solver finds one but the iteration did not reach a valid one, the row is
+    ``not_converged``.
+    """
+    from .exact import aim_exact
+    ex = aim_exact(theo, T, face, residual_tol=residual_tol, singular_tol=singular_tol)
+    st = res.status.copy()
+    bad = ex.status != "ok"
+    st[bad] = ex.status[bad]
+    st[~bad & (st != "ok")] = "not_converged"
+    res.status = st
+    res.face = np.where(st == "ok", res.face, 0)
+    res.extra["exact_status"] = ex.status
 
 
 def _finish(theo, T, theta, iters, conv, face, method, *, residual_tol, singular_tol,
@@ -326,7 +354,7 @@ def _finish(theo, T, theta, iters, conv, face, method, *, residual_tol, singular
                      axis_distance=ad, targets=T, method=method)
 
 
-def aim(theo, targets: np.ndarray, face: int | str = 1, method: str = "linear",
+def aim(theo, targets: np.ndarray, face: int | str = 1, method: str | None = None,
         **kw) -> AimResult:
     """Aim the instrument at targets.
 
@@ -334,13 +362,16 @@ def aim(theo, targets: np.ndarray, face: int | str = 1, method: str = "linear",
         theo: Instrument.
         targets: ``(N, 3)`` target points [instrument unit], base frame.
         face: 1, 2, or ``"all"`` (every front solution; exact method only).
-        method: ``"linear"`` (the paper's model, :func:`aim_linear`) or ``"exact"``
-            (closed-form all-branch solver, :mod:`ntheo_pin.exact`).
+        method: ``"exact"`` (closed-form all-branch solver, :mod:`ntheo_pin.exact`;
+            the default, also for ``None``) or ``"linear"`` (the paper's model,
+            :func:`aim_linear`).
         **kw: Tolerances passed to the method.
 
     Returns:
         :class:`AimResult`.
     """
+    if method is None:
+        method = "exact"
     if method == "linear":
         if face == "all":
             raise SolverError("face='all' needs method='exact'")

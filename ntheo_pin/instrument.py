@@ -290,8 +290,8 @@ class Theodolite:
         from .kinematics import aim_jacobian
         return aim_jacobian(self, theta, targets)
 
-    def aim(self, targets: np.ndarray, face: int | str = 1, method: str = "linear", **kw):
-        """Angles that put the beam through ``targets``; see :func:`ntheo_pin.aiming.aim`."""
+    def aim(self, targets: np.ndarray, face: int | str = 1, method: str | None = None, **kw):
+        """Angles that put the beam through ``targets`` (default: the exact solver); see :func:`ntheo_pin.aiming.aim`."""
         from .aiming import aim
         return aim(self, targets, face=face, method=method, **kw)
 

@@ -1,0 +1,52 @@
+"""Smoke-run scripts/bench.py --quick so the benchmark cannot rot (numbers are not asserted)."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+
+SCRIPT = Path(__file__).resolve().parent.parent / "scripts" / "bench.py"
+
+
+def load():
+    spec = importlib.util.spec_from_file_location("bench", SCRIPT)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_bench_quick_prints_the_table(capsys):
+    rc = load().main(["--quick", "-n", "300", "--pin-subset", "5", "--no-cli"])
+    out = capsys.readouterr().out
+    assert rc == 0
+    for label in ("exact (theo.aim)", "exact numpy backend", "linear (eq. 24)", "pinocchio loop",
+                  "ikpy"):
+        assert sum(ln[8:30].strip() == label for ln in out.splitlines()) == 2, label
+    # fixed-width table: method [8:30], targets [30:40], failures [75:85]
+    rows = [ln for ln in out.splitlines() if ln.startswith(("table2", "random"))]
+    solved = [ln for ln in rows if "skipped" not in ln]
+    assert len(solved) == 8
+    for ln in solved:  # on-beam targets at 0.5..100 m: no solver may fail
+        assert int(ln[30:40]) > 0 and int(ln[75:85]) == 0, ln
+
+
+def test_pinocchio_loop_matches_exact(paper):
+    bench = load()
+    from ntheo_pin.pinocchio_backend import InstrumentModel
+    T, th = bench.random_targets(paper, 8, seed=3)
+    im = InstrumentModel.from_theodolite(paper)
+    pth, pst = bench.pinocchio_loop(paper, im, T)
+    ex = paper.aim(T, face=1, method="exact")
+    assert np.all(pst == "ok") and np.all(ex.status == "ok")
+    # independent Gauss-Newton through Pinocchio's kinematics: 1e-10 rad (both at machine precision,
+    # Pinocchio's model is the URDF text round trip of the instrument)
+    assert np.abs(bench.wrap_angle(pth - ex.theta)).max() <= 1e-10
+    assert np.abs(bench.wrap_angle(pth - th)).max() <= 1e-10
+
+
+def test_cli_seconds_runs_ntheo_aim_on_npy():
+    bench = load()
+    T = np.array([[1000.0, 2000.0, 3000.0], [-500.0, 100.0, 4000.0]])
+    assert bench.cli_seconds(T, 1) > 0

@@ -1,0 +1,358 @@
+"""Exact all-branch aiming (ntheo_pin.exact): validity, completeness, statuses, backends.
+
+Every check of a returned solution uses the forward kinematics of
+ntheo_pin.kinematics (eqs. 9-12), not the solver's own arithmetic; completeness
+is checked by dense sampling of (theta1, theta2) with scipy refinement, which
+knows nothing of the solver's reduction to one scalar equation.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.optimize import least_squares
+
+from ntheo_pin import SolverError, Theodolite
+from ntheo_pin.aiming import aim, aim_linear
+from ntheo_pin.exact import HAVE_NUMBA, aim_exact
+from ntheo_pin.kinematics import forward, wrap_angle
+from ntheo_pin.reproduce import table2_grid
+
+BACKENDS = ["numpy"] + (["numba"] if HAVE_NUMBA else [])
+
+
+def unit(v):
+    return v / np.linalg.norm(v)
+
+
+def skew_instrument(rng: np.random.Generator, max_dev_deg: float = 10.0,
+                    max_radius_mm: float = 100.0) -> Theodolite:
+    """Random instrument: w1.w2 and w2.VL each deviate <= max_dev_deg from orthogonal;
+    axis points in a ball of radius max_radius_mm (so <= 200 mm apart); random pose."""
+    w1 = unit(rng.normal(size=3))
+    n = unit(np.cross(w1, rng.normal(size=3)))
+    d1, d2 = np.deg2rad(rng.uniform(-max_dev_deg, max_dev_deg, 2))
+    w2 = np.cos(d1) * n + np.sin(d1) * w1
+    m = unit(np.cross(w2, rng.normal(size=3)))
+    vl = np.cos(d2) * m + np.sin(d2) * w2
+
+    def pt():
+        return unit(rng.normal(size=3)) * max_radius_mm * rng.uniform() ** (1 / 3)
+
+    return Theodolite.from_axes(w1, pt(), w2, pt(), vl, pt(), unit="mm", name="skew")
+
+
+def log_targets(rng, n, centre, lo_mm=50.0, hi_mm=1e6):
+    d = rng.normal(size=(n, 3))
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    return centre + d * np.exp(rng.uniform(np.log(lo_mm), np.log(hi_mm), n))[:, None]
+
+
+def check_rows(theo, res, rel):
+    """Every ok row: residual <= rel * range, range > 0, face matches theta2 (forward kinematics)."""
+    ok = res.status == "ok"
+    P, V = forward(theo, res.theta[ok])
+    D = res.targets[ok] - P
+    k = np.einsum("ij,ij->i", D, V)
+    r = np.linalg.norm(np.cross(D, V), axis=1)
+    assert np.all(k > 0)
+    assert np.all(r <= rel * k)
+    f = np.where(res.theta[ok, 1] > 0, 1, 2)
+    assert np.array_equal(f, res.face[ok])
+    assert np.all(np.isfinite(res.theta)) and np.all(np.isfinite(res.residual))
+
+
+# ----------------------------------------------------------------------------- Table 2
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_table2_every_target_has_both_faces_to_1e12(paper, backend):
+    T, th = table2_grid(paper)
+    res = aim_exact(paper, T, face="all", backend=backend)
+    assert np.all(res.status == "ok")
+    # exactly two front solutions per target, one per face
+    assert np.array_equal(np.bincount(res.index, minlength=len(T)), np.full(len(T), 2))
+    for f in (1, 2):
+        assert np.array_equal(np.sort(res.index[res.face == f]), np.arange(len(T)))
+    check_rows(paper, res, 1e-12)  # issue: residual <= 1e-12 of the range
+    # face 1 is the generating pose (theta2 in 10..170 deg)
+    r1 = aim_exact(paper, T, face=1, backend=backend)
+    assert np.abs(wrap_angle(r1.theta - th)).max() <= 1e-12
+
+
+def test_exact_and_linear_agree_on_table2(paper):
+    T, _ = table2_grid(paper)
+    for f in (1, 2):
+        ex = aim_exact(paper, T, face=f)
+        li = aim_linear(paper, T, face=f)
+        both = (ex.status == "ok") & (li.status == "ok")
+        assert both.all()
+        # 1e-12 rad: both are machine-precision solutions of the same equations
+        assert np.abs(wrap_angle(ex.theta - li.theta)).max() <= 1e-12
+
+
+# ----------------------------------------------------------------------------- random instruments
+@pytest.mark.parametrize("seed", range(6))
+def test_random_skew_instruments_linear_agrees_where_both_succeed(seed):
+    rng = np.random.default_rng(500 + seed)
+    theo = skew_instrument(rng)
+    T = log_targets(rng, 1500, theo.vertical.point)
+    for f in (1, 2):
+        ex = aim_exact(theo, T, face=f)
+        li = aim_linear(theo, T, face=f, diagnose=False)
+        check_rows(theo, ex, 1e-9)
+        both = (ex.status == "ok") & (li.status == "ok")
+        # where the iteration finds a solution on the face, the exact solver has one too
+        assert np.all(ex.status[li.status == "ok"] == "ok")
+        assert both.sum() >= 300
+        # the linear iteration may settle on the other solution of a face that
+        # holds two (near the instrument); compare where the face holds one
+        one = np.array([np.count_nonzero((a.index == i) & (a.face == f)) == 1
+                        for a in [aim_exact(theo, T[both], face="all")] for i in range(both.sum())])
+        d = np.abs(wrap_angle(ex.theta[both] - li.theta[both]))[one]
+        assert d.max() <= 1e-12
+
+
+def dense_solutions(theo, T, n1=120, n2=120):
+    """Front solutions through T found by sampling theta on a grid and refining
+    every local minimum of |(T - P) x V| with scipy (independent of the solver)."""
+    t1 = np.linspace(-np.pi, np.pi, n1, endpoint=False)
+    t2 = np.linspace(-np.pi, np.pi, n2, endpoint=False)
+    G = np.stack(np.meshgrid(t1, t2, indexing="ij"), axis=-1)
+    P, V = forward(theo, G)
+    R = np.linalg.norm(np.cross(T - P, V), axis=-1)
+    nb = np.stack([np.roll(np.roll(R, i, 0), j, 1) for i in (-1, 0, 1) for j in (-1, 0, 1)
+                   if (i, j) != (0, 0)])
+    mins = np.argwhere(np.all(R <= nb, axis=0))
+    scale = max(np.linalg.norm(T - theo.vertical.point), theo.size)
+    found = []
+    for i, j in mins:
+        def fun(th):
+            p, v = forward(theo, th)
+            return np.cross(T - p, v) / scale
+        sol = least_squares(fun, G[i, j], method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15)
+        th = np.array([wrap_angle(sol.x[0]), wrap_angle(sol.x[1])])
+        p, v = forward(theo, th)
+        k = (T - p) @ v
+        r = np.linalg.norm(np.cross(T - p, v))
+        if k > 1e-6 * scale and r <= 1e-10 * max(k, theo.size):
+            if not any(np.abs(wrap_angle(th - x)).max() < 1e-6 for x in found):
+                found.append(th)
+    return found
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_no_front_solution_is_missed_dense_sampling(seed):
+    rng = np.random.default_rng(900 + seed)
+    theo = skew_instrument(rng)
+    # near targets (where a face can hold 0, 1 or 2 solutions) and far ones
+    T = np.concatenate([log_targets(rng, 14, theo.vertical.point, 50.0, 400.0),
+                        log_targets(rng, 6, theo.vertical.point, 400.0, 1e6)])
+    res = aim_exact(theo, T, face="all")
+    check_rows(theo, res, 1e-9)
+    for i, t in enumerate(T):
+        mine = res.theta[(res.index == i) & (res.status == "ok")]
+        for th in dense_solutions(theo, t):
+            d = np.abs(wrap_angle(mine - th)).max(axis=1) if len(mine) else np.array([np.inf])
+            assert d.min() <= 1e-7, (i, t, th, mine)
+        # face 1 / face 2 selection agrees with the set
+        for f in (1, 2):
+            r = aim_exact(theo, t[None], face=f)
+            has = np.any(np.where(mine[:, 1] > 0, 1, 2) == f) if len(mine) else False
+            assert (r.status[0] == "ok") == has
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_every_returned_solution_is_valid_random_instruments(backend):
+    rng = np.random.default_rng(77)
+    for _ in range(5):
+        theo = skew_instrument(rng)
+        T = log_targets(rng, 4000, theo.vertical.point)
+        res = aim_exact(theo, T, face="all", backend=backend)
+        check_rows(theo, res, 1e-9)  # issue: residual <= 1e-9 of the range, in front
+        assert set(np.unique(res.status)) <= {"ok", "unreachable", "singular"}
+        # index: nondecreasing, every target present
+        assert np.all(np.diff(res.index) >= 0)
+        assert np.array_equal(np.unique(res.index), np.arange(len(T)))
+
+
+@pytest.mark.skipif(not HAVE_NUMBA, reason="numba not installed")
+def test_numba_and_numpy_backends_agree():
+    rng = np.random.default_rng(31)
+    for theo in [Theodolite.paper(), skew_instrument(rng), skew_instrument(rng)]:
+        T = log_targets(rng, 20000, theo.vertical.point, 5.0, 1e6)
+        for f in (1, 2):
+            a = aim_exact(theo, T, face=f, backend="numba")
+            b = aim_exact(theo, T, face=f, backend="numpy")
+            assert np.array_equal(a.status, b.status)
+            ok = a.status == "ok"
+            # 1e-12 rad: same algorithm, rounding differences only
+            assert np.abs(wrap_angle(a.theta[ok] - b.theta[ok])).max() <= 1e-12
+            assert np.array_equal(a.extra["n_front"][ok], b.extra["n_front"][ok])
+
+
+# ----------------------------------------------------------------------------- statuses
+def test_statuses_at_instrument_axis_and_unreachable_region(paper):
+    w1, p1 = paper.vertical.direction, paper.vertical.point
+    p2 = paper.horizontal.point
+    y0 = paper.laser.point - p2
+    # distance from P2 to the laser line; P2 is on the vertical axis for the paper
+    # instrument, so every moved laser line keeps that distance from P2
+    dmin = np.linalg.norm(np.cross(y0, paper.laser.direction))
+    assert np.linalg.norm(np.cross(p2 - p1, w1)) < 1e-12 and dmin > 19.0
+    rng = np.random.default_rng(5)
+    inner = p2 + log_targets(rng, 200, np.zeros(3), 1.0, 0.95 * dmin)
+    # the beam direction V satisfies (R1 w2).V = w2.VL = c, and R1 w2 is
+    # perpendicular to w1, so V stays >= asin(c) ~ 0.235 deg from w1: a far
+    # target within 0.1 deg of the axis is never hit
+    perp = np.array([1.0, 0.0, 0.0])
+    cone = np.array([p1 + 1e5 * (np.cos(a) * w1 + np.sin(a) * perp)
+                     for a in np.deg2rad([0.01, 0.05, 0.1])])
+    on_axis = np.array([p1, p1 + 5000 * w1, p1 - 3000 * w1, p1 + 5000 * w1 + 1e-7 * perp])
+    for method in ("exact", "linear"):
+        for f in (1, 2):
+            r = aim(paper, inner, face=f, method=method)
+            assert np.all(r.status == "unreachable"), method
+            r = aim(paper, cone, face=f, method=method)
+            assert np.all(r.status == "unreachable"), method
+            r = aim(paper, on_axis, face=f, method=method)
+            assert np.all(r.status == "singular"), method
+            assert np.all(r.axis_distance <= 1e-7 + 1e-12)
+            assert np.all(np.isfinite(r.theta))
+    # face="all": one row per such target, with its status
+    r = aim_exact(paper, np.concatenate([inner[:3], on_axis[:2]]), face="all")
+    assert list(r.index) == [0, 1, 2, 3, 4]
+    assert list(r.status) == ["unreachable"] * 3 + ["singular"] * 2
+    assert np.all(r.face == 0)
+
+
+def test_behind_only_and_far_targets(paper):
+    # a target just outside the cone is reachable; reported axis distance is the true one
+    w1, p1 = paper.vertical.direction, paper.vertical.point
+    T = p1 + 1e5 * (np.cos(0.01) * w1 + np.sin(0.01) * np.array([1.0, 0, 0]))
+    r = aim_exact(paper, T[None], face="all")
+    assert np.all(r.status == "ok") and len(r) == 2
+    np.testing.assert_allclose(r.axis_distance, 1e5 * np.sin(0.01), rtol=1e-12)
+    check_rows(paper, r, 1e-12)
+
+
+def test_face_all_rows_and_index(paper):
+    T, _ = table2_grid(paper)
+    T = np.concatenate([T[:10], [paper.vertical.point], T[10:20]])
+    r = aim(paper, T, face="all")
+    assert r.method == "exact" and len(r) == 2 * 20 + 1
+    assert np.array_equal(np.bincount(r.index), [2] * 10 + [1] + [2] * 10)
+    assert r.status[r.index == 10][0] == "singular"
+    assert np.array_equal(r.targets, T[r.index])
+    assert r.extra["n_front"].shape == (len(r),) and r.extra["root_gap"].shape == (len(r),)
+
+
+def test_default_method_is_exact_and_bad_input(paper):
+    assert aim(paper, np.array([[1000.0, 2000.0, 3000.0]])).method == "exact"
+    with pytest.raises(SolverError, match="face"):
+        aim_exact(paper, np.zeros((1, 3)), face=3)
+    with pytest.raises(SolverError, match="backend"):
+        aim_exact(paper, np.ones((1, 3)), backend="fortran")
+    with pytest.raises(SolverError, match="not finite"):
+        aim_exact(paper, np.array([[np.nan, 0.0, 0.0]]))
+    with pytest.raises(SolverError, match="shape"):
+        aim_exact(paper, np.zeros((2, 2)))
+
+
+def test_chunked_results_equal_unchunked(paper, monkeypatch):
+    import ntheo_pin.exact as ex
+    rng = np.random.default_rng(8)
+    T = log_targets(rng, 700, paper.vertical.point, 10.0, 1e5)
+    whole = aim_exact(paper, T, face="all", backend="numpy")
+    monkeypatch.setattr(ex, "CHUNK", 128)
+    parts = aim_exact(paper, T, face="all", backend="numpy")
+    assert np.array_equal(whole.index, parts.index) and np.array_equal(whole.status, parts.status)
+    assert np.array_equal(whole.theta, parts.theta)
+    assert np.array_equal(whole.extra["n_lines"], parts.extra["n_lines"])
+
+
+@pytest.mark.skipif(not HAVE_NUMBA, reason="numba not installed")
+def test_certified_fast_path_equals_quartic_path():
+    # the face kernel's quartic-free fast path (exact._nb_fast_face) against the
+    # general quartic + polish path on the same targets
+    from ntheo_pin.aiming import RESIDUAL_TOL, SINGULAR_TOL
+    from ntheo_pin.exact import _aim_face_numba, _params
+    rng = np.random.default_rng(41)
+    for theo in [Theodolite.paper(), skew_instrument(rng), skew_instrument(rng),
+                 skew_instrument(rng, max_dev_deg=0.0)]:
+        T = log_targets(rng, 20000, theo.vertical.point, 20.0, 1e6)
+        for f in (1, 2):
+            a = _aim_face_numba(_params(theo), T, f, RESIDUAL_TOL, SINGULAR_TOL, fast=True)
+            b = _aim_face_numba(_params(theo), T, f, RESIDUAL_TOL, SINGULAR_TOL, fast=False)
+            assert np.array_equal(a[4], b[4])  # status codes
+            ok = a[4] == 0
+            assert np.abs(wrap_angle(a[0][ok] - b[0][ok])).max() <= 1e-12
+            for i in (6, 7):  # n_lines, n_front
+                assert np.array_equal(a[i][ok], b[i][ok])
+            np.testing.assert_allclose(a[8][ok], b[8][ok], atol=1e-9)  # root_gap
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_exactly_orthogonal_laser_c_zero(backend):
+    # w2.VL = 0 exactly: the two branch roots coincide in theta1 (double quartic
+    # roots); both lines must still be found, one per face
+    # laser along the vertical axis at home (as in the paper), offset from both axes
+    theo = Theodolite.from_axes([0, 0, 1], [0, 0, 0], [1, 0, 0], [0, 0, 50.0], [0, 0, 1],
+                                [0, 30.0, 60.0], unit="mm")
+    assert theo.horizontal.direction @ theo.laser.direction == 0.0
+    rng = np.random.default_rng(12)
+    th = np.stack([rng.uniform(-np.pi, np.pi, 300), rng.uniform(0.2, np.pi - 0.2, 300)], axis=1)
+    P, V = theo.forward(th)
+    T = P + rng.uniform(500, 50000, 300)[:, None] * V
+    res = aim_exact(theo, T, face="all", backend=backend)
+    check_rows(theo, res, 1e-12)
+    assert np.array_equal(np.bincount(res.index, minlength=300), np.full(300, 2))
+    assert np.array_equal(np.sort(res.index[res.face == 1]), np.arange(300))
+    # the generating pose is among the returned rows
+    d = np.abs(wrap_angle(res.theta - th[res.index])).max(axis=1)
+    assert np.array_equal(np.unique(res.index[d <= 1e-12]), np.arange(300))
+    r1 = aim_exact(theo, T, face=1, backend=backend)
+    assert np.all(r1.status == "ok")
+    assert np.abs(wrap_angle(r1.theta - th)).max() <= 1e-12
+
+
+def test_cli_aim_face_all_npy(tmp_path, paper):
+    from ntheo_pin.cli import main
+    T, _ = table2_grid(paper)
+    src, dst = tmp_path / "t.npy", tmp_path / "o.npy"
+    np.save(src, T[:50])
+    assert main(["aim", str(src), "--face", "all", "-o", str(dst)]) == 0
+    out = np.load(dst)
+    assert out.shape == (100,) and sorted(set(out["face"].tolist())) == [1, 2]
+    assert np.all(out["status"] == "ok")
+    assert np.all(out["residual"] <= 1e-12 * out["range"])
+
+
+def test_linear_reports_the_exact_statuses():
+    rng = np.random.default_rng(64)
+    theo = skew_instrument(rng)
+    T = np.concatenate([log_targets(rng, 3000, theo.vertical.point, 5.0, 1e6),
+                        theo.vertical.point + np.outer([0.0, 10.0, 1e4], theo.vertical.direction)])
+    for f in (1, 2):
+        ex = aim_exact(theo, T, face=f)
+        li = aim_linear(theo, T, face=f)
+        assert set(np.unique(ex.status)) >= {"ok", "unreachable", "singular"}
+        bad = ex.status != "ok"
+        assert np.array_equal(li.status[bad], ex.status[bad])
+        assert np.all(np.isin(li.status[~bad], ["ok", "not_converged"]))
+        assert np.all(np.isfinite(li.theta))
+        check_rows(theo, li, 1e-9)  # a linear 'ok' is a valid front solution on its face
+
+
+@pytest.mark.skipif(not HAVE_NUMBA, reason="numba not installed")
+def test_face_all_numba_fast_path_numpy_agree():
+    # face="all": numba (certified fast path + quartic fallback) vs numpy (quartic only)
+    rng = np.random.default_rng(52)
+    for theo in [Theodolite.paper(), skew_instrument(rng), skew_instrument(rng)]:
+        T = log_targets(rng, 5000, theo.vertical.point, 5.0, 1e6)
+        a = aim_exact(theo, T, face="all", backend="numba")
+        b = aim_exact(theo, T, face="all", backend="numpy")
+        assert np.array_equal(a.index, b.index) and np.array_equal(a.status, b.status)
+        assert np.array_equal(a.face, b.face)
+        assert np.abs(wrap_angle(a.theta - b.theta)).max() <= 1e-12
+        for key in ("n_lines", "n_front"):
+            assert np.array_equal(a.extra[key], b.extra[key]), key
+        np.testing.assert_allclose(a.extra["root_gap"], b.extra["root_gap"], atol=1e-9)
