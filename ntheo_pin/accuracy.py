@@ -26,7 +26,21 @@ Two uses are propagated:
 
 Frames and units: base frame of the instrument at home; lengths in the
 instrument unit inside the math (error-model figures are converted from um,
-urad, arcsec on use); angles in rad.  Grids of targets, error maps and their
+urad, arcsec on use); angles in rad.
+
+Invariance.  Nothing depends on where the base frame is: the tracker error
+grows with the distance from the instrument centre C (:func:`instrument_centre`,
+the point of the horizontal axis nearest the vertical axis; the tracker is
+taken to stand at the instrument, the model has no separate tracker station),
+and every random vector (tracker and PSD coordinate errors, axis-calibration
+errors) is drawn in the instrument frame of :func:`instrument_frame`.  A rigid
+motion of the whole set-up (instrument and targets) therefore leaves every
+result unchanged up to rounding (tested).
+
+Degenerate instruments.  When the vertical and horizontal axes are less than
+:data:`MIN_AXIS_ANGLE` from parallel the two rotations are not separable (the
+error amplification is about 1 / angle) and every entry point raises
+:class:`~ntheo_pin.errors.InstrumentError` naming the angle.  Grids of targets, error maps and their
 plotting live in :mod:`ntheo_pin.errormap`.
 
 Every public name of :mod:`ntheo_pin.error_model` can also be imported from here.
@@ -42,7 +56,7 @@ import numpy as np
 
 from .error_model import (ARCSEC, AXIS_SOURCES, DISTRIBUTIONS, SOURCES, ErrorModel,
                           ErrorModelError, _draw)
-from .errors import SolverError
+from .errors import InstrumentError, SolverError
 from .instrument import Axis, Theodolite
 from .kinematics import _dot, aim_jacobian, forward, rotate_about_line, rotate_vector, wrap_angle
 
@@ -56,12 +70,20 @@ __all__ = [
     "ErrorModel",
     # defined here
     "PAPER_TABLE3",
+    "MIN_AXIS_ANGLE",
+    "check_axes_separable",
+    "BRANCH_JUMP",
+    "line_foot",
+    "instrument_centre",
+    "instrument_frame",
     "perpendicular_basis",
+    "axis_bases",
     "nominal_params",
     "perturbed_params",
     "perturbed_instrument",
     "forward_params",
     "aim_jacobian_params",
+    "solve_rows",
     "solve_params",
     "sensitivities",
     "angle_covariance",
@@ -78,6 +100,15 @@ __all__ = [
 PAPER_TABLE3 = {"theta1_mean": 0.019, "theta2_mean": 0.013,
                 "theta1_rmse": 0.021, "theta2_rmse": 0.016}
 
+#: Smallest angle [rad] between the vertical and horizontal axes accepted by the
+#: accuracy simulation: below it one arc second of turntable error becomes
+#: radians of computed angle (amplification ~ 1 / angle = 1e6).
+MIN_AXIS_ANGLE = 1e-6
+
+#: A batched solve that ends farther than this [rad] from its start (either
+#: angle) has left the solution branch it started on (:func:`solve_rows`).
+BRANCH_JUMP = 0.1
+
 #: Random-number stream of each part of a simulation (independent, seeded).
 _STREAM = {"targets": 0, "turntable": 1, "tracker": 2, "psd": 3,
            "vertical_axis": 4, "horizontal_axis": 5, "laser_axis": 6}
@@ -88,13 +119,101 @@ def _rng(seed: int, stream: str) -> np.random.Generator:
 
 
 # =========================================================================== parameters
-def perpendicular_basis(d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Two unit vectors ``n1, n2`` with ``(n1, n2, d)`` right-handed orthonormal, for unit d (3,)."""
+def line_foot(w_a: np.ndarray, p_a: np.ndarray, w_b: np.ndarray, p_b: np.ndarray) -> np.ndarray:
+    """Point of the line ``(w_a, p_a)`` nearest the line ``(w_b, p_b)``, shape (..., 3).
+
+    With ``n = w_b x w_a``: ``x = p_a + s w_a``, ``s = ((p_a - p_b) x w_b) . n / |n|^2``
+    (unit directions, arrays broadcastable to (..., 3)).  The denominator is
+    computed as ``|w_b x w_a|^2``, not ``1 - c^2`` (which rounds to 0 for lines
+    1e-8 rad from parallel), and the numerator from the same cross product, so
+    both vanish together.
+
+    Raises:
+        InstrumentError: some pair of lines is parallel to rounding (``|n| == 0``).
+    """
+    w_a, p_a = np.asarray(w_a, dtype=float), np.asarray(p_a, dtype=float)
+    w_b, p_b = np.asarray(w_b, dtype=float), np.asarray(p_b, dtype=float)
+    n = np.cross(w_b, w_a)
+    nn = _dot(n, n)
+    if not np.all(nn > 0.0):
+        raise InstrumentError("the two lines are parallel: no nearest point")
+    s = _dot(np.cross(p_a - p_b, w_b), n) / nn
+    return p_a + s[..., None] * w_a
+
+
+def check_axes_separable(theo: Theodolite) -> None:
+    """Check that the vertical and horizontal axes are at least :data:`MIN_AXIS_ANGLE` from parallel.
+
+    The angle between the lines is ``atan2(|w1 x w2|, |w1 . w2|)`` [rad].
+
+    Raises:
+        InstrumentError: naming ``horizontal_axis.direction`` and the angle.
+    """
+    ang = float(np.arctan2(np.linalg.norm(np.cross(theo.vertical.direction,
+                                                   theo.horizontal.direction)),
+                           abs(float(theo.vertical.direction @ theo.horizontal.direction))))
+    if not ang >= MIN_AXIS_ANGLE:
+        raise InstrumentError(
+            f"instrument '{theo.name}': the vertical and horizontal axes are only {ang:.3g} rad "
+            f"from parallel (the accuracy simulation needs >= {MIN_AXIS_ANGLE:g} rad): theta1 "
+            "and theta2 turn about nearly the same direction and cannot be told apart",
+            field="horizontal_axis.direction")
+
+
+def instrument_centre(theo: Theodolite) -> np.ndarray:
+    """Point C of the horizontal axis nearest the vertical axis, (3,) [instrument unit].
+
+    Raises:
+        InstrumentError: axes within :data:`MIN_AXIS_ANGLE` of parallel.
+    """
+    check_axes_separable(theo)
+    return line_foot(theo.horizontal.direction, theo.horizontal.point,
+                     theo.vertical.direction, theo.vertical.point)
+
+
+def instrument_frame(theo: Theodolite) -> np.ndarray:
+    """Orthonormal instrument frame, rows ``(e1, e2, e3)`` in the base frame, (3, 3).
+
+    ``e3`` = vertical axis direction, ``e1`` = the horizontal axis direction made
+    perpendicular to it, ``e2 = e3 x e1``.  It turns with the instrument, so
+    draws expressed in it are invariant under a rigid motion of the set-up.
+
+    Raises:
+        InstrumentError: axes within :data:`MIN_AXIS_ANGLE` of parallel.
+    """
+    check_axes_separable(theo)
+    e3 = np.asarray(theo.vertical.direction, dtype=float)
+    w2 = np.asarray(theo.horizontal.direction, dtype=float)
+    e1 = w2 - e3 * float(w2 @ e3)
+    e1 /= np.linalg.norm(e1)
+    return np.stack([e1, np.cross(e3, e1), e3])
+
+
+def perpendicular_basis(d: np.ndarray, frame: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors ``n1, n2`` with ``(n1, n2, d)`` right-handed orthonormal, for unit d (3,).
+
+    ``n1`` is the first row of ``frame`` (default: the base axes x, y, z) whose
+    component perpendicular to d is longer than 0.5, made perpendicular to d;
+    with :func:`instrument_frame` the basis turns with the instrument.
+    """
     d = np.asarray(d, dtype=float)
-    e = np.eye(3)[int(np.argmin(np.abs(d)))]
-    n1 = e - d * float(e @ d)
-    n1 /= np.linalg.norm(n1)
+    rows = np.eye(3) if frame is None else np.asarray(frame, dtype=float)
+    for e in rows:          # at least two rows have |e x d| >= 1/sqrt(2)
+        n1 = e - d * float(e @ d)
+        if np.linalg.norm(n1) > 0.5:
+            break
+    n1 = n1 / np.linalg.norm(n1)
     return n1, np.cross(d, n1)
+
+
+def axis_bases(theo: Theodolite) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per axis (vertical, horizontal, laser) the basis ``(n1, n2)`` of its 4 error parameters.
+
+    :func:`perpendicular_basis` in :func:`instrument_frame`; used alike by
+    :func:`perturbed_params` and :func:`sensitivities`.
+    """
+    F = instrument_frame(theo)
+    return [perpendicular_basis(ax.direction, F) for ax in (theo.vertical, theo.horizontal, theo.laser)]
 
 
 _PKEYS = (("w1", "p1"), ("w2", "p2"), ("wl", "pl"))
@@ -114,7 +233,7 @@ def perturbed_params(theo: Theodolite, model: ErrorModel, rng_for, shape: tuple)
 
     Each line is turned about its point by a direction error ``a1 n1 + a2 n2``
     (then re-normalised) and moved by ``b1 n1 + b2 n2``, with ``n1, n2`` from
-    :func:`perpendicular_basis` of the nominal direction.
+    :func:`axis_bases` (instrument frame) of the nominal direction.
 
     Args:
         theo: Nominal ('true') instrument.
@@ -124,6 +243,7 @@ def perturbed_params(theo: Theodolite, model: ErrorModel, rng_for, shape: tuple)
     """
     nom = nominal_params(theo)
     sig = model.axis_sigma(theo.metres_per_unit) / DISTRIBUTIONS[model.axes_distribution]
+    bases = axis_bases(theo)
     out = {}
     for i, ((wk, pk), src) in enumerate(zip(_PKEYS, AXIS_SOURCES)):
         w, p = nom[wk], nom[pk]
@@ -132,7 +252,7 @@ def perturbed_params(theo: Theodolite, model: ErrorModel, rng_for, shape: tuple)
             out[wk] = np.broadcast_to(w, tuple(shape) + (3,)).copy()
             out[pk] = np.broadcast_to(p, tuple(shape) + (3,)).copy()
             continue
-        n1, n2 = perpendicular_basis(w)
+        n1, n2 = bases[i]
         z = _draw(rng_for(src), model.axes_distribution, tuple(shape) + (4,))
         wd = w + (sd * z[..., 0:1]) * n1 + (sd * z[..., 1:2]) * n2
         out[wk] = wd / np.linalg.norm(wd, axis=-1, keepdims=True)
@@ -188,13 +308,78 @@ def aim_jacobian_params(params: dict, theta: np.ndarray, targets: np.ndarray):
     return np.cross(D, V), cols[0], cols[1]
 
 
+def solve_rows(params: dict, targets: np.ndarray, theta0: np.ndarray, *,
+               step_tol: float = 1e-14, max_iter: int = 30,
+               max_jump: float = BRANCH_JUMP) -> tuple[np.ndarray, np.ndarray]:
+    """Iterate eq. 24 from ``theta0`` for batches of instruments and targets, with a status per row.
+
+    Every row runs until its largest step is below ``step_tol`` [rad] (or below
+    the rounding floor ``1e-15 (|T| + |P|) / |T - P|`` of coordinates far from
+    the base origin).  The iteration stays on the solution branch of its start
+    or says so: a row is
+
+    * ``ok``: converged, target in front (range k > 0, eq. 11) and within
+      ``max_jump`` [rad] of ``theta0`` in both angles (theta1 wrapped);
+    * ``behind``: converged to the back solution of the same line (k <= 0);
+    * ``far_from_start``: converged farther than ``max_jump`` from the start
+      (possibly another branch, e.g. the other face: it cannot be told apart);
+    * ``singular``: singular J (target on the vertical axis);
+    * ``not_converged``: no convergence in ``max_iter`` iterations.
+
+    Args:
+        params: Axis arrays broadcastable to ``(..., 3)`` (:func:`nominal_params`).
+        targets: ``(..., 3)`` [instrument unit].
+        theta0: ``(..., 2)`` start [rad], e.g. the nominal solution or the readings.
+        step_tol: Convergence threshold on the step [rad].
+        max_iter: Iteration limit.
+        max_jump: Largest accepted distance from the start [rad].
+
+    Returns:
+        ``(theta (..., 2) [rad] not wrapped, status (...) str)``.
+    """
+    shape = np.broadcast_shapes(np.shape(theta0), np.shape(targets)[:-1] + (2,))
+    th = np.array(np.broadcast_to(theta0, shape), dtype=float)
+    start = th.copy()
+    done = np.zeros(shape[:-1], dtype=bool)
+    sing = np.zeros(shape[:-1], dtype=bool)
+    T = np.asarray(targets, dtype=float)
+    for _ in range(max_iter):
+        r, J1, J2 = aim_jacobian_params(params, th, T)
+        P = forward_params(params, th)[0]
+        tol = np.maximum(step_tol, 1e-15 * (np.linalg.norm(T, axis=-1) + np.linalg.norm(P, axis=-1))
+                         / np.maximum(np.linalg.norm(T - P, axis=-1), 1e-300))
+        a, b, d = _dot(J1, J1), _dot(J1, J2), _dot(J2, J2)
+        g1, g2 = _dot(J1, r), _dot(J2, r)
+        det = a * d - b * b
+        good = np.isfinite(det) & (det > 1e-24 * a * d)
+        sing |= ~good & ~done
+        det = np.where(good, det, 1.0)
+        s1 = np.where(good & ~done & ~sing, (d * g1 - b * g2) / det, 0.0)
+        s2 = np.where(good & ~done & ~sing, (a * g2 - b * g1) / det, 0.0)
+        th[..., 0] += s1
+        th[..., 1] += s2
+        done |= (np.maximum(np.abs(s1), np.abs(s2)) <= tol) & ~sing
+        if np.all(done | sing):
+            break
+    P, V = forward_params(params, th)
+    k = _dot(T - P, V)
+    jump = np.max(np.abs(wrap_angle(th - start)), axis=-1)
+    status = np.full(shape[:-1], "not_converged", dtype="<U13")
+    status[done] = "ok"
+    status[done & (jump > max_jump)] = "far_from_start"
+    status[done & ~(k > 0)] = "behind"
+    status[sing] = "singular"
+    return th, status
+
+
 def solve_params(params: dict, targets: np.ndarray, theta0: np.ndarray, *,
-                 step_tol: float = 1e-14, max_iter: int = 30) -> np.ndarray:
+                 step_tol: float = 1e-14, max_iter: int = 30,
+                 max_jump: float = BRANCH_JUMP) -> np.ndarray:
     """Aim batches of instruments at batches of targets by iterating eq. 24 from ``theta0``.
 
-    Meant for small perturbations of a solved pose (Monte Carlo); every sample
-    runs the same number of iterations until the largest step is below
-    ``step_tol`` [rad].
+    Meant for small perturbations of a solved pose (Monte Carlo): :func:`solve_rows`,
+    raising unless every row is ``ok`` (so a sample can never be counted on
+    another solution branch, behind the laser, or unconverged).
 
     Args:
         params: Axis arrays broadcastable to ``(..., 3)``.
@@ -205,25 +390,18 @@ def solve_params(params: dict, targets: np.ndarray, theta0: np.ndarray, *,
         ``(..., 2)`` angles [rad] (not wrapped).
 
     Raises:
-        SolverError: some sample did not converge or hit a singular J.
+        SolverError: some sample did not converge, hit a singular J, converged
+            behind the laser or more than ``max_jump`` from its start.
     """
-    th = np.array(np.broadcast_to(theta0, np.broadcast_shapes(
-        np.shape(theta0), np.shape(targets)[:-1] + (2,))), dtype=float)
-    for _ in range(max_iter):
-        r, J1, J2 = aim_jacobian_params(params, th, targets)
-        a, b, d = _dot(J1, J1), _dot(J1, J2), _dot(J2, J2)
-        g1, g2 = _dot(J1, r), _dot(J2, r)
-        det = a * d - b * b
-        if not np.all(np.isfinite(det) & (det > 0)):
-            raise SolverError("singular aiming Jacobian in the Monte Carlo solve "
-                              "(target on the vertical axis?)")
-        s1 = (d * g1 - b * g2) / det
-        s2 = (a * g2 - b * g1) / det
-        th[..., 0] += s1
-        th[..., 1] += s2
-        if max(float(np.max(np.abs(s1))), float(np.max(np.abs(s2)))) <= step_tol:
-            return th
-    raise SolverError(f"Monte Carlo solve did not converge in {max_iter} iterations")
+    th, status = solve_rows(params, targets, theta0, step_tol=step_tol, max_iter=max_iter,
+                            max_jump=max_jump)
+    bad = status != "ok"
+    if np.any(bad):
+        kinds = {str(k): int(n) for k, n in zip(*np.unique(status[bad], return_counts=True))}
+        raise SolverError(f"Monte Carlo solve failed for {int(bad.sum())} of {bad.size} samples "
+                          f"({kinds}; far_from_start: farther than {max_jump} rad from the start, "
+                          "singular: target on the vertical axis)")
+    return th
 
 
 # =========================================================================== first order
@@ -243,8 +421,8 @@ def sensitivities(theo: Theodolite, theta: np.ndarray, targets: np.ndarray) -> d
     """Derivatives of the aiming residual ``r = (T - P) x V`` (eq. 12) at a solved pose.
 
     Parameters p (12): for each of the vertical, horizontal and laser axes
-    ``[direction n1, direction n2, point n1, point n2]`` (basis of
-    :func:`perpendicular_basis`): a direction change ``delta d = a n`` is the
+    ``[direction n1, direction n2, point n1, point n2]`` (bases of
+    :func:`axis_bases`): a direction change ``delta d = a n`` is the
     small rotation ``phi = d x delta d`` of the line about its point, a point
     change ``b n`` a translation.  Each is the small rigid motion ``eta`` (twist
     ``[phi; p x phi]`` or ``[0; n]``) applied to that line; it moves the
@@ -273,6 +451,12 @@ def sensitivities(theo: Theodolite, theta: np.ndarray, targets: np.ndarray) -> d
     D = T - P
     J = aim_jacobian(theo, theta, T)
     JtJ = np.swapaxes(J, -1, -2) @ J
+    det = JtJ[..., 0, 0] * JtJ[..., 1, 1] - JtJ[..., 0, 1] * JtJ[..., 1, 0]
+    bad = ~(det > 1e-24 * JtJ[..., 0, 0] * JtJ[..., 1, 1])
+    if np.any(bad):
+        i = int(np.flatnonzero(np.ravel(bad))[0])
+        raise SolverError(f"singular aiming Jacobian at target {i} "
+                          f"{np.reshape(T, (-1, 3))[i].tolist()} (on the vertical axis?)")
     Jpinv = np.linalg.solve(JtJ, np.swapaxes(J, -1, -2))
     hatV = np.zeros(V.shape[:-1] + (3, 3))
     hatV[..., 0, 1], hatV[..., 0, 2] = -V[..., 2], V[..., 1]
@@ -281,8 +465,7 @@ def sensitivities(theo: Theodolite, theta: np.ndarray, targets: np.ndarray) -> d
     M_T = -hatV
     # twists eta of the 12 parameters, (12, 3) each
     etas_om, etas_v = [], []
-    for ax in (theo.vertical, theo.horizontal, theo.laser):
-        n1, n2 = perpendicular_basis(ax.direction)
+    for ax, (n1, n2) in zip((theo.vertical, theo.horizontal, theo.laser), axis_bases(theo)):
         for n in (n1, n2):
             phi = np.cross(ax.direction, n)
             etas_om.append(phi)
@@ -321,7 +504,8 @@ def _sandwich(A: np.ndarray, s2: np.ndarray) -> np.ndarray:
 
 
 def _distance_m(theo: Theodolite, T: np.ndarray) -> np.ndarray:
-    return np.linalg.norm(T, axis=-1) * theo.metres_per_unit
+    """Distance [m] of points from the instrument centre (the tracker's ``d``)."""
+    return np.linalg.norm(T - instrument_centre(theo), axis=-1) * theo.metres_per_unit
 
 
 def angle_covariance(theo: Theodolite, model: ErrorModel, targets: np.ndarray,
@@ -443,6 +627,7 @@ def monte_carlo_angles(theo: Theodolite, model: ErrorModel, targets: np.ndarray,
     theta = _aim_ok(theo, T)
     N = T.shape[0]
     unit = theo.metres_per_unit
+    F = instrument_frame(theo)          # coordinate errors drawn along its axes
     s = sensitivities(theo, theta, T)
     sd_tr = model.point_sigma("tracker", _distance_m(theo, T)) / unit \
         / DISTRIBUTIONS[model.tracker_distribution]
@@ -456,7 +641,7 @@ def monte_carlo_angles(theo: Theodolite, model: ErrorModel, targets: np.ndarray,
             n = b - a
             e_tt = _draw(rng("turntable"), model.turntable_distribution, (n, N, 2)) * sd_tt
             dT = (_draw(rng("tracker"), model.tracker_distribution, (n, N, 3)) * sd_tr[:, None]
-                  + _draw(rng("psd"), model.psd_distribution, (n, N, 3)) * sd_psd[:, None])
+                  + _draw(rng("psd"), model.psd_distribution, (n, N, 3)) * sd_psd[:, None]) @ F
             params = perturbed_params(theo, model, rng, (n, 1))
             th = solve_params(params, T + dT, theta)
             out[a:b] = wrap_angle(th - theta - e_tt)
@@ -480,6 +665,7 @@ def monte_carlo_pointing(theo: Theodolite, model: ErrorModel, targets: np.ndarra
     theta = _aim_ok(theo, T)
     N = T.shape[0]
     unit = theo.metres_per_unit
+    F = instrument_frame(theo)          # coordinate errors drawn along its axes
     nom = nominal_params(theo)
     sd_tr = model.point_sigma("tracker", _distance_m(theo, T)) / unit \
         / DISTRIBUTIONS[model.tracker_distribution]
@@ -491,7 +677,7 @@ def monte_carlo_pointing(theo: Theodolite, model: ErrorModel, targets: np.ndarra
             rng = lambda src: np.random.default_rng([int(seed), _STREAM[src], k])  # noqa: E731
             n = b - a
             e_tt = _draw(rng("turntable"), model.turntable_distribution, (n, N, 2)) * sd_tt
-            dT = _draw(rng("tracker"), model.tracker_distribution, (n, N, 3)) * sd_tr[:, None]
+            dT = (_draw(rng("tracker"), model.tracker_distribution, (n, N, 3)) * sd_tr[:, None]) @ F
             params = perturbed_params(theo, model, rng, (n, 1))
             th_cmd = solve_params(params, T + dT, theta)
             P, V = forward_params(nom, th_cmd + e_tt)
@@ -512,7 +698,8 @@ class ExperimentResult:
         measured: ``(N, 3)`` tracker/PSD-measured spot points [instrument unit].
         computed: ``(N, 2)`` angles computed by the calibrated model [rad].
         error_mrad: ``(N, 2)`` computed minus readings [mrad] (theta1 wrapped).
-        status: ``(N,)`` aiming status of the computation.
+        status: ``(N,)`` status of the computation on the readings' branch
+            (:func:`solve_rows`: ok, behind, far_from_start, singular, not_converged).
         range_m: ``(N,)`` beam range of the true spot [m].
         predicted_rmse_mrad: ``(2,)`` first-order RMS error over these targets and
             over calibration draws [mrad].
@@ -534,7 +721,9 @@ class ExperimentResult:
         """Mean, mean |e|, RMSE, max |e| per angle over the ``ok`` rows [mrad]."""
         ok = self.status == "ok"
         e = self.error_mrad[ok]
-        out = {"n": int(len(ok)), "ok": int(np.count_nonzero(ok))}
+        out = {"n": int(len(ok)), "ok": int(np.count_nonzero(ok)),
+               "status_counts": {str(k): int(c) for k, c in
+                                 zip(*np.unique(self.status, return_counts=True))}}
         for i in (0, 1):
             x = e[:, i]
             out[f"theta{i + 1}"] = {
@@ -554,7 +743,7 @@ def experiment_targets(theo: Theodolite, n_targets: int, seed: int, *,
 
     theta1 uniform in (-pi, pi]; theta2 with cos(theta2) uniform between the
     cosines of ``zenith_deg`` (beam directions uniform over that band of the
-    sphere, face 1); the spot at range k uniform in ``range_m`` along the true
+    sphere for the paper's instrument); the spot at range k uniform in ``range_m`` along the true
     beam: ``T = P + k V`` (eq. 11).  "Random positions within 10 m" (section 5).
     """
     rng = _rng(seed, "targets")
@@ -576,10 +765,16 @@ def simulate_experiment(theo: Theodolite, model: ErrorModel, n_targets: int = 10
     the axis errors (it is used for all targets, as one calibration is in a
     real run); the turntable goes to random true angles and reads them with its
     error; the spot on the true beam is measured with tracker and PSD errors;
-    the calibrated model computes the angles from the measured spot
-    (``theo.aim``, face 1, the paper's linear model) and the readings are
-    subtracted.  Each source draws from its own seeded stream, so a run with
-    one source alone uses the same draws as the full run.
+    the calibrated model computes the angles from the measured spot (eq. 24
+    iterated, the paper's linear model, :func:`solve_rows` started at the
+    readings, so the computed angles are on the solution branch the turntable
+    is on, whatever the face convention) and the readings are subtracted.
+    Rows that could not be computed on that branch keep their status
+    (``behind``, ``far_from_start``, ``singular``, ``not_converged``) and are
+    left out of :meth:`ExperimentResult.stats`; the caller must report them.
+    Each source draws from its own seeded stream, so a run with one source
+    alone uses the same draws as the full run; vector errors are drawn in
+    :func:`instrument_frame`, so the run is invariant under a rigid motion.
 
     Args:
         theo: True instrument.
@@ -593,7 +788,9 @@ def simulate_experiment(theo: Theodolite, model: ErrorModel, n_targets: int = 10
 
     Raises:
         ErrorModelError: ``n_targets < 1`` or bad ranges.
+        InstrumentError: vertical and horizontal axes (nearly) parallel.
     """
+    check_axes_separable(theo)
     if int(n_targets) < 1:
         raise ErrorModelError(f"the number of targets must be >= 1, got {n_targets}")
     if not (0 < range_m[0] <= range_m[1]) or not (0 < zenith_deg[0] <= zenith_deg[1] < 180):
@@ -607,15 +804,20 @@ def simulate_experiment(theo: Theodolite, model: ErrorModel, n_targets: int = 10
     sd_tr = model.point_sigma("tracker", _distance_m(theo, T)) / DISTRIBUTIONS[model.tracker_distribution]
     sd_psd = model.point_sigma("psd", k_m) / DISTRIBUTIONS[model.psd_distribution]
     dT = (_draw(_rng(seed, "tracker"), model.tracker_distribution, (n, 3)) * sd_tr[:, None]
-          + _draw(_rng(seed, "psd"), model.psd_distribution, (n, 3)) * sd_psd[:, None]) / unit
+          + _draw(_rng(seed, "psd"), model.psd_distribution, (n, 3)) * sd_psd[:, None]) \
+        @ instrument_frame(theo) / unit
     measured = T + dT
     cal = perturbed_instrument(theo, model, seed)
-    res = cal.aim(measured, face=1)
-    err = wrap_angle(res.theta - readings) * 1e3
+    # eq. 24 iterated from the readings: the computed angles are on the solution
+    # branch the turntable is on, whatever the face convention (a solution of
+    # another branch minus the readings would be meaningless)
+    computed, status = solve_rows(nominal_params(cal), measured, readings)
+    computed = np.stack([wrap_angle(computed[:, 0]), wrap_angle(computed[:, 1])], axis=1)
+    err = wrap_angle(computed - readings) * 1e3
     cov = angle_covariance(theo, model, T, theta=th)["all"]
     pred = np.sqrt(np.mean(cov[:, [0, 1], [0, 1]], axis=0)) * 1e3
     return ExperimentResult(targets=T, theta_true=th, readings=readings, measured=measured,
-                            computed=res.theta, error_mrad=err, status=res.status,
+                            computed=computed, error_mrad=err, status=status,
                             range_m=k_m, predicted_rmse_mrad=pred, calibrated=cal)
 
 
@@ -624,9 +826,11 @@ def experiment_report(theo: Theodolite, model: ErrorModel, n_targets: int = 100,
     """Experiment with all sources, and the budget with each source alone (same seed).
 
     Returns:
-        ``{"theta1": {...}, "theta2": {...}, "budget": {source: {"theta1_rmse_mrad",
-        "theta2_rmse_mrad", ...}}, "paper_table3": ..., "n", "ok", "seed", "error_model"}``;
-        the per-angle dicts are :meth:`ExperimentResult.stats` entries.
+        ``{"theta1": {...}, "theta2": {...}, "budget": {source: {"ok", "status_counts",
+        "theta1_rmse_mrad", "theta2_rmse_mrad", ...}}, "paper_table3": ..., "n", "ok",
+        "status_counts", "all_ok", "seed", "error_model"}``; the per-angle dicts are
+        :meth:`ExperimentResult.stats` entries; ``all_ok`` is False when any row of
+        any run (full or budget) could not be computed.
     """
     full = simulate_experiment(theo, model, n_targets, seed)
     out = full.stats()
@@ -634,11 +838,13 @@ def experiment_report(theo: Theodolite, model: ErrorModel, n_targets: int = 100,
     budget = {}
     for src in SOURCES:
         st = simulate_experiment(theo, model.only(src), n_targets, seed).stats()
-        budget[src] = {"theta1_rmse_mrad": st["theta1"]["rmse_mrad"],
+        budget[src] = {"ok": st["ok"], "status_counts": st["status_counts"],
+                       "theta1_rmse_mrad": st["theta1"]["rmse_mrad"],
                        "theta2_rmse_mrad": st["theta2"]["rmse_mrad"],
                        "theta1_predicted_rmse_mrad": st["theta1"]["predicted_rmse_mrad"],
                        "theta2_predicted_rmse_mrad": st["theta2"]["predicted_rmse_mrad"]}
     out["budget"] = budget
+    out["all_ok"] = out["ok"] == out["n"] and all(b["ok"] == out["n"] for b in budget.values())
     out["paper_table3"] = {"theta1": {"mean_mrad": PAPER_TABLE3["theta1_mean"],
                                       "rmse_mrad": PAPER_TABLE3["theta1_rmse"]},
                            "theta2": {"mean_mrad": PAPER_TABLE3["theta2_mean"],

@@ -72,6 +72,8 @@ __all__ = [
     "apply_update",
     "line_parameters",
     "simulate_observations",
+    "pose_spread",
+    "chi2_quantile",
 ]
 
 N_PARAMS = 12
@@ -90,6 +92,12 @@ MIN_SPAN = math.radians(20.0)
 MAX_CONDITION = 1e8
 #: ... or two parameters correlate more than this.
 MAX_CORRELATION = 0.999
+#: ... or the points of a typical pose span less than this fraction of their
+#: distance from the instrument along the beam (median over multi-point poses).
+MIN_SPREAD = 0.1
+#: ... or, with a stated tracker noise, the residuals are outside the central
+#: ``1 - 2 * CHI2_ALPHA`` of their chi-square distribution.
+CHI2_ALPHA = 1e-3
 
 
 # ---------------------------------------------------------------- small helpers
@@ -110,11 +118,9 @@ def _foot(d: np.ndarray, p: np.ndarray, c: np.ndarray) -> np.ndarray:
 
 
 def _centre(w1, p1, w2, p2) -> np.ndarray:
-    """Point of the line (w2, p2) nearest the line (w1, p1) (they are not parallel)."""
-    c = float(w1 @ w2)
-    d = p2 - p1
-    s = (c * (d @ w1) - (d @ w2)) / (1.0 - c * c)
-    return p2 + s * w2
+    """Point of the line (w2, p2) nearest the line (w1, p1) (:func:`ntheo_pin.accuracy.line_foot`)."""
+    from .accuracy import line_foot
+    return line_foot(w2, p2, w1, p1)
 
 
 def _lines_of(theo: Theodolite) -> np.ndarray:
@@ -296,6 +302,70 @@ def _check_inputs(theta: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np
     return theta, points
 
 
+def pose_spread(theo: Theodolite, theta: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Per multi-point pose: span of its points along the beam over their distance from C.
+
+    ``(max - min of (X - P) . V) / max |X - C|`` with the beam (P, V) of ``theo``
+    at the pose (eqs. 9-10) and C its instrument centre
+    (:func:`ntheo_pin.accuracy.instrument_centre`).  Points 1-2 mm apart 200 mm
+    from the instrument give 0.01: the beam directions are then fixed only by
+    the model, and a wrong local minimum fits them almost as well.
+
+    Returns:
+        ``(K',)`` ratios, one per pose with two or more points (empty if none).
+    """
+    from .accuracy import instrument_centre
+    pose_theta, idx = group_poses(theta)
+    C = instrument_centre(theo)
+    P, V = theo.forward(pose_theta)
+    out = []
+    for i in range(pose_theta.shape[0]):
+        X = points[idx == i]
+        if X.shape[0] < 2:
+            continue
+        along = (X - P[i]) @ V[i]
+        out.append(float(np.ptp(along)) / max(float(np.linalg.norm(X - C, axis=1).max()), 1e-300))
+    return np.asarray(out)
+
+
+def chi2_quantile(p: float, dof: int) -> float:
+    """Quantile of the chi-square distribution (Wilson-Hilferty approximation).
+
+    Relative error (against scipy, tested) below 0.5 % in the upper tail for
+    dof >= 12 and a few per cent at the 1e-3 lower tail for dof = 12.
+
+    ``dof (1 - 2/(9 dof) + z sqrt(2/(9 dof)))^3`` with z the standard normal
+    quantile of p (Acklam's rational approximation, 1e-9).
+
+    Raises:
+        SolverError: p outside (0, 1).
+    """
+    if not 0.0 < p < 1.0:
+        raise SolverError(f"probability must be in (0, 1), got {p}")
+    # Acklam's inverse normal
+    a = (-3.969683028665376e+01, 2.209460984245205e+02, -2.759285104469687e+02,
+         1.383577518672690e+02, -3.066479806614716e+01, 2.506628277459239e+00)
+    b = (-5.447609879822406e+01, 1.615858368580409e+02, -1.556989798598866e+02,
+         6.680131188771972e+01, -1.328068155288572e+01)
+    c = (-7.784894002430293e-03, -3.223964580411365e-01, -2.400758277161838e+00,
+         -2.549732539343734e+00, 4.374664141464968e+00, 2.938163982698783e+00)
+    d = (7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e+00,
+         3.754408661907416e+00)
+    lo = 0.02425
+    if lo <= p <= 1.0 - lo:
+        u = p - 0.5
+        r = u * u
+        z = (((((a[0] * r + a[1]) * r + a[2]) * r + a[3]) * r + a[4]) * r + a[5]) * u / \
+            (((((b[0] * r + b[1]) * r + b[2]) * r + b[3]) * r + b[4]) * r + 1.0)
+    else:
+        t = math.sqrt(-2.0 * math.log(min(p, 1.0 - p)))
+        z = (((((c[0] * t + c[1]) * t + c[2]) * t + c[3]) * t + c[4]) * t + c[5]) / \
+            ((((d[0] * t + d[1]) * t + d[2]) * t + d[3]) * t + 1.0)
+        z = z if p < 0.5 else -z
+    h = 2.0 / (9.0 * dof)
+    return dof * max(1.0 - h + z * math.sqrt(h), 0.0) ** 3
+
+
 # ---------------------------------------------------------------- start
 def orthogonal_start(theta: np.ndarray, points: np.ndarray, unit: str = "mm") -> Theodolite:
     """The orthogonal, intersecting instrument that best explains the observed beams.
@@ -398,8 +468,13 @@ class CalibrationResult:
         n_observations, n_poses: Rows and distinct angle pairs.
         distinct_theta1, distinct_theta2: Distinct values (see :func:`distinct_angles`).
         span_theta1, span_theta2: Their circular spans [rad].
-        warnings: Human-readable warnings (poor conditioning, no convergence).
+        warnings: Human-readable warnings (poor conditioning, poorly spread
+            points, implausible residuals, no convergence).
         start: The starting instrument.
+        spread_median: Median :func:`pose_spread` (0 without multi-point poses).
+        sigma: The stated tracker noise [unit], or None.
+        sigma_ratio: ``sigma0 / sigma`` (None without sigma).
+        chi2_bounds: Accepted range of ``sum |r|^2 / sigma^2`` (None without sigma).
     """
 
     instrument: Theodolite
@@ -424,6 +499,10 @@ class CalibrationResult:
     span_theta2: float
     warnings: list = field(default_factory=list)
     start: Theodolite | None = None
+    spread_median: float = 0.0
+    sigma: float | None = None
+    sigma_ratio: float | None = None
+    chi2_bounds: tuple | None = None
 
     @property
     def ok(self) -> bool:
@@ -457,6 +536,10 @@ class CalibrationResult:
                       for k, a in enumerate(_AXES)},
             "direction_std": {a: fl(self.direction_std[k]) for k, a in enumerate(_AXES)},
             "point_std": {a: fl(self.point_std[k]) for k, a in enumerate(_AXES)},
+            "spread_median": self.spread_median,
+            "sigma": self.sigma,
+            "sigma_ratio": self.sigma_ratio,
+            "chi2_bounds": None if self.chi2_bounds is None else list(self.chi2_bounds),
             "warnings": list(self.warnings),
         }
 
@@ -464,7 +547,8 @@ class CalibrationResult:
 # ---------------------------------------------------------------- solver
 def calibrate(theta: np.ndarray, points: np.ndarray, unit: str = "mm",
               initial: Theodolite | None = None, *, name: str = "calibrated",
-              max_iter: int = 200, step_tol: float = 1e-13) -> CalibrationResult:
+              max_iter: int = 200, step_tol: float = 1e-13,
+              sigma: float | None = None) -> CalibrationResult:
     """Estimate the three home axis lines from tracker points on the beam (12 parameters).
 
     Levenberg-Marquardt (Marquardt's diagonal scaling) on ``sum |r|^2`` with
@@ -481,6 +565,14 @@ def calibrate(theta: np.ndarray, points: np.ndarray, unit: str = "mm",
         max_iter: Iteration limit.
         step_tol: Converged when the largest step component (rotations [rad],
             moves divided by the data's size) is below this.
+        sigma: Expected tracker noise per coordinate [unit], optional.  Then
+            ``(2M - 12) sigma0^2 / sigma^2`` is tested against its chi-square
+            distribution; outside the central ``1 - 2 CHI2_ALPHA`` a warning is
+            given (a wrong local minimum, outliers, or a wrong sigma).
+
+    Warnings (in the result and its report) also flag poorly spread points:
+    the median :func:`pose_spread` below :data:`MIN_SPREAD` (or no pose with
+    two points), where a converged fit may still be a wrong local minimum.
 
     Returns:
         :class:`CalibrationResult`.
@@ -492,6 +584,8 @@ def calibrate(theta: np.ndarray, points: np.ndarray, unit: str = "mm",
     """
     if unit not in UNITS:
         raise SolverError(f"unknown unit {unit!r}; use one of {sorted(UNITS)}")
+    if sigma is not None and not (math.isfinite(sigma) and sigma > 0):
+        raise SolverError(f"sigma (expected tracker noise) must be a finite number > 0, got {sigma!r}")
     theta, points = _check_inputs(theta, points)
     M = theta.shape[0]
     pose_theta, _ = group_poses(theta)
@@ -616,6 +710,30 @@ def calibrate(theta: np.ndarray, points: np.ndarray, unit: str = "mm",
                         "(wrong start? give --initial)")
     if not converged:
         warnings.append(f"Levenberg-Marquardt did not converge in {steps} iterations")
+    spread = pose_spread(theo, theta, points)
+    spread_median = float(np.median(spread)) if spread.size else 0.0
+    if spread_median < MIN_SPREAD:
+        warnings.append(
+            f"points poorly spread along the beams: a pose's points span {spread_median:.3g} "
+            f"of their distance from the instrument (median over {spread.size} multi-point "
+            f"poses; want >= {MIN_SPREAD:g}): the fit may be a wrong local minimum even if it "
+            "converged; measure each beam near and far")
+    sigma_ratio = chi2_lo = chi2_hi = None
+    if sigma is not None and dof > 0:
+        sigma_ratio = sigma0 / sigma
+        stat = cost / sigma ** 2
+        chi2_lo, chi2_hi = chi2_quantile(CHI2_ALPHA, dof), chi2_quantile(1.0 - CHI2_ALPHA, dof)
+        if stat > chi2_hi:
+            warnings.append(
+                f"residuals implausibly large for tracker noise {sigma:g} {unit}: sigma0 "
+                f"{sigma0:.4g} {unit} is {sigma_ratio:.3g} x sigma (chi-square {stat:.4g} > "
+                f"{chi2_hi:.4g}, the {1 - CHI2_ALPHA:g} quantile for {dof} dof): wrong solution "
+                "(local minimum), outliers, or --sigma too small")
+        elif stat < chi2_lo:
+            warnings.append(
+                f"residuals implausibly small for tracker noise {sigma:g} {unit}: sigma0 "
+                f"{sigma0:.4g} {unit} is {sigma_ratio:.3g} x sigma (chi-square {stat:.4g} < "
+                f"{chi2_lo:.4g}, the {CHI2_ALPHA:g} quantile): --sigma too large?")
 
     return CalibrationResult(
         instrument=theo, residuals=res,
@@ -623,7 +741,9 @@ def calibrate(theta: np.ndarray, points: np.ndarray, unit: str = "mm",
         std=std, covariance=cov, correlation=corr, basis=basis, direction_std=dstd,
         point_std=pstd, condition_number=cond, iterations=steps, converged=converged,
         n_observations=M, n_poses=K, distinct_theta1=n1, distinct_theta2=n2,
-        span_theta1=span1, span_theta2=span2, warnings=warnings, start=start)
+        span_theta1=span1, span_theta2=span2, warnings=warnings, start=start,
+        spread_median=spread_median, sigma=sigma, sigma_ratio=sigma_ratio,
+        chi2_bounds=None if chi2_lo is None else (chi2_lo, chi2_hi))
 
 
 # ---------------------------------------------------------------- simulation

@@ -21,13 +21,19 @@ the joints' spatial twists at ``theta = 0``.  :class:`ChainAimer`
    chosen rows with Pinocchio's forward kinematics: residual and range in the
    result are Pinocchio's.
 
-Faces.  For a chain, face 1 is the solution whose ray lies on the positive
-side of the plane of the pan axis and the current tilt axis,
-``V . (w2(theta1) x w1) > 0``, face 2 the other one.  For the paper's
-instrument (V ~ w1 at home) this is theta2 in (0, pi) except within about
-0.03 deg of the zenith/nadir; for a head with pan +z, tilt +y and camera +x
-it is "looking forward", face 2 "looking over the top".  When the limits
-exclude the requested face's solution, the other face is tried.
+Faces.  For a chain, with ``w1`` the pan axis direction, ``w2(theta1) =
+R1(theta1) w2`` the tilt axis direction after the pan turn and ``V`` the ray
+direction (all in the root frame), face 1 is the solution with
+
+    V . (w2(theta1) x w1) > 0,
+
+i.e. the ray on the positive side of the plane through the pan axis and the
+current tilt axis; face 2 has ``< 0`` and 0 (on the plane) is neither
+(:func:`face_of`).  For the paper's instrument (V ~ w1 at home, w2 ~ x) it
+is theta2 in (0, pi) except within about 0.03 deg of the zenith/nadir; for a
+head with pan +z, tilt +y and camera +x it is "looking forward", face 2
+"looking over the top".  When the limits exclude the requested face's
+solution, the other face is tried.
 
 Units: targets, residual and range in metres, in the URDF root frame; angles
 in radians (joint coordinates of the URDF).
@@ -40,17 +46,91 @@ import os
 
 import numpy as np
 
-from .aiming import (MAX_ITER, RESIDUAL_TOL, SINGULAR_TOL, STEP_TOL, AimResult, _gauss_newton,
-                     check_targets)
+from .aiming import (
+    MAX_ITER,
+    RESIDUAL_TOL,
+    SINGULAR_TOL,
+    STEP_TOL,
+    AimResult,
+    _gauss_newton,
+    check_targets,
+)
 from .errors import InputFileError, InstrumentError, SolverError
 from .instrument import Theodolite
 from .kinematics import _dot, rotate_vector, wrap_angle
 from .urdf import BEAM_AXES
 
-__all__ = ["ChainAimer", "direction_branches"]
+__all__ = ["ChainAimer", "axes_centre", "direction_branches", "face_of"]
 
 #: Two branch solutions closer than this [rad] are the same solution (face="all").
 SAME_SOLUTION_TOL = 1e-9
+#: Smallest angle [rad] between the pan and tilt axis lines that ChainAimer accepts.
+#: Below it the two joints turn the ray about nearly the same line: the
+#: difference theta1 - theta2 is determined only to ~eps / angle, the iteration
+#: stalls more often (measured on the QA instrument, 2000 reachable targets,
+#: face "all": without an ok solution 0 at 3e-3 rad, 3 at 1e-3, 13 at 1.5e-4,
+#: all reported not_converged) and below ~1e-6 rad the all-branch diagnosis
+#: loses its digits (it calls reachable targets unreachable).  The instrument
+#: validation accepts axes down to 1e-9 rad apart; the chain refuses them with a
+#: clear error instead of a wrong status.
+PARALLEL_AXES_TOL = 1e-4
+#: :func:`axes_centre` falls back to the foot of P1 when the nearest point lies
+#: farther than this many instrument sizes from P1 (nearly parallel axes).
+CENTRE_MAX_SIZES = 10.0
+
+
+def face_of(V: np.ndarray, w1: np.ndarray, w2_moved: np.ndarray) -> np.ndarray:
+    """Face of rays: 1 if ``V . (w2(theta1) x w1) > 0``, 2 if ``< 0``, 0 on the plane.
+
+    The general face definition (module docstring): the sign of the ray
+    direction relative to the plane through the pan (vertical) axis and the
+    tilt (horizontal) axis after the pan turn.  Only directions enter, so any
+    frame and length unit will do as long as all three are in the same frame.
+
+    Args:
+        V: Ray directions, ``(..., 3)`` (need not be unit).
+        w1: Pan axis direction, ``(3,)`` or ``(..., 3)``.
+        w2_moved: Tilt axis direction after the pan turn, ``R1(theta1) w2``,
+            ``(3,)`` or ``(..., 3)``.
+
+    Returns:
+        ``(...,)`` int array of 1, 2 or 0.
+    """
+    V = np.asarray(V, dtype=float)
+    n = np.cross(np.asarray(w2_moved, dtype=float), np.asarray(w1, dtype=float))
+    s = _dot(V, np.broadcast_to(n, V.shape))
+    return np.where(s > 0, 1, np.where(s < 0, 2, 0)).astype(np.int64)
+
+
+def axes_centre(w1: np.ndarray, p1: np.ndarray, w2: np.ndarray, p2: np.ndarray,
+                max_offset: float = math.inf) -> np.ndarray:
+    """Point of the horizontal axis line (w2, p2) nearest to the vertical axis line (w1, p1).
+
+    ``C = p2 + t w2`` with ``t = ((p2 - p1) x w1) . n / |n|^2``, ``n = w1 x w2``:
+    the usual normal-equation solution ``t = (c d.w1 - d.w2) / (1 - c^2)``
+    rewritten with cross products, so nearly parallel axes lose no digits to
+    ``1 - c^2`` cancellation (for axes 1e-8 rad apart ``1 - c^2`` rounds to 0
+    while ``|n|^2 = 1e-16``).  For parallel axes (``n = 0``), or when
+    ``|t|`` exceeds ``max_offset`` (the nearest point of nearly parallel axes
+    runs off along them and no longer marks the instrument), the foot of p1 on
+    the horizontal axis, ``t = -(p2 - p1) . w2``, is returned instead.
+
+    Args:
+        w1, w2: Unit axis directions (3,).
+        p1, p2: Axis points (3,) [any length unit].
+        max_offset: Largest accepted ``|t|`` [same unit].
+
+    Returns:
+        ``(3,)`` point [same unit as the points]; never NaN for finite input.
+    """
+    w1, p1, w2, p2 = (np.asarray(a, dtype=float) for a in (w1, p1, w2, p2))
+    d = p2 - p1
+    n = np.cross(w1, w2)
+    n2 = float(n @ n)
+    t = float(np.cross(d, w1) @ n) / n2 if n2 > 0.0 else math.nan
+    if not abs(t) <= max_offset:  # parallel (NaN), or beyond max_offset
+        t = -float(d @ w2)
+    return p2 + t * w2
 
 
 def _angle_about(w: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -64,8 +144,13 @@ def direction_branches(w1: np.ndarray, w2: np.ndarray, vl: np.ndarray,
                        u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Both solutions of ``R1(t1) R2(t2) vl = u`` (Paden-Kahan subproblem 2), eq. 14 generalised.
 
-    ``z = R2 vl = R1^T u`` satisfies ``w1.z = w1.u``, ``w2.z = w2.vl``, ``|z| = 1``,
-    so ``z = a w1 + b w2 + g (w1 x w2)`` with ``g = +-sqrt(...)``.
+    ``z = R2 vl = R1^T u`` satisfies ``w1.z = w1.u``, ``w2.z = w2.vl``, ``|z| = 1``.
+    In the orthonormal basis ``e1 = w1``, ``e2 = n x w1``, ``n = (w1 x w2) / s``
+    with ``s = |w1 x w2|`` (so ``w2 = c e1 + s e2``, ``c = w1.w2``):
+    ``z = x e1 + y e2 + g n`` with ``x = w1.u``, ``y = (w2.vl - c x) / s`` and
+    ``g = +-sqrt(1 - x^2 - y^2)``.  The only division is by ``s``, computed
+    from the cross product (never ``1 - c^2``, which cancels for nearly
+    parallel axes); the problem's own conditioning is ``eps / s``.
 
     Args:
         w1, w2: Unit pan and tilt axis directions at theta = 0, (3,).
@@ -75,19 +160,26 @@ def direction_branches(w1: np.ndarray, w2: np.ndarray, vl: np.ndarray,
     Returns:
         ``(theta (N, 2 branches, 2), exact (N,))``; branch 0 has g >= 0.
         ``exact`` is False where no direction solution exists (g^2 < 0 clamped).
+
+    Raises:
+        SolverError: parallel axes (``s = 0``): the direction problem has no
+            isolated solutions.
     """
-    c = float(w1 @ w2)
-    den = 1.0 - c * c
-    a1 = u @ w1
-    a2 = float(w2 @ vl)
-    alpha = (a1 - c * a2) / den
-    beta = (a2 - c * a1) / den
-    g2 = (1.0 - alpha * alpha - beta * beta - 2.0 * alpha * beta * c) / den
-    g = np.sqrt(np.maximum(g2, 0.0))
     n12 = np.cross(w1, w2)
+    s = float(np.linalg.norm(n12))
+    if not s > 0.0:
+        raise SolverError("the pan and tilt axes are parallel: the direction problem "
+                          "has no isolated solutions")
+    n = n12 / s
+    e2 = np.cross(n, w1)
+    c = float(w1 @ w2)
+    x = u @ w1
+    y = (float(w2 @ vl) - c * x) / s
+    g2 = 1.0 - x * x - y * y
+    g = np.sqrt(np.maximum(g2, 0.0))
     out = np.empty(u.shape[:-1] + (2, 2))
     for b, sign in enumerate((1.0, -1.0)):
-        z = alpha[..., None] * w1 + beta[..., None] * w2 + (sign * g)[..., None] * n12
+        z = x[..., None] * w1 + y[..., None] * e2 + (sign * g)[..., None] * n
         out[..., b, 1] = _angle_about(w2, np.broadcast_to(vl, z.shape), z)
         out[..., b, 0] = _angle_about(w1, z, u)
     return out, g2 >= 0.0
@@ -108,7 +200,7 @@ class ChainAimer:
 
     def __init__(self, model, joints: tuple[str, str], frame: str, axis: str = "x",
                  q0: dict | None = None, *, file: str | None = None,
-                 name: str = "chain") -> None:
+                 q0_file: str | os.PathLike | None = None, name: str = "chain") -> None:
         import pinocchio as pin
 
         from .pinocchio_backend import frame_id, is_revolute, joint_id, set_joint_angle
@@ -157,22 +249,7 @@ class ChainAimer:
         self.limits = lim
 
         q = pin.neutral(model)
-        for key, value in (q0 or {}).items():
-            if not model.existJointName(str(key)) or key == "universe":
-                raise InputFileError(f"q0: no joint named '{key}'; joints: "
-                                     f"{[n for n in model.names if n != 'universe']}", file=file)
-            if key in self.joints:
-                raise InputFileError(f"q0: '{key}' is an aimed joint; q0 only sets the other "
-                                     "joints", file=file)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or \
-                    not math.isfinite(value):
-                raise InputFileError(f"q0: value of '{key}' must be a finite number, got "
-                                     f"{value!r}", file=file)
-            jid = int(model.getJointId(str(key)))
-            if model.joints[jid].nv != 1:
-                raise InputFileError(f"q0: joint '{key}' has {model.joints[jid].nv} degrees of "
-                                     "freedom; only 1-dof joints can be set", file=file)
-            set_joint_angle(model, q, jid, float(value))
+        self._set_q0(q, q0, None if q0_file is None else os.fspath(q0_file))
         for j in self.joint_ids:
             set_joint_angle(model, q, j, 0.0)
         self.q_home = q
@@ -197,11 +274,66 @@ class ChainAimer:
         except InstrumentError as exc:
             raise InputFileError(f"joints {self.joints} and frame '{self.frame}' cannot aim: "
                                  f"{exc.reason}", file=file) from exc
+        w1, w2 = self.lines.vertical.direction, self.lines.horizontal.direction
+        gap = math.atan2(float(np.linalg.norm(np.cross(w1, w2))), abs(float(w1 @ w2)))
+        if gap < PARALLEL_AXES_TOL:
+            raise InputFileError(f"joints {self.joints} cannot aim: their axes are {gap:.3g} rad "
+                                 f"from parallel (at least {PARALLEL_AXES_TOL:g} rad needed; both "
+                                 "joints turn the ray about nearly the same line)", file=file)
+
+    def _set_q0(self, q: np.ndarray, q0: dict | None, q0_file: str | None) -> None:
+        """Write the ``q0`` values of the other joints into ``q`` (in place), checking each.
+
+        Errors name ``q0_file`` when given (the JSON map the values came from),
+        else no file; the URDF is named in the message where it matters.
+
+        Raises:
+            InputFileError: unknown joint (the joints are listed; a fixed joint
+                is said to be fixed), an aimed joint, a non-finite or
+                non-number value, a joint with more than one degree of freedom,
+                a value outside the joint's URDF limits.
+        """
+        from .pinocchio_backend import fixed_joint_names, set_joint_angle
+
+        model = self.model
+        urdf = f" in {os.path.basename(self.file)}" if self.file else ""
+        if q0 is not None and not isinstance(q0, dict):
+            raise InputFileError(f"q0 must map joint names to numbers, got {type(q0).__name__}",
+                                 file=q0_file)
+        for key, value in (q0 or {}).items():
+            key = str(key)
+            if key in fixed_joint_names(model):
+                raise InputFileError(f"q0: joint '{key}'{urdf} exists but is fixed; only "
+                                     "movable joints can be set", file=q0_file)
+            if not model.existJointName(key) or key == "universe":
+                raise InputFileError(f"q0: no joint named '{key}'{urdf}; joints: "
+                                     f"{[n for n in model.names if n != 'universe']}",
+                                     file=q0_file)
+            if key in self.joints:
+                raise InputFileError(f"q0: '{key}' is an aimed joint; q0 only sets the other "
+                                     "joints", file=q0_file)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+                    not math.isfinite(value):
+                raise InputFileError(f"q0: value of '{key}' must be a finite number, got "
+                                     f"{value!r}", file=q0_file)
+            jid = int(model.getJointId(key))
+            jm = model.joints[jid]
+            if jm.nv != 1:
+                raise InputFileError(f"q0: joint '{key}' has {jm.nv} degrees of "
+                                     "freedom; only 1-dof joints can be set", file=q0_file)
+            if jm.nq == 1:  # bounded joint: the URDF <limit> applies (continuous: none)
+                lo = float(model.lowerPositionLimit[jm.idx_q])
+                hi = float(model.upperPositionLimit[jm.idx_q])
+                if not lo <= float(value) <= hi:
+                    raise InputFileError(f"q0: value {float(value)!r} of joint '{key}' is outside "
+                                         f"its limits [{lo!r}, {hi!r}]{urdf}", file=q0_file)
+            set_joint_angle(model, q, jid, float(value))
 
     # ------------------------------------------------------------------ creation
     @classmethod
     def from_urdf(cls, path: str | os.PathLike, joints: tuple[str, str], frame: str,
-                  axis: str = "x", q0: dict | None = None) -> "ChainAimer":
+                  axis: str = "x", q0: dict | None = None,
+                  q0_file: str | os.PathLike | None = None) -> ChainAimer:
         """Load a URDF (securely parsed) and set up the chain.
 
         Args:
@@ -211,18 +343,25 @@ class ChainAimer:
             frame: Name of the frame (link, joint or fixed joint) carrying the ray.
             axis: Ray direction in that frame: ``x``, ``y``, ``z``, ``-x``, ``-y``, ``-z``.
             q0: Optional map joint name -> value [rad or m] for the other joints
-                (default: Pinocchio's neutral configuration).
+                (default: Pinocchio's neutral configuration); each value must lie
+                within its joint's URDF limits.
+            q0_file: The file ``q0`` was read from, named by q0 errors instead
+                of the URDF.
 
         Raises:
-            InputFileError: naming the file for unreadable or unsafe URDF,
-                unknown joints/frames (the existing ones are listed),
-                non-revolute joints, wrong joint order, bad q0 keys or values.
+            InputFileError: naming the URDF for unreadable or unsafe URDF,
+                unknown joints/frames (the existing ones are listed; a fixed
+                joint is said to be fixed), non-revolute joints, wrong joint
+                order, pan and tilt axes within :data:`PARALLEL_AXES_TOL` of
+                parallel; naming ``q0_file`` for bad q0 keys, values or values
+                outside the limits.
         """
         from .pinocchio_backend import model_from_urdf_file
 
         path = os.fspath(path)
         model = model_from_urdf_file(path)
-        return cls(model, joints, frame, axis, q0, file=path, name=model.name or "chain")
+        return cls(model, joints, frame, axis, q0, file=path, q0_file=q0_file,
+                   name=model.name or "chain")
 
     # ------------------------------------------------------------------ kinematics
     def q(self, theta: np.ndarray) -> np.ndarray:
@@ -251,13 +390,15 @@ class ChainAimer:
         return P.reshape(th.shape[:-1] + (3,)), V.reshape(th.shape[:-1] + (3,))
 
     def face_of(self, theta: np.ndarray) -> np.ndarray:
-        """Face of angles ``theta (N, 2)``: 1 if ``V . (w2(theta1) x w1) > 0``, 2 if < 0, 0 on the plane."""
+        """Face of angles ``theta (N, 2)`` [rad] by :func:`face_of`: 1, 2, or 0 on the plane.
+
+        ``V`` and ``w2(theta1) = R1(theta1) w2`` from the axis lines read at ``q_home``.
+        """
         th = np.asarray(theta, dtype=float).reshape(-1, 2)
         w1, w2 = self.lines.vertical.direction, self.lines.horizontal.direction
         _, V = self.lines.forward(th)
         w2m = rotate_vector(w1, th[:, 0], np.broadcast_to(w2, (th.shape[0], 3)))
-        s = _dot(V, np.cross(w2m, w1))
-        return np.where(s > 0, 1, np.where(s < 0, 2, 0))
+        return face_of(V, w1, w2m)
 
     def in_limits(self, theta: np.ndarray) -> np.ndarray:
         """``(N,)`` True where both joint coordinates are within the URDF limits."""
@@ -329,6 +470,37 @@ class ChainAimer:
             theta[n] = th
         return theta, iters, conv
 
+    def _failure_status(self, T: np.ndarray, conv: np.ndarray, fits: np.ndarray, *,
+                        residual_tol: float, singular_tol: float) -> np.ndarray:
+        """``unreachable`` or ``not_converged`` for targets where no branch gave a solution.
+
+        As in :mod:`ntheo_pin.aiming`: ``unreachable`` when no ray through the
+        target has it in front (range k > 0) on either face, ``not_converged``
+        when one exists but the iteration missed it.  The verdict comes from
+        the exact all-branch solver (:func:`ntheo_pin.exact.solve_lines`) on the
+        chain's axis lines ``self.lines`` (exact for the chain: the other
+        joints are fixed at q0); where it is unavailable or gives an accepted
+        line a non-finite range, the iteration's own evidence is used: ``unreachable`` when some branch
+        settled (converged step) on a residual above tolerance and none fitted.
+
+        Args:
+            T: ``(F, 3)`` targets [m]; conv, fits: ``(F, 2)`` per-branch flags.
+
+        Returns:
+            ``(F,)`` status strings.
+        """
+        settled = np.any(conv & ~fits, axis=1) & ~np.any(conv & fits, axis=1)
+        status = np.where(settled, "unreachable", "not_converged").astype("<U13")
+        try:
+            from .exact import solve_lines
+            out, _, _ = solve_lines(self.lines, T, residual_tol=residual_tol,
+                                    singular_tol=singular_tol)
+        except (ImportError, SolverError, FloatingPointError, ZeroDivisionError):
+            return status
+        finite = np.all(np.isfinite(out["k"]) | ~out["valid"], axis=1)
+        front = np.any(out["valid"] & (out["k"] > 0), axis=1)
+        return np.where(finite, np.where(front, "not_converged", "unreachable"), status)
+
     def aim(self, targets: np.ndarray, face: int | str = 1, *, jacobian: str = "numpy",
             step_tol: float = STEP_TOL, residual_tol: float = RESIDUAL_TOL,
             singular_tol: float = SINGULAR_TOL, max_iter: int = MAX_ITER) -> AimResult:
@@ -337,8 +509,10 @@ class ChainAimer:
         Linear model (eqs. 22-24) from both direction-problem branches; per
         target, the solution on the requested ``face`` inside the limits, else
         the other face's inside the limits, else ``out_of_limits`` (angles of the
-        out-of-limit solution), else the failure status (``singular``,
-        ``unreachable``, ``not_converged``; see :mod:`ntheo_pin.aiming`).
+        out-of-limit solution), else the failure status: ``singular``, or
+        ``unreachable`` / ``not_converged`` as decided by the exact all-branch
+        diagnosis (no front ray on either face / one the iteration missed;
+        :meth:`_failure_status`, definitions of :mod:`ntheo_pin.aiming`).
 
         Args:
             targets: ``(N, 3)`` points [m] in the URDF root frame.
@@ -366,15 +540,12 @@ class ChainAimer:
         L = self.lines
         w1, p1 = L.vertical.direction, L.vertical.point
         w2, p2 = L.horizontal.direction, L.horizontal.point
-        c = float(w1 @ w2)
-        d = p2 - p1
-        centre = p2 + w2 * ((c * float(d @ w1) - float(d @ w2)) / (1.0 - c * c))
-        u = T - centre
+        size = L.size
+        u = T - axes_centre(w1, p1, w2, p2, max_offset=CENTRE_MAX_SIZES * size)
         nu = np.linalg.norm(u, axis=1)
         u = u / np.where(nu > 0, nu, 1.0)[:, None]
         starts, _ = direction_branches(w1, w2, L.laser.direction, u)
 
-        size = L.size
         sol = np.empty((N, 2, 2))
         its = np.zeros((N, 2), dtype=np.int64)
         conv = np.zeros((N, 2), dtype=bool)
@@ -434,15 +605,17 @@ class ChainAimer:
             # failure: report the branch on the requested face if any
             want = face if face in (1, 2) else 1
             b = int(np.argmax(fc[n] == want)) if np.any(fc[n] == want) else 0
-            # converged to a non-zero least-squares residual on every converged branch
-            settled = conv[n] & ~fits[n]
-            status = ("unreachable" if np.any(settled) and not np.any(conv[n] & fits[n])
-                      else "not_converged")
-            rows.append((n, b, status))
+            rows.append((n, b, "failed"))
 
         idx = np.array([r[0] for r in rows], dtype=np.int64)
         br = np.array([r[1] for r in rows], dtype=np.int64)
         status = np.array([r[2] for r in rows], dtype="<U13")
+        failed = np.flatnonzero(status == "failed")
+        if failed.size:
+            tf = idx[failed]
+            status[failed] = self._failure_status(T[tf], conv[tf], fits[tf],
+                                                  residual_tol=residual_tol,
+                                                  singular_tol=singular_tol)
         theta = sol[idx, br]
         # verification with Pinocchio's forward kinematics
         Pp, Vp = self.forward(theta)

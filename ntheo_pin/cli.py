@@ -84,7 +84,7 @@ def cmd_aim(args) -> int:
                 raise InputFileError("--q0 must be a JSON object mapping joint names to numbers",
                                      file=args.q0)
         chain = ChainAimer.from_urdf(args.urdf, joints=tuple(args.joints), frame=args.frame,
-                                     axis=args.axis, q0=q0)
+                                     axis=args.axis, q0=q0, q0_file=args.q0)
         aimer = lambda chunk: chain.aim(chunk, face=face)  # noqa: E731
     else:
         if args.joints or args.frame or args.q0:

@@ -6,7 +6,11 @@ The error sources are those of the paper's experiment (section 5):
     angle reading/positioning error of each axis (ALIO gimbal: +-3" accuracy).
 ``tracker``
     error of the laser-tracker coordinates of a point, ``a + b d`` with d the
-    distance [m] from the base origin (AT960-LR: +-(7.5 um + 3 um/m)), per coordinate.
+    distance [m] from the instrument centre (the point of the horizontal axis
+    nearest the vertical axis: the tracker is taken to stand at the instrument,
+    the model has no tracker station), never from the base origin, so a shifted
+    base frame changes nothing (AT960-LR: +-(7.5 um + 3 um/m)), per coordinate
+    of the instrument frame (:func:`ntheo_pin.accuracy.instrument_frame`).
 ``psd``
     error of the laser-spot centroid on the PSD target, ``a + b k`` with k the
     beam range [m], per coordinate (only in the experiment: it measures the spot).
@@ -94,7 +98,7 @@ class ErrorModel:
         turntable_arcsec: ``(theta1, theta2)`` angle error ["].
         turntable_distribution: ``"uniform"`` or ``"gaussian"``.
         tracker_a_um, tracker_b_um_per_m: tracker point error ``a + b d`` per
-            coordinate [um], d = distance of the point from the base origin [m].
+            coordinate [um], d = distance of the point from the instrument centre [m].
         tracker_distribution: distribution of each coordinate error.
         psd_a_um, psd_b_um_per_m: spot centroid error ``a + b k`` per coordinate
             [um], k = beam range [m].

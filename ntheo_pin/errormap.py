@@ -17,12 +17,13 @@ from typing import Sequence
 
 import numpy as np
 
-from .accuracy import angle_covariance, pointing_covariance, sensitivities
+from .accuracy import (check_axes_separable, angle_covariance, instrument_centre,
+                       pointing_covariance, sensitivities)
 from .error_model import SOURCES, ErrorModel
 from .instrument import Theodolite
 
 __all__ = [
-    "instrument_centre",
+    "instrument_centre",  # re-exported from ntheo_pin.accuracy
     "plane_grid",
     "sphere_frame",
     "sphere_grid",
@@ -33,16 +34,6 @@ __all__ = [
 
 
 # =========================================================================== grids
-def instrument_centre(theo: Theodolite) -> np.ndarray:
-    """Point of the horizontal axis nearest the vertical axis, (3,) [instrument unit]."""
-    w1, p1 = theo.vertical.direction, theo.vertical.point
-    w2, p2 = theo.horizontal.direction, theo.horizontal.point
-    c = float(w1 @ w2)
-    d = p2 - p1
-    s = (c * float(d @ w1) - float(d @ w2)) / (1.0 - c * c)
-    return p2 + s * w2
-
-
 def plane_grid(axis: str, value: float, extent: Sequence[float],
                resolution: Sequence[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple]:
     """Targets on the plane ``axis = value`` (base frame).
@@ -113,6 +104,10 @@ def error_map(theo: Theodolite, model: ErrorModel, targets: np.ndarray) -> dict:
         model: Error model.
         targets: ``(M, 3)`` [instrument unit].
 
+    Raises:
+        InstrumentError: vertical and horizontal axes (nearly) parallel
+            (:data:`ntheo_pin.accuracy.MIN_AXIS_ANGLE`).
+
     Returns:
         Dict of ``(M,)`` arrays: ``status``, ``range_m``, ``miss_um`` (RMS miss
         distance at the target when aiming), ``angle_urad`` (miss / range),
@@ -120,6 +115,7 @@ def error_map(theo: Theodolite, model: ErrorModel, targets: np.ndarray) -> dict:
         angles minus readings, the experiment's error), and ``miss_um_<source>``
         per source.
     """
+    check_axes_separable(theo)
     T = np.asarray(targets, dtype=float).reshape(-1, 3)
     M = T.shape[0]
     res = theo.aim(T, face=1)

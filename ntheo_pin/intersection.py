@@ -26,6 +26,19 @@ angle error moves beam k by the spatial twist of eq. 17,
 ``dP = w x P + v``, ``dV = w x V``.  With independent angle errors of standard
 deviation sigma on every angle, ``cov(X) = sigma^2 G G^T``, G = dX/dtheta (3, 2K).
 
+Consistency.  Beams that do not meet are not a measurement of one point.  For
+every pair of beams (i, j) not within ``min_angle`` of parallel the signed
+separation ``d = (F_j - F_i) . n``, n = unit(V_i x V_j), F the feet of the
+common perpendicular, has the first-order change ``dd = n . (dF_j - dF_i)``
+with ``dF = w x F + v`` for each angle's twist (the change of n does not enter:
+``(F_j - F_i) . dn = d n . dn = 0``), so ``sigma_d^2 = sigma^2 sum (n . dF)^2``
+over the 4 angles.  ``separation_sigmas`` is the largest ``|d| / sigma_d`` over
+the pairs (sigma_d floored at 1e-12 of the beam lengths, rounding).  A row is
+``inconsistent`` when it exceeds ``max_sigmas`` (default 5, as a metrologist's
+5-sigma rule: a Gaussian false alarm about 6e-7 per pair).  The test only knows
+the stated angle sigma: calibration and target errors widen the real scatter,
+so include them in ``angle_sigma`` or raise ``max_sigmas``.
+
 Guidance: :func:`guide` aims every station at each nominal point
 (:meth:`~ntheo_pin.instrument.Theodolite.aim`), so a campaign can be driven from
 a list of points; its angles are the input of :func:`intersect`.
@@ -41,6 +54,7 @@ from typing import Sequence
 
 import numpy as np
 
+from .accuracy import line_foot
 from .errors import SolverError
 from .instrument import Theodolite
 from .kinematics import forward, spatial_jacobian
@@ -48,6 +62,7 @@ from .kinematics import forward, spatial_jacobian
 __all__ = [
     "ARCSEC",
     "MIN_ANGLE",
+    "MAX_SIGMAS",
     "INTERSECT_STATUSES",
     "IntersectionResult",
     "GuideResult",
@@ -61,7 +76,9 @@ __all__ = [
 ARCSEC = math.pi / (180.0 * 3600.0)
 #: Default smallest effective intersection angle [rad] (1 mrad, about 0.057 deg).
 MIN_ANGLE = 1e-3
-INTERSECT_STATUSES = ("ok", "ill_conditioned", "behind")
+#: Default consistency threshold: separation in standard deviations.
+MAX_SIGMAS = 5.0
+INTERSECT_STATUSES = ("ok", "ill_conditioned", "behind", "inconsistent")
 
 
 def check_stations(stations: Sequence[Theodolite], minimum: int = 2) -> str:
@@ -110,7 +127,10 @@ class IntersectionResult:
         std_total: (N,) ``sqrt(trace(covariance))`` [unit].
         range: (N, K) signed distance along each beam to the point's foot [unit].
         min_eigenvalue: (N,) smallest eigenvalue of ``A = sum Pi_k`` (conditioning).
-        status: (N,) ``ok``, ``ill_conditioned`` or ``behind`` (behind some laser).
+        separation_sigmas: (N,) largest pair separation over its first-order
+            standard deviation (module docstring); 0 where no pair qualifies.
+        status: (N,) ``ok``, ``ill_conditioned``, ``behind`` (behind some laser)
+            or ``inconsistent`` (beams farther apart than ``max_sigmas``).
         angle_sigma: Angle standard deviation used [rad].
     """
 
@@ -124,6 +144,7 @@ class IntersectionResult:
     min_eigenvalue: np.ndarray
     status: np.ndarray
     angle_sigma: float
+    separation_sigmas: np.ndarray
 
     @property
     def ok(self) -> np.ndarray:
@@ -134,8 +155,32 @@ class IntersectionResult:
         return int(self.point.shape[0])
 
 
+def _pair_sigmas(P, V, S, i, j, angle_sigma, min_angle):
+    """``|d| / sigma_d`` of beams i, j (module docstring), (N,); 0 for near-parallel pairs."""
+    n = np.cross(V[:, i], V[:, j])
+    nn = np.linalg.norm(n, axis=-1)
+    usable = nn > math.sin(min_angle)
+    n = n / np.where(usable, nn, 1.0)[:, None]
+    # feet of the common perpendicular (near-parallel rows: any point, they count 0)
+    Fi, Fj = P[:, i].copy(), P[:, j].copy()
+    u = usable
+    Fi[u] = line_foot(V[u, i], P[u, i], V[u, j], P[u, j])
+    Fj[u] = line_foot(V[u, j], P[u, j], V[u, i], P[u, i])
+    d = np.einsum("ni,ni->n", Fj - Fi, n)
+    var = np.zeros(len(d))
+    for k, F, sign in ((i, Fi, -1.0), (j, Fj, 1.0)):
+        for c in range(2):
+            w, v = S[k][:, :3, c], S[k][:, 3:, c]
+            var += (sign * np.einsum("ni,ni->n", n, np.cross(w, F) + v)) ** 2
+    scale = (np.linalg.norm(Fi - P[:, i], axis=-1) + np.linalg.norm(Fj - P[:, j], axis=-1)
+             + np.linalg.norm(P[:, i] - P[:, j], axis=-1))
+    sd = np.maximum(angle_sigma * np.sqrt(var), 1e-12 * scale)
+    return np.where(usable, np.abs(d) / np.where(sd > 0, sd, 1.0), 0.0)
+
+
 def intersect(stations: Sequence[Theodolite], angles: np.ndarray, *,
-              angle_sigma: float = ARCSEC, min_angle: float = MIN_ANGLE) -> IntersectionResult:
+              angle_sigma: float = ARCSEC, min_angle: float = MIN_ANGLE,
+              max_sigmas: float = MAX_SIGMAS) -> IntersectionResult:
     """Least-squares point nearest the beams of K >= 2 stations (module docstring).
 
     Args:
@@ -145,6 +190,8 @@ def intersect(stations: Sequence[Theodolite], angles: np.ndarray, *,
             first-order covariance.
         min_angle: Rows whose effective intersection angle is below this [rad]
             (smallest eigenvalue of A below ``1 - cos(min_angle)``) are ``ill_conditioned``.
+        max_sigmas: Rows whose beams are farther apart than this many first-order
+            standard deviations of their separation are ``inconsistent``.
 
     Returns:
         :class:`IntersectionResult`.
@@ -166,6 +213,8 @@ def intersect(stations: Sequence[Theodolite], angles: np.ndarray, *,
         raise SolverError(f"angle row {int(np.flatnonzero(bad)[0])} is not finite")
     if not (math.isfinite(angle_sigma) and angle_sigma >= 0):
         raise SolverError(f"angle_sigma must be finite and >= 0, got {angle_sigma!r}")
+    if not max_sigmas > 0:
+        raise SolverError(f"max_sigmas must be > 0, got {max_sigmas!r}")
     N = th.shape[0]
     P = np.empty((N, K, 3))
     V = np.empty((N, K, 3))
@@ -190,8 +239,13 @@ def intersect(stations: Sequence[Theodolite], angles: np.ndarray, *,
             sep = np.maximum(sep, line_separation(P[:, i], V[:, i], P[:, j], V[:, j]))
     # first-order sensitivity G = dX/dtheta (N, 3, 2K)
     G = np.empty((N, 3, 2 * K))
-    for k, s in enumerate(stations):
-        S = spatial_jacobian(s, th[:, k])                         # (N, 6, 2)
+    Sj = [spatial_jacobian(s, th[:, k]) for k, s in enumerate(stations)]   # (N, 6, 2) each
+    zsep = np.zeros(N)
+    for i in range(K):
+        for j in range(i + 1, K):
+            zsep = np.maximum(zsep, _pair_sigmas(P, V, Sj, i, j, angle_sigma, min_angle))
+    for k in range(K):
+        S = Sj[k]
         Pk, Vk = P[:, k], V[:, k]
         PX = Pk - X
         for c in range(2):
@@ -206,6 +260,7 @@ def intersect(stations: Sequence[Theodolite], angles: np.ndarray, *,
     std = np.sqrt(np.maximum(np.einsum("nii->ni", cov), 0.0))
     total = np.sqrt(np.maximum(np.einsum("nii->n", cov), 0.0))
     status = np.full(N, "ok", dtype="<U15")
+    status[good & (zsep > max_sigmas)] = "inconsistent"
     status[good & (rng <= 0).any(axis=1)] = "behind"
     status[~good] = "ill_conditioned"
     nan = ~good
@@ -217,7 +272,7 @@ def intersect(stations: Sequence[Theodolite], angles: np.ndarray, *,
     rng[nan] = np.nan
     return IntersectionResult(point=X, miss=miss, separation=sep, covariance=cov, std=std,
                               std_total=total, range=rng, min_eigenvalue=lmin, status=status,
-                              angle_sigma=float(angle_sigma))
+                              angle_sigma=float(angle_sigma), separation_sigmas=zsep)
 
 
 @dataclass

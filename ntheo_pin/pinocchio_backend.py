@@ -33,17 +33,18 @@ import numpy as np
 from .errors import InputFileError
 
 __all__ = [
+    "InstrumentModel",
+    "fixed_joint_names",
+    "frame_id",
+    "frame_jacobian",
+    "frame_placement",
+    "is_revolute",
+    "joint_angle",
+    "joint_id",
     "model_from_urdf_file",
     "model_from_urdf_text",
-    "joint_id",
-    "frame_id",
-    "is_revolute",
     "set_joint_angle",
-    "joint_angle",
-    "frame_placement",
-    "frame_jacobian",
     "to_paper_order",
-    "InstrumentModel",
 ]
 
 _REVOLUTE_SHORTNAMES = {
@@ -89,14 +90,25 @@ def model_from_urdf_file(path: str | os.PathLike):
     return model_from_urdf_text(text, file=path)
 
 
+def fixed_joint_names(model) -> list[str]:
+    """Names of the URDF's fixed joints: Pinocchio keeps them as ``FIXED_JOINT`` frames, not joints."""
+    pin = _pin()
+    return [f.name for f in model.frames
+            if f.type == pin.FrameType.FIXED_JOINT and f.name != "universe"]
+
+
 def joint_id(model, name: str, file: str | None = None) -> int:
-    """Index of a joint by name.
+    """Index of a movable joint by name.
 
     Raises:
-        InputFileError: no such joint; the message lists the joints.
+        InputFileError: no such joint (the message lists the movable joints),
+            or a fixed joint of that name (said to exist but be fixed).
     """
-    if not model.existJointName(name):
+    if not model.existJointName(name) or name == "universe":
         names = [n for n in model.names if n != "universe"]
+        if name in fixed_joint_names(model):
+            raise InputFileError(f"joint '{name}' exists but is fixed, not revolute or "
+                                 f"continuous; movable joints: {names}", file=file)
         raise InputFileError(f"no joint named '{name}'; joints: {names}", file=file)
     return int(model.getJointId(name))
 
@@ -203,14 +215,14 @@ class InstrumentModel:
         self.unit_per_metre = float(unit_per_metre)
 
     @classmethod
-    def from_theodolite(cls, theo) -> "InstrumentModel":
+    def from_theodolite(cls, theo) -> InstrumentModel:
         """Generate the instrument's URDF (:func:`ntheo_pin.urdf.instrument_to_urdf`) and load it."""
         from .urdf import instrument_to_urdf
         return cls(model_from_urdf_text(instrument_to_urdf(theo)),
                    unit_per_metre=1.0 / theo.metres_per_unit)
 
     @classmethod
-    def from_urdf(cls, path: str | os.PathLike, unit: str = "mm", **names) -> "InstrumentModel":
+    def from_urdf(cls, path: str | os.PathLike, unit: str = "mm", **names) -> InstrumentModel:
         """Load a theodolite URDF file; lengths reported in ``unit``."""
         from .instrument import UNITS
         return cls(model_from_urdf_file(path), unit_per_metre=1.0 / UNITS[unit],

@@ -34,14 +34,14 @@ from .errors import InputFileError, InstrumentError
 from .instrument import UNITS, Theodolite
 
 __all__ = [
-    "instrument_to_urdf",
+    "BEAM_AXES",
     "instrument_from_urdf",
     "instrument_robot",
+    "instrument_to_urdf",
+    "laser_rotation",
+    "link_poses",
     "parse_urdf_file",
     "parse_urdf_text",
-    "link_poses",
-    "laser_rotation",
-    "BEAM_AXES",
 ]
 
 #: Unit vectors of the ``beam_axis`` / ``--axis`` names, in the frame that carries the ray.
@@ -95,23 +95,36 @@ def instrument_robot(theo: Theodolite):
 
     Lengths are converted to metres (``theo.metres_per_unit``).  Visuals, named
     ``base_cylinder``, ``alidade_yoke``, ``telescope_tube`` and ``laser_aperture``,
-    are sized from ``L = max(2 theo.size, 50 mm)``.
+    are sized from ``L = max(2 theo.size, 50 mm)`` and placed about the
+    instrument centre of :func:`ntheo_pin.chain.axes_centre` (finite for any
+    valid instrument, including nearly parallel vertical/horizontal axes).
 
     Returns:
         ``yourdfpy.Robot`` named after the instrument.
     """
-    from yourdfpy import (Box, Color, Cylinder, Geometry, Joint, Limit, Link, Material, Robot,
-                          Sphere, Visual)
+    from yourdfpy import (
+        Box,
+        Color,
+        Cylinder,
+        Geometry,
+        Joint,
+        Limit,
+        Link,
+        Material,
+        Robot,
+        Sphere,
+        Visual,
+    )
 
     m = theo.metres_per_unit
     w1, p1 = theo.vertical.direction, theo.vertical.point * m
     w2, p2 = theo.horizontal.direction, theo.horizontal.point * m
     vl, pl = theo.laser.direction, theo.laser.point * m
     L = max(2.0 * theo.size * m, 0.05)  # visual scale [m]
-    # point of the horizontal axis nearest to the vertical axis (instrument centre) [m]
-    c = float(w1 @ w2)
-    d = p2 - p1
-    centre = p2 + w2 * ((c * float(d @ w1) - float(d @ w2)) / (1.0 - c * c))
+    # point of the horizontal axis nearest to the vertical axis (instrument centre) [m];
+    # cancellation-free, and kept near the instrument for nearly parallel axes
+    from .chain import CENTRE_MAX_SIZES, axes_centre
+    centre = axes_centre(w1, p1, w2, p2, max_offset=CENTRE_MAX_SIZES * theo.size * m)
 
     def material(name: str, rgba) -> Material:
         return Material(name=name, color=Color(rgba=np.array(rgba, dtype=float)))

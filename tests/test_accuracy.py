@@ -20,6 +20,7 @@ from ntheo_pin._jsonutil import line_of
 from ntheo_pin.cli import main
 from ntheo_pin.error_model import SOURCES, ErrorModel, ErrorModelError
 from ntheo_pin.errormap import plot_error_map
+from ntheo_pin.errors import SolverError
 from ntheo_pin.kinematics import aim_residual, wrap_angle
 
 from conftest import random_instrument
@@ -209,8 +210,7 @@ def test_residual_derivatives_match_central_differences(theo):
     # dr/dp: directions stepped 1e-6 rad, points 1e-4 mm.  Truncation error of the
     # central difference ~ h^2 |r'''| with |r'''| ~ range: 1e-12 * 1e4 = 1e-8 (direction);
     # rounding ~ 1e-16 * 1e4 / 1e-6 = 1e-6 mm/rad against columns of size ~1e4.
-    for i, ax in enumerate([theo.vertical, theo.horizontal, theo.laser]):
-        n1, n2 = A.perpendicular_basis(ax.direction)
+    for i, (n1, n2) in enumerate(A.axis_bases(theo)):
         for j, n in enumerate((n1, n2)):
             for kind, h, col in (("dir", 1e-6, 4 * i + j), ("pt", 1e-4, 4 * i + 2 + j)):
                 rp = aim_residual(_shift_axis(theo, i, kind, n, h), th, T)
@@ -231,8 +231,7 @@ def test_implicit_function_theorem_matches_re_aiming(theo):
     G = s["Jpinv"] @ s["M_T"]
     # aim converges to ~1e-15 rad; with h = 1e-6 the difference quotient carries ~1e-9
     # rounding, truncation h^2 ~ 1e-12: compare at 1e-7 of the largest entry.
-    for i, ax in enumerate([theo.vertical, theo.horizontal, theo.laser]):
-        n1, _ = A.perpendicular_basis(ax.direction)
+    for i, (n1, _) in enumerate(A.axis_bases(theo)):
         for kind, h, col in (("dir", 1e-6, 4 * i), ("pt", 1e-3, 4 * i + 2)):
             tp = _shift_axis(theo, i, kind, n1, h).aim(T).theta
             tm = _shift_axis(theo, i, kind, n1, -h).aim(T).theta
@@ -441,3 +440,177 @@ def test_cli_error_map_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, ex
 def test_cli_error_map_missing_output_directory_exits_2(tmp_path, capsys):
     rc, out, err = run(["error-map", "-o", tmp_path / "nope" / "map.png"], capsys)
     assert rc == 2 and "does not exist" in err
+
+
+# ----------------------------------------------------------------------------- QA fixes
+def _moved(theo, R, t):
+    """theo after the rigid motion x -> R x + t (independent construction from the axes)."""
+    ax = [theo.vertical, theo.horizontal, theo.laser]
+    return Theodolite.from_axes(*(v for a in ax for v in (R @ a.direction, R @ a.point + t)),
+                                unit=theo.unit, name=theo.name)
+
+
+def _rotation(rotvec):
+    from scipy.spatial.transform import Rotation
+    return Rotation.from_rotvec(rotvec).as_matrix()
+
+
+def test_line_foot_matches_least_squares_and_survives_near_parallel_lines():
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        wa, wb = (v / np.linalg.norm(v) for v in rng.normal(size=(2, 3)))
+        pa, pb = rng.normal(scale=100.0, size=(2, 3))
+        # independent: minimise |pa + s wa - pb - t wb| by least squares in (s, t)
+        s, _t = np.linalg.lstsq(np.column_stack([wa, -wb]), pb - pa, rcond=None)[0]
+        np.testing.assert_allclose(A.line_foot(wa, pa, wb, pb), pa + s * wa, atol=1e-9)
+    # 1e-8 rad apart: 1 - c*c rounds to 0 (the QA ZeroDivisionError); |wb x wa|^2 does not.
+    # Lines through a common point: the foot is that point (1e-6 mm: 1e-16 / 1e-8 rounding
+    # amplification on a 10 mm offset).
+    wa = np.array([1e-8, 0.0, 1.0]) / math.hypot(1e-8, 1.0)
+    foot = A.line_foot(wa, np.array([0.0, 0.0, 10.0]), np.array([0.0, 0.0, 1.0]), np.zeros(3))
+    assert np.all(np.isfinite(foot)) and abs(foot[0]) < 1e-6 and abs(foot[1]) < 1e-6
+
+
+def _nearpar(angle):
+    return Theodolite.from_axes([0, 0, 1], [0, 0, 0], [angle, 0, 1], [0, 0, 10],
+                                [1, 0, 0.3], [0, 5, 10], unit="mm", name="qa")
+
+
+def test_nearly_parallel_axes_raise_a_clear_instrument_error():
+    from ntheo_pin.errors import InstrumentError
+    theo = _nearpar(1e-8)                          # the QA file nearpar_1e-08.json
+    for call in (lambda: A.simulate_experiment(theo, ErrorModel.paper(), 5),
+                 lambda: M.error_map(theo, ErrorModel.paper(), TARGETS_MM),
+                 lambda: A.instrument_centre(theo)):
+        with pytest.raises(InstrumentError, match="parallel") as ei:
+            call()
+        assert ei.value.field == "horizontal_axis.direction"
+    # just above the limit the centre is finite (no exception)
+    assert np.all(np.isfinite(A.instrument_centre(_nearpar(1e-5))))
+
+
+def test_cli_nearly_parallel_axes_exit_2_without_traceback(tmp_path, capsys):
+    inst = tmp_path / "np.json"
+    _nearpar(1e-8).to_json(inst)
+    rc, out, err = run(["experiment", "--instrument", inst, "--targets", "5"], capsys)
+    assert rc == 2 and "parallel" in err and "Traceback" not in err
+    png = tmp_path / "np.png"
+    rc, out, err = run(["error-map", "--instrument", inst, "-o", png, "--resolution", "5",
+                        "--mc-check", "0"], capsys)
+    assert rc == 2 and "parallel" in err and "Traceback" not in err and not png.exists()
+
+
+def test_results_are_invariant_under_a_rigid_motion_of_the_set_up():
+    """Rotate and shift instrument and targets together: budget and map unchanged.
+
+    QA: a 1e4 mm shift changed the predicted tracker RMSE 0.0042 -> 0.0121 mrad.
+    Tolerance: coordinates ~1e4 mm carry ~1e-12 mm rounding against errors of
+    ~1e-2 mm, so 1e-7 relative is far above rounding and far below any effect.
+    """
+    theo = Theodolite.paper()
+    R = _rotation([0.4, -1.1, 0.7])
+    t = np.array([1e4, -3e3, 5e3])
+    moved = _moved(theo, R, t)
+    model = ErrorModel.paper()
+    a = A.experiment_report(theo, model, n_targets=30, seed=4)
+    b = A.experiment_report(moved, model, n_targets=30, seed=4)
+    assert a["ok"] == b["ok"] == 30
+    for key in ("theta1", "theta2"):
+        for stat in ("mean_mrad", "rmse_mrad", "predicted_rmse_mrad"):
+            assert b[key][stat] == pytest.approx(a[key][stat], rel=1e-7, abs=1e-12), (key, stat)
+    for src in SOURCES:
+        for k, v in a["budget"][src].items():
+            if isinstance(v, float):
+                assert b["budget"][src][k] == pytest.approx(v, rel=1e-7, abs=1e-12), (src, k)
+    # the tracker term alone, for a pure shift (the QA case)
+    shifted = _moved(theo, np.eye(3), np.array([1e4, 0.0, 0.0]))
+    ca = A.angle_covariance(theo, model.only("tracker"), TARGETS_MM)["all"]
+    cb = A.angle_covariance(shifted, model.only("tracker"), TARGETS_MM + [1e4, 0, 0])["all"]
+    np.testing.assert_allclose(cb, ca, rtol=1e-7)
+    ma = M.error_map(theo, model, TARGETS_MM)
+    mb = M.error_map(moved, model, TARGETS_MM @ R.T + t)
+    for k in ("miss_um", "theta1_urad", "theta2_urad", "miss_um_tracker"):
+        np.testing.assert_allclose(mb[k], ma[k], rtol=1e-7)
+
+
+def test_tracker_distance_is_measured_from_the_instrument_centre():
+    """sigma(d) = a + b d with d from C: an independent recomputation of one target."""
+    theo = _moved(Theodolite.paper(), np.eye(3), np.array([0.0, 0.0, 2e4]))
+    model = ErrorModel(tracker_a_um=0.0, tracker_b_um_per_m=10.0, tracker_distribution="gaussian")
+    T = TARGETS_MM[:1] + [0.0, 0.0, 2e4]
+    C = theo.horizontal.point              # paper: horizontal axis through 0 meets the vertical
+    d_m = np.linalg.norm(T[0] - C) * 1e-3  # within 0.081 mm of the vertical axis
+    s = A.sensitivities(theo, theo.aim(T).theta, T)
+    G = s["Jpinv"][0] @ s["M_T"][0]
+    expect = G @ G.T * (10.0 * d_m * 1e-6 / 1e-3) ** 2
+    got = A.angle_covariance(theo, model, T)["tracker"][0]
+    np.testing.assert_allclose(got, expect, rtol=1e-3)  # C vs the 0.081 mm-off foot: 1e-5 of d
+
+
+HLASER = dict(v1=[0, 0, 1], p1=[0, 0, 0], v2=[1, 0, 0], p2=[0, 0, 0], vl=[0, 1, 0], pl=[0, 0, 20])
+
+
+def _hlaser():
+    h = HLASER
+    return Theodolite.from_axes(h["v1"], h["p1"], h["v2"], h["p2"], h["vl"], h["pl"],
+                                unit="mm", name="horizontal-laser")
+
+
+def test_experiment_on_a_horizontal_laser_compares_angles_on_the_same_branch():
+    """QA: laser horizontal at home gave RMSE 2084 mrad (other branch); now the readings' branch."""
+    theo = _hlaser()
+    r0 = A.simulate_experiment(theo, ErrorModel.zero(), 100, seed=0)
+    assert np.all(r0.status == "ok")
+    assert np.abs(r0.error_mrad).max() <= 1e-12          # a few ulp, as for the paper
+    r = A.simulate_experiment(theo, ErrorModel.paper(), 100, seed=0)
+    assert np.all(r.status == "ok")
+    st = r.stats()
+    for i in (1, 2):
+        # same order as the first-order prediction (factor 3: 100 targets, a few near the
+        # zenith dominate theta1), nowhere near the 1e3 mrad of a branch mix-up
+        pred = st[f"theta{i}"]["predicted_rmse_mrad"]
+        assert pred / 3 < st[f"theta{i}"]["rmse_mrad"] < 3 * pred
+    # independent: every front solution (exact all-branch solver); ours is the one
+    # nearest the readings, to solver precision
+    ex = r.calibrated.aim(r.measured, face="all", method="exact")
+    for n in range(len(r.targets)):
+        rows = np.flatnonzero((ex.index == n) & ex.ok)
+        d = np.abs(wrap_angle(ex.theta[rows] - r.readings[n])).max(axis=1)
+        best = ex.theta[rows[int(np.argmin(d))]]
+        assert np.abs(wrap_angle(best - r.computed[n])).max() < 1e-9
+
+
+def test_solve_rows_flags_back_solutions_and_jumps_and_solve_params_raises():
+    theo = Theodolite.paper()
+    th = theo.aim(TARGETS_MM).theta
+    P, V = theo.forward(th)
+    prm = A.nominal_params(theo)
+    # the same beam line, point 3 m behind the laser: residual 0 at th, but k < 0
+    behind = P - 3000.0 * V
+    _, st = A.solve_rows(prm, behind, th)
+    assert list(st) == ["behind"] * len(th)
+    with pytest.raises(SolverError, match="behind"):
+        A.solve_params(prm, behind, th)
+    # a start 0.5 rad off: the iteration ends > max_jump from it -> not counted
+    start = th + 0.5
+    sol, st = A.solve_rows(prm, TARGETS_MM, start)
+    assert np.all(st != "ok")
+    sol, st = A.solve_rows(prm, TARGETS_MM, start, max_jump=10.0)
+    ok = st == "ok"
+    # where accepted it is a true solution (residual ~0, in front): independent check
+    r = aim_residual(theo, sol[ok], TARGETS_MM[ok])
+    assert np.abs(r).max() < 1e-6
+    _, st = A.solve_rows(prm, TARGETS_MM, th + 1e-4)     # near start: ok, same branch
+    assert np.all(st == "ok")
+
+
+def test_cli_experiment_with_unaimable_targets_says_so_and_exits_3(tmp_path, capsys):
+    # a 3 m PSD error on spots 2-10 m away: many spots land where the readings' branch
+    # has no front solution nearby
+    m = write(tmp_path, "huge.json", '{"psd": {"distribution": "gaussian", "a_um": 3e6}}')
+    rc, out, err = run(["experiment", "--error-model", m, "--targets", "10", "--json"], capsys)
+    assert rc == 3
+    d = json.loads(out)
+    assert d["ok"] < d["n"] and not d["all_ok"]
+    assert sum(v for k, v in d["status_counts"].items() if k != "ok") == d["n"] - d["ok"]
+    assert "ntheo: warning: run with all sources:" in err and "could not be computed" in err

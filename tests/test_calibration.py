@@ -430,3 +430,92 @@ def test_example_script_reproduces_docs_example_and_the_walk_through_works(tmp_p
     # 1 arcsec angle noise at ~5 m gives std ~0.04 mm; calibration adds a few um: 0.2 mm is ~4x
     assert err.max() < 0.2, err
     assert np.all(err < 4 * got["std"]), (err, got["std"])
+
+
+# ----------------------------------------------------------------- QA: plausibility of a converged fit
+def close_observations(theo, rng, n_poses=24, near=200.0, spread=2.0):
+    """Points 0..spread mm apart on the beam, ``near`` mm from P (QA c_close: 1-2 mm at ~0.2 m)."""
+    th = np.stack([rng.uniform(-np.pi, np.pi, n_poses), rng.uniform(0.3, 2.8, n_poses)], axis=1)
+    s = near + rng.uniform(0.0, spread, (n_poses, 4))
+    P, V = beam(theo, th)
+    X = P[:, None] + s[..., None] * V[:, None]
+    return np.repeat(th, 4, axis=0), X.reshape(-1, 3)
+
+
+def test_pose_spread_is_span_along_beam_over_distance_from_the_centre():
+    from ntheo_pin.calibration import pose_spread
+    theo = Theodolite.paper()                          # C = origin to 1e-4 mm (Table 1)
+    th = np.array([[0.3, 1.0], [0.3, 1.0], [-1.0, 2.0], [-1.0, 2.0], [-1.0, 2.0], [2.0, 0.5]])
+    P, V = beam(theo, th)
+    s = np.array([1000.0, 3000.0, 2000.0, 2500.0, 6000.0, 4000.0])
+    X = P + s[:, None] * V
+    got = pose_spread(theo, th, X)
+    # independent: span / distance of the farthest point from the origin (poses sorted by theta)
+    exp = sorted([2000.0 / np.linalg.norm(X[1]), 4000.0 / np.linalg.norm(X[4])])
+    np.testing.assert_allclose(sorted(got), exp, rtol=1e-6)  # C is 0.081 mm off the origin
+
+
+def test_points_close_together_on_each_beam_warn_even_when_converged(tmp_path, capsys):
+    true = true_instrument(21)
+    th, X = close_observations(true, np.random.default_rng(5))
+    res = calibrate(th, X, unit="mm")
+    assert res.spread_median < 0.02
+    assert any("poorly spread" in w for w in res.warnings) and not res.ok
+    # the CLI prints the warning and the report JSON carries it
+    obs = tmp_path / "close.csv"
+    write_obs(obs, th, X)
+    out, rep = tmp_path / "cal.json", tmp_path / "rep.json"
+    rc = main(["calibrate", str(obs), "-o", str(out), "--report", str(rep)])
+    err = capsys.readouterr().err
+    assert rc == 3 and "poorly spread" in err
+    r = json.loads(rep.read_text())
+    assert any("poorly spread" in w for w in r["warnings"]) and r["spread_median"] < 0.02
+    # well spread points (2-10 m) do not warn
+    good = calibrate(*observations(true, np.random.default_rng(5), sigma=SIGMA_MM), unit="mm")
+    assert good.spread_median > 0.3 and not any("spread" in w for w in good.warnings)
+
+
+def test_chi2_quantile_matches_scipy():
+    from ntheo_pin.calibration import chi2_quantile
+    for dof in (12, 36, 180, 2000):
+        for p, tol in ((1e-3, 0.05), (0.5, 2e-3), (0.999, 5e-3)):
+            # Wilson-Hilferty: worst in the lower tail at small dof (4.3 % at dof 12)
+            assert chi2_quantile(p, dof) == pytest.approx(chi2.ppf(p, dof), rel=tol)
+
+
+def test_stated_sigma_flags_implausible_residuals_only():
+    rng = np.random.default_rng(23)
+    true = true_instrument(23)
+    th, X = observations(true, rng, sigma=SIGMA_MM)
+    ok = calibrate(th, X, unit="mm", sigma=SIGMA_MM)
+    assert ok.warnings == [] and ok.sigma_ratio == pytest.approx(1.0, abs=0.2)
+    big = calibrate(th, X, unit="mm", sigma=SIGMA_MM / 10)
+    assert any("implausibly large" in w for w in big.warnings) and not big.ok
+    small = calibrate(th, X, unit="mm", sigma=SIGMA_MM * 10)
+    assert any("implausibly small" in w for w in small.warnings)
+    # a fit that converges but cannot explain the data: three 1 mm outliers
+    X3 = X.copy()
+    X3[[5, 40, 77]] += [1.0, -1.0, 0.5]
+    res = calibrate(th, X3, unit="mm", sigma=SIGMA_MM)
+    assert res.converged and any("implausibly large" in w for w in res.warnings)
+    with pytest.raises(SolverError, match="sigma"):
+        calibrate(th, X, unit="mm", sigma=-1.0)
+
+
+def test_cli_sigma_warning_is_printed_and_reported(tmp_path, capsys):
+    rng = np.random.default_rng(24)
+    true = true_instrument(24)
+    th, X = observations(true, rng, sigma=SIGMA_MM)
+    obs = tmp_path / "obs.csv"
+    write_obs(obs, th, X)
+    out, rep = tmp_path / "cal.json", tmp_path / "rep.json"
+    rc = main(["calibrate", str(obs), "-o", str(out), "--report", str(rep), "--sigma", "0.001"])
+    err = capsys.readouterr().err
+    assert rc == 3 and "implausibly large" in err
+    r = json.loads(rep.read_text())
+    assert r["sigma"] == 0.001 and r["sigma_ratio"] > 5
+    assert any("implausibly large" in w for w in r["warnings"])
+    rc = main(["calibrate", str(obs), "-o", str(out), "--sigma", "0.01"])
+    assert rc == 0
+    assert main(["calibrate", str(obs), "-o", str(tmp_path / "x.json"), "--sigma", "0"]) == 2
+    assert not (tmp_path / "x.json").exists()

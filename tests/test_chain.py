@@ -37,7 +37,7 @@ ANGLE_TOL = 1e-10
 class IndependentFK:
     """Ray of a URDF frame by Pinocchio, built and configured without ntheo_pin."""
 
-    def __init__(self, path, frame, axis, q0=None):
+    def __init__(self, path, frame, axis, q0=None, joints=JOINTS):
         self.model = pin.buildModelFromUrdf(str(path))
         self.data = self.model.createData()
         self.fid = self.model.getFrameId(frame)
@@ -45,7 +45,7 @@ class IndependentFK:
         self.v0 = np.zeros(self.model.nv)
         for name, value in (q0 or {}).items():
             self.v0[self.model.joints[self.model.getJointId(name)].idx_v] = value
-        self.iv = [self.model.joints[self.model.getJointId(n)].idx_v for n in JOINTS]
+        self.iv = [self.model.joints[self.model.getJointId(n)].idx_v for n in joints]
 
     def ray(self, theta):
         P, V = [], []
@@ -165,7 +165,7 @@ def test_other_face_is_used_when_limits_exclude_the_requested_one(tmp_path, pape
 
 def test_face_all_returns_both_faces_with_limit_status(paper):
     chain = ChainAimer.from_urdf(PAPER_URDF, joints=("vertical", "horizontal"), frame="laser")
-    T, th = table2_grid(paper)
+    T, _ = table2_grid(paper)
     T = T[::97] * 1e-3
     res = chain.aim(T, face="all")
     assert np.all(np.bincount(res.index) == 2)
@@ -201,7 +201,7 @@ def test_target_on_the_pan_axis_is_singular():
 
 def test_chain_errors_name_file_and_list_what_exists():
     def make(**kw):
-        args = dict(joints=JOINTS, frame="camera_link", axis="x", q0=None)
+        args = {"joints": JOINTS, "frame": "camera_link", "axis": "x", "q0": None}
         args.update(kw)
         return ChainAimer.from_urdf(PAN_TILT, **args)
 
@@ -294,3 +294,214 @@ def test_cli_pan_tilt_with_q0_exit_codes(tmp_path, capsys):
     assert main(["aim", str(tmp_path / "t.csv"), "--urdf", str(PAN_TILT), "--joints", "a", "b",
                  "--frame", "camera_link", "-o", str(out2)]) == 2
     assert "no joint named 'a'" in capsys.readouterr().err and not out2.exists()
+
+
+# ------------------------------------------------------------------ QA fixes
+def _unit(v):
+    v = np.asarray(v, dtype=float)
+    return v / np.linalg.norm(v)
+
+
+def _rot(w, t, x):
+    """Rodrigues rotation of x about unit w by t, written out here (independent of the package)."""
+    t = np.asarray(t, dtype=float)[..., None]
+    return (x * np.cos(t) + np.cross(w, x) * np.sin(t)
+            + w * (np.einsum("...i,i->...", x, w)[..., None] * (1 - np.cos(t))))
+
+
+@pytest.mark.parametrize("gap", [1e-2, 1e-4, 1e-6, 1e-8])
+def test_axes_centre_is_the_common_perpendicular_foot_for_nearly_parallel_axes(gap):
+    # Lines built around a known nearest point C: line 2 through C, line 1 through C + 0.5 n
+    # (n the common normal).  Conditioning of the nearest point: |d| eps / gap, |d| ~ 10, so
+    # 1e-6 allows gap = 1e-8.  The old 1 - c^2 formula divided by zero at 1e-8.
+    from ntheo_pin.chain import axes_centre
+    w1 = np.array([0.0, 0.0, 1.0])
+    w2 = np.array([np.sin(gap), 0.0, np.cos(gap)])
+    n = _unit(np.cross(w1, w2))
+    C = np.array([1.0, 2.0, 3.0])
+    p1 = C + 0.5 * n - 7.0 * w1
+    p2 = C + 4.0 * w2
+    got = axes_centre(w1, p1, w2, p2)
+    assert np.all(np.isfinite(got))
+    np.testing.assert_allclose(got, C, rtol=0, atol=1e-6)
+    # exactly parallel, or a nearest point beyond max_offset: the foot of p1 on line 2
+    foot = p2 - ((p2 - p1) @ w1) * w1
+    np.testing.assert_allclose(axes_centre(w1, p1, w1, p2), foot, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(axes_centre(w1, p1, w2, p2, max_offset=1.0),
+                               p2 - ((p2 - p1) @ w2) * w2, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("gap", [1e-4, 1e-6, 1e-8])
+def test_direction_branches_reproduce_reachable_directions_for_nearly_parallel_axes(gap):
+    # u = R1(t1) R2(t2) vl by an independent Rodrigues; one branch must turn vl onto u.
+    # 1e-13: a few hundred ulps; the old 1 - c^2 formula missed by 2.6e-10 at 1e-6 rad and
+    # returned NaN at 1e-8 rad.
+    from ntheo_pin.chain import direction_branches
+    rng = np.random.default_rng(3)
+    w1 = np.array([0.0, 0.0, 1.0])
+    w2 = np.array([np.sin(gap), 0.0, np.cos(gap)])
+    vl = _unit([1.0, 0.2, 0.3])
+    th = rng.uniform(-3, 3, (200, 2))
+    u = _rot(w1, th[:, 0], _rot(w2, th[:, 1], np.broadcast_to(vl, (200, 3))))
+    sol, exact = direction_branches(w1, w2, vl, u)
+    assert np.all(exact) and np.all(np.isfinite(sol))
+    miss = [np.linalg.norm(_rot(w1, sol[:, b, 0], _rot(w2, sol[:, b, 1],
+                                                        np.broadcast_to(vl, (200, 3)))) - u, axis=1)
+            for b in range(2)]
+    assert np.minimum(*miss).max() <= 1e-13
+    with pytest.raises(SolverError, match="parallel"):
+        direction_branches(w1, w1, vl, u)
+
+
+def _nearly_parallel(gap):
+    """The QA instrument of /tmp/qa/repro/nearpar_*.json (mm): vertical z, horizontal gap rad off."""
+    return Theodolite.from_axes([0, 0, 1], [0, 0, 0], [gap, 0, 1], [0, 0, 10], [1, 0, 0.3],
+                                [0, 5, 10], name="nearpar")
+
+
+@pytest.mark.parametrize("gap", [1e-8, 1e-6])
+def test_chain_on_nearly_parallel_instrument_urdf_is_a_clear_error(tmp_path, gap, capsys):
+    path = tmp_path / "np.urdf"
+    _nearly_parallel(gap).to_urdf(path)  # ZeroDivisionError here before the fix (1e-8)
+    with pytest.raises(InputFileError, match=r"np\.urdf.*from parallel"):
+        ChainAimer.from_urdf(path, joints=("vertical", "horizontal"), frame="laser")
+    _write_csv(tmp_path / "t.csv", [[1.0, 0.0, 0.3]])
+    out = tmp_path / "o.csv"
+    assert main(["aim", str(tmp_path / "t.csv"), "--urdf", str(path), "--joints", "vertical",
+                 "horizontal", "--frame", "laser", "-o", str(out)]) == 2
+    assert "from parallel" in capsys.readouterr().err and not out.exists()
+
+
+def test_chain_just_above_the_parallel_limit_aims_correctly(tmp_path):
+    # 1e-3 rad: above PARALLEL_AXES_TOL.  Every target is reachable by construction: each
+    # row is ok (verified by independent Pinocchio FK) or, rarely (measured 3/2000 at this
+    # angle), honestly not_converged; never unreachable or NaN.
+    path = tmp_path / "np.urdf"
+    _nearly_parallel(1e-3).to_urdf(path)
+    chain = ChainAimer.from_urdf(path, joints=("vertical", "horizontal"), frame="laser")
+    fk = IndependentFK(path, "laser", [1, 0, 0], joints=("vertical", "horizontal"))
+    rng = np.random.default_rng(12)
+    theta = rng.uniform(-3, 3, (60, 2))
+    P, V = fk.ray(theta)
+    T = P + rng.uniform(0.05, 5.0, (60, 1)) * V
+    res = chain.aim(T, face="all")
+    assert np.all(np.isfinite(res.theta)) and set(res.status) <= {"ok", "not_converged"}
+    assert np.unique(res.index).size == len(T)
+    ok = res.status == "ok"
+    assert np.unique(res.index[ok]).size >= 0.95 * len(T)
+    miss, k = _miss_and_range(fk, res.theta[ok], T[res.index[ok]])
+    assert miss.max() <= MISS_TOL_M and np.all(k > 0)
+
+
+def test_q0_errors_name_the_q0_file_and_check_limits_and_fixed_joints(tmp_path):
+    q0_file = str(tmp_path / "q0.json")
+
+    def make(q0, **kw):
+        return ChainAimer.from_urdf(PAN_TILT, joints=JOINTS, frame="camera_link", q0=q0, **kw)
+
+    with pytest.raises(InputFileError, match=r"q0\.json: q0: no joint named 'knee' in "
+                                             r"pan_tilt\.urdf; joints") as exc:
+        make({"knee": 1.0}, q0_file=q0_file)
+    assert exc.value.file == q0_file
+    with pytest.raises(InputFileError, match=r"q0: value 5\.0 of joint 'torso_lift' is outside "
+                                             r"its limits \[0\.0, 0\.3\]") as exc:
+        make({"torso_lift": 5.0}, q0_file=q0_file)
+    assert exc.value.file == q0_file
+    with pytest.raises(InputFileError, match=r"arm_joint.*outside its limits \[-1\.0, 1\.0\]"):
+        make({"arm_joint": -1.2})
+    with pytest.raises(InputFileError, match="'camera_joint' in pan_tilt.urdf exists but is fixed"):
+        make({"camera_joint": 0.0}, q0_file=q0_file)
+    # the limits themselves are accepted (URDF limits are inclusive)
+    make({"torso_lift": 0.3, "arm_joint": -1.0}, q0_file=q0_file)
+
+
+def test_fixed_joint_as_aimed_joint_is_said_to_be_fixed(paper, tmp_path):
+    with pytest.raises(InputFileError, match=r"paper-table1\.urdf: joint 'laser_joint' exists "
+                                             r"but is fixed, not revolute or continuous"):
+        ChainAimer.from_urdf(PAPER_URDF, joints=("vertical", "laser_joint"), frame="laser")
+
+
+def test_truly_unreachable_target_is_unreachable_in_both_forms(paper):
+    # Targets a few mm from the paper instrument's centre, off the vertical axis.  Independent
+    # proof that no beam line passes through them: a grid over the whole torus with step
+    # h = 2 pi / 628 rad; the line's distance from a target changes by at most
+    # (lever <= 0.05 m) x h / 2 per joint, < 5e-4 m between a node and any pose, so a grid
+    # minimum above 1e-3 m proves it.
+    T = np.array([[0.005, 0.0, 0.0], [0.003, 0.002, 0.004], [-0.004, 0.001, 0.002]])  # [m]
+    g = np.linspace(-np.pi, np.pi, 629)
+    G = np.stack(np.meshgrid(g, g, indexing="ij"), axis=-1).reshape(-1, 2)
+    Pg, Vg = paper.forward(G)
+    Pg = Pg * 1e-3
+    for t in T:
+        assert np.linalg.norm(np.cross(t - Pg, Vg), axis=1).min() > 1e-3
+        assert np.linalg.norm(t - Pg, axis=1).max() < 0.05
+    chain = ChainAimer.from_urdf(PAPER_URDF, joints=("vertical", "horizontal"), frame="laser")
+    for face in (1, 2, "all"):
+        res = chain.aim(T, face=face)
+        assert res.status.tolist() == ["unreachable"] * 3, res.status  # was not_converged
+        assert np.all(np.isfinite(res.theta)) and np.all(res.face == 0)
+    for face in (1, 2):
+        assert paper.aim(T * 1e3, face=face, method="exact").status.tolist() == ["unreachable"] * 3
+
+
+def test_face_of_is_the_general_definition():
+    # Hand-made cases: plane through w1 = z and w2(theta1) = x is the xz-plane, normal
+    # x x z = -y; a ray with a -y component is face 1, +y face 2, in the plane 0.
+    from ntheo_pin.chain import face_of
+    V = np.array([[0.0, -1.0, 0.0], [0.3, 0.2, 0.9], [1.0, 0.0, 1.0], [0.0, -1e-300, 1.0]])
+    np.testing.assert_array_equal(face_of(V, [0, 0, 1], [1, 0, 0]), [1, 2, 0, 1])
+    # per-row moved tilt axes broadcast
+    np.testing.assert_array_equal(face_of(V[:2], [0, 0, 1], [[1, 0, 0], [-1, 0, 0]]), [1, 1])
+
+
+@pytest.mark.parametrize("face", [1, 2])
+def test_paper_urdf_faces_agree_with_instrument_form_for_theta2_5_to_175_deg(paper, face):
+    # Targets generated by the instrument's forward kinematics at |theta2| in 5..175 deg on the
+    # requested face's side (theta2 > 0 face 1, < 0 face 2): the chain's general face and the
+    # instrument form's theta2-sign face coincide there.  Expected angles: the generating ones.
+    rng = np.random.default_rng(21)
+    n = 300
+    t2 = np.deg2rad(rng.uniform(5.0, 175.0, n)) * (1 if face == 1 else -1)
+    theta = np.column_stack([rng.uniform(-np.pi, np.pi, n), t2])
+    P, V = paper.forward(theta)
+    T_mm = P + rng.uniform(2000.0, 10000.0, (n, 1)) * V
+    chain = ChainAimer.from_urdf(PAPER_URDF, joints=("vertical", "horizontal"), frame="laser")
+    got = chain.aim(T_mm * 1e-3, face=face)
+    assert set(got.status) == {"ok"} and np.all(got.face == face)
+    for method in ("linear", "exact"):
+        ref = paper.aim(T_mm, face=face, method=method)
+        assert set(ref.status) == {"ok"} and np.all(ref.face == face)
+        assert np.abs(wrap_angle(got.theta - ref.theta)).max() <= ANGLE_TOL
+    assert np.abs(wrap_angle(got.theta - theta)).max() <= ANGLE_TOL
+    # the other face's request is answered on the other side
+    other = chain.aim(T_mm * 1e-3, face=3 - face)
+    assert np.all(other.face == 3 - face) and np.all(np.sign(other.theta[:, 1]) == -np.sign(t2))
+
+
+def test_pan_tilt_chain_and_instrument_form_find_the_same_solutions_face_of_labels_them():
+    # Theodolite.from_urdf on the hand-written head vs ChainAimer: the same two lines per
+    # target (set equality, 1e-10 rad), and chain.face_of's general definition applied to
+    # the instrument form's solutions gives the chain's face labels (the instrument form's
+    # own theta2-sign labels differ here: the head's beam is horizontal at home).
+    from ntheo_pin.chain import face_of
+    theo = Theodolite.from_urdf(PAN_TILT, vertical_joint=JOINTS[0], horizontal_joint=JOINTS[1],
+                                laser_frame="camera_link", unit="m")
+    chain = ChainAimer.from_urdf(PAN_TILT, joints=JOINTS, frame="camera_link")
+    rng = np.random.default_rng(22)
+    th = _in_limit_angles(rng, 40)
+    P, V = theo.forward(th)
+    T = P + rng.uniform(1.0, 5.0, (40, 1)) * V
+    rc = chain.aim(T, face="all")
+    ri = theo.aim(T, face="all", method="exact")
+    assert np.all(np.bincount(rc.index) == 2) and np.all(np.bincount(ri.index) == 2)
+    w1 = theo.vertical.direction
+    _, Vi = theo.forward(ri.theta)
+    w2m = _rot(w1, ri.theta[:, 0], np.broadcast_to(theo.horizontal.direction, Vi.shape))
+    fi = face_of(Vi, w1, w2m)
+    for n in range(len(T)):
+        a, b = rc.theta[rc.index == n], ri.theta[ri.index == n]
+        fa, fb = rc.face[rc.index == n], fi[ri.index == n]
+        for f in (1, 2):
+            assert np.sum(fa == f) == 1 and np.sum(fb == f) == 1
+            d = wrap_angle(a[fa == f] - b[fb == f])
+            assert np.abs(d).max() <= ANGLE_TOL, (n, f, a, b)

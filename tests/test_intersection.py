@@ -211,6 +211,7 @@ def test_cli_guide_then_intersect_round_trip(tmp_path, capsys):
     assert rc == 0
     r = rows(out)
     assert list(r[0]) == ["x", "y", "z", "miss", "separation", "std_x", "std_y", "std_z", "std",
+                          "separation_sigmas",
                           "status"]
     P = np.array([[float(x[c]) for c in "xyz"] for x in r])
     assert np.abs(P - T).max() * 1e-3 < 1e-9  # [m]
@@ -303,3 +304,77 @@ def test_cli_guide_bad_input_exit_2(tmp_path, capsys):
     assert main(["guide", str(nom), "--station", str(A), "--station", str(Bm), "-o", str(out)]) == 2
     err = capsys.readouterr().err
     assert "one unit" in err and not out.exists()
+
+
+# ----------------------------------------------------------------- consistency (QA: beams 1.7 m apart were ok)
+def _signed_separation(P1, V1, P2, V2):
+    """Independent: closest points by least squares, then (X2 - X1) . unit(V1 x V2)."""
+    s, t = np.linalg.lstsq(np.column_stack([V1, -V2]), P2 - P1, rcond=None)[0]
+    n = np.cross(V1, V2)
+    return float((P2 + t * V2 - P1 - s * V1) @ n / np.linalg.norm(n))
+
+
+def test_separation_sigma_matches_finite_differences_of_an_independent_separation():
+    rng = np.random.default_rng(31)
+    st = STATIONS[:2]
+    th = aim_all(st, targets(rng, 4)) + rng.normal(scale=2e-5, size=(4, 2, 2))  # skew ~0.1 mm
+    sigma = 2 * ARCSEC
+    res = intersect(st, th, angle_sigma=sigma, max_sigmas=1e9)
+    h = 1e-6  # [rad]; separation is smooth: truncation h^2, rounding 1e-12 mm / 1e-6
+    for n in range(4):
+        d0 = _signed_separation(*beam_of(st[0], th[n, 0]), *beam_of(st[1], th[n, 1]))
+        g = []
+        for k in range(2):
+            for c in range(2):
+                e = np.zeros((2, 2))
+                e[k, c] = h
+                sp = _signed_separation(*beam_of(st[0], (th[n] + e)[0]), *beam_of(st[1], (th[n] + e)[1]))
+                sm = _signed_separation(*beam_of(st[0], (th[n] - e)[0]), *beam_of(st[1], (th[n] - e)[1]))
+                g.append((sp - sm) / (2 * h))
+        sd = sigma * np.linalg.norm(g)
+        assert res.separation_sigmas[n] == pytest.approx(abs(d0) / sd, rel=1e-5)
+        assert res.separation[n] == pytest.approx(abs(d0), rel=1e-9)
+
+
+@pytest.mark.parametrize("k", [2, 3])
+def test_separation_sigmas_of_noisy_consistent_angles_are_standard_normal(k):
+    """Angles with the stated noise: |d|/sigma_d ~ |N(0,1)| per pair, so few rows exceed 5."""
+    rng = np.random.default_rng(40 + k)
+    st = STATIONS[:k]
+    sigma = 3 * ARCSEC
+    T = targets(rng, 1000)
+    th = aim_all(st, T) + rng.normal(scale=sigma, size=(1000, k, 2))
+    res = intersect(st, th, angle_sigma=sigma)
+    z = res.separation_sigmas
+    if k == 2:
+        # one pair: E z^2 = 1; the sample mean of z^2 over 1000 rows scatters by sqrt(2/1000) = 4.5 %
+        assert np.mean(z ** 2) == pytest.approx(1.0, abs=0.2)
+    # P(|N| > 5) = 5.7e-7 per pair: no row of 1000 should be flagged
+    assert (res.status == "ok").all()
+    # a 20-sigma offset of one beam is flagged
+    bad = th.copy()
+    bad[:, 1, 1] += 20 * sigma * 3   # several sigma_d on every pair that contains station 2
+    assert (intersect(st, bad, angle_sigma=sigma).status == "inconsistent").mean() > 0.9
+
+
+def test_cli_beams_that_do_not_meet_are_inconsistent_and_exit_3(tmp_path, capsys):
+    A = write_station(tmp_path, STATIONS[0], "A")
+    B = write_station(tmp_path, STATIONS[1], "B")
+    T = np.array([[3000.0, 4000.0, 3000.0], [3000.0, 4000.0, 3000.0]])
+    th = aim_all(STATIONS[:2], T)
+    # row 2: station B aims at a point 1.7 m away (the QA mismatch)
+    th[1, 1] = aim_all(STATIONS[1:2], T[1:2] + [1700.0, 0.0, 0.0])[0, 0]
+    ang = tmp_path / "a.csv"
+    ang.write_text("theta1_1,theta2_1,theta1_2,theta2_2\n" + "".join(
+        ",".join(repr(float(x)) for x in row.ravel()) + "\n" for row in th))
+    rc = main(["intersect", str(ang), "--station", str(A), "--station", str(B)])
+    r = rows(capsys.readouterr().out)
+    assert rc == 3
+    assert [x["status"] for x in r] == ["ok", "inconsistent"]
+    assert float(r[1]["separation_sigmas"]) > 1e3 and float(r[0]["separation_sigmas"]) < 1e-3
+    # a threshold above the offset lets it through; a bad threshold is exit 2
+    assert main(["intersect", str(ang), "--station", str(A), "--station", str(B),
+                 "--max-sigmas", "1e9"]) == 0
+    capsys.readouterr()
+    assert main(["intersect", str(ang), "--station", str(A), "--station", str(B),
+                 "--max-sigmas", "0"]) == 2

@@ -9,9 +9,16 @@ import yourdfpy
 from conftest import random_instrument
 
 from ntheo_pin import InputFileError, Theodolite
-from ntheo_pin.pinocchio_backend import (InstrumentModel, frame_jacobian, frame_placement,
-                                         joint_angle, model_from_urdf_file, model_from_urdf_text,
-                                         set_joint_angle, to_paper_order)
+from ntheo_pin.pinocchio_backend import (
+    InstrumentModel,
+    frame_jacobian,
+    frame_placement,
+    joint_angle,
+    model_from_urdf_file,
+    model_from_urdf_text,
+    set_joint_angle,
+    to_paper_order,
+)
 from ntheo_pin.urdf import instrument_to_urdf, parse_urdf_text
 
 #: Three implementations of the same rigid motions in double precision (exact algebra,
@@ -162,3 +169,22 @@ def test_model_loading_errors(tmp_path, paper):
     m = InstrumentModel.from_urdf(path, unit="mm")
     np.testing.assert_allclose(m.forward([0.3, 0.4])[0], paper.forward([0.3, 0.4])[0],
                                atol=FK_TOL * paper.size)
+
+
+def test_fixed_joint_is_said_to_be_fixed_not_missing(tmp_path, paper):
+    # Pinocchio keeps URDF fixed joints as FIXED_JOINT frames, not joints: the QA saw
+    # "no joint named 'laser_joint'" for a joint that does exist.
+    from ntheo_pin.pinocchio_backend import fixed_joint_names, joint_id
+    path = tmp_path / "p.urdf"
+    paper.to_urdf(path)
+    model = model_from_urdf_file(path)
+    assert fixed_joint_names(model) == ["laser_joint"]
+    with pytest.raises(InputFileError, match=r"p\.urdf: joint 'laser_joint' exists but is fixed, "
+                                             r"not revolute or continuous; movable joints: "
+                                             r"\['vertical', 'horizontal'\]"):
+        joint_id(model, "laser_joint", str(path))
+    with pytest.raises(InputFileError, match="exists but is fixed"):
+        InstrumentModel.from_urdf(path, horizontal_joint="laser_joint")
+    with pytest.raises(InputFileError, match="no joint named 'universe'"):
+        joint_id(model, "universe")
+    assert joint_id(model, "horizontal") == model.getJointId("horizontal")

@@ -126,7 +126,7 @@ def test_check_urdf_accepts_generated_files(tmp_path, paper):
     for i, theo in enumerate([paper] + _instruments(3, seed=5)):
         path = tmp_path / f"i{i}.urdf"
         theo.to_urdf(path)
-        out = subprocess.run([exe, str(path)], capture_output=True, text=True, timeout=60)
+        out = subprocess.run([exe, str(path)], check=False, capture_output=True, text=True, timeout=60)
         assert out.returncode == 0, out.stdout + out.stderr
         assert "Successfully Parsed XML" in out.stdout
         assert "root Link: base" in out.stdout
@@ -248,3 +248,35 @@ def test_from_hand_written_urdf_matches_pinocchio_lines():
         assert np.linalg.norm(np.cross(a.point - b.point, a.direction)) < 1e-12
     np.testing.assert_allclose(theo.laser.direction, c.lines.laser.direction, atol=1e-12)
     np.testing.assert_allclose(theo.laser.point, c.lines.laser.point, atol=1e-12)
+
+
+@pytest.mark.parametrize("gap", [1e-8, 1e-6, 1e-3])
+def test_nearly_parallel_vertical_and_horizontal_axes_give_a_finite_urdf(tmp_path, capsys, gap):
+    # The QA instrument (/tmp/qa/repro/nearpar_1e-08.json): vertical z, horizontal gap rad off,
+    # accepted by the instrument validation (tolerance 1e-9 rad).  Before the fix the visual
+    # centre divided by 1 - c^2 = 0: ZeroDivisionError, exit 1.
+    theo = Theodolite.from_axes([0, 0, 1], [0, 0, 0], [gap, 0, 1], [0, 0, 10], [1, 0, 0.3],
+                                [0, 5, 10], name="nearpar")
+    js = tmp_path / "np.json"
+    theo.to_json(js)
+    out = tmp_path / "np.urdf"
+    assert main(["urdf", "--instrument", str(js), "-o", str(out)]) == 0, capsys.readouterr().err
+    text = out.read_text(encoding="utf-8")
+    assert "nan" not in text.lower() and "inf" not in text.lower()
+    _same_instrument(theo, Theodolite.from_urdf(out), ROUND_TRIP_TOL)
+    # visuals stay at the instrument: every visual origin within 2 m of it (L = 0.05 m here;
+    # the nearest point of nearly parallel axes would run off by |offset| / gap otherwise)
+    robot = parse_urdf_file(out)
+    for link in robot.links:
+        for vis in link.visuals:
+            assert np.all(np.isfinite(vis.origin)) and np.linalg.norm(vis.origin[:3, 3]) < 2.0
+
+
+def test_nearly_parallel_skew_axes_keep_visuals_near_the_instrument(tmp_path):
+    # Skew axes 1e-8 rad apart, 1 mm apart: their nearest points are ~100 m away along them;
+    # the visual centre falls back to the foot of P1 (chain.axes_centre, max 10 sizes).
+    theo = Theodolite.from_axes([0, 0, 1], [0, 0, 0], [1e-8, 0, 1], [0, 1, 10], [1, 0, 0.3],
+                                [0, 5, 10], name="skew")
+    robot = parse_urdf_text(instrument_to_urdf(theo))
+    base = {v.name: v for link in robot.links for v in link.visuals}["base_cylinder"]
+    assert np.linalg.norm(base.origin[:3, 3]) < 1.0

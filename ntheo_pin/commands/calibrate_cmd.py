@@ -34,6 +34,9 @@ def register(subparsers) -> None:
     p.add_argument("--report", metavar="REPORT.json",
                    help="residuals, parameter std, correlations and warnings as JSON")
     p.add_argument("--degrees", action="store_true", help="angles are in degrees")
+    p.add_argument("--sigma", metavar="S", type=float, default=None,
+                   help="expected tracker noise per coordinate [unit of x,y,z]: warn when the "
+                   "residuals are implausible for it (chi-square test)")
     p.add_argument("--name", default=None,
                    help="name of the calibrated instrument (default: the output file's stem)")
     p.set_defaults(func=run)
@@ -52,6 +55,8 @@ def run(args: argparse.Namespace) -> int:
         folder = os.path.dirname(os.path.abspath(out)) if out else None
         if folder and not os.path.isdir(folder):
             raise NTheoError(f"{out}: the output folder {folder} does not exist")
+    if args.sigma is not None and not (np.isfinite(args.sigma) and args.sigma > 0):
+        raise NTheoError(f"--sigma must be a finite number > 0, got {args.sigma}")
     cols = read_table(args.observations, OBS_COLUMNS)
     theta = np.stack([cols["theta1"], cols["theta2"]], axis=1)
     if args.degrees:
@@ -60,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
     initial = Theodolite.from_json(args.initial) if args.initial else None
     try:
         name = args.name or os.path.splitext(os.path.basename(args.output))[0] or "calibrated"
-        res = calibrate(theta, X, unit=args.unit, initial=initial, name=name)
+        res = calibrate(theta, X, unit=args.unit, initial=initial, name=name, sigma=args.sigma)
     except NTheoError as exc:
         raise InputFileError(str(exc), file=args.observations) from exc
     inst_text = json.dumps(res.instrument.to_dict(), indent=2) + "\n"
@@ -74,6 +79,10 @@ def run(args: argparse.Namespace) -> int:
     print(f"residual rms {res.rms:.4g} {u}, max {res.max:.4g} {u}; "
           f"{res.iterations} iterations, converged: {res.converged}; "
           f"condition number {res.condition_number:.3g}")
+    print(f"points along each beam span {res.spread_median:.3g} of their distance from the "
+          "instrument (median over poses)"
+          + ("" if res.sigma_ratio is None else
+             f"; sigma0 / --sigma = {res.sigma_ratio:.3g}"))
     for k, axis in enumerate(("vertical", "horizontal", "laser")):
         a = getattr(res.instrument, axis)
         ds = float(np.hypot(*res.std[4 * k:4 * k + 2]))

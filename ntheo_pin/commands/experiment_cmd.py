@@ -46,8 +46,26 @@ def _f(x) -> str:
     return "-" if x is None else f"{x:.4f}"
 
 
+def _not_ok_lines(rep: dict) -> list[str]:
+    """One line per run (full or budget) with rows that could not be computed."""
+    lines = []
+    runs = [("all sources", rep)] + [(f"{src} alone", b) for src, b in rep["budget"].items()]
+    for what, r in runs:
+        if r["ok"] != rep["n"]:
+            bad = {k: v for k, v in r["status_counts"].items() if k != "ok"}
+            lines.append(f"run with {what}: {rep['n'] - r['ok']} of {rep['n']} targets could not "
+                         f"be computed on the turntable's solution branch {bad}; its statistics "
+                         f"use the other {r['ok']}")
+    return lines
+
+
 def run(args) -> int:
-    """Run the simulation and print the table (or JSON); 0 if every target was aimed, else 3."""
+    """Run the simulation and print the table (or JSON); 0 if every target was computed, else 3.
+
+    Targets that could not be computed on the readings' branch (any run) are
+    named on stderr as warnings and give exit 3.
+    """
+    import sys
     from ..accuracy import experiment_report
     from ..cli import EXIT_NOT_OK, EXIT_OK, load_instrument
     from ..error_model import SOURCES, ErrorModel
@@ -75,4 +93,6 @@ def run(args) -> int:
             b = rep["budget"][src]
             print(f"{src:18s}{_f(b['theta1_rmse_mrad']):>10s}{_f(b['theta1_predicted_rmse_mrad']):>10s}"
                   f"{_f(b['theta2_rmse_mrad']):>10s}{_f(b['theta2_predicted_rmse_mrad']):>10s}")
-    return EXIT_OK if rep["ok"] == rep["n"] else EXIT_NOT_OK
+    for line in _not_ok_lines(rep):
+        print(f"ntheo: warning: {line}", file=sys.stderr)
+    return EXIT_OK if rep["all_ok"] else EXIT_NOT_OK

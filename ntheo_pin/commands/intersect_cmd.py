@@ -10,7 +10,8 @@ import numpy as np
 
 from ..errors import InputFileError
 
-OUT_COLUMNS = ["x", "y", "z", "miss", "separation", "std_x", "std_y", "std_z", "std", "status"]
+OUT_COLUMNS = ["x", "y", "z", "miss", "separation", "std_x", "std_y", "std_z", "std",
+               "separation_sigmas", "status"]
 
 
 def register(subparsers) -> None:
@@ -21,7 +22,9 @@ def register(subparsers) -> None:
         "files in one common frame and unit). Input columns theta1_1,theta2_1,theta1_2,"
         "theta2_2,... in station order. Output x,y,z,miss (largest distance of the point from "
         "any beam), separation (largest common perpendicular of two beams), first-order "
-        "std_x,std_y,std_z,std from the angle errors, status (ok, ill_conditioned, behind). "
+        "std_x,std_y,std_z,std from the angle errors, separation_sigmas (largest pair "
+        "separation over its first-order std from --angle-sigma), status (ok, ill_conditioned, "
+        "behind, inconsistent: separation_sigmas above --max-sigmas). "
         "Exit 0: all ok; 3: some rows not ok; 2: unusable input, nothing written.")
     p.add_argument("angles", metavar="ANGLES.csv", help="CSV (or .npy) of station angles")
     p.add_argument("--station", metavar="A.json", action="append", required=True,
@@ -29,7 +32,11 @@ def register(subparsers) -> None:
     p.add_argument("-o", "--output", metavar="OUT.csv", help="output CSV or .npy (default: stdout)")
     p.add_argument("--degrees", action="store_true", help="angles are in degrees")
     p.add_argument("--angle-sigma", metavar="ARCSEC", type=float, default=1.0,
-                   help="standard deviation of every angle reading [arcsec] (default 1)")
+                   help="standard deviation of every angle reading [arcsec] (default 1); "
+                   "include calibration errors here, it sets the consistency test")
+    p.add_argument("--max-sigmas", metavar="N", type=float, default=5.0,
+                   help="rows whose beams are more than N first-order standard deviations of "
+                   "their separation apart are 'inconsistent' (default 5)")
     p.set_defaults(func=run)
 
 
@@ -91,6 +98,8 @@ def run(args: argparse.Namespace) -> int:
     check_stations(stations)
     if not (math.isfinite(args.angle_sigma) and args.angle_sigma >= 0):
         raise NTheoError(f"--angle-sigma must be finite and >= 0, got {args.angle_sigma}")
+    if not (math.isfinite(args.max_sigmas) and args.max_sigmas > 0):
+        raise NTheoError(f"--max-sigmas must be a finite number > 0, got {args.max_sigmas}")
     K = len(stations)
     check_angle_columns(args.angles, K)
     names = [c for k in range(1, K + 1) for c in _station_columns(k)]
@@ -99,10 +108,12 @@ def run(args: argparse.Namespace) -> int:
                    for k in range(1, K + 1)], axis=1)
     if args.degrees:
         th = np.deg2rad(th)
-    res = intersect(stations, th, angle_sigma=args.angle_sigma * ARCSEC)
+    res = intersect(stations, th, angle_sigma=args.angle_sigma * ARCSEC,
+                    max_sigmas=args.max_sigmas)
     with TableWriter(args.output, OUT_COLUMNS) as out:
         out.write({"x": res.point[:, 0], "y": res.point[:, 1], "z": res.point[:, 2],
                    "miss": res.miss, "separation": res.separation,
                    "std_x": res.std[:, 0], "std_y": res.std[:, 1], "std_z": res.std[:, 2],
-                   "std": res.std_total, "status": res.status})
+                   "std": res.std_total, "separation_sigmas": res.separation_sigmas,
+                   "status": res.status})
     return EXIT_OK if bool(np.all(res.ok)) else EXIT_NOT_OK

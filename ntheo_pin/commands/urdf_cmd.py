@@ -27,9 +27,8 @@ def register(subparsers) -> None:
 def run(args: argparse.Namespace) -> int:
     """Write the URDF of ``--instrument`` (default: the paper's) to ``--output``; exit code."""
     from ntheo_pin.cli import EXIT_OK, load_instrument
-    from ntheo_pin.urdf import instrument_to_urdf
-
     from ntheo_pin.errors import InputFileError
+    from ntheo_pin.urdf import instrument_to_urdf
 
     theo = load_instrument(args.instrument)
     try:
