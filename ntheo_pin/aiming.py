@@ -13,9 +13,34 @@ The paper's linear model (section 3, eqs. 11-24, Fig. 6) is implemented by
    below ``step_tol`` (quadratic convergence: the error left is of the order of
    the square of the last step) or ``max_iter`` is reached.
 
-Faces: face 1 is the solution with theta2 in (0, pi), face 2 the one with
-theta2 in (-pi, 0); theta1 is wrapped to (-pi, pi].  A solution must have the
-target in front of the laser (range k > 0, eq. 11).
+Faces (the general definition, shared with :mod:`ntheo_pin.chain`): with
+``w1`` the vertical axis direction, ``R1 w2`` the horizontal axis direction
+after the vertical turn and ``V = R1 R2 VL`` the beam direction, face 1 is
+the solution with
+
+    V . ((R1 w2) x w1) > 0,
+
+the beam on the positive side of the plane spanned by the vertical axis and
+the moved horizontal axis; face 2 has ``< 0`` (0, on the plane, is neither).
+R1 fixes w1, so ``V . ((R1 w2) x w1) = (R2 VL) . (w2 x w1) = A cos(theta2) +
+B sin(theta2)`` with the instrument constants ``A = VL . n``, ``B = (w2 x VL) . n``,
+``n = w2 x w1``: the face depends on theta2 only, face 1 <=> sin(theta2 + phi) > 0,
+``phi = atan2(A, B)`` (:func:`face_of`, :func:`face_coefficients`).  For an
+instrument whose home beam lies in the plane of the two rotation axes (phi = 0)
+this is theta2 in (0, pi); for the paper's Table 1 it is theta2 in
+(-0.031 deg, 179.969 deg), which always puts the two solutions near the zenith
+on different faces; for a laser horizontal at home (VL perpendicular to w1 and
+w2) the home pose is on face 2.  theta1 is wrapped to (-pi, pi], theta2 too
+unless ``horizontal_limits`` reach beyond it (then theta2 is the value inside
+the limits, see :func:`apply_limits`).  A solution must have the target in
+front of the laser (range k > 0, eq. 11).
+
+Frames: every solver works in the instrument-centred frame (the base frame
+translated so that the point of the horizontal axis nearest the vertical axis
+is the origin, :func:`instrument_centre`), so results do not depend on where
+the base frame's origin is (an instrument at map coordinates 5e6 m away loses
+no digits beyond the rounding of its input); targets, ranges and residuals
+are reported unchanged, in the base frame.
 
 Statuses (never a silent NaN):
 
@@ -34,11 +59,14 @@ Statuses (never a silent NaN):
     i.e. axis distance / distance) of the vertical axis line, where theta1 is
     undefined.
 ``out_of_limits``
-    (URDF chains) no solution lies within the joint limits.
+    the solution of the requested face has theta2 outside
+    ``theo.horizontal_limits`` (URDF chains: no solution lies within the joint
+    limits).  The row carries that solution (theta, residual, range, face).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -54,6 +82,11 @@ __all__ = [
     "orthogonal_estimate",
     "axis_distance",
     "check_targets",
+    "face_of",
+    "face_coefficients",
+    "instrument_centre",
+    "centred",
+    "apply_limits",
 ]
 
 STATUSES = ("ok", "not_converged", "unreachable", "singular", "out_of_limits")
@@ -63,6 +96,10 @@ STEP_TOL = 1e-12
 RESIDUAL_TOL = 1e-10
 SINGULAR_TOL = 1e-9
 MAX_ITER = 50
+#: :func:`instrument_centre` falls back to the foot of P1 on the horizontal axis
+#: when the nearest point lies farther than this many instrument sizes away
+#: (nearly parallel axes, where the nearest point runs off along them).
+CENTRE_MAX_SIZES = 10.0
 
 
 @dataclass
@@ -70,12 +107,15 @@ class AimResult:
     """Result of aiming at N targets (one row per returned solution).
 
     Attributes:
-        theta: ``(M, 2)`` angles [rad]; theta1 wrapped to (-pi, pi].
+        theta: ``(M, 2)`` angles [rad]; theta1 wrapped to (-pi, pi], theta2 too
+            (or inside ``horizontal_limits`` when these reach beyond (-pi, pi]).
         residual: ``(M,)`` perpendicular distance target-beam [instrument unit].
         range: ``(M,)`` signed distance k along the beam from the moved laser point (eq. 11).
         iterations: ``(M,)`` iterations used (0 for closed-form steps).
         status: ``(M,)`` strings from :data:`STATUSES`.
-        face: ``(M,)`` 1 (theta2 in (0, pi)), 2 (theta2 in (-pi, 0)), 0 if none.
+        face: ``(M,)`` 1 or 2 by the general face definition (module docstring,
+            :func:`face_of`; for the usual instrument 1 is theta2 in (0, pi)),
+            0 if the row has no solution (``out_of_limits`` rows keep theirs).
         index: ``(M,)`` index of the target each row belongs to.
         axis_distance: ``(M,)`` distance of the target from the vertical axis line
             [instrument unit] (theta1 is undefined at 0; its sensitivity to target
@@ -133,16 +173,111 @@ def axis_distance(theo, targets: np.ndarray) -> np.ndarray:
     return np.linalg.norm(np.cross(d, theo.vertical.direction), axis=-1)
 
 
-def _instrument_centre(theo) -> np.ndarray:
-    """Point of the horizontal axis nearest to the vertical axis line (3,)."""
+def instrument_centre(theo) -> np.ndarray:
+    """Point of the horizontal axis line nearest to the vertical axis line, (3,) [instrument unit].
+
+    ``C = P2 + t w2`` with ``t = ((P1 - P2) x w1) . n / |n|^2``, ``n = w2 x w1``:
+    the normal-equation solution ``t = (c d.w1 - d.w2) / (1 - c^2)`` written
+    with ``1 - c^2 = |w1 x w2|^2`` so that nearly parallel axes lose no digits
+    (for axes 1e-8 rad apart ``1 - c^2`` rounds to 0, ``|n|^2`` is 1e-16).
+    When ``|t|`` exceeds ``CENTRE_MAX_SIZES * size`` (nearly parallel axes: the
+    nearest point runs off along them and no longer marks the instrument) the
+    foot of P1 on the horizontal axis, ``t = (P1 - P2) . w2``, is used.
+    Never NaN for a valid instrument.
+    """
     w1, p1 = theo.vertical.direction, theo.vertical.point
     w2, p2 = theo.horizontal.direction, theo.horizontal.point
-    c = float(w1 @ w2)
-    d = p2 - p1
-    # minimise |p2 + s w2 - p1 - t w1|: normal equations
-    den = 1.0 - c * c
-    s = (c * (d @ w1) - (d @ w2)) / den
-    return p2 + s * w2
+    n = np.cross(w2, w1)
+    nn = float(n @ n)
+    t = float(np.cross(p1 - p2, w1) @ n) / nn if nn > 0 else math.inf
+    if not abs(t) <= CENTRE_MAX_SIZES * theo.size:
+        t = float((p1 - p2) @ w2)
+    return p2 + t * w2
+
+
+_instrument_centre = instrument_centre
+
+
+def centred(theo):
+    """The instrument in its centred frame: ``(theo_c, C)``, points moved by ``-C``.
+
+    ``C = instrument_centre(theo)`` (3,) [instrument unit]; a target T of the
+    base frame is ``T - C`` in the centred frame, angles are the same in both
+    (rotations about lines commute with the translation).  Directions, unit,
+    name and limits are unchanged.
+    """
+    from .instrument import Axis, Theodolite
+    C = instrument_centre(theo)
+    if not C.any():
+        return theo, C
+    return Theodolite(theo.name, theo.unit,
+                      Axis(theo.vertical.direction, theo.vertical.point - C),
+                      Axis(theo.horizontal.direction, theo.horizontal.point - C),
+                      Axis(theo.laser.direction, theo.laser.point - C),
+                      tuple(theo.horizontal_limits)), C
+
+
+def face_coefficients(theo) -> tuple[float, float]:
+    """``(A, B)`` with ``V . ((R1 w2) x w1) = rho (A cos theta2 + B sin theta2)``, ``rho > 0``.
+
+    ``n = w2 x w1``, ``A = VL . n``, ``B = (w2 x VL) . n`` (as R2 fixes w2,
+    ``R2 VL . n = A cos theta2 + B sin theta2``), scaled to ``A^2 + B^2 = 1``
+    (``rho = |w1 x w2| |w2 x VL|`` is non-zero for a valid instrument).
+    """
+    w1, w2, vl = theo.vertical.direction, theo.horizontal.direction, theo.laser.direction
+    n = np.cross(w2, w1)
+    A, B = float(vl @ n), float(np.cross(w2, vl) @ n)
+    r = math.hypot(A, B)
+    return A / r, B / r
+
+
+def face_of(theo, theta: np.ndarray) -> np.ndarray:
+    """Face of poses by the general definition (module docstring): ``(N,)`` int 1, 2 or 0.
+
+    1 where ``V . ((R1 w2) x w1) > 0`` (beam on the positive side of the plane
+    of the vertical axis and the moved horizontal axis), 2 where ``< 0``, 0 on
+    the plane; computed as the sign of ``A cos theta2 + B sin theta2``
+    (:func:`face_coefficients`).
+
+    Args:
+        theo: Instrument.
+        theta: ``(N, 2)`` or ``(2,)`` angles [rad] (only theta2 enters).
+
+    Returns:
+        ``(N,)`` int64 array (``(1,)`` for a single pose).
+    """
+    th = np.asarray(theta, dtype=float).reshape(-1, 2)
+    A, B = face_coefficients(theo)
+    s = A * np.cos(th[:, 1]) + B * np.sin(th[:, 1])
+    return np.where(s > 0, 1, np.where(s < 0, 2, 0)).astype(np.int64)
+
+
+def _default_limits(theo) -> bool:
+    lo, hi = theo.horizontal_limits
+    return lo <= -math.pi and hi >= math.pi
+
+
+def apply_limits(theo, res: AimResult) -> AimResult:
+    """Respect ``theo.horizontal_limits`` (lo, hi) [rad] on ``ok`` rows, in place.
+
+    A row whose theta2 has a representative ``theta2 + 2 pi j`` in [lo, hi]
+    keeps status ``ok`` and gets the smallest such value; other ``ok`` rows get
+    ``out_of_limits`` (theta, residual, range and face of the solution kept).
+    The default limits (-pi, pi) contain every wrapped theta2: nothing changes.
+    """
+    if _default_limits(theo):
+        return res
+    lo, hi = (float(x) for x in theo.horizontal_limits)
+    ok = np.flatnonzero(res.status == "ok")
+    t2 = res.theta[ok, 1]
+    rep = t2 + 2.0 * np.pi * np.ceil((lo - t2) / (2.0 * np.pi))
+    rep = np.where(rep < lo, rep + 2.0 * np.pi, rep)  # rounding of the ceil
+    inside = rep <= hi
+    res.theta[ok[inside], 1] = rep[inside]
+    st = res.status.copy()
+    st[ok[~inside]] = "out_of_limits"
+    res.status = st
+    return res
 
 
 def _angle_about(w: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -155,51 +290,46 @@ def _angle_about(w: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def orthogonal_estimate(theo, targets: np.ndarray, face: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """Initial estimate theta0 by the orthogonal, zero-offset approximation (eq. 14).
 
-    Treats the three axes as lines through one centre C and solves
-    ``R1(theta1) R2(theta2) VL = u``, ``u = unit(T - C)`` exactly (Paden-Kahan
-    subproblem 2): the intermediate ``z = R2 VL = R1^T u`` satisfies
-    ``w1.z = w1.u``, ``w2.z = w2.VL``, ``|z| = 1``, so
-    ``z = a w1 + b w2 + g (w1 x w2)`` with two signs of g (the two faces).
+    Treats the three axes as lines through one centre C (:func:`instrument_centre`)
+    and solves ``R1(theta1) R2(theta2) VL = u``, ``u = unit(T - C)`` exactly
+    (Paden-Kahan subproblem 2): the intermediate ``z = R2 VL = R1^T u``
+    satisfies ``w1.z = w1.u``, ``w2.z = w2.VL``, ``|z| = 1``, so
+    ``z = a w1 + b w2 + g (w1 x w2)``, ``g = -+ sqrt(g^2)``: the two faces,
+    since ``z . (w2 x w1) = -g |w1 x w2|^2`` is the face sign of the general
+    definition (module docstring): face 1 takes ``g <= 0``, face 2 ``g >= 0``.
+    ``1 - (w1.w2)^2`` is computed as ``|w1 x w2|^2`` (no cancellation for
+    nearly parallel axes).
 
     Args:
         theo: Instrument.
-        targets: ``(N, 3)`` [instrument unit].
-        face: 1 or 2; the branch whose theta2 is in (0, pi) or (-pi, 0).
+        targets: ``(N, 3)`` [instrument unit], base frame.
+        face: 1 or 2 (general face definition, :func:`face_of`).
 
     Returns:
-        ``(theta0 (N, 2), exact (N,) bool)``: ``exact`` is False where no direction
-        solution exists (g^2 < 0 was clamped to 0).
+        ``(theta0 (N, 2), exact (N,) bool)`` [rad], finite: ``exact`` is False
+        where no direction solution exists (g^2 < 0 was clamped to 0).
     """
     T = np.asarray(targets, dtype=float)
     w1, w2, vl = theo.vertical.direction, theo.horizontal.direction, theo.laser.direction
-    u = T - _instrument_centre(theo)
+    u = T - instrument_centre(theo)
     n = np.linalg.norm(u, axis=-1)
     n = np.where(n > 0, n, 1.0)
     u = u / n[..., None]
     c = float(w1 @ w2)
-    den = 1.0 - c * c
+    n12 = np.cross(w1, w2)
+    den = float(n12 @ n12)
     a1 = u @ w1
     a2 = float(w2 @ vl)
     alpha = (a1 - c * a2) / den
     beta = (a2 - c * a1) / den
     g2 = (1.0 - alpha * alpha - beta * beta - 2.0 * alpha * beta * c) / den
     exact = g2 >= 0.0
-    g = np.sqrt(np.maximum(g2, 0.0))
-    n12 = np.cross(w1, w2)
-    best = None
-    for sign in (1.0, -1.0):
-        z = alpha[..., None] * w1 + beta[..., None] * w2 + (sign * g)[..., None] * n12
-        t2 = _angle_about(w2, vl, z)
-        t1 = _angle_about(w1, z, u)
-        th = np.stack([wrap_angle(t1), wrap_angle(t2)], axis=-1)
-        if best is None:
-            best = th
-        else:
-            want_pos = face == 1
-            take = (th[..., 1] > 0) == want_pos
-            take &= (best[..., 1] > 0) != want_pos
-            best = np.where(take[..., None], th, best)
-    return best, exact
+    g = np.sqrt(np.maximum(g2, 0.0)) * (-1.0 if face == 1 else 1.0)
+    z = alpha[..., None] * w1 + beta[..., None] * w2 + g[..., None] * n12
+    t2 = _angle_about(w2, vl, z)
+    t1 = _angle_about(w1, z, u)
+    th = np.stack([wrap_angle(t1), wrap_angle(t2)], axis=-1)
+    return np.where(np.isfinite(th), th, 0.0), exact
 
 
 def _gauss_newton(theo, T: np.ndarray, theta: np.ndarray, step_tol: float,
@@ -270,7 +400,7 @@ def aim_linear(theo, targets: np.ndarray, face: int = 1, *, step_tol: float = ST
     Args:
         theo: Instrument.
         targets: ``(N, 3)`` target points in the base frame [instrument unit].
-        face: 1 (theta2 in (0, pi)) or 2 (theta2 in (-pi, 0)).
+        face: 1 or 2 (general face definition, :func:`face_of`).
         step_tol: Convergence when the applied correction's largest component
             is at most this [rad].
         residual_tol: ``ok`` needs residual <= residual_tol x max(range, size).
@@ -282,16 +412,24 @@ def aim_linear(theo, targets: np.ndarray, face: int = 1, *, step_tol: float = ST
             exact diagnosis (:func:`ntheo_pin.exact.aim_exact`), and report
             ``not_converged`` where a solution exists but the iteration missed it.
 
+    Solved in the instrument-centred frame (:func:`centred`); ``ok`` rows with
+    theta2 outside ``theo.horizontal_limits`` become ``out_of_limits``
+    (:func:`apply_limits`).
+
     Returns:
-        :class:`AimResult` with one row per target.
+        :class:`AimResult` with one row per target (targets, ranges, residuals
+        in the base frame).
 
     Raises:
         SolverError: bad targets shape, non-finite targets, face not 1 or 2.
     """
     if face not in (1, 2):
         raise SolverError(f"face must be 1 or 2 for the linear method, got {face!r}")
-    T = check_targets(targets)
-    N = T.shape[0]
+    T0 = check_targets(targets)
+    N = T0.shape[0]
+    theo0 = theo
+    theo, C = centred(theo0)  # origin invariance (module docstring)
+    T = T0 - C
     if theta0 is None:
         theta0, _ = orthogonal_estimate(theo, T, face)
     else:
@@ -305,7 +443,8 @@ def aim_linear(theo, targets: np.ndarray, face: int = 1, *, step_tol: float = ST
                   residual_tol=residual_tol, singular_tol=singular_tol)
     if diagnose:
         _diagnose(theo, T, face, res, residual_tol=residual_tol, singular_tol=singular_tol)
-    return res
+    res.targets = T0
+    return apply_limits(theo0, res)
 
 
 def _diagnose(theo, T, face, res, *, residual_tol, singular_tol) -> None:
@@ -317,8 +456,8 @@ def _diagnose(theo, T, face, res, *, residual_tol, singular_tol) -> None:
     solver finds one but the iteration did not reach a valid one, the row is
     ``not_converged``.
     """
-    from .exact import aim_exact
-    ex = aim_exact(theo, T, face, residual_tol=residual_tol, singular_tol=singular_tol)
+    from .exact import _aim_exact_centred
+    ex = _aim_exact_centred(theo, T, face, residual_tol=residual_tol, singular_tol=singular_tol)
     st = res.status.copy()
     bad = ex.status != "ok"
     st[bad] = ex.status[bad]
@@ -342,7 +481,7 @@ def _finish(theo, T, theta, iters, conv, face, method, *, residual_tol, singular
     singular = ad <= singular_tol * np.maximum(dist, size)
     scale = np.maximum(np.abs(k), size)
     fits = res <= residual_tol * scale
-    f = np.where(theta[:, 1] > 0, 1, np.where(theta[:, 1] < 0, 2, 0))
+    f = face_of(theo, theta)
     status = np.full(T.shape[0], "not_converged", dtype="<U13")
     ok = conv & fits & (k > 0) & (f == face)
     status[ok] = "ok"

@@ -54,10 +54,15 @@ the cone of half-angle ~asin(c) about the vertical axis that the beam never
 sweeps, or behind the laser only); ``singular`` (axis distance <=
 ``singular_tol * max(distance from P1, size)``, where theta1 is undefined; the
 row's ``axis_distance`` tells how close a target is, theta1's sensitivity to a
-target error being ~1 / axis_distance [rad per unit]).
+target error being ~1 / axis_distance [rad per unit]); ``out_of_limits``
+(the face's front solution has theta2 outside ``theo.horizontal_limits``; the
+row carries it).
 
-Face selection: face 1 (theta2 in (0, pi)) or 2 (theta2 in (-pi, 0)) returns
-the front solution of that face; where a face holds two (near the instrument,
+Faces (general definition, :mod:`ntheo_pin.aiming`): face 1 <=>
+``V . ((R1 w2) x w1) > 0``, which for a candidate with ``theta2 = atan2(Y, X)``
+is the sign of ``A X + B Y`` with two instrument constants
+(:func:`ntheo_pin.aiming.face_coefficients`), one multiply-add per candidate.
+Face selection: face 1 or 2 returns the front solution of that face; where a face holds two (near the instrument,
 or near the vertical axis) the one nearest (in angle) to the orthogonal
 estimate of eq. 14, i.e. the one a nominal instrument would point to.
 ``face="all"`` returns every front solution (one row each, ``index`` naming
@@ -67,9 +72,19 @@ the target; a target with none gets one row with its status, face 0).
 nearest other front solution, pi if none: small near the edge of the reachable
 region, where two solutions merge and the angles become ill-conditioned).
 
-Implementation: a compiled numba kernel when numba is importable (one pass per
-target, no temporaries; for face 1/2 a certified quartic-free fast path, see
-:func:`_nb_fast_face`, with the quartic path as fallback), else the same
+Frames: the base frame is translated to the instrument centre before solving
+(:func:`ntheo_pin.aiming.centred`): every quantity above is then of the size
+of the target distance, so an instrument at map coordinates (5e6 m from the
+origin) keeps all digits but those lost to the rounding of its input.
+Near-parallel vertical and horizontal axes: ``1 - (w1.w2)^2`` enters only as
+``|w1 x w2|^2`` (orthogonal estimate, centre), ``rho`` is a projection, and
+every candidate is checked by the forward kinematics, so degenerate cases
+end in a status with finite angles and residual, never NaN.
+
+Implementation: a compiled numba kernel when numba is importable
+(:mod:`ntheo_pin._exact_numba`; one pass per target, no temporaries; for face
+1/2 a certified quartic-free fast path, ``_nb_fast_face``, with the quartic
+path as fallback), else the same
 algorithm in vectorised numpy (``backend="numpy"``, or environment variable
 ``NTHEO_PIN_NO_NUMBA=1``); both give the same statuses and agree to rounding
 (tested).  The numpy path and ``face="all"`` work in chunks of ``CHUNK``
@@ -79,60 +94,40 @@ targets to bound memory.
 from __future__ import annotations
 
 import math
-import os
 
 import numpy as np
 
-from .aiming import AimResult, RESIDUAL_TOL, SINGULAR_TOL, STATUSES, check_targets, orthogonal_estimate
+from ._exact_numba import (AMBIGUOUS, CIRCLE_TOL, DEDUP_TOL, HAVE_NUMBA, NEWTON_MAX, NEWTON_TOL,
+                           _CT_HI, _CT_LO, _OK, _SINGULAR, _UNREACHABLE, _aim_face_numba,
+                           _solve_numba)
+from .aiming import (AimResult, RESIDUAL_TOL, SINGULAR_TOL, STATUSES, _default_limits, apply_limits, centred,
+                     check_targets, face_coefficients, instrument_centre, orthogonal_estimate)
 from .errors import SolverError
 from .kinematics import forward, wrap_angle
 
 __all__ = ["aim_exact", "solve_lines", "HAVE_NUMBA", "AMBIGUOUS", "DEDUP_TOL", "CIRCLE_TOL"]
 
-#: Branch ambiguity threshold (relative): polish on both branches below it.
-AMBIGUOUS = 1e-6
-#: Two solutions whose angles agree to this [rad] are one.
-DEDUP_TOL = 1e-8
-#: Quartic roots with |log|z|| above this are not near a real angle.
-CIRCLE_TOL = 0.25
-#: Newton: stop when the step is below this [rad] (a few ulps of pi); iteration cap.
-NEWTON_TOL = 2e-15
-NEWTON_MAX = 30
 #: Targets per chunk on the candidate-slot path (face="all" or the numpy backend).
 CHUNK = 65536
-#: Fast path: stop Newton after a step below this [rad] (certified quadratic regime).
-FAST_STEP = 1e-9
-#: Fast path only where |cos(tau)| stays below this on the root arcs.
-FAST_COS_MAX = 0.99
-_CT_LO, _CT_HI = math.exp(-2.0 * CIRCLE_TOL), math.exp(2.0 * CIRCLE_TOL)
-
-_OK, _UNREACHABLE, _SINGULAR = STATUSES.index("ok"), STATUSES.index("unreachable"), \
-    STATUSES.index("singular")
-
-try:  # optional compiled fast path; NTHEO_PIN_NO_NUMBA=1 forces the numpy backend
-    if os.environ.get("NTHEO_PIN_NO_NUMBA", "") not in ("", "0"):
-        raise ImportError("disabled by NTHEO_PIN_NO_NUMBA")
-    import numba as _numba
-    HAVE_NUMBA = True
-except ImportError:  # pragma: no cover - depends on the environment
-    _numba = None
-    HAVE_NUMBA = False
-
 
 def _params(theo) -> np.ndarray:
-    """Instrument constants packed for the kernels, (29,) float.
+    """Instrument constants packed for the kernels, (32,) float.
 
-    ``w1 p1 w2 p2 vl pl | size, c = w2.VL, h0 = w2.y0, b = y0.VL | C, w1 x w2, w1.w2``
-    with ``y0 = PL - P2`` and C the centre used by the orthogonal estimate.
+    ``w1 p1 w2 p2 vl pl | size, c = w2.VL, h0 = w2.y0, b = y0.VL | C, w1 x w2,
+    w1.w2, |w1 x w2|^2 | A, B`` with ``y0 = PL - P2``, C the centre used by the
+    orthogonal estimate and (A, B) the face coefficients
+    (:func:`ntheo_pin.aiming.face_coefficients`: face 1 <=> ``A X + B Y > 0``
+    for ``theta2 = atan2(Y, X)``).  Pass the centred instrument (:func:`centred`).
     """
-    from .aiming import _instrument_centre
     w1, p1 = theo.vertical.direction, theo.vertical.point
     w2, p2 = theo.horizontal.direction, theo.horizontal.point
     vl, pl = theo.laser.direction, theo.laser.point
     y0 = pl - p2
+    n12 = np.cross(w1, w2)
     return np.concatenate([w1, p1, w2, p2, vl, pl,
                            [theo.size, float(w2 @ vl), float(w2 @ y0), float(y0 @ vl)],
-                           _instrument_centre(theo), np.cross(w1, w2), [float(w1 @ w2)]]).astype(float)
+                           instrument_centre(theo), n12, [float(w1 @ w2), float(n12 @ n12)],
+                           face_coefficients(theo)]).astype(float)
 
 
 # --------------------------------------------------------------------------- numpy
@@ -311,12 +306,19 @@ def _forward_V(prm, th):
     return _rot_np(w1, th[:, 0], _rot_np(w2, th[:, 1], np.broadcast_to(vl, (th.shape[0], 3))))
 
 
+def _faces(theo, t2: np.ndarray) -> np.ndarray:
+    """Face 1, 2 (0 on the plane) of theta2 values, any shape (general definition)."""
+    A, B = face_coefficients(theo)
+    sgn = A * np.cos(t2) + B * np.sin(t2)
+    return np.where(sgn > 0, 1, np.where(sgn < 0, 2, 0))
+
+
 def _select_numpy(out, face, theo, T):
     """Per target the front solution of ``face`` (nearest the orthogonal estimate if several).
 
     Returns ``(N,)`` slot index, -1 where the face has no front solution.
     """
-    f = np.where(out["t2"] > 0, 1, np.where(out["t2"] < 0, 2, 0))
+    f = _faces(theo, out["t2"])
     ok = out["valid"] & (out["k"] > 0) & (f == face)
     cnt = ok.sum(axis=1)
     j = np.where(cnt > 0, np.argmax(ok, axis=1), -1)
@@ -341,543 +343,6 @@ def _gap(out) -> np.ndarray:
                 g[:, i] = np.where(both, np.minimum(g[:, i], d), g[:, i])
     return g
 
-
-# --------------------------------------------------------------------------- numba
-# Scalar kernels: the same algorithm as _solve_numpy, compiled by numba when it
-# is installed (plain Python functions otherwise, unused).  Trigonometry is kept
-# to a minimum: the quartic root z gives (cos, sin) of tau directly, Newton steps
-# update (cos, sin) by the angle-difference formulas, theta2's (cos, sin) come
-# from the subproblem-1 vectors.
-if HAVE_NUMBA:
-    _njit = _numba.njit(cache=True, nogil=True, error_model="numpy")
-else:  # pragma: no cover
-    def _njit(f):
-        return f
-
-
-@_njit
-def _nb_quad(beta, gamma):
-    d = np.sqrt(beta * beta - 4.0 * gamma)
-    if (np.conj(beta) * d).real < 0:
-        d = -d
-    y1 = -0.5 * (beta + d)
-    y2 = gamma / y1 if y1 != 0 else 0.0 + 0.0j
-    return y1, y2
-
-
-@_njit
-def _nb_cbrt(w):
-    """Principal complex cube root."""
-    r = abs(w)
-    if r == 0:
-        return 0.0 + 0.0j
-    a = math.atan2(w.imag, w.real) / 3.0
-    m = r ** (1.0 / 3.0)
-    return complex(m * math.cos(a), m * math.sin(a))
-
-
-@_njit
-def _nb_quartic(a, b, c, d, z):
-    a4 = a / 4.0
-    p = b - 6.0 * a4 * a4
-    a42 = a4 * a4
-    q = c - 2.0 * a4 * b + 8.0 * a42 * a4
-    r = d - a4 * c + a42 * b - 3.0 * a42 * a42
-    A, B, C = -0.5 * p, -r, 0.5 * p * r - 0.125 * q * q
-    Q3 = (A * A - 3.0 * B) / 9.0
-    R3 = (2.0 * A * A * A - 9.0 * A * B + 27.0 * C) / 54.0
-    sq = np.sqrt(R3 * R3 - Q3 * Q3 * Q3)
-    if (np.conj(R3) * sq).real < 0:
-        sq = -sq
-    U = -_nb_cbrt(R3 + sq)
-    V = Q3 / U if U != 0 else 0.0 + 0.0j
-    h = 0.5j * math.sqrt(3.0) * (U - V)
-    m = (U + V) - A / 3.0
-    m2 = -0.5 * (U + V) - A / 3.0 + h
-    m3 = -0.5 * (U + V) - A / 3.0 - h
-    if abs(2.0 * m2 - p) > abs(2.0 * m - p):
-        m = m2
-    if abs(2.0 * m3 - p) > abs(2.0 * m - p):
-        m = m3
-    S = np.sqrt(2.0 * m - p)
-    if abs(S) <= 1e-300:
-        w1, w2 = _nb_quad(p, r)
-        b1, b2 = np.sqrt(w1), np.sqrt(w2)
-        z[0], z[1], z[2], z[3] = b1, -b1, b2, -b2
-    else:
-        z[0], z[1] = _nb_quad(-S, m + q / (2.0 * S))
-        z[2], z[3] = _nb_quad(S, m - q / (2.0 * S))
-    for i in range(4):
-        z[i] -= a4
-
-
-@_njit
-def _nb_wrap(a):
-    w = (a + math.pi) % (2.0 * math.pi) - math.pi
-    if w <= -math.pi:
-        w += 2.0 * math.pi
-    return w
-
-
-@_njit
-def _nb_rotc(w0, w1_, w2_, c, s, x0, x1, x2):
-    d = (w0 * x0 + w1_ * x1 + w2_ * x2) * (1.0 - c)
-    return (x0 * c + (w1_ * x2 - w2_ * x1) * s + w0 * d,
-            x1 * c + (w2_ * x0 - w0 * x2) * s + w1_ * d,
-            x2 * c + (w0 * x1 - w1_ * x0) * s + w2_ * d)
-
-
-@_njit
-def _nb_check(prm, t0, t1, t2, c1, s1, c2, s2):
-    """Range k and residual |(T - P) x V| at (cos, sin) of theta (eqs. 9-12)."""
-    a0, a1, a2 = _nb_rotc(prm[6], prm[7], prm[8], c2, s2,
-                          prm[15] - prm[9], prm[16] - prm[10], prm[17] - prm[11])
-    P0, P1, P2 = _nb_rotc(prm[0], prm[1], prm[2], c1, s1, a0 + prm[9] - prm[3], a1 + prm[10] - prm[4],
-                      a2 + prm[11] - prm[5])
-    v0, v1, v2 = _nb_rotc(prm[6], prm[7], prm[8], c2, s2, prm[12], prm[13], prm[14])
-    V0, V1, V2 = _nb_rotc(prm[0], prm[1], prm[2], c1, s1, v0, v1, v2)
-    D0, D1, D2 = t0 - P0 - prm[3], t1 - P1 - prm[4], t2 - P2 - prm[5]
-    k = D0 * V0 + D1 * V1 + D2 * V2
-    r0 = D1 * V2 - D2 * V1
-    r1 = D2 * V0 - D0 * V2
-    r2 = D0 * V1 - D1 * V0
-    return k, math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
-
-
-@_njit
-def _nb_about(w, a0, a1, a2, b0, b1, b2):
-    da = a0 * w[0] + a1 * w[1] + a2 * w[2]
-    db = b0 * w[0] + b1 * w[1] + b2 * w[2]
-    x0, x1, x2 = a0 - w[0] * da, a1 - w[1] * da, a2 - w[2] * da
-    y0, y1, y2 = b0 - w[0] * db, b1 - w[1] * db, b2 - w[2] * db
-    cr = w[0] * (x1 * y2 - x2 * y1) + w[1] * (x2 * y0 - x0 * y2) + w[2] * (x0 * y1 - x1 * y0)
-    return math.atan2(cr, x0 * y0 + x1 * y1 + x2 * y2)
-
-
-@_njit
-def _nb_estimate(prm, t0, t1, t2, face):
-    """Orthogonal estimate (eq. 14), as :func:`ntheo_pin.aiming.orthogonal_estimate`."""
-    w1, w2, C, n12 = prm[0:3], prm[6:9], prm[22:25], prm[25:28]
-    c12 = prm[28]
-    u0, u1, u2 = t0 - C[0], t1 - C[1], t2 - C[2]
-    n = math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
-    if not n > 0:
-        n = 1.0
-    u0, u1, u2 = u0 / n, u1 / n, u2 / n
-    den = 1.0 - c12 * c12
-    a1 = u0 * prm[0] + u1 * prm[1] + u2 * prm[2]
-    a2 = prm[6] * prm[12] + prm[7] * prm[13] + prm[8] * prm[14]
-    al = (a1 - c12 * a2) / den
-    be = (a2 - c12 * a1) / den
-    g = math.sqrt(max((1.0 - al * al - be * be - 2.0 * al * be * c12) / den, 0.0))
-    bt1, bt2 = 0.0, 0.0
-    for i in range(2):
-        sg = g if i == 0 else -g
-        z0 = al * prm[0] + be * prm[6] + sg * n12[0]
-        z1 = al * prm[1] + be * prm[7] + sg * n12[1]
-        z2 = al * prm[2] + be * prm[8] + sg * n12[2]
-        a2_ = _nb_wrap(_nb_about(w2, prm[12], prm[13], prm[14], z0, z1, z2))
-        a1_ = _nb_wrap(_nb_about(w1, z0, z1, z2, u0, u1, u2))
-        if i == 0:
-            bt1, bt2 = a1_, a2_
-        elif ((a2_ > 0) == (face == 1)) and ((bt2 > 0) != (face == 1)):
-            bt1, bt2 = a1_, a2_
-    return bt1, bt2
-
-
-@_njit
-def _nb_solve_one(prm, T, residual_tol, singular_tol, o_t1, o_t2, o_k, o_res, o_val, o_it, z):
-    size, c, h0, b = prm[18], prm[19], prm[20], prm[21]
-    y00, y01, y02 = prm[15] - prm[9], prm[16] - prm[10], prm[17] - prm[11]
-    q0, q1, q2 = T[0] - prm[3], T[1] - prm[4], T[2] - prm[5]
-    qa = q0 * prm[0] + q1 * prm[1] + q2 * prm[2]
-    qp0, qp1, qp2 = q0 - qa * prm[0], q1 - qa * prm[1], q2 - qa * prm[2]
-    m0 = prm[1] * q2 - prm[2] * q1
-    m1 = prm[2] * q0 - prm[0] * q2
-    m2 = prm[0] * q1 - prm[1] * q0
-    e0, e1, e2 = prm[3] - prm[9] + qa * prm[0], prm[4] - prm[10] + qa * prm[1], prm[5] - prm[11] + qa * prm[2]
-    ad = math.sqrt(qp0 * qp0 + qp1 * qp1 + qp2 * qp2)
-    dist = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
-    for j in range(8):
-        o_val[j] = False
-        o_it[j] = 0
-    A = qp0 * prm[6] + qp1 * prm[7] + qp2 * prm[8]
-    Bc = -(m0 * prm[6] + m1 * prm[7] + m2 * prm[8])
-    rho = math.hypot(A, Bc)
-    if ad <= singular_tol * max(dist, size) or not rho > 0:
-        return ad, True
-    alpha = e0 * prm[6] + e1 * prm[7] + e2 * prm[8] - h0 + c * b
-    cph, sph = A / rho, Bc / rho
-    Q0 = b * b - (y00 * y00 + y01 * y01 + y02 * y02) + (e0 * e0 + e1 * e1 + e2 * e2) + ad * ad
-    Qc_ = 2.0 * (e0 * qp0 + e1 * qp1 + e2 * qp2)
-    Qs_ = -2.0 * (e0 * m0 + e1 * m1 + e2 * m2)
-    qc = Qc_ * cph + Qs_ * sph
-    qs = -Qc_ * sph + Qs_ * cph
-    K0 = alpha * alpha + 0.5 * rho * rho - c * c * Q0
-    K1 = 2.0 * alpha * rho - c * c * qc
-    K2 = -c * c * qs
-    beta = (2.0 * K1 - 2.0j * K2) / (rho * rho)
-    a2 = 4.0 * K0 / (rho * rho) + 0.0j
-    _nb_quartic(beta, a2, np.conj(beta), 1.0 + 0.0j, z)
-    scale = abs(alpha) + rho
-    for slot in range(8):
-        zi = z[slot % 4]
-        az2 = zi.real * zi.real + zi.imag * zi.imag
-        if not (_CT_LO <= az2 <= _CT_HI):
-            continue
-        az = math.sqrt(az2)
-        ct, st = zi.real / az, zi.imag / az
-        Qv = max(Q0 + qc * ct + qs * st, 0.0)
-        sig = 1.0 if (alpha + rho * ct) * c >= 0 else -1.0
-        if slot >= 4:
-            if abs(c) * math.sqrt(Qv) > AMBIGUOUS * scale:
-                continue
-            sig = -sig
-        it = 0
-        for _ in range(NEWTON_MAX):
-            sQ = math.sqrt(max(Q0 + qc * ct + qs * st, 1e-300))
-            f = alpha + rho * ct - sig * c * sQ
-            df = -rho * st - sig * c * (-qc * st + qs * ct) / (2.0 * sQ)
-            it += 1
-            if df == 0:
-                break
-            d = f / df
-            if abs(d) > 1e-3:
-                cd, sd = math.cos(d), math.sin(d)
-            else:
-                d2 = d * d
-                cd = 1.0 - 0.5 * d2 + d2 * d2 / 24.0
-                sd = d * (1.0 - d2 / 6.0 + d2 * d2 / 120.0)
-            ct, st = ct * cd + st * sd, st * cd - ct * sd
-            if abs(d) <= NEWTON_TOL:
-                break
-        nr = math.sqrt(ct * ct + st * st)
-        ct, st = ct / nr, st / nr
-        s = -b + sig * math.sqrt(max(Q0 + qc * ct + qs * st, 0.0))
-        c1, s1 = ct * cph - st * sph, st * cph + ct * sph
-        t1 = math.atan2(s1, c1)
-        yv0 = e0 + qp0 * c1 - m0 * s1
-        yv1 = e1 + qp1 * c1 - m1 * s1
-        yv2 = e2 + qp2 * c1 - m2 * s1
-        x00, x01, x02 = y00 + s * prm[12], y01 + s * prm[13], y02 + s * prm[14]
-        Y = (prm[6] * (x01 * yv2 - x02 * yv1) + prm[7] * (x02 * yv0 - x00 * yv2)
-             + prm[8] * (x00 * yv1 - x01 * yv0))
-        X = (x00 * yv0 + x01 * yv1 + x02 * yv2
-             - (x00 * prm[6] + x01 * prm[7] + x02 * prm[8]) * (yv0 * prm[6] + yv1 * prm[7] + yv2 * prm[8]))
-        t2 = math.atan2(Y, X)
-        r2 = math.hypot(X, Y)
-        c2, s2 = (X / r2, Y / r2) if r2 > 0 else (1.0, 0.0)
-        k, res = _nb_check(prm, T[0], T[1], T[2], c1, s1, c2, s2)
-        o_it[slot] = it
-        if not res <= residual_tol * max(abs(k), size):
-            continue
-        dup = False
-        for i in range(slot):
-            if o_val[i] and abs(_nb_wrap(o_t1[i] - t1)) <= DEDUP_TOL \
-                    and abs(_nb_wrap(o_t2[i] - t2)) <= DEDUP_TOL:
-                dup = True
-        o_t1[slot], o_t2[slot], o_k[slot], o_res[slot] = t1, t2, k, res
-        o_val[slot] = not dup
-    return ad, False
-
-
-@_njit
-def _nb_solve_all(prm, T, residual_tol, singular_tol, t1, t2, k, res, val, it, ad, sing, gap, nl,
-                  fast):
-    z = np.empty(4, np.complex128)
-    cand = np.empty((4, 6))
-    size = prm[18]
-    for n in range(T.shape[0]):
-        done = False
-        if fast:
-            okf, ncand, nsig, adn = _nb_fast_lines(prm, T[n, 0], T[n, 1], T[n, 2], singular_tol, cand)
-            if okf:
-                done = True
-                for i in range(8):
-                    val[n, i] = False
-                    it[n, i] = 0
-                for i in range(ncand):
-                    c1, s1, X, Y = cand[i, 1], cand[i, 2], cand[i, 3], cand[i, 4]
-                    r2 = math.sqrt(X * X + Y * Y)
-                    if not r2 > 0:
-                        done = False
-                        break
-                    kk, rr = _nb_check(prm, T[n, 0], T[n, 1], T[n, 2], c1, s1, X / r2, Y / r2)
-                    if not rr <= residual_tol * max(abs(kk), size):
-                        done = False
-                        break
-                    t1[n, i], t2[n, i] = math.atan2(s1, c1), math.atan2(Y, X)
-                    k[n, i], res[n, i], val[n, i], it[n, i] = kk, rr, True, int(cand[i, 5])
-                if done:
-                    ad[n], sing[n], nl[n] = adn, False, 4
-        if not done:
-            ad[n], sing[n] = _nb_solve_one(prm, T[n], residual_tol, singular_tol, t1[n], t2[n], k[n],
-                                           res[n], val[n], it[n], z)
-            c = 0
-            for i in range(8):
-                if val[n, i]:
-                    c += 1
-            nl[n] = c
-        for i in range(8):  # distance in theta1 to the nearest other front solution
-            g = math.pi
-            if val[n, i] and k[n, i] > 0:
-                for j in range(8):
-                    if j != i and val[n, j] and k[n, j] > 0:
-                        d = abs(t1[n, i] - t1[n, j])
-                        g = min(g, d, 2.0 * math.pi - d)
-            gap[n, i] = g
-
-
-@_njit
-def _nb_fast_lines(prm, t0, t1, t2, singular_tol, cand):
-    """Certified quartic-free lines through one target; ``(False, ...)`` -> use the general path.
-
-    Returns ``(ok, ncand, nsig, axis_distance)``; rows ``cand[:ncand]`` hold
-    ``s (= range k), cos t1, sin t1, X, Y, iterations`` with
-    ``theta2 = atan2(Y, X)``.  ``nsig = 1``: only the sigma = +1 lines (both
-    front; the two sigma = -1 lines are certified to be behind the laser).
-
-    With ``Qmin = min Q > 0`` every root of F has ``|u| <= M = |c| sqrt(max Q)``,
-    i.e. ``cos(tau)`` in ``[C0 - dl, C0 + dl]`` (``C0 = -alpha / rho``,
-    ``dl = M / rho``).  When that interval stays inside (-1, 1) the roots lie on
-    two disjoint arcs (sin tau > 0 and < 0) with ``|sin tau| >= smin``, and when
-    ``rho smin > 2 |c| max|Q'| / (2 sqrt(Qmin))`` each branch function is
-    strictly monotone on each arc and changes sign across it: exactly one root
-    per branch per arc, four lines in all, found by Newton from the arc centre
-    without the quartic.  There ``|phi'| >= rho smin / 2`` and ``|phi''|`` is
-    of order rho, so once a step is below ``FAST_STEP`` (1e-9) the next would
-    be below ~1e-17 / smin: the iteration stops there (quadratic convergence).
-    Any doubt (a Newton iterate leaving its arc, a failed residual check, no
-    front solution on the face) returns False.
-    """
-    size, c, h0, b = prm[18], prm[19], prm[20], prm[21]
-    y00, y01, y02 = prm[15] - prm[9], prm[16] - prm[10], prm[17] - prm[11]
-    q0, q1, q2 = t0 - prm[3], t1 - prm[4], t2 - prm[5]
-    qa = q0 * prm[0] + q1 * prm[1] + q2 * prm[2]
-    qp0, qp1, qp2 = q0 - qa * prm[0], q1 - qa * prm[1], q2 - qa * prm[2]
-    m0 = prm[1] * q2 - prm[2] * q1
-    m1 = prm[2] * q0 - prm[0] * q2
-    m2 = prm[0] * q1 - prm[1] * q0
-    e0, e1, e2 = prm[3] - prm[9] + qa * prm[0], prm[4] - prm[10] + qa * prm[1], prm[5] - prm[11] + qa * prm[2]
-    adn = math.sqrt(qp0 * qp0 + qp1 * qp1 + qp2 * qp2)
-    dist = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
-    A = qp0 * prm[6] + qp1 * prm[7] + qp2 * prm[8]
-    Bc = -(m0 * prm[6] + m1 * prm[7] + m2 * prm[8])
-    rho = math.sqrt(A * A + Bc * Bc)
-    if adn <= singular_tol * max(dist, size) or not rho > 0:
-        return False, 0, 0, 0.0
-    alpha = e0 * prm[6] + e1 * prm[7] + e2 * prm[8] - h0 + c * b
-    cph, sph = A / rho, Bc / rho
-    Q0 = b * b - (y00 * y00 + y01 * y01 + y02 * y02) + (e0 * e0 + e1 * e1 + e2 * e2) + adn * adn
-    Qc_ = 2.0 * (e0 * qp0 + e1 * qp1 + e2 * qp2)
-    Qs_ = -2.0 * (e0 * m0 + e1 * m1 + e2 * m2)
-    qc = Qc_ * cph + Qs_ * sph
-    qs = -Qc_ * sph + Qs_ * cph
-    Qa = math.sqrt(qc * qc + qs * qs)
-    Qmin = Q0 - Qa
-    if not Qmin > 0:
-        return False, 0, 0, 0.0
-    C0 = -alpha / rho
-    dl = abs(c) * math.sqrt(Q0 + Qa) / rho
-    hi = abs(C0) + dl
-    if not hi < FAST_COS_MAX:
-        return False, 0, 0, 0.0
-    # rho smin > |c| Qa / sqrt(Qmin), squared
-    if not rho * rho * (1.0 - hi * hi) * Qmin > c * c * Qa * Qa:
-        return False, 0, 0, 0.0
-    sc = math.sqrt(1.0 - C0 * C0)
-    lo_c, hi_c = C0 - dl, C0 + dl
-    # s = -b + sigma sqrt(Q): if sqrt(Qmin) > |b| every sigma = +1 line has the
-    # target in front and every sigma = -1 line behind, so only the two
-    # sigma = +1 roots are needed (n_lines 4, n_front 2)
-    sQmin = math.sqrt(Qmin)
-    nsig = 1 if sQmin > abs(b) else 2
-    i = 0
-    for arc in (1.0, -1.0):
-        Qm = max(Q0 + qc * C0 + qs * arc * sc, 0.0)
-        for isg in range(nsig):
-            sig = 1.0 if isg == 0 else -1.0
-            cs = min(max(C0 + sig * c * math.sqrt(Qm) / rho, -1.0), 1.0)
-            ct, st = cs, arc * math.sqrt(1.0 - cs * cs)
-            nit = 0
-            conv = False
-            for _ in range(NEWTON_MAX):
-                sQ = math.sqrt(max(Q0 + qc * ct + qs * st, 1e-300))
-                f = alpha + rho * ct - sig * c * sQ
-                df = -rho * st - sig * c * (-qc * st + qs * ct) / (2.0 * sQ)
-                nit += 1
-                if df == 0:
-                    return False, 0, 0, 0.0
-                d = f / df
-                if abs(d) > 1e-3:
-                    cd, sd = math.cos(d), math.sin(d)
-                else:
-                    d2 = d * d
-                    cd = 1.0 - 0.5 * d2 + d2 * d2 / 24.0
-                    sd = d * (1.0 - d2 / 6.0 + d2 * d2 / 120.0)
-                ct, st = ct * cd + st * sd, st * cd - ct * sd
-                if abs(d) <= FAST_STEP:
-                    conv = True
-                    break
-            if not conv:
-                return False, 0, 0, 0.0
-            slack = 1e-9
-            if not (lo_c - slack <= ct <= hi_c + slack) or st * arc <= 0:
-                return False, 0, 0, 0.0
-            s = -b + sig * math.sqrt(max(Q0 + qc * ct + qs * st, 0.0))
-            c1, s1 = ct * cph - st * sph, st * cph + ct * sph
-            yv0 = e0 + qp0 * c1 - m0 * s1
-            yv1 = e1 + qp1 * c1 - m1 * s1
-            yv2 = e2 + qp2 * c1 - m2 * s1
-            x00, x01, x02 = y00 + s * prm[12], y01 + s * prm[13], y02 + s * prm[14]
-            Y = (prm[6] * (x01 * yv2 - x02 * yv1) + prm[7] * (x02 * yv0 - x00 * yv2)
-                 + prm[8] * (x00 * yv1 - x01 * yv0))
-            X = (x00 * yv0 + x01 * yv1 + x02 * yv2
-                 - (x00 * prm[6] + x01 * prm[7] + x02 * prm[8])
-                 * (yv0 * prm[6] + yv1 * prm[7] + yv2 * prm[8]))
-            cand[i, 0], cand[i, 1], cand[i, 2], cand[i, 3], cand[i, 4], cand[i, 5] = s, c1, s1, X, Y, nit
-            i += 1
-    return True, i, nsig, adn
-
-
-@_njit
-def _nb_fast_face(prm, t0, t1, t2, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl,
-                  nf, gap, n, cand):
-    """Face selection on the certified fast path (:func:`_nb_fast_lines`); False -> general path."""
-    okf, ncand, nsig, adn = _nb_fast_lines(prm, t0, t1, t2, singular_tol, cand)
-    if not okf:
-        return False
-    size = prm[18]
-    nfront = 0
-    cnt = 0
-    j = -1
-    for i in range(ncand):
-        if cand[i, 0] > 0:
-            nfront += 1
-            if (cand[i, 4] > 0 and face == 1) or (cand[i, 4] < 0 and face == 2):
-                cnt += 1
-                if j < 0:
-                    j = i
-    if cnt == 0:
-        return False
-    if cnt > 1:
-        e1_, e2_ = _nb_estimate(prm, t0, t1, t2, face)
-        best = np.inf
-        for i in range(ncand):
-            if cand[i, 0] > 0 and ((cand[i, 4] > 0 and face == 1) or (cand[i, 4] < 0 and face == 2)):
-                d1 = _nb_wrap(math.atan2(cand[i, 2], cand[i, 1]) - e1_)
-                d2 = _nb_wrap(math.atan2(cand[i, 4], cand[i, 3]) - e2_)
-                if d1 * d1 + d2 * d2 < best:
-                    best = d1 * d1 + d2 * d2
-                    j = i
-    c1, s1, X, Y = cand[j, 1], cand[j, 2], cand[j, 3], cand[j, 4]
-    r2 = math.sqrt(X * X + Y * Y)
-    if not r2 > 0:
-        return False
-    kk, rr = _nb_check(prm, t0, t1, t2, c1, s1, X / r2, Y / r2)
-    if not rr <= residual_tol * max(abs(kk), size):
-        return False
-    # nearest other front solution in theta1 (chord, then one atan2)
-    bi = -1
-    bd = np.inf
-    for i in range(ncand):
-        if i != j and cand[i, 0] > 0:
-            dd = (cand[i, 1] - c1) ** 2 + (cand[i, 2] - s1) ** 2
-            if dd < bd:
-                bd = dd
-                bi = i
-    if bi >= 0:
-        gap[n] = abs(math.atan2(c1 * cand[bi, 2] - s1 * cand[bi, 1],
-                                c1 * cand[bi, 1] + s1 * cand[bi, 2]))
-    else:
-        gap[n] = math.pi
-    th[n, 0], th[n, 1] = math.atan2(s1, c1), math.atan2(Y, X)
-    res[n], k[n], it[n], code[n], ad[n], nl[n] = rr, kk, int(cand[j, 5]), _OK, adn, 4
-    nf[n] = nfront if nsig == 2 else 2
-    return True
-
-
-@_njit
-def _nb_aim_face(prm, T, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl, nf, gap,
-                 fast):
-    z = np.empty(4, np.complex128)
-    bt1, bt2, bk, br = np.empty(8), np.empty(8), np.empty(8), np.empty(8)
-    bv, bi = np.empty(8, np.bool_), np.empty(8, np.int64)
-    cand = np.empty((4, 6))
-    for n in range(T.shape[0]):
-        if fast and _nb_fast_face(prm, T[n, 0], T[n, 1], T[n, 2], face, residual_tol, singular_tol,
-                                  th, res, k, it, code, ad, nl, nf, gap, n, cand):
-            continue
-        a, sg = _nb_solve_one(prm, T[n], residual_tol, singular_tol, bt1, bt2, bk, br, bv, bi, z)
-        ad[n] = a
-        nlines = 0
-        nfront = 0
-        cnt = 0
-        j = -1
-        for i in range(8):
-            if bv[i]:
-                nlines += 1
-                if bk[i] > 0:
-                    nfront += 1
-                    if (bt2[i] > 0 and face == 1) or (bt2[i] < 0 and face == 2):
-                        cnt += 1
-                        if j < 0:
-                            j = i
-        if cnt > 1:
-            e1, e2 = _nb_estimate(prm, T[n, 0], T[n, 1], T[n, 2], face)
-            best = np.inf
-            for i in range(8):
-                if bv[i] and bk[i] > 0 and ((bt2[i] > 0 and face == 1) or (bt2[i] < 0 and face == 2)):
-                    d1, d2 = _nb_wrap(bt1[i] - e1), _nb_wrap(bt2[i] - e2)
-                    dd = d1 * d1 + d2 * d2
-                    if dd < best:
-                        best = dd
-                        j = i
-        nl[n] = nlines
-        nf[n] = nfront
-        if j >= 0:
-            th[n, 0], th[n, 1] = bt1[j], bt2[j]
-            res[n], k[n], it[n], code[n] = br[j], bk[j], bi[j], _OK
-            g = math.pi
-            for i in range(8):
-                if bv[i] and bk[i] > 0 and i != j:
-                    d = abs(bt1[i] - bt1[j])
-                    g = min(g, d, 2.0 * math.pi - d)
-            gap[n] = g
-        else:
-            e1, e2 = _nb_estimate(prm, T[n, 0], T[n, 1], T[n, 2], face)
-            th[n, 0], th[n, 1] = e1, e2
-            k[n], res[n] = _nb_check(prm, T[n, 0], T[n, 1], T[n, 2], math.cos(e1), math.sin(e1),
-                                    math.cos(e2), math.sin(e2))
-            it[n] = 0
-            code[n] = _SINGULAR if sg else _UNREACHABLE
-            gap[n] = math.pi
-
-
-def _solve_numba(prm, T, residual_tol, singular_tol, fast=True):
-    N = T.shape[0]
-    out = {n: np.zeros((N, 8)) for n in ("t1", "t2", "k", "res", "gap")}
-    out["valid"] = np.zeros((N, 8), bool)
-    out["it"] = np.zeros((N, 8), np.int64)
-    out["n_lines"] = np.zeros(N, np.int64)
-    ad = np.empty(N)
-    sing = np.empty(N, bool)
-    _nb_solve_all(prm, np.ascontiguousarray(T), float(residual_tol), float(singular_tol),
-                  out["t1"], out["t2"], out["k"], out["res"], out["valid"], out["it"], ad, sing,
-                  out["gap"], out["n_lines"], bool(fast))
-    return out, ad, sing
-
-
-def _aim_face_numba(prm, T, face, residual_tol, singular_tol, fast=True):
-    N = T.shape[0]
-    th = np.empty((N, 2))
-    res, k, ad, gap = np.empty(N), np.empty(N), np.empty(N), np.empty(N)
-    it, code, nl, nf = (np.empty(N, np.int64) for _ in range(4))
-    _nb_aim_face(prm, np.ascontiguousarray(T), int(face), float(residual_tol),
-                 float(singular_tol), th, res, k, it, code, ad, nl, nf, gap, bool(fast))
-    return th, res, k, it, code, ad, nl, nf, gap
-
-
 # --------------------------------------------------------------------------- API
 def solve_lines(theo, targets: np.ndarray, *, residual_tol: float = RESIDUAL_TOL,
                 singular_tol: float = SINGULAR_TOL, backend: str = "auto"):
@@ -894,15 +359,20 @@ def solve_lines(theo, targets: np.ndarray, *, residual_tol: float = RESIDUAL_TOL
         res, valid, it`` to ``(N, 8)`` arrays of candidate slots (``valid`` marks
         distinct accepted lines; k is the range, negative behind the laser).
         The numba backend also gives ``gap (N, 8)`` and ``n_lines (N,)``: its
-        certified fast path (:func:`_nb_fast_lines`) may leave out the lines
+        certified fast path (:func:`ntheo_pin._exact_numba._nb_fast_lines`) may leave out the lines
         it proves to be behind the laser, which ``n_lines`` still counts.
 
     Raises:
         SolverError: bad targets, unknown backend, numba requested but missing.
     """
-    T = check_targets(targets)
+    theo, C = centred(theo)  # origin invariance: solve in the instrument-centred frame
+    return _lines(theo, check_targets(targets) - C, residual_tol, singular_tol, _backend(backend))
+
+
+def _lines(theo, T, residual_tol, singular_tol, backend):
+    """:func:`solve_lines` for a centred instrument and targets in its frame."""
     prm = _params(theo)
-    if _backend(backend) == "numba":
+    if backend == "numba":
         return _solve_numba(prm, T, residual_tol, singular_tol)
     return _solve_numpy(prm, T, residual_tol, singular_tol)
 
@@ -941,10 +411,18 @@ def aim_exact(theo, targets: np.ndarray, face: int | str = 1, *,
               backend: str = "auto") -> AimResult:
     """Aim exactly: every front solution, or the one of a face (module docstring).
 
+    Solved in the instrument-centred frame (:func:`ntheo_pin.aiming.centred`),
+    so the result does not depend on the base frame's origin; targets, ranges
+    and residuals are reported in the base frame.  ``theo.horizontal_limits``
+    are respected (:func:`ntheo_pin.aiming.apply_limits`): a solution with
+    theta2 outside them is ``out_of_limits``; for face 1/2 a second solution
+    of the same face inside the limits is taken instead when there is one.
+
     Args:
         theo: Instrument.
         targets: ``(N, 3)`` target points in the base frame [instrument unit].
-        face: 1 (theta2 in (0, pi)), 2 (theta2 in (-pi, 0)) or ``"all"``.
+        face: 1, 2 (general face definition, :func:`ntheo_pin.aiming.face_of`)
+            or ``"all"``.
         residual_tol: A line is accepted when the target's distance from it is
             at most ``residual_tol * max(|range|, size)`` [relative].
         singular_tol: ``singular`` when axis distance <= ``singular_tol *
@@ -954,33 +432,94 @@ def aim_exact(theo, targets: np.ndarray, face: int | str = 1, *,
     Returns:
         :class:`~ntheo_pin.aiming.AimResult`: N rows for face 1/2; for "all",
         one row per front solution, ordered by target, face, theta1 (a target
-        without one gets one row with its status, face 0).  Rows that are not ``ok`` carry the orthogonal
-        estimate (eq. 14) as theta, never NaN.
+        without one gets one row with its status, face 0).  Rows without a
+        solution carry the orthogonal estimate (eq. 14) as theta, never NaN.
 
     Raises:
         SolverError: bad targets, bad face, bad backend.
     """
     if face not in (1, 2, "all"):
         raise SolverError(f"face must be 1, 2 or 'all', got {face!r}")
-    T = check_targets(targets)
+    T0 = check_targets(targets)
+    backend = _backend(backend)
+    theo_c, C = centred(theo)
+    res = _aim_exact_centred(theo_c, T0, face, residual_tol=residual_tol,
+                             singular_tol=singular_tol, backend=backend, shift=C)
+    res.targets = T0 if face != "all" else T0[res.index]
+    _finite(theo_c, T0, C, res)
+    apply_limits(theo, res)
+    if face != "all" and not _default_limits(theo):
+        _other_in_limits(theo, theo_c, T0, C, face, res, residual_tol, singular_tol, backend)
+    return res
+
+
+def _finite(theo_c, T0, C, res) -> None:
+    """Safety net, in place: a row with a non-finite angle, range or residual (none is known)
+    gets the orthogonal estimate, its range and residual, and a non-ok status."""
+    if math.isfinite(float(res.theta.sum() + res.residual.sum() + res.range.sum())):
+        return  # one pass, no temporaries (an overflowing sum only costs the full check)
+    bad = ~(np.isfinite(res.theta).all(axis=1) & np.isfinite(res.residual) & np.isfinite(res.range))
+    if not bad.any():
+        return
+    i = np.flatnonzero(bad)
+    Ti = T0[res.index[i]] - C
+    res.theta[i] = orthogonal_estimate(theo_c, Ti, 1)[0]
+    res.range[i], res.residual[i] = _range_residual(theo_c, res.theta[i], Ti)
+    st = res.status.copy()
+    st[i[st[i] == "ok"]] = "unreachable"
+    res.status = st
+    res.face[i] = 0
+
+
+def _other_in_limits(theo, theo_c, T, C, face, res, residual_tol, singular_tol, backend) -> None:
+    """For ``out_of_limits`` rows of a face holding two front solutions, take the other if inside."""
+    rows = np.flatnonzero((res.status == "out_of_limits") & (res.extra["n_front"] >= 2))
+    if rows.size == 0:
+        return
+    alt = _aim_exact_centred(theo_c, T[rows], "all", residual_tol=residual_tol,
+                             singular_tol=singular_tol, backend=backend, shift=C)
+    apply_limits(theo, alt)
+    take = np.flatnonzero((alt.status == "ok") & (alt.face == face))
+    _, first = np.unique(alt.index[take], return_index=True)
+    take = take[first]
+    dst = rows[alt.index[take]]
+    res.theta[dst] = alt.theta[take]
+    res.residual[dst], res.range[dst] = alt.residual[take], alt.range[take]
+    res.iterations[dst] = alt.iterations[take]
+    res.extra["root_gap"][dst] = alt.extra["root_gap"][take]
+    st = res.status.copy()
+    st[dst] = "ok"
+    res.status = st
+
+
+def _aim_exact_centred(theo, T, face, *, residual_tol=RESIDUAL_TOL, singular_tol=SINGULAR_TOL,
+                       backend="auto", shift=None) -> AimResult:
+    """:func:`aim_exact` for an instrument already centred, on targets ``T - shift``.
+
+    ``shift`` (3,) [instrument unit] is the centre (None: T is in the centred
+    frame); the face kernel subtracts it per target, the other paths once.
+    No limits applied; ``targets`` of the result are ``T``.
+    """
     N = T.shape[0]
+    if shift is not None and not (face != "all" and _backend(backend) == "numba"):
+        T, shift = T - shift, None
     backend = _backend(backend)
     status_names = np.array(STATUSES, dtype="<U13")
     if (face == "all" or backend == "numpy") and N > CHUNK:
         # the candidate-slot path holds (n, 8) arrays: bound memory by chunks
-        parts = [aim_exact(theo, T[i:i + CHUNK], face, residual_tol=residual_tol,
-                           singular_tol=singular_tol, backend=backend)
+        parts = [_aim_exact_centred(theo, T[i:i + CHUNK], face, residual_tol=residual_tol,
+                                    singular_tol=singular_tol, backend=backend, shift=shift)
                  for i in range(0, N, CHUNK)]
         return _concat(parts, [min(i, N) for i in range(0, N, CHUNK)])
     if face != "all" and backend == "numba":
         th, res, k, it, code, ad, nl, nf, gap = _aim_face_numba(_params(theo), T, face,
-                                                                residual_tol, singular_tol)
+                                                                residual_tol, singular_tol,
+                                                                shift=shift)
         return AimResult(theta=th, residual=res, range=k, iterations=it,
                          status=status_names[code], face=np.where(code == _OK, face, 0),
                          index=np.arange(N), axis_distance=ad, targets=T, method="exact",
                          extra={"n_lines": nl, "n_front": nf, "root_gap": gap})
-    out, ad, sing = solve_lines(theo, T, residual_tol=residual_tol, singular_tol=singular_tol,
-                                backend=backend)
+    out, ad, sing = _lines(theo, T, residual_tol, singular_tol, backend)
     front = out["valid"] & (out["k"] > 0)
     n_lines = out["n_lines"] if "n_lines" in out else out["valid"].sum(axis=1)
     n_front = front.sum(axis=1)
@@ -991,7 +530,7 @@ def aim_exact(theo, targets: np.ndarray, face: int | str = 1, *,
         idx = np.concatenate([rows, none])
         t2 = np.concatenate([out["t2"][rows, cols], np.zeros(none.size)])
         t1s = np.concatenate([out["t1"][rows, cols], np.zeros(none.size)])
-        fpre = np.where(t2 > 0, 1, np.where(t2 < 0, 2, 0))
+        fpre = _faces(theo, t2)
         order = np.lexsort((t1s, fpre, idx))  # by target, face, then theta1
         idx = idx[order]
         M = idx.size
@@ -1008,8 +547,7 @@ def aim_exact(theo, targets: np.ndarray, face: int | str = 1, *,
         code = np.concatenate([np.full(nfr, _OK), np.where(sing[none], _SINGULAR, _UNREACHABLE)])[order]
         it = np.concatenate([out["it"][rows, cols], np.zeros(none.size, np.int64)])[order]
         g = np.concatenate([gap[rows, cols], np.full(none.size, np.pi)])[order]
-        f = np.where(theta[:, 1] > 0, 1, np.where(theta[:, 1] < 0, 2, 0))
-        f = np.where(code == _OK, f, 0)
+        f = np.where(code == _OK, _faces(theo, theta[:, 1]), 0)
     else:
         j = _select_numpy(out, face, theo, T)
         has = j >= 0

@@ -15,7 +15,10 @@ Methods (one thread each, same targets):
   it: ``framesForwardKinematics`` + ``computeFrameJacobian``, Gauss-Newton on
   ``r = (T - P) x V`` from the same start (orthogonal estimate, eq. 14),
   ``pin.integrate`` for the step; timed on a subset (it is ~10^4 times slower);
-* ``ikpy``: only if importable (skipped otherwise).
+* ``ikpy``: only if importable (skipped otherwise): a chain from our URDF,
+  ikpy's orientation-only IK (beam = laser frame +x along ``unit(T - P)``)
+  iterated to the fixed point, as ikpy cannot take the on-beam point as a
+  position target (the range is unknown); see :func:`ikpy_loop`.
 
 Also times ``ntheo aim`` end to end on an N-row ``.npy`` file (subprocess,
 including interpreter start-up, reading, chunked solving and writing).
@@ -151,6 +154,65 @@ def ikpy_available() -> bool:
     return importlib.util.find_spec("ikpy") is not None
 
 
+def ikpy_chain(theo: Theodolite):
+    """ikpy chain of the instrument, built from our URDF (metres; laser frame +x = beam)."""
+    import warnings
+
+    import ikpy.chain
+    with tempfile.TemporaryDirectory() as d:
+        path = os.path.join(d, "instrument.urdf")
+        theo.to_urdf(path)
+        with warnings.catch_warnings():  # ikpy warns about the fixed base/tip links
+            warnings.simplefilter("ignore")
+            return ikpy.chain.Chain.from_urdf_file(path, base_elements=["base"],
+                                                   active_links_mask=[False, True, True, False])
+
+
+def ikpy_loop(theo: Theodolite, chain, T: np.ndarray, max_outer: int = 50,
+              step_tol: float = 1e-12) -> tuple[np.ndarray, np.ndarray]:
+    """Per-target aiming with ikpy's orientation-only IK (the pointing formulation it can express).
+
+    ikpy solves for a frame position and/or the direction of one frame axis; the
+    target's position on the beam is unknown (the range is), so the beam point
+    cannot be a position target.  Instead: the beam direction must be
+    ``unit(T - P(theta))``.  Each outer step asks ikpy
+    (``inverse_kinematics(target_orientation=d, orientation_mode="X")``, laser
+    frame +x = beam, scipy least_squares with ``gtol`` lowered so it reaches
+    machine precision) for the pose whose beam points along
+    ``d = unit(T - P)`` at the current P; P then moves a little (by the axis
+    offsets), and the fixed point (step <= ``step_tol``) puts T on the beam.
+    Start: the orthogonal estimate (eq. 14), face 1, as the other methods.
+
+    Returns:
+        ``(theta (N, 2), status (N,))``.
+    """
+    m = theo.metres_per_unit
+    th0, _ = orthogonal_estimate(theo, T, 1)
+    out = np.empty_like(th0)
+    status = np.empty(T.shape[0], dtype="<U13")
+    opts = {"gtol": 1e-15}
+    for i in range(T.shape[0]):
+        t = T[i] * m
+        q = np.array([0.0, th0[i, 0], th0[i, 1], 0.0])
+        conv = False
+        for _ in range(max_outer):
+            P = chain.forward_kinematics(q)[:3, 3]
+            d = (t - P) / np.linalg.norm(t - P)
+            qn = np.asarray(chain.inverse_kinematics(target_orientation=d, orientation_mode="X",
+                                                     initial_position=q, tol=1e-15,
+                                                     optimizer_kwargs=opts), dtype=float)
+            step = np.abs(qn[1:3] - q[1:3]).max()
+            q = qn
+            if step <= step_tol:
+                conv = True
+                break
+        out[i] = q[1:3]
+        status[i] = "ok" if conv else "not_converged"
+    out[:, 0] = wrap_angle(out[:, 0])
+    out[:, 1] = wrap_angle(out[:, 1])
+    return out, status
+
+
 def cli_seconds(T: np.ndarray, rounds: int) -> float:
     """Median wall time [s] of ``ntheo aim IN.npy -o OUT.npy`` (subprocess) on targets T."""
     with tempfile.TemporaryDirectory() as d:
@@ -179,11 +241,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--rounds", type=int, default=None, help="timing rounds (default 5, quick 1)")
     ap.add_argument("--pin-subset", type=int, default=None,
                     help="targets for the Pinocchio loop (default 2000, quick 20)")
+    ap.add_argument("--ikpy-subset", type=int, default=None,
+                    help="targets for the ikpy loop (default 200, quick 5)")
     ap.add_argument("--no-cli", action="store_true", help="skip the ntheo aim end-to-end timing")
     args = ap.parse_args(argv)
     n = args.n or (5000 if args.quick else 1_000_000)
     rounds = args.rounds or (1 if args.quick else 5)
     nsub = args.pin_subset or (20 if args.quick else 2000)
+    nik = args.ikpy_subset or (5 if args.quick else 200)
 
     theo = Theodolite.paper()
     aim_exact(theo, np.array([[1000.0, 2000.0, 3000.0]]))  # compile / load the numba kernel
@@ -196,8 +261,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     print("-" * len(head))
 
     def row(data, method, N, sec, err, fails, peak, note=""):
-        ns = f"{sec / N * 1e9:13.1f}" if sec is not None else f"{'-':>13s}"
-        ns += f"{timed.best / N * 1e9:9.1f}" if sec is not None else f"{'-':>9s}"
+        def num(x, w):  # one decimal while it fits with a leading space
+            return f"{x:{w}.1f}" if x < 10 ** (w - 3) else f"{x:{w}.0f}"
+
+        ns = num(sec / N * 1e9, 13) if sec is not None else f"{'-':>13s}"
+        ns += num(timed.best / N * 1e9, 9) if sec is not None else f"{'-':>9s}"
         e = f"{err:13.2e}" if err is not None and np.isfinite(err) else f"{'-':>13s}"
         f = f"{fails:10d}" if fails is not None else f"{'-':>10s}"
         p = f"{peak / 2**20:9.1f}" if peak is not None else f"{'-':>9s}"
@@ -227,7 +295,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         except ImportError as exc:
             row(name, "pinocchio loop", 0, None, None, None, None, f"skipped: {exc}")
         if ikpy_available():
-            row(name, "ikpy", 0, None, None, None, None, "installed but not benchmarked")
+            chain = ikpy_chain(theo)
+            sub = slice(0, min(nik, N))
+            sec, (ith, ist) = timed(lambda: ikpy_loop(theo, chain, T[sub]), 1)
+            err, fails = errors(theo, ith, ist, T[sub], th[sub])
+            row(name, "ikpy", T[sub].shape[0], sec, err, fails, None,
+                f"subset of {T[sub].shape[0]}, 1 round, orientation-only IK + fixed point")
         else:
             row(name, "ikpy", 0, None, None, None, None, "skipped: ikpy not installed")
     if not args.no_cli:

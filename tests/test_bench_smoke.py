@@ -6,6 +6,7 @@ import importlib.util
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 SCRIPT = Path(__file__).resolve().parent.parent / "scripts" / "bench.py"
 
@@ -27,7 +28,8 @@ def test_bench_quick_prints_the_table(capsys):
     # fixed-width table: method [8:30], targets [30:40], failures [75:85]
     rows = [ln for ln in out.splitlines() if ln.startswith(("table2", "random"))]
     solved = [ln for ln in rows if "skipped" not in ln]
-    assert len(solved) == 8
+    # 4 methods x 2 data sets, plus ikpy's 2 rows when it is installed (else "skipped")
+    assert len(solved) == (10 if load().ikpy_available() else 8)
     for ln in solved:  # on-beam targets at 0.5..100 m: no solver may fail
         assert int(ln[30:40]) > 0 and int(ln[75:85]) == 0, ln
 
@@ -50,3 +52,16 @@ def test_cli_seconds_runs_ntheo_aim_on_npy():
     bench = load()
     T = np.array([[1000.0, 2000.0, 3000.0], [-500.0, 100.0, 4000.0]])
     assert bench.cli_seconds(T, 1) > 0
+
+
+def test_ikpy_loop_matches_exact(paper):
+    # ikpy's orientation-only IK iterated to the fixed point T on the beam (scripts/bench.py)
+    pytest.importorskip("ikpy")
+    bench = load()
+    T, th = bench.random_targets(paper, 6, seed=4)
+    ith, ist = bench.ikpy_loop(paper, bench.ikpy_chain(paper), T)
+    ex = paper.aim(T, face=1, method="exact")
+    assert np.all(ist == "ok") and np.all(ex.status == "ok")
+    # ikpy's forward kinematics is its own (URDF text, metres): 1e-10 rad as for Pinocchio
+    assert np.abs(bench.wrap_angle(ith - ex.theta)).max() <= 1e-10
+    assert np.abs(bench.wrap_angle(ith - th)).max() <= 1e-10

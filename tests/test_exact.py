@@ -48,8 +48,24 @@ def log_targets(rng, n, centre, lo_mm=50.0, hi_mm=1e6):
     return centre + d * np.exp(rng.uniform(np.log(lo_mm), np.log(hi_mm), n))[:, None]
 
 
+def rodrigues(w, t, v):
+    """Rotate vectors v (N, 3) about unit w (3,) by angles t (N,) [rad] (own construction)."""
+    c, s = np.cos(t)[:, None], np.sin(t)[:, None]
+    return v * c + np.cross(w, v) * s + w * (v @ w)[:, None] * (1.0 - c)
+
+
+def face_ref(theo, theta):
+    """The general face definition built directly: sign of V . ((R1 w2) x w1), V by forward()."""
+    theta = np.atleast_2d(theta)
+    _, V = forward(theo, theta)
+    w1, w2 = theo.vertical.direction, theo.horizontal.direction
+    w2m = rodrigues(w1, theta[:, 0], np.broadcast_to(w2, V.shape))
+    s = np.einsum("ij,ij->i", V, np.cross(w2m, w1))
+    return np.where(s > 0, 1, np.where(s < 0, 2, 0))
+
+
 def check_rows(theo, res, rel):
-    """Every ok row: residual <= rel * range, range > 0, face matches theta2 (forward kinematics)."""
+    """Every ok row: residual <= rel * range, range > 0, face by the general definition."""
     ok = res.status == "ok"
     P, V = forward(theo, res.theta[ok])
     D = res.targets[ok] - P
@@ -57,8 +73,7 @@ def check_rows(theo, res, rel):
     r = np.linalg.norm(np.cross(D, V), axis=1)
     assert np.all(k > 0)
     assert np.all(r <= rel * k)
-    f = np.where(res.theta[ok, 1] > 0, 1, 2)
-    assert np.array_equal(f, res.face[ok])
+    assert np.array_equal(face_ref(theo, res.theta[ok]), res.face[ok])
     assert np.all(np.isfinite(res.theta)) and np.all(np.isfinite(res.residual))
 
 
@@ -156,7 +171,7 @@ def test_no_front_solution_is_missed_dense_sampling(seed):
         # face 1 / face 2 selection agrees with the set
         for f in (1, 2):
             r = aim_exact(theo, t[None], face=f)
-            has = np.any(np.where(mine[:, 1] > 0, 1, 2) == f) if len(mine) else False
+            has = np.any(face_ref(theo, mine) == f) if len(mine) else False
             assert (r.status[0] == "ok") == has
 
 
@@ -356,3 +371,254 @@ def test_face_all_numba_fast_path_numpy_agree():
         for key in ("n_lines", "n_front"):
             assert np.array_equal(a.extra[key], b.extra[key]), key
         np.testing.assert_allclose(a.extra["root_gap"], b.extra["root_gap"], atol=1e-9)
+
+
+# ----------------------------------------------------------------------------- general face definition
+def test_face_of_is_the_general_definition():
+    # face_of (two instrument constants) against the direct construction
+    # V . ((R1 w2) x w1) on random poses of random skew instruments
+    from ntheo_pin.aiming import face_of
+    rng = np.random.default_rng(3)
+    for theo in [Theodolite.paper()] + [skew_instrument(rng) for _ in range(4)]:
+        th = rng.uniform(-np.pi, np.pi, (5000, 2))
+        assert np.array_equal(face_of(theo, th), face_ref(theo, th))
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_far_near_zenith_solutions_are_on_different_faces(paper, backend):
+    # Table 1 near the zenith (generating theta2 within 0.03 deg of 0), targets 1 km away:
+    # the two solutions have theta2 of the same sign for about half the targets (the
+    # literal theta2 rule fails), while the general rule puts one on each face
+    rng = np.random.default_rng(14)
+    th = np.stack([rng.uniform(-np.pi, np.pi, 400), rng.uniform(-5e-4, 5e-4, 400)], axis=1)
+    P, V = paper.forward(th)
+    T = P + 1e6 * V
+    res = aim_exact(paper, T, face="all", backend=backend)
+    assert np.all(res.status == "ok") and np.array_equal(np.bincount(res.index), [2] * 400)
+    check_rows(paper, res, 1e-12)
+    for f in (1, 2):
+        assert np.array_equal(np.sort(res.index[res.face == f]), np.arange(400))
+    pos = np.zeros(400, int)
+    np.add.at(pos, res.index, res.theta[:, 1] > 0)
+    assert np.mean(pos != 1) > 0.3  # the literal rule would not separate these
+    for f in (1, 2):
+        r = aim_exact(paper, T, face=f, backend=backend)
+        assert np.all(r.status == "ok") and np.all(face_ref(paper, r.theta) == f)
+        # the paper's iteration, started from the zero-offset estimate, sometimes lands
+        # on the other face's solution here (about 1 degree away): not_converged, honestly
+        li = aim_linear(paper, T, face=f)
+        ok = li.status == "ok"
+        assert ok.mean() > 0.9 and set(np.unique(li.status)) <= {"ok", "not_converged"}
+        assert np.all(face_ref(paper, li.theta[ok]) == f)
+        assert np.abs(wrap_angle(li.theta[ok] - r.theta[ok])).max() <= 1e-9
+
+
+def horizontal_laser() -> Theodolite:
+    """QA's instrument: laser horizontal at home (/tmp/qa/repro/hlaser.json)."""
+    return Theodolite.from_axes([0, 0, 1], [0, 0, 0], [1, 0, 0], [0, 0, 0], [0, 1, 0],
+                                [0, 0, 20.0], unit="mm", name="horizontal-laser")
+
+
+def test_horizontal_laser_face_all_cli_labels_1_and_2(tmp_path):
+    from ntheo_pin.cli import main
+    theo = horizontal_laser()
+    inst = tmp_path / "hl.json"
+    theo.to_json(inst)
+    rng = np.random.default_rng(4)
+    th = rng.uniform(-np.pi, np.pi, (40, 2))
+    th[:, 1] = np.clip(th[:, 1], -1.4, 1.4)  # 10 deg off the face boundary (vertical beam)
+    P, V = theo.forward(th)
+    T = P + rng.uniform(500.0, 50000.0, 40)[:, None] * V
+    src, dst = tmp_path / "t.npy", tmp_path / "o.npy"
+    np.save(src, T)
+    assert main(["aim", str(src), "--instrument", str(inst), "--face", "all", "-o", str(dst)]) == 0
+    out = np.load(dst)
+    assert out.shape == (80,) and np.all(out["status"] == "ok")
+    for i in range(40):
+        assert sorted(out["face"][out["target"] == i].tolist()) == [1, 2]
+    theta = np.stack([out["theta1"], out["theta2"]], axis=1)
+    assert np.array_equal(face_ref(theo, theta), out["face"])
+
+
+# ----------------------------------------------------------------------------- origin invariance
+def moved(theo, R, shift, unit):
+    """The instrument with every axis rotated by R and translated by shift (in ``unit``)."""
+    f = theo.metres_per_unit / {"mm": 1e-3, "m": 1.0}[unit]
+    ax = [(R @ a.direction, R @ (a.point * f) + shift) for a in (theo.vertical, theo.horizontal,
+                                                                 theo.laser)]
+    return Theodolite.from_axes(*ax[0], *ax[1], *ax[2], unit=unit, name="moved")
+
+
+@pytest.mark.parametrize("unit,shift,rotate,lo_mm,ad_mm", [("m", 5e6, False, 2e4, 1e4),
+                                                         ("mm", 1e7, True, 500.0, 100.0)])
+def test_results_do_not_depend_on_the_origin(unit, shift, rotate, lo_mm, ad_mm):
+    # the same instrument and targets, once near the origin and once 5e6 m (unit m) or
+    # 1e7 mm away (and rotated): same statuses, angles equal to the input rounding
+    rng = np.random.default_rng(71)
+    theo0 = skew_instrument(rng)
+    if rotate:
+        Q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        R = Q * np.sign(np.linalg.det(Q))
+    else:
+        R = np.eye(3)
+    s = shift * unit_vec(rng)
+    f = 1e-3 if unit == "m" else 1.0  # mm -> unit
+    near = moved(theo0, R, np.zeros(3), unit)
+    far = moved(theo0, R, s, unit)
+    # targets lo_mm .. 1 km from the instrument, >= ad_mm from the vertical axis
+    T0 = log_targets(rng, 3000, theo0.vertical.point, lo_mm, 1e6) * f
+    Tn, Tf = T0 @ R.T, T0 @ R.T + s
+    ad = np.linalg.norm(np.cross(Tn - near.vertical.point, near.vertical.direction), axis=1)
+    keep = ad >= ad_mm * f
+    Tn, Tf = Tn[keep], Tf[keep]
+    # input rounding: |error of Tf and of the far axis points| ~ ulp(shift); theta1's
+    # sensitivity ~ 1 / axis distance: <= 1e-10 rad; 1e-9 rad leaves a margin of 10
+    assert np.spacing(shift) / (ad_mm * f) <= 1e-10
+    for method in ("exact", "linear"):
+        for face in (1, 2, "all") if method == "exact" else (1, 2):
+            a = aim(near, Tn, face=face, method=method)
+            b = aim(far, Tf, face=face, method=method)
+            assert np.array_equal(a.status, b.status), (method, face, a.counts(), b.counts())
+            assert np.array_equal(a.index, b.index) and np.array_equal(a.face, b.face)
+            ok = a.status == "ok"
+            assert ok.mean() > 0.9, (method, face, a.counts())
+            assert np.abs(wrap_angle(a.theta[ok] - b.theta[ok])).max() <= 1e-9
+            assert np.array_equal(b.targets, Tf[b.index])
+            # the far solution, checked on the near instrument (forward kinematics, no
+            # large coordinates): a valid front solution to the input rounding
+            P, V = forward(near, b.theta[ok])
+            D = Tn[b.index[ok]] - P
+            k = np.einsum("ij,ij->i", D, V)
+            assert np.all(k > 0)
+            assert np.all(np.linalg.norm(np.cross(D, V), axis=1) <= 1e-9 * k)
+            # the reported range and residual are consistent to the rounding of 5e6 m
+            np.testing.assert_allclose(b.range[ok], k, rtol=0, atol=1e3 * np.spacing(shift))
+            assert np.all(b.residual[ok] <= 1e-9 * b.range[ok])
+
+
+def unit_vec(rng):
+    return unit(rng.normal(size=3))
+
+
+# ----------------------------------------------------------------------------- nearly parallel axes
+@pytest.mark.parametrize("angle", [2e-9, 1e-8, 1e-6])
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_nearly_parallel_axes_never_nan(angle, backend):
+    # QA's /tmp/qa/repro/nearpar_1e-08.json (validator rejects only < 1e-9 rad)
+    theo = Theodolite.from_axes([0, 0, 1], [0, 0, 0], [angle, 0, 1], [0, 0, 10.0], [1, 0, 0.3],
+                                [0, 5.0, 10.0], unit="mm")
+    from ntheo_pin.aiming import instrument_centre
+    C = instrument_centre(theo)
+    assert np.all(np.isfinite(C)) and np.linalg.norm(C) <= 10 * theo.size
+    rng = np.random.default_rng(2)
+    th = rng.uniform(-np.pi, np.pi, (300, 2))
+    P, V = theo.forward(th)
+    T = np.concatenate([P + rng.uniform(100.0, 1e5, 300)[:, None] * V,      # on a beam
+                        log_targets(rng, 300, np.zeros(3), 10.0, 1e5),      # anywhere
+                        [[2000.0, 1500.0, 3000.0], [-4000.0, 2500.0, 1000.0], [0, 0, 500.0]]])
+    for face in (1, 2, "all"):
+        r = aim_exact(theo, T, face=face, backend=backend)
+        for a in (r.theta, r.residual, r.range, r.axis_distance):
+            assert np.all(np.isfinite(a))
+        assert set(np.unique(r.status)) <= {"ok", "unreachable", "singular"}
+        check_rows(theo, r, 1e-9)
+    for face in (1, 2):
+        r = aim_linear(theo, T, face=face)
+        for a in (r.theta, r.residual, r.range):
+            assert np.all(np.isfinite(a))
+        check_rows(theo, r, 1e-9)
+
+
+# ----------------------------------------------------------------------------- horizontal limits
+def limited(lo, hi):
+    d = Theodolite.paper().to_dict()
+    d["horizontal_limits"] = [lo, hi]
+    return Theodolite.from_dict(d)
+
+
+@pytest.mark.parametrize("method", ["exact", "linear"])
+def test_horizontal_limits_give_out_of_limits(method):
+    # QA's /tmp/qa/repro/lim.json: Table 1 with horizontal_limits [0.2, 2.0] rad
+    lim = limited(0.2, 2.0)
+    paper = Theodolite.paper()
+    rng = np.random.default_rng(6)
+    th = np.stack([rng.uniform(-np.pi, np.pi, 600), rng.uniform(0.05, 3.1, 600)], axis=1)
+    P, V = paper.forward(th)
+    T = P + rng.uniform(1000.0, 1e5, 600)[:, None] * V
+    free = {f: aim(paper, T, face=f, method=method) for f in (1, 2)}
+    for f in (1, 2):
+        assert np.all(free[f].status == "ok")  # default limits never trigger
+        r = aim(lim, T, face=f, method=method)
+        t2 = free[f].theta[:, 1]
+        inside = (t2 >= 0.2) & (t2 <= 2.0)
+        assert np.array_equal(r.status, np.where(inside, "ok", "out_of_limits"))
+        assert np.array_equal(r.theta, free[f].theta)  # the solution is still reported
+        assert np.array_equal(r.face, np.full(600, f))
+        if f == 1:
+            assert inside.sum() > 100 and (~inside).sum() > 100
+        else:
+            assert not inside.any()
+    if method == "exact":
+        a = aim(lim, T, face="all")
+        t2 = a.theta[:, 1]
+        inside = (t2 >= 0.2) & (t2 <= 2.0)
+        assert np.array_equal(a.status, np.where(inside, "ok", "out_of_limits"))
+        assert np.array_equal(np.bincount(a.index), [2] * 600)
+
+
+def test_limits_beyond_pi_report_theta2_inside():
+    # limits (-0.5, 5.5): a face-2 solution theta2 = -1 is reported as 2 pi - 1, still ok
+    lim = limited(-0.5, 5.5)
+    paper = Theodolite.paper()
+    rng = np.random.default_rng(8)
+    th = np.stack([rng.uniform(-np.pi, np.pi, 300), rng.uniform(0.3, 2.8, 300)], axis=1)
+    P, V = paper.forward(th)
+    T = P + 5000.0 * V
+    for method in ("exact", "linear"):
+        free = aim(paper, T, face=2, method=method)
+        r = aim(lim, T, face=2, method=method)
+        t2 = free.theta[:, 1]
+        want = np.where(t2 < -0.5, t2 + 2 * np.pi, t2)
+        inside = want <= 5.5
+        assert np.array_equal(r.status, np.where(inside, "ok", "out_of_limits"))
+        np.testing.assert_array_equal(r.theta[:, 1], np.where(inside, want, t2))
+        assert inside.sum() > 100 and (~inside).sum() > 10
+        assert np.any(r.theta[:, 1] > np.pi)
+
+
+def test_limits_take_the_faces_other_solution_inside():
+    # near the instrument a face can hold two solutions; when the one face=1 picks is
+    # outside the limits and the other inside, the other is returned
+    paper = Theodolite.paper()
+    rng = np.random.default_rng(10)
+    T = log_targets(rng, 4000, paper.horizontal.point, 20.0, 60.0)
+    a = aim_exact(paper, T, face="all")
+    two = [i for i in range(len(T)) if np.count_nonzero((a.index == i) & (a.face == 1)) == 2]
+    assert len(two) >= 1
+    i = two[0]
+    r1 = aim_exact(paper, T[i:i + 1], face=1)
+    rows = a.theta[(a.index == i) & (a.face == 1)]
+    other = rows[np.abs(wrap_angle(rows[:, 1] - r1.theta[0, 1])).argmax()]
+    assert abs(other[1] - r1.theta[0, 1]) > 2e-3
+    lim = limited(other[1] - 1e-3, other[1] + 1e-3)
+    r = aim_exact(lim, T[i:i + 1], face=1)
+    assert r.status[0] == "ok" and np.abs(wrap_angle(r.theta[0] - other)).max() <= 1e-12
+
+
+def test_non_finite_rows_get_a_status_and_finite_values(paper, monkeypatch):
+    # the safety net of aim_exact: whatever a kernel returns, no NaN leaves the solver
+    import ntheo_pin.exact as ex
+    orig = ex._aim_exact_centred
+
+    def broken(*a, **kw):
+        r = orig(*a, **kw)
+        r.theta[0] = np.nan
+        r.residual[1] = np.inf
+        return r
+
+    monkeypatch.setattr(ex, "_aim_exact_centred", broken)
+    T, _ = table2_grid(paper)
+    r = aim_exact(paper, T[:5], face=1)
+    assert list(r.status) == ["unreachable"] * 2 + ["ok"] * 3
+    assert np.all(np.isfinite(r.theta)) and np.all(np.isfinite(r.residual))
+    assert np.all(np.isfinite(r.range)) and list(r.face) == [0, 0, 1, 1, 1]

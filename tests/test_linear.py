@@ -11,6 +11,7 @@ from ntheo_pin.kinematics import wrap_angle
 from ntheo_pin.reproduce import table2_errors, table2_grid
 
 from conftest import random_instrument
+from test_exact import face_ref, horizontal_laser
 
 
 def test_table2_grid_is_the_papers(paper):
@@ -57,6 +58,9 @@ def test_face2_is_the_other_solution(paper):
     r1 = paper.aim(T, face=1, method="linear")
     r2 = paper.aim(T, face=2, method="linear")
     assert np.all(r1.status == "ok") and np.all(r2.status == "ok")
+    # general face definition: sign of V . ((R1 w2) x w1), built directly; for Table 1
+    # it is theta2 in (-0.031, 179.969) deg, so here also the sign of theta2
+    assert np.all(face_ref(paper, r1.theta) == 1) and np.all(face_ref(paper, r2.theta) == 2)
     assert np.all(r1.theta[:, 1] > 0) and np.all(r2.theta[:, 1] < 0)
     assert np.all(r1.face == 1) and np.all(r2.face == 2)
     # the face-2 beam also passes through the target, in front
@@ -67,6 +71,37 @@ def test_face2_is_the_other_solution(paper):
     # for a near-orthogonal instrument the two faces differ by ~pi in theta1
     d1 = np.abs(wrap_angle(r1.theta[:, 0] - r2.theta[:, 0]))
     assert np.all(d1 > np.pi - 0.05)
+
+
+@pytest.mark.parametrize("method", ["linear", "exact"])
+def test_horizontal_laser_both_faces_for_every_reachable_target(method):
+    # QA's instrument with the laser horizontal at home: every target on a beam is
+    # reachable on both faces (with theta2 > 0 for face 1 half of them were "unreachable")
+    theo = horizontal_laser()
+    rng = np.random.default_rng(33)
+    n = 1000
+    th = rng.uniform(-np.pi, np.pi, (n, 2))
+    # the face boundary is the vertical beam (theta2 = +-pi/2); within the parallax of
+    # the 20 mm laser offset (<= 2.3 deg at 500 mm) of it both solutions can lie on the
+    # same face (as for Table 1 near the zenith), so poses within 6 deg are left out
+    th = th[np.abs(np.cos(th[:, 1])) >= np.sin(np.deg2rad(6.0))]
+    n = th.shape[0]
+    P, V = theo.forward(th)
+    k = np.exp(rng.uniform(np.log(500.0), np.log(1e5), n))
+    T = P + k[:, None] * V
+    gen = face_ref(theo, th)
+    for face in (1, 2):
+        res = theo.aim(T, face=face, method=method)
+        assert np.all(res.status == "ok"), res.counts()
+        assert np.all(res.face == face) and np.all(face_ref(theo, res.theta) == face)
+        P2, V2 = theo.forward(res.theta)
+        D = T - P2
+        assert np.all(np.einsum("ij,ij->i", D, V2) > 0)
+        assert np.all(np.linalg.norm(np.cross(D, V2), axis=1) <= 1e-9 * k)
+        # on the generating pose's face, the generating pose (1e-9 rad: machine precision)
+        same = gen == face
+        assert same.sum() > 300
+        assert np.abs(wrap_angle(res.theta[same] - th[same])).max() <= 1e-9
 
 
 def test_theta1_wrapped(paper):
@@ -122,8 +157,8 @@ def test_never_ok_behind_the_laser():
         assert np.all(res.residual[ok] <= 1e-9 * np.maximum(res.range[ok], theo.size))
         assert np.all(np.isfinite(res.theta))
         assert set(np.unique(res.status)) <= {"ok", "not_converged", "unreachable", "singular"}
-        sign = 1 if face == 1 else -1
-        assert np.all(sign * res.theta[ok, 1] > 0)
+        # the general face definition (tilted axes: not the sign of theta2)
+        assert np.all(face_ref(theo, res.theta[ok]) == face)
 
 
 def test_bad_targets_raise(paper):
