@@ -33,6 +33,7 @@ test: setup-test sysdeps
 	$(BIN)/python -m pytest -q
 
 bench: setup
+	$(BIN)/python -m pip install -e '.[bench]'
 	$(BIN)/python scripts/bench.py
 
 clean:

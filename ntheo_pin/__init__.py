@@ -10,7 +10,7 @@ Public API::
 
 from .errors import InputFileError, InstrumentError, NTheoError, SolverError
 from .instrument import Axis, Theodolite
-from .aiming import AimResult, aim, aim_linear, orthogonal_estimate
+from .aiming import AimResult, aim, aim_linear, face_of, orthogonal_estimate
 from .kinematics import aim_jacobian, aim_residual, forward, spatial_jacobian
 from .chain import ChainAimer
 from .exact import aim_exact
@@ -37,6 +37,7 @@ __all__ = [
     "aim",
     "aim_linear",
     "aim_exact",
+    "face_of",
     "orthogonal_estimate",
     "forward",
     "spatial_jacobian",

@@ -54,6 +54,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .geometry import instrument_centre as _geometry_centre
+
 from .error_model import (ARCSEC, AXIS_SOURCES, DISTRIBUTIONS, SOURCES, ErrorModel,
                           ErrorModelError, _draw)
 from .errors import InstrumentError, SolverError
@@ -73,7 +75,6 @@ __all__ = [
     "MIN_AXIS_ANGLE",
     "check_axes_separable",
     "BRANCH_JUMP",
-    "line_foot",
     "instrument_centre",
     "instrument_frame",
     "perpendicular_basis",
@@ -119,28 +120,6 @@ def _rng(seed: int, stream: str) -> np.random.Generator:
 
 
 # =========================================================================== parameters
-def line_foot(w_a: np.ndarray, p_a: np.ndarray, w_b: np.ndarray, p_b: np.ndarray) -> np.ndarray:
-    """Point of the line ``(w_a, p_a)`` nearest the line ``(w_b, p_b)``, shape (..., 3).
-
-    With ``n = w_b x w_a``: ``x = p_a + s w_a``, ``s = ((p_a - p_b) x w_b) . n / |n|^2``
-    (unit directions, arrays broadcastable to (..., 3)).  The denominator is
-    computed as ``|w_b x w_a|^2``, not ``1 - c^2`` (which rounds to 0 for lines
-    1e-8 rad from parallel), and the numerator from the same cross product, so
-    both vanish together.
-
-    Raises:
-        InstrumentError: some pair of lines is parallel to rounding (``|n| == 0``).
-    """
-    w_a, p_a = np.asarray(w_a, dtype=float), np.asarray(p_a, dtype=float)
-    w_b, p_b = np.asarray(w_b, dtype=float), np.asarray(p_b, dtype=float)
-    n = np.cross(w_b, w_a)
-    nn = _dot(n, n)
-    if not np.all(nn > 0.0):
-        raise InstrumentError("the two lines are parallel: no nearest point")
-    s = _dot(np.cross(p_a - p_b, w_b), n) / nn
-    return p_a + s[..., None] * w_a
-
-
 def check_axes_separable(theo: Theodolite) -> None:
     """Check that the vertical and horizontal axes are at least :data:`MIN_AXIS_ANGLE` from parallel.
 
@@ -167,8 +146,7 @@ def instrument_centre(theo: Theodolite) -> np.ndarray:
         InstrumentError: axes within :data:`MIN_AXIS_ANGLE` of parallel.
     """
     check_axes_separable(theo)
-    return line_foot(theo.horizontal.direction, theo.horizontal.point,
-                     theo.vertical.direction, theo.vertical.point)
+    return _geometry_centre(theo)
 
 
 def instrument_frame(theo: Theodolite) -> np.ndarray:

@@ -72,6 +72,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import SolverError
+from .geometry import instrument_centre
 from .kinematics import _dot, rotate_about_line, rotate_vector, wrap_angle
 
 __all__ = [
@@ -96,10 +97,6 @@ STEP_TOL = 1e-12
 RESIDUAL_TOL = 1e-10
 SINGULAR_TOL = 1e-9
 MAX_ITER = 50
-#: :func:`instrument_centre` falls back to the foot of P1 on the horizontal axis
-#: when the nearest point lies farther than this many instrument sizes away
-#: (nearly parallel axes, where the nearest point runs off along them).
-CENTRE_MAX_SIZES = 10.0
 
 
 @dataclass
@@ -173,29 +170,6 @@ def axis_distance(theo, targets: np.ndarray) -> np.ndarray:
     return np.linalg.norm(np.cross(d, theo.vertical.direction), axis=-1)
 
 
-def instrument_centre(theo) -> np.ndarray:
-    """Point of the horizontal axis line nearest to the vertical axis line, (3,) [instrument unit].
-
-    ``C = P2 + t w2`` with ``t = ((P1 - P2) x w1) . n / |n|^2``, ``n = w2 x w1``:
-    the normal-equation solution ``t = (c d.w1 - d.w2) / (1 - c^2)`` written
-    with ``1 - c^2 = |w1 x w2|^2`` so that nearly parallel axes lose no digits
-    (for axes 1e-8 rad apart ``1 - c^2`` rounds to 0, ``|n|^2`` is 1e-16).
-    When ``|t|`` exceeds ``CENTRE_MAX_SIZES * size`` (nearly parallel axes: the
-    nearest point runs off along them and no longer marks the instrument) the
-    foot of P1 on the horizontal axis, ``t = (P1 - P2) . w2``, is used.
-    Never NaN for a valid instrument.
-    """
-    w1, p1 = theo.vertical.direction, theo.vertical.point
-    w2, p2 = theo.horizontal.direction, theo.horizontal.point
-    n = np.cross(w2, w1)
-    nn = float(n @ n)
-    t = float(np.cross(p1 - p2, w1) @ n) / nn if nn > 0 else math.inf
-    if not abs(t) <= CENTRE_MAX_SIZES * theo.size:
-        t = float((p1 - p2) @ w2)
-    return p2 + t * w2
-
-
-_instrument_centre = instrument_centre
 
 
 def centred(theo):

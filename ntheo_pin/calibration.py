@@ -118,8 +118,8 @@ def _foot(d: np.ndarray, p: np.ndarray, c: np.ndarray) -> np.ndarray:
 
 
 def _centre(w1, p1, w2, p2) -> np.ndarray:
-    """Point of the line (w2, p2) nearest the line (w1, p1) (:func:`ntheo_pin.accuracy.line_foot`)."""
-    from .accuracy import line_foot
+    """Point of the line (w2, p2) nearest the line (w1, p1) (:func:`ntheo_pin.geometry.line_foot`)."""
+    from .geometry import line_foot
     return line_foot(w2, p2, w1, p1)
 
 

@@ -56,6 +56,7 @@ from .aiming import (
     check_targets,
 )
 from .errors import InputFileError, InstrumentError, SolverError
+from .geometry import CENTRE_MAX_SIZES, axes_centre
 from .instrument import Theodolite
 from .kinematics import _dot, rotate_vector, wrap_angle
 from .urdf import BEAM_AXES
@@ -74,11 +75,6 @@ SAME_SOLUTION_TOL = 1e-9
 #: validation accepts axes down to 1e-9 rad apart; the chain refuses them with a
 #: clear error instead of a wrong status.
 PARALLEL_AXES_TOL = 1e-4
-#: :func:`axes_centre` falls back to the foot of P1 when the nearest point lies
-#: farther than this many instrument sizes from P1 (nearly parallel axes).
-CENTRE_MAX_SIZES = 10.0
-
-
 def face_of(V: np.ndarray, w1: np.ndarray, w2_moved: np.ndarray) -> np.ndarray:
     """Face of rays: 1 if ``V . (w2(theta1) x w1) > 0``, 2 if ``< 0``, 0 on the plane.
 
@@ -100,37 +96,6 @@ def face_of(V: np.ndarray, w1: np.ndarray, w2_moved: np.ndarray) -> np.ndarray:
     n = np.cross(np.asarray(w2_moved, dtype=float), np.asarray(w1, dtype=float))
     s = _dot(V, np.broadcast_to(n, V.shape))
     return np.where(s > 0, 1, np.where(s < 0, 2, 0)).astype(np.int64)
-
-
-def axes_centre(w1: np.ndarray, p1: np.ndarray, w2: np.ndarray, p2: np.ndarray,
-                max_offset: float = math.inf) -> np.ndarray:
-    """Point of the horizontal axis line (w2, p2) nearest to the vertical axis line (w1, p1).
-
-    ``C = p2 + t w2`` with ``t = ((p2 - p1) x w1) . n / |n|^2``, ``n = w1 x w2``:
-    the usual normal-equation solution ``t = (c d.w1 - d.w2) / (1 - c^2)``
-    rewritten with cross products, so nearly parallel axes lose no digits to
-    ``1 - c^2`` cancellation (for axes 1e-8 rad apart ``1 - c^2`` rounds to 0
-    while ``|n|^2 = 1e-16``).  For parallel axes (``n = 0``), or when
-    ``|t|`` exceeds ``max_offset`` (the nearest point of nearly parallel axes
-    runs off along them and no longer marks the instrument), the foot of p1 on
-    the horizontal axis, ``t = -(p2 - p1) . w2``, is returned instead.
-
-    Args:
-        w1, w2: Unit axis directions (3,).
-        p1, p2: Axis points (3,) [any length unit].
-        max_offset: Largest accepted ``|t|`` [same unit].
-
-    Returns:
-        ``(3,)`` point [same unit as the points]; never NaN for finite input.
-    """
-    w1, p1, w2, p2 = (np.asarray(a, dtype=float) for a in (w1, p1, w2, p2))
-    d = p2 - p1
-    n = np.cross(w1, w2)
-    n2 = float(n @ n)
-    t = float(np.cross(d, w1) @ n) / n2 if n2 > 0.0 else math.nan
-    if not abs(t) <= max_offset:  # parallel (NaN), or beyond max_offset
-        t = -float(d @ w2)
-    return p2 + t * w2
 
 
 def _angle_about(w: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -146,7 +146,9 @@ def cmd_reproduce(args) -> int:
               f"{s['theta2_mean_abs']:14.3g}{s['theta2_rmse']:14.3g}{s['max_abs']:12.3g}")
         print(f"{'ours, ' + m + ' (mean e)':22s}{s['theta1_mean']:14.3g}{'':14s}"
               f"{s['theta2_mean']:14.3g}{'':14s}{'':12s}  "
-              f"[{s['ok']}/{s['n']} ok, max {s['max_iterations']} iterations]")
+              f"[{s['ok']}/{s['n']} ok, max {s['max_iterations']} iterations"
+              + (f"; {s['other_solution']} reached by another same-face solution, not counted"
+                 if s["other_solution"] else "") + "]")
         worst = max(worst, s["n"] - s["ok"])
     return EXIT_OK if worst == 0 else EXIT_NOT_OK
 
@@ -198,7 +200,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("targets", metavar="TARGETS", help="CSV with header x,y,z (or .npy)")
     add_instrument_arg(p)
     p.add_argument("--face", choices=["1", "2", "all"], default="1",
-                   help="1: theta2 in (0, pi); 2: theta2 in (-pi, 0); all: every front solution")
+                   help="1: beam on the positive side of the plane of the vertical and the moved horizontal axis (theta2 in (0, pi) for a usual instrument); 2: the other side; all: every front solution")
     p.add_argument("--method", choices=["linear", "exact"], default=None,
                    help="solver (default: exact when available, else the paper's linear model)")
     p.add_argument("--degrees", action="store_true", help="write angles in degrees")

@@ -54,7 +54,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .accuracy import line_foot
+from .geometry import line_foot
 from .errors import SolverError
 from .instrument import Theodolite
 from .kinematics import forward, spatial_jacobian

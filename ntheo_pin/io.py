@@ -223,7 +223,6 @@ def read_table(path: str | os.PathLike, columns: Sequence[str], *,
                                  line=hline, column=c)
         index[c] = header.index(c)
     cols = {c: [] for c in columns}
-    need = max(index.values()) + 1
     for row in reader:
         if not any(cell.strip() for cell in row):
             continue

@@ -37,19 +37,44 @@ def table2_grid(theo) -> tuple[np.ndarray, np.ndarray]:
     return targets, np.repeat(th, len(k), axis=0)
 
 
-def table2_errors(theo, method: str = "linear") -> dict:
+def table2_errors(theo, method: str | None = None) -> dict:
     """Angle errors on the Table 2 grid [mrad].
+
+    Each target is aimed on the face of its generating pose
+    (:func:`ntheo_pin.aiming.face_of`; face 1 for every pose of the paper's
+    instrument), so the comparison is on the same solution branch.
 
     Returns:
         Dict with ``theta{1,2}_mean`` (signed), ``theta{1,2}_mean_abs``,
-        ``theta{1,2}_rmse``, ``max_abs``, ``n``, ``ok``, ``max_iterations``.
+        ``theta{1,2}_rmse``, ``max_abs``, ``n``, ``ok``, ``max_iterations`` and
+        ``other_solution``: rows that reached the target by another solution of
+        the same face (left out of the statistics).
     """
+    from .aiming import face_of
     targets, th = table2_grid(theo)
-    res = theo.aim(targets, face=1, method=method)
-    e = wrap_angle(res.theta - th) * 1e3
-    out = {"n": int(len(th)), "ok": int(np.count_nonzero(res.status == "ok")),
-           "max_iterations": int(res.iterations.max()),
-           "max_abs": float(np.abs(e).max())}
+    faces = face_of(theo, th)
+    theta = np.zeros_like(th)
+    ok = np.zeros(len(th), dtype=bool)
+    iterations = np.zeros(len(th), dtype=np.int64)
+    for f in (1, 2):
+        rows = np.flatnonzero(faces == f)
+        if rows.size:
+            r = theo.aim(targets[rows], face=f, method=method)
+            theta[rows], ok[rows], iterations[rows] = r.theta, r.status == "ok", r.iterations
+    e = wrap_angle(theta - th) * 1e3
+    # A pose near the face boundary can share its target with another solution
+    # on the same face (never on the paper's grid): such a row is a valid aim,
+    # just not the generating pose; count it apart instead of as an error.
+    P, V = theo.forward(theta)
+    D = targets - P
+    k = np.einsum("ij,ij->i", D, V)
+    valid = ok & (k > 0) & (np.linalg.norm(np.cross(D, V), axis=1) <= 1e-9 * np.maximum(k, theo.size))
+    other = valid & (np.abs(e).max(axis=1) > 1e-3)      # > 1 urad from the generating pose
+    e = e[~other]
+    out = {"n": int(len(th)), "ok": int(np.count_nonzero(ok)),
+           "other_solution": int(np.count_nonzero(other)),
+           "max_iterations": int(iterations.max()),
+           "max_abs": float(np.abs(e).max()) if e.size else 0.0}
     for i in (0, 1):
         out[f"theta{i + 1}_mean"] = float(e[:, i].mean())
         out[f"theta{i + 1}_mean_abs"] = float(np.abs(e[:, i]).mean())

@@ -123,7 +123,7 @@ def instrument_robot(theo: Theodolite):
     L = max(2.0 * theo.size * m, 0.05)  # visual scale [m]
     # point of the horizontal axis nearest to the vertical axis (instrument centre) [m];
     # cancellation-free, and kept near the instrument for nearly parallel axes
-    from .chain import CENTRE_MAX_SIZES, axes_centre
+    from .geometry import CENTRE_MAX_SIZES, axes_centre
     centre = axes_centre(w1, p1, w2, p2, max_offset=CENTRE_MAX_SIZES * theo.size * m)
 
     def material(name: str, rgba) -> Material:

@@ -113,8 +113,8 @@ def _line_foot(direction: np.ndarray, point: np.ndarray, x: np.ndarray) -> np.nd
 
 def _centre(theo: Theodolite) -> np.ndarray:
     """Point of the horizontal axis nearest to the vertical axis line (3,) [instrument unit]."""
-    from .aiming import _instrument_centre
-    return _instrument_centre(theo)
+    from .geometry import instrument_centre
+    return instrument_centre(theo)
 
 
 def nearest_orthogonal(theo: Theodolite) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -284,13 +284,14 @@ def _display_angles(display: Theodolite, targets_m: np.ndarray, result,
     Returns:
         ``(theta (M, 2) [rad], hit (M,) bool)``.
     """
-    from .aiming import aim_linear
+    from .aiming import aim_linear, face_of
     theta = np.asarray(result.theta, dtype=float).copy()
     if exaggerate == 1.0:
         return theta, np.asarray(result.status == "ok")
     hit = np.zeros(len(theta), dtype=bool)
+    faces = face_of(display, theta)
     for face in (1, 2):
-        rows = np.flatnonzero((theta[:, 1] > 0) == (face == 1))
+        rows = np.flatnonzero(faces == face)
         if rows.size == 0:
             continue
         res = aim_linear(display, targets_m[rows], face=face, theta0=theta[rows])

@@ -12,6 +12,7 @@ import sys
 import numpy as np
 import pytest
 
+from ntheo_pin.geometry import line_foot
 from ntheo_pin import Theodolite
 from ntheo_pin import accuracy as A
 from ntheo_pin import error_model as error_model_module
@@ -462,12 +463,12 @@ def test_line_foot_matches_least_squares_and_survives_near_parallel_lines():
         pa, pb = rng.normal(scale=100.0, size=(2, 3))
         # independent: minimise |pa + s wa - pb - t wb| by least squares in (s, t)
         s, _t = np.linalg.lstsq(np.column_stack([wa, -wb]), pb - pa, rcond=None)[0]
-        np.testing.assert_allclose(A.line_foot(wa, pa, wb, pb), pa + s * wa, atol=1e-9)
+        np.testing.assert_allclose(line_foot(wa, pa, wb, pb), pa + s * wa, atol=1e-9)
     # 1e-8 rad apart: 1 - c*c rounds to 0 (the QA ZeroDivisionError); |wb x wa|^2 does not.
     # Lines through a common point: the foot is that point (1e-6 mm: 1e-16 / 1e-8 rounding
     # amplification on a 10 mm offset).
     wa = np.array([1e-8, 0.0, 1.0]) / math.hypot(1e-8, 1.0)
-    foot = A.line_foot(wa, np.array([0.0, 0.0, 10.0]), np.array([0.0, 0.0, 1.0]), np.zeros(3))
+    foot = line_foot(wa, np.array([0.0, 0.0, 10.0]), np.array([0.0, 0.0, 1.0]), np.zeros(3))
     assert np.all(np.isfinite(foot)) and abs(foot[0]) < 1e-6 and abs(foot[1]) < 1e-6
 
 

@@ -20,7 +20,7 @@ def register(subparsers) -> None:
     p.add_argument("--station", metavar="A.json", action="append", required=True,
                    help="station instrument JSON (repeat)")
     p.add_argument("--face", choices=["1", "2"], default="1",
-                   help="1: theta2 in (0, pi); 2: theta2 in (-pi, 0)")
+                   help="1: beam on the positive side of the plane of the vertical and the moved horizontal axis (theta2 in (0, pi) for a usual instrument); 2: the other side")
     p.add_argument("--method", choices=["linear", "exact"], default=None,
                    help="aiming solver (default: exact when available, else linear)")
     p.add_argument("--degrees", action="store_true", help="write angles in degrees")

@@ -35,7 +35,7 @@ def register(subparsers) -> None:
     p.add_argument("--html", metavar="OUT.html", default=None,
                    help="write a self-contained page instead of serving")
     p.add_argument("--face", choices=["1", "2"], default="1",
-                   help="1: theta2 in (0, pi); 2: theta2 in (-pi, 0)")
+                   help="1: beam on the positive side of the plane of the vertical and the moved horizontal axis (theta2 in (0, pi) for a usual instrument); 2: the other side")
     p.add_argument("--exaggerate", type=float, default=1.0, metavar="F",
                    help="display factor for the deviations from the orthogonal, intersecting "
                    "instrument (angles and offsets; default 1 = true scale)")
