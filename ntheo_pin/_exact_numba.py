@@ -40,7 +40,7 @@ _OK, _UNREACHABLE, _SINGULAR = STATUSES.index("ok"), STATUSES.index("unreachable
     STATUSES.index("singular")
 
 try:  # optional compiled fast path; NTHEO_PIN_NO_NUMBA=1 forces the numpy backend
-    if os.environ.get("NTHEO_PIN_NO_NUMBA", "") not in ("", "0"):
+    if os.environ.get("NTHEO_PIN_NO_NUMBA", "").strip().lower() in ("1", "true", "yes", "on"):
         raise ImportError("disabled by NTHEO_PIN_NO_NUMBA")
     import numba as _numba
     HAVE_NUMBA = True
@@ -317,8 +317,8 @@ def _nb_solve_one(prm, T, residual_tol, singular_tol, o_t1, o_t2, o_k, o_res, o_
         c2, s2 = (X / r2, Y / r2) if r2 > 0 else (1.0, 0.0)
         k, res = _nb_check(prm, T[0], T[1], T[2], c1, s1, c2, s2)
         o_it[slot] = it
-        if not res <= residual_tol * max(abs(k), size):
-            continue
+        if not res <= residual_tol * max(abs(k), size) or abs(k) <= residual_tol * size:
+            continue  # not through the target, or through it at the laser point (k ~ 0)
         dup = False
         for i in range(slot):
             if o_val[i] and abs(_nb_wrap(o_t1[i] - t1)) <= DEDUP_TOL \
@@ -351,7 +351,7 @@ def _nb_solve_all(prm, T, residual_tol, singular_tol, t1, t2, k, res, val, it, a
                         done = False
                         break
                     kk, rr = _nb_check(prm, T[n, 0], T[n, 1], T[n, 2], c1, s1, X / r2, Y / r2)
-                    if not rr <= residual_tol * max(abs(kk), size):
+                    if not rr <= residual_tol * max(abs(kk), size) or abs(kk) <= residual_tol * size:
                         done = False
                         break
                     t1[n, i], t2[n, i] = math.atan2(s1, c1), math.atan2(Y, X)
@@ -486,7 +486,7 @@ def _nb_fast_face(prm, t0, t1, t2, face, residual_tol, singular_tol, th, res, k,
     if not r2 > 0:
         return False
     kk, rr = _nb_check(prm, t0, t1, t2, c1, s1, X / r2, Y / r2)
-    if not rr <= residual_tol * max(abs(kk), size):
+    if not rr <= residual_tol * max(abs(kk), size) or abs(kk) <= residual_tol * size:
         return False
     # nearest other front solution in theta1 (chord, then one atan2)
     bi = -1

@@ -45,8 +45,10 @@ are reported unchanged, in the base frame.
 Statuses (never a silent NaN):
 
 ``ok``
-    converged, residual <= ``residual_tol`` x max(range, instrument size), k > 0,
-    theta2 on the requested face.
+    converged, residual <= ``residual_tol`` x max(range, instrument size),
+    range k > ``residual_tol`` x size (in front, and not at the laser point
+    itself), on the requested face.  When the face holds two solutions, the one
+    nearest the orthogonal estimate (both methods).
 ``not_converged``
     a solution exists on the requested face (exact diagnosis) but the
     iteration did not reach it (too many iterations, a back-solution with
@@ -97,6 +99,11 @@ STEP_TOL = 1e-12
 RESIDUAL_TOL = 1e-10
 SINGULAR_TOL = 1e-9
 MAX_ITER = 50
+#: Largest accepted target coordinate [instrument unit] (1e9 m in mm): squares of
+#: larger ones approach the float range and nothing real is that far.
+MAX_TARGET_COORD = 1e12
+#: Two solutions farther apart than this [rad] are different branches.
+BRANCH_TOL = 1e-6
 
 
 @dataclass
@@ -151,7 +158,8 @@ def check_targets(targets: np.ndarray) -> np.ndarray:
     """Validate targets: finite, shape ``(N, 3)`` (a single ``(3,)`` is promoted).
 
     Raises:
-        SolverError: wrong shape or non-finite values (index given).
+        SolverError: wrong shape, non-finite values or coordinates beyond
+            :data:`MAX_TARGET_COORD` (index given).
     """
     T = np.asarray(targets, dtype=float)
     if T.ndim == 1:
@@ -161,6 +169,10 @@ def check_targets(targets: np.ndarray) -> np.ndarray:
     bad = ~np.isfinite(T).all(axis=1)
     if bad.any():
         raise SolverError(f"target {int(np.flatnonzero(bad)[0])} is not finite: {T[bad][0]}")
+    big = (np.abs(T) > MAX_TARGET_COORD).any(axis=1)
+    if big.any():
+        raise SolverError(f"target {int(np.flatnonzero(big)[0])} is out of range "
+                          f"(|coordinate| <= {MAX_TARGET_COORD:g} instrument units): {T[big][0]}")
     return T
 
 
@@ -428,7 +440,11 @@ def _diagnose(theo, T, face, res, *, residual_tol, singular_tol) -> None:
     or without a front solution on ``face``, the row gets that status whatever
     the iteration did (it cannot have found a valid solution); where the exact
     solver finds one but the iteration did not reach a valid one, the row is
-    ``not_converged``.
+    ``not_converged``.  When a face holds two solutions (near the instrument,
+    or with strongly skewed axes) the face's solution is defined as the one
+    nearest the orthogonal estimate (eq. 14), as in the exact solver; an
+    iteration that ended on the other one is ``not_converged`` too, so the two
+    methods agree wherever both report ``ok``.
     """
     from .exact import _aim_exact_centred
     ex = _aim_exact_centred(theo, T, face, residual_tol=residual_tol, singular_tol=singular_tol)
@@ -436,6 +452,10 @@ def _diagnose(theo, T, face, res, *, residual_tol, singular_tol) -> None:
     bad = ex.status != "ok"
     st[bad] = ex.status[bad]
     st[~bad & (st != "ok")] = "not_converged"
+    d = np.abs(wrap_angle(res.theta - ex.theta)).max(axis=1)
+    other = (st == "ok") & (ex.status == "ok") & (d > BRANCH_TOL)
+    st[other] = "not_converged"
+    res.extra["other_branch"] = other
     res.status = st
     res.face = np.where(st == "ok", res.face, 0)
     res.extra["exact_status"] = ex.status
@@ -457,7 +477,7 @@ def _finish(theo, T, theta, iters, conv, face, method, *, residual_tol, singular
     fits = res <= residual_tol * scale
     f = face_of(theo, theta)
     status = np.full(T.shape[0], "not_converged", dtype="<U13")
-    ok = conv & fits & (k > 0) & (f == face)
+    ok = conv & fits & (k > residual_tol * size) & (f == face)
     status[ok] = "ok"
     status[conv & ~fits] = "unreachable"
     status[singular] = "singular"

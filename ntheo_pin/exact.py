@@ -44,7 +44,8 @@ about w2 from ``PL + s VL - P2`` to ``T'(t1) - P2``.
 
 Every candidate is checked independently with the forward kinematics: a line
 is accepted when the perpendicular distance of the target from the beam is at
-most ``residual_tol * max(|k|, size)``; duplicates (angles equal to
+most ``residual_tol * max(|k|, size)`` and the target is not at the laser
+point itself (``|k| > residual_tol * size``); duplicates (angles equal to
 ``DEDUP_TOL``) are merged.  A front solution has k > 0.
 
 Statuses: ``ok`` (a front solution on the requested face);
@@ -273,7 +274,8 @@ def _solve_numpy(prm: np.ndarray, T: np.ndarray, residual_tol: float, singular_t
     D = T[rows] - P
     k = _dot(D, V)
     res = np.sqrt(_dot(_cross(D, V), _cross(D, V)))
-    val = res <= residual_tol * np.maximum(np.abs(k), size)
+    # a line through the target at the laser point itself (k ~ 0) is no aim
+    val = (res <= residual_tol * np.maximum(np.abs(k), size)) & (np.abs(k) > residual_tol * size)
     shape = (N, 8)
     out = {n: np.zeros(shape) for n in ("t1", "t2", "k", "res")}
     out["valid"] = np.zeros(shape, bool)

@@ -23,6 +23,7 @@ import io as _io
 import math
 import os
 import re
+import shutil
 import sys
 import tempfile
 from typing import Iterable, Sequence
@@ -47,6 +48,21 @@ def is_npy(path: str | os.PathLike | None) -> bool:
     return path is not None and os.fspath(path).lower().endswith(".npy")
 
 
+#: Names of the standard output: written through ``sys.stdout``, never reopened.
+STDOUT_NAMES = ("-", "/dev/stdout", "/dev/fd/1", "/proc/self/fd/1")
+
+
+def _is_special(path: str) -> bool:
+    """A path that must be written in place: a device, a FIFO, or a /dev or /proc name.
+
+    ``/dev/stdout`` may resolve to a regular file (the shell's redirection):
+    replacing that file would lose everything written to it after us.
+    """
+    if path.startswith(("/dev/", "/proc/")):
+        return True
+    return os.path.exists(path) and not os.path.isdir(path) and not os.path.isfile(path)
+
+
 def check_output_path(path: str | os.PathLike) -> str:
     """Check, before any work, that ``path`` can be written; return its real path.
 
@@ -57,6 +73,8 @@ def check_output_path(path: str | os.PathLike) -> str:
             is not writable.
     """
     shown = os.fspath(path)
+    if _is_special(shown):
+        return shown  # a device, pipe or descriptor (/dev/null, /dev/fd/3): written directly
     real = os.path.realpath(shown)
     if os.path.isdir(real):
         raise InputFileError("cannot write the output: the output path is a directory", file=shown)
@@ -82,8 +100,9 @@ def _atomic_write(path: str | os.PathLike, write) -> None:
     shown = os.fspath(path)
     real = check_output_path(shown)
     try:
-        if os.path.exists(real) and not os.path.isfile(real):
-            with open(real, "wb") as fh:
+        if _is_special(real):
+            # append: /dev/stdout may be the shell's redirection to a regular file
+            with open(real, "ab") as fh:
                 write(fh)
             return
         folder = os.path.dirname(real)
@@ -248,74 +267,112 @@ def read_table(path: str | os.PathLike, columns: Sequence[str], *,
 
 
 class TableWriter:
-    """Collects table chunks and writes them atomically as CSV or NPY on :meth:`close`.
+    """Streams table chunks to a spool file and writes the output atomically on :meth:`close`.
 
-    Use as a context manager; on an exception nothing is written.  ``path=None``
-    writes CSV to stdout at close.
+    Memory stays bounded by one chunk: rows are formatted (CSV) or packed (NPY)
+    as they come and kept in an anonymous temporary file; :meth:`close`
+    copies that into the destination through :func:`atomic_write_bytes`'s
+    temporary-file-and-rename, so a failed run (an exception inside the
+    ``with`` block) writes nothing.  ``path=None`` writes CSV to stdout at
+    close.  In ``.npy`` output, float columns are float64, integer and boolean
+    columns int64, text columns fixed-width unicode (at least 16 characters,
+    or the longest text of the first chunk).
 
     Args:
         path: Output path (``.npy`` by extension, else CSV) or None for stdout.
         columns: Column names in order.
+
+    Raises:
+        InputFileError: (at construction) the output path cannot be written.
     """
 
     def __init__(self, path: str | os.PathLike | None, columns: Sequence[str]) -> None:
         self.path = None if path is None else os.fspath(path)
+        if self.path in STDOUT_NAMES:
+            self.path = None  # the same descriptor, not a reopened file
         if self.path is not None:
             check_output_path(self.path)  # fail before any work, not after it
         self.columns = list(columns)
-        self._chunks: list[dict[str, np.ndarray]] = []
+        self._npy = is_npy(self.path)
+        self._spool = tempfile.TemporaryFile()
+        self._dtype: np.dtype | None = None
+        self._rows = 0
+        if not self._npy:
+            self._spool.write((",".join(self.columns) + "\n").encode())
 
     def write(self, data: dict[str, Iterable]) -> None:
         """Append rows: a dict column -> 1-D array (all the same length)."""
         missing = [c for c in self.columns if c not in data]
         if missing:
             raise KeyError(f"missing columns {missing}")
-        self._chunks.append({c: np.asarray(data[c]) for c in self.columns})
+        cols = {c: np.asarray(data[c]) for c in self.columns}
+        n = len(cols[self.columns[0]]) if self.columns else 0
+        if self._npy:
+            self._write_npy(cols, n)
+        else:
+            self._write_csv(cols)
+        self._rows += n
 
-    def _merged(self) -> dict[str, np.ndarray]:
-        if not self._chunks:
-            return {c: np.zeros(0) for c in self.columns}
-        return {c: np.concatenate([ch[c] for ch in self._chunks]) for c in self.columns}
-
-    def _csv_text(self) -> str:
-        data = self._merged()
-        cols = []
+    def _write_csv(self, cols: dict[str, np.ndarray]) -> None:
+        text = []
         for c in self.columns:
-            a = data[c]
+            a = cols[c]
             if np.issubdtype(a.dtype, np.floating):
-                cols.append([repr(x) for x in a.astype(float).tolist()])
+                text.append([repr(x) for x in a.astype(float).tolist()])
             else:
-                cols.append([str(x) for x in a.tolist()])
-        lines = [",".join(self.columns)]
-        lines.extend(",".join(r) for r in zip(*cols))
-        return "\n".join(lines) + "\n"
+                text.append([str(x) for x in a.tolist()])
+        if text and text[0]:
+            self._spool.write(("\n".join(",".join(r) for r in zip(*text)) + "\n").encode())
 
-    def close(self) -> None:
-        """Write everything collected."""
-        if self.path is None:
-            sys.stdout.write(self._csv_text())
-            sys.stdout.flush()
-        elif is_npy(self.path):
-            data = self._merged()
+    def _write_npy(self, cols: dict[str, np.ndarray], n: int) -> None:
+        if self._dtype is None:
             fields = []
             for c in self.columns:
-                a = data[c]
+                a = cols[c]
                 if np.issubdtype(a.dtype, np.floating):
                     fields.append((c, "<f8"))
                 elif np.issubdtype(a.dtype, np.integer) or a.dtype == bool:
                     fields.append((c, "<i8"))
                 else:
-                    width = max(1, max((len(str(x)) for x in a.tolist()), default=1))
+                    width = max(16, max((len(str(x)) for x in a.tolist()), default=1))
                     fields.append((c, f"<U{width}"))
-            n = len(data[self.columns[0]]) if self.columns else 0
-            arr = np.empty(n, dtype=fields)
-            for c in self.columns:
-                arr[c] = data[c]
-            buf = _io.BytesIO()
-            np.save(buf, arr, allow_pickle=False)
-            atomic_write_bytes(self.path, buf.getvalue())
-        else:
-            atomic_write_text(self.path, self._csv_text())
+            self._dtype = np.dtype(fields)
+        arr = np.empty(n, dtype=self._dtype)
+        for c in self.columns:
+            a = cols[c]
+            if self._dtype[c].kind == "U":
+                a = a.astype(str)
+                if a.size and int(np.char.str_len(a).max()) > self._dtype[c].itemsize // 4:
+                    raise ValueError(f"text in column {c!r} longer than its .npy field")
+            arr[c] = a
+        self._spool.write(arr.tobytes())
+
+    def _copy_spool(self, fh) -> None:
+        if self._npy:
+            dtype = self._dtype if self._dtype is not None else np.dtype(
+                [(c, "<f8") for c in self.columns])
+            np.lib.format.write_array_header_1_0(
+                fh, {"descr": np.lib.format.dtype_to_descr(dtype), "fortran_order": False,
+                     "shape": (self._rows,)})
+        self._spool.seek(0)
+        shutil.copyfileobj(self._spool, fh, 1 << 22)
+
+    def close(self) -> None:
+        """Write everything collected to the destination (atomically) or to stdout."""
+        try:
+            if self.path is None:
+                sys.stdout.flush()
+                self._copy_spool(sys.stdout.buffer)
+                sys.stdout.buffer.flush()
+            else:
+                _atomic_write(self.path, self._copy_spool)
+        finally:
+            self.discard()
+
+    def discard(self) -> None:
+        """Drop what was collected; nothing is written."""
+        if not self._spool.closed:
+            self._spool.close()
 
     def __enter__(self) -> "TableWriter":
         return self
@@ -323,3 +380,5 @@ class TableWriter:
     def __exit__(self, exc_type, exc, tb) -> None:
         if exc_type is None:
             self.close()
+        else:
+            self.discard()

@@ -189,3 +189,36 @@ def test_urdf_options_conflict(tmp_path, capsys):
     assert main(["aim", str(src), "--urdf", "urdf/paper-table1.urdf", "--joints", "vertical",
                  "horizontal", "--frame", "laser", "--instrument", "x.json"]) == 2
     assert "exclude" in capsys.readouterr().err
+
+
+def test_npy_output_streams_many_chunks(tmp_path):
+    p = tmp_path / "o.npy"
+    with TableWriter(p, ["i", "x", "status"]) as w:
+        for k in range(5):
+            w.write({"i": np.arange(k * 10, k * 10 + 10), "x": np.full(10, k + 0.5),
+                     "status": np.array(["ok"] * 9 + ["ill_conditioned"])})
+    a = np.load(p)
+    assert a.shape == (50,) and list(a["i"]) == list(range(50))
+    assert a["status"][9] == "ill_conditioned" and a["x"][-1] == 4.5
+
+
+def test_csv_output_streams_many_chunks_and_nothing_on_error(tmp_path):
+    p = tmp_path / "o.csv"
+    with TableWriter(p, ["a", "b"]) as w:
+        for k in range(3):
+            w.write({"a": np.array([k, k]), "b": np.array([0.1, 1 / 3])})
+    lines = p.read_text().splitlines()
+    assert lines[0] == "a,b" and len(lines) == 7 and lines[1] == "0,0.1"
+    assert float(lines[2].split(",")[1]) == 1 / 3
+    q = tmp_path / "q.csv"
+    with pytest.raises(RuntimeError):
+        with TableWriter(q, ["a"]) as w:
+            w.write({"a": np.array([1])})
+            raise RuntimeError("boom")
+    assert not q.exists() and [f for f in os.listdir(tmp_path) if f.startswith(".tmp")] == []
+
+
+def test_dev_stdout_is_the_same_stdout(tmp_path, capsys):
+    src = _csv(tmp_path, "x,y,z\n1000,2000,3000\n")
+    assert main(["aim", str(src), "-o", "/dev/stdout"]) == 0
+    assert capsys.readouterr().out.startswith("target,x,y,z")
