@@ -166,6 +166,9 @@ def check_targets(targets: np.ndarray) -> np.ndarray:
         T = T[None, :]
     if T.ndim != 2 or T.shape[1] != 3:
         raise SolverError(f"targets must have shape (N, 3), got {np.shape(targets)}")
+    lo, hi = (float(T.min()), float(T.max())) if T.size else (0.0, 0.0)
+    if -MAX_TARGET_COORD <= lo and hi <= MAX_TARGET_COORD:  # fast path: two reductions,
+        return T                                             # NaN fails the comparison
     bad = ~np.isfinite(T).all(axis=1)
     if bad.any():
         raise SolverError(f"target {int(np.flatnonzero(bad)[0])} is not finite: {T[bad][0]}")
