@@ -23,7 +23,7 @@ from .errors import InputFileError, NTheoError
 from .instrument import Theodolite
 from .io import TableWriter, read_table
 
-__all__ = ["main", "build_parser", "load_instrument", "add_instrument_arg",
+__all__ = ["main", "build_parser", "load_instrument", "add_instrument_arg", "read_q0",
            "EXIT_OK", "EXIT_INPUT", "EXIT_NOT_OK"]
 
 EXIT_OK = 0
@@ -63,6 +63,21 @@ def _aim_chunks(aimer, T: np.ndarray, args):
         yield res
 
 
+def read_q0(path: str | None) -> dict | None:
+    """The ``--q0`` JSON map joint name -> number (URDF chains), or None without a path.
+
+    Raises:
+        InputFileError: unreadable file, invalid JSON, not an object of numbers.
+    """
+    if not path:
+        return None
+    q0, _ = read_json(path, InputFileError, "--q0")
+    if not isinstance(q0, dict) or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in q0.values()):
+        raise InputFileError("--q0 must be a JSON object mapping joint names to numbers", file=path)
+    return q0
+
+
 def cmd_aim(args) -> int:
     face = args.face if args.face == "all" else int(args.face)
     cols = read_table(args.targets, ["x", "y", "z"])
@@ -76,13 +91,7 @@ def cmd_aim(args) -> int:
             raise NTheoError("--method applies to the instrument form; a URDF chain is aimed "
                              "by the linear model with Pinocchio's Jacobians")
         from .chain import ChainAimer
-        q0 = None
-        if args.q0:
-            q0, _ = read_json(args.q0, InputFileError, "--q0")
-            if not isinstance(q0, dict) or not all(
-                    isinstance(v, (int, float)) and not isinstance(v, bool) for v in q0.values()):
-                raise InputFileError("--q0 must be a JSON object mapping joint names to numbers",
-                                     file=args.q0)
+        q0 = read_q0(args.q0)
         chain = ChainAimer.from_urdf(args.urdf, joints=tuple(args.joints), frame=args.frame,
                                      axis=args.axis, q0=q0, q0_file=args.q0)
         aimer = lambda chunk: chain.aim(chunk, face=face)  # noqa: E731

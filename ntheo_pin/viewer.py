@@ -4,8 +4,10 @@ The viewer only draws what was computed elsewhere (:meth:`Theodolite.aim` or a
 URDF chain); the one computation it does is for display: with
 ``exaggerate != 1`` the instrument is replaced by an exaggerated copy
 (:func:`exaggerated_instrument`) and re-aimed at the same targets so that the
-drawn beams still run along the drawn laser axis.  Reported angles are always
-the true ones.
+drawn beams still run along the drawn laser axis (linear model from the true
+angles, then the exact solver; a target the true instrument reaches is always
+drawn reached, its beam straight to it if the copy cannot aim there).  Reported
+angles are always the true ones.
 
 Scene layout (meshcat paths under ``/meshcat/ntheo``)::
 
@@ -13,6 +15,8 @@ Scene layout (meshcat paths under ``/meshcat/ntheo``)::
     ntheo/instrument/base       pedestal and the vertical axis line (fixed)
     ntheo/instrument/alidade    turned by g1 = exp(xi1^ theta1) (eqs. 6-9)
     .../alidade/telescope       turned by g2 = exp(xi2^ theta2), twists at home (eq. 9)
+    .../<part>/urdf/<k>         URDF visual k (``visuals=``, :func:`urdf_visuals`) under
+                                base, alidade or telescope, replacing the generic body
     ntheo/beams/<i>             moved laser point P_i (eq. 10) to target i
     ntheo/targets/<i>           sphere, coloured by status (reached = ``ok``)
 
@@ -54,6 +58,8 @@ __all__ = [
     "LocalMeshcatServer",
     "nearest_orthogonal",
     "exaggerated_instrument",
+    "UrdfVisual",
+    "urdf_visuals",
     "draw_aimed",
     "scene_html",
     "write_page",
@@ -227,6 +233,112 @@ def _frame(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return np.stack([x, y, np.cross(x, y)], axis=1)
 
 
+# ----------------------------------------------------------------------------- URDF visuals
+#: Rotation taking three.js's cylinder axis (local +y) to the URDF's (local +z): Rx(+90 deg).
+Y_TO_Z = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+
+
+@dataclass(frozen=True)
+class UrdfVisual:
+    """One visual primitive of a URDF at the chain's home configuration.
+
+    Attributes:
+        name: ``"<link>/<visual name or index>"``.
+        kind: ``"box"``, ``"cylinder"`` or ``"sphere"``.
+        size: box ``(x, y, z)`` edge lengths, cylinder ``(length, radius)``,
+            sphere ``(radius,)`` [m].
+        part: ``"base"`` (fixed), ``"alidade"`` (moved by the pan joint only) or
+            ``"telescope"`` (moved by pan and tilt).
+        home: (4, 4) placement of the visual (URDF convention: cylinder along
+            its local z) in the URDF root frame at ``q_home`` [m].
+        colour: 0xRRGGBB (the URDF material's rgba, else ``COLOURS["body"]``).
+    """
+
+    name: str
+    kind: str
+    size: tuple
+    part: str
+    home: np.ndarray
+    colour: int
+
+
+def _rgba_colour(material, named: dict) -> int:
+    """0xRRGGBB of a yourdfpy material (inline colour, else the robot's named one)."""
+    for m in (material, named.get(getattr(material, "name", None))):
+        rgba = getattr(getattr(m, "color", None), "rgba", None)
+        if rgba is not None and len(rgba) >= 3 and np.all(np.isfinite(rgba[:3])):
+            r, gr, b = (int(round(255 * min(max(float(c), 0.0), 1.0))) for c in rgba[:3])
+            return (r << 16) | (gr << 8) | b
+    return COLOURS["body"]
+
+
+def urdf_visuals(chain, path: str | os.PathLike) -> tuple[list[UrdfVisual], list[str]]:
+    """The box, cylinder and sphere visuals of a URDF, placed at the chain's home configuration.
+
+    The URDF is parsed by the secure parser (:func:`ntheo_pin.urdf.parse_urdf_file`:
+    no entities, no network, no DOCTYPE) for the ``<visual>`` elements; each
+    visual's placement is Pinocchio's frame placement of its link at
+    ``chain.q_home`` times the visual's ``<origin>``.  A link moved by the tilt
+    joint is carried by ``g1 g2``, one moved by the pan joint only by ``g1``
+    (eqs. 6-9, twists of ``chain.lines``), any other is fixed, so that at
+    angles theta the world placement is ``g1(theta1) [g2(theta2)] home``.
+
+    Args:
+        chain: :class:`ntheo_pin.chain.ChainAimer` built from ``path``.
+        path: The URDF file.
+
+    Returns:
+        ``(visuals, notes)``; notes name the skipped mesh visuals.
+
+    Raises:
+        InputFileError: unreadable or unsafe URDF; a visual's link missing from
+            the Pinocchio model.
+    """
+    import pinocchio as pin
+
+    from .errors import InputFileError
+    from .urdf import parse_urdf_file
+
+    path = os.fspath(path)
+    robot = parse_urdf_file(path)
+    model, data = chain.model, chain.model.createData()
+    pin.framesForwardKinematics(model, data, chain.q_home)
+    pan, tilt = chain.joint_ids
+    named = {m.name: m for m in (robot.materials or [])}
+    out: list[UrdfVisual] = []
+    notes: list[str] = []
+    for link in robot.links:
+        for k, vis in enumerate(link.visuals or []):
+            label = f"{link.name}/{vis.name or k}"
+            geo = vis.geometry
+            if geo is None:
+                continue
+            if geo.box is not None:
+                kind, size = "box", tuple(float(x) for x in geo.box.size)
+            elif geo.cylinder is not None:
+                kind, size = "cylinder", (float(geo.cylinder.length), float(geo.cylinder.radius))
+            elif geo.sphere is not None:
+                kind, size = "sphere", (float(geo.sphere.radius),)
+            else:
+                notes.append(f"visual {label}: mesh not drawn (boxes, cylinders and spheres only)")
+                continue
+            if not (all(math.isfinite(x) and x > 0 for x in size)):
+                raise InputFileError(f"visual {label}: {kind} size {size} must be positive",
+                                     file=path)
+            if not model.existFrame(link.name, pin.FrameType.BODY):
+                raise InputFileError(f"visual {label}: link not in the Pinocchio model", file=path)
+            fid = model.getFrameId(link.name, pin.FrameType.BODY)
+            fr = model.frames[fid]
+            joint = fr.parentJoint if hasattr(fr, "parentJoint") else fr.parent
+            supports = list(model.supports[joint])
+            part = "telescope" if tilt in supports else "alidade" if pan in supports else "base"
+            origin = np.eye(4) if vis.origin is None else np.asarray(vis.origin, dtype=float)
+            home = np.asarray(data.oMf[fid].homogeneous) @ origin
+            out.append(UrdfVisual(label, kind, size, part, home,
+                                  _rgba_colour(vis.material, named)))
+    return out, notes
+
+
 # ----------------------------------------------------------------------------- drawing
 @dataclass
 class SceneInfo:
@@ -244,6 +356,8 @@ class SceneInfo:
         display: the display instrument (metres; exaggerated when factor != 1).
         display_theta: (M, 2) angles used to pose the display instrument [rad].
         duration: length of the animation [s].
+        notes: what was drawn other than asked (skipped meshes, fallbacks).
+        visual_paths: URDF visual name -> meshcat path of its object (lower case).
     """
 
     T_world_instrument: np.ndarray
@@ -258,6 +372,7 @@ class SceneInfo:
     display_theta: np.ndarray
     duration: float
     notes: list[str] = field(default_factory=list)
+    visual_paths: dict[str, str] = field(default_factory=dict)
 
 
 def _line(points: np.ndarray, colour: int):
@@ -277,17 +392,27 @@ def _display_angles(display: Theodolite, targets_m: np.ndarray, result,
 
     With ``exaggerate == 1`` these are the result's angles.  Otherwise the
     display instrument is re-aimed by the linear model (eq. 24) started from
-    the true angles, on the face (sign of theta2) of the true solution, so it
-    takes the nearby pose; rows it cannot aim keep the true angles (their beam
-    is drawn along the laser axis, not to the target).
+    the true angles, on the face of the true solution, so it takes the nearby
+    pose.  A row the true instrument reaches but the linear re-aim does not is
+    re-aimed by the exact solver (every front solution on that face; the one
+    nearest the true angles is kept).  Rows still not aimed keep the true
+    angles (their beam is drawn along the laser axis, or straight to the target
+    when the true instrument reaches it: see :func:`draw_aimed`).
+
+    Args:
+        display: Display instrument [m].
+        targets_m: (M, 3) targets [m].
+        result: The true :class:`~ntheo_pin.aiming.AimResult` (rows = targets).
+        exaggerate: Display factor (1 = the true instrument).
 
     Returns:
         ``(theta (M, 2) [rad], hit (M,) bool)``.
     """
     from .aiming import aim_linear, face_of
     theta = np.asarray(result.theta, dtype=float).copy()
+    reached = np.asarray(result.status == "ok")
     if exaggerate == 1.0:
-        return theta, np.asarray(result.status == "ok")
+        return theta, reached.copy()
     hit = np.zeros(len(theta), dtype=bool)
     faces = face_of(display, theta)
     for face in (1, 2):
@@ -298,7 +423,32 @@ def _display_angles(display: Theodolite, targets_m: np.ndarray, result,
         ok = res.status == "ok"
         theta[rows[ok]] = res.theta[ok]
         hit[rows[ok]] = True
+        _exact_fallback(display, targets_m, rows[~ok & reached[rows]], face, theta, hit)
     return theta, hit
+
+
+def _exact_fallback(display: Theodolite, targets_m: np.ndarray, rows: np.ndarray, face: int,
+                    theta: np.ndarray, hit: np.ndarray) -> None:
+    """Re-aim ``rows`` of the display instrument exactly on ``face``; update theta, hit in place.
+
+    Of the exact solver's front solutions on ``face`` the one nearest (theta1
+    difference wrapped) to the current angles is taken.  Without the exact
+    solver nothing changes.
+    """
+    if rows.size == 0:
+        return
+    try:
+        res = display.aim(targets_m[rows], face="all", method="exact")
+    except (ImportError, NTheoError):
+        return
+    for k, i in enumerate(rows):
+        cand = np.flatnonzero((res.index == k) & (res.status == "ok") & (res.face == face))
+        if cand.size == 0:
+            continue
+        d = res.theta[cand] - theta[i]
+        d[:, 0] = (d[:, 0] + math.pi) % (2 * math.pi) - math.pi
+        theta[i] = res.theta[cand[int(np.argmin(np.linalg.norm(d, axis=1)))]]
+        hit[i] = True
 
 
 def _pose_transforms(display: Theodolite, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -321,8 +471,53 @@ def _animation_angles(theta: np.ndarray) -> np.ndarray:
     return np.array(frames)
 
 
+def _visual_geometry(v: UrdfVisual):
+    """meshcat geometry of a URDF visual primitive (sizes in metres)."""
+    import meshcat.geometry as g
+    if v.kind == "box":
+        return g.Box(list(v.size))
+    if v.kind == "cylinder":
+        return g.Cylinder(v.size[0], radius=v.size[1])
+    return g.Sphere(v.size[0])
+
+
+def _visual_extent(v: UrdfVisual) -> np.ndarray:
+    """(6, 3) points bounding a visual at home: its centre +- its bounding radius along x, y, z."""
+    if v.kind == "box":
+        r = 0.5 * float(np.linalg.norm(v.size))
+    elif v.kind == "cylinder":
+        r = math.hypot(0.5 * v.size[0], v.size[1])
+    else:
+        r = v.size[0]
+    return v.home[:3, 3] + r * np.concatenate([np.eye(3), -np.eye(3)])
+
+
+def _draw_generic_body(base, alidade, tele, L: float, body: np.ndarray, d1: np.ndarray,
+                       d2: np.ndarray, dl: np.ndarray, p1: np.ndarray, p2: np.ndarray,
+                       pl: np.ndarray) -> None:
+    """Pedestal (fixed), alidade plate and arms, trunnion, strut and tube, home pose, size L [m]."""
+    import meshcat.geometry as g
+    base["pedestal"].set_object(g.Cylinder(0.35 * L, radius=0.42 * L), _phong(COLOURS["body"]))
+    base["pedestal"].set_transform(_y_to(d1, p1 - d1 * 1.35 * L))
+    alidade["plate"].set_object(g.Box([1.3 * L, 0.16 * L, 0.55 * L]), _phong(COLOURS["body"]))
+    alidade["plate"].set_transform(_transform(body, p1 - d1 * 1.08 * L))
+    for side, sgn in (("arm_left", -1.0), ("arm_right", 1.0)):
+        alidade[side].set_object(g.Box([0.14 * L, 1.12 * L, 0.42 * L]), _phong(COLOURS["body"]))
+        alidade[side].set_transform(_transform(body, p2 + sgn * d2 * 0.58 * L - d1 * 0.5 * L))
+    tele["trunnion"].set_object(g.Cylinder(1.05 * L, radius=0.07 * L), _phong(COLOURS["telescope"]))
+    tele["trunnion"].set_transform(_y_to(d2, p2))
+    strut = pl - p2
+    if np.linalg.norm(strut) > 0.05 * L:        # the laser's offset from the trunnion
+        tele["strut"].set_object(g.Cylinder(float(np.linalg.norm(strut)), radius=0.05 * L),
+                                 _phong(COLOURS["telescope"]))
+        tele["strut"].set_transform(_y_to(strut, 0.5 * (p2 + pl)))
+    tele["tube"].set_object(g.Cylinder(0.95 * L, radius=0.13 * L), _phong(COLOURS["telescope"]))
+    tele["tube"].set_transform(_y_to(dl, pl))
+
+
 def draw_aimed(vis, theo: Theodolite, result, *, face: int = 1, exaggerate: float = 1.0,
-               animate: bool = True, prefix: str = "ntheo") -> SceneInfo:
+               animate: bool = True, prefix: str = "ntheo",
+               visuals: list[UrdfVisual] | None = None) -> SceneInfo:
     """Draw the instrument aimed at targets into a ``meshcat.Visualizer``.
 
     Draws (see the module docstring for paths and colours) the display
@@ -331,6 +526,11 @@ def draw_aimed(vis, theo: Theodolite, result, *, face: int = 1, exaggerate: floa
     by the moving parts), one beam per target from the moved laser point
     P = g(PL) (eq. 10) to the target, target spheres coloured by status, and a
     meshcat animation turning the instrument from home to each target in turn.
+    With ``visuals`` (:func:`urdf_visuals`) the body is the URDF's own visual
+    geometry instead of the generic pedestal, alidade and telescope: each
+    visual is drawn under the node of its part at its home placement (a
+    cylinder turned by :data:`Y_TO_Z`, three.js cylinders running along y), so
+    with ``exaggerate == 1`` its world placement at theta is Pinocchio's.
     It also hides meshcat's axes, lays the grid under the scene, sets the
     background and places the camera so the whole scene is framed.
 
@@ -345,6 +545,9 @@ def draw_aimed(vis, theo: Theodolite, result, *, face: int = 1, exaggerate: floa
             (:func:`exaggerated_instrument`); 1 draws the true instrument.
         animate: Send the animation.
         prefix: meshcat path of the scene root.
+        visuals: URDF visual primitives in ``theo``'s frame [m] (``theo`` then is
+            the chain's ``lines``); with ``exaggerate != 1`` they are carried by
+            the exaggerated motion (display only, noted in ``notes``).
 
     Returns:
         :class:`SceneInfo` with the world coordinates of what was drawn.
@@ -372,7 +575,14 @@ def draw_aimed(vis, theo: Theodolite, result, *, face: int = 1, exaggerate: floa
     theta, hit = _display_angles(display, targets, result, exaggerate)
     P, V = display.forward(theta)                                           # (M, 3) [m]
     dist = np.linalg.norm(targets - P, axis=1)
-    ends = np.where((hit & reached)[:, None], targets, P + V * dist[:, None])
+    ends = np.where(reached[:, None], targets, P + V * dist[:, None])
+    notes: list[str] = []
+    if np.any(reached & ~hit):
+        notes.append(f"{int(np.count_nonzero(reached & ~hit))} target(s) reached by the true "
+                     "instrument could not be aimed by the exaggerated copy: their beams run "
+                     "straight from the drawn laser point to the target")
+    if visuals and exaggerate != 1.0:
+        notes.append("URDF visuals are drawn at true size, moved by the exaggerated axes")
 
     C, w1, w2, vl = nearest_orthogonal(display)
     pts = np.concatenate([targets, P, C[None]])
@@ -383,7 +593,7 @@ def draw_aimed(vis, theo: Theodolite, result, *, face: int = 1, exaggerate: floa
 
     R_root = _rotation_to(w1, np.array([0.0, 0.0, 1.0]))
     body_pts = C + L * np.array([1.9 * w1, -1.9 * w1, 1.5 * w2, -1.5 * w2])
-    pts = np.concatenate([pts, body_pts])
+    pts = np.concatenate([pts, body_pts] + [_visual_extent(v) for v in visuals or []])
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     c_scene = 0.5 * (lo + hi)
     T_root = _transform(R_root, -R_root @ c_scene)
@@ -399,29 +609,22 @@ def draw_aimed(vis, theo: Theodolite, result, *, face: int = 1, exaggerate: floa
     body = _frame(d2, d1)       # x along the horizontal axis, y along the vertical one
     inst = root["instrument"]
     base = inst["base"]
-    base["pedestal"].set_object(g.Cylinder(0.35 * L, radius=0.42 * L), _phong(COLOURS["body"]))
-    base["pedestal"].set_transform(_y_to(d1, p1 - d1 * 1.35 * L))
+    alidade, tele = inst["alidade"], inst["alidade"]["telescope"]
     base["vertical_axis"].set_object(_line([p1 - d1 * 1.9 * L, p1 + d1 * 1.9 * L],
                                            COLOURS["vertical"]))
-    alidade = inst["alidade"]
-    alidade["plate"].set_object(g.Box([1.3 * L, 0.16 * L, 0.55 * L]), _phong(COLOURS["body"]))
-    alidade["plate"].set_transform(_transform(body, p1 - d1 * 1.08 * L))
-    for side, sgn in (("arm_left", -1.0), ("arm_right", 1.0)):
-        alidade[side].set_object(g.Box([0.14 * L, 1.12 * L, 0.42 * L]), _phong(COLOURS["body"]))
-        alidade[side].set_transform(_transform(body, p2 + sgn * d2 * 0.58 * L - d1 * 0.5 * L))
     alidade["horizontal_axis"].set_object(_line([p2 - d2 * 1.5 * L, p2 + d2 * 1.5 * L],
                                                 COLOURS["horizontal"]))
-    tele = alidade["telescope"]
-    tele["trunnion"].set_object(g.Cylinder(1.05 * L, radius=0.07 * L), _phong(COLOURS["telescope"]))
-    tele["trunnion"].set_transform(_y_to(d2, p2))
-    strut = pl - p2
-    if np.linalg.norm(strut) > 0.05 * L:        # the laser's offset from the trunnion
-        tele["strut"].set_object(g.Cylinder(float(np.linalg.norm(strut)), radius=0.05 * L),
-                                 _phong(COLOURS["telescope"]))
-        tele["strut"].set_transform(_y_to(strut, 0.5 * (p2 + pl)))
-    tele["tube"].set_object(g.Cylinder(0.95 * L, radius=0.13 * L), _phong(COLOURS["telescope"]))
-    tele["tube"].set_transform(_y_to(dl, pl))
     tele["laser_axis"].set_object(_line([pl - dl * 0.9 * L, pl + dl * 2.4 * L], COLOURS["laser"]))
+    visual_paths: dict[str, str] = {}
+    if visuals:
+        nodes = {"base": base, "alidade": alidade, "telescope": tele}
+        for k, v in enumerate(visuals):
+            node = nodes[v.part]["urdf"][str(k)]
+            node.set_object(_visual_geometry(v), _phong(v.colour))
+            node.set_transform(v.home @ _transform(Y_TO_Z) if v.kind == "cylinder" else v.home)
+            visual_paths[v.name] = node.path.lower()
+    else:
+        _draw_generic_body(base, alidade, tele, L, body, d1, d2, dl, p1, p2, pl)
 
     g1, g2 = _pose_transforms(display, theta[:1])
     alidade.set_transform(g1[0])
@@ -430,7 +633,7 @@ def draw_aimed(vis, theo: Theodolite, result, *, face: int = 1, exaggerate: floa
     # ---- beams and targets
     r_t = max(0.022 * span, 0.02)
     for i in range(len(result)):
-        colour = COLOURS["beam"] if reached[i] and hit[i] else COLOURS["beam_missed"]
+        colour = COLOURS["beam"] if reached[i] else COLOURS["beam_missed"]
         root["beams"][str(i)].set_object(_line([P[i], ends[i]], colour))
         sph = root["targets"][str(i)]
         sph.set_object(g.Sphere(r_t), _phong(COLOURS["reached" if reached[i] else "not_reached"]))
@@ -472,7 +675,8 @@ def draw_aimed(vis, theo: Theodolite, result, *, face: int = 1, exaggerate: floa
     return SceneInfo(T_world_instrument=T_root, targets_world=to_world(targets), reached=reached,
                      beam_start_world=to_world(P), beam_end_world=to_world(ends),
                      target_radius=r_t, camera_world=cam, body_size=L, display=display,
-                     display_theta=theta, duration=duration)
+                     display_theta=theta, duration=duration, notes=notes,
+                     visual_paths=visual_paths)
 
 
 def _fit_distance(points: np.ndarray, view_dir: np.ndarray, *, pad: float,
@@ -642,7 +846,8 @@ class LocalMeshcatServer:
 
 
 # ----------------------------------------------------------------------------- pages
-def scene_html(theo: Theodolite, result, *, face: int = 1, exaggerate: float = 1.0) -> tuple[str, SceneInfo]:
+def scene_html(theo: Theodolite, result, *, face: int = 1, exaggerate: float = 1.0,
+               visuals: list[UrdfVisual] | None = None) -> tuple[str, SceneInfo]:
     """Self-contained HTML page of the aimed scene (meshcat's ``static_html()``).
 
     The page inlines meshcat's viewer script and the scene commands (as
@@ -653,20 +858,20 @@ def scene_html(theo: Theodolite, result, *, face: int = 1, exaggerate: float = 1
     """
     with LocalMeshcatServer() as server:
         vis = server.visualizer()
-        info = draw_aimed(vis, theo, result, face=face, exaggerate=exaggerate)
+        info = draw_aimed(vis, theo, result, face=face, exaggerate=exaggerate, visuals=visuals)
         html = vis.static_html()
     return html, info
 
 
 def write_page(path: str | os.PathLike, theo: Theodolite, result, *, face: int = 1,
-               exaggerate: float = 1.0) -> SceneInfo:
+               exaggerate: float = 1.0, visuals: list[UrdfVisual] | None = None) -> SceneInfo:
     """Write the self-contained page of :func:`scene_html` to ``path`` atomically.
 
     Raises:
         NTheoError: as :func:`draw_aimed`, or the file cannot be written (nothing is left behind).
     """
     from .io import atomic_write_text
-    html, info = scene_html(theo, result, face=face, exaggerate=exaggerate)
+    html, info = scene_html(theo, result, face=face, exaggerate=exaggerate, visuals=visuals)
     try:
         atomic_write_text(path, html)
     except OSError as exc:
@@ -687,14 +892,14 @@ def write_demo_page(path: str | os.PathLike | None = None) -> str:
     """
     from .cli import DEMO_TARGETS_MM
     theo = Theodolite.paper()
-    res = theo.aim(DEMO_TARGETS_MM, face=1, method="linear")
+    res = theo.aim(DEMO_TARGETS_MM, face=1)
     out = os.fspath(path) if path is not None else "ntheo-demo.html"
     write_page(out, theo, res, face=1, exaggerate=DEMO_EXAGGERATE)
     return out
 
 
 def serve(theo: Theodolite, result, *, face: int = 1, exaggerate: float = 1.0,
-          announce: Callable[[str], None] = print,
+          visuals: list[UrdfVisual] | None = None, announce: Callable[[str], None] = print,
           stop: threading.Event | None = None) -> SceneInfo:
     """Draw the scene in a live meshcat server on 127.0.0.1 and serve until interrupted.
 
@@ -708,7 +913,7 @@ def serve(theo: Theodolite, result, *, face: int = 1, exaggerate: float = 1.0,
     server = LocalMeshcatServer().start()
     try:
         vis = server.visualizer()
-        info = draw_aimed(vis, theo, result, face=face, exaggerate=exaggerate)
+        info = draw_aimed(vis, theo, result, face=face, exaggerate=exaggerate, visuals=visuals)
         announce(server.web_url)
         ev = stop or threading.Event()
         try:

@@ -506,3 +506,240 @@ def test_live_view_command_listens_on_loopback_only(tmp_path) -> None:
             proc.wait(timeout=10)
         proc.stdout.close()
         proc.stderr.close()
+
+
+# ----------------------------------------------------------------------------- QA round 2
+#: QA round 2 instrument (metres) whose three face-2 targets the exact solver
+#: reaches and the linear model does not (/tmp/qa2/repro/view_linear*).
+QA_INSTRUMENT = {
+    "name": "qa-random", "unit": "m",
+    "vertical_axis": {"direction": [-0.9644153507888067, 0.05558517282640518, 0.25848272616320367],
+                      "point": [-0.0064606475274676676, -0.007300354791668617,
+                                -0.005043827473463791]},
+    "horizontal_axis": {"direction": [-0.15130527367676846, -0.9858498517879746,
+                                      0.07215804797267421],
+                        "point": [0.039802202641571735, 0.037486859607944734,
+                                  0.051660362446881804]},
+    "laser_axis": {"direction": [0.3102343755889871, 0.02400511355524828, 0.9503569785749515],
+                   "point": [0.004033735512908132, -0.008503564230072433,
+                             -0.016920498042280532]},
+}
+QA_TARGETS_M = np.array([
+    [-2.622616488155625, -0.09926851355179812, 0.9227143727356553],
+    [-1.6842517733264009, 0.006887291327520673, 0.6552825205215026],
+    [-1.5363617247663746, -0.027996732369831457, 0.5784672442496966],
+])
+PAN_TILT_URDF = os.path.join(os.path.dirname(__file__), "data", "pan_tilt.urdf")
+PAN_TILT_ARGS = ["--urdf", PAN_TILT_URDF, "--joints", "head_pan", "head_tilt",
+                 "--frame", "camera_link", "--axis", "x"]
+PAN_TILT_TARGETS_M = np.array([[2.0, 0.5, 1.2], [1.5, -1.0, 0.8], [0.4, 1.8, 1.6]])
+
+
+def _write_csv(path, T: np.ndarray) -> str:
+    path.write_text("x,y,z\n" + "".join(f"{a!r},{b!r},{c!r}\n" for a, b, c in T.tolist()))
+    return str(path)
+
+
+def _qa_files(tmp_path) -> tuple[str, str]:
+    import json
+    inst = tmp_path / "qa.json"
+    inst.write_text(json.dumps(QA_INSTRUMENT))
+    return str(inst), _write_csv(tmp_path / "qa.csv", QA_TARGETS_M)
+
+
+def _record_draws(monkeypatch) -> list:
+    """Make viewer.draw_aimed record (theo, result, kwargs) of every call, then draw as before."""
+    calls = []
+    original = viewer.draw_aimed
+
+    def spy(vis, theo, result, **kw):
+        calls.append((theo, result, kw))
+        return original(vis, theo, result, **kw)
+
+    monkeypatch.setattr(viewer, "draw_aimed", spy)
+    return calls
+
+
+def test_cli_view_aims_like_ntheo_aim(tmp_path, capsys, monkeypatch) -> None:
+    inst, csv = _qa_files(tmp_path)
+    out = tmp_path / "v.html"
+    for method, want_rc in ((None, 0), ("linear", 3), ("exact", 0)):
+        extra = [] if method is None else ["--method", method]
+        aim_out = tmp_path / "aim.csv"
+        rc_aim = main(["aim", csv, "--instrument", inst, "--face", "2", "-o", str(aim_out)]
+                      + extra)
+        aimed = np.genfromtxt(aim_out, delimiter=",", names=True, dtype=None, encoding="utf-8")
+        calls = _record_draws(monkeypatch)
+        rc_view = main(["view", csv, "--instrument", inst, "--face", "2", "--html", str(out)]
+                       + extra)
+        assert (rc_aim, rc_view) == (want_rc, want_rc), method
+        # the view draws the angles and statuses `ntheo aim` printed (repr floats: exact)
+        (_, res, _), = calls
+        assert list(res.status) == list(aimed["status"])
+        np.testing.assert_array_equal(res.theta[:, 0], aimed["theta1"])
+        np.testing.assert_array_equal(res.theta[:, 1], aimed["theta2"])
+        monkeypatch.undo()
+    # --method belongs to the instrument form, as for `ntheo aim`
+    pt = _write_csv(tmp_path / "pt.csv", PAN_TILT_TARGETS_M)
+    assert main(["view", pt, "--html", str(out), "--method", "exact"] + PAN_TILT_ARGS) == 2
+    assert "--method" in capsys.readouterr().err
+
+
+def test_exaggerated_view_draws_truly_reached_targets_reached() -> None:
+    theo = Theodolite.from_dict(QA_INSTRUMENT)
+    res = theo.aim(QA_TARGETS_M, face=2)                 # exact: all three ok
+    assert list(res.status) == ["ok"] * 3
+    vis, window = _recording_visualizer()
+    # at x1.5 the exaggerated copy cannot reach these targets (exact solver: unreachable)
+    info = viewer.draw_aimed(vis, theo, res, face=2, exaggerate=1.5)
+    objs = {c["path"]: c for c in window.commands if c["type"] == "set_object"}
+    assert info.reached.tolist() == [True] * 3
+    for i in range(3):
+        beam = objs[f"/meshcat/ntheo/beams/{i}"]["object"]
+        assert beam["materials"][0]["color"] == viewer.COLOURS["beam"]
+        np.testing.assert_allclose(_beam_vertices(beam)[1], QA_TARGETS_M[i], atol=1e-6)  # float32
+        sph = objs[f"/meshcat/ntheo/targets/{i}"]["object"]
+        assert sph["materials"][0]["color"] == viewer.COLOURS["reached"]
+    assert any("straight" in n for n in info.notes)
+
+
+def test_cli_view_checks_the_target_count_before_aiming(tmp_path, capsys, monkeypatch) -> None:
+    def no_aim(*a, **k):
+        raise AssertionError("aimed before the target count was checked")
+
+    monkeypatch.setattr(Theodolite, "aim", no_aim)
+    path = tmp_path / "many.npy"
+    np.save(path, np.tile([1000.0, 2000.0, 3000.0], (viewer.MAX_TARGETS + 1, 1)))
+    out = tmp_path / "v.html"
+    assert main(["view", str(path), "--html", str(out)]) == 2
+    assert f"at most {viewer.MAX_TARGETS}" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def _pin_geometry(chain):
+    """Pinocchio's own visual GeometryModel of pan_tilt.urdf (its URDF parser, not yourdfpy)."""
+    import pinocchio as pin
+    with open(PAN_TILT_URDF, encoding="utf-8") as fh:
+        text = fh.read()
+    geom = pin.buildGeomFromUrdfString(chain.model, text, pin.VISUAL)
+    return geom, pin.GeometryData(geom)
+
+
+def _world_pose(commands: list, path: str, frame: int | None) -> np.ndarray:
+    """Pose (4, 4) of meshcat ``path`` in the instrument frame: static transforms along the
+    path, alidade and telescope from the animation keyframe ``frame`` (None: static ones)."""
+    tfs = {c["path"]: np.array(c["matrix"]).reshape(4, 4).T
+           for c in commands if c["type"] == "set_transform"}
+    clips = {}
+    for c in commands:
+        if c["type"] == "set_animation":
+            clips = {a["path"]: a["clip"] for a in c["animations"]}
+    T = np.eye(4)
+    parts = path.split("/")
+    for k in range(len("/meshcat/ntheo/".split("/")), len(parts) + 1):
+        p = "/".join(parts[:k])
+        if frame is not None and p in clips:
+            T = T @ _track_pose(clips[p], frame)
+        elif p in tfs:
+            T = T @ tfs[p]
+    return T
+
+
+@pytest.mark.parametrize("q0", [None, {"torso_lift": 0.2}])
+def test_urdf_visuals_drawn_at_pinocchio_placements(q0) -> None:
+    import pinocchio as pin
+    from ntheo_pin.chain import ChainAimer
+    chain = ChainAimer.from_urdf(PAN_TILT_URDF, joints=("head_pan", "head_tilt"),
+                                 frame="camera_link", axis="x", q0=q0)
+    res = chain.aim(PAN_TILT_TARGETS_M, face=1)
+    assert list(res.status) == ["ok"] * 3
+    visuals, notes = viewer.urdf_visuals(chain, PAN_TILT_URDF)
+    assert notes == []
+    vis, window = _recording_visualizer()
+    info = viewer.draw_aimed(vis, chain.lines, res, face=1, visuals=visuals)
+    objs = {c["path"]: c["object"] for c in window.commands if c["type"] == "set_object"}
+    assert not any(p.endswith(("/pedestal", "/tube", "/plate")) for p in objs)  # no generic body
+    geom, gdata = _pin_geometry(chain)
+    links = [chain.model.frames[o.parentFrame].name for o in geom.geometryObjects]
+    assert links == ["base_link", "torso", "head_pan_link", "head_tilt_link"]
+    assert [v.name.split("/")[0] for v in visuals] == links
+    hold, move = viewer.HOLD_FRAMES, viewer.MOVE_FRAMES
+    for i in range(len(res)):
+        pin.updateGeometryPlacements(chain.model, chain.data, geom, gdata, chain.q(res.theta[i]))
+        frames = [hold + (i + 1) * move + i * hold] + ([None] if i == 0 else [])
+        for obj, oMg, v in zip(geom.geometryObjects, gdata.oMg, visuals):
+            ref = np.asarray(oMg.homogeneous)
+            path = info.visual_paths[v.name]
+            drawn = objs[path]["geometries"][0]
+            for frame in frames:                    # the keyframe, and the static pose at target 0
+                T = _world_pose(window.commands, path, frame)
+                # float64 keyframes and matrices: 1e-9 m / 1e-9 rad
+                np.testing.assert_allclose(T[:3, 3], ref[:3, 3], atol=1e-9)
+                if v.kind == "cylinder":
+                    # three.js cylinder axis (local y) drawn along the URDF's (local z);
+                    # with x kept, this fixes the (orthonormal) rotation
+                    np.testing.assert_allclose(T[:3, 1], ref[:3, 2], atol=1e-9)
+                    np.testing.assert_allclose(T[:3, 0], ref[:3, 0], atol=1e-9)
+                else:
+                    np.testing.assert_allclose(T[:3, :3], ref[:3, :3], atol=1e-9)
+            if drawn["type"] == "BoxGeometry":
+                size = 2 * np.asarray(obj.geometry.halfSide)
+                np.testing.assert_allclose([drawn["width"], drawn["height"], drawn["depth"]],
+                                           size, atol=1e-12)
+            else:
+                assert drawn["type"] == "CylinderGeometry"
+                assert drawn["height"] == pytest.approx(2 * obj.geometry.halfLength, abs=1e-12)
+                assert drawn["radiusTop"] == pytest.approx(obj.geometry.radius, abs=1e-12)
+    # the head box moves with the tilt joint and the pan box with pan only
+    assert [v.part for v in visuals] == ["base", "base", "alidade", "telescope"]
+
+
+def test_urdf_mesh_visual_skipped_with_a_note(tmp_path) -> None:
+    from ntheo_pin.chain import ChainAimer
+    with open(PAN_TILT_URDF, encoding="utf-8") as fh:
+        text = fh.read()
+    text = text.replace('<link name="neck"/>', '<link name="neck"><visual><geometry>'
+                        '<mesh filename="package://nowhere/neck.stl"/></geometry></visual></link>')
+    urdf = tmp_path / "mesh.urdf"
+    urdf.write_text(text)
+    chain = ChainAimer.from_urdf(urdf, joints=("head_pan", "head_tilt"), frame="camera_link")
+    visuals, notes = viewer.urdf_visuals(chain, urdf)
+    assert len(visuals) == 4 and len(notes) == 1 and "neck" in notes[0] and "mesh" in notes[0]
+
+
+def test_cli_view_urdf_q0(tmp_path, capsys, monkeypatch) -> None:
+    from ntheo_pin.chain import ChainAimer
+    csv = _write_csv(tmp_path / "pt.csv", PAN_TILT_TARGETS_M)
+    q0 = tmp_path / "q0.json"
+    q0.write_text('{"torso_lift": 0.2}')
+    out = tmp_path / "u.html"
+    calls = _record_draws(monkeypatch)
+    assert main(["view", csv, "--html", str(out), "--q0", str(q0)] + PAN_TILT_ARGS) == 0
+    (lines, res, kw), = calls
+    ref = ChainAimer.from_urdf(PAN_TILT_URDF, joints=("head_pan", "head_tilt"),
+                               frame="camera_link", q0={"torso_lift": 0.2})
+    # the drawn chain is the one with the torso lifted (Pinocchio's forward kinematics)
+    P_ref, V_ref = ref.forward(res.theta)
+    P, V = lines.forward(res.theta)
+    np.testing.assert_allclose(P, P_ref, atol=1e-12)
+    np.testing.assert_allclose(V, V_ref, atol=1e-12)
+    # and the beams reach the targets from there (residual of the aim)
+    assert np.all(np.linalg.norm(np.cross(PAN_TILT_TARGETS_M - P_ref, V_ref), axis=1) < 1e-9)
+    torso = next(v for v in kw["visuals"] if v.name.startswith("torso/"))
+    home0 = ChainAimer.from_urdf(PAN_TILT_URDF, joints=("head_pan", "head_tilt"),
+                                 frame="camera_link")
+    torso0 = next(v for v in viewer.urdf_visuals(home0, PAN_TILT_URDF)[0]
+                  if v.name.startswith("torso/"))
+    # prismatic lift along the torso's z axis: the cylinder rises by 0.2 m (1e-12 m)
+    np.testing.assert_allclose(torso.home[:3, 3] - torso0.home[:3, 3], [0, 0, 0.2], atol=1e-12)
+    # errors: q0 naming the file, q0 without --urdf, nothing written
+    out.unlink()
+    q0.write_text('{"torso_lift": 9.0}')
+    assert main(["view", csv, "--html", str(out), "--q0", str(q0)] + PAN_TILT_ARGS) == 2
+    assert "q0.json" in capsys.readouterr().err
+    q0.write_text('[1, 2]')
+    assert main(["view", csv, "--html", str(out), "--q0", str(q0)] + PAN_TILT_ARGS) == 2
+    assert "JSON object" in capsys.readouterr().err
+    assert main(["view", csv, "--html", str(out), "--q0", str(q0)]) == 2
+    assert "need --urdf" in capsys.readouterr().err
+    assert not out.exists()

@@ -2,9 +2,16 @@
 
 ::
 
-    ntheo view TARGETS.csv [--instrument FILE.json | --urdf ROBOT.urdf --joints PAN TILT
-                            --frame FRAME --axis AX] [--html OUT.html] [--face 1|2]
-                            [--exaggerate F]
+    ntheo view TARGETS.csv [--instrument FILE.json [--method linear|exact]
+                            | --urdf ROBOT.urdf --joints PAN TILT --frame FRAME --axis AX
+                              [--q0 FILE.json]]
+                           [--html OUT.html] [--face 1|2] [--exaggerate F]
+
+Targets are aimed as ``ntheo aim`` aims them (same solver default: exact when
+available; same URDF chain and ``--q0``), after checking that there are at most
+:data:`ntheo_pin.viewer.MAX_TARGETS` of them.  With ``--urdf`` the instrument is
+drawn from the URDF's own box, cylinder and sphere visuals
+(:func:`ntheo_pin.viewer.urdf_visuals`; meshes are skipped with a note).
 
 With ``--html`` the self-contained page is written (atomically) and its path
 printed; without it a meshcat server is started on 127.0.0.1, its URL printed
@@ -36,6 +43,9 @@ def register(subparsers) -> None:
                    help="write a self-contained page instead of serving")
     p.add_argument("--face", choices=["1", "2"], default="1",
                    help="1: beam on the positive side of the plane of the vertical and the moved horizontal axis (theta2 in (0, pi) for a usual instrument); 2: the other side")
+    p.add_argument("--method", choices=["linear", "exact"], default=None,
+                   help="solver (default: exact when available, else the paper's linear model; "
+                   "as ntheo aim)")
     p.add_argument("--exaggerate", type=float, default=1.0, metavar="F",
                    help="display factor for the deviations from the orthogonal, intersecting "
                    "instrument (angles and offsets; default 1 = true scale)")
@@ -45,57 +55,77 @@ def register(subparsers) -> None:
     g.add_argument("--frame", metavar="FRAME", help="frame carrying the ray")
     g.add_argument("--axis", default="x", choices=["x", "y", "z", "-x", "-y", "-z"],
                    help="ray direction in FRAME (default x)")
+    g.add_argument("--q0", metavar="FILE.json",
+                   help="JSON map joint name -> value for other joints (as ntheo aim)")
     p.set_defaults(func=run)
 
 
 def _aim_urdf(args, T: np.ndarray, face: int):
-    """(instrument, AimResult) for the ``--urdf`` form."""
+    """(instrument lines, AimResult, URDF visuals, notes) for the ``--urdf`` form."""
     from ..errors import NTheoError
     if args.instrument:
         raise NTheoError("--instrument and --urdf are exclusive")
     if not args.joints or not args.frame:
         raise NTheoError("--urdf needs --joints PAN TILT and --frame FRAME")
+    if args.method_given:
+        raise NTheoError("--method applies to the instrument form; a URDF chain is aimed "
+                         "by the linear model with Pinocchio's Jacobians")
     try:
         from ..chain import ChainAimer
     except ImportError as exc:
         raise NTheoError(f"--urdf is not available in this build ({exc})") from exc
+    from .. import viewer
+    from ..cli import read_q0
     chain = ChainAimer.from_urdf(args.urdf, joints=tuple(args.joints), frame=args.frame,
-                                 axis=args.axis, q0=None)
+                                 axis=args.axis, q0=read_q0(args.q0), q0_file=args.q0)
+    visuals, notes = viewer.urdf_visuals(chain, args.urdf)
     res = chain.aim(T, face=face)
-    theo = chain.lines           # pan axis, tilt axis and ray at theta = 0, metres
-    return theo, res
+    return chain.lines, res, visuals, notes   # lines: pan, tilt axes and ray at theta = 0 [m]
 
 
 def run(args: argparse.Namespace) -> int:
-    """Aim, then write the page or serve; return the exit code."""
+    """Check the input, aim, then write the page or serve; return the exit code."""
     from ..cli import EXIT_NOT_OK, EXIT_OK, load_instrument
     from ..errors import NTheoError
     from ..io import read_table
     from .. import viewer
 
     face = int(args.face)
-    if (args.joints or args.frame) and not args.urdf:
-        raise NTheoError("--joints/--frame need --urdf")
+    if (args.joints or args.frame or args.q0) and not args.urdf:
+        raise NTheoError("--joints/--frame/--q0 need --urdf")
     cols = read_table(args.targets, ["x", "y", "z"])
     T = np.stack([cols["x"], cols["y"], cols["z"]], axis=1)
     if T.shape[0] == 0:
         raise NTheoError(f"{args.targets}: no targets")
+    if T.shape[0] > viewer.MAX_TARGETS:          # before loading or aiming anything
+        raise NTheoError(f"{args.targets}: {T.shape[0]} targets: the viewer draws at most "
+                         f"{viewer.MAX_TARGETS} (one meshcat object each); select a subset")
+    visuals, notes = None, []
     if args.urdf:
-        theo, res = _aim_urdf(args, T, face)
+        theo, res, visuals, notes = _aim_urdf(args, T, face)
     else:
         theo = load_instrument(args.instrument)
-        res = theo.aim(T, face=face, method="linear")
+        res = theo.aim(T, face=face, method=args.method)
     viewer.exaggerated_instrument(theo, args.exaggerate)     # validate before any output
     n_ok = int(np.count_nonzero(res.status == "ok"))
-    print(f"ntheo view: {n_ok}/{len(res)} targets reached (face {face}, "
+    how = "URDF chain" if args.urdf else f"method {args.method}"
+    print(f"ntheo view: {n_ok}/{len(res)} targets reached (face {face}, {how}, "
           f"exaggerate {args.exaggerate:g})", file=sys.stderr)
+    kw = dict(face=face, exaggerate=args.exaggerate, visuals=visuals)
     if args.html:
-        viewer.write_page(args.html, theo, res, face=face, exaggerate=args.exaggerate)
+        info = viewer.write_page(args.html, theo, res, **kw)
+        _print_notes(notes + info.notes)
         print(args.html)
     else:
         def announce(url: str) -> None:
             print(url, flush=True)
             print("ntheo view: serving on 127.0.0.1 only; press Ctrl-C to stop",
                   file=sys.stderr, flush=True)
-        viewer.serve(theo, res, face=face, exaggerate=args.exaggerate, announce=announce)
+        info = viewer.serve(theo, res, announce=announce, **kw)
+        _print_notes(notes + info.notes)
     return EXIT_OK if n_ok == len(res) else EXIT_NOT_OK
+
+
+def _print_notes(notes: list[str]) -> None:
+    for note in notes:
+        print(f"ntheo view: note: {note}", file=sys.stderr)
