@@ -354,7 +354,7 @@ def test_direction_branches_reproduce_reachable_directions_for_nearly_parallel_a
 
 
 def _nearly_parallel(gap):
-    """The QA instrument of /tmp/qa/repro/nearpar_*.json (mm): vertical z, horizontal gap rad off."""
+    """The near-parallel instrument of docs/example/instruments/near-parallel.json (mm): vertical z, horizontal gap rad off."""
     return Theodolite.from_axes([0, 0, 1], [0, 0, 0], [gap, 0, 1], [0, 0, 10], [1, 0, 0.3],
                                 [0, 5, 10], name="nearpar")
 

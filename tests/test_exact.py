@@ -414,7 +414,7 @@ def test_far_near_zenith_solutions_are_on_different_faces(paper, backend):
 
 
 def horizontal_laser() -> Theodolite:
-    """QA's instrument: laser horizontal at home (/tmp/qa/repro/hlaser.json)."""
+    """An instrument with the laser horizontal at home (docs/example/instruments/horizontal-laser.json)."""
     return Theodolite.from_axes([0, 0, 1], [0, 0, 0], [1, 0, 0], [0, 0, 0], [0, 1, 0],
                                 [0, 0, 20.0], unit="mm", name="horizontal-laser")
 
@@ -504,7 +504,7 @@ def unit_vec(rng):
 @pytest.mark.parametrize("angle", [2e-9, 1e-8, 1e-6])
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_nearly_parallel_axes_never_nan(angle, backend):
-    # QA's /tmp/qa/repro/nearpar_1e-08.json (validator rejects only < 1e-9 rad)
+    # docs/example/instruments/near-parallel.json (the validator rejects only < 1e-9 rad)
     theo = Theodolite.from_axes([0, 0, 1], [0, 0, 0], [angle, 0, 1], [0, 0, 10.0], [1, 0, 0.3],
                                 [0, 5.0, 10.0], unit="mm")
     from ntheo_pin.aiming import instrument_centre
@@ -538,7 +538,7 @@ def limited(lo, hi):
 
 @pytest.mark.parametrize("method", ["exact", "linear"])
 def test_horizontal_limits_give_out_of_limits(method):
-    # QA's /tmp/qa/repro/lim.json: Table 1 with horizontal_limits [0.2, 2.0] rad
+    # docs/example/instruments/table1-limited.json: Table 1 with horizontal_limits [0.2, 2.0] rad
     lim = limited(0.2, 2.0)
     paper = Theodolite.paper()
     rng = np.random.default_rng(6)

@@ -75,7 +75,7 @@ def test_face2_is_the_other_solution(paper):
 
 @pytest.mark.parametrize("method", ["linear", "exact"])
 def test_horizontal_laser_both_faces_for_every_reachable_target(method):
-    # QA's instrument with the laser horizontal at home: every target on a beam is
+    # An instrument with the laser horizontal at home: every target on a beam is
     # reachable on both faces (with theta2 > 0 for face 1 half of them were "unreachable")
     theo = horizontal_laser()
     rng = np.random.default_rng(33)

@@ -252,7 +252,7 @@ def test_from_hand_written_urdf_matches_pinocchio_lines():
 
 @pytest.mark.parametrize("gap", [1e-8, 1e-6, 1e-3])
 def test_nearly_parallel_vertical_and_horizontal_axes_give_a_finite_urdf(tmp_path, capsys, gap):
-    # The QA instrument (/tmp/qa/repro/nearpar_1e-08.json): vertical z, horizontal gap rad off,
+    # The near-parallel instrument (docs/example/instruments/near-parallel.json): vertical z, horizontal gap rad off,
     # accepted by the instrument validation (tolerance 1e-9 rad).  Before the fix the visual
     # centre divided by 1 - c^2 = 0: ZeroDivisionError, exit 1.
     theo = Theodolite.from_axes([0, 0, 1], [0, 0, 0], [gap, 0, 1], [0, 0, 10], [1, 0, 0.3],

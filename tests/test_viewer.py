@@ -510,7 +510,7 @@ def test_live_view_command_listens_on_loopback_only(tmp_path) -> None:
 
 # ----------------------------------------------------------------------------- QA round 2
 #: QA round 2 instrument (metres) whose three face-2 targets the exact solver
-#: reaches and the linear model does not (/tmp/qa2/repro/view_linear*).
+#: reaches and the linear model does not (a strongly skewed instrument).
 QA_INSTRUMENT = {
     "name": "qa-random", "unit": "m",
     "vertical_axis": {"direction": [-0.9644153507888067, 0.05558517282640518, 0.25848272616320367],
