@@ -30,6 +30,7 @@ EXIT_OK = 0
 EXIT_INTERNAL = 1
 EXIT_INPUT = 2
 EXIT_NOT_OK = 3
+EXIT_BROKEN_PIPE = 141
 
 #: Rows processed per chunk by ``ntheo aim`` (bounds memory on big inputs).
 CHUNK_ROWS = 262144
@@ -78,10 +79,22 @@ def read_q0(path: str | None) -> dict | None:
     return q0
 
 
+def _check_range(T: np.ndarray, path: str, unit: str) -> None:
+    """Refuse absurd coordinates up front, naming the file, the data row and the column."""
+    from .aiming import MAX_TARGET_COORD
+    big = np.abs(T) > MAX_TARGET_COORD
+    if big.any():
+        i, j = (int(v) for v in np.argwhere(big)[0])
+        raise InputFileError(f"data row {i + 1}: {float(T[i, j])!r} is out of range "
+                             f"(|coordinate| <= {MAX_TARGET_COORD:g} {unit})",
+                             file=path, column="xyz"[j])
+
+
 def cmd_aim(args) -> int:
     face = args.face if args.face == "all" else int(args.face)
     cols = read_table(args.targets, ["x", "y", "z"])
     T = np.stack([cols["x"], cols["y"], cols["z"]], axis=1)
+    _check_range(T, args.targets, "metres" if args.urdf else "instrument units")
     if args.urdf:
         if not args.joints or len(args.joints) != 2 or not args.frame:
             raise NTheoError("--urdf needs --joints PAN TILT and --frame FRAME")
@@ -211,7 +224,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--face", choices=["1", "2", "all"], default="1",
                    help="1: beam on the positive side of the plane of the vertical and the moved horizontal axis (theta2 in (0, pi) for a usual instrument); 2: the other side; all: every front solution")
     p.add_argument("--method", choices=["linear", "exact"], default=None,
-                   help="solver (default: exact when available, else the paper's linear model)")
+                   help="solver (default: exact; --face all needs exact; not for --urdf, "
+                   "whose chains are aimed by the linear model with Pinocchio's Jacobians)")
     p.add_argument("--degrees", action="store_true", help="write angles in degrees")
     p.add_argument("-o", "--output", metavar="OUT", help="output CSV or .npy (default: stdout)")
     g = p.add_argument_group("URDF chain (targets in metres, URDF root frame)")
@@ -260,11 +274,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_INPUT
     except BrokenPipeError:
         # the reader went away (e.g. `| head`): stop quietly, without a second
-        # error when Python flushes stdout at exit
+        # error when Python flushes stdout at exit; the output was not all
+        # delivered, so exit as a process killed by SIGPIPE would (128 + 13)
         import os
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
-        return EXIT_OK
+        return EXIT_BROKEN_PIPE
 
 
 def _default_method() -> str:

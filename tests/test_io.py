@@ -222,3 +222,29 @@ def test_dev_stdout_is_the_same_stdout(tmp_path, capsys):
     src = _csv(tmp_path, "x,y,z\n1000,2000,3000\n")
     assert main(["aim", str(src), "-o", "/dev/stdout"]) == 0
     assert capsys.readouterr().out.startswith("target,x,y,z")
+
+
+def test_out_of_range_target_names_file_row_and_column(tmp_path, capsys):
+    src = _csv(tmp_path, "x,y,z\n1,2,3\n4,5,6\n1e13,0,1\n")
+    o = tmp_path / "o.csv"
+    assert main(["aim", str(src), "-o", str(o)]) == 2
+    err = capsys.readouterr().err
+    assert str(src) in err and "column 'x'" in err and "data row 3" in err
+    assert not o.exists()
+    # a big .npy: the row is counted in the file, not in the chunk being solved
+    from ntheo_pin import cli
+    T = np.tile([[1000.0, 2000.0, 3000.0]], (cli.CHUNK_ROWS + 10, 1))
+    T[cli.CHUNK_ROWS + 5, 2] = -1e13
+    np.save(tmp_path / "big.npy", T)
+    assert main(["aim", str(tmp_path / "big.npy"), "-o", str(tmp_path / "o.npy")]) == 2
+    assert f"data row {cli.CHUNK_ROWS + 6}" in capsys.readouterr().err
+
+
+def test_closed_pipe_is_not_success(tmp_path):
+    import subprocess
+    import sys
+    src = _csv(tmp_path, "x,y,z\n" + "1000,2000,3000\n" * 2000)
+    p = subprocess.run(f"'{sys.executable}' -m ntheo_pin.cli aim '{src}' | true; "
+                       "echo ${PIPESTATUS[0]}", shell=True, executable="/bin/bash",
+                       capture_output=True, text=True, timeout=120)
+    assert p.stdout.strip() == "141", p.stdout + p.stderr
