@@ -603,28 +603,44 @@ def monte_carlo_angles(theo: Theodolite, model: ErrorModel, targets: np.ndarray,
     """
     T = np.asarray(targets, dtype=float)
     theta = _aim_ok(theo, T)
+    out = np.empty((n_samples, T.shape[0], 2))
+    for a, b, e_tt, dT, params in _mc_draws(theo, model, T, theta, n_samples, seed, chunk,
+                                            progress, with_psd=True):
+        th = solve_params(params, T + dT, theta)
+        out[a:b] = wrap_angle(th - theta - e_tt)
+    return out
+
+
+def _mc_draws(theo: Theodolite, model: ErrorModel, T: np.ndarray, theta: np.ndarray,
+              n_samples: int, seed: int, chunk: int, progress: bool | None, *, with_psd: bool):
+    """Yield ``(a, b, e_tt, dT, params)`` per chunk of Monte Carlo samples ``a:b``.
+
+    ``e_tt`` ``(n, N, 2)`` turntable errors [rad]; ``dT`` ``(n, N, 3)`` tracker
+    (and, with ``with_psd``, PSD) point errors drawn along the instrument frame
+    [instrument unit]; ``params`` the perturbed axis parameters, shape (n, 1).
+    Each source draws from its own seeded stream per chunk.
+    """
     N = T.shape[0]
     unit = theo.metres_per_unit
     F = instrument_frame(theo)          # coordinate errors drawn along its axes
-    s = sensitivities(theo, theta, T)
     sd_tr = model.point_sigma("tracker", _distance_m(theo, T)) / unit \
         / DISTRIBUTIONS[model.tracker_distribution]
-    sd_psd = model.point_sigma("psd", s["range"] * unit) / unit / DISTRIBUTIONS[model.psd_distribution]
+    if with_psd:
+        s = sensitivities(theo, theta, T)
+        sd_psd = model.point_sigma("psd", s["range"] * unit) / unit \
+            / DISTRIBUTIONS[model.psd_distribution]
     sd_tt = model.turntable_sigma() / DISTRIBUTIONS[model.turntable_distribution]
-    out = np.empty((n_samples, N, 2))
     parts = _chunks(n_samples, chunk)
     with _progress(len(parts), progress, "Monte Carlo") as bar:
         for k, (a, b) in enumerate(parts):
             rng = lambda src: np.random.default_rng([int(seed), _STREAM[src], k])  # noqa: E731
             n = b - a
             e_tt = _draw(rng("turntable"), model.turntable_distribution, (n, N, 2)) * sd_tt
-            dT = (_draw(rng("tracker"), model.tracker_distribution, (n, N, 3)) * sd_tr[:, None]
-                  + _draw(rng("psd"), model.psd_distribution, (n, N, 3)) * sd_psd[:, None]) @ F
-            params = perturbed_params(theo, model, rng, (n, 1))
-            th = solve_params(params, T + dT, theta)
-            out[a:b] = wrap_angle(th - theta - e_tt)
+            d = _draw(rng("tracker"), model.tracker_distribution, (n, N, 3)) * sd_tr[:, None]
+            if with_psd:
+                d = d + _draw(rng("psd"), model.psd_distribution, (n, N, 3)) * sd_psd[:, None]
+            yield a, b, e_tt, d @ F, perturbed_params(theo, model, rng, (n, 1))
             bar.update(1)
-    return out
 
 
 def monte_carlo_pointing(theo: Theodolite, model: ErrorModel, targets: np.ndarray,
@@ -641,26 +657,13 @@ def monte_carlo_pointing(theo: Theodolite, model: ErrorModel, targets: np.ndarra
     """
     T = np.asarray(targets, dtype=float)
     theta = _aim_ok(theo, T)
-    N = T.shape[0]
-    unit = theo.metres_per_unit
-    F = instrument_frame(theo)          # coordinate errors drawn along its axes
     nom = nominal_params(theo)
-    sd_tr = model.point_sigma("tracker", _distance_m(theo, T)) / unit \
-        / DISTRIBUTIONS[model.tracker_distribution]
-    sd_tt = model.turntable_sigma() / DISTRIBUTIONS[model.turntable_distribution]
-    out = np.empty((n_samples, N, 3))
-    parts = _chunks(n_samples, chunk)
-    with _progress(len(parts), progress, "Monte Carlo") as bar:
-        for k, (a, b) in enumerate(parts):
-            rng = lambda src: np.random.default_rng([int(seed), _STREAM[src], k])  # noqa: E731
-            n = b - a
-            e_tt = _draw(rng("turntable"), model.turntable_distribution, (n, N, 2)) * sd_tt
-            dT = (_draw(rng("tracker"), model.tracker_distribution, (n, N, 3)) * sd_tr[:, None]) @ F
-            params = perturbed_params(theo, model, rng, (n, 1))
-            th_cmd = solve_params(params, T + dT, theta)
-            P, V = forward_params(nom, th_cmd + e_tt)
-            out[a:b] = np.cross(T - P, V)
-            bar.update(1)
+    out = np.empty((n_samples, T.shape[0], 3))
+    for a, b, e_tt, dT, params in _mc_draws(theo, model, T, theta, n_samples, seed, chunk,
+                                            progress, with_psd=False):
+        th_cmd = solve_params(params, T + dT, theta)
+        P, V = forward_params(nom, th_cmd + e_tt)
+        out[a:b] = np.cross(T - P, V)
     return out
 
 

@@ -166,17 +166,27 @@ def check_targets(targets: np.ndarray) -> np.ndarray:
         T = T[None, :]
     if T.ndim != 2 or T.shape[1] != 3:
         raise SolverError(f"targets must have shape (N, 3), got {np.shape(targets)}")
+    bad = first_out_of_range(T)
+    if bad is None:
+        return T
+    i = bad[0]
+    if not np.isfinite(T[i]).all():
+        raise SolverError(f"target {i} is not finite: {T[i]}")
+    raise SolverError(f"target {i} is out of range "
+                      f"(|coordinate| <= {MAX_TARGET_COORD:g} instrument units): {T[i]}")
+
+
+def first_out_of_range(T: np.ndarray) -> tuple[int, int] | None:
+    """``(row, column)`` of the first coordinate that is NaN, infinite or beyond
+    :data:`MAX_TARGET_COORD` in ``T`` (N, 3), or None.
+
+    The usual all-good case costs two reductions (NaN fails the comparison).
+    """
     lo, hi = (float(T.min()), float(T.max())) if T.size else (0.0, 0.0)
-    if -MAX_TARGET_COORD <= lo and hi <= MAX_TARGET_COORD:  # fast path: two reductions,
-        return T                                             # NaN fails the comparison
-    bad = ~np.isfinite(T).all(axis=1)
-    if bad.any():
-        raise SolverError(f"target {int(np.flatnonzero(bad)[0])} is not finite: {T[bad][0]}")
-    big = (np.abs(T) > MAX_TARGET_COORD).any(axis=1)
-    if big.any():
-        raise SolverError(f"target {int(np.flatnonzero(big)[0])} is out of range "
-                          f"(|coordinate| <= {MAX_TARGET_COORD:g} instrument units): {T[big][0]}")
-    return T
+    if -MAX_TARGET_COORD <= lo and hi <= MAX_TARGET_COORD:
+        return None
+    i, j = np.argwhere(~(np.abs(T) <= MAX_TARGET_COORD))[0]
+    return int(i), int(j)
 
 
 def axis_distance(theo, targets: np.ndarray) -> np.ndarray:

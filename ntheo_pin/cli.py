@@ -23,7 +23,8 @@ from .errors import InputFileError, NTheoError
 from .instrument import Theodolite
 from .io import TableWriter, read_table
 
-__all__ = ["main", "build_parser", "load_instrument", "add_instrument_arg", "read_q0",
+__all__ = ["main", "build_parser", "load_instrument", "add_instrument_arg", "add_urdf_chain_args",
+           "read_q0",
            "EXIT_OK", "EXIT_INPUT", "EXIT_NOT_OK"]
 
 EXIT_OK = 0
@@ -43,6 +44,17 @@ def add_instrument_arg(p: argparse.ArgumentParser) -> None:
     """Add ``--instrument FILE.json`` (default: the embedded paper instrument)."""
     p.add_argument("--instrument", metavar="FILE.json",
                    help="instrument description (default: the paper's Table 1 instrument)")
+
+
+def add_urdf_chain_args(p: argparse.ArgumentParser) -> None:
+    """Add the URDF chain options ``--urdf --joints --frame --axis --q0`` (aim, view)."""
+    g = p.add_argument_group("URDF chain (targets in metres, URDF root frame)")
+    g.add_argument("--urdf", metavar="ROBOT.urdf")
+    g.add_argument("--joints", nargs=2, metavar=("PAN", "TILT"))
+    g.add_argument("--frame", metavar="FRAME", help="frame carrying the ray")
+    g.add_argument("--axis", default="x", choices=["x", "y", "z", "-x", "-y", "-z"],
+                   help="ray direction in FRAME (default x)")
+    g.add_argument("--q0", metavar="FILE.json", help="JSON map joint name -> value for other joints")
 
 
 def load_instrument(path: str | None) -> Theodolite:
@@ -81,10 +93,10 @@ def read_q0(path: str | None) -> dict | None:
 
 def _check_range(T: np.ndarray, path: str, unit: str) -> None:
     """Refuse absurd coordinates up front, naming the file, the data row and the column."""
-    from .aiming import MAX_TARGET_COORD
-    big = np.abs(T) > MAX_TARGET_COORD
-    if big.any():
-        i, j = (int(v) for v in np.argwhere(big)[0])
+    from .aiming import MAX_TARGET_COORD, first_out_of_range
+    bad = first_out_of_range(T)
+    if bad is not None:
+        i, j = bad
         raise InputFileError(f"data row {i + 1}: {float(T[i, j])!r} is out of range "
                              f"(|coordinate| <= {MAX_TARGET_COORD:g} {unit})",
                              file=path, column="xyz"[j])
@@ -228,13 +240,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "whose chains are aimed by the linear model with Pinocchio's Jacobians)")
     p.add_argument("--degrees", action="store_true", help="write angles in degrees")
     p.add_argument("-o", "--output", metavar="OUT", help="output CSV or .npy (default: stdout)")
-    g = p.add_argument_group("URDF chain (targets in metres, URDF root frame)")
-    g.add_argument("--urdf", metavar="ROBOT.urdf")
-    g.add_argument("--joints", nargs=2, metavar=("PAN", "TILT"))
-    g.add_argument("--frame", metavar="FRAME", help="frame carrying the ray")
-    g.add_argument("--axis", default="x", choices=["x", "y", "z", "-x", "-y", "-z"],
-                   help="ray direction in FRAME (default x)")
-    g.add_argument("--q0", metavar="FILE.json", help="JSON map joint name -> value for other joints")
+    add_urdf_chain_args(p)
     p.set_defaults(func=cmd_aim)
 
     p = sub.add_parser("forward", help="moved laser line at given angles (eqs. 9-10)")

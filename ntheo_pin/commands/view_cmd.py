@@ -31,7 +31,7 @@ __all__ = ["register", "run"]
 
 def register(subparsers) -> None:
     """Add the ``view`` parser."""
-    from ..cli import add_instrument_arg
+    from ..cli import add_instrument_arg, add_urdf_chain_args
     p = subparsers.add_parser(
         "view", help="meshcat view of the aimed laser (live server or self-contained page)",
         description="Aim at the targets and show instrument, axis lines, beams and targets "
@@ -49,14 +49,7 @@ def register(subparsers) -> None:
     p.add_argument("--exaggerate", type=float, default=1.0, metavar="F",
                    help="display factor for the deviations from the orthogonal, intersecting "
                    "instrument (angles and offsets; default 1 = true scale)")
-    g = p.add_argument_group("URDF chain (targets in metres, URDF root frame)")
-    g.add_argument("--urdf", metavar="ROBOT.urdf")
-    g.add_argument("--joints", nargs=2, metavar=("PAN", "TILT"))
-    g.add_argument("--frame", metavar="FRAME", help="frame carrying the ray")
-    g.add_argument("--axis", default="x", choices=["x", "y", "z", "-x", "-y", "-z"],
-                   help="ray direction in FRAME (default x)")
-    g.add_argument("--q0", metavar="FILE.json",
-                   help="JSON map joint name -> value for other joints (as ntheo aim)")
+    add_urdf_chain_args(p)
     p.set_defaults(func=run)
 
 
