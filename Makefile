@@ -4,7 +4,7 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 
-.PHONY: demo test setup setup-test sysdeps bench clean
+.PHONY: demo test lint setup setup-test sysdeps bench clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -29,7 +29,11 @@ sysdeps:
 demo: setup
 	$(BIN)/ntheo demo
 
-test: setup-test sysdeps
+lint: setup-test
+	$(BIN)/ruff check ntheo_pin scripts tests
+	$(BIN)/mypy
+
+test: setup-test sysdeps lint
 	$(BIN)/python -m pytest -q
 
 bench: setup

@@ -8,7 +8,11 @@ message on stderr and exit code 2.
 
 from __future__ import annotations
 
-__all__ = ["NTheoError", "InstrumentError", "InputFileError", "SolverError"]
+import re
+from typing import Sequence
+
+__all__ = ["NTheoError", "InstrumentError", "InputFileError", "SolverError", "ErrorModelError",
+           "line_of"]
 
 
 class NTheoError(Exception):
@@ -21,6 +25,32 @@ def _where(file: str | None, line: int | None) -> str:
     if line is None:
         return f"{file}: "
     return f"{file}:{line}: "
+
+
+def line_of(text: str | None, path: Sequence[str]) -> int | None:
+    """Best-effort 1-based line of a dotted key path in JSON text, for error messages.
+
+    Each key of ``path`` (``["tracker", "a_um"]`` for ``tracker.a_um``) is
+    searched as ``"key":`` from the position of the key before it.  Falls back
+    to the line of the deepest key of the path that is present (the enclosing
+    object for a missing key), and to line 1 for the top level (empty path).
+
+    Args:
+        text: The JSON text, or None / empty for in-memory data.
+        path: Keys from the top level down.
+
+    Returns:
+        The line number (>= 1), or None when there is no text.
+    """
+    if not text:
+        return None
+    pos = 0
+    for key in path:
+        m = re.compile(r'"%s"\s*:' % re.escape(key)).search(text, pos)
+        if m is None:
+            break
+        pos = m.start()
+    return text.count("\n", 0, pos) + 1
 
 
 class InstrumentError(NTheoError, ValueError):
@@ -64,3 +94,19 @@ class InputFileError(NTheoError, ValueError):
 
 class SolverError(NTheoError, ValueError):
     """A solver was called with arguments it cannot use (bad shapes, bad face...)."""
+
+
+class ErrorModelError(NTheoError, ValueError):
+    """An error-model description (accuracy simulation) is invalid.
+
+    Attributes:
+        field: Dotted name of the offending field (``"tracker.a_um"``) or None.
+        file: Path of the file, or None for in-memory data.
+        line: 1-based line of the field in the file, or None.
+    """
+
+    def __init__(self, message: str, field: str | None = None,
+                 file: str | None = None, line: int | None = None) -> None:
+        self.field, self.file, self.line, self.reason = field, file, line, message
+        fld = f"field '{field}': " if field else ""
+        super().__init__(f"{_where(file, line)}{fld}{message}")

@@ -8,7 +8,7 @@ N random targets (1,000,000 by default).
 
 Methods (one thread each, same targets):
 
-* ``exact``: :func:`ntheo_pin.exact.aim_exact` through ``theo.aim`` (numba
+* ``exact``: :func:`ntheo_pin.solve.exact.aim_exact` through ``theo.aim`` (numba
   kernel when installed), and its pure-numpy backend;
 * ``linear``: the paper's model, vectorised numpy Gauss-Newton (eq. 24);
 * ``pinocchio loop``: a per-target Python loop as a robotics user would write
@@ -49,10 +49,11 @@ from typing import Callable, Sequence
 import numpy as np
 
 from ntheo_pin import Theodolite
-from ntheo_pin.aiming import orthogonal_estimate
-from ntheo_pin.exact import HAVE_NUMBA, aim_exact
-from ntheo_pin.kinematics import wrap_angle
-from ntheo_pin.reproduce import table2_grid
+from ntheo_pin.analysis.paper import table2_grid
+from ntheo_pin.core.kinematics import wrap_angle
+from ntheo_pin.robot.model import InstrumentModel
+from ntheo_pin.solve.estimate import orthogonal_estimate
+from ntheo_pin.solve.exact import aim_exact
 
 
 def random_targets(theo: Theodolite, n: int, seed: int = 2026) -> tuple[np.ndarray, np.ndarray]:
@@ -101,7 +102,7 @@ def pinocchio_loop(theo: Theodolite, im, T: np.ndarray, max_iter: int = 50,
                    step_tol: float = 1e-12) -> tuple[np.ndarray, np.ndarray]:
     """Per-target Gauss-Newton with Pinocchio (the robotics user's loop).
 
-    ``im``: :class:`ntheo_pin.pinocchio_backend.InstrumentModel` from the
+    ``im``: :class:`ntheo_pin.robot.model.InstrumentModel` from the
     generated URDF (metres), built once outside the timing.  Per iteration:
     ``framesForwardKinematics``, ``P = oMf.translation``, ``V = oMf.rotation[:, 0]``
     (laser frame +x = beam), ``computeFrameJacobian(LOCAL_WORLD_ALIGNED)`` ->
@@ -253,8 +254,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     theo = Theodolite.paper()
     aim_exact(theo, np.array([[1000.0, 2000.0, 3000.0]]))  # compile / load the numba kernel
     sets = {"table2": table2_grid(theo), "random": random_targets(theo, n)}
-    print(f"ntheo_pin aiming benchmark: instrument '{theo.name}', numba "
-          f"{'yes' if HAVE_NUMBA else 'no'}, rounds {rounds}, one thread")
+    import numba
+    print(f"ntheo_pin aiming benchmark: instrument '{theo.name}', numba {numba.__version__}, "
+          f"rounds {rounds}, one thread")
     head = (f"{'data':8s}{'method':22s}{'targets':>10s}{'ns/target':>13s}{'best':>9s}"
             f"{'max err rad':>13s}{'failures':>10s}{'peak MB':>9s}  note")
     print(head)
@@ -286,7 +288,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         sub = slice(0, min(nsub, N))
         Ts, ths = T[sub], th[sub]
         try:
-            from ntheo_pin.pinocchio_backend import InstrumentModel
             im = InstrumentModel.from_theodolite(theo)
             sec, (pth, pst) = timed(lambda: pinocchio_loop(theo, im, Ts), 1)
             err, fails = errors(theo, pth, pst, Ts, ths)

@@ -25,9 +25,9 @@ from typing import Sequence
 import numpy as np
 
 from ntheo_pin import Theodolite
-from ntheo_pin.calibration import simulate_observations
-from ntheo_pin.intersection import ARCSEC
-from ntheo_pin.io import TableWriter
+from ntheo_pin.analysis.calibration import simulate_observations
+from ntheo_pin.core.units import ARCSEC
+from ntheo_pin.files.tables import TableWriter
 
 
 def _tilt(v, max_angle, rng):

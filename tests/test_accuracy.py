@@ -11,20 +11,18 @@ import sys
 
 import numpy as np
 import pytest
-
-from ntheo_pin.geometry import line_foot
-from ntheo_pin import Theodolite
-from ntheo_pin import accuracy as A
-from ntheo_pin import error_model as error_model_module
-from ntheo_pin import errormap as M
-from ntheo_pin._jsonutil import line_of
-from ntheo_pin.cli import main
-from ntheo_pin.error_model import SOURCES, ErrorModel, ErrorModelError
-from ntheo_pin.errormap import plot_error_map
-from ntheo_pin.errors import SolverError
-from ntheo_pin.kinematics import aim_residual, wrap_angle
-
 from conftest import random_instrument
+
+from ntheo_pin import Theodolite
+from ntheo_pin.analysis import accuracy as A
+from ntheo_pin.analysis import errormap as M
+from ntheo_pin.analysis import paper as PAPER
+from ntheo_pin.analysis.error_model import SOURCES, ErrorModel, ErrorModelError
+from ntheo_pin.cli import main
+from ntheo_pin.core.geometry import instrument_centre, line_foot
+from ntheo_pin.core.kinematics import aim_residual, wrap_angle
+from ntheo_pin.errors import SolverError, line_of
+from ntheo_pin.viz.plots import plot_error_map
 
 # Targets at 2..9 m in different directions, away from the zenith singularity [mm].
 TARGETS_MM = np.array([
@@ -149,29 +147,8 @@ def test_top_level_error_model_error_gives_line_1(tmp_path):
 
 
 # ----------------------------------------------------------------------------- module layout
-def test_every_accuracy_name_is_importable_from_accuracy_and_is_its_homes_object():
-    homes = {"error_model": error_model_module, "errormap": M, "accuracy": A}
-    moved = {name: "error_model" for name in error_model_module.__all__}
-    for name in A.__all__:
-        obj = getattr(A, name)
-        home = homes[moved.get(name, "accuracy")]
-        assert obj is getattr(home, name), name
-        if callable(obj):                   # defined in its home, not copied there
-            assert obj.__module__ == home.__name__, name
-    ns: dict = {}
-    exec("from ntheo_pin.accuracy import *", ns)
-    assert set(A.__all__) <= set(ns)
-    assert set(moved) <= set(A.__all__) and set(moved) <= set(dir(A))
-    import ntheo_pin
-    for name in ("ErrorModel", "ErrorModelError", "angle_covariance", "pointing_covariance",
-                 "simulate_experiment"):
-        assert getattr(ntheo_pin, name) is getattr(A, name)
-    with pytest.raises(AttributeError):
-        A.no_such_name  # noqa: B018
-
-
 def test_importing_the_package_and_errormap_does_not_import_matplotlib():
-    code = ("import sys, ntheo_pin, ntheo_pin.errormap, ntheo_pin.accuracy as a; "
+    code = ("import sys, ntheo_pin, ntheo_pin.analysis.errormap, ntheo_pin.analysis.accuracy as a; "
             "print(sorted(m for m in sys.modules if m.split('.')[0] == 'matplotlib'))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
@@ -303,7 +280,7 @@ def test_vertical_axis_error_vanishes_at_theta1_zero():
 # ----------------------------------------------------------------------------- experiment
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_experiment_with_zero_errors_reproduces_the_readings(seed):
-    r = A.simulate_experiment(Theodolite.paper(), ErrorModel.zero(), 300, seed)
+    r = PAPER.simulate_experiment(Theodolite.paper(), ErrorModel.zero(), 300, seed)
     assert np.all(r.status == "ok")
     # 1e-12 mrad = 1e-15 rad: a few ulp of pi (4.4e-16 rad); the solver converges quadratically
     assert np.abs(r.error_mrad).max() <= 1e-12
@@ -311,7 +288,7 @@ def test_experiment_with_zero_errors_reproduces_the_readings(seed):
 
 def test_experiment_with_the_papers_figures_is_of_the_order_of_table_3():
     theo = Theodolite.paper()
-    rep = A.experiment_report(theo, ErrorModel.paper(), n_targets=100, seed=0)
+    rep = PAPER.experiment_report(theo, ErrorModel.paper(), n_targets=100, seed=0)
     assert rep["ok"] == rep["n"] == 100
     for i, paper_rmse in ((1, 0.021), (2, 0.016)):
         rmse = rep[f"theta{i}"]["rmse_mrad"]
@@ -330,22 +307,22 @@ def test_experiment_errors_are_the_sum_of_the_single_source_errors():
     """Same seeded streams per source and a linear model: e_all = sum of e_source to 2nd order."""
     theo = Theodolite.paper()
     m = ErrorModel.paper()
-    full = A.simulate_experiment(theo, m, 50, seed=9).error_mrad
-    parts = sum(A.simulate_experiment(theo, m.only(s), 50, seed=9).error_mrad for s in SOURCES)
+    full = PAPER.simulate_experiment(theo, m, 50, seed=9).error_mrad
+    parts = sum(PAPER.simulate_experiment(theo, m.only(s), 50, seed=9).error_mrad for s in SOURCES)
     # second-order terms ~ (1e-5 rad)^2 relative: 1e-3 of the largest error is generous
     np.testing.assert_allclose(full, parts, atol=1e-3 * np.abs(full).max())
 
 
 def test_experiment_rejects_bad_arguments():
     with pytest.raises(ErrorModelError, match=">= 1"):
-        A.simulate_experiment(Theodolite.paper(), ErrorModel.zero(), 0)
+        PAPER.simulate_experiment(Theodolite.paper(), ErrorModel.zero(), 0)
 
 
 # ----------------------------------------------------------------------------- grids and plot
 def test_sphere_grid_geometry():
     theo = Theodolite.paper()
     T, az, el = M.sphere_grid(theo, 5000.0, (-180, 180, -60, 60), (13, 7))
-    d = T - M.instrument_centre(theo)
+    d = T - instrument_centre(theo)
     np.testing.assert_allclose(np.linalg.norm(d, axis=-1), 5000.0, rtol=1e-14)
     elev = np.degrees(np.arcsin(d @ theo.vertical.direction / 5000.0))
     np.testing.assert_allclose(elev, np.broadcast_to(el[:, None], elev.shape), atol=1e-9)
@@ -480,14 +457,14 @@ def _nearpar(angle):
 def test_nearly_parallel_axes_raise_a_clear_instrument_error():
     from ntheo_pin.errors import InstrumentError
     theo = _nearpar(1e-8)                          # the QA file nearpar_1e-08.json
-    for call in (lambda: A.simulate_experiment(theo, ErrorModel.paper(), 5),
+    for call in (lambda: PAPER.simulate_experiment(theo, ErrorModel.paper(), 5),
                  lambda: M.error_map(theo, ErrorModel.paper(), TARGETS_MM),
-                 lambda: A.instrument_centre(theo)):
+                 lambda: A.distance_m(theo, TARGETS_MM)):
         with pytest.raises(InstrumentError, match="parallel") as ei:
             call()
         assert ei.value.field == "horizontal_axis.direction"
     # just above the limit the centre is finite (no exception)
-    assert np.all(np.isfinite(A.instrument_centre(_nearpar(1e-5))))
+    assert np.all(np.isfinite(A.distance_m(_nearpar(1e-5), TARGETS_MM)))
 
 
 def test_cli_nearly_parallel_axes_exit_2_without_traceback(tmp_path, capsys):
@@ -513,8 +490,8 @@ def test_results_are_invariant_under_a_rigid_motion_of_the_set_up():
     t = np.array([1e4, -3e3, 5e3])
     moved = _moved(theo, R, t)
     model = ErrorModel.paper()
-    a = A.experiment_report(theo, model, n_targets=30, seed=4)
-    b = A.experiment_report(moved, model, n_targets=30, seed=4)
+    a = PAPER.experiment_report(theo, model, n_targets=30, seed=4)
+    b = PAPER.experiment_report(moved, model, n_targets=30, seed=4)
     assert a["ok"] == b["ok"] == 30
     for key in ("theta1", "theta2"):
         for stat in ("mean_mrad", "rmse_mrad", "predicted_rmse_mrad"):
@@ -560,10 +537,10 @@ def _hlaser():
 def test_experiment_on_a_horizontal_laser_compares_angles_on_the_same_branch():
     """QA: laser horizontal at home gave RMSE 2084 mrad (other branch); now the readings' branch."""
     theo = _hlaser()
-    r0 = A.simulate_experiment(theo, ErrorModel.zero(), 100, seed=0)
+    r0 = PAPER.simulate_experiment(theo, ErrorModel.zero(), 100, seed=0)
     assert np.all(r0.status == "ok")
     assert np.abs(r0.error_mrad).max() <= 1e-12          # a few ulp, as for the paper
-    r = A.simulate_experiment(theo, ErrorModel.paper(), 100, seed=0)
+    r = PAPER.simulate_experiment(theo, ErrorModel.paper(), 100, seed=0)
     assert np.all(r.status == "ok")
     st = r.stats()
     for i in (1, 2):

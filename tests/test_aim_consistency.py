@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import random_instrument
 
 from ntheo_pin import SolverError
-from ntheo_pin.kinematics import wrap_angle
-
-from conftest import random_instrument
+from ntheo_pin.core.kinematics import wrap_angle
 
 
 def _own_check(theo, theta, T):

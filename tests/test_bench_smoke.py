@@ -36,7 +36,7 @@ def test_bench_quick_prints_the_table(capsys):
 
 def test_pinocchio_loop_matches_exact(paper):
     bench = load()
-    from ntheo_pin.pinocchio_backend import InstrumentModel
+    from ntheo_pin.robot.model import InstrumentModel
     T, th = bench.random_targets(paper, 8, seed=3)
     im = InstrumentModel.from_theodolite(paper)
     pth, pst = bench.pinocchio_loop(paper, im, T)

@@ -12,16 +12,21 @@ import json
 
 import numpy as np
 import pytest
+from conftest import random_instrument
 from scipy.spatial.transform import Rotation
 from scipy.stats import chi2
 
 from ntheo_pin import Theodolite
-from ntheo_pin.calibration import (N_PARAMS, PARAM_NAMES, apply_update, calibrate,
-                                   distinct_angles, residuals_and_jacobian)
+from ntheo_pin.analysis.calibration import (
+    N_PARAMS,
+    PARAM_NAMES,
+    apply_update,
+    calibrate,
+    distinct_angles,
+    residuals_and_jacobian,
+)
 from ntheo_pin.cli import main
 from ntheo_pin.errors import SolverError
-
-from conftest import random_instrument
 
 SIGMA_MM = 0.010  # tracker noise 10 um [mm]
 
@@ -399,7 +404,7 @@ def _load_script():
 
 
 def test_example_script_reproduces_docs_example_and_the_walk_through_works(tmp_path, capsys):
-    from ntheo_pin.io import read_table
+    from ntheo_pin.files.tables import read_table
     mod, docs = _load_script()
     assert mod.main(["--out", str(tmp_path)]) == 0
     # the checked-in example is what the script writes (values, not bytes: libm may differ
@@ -443,7 +448,7 @@ def close_observations(theo, rng, n_poses=24, near=200.0, spread=2.0):
 
 
 def test_pose_spread_is_span_along_beam_over_distance_from_the_centre():
-    from ntheo_pin.calibration import pose_spread
+    from ntheo_pin.analysis.calibration import pose_spread
     theo = Theodolite.paper()                          # C = origin to 1e-4 mm (Table 1)
     th = np.array([[0.3, 1.0], [0.3, 1.0], [-1.0, 2.0], [-1.0, 2.0], [-1.0, 2.0], [2.0, 0.5]])
     P, V = beam(theo, th)
@@ -476,7 +481,7 @@ def test_points_close_together_on_each_beam_warn_even_when_converged(tmp_path, c
 
 
 def test_chi2_quantile_matches_scipy():
-    from ntheo_pin.calibration import chi2_quantile
+    from ntheo_pin.analysis.calibration import chi2_quantile
     for dof in (12, 36, 180, 2000):
         for p, tol in ((1e-3, 0.05), (0.5, 2e-3), (0.999, 5e-3)):
             # Wilson-Hilferty: worst in the lower tail at small dof (4.3 % at dof 12)

@@ -16,11 +16,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from ntheo_pin import InputFileError, SolverError, Theodolite
-from ntheo_pin.chain import ChainAimer
+from ntheo_pin import InputFileError, InstrumentError, SolverError, Theodolite
+from ntheo_pin.analysis.paper import table2_grid
 from ntheo_pin.cli import main
-from ntheo_pin.kinematics import wrap_angle
-from ntheo_pin.reproduce import table2_grid
+from ntheo_pin.core.kinematics import wrap_angle
+from ntheo_pin.robot.chain import ChainAimer
 
 REPO = Path(__file__).resolve().parents[1]
 PAN_TILT = REPO / "tests" / "data" / "pan_tilt.urdf"
@@ -314,7 +314,7 @@ def test_axes_centre_is_the_common_perpendicular_foot_for_nearly_parallel_axes(g
     # Lines built around a known nearest point C: line 2 through C, line 1 through C + 0.5 n
     # (n the common normal).  Conditioning of the nearest point: |d| eps / gap, |d| ~ 10, so
     # 1e-6 allows gap = 1e-8.  The old 1 - c^2 formula divided by zero at 1e-8.
-    from ntheo_pin.chain import axes_centre
+    from ntheo_pin.core.geometry import axes_centre
     w1 = np.array([0.0, 0.0, 1.0])
     w2 = np.array([np.sin(gap), 0.0, np.cos(gap)])
     n = _unit(np.cross(w1, w2))
@@ -332,29 +332,34 @@ def test_axes_centre_is_the_common_perpendicular_foot_for_nearly_parallel_axes(g
 
 
 @pytest.mark.parametrize("gap", [1e-4, 1e-6, 1e-8])
-def test_direction_branches_reproduce_reachable_directions_for_nearly_parallel_axes(gap):
+def test_direction_solutions_reproduce_reachable_directions_for_nearly_parallel_axes(gap):
     # u = R1(t1) R2(t2) vl by an independent Rodrigues; one branch must turn vl onto u.
     # 1e-13: a few hundred ulps; the old 1 - c^2 formula missed by 2.6e-10 at 1e-6 rad and
     # returned NaN at 1e-8 rad.
-    from ntheo_pin.chain import direction_branches
+    from ntheo_pin.core.geometry import direction_solution
     rng = np.random.default_rng(3)
     w1 = np.array([0.0, 0.0, 1.0])
     w2 = np.array([np.sin(gap), 0.0, np.cos(gap)])
     vl = _unit([1.0, 0.2, 0.3])
     th = rng.uniform(-3, 3, (200, 2))
     u = _rot(w1, th[:, 0], _rot(w2, th[:, 1], np.broadcast_to(vl, (200, 3))))
-    sol, exact = direction_branches(w1, w2, vl, u)
+    branches = [direction_solution(w1, w2, vl, u, sign) for sign in (1.0, -1.0)]
+    sol = np.stack([np.stack(b[:2], axis=-1) for b in branches], axis=1)
+    exact = branches[0][2] & branches[1][2]
     assert np.all(exact) and np.all(np.isfinite(sol))
     miss = [np.linalg.norm(_rot(w1, sol[:, b, 0], _rot(w2, sol[:, b, 1],
                                                         np.broadcast_to(vl, (200, 3)))) - u, axis=1)
             for b in range(2)]
     assert np.minimum(*miss).max() <= 1e-13
-    with pytest.raises(SolverError, match="parallel"):
-        direction_branches(w1, w1, vl, u)
+    with pytest.raises(InstrumentError, match="parallel"):
+        direction_solution(w1, w1, vl, u, 1.0)
 
 
 def _nearly_parallel(gap):
-    """The near-parallel instrument of docs/example/instruments/near-parallel.json (mm): vertical z, horizontal gap rad off."""
+    """The near-parallel instrument of docs/example/instruments/near-parallel.json (mm).
+
+    Vertical axis z, horizontal axis ``gap`` rad off it.
+    """
     return Theodolite.from_axes([0, 0, 1], [0, 0, 0], [gap, 0, 1], [0, 0, 10], [1, 0, 0.3],
                                 [0, 5, 10], name="nearpar")
 
@@ -444,14 +449,25 @@ def test_truly_unreachable_target_is_unreachable_in_both_forms(paper):
         assert paper.aim(T * 1e3, face=face, method="exact").status.tolist() == ["unreachable"] * 3
 
 
+def _ray_face(V, w1, w2_moved):
+    """Face by its definition, independently: sign of V . (w2(theta1) x w1) -> 1, 2 (0 on the plane)."""
+    s = np.einsum("...i,...i->...", V, np.cross(w2_moved, w1))
+    return np.where(s > 0, 1, np.where(s < 0, 2, 0))
+
+
 def test_face_of_is_the_general_definition():
-    # Hand-made cases: plane through w1 = z and w2(theta1) = x is the xz-plane, normal
-    # x x z = -y; a ray with a -y component is face 1, +y face 2, in the plane 0.
-    from ntheo_pin.chain import face_of
-    V = np.array([[0.0, -1.0, 0.0], [0.3, 0.2, 0.9], [1.0, 0.0, 1.0], [0.0, -1e-300, 1.0]])
-    np.testing.assert_array_equal(face_of(V, [0, 0, 1], [1, 0, 0]), [1, 2, 0, 1])
-    # per-row moved tilt axes broadcast
-    np.testing.assert_array_equal(face_of(V[:2], [0, 0, 1], [[1, 0, 0], [-1, 0, 0]]), [1, 1])
+    # The package's face_of (theta2 only, A cos + B sin) against the definition evaluated on
+    # rays moved by an independent Rodrigues, over random instruments and poses.
+    from ntheo_pin.core.kinematics import face_of
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        w1, w2, vl = (_unit(rng.normal(size=3)) for _ in range(3))
+        theo = Theodolite.from_axes(w1, rng.normal(size=3), w2, rng.normal(size=3), vl,
+                                    rng.normal(size=3), unit="m")
+        th = rng.uniform(-np.pi, np.pi, (300, 2))
+        V = _rot(w1, th[:, 0], _rot(w2, th[:, 1], np.broadcast_to(vl, (300, 3))))
+        w2m = _rot(w1, th[:, 0], np.broadcast_to(w2, (300, 3)))
+        np.testing.assert_array_equal(face_of(theo, th), _ray_face(V, w1, w2m))
 
 
 @pytest.mark.parametrize("face", [1, 2])
@@ -483,7 +499,6 @@ def test_pan_tilt_chain_and_instrument_form_find_the_same_solutions_face_of_labe
     # target (set equality, 1e-10 rad), and chain.face_of's general definition applied to
     # the instrument form's solutions gives the chain's face labels (the instrument form's
     # own theta2-sign labels differ here: the head's beam is horizontal at home).
-    from ntheo_pin.chain import face_of
     theo = Theodolite.from_urdf(PAN_TILT, vertical_joint=JOINTS[0], horizontal_joint=JOINTS[1],
                                 laser_frame="camera_link", unit="m")
     chain = ChainAimer.from_urdf(PAN_TILT, joints=JOINTS, frame="camera_link")
@@ -497,7 +512,7 @@ def test_pan_tilt_chain_and_instrument_form_find_the_same_solutions_face_of_labe
     w1 = theo.vertical.direction
     _, Vi = theo.forward(ri.theta)
     w2m = _rot(w1, ri.theta[:, 0], np.broadcast_to(theo.horizontal.direction, Vi.shape))
-    fi = face_of(Vi, w1, w2m)
+    fi = _ray_face(Vi, w1, w2m)
     for n in range(len(T)):
         a, b = rc.theta[rc.index == n], ri.theta[ri.index == n]
         fa, fb = rc.face[rc.index == n], fi[ri.index == n]

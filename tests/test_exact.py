@@ -1,7 +1,7 @@
-"""Exact all-branch aiming (ntheo_pin.exact): validity, completeness, statuses, backends.
+"""Exact all-branch aiming (ntheo_pin.solve.exact): validity, completeness, statuses, backends.
 
 Every check of a returned solution uses the forward kinematics of
-ntheo_pin.kinematics (eqs. 9-12), not the solver's own arithmetic; completeness
+ntheo_pin.core.kinematics (eqs. 9-12), not the solver's own arithmetic; completeness
 is checked by dense sampling of (theta1, theta2) with scipy refinement, which
 knows nothing of the solver's reduction to one scalar equation.
 """
@@ -13,12 +13,13 @@ import pytest
 from scipy.optimize import least_squares
 
 from ntheo_pin import SolverError, Theodolite
-from ntheo_pin.aiming import aim, aim_linear
-from ntheo_pin.exact import HAVE_NUMBA, aim_exact
-from ntheo_pin.kinematics import forward, wrap_angle
-from ntheo_pin.reproduce import table2_grid
+from ntheo_pin.analysis.paper import table2_grid
+from ntheo_pin.core.kinematics import forward, wrap_angle
+from ntheo_pin.solve.dispatch import aim
+from ntheo_pin.solve.exact import aim_exact
+from ntheo_pin.solve.linear import aim_linear
 
-BACKENDS = ["numpy"] + (["numba"] if HAVE_NUMBA else [])
+BACKENDS = ["numpy", "numba"]
 
 
 def unit(v):
@@ -189,7 +190,6 @@ def test_every_returned_solution_is_valid_random_instruments(backend):
         assert np.array_equal(np.unique(res.index), np.arange(len(T)))
 
 
-@pytest.mark.skipif(not HAVE_NUMBA, reason="numba not installed")
 def test_numba_and_numpy_backends_agree():
     rng = np.random.default_rng(31)
     for theo in [Theodolite.paper(), skew_instrument(rng), skew_instrument(rng)]:
@@ -273,7 +273,7 @@ def test_default_method_is_exact_and_bad_input(paper):
 
 
 def test_chunked_results_equal_unchunked(paper, monkeypatch):
-    import ntheo_pin.exact as ex
+    import ntheo_pin.solve.exact as ex
     rng = np.random.default_rng(8)
     T = log_targets(rng, 700, paper.vertical.point, 10.0, 1e5)
     whole = aim_exact(paper, T, face="all", backend="numpy")
@@ -284,12 +284,12 @@ def test_chunked_results_equal_unchunked(paper, monkeypatch):
     assert np.array_equal(whole.extra["n_lines"], parts.extra["n_lines"])
 
 
-@pytest.mark.skipif(not HAVE_NUMBA, reason="numba not installed")
 def test_certified_fast_path_equals_quartic_path():
     # the face kernel's quartic-free fast path (exact._nb_fast_face) against the
     # general quartic + polish path on the same targets
-    from ntheo_pin.aiming import RESIDUAL_TOL, SINGULAR_TOL
-    from ntheo_pin.exact import _aim_face_numba, _params
+    from ntheo_pin.solve._kernels import aim_face_numba as _aim_face_numba
+    from ntheo_pin.solve.exact import kernel_params as _params
+    from ntheo_pin.solve.result import RESIDUAL_TOL, SINGULAR_TOL
     rng = np.random.default_rng(41)
     for theo in [Theodolite.paper(), skew_instrument(rng), skew_instrument(rng),
                  skew_instrument(rng, max_dev_deg=0.0)]:
@@ -357,7 +357,6 @@ def test_linear_reports_the_exact_statuses():
         check_rows(theo, li, 1e-9)  # a linear 'ok' is a valid front solution on its face
 
 
-@pytest.mark.skipif(not HAVE_NUMBA, reason="numba not installed")
 def test_face_all_numba_fast_path_numpy_agree():
     # face="all": numba (certified fast path + quartic fallback) vs numpy (quartic only)
     rng = np.random.default_rng(52)
@@ -377,7 +376,7 @@ def test_face_all_numba_fast_path_numpy_agree():
 def test_face_of_is_the_general_definition():
     # face_of (two instrument constants) against the direct construction
     # V . ((R1 w2) x w1) on random poses of random skew instruments
-    from ntheo_pin.aiming import face_of
+    from ntheo_pin.core.kinematics import face_of
     rng = np.random.default_rng(3)
     for theo in [Theodolite.paper()] + [skew_instrument(rng) for _ in range(4)]:
         th = rng.uniform(-np.pi, np.pi, (5000, 2))
@@ -507,7 +506,7 @@ def test_nearly_parallel_axes_never_nan(angle, backend):
     # docs/example/instruments/near-parallel.json (the validator rejects only < 1e-9 rad)
     theo = Theodolite.from_axes([0, 0, 1], [0, 0, 0], [angle, 0, 1], [0, 0, 10.0], [1, 0, 0.3],
                                 [0, 5.0, 10.0], unit="mm")
-    from ntheo_pin.aiming import instrument_centre
+    from ntheo_pin.core.geometry import instrument_centre
     C = instrument_centre(theo)
     assert np.all(np.isfinite(C)) and np.linalg.norm(C) <= 10 * theo.size
     rng = np.random.default_rng(2)
@@ -607,8 +606,8 @@ def test_limits_take_the_faces_other_solution_inside():
 
 def test_non_finite_rows_get_a_status_and_finite_values(paper, monkeypatch):
     # the safety net of aim_exact: whatever a kernel returns, no NaN leaves the solver
-    import ntheo_pin.exact as ex
-    orig = ex._aim_exact_centred
+    import ntheo_pin.solve.exact as ex
+    orig = ex.aim_exact_centred
 
     def broken(*a, **kw):
         r = orig(*a, **kw)
@@ -616,7 +615,7 @@ def test_non_finite_rows_get_a_status_and_finite_values(paper, monkeypatch):
         r.residual[1] = np.inf
         return r
 
-    monkeypatch.setattr(ex, "_aim_exact_centred", broken)
+    monkeypatch.setattr(ex, "aim_exact_centred", broken)
     T, _ = table2_grid(paper)
     r = aim_exact(paper, T[:5], face=1)
     assert list(r.status) == ["unreachable"] * 2 + ["ok"] * 3

@@ -7,14 +7,14 @@ import io
 
 import numpy as np
 import pytest
+from conftest import random_instrument
 from scipy.spatial.transform import Rotation
 
 from ntheo_pin import Theodolite
+from ntheo_pin.analysis.intersection import guide, intersect
 from ntheo_pin.cli import main
+from ntheo_pin.core.units import ARCSEC
 from ntheo_pin.errors import SolverError
-from ntheo_pin.intersection import ARCSEC, guide, intersect
-
-from conftest import random_instrument
 
 
 def station(seed: int, position_mm, unit: str = "mm") -> Theodolite:

@@ -10,7 +10,8 @@ import pytest
 
 from ntheo_pin import InputFileError, InstrumentError, Theodolite
 from ntheo_pin.cli import main
-from ntheo_pin.io import TableWriter, atomic_write_text, read_table
+from ntheo_pin.files.atomic import atomic_write_text
+from ntheo_pin.files.tables import TableWriter, read_table
 
 
 def test_write_through_a_symlink_keeps_the_link(tmp_path):
@@ -232,7 +233,7 @@ def test_out_of_range_target_names_file_row_and_column(tmp_path, capsys):
     assert str(src) in err and "column 'x'" in err and "data row 3" in err
     assert not o.exists()
     # a big .npy: the row is counted in the file, not in the chunk being solved
-    from ntheo_pin import cli
+    from ntheo_pin.cli import aim as cli
     T = np.tile([[1000.0, 2000.0, 3000.0]], (cli.CHUNK_ROWS + 10, 1))
     T[cli.CHUNK_ROWS + 5, 2] = -1e13
     np.save(tmp_path / "big.npy", T)

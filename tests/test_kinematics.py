@@ -11,12 +11,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import random_instrument
 from scipy.spatial.transform import Rotation
 
-from ntheo_pin.kinematics import aim_residual, beam_range, wrap_angle
-from ntheo_pin.lie import adjoint, exp_twist, hat, rotation, swap_twist_order, unit_twist
-
-from conftest import random_instrument
+from ntheo_pin.core.kinematics import aim_residual, beam_range, wrap_angle
+from ntheo_pin.core.lie import adjoint, exp_twist, hat, rotation, swap_twist_order, unit_twist
 
 SEEDS = range(6)
 

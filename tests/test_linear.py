@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from ntheo_pin import SolverError, Theodolite
-from ntheo_pin.aiming import aim_linear, orthogonal_estimate
-from ntheo_pin.kinematics import wrap_angle
-from ntheo_pin.reproduce import table2_errors, table2_grid
-
 from conftest import random_instrument
 from test_exact import face_ref, horizontal_laser
+
+from ntheo_pin import SolverError, Theodolite
+from ntheo_pin.analysis.paper import table2_errors, table2_grid
+from ntheo_pin.core.kinematics import wrap_angle
+from ntheo_pin.solve.estimate import orthogonal_estimate
+from ntheo_pin.solve.linear import aim_linear
 
 
 def test_table2_grid_is_the_papers(paper):

@@ -9,7 +9,8 @@ import yourdfpy
 from conftest import random_instrument
 
 from ntheo_pin import InputFileError, Theodolite
-from ntheo_pin.pinocchio_backend import (
+from ntheo_pin.core.lie import swap_twist_order
+from ntheo_pin.robot.model import (
     InstrumentModel,
     frame_jacobian,
     frame_placement,
@@ -17,9 +18,8 @@ from ntheo_pin.pinocchio_backend import (
     model_from_urdf_file,
     model_from_urdf_text,
     set_joint_angle,
-    to_paper_order,
 )
-from ntheo_pin.urdf import instrument_to_urdf, parse_urdf_text
+from ntheo_pin.robot.urdf import instrument_to_urdf, parse_urdf_text
 
 #: Three implementations of the same rigid motions in double precision (exact algebra,
 #: rounding ~1e-16 per operation): points compared relative to the instrument size, 1e-12.
@@ -131,10 +131,10 @@ def test_local_world_aligned_linear_part_is_laser_point_velocity(theo, theta):
         assert np.abs(Jw[:3] - J[:3]).max() > 1e-6
 
 
-def test_to_paper_order_swaps_halves():
+def test_swap_twist_order_swaps_halves():
     J = np.arange(12.0).reshape(6, 2)
-    np.testing.assert_array_equal(to_paper_order(J), np.vstack([J[3:], J[:3]]))
-    np.testing.assert_array_equal(to_paper_order(np.arange(6.0)), [3, 4, 5, 0, 1, 2])
+    np.testing.assert_array_equal(swap_twist_order(J), np.vstack([J[3:], J[:3]]))
+    np.testing.assert_array_equal(swap_twist_order(np.arange(6.0), axis=0), [3, 4, 5, 0, 1, 2])
 
 
 def test_set_joint_angle_and_frame_placement_low_level(tmp_path, paper):
@@ -174,7 +174,7 @@ def test_model_loading_errors(tmp_path, paper):
 def test_fixed_joint_is_said_to_be_fixed_not_missing(tmp_path, paper):
     # Pinocchio keeps URDF fixed joints as FIXED_JOINT frames, not joints: the QA saw
     # "no joint named 'laser_joint'" for a joint that does exist.
-    from ntheo_pin.pinocchio_backend import fixed_joint_names, joint_id
+    from ntheo_pin.robot.model import fixed_joint_names, joint_id
     path = tmp_path / "p.urdf"
     paper.to_urdf(path)
     model = model_from_urdf_file(path)

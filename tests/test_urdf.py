@@ -14,7 +14,7 @@ from conftest import random_instrument
 
 from ntheo_pin import InputFileError, InstrumentError, Theodolite
 from ntheo_pin.cli import main
-from ntheo_pin.urdf import instrument_to_urdf, parse_urdf_file, parse_urdf_text
+from ntheo_pin.robot.urdf import instrument_to_urdf, parse_urdf_file, parse_urdf_text
 
 REPO = Path(__file__).resolve().parents[1]
 CHECKED_IN = REPO / "urdf" / "paper-table1.urdf"
@@ -236,7 +236,7 @@ def test_from_urdf_errors_list_what_exists(tmp_path, paper):
 
 def test_from_hand_written_urdf_matches_pinocchio_lines():
     """Loading a URDF not written by us: lines agree with the Pinocchio-extracted ones."""
-    from ntheo_pin.chain import ChainAimer
+    from ntheo_pin.robot.chain import ChainAimer
     path = REPO / "tests" / "data" / "pan_tilt.urdf"
     theo = Theodolite.from_urdf(path, vertical_joint="head_pan", horizontal_joint="head_tilt",
                                 laser_frame="camera_link", unit="m")

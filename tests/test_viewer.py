@@ -5,7 +5,7 @@ Independent checks used here:
 * exaggeration: angles and line distances recomputed with plain vector formulas;
 * drawn poses: the animation keyframes (meshcat's position + quaternion, composed
   here with our own quaternion-to-matrix code) must put the home laser point on
-  the beam start computed by :func:`ntheo_pin.kinematics.forward` and the laser
+  the beam start computed by :func:`ntheo_pin.core.kinematics.forward` and the laser
   direction through the target;
 * browser: the page is rendered by headless Chromium with networking disabled,
   and the colours are looked for where this file's own pinhole projection
@@ -29,13 +29,17 @@ from html.parser import HTMLParser
 
 import numpy as np
 import pytest
+from conftest import random_instrument
 
 from ntheo_pin import Theodolite
-from ntheo_pin import viewer
 from ntheo_pin.cli import DEMO_TARGETS_MM, main
+from ntheo_pin.cli.demo import write_demo_page
 from ntheo_pin.errors import NTheoError
-
-from conftest import random_instrument
+from ntheo_pin.viz import draw as viz_draw
+from ntheo_pin.viz import page as viz_page
+from ntheo_pin.viz import scene
+from ntheo_pin.viz import server as viz_server
+from ntheo_pin.viz import urdf_visuals as viz_urdf
 
 #: Demo targets plus one on the vertical axis (status "singular": not reached) [mm].
 SINGULAR_TARGET_MM = np.array([[0.0, 5000.0, 0.0]])
@@ -118,7 +122,7 @@ def _demo_result_with_miss(theo: Theodolite, face: int = 1):
 def test_exaggerate_one_keeps_the_true_lines() -> None:
     rng = np.random.default_rng(4)
     theo = random_instrument(rng)
-    disp = viewer.exaggerated_instrument(theo, 1.0)
+    disp = scene.exaggerated_instrument(theo, 1.0)
     t = theo.in_unit("m")
     for a, b in ((t.vertical, disp.vertical), (t.horizontal, disp.horizontal),
                  (t.laser, disp.laser)):
@@ -130,7 +134,7 @@ def test_exaggerate_one_keeps_the_true_lines() -> None:
 def test_exaggerate_zero_gives_orthogonal_intersecting_axes() -> None:
     rng = np.random.default_rng(5)
     theo = random_instrument(rng)
-    d = viewer.exaggerated_instrument(theo, 0.0)
+    d = scene.exaggerated_instrument(theo, 0.0)
     w1, w2, vl = d.vertical.direction, d.horizontal.direction, d.laser.direction
     assert abs(w1 @ w2) < 1e-12 and abs(vl @ w2) < 1e-12
     # all three lines pass through one point: pairwise line distances vanish
@@ -144,7 +148,7 @@ def test_exaggerate_scales_deviations_and_offsets(seed: int) -> None:
     rng = np.random.default_rng(seed)
     theo = random_instrument(rng, max_tilt_deg=1.0, max_offset_mm=30.0).in_unit("m")
     F = 7.0
-    d = viewer.exaggerated_instrument(theo, F)
+    d = scene.exaggerated_instrument(theo, F)
     w1, w2 = theo.vertical.direction, theo.horizontal.direction
     # horizontal vs vertical non-perpendicularity scales by F (rotation in their plane)
     dev = _deviation_from_perpendicular(w1, w2)
@@ -163,7 +167,7 @@ def test_exaggerate_scales_deviations_and_offsets(seed: int) -> None:
 
 def test_exaggerate_paper_is_visible_and_bounded() -> None:
     paper = Theodolite.paper()
-    d = viewer.exaggerated_instrument(paper, viewer.DEMO_EXAGGERATE)
+    d = scene.exaggerated_instrument(paper, scene.DEMO_EXAGGERATE)
     C = np.zeros(3)   # paper: horizontal axis through the origin, vertical axis meets it there
     off = _point_line_distance(C, d.laser.direction, d.laser.point)
     true_off = _point_line_distance(C, paper.laser.direction, paper.laser.point * 1e-3)
@@ -177,7 +181,7 @@ def test_exaggerate_paper_is_visible_and_bounded() -> None:
 @pytest.mark.parametrize("factor", [-1.0, float("nan"), float("inf"), 1000.0])
 def test_exaggerate_rejects_bad_factors(factor: float) -> None:
     with pytest.raises(NTheoError, match="exaggerate"):
-        viewer.exaggerated_instrument(Theodolite.paper(), factor)
+        scene.exaggerated_instrument(Theodolite.paper(), factor)
 
 
 # ----------------------------------------------------------------------------- drawn scene
@@ -186,7 +190,7 @@ def test_drawn_animation_turns_onto_each_target(exaggerate: float, face: int) ->
     theo = Theodolite.paper()
     res = _demo_result_with_miss(theo, face)
     vis, window = _recording_visualizer()
-    info = viewer.draw_aimed(vis, theo, res, face=face, exaggerate=exaggerate)
+    info = viz_draw.draw_aimed(vis, theo, res, face=face, exaggerate=exaggerate)
     anim = [c for c in window.commands if c["type"] == "set_animation"]
     assert len(anim) == 1
     clips = {a["path"]: a["clip"] for a in anim[0]["animations"]}
@@ -194,7 +198,7 @@ def test_drawn_animation_turns_onto_each_target(exaggerate: float, face: int) ->
     tel = clips["/meshcat/ntheo/instrument/alidade/telescope"]
     disp = info.display
     T_m = res.targets * theo.metres_per_unit
-    hold, move = viewer.HOLD_FRAMES, viewer.MOVE_FRAMES
+    hold, move = scene.HOLD_FRAMES, scene.MOVE_FRAMES
     for i in range(len(res)):
         frame = hold + (i + 1) * move + i * hold       # last frame of the turn onto target i
         g = _track_pose(ali, frame) @ _track_pose(tel, frame)
@@ -217,7 +221,7 @@ def test_drawn_beams_and_targets_are_where_computed() -> None:
     theo = Theodolite.paper()
     res = _demo_result_with_miss(theo)
     vis, window = _recording_visualizer()
-    info = viewer.draw_aimed(vis, theo, res, face=1, exaggerate=25.0)
+    info = viz_draw.draw_aimed(vis, theo, res, face=1, exaggerate=25.0)
     objs = {c["path"]: c for c in window.commands if c["type"] == "set_object"}
     tfs = {c["path"]: c for c in window.commands if c["type"] == "set_transform"}
     T_root = np.array(tfs["/meshcat/ntheo"]["matrix"]).reshape(4, 4).T   # column-major
@@ -229,7 +233,7 @@ def test_drawn_beams_and_targets_are_where_computed() -> None:
     for i in range(len(res)):
         sph = objs[f"/meshcat/ntheo/targets/{i}"]["object"]
         colour = sph["materials"][0]["color"]
-        want = viewer.COLOURS["reached" if res.status[i] == "ok" else "not_reached"]
+        want = scene.COLOURS["reached" if res.status[i] == "ok" else "not_reached"]
         assert colour == want
         pos = np.array(tfs[f"/meshcat/ntheo/targets/{i}"]["matrix"]).reshape(4, 4).T[:3, 3]
         np.testing.assert_allclose(pos, T_m[i], atol=1e-12)
@@ -242,9 +246,9 @@ def test_drawn_beams_and_targets_are_where_computed() -> None:
         np.testing.assert_allclose(xyz[0], P_ref, atol=1e-5)   # float32 positions: 1e-5 m
         if res.status[i] == "ok":
             np.testing.assert_allclose(xyz[1], T_m[i], atol=1e-5)
-            assert beam["materials"][0]["color"] == viewer.COLOURS["beam"]
+            assert beam["materials"][0]["color"] == scene.COLOURS["beam"]
         else:
-            assert beam["materials"][0]["color"] == viewer.COLOURS["beam_missed"]
+            assert beam["materials"][0]["color"] == scene.COLOURS["beam_missed"]
     # the camera frames every target (this file's own projection)
     px, depth = _project(info.targets_world, info.camera_world, 1024, 768)
     assert np.all(depth > 0)
@@ -256,9 +260,9 @@ def test_draw_rejects_empty_result_and_bad_face() -> None:
     vis, _ = _recording_visualizer()
     empty = theo.aim(np.zeros((0, 3)), face=1)
     with pytest.raises(NTheoError, match="no targets"):
-        viewer.draw_aimed(vis, theo, empty)
+        viz_draw.draw_aimed(vis, theo, empty)
     with pytest.raises(NTheoError, match="face"):
-        viewer.draw_aimed(vis, theo, theo.aim(DEMO_TARGETS_MM, face=1), face=3)
+        viz_draw.draw_aimed(vis, theo, theo.aim(DEMO_TARGETS_MM, face=1), face=3)
 
 
 # ----------------------------------------------------------------------------- static page
@@ -280,7 +284,7 @@ class _ResourceScanner(HTMLParser):
 def test_static_page_is_self_contained(tmp_path) -> None:
     theo = Theodolite.paper()
     out = tmp_path / "page.html"
-    viewer.write_page(out, theo, _demo_result_with_miss(theo), exaggerate=25.0)
+    viz_page.write_page(out, theo, _demo_result_with_miss(theo), exaggerate=25.0)
     html = out.read_text(encoding="utf-8")
     scanner = _ResourceScanner()
     scanner.feed(html)
@@ -298,7 +302,7 @@ def test_static_page_is_self_contained(tmp_path) -> None:
 
 def test_write_demo_page_default_name(tmp_path, monkeypatch) -> None:
     monkeypatch.chdir(tmp_path)
-    path = viewer.write_demo_page()
+    path = write_demo_page()
     assert path == "ntheo-demo.html"
     assert (tmp_path / "ntheo-demo.html").stat().st_size > 100_000
     assert [p.name for p in tmp_path.iterdir()] == ["ntheo-demo.html"]   # no temp file left
@@ -338,8 +342,8 @@ def _beam_vertices(obj: dict) -> np.ndarray:
 
 
 def test_urdf_chain_view_draws_pinocchio_poses(tmp_path) -> None:
-    chain_mod = pytest.importorskip("ntheo_pin.chain")
-    pytest.importorskip("ntheo_pin.urdf")
+    chain_mod = pytest.importorskip("ntheo_pin.robot.chain")
+    pytest.importorskip("ntheo_pin.robot.urdf")
     theo = Theodolite.paper()
     urdf = tmp_path / "paper.urdf"
     theo.to_urdf(urdf)
@@ -349,7 +353,7 @@ def test_urdf_chain_view_draws_pinocchio_poses(tmp_path) -> None:
     res = chain.aim(T, face=1)
     assert list(res.status) == ["ok", "ok"]
     vis, window = _recording_visualizer()
-    viewer.draw_aimed(vis, chain.lines, res, face=1)
+    viz_draw.draw_aimed(vis, chain.lines, res, face=1)
     objs = {c["path"]: c for c in window.commands if c["type"] == "set_object"}
     P_pin, _ = chain.forward(res.theta)            # Pinocchio's forward kinematics
     for i in range(2):
@@ -410,7 +414,7 @@ def test_static_page_renders_in_headless_chromium(tmp_path) -> None:
     theo = Theodolite.paper()
     res = _demo_result_with_miss(theo)
     page = tmp_path / "page.html"
-    info = viewer.write_page(page, theo, res, exaggerate=viewer.DEMO_EXAGGERATE)
+    info = viz_page.write_page(page, theo, res, exaggerate=scene.DEMO_EXAGGERATE)
     png = str(tmp_path / "shot.png")
     W, H = 1024, 768
     _screenshot(exe, str(page), png, W, H)
@@ -461,7 +465,7 @@ def _listening(proc_pid: int) -> list:
 
 
 def test_live_server_thread_binds_loopback_and_stops() -> None:
-    server = viewer.LocalMeshcatServer().start()
+    server = viz_server.LocalMeshcatServer().start()
     try:
         mine = _listening(os.getpid())
         ports = {int(server.web_url.rsplit(":", 1)[1].split("/")[0]),
@@ -548,15 +552,15 @@ def _qa_files(tmp_path) -> tuple[str, str]:
 
 
 def _record_draws(monkeypatch) -> list:
-    """Make viewer.draw_aimed record (theo, result, kwargs) of every call, then draw as before."""
+    """Make viz_draw.draw_aimed record (theo, result, kwargs) of every call, then draw as before."""
     calls = []
-    original = viewer.draw_aimed
+    original = viz_draw.draw_aimed
 
     def spy(vis, theo, result, **kw):
         calls.append((theo, result, kw))
         return original(vis, theo, result, **kw)
 
-    monkeypatch.setattr(viewer, "draw_aimed", spy)
+    monkeypatch.setattr(viz_page, "draw_aimed", spy)
     return calls
 
 
@@ -591,15 +595,15 @@ def test_exaggerated_view_draws_truly_reached_targets_reached() -> None:
     assert list(res.status) == ["ok"] * 3
     vis, window = _recording_visualizer()
     # at x1.5 the exaggerated copy cannot reach these targets (exact solver: unreachable)
-    info = viewer.draw_aimed(vis, theo, res, face=2, exaggerate=1.5)
+    info = viz_draw.draw_aimed(vis, theo, res, face=2, exaggerate=1.5)
     objs = {c["path"]: c for c in window.commands if c["type"] == "set_object"}
     assert info.reached.tolist() == [True] * 3
     for i in range(3):
         beam = objs[f"/meshcat/ntheo/beams/{i}"]["object"]
-        assert beam["materials"][0]["color"] == viewer.COLOURS["beam"]
+        assert beam["materials"][0]["color"] == scene.COLOURS["beam"]
         np.testing.assert_allclose(_beam_vertices(beam)[1], QA_TARGETS_M[i], atol=1e-6)  # float32
         sph = objs[f"/meshcat/ntheo/targets/{i}"]["object"]
-        assert sph["materials"][0]["color"] == viewer.COLOURS["reached"]
+        assert sph["materials"][0]["color"] == scene.COLOURS["reached"]
     assert any("straight" in n for n in info.notes)
 
 
@@ -609,10 +613,10 @@ def test_cli_view_checks_the_target_count_before_aiming(tmp_path, capsys, monkey
 
     monkeypatch.setattr(Theodolite, "aim", no_aim)
     path = tmp_path / "many.npy"
-    np.save(path, np.tile([1000.0, 2000.0, 3000.0], (viewer.MAX_TARGETS + 1, 1)))
+    np.save(path, np.tile([1000.0, 2000.0, 3000.0], (scene.MAX_TARGETS + 1, 1)))
     out = tmp_path / "v.html"
     assert main(["view", str(path), "--html", str(out)]) == 2
-    assert f"at most {viewer.MAX_TARGETS}" in capsys.readouterr().err
+    assert f"at most {scene.MAX_TARGETS}" in capsys.readouterr().err
     assert not out.exists()
 
 
@@ -648,22 +652,23 @@ def _world_pose(commands: list, path: str, frame: int | None) -> np.ndarray:
 @pytest.mark.parametrize("q0", [None, {"torso_lift": 0.2}])
 def test_urdf_visuals_drawn_at_pinocchio_placements(q0) -> None:
     import pinocchio as pin
-    from ntheo_pin.chain import ChainAimer
+
+    from ntheo_pin.robot.chain import ChainAimer
     chain = ChainAimer.from_urdf(PAN_TILT_URDF, joints=("head_pan", "head_tilt"),
                                  frame="camera_link", axis="x", q0=q0)
     res = chain.aim(PAN_TILT_TARGETS_M, face=1)
     assert list(res.status) == ["ok"] * 3
-    visuals, notes = viewer.urdf_visuals(chain, PAN_TILT_URDF)
+    visuals, notes = viz_urdf.urdf_visuals(chain, PAN_TILT_URDF)
     assert notes == []
     vis, window = _recording_visualizer()
-    info = viewer.draw_aimed(vis, chain.lines, res, face=1, visuals=visuals)
+    info = viz_draw.draw_aimed(vis, chain.lines, res, face=1, visuals=visuals)
     objs = {c["path"]: c["object"] for c in window.commands if c["type"] == "set_object"}
     assert not any(p.endswith(("/pedestal", "/tube", "/plate")) for p in objs)  # no generic body
     geom, gdata = _pin_geometry(chain)
     links = [chain.model.frames[o.parentFrame].name for o in geom.geometryObjects]
     assert links == ["base_link", "torso", "head_pan_link", "head_tilt_link"]
     assert [v.name.split("/")[0] for v in visuals] == links
-    hold, move = viewer.HOLD_FRAMES, viewer.MOVE_FRAMES
+    hold, move = scene.HOLD_FRAMES, scene.MOVE_FRAMES
     for i in range(len(res)):
         pin.updateGeometryPlacements(chain.model, chain.data, geom, gdata, chain.q(res.theta[i]))
         frames = [hold + (i + 1) * move + i * hold] + ([None] if i == 0 else [])
@@ -695,7 +700,7 @@ def test_urdf_visuals_drawn_at_pinocchio_placements(q0) -> None:
 
 
 def test_urdf_mesh_visual_skipped_with_a_note(tmp_path) -> None:
-    from ntheo_pin.chain import ChainAimer
+    from ntheo_pin.robot.chain import ChainAimer
     with open(PAN_TILT_URDF, encoding="utf-8") as fh:
         text = fh.read()
     text = text.replace('<link name="neck"/>', '<link name="neck"><visual><geometry>'
@@ -703,12 +708,12 @@ def test_urdf_mesh_visual_skipped_with_a_note(tmp_path) -> None:
     urdf = tmp_path / "mesh.urdf"
     urdf.write_text(text)
     chain = ChainAimer.from_urdf(urdf, joints=("head_pan", "head_tilt"), frame="camera_link")
-    visuals, notes = viewer.urdf_visuals(chain, urdf)
+    visuals, notes = viz_urdf.urdf_visuals(chain, urdf)
     assert len(visuals) == 4 and len(notes) == 1 and "neck" in notes[0] and "mesh" in notes[0]
 
 
 def test_cli_view_urdf_q0(tmp_path, capsys, monkeypatch) -> None:
-    from ntheo_pin.chain import ChainAimer
+    from ntheo_pin.robot.chain import ChainAimer
     csv = _write_csv(tmp_path / "pt.csv", PAN_TILT_TARGETS_M)
     q0 = tmp_path / "q0.json"
     q0.write_text('{"torso_lift": 0.2}')
@@ -728,7 +733,7 @@ def test_cli_view_urdf_q0(tmp_path, capsys, monkeypatch) -> None:
     torso = next(v for v in kw["visuals"] if v.name.startswith("torso/"))
     home0 = ChainAimer.from_urdf(PAN_TILT_URDF, joints=("head_pan", "head_tilt"),
                                  frame="camera_link")
-    torso0 = next(v for v in viewer.urdf_visuals(home0, PAN_TILT_URDF)[0]
+    torso0 = next(v for v in viz_urdf.urdf_visuals(home0, PAN_TILT_URDF)[0]
                   if v.name.startswith("torso/"))
     # prismatic lift along the torso's z axis: the cylinder rises by 0.2 m (1e-12 m)
     np.testing.assert_allclose(torso.home[:3, 3] - torso0.home[:3, 3], [0, 0, 0.2], atol=1e-12)

@@ -1,0 +1,260 @@
+"""Pinocchio backend: a ``pin.Model`` from a URDF, frame placements and frame Jacobians.
+
+Conventions (Pinocchio's, at its call sites):
+
+* ``q`` has size ``model.nq`` and ``v`` size ``model.nv``; a ``continuous``
+  joint (RevoluteUnbounded[Unaligned]) has nq = 2, ``(cos theta, sin theta)``,
+  and nv = 1.  :func:`set_joint_angle` / :func:`joint_angle` convert between an
+  angle theta [rad] and ``q``; never add an angle to ``q`` by hand.
+* A skewed URDF axis becomes a ``RevoluteUnaligned`` / ``RevoluteUnboundedUnaligned``
+  joint; an axis along x, y or z becomes RX/RY/RZ (or the Unbounded versions).
+* ``oMf`` is frame f in the world (the URDF root link, fixed base); lengths in
+  metres as in the URDF.
+* Spatial velocities are ``[v; omega]`` (Pinocchio) while the paper writes
+  twists ``[omega; v]`` (eq. 2); :func:`~ntheo_pin.core.lie.swap_twist_order` swaps the halves.
+  In the ``WORLD`` reference a frame Jacobian column is the spatial twist of
+  the joint (Plücker coordinates of its axis line, ``v = p x omega``), i.e. the
+  column of eq. 17; ``LOCAL_WORLD_ALIGNED`` has the same ``omega`` but its
+  linear part is the velocity of the frame origin, ``dP = v + omega x P``
+  (eq. 20 with the paper's signs), in world axes.
+
+:class:`InstrumentModel` wraps the model of a theodolite URDF (joints
+``vertical``, ``horizontal``, frame ``laser``) with our theta and the
+instrument's unit, for cross-checks against the POE code.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+import pinocchio as pin
+
+from ..core.lie import swap_twist_order
+from ..core.units import UNITS
+from ..errors import InputFileError
+from .urdf import instrument_to_urdf, parse_urdf_text
+
+__all__ = [
+    "InstrumentModel",
+    "fixed_joint_names",
+    "frame_id",
+    "frame_jacobian",
+    "frame_placement",
+    "is_revolute",
+    "joint_angle",
+    "joint_id",
+    "model_from_urdf_file",
+    "model_from_urdf_text",
+    "set_joint_angle",
+]
+
+_REVOLUTE_SHORTNAMES = {
+    "JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned",
+    "JointModelRUBX", "JointModelRUBY", "JointModelRUBZ", "JointModelRevoluteUnboundedUnaligned",
+}
+
+
+def model_from_urdf_text(text: str, file: str | None = None):
+    """Build a fixed-base ``pin.Model`` from URDF text (checked first by the secure parser).
+
+    Raises:
+        InputFileError: invalid or unsafe XML (see :func:`ntheo_pin.robot.urdf.parse_urdf_text`),
+            or Pinocchio rejecting the model.
+    """
+    parse_urdf_text(text, file=file)
+    try:
+        return pin.buildModelFromXML(text)
+    except (ValueError, RuntimeError) as exc:
+        raise InputFileError(f"Pinocchio cannot build the model: {exc}", file=file) from exc
+
+
+def model_from_urdf_file(path: str | os.PathLike):
+    """Build a fixed-base ``pin.Model`` from a URDF file (secure parse, then Pinocchio).
+
+    Raises:
+        InputFileError: unreadable, invalid or unsafe file.
+    """
+    path = os.fspath(path)
+    if not os.path.isfile(path):
+        raise InputFileError("URDF file not found", file=path)
+    try:
+        with open(path, encoding="utf-8") as fh:
+            text = fh.read()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputFileError(f"cannot read URDF file: {exc}", file=path) from exc
+    return model_from_urdf_text(text, file=path)
+
+
+def fixed_joint_names(model) -> list[str]:
+    """Names of the URDF's fixed joints: Pinocchio keeps them as ``FIXED_JOINT`` frames, not joints."""
+    return [f.name for f in model.frames
+            if f.type == pin.FrameType.FIXED_JOINT and f.name != "universe"]
+
+
+def joint_id(model, name: str, file: str | None = None) -> int:
+    """Index of a movable joint by name.
+
+    Raises:
+        InputFileError: no such joint (the message lists the movable joints),
+            or a fixed joint of that name (said to exist but be fixed).
+    """
+    if not model.existJointName(name) or name == "universe":
+        names = [n for n in model.names if n != "universe"]
+        if name in fixed_joint_names(model):
+            raise InputFileError(f"joint '{name}' exists but is fixed, not revolute or "
+                                 f"continuous; movable joints: {names}", file=file)
+        raise InputFileError(f"no joint named '{name}'; joints: {names}", file=file)
+    return int(model.getJointId(name))
+
+
+def frame_id(model, name: str, file: str | None = None) -> int:
+    """Index of a frame (link, joint or fixed-joint frame) by name.
+
+    Raises:
+        InputFileError: no such frame; the message lists the frames.
+    """
+    if not model.existFrame(name):
+        names = sorted({f.name for f in model.frames if f.name != "universe"})
+        raise InputFileError(f"no frame named '{name}'; frames: {names}", file=file)
+    return int(model.getFrameId(name))
+
+
+def is_revolute(model, jid: int) -> bool:
+    """True for a one-degree-of-freedom revolute joint (bounded or continuous, any axis)."""
+    return model.joints[jid].shortname() in _REVOLUTE_SHORTNAMES
+
+
+def set_joint_angle(model, q: np.ndarray, jid: int, value: float) -> None:
+    """Write joint ``jid``'s coordinate into ``q`` in place.
+
+    Revolute (nq = 1) and prismatic joints take ``value`` directly; a
+    continuous joint (nq = 2) gets ``(cos value, sin value)``.
+
+    Raises:
+        ValueError: a joint with nv != 1.
+    """
+    j = model.joints[jid]
+    if j.nv != 1:
+        raise ValueError(f"joint '{model.names[jid]}' has {j.nv} degrees of freedom, not 1")
+    if j.nq == 1:
+        q[j.idx_q] = value
+    elif j.nq == 2:
+        q[j.idx_q] = math.cos(value)
+        q[j.idx_q + 1] = math.sin(value)
+    else:  # pragma: no cover - no such 1-dof joint in Pinocchio
+        raise ValueError(f"joint '{model.names[jid]}' has nq = {j.nq}")
+
+
+def joint_angle(model, q: np.ndarray, jid: int) -> float:
+    """Joint coordinate of ``jid`` in ``q``: the angle ``atan2(sin, cos)`` of a continuous joint."""
+    j = model.joints[jid]
+    if j.nq == 2 and j.nv == 1:
+        return math.atan2(q[j.idx_q + 1], q[j.idx_q])
+    return float(q[j.idx_q])
+
+
+def frame_placement(model, data, q: np.ndarray, fid: int):
+    """``oMf``: placement of frame ``fid`` in the world at ``q`` (``pin.SE3``, metres)."""
+    pin.forwardKinematics(model, data, q)
+    return pin.updateFramePlacement(model, data, fid).copy()
+
+
+def frame_jacobian(model, data, q: np.ndarray, fid: int, reference=None) -> np.ndarray:
+    """Frame Jacobian ``(6, nv)`` in ``[v; omega]`` order (Pinocchio's ``computeFrameJacobian``).
+
+    Args:
+        reference: ``pin.WORLD`` (default; spatial twists, eq. 17 up to the
+            order of halves), ``pin.LOCAL_WORLD_ALIGNED`` (velocity of the frame
+            origin, world axes) or ``pin.LOCAL``.
+    """
+    ref = pin.WORLD if reference is None else reference
+    return np.array(pin.computeFrameJacobian(model, data, q, fid, ref))
+
+
+class InstrumentModel:
+    """Pinocchio model of a theodolite URDF, spoken in our theta and the instrument's unit.
+
+    Attributes:
+        model, data: Pinocchio model (metres) and its data.
+        vertical, horizontal: joint indices; laser: frame index.
+        unit_per_metre: factor from metres to the instrument unit.
+    """
+
+    def __init__(self, model, *, vertical_joint: str = "vertical",
+                 horizontal_joint: str = "horizontal", laser_frame: str = "laser",
+                 unit_per_metre: float = 1.0, file: str | None = None) -> None:
+        self.model = model
+        self.data = model.createData()
+        self.vertical = joint_id(model, vertical_joint, file)
+        self.horizontal = joint_id(model, horizontal_joint, file)
+        self.laser = frame_id(model, laser_frame, file)
+        for jid in (self.vertical, self.horizontal):
+            if not is_revolute(model, jid):
+                raise InputFileError(f"joint '{model.names[jid]}' is "
+                                     f"{model.joints[jid].shortname()}, not revolute", file=file)
+        self.unit_per_metre = float(unit_per_metre)
+
+    @classmethod
+    def from_theodolite(cls, theo) -> InstrumentModel:
+        """Generate the instrument's URDF (:func:`ntheo_pin.robot.urdf.instrument_to_urdf`) and load it."""
+        return cls(model_from_urdf_text(instrument_to_urdf(theo)),
+                   unit_per_metre=1.0 / theo.metres_per_unit)
+
+    @classmethod
+    def from_urdf(cls, path: str | os.PathLike, unit: str = "mm", **names) -> InstrumentModel:
+        """Load a theodolite URDF file; lengths reported in ``unit``."""
+        return cls(model_from_urdf_file(path), unit_per_metre=1.0 / UNITS[unit],
+                   file=os.fspath(path), **names)
+
+    def q(self, theta: np.ndarray) -> np.ndarray:
+        """Pinocchio configuration ``(nq,)`` for ``theta = (theta1, theta2)`` [rad], others neutral."""
+        q = pin.neutral(self.model)
+        set_joint_angle(self.model, q, self.vertical, float(theta[0]))
+        set_joint_angle(self.model, q, self.horizontal, float(theta[1]))
+        return q
+
+    def theta(self, q: np.ndarray) -> np.ndarray:
+        """Inverse of :meth:`q`: ``(theta1, theta2)`` [rad]."""
+        return np.array([joint_angle(self.model, q, self.vertical),
+                         joint_angle(self.model, q, self.horizontal)])
+
+    def placement(self, theta: np.ndarray) -> np.ndarray:
+        """``T_base_laser`` (4, 4) at theta, translation in the instrument unit."""
+        M = frame_placement(self.model, self.data, self.q(theta), self.laser)
+        T = np.array(M.homogeneous)
+        T[:3, 3] *= self.unit_per_metre
+        return T
+
+    def forward(self, theta: np.ndarray, beam=(1.0, 0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
+        """Moved laser line from Pinocchio, ``(P, V)`` for ``theta (..., 2)``; ``P`` in the instrument unit.
+
+        ``P = oMf.translation``, ``V = oMf.rotation @ beam`` (eq. 10 computed by Pinocchio).
+        """
+        th = np.asarray(theta, dtype=float)
+        flat = th.reshape(-1, 2)
+        P = np.empty((flat.shape[0], 3))
+        V = np.empty((flat.shape[0], 3))
+        b = np.asarray(beam, dtype=float)
+        for i, t in enumerate(flat):
+            M = frame_placement(self.model, self.data, self.q(t), self.laser)
+            P[i] = M.translation * self.unit_per_metre
+            V[i] = M.rotation @ b
+        return P.reshape(th.shape[:-1] + (3,)), V.reshape(th.shape[:-1] + (3,))
+
+    def spatial_jacobian(self, theta: np.ndarray) -> np.ndarray:
+        """Pinocchio's WORLD frame Jacobian of the laser frame, paper order ``[omega; v]``.
+
+        Columns ordered (vertical, horizontal), v in the instrument unit per rad;
+        shape ``(..., 6, 2)``, comparable with eq. 17.
+        """
+        th = np.asarray(theta, dtype=float)
+        flat = th.reshape(-1, 2)
+        out = np.empty((flat.shape[0], 6, 2))
+        cols = [self.model.joints[j].idx_v for j in (self.vertical, self.horizontal)]
+        for i, t in enumerate(flat):
+            J = frame_jacobian(self.model, self.data, self.q(t), self.laser)[:, cols]
+            J[:3] *= self.unit_per_metre
+            out[i] = swap_twist_order(J)
+        return out.reshape(th.shape[:-1] + (6, 2))

@@ -1,0 +1,586 @@
+"""Compiled (numba) kernels of the exact aiming solver, :mod:`ntheo_pin.solve.exact`.
+
+The algorithm and its derivation are in the :mod:`ntheo_pin.solve.exact` module
+docstring; this module holds the scalar per-target kernels that implement it
+(one pass per target, no temporaries) and the solver constants shared with the
+numpy reference backend (:mod:`._reference`).
+
+Instrument constants reach the kernels packed in one float array ``prm``
+(:func:`ntheo_pin.solve.exact.kernel_params`), in the instrument-centred frame.
+Frames, units: instrument base frame translated to the instrument centre,
+instrument unit, radians.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from .result import STATUSES
+
+#: Branch ambiguity threshold (relative): polish on both branches below it.
+AMBIGUOUS = 1e-6
+#: Two solutions whose angles agree to this [rad] are one.
+DEDUP_TOL = 1e-8
+#: Quartic roots with |log|z|| above this are not near a real angle.
+CIRCLE_TOL = 0.25
+#: Newton: stop when the step is below this [rad] (a few ulps of pi); iteration cap.
+NEWTON_TOL = 2e-15
+NEWTON_MAX = 30
+#: Fast path: stop Newton after a step below this [rad] (certified quadratic regime).
+FAST_STEP = 1e-9
+#: Fast path only where |cos(tau)| stays below this on the root arcs.
+FAST_COS_MAX = 0.99
+CT_LO, CT_HI = math.exp(-2.0 * CIRCLE_TOL), math.exp(2.0 * CIRCLE_TOL)
+
+#: Status codes of the kernels: indices into :data:`~ntheo_pin.solve.result.STATUSES`.
+OK_CODE = STATUSES.index("ok")
+UNREACHABLE_CODE = STATUSES.index("unreachable")
+SINGULAR_CODE = STATUSES.index("singular")
+
+# --------------------------------------------------------------------------- numba
+# Scalar kernels: the same algorithm as the numpy reference backend.  Trigonometry
+# is kept to a minimum: the quartic root z gives (cos, sin) of tau directly,
+# Newton steps update (cos, sin) by the angle-difference formulas, theta2's
+# (cos, sin) come from the subproblem-1 vectors.
+_njit = numba.njit(cache=True, nogil=True, error_model="numpy")
+
+
+@_njit
+def _nb_quad(beta, gamma):
+    d = np.sqrt(beta * beta - 4.0 * gamma)
+    if (np.conj(beta) * d).real < 0:
+        d = -d
+    y1 = -0.5 * (beta + d)
+    y2 = gamma / y1 if y1 != 0 else 0.0 + 0.0j
+    return y1, y2
+
+
+@_njit
+def _nb_cbrt(w):
+    """Principal complex cube root."""
+    r = abs(w)
+    if r == 0:
+        return 0.0 + 0.0j
+    a = math.atan2(w.imag, w.real) / 3.0
+    m = r ** (1.0 / 3.0)
+    return complex(m * math.cos(a), m * math.sin(a))
+
+
+@_njit
+def _nb_quartic(a, b, c, d, z):
+    a4 = a / 4.0
+    p = b - 6.0 * a4 * a4
+    a42 = a4 * a4
+    q = c - 2.0 * a4 * b + 8.0 * a42 * a4
+    r = d - a4 * c + a42 * b - 3.0 * a42 * a42
+    A, B, C = -0.5 * p, -r, 0.5 * p * r - 0.125 * q * q
+    Q3 = (A * A - 3.0 * B) / 9.0
+    R3 = (2.0 * A * A * A - 9.0 * A * B + 27.0 * C) / 54.0
+    sq = np.sqrt(R3 * R3 - Q3 * Q3 * Q3)
+    if (np.conj(R3) * sq).real < 0:
+        sq = -sq
+    U = -_nb_cbrt(R3 + sq)
+    V = Q3 / U if U != 0 else 0.0 + 0.0j
+    h = 0.5j * math.sqrt(3.0) * (U - V)
+    m = (U + V) - A / 3.0
+    m2 = -0.5 * (U + V) - A / 3.0 + h
+    m3 = -0.5 * (U + V) - A / 3.0 - h
+    if abs(2.0 * m2 - p) > abs(2.0 * m - p):
+        m = m2
+    if abs(2.0 * m3 - p) > abs(2.0 * m - p):
+        m = m3
+    S = np.sqrt(2.0 * m - p)
+    if abs(S) <= 1e-300:
+        w1, w2 = _nb_quad(p, r)
+        b1, b2 = np.sqrt(w1), np.sqrt(w2)
+        z[0], z[1], z[2], z[3] = b1, -b1, b2, -b2
+    else:
+        z[0], z[1] = _nb_quad(-S, m + q / (2.0 * S))
+        z[2], z[3] = _nb_quad(S, m - q / (2.0 * S))
+    for i in range(4):
+        z[i] -= a4
+
+
+@_njit
+def _nb_wrap(a):
+    w = (a + math.pi) % (2.0 * math.pi) - math.pi
+    if w <= -math.pi:
+        w += 2.0 * math.pi
+    return w
+
+
+@_njit
+def _nb_rotc(w0, w1_, w2_, c, s, x0, x1, x2):
+    d = (w0 * x0 + w1_ * x1 + w2_ * x2) * (1.0 - c)
+    return (x0 * c + (w1_ * x2 - w2_ * x1) * s + w0 * d,
+            x1 * c + (w2_ * x0 - w0 * x2) * s + w1_ * d,
+            x2 * c + (w0 * x1 - w1_ * x0) * s + w2_ * d)
+
+
+@_njit
+def _nb_check(prm, t0, t1, t2, c1, s1, c2, s2):
+    """Range k and residual |(T - P) x V| at (cos, sin) of theta (eqs. 9-12)."""
+    a0, a1, a2 = _nb_rotc(prm[6], prm[7], prm[8], c2, s2,
+                          prm[15] - prm[9], prm[16] - prm[10], prm[17] - prm[11])
+    P0, P1, P2 = _nb_rotc(prm[0], prm[1], prm[2], c1, s1, a0 + prm[9] - prm[3], a1 + prm[10] - prm[4],
+                      a2 + prm[11] - prm[5])
+    v0, v1, v2 = _nb_rotc(prm[6], prm[7], prm[8], c2, s2, prm[12], prm[13], prm[14])
+    V0, V1, V2 = _nb_rotc(prm[0], prm[1], prm[2], c1, s1, v0, v1, v2)
+    D0, D1, D2 = t0 - P0 - prm[3], t1 - P1 - prm[4], t2 - P2 - prm[5]
+    k = D0 * V0 + D1 * V1 + D2 * V2
+    r0 = D1 * V2 - D2 * V1
+    r1 = D2 * V0 - D0 * V2
+    r2 = D0 * V1 - D1 * V0
+    return k, math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+
+
+@_njit
+def _nb_about(w, a0, a1, a2, b0, b1, b2):
+    da = a0 * w[0] + a1 * w[1] + a2 * w[2]
+    db = b0 * w[0] + b1 * w[1] + b2 * w[2]
+    x0, x1, x2 = a0 - w[0] * da, a1 - w[1] * da, a2 - w[2] * da
+    y0, y1, y2 = b0 - w[0] * db, b1 - w[1] * db, b2 - w[2] * db
+    cr = w[0] * (x1 * y2 - x2 * y1) + w[1] * (x2 * y0 - x0 * y2) + w[2] * (x0 * y1 - x1 * y0)
+    return math.atan2(cr, x0 * y0 + x1 * y1 + x2 * y2)
+
+
+@_njit
+def _nb_estimate(prm, t0, t1, t2, face):
+    """Orthogonal estimate (eq. 14), as :func:`ntheo_pin.solve.estimate.orthogonal_estimate`."""
+    w1, w2, C, n12 = prm[0:3], prm[6:9], prm[22:25], prm[25:28]
+    c12 = prm[28]
+    u0, u1, u2 = t0 - C[0], t1 - C[1], t2 - C[2]
+    n = math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
+    if not n > 0:
+        n = 1.0
+    u0, u1, u2 = u0 / n, u1 / n, u2 / n
+    # orthonormal basis e1 = w1, e2 = nn x w1, nn = (w1 x w2) / s (no 1 - c^2 cancellation)
+    s = math.sqrt(prm[29])
+    nn0, nn1, nn2 = n12[0] / s, n12[1] / s, n12[2] / s
+    e0 = nn1 * w1[2] - nn2 * w1[1]
+    e1 = nn2 * w1[0] - nn0 * w1[2]
+    e2 = nn0 * w1[1] - nn1 * w1[0]
+    x = u0 * w1[0] + u1 * w1[1] + u2 * w1[2]
+    y = (w2[0] * prm[12] + w2[1] * prm[13] + w2[2] * prm[14] - c12 * x) / s
+    g = math.sqrt(max(1.0 - x * x - y * y, 0.0))
+    if face == 1:  # z . (w2 x w1) = -g s is the face sign
+        g = -g
+    z0 = x * w1[0] + y * e0 + g * nn0
+    z1 = x * w1[1] + y * e1 + g * nn1
+    z2 = x * w1[2] + y * e2 + g * nn2
+    bt2 = _nb_wrap(_nb_about(w2, prm[12], prm[13], prm[14], z0, z1, z2))
+    bt1 = _nb_wrap(_nb_about(w1, z0, z1, z2, u0, u1, u2))
+    if not (math.isfinite(bt1) and math.isfinite(bt2)):
+        return 0.0, 0.0
+    return bt1, bt2
+
+
+@_njit
+def _nb_face(prm, X, Y):
+    """Face of ``theta2 = atan2(Y, X)`` (general definition): 1, 2, or 0 on the plane."""
+    sg = prm[30] * X + prm[31] * Y
+    return 1 if sg > 0 else (2 if sg < 0 else 0)
+
+
+@_njit
+def _nb_reduce(prm, t0, t1, t2):
+    """Per-target constants of the scalar equation (derivation in :mod:`ntheo_pin.solve.exact`).
+
+    Returns ``(axis distance, |T - P1|, rho, alpha, cos ph, sin ph, Q0, qc, qs,
+    q_perp (3), m (3), e (3))``: ``u = alpha + rho cos(tau)``,
+    ``Q = Q0 + qc cos(tau) + qs sin(tau)``, ``tau = t1 - ph``.
+    """
+    c, h0, b = prm[19], prm[20], prm[21]
+    y00, y01, y02 = prm[15] - prm[9], prm[16] - prm[10], prm[17] - prm[11]
+    q0, q1, q2 = t0 - prm[3], t1 - prm[4], t2 - prm[5]
+    qa = q0 * prm[0] + q1 * prm[1] + q2 * prm[2]
+    qp0, qp1, qp2 = q0 - qa * prm[0], q1 - qa * prm[1], q2 - qa * prm[2]
+    m0 = prm[1] * q2 - prm[2] * q1
+    m1 = prm[2] * q0 - prm[0] * q2
+    m2 = prm[0] * q1 - prm[1] * q0
+    e0, e1, e2 = prm[3] - prm[9] + qa * prm[0], prm[4] - prm[10] + qa * prm[1], prm[5] - prm[11] + qa * prm[2]
+    ad = math.sqrt(qp0 * qp0 + qp1 * qp1 + qp2 * qp2)
+    dist = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
+    A = qp0 * prm[6] + qp1 * prm[7] + qp2 * prm[8]
+    Bc = -(m0 * prm[6] + m1 * prm[7] + m2 * prm[8])
+    rho = math.sqrt(A * A + Bc * Bc)
+    cph, sph = (A / rho, Bc / rho) if rho > 0 else (1.0, 0.0)
+    alpha = e0 * prm[6] + e1 * prm[7] + e2 * prm[8] - h0 + c * b
+    Q0 = b * b - (y00 * y00 + y01 * y01 + y02 * y02) + (e0 * e0 + e1 * e1 + e2 * e2) + ad * ad
+    Qc_ = 2.0 * (e0 * qp0 + e1 * qp1 + e2 * qp2)
+    Qs_ = -2.0 * (e0 * m0 + e1 * m1 + e2 * m2)
+    qc = Qc_ * cph + Qs_ * sph
+    qs = -Qc_ * sph + Qs_ * cph
+    return ad, dist, rho, alpha, cph, sph, Q0, qc, qs, qp0, qp1, qp2, m0, m1, m2, e0, e1, e2
+
+
+@_njit
+def _nb_newton(alpha, rho, c, Q0, qc, qs, sig, ct, st):
+    """One Newton step on ``phi_sigma(tau) = alpha + rho cos(tau) - sigma c sqrt(Q(tau))``.
+
+    Works on ``(cos tau, sin tau)`` (angle-difference update, short series for
+    small steps).  Returns ``(ok, step, cos, sin)``; ok False where phi' = 0.
+    """
+    sQ = math.sqrt(max(Q0 + qc * ct + qs * st, 1e-300))
+    f = alpha + rho * ct - sig * c * sQ
+    df = -rho * st - sig * c * (-qc * st + qs * ct) / (2.0 * sQ)
+    if df == 0:
+        return False, 0.0, ct, st
+    d = f / df
+    if abs(d) > 1e-3:
+        cd, sd = math.cos(d), math.sin(d)
+    else:
+        d2 = d * d
+        cd = 1.0 - 0.5 * d2 + d2 * d2 / 24.0
+        sd = d * (1.0 - d2 / 6.0 + d2 * d2 / 120.0)
+    return True, d, ct * cd + st * sd, st * cd - ct * sd
+
+
+@_njit
+def _nb_line(prm, sig, ct, st, Q0, qc, qs, cph, sph, qp0, qp1, qp2, m0, m1, m2, e0, e1, e2):
+    """Back-substitution at a root tau: ``(s = k, cos t1, sin t1, X, Y)``, theta2 = atan2(Y, X).
+
+    ``s = -b + sigma sqrt(Q)``; theta2 by subproblem 1, the angle about w2 from
+    ``PL + s VL - P2`` to ``T'(t1) - P2``.
+    """
+    b = prm[21]
+    y00, y01, y02 = prm[15] - prm[9], prm[16] - prm[10], prm[17] - prm[11]
+    s = -b + sig * math.sqrt(max(Q0 + qc * ct + qs * st, 0.0))
+    c1, s1 = ct * cph - st * sph, st * cph + ct * sph
+    yv0 = e0 + qp0 * c1 - m0 * s1
+    yv1 = e1 + qp1 * c1 - m1 * s1
+    yv2 = e2 + qp2 * c1 - m2 * s1
+    x00, x01, x02 = y00 + s * prm[12], y01 + s * prm[13], y02 + s * prm[14]
+    Y = (prm[6] * (x01 * yv2 - x02 * yv1) + prm[7] * (x02 * yv0 - x00 * yv2)
+         + prm[8] * (x00 * yv1 - x01 * yv0))
+    X = (x00 * yv0 + x01 * yv1 + x02 * yv2
+         - (x00 * prm[6] + x01 * prm[7] + x02 * prm[8]) * (yv0 * prm[6] + yv1 * prm[7] + yv2 * prm[8]))
+    return s, c1, s1, X, Y
+
+
+@_njit
+def _nb_solve_one(prm, T, residual_tol, singular_tol, o_t1, o_t2, o_k, o_res, o_val, o_it, z):
+    size, c = prm[18], prm[19]
+    for j in range(8):
+        o_val[j] = False
+        o_it[j] = 0
+    (ad, dist, rho, alpha, cph, sph, Q0, qc, qs, qp0, qp1, qp2, m0, m1, m2, e0, e1,
+     e2) = _nb_reduce(prm, T[0], T[1], T[2])
+    if ad <= singular_tol * max(dist, size) or not rho > 0:
+        return ad, True
+    K0 = alpha * alpha + 0.5 * rho * rho - c * c * Q0
+    K1 = 2.0 * alpha * rho - c * c * qc
+    K2 = -c * c * qs
+    beta = (2.0 * K1 - 2.0j * K2) / (rho * rho)
+    a2 = 4.0 * K0 / (rho * rho) + 0.0j
+    _nb_quartic(beta, a2, np.conj(beta), 1.0 + 0.0j, z)
+    scale = abs(alpha) + rho
+    for slot in range(8):
+        zi = z[slot % 4]
+        az2 = zi.real * zi.real + zi.imag * zi.imag
+        if not (CT_LO <= az2 <= CT_HI):
+            continue
+        az = math.sqrt(az2)
+        ct, st = zi.real / az, zi.imag / az
+        Qv = max(Q0 + qc * ct + qs * st, 0.0)
+        sig = 1.0 if (alpha + rho * ct) * c >= 0 else -1.0
+        if slot >= 4:
+            if abs(c) * math.sqrt(Qv) > AMBIGUOUS * scale:
+                continue
+            sig = -sig
+        it = 0
+        for _ in range(NEWTON_MAX):
+            it += 1
+            good, d, ct, st = _nb_newton(alpha, rho, c, Q0, qc, qs, sig, ct, st)
+            if not good or abs(d) <= NEWTON_TOL:
+                break
+        nr = math.sqrt(ct * ct + st * st)
+        ct, st = ct / nr, st / nr
+        s, c1, s1, X, Y = _nb_line(prm, sig, ct, st, Q0, qc, qs, cph, sph, qp0, qp1, qp2, m0, m1, m2,
+                                   e0, e1, e2)
+        t1 = math.atan2(s1, c1)
+        t2 = math.atan2(Y, X)
+        r2 = math.hypot(X, Y)
+        c2, s2 = (X / r2, Y / r2) if r2 > 0 else (1.0, 0.0)
+        k, res = _nb_check(prm, T[0], T[1], T[2], c1, s1, c2, s2)
+        o_it[slot] = it
+        if not res <= residual_tol * max(abs(k), size) or abs(k) <= residual_tol * size:
+            continue  # not through the target, or through it at the laser point (k ~ 0)
+        dup = False
+        for i in range(slot):
+            if o_val[i] and abs(_nb_wrap(o_t1[i] - t1)) <= DEDUP_TOL \
+                    and abs(_nb_wrap(o_t2[i] - t2)) <= DEDUP_TOL:
+                dup = True
+        o_t1[slot], o_t2[slot], o_k[slot], o_res[slot] = t1, t2, k, res
+        o_val[slot] = not dup
+    return ad, False
+
+
+@_njit
+def _nb_solve_all(prm, T, residual_tol, singular_tol, t1, t2, k, res, val, it, ad, sing, gap, nl,
+                  fast):
+    z = np.empty(4, np.complex128)
+    cand = np.empty((4, 6))
+    size = prm[18]
+    for n in range(T.shape[0]):
+        done = False
+        if fast:
+            okf, ncand, nsig, adn = _nb_fast_lines(prm, T[n, 0], T[n, 1], T[n, 2], singular_tol, cand)
+            if okf:
+                done = True
+                for i in range(8):
+                    val[n, i] = False
+                    it[n, i] = 0
+                for i in range(ncand):
+                    c1, s1, X, Y = cand[i, 1], cand[i, 2], cand[i, 3], cand[i, 4]
+                    r2 = math.sqrt(X * X + Y * Y)
+                    if not r2 > 0:
+                        done = False
+                        break
+                    kk, rr = _nb_check(prm, T[n, 0], T[n, 1], T[n, 2], c1, s1, X / r2, Y / r2)
+                    if not rr <= residual_tol * max(abs(kk), size) or abs(kk) <= residual_tol * size:
+                        done = False
+                        break
+                    t1[n, i], t2[n, i] = math.atan2(s1, c1), math.atan2(Y, X)
+                    k[n, i], res[n, i], val[n, i], it[n, i] = kk, rr, True, int(cand[i, 5])
+                if done:
+                    ad[n], sing[n], nl[n] = adn, False, 4
+        if not done:
+            ad[n], sing[n] = _nb_solve_one(prm, T[n], residual_tol, singular_tol, t1[n], t2[n], k[n],
+                                           res[n], val[n], it[n], z)
+            c = 0
+            for i in range(8):
+                if val[n, i]:
+                    c += 1
+            nl[n] = c
+        for i in range(8):  # distance in theta1 to the nearest other front solution
+            g = math.pi
+            if val[n, i] and k[n, i] > 0:
+                for j in range(8):
+                    if j != i and val[n, j] and k[n, j] > 0:
+                        d = abs(t1[n, i] - t1[n, j])
+                        g = min(g, d, 2.0 * math.pi - d)
+            gap[n, i] = g
+
+
+@_njit
+def _nb_fast_lines(prm, t0, t1, t2, singular_tol, cand):
+    """Certified quartic-free lines through one target; ``(False, ...)`` -> use the general path.
+
+    Returns ``(ok, ncand, nsig, axis_distance)``; rows ``cand[:ncand]`` hold
+    ``s (= range k), cos t1, sin t1, X, Y, iterations`` with
+    ``theta2 = atan2(Y, X)``.  ``nsig = 1``: only the sigma = +1 lines (both
+    front; the two sigma = -1 lines are certified to be behind the laser).
+
+    With ``Qmin = min Q > 0`` every root of F has ``|u| <= M = |c| sqrt(max Q)``,
+    i.e. ``cos(tau)`` in ``[C0 - dl, C0 + dl]`` (``C0 = -alpha / rho``,
+    ``dl = M / rho``).  When that interval stays inside (-1, 1) the roots lie on
+    two disjoint arcs (sin tau > 0 and < 0) with ``|sin tau| >= smin``, and when
+    ``rho smin > 2 |c| max|Q'| / (2 sqrt(Qmin))`` each branch function is
+    strictly monotone on each arc and changes sign across it: exactly one root
+    per branch per arc, four lines in all, found by Newton from the arc centre
+    without the quartic.  There ``|phi'| >= rho smin / 2`` and ``|phi''|`` is
+    of order rho, so once a step is below ``FAST_STEP`` (1e-9) the next would
+    be below ~1e-17 / smin: the iteration stops there (quadratic convergence).
+    Any doubt (a Newton iterate leaving its arc, a failed residual check, no
+    front solution on the face) returns False.
+    """
+    size, c, b = prm[18], prm[19], prm[21]
+    (adn, dist, rho, alpha, cph, sph, Q0, qc, qs, qp0, qp1, qp2, m0, m1, m2, e0, e1,
+     e2) = _nb_reduce(prm, t0, t1, t2)
+    if adn <= singular_tol * max(dist, size) or not rho > 0:
+        return False, 0, 0, 0.0
+    Qa = math.sqrt(qc * qc + qs * qs)
+    Qmin = Q0 - Qa
+    if not Qmin > 0:
+        return False, 0, 0, 0.0
+    C0 = -alpha / rho
+    dl = abs(c) * math.sqrt(Q0 + Qa) / rho
+    hi = abs(C0) + dl
+    if not hi < FAST_COS_MAX:
+        return False, 0, 0, 0.0
+    # rho smin > |c| Qa / sqrt(Qmin), squared
+    if not rho * rho * (1.0 - hi * hi) * Qmin > c * c * Qa * Qa:
+        return False, 0, 0, 0.0
+    sc = math.sqrt(1.0 - C0 * C0)
+    lo_c, hi_c = C0 - dl, C0 + dl
+    # s = -b + sigma sqrt(Q): if sqrt(Qmin) > |b| every sigma = +1 line has the
+    # target in front and every sigma = -1 line behind, so only the two
+    # sigma = +1 roots are needed (n_lines 4, n_front 2)
+    sQmin = math.sqrt(Qmin)
+    nsig = 1 if sQmin > abs(b) else 2
+    i = 0
+    for arc in (1.0, -1.0):
+        Qm = max(Q0 + qc * C0 + qs * arc * sc, 0.0)
+        for isg in range(nsig):
+            sig = 1.0 if isg == 0 else -1.0
+            cs = min(max(C0 + sig * c * math.sqrt(Qm) / rho, -1.0), 1.0)
+            ct, st = cs, arc * math.sqrt(1.0 - cs * cs)
+            nit = 0
+            conv = False
+            for _ in range(NEWTON_MAX):
+                nit += 1
+                good, d, ct, st = _nb_newton(alpha, rho, c, Q0, qc, qs, sig, ct, st)
+                if not good:
+                    return False, 0, 0, 0.0
+                if abs(d) <= FAST_STEP:
+                    conv = True
+                    break
+            if not conv:
+                return False, 0, 0, 0.0
+            slack = 1e-9
+            if not (lo_c - slack <= ct <= hi_c + slack) or st * arc <= 0:
+                return False, 0, 0, 0.0
+            s, c1, s1, X, Y = _nb_line(prm, sig, ct, st, Q0, qc, qs, cph, sph, qp0, qp1, qp2, m0, m1,
+                                       m2, e0, e1, e2)
+            cand[i, 0], cand[i, 1], cand[i, 2], cand[i, 3], cand[i, 4], cand[i, 5] = s, c1, s1, X, Y, nit
+            i += 1
+    return True, i, nsig, adn
+
+
+@_njit
+def _nb_fast_face(prm, t0, t1, t2, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl,
+                  nf, gap, n, cand):
+    """Face selection on the certified fast path (:func:`_nb_fast_lines`); False -> general path."""
+    okf, ncand, nsig, adn = _nb_fast_lines(prm, t0, t1, t2, singular_tol, cand)
+    if not okf:
+        return False
+    size = prm[18]
+    nfront = 0
+    cnt = 0
+    j = -1
+    for i in range(ncand):
+        if cand[i, 0] > 0:
+            nfront += 1
+            if _nb_face(prm, cand[i, 3], cand[i, 4]) == face:
+                cnt += 1
+                if j < 0:
+                    j = i
+    if cnt == 0:
+        return False
+    if cnt > 1:
+        e1_, e2_ = _nb_estimate(prm, t0, t1, t2, face)
+        best = np.inf
+        for i in range(ncand):
+            if cand[i, 0] > 0 and _nb_face(prm, cand[i, 3], cand[i, 4]) == face:
+                d1 = _nb_wrap(math.atan2(cand[i, 2], cand[i, 1]) - e1_)
+                d2 = _nb_wrap(math.atan2(cand[i, 4], cand[i, 3]) - e2_)
+                if d1 * d1 + d2 * d2 < best:
+                    best = d1 * d1 + d2 * d2
+                    j = i
+    c1, s1, X, Y = cand[j, 1], cand[j, 2], cand[j, 3], cand[j, 4]
+    r2 = math.sqrt(X * X + Y * Y)
+    if not r2 > 0:
+        return False
+    kk, rr = _nb_check(prm, t0, t1, t2, c1, s1, X / r2, Y / r2)
+    if not rr <= residual_tol * max(abs(kk), size) or abs(kk) <= residual_tol * size:
+        return False
+    # nearest other front solution in theta1 (chord, then one atan2)
+    bi = -1
+    bd = np.inf
+    for i in range(ncand):
+        if i != j and cand[i, 0] > 0:
+            dd = (cand[i, 1] - c1) ** 2 + (cand[i, 2] - s1) ** 2
+            if dd < bd:
+                bd = dd
+                bi = i
+    if bi >= 0:
+        gap[n] = abs(math.atan2(c1 * cand[bi, 2] - s1 * cand[bi, 1],
+                                c1 * cand[bi, 1] + s1 * cand[bi, 2]))
+    else:
+        gap[n] = math.pi
+    th[n, 0], th[n, 1] = math.atan2(s1, c1), math.atan2(Y, X)
+    res[n], k[n], it[n], code[n], ad[n], nl[n] = rr, kk, int(cand[j, 5]), OK_CODE, adn, 4
+    nf[n] = nfront if nsig == 2 else 2
+    return True
+
+
+@_njit
+def _nb_aim_face(prm, T, shift, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl, nf,
+                 gap, fast):
+    """Face 1/2 solution per target of ``T - shift`` (shift: the centre, so no shifted copy)."""
+    z = np.empty(4, np.complex128)
+    tn = np.empty(3)
+    bt1, bt2, bk, br = np.empty(8), np.empty(8), np.empty(8), np.empty(8)
+    bv, bi = np.empty(8, np.bool_), np.empty(8, np.int64)
+    cand = np.empty((4, 6))
+    for n in range(T.shape[0]):
+        tn[0], tn[1], tn[2] = T[n, 0] - shift[0], T[n, 1] - shift[1], T[n, 2] - shift[2]
+        if fast and _nb_fast_face(prm, tn[0], tn[1], tn[2], face, residual_tol, singular_tol,
+                                  th, res, k, it, code, ad, nl, nf, gap, n, cand):
+            continue
+        a, sg = _nb_solve_one(prm, tn, residual_tol, singular_tol, bt1, bt2, bk, br, bv, bi, z)
+        ad[n] = a
+        nlines = 0
+        nfront = 0
+        cnt = 0
+        j = -1
+        for i in range(8):
+            if bv[i]:
+                nlines += 1
+                if bk[i] > 0:
+                    nfront += 1
+                    if _nb_face(prm, math.cos(bt2[i]), math.sin(bt2[i])) == face:
+                        cnt += 1
+                        if j < 0:
+                            j = i
+        if cnt > 1:
+            e1, e2 = _nb_estimate(prm, tn[0], tn[1], tn[2], face)
+            best = np.inf
+            for i in range(8):
+                if bv[i] and bk[i] > 0 and _nb_face(prm, math.cos(bt2[i]), math.sin(bt2[i])) == face:
+                    d1, d2 = _nb_wrap(bt1[i] - e1), _nb_wrap(bt2[i] - e2)
+                    dd = d1 * d1 + d2 * d2
+                    if dd < best:
+                        best = dd
+                        j = i
+        nl[n] = nlines
+        nf[n] = nfront
+        if j >= 0:
+            th[n, 0], th[n, 1] = bt1[j], bt2[j]
+            res[n], k[n], it[n], code[n] = br[j], bk[j], bi[j], OK_CODE
+            g = math.pi
+            for i in range(8):
+                if bv[i] and bk[i] > 0 and i != j:
+                    d = abs(bt1[i] - bt1[j])
+                    g = min(g, d, 2.0 * math.pi - d)
+            gap[n] = g
+        else:
+            e1, e2 = _nb_estimate(prm, tn[0], tn[1], tn[2], face)
+            th[n, 0], th[n, 1] = e1, e2
+            k[n], res[n] = _nb_check(prm, tn[0], tn[1], tn[2], math.cos(e1), math.sin(e1),
+                                    math.cos(e2), math.sin(e2))
+            it[n] = 0
+            code[n] = SINGULAR_CODE if sg else UNREACHABLE_CODE
+            gap[n] = math.pi
+
+
+def solve_numba(prm, T, residual_tol, singular_tol, fast=True):
+    N = T.shape[0]
+    out = {n: np.zeros((N, 8)) for n in ("t1", "t2", "k", "res", "gap")}
+    out["valid"] = np.zeros((N, 8), bool)
+    out["it"] = np.zeros((N, 8), np.int64)
+    out["n_lines"] = np.zeros(N, np.int64)
+    ad = np.empty(N)
+    sing = np.empty(N, bool)
+    _nb_solve_all(prm, np.ascontiguousarray(T), float(residual_tol), float(singular_tol),
+                  out["t1"], out["t2"], out["k"], out["res"], out["valid"], out["it"], ad, sing,
+                  out["gap"], out["n_lines"], bool(fast))
+    return out, ad, sing
+
+
+def aim_face_numba(prm, T, face, residual_tol, singular_tol, fast=True, shift=None):
+    """Face kernel on targets ``T - shift`` (``shift`` (3,), default 0); returns the output arrays."""
+    N = T.shape[0]
+    shift = np.zeros(3) if shift is None else np.asarray(shift, dtype=float)
+    th = np.empty((N, 2))
+    res, k, ad, gap = np.empty(N), np.empty(N), np.empty(N), np.empty(N)
+    it, code, nl, nf = (np.empty(N, np.int64) for _ in range(4))
+    _nb_aim_face(prm, np.ascontiguousarray(T), shift, int(face), float(residual_tol),
+                 float(singular_tol), th, res, k, it, code, ad, nl, nf, gap, bool(fast))
+    return th, res, k, it, code, ad, nl, nf, gap
+
+

@@ -1,0 +1,380 @@
+"""Exact all-branch aiming: every laser line through a target, in closed form.
+
+Derivation (frames: instrument base frame at home, instrument unit, radians).
+A point x lies on the moved laser line iff ``x = g(theta)(PL + s VL)`` for some
+s (eqs. 9-10); g is rigid and VL is unit, so then ``s = (x - P).V = k``, the
+range of eq. 11.  Write ``g = exp(xi1 t1) exp(xi2 t2)`` and move the target
+into the alidade frame, ``T'(t1) = R1(-t1)(T - P1) + P1``.  The condition is
+``R2(t2)(PL + s VL - P2) + P2 = T'(t1)``: a rotation about the horizontal axis
+(w2, P2) taking the laser point at distance s onto T'.  Such a rotation exists
+iff both points have the same height ``h(x) = w2.(x - P2)`` and the same
+distance ``|x - P2|`` from P2 (Paden-Kahan subproblem 1 solvability).  With
+``y0 = PL - P2``, ``c = w2.VL``, ``h0 = w2.y0``, ``b = y0.VL``:
+
+    h0 + c s = H(t1) := w2.(T'(t1) - P2)                      (height)
+    |y0 + s VL|^2 = D(t1) := |T'(t1) - P2|^2                  (distance)
+
+With ``q = T - P1 = qa w1 + q_perp``, ``m = w1 x q`` and
+``e = P1 - P2 + qa w1``, ``T'(t1) - P2 = e + q_perp cos t1 - m sin t1``, so H
+and D are first-order trigonometric polynomials.  The distance equation gives
+``s = -b + sigma sqrt(Q(t1))``, ``Q = b^2 - |y0|^2 + D`` (``|y0|^2 - b^2`` is
+the squared distance from P2 to the home laser line, so ``Q < 0`` where the
+target is nearer to P2 than the laser line ever comes), sigma = +-1 (the
+branch; sigma = +1 is the far, usual one).  Substituting in the height
+equation gives one scalar equation per branch,
+
+    phi_sigma(t1) = u(t1) - sigma c sqrt(Q(t1)) = 0,   u = H - h0 + c b
+                  = alpha + rho cos(tau) with tau = t1 - phase,
+
+where ``rho = |w2 x w1| * axis distance of T``.  Squaring gives
+``F = u^2 - c^2 Q = 0``, a trigonometric polynomial of degree 2; with
+``z = exp(i tau)`` it is the self-inversive quartic
+``z^4 + beta z^3 + a z^2 + conj(beta) z + 1 = 0`` (leading coefficient rho^2/4,
+non-zero away from the vertical axis): at most 4 lines through a target, real
+solutions on |z| = 1.  For the paper's instrument c = w2.VL ~ 0.004, so the
+two roots near each zero of u (one per branch) are only ~2c apart and a
+quartic root is accurate to ~sqrt(eps) only; each quartic root (Ferrari,
+complex arithmetic) is therefore used as the start of Newton's method on the
+unsquared branch function phi_sigma, whose roots are simple, to reach machine
+precision.  The branch of a root is the sign of ``u / c`` there; where the two
+branches cannot be told apart (``|c| sqrt(Q)`` below ``AMBIGUOUS`` times the
+scale of u, e.g. c = 0) the root is polished on both.  Then
+``s = -b + sigma sqrt(Q)`` and theta2 in closed form (subproblem 1): the angle
+about w2 from ``PL + s VL - P2`` to ``T'(t1) - P2``.
+
+Every candidate is checked independently with the forward kinematics: a line
+is accepted when the perpendicular distance of the target from the beam is at
+most ``residual_tol * max(|k|, size)`` and the target is not at the laser
+point itself (``|k| > residual_tol * size``); duplicates (angles equal to
+``DEDUP_TOL``) are merged.  A front solution has k > 0.
+
+Statuses: ``ok`` (a front solution on the requested face);
+``unreachable`` (no laser line through the target has it in front on that
+face: e.g. nearer to the horizontal axis than the laser line comes, inside
+the cone of half-angle ~asin(c) about the vertical axis that the beam never
+sweeps, or behind the laser only); ``singular`` (axis distance <=
+``singular_tol * max(distance from P1, size)``, where theta1 is undefined; the
+row's ``axis_distance`` tells how close a target is, theta1's sensitivity to a
+target error being ~1 / axis_distance [rad per unit]); ``out_of_limits``
+(the face's front solution has theta2 outside ``theo.horizontal_limits``; the
+row carries it).
+
+Faces (general definition, :mod:`ntheo_pin.solve.result`): face 1 <=>
+``V . ((R1 w2) x w1) > 0``, which for a candidate with ``theta2 = atan2(Y, X)``
+is the sign of ``A X + B Y`` with two instrument constants
+(:func:`ntheo_pin.core.kinematics.face_coefficients`), one multiply-add per candidate.
+Face selection: face 1 or 2 returns the front solution of that face; where a face holds two (near the instrument,
+or near the vertical axis) the one nearest (in angle) to the orthogonal
+estimate of eq. 14, i.e. the one a nominal instrument would point to.
+``face="all"`` returns every front solution (one row each, ``index`` naming
+the target; a target with none gets one row with its status, face 0).
+``extra`` holds ``n_lines`` (lines through the target, front or back),
+``n_front`` (front solutions) and ``root_gap`` (distance in theta1 [rad] to the
+nearest other front solution, pi if none: small near the edge of the reachable
+region, where two solutions merge and the angles become ill-conditioned).
+
+Frames: the base frame is translated to the instrument centre before solving
+(:func:`ntheo_pin.solve.result.centred`): every quantity above is then of the size
+of the target distance, so an instrument at map coordinates (5e6 m from the
+origin) keeps all digits but those lost to the rounding of its input.
+Near-parallel vertical and horizontal axes: ``1 - (w1.w2)^2`` enters only as
+``|w1 x w2|^2`` (orthogonal estimate, centre), ``rho`` is a projection, and
+every candidate is checked by the forward kinematics, so degenerate cases
+end in a status with finite angles and residual, never NaN.
+
+Implementation: a compiled numba kernel when numba is importable
+(:mod:`ntheo_pin.solve._kernels`; one pass per target, no temporaries; for face
+1/2 a certified quartic-free fast path, ``_nb_fast_face``, with the quartic
+path as fallback), else the same
+algorithm in vectorised numpy (``backend="numpy"``, or environment variable
+``NTHEO_PIN_NO_NUMBA=1``); both give the same statuses and agree to rounding
+(tested).  The numpy path and ``face="all"`` work in chunks of ``CHUNK``
+targets to bound memory.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..core.geometry import instrument_centre
+from ..core.kinematics import face_coefficients, faces_of_theta2, forward
+from ..core.lie import dot
+from ..errors import SolverError
+from ._kernels import (
+    AMBIGUOUS,
+    CIRCLE_TOL,
+    DEDUP_TOL,
+    OK_CODE,
+    SINGULAR_CODE,
+    UNREACHABLE_CODE,
+    aim_face_numba,
+    solve_numba,
+)
+from ._reference import candidate_gap, select_numpy, solve_numpy
+from .estimate import orthogonal_estimate
+from .result import (
+    RESIDUAL_TOL,
+    SINGULAR_TOL,
+    STATUSES,
+    AimResult,
+    apply_limits,
+    centred,
+    check_targets,
+    default_limits,
+)
+
+__all__ = ["aim_exact", "aim_exact_centred", "solve_lines", "kernel_params", "BACKENDS",
+           "AMBIGUOUS", "DEDUP_TOL", "CIRCLE_TOL"]
+
+#: Backends of the exact solver: the compiled kernels (default) and the numpy reference.
+BACKENDS = ("numba", "numpy")
+
+#: Targets per chunk on the candidate-slot path (face="all" or the numpy backend).
+CHUNK = 65536
+
+def kernel_params(theo) -> np.ndarray:
+    """Instrument constants packed for the kernels, (32,) float.
+
+    ``w1 p1 w2 p2 vl pl | size, c = w2.VL, h0 = w2.y0, b = y0.VL | C, w1 x w2,
+    w1.w2, |w1 x w2|^2 | A, B`` with ``y0 = PL - P2``, C the centre used by the
+    orthogonal estimate and (A, B) the face coefficients
+    (:func:`ntheo_pin.core.kinematics.face_coefficients`: face 1 <=> ``A X + B Y > 0``
+    for ``theta2 = atan2(Y, X)``).  Pass the centred instrument (:func:`centred`).
+    """
+    w1, p1 = theo.vertical.direction, theo.vertical.point
+    w2, p2 = theo.horizontal.direction, theo.horizontal.point
+    vl, pl = theo.laser.direction, theo.laser.point
+    y0 = pl - p2
+    n12 = np.cross(w1, w2)
+    return np.concatenate([w1, p1, w2, p2, vl, pl,
+                           [theo.size, float(w2 @ vl), float(w2 @ y0), float(y0 @ vl)],
+                           instrument_centre(theo), n12, [float(w1 @ w2), float(n12 @ n12)],
+                           face_coefficients(theo)]).astype(float)
+
+
+# --------------------------------------------------------------------------- API
+def solve_lines(theo, targets: np.ndarray, *, residual_tol: float = RESIDUAL_TOL,
+                singular_tol: float = SINGULAR_TOL, backend: str = "auto"):
+    """Every laser line through each target (front and back), before face selection.
+
+    Args:
+        theo: Instrument.
+        targets: ``(N, 3)`` [instrument unit], base frame.
+        residual_tol, singular_tol: as in :func:`aim_exact`.
+        backend: ``"auto"`` (numba when installed), ``"numba"`` or ``"numpy"``.
+
+    Returns:
+        ``(out, axis_distance (N,), singular (N,))``; ``out`` maps ``t1, t2, k,
+        res, valid, it`` to ``(N, 8)`` arrays of candidate slots (``valid`` marks
+        distinct accepted lines; k is the range, negative behind the laser).
+        The numba backend also gives ``gap (N, 8)`` and ``n_lines (N,)``: its
+        certified fast path (:func:`ntheo_pin.solve._kernels._nb_fast_lines`) may leave out the lines
+        it proves to be behind the laser, which ``n_lines`` still counts.
+
+    Raises:
+        SolverError: bad targets, unknown backend, numba requested but missing.
+    """
+    theo, C = centred(theo)  # origin invariance: solve in the instrument-centred frame
+    return _lines(theo, check_targets(targets) - C, residual_tol, singular_tol, _backend(backend))
+
+
+def _lines(theo, T, residual_tol, singular_tol, backend):
+    """:func:`solve_lines` for a centred instrument and targets in its frame."""
+    prm = kernel_params(theo)
+    if backend == "numba":
+        return solve_numba(prm, T, residual_tol, singular_tol)
+    return solve_numpy(prm, T, residual_tol, singular_tol)
+
+
+def _range_residual(theo, theta, T):
+    """Range k and residual |(T - P) x V| at theta by the forward kinematics (eqs. 9-12)."""
+    P, V = forward(theo, theta)
+    D = T - P
+    return dot(D, V), np.linalg.norm(np.cross(D, V), axis=1)
+
+
+def _concat(parts: list, starts: list) -> AimResult:
+    """Join chunk results; ``index`` shifted by each chunk's first target."""
+    cat = np.concatenate
+    return AimResult(
+        theta=cat([p.theta for p in parts]), residual=cat([p.residual for p in parts]),
+        range=cat([p.range for p in parts]), iterations=cat([p.iterations for p in parts]),
+        status=cat([p.status for p in parts]), face=cat([p.face for p in parts]),
+        index=cat([p.index + s for p, s in zip(parts, starts)]),
+        axis_distance=cat([p.axis_distance for p in parts]), targets=cat([p.targets for p in parts]),
+        method="exact", extra={k: cat([p.extra[k] for p in parts]) for k in parts[0].extra})
+
+
+def _backend(backend: str) -> str:
+    if backend == "auto":
+        return "numba"
+    if backend not in BACKENDS:
+        raise SolverError(f"unknown backend {backend!r}; use 'auto', 'numba' or 'numpy'")
+    return backend
+
+
+def aim_exact(theo, targets: np.ndarray, face: int | str = 1, *,
+              residual_tol: float = RESIDUAL_TOL, singular_tol: float = SINGULAR_TOL,
+              backend: str = "auto") -> AimResult:
+    """Aim exactly: every front solution, or the one of a face (module docstring).
+
+    Solved in the instrument-centred frame (:func:`ntheo_pin.solve.result.centred`),
+    so the result does not depend on the base frame's origin; targets, ranges
+    and residuals are reported in the base frame.  ``theo.horizontal_limits``
+    are respected (:func:`ntheo_pin.solve.result.apply_limits`): a solution with
+    theta2 outside them is ``out_of_limits``; for face 1/2 a second solution
+    of the same face inside the limits is taken instead when there is one.
+
+    Args:
+        theo: Instrument.
+        targets: ``(N, 3)`` target points in the base frame [instrument unit].
+        face: 1, 2 (general face definition, :func:`ntheo_pin.core.kinematics.face_of`)
+            or ``"all"``.
+        residual_tol: A line is accepted when the target's distance from it is
+            at most ``residual_tol * max(|range|, size)`` [relative].
+        singular_tol: ``singular`` when axis distance <= ``singular_tol *
+            max(distance from P1, size)``.
+        backend: ``"auto"``, ``"numba"`` or ``"numpy"`` (same results).
+
+    Returns:
+        :class:`~ntheo_pin.solve.result.AimResult`: N rows for face 1/2; for "all",
+        one row per front solution, ordered by target, face, theta1 (a target
+        without one gets one row with its status, face 0).  Rows without a
+        solution carry the orthogonal estimate (eq. 14) as theta, never NaN.
+
+    Raises:
+        SolverError: bad targets, bad face, bad backend.
+    """
+    if face not in (1, 2, "all"):
+        raise SolverError(f"face must be 1, 2 or 'all', got {face!r}")
+    T0 = check_targets(targets)
+    backend = _backend(backend)
+    theo_c, C = centred(theo)
+    res = aim_exact_centred(theo_c, T0, face, residual_tol=residual_tol,
+                             singular_tol=singular_tol, backend=backend, shift=C)
+    res.targets = T0 if face != "all" else T0[res.index]
+    _finite(theo_c, T0, C, res)
+    apply_limits(theo, res)
+    if face != "all" and not default_limits(theo):
+        _other_in_limits(theo, theo_c, T0, C, face, res, residual_tol, singular_tol, backend)
+    return res
+
+
+def _finite(theo_c, T0, C, res) -> None:
+    """Safety net, in place: a row with a non-finite angle, range or residual (none is known)
+    gets the orthogonal estimate, its range and residual, and a non-ok status."""
+    if math.isfinite(float(res.theta.sum() + res.residual.sum() + res.range.sum())):
+        return  # one pass, no temporaries (an overflowing sum only costs the full check)
+    bad = ~(np.isfinite(res.theta).all(axis=1) & np.isfinite(res.residual) & np.isfinite(res.range))
+    if not bad.any():
+        return
+    i = np.flatnonzero(bad)
+    Ti = T0[res.index[i]] - C
+    res.theta[i] = orthogonal_estimate(theo_c, Ti, 1)[0]
+    res.range[i], res.residual[i] = _range_residual(theo_c, res.theta[i], Ti)
+    st = res.status.copy()
+    st[i[st[i] == "ok"]] = "unreachable"
+    res.status = st
+    res.face[i] = 0
+
+
+def _other_in_limits(theo, theo_c, T, C, face, res, residual_tol, singular_tol, backend) -> None:
+    """For ``out_of_limits`` rows of a face holding two front solutions, take the other if inside."""
+    rows = np.flatnonzero((res.status == "out_of_limits") & (res.extra["n_front"] >= 2))
+    if rows.size == 0:
+        return
+    alt = aim_exact_centred(theo_c, T[rows], "all", residual_tol=residual_tol,
+                             singular_tol=singular_tol, backend=backend, shift=C)
+    apply_limits(theo, alt)
+    take = np.flatnonzero((alt.status == "ok") & (alt.face == face))
+    _, first = np.unique(alt.index[take], return_index=True)
+    take = take[first]
+    dst = rows[alt.index[take]]
+    res.theta[dst] = alt.theta[take]
+    res.residual[dst], res.range[dst] = alt.residual[take], alt.range[take]
+    res.iterations[dst] = alt.iterations[take]
+    res.extra["root_gap"][dst] = alt.extra["root_gap"][take]
+    st = res.status.copy()
+    st[dst] = "ok"
+    res.status = st
+
+
+def aim_exact_centred(theo, T, face, *, residual_tol=RESIDUAL_TOL, singular_tol=SINGULAR_TOL,
+                       backend="auto", shift=None) -> AimResult:
+    """:func:`aim_exact` for an instrument already centred, on targets ``T - shift``.
+
+    ``shift`` (3,) [instrument unit] is the centre (None: T is in the centred
+    frame); the face kernel subtracts it per target, the other paths once.
+    No limits applied; ``targets`` of the result are ``T``.
+    """
+    N = T.shape[0]
+    if shift is not None and not (face != "all" and _backend(backend) == "numba"):
+        T, shift = T - shift, None
+    backend = _backend(backend)
+    status_names = np.array(STATUSES, dtype="<U13")
+    if (face == "all" or backend == "numpy") and N > CHUNK:
+        # the candidate-slot path holds (n, 8) arrays: bound memory by chunks
+        parts = [aim_exact_centred(theo, T[i:i + CHUNK], face, residual_tol=residual_tol,
+                                    singular_tol=singular_tol, backend=backend, shift=shift)
+                 for i in range(0, N, CHUNK)]
+        return _concat(parts, [min(i, N) for i in range(0, N, CHUNK)])
+    if face != "all" and backend == "numba":
+        th, res, k, it, code, ad, nl, nf, gap = aim_face_numba(kernel_params(theo), T, face,
+                                                                residual_tol, singular_tol,
+                                                                shift=shift)
+        return AimResult(theta=th, residual=res, range=k, iterations=it,
+                         status=status_names[code], face=np.where(code == OK_CODE, face, 0),
+                         index=np.arange(N), axis_distance=ad, targets=T, method="exact",
+                         extra={"n_lines": nl, "n_front": nf, "root_gap": gap})
+    out, ad, sing = _lines(theo, T, residual_tol, singular_tol, backend)
+    front = out["valid"] & (out["k"] > 0)
+    n_lines = out["n_lines"] if "n_lines" in out else out["valid"].sum(axis=1)
+    n_front = front.sum(axis=1)
+    gap = out["gap"] if "gap" in out else candidate_gap(out)
+    if face == "all":
+        rows, cols = np.nonzero(front)
+        none = np.flatnonzero(n_front == 0)
+        idx = np.concatenate([rows, none])
+        t2 = np.concatenate([out["t2"][rows, cols], np.zeros(none.size)])
+        t1s = np.concatenate([out["t1"][rows, cols], np.zeros(none.size)])
+        fpre = faces_of_theta2(theo, t2)
+        order = np.lexsort((t1s, fpre, idx))  # by target, face, then theta1
+        idx = idx[order]
+        M = idx.size
+        theta = np.zeros((M, 2))
+        nfr = rows.size
+        theta[:nfr, 0] = out["t1"][rows, cols]
+        theta[:nfr, 1] = out["t2"][rows, cols]
+        kk = np.concatenate([out["k"][rows, cols], np.zeros(none.size)])
+        rr = np.concatenate([out["res"][rows, cols], np.zeros(none.size)])
+        if none.size:
+            theta[nfr:] = orthogonal_estimate(theo, T[none], 1)[0]
+            kk[nfr:], rr[nfr:] = _range_residual(theo, theta[nfr:], T[none])
+        theta, kk, rr = theta[order], kk[order], rr[order]
+        code = np.concatenate([np.full(nfr, OK_CODE), np.where(sing[none], SINGULAR_CODE, UNREACHABLE_CODE)])[order]
+        it = np.concatenate([out["it"][rows, cols], np.zeros(none.size, np.int64)])[order]
+        g = np.concatenate([gap[rows, cols], np.full(none.size, np.pi)])[order]
+        f = np.where(code == OK_CODE, faces_of_theta2(theo, theta[:, 1]), 0)
+    else:
+        j = select_numpy(out, face, theo, T)
+        has = j >= 0
+        jj = np.where(has, j, 0)
+        r = np.arange(N)
+        theta = np.stack([out["t1"][r, jj], out["t2"][r, jj]], axis=1)
+        kk, rr = out["k"][r, jj], out["res"][r, jj]
+        if not has.all():
+            theta[~has] = orthogonal_estimate(theo, T[~has], face)[0]
+            kk[~has], rr[~has] = _range_residual(theo, theta[~has], T[~has])
+        code = np.where(has, OK_CODE, np.where(sing, SINGULAR_CODE, UNREACHABLE_CODE))
+        it = np.where(has, out["it"][r, jj], 0)
+        g = np.where(has, gap[r, jj], np.pi)
+        f = np.where(has, face, 0)
+        idx = r
+    # solution rows carry the range and residual of their forward-kinematics check
+    Tr = T[idx]
+    return AimResult(theta=theta, residual=rr, range=kk, iterations=it.astype(np.int64),
+                     status=status_names[code], face=f.astype(np.int64), index=idx,
+                     axis_distance=ad[idx], targets=Tr, method="exact",
+                     extra={"n_lines": n_lines[idx], "n_front": n_front[idx], "root_gap": g})

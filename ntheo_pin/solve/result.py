@@ -1,0 +1,191 @@
+"""Aiming results and statuses, target validation, limits and the instrument-centred frame.
+
+Statuses (never a silent NaN):
+
+``ok``
+    a solution on the requested face: residual <= ``residual_tol`` x
+    max(range, instrument size), range k > ``residual_tol`` x size (in front,
+    and not at the laser point itself).
+``not_converged``
+    a solution exists on the requested face (exact diagnosis) but the
+    iteration of the linear model did not reach it.
+``unreachable``
+    no laser line through the target has it in front on the requested face.
+``singular``
+    the target is within ``singular_tol`` (angle seen from the vertical axis,
+    i.e. axis distance / distance) of the vertical axis line, where theta1 is
+    undefined.
+``out_of_limits``
+    the solution of the requested face has theta2 outside
+    ``theo.horizontal_limits`` (URDF chains: no solution lies within the joint
+    limits).  The row carries that solution (theta, residual, range, face).
+
+Frames: every solver works in the instrument-centred frame (:func:`centred`),
+so results do not depend on where the base frame's origin is; targets, ranges
+and residuals are reported in the base frame.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..core.geometry import instrument_centre
+from ..errors import SolverError
+
+__all__ = [
+    "AimResult",
+    "STATUSES",
+    "STEP_TOL",
+    "RESIDUAL_TOL",
+    "SINGULAR_TOL",
+    "MAX_ITER",
+    "MAX_TARGET_COORD",
+    "BRANCH_TOL",
+    "check_targets",
+    "first_out_of_range",
+    "centred",
+    "default_limits",
+    "apply_limits",
+]
+
+STATUSES = ("ok", "not_converged", "unreachable", "singular", "out_of_limits")
+
+#: Default tolerances (documented in :func:`aim_linear`).
+STEP_TOL = 1e-12
+RESIDUAL_TOL = 1e-10
+SINGULAR_TOL = 1e-9
+MAX_ITER = 50
+#: Largest accepted target coordinate [instrument unit] (1e9 m in mm): squares of
+#: larger ones approach the float range and nothing real is that far.
+MAX_TARGET_COORD = 1e12
+#: Two solutions farther apart than this [rad] are different branches.
+BRANCH_TOL = 1e-6
+
+
+@dataclass
+class AimResult:
+    """Result of aiming at N targets (one row per returned solution).
+
+    Attributes:
+        theta: ``(M, 2)`` angles [rad]; theta1 wrapped to (-pi, pi], theta2 too
+            (or inside ``horizontal_limits`` when these reach beyond (-pi, pi]).
+        residual: ``(M,)`` perpendicular distance target-beam [instrument unit].
+        range: ``(M,)`` signed distance k along the beam from the moved laser point (eq. 11).
+        iterations: ``(M,)`` iterations used (0 for closed-form steps).
+        status: ``(M,)`` strings from :data:`STATUSES`.
+        face: ``(M,)`` 1 or 2 by the general face definition (module docstring,
+            :func:`face_of`; for the usual instrument 1 is theta2 in (0, pi)),
+            0 if the row has no solution (``out_of_limits`` rows keep theirs).
+        index: ``(M,)`` index of the target each row belongs to.
+        axis_distance: ``(M,)`` distance of the target from the vertical axis line
+            [instrument unit] (theta1 is undefined at 0; its sensitivity to target
+            errors grows as 1 / axis_distance).
+        targets: ``(M, 3)`` the target of each row [instrument unit].
+        method: ``"linear"`` or ``"exact"``.
+    """
+
+    theta: np.ndarray
+    residual: np.ndarray
+    range: np.ndarray
+    iterations: np.ndarray
+    status: np.ndarray
+    face: np.ndarray
+    index: np.ndarray
+    axis_distance: np.ndarray
+    targets: np.ndarray
+    method: str = "linear"
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def ok(self) -> np.ndarray:
+        """``(M,)`` boolean mask of rows with status ``ok``."""
+        return self.status == "ok"
+
+    def __len__(self) -> int:
+        return int(self.theta.shape[0])
+
+    def counts(self) -> dict:
+        """Number of rows per status."""
+        return {s: int(np.count_nonzero(self.status == s)) for s in STATUSES
+                if np.any(self.status == s)}
+
+
+def check_targets(targets: np.ndarray) -> np.ndarray:
+    """Validate targets: finite, shape ``(N, 3)`` (a single ``(3,)`` is promoted).
+
+    Raises:
+        SolverError: wrong shape, non-finite values or coordinates beyond
+            :data:`MAX_TARGET_COORD` (index given).
+    """
+    T = np.asarray(targets, dtype=float)
+    if T.ndim == 1:
+        T = T[None, :]
+    if T.ndim != 2 or T.shape[1] != 3:
+        raise SolverError(f"targets must have shape (N, 3), got {np.shape(targets)}")
+    bad = first_out_of_range(T)
+    if bad is None:
+        return T
+    i = bad[0]
+    if not np.isfinite(T[i]).all():
+        raise SolverError(f"target {i} is not finite: {T[i]}")
+    raise SolverError(f"target {i} is out of range "
+                      f"(|coordinate| <= {MAX_TARGET_COORD:g} instrument units): {T[i]}")
+
+
+def first_out_of_range(T: np.ndarray) -> tuple[int, int] | None:
+    """``(row, column)`` of the first coordinate that is NaN, infinite or beyond
+    :data:`MAX_TARGET_COORD` in ``T`` (N, 3), or None.
+
+    The usual all-good case costs two reductions (NaN fails the comparison).
+    """
+    lo, hi = (float(T.min()), float(T.max())) if T.size else (0.0, 0.0)
+    if -MAX_TARGET_COORD <= lo and hi <= MAX_TARGET_COORD:
+        return None
+    i, j = np.argwhere(~(np.abs(T) <= MAX_TARGET_COORD))[0]
+    return int(i), int(j)
+
+
+def centred(theo):
+    """The instrument in its centred frame: ``(theo_c, C)``, points moved by ``-C``.
+
+    ``C = instrument_centre(theo)`` (3,) [instrument unit]; a target T of the
+    base frame is ``T - C`` in the centred frame, angles are the same in both
+    (rotations about lines commute with the translation).  Directions, unit,
+    name and limits are unchanged.
+    """
+    C = instrument_centre(theo)
+    if not C.any():
+        return theo, C
+    return theo.moved(-C), C
+
+
+def default_limits(theo) -> bool:
+    """True when ``theo.horizontal_limits`` admit every wrapped theta2 (no limit in effect)."""
+    lo, hi = theo.horizontal_limits
+    return lo <= -math.pi and hi >= math.pi
+
+
+def apply_limits(theo, res: AimResult) -> AimResult:
+    """Respect ``theo.horizontal_limits`` (lo, hi) [rad] on ``ok`` rows, in place.
+
+    A row whose theta2 has a representative ``theta2 + 2 pi j`` in [lo, hi]
+    keeps status ``ok`` and gets the smallest such value; other ``ok`` rows get
+    ``out_of_limits`` (theta, residual, range and face of the solution kept).
+    The default limits (-pi, pi) contain every wrapped theta2: nothing changes.
+    """
+    if default_limits(theo):
+        return res
+    lo, hi = (float(x) for x in theo.horizontal_limits)
+    ok = np.flatnonzero(res.status == "ok")
+    t2 = res.theta[ok, 1]
+    rep = t2 + 2.0 * np.pi * np.ceil((lo - t2) / (2.0 * np.pi))
+    rep = np.where(rep < lo, rep + 2.0 * np.pi, rep)  # rounding of the ceil
+    inside = rep <= hi
+    res.theta[ok[inside], 1] = rep[inside]
+    st = res.status.copy()
+    st[ok[~inside]] = "out_of_limits"
+    res.status = st
+    return res

@@ -1,0 +1,76 @@
+"""The aimed scene as a self-contained HTML page, or served live on 127.0.0.1."""
+
+from __future__ import annotations
+
+import os
+import threading
+from typing import Callable
+
+from ..errors import NTheoError
+from ..files.atomic import atomic_write_text
+from ..theodolite import Theodolite
+from .draw import SceneInfo, draw_aimed
+from .server import LocalMeshcatServer
+from .urdf_visuals import UrdfVisual
+
+__all__ = ["scene_html", "write_page", "serve"]
+
+
+def scene_html(theo: Theodolite, result, *, face: int = 1, exaggerate: float = 1.0,
+               visuals: list[UrdfVisual] | None = None) -> tuple[str, SceneInfo]:
+    """Self-contained HTML page of the aimed scene (meshcat's ``static_html()``).
+
+    The page inlines meshcat's viewer script and the scene commands (as
+    ``data:`` URIs), so it loads nothing from the network.
+
+    Returns:
+        ``(html, info)``; see :func:`draw_aimed`.
+    """
+    with LocalMeshcatServer() as server:
+        vis = server.visualizer()
+        info = draw_aimed(vis, theo, result, face=face, exaggerate=exaggerate, visuals=visuals)
+        html = vis.static_html()
+    return html, info
+
+
+def write_page(path: str | os.PathLike, theo: Theodolite, result, *, face: int = 1,
+               exaggerate: float = 1.0, visuals: list[UrdfVisual] | None = None) -> SceneInfo:
+    """Write the self-contained page of :func:`scene_html` to ``path`` atomically.
+
+    Raises:
+        NTheoError: as :func:`draw_aimed`, or the file cannot be written (nothing is left behind).
+    """
+    html, info = scene_html(theo, result, face=face, exaggerate=exaggerate, visuals=visuals)
+    try:
+        atomic_write_text(path, html)
+    except OSError as exc:
+        raise NTheoError(f"cannot write {os.fspath(path)}: {exc.strerror or exc}") from exc
+    return info
+
+
+def serve(theo: Theodolite, result, *, face: int = 1, exaggerate: float = 1.0,
+          visuals: list[UrdfVisual] | None = None, announce: Callable[[str], None] = print,
+          stop: threading.Event | None = None) -> SceneInfo:
+    """Draw the scene in a live meshcat server on 127.0.0.1 and serve until interrupted.
+
+    Args:
+        announce: Called once with the page URL when the scene is ready.
+        stop: Optional event that ends serving when set (Ctrl-C always does).
+
+    Returns:
+        The :class:`SceneInfo` of the drawn scene, after the server stopped.
+    """
+    server = LocalMeshcatServer().start()
+    try:
+        vis = server.visualizer()
+        info = draw_aimed(vis, theo, result, face=face, exaggerate=exaggerate, visuals=visuals)
+        announce(str(server.web_url))
+        ev = stop or threading.Event()
+        try:
+            while not ev.wait(0.5):
+                pass
+        except KeyboardInterrupt:
+            pass
+        return info
+    finally:
+        server.stop()

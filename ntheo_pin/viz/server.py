@@ -1,0 +1,151 @@
+"""A meshcat server on 127.0.0.1 only: meshcat's websocket/zmq bridge in a background thread.
+
+meshcat's ``meshcat-server`` binds zmq to 127.0.0.1 but calls tornado's
+``Application.listen(port)`` without an address, which listens on every
+interface (anyone on the network could watch and drive the scene);
+:class:`LocalMeshcatServer` runs meshcat's own ``ZMQWebSocketBridge`` with
+both its web (tornado) port and its zmq port bound to 127.0.0.1.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import threading
+from typing import Any
+
+import meshcat
+import tornado.web
+from meshcat.servers.zmqserver import ZMQWebSocketBridge
+from meshcat.visualizer import ViewerWindow
+
+from ..errors import NTheoError
+
+__all__ = ["LocalMeshcatServer"]
+
+
+def _loopback_application_class():
+    class _LoopbackApplication(tornado.web.Application):
+        """tornado Application whose ``listen`` binds 127.0.0.1 only and remembers its servers."""
+
+        def listen(self, port, address=None, **kwargs):  # noqa: D401
+            if address not in (None, "127.0.0.1"):
+                raise NTheoError(f"refusing to listen on {address!r}: 127.0.0.1 only")
+            server = super().listen(port, address="127.0.0.1", **kwargs)
+            self.__dict__.setdefault("_ntheo_servers", []).append(server)
+            return server
+
+    return _LoopbackApplication
+
+
+class LocalMeshcatServer:
+    """meshcat's websocket/zmq bridge in a background thread, on 127.0.0.1 only.
+
+    Use as a context manager::
+
+        with LocalMeshcatServer() as server:
+            vis = server.visualizer()
+            ...
+            html = vis.static_html()
+
+    Attributes (after :meth:`start`):
+        web_url: ``http://127.0.0.1:<port>/static/`` page to open in a browser.
+        zmq_url: ``tcp://127.0.0.1:<port>`` of the command socket.
+    """
+
+    def __init__(self) -> None:
+        self.web_url: str | None = None
+        self.zmq_url: str | None = None
+        self._thread: threading.Thread | None = None
+        self._bridge: Any = None
+        self._error: BaseException | None = None
+        self._ready = threading.Event()
+        self._windows: list = []
+
+    def start(self) -> "LocalMeshcatServer":
+        """Start the bridge thread; return when both ports are listening.
+
+        Raises:
+            NTheoError: the bridge could not start (e.g. no free port).
+        """
+        self._thread = threading.Thread(target=self._run, name="ntheo-meshcat", daemon=True)
+        self._thread.start()
+        self._ready.wait(30.0)
+        if self._error is not None or self.web_url is None:
+            raise NTheoError(f"cannot start the meshcat server: {self._error}")
+        return self
+
+    def _run(self) -> None:
+        loop = asyncio.new_event_loop()
+        asyncio.set_event_loop(loop)
+        try:
+            app_cls = _loopback_application_class()
+
+            class _Bridge(ZMQWebSocketBridge):
+                def make_app(self):
+                    app = super().make_app()
+                    app.__class__ = app_cls
+                    return app
+
+            bridge = _Bridge(host="127.0.0.1")
+            self._bridge = bridge
+            self.zmq_url = bridge.zmq_url
+            self.web_url = bridge.web_url
+        except BaseException as exc:  # reported by start()
+            self._error = exc
+            self._ready.set()
+            loop.close()
+            return
+        self._ready.set()
+        try:
+            bridge.ioloop.start()
+        finally:
+            for server in bridge.app.__dict__.get("_ntheo_servers", []):
+                server.stop()
+            try:
+                bridge.zmq_stream.close()
+            except Exception:
+                pass
+            try:
+                bridge.zmq_socket.unbind(bridge.zmq_url)
+            except Exception:
+                pass
+            bridge.zmq_socket.close(linger=0)     # zmq's I/O thread releases the port shortly
+            for ws in list(bridge.websocket_pool):
+                ws.close()
+            loop.run_until_complete(asyncio.sleep(0))
+            loop.close()
+
+    def visualizer(self):
+        """A ``meshcat.Visualizer`` connected to this server (prints nothing)."""
+        class _QuietWindow(ViewerWindow):
+            def __init__(self, zmq_url: str, web_url: str) -> None:
+                self.server_proc = None
+                self.zmq_url = zmq_url
+                self.web_url = web_url
+                self.connect_zmq()
+
+            def close(self) -> None:
+                self.zmq_socket.close(linger=0)
+
+        window = _QuietWindow(self.zmq_url, self.web_url)
+        self._windows.append(window)
+        return meshcat.Visualizer(window=window)
+
+    def stop(self) -> None:
+        """Close client sockets, stop the loop, join the thread (idempotent)."""
+        for w in self._windows:
+            try:
+                w.close()
+            except Exception:
+                pass
+        self._windows.clear()
+        if self._bridge is not None and self._thread is not None and self._thread.is_alive():
+            self._bridge.ioloop.add_callback(self._bridge.ioloop.stop)
+            self._thread.join(10.0)
+        self._bridge = None
+
+    def __enter__(self) -> "LocalMeshcatServer":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()

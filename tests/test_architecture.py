@@ -1,0 +1,186 @@
+"""The package's structure: layered imports without cycles, no private names across modules,
+short functions, and the public names of the top level.
+
+The import graph is built from the source with :mod:`ast` (imports inside
+functions included), so a cycle or an upward import cannot hide behind a
+late import.
+"""
+
+from __future__ import annotations
+
+import ast
+import pathlib
+
+import pytest
+
+import ntheo_pin
+
+PKG = pathlib.Path(ntheo_pin.__file__).parent
+
+#: Layers, bottom first: a module may import its own layer and the ones below it.
+LAYERS = ["errors", "core", "files", "solve", "robot", "theodolite", "analysis", "viz", "cli",
+          "__init__"]
+
+#: Functions longer than this many lines (body without the docstring) need a reason.
+MAX_FUNCTION_LINES = 80
+
+
+def _modules() -> dict[str, pathlib.Path]:
+    out = {}
+    for f in PKG.rglob("*.py"):
+        rel = f.relative_to(PKG).with_suffix("")
+        parts = ["ntheo_pin", *rel.parts]
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        out[".".join(parts)] = f
+    return out
+
+
+MODULES = _modules()
+
+
+def _is_package(name: str) -> bool:
+    return MODULES[name].name == "__init__.py"
+
+
+def _resolve(module: str, node: ast.ImportFrom) -> list[str]:
+    """Absolute names of our modules that ``node`` (in ``module``) imports."""
+    if node.level:
+        base = module.split(".")
+        if not _is_package(module):
+            base = base[:-1]
+        base = base[:len(base) - (node.level - 1)]
+        target = ".".join(base + ([node.module] if node.module else []))
+    else:
+        target = node.module or ""
+    if not target.startswith("ntheo_pin"):
+        return []
+    out = []
+    for alias in node.names:
+        sub = f"{target}.{alias.name}"
+        out.append(sub if sub in MODULES else target)
+    return out
+
+
+def _imports() -> dict[str, set[str]]:
+    graph: dict[str, set[str]] = {}
+    for name, path in MODULES.items():
+        deps: set[str] = set()
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom):
+                deps.update(_resolve(name, node))
+            elif isinstance(node, ast.Import):
+                deps.update(a.name for a in node.names if a.name.startswith("ntheo_pin"))
+        graph[name] = {d for d in deps if d in MODULES and d != name}
+    return graph
+
+
+GRAPH = _imports()
+
+
+def _layer(module: str) -> int:
+    parts = module.split(".")
+    return LAYERS.index(parts[1] if len(parts) > 1 else "__init__")
+
+
+def test_the_graph_sees_imports_inside_functions():
+    # the checker itself: a function-level import is an edge (the robot chain imports Pinocchio's
+    # model helpers at module level; the CLI's main imports every command)
+    assert "ntheo_pin.solve.exact" in GRAPH["ntheo_pin.solve.linear"]
+    assert "ntheo_pin.cli.aim" in GRAPH["ntheo_pin.cli.main"]
+    src = "def f():\n    from .core import lie\n"
+    node = next(n for n in ast.walk(ast.parse(src)) if isinstance(n, ast.ImportFrom))
+    assert _resolve("ntheo_pin.theodolite", node) == ["ntheo_pin.core.lie"]
+
+
+def test_no_import_cycles():
+    state: dict[str, int] = {}
+    stack: list[str] = []
+    cycles = []
+
+    def visit(m: str) -> None:
+        state[m] = 1
+        stack.append(m)
+        for d in sorted(GRAPH[m]):
+            if state.get(d) == 1:
+                cycles.append(stack[stack.index(d):] + [d])
+            elif d not in state:
+                visit(d)
+        stack.pop()
+        state[m] = 2
+
+    for m in sorted(GRAPH):
+        if m not in state:
+            visit(m)
+    assert not cycles, "import cycles:\n" + "\n".join(" -> ".join(c) for c in cycles)
+
+
+def test_lower_layers_never_import_higher_ones():
+    bad = [f"{m} (layer {LAYERS[_layer(m)]}) imports {d} (layer {LAYERS[_layer(d)]})"
+           for m, deps in GRAPH.items() for d in deps if _layer(d) > _layer(m)]
+    assert not bad, "\n".join(sorted(bad))
+
+
+def test_no_private_name_crosses_a_module_boundary():
+    # a private module (leading underscore) may only be imported by its own subpackage
+    bad = []
+    for name, path in MODULES.items():
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if not isinstance(node, ast.ImportFrom) or node.module == "__future__":
+                continue
+            for alias in node.names:
+                if alias.name.startswith("_"):
+                    bad.append(f"{name} imports the private name {alias.name}")
+            for dep in _resolve(name, node):
+                leaf = dep.rsplit(".", 1)[-1]
+                if leaf.startswith("_") and dep.rsplit(".", 1)[0] != name.rsplit(".", 1)[0]:
+                    bad.append(f"{name} imports the private module {dep}")
+        text = path.read_text(encoding="utf-8")
+        if "._parse_" in text or "URDF._" in text:
+            bad.append(f"{name} calls a private yourdfpy method")
+    assert not bad, "\n".join(bad)
+
+
+def _body_lines(node: ast.FunctionDef | ast.AsyncFunctionDef) -> int:
+    body = node.body
+    first = body[0]
+    if (isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant)
+            and isinstance(first.value.value, str)):
+        if len(body) == 1:
+            return 0
+        first = body[1]
+    return (node.end_lineno or first.lineno) - first.lineno + 1
+
+
+def test_functions_are_short_or_say_why_not():
+    long = []
+    for name, path in MODULES.items():
+        lines = path.read_text(encoding="utf-8").splitlines()
+        for node in ast.walk(ast.parse("\n".join(lines))):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                n = _body_lines(node)
+                reason = any("# long:" in lines[i] for i in range(node.lineno - 1,
+                                                                     min(node.lineno + 3, len(lines))))
+                if n > MAX_FUNCTION_LINES and not reason:
+                    long.append(f"{name}.{node.name}: {n} lines")
+    assert not long, "functions over %d lines without a '# long:' reason:\n%s" % (
+        MAX_FUNCTION_LINES, "\n".join(long))
+
+
+@pytest.mark.parametrize("name", ntheo_pin.__all__)
+def test_public_names_of_the_top_level_still_work(name):
+    obj = getattr(ntheo_pin, name)
+    assert obj is not None
+    ns: dict = {}
+    exec(f"from ntheo_pin import {name}", ns)
+    assert ns[name] is obj
+
+
+def test_the_version_is_declared_once_and_read_from_the_metadata():
+    from importlib.metadata import version
+    assert ntheo_pin.__version__ == version("ntheo_pin")
+    assert "__version__ = \"" not in (PKG / "__init__.py").read_text()
+
+
+def test_typed_marker_ships():
+    assert (PKG / "py.typed").is_file()
