@@ -12,7 +12,7 @@ import re
 from typing import Sequence
 
 __all__ = ["NTheoError", "InstrumentError", "InputFileError", "SolverError", "ErrorModelError",
-           "line_of"]
+           "line_of", "short_repr"]
 
 
 class NTheoError(Exception):
@@ -51,6 +51,18 @@ def line_of(text: str | None, path: Sequence[str]) -> int | None:
             break
         pos = m.start()
     return text.count("\n", 0, pos) + 1
+
+
+def short_repr(x: object, limit: int = 40) -> str:
+    """``repr(x)`` cut to ``limit`` characters, for messages (a field of a file may be huge).
+
+    An integer of 40 digits or more is described by its size (its text may be
+    too long to convert).
+    """
+    if isinstance(x, int) and abs(x) >= 10 ** 40:
+        return f"<an integer of about {int(x.bit_length() * 0.30103) + 1} digits>"
+    r = repr(x)
+    return r if len(r) <= limit else r[:limit - 3] + "..."
 
 
 class InstrumentError(NTheoError, ValueError):

@@ -37,8 +37,9 @@ from typing import Any
 
 import numpy as np
 
+from ..core.instrument import as_float
 from ..core.units import ARCSEC
-from ..errors import ErrorModelError, line_of
+from ..errors import ErrorModelError, line_of, short_repr
 from ..files.jsonfile import read_data_json, read_json
 
 __all__ = [
@@ -140,17 +141,18 @@ class ErrorModel:
             x = section[key]
             p = path + [key]
             if isinstance(x, bool) or not isinstance(x, (int, float)):
-                raise err(f"must be a number, got {x!r}", p)
-            if not math.isfinite(x):
-                raise err("NaN or infinity is not allowed", p)
-            if x < 0:
-                raise err(f"must be >= 0 (a half-width or a standard deviation), got {x!r}", p)
-            return float(x)
+                raise err(f"must be a number, got {short_repr(x)}", p)
+            f = as_float(x)
+            if not math.isfinite(f):
+                raise err("NaN or infinity is not allowed (or a number too large for a float)", p)
+            if f < 0:
+                raise err(f"must be >= 0 (a half-width or a standard deviation), got {f!r}", p)
+            return f
 
         def dist(section: dict, default: str, path: list[str]) -> str:
             d = section.get("distribution", default)
-            if d not in DISTRIBUTIONS:
-                raise err(f"unknown distribution {d!r}; use one of {sorted(DISTRIBUTIONS)}",
+            if not isinstance(d, str) or d not in DISTRIBUTIONS:
+                raise err(f"unknown distribution {short_repr(d)}; use one of {sorted(DISTRIBUTIONS)}",
                           path + ["distribution"])
             return d
 
@@ -159,6 +161,8 @@ class ErrorModel:
         if "comment" in top:
             if not isinstance(top["comment"], str):
                 raise err("must be a string", ["comment"])
+            if any(0xD800 <= ord(c) <= 0xDFFF for c in top["comment"]):
+                raise err("a lone surrogate (\\ud800-\\udfff) is not text", ["comment"])
             kw["comment"] = top["comment"]
         if "turntable" in top:
             s = obj(top["turntable"], _SECTION_KEYS["turntable"], ["turntable"])

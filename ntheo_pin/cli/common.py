@@ -9,10 +9,12 @@ reader of standard output went away (as a process killed by SIGPIPE).
 from __future__ import annotations
 
 import argparse
+import math
 
 import numpy as np
 
-from ..errors import InputFileError, NTheoError
+from ..core.instrument import as_float
+from ..errors import InputFileError, NTheoError, line_of, short_repr
 from ..files.jsonfile import read_json
 from ..files.tables import read_table
 from ..robot.urdf import BEAM_AXES
@@ -141,11 +143,22 @@ def read_q0(path: str | None) -> dict | None:
     """
     if not path:
         return None
-    q0, _ = read_json(path, InputFileError, "--q0")
-    if not isinstance(q0, dict) or not all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) for v in q0.values()):
-        raise InputFileError("--q0 must be a JSON object mapping joint names to numbers", file=path)
-    return q0
+    q0, text = read_json(path, InputFileError, "--q0")
+    if not isinstance(q0, dict):
+        raise InputFileError("--q0 must be a JSON object mapping joint names to numbers",
+                             file=path, line=1)
+    out = {}
+    for name, v in q0.items():
+        line = line_of(text, [name])
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise InputFileError(f"joint {short_repr(name)}: {short_repr(v)} is not a number",
+                                 file=path, line=line)
+        x = as_float(v)
+        if not math.isfinite(x):
+            raise InputFileError(f"joint {short_repr(name)}: not a finite number (NaN, "
+                                 "infinity or too large for a float)", file=path, line=line)
+        out[name] = x
+    return out
 
 
 def angle_out(a: np.ndarray, degrees: bool) -> np.ndarray:

@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
+import sys
 
 import numpy as np
 
+from ..files.atomic import Outputs
 from ..theodolite import Theodolite
-from ..viz.page import write_page
+from ..viz.page import scene_html
 from ..viz.scene import DEMO_EXAGGERATE
 from .common import exit_codes
 from .reproduce import print_table2
@@ -33,7 +36,8 @@ def register(sub) -> None:
         "the Table 2 comparison, and write a self-contained meshcat page of the aimed "
         "instrument. " + exit_codes("some target not ok"))
     p.add_argument("--html", metavar="OUT.html", default=None,
-                   help="where to write the meshcat page (default: ntheo-demo.html)")
+                   help="where to write the meshcat page (default: ntheo-demo.html; '-': "
+                   "standard output, the tables then go to stderr)")
     p.set_defaults(func=run)
 
 
@@ -44,32 +48,49 @@ def write_demo_page(path: str | os.PathLike | None = None) -> str:
     are visible.
 
     Args:
-        path: Output file (default ``ntheo-demo.html`` in the current directory).
+        path: Output file (default ``ntheo-demo.html`` in the current directory;
+            ``-``: the standard output).
 
     Returns:
         The path written.
     """
-    theo = Theodolite.paper()
-    res = theo.aim(DEMO_TARGETS_MM, face=1)
     out = os.fspath(path) if path is not None else "ntheo-demo.html"
-    write_page(out, theo, res, face=1, exaggerate=DEMO_EXAGGERATE)
+    with Outputs() as outs:
+        page = outs.add(out, "--html")
+        assert page is not None
+        page.write_text(_demo_html())
     return out
 
 
-def run(args: argparse.Namespace) -> int:
-    """Aim, print, compare with Table 2 and write the page; the exit code."""
+def _demo_html() -> str:
     theo = Theodolite.paper()
-    page = write_demo_page(args.html)
-    print(f"ntheo demo: instrument '{theo.name}' (paper Table 1, unit {theo.unit})")
+    res = theo.aim(DEMO_TARGETS_MM, face=1)
+    return scene_html(theo, res, face=1, exaggerate=DEMO_EXAGGERATE)[0]
+
+
+def run(args: argparse.Namespace) -> int:
+    """Aim, print, compare with Table 2 and write the page; the exit code.
+
+    With ``--html -`` the page goes to the standard output and the tables to stderr.
+    """
+    theo = Theodolite.paper()
+    page = args.html if args.html is not None else "ntheo-demo.html"
+    with Outputs() as outs:                    # checked before any work
+        html = outs.add(page, "--html")
+        assert html is not None
+        html.write_text(_demo_html())
+    fh = sys.stderr if outs.uses_stdout else sys.stdout
+    print(f"ntheo demo: instrument '{theo.name}' (paper Table 1, unit {theo.unit})", file=fh)
     res = theo.aim(DEMO_TARGETS_MM, face=1)
     print(f"{'x':>9s}{'y':>9s}{'z':>9s}{'theta1 deg':>16s}{'theta2 deg':>16s}"
-          f"{'residual':>11s}{'range':>10s}  status")
+          f"{'residual':>11s}{'range':>10s}  status", file=fh)
     for i in range(len(res)):
         x, y, z = res.targets[i]
         t1, t2 = np.rad2deg(res.theta[i])
         print(f"{x:9.1f}{y:9.1f}{z:9.1f}{t1:16.10f}{t2:16.10f}{res.residual[i]:11.2e}"
-              f"{res.range[i]:10.1f}  {res.status[i]}")
-    print()
-    rc = print_table2(theo, ["linear", "exact"])
-    print(f"\nmeshcat page: {page}")
+              f"{res.range[i]:10.1f}  {res.status[i]}", file=fh)
+    print(file=fh)
+    with contextlib.redirect_stdout(fh):
+        rc = print_table2(theo, ["linear", "exact"])
+    print(f"\nmeshcat page: {page}", file=fh)
     return rc

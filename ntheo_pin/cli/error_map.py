@@ -9,8 +9,8 @@ Lengths on the command line are in the instrument unit (mm for the paper's).
 from __future__ import annotations
 
 import math
-import os
 import re
+import sys
 
 import numpy as np
 
@@ -19,7 +19,7 @@ from ..analysis.error_model import ErrorModel
 from ..analysis.errormap import error_map, plane_grid, sphere_grid
 from ..core.geometry import instrument_centre
 from ..errors import NTheoError, SolverError
-from ..files.atomic import atomic_write_bytes
+from ..files.atomic import Outputs
 from ..files.tables import TableWriter
 from ..viz.plots import QUANTITIES, plot_error_map
 from .common import EXIT_NOT_OK, EXIT_OK, add_instrument_arg, exit_codes, load_instrument
@@ -59,17 +59,11 @@ def register(subparsers) -> None:
     p.add_argument("--mc-samples", type=int, default=4000, metavar="S",
                    help="samples per spot check (default 4000)")
     p.add_argument("--seed", type=int, default=0, help="seed of the spot checks (default 0)")
-    p.add_argument("-o", "--output", required=True, metavar="MAP.png", help="output PNG")
-    p.add_argument("--csv", metavar="OUT.csv", help="also write the grid values as CSV")
+    p.add_argument("-o", "--output", required=True, metavar="MAP.png",
+                   help="output PNG ('-': standard output, not a terminal)")
+    p.add_argument("--csv", metavar="OUT.csv", help="also write the grid values as CSV ('-': "
+                   "standard output); written together with the PNG, or neither")
     p.set_defaults(func=run)
-
-
-def _check_out(path: str, ext: str, what: str) -> None:
-    if not path.lower().endswith(ext):
-        raise NTheoError(f"{what} {path!r} must end in {ext}")
-    folder = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(folder):
-        raise NTheoError(f"{what} {path!r}: directory {folder!r} does not exist")
 
 
 def _parse_plane(text: str) -> tuple[str, float]:
@@ -141,21 +135,33 @@ def _mc_checks(args, theo, model, T: np.ndarray, ok: np.ndarray) -> list:
 
 
 def run(args) -> int:
-    """Compute, draw and write the map; 0 if every grid point was aimed at, else 3."""
+    """Compute, draw and write the map; 0 if every grid point was aimed at, else 3.
 
-    _check_out(args.output, ".png", "output")
-    if args.csv:
-        _check_out(args.csv, ".csv", "--csv")
+    Both outputs are checked before any work and committed together (or neither).
+    """
+    with Outputs() as outs:
+        png_out = outs.add(args.output, "-o", suffix=".png", binary=True)
+        csv_out = outs.add(args.csv, "--csv", suffix=".csv")
+        assert png_out is not None
+        vals, png, ok, checks, table, where, theo = _compute(args)
+        if csv_out is not None:
+            with TableWriter(csv_out, CSV_COLUMNS) as w:
+                w.write(table)
+        png_out.write(png)
+    return _summary(args, vals, ok, checks, table, where, theo,
+                    sys.stderr if outs.uses_stdout else sys.stdout)
+
+
+def _compute(args):
+    """Everything before writing: ``(values, png, ok, checks, table, where, instrument)``."""
     if args.mc_check < 0 or args.mc_samples < 10:
         raise NTheoError("--mc-check must be >= 0 and --mc-samples >= 10")
     model = ErrorModel.paper() if args.error_model is None else ErrorModel.from_json(args.error_model)
     theo = load_instrument(args.instrument)
-    m_unit = theo.metres_per_unit
-    unit = theo.unit
     check_axes_separable(theo)
     centre = instrument_centre(theo)
     if args.plane is None and args.sphere is None:
-        args.sphere = 5.0 / m_unit
+        args.sphere = 5.0 / theo.metres_per_unit
     res = args.resolution
     if res is not None:
         if len(res) not in (1, 2) or any(n < 2 or n > 2000 for n in res):
@@ -184,24 +190,27 @@ def run(args) -> int:
     flat_u = np.broadcast_to(u[None, :], shape).ravel()
     flat_v = np.broadcast_to(v[:, None], shape).ravel()
     Tf = T.reshape(-1, 3)
-    if args.csv:
-        with TableWriter(args.csv, CSV_COLUMNS) as w:
-            w.write({"x": Tf[:, 0], "y": Tf[:, 1], "z": Tf[:, 2], "u": flat_u, "v": flat_v,
-                     "status": out["status"], **{c: out[c] for c in CSV_COLUMNS[6:]}})
-    atomic_write_bytes(args.output, png)
+    table = {"x": Tf[:, 0], "y": Tf[:, 1], "z": Tf[:, 2], "u": flat_u, "v": flat_v,
+             "status": out["status"], **{c: out[c] for c in CSV_COLUMNS[6:]}}
+    return vals, png, ok, checks, table, where, theo
 
+
+def _summary(args, vals, ok, checks, table, where, theo, fh) -> int:
+    """Print the map's statistics and spot checks on ``fh``; the exit code."""
+    unit = theo.unit
     good = vals[np.isfinite(vals)]
     print(f"error map of '{theo.name}' on the {where}: {vals.size} targets, "
-          f"{int(ok.sum())} aimed at")
+          f"{int(ok.sum())} aimed at", file=fh)
     if good.size:
         print(f"{args.quantity}: min {good.min():.4g}  median {np.median(good):.4g}  "
-              f"max {good.max():.4g}")
+              f"max {good.max():.4g}", file=fh)
     for i, fo, mc, why in checks:
-        x, y, z = Tf[i]
+        x, y, z = table["x"][i], table["y"][i], table["z"][i]
         if mc is None:
-            print(f"MC check at ({x:.1f}, {y:.1f}, {z:.1f}) {unit}: skipped ({why})")
+            print(f"MC check at ({x:.1f}, {y:.1f}, {z:.1f}) {unit}: skipped ({why})", file=fh)
             continue
         print(f"MC check at ({x:.1f}, {y:.1f}, {z:.1f}) {unit}: RMS miss first-order {fo:.4g} um, "
-              f"Monte Carlo {mc:.4g} um ({args.mc_samples} samples), ratio {mc / fo:.4f}")
-    print(f"wrote {args.output}" + (f" and {args.csv}" if args.csv else ""))
+              f"Monte Carlo {mc:.4g} um ({args.mc_samples} samples), ratio {mc / fo:.4f}",
+              file=fh)
+    print(f"wrote {args.output}" + (f" and {args.csv}" if args.csv else ""), file=fh)
     return EXIT_OK if bool(np.all(ok)) else EXIT_NOT_OK

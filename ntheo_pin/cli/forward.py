@@ -7,6 +7,7 @@ import argparse
 import numpy as np
 
 from ..files.tables import TableWriter, read_table
+from .aim import CHUNK_ROWS
 from .common import EXIT_OK, add_degrees_arg, add_instrument_arg, add_output_arg, exit_codes, load_instrument
 
 __all__ = ["register", "run"]
@@ -27,15 +28,16 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Write P and V for every row of angles; the exit code."""
-    theo = load_instrument(args.instrument)
-    cols = read_table(args.angles, ["theta1", "theta2"])
-    th = np.stack([cols["theta1"], cols["theta2"]], axis=1)
-    thr = np.deg2rad(th) if args.degrees else th
-    P, V = theo.forward(thr)
+    """Write P and V for every row of angles, in chunks; the exit code."""
     names = ["theta1", "theta2", "px", "py", "pz", "vx", "vy", "vz"]
-    with TableWriter(args.output, names) as out:
-        out.write({"theta1": th[:, 0], "theta2": th[:, 1],
-                   "px": P[:, 0], "py": P[:, 1], "pz": P[:, 2],
-                   "vx": V[:, 0], "vy": V[:, 1], "vz": V[:, 2]})
+    with TableWriter(args.output, names) as out:     # the output checked before any work
+        theo = load_instrument(args.instrument)
+        cols = read_table(args.angles, ["theta1", "theta2"])
+        th = np.stack([cols.pop("theta1"), cols.pop("theta2")], axis=1)
+        for start in range(0, th.shape[0], CHUNK_ROWS):
+            t = th[start:start + CHUNK_ROWS]
+            P, V = theo.forward(np.deg2rad(t) if args.degrees else t)
+            out.write({"theta1": t[:, 0], "theta2": t[:, 1],
+                       "px": P[:, 0], "py": P[:, 1], "pz": P[:, 2],
+                       "vx": V[:, 0], "vy": V[:, 1], "vz": V[:, 2]})
     return EXIT_OK

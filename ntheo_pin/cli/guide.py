@@ -7,6 +7,7 @@ import argparse
 import numpy as np
 
 from ..analysis.intersection import check_stations, guide
+from ..files.atomic import Outputs
 from ..files.tables import TableWriter, read_table
 from ..theodolite import Theodolite
 from .common import EXIT_NOT_OK, EXIT_OK, add_degrees_arg, add_face_arg, add_method_arg, add_output_arg, exit_codes
@@ -34,25 +35,26 @@ def register(subparsers) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run ``ntheo guide``; returns the exit code."""
 
-    stations = [Theodolite.from_json(s) for s in args.station]
-    check_stations(stations, minimum=1)
-    cols = read_table(args.nominal, ["x", "y", "z"])
-    T = np.stack([cols["x"], cols["y"], cols["z"]], axis=1)
-    method = args.method or "exact"
-    res = guide(stations, T, face=int(args.face), method=method)
-    names = ["x", "y", "z"]
-    data = {"x": T[:, 0], "y": T[:, 1], "z": T[:, 2]}
-    for k in range(len(stations)):
-        t = np.rad2deg(res.theta[:, k]) if args.degrees else res.theta[:, k]
-        n = k + 1
-        names += [f"theta1_{n}", f"theta2_{n}", f"status_{n}"]
-        data[f"theta1_{n}"] = t[:, 0]
-        data[f"theta2_{n}"] = t[:, 1]
-        data[f"status_{n}"] = res.status[:, k]
-    ok = res.ok
-    first_bad = np.array([next((s for s in row if s != "ok"), "ok") for row in res.status])
-    names.append("status")
-    data["status"] = np.where(ok, "ok", first_bad)
-    with TableWriter(args.output, names) as out:
-        out.write(data)
+    with Outputs() as outs:                   # the output checked before any work
+        dest = outs.add("-" if args.output is None else args.output, "-o")
+        stations = [Theodolite.from_json(s) for s in args.station]
+        check_stations(stations, minimum=1)
+        cols = read_table(args.nominal, ["x", "y", "z"])
+        T = np.stack([cols["x"], cols["y"], cols["z"]], axis=1)
+        res = guide(stations, T, face=int(args.face), method=args.method or "exact")
+        names = ["x", "y", "z"]
+        data = {"x": T[:, 0], "y": T[:, 1], "z": T[:, 2]}
+        for k in range(len(stations)):
+            t = np.rad2deg(res.theta[:, k]) if args.degrees else res.theta[:, k]
+            n = k + 1
+            names += [f"theta1_{n}", f"theta2_{n}", f"status_{n}"]
+            data[f"theta1_{n}"] = t[:, 0]
+            data[f"theta2_{n}"] = t[:, 1]
+            data[f"status_{n}"] = res.status[:, k]
+        ok = res.ok
+        first_bad = np.array([next((s for s in row if s != "ok"), "ok") for row in res.status])
+        names.append("status")
+        data["status"] = np.where(ok, "ok", first_bad)
+        with TableWriter(dest, names) as out:
+            out.write(data)
     return EXIT_OK if bool(np.all(ok)) else EXIT_NOT_OK

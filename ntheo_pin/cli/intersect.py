@@ -5,12 +5,13 @@ from __future__ import annotations
 import argparse
 import csv
 import math
+import tokenize
 
 import numpy as np
 
 from ..analysis.intersection import check_stations, intersect
 from ..core.units import ARCSEC
-from ..errors import InputFileError, NTheoError
+from ..errors import InputFileError, NTheoError, short_repr
 from ..files.atomic import is_npy
 from ..files.tables import TableWriter, read_table
 from ..theodolite import Theodolite
@@ -63,8 +64,15 @@ def check_angle_columns(path: str, n_stations: int) -> None:
     if is_npy(path):
         try:
             arr = np.load(path, mmap_mode="r", allow_pickle=False)
-        except (OSError, ValueError) as exc:
-            raise InputFileError(f"cannot read .npy file: {exc}", file=path) from exc
+        except EOFError:
+            raise InputFileError("cannot read .npy file: the file is empty or cut short",
+                                 file=path) from None
+        except (OSError, ValueError, SyntaxError, tokenize.TokenError, OverflowError,
+                MemoryError) as exc:
+            # numpy's header parser raises tokenize errors (SyntaxError-like) and
+            # OverflowError for lying shapes; read_table gives the detailed message
+            raise InputFileError(f"cannot read .npy file: {short_repr(str(exc), 200)}",
+                                 file=path) from None
         if arr.dtype.names:
             names = list(arr.dtype.names)
         elif arr.ndim == 2 and arr.shape[1] != 2 * n_stations:
@@ -72,13 +80,16 @@ def check_angle_columns(path: str, n_stations: int) -> None:
                                  f"{n_stations} stations, got shape {arr.shape}", file=path)
     else:
         try:
-            with open(path, encoding="utf-8", newline="") as fh:
-                for row in csv.reader(fh):
+            with open(path, encoding="utf-8-sig", newline="") as fh:
+                for _ in range(1000):             # the header: the first non-blank line
+                    line = fh.readline(1 << 20)   # bounded, whatever the file is
+                    row = next(csv.reader([line]), []) if line else []
                     if any(c.strip() for c in row):
                         names = [c.strip() for c in row]
+                    if names or not line:
                         break
-        except (OSError, UnicodeDecodeError) as exc:
-            raise InputFileError(f"cannot read file: {exc}", file=path) from exc
+        except (OSError, UnicodeDecodeError, csv.Error):
+            return          # read_table reads the file again and names what is wrong
     if not names:
         return
     extra = []
@@ -94,23 +105,23 @@ def check_angle_columns(path: str, n_stations: int) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run ``ntheo intersect``; returns the exit code."""
 
-    stations = [Theodolite.from_json(s) for s in args.station]
-    check_stations(stations)
-    if not (math.isfinite(args.angle_sigma) and args.angle_sigma >= 0):
-        raise NTheoError(f"--angle-sigma must be finite and >= 0, got {args.angle_sigma}")
-    if not (math.isfinite(args.max_sigmas) and args.max_sigmas > 0):
-        raise NTheoError(f"--max-sigmas must be a finite number > 0, got {args.max_sigmas}")
-    K = len(stations)
-    check_angle_columns(args.angles, K)
-    names = [c for k in range(1, K + 1) for c in _station_columns(k)]
-    cols = read_table(args.angles, names)
-    th = np.stack([np.stack([cols[f"theta1_{k}"], cols[f"theta2_{k}"]], axis=1)
-                   for k in range(1, K + 1)], axis=1)
-    if args.degrees:
-        th = np.deg2rad(th)
-    res = intersect(stations, th, angle_sigma=args.angle_sigma * ARCSEC,
-                    max_sigmas=args.max_sigmas)
-    with TableWriter(args.output, OUT_COLUMNS) as out:
+    with TableWriter(args.output, OUT_COLUMNS) as out:   # the output checked before any work
+        stations = [Theodolite.from_json(s) for s in args.station]
+        check_stations(stations)
+        if not (math.isfinite(args.angle_sigma) and args.angle_sigma >= 0):
+            raise NTheoError(f"--angle-sigma must be finite and >= 0, got {args.angle_sigma}")
+        if not (math.isfinite(args.max_sigmas) and args.max_sigmas > 0):
+            raise NTheoError(f"--max-sigmas must be a finite number > 0, got {args.max_sigmas}")
+        K = len(stations)
+        check_angle_columns(args.angles, K)
+        names = [c for k in range(1, K + 1) for c in _station_columns(k)]
+        cols = read_table(args.angles, names)
+        th = np.stack([np.stack([cols[f"theta1_{k}"], cols[f"theta2_{k}"]], axis=1)
+                       for k in range(1, K + 1)], axis=1)
+        if args.degrees:
+            th = np.deg2rad(th)
+        res = intersect(stations, th, angle_sigma=args.angle_sigma * ARCSEC,
+                        max_sigmas=args.max_sigmas)
         out.write({"x": res.point[:, 0], "y": res.point[:, 1], "z": res.point[:, 2],
                    "miss": res.miss, "separation": res.separation,
                    "std_x": res.std[:, 0], "std_y": res.std[:, 1], "std_z": res.std[:, 2],

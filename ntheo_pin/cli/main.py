@@ -4,26 +4,115 @@ Parses arguments, calls the library, formats output; no math here.  Each
 command is one module of this package with ``register(subparsers)`` and
 ``run(args) -> int``; :data:`COMMANDS` lists them in help order.  Exit codes:
 :mod:`.common`.
+
+SIGINT (Ctrl-C), SIGTERM and SIGHUP stop a command cleanly: the outputs being
+written are discarded (their temporaries removed; see
+:mod:`ntheo_pin.files.atomic`), one line is printed on stderr, and the exit
+code is 128 + the signal number (130, 143, 129), as for a process killed by it.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
+import signal
 import sys
 from importlib.metadata import version
-from typing import Sequence
+from typing import Iterator, Sequence
 
 from ..errors import NTheoError
+from ..files.atomic import remove_temporaries
+from ..files.inputs import DEFAULT_MAX_INPUT_BYTES, MAX_INPUT_BYTES_ENV, parse_size
 from ..robot.urdf import BEAM_AXES
 from . import aim, calibrate, demo, error_map, experiment, forward, guide, intersect, reproduce, urdf, view
 from .common import EXIT_BROKEN_PIPE, EXIT_INPUT
 
-__all__ = ["main", "build_parser", "COMMANDS"]
+__all__ = ["main", "build_parser", "COMMANDS", "Interrupted", "SIGNALS"]
 
 #: The command modules, in help order.
 COMMANDS = (aim, forward, reproduce, demo, urdf, view, experiment, error_map, calibrate, guide,
             intersect)
+
+
+#: Signals that stop a command cleanly (exit 128 + signal number).
+SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+class Interrupted(KeyboardInterrupt):
+    """Raised in the main thread by the handler of one of :data:`SIGNALS`.
+
+    A KeyboardInterrupt (so a BaseException): no ``except Exception`` swallows it
+    on its way out of the ``with`` blocks that discard the outputs, and a loop
+    that stops on Ctrl-C (the live viewer's) stops the same way on SIGTERM or SIGHUP.
+    """
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _size(text: str) -> int:
+    try:
+        return parse_size(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _signal_name(signum: int) -> str:
+    try:
+        return signal.Signals(signum).name
+    except ValueError:
+        return f"signal {signum}"
+
+
+@contextlib.contextmanager
+def _signals_handled() -> Iterator[None]:
+    """Turn :data:`SIGNALS` into :class:`Interrupted` while a command runs.
+
+    A second signal while the first unwinds removes the temporaries and exits
+    at once.  Signals that were ignored (``nohup``) stay ignored; outside the
+    main thread nothing is installed.
+    """
+    hit: list[int] = []
+
+    def handler(signum: int, frame) -> None:
+        if hit:
+            remove_temporaries()
+            os.write(2, f"ntheo: interrupted ({_signal_name(signum)})\n".encode())
+            os._exit(128 + signum)
+        hit.append(signum)
+        raise Interrupted(signum)
+
+    old = {}
+    try:
+        for sig in SIGNALS:
+            if signal.getsignal(sig) is not signal.SIG_IGN:
+                old[sig] = signal.signal(sig, handler)
+    except ValueError:          # not the main thread: leave the handlers alone
+        pass
+    try:
+        yield
+    finally:
+        for sig, h in old.items():
+            signal.signal(sig, h)
+
+
+@contextlib.contextmanager
+def _input_limit(limit: int | None) -> Iterator[None]:
+    """``--max-input-size``: set :data:`MAX_INPUT_BYTES_ENV` for the command, then restore it."""
+    if limit is None:
+        yield
+        return
+    saved = os.environ.get(MAX_INPUT_BYTES_ENV)
+    os.environ[MAX_INPUT_BYTES_ENV] = str(limit)
+    try:
+        yield
+    finally:
+        if saved is None:
+            os.environ.pop(MAX_INPUT_BYTES_ENV, None)
+        else:
+            os.environ[MAX_INPUT_BYTES_ENV] = saved
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -32,6 +121,9 @@ def build_parser() -> argparse.ArgumentParser:
         prog="ntheo", description="Non-orthogonal shafting laser theodolite: aim, "
         "forward kinematics, URDF/Pinocchio, meshcat.")
     parser.add_argument("--version", action="version", version=f"ntheo {version('ntheo_pin')}")
+    parser.add_argument("--max-input-size", metavar="BYTES", type=_size, default=None,
+                        help="largest JSON or URDF input file read (e.g. 64M; default "
+                        f"{DEFAULT_MAX_INPUT_BYTES >> 20}M, or ${MAX_INPUT_BYTES_ENV})")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for module in COMMANDS:
@@ -55,10 +147,22 @@ def _join_axis_values(argv: list[str]) -> list[str]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ntheo`` console script; returns the exit code."""
+    with _signals_handled():
+        try:
+            return _run(argv)
+        except Interrupted as exc:
+            remove_temporaries()
+            print(f"ntheo: interrupted ({_signal_name(exc.signum)}); unfinished outputs removed",
+                  file=sys.stderr)
+            return 128 + exc.signum
+
+
+def _run(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(_join_axis_values(list(sys.argv[1:] if argv is None else argv)))
     try:
-        return int(args.func(args))
+        with _input_limit(args.max_input_size):
+            return int(args.func(args))
     except NTheoError as exc:
         print(f"ntheo: error: {exc}", file=sys.stderr)
         return EXIT_INPUT

@@ -1,14 +1,15 @@
 """``ntheo urdf [--instrument FILE.json] -o FILE.urdf``: write the instrument's URDF.
 
 The URDF (skewed revolute joints, metres; structure in :mod:`ntheo_pin.robot.urdf`)
-is written atomically: on any error nothing is left at the destination.
+is written atomically (:mod:`ntheo_pin.files.atomic`): on any error nothing is
+left at the destination; ``-o -`` writes it to the standard output.
 """
 
 from __future__ import annotations
 
 import argparse
 
-from ..errors import InputFileError
+from ..files.atomic import Outputs
 from ..robot.urdf import instrument_to_urdf
 from .common import EXIT_OK, add_instrument_arg, exit_codes, load_instrument
 
@@ -24,16 +25,14 @@ def register(subparsers) -> None:
         "Lengths in metres. " + exit_codes("(not used)"))
     add_instrument_arg(p)
     p.add_argument("-o", "--output", metavar="FILE.urdf", required=True,
-                   help="output URDF file (written atomically)")
+                   help="output URDF file (written atomically; '-': standard output)")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Write the URDF of ``--instrument`` (default: the paper's) to ``--output``; exit code."""
-    theo = load_instrument(args.instrument)
-    try:
-        instrument_to_urdf(theo, args.output)
-    except OSError as exc:
-        raise InputFileError(f"cannot write the URDF: {exc.strerror or exc}",
-                             file=args.output) from exc
+    with Outputs() as outs:
+        out = outs.add(args.output, "-o")
+        assert out is not None
+        out.write_text(instrument_to_urdf(load_instrument(args.instrument)))
     return EXIT_OK

@@ -35,11 +35,12 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from ..errors import InstrumentError, line_of
+from ..errors import InstrumentError, line_of, short_repr
 from .kinematics import aim_jacobian, forward, spatial_jacobian
 from .units import UNITS
 
-__all__ = ["Axis", "Instrument", "UNITS", "PARALLEL_TOL", "MAX_COORD"]
+__all__ = ["Axis", "Instrument", "UNITS", "PARALLEL_TOL", "MAX_COORD", "MAX_NAME_LENGTH",
+           "as_float"]
 
 _I = TypeVar("_I", bound="Instrument")
 
@@ -72,6 +73,36 @@ class Axis:
     def moment(self) -> np.ndarray:
         """Plücker moment ``p x direction``, the ``v`` of the unit twist (eq. 2), shape (3,)."""
         return np.cross(self.point, self.direction)
+
+
+#: Longest accepted instrument name [characters].
+MAX_NAME_LENGTH = 200
+
+
+def _name_problem(name: Any) -> str | None:
+    """What is wrong with an instrument name, or None.
+
+    A name reaches XML (URDF), HTML (the viewer) and terminals: it must be a
+    non-empty string of printable characters (no control character, no lone
+    surrogate, no line separator), at most :data:`MAX_NAME_LENGTH` long.
+    """
+    if not isinstance(name, str) or not name:
+        return "must be a non-empty string"
+    for ch in name:
+        if not ch.isprintable():
+            return (f"must be printable text: character U+{ord(ch):04X} (a control character, "
+                    "a lone surrogate or a separator) is not allowed")
+    if len(name) > MAX_NAME_LENGTH:
+        return f"longer than {MAX_NAME_LENGTH} characters"
+    return None
+
+
+def as_float(x: int | float) -> float:
+    """``float(x)``, with an int too large for a float as infinity (no OverflowError)."""
+    try:
+        return float(x)
+    except OverflowError:
+        return math.inf if x > 0 else -math.inf
 
 
 def _angle_between_lines(a: np.ndarray, b: np.ndarray) -> float:
@@ -128,11 +159,12 @@ class Instrument:
         if missing:
             raise err(f"missing key(s) {missing}", [missing[0]])
         name = data["name"]
-        if not isinstance(name, str) or not name:
-            raise err("must be a non-empty string", ["name"])
+        problem = _name_problem(name)
+        if problem:
+            raise err(problem, ["name"])
         unit = data["unit"]
-        if unit not in UNITS:
-            raise err(f"unknown unit {unit!r}; use one of {sorted(UNITS)}", ["unit"])
+        if not isinstance(unit, str) or unit not in UNITS:
+            raise err(f"unknown unit {short_repr(unit)}; use one of {sorted(UNITS)}", ["unit"])
 
         def vec(value: Any, path: list[str]) -> np.ndarray:
             if not isinstance(value, (list, tuple)) or len(value) != 3:
@@ -140,12 +172,14 @@ class Instrument:
             out = []
             for x in value:
                 if isinstance(x, bool) or not isinstance(x, (int, float)):
-                    raise err(f"element {x!r} is not a number", path)
-                if not math.isfinite(x):
-                    raise err("NaN or infinity is not allowed", path)
-                if abs(x) > MAX_COORD:
-                    raise err(f"{x!r} is out of range (|value| <= {MAX_COORD:g})", path)
-                out.append(float(x))
+                    raise err(f"element {short_repr(x)} is not a number", path)
+                f = as_float(x)
+                if not math.isfinite(f):
+                    raise err("NaN or infinity is not allowed (or a number too large for a "
+                              "float)", path)
+                if abs(f) > MAX_COORD:
+                    raise err(f"{short_repr(x)} is out of range (|value| <= {MAX_COORD:g})", path)
+                out.append(f)
             return np.array(out)
 
         axes = {}
@@ -179,9 +213,9 @@ class Instrument:
             if (not isinstance(lim, (list, tuple)) or len(lim) != 2
                     or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in lim)):
                 raise err("must be [lower, upper] in radians", path)
-            if not all(math.isfinite(x) for x in lim) or not lim[0] < lim[1]:
+            if not all(math.isfinite(as_float(x)) for x in lim) or not lim[0] < lim[1]:
                 raise err("must be finite with lower < upper", path)
-            limits = (float(lim[0]), float(lim[1]))
+            limits = (as_float(lim[0]), as_float(lim[1]))
 
         theo = cls(name=name, unit=unit, vertical=axes["vertical_axis"],
                    horizontal=axes["horizontal_axis"], laser=axes["laser_axis"],

@@ -1,23 +1,63 @@
-"""Output files: checked before any work, written atomically (temporary file, then rename).
+"""Output files: every path checked before any work, all outputs committed together or none.
 
-Every writer writes to a temporary file in the destination folder, renamed over
-the destination only when complete, so a failed run leaves no half-written
-file.  Symbolic links are followed.  A destination that exists but is not a
-regular file (``/dev/null``, a FIFO, a terminal) is written directly: it cannot
-be replaced, and must not be.
+One mechanism for every command and every writer of the package
+(:class:`Outputs`; :class:`~ntheo_pin.files.tables.TableWriter`,
+:func:`atomic_write_text` and :func:`atomic_write_bytes` are thin users of it):
+
+1. **Declared and checked first.**  :meth:`Outputs.add` classifies each path by
+   ``os.stat`` (following links), never by its spelling:
+
+   * ``-`` (and exactly ``/dev/stdout``, ``/dev/fd/1``, ``/proc/self/fd/1``) is
+     the standard output, written through ``sys.stdout``, never reopened;
+   * a missing path is a new regular file: its folder must exist and be writable;
+   * a regular file (also under ``/dev/shm`` or reached through ``/proc/self/cwd``)
+     is *replaced*: written to a temporary file beside it, then renamed over it
+     (the old permissions kept; a symbolic link stays a link to the new file);
+   * a character device, FIFO or socket (``/dev/null``, a pipe, a terminal) is a
+     *stream*: it cannot be replaced, so it is opened for writing (never for
+     appending) when the outputs are committed;
+   * a directory, a block device or anything else is refused.
+
+   Two outputs naming the same file, or two on the standard output, are refused;
+   so is binary output (a PNG) on a terminal.
+2. **Written to temporaries.**  A regular destination gets a temporary
+   ``.tmp-XXXX-<name>`` in its own folder (same file system: the rename is
+   atomic), created when the first byte is written; streams and the standard
+   output are spooled in an anonymous file in ``TMPDIR`` (no name, so nothing
+   can be left behind), so a failed run prints nothing.  A write error (a full
+   disk, a full ``TMPDIR``) is an :class:`~ntheo_pin.errors.InputFileError`
+   naming the file or the temporary folder.
+3. **Committed together, or none.**  :meth:`Outputs.commit` flushes and syncs every
+   temporary, then writes the streams (they cannot be rolled back: if one fails,
+   ``/dev/full`` say, no regular file has been touched yet), then renames every
+   temporary over its destination with SIGINT, SIGTERM and SIGHUP blocked.  On
+   an error (or :meth:`Outputs.discard`, or leaving the ``with`` block by an
+   exception) every temporary is removed and nothing is written.
+
+The named temporaries alive at any moment are listed in a registry that
+:func:`remove_temporaries` empties; the command line calls it from its signal
+handlers, and it runs at interpreter exit too.
 """
 
 from __future__ import annotations
 
+import atexit
 import os
+import signal
+import stat
+import sys
 import tempfile
+from typing import IO, Callable
 
 from ..errors import InputFileError
 
 __all__ = [
     "STDOUT_NAMES",
     "is_npy",
+    "Output",
+    "Outputs",
     "check_output_path",
+    "remove_temporaries",
     "atomic_write",
     "atomic_write_text",
     "atomic_write_bytes",
@@ -31,89 +71,372 @@ def is_npy(path: str | os.PathLike | None) -> bool:
 
 
 #: Names of the standard output: written through ``sys.stdout``, never reopened.
+#: Compared with the whole path (``/dev/stdout.csv`` is an ordinary file).
 STDOUT_NAMES = ("-", "/dev/stdout", "/dev/fd/1", "/proc/self/fd/1")
 
+#: Temporary files beside their destinations that are being written right now.
+_LIVE: set[str] = set()
 
-def _is_special(path: str) -> bool:
-    """A path that must be written in place: a device, a FIFO, or a /dev or /proc name.
+#: Signals held back while temporaries are renamed over their destinations.
+_COMMIT_SIGNALS = {signal.SIGINT, signal.SIGTERM, signal.SIGHUP}
 
-    ``/dev/stdout`` may resolve to a regular file (the shell's redirection):
-    replacing that file would lose everything written to it after us.
+
+def remove_temporaries() -> None:
+    """Unlink every temporary output file still being written (signal handlers, exit).
+
+    Only ``os.unlink`` calls: safe from a signal handler.
     """
-    if path.startswith(("/dev/", "/proc/")):
-        return True
-    return os.path.exists(path) and not os.path.isdir(path) and not os.path.isfile(path)
+    for path in list(_LIVE):
+        try:
+            os.unlink(path)
+        except OSError:
+            pass
+        _LIVE.discard(path)
+
+
+atexit.register(remove_temporaries)
+
+
+def _refuse(message: str, shown: str) -> InputFileError:
+    return InputFileError(f"cannot write the output: {message}", file=shown)
+
+
+class Output:
+    """One output of an :class:`Outputs` group: where it goes, and its temporary file.
+
+    Attributes:
+        path: The path as given (for messages); ``"-"`` for the standard output.
+        kind: ``"stdout"``, ``"stream"`` (device, FIFO, socket) or ``"file"``.
+        real: The file to replace (links resolved), for ``"file"``; else the path.
+        what: The option that named it (``"-o"``, ``"--report"``), for messages.
+    """
+
+    def __init__(self, path: str, kind: str, real: str, what: str) -> None:
+        self.path, self.kind, self.real, self.what = path, kind, real, what
+        self._fh: IO[bytes] | None = None
+        self._tmp: str | None = None
+        self.committed = False
+
+    # ------------------------------------------------------------------ writing
+    @property
+    def file(self) -> IO[bytes]:
+        """The binary, seekable temporary file (created on first use)."""
+        if self._fh is None:
+            self._fh = self._open()
+        return self._fh
+
+    @property
+    def started(self) -> bool:
+        """True once the temporary file exists."""
+        return self._fh is not None
+
+    def _open(self) -> IO[bytes]:
+        if self.kind == "file":
+            folder = os.path.dirname(self.real)
+            try:
+                fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix="-" + os.path.basename(self.real),
+                                           dir=folder)
+            except OSError as exc:
+                raise _refuse(f"cannot create a temporary file in {folder!r}: "
+                              f"{exc.strerror or exc}", self.path) from exc
+            _LIVE.add(tmp)
+            self._tmp = tmp
+            return os.fdopen(fd, "w+b")
+        folder = tempfile.gettempdir()
+        try:
+            return tempfile.TemporaryFile(dir=folder)   # anonymous: nothing to clean up
+        except OSError as exc:
+            raise self.spool_error(exc) from exc
+
+    def spool_error(self, exc: OSError) -> InputFileError:
+        """The error for a failed write of this output's temporary (names the folder)."""
+        if self.kind == "file":
+            return _refuse(exc.strerror or str(exc), self.path)
+        return _refuse(f"cannot spool the output in the temporary folder "
+                       f"{tempfile.gettempdir()!r} (TMPDIR): {exc.strerror or exc}", self.path)
+
+    def write(self, data: bytes) -> None:
+        """Append bytes to the temporary file (write errors are our own error)."""
+        try:
+            self.file.write(data)
+        except OSError as exc:
+            raise self.spool_error(exc) from exc
+
+    def write_text(self, text: str) -> None:
+        """Append text as UTF-8."""
+        self.write(text.encode("utf-8"))
+
+    # ------------------------------------------------------------------ committing
+    def _flush(self) -> None:
+        fh = self.file          # an output never written is committed empty
+        try:
+            fh.flush()
+            if self.kind == "file":
+                os.fsync(fh.fileno())
+        except OSError as exc:
+            raise self.spool_error(exc) from exc
+
+    def _copy_to_stream(self) -> None:
+        fh = self.file
+        fh.seek(0)
+        try:
+            if self.kind == "stdout":
+                sys.stdout.flush()
+                _copy(fh, sys.stdout.buffer)
+                sys.stdout.buffer.flush()
+            else:
+                with open(self.real, "wb") as dest:
+                    _copy(fh, dest)
+        except BrokenPipeError:
+            raise
+        except OSError as exc:
+            raise _refuse(exc.strerror or str(exc), self.path) from exc
+        self.committed = True
+
+    def _rename(self) -> None:
+        assert self._fh is not None and self._tmp is not None
+        self._fh.close()
+        umask = os.umask(0)
+        os.umask(umask)
+        try:
+            mode = os.stat(self.real).st_mode & 0o7777
+        except OSError:
+            mode = 0o666 & ~umask
+        os.chmod(self._tmp, mode)   # mkstemp makes 0600; keep the usual (or the old) mode
+        os.replace(self._tmp, self.real)
+        _LIVE.discard(self._tmp)
+        self._tmp = None
+        self.committed = True
+
+    def discard(self) -> None:
+        """Close and remove the temporary file; the destination is not touched."""
+        if self._fh is not None and not self._fh.closed:
+            try:
+                self._fh.close()
+            except OSError:
+                pass
+        if self._tmp is not None:
+            try:
+                os.unlink(self._tmp)
+            except OSError:
+                pass
+            _LIVE.discard(self._tmp)
+            self._tmp = None
+
+
+def _copy(src: IO[bytes], dest) -> None:
+    while True:
+        block = src.read(1 << 22)
+        if not block:
+            return
+        dest.write(block)
+
+
+def _classify(shown: str, what: str) -> tuple[str, str, tuple[int, int] | None]:
+    """``(kind, real path, (st_dev, st_ino) or None)`` of an output path, or refuse it."""
+    if shown in STDOUT_NAMES:
+        return "stdout", shown, None
+    if not shown:
+        raise _refuse("empty path", shown)
+    try:
+        st = os.stat(shown)
+    except FileNotFoundError:
+        st = None
+    except OSError as exc:
+        raise _refuse(exc.strerror or str(exc), shown) from exc
+    if st is None:
+        real = os.path.realpath(shown)
+        folder = os.path.dirname(real)
+        if not os.path.isdir(folder):
+            raise _refuse(f"the output folder {folder!r} does not exist", shown)
+        if not os.access(folder, os.W_OK):
+            raise _refuse(f"the output folder {folder!r} is not writable", shown)
+        return "file", real, None
+    ident = (st.st_dev, st.st_ino)
+    mode = st.st_mode
+    if stat.S_ISDIR(mode):
+        raise _refuse("the output path is a directory", shown)
+    if stat.S_ISREG(mode):
+        real = os.path.realpath(shown)
+        if not os.access(real, os.W_OK):
+            raise _refuse("the output file is not writable", shown)
+        if not os.access(os.path.dirname(real), os.W_OK):
+            raise _refuse(f"the output folder {os.path.dirname(real)!r} is not writable "
+                          "(the file is replaced, not rewritten in place)", shown)
+        return "file", real, ident
+    if stat.S_ISCHR(mode) or stat.S_ISFIFO(mode) or stat.S_ISSOCK(mode):
+        if not os.access(shown, os.W_OK):
+            raise _refuse("the output is not writable", shown)
+        return "stream", shown, ident
+    raise _refuse("not a regular file, a character device or a pipe", shown)
+
+
+class Outputs:
+    """The outputs of one command: checked when declared, committed together or not at all.
+
+    Example::
+
+        with Outputs() as outs:                      # before any work
+            inst = outs.add(args.output, "-o")       # '-' is the standard output
+            rep = outs.add(args.report, "--report")  # None: not wanted -> None
+            ...                                      # the work
+            inst.write_text(text)
+        # leaving the block: every output committed; by an exception: none
+
+    Raises:
+        InputFileError: (from :meth:`add`) a path that cannot be written, two
+            outputs on one file; (from :meth:`commit`) a write that failed (full
+            disk, full ``TMPDIR``, ``/dev/full``), after which nothing was replaced.
+    """
+
+    def __init__(self) -> None:
+        self.items: list[Output] = []
+        self._idents: dict[object, str] = {}
+        self.done = False
+
+    @property
+    def uses_stdout(self) -> bool:
+        """True when some output goes to the standard output (summaries go to stderr then)."""
+        return any(o.kind == "stdout" for o in self.items)
+
+    def add(self, path: str | os.PathLike | None, what: str = "-o", *,
+            suffix: str | None = None, binary: bool = False) -> Output | None:
+        """Declare and check one output; ``None`` (output not wanted) returns None.
+
+        Args:
+            path: The destination; ``-`` is the standard output.
+            what: The option naming it, for messages.
+            suffix: Required file extension (``".png"``) of a regular file;
+                standard output, devices and pipes need none.
+            binary: Refuse the standard output when it is a terminal.
+        """
+        if path is None:
+            return None
+        shown = os.fspath(path)
+        kind, real, ident = _classify(shown, what)
+        if kind == "file" and suffix and not real.lower().endswith(suffix) \
+                and not shown.lower().endswith(suffix):
+            raise InputFileError(f"{what} {shown!r} must end in {suffix} (or be '-' for the "
+                                 "standard output)", file=shown)
+        if kind == "stdout" and binary and _stdout_is_a_tty():
+            raise InputFileError(f"{what}: binary output on a terminal; redirect it or "
+                                 "name a file", file=shown)
+        keys: list[object] = [("real", real)] if kind != "stdout" else ["stdout"]
+        if ident is not None:
+            keys.append(ident)
+        for key in keys:
+            if key in self._idents:
+                raise InputFileError(f"{what} and {self._idents[key]} name the same "
+                                     f"{'standard output' if key == 'stdout' else 'file'}",
+                                     file=shown)
+        for key in keys:
+            self._idents[key] = what
+        out = Output(shown, kind, real, what)
+        self.items.append(out)
+        return out
+
+    def commit(self) -> None:
+        """Write every output: sync the temporaries, write the streams, rename the files."""
+        if self.done:
+            return
+        try:
+            for o in self.items:
+                o._flush()
+            for o in self.items:
+                if o.kind != "file":
+                    o._copy_to_stream()
+            self._rename_all()
+        finally:
+            self.done = True
+            self.discard()
+
+    def _rename_all(self) -> None:
+        files = [o for o in self.items if o.kind == "file"]
+        if not files:
+            return
+        blocked = _block_signals()
+        try:
+            for o in files:
+                try:
+                    o._rename()
+                except OSError as exc:
+                    done = [p.path for p in files if p.committed]
+                    raise _refuse(f"{exc.strerror or exc} (already replaced: "
+                                  f"{done or 'none'})", o.path) from exc
+        finally:
+            _unblock_signals(blocked)
+
+    def discard(self) -> None:
+        """Remove every temporary; destinations not yet committed are left untouched."""
+        for o in self.items:
+            o.discard()
+        self.done = True
+
+    def __enter__(self) -> "Outputs":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.commit()
+        else:
+            self.discard()
+
+
+def _stdout_is_a_tty() -> bool:
+    try:
+        return sys.stdout.isatty()
+    except (AttributeError, ValueError):
+        return False
+
+
+def _block_signals() -> set | None:
+    try:
+        return signal.pthread_sigmask(signal.SIG_BLOCK, _COMMIT_SIGNALS)
+    except (AttributeError, OSError, ValueError):
+        return None
+
+
+def _unblock_signals(old: set | None) -> None:
+    if old is not None:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 def check_output_path(path: str | os.PathLike) -> str:
-    """Check, before any work, that ``path`` can be written; return its real path.
+    """Check, before any work, that ``path`` can be written; return the file to write.
 
-    Symbolic links are followed (the link's target is written, the link stays).
+    The classification of :class:`Outputs` (by ``os.stat``): the real path of a
+    regular file (links resolved), the path itself for the standard output, a
+    device or a pipe.
 
     Raises:
         InputFileError: the path is a directory, its folder does not exist or
             is not writable.
     """
-    shown = os.fspath(path)
-    if _is_special(shown):
-        return shown  # a device, pipe or descriptor (/dev/null, /dev/fd/3): written directly
-    real = os.path.realpath(shown)
-    if os.path.isdir(real):
-        raise InputFileError("cannot write the output: the output path is a directory", file=shown)
-    if os.path.exists(real):
-        if not os.access(real, os.W_OK):
-            raise InputFileError("cannot write the output: the output file is not writable", file=shown)
-        return real
-    folder = os.path.dirname(real)
-    if not os.path.isdir(folder):
-        raise InputFileError(f"cannot write the output: the output folder {folder!r} does not exist", file=shown)
-    if not os.access(folder, os.W_OK):
-        raise InputFileError(f"cannot write the output: the output folder {folder!r} is not writable", file=shown)
-    return real
+    return _classify(os.fspath(path), "-o")[1]
 
 
-def atomic_write(path: str | os.PathLike, write) -> None:
-    """Write through ``write(fh)`` to a temporary file, then rename it over ``path``.
+def atomic_write(path: str | os.PathLike, write: Callable[[IO[bytes]], object]) -> None:
+    """Write through ``write(fh)`` to a temporary, then commit it to ``path`` (an :class:`Outputs`).
 
-    Symbolic links are followed.  A destination that exists but is not a
-    regular file (``/dev/null``, a FIFO, a terminal) is written directly: it
-    cannot be replaced, and must not be.
+    A regular file is replaced by rename (links followed); a device, FIFO or the
+    standard output (``-``) is written in place, only after ``write`` succeeded.
     """
-    shown = os.fspath(path)
-    real = check_output_path(shown)
-    try:
-        if _is_special(real):
-            # append: /dev/stdout may be the shell's redirection to a regular file
-            with open(real, "ab") as fh:
-                write(fh)
-            return
-        folder = os.path.dirname(real)
-        fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix="-" + os.path.basename(real), dir=folder)
+    with Outputs() as outs:
+        out = outs.add(path)
+        assert out is not None
         try:
-            with os.fdopen(fd, "wb") as fh:
-                write(fh)
-            umask = os.umask(0)
-            os.umask(umask)
-            mode = (os.stat(real).st_mode & 0o7777) if os.path.exists(real) else 0o666 & ~umask
-            os.chmod(tmp, mode)  # mkstemp makes 0600; keep the usual (or the old) permissions
-            os.replace(tmp, real)
-        except BaseException:
-            try:
-                os.unlink(tmp)
-            except OSError:
-                pass
-            raise
-    except OSError as exc:
-        raise InputFileError(f"cannot write the output: {exc.strerror or exc}", file=shown) from exc
+            write(out.file)
+        except OSError as exc:
+            raise out.spool_error(exc) from exc
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> None:
-    """Write text (UTF-8) to ``path`` atomically."""
+    """Write text (UTF-8) to ``path`` atomically (``-``: the standard output)."""
     atomic_write(path, lambda fh: fh.write(text.encode("utf-8")))
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
-    """Write bytes to ``path`` atomically."""
+    """Write bytes to ``path`` atomically (``-``: the standard output)."""
     atomic_write(path, lambda fh: fh.write(data))
 
 

@@ -8,15 +8,49 @@ import re
 from importlib import resources
 from typing import Any, Callable
 
-__all__ = ["read_json", "read_data_json"]
+from .inputs import read_input_bytes
+
+__all__ = ["MAX_JSON_DEPTH", "read_json", "read_data_json"]
+
+
+#: Deepest nesting of arrays and objects accepted in a JSON input (an instrument needs 2).
+MAX_JSON_DEPTH = 64
+
+#: Integers with more digits than this are read as floats (inf beyond 1.8e308), so
+#: that validation sees a number that is too large, not an exception.
+_MAX_INT_DIGITS = 18
+
+_TOKEN = re.compile(r'"(?:[^"\\\n]|\\.)*"|[\[\]{}]')
+
+
+def _parse_int(s: str) -> int | float:
+    return int(s) if len(s.lstrip("-")) <= _MAX_INT_DIGITS else float(s)
+
+
+def _too_deep(text: str) -> int | None:
+    """Offset where ``[``/``{`` nesting first exceeds :data:`MAX_JSON_DEPTH` (strings skipped)."""
+    depth = 0
+    for m in _TOKEN.finditer(text):
+        c = m.group()
+        if c in "[{":
+            depth += 1
+            if depth > MAX_JSON_DEPTH:
+                return m.start()
+        elif c in "]}":
+            depth = max(depth - 1, 0)
+    return None
 
 
 def read_json(path: str | os.PathLike, error: Callable[..., Exception],
               what: str) -> tuple[Any, str]:
-    """Read and parse a UTF-8 JSON file, returning ``(data, text)``.
+    """Read and parse a UTF-8 JSON file, returning ``(data, text)``, in bounded memory.
 
     The text is returned too, so that validation errors can name a line
-    (:func:`ntheo_pin.errors.line_of`).
+    (:func:`ntheo_pin.errors.line_of`).  The file must be a regular file (or a
+    FIFO) within :func:`~ntheo_pin.files.inputs.max_input_bytes`; nesting is
+    limited to :data:`MAX_JSON_DEPTH`; integers of more than 18 digits become
+    floats (so a 400-digit number is infinite, and refused as such by the
+    validation that names its field).
 
     Args:
         path: The file.
@@ -25,28 +59,31 @@ def read_json(path: str | os.PathLike, error: Callable[..., Exception],
         what: What the file holds, for the message (``"error-model"``).
 
     Raises:
-        error: ``"cannot read <what> file: ..."`` (no line) or
-            ``"invalid JSON: ..."`` with the line of the syntax error.
+        error: ``"cannot read <what> file: ..."`` (no line: not found, a
+            directory, a device, too large) or ``"invalid JSON: ..."`` with the
+            line of the syntax error or of the nesting too deep.
     """
     path = os.fspath(path)
-    try:
-        with open(path, "rb") as fh:
-            raw = fh.read()
-    except OSError as exc:
-        raise error(f"cannot read {what} file: {exc.strerror}", file=path) from exc
+    raw = read_input_bytes(path, error, what)
     try:
         text = raw.decode("utf-8-sig")  # a leading BOM (as some editors write) is fine
     except UnicodeDecodeError as exc:
         line = raw.count(b"\n", 0, exc.start) + 1
         raise error(f"not UTF-8 text (byte {exc.start})", file=path, line=line) from None
+    deep = _too_deep(text)
+    if deep is not None:
+        raise error(f"invalid JSON: nested deeper than {MAX_JSON_DEPTH} levels", file=path,
+                    line=text.count("\n", 0, deep) + 1)
     try:
-        data = json.loads(text, object_pairs_hook=_no_duplicates)
+        data = json.loads(text, object_pairs_hook=_no_duplicates, parse_int=_parse_int)
     except json.JSONDecodeError as exc:
-        raise error(f"invalid JSON: {exc.msg}", file=path, line=exc.lineno) from exc
+        raise error(f"invalid JSON: {exc.msg}", file=path, line=exc.lineno) from None
     except _DuplicateKey as exc:
         key = exc.args[0]
         raise error(f"duplicate key {key!r} (JSON would silently keep the last one)",
                     file=path, line=_line_of_duplicate(text, key)) from None
+    except (ValueError, RecursionError, OverflowError) as exc:   # a net: never a traceback
+        raise error(f"invalid JSON: {type(exc).__name__}", file=path, line=1) from None
     return data, text
 
 

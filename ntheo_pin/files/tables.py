@@ -21,15 +21,13 @@ import io
 import math
 import os
 import re
-import shutil
 import sys
-import tempfile
 from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 
 from ..errors import InputFileError
-from .atomic import STDOUT_NAMES, atomic_write, check_output_path, is_npy
+from .atomic import Output, Outputs, is_npy
 
 __all__ = ["read_table", "TableWriter"]
 
@@ -161,38 +159,48 @@ def read_table(path: str | os.PathLike, columns: Sequence[str], *,
 
 
 class TableWriter:
-    """Streams table chunks to a spool file and writes the output atomically on :meth:`close`.
+    """Streams table chunks into the output's temporary file; commits it on :meth:`close`.
 
     Memory stays bounded by one chunk: rows are formatted (CSV) or packed (NPY)
-    as they come and kept in an anonymous temporary file; :meth:`close`
-    copies that into the destination through :func:`~ntheo_pin.files.atomic.atomic_write`'s
-    temporary-file-and-rename, so a failed run (an exception inside the
-    ``with`` block) writes nothing.  ``path=None`` writes CSV to stdout at
-    close.  In ``.npy`` output, float columns are float64, integer and boolean
-    columns int64, text columns fixed-width unicode (at least 16 characters,
-    or the longest text of the first chunk).
+    as they come and written to the temporary of an
+    :class:`~ntheo_pin.files.atomic.Output` (beside a regular destination, or
+    a spool in ``TMPDIR`` for the standard output, a device or a pipe), so a
+    failed run (an exception inside the ``with`` block, a signal) writes nothing.
+    ``path=None`` or ``-`` is the standard output.  In ``.npy`` output, float
+    columns are float64, integer and boolean columns int64, text columns
+    fixed-width unicode (at least 16 characters, or the longest text of the
+    first chunk); the header, written last, has room for any row count.
 
     Args:
-        path: Output path (``.npy`` by extension, else CSV) or None for stdout.
+        path: Output path (``.npy`` by extension, else CSV), None for stdout,
+            or an :class:`~ntheo_pin.files.atomic.Output` of a command's
+            :class:`~ntheo_pin.files.atomic.Outputs` group: :meth:`close` then
+            completes the table and the group commits it with the other outputs.
         columns: Column names in order.
 
     Raises:
-        InputFileError: (at construction) the output path cannot be written.
+        InputFileError: (at construction) the output path cannot be written;
+            (while writing) the disk or ``TMPDIR`` is full.
     """
 
-    def __init__(self, path: str | os.PathLike | None, columns: Sequence[str]) -> None:
-        self.path = None if path is None else os.fspath(path)
-        if self.path in STDOUT_NAMES:
-            self.path = None  # the same descriptor, not a reopened file
-        if self.path is not None:
-            check_output_path(self.path)  # fail before any work, not after it
+    def __init__(self, path: str | os.PathLike | Output | None, columns: Sequence[str]) -> None:
+        self._group: Outputs | None = None
+        if isinstance(path, Output):
+            out = path
+        else:
+            self._group = Outputs()   # fail before any work, not after it
+            added = self._group.add("-" if path is None else path, "-o")
+            assert added is not None
+            out = added
+        self._out = out
+        self.path = None if out.kind == "stdout" else out.path
         self.columns = list(columns)
-        self._npy = is_npy(self.path)
-        self._spool = tempfile.TemporaryFile()
+        self._npy = out.kind != "stdout" and is_npy(out.path)
+        self._spool = _Sink(self)
         self._dtype: np.dtype | None = None
         self._rows = 0
-        if not self._npy:
-            self._spool.write((",".join(self.columns) + "\n").encode())
+        self._reserve = 0
+        self._closed = False
 
     def write(self, data: Mapping[str, Iterable]) -> None:
         """Append rows: a dict column -> 1-D array (all the same length)."""
@@ -241,32 +249,46 @@ class TableWriter:
             arr[c] = a
         self._spool.write(arr.tobytes())
 
-    def _copy_spool(self, fh) -> None:
+    def _start(self) -> None:
+        """Create the temporary on the first bytes: the CSV header, or room for the NPY header."""
+        if self._out.started:
+            return
         if self._npy:
-            dtype = self._dtype if self._dtype is not None else np.dtype(
-                [(c, "<f8") for c in self.columns])
-            np.lib.format.write_array_header_1_0(
-                fh, {"descr": np.lib.format.dtype_to_descr(dtype), "fortran_order": False,
-                     "shape": (self._rows,)})
-        self._spool.seek(0)
-        shutil.copyfileobj(self._spool, fh, 1 << 22)
+            self._reserve = len(_npy_header(self._npy_dtype(), 10 ** 19))
+            self._out.write(b" " * self._reserve)
+        else:
+            self._out.write((",".join(self.columns) + "\n").encode())
+
+    def _npy_dtype(self) -> np.dtype:
+        return self._dtype if self._dtype is not None else np.dtype(
+            [(c, "<f8") for c in self.columns])
 
     def close(self) -> None:
-        """Write everything collected to the destination (atomically) or to stdout."""
+        """Complete the table and commit it (atomically), unless it belongs to a group."""
+        if self._closed:
+            return
         try:
-            if self.path is None:
-                sys.stdout.flush()
-                self._copy_spool(sys.stdout.buffer)
-                sys.stdout.buffer.flush()
-            else:
-                atomic_write(self.path, self._copy_spool)
+            self._start()
+            if self._npy:
+                self._out.file.seek(0)
+                self._out.write(_npy_header(self._npy_dtype(), self._rows, self._reserve))
+                self._out.file.seek(0, os.SEEK_END)
+            if self._group is not None:
+                self._group.commit()
         finally:
-            self.discard()
+            self._closed = True
+            if self._group is not None:
+                self._group.discard()
 
     def discard(self) -> None:
-        """Drop what was collected; nothing is written."""
-        if not self._spool.closed:
-            self._spool.close()
+        """Drop what was collected; nothing is written.
+
+        For an output of a command's group, the group discards it (the
+        exception that brought us here leaves the group's ``with`` block too).
+        """
+        self._closed = True
+        if self._group is not None:
+            self._group.discard()
 
     def __enter__(self) -> "TableWriter":
         return self
@@ -276,3 +298,31 @@ class TableWriter:
             self.close()
         else:
             self.discard()
+
+
+class _Sink:
+    """Where the formatting methods of :class:`TableWriter` write: its output's temporary."""
+
+    def __init__(self, writer: TableWriter) -> None:
+        self._writer = writer
+
+    def write(self, data: bytes) -> None:
+        self._writer._start()
+        self._writer._out.write(data)
+
+
+def _npy_header(dtype: np.dtype, rows: int, size: int = 0) -> bytes:
+    """NPY format 1.0 header of a 1-D array of ``rows`` records, padded to ``size`` bytes.
+
+    Without ``size``: padded to a multiple of 64 (as numpy pads).  The padding is
+    spaces before the final newline, which numpy's reader allows.
+    """
+    descr = np.lib.format.dtype_to_descr(dtype)
+    body = ("{'descr': %r, 'fortran_order': False, 'shape': (%d,), }" % (descr, rows)).encode(
+        "latin-1")
+    fixed = 10 + len(body) + 1
+    pad = size - fixed if size else (-fixed) % 64
+    if pad < 0 or fixed + pad - 10 > 0xFFFF:
+        raise ValueError("npy header does not fit its reserved space")
+    hlen = len(body) + pad + 1
+    return b"\x93NUMPY\x01\x00" + hlen.to_bytes(2, "little") + body + b" " * pad + b"\n"

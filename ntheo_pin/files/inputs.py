@@ -1,0 +1,114 @@
+"""Bounded reading of small input files (JSON, URDF): what the path is, and a size limit.
+
+Instrument, station, error-model and ``--q0`` files are a few kilobytes; a
+path that is a directory, a device (``/dev/zero``), or a file of gigabytes is
+refused up front with a message that says so, instead of being read until the
+memory runs out.  The limit, :data:`DEFAULT_MAX_INPUT_BYTES` by default, is
+raised with the environment variable :data:`MAX_INPUT_BYTES_ENV` (or the
+command line's ``ntheo --max-input-size BYTES``).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import stat
+from typing import Callable
+
+__all__ = ["DEFAULT_MAX_INPUT_BYTES", "MAX_INPUT_BYTES_ENV", "max_input_bytes",
+           "parse_size", "read_input_bytes"]
+
+#: Largest JSON or URDF input read by default [bytes] (16 MiB).
+DEFAULT_MAX_INPUT_BYTES = 16 << 20
+
+#: Environment variable that sets the limit (bytes, or with a suffix k, M, G).
+MAX_INPUT_BYTES_ENV = "NTHEO_MAX_INPUT_BYTES"
+
+_SUFFIX = {"": 1, "k": 1 << 10, "m": 1 << 20, "g": 1 << 30}
+
+
+def parse_size(text: str) -> int:
+    """``"1000"``, ``"64k"``, ``"16M"``, ``"2G"`` as a number of bytes (> 0).
+
+    Raises:
+        ValueError: not such a size.
+    """
+    m = re.fullmatch(r"\s*([0-9]{1,15})\s*([kmg]?)(?:i?b)?\s*", text, re.I)
+    if m is None:
+        raise ValueError(f"{text!r} is not a size in bytes (e.g. 1000000, 64k, 16M, 2G)")
+    digits, factor = m.group(1), _SUFFIX[m.group(2).lower()]
+    n = int(digits) * factor
+    if n <= 0:
+        raise ValueError(f"{text!r}: the size must be > 0")
+    return n
+
+
+def max_input_bytes() -> int:
+    """The size limit of JSON and URDF inputs [bytes]: :data:`MAX_INPUT_BYTES_ENV` or the default."""
+    text = os.environ.get(MAX_INPUT_BYTES_ENV)
+    if not text:
+        return DEFAULT_MAX_INPUT_BYTES
+    try:
+        return parse_size(text)
+    except ValueError:
+        return DEFAULT_MAX_INPUT_BYTES
+
+
+def _kind(mode: int) -> str:
+    if stat.S_ISDIR(mode):
+        return "a directory"
+    if stat.S_ISCHR(mode):
+        return "a character device"
+    if stat.S_ISBLK(mode):
+        return "a block device"
+    if stat.S_ISSOCK(mode):
+        return "a socket"
+    return "not a regular file"
+
+
+def read_input_bytes(path: str | os.PathLike, error: Callable[..., Exception], what: str,
+                     limit: int | None = None) -> bytes:
+    """The bytes of a small input file, refusing what is not a file or is too large.
+
+    A regular file (links followed) or a FIFO is read; a regular file larger
+    than the limit is refused before reading, a FIFO after ``limit + 1`` bytes.
+
+    Args:
+        path: The file.
+        error: Exception class called as ``error(message, file=path)``.
+        what: What the file holds, for messages (``"instrument"``, ``"URDF"``).
+        limit: Size limit [bytes] (default :func:`max_input_bytes`).
+
+    Raises:
+        error: ``"cannot read <what> file: ..."`` naming the reason (not found,
+            a directory, a character device...) or the size and the limit.
+    """
+    shown = os.fspath(path)
+    limit = max_input_bytes() if limit is None else limit
+
+    def fail(reason: str) -> Exception:
+        return error(f"cannot read {what} file: {reason}", file=shown)
+
+    try:
+        st = os.stat(shown)
+    except FileNotFoundError:
+        raise fail("file not found") from None
+    except OSError as exc:
+        raise fail(exc.strerror or str(exc)) from None
+    if not (stat.S_ISREG(st.st_mode) or stat.S_ISFIFO(st.st_mode)):
+        raise fail(_kind(st.st_mode))
+    too_big = (f"larger than the limit of {limit} bytes for {what} files (raise it with "
+               f"{MAX_INPUT_BYTES_ENV}=BYTES or ntheo --max-input-size BYTES)")
+    if stat.S_ISREG(st.st_mode) and st.st_size > limit:
+        raise fail(f"{st.st_size} bytes, {too_big}")
+    try:
+        with open(shown, "rb") as fh:
+            mode = os.fstat(fh.fileno()).st_mode   # what was opened, not what was looked at
+            if not (stat.S_ISREG(mode) or stat.S_ISFIFO(mode)):
+                raise fail(_kind(mode))
+            data = fh.read(limit + 1)
+    except OSError as exc:
+        raise fail(exc.strerror or str(exc)) from None
+    if len(data) > limit:
+        raise fail(too_big)
+    return data

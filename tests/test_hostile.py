@@ -1,0 +1,520 @@
+"""Hostile input and interrupted runs: no corrupted output, no traceback, nothing half-written.
+
+One test per item (or sub-item) of issue 13 handled by the output-commit helper
+(:mod:`ntheo_pin.files.atomic`), the bounded JSON reader
+(:mod:`ntheo_pin.files.jsonfile`, :mod:`ntheo_pin.files.inputs`) and the signal
+handling of :func:`ntheo_pin.cli.main`: items 1, 2, 3, 8 and the JSON, instrument-name,
+spool and ``intersect`` parts of items 4 and 5.  Each failed on the code before
+the fix (commit ee1d4c5).  The CSV/NPY reader parts (items 4-6), the URDF
+messages (item 6) and the API checks (item 7) are tested with their fixes.
+
+Only the public surface is used: ``ntheo_pin.cli.main`` (in process, captured
+with capsys/capsysbinary) or the same entry point in a subprocess
+(``python -c "from ntheo_pin.cli import main; ..."``) where signals, resource
+limits or peak memory matter, and ``from ntheo_pin import ...``.
+
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import resource
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+import uuid
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ntheo_pin import ErrorModel
+from ntheo_pin.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+PAN_TILT = ROOT / "tests" / "data" / "pan_tilt.urdf"
+OBS_A = ROOT / "docs" / "example" / "obs_A.csv"
+HORIZONTAL_LASER = ROOT / "docs" / "example" / "instruments" / "horizontal-laser.json"
+ENTRY = "import sys; from ntheo_pin.cli import main; sys.exit(main())"
+OLD = b"OLD CONTENT, must survive\n"
+TARGETS = "x,y,z\n1000,2000,500\n-3000,1500,800\n"
+CHAIN = ["--joints", "head_pan", "head_tilt", "--frame", "camera_link", "--axis", "x"]
+
+
+# ----------------------------------------------------------------------------- helpers
+def run(argv, capsys):
+    """Call main in process; (rc, stdout, stderr).  An escaping exception is reported as rc."""
+    try:
+        rc = main([str(a) for a in argv])
+    except SystemExit as exc:          # argparse
+        rc = exc.code
+    except BaseException as exc:       # noqa: BLE001 - that is the bug being tested
+        rc = f"escaped {type(exc).__name__}: {exc}"[:300]
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def run_bin(argv, capsysbinary):
+    """As run(), with stdout as bytes (for binary or huge outputs)."""
+    try:
+        rc = main([str(a) for a in argv])
+    except SystemExit as exc:
+        rc = exc.code
+    except BaseException as exc:       # noqa: BLE001
+        rc = f"escaped {type(exc).__name__}: {exc}"[:300]
+    out, err = capsysbinary.readouterr()
+    return rc, out, err.decode("utf-8", "replace")
+
+
+def spawn(argv, *, cwd=None, env=None, as_limit=None, **kw):
+    """The entry point in a subprocess (optionally under RLIMIT_AS)."""
+    def pre():
+        if as_limit:
+            resource.setrlimit(resource.RLIMIT_AS, (as_limit, as_limit))
+    if env is None:
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+            [str(ROOT)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]))
+    return subprocess.Popen([sys.executable, "-c", ENTRY, *[str(a) for a in argv]], cwd=cwd,
+                            env=env, preexec_fn=pre, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, **kw)
+
+
+def finish(p, timeout=20):
+    """(exit code, stderr text, peak RSS MiB) of a spawned child."""
+    t_end = time.time() + timeout
+    while p.poll() is None and time.time() < t_end:
+        time.sleep(0.01)
+    if p.poll() is None:
+        p.kill()
+    err = p.stderr.read().decode("utf-8", "replace")
+    return p.returncode, err
+
+
+def peak_rss_mib(argv, **kw):
+    """Run the entry point to completion; (exit code, stderr, peak RSS of that child in MiB)."""
+    p = spawn(argv, **kw)
+    err = p.stderr.read().decode("utf-8", "replace")
+    _, status, ru = os.wait4(p.pid, 0)
+    p.returncode = os.waitstatus_to_exitcode(status)
+    return p.returncode, err, ru.ru_maxrss / 1024.0
+
+
+def temporaries(folder) -> list[str]:
+    return sorted(n for n in os.listdir(folder) if n.startswith(".tmp-"))
+
+
+def no_traceback(err: str) -> None:
+    assert "Traceback" not in err, err[-2000:]
+
+
+def one_error_line(err: str) -> str:
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1, f"expected one line on stderr, got {len(lines)}:\n{err[-2000:]}"
+    return lines[0]
+
+
+def old(path: Path) -> Path:
+    path.write_bytes(OLD)
+    return path
+
+
+def untouched(path: Path) -> None:
+    assert path.read_bytes() == OLD, f"{path} was modified"
+    assert temporaries(path.parent) == [], temporaries(path.parent)
+
+
+def line_range(text: str, start_pat: str, end_pat: str) -> range:
+    """1-based line range from the first line matching start_pat to the next matching end_pat."""
+    lines = text.splitlines()
+    a = next(i for i, ln in enumerate(lines) if re.search(start_pat, ln))
+    b = next(i for i in range(a, len(lines)) if re.search(end_pat, lines[i]))
+    return range(a + 1, b + 2)
+
+
+def named_line(err: str, fname: str) -> int | None:
+    m = re.search(re.escape(fname) + r":(\d+):", err)
+    return int(m.group(1)) if m else None
+
+
+@pytest.fixture
+def targets(tmp_path) -> Path:
+    p = tmp_path / "good.csv"
+    p.write_text(TARGETS)
+    return p
+
+
+@pytest.fixture(scope="module")
+def angles_1m(tmp_path_factory) -> Path:
+    """1,000,000 rows theta1,theta2 (.npy): `ntheo forward` on it spends ~1 s, writes 64 MB."""
+    rng = np.random.default_rng(0)
+    n = 1_000_000
+    p = tmp_path_factory.mktemp("big") / "ang1m.npy"
+    np.save(p, np.column_stack([rng.uniform(0, 6, n), rng.uniform(0.2, 2.9, n)]))
+    return p
+
+
+# ============================================================================ item 1
+@pytest.fixture
+def shm_dir():
+    d = Path("/dev/shm")
+    if not (d.is_dir() and os.access(d, os.W_OK)):
+        pytest.skip("/dev/shm is not a writable folder here")
+    name = f"ntheo-h13-{uuid.uuid4().hex}"
+    yield d, name
+    for n in os.listdir(d):
+        if name in n:
+            os.unlink(d / n)
+
+
+def test_item1_output_under_dev_shm_is_replaced_not_appended_csv(targets, shm_dir, capsys):
+    d, name = shm_dir
+    out = d / f"{name}.csv"
+    for _ in range(2):
+        rc, _, err = run(["aim", targets, "-o", out], capsys)
+        assert rc == 0, err
+    text = out.read_text()
+    assert text.count("target,x,y,z") == 1, "second run appended a second header:\n" + text
+    assert len(text.splitlines()) == 3
+    assert [n for n in os.listdir(d) if name in n] == [out.name]  # no .tmp-* left
+
+
+def test_item1_output_under_dev_shm_is_replaced_not_appended_npy(targets, shm_dir, tmp_path,
+                                                                  capsys):
+    d, name = shm_dir
+    out = d / f"{name}.npy"
+    ref = tmp_path / "ref.npy"
+    assert run(["aim", targets, "-o", ref], capsys)[0] == 0
+    for _ in range(2):
+        rc, _, err = run(["aim", targets, "-o", out], capsys)
+        assert rc == 0, err
+    assert out.stat().st_size == ref.stat().st_size, "trailing garbage after the .npy array"
+    assert out.read_bytes() == ref.read_bytes()
+    assert [n for n in os.listdir(d) if name in n] == [out.name]
+
+
+def test_item1_output_through_proc_self_cwd_is_replaced(targets, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    for _ in range(2):
+        rc, _, err = run(["aim", targets, "-o", "/proc/self/cwd/y.csv"], capsys)
+        assert rc == 0, err
+    text = (tmp_path / "y.csv").read_text()
+    assert text.count("target,x,y,z") == 1, text
+    assert len(text.splitlines()) == 3
+    assert temporaries(tmp_path) == []
+
+
+# ============================================================================ item 2
+def test_item2_calibrate_report_is_a_directory_leaves_output_untouched(tmp_path, capsys):
+    a = old(tmp_path / "A.json")
+    (tmp_path / "reportdir").mkdir()
+    rc, out, err = run(["calibrate", OBS_A, "-o", a, "--report", tmp_path / "reportdir"], capsys)
+    assert rc == 2, err
+    assert "reportdir" in err and "directory" in err
+    assert out == "", "work was done before the outputs were checked"
+    untouched(a)
+
+
+def test_item2_calibrate_report_on_dev_full_leaves_output_untouched(tmp_path, capsys):
+    if not os.path.exists("/dev/full"):
+        pytest.skip("no /dev/full")
+    a = old(tmp_path / "A.json")
+    rc, out, err = run(["calibrate", OBS_A, "-o", a, "--report", "/dev/full"], capsys)
+    assert rc == 2, err
+    assert "/dev/full" in err
+    untouched(a)  # all outputs or none
+
+
+def test_item2_error_map_output_is_a_directory_leaves_csv_untouched(tmp_path, capsys):
+    g = old(tmp_path / "g.csv")
+    (tmp_path / "map.png").mkdir()
+    t0 = time.time()
+    rc, out, err = run(["error-map", "-o", tmp_path / "map.png", "--csv", g,
+                        "--resolution", "3", "--mc-check", "0"], capsys)
+    assert rc == 2, err
+    assert "map.png" in err and "directory" in err
+    assert out == ""
+    assert time.time() - t0 < 1.0, "the output paths must be checked before any work"
+    untouched(g)
+
+
+# ============================================================================ item 3
+def _interrupt_while_committing(tmp_path, angles_1m, sig):
+    """Run `forward` into out.npy (old content there), send `sig` as soon as anything
+    besides out.npy appears in the folder (the temporary being written or renamed)."""
+    d = tmp_path / "dest"
+    d.mkdir()
+    dest = old(d / "out.npy")
+    p = spawn(["forward", angles_1m, "-o", dest])
+    seen = False
+    t_end = time.time() + 9
+    while p.poll() is None and time.time() < t_end:
+        if any(n != "out.npy" for n in os.listdir(d)):
+            p.send_signal(sig)
+            seen = True
+            break
+        time.sleep(0.0005)
+    rc, err = finish(p, timeout=9)
+    assert seen, f"no temporary file seen in {d} while the output was written (rc {rc})"
+    return rc, err, d, dest
+
+
+def _check_interrupted(rc, err, d, dest, code):
+    assert rc == code, f"exit {rc}, expected {code}; stderr:\n{err[-2000:]}"
+    no_traceback(err)
+    one_error_line(err)
+    assert sorted(os.listdir(d)) == ["out.npy"], f"left behind: {os.listdir(d)}"
+    data = dest.read_bytes()
+    if data != OLD:  # the signal came after the commit: then the new file must be complete
+        arr = np.load(dest)
+        assert arr.shape == (1_000_000,)
+
+
+def test_item3_sigterm_while_committing_removes_temporary(tmp_path, angles_1m):
+    _check_interrupted(*_interrupt_while_committing(tmp_path, angles_1m, signal.SIGTERM), 143)
+
+
+def test_item3_sighup_while_committing_removes_temporary(tmp_path, angles_1m):
+    _check_interrupted(*_interrupt_while_committing(tmp_path, angles_1m, signal.SIGHUP), 129)
+
+
+def test_item3_ctrl_c_prints_one_line_not_a_traceback(tmp_path, angles_1m):
+    rc, err, d, dest = _interrupt_while_committing(tmp_path, angles_1m, signal.SIGINT)
+    _check_interrupted(rc, err, d, dest, 130)
+
+
+# ============================================================================ item 4
+def test_item4_empty_npy_exit_2_in_intersect(tmp_path, capsys):
+    """`intersect` peeks at the .npy with its own np.load: the same EOFError escapes there."""
+    src = tmp_path / "empty.npy"
+    src.write_bytes(b"")
+    dest = old(tmp_path / "out.csv")
+    rc, out, err = run(["intersect", src, "--station", HORIZONTAL_LASER, "--station",
+                        HORIZONTAL_LASER, "-o", dest], capsys)
+    assert rc == 2, err
+    assert src.name in err, err
+    untouched(dest)
+
+
+def _instrument_json(big: str) -> str:
+    return ('{\n  "name": "big",\n  "unit": "mm",\n'
+            f'  "vertical_axis": {{"direction": [0, 0, {big}], "point": [0, 0, 0]}},\n'
+            '  "horizontal_axis": {"direction": [1, 0, 0], "point": [0, 0, 0]},\n'
+            '  "laser_axis": {"direction": [0, 1, 0], "point": [0, 0, 20]}\n}\n')
+
+
+def _error_model_json(big: str) -> tuple[str, int]:
+    text = json.dumps(ErrorModel.paper().to_dict(), indent=2)
+    i = text.index('"a_um": 7.5')
+    return text.replace('"a_um": 7.5', f'"a_um": {big}', 1), text.count("\n", 0, i) + 1
+
+
+DEEP = "[" * 100000 + "]" * 100000
+
+
+@pytest.mark.parametrize("digits", [400, 5000])
+@pytest.mark.parametrize("where", ["instrument", "station"])
+def test_item4_instrument_json_huge_integer_exit_2(tmp_path, capsys, digits, where):
+    f = tmp_path / f"inst{digits}.json"
+    f.write_text(_instrument_json("1" * digits))
+    dest = old(tmp_path / "out.csv")
+    (tmp_path / "t.csv").write_text(TARGETS)
+    argv = (["aim", tmp_path / "t.csv", "--instrument", f] if where == "instrument"
+            else ["guide", tmp_path / "t.csv", "--station", f])
+    rc, out, err = run(argv + ["-o", dest], capsys)
+    assert rc == 2, err
+    assert named_line(err, f.name) == 4, err[:500]
+    if digits == 400:
+        assert "vertical_axis" in err, err[:500]
+    assert len(err) < 2000, "do not echo the number"
+    untouched(dest)
+
+
+@pytest.mark.parametrize("where", ["instrument", "station", "error-model", "q0"])
+def test_item4_json_nested_100000_deep_exit_2(tmp_path, capsys, where):
+    f = tmp_path / f"deep-{where}.json"
+    f.write_text(DEEP)
+    (tmp_path / "t.csv").write_text(TARGETS)
+    argv = {
+        "instrument": ["aim", tmp_path / "t.csv", "--instrument", f],
+        "station": ["guide", tmp_path / "t.csv", "--station", f],
+        "error-model": ["experiment", "--targets", "1", "--error-model", f],
+        "q0": ["aim", tmp_path / "t.csv", "--urdf", PAN_TILT, *CHAIN, "--q0", f],
+    }[where]
+    rc, out, err = run(argv, capsys)
+    assert rc == 2, err
+    assert named_line(err, f.name) == 1, err[:500]
+    assert out == ""
+
+
+@pytest.mark.parametrize("digits", [400, 5000])
+def test_item4_error_model_json_huge_integer_exit_2(tmp_path, capsys, digits):
+    f = tmp_path / f"em{digits}.json"
+    text, line = _error_model_json("1" * digits)
+    f.write_text(text)
+    rc, out, err = run(["experiment", "--targets", "1", "--error-model", f], capsys)
+    assert rc == 2, err
+    assert named_line(err, f.name) == line, err[:500]
+    if digits == 400:
+        assert "a_um" in err
+    assert out == ""
+
+
+@pytest.mark.parametrize("digits", [400, 5000])
+def test_item4_q0_json_huge_integer_exit_2(tmp_path, capsys, digits):
+    f = tmp_path / f"q0_{digits}.json"
+    f.write_text('{\n  "torso_lift": ' + "1" * digits + "\n}\n")
+    (tmp_path / "t.csv").write_text("x,y,z\n1.5,0.3,1.2\n")
+    dest = old(tmp_path / "out.csv")
+    rc, out, err = run(["aim", tmp_path / "t.csv", "--urdf", PAN_TILT, *CHAIN, "--q0", f,
+                        "-o", dest], capsys)
+    assert rc == 2, err
+    assert named_line(err, f.name) == 2 and "torso_lift" in err, err[:500]
+    untouched(dest)
+
+
+@pytest.mark.parametrize("char", ["\x00", "\x01", "\x1b", "\ud800"],
+                         ids=["nul", "soh", "esc", "lone_surrogate"])
+def test_item4_instrument_name_with_control_character_then_urdf_exit_2(tmp_path, capsys, char):
+    data = json.loads(HORIZONTAL_LASER.read_text())
+    data["name"] = "bad" + char + "name"
+    f = tmp_path / "inst.json"
+    f.write_text(json.dumps(data, indent=2))   # \u0000 / \ud800 escapes: valid JSON
+    dest = old(tmp_path / "out.urdf")
+    rc, out, err = run(["urdf", "--instrument", f, "-o", dest], capsys)
+    assert rc == 2, err
+    assert named_line(err, f.name) == 2 and "name" in err, err[:500]
+    untouched(dest)
+
+
+@pytest.fixture
+def full_tmpdir(tmp_path):
+    """A 64 KiB tmpfs (root only); yields its path, unmounts afterwards."""
+    d = tmp_path / "full"
+    d.mkdir()
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(d)],
+                       capture_output=True)
+    if r.returncode != 0:
+        pytest.skip(f"cannot mount a small tmpfs: {r.stderr.decode().strip()}")
+    try:
+        yield d
+    finally:
+        subprocess.run(["umount", str(d)], capture_output=True)
+
+
+@pytest.fixture(scope="module")
+def angles_200k(tmp_path_factory) -> Path:
+    rng = np.random.default_rng(1)
+    n = 200_000
+    p = tmp_path_factory.mktemp("mid") / "ang200k.npy"
+    np.save(p, np.column_stack([rng.uniform(0, 6, n), rng.uniform(0.2, 2.9, n)]))
+    return p
+
+
+def test_item4_full_tmpdir_while_spooling_to_a_file_exit_2_or_done(tmp_path, full_tmpdir,
+                                                                    angles_200k, monkeypatch,
+                                                                    capsys):
+    monkeypatch.setenv("TMPDIR", str(full_tmpdir))
+    monkeypatch.setattr(tempfile, "tempdir", str(full_tmpdir))
+    dest = old(tmp_path / "out.csv")
+    rc, out, err = run(["forward", angles_200k, "-o", dest], capsys)
+    assert rc in (0, 2), err[-1500:] if isinstance(rc, int) else rc
+    no_traceback(err)
+    if rc == 0:   # temporaries beside the destination: TMPDIR not needed at all
+        assert len(dest.read_text().splitlines()) == 200_001
+        assert temporaries(tmp_path) == []
+    else:
+        assert str(full_tmpdir) in err or "TMPDIR" in err, err
+        untouched(dest)
+    assert os.listdir(full_tmpdir) == []
+
+
+def test_item4_full_tmpdir_while_spooling_to_stdout_exit_2_or_done(full_tmpdir, angles_200k,
+                                                                    monkeypatch, capsysbinary):
+    monkeypatch.setenv("TMPDIR", str(full_tmpdir))
+    monkeypatch.setattr(tempfile, "tempdir", str(full_tmpdir))
+    rc, out, err = run_bin(["forward", angles_200k], capsysbinary)
+    assert rc in (0, 2), rc
+    no_traceback(err)
+    if rc == 2:
+        assert str(full_tmpdir) in err or "TMPDIR" in err, err
+        assert out == b"", "nothing may reach stdout from a failed run"
+    else:
+        assert out.count(b"\n") == 200_001
+    assert os.listdir(full_tmpdir) == []
+
+
+# ============================================================================ item 5
+AS_LIMIT = 3 << 30   # 3 GiB of address space: the program itself needs ~1.5 GiB
+
+
+def _refused_promptly(argv, fname, t_max=6.0, **kw):
+    t0 = time.time()
+    p = spawn(argv, as_limit=AS_LIMIT, **kw)
+    rc, err = finish(p, timeout=15)
+    dt = time.time() - t0
+    assert rc == 2, f"exit {rc}; stderr:\n{err[-1500:]}"
+    no_traceback(err)
+    assert "MemoryError" not in err and "Cannot allocate memory" not in err, err
+    assert fname in err, err
+    assert dt < t_max, f"took {dt:.1f} s: the input was read instead of refused"
+    return err
+
+
+@pytest.mark.parametrize("option", ["--instrument", "--q0"])
+def test_item5_json_symlink_to_dev_zero_refused(tmp_path, targets, option):
+    (tmp_path / "zero.json").symlink_to("/dev/zero")
+    extra = ["--urdf", PAN_TILT, *CHAIN] if option == "--q0" else []
+    _refused_promptly(["aim", targets, *extra, option, tmp_path / "zero.json"], "zero.json")
+
+
+def _sparse(path: Path, size: int, head: bytes = b"") -> Path:
+    with open(path, "wb") as fh:
+        fh.write(head)
+        fh.truncate(size)
+    return path
+
+
+def test_item5_json_over_the_size_limit_refused_up_front(tmp_path, targets):
+    big = _sparse(tmp_path / "big.json", 2 << 30, b'{"name": "x"')   # 2 GiB, sparse
+    err = _refused_promptly(["aim", targets, "--instrument", big], "big.json")
+    assert re.search(r"limit|too large|larger than", err, re.I), err
+
+
+# ============================================================================ item 8
+def test_item8_urdf_dash_is_stdout(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    rc, out, err = run(["urdf", "-o", "-"], capsys)
+    assert rc == 0, err
+    assert not (tmp_path / "-").exists(), "a file named '-' was created"
+    assert out.startswith("<?xml") and "<robot" in out
+
+
+def test_item8_calibrate_dash_is_stdout(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    rc, out, err = run(["calibrate", OBS_A, "-o", "-"], capsys)
+    assert rc == 0, err
+    assert not (tmp_path / "-").exists(), "a file named '-' was created"
+    assert "vertical_axis" in json.loads(out)   # the summary goes to stderr then
+
+
+def test_item8_calibrate_report_dash_is_stdout(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    rc, out, err = run(["calibrate", OBS_A, "-o", "A.json", "--report", "-"], capsys)
+    assert rc == 0, err
+    assert not (tmp_path / "-").exists(), "a file named '-' was created"
+    json.loads(out)
+    assert (tmp_path / "A.json").exists() and temporaries(tmp_path) == []
+
+
+def test_item8_error_map_csv_dash_is_stdout(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    rc, out, err = run(["error-map", "-o", "m.png", "--csv", "-", "--resolution", "3",
+                        "--mc-check", "0"], capsys)
+    assert rc == 0, err
+    assert not (tmp_path / "-").exists()
+    assert out.splitlines()[0].startswith("x,y,z,u,v,status")
+    assert len(out.splitlines()) == 10 and (tmp_path / "m.png").exists()
