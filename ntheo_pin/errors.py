@@ -8,6 +8,7 @@ message on stderr and exit code 2.
 
 from __future__ import annotations
 
+import json
 import re
 from typing import Sequence
 
@@ -46,7 +47,8 @@ def line_of(text: str | None, path: Sequence[str]) -> int | None:
         return None
     pos = 0
     for key in path:
-        m = re.compile(r'"%s"\s*:' % re.escape(key)).search(text, pos)
+        spellings = {re.escape(f'"{key}"'), re.escape(json.dumps(key))}   # as is, or escaped
+        m = re.compile(r"(?:%s)\s*:" % "|".join(sorted(spellings))).search(text, pos)
         if m is None:
             break
         pos = m.start()

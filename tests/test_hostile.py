@@ -518,3 +518,100 @@ def test_item8_error_map_csv_dash_is_stdout(tmp_path, monkeypatch, capsys):
     assert not (tmp_path / "-").exists()
     assert out.splitlines()[0].startswith("x,y,z,u,v,status")
     assert len(out.splitlines()) == 10 and (tmp_path / "m.png").exists()
+
+
+# ============================================================================ the shared mechanism
+@pytest.mark.parametrize("command", [
+    ["aim", "missing.csv"], ["forward", "missing.csv"],
+    ["guide", "missing.csv", "--station", "missing.json"],
+    ["intersect", "missing.csv", "--station", "missing.json", "--station", "missing.json"],
+    ["calibrate", "missing.csv"], ["urdf", "--instrument", "missing.json"],
+])
+def test_every_command_checks_its_output_before_reading_any_input(tmp_path, monkeypatch, capsys,
+                                                                   command):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "outdir").mkdir()
+    rc, out, err = run([*command, "-o", "outdir"], capsys)
+    assert rc == 2, err
+    assert "outdir" in err and "directory" in err and "missing" not in err, err
+    assert out == "" and temporaries(tmp_path) == []
+
+
+def test_two_outputs_on_one_file_are_refused(tmp_path, capsys):
+    a = old(tmp_path / "A.json")
+    (tmp_path / "B.json").symlink_to(a)
+    for report in (a, tmp_path / "B.json"):
+        rc, out, err = run(["calibrate", OBS_A, "-o", a, "--report", report], capsys)
+        assert rc == 2 and "same file" in err, err
+        untouched(a)
+    rc, out, err = run(["calibrate", OBS_A, "-o", "-", "--report", "/dev/stdout"], capsys)
+    assert rc == 2 and "standard output" in err and out == "", err
+
+
+def test_error_map_png_to_stdout_but_not_to_a_terminal(tmp_path, monkeypatch, capsysbinary):
+    monkeypatch.chdir(tmp_path)
+    argv = ["error-map", "-o", "-", "--resolution", "3", "--mc-check", "0"]
+    rc, out, err = run_bin(argv, capsysbinary)
+    assert rc == 0, err
+    assert out.startswith(b"\x89PNG\r\n\x1a\n") and os.listdir(tmp_path) == []
+    monkeypatch.setattr(sys.stdout, "isatty", lambda: True)
+    rc, out, err = run_bin(argv, capsysbinary)
+    assert rc == 2 and "terminal" in err and out == b"", err
+
+
+def test_output_to_a_fifo_is_written_once_not_replaced(tmp_path, targets, capsys):
+    import stat
+    import threading
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    got: list[bytes] = []
+    reader = threading.Thread(target=lambda: got.append(fifo.read_bytes()), daemon=True)
+    reader.start()
+    rc, out, err = run(["aim", targets, "-o", fifo], capsys)
+    reader.join(10)
+    assert rc == 0, err
+    assert got and got[0].decode().count("target,x,y,z") == 1 and len(got[0].splitlines()) == 3
+    assert stat.S_ISFIFO(os.stat(fifo).st_mode) and temporaries(tmp_path) == []
+
+
+def test_dev_null_output_is_accepted_and_a_directory_is_named(tmp_path, targets, capsys):
+    rc, out, err = run(["aim", targets, "-o", "/dev/null"], capsys)
+    assert rc == 0 and out == "", err
+    rc, out, err = run(["aim", targets, "-o", tmp_path], capsys)
+    assert rc == 2 and "is a directory" in err, err
+
+
+def test_json_size_limit_can_be_raised(tmp_path, targets, capsys, monkeypatch):
+    inst = tmp_path / "inst.json"
+    inst.write_text(HORIZONTAL_LASER.read_text() + " " * 5000)   # ~5.5 kB
+    rc, out, err = run(["--max-input-size", "4k", "aim", targets, "--instrument", inst], capsys)
+    assert rc == 2 and "inst.json" in err and "limit" in err, err
+    rc, out, err = run(["--max-input-size", "1M", "aim", targets, "--instrument", inst], capsys)
+    assert rc == 0, err
+    monkeypatch.setenv("NTHEO_MAX_INPUT_BYTES", "4096")
+    rc, out, err = run(["aim", targets, "--instrument", inst], capsys)
+    assert rc == 2 and "NTHEO_MAX_INPUT_BYTES" in err, err
+
+
+@pytest.mark.parametrize("where", ["directory", "device", "missing"])
+def test_json_path_that_is_not_a_file_says_what_it_is(tmp_path, targets, capsys, where):
+    path = {"directory": tmp_path, "device": Path("/dev/null"),
+            "missing": tmp_path / "nope.json"}[where]
+    rc, out, err = run(["aim", targets, "--instrument", path], capsys)
+    assert rc == 2, err
+    want = {"directory": "a directory", "device": "character device",
+            "missing": "not found"}[where]
+    assert str(path) in err and want in err, err
+
+
+def test_item4_q0_joint_name_with_lone_surrogate_exit_2(tmp_path, capsys):
+    """Found by test_fuzz.py (long run): the name reached Pinocchio -> UnicodeEncodeError."""
+    f = tmp_path / "q0.json"
+    f.write_text('{\n  "torso_lift": 0.1,\n  "\\ud800arm_joint": 0.2\n}\n')
+    (tmp_path / "t.csv").write_text("x,y,z\n1.5,0.3,1.2\n")
+    dest = old(tmp_path / "out.csv")
+    rc, out, err = run(["aim", tmp_path / "t.csv", "--urdf", PAN_TILT, *CHAIN, "--q0", f,
+                        "-o", dest], capsys)
+    assert rc == 2, err
+    assert named_line(err, f.name) == 3 and "joint name" in err, err[:500]
+    untouched(dest)

@@ -6,6 +6,7 @@ import argparse
 
 import numpy as np
 
+from ..files.atomic import check_output_path
 from ..files.tables import TableWriter
 from ..robot.chain import ChainAimer
 from .common import (
@@ -55,6 +56,7 @@ def register(sub) -> None:
 def run(args: argparse.Namespace) -> int:
     """Aim at every target in chunks, stream the rows out; the exit code."""
     check_chain_options(args)
+    check_output_path(args.output or "-")    # before any work (TableWriter checks it again)
     face = face_value(args.face)
     T = read_targets(args.targets, "metres" if args.urdf else "instrument units")
     if args.urdf:

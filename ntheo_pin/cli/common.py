@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from ..core.instrument import as_float
+from ..core.instrument import as_float, name_problem
 from ..errors import InputFileError, NTheoError, line_of, short_repr
 from ..files.jsonfile import read_json
 from ..files.tables import read_table
@@ -150,6 +150,10 @@ def read_q0(path: str | None) -> dict | None:
     out = {}
     for name, v in q0.items():
         line = line_of(text, [name])
+        problem = name_problem(name)
+        if problem:
+            raise InputFileError(f"joint name {short_repr(name)}: {problem}", file=path,
+                                 line=line)
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise InputFileError(f"joint {short_repr(name)}: {short_repr(v)} is not a number",
                                  file=path, line=line)

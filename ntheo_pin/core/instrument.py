@@ -40,7 +40,7 @@ from .kinematics import aim_jacobian, forward, spatial_jacobian
 from .units import UNITS
 
 __all__ = ["Axis", "Instrument", "UNITS", "PARALLEL_TOL", "MAX_COORD", "MAX_NAME_LENGTH",
-           "as_float"]
+           "as_float", "name_problem"]
 
 _I = TypeVar("_I", bound="Instrument")
 
@@ -79,8 +79,8 @@ class Axis:
 MAX_NAME_LENGTH = 200
 
 
-def _name_problem(name: Any) -> str | None:
-    """What is wrong with an instrument name, or None.
+def name_problem(name: Any) -> str | None:
+    """What is wrong with a name (of an instrument, of a joint in --q0), or None.
 
     A name reaches XML (URDF), HTML (the viewer) and terminals: it must be a
     non-empty string of printable characters (no control character, no lone
@@ -159,7 +159,7 @@ class Instrument:
         if missing:
             raise err(f"missing key(s) {missing}", [missing[0]])
         name = data["name"]
-        problem = _name_problem(name)
+        problem = name_problem(name)
         if problem:
             raise err(problem, ["name"])
         unit = data["unit"]

@@ -133,13 +133,16 @@ class Output:
     def _open(self) -> IO[bytes]:
         if self.kind == "file":
             folder = os.path.dirname(self.real)
+            blocked = _block_signals()   # no signal between creating and registering it
             try:
                 fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix="-" + os.path.basename(self.real),
                                            dir=folder)
+                _LIVE.add(tmp)
             except OSError as exc:
                 raise _refuse(f"cannot create a temporary file in {folder!r}: "
                               f"{exc.strerror or exc}", self.path) from exc
-            _LIVE.add(tmp)
+            finally:
+                _unblock_signals(blocked)
             self._tmp = tmp
             return os.fdopen(fd, "w+b")
         folder = tempfile.gettempdir()
@@ -182,8 +185,12 @@ class Output:
         try:
             if self.kind == "stdout":
                 sys.stdout.flush()
-                _copy(fh, sys.stdout.buffer)
-                sys.stdout.buffer.flush()
+                binary = getattr(sys.stdout, "buffer", None)
+                if binary is None:      # a text-only stand-in (a test's StringIO)
+                    sys.stdout.write(fh.read().decode("utf-8", "surrogateescape"))
+                else:
+                    _copy(fh, binary)
+                    binary.flush()
             else:
                 with open(self.real, "wb") as dest:
                     _copy(fh, dest)
