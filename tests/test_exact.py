@@ -551,8 +551,21 @@ def test_horizontal_limits_give_out_of_limits(method):
         t2 = free[f].theta[:, 1]
         inside = (t2 >= 0.2) & (t2 <= 2.0)
         assert np.array_equal(r.status, np.where(inside, "ok", "out_of_limits"))
-        assert np.array_equal(r.theta, free[f].theta)  # the solution is still reported
-        assert np.array_equal(r.face, np.full(600, f))
+        if method == "linear":
+            assert np.array_equal(r.theta, free[f].theta)  # the solution is still reported
+            assert np.array_equal(r.face, np.full(600, f))
+        else:  # the best in-limit pointing instead (issue 11), checked against a grid
+            assert np.array_equal(r.theta[inside], free[f].theta[inside])
+            assert np.array_equal(r.face, np.where(inside, f, 0))
+            out = ~inside
+            assert np.all((r.theta[out, 1] >= 0.2) & (r.theta[out, 1] <= 2.0))
+            assert np.all(r.pointing_error[inside] == 0)
+            # face 2 lies wholly outside these limits: the best in-limit pointing is then the
+            # face-1 solution itself (error ~0); on face 1 it misses
+            assert np.all(r.pointing_error[out] > 0) if f == 1 else \
+                np.all(r.pointing_error[out] < 1e-12)
+            _check_best_effort_against_grid(lim, T[out][:20], r.theta[out][:20],
+                                            r.pointing_error[out][:20], (0.2, 2.0))
         if f == 1:
             assert inside.sum() > 100 and (~inside).sum() > 100
         else:
@@ -563,6 +576,21 @@ def test_horizontal_limits_give_out_of_limits(method):
         inside = (t2 >= 0.2) & (t2 <= 2.0)
         assert np.array_equal(a.status, np.where(inside, "ok", "out_of_limits"))
         assert np.array_equal(np.bincount(a.index), [2] * 600)
+
+
+def _check_best_effort_against_grid(theo, T, theta, err, lim):
+    """Pointing error recomputed by the forward kinematics; no 361 x 201 grid node does better."""
+    P, V = theo.forward(theta)
+    D = T - P
+    e = np.arctan2(np.linalg.norm(np.cross(D, V), axis=1), np.einsum("ij,ij->i", D, V))
+    np.testing.assert_allclose(e, err, rtol=0, atol=1e-12)
+    g = np.stack(np.meshgrid(np.linspace(-np.pi, np.pi, 361), np.linspace(*lim, 201),
+                             indexing="ij"), axis=-1).reshape(-1, 2)
+    Pg, Vg = theo.forward(g)
+    for t, ek in zip(T, err):
+        Dg = t - Pg
+        eg = np.arctan2(np.linalg.norm(np.cross(Dg, Vg), axis=1), np.einsum("ij,ij->i", Dg, Vg))
+        assert ek <= eg.min() + 1e-9
 
 
 def test_limits_beyond_pi_report_theta2_inside():
@@ -580,7 +608,11 @@ def test_limits_beyond_pi_report_theta2_inside():
         want = np.where(t2 < -0.5, t2 + 2 * np.pi, t2)
         inside = want <= 5.5
         assert np.array_equal(r.status, np.where(inside, "ok", "out_of_limits"))
-        np.testing.assert_array_equal(r.theta[:, 1], np.where(inside, want, t2))
+        if method == "linear":
+            np.testing.assert_array_equal(r.theta[:, 1], np.where(inside, want, t2))
+        else:   # out of limits: the best in-limit pointing (limits.py)
+            np.testing.assert_array_equal(r.theta[inside, 1], want[inside])
+            assert np.all((r.theta[~inside, 1] >= -0.5) & (r.theta[~inside, 1] <= 5.5))
         assert inside.sum() > 100 and (~inside).sum() > 10
         assert np.any(r.theta[:, 1] > np.pi)
 

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 
 import numpy as np
 import pinocchio as pin
@@ -34,10 +35,12 @@ import pinocchio as pin
 from ..core.lie import swap_twist_order
 from ..core.units import UNITS
 from ..errors import InputFileError
-from .urdf import instrument_to_urdf, parse_urdf_text
+from .urdf import instrument_to_urdf
+from .urdf_read import read_urdf_bytes, urdf_document
 
 __all__ = [
     "InstrumentModel",
+    "build_model",
     "fixed_joint_names",
     "frame_id",
     "frame_jacobian",
@@ -56,35 +59,47 @@ _REVOLUTE_SHORTNAMES = {
 }
 
 
-def model_from_urdf_text(text: str, file: str | None = None):
-    """Build a fixed-base ``pin.Model`` from URDF text (checked first by the secure parser).
-
-    Raises:
-        InputFileError: invalid or unsafe XML (see :func:`ntheo_pin.robot.urdf.parse_urdf_text`),
-            or Pinocchio rejecting the model.
-    """
-    parse_urdf_text(text, file=file)
+def build_model(text: str, file: str | None = None, *, floating_base: bool = False):
+    """``pin.buildModelFromXML`` (with a free-flyer root joint when asked), errors as ours."""
     try:
+        if floating_base:
+            return pin.buildModelFromXML(text, pin.JointModelFreeFlyer())
         return pin.buildModelFromXML(text)
     except (ValueError, RuntimeError) as exc:
         raise InputFileError(f"Pinocchio cannot build the model: {exc}", file=file) from exc
 
 
-def model_from_urdf_file(path: str | os.PathLike):
-    """Build a fixed-base ``pin.Model`` from a URDF file (secure parse, then Pinocchio).
+def model_from_urdf_text(text: str | bytes, file: str | None = None, *,
+                         floating_base: bool = False):
+    """Build a ``pin.Model`` from URDF text or bytes (checked first by the secure parser).
+
+    Args:
+        text: The document; bytes are decoded with their declared encoding.
+        file: Named in messages.
+        floating_base: Add a free-flyer root joint (nq += 7: position, then the
+            unit quaternion x, y, z, w).
 
     Raises:
-        InputFileError: unreadable, invalid or unsafe file.
+        InputFileError: invalid or unsafe XML (see :mod:`ntheo_pin.robot.urdf_read`),
+            or Pinocchio rejecting the model.
+    """
+    data = text.encode("utf-8") if isinstance(text, str) else text
+    if isinstance(text, str):
+        data = re.sub(rb"^\s*<\?xml[^>]*\?>", b"", data, count=1)
+    _, decoded = urdf_document(data, file)
+    return build_model(decoded, file, floating_base=floating_base)
+
+
+def model_from_urdf_file(path: str | os.PathLike, *, floating_base: bool = False):
+    """Build a ``pin.Model`` from a URDF file (read as bytes, secure parse, then Pinocchio).
+
+    Raises:
+        InputFileError: missing, a directory or device, too large, invalid or
+            unsafe file (located messages), or Pinocchio rejecting it.
     """
     path = os.fspath(path)
-    if not os.path.isfile(path):
-        raise InputFileError("URDF file not found", file=path)
-    try:
-        with open(path, encoding="utf-8") as fh:
-            text = fh.read()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputFileError(f"cannot read URDF file: {exc}", file=path) from exc
-    return model_from_urdf_text(text, file=path)
+    _, decoded = urdf_document(read_urdf_bytes(path), path)
+    return build_model(decoded, path, floating_base=floating_base)
 
 
 def fixed_joint_names(model) -> list[str]:

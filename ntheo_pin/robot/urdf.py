@@ -18,19 +18,18 @@ to the beam, z = x cross y.
 
 The model is built with yourdfpy's dataclasses (``Robot``, ``Link``, ``Joint``,
 ``Visual``...) and serialised by yourdfpy's writer.  Reading goes through
-:func:`parse_urdf_file`: lxml without DTDs, entity expansion or network access
-(a ``<!DOCTYPE>`` is rejected); only the direct ``<link>``, ``<joint>`` and
-``<material>`` children of ``<robot>`` make the model (``<transmission>``,
-``<gazebo>``, ``<ros2_control>`` are ignored), and that checked document is
-handed to yourdfpy's public loader.
+:func:`parse_urdf_file` (:mod:`ntheo_pin.robot.urdf_read`): lxml without DTDs,
+entity expansion or network access (a ``<!DOCTYPE>`` is rejected); only the
+direct ``<link>``, ``<joint>`` and ``<material>`` children of ``<robot>`` make
+the model (``<transmission>``, ``<gazebo>``, ``<ros2_control>`` are ignored),
+built into yourdfpy's public dataclasses with located error messages.
 """
 
 from __future__ import annotations
 
-import copy
-import io
 import math
 import os
+import re
 
 import numpy as np
 import yourdfpy
@@ -42,6 +41,7 @@ from ..core.instrument import Instrument
 from ..core.units import UNITS
 from ..errors import InputFileError, InstrumentError
 from ..files.atomic import atomic_write_text
+from .urdf_read import parse_urdf_bytes, read_urdf_bytes
 
 __all__ = [
     "BEAM_AXES",
@@ -189,82 +189,27 @@ def instrument_to_urdf(theo: Instrument, path: str | os.PathLike | None = None) 
 
 
 # ----------------------------------------------------------------------------- reading
-def _secure_parser() -> etree.XMLParser:
-    return etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False,
-                           dtd_validation=False, huge_tree=False, remove_blank_text=True,
-                           remove_comments=True, remove_pis=True)
-
-
-def _robot_from_root(root, file: str | None):
-    """Check the model elements of a parsed ``<robot>`` and load them with yourdfpy.
-
-    Only the direct ``<link>``, ``<joint>`` and ``<material>`` children are the
-    model; they are copied into a new document (no DOCTYPE, no entities: the
-    secure parse already refused them) that yourdfpy's public loader reads.
-    Errors become InputFileError.
-    """
-    if root.tag != "robot":
-        raise InputFileError(f"the root element is <{root.tag}>, not <robot>", file=file,
-                             line=root.sourceline)
-    for el in [*root.findall("link"), *root.findall("joint")]:
-        if not el.get("name"):
-            raise InputFileError(f"<{el.tag}> without a name attribute", file=file,
-                                 line=el.sourceline)
-        if el.tag == "joint":
-            for tag in ("parent", "child"):
-                sub = el.find(tag)
-                if sub is None or not sub.get("link"):
-                    raise InputFileError(f"joint '{el.get('name')}' has no <{tag} link=...>",
-                                         file=file, line=el.sourceline)
-    if not root.get("name"):
-        raise InputFileError("<robot> without a name attribute", file=file, line=root.sourceline)
-    model = etree.Element("robot", attrib={"name": root.get("name")})
-    for el in root:
-        if el.tag in ("link", "joint", "material"):
-            model.append(copy.deepcopy(el))
-    try:
-        return yourdfpy.URDF.load(io.BytesIO(etree.tostring(model)), build_scene_graph=False,
-                                  load_meshes=False, load_collision_meshes=False).robot
-    except (ValueError, TypeError, AttributeError, KeyError) as exc:
-        raise InputFileError(f"malformed URDF: {exc}", file=file) from exc
-
-
-def _parse(source, file: str | None):
-    try:
-        if isinstance(source, bytes):
-            tree = etree.ElementTree(etree.fromstring(source, parser=_secure_parser()))
-        else:
-            tree = etree.parse(source, parser=_secure_parser())
-    except OSError as exc:
-        raise InputFileError(f"cannot read URDF file: {exc}", file=file) from exc
-    except etree.XMLSyntaxError as exc:
-        line = exc.position[0] if getattr(exc, "position", None) else None
-        raise InputFileError(f"invalid XML: {exc.msg}", file=file, line=line) from exc
-    if tree.docinfo.doctype:
-        raise InputFileError("a <!DOCTYPE> (DTD, entities) is not allowed in a URDF", file=file)
-    return _robot_from_root(tree.getroot(), file), tree
-
-
 def parse_urdf_file(path: str | os.PathLike):
-    """Parse a URDF file securely into a ``yourdfpy.Robot``.
-
-    lxml parser with ``resolve_entities=False, no_network=True, load_dtd=False``;
-    documents with a DOCTYPE are refused.
+    """Parse a URDF file securely into a ``yourdfpy.Robot`` (:mod:`ntheo_pin.robot.urdf_read`).
 
     Raises:
-        InputFileError: unreadable file, invalid XML (with line), DOCTYPE,
-            missing names or parent/child links.
+        InputFileError: not found, a directory or device, too large, invalid
+            XML (with line), DOCTYPE, or a located model problem (unknown link,
+            cycle, zero axis, ...).
     """
     path = os.fspath(path)
-    if not os.path.isfile(path):
-        raise InputFileError("URDF file not found", file=path)
-    return _parse(path, path)[0]
+    return parse_urdf_bytes(read_urdf_bytes(path), path)
 
 
 def parse_urdf_text(text: str | bytes, file: str | None = None):
-    """Parse URDF text securely into a ``yourdfpy.Robot`` (as :func:`parse_urdf_file`)."""
-    data = text.encode("utf-8") if isinstance(text, str) else text
-    return _parse(data, file)[0]
+    """Parse URDF text securely into a ``yourdfpy.Robot`` (as :func:`parse_urdf_file`).
+
+    Bytes are parsed with their declared encoding; text has its XML declaration
+    removed (it is already decoded) and is parsed as UTF-8.
+    """
+    if isinstance(text, str):
+        text = re.sub(r"^\s*<\?xml[^>]*\?>", "", text, count=1).encode("utf-8")
+    return parse_urdf_bytes(text, file)
 
 
 def link_poses(robot, file: str | None = None) -> tuple[dict, dict, str]:

@@ -114,6 +114,7 @@ from ._kernels import (
 )
 from ._reference import candidate_gap, select_numpy, solve_numpy
 from .estimate import orthogonal_estimate
+from .limits import best_effort_rows
 from .result import (
     RESIDUAL_TOL,
     SINGULAR_TOL,
@@ -225,7 +226,10 @@ def aim_exact(theo, targets: np.ndarray, face: int | str = 1, *,
     and residuals are reported in the base frame.  ``theo.horizontal_limits``
     are respected (:func:`ntheo_pin.solve.result.apply_limits`): a solution with
     theta2 outside them is ``out_of_limits``; for face 1/2 a second solution
-    of the same face inside the limits is taken instead when there is one.
+    of the same face inside the limits is taken instead when there is one,
+    else the row gets the in-limit angles that point nearest the target
+    (:func:`ntheo_pin.solve.limits.best_effort_rows`, its ``pointing_error``
+    > 0, face 0).
 
     Args:
         theo: Instrument.
@@ -259,6 +263,7 @@ def aim_exact(theo, targets: np.ndarray, face: int | str = 1, *,
     apply_limits(theo, res)
     if face != "all" and not default_limits(theo):
         _other_in_limits(theo, theo_c, T0, C, face, res, residual_tol, singular_tol, backend)
+        best_effort_rows(theo, res, np.flatnonzero(res.status == "out_of_limits"), int(face))
     return res
 
 

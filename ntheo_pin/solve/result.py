@@ -85,6 +85,12 @@ class AimResult:
             errors grows as 1 / axis_distance).
         targets: ``(M, 3)`` the target of each row [instrument unit].
         method: ``"linear"`` or ``"exact"``.
+        extra: Method-specific arrays and values.
+        pointing_error: ``(M,)`` angle [rad] between the ray and the direction
+            from the ray's origin to the target: 0 on ``ok`` rows; on
+            ``out_of_limits`` rows that of the best in-limit angles
+            (:mod:`ntheo_pin.solve.limits`).  Default zeros.
+        q: ``(M, nq)`` Pinocchio configurations of the rows (URDF chains), else None.
     """
 
     theta: np.ndarray
@@ -98,6 +104,12 @@ class AimResult:
     targets: np.ndarray
     method: str = "linear"
     extra: dict = field(default_factory=dict)
+    pointing_error: np.ndarray | None = None
+    q: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.pointing_error is None:
+            self.pointing_error = np.zeros(len(self.status))
 
     @property
     def ok(self) -> np.ndarray:
