@@ -131,14 +131,24 @@ def test_hand_written_head_reports_out_of_limits_and_no_in_limit_solution_exists
         assert np.arccos(np.clip(cosang, -1, 1)).min() > 0.05
 
     chain = ChainAimer.from_urdf(PAN_TILT, joints=JOINTS, frame="camera_link", axis="x")
+    grid_min = []
+    for t in T:
+        D = t - Pg
+        grid_min.append(np.arctan2(np.linalg.norm(np.cross(D, Vg), axis=1),
+                                   np.einsum("ij,ij->i", D, Vg)).min())
     for face in (1, 2):
         res = chain.aim(T, face=face)
         assert res.status.tolist() == ["out_of_limits"] * len(T)
-        assert not np.any(res.extra["in_limits"])
-        # the reported angles do aim at the target, they are just outside the limits
-        miss, k = _miss_and_range(fk, res.theta, T)
-        assert miss.max() <= MISS_TOL_M and np.all(k > 0)
-        assert np.all(np.any((res.theta < LIMITS[:, 0]) | (res.theta > LIMITS[:, 1]), axis=1))
+        # the best reachable pointing instead (issue 11): in-limit angles, their pointing error
+        # recomputed by independent FK, no worse than the grid's best (+1e-6 rad)
+        assert np.all((res.theta >= LIMITS[:, 0]) & (res.theta <= LIMITS[:, 1]))
+        P_, V_ = fk.ray(res.theta)
+        D_ = T - P_
+        e = np.arctan2(np.linalg.norm(np.cross(D_, V_), axis=1), np.einsum("ij,ij->i", D_, V_))
+        np.testing.assert_allclose(res.pointing_error, e, rtol=0, atol=1e-12)
+        assert np.all(res.pointing_error > 0.05)
+        assert np.all(res.pointing_error <= np.array(grid_min) + 1e-6)
+        np.testing.assert_allclose(res.q[:, [chain.idx_q[0], chain.idx_q[1]]], res.theta)
 
 
 def test_other_face_is_used_when_limits_exclude_the_requested_one(tmp_path, paper):
@@ -176,7 +186,7 @@ def test_face_all_returns_both_faces_with_limit_status(paper):
         assert np.abs(wrap_angle(got - ref.theta)).max() <= ANGLE_TOL
 
 
-def test_pinocchio_jacobian_iteration_equals_numpy_iteration():
+def test_pinocchio_verification_and_linear_method_agree_with_exact():
     q0 = {"torso_lift": 0.05}
     chain = ChainAimer.from_urdf(PAN_TILT, joints=JOINTS, frame="camera_optical_frame",
                                  axis="z", q0=q0)
@@ -185,11 +195,14 @@ def test_pinocchio_jacobian_iteration_equals_numpy_iteration():
     theta = _in_limit_angles(rng, 40)
     P, V = fk.ray(theta)
     T = P + rng.uniform(0.5, 4.0, len(theta))[:, None] * V
-    a = chain.aim(T, jacobian="numpy")
-    b = chain.aim(T, jacobian="pinocchio")
-    assert np.all(a.ok) and np.all(b.ok)
-    assert np.abs(a.theta - b.theta).max() <= 1e-10
-    assert b.extra["jacobian"] == "pinocchio"
+    a = chain.aim(T)
+    b = chain.aim(T, verify="pinocchio")
+    c = chain.aim(T, method="linear")
+    assert np.all(a.ok) and np.all(b.ok) and np.all(c.ok)
+    assert np.abs(a.theta - b.theta).max() == 0 and np.abs(a.theta - c.theta).max() <= 1e-10
+    np.testing.assert_allclose(a.residual, b.residual, atol=1e-12)
+    np.testing.assert_allclose(a.range, b.range, atol=1e-12)
+    assert b.extra["verify"] == "pinocchio"
 
 
 def test_target_on_the_pan_axis_is_singular():
@@ -506,7 +519,15 @@ def test_pan_tilt_chain_and_instrument_form_find_the_same_solutions_face_of_labe
     th = _in_limit_angles(rng, 40)
     P, V = theo.forward(th)
     T = P + rng.uniform(1.0, 5.0, (40, 1)) * V
-    rc = chain.aim(T, face="all")
+    # the limits of the head exclude every face-2 line: face="all" of a chain returns the
+    # in-limit ones; without limits (a copy of the model) both faces
+    free = ChainAimer.from_urdf(PAN_TILT, joints=JOINTS, frame="camera_link")
+    free.limits = np.array([[-np.inf, np.inf], [-np.inf, np.inf]])
+    free.continuous = np.array([False, False])
+    rc = free.aim(T, face="all")
+    lim = chain.aim(T, face="all")
+    assert np.all(lim.status == "ok") and np.all(np.bincount(lim.index) == 1)
+    assert np.all(lim.face == 1) and np.abs(lim.theta - rc.theta[rc.face == 1]).max() <= 1e-12
     ri = theo.aim(T, face="all", method="exact")
     assert np.all(np.bincount(rc.index) == 2) and np.all(np.bincount(ri.index) == 2)
     w1 = theo.vertical.direction

@@ -1,42 +1,41 @@
-"""Aiming any URDF pan-tilt chain: the paper's linear model on two revolute joints of a robot.
+"""Aiming any URDF pan-tilt chain exactly, at any posture of the rest of the robot.
 
-A URDF chain with a "pan" joint, a "tilt" joint further down the tree and a
-frame carrying a ray (a laser, a camera's optical axis, ...) is an N-theodolite:
-with every other joint held at ``q0``, the product of exponentials
-``g(theta) = exp(xi1 theta1) exp(xi2 theta2) g0`` (eq. 9) holds with xi1, xi2
-the joints' spatial twists at ``theta = 0``.  :class:`ChainAimer`
+A pan joint, a tilt joint further down the tree and a frame carrying a ray (a
+camera's optical axis, a laser) form an N-theodolite at every posture q of
+the rest of the body: with the two head joints at theta and every other joint
+at q, ``g(theta) = exp(xi1 theta1) exp(xi2 theta2) g0`` (eq. 9) holds with the
+joints' lines at ``theta = 0``.  :class:`ChainAimer`, for each posture q given
+to :meth:`ChainAimer.aim` (a full Pinocchio configuration, free-flyer or any
+other joints included; kept until the next different q):
 
-1. builds the Pinocchio model and reads, once, at the configuration
-   ``q_home`` (pan = tilt = 0, other joints at ``q0``): the two joint axis
-   lines from Pinocchio's WORLD joint Jacobians (Plücker coordinates
-   ``[v; omega]``, point ``omega x v``) and the ray ``(VL, PL)`` from ``oMf``;
-2. solves the zero-offset direction problem (Paden-Kahan subproblem 2 with the
-   joints' current world axes; no assumption on the chain's orientation) for
-   both branches as initial estimates (eq. 14);
-3. iterates the linear model, Gauss-Newton on ``r = (T - P) x V`` (eqs. 22-24),
-   vectorised with numpy on those lines (``jacobian="numpy"``, default) or per
-   target with Pinocchio's frame Jacobians (``jacobian="pinocchio"``);
-4. maps each solution into the URDF joint limits (a revolute joint's angle is
-   moved by multiples of 2 pi when that brings it inside), and verifies the
-   chosen rows with Pinocchio's forward kinematics: residual and range in the
-   result are Pinocchio's.
+1. takes the three lines from Pinocchio at q with the head joints at 0: each
+   joint's axis ``oMi[j].rotation @ a_j`` through ``oMi[j].translation``
+   (``a_j`` the joint's local axis, from its LOCAL Jacobian column, any
+   RevoluteUnaligned axis included) and the ray ``(oMf.rotation @ beam,
+   oMf.translation)``; and checks them: the POE of those lines
+   (:func:`ntheo_pin.solve.lines.forward_lines`) must give Pinocchio's ray at
+   :data:`CHECK_ANGLES`;
+2. aims them with the exact all-branch solver's face kernel
+   (:func:`ntheo_pin.solve.lines.aim_face_lines`; ``method="linear"`` keeps the
+   paper's Gauss-Newton);
+3. applies the URDF limits of both joints: an angle is moved by multiples of
+   2 pi when that brings it inside; when the requested face's solution is
+   outside, the other face's is tried, then every other front solution
+   (:func:`ntheo_pin.solve.exact.solve_lines`), the one nearest to the head's
+   angles in q first;
+4. when no solution lies inside the limits: status ``out_of_limits`` with the
+   in-limit angles of smallest pointing error
+   (:func:`ntheo_pin.solve.limits.best_pointing`), as for unreachable targets;
+5. reports residual and range from the POE of the lines (``verify="poe"``) or
+   from Pinocchio's forward kinematics row by row (``verify="pinocchio"``).
 
-Faces.  For a chain, with ``w1`` the pan axis direction, ``w2(theta1) =
-R1(theta1) w2`` the tilt axis direction after the pan turn and ``V`` the ray
-direction (all in the root frame), face 1 is the solution with
+Faces.  With ``w1`` the pan axis direction, ``w2(theta1)`` the tilt axis after
+the pan turn and ``V`` the ray, face 1 is ``V . (w2(theta1) x w1) > 0``
+(:func:`ntheo_pin.core.kinematics.face_of`); for a head with pan +z, tilt +y
+and camera +x it is "looking forward", face 2 "looking over the top".
 
-    V . (w2(theta1) x w1) > 0,
-
-i.e. the ray on the positive side of the plane through the pan axis and the
-current tilt axis; face 2 has ``< 0`` and 0 (on the plane) is neither
-(:func:`ntheo_pin.core.kinematics.face_of`).  For the paper's instrument (V ~ w1 at home, w2 ~ x) it
-is theta2 in (0, pi) except within about 0.03 deg of the zenith/nadir; for a
-head with pan +z, tilt +y and camera +x it is "looking forward", face 2
-"looking over the top".  When the limits exclude the requested face's
-solution, the other face is tried.
-
-Units: targets, residual and range in metres, in the URDF root frame; angles
-in radians (joint coordinates of the URDF).
+Units: metres and radians, targets in the model's world frame (the URDF root,
+or the free-flyer's world) or in a named frame at q.
 """
 
 from __future__ import annotations
@@ -47,69 +46,140 @@ import os
 import numpy as np
 import pinocchio as pin
 
-from ..core.geometry import CENTRE_MAX_SIZES, axes_centre, direction_solution
 from ..core.instrument import Instrument
-from ..core.kinematics import face_of, lines_params, wrap_angle
-from ..core.lie import dot
+from ..core.kinematics import wrap_angle
 from ..errors import InputFileError, InstrumentError, SolverError
 from ..solve.exact import solve_lines
+from ..solve.limits import best_pointing
+from ..solve.lines import aim_face_lines, forward_lines, into_limits, line_params
 from ..solve.linear import gauss_newton
-from ..solve.result import MAX_ITER, RESIDUAL_TOL, SINGULAR_TOL, STEP_TOL, AimResult, check_targets
-from .model import fixed_joint_names, frame_id, is_revolute, joint_id, model_from_urdf_file, set_joint_angle
+from ..solve.result import RESIDUAL_TOL, SINGULAR_TOL, STATUSES, AimResult, check_targets
+from ..core.geometry import direction_solution
+from .model import fixed_joint_names, frame_id, is_revolute, joint_id, model_from_urdf_file
 from .urdf import BEAM_AXES
 
-__all__ = ["ChainAimer"]
+__all__ = ["ChainAimer", "Posture", "PARALLEL_AXES_TOL", "CHECK_ANGLES", "LINE_CHECK_TOL",
+           "VERIFY"]
 
-#: Two branch solutions closer than this [rad] are the same solution (face="all").
-SAME_SOLUTION_TOL = 1e-9
-#: Smallest angle [rad] between the pan and tilt axis lines that ChainAimer accepts.
-#: Below it the two joints turn the ray about nearly the same line: the
-#: difference theta1 - theta2 is determined only to ~eps / angle, the iteration
-#: stalls more often (measured on the QA instrument, 2000 reachable targets,
-#: face "all": without an ok solution 0 at 3e-3 rad, 3 at 1e-3, 13 at 1.5e-4,
-#: all reported not_converged) and below ~1e-6 rad the all-branch diagnosis
-#: loses its digits (it calls reachable targets unreachable).  The instrument
-#: validation accepts axes down to 1e-9 rad apart; the chain refuses them with a
-#: clear error instead of a wrong status.
+#: Smallest angle [rad] between the pan and tilt axis lines accepted: below it
+#: both joints turn the ray about nearly the same line and the angles lose
+#: their digits (~eps / angle).
 PARALLEL_AXES_TOL = 1e-4
+#: Head angles [rad] at which the lines' POE is compared with Pinocchio's ray for each new q.
+CHECK_ANGLES = np.array([[0.7, -0.4], [-1.9, 1.1]])
+#: Largest difference of point [m, relative to max(1, |P|)] and direction allowed in that check.
+LINE_CHECK_TOL = 1e-9
+#: Ways of computing each row's residual and range.
+VERIFY = ("poe", "pinocchio")
+_OK = STATUSES.index("ok")
+_UNREACHABLE = STATUSES.index("unreachable")
+_SINGULAR = STATUSES.index("singular")
+_OUT = STATUSES.index("out_of_limits")
+_NOT_CONVERGED = STATUSES.index("not_converged")
+_STATUS_NAMES = np.array(STATUSES, dtype="<U13")
+#: Unit-norm parts of configuration vectors, by joint short name: (offset, length).
+_UNIT_PARTS = {"JointModelFreeFlyer": (3, 4), "JointModelSpherical": (0, 4),
+               "JointModelPlanar": (2, 2), "JointModelRUBX": (0, 2), "JointModelRUBY": (0, 2),
+               "JointModelRUBZ": (0, 2), "JointModelRevoluteUnboundedUnaligned": (0, 2)}
+
+
+class Posture:
+    """The chain's three lines at one configuration q (head joints at 0).
+
+    Attributes:
+        q: ``(nq,)`` the configuration as given (normalised); ``q_base`` the
+            same with the head joints at 0.
+        L: ``(6, 3)`` ``w1, p1, w2, p2, vl, pl`` [m] in the world frame.
+        prm, C: the exact kernel's constants of the centred lines and the centre.
+        head: ``(2,)`` the head joint angles in q [rad].
+    """
+
+    def __init__(self, q, q_base, L, prm, C, head) -> None:
+        self.q, self.q_base, self.L, self.prm, self.C, self.head = q, q_base, L, prm, C, head
+        self.key = q.tobytes()
+        self._lines: Instrument | None = None
+        self.frames: dict = {}
+
+    def params(self) -> dict:
+        """The lines as :func:`ntheo_pin.core.kinematics.lines_params` gives them."""
+        L = self.L
+        return {"w1": L[0], "p1": L[1], "w2": L[2], "p2": L[3], "wl": L[4], "pl": L[5]}
+
+    def instrument(self, name: str = "chain") -> Instrument:
+        """The lines as a validated :class:`Instrument` [m] (built once per posture)."""
+        if self._lines is None:
+            L = self.L
+            self._lines = Instrument.from_axes(L[0], L[1], L[2], L[3], L[4], L[5], unit="m",
+                                               name=name)
+        return self._lines
+
+
 class ChainAimer:
     """Aim the ray of a URDF frame at points by turning two revolute joints (pan, tilt).
 
     Attributes:
-        model, data: Pinocchio model (metres) and data.
+        model, data: Pinocchio model (metres) and data; ``visual_model`` when
+            loaded by :meth:`from_urdf` for a viewer (else None).
         joints: ``(pan, tilt)`` joint names; ``joint_ids`` their Pinocchio indices.
         frame: Frame carrying the ray; ``beam`` its direction in that frame (3,).
-        q_home: ``(nq,)`` configuration at theta = 0 with the other joints at q0.
-        lines: Equivalent :class:`Theodolite` in metres (pan axis, tilt axis, ray at q_home).
+        q_home: ``(nq,)`` default posture (neutral, with ``q0``; head at 0).
+        lines: :class:`Instrument` [m] of the lines at ``q_home``.
         limits: ``(2, 2)`` [[lo, hi] pan, [lo, hi] tilt] [rad]; +-inf for continuous joints.
         continuous: ``(2,)`` bool, joints without limits (nq = 2).
+        file, package_dirs: the URDF and mesh folders (:meth:`from_urdf`).
     """
 
-    def __init__(self, model, joints: tuple[str, str], frame: str, axis: str = "x",
-                 q0: dict | None = None, *, file: str | None = None,
-                 q0_file: str | os.PathLike | None = None, name: str = "chain") -> None:
+    def __init__(self, model, joints, frame, axis: str = "x", q0=None, *,
+                 file: str | None = None, q0_file: str | os.PathLike | None = None,
+                 name: str = "chain") -> None:
         self.file = file
-        if len(joints) != 2:
-            raise SolverError(f"joints must be (pan, tilt), got {joints!r}")
-        if axis not in BEAM_AXES:
+        self.package_dirs: list[str] = []
+        if not isinstance(model, pin.Model):
+            raise SolverError(f"model must be a pinocchio.Model, got {type(model).__name__}")
+        if isinstance(joints, str) or not hasattr(joints, "__len__") or len(joints) != 2 or \
+                not all(isinstance(j, str) for j in joints):
+            raise SolverError(f"joints must be the names (pan, tilt) of two joints, got {joints!r}")
+        if not isinstance(frame, str):
+            raise SolverError(f"frame must be a frame name, got {frame!r}")
+        if not isinstance(axis, str) or axis not in BEAM_AXES:
             raise SolverError(f"unknown axis {axis!r}; use one of {list(BEAM_AXES)}")
-        self.model = model
-        self.data = model.createData()
-        self.joints = (str(joints[0]), str(joints[1]))
+        self.model, self.data = model, model.createData()
+        self.name = name
+        self.joints = (joints[0], joints[1])
         self.joint_ids = tuple(joint_id(model, n, file) for n in self.joints)
+        self.frame, self.axis, self.beam = frame, axis, BEAM_AXES[axis].copy()
+        self.frame_id = frame_id(model, frame, file)
+        self._check_structure()
+        self.idx_q = tuple(int(model.joints[j].idx_q) for j in self.joint_ids)
+        self.idx_v = tuple(int(model.joints[j].idx_v) for j in self.joint_ids)
+        self.continuous = np.array([model.joints[j].nq == 2 for j in self.joint_ids])
+        self.limits = self._read_limits()
+        self.local_axes = self._local_axes()
+        self.visual_model = None
+        self.unit_parts = [(model.joints[j].idx_q + part[0], model.joints[j].idx_q + sum(part),
+                            model.names[j]) for j in range(1, model.njoints)
+                           if (part := _UNIT_PARTS.get(model.joints[j].shortname())) is not None]
+        self.q_home = self._q0_config(q0, None if q0_file is None else os.fspath(q0_file))
+        self._posture: Posture | None = None
+        home = self.posture(self.q_home)
+        try:
+            self.lines = home.instrument(name)
+        except InstrumentError as exc:
+            raise InputFileError(f"joints {self.joints} and frame '{self.frame}' cannot aim: "
+                                 f"{exc.reason}", file=file) from exc
+
+    # ------------------------------------------------------------------ set-up
+    def _check_structure(self) -> None:
+        model, file = self.model, self.file
         if self.joint_ids[0] == self.joint_ids[1]:
             raise InputFileError(f"pan and tilt are the same joint '{self.joints[0]}'", file=file)
         for n, jid in zip(self.joints, self.joint_ids):
             if not is_revolute(model, jid):
                 raise InputFileError(f"joint '{n}' is {model.joints[jid].shortname()}, "
                                      "not a revolute (or continuous) joint", file=file)
-        self.frame = str(frame)
-        self.frame_id = frame_id(model, self.frame, file)
-        self.axis = axis
-        self.beam = BEAM_AXES[axis].copy()
-        pan, tilt = self.joint_ids
         fr = model.frames[self.frame_id]
-        fjoint = fr.parentJoint if hasattr(fr, "parentJoint") else fr.parent  # pin >= 3 / 2.x
+        fjoint = fr.parentJoint if hasattr(fr, "parentJoint") else fr.parent
+        pan, tilt = self.joint_ids
         if tilt not in list(model.supports[fjoint]):
             raise InputFileError(f"frame '{self.frame}' is not moved by joint '{self.joints[1]}'",
                                  file=file)
@@ -117,70 +187,46 @@ class ChainAimer:
             raise InputFileError(f"joint '{self.joints[0]}' (pan) does not carry joint "
                                  f"'{self.joints[1]}' (tilt); give the joint nearer the root first",
                                  file=file)
-        self.idx_v = tuple(int(model.joints[j].idx_v) for j in self.joint_ids)
-        self.continuous = np.array([model.joints[j].nq == 2 for j in self.joint_ids])
+
+    def _read_limits(self) -> np.ndarray:
         lim = np.empty((2, 2))
         for i, j in enumerate(self.joint_ids):
             if self.continuous[i]:
                 lim[i] = (-np.inf, np.inf)
-            else:
-                iq = model.joints[j].idx_q
-                lim[i] = (model.lowerPositionLimit[iq], model.upperPositionLimit[iq])
-                if not (np.all(np.isfinite(lim[i])) and lim[i, 0] <= lim[i, 1]):
-                    raise InputFileError(f"joint '{self.joints[i]}' has invalid limits {lim[i]}",
-                                         file=file)
-        self.limits = lim
+                continue
+            iq = self.model.joints[j].idx_q
+            lim[i] = (self.model.lowerPositionLimit[iq], self.model.upperPositionLimit[iq])
+            if not (np.all(np.isfinite(lim[i])) and lim[i, 0] <= lim[i, 1]):
+                raise InputFileError(f"joint '{self.joints[i]}' has invalid limits {lim[i]}",
+                                     file=self.file)
+        return lim
 
-        q = pin.neutral(model)
-        self._set_q0(q, q0, None if q0_file is None else os.fspath(q0_file))
-        for j in self.joint_ids:
-            set_joint_angle(model, q, j, 0.0)
-        self.q_home = q
+    def _local_axes(self) -> list[np.ndarray]:
+        """Each head joint's axis in its own frame (constant): the LOCAL Jacobian's angular column."""
+        q = pin.neutral(self.model)
+        pin.computeJointJacobians(self.model, self.data, q)
+        out = []
+        for j, iv in zip(self.joint_ids, (self.model.joints[j].idx_v for j in self.joint_ids)):
+            a = np.array(pin.getJointJacobian(self.model, self.data, j, pin.LOCAL)[3:, iv])
+            out.append(a / np.linalg.norm(a))
+        return out
 
-        # axis lines and ray at q_home, from Pinocchio (metres, root frame)
-        pin.computeJointJacobians(model, self.data, q)
-        pin.updateFramePlacements(model, self.data)
-        lines = []
-        for j in self.joint_ids:
-            Jj = np.array(pin.getJointJacobian(model, self.data, j, pin.WORLD))
-            col = Jj[:, model.joints[j].idx_v]
-            v, w = col[:3], col[3:]
-            norm = float(np.linalg.norm(w))
-            w, v = w / norm, v / norm
-            lines.append((w, np.cross(w, v)))  # direction, foot point of the axis line
-        M = self.data.oMf[self.frame_id]
-        vl = np.array(M.rotation) @ self.beam
-        pl = np.array(M.translation)
-        try:
-            self.lines = Instrument.from_axes(lines[0][0], lines[0][1], lines[1][0], lines[1][1],
-                                              vl, pl, unit="m", name=name)
-        except InstrumentError as exc:
-            raise InputFileError(f"joints {self.joints} and frame '{self.frame}' cannot aim: "
-                                 f"{exc.reason}", file=file) from exc
-        w1, w2 = self.lines.vertical.direction, self.lines.horizontal.direction
-        gap = math.atan2(float(np.linalg.norm(np.cross(w1, w2))), abs(float(w1 @ w2)))
-        if gap < PARALLEL_AXES_TOL:
-            raise InputFileError(f"joints {self.joints} cannot aim: their axes are {gap:.3g} rad "
-                                 f"from parallel (at least {PARALLEL_AXES_TOL:g} rad needed; both "
-                                 "joints turn the ray about nearly the same line)", file=file)
+    def _q0_config(self, q0, q0_file: str | None) -> np.ndarray:
+        """Default posture: neutral with ``q0`` (a map of 1-dof joints or an nq vector), head at 0."""
+        if q0 is None or isinstance(q0, dict):
+            q = pin.neutral(self.model)
+            self._set_q0(q, q0, q0_file)
+        else:
+            try:
+                q = self.config(q0)
+            except SolverError as exc:
+                raise InputFileError(f"q0: {exc}", file=q0_file) from None
+        return self.with_head(q, (0.0, 0.0))
 
     def _set_q0(self, q: np.ndarray, q0: dict | None, q0_file: str | None) -> None:
-        """Write the ``q0`` values of the other joints into ``q`` (in place), checking each.
-
-        Errors name ``q0_file`` when given (the JSON map the values came from),
-        else no file; the URDF is named in the message where it matters.
-
-        Raises:
-            InputFileError: unknown joint (the joints are listed; a fixed joint
-                is said to be fixed), an aimed joint, a non-finite or
-                non-number value, a joint with more than one degree of freedom,
-                a value outside the joint's URDF limits.
-        """
+        """Write a ``q0`` map (1-dof joint name -> value) into ``q``, in place, checking each."""
         model = self.model
         urdf = f" in {os.path.basename(self.file)}" if self.file else ""
-        if q0 is not None and not isinstance(q0, dict):
-            raise InputFileError(f"q0 must map joint names to numbers, got {type(q0).__name__}",
-                                 file=q0_file)
         for key, value in (q0 or {}).items():
             key = str(key)
             if key in fixed_joint_names(model):
@@ -197,24 +243,26 @@ class ChainAimer:
                     not math.isfinite(value):
                 raise InputFileError(f"q0: value of '{key}' must be a finite number, got "
                                      f"{value!r}", file=q0_file)
-            jid = int(model.getJointId(key))
-            jm = model.joints[jid]
+            jm = model.joints[int(model.getJointId(key))]
             if jm.nv != 1:
-                raise InputFileError(f"q0: joint '{key}' has {jm.nv} degrees of "
-                                     "freedom; only 1-dof joints can be set", file=q0_file)
-            if jm.nq == 1:  # bounded joint: the URDF <limit> applies (continuous: none)
-                lo = float(model.lowerPositionLimit[jm.idx_q])
-                hi = float(model.upperPositionLimit[jm.idx_q])
+                raise InputFileError(f"q0: joint '{key}' has {jm.nv} degrees of freedom; a map "
+                                     "sets 1-dof joints (give a full q vector instead)",
+                                     file=q0_file)
+            if jm.nq == 1:
+                lo, hi = float(model.lowerPositionLimit[jm.idx_q]), \
+                    float(model.upperPositionLimit[jm.idx_q])
                 if not lo <= float(value) <= hi:
                     raise InputFileError(f"q0: value {float(value)!r} of joint '{key}' is outside "
                                          f"its limits [{lo!r}, {hi!r}]{urdf}", file=q0_file)
-            set_joint_angle(model, q, jid, float(value))
+                q[jm.idx_q] = float(value)
+            else:
+                q[jm.idx_q:jm.idx_q + 2] = (math.cos(value), math.sin(value))
 
     # ------------------------------------------------------------------ creation
     @classmethod
-    def from_urdf(cls, path: str | os.PathLike, joints: tuple[str, str], frame: str,
-                  axis: str = "x", q0: dict | None = None,
-                  q0_file: str | os.PathLike | None = None) -> ChainAimer:
+    def from_urdf(cls, path, joints, frame, axis: str = "x", q0=None, *,
+                  q0_file: str | os.PathLike | None = None, floating_base: bool = False,
+                  package_dirs=None) -> ChainAimer:
         """Load a URDF (securely parsed) and set up the chain.
 
         Args:
@@ -223,286 +271,414 @@ class ChainAimer:
                 nearer the root.
             frame: Name of the frame (link, joint or fixed joint) carrying the ray.
             axis: Ray direction in that frame: ``x``, ``y``, ``z``, ``-x``, ``-y``, ``-z``.
-            q0: Optional map joint name -> value [rad or m] for the other joints
-                (default: Pinocchio's neutral configuration); each value must lie
-                within its joint's URDF limits.
-            q0_file: The file ``q0`` was read from, named by q0 errors instead
-                of the URDF.
+            q0: Default posture of the other joints: a map joint name -> value
+                (1-dof joints, within their limits) or a full ``(nq,)`` vector.
+            q0_file: The file ``q0`` was read from, named by q0 errors.
+            floating_base: Build the model with a free-flyer root joint (nq += 7).
+            package_dirs: Folders for ``package://`` meshes (kept for viewers).
 
         Raises:
-            InputFileError: naming the URDF for unreadable or unsafe URDF,
-                unknown joints/frames (the existing ones are listed; a fixed
-                joint is said to be fixed), non-revolute joints, wrong joint
-                order, pan and tilt axes within :data:`PARALLEL_AXES_TOL` of
-                parallel; naming ``q0_file`` for bad q0 keys, values or values
-                outside the limits.
+            InputFileError: naming the URDF (unreadable, unsafe, unknown
+                joints/frames, wrong joint order, parallel axes) or ``q0_file``.
+            SolverError: arguments of the wrong kind.
         """
+        if not isinstance(path, (str, os.PathLike)):
+            raise SolverError(f"path must be a file name, got {path!r}")
         path = os.fspath(path)
-        model = model_from_urdf_file(path)
-        return cls(model, joints, frame, axis, q0, file=path, q0_file=q0_file,
-                   name=model.name or "chain")
+        model = model_from_urdf_file(path, floating_base=bool(floating_base))
+        chain = cls(model, joints, frame, axis, q0, file=path, q0_file=q0_file,
+                    name=model.name or "chain")
+        chain.package_dirs = [os.fspath(d) for d in (package_dirs or [])]
+        return chain
 
-    # ------------------------------------------------------------------ kinematics
-    def q(self, theta: np.ndarray) -> np.ndarray:
-        """Pinocchio configuration ``(nq,)`` at ``theta = (pan, tilt)`` [rad], others at q0."""
-        q = self.q_home.copy()
-        for j, t in zip(self.joint_ids, theta):
-            set_joint_angle(self.model, q, j, float(t))
+    # ------------------------------------------------------------------ configurations
+    def config(self, q) -> np.ndarray:
+        """A full configuration ``(nq,)`` checked: finite, unit quaternions / (cos, sin) pairs.
+
+        Parts that must have unit norm (free-flyer and spherical quaternions,
+        continuous joints' ``(cos, sin)``) are normalised when within 1e-6 of 1.
+
+        Raises:
+            SolverError: wrong shape or type, non-finite, a norm far from 1.
+        """
+        arr = np.asarray(q)
+        if arr.dtype.kind not in "iuf":
+            raise SolverError(f"q must be a real vector of {self.model.nq} numbers, got "
+                              f"dtype {arr.dtype}")
+        if arr.shape != (self.model.nq,):
+            raise SolverError(f"q must have shape ({self.model.nq},) (model.nq), got "
+                              f"{np.shape(q)}")
+        arr = np.array(arr, dtype=float)
+        if not np.isfinite(arr).all():
+            raise SolverError(f"q is not finite: {arr}")
+        for a, b, name in self.unit_parts:
+            n = math.sqrt(float(arr[a:b] @ arr[a:b]))
+            if abs(n - 1.0) > 1e-6:
+                raise SolverError(f"q[{a}:{b}] of joint '{name}' must have unit norm "
+                                  f"(quaternion x, y, z, w or cos, sin), has {n!r}")
+            if n != 1.0:
+                arr[a:b] /= n
+        return arr
+
+    def with_head(self, q: np.ndarray, theta) -> np.ndarray:
+        """Copy of ``q`` with the head joints at ``theta = (pan, tilt)`` [rad] (Pinocchio encoding)."""
+        q = np.array(q, dtype=float)
+        for i in range(2):
+            a, t = self.idx_q[i], float(theta[i])
+            if self.continuous[i]:
+                q[a], q[a + 1] = math.cos(t), math.sin(t)
+            else:
+                q[a] = t
         return q
 
-    def forward(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Ray ``(P, V)`` by Pinocchio's forward kinematics, ``theta (..., 2)`` -> ``(..., 3)`` each [m].
-
-        ``P = oMf.translation``, ``V = oMf.rotation @ beam``.
-        """
-        th = np.asarray(theta, dtype=float)
-        flat = th.reshape(-1, 2)
-        P = np.empty((flat.shape[0], 3))
-        V = np.empty((flat.shape[0], 3))
-        for i, t in enumerate(flat):
-            pin.forwardKinematics(self.model, self.data, self.q(t))
-            M = pin.updateFramePlacement(self.model, self.data, self.frame_id)
-            P[i] = M.translation
-            V[i] = M.rotation @ self.beam
-        return P.reshape(th.shape[:-1] + (3,)), V.reshape(th.shape[:-1] + (3,))
-
-    def face_of(self, theta: np.ndarray) -> np.ndarray:
-        """Face of angles ``theta (N, 2)`` [rad]: 1, 2, or 0 on the plane.
-
-        The general face definition (:func:`ntheo_pin.core.kinematics.face_of`)
-        on the axis lines read at ``q_home``.
-        """
-        return face_of(self.lines, theta)
-
-    def in_limits(self, theta: np.ndarray) -> np.ndarray:
-        """``(N,)`` True where both joint coordinates are within the URDF limits."""
-        th = np.asarray(theta, dtype=float).reshape(-1, 2)
-        return np.all((th >= self.limits[:, 0]) & (th <= self.limits[:, 1]), axis=1)
-
-    def to_limits(self, theta: np.ndarray) -> np.ndarray:
-        """Representative of each angle modulo 2 pi: inside the limits when one is, else wrapped.
-
-        Continuous joints are wrapped to (-pi, pi]; a revolute joint's wrapped
-        angle is shifted by the multiple of 2 pi nearest to the limits' middle
-        that lands inside ``[lo, hi]``, if any.
-        """
-        th = np.stack([wrap_angle(theta[..., 0]), wrap_angle(theta[..., 1])], axis=-1)
+    def head_angles(self, q: np.ndarray) -> np.ndarray:
+        """``(pan, tilt)`` [rad] in configuration(s) ``q (..., nq)``."""
+        q = np.asarray(q, dtype=float)
+        out = np.empty(q.shape[:-1] + (2,))
         for i in range(2):
-            if self.continuous[i]:
-                continue
-            lo, hi = self.limits[i]
-            mid = 0.5 * (lo + hi)
-            k = np.round((mid - th[..., i]) / (2 * np.pi))
-            best = th[..., i].copy()
-            found = (best >= lo) & (best <= hi)
-            for dk in (0.0, -1.0, 1.0, -2.0, 2.0):
-                cand = th[..., i] + 2 * np.pi * (k + dk)
-                take = ~found & (cand >= lo) & (cand <= hi)
-                best = np.where(take, cand, best)
-                found |= take
-            th[..., i] = best
-        return th
+            a = self.idx_q[i]
+            out[..., i] = np.arctan2(q[..., a + 1], q[..., a]) if self.continuous[i] else q[..., a]
+        return out
 
-    # ------------------------------------------------------------------ solving
-    def _gauss_newton_pinocchio(self, T: np.ndarray, theta: np.ndarray, step_tol: float,
-                                max_iter: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Eq. 24 per target with Pinocchio's frame Jacobian (LOCAL_WORLD_ALIGNED).
+    def q(self, theta, q=None) -> np.ndarray:
+        """Configuration ``(nq,)`` with the head at ``theta`` and the rest at ``q`` (default q_home)."""
+        return self.with_head(self.q_home if q is None else self.config(q), theta)
 
-        Its columns give ``dP`` (velocity of the frame origin) and ``omega``;
-        ``dV = omega x V`` and ``J[:, i] = dP x V - (T - P) x dV`` (eq. 22).
-        """
-        theta = theta.copy()
-        N = T.shape[0]
-        iters = np.zeros(N, dtype=np.int64)
-        conv = np.zeros(N, dtype=bool)
-        cols = list(self.idx_v)
-        for n in range(N):
-            th = theta[n].copy()
-            for _ in range(max_iter):
-                q = self.q(th)
-                pin.computeJointJacobians(self.model, self.data, q)
-                M = pin.updateFramePlacement(self.model, self.data, self.frame_id)
-                J6 = pin.getFrameJacobian(self.model, self.data, self.frame_id,
-                                          pin.LOCAL_WORLD_ALIGNED)[:, cols]
-                P = np.array(M.translation)
-                V = np.array(M.rotation) @ self.beam
-                D = T[n] - P
-                r = np.cross(D, V)
-                J = np.empty((3, 2))
-                for i in range(2):
-                    J[:, i] = np.cross(J6[:3, i], V) - np.cross(D, np.cross(J6[3:, i], V))
-                JtJ = J.T @ J
-                if not (np.all(np.isfinite(JtJ)) and np.linalg.det(JtJ) > 0):
-                    break
-                step = np.linalg.solve(JtJ, J.T @ r)
-                th = th + step
-                iters[n] += 1
-                if np.max(np.abs(step)) <= step_tol:
-                    conv[n] = True
-                    break
-            theta[n] = th
-        return theta, iters, conv
-
-    def _failure_status(self, T: np.ndarray, conv: np.ndarray, fits: np.ndarray, *,
-                        residual_tol: float, singular_tol: float) -> np.ndarray:
-        """``unreachable`` or ``not_converged`` for targets where no branch gave a solution.
-
-        As in :mod:`ntheo_pin.solve.result`: ``unreachable`` when no ray through the
-        target has it in front (range k > 0) on either face, ``not_converged``
-        when one exists but the iteration missed it.  The verdict comes from
-        the exact all-branch solver (:func:`ntheo_pin.solve.exact.solve_lines`) on the
-        chain's axis lines ``self.lines`` (exact for the chain: the other
-        joints are fixed at q0); where it is unavailable or gives an accepted
-        line a non-finite range, the iteration's own evidence is used: ``unreachable`` when some branch
-        settled (converged step) on a residual above tolerance and none fitted.
-
-        Args:
-            T: ``(F, 3)`` targets [m]; conv, fits: ``(F, 2)`` per-branch flags.
-
-        Returns:
-            ``(F,)`` status strings.
-        """
-        settled = np.any(conv & ~fits, axis=1) & ~np.any(conv & fits, axis=1)
-        status = np.where(settled, "unreachable", "not_converged").astype("<U13")
-        try:
-            out, _, _ = solve_lines(self.lines, T, residual_tol=residual_tol,
-                                    singular_tol=singular_tol)
-        except (SolverError, FloatingPointError, ZeroDivisionError):
-            return status
-        finite = np.all(np.isfinite(out["k"]) | ~out["valid"], axis=1)
-        front = np.any(out["valid"] & (out["k"] > 0), axis=1)
-        return np.where(finite, np.where(front, "not_converged", "unreachable"), status)
-
-    def aim(self, targets: np.ndarray, face: int | str = 1, *, jacobian: str = "numpy",
-            step_tol: float = STEP_TOL, residual_tol: float = RESIDUAL_TOL,
-            singular_tol: float = SINGULAR_TOL, max_iter: int = MAX_ITER) -> AimResult:
-        # long: per-target choice among branches, faces and limits, in one place
-        """Joint angles that put the ray through each target, within the URDF limits.
-
-        Linear model (eqs. 22-24) from both direction-problem branches; per
-        target, the solution on the requested ``face`` inside the limits, else
-        the other face's inside the limits, else ``out_of_limits`` (angles of the
-        out-of-limit solution), else the failure status: ``singular``, or
-        ``unreachable`` / ``not_converged`` as decided by the exact all-branch
-        diagnosis (no front ray on either face / one the iteration missed;
-        :meth:`_failure_status`, definitions of :mod:`ntheo_pin.solve.result`).
-
-        Args:
-            targets: ``(N, 3)`` points [m] in the URDF root frame.
-            face: 1, 2 (see the module docstring), or ``"all"`` (every distinct
-                solution found, ok or out_of_limits, several rows per target).
-            jacobian: ``"numpy"`` (vectorised, lines from Pinocchio) or
-                ``"pinocchio"`` (Pinocchio frame Jacobian at every step).
-            step_tol, residual_tol, singular_tol, max_iter: as in
-                :func:`ntheo_pin.solve.linear.aim_linear`; lengths relative to
-                ``max(range, size)``.
-
-        Returns:
-            :class:`~ntheo_pin.solve.result.AimResult` [m, rad]; residual and range
-            from Pinocchio's forward kinematics; ``extra["in_limits"]`` (M,) bool.
+    def posture(self, q=None) -> Posture:
+        """The lines at configuration ``q`` (default ``q_home``), computed once per distinct q.
 
         Raises:
-            SolverError: bad targets, face, or jacobian option.
+            SolverError: bad q, or lines whose POE disagrees with Pinocchio (:data:`CHECK_ANGLES`).
         """
-        if face not in (1, 2, "all"):
-            raise SolverError(f"face must be 1, 2 or 'all', got {face!r}")
-        if jacobian not in ("numpy", "pinocchio"):
-            raise SolverError(f"unknown jacobian {jacobian!r}; use 'numpy' or 'pinocchio'")
-        T = check_targets(targets)
-        N = T.shape[0]
-        L = self.lines
-        w1, p1 = L.vertical.direction, L.vertical.point
-        w2, p2 = L.horizontal.direction, L.horizontal.point
-        size = L.size
-        u = T - axes_centre(w1, p1, w2, p2, max_offset=CENTRE_MAX_SIZES * size)
+        if q is None:
+            q = self.q_home
+        if self._posture is not None and isinstance(q, np.ndarray) and q.dtype == float \
+                and q.shape == (self.model.nq,) and q.tobytes() == self._posture.key:
+            return self._posture
+        q = self.config(q)
+        qb = self.with_head(q, (0.0, 0.0))
+        model, data = self.model, self.data
+        pin.forwardKinematics(model, data, qb)
+        M = pin.updateFramePlacement(model, data, self.frame_id)
+        L = np.empty((6, 3))
+        for i, j in enumerate(self.joint_ids):
+            Mi = data.oMi[j]
+            L[2 * i] = Mi.rotation @ self.local_axes[i]
+            L[2 * i + 1] = Mi.translation
+        L[4] = M.rotation @ self.beam
+        L[5] = M.translation
+        prm, C = line_params(L)
+        self._check_lines(L, qb, prm)
+        post = Posture(q, qb, L, prm, C, self.head_angles(q))
+        self._posture = post
+        return post
+
+    def _check_lines(self, L: np.ndarray, qb: np.ndarray, prm: np.ndarray) -> None:
+        """The lines' POE against Pinocchio's ray at :data:`CHECK_ANGLES`; parallel axes refused."""
+        gap = math.atan2(math.sqrt(float(prm[29])), abs(float(prm[28])))
+        if not gap >= PARALLEL_AXES_TOL:
+            raise InputFileError(f"joints {self.joints} cannot aim: their axes are {gap:.3g} rad "
+                                 f"from parallel (at least {PARALLEL_AXES_TOL:g} rad needed; both "
+                                 "joints turn the ray about nearly the same line)", file=self.file)
+        P, V, _, _, _ = forward_lines(L, CHECK_ANGLES, np.zeros((2, 3)))
+        got = np.empty((2, 6))
+        for i, th in enumerate(CHECK_ANGLES):
+            pin.forwardKinematics(self.model, self.data, self.with_head(qb, th))
+            M = pin.updateFramePlacement(self.model, self.data, self.frame_id)
+            got[i, :3], got[i, 3:] = M.translation, M.rotation @ self.beam
+        dp = np.abs(got[:, :3] - P).max()
+        dv = np.abs(got[:, 3:] - V).max()
+        if not (dp <= LINE_CHECK_TOL * max(1.0, np.abs(P).max()) and dv <= LINE_CHECK_TOL):
+            raise SolverError(f"the POE of the lines of joints {self.joints} differs from "
+                              f"Pinocchio's forward kinematics at theta {CHECK_ANGLES.tolist()} "
+                              f"by {dp:.3g} m, {dv:.3g}: this chain is not an N-theodolite")
+
+    # ------------------------------------------------------------------ kinematics
+    def forward(self, theta, q=None) -> tuple[np.ndarray, np.ndarray]:
+        """Ray ``(P, V)`` by Pinocchio's forward kinematics, ``theta (..., 2)`` -> ``(..., 3)`` each.
+
+        The rest of the body at ``q`` (default ``q_home``).
+        """
+        th = np.asarray(theta, dtype=float)
+        base = self.posture(q).q_base
+        flat = th.reshape(-1, 2)
+        P, V = np.empty((flat.shape[0], 3)), np.empty((flat.shape[0], 3))
+        for i, t in enumerate(flat):
+            pin.forwardKinematics(self.model, self.data, self.with_head(base, t))
+            M = pin.updateFramePlacement(self.model, self.data, self.frame_id)
+            P[i], V[i] = M.translation, M.rotation @ self.beam
+        return P.reshape(th.shape[:-1] + (3,)), V.reshape(th.shape[:-1] + (3,))
+
+    def face_of(self, theta, q=None) -> np.ndarray:
+        """Face of angles ``theta (N, 2)``: 1, 2, or 0 on the plane (general definition)."""
+        return self._faces(self.posture(q).prm, np.asarray(theta, dtype=float)[..., 1])
+
+    @staticmethod
+    def _faces(prm: np.ndarray, t2: np.ndarray) -> np.ndarray:
+        s = prm[30] * np.cos(t2) + prm[31] * np.sin(t2)
+        return np.where(s > 0, 1, np.where(s < 0, 2, 0)).astype(np.int64)
+
+    def in_limits(self, theta) -> np.ndarray:
+        """``(...)`` True where both joint coordinates are within the URDF limits."""
+        th = np.asarray(theta, dtype=float)
+        return np.all((th >= self.limits[:, 0]) & (th <= self.limits[:, 1]), axis=-1)
+
+    def to_limits(self, theta) -> np.ndarray:
+        """Each angle moved by a multiple of 2 pi into the limits when one lands inside, else wrapped.
+
+        Continuous joints are wrapped to (-pi, pi] (:func:`ntheo_pin.solve.lines.into_limits`).
+        """
+        th = np.asarray(theta, dtype=float)
+        return into_limits(th.reshape(-1, 2), self.limits)[0].reshape(th.shape)
+
+    # ------------------------------------------------------------------ aiming
+    def _targets(self, targets, target_frame, post: Posture) -> np.ndarray:
+        """Targets ``(N, 3)`` [m] in the world frame (from ``target_frame`` at q when given)."""
+        arr = np.asarray(targets)
+        if arr.dtype.kind not in "iuf":
+            raise SolverError(f"targets must be real numbers, got dtype {arr.dtype}")
+        T = check_targets(arr)
+        if target_frame is None:
+            return T
+        if not isinstance(target_frame, str):
+            raise SolverError(f"target_frame must be a frame name, got {target_frame!r}")
+        if target_frame not in post.frames:
+            fid = frame_id(self.model, target_frame, self.file)
+            pin.forwardKinematics(self.model, self.data, post.q)
+            M = pin.updateFramePlacement(self.model, self.data, fid)
+            post.frames[target_frame] = (np.array(M.rotation), np.array(M.translation))
+        R, p = post.frames[target_frame]
+        return T @ R.T + p
+
+    def _select(self, post: Posture, cand: np.ndarray, good: np.ndarray, face: int):
+        """Per row, the good candidate inside the limits: on ``face``, else the other face; nearest
+        to the head's angles in q among equals.  ``cand (n, K, 2)``, ``good (n, K)``.
+
+        Returns:
+            ``(theta (n, 2), found (n,) bool, face (n,))``.
+        """
+        c = self.to_limits(cand)
+        fc = self._faces(post.prm, c[..., 1])
+        pref = np.where(fc == face, 0.0, 1.0) * 100.0
+        dist = np.abs(wrap_angle(c - post.head)).sum(axis=-1)
+        cost = np.where(good & self.in_limits(c), pref + dist, np.inf)
+        k = np.argmin(cost, axis=1)
+        r = np.arange(len(k))
+        return c[r, k], np.isfinite(cost[r, k]), fc[r, k]
+
+    def _lines_candidates(self, post: Posture, T: np.ndarray, residual_tol, singular_tol):
+        """Every line through each target from the exact solver: ``(cand (n, 8, 2), front (n, 8))``."""
+        out, _, _ = solve_lines(post.instrument(self.name), T, residual_tol=residual_tol,
+                                singular_tol=singular_tol)
+        cand = np.stack([out["t1"], out["t2"]], axis=-1)
+        return cand, out["valid"] & (out["k"] > 0)
+
+    def _linear(self, post: Posture, T: np.ndarray, face: int, residual_tol: float):
+        """The paper's linear model from both direction-problem branches: candidates (n, 2, 2)."""
+        L = post.L
+        u = T - post.C
         nu = np.linalg.norm(u, axis=1)
         u = u / np.where(nu > 0, nu, 1.0)[:, None]
-        starts = np.stack([np.stack(direction_solution(w1, w2, L.laser.direction, u, sign)[:2],
-                                    axis=-1) for sign in (1.0, -1.0)], axis=1)
+        cand = np.empty((T.shape[0], 2, 2))
+        good = np.zeros((T.shape[0], 2), dtype=bool)
+        its = np.zeros((T.shape[0], 2), dtype=np.int64)
+        for b, sign in enumerate((-1.0, 1.0)):
+            t1, t2, _ = direction_solution(L[0], L[2], L[4], u, sign)
+            th, it, cv, _ = gauss_newton(post.params(), T, np.stack([t1, t2], axis=-1))
+            th = np.where(np.isfinite(th), th, np.stack([t1, t2], axis=-1))
+            _, _, res, k, _ = forward_lines(L, th, T)
+            cand[:, b], its[:, b] = th, it
+            good[:, b] = cv & (res <= residual_tol * np.maximum(np.abs(k), post.prm[18])) & (k > 0)
+        return cand, good, its
 
-        sol = np.empty((N, 2, 2))
-        its = np.zeros((N, 2), dtype=np.int64)
-        conv = np.zeros((N, 2), dtype=bool)
-        for b in range(2):
-            if jacobian == "numpy":
-                th, it, cv, _ = gauss_newton(lines_params(L), T, starts[:, b], step_tol=step_tol,
-                                             max_iter=max_iter)
+    def _reachable_face(self, post: Posture, face: int) -> int:
+        """``face``, or the other one when the tilt limits lie wholly on the other face.
+
+        Face 1 is ``cos(theta2 - phi) > 0`` (face coefficients ``prm[30:32]``);
+        e.g. TIAGo's tilt axis is -y, so its forward-looking face is 2: asked
+        for face 1, every face-1 solution would be outside the limits.
+        """
+        if face in post.frames:
+            return post.frames[face]
+        post.frames[face] = f = self._other_face(post, face)
+        return f
+
+    def _other_face(self, post: Posture, face: int) -> int:
+        lo, hi = self.limits[1]
+        if not (math.isfinite(lo) and math.isfinite(hi)) or hi - lo >= math.pi:
+            return face
+        phi = math.atan2(float(post.prm[31]), float(post.prm[30]))
+        for f, centre in ((face, phi if face == 1 else phi + math.pi),):
+            for k in range(-3, 4):
+                c = centre + 2 * math.pi * k
+                if min(hi, c + 0.5 * math.pi) > max(lo, c - 0.5 * math.pi):
+                    return f
+        return 3 - face
+
+    def _solve_face(self, post, T, face, method, residual_tol, singular_tol):
+        """(theta, code, face, iterations) per target: in-limit solutions, failures diagnosed."""
+        N = T.shape[0]
+        if method == "exact":
+            face = self._reachable_face(post, face)
+            th, res, k, its, code, ad, _, _, _ = aim_face_lines(post.prm, T, face, post.C,
+                                                                 residual_tol=residual_tol,
+                                                                 singular_tol=singular_tol)
+            kern = (res, k, ad)
+            theta, inside = into_limits(th, self.limits)
+            fcol = np.where(code == _OK, face, 0)
+            redo = np.flatnonzero(((code == _OK) & ~inside) | (code == _UNREACHABLE))
+        else:
+            kern = None
+            cand, good, itb = self._linear(post, T, face, residual_tol)
+            theta, found, fcol = self._select(post, cand, good, face)
+            its = itb.max(axis=1)
+            code = np.where(found, _OK, _NOT_CONVERGED)
+            fcol = np.where(found, fcol, 0)
+            redo = np.flatnonzero(~found)
+            ad = np.linalg.norm(np.cross(T - post.L[1], post.L[0]), axis=1)
+            sing = ad <= singular_tol * np.maximum(np.linalg.norm(T - post.L[1], axis=1),
+                                                   post.prm[18])
+            code[sing] = _SINGULAR
+            redo = redo[~sing[redo]]
+        if redo.size:
+            cand, good = self._lines_candidates(post, T[redo], residual_tol, singular_tol)
+            th2, found, f2 = self._select(post, cand, good, face)
+            inl = found if method == "exact" else np.zeros_like(found)
+            theta[redo[inl]], fcol[redo[inl]] = th2[inl], f2[inl]
+            code[redo[inl]] = _OK
+            missed = found & ~inl                     # linear: a solution the iteration missed
+            code[redo[missed]] = _NOT_CONVERGED
+            front = good.any(axis=1) & ~found
+            code[redo[front]] = _OUT
+            code[redo[~front & ~found]] = _UNREACHABLE
+            fcol[redo[~inl]] = 0
+        return (theta, code.astype(np.int64), fcol.astype(np.int64), np.asarray(its, np.int64),
+                kern, redo)
+
+    def _solve_all(self, post, T, residual_tol, singular_tol):
+        """face="all": every distinct in-limit front solution; one failure row per target without."""
+        N = T.shape[0]
+        cand, good = self._lines_candidates(post, T, residual_tol, singular_tol)
+        c = self.to_limits(cand)
+        keep = good & self.in_limits(c)
+        for a in range(cand.shape[1]):            # duplicates (same line twice) merged
+            for b in range(a):
+                same = np.abs(wrap_angle(c[:, a] - c[:, b])).max(axis=-1) <= 1e-9
+                keep[:, a] &= ~(same & keep[:, b])
+        rows, cols = np.nonzero(keep)
+        none = np.flatnonzero(~keep.any(axis=1))
+        idx = np.concatenate([rows, none])
+        theta = np.concatenate([c[rows, cols], np.zeros((none.size, 2))])
+        code = np.concatenate([np.full(rows.size, _OK),
+                               np.where(good[none].any(axis=1), _OUT, _UNREACHABLE)])
+        fcol = np.where(code == _OK, self._faces(post.prm, theta[:, 1]), 0)
+        order = np.lexsort((theta[:, 0], fcol, idx))
+        return (idx[order], theta[order], code[order].astype(np.int64),
+                fcol[order].astype(np.int64), np.zeros(idx.size, np.int64))
+
+    def aim(self, targets, face: int | str = 1, *, q=None, target_frame: str | None = None,
+            method: str = "exact", verify: str = "poe", residual_tol: float = RESIDUAL_TOL,
+            singular_tol: float = SINGULAR_TOL) -> AimResult:
+        # long: one pass from the posture to the result, statuses, best effort and verification
+        """Head angles that put the ray through each target, within the URDF limits.
+
+        Args:
+            targets: ``(N, 3)`` points [m] in the model's world frame, or in
+                ``target_frame`` at ``q``.
+            face: 1, 2 (module docstring) or ``"all"`` (every in-limit front
+                solution, one row each; ``index`` names the target).  When the
+                face's solution is outside the limits, the other face's is taken.
+            q: Full configuration ``(model.nq,)`` of the robot (free-flyer and
+                every other joint; the head joints' values are only the
+                tie-break between equal solutions).  Default ``q_home``.
+            target_frame: Frame of the targets (at ``q``); default the world.
+            method: ``"exact"`` (all-branch solver) or ``"linear"`` (the paper's model).
+            verify: ``"poe"`` (residual and range from the lines' POE, checked
+                against Pinocchio when the lines are taken) or ``"pinocchio"``
+                (Pinocchio's forward kinematics for every row; slower).
+            residual_tol, singular_tol: as in :func:`ntheo_pin.solve.exact.aim_exact`.
+
+        Returns:
+            :class:`~ntheo_pin.solve.result.AimResult` [m, rad]: ``targets`` in
+            the world frame; ``q (M, nq)`` the given configuration with the head
+            joints set; ``pointing_error`` 0 on ok rows, else the angle still
+            missed by the in-limit angles of smallest pointing error (rows
+            ``out_of_limits`` and ``unreachable``).
+
+        Raises:
+            SolverError: bad targets, face, q, method or verify.
+        """
+        if isinstance(face, bool) or face not in (1, 2, "all"):
+            raise SolverError(f"face must be 1, 2 or 'all', got {face!r}")
+        if method not in ("exact", "linear"):
+            raise SolverError(f"unknown method {method!r}; use 'exact' or 'linear'")
+        if verify not in VERIFY:
+            raise SolverError(f"unknown verify {verify!r}; use one of {list(VERIFY)}")
+        post = self.posture(q)
+        T = self._targets(targets, target_frame, post)
+        if face == "all":
+            if method != "exact":
+                raise SolverError("face='all' needs method='exact'")
+            idx, theta, code, fcol, its = self._solve_all(post, T, residual_tol, singular_tol)
+            kern, redo = None, None
+        else:
+            theta, code, fcol, its, kern, redo = self._solve_face(post, T, int(face), method,
+                                                                  residual_tol, singular_tol)
+            idx = np.arange(T.shape[0])
+        Ti = T[idx] if face == "all" else T
+        err = np.zeros(len(idx))
+        best = np.flatnonzero((code == _OUT) | (code == _UNREACHABLE))
+        if best.size:
+            theta[best], err[best] = best_pointing(post.params(), Ti[best], self.limits)
+        if kern is None:
+            _, _, res, k, ad = forward_lines(post.L, theta, Ti)
+        else:   # the kernel's own POE check of its rows (centred frame); redone rows here
+            res, k, ad = kern
+            again = redo if best.size == 0 else np.union1d(redo, best)
+            if again.size:
+                _, _, res[again], k[again], ad[again] = forward_lines(post.L, theta[again],
+                                                                      Ti[again])
+        if verify == "pinocchio":
+            res, k = self._pinocchio_rows(post, theta, Ti)
+        size = post.prm[18]
+        bad = (code == _OK) & ~((res <= residual_tol * np.maximum(np.abs(k), size)) & (k > 0))
+        code = np.where(bad, _NOT_CONVERGED, code)
+        fcol = np.where(code == _OK, fcol, 0)
+        if verify == "pinocchio" and best.size:
+            err[best] = np.arctan2(res[best], k[best])
+        Q = np.repeat(post.q_base[None], len(idx), axis=0)
+        for i in range(2):
+            a = self.idx_q[i]
+            if self.continuous[i]:
+                Q[:, a], Q[:, a + 1] = np.cos(theta[:, i]), np.sin(theta[:, i])
             else:
-                th, it, cv = self._gauss_newton_pinocchio(T, starts[:, b], step_tol, max_iter)
-            bad = ~np.isfinite(th).all(axis=1)
-            th[bad] = starts[bad, b]
-            cv &= ~bad
-            sol[:, b] = self.to_limits(th)
-            its[:, b], conv[:, b] = it, cv
-        flat = sol.reshape(-1, 2)
-        P, V = L.forward(flat)
-        Tb = np.repeat(T, 2, axis=0)
-        D = Tb - P
-        k = dot(D, V).reshape(N, 2)
-        res = np.linalg.norm(np.cross(D, V), axis=1).reshape(N, 2)
-        fits = res <= residual_tol * np.maximum(np.abs(k), size)
-        good = conv & fits & (k > 0)
-        fc = self.face_of(flat).reshape(N, 2)
-        inlim = self.in_limits(flat).reshape(N, 2)
-        ad = np.linalg.norm(np.cross(T - p1, w1), axis=1)
-        dist = np.linalg.norm(T - p1, axis=1)
-        singular = ad <= singular_tol * np.maximum(dist, size)
+                Q[:, a] = theta[:, i]
+        return AimResult(theta=theta, residual=res, range=k, iterations=its,
+                         status=_STATUS_NAMES[code], face=fcol, index=idx, axis_distance=ad,
+                         targets=Ti, method=method, pointing_error=err, q=Q,
+                         extra={"joints": self.joints, "frame": self.frame, "verify": verify})
 
-        rows: list[tuple[int, int, str]] = []  # (target, branch, status)
-        for n in range(N):
-            if singular[n]:
-                want = face if face in (1, 2) else 1
-                b = int(np.argmax(fc[n] == want)) if np.any(fc[n] == want) else 0
-                rows.append((n, b, "singular"))
-                continue
-            if face == "all":
-                picked: list[int] = []
-                for b in np.argsort(~inlim[n], kind="stable"):
-                    if good[n, b] and not any(
-                            np.max(np.abs(wrap_angle(sol[n, b] - sol[n, p]))) <= SAME_SOLUTION_TOL
-                            for p in picked):
-                        picked.append(int(b))
-                for b in sorted(picked, key=lambda b: fc[n, b]):
-                    rows.append((n, b, "ok" if inlim[n, b] else "out_of_limits"))
-                if picked:
-                    continue
-            else:
-                other = 3 - int(face)
-                choice = None
-                for f, lim_ok in ((face, True), (other, True), (face, False), (other, False)):
-                    m = good[n] & (fc[n] == f) & (inlim[n] == lim_ok)
-                    if np.any(m):
-                        choice = (int(np.argmax(m)), "ok" if lim_ok else "out_of_limits")
-                        break
-                if choice is not None:
-                    rows.append((n, choice[0], choice[1]))
-                    continue
-            # failure: report the branch on the requested face if any
-            want = face if face in (1, 2) else 1
-            b = int(np.argmax(fc[n] == want)) if np.any(fc[n] == want) else 0
-            rows.append((n, b, "failed"))
+    def _pinocchio_rows(self, post: Posture, theta: np.ndarray, T: np.ndarray):
+        """Residual and range of every row by Pinocchio's forward kinematics."""
+        res, k = np.empty(len(theta)), np.empty(len(theta))
+        for i, th in enumerate(theta):
+            pin.forwardKinematics(self.model, self.data, self.with_head(post.q_base, th))
+            M = pin.updateFramePlacement(self.model, self.data, self.frame_id)
+            D = T[i] - M.translation
+            V = M.rotation @ self.beam
+            res[i], k[i] = float(np.linalg.norm(np.cross(D, V))), float(D @ V)
+        return res, k
 
-        idx = np.array([r[0] for r in rows], dtype=np.int64)
-        br = np.array([r[1] for r in rows], dtype=np.int64)
-        status = np.array([r[2] for r in rows], dtype="<U13")
-        failed = np.flatnonzero(status == "failed")
-        if failed.size:
-            tf = idx[failed]
-            status[failed] = self._failure_status(T[tf], conv[tf], fits[tf],
-                                                  residual_tol=residual_tol,
-                                                  singular_tol=singular_tol)
-        theta = sol[idx, br]
-        # verification with Pinocchio's forward kinematics
-        Pp, Vp = self.forward(theta)
-        Dp = T[idx] - Pp
-        kp = dot(Dp, Vp)
-        rp = np.linalg.norm(np.cross(Dp, Vp), axis=1)
-        verified = (rp <= residual_tol * np.maximum(np.abs(kp), size)) & (kp > 0)
-        status = np.where(np.isin(status, ("ok", "out_of_limits")) & ~verified,
-                          "not_converged", status)
-        solved = np.isin(status, ("ok", "out_of_limits"))
-        return AimResult(theta=theta, residual=rp, range=kp, iterations=its[idx, br],
-                         status=status, face=np.where(solved, fc[idx, br], 0), index=idx,
-                         axis_distance=ad[idx], targets=T[idx], method="linear",
-                         extra={"in_limits": inlim[idx, br], "jacobian": jacobian,
-                                "joints": self.joints, "frame": self.frame})
+    def look_at(self, target, q=None, *, face: int = 1, target_frame: str | None = None,
+                verify: str = "poe") -> tuple[np.ndarray, AimResult]:
+        """One target in a control loop: ``(q_new (nq,), the one-row AimResult)``.
+
+        ``q_new`` is ``q`` with the head joints set to the answer (the best
+        in-limit pointing when the target cannot be reached).
+        """
+        res = self.aim(np.asarray(target).reshape(1, 3) if np.ndim(target) == 1 else target,
+                       face, q=q, target_frame=target_frame, verify=verify)
+        if len(res) != 1:
+            raise SolverError(f"look_at takes one target (3,), got {np.shape(target)}")
+        assert res.q is not None
+        return res.q[0].copy(), res
