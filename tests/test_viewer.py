@@ -583,10 +583,10 @@ def test_cli_view_aims_like_ntheo_aim(tmp_path, capsys, monkeypatch) -> None:
         np.testing.assert_array_equal(res.theta[:, 0], aimed["theta1"])
         np.testing.assert_array_equal(res.theta[:, 1], aimed["theta2"])
         monkeypatch.undo()
-    # --method belongs to the instrument form, as for `ntheo aim`
+    # --method applies to URDF chains too (exact all-branch or the linear model)
     pt = _write_csv(tmp_path / "pt.csv", PAN_TILT_TARGETS_M)
-    assert main(["view", pt, "--html", str(out), "--method", "exact"] + PAN_TILT_ARGS) == 2
-    assert "--method" in capsys.readouterr().err
+    for method in ("exact", "linear"):
+        assert main(["view", pt, "--html", str(out), "--method", method] + PAN_TILT_ARGS) == 0
 
 
 def test_exaggerated_view_draws_truly_reached_targets_reached() -> None:
@@ -714,29 +714,30 @@ def test_urdf_mesh_visual_skipped_with_a_note(tmp_path) -> None:
 
 def test_cli_view_urdf_q0(tmp_path, capsys, monkeypatch) -> None:
     from ntheo_pin.robot.chain import ChainAimer
+    from ntheo_pin.viz import robot as viz_robot
     csv = _write_csv(tmp_path / "pt.csv", PAN_TILT_TARGETS_M)
     q0 = tmp_path / "q0.json"
     q0.write_text('{"torso_lift": 0.2}')
     out = tmp_path / "u.html"
-    calls = _record_draws(monkeypatch)
+    calls = []
+    original = viz_robot.draw_robot_aimed
+
+    def spy(vis, chain, result, gmodel, **kw):
+        calls.append((chain, result, gmodel))
+        return original(vis, chain, result, gmodel, **kw)
+
+    monkeypatch.setattr(viz_page, "draw_robot_aimed", spy)
     assert main(["view", csv, "--html", str(out), "--q0", str(q0)] + PAN_TILT_ARGS) == 0
-    (lines, res, kw), = calls
+    (chain, res, gmodel), = calls
     ref = ChainAimer.from_urdf(PAN_TILT_URDF, joints=("head_pan", "head_tilt"),
                                frame="camera_link", q0={"torso_lift": 0.2})
-    # the drawn chain is the one with the torso lifted (Pinocchio's forward kinematics)
+    # the drawn configurations have the torso lifted and the head at the aimed angles
+    iq = ref.model.joints[ref.model.getJointId("torso_lift")].idx_q
+    assert np.all(res.q[:, iq] == 0.2)
     P_ref, V_ref = ref.forward(res.theta)
-    P, V = lines.forward(res.theta)
-    np.testing.assert_allclose(P, P_ref, atol=1e-12)
-    np.testing.assert_allclose(V, V_ref, atol=1e-12)
-    # and the beams reach the targets from there (residual of the aim)
     assert np.all(np.linalg.norm(np.cross(PAN_TILT_TARGETS_M - P_ref, V_ref), axis=1) < 1e-9)
-    torso = next(v for v in kw["visuals"] if v.name.startswith("torso/"))
-    home0 = ChainAimer.from_urdf(PAN_TILT_URDF, joints=("head_pan", "head_tilt"),
-                                 frame="camera_link")
-    torso0 = next(v for v in viz_urdf.urdf_visuals(home0, PAN_TILT_URDF)[0]
-                  if v.name.startswith("torso/"))
-    # prismatic lift along the torso's z axis: the cylinder rises by 0.2 m (1e-12 m)
-    np.testing.assert_allclose(torso.home[:3, 3] - torso0.home[:3, 3], [0, 0, 0.2], atol=1e-12)
+    assert gmodel.ngeoms == 4       # the URDF's own visuals, by Pinocchio
+    monkeypatch.undo()
     # errors: q0 naming the file, q0 without --urdf, nothing written
     out.unlink()
     q0.write_text('{"torso_lift": 9.0}')
@@ -744,7 +745,7 @@ def test_cli_view_urdf_q0(tmp_path, capsys, monkeypatch) -> None:
     assert "q0.json" in capsys.readouterr().err
     q0.write_text('[1, 2]')
     assert main(["view", csv, "--html", str(out), "--q0", str(q0)] + PAN_TILT_ARGS) == 2
-    assert "JSON object" in capsys.readouterr().err
+    assert "q0.json" in capsys.readouterr().err
     assert main(["view", csv, "--html", str(out), "--q0", str(q0)]) == 2
     assert "need --urdf" in capsys.readouterr().err
     assert not out.exists()

@@ -7,7 +7,6 @@ import argparse
 import numpy as np
 
 from ..files.tables import TableWriter
-from ..robot.chain import ChainAimer
 from .common import (
     EXIT_NOT_OK,
     EXIT_OK,
@@ -22,7 +21,7 @@ from .common import (
     exit_codes,
     face_value,
     load_instrument,
-    read_q0,
+    chain_from_args,
     read_targets,
 )
 
@@ -32,7 +31,7 @@ __all__ = ["register", "run", "AIM_COLUMNS", "CHUNK_ROWS"]
 CHUNK_ROWS = 262144
 
 AIM_COLUMNS = ["target", "x", "y", "z", "face", "theta1", "theta2", "residual", "range",
-               "iterations", "status", "axis_distance"]
+               "iterations", "status", "axis_distance", "pointing_error"]
 
 
 def register(sub) -> None:
@@ -58,9 +57,9 @@ def run(args: argparse.Namespace) -> int:
     face = face_value(args.face)
     T = read_targets(args.targets, "metres" if args.urdf else "instrument units")
     if args.urdf:
-        chain = ChainAimer.from_urdf(args.urdf, joints=tuple(args.joints), frame=args.frame,
-                                     axis=args.axis, q0=read_q0(args.q0), q0_file=args.q0)
-        aimer = lambda chunk: chain.aim(chunk, face=face)  # noqa: E731
+        chain = chain_from_args(args)
+        aimer = lambda chunk: chain.aim(chunk, face=face,  # noqa: E731
+                                        method=args.method or "exact")
     else:
         theo = load_instrument(args.instrument)
         aimer = lambda chunk: theo.aim(chunk, face=face, method=args.method)  # noqa: E731
@@ -79,5 +78,6 @@ def run(args: argparse.Namespace) -> int:
                 "residual": res.residual, "range": res.range,
                 "iterations": res.iterations.astype(np.int64), "status": res.status,
                 "axis_distance": res.axis_distance,
+                "pointing_error": angle_out(res.pointing_error, args.degrees),
             })
     return EXIT_OK if all_ok else EXIT_NOT_OK

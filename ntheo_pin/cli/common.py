@@ -15,6 +15,7 @@ import numpy as np
 from ..errors import InputFileError, NTheoError
 from ..files.jsonfile import read_json
 from ..files.tables import read_table
+from ..robot.chain import ChainAimer
 from ..robot.urdf import BEAM_AXES
 from ..solve.dispatch import METHODS
 from ..solve.result import MAX_TARGET_COORD, first_out_of_range
@@ -24,7 +25,7 @@ __all__ = [
     "EXIT_OK", "EXIT_INTERNAL", "EXIT_INPUT", "EXIT_NOT_OK", "EXIT_BROKEN_PIPE",
     "exit_codes", "add_instrument_arg", "add_face_arg", "add_method_arg", "add_output_arg",
     "add_degrees_arg", "add_urdf_chain_args", "check_chain_options", "load_instrument",
-    "read_targets", "read_q0", "angle_out", "face_value",
+    "read_targets", "read_q0", "chain_from_args", "angle_out", "face_value",
 ]
 
 EXIT_OK = 0
@@ -86,8 +87,16 @@ def add_urdf_chain_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--frame", metavar="FRAME", help="frame carrying the ray")
     g.add_argument("--axis", default="x", choices=sorted(BEAM_AXES),
                    help="ray direction in FRAME (default x)")
-    g.add_argument("--q0", metavar="FILE.json",
-                   help="JSON map joint name -> value for the other joints (default: neutral)")
+    g.add_argument("--q0", metavar="FILE",
+                   help="posture of the rest of the robot: a JSON map joint name -> value "
+                   "(1-dof joints), or a full configuration of length nq as a JSON list or a "
+                   ".npy (free-flyer x y z qx qy qz qw first with --floating-base) "
+                   "(default: neutral)")
+    g.add_argument("--floating-base", action="store_true",
+                   help="build the model with a free-flyer root joint (nq += 7)")
+    g.add_argument("--package-dir", metavar="DIR", action="append", default=None,
+                   help="folder holding the packages of package:// mesh names (repeatable; "
+                   "the URDF's folder and an installed example-robot-data are also searched)")
 
 
 def check_chain_options(args: argparse.Namespace) -> None:
@@ -95,18 +104,17 @@ def check_chain_options(args: argparse.Namespace) -> None:
 
     Raises:
         NTheoError: ``--urdf`` without ``--joints``/``--frame``, with
-            ``--instrument`` or an explicit ``--method``; chain options without ``--urdf``.
+            ``--instrument``; chain options without ``--urdf``.
     """
     if getattr(args, "urdf", None):
         if not args.joints or len(args.joints) != 2 or not args.frame:
             raise NTheoError("--urdf needs --joints PAN TILT and --frame FRAME")
         if args.instrument:
             raise NTheoError("--instrument and --urdf exclude each other")
-        if getattr(args, "method", None) is not None:
-            raise NTheoError("--method applies to the instrument form; a URDF chain is aimed "
-                             "by the linear model with Pinocchio's Jacobians")
-    elif getattr(args, "joints", None) or getattr(args, "frame", None) or getattr(args, "q0", None):
-        raise NTheoError("--joints/--frame/--q0 need --urdf")
+    elif getattr(args, "joints", None) or getattr(args, "frame", None) or \
+            getattr(args, "q0", None) or getattr(args, "floating_base", False) or \
+            getattr(args, "package_dir", None):
+        raise NTheoError("--joints/--frame/--q0/--floating-base/--package-dir need --urdf")
 
 
 def load_instrument(path: str | None) -> Theodolite:
@@ -133,19 +141,44 @@ def read_targets(path: str, unit: str) -> np.ndarray:
     return T
 
 
-def read_q0(path: str | None) -> dict | None:
-    """The ``--q0`` JSON map joint name -> number (URDF chains), or None without a path.
+def read_q0(path: str | None):
+    """The ``--q0`` posture (URDF chains): a dict joint name -> number, a list/array of
+    numbers (a full configuration), or None without a path.
+
+    A ``.npy`` file holds a 1-D float array; anything else is read as JSON.
 
     Raises:
-        InputFileError: unreadable file, invalid JSON, not an object of numbers.
+        InputFileError: unreadable file, invalid JSON, neither an object of
+            numbers nor a list of numbers, an array that is not 1-D real.
     """
     if not path:
         return None
+    if str(path).lower().endswith(".npy"):
+        try:
+            arr = np.load(path, allow_pickle=False)
+        except (OSError, ValueError) as exc:
+            raise InputFileError(f"--q0: cannot read the .npy file: {exc}", file=path) from None
+        if arr.ndim != 1 or arr.dtype.kind not in "iuf":
+            raise InputFileError(f"--q0 .npy must hold a 1-D real array (a configuration), "
+                                 f"got shape {arr.shape}, dtype {arr.dtype}", file=path)
+        return np.asarray(arr, dtype=float)
     q0, _ = read_json(path, InputFileError, "--q0")
-    if not isinstance(q0, dict) or not all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) for v in q0.values()):
-        raise InputFileError("--q0 must be a JSON object mapping joint names to numbers", file=path)
+    def number(v) -> bool:
+        return isinstance(v, (int, float)) and not isinstance(v, bool)
+    if isinstance(q0, list) and q0 and all(number(v) for v in q0):
+        return np.array(q0, dtype=float)
+    if not isinstance(q0, dict) or not all(number(v) for v in q0.values()):
+        raise InputFileError("--q0 must be a JSON object mapping joint names to numbers, or a "
+                             "JSON list of numbers (a full configuration)", file=path)
     return q0
+
+
+def chain_from_args(args: argparse.Namespace):
+    """The :class:`~ntheo_pin.robot.chain.ChainAimer` of the URDF chain options."""
+    return ChainAimer.from_urdf(args.urdf, joints=tuple(args.joints), frame=args.frame,
+                                axis=args.axis, q0=read_q0(args.q0), q0_file=args.q0,
+                                floating_base=args.floating_base,
+                                package_dirs=args.package_dir or [])
 
 
 def angle_out(a: np.ndarray, degrees: bool) -> np.ndarray:

@@ -8,10 +8,12 @@
                            [--html OUT.html] [--face 1|2] [--exaggerate F]
 
 Targets are aimed as ``ntheo aim`` aims them (same solver default: exact; same
-URDF chain and ``--q0``), after checking that there are at most
-:data:`ntheo_pin.viz.scene.MAX_TARGETS` of them.  With ``--urdf`` the instrument is
-drawn from the URDF's own box, cylinder and sphere visuals
-(:func:`ntheo_pin.viz.urdf_visuals.urdf_visuals`; meshes are skipped with a note).
+URDF chain options), after checking that there are at most
+:data:`ntheo_pin.viz.scene.MAX_TARGETS` of them.  With ``--urdf`` the robot's own
+visual geometry is drawn (meshes included, :mod:`ntheo_pin.viz.robot`), posed at
+each aimed configuration in the URDF root frame, with the beams from the ray's
+frame and the head turning from target to target; a mesh that cannot be found
+is a note naming it.
 
 With ``--html`` the self-contained page is written (atomically) and its path
 printed; without it a meshcat server is started on 127.0.0.1, its URL printed
@@ -23,14 +25,15 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 
 import numpy as np
 
 from ..errors import NTheoError
-from ..robot.chain import ChainAimer
-from ..viz.page import serve, write_page
+from ..files.atomic import atomic_write_text
+from ..viz.page import robot_html, scene_html, serve, serve_robot
+from ..viz.robot import MeshNotFoundWarning, visual_model
 from ..viz.scene import MAX_TARGETS, exaggerated_instrument
-from ..viz.urdf_visuals import urdf_visuals
 from .common import (
     EXIT_NOT_OK,
     EXIT_OK,
@@ -38,10 +41,10 @@ from .common import (
     add_instrument_arg,
     add_method_arg,
     add_urdf_chain_args,
+    chain_from_args,
     check_chain_options,
     exit_codes,
     load_instrument,
-    read_q0,
     read_targets,
 )
 
@@ -59,7 +62,7 @@ def register(subparsers) -> None:
                    help="CSV with header x,y,z (or .npy); instrument unit, or metres with --urdf")
     add_instrument_arg(p)
     p.add_argument("--html", metavar="OUT.html", default=None,
-                   help="write a self-contained page instead of serving")
+                   help="write a self-contained page instead of serving ('-': standard output)")
     add_face_arg(p)
     add_method_arg(p)
     p.add_argument("--exaggerate", type=float, default=1.0, metavar="F",
@@ -69,13 +72,49 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def _aim_urdf(args, T: np.ndarray, face: int):
-    """(instrument lines, AimResult, URDF visuals, notes) for the ``--urdf`` form."""
-    chain = ChainAimer.from_urdf(args.urdf, joints=tuple(args.joints), frame=args.frame,
-                                 axis=args.axis, q0=read_q0(args.q0), q0_file=args.q0)
-    visuals, notes = urdf_visuals(chain, args.urdf)
-    res = chain.aim(T, face=face)
-    return chain.lines, res, visuals, notes   # lines: pan, tilt axes and ray at theta = 0 [m]
+def _emit_html(path: str, html: str) -> None:
+    """Write the page atomically, or to standard output for ``-``; the path is printed (stderr for -)."""
+    if path == "-":
+        sys.stdout.write(html)
+        sys.stdout.flush()
+        return
+    try:
+        atomic_write_text(path, html)
+    except OSError as exc:
+        raise NTheoError(f"cannot write {path}: {exc.strerror or exc}") from exc
+    print(path)
+
+
+def _announce(url: str) -> None:
+    print(url, flush=True)
+    print("ntheo view: serving on 127.0.0.1 only; press Ctrl-C to stop", file=sys.stderr,
+          flush=True)
+
+
+def _run_robot(args, T: np.ndarray, face: int) -> int:
+    """``--urdf``: the robot's own meshes, posed at each aimed configuration (root frame)."""
+    chain = chain_from_args(args)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", MeshNotFoundWarning)
+        gmodel, notes = visual_model(chain, args.urdf, args.package_dir or [])
+    for w in caught:
+        if not issubclass(w.category, MeshNotFoundWarning):
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    res = chain.aim(T, face=face, method=args.method or "exact")
+    n_ok = int(np.count_nonzero(res.status == "ok"))
+    print(f"ntheo view: {n_ok}/{len(res)} targets reached (face {face}, URDF chain "
+          f"{chain.joints[0]}, {chain.joints[1]}; {gmodel.ngeoms} visual geometries)",
+          file=sys.stderr)
+    if args.exaggerate != 1.0:
+        notes.append("--exaggerate applies to the instrument view; the robot is drawn as it is")
+    if args.html:
+        html, info = robot_html(chain, res, gmodel)
+        _print_notes(notes + info.notes)
+        _emit_html(args.html, html)
+    else:
+        info = serve_robot(chain, res, gmodel, announce=_announce)
+        _print_notes(notes + info.notes)
+    return EXIT_OK if n_ok == len(res) else EXIT_NOT_OK
 
 
 def run(args: argparse.Namespace) -> int:
@@ -86,29 +125,22 @@ def run(args: argparse.Namespace) -> int:
     if T.shape[0] > MAX_TARGETS:          # before loading or aiming anything
         raise NTheoError(f"{args.targets}: {T.shape[0]} targets: the viewer draws at most "
                          f"{MAX_TARGETS} (one meshcat object each); select a subset")
-    visuals, notes = None, []
     if args.urdf:
-        theo, res, visuals, notes = _aim_urdf(args, T, face)
-    else:
-        theo = load_instrument(args.instrument)
-        res = theo.aim(T, face=face, method=args.method)
+        return _run_robot(args, T, face)
+    theo = load_instrument(args.instrument)
+    res = theo.aim(T, face=face, method=args.method)
     exaggerated_instrument(theo, args.exaggerate)     # validate before any output
     n_ok = int(np.count_nonzero(res.status == "ok"))
-    how = "URDF chain" if args.urdf else f"method {args.method or 'exact'}"
-    print(f"ntheo view: {n_ok}/{len(res)} targets reached (face {face}, {how}, "
-          f"exaggerate {args.exaggerate:g})", file=sys.stderr)
-    kw = dict(face=face, exaggerate=args.exaggerate, visuals=visuals)
+    print(f"ntheo view: {n_ok}/{len(res)} targets reached (face {face}, method "
+          f"{args.method or 'exact'}, exaggerate {args.exaggerate:g})", file=sys.stderr)
+    kw = dict(face=face, exaggerate=args.exaggerate)
     if args.html:
-        info = write_page(args.html, theo, res, **kw)
-        _print_notes(notes + info.notes)
-        print(args.html)
+        html, info = scene_html(theo, res, **kw)
+        _print_notes(info.notes)
+        _emit_html(args.html, html)
     else:
-        def announce(url: str) -> None:
-            print(url, flush=True)
-            print("ntheo view: serving on 127.0.0.1 only; press Ctrl-C to stop",
-                  file=sys.stderr, flush=True)
-        info = serve(theo, res, announce=announce, **kw)
-        _print_notes(notes + info.notes)
+        info = serve(theo, res, announce=_announce, **kw)
+        _print_notes(info.notes)
     return EXIT_OK if n_ok == len(res) else EXIT_NOT_OK
 
 

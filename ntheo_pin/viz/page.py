@@ -11,9 +11,10 @@ from ..files.atomic import atomic_write_text
 from ..theodolite import Theodolite
 from .draw import SceneInfo, draw_aimed
 from .server import LocalMeshcatServer
+from .robot import RobotScene, draw_robot_aimed
 from .urdf_visuals import UrdfVisual
 
-__all__ = ["scene_html", "write_page", "serve"]
+__all__ = ["scene_html", "write_page", "serve", "robot_html", "serve_robot"]
 
 
 def scene_html(theo: Theodolite, result, *, face: int = 1, exaggerate: float = 1.0,
@@ -64,6 +65,34 @@ def serve(theo: Theodolite, result, *, face: int = 1, exaggerate: float = 1.0,
     try:
         vis = server.visualizer()
         info = draw_aimed(vis, theo, result, face=face, exaggerate=exaggerate, visuals=visuals)
+        announce(str(server.web_url))
+        ev = stop or threading.Event()
+        try:
+            while not ev.wait(0.5):
+                pass
+        except KeyboardInterrupt:
+            pass
+        return info
+    finally:
+        server.stop()
+
+
+def robot_html(chain, result, gmodel) -> tuple[str, RobotScene]:
+    """Self-contained page of a robot aiming its head (:func:`ntheo_pin.viz.robot.draw_robot_aimed`)."""
+    with LocalMeshcatServer() as server:
+        vis = server.visualizer()
+        info = draw_robot_aimed(vis, chain, result, gmodel)
+        html = vis.static_html()
+    return html, info
+
+
+def serve_robot(chain, result, gmodel, *, announce: Callable[[str], None] = print,
+                stop: threading.Event | None = None) -> RobotScene:
+    """The robot scene in a live meshcat server on 127.0.0.1, served until interrupted."""
+    server = LocalMeshcatServer().start()
+    try:
+        vis = server.visualizer()
+        info = draw_robot_aimed(vis, chain, result, gmodel)
         announce(str(server.web_url))
         ev = stop or threading.Event()
         try:

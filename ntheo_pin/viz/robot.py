@@ -1,0 +1,278 @@
+"""A robot's own visual geometry in meshcat, aiming its head: the ``ntheo view --urdf`` scene.
+
+Everything is drawn in the model's world frame (the URDF root, or the
+free-flyer's world; ROS's z up), with no re-centring or rotation, so the
+scene can be layered with a ``pinocchio.visualize.MeshcatVisualizer`` one.
+
+Loading (:func:`visual_model`): Pinocchio's visual ``GeometryModel``
+(``pin.buildGeomFromUrdfString(model, text, VISUAL, package_dirs=...)``) of
+the chain's own model.  Every ``<visual>`` mesh is first resolved
+(:func:`ntheo_pin.robot.urdf_read.resolve_mesh_filename`: ``package://``
+through the given folders, the URDF's folder, the share folder of an
+installed example-robot-data and ``ROS_PACKAGE_PATH``; relative names against
+the URDF's folder); a mesh that cannot be found is a
+:class:`MeshNotFoundWarning` naming file, line, link and file name, and its
+visual is left out (Pinocchio would refuse the whole robot).
+
+Scene layout (meshcat paths)::
+
+    ntheo_robot/robot/<geom>          placement oMg of geometry object <geom> (animated)
+    ntheo_robot/robot/<geom>/shape    the mesh or primitive, with its static scale / turn
+    ntheo_robot/ray                   the camera frame (animated), a line along the ray
+    ntheo_robot/beams/<i>             ray origin at the aimed q_i to target i
+    ntheo_robot/targets/<i>           sphere, coloured by status (reached = ``ok``)
+
+Two levels per geometry because meshcat animation tracks keep position and
+quaternion only: a scale on the animated node would be lost.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import math
+import os
+import re
+import warnings
+from dataclasses import dataclass, field
+
+import meshcat.geometry as g
+import numpy as np
+import pinocchio as pin
+from lxml import etree
+from meshcat.animation import Animation
+
+from ..errors import NTheoError
+from ..robot.urdf_read import parse_root, read_urdf_bytes, resolve_mesh_filename
+from .scene import ANIMATION_FPS, BACKGROUND_BOTTOM, BACKGROUND_TOP, COLOURS, MAX_ANIMATED, \
+    MAX_TARGETS, Y_TO_Z, animation_angles, fit_distance, transform, unit
+
+__all__ = ["MeshNotFoundWarning", "RobotScene", "visual_model", "draw_robot_aimed",
+           "example_robot_data_share", "mesh_search_dirs"]
+
+
+class MeshNotFoundWarning(UserWarning):
+    """A ``<visual>`` mesh of the URDF could not be found; that visual is not drawn."""
+
+
+@dataclass
+class RobotScene:
+    """What :func:`draw_robot_aimed` drew, in the model's world frame [m].
+
+    Attributes:
+        paths: geometry name -> meshcat path of its placement node.
+        skipped: names of visuals not drawn, with the reason.
+        ray_origin: (M, 3) ray origin at each aimed configuration.
+        targets: (M, 3); reached: (M,) bool.
+        camera: (3,) camera position (it looks at the origin).
+        duration: animation length [s].
+        notes: what was drawn other than asked.
+    """
+
+    paths: dict
+    skipped: list
+    ray_origin: np.ndarray
+    targets: np.ndarray
+    reached: np.ndarray
+    camera: np.ndarray
+    duration: float
+    notes: list[str] = field(default_factory=list)
+
+
+def example_robot_data_share() -> str | None:
+    """The ``share`` folder of an installed example-robot-data (``package://example-robot-data/...``)."""
+    try:
+        dist = importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError:
+        return None
+    for f in dist.files or ():
+        if str(f).endswith("share/example-robot-data/package.xml"):
+            return os.path.dirname(os.path.dirname(str(dist.locate_file(f))))
+    return None
+
+
+def mesh_search_dirs(urdf: str, package_dirs=()) -> list[str]:
+    """Folders searched for ``package://`` meshes: the given ones, the URDF's folder and its
+    parents (a package's ``robots/x.urdf`` sits two levels below the share folder), then
+    example-robot-data's share folder."""
+    out = [os.fspath(d) for d in package_dirs]
+    d = os.path.dirname(os.path.abspath(urdf))
+    for _ in range(4):
+        out.append(d)
+        d = os.path.dirname(d)
+    share = example_robot_data_share()
+    if share:
+        out.append(share)
+    return out
+
+
+def visual_model(chain, urdf: str, package_dirs=()):
+    """Pinocchio's visual GeometryModel of ``chain.model`` from ``urdf``; missing meshes warned.
+
+    Returns:
+        ``(geometry_model, notes)``; each missing mesh also issues a :class:`MeshNotFoundWarning`.
+    """
+    urdf = os.fspath(urdf)
+    dirs = mesh_search_dirs(urdf, package_dirs)
+    root, _ = parse_root(read_urdf_bytes(urdf), urdf)
+    notes = []
+    for link in root.findall("link"):
+        for vis in link.findall("visual"):
+            mesh = vis.find("geometry/mesh")
+            if mesh is None:
+                continue
+            name = mesh.get("filename", "")
+            found = resolve_mesh_filename(name, urdf, dirs)
+            if found is None:
+                msg = (f"{urdf}:{mesh.sourceline}: link '{link.get('name')}': mesh '{name}' not "
+                       "found (searched: --package-dir, the URDF's folder, example-robot-data); "
+                       "visual not drawn")
+                warnings.warn(MeshNotFoundWarning(msg), stacklevel=2)
+                notes.append(msg)
+                link.remove(vis)
+            else:
+                mesh.set("filename", found)
+    text = etree.tostring(root, encoding="unicode")
+    try:
+        geom = pin.buildGeomFromUrdfString(chain.model, text, pin.GeometryType.VISUAL,
+                                           package_dirs=dirs)
+    except (ValueError, RuntimeError) as exc:
+        raise NTheoError(f"{urdf}: Pinocchio cannot load the visual geometry: {exc}") from exc
+    return geom, notes
+
+
+def _colour(rgba) -> tuple[int, float]:
+    r, gr, b = (int(round(255 * min(max(float(c), 0.0), 1.0))) for c in rgba[:3])
+    return (r << 16) | (gr << 8) | b, float(rgba[3])
+
+
+def _shape(obj):
+    """(meshcat geometry, static 4x4 transform) of a GeometryObject, or (None, reason)."""
+    path = obj.meshPath or ""
+    ext = os.path.splitext(path)[1].lower()
+    S = np.diag(np.r_[np.asarray(obj.meshScale, dtype=float), 1.0])
+    loaders = {".stl": g.StlMeshGeometry, ".dae": g.DaeMeshGeometry, ".obj": g.ObjMeshGeometry}
+    if ext in loaders and os.path.isfile(path):
+        return loaders[ext].from_file(path), S
+    geo, kind = obj.geometry, type(obj.geometry).__name__
+    if kind == "Box":
+        return g.Box((2.0 * np.asarray(geo.halfSide)).tolist()), S
+    if kind == "Sphere":
+        return g.Sphere(float(geo.radius)), S
+    if kind in ("Cylinder", "Capsule"):
+        return g.Cylinder(2.0 * float(geo.halfLength), float(geo.radius)), S @ transform(Y_TO_Z)
+    return None, f"cannot draw {kind} {path}".strip()
+
+
+def _draw_geometries(vis, gmodel, prefix: str) -> tuple[dict, list]:
+    paths, skipped = {}, []
+    for i, obj in enumerate(gmodel.geometryObjects):
+        try:
+            geo, extra = _shape(obj)
+        except (OSError, ValueError, UnicodeDecodeError) as exc:
+            geo, extra = None, f"cannot read {obj.meshPath}: {exc}"
+        if geo is None:
+            skipped.append((obj.name, extra))
+            continue
+        colour, alpha = _colour(obj.meshColor)
+        mat = g.MeshPhongMaterial(color=colour, reflectivity=0.3,
+                                  **({"transparent": True, "opacity": alpha} if alpha < 1 else {}))
+        path = f"{prefix}/robot/{re.sub(r'[^A-Za-z0-9_.-]', '_', obj.name)}"
+        vis[path]["shape"].set_object(geo, mat)
+        vis[path]["shape"].set_transform(extra)
+        paths[i] = path
+    return paths, skipped
+
+
+def _placements(chain, gmodel, q) -> tuple[list, np.ndarray]:
+    data = chain.model.createData()
+    gdata = pin.GeometryData(gmodel)
+    pin.forwardKinematics(chain.model, data, q)
+    pin.updateGeometryPlacements(chain.model, data, gmodel, gdata)
+    M = pin.updateFramePlacement(chain.model, data, chain.frame_id)
+    return [gdata.oMg[i].homogeneous.copy() for i in range(gmodel.ngeoms)], M.homogeneous.copy()
+
+
+def draw_robot_aimed(vis, chain, result, gmodel, *, prefix: str = "ntheo_robot",
+                     animate: bool = True) -> RobotScene:
+    # long: robot, ray, beams, targets, animation and camera in one scene
+    """Draw the robot posed at the first aimed configuration, beams, targets and the head turning.
+
+    Args:
+        vis: A ``meshcat.Visualizer`` (the root one: camera paths are absolute).
+        chain: :class:`~ntheo_pin.robot.chain.ChainAimer`.
+        result: Its :class:`~ntheo_pin.solve.result.AimResult` (with ``q``).
+        gmodel: Visual GeometryModel of ``chain.model`` (:func:`visual_model`).
+
+    Raises:
+        NTheoError: empty result, too many rows, a result without configurations.
+    """
+    if len(result) == 0:
+        raise NTheoError("nothing to show: no targets")
+    if len(result) > MAX_TARGETS:
+        raise NTheoError(f"{len(result)} targets: the viewer draws at most {MAX_TARGETS}")
+    if result.q is None:
+        raise NTheoError("the result has no configurations (aim with a ChainAimer)")
+    root = vis[prefix]
+    root.delete()
+    paths, skipped = _draw_geometries(vis, gmodel, prefix)
+    Q = np.asarray(result.q, dtype=float)
+    oMg, oMf = _placements(chain, gmodel, Q[0])
+    for i, path in paths.items():
+        vis[path].set_transform(oMg[i])
+    targets = np.asarray(result.targets, dtype=float)
+    reached = np.asarray(result.status == "ok")
+    origins = np.array([_placements(chain, gmodel, q)[1][:3, 3] for q in Q[:MAX_TARGETS]])
+    span = float(np.max(np.linalg.norm(targets - origins, axis=1)))
+    root["ray"].set_transform(oMf)
+    root["ray"]["line"].set_object(g.Line(g.PointsGeometry(
+        np.array([[0, 0, 0], 0.25 * span * chain.beam], dtype=np.float32).T),
+        g.LineBasicMaterial(color=COLOURS["laser"])))
+    r_t = max(0.015 * span, 0.02)
+    for i in range(len(result)):
+        colour = COLOURS["beam"] if reached[i] else COLOURS["beam_missed"]
+        root["beams"][str(i)].set_object(g.Line(g.PointsGeometry(
+            np.array([origins[i], targets[i]], dtype=np.float32).T),
+            g.LineBasicMaterial(color=colour)))
+        sph = root["targets"][str(i)]
+        sph.set_object(g.Sphere(r_t), g.MeshPhongMaterial(
+            color=COLOURS["reached" if reached[i] else "not_reached"], reflectivity=0.3))
+        sph.set_transform(transform(p=targets[i]))
+    # animation: the head turning from its angles in q to each target in turn
+    head0 = chain.head_angles(Q[0])
+    stops = np.asarray(result.theta[:MAX_ANIMATED], dtype=float)
+    frames = animation_angles(stops - head0) + head0 if len(stops) else np.zeros((0, 2))
+    moved = set()
+    for j in chain.joint_ids:
+        moved.update(chain.model.subtrees[j])
+    tracks = [i for i in paths if gmodel.geometryObjects[i].parentJoint in moved]
+    duration = len(frames) / ANIMATION_FPS
+    if animate and len(frames):
+        anim = Animation(default_framerate=ANIMATION_FPS)
+        base = Q[0]
+        for k, th in enumerate(frames):
+            oMg_k, oMf_k = _placements(chain, gmodel, chain.with_head(base, th))
+            with anim.at_frame(vis, k) as fr:
+                for i in tracks:
+                    fr[paths[i]].set_transform(oMg_k[i])
+                fr[prefix]["ray"].set_transform(oMf_k)
+        vis.set_animation(anim, play=True, repetitions=1000)
+    cam = _camera(vis, np.concatenate([targets, origins, np.zeros((1, 3))]), r_t)
+    notes = [f"visual '{n}' not drawn: {why}" for n, why in skipped]
+    return RobotScene(paths={gmodel.geometryObjects[i].name: p for i, p in paths.items()},
+                      skipped=skipped, ray_origin=origins, targets=targets, reached=reached,
+                      camera=cam, duration=duration, notes=notes)
+
+
+def _camera(vis, pts: np.ndarray, pad: float) -> np.ndarray:
+    """Background, grid on z = 0 (the URDF root's ground), camera framing ``pts``; position (3,)."""
+    vis["/Background"].set_property("top_color", list(BACKGROUND_TOP))
+    vis["/Background"].set_property("bottom_color", list(BACKGROUND_BOTTOM))
+    vis["/Axes"].set_property("visible", True)
+    view_dir = unit(np.array([1.3, -1.0, 0.55]))
+    dist = fit_distance(pts, view_dir, pad=pad + 0.05)
+    cam = view_dir * dist
+    vis["/Cameras/default"].set_transform(np.eye(4))
+    obj = vis["/Cameras/default/rotated/<object>"]
+    obj.set_property("position", [float(cam[0]), float(cam[2]), float(-cam[1])])
+    obj.set_property("far", float(max(100.0, 4.0 * dist)))
+    return cam if math.isfinite(dist) else np.zeros(3)
