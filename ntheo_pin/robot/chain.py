@@ -316,7 +316,7 @@ class ChainAimer:
             if abs(n - 1.0) > 1e-6:
                 raise SolverError(f"q[{a}:{b}] of joint '{name}' must have unit norm "
                                   f"(quaternion x, y, z, w or cos, sin), has {n!r}")
-            if n != 1.0:
+            if abs(n - 1.0) > 1e-12:      # a unit vector to rounding is kept as given
                 arr[a:b] /= n
         return arr
 
