@@ -541,3 +541,45 @@ def test_pan_tilt_chain_and_instrument_form_find_the_same_solutions_face_of_labe
             assert np.sum(fa == f) == 1 and np.sum(fb == f) == 1
             d = wrap_angle(a[fa == f] - b[fb == f])
             assert np.abs(d).max() <= ANGLE_TOL, (n, f, a, b)
+
+
+# ------------------------------------------------------------------ bad arguments (hostile issue, item 7)
+def _refuses(f):
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")        # a ComplexWarning is not a refusal
+        with pytest.raises(SolverError):
+            f()
+
+
+def test_chain_refuses_complex_bool_targets_bad_face_and_bad_arguments():
+    chain = ChainAimer.from_urdf(PAN_TILT, joints=JOINTS, frame="camera_link")
+    _refuses(lambda: chain.aim(np.array([[1.5 + 1j, 0.3, 1.2]])))
+    _refuses(lambda: chain.aim(np.array([[True, False, True]])))
+    _refuses(lambda: chain.aim([[1.5, 0.3, 1.2]], face=True))
+    _refuses(lambda: chain.aim([[1.5, 0.3, 1.2]], q=np.zeros(3)))
+    _refuses(lambda: chain.aim([[1.5, 0.3, 1.2]], q=np.full(chain.model.nq, np.nan)))
+    _refuses(lambda: chain.aim([[1.5, 0.3, 1.2]], method="newton"))
+    _refuses(lambda: chain.aim([[1.5, 0.3, 1.2]], verify="maybe"))
+    for bad in (None, "head_pan", ("head_pan",), ("head_pan", 3)):
+        with pytest.raises(SolverError, match="joints"):
+            ChainAimer.from_urdf(PAN_TILT, joints=bad, frame="camera_link")
+    with pytest.raises(SolverError, match="frame"):
+        ChainAimer.from_urdf(PAN_TILT, joints=JOINTS, frame=None)
+    with pytest.raises(SolverError, match="model"):
+        ChainAimer("not a model", JOINTS, "camera_link")
+
+
+def test_full_q_vector_and_look_at():
+    chain = ChainAimer.from_urdf(PAN_TILT, joints=JOINTS, frame="camera_link")
+    q = pin.neutral(chain.model)
+    iq = chain.model.joints[chain.model.getJointId("torso_lift")].idx_q
+    q[iq] = 0.15
+    fk = IndependentFK(PAN_TILT, "camera_link", [1, 0, 0], {"torso_lift": 0.15})
+    P, V = fk.ray(np.array([[0.4, 0.3]]))
+    q_new, row = chain.look_at(P[0] + 2.0 * V[0], q)
+    assert row.status.tolist() == ["ok"] and q_new[iq] == 0.15
+    np.testing.assert_allclose(chain.head_angles(q_new), [0.4, 0.3], atol=1e-10)
+    # the same posture as a q0 vector gives the same default
+    c2 = ChainAimer.from_urdf(PAN_TILT, joints=JOINTS, frame="camera_link", q0=q)
+    np.testing.assert_allclose(c2.aim(P[0] + 2.0 * V[0]).theta, row.theta, atol=0)

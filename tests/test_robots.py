@@ -328,3 +328,15 @@ def test_missing_mesh_is_a_named_warning_not_a_crash(tmp_path):
     with pytest.warns(MeshNotFoundWarning, match=r"tiago_missing\.urdf:\d+: link '.*NO_SUCH"):
         gmodel, notes = visual_model(chain, bad, [SHARE])
     assert len(notes) == 1 and gmodel.ngeoms >= 20
+
+
+def test_bench_chain_quick_runs(capsys):
+    import importlib.util
+    from pathlib import Path
+    spec = importlib.util.spec_from_file_location(
+        "bench_chain", Path(__file__).resolve().parent.parent / "scripts" / "bench_chain.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert mod.main(["--quick"]) in (0, 3)          # numbers are not asserted on shared machines
+    out = capsys.readouterr().out
+    assert "TIAGo head (ChainAimer)" in out and "machine load" in out

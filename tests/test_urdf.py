@@ -280,3 +280,143 @@ def test_nearly_parallel_skew_axes_keep_visuals_near_the_instrument(tmp_path):
     robot = parse_urdf_text(instrument_to_urdf(theo))
     base = {v.name: v for link in robot.links for v in link.visuals}["base_cylinder"]
     assert np.linalg.norm(base.origin[:3, 3]) < 1.0
+
+
+# ------------------------------------------------------------------ located URDF messages
+# (ported from the hostile-input issue, items 6 and 7)
+from ntheo_pin.cli import main as _cli_main  # noqa: E402
+
+_PAN_TILT = Path(__file__).resolve().parent / "data" / "pan_tilt.urdf"
+_CHAIN = ["--joints", "head_pan", "head_tilt", "--frame", "camera_link", "--axis", "x"]
+
+
+def _variant(tmp_path, name, old, new):
+    text = _PAN_TILT.read_text()
+    assert old in text
+    text = text.replace(old, new, 1)
+    p = tmp_path / name
+    p.write_text(text)
+    return p, text
+
+
+def _line_range(text, start, end):
+    import re
+    lines = text.splitlines()
+    a = next(i for i, ln in enumerate(lines) if re.search(start, ln))
+    b = next(i for i in range(a, len(lines)) if re.search(end, lines[i]))
+    return range(a + 1, b + 2)
+
+
+def _named_line(err, fname):
+    import re
+    m = re.search(re.escape(fname) + r":(\d+):", err)
+    return int(m.group(1)) if m else None
+
+
+def _aim(tmp_path, urdf, capsys, chain=_CHAIN):
+    t = tmp_path / "T.csv"
+    t.write_text("x,y,z\n1.5,0.3,1.2\n")
+    rc = _cli_main(["aim", str(t), "--urdf", str(urdf), *chain])
+    return rc, capsys.readouterr().err
+
+
+def test_missing_link_named_with_its_line(tmp_path, capsys):
+    u, text = _variant(tmp_path, "missing.urdf", '<child link="arm_link"/>',
+                       '<child link="no_such_link"/>')
+    rc, err = _aim(tmp_path, u, capsys)
+    assert rc == 2 and "no_such_link" in err and "arm_joint" in err, err
+    assert _named_line(err, u.name) in _line_range(text, r'joint name="arm_joint"', r"</joint>")
+
+
+def test_attached_cycle_named(tmp_path, capsys):
+    u, _ = _variant(tmp_path, "loop.urdf", "</robot>",
+                    '<joint name="loop" type="fixed"><parent link="camera_link"/>'
+                    '<child link="base_link"/></joint></robot>')
+    rc, err = _aim(tmp_path, u, capsys)
+    assert rc == 2 and u.name in err and "cycle" in err and "'base_link'" in err, err
+
+
+@pytest.mark.parametrize("axis", ["1 0", "nan 0 1", "1 0 0 0"])
+def test_bad_axis_named_with_its_line(tmp_path, capsys, axis):
+    u, text = _variant(tmp_path, "badaxis.urdf", '<axis xyz="1 0 0"/>', f'<axis xyz="{axis}"/>')
+    rc, err = _aim(tmp_path, u, capsys)
+    assert rc == 2 and "arm_joint" in err and "axis" in err, err
+    assert _named_line(err, u.name) in _line_range(text, r'joint name="arm_joint"', r"</joint>")
+
+
+def test_zero_axis_said_to_be_zero(tmp_path, capsys):
+    u, text = _variant(tmp_path, "zeroaxis.urdf", '<axis xyz="0 1 0"/>', '<axis xyz="0 0 0"/>')
+    rc, err = _aim(tmp_path, u, capsys)
+    assert rc == 2 and "NaN or infinity" not in err
+    assert "head_tilt" in err and "zero" in err.lower(), err
+    assert _named_line(err, u.name) in _line_range(text, r'joint name="head_tilt"', r"</joint>")
+
+
+def test_directory_or_device_not_called_not_found(tmp_path, capsys):
+    d = tmp_path / "robot.urdf"
+    d.mkdir()
+    rc, err = _aim(tmp_path, d, capsys)
+    assert rc == 2 and "not found" not in err and "directory" in err, err
+    rc, err = _aim(tmp_path, "/dev/null", capsys)
+    assert rc == 2 and "not found" not in err and "/dev/null" in err, err
+    with pytest.raises(InputFileError, match="directory"):
+        Theodolite.from_urdf(d)
+    rc, err = _aim(tmp_path, tmp_path / "none.urdf", capsys)
+    assert rc == 2 and "URDF file not found" in err
+
+
+def test_urdf_over_the_size_limit_refused_up_front(tmp_path, capsys):
+    big = tmp_path / "big.urdf"
+    with open(big, "wb") as fh:
+        fh.write(b'<?xml version="1.0"?>\n<robot name="r">')
+        fh.truncate(2 << 30)                     # 2 GiB, sparse
+    rc, err = _aim(tmp_path, big, capsys)
+    assert rc == 2 and "too large" in err and "limit" in err, err
+
+
+def test_detached_cycle_refused_by_aim_and_from_urdf_with_the_names(tmp_path, capsys, paper):
+    text = paper.to_urdf().replace(
+        "</robot>", '<link name="ca"/><link name="cb"/>'
+        '<joint name="jab" type="fixed"><parent link="ca"/><child link="cb"/></joint>'
+        '<joint name="jba" type="fixed"><parent link="cb"/><child link="ca"/></joint></robot>')
+    c = tmp_path / "theo_cycle.urdf"
+    c.write_text(text)
+    rc, err = _aim(tmp_path, c, capsys, ["--joints", "vertical", "horizontal", "--frame", "laser"])
+    assert rc == 2 and c.name in err and "'ca'" in err and "'cb'" in err, err
+    from ntheo_pin import ChainAimer
+    for make in (lambda: Theodolite.from_urdf(c),
+                 lambda: ChainAimer.from_urdf(c, joints=("vertical", "horizontal"), frame="laser")):
+        with pytest.raises(InputFileError) as ei:
+            make()
+        assert "'ca'" in str(ei.value) and "'cb'" in str(ei.value)
+
+
+def test_iso_8859_1_urdf_accepted(tmp_path, capsys):
+    text = _PAN_TILT.read_text().replace(
+        '<?xml version="1.0"?>', '<?xml version="1.0" encoding="ISO-8859-1"?>').replace(
+        "Hand-written", "\u00c9crit \u00e0 la main")
+    u = tmp_path / "latin1.urdf"
+    u.write_bytes(text.encode("latin-1"))
+    t = tmp_path / "T.csv"
+    t.write_text("x,y,z\n1.5,0.3,1.2\n")
+    rc_ref = _cli_main(["aim", str(t), "--urdf", str(_PAN_TILT), *_CHAIN])
+    ref = capsys.readouterr().out
+    rc = _cli_main(["aim", str(t), "--urdf", str(u), *_CHAIN])
+    out = capsys.readouterr().out
+    assert rc == rc_ref == 0 and out == ref
+
+
+def test_transmission_gazebo_and_mimic_are_accepted(tmp_path):
+    from ntheo_pin.robot.urdf import parse_urdf_file
+    text = _PAN_TILT.read_text().replace("</robot>", """
+  <transmission name="t"><type>x</type><joint name="wheel"><hardwareInterface>h</hardwareInterface></joint>
+    <actuator name="m"/></transmission>
+  <gazebo reference="base_link"><material>Gazebo/Grey</material></gazebo>
+  <ros2_control name="rc" type="system"><joint name="ghost"/></ros2_control>
+</robot>""").replace('<axis xyz="1 0 0"/>', '<axis xyz="1 0 0"/><mimic joint="head_pan" multiplier="2"/>', 1)
+    u = tmp_path / "ros.urdf"
+    u.write_text(text)
+    robot = parse_urdf_file(u)
+    assert "wheel" not in [j.name for j in robot.joints]
+    from ntheo_pin import ChainAimer
+    ChainAimer.from_urdf(u, joints=("head_pan", "head_tilt"), frame="camera_link")

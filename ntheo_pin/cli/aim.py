@@ -17,11 +17,11 @@ from .common import (
     add_output_arg,
     add_urdf_chain_args,
     angle_out,
+    chain_from_args,
     check_chain_options,
     exit_codes,
     face_value,
     load_instrument,
-    chain_from_args,
     read_targets,
 )
 

@@ -46,15 +46,15 @@ import os
 import numpy as np
 import pinocchio as pin
 
+from ..core.geometry import direction_solution
 from ..core.instrument import Instrument
 from ..core.kinematics import wrap_angle
 from ..errors import InputFileError, InstrumentError, SolverError
 from ..solve.exact import solve_lines
 from ..solve.limits import best_pointing
-from ..solve.lines import aim_face_lines, forward_lines, into_limits, line_params
 from ..solve.linear import gauss_newton
+from ..solve.lines import aim_face_lines, check_lines, forward_lines, into_limits, line_params
 from ..solve.result import RESIDUAL_TOL, SINGULAR_TOL, STATUSES, AimResult, check_targets
-from ..core.geometry import direction_solution
 from .model import fixed_joint_names, frame_id, is_revolute, joint_id, model_from_urdf_file
 from .urdf import BEAM_AXES
 
@@ -148,6 +148,8 @@ class ChainAimer:
         self.joints = (joints[0], joints[1])
         self.joint_ids = tuple(joint_id(model, n, file) for n in self.joints)
         self.frame, self.axis, self.beam = frame, axis, BEAM_AXES[axis].copy()
+        self.beam_index = int(np.argmax(np.abs(self.beam)))
+        self.beam_sign = float(self.beam[self.beam_index])
         self.frame_id = frame_id(model, frame, file)
         self._check_structure()
         self.idx_q = tuple(int(model.joints[j].idx_q) for j in self.joint_ids)
@@ -365,7 +367,7 @@ class ChainAimer:
             Mi = data.oMi[j]
             L[2 * i] = Mi.rotation @ self.local_axes[i]
             L[2 * i + 1] = Mi.translation
-        L[4] = M.rotation @ self.beam
+        L[4] = M.rotation[:, self.beam_index] * self.beam_sign
         L[5] = M.translation
         prm, C = line_params(L)
         self._check_lines(L, qb, prm)
@@ -380,18 +382,19 @@ class ChainAimer:
             raise InputFileError(f"joints {self.joints} cannot aim: their axes are {gap:.3g} rad "
                                  f"from parallel (at least {PARALLEL_AXES_TOL:g} rad needed; both "
                                  "joints turn the ray about nearly the same line)", file=self.file)
-        P, V, _, _, _ = forward_lines(L, CHECK_ANGLES, np.zeros((2, 3)))
         got = np.empty((2, 6))
-        for i, th in enumerate(CHECK_ANGLES):
-            pin.forwardKinematics(self.model, self.data, self.with_head(qb, th))
+        for i in range(2):
+            pin.forwardKinematics(self.model, self.data, self.with_head(qb, CHECK_ANGLES[i]))
             M = pin.updateFramePlacement(self.model, self.data, self.frame_id)
-            got[i, :3], got[i, 3:] = M.translation, M.rotation @ self.beam
-        dp = np.abs(got[:, :3] - P).max()
-        dv = np.abs(got[:, 3:] - V).max()
-        if not (dp <= LINE_CHECK_TOL * max(1.0, np.abs(P).max()) and dv <= LINE_CHECK_TOL):
+            got[i, :3], got[i, 3:] = M.translation, M.rotation[:, self.beam_index]
+        if self.beam_sign < 0:
+            got[:, 3:] *= -1.0
+        dp, dv = check_lines(L, CHECK_ANGLES, got)
+        if not (dp <= LINE_CHECK_TOL and dv <= LINE_CHECK_TOL):
             raise SolverError(f"the POE of the lines of joints {self.joints} differs from "
                               f"Pinocchio's forward kinematics at theta {CHECK_ANGLES.tolist()} "
-                              f"by {dp:.3g} m, {dv:.3g}: this chain is not an N-theodolite")
+                              f"by {dp:.3g} (relative), {dv:.3g}: this chain is not an "
+                              "N-theodolite")
 
     # ------------------------------------------------------------------ kinematics
     def forward(self, theta, q=None) -> tuple[np.ndarray, np.ndarray]:
@@ -517,7 +520,7 @@ class ChainAimer:
 
     def _solve_face(self, post, T, face, method, residual_tol, singular_tol):
         """(theta, code, face, iterations) per target: in-limit solutions, failures diagnosed."""
-        N = T.shape[0]
+
         if method == "exact":
             face = self._reachable_face(post, face)
             th, res, k, its, code, ad, _, _, _ = aim_face_lines(post.prm, T, face, post.C,
@@ -557,7 +560,7 @@ class ChainAimer:
 
     def _solve_all(self, post, T, residual_tol, singular_tol):
         """face="all": every distinct in-limit front solution; one failure row per target without."""
-        N = T.shape[0]
+
         cand, good = self._lines_candidates(post, T, residual_tol, singular_tol)
         c = self.to_limits(cand)
         keep = good & self.in_limits(c)
@@ -634,6 +637,7 @@ class ChainAimer:
             _, _, res, k, ad = forward_lines(post.L, theta, Ti)
         else:   # the kernel's own POE check of its rows (centred frame); redone rows here
             res, k, ad = kern
+            assert redo is not None
             again = redo if best.size == 0 else np.union1d(redo, best)
             if again.size:
                 _, _, res[again], k[again], ad[again] = forward_lines(post.L, theta[again],

@@ -179,4 +179,5 @@ def best_effort_rows(theo, res: AimResult, rows: np.ndarray, face: int) -> None:
     res.range[rows] = dot(D, V)
     res.residual[rows] = np.linalg.norm(np.cross(D, V), axis=1)
     res.face[rows] = 0
+    assert res.pointing_error is not None
     res.pointing_error[rows] = err

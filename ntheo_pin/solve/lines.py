@@ -26,7 +26,8 @@ from ..core.geometry import CENTRE_MAX_SIZES
 from ._kernels import aim_face_numba
 from .result import RESIDUAL_TOL, SINGULAR_TOL
 
-__all__ = ["line_params", "aim_face_lines", "forward_lines", "into_limits", "N_PARAMS"]
+__all__ = ["line_params", "aim_face_lines", "forward_lines", "into_limits", "check_lines",
+           "N_PARAMS"]
 
 #: Length of the packed constants (the layout of :func:`ntheo_pin.solve.exact.kernel_params`).
 N_PARAMS = 32
@@ -174,3 +175,25 @@ def into_limits(theta: np.ndarray, limits: np.ndarray) -> tuple[np.ndarray, np.n
     _into_limits(th, np.ascontiguousarray(limits[:, 0], dtype=float),
                  np.ascontiguousarray(limits[:, 1], dtype=float), out, inside)
     return out, inside
+
+
+@numba.njit(cache=True, nogil=True)
+def _check_lines(L, theta, got):
+    dp, dv = 0.0, 0.0
+    n = theta.shape[0]
+    P, V = np.empty((n, 3)), np.empty((n, 3))
+    res, k, ad = np.empty(n), np.empty(n), np.empty(n)
+    _forward_lines(L, theta, np.zeros((n, 3)), P, V, res, k, ad)
+    for i in range(n):
+        scale = max(1.0, np.abs(P[i]).max())
+        for j in range(3):
+            dp = max(dp, abs(got[i, j] - P[i, j]) / scale)
+            dv = max(dv, abs(got[i, 3 + j] - V[i, j]))
+    return dp, dv
+
+
+def check_lines(L: np.ndarray, theta: np.ndarray, got: np.ndarray) -> tuple[float, float]:
+    """Largest differences between the lines' POE and rays ``got (n, 6)`` (point, direction)
+    at ``theta (n, 2)``: ``(point / max(1, |P|), direction)``."""
+    return _check_lines(np.ascontiguousarray(L, dtype=float), np.ascontiguousarray(theta, float),
+                        np.ascontiguousarray(got, dtype=float))

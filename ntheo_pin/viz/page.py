@@ -10,8 +10,8 @@ from ..errors import NTheoError
 from ..files.atomic import atomic_write_text
 from ..theodolite import Theodolite
 from .draw import SceneInfo, draw_aimed
-from .server import LocalMeshcatServer
 from .robot import RobotScene, draw_robot_aimed
+from .server import LocalMeshcatServer
 from .urdf_visuals import UrdfVisual
 
 __all__ = ["scene_html", "write_page", "serve", "robot_html", "serve_robot"]

@@ -43,8 +43,19 @@ from meshcat.animation import Animation
 
 from ..errors import NTheoError
 from ..robot.urdf_read import parse_root, read_urdf_bytes, resolve_mesh_filename
-from .scene import ANIMATION_FPS, BACKGROUND_BOTTOM, BACKGROUND_TOP, COLOURS, MAX_ANIMATED, \
-    MAX_TARGETS, Y_TO_Z, animation_angles, fit_distance, transform, unit
+from .scene import (
+    ANIMATION_FPS,
+    BACKGROUND_BOTTOM,
+    BACKGROUND_TOP,
+    COLOURS,
+    MAX_ANIMATED,
+    MAX_TARGETS,
+    Y_TO_Z,
+    animation_angles,
+    fit_distance,
+    transform,
+    unit,
+)
 
 __all__ = ["MeshNotFoundWarning", "RobotScene", "visual_model", "draw_robot_aimed",
            "example_robot_data_share", "mesh_search_dirs"]

@@ -1,0 +1,125 @@
+"""Benchmark of aiming a robot's pan-tilt head (TIAGo) beside the instrument form, same run.
+
+* batch: ``ChainAimer.aim`` on N targets (default 1e5) generated along TIAGo's
+  camera ray at random in-limit head angles, against ``Theodolite.aim`` (exact)
+  of the paper's instrument on N targets: time per target and the ratio
+  (floor: at most 3x);
+* single: one call with one target and a new full configuration q each time
+  (``chain.aim(T[i:i+1], q=q_i)``: the lines are taken from Pinocchio for that
+  q, checked, aimed), median of ``--single`` calls (floor: at most 50 us);
+  also ``look_at`` at a fixed q.
+
+Timings are the best of ``--rounds`` rounds (batch) and the median (single);
+the machine load (``os.getloadavg``) is printed before and after, as other jobs
+on a shared machine inflate both.
+
+Usage::
+
+    python scripts/bench_chain.py            # 1e5 targets, 1000 single calls
+    python scripts/bench_chain.py --quick    # smoke run
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.metadata
+import os
+import sys
+import time
+
+import numpy as np
+
+ROBOT = "tiago_description/robots/tiago_no_hand.urdf"
+JOINTS = ("head_1_joint", "head_2_joint")
+FRAME = "xtion_rgb_optical_frame"
+
+
+def tiago_urdf() -> str | None:
+    """TIAGo's URDF in an installed example-robot-data, or None."""
+    try:
+        dist = importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError:
+        return None
+    for f in dist.files or ():
+        if str(f).endswith(ROBOT):
+            return str(dist.locate_file(f))
+    return None
+
+
+def best_time(f, rounds: int) -> float:
+    out = []
+    for _ in range(rounds):
+        t = time.perf_counter()
+        f()
+        out.append(time.perf_counter() - t)
+    return min(out)
+
+
+def main(argv=None) -> int:
+    """Run the chain benchmark and print its table; 0 when both floors hold, else 3."""
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("-n", type=int, default=100_000, help="batch size (default 1e5)")
+    ap.add_argument("--single", type=int, default=1000, help="single calls (default 1000)")
+    ap.add_argument("--rounds", type=int, default=5, help="batch rounds (default 5)")
+    ap.add_argument("--quick", action="store_true", help="small smoke run")
+    args = ap.parse_args(argv)
+    if args.quick:
+        args.n, args.single, args.rounds = 2000, 50, 2
+    import pinocchio as pin
+
+    from ntheo_pin import ChainAimer, Theodolite
+    path = tiago_urdf()
+    if path is None:
+        print("bench_chain: example-robot-data is not installed; skipped")
+        return 0
+    print(f"machine load (1, 5, 15 min): {os.getloadavg()} on {os.cpu_count()} cpus")
+    chain = ChainAimer.from_urdf(path, JOINTS, FRAME, "z")
+    rng = np.random.default_rng(0)
+    lo, hi = chain.limits[:, 0], chain.limits[:, 1]
+    th = rng.uniform(lo, hi, (args.n, 2))
+    P, V = chain.lines.forward(th)
+    T = P + rng.uniform(0.5, 6.0, (args.n, 1)) * V
+    theo = Theodolite.paper()
+    ti = np.column_stack([rng.uniform(-np.pi, np.pi, args.n), rng.uniform(0.1, 3.0, args.n)])
+    Pi, Vi = theo.forward(ti)
+    Ti = Pi + rng.uniform(500.0, 1e5, (args.n, 1)) * Vi
+    chain.aim(T[:10]), theo.aim(Ti[:10])               # compile / warm up
+    t_chain = best_time(lambda: chain.aim(T), args.rounds) / args.n
+    t_inst = best_time(lambda: theo.aim(Ti), args.rounds) / args.n
+    res = chain.aim(T)
+    ok = int(np.count_nonzero(res.status == "ok"))
+    # single call with a new q each time
+    qs = []
+    for _ in range(args.single):
+        q = pin.neutral(chain.model)
+        for jid in range(1, chain.model.njoints):
+            j = chain.model.joints[jid]
+            if j.nq == 1 and np.isfinite(chain.model.upperPositionLimit[j.idx_q]):
+                q[j.idx_q] = rng.uniform(chain.model.lowerPositionLimit[j.idx_q],
+                                         chain.model.upperPositionLimit[j.idx_q])
+        qs.append(q)
+    singles, looks = [], []
+    for i, q in enumerate(qs):
+        t = time.perf_counter()
+        chain.aim(T[i:i + 1], q=q)
+        singles.append(time.perf_counter() - t)
+    for i in range(args.single):
+        t = time.perf_counter()
+        chain.look_at(T[i], qs[0])
+        looks.append(time.perf_counter() - t)
+    single = float(np.median(singles))
+    look = float(np.median(looks))
+    ratio = t_chain / t_inst
+    print(f"{'case':44s} {'per target':>12s}")
+    print(f"{'instrument form, exact, batch of %d' % args.n:44s} {t_inst * 1e6:10.3f} us")
+    print(f"{'TIAGo head (ChainAimer), batch of %d' % args.n:44s} {t_chain * 1e6:10.3f} us"
+          f"   ratio {ratio:.2f} (floor 3)   ok {ok}/{args.n}")
+    print(f"{'TIAGo, one target, new q (median of %d)' % args.single:44s} {single * 1e6:10.1f} us"
+          "   (floor 50 us)")
+    print(f"{'TIAGo, look_at, same q (median of %d)' % args.single:44s} {look * 1e6:10.1f} us")
+    print(f"machine load after: {os.getloadavg()}")
+    return 0 if ratio <= 3.0 and single <= 50e-6 else 3
+
+
+if __name__ == "__main__":
+    sys.exit(main())
