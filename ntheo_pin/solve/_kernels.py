@@ -320,53 +320,6 @@ def _nb_solve_one(prm, T, residual_tol, singular_tol, o_t1, o_t2, o_k, o_res, o_
 
 
 @_njit
-def _nb_solve_all(prm, T, residual_tol, singular_tol, t1, t2, k, res, val, it, ad, sing, gap, nl,
-                  fast):
-    z = np.empty(4, np.complex128)
-    cand = np.empty((4, 6))
-    size = prm[18]
-    for n in range(T.shape[0]):
-        done = False
-        if fast:
-            okf, ncand, nsig, adn = _nb_fast_lines(prm, T[n, 0], T[n, 1], T[n, 2], singular_tol, cand)
-            if okf:
-                done = True
-                for i in range(8):
-                    val[n, i] = False
-                    it[n, i] = 0
-                for i in range(ncand):
-                    c1, s1, X, Y = cand[i, 1], cand[i, 2], cand[i, 3], cand[i, 4]
-                    r2 = math.sqrt(X * X + Y * Y)
-                    if not r2 > 0:
-                        done = False
-                        break
-                    kk, rr = _nb_check(prm, T[n, 0], T[n, 1], T[n, 2], c1, s1, X / r2, Y / r2)
-                    if not rr <= residual_tol * max(abs(kk), size) or abs(kk) <= residual_tol * size:
-                        done = False
-                        break
-                    t1[n, i], t2[n, i] = math.atan2(s1, c1), math.atan2(Y, X)
-                    k[n, i], res[n, i], val[n, i], it[n, i] = kk, rr, True, int(cand[i, 5])
-                if done:
-                    ad[n], sing[n], nl[n] = adn, False, 4
-        if not done:
-            ad[n], sing[n] = _nb_solve_one(prm, T[n], residual_tol, singular_tol, t1[n], t2[n], k[n],
-                                           res[n], val[n], it[n], z)
-            c = 0
-            for i in range(8):
-                if val[n, i]:
-                    c += 1
-            nl[n] = c
-        for i in range(8):  # distance in theta1 to the nearest other front solution
-            g = math.pi
-            if val[n, i] and k[n, i] > 0:
-                for j in range(8):
-                    if j != i and val[n, j] and k[n, j] > 0:
-                        d = abs(t1[n, i] - t1[n, j])
-                        g = min(g, d, 2.0 * math.pi - d)
-            gap[n, i] = g
-
-
-@_njit
 def _nb_fast_lines(prm, t0, t1, t2, singular_tol, cand):
     """Certified quartic-free lines through one target; ``(False, ...)`` -> use the general path.
 
@@ -499,66 +452,376 @@ def _nb_fast_face(prm, t0, t1, t2, face, residual_tol, singular_tol, th, res, k,
 
 
 @_njit
-def _nb_aim_face(prm, T, shift, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl, nf,
-                 gap, fast):
-    """Face 1/2 solution per target of ``T - shift`` (shift: the centre, so no shifted copy)."""
+def _nb_arc_root(alpha, rho, c, Q0, qc, qs, C0, sc, arc, sig):
+    """Certified Newton root of ``phi_sig`` on one arc (as :func:`_nb_fast_lines`): ``(ok, ct, st, nit)``."""
+    Qm = max(Q0 + qc * C0 + qs * arc * sc, 0.0)
+    cs = min(max(C0 + sig * c * math.sqrt(Qm) / rho, -1.0), 1.0)
+    ct, st = cs, arc * math.sqrt(1.0 - cs * cs)
+    nit = 0
+    for _ in range(NEWTON_MAX):
+        nit += 1
+        good, d, ct, st = _nb_newton(alpha, rho, c, Q0, qc, qs, sig, ct, st)
+        if not good:
+            return False, ct, st, nit
+        if abs(d) <= FAST_STEP:
+            return True, ct, st, nit
+    return False, ct, st, nit
+
+
+@_njit
+def _nb_fast_one(prm, t0, t1, t2, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl, nf,
+                 gap, n):
+    # long: the certified fast path fused into straight-line code (two arcs unrolled, no scratch)
+    """The usual case of :func:`_nb_fast_face` as straight-line code; False -> :func:`_nb_face_general`.
+
+    Same arithmetic in the same order and the same certificates as
+    :func:`_nb_fast_lines` + :func:`_nb_fast_face` (so bit-identical output),
+    restricted to ``nsig = 1`` (only the two sigma = +1 lines, one per arc, are
+    in front): the two arcs are unrolled and no candidate array is used.
+    """
+    size, c, b = prm[18], prm[19], prm[21]
+    (adn, dist, rho, alpha, cph, sph, Q0, qc, qs, qp0, qp1, qp2, m0, m1, m2, e0, e1,
+     e2) = _nb_reduce(prm, t0, t1, t2)
+    if adn <= singular_tol * max(dist, size) or not rho > 0:
+        return False
+    Qa = math.sqrt(qc * qc + qs * qs)
+    Qmin = Q0 - Qa
+    if not Qmin > 0:
+        return False
+    C0 = -alpha / rho
+    dl = abs(c) * math.sqrt(Q0 + Qa) / rho
+    hi = abs(C0) + dl
+    if not hi < FAST_COS_MAX:
+        return False
+    if not rho * rho * (1.0 - hi * hi) * Qmin > c * c * Qa * Qa:
+        return False
+    if not math.sqrt(Qmin) > abs(b):
+        return False  # sigma = -1 lines may be in front: the general fast path
+    sc = math.sqrt(1.0 - C0 * C0)
+    lo_c, hi_c = C0 - dl - 1e-9, C0 + dl + 1e-9
+    okA, ctA, stA, nA = _nb_arc_root(alpha, rho, c, Q0, qc, qs, C0, sc, 1.0, 1.0)
+    if not okA or not (lo_c <= ctA <= hi_c) or stA <= 0:
+        return False
+    okB, ctB, stB, nB = _nb_arc_root(alpha, rho, c, Q0, qc, qs, C0, sc, -1.0, 1.0)
+    if not okB or not (lo_c <= ctB <= hi_c) or -stB <= 0:
+        return False
+    sA, c1A, s1A, XA, YA = _nb_line(prm, 1.0, ctA, stA, Q0, qc, qs, cph, sph, qp0, qp1, qp2,
+                                    m0, m1, m2, e0, e1, e2)
+    sB, c1B, s1B, XB, YB = _nb_line(prm, 1.0, ctB, stB, Q0, qc, qs, cph, sph, qp0, qp1, qp2,
+                                    m0, m1, m2, e0, e1, e2)
+    fA = sA > 0 and _nb_face(prm, XA, YA) == face
+    fB = sB > 0 and _nb_face(prm, XB, YB) == face
+    if fA and fB:  # two on the face: the one nearest the orthogonal estimate (A on a tie)
+        g1, g2 = _nb_estimate(prm, t0, t1, t2, face)
+        dA1 = _nb_wrap(math.atan2(s1A, c1A) - g1)
+        dA2 = _nb_wrap(math.atan2(YA, XA) - g2)
+        dB1 = _nb_wrap(math.atan2(s1B, c1B) - g1)
+        dB2 = _nb_wrap(math.atan2(YB, XB) - g2)
+        useA = not (dB1 * dB1 + dB2 * dB2 < dA1 * dA1 + dA2 * dA2)
+    elif fA or fB:
+        useA = fA
+    else:
+        return False
+    if useA:
+        c1, s1, X, Y, nit, oth, oc, osn = c1A, s1A, XA, YA, nA, sB > 0, c1B, s1B
+    else:
+        c1, s1, X, Y, nit, oth, oc, osn = c1B, s1B, XB, YB, nB, sA > 0, c1A, s1A
+    r2 = math.sqrt(X * X + Y * Y)
+    if not r2 > 0:
+        return False
+    kk, rr = _nb_check(prm, t0, t1, t2, c1, s1, X / r2, Y / r2)
+    if not rr <= residual_tol * max(abs(kk), size) or abs(kk) <= residual_tol * size:
+        return False
+    gap[n] = abs(math.atan2(c1 * osn - s1 * oc, c1 * oc + s1 * osn)) if oth else math.pi
+    th[n, 0], th[n, 1] = math.atan2(s1, c1), math.atan2(Y, X)
+    res[n], k[n], it[n], code[n], ad[n], nl[n] = rr, kk, nit, OK_CODE, adn, 4
+    nf[n] = 2  # nsig = 1: both sigma = +1 lines in front (certified)
+    return True
+
+
+@_njit
+def _nb_face_general(prm, tn, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl, nf, gap,
+                     n, fast, z, bt1, bt2, bk, br, bv, bi, cand):
+    # long: face selection over the candidate slots of the quartic path, step for step as select_numpy
+    """Face ``face`` solution of target ``tn`` (centred) into row n: fast path, else the quartic path."""
+    if fast and _nb_fast_face(prm, tn[0], tn[1], tn[2], face, residual_tol, singular_tol,
+                              th, res, k, it, code, ad, nl, nf, gap, n, cand):
+        return
+    a, sg = _nb_solve_one(prm, tn, residual_tol, singular_tol, bt1, bt2, bk, br, bv, bi, z)
+    ad[n] = a
+    nlines = 0
+    nfront = 0
+    cnt = 0
+    j = -1
+    for i in range(8):
+        if bv[i]:
+            nlines += 1
+            if bk[i] > 0:
+                nfront += 1
+                if _nb_face(prm, math.cos(bt2[i]), math.sin(bt2[i])) == face:
+                    cnt += 1
+                    if j < 0:
+                        j = i
+    if cnt > 1:
+        e1, e2 = _nb_estimate(prm, tn[0], tn[1], tn[2], face)
+        best = np.inf
+        for i in range(8):
+            if bv[i] and bk[i] > 0 and _nb_face(prm, math.cos(bt2[i]), math.sin(bt2[i])) == face:
+                d1, d2 = _nb_wrap(bt1[i] - e1), _nb_wrap(bt2[i] - e2)
+                dd = d1 * d1 + d2 * d2
+                if dd < best:
+                    best = dd
+                    j = i
+    nl[n] = nlines
+    nf[n] = nfront
+    if j >= 0:
+        th[n, 0], th[n, 1] = bt1[j], bt2[j]
+        res[n], k[n], it[n], code[n] = br[j], bk[j], bi[j], OK_CODE
+        g = math.pi
+        for i in range(8):
+            if bv[i] and bk[i] > 0 and i != j:
+                d = abs(bt1[i] - bt1[j])
+                g = min(g, d, 2.0 * math.pi - d)
+        gap[n] = g
+    else:
+        e1, e2 = _nb_estimate(prm, tn[0], tn[1], tn[2], face)
+        th[n, 0], th[n, 1] = e1, e2
+        k[n], res[n] = _nb_check(prm, tn[0], tn[1], tn[2], math.cos(e1), math.sin(e1),
+                                math.cos(e2), math.sin(e2))
+        it[n] = 0
+        code[n] = SINGULAR_CODE if sg else UNREACHABLE_CODE
+        gap[n] = math.pi
+
+
+@_njit
+def _nb_face_range(prm, T, shift, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl, nf,
+                   gap, fast, lo, hi):
+    """Face 1/2 solution of targets ``T[lo:hi] - shift`` (shift: the centre, so no shifted copy)."""
     z = np.empty(4, np.complex128)
     tn = np.empty(3)
     bt1, bt2, bk, br = np.empty(8), np.empty(8), np.empty(8), np.empty(8)
     bv, bi = np.empty(8, np.bool_), np.empty(8, np.int64)
     cand = np.empty((4, 6))
-    for n in range(T.shape[0]):
+    for n in range(lo, hi):
         tn[0], tn[1], tn[2] = T[n, 0] - shift[0], T[n, 1] - shift[1], T[n, 2] - shift[2]
-        if fast and _nb_fast_face(prm, tn[0], tn[1], tn[2], face, residual_tol, singular_tol,
-                                  th, res, k, it, code, ad, nl, nf, gap, n, cand):
+        if fast and _nb_fast_one(prm, tn[0], tn[1], tn[2], face, residual_tol, singular_tol, th, res,
+                                 k, it, code, ad, nl, nf, gap, n):
             continue
-        a, sg = _nb_solve_one(prm, tn, residual_tol, singular_tol, bt1, bt2, bk, br, bv, bi, z)
-        ad[n] = a
-        nlines = 0
-        nfront = 0
-        cnt = 0
-        j = -1
+        _nb_face_general(prm, tn, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl, nf,
+                         gap, n, fast, z, bt1, bt2, bk, br, bv, bi, cand)
+
+
+@_njit
+def _nb_face_serial(prm, T, shift, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl,
+                    nf, gap, fast):
+    _nb_face_range(prm, T, shift, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl, nf,
+                   gap, fast, 0, T.shape[0])
+
+
+#: Targets per parallel task.  Fixed, so that every target is solved by the same
+#: code whatever the number of threads: results are bit-identical for any count.
+PAR_CHUNK = 2048
+
+_njit_par = numba.njit(cache=True, nogil=True, error_model="numpy", parallel=True)
+
+
+@_njit_par
+def _nb_face_parallel(prm, T, shift, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl,
+                      nf, gap, fast):
+    N = T.shape[0]
+    for ci in numba.prange((N + PAR_CHUNK - 1) // PAR_CHUNK):
+        _nb_face_range(prm, T, shift, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl,
+                       nf, gap, fast, ci * PAR_CHUNK, min(N, ci * PAR_CHUNK + PAR_CHUNK))
+
+
+# --------------------------------------------------------------------------- all lines
+@_njit
+def _nb_lines_one(prm, tn, residual_tol, singular_tol, fast, t1, t2, k, res, val, it, gap, z, cand):
+    # long: certified fast lines with their checks, else the quartic path, then the gaps
+    """Every line through target ``tn`` (centred) into 8 candidate slots; ``(axis distance, singular, n_lines)``."""
+    size = prm[18]
+    done = False
+    adn, sing, nl = 0.0, False, 0
+    if fast:
+        okf, ncand, nsig, adf = _nb_fast_lines(prm, tn[0], tn[1], tn[2], singular_tol, cand)
+        if okf:
+            done = True
+            for i in range(8):
+                val[i] = False
+                it[i] = 0
+            for i in range(ncand):
+                c1, s1, X, Y = cand[i, 1], cand[i, 2], cand[i, 3], cand[i, 4]
+                r2 = math.sqrt(X * X + Y * Y)
+                if not r2 > 0:
+                    done = False
+                    break
+                kk, rr = _nb_check(prm, tn[0], tn[1], tn[2], c1, s1, X / r2, Y / r2)
+                if not rr <= residual_tol * max(abs(kk), size) or abs(kk) <= residual_tol * size:
+                    done = False
+                    break
+                t1[i], t2[i] = math.atan2(s1, c1), math.atan2(Y, X)
+                k[i], res[i], val[i], it[i] = kk, rr, True, int(cand[i, 5])
+            if done:
+                adn, sing, nl = adf, False, 4
+    if not done:
+        adn, sing = _nb_solve_one(prm, tn, residual_tol, singular_tol, t1, t2, k, res, val, it, z)
+        nl = 0
         for i in range(8):
-            if bv[i]:
-                nlines += 1
-                if bk[i] > 0:
-                    nfront += 1
-                    if _nb_face(prm, math.cos(bt2[i]), math.sin(bt2[i])) == face:
-                        cnt += 1
-                        if j < 0:
-                            j = i
-        if cnt > 1:
-            e1, e2 = _nb_estimate(prm, tn[0], tn[1], tn[2], face)
-            best = np.inf
-            for i in range(8):
-                if bv[i] and bk[i] > 0 and _nb_face(prm, math.cos(bt2[i]), math.sin(bt2[i])) == face:
-                    d1, d2 = _nb_wrap(bt1[i] - e1), _nb_wrap(bt2[i] - e2)
-                    dd = d1 * d1 + d2 * d2
-                    if dd < best:
-                        best = dd
-                        j = i
-        nl[n] = nlines
-        nf[n] = nfront
-        if j >= 0:
-            th[n, 0], th[n, 1] = bt1[j], bt2[j]
-            res[n], k[n], it[n], code[n] = br[j], bk[j], bi[j], OK_CODE
-            g = math.pi
-            for i in range(8):
-                if bv[i] and bk[i] > 0 and i != j:
-                    d = abs(bt1[i] - bt1[j])
+            if val[i]:
+                nl += 1
+    for i in range(8):  # distance in theta1 to the nearest other front solution
+        g = math.pi
+        if val[i] and k[i] > 0:
+            for j in range(8):
+                if j != i and val[j] and k[j] > 0:
+                    d = abs(t1[i] - t1[j])
                     g = min(g, d, 2.0 * math.pi - d)
-            gap[n] = g
-        else:
-            e1, e2 = _nb_estimate(prm, tn[0], tn[1], tn[2], face)
-            th[n, 0], th[n, 1] = e1, e2
-            k[n], res[n] = _nb_check(prm, tn[0], tn[1], tn[2], math.cos(e1), math.sin(e1),
-                                    math.cos(e2), math.sin(e2))
-            it[n] = 0
-            code[n] = SINGULAR_CODE if sg else UNREACHABLE_CODE
-            gap[n] = math.pi
+        gap[i] = g
+    return adn, sing, nl
+
+
+@_njit
+def _nb_lines_range(prm, T, residual_tol, singular_tol, t1, t2, k, res, val, it, ad, sing, gap, nl,
+                    fast, lo, hi):
+    z = np.empty(4, np.complex128)
+    cand = np.empty((4, 6))
+    for n in range(lo, hi):
+        ad[n], sing[n], nl[n] = _nb_lines_one(prm, T[n], residual_tol, singular_tol, fast, t1[n], t2[n],
+                                              k[n], res[n], val[n], it[n], gap[n], z, cand)
+
+
+@_njit
+def _nb_all_range(prm, T, residual_tol, singular_tol, fast, st1, st2, sk, sres, sit, sgap, sface,
+                  nfront, ad, sing, nl, lo, hi):
+    # long: per target, the front lines sorted by face then theta1 (stable), as the numpy lexsort
+    """Pass 1 of face "all": the front solutions of each target, sorted (face, theta1), in slots."""
+    z = np.empty(4, np.complex128)
+    cand = np.empty((4, 6))
+    t1, t2, k, res, gap = np.empty(8), np.empty(8), np.empty(8), np.empty(8), np.empty(8)
+    val, it = np.empty(8, np.bool_), np.empty(8, np.int64)
+    order = np.empty(8, np.int64)
+    fc = np.empty(8, np.int64)
+    for n in range(lo, hi):
+        ad[n], sing[n], nl[n] = _nb_lines_one(prm, T[n], residual_tol, singular_tol, fast, t1, t2, k,
+                                              res, val, it, gap, z, cand)
+        m = 0
+        for i in range(8):
+            if val[i] and k[i] > 0:
+                f = _nb_face(prm, math.cos(t2[i]), math.sin(t2[i]))
+                # insertion into the sorted list (stable: after equal keys)
+                p = m
+                while p > 0 and (fc[order[p - 1]] > f or (fc[order[p - 1]] == f and t1[order[p - 1]] > t1[i])):
+                    order[p] = order[p - 1]
+                    p -= 1
+                order[p] = i
+                fc[i] = f
+                m += 1
+        nfront[n] = m
+        for p in range(m):
+            i = order[p]
+            st1[n, p], st2[n, p], sk[n, p], sres[n, p] = t1[i], t2[i], k[i], res[i]
+            sit[n, p], sgap[n, p], sface[n, p] = it[i], gap[i], fc[i]
+
+
+@_njit
+def _nb_all_gather(prm, T, start, st1, st2, sk, sres, sit, sgap, sface, nfront, ad, sing, nl, off, th,
+                   res, k, it, code, face, index, oad, onl, onf, ogap, lo, hi):
+    """Pass 2 of face "all": rows from ``off[n]`` on (one per front solution, or one status row)."""
+    for n in range(lo, hi):
+        r = off[n]
+        m = nfront[n]
+        if m == 0:
+            e1, e2 = _nb_estimate(prm, T[n, 0], T[n, 1], T[n, 2], 1)
+            th[r, 0], th[r, 1] = e1, e2
+            k[r], res[r] = _nb_check(prm, T[n, 0], T[n, 1], T[n, 2], math.cos(e1), math.sin(e1),
+                                     math.cos(e2), math.sin(e2))
+            it[r], code[r], face[r], ogap[r] = 0, SINGULAR_CODE if sing[n] else UNREACHABLE_CODE, 0, math.pi
+            index[r], oad[r], onl[r], onf[r] = start + n, ad[n], nl[n], 0
+            continue
+        for p in range(m):
+            th[r + p, 0], th[r + p, 1] = st1[n, p], st2[n, p]
+            k[r + p], res[r + p], it[r + p], code[r + p] = sk[n, p], sres[n, p], sit[n, p], OK_CODE
+            face[r + p], ogap[r + p], index[r + p] = sface[n, p], sgap[n, p], start + n
+            oad[r + p], onl[r + p], onf[r + p] = ad[n], nl[n], m
+
+
+@_njit
+def _nb_all_pass1_serial(prm, T, residual_tol, singular_tol, fast, st1, st2, sk, sres, sit, sgap, sface,
+                         nfront, ad, sing, nl):
+    _nb_all_range(prm, T, residual_tol, singular_tol, fast, st1, st2, sk, sres, sit, sgap, sface,
+                  nfront, ad, sing, nl, 0, T.shape[0])
+
+
+@_njit_par
+def _nb_all_pass1_parallel(prm, T, residual_tol, singular_tol, fast, st1, st2, sk, sres, sit, sgap,
+                           sface, nfront, ad, sing, nl):
+    N = T.shape[0]
+    for ci in numba.prange((N + PAR_CHUNK - 1) // PAR_CHUNK):
+        _nb_all_range(prm, T, residual_tol, singular_tol, fast, st1, st2, sk, sres, sit, sgap, sface,
+                      nfront, ad, sing, nl, ci * PAR_CHUNK, min(N, ci * PAR_CHUNK + PAR_CHUNK))
+
+
+@_njit
+def _nb_all_pass2_serial(prm, T, start, st1, st2, sk, sres, sit, sgap, sface, nfront, ad, sing, nl, off,
+                         th, res, k, it, code, face, index, oad, onl, onf, ogap):
+    _nb_all_gather(prm, T, start, st1, st2, sk, sres, sit, sgap, sface, nfront, ad, sing, nl, off, th,
+                   res, k, it, code, face, index, oad, onl, onf, ogap, 0, T.shape[0])
+
+
+@_njit_par
+def _nb_all_pass2_parallel(prm, T, start, st1, st2, sk, sres, sit, sgap, sface, nfront, ad, sing, nl,
+                           off, th, res, k, it, code, face, index, oad, onl, onf, ogap):
+    N = T.shape[0]
+    for ci in numba.prange((N + PAR_CHUNK - 1) // PAR_CHUNK):
+        _nb_all_gather(prm, T, start, st1, st2, sk, sres, sit, sgap, sface, nfront, ad, sing, nl, off,
+                       th, res, k, it, code, face, index, oad, onl, onf, ogap, ci * PAR_CHUNK,
+                       min(N, ci * PAR_CHUNK + PAR_CHUNK))
+
+
+@_njit
+def _nb_lines_serial(prm, T, residual_tol, singular_tol, t1, t2, k, res, val, it, ad, sing, gap, nl,
+                     fast):
+    _nb_lines_range(prm, T, residual_tol, singular_tol, t1, t2, k, res, val, it, ad, sing, gap, nl,
+                    fast, 0, T.shape[0])
+
+
+# --------------------------------------------------------------------------- Python entry points
+def thread_count(threads: int | None) -> int:
+    """Threads to use: ``None`` -> every core numba may use, else ``threads`` capped at that.
+
+    Raises:
+        ValueError: ``threads`` not a positive integer (checked by the API layer as SolverError).
+    """
+    top = numba.config.NUMBA_NUM_THREADS
+    if threads is None:
+        return top
+    return max(1, min(int(threads), top))
+
+
+def run_kernel(serial, parallel, n: int, threads: int | None, *args) -> None:
+    """Run ``serial(*args)`` on one thread, else ``parallel(*args)`` on ``threads`` numba threads.
+
+    Inputs of at most one :data:`PAR_CHUNK` always run serially.  The thread
+    count is set for this call and restored afterwards.
+    """
+    nt = thread_count(threads)
+    if nt == 1 or n <= PAR_CHUNK:
+        serial(*args)
+        return
+    old = numba.get_num_threads()
+    numba.set_num_threads(nt)
+    try:
+        parallel(*args)
+    finally:
+        numba.set_num_threads(old)
 
 
 def solve_numba(prm, T, residual_tol, singular_tol, fast=True):
+    """Every line through each target of ``T`` (N, 3) (centred): ``(out, ad (N,), singular (N,))``.
+
+    ``out`` maps ``t1 t2 k res gap`` (N, 8) floats, ``valid`` (N, 8) bool,
+    ``it`` (N, 8) and ``n_lines`` (N,) ints (see :func:`ntheo_pin.solve.exact.solve_lines`).
+    """
     N = T.shape[0]
     out = {n: np.zeros((N, 8)) for n in ("t1", "t2", "k", "res", "gap")}
     out["valid"] = np.zeros((N, 8), bool)
@@ -566,21 +829,58 @@ def solve_numba(prm, T, residual_tol, singular_tol, fast=True):
     out["n_lines"] = np.zeros(N, np.int64)
     ad = np.empty(N)
     sing = np.empty(N, bool)
-    _nb_solve_all(prm, np.ascontiguousarray(T), float(residual_tol), float(singular_tol),
-                  out["t1"], out["t2"], out["k"], out["res"], out["valid"], out["it"], ad, sing,
-                  out["gap"], out["n_lines"], bool(fast))
+    _nb_lines_serial(prm, np.ascontiguousarray(T), float(residual_tol), float(singular_tol),
+                     out["t1"], out["t2"], out["k"], out["res"], out["valid"], out["it"], ad, sing,
+                     out["gap"], out["n_lines"], bool(fast))
     return out, ad, sing
 
 
-def aim_face_numba(prm, T, face, residual_tol, singular_tol, fast=True, shift=None):
-    """Face kernel on targets ``T - shift`` (``shift`` (3,), default 0); returns the output arrays."""
+def aim_face_numba(prm, T, face, residual_tol, singular_tol, fast=True, shift=None, threads=1,
+                   out=None):
+    """Face kernel on targets ``T - shift`` (``shift`` (3,), default 0).
+
+    Returns ``(theta (N, 2), residual, range, iterations, code, axis_distance,
+    n_lines, n_front, root_gap)``; ``code`` indexes :data:`STATUSES`.  ``out``:
+    optional preallocated ``(theta, floats (4, N), ints (4, N))`` (floats:
+    residual, range, axis distance, gap; ints: iterations, code, n_lines, n_front).
+    """
     N = T.shape[0]
     shift = np.zeros(3) if shift is None else np.asarray(shift, dtype=float)
-    th = np.empty((N, 2))
-    res, k, ad, gap = np.empty(N), np.empty(N), np.empty(N), np.empty(N)
-    it, code, nl, nf = (np.empty(N, np.int64) for _ in range(4))
-    _nb_aim_face(prm, np.ascontiguousarray(T), shift, int(face), float(residual_tol),
-                 float(singular_tol), th, res, k, it, code, ad, nl, nf, gap, bool(fast))
-    return th, res, k, it, code, ad, nl, nf, gap
+    if out is None:
+        out = (np.empty((N, 2)), np.empty((4, N)), np.empty((4, N), np.int64))
+    th, fl, ints = out
+    run_kernel(_nb_face_serial, _nb_face_parallel, N, threads, prm, np.ascontiguousarray(T, dtype=float),
+               shift, int(face), float(residual_tol), float(singular_tol), th, fl[0], fl[1], ints[0],
+               ints[1], fl[2], ints[2], ints[3], fl[3], bool(fast))
+    return th, fl[0], fl[1], ints[0], ints[1], fl[2], ints[2], ints[3], fl[3]
 
 
+def aim_all_numba(prm, T, residual_tol, singular_tol, threads=1, fast=True, start=0):
+    """Face "all" on centred targets ``T`` (N, 3): rows ordered by target, face, theta1.
+
+    Returns a dict of row arrays ``theta (M, 2), residual, range, iterations,
+    code, face, index (start + target), axis_distance, n_lines, n_front,
+    root_gap``; a target without a front solution gets one row (its status,
+    face 0, the face-1 orthogonal estimate as theta).
+    """
+    N = T.shape[0]
+    T = np.ascontiguousarray(T, dtype=float)
+    slots = [np.empty((N, 8)) for _ in range(5)]
+    sit, sface = np.empty((N, 8), np.int64), np.empty((N, 8), np.int64)
+    nfront, nl = np.empty(N, np.int64), np.empty(N, np.int64)
+    ad, sing = np.empty(N), np.empty(N, np.bool_)
+    st1, st2, sk, sres, sgap = slots
+    run_kernel(_nb_all_pass1_serial, _nb_all_pass1_parallel, N, threads, prm, T, float(residual_tol),
+               float(singular_tol), bool(fast), st1, st2, sk, sres, sit, sgap, sface, nfront, ad, sing, nl)
+    off = np.zeros(N + 1, np.int64)
+    np.cumsum(np.maximum(nfront, 1), out=off[1:])
+    M = int(off[-1])
+    r = {"theta": np.empty((M, 2)), "residual": np.empty(M), "range": np.empty(M),
+         "iterations": np.empty(M, np.int64), "code": np.empty(M, np.int64),
+         "face": np.empty(M, np.int64), "index": np.empty(M, np.int64), "axis_distance": np.empty(M),
+         "n_lines": np.empty(M, np.int64), "n_front": np.empty(M, np.int64), "root_gap": np.empty(M)}
+    run_kernel(_nb_all_pass2_serial, _nb_all_pass2_parallel, N, threads, prm, T, int(start), st1, st2,
+               sk, sres, sit, sgap, sface, nfront, ad, sing, nl, off, r["theta"], r["residual"],
+               r["range"], r["iterations"], r["code"], r["face"], r["index"], r["axis_distance"],
+               r["n_lines"], r["n_front"], r["root_gap"])
+    return r

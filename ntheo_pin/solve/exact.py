@@ -99,6 +99,7 @@ import math
 import numpy as np
 
 from ..core.geometry import instrument_centre
+from ..core.instrument import Instrument
 from ..core.kinematics import face_coefficients, faces_of_theta2, forward
 from ..core.lie import dot
 from ..errors import SolverError
@@ -109,6 +110,7 @@ from ._kernels import (
     OK_CODE,
     SINGULAR_CODE,
     UNREACHABLE_CODE,
+    aim_all_numba,
     aim_face_numba,
     solve_numba,
 )
@@ -126,6 +128,7 @@ from .result import (
 )
 
 __all__ = ["aim_exact", "aim_exact_centred", "solve_lines", "kernel_params", "BACKENDS",
+           "check_face", "check_threads", "centred_cached", "kernel_params_cached",
            "AMBIGUOUS", "DEDUP_TOL", "CIRCLE_TOL"]
 
 #: Backends of the exact solver: the compiled kernels (default) and the numpy reference.
@@ -133,6 +136,11 @@ BACKENDS = ("numba", "numpy")
 
 #: Targets per chunk on the candidate-slot path (face="all" or the numpy backend).
 CHUNK = 65536
+
+#: Status names indexed by the kernels' status codes.
+STATUS_NAMES = np.array(STATUSES, dtype="<U13")
+#: ``FACE_OF_CODE[face][code]``: the face of a row of status ``code`` (0 unless ok).
+FACE_OF_CODE = {f: np.array([f if s == "ok" else 0 for s in STATUSES], np.int64) for f in (1, 2)}
 
 def kernel_params(theo) -> np.ndarray:
     """Instrument constants packed for the kernels, (32,) float.
@@ -152,6 +160,40 @@ def kernel_params(theo) -> np.ndarray:
                            [theo.size, float(w2 @ vl), float(w2 @ y0), float(y0 @ vl)],
                            instrument_centre(theo), n12, [float(w1 @ w2), float(n12 @ n12)],
                            face_coefficients(theo)]).astype(float)
+
+
+#: Per-instrument constants by identity (:func:`centred_cached`); bounded.
+_CENTRED: dict[int, tuple] = {}
+_PARAMS: dict[int, tuple] = {}
+CACHE_SIZE = 32
+
+
+def _cached(table: dict, theo, make):
+    """``make(theo)`` memoised by identity for frozen :class:`Instrument` objects (read-only arrays)."""
+    if not isinstance(theo, Instrument):
+        return make(theo)
+    hit = table.get(id(theo))
+    if hit is not None and hit[0] is theo:
+        return hit[1]
+    value = make(theo)
+    if len(table) >= CACHE_SIZE:
+        table.clear()
+    table[id(theo)] = (theo, value)  # the reference keeps the id from being reused
+    return value
+
+
+def centred_cached(theo):
+    """:func:`ntheo_pin.solve.result.centred` of ``theo``, computed once per instrument object."""
+    return _cached(_CENTRED, theo, centred)
+
+
+def kernel_params_cached(theo) -> np.ndarray:
+    """:func:`kernel_params` of ``theo`` (read-only), computed once per instrument object."""
+    def make(t):
+        prm = kernel_params(t)
+        prm.setflags(write=False)
+        return prm
+    return _cached(_PARAMS, theo, make)
 
 
 # --------------------------------------------------------------------------- API
@@ -207,6 +249,30 @@ def _concat(parts: list, starts: list) -> AimResult:
         method="exact", extra={k: cat([p.extra[k] for p in parts]) for k in parts[0].extra})
 
 
+def check_face(face, allowed: tuple) -> None:
+    """Refuse a face not in ``allowed`` (1, 2, "all"); ``True`` and ``1.0`` are not faces.
+
+    Raises:
+        SolverError: naming the value.
+    """
+    if type(face) not in (int, str) or face not in allowed:
+        names = "1, 2 or 'all'" if "all" in allowed else "1 or 2"
+        raise SolverError(f"face must be {names}, got {face!r}")
+
+
+def check_threads(threads) -> int | None:
+    """``threads`` as the kernels take it: None (every core) or a positive int.
+
+    Raises:
+        SolverError: not None and not a positive integer.
+    """
+    if threads is None:
+        return None
+    if isinstance(threads, (bool, np.bool_)) or not isinstance(threads, (int, np.integer)) or threads < 1:
+        raise SolverError(f"threads must be a positive integer or None, got {threads!r}")
+    return int(threads)
+
+
 def _backend(backend: str) -> str:
     if backend == "auto":
         return "numba"
@@ -217,7 +283,7 @@ def _backend(backend: str) -> str:
 
 def aim_exact(theo, targets: np.ndarray, face: int | str = 1, *,
               residual_tol: float = RESIDUAL_TOL, singular_tol: float = SINGULAR_TOL,
-              backend: str = "auto") -> AimResult:
+              backend: str = "auto", threads: int | None = None) -> AimResult:
     """Aim exactly: every front solution, or the one of a face (module docstring).
 
     Solved in the instrument-centred frame (:func:`ntheo_pin.solve.result.centred`),
@@ -237,6 +303,9 @@ def aim_exact(theo, targets: np.ndarray, face: int | str = 1, *,
         singular_tol: ``singular`` when axis distance <= ``singular_tol *
             max(distance from P1, size)``.
         backend: ``"auto"``, ``"numba"`` or ``"numpy"`` (same results).
+        threads: Threads of the compiled kernels: None (default) every core,
+            1 the calling thread only.  Results are bit-for-bit the same for
+            every count (fixed chunks of targets, no reductions).
 
     Returns:
         :class:`~ntheo_pin.solve.result.AimResult`: N rows for face 1/2; for "all",
@@ -245,15 +314,15 @@ def aim_exact(theo, targets: np.ndarray, face: int | str = 1, *,
         solution carry the orthogonal estimate (eq. 14) as theta, never NaN.
 
     Raises:
-        SolverError: bad targets, bad face, bad backend.
+        SolverError: bad targets, bad face, bad backend, bad thread count.
     """
-    if face not in (1, 2, "all"):
-        raise SolverError(f"face must be 1, 2 or 'all', got {face!r}")
+    check_face(face, (1, 2, "all"))
     T0 = check_targets(targets)
     backend = _backend(backend)
-    theo_c, C = centred(theo)
+    threads = check_threads(threads)
+    theo_c, C = centred_cached(theo)
     res = aim_exact_centred(theo_c, T0, face, residual_tol=residual_tol,
-                             singular_tol=singular_tol, backend=backend, shift=C)
+                             singular_tol=singular_tol, backend=backend, shift=C, threads=threads)
     res.targets = T0 if face != "all" else T0[res.index]
     _finite(theo_c, T0, C, res)
     apply_limits(theo, res)
@@ -302,32 +371,57 @@ def _other_in_limits(theo, theo_c, T, C, face, res, residual_tol, singular_tol, 
 
 
 def aim_exact_centred(theo, T, face, *, residual_tol=RESIDUAL_TOL, singular_tol=SINGULAR_TOL,
-                       backend="auto", shift=None) -> AimResult:
+                       backend="auto", shift=None, threads=None) -> AimResult:
     """:func:`aim_exact` for an instrument already centred, on targets ``T - shift``.
 
     ``shift`` (3,) [instrument unit] is the centre (None: T is in the centred
     frame); the face kernel subtracts it per target, the other paths once.
+    ``threads``: numba threads of the compiled kernels (None: all cores).
     No limits applied; ``targets`` of the result are ``T``.
     """
     N = T.shape[0]
-    if shift is not None and not (face != "all" and _backend(backend) == "numba"):
-        T, shift = T - shift, None
     backend = _backend(backend)
-    status_names = np.array(STATUSES, dtype="<U13")
-    if (face == "all" or backend == "numpy") and N > CHUNK:
+    if backend == "numba":
+        return _aim_numba(theo, T, face, residual_tol, singular_tol, shift, threads)
+    if shift is not None:
+        T, shift = T - shift, None
+    if N > CHUNK:
         # the candidate-slot path holds (n, 8) arrays: bound memory by chunks
         parts = [aim_exact_centred(theo, T[i:i + CHUNK], face, residual_tol=residual_tol,
-                                    singular_tol=singular_tol, backend=backend, shift=shift)
+                                    singular_tol=singular_tol, backend=backend)
                  for i in range(0, N, CHUNK)]
         return _concat(parts, [min(i, N) for i in range(0, N, CHUNK)])
-    if face != "all" and backend == "numba":
-        th, res, k, it, code, ad, nl, nf, gap = aim_face_numba(kernel_params(theo), T, face,
-                                                                residual_tol, singular_tol,
-                                                                shift=shift)
+    return _aim_numpy(theo, T, face, residual_tol, singular_tol)
+
+
+def _aim_numba(theo, T, face, residual_tol, singular_tol, shift, threads) -> AimResult:
+    """The compiled kernels: face 1/2 one row per target; "all" in two passes, chunked."""
+    N = T.shape[0]
+    prm = kernel_params_cached(theo)
+    if face != "all":
+        th, res, k, it, code, ad, nl, nf, gap = aim_face_numba(prm, T, face, residual_tol, singular_tol,
+                                                                shift=shift, threads=threads)
         return AimResult(theta=th, residual=res, range=k, iterations=it,
-                         status=status_names[code], face=np.where(code == OK_CODE, face, 0),
+                         status=STATUS_NAMES[code], face=FACE_OF_CODE[face][code],
                          index=np.arange(N), axis_distance=ad, targets=T, method="exact",
                          extra={"n_lines": nl, "n_front": nf, "root_gap": gap})
+    Tc = T if shift is None else T - shift
+    parts = [aim_all_numba(prm, Tc[i:i + CHUNK], residual_tol, singular_tol, threads=threads, start=i)
+             for i in range(0, max(N, 1), CHUNK)]
+    r = parts[0] if len(parts) == 1 else {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
+    return AimResult(theta=r["theta"], residual=r["residual"], range=r["range"],
+                     iterations=r["iterations"], status=STATUS_NAMES[r["code"]], face=r["face"],
+                     index=r["index"], axis_distance=r["axis_distance"], targets=T[r["index"]],
+                     method="exact", extra={"n_lines": r["n_lines"], "n_front": r["n_front"],
+                                            "root_gap": r["root_gap"]})
+
+
+def _aim_numpy(theo, T, face, residual_tol, singular_tol) -> AimResult:
+    # long: face selection and the face-"all" row layout of the numpy reference, step for step
+    """The numpy reference backend on centred targets ``T`` (at most :data:`CHUNK` of them)."""
+    N = T.shape[0]
+    backend = "numpy"
+    status_names = STATUS_NAMES
     out, ad, sing = _lines(theo, T, residual_tol, singular_tol, backend)
     front = out["valid"] & (out["k"] > 0)
     n_lines = out["n_lines"] if "n_lines" in out else out["valid"].sum(axis=1)

@@ -114,13 +114,31 @@ class AimResult:
 
 
 def check_targets(targets: np.ndarray) -> np.ndarray:
-    """Validate targets: finite, shape ``(N, 3)`` (a single ``(3,)`` is promoted).
+    """Validate targets: real numbers, finite, shape ``(N, 3)`` (a single ``(3,)`` is promoted).
+
+    Only real numbers (numpy kinds ``i``, ``u``, ``f``) are accepted: complex
+    values (whose imaginary part numpy would drop with a warning), booleans,
+    strings and objects are refused.  A float64 array costs two reductions
+    (microseconds for a few targets): it is returned as is, not copied.
+
+    Returns:
+        ``(N, 3)`` float64 [instrument unit].
 
     Raises:
-        SolverError: wrong shape, non-finite values or coordinates beyond
-            :data:`MAX_TARGET_COORD` (index given).
+        SolverError: not real numbers, wrong shape, non-finite values or
+            coordinates beyond :data:`MAX_TARGET_COORD` (index given).
     """
-    T = np.asarray(targets, dtype=float)
+    if type(targets) is np.ndarray and targets.dtype == np.float64:
+        T = targets
+    else:
+        try:
+            T = np.asarray(targets)
+        except (ValueError, TypeError) as exc:  # ragged nested lists
+            raise SolverError(f"targets must be an (N, 3) array of real numbers: {exc}") from None
+        if T.dtype.kind not in "iuf":
+            raise SolverError(f"targets must be real numbers, got dtype {T.dtype}"
+                              + (" (complex values are refused, not truncated)" if T.dtype.kind == "c" else ""))
+        T = T.astype(np.float64, copy=False)
     if T.ndim == 1:
         T = T[None, :]
     if T.ndim != 2 or T.shape[1] != 3:
@@ -141,8 +159,9 @@ def first_out_of_range(T: np.ndarray) -> tuple[int, int] | None:
 
     The usual all-good case costs two reductions (NaN fails the comparison).
     """
-    lo, hi = (float(T.min()), float(T.max())) if T.size else (0.0, 0.0)
-    if -MAX_TARGET_COORD <= lo and hi <= MAX_TARGET_COORD:
+    if T.size == 0:
+        return None
+    if -MAX_TARGET_COORD <= T.min() and T.max() <= MAX_TARGET_COORD:
         return None
     i, j = np.argwhere(~(np.abs(T) <= MAX_TARGET_COORD))[0]
     return int(i), int(j)
