@@ -138,41 +138,42 @@ def _nb_check(prm, t0, t1, t2, c1, s1, c2, s2):
 
 
 @_njit
-def _nb_about(w, a0, a1, a2, b0, b1, b2):
-    da = a0 * w[0] + a1 * w[1] + a2 * w[2]
-    db = b0 * w[0] + b1 * w[1] + b2 * w[2]
-    x0, x1, x2 = a0 - w[0] * da, a1 - w[1] * da, a2 - w[2] * da
-    y0, y1, y2 = b0 - w[0] * db, b1 - w[1] * db, b2 - w[2] * db
-    cr = w[0] * (x1 * y2 - x2 * y1) + w[1] * (x2 * y0 - x0 * y2) + w[2] * (x0 * y1 - x1 * y0)
+def _nb_about3(w0, w1, w2, a0, a1, a2, b0, b1, b2):
+    """Angle about unit (w0, w1, w2) from a to b (their parts perpendicular to w) [rad]."""
+    da = a0 * w0 + a1 * w1 + a2 * w2
+    db = b0 * w0 + b1 * w1 + b2 * w2
+    x0, x1, x2 = a0 - w0 * da, a1 - w1 * da, a2 - w2 * da
+    y0, y1, y2 = b0 - w0 * db, b1 - w1 * db, b2 - w2 * db
+    cr = w0 * (x1 * y2 - x2 * y1) + w1 * (x2 * y0 - x0 * y2) + w2 * (x0 * y1 - x1 * y0)
     return math.atan2(cr, x0 * y0 + x1 * y1 + x2 * y2)
 
 
 @_njit
 def _nb_estimate(prm, t0, t1, t2, face):
     """Orthogonal estimate (eq. 14), as :func:`ntheo_pin.solve.estimate.orthogonal_estimate`."""
-    w1, w2, C, n12 = prm[0:3], prm[6:9], prm[22:25], prm[25:28]
+    w10, w11, w12, w20, w21, w22 = prm[0], prm[1], prm[2], prm[6], prm[7], prm[8]
     c12 = prm[28]
-    u0, u1, u2 = t0 - C[0], t1 - C[1], t2 - C[2]
+    u0, u1, u2 = t0 - prm[22], t1 - prm[23], t2 - prm[24]
     n = math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
     if not n > 0:
         n = 1.0
     u0, u1, u2 = u0 / n, u1 / n, u2 / n
     # orthonormal basis e1 = w1, e2 = nn x w1, nn = (w1 x w2) / s (no 1 - c^2 cancellation)
     s = math.sqrt(prm[29])
-    nn0, nn1, nn2 = n12[0] / s, n12[1] / s, n12[2] / s
-    e0 = nn1 * w1[2] - nn2 * w1[1]
-    e1 = nn2 * w1[0] - nn0 * w1[2]
-    e2 = nn0 * w1[1] - nn1 * w1[0]
-    x = u0 * w1[0] + u1 * w1[1] + u2 * w1[2]
-    y = (w2[0] * prm[12] + w2[1] * prm[13] + w2[2] * prm[14] - c12 * x) / s
+    nn0, nn1, nn2 = prm[25] / s, prm[26] / s, prm[27] / s
+    e0 = nn1 * w12 - nn2 * w11
+    e1 = nn2 * w10 - nn0 * w12
+    e2 = nn0 * w11 - nn1 * w10
+    x = u0 * w10 + u1 * w11 + u2 * w12
+    y = (w20 * prm[12] + w21 * prm[13] + w22 * prm[14] - c12 * x) / s
     g = math.sqrt(max(1.0 - x * x - y * y, 0.0))
     if face == 1:  # z . (w2 x w1) = -g s is the face sign
         g = -g
-    z0 = x * w1[0] + y * e0 + g * nn0
-    z1 = x * w1[1] + y * e1 + g * nn1
-    z2 = x * w1[2] + y * e2 + g * nn2
-    bt2 = _nb_wrap(_nb_about(w2, prm[12], prm[13], prm[14], z0, z1, z2))
-    bt1 = _nb_wrap(_nb_about(w1, z0, z1, z2, u0, u1, u2))
+    z0 = x * w10 + y * e0 + g * nn0
+    z1 = x * w11 + y * e1 + g * nn1
+    z2 = x * w12 + y * e2 + g * nn2
+    bt2 = _nb_wrap(_nb_about3(w20, w21, w22, prm[12], prm[13], prm[14], z0, z1, z2))
+    bt1 = _nb_wrap(_nb_about3(w10, w11, w12, z0, z1, z2, u0, u1, u2))
     if not (math.isfinite(bt1) and math.isfinite(bt2)):
         return 0.0, 0.0
     return bt1, bt2
@@ -785,6 +786,86 @@ def _nb_lines_serial(prm, T, residual_tol, singular_tol, t1, t2, k, res, val, it
                     fast, 0, T.shape[0])
 
 
+@_njit
+def face_solve_one(prm, tn, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl, nf, gap, n,
+                   z, bt1, bt2, bk, br, bv, bi, cand):
+    """Exact face ``face`` solution of one centred target ``tn`` (3,) into row ``n`` of the outputs.
+
+    The per-target body of the face kernel (fused fast path, then the general
+    path); ``z, bt1 .. cand`` are scratch arrays as allocated by
+    :func:`_nb_face_range`.  Called by the linear model's diagnosis (:mod:`._linear_kernels`).
+    """
+    if _nb_fast_one(prm, tn[0], tn[1], tn[2], face, residual_tol, singular_tol, th, res, k, it, code,
+                    ad, nl, nf, gap, n):
+        return
+    _nb_face_general(prm, tn, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl, nf, gap,
+                     n, True, z, bt1, bt2, bk, br, bv, bi, cand)
+
+
+@_njit
+def face_unique_at(prm, t0, t1, t2, face, c1, s1, q1, q2, singular_tol, tol):
+    # long: the fast path's certificate, then one root polished from a given pose and one from its arc
+    """True when the certified fast path proves that the pose ``(q1, q2)`` [rad] is, to ``tol`` [rad],
+    the only front solution of ``face`` for the centred target (t0, t1, t2).
+
+    ``(c1, s1)`` are cos and sin of q1.  Used by the linear model's diagnosis
+    on its ``ok`` rows: under the certificate of :func:`_nb_fast_lines` with
+    ``nsig = 1`` the front lines are the two sigma = +1 roots, one per arc of
+    tau; the root on the pose's arc is polished by Newton from the pose's own
+    tau, the other is found from its arc centre and must lie on the other face.
+    False means "not proved" (then the full exact kernel decides), never "no".
+    """
+    size, c, b = prm[18], prm[19], prm[21]
+    (adn, dist, rho, alpha, cph, sph, Q0, qc, qs, qp0, qp1, qp2, m0, m1, m2, e0, e1,
+     e2) = _nb_reduce(prm, t0, t1, t2)
+    if adn <= singular_tol * max(dist, size) or not rho > 0:
+        return False
+    Qa = math.sqrt(qc * qc + qs * qs)
+    Qmin = Q0 - Qa
+    if not Qmin > 0:
+        return False
+    C0 = -alpha / rho
+    dl = abs(c) * math.sqrt(Q0 + Qa) / rho
+    hi = abs(C0) + dl
+    if not hi < FAST_COS_MAX or not rho * rho * (1.0 - hi * hi) * Qmin > c * c * Qa * Qa:
+        return False
+    if not math.sqrt(Qmin) > abs(b):
+        return False
+    lo_c, hi_c = C0 - dl - 1e-9, C0 + dl + 1e-9
+    ct, st = c1 * cph + s1 * sph, s1 * cph - c1 * sph  # tau = q1 - phase
+    arc = 1.0 if st > 0 else -1.0
+    conv = False
+    for _ in range(NEWTON_MAX):
+        good, d, ct, st = _nb_newton(alpha, rho, c, Q0, qc, qs, 1.0, ct, st)
+        if not good:
+            return False
+        if abs(d) <= FAST_STEP:
+            conv = True
+            break
+    if not conv or not (lo_c <= ct <= hi_c) or st * arc <= 0:
+        return False
+    sA, c1A, s1A, XA, YA = _nb_line(prm, 1.0, ct, st, Q0, qc, qs, cph, sph, qp0, qp1, qp2, m0, m1, m2,
+                                    e0, e1, e2)
+    if not (sA > 0 and _nb_face(prm, XA, YA) == face):
+        return False
+    if abs(_nb_wrap(math.atan2(s1A, c1A) - q1)) > tol or abs(_nb_wrap(math.atan2(YA, XA) - q2)) > tol:
+        return False
+    sc = math.sqrt(1.0 - C0 * C0)
+    okB, ctB, stB, nB = _nb_arc_root(alpha, rho, c, Q0, qc, qs, C0, sc, -arc, 1.0)
+    if not okB or not (lo_c <= ctB <= hi_c) or stB * arc >= 0:
+        return False
+    sB, c1B, s1B, XB, YB = _nb_line(prm, 1.0, ctB, stB, Q0, qc, qs, cph, sph, qp0, qp1, qp2, m0, m1, m2,
+                                    e0, e1, e2)
+    return _nb_face(prm, XB, YB) != face and _nb_face(prm, XB, YB) != 0
+
+
+#: Scalar kernels shared with :mod:`._linear_kernels` under public names.
+estimate_one = _nb_estimate
+wrap_one = _nb_wrap
+rotate_one = _nb_rotc
+face_one = _nb_face
+
+
 # --------------------------------------------------------------------------- Python entry points
 def thread_count(threads: int | None) -> int:
     """Threads to use: ``None`` -> every core numba may use, else ``threads`` capped at that.
@@ -792,7 +873,7 @@ def thread_count(threads: int | None) -> int:
     Raises:
         ValueError: ``threads`` not a positive integer (checked by the API layer as SolverError).
     """
-    top = numba.config.NUMBA_NUM_THREADS
+    top = int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
     if threads is None:
         return top
     return max(1, min(int(threads), top))

@@ -36,7 +36,7 @@ def aim(theo, targets: np.ndarray, face: int | str = 1, method: str | None = Non
     if method == "linear":
         if face == "all":
             raise SolverError("face='all' needs method='exact'")
-        return aim_linear(theo, targets, face=int(face), **kw)
+        return aim_linear(theo, targets, face=face, **kw)
     if method == "exact":
         return aim_exact(theo, targets, face=face, **kw)
     raise SolverError(f"unknown method {method!r}; use 'linear' or 'exact'")

@@ -73,8 +73,16 @@ import numpy as np
 from ..core.kinematics import axis_distance, face_of, forward, lines_params, residual_jacobian, wrap_angle
 from ..core.lie import dot
 from ..errors import SolverError
+from ._linear_kernels import aim_linear_numba
 from .estimate import orthogonal_estimate
-from .exact import aim_exact_centred
+from .exact import (
+    STATUS_NAMES,
+    aim_exact_centred,
+    centred_cached,
+    check_face,
+    check_threads,
+    kernel_params_cached,
+)
 from .result import (
     BRANCH_TOL,
     MAX_ITER,
@@ -83,7 +91,6 @@ from .result import (
     STEP_TOL,
     AimResult,
     apply_limits,
-    centred,
     check_targets,
 )
 
@@ -156,10 +163,10 @@ def gauss_newton(params: dict, targets: np.ndarray, theta0: np.ndarray, *,
             sing.reshape(shape))
 
 
-def aim_linear(theo, targets: np.ndarray, face: int = 1, *, step_tol: float = STEP_TOL,
+def aim_linear(theo, targets: np.ndarray, face: int | str = 1, *, step_tol: float = STEP_TOL,
                residual_tol: float = RESIDUAL_TOL, singular_tol: float = SINGULAR_TOL,
                max_iter: int = MAX_ITER, theta0: np.ndarray | None = None,
-               diagnose: bool = True) -> AimResult:
+               diagnose: bool = True, backend: str = "auto", threads: int | None = None) -> AimResult:
     """Aim by the paper's linear model (eqs. 11-24, Fig. 6), vectorised over targets.
 
     Args:
@@ -176,6 +183,12 @@ def aim_linear(theo, targets: np.ndarray, face: int = 1, *, step_tol: float = ST
         diagnose: Take the statuses ``singular`` / ``unreachable`` from the
             exact diagnosis (:func:`ntheo_pin.solve.exact.aim_exact`), and report
             ``not_converged`` where a solution exists but the iteration missed it.
+        backend: ``"auto"``/``"numba"``: one compiled pass per target
+            (:mod:`ntheo_pin.solve._linear_kernels`); ``"numpy"``: the vectorised
+            reference (:func:`gauss_newton`, :func:`finish_rows`,
+            :func:`exact_diagnosis`).  Same statuses, angles equal to rounding.
+        threads: Threads of the compiled kernel (None: every core); results are
+            bit-for-bit the same for every count.
 
     Solved in the instrument-centred frame (:func:`~ntheo_pin.solve.result.centred`);
     ``ok`` rows with theta2 outside ``theo.horizontal_limits`` become
@@ -186,14 +199,29 @@ def aim_linear(theo, targets: np.ndarray, face: int = 1, *, step_tol: float = ST
         in the base frame).
 
     Raises:
-        SolverError: bad targets shape, non-finite targets, face not 1 or 2.
+        SolverError: bad targets shape, non-finite targets, face not 1 or 2,
+            unknown backend, bad thread count.
     """
-    if face not in (1, 2):
-        raise SolverError(f"face must be 1 or 2 for the linear method, got {face!r}")
+    check_face(face, (1, 2))
     T0 = check_targets(targets)
     N = T0.shape[0]
+    threads = check_threads(threads)
+    if backend not in ("auto", "numba", "numpy"):
+        raise SolverError(f"unknown backend {backend!r}; use 'auto', 'numba' or 'numpy'")
     theo0 = theo
-    theo, C = centred(theo0)  # origin invariance (module docstring)
+    theo, C = centred_cached(theo0)  # origin invariance (module docstring)
+    if backend != "numpy":
+        out = aim_linear_numba(kernel_params_cached(theo), T0, C, face, step_tol=step_tol,
+                               max_iter=max_iter, residual_tol=residual_tol, singular_tol=singular_tol,
+                               diagnose=diagnose, branch_tol=BRANCH_TOL, theta0=theta0, threads=threads)
+        res = AimResult(theta=out["theta"], residual=out["residual"], range=out["range"],
+                        iterations=out["iterations"], status=STATUS_NAMES[out["code"]], face=out["face"],
+                        index=np.arange(N), axis_distance=out["axis_distance"], targets=T0,
+                        method="linear")
+        if diagnose:
+            res.extra["other_branch"] = out["other_branch"]
+            res.extra["exact_status"] = STATUS_NAMES[out["exact_code"]]
+        return apply_limits(theo0, res)
     T = T0 - C
     if theta0 is None:
         theta0, _ = orthogonal_estimate(theo, T, face)
