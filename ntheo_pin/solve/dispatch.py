@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import SolverError
-from .exact import aim_exact
+from .exact import aim_exact, check_face
 from .linear import aim_linear
 from .result import AimResult
 
@@ -36,7 +36,8 @@ def aim(theo, targets: np.ndarray, face: int | str = 1, method: str | None = Non
     if method == "linear":
         if face == "all":
             raise SolverError("face='all' needs method='exact'")
-        return aim_linear(theo, targets, face=face, **kw)
+        check_face(face, (1, 2))  # so that True or 1.0 are refused, not turned into 1
+        return aim_linear(theo, targets, face=int(face), **kw)
     if method == "exact":
         return aim_exact(theo, targets, face=face, **kw)
     raise SolverError(f"unknown method {method!r}; use 'linear' or 'exact'")

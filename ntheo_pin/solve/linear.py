@@ -163,7 +163,7 @@ def gauss_newton(params: dict, targets: np.ndarray, theta0: np.ndarray, *,
             sing.reshape(shape))
 
 
-def aim_linear(theo, targets: np.ndarray, face: int | str = 1, *, step_tol: float = STEP_TOL,
+def aim_linear(theo, targets: np.ndarray, face: int = 1, *, step_tol: float = STEP_TOL,
                residual_tol: float = RESIDUAL_TOL, singular_tol: float = SINGULAR_TOL,
                max_iter: int = MAX_ITER, theta0: np.ndarray | None = None,
                diagnose: bool = True, backend: str = "auto", threads: int | None = None) -> AimResult:
