@@ -16,14 +16,15 @@ from .common import (
     add_instrument_arg,
     add_method_arg,
     add_output_arg,
+    add_threads_arg,
     add_urdf_chain_args,
     angle_out,
     check_chain_options,
     exit_codes,
     face_value,
+    iter_targets,
     load_instrument,
     read_q0,
-    read_targets,
 )
 
 __all__ = ["register", "run", "AIM_COLUMNS", "CHUNK_ROWS"]
@@ -49,35 +50,45 @@ def register(sub) -> None:
     add_degrees_arg(p)
     add_output_arg(p)
     add_urdf_chain_args(p)
+    add_threads_arg(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    """Aim at every target in chunks, stream the rows out; the exit code."""
+    """Stream the targets in chunks (read, aim, write), the rows out; the exit code.
+
+    Memory is bounded by one chunk of the input (:func:`~ntheo_pin.cli.common.iter_targets`);
+    a bad row further down the file stops the run with nothing written.
+    """
     check_chain_options(args)
     face = face_value(args.face)
-    T = read_targets(args.targets, "metres" if args.urdf else "instrument units")
+    unit = "metres" if args.urdf else "instrument units"
     if args.urdf:
         chain = ChainAimer.from_urdf(args.urdf, joints=tuple(args.joints), frame=args.frame,
                                      axis=args.axis, q0=read_q0(args.q0), q0_file=args.q0)
         aimer = lambda chunk: chain.aim(chunk, face=face)  # noqa: E731
     else:
         theo = load_instrument(args.instrument)
-        aimer = lambda chunk: theo.aim(chunk, face=face, method=args.method)  # noqa: E731
+        aimer = lambda chunk: theo.aim(chunk, face=face, method=args.method,  # noqa: E731
+                                       threads=args.threads)
     all_ok = True
     with TableWriter(args.output, AIM_COLUMNS) as out:
-        for start in range(0, T.shape[0], CHUNK_ROWS):
-            res = aimer(T[start:start + CHUNK_ROWS])
-            res.index = res.index + start
-            all_ok &= bool(np.all(res.status == "ok"))
-            out.write({
-                "target": res.index.astype(np.int64),
-                "x": res.targets[:, 0], "y": res.targets[:, 1], "z": res.targets[:, 2],
-                "face": res.face.astype(np.int64),
-                "theta1": angle_out(res.theta[:, 0], args.degrees),
-                "theta2": angle_out(res.theta[:, 1], args.degrees),
-                "residual": res.residual, "range": res.range,
-                "iterations": res.iterations.astype(np.int64), "status": res.status,
-                "axis_distance": res.axis_distance,
-            })
+        for first, T in iter_targets(args.targets, unit):
+            for start in range(0, T.shape[0], CHUNK_ROWS):
+                all_ok &= _write_rows(out, aimer(T[start:start + CHUNK_ROWS]), first + start, args.degrees)
     return EXIT_OK if all_ok else EXIT_NOT_OK
+
+
+def _write_rows(out: TableWriter, res, start: int, degrees: bool) -> bool:
+    """Write the rows of one aimed chunk whose first target is data row ``start`` (0-based); all ok?"""
+    out.write({
+        "target": (res.index + start).astype(np.int64),
+        "x": res.targets[:, 0], "y": res.targets[:, 1], "z": res.targets[:, 2],
+        "face": res.face.astype(np.int64),
+        "theta1": angle_out(res.theta[:, 0], degrees),
+        "theta2": angle_out(res.theta[:, 1], degrees),
+        "residual": res.residual, "range": res.range,
+        "iterations": res.iterations.astype(np.int64), "status": res.status,
+        "axis_distance": res.axis_distance,
+    })
+    return bool(np.all(res.status == "ok"))

@@ -14,7 +14,7 @@ import numpy as np
 
 from ..errors import InputFileError, NTheoError
 from ..files.jsonfile import read_json
-from ..files.tables import read_table
+from ..files.tables import iter_table, read_table
 from ..robot.urdf import BEAM_AXES
 from ..solve.dispatch import METHODS
 from ..solve.result import MAX_TARGET_COORD, first_out_of_range
@@ -24,7 +24,8 @@ __all__ = [
     "EXIT_OK", "EXIT_INTERNAL", "EXIT_INPUT", "EXIT_NOT_OK", "EXIT_BROKEN_PIPE",
     "exit_codes", "add_instrument_arg", "add_face_arg", "add_method_arg", "add_output_arg",
     "add_degrees_arg", "add_urdf_chain_args", "check_chain_options", "load_instrument",
-    "read_targets", "read_q0", "angle_out", "face_value",
+    "read_targets", "read_q0", "angle_out", "face_value", "add_threads_arg", "iter_targets",
+    "check_target_rows",
 ]
 
 EXIT_OK = 0
@@ -90,6 +91,22 @@ def add_urdf_chain_args(p: argparse.ArgumentParser) -> None:
                    help="JSON map joint name -> value for the other joints (default: neutral)")
 
 
+def add_threads_arg(p: argparse.ArgumentParser) -> None:
+    """Add ``--threads N`` (threads of the compiled solvers; default every core)."""
+    def positive(text: str) -> int:
+        try:
+            n = int(text)
+        except ValueError:
+            n = 0
+        if n < 1:
+            raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
+        return n
+
+    p.add_argument("--threads", metavar="N", type=positive, default=None,
+                   help="threads of the compiled solvers (default: every core; the results are "
+                   "the same for any N)")
+
+
 def check_chain_options(args: argparse.Namespace) -> None:
     """Refuse contradictory instrument / URDF chain options (one message per conflict).
 
@@ -124,13 +141,36 @@ def read_targets(path: str, unit: str) -> np.ndarray:
     """
     cols = read_table(path, ["x", "y", "z"])
     T = np.stack([cols["x"], cols["y"], cols["z"]], axis=1)
+    check_target_rows(T, path, unit)
+    return T
+
+
+def check_target_rows(T: np.ndarray, path: str, unit: str, first: int = 0) -> None:
+    """Refuse a coordinate beyond :data:`MAX_TARGET_COORD` in targets ``T`` whose first row is data row ``first``.
+
+    Raises:
+        InputFileError: naming the file, the 1-based data row and the column.
+    """
     bad = first_out_of_range(T)
     if bad is not None:
         i, j = bad
-        raise InputFileError(f"data row {i + 1}: {float(T[i, j])!r} is out of range "
+        raise InputFileError(f"data row {first + i + 1}: {float(T[i, j])!r} is out of range "
                              f"(|coordinate| <= {MAX_TARGET_COORD:g} {unit})",
                              file=path, column="xyz"[j])
-    return T
+
+
+def iter_targets(path: str, unit: str):
+    """Targets in chunks, streamed in bounded memory: yields ``(first data row, T (n, 3))``.
+
+    Each chunk is checked as :func:`read_targets` checks the whole table.
+
+    Raises:
+        InputFileError: as :func:`read_targets`, when the bad chunk is reached.
+    """
+    for first, cols in iter_table(path, ["x", "y", "z"]):
+        T = np.stack([cols["x"], cols["y"], cols["z"]], axis=1)
+        check_target_rows(T, path, unit, first)
+        yield first, T
 
 
 def read_q0(path: str | None) -> dict | None:

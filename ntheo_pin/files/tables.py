@@ -3,7 +3,8 @@
 Conventions:
 
 * CSV tables have a header line; columns are found by name, extra columns are
-  ignored.  Floats are written with round-trip precision (``repr``).
+  ignored.  Numbers use ASCII syntax only.  Floats are written with round-trip
+  precision, as ``repr`` writes them (:func:`format_floats`).
 * ``.npy`` (chosen by file extension) holds either a plain float array
   ``(N, k)`` whose columns are the required columns in order, or a structured
   array with named fields.  Output ``.npy`` is a structured array (numeric
@@ -16,74 +17,58 @@ Conventions:
 
 from __future__ import annotations
 
-import csv
-import io
-import math
 import os
-import re
 import shutil
 import sys
 import tempfile
-from typing import Iterable, Mapping, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from typing import Iterable, Iterator, Mapping, Sequence
 
 import numpy as np
 
 from ..errors import InputFileError
+from ._readers import iter_csv, iter_npy, npy_header
 from .atomic import STDOUT_NAMES, atomic_write, check_output_path, is_npy
 
-__all__ = ["read_table", "TableWriter"]
+__all__ = ["read_table", "iter_table", "TableWriter", "format_floats", "CHUNK_ROWS", "MAX_TABLE_ROWS"]
 
 
-def _read_npy(path: str, columns: Sequence[str], finite: bool) -> dict[str, np.ndarray]:
-    try:
-        arr = np.load(path, mmap_mode="r", allow_pickle=False)
-    except OSError as exc:
-        raise InputFileError(f"cannot read .npy file: {exc.strerror or exc}", file=path) from exc
-    except ValueError as exc:
-        msg = str(exc)
-        if "pickle" in msg:
-            msg = "not a .npy file of numbers (object arrays and other formats are refused)"
-        raise InputFileError(f"cannot read .npy file: {msg}", file=path) from exc
-    out = {}
-    if arr.dtype.names:
-        if arr.ndim != 1:
-            raise InputFileError(f"a structured array must be 1-D, got shape {arr.shape}", file=path)
-        for c in columns:
-            if c not in arr.dtype.names:
-                raise InputFileError(f"missing field; the array has {list(arr.dtype.names)}",
-                                     file=path, column=c)
-            kind = arr.dtype.fields[c][0]
-            if kind.kind not in "iuf":
-                raise InputFileError(f"field has dtype {kind}, not a real number", file=path, column=c)
-            out[c] = np.asarray(arr[c], dtype=float)
-    else:
-        if arr.dtype.kind not in "iuf":
-            raise InputFileError(f"expected an array of real numbers, got dtype {arr.dtype}", file=path)
-        if arr.ndim != 2 or arr.shape[1] != len(columns):
-            raise InputFileError(
-                f"expected a float array of shape (N, {len(columns)}) with columns "
-                f"{list(columns)}, got shape {arr.shape} (use a structured array with named "
-                "fields to carry extra columns)", file=path)
-        for i, c in enumerate(columns):
-            out[c] = np.asarray(arr[:, i], dtype=float)
-    n = len(next(iter(out.values()))) if out else 0
-    if n == 0:
-        raise InputFileError("the file holds no rows", file=path)
-    if finite:
-        for c in columns:
-            bad = ~np.isfinite(out[c])
-            if bad.any():
-                raise InputFileError(f"row {int(np.flatnonzero(bad)[0])} is not finite",
-                                     file=path, column=c)
-    return out
+#: Rows per chunk of :func:`iter_table` on ``.npy`` input (CSV comes in blocks of about 8 MiB).
+CHUNK_ROWS = 262144
+#: Most rows :func:`read_table` holds in memory; bigger inputs are for the streaming readers.
+MAX_TABLE_ROWS = 50_000_000
 
 
-_NUMBER = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$|^[+-]?(nan|inf|infinity)$", re.I)
+def iter_table(path: str | os.PathLike, columns: Sequence[str], *, chunk_rows: int = CHUNK_ROWS,
+               finite: bool = True) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
+    """Read named float columns from a CSV (with header) or ``.npy`` file in chunks, in bounded memory.
+
+    Yields ``(first, cols)``: ``first`` the 0-based data row of the chunk's
+    first row, ``cols`` a dict column name -> ``(n,)`` float64 array.  ``.npy``
+    comes in slices of ``chunk_rows`` rows; CSV in blocks of about 8 MiB of
+    text (pyarrow's parser where the text is plain, else the exact scan:
+    :mod:`ntheo_pin.files._readers`).
+
+    Raises:
+        InputFileError: unreadable or empty file, missing column, a field that
+            is not a number (ASCII syntax only), a non-finite value, a short or
+            long row, a CR that is not part of CRLF, a field over 131072
+            characters, a malformed ``.npy`` header; the message names the
+            file, the line and the column.  Raised when the bad chunk is reached.
+    """
+    path = os.fspath(path)
+    if is_npy(path):
+        yield from iter_npy(path, columns, chunk_rows, finite)
+        return
+    first = 0
+    for _, a in iter_csv(path, columns, finite):
+        yield first, {c: np.ascontiguousarray(a[:, i]) for i, c in enumerate(columns)}
+        first += a.shape[0]
 
 
 def read_table(path: str | os.PathLike, columns: Sequence[str], *,
                finite: bool = True) -> dict[str, np.ndarray]:
-    """Read named float columns from a CSV (with header) or ``.npy`` file.
+    """Read named float columns from a CSV (with header) or ``.npy`` file, all at once.
 
     Args:
         path: File path; ``-`` reads CSV from stdin.
@@ -94,70 +79,53 @@ def read_table(path: str | os.PathLike, columns: Sequence[str], *,
         Dict column name -> ``(N,)`` float array (N >= 1).
 
     Raises:
-        InputFileError: unreadable or empty file, missing column, a field that
-            is not a number, a non-finite value, a short row; the message names
-            the file, the line and the column.
+        InputFileError: as :func:`iter_table`, and more than
+            :data:`MAX_TABLE_ROWS` rows (use :func:`iter_table`).
     """
     path = os.fspath(path)
     if is_npy(path):
-        return _read_npy(path, columns, finite)
-    try:
-        if path == "-":
-            raw = sys.stdin.buffer.read()
-        else:
-            with open(path, "rb") as fh:
-                raw = fh.read()
-    except OSError as exc:
-        raise InputFileError(f"cannot read file: {exc.strerror or exc}", file=path) from exc
-    try:
-        text = raw.decode("utf-8-sig")  # Excel's "CSV UTF-8" starts with a BOM
-    except UnicodeDecodeError as exc:
-        raise InputFileError(f"not UTF-8 text (byte {exc.start})", file=path,
-                             line=raw.count(b"\n", 0, exc.start) + 1) from None
-    reader = csv.reader(io.StringIO(text))
-    header = None
-    for row in reader:
-        if any(cell.strip() for cell in row):
-            header = [cell.strip() for cell in row]
-            break
-    if header is None:
-        raise InputFileError("the file is empty (a header line is needed)", file=path, line=1)
-    hline = reader.line_num
-    seen = set()
-    for c in header:
-        if c and c in seen:
-            raise InputFileError(f"duplicate column name {c!r} in the header", file=path,
-                                 line=hline, column=c)
-        seen.add(c)
-    index = {}
-    for c in columns:
-        if c not in header:
-            raise InputFileError(f"missing column; the header has {header}", file=path,
-                                 line=hline, column=c)
-        index[c] = header.index(c)
-    cols: dict[str, list[float]] = {c: [] for c in columns}
-    for row in reader:
-        if not any(cell.strip() for cell in row):
-            continue
-        line = reader.line_num
-        if len(row) != len(header):
-            short = [c for c, j in index.items() if j >= len(row)]
-            raise InputFileError(f"row has {len(row)} fields, the header {len(header)}",
-                                 file=path, line=line, column=short[0] if short else None)
-        for c, j in index.items():
-            cell = row[j].strip()
-            if not _NUMBER.match(cell):
-                raise InputFileError(f"{cell!r} is not a number", file=path, line=line,
-                                     column=c)
-            x = float(cell)
-            if finite and not math.isfinite(x):
-                raise InputFileError(f"{cell!r} is not a finite number", file=path, line=line,
-                                     column=c)
-            cols[c].append(x)
-    out = {c: np.asarray(v, dtype=float) for c, v in cols.items()}
-    if not out or len(out[columns[0]]) == 0:
-        raise InputFileError("the file has a header but no data rows", file=path, line=hline + 1)
-    return out
+        shape = npy_header(path)[0]
+        if shape and shape[0] > MAX_TABLE_ROWS:
+            raise InputFileError(f"the file holds {shape[0]} rows; this command reads at most "
+                                 f"{MAX_TABLE_ROWS} rows at once", file=path)
+    parts: dict[str, list[np.ndarray]] = {c: [] for c in columns}
+    rows = 0
+    for _, cols in iter_table(path, columns, finite=finite):
+        rows += len(cols[columns[0]]) if columns else 0
+        if rows > MAX_TABLE_ROWS:
+            raise InputFileError(f"more than {MAX_TABLE_ROWS} rows; this command reads at most "
+                                 f"{MAX_TABLE_ROWS} rows at once", file=path)
+        for c in columns:
+            parts[c].append(cols[c])
+    return {c: (v[0] if len(v) == 1 else np.concatenate(v)) for c, v in parts.items()}
+
+
+def format_floats(a: np.ndarray):
+    """Text of float64 values exactly as ``repr`` writes them (shortest round trip), as a pyarrow array.
+
+    pyarrow's cast to string gives the same shortest digits as ``repr`` but
+    another notation in places; those are fixed: a one-digit exponent gets
+    its leading zero (``1e-7`` -> ``1e-07``), integral values below 1e10 get
+    ``.0``, and the magnitude ranges where the two choose differently between
+    positional and exponent notation (1e-7 <= |x| < 1e-4, 1e10 <= |x| < 1e16)
+    are formatted by ``repr`` itself.  ``nan``, ``inf``, ``-inf`` as repr.
+    """
+    import pyarrow as pa
+    import pyarrow.compute as pc
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    s = pc.cast(pa.array(a), pa.string())
+    s = pc.replace_substring_regex(s, r"e([+-])([0-9])$", r"e\10\2")
+    with np.errstate(invalid="ignore"):
+        m = np.abs(a)
+        integral = (a == np.trunc(a)) & (m < 1e10)
+        rare = ((m >= 1e-7) & (m < 1e-4)) | ((m >= 1e10) & (m < 1e16)) | np.isnan(a)
+    if integral.any():
+        s = pc.if_else(pa.array(integral), pc.binary_join_element_wise(s, ".0", ""), s)
+    if rare.any():
+        text = s.to_numpy(zero_copy_only=False)
+        text[rare] = [repr(x) for x in a[rare].tolist()]
+        s = pa.array(text, pa.string())
+    return s
 
 
 class TableWriter:
@@ -208,15 +176,27 @@ class TableWriter:
         self._rows += n
 
     def _write_csv(self, cols: dict[str, np.ndarray]) -> None:
-        text = []
-        for c in self.columns:
-            a = cols[c]
+        """Format the chunk column by column (C speed, :func:`format_floats`) and append it to the spool."""
+        import pyarrow as pa
+        import pyarrow.csv as pacsv
+        def text(a):
             if np.issubdtype(a.dtype, np.floating):
-                text.append([repr(x) for x in a.astype(float).tolist()])
-            else:
-                text.append([str(x) for x in a.tolist()])
-        if text and text[0]:
-            self._spool.write(("\n".join(",".join(r) for r in zip(*text)) + "\n").encode())
+                return format_floats(a)
+            if np.issubdtype(a.dtype, np.integer):
+                return pa.array(a.astype(np.int64))
+            return pa.array(np.asarray(a).astype(str).tolist(), pa.string())  # text, booleans as str()
+
+        big = [c for c in self.columns if np.issubdtype(cols[c].dtype, np.floating)]
+        if len(cols[self.columns[0]]) > 65536 and len(big) > 1:  # pyarrow's cast releases the GIL
+            with ThreadPoolExecutor(min(len(big), os.cpu_count() or 1)) as pool:
+                done = dict(zip(big, pool.map(text, [cols[c] for c in big])))
+        else:
+            done = {}
+        arrays = [done[c] if c in done else text(cols[c]) for c in self.columns]
+        if arrays and len(arrays[0]):
+            opts = pacsv.WriteOptions(include_header=False, quoting_style="none")
+            pacsv.write_csv(pa.Table.from_arrays(arrays, names=[f"c{i}" for i in range(len(arrays))]),
+                            self._spool, opts)
 
     def _write_npy(self, cols: dict[str, np.ndarray], n: int) -> None:
         if self._dtype is None:
