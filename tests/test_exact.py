@@ -621,3 +621,101 @@ def test_non_finite_rows_get_a_status_and_finite_values(paper, monkeypatch):
     assert list(r.status) == ["unreachable"] * 2 + ["ok"] * 3
     assert np.all(np.isfinite(r.theta)) and np.all(np.isfinite(r.residual))
     assert np.all(np.isfinite(r.range)) and list(r.face) == [0, 0, 1, 1, 1]
+
+
+# ----------------------------------------------------------------------------- hostile arguments, threads, backends
+@pytest.mark.parametrize("method", ["exact", "linear"])
+@pytest.mark.parametrize("bad", [np.array([[1000 + 1j, 2000, 500]]), np.array([[True, False, True]]),
+                                 np.array([["1000", "2000", "500"]]), np.array([[1000, None, 500]], dtype=object),
+                                 [[1000, "x", 500]]],
+                         ids=["complex", "bool", "strings", "objects", "mixed_list"])
+def test_targets_that_are_not_real_numbers_are_refused(paper, method, bad):
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a ComplexWarning is not a refusal
+        with pytest.raises(SolverError, match="real numbers"):
+            paper.aim(bad, method=method)
+
+
+@pytest.mark.parametrize("method", ["exact", "linear"])
+@pytest.mark.parametrize("face", [True, 1.0, np.float64(2.0), "1"])
+def test_face_must_be_an_int_or_all(paper, method, face):
+    with pytest.raises(SolverError, match="face"):
+        paper.aim([[1000.0, 2000.0, 500.0]], face=face, method=method)
+
+
+@pytest.mark.parametrize("threads", [0, -1, 1.5, True, "2"])
+def test_bad_thread_counts_are_refused(paper, threads):
+    with pytest.raises(SolverError, match="threads"):
+        paper.aim([[1000.0, 2000.0, 500.0]], threads=threads)
+
+
+def _same(a, b):
+    for key in ("theta", "residual", "range", "iterations", "status", "face", "index", "axis_distance",
+                "targets"):
+        assert np.array_equal(getattr(a, key), getattr(b, key)), key
+    assert a.extra.keys() == b.extra.keys()
+    for key in a.extra:
+        assert np.array_equal(a.extra[key], b.extra[key]), key
+
+
+@pytest.mark.parametrize("method,face", [("exact", 1), ("exact", 2), ("exact", "all"), ("linear", 1),
+                                         ("linear", 2)])
+def test_results_are_bit_identical_for_any_thread_count(method, face):
+    rng = np.random.default_rng(77)
+    for theo in [Theodolite.paper(), skew_instrument(rng)]:
+        T = log_targets(rng, 9000, theo.vertical.point, 5.0, 1e6)  # several parallel chunks
+        one = theo.aim(T, face=face, method=method, threads=1)
+        _same(one, theo.aim(T, face=face, method=method, threads=2))
+        _same(one, theo.aim(T, face=face, method=method))  # default: every core
+
+
+def test_compiled_linear_model_equals_the_numpy_reference():
+    # same statuses and diagnosis; angles, residuals, ranges to rounding.  Rows that ran
+    # into the iteration limit (chaotic iterations far from any solution) may end either
+    # way: they are counted, and must be rare
+    rng = np.random.default_rng(5)
+    limit_rows = 0
+    for theo in [Theodolite.paper(), skew_instrument(rng), skew_instrument(rng), skew_instrument(rng)]:
+        T = log_targets(rng, 6000, theo.vertical.point, 5.0, 1e6)
+        for f in (1, 2):
+            a = aim_linear(theo, T, face=f)
+            b = aim_linear(theo, T, face=f, backend="numpy")
+            wild = (a.iterations >= 40) | (b.iterations >= 40)
+            limit_rows += int(np.count_nonzero(wild & (a.status != b.status)))
+            same = ~wild
+            assert np.array_equal(a.status[same], b.status[same])
+            assert np.array_equal(a.face[same], b.face[same])
+            assert np.array_equal(a.extra["exact_status"], b.extra["exact_status"])
+            assert np.array_equal(a.extra["other_branch"][same], b.extra["other_branch"][same])
+            ok = same & (b.status == "ok")
+            assert ok.sum() > 1000
+            assert np.abs(wrap_angle(a.theta[ok] - b.theta[ok])).max() <= 1e-12
+            scale = np.maximum(np.abs(b.range[ok]), theo.size)  # rounding of coordinates ~ size
+            assert np.all(np.abs(a.range[ok] - b.range[ok]) <= 1e-12 * scale)
+            assert np.all(np.abs(a.residual[ok] - b.residual[ok]) <= 1e-12 * scale)
+            assert np.array_equal(a.axis_distance, b.axis_distance) or np.allclose(
+                a.axis_distance, b.axis_distance, rtol=1e-13, atol=0)
+            # without the diagnosis, the iteration's own statuses agree too
+            a2 = aim_linear(theo, T, face=f, diagnose=False)
+            b2 = aim_linear(theo, T, face=f, diagnose=False, backend="numpy")
+            assert np.array_equal(a2.status[same], b2.status[same])
+    assert limit_rows <= 10
+
+
+def test_linear_theta0_and_limits_through_the_compiled_path(paper):
+    T, _ = table2_grid(paper)
+    start = aim_exact(paper, T).theta + 1e-4
+    a = aim_linear(paper, T, theta0=start)
+    b = aim_linear(paper, T, theta0=start, backend="numpy")
+    assert np.array_equal(a.status, b.status) and np.all(a.status == "ok")
+    assert np.abs(wrap_angle(a.theta - b.theta)).max() <= 1e-12
+
+
+def test_small_calls_return_the_same_as_big_ones(paper):
+    T, _ = table2_grid(paper)
+    big = paper.aim(T[:10])
+    for i in range(10):
+        one = paper.aim(T[i])
+        assert one.theta.shape == (1, 2) and np.array_equal(one.theta[0], big.theta[i])
+        assert one.status[0] == big.status[i] and one.extra["root_gap"][0] == big.extra["root_gap"][i]
