@@ -28,10 +28,16 @@ fastest round, less sensitive to other jobs on a shared machine), max angle erro
 [rad], failures (status not ok, or residual > 1e-9 of the range), peak
 memory of one call (tracemalloc, numpy allocations), notes.
 
+The speed section (issue 12) comes first: each timing beside its peer in the
+same interleaved rounds, with the machine load (``/proc/loadavg``).  The
+peer is an independent numba Gauss-Newton of the paper's linear model
+(:func:`_peer_kernel`, one thread, from the orthogonal estimate).
+
 Usage::
 
-    python scripts/bench.py            # full run (1,000,000 targets)
-    python scripts/bench.py --quick    # smoke run (seconds)
+    python scripts/bench.py                # full run (1,000,000 targets, 10M-row CSV memory run)
+    python scripts/bench.py --speed-only   # the speed floors only
+    python scripts/bench.py --quick        # smoke run (seconds)
 """
 
 from __future__ import annotations
@@ -214,6 +220,244 @@ def ikpy_loop(theo: Theodolite, chain, T: np.ndarray, max_outer: int = 50,
     return out, status
 
 
+# --------------------------------------------------------------------------- the speed peer
+def _peer_kernel():
+    """The peer, compiled on first use: an independent numba Gauss-Newton of the paper's linear model.
+
+    Written from the paper, not from the package's kernels: orthogonal estimate
+    (eq. 14, zero-offset direction solution about the instrument centre), then
+    eq. 24 with J of eq. 22 in the base frame (spatial twists of eq. 17:
+    ``dP = w x P + v``, ``dV = w x V``, ``J_i = dP x V - (T - P) x dV``) and
+    ``r0 = (T - P) x V`` (eq. 12), until the step is <= 1e-12 rad (at most 50
+    iterations); one thread.  Tuned as a competent numba programmer would:
+    scalar arithmetic only, cos/sin carried by the angle-addition formulas,
+    residual and range from the last iteration.
+    """
+    import math
+
+    import numba
+
+    @numba.njit(cache=True, nogil=True, inline="always")
+    def rot(w0, w1, w2, c, s, x0, x1, x2):
+        d = (w0 * x0 + w1 * x1 + w2 * x2) * (1.0 - c)
+        return (x0 * c + (w1 * x2 - w2 * x1) * s + w0 * d, x1 * c + (w2 * x0 - w0 * x2) * s + w1 * d,
+                x2 * c + (w0 * x1 - w1 * x0) * s + w2 * d)
+
+    @numba.njit(cache=True, nogil=True, inline="always")
+    def about(w0, w1, w2, a0, a1, a2, b0, b1, b2):
+        da, db = a0 * w0 + a1 * w1 + a2 * w2, b0 * w0 + b1 * w1 + b2 * w2
+        x0, x1, x2 = a0 - w0 * da, a1 - w1 * da, a2 - w2 * da
+        y0, y1, y2 = b0 - w0 * db, b1 - w1 * db, b2 - w2 * db
+        return math.atan2(w0 * (x1 * y2 - x2 * y1) + w1 * (x2 * y0 - x0 * y2) + w2 * (x0 * y1 - x1 * y0),
+                          x0 * y0 + x1 * y1 + x2 * y2)
+
+    @numba.njit(cache=True, nogil=True, error_model="numpy")
+    def kernel(ax, T, face, step_tol, max_iter, th, it, conv, res, rng):
+        w10, w11, w12, p10, p11, p12 = ax[0], ax[1], ax[2], ax[3], ax[4], ax[5]
+        w20, w21, w22, p20, p21, p22 = ax[6], ax[7], ax[8], ax[9], ax[10], ax[11]
+        v0, v1, v2, l0, l1, l2 = ax[12], ax[13], ax[14], ax[15], ax[16], ax[17]
+        c12 = w10 * w20 + w11 * w21 + w12 * w22
+        n0, n1, n2 = w11 * w22 - w12 * w21, w12 * w20 - w10 * w22, w10 * w21 - w11 * w20
+        den = n0 * n0 + n1 * n1 + n2 * n2
+        a2 = w20 * v0 + w21 * v1 + w22 * v2
+        m10, m11, m12 = p11 * w12 - p12 * w11, p12 * w10 - p10 * w12, p10 * w11 - p11 * w10
+        for n in range(T.shape[0]):
+            t0, t1, t2 = T[n, 0], T[n, 1], T[n, 2]
+            un = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+            un = un if un > 0 else 1.0
+            u0, u1, u2 = t0 / un, t1 / un, t2 / un
+            a1 = u0 * w10 + u1 * w11 + u2 * w12
+            al, be = (a1 - c12 * a2) / den, (a2 - c12 * a1) / den
+            g = math.sqrt(max((1.0 - al * al - be * be - 2.0 * al * be * c12) / den, 0.0))
+            g = -g if face == 1 else g
+            z0, z1, z2 = al * w10 + be * w20 + g * n0, al * w11 + be * w21 + g * n1, al * w12 + be * w22 + g * n2
+            q2 = about(w20, w21, w22, v0, v1, v2, z0, z1, z2)
+            q1 = about(w10, w11, w12, z0, z1, z2, u0, u1, u2)
+            k, ok = 0, False
+            c1, s1, c2, s2 = math.cos(q1), math.sin(q1), math.cos(q2), math.sin(q2)
+            for _ in range(max_iter):
+                x0, x1, x2 = rot(w20, w21, w22, c2, s2, l0 - p20, l1 - p21, l2 - p22)
+                P0, P1, P2 = rot(w10, w11, w12, c1, s1, x0 + p20 - p10, x1 + p21 - p11, x2 + p22 - p12)
+                P0, P1, P2 = P0 + p10, P1 + p11, P2 + p12
+                y0, y1, y2 = rot(w20, w21, w22, c2, s2, v0, v1, v2)
+                V0, V1, V2 = rot(w10, w11, w12, c1, s1, y0, y1, y2)
+                wm0, wm1, wm2 = rot(w10, w11, w12, c1, s1, w20, w21, w22)
+                pm0, pm1, pm2 = rot(w10, w11, w12, c1, s1, p20 - p10, p21 - p11, p22 - p12)
+                pm0, pm1, pm2 = pm0 + p10, pm1 + p11, pm2 + p12
+                D0, D1, D2 = t0 - P0, t1 - P1, t2 - P2
+                r0, r1, r2 = D1 * V2 - D2 * V1, D2 * V0 - D0 * V2, D0 * V1 - D1 * V0
+                dp0, dp1, dp2 = w11 * P2 - w12 * P1 + m10, w12 * P0 - w10 * P2 + m11, w10 * P1 - w11 * P0 + m12
+                dv0, dv1, dv2 = w11 * V2 - w12 * V1, w12 * V0 - w10 * V2, w10 * V1 - w11 * V0
+                J10 = dp1 * V2 - dp2 * V1 - (D1 * dv2 - D2 * dv1)
+                J11 = dp2 * V0 - dp0 * V2 - (D2 * dv0 - D0 * dv2)
+                J12 = dp0 * V1 - dp1 * V0 - (D0 * dv1 - D1 * dv0)
+                dp0 = wm1 * P2 - wm2 * P1 + (pm1 * wm2 - pm2 * wm1)
+                dp1 = wm2 * P0 - wm0 * P2 + (pm2 * wm0 - pm0 * wm2)
+                dp2 = wm0 * P1 - wm1 * P0 + (pm0 * wm1 - pm1 * wm0)
+                dv0, dv1, dv2 = wm1 * V2 - wm2 * V1, wm2 * V0 - wm0 * V2, wm0 * V1 - wm1 * V0
+                J20 = dp1 * V2 - dp2 * V1 - (D1 * dv2 - D2 * dv1)
+                J21 = dp2 * V0 - dp0 * V2 - (D2 * dv0 - D0 * dv2)
+                J22 = dp0 * V1 - dp1 * V0 - (D0 * dv1 - D1 * dv0)
+                a = J10 * J10 + J11 * J11 + J12 * J12
+                b = J10 * J20 + J11 * J21 + J12 * J22
+                d = J20 * J20 + J21 * J21 + J22 * J22
+                g1, g2 = J10 * r0 + J11 * r1 + J12 * r2, J20 * r0 + J21 * r1 + J22 * r2
+                det = a * d - b * b
+                k += 1
+                if not (det > 0 and math.isfinite(det)):
+                    break
+                e1, e2 = (d * g1 - b * g2) / det, (a * g2 - b * g1) / det
+                q1, q2 = q1 + e1, q2 + e2
+                res[n], rng[n] = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2), D0 * V0 + D1 * V1 + D2 * V2
+                if max(abs(e1), abs(e2)) <= step_tol:
+                    ok = True
+                    break
+                for j in range(2):
+                    e = e1 if j == 0 else e2
+                    if abs(e) < 1e-3:
+                        f = e * e
+                        cd, sd = 1.0 - 0.5 * f + f * f / 24.0, e * (1.0 - f / 6.0 + f * f / 120.0)
+                    else:
+                        cd, sd = math.cos(e), math.sin(e)
+                    if j == 0:
+                        c1, s1 = c1 * cd - s1 * sd, s1 * cd + c1 * sd
+                    else:
+                        c2, s2 = c2 * cd - s2 * sd, s2 * cd + c2 * sd
+            th[n, 0] = (q1 + math.pi) % (2.0 * math.pi) - math.pi
+            th[n, 1] = (q2 + math.pi) % (2.0 * math.pi) - math.pi
+            it[n], conv[n] = k, ok
+
+    return kernel
+
+
+_PEER = []
+
+
+def peer_aim(theo: Theodolite, T: np.ndarray, face: int = 1):
+    """The peer on targets T (base frame): ``(theta (N, 2), iterations, converged, residual, range)``."""
+    from ntheo_pin.solve.result import centred
+    if not _PEER:
+        _PEER.append(_peer_kernel())
+    tc, C = centred(theo)
+    ax = np.concatenate([tc.vertical.direction, tc.vertical.point, tc.horizontal.direction,
+                         tc.horizontal.point, tc.laser.direction, tc.laser.point])
+    Tc = np.ascontiguousarray(T - C)
+    N = Tc.shape[0]
+    out = (np.empty((N, 2)), np.empty(N, np.int64), np.empty(N, np.bool_), np.empty(N), np.empty(N))
+    _PEER[0](ax, Tc, face, 1e-12, 50, *out)
+    return out
+
+
+def loadavg() -> str:
+    """The 1-minute load average of the machine (``/proc/loadavg``), for beside every number."""
+    try:
+        with open("/proc/loadavg") as fh:
+            return "load " + fh.read().split()[0]
+    except OSError:
+        return "load ?"
+
+
+def speed_table(theo: Theodolite, T: np.ndarray, th: np.ndarray, rounds: int, calls: int) -> None:
+    # long: every speed floor of issue 12, each number beside its peer, in interleaved rounds
+    """The speed floors, each beside its peer measured in the same rounds, with the load."""
+    from ntheo_pin.core.kinematics import wrap_angle as wrap
+    N = T.shape[0]
+    runs = {
+        "peer GN (numba, 1 thread)": lambda: peer_aim(theo, T),
+        "exact face 1, 1 thread": lambda: theo.aim(T, threads=1),
+        "exact face all, 1 thread": lambda: theo.aim(T, face="all", threads=1),
+        "linear, 1 thread": lambda: theo.aim(T, method="linear", threads=1),
+        "exact face 1, 2 threads": lambda: theo.aim(T, threads=2),
+        "linear, 2 threads": lambda: theo.aim(T, method="linear", threads=2),
+    }
+    for fn in runs.values():
+        fn()  # compile, load
+    times: dict[str, list[float]] = {k: [] for k in runs}
+    loads = []
+    for _ in range(rounds):
+        for k, fn in runs.items():
+            t0 = time.perf_counter()
+            fn()
+            times[k].append(time.perf_counter() - t0)
+        loads.append(loadavg())
+    med = {k: statistics.median(v) / N * 1e9 for k, v in times.items()}
+    best = {k: min(v) / N * 1e9 for k, v in times.items()}
+    pth = peer_aim(theo, T)[0]
+    ex1 = theo.aim(T, threads=1)
+    same2 = all(np.array_equal(getattr(ex1, a), getattr(theo.aim(T, threads=2), a))
+                for a in ("theta", "residual", "range", "iterations", "status"))
+    print(f"\nspeed, {N} random targets, {rounds} interleaved rounds ({', '.join(loads)}); ns/target "
+          "median (best)")
+
+    def line(label, peer, floor):
+        r, rb = med[label] / med[peer], best[label] / best[peer]
+        print(f"  {label:28s}{med[label]:8.0f} ({best[label]:5.0f})   vs {peer:28s}{med[peer]:6.0f} "
+              f"({best[peer]:4.0f}): {r:4.2f}x (best {rb:4.2f}x), floor {floor}")
+
+    line("exact face 1, 1 thread", "peer GN (numba, 1 thread)", "<= 1.0x")
+    line("exact face all, 1 thread", "exact face 1, 1 thread", "<= 2.5x")
+    line("linear, 1 thread", "peer GN (numba, 1 thread)", "<= 1.5x")
+    for lab, one in (("exact face 1, 2 threads", "exact face 1, 1 thread"), ("linear, 2 threads", "linear, 1 thread")):
+        print(f"  {lab:28s}{med[lab]:8.0f} ({best[lab]:5.0f})   speed-up over 1 thread {med[one] / med[lab]:4.2f}x "
+              f"(best {best[one] / best[lab]:4.2f}x), floor >= 1.7x")
+    print(f"  2 threads identical to 1 thread (exact face 1): {same2}; peer vs exact max |dtheta| "
+          f"{np.abs(wrap(pth - ex1.theta)).max():.1e} rad, exact vs truth {np.abs(wrap(ex1.theta - th)).max():.1e} rad")
+    one = T[:1].copy()
+    for method in ("exact", "linear"):
+        theo.aim(one, method=method)
+        ts = []
+        for _ in range(calls):
+            t0 = time.perf_counter()
+            theo.aim(one, method=method)
+            ts.append(time.perf_counter() - t0)
+        print(f"  single call, one target, {method:6s}: {statistics.median(ts) * 1e6:6.1f} us median of {calls} "
+              f"(floor <= 20 us; {loadavg()})")
+
+
+def rss_run(cmd: list[str]) -> tuple[float, float, int]:
+    """``(wall [s], peak RSS [MB], exit code)`` of a command, by ``/usr/bin/time -v`` when available."""
+    t0 = time.perf_counter()
+    if os.path.exists("/usr/bin/time"):
+        p = subprocess.run(["/usr/bin/time", "-v"] + cmd, capture_output=True, text=True)
+        wall = time.perf_counter() - t0
+        peak = next((float(ln.split(":")[1]) / 1024 for ln in p.stderr.splitlines()
+                     if "Maximum resident set size" in ln), float("nan"))
+        return wall, peak, p.returncode
+    p = subprocess.run(cmd, capture_output=True, text=True)
+    return time.perf_counter() - t0, float("nan"), p.returncode
+
+
+def cli_table(T: np.ndarray, rounds: int, big_rows: int) -> None:
+    """``ntheo aim`` end to end (subprocess): .npy and CSV in and out, and a big CSV's peak memory."""
+    with tempfile.TemporaryDirectory() as d:
+        npy, csvp = os.path.join(d, "t.npy"), os.path.join(d, "t.csv")
+        np.save(npy, T)
+        with open(csvp, "w") as fh:
+            fh.write("x,y,z\n")
+            np.savetxt(fh, T, fmt="%.17g", delimiter=",")
+        print(f"\nntheo aim end to end, {T.shape[0]} targets (subprocess, /usr/bin/time -v; best and median "
+              f"of {rounds})")
+        for src, dst in ((npy, "o.npy"), (csvp, "o.csv")):
+            cmd = [sys.executable, "-m", "ntheo_pin.cli", "aim", src, "-o", os.path.join(d, dst)]
+            runs = [rss_run(cmd) for _ in range(rounds)]
+            walls = [r[0] for r in runs]
+            print(f"  {os.path.basename(src)} -> {dst}: best {min(walls):.2f} s, median "
+                  f"{statistics.median(walls):.2f} s, peak RSS {max(r[1] for r in runs):.0f} MB, exit "
+                  f"{runs[-1][2]} ({loadavg()}; floors .npy <= 1.5 s, CSV <= 3 s)")
+        if big_rows:
+            big = os.path.join(d, "big.csv")
+            rng = np.random.default_rng(9)
+            with open(big, "w") as fh:
+                fh.write("x,y,z\n")
+                for i in range(0, big_rows, 1_000_000):
+                    np.savetxt(fh, rng.uniform(-1e5, 1e5, size=(min(1_000_000, big_rows - i), 3)), fmt="%.6f",
+                               delimiter=",")
+            wall, peak, rc = rss_run([sys.executable, "-m", "ntheo_pin.cli", "aim", big, "-o",
+                                      os.path.join(d, "big-out.csv")])
+            print(f"  {big_rows}-row CSV -> CSV: {wall:.1f} s, peak RSS {peak:.0f} MB, exit {rc} ({loadavg()}; "
+                  "floor <= 1 GB)")
+
+
 def cli_seconds(T: np.ndarray, rounds: int) -> float:
     """Median wall time [s] of ``ntheo aim IN.npy -o OUT.npy`` (subprocess) on targets T."""
     with tempfile.TemporaryDirectory() as d:
@@ -245,6 +489,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--ikpy-subset", type=int, default=None,
                     help="targets for the ikpy loop (default 200, quick 5)")
     ap.add_argument("--no-cli", action="store_true", help="skip the ntheo aim end-to-end timing")
+    ap.add_argument("--speed-only", action="store_true",
+                    help="only the speed floors (peer, threads, single call, end to end)")
+    ap.add_argument("--big-csv", type=int, default=None,
+                    help="rows of the big-CSV memory run (default 10,000,000; quick 0 = skipped)")
+    ap.add_argument("--calls", type=int, default=None, help="single-call repetitions (default 1000)")
     args = ap.parse_args(argv)
     n = args.n or (5000 if args.quick else 1_000_000)
     rounds = args.rounds or (1 if args.quick else 5)
@@ -254,6 +503,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     theo = Theodolite.paper()
     aim_exact(theo, np.array([[1000.0, 2000.0, 3000.0]]))  # compile / load the numba kernel
     sets = {"table2": table2_grid(theo), "random": random_targets(theo, n)}
+    speed_table(theo, *sets["random"], rounds=max(rounds, 3), calls=args.calls or (50 if args.quick else 1000))
+    if not args.no_cli:
+        cli_table(sets["random"][0], 1 if args.quick else 3,
+                  args.big_csv if args.big_csv is not None else (0 if args.quick else 10_000_000))
+    if args.speed_only:
+        return 0
     import numba
     print(f"ntheo_pin aiming benchmark: instrument '{theo.name}', numba {numba.__version__}, "
           f"rounds {rounds}, one thread")
@@ -304,11 +559,6 @@ def main(argv: Sequence[str] | None = None) -> int:
                 f"subset of {T[sub].shape[0]}, 1 round, orientation-only IK + fixed point")
         else:
             row(name, "ikpy", 0, None, None, None, None, "skipped: ikpy not installed")
-    if not args.no_cli:
-        T = sets["random"][0]
-        sec = cli_seconds(T, 1 if args.quick else 3)
-        print(f"\nntheo aim {T.shape[0]}-row .npy -> .npy end to end (subprocess, median of "
-              f"{1 if args.quick else 3}): {sec:.2f} s")
     return 0
 
 

@@ -229,7 +229,7 @@ def test_csv_from_a_pipe_streams(tmp_path):
 def test_csv_float_text_is_repr_and_round_trips():
     rng = np.random.default_rng(7)
     bits = rng.integers(0, 2 ** 63, 200000, dtype=np.int64).view(np.float64)
-    bits[::2] *= -1.0
+    bits.view(np.int64)[::2] ^= np.int64(-2 ** 63)  # flip the sign bit of every other one
     mags = 10.0 ** rng.uniform(-320, 308, 200000) * rng.choice([-1, 1], 200000)
     special = np.array([0.0, -0.0, 1.0, -1.0, 100.0, 1e16, 1e15, 9999999999.0, 1e10, np.nan, np.inf, -np.inf,
                         5e-324, 2.2250738585072014e-308, 1.7976931348623157e308, 1e-4, 1e-5, 1e-6, 1e-7,

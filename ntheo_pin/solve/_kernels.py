@@ -613,10 +613,11 @@ def _nb_face_range(prm, T, shift, face, residual_tol, singular_tol, th, res, k, 
 
 
 @_njit
-def _nb_face_serial(prm, T, shift, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl,
-                    nf, gap, fast):
-    _nb_face_range(prm, T, shift, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl, nf,
-                   gap, fast, 0, T.shape[0])
+def _nb_face_serial(prm, T, shift, face, residual_tol, singular_tol, th, fl, ints, fast):
+    """Face kernel on every target; ``fl`` (4, N): residual, range, axis distance, gap;
+    ``ints`` (4, N): iterations, code, n_lines, n_front."""
+    _nb_face_range(prm, T, shift, face, residual_tol, singular_tol, th, fl[0], fl[1], ints[0], ints[1],
+                   fl[2], ints[2], ints[3], fl[3], fast, 0, T.shape[0])
 
 
 #: Targets per parallel task.  Fixed, so that every target is solved by the same
@@ -627,12 +628,12 @@ _njit_par = numba.njit(cache=True, nogil=True, error_model="numpy", parallel=Tru
 
 
 @_njit_par
-def _nb_face_parallel(prm, T, shift, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl,
-                      nf, gap, fast):
+def _nb_face_parallel(prm, T, shift, face, residual_tol, singular_tol, th, fl, ints, fast):
+    """:func:`_nb_face_serial` over fixed chunks of :data:`PAR_CHUNK` targets in parallel."""
     N = T.shape[0]
     for ci in numba.prange((N + PAR_CHUNK - 1) // PAR_CHUNK):
-        _nb_face_range(prm, T, shift, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl,
-                       nf, gap, fast, ci * PAR_CHUNK, min(N, ci * PAR_CHUNK + PAR_CHUNK))
+        _nb_face_range(prm, T, shift, face, residual_tol, singular_tol, th, fl[0], fl[1], ints[0], ints[1],
+                       fl[2], ints[2], ints[3], fl[3], fast, ci * PAR_CHUNK, min(N, ci * PAR_CHUNK + PAR_CHUNK))
 
 
 # --------------------------------------------------------------------------- all lines
@@ -885,10 +886,10 @@ def run_kernel(serial, parallel, n: int, threads: int | None, *args) -> None:
     Inputs of at most one :data:`PAR_CHUNK` always run serially.  The thread
     count is set for this call and restored afterwards.
     """
-    nt = thread_count(threads)
-    if nt == 1 or n <= PAR_CHUNK:
+    if n <= PAR_CHUNK or threads == 1 or thread_count(threads) == 1:
         serial(*args)
         return
+    nt = thread_count(threads)
     old = numba.get_num_threads()
     numba.set_num_threads(nt)
     try:
@@ -916,6 +917,9 @@ def solve_numba(prm, T, residual_tol, singular_tol, fast=True):
     return out, ad, sing
 
 
+_ZERO3 = np.zeros(3)  # never written (a writable array: one compiled signature for every call)
+
+
 def aim_face_numba(prm, T, face, residual_tol, singular_tol, fast=True, shift=None, threads=1,
                    out=None):
     """Face kernel on targets ``T - shift`` (``shift`` (3,), default 0).
@@ -926,13 +930,14 @@ def aim_face_numba(prm, T, face, residual_tol, singular_tol, fast=True, shift=No
     residual, range, axis distance, gap; ints: iterations, code, n_lines, n_front).
     """
     N = T.shape[0]
-    shift = np.zeros(3) if shift is None else np.asarray(shift, dtype=float)
+    shift = _ZERO3 if shift is None else shift
     if out is None:
         out = (np.empty((N, 2)), np.empty((4, N)), np.empty((4, N), np.int64))
     th, fl, ints = out
-    run_kernel(_nb_face_serial, _nb_face_parallel, N, threads, prm, np.ascontiguousarray(T, dtype=float),
-               shift, int(face), float(residual_tol), float(singular_tol), th, fl[0], fl[1], ints[0],
-               ints[1], fl[2], ints[2], ints[3], fl[3], bool(fast))
+    if not (T.dtype == np.float64 and T.flags.c_contiguous):
+        T = np.ascontiguousarray(T, dtype=np.float64)
+    run_kernel(_nb_face_serial, _nb_face_parallel, N, threads, prm, T, shift, int(face), float(residual_tol),
+               float(singular_tol), th, fl, ints, bool(fast))
     return th, fl[0], fl[1], ints[0], ints[1], fl[2], ints[2], ints[3], fl[3]
 
 

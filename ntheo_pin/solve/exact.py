@@ -188,12 +188,8 @@ def centred_cached(theo):
 
 
 def kernel_params_cached(theo) -> np.ndarray:
-    """:func:`kernel_params` of ``theo`` (read-only), computed once per instrument object."""
-    def make(t):
-        prm = kernel_params(t)
-        prm.setflags(write=False)
-        return prm
-    return _cached(_PARAMS, theo, make)
+    """:func:`kernel_params` of ``theo``, computed once per instrument object (callers must not write it)."""
+    return _cached(_PARAMS, theo, kernel_params)
 
 
 # --------------------------------------------------------------------------- API
@@ -334,7 +330,10 @@ def aim_exact(theo, targets: np.ndarray, face: int | str = 1, *,
 def _finite(theo_c, T0, C, res) -> None:
     """Safety net, in place: a row with a non-finite angle, range or residual (none is known)
     gets the orthogonal estimate, its range and residual, and a non-ok status."""
-    if math.isfinite(float(res.theta.sum() + res.residual.sum() + res.range.sum())):
+    if len(res) <= 32:  # small calls: Python floats cost less than three reductions
+        if math.isfinite(sum(res.theta.ravel().tolist()) + sum(res.residual.tolist()) + sum(res.range.tolist())):
+            return
+    elif math.isfinite(float(res.theta.sum() + res.residual.sum() + res.range.sum())):
         return  # one pass, no temporaries (an overflowing sum only costs the full check)
     bad = ~(np.isfinite(res.theta).all(axis=1) & np.isfinite(res.residual) & np.isfinite(res.range))
     if not bad.any():

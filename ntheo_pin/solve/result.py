@@ -161,7 +161,10 @@ def first_out_of_range(T: np.ndarray) -> tuple[int, int] | None:
     """
     if T.size == 0:
         return None
-    if -MAX_TARGET_COORD <= T.min() and T.max() <= MAX_TARGET_COORD:
+    if T.size <= 96:  # small calls: a Python loop costs less than two reductions (NaN fails it)
+        if all(-MAX_TARGET_COORD <= x <= MAX_TARGET_COORD for x in T.ravel().tolist()):
+            return None
+    elif -MAX_TARGET_COORD <= T.min() and T.max() <= MAX_TARGET_COORD:
         return None
     i, j = np.argwhere(~(np.abs(T) <= MAX_TARGET_COORD))[0]
     return int(i), int(j)
