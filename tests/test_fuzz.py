@@ -199,22 +199,9 @@ def _run(reader: str, data: bytes, suffix: str) -> None:
 
 SUFFIX = {"csv-targets": ".csv", "csv-angles": ".csv", "npy": ".npy", "instrument": ".json",
           "error-model": ".json", "q0": ".json", "urdf": ".urdf"}
-#: Readers fixed on other branches of issue 13 (the CSV and NPY readers on ``speed``,
-#: the URDF reader on ``robot``): expected to fail here until those are merged.
-#: Only the pairs (reader, strategy) that fail in the default run are marked.
-PENDING = {("npy", "arbitrary"): "reader fixed on branch speed",
-           ("npy", "mutated"): "reader fixed on branch speed",
-           ("csv-targets", "mutated"): "reader fixed on branch speed",
-           ("csv-angles", "mutated"): "reader fixed on branch speed"}
-
-
 def _readers(strategy: str) -> list:
-    out: list = []
-    for r in SUFFIX:
-        why = PENDING.get((r, strategy))
-        out.append(r if why is None else
-                   pytest.param(r, marks=pytest.mark.xfail(strict=False, reason=why)))
-    return out
+    """Every reader, for one strategy (``strategy`` names the test's draws)."""
+    return list(SUFFIX)
 
 
 # ----------------------------------------------------------------------------- tests
