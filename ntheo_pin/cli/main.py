@@ -16,14 +16,14 @@ from typing import Sequence
 
 from ..errors import NTheoError
 from ..robot.urdf import BEAM_AXES
-from . import aim, calibrate, demo, error_map, experiment, forward, guide, intersect, reproduce, urdf, view
+from . import aim, calibrate, demo, error_map, examples, experiment, forward, guide, intersect, reproduce, urdf, view
 from .common import EXIT_BROKEN_PIPE, EXIT_INPUT
 
 __all__ = ["main", "build_parser", "COMMANDS"]
 
 #: The command modules, in help order.
 COMMANDS = (aim, forward, reproduce, demo, urdf, view, experiment, error_map, calibrate, guide,
-            intersect)
+            intersect, examples)
 
 
 def build_parser() -> argparse.ArgumentParser:
