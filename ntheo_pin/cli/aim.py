@@ -25,6 +25,7 @@ from .common import (
     read_q0,
     read_targets,
 )
+from .report import StatusCounts, add_quiet_arg, progress_bar, report_not_ok
 
 __all__ = ["register", "run", "AIM_COLUMNS", "CHUNK_ROWS"]
 
@@ -49,6 +50,7 @@ def register(sub) -> None:
     add_degrees_arg(p)
     add_output_arg(p)
     add_urdf_chain_args(p)
+    add_quiet_arg(p)
     p.set_defaults(func=run)
 
 
@@ -64,12 +66,13 @@ def run(args: argparse.Namespace) -> int:
     else:
         theo = load_instrument(args.instrument)
         aimer = lambda chunk: theo.aim(chunk, face=face, method=args.method)  # noqa: E731
-    all_ok = True
-    with TableWriter(args.output, AIM_COLUMNS) as out:
+    counts = StatusCounts()
+    with TableWriter(args.output, AIM_COLUMNS) as out, progress_bar(len(T), "aim", "target") as bar:
         for start in range(0, T.shape[0], CHUNK_ROWS):
             res = aimer(T[start:start + CHUNK_ROWS])
             res.index = res.index + start
-            all_ok &= bool(np.all(res.status == "ok"))
+            counts.add(res.status)
+            bar.set(start + len(res.targets))
             out.write({
                 "target": res.index.astype(np.int64),
                 "x": res.targets[:, 0], "y": res.targets[:, 1], "z": res.targets[:, 2],
@@ -80,4 +83,6 @@ def run(args: argparse.Namespace) -> int:
                 "iterations": res.iterations.astype(np.int64), "status": res.status,
                 "axis_distance": res.axis_distance,
             })
-    return EXIT_OK if all_ok else EXIT_NOT_OK
+    if counts.not_ok:
+        report_not_ok(args, "aim", counts, "rows" if face == "all" else "targets")
+    return EXIT_NOT_OK if counts.not_ok else EXIT_OK

@@ -15,6 +15,7 @@ from ..files.atomic import atomic_write_text
 from ..files.tables import read_table
 from ..theodolite import Theodolite
 from .common import EXIT_NOT_OK, EXIT_OK, add_degrees_arg, exit_codes
+from .report import add_quiet_arg, report_summary
 
 OBS_COLUMNS = ["theta1", "theta2", "x", "y", "z"]
 
@@ -36,13 +37,15 @@ def register(subparsers) -> None:
     p.add_argument("-o", "--output", metavar="INSTRUMENT.json", required=True,
                    help="calibrated instrument JSON")
     p.add_argument("--report", metavar="REPORT.json",
-                   help="residuals, parameter std, correlations and warnings as JSON")
+                   help="also write residuals, parameter std, correlations and warnings as JSON "
+                   "(default: no report)")
     add_degrees_arg(p, "read")
     p.add_argument("--sigma", metavar="S", type=float, default=None,
                    help="expected tracker noise per coordinate [unit of x,y,z]: warn when the "
-                   "residuals are implausible for it (chi-square test)")
+                   "residuals are implausible for it (chi-square test) (default: no test)")
     p.add_argument("--name", default=None,
                    help="name of the calibrated instrument (default: the output file's stem)")
+    add_quiet_arg(p)
     p.set_defaults(func=run)
 
 
@@ -92,4 +95,6 @@ def run(args: argparse.Namespace) -> int:
               f"(std {ps:.3g} {u})")
     for w in res.warnings:
         print(f"ntheo: warning: {w}", file=sys.stderr)
+    if not res.ok:
+        report_summary(args, "calibrate", f"{len(res.warnings)} warning(s), converged: {res.converged}")
     return EXIT_OK if res.ok else EXIT_NOT_OK

@@ -80,10 +80,11 @@ def add_urdf_chain_args(p: argparse.ArgumentParser) -> None:
     """Add the URDF chain options ``--urdf --joints --frame --axis --q0`` (aim, view)."""
     g = p.add_argument_group("URDF chain (targets in metres, URDF root frame)")
     g.add_argument("--urdf", metavar="ROBOT.urdf",
-                   help="aim a pan-tilt chain of this URDF instead of an instrument")
+                   help="aim a pan-tilt chain of this URDF instead of an instrument (default: none)")
     g.add_argument("--joints", nargs=2, metavar=("PAN", "TILT"),
-                   help="the two revolute joints, the one nearer the root first")
-    g.add_argument("--frame", metavar="FRAME", help="frame carrying the ray")
+                   help="the two revolute joints, the one nearer the root first (no default; needed "
+                   "with --urdf)")
+    g.add_argument("--frame", metavar="FRAME", help="frame carrying the ray (no default; needed with --urdf)")
     g.add_argument("--axis", default="x", choices=sorted(BEAM_AXES),
                    help="ray direction in FRAME (default x)")
     g.add_argument("--q0", metavar="FILE.json",

@@ -23,6 +23,7 @@ from ..files.atomic import atomic_write_bytes
 from ..files.tables import TableWriter
 from ..viz.plots import QUANTITIES, plot_error_map
 from .common import EXIT_NOT_OK, EXIT_OK, add_instrument_arg, exit_codes, load_instrument
+from .report import progress_bar
 
 __all__ = ["register", "run"]
 
@@ -42,7 +43,8 @@ def register(subparsers) -> None:
                    help="error model (default: the paper's figures)")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--plane", metavar="AXIS=VALUE",
-                   help="targets on the plane x=V, y=V or z=V of the base frame [instrument unit]")
+                   help="targets on the plane x=V, y=V or z=V of the base frame [instrument unit] "
+                   "(default: the sphere)")
     g.add_argument("--sphere", metavar="R", type=float,
                    help="targets on a sphere of radius R about the instrument [instrument unit] "
                    "(default: 5 m)")
@@ -60,7 +62,7 @@ def register(subparsers) -> None:
                    help="samples per spot check (default 4000)")
     p.add_argument("--seed", type=int, default=0, help="seed of the spot checks (default 0)")
     p.add_argument("-o", "--output", required=True, metavar="MAP.png", help="output PNG")
-    p.add_argument("--csv", metavar="OUT.csv", help="also write the grid values as CSV")
+    p.add_argument("--csv", metavar="OUT.csv", help="also write the grid values as CSV (default: PNG only)")
     p.set_defaults(func=run)
 
 
@@ -126,17 +128,20 @@ def _mc_checks(args, theo, model, T: np.ndarray, ok: np.ndarray) -> list:
         return checks
     rng = np.random.default_rng(int(args.seed))
     pick = rng.choice(np.flatnonzero(ok), size=min(args.mc_check, int(ok.sum())), replace=False)
-    for i in pick.tolist():
+    bar = progress_bar(len(pick) * args.mc_samples, "Monte Carlo checks", "sample")
+    for k, i in enumerate(pick.tolist()):
         Tk = T[i:i + 1]
         pc = pointing_covariance(theo, model, Tk)["all"]
         fo = float(np.sqrt(np.trace(pc[0]))) * m_unit * 1e6
         try:
-            miss = monte_carlo_pointing(theo, model, Tk, args.mc_samples, seed=args.seed)
+            miss = monte_carlo_pointing(theo, model, Tk, args.mc_samples, seed=args.seed,
+                                        progress=bar.callback(k * args.mc_samples))
         except SolverError as exc:      # a sample crossed a singularity: say so, go on
             checks.append((i, fo, None, str(exc)))
             continue
         mc = float(np.sqrt((miss ** 2).sum(-1).mean())) * m_unit * 1e6
         checks.append((i, fo, mc, None))
+    bar.close()
     return checks
 
 

@@ -43,7 +43,7 @@ def register(subparsers) -> None:
                    help="number of random targets within 10 m (default 100)")
     p.add_argument("--error-model", metavar="FILE.json", default=None,
                    help="error model (default: the paper's figures, data/error-model-paper.json)")
-    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.add_argument("--json", action="store_true", help="print the result as JSON (default: tables)")
     p.set_defaults(func=run)
 
 

@@ -10,6 +10,7 @@ from ..analysis.intersection import check_stations, guide
 from ..files.tables import TableWriter, read_table
 from ..theodolite import Theodolite
 from .common import EXIT_NOT_OK, EXIT_OK, add_degrees_arg, add_face_arg, add_method_arg, add_output_arg, exit_codes
+from .report import StatusCounts, add_quiet_arg, report_not_ok
 
 
 def register(subparsers) -> None:
@@ -28,6 +29,7 @@ def register(subparsers) -> None:
     add_method_arg(p)
     add_degrees_arg(p)
     add_output_arg(p)
+    add_quiet_arg(p)
     p.set_defaults(func=run)
 
 
@@ -55,4 +57,6 @@ def run(args: argparse.Namespace) -> int:
     data["status"] = np.where(ok, "ok", first_bad)
     with TableWriter(args.output, names) as out:
         out.write(data)
+    if not bool(np.all(ok)):
+        report_not_ok(args, "guide", StatusCounts(data["status"]), "points")
     return EXIT_OK if bool(np.all(ok)) else EXIT_NOT_OK

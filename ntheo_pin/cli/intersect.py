@@ -15,6 +15,7 @@ from ..files.atomic import is_npy
 from ..files.tables import TableWriter, read_table
 from ..theodolite import Theodolite
 from .common import EXIT_NOT_OK, EXIT_OK, add_degrees_arg, add_output_arg, exit_codes
+from .report import StatusCounts, add_quiet_arg, report_not_ok
 
 OUT_COLUMNS = ["x", "y", "z", "miss", "separation", "std_x", "std_y", "std_z", "std",
                "separation_sigmas", "status"]
@@ -43,6 +44,7 @@ def register(subparsers) -> None:
     p.add_argument("--max-sigmas", metavar="N", type=float, default=5.0,
                    help="rows whose beams are more than N first-order standard deviations of "
                    "their separation apart are 'inconsistent' (default 5)")
+    add_quiet_arg(p)
     p.set_defaults(func=run)
 
 
@@ -116,4 +118,6 @@ def run(args: argparse.Namespace) -> int:
                    "std_x": res.std[:, 0], "std_y": res.std[:, 1], "std_z": res.std[:, 2],
                    "std": res.std_total, "separation_sigmas": res.separation_sigmas,
                    "status": res.status})
+    if not bool(np.all(res.ok)):
+        report_not_ok(args, "intersect", StatusCounts(res.status), "points")
     return EXIT_OK if bool(np.all(res.ok)) else EXIT_NOT_OK

@@ -59,7 +59,8 @@ def register(subparsers) -> None:
                    help="CSV with header x,y,z (or .npy); instrument unit, or metres with --urdf")
     add_instrument_arg(p)
     p.add_argument("--html", metavar="OUT.html", default=None,
-                   help="write a self-contained page instead of serving")
+                   help="write a self-contained page instead of serving (default: serve on "
+                   "127.0.0.1 until Ctrl-C)")
     add_face_arg(p)
     add_method_arg(p)
     p.add_argument("--exaggerate", type=float, default=1.0, metavar="F",

@@ -1,0 +1,44 @@
+"""Every ``ntheo`` command's help states its exit codes, and every option its help and default."""
+
+from __future__ import annotations
+
+import argparse
+
+import pytest
+
+from ntheo_pin.cli.main import COMMANDS, build_parser
+
+
+def _subparsers() -> dict[str, argparse.ArgumentParser]:
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return dict(sub.choices)
+
+
+SUB = _subparsers()
+
+
+def test_every_command_module_has_a_parser():
+    assert len(SUB) == len(COMMANDS)
+
+
+@pytest.mark.parametrize("name", sorted(SUB))
+def test_help_states_the_exit_codes(name):
+    text = SUB[name].description or ""
+    assert "Exit codes: 0 " in text and "2 unusable input" in text, text
+
+
+@pytest.mark.parametrize("name", sorted(SUB))
+def test_every_option_has_a_help_text_with_its_default(name):
+    missing = []
+    for action in SUB[name]._actions:
+        if isinstance(action, argparse._HelpAction) or not action.option_strings:
+            continue
+        text = action.help or ""
+        if action.required:
+            ok = bool(text)
+        else:
+            ok = "default" in text
+        if not ok:
+            missing.append(f"{'/'.join(action.option_strings)}: {text!r}")
+    assert not missing, missing
