@@ -42,3 +42,17 @@ def test_every_option_has_a_help_text_with_its_default(name):
         if not ok:
             missing.append(f"{'/'.join(action.option_strings)}: {text!r}")
     assert not missing, missing
+
+
+def test_reproduce_table_rows_line_up_with_the_header(capsys):
+    import re
+
+    from ntheo_pin.cli.main import main
+    assert main(["reproduce", "--method", "exact"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    header = lines[1]
+    ends = [m.end() for m in re.finditer(r"theta\d (mean|RMSE)|max \|err\|", header)]
+    for row in lines[2:]:
+        got = [m.end() for m in re.finditer(r"-?\d\.\d+e[-+]\d+", row)]
+        assert got and set(got) <= set(ends), (row, ends)
+    assert lines[-1].endswith("[3060/3060 ok, max 1 iteration]")

@@ -52,3 +52,12 @@ def test_shipped_paper_instrument_and_error_model_are_the_embedded_ones():
     content = example_files()
     assert content["instruments/paper-table1.json"] == (ROOT / "ntheo_pin/data/paper-table1.json").read_bytes()
     assert content["error-model.json"] == (ROOT / "ntheo_pin/data/error-model-paper.json").read_bytes()
+
+
+def test_default_error_model_comment_agrees_with_the_code_and_links_existing_pages():
+    import json
+    import re
+    comment = json.loads((ROOT / "ntheo_pin/data/error-model-paper.json").read_text())["comment"]
+    assert "from the instrument centre" in comment and "never from the base origin" in comment
+    pages = re.findall(r"docs/[\w./-]+\.md", comment)
+    assert pages and all((ROOT / p).is_file() for p in pages), pages

@@ -114,10 +114,20 @@ def _grid(args, theo, ext, res, centre):
         if not (-90.0 <= ext[2] and ext[3] <= 90.0):
             raise NTheoError("--extent elevations must lie in [-90, 90] deg")
         T, u, v = sphere_grid(theo, args.sphere, ext, res or (181, 81))
-        xlabel, ylabel = "azimuth about the vertical axis [deg]", "elevation [deg]"
+        xlabel = "azimuth about the vertical axis [deg]"
+        ylabel = "elevation from the plane normal to the vertical axis [deg]"
         inst_uv, inst_label = None, ""
         where = f"sphere of radius {args.sphere:g} {unit} about the instrument (at its centre)"
     return T, u, v, xlabel, ylabel, inst_uv, inst_label, singular_uv, where
+
+
+def _vertical_uvn(plane: str | None, theo) -> tuple | None:
+    """The vertical axis direction along the plane map's u, v axes and normal (None: sphere)."""
+    if plane is None:
+        return None
+    idx = "xyz".index(_parse_plane(plane)[0])
+    w1 = theo.vertical.direction
+    return tuple(w1[i] for i in range(3) if i != idx) + (w1[idx],)
 
 
 def _mc_checks(args, theo, model, T: np.ndarray, ok: np.ndarray) -> list:
@@ -185,7 +195,8 @@ def run(args) -> int:
     png = plot_error_map(u, v, vals, quantity=args.quantity, xlabel=xlabel, ylabel=ylabel,
                          title=title, instrument_uv=inst_uv, instrument_label=inst_label,
                          singular_uv=singular_uv, note=note,
-                         equal_aspect=args.plane is not None)
+                         equal_aspect=args.plane is not None,
+                         vertical_uvn=_vertical_uvn(args.plane, theo))
     flat_u = np.broadcast_to(u[None, :], shape).ravel()
     flat_v = np.broadcast_to(v[:, None], shape).ravel()
     Tf = T.reshape(-1, 3)

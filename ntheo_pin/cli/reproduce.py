@@ -9,6 +9,9 @@ from .common import EXIT_NOT_OK, EXIT_OK, add_instrument_arg, exit_codes, load_i
 
 __all__ = ["register", "run", "print_table2"]
 
+#: Width of the row labels (the longest is "ours, linear (mean |e|)").
+LABEL = 25
+
 
 def register(sub) -> None:
     """Add the ``reproduce`` parser."""
@@ -27,19 +30,20 @@ def print_table2(theo, methods: list[str]) -> int:
     """Print the Table 2 comparison for ``methods``; the exit code."""
     print(f"Table 2 simulation on instrument '{theo.name}': theta1 0..350 deg, "
           "theta2 10..170 deg in 10 deg steps, targets at 2, 4, 6, 8, 10 m on the beam")
-    print(f"{'':22s}{'theta1 mean':>14s}{'theta1 RMSE':>14s}{'theta2 mean':>14s}"
+    print(f"{'':{LABEL}s}{'theta1 mean':>14s}{'theta1 RMSE':>14s}{'theta2 mean':>14s}"
           f"{'theta2 RMSE':>14s}{'max |err|':>12s}  (mrad)")
     p = PAPER_TABLE2
-    print(f"{'paper (Table 2)':22s}{p['theta1_mean']:14.3g}{p['theta1_rmse']:14.3g}"
+    print(f"{'paper (Table 2)':{LABEL}s}{p['theta1_mean']:14.3g}{p['theta1_rmse']:14.3g}"
           f"{p['theta2_mean']:14.3g}{p['theta2_rmse']:14.3g}{'':>12s}")
     worst = 0
     for m in methods:
         s = table2_errors(theo, method=m)
-        print(f"{'ours, ' + m + ' (mean |e|)':22s}{s['theta1_mean_abs']:14.3g}{s['theta1_rmse']:14.3g}"
+        print(f"{'ours, ' + m + ' (mean |e|)':{LABEL}s}{s['theta1_mean_abs']:14.3g}{s['theta1_rmse']:14.3g}"
               f"{s['theta2_mean_abs']:14.3g}{s['theta2_rmse']:14.3g}{s['max_abs']:12.3g}")
-        print(f"{'ours, ' + m + ' (mean e)':22s}{s['theta1_mean']:14.3g}{'':14s}"
+        print(f"{'ours, ' + m + ' (mean e)':{LABEL}s}{s['theta1_mean']:14.3g}{'':14s}"
               f"{s['theta2_mean']:14.3g}{'':14s}{'':12s}  "
-              f"[{s['ok']}/{s['n']} ok, max {s['max_iterations']} iterations"
+              f"[{s['ok']}/{s['n']} ok, max {s['max_iterations']} "
+              f"iteration{'' if s['max_iterations'] == 1 else 's'}"
               + (f"; {s['other_solution']} reached by another same-face solution, not counted"
                  if s["other_solution"] else "") + "]")
         worst = max(worst, s["n"] - s["ok"])

@@ -31,6 +31,7 @@ def plot_error_map(u: np.ndarray, v: np.ndarray, values: np.ndarray, *, quantity
                    instrument_label: str = "instrument",
                    singular_uv: Sequence[float] | None = None,
                    note: str | None = None, equal_aspect: bool = True,
+                   vertical_uvn: Sequence[float] | None = None,
                    dpi: int = 120) -> bytes:
     """Heat map of ``values`` over the grid ``(u, v)`` with a colour bar; returns PNG bytes.
 
@@ -46,6 +47,10 @@ def plot_error_map(u: np.ndarray, v: np.ndarray, values: np.ndarray, *, quantity
         singular_uv: Where the vertical axis crosses the map (theta1 undefined), or None.
         note: Extra line of text under the title.
         equal_aspect: Same scale on both axes (plane maps); False for az/el maps.
+        vertical_uvn: Direction of the instrument's vertical axis (theta1) along
+            the plot's u and v axes and the plane's normal (plane maps): it is
+            drawn as an arrow and named under the title ("up", "normal to the
+            plot", ...), since it need not be the plot's or the frame's z axis.
         dpi: Resolution.
 
     Raises:
@@ -78,7 +83,23 @@ def plot_error_map(u: np.ndarray, v: np.ndarray, values: np.ndarray, *, quantity
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.set_aspect("equal" if equal_aspect else "auto")
-    ax.set_title(title if note is None else f"{title}\n{note}", fontsize=10)
+    lines = [title] + ([note] if note else [])
+    if vertical_uvn is not None:
+        du, dv, dn = (float(c) for c in vertical_uvn)
+        ang = float(np.degrees(np.arctan2(dv, du)))
+        where = ("normal to this plot" if abs(dn) > 0.95 else
+                 next((w for a, w in ((90, "up"), (-90, "down"), (0, "right"), (180, "left"),
+                                      (-180, "left")) if abs(ang - a) < 5),
+                      f"{ang:.0f} deg from the {xlabel.split()[0]} axis"))
+        where += "" if abs(dn) > 0.95 else " in this plot"
+        lines.append(f"instrument's vertical axis (theta1): {where}")
+        if abs(dn) <= 0.95:
+            ax.annotate("vertical axis", xy=(0.1 + 0.1 * du / np.hypot(du, dv),
+                                             0.1 + 0.1 * dv / np.hypot(du, dv)),
+                        xytext=(0.1, 0.1), xycoords="axes fraction", color="white", fontsize=8,
+                        ha="center", va="center",
+                        arrowprops={"arrowstyle": "->", "color": "white"})
+    ax.set_title("\n".join(lines), fontsize=10)
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png")
