@@ -4,7 +4,7 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 
-.PHONY: demo test lint setup setup-test sysdeps bench clean
+.PHONY: demo test lint setup setup-test sysdeps bench docs clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -13,6 +13,10 @@ $(BIN)/python:
 $(VENV)/.stamp-run: pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install -e . 
 	touch $@
+
+$(VENV)/.stamp-docs: pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install -e '.[docs]'
+	touch $(VENV)/.stamp-run $@
 
 $(VENV)/.stamp-test: pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install -e '.[test]'
@@ -35,6 +39,10 @@ lint: setup-test
 
 test: setup-test sysdeps lint
 	$(BIN)/python -m pytest -q
+
+# API reference from the docstrings (pdoc) in build/api/; fails on any warning
+docs: $(VENV)/.stamp-docs
+	$(BIN)/python scripts/build_api_docs.py -o build/api
 
 bench: setup
 	$(BIN)/python -m pip install -e '.[bench]'

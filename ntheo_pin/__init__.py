@@ -1,11 +1,13 @@
 """ntheo_pin: the non-orthogonal shafting laser theodolite for URDF and Pinocchio workflows.
 
-Public API::
+Public API:
 
-    from ntheo_pin import Theodolite
-    theo = Theodolite.paper()            # Table 1 instrument, mm
-    P, V = theo.forward([0.1, 1.2])      # eqs. 9-10
-    res = theo.aim([[1000., 2000., 500.]])  # eqs. 11-24
+```python
+from ntheo_pin import Theodolite
+theo = Theodolite.paper()            # Table 1 instrument, mm
+P, V = theo.forward([0.1, 1.2])      # eqs. 9-10
+res = theo.aim([[1000., 2000., 500.]])  # eqs. 11-24
+```
 
 The package is layered (each layer imports only the ones above it in this
 list, never the other way; docs/ARCHITECTURE.md): :mod:`.errors`, :mod:`.core`

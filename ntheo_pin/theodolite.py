@@ -7,12 +7,14 @@ writing instrument JSON files (:mod:`ntheo_pin.files`) and URDF
 (:mod:`ntheo_pin.robot`).  Every function of the package that takes an
 instrument accepts either class.
 
-Example::
+Example:
 
-    from ntheo_pin import Theodolite
-    theo = Theodolite.paper()                 # Table 1 instrument, mm
-    P, V = theo.forward([0.1, 1.2])           # eqs. 9-10
-    res = theo.aim([[1000., 2000., 500.]])    # eqs. 11-24 (exact solver)
+```python
+from ntheo_pin import Theodolite
+theo = Theodolite.paper()                 # Table 1 instrument, mm
+P, V = theo.forward([0.1, 1.2])           # eqs. 9-10
+res = theo.aim([[1000., 2000., 500.]])    # eqs. 11-24 (exact solver)
+```
 """
 
 from __future__ import annotations

@@ -21,8 +21,9 @@ to ``d``; the update ``(a, b, c, e)`` turns ``d`` by the small rotation about
 after each step, so the parametrisation stays minimal and local.
 
 Gauge and identifiability.  The encoder zero offsets are not parameters: an
-offset ``c1`` on theta1 gives ``exp(xi1 (t1 + c1)) exp(xi2 t2) L = exp(xi1 t1)
-exp(xi2' t2) L'`` with ``xi2' = Ad(exp(xi1 c1)) xi2`` and ``L' = exp(xi1 c1) L``,
+offset ``c1`` on theta1 gives
+``exp(xi1 (t1 + c1)) exp(xi2 t2) L = exp(xi1 t1) exp(xi2' t2) L'`` with
+``xi2' = Ad(exp(xi1 c1)) xi2`` and ``L' = exp(xi1 c1) L``,
 and an offset on theta2 is ``exp(xi2 c2) L``: both are absorbed by the home
 lines, and adding them would make the normal matrix singular.  With the angle
 readings as labels, the remaining 12 parameters are identifiable when both

@@ -246,9 +246,10 @@ def experiment_report(theo, model: ErrorModel, n_targets: int = 100,
     """Experiment with all sources, and the budget with each source alone (same seed).
 
     Returns:
-        ``{"theta1": {...}, "theta2": {...}, "budget": {source: {"ok", "status_counts",
-        "theta1_rmse_mrad", "theta2_rmse_mrad", ...}}, "paper_table3": ..., "n", "ok",
-        "status_counts", "all_ok", "seed", "error_model"}``; the per-angle dicts are
+        A dict with the keys ``theta1``, ``theta2`` (per-angle statistics),
+        ``budget`` (per source: ``ok``, ``status_counts``, ``theta1_rmse_mrad``,
+        ``theta2_rmse_mrad``, ...), ``paper_table3``, ``n``, ``ok``,
+        ``status_counts``, ``all_ok``, ``seed``, ``error_model``; the per-angle dicts are
         :meth:`ExperimentResult.stats` entries; ``all_ok`` is False when any row of
         any run (full or budget) could not be computed.
     """

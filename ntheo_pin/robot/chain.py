@@ -21,8 +21,8 @@ the joints' spatial twists at ``theta = 0``.  :class:`ChainAimer`
    chosen rows with Pinocchio's forward kinematics: residual and range in the
    result are Pinocchio's.
 
-Faces.  For a chain, with ``w1`` the pan axis direction, ``w2(theta1) =
-R1(theta1) w2`` the tilt axis direction after the pan turn and ``V`` the ray
+Faces.  For a chain, with ``w1`` the pan axis direction,
+``w2(theta1) = R1(theta1) w2`` the tilt axis direction after the pan turn and ``V`` the ray
 direction (all in the root frame), face 1 is the solution with
 
     V . (w2(theta1) x w1) > 0,

@@ -52,8 +52,8 @@ Statuses: ``ok`` (a front solution on the requested face);
 ``unreachable`` (no laser line through the target has it in front on that
 face: e.g. nearer to the horizontal axis than the laser line comes, inside
 the cone of half-angle ~asin(c) about the vertical axis that the beam never
-sweeps, or behind the laser only); ``singular`` (axis distance <=
-``singular_tol * max(distance from P1, size)``, where theta1 is undefined; the
+sweeps, or behind the laser only); ``singular`` (axis distance
+<= ``singular_tol * max(distance from P1, size)``, where theta1 is undefined; the
 row's ``axis_distance`` tells how close a target is, theta1's sensitivity to a
 target error being ~1 / axis_distance [rad per unit]); ``out_of_limits``
 (the face's front solution has theta2 outside ``theo.horizontal_limits``; the
@@ -83,7 +83,7 @@ every candidate is checked by the forward kinematics, so degenerate cases
 end in a status with finite angles and residual, never NaN.
 
 Implementation: a compiled numba kernel when numba is importable
-(:mod:`ntheo_pin.solve._kernels`; one pass per target, no temporaries; for face
+(the private module ``solve/_kernels.py``; one pass per target, no temporaries; for face
 1/2 a certified quartic-free fast path, ``_nb_fast_face``, with the quartic
 path as fallback), else the same
 algorithm in vectorised numpy (``backend="numpy"``, or environment variable
@@ -137,8 +137,8 @@ CHUNK = 65536
 def kernel_params(theo) -> np.ndarray:
     """Instrument constants packed for the kernels, (32,) float.
 
-    ``w1 p1 w2 p2 vl pl | size, c = w2.VL, h0 = w2.y0, b = y0.VL | C, w1 x w2,
-    w1.w2, |w1 x w2|^2 | A, B`` with ``y0 = PL - P2``, C the centre used by the
+    ``w1 p1 w2 p2 vl pl``, ``size, c = w2.VL, h0 = w2.y0, b = y0.VL``,
+    ``C, w1 x w2, w1.w2, |w1 x w2|^2``, ``A, B`` with ``y0 = PL - P2``, C the centre used by the
     orthogonal estimate and (A, B) the face coefficients
     (:func:`ntheo_pin.core.kinematics.face_coefficients`: face 1 <=> ``A X + B Y > 0``
     for ``theta2 = atan2(Y, X)``).  Pass the centred instrument (:func:`centred`).
@@ -166,11 +166,11 @@ def solve_lines(theo, targets: np.ndarray, *, residual_tol: float = RESIDUAL_TOL
         backend: ``"auto"`` (numba when installed), ``"numba"`` or ``"numpy"``.
 
     Returns:
-        ``(out, axis_distance (N,), singular (N,))``; ``out`` maps ``t1, t2, k,
-        res, valid, it`` to ``(N, 8)`` arrays of candidate slots (``valid`` marks
+        ``(out, axis_distance (N,), singular (N,))``; ``out`` maps
+        ``t1, t2, k, res, valid, it`` to ``(N, 8)`` arrays of candidate slots (``valid`` marks
         distinct accepted lines; k is the range, negative behind the laser).
         The numba backend also gives ``gap (N, 8)`` and ``n_lines (N,)``: its
-        certified fast path (:func:`ntheo_pin.solve._kernels._nb_fast_lines`) may leave out the lines
+        certified fast path (in the private module ``solve/_kernels.py``) may leave out the lines
         it proves to be behind the laser, which ``n_lines`` still counts.
 
     Raises:
@@ -234,8 +234,8 @@ def aim_exact(theo, targets: np.ndarray, face: int | str = 1, *,
             or ``"all"``.
         residual_tol: A line is accepted when the target's distance from it is
             at most ``residual_tol * max(|range|, size)`` [relative].
-        singular_tol: ``singular`` when axis distance <= ``singular_tol *
-            max(distance from P1, size)``.
+        singular_tol: ``singular`` when axis distance
+            <= ``singular_tol * max(distance from P1, size)``.
         backend: ``"auto"``, ``"numba"`` or ``"numpy"`` (same results).
 
     Returns:

@@ -22,8 +22,9 @@ the solution with
 
 the beam on the positive side of the plane spanned by the vertical axis and
 the moved horizontal axis; face 2 has ``< 0`` (0, on the plane, is neither).
-R1 fixes w1, so ``V . ((R1 w2) x w1) = (R2 VL) . (w2 x w1) = A cos(theta2) +
-B sin(theta2)`` with the instrument constants ``A = VL . n``, ``B = (w2 x VL) . n``,
+R1 fixes w1, so
+``V . ((R1 w2) x w1) = (R2 VL) . (w2 x w1) = A cos(theta2) + B sin(theta2)`` with
+the instrument constants ``A = VL . n``, ``B = (w2 x VL) . n``,
 ``n = w2 x w1``: the face depends on theta2 only, face 1 <=> sin(theta2 + phi) > 0,
 ``phi = atan2(A, B)``.  For an
 instrument whose home beam lies in the plane of the two rotation axes (phi = 0)

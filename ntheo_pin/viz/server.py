@@ -40,12 +40,14 @@ def _loopback_application_class():
 class LocalMeshcatServer:
     """meshcat's websocket/zmq bridge in a background thread, on 127.0.0.1 only.
 
-    Use as a context manager::
+    Use as a context manager:
 
-        with LocalMeshcatServer() as server:
-            vis = server.visualizer()
-            ...
-            html = vis.static_html()
+    ```python
+    with LocalMeshcatServer() as server:
+        vis = server.visualizer()
+        ...
+        html = vis.static_html()
+    ```
 
     Attributes (after :meth:`start`):
         web_url: ``http://127.0.0.1:<port>/static/`` page to open in a browser.
