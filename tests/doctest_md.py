@@ -5,6 +5,7 @@ calls `run_page`, tests/test_docs.py: one test per page, README.md and docs/*.md
 Usage by hand, from the repository root:
 
     python tests/doctest_md.py README.md docs/aiming.md    # exit 1 if a page fails
+    python tests/doctest_md.py --update docs/aiming.md     # write the actual outputs in
 
 Conventions (the whole contract; a page that breaks one fails with a message)
 ==============================================================================
@@ -327,6 +328,8 @@ class PageState:
     cwd: Path                           # current directory ("cd" carries over)
     env: dict
     namespace: dict
+    # --update: (first output line, number of output lines, new output) per mismatch
+    updates: list | None = None
 
 
 WRAPPED_COMMANDS = {"ntheo": '-m ntheo_pin.cli "$@"', "python": '"$@"', "python3": '"$@"'}
@@ -395,6 +398,11 @@ class Command:
     expected: str
     status: int
 
+    @property
+    def output_line(self) -> int:
+        """Page line of the first expected-output line."""
+        return self.line + self.source.count("\n") + 1
+
 
 def parse_shell_commands(block: Block) -> list[Command] | None:
     """Commands of a "$ " block, or None when the block is a script."""
@@ -450,6 +458,10 @@ def run_shell_block(block: Block, state: PageState) -> None:
         if status is None:
             raise BlockFailure(_report(block, f"command timed out after {timeout:g} s", line=cmd.line,
                                        source="$ " + cmd.source, actual=output, note=note))
+        if (state.updates is not None and status == cmd.status
+                and not output_matches(cmd.expected, output)):
+            state.updates.append((cmd.output_line, cmd.expected, output))
+            continue
         if status != cmd.status or not output_matches(cmd.expected, output):
             head = "exit status differs" if status != cmd.status else "output differs"
             raise BlockFailure(_report(block, head, line=cmd.line, source="$ " + cmd.source,
@@ -462,6 +474,11 @@ class Example:
     line: int
     source: str
     expected: str
+
+    @property
+    def output_line(self) -> int:
+        """Page line of the first expected-output line."""
+        return self.line + self.source.rstrip("\n").count("\n") + 1
 
 
 def _is_complete(source: str) -> bool:
@@ -598,6 +615,8 @@ def run_python_block(block: Block, state: PageState) -> None:
             if not output_matches(want, output):
                 raise BlockFailure(_report(block, f"raised {type(err).__name__}", line=ex.line,
                                            source=src_shown, expected=want, actual=output, note=note))
+        elif state.updates is not None and not output_matches(want, output):
+            state.updates.append((ex.output_line, want, output))
         elif not output_matches(want, output):
             raise BlockFailure(_report(block, "output differs", line=ex.line, source=src_shown,
                                        expected=want, actual=output, note=note))
@@ -612,20 +631,23 @@ class PageResult:
 
 
 def run_page(path: str | os.PathLike, workdir: str | os.PathLike,
-             bin_dir: str | os.PathLike | None = None) -> PageResult:
+             bin_dir: str | os.PathLike | None = None, update: bool = False) -> PageResult:
     """Run every block of the page in the (fresh, empty) directory workdir.
 
     ``bin_dir`` holds the wrapper commands (:func:`make_bin_dir`); by default
     they are written to ``workdir/.doctest-bin``.  Raises PageError for a
     malformed page, BlockFailure at the first failing block (its message says
-    how many blocks were left unrun).
+    how many blocks were left unrun).  With ``update``, an output that differs
+    (exit status as expected) is written into the page instead of failing:
+    review the diff, and put ``...`` back for variable parts.
     """
     blocks = parse_page(path)
     workdir = Path(workdir).resolve()
     workdir.mkdir(parents=True, exist_ok=True)
     if bin_dir is None:
         bin_dir = make_bin_dir(Path(tempfile.mkdtemp(prefix="doctest-md-bin-")))
-    state = PageState(workdir, workdir, make_env(bin_dir), {"__name__": "__main__"})
+    state = PageState(workdir, workdir, make_env(bin_dir), {"__name__": "__main__"},
+                      [] if update else None)
     ran = skipped = other = 0
     runnable = [b for b in blocks if b.kind]
     for block in blocks:
@@ -646,11 +668,28 @@ def run_page(path: str | os.PathLike, workdir: str | os.PathLike,
                 msg += f"\n(page directory: {state.workdir})"
             raise BlockFailure(msg) from None
         ran += 1
+    if state.updates:
+        _write_updates(Path(path), state.updates)
     return PageResult(Path(path), ran, skipped, other)
 
 
+def _write_updates(page: Path, updates: list) -> None:
+    """Replace the expected outputs of ``updates`` by the actual ones in the page file."""
+    lines = page.read_text(encoding="utf-8").split("\n")
+    for first, expected, actual in sorted(updates, reverse=True):
+        old = expected.split("\n") if expected else []
+        while old and not old[-1].strip():  # keep the blank lines before the next command
+            old.pop()
+        new = [ln.rstrip() for ln in _normalise(actual)]
+        indent = re.match(r"^ *", lines[first - 2]).group(0)  # the command line's indentation
+        lines[first - 1:first - 1 + len(old)] = [indent + ln if ln else ln for ln in new]
+    page.write_text("\n".join(lines), encoding="utf-8")
+
+
 def main(argv: list[str] | None = None) -> int:
-    pages = sys.argv[1:] if argv is None else argv
+    pages = sys.argv[1:] if argv is None else list(argv)
+    update = "--update" in pages
+    pages = [p for p in pages if p != "--update"]
     if not pages:
         print(__doc__)
         return 2
@@ -658,7 +697,7 @@ def main(argv: list[str] | None = None) -> int:
     for p in pages:
         with tempfile.TemporaryDirectory(prefix="doctest-md-page-") as tmp:
             try:
-                r = run_page(p, tmp)
+                r = run_page(p, tmp, update=update)
                 print(f"ok    {p}: {r.ran} block(s) run, {r.skipped} skipped")
             except (BlockFailure, PageError) as e:
                 failed += 1

@@ -253,3 +253,12 @@ def test_failing_samples_report_clearly(page, pieces, tmp_path):
     for piece in pieces:
         assert piece in msg, msg
     assert "never reached" not in msg.split("expected output:")[0]
+
+
+def test_update_writes_the_actual_outputs_and_keeps_wildcards(tmp_path):
+    page = write(tmp_path, "# t\n\n```console\n$ echo a; \\\n  echo b\nold\n\n$ echo c\n...\n```\n\n"
+                           "```pycon\n>>> 1 + 1\n3\n>>> x = 1\n```\n")
+    dm.run_page(page, tmp_path / "work", update=True)
+    assert page.read_text() == ("# t\n\n```console\n$ echo a; \\\n  echo b\na\nb\n\n$ echo c\n...\n```\n\n"
+                                "```pycon\n>>> 1 + 1\n2\n>>> x = 1\n```\n")
+    dm.run_page(page, tmp_path / "work2")            # now passes as written
