@@ -460,7 +460,7 @@ def run_shell_block(block: Block, state: PageState) -> None:
                                        source="$ " + cmd.source, actual=output, note=note))
         if (state.updates is not None and status == cmd.status
                 and not output_matches(cmd.expected, output)):
-            state.updates.append((cmd.output_line, cmd.expected, output))
+            state.updates.append((cmd.output_line, cmd.expected, output, cmd.line))
             continue
         if status != cmd.status or not output_matches(cmd.expected, output):
             head = "exit status differs" if status != cmd.status else "output differs"
@@ -616,7 +616,7 @@ def run_python_block(block: Block, state: PageState) -> None:
                 raise BlockFailure(_report(block, f"raised {type(err).__name__}", line=ex.line,
                                            source=src_shown, expected=want, actual=output, note=note))
         elif state.updates is not None and not output_matches(want, output):
-            state.updates.append((ex.output_line, want, output))
+            state.updates.append((ex.output_line, want, output, ex.line))
         elif not output_matches(want, output):
             raise BlockFailure(_report(block, "output differs", line=ex.line, source=src_shown,
                                        expected=want, actual=output, note=note))
@@ -676,12 +676,12 @@ def run_page(path: str | os.PathLike, workdir: str | os.PathLike,
 def _write_updates(page: Path, updates: list) -> None:
     """Replace the expected outputs of ``updates`` by the actual ones in the page file."""
     lines = page.read_text(encoding="utf-8").split("\n")
-    for first, expected, actual in sorted(updates, reverse=True):
+    for first, expected, actual, prompt in sorted(updates, reverse=True):
         old = expected.split("\n") if expected else []
         while old and not old[-1].strip():  # keep the blank lines before the next command
             old.pop()
         new = [ln.rstrip() for ln in _normalise(actual)]
-        indent = re.match(r"^ *", lines[first - 2]).group(0)  # the command line's indentation
+        indent = re.match(r"^ *", lines[prompt - 1]).group(0)  # the prompt line's indentation
         lines[first - 1:first - 1 + len(old)] = [indent + ln if ln else ln for ln in new]
     page.write_text("\n".join(lines), encoding="utf-8")
 
