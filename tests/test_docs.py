@@ -45,3 +45,22 @@ def test_every_block_of_the_page_runs_as_shown(page, tmp_path, bin_dir):
         pytest.fail(failure, pytrace=False)
     if page.name != "ARCHITECTURE.md":
         assert result.ran > 0, f"{page}: no block ran"
+
+
+#: Pages linked from the README that another branch writes (docs/robots.md: the robot work).
+PENDING = {"docs/robots.md"}
+
+
+@pytest.mark.parametrize("page", PAGES, ids=[p.relative_to(ROOT).as_posix() for p in PAGES])
+def test_relative_links_point_to_existing_files(page):
+    import re
+    text = page.read_text(encoding="utf-8")
+    missing = []
+    for target in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", text):
+        if "://" in target:
+            continue
+        path = (page.parent / target).resolve()
+        rel = path.relative_to(ROOT).as_posix() if path.is_relative_to(ROOT) else str(path)
+        if not path.exists() and rel not in PENDING:
+            missing.append(target)
+    assert not missing, missing
