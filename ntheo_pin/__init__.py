@@ -1,11 +1,13 @@
 """ntheo_pin: the non-orthogonal shafting laser theodolite for URDF and Pinocchio workflows.
 
-Public API::
+Public API:
 
-    from ntheo_pin import Theodolite
-    theo = Theodolite.paper()            # Table 1 instrument, mm
-    P, V = theo.forward([0.1, 1.2])      # eqs. 9-10
-    res = theo.aim([[1000., 2000., 500.]])  # eqs. 11-24
+```python
+from ntheo_pin import Theodolite
+theo = Theodolite.paper()            # Table 1 instrument, mm
+P, V = theo.forward([0.1, 1.2])      # eqs. 9-10
+res = theo.aim([[1000., 2000., 500.]])  # eqs. 11-24
+```
 
 The package is layered (each layer imports only the ones above it in this
 list, never the other way; docs/ARCHITECTURE.md): :mod:`.errors`, :mod:`.core`
@@ -16,55 +18,43 @@ calibration, intersection, the paper's tables), :mod:`.viz` (meshcat,
 plots), :mod:`.cli` (the ``ntheo`` command).
 """
 
+from importlib import import_module
 from importlib.metadata import version
 
-from .analysis.accuracy import angle_covariance, pointing_covariance
-from .analysis.calibration import CalibrationResult, calibrate
-from .analysis.error_model import ErrorModel
-from .analysis.intersection import GuideResult, IntersectionResult, guide, intersect
-from .analysis.paper import simulate_experiment
-from .core.instrument import Axis, Instrument
-from .core.kinematics import aim_jacobian, aim_residual, face_of, forward, spatial_jacobian
-from .errors import ErrorModelError, InputFileError, InstrumentError, NTheoError, SolverError
-from .robot.chain import ChainAimer
-from .solve.dispatch import aim
-from .solve.estimate import orthogonal_estimate
-from .solve.exact import aim_exact
-from .solve.linear import aim_linear
-from .solve.result import AimResult
-from .theodolite import Theodolite
+#: Where each public name lives; imported on first use (PEP 562), so that importing
+#: ``ntheo_pin`` (and starting ``ntheo``) does not load what a run does not need.
+_HOMES = {
+    "Axis": "core.instrument", "Instrument": "core.instrument",
+    "aim_jacobian": "core.kinematics", "aim_residual": "core.kinematics",
+    "face_of": "core.kinematics", "forward": "core.kinematics",
+    "spatial_jacobian": "core.kinematics",
+    "ErrorModelError": "errors", "InputFileError": "errors", "InstrumentError": "errors",
+    "NTheoError": "errors", "SolverError": "errors",
+    "AimResult": "solve.result", "aim": "solve.dispatch", "aim_exact": "solve.exact",
+    "aim_linear": "solve.linear", "orthogonal_estimate": "solve.estimate",
+    "ChainAimer": "robot.chain", "Theodolite": "theodolite",
+    "ErrorModel": "analysis.error_model", "angle_covariance": "analysis.accuracy",
+    "pointing_covariance": "analysis.accuracy", "simulate_experiment": "analysis.paper",
+    "CalibrationResult": "analysis.calibration", "calibrate": "analysis.calibration",
+    "GuideResult": "analysis.intersection", "IntersectionResult": "analysis.intersection",
+    "guide": "analysis.intersection", "intersect": "analysis.intersection",
+}
 
 #: The installed distribution's version (declared once, in pyproject.toml).
 __version__ = version("ntheo_pin")
 
-__all__ = [
-    "Axis",
-    "Instrument",
-    "Theodolite",
-    "AimResult",
-    "ChainAimer",
-    "ErrorModel",
-    "ErrorModelError",
-    "angle_covariance",
-    "pointing_covariance",
-    "simulate_experiment",
-    "CalibrationResult",
-    "calibrate",
-    "GuideResult",
-    "IntersectionResult",
-    "guide",
-    "intersect",
-    "aim",
-    "aim_linear",
-    "aim_exact",
-    "face_of",
-    "orthogonal_estimate",
-    "forward",
-    "spatial_jacobian",
-    "aim_residual",
-    "aim_jacobian",
-    "NTheoError",
-    "InstrumentError",
-    "InputFileError",
-    "SolverError",
-]
+__all__ = sorted(_HOMES)
+
+
+def __getattr__(name: str):
+    """The public name ``name``, imported from its home module on first use."""
+    home = _HOMES.get(name)
+    if home is None:
+        raise AttributeError(f"module 'ntheo_pin' has no attribute {name!r}")
+    value = getattr(import_module(f"{__name__}.{home}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_HOMES))

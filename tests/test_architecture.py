@@ -17,8 +17,9 @@ import ntheo_pin
 
 PKG = pathlib.Path(ntheo_pin.__file__).parent
 
-#: Layers, bottom first: a module may import its own layer and the ones below it.
-LAYERS = ["errors", "core", "files", "solve", "robot", "theodolite", "analysis", "viz", "cli",
+#: Layers, bottom first (``a|b``: two modules in one layer): a module may import its own
+#: layer and the ones below it.
+LAYERS = ["errors|lazy", "core", "files", "solve", "robot", "theodolite", "analysis", "viz", "cli",
           "__init__"]
 
 #: Functions longer than this many lines (body without the docstring) need a reason.
@@ -80,14 +81,13 @@ GRAPH = _imports()
 
 def _layer(module: str) -> int:
     parts = module.split(".")
-    return LAYERS.index(parts[1] if len(parts) > 1 else "__init__")
+    name = parts[1] if len(parts) > 1 else "__init__"
+    return next(i for i, layer in enumerate(LAYERS) if name in layer.split("|"))
 
 
 def test_the_graph_sees_imports_inside_functions():
-    # the checker itself: a function-level import is an edge (the robot chain imports Pinocchio's
-    # model helpers at module level; the CLI's main imports every command)
+    # the checker itself: a function-level import is an edge
     assert "ntheo_pin.solve.exact" in GRAPH["ntheo_pin.solve.linear"]
-    assert "ntheo_pin.cli.aim" in GRAPH["ntheo_pin.cli.main"]
     src = "def f():\n    from .core import lie\n"
     node = next(n for n in ast.walk(ast.parse(src)) if isinstance(n, ast.ImportFrom))
     assert _resolve("ntheo_pin.theodolite", node) == ["ntheo_pin.core.lie"]

@@ -32,8 +32,8 @@ import pytest
 from conftest import random_instrument
 
 from ntheo_pin import Theodolite
-from ntheo_pin.cli import DEMO_TARGETS_MM, main
-from ntheo_pin.cli.demo import write_demo_page
+from ntheo_pin.cli import main
+from ntheo_pin.cli.demo import DEMO_TARGETS_MM, write_demo_page
 from ntheo_pin.errors import NTheoError
 from ntheo_pin.viz import draw as viz_draw
 from ntheo_pin.viz import page as viz_page

@@ -26,6 +26,7 @@ from .common import (
     iter_targets,
     load_instrument,
 )
+from .report import StatusCounts, add_quiet_arg, progress_bar, report_not_ok
 
 __all__ = ["register", "run", "AIM_COLUMNS", "CHUNK_ROWS"]
 
@@ -51,6 +52,7 @@ def register(sub) -> None:
     add_output_arg(p)
     add_urdf_chain_args(p)
     add_threads_arg(p)
+    add_quiet_arg(p)
     p.set_defaults(func=run)
 
 
@@ -72,17 +74,21 @@ def run(args: argparse.Namespace) -> int:
         theo = load_instrument(args.instrument)
         aimer = lambda chunk: theo.aim(chunk, face=face, method=args.method,  # noqa: E731
                                        threads=args.threads)
-    all_ok = True
-    with TableWriter(args.output, AIM_COLUMNS) as out:
+    counts = StatusCounts()
+    with TableWriter(args.output, AIM_COLUMNS) as out, progress_bar(None, "aim", "target") as bar:
         for first, T in iter_targets(args.targets, unit):
             for start in range(0, T.shape[0], CHUNK_ROWS):
-                all_ok &= _write_rows(out, aimer(T[start:start + CHUNK_ROWS]), first + start,
-                                      args.degrees)
-    return EXIT_OK if all_ok else EXIT_NOT_OK
+                res = aimer(T[start:start + CHUNK_ROWS])
+                counts.add(res.status)
+                _write_rows(out, res, first + start, args.degrees)
+                bar.set(first + start + len(T[start:start + CHUNK_ROWS]))
+    if counts.not_ok:
+        report_not_ok(args, "aim", counts, "rows" if face == "all" else "targets")
+    return EXIT_NOT_OK if counts.not_ok else EXIT_OK
 
 
-def _write_rows(out: TableWriter, res, start: int, degrees: bool) -> bool:
-    """Write the rows of one aimed chunk whose first target is data row ``start`` (0-based); all ok?"""
+def _write_rows(out: TableWriter, res, start: int, degrees: bool) -> None:
+    """Write the rows of one aimed chunk whose first target is data row ``start`` (0-based)."""
     out.write({
         "target": (res.index + start).astype(np.int64),
         "x": res.targets[:, 0], "y": res.targets[:, 1], "z": res.targets[:, 2],
@@ -94,4 +100,3 @@ def _write_rows(out: TableWriter, res, start: int, degrees: bool) -> bool:
         "axis_distance": res.axis_distance,
         "pointing_error": angle_out(res.pointing_error, degrees),
     })
-    return bool(np.all(res.status == "ok"))

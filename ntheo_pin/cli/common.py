@@ -84,10 +84,11 @@ def add_urdf_chain_args(p: argparse.ArgumentParser) -> None:
     """Add the URDF chain options ``--urdf --joints --frame --axis --q0`` (aim, view)."""
     g = p.add_argument_group("URDF chain (targets in metres, URDF root frame)")
     g.add_argument("--urdf", metavar="ROBOT.urdf",
-                   help="aim a pan-tilt chain of this URDF instead of an instrument")
+                   help="aim a pan-tilt chain of this URDF instead of an instrument (default: none)")
     g.add_argument("--joints", nargs=2, metavar=("PAN", "TILT"),
-                   help="the two revolute joints, the one nearer the root first")
-    g.add_argument("--frame", metavar="FRAME", help="frame carrying the ray")
+                   help="the two revolute joints, the one nearer the root first (no default; needed "
+                   "with --urdf)")
+    g.add_argument("--frame", metavar="FRAME", help="frame carrying the ray (no default; needed with --urdf)")
     g.add_argument("--axis", default="x", choices=sorted(BEAM_AXES),
                    help="ray direction in FRAME (default x)")
     g.add_argument("--q0", metavar="FILE",
@@ -96,10 +97,11 @@ def add_urdf_chain_args(p: argparse.ArgumentParser) -> None:
                    ".npy (free-flyer x y z qx qy qz qw first with --floating-base) "
                    "(default: neutral)")
     g.add_argument("--floating-base", action="store_true",
-                   help="build the model with a free-flyer root joint (nq += 7)")
+                   help="build the model with a free-flyer root joint (nq += 7) (default: fixed base)")
     g.add_argument("--package-dir", metavar="DIR", action="append", default=None,
                    help="folder holding the packages of package:// mesh names (repeatable; "
-                   "the URDF's folder and an installed example-robot-data are also searched)")
+                   "the URDF's folder and an installed example-robot-data are also searched) "
+                   "(default: none)")
 
 
 def add_threads_arg(p: argparse.ArgumentParser) -> None:

@@ -23,6 +23,7 @@ from ..files.atomic import Outputs
 from ..files.tables import TableWriter
 from ..viz.plots import QUANTITIES, plot_error_map
 from .common import EXIT_NOT_OK, EXIT_OK, add_instrument_arg, exit_codes, load_instrument
+from .report import progress_bar
 
 __all__ = ["register", "run"]
 
@@ -42,7 +43,8 @@ def register(subparsers) -> None:
                    help="error model (default: the paper's figures)")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--plane", metavar="AXIS=VALUE",
-                   help="targets on the plane x=V, y=V or z=V of the base frame [instrument unit]")
+                   help="targets on the plane x=V, y=V or z=V of the base frame [instrument unit] "
+                   "(default: the sphere)")
     g.add_argument("--sphere", metavar="R", type=float,
                    help="targets on a sphere of radius R about the instrument [instrument unit] "
                    "(default: 5 m)")
@@ -62,7 +64,7 @@ def register(subparsers) -> None:
     p.add_argument("-o", "--output", required=True, metavar="MAP.png",
                    help="output PNG ('-': standard output, not a terminal)")
     p.add_argument("--csv", metavar="OUT.csv", help="also write the grid values as CSV ('-': "
-                   "standard output); written together with the PNG, or neither")
+                   "standard output); written together with the PNG, or neither (default: PNG only)")
     p.set_defaults(func=run)
 
 
@@ -106,10 +108,20 @@ def _grid(args, theo, ext, res, centre):
         if not (-90.0 <= ext[2] and ext[3] <= 90.0):
             raise NTheoError("--extent elevations must lie in [-90, 90] deg")
         T, u, v = sphere_grid(theo, args.sphere, ext, res or (181, 81))
-        xlabel, ylabel = "azimuth about the vertical axis [deg]", "elevation [deg]"
+        xlabel = "azimuth about the vertical axis [deg]"
+        ylabel = "elevation from the plane normal to the vertical axis [deg]"
         inst_uv, inst_label = None, ""
         where = f"sphere of radius {args.sphere:g} {unit} about the instrument (at its centre)"
     return T, u, v, xlabel, ylabel, inst_uv, inst_label, singular_uv, where
+
+
+def _vertical_uvn(plane: str | None, theo) -> tuple | None:
+    """The vertical axis direction along the plane map's u, v axes and normal (None: sphere)."""
+    if plane is None:
+        return None
+    idx = "xyz".index(_parse_plane(plane)[0])
+    w1 = theo.vertical.direction
+    return tuple(w1[i] for i in range(3) if i != idx) + (w1[idx],)
 
 
 def _mc_checks(args, theo, model, T: np.ndarray, ok: np.ndarray) -> list:
@@ -120,17 +132,20 @@ def _mc_checks(args, theo, model, T: np.ndarray, ok: np.ndarray) -> list:
         return checks
     rng = np.random.default_rng(int(args.seed))
     pick = rng.choice(np.flatnonzero(ok), size=min(args.mc_check, int(ok.sum())), replace=False)
-    for i in pick.tolist():
+    bar = progress_bar(len(pick) * args.mc_samples, "Monte Carlo checks", "sample")
+    for k, i in enumerate(pick.tolist()):
         Tk = T[i:i + 1]
         pc = pointing_covariance(theo, model, Tk)["all"]
         fo = float(np.sqrt(np.trace(pc[0]))) * m_unit * 1e6
         try:
-            miss = monte_carlo_pointing(theo, model, Tk, args.mc_samples, seed=args.seed)
+            miss = monte_carlo_pointing(theo, model, Tk, args.mc_samples, seed=args.seed,
+                                        progress=bar.callback(k * args.mc_samples))
         except SolverError as exc:      # a sample crossed a singularity: say so, go on
             checks.append((i, fo, None, str(exc)))
             continue
         mc = float(np.sqrt((miss ** 2).sum(-1).mean())) * m_unit * 1e6
         checks.append((i, fo, mc, None))
+    bar.close()
     return checks
 
 
@@ -186,7 +201,8 @@ def _compute(args):
     png = plot_error_map(u, v, vals, quantity=args.quantity, xlabel=xlabel, ylabel=ylabel,
                          title=title, instrument_uv=inst_uv, instrument_label=inst_label,
                          singular_uv=singular_uv, note=note,
-                         equal_aspect=args.plane is not None)
+                         equal_aspect=args.plane is not None,
+                         vertical_uvn=_vertical_uvn(args.plane, theo))
     flat_u = np.broadcast_to(u[None, :], shape).ravel()
     flat_v = np.broadcast_to(v[:, None], shape).ravel()
     Tf = T.reshape(-1, 3)

@@ -2,8 +2,10 @@
 
 Parses arguments, calls the library, formats output; no math here.  Each
 command is one module of this package with ``register(subparsers)`` and
-``run(args) -> int``; :data:`COMMANDS` lists them in help order.  Exit codes:
-:mod:`.common`.
+``run(args) -> int``; :data:`COMMANDS` lists them in help order.  Only the
+module of the command being run is imported (``ntheo aim`` does not load the
+viewer, the plots or the URDF writer); ``ntheo --help`` imports them all.
+Exit codes: :mod:`.common`.
 
 SIGINT (Ctrl-C), SIGTERM and SIGHUP stop a command cleanly: the outputs being
 written are discarded (their temporaries removed; see
@@ -18,6 +20,7 @@ import contextlib
 import os
 import signal
 import sys
+from importlib import import_module
 from importlib.metadata import version
 from typing import Iterator, Sequence
 
@@ -25,14 +28,13 @@ from ..errors import NTheoError
 from ..files.atomic import remove_temporaries
 from ..files.inputs import DEFAULT_MAX_INPUT_BYTES, MAX_INPUT_BYTES_ENV, parse_size
 from ..robot.urdf import BEAM_AXES
-from . import aim, calibrate, demo, error_map, experiment, forward, guide, intersect, reproduce, urdf, view
 from .common import EXIT_BROKEN_PIPE, EXIT_INPUT
 
 __all__ = ["main", "build_parser", "COMMANDS", "Interrupted", "SIGNALS"]
 
-#: The command modules, in help order.
-COMMANDS = (aim, forward, reproduce, demo, urdf, view, experiment, error_map, calibrate, guide,
-            intersect)
+#: The commands (each the name of its module in this package), in help order.
+COMMANDS = ("aim", "forward", "reproduce", "demo", "urdf", "view", "experiment", "error-map",
+            "calibrate", "guide", "intersect", "examples")
 
 
 #: Signals that stop a command cleanly (exit 128 + signal number).
@@ -115,8 +117,8 @@ def _input_limit(limit: int | None) -> Iterator[None]:
             os.environ[MAX_INPUT_BYTES_ENV] = saved
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser with every command of :data:`COMMANDS`."""
+def build_parser(commands: Sequence[str] = COMMANDS) -> argparse.ArgumentParser:
+    """The argument parser with the commands ``commands`` (default: every one of :data:`COMMANDS`)."""
     parser = argparse.ArgumentParser(
         prog="ntheo", description="Non-orthogonal shafting laser theodolite: aim, "
         "forward kinematics, URDF/Pinocchio, meshcat.")
@@ -126,9 +128,23 @@ def build_parser() -> argparse.ArgumentParser:
                         f"{DEFAULT_MAX_INPUT_BYTES >> 20}M, or ${MAX_INPUT_BYTES_ENV})")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
-    for module in COMMANDS:
-        module.register(sub)
+    for name in commands:
+        import_module(f"{__package__}.{name.replace('-', '_')}").register(sub)
     return parser
+
+
+def _command_of(argv: list[str]) -> tuple[str, ...]:
+    """The one command named in ``argv`` (its first word that is no option), or every command."""
+    i = 0
+    while i < len(argv):
+        a = argv[i]
+        if a == "--max-input-size":
+            i += 2
+            continue
+        if not a.startswith("-"):
+            return (a,) if a in COMMANDS else COMMANDS
+        i += 1
+    return COMMANDS
 
 
 def _join_axis_values(argv: list[str]) -> list[str]:
@@ -158,8 +174,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _run(argv: Sequence[str] | None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(_join_axis_values(list(sys.argv[1:] if argv is None else argv)))
+    words = _join_axis_values(list(sys.argv[1:] if argv is None else argv))
+    args = build_parser(_command_of(words)).parse_args(words)
     try:
         with _input_limit(args.max_input_size):
             return int(args.func(args))

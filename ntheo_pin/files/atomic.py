@@ -281,14 +281,16 @@ def _classify(shown: str, what: str) -> tuple[str, str, tuple[int, int] | None]:
 class Outputs:
     """The outputs of one command: checked when declared, committed together or not at all.
 
-    Example::
+    Example:
 
-        with Outputs() as outs:                      # before any work
-            inst = outs.add(args.output, "-o")       # '-' is the standard output
-            rep = outs.add(args.report, "--report")  # None: not wanted -> None
-            ...                                      # the work
-            inst.write_text(text)
-        # leaving the block: every output committed; by an exception: none
+    ```python
+    with Outputs() as outs:                      # before any work
+        inst = outs.add(args.output, "-o")       # '-' is the standard output
+        rep = outs.add(args.report, "--report")  # None: not wanted -> None
+        ...                                      # the work
+        inst.write_text(text)
+    # leaving the block: every output committed; by an exception: none
+    ```
 
     Raises:
         InputFileError: (from :meth:`add`) a path that cannot be written, two

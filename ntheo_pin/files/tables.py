@@ -44,7 +44,7 @@ def iter_table(path: str | os.PathLike, columns: Sequence[str], *, chunk_rows: i
     first row, ``cols`` a dict column name -> ``(n,)`` float64 array.  ``.npy``
     comes in slices of ``chunk_rows`` rows; CSV in blocks of about 8 MiB of
     text (pyarrow's parser where the text is plain, else the exact scan:
-    :mod:`ntheo_pin.files._readers`).
+    the private module ``_readers`` of this package).
 
     Raises:
         InputFileError: unreadable or empty file, missing column, a field that
@@ -205,7 +205,7 @@ class TableWriter:
             buf = pa.BufferOutputStream()
             pacsv.write_csv(pa.Table.from_arrays(arrays, names=[f"c{i}" for i in range(len(arrays))]),
                             buf, opts)
-            self._spool.write(memoryview(buf.getvalue()))
+            self._spool.write(buf.getvalue().to_pybytes())
 
     def _write_npy(self, cols: dict[str, np.ndarray], n: int) -> None:
         if self._dtype is None:

@@ -11,8 +11,8 @@ other joints included; kept until the next different q):
 1. takes the three lines from Pinocchio at q with the head joints at 0: each
    joint's axis ``oMi[j].rotation @ a_j`` through ``oMi[j].translation``
    (``a_j`` the joint's local axis, from its LOCAL Jacobian column, any
-   RevoluteUnaligned axis included) and the ray ``(oMf.rotation @ beam,
-   oMf.translation)``; and checks them: the POE of those lines
+   RevoluteUnaligned axis included) and the ray
+   ``(oMf.rotation @ beam, oMf.translation)``; and checks them: the POE of those lines
    (:func:`ntheo_pin.solve.lines.forward_lines`) must give Pinocchio's ray at
    :data:`CHECK_ANGLES`;
 2. aims them with the exact all-branch solver's face kernel

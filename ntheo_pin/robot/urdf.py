@@ -32,16 +32,18 @@ import os
 import re
 
 import numpy as np
-import yourdfpy
 from lxml import etree
-from yourdfpy import Box, Color, Cylinder, Geometry, Joint, Limit, Link, Material, Robot, Sphere, Visual
 
 from ..core.geometry import CENTRE_MAX_SIZES, axes_centre
 from ..core.instrument import Instrument
 from ..core.units import UNITS
 from ..errors import InputFileError, InstrumentError
 from ..files.atomic import atomic_write_text
+from ..lazy import lazy_module
 from .urdf_read import parse_urdf_bytes, read_urdf_bytes
+
+#: yourdfpy (imports trimesh, about a second), loaded when a URDF is first built or read.
+yourdfpy = lazy_module("yourdfpy")
 
 __all__ = [
     "BEAM_AXES",
@@ -101,7 +103,7 @@ def laser_rotation(theo: Instrument) -> np.ndarray:
     return np.column_stack([x, y, np.cross(x, y)])
 
 
-def instrument_robot(theo: Instrument) -> Robot:
+def instrument_robot(theo: Instrument):
     """The URDF model of an instrument as a ``yourdfpy.Robot`` (structure in the module docstring).
 
     Lengths are converted to metres (``theo.metres_per_unit``).  Visuals, named
@@ -122,42 +124,42 @@ def instrument_robot(theo: Instrument) -> Robot:
     # cancellation-free, and kept near the instrument for nearly parallel axes
     centre = axes_centre(w1, p1, w2, p2, max_offset=CENTRE_MAX_SIZES * theo.size * m)
 
-    def material(name: str, rgba) -> Material:
-        return Material(name=name, color=Color(rgba=np.array(rgba, dtype=float)))
+    def material(name: str, rgba):
+        return yourdfpy.Material(name=name, color=yourdfpy.Color(rgba=np.array(rgba, dtype=float)))
 
     R_up = _frame_z(w1, w2)  # z = vertical axis, x ~ horizontal axis
-    base = Link(name="base", visuals=[Visual(
+    base = yourdfpy.Link(name="base", visuals=[yourdfpy.Visual(
         name="base_cylinder",
         origin=_pose(R_up, centre - w1 * (0.75 * L)),
-        geometry=Geometry(cylinder=Cylinder(radius=0.5 * L, length=0.2 * L)),
+        geometry=yourdfpy.Geometry(cylinder=yourdfpy.Cylinder(radius=0.5 * L, length=0.2 * L)),
         material=material("base_grey", [0.35, 0.35, 0.38, 1.0]))])
-    alidade = Link(name="alidade", visuals=[Visual(
+    alidade = yourdfpy.Link(name="alidade", visuals=[yourdfpy.Visual(
         name="alidade_yoke",
         origin=_pose(R_up, centre - w1 * (0.45 * L) - p1),
-        geometry=Geometry(box=Box(size=np.array([1.2 * L, 0.35 * L, 0.4 * L]))),
+        geometry=yourdfpy.Geometry(box=yourdfpy.Box(size=np.array([1.2 * L, 0.35 * L, 0.4 * L]))),
         material=material("alidade_blue", [0.2, 0.35, 0.7, 1.0]))])
-    telescope = Link(name="telescope", visuals=[Visual(
+    telescope = yourdfpy.Link(name="telescope", visuals=[yourdfpy.Visual(
         name="telescope_tube",
         origin=_pose(_frame_z(vl, w2), pl + vl * (0.2 * L) - p2),
-        geometry=Geometry(cylinder=Cylinder(radius=0.15 * L, length=0.7 * L)),
+        geometry=yourdfpy.Geometry(cylinder=yourdfpy.Cylinder(radius=0.15 * L, length=0.7 * L)),
         material=material("telescope_white", [0.9, 0.9, 0.9, 1.0]))])
-    laser = Link(name="laser", visuals=[Visual(
+    laser = yourdfpy.Link(name="laser", visuals=[yourdfpy.Visual(
         name="laser_aperture",
         origin=np.eye(4),
-        geometry=Geometry(sphere=Sphere(radius=0.04 * L)),
+        geometry=yourdfpy.Geometry(sphere=yourdfpy.Sphere(radius=0.04 * L)),
         material=material("laser_red", [0.9, 0.05, 0.05, 1.0]))])
 
     lo, hi = theo.horizontal_limits
     joints = [
-        Joint(name="vertical", type="continuous", parent="base", child="alidade",
+        yourdfpy.Joint(name="vertical", type="continuous", parent="base", child="alidade",
               origin=_pose(np.eye(3), p1), axis=w1.copy()),
-        Joint(name="horizontal", type="revolute", parent="alidade", child="telescope",
+        yourdfpy.Joint(name="horizontal", type="revolute", parent="alidade", child="telescope",
               origin=_pose(np.eye(3), p2 - p1), axis=w2.copy(),
-              limit=Limit(effort=EFFORT, velocity=VELOCITY, lower=float(lo), upper=float(hi))),
-        Joint(name="laser_joint", type="fixed", parent="telescope", child="laser",
+              limit=yourdfpy.Limit(effort=EFFORT, velocity=VELOCITY, lower=float(lo), upper=float(hi))),
+        yourdfpy.Joint(name="laser_joint", type="fixed", parent="telescope", child="laser",
               origin=_pose(laser_rotation(theo), pl - p2)),
     ]
-    return Robot(name=theo.name, links=[base, alidade, telescope, laser], joints=joints)
+    return yourdfpy.Robot(name=theo.name, links=[base, alidade, telescope, laser], joints=joints)
 
 
 def instrument_to_urdf(theo: Instrument, path: str | os.PathLike | None = None) -> str:

@@ -7,8 +7,8 @@ What is read, and how:
   parsed by lxml, which honours the XML declaration's encoding (a correctly
   declared ISO-8859-1 file is read as such).  :func:`urdf_document` also
   returns the decoded text for Pinocchio, so both see the same characters.
-* **Secure.**  lxml with ``resolve_entities=False, no_network=True,
-  load_dtd=False, huge_tree=False``; a document with a ``<!DOCTYPE>`` is refused.
+* **Secure.**  lxml with ``resolve_entities=False``, ``no_network=True``,
+  ``load_dtd=False``, ``huge_tree=False``; a document with a ``<!DOCTYPE>`` is refused.
 * **Only the model.**  The direct ``<link>`` and ``<joint>`` children of
   ``<robot>`` make the model, plus its direct ``<material>`` children (the
   colour table visuals refer to by name).  ``<transmission>``, ``<gazebo>``,
@@ -41,10 +41,10 @@ import re
 import stat
 
 import numpy as np
-import yourdfpy as y
 from lxml import etree
 
 from ..errors import InputFileError
+from ..lazy import lazy_module
 
 __all__ = ["MAX_URDF_BYTES", "JOINT_TYPES", "read_urdf_bytes", "parse_urdf_bytes",
            "urdf_document", "resolve_mesh_filename"]
@@ -54,6 +54,9 @@ MAX_URDF_BYTES = 128 * 1024 * 1024
 JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
 #: Joint types whose ``<axis>`` must have a non-zero length.
 AXIS_TYPES = ("revolute", "continuous", "prismatic", "planar")
+
+#: yourdfpy (imports trimesh, about a second): loaded when a URDF is first read.
+y = lazy_module("yourdfpy")
 
 
 # ----------------------------------------------------------------------------- helpers

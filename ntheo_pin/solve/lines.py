@@ -98,8 +98,8 @@ def aim_face_lines(prm: np.ndarray, T: np.ndarray, face: int, shift: np.ndarray,
     """The exact solver's face kernel on targets ``T - shift``.
 
     Returns:
-        ``(theta, residual, range, iterations, code, axis_distance, n_lines,
-        n_front, root_gap)`` arrays; ``code`` indexes
+        the arrays ``theta``, ``residual``, ``range``, ``iterations``, ``code``,
+        ``axis_distance``, ``n_lines``, ``n_front``, ``root_gap``; ``code`` indexes
         :data:`ntheo_pin.solve.result.STATUSES`.
     """
     return aim_face_numba(prm, T, face, residual_tol, singular_tol, shift=shift)
