@@ -84,7 +84,9 @@ def add_urdf_chain_args(p: argparse.ArgumentParser) -> None:
     """Add the URDF chain options ``--urdf --joints --frame --axis --q0`` (aim, view)."""
     g = p.add_argument_group("URDF chain (targets in metres, URDF root frame)")
     g.add_argument("--urdf", metavar="ROBOT.urdf",
-                   help="aim a pan-tilt chain of this URDF instead of an instrument (default: none)")
+                   help="aim a pan-tilt chain of this URDF instead of an instrument: a file, or "
+                   "package://PKG/... (found in --package-dir, ROS_PACKAGE_PATH or an installed "
+                   "example-robot-data) (default: none)")
     g.add_argument("--joints", nargs=2, metavar=("PAN", "TILT"),
                    help="the two revolute joints, the one nearer the root first (no default; needed "
                    "with --urdf)")

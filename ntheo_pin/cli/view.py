@@ -97,7 +97,7 @@ def _run_robot(args, T: np.ndarray, face: int) -> int:
     chain = chain_from_args(args)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", MeshNotFoundWarning)
-        gmodel, notes = visual_model(chain, args.urdf, args.package_dir or [])
+        gmodel, notes = visual_model(chain, chain.file, args.package_dir or [])
     for w in caught:
         if not issubclass(w.category, MeshNotFoundWarning):
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)

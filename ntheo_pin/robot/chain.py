@@ -57,6 +57,7 @@ from ..solve.lines import aim_face_lines, check_lines, forward_lines, into_limit
 from ..solve.result import RESIDUAL_TOL, SINGULAR_TOL, STATUSES, AimResult, check_targets
 from .model import fixed_joint_names, frame_id, is_revolute, joint_id, model_from_urdf_file
 from .urdf import BEAM_AXES
+from .urdf_read import resolve_urdf_path
 
 __all__ = ["ChainAimer", "Posture", "PARALLEL_AXES_TOL", "CHECK_ANGLES", "LINE_CHECK_TOL",
            "VERIFY"]
@@ -268,7 +269,9 @@ class ChainAimer:
         """Load a URDF (securely parsed) and set up the chain.
 
         Args:
-            path: URDF file (lengths in metres).
+            path: URDF file (lengths in metres), or ``package://PKG/...``
+                (:func:`~ntheo_pin.robot.urdf_read.resolve_urdf_path`; e.g.
+                ``package://example-robot-data/robots/tiago_description/robots/tiago.urdf``).
             joints: ``(pan, tilt)`` names of two revolute/continuous joints, pan
                 nearer the root.
             frame: Name of the frame (link, joint or fixed joint) carrying the ray.
@@ -286,7 +289,7 @@ class ChainAimer:
         """
         if not isinstance(path, (str, os.PathLike)):
             raise SolverError(f"path must be a file name, got {path!r}")
-        path = os.fspath(path)
+        path = resolve_urdf_path(os.fspath(path), package_dirs or [])
         model = model_from_urdf_file(path, floating_base=bool(floating_base))
         chain = cls(model, joints, frame, axis, q0, file=path, q0_file=q0_file,
                     name=model.name or "chain")

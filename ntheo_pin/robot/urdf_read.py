@@ -35,6 +35,7 @@ fixed axes); a joint without ``<origin>`` has the identity.
 
 from __future__ import annotations
 
+import importlib.metadata
 import math
 import os
 import re
@@ -47,7 +48,7 @@ from ..errors import InputFileError
 from ..lazy import lazy_module
 
 __all__ = ["MAX_URDF_BYTES", "JOINT_TYPES", "read_urdf_bytes", "parse_urdf_bytes",
-           "urdf_document", "resolve_mesh_filename"]
+           "urdf_document", "resolve_mesh_filename", "example_robot_data_share", "resolve_urdf_path"]
 
 #: Largest URDF file read [bytes]; the largest of example-robot-data is under 1 MB.
 MAX_URDF_BYTES = 128 * 1024 * 1024
@@ -469,3 +470,36 @@ def resolve_mesh_filename(filename: str, urdf_path: str | None = None,
         base = os.path.dirname(os.path.abspath(urdf_path)) if urdf_path else os.getcwd()
         cand = os.path.join(base, cand)
     return os.path.abspath(cand) if os.path.isfile(cand) else None
+
+
+def example_robot_data_share() -> str | None:
+    """The ``share`` folder of an installed example-robot-data (``package://example-robot-data/...``)."""
+    try:
+        dist = importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError:
+        return None
+    for f in dist.files or ():
+        if str(f).endswith("share/example-robot-data/package.xml"):
+            return os.path.dirname(os.path.dirname(str(dist.locate_file(f))))
+    return None
+
+
+def resolve_urdf_path(path: str, package_dirs=()) -> str:
+    """A URDF given as ``package://PKG/rest`` made a local path (any other path unchanged).
+
+    Searched: ``package_dirs``, ``ROS_PACKAGE_PATH``, then the share folder of an
+    installed example-robot-data (so ``package://example-robot-data/robots/...``
+    names one of its robots wherever pip put it).
+
+    Raises:
+        InputFileError: a ``package://`` name found in none of these folders.
+    """
+    if not path.startswith("package://"):
+        return path
+    share = example_robot_data_share()
+    dirs = [*map(os.fspath, package_dirs), *([share] if share else [])]
+    found = resolve_mesh_filename(path, None, dirs)
+    if found is None:
+        raise InputFileError("URDF not found in the package folders (--package-dir, "
+                             "ROS_PACKAGE_PATH, example-robot-data)", file=path)
+    return found

@@ -28,7 +28,6 @@ quaternion only: a scale on the animated node would be lost.
 
 from __future__ import annotations
 
-import importlib.metadata
 import math
 import os
 import re
@@ -42,7 +41,7 @@ from lxml import etree
 from meshcat.animation import Animation
 
 from ..errors import NTheoError
-from ..robot.urdf_read import parse_root, read_urdf_bytes, resolve_mesh_filename
+from ..robot.urdf_read import example_robot_data_share, parse_root, read_urdf_bytes, resolve_mesh_filename
 from .scene import (
     ANIMATION_FPS,
     BACKGROUND_BOTTOM,
@@ -87,18 +86,6 @@ class RobotScene:
     camera: np.ndarray
     duration: float
     notes: list[str] = field(default_factory=list)
-
-
-def example_robot_data_share() -> str | None:
-    """The ``share`` folder of an installed example-robot-data (``package://example-robot-data/...``)."""
-    try:
-        dist = importlib.metadata.distribution("example-robot-data")
-    except importlib.metadata.PackageNotFoundError:
-        return None
-    for f in dist.files or ():
-        if str(f).endswith("share/example-robot-data/package.xml"):
-            return os.path.dirname(os.path.dirname(str(dist.locate_file(f))))
-    return None
 
 
 def mesh_search_dirs(urdf: str, package_dirs=()) -> list[str]:
