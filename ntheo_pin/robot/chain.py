@@ -53,8 +53,9 @@ from ..errors import InputFileError, InstrumentError, SolverError
 from ..solve.exact import solve_lines
 from ..solve.limits import best_pointing
 from ..solve.linear import gauss_newton
-from ..solve.lines import aim_face_lines, check_lines, forward_lines, into_limits, line_params
-from ..solve.result import RESIDUAL_TOL, SINGULAR_TOL, STATUSES, AimResult, check_targets
+from ..solve.lines import aim_face_limits, forward_lines, frame_lines, into_limits, reachable_face
+from ..solve.result import MAX_TARGET_COORD, RESIDUAL_TOL, SINGULAR_TOL, STATUSES, AimResult, check_targets
+from ._chain_kernels import posture_configs
 from .model import fixed_joint_names, frame_id, is_revolute, joint_id, model_from_urdf_file
 from .urdf import BEAM_AXES
 
@@ -94,9 +95,9 @@ class Posture:
         head: ``(2,)`` the head joint angles in q [rad].
     """
 
-    def __init__(self, q, q_base, L, prm, C, head) -> None:
+    def __init__(self, q, q_base, L, prm, C, head, key: bytes | None = None) -> None:
         self.q, self.q_base, self.L, self.prm, self.C, self.head = q, q_base, L, prm, C, head
-        self.key = q.tobytes()
+        self.key = q.tobytes() if key is None else key
         self._lines: Instrument | None = None
         self.frames: dict = {}
 
@@ -156,11 +157,19 @@ class ChainAimer:
         self.idx_v = tuple(int(model.joints[j].idx_v) for j in self.joint_ids)
         self.continuous = np.array([model.joints[j].nq == 2 for j in self.joint_ids])
         self.limits = self._read_limits()
+        self._lo, self._hi = self.limits[:, 0].copy(), self.limits[:, 1].copy()
+        self._tilt_limits = (float(self.limits[1, 0]), float(self.limits[1, 1]))
         self.local_axes = self._local_axes()
         self.visual_model = None
         self.unit_parts = [(model.joints[j].idx_q + part[0], model.joints[j].idx_q + sum(part),
                             model.names[j]) for j in range(1, model.njoints)
                            if (part := _UNIT_PARTS.get(model.joints[j].shortname())) is not None]
+        self._parts = np.array([(a, b) for a, b, _ in self.unit_parts], dtype=np.int64
+                               ).reshape(-1, 2)
+        self._head_q = np.array([(self.idx_q[i], int(self.continuous[i])) for i in range(2)],
+                                dtype=np.int64)
+        self._axes = np.array(self.local_axes)
+        self._H = np.empty((3 + CHECK_ANGLES.shape[0], 4, 4))
         self.q_home = self._q0_config(q0, None if q0_file is None else os.fspath(q0_file))
         self._posture: Posture | None = None
         home = self.posture(self.q_home)
@@ -349,47 +358,56 @@ class ChainAimer:
     def posture(self, q=None) -> Posture:
         """The lines at configuration ``q`` (default ``q_home``), computed once per distinct q.
 
+        A new q costs one compiled pass over the configurations
+        (:func:`ntheo_pin.robot._chain_kernels.posture_configs`), Pinocchio's
+        forward kinematics at the head's zero and at each of
+        :data:`CHECK_ANGLES`, and one compiled call taking the lines from those
+        placements and comparing their POE with them
+        (:func:`ntheo_pin.solve.lines.frame_lines`).
+
         Raises:
             SolverError: bad q, or lines whose POE disagrees with Pinocchio (:data:`CHECK_ANGLES`).
         """
         if q is None:
             q = self.q_home
-        if self._posture is not None and isinstance(q, np.ndarray) and q.dtype == float \
-                and q.shape == (self.model.nq,) and q.tobytes() == self._posture.key:
-            return self._posture
-        q = self.config(q)
-        qb = self.with_head(q, (0.0, 0.0))
-        model, data = self.model, self.data
-        pin.forwardKinematics(model, data, qb)
-        M = pin.updateFramePlacement(model, data, self.frame_id)
+        nq = self.model.nq
+        if isinstance(q, np.ndarray) and q.dtype == np.float64 and q.shape == (nq,):
+            key = q.tobytes()
+            if self._posture is not None and key == self._posture.key:
+                return self._posture
+            src = q
+        else:
+            src = self.config(q)     # raises the located messages
+            key = None
+        Q = np.empty((2 + CHECK_ANGLES.shape[0], nq))
+        head = np.empty(2)
+        if not posture_configs(src, self._parts, self._head_q, CHECK_ANGLES, Q, head):
+            self.config(src)         # raises the located message
+            raise SolverError(f"q is not a valid configuration: {src}")
+        model, data, H, fid = self.model, self.data, self._H, self.frame_id
+        pin.forwardKinematics(model, data, Q[1])
+        H[2] = pin.updateFramePlacement(model, data, fid).homogeneous
+        oMi = data.oMi
+        H[0], H[1] = oMi[self.joint_ids[0]].homogeneous, oMi[self.joint_ids[1]].homogeneous
+        for i in range(CHECK_ANGLES.shape[0]):
+            pin.forwardKinematics(model, data, Q[2 + i])
+            H[3 + i] = pin.updateFramePlacement(model, data, fid).homogeneous
         L = np.empty((6, 3))
-        for i, j in enumerate(self.joint_ids):
-            Mi = data.oMi[j]
-            L[2 * i] = Mi.rotation @ self.local_axes[i]
-            L[2 * i + 1] = Mi.translation
-        L[4] = M.rotation[:, self.beam_index] * self.beam_sign
-        L[5] = M.translation
-        prm, C = line_params(L)
-        self._check_lines(L, qb, prm)
-        post = Posture(q, qb, L, prm, C, self.head_angles(q))
+        prm, C, dp, dv = frame_lines(H, self._axes, self.beam_index, self.beam_sign,
+                                     CHECK_ANGLES, L)
+        self._check_lines(prm, dp, dv)
+        post = Posture(Q[0], Q[1], L, prm, C, head, key)
         self._posture = post
         return post
 
-    def _check_lines(self, L: np.ndarray, qb: np.ndarray, prm: np.ndarray) -> None:
-        """The lines' POE against Pinocchio's ray at :data:`CHECK_ANGLES`; parallel axes refused."""
+    def _check_lines(self, prm: np.ndarray, dp: float, dv: float) -> None:
+        """Parallel axes refused; the lines' POE must match Pinocchio's ray at :data:`CHECK_ANGLES`
+        (largest differences ``dp`` of point, relative, and ``dv`` of direction)."""
         gap = math.atan2(math.sqrt(float(prm[29])), abs(float(prm[28])))
         if not gap >= PARALLEL_AXES_TOL:
             raise InputFileError(f"joints {self.joints} cannot aim: their axes are {gap:.3g} rad "
                                  f"from parallel (at least {PARALLEL_AXES_TOL:g} rad needed; both "
                                  "joints turn the ray about nearly the same line)", file=self.file)
-        got = np.empty((2, 6))
-        for i in range(2):
-            pin.forwardKinematics(self.model, self.data, self.with_head(qb, CHECK_ANGLES[i]))
-            M = pin.updateFramePlacement(self.model, self.data, self.frame_id)
-            got[i, :3], got[i, 3:] = M.translation, M.rotation[:, self.beam_index]
-        if self.beam_sign < 0:
-            got[:, 3:] *= -1.0
-        dp, dv = check_lines(L, CHECK_ANGLES, got)
         if not (dp <= LINE_CHECK_TOL and dv <= LINE_CHECK_TOL):
             raise SolverError(f"the POE of the lines of joints {self.joints} differs from "
                               f"Pinocchio's forward kinematics at theta {CHECK_ANGLES.tolist()} "
@@ -507,27 +525,18 @@ class ChainAimer:
         return f
 
     def _other_face(self, post: Posture, face: int) -> int:
-        lo, hi = self.limits[1]
-        if not (math.isfinite(lo) and math.isfinite(hi)) or hi - lo >= math.pi:
-            return face
-        phi = math.atan2(float(post.prm[31]), float(post.prm[30]))
-        for f, centre in ((face, phi if face == 1 else phi + math.pi),):
-            for k in range(-3, 4):
-                c = centre + 2 * math.pi * k
-                if min(hi, c + 0.5 * math.pi) > max(lo, c - 0.5 * math.pi):
-                    return f
-        return 3 - face
+        lo, hi = self._tilt_limits
+        return int(reachable_face(post.prm, lo, hi, face))
 
     def _solve_face(self, post, T, face, method, residual_tol, singular_tol):
         """(theta, code, face, iterations) per target: in-limit solutions, failures diagnosed."""
 
         if method == "exact":
             face = self._reachable_face(post, face)
-            th, res, k, its, code, ad, _, _, _ = aim_face_lines(post.prm, T, face, post.C,
-                                                                 residual_tol=residual_tol,
-                                                                 singular_tol=singular_tol)
+            theta, inside, res, k, its, code, ad = aim_face_limits(
+                post.prm, T, face, post.C, self._lo, self._hi, residual_tol=residual_tol,
+                singular_tol=singular_tol)
             kern = (res, k, ad)
-            theta, inside = into_limits(th, self.limits)
             fcol = np.where(code == _OK, face, 0)
             redo = np.flatnonzero(((code == _OK) & ~inside) | (code == _UNREACHABLE))
         else:
@@ -618,6 +627,13 @@ class ChainAimer:
         if verify not in VERIFY:
             raise SolverError(f"unknown verify {verify!r}; use one of {list(VERIFY)}")
         post = self.posture(q)
+        if target_frame is None and method == "exact" and verify == "poe" and face != "all" and \
+                isinstance(targets, np.ndarray) and targets.dtype == np.float64 and \
+                targets.shape in ((1, 3), (3,)):
+            one = self._aim_one(post, targets.reshape(1, 3), int(face), residual_tol,
+                                singular_tol)
+            if one is not None:
+                return one
         T = self._targets(targets, target_frame, post)
         if face == "all":
             if method != "exact":
@@ -661,6 +677,42 @@ class ChainAimer:
                          status=_STATUS_NAMES[code], face=fcol, index=idx, axis_distance=ad,
                          targets=Ti, method=method, pointing_error=err, q=Q,
                          extra={"joints": self.joints, "frame": self.frame, "verify": verify})
+
+    def _aim_one(self, post: Posture, T: np.ndarray, face: int, residual_tol: float,
+                 singular_tol: float) -> AimResult | None:
+        """:meth:`aim` of one target ``T (1, 3)`` (face 1 or 2, exact, ``verify="poe"``) with
+        little numpy: the result when the face kernel's answer stands (``ok`` inside the
+        limits, or ``singular``), else None (the general path decides; bad targets too)."""
+        x, y, z = T[0].tolist()
+        if not (abs(x) <= MAX_TARGET_COORD and abs(y) <= MAX_TARGET_COORD and
+                abs(z) <= MAX_TARGET_COORD):
+            return None
+        face = self._reachable_face(post, face)
+        theta, inside, res, k, its, code, ad = aim_face_limits(
+            post.prm, T, face, post.C, self._lo, self._hi, residual_tol=residual_tol,
+            singular_tol=singular_tol)
+        c = int(code[0])
+        if c == _OK:
+            if not inside[0]:
+                return None
+            r, kk = float(res[0]), float(k[0])
+            if not (r <= residual_tol * max(abs(kk), float(post.prm[18])) and kk > 0):
+                c = _NOT_CONVERGED
+        elif c != _SINGULAR:
+            return None
+        Q = post.q_base[None].copy()
+        for i in range(2):
+            a, t = self.idx_q[i], float(theta[0, i])
+            if self.continuous[i]:
+                Q[0, a], Q[0, a + 1] = math.cos(t), math.sin(t)
+            else:
+                Q[0, a] = t
+        return AimResult(theta=theta, residual=res, range=k, iterations=its,
+                         status=_STATUS_NAMES[c:c + 1].copy(),
+                         face=np.array([face if c == _OK else 0], dtype=np.int64),
+                         index=np.zeros(1, dtype=np.int64), axis_distance=ad, targets=T,
+                         method="exact", pointing_error=np.zeros(1), q=Q,
+                         extra={"joints": self.joints, "frame": self.frame, "verify": "poe"})
 
     def _pinocchio_rows(self, post: Posture, theta: np.ndarray, T: np.ndarray):
         """Residual and range of every row by Pinocchio's forward kinematics."""

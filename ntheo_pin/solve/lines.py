@@ -27,7 +27,7 @@ from ._kernels import aim_face_numba
 from .result import RESIDUAL_TOL, SINGULAR_TOL
 
 __all__ = ["line_params", "aim_face_lines", "forward_lines", "into_limits", "check_lines",
-           "N_PARAMS"]
+           "frame_lines", "aim_face_limits", "reachable_face", "N_PARAMS"]
 
 #: Length of the packed constants (the layout of :func:`ntheo_pin.solve.exact.kernel_params`).
 N_PARAMS = 32
@@ -105,26 +105,56 @@ def aim_face_lines(prm: np.ndarray, T: np.ndarray, face: int, shift: np.ndarray,
     return aim_face_numba(prm, T, face, residual_tol, singular_tol, shift=shift)
 
 
+def aim_face_limits(prm: np.ndarray, T: np.ndarray, face: int, shift: np.ndarray, lo: np.ndarray,
+                    hi: np.ndarray, *, residual_tol: float = RESIDUAL_TOL,
+                    singular_tol: float = SINGULAR_TOL):
+    """:func:`aim_face_lines`, then its angles :func:`into_limits` ``[lo, hi]`` (two ``(2,)``
+    contiguous float arrays).
+
+    Returns:
+        ``(theta (N, 2), inside (N,) bool, residual, range, iterations, code, axis_distance)``.
+    """
+    th, res, k, it, code, ad, _, _, _ = aim_face_numba(prm, T, face, residual_tol, singular_tol,
+                                                       shift=shift)
+    out, inside = np.empty_like(th), np.empty(th.shape[0], dtype=np.bool_)
+    _into_limits(th, lo, hi, out, inside)
+    return out, inside, res, k, it, code, ad
+
+
 @numba.njit(cache=True, nogil=True)
-def _rotate(w, t, x):
-    """Rodrigues: x turned about unit w by t."""
-    c, s = math.cos(t), math.sin(t)
-    wx = _cross(w, x)
-    return x * c + wx * s + w * ((w @ x) * (1.0 - c))
+def _rotate(w, c, s, x0, x1, x2):
+    """Rodrigues: ``x`` turned about unit ``w`` by the angle whose (cos, sin) is ``(c, s)``."""
+    w0, w1, w2 = w[0], w[1], w[2]
+    d = (w0 * x0 + w1 * x1 + w2 * x2) * (1.0 - c)
+    return (x0 * c + (w1 * x2 - w2 * x1) * s + w0 * d,
+            x1 * c + (w2 * x0 - w0 * x2) * s + w1 * d,
+            x2 * c + (w0 * x1 - w1 * x0) * s + w2 * d)
+
+
+@numba.njit(cache=True, nogil=True)
+def _pose(L, t1, t2):
+    """The moved ray at ``(t1, t2)``: ``(P, V)`` as two 3-tuples (eqs. 9-12, no temporaries)."""
+    c1, s1, c2, s2 = math.cos(t1), math.sin(t1), math.cos(t2), math.sin(t2)
+    x0, x1, x2 = _rotate(L[2], c2, s2, L[5, 0] - L[3, 0], L[5, 1] - L[3, 1], L[5, 2] - L[3, 2])
+    x0, x1, x2 = x0 + L[3, 0], x1 + L[3, 1], x2 + L[3, 2]
+    p0, p1, p2 = _rotate(L[0], c1, s1, x0 - L[1, 0], x1 - L[1, 1], x2 - L[1, 2])
+    u0, u1, u2 = _rotate(L[2], c2, s2, L[4, 0], L[4, 1], L[4, 2])
+    return (p0 + L[1, 0], p1 + L[1, 1], p2 + L[1, 2]), _rotate(L[0], c1, s1, u0, u1, u2)
 
 
 @numba.njit(cache=True, nogil=True)
 def _forward_lines(L, theta, T, P, V, res, k, ad):
-    w1, p1, w2, p2, vl, pl = L[0], L[1], L[2], L[3], L[4], L[5]
     for i in range(theta.shape[0]):
-        ad[i] = np.sqrt((_cross(T[i] - p1, w1) ** 2).sum())
-        x = _rotate(w2, theta[i, 1], pl - p2) + p2
-        p = _rotate(w1, theta[i, 0], x - p1) + p1
-        v = _rotate(w1, theta[i, 0], _rotate(w2, theta[i, 1], vl))
-        d = T[i] - p
-        P[i], V[i] = p, v
-        k[i] = d @ v
-        res[i] = np.sqrt((_cross(d, v) ** 2).sum())
+        e0, e1, e2 = T[i, 0] - L[1, 0], T[i, 1] - L[1, 1], T[i, 2] - L[1, 2]
+        a0, a1, a2 = e1 * L[0, 2] - e2 * L[0, 1], e2 * L[0, 0] - e0 * L[0, 2], \
+            e0 * L[0, 1] - e1 * L[0, 0]
+        ad[i] = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+        (p0, p1, p2), (v0, v1, v2) = _pose(L, theta[i, 0], theta[i, 1])
+        d0, d1, d2 = T[i, 0] - p0, T[i, 1] - p1, T[i, 2] - p2
+        P[i, 0], P[i, 1], P[i, 2], V[i, 0], V[i, 1], V[i, 2] = p0, p1, p2, v0, v1, v2
+        k[i] = d0 * v0 + d1 * v1 + d2 * v2
+        a0, a1, a2 = d1 * v2 - d2 * v1, d2 * v0 - d0 * v2, d0 * v1 - d1 * v0
+        res[i] = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
 
 
 def forward_lines(L: np.ndarray, theta: np.ndarray, T: np.ndarray):
@@ -180,15 +210,12 @@ def into_limits(theta: np.ndarray, limits: np.ndarray) -> tuple[np.ndarray, np.n
 @numba.njit(cache=True, nogil=True)
 def _check_lines(L, theta, got):
     dp, dv = 0.0, 0.0
-    n = theta.shape[0]
-    P, V = np.empty((n, 3)), np.empty((n, 3))
-    res, k, ad = np.empty(n), np.empty(n), np.empty(n)
-    _forward_lines(L, theta, np.zeros((n, 3)), P, V, res, k, ad)
-    for i in range(n):
-        scale = max(1.0, np.abs(P[i]).max())
+    for i in range(theta.shape[0]):
+        P, V = _pose(L, theta[i, 0], theta[i, 1])
+        scale = max(1.0, abs(P[0]), abs(P[1]), abs(P[2]))
         for j in range(3):
-            dp = max(dp, abs(got[i, j] - P[i, j]) / scale)
-            dv = max(dv, abs(got[i, 3 + j] - V[i, j]))
+            dp = max(dp, abs(got[i, j] - P[j]) / scale)
+            dv = max(dv, abs(got[i, 3 + j] - V[j]))
     return dp, dv
 
 
@@ -197,3 +224,66 @@ def check_lines(L: np.ndarray, theta: np.ndarray, got: np.ndarray) -> tuple[floa
     at ``theta (n, 2)``: ``(point / max(1, |P|), direction)``."""
     return _check_lines(np.ascontiguousarray(L, dtype=float), np.ascontiguousarray(theta, float),
                         np.ascontiguousarray(got, dtype=float))
+
+
+@numba.njit(cache=True, nogil=True)
+def _frame_lines(H, axes, beam_index, beam_sign, theta, min_size, centre_sizes, L):
+    for r in range(3):
+        for i in range(2):
+            L[2 * i, r] = H[i, r, 0] * axes[i, 0] + H[i, r, 1] * axes[i, 1] + \
+                H[i, r, 2] * axes[i, 2]
+            L[2 * i + 1, r] = H[i, r, 3]
+        L[4, r] = H[2, r, beam_index] * beam_sign
+        L[5, r] = H[2, r, 3]
+    prm, C = _params(L, min_size, centre_sizes)
+    n = theta.shape[0]
+    got = np.empty((n, 6))
+    for i in range(n):
+        for r in range(3):
+            got[i, r] = H[3 + i, r, 3]
+            got[i, 3 + r] = H[3 + i, r, beam_index] * beam_sign
+    dp, dv = _check_lines(L, theta, got)
+    return prm, C, dp, dv
+
+
+def frame_lines(H: np.ndarray, axes: np.ndarray, beam_index: int, beam_sign: float,
+                theta: np.ndarray, L: np.ndarray, min_size: float = 1e-3):
+    """A pan-tilt chain's lines from frame placements, and their POE checked, in one compiled call.
+
+    Args:
+        H: ``(3 + n, 4, 4)`` homogeneous placements in the world frame, head at
+            0: the pan joint, the tilt joint, the ray's frame; then the ray's
+            frame with the head at each ``theta[i]``.
+        axes: ``(2, 3)`` the joints' unit axes in their own frames.
+        beam_index, beam_sign: the ray is ``beam_sign`` times column
+            ``beam_index`` of the frame's rotation.
+        theta: ``(n, 2)`` the head angles of the check placements [rad].
+        L: ``(6, 3)`` output: ``w1, p1, w2, p2, vl, pl``.
+
+    Returns:
+        ``(prm (32,), C (3,), dp, dv)``: :func:`line_params` of ``L`` and
+        :func:`check_lines` of the POE of ``L`` at ``theta`` against the check placements.
+    """
+    return _frame_lines(H, axes, int(beam_index), float(beam_sign), theta, float(min_size),
+                        float(CENTRE_MAX_SIZES), L)
+
+
+@numba.njit(cache=True, nogil=True)
+def reachable_face(prm, lo, hi, face):
+    """``face``, or the other one when the tilt limits ``[lo, hi]`` [rad] lie wholly on the other.
+
+    Face 1 is ``cos(theta2 - phi) > 0`` with ``(cos phi, sin phi) = prm[30:32]``; a
+    face is reachable when its half-turn of theta2 (any multiple of 2 pi away,
+    ``|k| <= 3``) overlaps the limits.  Limits a half turn wide or more, or
+    infinite, reach both faces.  Compiled (called once per posture).
+    """
+    if not (math.isfinite(lo) and math.isfinite(hi)) or hi - lo >= math.pi:
+        return face
+    phi = math.atan2(prm[31], prm[30])
+    centre = phi if face == 1 else phi + math.pi
+    for k in range(-3, 4):
+        c = centre + 2 * math.pi * k
+        top, bottom = c + 0.5 * math.pi, c - 0.5 * math.pi
+        if (top if top < hi else hi) > (bottom if bottom > lo else lo):
+            return face
+    return 3 - face

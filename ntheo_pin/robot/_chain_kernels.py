@@ -1,0 +1,62 @@
+"""Compiled helpers of :mod:`ntheo_pin.robot.chain`: the configurations of one new posture.
+
+A posture q costs one pass here (checks, normalisation, the head set to 0 and
+to the check angles, in Pinocchio's encoding) instead of a dozen numpy calls.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+
+__all__ = ["posture_configs"]
+
+
+@numba.njit(cache=True, nogil=True)
+def _set_head(row, a, continuous, t):
+    if continuous:
+        row[a], row[a + 1] = math.cos(t), math.sin(t)
+    else:
+        row[a] = t
+
+
+@numba.njit(cache=True, nogil=True)
+def posture_configs(q, parts, head, theta, Q, angles):
+    """The configurations of posture ``q (nq,)``; False when ``q`` is not a valid configuration.
+
+    Args:
+        q: ``(nq,)`` float configuration as given.
+        parts: ``(k, 2)`` int ``[a, b)`` slices that must have unit norm
+            (normalised when within 1e-6 of 1; kept as given within 1e-12).
+        head: ``(2, 2)`` int ``(idx_q, continuous)`` of the pan and tilt joints.
+        theta: ``(n, 2)`` head angles of the check configurations [rad].
+        Q: ``(2 + n, nq)`` output: ``q`` normalised, then with the head at 0,
+            then with the head at each ``theta[i]``.
+        angles: ``(2,)`` output: the head angles in ``q`` [rad].
+    """
+    nq = q.shape[0]
+    for j in range(nq):
+        if not math.isfinite(q[j]):
+            return False
+        Q[0, j] = q[j]
+    for p in range(parts.shape[0]):
+        s = 0.0
+        for j in range(parts[p, 0], parts[p, 1]):
+            s += Q[0, j] * Q[0, j]
+        n = math.sqrt(s)
+        if abs(n - 1.0) > 1e-6:
+            return False
+        if abs(n - 1.0) > 1e-12:
+            for j in range(parts[p, 0], parts[p, 1]):
+                Q[0, j] /= n
+    for r in range(1, Q.shape[0]):
+        for j in range(nq):
+            Q[r, j] = Q[0, j]
+    for i in range(2):
+        a, cont = head[i, 0], head[i, 1] != 0
+        angles[i] = math.atan2(Q[0, a + 1], Q[0, a]) if cont else Q[0, a]
+        _set_head(Q[1], a, cont, 0.0)
+        for r in range(theta.shape[0]):
+            _set_head(Q[2 + r], a, cont, theta[r, i])
+    return True
