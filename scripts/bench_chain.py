@@ -9,9 +9,10 @@
   q, checked, aimed), median of ``--single`` calls (floor: at most 50 us);
   also ``look_at`` at a fixed q.
 
-Timings are the best of ``--rounds`` rounds (batch) and the median (single);
-the machine load (``os.getloadavg``) is printed before and after, as other jobs
-on a shared machine inflate both.
+Timings are the best of ``--rounds`` rounds (batch) and the median and best
+(single); the machine load (``/proc/loadavg`` where there is one, else
+``os.getloadavg``) is printed before and after, as other jobs on a shared
+machine inflate both.
 
 Usage::
 
@@ -46,6 +47,15 @@ def tiago_urdf() -> str | None:
     return None
 
 
+def load() -> str:
+    """The machine load: ``/proc/loadavg`` (1, 5, 15 min, running/total tasks) or ``os.getloadavg``."""
+    try:
+        with open("/proc/loadavg", encoding="ascii") as f:
+            return f"{f.read().strip()} (/proc/loadavg)"
+    except OSError:
+        return f"{os.getloadavg()} (os.getloadavg)"
+
+
 def best_time(f, rounds: int) -> float:
     out = []
     for _ in range(rounds):
@@ -72,7 +82,7 @@ def main(argv=None) -> int:
     if path is None:
         print("bench_chain: example-robot-data is not installed; skipped")
         return 0
-    print(f"machine load (1, 5, 15 min): {os.getloadavg()} on {os.cpu_count()} cpus")
+    print(f"machine load: {load()} on {os.cpu_count()} cpus")
     chain = ChainAimer.from_urdf(path, JOINTS, FRAME, "z")
     rng = np.random.default_rng(0)
     lo, hi = chain.limits[:, 0], chain.limits[:, 1]
@@ -107,17 +117,18 @@ def main(argv=None) -> int:
         t = time.perf_counter()
         chain.look_at(T[i], qs[0])
         looks.append(time.perf_counter() - t)
-    single = float(np.median(singles))
-    look = float(np.median(looks))
+    single, single_best = float(np.median(singles)), float(np.min(singles))
+    look, look_best = float(np.median(looks)), float(np.min(looks))
     ratio = t_chain / t_inst
     print(f"{'case':44s} {'per target':>12s}")
     print(f"{'instrument form, exact, batch of %d' % args.n:44s} {t_inst * 1e6:10.3f} us")
     print(f"{'TIAGo head (ChainAimer), batch of %d' % args.n:44s} {t_chain * 1e6:10.3f} us"
           f"   ratio {ratio:.2f} (floor 3)   ok {ok}/{args.n}")
     print(f"{'TIAGo, one target, new q (median of %d)' % args.single:44s} {single * 1e6:10.1f} us"
-          "   (floor 50 us)")
-    print(f"{'TIAGo, look_at, same q (median of %d)' % args.single:44s} {look * 1e6:10.1f} us")
-    print(f"machine load after: {os.getloadavg()}")
+          f"   best {single_best * 1e6:.1f} us   (floor 50 us)")
+    print(f"{'TIAGo, look_at, same q (median of %d)' % args.single:44s} {look * 1e6:10.1f} us"
+          f"   best {look_best * 1e6:.1f} us")
+    print(f"machine load after: {load()}")
     return 0 if ratio <= 3.0 and single <= 50e-6 else 3
 
 

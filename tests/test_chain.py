@@ -583,3 +583,54 @@ def test_full_q_vector_and_look_at():
     # the same posture as a q0 vector gives the same default
     c2 = ChainAimer.from_urdf(PAN_TILT, joints=JOINTS, frame="camera_link", q0=q)
     np.testing.assert_allclose(c2.aim(P[0] + 2.0 * V[0]).theta, row.theta, atol=0)
+
+
+def test_a_new_q_retakes_the_lines_and_checks_them_again():
+    chain = ChainAimer.from_urdf(PAN_TILT, joints=JOINTS, frame="camera_link")
+    iq = chain.model.joints[chain.model.getJointId("torso_lift")].idx_q
+    q1, q2 = pin.neutral(chain.model), pin.neutral(chain.model)
+    q1[iq], q2[iq] = 0.05, 0.25
+    fk2 = IndependentFK(PAN_TILT, "camera_link", [1, 0, 0], {"torso_lift": 0.25})
+    P, V = fk2.ray(np.array([[0.4, 0.3]]))
+    T = P[0] + 2.0 * V[0]
+    first = chain.aim(T[None], q=q1)
+    second = chain.aim(T[None], q=q2)          # the lines of q2, not those kept from q1
+    fresh = ChainAimer.from_urdf(PAN_TILT, joints=JOINTS, frame="camera_link", q0=q2)
+    assert second.status.tolist() == ["ok"] == fresh.aim(T).status.tolist()
+    np.testing.assert_allclose(second.theta, [[0.4, 0.3]], atol=1e-10)
+    np.testing.assert_allclose(second.theta, fresh.aim(T).theta, atol=1e-12)
+    assert np.abs(first.theta - second.theta).max() > 1e-3
+    assert second.q[0, iq] == 0.25 and first.q[0, iq] == 0.05
+    # look_at at q1 again gives the q1 answer
+    np.testing.assert_allclose(chain.look_at(T, q1)[1].theta, first.theta, atol=1e-12)
+    # the POE check runs for every new q: a corrupted tilt axis is refused at the next new q
+    chain.local_axes[1] *= -1.0
+    np.testing.assert_allclose(chain.aim(T[None], q=q1).theta, first.theta, atol=1e-12)  # kept
+    q3 = q2.copy()
+    q3[iq] = 0.2
+    with pytest.raises(SolverError, match="differs from Pinocchio"):
+        chain.aim(T[None], q=q3)
+
+
+def test_one_target_fast_path_equals_the_general_path():
+    chain = ChainAimer.from_urdf(PAN_TILT, joints=JOINTS, frame="camera_link")
+    rng = np.random.default_rng(5)
+    q = pin.neutral(chain.model)
+    iq = chain.model.joints[chain.model.getJointId("torso_lift")].idx_q
+    th = rng.uniform(-3.5, 3.5, (40, 2))
+    P, V = chain.forward(th)
+    T = P + rng.uniform(-1.0, 3.0, (40, 1)) * V
+    for face in (1, 2):
+        q[iq] = rng.uniform(0.0, 0.3)
+        L = chain.posture(q).L
+        T[0] = L[1] + 2.0 * L[0]                                # on the pan axis: singular
+        batch = chain.aim(np.vstack([T, T[:1]]), face, q=q)      # N > 1: the general path
+        for i in range(len(T)):
+            one = chain.aim(T[i], face, q=q)
+            assert one.status[0] == batch.status[i] and one.face[0] == batch.face[i]
+            for name in ("theta", "residual", "range", "axis_distance", "pointing_error", "q"):
+                np.testing.assert_allclose(getattr(one, name)[0], getattr(batch, name)[i],
+                                           rtol=1e-12, atol=1e-12, err_msg=name)
+            assert one.iterations[0] == batch.iterations[i] and one.index.tolist() == [0]
+            np.testing.assert_array_equal(one.targets[0], T[i])
+        assert {"ok", "singular", "out_of_limits"} <= set(batch.status.tolist())

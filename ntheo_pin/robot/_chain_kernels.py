@@ -1,7 +1,8 @@
 """Compiled helpers of :mod:`ntheo_pin.robot.chain`: the configurations of one new posture.
 
 A posture q costs one pass here (checks, normalisation, the head set to 0 and
-to the check angles, in Pinocchio's encoding) instead of a dozen numpy calls.
+to the check angles, in Pinocchio's encoding) instead of a dozen numpy calls,
+and one aimed target one pass from the face kernel's output to the answer.
 """
 
 from __future__ import annotations
@@ -9,8 +10,16 @@ from __future__ import annotations
 import math
 
 import numba
+import numpy as np
 
-__all__ = ["posture_configs"]
+from ..solve.lines import limit_rows
+from ..solve.result import STATUSES
+
+__all__ = ["posture_configs", "finish_one"]
+
+_OK = STATUSES.index("ok")
+_SINGULAR = STATUSES.index("singular")
+_NOT_CONVERGED = STATUSES.index("not_converged")
 
 
 @numba.njit(cache=True, nogil=True)
@@ -60,3 +69,35 @@ def posture_configs(q, parts, head, theta, Q, angles):
         for r in range(theta.shape[0]):
             _set_head(Q[2 + r], a, cont, theta[r, i])
     return True
+
+
+@numba.njit(cache=True, nogil=True)
+def finish_one(th, res, k, code, lo, hi, size, residual_tol, q_base, head, theta, Q):
+    """One target's face-kernel answer made final, or -1 when the general path must decide.
+
+    ``th (1, 2)``, ``res, k, code (1,)``: :func:`ntheo_pin.solve.lines.aim_face_lines`
+    output; ``lo, hi (2,)`` the joint limits; ``size`` the lines' size
+    (``prm[18]``); ``head`` as in :func:`posture_configs`.  Writes ``theta (1, 2)``
+    (moved into the limits, :func:`ntheo_pin.solve.lines.limit_rows`) and
+    ``Q (1, nq)`` (``q_base`` with the head at ``theta``).
+
+    Returns:
+        The status code (``ok``, ``not_converged`` when the residual check of
+        :meth:`ntheo_pin.robot.chain.ChainAimer.aim` fails, ``singular``), or -1
+        for an ``ok`` answer outside the limits and for ``unreachable``.
+    """
+    inside = np.empty(1, np.bool_)
+    limit_rows(th, lo, hi, theta, inside)
+    c = code[0]
+    if c == _OK:
+        if not inside[0]:
+            return -1
+        if not (res[0] <= residual_tol * max(abs(k[0]), size) and k[0] > 0):
+            c = _NOT_CONVERGED
+    elif c != _SINGULAR:
+        return -1
+    for j in range(q_base.shape[0]):
+        Q[0, j] = q_base[j]
+    for i in range(2):
+        _set_head(Q[0], head[i, 0], head[i, 1] != 0, theta[0, i])
+    return c

@@ -53,9 +53,9 @@ from ..errors import InputFileError, InstrumentError, SolverError
 from ..solve.exact import solve_lines
 from ..solve.limits import best_pointing
 from ..solve.linear import gauss_newton
-from ..solve.lines import aim_face_limits, forward_lines, frame_lines, into_limits, reachable_face
+from ..solve.lines import aim_face_limits, aim_face_lines, forward_lines, frame_lines, into_limits, reachable_face
 from ..solve.result import MAX_TARGET_COORD, RESIDUAL_TOL, SINGULAR_TOL, STATUSES, AimResult, check_targets
-from ._chain_kernels import posture_configs
+from ._chain_kernels import finish_one, posture_configs
 from .model import fixed_joint_names, frame_id, is_revolute, joint_id, model_from_urdf_file
 from .urdf import BEAM_AXES
 
@@ -168,7 +168,8 @@ class ChainAimer:
                                ).reshape(-1, 2)
         self._head_q = np.array([(self.idx_q[i], int(self.continuous[i])) for i in range(2)],
                                 dtype=np.int64)
-        self._axes = np.array(self.local_axes)
+        self._axes = np.array(self.local_axes)         # (2, 3), read by every new posture
+        self.local_axes = [self._axes[0], self._axes[1]]
         self._H = np.empty((3 + CHECK_ANGLES.shape[0], 4, 4))
         self.q_home = self._q0_config(q0, None if q0_file is None else os.fspath(q0_file))
         self._posture: Posture | None = None
@@ -688,28 +689,16 @@ class ChainAimer:
                 abs(z) <= MAX_TARGET_COORD):
             return None
         face = self._reachable_face(post, face)
-        theta, inside, res, k, its, code, ad = aim_face_limits(
-            post.prm, T, face, post.C, self._lo, self._hi, residual_tol=residual_tol,
-            singular_tol=singular_tol)
-        c = int(code[0])
-        if c == _OK:
-            if not inside[0]:
-                return None
-            r, kk = float(res[0]), float(k[0])
-            if not (r <= residual_tol * max(abs(kk), float(post.prm[18])) and kk > 0):
-                c = _NOT_CONVERGED
-        elif c != _SINGULAR:
+        th, res, k, its, code, ad, _, _, _ = aim_face_lines(
+            post.prm, T, face, post.C, residual_tol=residual_tol, singular_tol=singular_tol)
+        theta, Q = np.empty((1, 2)), np.empty((1, self.model.nq))
+        c = finish_one(th, res, k, code, self._lo, self._hi, post.prm[18], residual_tol,
+                       post.q_base, self._head_q, theta, Q)
+        if c < 0:
             return None
-        Q = post.q_base[None].copy()
-        for i in range(2):
-            a, t = self.idx_q[i], float(theta[0, i])
-            if self.continuous[i]:
-                Q[0, a], Q[0, a + 1] = math.cos(t), math.sin(t)
-            else:
-                Q[0, a] = t
         return AimResult(theta=theta, residual=res, range=k, iterations=its,
                          status=_STATUS_NAMES[c:c + 1].copy(),
-                         face=np.array([face if c == _OK else 0], dtype=np.int64),
+                         face=np.full(1, face if c == _OK else 0, dtype=np.int64),
                          index=np.zeros(1, dtype=np.int64), axis_distance=ad, targets=T,
                          method="exact", pointing_error=np.zeros(1), q=Q,
                          extra={"joints": self.joints, "frame": self.frame, "verify": "poe"})

@@ -27,7 +27,8 @@ from ._kernels import aim_face_numba
 from .result import RESIDUAL_TOL, SINGULAR_TOL
 
 __all__ = ["line_params", "aim_face_lines", "forward_lines", "into_limits", "check_lines",
-           "frame_lines", "aim_face_limits", "reachable_face", "N_PARAMS"]
+           "frame_lines", "aim_face_limits", "reachable_face", "limit_rows",
+           "N_PARAMS"]
 
 #: Length of the packed constants (the layout of :func:`ntheo_pin.solve.exact.kernel_params`).
 N_PARAMS = 32
@@ -117,7 +118,7 @@ def aim_face_limits(prm: np.ndarray, T: np.ndarray, face: int, shift: np.ndarray
     th, res, k, it, code, ad, _, _, _ = aim_face_numba(prm, T, face, residual_tol, singular_tol,
                                                        shift=shift)
     out, inside = np.empty_like(th), np.empty(th.shape[0], dtype=np.bool_)
-    _into_limits(th, lo, hi, out, inside)
+    limit_rows(th, lo, hi, out, inside)
     return out, inside, res, k, it, code, ad
 
 
@@ -174,7 +175,9 @@ def forward_lines(L: np.ndarray, theta: np.ndarray, T: np.ndarray):
 
 
 @numba.njit(cache=True, nogil=True)
-def _into_limits(theta, lo, hi, out, inside):
+def limit_rows(theta, lo, hi, out, inside):
+    """Compiled core of :func:`into_limits` (callable from other kernels): ``theta (N, 2)`` into
+    ``out (N, 2)``, ``inside (N,)`` bool, limits ``lo, hi (2,)``."""
     two_pi = 2.0 * math.pi
     for i in range(theta.shape[0]):
         ok = True
@@ -202,7 +205,7 @@ def into_limits(theta: np.ndarray, limits: np.ndarray) -> tuple[np.ndarray, np.n
     """
     th = np.ascontiguousarray(theta, dtype=float).reshape(-1, 2)
     out, inside = np.empty_like(th), np.empty(th.shape[0], dtype=np.bool_)
-    _into_limits(th, np.ascontiguousarray(limits[:, 0], dtype=float),
+    limit_rows(th, np.ascontiguousarray(limits[:, 0], dtype=float),
                  np.ascontiguousarray(limits[:, 1], dtype=float), out, inside)
     return out, inside
 
