@@ -12,9 +12,10 @@ other joints included; kept until the next different q):
    joint's axis ``oMi[j].rotation @ a_j`` through ``oMi[j].translation``
    (``a_j`` the joint's local axis, from its LOCAL Jacobian column, any
    RevoluteUnaligned axis included) and the ray ``(oMf.rotation @ beam,
-   oMf.translation)``; and checks them: the POE of those lines
-   (:func:`ntheo_pin.solve.lines.forward_lines`) must give Pinocchio's ray at
-   :data:`CHECK_ANGLES`;
+   oMf.translation)``; and checks them: the POE of those lines must give
+   Pinocchio's ray at :data:`CHECK_ANGLES` (one compiled call,
+   :func:`ntheo_pin.solve.lines.frame_lines`, after one forward kinematics per
+   check angle);
 2. aims them with the exact all-branch solver's face kernel
    (:func:`ntheo_pin.solve.lines.aim_face_lines`; ``method="linear"`` keeps the
    paper's Gauss-Newton);
