@@ -489,6 +489,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--ikpy-subset", type=int, default=None,
                     help="targets for the ikpy loop (default 200, quick 5)")
     ap.add_argument("--no-cli", action="store_true", help="skip the ntheo aim end-to-end timing")
+    ap.add_argument("--no-chain", action="store_true",
+                    help="skip the robot head (scripts/bench_chain.py: TIAGo beside the instrument)")
     ap.add_argument("--speed-only", action="store_true",
                     help="only the speed floors (peer, threads, single call, end to end)")
     ap.add_argument("--big-csv", type=int, default=None,
@@ -559,7 +561,21 @@ def main(argv: Sequence[str] | None = None) -> int:
                 f"subset of {T[sub].shape[0]}, 1 round, orientation-only IK + fixed point")
         else:
             row(name, "ikpy", 0, None, None, None, None, "skipped: ikpy not installed")
+    if not args.no_chain:
+        print()
+        _bench_chain().main(["--quick"] if args.quick else [])
     return 0
+
+
+def _bench_chain():
+    """scripts/bench_chain.py (the robot head beside the instrument form), as a module."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location(
+        "bench_chain", os.path.join(os.path.dirname(os.path.abspath(__file__)), "bench_chain.py"))
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 if __name__ == "__main__":
