@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from concurrent.futures import Future, ThreadPoolExecutor
 
 import numpy as np
 
@@ -59,8 +60,10 @@ def register(sub) -> None:
 def run(args: argparse.Namespace) -> int:
     """Stream the targets in chunks (read, aim, write), the rows out; the exit code.
 
-    Memory is bounded by one chunk of the input (:func:`~ntheo_pin.cli.common.iter_targets`);
-    a bad row further down the file stops the run with nothing written.
+    Memory is bounded by one chunk of the input (:func:`~ntheo_pin.cli.common.iter_targets`)
+    and two chunks of results (one being written by a worker thread while the next is aimed:
+    the kernels and pyarrow release the GIL); a bad row further down the file stops the run
+    with nothing written.
     """
     check_chain_options(args)
     check_output_path(args.output or "-")    # before any work (TableWriter checks it again)
@@ -75,13 +78,19 @@ def run(args: argparse.Namespace) -> int:
         aimer = lambda chunk: theo.aim(chunk, face=face, method=args.method,  # noqa: E731
                                        threads=args.threads)
     counts = StatusCounts()
-    with TableWriter(args.output, AIM_COLUMNS) as out, progress_bar(None, "aim", "target") as bar:
+    with TableWriter(args.output, AIM_COLUMNS) as out, progress_bar(None, "aim", "target") as bar, \
+            ThreadPoolExecutor(1) as writer:   # writes chunk i while chunk i + 1 is aimed
+        pending: Future | None = None
         for first, T in iter_targets(args.targets, unit):
             for start in range(0, T.shape[0], CHUNK_ROWS):
                 res = aimer(T[start:start + CHUNK_ROWS])
                 counts.add(res.status)
-                _write_rows(out, res, first + start, args.degrees)
+                if pending is not None:
+                    pending.result()           # in order; a write error stops the run here
+                pending = writer.submit(_write_rows, out, res, first + start, args.degrees)
                 bar.set(first + start + len(T[start:start + CHUNK_ROWS]))
+        if pending is not None:
+            pending.result()
     if counts.not_ok:
         report_not_ok(args, "aim", counts, "rows" if face == "all" else "targets")
     return EXIT_NOT_OK if counts.not_ok else EXIT_OK

@@ -17,7 +17,6 @@ from ..core.instrument import as_float, name_problem
 from ..errors import InputFileError, NTheoError, line_of, short_repr
 from ..files.jsonfile import read_json
 from ..files.tables import iter_table, read_table
-from ..robot.chain import ChainAimer
 from ..robot.urdf import BEAM_AXES
 from ..solve.dispatch import METHODS
 from ..solve.result import MAX_TARGET_COORD, first_out_of_range
@@ -253,6 +252,7 @@ def _q0_list(values: list, path: str) -> np.ndarray:
 
 def chain_from_args(args: argparse.Namespace):
     """The :class:`~ntheo_pin.robot.chain.ChainAimer` of the URDF chain options."""
+    from ..robot.chain import ChainAimer  # pinocchio: only for --urdf
     return ChainAimer.from_urdf(args.urdf, joints=tuple(args.joints), frame=args.frame,
                                 axis=args.axis, q0=read_q0(args.q0), q0_file=args.q0,
                                 floating_base=args.floating_base,

@@ -41,7 +41,15 @@ class StatusCounts:
 
     def add(self, statuses: Iterable[str] | np.ndarray) -> None:
         """Count one more chunk of statuses."""
-        values, n = np.unique(np.asarray(list(statuses), dtype=str), return_counts=True)
+        a = statuses.ravel() if isinstance(statuses, np.ndarray) and statuses.dtype.kind == "U" \
+            else np.asarray(list(statuses), dtype=str)
+        for _ in range(8):   # a few statuses: one comparison each beats sorting the chunk
+            if not a.size:
+                return
+            same = a == a[0]
+            self.counts[str(a[0])] += int(np.count_nonzero(same))
+            a = a[~same]
+        values, n = np.unique(a, return_counts=True)
         self.counts.update(dict(zip(values.tolist(), n.tolist())))
 
     @property

@@ -116,6 +116,8 @@ class Output:
         self._fh: IO[bytes] | None = None
         self._tmp: str | None = None
         self.committed = False
+        self._unsynced = 0
+        self._syncer: _Syncer | None = None
 
     # ------------------------------------------------------------------ writing
     @property
@@ -158,12 +160,19 @@ class Output:
         return _refuse(f"cannot spool the output in the temporary folder "
                        f"{tempfile.gettempdir()!r} (TMPDIR): {exc.strerror or exc}", self.path)
 
-    def write(self, data: bytes) -> None:
+    def write(self, data: bytes | memoryview) -> None:
         """Append bytes to the temporary file (write errors are our own error)."""
         try:
             self.file.write(data)
         except OSError as exc:
             raise self.spool_error(exc) from exc
+        if self.kind == "file":
+            self._unsynced += len(data)
+            if self._unsynced >= SYNC_BYTES:   # the disk writes while we work on
+                self._unsynced = 0
+                if self._syncer is None:
+                    self._syncer = _Syncer()
+                self._syncer.sync(self.file)
 
     def write_text(self, text: str) -> None:
         """Append text as UTF-8."""
@@ -173,11 +182,18 @@ class Output:
     def _flush(self) -> None:
         fh = self.file          # an output never written is committed empty
         try:
+            self._stop_syncer()
             fh.flush()
             if self.kind == "file":
                 os.fsync(fh.fileno())
         except OSError as exc:
             raise self.spool_error(exc) from exc
+
+    def _stop_syncer(self) -> None:
+        """Wait for the background syncs (an error of theirs is raised here: the final fsync's)."""
+        syncer, self._syncer = self._syncer, None
+        if syncer is not None:
+            syncer.stop()
 
     def _copy_to_stream(self) -> None:
         fh = self.file
@@ -217,6 +233,10 @@ class Output:
 
     def discard(self) -> None:
         """Close and remove the temporary file; the destination is not touched."""
+        try:
+            self._stop_syncer()         # before the file is closed
+        except OSError:
+            pass
         if self._fh is not None and not self._fh.closed:
             try:
                 self._fh.close()
@@ -229,6 +249,49 @@ class Output:
                 pass
             _LIVE.discard(self._tmp)
             self._tmp = None
+
+
+#: Bytes written to a regular output's temporary between two background syncs.
+SYNC_BYTES = 32 << 20
+
+
+class _Syncer:
+    """``fdatasync`` of a temporary in a background thread, as it grows.
+
+    The final ``fsync`` before the rename (:meth:`Output._flush`) then finds
+    little left to write, and the disk works while the command computes.
+    At most one sync runs; a request while one runs is dropped (the next one,
+    or the final ``fsync``, covers its bytes).
+    """
+
+    def __init__(self) -> None:
+        import threading
+        self._pending: threading.Thread | None = None
+        self._error: OSError | None = None
+
+    def sync(self, fh: IO[bytes]) -> None:
+        import threading
+        if self._pending is not None and self._pending.is_alive():
+            return
+        try:
+            fh.flush()
+        except OSError:
+            return                      # the caller's next write or the final flush reports it
+        self._pending = threading.Thread(target=self._run, args=(fh.fileno(),), daemon=True)
+        self._pending.start()
+
+    def _run(self, fd: int) -> None:
+        try:
+            getattr(os, "fdatasync", os.fsync)(fd)
+        except OSError as exc:
+            self._error = exc
+
+    def stop(self) -> None:
+        if self._pending is not None:
+            self._pending.join()
+            self._pending = None
+        if self._error is not None:
+            raise self._error
 
 
 def _copy(src: IO[bytes], dest) -> None:

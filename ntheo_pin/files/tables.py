@@ -111,18 +111,49 @@ def format_floats(a: np.ndarray):
     import pyarrow.compute as pc
     a = np.ascontiguousarray(a, dtype=np.float64)
     s = pc.cast(pa.array(a), pa.string())
-    s = pc.replace_substring_regex(s, r"e([+-])([0-9])$", r"e\10\2")
     with np.errstate(invalid="ignore"):
         m = np.abs(a)
         integral = (a == np.trunc(a)) & (m < 1e10)
         rare = ((m >= 1e-7) & (m < 1e-4)) | ((m >= 1e10) & (m < 1e16)) | np.isnan(a)
-    if integral.any():
-        s = pc.if_else(pa.array(integral), pc.binary_join_element_wise(s, ".0", ""), s)
+        # pyarrow writes an exponent only below about 1e-6 and from 1e10 on: the rest needs no regex
+        exponent = (m < 1e-3) | (m >= 1e9)
+    s = _fix_where(s, exponent, lambda t: pc.replace_substring_regex(t, r"e([+-])([0-9])$", r"e\10\2"))
+    s = _fix_where(s, integral, lambda t: pc.binary_join_element_wise(t, ".0", ""))
     if rare.any():
         text = s.to_numpy(zero_copy_only=False)
         text[rare] = [repr(x) for x in a[rare].tolist()]
         s = pa.array(text, pa.string())
     return s
+
+
+def _text_column(a: np.ndarray):
+    """A 1-D unicode array as a pyarrow string array; a column of few texts (statuses) by codes."""
+    import pyarrow as pa
+    codes = np.empty(a.size, np.int32)
+    names: list[str] = []
+    left = np.ones(a.size, bool)
+    first = 0
+    while a.size and left[first]:
+        if len(names) == 16:          # many texts: pyarrow converts them one by one
+            return pa.array(a, pa.string())
+        same = a == a[first]
+        codes[same] = len(names)
+        names.append(str(a[first]))
+        left &= ~same
+        first = int(left.argmax())
+    return pa.array(names, pa.string()).take(pa.array(codes))
+
+
+def _fix_where(s, mask: np.ndarray, fix):
+    """String array ``s`` with ``fix`` (a pyarrow string function) applied where ``mask`` is true."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+    where = np.flatnonzero(mask)
+    if not where.size:
+        return s
+    if where.size * 4 > len(s):   # most of the column: on all of it
+        return pc.if_else(pa.array(mask), fix(s), s)
+    return pc.replace_with_mask(s, pa.array(mask), fix(s.take(pa.array(where))))
 
 
 class TableWriter:
@@ -191,7 +222,9 @@ class TableWriter:
                 return format_floats(a)
             if np.issubdtype(a.dtype, np.integer):
                 return pa.array(a.astype(np.int64))
-            return pa.array(np.asarray(a).astype(str).tolist(), pa.string())  # text, booleans as str()
+            if a.dtype.kind == "U":
+                return _text_column(a)
+            return pa.array(np.asarray(a).astype(str).tolist(), pa.string())  # booleans as str()
 
         big = [c for c in self.columns if np.issubdtype(cols[c].dtype, np.floating)]
         if len(cols[self.columns[0]]) > 65536 and len(big) > 1:  # pyarrow's cast releases the GIL
@@ -205,7 +238,7 @@ class TableWriter:
             buf = pa.BufferOutputStream()
             pacsv.write_csv(pa.Table.from_arrays(arrays, names=[f"c{i}" for i in range(len(arrays))]),
                             buf, opts)
-            self._spool.write(buf.getvalue().to_pybytes())
+            self._spool.write(memoryview(buf.getvalue()))
 
     def _write_npy(self, cols: dict[str, np.ndarray], n: int) -> None:
         if self._dtype is None:
@@ -217,18 +250,19 @@ class TableWriter:
                 elif np.issubdtype(a.dtype, np.integer) or a.dtype == bool:
                     fields.append((c, "<i8"))
                 else:
-                    width = max(16, max((len(str(x)) for x in a.tolist()), default=1))
+                    width = max(16, _longest_text(a))
                     fields.append((c, f"<U{width}"))
             self._dtype = np.dtype(fields)
         arr = np.empty(n, dtype=self._dtype)
         for c in self.columns:
             a = cols[c]
             if self._dtype[c].kind == "U":
-                a = a.astype(str)
-                if a.size and int(np.char.str_len(a).max()) > self._dtype[c].itemsize // 4:
+                if a.dtype.kind != "U":
+                    a = a.astype(str)
+                if a.itemsize > self._dtype[c].itemsize and _longest_text(a) > self._dtype[c].itemsize // 4:
                     raise ValueError(f"text in column {c!r} longer than its .npy field")
             arr[c] = a
-        self._spool.write(arr.tobytes())
+        self._spool.write(arr.view(np.uint8).data)
 
     def _start(self) -> None:
         """Create the temporary on the first bytes: the CSV header, or room for the NPY header."""
@@ -281,13 +315,22 @@ class TableWriter:
             self.discard()
 
 
+def _longest_text(a: np.ndarray) -> int:
+    """Characters of the longest ``str()`` of the values of a 1-D array (1 when empty)."""
+    if not a.size:
+        return 1
+    if a.dtype.kind == "U":
+        return int(np.char.str_len(a).max())
+    return max(len(str(x)) for x in a.tolist())
+
+
 class _Sink:
     """Where the formatting methods of :class:`TableWriter` write: its output's temporary."""
 
     def __init__(self, writer: TableWriter) -> None:
         self._writer = writer
 
-    def write(self, data: bytes) -> None:
+    def write(self, data: bytes | memoryview) -> None:
         self._writer._start()
         self._writer._out.write(data)
 
