@@ -693,9 +693,33 @@ def _nb_lines_range(prm, T, residual_tol, singular_tol, t1, t2, k, res, val, it,
 
 
 @_njit
+def _nb_all_one(prm, tn, residual_tol, singular_tol, fast, t1, t2, k, res, val, it, gap, z, cand, order,
+                fc):
+    """Front lines of target ``tn`` (centred), sorted (face, theta1) (stable, as the numpy lexsort).
+
+    Slots ``order[:m]`` of the 8-slot scratch ``t1 .. gap`` hold them, ``fc`` their faces.
+    Returns ``(m, axis distance, singular, n_lines)``.
+    """
+    a, sg, nlines = _nb_lines_one(prm, tn, residual_tol, singular_tol, fast, t1, t2, k, res, val, it,
+                                  gap, z, cand)
+    m = 0
+    for i in range(8):
+        if val[i] and k[i] > 0:
+            f = _nb_face(prm, math.cos(t2[i]), math.sin(t2[i]))
+            # insertion into the sorted list (stable: after equal keys)
+            p = m
+            while p > 0 and (fc[order[p - 1]] > f or (fc[order[p - 1]] == f and t1[order[p - 1]] > t1[i])):
+                order[p] = order[p - 1]
+                p -= 1
+            order[p] = i
+            fc[i] = f
+            m += 1
+    return m, a, sg, nlines
+
+
+@_njit
 def _nb_all_range(prm, T, residual_tol, singular_tol, fast, st1, st2, sk, sres, sit, sgap, sface,
                   nfront, ad, sing, nl, lo, hi):
-    # long: per target, the front lines sorted by face then theta1 (stable), as the numpy lexsort
     """Pass 1 of face "all": the front solutions of each target, sorted (face, theta1), in slots."""
     z = np.empty(4, np.complex128)
     cand = np.empty((4, 6))
@@ -704,25 +728,59 @@ def _nb_all_range(prm, T, residual_tol, singular_tol, fast, st1, st2, sk, sres, 
     order = np.empty(8, np.int64)
     fc = np.empty(8, np.int64)
     for n in range(lo, hi):
-        ad[n], sing[n], nl[n] = _nb_lines_one(prm, T[n], residual_tol, singular_tol, fast, t1, t2, k,
-                                              res, val, it, gap, z, cand)
-        m = 0
-        for i in range(8):
-            if val[i] and k[i] > 0:
-                f = _nb_face(prm, math.cos(t2[i]), math.sin(t2[i]))
-                # insertion into the sorted list (stable: after equal keys)
-                p = m
-                while p > 0 and (fc[order[p - 1]] > f or (fc[order[p - 1]] == f and t1[order[p - 1]] > t1[i])):
-                    order[p] = order[p - 1]
-                    p -= 1
-                order[p] = i
-                fc[i] = f
-                m += 1
+        m, ad[n], sing[n], nl[n] = _nb_all_one(prm, T[n], residual_tol, singular_tol, fast, t1, t2, k,
+                                               res, val, it, gap, z, cand, order, fc)
         nfront[n] = m
         for p in range(m):
             i = order[p]
             st1[n, p], st2[n, p], sk[n, p], sres[n, p] = t1[i], t2[i], k[i], res[i]
             sit[n, p], sgap[n, p], sface[n, p] = it[i], gap[i], fc[i]
+
+
+@_njit
+def _nb_all_rows(prm, T, shift, start, residual_tol, singular_tol, fast, lo, r0, th, res, k, it, code,
+                 face, index, oad, onl, onf, ogap, tg):
+    # long: face "all" in one pass (solve, sort, rows), the same values as pass 1 + pass 2
+    """Face "all" of targets ``T[lo:] - shift`` straight into rows from ``r0`` (serial, one pass).
+
+    Stops before a target that might not fit (fewer than 8 free rows): returns
+    ``(next target, next row)``; the caller grows the arrays and calls again.
+    ``tg`` receives each row's target ``T[n]`` (uncentred).
+    """
+    z = np.empty(4, np.complex128)
+    cand = np.empty((4, 6))
+    tn = np.empty(3)
+    t1, t2, kk, rr, gap = np.empty(8), np.empty(8), np.empty(8), np.empty(8), np.empty(8)
+    val, itv = np.empty(8, np.bool_), np.empty(8, np.int64)
+    order = np.empty(8, np.int64)
+    fc = np.empty(8, np.int64)
+    cap = th.shape[0]
+    r = r0
+    for n in range(lo, T.shape[0]):
+        if r + 8 > cap:
+            return n, r
+        tn[0], tn[1], tn[2] = T[n, 0] - shift[0], T[n, 1] - shift[1], T[n, 2] - shift[2]
+        m, a, sg, nlines = _nb_all_one(prm, tn, residual_tol, singular_tol, fast, t1, t2, kk, rr, val,
+                                       itv, gap, z, cand, order, fc)
+        if m == 0:
+            e1, e2 = _nb_estimate(prm, tn[0], tn[1], tn[2], 1)
+            th[r, 0], th[r, 1] = e1, e2
+            k[r], res[r] = _nb_check(prm, tn[0], tn[1], tn[2], math.cos(e1), math.sin(e1),
+                                     math.cos(e2), math.sin(e2))
+            it[r], code[r], face[r], ogap[r] = 0, SINGULAR_CODE if sg else UNREACHABLE_CODE, 0, math.pi
+            index[r], oad[r], onl[r], onf[r] = start + n, a, nlines, 0
+            tg[r, 0], tg[r, 1], tg[r, 2] = T[n, 0], T[n, 1], T[n, 2]
+            r += 1
+            continue
+        for p in range(m):
+            i = order[p]
+            th[r, 0], th[r, 1] = t1[i], t2[i]
+            k[r], res[r], it[r], code[r] = kk[i], rr[i], itv[i], OK_CODE
+            face[r], ogap[r], index[r] = fc[i], gap[i], start + n
+            oad[r], onl[r], onf[r] = a, nlines, m
+            tg[r, 0], tg[r, 1], tg[r, 2] = T[n, 0], T[n, 1], T[n, 2]
+            r += 1
+    return T.shape[0], r
 
 
 @_njit
@@ -970,3 +1028,45 @@ def aim_all_numba(prm, T, residual_tol, singular_tol, threads=1, fast=True, star
                r["range"], r["iterations"], r["code"], r["face"], r["index"], r["axis_distance"],
                r["n_lines"], r["n_front"], r["root_gap"])
     return r
+
+
+def runs_serially(n: int, threads: int | None) -> bool:
+    """True when :func:`run_kernel` would run ``n`` targets on ``threads`` on the calling thread only."""
+    return n <= PAR_CHUNK or threads == 1 or thread_count(threads) == 1
+
+
+#: Row arrays of face "all": name, dtype, extra shape.
+_ALL_ROWS = (("theta", np.float64, (2,)), ("residual", np.float64, ()), ("range", np.float64, ()),
+             ("iterations", np.int64, ()), ("code", np.int64, ()), ("face", np.int64, ()),
+             ("index", np.int64, ()), ("axis_distance", np.float64, ()), ("n_lines", np.int64, ()),
+             ("n_front", np.int64, ()), ("root_gap", np.float64, ()), ("targets", np.float64, (3,)))
+
+
+def aim_all_serial_numba(prm, T, shift, residual_tol, singular_tol, fast=True):
+    """Face "all" on targets ``T - shift`` (N, 3) in one serial pass, no per-target slot arrays.
+
+    Returns the dict of :func:`aim_all_numba` (``index`` from 0) plus ``targets``
+    (M, 3), the rows of ``T``.  Rows are written in place; the arrays start at
+    two rows per target (the usual count) and grow when a target has more.
+    Same values as :func:`aim_all_numba`.
+    """
+    N = T.shape[0]
+    if not (T.dtype == np.float64 and T.flags.c_contiguous):
+        T = np.ascontiguousarray(T, dtype=np.float64)
+    shift = _ZERO3 if shift is None else np.asarray(shift, dtype=np.float64)
+    cap = 2 * N + 16
+    arrs = {name: np.empty((cap,) + shp, dt) for name, dt, shp in _ALL_ROWS}
+    n, r = 0, 0
+    while True:
+        n, r = _nb_all_rows(prm, T, shift, 0, float(residual_tol), float(singular_tol), bool(fast), n, r,
+                            *(arrs[name] for name, _, _ in _ALL_ROWS))
+        if n >= N:
+            break
+        cap = cap + max(cap // 2, 8 * (N - n) // 4 + 16)
+        grown = {name: np.empty((cap,) + shp, dt) for name, dt, shp in _ALL_ROWS}
+        for name in arrs:
+            grown[name][:r] = arrs[name][:r]
+        arrs = grown
+    if 4 * r < 3 * cap:  # grown by more than needed: do not keep the slack alive
+        return {name: a[:r].copy() for name, a in arrs.items()}
+    return {name: a[:r] for name, a in arrs.items()}

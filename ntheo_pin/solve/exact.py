@@ -111,7 +111,9 @@ from ._kernels import (
     SINGULAR_CODE,
     UNREACHABLE_CODE,
     aim_all_numba,
+    aim_all_serial_numba,
     aim_face_numba,
+    runs_serially,
     solve_numba,
 )
 from ._reference import candidate_gap, select_numpy, solve_numpy
@@ -323,7 +325,10 @@ def aim_exact(theo, targets: np.ndarray, face: int | str = 1, *,
     theo_c, C = centred_cached(theo)
     res = aim_exact_centred(theo_c, T0, face, residual_tol=residual_tol,
                              singular_tol=singular_tol, backend=backend, shift=C, threads=threads)
-    res.targets = T0 if face != "all" else T0[res.index]
+    if face != "all":
+        res.targets = T0
+    elif backend != "numba":  # the numba path's rows already carry T0[index]
+        res.targets = T0[res.index]
     _finite(theo_c, T0, C, res)
     apply_limits(theo, res)
     if face != "all" and not default_limits(theo):
@@ -399,7 +404,7 @@ def aim_exact_centred(theo, T, face, *, residual_tol=RESIDUAL_TOL, singular_tol=
 
 
 def _aim_numba(theo, T, face, residual_tol, singular_tol, shift, threads) -> AimResult:
-    """The compiled kernels: face 1/2 one row per target; "all" in two passes, chunked."""
+    """The compiled kernels: face 1/2 one row per target; "all" in one serial pass (or chunked, parallel)."""
     N = T.shape[0]
     prm = kernel_params_cached(theo)
     if face != "all":
@@ -409,13 +414,18 @@ def _aim_numba(theo, T, face, residual_tol, singular_tol, shift, threads) -> Aim
                          status=STATUS_NAMES[code], face=FACE_OF_CODE[face][code],
                          index=np.arange(N), axis_distance=ad, targets=T, method="exact",
                          extra={"n_lines": nl, "n_front": nf, "root_gap": gap})
-    Tc = T if shift is None else T - shift
-    parts = [aim_all_numba(prm, Tc[i:i + CHUNK], residual_tol, singular_tol, threads=threads, start=i)
-             for i in range(0, max(N, 1), CHUNK)]
-    r = parts[0] if len(parts) == 1 else {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
+    if runs_serially(N, threads):  # one pass straight into the rows
+        r = aim_all_serial_numba(prm, T, shift, residual_tol, singular_tol)
+        targets = r["targets"]
+    else:
+        Tc = T if shift is None else T - shift
+        parts = [aim_all_numba(prm, Tc[i:i + CHUNK], residual_tol, singular_tol, threads=threads, start=i)
+                 for i in range(0, max(N, 1), CHUNK)]
+        r = parts[0] if len(parts) == 1 else {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
+        targets = T[r["index"]]
     return AimResult(theta=r["theta"], residual=r["residual"], range=r["range"],
                      iterations=r["iterations"], status=STATUS_NAMES[r["code"]], face=r["face"],
-                     index=r["index"], axis_distance=r["axis_distance"], targets=T[r["index"]],
+                     index=r["index"], axis_distance=r["axis_distance"], targets=targets,
                      method="exact", extra={"n_lines": r["n_lines"], "n_front": r["n_front"],
                                             "root_gap": r["root_gap"]})
 
