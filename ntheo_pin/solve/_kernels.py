@@ -862,12 +862,16 @@ def face_solve_one(prm, tn, face, residual_tol, singular_tol, th, res, k, it, co
 
 
 @_njit
-def face_unique_at(prm, t0, t1, t2, face, c1, s1, q1, q2, singular_tol, tol):
+def face_unique_at(prm, t0, t1, t2, face, c1, s1, c2, s2, singular_tol, tol):
     # long: the fast path's certificate, then one root polished from a given pose and one from its arc
     """True when the certified fast path proves that the pose ``(q1, q2)`` [rad] is, to ``tol`` [rad],
     the only front solution of ``face`` for the centred target (t0, t1, t2).
 
-    ``(c1, s1)`` are cos and sin of q1.  Used by the linear model's diagnosis
+    The pose is given by ``(c1, s1, c2, s2)``, cos and sin of q1 and q2 (unit
+    to rounding); ``tol`` < pi / 2.  Angles are compared without atan2: the
+    angle from a unit (c, s) to (X, Y) is within ``tol`` iff the dot product is
+    positive and the cross product is at most ``sin(tol) |(X, Y)|`` (tested
+    against a slightly smaller bound: a tie at the boundary is "not proved").  Used by the linear model's diagnosis
     on its ``ok`` rows: under the certificate of :func:`_nb_fast_lines` with
     ``nsig = 1`` the front lines are the two sigma = +1 roots, one per arc of
     tau; the root on the pose's arc is polished by Newton from the pose's own
@@ -907,7 +911,12 @@ def face_unique_at(prm, t0, t1, t2, face, c1, s1, q1, q2, singular_tol, tol):
                                     e0, e1, e2)
     if not (sA > 0 and _nb_face(prm, XA, YA) == face):
         return False
-    if abs(_nb_wrap(math.atan2(s1A, c1A) - q1)) > tol or abs(_nb_wrap(math.atan2(YA, XA) - q2)) > tol:
+    sn = math.sin(tol) * (1.0 - 1e-9)
+    cr1, dt1 = c1 * s1A - s1 * c1A, c1 * c1A + s1 * s1A
+    if not (dt1 > 0 and cr1 * cr1 <= sn * sn * (c1A * c1A + s1A * s1A)):
+        return False
+    cr2, dt2 = c2 * YA - s2 * XA, c2 * XA + s2 * YA
+    if not (dt2 > 0 and cr2 * cr2 <= sn * sn * (XA * XA + YA * YA)):
         return False
     sc = math.sqrt(1.0 - C0 * C0)
     okB, ctB, stB, nB = _nb_arc_root(alpha, rho, c, Q0, qc, qs, C0, sc, -arc, 1.0)

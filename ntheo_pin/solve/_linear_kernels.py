@@ -194,7 +194,7 @@ def _linear_range(prm, T, shift, theta0, face, step_tol, max_iter, residual_tol,
                                     singular_tol)
         th[n, 0], th[n, 1], it[n], res[n], rng[n], ad[n] = q1, q2, iters, r_, k_, a_
         other[n] = False
-        if diagnose and st == OK_CODE and face_unique_at(prm, t0, t1, t2, face, c1, s1, q1, q2,
+        if diagnose and st == OK_CODE and face_unique_at(prm, t0, t1, t2, face, c1, s1, c2, s2,
                                                          singular_tol, branch_tol):
             ecode[n] = OK_CODE  # certified: the exact solution of the face is this one
         elif diagnose:
