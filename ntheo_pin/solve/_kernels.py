@@ -693,6 +693,66 @@ def _nb_lines_range(prm, T, residual_tol, singular_tol, t1, t2, k, res, val, it,
 
 
 @_njit
+def _nb_all_fast(prm, t0, t1, t2, residual_tol, singular_tol):
+    # long: the certified two-line case of face "all" as straight-line code (both arcs unrolled)
+    """The usual case of face "all" in scalars: ``(ok, axis distance, gap, line, line)``, sorted.
+
+    Same certificate, roots and checks as :func:`_nb_fast_lines` with
+    ``nsig = 1`` followed by :func:`_nb_lines_one` (the two sigma = +1 lines,
+    one per arc, both in front; ``n_lines`` 4), the faces taken from ``(X, Y)``
+    as in :func:`_nb_fast_one` (no cos, sin of theta2).  Each line is
+    ``(theta1, theta2, range, residual, iterations, face)``, the two in the
+    order (face, theta1).  Scalars only: no arrays cross the call.  ok False ->
+    the general path (:func:`_nb_all_one`).
+    """
+    size, c, b = prm[18], prm[19], prm[21]
+    bad = (False, 0.0, 0.0, (0.0, 0.0, 0.0, 0.0, 0, 0), (0.0, 0.0, 0.0, 0.0, 0, 0))
+    (adn, dist, rho, alpha, cph, sph, Q0, qc, qs, qp0, qp1, qp2, m0, m1, m2, e0, e1,
+     e2) = _nb_reduce(prm, t0, t1, t2)
+    if adn <= singular_tol * max(dist, size) or not rho > 0:
+        return bad
+    Qa = math.sqrt(qc * qc + qs * qs)
+    Qmin = Q0 - Qa
+    if not Qmin > 0:
+        return bad
+    C0 = -alpha / rho
+    dl = abs(c) * math.sqrt(Q0 + Qa) / rho
+    hi = abs(C0) + dl
+    if not hi < FAST_COS_MAX or not rho * rho * (1.0 - hi * hi) * Qmin > c * c * Qa * Qa:
+        return bad
+    if not math.sqrt(Qmin) > abs(b):
+        return bad
+    sc = math.sqrt(1.0 - C0 * C0)
+    lo_c, hi_c = C0 - dl - 1e-9, C0 + dl + 1e-9
+    okA, ctA, stA, nA = _nb_arc_root(alpha, rho, c, Q0, qc, qs, C0, sc, 1.0, 1.0)
+    if not okA or not (lo_c <= ctA <= hi_c) or stA <= 0:
+        return bad
+    okB, ctB, stB, nB = _nb_arc_root(alpha, rho, c, Q0, qc, qs, C0, sc, -1.0, 1.0)
+    if not okB or not (lo_c <= ctB <= hi_c) or -stB <= 0:
+        return bad
+    _, c1A, s1A, XA, YA = _nb_line(prm, 1.0, ctA, stA, Q0, qc, qs, cph, sph, qp0, qp1, qp2, m0, m1, m2,
+                                   e0, e1, e2)
+    _, c1B, s1B, XB, YB = _nb_line(prm, 1.0, ctB, stB, Q0, qc, qs, cph, sph, qp0, qp1, qp2, m0, m1, m2,
+                                   e0, e1, e2)
+    rA, rB = math.sqrt(XA * XA + YA * YA), math.sqrt(XB * XB + YB * YB)
+    if not (rA > 0 and rB > 0):
+        return bad
+    kA, resA = _nb_check(prm, t0, t1, t2, c1A, s1A, XA / rA, YA / rA)
+    kB, resB = _nb_check(prm, t0, t1, t2, c1B, s1B, XB / rB, YB / rB)
+    if not resA <= residual_tol * max(abs(kA), size) or abs(kA) <= residual_tol * size or not kA > 0:
+        return bad
+    if not resB <= residual_tol * max(abs(kB), size) or abs(kB) <= residual_tol * size or not kB > 0:
+        return bad
+    lA = (math.atan2(s1A, c1A), math.atan2(YA, XA), kA, resA, nA, _nb_face(prm, XA, YA))
+    lB = (math.atan2(s1B, c1B), math.atan2(YB, XB), kB, resB, nB, _nb_face(prm, XB, YB))
+    d = abs(lA[0] - lB[0])
+    g = min(math.pi, d, 2.0 * math.pi - d)
+    if lA[5] > lB[5] or (lA[5] == lB[5] and lA[0] > lB[0]):  # stable sort by (face, theta1)
+        return True, adn, g, lB, lA
+    return True, adn, g, lA, lB
+
+
+@_njit
 def _nb_all_one(prm, tn, residual_tol, singular_tol, fast, t1, t2, k, res, val, it, gap, z, cand, order,
                 fc):
     """Front lines of target ``tn`` (centred), sorted (face, theta1) (stable, as the numpy lexsort).
@@ -728,6 +788,14 @@ def _nb_all_range(prm, T, residual_tol, singular_tol, fast, st1, st2, sk, sres, 
     order = np.empty(8, np.int64)
     fc = np.empty(8, np.int64)
     for n in range(lo, hi):
+        if fast:
+            okf, a, g, l0, l1 = _nb_all_fast(prm, T[n, 0], T[n, 1], T[n, 2], residual_tol, singular_tol)
+            if okf:
+                ad[n], sing[n], nl[n], nfront[n] = a, False, 4, 2
+                st1[n, 0], st2[n, 0], sk[n, 0], sres[n, 0], sit[n, 0], sface[n, 0] = l0
+                st1[n, 1], st2[n, 1], sk[n, 1], sres[n, 1], sit[n, 1], sface[n, 1] = l1
+                sgap[n, 0] = sgap[n, 1] = g
+                continue
         m, ad[n], sing[n], nl[n] = _nb_all_one(prm, T[n], residual_tol, singular_tol, fast, t1, t2, k,
                                                res, val, it, gap, z, cand, order, fc)
         nfront[n] = m
@@ -760,6 +828,17 @@ def _nb_all_rows(prm, T, shift, start, residual_tol, singular_tol, fast, lo, r0,
         if r + 8 > cap:
             return n, r
         tn[0], tn[1], tn[2] = T[n, 0] - shift[0], T[n, 1] - shift[1], T[n, 2] - shift[2]
+        if fast:
+            okf, a, g, l0, l1 = _nb_all_fast(prm, tn[0], tn[1], tn[2], residual_tol, singular_tol)
+            if okf:
+                for p in range(2):
+                    ln = l0 if p == 0 else l1
+                    th[r, 0], th[r, 1], k[r], res[r], it[r], face[r] = ln
+                    code[r], ogap[r], index[r] = OK_CODE, g, start + n
+                    oad[r], onl[r], onf[r] = a, 4, 2
+                    tg[r, 0], tg[r, 1], tg[r, 2] = T[n, 0], T[n, 1], T[n, 2]
+                    r += 1
+                continue
         m, a, sg, nlines = _nb_all_one(prm, tn, residual_tol, singular_tol, fast, t1, t2, kk, rr, val,
                                        itv, gap, z, cand, order, fc)
         if m == 0:
