@@ -470,10 +470,13 @@ def _nb_arc_root(alpha, rho, c, Q0, qc, qs, C0, sc, arc, sig):
 
 
 @_njit
-def _nb_fast_one(prm, t0, t1, t2, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl, nf,
-                 gap, n):
+def _nb_fast_one(prm, t0, t1, t2, face, residual_tol, singular_tol):
     # long: the certified fast path fused into straight-line code (two arcs unrolled, no scratch)
-    """The usual case of :func:`_nb_fast_face` as straight-line code; False -> :func:`_nb_face_general`.
+    """The usual case of :func:`_nb_fast_face` as straight-line code, in scalars.
+
+    Returns ``(ok, theta1, theta2, residual, range, iterations, axis distance,
+    root gap)``; the row's code is ok, ``n_lines`` 4, ``n_front`` 2.  ok False
+    -> :func:`_nb_face_general`.  Scalars only: no arrays cross the call.
 
     Same arithmetic in the same order and the same certificates as
     :func:`_nb_fast_lines` + :func:`_nb_fast_face` (so bit-identical output),
@@ -481,31 +484,32 @@ def _nb_fast_one(prm, t0, t1, t2, face, residual_tol, singular_tol, th, res, k, 
     in front): the two arcs are unrolled and no candidate array is used.
     """
     size, c, b = prm[18], prm[19], prm[21]
+    bad = (False, 0.0, 0.0, 0.0, 0.0, 0, 0.0, 0.0)
     (adn, dist, rho, alpha, cph, sph, Q0, qc, qs, qp0, qp1, qp2, m0, m1, m2, e0, e1,
      e2) = _nb_reduce(prm, t0, t1, t2)
     if adn <= singular_tol * max(dist, size) or not rho > 0:
-        return False
+        return bad
     Qa = math.sqrt(qc * qc + qs * qs)
     Qmin = Q0 - Qa
     if not Qmin > 0:
-        return False
+        return bad
     C0 = -alpha / rho
     dl = abs(c) * math.sqrt(Q0 + Qa) / rho
     hi = abs(C0) + dl
     if not hi < FAST_COS_MAX:
-        return False
+        return bad
     if not rho * rho * (1.0 - hi * hi) * Qmin > c * c * Qa * Qa:
-        return False
+        return bad
     if not math.sqrt(Qmin) > abs(b):
-        return False  # sigma = -1 lines may be in front: the general fast path
+        return bad  # sigma = -1 lines may be in front: the general fast path
     sc = math.sqrt(1.0 - C0 * C0)
     lo_c, hi_c = C0 - dl - 1e-9, C0 + dl + 1e-9
     okA, ctA, stA, nA = _nb_arc_root(alpha, rho, c, Q0, qc, qs, C0, sc, 1.0, 1.0)
     if not okA or not (lo_c <= ctA <= hi_c) or stA <= 0:
-        return False
+        return bad
     okB, ctB, stB, nB = _nb_arc_root(alpha, rho, c, Q0, qc, qs, C0, sc, -1.0, 1.0)
     if not okB or not (lo_c <= ctB <= hi_c) or -stB <= 0:
-        return False
+        return bad
     sA, c1A, s1A, XA, YA = _nb_line(prm, 1.0, ctA, stA, Q0, qc, qs, cph, sph, qp0, qp1, qp2,
                                     m0, m1, m2, e0, e1, e2)
     sB, c1B, s1B, XB, YB = _nb_line(prm, 1.0, ctB, stB, Q0, qc, qs, cph, sph, qp0, qp1, qp2,
@@ -522,22 +526,19 @@ def _nb_fast_one(prm, t0, t1, t2, face, residual_tol, singular_tol, th, res, k, 
     elif fA or fB:
         useA = fA
     else:
-        return False
+        return bad
     if useA:
         c1, s1, X, Y, nit, oth, oc, osn = c1A, s1A, XA, YA, nA, sB > 0, c1B, s1B
     else:
         c1, s1, X, Y, nit, oth, oc, osn = c1B, s1B, XB, YB, nB, sA > 0, c1A, s1A
     r2 = math.sqrt(X * X + Y * Y)
     if not r2 > 0:
-        return False
+        return bad
     kk, rr = _nb_check(prm, t0, t1, t2, c1, s1, X / r2, Y / r2)
     if not rr <= residual_tol * max(abs(kk), size) or abs(kk) <= residual_tol * size:
-        return False
-    gap[n] = abs(math.atan2(c1 * osn - s1 * oc, c1 * oc + s1 * osn)) if oth else math.pi
-    th[n, 0], th[n, 1] = math.atan2(s1, c1), math.atan2(Y, X)
-    res[n], k[n], it[n], code[n], ad[n], nl[n] = rr, kk, nit, OK_CODE, adn, 4
-    nf[n] = 2  # nsig = 1: both sigma = +1 lines in front (certified)
-    return True
+        return bad
+    g = abs(math.atan2(c1 * osn - s1 * oc, c1 * oc + s1 * osn)) if oth else math.pi
+    return True, math.atan2(s1, c1), math.atan2(Y, X), rr, kk, nit, adn, g
 
 
 @_njit
@@ -605,9 +606,13 @@ def _nb_face_range(prm, T, shift, face, residual_tol, singular_tol, th, res, k, 
     cand = np.empty((4, 6))
     for n in range(lo, hi):
         tn[0], tn[1], tn[2] = T[n, 0] - shift[0], T[n, 1] - shift[1], T[n, 2] - shift[2]
-        if fast and _nb_fast_one(prm, tn[0], tn[1], tn[2], face, residual_tol, singular_tol, th, res,
-                                 k, it, code, ad, nl, nf, gap, n):
-            continue
+        if fast:
+            ok, a1, a2, rr, kk, nit, adn, g = _nb_fast_one(prm, tn[0], tn[1], tn[2], face, residual_tol,
+                                                           singular_tol)
+            if ok:
+                th[n, 0], th[n, 1], res[n], k[n], it[n], code[n], ad[n], nl[n], nf[n], gap[n] = (
+                    a1, a2, rr, kk, nit, OK_CODE, adn, 4, 2, g)  # nsig = 1: both sigma = +1 lines in front
+                continue
         _nb_face_general(prm, tn, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl, nf,
                          gap, n, fast, z, bt1, bt2, bk, br, bv, bi, cand)
 
@@ -933,8 +938,11 @@ def face_solve_one(prm, tn, face, residual_tol, singular_tol, th, res, k, it, co
     path); ``z, bt1 .. cand`` are scratch arrays as allocated by
     :func:`_nb_face_range`.  Called by the linear model's diagnosis (:mod:`._linear_kernels`).
     """
-    if _nb_fast_one(prm, tn[0], tn[1], tn[2], face, residual_tol, singular_tol, th, res, k, it, code,
-                    ad, nl, nf, gap, n):
+    ok, a1, a2, rr, kk, nit, adn, g = _nb_fast_one(prm, tn[0], tn[1], tn[2], face, residual_tol,
+                                                   singular_tol)
+    if ok:
+        th[n, 0], th[n, 1], res[n], k[n], it[n], code[n], ad[n], nl[n], nf[n], gap[n] = (
+            a1, a2, rr, kk, nit, OK_CODE, adn, 4, 2, g)
         return
     _nb_face_general(prm, tn, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl, nf, gap,
                      n, True, z, bt1, bt2, bk, br, bv, bi, cand)
