@@ -88,8 +88,10 @@ Implementation: a compiled numba kernel when numba is importable
 path as fallback), else the same
 algorithm in vectorised numpy (``backend="numpy"``, or environment variable
 ``NTHEO_PIN_NO_NUMBA=1``); both give the same statuses and agree to rounding
-(tested).  The numpy path and ``face="all"`` work in chunks of ``CHUNK``
-targets to bound memory.
+(tested).  The numpy path and the parallel ``face="all"`` work in chunks of
+``CHUNK`` targets to bound memory; on one thread ``face="all"`` is one
+compiled pass straight into the result rows (``aim_all_serial_numba``), the
+same per-target code and the same rows.
 """
 
 from __future__ import annotations
