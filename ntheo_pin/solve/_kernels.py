@@ -470,10 +470,13 @@ def _nb_arc_root(alpha, rho, c, Q0, qc, qs, C0, sc, arc, sig):
 
 
 @_njit
-def _nb_fast_one(prm, t0, t1, t2, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl, nf,
-                 gap, n):
+def _nb_fast_one(prm, t0, t1, t2, face, residual_tol, singular_tol):
     # long: the certified fast path fused into straight-line code (two arcs unrolled, no scratch)
-    """The usual case of :func:`_nb_fast_face` as straight-line code; False -> :func:`_nb_face_general`.
+    """The usual case of :func:`_nb_fast_face` as straight-line code, in scalars.
+
+    Returns ``(ok, theta1, theta2, residual, range, iterations, axis distance,
+    root gap)``; the row's code is ok, ``n_lines`` 4, ``n_front`` 2.  ok False
+    -> :func:`_nb_face_general`.  Scalars only: no arrays cross the call.
 
     Same arithmetic in the same order and the same certificates as
     :func:`_nb_fast_lines` + :func:`_nb_fast_face` (so bit-identical output),
@@ -481,31 +484,32 @@ def _nb_fast_one(prm, t0, t1, t2, face, residual_tol, singular_tol, th, res, k, 
     in front): the two arcs are unrolled and no candidate array is used.
     """
     size, c, b = prm[18], prm[19], prm[21]
+    bad = (False, 0.0, 0.0, 0.0, 0.0, 0, 0.0, 0.0)
     (adn, dist, rho, alpha, cph, sph, Q0, qc, qs, qp0, qp1, qp2, m0, m1, m2, e0, e1,
      e2) = _nb_reduce(prm, t0, t1, t2)
     if adn <= singular_tol * max(dist, size) or not rho > 0:
-        return False
+        return bad
     Qa = math.sqrt(qc * qc + qs * qs)
     Qmin = Q0 - Qa
     if not Qmin > 0:
-        return False
+        return bad
     C0 = -alpha / rho
     dl = abs(c) * math.sqrt(Q0 + Qa) / rho
     hi = abs(C0) + dl
     if not hi < FAST_COS_MAX:
-        return False
+        return bad
     if not rho * rho * (1.0 - hi * hi) * Qmin > c * c * Qa * Qa:
-        return False
+        return bad
     if not math.sqrt(Qmin) > abs(b):
-        return False  # sigma = -1 lines may be in front: the general fast path
+        return bad  # sigma = -1 lines may be in front: the general fast path
     sc = math.sqrt(1.0 - C0 * C0)
     lo_c, hi_c = C0 - dl - 1e-9, C0 + dl + 1e-9
     okA, ctA, stA, nA = _nb_arc_root(alpha, rho, c, Q0, qc, qs, C0, sc, 1.0, 1.0)
     if not okA or not (lo_c <= ctA <= hi_c) or stA <= 0:
-        return False
+        return bad
     okB, ctB, stB, nB = _nb_arc_root(alpha, rho, c, Q0, qc, qs, C0, sc, -1.0, 1.0)
     if not okB or not (lo_c <= ctB <= hi_c) or -stB <= 0:
-        return False
+        return bad
     sA, c1A, s1A, XA, YA = _nb_line(prm, 1.0, ctA, stA, Q0, qc, qs, cph, sph, qp0, qp1, qp2,
                                     m0, m1, m2, e0, e1, e2)
     sB, c1B, s1B, XB, YB = _nb_line(prm, 1.0, ctB, stB, Q0, qc, qs, cph, sph, qp0, qp1, qp2,
@@ -522,22 +526,19 @@ def _nb_fast_one(prm, t0, t1, t2, face, residual_tol, singular_tol, th, res, k, 
     elif fA or fB:
         useA = fA
     else:
-        return False
+        return bad
     if useA:
         c1, s1, X, Y, nit, oth, oc, osn = c1A, s1A, XA, YA, nA, sB > 0, c1B, s1B
     else:
         c1, s1, X, Y, nit, oth, oc, osn = c1B, s1B, XB, YB, nB, sA > 0, c1A, s1A
     r2 = math.sqrt(X * X + Y * Y)
     if not r2 > 0:
-        return False
+        return bad
     kk, rr = _nb_check(prm, t0, t1, t2, c1, s1, X / r2, Y / r2)
     if not rr <= residual_tol * max(abs(kk), size) or abs(kk) <= residual_tol * size:
-        return False
-    gap[n] = abs(math.atan2(c1 * osn - s1 * oc, c1 * oc + s1 * osn)) if oth else math.pi
-    th[n, 0], th[n, 1] = math.atan2(s1, c1), math.atan2(Y, X)
-    res[n], k[n], it[n], code[n], ad[n], nl[n] = rr, kk, nit, OK_CODE, adn, 4
-    nf[n] = 2  # nsig = 1: both sigma = +1 lines in front (certified)
-    return True
+        return bad
+    g = abs(math.atan2(c1 * osn - s1 * oc, c1 * oc + s1 * osn)) if oth else math.pi
+    return True, math.atan2(s1, c1), math.atan2(Y, X), rr, kk, nit, adn, g
 
 
 @_njit
@@ -605,9 +606,13 @@ def _nb_face_range(prm, T, shift, face, residual_tol, singular_tol, th, res, k, 
     cand = np.empty((4, 6))
     for n in range(lo, hi):
         tn[0], tn[1], tn[2] = T[n, 0] - shift[0], T[n, 1] - shift[1], T[n, 2] - shift[2]
-        if fast and _nb_fast_one(prm, tn[0], tn[1], tn[2], face, residual_tol, singular_tol, th, res,
-                                 k, it, code, ad, nl, nf, gap, n):
-            continue
+        if fast:
+            ok, a1, a2, rr, kk, nit, adn, g = _nb_fast_one(prm, tn[0], tn[1], tn[2], face, residual_tol,
+                                                           singular_tol)
+            if ok:
+                th[n, 0], th[n, 1], res[n], k[n], it[n], code[n], ad[n], nl[n], nf[n], gap[n] = (
+                    a1, a2, rr, kk, nit, OK_CODE, adn, 4, 2, g)  # nsig = 1: both sigma = +1 lines in front
+                continue
         _nb_face_general(prm, tn, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl, nf,
                          gap, n, fast, z, bt1, bt2, bk, br, bv, bi, cand)
 
@@ -693,9 +698,93 @@ def _nb_lines_range(prm, T, residual_tol, singular_tol, t1, t2, k, res, val, it,
 
 
 @_njit
+def _nb_all_fast(prm, t0, t1, t2, residual_tol, singular_tol):
+    # long: the certified two-line case of face "all" as straight-line code (both arcs unrolled)
+    """The usual case of face "all" in scalars: ``(ok, axis distance, gap, line, line)``, sorted.
+
+    Same certificate, roots and checks as :func:`_nb_fast_lines` with
+    ``nsig = 1`` followed by :func:`_nb_lines_one` (the two sigma = +1 lines,
+    one per arc, both in front; ``n_lines`` 4), the faces taken from ``(X, Y)``
+    as in :func:`_nb_fast_one` (no cos, sin of theta2).  Each line is
+    ``(theta1, theta2, range, residual, iterations, face)``, the two in the
+    order (face, theta1).  Scalars only: no arrays cross the call.  ok False ->
+    the general path (:func:`_nb_all_one`).
+    """
+    size, c, b = prm[18], prm[19], prm[21]
+    bad = (False, 0.0, 0.0, (0.0, 0.0, 0.0, 0.0, 0, 0), (0.0, 0.0, 0.0, 0.0, 0, 0))
+    (adn, dist, rho, alpha, cph, sph, Q0, qc, qs, qp0, qp1, qp2, m0, m1, m2, e0, e1,
+     e2) = _nb_reduce(prm, t0, t1, t2)
+    if adn <= singular_tol * max(dist, size) or not rho > 0:
+        return bad
+    Qa = math.sqrt(qc * qc + qs * qs)
+    Qmin = Q0 - Qa
+    if not Qmin > 0:
+        return bad
+    C0 = -alpha / rho
+    dl = abs(c) * math.sqrt(Q0 + Qa) / rho
+    hi = abs(C0) + dl
+    if not hi < FAST_COS_MAX or not rho * rho * (1.0 - hi * hi) * Qmin > c * c * Qa * Qa:
+        return bad
+    if not math.sqrt(Qmin) > abs(b):
+        return bad
+    sc = math.sqrt(1.0 - C0 * C0)
+    lo_c, hi_c = C0 - dl - 1e-9, C0 + dl + 1e-9
+    okA, ctA, stA, nA = _nb_arc_root(alpha, rho, c, Q0, qc, qs, C0, sc, 1.0, 1.0)
+    if not okA or not (lo_c <= ctA <= hi_c) or stA <= 0:
+        return bad
+    okB, ctB, stB, nB = _nb_arc_root(alpha, rho, c, Q0, qc, qs, C0, sc, -1.0, 1.0)
+    if not okB or not (lo_c <= ctB <= hi_c) or -stB <= 0:
+        return bad
+    _, c1A, s1A, XA, YA = _nb_line(prm, 1.0, ctA, stA, Q0, qc, qs, cph, sph, qp0, qp1, qp2, m0, m1, m2,
+                                   e0, e1, e2)
+    _, c1B, s1B, XB, YB = _nb_line(prm, 1.0, ctB, stB, Q0, qc, qs, cph, sph, qp0, qp1, qp2, m0, m1, m2,
+                                   e0, e1, e2)
+    rA, rB = math.sqrt(XA * XA + YA * YA), math.sqrt(XB * XB + YB * YB)
+    if not (rA > 0 and rB > 0):
+        return bad
+    kA, resA = _nb_check(prm, t0, t1, t2, c1A, s1A, XA / rA, YA / rA)
+    kB, resB = _nb_check(prm, t0, t1, t2, c1B, s1B, XB / rB, YB / rB)
+    if not resA <= residual_tol * max(abs(kA), size) or abs(kA) <= residual_tol * size or not kA > 0:
+        return bad
+    if not resB <= residual_tol * max(abs(kB), size) or abs(kB) <= residual_tol * size or not kB > 0:
+        return bad
+    lA = (math.atan2(s1A, c1A), math.atan2(YA, XA), kA, resA, nA, _nb_face(prm, XA, YA))
+    lB = (math.atan2(s1B, c1B), math.atan2(YB, XB), kB, resB, nB, _nb_face(prm, XB, YB))
+    d = abs(lA[0] - lB[0])
+    g = min(math.pi, d, 2.0 * math.pi - d)
+    if lA[5] > lB[5] or (lA[5] == lB[5] and lA[0] > lB[0]):  # stable sort by (face, theta1)
+        return True, adn, g, lB, lA
+    return True, adn, g, lA, lB
+
+
+@_njit
+def _nb_all_one(prm, tn, residual_tol, singular_tol, fast, t1, t2, k, res, val, it, gap, z, cand, order,
+                fc):
+    """Front lines of target ``tn`` (centred), sorted (face, theta1) (stable, as the numpy lexsort).
+
+    Slots ``order[:m]`` of the 8-slot scratch ``t1 .. gap`` hold them, ``fc`` their faces.
+    Returns ``(m, axis distance, singular, n_lines)``.
+    """
+    a, sg, nlines = _nb_lines_one(prm, tn, residual_tol, singular_tol, fast, t1, t2, k, res, val, it,
+                                  gap, z, cand)
+    m = 0
+    for i in range(8):
+        if val[i] and k[i] > 0:
+            f = _nb_face(prm, math.cos(t2[i]), math.sin(t2[i]))
+            # insertion into the sorted list (stable: after equal keys)
+            p = m
+            while p > 0 and (fc[order[p - 1]] > f or (fc[order[p - 1]] == f and t1[order[p - 1]] > t1[i])):
+                order[p] = order[p - 1]
+                p -= 1
+            order[p] = i
+            fc[i] = f
+            m += 1
+    return m, a, sg, nlines
+
+
+@_njit
 def _nb_all_range(prm, T, residual_tol, singular_tol, fast, st1, st2, sk, sres, sit, sgap, sface,
                   nfront, ad, sing, nl, lo, hi):
-    # long: per target, the front lines sorted by face then theta1 (stable), as the numpy lexsort
     """Pass 1 of face "all": the front solutions of each target, sorted (face, theta1), in slots."""
     z = np.empty(4, np.complex128)
     cand = np.empty((4, 6))
@@ -704,25 +793,78 @@ def _nb_all_range(prm, T, residual_tol, singular_tol, fast, st1, st2, sk, sres, 
     order = np.empty(8, np.int64)
     fc = np.empty(8, np.int64)
     for n in range(lo, hi):
-        ad[n], sing[n], nl[n] = _nb_lines_one(prm, T[n], residual_tol, singular_tol, fast, t1, t2, k,
-                                              res, val, it, gap, z, cand)
-        m = 0
-        for i in range(8):
-            if val[i] and k[i] > 0:
-                f = _nb_face(prm, math.cos(t2[i]), math.sin(t2[i]))
-                # insertion into the sorted list (stable: after equal keys)
-                p = m
-                while p > 0 and (fc[order[p - 1]] > f or (fc[order[p - 1]] == f and t1[order[p - 1]] > t1[i])):
-                    order[p] = order[p - 1]
-                    p -= 1
-                order[p] = i
-                fc[i] = f
-                m += 1
+        if fast:
+            okf, a, g, l0, l1 = _nb_all_fast(prm, T[n, 0], T[n, 1], T[n, 2], residual_tol, singular_tol)
+            if okf:
+                ad[n], sing[n], nl[n], nfront[n] = a, False, 4, 2
+                st1[n, 0], st2[n, 0], sk[n, 0], sres[n, 0], sit[n, 0], sface[n, 0] = l0
+                st1[n, 1], st2[n, 1], sk[n, 1], sres[n, 1], sit[n, 1], sface[n, 1] = l1
+                sgap[n, 0] = sgap[n, 1] = g
+                continue
+        m, ad[n], sing[n], nl[n] = _nb_all_one(prm, T[n], residual_tol, singular_tol, fast, t1, t2, k,
+                                               res, val, it, gap, z, cand, order, fc)
         nfront[n] = m
         for p in range(m):
             i = order[p]
             st1[n, p], st2[n, p], sk[n, p], sres[n, p] = t1[i], t2[i], k[i], res[i]
             sit[n, p], sgap[n, p], sface[n, p] = it[i], gap[i], fc[i]
+
+
+@_njit
+def _nb_all_rows(prm, T, shift, start, residual_tol, singular_tol, fast, lo, r0, th, res, k, it, code,
+                 face, index, oad, onl, onf, ogap, tg):
+    # long: face "all" in one pass (solve, sort, rows), the same values as pass 1 + pass 2
+    """Face "all" of targets ``T[lo:] - shift`` straight into rows from ``r0`` (serial, one pass).
+
+    Stops before a target that might not fit (fewer than 8 free rows): returns
+    ``(next target, next row)``; the caller grows the arrays and calls again.
+    ``tg`` receives each row's target ``T[n]`` (uncentred).
+    """
+    z = np.empty(4, np.complex128)
+    cand = np.empty((4, 6))
+    tn = np.empty(3)
+    t1, t2, kk, rr, gap = np.empty(8), np.empty(8), np.empty(8), np.empty(8), np.empty(8)
+    val, itv = np.empty(8, np.bool_), np.empty(8, np.int64)
+    order = np.empty(8, np.int64)
+    fc = np.empty(8, np.int64)
+    cap = th.shape[0]
+    r = r0
+    for n in range(lo, T.shape[0]):
+        if r + 8 > cap:
+            return n, r
+        tn[0], tn[1], tn[2] = T[n, 0] - shift[0], T[n, 1] - shift[1], T[n, 2] - shift[2]
+        if fast:
+            okf, a, g, l0, l1 = _nb_all_fast(prm, tn[0], tn[1], tn[2], residual_tol, singular_tol)
+            if okf:
+                for p in range(2):
+                    ln = l0 if p == 0 else l1
+                    th[r, 0], th[r, 1], k[r], res[r], it[r], face[r] = ln
+                    code[r], ogap[r], index[r] = OK_CODE, g, start + n
+                    oad[r], onl[r], onf[r] = a, 4, 2
+                    tg[r, 0], tg[r, 1], tg[r, 2] = T[n, 0], T[n, 1], T[n, 2]
+                    r += 1
+                continue
+        m, a, sg, nlines = _nb_all_one(prm, tn, residual_tol, singular_tol, fast, t1, t2, kk, rr, val,
+                                       itv, gap, z, cand, order, fc)
+        if m == 0:
+            e1, e2 = _nb_estimate(prm, tn[0], tn[1], tn[2], 1)
+            th[r, 0], th[r, 1] = e1, e2
+            k[r], res[r] = _nb_check(prm, tn[0], tn[1], tn[2], math.cos(e1), math.sin(e1),
+                                     math.cos(e2), math.sin(e2))
+            it[r], code[r], face[r], ogap[r] = 0, SINGULAR_CODE if sg else UNREACHABLE_CODE, 0, math.pi
+            index[r], oad[r], onl[r], onf[r] = start + n, a, nlines, 0
+            tg[r, 0], tg[r, 1], tg[r, 2] = T[n, 0], T[n, 1], T[n, 2]
+            r += 1
+            continue
+        for p in range(m):
+            i = order[p]
+            th[r, 0], th[r, 1] = t1[i], t2[i]
+            k[r], res[r], it[r], code[r] = kk[i], rr[i], itv[i], OK_CODE
+            face[r], ogap[r], index[r] = fc[i], gap[i], start + n
+            oad[r], onl[r], onf[r] = a, nlines, m
+            tg[r, 0], tg[r, 1], tg[r, 2] = T[n, 0], T[n, 1], T[n, 2]
+            r += 1
+    return T.shape[0], r
 
 
 @_njit
@@ -796,20 +938,27 @@ def face_solve_one(prm, tn, face, residual_tol, singular_tol, th, res, k, it, co
     path); ``z, bt1 .. cand`` are scratch arrays as allocated by
     :func:`_nb_face_range`.  Called by the linear model's diagnosis (:mod:`._linear_kernels`).
     """
-    if _nb_fast_one(prm, tn[0], tn[1], tn[2], face, residual_tol, singular_tol, th, res, k, it, code,
-                    ad, nl, nf, gap, n):
+    ok, a1, a2, rr, kk, nit, adn, g = _nb_fast_one(prm, tn[0], tn[1], tn[2], face, residual_tol,
+                                                   singular_tol)
+    if ok:
+        th[n, 0], th[n, 1], res[n], k[n], it[n], code[n], ad[n], nl[n], nf[n], gap[n] = (
+            a1, a2, rr, kk, nit, OK_CODE, adn, 4, 2, g)
         return
     _nb_face_general(prm, tn, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl, nf, gap,
                      n, True, z, bt1, bt2, bk, br, bv, bi, cand)
 
 
 @_njit
-def face_unique_at(prm, t0, t1, t2, face, c1, s1, q1, q2, singular_tol, tol):
+def face_unique_at(prm, t0, t1, t2, face, c1, s1, c2, s2, singular_tol, tol):
     # long: the fast path's certificate, then one root polished from a given pose and one from its arc
     """True when the certified fast path proves that the pose ``(q1, q2)`` [rad] is, to ``tol`` [rad],
     the only front solution of ``face`` for the centred target (t0, t1, t2).
 
-    ``(c1, s1)`` are cos and sin of q1.  Used by the linear model's diagnosis
+    The pose is given by ``(c1, s1, c2, s2)``, cos and sin of q1 and q2 (unit
+    to rounding); ``tol`` < pi / 2.  Angles are compared without atan2: the
+    angle from a unit (c, s) to (X, Y) is within ``tol`` iff the dot product is
+    positive and the cross product is at most ``sin(tol) |(X, Y)|`` (tested
+    against a slightly smaller bound: a tie at the boundary is "not proved").  Used by the linear model's diagnosis
     on its ``ok`` rows: under the certificate of :func:`_nb_fast_lines` with
     ``nsig = 1`` the front lines are the two sigma = +1 roots, one per arc of
     tau; the root on the pose's arc is polished by Newton from the pose's own
@@ -849,7 +998,12 @@ def face_unique_at(prm, t0, t1, t2, face, c1, s1, q1, q2, singular_tol, tol):
                                     e0, e1, e2)
     if not (sA > 0 and _nb_face(prm, XA, YA) == face):
         return False
-    if abs(_nb_wrap(math.atan2(s1A, c1A) - q1)) > tol or abs(_nb_wrap(math.atan2(YA, XA) - q2)) > tol:
+    sn = math.sin(tol) * (1.0 - 1e-9)
+    cr1, dt1 = c1 * s1A - s1 * c1A, c1 * c1A + s1 * s1A
+    if not (dt1 > 0 and cr1 * cr1 <= sn * sn * (c1A * c1A + s1A * s1A)):
+        return False
+    cr2, dt2 = c2 * YA - s2 * XA, c2 * XA + s2 * YA
+    if not (dt2 > 0 and cr2 * cr2 <= sn * sn * (XA * XA + YA * YA)):
         return False
     sc = math.sqrt(1.0 - C0 * C0)
     okB, ctB, stB, nB = _nb_arc_root(alpha, rho, c, Q0, qc, qs, C0, sc, -arc, 1.0)
@@ -970,3 +1124,45 @@ def aim_all_numba(prm, T, residual_tol, singular_tol, threads=1, fast=True, star
                r["range"], r["iterations"], r["code"], r["face"], r["index"], r["axis_distance"],
                r["n_lines"], r["n_front"], r["root_gap"])
     return r
+
+
+def runs_serially(n: int, threads: int | None) -> bool:
+    """True when :func:`run_kernel` would run ``n`` targets on ``threads`` on the calling thread only."""
+    return n <= PAR_CHUNK or threads == 1 or thread_count(threads) == 1
+
+
+#: Row arrays of face "all": name, dtype, extra shape.
+_ALL_ROWS = (("theta", np.float64, (2,)), ("residual", np.float64, ()), ("range", np.float64, ()),
+             ("iterations", np.int64, ()), ("code", np.int64, ()), ("face", np.int64, ()),
+             ("index", np.int64, ()), ("axis_distance", np.float64, ()), ("n_lines", np.int64, ()),
+             ("n_front", np.int64, ()), ("root_gap", np.float64, ()), ("targets", np.float64, (3,)))
+
+
+def aim_all_serial_numba(prm, T, shift, residual_tol, singular_tol, fast=True):
+    """Face "all" on targets ``T - shift`` (N, 3) in one serial pass, no per-target slot arrays.
+
+    Returns the dict of :func:`aim_all_numba` (``index`` from 0) plus ``targets``
+    (M, 3), the rows of ``T``.  Rows are written in place; the arrays start at
+    two rows per target (the usual count) and grow when a target has more.
+    Same values as :func:`aim_all_numba`.
+    """
+    N = T.shape[0]
+    if not (T.dtype == np.float64 and T.flags.c_contiguous):
+        T = np.ascontiguousarray(T, dtype=np.float64)
+    shift = _ZERO3 if shift is None else np.asarray(shift, dtype=np.float64)
+    cap = 2 * N + 16
+    arrs = {name: np.empty((cap,) + shp, dt) for name, dt, shp in _ALL_ROWS}
+    n, r = 0, 0
+    while True:
+        n, r = _nb_all_rows(prm, T, shift, 0, float(residual_tol), float(singular_tol), bool(fast), n, r,
+                            *(arrs[name] for name, _, _ in _ALL_ROWS))
+        if n >= N:
+            break
+        cap = cap + max(cap // 2, 8 * (N - n) // 4 + 16)
+        grown = {name: np.empty((cap,) + shp, dt) for name, dt, shp in _ALL_ROWS}
+        for name in arrs:
+            grown[name][:r] = arrs[name][:r]
+        arrs = grown
+    if 4 * r < 3 * cap:  # grown by more than needed: do not keep the slack alive
+        return {name: a[:r].copy() for name, a in arrs.items()}
+    return {name: a[:r] for name, a in arrs.items()}
