@@ -23,7 +23,8 @@ rotation of the target per iteration instead of six rotations.  cos and sin
 of the angles are carried along by the angle-addition formulas (short series
 for small steps) instead of being recomputed, and the final statuses,
 residual and range use those values (a few ulps from cos and sin of the
-returned angles).
+returned angles); on a converged row the residual and range are not
+re-evaluated but taken from the last iteration (:func:`_finish`).
 
 The diagnosis on an ``ok`` row is first tried by the certificate of
 :func:`ntheo_pin.solve._kernels.face_unique_at` (the face has one front
@@ -109,13 +110,18 @@ def _gauss_newton(prm, t0, t1, t2, q1, q2, step_tol, max_iter):
     Stops when the largest step component is <= ``step_tol`` (converged), when
     ``J^T J`` is singular or not finite, when the step is not finite, or after
     ``max_iter`` steps.  Returns ``(q1, q2 not wrapped, iterations, converged,
-    cos q1, sin q1, cos q2, sin q2)`` (cos, sin carried by the addition formulas).
+    cos q1, sin q1, cos q2, sin q2, rr, k)`` (cos, sin carried by the
+    addition formulas; ``k = D . V`` of the last evaluation, at the pose before
+    the last step; ``rr = |r0|^2`` there, or on convergence ``|r0 - J d|^2``, the
+    residual after the last step to first order, see :func:`_finish`).
     """
     c1, s1, c2, s2 = math.cos(q1), math.sin(q1), math.cos(q2), math.sin(q2)
     iters = 0
+    rr, k = math.nan, math.nan
     for _ in range(max_iter):
         D0, D1, D2, v0, v1, v2, a0, a1, a2, x0, x1, x2 = _alidade(prm, t0, t1, t2, c1, s1, c2, s2)
         r0, r1, r2 = _cross(D0, D1, D2, v0, v1, v2)
+        rr, k = r0 * r0 + r1 * r1 + r2 * r2, D0 * v0 + D1 * v1 + D2 * v2
         J10, J11, J12 = _column(prm[0], prm[1], prm[2], a0, a1, a2, D0, D1, D2, v0, v1, v2)
         J20, J21, J22 = _column(prm[6], prm[7], prm[8], x0, x1, x2, D0, D1, D2, v0, v1, v2)
         a = J10 * J10 + J11 * J11 + J12 * J12
@@ -126,30 +132,38 @@ def _gauss_newton(prm, t0, t1, t2, q1, q2, step_tol, max_iter):
         det = a * d - b * b
         iters += 1
         if not (math.isfinite(det) and det > 0.0):
-            return q1, q2, iters, False, c1, s1, c2, s2
+            return q1, q2, iters, False, c1, s1, c2, s2, rr, k
         d1 = (d * g1 - b * g2) / det
         d2 = (a * g2 - b * g1) / det
         q1, q2 = q1 + d1, q2 + d2
         step = max(abs(d1), abs(d2))
         if not math.isfinite(step):
-            return q1, q2, iters, False, c1, s1, c2, s2
+            return q1, q2, iters, False, c1, s1, c2, s2, rr, k
         c1, s1 = _turn(c1, s1, d1)
         c2, s2 = _turn(c2, s2, d2)
-        if step <= step_tol:
-            return q1, q2, iters, True, c1, s1, c2, s2
-    return q1, q2, iters, False, c1, s1, c2, s2
+        if step <= step_tol:  # the residual at the new pose, to first order (error ~ |J| step^2)
+            r0, r1, r2 = r0 - J10 * d1 - J20 * d2, r1 - J11 * d1 - J21 * d2, r2 - J12 * d1 - J22 * d2
+            return q1, q2, iters, True, c1, s1, c2, s2, r0 * r0 + r1 * r1 + r2 * r2, k
+    return q1, q2, iters, False, c1, s1, c2, s2, rr, k
 
 
 @_njit
-def _finish(prm, t0, t1, t2, c1, s1, c2, s2, conv, face, residual_tol, singular_tol):
+def _finish(prm, t0, t1, t2, c1, s1, c2, s2, conv, face, residual_tol, singular_tol, rr, k):
     """Statuses of :func:`ntheo_pin.solve.linear.finish_rows` at the angles of cos, sin ``c1 .. s2``.
 
+    On a converged row ``rr`` and ``k`` come from the iteration's last
+    evaluation: ``rr = |r0 - J d|^2``, the residual at the returned angles to
+    first order (error ~ ``|J| |d|^2``, d <= ``step_tol``: below rounding), and
+    ``k`` at the pose before the last step (off by ~ ``size |d|``); otherwise
+    they are evaluated here, at the returned angles.
     Returns ``(code, residual, range, axis distance, face)``.
     """
-    D0, D1, D2, v0, v1, v2, a0, a1, a2, x0, x1, x2 = _alidade(prm, t0, t1, t2, c1, s1, c2, s2)
-    k = D0 * v0 + D1 * v1 + D2 * v2
-    r0, r1, r2 = _cross(D0, D1, D2, v0, v1, v2)
-    res = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+    if not conv:
+        D0, D1, D2, v0, v1, v2, a0, a1, a2, x0, x1, x2 = _alidade(prm, t0, t1, t2, c1, s1, c2, s2)
+        k = D0 * v0 + D1 * v1 + D2 * v2
+        r0, r1, r2 = _cross(D0, D1, D2, v0, v1, v2)
+        rr = r0 * r0 + r1 * r1 + r2 * r2
+    res = math.sqrt(rr)
     size = prm[18]
     d0, d1, d2 = t0 - prm[3], t1 - prm[4], t2 - prm[5]
     e0, e1, e2 = _cross(d0, d1, d2, prm[0], prm[1], prm[2])
@@ -185,13 +199,14 @@ def _linear_range(prm, T, shift, theta0, face, step_tol, max_iter, residual_tol,
             e1, e2 = theta0[n, 0], theta0[n, 1]
         else:
             e1, e2 = estimate_one(prm, t0, t1, t2, face)
-        q1, q2, iters, conv, c1, s1, c2, s2 = _gauss_newton(prm, t0, t1, t2, e1, e2, step_tol, max_iter)
+        q1, q2, iters, conv, c1, s1, c2, s2, rr, kk = _gauss_newton(prm, t0, t1, t2, e1, e2, step_tol,
+                                                                    max_iter)
         if not (math.isfinite(q1) and math.isfinite(q2) and math.isfinite(c1 + s1 + c2 + s2)):
             q1, q2, conv = e1, e2, False
             c1, s1, c2, s2 = math.cos(q1), math.sin(q1), math.cos(q2), math.sin(q2)
         q1, q2 = wrap_one(q1), wrap_one(q2)
         st, r_, k_, a_, f = _finish(prm, t0, t1, t2, c1, s1, c2, s2, conv, face, residual_tol,
-                                    singular_tol)
+                                    singular_tol, rr, kk)
         th[n, 0], th[n, 1], it[n], res[n], rng[n], ad[n] = q1, q2, iters, r_, k_, a_
         other[n] = False
         if diagnose and st == OK_CODE and face_unique_at(prm, t0, t1, t2, face, c1, s1, c2, s2,
