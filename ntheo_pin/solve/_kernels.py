@@ -149,8 +149,8 @@ def _nb_about3(w0, w1, w2, a0, a1, a2, b0, b1, b2):
 
 
 @_njit
-def _nb_estimate(prm, t0, t1, t2, face):
-    """Orthogonal estimate (eq. 14), as :func:`ntheo_pin.solve.estimate.orthogonal_estimate`."""
+def _nb_estimate_raw(prm, t0, t1, t2, face):
+    """Orthogonal estimate (eq. 14) as two atan2 values in [-pi, pi], not wrapped; (0, 0) if not finite."""
     w10, w11, w12, w20, w21, w22 = prm[0], prm[1], prm[2], prm[6], prm[7], prm[8]
     c12 = prm[28]
     u0, u1, u2 = t0 - prm[22], t1 - prm[23], t2 - prm[24]
@@ -172,11 +172,18 @@ def _nb_estimate(prm, t0, t1, t2, face):
     z0 = x * w10 + y * e0 + g * nn0
     z1 = x * w11 + y * e1 + g * nn1
     z2 = x * w12 + y * e2 + g * nn2
-    bt2 = _nb_wrap(_nb_about3(w20, w21, w22, prm[12], prm[13], prm[14], z0, z1, z2))
-    bt1 = _nb_wrap(_nb_about3(w10, w11, w12, z0, z1, z2, u0, u1, u2))
+    bt2 = _nb_about3(w20, w21, w22, prm[12], prm[13], prm[14], z0, z1, z2)
+    bt1 = _nb_about3(w10, w11, w12, z0, z1, z2, u0, u1, u2)
     if not (math.isfinite(bt1) and math.isfinite(bt2)):
         return 0.0, 0.0
     return bt1, bt2
+
+
+@_njit
+def _nb_estimate(prm, t0, t1, t2, face):
+    """Orthogonal estimate (eq. 14), as :func:`ntheo_pin.solve.estimate.orthogonal_estimate`."""
+    bt1, bt2 = _nb_estimate_raw(prm, t0, t1, t2, face)
+    return _nb_wrap(bt1), _nb_wrap(bt2)
 
 
 @_njit
@@ -1016,6 +1023,7 @@ def face_unique_at(prm, t0, t1, t2, face, c1, s1, c2, s2, singular_tol, tol):
 
 #: Scalar kernels shared with :mod:`._linear_kernels` under public names.
 estimate_one = _nb_estimate
+estimate_raw_one = _nb_estimate_raw
 wrap_one = _nb_wrap
 rotate_one = _nb_rotc
 face_one = _nb_face

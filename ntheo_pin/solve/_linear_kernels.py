@@ -47,7 +47,7 @@ from ._kernels import (
     PAR_CHUNK,
     SINGULAR_CODE,
     UNREACHABLE_CODE,
-    estimate_one,
+    estimate_raw_one,
     face_one,
     face_solve_one,
     face_unique_at,
@@ -198,7 +198,7 @@ def _linear_range(prm, T, shift, theta0, face, step_tol, max_iter, residual_tol,
         if theta0.shape[0] > 0:
             e1, e2 = theta0[n, 0], theta0[n, 1]
         else:
-            e1, e2 = estimate_one(prm, t0, t1, t2, face)
+            e1, e2 = estimate_raw_one(prm, t0, t1, t2, face)  # atan2 values: no wrap needed to iterate
         q1, q2, iters, conv, c1, s1, c2, s2, rr, kk = _gauss_newton(prm, t0, t1, t2, e1, e2, step_tol,
                                                                     max_iter)
         if not (math.isfinite(q1) and math.isfinite(q2) and math.isfinite(c1 + s1 + c2 + s2)):
