@@ -513,7 +513,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     import numba
     print(f"ntheo_pin aiming benchmark: instrument '{theo.name}', numba {numba.__version__}, "
-          f"rounds {rounds}, one thread")
+          f"rounds {rounds}, {numba.get_num_threads()} threads (the default: every core)")
     head = (f"{'data':8s}{'method':22s}{'targets':>10s}{'ns/target':>13s}{'best':>9s}"
             f"{'max err rad':>13s}{'failures':>10s}{'peak MB':>9s}  note")
     print(head)
