@@ -61,20 +61,8 @@ def serve(theo: Theodolite, result, *, face: int = 1, exaggerate: float = 1.0,
     Returns:
         The :class:`SceneInfo` of the drawn scene, after the server stopped.
     """
-    server = LocalMeshcatServer().start()
-    try:
-        vis = server.visualizer()
-        info = draw_aimed(vis, theo, result, face=face, exaggerate=exaggerate, visuals=visuals)
-        announce(str(server.web_url))
-        ev = stop or threading.Event()
-        try:
-            while not ev.wait(0.5):
-                pass
-        except KeyboardInterrupt:
-            pass
-        return info
-    finally:
-        server.stop()
+    return _serve(lambda vis: draw_aimed(vis, theo, result, face=face, exaggerate=exaggerate,
+                                         visuals=visuals), announce, stop)
 
 
 def robot_html(chain, result, gmodel) -> tuple[str, RobotScene]:
@@ -89,10 +77,18 @@ def robot_html(chain, result, gmodel) -> tuple[str, RobotScene]:
 def serve_robot(chain, result, gmodel, *, announce: Callable[[str], None] = print,
                 stop: threading.Event | None = None) -> RobotScene:
     """The robot scene in a live meshcat server on 127.0.0.1, served until interrupted."""
+    return _serve(lambda vis: draw_robot_aimed(vis, chain, result, gmodel), announce, stop)
+
+
+def _serve(draw: Callable, announce: Callable[[str], None], stop: threading.Event | None):
+    """Start a 127.0.0.1 meshcat server, ``draw(vis)``, announce the URL, serve until stopped.
+
+    Ctrl-C (or SIGTERM/SIGHUP, raised as KeyboardInterrupt by the CLI) or ``stop`` ends
+    serving; the server is stopped in any case.  Returns what ``draw`` returned.
+    """
     server = LocalMeshcatServer().start()
     try:
-        vis = server.visualizer()
-        info = draw_robot_aimed(vis, chain, result, gmodel)
+        info = draw(server.visualizer())
         announce(str(server.web_url))
         ev = stop or threading.Event()
         try:
