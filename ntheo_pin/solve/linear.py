@@ -43,28 +43,12 @@ the base frame's origin is (an instrument at map coordinates 5e6 m away loses
 no digits beyond the rounding of its input); targets, ranges and residuals
 are reported unchanged, in the base frame.
 
-Statuses (never a silent NaN):
-
-``ok``
-    converged, residual <= ``residual_tol`` x max(range, instrument size),
-    range k > ``residual_tol`` x size (in front, and not at the laser point
-    itself), on the requested face.  When the face holds two solutions, the one
-    nearest the orthogonal estimate (both methods).
-``not_converged``
-    a solution exists on the requested face (exact diagnosis) but the
-    iteration did not reach it (too many iterations, a back-solution with
-    k <= 0, or the other face).
-``unreachable``
-    no laser line through the target has it in front on the requested face
-    (exact diagnosis, :mod:`ntheo_pin.solve.exact`).
-``singular``
-    the target is within ``singular_tol`` (angle seen from the vertical axis,
-    i.e. axis distance / distance) of the vertical axis line, where theta1 is
-    undefined.
-``out_of_limits``
-    the solution of the requested face has theta2 outside
-    ``theo.horizontal_limits`` (URDF chains: no solution lies within the joint
-    limits).  The row carries that solution (theta, residual, range, face).
+Statuses: those of :mod:`ntheo_pin.solve.result` (never a silent NaN).  For
+this method, ``not_converged`` means a solution exists on the requested face
+(exact diagnosis) but the iteration did not reach it (too many iterations, a
+back-solution with k <= 0, or the other face); when the face holds two
+solutions, the one nearest the orthogonal estimate counts (as for the exact
+method).
 """
 
 from __future__ import annotations
