@@ -4,7 +4,7 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 
-.PHONY: demo test lint setup setup-test sysdeps bench docs clean
+.PHONY: demo test lint clean-cache setup setup-test sysdeps bench docs clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -48,5 +48,8 @@ bench: setup
 	$(BIN)/python -m pip install -e '.[bench]'
 	$(BIN)/python scripts/bench.py
 
-clean:
+clean-cache:
+	find ntheo_pin -name "*.nbi" -delete -o -name "*.nbc" -delete
+
+clean: clean-cache
 	rm -rf $(VENV) build *.egg-info
