@@ -305,6 +305,50 @@ def test_certified_fast_path_equals_quartic_path():
             np.testing.assert_allclose(a[8][ok], b[8][ok], atol=1e-9)  # root_gap
 
 
+def test_linear_diagnosis_certificate_never_claims_a_false_uniqueness():
+    # solve._kernels.face_unique_at (the linear model's cheap diagnosis) against the
+    # all-branch exact solver: True only where the face holds exactly one front
+    # solution and the given pose is it; a pose 1e-5 rad off, or the other face's
+    # solution, is never certified.  Near targets and large offsets make the
+    # bounds of the other-face proof work (and fail) for real
+    import math
+
+    from ntheo_pin.solve._kernels import face_unique_at
+    from ntheo_pin.solve.exact import kernel_params as _params
+    from ntheo_pin.solve.result import BRANCH_TOL, SINGULAR_TOL, centred
+    rng = np.random.default_rng(8)
+    sn = math.sin(BRANCH_TOL)
+    fired = 0
+    for theo in [Theodolite.paper(), skew_instrument(rng), skew_instrument(rng, 20.0, 300.0),
+                 skew_instrument(rng, 30.0, 600.0)]:
+        tc, C = centred(theo)
+        prm = _params(tc)
+        T = log_targets(rng, 1500, theo.vertical.point, 20.0, 1e5)
+        ex = aim_exact(theo, T, face="all")
+        front = (ex.status == "ok") & (ex.range > 0)
+        for i in range(len(T)):
+            t = T[i] - C
+            rows = np.flatnonzero(front & (ex.index == i))
+            for r in rows:
+                f = int(ex.face[r])
+                q1, q2 = ex.theta[r]
+                same_face = int(np.count_nonzero(ex.face[rows] == f))
+
+                def cert(a, b, face=f):
+                    return face_unique_at(prm, t[0], t[1], t[2], face, math.cos(a), math.sin(a),
+                                          math.cos(b), math.sin(b), SINGULAR_TOL, sn)
+
+                if cert(q1, q2):
+                    fired += 1
+                    assert same_face == 1, (theo.name, i)
+                assert not cert(q1 + 1e-5, q2) and not cert(q1, q2 - 1e-5)
+                assert not cert(q1, q2, 3 - f)
+                for o in rows:
+                    if ex.face[o] != f:
+                        assert not cert(*ex.theta[o])
+    assert fired > 5000
+
+
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_exactly_orthogonal_laser_c_zero(backend):
     # w2.VL = 0 exactly: the two branch roots coincide in theta1 (double quartic

@@ -145,12 +145,20 @@ def _nb_about3(w0, w1, w2, a0, a1, a2, b0, b1, b2):
     x0, x1, x2 = a0 - w0 * da, a1 - w1 * da, a2 - w2 * da
     y0, y1, y2 = b0 - w0 * db, b1 - w1 * db, b2 - w2 * db
     cr = w0 * (x1 * y2 - x2 * y1) + w1 * (x2 * y0 - x0 * y2) + w2 * (x0 * y1 - x1 * y0)
-    return math.atan2(cr, x0 * y0 + x1 * y1 + x2 * y2)
+    dt = x0 * y0 + x1 * y1 + x2 * y2
+    r = math.sqrt(cr * cr + dt * dt)
+    c, s = (dt / r, cr / r) if r > 0 else (1.0, 0.0)  # cos, sin of the angle (atan2(0, 0) = 0)
+    return math.atan2(cr, dt), c, s
 
 
 @_njit
-def _nb_estimate_raw(prm, t0, t1, t2, face):
-    """Orthogonal estimate (eq. 14) as two atan2 values in [-pi, pi], not wrapped; (0, 0) if not finite."""
+def _nb_estimate_cs(prm, t0, t1, t2, face):
+    """Orthogonal estimate (eq. 14): ``(theta1, theta2, cos theta1, sin theta1, cos theta2, sin theta2)``.
+
+    The angles are atan2 values in [-pi, pi], not wrapped; cos and sin come
+    from the same vectors (unit to rounding), not from cos/sin of the angles.
+    ``(0, 0, 1, 0, 1, 0)`` if not finite.
+    """
     w10, w11, w12, w20, w21, w22 = prm[0], prm[1], prm[2], prm[6], prm[7], prm[8]
     c12 = prm[28]
     u0, u1, u2 = t0 - prm[22], t1 - prm[23], t2 - prm[24]
@@ -159,11 +167,7 @@ def _nb_estimate_raw(prm, t0, t1, t2, face):
         n = 1.0
     u0, u1, u2 = u0 / n, u1 / n, u2 / n
     # orthonormal basis e1 = w1, e2 = nn x w1, nn = (w1 x w2) / s (no 1 - c^2 cancellation)
-    s = math.sqrt(prm[29])
-    nn0, nn1, nn2 = prm[25] / s, prm[26] / s, prm[27] / s
-    e0 = nn1 * w12 - nn2 * w11
-    e1 = nn2 * w10 - nn0 * w12
-    e2 = nn0 * w11 - nn1 * w10
+    s, nn0, nn1, nn2, e0, e1, e2 = prm[33], prm[34], prm[35], prm[36], prm[37], prm[38], prm[39]
     x = u0 * w10 + u1 * w11 + u2 * w12
     y = (w20 * prm[12] + w21 * prm[13] + w22 * prm[14] - c12 * x) / s
     g = math.sqrt(max(1.0 - x * x - y * y, 0.0))
@@ -172,10 +176,17 @@ def _nb_estimate_raw(prm, t0, t1, t2, face):
     z0 = x * w10 + y * e0 + g * nn0
     z1 = x * w11 + y * e1 + g * nn1
     z2 = x * w12 + y * e2 + g * nn2
-    bt2 = _nb_about3(w20, w21, w22, prm[12], prm[13], prm[14], z0, z1, z2)
-    bt1 = _nb_about3(w10, w11, w12, z0, z1, z2, u0, u1, u2)
-    if not (math.isfinite(bt1) and math.isfinite(bt2)):
-        return 0.0, 0.0
+    bt2, c2, s2 = _nb_about3(w20, w21, w22, prm[12], prm[13], prm[14], z0, z1, z2)
+    bt1, c1, s1 = _nb_about3(w10, w11, w12, z0, z1, z2, u0, u1, u2)
+    if not (math.isfinite(bt1) and math.isfinite(bt2) and math.isfinite(c1 + s1 + c2 + s2)):
+        return 0.0, 0.0, 1.0, 0.0, 1.0, 0.0
+    return bt1, bt2, c1, s1, c2, s2
+
+
+@_njit
+def _nb_estimate_raw(prm, t0, t1, t2, face):
+    """Orthogonal estimate (eq. 14) as two atan2 values in [-pi, pi], not wrapped; (0, 0) if not finite."""
+    bt1, bt2, c1, s1, c2, s2 = _nb_estimate_cs(prm, t0, t1, t2, face)
     return bt1, bt2
 
 
@@ -956,21 +967,23 @@ def face_solve_one(prm, tn, face, residual_tol, singular_tol, th, res, k, it, co
 
 
 @_njit
-def face_unique_at(prm, t0, t1, t2, face, c1, s1, c2, s2, singular_tol, tol):
-    # long: the fast path's certificate, then one root polished from a given pose and one from its arc
+def face_unique_at(prm, t0, t1, t2, face, c1, s1, c2, s2, singular_tol, sn):
+    # long: the fast path's certificate, one root polished from the given pose, the other bounded
     """True when the certified fast path proves that the pose ``(q1, q2)`` [rad] is, to ``tol`` [rad],
     the only front solution of ``face`` for the centred target (t0, t1, t2).
 
     The pose is given by ``(c1, s1, c2, s2)``, cos and sin of q1 and q2 (unit
-    to rounding); ``tol`` < pi / 2.  Angles are compared without atan2: the
-    angle from a unit (c, s) to (X, Y) is within ``tol`` iff the dot product is
-    positive and the cross product is at most ``sin(tol) |(X, Y)|`` (tested
-    against a slightly smaller bound: a tie at the boundary is "not proved").  Used by the linear model's diagnosis
-    on its ``ok`` rows: under the certificate of :func:`_nb_fast_lines` with
-    ``nsig = 1`` the front lines are the two sigma = +1 roots, one per arc of
-    tau; the root on the pose's arc is polished by Newton from the pose's own
-    tau, the other is found from its arc centre and must lie on the other face.
-    False means "not proved" (then the full exact kernel decides), never "no".
+    to rounding); ``sn = sin(tol)``, ``tol`` < pi / 2.  Angles are compared
+    without atan2: the angle from a unit (c, s) to (X, Y) is within ``tol`` iff
+    the dot product is positive and the cross product is at most
+    ``sin(tol) |(X, Y)|`` (tested against a slightly smaller bound: a tie at
+    the boundary is "not proved").  Used by the linear model's diagnosis on its
+    ``ok`` rows: under the certificate of :func:`_nb_fast_lines` with ``nsig =
+    1`` the front lines are the two sigma = +1 roots, one per arc of tau; the
+    root on the pose's arc is polished by Newton from the pose's own tau, the
+    other must lie on the other face (:func:`_nb_other_face`, started from the
+    mirror image of the first root).  False means "not proved" (then the full
+    exact kernel decides), never "no".
     """
     size, c, b = prm[18], prm[19], prm[21]
     (adn, dist, rho, alpha, cph, sph, Q0, qc, qs, qp0, qp1, qp2, m0, m1, m2, e0, e1,
@@ -982,11 +995,13 @@ def face_unique_at(prm, t0, t1, t2, face, c1, s1, c2, s2, singular_tol, tol):
     if not Qmin > 0:
         return False
     C0 = -alpha / rho
-    dl = abs(c) * math.sqrt(Q0 + Qa) / rho
+    sQmax = math.sqrt(Q0 + Qa)
+    dl = abs(c) * sQmax / rho
     hi = abs(C0) + dl
     if not hi < FAST_COS_MAX or not rho * rho * (1.0 - hi * hi) * Qmin > c * c * Qa * Qa:
         return False
-    if not math.sqrt(Qmin) > abs(b):
+    sQmin = math.sqrt(Qmin)
+    if not sQmin > abs(b):
         return False
     lo_c, hi_c = C0 - dl - 1e-9, C0 + dl + 1e-9
     ct, st = c1 * cph + s1 * sph, s1 * cph - c1 * sph  # tau = q1 - phase
@@ -1005,25 +1020,70 @@ def face_unique_at(prm, t0, t1, t2, face, c1, s1, c2, s2, singular_tol, tol):
                                     e0, e1, e2)
     if not (sA > 0 and _nb_face(prm, XA, YA) == face):
         return False
-    sn = math.sin(tol) * (1.0 - 1e-9)
+    sn = sn * (1.0 - 1e-9)
     cr1, dt1 = c1 * s1A - s1 * c1A, c1 * c1A + s1 * s1A
     if not (dt1 > 0 and cr1 * cr1 <= sn * sn * (c1A * c1A + s1A * s1A)):
         return False
     cr2, dt2 = c2 * YA - s2 * XA, c2 * XA + s2 * YA
     if not (dt2 > 0 and cr2 * cr2 <= sn * sn * (XA * XA + YA * YA)):
         return False
-    sc = math.sqrt(1.0 - C0 * C0)
-    okB, ctB, stB, nB = _nb_arc_root(alpha, rho, c, Q0, qc, qs, C0, sc, -arc, 1.0)
-    if not okB or not (lo_c <= ctB <= hi_c) or stB * arc >= 0:
+    return _nb_other_face(prm, face, alpha, rho, c, Q0, qc, qs, Qa, sQmin, sQmax, C0, dl, hi, -arc,
+                          ct, -st, cph, sph, qp0, qp1, qp2, m0, m1, m2, e0, e1, e2, adn)
+
+
+@_njit
+def _nb_other_face(prm, face, alpha, rho, c, Q0, qc, qs, Qa, sQmin, sQmax, C0, dl, hi, arc, ct, st,
+                   cph, sph, qp0, qp1, qp2, m0, m1, m2, e0, e1, e2, ad):
+    """True when the sigma = +1 root on arc ``arc`` is proved to lie on the face other than ``face``.
+
+    Under the certificate of :func:`_nb_fast_lines` (``hi = |C0| + dl < 1``,
+    ``rho^2 (1 - hi^2) Qmin > c^2 Qa^2``, ``sQmin = sqrt(Qmin)``, ``sQmax =
+    sqrt(Q0 + Qa)``) the arc holds exactly one root of ``phi(tau) = alpha +
+    rho cos(tau) - c sqrt(Q(tau))`` and, on the whole arc,
+    ``|phi'| >= m = rho smin - |c| Qa / (2 sqrt(Qmin))`` (``smin = sqrt(1 - hi^2)``),
+    so the root is within ``|phi(tau)| / m`` of any tau on the arc (mean value
+    theorem; the arc, ``|cos tau| <= hi`` on one side, is an interval
+    holding ``[C0 - dl, C0 + dl]``).  Along
+    tau, ``(X, Y)`` of :func:`_nb_line` (the bilinear projection of
+    ``x = PL + s VL - P2`` and ``y = e + qp cos t1 - m sin t1`` perpendicular to
+    w2, ``|(X, Y)| = |x_perp| |y_perp|``) moves at most ``L = |s'| |y| + |x| |y'|``
+    per radian, with ``|s'| <= Qa / (2 sqrt(Qmin))``, ``|y| <= |e| + ad``,
+    ``|y'| = ad`` (``qp`` and ``m`` are orthogonal, both of length ad) and
+    ``|x| <= |PL - P2| + |b| + sqrt(Q0 + Qa)``.  The face value ``A X + B Y``
+    (``A^2 + B^2 = 1``) therefore keeps its sign at the root when
+    ``|A X + B Y| > L |phi| / m`` (plus rounding slack) at an iterate.  Newton
+    steps from the start ``(cos tau, sin tau) = (ct, st)`` stop as soon as that
+    holds, usually at once, instead of converging.  False means "not proved",
+    never "same face".
+    """
+    b = prm[21]
+    m = (rho * math.sqrt(1.0 - hi * hi) - abs(c) * Qa / (2.0 * sQmin)) * (1.0 - 1e-9)
+    if not m > 0:
         return False
-    sB, c1B, s1B, XB, YB = _nb_line(prm, 1.0, ctB, stB, Q0, qc, qs, cph, sph, qp0, qp1, qp2, m0, m1, m2,
-                                    e0, e1, e2)
-    return _nb_face(prm, XB, YB) != face and _nb_face(prm, XB, YB) != 0
+    ymax = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2) + ad
+    xmax = prm[32] + abs(b) + sQmax
+    lip = (Qa / (2.0 * sQmin) * ymax + xmax * ad) * (1.0 + 1e-6)
+    f_eps = 1e-13 * (abs(alpha) + rho + abs(c) * sQmax)
+    g_eps = 1e-12 * xmax * ymax
+    for _ in range(NEWTON_MAX):
+        if not abs(ct) <= hi or st * arc <= 0:
+            return False  # not on the arc: the bound does not apply
+        f = alpha + rho * ct - c * math.sqrt(max(Q0 + qc * ct + qs * st, 1e-300))
+        sB, c1B, s1B, XB, YB = _nb_line(prm, 1.0, ct, st, Q0, qc, qs, cph, sph, qp0, qp1, qp2, m0, m1,
+                                        m2, e0, e1, e2)
+        g = prm[30] * XB + prm[31] * YB
+        if abs(g) * m > lip * (abs(f) + f_eps) + g_eps * m:
+            return (1 if g > 0 else 2) != face
+        good, d, ct, st = _nb_newton(alpha, rho, c, Q0, qc, qs, 1.0, ct, st)
+        if not good or abs(d) <= 1e-15:
+            return False
+    return False
 
 
 #: Scalar kernels shared with :mod:`._linear_kernels` under public names.
 estimate_one = _nb_estimate
 estimate_raw_one = _nb_estimate_raw
+estimate_cs_one = _nb_estimate_cs
 wrap_one = _nb_wrap
 rotate_one = _nb_rotc
 face_one = _nb_face

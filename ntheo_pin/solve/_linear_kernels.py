@@ -47,7 +47,7 @@ from ._kernels import (
     PAR_CHUNK,
     SINGULAR_CODE,
     UNREACHABLE_CODE,
-    estimate_raw_one,
+    estimate_cs_one,
     face_one,
     face_solve_one,
     face_unique_at,
@@ -82,6 +82,14 @@ def _turn(c, s, d):
 
 
 @_njit
+def _wrap_near(a):
+    """``a`` wrapped to (-pi, pi] [rad]; no arithmetic when it is already there (the usual case)."""
+    if -math.pi < a <= math.pi:
+        return a
+    return wrap_one(a)
+
+
+@_njit
 def _alidade(prm, t0, t1, t2, c1, s1, c2, s2):
     """``D' = T' - X`` and ``V'`` in the alidade frame (module docstring), and X - P1, X - P2."""
     q0, q1, q2 = rotate_one(prm[0], prm[1], prm[2], c1, -s1, t0 - prm[3], t1 - prm[4], t2 - prm[5])
@@ -104,8 +112,8 @@ def _column(w0, w1, w2, a0, a1, a2, D0, D1, D2, v0, v1, v2):
 
 
 @_njit
-def _gauss_newton(prm, t0, t1, t2, q1, q2, step_tol, max_iter):
-    """Eq. 24 iterated from ``(q1, q2)`` with :func:`ntheo_pin.solve.linear.gauss_newton`'s rules.
+def _gauss_newton(prm, t0, t1, t2, q1, q2, c1, s1, c2, s2, step_tol, max_iter):
+    """Eq. 24 iterated from ``(q1, q2)`` (cos and sin ``c1 .. s2``) with :func:`ntheo_pin.solve.linear.gauss_newton`'s rules.
 
     Stops when the largest step component is <= ``step_tol`` (converged), when
     ``J^T J`` is singular or not finite, when the step is not finite, or after
@@ -115,7 +123,6 @@ def _gauss_newton(prm, t0, t1, t2, q1, q2, step_tol, max_iter):
     the last step; ``rr = |r0|^2`` there, or on convergence ``|r0 - J d|^2``, the
     residual after the last step to first order, see :func:`_finish`).
     """
-    c1, s1, c2, s2 = math.cos(q1), math.sin(q1), math.cos(q2), math.sin(q2)
     iters = 0
     rr, k = math.nan, math.nan
     for _ in range(max_iter):
@@ -191,26 +198,28 @@ def _linear_range(prm, T, shift, theta0, face, step_tol, max_iter, residual_tol,
     bt1, bt2, bk, br = np.empty(8), np.empty(8), np.empty(8), np.empty(8)
     bv, bi = np.empty(8, np.bool_), np.empty(8, np.int64)
     cand = np.empty((4, 6))
+    sin_tol = math.sin(branch_tol)
     er, ek, ead, egap = ef[0], ef[1], ef[2], ef[3]
     eit, enl, enf = ei[0], ei[1], ei[2]
     for n in range(lo, hi):
         t0, t1, t2 = T[n, 0] - shift[0], T[n, 1] - shift[1], T[n, 2] - shift[2]
         if theta0.shape[0] > 0:
             e1, e2 = theta0[n, 0], theta0[n, 1]
-        else:
-            e1, e2 = estimate_raw_one(prm, t0, t1, t2, face)  # atan2 values: no wrap needed to iterate
-        q1, q2, iters, conv, c1, s1, c2, s2, rr, kk = _gauss_newton(prm, t0, t1, t2, e1, e2, step_tol,
-                                                                    max_iter)
+            c1, s1, c2, s2 = math.cos(e1), math.sin(e1), math.cos(e2), math.sin(e2)
+        else:  # atan2 values (no wrap needed to iterate), cos and sin from the same vectors
+            e1, e2, c1, s1, c2, s2 = estimate_cs_one(prm, t0, t1, t2, face)
+        q1, q2, iters, conv, c1, s1, c2, s2, rr, kk = _gauss_newton(prm, t0, t1, t2, e1, e2, c1, s1, c2,
+                                                                    s2, step_tol, max_iter)
         if not (math.isfinite(q1) and math.isfinite(q2) and math.isfinite(c1 + s1 + c2 + s2)):
             q1, q2, conv = e1, e2, False
             c1, s1, c2, s2 = math.cos(q1), math.sin(q1), math.cos(q2), math.sin(q2)
-        q1, q2 = wrap_one(q1), wrap_one(q2)
+        q1, q2 = _wrap_near(q1), _wrap_near(q2)
         st, r_, k_, a_, f = _finish(prm, t0, t1, t2, c1, s1, c2, s2, conv, face, residual_tol,
                                     singular_tol, rr, kk)
         th[n, 0], th[n, 1], it[n], res[n], rng[n], ad[n] = q1, q2, iters, r_, k_, a_
         other[n] = False
         if diagnose and st == OK_CODE and face_unique_at(prm, t0, t1, t2, face, c1, s1, c2, s2,
-                                                         singular_tol, branch_tol):
+                                                         singular_tol, sin_tol):
             ecode[n] = OK_CODE  # certified: the exact solution of the face is this one
         elif diagnose:
             tn[0], tn[1], tn[2] = t0, t1, t2

@@ -148,11 +148,12 @@ STATUS_NAMES = np.array(STATUSES, dtype="<U13")
 FACE_OF_CODE = {f: np.array([f if s == "ok" else 0 for s in STATUSES], np.int64) for f in (1, 2)}
 
 def kernel_params(theo) -> np.ndarray:
-    """Instrument constants packed for the kernels, (32,) float.
+    """Instrument constants packed for the kernels, (40,) float.
 
     ``w1 p1 w2 p2 vl pl``, ``size, c = w2.VL, h0 = w2.y0, b = y0.VL``,
-    ``C, w1 x w2, w1.w2, |w1 x w2|^2``, ``A, B`` with ``y0 = PL - P2``, C the centre used by the
-    orthogonal estimate and (A, B) the face coefficients
+    ``C, w1 x w2, w1.w2, |w1 x w2|^2``, ``A, B``, ``|y0|, sn = |w1 x w2|,
+    nn = (w1 x w2) / sn, nn x w1`` with ``y0 = PL - P2``, C the centre used by the
+    orthogonal estimate and (A, B) the unit face coefficients
     (:func:`ntheo_pin.core.kinematics.face_coefficients`: face 1 <=> ``A X + B Y > 0``
     for ``theta2 = atan2(Y, X)``).  Pass the centred instrument (:func:`centred`).
     """
@@ -161,10 +162,13 @@ def kernel_params(theo) -> np.ndarray:
     vl, pl = theo.laser.direction, theo.laser.point
     y0 = pl - p2
     n12 = np.cross(w1, w2)
+    sn = math.sqrt(float(n12 @ n12))
+    nn = n12 / sn
     return np.concatenate([w1, p1, w2, p2, vl, pl,
                            [theo.size, float(w2 @ vl), float(w2 @ y0), float(y0 @ vl)],
                            instrument_centre(theo), n12, [float(w1 @ w2), float(n12 @ n12)],
-                           face_coefficients(theo)]).astype(float)
+                           face_coefficients(theo), [float(np.linalg.norm(y0)), sn], nn,
+                           np.cross(nn, w1)]).astype(float)
 
 
 #: Per-instrument constants by identity (:func:`centred_cached`); bounded.
