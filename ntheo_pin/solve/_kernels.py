@@ -18,6 +18,7 @@ import math
 import numba
 import numpy as np
 
+from ._atan2 import atan2
 from .result import STATUSES
 
 #: Branch ambiguity threshold (relative): polish on both branches below it.
@@ -64,7 +65,7 @@ def _nb_cbrt(w):
     r = abs(w)
     if r == 0:
         return 0.0 + 0.0j
-    a = math.atan2(w.imag, w.real) / 3.0
+    a = atan2(w.imag, w.real) / 3.0
     m = r ** (1.0 / 3.0)
     return complex(m * math.cos(a), m * math.sin(a))
 
@@ -148,7 +149,7 @@ def _nb_about3(w0, w1, w2, a0, a1, a2, b0, b1, b2):
     dt = x0 * y0 + x1 * y1 + x2 * y2
     r = math.sqrt(cr * cr + dt * dt)
     c, s = (dt / r, cr / r) if r > 0 else (1.0, 0.0)  # cos, sin of the angle (atan2(0, 0) = 0)
-    return math.atan2(cr, dt), c, s
+    return atan2(cr, dt), c, s
 
 
 @_njit
@@ -320,8 +321,8 @@ def _nb_solve_one(prm, T, residual_tol, singular_tol, o_t1, o_t2, o_k, o_res, o_
         ct, st = ct / nr, st / nr
         s, c1, s1, X, Y = _nb_line(prm, sig, ct, st, Q0, qc, qs, cph, sph, qp0, qp1, qp2, m0, m1, m2,
                                    e0, e1, e2)
-        t1 = math.atan2(s1, c1)
-        t2 = math.atan2(Y, X)
+        t1 = atan2(s1, c1)
+        t2 = atan2(Y, X)
         r2 = math.hypot(X, Y)
         c2, s2 = (X / r2, Y / r2) if r2 > 0 else (1.0, 0.0)
         k, res = _nb_check(prm, T[0], T[1], T[2], c1, s1, c2, s2)
@@ -438,8 +439,8 @@ def _nb_fast_face(prm, t0, t1, t2, face, residual_tol, singular_tol, th, res, k,
         best = np.inf
         for i in range(ncand):
             if cand[i, 0] > 0 and _nb_face(prm, cand[i, 3], cand[i, 4]) == face:
-                d1 = _nb_wrap(math.atan2(cand[i, 2], cand[i, 1]) - e1_)
-                d2 = _nb_wrap(math.atan2(cand[i, 4], cand[i, 3]) - e2_)
+                d1 = _nb_wrap(atan2(cand[i, 2], cand[i, 1]) - e1_)
+                d2 = _nb_wrap(atan2(cand[i, 4], cand[i, 3]) - e2_)
                 if d1 * d1 + d2 * d2 < best:
                     best = d1 * d1 + d2 * d2
                     j = i
@@ -460,11 +461,11 @@ def _nb_fast_face(prm, t0, t1, t2, face, residual_tol, singular_tol, th, res, k,
                 bd = dd
                 bi = i
     if bi >= 0:
-        gap[n] = abs(math.atan2(c1 * cand[bi, 2] - s1 * cand[bi, 1],
+        gap[n] = abs(atan2(c1 * cand[bi, 2] - s1 * cand[bi, 1],
                                 c1 * cand[bi, 1] + s1 * cand[bi, 2]))
     else:
         gap[n] = math.pi
-    th[n, 0], th[n, 1] = math.atan2(s1, c1), math.atan2(Y, X)
+    th[n, 0], th[n, 1] = atan2(s1, c1), atan2(Y, X)
     res[n], k[n], it[n], code[n], ad[n], nl[n] = rr, kk, int(cand[j, 5]), OK_CODE, adn, 4
     nf[n] = nfront if nsig == 2 else 2
     return True
@@ -536,10 +537,10 @@ def _nb_fast_one(prm, t0, t1, t2, face, residual_tol, singular_tol):
     fB = sB > 0 and _nb_face(prm, XB, YB) == face
     if fA and fB:  # two on the face: the one nearest the orthogonal estimate (A on a tie)
         g1, g2 = _nb_estimate(prm, t0, t1, t2, face)
-        dA1 = _nb_wrap(math.atan2(s1A, c1A) - g1)
-        dA2 = _nb_wrap(math.atan2(YA, XA) - g2)
-        dB1 = _nb_wrap(math.atan2(s1B, c1B) - g1)
-        dB2 = _nb_wrap(math.atan2(YB, XB) - g2)
+        dA1 = _nb_wrap(atan2(s1A, c1A) - g1)
+        dA2 = _nb_wrap(atan2(YA, XA) - g2)
+        dB1 = _nb_wrap(atan2(s1B, c1B) - g1)
+        dB2 = _nb_wrap(atan2(YB, XB) - g2)
         useA = not (dB1 * dB1 + dB2 * dB2 < dA1 * dA1 + dA2 * dA2)
     elif fA or fB:
         useA = fA
@@ -555,8 +556,8 @@ def _nb_fast_one(prm, t0, t1, t2, face, residual_tol, singular_tol):
     kk, rr = _nb_check(prm, t0, t1, t2, c1, s1, X / r2, Y / r2)
     if not rr <= residual_tol * max(abs(kk), size) or abs(kk) <= residual_tol * size:
         return bad
-    g = abs(math.atan2(c1 * osn - s1 * oc, c1 * oc + s1 * osn)) if oth else math.pi
-    return True, math.atan2(s1, c1), math.atan2(Y, X), rr, kk, nit, adn, g
+    g = abs(atan2(c1 * osn - s1 * oc, c1 * oc + s1 * osn)) if oth else math.pi
+    return True, atan2(s1, c1), atan2(Y, X), rr, kk, nit, adn, g
 
 
 @_njit
@@ -684,7 +685,7 @@ def _nb_lines_one(prm, tn, residual_tol, singular_tol, fast, t1, t2, k, res, val
                 if not rr <= residual_tol * max(abs(kk), size) or abs(kk) <= residual_tol * size:
                     done = False
                     break
-                t1[i], t2[i] = math.atan2(s1, c1), math.atan2(Y, X)
+                t1[i], t2[i] = atan2(s1, c1), atan2(Y, X)
                 k[i], res[i], val[i], it[i] = kk, rr, True, int(cand[i, 5])
             if done:
                 adn, sing, nl = adf, False, 4
@@ -766,8 +767,8 @@ def _nb_all_fast(prm, t0, t1, t2, residual_tol, singular_tol):
         return bad
     if not resB <= residual_tol * max(abs(kB), size) or abs(kB) <= residual_tol * size or not kB > 0:
         return bad
-    lA = (math.atan2(s1A, c1A), math.atan2(YA, XA), kA, resA, nA, _nb_face(prm, XA, YA))
-    lB = (math.atan2(s1B, c1B), math.atan2(YB, XB), kB, resB, nB, _nb_face(prm, XB, YB))
+    lA = (atan2(s1A, c1A), atan2(YA, XA), kA, resA, nA, _nb_face(prm, XA, YA))
+    lB = (atan2(s1B, c1B), atan2(YB, XB), kB, resB, nB, _nb_face(prm, XB, YB))
     d = abs(lA[0] - lB[0])
     g = min(math.pi, d, 2.0 * math.pi - d)
     if lA[5] > lB[5] or (lA[5] == lB[5] and lA[0] > lB[0]):  # stable sort by (face, theta1)
