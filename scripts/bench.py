@@ -38,6 +38,7 @@ Usage::
     python scripts/bench.py                # full run (1,000,000 targets, 10M-row CSV memory run)
     python scripts/bench.py --speed-only   # the speed floors only
     python scripts/bench.py --quick        # smoke run (seconds)
+    python scripts/bench.py --speed-only --instrument my-instrument.json   # another instrument
 """
 
 from __future__ import annotations
@@ -427,8 +428,11 @@ def rss_run(cmd: list[str]) -> tuple[float, float, int]:
     return time.perf_counter() - t0, float("nan"), p.returncode
 
 
-def cli_table(T: np.ndarray, rounds: int, big_rows: int) -> None:
-    """``ntheo aim`` end to end (subprocess): .npy and CSV in and out, and a big CSV's peak memory."""
+def cli_table(T: np.ndarray, rounds: int, big_rows: int, extra: Sequence[str] = ()) -> None:
+    """``ntheo aim`` end to end (subprocess): .npy and CSV in and out, and a big CSV's peak memory.
+
+    ``extra``: more ``ntheo aim`` arguments (e.g. ``--instrument FILE``).
+    """
     with tempfile.TemporaryDirectory() as d:
         npy, csvp = os.path.join(d, "t.npy"), os.path.join(d, "t.csv")
         np.save(npy, T)
@@ -438,7 +442,7 @@ def cli_table(T: np.ndarray, rounds: int, big_rows: int) -> None:
         print(f"\nntheo aim end to end, {T.shape[0]} targets (subprocess, /usr/bin/time -v; best and median "
               f"of {rounds})")
         for src, dst in ((npy, "o.npy"), (csvp, "o.csv")):
-            cmd = [sys.executable, "-m", "ntheo_pin.cli", "aim", src, "-o", os.path.join(d, dst)]
+            cmd = [sys.executable, "-m", "ntheo_pin.cli", "aim", src, "-o", os.path.join(d, dst), *extra]
             runs = [rss_run(cmd) for _ in range(rounds)]
             walls = [r[0] for r in runs]
             print(f"  {os.path.basename(src)} -> {dst}: best {min(walls):.2f} s, median "
@@ -453,7 +457,7 @@ def cli_table(T: np.ndarray, rounds: int, big_rows: int) -> None:
                     np.savetxt(fh, rng.uniform(-1e5, 1e5, size=(min(1_000_000, big_rows - i), 3)), fmt="%.6f",
                                delimiter=",")
             wall, peak, rc = rss_run([sys.executable, "-m", "ntheo_pin.cli", "aim", big, "-o",
-                                      os.path.join(d, "big-out.csv")])
+                                      os.path.join(d, "big-out.csv"), *extra])
             print(f"  {big_rows}-row CSV -> CSV: {wall:.1f} s, peak RSS {peak:.0f} MB, exit {rc} ({loadavg()}; "
                   "floor <= 1 GB)")
 
@@ -496,19 +500,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--big-csv", type=int, default=None,
                     help="rows of the big-CSV memory run (default 10,000,000; quick 0 = skipped)")
     ap.add_argument("--calls", type=int, default=None, help="single-call repetitions (default 1000)")
+    ap.add_argument("--instrument", metavar="JSON", default=None,
+                    help="instrument file to time (default: the paper's Table 1 instrument)")
     args = ap.parse_args(argv)
     n = args.n or (5000 if args.quick else 1_000_000)
     rounds = args.rounds or (1 if args.quick else 5)
     nsub = args.pin_subset or (20 if args.quick else 2000)
     nik = args.ikpy_subset or (5 if args.quick else 200)
 
-    theo = Theodolite.paper()
+    theo = Theodolite.from_json(args.instrument) if args.instrument else Theodolite.paper()
+    extra = ["--instrument", args.instrument] if args.instrument else []
+    print(f"instrument '{theo.name}'" + (f" ({args.instrument})" if args.instrument else " (embedded)"))
     aim_exact(theo, np.array([[1000.0, 2000.0, 3000.0]]))  # compile / load the numba kernel
     sets = {"table2": table2_grid(theo), "random": random_targets(theo, n)}
     speed_table(theo, *sets["random"], rounds=max(rounds, 3), calls=args.calls or (50 if args.quick else 1000))
     if not args.no_cli:
         cli_table(sets["random"][0], 1 if args.quick else 3,
-                  args.big_csv if args.big_csv is not None else (0 if args.quick else 10_000_000))
+                  args.big_csv if args.big_csv is not None else (0 if args.quick else 10_000_000), extra)
     if args.speed_only:
         return 0
     import numba

@@ -86,6 +86,17 @@ Comparing output (shell and Python alike)
     * An expected line that is just "..." matches any number of lines (also none).
     * "..." inside an expected line matches any text within that line, e.g.
       "done in ... s" or "theta1 mean ... mrad".
+    * A float printed at full precision in the expected output (a decimal point
+      or an exponent, and at least 12 significant digits, as repr prints a
+      computed value) matches any number within a relative 1e-9 of it: the
+      last digits of a computed value may change with the CPU, the libraries
+      or a reordered sum, its first ten may not.  A float below 1e-9 in
+      magnitude (rounding noise in this project's units: a residual of 3e-13
+      mm, an angle error of 9e-14 mrad) matches any other number below 1e-9;
+      the tests, not the pages, hold the accuracy floors.  Other numbers
+      ("0.5", "7000.0", "17", "2.5e-3") match exactly.  On a line with such a
+      float or a "..." a run of spaces matches any run of spaces (a table's
+      column padding follows the width of its numbers).
     * Everything else must match exactly.
 
 Failures
@@ -242,9 +253,61 @@ def _normalise(text: str) -> list[str]:
     return lines
 
 
+#: A float literal: a decimal point or an exponent (integers are not floats here).
+_FLOAT = re.compile(r"(?<![\w.])[-+]?(?:\d+\.\d*|\.\d+|\d+(?=[eE]))(?:[eE][-+]?\d+)?(?![\w.])")
+_ANY_NUMBER = r"([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|nan|inf|-inf)"
+FLOAT_DIGITS = 12  # significant digits that make an expected float "computed"
+FLOAT_RTOL = 1e-9  # relative tolerance of such a float
+FLOAT_NOISE = 1e-9  # floats below this in magnitude (rounding noise) match each other
+
+
+def _significant_digits(token: str) -> int:
+    mantissa = re.split("[eE]", token.lstrip("+-"))[0].replace(".", "")
+    return len(mantissa.lstrip("0"))
+
+
 @lru_cache(maxsize=4096)
-def _line_regex(pattern: str) -> re.Pattern:
-    return re.compile(".*?".join(re.escape(p) for p in pattern.split(_ELLIPSIS)), re.S)
+def _line_pattern(pattern: str) -> tuple[re.Pattern, tuple[float, ...]]:
+    """Regex of an expected line (wildcards, and a group per full-precision float) and those floats."""
+    parts, floats = [], []
+    for k, piece in enumerate(pattern.split(_ELLIPSIS)):
+        if k:
+            parts.append(".*?")
+        pos = 0
+        for m in _FLOAT.finditer(piece):
+            if _significant_digits(m.group()) < FLOAT_DIGITS and not abs(float(m.group())) < FLOAT_NOISE:
+                continue
+            parts.append(_literal(piece[pos:m.start()]) + _ANY_NUMBER)
+            floats.append(float(m.group()))
+            pos = m.end()
+        parts.append(_literal(piece[pos:]))
+    return re.compile("".join(parts), re.S), tuple(floats)
+
+
+def _literal(text: str) -> str:
+    """Regex of literal text in which a run of spaces is any run of spaces (column padding)."""
+    return " +".join(re.escape(p) for p in re.split(" +", text))
+
+
+def _close(want: float, got: float) -> bool:
+    if want == got:
+        return True
+    if abs(want) < FLOAT_NOISE and abs(got) < FLOAT_NOISE:
+        return True
+    return abs(want - got) <= FLOAT_RTOL * max(abs(want), abs(got))
+
+
+def line_matches(want: str, got: str) -> bool:
+    """One expected line against one actual line (wildcards and float tolerance of the module docstring)."""
+    if want == got:
+        return True
+    rx, floats = _line_pattern(want)
+    if not floats and _ELLIPSIS not in want:
+        return False
+    m = rx.fullmatch(got)
+    if m is None:
+        return False
+    return all(_close(w, float(g)) for w, g in zip(floats, m.groups()))
 
 
 def output_matches(expected: str, actual: str) -> bool:
@@ -260,8 +323,7 @@ def output_matches(expected: str, actual: str) -> bool:
             res = j == len(got)
         elif want[i].strip() == _ELLIPSIS:
             res = any(match(i + 1, k) for k in range(j, len(got) + 1))
-        elif j < len(got) and (want[i] == got[j] if _ELLIPSIS not in want[i]
-                               else _line_regex(want[i]).fullmatch(got[j]) is not None):
+        elif j < len(got) and line_matches(want[i], got[j]):
             res = match(i + 1, j + 1)
         else:
             res = False
@@ -280,7 +342,7 @@ def _first_difference(expected: str, actual: str) -> str:
         if w.strip() == _ELLIPSIS:
             return ""  # after a line wildcard the alignment is ambiguous; show both whole
         g = got[j] if j < len(got) else None
-        ok = g is not None and (w == g if _ELLIPSIS not in w else _line_regex(w).fullmatch(g))
+        ok = g is not None and line_matches(w, g)
         if not ok:
             return (f"first difference at output line {i + 1}:\n"
                     f"  expected: {w!r}\n  actual:   {g!r}" if g is not None else

@@ -29,6 +29,23 @@ import doctest_md as dm  # noqa: E402
     ("a.b", "axb", False),                         # no regex semantics
     ("[x]", "[x]", True),
     ("a...", "a\nb", False),                       # in-line ... does not cross lines
+    # full-precision floats: relative 1e-9; shorter numbers exactly
+    ("1,58.969514842786786,ok", "1,58.96951484278677,ok", True),
+    ("1,58.969514842786786,ok", "1,58.96951494278677,ok", False),   # 1.7e-9 relative
+    ("1,58.969514842786786,ok", "1,58.969514842786786,no", False),  # the text still counts
+    ("r 5.084229945850415e-13", "r 3.410605131648481e-13", True),   # both rounding noise
+    ("r 5.084229945850415e-13", "r 0.0", True),
+    ("r 5.084229945850415e-03", "r 5.084229945850415e-04", False),
+    ("x 0.5", "x 0.50000000001", False),                            # short: exact
+    ("x 7000.0", "x 7000.000000001", False),
+    ("err 8.88e-13", "err 6.2e-14", True),                          # noise, any digits
+    ("err 8.88e-13", "err 2.0e-9", False),
+    ("err 2.5e-3", "err 2.6e-3", False),
+    ("e   9.04e-14   2e-13 |", "e    6.2e-14 9.23e-14 |", True),       # padding follows the width
+    ("e   9.04e-14   2e-13 |", "e 6.2e-14 9.23e-14|", False),
+    ("took ... s, t=1.2345678901234", "took 3 s, t=1.2345678901235", True),
+    ("t=1.2345678901234", "t=abc", False),
+    ("n 123456789012345", "n 123456789012346", False),              # integers: exact
 ])
 def test_output_matches(want, got, ok):
     assert dm.output_matches(want, got) is ok

@@ -258,21 +258,22 @@ def aim_linear_numba(prm, T, shift, face, *, step_tol, max_iter, residual_tol, s
     """The linear model on targets ``T - shift`` (N, 3), centred instrument constants ``prm``.
 
     Returns a dict of ``(N,)`` arrays ``theta (N, 2)`` (wrapped), ``iterations``,
-    ``code`` (index into :data:`STATUSES`, after the diagnosis when ``diagnose``),
+    ``code`` (int8 index into :data:`STATUSES`, after the diagnosis when ``diagnose``),
     ``residual``, ``range``, ``axis_distance``, ``face`` (0 unless ok),
-    ``exact_code`` and ``other_branch`` (the diagnosis; zeros without it).
+    ``exact_code`` (int8) and ``other_branch`` (the diagnosis; zeros without it).
     """
     N = T.shape[0]
     th = np.empty((N, 2))
     fl = np.empty((3, N))
-    ints = np.zeros((4, N), np.int64)
+    it, fc = np.empty(N, np.int64), np.empty(N, np.int64)
+    codes = np.zeros((2, N), np.int8)  # status codes (small: written and read once more)
     other = np.zeros(N, np.bool_)
     M = N if diagnose else 0  # the diagnosis's exact rows (scratch)
     eth, ef, ei = np.empty((M, 2)), np.empty((4, M)), np.empty((3, M), np.int64)
     t0 = np.empty((0, 2)) if theta0 is None else np.ascontiguousarray(theta0, dtype=float).reshape(N, 2)
     run_kernel(_linear_serial, _linear_parallel, N, threads, prm, np.ascontiguousarray(T, dtype=float),
                np.asarray(shift, dtype=float), t0, int(face), float(step_tol), int(max_iter),
-               float(residual_tol), float(singular_tol), bool(diagnose), float(branch_tol), th, ints[0],
-               ints[1], fl[0], fl[1], fl[2], ints[2], ints[3], other, eth, ef, ei)
-    return {"theta": th, "iterations": ints[0], "code": ints[1], "residual": fl[0], "range": fl[1],
-            "axis_distance": fl[2], "face": ints[2], "exact_code": ints[3], "other_branch": other}
+               float(residual_tol), float(singular_tol), bool(diagnose), float(branch_tol), th, it,
+               codes[0], fl[0], fl[1], fl[2], fc, codes[1], other, eth, ef, ei)
+    return {"theta": th, "iterations": it, "code": codes[0], "residual": fl[0], "range": fl[1],
+            "axis_distance": fl[2], "face": fc, "exact_code": codes[1], "other_branch": other}

@@ -199,13 +199,19 @@ def aim_linear(theo, targets: np.ndarray, face: int = 1, *, step_tol: float = ST
         out = aim_linear_numba(kernel_params_cached(theo), T0, C, face, step_tol=step_tol,
                                max_iter=max_iter, residual_tol=residual_tol, singular_tol=singular_tol,
                                diagnose=diagnose, branch_tol=BRANCH_TOL, theta0=theta0, threads=threads)
+        status = STATUS_NAMES[out["code"]]
         res = AimResult(theta=out["theta"], residual=out["residual"], range=out["range"],
-                        iterations=out["iterations"], status=STATUS_NAMES[out["code"]], face=out["face"],
+                        iterations=out["iterations"], status=status, face=out["face"],
                         index=np.arange(N), axis_distance=out["axis_distance"], targets=T0,
                         method="linear")
         if diagnose:
             res.extra["other_branch"] = out["other_branch"]
-            res.extra["exact_status"] = STATUS_NAMES[out["exact_code"]]
+            if np.array_equal(out["code"], out["exact_code"]):  # the usual case: no second (N,) U13 array
+                status = status.view()
+                status.flags.writeable = False
+                res.extra["exact_status"] = status
+            else:
+                res.extra["exact_status"] = STATUS_NAMES[out["exact_code"]]
         return apply_limits(theo0, res)
     T = T0 - C
     if theta0 is None:
