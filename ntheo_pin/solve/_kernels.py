@@ -32,8 +32,10 @@ NEWTON_TOL = 2e-15
 NEWTON_MAX = 30
 #: Fast path: stop Newton after a step below this [rad] (certified quadratic regime).
 FAST_STEP = 1e-9
-#: Fast path only where |cos(tau)| stays below this on the root arcs.
+#: Fast path only where |cos(tau)| stays below this on the root arcs (two-branch case).
 FAST_COS_MAX = 0.99
+#: ... and below this in the usual case (:func:`_nb_front_cert`: smin >= 0.014).
+FRONT_COS_MAX = 0.9999
 CT_LO, CT_HI = math.exp(-2.0 * CIRCLE_TOL), math.exp(2.0 * CIRCLE_TOL)
 
 #: Status codes of the kernels: indices into :data:`~ntheo_pin.solve.result.STATUSES`.
@@ -340,24 +342,108 @@ def _nb_solve_one(prm, T, residual_tol, singular_tol, o_t1, o_t2, o_k, o_res, o_
 
 
 @_njit
+def _nb_front_cert(alpha, rho, c, b, Q0, qc, qs):
+    """Certificate of the usual case: the front lines are two sigma = +1 roots, one per arc of tau.
+
+    Returns ``(case, lo, hi, hm, Qa, sQmin, sQmax, n_lines)``.  ``Q(tau) = Q0 + qc cos
+    tau + qs sin tau`` lies in ``[Qmin, Qmax] = [Q0 - Qa, Q0 + Qa]``.  If
+    ``Qmin > 0`` and ``sQmin = sqrt(Qmin) > |b|``, every sigma = +1 line
+    (``s = -b + sqrt(Q) > 0``) has the target in front and every sigma = -1
+    line behind.  A sigma = +1 root has ``cos tau = C0 + c sqrt(Q) / rho``
+    (``C0 = -alpha / rho``), so ``cos tau`` in ``[lo, hi]``, the interval
+    between ``C0 + c sQmin / rho`` and ``C0 + c sQmax / rho``.  With
+    ``hm = max(|lo|, |hi|) < FRONT_COS_MAX`` the roots lie on two disjoint arcs
+    (sin tau > 0 and < 0) where ``|sin tau| >= smin = sqrt(1 - hm^2)``, and
+    with ``rho smin > |c| Qa / sqrt(Qmin)`` the branch function
+    ``phi(tau) = alpha + rho cos tau - c sqrt(Q(tau))`` is strictly monotone on
+    each arc (``|phi'| >= rho smin - |c| Qa / (2 sqrt(Qmin)) > rho smin / 2``)
+    and changes sign across it (``phi`` has the sign of ``c (sQmin - sqrt(Q))``
+    at one end and of ``c (sQmax - sqrt(Q))`` at the other): exactly one root
+    per arc (:func:`_nb_front_root`).  The sigma = -1 roots (``cos tau`` between
+    ``C0 - c sQmin / rho`` and ``C0 - c sQmax / rho``) are counted the same way:
+    none when that interval misses [-1, 1], one per arc when it passes the two
+    conditions; ``n_lines`` = 2 + their number.
+
+    ``case`` 1: certified; 2: ``Qmin > 0`` but ``sQmin <= |b|`` (sigma = -1
+    lines may be in front: the two-branch certificate of :func:`_nb_fast_lines`);
+    0: no certificate (the quartic path).
+    """
+    Qa = math.sqrt(qc * qc + qs * qs)
+    Qmin = Q0 - Qa
+    if not Qmin > 0:
+        return 0, 0.0, 0.0, 1.0, Qa, 0.0, 0.0, 0
+    sQmin = math.sqrt(Qmin)
+    if not sQmin > abs(b):
+        return 2, 0.0, 0.0, 1.0, Qa, sQmin, 0.0, 0
+    sQmax = math.sqrt(Q0 + Qa)
+    ir = 1.0 / rho
+    C0, cr = -alpha * ir, c * ir
+    u1, u2 = C0 + cr * sQmin, C0 + cr * sQmax
+    lo, hi = min(u1, u2), max(u1, u2)
+    hm = max(abs(lo), abs(hi))
+    # rho smin > |c| Qa / sqrt(Qmin), squared
+    if not (hm < FRONT_COS_MAX and rho * rho * (1.0 - hm * hm) * Qmin > c * c * Qa * Qa):
+        return 0, lo, hi, hm, Qa, sQmin, sQmax, 0
+    # the sigma = -1 lines (behind): none when their cos interval misses [-1, 1], else
+    # one per arc under the same two conditions; anything between -> no certificate
+    v1, v2 = C0 - cr * sQmin, C0 - cr * sQmax
+    lb, hb = min(v1, v2), max(v1, v2)
+    hmb = max(abs(lb), abs(hb))
+    if lb > 1.0 + 1e-9 or hb < -1.0 - 1e-9:
+        return 1, lo, hi, hm, Qa, sQmin, sQmax, 2
+    if hmb < FRONT_COS_MAX and rho * rho * (1.0 - hmb * hmb) * Qmin > c * c * Qa * Qa:
+        return 1, lo, hi, hm, Qa, sQmin, sQmax, 4
+    return 0, lo, hi, hm, Qa, sQmin, sQmax, 0
+
+
+@_njit
+def _nb_front_root(alpha, rho, c, Q0, qc, qs, lo, hi, arc):
+    """The sigma = +1 root on arc ``arc`` (+1 or -1: the sign of sin tau) certified by :func:`_nb_front_cert`.
+
+    Newton (:func:`_nb_newton`) from the middle of ``[lo, hi]`` or, when that is
+    wider than 1e-7, from ``cos tau = C0 + c sqrt(Q(mid)) / rho`` (one
+    fixed-point step from the middle, clipped to the interval),
+    stopped after a step below ``FAST_STEP``: there ``|phi'| >= rho smin / 2``
+    and ``|phi''|`` is of order rho, so the next step would be below
+    ~1e-18 / smin (quadratic convergence).  Returns ``(ok, cos tau, sin tau,
+    iterations)``; ok False (a failed step, no convergence, a root off the
+    arc) sends the caller to the general path.
+    """
+    cs = 0.5 * (lo + hi)
+    if hi - lo > 1e-7:  # a wide interval: one fixed-point step first (the middle is close enough otherwise)
+        Qm = max(Q0 + qc * cs + qs * arc * math.sqrt(1.0 - cs * cs), 0.0)
+        cs = min(max(-(alpha + -c * math.sqrt(Qm)) / rho, lo), hi)
+    ct, st = cs, arc * math.sqrt(1.0 - cs * cs)
+    nit = 0
+    for _ in range(NEWTON_MAX):
+        nit += 1
+        good, d, ct, st = _nb_newton(alpha, rho, c, Q0, qc, qs, 1.0, ct, st)
+        if not good:
+            return False, ct, st, nit
+        if abs(d) <= FAST_STEP:
+            return (lo - 1e-9 <= ct <= hi + 1e-9) and st * arc > 0, ct, st, nit
+    return False, ct, st, nit
+
+
+@_njit
 def _nb_fast_lines(prm, t0, t1, t2, singular_tol, cand):
     """Certified quartic-free lines through one target; ``(False, ...)`` -> use the general path.
 
-    Returns ``(ok, ncand, nsig, axis_distance)``; rows ``cand[:ncand]`` hold
+    Returns ``(ok, ncand, nsig, axis_distance, n_lines)``; rows ``cand[:ncand]`` hold
     ``s (= range k), cos t1, sin t1, X, Y, iterations`` with
     ``theta2 = atan2(Y, X)``.  ``nsig = 1``: only the sigma = +1 lines (both
-    front; the two sigma = -1 lines are certified to be behind the laser).
+    front; the two sigma = -1 lines are certified to be behind the laser), by
+    :func:`_nb_front_cert` and :func:`_nb_front_root`.
 
-    With ``Qmin = min Q > 0`` every root of F has ``|u| <= M = |c| sqrt(max Q)``,
+    ``nsig = 2`` (``sqrt(Qmin) <= |b|``, a target near the instrument): with
+    ``Qmin = min Q > 0`` every root of F has ``|u| <= M = |c| sqrt(max Q)``,
     i.e. ``cos(tau)`` in ``[C0 - dl, C0 + dl]`` (``C0 = -alpha / rho``,
     ``dl = M / rho``).  When that interval stays inside (-1, 1) the roots lie on
     two disjoint arcs (sin tau > 0 and < 0) with ``|sin tau| >= smin``, and when
     ``rho smin > 2 |c| max|Q'| / (2 sqrt(Qmin))`` each branch function is
     strictly monotone on each arc and changes sign across it: exactly one root
     per branch per arc, four lines in all, found by Newton from the arc centre
-    without the quartic.  There ``|phi'| >= rho smin / 2`` and ``|phi''|`` is
-    of order rho, so once a step is below ``FAST_STEP`` (1e-9) the next would
-    be below ~1e-17 / smin: the iteration stops there (quadratic convergence).
+    without the quartic (stopped as in :func:`_nb_front_root`).
     Any doubt (a Newton iterate leaving its arc, a failed residual check, no
     front solution on the face) returns False.
     """
@@ -365,60 +451,52 @@ def _nb_fast_lines(prm, t0, t1, t2, singular_tol, cand):
     (adn, dist, rho, alpha, cph, sph, Q0, qc, qs, qp0, qp1, qp2, m0, m1, m2, e0, e1,
      e2) = _nb_reduce(prm, t0, t1, t2)
     if adn <= singular_tol * max(dist, size) or not rho > 0:
-        return False, 0, 0, 0.0
-    Qa = math.sqrt(qc * qc + qs * qs)
+        return False, 0, 0, 0.0, 0
+    case, lo, hi, hm, Qa, sQmin, sQmax, nlines = _nb_front_cert(alpha, rho, c, b, Q0, qc, qs)
+    if case == 1:
+        for i in range(2):
+            okr, ct, st, nit = _nb_front_root(alpha, rho, c, Q0, qc, qs, lo, hi, 1.0 if i == 0 else -1.0)
+            if not okr:
+                return False, 0, 0, 0.0, 0
+            s, c1, s1, X, Y = _nb_line(prm, 1.0, ct, st, Q0, qc, qs, cph, sph, qp0, qp1, qp2, m0, m1,
+                                       m2, e0, e1, e2)
+            cand[i, 0], cand[i, 1], cand[i, 2], cand[i, 3], cand[i, 4], cand[i, 5] = s, c1, s1, X, Y, nit
+        return True, 2, 1, adn, nlines
+    if case == 0:
+        return False, 0, 0, 0.0, 0
     Qmin = Q0 - Qa
-    if not Qmin > 0:
-        return False, 0, 0, 0.0
     C0 = -alpha / rho
     dl = abs(c) * math.sqrt(Q0 + Qa) / rho
     hi = abs(C0) + dl
     if not hi < FAST_COS_MAX:
-        return False, 0, 0, 0.0
+        return False, 0, 0, 0.0, 0
     # rho smin > |c| Qa / sqrt(Qmin), squared
     if not rho * rho * (1.0 - hi * hi) * Qmin > c * c * Qa * Qa:
-        return False, 0, 0, 0.0
+        return False, 0, 0, 0.0, 0
     sc = math.sqrt(1.0 - C0 * C0)
     lo_c, hi_c = C0 - dl, C0 + dl
-    # s = -b + sigma sqrt(Q): if sqrt(Qmin) > |b| every sigma = +1 line has the
-    # target in front and every sigma = -1 line behind, so only the two
-    # sigma = +1 roots are needed (n_lines 4, n_front 2)
-    sQmin = math.sqrt(Qmin)
-    nsig = 1 if sQmin > abs(b) else 2
     i = 0
     for arc in (1.0, -1.0):
-        Qm = max(Q0 + qc * C0 + qs * arc * sc, 0.0)
-        for isg in range(nsig):
+        for isg in range(2):
             sig = 1.0 if isg == 0 else -1.0
-            cs = min(max(C0 + sig * c * math.sqrt(Qm) / rho, -1.0), 1.0)
-            ct, st = cs, arc * math.sqrt(1.0 - cs * cs)
-            nit = 0
-            conv = False
-            for _ in range(NEWTON_MAX):
-                nit += 1
-                good, d, ct, st = _nb_newton(alpha, rho, c, Q0, qc, qs, sig, ct, st)
-                if not good:
-                    return False, 0, 0, 0.0
-                if abs(d) <= FAST_STEP:
-                    conv = True
-                    break
+            conv, ct, st, nit = _nb_arc_root(alpha, rho, c, Q0, qc, qs, C0, sc, arc, sig)
             if not conv:
-                return False, 0, 0, 0.0
+                return False, 0, 0, 0.0, 0
             slack = 1e-9
             if not (lo_c - slack <= ct <= hi_c + slack) or st * arc <= 0:
-                return False, 0, 0, 0.0
+                return False, 0, 0, 0.0, 0
             s, c1, s1, X, Y = _nb_line(prm, sig, ct, st, Q0, qc, qs, cph, sph, qp0, qp1, qp2, m0, m1,
                                        m2, e0, e1, e2)
             cand[i, 0], cand[i, 1], cand[i, 2], cand[i, 3], cand[i, 4], cand[i, 5] = s, c1, s1, X, Y, nit
             i += 1
-    return True, i, nsig, adn
+    return True, i, 2, adn, 4
 
 
 @_njit
 def _nb_fast_face(prm, t0, t1, t2, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl,
                   nf, gap, n, cand):
     """Face selection on the certified fast path (:func:`_nb_fast_lines`); False -> general path."""
-    okf, ncand, nsig, adn = _nb_fast_lines(prm, t0, t1, t2, singular_tol, cand)
+    okf, ncand, nsig, adn, nlines = _nb_fast_lines(prm, t0, t1, t2, singular_tol, cand)
     if not okf:
         return False
     size = prm[18]
@@ -466,7 +544,7 @@ def _nb_fast_face(prm, t0, t1, t2, face, residual_tol, singular_tol, th, res, k,
     else:
         gap[n] = math.pi
     th[n, 0], th[n, 1] = atan2(s1, c1), atan2(Y, X)
-    res[n], k[n], it[n], code[n], ad[n], nl[n] = rr, kk, int(cand[j, 5]), OK_CODE, adn, 4
+    res[n], k[n], it[n], code[n], ad[n], nl[n] = rr, kk, int(cand[j, 5]), OK_CODE, adn, nlines
     nf[n] = nfront if nsig == 2 else 2
     return True
 
@@ -494,7 +572,7 @@ def _nb_fast_one(prm, t0, t1, t2, face, residual_tol, singular_tol):
     """The usual case of :func:`_nb_fast_face` as straight-line code, in scalars.
 
     Returns ``(ok, theta1, theta2, residual, range, iterations, axis distance,
-    root gap)``; the row's code is ok, ``n_lines`` 4, ``n_front`` 2.  ok False
+    root gap, n_lines)``; the row's code is ok, ``n_front`` 2.  ok False
     -> :func:`_nb_face_general`.  Scalars only: no arrays cross the call.
 
     Same arithmetic in the same order and the same certificates as
@@ -503,31 +581,19 @@ def _nb_fast_one(prm, t0, t1, t2, face, residual_tol, singular_tol):
     in front): the two arcs are unrolled and no candidate array is used.
     """
     size, c, b = prm[18], prm[19], prm[21]
-    bad = (False, 0.0, 0.0, 0.0, 0.0, 0, 0.0, 0.0)
+    bad = (False, 0.0, 0.0, 0.0, 0.0, 0, 0.0, 0.0, 0)
     (adn, dist, rho, alpha, cph, sph, Q0, qc, qs, qp0, qp1, qp2, m0, m1, m2, e0, e1,
      e2) = _nb_reduce(prm, t0, t1, t2)
     if adn <= singular_tol * max(dist, size) or not rho > 0:
         return bad
-    Qa = math.sqrt(qc * qc + qs * qs)
-    Qmin = Q0 - Qa
-    if not Qmin > 0:
+    case, lo, hi, hm, Qa, sQmin, sQmax, nlines = _nb_front_cert(alpha, rho, c, b, Q0, qc, qs)
+    if case != 1:
+        return bad  # case 2 (sigma = -1 lines may be in front): the general fast path
+    okA, ctA, stA, nA = _nb_front_root(alpha, rho, c, Q0, qc, qs, lo, hi, 1.0)
+    if not okA:
         return bad
-    C0 = -alpha / rho
-    dl = abs(c) * math.sqrt(Q0 + Qa) / rho
-    hi = abs(C0) + dl
-    if not hi < FAST_COS_MAX:
-        return bad
-    if not rho * rho * (1.0 - hi * hi) * Qmin > c * c * Qa * Qa:
-        return bad
-    if not math.sqrt(Qmin) > abs(b):
-        return bad  # sigma = -1 lines may be in front: the general fast path
-    sc = math.sqrt(1.0 - C0 * C0)
-    lo_c, hi_c = C0 - dl - 1e-9, C0 + dl + 1e-9
-    okA, ctA, stA, nA = _nb_arc_root(alpha, rho, c, Q0, qc, qs, C0, sc, 1.0, 1.0)
-    if not okA or not (lo_c <= ctA <= hi_c) or stA <= 0:
-        return bad
-    okB, ctB, stB, nB = _nb_arc_root(alpha, rho, c, Q0, qc, qs, C0, sc, -1.0, 1.0)
-    if not okB or not (lo_c <= ctB <= hi_c) or -stB <= 0:
+    okB, ctB, stB, nB = _nb_front_root(alpha, rho, c, Q0, qc, qs, lo, hi, -1.0)
+    if not okB:
         return bad
     sA, c1A, s1A, XA, YA = _nb_line(prm, 1.0, ctA, stA, Q0, qc, qs, cph, sph, qp0, qp1, qp2,
                                     m0, m1, m2, e0, e1, e2)
@@ -557,7 +623,7 @@ def _nb_fast_one(prm, t0, t1, t2, face, residual_tol, singular_tol):
     if not rr <= residual_tol * max(abs(kk), size) or abs(kk) <= residual_tol * size:
         return bad
     g = abs(atan2(c1 * osn - s1 * oc, c1 * oc + s1 * osn)) if oth else math.pi
-    return True, atan2(s1, c1), atan2(Y, X), rr, kk, nit, adn, g
+    return True, atan2(s1, c1), atan2(Y, X), rr, kk, nit, adn, g, nlines
 
 
 @_njit
@@ -626,11 +692,11 @@ def _nb_face_range(prm, T, shift, face, residual_tol, singular_tol, th, res, k, 
     for n in range(lo, hi):
         tn[0], tn[1], tn[2] = T[n, 0] - shift[0], T[n, 1] - shift[1], T[n, 2] - shift[2]
         if fast:
-            ok, a1, a2, rr, kk, nit, adn, g = _nb_fast_one(prm, tn[0], tn[1], tn[2], face, residual_tol,
-                                                           singular_tol)
-            if ok:
+            ok, a1, a2, rr, kk, nit, adn, g, nlines = _nb_fast_one(prm, tn[0], tn[1], tn[2], face,
+                                                                   residual_tol, singular_tol)
+            if ok:  # both sigma = +1 lines in front: n_front 2
                 th[n, 0], th[n, 1], res[n], k[n], it[n], code[n], ad[n], nl[n], nf[n], gap[n] = (
-                    a1, a2, rr, kk, nit, OK_CODE, adn, 4, 2, g)  # nsig = 1: both sigma = +1 lines in front
+                    a1, a2, rr, kk, nit, OK_CODE, adn, nlines, 2, g)
                 continue
         _nb_face_general(prm, tn, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl, nf,
                          gap, n, fast, z, bt1, bt2, bk, br, bv, bi, cand)
@@ -669,7 +735,7 @@ def _nb_lines_one(prm, tn, residual_tol, singular_tol, fast, t1, t2, k, res, val
     done = False
     adn, sing, nl = 0.0, False, 0
     if fast:
-        okf, ncand, nsig, adf = _nb_fast_lines(prm, tn[0], tn[1], tn[2], singular_tol, cand)
+        okf, ncand, nsig, adf, nlf = _nb_fast_lines(prm, tn[0], tn[1], tn[2], singular_tol, cand)
         if okf:
             done = True
             for i in range(8):
@@ -688,7 +754,7 @@ def _nb_lines_one(prm, tn, residual_tol, singular_tol, fast, t1, t2, k, res, val
                 t1[i], t2[i] = atan2(s1, c1), atan2(Y, X)
                 k[i], res[i], val[i], it[i] = kk, rr, True, int(cand[i, 5])
             if done:
-                adn, sing, nl = adf, False, 4
+                adn, sing, nl = adf, False, nlf
     if not done:
         adn, sing = _nb_solve_one(prm, tn, residual_tol, singular_tol, t1, t2, k, res, val, it, z)
         nl = 0
@@ -719,40 +785,30 @@ def _nb_lines_range(prm, T, residual_tol, singular_tol, t1, t2, k, res, val, it,
 @_njit
 def _nb_all_fast(prm, t0, t1, t2, residual_tol, singular_tol):
     # long: the certified two-line case of face "all" as straight-line code (both arcs unrolled)
-    """The usual case of face "all" in scalars: ``(ok, axis distance, gap, line, line)``, sorted.
+    """The usual case of face "all" in scalars: ``(ok, axis distance, gap, n_lines, line, line)``, sorted.
 
     Same certificate, roots and checks as :func:`_nb_fast_lines` with
     ``nsig = 1`` followed by :func:`_nb_lines_one` (the two sigma = +1 lines,
-    one per arc, both in front; ``n_lines`` 4), the faces taken from ``(X, Y)``
+    one per arc, both in front), the faces taken from ``(X, Y)``
     as in :func:`_nb_fast_one` (no cos, sin of theta2).  Each line is
     ``(theta1, theta2, range, residual, iterations, face)``, the two in the
     order (face, theta1).  Scalars only: no arrays cross the call.  ok False ->
     the general path (:func:`_nb_all_one`).
     """
     size, c, b = prm[18], prm[19], prm[21]
-    bad = (False, 0.0, 0.0, (0.0, 0.0, 0.0, 0.0, 0, 0), (0.0, 0.0, 0.0, 0.0, 0, 0))
+    bad = (False, 0.0, 0.0, 0, (0.0, 0.0, 0.0, 0.0, 0, 0), (0.0, 0.0, 0.0, 0.0, 0, 0))
     (adn, dist, rho, alpha, cph, sph, Q0, qc, qs, qp0, qp1, qp2, m0, m1, m2, e0, e1,
      e2) = _nb_reduce(prm, t0, t1, t2)
     if adn <= singular_tol * max(dist, size) or not rho > 0:
         return bad
-    Qa = math.sqrt(qc * qc + qs * qs)
-    Qmin = Q0 - Qa
-    if not Qmin > 0:
+    case, lo, hi, hm, Qa, sQmin, sQmax, nlines = _nb_front_cert(alpha, rho, c, b, Q0, qc, qs)
+    if case != 1:
         return bad
-    C0 = -alpha / rho
-    dl = abs(c) * math.sqrt(Q0 + Qa) / rho
-    hi = abs(C0) + dl
-    if not hi < FAST_COS_MAX or not rho * rho * (1.0 - hi * hi) * Qmin > c * c * Qa * Qa:
+    okA, ctA, stA, nA = _nb_front_root(alpha, rho, c, Q0, qc, qs, lo, hi, 1.0)
+    if not okA:
         return bad
-    if not math.sqrt(Qmin) > abs(b):
-        return bad
-    sc = math.sqrt(1.0 - C0 * C0)
-    lo_c, hi_c = C0 - dl - 1e-9, C0 + dl + 1e-9
-    okA, ctA, stA, nA = _nb_arc_root(alpha, rho, c, Q0, qc, qs, C0, sc, 1.0, 1.0)
-    if not okA or not (lo_c <= ctA <= hi_c) or stA <= 0:
-        return bad
-    okB, ctB, stB, nB = _nb_arc_root(alpha, rho, c, Q0, qc, qs, C0, sc, -1.0, 1.0)
-    if not okB or not (lo_c <= ctB <= hi_c) or -stB <= 0:
+    okB, ctB, stB, nB = _nb_front_root(alpha, rho, c, Q0, qc, qs, lo, hi, -1.0)
+    if not okB:
         return bad
     _, c1A, s1A, XA, YA = _nb_line(prm, 1.0, ctA, stA, Q0, qc, qs, cph, sph, qp0, qp1, qp2, m0, m1, m2,
                                    e0, e1, e2)
@@ -772,8 +828,8 @@ def _nb_all_fast(prm, t0, t1, t2, residual_tol, singular_tol):
     d = abs(lA[0] - lB[0])
     g = min(math.pi, d, 2.0 * math.pi - d)
     if lA[5] > lB[5] or (lA[5] == lB[5] and lA[0] > lB[0]):  # stable sort by (face, theta1)
-        return True, adn, g, lB, lA
-    return True, adn, g, lA, lB
+        return True, adn, g, nlines, lB, lA
+    return True, adn, g, nlines, lA, lB
 
 
 @_njit
@@ -813,9 +869,9 @@ def _nb_all_range(prm, T, residual_tol, singular_tol, fast, st1, st2, sk, sres, 
     fc = np.empty(8, np.int64)
     for n in range(lo, hi):
         if fast:
-            okf, a, g, l0, l1 = _nb_all_fast(prm, T[n, 0], T[n, 1], T[n, 2], residual_tol, singular_tol)
+            okf, a, g, nlf, l0, l1 = _nb_all_fast(prm, T[n, 0], T[n, 1], T[n, 2], residual_tol, singular_tol)
             if okf:
-                ad[n], sing[n], nl[n], nfront[n] = a, False, 4, 2
+                ad[n], sing[n], nl[n], nfront[n] = a, False, nlf, 2
                 st1[n, 0], st2[n, 0], sk[n, 0], sres[n, 0], sit[n, 0], sface[n, 0] = l0
                 st1[n, 1], st2[n, 1], sk[n, 1], sres[n, 1], sit[n, 1], sface[n, 1] = l1
                 sgap[n, 0] = sgap[n, 1] = g
@@ -853,13 +909,13 @@ def _nb_all_rows(prm, T, shift, start, residual_tol, singular_tol, fast, lo, r0,
             return n, r
         tn[0], tn[1], tn[2] = T[n, 0] - shift[0], T[n, 1] - shift[1], T[n, 2] - shift[2]
         if fast:
-            okf, a, g, l0, l1 = _nb_all_fast(prm, tn[0], tn[1], tn[2], residual_tol, singular_tol)
+            okf, a, g, nlf, l0, l1 = _nb_all_fast(prm, tn[0], tn[1], tn[2], residual_tol, singular_tol)
             if okf:
                 for p in range(2):
                     ln = l0 if p == 0 else l1
                     th[r, 0], th[r, 1], k[r], res[r], it[r], face[r] = ln
                     code[r], ogap[r], index[r] = OK_CODE, g, start + n
-                    oad[r], onl[r], onf[r] = a, 4, 2
+                    oad[r], onl[r], onf[r] = a, nlf, 2
                     tg[r, 0], tg[r, 1], tg[r, 2] = T[n, 0], T[n, 1], T[n, 2]
                     r += 1
                 continue
@@ -957,11 +1013,11 @@ def face_solve_one(prm, tn, face, residual_tol, singular_tol, th, res, k, it, co
     path); ``z, bt1 .. cand`` are scratch arrays as allocated by
     :func:`_nb_face_range`.  Called by the linear model's diagnosis (:mod:`._linear_kernels`).
     """
-    ok, a1, a2, rr, kk, nit, adn, g = _nb_fast_one(prm, tn[0], tn[1], tn[2], face, residual_tol,
-                                                   singular_tol)
-    if ok:
+    ok, a1, a2, rr, kk, nit, adn, g, nlines = _nb_fast_one(prm, tn[0], tn[1], tn[2], face, residual_tol,
+                                                           singular_tol)
+    if ok:  # both sigma = +1 lines in front: n_front 2
         th[n, 0], th[n, 1], res[n], k[n], it[n], code[n], ad[n], nl[n], nf[n], gap[n] = (
-            a1, a2, rr, kk, nit, OK_CODE, adn, 4, 2, g)
+            a1, a2, rr, kk, nit, OK_CODE, adn, nlines, 2, g)
         return
     _nb_face_general(prm, tn, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl, nf, gap,
                      n, True, z, bt1, bt2, bk, br, bv, bi, cand)
@@ -979,8 +1035,8 @@ def face_unique_at(prm, t0, t1, t2, face, c1, s1, c2, s2, singular_tol, sn):
     the dot product is positive and the cross product is at most
     ``sin(tol) |(X, Y)|`` (tested against a slightly smaller bound: a tie at
     the boundary is "not proved").  Used by the linear model's diagnosis on its
-    ``ok`` rows: under the certificate of :func:`_nb_fast_lines` with ``nsig =
-    1`` the front lines are the two sigma = +1 roots, one per arc of tau; the
+    ``ok`` rows: under the certificate of :func:`_nb_front_cert` the front
+    lines are the two sigma = +1 roots, one per arc of tau; the
     root on the pose's arc is polished by Newton from the pose's own tau, the
     other must lie on the other face (:func:`_nb_other_face`, started from the
     mirror image of the first root).  False means "not proved" (then the full
@@ -991,20 +1047,10 @@ def face_unique_at(prm, t0, t1, t2, face, c1, s1, c2, s2, singular_tol, sn):
      e2) = _nb_reduce(prm, t0, t1, t2)
     if adn <= singular_tol * max(dist, size) or not rho > 0:
         return False
-    Qa = math.sqrt(qc * qc + qs * qs)
-    Qmin = Q0 - Qa
-    if not Qmin > 0:
+    case, lo, hi, hm, Qa, sQmin, sQmax, nlines = _nb_front_cert(alpha, rho, c, b, Q0, qc, qs)
+    if case != 1:
         return False
-    C0 = -alpha / rho
-    sQmax = math.sqrt(Q0 + Qa)
-    dl = abs(c) * sQmax / rho
-    hi = abs(C0) + dl
-    if not hi < FAST_COS_MAX or not rho * rho * (1.0 - hi * hi) * Qmin > c * c * Qa * Qa:
-        return False
-    sQmin = math.sqrt(Qmin)
-    if not sQmin > abs(b):
-        return False
-    lo_c, hi_c = C0 - dl - 1e-9, C0 + dl + 1e-9
+    lo_c, hi_c = lo - 1e-9, hi + 1e-9
     ct, st = c1 * cph + s1 * sph, s1 * cph - c1 * sph  # tau = q1 - phase
     arc = 1.0 if st > 0 else -1.0
     conv = False
@@ -1028,23 +1074,22 @@ def face_unique_at(prm, t0, t1, t2, face, c1, s1, c2, s2, singular_tol, sn):
     cr2, dt2 = c2 * YA - s2 * XA, c2 * XA + s2 * YA
     if not (dt2 > 0 and cr2 * cr2 <= sn * sn * (XA * XA + YA * YA)):
         return False
-    return _nb_other_face(prm, face, alpha, rho, c, Q0, qc, qs, Qa, sQmin, sQmax, C0, dl, hi, -arc,
+    return _nb_other_face(prm, face, alpha, rho, c, Q0, qc, qs, Qa, sQmin, sQmax, hm, -arc,
                           ct, -st, cph, sph, qp0, qp1, qp2, m0, m1, m2, e0, e1, e2, adn)
 
 
 @_njit
-def _nb_other_face(prm, face, alpha, rho, c, Q0, qc, qs, Qa, sQmin, sQmax, C0, dl, hi, arc, ct, st,
+def _nb_other_face(prm, face, alpha, rho, c, Q0, qc, qs, Qa, sQmin, sQmax, hm, arc, ct, st,
                    cph, sph, qp0, qp1, qp2, m0, m1, m2, e0, e1, e2, ad):
     """True when the sigma = +1 root on arc ``arc`` is proved to lie on the face other than ``face``.
 
-    Under the certificate of :func:`_nb_fast_lines` (``hi = |C0| + dl < 1``,
-    ``rho^2 (1 - hi^2) Qmin > c^2 Qa^2``, ``sQmin = sqrt(Qmin)``, ``sQmax =
-    sqrt(Q0 + Qa)``) the arc holds exactly one root of ``phi(tau) = alpha +
-    rho cos(tau) - c sqrt(Q(tau))`` and, on the whole arc,
-    ``|phi'| >= m = rho smin - |c| Qa / (2 sqrt(Qmin))`` (``smin = sqrt(1 - hi^2)``),
-    so the root is within ``|phi(tau)| / m`` of any tau on the arc (mean value
-    theorem; the arc, ``|cos tau| <= hi`` on one side, is an interval
-    holding ``[C0 - dl, C0 + dl]``).  Along
+    Under the certificate of :func:`_nb_front_cert` (case 1; ``sQmin =
+    sqrt(Qmin)``, ``sQmax = sqrt(Q0 + Qa)``, ``hm`` the largest ``|cos tau|`` of
+    a root) the arc holds exactly one root of ``phi(tau) = alpha + rho cos(tau)
+    - c sqrt(Q(tau))`` and, wherever ``|cos tau| <= hm`` on that side,
+    ``|phi'| >= m = rho smin - |c| Qa / (2 sqrt(Qmin))`` (``smin = sqrt(1 - hm^2)``),
+    so the root is within ``|phi(tau)| / m`` of any such tau (mean value
+    theorem; that part of the arc is an interval holding the root).  Along
     tau, ``(X, Y)`` of :func:`_nb_line` (the bilinear projection of
     ``x = PL + s VL - P2`` and ``y = e + qp cos t1 - m sin t1`` perpendicular to
     w2, ``|(X, Y)| = |x_perp| |y_perp|``) moves at most ``L = |s'| |y| + |x| |y'|``
@@ -1058,7 +1103,10 @@ def _nb_other_face(prm, face, alpha, rho, c, Q0, qc, qs, Qa, sQmin, sQmax, C0, d
     never "same face".
     """
     b = prm[21]
-    m = (rho * math.sqrt(1.0 - hi * hi) - abs(c) * Qa / (2.0 * sQmin)) * (1.0 - 1e-9)
+    hm = hm + 2e-9  # the region of the bound holds the root and iterates up to the 1e-9 slack
+    if not hm < 1.0:
+        return False
+    m = (rho * math.sqrt(1.0 - hm * hm) - abs(c) * Qa / (2.0 * sQmin)) * (1.0 - 1e-9)
     if not m > 0:
         return False
     ymax = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2) + ad
@@ -1067,7 +1115,7 @@ def _nb_other_face(prm, face, alpha, rho, c, Q0, qc, qs, Qa, sQmin, sQmax, C0, d
     f_eps = 1e-13 * (abs(alpha) + rho + abs(c) * sQmax)
     g_eps = 1e-12 * xmax * ymax
     for _ in range(NEWTON_MAX):
-        if not abs(ct) <= hi or st * arc <= 0:
+        if not abs(ct) <= hm or st * arc <= 0:
             return False  # not on the arc: the bound does not apply
         f = alpha + rho * ct - c * math.sqrt(max(Q0 + qc * ct + qs * st, 1e-300))
         sB, c1B, s1B, XB, YB = _nb_line(prm, 1.0, ct, st, Q0, qc, qs, cph, sph, qp0, qp1, qp2, m0, m1,
