@@ -248,10 +248,10 @@ def _nb_newton(alpha, rho, c, Q0, qc, qs, sig, ct, st):
     """
     sQ = math.sqrt(max(Q0 + qc * ct + qs * st, 1e-300))
     f = alpha + rho * ct - sig * c * sQ
-    df = -rho * st - sig * c * (-qc * st + qs * ct) / (2.0 * sQ)
-    if df == 0:
+    df2 = -2.0 * sQ * rho * st - sig * c * (-qc * st + qs * ct)  # phi' times 2 sqrt(Q): one division
+    if df2 == 0:
         return False, 0.0, ct, st
-    d = f / df
+    d = 2.0 * sQ * f / df2
     if abs(d) > 1e-3:
         cd, sd = math.cos(d), math.sin(d)
     else:
@@ -401,8 +401,9 @@ def _nb_front_root(alpha, rho, c, Q0, qc, qs, lo, hi, arc):
     """The sigma = +1 root on arc ``arc`` (+1 or -1: the sign of sin tau) certified by :func:`_nb_front_cert`.
 
     Newton (:func:`_nb_newton`) from the middle of ``[lo, hi]`` or, when that is
-    wider than 1e-7, from ``cos tau = C0 + c sqrt(Q(mid)) / rho`` (one
-    fixed-point step from the middle, clipped to the interval),
+    wider than 1e-7, from one Newton step on ``rho x + alpha - c sqrt(Q)`` in
+    ``x = cos tau`` from the middle (clipped to the interval; usually within
+    1e-9 of the root, so that one step in tau is enough),
     stopped after a step below ``FAST_STEP``: there ``|phi'| >= rho smin / 2``
     and ``|phi''|`` is of order rho, so the next step would be below
     ~1e-18 / smin (quadratic convergence).  Returns ``(ok, cos tau, sin tau,
@@ -410,9 +411,14 @@ def _nb_front_root(alpha, rho, c, Q0, qc, qs, lo, hi, arc):
     arc) sends the caller to the general path.
     """
     cs = 0.5 * (lo + hi)
-    if hi - lo > 1e-7:  # a wide interval: one fixed-point step first (the middle is close enough otherwise)
-        Qm = max(Q0 + qc * cs + qs * arc * math.sqrt(1.0 - cs * cs), 0.0)
-        cs = min(max(-(alpha + -c * math.sqrt(Qm)) / rho, lo), hi)
+    if hi - lo > 1e-7:  # a wide interval: one Newton step in x = cos tau first
+        sx = math.sqrt(1.0 - cs * cs)
+        sQ = math.sqrt(max(Q0 + qc * cs + qs * arc * sx, 1e-300))
+        # g(x) = rho x + alpha - c sqrt(Q(x)), Q(x) = Q0 + qc x + qs arc sqrt(1 - x^2);
+        # x - g / g' with g' = rho - c (qc - qs arc x / sx) / (2 sQ), times 2 sQ sx
+        den = 2.0 * sQ * sx * rho - c * (qc * sx - qs * arc * cs)
+        if den != 0.0:
+            cs = min(max(cs - 2.0 * sQ * sx * (rho * cs + alpha - c * sQ) / den, lo), hi)
     ct, st = cs, arc * math.sqrt(1.0 - cs * cs)
     nit = 0
     for _ in range(NEWTON_MAX):
