@@ -150,7 +150,8 @@ def _nb_about3(w0, w1, w2, a0, a1, a2, b0, b1, b2):
     cr = w0 * (x1 * y2 - x2 * y1) + w1 * (x2 * y0 - x0 * y2) + w2 * (x0 * y1 - x1 * y0)
     dt = x0 * y0 + x1 * y1 + x2 * y2
     r = math.sqrt(cr * cr + dt * dt)
-    c, s = (dt / r, cr / r) if r > 0 else (1.0, 0.0)  # cos, sin of the angle (atan2(0, 0) = 0)
+    ir = 1.0 / r if r > 0 else 0.0
+    c, s = (dt * ir, cr * ir) if r > 0 else (1.0, 0.0)  # cos, sin of the angle (atan2(0, 0) = 0)
     return atan2(cr, dt), c, s
 
 
@@ -164,15 +165,14 @@ def _nb_estimate_cs(prm, t0, t1, t2, face):
     """
     w10, w11, w12, w20, w21, w22 = prm[0], prm[1], prm[2], prm[6], prm[7], prm[8]
     c12 = prm[28]
-    u0, u1, u2 = t0 - prm[22], t1 - prm[23], t2 - prm[24]
+    u0, u1, u2 = t0 - prm[22], t1 - prm[23], t2 - prm[24]  # not normalised: the angles are scale-free
     n = math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
     if not n > 0:
         n = 1.0
-    u0, u1, u2 = u0 / n, u1 / n, u2 / n
     # orthonormal basis e1 = w1, e2 = nn x w1, nn = (w1 x w2) / s (no 1 - c^2 cancellation)
     s, nn0, nn1, nn2, e0, e1, e2 = prm[33], prm[34], prm[35], prm[36], prm[37], prm[38], prm[39]
-    x = u0 * w10 + u1 * w11 + u2 * w12
-    y = (w20 * prm[12] + w21 * prm[13] + w22 * prm[14] - c12 * x) / s
+    x = (u0 * w10 + u1 * w11 + u2 * w12) / n
+    y = (prm[19] - c12 * x) / s
     g = math.sqrt(max(1.0 - x * x - y * y, 0.0))
     if face == 1:  # z . (w2 x w1) = -g s is the face sign
         g = -g
