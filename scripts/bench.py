@@ -383,7 +383,8 @@ def speed_table(theo: Theodolite, T: np.ndarray, th: np.ndarray, rounds: int, ca
         loads.append(loadavg())
     med = {k: statistics.median(v) / N * 1e9 for k, v in times.items()}
     best = {k: min(v) / N * 1e9 for k, v in times.items()}
-    pth = peer_aim(theo, T)[0]
+    peer = peer_aim(theo, T)
+    pth = peer[0]
     ex1 = theo.aim(T, threads=1)
     same2 = all(np.array_equal(getattr(ex1, a), getattr(theo.aim(T, threads=2), a))
                 for a in ("theta", "residual", "range", "iterations", "status"))
@@ -401,8 +402,13 @@ def speed_table(theo: Theodolite, T: np.ndarray, th: np.ndarray, rounds: int, ca
     for lab, one in (("exact face 1, 2 threads", "exact face 1, 1 thread"), ("linear, 2 threads", "linear, 1 thread")):
         print(f"  {lab:28s}{med[lab]:8.0f} ({best[lab]:5.0f})   speed-up over 1 thread {med[one] / med[lab]:4.2f}x "
               f"(best {best[one] / best[lab]:4.2f}x), floor >= 1.7x")
+    ok1 = ex1.status == "ok"
+    both = ok1 & peer[2]
     print(f"  2 threads identical to 1 thread (exact face 1): {same2}; peer vs exact max |dtheta| "
-          f"{np.abs(wrap(pth - ex1.theta)).max():.1e} rad, exact vs truth {np.abs(wrap(ex1.theta - th)).max():.1e} rad")
+          f"{np.abs(wrap(pth[both] - ex1.theta[both])).max(initial=0.0):.1e} rad, exact vs truth "
+          f"{np.abs(wrap(ex1.theta - th)).max():.1e} rad")
+    print(f"  rows: exact ok {ok1.mean():.1%}; peer converged {peer[2].mean():.1%} (a peer that stops "
+          "early on a degenerate instrument is fast, not a fair yardstick)")
     one = T[:1].copy()
     for method in ("exact", "linear"):
         theo.aim(one, method=method)

@@ -258,15 +258,15 @@ def aim_linear_numba(prm, T, shift, face, *, step_tol, max_iter, residual_tol, s
     """The linear model on targets ``T - shift`` (N, 3), centred instrument constants ``prm``.
 
     Returns a dict of ``(N,)`` arrays ``theta (N, 2)`` (wrapped), ``iterations``,
-    ``code`` (int8 index into :data:`STATUSES`, after the diagnosis when ``diagnose``),
+    ``code`` (index into :data:`STATUSES`, after the diagnosis when ``diagnose``),
     ``residual``, ``range``, ``axis_distance``, ``face`` (0 unless ok),
-    ``exact_code`` (int8) and ``other_branch`` (the diagnosis; zeros without it).
+    ``exact_code`` and ``other_branch`` (the diagnosis; zeros without it).
     """
     N = T.shape[0]
     th = np.empty((N, 2))
     fl = np.empty((3, N))
     it, fc = np.empty(N, np.int64), np.empty(N, np.int64)
-    codes = np.zeros((2, N), np.int8)  # status codes (small: written and read once more)
+    codes = np.zeros((2, N), np.int64)  # status codes
     other = np.zeros(N, np.bool_)
     M = N if diagnose else 0  # the diagnosis's exact rows (scratch)
     eth, ef, ei = np.empty((M, 2)), np.empty((4, M)), np.empty((3, M), np.int64)

@@ -206,7 +206,7 @@ def aim_linear(theo, targets: np.ndarray, face: int = 1, *, step_tol: float = ST
                         method="linear")
         if diagnose:
             res.extra["other_branch"] = out["other_branch"]
-            if np.array_equal(out["code"], out["exact_code"]):  # the usual case: no second (N,) U13 array
+            if N > 4096 and np.array_equal(out["code"], out["exact_code"]):  # no second big U13 array
                 status = status.view()
                 status.flags.writeable = False
                 res.extra["exact_status"] = status
