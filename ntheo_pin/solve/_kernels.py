@@ -1031,22 +1031,32 @@ def face_solve_one(prm, tn, face, residual_tol, singular_tol, th, res, k, it, co
 
 @_njit
 def face_unique_at(prm, t0, t1, t2, face, c1, s1, c2, s2, singular_tol, sn):
-    # long: the fast path's certificate, one root polished from the given pose, the other bounded
+    # long: the fast path's certificate, then two root-distance bounds (the pose's root, the other)
     """True when the certified fast path proves that the pose ``(q1, q2)`` [rad] is, to ``tol`` [rad],
     the only front solution of ``face`` for the centred target (t0, t1, t2).
 
     The pose is given by ``(c1, s1, c2, s2)``, cos and sin of q1 and q2 (unit
-    to rounding); ``sn = sin(tol)``, ``tol`` < pi / 2.  Angles are compared
-    without atan2: the angle from a unit (c, s) to (X, Y) is within ``tol`` iff
-    the dot product is positive and the cross product is at most
-    ``sin(tol) |(X, Y)|`` (tested against a slightly smaller bound: a tie at
-    the boundary is "not proved").  Used by the linear model's diagnosis on its
-    ``ok`` rows: under the certificate of :func:`_nb_front_cert` the front
-    lines are the two sigma = +1 roots, one per arc of tau; the
-    root on the pose's arc is polished by Newton from the pose's own tau, the
-    other must lie on the other face (:func:`_nb_other_face`, started from the
-    mirror image of the first root).  False means "not proved" (then the full
-    exact kernel decides), never "no".
+    to rounding); ``sn = sin(tol)``, ``tol`` < pi / 2.  Used by the linear
+    model's diagnosis on its ``ok`` rows.  Under the certificate of
+    :func:`_nb_front_cert` the front lines are the two sigma = +1 roots of
+    ``phi(tau) = alpha + rho cos tau - c sqrt(Q(tau))``, one per arc of tau, and
+    wherever ``|cos tau| <= hm`` on one arc (an interval holding that arc's
+    root) ``|phi'| >= m = rho (1 - hm^2) - |c| Qa / (2 sqrt(Qmin))`` (as
+    ``sqrt(1 - h^2) >= 1 - h^2``).  So a tau there is within
+    ``delta = |phi(tau)| / m`` of the arc's root (mean value theorem), and
+    ``(X, Y)`` of :func:`_nb_line` (theta2 = atan2(Y, X)) is within
+    ``L delta`` of the root's, ``L`` the bound of :func:`_nb_line_speed`.
+
+    The pose's own tau (``q1`` minus the phase) gives the root on its arc:
+    proved within ``tol`` of the pose when ``delta <= sin(tol) / 2`` (theta1),
+    the angle from ``(c2, s2)`` to ``(X, Y)`` is below ``tol / 2`` and
+    ``L delta <= sin(tol) |(X, Y)| / 4`` (theta2), and on ``face`` when the face
+    value ``A X + B Y`` exceeds ``L delta`` in magnitude with the right sign.
+    The other arc's root must be on the other face (:func:`_nb_other_face`,
+    from the mirror image of the pose's tau).  Angles are compared without
+    atan2 (cross and dot products against slightly smaller bounds: a tie is
+    "not proved").  False means "not proved" (then the full exact kernel
+    decides), never "no".
     """
     size, c, b = prm[18], prm[19], prm[21]
     (adn, dist, rho, alpha, cph, sph, Q0, qc, qs, qp0, qp1, qp2, m0, m1, m2, e0, e1,
@@ -1056,76 +1066,71 @@ def face_unique_at(prm, t0, t1, t2, face, c1, s1, c2, s2, singular_tol, sn):
     case, lo, hi, hm, Qa, sQmin, sQmax, nlines = _nb_front_cert(alpha, rho, c, b, Q0, qc, qs)
     if case != 1:
         return False
-    lo_c, hi_c = lo - 1e-9, hi + 1e-9
+    hm = hm + 2e-9  # rounding of the interval's ends
+    qd = Qa / (2.0 * sQmin)
+    m = (rho * (1.0 - hm * hm) - abs(c) * qd) * (1.0 - 1e-9)
+    if not (hm < 1.0 and m > 0):
+        return False
+    lip, f_eps, g_eps = _nb_line_speed(prm, alpha, rho, c, qd, sQmax, e0, e1, e2, adn)
     ct, st = c1 * cph + s1 * sph, s1 * cph - c1 * sph  # tau = q1 - phase
-    arc = 1.0 if st > 0 else -1.0
-    conv = False
-    for _ in range(NEWTON_MAX):
-        good, d, ct, st = _nb_newton(alpha, rho, c, Q0, qc, qs, 1.0, ct, st)
-        if not good:
-            return False
-        if abs(d) <= FAST_STEP:
-            conv = True
-            break
-    if not conv or not (lo_c <= ct <= hi_c) or st * arc <= 0:
+    if not (abs(ct) <= hm and st != 0.0):
         return False
-    sA, c1A, s1A, XA, YA = _nb_line(prm, 1.0, ct, st, Q0, qc, qs, cph, sph, qp0, qp1, qp2, m0, m1, m2,
-                                    e0, e1, e2)
-    if not (sA > 0 and _nb_face(prm, XA, YA) == face):
-        return False
+    sQ = math.sqrt(max(Q0 + qc * ct + qs * st, 0.0))
+    delta = (abs(alpha + rho * ct - c * sQ) + f_eps) / m
     sn = sn * (1.0 - 1e-9)
-    cr1, dt1 = c1 * s1A - s1 * c1A, c1 * c1A + s1 * s1A
-    if not (dt1 > 0 and cr1 * cr1 <= sn * sn * (c1A * c1A + s1A * s1A)):
+    if not delta <= 0.5 * sn:
         return False
+    _, _, _, XA, YA = _nb_line(prm, 1.0, ct, st, Q0, qc, qs, cph, sph, qp0, qp1, qp2, m0, m1, m2,
+                               e0, e1, e2)
+    r2 = XA * XA + YA * YA
     cr2, dt2 = c2 * YA - s2 * XA, c2 * XA + s2 * YA
-    if not (dt2 > 0 and cr2 * cr2 <= sn * sn * (XA * XA + YA * YA)):
+    if not (dt2 > 0 and cr2 * cr2 <= 0.25 * sn * sn * r2 and (lip * delta) ** 2 <= 0.0625 * sn * sn * r2):
         return False
-    return _nb_other_face(prm, face, alpha, rho, c, Q0, qc, qs, Qa, sQmin, sQmax, hm, -arc,
-                          ct, -st, cph, sph, qp0, qp1, qp2, m0, m1, m2, e0, e1, e2, adn)
+    g = prm[30] * XA + prm[31] * YA
+    if not (abs(g) > lip * delta + g_eps and (1 if g > 0 else 2) == face):
+        return False
+    arc = 1.0 if st > 0 else -1.0
+    return _nb_other_face(prm, face, alpha, rho, c, Q0, qc, qs, hm, m, lip, f_eps, g_eps, -arc, ct, -st,
+                          cph, sph, qp0, qp1, qp2, m0, m1, m2, e0, e1, e2)
 
 
 @_njit
-def _nb_other_face(prm, face, alpha, rho, c, Q0, qc, qs, Qa, sQmin, sQmax, hm, arc, ct, st,
-                   cph, sph, qp0, qp1, qp2, m0, m1, m2, e0, e1, e2, ad):
+def _nb_line_speed(prm, alpha, rho, c, qd, sQmax, e0, e1, e2, ad):
+    """``(L, f_eps, g_eps)``: a bound on ``|d(X, Y)/dtau|`` of :func:`_nb_line` and rounding slacks.
+
+    ``(X, Y)`` is the bilinear projection of ``x = PL + s VL - P2`` and
+    ``y = e + qp cos t1 - m sin t1`` perpendicular to w2 (``|(X, Y)| =
+    |x_perp| |y_perp|``), so it moves at most ``|s'| |y| + |x| |y'|`` per
+    radian of tau, with ``|s'| <= qd = Qa / (2 sqrt(Qmin))``, ``|y| <= |e| + ad``
+    (``|e| <= |e0| + |e1| + |e2|``), ``|y'| = ad`` (``qp`` and ``m`` are
+    orthogonal, both of length ad) and ``|x| <= |PL - P2| + |b| + sqrt(Qmax)``.
+    ``f_eps`` bounds the rounding of ``phi``, ``g_eps`` that of a face value
+    ``A X + B Y`` (``A^2 + B^2 = 1``).
+    """
+    ymax = abs(e0) + abs(e1) + abs(e2) + ad
+    xmax = prm[32] + abs(prm[21]) + sQmax
+    lip = (qd * ymax + xmax * ad) * (1.0 + 1e-6)
+    return lip, 1e-13 * (abs(alpha) + rho + abs(c) * sQmax), 1e-12 * xmax * ymax
+
+
+@_njit
+def _nb_other_face(prm, face, alpha, rho, c, Q0, qc, qs, hm, m, lip, f_eps, g_eps, arc, ct, st,
+                   cph, sph, qp0, qp1, qp2, m0, m1, m2, e0, e1, e2):
     """True when the sigma = +1 root on arc ``arc`` is proved to lie on the face other than ``face``.
 
-    Under the certificate of :func:`_nb_front_cert` (case 1; ``sQmin =
-    sqrt(Qmin)``, ``sQmax = sqrt(Q0 + Qa)``, ``hm`` the largest ``|cos tau|`` of
-    a root) the arc holds exactly one root of ``phi(tau) = alpha + rho cos(tau)
-    - c sqrt(Q(tau))`` and, wherever ``|cos tau| <= hm`` on that side,
-    ``|phi'| >= m = rho smin - |c| Qa / (2 sqrt(Qmin))`` (``smin = sqrt(1 - hm^2)``),
-    so the root is within ``|phi(tau)| / m`` of any such tau (mean value
-    theorem; that part of the arc is an interval holding the root).  Along
-    tau, ``(X, Y)`` of :func:`_nb_line` (the bilinear projection of
-    ``x = PL + s VL - P2`` and ``y = e + qp cos t1 - m sin t1`` perpendicular to
-    w2, ``|(X, Y)| = |x_perp| |y_perp|``) moves at most ``L = |s'| |y| + |x| |y'|``
-    per radian, with ``|s'| <= Qa / (2 sqrt(Qmin))``, ``|y| <= |e| + ad``,
-    ``|y'| = ad`` (``qp`` and ``m`` are orthogonal, both of length ad) and
-    ``|x| <= |PL - P2| + |b| + sqrt(Q0 + Qa)``.  The face value ``A X + B Y``
-    (``A^2 + B^2 = 1``) therefore keeps its sign at the root when
-    ``|A X + B Y| > L |phi| / m`` (plus rounding slack) at an iterate.  Newton
-    steps from the start ``(cos tau, sin tau) = (ct, st)`` stop as soon as that
-    holds, usually at once, instead of converging.  False means "not proved",
-    never "same face".
+    The bounds of :func:`face_unique_at` (``|phi'| >= m`` where ``|cos tau| <= hm``
+    on the arc, ``(X, Y)`` moving at most ``lip`` per radian): the face value
+    ``A X + B Y`` keeps its sign at the root when ``|A X + B Y| > lip |phi| / m``
+    (plus rounding slack) at an iterate.  Newton steps from the start
+    ``(cos tau, sin tau) = (ct, st)`` stop as soon as that holds, usually at
+    once, instead of converging.  False means "not proved", never "same face".
     """
-    b = prm[21]
-    hm = hm + 2e-9  # the region of the bound holds the root and iterates up to the 1e-9 slack
-    if not hm < 1.0:
-        return False
-    m = (rho * math.sqrt(1.0 - hm * hm) - abs(c) * Qa / (2.0 * sQmin)) * (1.0 - 1e-9)
-    if not m > 0:
-        return False
-    ymax = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2) + ad
-    xmax = prm[32] + abs(b) + sQmax
-    lip = (Qa / (2.0 * sQmin) * ymax + xmax * ad) * (1.0 + 1e-6)
-    f_eps = 1e-13 * (abs(alpha) + rho + abs(c) * sQmax)
-    g_eps = 1e-12 * xmax * ymax
     for _ in range(NEWTON_MAX):
         if not abs(ct) <= hm or st * arc <= 0:
             return False  # not on the arc: the bound does not apply
-        f = alpha + rho * ct - c * math.sqrt(max(Q0 + qc * ct + qs * st, 1e-300))
-        sB, c1B, s1B, XB, YB = _nb_line(prm, 1.0, ct, st, Q0, qc, qs, cph, sph, qp0, qp1, qp2, m0, m1,
-                                        m2, e0, e1, e2)
+        f = alpha + rho * ct - c * math.sqrt(max(Q0 + qc * ct + qs * st, 0.0))
+        _, _, _, XB, YB = _nb_line(prm, 1.0, ct, st, Q0, qc, qs, cph, sph, qp0, qp1, qp2, m0, m1, m2,
+                                   e0, e1, e2)
         g = prm[30] * XB + prm[31] * YB
         if abs(g) * m > lip * (abs(f) + f_eps) + g_eps * m:
             return (1 if g > 0 else 2) != face
