@@ -334,7 +334,7 @@ def test_linear_diagnosis_certificate_never_claims_a_false_uniqueness():
                 q1, q2 = ex.theta[r]
                 same_face = int(np.count_nonzero(ex.face[rows] == f))
 
-                def cert(a, b, face=f):
+                def cert(a, b, face=f, t=t, prm=prm):
                     return face_unique_at(prm, t[0], t[1], t[2], face, math.cos(a), math.sin(a),
                                           math.cos(b), math.sin(b), SINGULAR_TOL, sn)
 

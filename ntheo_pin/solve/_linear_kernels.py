@@ -113,7 +113,7 @@ def _column(w0, w1, w2, a0, a1, a2, D0, D1, D2, v0, v1, v2):
 
 @_njit
 def _gauss_newton(prm, t0, t1, t2, q1, q2, c1, s1, c2, s2, step_tol, max_iter):
-    """Eq. 24 iterated from ``(q1, q2)`` (cos and sin ``c1 .. s2``) with :func:`ntheo_pin.solve.linear.gauss_newton`'s rules.
+    """Eq. 24 iterated from ``(q1, q2)`` (cos, sin ``c1 .. s2``), :func:`ntheo_pin.solve.linear.gauss_newton`'s rules.
 
     Stops when the largest step component is <= ``step_tol`` (converged), when
     ``J^T J`` is singular or not finite, when the step is not finite, or after

@@ -151,8 +151,8 @@ def kernel_params(theo) -> np.ndarray:
     """Instrument constants packed for the kernels, (40,) float.
 
     ``w1 p1 w2 p2 vl pl``, ``size, c = w2.VL, h0 = w2.y0, b = y0.VL``,
-    ``C, w1 x w2, w1.w2, |w1 x w2|^2``, ``A, B``, ``|y0|, sn = |w1 x w2|,
-    nn = (w1 x w2) / sn, nn x w1`` with ``y0 = PL - P2``, C the centre used by the
+    ``C, w1 x w2, w1.w2, |w1 x w2|^2``, ``A, B``, then the length of ``y0``,
+    ``sn = |w1 x w2|``, ``nn = (w1 x w2) / sn`` and ``nn x w1``, with ``y0 = PL - P2``, C the centre used by the
     orthogonal estimate and (A, B) the unit face coefficients
     (:func:`ntheo_pin.core.kinematics.face_coefficients`: face 1 <=> ``A X + B Y > 0``
     for ``theta2 = atan2(Y, X)``).  Pass the centred instrument (:func:`centred`).
