@@ -110,19 +110,20 @@ def format_floats(a: np.ndarray):
     import pyarrow as pa
     import pyarrow.compute as pc
     a = np.ascontiguousarray(a, dtype=np.float64)
+    if a.size and not a.any() and not np.signbit(a).any():  # all +0.0 (e.g. pointing_error)
+        return pa.array(["0.0"], pa.string()).take(pa.array(np.zeros(a.size, np.int32)))
     s = pc.cast(pa.array(a), pa.string())
     with np.errstate(invalid="ignore"):
         m = np.abs(a)
         integral = (a == np.trunc(a)) & (m < 1e10)
         rare = ((m >= 1e-7) & (m < 1e-4)) | ((m >= 1e10) & (m < 1e16)) | np.isnan(a)
-        # pyarrow writes an exponent only below about 1e-6 and from 1e10 on: the rest needs no regex
-        exponent = (m < 1e-3) | (m >= 1e9)
+        # pyarrow writes an exponent only below about 1e-6 and from 1e10 on; a one-digit
+        # exponent (the only text to fix) only between 1e-9 and 1e-3 or 1e9 and 1e10
+        exponent = ((m >= 1e-10) & (m < 1e-3)) | ((m >= 1e9) & (m < 1e10))
     s = _fix_where(s, exponent, lambda t: pc.replace_substring_regex(t, r"e([+-])([0-9])$", r"e\10\2"))
     s = _fix_where(s, integral, lambda t: pc.binary_join_element_wise(t, ".0", ""))
-    if rare.any():
-        text = s.to_numpy(zero_copy_only=False)
-        text[rare] = [repr(x) for x in a[rare].tolist()]
-        s = pa.array(text, pa.string())
+    if rare.any():  # repr of those few, put in place without a round trip through Python strings
+        s = pc.replace_with_mask(s, pa.array(rare), pa.array([repr(x) for x in a[rare].tolist()], pa.string()))
     return s
 
 
