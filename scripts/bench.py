@@ -437,8 +437,14 @@ def rss_run(cmd: list[str]) -> tuple[float, float, int]:
 def cli_table(T: np.ndarray, rounds: int, big_rows: int, extra: Sequence[str] = ()) -> None:
     """``ntheo aim`` end to end (subprocess): .npy and CSV in and out, and a big CSV's peak memory.
 
-    ``extra``: more ``ntheo aim`` arguments (e.g. ``--instrument FILE``).
+    ``extra``: more ``ntheo aim`` arguments (e.g. ``--instrument FILE``).  The package's
+    bytecode is written first (as a regular ``pip install`` does; an editable install under
+    ``PYTHONDONTWRITEBYTECODE=1`` would compile every module at every start).
     """
+    import compileall
+
+    import ntheo_pin
+    compileall.compile_dir(os.path.dirname(ntheo_pin.__file__), quiet=1)
     with tempfile.TemporaryDirectory() as d:
         npy, csvp = os.path.join(d, "t.npy"), os.path.join(d, "t.csv")
         np.save(npy, T)
