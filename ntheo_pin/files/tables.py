@@ -110,7 +110,9 @@ def format_floats(a: np.ndarray):
     import pyarrow as pa
     import pyarrow.compute as pc
     a = np.ascontiguousarray(a, dtype=np.float64)
-    if a.size and not a.any() and not np.signbit(a).any():  # all +0.0 (e.g. pointing_error)
+    with np.errstate(invalid="ignore"):  # signalling NaNs
+        zeros = a.size and not a.any() and not np.signbit(a).any()
+    if zeros:  # all +0.0 (e.g. pointing_error)
         return pa.array(["0.0"], pa.string()).take(pa.array(np.zeros(a.size, np.int32)))
     s = pc.cast(pa.array(a), pa.string())
     with np.errstate(invalid="ignore"):
