@@ -292,7 +292,8 @@ def test_certified_fast_path_equals_quartic_path():
     from ntheo_pin.solve.result import RESIDUAL_TOL, SINGULAR_TOL
     rng = np.random.default_rng(41)
     for theo in [Theodolite.paper(), skew_instrument(rng), skew_instrument(rng),
-                 skew_instrument(rng, max_dev_deg=0.0)]:
+                 skew_instrument(rng, max_dev_deg=0.0), skew_instrument(rng, 20.0, 300.0),
+                 skew_instrument(rng, 30.0, 600.0)]:
         T = log_targets(rng, 20000, theo.vertical.point, 20.0, 1e6)
         for f in (1, 2):
             a = _aim_face_numba(_params(theo), T, f, RESIDUAL_TOL, SINGULAR_TOL, fast=True)
@@ -752,7 +753,8 @@ def test_compiled_linear_model_equals_the_numpy_reference():
     # way: they are counted, and must be rare
     rng = np.random.default_rng(5)
     limit_rows = 0
-    for theo in [Theodolite.paper(), skew_instrument(rng), skew_instrument(rng), skew_instrument(rng)]:
+    for theo in [Theodolite.paper(), skew_instrument(rng), skew_instrument(rng), skew_instrument(rng),
+                 skew_instrument(rng, 20.0, 300.0)]:
         T = log_targets(rng, 6000, theo.vertical.point, 5.0, 1e6)
         for f in (1, 2):
             a = aim_linear(theo, T, face=f)
