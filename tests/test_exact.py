@@ -18,6 +18,7 @@ from ntheo_pin.core.kinematics import forward, wrap_angle
 from ntheo_pin.solve.dispatch import aim
 from ntheo_pin.solve.exact import aim_exact
 from ntheo_pin.solve.linear import aim_linear
+from ntheo_pin.solve.result import STATUSES
 
 BACKENDS = ["numpy", "numba"]
 
@@ -304,6 +305,10 @@ def test_certified_fast_path_equals_quartic_path():
             for i in (6, 7):  # n_lines, n_front
                 assert np.array_equal(a[i][ok], b[i][ok])
             np.testing.assert_allclose(a[8][ok], b[8][ok], atol=1e-9)  # root_gap
+            # no front line on the face (the fast path certifies it too): the same row
+            off = a[4] == STATUSES.index("unreachable")
+            for i in (0, 1, 2, 3, 6, 7, 8):  # theta (the estimate), residual, range, iterations, lines, gap
+                assert np.array_equal(a[i][off], b[i][off]), i
 
 
 def test_linear_diagnosis_certificate_never_claims_a_false_uniqueness():

@@ -578,7 +578,8 @@ def _nb_fast_one(prm, t0, t1, t2, face, residual_tol, singular_tol):
     """The usual case of :func:`_nb_fast_face` as straight-line code, in scalars.
 
     Returns ``(ok, theta1, theta2, residual, range, iterations, axis distance,
-    root gap, n_lines)``; the row's code is ok, ``n_front`` 2.  ok False
+    root gap, n_lines, code)``; ``n_front`` 2; code ok, or unreachable when both
+    front lines are on the other face (:func:`_nb_fast_none`).  ok False
     -> :func:`_nb_face_general`.  Scalars only: no arrays cross the call.
 
     Same arithmetic in the same order and the same certificates as
@@ -587,7 +588,7 @@ def _nb_fast_one(prm, t0, t1, t2, face, residual_tol, singular_tol):
     in front): the two arcs are unrolled and no candidate array is used.
     """
     size, c, b = prm[18], prm[19], prm[21]
-    bad = (False, 0.0, 0.0, 0.0, 0.0, 0, 0.0, 0.0, 0)
+    bad = (False, 0.0, 0.0, 0.0, 0.0, 0, 0.0, 0.0, 0, 0)
     (adn, dist, rho, alpha, cph, sph, Q0, qc, qs, qp0, qp1, qp2, m0, m1, m2, e0, e1,
      e2) = _nb_reduce(prm, t0, t1, t2)
     if adn <= singular_tol * max(dist, size) or not rho > 0:
@@ -616,8 +617,9 @@ def _nb_fast_one(prm, t0, t1, t2, face, residual_tol, singular_tol):
         useA = not (dB1 * dB1 + dB2 * dB2 < dA1 * dA1 + dA2 * dA2)
     elif fA or fB:
         useA = fA
-    else:
-        return bad
+    else:  # both front lines on the other face: unreachable on this one, as the general path says
+        return _nb_fast_none(prm, t0, t1, t2, face, residual_tol, adn, nlines, c1A, s1A, XA, YA, c1B, s1B,
+                             XB, YB)
     if useA:
         c1, s1, X, Y, nit, oth, oc, osn = c1A, s1A, XA, YA, nA, sB > 0, c1B, s1B
     else:
@@ -629,7 +631,33 @@ def _nb_fast_one(prm, t0, t1, t2, face, residual_tol, singular_tol):
     if not rr <= residual_tol * max(abs(kk), size) or abs(kk) <= residual_tol * size:
         return bad
     g = abs(atan2(c1 * osn - s1 * oc, c1 * oc + s1 * osn)) if oth else math.pi
-    return True, atan2(s1, c1), atan2(Y, X), rr, kk, nit, adn, g, nlines
+    return True, atan2(s1, c1), atan2(Y, X), rr, kk, nit, adn, g, nlines, OK_CODE
+
+
+@_njit
+def _nb_fast_none(prm, t0, t1, t2, face, residual_tol, adn, nlines, c1A, s1A, XA, YA, c1B, s1B, XB, YB):
+    """The row of a target whose two certified front lines A, B are both off ``face``.
+
+    What :func:`_nb_face_general` writes when no front line is on the face:
+    ``unreachable``, the orthogonal estimate with its residual and range, 0
+    iterations, gap pi; as a tuple of :func:`_nb_fast_one` (``n_front`` 2).
+    Both lines must pass the general path's residual check and lie clearly off
+    the face boundary (``|A X + B Y| > 1e-9 |(X, Y)|``), else ``bad``.
+    """
+    size = prm[18]
+    bad = (False, 0.0, 0.0, 0.0, 0.0, 0, 0.0, 0.0, 0, 0)
+    for c1, s1, X, Y in ((c1A, s1A, XA, YA), (c1B, s1B, XB, YB)):
+        r2 = X * X + Y * Y
+        g = prm[30] * X + prm[31] * Y
+        if not (r2 > 0 and g * g > 1e-18 * r2):
+            return bad
+        r = math.sqrt(r2)
+        kk, rr = _nb_check(prm, t0, t1, t2, c1, s1, X / r, Y / r)
+        if not rr <= residual_tol * max(abs(kk), size) or abs(kk) <= residual_tol * size:
+            return bad
+    g1, g2 = _nb_estimate(prm, t0, t1, t2, face)
+    kk, rr = _nb_check(prm, t0, t1, t2, math.cos(g1), math.sin(g1), math.cos(g2), math.sin(g2))
+    return True, g1, g2, rr, kk, 0, adn, math.pi, nlines, UNREACHABLE_CODE
 
 
 @_njit
@@ -698,11 +726,11 @@ def _nb_face_range(prm, T, shift, face, residual_tol, singular_tol, th, res, k, 
     for n in range(lo, hi):
         tn[0], tn[1], tn[2] = T[n, 0] - shift[0], T[n, 1] - shift[1], T[n, 2] - shift[2]
         if fast:
-            ok, a1, a2, rr, kk, nit, adn, g, nlines = _nb_fast_one(prm, tn[0], tn[1], tn[2], face,
-                                                                   residual_tol, singular_tol)
+            ok, a1, a2, rr, kk, nit, adn, g, nlines, cd = _nb_fast_one(prm, tn[0], tn[1], tn[2], face,
+                                                                       residual_tol, singular_tol)
             if ok:  # both sigma = +1 lines in front: n_front 2
                 th[n, 0], th[n, 1], res[n], k[n], it[n], code[n], ad[n], nl[n], nf[n], gap[n] = (
-                    a1, a2, rr, kk, nit, OK_CODE, adn, nlines, 2, g)
+                    a1, a2, rr, kk, nit, cd, adn, nlines, 2, g)
                 continue
         _nb_face_general(prm, tn, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl, nf,
                          gap, n, fast, z, bt1, bt2, bk, br, bv, bi, cand)
@@ -1019,11 +1047,11 @@ def face_solve_one(prm, tn, face, residual_tol, singular_tol, th, res, k, it, co
     path); ``z, bt1 .. cand`` are scratch arrays as allocated by
     :func:`_nb_face_range`.  Called by the linear model's diagnosis (:mod:`._linear_kernels`).
     """
-    ok, a1, a2, rr, kk, nit, adn, g, nlines = _nb_fast_one(prm, tn[0], tn[1], tn[2], face, residual_tol,
-                                                           singular_tol)
+    ok, a1, a2, rr, kk, nit, adn, g, nlines, cd = _nb_fast_one(prm, tn[0], tn[1], tn[2], face, residual_tol,
+                                                               singular_tol)
     if ok:  # both sigma = +1 lines in front: n_front 2
         th[n, 0], th[n, 1], res[n], k[n], it[n], code[n], ad[n], nl[n], nf[n], gap[n] = (
-            a1, a2, rr, kk, nit, OK_CODE, adn, nlines, 2, g)
+            a1, a2, rr, kk, nit, cd, adn, nlines, 2, g)
         return
     _nb_face_general(prm, tn, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl, nf, gap,
                      n, True, z, bt1, bt2, bk, br, bv, bi, cand)
