@@ -18,6 +18,8 @@ Usage::
 
     python scripts/bench_chain.py            # 1e5 targets, 1000 single calls
     python scripts/bench_chain.py --quick    # smoke run
+    python scripts/bench_chain.py --robot talos_data/robots/talos_reduced.urdf \
+        --joints head_1_joint head_2_joint --frame rgbd_rgb_optical_frame --axis z   # another head
 """
 
 from __future__ import annotations
@@ -35,14 +37,14 @@ JOINTS = ("head_1_joint", "head_2_joint")
 FRAME = "xtion_rgb_optical_frame"
 
 
-def tiago_urdf() -> str | None:
-    """TIAGo's URDF in an installed example-robot-data, or None."""
+def robot_urdf(suffix: str = ROBOT) -> str | None:
+    """The URDF whose path ends with ``suffix`` in an installed example-robot-data, or None."""
     try:
         dist = importlib.metadata.distribution("example-robot-data")
     except importlib.metadata.PackageNotFoundError:
         return None
     for f in dist.files or ():
-        if str(f).endswith(ROBOT):
+        if str(f).endswith(suffix):
             return str(dist.locate_file(f))
     return None
 
@@ -72,18 +74,25 @@ def main(argv=None) -> int:
     ap.add_argument("--single", type=int, default=1000, help="single calls (default 1000)")
     ap.add_argument("--rounds", type=int, default=5, help="batch rounds (default 5)")
     ap.add_argument("--quick", action="store_true", help="small smoke run")
+    ap.add_argument("--robot", default=ROBOT,
+                    help=f"URDF path (or its end inside example-robot-data; default {ROBOT})")
+    ap.add_argument("--joints", nargs=2, default=list(JOINTS), metavar=("PAN", "TILT"),
+                    help="the head's pan and tilt joints (default: TIAGo's)")
+    ap.add_argument("--frame", default=FRAME, help=f"camera frame (default {FRAME})")
+    ap.add_argument("--axis", default="z", help="ray axis of the frame (default z)")
     args = ap.parse_args(argv)
     if args.quick:
         args.n, args.single, args.rounds = 2000, 50, 2
     import pinocchio as pin
 
     from ntheo_pin import ChainAimer, Theodolite
-    path = tiago_urdf()
+    path = args.robot if os.path.isfile(args.robot) else robot_urdf(args.robot)
     if path is None:
-        print("bench_chain: example-robot-data is not installed; skipped")
+        print(f"bench_chain: {args.robot} not found (is example-robot-data installed?); skipped")
         return 0
+    name = "TIAGo" if args.robot == ROBOT else os.path.basename(path).rsplit(".", 1)[0]
     print(f"machine load: {load()} on {os.cpu_count()} cpus")
-    chain = ChainAimer.from_urdf(path, JOINTS, FRAME, "z")
+    chain = ChainAimer.from_urdf(path, tuple(args.joints), args.frame, args.axis)
     rng = np.random.default_rng(0)
     lo, hi = chain.limits[:, 0], chain.limits[:, 1]
     th = rng.uniform(lo, hi, (args.n, 2))
@@ -108,10 +117,17 @@ def main(argv=None) -> int:
                 q[j.idx_q] = rng.uniform(chain.model.lowerPositionLimit[j.idx_q],
                                          chain.model.upperPositionLimit[j.idx_q])
         qs.append(q)
+    # each single call's target on the ray at that q (in limits there), made by a second aimer so
+    # that the timed one meets every q for the first time
+    other = ChainAimer.from_urdf(path, tuple(args.joints), args.frame, args.axis)
+    Tq = np.empty((len(qs), 3))
+    for i, q in enumerate(qs):
+        Pq, Vq = other.posture(q).instrument().forward(th[i:i + 1])
+        Tq[i] = Pq[0] + rng.uniform(0.5, 6.0) * Vq[0]
     singles, looks = [], []
     for i, q in enumerate(qs):
         t = time.perf_counter()
-        chain.aim(T[i:i + 1], q=q)
+        chain.aim(Tq[i:i + 1], q=q)
         singles.append(time.perf_counter() - t)
     for i in range(args.single):
         t = time.perf_counter()
@@ -122,11 +138,11 @@ def main(argv=None) -> int:
     ratio = t_chain / t_inst
     print(f"{'case':44s} {'per target':>12s}")
     print(f"{'instrument form, exact, batch of %d' % args.n:44s} {t_inst * 1e6:10.3f} us")
-    print(f"{'TIAGo head (ChainAimer), batch of %d' % args.n:44s} {t_chain * 1e6:10.3f} us"
+    print(f"{f'{name} head (ChainAimer), batch of {args.n}':44s} {t_chain * 1e6:10.3f} us"
           f"   ratio {ratio:.2f} (floor 3)   ok {ok}/{args.n}")
-    print(f"{'TIAGo, one target, new q (median of %d)' % args.single:44s} {single * 1e6:10.1f} us"
+    print(f"{f'{name}, one target, new q (median of {args.single})':44s} {single * 1e6:10.1f} us"
           f"   best {single_best * 1e6:.1f} us   (floor 50 us)")
-    print(f"{'TIAGo, look_at, same q (median of %d)' % args.single:44s} {look * 1e6:10.1f} us"
+    print(f"{f'{name}, look_at, same q (median of {args.single})':44s} {look * 1e6:10.1f} us"
           f"   best {look_best * 1e6:.1f} us")
     print(f"machine load after: {load()}")
     return 0 if ratio <= 3.0 and single <= 50e-6 else 3

@@ -235,6 +235,23 @@ def test_behind_the_robot_best_effort_beats_a_dense_grid(head):
         assert np.all((res.theta[i] >= lim[:, 0]) & (res.theta[i] <= lim[:, 1]))
 
 
+@pytest.mark.parametrize("head", [TALOS, HEADS[13]], ids=["talos", "icub"])
+def test_compiled_best_pointing_equals_the_numpy_reference(head):
+    # the same search (grid, local minima, zooms) compiled and in numpy: errors equal to
+    # rounding, angles in the limits; on targets all around the head (most out of reach)
+    from ntheo_pin.solve.limits import best_pointing
+    chain = chain_of(head)
+    post = chain.posture(pin.neutral(chain.model))
+    rng = np.random.default_rng(12)
+    T = post.L[1] + rng.normal(size=(150, 3)) * 2.0
+    a_th, a_e = best_pointing(post.params(), T, chain.limits)
+    b_th, b_e = best_pointing(post.params(), T, chain.limits, backend="numpy")
+    assert np.abs(a_e - b_e).max() <= 1e-12 and np.count_nonzero(a_e > 1e-3) > 50
+    assert np.all((a_th >= chain.limits[:, 0]) & (a_th <= chain.limits[:, 1]))
+    with pytest.raises(ValueError, match="unknown backend"):
+        best_pointing(post.params(), T[:1], chain.limits, backend="torch")
+
+
 # ------------------------------------------------------------------ command line
 def _write(path, T):
     with open(path, "w", newline="") as fh:

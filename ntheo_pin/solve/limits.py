@@ -39,6 +39,7 @@ import numpy as np
 
 from ..core.kinematics import face_coefficients, forward_params, lines_params
 from ..core.lie import dot
+from ._limits_kernels import best_pointing_numba
 from .result import AimResult, centred, default_limits
 
 __all__ = ["GRID", "ZOOM", "ROUNDS", "STARTS", "pointing_error", "best_pointing",
@@ -112,19 +113,32 @@ def zoom(params: dict, T: np.ndarray, box: np.ndarray, theta: np.ndarray,
     return theta, value
 
 
-def best_pointing(params: dict, T: np.ndarray, limits) -> tuple[np.ndarray, np.ndarray]:
+def best_pointing(params: dict, T: np.ndarray, limits, backend: str = "auto") -> tuple[np.ndarray, np.ndarray]:
     """In-limit angles with the smallest pointing error at each target (module docstring).
 
     Args:
-        params: The lines (:func:`ntheo_pin.core.kinematics.lines_params`), any unit.
+        params: The lines (:func:`ntheo_pin.core.kinematics.lines_params`), any unit;
+            one set of lines (``(3,)`` arrays).
         T: ``(N, 3)`` targets in the lines' frame and unit.
         limits: ``(2, 2)`` [[lo1, hi1], [lo2, hi2]] [rad]; infinite = free.
+        backend: ``"auto"``/``"numba"``: the compiled search (private module
+            ``_limits_kernels``, about 0.3 ms per target); ``"numpy"``: the
+            vectorised reference below (the same search; errors equal to rounding).
 
     Returns:
         ``(theta (N, 2) [rad] within the limits, error (N,) [rad])``.
+
+    Raises:
+        ValueError: unknown backend.
     """
     T = np.asarray(T, dtype=float).reshape(-1, 3)
     box = limit_box(limits)
+    if backend in ("auto", "numba"):
+        L = np.stack([np.asarray(params[k], dtype=float).reshape(3)
+                      for k in ("w1", "p1", "w2", "p2", "wl", "pl")])
+        return best_pointing_numba(L, T, box, GRID, ZOOM, ROUNDS, STARTS)
+    if backend != "numpy":
+        raise ValueError(f"unknown backend {backend!r}; use 'auto', 'numba' or 'numpy'")
     theta = np.zeros((T.shape[0], 2))
     err = np.zeros(T.shape[0])
     for a in range(0, T.shape[0], ROWS):
