@@ -173,6 +173,7 @@ class ChainAimer:
         self._axes = np.array(self.local_axes)         # (2, 3), read by every new posture
         self.local_axes = [self._axes[0], self._axes[1]]
         self._H = np.empty((3 + CHECK_ANGLES.shape[0], 4, 4))
+        self._path_model()
         self.q_home = self._q0_config(q0, None if q0_file is None else os.fspath(q0_file))
         self._posture: Posture | None = None
         home = self.posture(self.q_home)
@@ -183,6 +184,46 @@ class ChainAimer:
                                  f"{exc.reason}", file=file) from exc
 
     # ------------------------------------------------------------------ set-up
+    def _path_model(self) -> None:
+        """Pinocchio's model of the joints between the root and the camera frame only.
+
+        A new posture runs Pinocchio's forward kinematics three times (the head
+        at zero and at :data:`CHECK_ANGLES`); only the joints that support the
+        frame move it, so the others (arms, legs, fingers) are locked out by
+        ``pinocchio.buildReducedModel`` once here.  ``_pq``: the indices of the
+        full q that make the reduced model's q.  Checked against the full model
+        at three configurations; the full model is kept where they differ, and for
+        models under 20 configuration values or losing less than half their joints.
+        """
+        model = self.model
+        fr = model.frames[self.frame_id]
+        fjoint = fr.parentJoint if hasattr(fr, "parentJoint") else fr.parent
+        keep = sorted(int(j) for j in model.supports[fjoint] if j > 0)
+        lock = [j for j in range(1, model.njoints) if j not in keep]
+        self._pm, self._pd = model, self.data
+        self._pjoints, self._pframe = self.joint_ids, self.frame_id
+        self._pq: np.ndarray | None = None
+        if model.nq < 20 or len(lock) * 2 < model.njoints - 1:
+            return  # a small model: its forward kinematics costs less than the index copy
+        pm = pin.buildReducedModel(model, lock, pin.neutral(model))
+        pq = np.concatenate([np.arange(model.joints[j].idx_q, model.joints[j].idx_q + model.joints[j].nq)
+                             for j in keep]).astype(np.int64)
+        pj = tuple(int(pm.getJointId(n)) for n in self.joints)
+        pf = frame_id(pm, self.frame, self.file)
+        if pm.nq != pq.size or any(j >= pm.njoints for j in pj):
+            return
+        pd = pm.createData()
+        rng = np.random.default_rng(0)
+        for _ in range(3):
+            q = pin.integrate(model, pin.neutral(model), rng.uniform(-1.5, 1.5, model.nv))
+            pin.forwardKinematics(model, self.data, q)
+            a = pin.updateFramePlacement(model, self.data, self.frame_id).homogeneous
+            pin.forwardKinematics(pm, pd, q[pq])
+            b = pin.updateFramePlacement(pm, pd, pf).homogeneous
+            if not np.allclose(a, b, rtol=0.0, atol=1e-12 * max(1.0, float(np.abs(a).max()))):
+                return
+        self._pm, self._pd, self._pjoints, self._pframe, self._pq = pm, pd, pj, pf, pq
+
     def _check_structure(self) -> None:
         model, file = self.model, self.file
         if self.joint_ids[0] == self.joint_ids[1]:
@@ -389,13 +430,14 @@ class ChainAimer:
         if not posture_configs(src, self._parts, self._head_q, CHECK_ANGLES, Q, head):
             self.config(src)         # raises the located message
             raise SolverError(f"q is not a valid configuration: {src}")
-        model, data, H, fid = self.model, self.data, self._H, self.frame_id
-        pin.forwardKinematics(model, data, Q[1])
+        model, data, H, fid, jids = self._pm, self._pd, self._H, self._pframe, self._pjoints
+        Qp = Q if self._pq is None else Q[:, self._pq]   # the joints that move the frame (_path_model)
+        pin.forwardKinematics(model, data, Qp[1])
         H[2] = pin.updateFramePlacement(model, data, fid).homogeneous
         oMi = data.oMi
-        H[0], H[1] = oMi[self.joint_ids[0]].homogeneous, oMi[self.joint_ids[1]].homogeneous
+        H[0], H[1] = oMi[jids[0]].homogeneous, oMi[jids[1]].homogeneous
         for i in range(CHECK_ANGLES.shape[0]):
-            pin.forwardKinematics(model, data, Q[2 + i])
+            pin.forwardKinematics(model, data, Qp[2 + i])
             H[3 + i] = pin.updateFramePlacement(model, data, fid).homogeneous
         L = np.empty((6, 3))
         prm, C, dp, dv = frame_lines(H, self._axes, self.beam_index, self.beam_sign,
