@@ -802,3 +802,23 @@ def test_small_calls_return_the_same_as_big_ones(paper):
         one = paper.aim(T[i])
         assert one.theta.shape == (1, 2) and np.array_equal(one.theta[0], big.theta[i])
         assert one.status[0] == big.status[i] and one.extra["root_gap"][0] == big.extra["root_gap"][i]
+
+
+def test_the_two_packings_of_the_kernel_constants_agree():
+    # solve.exact.kernel_params (numpy, instruments) and solve.lines.line_params (numba, robot
+    # chains) pack the same PRM_SIZE constants; the kernels read them without index checks
+    from ntheo_pin.solve._kernels import PRM_SIZE, aim_face_numba
+    from ntheo_pin.solve.exact import kernel_params as _params
+    from ntheo_pin.solve.lines import line_params
+    from ntheo_pin.solve.result import RESIDUAL_TOL, SINGULAR_TOL, centred
+    rng = np.random.default_rng(15)
+    for theo in [Theodolite.paper(), skew_instrument(rng), skew_instrument(rng, 20.0, 300.0)]:
+        L = np.array([theo.vertical.direction, theo.vertical.point, theo.horizontal.direction,
+                      theo.horizontal.point, theo.laser.direction, theo.laser.point])
+        a, Ca = _params(centred(theo)[0]), centred(theo)[1]
+        b, Cb = line_params(L)
+        assert a.shape == b.shape == (PRM_SIZE,)
+        np.testing.assert_allclose(Cb, Ca, rtol=0, atol=1e-9 * theo.size)
+        np.testing.assert_allclose(b, a, rtol=1e-12, atol=1e-12 * theo.size)
+    with pytest.raises(ValueError, match="packed constants"):
+        aim_face_numba(a[:32].copy(), np.ones((1, 3)), 1, RESIDUAL_TOL, SINGULAR_TOL)

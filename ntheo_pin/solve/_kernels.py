@@ -38,6 +38,10 @@ FAST_COS_MAX = 0.99
 FRONT_COS_MAX = 0.9999
 CT_LO, CT_HI = math.exp(-2.0 * CIRCLE_TOL), math.exp(2.0 * CIRCLE_TOL)
 
+#: Length of the packed instrument constants ``prm`` (:func:`ntheo_pin.solve.exact.kernel_params`,
+#: :func:`ntheo_pin.solve.lines.line_params`); the entry points refuse any other.
+PRM_SIZE = 40
+
 #: Status codes of the kernels: indices into :data:`~ntheo_pin.solve.result.STATUSES`.
 OK_CODE = STATUSES.index("ok")
 UNREACHABLE_CODE = STATUSES.index("unreachable")
@@ -1190,12 +1194,25 @@ def thread_count(threads: int | None) -> int:
     return max(1, min(int(threads), top))
 
 
+def check_prm(prm: np.ndarray) -> None:
+    """Refuse packed constants of any length but :data:`PRM_SIZE` (the kernels do not check indices).
+
+    Raises:
+        ValueError: the shape is not ``(PRM_SIZE,)``.
+    """
+    if prm.shape != (PRM_SIZE,):
+        raise ValueError(f"packed constants of shape {prm.shape}, need ({PRM_SIZE},)")
+
+
 def run_kernel(serial, parallel, n: int, threads: int | None, *args) -> None:
     """Run ``serial(*args)`` on one thread, else ``parallel(*args)`` on ``threads`` numba threads.
 
     Inputs of at most one :data:`PAR_CHUNK` always run serially.  The thread
-    count is set for this call and restored afterwards.
+    count is set for this call and restored afterwards.  ``args[0]`` is the
+    packed constants ``prm``: anything but :data:`PRM_SIZE` floats is refused
+    (the kernels do not check their indices).
     """
+    check_prm(args[0])
     if n <= PAR_CHUNK or threads == 1 or thread_count(threads) == 1:
         serial(*args)
         return
@@ -1214,6 +1231,7 @@ def solve_numba(prm, T, residual_tol, singular_tol, fast=True):
     ``out`` maps ``t1 t2 k res gap`` (N, 8) floats, ``valid`` (N, 8) bool,
     ``it`` (N, 8) and ``n_lines`` (N,) ints (see :func:`ntheo_pin.solve.exact.solve_lines`).
     """
+    check_prm(prm)
     N = T.shape[0]
     out = {n: np.zeros((N, 8)) for n in ("t1", "t2", "k", "res", "gap")}
     out["valid"] = np.zeros((N, 8), bool)
@@ -1302,6 +1320,7 @@ def aim_all_serial_numba(prm, T, shift, residual_tol, singular_tol, fast=True):
     two rows per target (the usual count) and grow when a target has more.
     Same values as :func:`aim_all_numba`.
     """
+    check_prm(prm)
     N = T.shape[0]
     if not (T.dtype == np.float64 and T.flags.c_contiguous):
         T = np.ascontiguousarray(T, dtype=np.float64)

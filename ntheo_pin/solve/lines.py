@@ -23,7 +23,7 @@ import numba
 import numpy as np
 
 from ..core.geometry import CENTRE_MAX_SIZES
-from ._kernels import aim_face_numba
+from ._kernels import PRM_SIZE, aim_face_numba
 from .result import RESIDUAL_TOL, SINGULAR_TOL
 
 __all__ = ["line_params", "aim_face_lines", "forward_lines", "into_limits", "check_lines",
@@ -72,12 +72,15 @@ def _params(L, min_size, centre_sizes):
     A = vl @ n21
     B = _cross(w2, vl) @ n21
     r = math.hypot(A, B)
-    prm = np.empty(32)
+    prm = np.empty(PRM_SIZE)
     prm[0:3], prm[3:6], prm[6:9], prm[9:12], prm[12:15], prm[15:18] = w1, p1, w2, p2, vl, pl
     prm[18], prm[19], prm[20], prm[21] = size, w2 @ vl, w2 @ y0, y0 @ vl
     prm[22:25], prm[25:28] = Cc, n12
     prm[28], prm[29] = w1 @ w2, n12 @ n12
     prm[30], prm[31] = (A / r, B / r) if r > 0.0 else (np.nan, np.nan)
+    sn = math.sqrt(n12 @ n12)
+    nn = n12 / sn
+    prm[32], prm[33], prm[34:37], prm[37:40] = math.sqrt(y0 @ y0), sn, nn, _cross(nn, w1)
     return prm, C
 
 
@@ -89,7 +92,8 @@ def line_params(L: np.ndarray, min_size: float = 1e-3) -> tuple[np.ndarray, np.n
         min_size: Floor of the characteristic size [length unit of L].
 
     Returns:
-        ``(prm (32,), C (3,))``: targets are solved as ``T - C``.
+        ``(prm (40,), C (3,))``: targets are solved as ``T - C`` (the layout of
+        :func:`ntheo_pin.solve.exact.kernel_params`).
     """
     return _params(np.ascontiguousarray(L, dtype=float), float(min_size), float(CENTRE_MAX_SIZES))
 
@@ -103,7 +107,7 @@ def aim_face_lines(prm: np.ndarray, T: np.ndarray, face: int, shift: np.ndarray,
         ``axis_distance``, ``n_lines``, ``n_front``, ``root_gap``; ``code`` indexes
         :data:`ntheo_pin.solve.result.STATUSES`.
     """
-    return aim_face_numba(prm, T, face, residual_tol, singular_tol, shift=shift)
+    return aim_face_numba(prm, T, face, residual_tol, singular_tol, shift=shift, threads=None)
 
 
 def aim_face_limits(prm: np.ndarray, T: np.ndarray, face: int, shift: np.ndarray, lo: np.ndarray,
@@ -116,7 +120,7 @@ def aim_face_limits(prm: np.ndarray, T: np.ndarray, face: int, shift: np.ndarray
         ``(theta (N, 2), inside (N,) bool, residual, range, iterations, code, axis_distance)``.
     """
     th, res, k, it, code, ad, _, _, _ = aim_face_numba(prm, T, face, residual_tol, singular_tol,
-                                                       shift=shift)
+                                                       shift=shift, threads=None)
     out, inside = np.empty_like(th), np.empty(th.shape[0], dtype=np.bool_)
     limit_rows(th, lo, hi, out, inside)
     return out, inside, res, k, it, code, ad
