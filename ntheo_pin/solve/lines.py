@@ -268,7 +268,7 @@ def frame_lines(H: np.ndarray, axes: np.ndarray, beam_index: int, beam_sign: flo
         L: ``(6, 3)`` output: ``w1, p1, w2, p2, vl, pl``.
 
     Returns:
-        ``(prm (32,), C (3,), dp, dv)``: :func:`line_params` of ``L`` and
+        ``(prm (40,), C (3,), dp, dv)``: :func:`line_params` of ``L`` and
         :func:`check_lines` of the POE of ``L`` at ``theta`` against the check placements.
     """
     return _frame_lines(H, axes, int(beam_index), float(beam_sign), theta, float(min_size),
