@@ -3,6 +3,9 @@
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
+# -e installs write no bytecode; this does (as pip does for a regular install), so that each
+# ntheo command starts without compiling the package (PYTHONDONTWRITEBYTECODE=1 or not)
+BYTECODE := $(BIN)/python -m compileall -q ntheo_pin
 
 .PHONY: demo test lint clean-cache setup setup-test sysdeps bench docs clean
 
@@ -10,21 +13,19 @@ $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --upgrade pip >/dev/null
 
-# -e installs write no bytecode; compileall does (as pip does for a regular install), so that
-# each ntheo command starts without compiling the package (PYTHONDONTWRITEBYTECODE=1 or not)
 $(VENV)/.stamp-run: pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install -e .
-	$(BIN)/python -m compileall -q ntheo_pin
+	$(BYTECODE)
 	touch $@
 
 $(VENV)/.stamp-docs: pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install -e '.[docs]'
-	$(BIN)/python -m compileall -q ntheo_pin
+	$(BYTECODE)
 	touch $(VENV)/.stamp-run $@
 
 $(VENV)/.stamp-test: pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install -e '.[test]'
-	$(BIN)/python -m compileall -q ntheo_pin
+	$(BYTECODE)
 	touch $(VENV)/.stamp-run $@
 
 setup: $(VENV)/.stamp-run

@@ -382,22 +382,28 @@ def _nb_front_cert(alpha, rho, c, b, Q0, qc, qs):
     sQmax = math.sqrt(Q0 + Qa)
     ir = 1.0 / rho
     C0, cr = -alpha * ir, c * ir
+    lo, hi, hm, one = _nb_branch_arcs(C0, cr, sQmin, sQmax, rho, c, Qa, Qmin)
+    if not one:
+        return 0, lo, hi, hm, Qa, sQmin, sQmax, 0
+    # the sigma = -1 lines (behind): none when their cos interval misses [-1, 1], else
+    # one per arc under the same two conditions; anything between -> no certificate
+    lb, hb, _, oneb = _nb_branch_arcs(C0, -cr, sQmin, sQmax, rho, c, Qa, Qmin)
+    if lb > 1.0 + 1e-9 or hb < -1.0 - 1e-9:
+        return 1, lo, hi, hm, Qa, sQmin, sQmax, 2
+    if oneb:
+        return 1, lo, hi, hm, Qa, sQmin, sQmax, 4
+    return 0, lo, hi, hm, Qa, sQmin, sQmax, 0
+
+
+@_njit
+def _nb_branch_arcs(C0, cr, sQmin, sQmax, rho, c, Qa, Qmin):
+    """One branch's cos interval ``[lo, hi]`` (between ``C0 + cr sQmin`` and ``C0 + cr sQmax``),
+    ``hm = max(|lo|, |hi|)`` and whether it holds one root per arc (:func:`_nb_front_cert`)."""
     u1, u2 = C0 + cr * sQmin, C0 + cr * sQmax
     lo, hi = min(u1, u2), max(u1, u2)
     hm = max(abs(lo), abs(hi))
     # rho smin > |c| Qa / sqrt(Qmin), squared
-    if not (hm < FRONT_COS_MAX and rho * rho * (1.0 - hm * hm) * Qmin > c * c * Qa * Qa):
-        return 0, lo, hi, hm, Qa, sQmin, sQmax, 0
-    # the sigma = -1 lines (behind): none when their cos interval misses [-1, 1], else
-    # one per arc under the same two conditions; anything between -> no certificate
-    v1, v2 = C0 - cr * sQmin, C0 - cr * sQmax
-    lb, hb = min(v1, v2), max(v1, v2)
-    hmb = max(abs(lb), abs(hb))
-    if lb > 1.0 + 1e-9 or hb < -1.0 - 1e-9:
-        return 1, lo, hi, hm, Qa, sQmin, sQmax, 2
-    if hmb < FRONT_COS_MAX and rho * rho * (1.0 - hmb * hmb) * Qmin > c * c * Qa * Qa:
-        return 1, lo, hi, hm, Qa, sQmin, sQmax, 4
-    return 0, lo, hi, hm, Qa, sQmin, sQmax, 0
+    return lo, hi, hm, hm < FRONT_COS_MAX and rho * rho * (1.0 - hm * hm) * Qmin > c * c * Qa * Qa
 
 
 @_njit
