@@ -407,6 +407,51 @@ def test_linear_reports_the_exact_statuses():
         check_rows(theo, li, 1e-9)  # a linear 'ok' is a valid front solution on its face
 
 
+def test_counted_lines_near_strongly_skewed_instruments_equal_the_quartic_path():
+    # targets as near as the axis offsets, on instruments skewed 20-45 deg: where the
+    # usual certificate fails, the fast path counts the lines (discriminant) and finds
+    # them by Newton and deflation, or certifies refined arcs; every field against the
+    # quartic path, the numpy reference and the generating poses
+    from ntheo_pin.solve._kernels import aim_face_numba as _aim_face_numba
+    from ntheo_pin.solve.exact import kernel_params as _params
+    from ntheo_pin.solve.result import RESIDUAL_TOL, SINGULAR_TOL
+    rng = np.random.default_rng(77)
+    for dev, rad in ((10.0, 100.0), (20.0, 300.0), (30.0, 300.0), (45.0, 500.0)):
+        theo = skew_instrument(rng, dev, rad)
+        n = 6000
+        th = np.stack([rng.uniform(-np.pi, np.pi, n), rng.uniform(0.05, np.pi - 0.05, n)], axis=1)
+        P, V = forward(theo, th)
+        k = np.exp(rng.uniform(np.log(50.0), np.log(1000.0), n))
+        T = np.concatenate([P + k[:, None] * V, log_targets(rng, 2000, theo.vertical.point, 20.0, 2000.0)])
+        for f in (1, 2):
+            a = _aim_face_numba(_params(theo), T, f, RESIDUAL_TOL, SINGULAR_TOL, fast=True)
+            b = _aim_face_numba(_params(theo), T, f, RESIDUAL_TOL, SINGULAR_TOL, fast=False)
+            assert np.array_equal(a[4], b[4])
+            ok = a[4] == 0
+            assert ok.mean() > 0.15
+            assert np.abs(wrap_angle(a[0][ok] - b[0][ok])).max() <= 1e-12
+            for i in (6, 7):
+                assert np.array_equal(a[i], b[i]), i
+            np.testing.assert_allclose(a[8][ok], b[8][ok], atol=1e-9)
+            off = a[4] == STATUSES.index("unreachable")
+            for i in (0, 1, 2, 6, 7, 8):
+                assert np.array_equal(a[i][off], b[i][off]), i
+        res = aim_exact(theo, T[:n], face="all")
+        hit = np.zeros(n, bool)
+        for row in np.flatnonzero(res.status == "ok"):  # the generating pose is among the rows
+            i = res.index[row]  # to 1e-12 rad, or less where two solutions nearly merge (root_gap)
+            tol = 1e-12 + 1e-14 / res.extra["root_gap"][row]
+            hit[i] |= np.abs(wrap_angle(res.theta[row] - th[i])).max() <= tol
+        assert hit.all()
+        c = aim_exact(theo, T, face="all", backend="numpy")
+        d = aim_exact(theo, T, face="all", backend="numba")
+        assert np.array_equal(c.index, d.index) and np.array_equal(c.status, d.status)
+        tol = 1e-12 + 1e-14 / c.extra["root_gap"]
+        assert (np.abs(wrap_angle(c.theta - d.theta)).max(axis=1) <= tol).all()
+        for key in ("n_lines", "n_front"):
+            assert np.array_equal(c.extra[key], d.extra[key]), key
+
+
 def test_face_all_numba_fast_path_numpy_agree():
     # face="all": numba (certified fast path + quartic fallback) vs numpy (quartic only)
     rng = np.random.default_rng(52)

@@ -36,6 +36,8 @@ FAST_STEP = 1e-9
 FAST_COS_MAX = 0.99
 #: ... and below this in the usual case (:func:`_nb_front_cert`: smin >= 0.014).
 FRONT_COS_MAX = 0.9999
+#: Unit roundoff of float64.
+EPS = 2.0 ** -52
 CT_LO, CT_HI = math.exp(-2.0 * CIRCLE_TOL), math.exp(2.0 * CIRCLE_TOL)
 
 #: Length of the packed instrument constants ``prm`` (:func:`ntheo_pin.solve.exact.kernel_params`,
@@ -205,6 +207,19 @@ def _nb_estimate(prm, t0, t1, t2, face):
 
 
 @_njit
+def _nb_pick_key(ec1, es1, ec2, es2, c1, s1, X, Y):
+    """Squared angular distance of a line from the orthogonal estimate, for face selection.
+
+    The estimate as ``(cos, sin)`` of its two angles, the line as ``(cos t1,
+    sin t1)`` and ``(X, Y)`` with ``theta2 = atan2(Y, X)``: each difference
+    is the atan2 of a cross and a dot product (in (-pi, pi], no wrap).
+    """
+    d1 = atan2(s1 * ec1 - c1 * es1, c1 * ec1 + s1 * es1)
+    d2 = atan2(Y * ec2 - X * es2, X * ec2 + Y * es2)
+    return d1 * d1 + d2 * d2
+
+
+@_njit
 def _nb_face(prm, X, Y):
     """Face of ``theta2 = atan2(Y, X)`` (general definition): 1, 2, or 0 on the plane."""
     sg = prm[30] * X + prm[31] * Y
@@ -368,9 +383,17 @@ def _nb_front_cert(alpha, rho, c, b, Q0, qc, qs):
     none when that interval misses [-1, 1], one per arc when it passes the two
     conditions; ``n_lines`` = 2 + their number.
 
-    ``case`` 1: certified; 2: ``Qmin > 0`` but ``sQmin <= |b|`` (sigma = -1
-    lines may be in front: the two-branch certificate of :func:`_nb_fast_lines`);
-    0: no certificate (the quartic path).
+    Where the sigma = +1 arcs fail these conditions they are tried again on
+    narrower arcs (:func:`_nb_refined_arcs`: ``case`` 3), and where the sigma =
+    -1 lines are neither none nor one per arc, ``n_lines`` is the
+    discriminant's count (:func:`_nb_line_count`; two of them are the sigma = +1
+    lines).
+
+    ``case`` 1: certified; 3: certified on refined arcs (``[lo, hi]`` the union
+    of the two arcs' intervals, ``hm`` the largest ``|cos tau|`` on them);
+    2: ``Qmin > 0`` but ``sQmin <= |b|`` (sigma = -1 lines may be in front: the
+    two-branch certificate of :func:`_nb_fast_lines`); 0: no certificate (the
+    quartic path).
     """
     Qa = math.sqrt(qc * qc + qs * qs)
     Qmin = Q0 - Qa
@@ -383,16 +406,71 @@ def _nb_front_cert(alpha, rho, c, b, Q0, qc, qs):
     ir = 1.0 / rho
     C0, cr = -alpha * ir, c * ir
     lo, hi, hm, one = _nb_branch_arcs(C0, cr, sQmin, sQmax, rho, c, Qa, Qmin)
+    case = 1
     if not one:
-        return 0, lo, hi, hm, Qa, sQmin, sQmax, 0
+        lo, hi, hm, one = _nb_refined_arcs(C0, cr, Q0, qc, qs, Qa, rho, c, lo, hi)
+        if not one:
+            return 0, lo, hi, hm, Qa, sQmin, sQmax, 0
+        case = 3
     # the sigma = -1 lines (behind): none when their cos interval misses [-1, 1], else
-    # one per arc under the same two conditions; anything between -> no certificate
+    # one per arc under the same two conditions, else the discriminant's count
     lb, hb, _, oneb = _nb_branch_arcs(C0, -cr, sQmin, sQmax, rho, c, Qa, Qmin)
     if lb > 1.0 + 1e-9 or hb < -1.0 - 1e-9:
-        return 1, lo, hi, hm, Qa, sQmin, sQmax, 2
+        return case, lo, hi, hm, Qa, sQmin, sQmax, 2
     if oneb:
-        return 1, lo, hi, hm, Qa, sQmin, sQmax, 4
+        return case, lo, hi, hm, Qa, sQmin, sQmax, 4
+    nl = _nb_line_count(alpha, rho, c, Q0, qc, qs)[0]
+    if nl == 2 or nl == 4:
+        return case, lo, hi, hm, Qa, sQmin, sQmax, nl
     return 0, lo, hi, hm, Qa, sQmin, sQmax, 0
+
+
+@_njit
+def _nb_refined_arcs(C0, cr, Q0, qc, qs, Qa, rho, c, lo, hi):
+    """The certificate of :func:`_nb_front_cert` on narrower arcs: ``(lo, hi, hm, one)``.
+
+    Where Q varies much around the circle, the interval ``[lo, hi]`` of the
+    sigma = +1 roots' ``cos tau`` from Q's global range is wide.  The roots on
+    one arc (sign of sin tau) lie on its sub-arc where ``cos tau`` is in
+    ``[lo, hi]``; Q's range on that sub-arc (its ends, and Q's extremes
+    ``Q0 +- Qa`` where their directions ``+-(qc, qs)`` fall inside) gives a new
+    interval ``C0 + (c / rho) sqrt(Q)`` of their cos, inside the old: twice,
+    per arc.  Each arc is then certified as in :func:`_nb_front_cert` with the
+    last Q range ``[q0, q1]`` of its sub-arc (``rho^2 (1 - hm^2) q0 > c^2 Qa^2``:
+    ``|Q'| <= Qa``; phi has the sign of ``c (sqrt(q0) - sqrt(Q))`` at one end of
+    the sub-arc and of ``c (sqrt(q1) - sqrt(Q))`` at the other), so it holds
+    exactly one root.  Returns the union of the two arcs' intervals (any sigma
+    = +1 root found on an arc is then that arc's root), ``hm`` the largest
+    ``|cos tau|`` on them, and whether both arcs passed.  Rounding: each Q
+    bound moved out by 1e-12 of the largest Q.
+    """
+    slack = 1e-12 * (Q0 + Qa)
+    cm = qc / Qa if Qa > 0 else 2.0
+    ulo, uhi, hm = 1.0, -1.0, 0.0
+    one = True
+    for ia in range(2):
+        arc = 1.0 if ia == 0 else -1.0
+        al, h = lo, hi
+        q0, q1 = 0.0, 0.0
+        for _ in range(2):
+            al, h = max(al, -1.0), min(h, 1.0)  # the sub-arc: cos tau in [al, h]
+            if al > h:
+                return lo, hi, 1.0, False
+            sl, sh = math.sqrt(max(1.0 - al * al, 0.0)), math.sqrt(max(1.0 - h * h, 0.0))
+            Qh, Ql = Q0 + qc * h + qs * arc * sh, Q0 + qc * al + qs * arc * sl
+            q0, q1 = min(Qh, Ql), max(Qh, Ql)
+            if qs * arc > 0 and al <= cm <= h:  # Q's maximum inside the sub-arc
+                q1 = Q0 + Qa
+            if qs * arc < 0 and al <= -cm <= h:  # Q's minimum inside
+                q0 = Q0 - Qa
+            q0, q1 = max(q0 - slack, Q0 - Qa), q1 + slack
+            u1, u2 = C0 + cr * math.sqrt(q0), C0 + cr * math.sqrt(q1)
+            al, h = min(u1, u2), max(u1, u2)
+        ha = max(abs(al), abs(h))
+        if not (ha < FRONT_COS_MAX and rho * rho * (1.0 - ha * ha) * q0 > c * c * Qa * Qa):
+            one = False
+        ulo, uhi, hm = min(ulo, al), max(uhi, h), max(hm, ha)
+    return ulo, uhi, hm, one
 
 
 @_njit
@@ -410,35 +488,272 @@ def _nb_branch_arcs(C0, cr, sQmin, sQmax, rho, c, Qa, Qmin):
 def _nb_front_root(alpha, rho, c, Q0, qc, qs, lo, hi, arc):
     """The sigma = +1 root on arc ``arc`` (+1 or -1: the sign of sin tau) certified by :func:`_nb_front_cert`.
 
-    Newton (:func:`_nb_newton`) from the middle of ``[lo, hi]`` or, when that is
-    wider than 1e-7, from one Newton step on ``rho x + alpha - c sqrt(Q)`` in
-    ``x = cos tau`` from the middle (clipped to the interval; usually within
-    1e-9 of the root, so that one step in tau is enough),
-    stopped after a step below ``FAST_STEP``: there ``|phi'| >= rho smin / 2``
-    and ``|phi''|`` is of order rho, so the next step would be below
-    ~1e-18 / smin (quadratic convergence).  Returns ``(ok, cos tau, sin tau,
-    iterations)``; ok False (a failed step, no convergence, a root off the
-    arc) sends the caller to the general path.
+    :func:`_nb_branch_root` from ``[lo, hi]``.  Returns ``(ok, cos tau, sin tau,
+    iterations)``; ok False (a failed step, no convergence, a root off the arc
+    or outside ``[lo, hi]``) sends the caller to the general path.  On the
+    certificate's arcs ``|phi'| >= rho smin / 2`` and ``|phi''|`` is of order
+    rho, so after a step below ``FAST_STEP`` the next would be below
+    ~1e-18 / smin (quadratic convergence).
+    """
+    conv, ct, st, nit = _nb_branch_root(alpha, rho, c, Q0, qc, qs, lo, hi, arc, 1.0)
+    return conv and (lo - 1e-9 <= ct <= hi + 1e-9) and st * arc > 0, ct, st, nit
+
+
+@_njit
+def _nb_branch_root(alpha, rho, c, Q0, qc, qs, lo, hi, arc, sig):
+    """Newton's method on ``phi_sig(tau) = alpha + rho cos tau - sig c sqrt(Q(tau))`` started on arc ``arc``.
+
+    Start: the middle of ``[lo, hi]`` (an interval of ``cos tau`` holding the
+    root, inside [-1, 1]) or, when that is wider than 1e-7, one Newton step on
+    ``rho x + alpha - sig c sqrt(Q(x))`` in ``x = cos tau`` from the middle
+    (clipped to the interval; usually within 1e-9 of the root, so that one step
+    in tau is enough); then Newton steps in tau (:func:`_nb_newton`) until one
+    is below ``FAST_STEP``.  Returns ``(converged, cos tau, sin tau,
+    iterations)``; the caller decides what the root proves.
     """
     cs = 0.5 * (lo + hi)
     if hi - lo > 1e-7:  # a wide interval: one Newton step in x = cos tau first
         sx = math.sqrt(1.0 - cs * cs)
         sQ = math.sqrt(max(Q0 + qc * cs + qs * arc * sx, 1e-300))
-        # g(x) = rho x + alpha - c sqrt(Q(x)), Q(x) = Q0 + qc x + qs arc sqrt(1 - x^2);
-        # x - g / g' with g' = rho - c (qc - qs arc x / sx) / (2 sQ), times 2 sQ sx
-        den = 2.0 * sQ * sx * rho - c * (qc * sx - qs * arc * cs)
+        # g(x) = rho x + alpha - sig c sqrt(Q(x)), Q(x) = Q0 + qc x + qs arc sqrt(1 - x^2);
+        # x - g / g' with g' = rho - sig c (qc - qs arc x / sx) / (2 sQ), times 2 sQ sx
+        sc = sig * c
+        den = 2.0 * sQ * sx * rho - sc * (qc * sx - qs * arc * cs)
         if den != 0.0:
-            cs = min(max(cs - 2.0 * sQ * sx * (rho * cs + alpha - c * sQ) / den, lo), hi)
+            cs = min(max(cs - 2.0 * sQ * sx * (rho * cs + alpha - sc * sQ) / den, lo), hi)
     ct, st = cs, arc * math.sqrt(1.0 - cs * cs)
     nit = 0
     for _ in range(NEWTON_MAX):
         nit += 1
-        good, d, ct, st = _nb_newton(alpha, rho, c, Q0, qc, qs, 1.0, ct, st)
+        good, d, ct, st = _nb_newton(alpha, rho, c, Q0, qc, qs, sig, ct, st)
         if not good:
             return False, ct, st, nit
         if abs(d) <= FAST_STEP:
-            return (lo - 1e-9 <= ct <= hi + 1e-9) and st * arc > 0, ct, st, nit
+            return True, ct, st, nit
     return False, ct, st, nit
+
+
+@_njit
+def _nb_line_count(alpha, rho, c, Q0, qc, qs):
+    # long: the discriminant of a quartic is 16 monomials, written out once
+    """Number of lines through the target, from the discriminant: 0, 2, 4, or -1 when not certain.
+
+    Returns ``(n, a, b, q, d, e, turn, E)``: the count, the scaled quartic
+    ``a t^4 + b t^3 + q t^2 + d t + e``, the quarter turn ``turn`` (0, 1,
+    2, 3: ``tau0`` = 0, pi, pi / 2, -pi / 2; :func:`_nb_turn_cs`) and the
+    bound E on the error of each scaled coefficient.
+
+    The lines are the real roots of ``F(tau) = u^2 - c^2 Q = K0 + K1 cos tau +
+    K2 sin tau + K3 cos 2 tau`` (:mod:`ntheo_pin.solve.exact`; F > 0 where
+    Q < 0, so every real root is a line).  Turned by a quarter turn ``tau0``
+    (the one of the largest ``|F(tau0 + pi)|``) and written in
+    ``t = tan((tau - tau0) / 2)``, ``(1 + t^2)^2 F`` is the real quartic
+    ``(K0 - L1 + L3) t^4 + 2 L2 t^3 + (2 K0 - 6 L3) t^2 + 2 L2 t + K0 + L1 + L3``
+    (``L`` the turned ``K``), whose leading coefficient ``F(tau0 + pi)`` is not
+    zero: its real roots are the lines, one to one.  Discriminant ``D < 0``: two
+    real roots; ``D > 0``: four (when ``8 a c - 3 b^2 < 0`` and ``64 a^3 e -
+    16 a^2 c^2 + 16 a b^2 c - 16 a^2 b d - 3 b^4 < 0``) or none.  The sign of D
+    is trusted only beyond a bound on its rounding: coefficients scaled to
+    ``max = 1``, each with an absolute error below ``E`` (16 ulps of the size
+    of the terms of F), D moves by less than ``1069 (7 E + 40 eps)`` (1069:
+    the sum of the magnitudes of D's integer coefficients).  Near a double root
+    (the edge of the reachable region, or ``c`` near 0 where the two branches'
+    roots pair up) the bound is not met: -1.
+    """
+    K3 = 0.5 * rho * rho
+    cc = c * c
+    K0 = alpha * alpha + K3 - cc * Q0
+    K1 = 2.0 * alpha * rho - cc * qc
+    K2 = -cc * qs
+    L1, L2, L3 = K1, K2, K3
+    best = abs(K0 - K1 + K3)
+    turn = 0
+    for r in range(1, 4):
+        M1, M2, M3 = (-K1, -K2, K3) if r == 1 else ((K2, -K1, -K3) if r == 2 else (-K2, K1, -K3))
+        v = abs(K0 - M1 + M3)
+        if v > best:
+            best, L1, L2, L3, turn = v, M1, M2, M3, r
+    a, b, q, d, e = K0 - L1 + L3, 2.0 * L2, 2.0 * K0 - 6.0 * L3, 2.0 * L2, K0 + L1 + L3
+    S = max(abs(a), abs(b), abs(q), abs(e))
+    if not (S > 0 and math.isfinite(S)):
+        return -1, a, b, q, d, e, turn, 1.0
+    iS = 1.0 / S
+    a, b, q, d, e = a * iS, b * iS, q * iS, d * iS, e * iS
+    aa, bb, qq, dd, ee = a * a, b * b, q * q, d * d, e * e
+    D = (256.0 * aa * a * ee * e - 192.0 * aa * b * d * ee - 128.0 * aa * qq * ee + 144.0 * aa * q * dd * e
+         - 27.0 * aa * dd * dd + 144.0 * a * bb * q * ee - 6.0 * a * bb * dd * e - 80.0 * a * b * qq * d * e
+         + 18.0 * a * b * q * dd * d + 16.0 * a * qq * qq * e - 4.0 * a * qq * q * dd - 27.0 * bb * bb * ee
+         + 18.0 * bb * b * q * d * e - 4.0 * bb * b * dd * d - 4.0 * bb * qq * q * e + bb * qq * dd)
+    E = 16.0 * EPS * (alpha * alpha + rho * rho + 2.0 * abs(alpha) * rho
+                      + cc * (abs(Q0) + abs(qc) + abs(qs))) * iS
+    if not abs(D) > 1069.0 * (7.0 * E + 40.0 * EPS):
+        return -1, a, b, q, d, e, turn, 1.0
+    if D < 0:
+        return 2, a, b, q, d, e, turn, E
+    P = 8.0 * a * q - 3.0 * bb
+    R = 64.0 * aa * a * e - 16.0 * aa * qq + 16.0 * a * bb * q - 16.0 * aa * b * d - 3.0 * bb * bb
+    return (4 if (P < 0 and R < 0) else 0), a, b, q, d, e, turn, E
+
+
+@_njit
+def _nb_turn_cs(turn, ct, st, back):
+    """``(cos, sin)`` of ``tau - tau0`` (``back`` False) or ``tau' + tau0`` (True); ``tau0`` of ``turn``."""
+    if turn == 0:
+        return ct, st
+    if turn == 1:
+        return -ct, -st
+    if (turn == 2) != back:  # tau - pi / 2, or tau' - pi / 2
+        return st, -ct
+    return -st, ct
+
+
+@_njit
+def _nb_poly_root(a, b, q, d, e, t):
+    """Newton's method on the polynomial ``a t^4 + b t^3 + q t^2 + d t + e`` (``a = 0``: a cubic) from t.
+
+    Stops one step after a step below ``1e-8 (1 + |t|)`` (quadratic
+    convergence).  Returns ``(ok, t, iterations)``.
+    """
+    nit = 0
+    last = False
+    for _ in range(NEWTON_MAX):
+        nit += 1
+        p = (((a * t + b) * t + q) * t + d) * t + e
+        dp = ((4.0 * a * t + 3.0 * b) * t + 2.0 * q) * t + d
+        if not (dp != 0.0 and math.isfinite(dp)):
+            return False, t, nit
+        h = p / dp
+        t -= h
+        if last:
+            return True, t, nit
+        last = abs(h) <= 1e-8 * (1.0 + abs(t))
+    return False, t, nit
+
+
+@_njit
+def _nb_cubic_root(a, b, c, d):
+    """A real root of ``a t^3 + b t^2 + c t + d`` (a != 0) in closed form, polished: ``(ok, t, iterations)``.
+
+    Depressed cubic ``y^3 + p y + r`` (``t = y - b / (3 a)``): one real root by
+    Cardano's formula in its cancellation-free form where ``(r / 2)^2 + (p /
+    3)^3 > 0``, else the largest of the three by the trigonometric form; then
+    Newton's method on the cubic (:func:`_nb_poly_root`).
+    """
+    B, C, D = b / a, c / a, d / a
+    B3 = B / 3.0
+    p = C - B * B3
+    r = (2.0 * B3 * B3 - C) * B3 + D
+    h = 0.25 * r * r + p * p * p / 27.0
+    if h > 0:
+        A = -math.copysign(np.cbrt(0.5 * abs(r) + math.sqrt(h)), r)
+        y = A - p / (3.0 * A) if A != 0.0 else 0.0
+    elif p < 0:
+        m = math.sqrt(-p / 3.0)
+        y = 2.0 * m * math.cos(math.acos(min(max(-0.5 * r / (m * m * m), -1.0), 1.0)) / 3.0)
+    else:
+        y = 0.0
+    return _nb_poly_root(0.0, a, b, c, d, y - B3)
+
+
+@_njit
+def _nb_count_lines(prm, alpha, rho, c, Q0, qc, qs, Qa, cph, sph, qp0, qp1, qp2, m0, m1, m2, e0, e1, e2,
+                    cand):
+    # long: roots of the counted quartic by Newton and deflation, then each polished on its branch
+    """Every line through a target, complete by the count of :func:`_nb_line_count`.
+
+    The real roots of the quartic of :func:`_nb_line_count` (in ``t``): one by
+    Newton's method (:func:`_nb_poly_root`) from the middle of the sigma = +1
+    roots' ``cos tau`` interval on arc sin tau > 0, a second from the cubic
+    left by deflating it (:func:`_nb_cubic_root`), the last two (when the
+    count is 4) from the quadratic left by a second deflation; each polished by
+    a Newton step on the full quartic.  The quadratic's discriminant must
+    agree with the count.  Each root (a value of tau) then takes its branch
+    ``sigma = sign(u c)`` (``u = sigma c sqrt(Q)`` at a root; Q > 0 required:
+    a root of F, not of the clipped square root).  Where the root's error bound
+    (the step, coefficient errors and rounding over ``|P'|``) is above 1e-13
+    rad, it is polished by Newton on the unsquared ``phi_sigma``
+    (:func:`_nb_newton`, stopped as in :func:`_nb_front_root`).  The roots must be pairwise more than
+    1e-3 rad apart (chord): then they are the count's distinct roots, so
+    every line.  Returns the number of lines (rows ``cand[:n]`` as in
+    :func:`_nb_fast_lines`), or -1 (not certified: use the quartic).
+    """
+    m, a, b, q, d, e, turn, E = _nb_line_count(alpha, rho, c, Q0, qc, qs)
+    if m <= 0:
+        return -1
+    Qmin, Qmax = Q0 - Qa, Q0 + Qa
+    C0, cr = -alpha / rho, c / rho
+    u1, u2 = C0 + cr * math.sqrt(max(Qmin, 0.0)), C0 + cr * math.sqrt(max(Qmax, 0.0))
+    x = min(max(0.5 * (u1 + u2), -1.0), 1.0)
+    sx = math.sqrt(max(1.0 - x * x, 0.0))
+    cp, sp = _nb_turn_cs(turn, x, sx, False)  # the start on arc sin tau > 0, as t of the turned angle
+    ok, r0, n0 = _nb_poly_root(a, b, q, d, e, sp / max(1.0 + cp, 1e-6))
+    if not ok:
+        return -1
+    b1 = b + a * r0  # deflation: the cubic a t^3 + b1 t^2 + q1 t + d1
+    q1 = q + b1 * r0
+    d1 = d + q1 * r0
+    ok, r1, n1 = _nb_cubic_root(a, b1, q1, d1)
+    if not ok:
+        return -1
+    b2 = b1 + a * r1  # the quadratic a t^2 + b2 t + q2
+    q2 = q1 + b2 * r1
+    disc = b2 * b2 - 4.0 * a * q2
+    r2, r3 = 0.0, 0.0
+    if m == 2:
+        if not disc < 0:
+            return -1
+    else:
+        if not disc > 0:
+            return -1
+        sq = math.sqrt(disc)
+        y = -0.5 * (b2 + sq if b2 >= 0 else b2 - sq)
+        if y == 0.0:
+            return -1
+        r2, r3 = y / a, q2 / y
+    ts = (r0, r1, r2, r3)
+    its = (n0, n1, 0, 0)
+    qtol = 1e-12 * max(Qmax, 0.0)
+    for i in range(m):
+        t = ts[i]
+        # one Newton step on the full quartic (deflation rounding) and the error bound of t
+        # it leaves: coefficients off by E each, evaluation rounding, |coef| <= 1
+        p = (((a * t + b) * t + q) * t + d) * t + e
+        dp = ((4.0 * a * t + 3.0 * b) * t + 2.0 * q) * t + d
+        if not dp != 0.0:
+            return -1
+        h = p / dp
+        t -= h
+        at = abs(t)
+        tsum = (((at + 1.0) * at + 1.0) * at + 1.0) * at + 1.0  # sum of |t|^k, k = 0..4
+        tt = 1.0 + t * t
+        w = 1.0 / tt
+        ct, st = _nb_turn_cs(turn, (1.0 - t * t) * w, 2.0 * t * w, True)
+        if not Q0 + qc * ct + qs * st > qtol:
+            return -1
+        sig = 1.0 if (alpha + rho * ct) * c >= 0 else -1.0
+        nit = its[i] + 1
+        # tau within 2 dt / (1 + t^2) of the root: below 1e-13, the root as it is; else
+        # Newton on the unsquared phi_sigma (the squared equation may have lost digits)
+        if not (abs(h) <= 1e-9 * (1.0 + at) and (E + 8.0 * EPS) * tsum <= 5e-14 * tt * abs(dp)):
+            conv = False
+            for _ in range(NEWTON_MAX):
+                nit += 1
+                good, dd, ct, st = _nb_newton(alpha, rho, c, Q0, qc, qs, sig, ct, st)
+                if not good:
+                    return -1
+                if abs(dd) <= FAST_STEP:
+                    conv = True
+                    break
+            if not (conv and Q0 + qc * ct + qs * st > qtol):
+                return -1
+        for j in range(i):
+            if (cand[j, 6] - ct) ** 2 + (cand[j, 7] - st) ** 2 < 1e-6:
+                return -1
+        s_, c1, s1, X, Y = _nb_line(prm, sig, ct, st, Q0, qc, qs, cph, sph, qp0, qp1, qp2, m0, m1, m2,
+                                    e0, e1, e2)
+        cand[i, 0], cand[i, 1], cand[i, 2], cand[i, 3], cand[i, 4], cand[i, 5] = s_, c1, s1, X, Y, nit
+        cand[i, 6], cand[i, 7] = ct, st
+    return m
 
 
 @_njit
@@ -469,26 +784,41 @@ def _nb_fast_lines(prm, t0, t1, t2, singular_tol, cand):
     if adn <= singular_tol * max(dist, size) or not rho > 0:
         return False, 0, 0, 0.0, 0
     case, lo, hi, hm, Qa, sQmin, sQmax, nlines = _nb_front_cert(alpha, rho, c, b, Q0, qc, qs)
-    if case == 1:
+    if case == 1 or case == 3:
+        done = True
         for i in range(2):
             okr, ct, st, nit = _nb_front_root(alpha, rho, c, Q0, qc, qs, lo, hi, 1.0 if i == 0 else -1.0)
             if not okr:
-                return False, 0, 0, 0.0, 0
+                done = False
+                break
             s, c1, s1, X, Y = _nb_line(prm, 1.0, ct, st, Q0, qc, qs, cph, sph, qp0, qp1, qp2, m0, m1,
                                        m2, e0, e1, e2)
             cand[i, 0], cand[i, 1], cand[i, 2], cand[i, 3], cand[i, 4], cand[i, 5] = s, c1, s1, X, Y, nit
-        return True, 2, 1, adn, nlines
-    if case == 0:
+        if done:
+            return True, 2, 1, adn, nlines
+    elif case == 2 and _nb_two_branch_lines(prm, alpha, rho, c, Q0, qc, qs, Qa, cph, sph, qp0, qp1, qp2,
+                                            m0, m1, m2, e0, e1, e2, cand):
+        return True, 4, 2, adn, 4
+    n = _nb_count_lines(prm, alpha, rho, c, Q0, qc, qs, math.sqrt(qc * qc + qs * qs), cph, sph, qp0, qp1,
+                        qp2, m0, m1, m2, e0, e1, e2, cand)
+    if n < 0:
         return False, 0, 0, 0.0, 0
+    return True, n, 2, adn, n
+
+
+@_njit
+def _nb_two_branch_lines(prm, alpha, rho, c, Q0, qc, qs, Qa, cph, sph, qp0, qp1, qp2, m0, m1, m2, e0, e1,
+                         e2, cand):
+    """The four lines of the two-branch case of :func:`_nb_fast_lines` into ``cand[:4]``; False: not certified."""
     Qmin = Q0 - Qa
     C0 = -alpha / rho
     dl = abs(c) * math.sqrt(Q0 + Qa) / rho
     hi = abs(C0) + dl
     if not hi < FAST_COS_MAX:
-        return False, 0, 0, 0.0, 0
+        return False
     # rho smin > |c| Qa / sqrt(Qmin), squared
     if not rho * rho * (1.0 - hi * hi) * Qmin > c * c * Qa * Qa:
-        return False, 0, 0, 0.0, 0
+        return False
     sc = math.sqrt(1.0 - C0 * C0)
     lo_c, hi_c = C0 - dl, C0 + dl
     i = 0
@@ -497,15 +827,15 @@ def _nb_fast_lines(prm, t0, t1, t2, singular_tol, cand):
             sig = 1.0 if isg == 0 else -1.0
             conv, ct, st, nit = _nb_arc_root(alpha, rho, c, Q0, qc, qs, C0, sc, arc, sig)
             if not conv:
-                return False, 0, 0, 0.0, 0
+                return False
             slack = 1e-9
             if not (lo_c - slack <= ct <= hi_c + slack) or st * arc <= 0:
-                return False, 0, 0, 0.0, 0
+                return False
             s, c1, s1, X, Y = _nb_line(prm, sig, ct, st, Q0, qc, qs, cph, sph, qp0, qp1, qp2, m0, m1,
                                        m2, e0, e1, e2)
             cand[i, 0], cand[i, 1], cand[i, 2], cand[i, 3], cand[i, 4], cand[i, 5] = s, c1, s1, X, Y, nit
             i += 1
-    return True, i, 2, adn, 4
+    return True
 
 
 @_njit
@@ -527,16 +857,16 @@ def _nb_fast_face(prm, t0, t1, t2, face, residual_tol, singular_tol, th, res, k,
                 if j < 0:
                     j = i
     if cnt == 0:
-        return False
+        return _nb_fast_unreachable(prm, t0, t1, t2, face, residual_tol, ncand, cand, th, res, k, it, code,
+                                    ad, nl, nf, gap, n, adn, nlines, nfront)
     if cnt > 1:
-        e1_, e2_ = _nb_estimate(prm, t0, t1, t2, face)
+        _, _, ec1, es1, ec2, es2 = _nb_estimate_cs(prm, t0, t1, t2, face)
         best = np.inf
         for i in range(ncand):
             if cand[i, 0] > 0 and _nb_face(prm, cand[i, 3], cand[i, 4]) == face:
-                d1 = _nb_wrap(atan2(cand[i, 2], cand[i, 1]) - e1_)
-                d2 = _nb_wrap(atan2(cand[i, 4], cand[i, 3]) - e2_)
-                if d1 * d1 + d2 * d2 < best:
-                    best = d1 * d1 + d2 * d2
+                dd = _nb_pick_key(ec1, es1, ec2, es2, cand[i, 1], cand[i, 2], cand[i, 3], cand[i, 4])
+                if dd < best:
+                    best = dd
                     j = i
     c1, s1, X, Y = cand[j, 1], cand[j, 2], cand[j, 3], cand[j, 4]
     r2 = math.sqrt(X * X + Y * Y)
@@ -562,6 +892,40 @@ def _nb_fast_face(prm, t0, t1, t2, face, residual_tol, singular_tol, th, res, k,
     th[n, 0], th[n, 1] = atan2(s1, c1), atan2(Y, X)
     res[n], k[n], it[n], code[n], ad[n], nl[n] = rr, kk, int(cand[j, 5]), OK_CODE, adn, nlines
     nf[n] = nfront if nsig == 2 else 2
+    return True
+
+
+@_njit
+def _nb_fast_unreachable(prm, t0, t1, t2, face, residual_tol, ncand, cand, th, res, k, it, code, ad, nl, nf,
+                         gap, n, adn, nlines, nfront):
+    """Row n for a target whose certified lines ``cand[:ncand]`` have no front solution on ``face``.
+
+    What :func:`_nb_face_general` writes then (as :func:`_nb_fast_none` for
+    the usual case): ``unreachable``, the orthogonal estimate with its residual
+    and range, 0 iterations, gap pi.  Every line must pass the general path's
+    residual check and every front line lie clearly off the face boundary
+    (``|A X + B Y| > 1e-9 |(X, Y)|``), else False (the general path decides).
+    """
+    size = prm[18]
+    for i in range(ncand):
+        X, Y = cand[i, 3], cand[i, 4]
+        r2 = X * X + Y * Y
+        if not r2 > 0:
+            return False
+        g = prm[30] * X + prm[31] * Y
+        if cand[i, 0] > 0 and not g * g > 1e-18 * r2:
+            return False
+        r = math.sqrt(r2)
+        kk, rr = _nb_check(prm, t0, t1, t2, cand[i, 1], cand[i, 2], X / r, Y / r)
+        if not rr <= residual_tol * max(abs(kk), size) or abs(kk) <= residual_tol * size:
+            return False
+        if (kk > 0) != (cand[i, 0] > 0):
+            return False
+    g1, g2 = _nb_estimate(prm, t0, t1, t2, face)
+    kk, rr = _nb_check(prm, t0, t1, t2, math.cos(g1), math.sin(g1), math.cos(g2), math.sin(g2))
+    th[n, 0], th[n, 1] = g1, g2
+    res[n], k[n], it[n], code[n] = rr, kk, 0, UNREACHABLE_CODE
+    ad[n], nl[n], nf[n], gap[n] = adn, nlines, nfront, math.pi
     return True
 
 
@@ -604,7 +968,7 @@ def _nb_fast_one(prm, t0, t1, t2, face, residual_tol, singular_tol):
     if adn <= singular_tol * max(dist, size) or not rho > 0:
         return bad
     case, lo, hi, hm, Qa, sQmin, sQmax, nlines = _nb_front_cert(alpha, rho, c, b, Q0, qc, qs)
-    if case != 1:
+    if case != 1 and case != 3:
         return bad  # case 2 (sigma = -1 lines may be in front): the general fast path
     okA, ctA, stA, nA = _nb_front_root(alpha, rho, c, Q0, qc, qs, lo, hi, 1.0)
     if not okA:
@@ -619,12 +983,9 @@ def _nb_fast_one(prm, t0, t1, t2, face, residual_tol, singular_tol):
     fA = sA > 0 and _nb_face(prm, XA, YA) == face
     fB = sB > 0 and _nb_face(prm, XB, YB) == face
     if fA and fB:  # two on the face: the one nearest the orthogonal estimate (A on a tie)
-        g1, g2 = _nb_estimate(prm, t0, t1, t2, face)
-        dA1 = _nb_wrap(atan2(s1A, c1A) - g1)
-        dA2 = _nb_wrap(atan2(YA, XA) - g2)
-        dB1 = _nb_wrap(atan2(s1B, c1B) - g1)
-        dB2 = _nb_wrap(atan2(YB, XB) - g2)
-        useA = not (dB1 * dB1 + dB2 * dB2 < dA1 * dA1 + dA2 * dA2)
+        _, _, ec1, es1, ec2, es2 = _nb_estimate_cs(prm, t0, t1, t2, face)
+        useA = not (_nb_pick_key(ec1, es1, ec2, es2, c1B, s1B, XB, YB)
+                    < _nb_pick_key(ec1, es1, ec2, es2, c1A, s1A, XA, YA))
     elif fA or fB:
         useA = fA
     else:  # both front lines on the other face: unreachable on this one, as the general path says
@@ -732,7 +1093,7 @@ def _nb_face_range(prm, T, shift, face, residual_tol, singular_tol, th, res, k, 
     tn = np.empty(3)
     bt1, bt2, bk, br = np.empty(8), np.empty(8), np.empty(8), np.empty(8)
     bv, bi = np.empty(8, np.bool_), np.empty(8, np.int64)
-    cand = np.empty((4, 6))
+    cand = np.empty((4, 8))
     for n in range(lo, hi):
         tn[0], tn[1], tn[2] = T[n, 0] - shift[0], T[n, 1] - shift[1], T[n, 2] - shift[2]
         if fast:
@@ -820,7 +1181,7 @@ def _nb_lines_one(prm, tn, residual_tol, singular_tol, fast, t1, t2, k, res, val
 def _nb_lines_range(prm, T, residual_tol, singular_tol, t1, t2, k, res, val, it, ad, sing, gap, nl,
                     fast, lo, hi):
     z = np.empty(4, np.complex128)
-    cand = np.empty((4, 6))
+    cand = np.empty((4, 8))
     for n in range(lo, hi):
         ad[n], sing[n], nl[n] = _nb_lines_one(prm, T[n], residual_tol, singular_tol, fast, t1[n], t2[n],
                                               k[n], res[n], val[n], it[n], gap[n], z, cand)
@@ -846,7 +1207,7 @@ def _nb_all_fast(prm, t0, t1, t2, residual_tol, singular_tol):
     if adn <= singular_tol * max(dist, size) or not rho > 0:
         return bad
     case, lo, hi, hm, Qa, sQmin, sQmax, nlines = _nb_front_cert(alpha, rho, c, b, Q0, qc, qs)
-    if case != 1:
+    if case != 1 and case != 3:
         return bad
     okA, ctA, stA, nA = _nb_front_root(alpha, rho, c, Q0, qc, qs, lo, hi, 1.0)
     if not okA:
@@ -906,7 +1267,7 @@ def _nb_all_range(prm, T, residual_tol, singular_tol, fast, st1, st2, sk, sres, 
                   nfront, ad, sing, nl, lo, hi):
     """Pass 1 of face "all": the front solutions of each target, sorted (face, theta1), in slots."""
     z = np.empty(4, np.complex128)
-    cand = np.empty((4, 6))
+    cand = np.empty((4, 8))
     t1, t2, k, res, gap = np.empty(8), np.empty(8), np.empty(8), np.empty(8), np.empty(8)
     val, it = np.empty(8, np.bool_), np.empty(8, np.int64)
     order = np.empty(8, np.int64)
@@ -940,7 +1301,7 @@ def _nb_all_rows(prm, T, shift, start, residual_tol, singular_tol, fast, lo, r0,
     ``tg`` receives each row's target ``T[n]`` (uncentred).
     """
     z = np.empty(4, np.complex128)
-    cand = np.empty((4, 6))
+    cand = np.empty((4, 8))
     tn = np.empty(3)
     t1, t2, kk, rr, gap = np.empty(8), np.empty(8), np.empty(8), np.empty(8), np.empty(8)
     val, itv = np.empty(8, np.bool_), np.empty(8, np.int64)
@@ -1102,7 +1463,7 @@ def face_unique_at(prm, t0, t1, t2, face, c1, s1, c2, s2, singular_tol, sn):
     if adn <= singular_tol * max(dist, size) or not rho > 0:
         return False
     case, lo, hi, hm, Qa, sQmin, sQmax, nlines = _nb_front_cert(alpha, rho, c, b, Q0, qc, qs)
-    if case != 1:
+    if case != 1 and case != 3:  # 3: refined arcs; the bound below holds wherever |cos tau| <= hm
         return False
     hm = hm + 2e-9  # rounding of the interval's ends
     qd = Qa / (2.0 * sQmin)

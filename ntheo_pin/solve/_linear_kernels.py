@@ -197,7 +197,7 @@ def _linear_range(prm, T, shift, theta0, face, step_tol, max_iter, residual_tol,
     tn = np.empty(3)
     bt1, bt2, bk, br = np.empty(8), np.empty(8), np.empty(8), np.empty(8)
     bv, bi = np.empty(8, np.bool_), np.empty(8, np.int64)
-    cand = np.empty((4, 6))
+    cand = np.empty((4, 8))
     sin_tol = math.sin(branch_tol)
     er, ek, ead, egap = ef[0], ef[1], ef[2], ef[3]
     eit, enl, enf = ei[0], ei[1], ei[2]
