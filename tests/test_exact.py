@@ -313,10 +313,11 @@ def test_certified_fast_path_equals_quartic_path():
 
 def test_linear_diagnosis_certificate_never_claims_a_false_uniqueness():
     # solve._kernels.face_unique_at (the linear model's cheap diagnosis) against the
-    # all-branch exact solver: True only where the face holds exactly one front
-    # solution and the given pose is it; a pose 1e-5 rad off, or the other face's
-    # solution, is never certified.  Near targets and large offsets make the
-    # bounds of the other-face proof work (and fail) for real
+    # all-branch exact solver: True only where the given pose is the face's solution:
+    # its only front solution, or of two the one face selection takes (aim_exact with
+    # that face); a pose 1e-5 rad off, the other face's solution or the face's other
+    # solution is never certified.  Near targets and large offsets make the bounds of
+    # the other-face proof work (and fail) for real
     import math
 
     from ntheo_pin.solve._kernels import face_unique_at
@@ -324,13 +325,14 @@ def test_linear_diagnosis_certificate_never_claims_a_false_uniqueness():
     from ntheo_pin.solve.result import BRANCH_TOL, SINGULAR_TOL, centred
     rng = np.random.default_rng(8)
     sn = math.sin(BRANCH_TOL)
-    fired = 0
+    fired = two = 0
     for theo in [Theodolite.paper(), skew_instrument(rng), skew_instrument(rng, 20.0, 300.0),
                  skew_instrument(rng, 30.0, 600.0)]:
         tc, C = centred(theo)
         prm = _params(tc)
         T = log_targets(rng, 1500, theo.vertical.point, 20.0, 1e5)
         ex = aim_exact(theo, T, face="all")
+        sel = {f: aim_exact(theo, T, face=f).theta for f in (1, 2)}
         front = (ex.status == "ok") & (ex.range > 0)
         for i in range(len(T)):
             t = T[i] - C
@@ -344,15 +346,17 @@ def test_linear_diagnosis_certificate_never_claims_a_false_uniqueness():
                     return face_unique_at(prm, t[0], t[1], t[2], face, math.cos(a), math.sin(a),
                                           math.cos(b), math.sin(b), SINGULAR_TOL, sn)
 
+                chosen = np.abs(wrap_angle(ex.theta[r] - sel[f][i])).max() <= 1e-12
                 if cert(q1, q2):
                     fired += 1
-                    assert same_face == 1, (theo.name, i)
+                    assert same_face == 1 or (same_face == 2 and chosen), (theo.name, i)
+                    two += same_face == 2
                 assert not cert(q1 + 1e-5, q2) and not cert(q1, q2 - 1e-5)
                 assert not cert(q1, q2, 3 - f)
                 for o in rows:
                     if ex.face[o] != f:
                         assert not cert(*ex.theta[o])
-    assert fired > 5000
+    assert fired > 5000 and two > 20, (fired, two)
 
 
 @pytest.mark.parametrize("backend", BACKENDS)

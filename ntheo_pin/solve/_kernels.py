@@ -1432,7 +1432,8 @@ def face_solve_one(prm, tn, face, residual_tol, singular_tol, th, res, k, it, co
 def face_unique_at(prm, t0, t1, t2, face, c1, s1, c2, s2, singular_tol, sn):
     # long: the fast path's certificate, then two root-distance bounds (the pose's root, the other)
     """True when the certified fast path proves that the pose ``(q1, q2)`` [rad] is, to ``tol`` [rad],
-    the only front solution of ``face`` for the centred target (t0, t1, t2).
+    the exact solution of ``face`` for the centred target (t0, t1, t2): the face's only front
+    solution, or the one of two that face selection takes.
 
     The pose is given by ``(c1, s1, c2, s2)``, cos and sin of q1 and q2 (unit
     to rounding); ``sn = sin(tol)``, ``tol`` < pi / 2.  Used by the linear
@@ -1452,7 +1453,11 @@ def face_unique_at(prm, t0, t1, t2, face, c1, s1, c2, s2, singular_tol, sn):
     ``L delta <= sin(tol) |(X, Y)| / 4`` (theta2), and on ``face`` when the face
     value ``A X + B Y`` exceeds ``L delta`` in magnitude with the right sign.
     The other arc's root must be on the other face (:func:`_nb_other_face`,
-    from the mirror image of the pose's tau).  Angles are compared without
+    from the mirror image of the pose's tau), or, proved on the same face,
+    converged by Newton and farther from the orthogonal estimate than the
+    pose (:func:`_nb_pick_key`, the squared angle distance of face selection)
+    by more than ``13 tol`` (the pose is within ``tol`` of its root in each
+    angle, so its distance is off by less than ``4 pi tol + 2 tol^2``).  Angles are compared without
     atan2 (cross and dot products against slightly smaller bounds: a tie is
     "not proved").  False means "not proved" (then the full exact kernel
     decides), never "no".
@@ -1489,8 +1494,26 @@ def face_unique_at(prm, t0, t1, t2, face, c1, s1, c2, s2, singular_tol, sn):
     if not (abs(g) > lip * delta + g_eps and (1 if g > 0 else 2) == face):
         return False
     arc = 1.0 if st > 0 else -1.0
-    return _nb_other_face(prm, face, alpha, rho, c, Q0, qc, qs, hm, m, lip, f_eps, g_eps, -arc, ct, -st,
-                          cph, sph, qp0, qp1, qp2, m0, m1, m2, e0, e1, e2)
+    side, cto, sto = _nb_other_face(prm, face, alpha, rho, c, Q0, qc, qs, hm, m, lip, f_eps, g_eps, -arc, ct,
+                                    -st, cph, sph, qp0, qp1, qp2, m0, m1, m2, e0, e1, e2)
+    if side != 2:
+        return side == 1
+    # both front solutions on the face: the pose is the face's solution when it is the nearer
+    # to the orthogonal estimate (face selection), by more than its own error can change
+    for _ in range(NEWTON_MAX):
+        good, d, cto, sto = _nb_newton(alpha, rho, c, Q0, qc, qs, 1.0, cto, sto)
+        if not good:
+            return False
+        if abs(d) <= 1e-12:
+            break
+    else:
+        return False
+    _, c1o, s1o, Xo, Yo = _nb_line(prm, 1.0, cto, sto, Q0, qc, qs, cph, sph, qp0, qp1, qp2, m0, m1, m2,
+                                   e0, e1, e2)
+    _, _, ec1, es1, ec2, es2 = _nb_estimate_cs(prm, t0, t1, t2, face)
+    kp = _nb_pick_key(ec1, es1, ec2, es2, c1, s1, c2, s2)
+    ko = _nb_pick_key(ec1, es1, ec2, es2, c1o, s1o, Xo, Yo)
+    return ko - kp > 13.0 * math.asin(min(sn, 1.0)) + 1e-9
 
 
 @_njit
@@ -1515,28 +1538,32 @@ def _nb_line_speed(prm, alpha, rho, c, qd, sQmax, e0, e1, e2, ad):
 @_njit
 def _nb_other_face(prm, face, alpha, rho, c, Q0, qc, qs, hm, m, lip, f_eps, g_eps, arc, ct, st,
                    cph, sph, qp0, qp1, qp2, m0, m1, m2, e0, e1, e2):
-    """True when the sigma = +1 root on arc ``arc`` is proved to lie on the face other than ``face``.
+    """Which face the sigma = +1 root on arc ``arc`` is proved to lie on: ``(side, cos tau, sin tau)``.
+
+    ``side`` 1: the face other than ``face``; 2: ``face`` itself (then the
+    iterate ``(cos tau, sin tau)`` returned lies on the root's arc, in the
+    region of the bounds); 0: not proved.
 
     The bounds of :func:`face_unique_at` (``|phi'| >= m`` where ``|cos tau| <= hm``
     on the arc, ``(X, Y)`` moving at most ``lip`` per radian): the face value
     ``A X + B Y`` keeps its sign at the root when ``|A X + B Y| > lip |phi| / m``
     (plus rounding slack) at an iterate.  Newton steps from the start
     ``(cos tau, sin tau) = (ct, st)`` stop as soon as that holds, usually at
-    once, instead of converging.  False means "not proved", never "same face".
+    once, instead of converging.
     """
     for _ in range(NEWTON_MAX):
         if not abs(ct) <= hm or st * arc <= 0:
-            return False  # not on the arc: the bound does not apply
+            return 0, ct, st  # not on the arc: the bound does not apply
         f = alpha + rho * ct - c * math.sqrt(max(Q0 + qc * ct + qs * st, 0.0))
         _, _, _, XB, YB = _nb_line(prm, 1.0, ct, st, Q0, qc, qs, cph, sph, qp0, qp1, qp2, m0, m1, m2,
                                    e0, e1, e2)
         g = prm[30] * XB + prm[31] * YB
         if abs(g) * m > lip * (abs(f) + f_eps) + g_eps * m:
-            return (1 if g > 0 else 2) != face
+            return (1 if (1 if g > 0 else 2) != face else 2), ct, st
         good, d, ct, st = _nb_newton(alpha, rho, c, Q0, qc, qs, 1.0, ct, st)
         if not good or abs(d) <= 1e-15:
-            return False
-    return False
+            return 0, ct, st
+    return 0, ct, st
 
 
 #: Scalar kernels shared with :mod:`._linear_kernels` under public names.
