@@ -39,6 +39,7 @@ Usage::
     python scripts/bench.py --speed-only   # the speed floors only
     python scripts/bench.py --quick        # smoke run (seconds)
     python scripts/bench.py --speed-only --instrument my-instrument.json   # another instrument
+    python scripts/bench.py --speed-only --no-cli --range 0.05 1 --theta2 1 10   # other targets
 """
 
 from __future__ import annotations
@@ -57,18 +58,23 @@ import numpy as np
 
 from ntheo_pin import Theodolite
 from ntheo_pin.analysis.paper import table2_grid
-from ntheo_pin.core.kinematics import wrap_angle
+from ntheo_pin.core.kinematics import face_of, wrap_angle
 from ntheo_pin.robot.model import InstrumentModel
 from ntheo_pin.solve.estimate import orthogonal_estimate
 from ntheo_pin.solve.exact import aim_exact
 
 
-def random_targets(theo: Theodolite, n: int, seed: int = 2026) -> tuple[np.ndarray, np.ndarray]:
-    """Targets on the beam at random face-1 poses: ``(T (n, 3) [unit], theta (n, 2) [rad])``."""
+def random_targets(theo: Theodolite, n: int, seed: int = 2026, range_m: Sequence[float] = (0.5, 100.0),
+                   theta2_deg: Sequence[float] = (5.0, 175.0)) -> tuple[np.ndarray, np.ndarray]:
+    """Targets on the beam at random poses: ``(T (n, 3) [unit], theta (n, 2) [rad])``.
+
+    theta1 uniform in (-pi, pi], theta2 uniform in ``theta2_deg`` [deg] (face 1
+    of the paper's instrument), range log-uniform in ``range_m`` [m].
+    """
     rng = np.random.default_rng(seed)
-    th = np.stack([rng.uniform(-np.pi, np.pi, n), np.deg2rad(rng.uniform(5.0, 175.0, n))], axis=1)
+    th = np.stack([rng.uniform(-np.pi, np.pi, n), np.deg2rad(rng.uniform(*theta2_deg, n))], axis=1)
     P, V = theo.forward(th)
-    k = np.exp(rng.uniform(np.log(0.5), np.log(100.0), n)) / theo.metres_per_unit
+    k = np.exp(rng.uniform(np.log(range_m[0]), np.log(range_m[1]), n)) / theo.metres_per_unit
     return P + k[:, None] * V, th
 
 
@@ -403,10 +409,27 @@ def speed_table(theo: Theodolite, T: np.ndarray, th: np.ndarray, rounds: int, ca
         print(f"  {lab:28s}{med[lab]:8.0f} ({best[lab]:5.0f})   speed-up over 1 thread {med[one] / med[lab]:4.2f}x "
               f"(best {best[one] / best[lab]:4.2f}x), floor >= 1.7x")
     ok1 = ex1.status == "ok"
-    both = ok1 & peer[2]
-    print(f"  2 threads identical to 1 thread (exact face 1): {same2}; peer vs exact max |dtheta| "
-          f"{np.abs(wrap(pth[both] - ex1.theta[both])).max(initial=0.0):.1e} rad, exact vs truth "
-          f"{np.abs(wrap(ex1.theta - th)).max():.1e} rad")
+    # compared where the same solution is meant: the generating pose and the peer's on face 1
+    # (on a skewed instrument theta2 in 5..175 deg is not face 1 everywhere)
+    gen1 = face_of(theo, th) == 1
+    err = np.abs(wrap(ex1.theta - th)).max(axis=1)
+    other = np.flatnonzero(gen1 & (err > 1e-9))  # face 1 holds two: the other is selected?
+    alt = theo.aim(T[other], face="all") if other.size else None
+    among = np.zeros(other.size, bool)
+    for row in range(0 if alt is None else alt.index.size):
+        if alt.status[row] == "ok":
+            among[alt.index[row]] |= np.abs(wrap(alt.theta[row] - th[other[alt.index[row]]])).max() <= 1e-9
+    sel = gen1.copy()
+    sel[other[among]] = False
+    both = ok1 & peer[2] & (face_of(theo, pth) == 1) & sel
+    wide = ex1.extra["root_gap"] >= 1e-2  # two solutions closer than this: ill-conditioned angles
+    print(f"  2 threads identical to 1 thread (exact face 1): {same2}; exact vs truth max |dtheta| "
+          f"{err[sel & wide].max(initial=0.0):.1e} rad on the {sel.mean():.1%} of rows generated on face 1 where "
+          f"that is the selected solution ({err[sel].max(initial=0.0):.1e} rad with the "
+          f"{np.count_nonzero(sel & ~wide)} rows whose root_gap < 1e-2 rad; {among.sum()} more rows: face 1 "
+          f"holds two, the generating pose among face='all' rows: {bool(among.all())}); peer vs exact "
+          f"{np.abs(wrap(pth[both] - ex1.theta[both])).max(initial=0.0):.1e} rad on these where the peer "
+          f"converged on face 1 ({both.mean():.1%})")
     print(f"  rows: exact ok {ok1.mean():.1%}; peer converged {peer[2].mean():.1%} (a peer that stops "
           "early on a degenerate instrument is fast, not a fair yardstick)")
     one = T[:1].copy()
@@ -514,7 +537,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--calls", type=int, default=None, help="single-call repetitions (default 1000)")
     ap.add_argument("--instrument", metavar="JSON", default=None,
                     help="instrument file to time (default: the paper's Table 1 instrument)")
+    ap.add_argument("--range", nargs=2, type=float, metavar=("LO", "HI"), default=(0.5, 100.0),
+                    help="range of the random targets along the beam [m], log-uniform (default 0.5 100)")
+    ap.add_argument("--theta2", nargs=2, type=float, metavar=("LO", "HI"), default=(5.0, 175.0),
+                    help="theta2 of their generating poses [deg], uniform (default 5 175)")
     args = ap.parse_args(argv)
+    if not (0 < args.range[0] < args.range[1]) or not args.theta2[0] < args.theta2[1]:
+        ap.error("--range needs 0 < LO < HI and --theta2 LO < HI")
     n = args.n or (5000 if args.quick else 1_000_000)
     rounds = args.rounds or (1 if args.quick else 5)
     nsub = args.pin_subset or (20 if args.quick else 2000)
@@ -524,7 +553,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     extra = ["--instrument", args.instrument] if args.instrument else []
     print(f"instrument '{theo.name}'" + (f" ({args.instrument})" if args.instrument else " (embedded)"))
     aim_exact(theo, np.array([[1000.0, 2000.0, 3000.0]]))  # compile / load the numba kernel
-    sets = {"table2": table2_grid(theo), "random": random_targets(theo, n)}
+    sets = {"table2": table2_grid(theo), "random": random_targets(theo, n, range_m=args.range,
+                                                                  theta2_deg=args.theta2)}
+    if tuple(args.range) != (0.5, 100.0) or tuple(args.theta2) != (5.0, 175.0):
+        print(f"random targets: range {args.range[0]!r}..{args.range[1]!r} m, theta2 "
+              f"{args.theta2[0]!r}..{args.theta2[1]!r} deg")
     speed_table(theo, *sets["random"], rounds=max(rounds, 3), calls=args.calls or (50 if args.quick else 1000))
     if not args.no_cli:
         cli_table(sets["random"][0], 1 if args.quick else 3,

@@ -433,7 +433,9 @@ def test_counted_lines_near_strongly_skewed_instruments_equal_the_quartic_path()
             assert np.array_equal(a[4], b[4])
             ok = a[4] == 0
             assert ok.mean() > 0.15
-            assert np.abs(wrap_angle(a[0][ok] - b[0][ok])).max() <= 1e-12
+            # to 1e-12 rad, or less where two solutions nearly merge (root_gap, ill-conditioned)
+            tol = 1e-12 + 1e-14 / b[8][ok]
+            assert (np.abs(wrap_angle(a[0][ok] - b[0][ok])).max(axis=1) <= tol).all()
             for i in (6, 7):
                 assert np.array_equal(a[i], b[i]), i
             np.testing.assert_allclose(a[8][ok], b[8][ok], atol=1e-9)

@@ -656,73 +656,90 @@ def _nb_cubic_root(a, b, c, d):
 
 
 @_njit
+def _nb_quartic_real(a, b, q, d, e):
+    """The real roots of ``a t^4 + b t^3 + q t^2 + d t + e`` (a != 0) by Ferrari's method in real numbers.
+
+    Depressed (``t = y - b / (4 a)``): ``y^4 + p y^2 + r1 y + r0``; with m the
+    largest real root of the resolvent cubic ``m^3 - (p / 2) m^2 - r0 m + p r0 / 2
+    - r1^2 / 8`` (:func:`_nb_cubic_root`; m > p / 2), ``s = sqrt(2 m - p)``,
+    ``(y^2 + m)^2 = (s y - r1 / (2 s))^2``: the quadratics ``y^2 -+ s y + m +-
+    r1 / (2 s)``, each solved without cancellation.  Returns ``(n, t0, t1, t2,
+    t3)``, the n real roots first; n = -1 where the method breaks down (then no
+    answer).  Accurate to a few ulps of the coefficients' scale divided by the
+    derivative at the root, not better: the caller polishes.
+    """
+    B, C, D, E = b / a, q / a, d / a, e / a
+    sh = 0.25 * B
+    sh2 = sh * sh
+    p = C - 6.0 * sh2
+    r1 = D - 2.0 * C * sh + 8.0 * sh2 * sh
+    r0 = E - D * sh + C * sh2 - 3.0 * sh2 * sh2
+    ok, m, _ = _nb_cubic_root(1.0, -0.5 * p, -r0, 0.5 * p * r0 - 0.125 * r1 * r1)
+    s2 = 2.0 * m - p
+    if not (ok and s2 > 0):
+        return -1, 0.0, 0.0, 0.0, 0.0
+    sr = math.sqrt(s2)
+    h = r1 / (2.0 * sr)
+    n = 0
+    t0, t1, t2, t3 = 0.0, 0.0, 0.0, 0.0
+    for sg in (1.0, -1.0):  # y^2 - sg s y + (m + sg h) = 0
+        bq, cq = -sg * sr, m + sg * h
+        disc = bq * bq - 4.0 * cq
+        if disc < 0:
+            continue
+        y1 = -0.5 * (bq + math.copysign(math.sqrt(disc), bq))
+        if y1 == 0.0:
+            return -1, 0.0, 0.0, 0.0, 0.0
+        ya, yb = y1 - sh, cq / y1 - sh
+        if n == 0:
+            t0, t1 = ya, yb
+        else:
+            t2, t3 = ya, yb
+        n += 2
+    return n, t0, t1, t2, t3
+
+
+@_njit
 def _nb_count_lines(prm, alpha, rho, c, Q0, qc, qs, Qa, cph, sph, qp0, qp1, qp2, m0, m1, m2, e0, e1, e2,
                     cand):
-    # long: roots of the counted quartic by Newton and deflation, then each polished on its branch
+    # long: the counted quartic's real roots, each polished and put on its branch
     """Every line through a target, complete by the count of :func:`_nb_line_count`.
 
-    The real roots of the quartic of :func:`_nb_line_count` (in ``t``): one by
-    Newton's method (:func:`_nb_poly_root`) from the middle of the sigma = +1
-    roots' ``cos tau`` interval on arc sin tau > 0, a second from the cubic
-    left by deflating it (:func:`_nb_cubic_root`), the last two (when the
-    count is 4) from the quadratic left by a second deflation; each polished by
-    a Newton step on the full quartic.  The quadratic's discriminant must
-    agree with the count.  Each root (a value of tau) then takes its branch
-    ``sigma = sign(u c)`` (``u = sigma c sqrt(Q)`` at a root; Q > 0 required:
-    a root of F, not of the clipped square root).  Where the root's error bound
-    (the step, coefficient errors and rounding over ``|P'|``) is above 1e-13
-    rad, it is polished by Newton on the unsquared ``phi_sigma``
-    (:func:`_nb_newton`, stopped as in :func:`_nb_front_root`).  The roots must be pairwise more than
-    1e-3 rad apart (chord): then they are the count's distinct roots, so
-    every line.  Returns the number of lines (rows ``cand[:n]`` as in
-    :func:`_nb_fast_lines`), or -1 (not certified: use the quartic).
+    The real roots of the quartic of :func:`_nb_line_count` (in ``t``) in
+    closed form (:func:`_nb_quartic_real`), as many as counted, each polished
+    by two Newton steps on the quartic.  Each root (a value of tau) then takes
+    its branch ``sigma = sign(u c)`` (``u = sigma c sqrt(Q)`` at a root; Q > 0
+    required: a root of F, not of the clipped square root).  Where the root's
+    error bound (the last step, coefficient errors and rounding over ``|P'|``)
+    is above 1e-13 rad, it is polished by Newton on the unsquared
+    ``phi_sigma`` (:func:`_nb_newton`, stopped as in :func:`_nb_front_root`).
+    The roots must be pairwise more than 1e-6 rad apart (chord; each is within
+    ~1e-13 rad of its root): then they are the count's distinct roots, so
+    every line.  Returns the number of lines
+    (rows ``cand[:n]`` as in :func:`_nb_fast_lines`), or -1 (not certified:
+    use the quartic path).
     """
     m, a, b, q, d, e, turn, E = _nb_line_count(alpha, rho, c, Q0, qc, qs)
     if m <= 0:
         return -1
-    Qmin, Qmax = Q0 - Qa, Q0 + Qa
-    C0, cr = -alpha / rho, c / rho
-    u1, u2 = C0 + cr * math.sqrt(max(Qmin, 0.0)), C0 + cr * math.sqrt(max(Qmax, 0.0))
-    x = min(max(0.5 * (u1 + u2), -1.0), 1.0)
-    sx = math.sqrt(max(1.0 - x * x, 0.0))
-    cp, sp = _nb_turn_cs(turn, x, sx, False)  # the start on arc sin tau > 0, as t of the turned angle
-    ok, r0, n0 = _nb_poly_root(a, b, q, d, e, sp / max(1.0 + cp, 1e-6))
-    if not ok:
+    nr, r0, r1, r2, r3 = _nb_quartic_real(a, b, q, d, e)
+    if nr != m:
         return -1
-    b1 = b + a * r0  # deflation: the cubic a t^3 + b1 t^2 + q1 t + d1
-    q1 = q + b1 * r0
-    d1 = d + q1 * r0
-    ok, r1, n1 = _nb_cubic_root(a, b1, q1, d1)
-    if not ok:
-        return -1
-    b2 = b1 + a * r1  # the quadratic a t^2 + b2 t + q2
-    q2 = q1 + b2 * r1
-    disc = b2 * b2 - 4.0 * a * q2
-    r2, r3 = 0.0, 0.0
-    if m == 2:
-        if not disc < 0:
-            return -1
-    else:
-        if not disc > 0:
-            return -1
-        sq = math.sqrt(disc)
-        y = -0.5 * (b2 + sq if b2 >= 0 else b2 - sq)
-        if y == 0.0:
-            return -1
-        r2, r3 = y / a, q2 / y
     ts = (r0, r1, r2, r3)
-    its = (n0, n1, 0, 0)
+    Qmax = Q0 + Qa
     qtol = 1e-12 * max(Qmax, 0.0)
     for i in range(m):
         t = ts[i]
-        # one Newton step on the full quartic (deflation rounding) and the error bound of t
-        # it leaves: coefficients off by E each, evaluation rounding, |coef| <= 1
-        p = (((a * t + b) * t + q) * t + d) * t + e
-        dp = ((4.0 * a * t + 3.0 * b) * t + 2.0 * q) * t + d
-        if not dp != 0.0:
-            return -1
-        h = p / dp
-        t -= h
+        # two Newton steps on the quartic (the closed form's rounding) and the error bound of t
+        # they leave: coefficients off by E each, evaluation rounding, |coef| <= 1
+        h, dp = 0.0, 0.0
+        for _ in range(2):
+            p = (((a * t + b) * t + q) * t + d) * t + e
+            dp = ((4.0 * a * t + 3.0 * b) * t + 2.0 * q) * t + d
+            if not dp != 0.0:
+                return -1
+            h = p / dp
+            t -= h
         at = abs(t)
         tsum = (((at + 1.0) * at + 1.0) * at + 1.0) * at + 1.0  # sum of |t|^k, k = 0..4
         tt = 1.0 + t * t
@@ -731,7 +748,7 @@ def _nb_count_lines(prm, alpha, rho, c, Q0, qc, qs, Qa, cph, sph, qp0, qp1, qp2,
         if not Q0 + qc * ct + qs * st > qtol:
             return -1
         sig = 1.0 if (alpha + rho * ct) * c >= 0 else -1.0
-        nit = its[i] + 1
+        nit = 2
         # tau within 2 dt / (1 + t^2) of the root: below 1e-13, the root as it is; else
         # Newton on the unsquared phi_sigma (the squared equation may have lost digits)
         if not (abs(h) <= 1e-9 * (1.0 + at) and (E + 8.0 * EPS) * tsum <= 5e-14 * tt * abs(dp)):
@@ -747,7 +764,7 @@ def _nb_count_lines(prm, alpha, rho, c, Q0, qc, qs, Qa, cph, sph, qp0, qp1, qp2,
             if not (conv and Q0 + qc * ct + qs * st > qtol):
                 return -1
         for j in range(i):
-            if (cand[j, 6] - ct) ** 2 + (cand[j, 7] - st) ** 2 < 1e-6:
+            if (cand[j, 6] - ct) ** 2 + (cand[j, 7] - st) ** 2 < 1e-12:
                 return -1
         s_, c1, s1, X, Y = _nb_line(prm, sig, ct, st, Q0, qc, qs, cph, sph, qp0, qp1, qp2, m0, m1, m2,
                                     e0, e1, e2)
@@ -757,9 +774,12 @@ def _nb_count_lines(prm, alpha, rho, c, Q0, qc, qs, Qa, cph, sph, qp0, qp1, qp2,
 
 
 @_njit
-def _nb_fast_lines(prm, t0, t1, t2, singular_tol, cand):
+def _nb_fast_lines(prm, t0, t1, t2, singular_tol, cand, hint):
     """Certified quartic-free lines through one target; ``(False, ...)`` -> use the general path.
 
+    ``hint`` 0 skips the certificates of the usual and the two-branch cases
+    (known to fail: :func:`_nb_fast_one`) for the count of :func:`_nb_count_lines`;
+    -1: every path.
     Returns ``(ok, ncand, nsig, axis_distance, n_lines)``; rows ``cand[:ncand]`` hold
     ``s (= range k), cos t1, sin t1, X, Y, iterations`` with
     ``theta2 = atan2(Y, X)``.  ``nsig = 1``: only the sigma = +1 lines (both
@@ -783,7 +803,9 @@ def _nb_fast_lines(prm, t0, t1, t2, singular_tol, cand):
      e2) = _nb_reduce(prm, t0, t1, t2)
     if adn <= singular_tol * max(dist, size) or not rho > 0:
         return False, 0, 0, 0.0, 0
-    case, lo, hi, hm, Qa, sQmin, sQmax, nlines = _nb_front_cert(alpha, rho, c, b, Q0, qc, qs)
+    case, lo, hi, hm, Qa, sQmin, sQmax, nlines = 0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0
+    if hint != 0:  # hint 0: :func:`_nb_fast_one` found no certificate (or its roots failed): count at once
+        case, lo, hi, hm, Qa, sQmin, sQmax, nlines = _nb_front_cert(alpha, rho, c, b, Q0, qc, qs)
     if case == 1 or case == 3:
         done = True
         for i in range(2):
@@ -840,9 +862,9 @@ def _nb_two_branch_lines(prm, alpha, rho, c, Q0, qc, qs, Qa, cph, sph, qp0, qp1,
 
 @_njit
 def _nb_fast_face(prm, t0, t1, t2, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl,
-                  nf, gap, n, cand):
+                  nf, gap, n, cand, hint):
     """Face selection on the certified fast path (:func:`_nb_fast_lines`); False -> general path."""
-    okf, ncand, nsig, adn, nlines = _nb_fast_lines(prm, t0, t1, t2, singular_tol, cand)
+    okf, ncand, nsig, adn, nlines = _nb_fast_lines(prm, t0, t1, t2, singular_tol, cand, hint)
     if not okf:
         return False
     size = prm[18]
@@ -954,7 +976,9 @@ def _nb_fast_one(prm, t0, t1, t2, face, residual_tol, singular_tol):
     Returns ``(ok, theta1, theta2, residual, range, iterations, axis distance,
     root gap, n_lines, code)``; ``n_front`` 2; code ok, or unreachable when both
     front lines are on the other face (:func:`_nb_fast_none`).  ok False
-    -> :func:`_nb_face_general`.  Scalars only: no arrays cross the call.
+    -> :func:`_nb_face_general`, with ``code`` the hint of :func:`_nb_fast_lines`
+    (0: no certificate, or its roots failed: count the lines at once; -1: all
+    paths).  Scalars only: no arrays cross the call.
 
     Same arithmetic in the same order and the same certificates as
     :func:`_nb_fast_lines` + :func:`_nb_fast_face` (so bit-identical output),
@@ -962,20 +986,23 @@ def _nb_fast_one(prm, t0, t1, t2, face, residual_tol, singular_tol):
     in front): the two arcs are unrolled and no candidate array is used.
     """
     size, c, b = prm[18], prm[19], prm[21]
-    bad = (False, 0.0, 0.0, 0.0, 0.0, 0, 0.0, 0.0, 0, 0)
+    bad = (False, 0.0, 0.0, 0.0, 0.0, 0, 0.0, 0.0, 0, -1)
+    count = (False, 0.0, 0.0, 0.0, 0.0, 0, 0.0, 0.0, 0, 0)  # the hint: count the lines
     (adn, dist, rho, alpha, cph, sph, Q0, qc, qs, qp0, qp1, qp2, m0, m1, m2, e0, e1,
      e2) = _nb_reduce(prm, t0, t1, t2)
     if adn <= singular_tol * max(dist, size) or not rho > 0:
         return bad
     case, lo, hi, hm, Qa, sQmin, sQmax, nlines = _nb_front_cert(alpha, rho, c, b, Q0, qc, qs)
+    if case == 2:
+        return bad  # sigma = -1 lines may be in front: the general fast path
     if case != 1 and case != 3:
-        return bad  # case 2 (sigma = -1 lines may be in front): the general fast path
+        return count
     okA, ctA, stA, nA = _nb_front_root(alpha, rho, c, Q0, qc, qs, lo, hi, 1.0)
     if not okA:
-        return bad
+        return count
     okB, ctB, stB, nB = _nb_front_root(alpha, rho, c, Q0, qc, qs, lo, hi, -1.0)
     if not okB:
-        return bad
+        return count
     sA, c1A, s1A, XA, YA = _nb_line(prm, 1.0, ctA, stA, Q0, qc, qs, cph, sph, qp0, qp1, qp2,
                                     m0, m1, m2, e0, e1, e2)
     sB, c1B, s1B, XB, YB = _nb_line(prm, 1.0, ctB, stB, Q0, qc, qs, cph, sph, qp0, qp1, qp2,
@@ -1033,11 +1060,14 @@ def _nb_fast_none(prm, t0, t1, t2, face, residual_tol, adn, nlines, c1A, s1A, XA
 
 @_njit
 def _nb_face_general(prm, tn, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl, nf, gap,
-                     n, fast, z, bt1, bt2, bk, br, bv, bi, cand):
+                     n, fast, hint, z, bt1, bt2, bk, br, bv, bi, cand):
     # long: face selection over the candidate slots of the quartic path, step for step as select_numpy
-    """Face ``face`` solution of target ``tn`` (centred) into row n: fast path, else the quartic path."""
+    """Face ``face`` solution of target ``tn`` (centred) into row n: fast path, else the quartic path.
+
+    ``hint``: that of :func:`_nb_fast_lines` (-1 when unknown).
+    """
     if fast and _nb_fast_face(prm, tn[0], tn[1], tn[2], face, residual_tol, singular_tol,
-                              th, res, k, it, code, ad, nl, nf, gap, n, cand):
+                              th, res, k, it, code, ad, nl, nf, gap, n, cand, hint):
         return
     a, sg = _nb_solve_one(prm, tn, residual_tol, singular_tol, bt1, bt2, bk, br, bv, bi, z)
     ad[n] = a
@@ -1096,6 +1126,7 @@ def _nb_face_range(prm, T, shift, face, residual_tol, singular_tol, th, res, k, 
     cand = np.empty((4, 8))
     for n in range(lo, hi):
         tn[0], tn[1], tn[2] = T[n, 0] - shift[0], T[n, 1] - shift[1], T[n, 2] - shift[2]
+        hint = -1
         if fast:
             ok, a1, a2, rr, kk, nit, adn, g, nlines, cd = _nb_fast_one(prm, tn[0], tn[1], tn[2], face,
                                                                        residual_tol, singular_tol)
@@ -1103,8 +1134,9 @@ def _nb_face_range(prm, T, shift, face, residual_tol, singular_tol, th, res, k, 
                 th[n, 0], th[n, 1], res[n], k[n], it[n], code[n], ad[n], nl[n], nf[n], gap[n] = (
                     a1, a2, rr, kk, nit, cd, adn, nlines, 2, g)
                 continue
+            hint = cd
         _nb_face_general(prm, tn, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl, nf,
-                         gap, n, fast, z, bt1, bt2, bk, br, bv, bi, cand)
+                         gap, n, fast, hint, z, bt1, bt2, bk, br, bv, bi, cand)
 
 
 @_njit
@@ -1140,7 +1172,7 @@ def _nb_lines_one(prm, tn, residual_tol, singular_tol, fast, t1, t2, k, res, val
     done = False
     adn, sing, nl = 0.0, False, 0
     if fast:
-        okf, ncand, nsig, adf, nlf = _nb_fast_lines(prm, tn[0], tn[1], tn[2], singular_tol, cand)
+        okf, ncand, nsig, adf, nlf = _nb_fast_lines(prm, tn[0], tn[1], tn[2], singular_tol, cand, -1)
         if okf:
             done = True
             for i in range(8):
@@ -1425,7 +1457,7 @@ def face_solve_one(prm, tn, face, residual_tol, singular_tol, th, res, k, it, co
             a1, a2, rr, kk, nit, cd, adn, nlines, 2, g)
         return
     _nb_face_general(prm, tn, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl, nf, gap,
-                     n, True, z, bt1, bt2, bk, br, bv, bi, cand)
+                     n, True, cd, z, bt1, bt2, bk, br, bv, bi, cand)
 
 
 @_njit
