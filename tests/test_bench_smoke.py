@@ -65,3 +65,21 @@ def test_ikpy_loop_matches_exact(paper):
     # ikpy's forward kinematics is its own (URDF text, metres): 1e-10 rad as for Pinocchio
     assert np.abs(bench.wrap_angle(ith - ex.theta)).max() <= 1e-10
     assert np.abs(bench.wrap_angle(ith - th)).max() <= 1e-10
+
+
+def test_bench_sweep_prints_every_instrument_and_target_set(capsys):
+    spec = importlib.util.spec_from_file_location("bench_sweep", SCRIPT.parent / "bench_sweep.py")
+    sweep = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(sweep)
+    assert sweep.main(["-n", "300", "--rounds", "1"]) == 0
+    rows = [ln.split() for ln in capsys.readouterr().out.splitlines()[2:]]
+    assert len(rows) == len(sweep.INSTRUMENTS) * len(sweep.TARGET_SETS)
+    assert {r[2] for r in rows} == {name for name, _, _ in sweep.TARGET_SETS}
+    for r in rows:  # the paper's instrument and the skewed ones: most rows reach their target
+        assert float(r[-1].rstrip("%")) > 50.0, r
+    # the skewed instruments are what they say: axes sin(tilt) from orthogonal, points offset apart
+    theo = sweep.skewed(20.0, 300.0)
+    assert abs(theo.vertical.direction @ theo.horizontal.direction) == pytest.approx(np.sin(np.deg2rad(20.0)),
+                                                                                    rel=0.02)
+    assert np.linalg.norm(theo.horizontal.point - sweep.skewed(0.0, 0.0).horizontal.point) == \
+        pytest.approx(300.0)
