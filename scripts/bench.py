@@ -423,13 +423,16 @@ def speed_table(theo: Theodolite, T: np.ndarray, th: np.ndarray, rounds: int, ca
     sel[other[among]] = False
     both = ok1 & peer[2] & (face_of(theo, pth) == 1) & sel
     wide = ex1.extra["root_gap"] >= 1e-2  # two solutions closer than this: ill-conditioned angles
+    dpe = np.abs(wrap(pth - ex1.theta)).max(axis=1)
+    same = both & (dpe <= 1e-9)
     print(f"  2 threads identical to 1 thread (exact face 1): {same2}; exact vs truth max |dtheta| "
           f"{err[sel & wide].max(initial=0.0):.1e} rad on the {sel.mean():.1%} of rows generated on face 1 where "
           f"that is the selected solution ({err[sel].max(initial=0.0):.1e} rad with the "
           f"{np.count_nonzero(sel & ~wide)} rows whose root_gap < 1e-2 rad; {among.sum()} more rows: face 1 "
-          f"holds two, the generating pose among face='all' rows: {bool(among.all())}); peer vs exact "
-          f"{np.abs(wrap(pth[both] - ex1.theta[both])).max(initial=0.0):.1e} rad on these where the peer "
-          f"converged on face 1 ({both.mean():.1%})")
+          f"holds two, the generating pose among face='all' rows: {bool(among.all())}); the peer converged on "
+          f"face 1 on {both.mean():.1%} of the rows, to the exact solution (max |dtheta| "
+          f"{dpe[same].max(initial=0.0):.1e} rad) on {np.count_nonzero(same)}, to the face's other solution on "
+          f"{np.count_nonzero(both & ~same)}")
     print(f"  rows: exact ok {ok1.mean():.1%}; peer converged {peer[2].mean():.1%} (a peer that stops "
           "early on a degenerate instrument is fast, not a fair yardstick)")
     one = T[:1].copy()
@@ -493,7 +496,8 @@ def cli_table(T: np.ndarray, rounds: int, big_rows: int, extra: Sequence[str] = 
                                delimiter=",")
             wall, peak, rc = rss_run([sys.executable, "-m", "ntheo_pin.cli", "aim", big, "-o",
                                       os.path.join(d, "big-out.csv"), *extra])
-            print(f"  {big_rows}-row CSV -> CSV: {wall:.1f} s, peak RSS {peak:.0f} MB, exit {rc} ({loadavg()}; "
+            why = " (rows without a solution among these uniform targets)" if rc == 3 else ""
+            print(f"  {big_rows}-row CSV -> CSV: {wall:.1f} s, peak RSS {peak:.0f} MB, exit {rc}{why} ({loadavg()}; "
                   "floor <= 1 GB)")
 
 

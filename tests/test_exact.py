@@ -458,6 +458,46 @@ def test_counted_lines_near_strongly_skewed_instruments_equal_the_quartic_path()
             assert np.array_equal(c.extra[key], d.extra[key]), key
 
 
+def test_closed_form_real_quartic_roots():
+    # solve._kernels.quartic_real (Ferrari in real numbers, used where the lines are counted)
+    # against quartics built from their roots, and np.roots
+    from ntheo_pin.solve._kernels import quartic_real
+    rng = np.random.default_rng(5)
+    for _ in range(300):
+        a = rng.uniform(0.1, 10.0) * rng.choice([-1.0, 1.0])
+        for kind in ("4 real", "2 real", "0 real", "biquadratic", "biquadratic 2"):
+            if kind == "4 real":
+                r = np.sort(rng.uniform(-5.0, 5.0, 4))
+                while np.diff(r).min() < 1e-2:
+                    r = np.sort(rng.uniform(-5.0, 5.0, 4))
+                coef = a * np.poly(r)
+            elif kind == "2 real":
+                r = np.sort(rng.uniform(-5.0, 5.0, 2))
+                w = complex(rng.uniform(-5, 5), rng.uniform(0.1, 5))
+                coef = a * np.real(np.poly([r[0], r[1], w, np.conj(w)]))
+            elif kind == "0 real":
+                w, v = (complex(rng.uniform(-5, 5), rng.uniform(0.1, 5)) for _ in range(2))
+                coef = a * np.real(np.poly([w, np.conj(w), v, np.conj(v)]))
+                r = np.array([])
+            else:  # t^4 + p t^2 + q exactly (r1 = 0: the resolvent's largest root may be p / 2)
+                y = np.sort(rng.uniform(0.1, 3.0, 2))
+                while y[1] - y[0] < 1e-2:
+                    y = np.sort(rng.uniform(0.1, 3.0, 2))
+                r = np.sort(np.concatenate([y, -y]))
+                coef = a * np.array([1.0, 0.0, -(y @ y), 0.0, (y[0] * y[1]) ** 2])
+                if kind == "biquadratic 2":  # roots +-y and +-i w: (t^2 - y^2) (t^2 + w^2)
+                    w = rng.uniform(0.1, 3.0)
+                    r = np.array([-y[0], y[0]])
+                    coef = a * np.array([1.0, 0.0, w * w - y[0] ** 2, 0.0, -(y[0] * w) ** 2])
+            n, *t = quartic_real(*coef)
+            assert n == len(r), (kind, n, coef)
+            got = np.sort(np.array(t[:n]))
+            np.testing.assert_allclose(got, r, atol=1e-6 * (1 + np.abs(r).max(initial=0)))
+            if n:  # as close as np.roots (both before polishing)
+                ref = np.sort(np.roots(coef).real[np.abs(np.roots(coef).imag) < 1e-6])
+                assert np.abs(got - ref).max() <= 1e-6
+
+
 def test_face_all_numba_fast_path_numpy_agree():
     # face="all": numba (certified fast path + quartic fallback) vs numpy (quartic only)
     rng = np.random.default_rng(52)

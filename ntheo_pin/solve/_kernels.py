@@ -663,7 +663,8 @@ def _nb_quartic_real(a, b, q, d, e):
     largest real root of the resolvent cubic ``m^3 - (p / 2) m^2 - r0 m + p r0 / 2
     - r1^2 / 8`` (:func:`_nb_cubic_root`; m > p / 2), ``s = sqrt(2 m - p)``,
     ``(y^2 + m)^2 = (s y - r1 / (2 s))^2``: the quadratics ``y^2 -+ s y + m +-
-    r1 / (2 s)``, each solved without cancellation.  Returns ``(n, t0, t1, t2,
+    r1 / (2 s)``, each solved without cancellation; where ``2 m - p`` vanishes
+    (``r1`` = 0: biquadratic) ``y^2`` from its quadratic.  Returns ``(n, t0, t1, t2,
     t3)``, the n real roots first; n = -1 where the method breaks down (then no
     answer).  Accurate to a few ulps of the coefficients' scale divided by the
     derivative at the root, not better: the caller polishes.
@@ -676,8 +677,25 @@ def _nb_quartic_real(a, b, q, d, e):
     r0 = E - D * sh + C * sh2 - 3.0 * sh2 * sh2
     ok, m, _ = _nb_cubic_root(1.0, -0.5 * p, -r0, 0.5 * p * r0 - 0.125 * r1 * r1)
     s2 = 2.0 * m - p
-    if not (ok and s2 > 0):
+    if not ok:
         return -1, 0.0, 0.0, 0.0, 0.0
+    if not s2 > 1e-12 * (abs(p) + abs(m)):  # (nearly) biquadratic, r1 ~ 0: y^2 from a quadratic
+        disc = p * p - 4.0 * r0
+        if disc < 0:
+            return 0, 0.0, 0.0, 0.0, 0.0
+        z1 = -0.5 * (p + math.copysign(math.sqrt(disc), p))
+        z2 = r0 / z1 if z1 != 0.0 else 0.0
+        n = 0
+        t0, t1, t2, t3 = 0.0, 0.0, 0.0, 0.0
+        for z in (z1, z2):
+            if z >= 0:
+                y = math.sqrt(z)
+                if n == 0:
+                    t0, t1 = y - sh, -y - sh
+                else:
+                    t2, t3 = y - sh, -y - sh
+                n += 2
+        return n, t0, t1, t2, t3
     sr = math.sqrt(s2)
     h = r1 / (2.0 * sr)
     n = 0
@@ -1598,13 +1616,14 @@ def _nb_other_face(prm, face, alpha, rho, c, Q0, qc, qs, hm, m, lip, f_eps, g_ep
     return 0, ct, st
 
 
-#: Scalar kernels shared with :mod:`._linear_kernels` under public names.
+#: Scalar kernels shared with :mod:`._linear_kernels` (and the tests) under public names.
 estimate_one = _nb_estimate
 estimate_raw_one = _nb_estimate_raw
 estimate_cs_one = _nb_estimate_cs
 wrap_one = _nb_wrap
 rotate_one = _nb_rotc
 face_one = _nb_face
+quartic_real = _nb_quartic_real
 
 
 # --------------------------------------------------------------------------- Python entry points
