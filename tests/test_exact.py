@@ -641,7 +641,7 @@ def unit_vec(rng):
 
 
 # ----------------------------------------------------------------------------- nearly parallel axes
-@pytest.mark.parametrize("angle", [2e-9, 1e-8, 1e-6])
+@pytest.mark.parametrize("angle", [2e-9, 1e-8, 1e-7, 1e-6, 1e-5])
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_nearly_parallel_axes_never_nan(angle, backend):
     # docs/example/instruments/near-parallel.json (the validator rejects only < 1e-9 rad)
@@ -662,6 +662,11 @@ def test_nearly_parallel_axes_never_nan(angle, backend):
             assert np.all(np.isfinite(a))
         assert set(np.unique(r.status)) <= {"ok", "unreachable", "singular"}
         check_rows(theo, r, 1e-9)
+        if face == "all":  # a target on a beam has a front solution (the rho ~ 0 quartic kept it)
+            assert np.isin(np.arange(300), r.index[r.status == "ok"]).all()
+            other = aim_exact(theo, T, face="all", backend="numba" if backend == "numpy" else "numpy")
+            assert np.array_equal(r.index, other.index) and np.array_equal(r.status, other.status)
+            assert np.array_equal(r.extra["n_lines"], other.extra["n_lines"])
     for face in (1, 2):
         r = aim_linear(theo, T, face=face)
         for a in (r.theta, r.residual, r.range):

@@ -39,6 +39,11 @@ FRONT_COS_MAX = 0.9999
 #: Unit roundoff of float64.
 EPS = 2.0 ** -52
 CT_LO, CT_HI = math.exp(-2.0 * CIRCLE_TOL), math.exp(2.0 * CIRCLE_TOL)
+#: The quartic path's leading coefficient rho^2 / 2 below this fraction of F's other
+#: coefficients (nearly parallel axes): the quartic in z, divided by rho^2, loses its roots
+#: on the unit circle (Ferrari kept them down to ~5e-6 in the tests), so F's first-degree
+#: part gives Newton's starts instead (:func:`_nb_degree1_starts`).
+LEAD_TINY = 1e-5
 
 #: Length of the packed instrument constants ``prm`` (:func:`ntheo_pin.solve.exact.kernel_params`,
 #: :func:`ntheo_pin.solve.lines.line_params`); the entry points refuse any other.
@@ -303,6 +308,31 @@ def _nb_line(prm, sig, ct, st, Q0, qc, qs, cph, sph, qp0, qp1, qp2, m0, m1, m2, 
 
 
 @_njit
+def _nb_degree1_starts(K0, K1, K2, z):
+    """Starts ``z = exp(i tau)`` where the quartic's leading coefficient ``rho^2 / 4`` vanishes.
+
+    Then ``F = K0 + K1 cos tau + K2 sin tau + (rho^2 / 2) cos 2 tau`` is a first
+    degree trigonometric polynomial to ``LEAD_TINY`` of its size (nearly
+    parallel vertical and horizontal axes, ``rho = |w2 x w1|`` times the axis
+    distance), and the quartic in z, divided by ``rho^2``, has lost its roots on
+    the unit circle to rounding.  Its two roots ``tau = psi +- acos(-K0 / R)``
+    (``R = |(K1, K2)|``, the cos clipped to [-1, 1] so that a near tangency
+    still gives a start) go to ``z[0], z[1]`` for Newton's method on the branch
+    functions; ``z[2] = z[3] = 0`` (off the circle: not used).
+    """
+    R = math.sqrt(K1 * K1 + K2 * K2)
+    z[2] = z[3] = 0.0 + 0.0j
+    if not R > 0:
+        z[0] = z[1] = 0.0 + 0.0j
+        return
+    x = min(max(-K0 / R, -1.0), 1.0)
+    y = math.sqrt(1.0 - x * x)
+    cp, sp = K1 / R, K2 / R
+    z[0] = complex(cp * x - sp * y, sp * x + cp * y)
+    z[1] = complex(cp * x + sp * y, sp * x - cp * y)
+
+
+@_njit
 def _nb_solve_one(prm, T, residual_tol, singular_tol, o_t1, o_t2, o_k, o_res, o_val, o_it, z):
     size, c = prm[18], prm[19]
     for j in range(8):
@@ -315,9 +345,12 @@ def _nb_solve_one(prm, T, residual_tol, singular_tol, o_t1, o_t2, o_k, o_res, o_
     K0 = alpha * alpha + 0.5 * rho * rho - c * c * Q0
     K1 = 2.0 * alpha * rho - c * c * qc
     K2 = -c * c * qs
-    beta = (2.0 * K1 - 2.0j * K2) / (rho * rho)
-    a2 = 4.0 * K0 / (rho * rho) + 0.0j
-    _nb_quartic(beta, a2, np.conj(beta), 1.0 + 0.0j, z)
+    if 0.5 * rho * rho < LEAD_TINY * max(abs(K0), abs(K1), abs(K2)):
+        _nb_degree1_starts(K0, K1, K2, z)
+    else:
+        beta = (2.0 * K1 - 2.0j * K2) / (rho * rho)
+        a2 = 4.0 * K0 / (rho * rho) + 0.0j
+        _nb_quartic(beta, a2, np.conj(beta), 1.0 + 0.0j, z)
     scale = abs(alpha) + rho
     for slot in range(8):
         zi = z[slot % 4]

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..core.kinematics import faces_of_theta2, forward_params, wrap_angle
 from ..core.lie import dot
-from ._kernels import AMBIGUOUS, CT_HI, CT_LO, DEDUP_TOL, NEWTON_MAX, NEWTON_TOL
+from ._kernels import AMBIGUOUS, CT_HI, CT_LO, DEDUP_TOL, LEAD_TINY, NEWTON_MAX, NEWTON_TOL
 from .estimate import orthogonal_estimate
 
 __all__ = ["solve_numpy", "select_numpy", "candidate_gap", "prm_lines"]
@@ -105,6 +105,17 @@ def solve_numpy(prm: np.ndarray, T: np.ndarray, residual_tol: float, singular_to
     beta = (2.0 * K1 - 2.0j * K2) / (rr * rr)
     a2 = (4.0 * K0 / (rr * rr)).astype(complex)
     z = _quartic_np(beta, a2, np.conj(beta), np.ones(N, complex))
+    # leading coefficient ~ 0 (nearly parallel axes): F of first degree, its two roots as starts
+    lead = 0.5 * rr * rr < LEAD_TINY * np.maximum(np.maximum(np.abs(K0), np.abs(K1)), np.abs(K2))
+    if lead.any():
+        R = np.hypot(K1[lead], K2[lead])
+        Rs = np.where(R > 0, R, 1.0)
+        x = np.clip(-K0[lead] / Rs, -1.0, 1.0)
+        y = np.sqrt(1.0 - x * x)
+        cp, sp = K1[lead] / Rs, K2[lead] / Rs
+        z1 = np.where(R > 0, (cp * x - sp * y) + 1j * (sp * x + cp * y), 0.0)
+        z2 = np.where(R > 0, (cp * x + sp * y) + 1j * (sp * x - cp * y), 0.0)
+        z[lead] = np.stack([z1, z2, np.zeros_like(z1), np.zeros_like(z1)], axis=1)
     az2 = z.real ** 2 + z.imag ** 2
     tau0 = np.angle(z)
     near = (az2 >= CT_LO) & (az2 <= CT_HI) & ~(singular | (rho <= 0))[:, None]
