@@ -664,13 +664,13 @@ def _nb_poly_root(a, b, q, d, e, t):
 
 
 @_njit
-def _nb_cubic_root(a, b, c, d):
-    """A real root of ``a t^3 + b t^2 + c t + d`` (a != 0) in closed form, polished: ``(ok, t, iterations)``.
+def _nb_cubic_real(a, b, c, d):
+    """The real roots of ``a t^3 + b t^2 + c t + d`` (a != 0) in closed form: ``(n, t0, t1, t2)``, t0 the largest.
 
-    Depressed cubic ``y^3 + p y + r`` (``t = y - b / (3 a)``): one real root by
-    Cardano's formula in its cancellation-free form where ``(r / 2)^2 + (p /
-    3)^3 > 0``, else the largest of the three by the trigonometric form; then
-    Newton's method on the cubic (:func:`_nb_poly_root`).
+    Depressed cubic ``y^3 + p y + r`` (``t = y - b / (3 a)``): where ``(r / 2)^2 +
+    (p / 3)^3 > 0`` one real root (n = 1) by Cardano's formula in its
+    cancellation-free form, else three (n = 3) by the trigonometric form.
+    Unpolished.
     """
     B, C, D = b / a, c / a, d / a
     B3 = B / 3.0
@@ -680,13 +680,21 @@ def _nb_cubic_root(a, b, c, d):
     if h > 0:
         A = -math.copysign(np.cbrt(0.5 * abs(r) + math.sqrt(h)), r)
         y = A - p / (3.0 * A) if A != 0.0 else 0.0
-    elif p < 0:
+        return 1, y - B3, 0.0, 0.0
+    if p < 0:
         m = math.sqrt(-p / 3.0)
-        y = 2.0 * m * math.cos(math.acos(min(max(-0.5 * r / (m * m * m), -1.0), 1.0)) / 3.0)
-    else:
-        y = 0.0
-    return _nb_poly_root(0.0, a, b, c, d, y - B3)
+        ph = math.acos(min(max(-0.5 * r / (m * m * m), -1.0), 1.0)) / 3.0
+        w = 2.0 * math.pi / 3.0
+        return 3, 2.0 * m * math.cos(ph) - B3, 2.0 * m * math.cos(ph - w) - B3, 2.0 * m * math.cos(ph + w) - B3
+    return 3, -B3, -B3, -B3  # p = r = 0: a triple root
 
+
+@_njit
+def _nb_cubic_root(a, b, c, d):
+    """The largest real root of ``a t^3 + b t^2 + c t + d`` (a != 0) (:func:`_nb_cubic_real`), polished by
+    Newton's method on the cubic (:func:`_nb_poly_root`): ``(ok, t, iterations)``."""
+    _, y, _, _ = _nb_cubic_real(a, b, c, d)
+    return _nb_poly_root(0.0, a, b, c, d, y)
 
 @_njit
 def _nb_quartic_real(a, b, q, d, e):
@@ -1513,7 +1521,6 @@ def face_solve_one(prm, tn, face, residual_tol, singular_tol, th, res, k, it, co
 
 @_njit
 def face_unique_at(prm, t0, t1, t2, face, c1, s1, c2, s2, singular_tol, sn):
-    # long: the fast path's certificate, then two root-distance bounds (the pose's root, the other)
     """True when the certified fast path proves that the pose ``(q1, q2)`` [rad] is, to ``tol`` [rad],
     the exact solution of ``face`` for the centred target (t0, t1, t2): the face's only front
     solution, or the one of two that face selection takes.
@@ -1542,14 +1549,32 @@ def face_unique_at(prm, t0, t1, t2, face, c1, s1, c2, s2, singular_tol, sn):
     by more than ``13 tol`` (the pose is within ``tol`` of its root in each
     angle, so its distance is off by less than ``4 pi tol + 2 tol^2``).  Angles are compared without
     atan2 (cross and dot products against slightly smaller bounds: a tie is
-    "not proved").  False means "not proved" (then the full exact kernel
-    decides), never "no".
+    "not proved").  Where that certificate or its bounds fail (near targets,
+    strongly skewed lasers), the proof is tried from the count of lines
+    instead (:func:`_nb_unique_counted`).  False means "not proved" (then the
+    full exact kernel decides), never "no".
     """
-    size, c, b = prm[18], prm[19], prm[21]
+    size = prm[18]
     (adn, dist, rho, alpha, cph, sph, Q0, qc, qs, qp0, qp1, qp2, m0, m1, m2, e0, e1,
      e2) = _nb_reduce(prm, t0, t1, t2)
     if adn <= singular_tol * max(dist, size) or not rho > 0:
         return False
+    if _nb_unique_bounds(prm, t0, t1, t2, face, c1, s1, c2, s2, sn, adn, rho, alpha, cph, sph, Q0, qc, qs,
+                         qp0, qp1, qp2, m0, m1, m2, e0, e1, e2):
+        return True
+    return _nb_unique_counted(prm, t0, t1, t2, face, c1, s1, c2, s2, sn, rho, alpha, cph, sph, Q0, qc, qs,
+                              qp0, qp1, qp2, m0, m1, m2, e0, e1, e2)
+
+
+@_njit
+def _nb_unique_bounds(prm, t0, t1, t2, face, c1, s1, c2, s2, sn, adn, rho, alpha, cph, sph, Q0, qc, qs,
+                      qp0, qp1, qp2, m0, m1, m2, e0, e1, e2):
+    # long: the fast path's certificate, then two root-distance bounds (the pose's root, the other)
+    """The proof of :func:`face_unique_at` by the usual certificate and root-distance bounds.
+
+    False: not proved.
+    """
+    c, b = prm[19], prm[21]
     case, lo, hi, hm, Qa, sQmin, sQmax, nlines = _nb_front_cert(alpha, rho, c, b, Q0, qc, qs)
     if case != 1 and case != 3:  # 3: refined arcs; the bound below holds wherever |cos tau| <= hm
         return False
@@ -1597,6 +1622,112 @@ def face_unique_at(prm, t0, t1, t2, face, c1, s1, c2, s2, singular_tol, sn):
     kp = _nb_pick_key(ec1, es1, ec2, es2, c1, s1, c2, s2)
     ko = _nb_pick_key(ec1, es1, ec2, es2, c1o, s1o, Xo, Yo)
     return ko - kp > 13.0 * math.asin(min(sn, 1.0)) + 1e-9
+
+
+@_njit
+def _nb_unique_counted(prm, t0, t1, t2, face, c1, s1, c2, s2, sn, rho, alpha, cph, sph, Q0, qc, qs, qp0, qp1,
+                       qp2, m0, m1, m2, e0, e1, e2):
+    # long: the pose's root deflated from the counted quartic, then every other line judged
+    """The proof of :func:`face_unique_at` from the count of lines; False: not proved.
+
+    The lines are the real roots of the quartic of :func:`_nb_line_count`, n of
+    them.  The pose's tau (``q1`` minus the phase), as t of the turned angle,
+    polished by two Newton steps on the quartic (and on the unsquared branch
+    equation where the quartic's error bound exceeds 1e-13 rad, as in
+    :func:`_nb_count_lines`), must move by less than a quarter of ``tol`` in
+    tau (so the pose's theta1 is within ``tol`` of a root)
+    and the root's line (:func:`_nb_line`, its branch ``sign(u c)``) must point
+    within ``tol / 2`` of the pose's theta2, in front and on ``face``.  The
+    quartic deflated by that root leaves a cubic whose real roots
+    (:func:`_nb_cubic_real`: one when n = 2, three when n = 4, else no proof),
+    polished on the quartic, are the other lines: each must be distinct from
+    the others (1e-6 rad), clearly in front or behind and clearly on a face,
+    and a front one on ``face`` farther from the orthogonal estimate than the
+    pose by more than ``13 tol`` (face selection, as in :func:`face_unique_at`).
+    """
+    size, c = prm[18], prm[19]
+    m, a, b, q, d, e, turn, E = _nb_line_count(alpha, rho, c, Q0, qc, qs)
+    if m <= 0:
+        return False
+    tol = math.asin(min(sn, 1.0))
+    Qmax = Q0 + math.sqrt(qc * qc + qs * qs)
+    qtol = 1e-12 * max(Qmax, 0.0)
+    smin = 1e-9 * size + 1e-12 * math.sqrt(max(Qmax, 0.0))  # |s| beyond rounding
+    ct, st = c1 * cph + s1 * sph, s1 * cph - c1 * sph
+    cp, sp = _nb_turn_cs(turn, ct, st, False)
+    if not 1.0 + cp > 1e-6:
+        return False
+    tstart = sp / (1.0 + cp)
+    n3, r0, r1, r2 = 0, 0.0, 0.0, 0.0
+    ec1, es1, ec2, es2, kp = 0.0, 0.0, 0.0, 0.0, 0.0
+    px, py, ux, uy, vx, vy = 0.0, 0.0, 9.0, 9.0, 9.0, 9.0  # roots so far, (cos, sin) of tau
+    for i in range(m):
+        t = tstart if i == 0 else (r0 if i == 1 else (r1 if i == 2 else r2))
+        h, dp = 0.0, 0.0
+        for _ in range(2):
+            dp = ((4.0 * a * t + 3.0 * b) * t + 2.0 * q) * t + d
+            if not dp != 0.0:
+                return False
+            h = ((((a * t + b) * t + q) * t + d) * t + e) / dp
+            t -= h
+        at = abs(t)
+        tsum = (((at + 1.0) * at + 1.0) * at + 1.0) * at + 1.0
+        tt = 1.0 + t * t
+        w = 1.0 / tt
+        cr, sr = _nb_turn_cs(turn, (1.0 - t * t) * w, 2.0 * t * w, True)
+        if not Q0 + qc * cr + qs * sr > qtol:
+            return False
+        sig = 1.0 if (alpha + rho * cr) * c >= 0 else -1.0
+        if not (abs(h) <= 1e-9 * (1.0 + at) and (E + 8.0 * EPS) * tsum <= 5e-14 * tt * abs(dp)):
+            # not known to 1e-13 rad from the quartic: Newton on the unsquared phi_sigma
+            for _ in range(NEWTON_MAX + 1):
+                good, dd, cr, sr = _nb_newton(alpha, rho, c, Q0, qc, qs, sig, cr, sr)
+                if not good:
+                    return False
+                if abs(dd) <= FAST_STEP:
+                    break
+            else:
+                return False
+            if not Q0 + qc * cr + qs * sr > qtol:
+                return False
+            cp, sp = _nb_turn_cs(turn, cr, sr, False)
+            if not 1.0 + cp > 1e-6:
+                return False
+            t = sp / (1.0 + cp)
+        s_, c1r, s1r, X, Y = _nb_line(prm, sig, cr, sr, Q0, qc, qs, cph, sph, qp0, qp1, qp2, m0, m1, m2,
+                                      e0, e1, e2)
+        r2_ = X * X + Y * Y
+        g = prm[30] * X + prm[31] * Y
+        if not (abs(s_) > smin and r2_ > 0 and g * g > 1e-18 * r2_):
+            return False
+        if i == 0:
+            # the pose's root: theta1 within tol (tau moved < tol / 4), theta2 within tol / 2
+            dtau = 2.0 * abs(t - tstart) / (1.0 + min(t * t, tstart * tstart))
+            cr2, dt2 = c2 * Y - s2 * X, c2 * X + s2 * Y
+            if not (dtau <= 0.25 * tol and dt2 > 0 and cr2 * cr2 <= 0.25 * sn * sn * r2_ and s_ > 0
+                    and (1 if g > 0 else 2) == face):
+                return False
+            b1 = b + a * t  # deflation by the pose's root: the cubic a t^3 + b1 t^2 + q1 t + d1
+            q1 = q + b1 * t
+            d1 = d + q1 * t
+            n3, r0, r1, r2 = _nb_cubic_real(a, b1, q1, d1)
+            if n3 != m - 1:
+                return False
+            px, py = cr, sr
+            _, _, ec1, es1, ec2, es2 = _nb_estimate_cs(prm, t0, t1, t2, face)
+            kp = _nb_pick_key(ec1, es1, ec2, es2, c1, s1, c2, s2)
+            continue
+        if min((px - cr) ** 2 + (py - sr) ** 2, (ux - cr) ** 2 + (uy - sr) ** 2,
+               (vx - cr) ** 2 + (vy - sr) ** 2) < 1e-12:
+            return False
+        if i == 1:
+            ux, uy = cr, sr
+        else:
+            vx, vy = cr, sr
+        if s_ > 0 and (1 if g > 0 else 2) == face:
+            if not _nb_pick_key(ec1, es1, ec2, es2, c1r, s1r, X, Y) - kp > 13.0 * tol + 1e-9:
+                return False
+    return True
 
 
 @_njit
