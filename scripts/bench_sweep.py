@@ -16,8 +16,8 @@ Per row: the peer (bench.py's independent numba Gauss-Newton, one thread)
 peer, ``face="all"`` vs exact face 1, ``method="linear"`` vs the peer, and the
 fraction of ``ok`` rows of exact face 1 (a target generated with theta2 in
 5..175 deg is not on face 1 of a skewed instrument everywhere).  Each time is
-the best of ``--rounds`` rounds (the sweep is for ratios, not for absolute
-numbers: run ``bench.py`` for those).  A ``<`` marks a ratio beyond issue 12's
+the best of ``--rounds`` rounds, the four calls interleaved in each round (the
+sweep is for ratios, not for absolute numbers: run ``bench.py`` for those).  A ``<`` marks a ratio beyond issue 12's
 floors (1.0x, 2.5x, 1.5x).
 
 Usage::
@@ -71,15 +71,17 @@ def skewed(tilt_deg: float, offset_mm: float) -> Theodolite:
         vl, base.laser.point - offset_mm * z, unit="mm", name=f"skewed-{tilt_deg:g}deg-{offset_mm:g}mm")
 
 
-def best_ns(fn: Callable[[], object], n: int, rounds: int) -> float:
-    """Best wall time of ``rounds`` calls after one warm-up, per target [ns]."""
-    fn()
-    times = []
-    for _ in range(rounds):
-        t0 = time.perf_counter()
+def best_ns(fns: dict[str, Callable[[], object]], n: int, rounds: int) -> dict[str, float]:
+    """Best wall time per target [ns] of each call over ``rounds`` interleaved rounds (after a warm-up)."""
+    for fn in fns.values():
         fn()
-        times.append(time.perf_counter() - t0)
-    return min(times) / n * 1e9
+    best = {k: float("inf") for k in fns}
+    for _ in range(rounds):
+        for k, fn in fns.items():
+            t0 = time.perf_counter()
+            fn()
+            best[k] = min(best[k], (time.perf_counter() - t0) / n * 1e9)
+    return best
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -97,10 +99,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         for name, range_m, theta2 in TARGET_SETS:
             T, _ = bench.random_targets(theo, args.n, seed=int(rng.integers(1 << 30)), range_m=range_m,
                                         theta2_deg=theta2)
-            peer = best_ns(lambda th=theo, X=T: bench.peer_aim(th, X), args.n, args.rounds)
-            exact = best_ns(lambda th=theo, X=T: th.aim(X, threads=1), args.n, args.rounds)
-            every = best_ns(lambda th=theo, X=T: th.aim(X, face="all", threads=1), args.n, args.rounds)
-            linear = best_ns(lambda th=theo, X=T: th.aim(X, method="linear", threads=1), args.n, args.rounds)
+            ns = best_ns({"peer": lambda th=theo, X=T: bench.peer_aim(th, X),
+                          "exact": lambda th=theo, X=T: th.aim(X, threads=1),
+                          "all": lambda th=theo, X=T: th.aim(X, face="all", threads=1),
+                          "linear": lambda th=theo, X=T: th.aim(X, method="linear", threads=1)},
+                         args.n, args.rounds)
+            peer, exact, every, linear = ns["peer"], ns["exact"], ns["all"], ns["linear"]
             conv = bench.peer_aim(theo, T)[2].mean()
             ok = (theo.aim(T, threads=1).status == "ok").mean()
             r1, r2, r3 = exact / peer, every / exact, linear / peer
