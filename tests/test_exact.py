@@ -458,6 +458,47 @@ def test_counted_lines_near_strongly_skewed_instruments_equal_the_quartic_path()
             assert np.array_equal(c.extra[key], d.extra[key]), key
 
 
+def test_statuses_agree_at_the_edge_of_the_reachable_region():
+    # where two lines merge and vanish, the counted fast path must say what the quartic path
+    # and the numpy reference say: just outside the edge, lines that pass within the residual
+    # tolerance still count (found by a review: the count alone said "unreachable" there)
+    from ntheo_pin.solve._kernels import aim_face_numba as _aim_face_numba
+    from ntheo_pin.solve.exact import kernel_params as _params
+    from ntheo_pin.solve.exact import solve_lines
+    from ntheo_pin.solve.result import RESIDUAL_TOL, SINGULAR_TOL, centred
+    rng = np.random.default_rng(3)
+    checked = 0
+    for dev, rad in ((5.0, 50.0), (10.0, 100.0), (20.0, 300.0)):
+        theo = skew_instrument(rng, dev, rad)
+        tc, C = centred(theo)
+        T = []
+        for _ in range(12):  # rays through random near points: bisect where n_lines changes
+            p0 = log_targets(rng, 1, theo.vertical.point, 50.0, 3000.0)[0]
+            d = unit(rng.normal(size=3)) * np.linalg.norm(p0 - theo.vertical.point)
+            s_ = np.linspace(-1.0, 1.0, 17)
+            n = solve_lines(theo, p0 + s_[:, None] * d, backend="numpy")[0]["valid"].sum(axis=1)
+            for j in np.flatnonzero(np.diff(n)):
+                lo, hi = s_[j], s_[j + 1]
+                for _ in range(50):
+                    mid = 0.5 * (lo + hi)
+                    nm = solve_lines(theo, (p0 + mid * d)[None], backend="numpy")[0]["valid"].sum()
+                    lo, hi = (mid, hi) if nm == n[j] else (lo, mid)
+                for dl in (0.0, 1e-13, 1e-11, 1e-9, 1e-7):
+                    T += [(p0 + (lo + sg * dl) * d, dl) for sg in (-1, 1)]
+        far = np.array([dl >= 1e-9 for _, dl in T])
+        T = np.array([t for t, _ in T])
+        for f in (1, 2):
+            a = _aim_face_numba(_params(tc), T - C, f, RESIDUAL_TOL, SINGULAR_TOL, fast=True)
+            b = _aim_face_numba(_params(tc), T - C, f, RESIDUAL_TOL, SINGULAR_TOL, fast=False)
+            assert np.array_equal(a[4], b[4]), (dev, f, np.flatnonzero(a[4] != b[4]))
+            # the numpy reference polishes the quartic's roots its own way: within 1e-11 of a
+            # double root its count may differ (3 lines, say); beyond 1e-9 it must agree
+            c = aim_exact(theo, T[far], face=f, backend="numpy")
+            assert np.array_equal(np.array(STATUSES)[a[4][far]], c.status), (dev, f)
+            checked += len(T)
+    assert checked >= 400
+
+
 def test_closed_form_real_quartic_roots():
     # solve._kernels.quartic_real (Ferrari in real numbers, used where the lines are counted)
     # against quartics built from their roots, and np.roots

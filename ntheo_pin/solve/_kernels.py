@@ -41,9 +41,13 @@ EPS = 2.0 ** -52
 CT_LO, CT_HI = math.exp(-2.0 * CIRCLE_TOL), math.exp(2.0 * CIRCLE_TOL)
 #: The quartic path's leading coefficient rho^2 / 2 below this fraction of F's other
 #: coefficients (nearly parallel axes): the quartic in z, divided by rho^2, loses its roots
-#: on the unit circle (Ferrari kept them down to ~5e-6 in the tests), so F's first-degree
+#: on the unit circle (Ferrari lost roots up to ~3e-5 in a review sweep), so F's first-degree
 #: part gives Newton's starts instead (:func:`_nb_degree1_starts`).
-LEAD_TINY = 1e-5
+LEAD_TINY = 1e-4
+#: The counted paths give no answer where the quartic's complex pair ``x +- i y`` (in the
+#: turned half-angle variable) has ``y < NEAR_REAL (1 + x^2)``: a target that near the edge of
+#: the reachable region may have lines within the residual tolerance (the quartic path's).
+NEAR_REAL = 1e-3
 
 #: Length of the packed instrument constants ``prm`` (:func:`ntheo_pin.solve.exact.kernel_params`,
 #: :func:`ntheo_pin.solve.lines.line_params`); the entry points refuse any other.
@@ -759,6 +763,17 @@ def _nb_quartic_real(a, b, q, d, e):
 
 
 @_njit
+def _nb_pair_off_axis(a, b, c, t):
+    """True when the quadratic left by deflating ``a t'^3 + b t'^2 + c t' + d`` by its root ``t`` has its
+    complex pair ``x +- i y`` off the real axis: ``y >= NEAR_REAL (1 + x^2)``."""
+    b2 = b + a * t
+    q2 = c + b2 * t
+    disc = b2 * b2 - 4.0 * a * q2
+    x = -0.5 * b2 / a
+    return disc < 0 and -disc >= 4.0 * a * a * (NEAR_REAL * (1.0 + x * x)) ** 2
+
+
+@_njit
 def _nb_count_lines(prm, alpha, rho, c, Q0, qc, qs, Qa, cph, sph, qp0, qp1, qp2, m0, m1, m2, e0, e1, e2,
                     cand):
     # long: the counted quartic's real roots, each polished and put on its branch
@@ -774,7 +789,10 @@ def _nb_count_lines(prm, alpha, rho, c, Q0, qc, qs, Qa, cph, sph, qp0, qp1, qp2,
     ``phi_sigma`` (:func:`_nb_newton`, stopped as in :func:`_nb_front_root`).
     The roots must be pairwise more than 1e-6 rad apart (chord; each is within
     ~1e-13 rad of its root): then they are the count's distinct roots, so
-    every line.  Returns the number of lines
+    every line.  With two lines, the complex pair left by deflating the quartic
+    by both must lie off the real axis (:func:`_nb_pair_off_axis`): nearer,
+    the target is at the edge of the reachable region, where the quartic path
+    accepts lines that pass within the residual tolerance.  Returns the number of lines
     (rows ``cand[:n]`` as in :func:`_nb_fast_lines`), or -1 (not certified:
     use the quartic path).
     """
@@ -786,6 +804,7 @@ def _nb_count_lines(prm, alpha, rho, c, Q0, qc, qs, Qa, cph, sph, qp0, qp1, qp2,
         return -1
     ts = (r0, r1, r2, r3)
     Qmax = Q0 + Qa
+    tfirst = 0.0
     qtol = 1e-12 * max(Qmax, 0.0)
     for i in range(m):
         t = ts[i]
@@ -799,6 +818,10 @@ def _nb_count_lines(prm, alpha, rho, c, Q0, qc, qs, Qa, cph, sph, qp0, qp1, qp2,
                 return -1
             h = p / dp
             t -= h
+        if m == 2 and i == 0:
+            tfirst = t
+        elif m == 2 and not _nb_pair_off_axis(a, b + a * tfirst, q + (b + a * tfirst) * tfirst, t):
+            return -1  # the other two roots nearly real: lines within tolerance may exist there
         at = abs(t)
         tsum = (((at + 1.0) * at + 1.0) * at + 1.0) * at + 1.0  # sum of |t|^k, k = 0..4
         tt = 1.0 + t * t
@@ -1640,7 +1663,8 @@ def _nb_unique_counted(prm, t0, t1, t2, face, c1, s1, c2, s2, sn, rho, alpha, cp
     within ``tol / 2`` of the pose's theta2, in front and on ``face``.  The
     quartic deflated by that root leaves a cubic whose real roots
     (:func:`_nb_cubic_real`: one when n = 2, three when n = 4, else no proof),
-    polished on the quartic, are the other lines: each must be distinct from
+    polished on the quartic, are the other lines (when n = 2 the cubic's complex
+    pair must lie off the real axis, :func:`_nb_pair_off_axis`): each must be distinct from
     the others (1e-6 rad), clearly in front or behind and clearly on a face,
     and a front one on ``face`` farther from the orthogonal estimate than the
     pose by more than ``13 tol`` (face selection, as in :func:`face_unique_at`).
@@ -1659,6 +1683,7 @@ def _nb_unique_counted(prm, t0, t1, t2, face, c1, s1, c2, s2, sn, rho, alpha, cp
         return False
     tstart = sp / (1.0 + cp)
     n3, r0, r1, r2 = 0, 0.0, 0.0, 0.0
+    b1, q1 = 0.0, 0.0
     ec1, es1, ec2, es2, kp = 0.0, 0.0, 0.0, 0.0, 0.0
     px, py, ux, uy, vx, vy = 0.0, 0.0, 9.0, 9.0, 9.0, 9.0  # roots so far, (cos, sin) of tau
     for i in range(m):
@@ -1717,6 +1742,8 @@ def _nb_unique_counted(prm, t0, t1, t2, face, c1, s1, c2, s2, sn, rho, alpha, cp
             _, _, ec1, es1, ec2, es2 = _nb_estimate_cs(prm, t0, t1, t2, face)
             kp = _nb_pick_key(ec1, es1, ec2, es2, c1, s1, c2, s2)
             continue
+        if m == 2 and not _nb_pair_off_axis(a, b1, q1, t):
+            return False  # the other two roots nearly real: lines within tolerance may exist there
         if min((px - cr) ** 2 + (py - sr) ** 2, (ux - cr) ** 2 + (uy - sr) ** 2,
                (vx - cr) ** 2 + (vy - sr) ** 2) < 1e-12:
             return False
