@@ -522,6 +522,25 @@ def _nb_branch_arcs(C0, cr, sQmin, sQmax, rho, c, Qa, Qmin):
 
 
 @_njit
+def _nb_branch_newton(alpha, rho, c, Q0, qc, qs, sig, ct, st):
+    """Newton's method (:func:`_nb_newton`) on ``phi_sig`` from ``(cos tau, sin tau) = (ct, st)``.
+
+    Stops after a step below ``FAST_STEP`` (then in the quadratic regime, see
+    :func:`_nb_front_root`), at most ``NEWTON_MAX`` steps.  Returns
+    ``(converged, cos tau, sin tau, iterations)``.
+    """
+    nit = 0
+    for _ in range(NEWTON_MAX):
+        nit += 1
+        good, d, ct, st = _nb_newton(alpha, rho, c, Q0, qc, qs, sig, ct, st)
+        if not good:
+            return False, ct, st, nit
+        if abs(d) <= FAST_STEP:
+            return True, ct, st, nit
+    return False, ct, st, nit
+
+
+@_njit
 def _nb_front_root(alpha, rho, c, Q0, qc, qs, lo, hi, arc):
     """The sigma = +1 root on arc ``arc`` (+1 or -1: the sign of sin tau) certified by :func:`_nb_front_cert`.
 
@@ -558,16 +577,7 @@ def _nb_branch_root(alpha, rho, c, Q0, qc, qs, lo, hi, arc, sig):
         den = 2.0 * sQ * sx * rho - sc * (qc * sx - qs * arc * cs)
         if den != 0.0:
             cs = min(max(cs - 2.0 * sQ * sx * (rho * cs + alpha - sc * sQ) / den, lo), hi)
-    ct, st = cs, arc * math.sqrt(1.0 - cs * cs)
-    nit = 0
-    for _ in range(NEWTON_MAX):
-        nit += 1
-        good, d, ct, st = _nb_newton(alpha, rho, c, Q0, qc, qs, sig, ct, st)
-        if not good:
-            return False, ct, st, nit
-        if abs(d) <= FAST_STEP:
-            return True, ct, st, nit
-    return False, ct, st, nit
+    return _nb_branch_newton(alpha, rho, c, Q0, qc, qs, sig, cs, arc * math.sqrt(1.0 - cs * cs))
 
 
 @_njit
@@ -834,15 +844,8 @@ def _nb_count_lines(prm, alpha, rho, c, Q0, qc, qs, Qa, cph, sph, qp0, qp1, qp2,
         # tau within 2 dt / (1 + t^2) of the root: below 1e-13, the root as it is; else
         # Newton on the unsquared phi_sigma (the squared equation may have lost digits)
         if not (abs(h) <= 1e-9 * (1.0 + at) and (E + 8.0 * EPS) * tsum <= 5e-14 * tt * abs(dp)):
-            conv = False
-            for _ in range(NEWTON_MAX):
-                nit += 1
-                good, dd, ct, st = _nb_newton(alpha, rho, c, Q0, qc, qs, sig, ct, st)
-                if not good:
-                    return -1
-                if abs(dd) <= FAST_STEP:
-                    conv = True
-                    break
+            conv, ct, st, n_ = _nb_branch_newton(alpha, rho, c, Q0, qc, qs, sig, ct, st)
+            nit += n_
             if not (conv and Q0 + qc * ct + qs * st > qtol):
                 return -1
         for j in range(i):
@@ -1038,16 +1041,7 @@ def _nb_arc_root(alpha, rho, c, Q0, qc, qs, C0, sc, arc, sig):
     """Certified Newton root of ``phi_sig`` on one arc (as :func:`_nb_fast_lines`): ``(ok, ct, st, nit)``."""
     Qm = max(Q0 + qc * C0 + qs * arc * sc, 0.0)
     cs = min(max(C0 + sig * c * math.sqrt(Qm) / rho, -1.0), 1.0)
-    ct, st = cs, arc * math.sqrt(1.0 - cs * cs)
-    nit = 0
-    for _ in range(NEWTON_MAX):
-        nit += 1
-        good, d, ct, st = _nb_newton(alpha, rho, c, Q0, qc, qs, sig, ct, st)
-        if not good:
-            return False, ct, st, nit
-        if abs(d) <= FAST_STEP:
-            return True, ct, st, nit
-    return False, ct, st, nit
+    return _nb_branch_newton(alpha, rho, c, Q0, qc, qs, sig, cs, arc * math.sqrt(1.0 - cs * cs))
 
 
 @_njit
@@ -1705,15 +1699,8 @@ def _nb_unique_counted(prm, t0, t1, t2, face, c1, s1, c2, s2, sn, rho, alpha, cp
         sig = 1.0 if (alpha + rho * cr) * c >= 0 else -1.0
         if not (abs(h) <= 1e-9 * (1.0 + at) and (E + 8.0 * EPS) * tsum <= 5e-14 * tt * abs(dp)):
             # not known to 1e-13 rad from the quartic: Newton on the unsquared phi_sigma
-            for _ in range(NEWTON_MAX + 1):
-                good, dd, cr, sr = _nb_newton(alpha, rho, c, Q0, qc, qs, sig, cr, sr)
-                if not good:
-                    return False
-                if abs(dd) <= FAST_STEP:
-                    break
-            else:
-                return False
-            if not Q0 + qc * cr + qs * sr > qtol:
+            conv, cr, sr, _ = _nb_branch_newton(alpha, rho, c, Q0, qc, qs, sig, cr, sr)
+            if not (conv and Q0 + qc * cr + qs * sr > qtol):
                 return False
             cp, sp = _nb_turn_cs(turn, cr, sr, False)
             if not 1.0 + cp > 1e-6:
