@@ -1,0 +1,17 @@
+"""Tracking: follow moving targets and trace paths within joint limits.
+
+The path of one call:
+
+* :class:`~ntheo_pin.track.tracker.Tracker` (online): per tick
+  :class:`~ntheo_pin.track.solutions.Lines` (the exact solver's front solutions,
+  the pan-axis case, 2 pi wraps) -> the candidate reachable soonest -> one step of
+  :class:`~ntheo_pin.track.motion.JerkLimited` (our adapter over ruckig);
+* :func:`~ntheo_pin.track.offline.track` (offline): the same ticks over given
+  times and targets, the targets solved in one batch, into a
+  :class:`~ntheo_pin.track.offline.Trajectory`;
+* :func:`~ntheo_pin.track.trace.trace` (offline): a polyline sampled densely,
+  one continuous branch of exact solutions, time-parameterized by
+  :func:`~ntheo_pin.track.timing.parameterize` (our adapter over toppra).
+
+Limits: :mod:`ntheo_pin.track.limits`.
+"""

@@ -1,0 +1,106 @@
+"""Our one adapter over ruckig: jerk-limited time-optimal steps of the two head joints.
+
+Ruckig (``pip install ruckig``; Berscheid and Kroeger, "Jerk-limited real-time
+trajectory generation with arbitrary target states", RSS 2021) computes, from
+a current state (position, velocity, acceleration per joint) to a target
+state (position, velocity, acceleration 0), the time-optimal trajectory within
+``|v| <= v_max``, ``|a| <= a_max``, ``|j| <= j_max``, both joints synchronised
+to end together.  Two uses here:
+
+* :meth:`JerkLimited.duration`: the time of that trajectory (how soon a goal
+  is reachable: the tracker's choice among candidate solutions);
+* :meth:`JerkLimited.step`: the state after ``dt`` along the trajectory to a
+  goal that is not reached before ``dt`` (ruckig's ``minimum_duration``): a
+  goal reachable within ``dt`` is reached exactly at ``dt``.
+
+Position limits are ours (the open-source ruckig does not keep them): the
+goal lies within the limits, its velocity lets the joint stop before a
+limit (:func:`ntheo_pin.track.limits.stop_distance`), and the step is
+checked on the returned sample.  Units: rad, rad/s, rad/s^2, rad/s^3.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import SolverError
+from .limits import MotionLimits
+
+__all__ = ["JerkLimited", "ARRIVAL_TOL"]
+
+_ZERO = [0.0, 0.0]
+#: Largest distance [rad] of ruckig's final sample from the goal taken as the goal itself
+#: (ruckig reaches a target to about 1e-9 rad; the tracker's "on target" needs 1e-9 rad of pointing).
+ARRIVAL_TOL = 1e-7
+
+
+class JerkLimited:
+    """Time-optimal jerk-limited trajectories of the two joints (ruckig), one object per tracker.
+
+    Raises:
+        SolverError: ruckig is not installed (``pip install ruckig``, extra ``track``).
+    """
+
+    def __init__(self, limits: MotionLimits) -> None:
+        try:
+            import ruckig
+        except ImportError:
+            raise SolverError("tracking needs ruckig: pip install ruckig (extra 'track')") from None
+        self._r = ruckig.Ruckig(2)
+        self._inp = ruckig.InputParameter(2)
+        self._traj = ruckig.Trajectory(2)
+        inp = self._inp
+        inp.max_velocity = limits.v_max.tolist()
+        inp.max_acceleration = limits.a_max.tolist()
+        inp.max_jerk = limits.j_max.tolist()
+        inp.target_acceleration = [0.0, 0.0]
+        self._ok = (ruckig.Result.Working, ruckig.Result.Finished)
+        self._position, self._velocity = ruckig.ControlInterface.Position, ruckig.ControlInterface.Velocity
+
+    def _calc(self, p, v, a, goal, goal_v, minimum: float | None, goal_a=None) -> None:
+        inp = self._inp
+        inp.current_position, inp.current_velocity, inp.current_acceleration = p, v, a
+        inp.target_position, inp.target_velocity = goal, goal_v
+        inp.target_acceleration = _ZERO if goal_a is None else goal_a
+        inp.minimum_duration = minimum
+        result = self._r.calculate(inp, self._traj)
+        if result not in self._ok and goal_a is not None:     # an infeasible goal acceleration
+            inp.target_acceleration = _ZERO
+            result = self._r.calculate(inp, self._traj)
+        if result not in self._ok:
+            raise SolverError(f"ruckig cannot plan from position {p}, velocity {v}, acceleration "
+                              f"{a} to {goal} at velocity {goal_v}: {result}")
+
+    def duration(self, p, v, a, goal, goal_v) -> float:
+        """Time [s] of the time-optimal trajectory from ``(p, v, a)`` to ``(goal, goal_v, 0)``."""
+        self._calc(p, v, a, goal, goal_v, None)
+        return float(self._traj.duration)
+
+    def step(self, p, v, a, goal, goal_v, dt: float, arrive: float | None = None, goal_a=None):
+        """The state ``(p, v, a)`` (lists) after ``dt`` [s] towards ``(goal, goal_v, 0)``, and the
+        trajectory's duration: ``arrive`` (default ``dt``) when the goal can be reached then, more
+        when only later (the time-optimal trajectory).  ``goal_a``: the goal's acceleration
+        (default 0; 0 where ruckig finds it infeasible with the goal velocity)."""
+        self._calc(p, v, a, goal, goal_v, dt if arrive is None else arrive, goal_a)
+        q, qd, qdd = self._traj.at_time(dt)
+        duration = float(self._traj.duration)
+        if duration <= dt and max(abs(q[0] - goal[0]), abs(q[1] - goal[1])) <= ARRIVAL_TOL:
+            # the trajectory ends at the goal: its state, not ruckig's rounding of it (~1e-9 rad)
+            ga = self._inp.target_acceleration
+            return list(goal), list(goal_v), [float(ga[0]), float(ga[1])], duration
+        return list(q), list(qd), list(qdd), duration
+
+    def brake(self, p, v, a, dt: float):
+        """The state ``(p, v, a)`` after ``dt`` [s] of the shortest jerk-limited stop (velocity control to 0)."""
+        inp = self._inp
+        inp.control_interface = self._velocity
+        try:
+            self._calc(p, v, a, p, [0.0, 0.0], None)
+        finally:
+            inp.control_interface = self._position
+        q, qd, qdd = self._traj.at_time(dt)
+        return list(q), list(qd), list(qdd), float(self._traj.duration)
+
+    def extrema(self) -> np.ndarray:
+        """``(2, 2)`` [[min, max] per joint] of the position along the last trajectory [rad]."""
+        return np.array([[e.min, e.max] for e in self._traj.position_extrema])

@@ -1,0 +1,362 @@
+"""Online tracking: :class:`Tracker` follows a moving target within position, velocity,
+acceleration and jerk limits, one :meth:`Tracker.update` per control tick.
+
+Each tick (target T at time t, state (p, v, a) of the two joints at the previous tick):
+
+1. the exact solutions of T (:class:`ntheo_pin.track.solutions.Lines`): every
+   front solution (both faces unless ``face`` is 1 or 2), a target on the pan
+   axis with theta1 = the current one, each at every 2 pi wrap within the
+   limits (:func:`ntheo_pin.track.solutions.wraps`);
+2. the candidate reachable soonest from (p, v, a): the smallest ruckig
+   duration (:class:`ntheo_pin.track.motion.JerkLimited`), not the nearest in
+   angle; candidates are visited by a lower bound of that duration,
+   ``max_j max(|g_j - p_j| / v_max_j, |gv_j - v_j| / a_max_j)``, and one whose
+   bound is not below the best duration found is skipped (it cannot be sooner);
+   the goal velocity gv is the candidate's change since the previous goal over
+   the tick (the same branch moving on; 0 on a new branch), within v_max and
+   within the speed from which the joint can stop before its position limits;
+3. no candidate (every solution outside the limits, or none): the goal is the
+   in-limit pose of smallest pointing error
+   (:func:`ntheo_pin.solve.limits.best_pointing`; theta1 kept on the pan axis);
+4. one ruckig step of the tick's length towards the goal: reached exactly at t
+   when the limits allow it, else the state at t along the time-optimal
+   trajectory.  The returned position is checked inside the position limits.
+
+Statuses (:data:`TRACK_STATUSES`), of the state after the step: ``tracking``
+(on the target: pointing error <= :data:`TRACKING_TOL`), ``slewing`` (a
+solution within the limits exists and the joints are on their way),
+``out_of_limits`` (solutions exist, none within the limits: the goal is the
+best in-limit pointing), ``unreachable`` (no front solution: best pointing too).
+
+Units: the aimer's (instrument unit, or metres for a chain), radians, seconds.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import SolverError
+from ..solve.result import check_targets
+from .limits import LIMIT_SLACK, MotionLimits, is_chain, motion_limits, stop_distance, stop_velocity
+from .motion import JerkLimited
+from .solutions import TWO_PI, Lines, wraps
+
+__all__ = ["Tracker", "TrackState", "TRACK_STATUSES", "TRACKING_TOL", "FACES"]
+
+TRACK_STATUSES = ("tracking", "slewing", "out_of_limits", "unreachable")
+#: Largest pointing error [rad] of a ``tracking`` sample.
+TRACKING_TOL = 1e-9
+#: Face choices of a tracker: a fixed face, or the solution reachable soonest of either.
+FACES = (1, 2, "nearest")
+#: A candidate this much nearer than v_max x tick [1] to the previous goal continues its branch.
+BRANCH_FACTOR = 2.0
+#: Re-plans of a step whose trajectory would pass a position limit.
+LIMIT_RETRIES = 4
+#: Rounds of the intercept of a moving goal (:meth:`Tracker._intercept`).
+INTERCEPT_ROUNDS = 12
+#: Longest look-ahead [s] of the intercept.
+INTERCEPT_HORIZON = 30.0
+#: Fraction [1] of the stopping speed allowed at a goal near a position limit (room for the acceleration).
+STOP_MARGIN = 0.9
+
+
+@dataclass
+class TrackState:
+    """The state after one tick.
+
+    Attributes:
+        t: time [s].
+        theta, dtheta, ddtheta: ``(2,)`` joint positions [rad], velocities [rad/s],
+            accelerations [rad/s^2].
+        q: ``(nq,)`` the chain's configuration with the head at theta (None for an instrument).
+        pointing_error: angle [rad] between the ray and the direction to the target.
+        status: one of :data:`TRACK_STATUSES`.
+        goal: ``(2,)`` the chosen solution (or best in-limit pose) [rad].
+        goal_error: pointing error of the goal [rad] (0 for a solution).
+    """
+
+    t: float
+    theta: np.ndarray
+    dtheta: np.ndarray
+    ddtheta: np.ndarray
+    q: np.ndarray | None
+    pointing_error: float
+    status: str
+    goal: np.ndarray
+    goal_error: float
+
+
+class Tracker:
+    """Follow a moving target with a pan-tilt instrument or URDF chain (module docstring).
+
+    Args:
+        aimer: a :class:`~ntheo_pin.Theodolite` (or Instrument) or a
+            :class:`~ntheo_pin.robot.chain.ChainAimer`.
+        q: the chain's posture (full configuration; default ``q_home``); the
+            head joints' values are the start angles unless ``theta`` is given.
+        theta: ``(2,)`` start angles [rad] (default: the head's in q, or 0), at rest.
+        v_max, a_max, j_max: limits per joint (:func:`ntheo_pin.track.limits.motion_limits`).
+        dt: tick [s] when :meth:`update` is given no time.
+        face: 1 or 2 (solutions of that face only) or ``"nearest"`` (either face).
+        t0: time [s] of the start state.
+
+    Raises:
+        SolverError: missing or bad limits, bad face or dt, start outside the limits,
+            ruckig not installed.
+    """
+
+    def __init__(self, aimer, *, q=None, theta=None, v_max=None, a_max=None, j_max=None,
+                 dt: float = 0.01, face: int | str = "nearest", t0: float = 0.0) -> None:
+        if isinstance(face, bool) or face not in FACES:
+            raise SolverError(f"face must be 1, 2 or 'nearest', got {face!r}")
+        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+            raise SolverError(f"dt must be a positive number of seconds, got {dt!r}")
+        self.aimer, self.face, self.dt = aimer, face, float(dt)
+        self.limits: MotionLimits = motion_limits(aimer, v_max, a_max, j_max)
+        self.chain = is_chain(aimer)
+        self._lines = Lines(aimer, q)
+        if theta is None:
+            theta = aimer.posture(q).head if self.chain else np.zeros(2)
+        th = np.asarray(theta, dtype=float).reshape(-1)
+        if th.shape != (2,) or not np.all(np.isfinite(th)):
+            raise SolverError(f"theta must be two finite angles [rad], got {theta!r}")
+        lo, hi = self.limits.lower, self.limits.upper
+        if np.any(th < lo) or np.any(th > hi):
+            raise SolverError(f"start angles {th.tolist()} are outside the joint limits "
+                              f"{self.limits.box().tolist()}")
+        self.t = float(t0)
+        self.p, self.v, self.a = th.tolist(), [0.0, 0.0], [0.0, 0.0]
+        self._goal: list[float] | None = None
+        self._gv: list[float] | None = None
+        self._gen = JerkLimited(self.limits)
+        self._box = self.limits.box()
+        self._vmax = self.limits.v_max.tolist()
+        self._amax = self.limits.a_max.tolist()
+        self._jmax = self.limits.j_max.tolist()
+        self._lo, self._hi = lo.tolist(), hi.tolist()
+
+    def __repr__(self) -> str:
+        return (f"Tracker({type(self.aimer).__name__}, face={self.face!r}, dt={self.dt}, "
+                f"v_max={self._vmax}, a_max={self._amax}, j_max={self._jmax})")
+
+    # ------------------------------------------------------------------ API
+    def update(self, target, t: float | None = None, q=None) -> TrackState:
+        """One tick: the state at time ``t`` (default: previous time + dt) following ``target (3,)``.
+
+        Args:
+            target: the target point now [aimer unit, aimer frame].
+            t: time [s], after the previous tick.
+            q: the chain's posture now (default: the tracker's).
+
+        Raises:
+            SolverError: bad target or time, or a step that would leave the
+                position limits (none is known).
+        """
+        T = check_targets(np.asarray(target, dtype=float).reshape(1, 3))[0]
+        step = self._step_length(t)
+        lines = self._lines_at(q)
+        res = lines.solve(T[None])
+        return self._tick(lines, T, res.theta, res.status, res.face, step)
+
+    @property
+    def state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(theta, dtheta, ddtheta)`` now, each ``(2,)``."""
+        return np.array(self.p), np.array(self.v), np.array(self.a)
+
+    # ------------------------------------------------------------------ one tick
+    def _step_length(self, t) -> float:
+        if t is None:
+            return self.dt
+        step = float(t) - self.t
+        if not (math.isfinite(step) and step > 0):
+            raise SolverError(f"time {t!r} is not after the previous tick's {self.t!r}")
+        return step
+
+    def _lines_at(self, q) -> Lines:
+        if q is None or not self.chain:
+            return self._lines
+        post = self.aimer.posture(q)
+        if post.key != self._lines.key:
+            self._lines = Lines(self.aimer, q)
+        return self._lines
+
+    def _tick(self, lines: Lines, T: np.ndarray, theta: np.ndarray, status: np.ndarray,
+              face: np.ndarray, step: float) -> TrackState:
+        """The tick from the solver's rows of T (``theta (m, 2)``, ``status``, ``face``)."""
+        ok = status == "ok"
+        if self.face != "nearest":
+            ok &= face == self.face
+        sols = theta[ok]
+        if len(sols) == 0 and status[0] == "singular":
+            sols, f = lines.on_axis(T, self.p[0])
+            if self.face != "nearest":
+                sols = sols[f == self.face]
+        cand = wraps(sols, np.array(self.p), self.limits) if len(sols) else sols
+        if len(cand):
+            goal, gv, stepped = self._soonest(cand, step)
+            _, (p, v, a, _) = self._intercept(goal, gv, stepped, step)
+            kind, goal_err = "ok", 0.0
+        else:
+            goal, goal_err = self._best(lines, T, status[0] == "singular")
+            gv = self._goal_velocity(goal, step)
+            p, v, a, _ = self._gen.step(self.p, self.v, self.a, goal, gv, step)
+            kind = "out_of_limits" if len(sols) or bool(ok.any()) or \
+                bool((status == "ok").any()) else "unreachable"
+        p, v, a = self._checked(p, v, a, goal, step)
+        self.p, self.v, self.a, self._goal, self._gv = p, v, a, goal, gv
+        self.t += step
+        err = float(lines.errors(np.array([p]), T[None])[0])
+        if kind == "ok":
+            kind = "tracking" if err <= TRACKING_TOL else "slewing"
+        qn = self.aimer.with_head(lines.q_base, p) if self.chain else None
+        return TrackState(t=self.t, theta=np.array(p), dtheta=np.array(v), ddtheta=np.array(a),
+                          q=qn, pointing_error=err, status=kind, goal=np.array(goal),
+                          goal_error=goal_err)
+
+    def _goal_velocity(self, goal, step: float) -> list[float]:
+        """The goal's velocity: its change since the previous goal (same branch), within v_max
+        and the speed that can still stop before a position limit; 0 on a new branch."""
+        prev = self._goal
+        out = [0.0, 0.0]
+        if prev is None:
+            return out
+        for j in range(2):
+            d = goal[j] - prev[j]
+            vm = self._vmax[j]
+            if abs(d) > BRANCH_FACTOR * vm * step:
+                return [0.0, 0.0]
+            out[j] = max(-vm, min(vm, d / step))
+        return self._stoppable(goal, out)
+
+    def _stoppable(self, goal, gv) -> list[float]:
+        """``gv`` [rad/s] within the speed from which each joint stops before its limit from ``goal``."""
+        out = list(gv)
+        for j in range(2):
+            g = out[j]
+            room = (self._hi[j] - goal[j]) if g > 0 else (goal[j] - self._lo[j])
+            if math.isfinite(room):
+                cap = STOP_MARGIN * stop_velocity(room, self._amax[j], self._jmax[j])
+                out[j] = max(-cap, min(cap, g))
+        return out
+
+    def _soonest(self, cand: np.ndarray, step: float):
+        """The candidate of smallest ruckig duration, its goal velocity, and the step towards it."""
+        p, v, vm, am = self.p, self.v, self._vmax, self._amax
+        goals = cand.tolist()
+        gvs = [self._goal_velocity(g, step) for g in goals]
+        lbs = [max(abs(g[0] - p[0]) / vm[0], abs(g[1] - p[1]) / vm[1],
+                   abs(w[0] - v[0]) / am[0], abs(w[1] - v[1]) / am[1]) for g, w in zip(goals, gvs)]
+        order = sorted(range(len(goals)), key=lbs.__getitem__)
+        first = order[0]
+        stepped = self._gen.step(self.p, self.v, self.a, goals[first], gvs[first], step,
+                                 goal_a=self._goal_accel(goals[first], gvs[first], step))
+        bound = stepped[3]
+        rivals = [i for i in order[1:] if lbs[i] < bound]
+        if not rivals:
+            return goals[first], gvs[first], stepped
+        best, best_d = first, self._gen.duration(p, v, self.a, goals[first], gvs[first])
+        for i in rivals:
+            if lbs[i] >= best_d:
+                continue
+            d = self._gen.duration(p, v, self.a, goals[i], gvs[i])
+            if d < best_d:
+                best, best_d = i, d
+        if best != first:
+            stepped = self._gen.step(self.p, self.v, self.a, goals[best], gvs[best], step,
+                                     goal_a=self._goal_accel(goals[best], gvs[best], step))
+        return goals[best], gvs[best], stepped
+
+    def _goal_accel(self, goal, gv, step: float):
+        """The goal's acceleration: its velocity's change since the previous tick, within a_max
+        (None, i.e. 0, on a new branch or near a position limit)."""
+        prev = self._gv
+        if prev is None or not (gv[0] or gv[1]):
+            return None
+        ga = [max(-self._amax[j], min(self._amax[j], (gv[j] - prev[j]) / step)) for j in range(2)]
+        for j in range(2):
+            room = min(self._hi[j] - goal[j], goal[j] - self._lo[j])
+            if math.isfinite(room):
+                fast = abs(gv[j]) + abs(ga[j]) * self._amax[j] / self._jmax[j]
+                if room < 2.0 * stop_distance(fast, self._amax[j], self._jmax[j]):
+                    return None
+        return ga
+
+    def _intercept(self, goal, gv, stepped, step: float):
+        """A goal moving at ``gv`` not reached within the tick: aim where it will be when reached.
+
+        The goal at time tau after the previous tick is ``g(tau) = goal + gv (tau - tick)``
+        (within the limits); the step plans to reach ``g(tau)`` at ``tau`` for the smallest
+        tau whose time-optimal duration to ``g(tau)`` is at most tau (bisection, at most
+        :data:`INTERCEPT_HORIZON` s; beyond it the goal itself).
+        """
+        if stepped[3] <= step * (1.0 + 1e-12) or not (gv[0] or gv[1]):
+            return goal, stepped
+        lo, hi = self._lo, self._hi
+        p, v, a, gen = self.p, self.v, self.a, self._gen
+
+        def at(tau):
+            g = [min(max(goal[j] + gv[j] * (tau - step), lo[j]), hi[j]) for j in range(2)]
+            return g, self._stoppable(g, gv)
+
+        t_lo, t_hi = step, max(2.0 * step, stepped[3])
+        while True:
+            g, w = at(t_hi)
+            if gen.duration(p, v, a, g, w) <= t_hi:
+                break
+            t_lo, t_hi = t_hi, 2.0 * t_hi
+            if t_hi > INTERCEPT_HORIZON:
+                return goal, stepped
+        for _ in range(INTERCEPT_ROUNDS):
+            mid = 0.5 * (t_lo + t_hi)
+            g, w = at(mid)
+            if gen.duration(p, v, a, g, w) <= mid:
+                t_hi = mid
+            else:
+                t_lo = mid
+        g, w = at(t_hi)
+        return g, gen.step(p, v, a, g, w, step, arrive=t_hi)
+
+    def _best(self, lines: Lines, T: np.ndarray, on_axis: bool) -> tuple[list[float], float]:
+        """The in-limit pose of smallest pointing error (theta1 kept on the pan axis), wrapped
+        nearest the current angles on continuous joints."""
+        box = self._box.copy()
+        if on_axis:
+            box[0] = (self.p[0], self.p[0])
+        th, err = lines.best(T, box)
+        goal = th.tolist()
+        for j in range(2):
+            if self.limits.continuous[j]:
+                goal[j] += TWO_PI * round((self.p[j] - goal[j]) / TWO_PI)
+        return goal, err
+
+    def _checked(self, p, v, a, goal, step: float):
+        """The stepped state, its whole trajectory inside the position limits.
+
+        When ruckig's trajectory would pass a limit (it may brake past the goal
+        from a fast approach), the goal is moved inwards by the excess and the
+        step planned again, stopping there (:data:`LIMIT_RETRIES` times at most).
+
+        Raises:
+            SolverError: the sample would still be outside (none is known).
+        """
+        lo, hi = self._lo, self._hi
+        g = list(goal)
+        for attempt in range(LIMIT_RETRIES + 1):
+            ext = self._gen.extrema()
+            over = [max(0.0, ext[j][1] - hi[j]) - max(0.0, lo[j] - ext[j][0]) for j in range(2)]
+            if not (over[0] or over[1]):
+                break
+            if attempt == LIMIT_RETRIES:
+                p, v, a, _ = self._gen.brake(self.p, self.v, self.a, step)
+                break
+            g = [min(max(g[j] - over[j], lo[j]), hi[j]) for j in range(2)]
+            p, v, a, _ = self._gen.step(self.p, self.v, self.a, g, [0.0, 0.0], step)
+        for j in range(2):
+            if not (lo[j] - LIMIT_SLACK <= p[j] <= hi[j] + LIMIT_SLACK):
+                raise SolverError(f"joint {j + 1} would leave its position limits [{lo[j]}, "
+                                  f"{hi[j]}] at {p[j]} rad (velocity {self.v[j]} rad/s)")
+            p[j] = min(max(p[j], lo[j]), hi[j])
+        return p, v, a
