@@ -174,25 +174,28 @@ def _rot(w: np.ndarray, t: float) -> np.ndarray:
     return np.eye(3) + math.sin(t) * K + (1.0 - math.cos(t)) * (K @ K)
 
 
-def wraps(theta: np.ndarray, current: np.ndarray, limits: MotionLimits) -> np.ndarray:
-    """Candidates ``(M', 2)``: each solution of ``theta (M, 2)`` at every ``+ 2 pi k`` within the limits.
+def wraps(theta: np.ndarray, current, limits: MotionLimits, nearest: bool = False) -> list:
+    """Candidates ``[[theta1, theta2], ...]``: each solution of ``theta (M, 2)`` at every
+    ``+ 2 pi k`` within the limits.
 
-    A continuous joint takes the three representatives nearest ``current`` (2,);
+    A continuous joint takes the three representatives nearest ``current`` (2,)
+    (with ``nearest``: the nearest one only);
     a bounded one every representative inside ``[lower, upper]`` (an angle
     within :data:`POSITION_TOL` outside is clipped onto the limit).
     """
-    per = []
-    for j in range(2):
+    out = []
+    cont = limits.continuous.tolist()
+    lo, hi = limits.lower.tolist(), limits.upper.tolist()
+    for x0, x1 in theta.tolist():
         opts = []
-        for x in theta[:, j]:
-            if limits.continuous[j]:
+        for j, x in enumerate((x0, x1)):
+            if cont[j]:
                 k0 = round((current[j] - x) / TWO_PI)
-                opts.append([x + TWO_PI * (k0 + d) for d in (-1, 0, 1)])
+                opts.append([x + TWO_PI * k0] if nearest else
+                            [x + TWO_PI * (k0 - 1), x + TWO_PI * k0, x + TWO_PI * (k0 + 1)])
             else:
-                lo, hi = limits.lower[j], limits.upper[j]
-                ks = range(math.ceil((lo - POSITION_TOL - x) / TWO_PI),
-                           math.floor((hi + POSITION_TOL - x) / TWO_PI) + 1)
-                opts.append([min(max(x + TWO_PI * k, lo), hi) for k in ks])
-        per.append(opts)
-    out = [(a, b) for i in range(len(theta)) for a in per[0][i] for b in per[1][i]]
-    return np.array(out, dtype=float).reshape(-1, 2)
+                ks = range(math.ceil((lo[j] - POSITION_TOL - x) / TWO_PI),
+                           math.floor((hi[j] + POSITION_TOL - x) / TWO_PI) + 1)
+                opts.append([min(max(x + TWO_PI * k, lo[j]), hi[j]) for k in ks])
+        out += [[a, b] for a in opts[0] for b in opts[1]]
+    return out

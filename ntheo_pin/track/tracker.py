@@ -39,7 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import SolverError
-from ..solve.result import check_targets
+from ..solve.result import MAX_TARGET_COORD, check_targets
 from .limits import LIMIT_SLACK, MotionLimits, is_chain, motion_limits, stop_distance, stop_velocity
 from .motion import JerkLimited
 from .solutions import TWO_PI, Lines, wraps
@@ -129,14 +129,17 @@ class Tracker:
                               f"{self.limits.box().tolist()}")
         self.t = float(t0)
         self.p, self.v, self.a = th.tolist(), [0.0, 0.0], [0.0, 0.0]
-        self._goal: list[float] | None = None
-        self._gv: list[float] | None = None
+        self._hist: list[list[float]] = []      # the last two goals of the branch, newest first
         self._gen = JerkLimited(self.limits)
         self._box = self.limits.box()
         self._vmax = self.limits.v_max.tolist()
         self._amax = self.limits.a_max.tolist()
         self._jmax = self.limits.j_max.tolist()
         self._lo, self._hi = lo.tolist(), hi.tolist()
+        cont = self.limits.continuous
+        #: a duration [s] from which the further wraps of a continuous joint may be sooner
+        self._far = min([math.pi / self._vmax[j] for j in range(2) if cont[j]], default=math.inf)
+        self._bounded = not bool(cont.all())
 
     def __repr__(self) -> str:
         return (f"Tracker({type(self.aimer).__name__}, face={self.face!r}, dt={self.dt}, "
@@ -155,7 +158,7 @@ class Tracker:
             SolverError: bad target or time, or a step that would leave the
                 position limits (none is known).
         """
-        T = check_targets(np.asarray(target, dtype=float).reshape(1, 3))[0]
+        T = _target(target)
         step = self._step_length(t)
         lines = self._lines_at(q)
         res = lines.solve(T[None])
@@ -186,27 +189,25 @@ class Tracker:
     def _tick(self, lines: Lines, T: np.ndarray, theta: np.ndarray, status: np.ndarray,
               face: np.ndarray, step: float) -> TrackState:
         """The tick from the solver's rows of T (``theta (m, 2)``, ``status``, ``face``)."""
-        ok = status == "ok"
-        if self.face != "nearest":
-            ok &= face == self.face
+        ok = (face != 0) if self.face == "nearest" else (face == self.face)   # face 0: no solution
         sols = theta[ok]
         if len(sols) == 0 and status[0] == "singular":
             sols, f = lines.on_axis(T, self.p[0])
             if self.face != "nearest":
                 sols = sols[f == self.face]
-        cand = wraps(sols, np.array(self.p), self.limits) if len(sols) else sols
-        if len(cand):
-            goal, gv, stepped = self._soonest(cand, step)
+        found = self._soonest(sols, step) if len(sols) else None
+        if found is not None:
+            goal, gv, stepped = found
             _, (p, v, a, _) = self._intercept(goal, gv, stepped, step)
             kind, goal_err = "ok", 0.0
         else:
             goal, goal_err = self._best(lines, T, status[0] == "singular")
-            gv = self._goal_velocity(goal, step)
-            p, v, a, _ = self._gen.step(self.p, self.v, self.a, goal, gv, step)
-            kind = "out_of_limits" if len(sols) or bool(ok.any()) or \
-                bool((status == "ok").any()) else "unreachable"
+            gv, ga = self._goal_motion(goal, step)
+            p, v, a, _ = self._gen.step(self.p, self.v, self.a, goal, gv, step, goal_a=ga)
+            kind = "out_of_limits" if len(sols) or bool((status == "ok").any()) else "unreachable"
         p, v, a = self._checked(p, v, a, goal, step)
-        self.p, self.v, self.a, self._goal, self._gv = p, v, a, goal, gv
+        self.p, self.v, self.a = p, v, a
+        self._hist = [goal, self._hist[0]] if self._continues(goal, step) else [goal]
         self.t += step
         err = float(lines.errors(np.array([p]), T[None])[0])
         if kind == "ok":
@@ -216,20 +217,51 @@ class Tracker:
                           q=qn, pointing_error=err, status=kind, goal=np.array(goal),
                           goal_error=goal_err)
 
-    def _goal_velocity(self, goal, step: float) -> list[float]:
-        """The goal's velocity: its change since the previous goal (same branch), within v_max
-        and the speed that can still stop before a position limit; 0 on a new branch."""
-        prev = self._goal
-        out = [0.0, 0.0]
-        if prev is None:
-            return out
+    def _goal_motion(self, goal, step: float):
+        """The goal's velocity and acceleration ``(gv, ga)`` on its branch: the derivatives at the
+        goal of the quadratic through it and the two previous goals (one previous: the
+        difference quotient, ga None), within v_max, a_max and the speed that can still stop
+        before a position limit; ``([0, 0], None)`` on a new branch (a jump above
+        :data:`BRANCH_FACTOR` v_max x tick)."""
+        h = self._hist
+        if not self._continues(goal, step):
+            return [0.0, 0.0], None
+        g1 = h[0]
+        if len(h) == 1:
+            gv = [(goal[j] - g1[j]) / step for j in range(2)]
+            ga = None
+        else:
+            g2 = h[1]
+            gv = [(3.0 * goal[j] - 4.0 * g1[j] + g2[j]) / (2.0 * step) for j in range(2)]
+            ga = [(goal[j] - 2.0 * g1[j] + g2[j]) / (step * step) for j in range(2)]
+        gv = [max(-self._vmax[j], min(self._vmax[j], gv[j])) for j in range(2)]
+        capped = self._stoppable(goal, gv)
+        if ga is not None:
+            if capped != gv or self._near_limit(goal, capped, ga):
+                ga = None
+            else:
+                ga = [max(-self._amax[j], min(self._amax[j], ga[j])) for j in range(2)]
+        return capped, ga
+
+    def _continues(self, goal, step: float) -> bool:
+        """True when ``goal`` continues the previous goal's branch (moved at most
+        :data:`BRANCH_FACTOR` x v_max x tick)."""
+        if not self._hist:
+            return False
+        g1 = self._hist[0]
+        return abs(goal[0] - g1[0]) <= BRANCH_FACTOR * self._vmax[0] * step and \
+            abs(goal[1] - g1[1]) <= BRANCH_FACTOR * self._vmax[1] * step
+
+    def _near_limit(self, goal, gv, ga) -> bool:
+        """True when a goal moving at ``gv``, accelerating at ``ga``, is within twice its stopping
+        distance of a position limit (the goal then gets no acceleration)."""
         for j in range(2):
-            d = goal[j] - prev[j]
-            vm = self._vmax[j]
-            if abs(d) > BRANCH_FACTOR * vm * step:
-                return [0.0, 0.0]
-            out[j] = max(-vm, min(vm, d / step))
-        return self._stoppable(goal, out)
+            room = min(self._hi[j] - goal[j], goal[j] - self._lo[j])
+            if math.isfinite(room):
+                fast = abs(gv[j]) + abs(ga[j]) * self._amax[j] / self._jmax[j]
+                if room < 2.0 * stop_distance(fast, self._amax[j], self._jmax[j]):
+                    return True
+        return False
 
     def _stoppable(self, goal, gv) -> list[float]:
         """``gv`` [rad/s] within the speed from which each joint stops before its limit from ``goal``."""
@@ -242,47 +274,47 @@ class Tracker:
                 out[j] = max(-cap, min(cap, g))
         return out
 
-    def _soonest(self, cand: np.ndarray, step: float):
-        """The candidate of smallest ruckig duration, its goal velocity, and the step towards it."""
-        p, v, vm, am = self.p, self.v, self._vmax, self._amax
-        goals = cand.tolist()
-        gvs = [self._goal_velocity(g, step) for g in goals]
-        lbs = [max(abs(g[0] - p[0]) / vm[0], abs(g[1] - p[1]) / vm[1],
-                   abs(w[0] - v[0]) / am[0], abs(w[1] - v[1]) / am[1]) for g, w in zip(goals, gvs)]
+    def _soonest(self, sols: np.ndarray, step: float):
+        """The candidate of smallest ruckig duration among the wraps of ``sols (m, 2)``, its goal
+        velocity, and the step towards it (``None`` when no wrap lies within the limits).
+
+        Candidates are visited by the lower bound ``max_j |g_j - p_j| / v_max_j`` of their
+        duration; the first one's step (reaching it at the tick's end or later) bounds the
+        others', and only those below the bound are timed.  A continuous joint's wraps other
+        than the nearest one are at least pi away: they are added only when the best
+        duration found is not below ``pi / v_max``."""
+        goals = wraps(sols, self.p, self.limits, nearest=True)
+        if not goals:
+            return None
+        found = self._soonest_of(goals, step)
+        if found[2][3] >= self._far:
+            found = self._soonest_of(wraps(sols, self.p, self.limits), step)
+        return found
+
+    def _soonest_of(self, goals: list, step: float):
+        """:meth:`_soonest` over the candidates ``goals``."""
+        p, v, a, gen = self.p, self.v, self.a, self._gen
+        iv0, iv1 = 1.0 / self._vmax[0], 1.0 / self._vmax[1]
+        p0, p1 = p
+        lbs = [max(abs(g[0] - p0) * iv0, abs(g[1] - p1) * iv1) for g in goals]
         order = sorted(range(len(goals)), key=lbs.__getitem__)
         first = order[0]
-        stepped = self._gen.step(self.p, self.v, self.a, goals[first], gvs[first], step,
-                                 goal_a=self._goal_accel(goals[first], gvs[first], step))
-        bound = stepped[3]
-        rivals = [i for i in order[1:] if lbs[i] < bound]
+        gv, ga = self._goal_motion(goals[first], step)
+        stepped = gen.step(p, v, a, goals[first], gv, step, goal_a=ga)
+        rivals = [i for i in order[1:] if lbs[i] < stepped[3]]
         if not rivals:
-            return goals[first], gvs[first], stepped
-        best, best_d = first, self._gen.duration(p, v, self.a, goals[first], gvs[first])
+            return goals[first], gv, stepped
+        best, best_d, best_m = first, gen.duration(p, v, a, goals[first], gv), (gv, ga)
         for i in rivals:
             if lbs[i] >= best_d:
                 continue
-            d = self._gen.duration(p, v, self.a, goals[i], gvs[i])
+            m = self._goal_motion(goals[i], step)
+            d = gen.duration(p, v, a, goals[i], m[0])
             if d < best_d:
-                best, best_d = i, d
+                best, best_d, best_m = i, d, m
         if best != first:
-            stepped = self._gen.step(self.p, self.v, self.a, goals[best], gvs[best], step,
-                                     goal_a=self._goal_accel(goals[best], gvs[best], step))
-        return goals[best], gvs[best], stepped
-
-    def _goal_accel(self, goal, gv, step: float):
-        """The goal's acceleration: its velocity's change since the previous tick, within a_max
-        (None, i.e. 0, on a new branch or near a position limit)."""
-        prev = self._gv
-        if prev is None or not (gv[0] or gv[1]):
-            return None
-        ga = [max(-self._amax[j], min(self._amax[j], (gv[j] - prev[j]) / step)) for j in range(2)]
-        for j in range(2):
-            room = min(self._hi[j] - goal[j], goal[j] - self._lo[j])
-            if math.isfinite(room):
-                fast = abs(gv[j]) + abs(ga[j]) * self._amax[j] / self._jmax[j]
-                if room < 2.0 * stop_distance(fast, self._amax[j], self._jmax[j]):
-                    return None
-        return ga
+            stepped = gen.step(p, v, a, goals[best], best_m[0], step, goal_a=best_m[1])
+        return goals[best], best_m[0], stepped
 
     def _intercept(self, goal, gv, stepped, step: float):
         """A goal moving at ``gv`` not reached within the tick: aim where it will be when reached.
@@ -344,7 +376,7 @@ class Tracker:
         """
         lo, hi = self._lo, self._hi
         g = list(goal)
-        for attempt in range(LIMIT_RETRIES + 1):
+        for attempt in range(LIMIT_RETRIES + 1 if self._bounded else 0):
             ext = self._gen.extrema()
             over = [max(0.0, ext[j][1] - hi[j]) - max(0.0, lo[j] - ext[j][0]) for j in range(2)]
             if not (over[0] or over[1]):
@@ -360,3 +392,12 @@ class Tracker:
                                   f"{hi[j]}] at {p[j]} rad (velocity {self.v[j]} rad/s)")
             p[j] = min(max(p[j], lo[j]), hi[j])
         return p, v, a
+
+
+def _target(target) -> np.ndarray:
+    """The target as a finite ``(3,)`` float array (a float64 (3,) array costs one check)."""
+    if type(target) is np.ndarray and target.dtype == np.float64 and target.shape == (3,):
+        x, y, z = target.tolist()
+        if abs(x) <= MAX_TARGET_COORD and abs(y) <= MAX_TARGET_COORD and abs(z) <= MAX_TARGET_COORD:
+            return target
+    return check_targets(np.asarray(target).reshape(1, 3) if np.size(target) == 3 else target)[0]
