@@ -76,12 +76,13 @@ def _per_joint(value, name: str, default=None) -> np.ndarray:
     return arr
 
 
-def motion_limits(aimer, v_max=None, a_max=None, j_max=None) -> MotionLimits:
+def motion_limits(aimer, v_max=None, a_max=None, j_max=None, *, jerk: bool = True) -> MotionLimits:
     """The :class:`MotionLimits` of ``aimer`` with the given overrides (module docstring).
 
     Args:
         aimer: a ChainAimer or an instrument.
         v_max, a_max, j_max: a number (both joints) or ``(pan, tilt)`` [rad/s, rad/s^2, rad/s^3].
+        jerk: False when no jerk limit is used (``trace``): ``j_max`` may be omitted (then inf).
 
     Raises:
         SolverError: a required limit missing (the message says which and why),
@@ -94,13 +95,13 @@ def motion_limits(aimer, v_max=None, a_max=None, j_max=None) -> MotionLimits:
         if v_max is None and not (np.all(np.isfinite(urdf_v)) and np.all(urdf_v > 0)):
             raise SolverError(f"the URDF gives joints {aimer.joints} no usable velocity limit "
                               f"({urdf_v.tolist()} rad/s): give v_max")
-        for name, value in (("a_max", a_max), ("j_max", j_max)):
+        for name, value in (("a_max", a_max), ("j_max", j_max if jerk else 1.0)):
             if value is None:
                 raise SolverError(f"{name} is required for a URDF chain (URDF joints carry no "
                                   "acceleration or jerk limit)")
         v = _per_joint(v_max, "v_max", urdf_v)
     elif isinstance(aimer, Instrument):
-        for name, value in (("v_max", v_max), ("a_max", a_max), ("j_max", j_max)):
+        for name, value in (("v_max", v_max), ("a_max", a_max), ("j_max", j_max if jerk else 1.0)):
             if value is None:
                 raise SolverError(f"{name} is required for an instrument (its file carries no "
                                   "velocity, acceleration or jerk limit)")
@@ -113,8 +114,9 @@ def motion_limits(aimer, v_max=None, a_max=None, j_max=None) -> MotionLimits:
     else:
         raise SolverError(f"cannot track with {type(aimer).__name__}: give a Theodolite, an "
                           "Instrument or a ChainAimer")
+    j = _per_joint(j_max, "j_max") if (jerk or j_max is not None) else np.full(2, math.inf)
     return MotionLimits(lower=lo, upper=hi, continuous=cont, v_max=v,
-                        a_max=_per_joint(a_max, "a_max"), j_max=_per_joint(j_max, "j_max"))
+                        a_max=_per_joint(a_max, "a_max"), j_max=j)
 
 
 def stop_distance(v: float, a_max: float, j_max: float) -> float:

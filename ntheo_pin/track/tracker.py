@@ -189,6 +189,26 @@ class Tracker:
     def _tick(self, lines: Lines, T: np.ndarray, theta: np.ndarray, status: np.ndarray,
               face: np.ndarray, step: float) -> TrackState:
         """The tick from the solver's rows of T (``theta (m, 2)``, ``status``, ``face``)."""
+        kind, goal, goal_err = self.advance(lines, T, theta, status, face, step)
+        p = self.p
+        err = float(lines.errors(np.array([p]), T[None])[0])
+        if kind == "ok":
+            kind = "tracking" if err <= TRACKING_TOL else "slewing"
+        qn = self.aimer.with_head(lines.q_base, p) if self.chain else None
+        return TrackState(t=self.t, theta=np.array(p), dtheta=np.array(self.v),
+                          ddtheta=np.array(self.a), q=qn, pointing_error=err, status=kind,
+                          goal=np.array(goal), goal_error=goal_err)
+
+    def advance(self, lines: Lines, T: np.ndarray, theta: np.ndarray, status: np.ndarray,
+                face: np.ndarray, step: float) -> tuple[str, list, float]:
+        """Move the state one tick of ``step`` [s] towards target ``T (3,)`` given the solver's rows
+        of it (``theta (m, 2)``, ``status (m,)``, ``face (m,)``, as :meth:`Lines.solve` gives them).
+
+        Returns:
+            ``(kind, goal, goal_error)``: kind ``"ok"`` (a solution within the limits is the
+            goal), ``"out_of_limits"`` or ``"unreachable"``; the goal [rad] and its pointing
+            error [rad].
+        """
         ok = (face != 0) if self.face == "nearest" else (face == self.face)   # face 0: no solution
         sols = theta[ok]
         if len(sols) == 0 and status[0] == "singular":
@@ -209,13 +229,23 @@ class Tracker:
         self.p, self.v, self.a = p, v, a
         self._hist = [goal, self._hist[0]] if self._continues(goal, step) else [goal]
         self.t += step
+        return kind, goal, goal_err
+
+    def observe(self, target) -> TrackState:
+        """The state now (no motion) against ``target (3,)``: its pointing error and status."""
+        T = _target(target)
+        lines = self._lines
+        res = lines.solve(T[None])
+        sols = res.theta[(res.face != 0) if self.face == "nearest" else (res.face == self.face)]
+        inside = bool(len(sols)) and bool(wraps(sols, self.p, self.limits, nearest=True))
+        p = self.p
         err = float(lines.errors(np.array([p]), T[None])[0])
-        if kind == "ok":
-            kind = "tracking" if err <= TRACKING_TOL else "slewing"
+        kind = ("tracking" if err <= TRACKING_TOL else "slewing") if inside else \
+            ("out_of_limits" if len(sols) else "unreachable")
         qn = self.aimer.with_head(lines.q_base, p) if self.chain else None
-        return TrackState(t=self.t, theta=np.array(p), dtheta=np.array(v), ddtheta=np.array(a),
-                          q=qn, pointing_error=err, status=kind, goal=np.array(goal),
-                          goal_error=goal_err)
+        return TrackState(t=self.t, theta=np.array(p), dtheta=np.array(self.v),
+                          ddtheta=np.array(self.a), q=qn, pointing_error=err, status=kind,
+                          goal=np.array(p), goal_error=0.0)
 
     def _goal_motion(self, goal, step: float):
         """The goal's velocity and acceleration ``(gv, ga)`` on its branch: the derivatives at the
