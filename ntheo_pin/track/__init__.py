@@ -15,3 +15,11 @@ The path of one call:
 
 Limits: :mod:`ntheo_pin.track.limits`.
 """
+
+from .limits import MotionLimits, motion_limits
+from .offline import TRAJECTORY_COLUMNS, Trajectory, track
+from .trace import trace
+from .tracker import TRACK_STATUSES, Tracker, TrackState
+
+__all__ = ["Tracker", "TrackState", "Trajectory", "track", "trace", "MotionLimits", "motion_limits",
+           "TRACK_STATUSES", "TRAJECTORY_COLUMNS"]

@@ -23,7 +23,7 @@ __all__ = ["parameterize", "Timing", "FREE_ACCELERATION", "GRID_POINTS"]
 #: Acceleration limit of the path coordinate [1/s, times its speed cap]: none in effect.
 FREE_ACCELERATION = 1e3
 #: Grid points of one path (toppra's constraints hold on them).
-GRID_POINTS = 400
+GRID_POINTS = 1000
 
 
 class Timing:

@@ -53,7 +53,7 @@ SPACING_TIME = 0.002
 MAX_STEP = 0.05
 #: Fraction [1] of the velocity and acceleration limits given to toppra (its constraints hold on
 #: its grid points; between them the returned samples may exceed them by a little).
-LIMIT_MARGIN = 0.995
+LIMIT_MARGIN = 0.999
 #: A stretch is "slow" where the speed allowed is below (1 - SLOW_TOL) x the requested one.
 SLOW_TOL = 0.01
 

@@ -55,7 +55,7 @@ FACES = (1, 2, "nearest")
 BRANCH_FACTOR = 2.0
 #: Re-plans of a step whose trajectory would pass a position limit.
 LIMIT_RETRIES = 4
-#: Rounds of the intercept of a moving goal (:meth:`Tracker._intercept`).
+#: Rounds of the intercept of a moving goal (:meth:`Tracker._intercept_time`).
 INTERCEPT_ROUNDS = 12
 #: Longest look-ahead [s] of the intercept.
 INTERCEPT_HORIZON = 30.0
@@ -129,7 +129,7 @@ class Tracker:
                               f"{self.limits.box().tolist()}")
         self.t = float(t0)
         self.p, self.v, self.a = th.tolist(), [0.0, 0.0], [0.0, 0.0]
-        self._hist: list[list[float]] = []      # the last two goals of the branch, newest first
+        self._hist: list[list[float]] = []      # the last three goals of the branch, newest first
         self._gen = JerkLimited(self.limits)
         self._box = self.limits.box()
         self._vmax = self.limits.v_max.tolist()
@@ -212,24 +212,32 @@ class Tracker:
         ok = (face != 0) if self.face == "nearest" else (face == self.face)   # face 0: no solution
         sols = theta[ok]
         if len(sols) == 0 and status[0] == "singular":
-            sols, f = lines.on_axis(T, self.p[0])
+            sols, f = lines.on_axis(T, self._theta1_now(step))
             if self.face != "nearest":
                 sols = sols[f == self.face]
         found = self._soonest(sols, step) if len(sols) else None
         if found is not None:
-            goal, gv, stepped = found
-            _, (p, v, a, _) = self._intercept(goal, gv, stepped, step)
+            goal, gv, (p, v, a, _) = found
             kind, goal_err = "ok", 0.0
         else:
             goal, goal_err = self._best(lines, T, status[0] == "singular")
-            gv, ga = self._goal_motion(goal, step)
-            p, v, a, _ = self._gen.step(self.p, self.v, self.a, goal, gv, step, goal_a=ga)
+            goal, gv, (p, v, a, _) = self._soonest_of([goal], step)
             kind = "out_of_limits" if len(sols) or bool((status == "ok").any()) else "unreachable"
         p, v, a = self._checked(p, v, a, goal, step)
         self.p, self.v, self.a = p, v, a
-        self._hist = [goal, self._hist[0]] if self._continues(goal, step) else [goal]
+        self._hist = [goal] + self._hist[:2] if self._continues(goal, step) else [goal]
         self.t += step
         return kind, goal, goal_err
+
+    def _theta1_now(self, step: float) -> float:
+        """theta1 for a target on the pan axis (free there): the branch's, carried on to now
+        (the quadratic through the last three goals), else the current angle."""
+        h = self._hist
+        if len(h) < 2:
+            return self.p[0]
+        if len(h) == 2:
+            return 2.0 * h[0][0] - h[1][0]
+        return 3.0 * h[0][0] - 3.0 * h[1][0] + h[2][0]
 
     def observe(self, target) -> TrackState:
         """The state now (no motion) against ``target (3,)``: its pointing error and status."""
@@ -322,7 +330,11 @@ class Tracker:
         return found
 
     def _soonest_of(self, goals: list, step: float):
-        """:meth:`_soonest` over the candidates ``goals``."""
+        """:meth:`_soonest` over the candidates ``goals``: ``(goal, goal velocity, step)``.
+
+        Tracking (the nearest candidate by the lower bound reachable within the tick): its
+        step, unless a rival's ruckig duration is shorter.  Slewing: every candidate's
+        intercept time (:meth:`_intercept_time`: the goals move), the soonest one's plan."""
         p, v, a, gen = self.p, self.v, self.a, self._gen
         iv0, iv1 = 1.0 / self._vmax[0], 1.0 / self._vmax[1]
         p0, p1 = p
@@ -331,6 +343,8 @@ class Tracker:
         first = order[0]
         gv, ga = self._goal_motion(goals[first], step)
         stepped = gen.step(p, v, a, goals[first], gv, step, goal_a=ga)
+        if stepped[3] > step * (1.0 + 1e-12):
+            return self._soonest_moving(goals, step)
         rivals = [i for i in order[1:] if lbs[i] < stepped[3]]
         if not rivals:
             return goals[first], gv, stepped
@@ -346,31 +360,45 @@ class Tracker:
             stepped = gen.step(p, v, a, goals[best], best_m[0], step, goal_a=best_m[1])
         return goals[best], best_m[0], stepped
 
-    def _intercept(self, goal, gv, stepped, step: float):
-        """A goal moving at ``gv`` not reached within the tick: aim where it will be when reached.
+    def _soonest_moving(self, goals: list, step: float):
+        """The candidate of the earliest intercept, and the step of its intercept plan."""
+        best = None
+        for g in goals:
+            gv = self._goal_motion(g, step)[0]
+            tau, gt, w = self._intercept_time(g, gv, step)
+            if best is None or tau < best[0]:
+                best = (tau, g, gv, gt, w)
+        assert best is not None
+        tau, g, gv, gt, w = best
+        if math.isinf(tau):          # beyond the horizon: towards where the goal is now
+            return g, gv, self._gen.step(self.p, self.v, self.a, g, gv, step)
+        return g, gv, self._gen.step(self.p, self.v, self.a, gt, w, step, arrive=tau)
+
+    def _intercept_time(self, goal, gv, step: float):
+        """When a goal moving at ``gv`` can be reached: ``(tau, g(tau), its velocity)``.
 
         The goal at time tau after the previous tick is ``g(tau) = goal + gv (tau - tick)``
-        (within the limits); the step plans to reach ``g(tau)`` at ``tau`` for the smallest
-        tau whose time-optimal duration to ``g(tau)`` is at most tau (bisection, at most
-        :data:`INTERCEPT_HORIZON` s; beyond it the goal itself).
+        (within the limits); tau is the smallest time whose time-optimal duration to
+        ``g(tau)`` is at most tau (doubling, then :data:`INTERCEPT_ROUNDS` bisections;
+        ``inf`` beyond :data:`INTERCEPT_HORIZON` s).  A goal at rest: its duration.
         """
-        if stepped[3] <= step * (1.0 + 1e-12) or not (gv[0] or gv[1]):
-            return goal, stepped
-        lo, hi = self._lo, self._hi
         p, v, a, gen = self.p, self.v, self.a, self._gen
+        if not (gv[0] or gv[1]):
+            return max(step, gen.duration(p, v, a, goal, gv)), goal, gv
+        lo, hi = self._lo, self._hi
 
         def at(tau):
             g = [min(max(goal[j] + gv[j] * (tau - step), lo[j]), hi[j]) for j in range(2)]
             return g, self._stoppable(g, gv)
 
-        t_lo, t_hi = step, max(2.0 * step, stepped[3])
+        t_lo, t_hi = step, 2.0 * step
         while True:
             g, w = at(t_hi)
             if gen.duration(p, v, a, g, w) <= t_hi:
                 break
             t_lo, t_hi = t_hi, 2.0 * t_hi
             if t_hi > INTERCEPT_HORIZON:
-                return goal, stepped
+                return math.inf, goal, gv
         for _ in range(INTERCEPT_ROUNDS):
             mid = 0.5 * (t_lo + t_hi)
             g, w = at(mid)
@@ -379,7 +407,7 @@ class Tracker:
             else:
                 t_lo = mid
         g, w = at(t_hi)
-        return g, gen.step(p, v, a, g, w, step, arrive=t_hi)
+        return t_hi, g, w
 
     def _best(self, lines: Lines, T: np.ndarray, on_axis: bool) -> tuple[list[float], float]:
         """The in-limit pose of smallest pointing error (theta1 kept on the pan axis), wrapped

@@ -1,0 +1,413 @@
+"""Tracking (ntheo_pin.track): limits on the returned samples, the pan axis, continuous joints,
+the time-optimal trace, and a brute-force reference of the branch choice.
+
+References are independent of the code under test: joint limits read from the URDF text with lxml,
+rays from Pinocchio models built here (TIAGo) or the core POE (the instrument), the "best in-limit
+pointing" from a dense grid, the branch choice from every discrete solution of the public
+``aim(face="all")`` at every 2 pi wrap, timed by ruckig directly.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from lxml import etree
+
+from ntheo_pin import ChainAimer, Theodolite
+from ntheo_pin.core.kinematics import forward
+from ntheo_pin.errors import SolverError
+from ntheo_pin.track import Tracker, track, trace
+from ntheo_pin.track.limits import motion_limits
+from ntheo_pin.viz.robot import example_robot_data_share
+
+ruckig = pytest.importorskip("ruckig")
+pytest.importorskip("toppra")
+
+SHARE = example_robot_data_share()
+TIAGO_URDF = os.path.join(SHARE or "", "example-robot-data", "robots", "tiago_description", "robots",
+                          "tiago.urdf")
+needs_tiago = pytest.mark.skipif(SHARE is None, reason="example-robot-data is not installed")
+HEAD = ("head_1_joint", "head_2_joint")
+FRAME = "xtion_rgb_optical_frame"
+#: ruckig meets its limits and targets to about 1e-9 (its own tolerances): relative slack on limits.
+SLACK = 1e-6
+TRACK_TOL = 1e-9
+_CHAINS: dict = {}
+
+
+def tiago(path: str = TIAGO_URDF) -> ChainAimer:
+    if path not in _CHAINS:
+        _CHAINS[path] = ChainAimer.from_urdf(path, HEAD, FRAME, "z")
+    return _CHAINS[path]
+
+
+def urdf_limits(path: str) -> dict:
+    """``{joint: (type, lower, upper, velocity)}`` read from the URDF text (lxml, not ntheo_pin)."""
+    root = etree.parse(path).getroot()
+    out = {}
+    for j in root.findall("joint"):
+        lim = j.find("limit")
+        if lim is not None:
+            out[j.get("name")] = (j.get("type"), float(lim.get("lower", "nan")),
+                                  float(lim.get("upper", "nan")), float(lim.get("velocity", "nan")))
+    return out
+
+
+class PinRay:
+    """The camera ray of TIAGo by a Pinocchio model built here."""
+
+    def __init__(self, path: str) -> None:
+        self.model = pin.buildModelFromUrdf(path)
+        self.data = self.model.createData()
+        self.fid = self.model.getFrameId(FRAME)
+
+    def error(self, q: np.ndarray, T: np.ndarray) -> float:
+        pin.framesForwardKinematics(self.model, self.data, q)
+        M = self.data.oMf[self.fid]
+        V, D = M.rotation[:, 2], T - M.translation
+        return math.atan2(np.linalg.norm(np.cross(D, V)), D @ V)
+
+
+def assert_within_limits(traj, lo, hi, v, a, j, dt):
+    """Positions, velocities, accelerations and jerks of the samples, returned and by finite differences."""
+    th, dth, ddth = traj.theta, traj.dtheta, traj.ddtheta
+    assert np.all(th >= lo - 1e-12) and np.all(th <= hi + 1e-12)
+    assert np.all(np.abs(dth) <= v * (1 + SLACK))
+    assert np.all(np.abs(ddth) <= a * (1 + SLACK))
+    assert np.all(np.abs(np.diff(th, axis=0)) <= v * dt * (1 + SLACK))      # no jump above v_max dt
+    assert np.all(np.abs(np.diff(dth, axis=0)) <= a * dt * (1 + SLACK))
+    assert np.all(np.abs(np.diff(ddth, axis=0)) <= j * dt * (1 + SLACK))
+
+
+def circle(t, radius=2.0, speed=1.0, height=1.2):
+    w = speed / radius
+    return np.stack([radius * np.cos(w * t), radius * np.sin(w * t), np.full_like(t, height)], axis=1)
+
+
+# ------------------------------------------------------------------ limits
+@needs_tiago
+def test_tiago_limits_come_from_the_urdf_and_acceleration_is_required():
+    lim = urdf_limits(TIAGO_URDF)
+    ml = motion_limits(tiago(), a_max=3.0, j_max=30.0)
+    for i, n in enumerate(HEAD):
+        assert ml.v_max[i] == lim[n][3]
+        assert (ml.lower[i], ml.upper[i]) == (lim[n][1], lim[n][2])
+    with pytest.raises(SolverError, match="a_max is required for a URDF chain"):
+        Tracker(tiago(), j_max=30.0)
+    with pytest.raises(SolverError, match="j_max is required"):
+        Tracker(tiago(), a_max=3.0)
+    with pytest.raises(SolverError, match="v_max is required for an instrument"):
+        Tracker(Theodolite.paper(), a_max=1.0, j_max=1.0)
+    with pytest.raises(SolverError, match="positive"):
+        Tracker(Theodolite.paper(), v_max=-1, a_max=1.0, j_max=1.0)
+
+
+# ------------------------------------------------------------------ TIAGo circling target
+@needs_tiago
+@pytest.mark.parametrize("v_max", [None, 1.5], ids=["urdf-velocity", "v1.5"])
+def test_tiago_tracks_a_target_circling_the_robot_within_every_limit(v_max):
+    chain, dt = tiago(), 0.01
+    t = np.arange(0.0, 16.0, dt)                       # 1.27 turns at 1 m/s on a 2 m circle
+    T = circle(t)
+    traj = track(chain, t, T, v_max=v_max, a_max=3.0, j_max=30.0)
+    lim = urdf_limits(TIAGO_URDF)
+    lo = np.array([lim[n][1] for n in HEAD])
+    hi = np.array([lim[n][2] for n in HEAD])
+    v = np.array([lim[n][3] for n in HEAD]) if v_max is None else np.full(2, v_max)
+    assert_within_limits(traj, lo, hi, v, np.full(2, 3.0), np.full(2, 30.0), dt)
+    ray = PinRay(TIAGO_URDF)
+    err = np.array([ray.error(q, x) for q, x in zip(traj.q, T)])
+    np.testing.assert_allclose(err, traj.pointing_error, rtol=0, atol=1e-9)
+    on = traj.status == "tracking"
+    assert on.sum() > 0.3 * len(t)
+    assert err[on].max() <= TRACK_TOL
+    # which targets have an in-limit solution: a dense grid of the limit box (independent)
+    g1, g2 = np.meshgrid(np.linspace(lo[0], hi[0], 181), np.linspace(lo[1], hi[1], 121), indexing="ij")
+    G = np.stack([g1.ravel(), g2.ravel()], axis=1)
+    q0 = chain.q_home
+    rays = []
+    for th in G:
+        pin.framesForwardKinematics(ray.model, ray.data, chain.with_head(q0, th))
+        M = ray.data.oMf[ray.fid]
+        rays.append((M.translation.copy(), M.rotation[:, 2].copy()))
+    P = np.array([r[0] for r in rays])
+    V = np.array([r[1] for r in rays])
+    rows = np.arange(0, len(t), 5)
+    best = np.empty(len(rows))
+    for i, k in enumerate(rows):
+        D = T[k] - P
+        best[i] = np.arctan2(np.linalg.norm(np.cross(D, V), axis=1), np.einsum("ij,ij->i", D, V)).min()
+    grid_step = 1.3 * max((hi - lo) / np.array([180, 120]))   # the grid misses at most this much
+    st = traj.status[rows]
+    assert set(traj.status) <= {"tracking", "slewing", "out_of_limits"}
+    assert np.all(best[st == "out_of_limits"] > 0)
+    assert np.all(best[st != "out_of_limits"] <= grid_step)             # reachable: never "out of limits"
+    assert np.any(st == "out_of_limits")
+    # settled out_of_limits samples point as well as the best in-limit pose (not worse than the grid)
+    settled = (st == "out_of_limits") & (np.abs(traj.theta[rows] - traj.goal[rows]).max(axis=1) < 1e-6)
+    assert settled.sum() >= 5
+    assert np.all(traj.pointing_error[rows][settled] <= best[settled] + 1e-6)
+    np.testing.assert_allclose(traj.pointing_error[rows][settled], traj.goal_error[rows][settled],
+                               atol=1e-5)
+
+
+@needs_tiago
+def test_online_updates_equal_the_offline_track():
+    chain, dt = tiago(), 0.01
+    t = np.arange(0.0, 3.0, dt)
+    T = circle(t, speed=0.8) + [0.0, 0.0, 0.1]
+    off = track(chain, t, T, a_max=3.0, j_max=30.0)
+    tr = Tracker(chain, a_max=3.0, j_max=30.0, t0=t[0])
+    on = [tr.update(x, t=tk) for x, tk in zip(T[1:], t[1:])]
+    np.testing.assert_array_equal(np.array([s.theta for s in on]), off.theta[1:])
+    np.testing.assert_array_equal(np.array([s.status for s in on]), off.status[1:])
+    np.testing.assert_array_equal(np.array([s.q for s in on]), off.q[1:])
+
+
+# ------------------------------------------------------------------ the pan axis
+def axis_point(theo) -> np.ndarray:
+    """A point of the pan axis that the beam reaches (the beam line meets the axis line), by a
+    1-D search of the core POE at theta1 = 0 (independent of the tracker)."""
+    from scipy.optimize import minimize_scalar
+    w1, p1 = theo.vertical.direction, theo.vertical.point
+
+    def dist(t2):
+        P, V = forward(theo, np.array([[0.0, t2]]))
+        n = np.cross(V[0], w1)
+        return abs((P[0] - p1) @ n) / np.linalg.norm(n)
+
+    r = minimize_scalar(dist, bounds=(-1.0, 1.0), method="bounded", options={"xatol": 1e-15})
+    P, V = forward(theo, np.array([[0.0, r.x]]))
+    s, u = np.linalg.lstsq(np.stack([V[0], -w1], 1), p1 - P[0], rcond=None)[0]
+    return p1 + u * w1                              # on the axis exactly
+
+
+def test_paper_instrument_keeps_theta1_through_the_pan_axis():
+    theo = Theodolite.paper()
+    X0 = axis_point(theo)
+    assert theo.aim(X0[None], face="all").status[0] == "singular"
+    dt = 0.01
+    x = np.linspace(-20.0, 20.0, 401)                   # mm, x = 0 exactly at sample 200
+    T = X0 + np.stack([x, np.zeros_like(x), np.zeros_like(x)], axis=1)
+    t = np.arange(len(x)) * dt
+    start = theo.aim(T[:1], face=1).theta[0]
+    traj = track(theo, t, T, theta=start, v_max=1.0, a_max=2.0, j_max=20.0)
+    assert np.all(traj.status[50:] == "tracking"), traj.counts()     # after the start from rest
+    th1 = traj.theta[:, 0]
+    assert np.abs(np.diff(th1)).max() < 1e-3             # no pi (nor pi/2) flip at the axis
+    assert abs(th1[200] - th1[199]) < 1e-3
+    P, V = forward(theo, traj.theta)
+    D = T - P
+    err = np.arctan2(np.linalg.norm(np.cross(D, V), axis=1), np.einsum("ij,ij->i", D, V))
+    assert err[50:].max() <= TRACK_TOL
+
+
+def test_trace_through_the_pan_axis_is_continuous_and_time_optimal():
+    theo = Theodolite.paper()
+    X0 = axis_point(theo)
+    path = np.array([X0 - [20.0, 0, 0], X0 + [20.0, 0, 0]])
+    speed = 30.0                                          # mm/s
+    v, a = np.array([1.0, 1.0]), np.array([2.0, 2.0])
+    traj = trace(theo, path, speed, v_max=v, a_max=a, dt=0.005, spacing=0.05)
+    assert np.abs(np.diff(traj.theta[:, 0])).max() < 1e-3
+    check_time_optimal(theo, traj, path, speed, v, a)
+
+
+# ------------------------------------------------------------------ continuous joints
+@needs_tiago
+def test_continuous_pan_joint_has_no_two_pi_jumps_over_ten_turns(tmp_path):
+    text = open(TIAGO_URDF, encoding="utf-8").read()
+    i = text.index('<joint name="head_1_joint" type="revolute">')
+    text = text[:i] + text[i:].replace('type="revolute"', 'type="continuous"', 1)
+    path = tmp_path / "tiago_continuous_pan.urdf"
+    path.write_text(text.replace("package://", "package://"), encoding="utf-8")
+    assert urdf_limits(str(path))["head_1_joint"][0] == "continuous"
+    chain = ChainAimer.from_urdf(path, HEAD, FRAME, "z", package_dirs=[SHARE])
+    assert chain.continuous[0]
+    dt, w = 0.01, 2.5                                      # rad/s of the target about the robot
+    t = np.arange(0.0, 10 * 2 * np.pi / w + 8.0, dt)
+    T = np.stack([2 * np.cos(w * t), 2 * np.sin(w * t), np.full_like(t, 1.2)], axis=1)
+    traj = track(chain, t, T, a_max=3.0, j_max=30.0)
+    th1 = traj.theta[:, 0]
+    assert np.abs(np.diff(th1)).max() <= 3.0 * dt * (1 + SLACK)          # no 2 pi jump
+    k0 = int(np.argmax(traj.status == "tracking"))                       # caught up (from rest)
+    assert t[k0] < 8.0 and (traj.status[k0:] == "tracking").all()
+    assert th1[-1] - th1[k0] > 10 * 2 * np.pi                             # ten turns, unwrapped
+    np.testing.assert_allclose(th1[-1] - th1[k0], w * (t[-1] - t[k0]), atol=0.1)
+    q = traj.q[:, chain.idx_q[0]:chain.idx_q[0] + 2]                       # Pinocchio's cos, sin
+    np.testing.assert_allclose(q, np.stack([np.cos(th1), np.sin(th1)], axis=1), atol=1e-12)
+    ray = PinRay(str(path))
+    ks = np.arange(k0, len(t), 97)
+    assert max(ray.error(traj.q[k], T[k]) for k in ks) <= TRACK_TOL
+
+
+# ------------------------------------------------------------------ trace: the square
+def wall_spot(theo, theta, z_wall):
+    """Where the beam meets the plane z = z_wall (core POE)."""
+    P, V = forward(theo, theta)
+    s = (z_wall - P[:, 2]) / V[:, 2]
+    return P + s[:, None] * V
+
+
+def distance_to_polyline(X, path):
+    d = np.full(len(X), np.inf)
+    for A, B in zip(path[:-1], path[1:]):
+        u = np.clip(((X - A) @ (B - A)) / ((B - A) @ (B - A)), 0.0, 1.0)
+        d = np.minimum(d, np.linalg.norm(X - (A + u[:, None] * (B - A)), axis=1))
+    return d
+
+
+def check_time_optimal(theo, traj, path, speed, v, a):
+    """Spot speed = the requested one within 1 % unless a joint is at a velocity or acceleration limit."""
+    P, V = forward(theo, traj.theta)
+    D = traj.targets - P
+    assert np.all(np.linalg.norm(np.cross(D, V), axis=1) <= 1e-9 * np.linalg.norm(D, axis=1) + 1e-12)
+    assert np.all(distance_to_polyline(traj.targets, path) <= 1e-3)     # 1e-6 m in mm
+    dt = np.diff(traj.t)
+    spot = np.linalg.norm(np.diff(traj.targets, axis=0), axis=1) / dt   # by finite differences
+    assert spot.max() <= speed * 1.01
+    dth, ddth = traj.dtheta, traj.ddtheta
+    at_limit = ((np.abs(dth) >= 0.99 * v) | (np.abs(ddth) >= 0.99 * a)).any(axis=1)
+    slow = np.flatnonzero(spot < 0.99 * speed)
+    assert np.all(at_limit[slow] | at_limit[slow + 1]), slow[~(at_limit[slow] | at_limit[slow + 1])]
+    assert np.all(np.abs(dth) <= v * (1 + SLACK)) and np.all(np.abs(ddth) <= a * (1 + 1e-3))
+    # the returned velocities are those of the positions: the trapezoid rule misses at most
+    # a_max dt / 4 where the acceleration jumps (toppra's is piecewise constant in time)
+    np.testing.assert_allclose(np.diff(traj.theta, axis=0) / dt[:, None],
+                               0.5 * (dth[1:] + dth[:-1]), atol=a.max() * dt.max() / 4 + 1e-9)
+
+
+def test_trace_of_a_square_on_a_wall_is_on_the_path_and_time_optimal():
+    theo = Theodolite.paper()                                # mm
+    y0, z = 1000.0, 5000.0
+    sq = np.array([[-500, y0 - 500, z], [500, y0 - 500, z], [500, y0 + 500, z],
+                   [-500, y0 + 500, z], [-500, y0 - 500, z]], dtype=float)
+    v, a = np.array([1.0, 1.0]), np.array([0.3, 0.3])
+    traj = trace(theo, sq, 500.0, v_max=v, a_max=a, dt=0.005)
+    spot = wall_spot(theo, traj.theta, z)
+    assert distance_to_polyline(spot, sq).max() <= 1e-3                 # 1e-6 m
+    assert np.all(traj.status == "tracking")
+    check_time_optimal(theo, traj, sq, 500.0, v, a)
+    assert np.mean(np.linalg.norm(np.diff(traj.targets, axis=0), axis=1) / np.diff(traj.t) > 495) > 0.5
+
+
+def test_trace_reports_where_the_velocity_limit_slows_the_spot():
+    theo = Theodolite.paper()
+    path = np.array([[-2000.0, 1000.0, 3000.0], [2000.0, 1000.0, 3000.0]])
+    v, a = np.array([0.2, 0.2]), np.array([1.0, 1.0])
+    traj = trace(theo, path, 1000.0, v_max=v, a_max=a, dt=0.01)
+    slow = traj.extra["slow"]
+    assert slow, "a 1 m/s spot at 3 m needs more than 0.2 rad/s"
+    seg, s_from, s_to, allowed = slow[0]
+    assert seg == 0 and 0 < allowed < 1000.0 and s_from < 2000.0 < s_to       # around the nearest point
+    check_time_optimal(theo, traj, path, 1000.0, v, a)
+
+
+def test_trace_refuses_a_path_outside_the_limits_naming_the_segment():
+    theo = Theodolite.paper()
+    path = np.array([[0.0, 1000.0, 3000.0], [0.0, 1000.0, -3000.0]])     # through the instrument's plane
+    with pytest.raises(SolverError, match="path segment 0"):
+        trace(theo, path, 100.0, v_max=1.0, a_max=1.0, spacing=50.0)
+
+
+# ------------------------------------------------------------------ brute-force reference
+def reference_choice(aimer, T, p, v, a, limits, wraps_k=2):
+    """Every discrete solution (public aim, face "all") at every 2 pi wrap within the limits; the
+    one of shortest ruckig duration from the state (p, v, a) to it at rest."""
+    res = aimer.aim(T[None], face="all")
+    sols = res.theta[res.status == "ok"]
+    cands = []
+    for s in sols:
+        for k1 in range(-wraps_k, wraps_k + 1):
+            for k2 in range(-wraps_k, wraps_k + 1):
+                c = s + 2 * np.pi * np.array([k1, k2])
+                if np.all(c >= limits.lower - 1e-12) and np.all(c <= limits.upper + 1e-12):
+                    cands.append(np.clip(c, limits.lower, limits.upper))
+    r = ruckig.Ruckig(2)
+    inp = ruckig.InputParameter(2)
+    inp.max_velocity, inp.max_acceleration = limits.v_max.tolist(), limits.a_max.tolist()
+    inp.max_jerk = limits.j_max.tolist()
+    out = ruckig.Trajectory(2)
+    best, best_d = None, np.inf
+    for c in cands:
+        inp.current_position, inp.current_velocity, inp.current_acceleration = p, v, a
+        inp.target_position = c.tolist()
+        r.calculate(inp, out)
+        if out.duration < best_d:
+            best, best_d = c, out.duration
+    return best
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_branch_choice_agrees_with_a_brute_force_reference(seed):
+    rng = np.random.default_rng(seed)
+    theo = Theodolite.paper()
+    dt = 0.02
+    t = np.arange(0.0, 8.0, dt)
+    az = rng.uniform(-np.pi, np.pi) + np.cumsum(rng.uniform(0.2, 0.9) * dt * np.ones_like(t))
+    el = 0.3 + 0.6 * np.sin(rng.uniform(0.3, 1.0) * t + rng.uniform(0, 6))   # over the horizon
+    r = 4000.0 + 500.0 * np.sin(0.7 * t)
+    T = np.stack([r * np.cos(el) * np.cos(az), r * np.sin(el), r * np.cos(el) * np.sin(az)], axis=1)
+    start = theo.aim(T[:1], face=1).theta[0]
+    traj = track(theo, t, T, theta=start, v_max=1.5, a_max=4.0, j_max=40.0)
+    lim = motion_limits(theo, 1.5, 4.0, 40.0)
+    for k in range(1, len(t), 3):
+        ref = reference_choice(theo, T[k], traj.theta[k - 1].tolist(), traj.dtheta[k - 1].tolist(),
+                               traj.ddtheta[k - 1].tolist(), lim)
+        np.testing.assert_allclose(traj.goal[k], ref, atol=1e-9, err_msg=f"sample {k}")
+    assert (traj.status == "tracking").mean() > 0.5      # compared while tracking and while slewing
+
+
+@needs_tiago
+def test_branch_choice_agrees_with_a_brute_force_reference_on_tiago():
+    chain = tiago()
+    rng = np.random.default_rng(7)
+    dt = 0.02
+    t = np.arange(0.0, 6.0, dt)
+    az = 0.9 * np.sin(rng.uniform(0.4, 0.8) * t + rng.uniform(0, 6))
+    T = np.stack([2.0 * np.cos(az), 2.0 * np.sin(az), 1.0 + 0.5 * np.sin(0.9 * t)], axis=1)
+    traj = track(chain, t, T, a_max=3.0, j_max=30.0)
+    lim = motion_limits(chain, None, 3.0, 30.0)
+    for k in range(1, len(t), 3):
+        ref = reference_choice(chain, T[k], traj.theta[k - 1].tolist(), traj.dtheta[k - 1].tolist(),
+                               traj.ddtheta[k - 1].tolist(), lim, wraps_k=1)
+        np.testing.assert_allclose(traj.goal[k], ref, atol=1e-9, err_msg=f"sample {k}")
+
+
+# ------------------------------------------------------------------ theta1_hint and errors
+def test_on_axis_uses_theta1_hint_when_aim_takes_it():
+    calls = []
+
+    class Hinted(Theodolite):
+        def aim(self, targets, face=1, method=None, theta1_hint=None, **kw):
+            calls.append(theta1_hint)
+            res = super().aim(targets, face=face, method=method, **kw)
+            res.status[:] = "ok"
+            res.theta[:, 0] = theta1_hint
+            res.face[:] = 1
+            return res
+
+    base = Theodolite.paper()
+    theo = Hinted.from_dict(base.to_dict())
+    X0 = axis_point(theo)
+    tr = Tracker(theo, theta=[0.3, 0.2], v_max=1.0, a_max=1.0, j_max=10.0)
+    tr.update(X0)
+    assert calls == [0.3]
+
+
+def test_bad_times_and_targets_are_named():
+    theo = Theodolite.paper()
+    with pytest.raises(SolverError, match="time 2"):
+        track(theo, [0.0, 0.1, 0.1], np.ones((3, 3)) * 1000, v_max=1, a_max=1, j_max=1)
+    with pytest.raises(SolverError, match="target 1 is not finite"):
+        track(theo, [0.0, 0.1], [[1000.0, 0, 0], [np.nan, 0, 0]], v_max=1, a_max=1, j_max=1)
+    tr = Tracker(theo, v_max=1, a_max=1, j_max=1)
+    with pytest.raises(SolverError, match="not after"):
+        tr.update([1000.0, 0, 0], t=-1.0)
+    with pytest.raises(SolverError, match="outside the joint limits"):
+        Tracker(Theodolite.from_dict({**theo.to_dict(), "horizontal_limits": [0.0, 1.0]}),
+                theta=[0.0, 2.0], v_max=1, a_max=1, j_max=1)
