@@ -34,7 +34,9 @@ __all__ = ["main", "build_parser", "COMMANDS", "Interrupted", "SIGNALS"]
 
 #: The commands (each the name of its module in this package), in help order.
 COMMANDS = ("aim", "forward", "reproduce", "demo", "urdf", "view", "experiment", "error-map",
-            "calibrate", "guide", "intersect", "examples")
+            "calibrate", "guide", "intersect", "track", "trace", "examples")
+#: Commands registered by another command's module: name -> (module, register function).
+_SHARED = {"trace": ("track", "register_trace")}
 
 
 #: Signals that stop a command cleanly (exit 128 + signal number).
@@ -129,7 +131,8 @@ def build_parser(commands: Sequence[str] = COMMANDS) -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for name in commands:
-        import_module(f"{__package__}.{name.replace('-', '_')}").register(sub)
+        module, func = _SHARED.get(name, (name, "register"))
+        getattr(import_module(f"{__package__}.{module.replace('-', '_')}"), func)(sub)
     return parser
 
 

@@ -56,6 +56,8 @@ class JerkLimited:
         inp.target_acceleration = [0.0, 0.0]
         self._ok = (ruckig.Result.Working, ruckig.Result.Finished)
         self._position, self._velocity = ruckig.ControlInterface.Position, ruckig.ControlInterface.Velocity
+        #: duration [s] of the last :meth:`step`'s trajectory
+        self.last_duration = 0.0
 
     def _calc(self, p, v, a, goal, goal_v, minimum: float | None, goal_a=None) -> None:
         inp = self._inp
@@ -83,7 +85,7 @@ class JerkLimited:
         (default 0; 0 where ruckig finds it infeasible with the goal velocity)."""
         self._calc(p, v, a, goal, goal_v, dt if arrive is None else arrive, goal_a)
         q, qd, qdd = self._traj.at_time(dt)
-        duration = float(self._traj.duration)
+        duration = self.last_duration = float(self._traj.duration)
         if duration <= dt and max(abs(q[0] - goal[0]), abs(q[1] - goal[1])) <= ARRIVAL_TOL:
             # the trajectory ends at the goal: its state, not ruckig's rounding of it (~1e-9 rad)
             ga = self._inp.target_acceleration

@@ -53,8 +53,6 @@ TRACKING_TOL = 1e-9
 FACES = (1, 2, "nearest")
 #: A candidate this much nearer than v_max x tick [1] to the previous goal continues its branch.
 BRANCH_FACTOR = 2.0
-#: Re-plans of a step whose trajectory would pass a position limit.
-LIMIT_RETRIES = 4
 #: Rounds of the intercept of a moving goal (:meth:`Tracker._intercept_time`).
 INTERCEPT_ROUNDS = 12
 #: Longest look-ahead [s] of the intercept.
@@ -140,6 +138,10 @@ class Tracker:
         #: a duration [s] from which the further wraps of a continuous joint may be sooner
         self._far = min([math.pi / self._vmax[j] for j in range(2) if cont[j]], default=math.inf)
         self._bounded = not bool(cont.all())
+        #: a bound [rad] of each joint's stopping distance from any state: from full speed, plus
+        #: v_max x A / J travelled while a full acceleration is ramped down (farther: always safe)
+        self._stop_full = [stop_distance(self._vmax[j], self._amax[j], self._jmax[j]) +
+                           self._vmax[j] * self._amax[j] / self._jmax[j] for j in range(2)]
 
     def __repr__(self) -> str:
         return (f"Tracker({type(self.aimer).__name__}, face={self.face!r}, dt={self.dt}, "
@@ -364,50 +366,58 @@ class Tracker:
         """The candidate of the earliest intercept, and the step of its intercept plan."""
         best = None
         for g in goals:
-            gv = self._goal_motion(g, step)[0]
-            tau, gt, w = self._intercept_time(g, gv, step)
+            gv, ga = self._goal_motion(g, step)
+            tau, plan = self._intercept_time(g, gv, ga, step)
             if best is None or tau < best[0]:
-                best = (tau, g, gv, gt, w)
+                best = (tau, g, gv, plan)
         assert best is not None
-        tau, g, gv, gt, w = best
+        tau, g, gv, plan = best
         if math.isinf(tau):          # beyond the horizon: towards where the goal is now
             return g, gv, self._gen.step(self.p, self.v, self.a, g, gv, step)
-        return g, gv, self._gen.step(self.p, self.v, self.a, gt, w, step, arrive=tau)
+        gt, w, wa = plan
+        return g, gv, self._gen.step(self.p, self.v, self.a, gt, w, step, arrive=tau, goal_a=wa)
 
-    def _intercept_time(self, goal, gv, step: float):
-        """When a goal moving at ``gv`` can be reached: ``(tau, g(tau), its velocity)``.
+    def _intercept_time(self, goal, gv, ga, step: float):
+        """When a goal moving at ``gv``, accelerating at ``ga`` (None: 0), can be reached:
+        ``(tau, (g(tau), its velocity, its acceleration))``.
 
-        The goal at time tau after the previous tick is ``g(tau) = goal + gv (tau - tick)``
-        (within the limits); tau is the smallest time whose time-optimal duration to
-        ``g(tau)`` is at most tau (doubling, then :data:`INTERCEPT_ROUNDS` bisections;
-        ``inf`` beyond :data:`INTERCEPT_HORIZON` s).  A goal at rest: its duration.
+        The goal at time tau after the previous tick is ``g(tau) = goal + gv d + ga d^2 / 2``,
+        ``d = tau - tick`` (within the limits; velocity ``gv + ga d`` within v_max and the
+        stopping speed); tau is the smallest time whose time-optimal duration to that state is at
+        most tau (doubling, then :data:`INTERCEPT_ROUNDS` bisections; ``inf`` beyond
+        :data:`INTERCEPT_HORIZON` s).  A goal at rest: its duration.
         """
         p, v, a, gen = self.p, self.v, self.a, self._gen
         if not (gv[0] or gv[1]):
-            return max(step, gen.duration(p, v, a, goal, gv)), goal, gv
-        lo, hi = self._lo, self._hi
+            return max(step, gen.duration(p, v, a, goal, gv)), (goal, gv, None)
+        lo, hi, vm = self._lo, self._hi, self._vmax
+        acc = ga or [0.0, 0.0]
 
         def at(tau):
-            g = [min(max(goal[j] + gv[j] * (tau - step), lo[j]), hi[j]) for j in range(2)]
-            return g, self._stoppable(g, gv)
+            d = tau - step
+            g = [min(max(goal[j] + (gv[j] + 0.5 * acc[j] * d) * d, lo[j]), hi[j]) for j in range(2)]
+            w = [max(-vm[j], min(vm[j], gv[j] + acc[j] * d)) for j in range(2)]
+            w2 = self._stoppable(g, w)
+            wa = None if (ga is None or w2 != w or self._near_limit(g, w2, acc)) else acc
+            return g, w2, wa
+
+        def reached(tau):
+            g, w, wa = at(tau)
+            gen.step(p, v, a, g, w, step, arrive=tau, goal_a=wa)
+            return gen.last_duration <= tau * (1.0 + 1e-12)
 
         t_lo, t_hi = step, 2.0 * step
-        while True:
-            g, w = at(t_hi)
-            if gen.duration(p, v, a, g, w) <= t_hi:
-                break
+        while not reached(t_hi):
             t_lo, t_hi = t_hi, 2.0 * t_hi
             if t_hi > INTERCEPT_HORIZON:
-                return math.inf, goal, gv
+                return math.inf, None
         for _ in range(INTERCEPT_ROUNDS):
             mid = 0.5 * (t_lo + t_hi)
-            g, w = at(mid)
-            if gen.duration(p, v, a, g, w) <= mid:
+            if reached(mid):
                 t_hi = mid
             else:
                 t_lo = mid
-        g, w = at(t_hi)
-        return t_hi, g, w
+        return t_hi, at(t_hi)
 
     def _best(self, lines: Lines, T: np.ndarray, on_axis: bool) -> tuple[list[float], float]:
         """The in-limit pose of smallest pointing error (theta1 kept on the pan axis), wrapped
@@ -423,33 +433,42 @@ class Tracker:
         return goal, err
 
     def _checked(self, p, v, a, goal, step: float):
-        """The stepped state, its whole trajectory inside the position limits.
+        """The stepped state if it lies within the position limits and can still stop there, else
+        the state after a tick of the shortest stop from the current one.
 
-        When ruckig's trajectory would pass a limit (it may brake past the goal
-        from a fast approach), the goal is moved inwards by the excess and the
-        step planned again, stopping there (:data:`LIMIT_RETRIES` times at most).
+        The invariant: every accepted state can stop within the limits (the start at rest
+        can), so the stop is always available.  "Can stop" is checked by the stop's own
+        trajectory (ruckig, velocity control to 0) unless the joint is farther from its limits
+        than its stopping distance at full speed.
 
         Raises:
-            SolverError: the sample would still be outside (none is known).
+            SolverError: a sample outside the limits even so (none is known).
         """
         lo, hi = self._lo, self._hi
-        g = list(goal)
-        for attempt in range(LIMIT_RETRIES + 1 if self._bounded else 0):
-            ext = self._gen.extrema()
-            over = [max(0.0, ext[j][1] - hi[j]) - max(0.0, lo[j] - ext[j][0]) for j in range(2)]
-            if not (over[0] or over[1]):
-                break
-            if attempt == LIMIT_RETRIES:
-                p, v, a, _ = self._gen.brake(self.p, self.v, self.a, step)
-                break
-            g = [min(max(g[j] - over[j], lo[j]), hi[j]) for j in range(2)]
-            p, v, a, _ = self._gen.step(self.p, self.v, self.a, g, [0.0, 0.0], step)
+        if self._bounded and not self._can_stop(p, v, a):
+            p, v, a, _ = self._gen.brake(self.p, self.v, self.a, step)
         for j in range(2):
             if not (lo[j] - LIMIT_SLACK <= p[j] <= hi[j] + LIMIT_SLACK):
                 raise SolverError(f"joint {j + 1} would leave its position limits [{lo[j]}, "
                                   f"{hi[j]}] at {p[j]} rad (velocity {self.v[j]} rad/s)")
             p[j] = min(max(p[j], lo[j]), hi[j])
         return p, v, a
+
+    def _can_stop(self, p, v, a) -> bool:
+        """True when the state ``(p, v, a)`` lies within the limits and can stop within them."""
+        lo, hi = self._lo, self._hi
+        near = False
+        for j in range(2):
+            if not (lo[j] <= p[j] <= hi[j]):
+                return False
+            if min(p[j] - lo[j], hi[j] - p[j]) <= self._stop_full[j]:
+                near = True
+        if not near:
+            return True
+        self._gen.brake(p, v, a, 0.0)
+        ext = self._gen.extrema()
+        return all(ext[j][0] >= lo[j] - LIMIT_SLACK and ext[j][1] <= hi[j] + LIMIT_SLACK
+                   for j in range(2))
 
 
 def _target(target) -> np.ndarray:

@@ -1,0 +1,104 @@
+"""``ntheo track`` / ``ntheo trace``: columns, exit codes, located errors, nothing half-written."""
+
+from __future__ import annotations
+
+import csv
+import os
+
+import numpy as np
+import pytest
+
+from ntheo_pin.cli import main
+from ntheo_pin.viz.robot import example_robot_data_share
+
+pytest.importorskip("ruckig")
+pytest.importorskip("toppra")
+
+COLUMNS = ["t", "theta1", "theta2", "dtheta1", "dtheta2", "pointing_error", "status"]
+LIMITS = ["--v-max", "1", "--a-max", "2", "--j-max", "20"]
+
+
+def write_rows(path, header, rows):
+    with open(path, "w", newline="") as f:
+        f.write(",".join(header) + "\n")
+        for r in rows:
+            f.write(",".join(repr(float(x)) for x in r) + "\n")
+
+
+def read_rows(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def targets(tmp_path, n=200, dt=0.01):
+    t = np.arange(n) * dt
+    T = np.stack([5000 * np.cos(0.3 * t), 1000 + 0 * t, 5000 * np.sin(0.3 * t)], axis=1)
+    p = tmp_path / "targets.csv"
+    write_rows(p, ["t", "x", "y", "z"], np.column_stack([t, T]))
+    return p, t, T
+
+
+def test_track_writes_the_columns_and_exits_3_while_slewing(tmp_path, capsys):
+    p, t, _ = targets(tmp_path)
+    out = tmp_path / "traj.csv"
+    assert main(["track", str(p), *LIMITS, "-o", str(out)]) == 3     # starts at rest, away from it
+    rows = read_rows(out)
+    assert list(rows[0]) == COLUMNS and len(rows) == len(t)
+    assert {r["status"] for r in rows} == {"slewing", "tracking"}
+    assert rows[-1]["status"] == "tracking" and float(rows[-1]["pointing_error"]) <= 1e-9
+    assert "samples not tracking" in capsys.readouterr().err
+    np.testing.assert_array_equal([float(r["t"]) for r in rows], t)   # round-trip floats
+
+
+def test_track_of_an_urdf_chain_and_npy_output(tmp_path):
+    share = example_robot_data_share()
+    if share is None:
+        pytest.skip("example-robot-data is not installed")
+    urdf = os.path.join(share, "example-robot-data", "robots", "tiago_description", "robots", "tiago.urdf")
+    t = np.arange(150) * 0.01
+    T = np.stack([2.0 + 0 * t, 0.3 * np.sin(t), 1.0 + 0 * t], axis=1)
+    p = tmp_path / "t.csv"
+    write_rows(p, ["t", "x", "y", "z"], np.column_stack([t, T]))
+    out = tmp_path / "traj.npy"
+    code = main(["track", str(p), "--urdf", urdf, "--joints", "head_1_joint", "head_2_joint",
+                 "--frame", "xtion_rgb_optical_frame", "--axis", "z", "--a-max", "3",
+                 "--j-max", "30", "-o", str(out)])
+    assert code in (0, 3)
+    a = np.load(out)
+    assert list(a.dtype.names) == COLUMNS and len(a) == len(t)
+    assert np.abs(a["dtheta1"]).max() <= 3.0 * (1 + 1e-6)              # the URDF's velocity limit
+    assert a["status"][-1] == "tracking"
+
+
+def test_trace_of_a_path_exits_0_when_every_sample_is_on_it(tmp_path):
+    p = tmp_path / "path.csv"
+    write_rows(p, ["x", "y", "z"], [[-500, 500, 5000], [500, 500, 5000], [500, 1500, 5000]])
+    out = tmp_path / "traj.csv"
+    assert main(["trace", str(p), "--speed", "500", "--v-max", "1", "--a-max", "2",
+                 "-o", str(out)]) == 0
+    rows = read_rows(out)
+    assert {r["status"] for r in rows} == {"tracking"}
+    assert float(rows[0]["t"]) == 0.0 and float(rows[-1]["dtheta1"]) == pytest.approx(0, abs=1e-9)
+
+
+@pytest.mark.parametrize("content,match", [
+    ("t,x,y,z\n0,1000,0,0\n0,1000,0,1\n", r"targets\.csv:3: column 't': t = 0\.0 is not after"),
+    ("t,x,y,z\n0,1000,0,0\n1,1000,zero,1\n", r"targets\.csv:3: column 'y'"),
+    ("t,x,y\n0,1000,0\n", r"targets\.csv.*'z'"),
+])
+def test_track_errors_name_file_line_and_field_and_write_nothing(tmp_path, capsys, content, match):
+    p = tmp_path / "targets.csv"
+    p.write_text(content)
+    out = tmp_path / "traj.csv"
+    assert main(["track", str(p), *LIMITS, "-o", str(out)]) == 2
+    assert not out.exists()
+    import re
+    assert re.search(match, capsys.readouterr().err)
+
+
+def test_missing_limits_are_a_clear_error(tmp_path, capsys):
+    p, _, _ = targets(tmp_path, n=5)
+    assert main(["track", str(p), "--a-max", "2", "--j-max", "20"]) == 2
+    assert "v_max is required for an instrument" in capsys.readouterr().err
+    assert main(["track", str(p), "--v-max", "1", "2", "3", "--a-max", "2", "--j-max", "20"]) == 2
+    assert "--v-max takes one value or two" in capsys.readouterr().err
