@@ -58,8 +58,9 @@ def register(subparsers) -> None:
         description="Aim at the targets and show instrument, axis lines, beams and targets "
         "in meshcat: a live server on 127.0.0.1 (default) or a self-contained HTML page. "
         + exit_codes("some target not reached (status not ok)"))
-    p.add_argument("targets", metavar="TARGETS",
-                   help="CSV with header x,y,z (or .npy); instrument unit, or metres with --urdf")
+    p.add_argument("targets", metavar="TARGETS", nargs="?",
+                   help="CSV with header x,y,z (or .npy); instrument unit, or metres with --urdf "
+                   "(with --trajectory: the target path drawn, optional)")
     add_instrument_arg(p)
     p.add_argument("--html", metavar="OUT.html", default=None,
                    help="write a self-contained page instead of serving ('-': standard output) "
@@ -70,6 +71,13 @@ def register(subparsers) -> None:
                    help="display factor for the deviations from the orthogonal, intersecting "
                    "instrument (angles and offsets; default 1 = true scale)")
     add_urdf_chain_args(p)
+    g = p.add_argument_group("trajectories (ntheo track / ntheo trace output)")
+    g.add_argument("--trajectory", metavar="TRAJ.csv", default=None,
+                   help="play this trajectory (columns t,theta1,theta2,dtheta1,dtheta2,"
+                   "pointing_error) instead of aiming at the targets (default: none)")
+    g.add_argument("--plot", metavar="OUT.png", default=None,
+                   help="with --trajectory: also write the pointing error and joint velocities "
+                   "against time as a PNG (default: none)")
     p.set_defaults(func=run)
 
 
@@ -121,6 +129,11 @@ def _run_robot(args, T: np.ndarray, face: int) -> int:
 def run(args: argparse.Namespace) -> int:
     """Check the input, aim, then write the page or serve; return the exit code."""
     check_chain_options(args)
+    if args.trajectory or args.plot:
+        from .view_trajectory import run_trajectory
+        return run_trajectory(args, _emit_html, _announce, _print_notes)
+    if not args.targets:
+        raise NTheoError("TARGETS is required (or --trajectory)")
     face = int(args.face)
     T = read_targets(args.targets, "metres" if args.urdf else "instrument units")
     if T.shape[0] > MAX_TARGETS:          # before loading or aiming anything
