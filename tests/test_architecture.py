@@ -19,8 +19,8 @@ PKG = pathlib.Path(ntheo_pin.__file__).parent
 
 #: Layers, bottom first (``a|b``: two modules in one layer): a module may import its own
 #: layer and the ones below it.
-LAYERS = ["errors|lazy", "core", "files", "solve", "robot", "theodolite", "analysis", "viz", "cli",
-          "__init__"]
+LAYERS = ["errors|lazy", "core", "files", "solve", "robot", "theodolite", "track", "analysis", "viz",
+          "cli", "__init__"]
 
 #: Functions longer than this many lines (body without the docstring) need a reason.
 MAX_FUNCTION_LINES = 80

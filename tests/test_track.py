@@ -20,7 +20,7 @@ from lxml import etree
 from ntheo_pin import ChainAimer, Theodolite
 from ntheo_pin.core.kinematics import forward
 from ntheo_pin.errors import SolverError
-from ntheo_pin.track import Tracker, track, trace
+from ntheo_pin.track import Tracker, trace, track
 from ntheo_pin.track.limits import motion_limits
 from ntheo_pin.viz.robot import example_robot_data_share
 

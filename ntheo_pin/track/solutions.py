@@ -160,7 +160,8 @@ class Lines:
         return out
 
     def best(self, T: np.ndarray, box: np.ndarray) -> tuple[np.ndarray, float]:
-        """In-limit angles ``(2,)`` of smallest pointing error at ``T (3,)`` within ``box (2, 2)``, and the error [rad]."""
+        """In-limit angles ``(2,)`` of smallest pointing error at ``T (3,)`` within ``box (2, 2)``,
+        and that error [rad] (:func:`ntheo_pin.solve.limits.best_pointing`)."""
         th, err = best_pointing(self.params, T.reshape(1, 3), box)
         return th[0], float(err[0])
 
