@@ -128,12 +128,24 @@ def track(aimer, times, targets, *, q=None, theta=None, v_max=None, a_max=None, 
     kinds = np.empty(K, dtype="<U13")
     first = tr.observe(T[0])
     P[0], V[0], A[0], G[0], kinds[0] = first.theta, 0.0, 0.0, first.theta, first.status
-    th, st, fc = res.theta, res.status, res.face
+    keep = (res.face != 0) if face == "nearest" else (res.face == face)
+    rows = res.theta.tolist()
+    keep_l, cut_l = keep.tolist(), cut.tolist()
+    first_status = res.status[cut[:-1]].tolist()
+    any_ok = np.logical_or.reduceat(res.status == "ok", cut[:-1]).tolist()
     dts = np.diff(t).tolist()
+    advance = tr.advance_rows
+    out = []
     for k in range(1, K):
-        a, b = cut[k], cut[k + 1]
-        kinds[k], G[k], gerr[k] = tr.advance(lines, T[k], th[a:b], st[a:b], fc[a:b], dts[k - 1])
-        P[k], V[k], A[k] = tr.p, tr.v, tr.a
+        a, b = cut_l[k], cut_l[k + 1]
+        sols = [rows[i] for i in range(a, b) if keep_l[i]]
+        out.append((advance(lines, T[k], sols, first_status[k], any_ok[k], dts[k - 1]),
+                    tr.p, tr.v, tr.a))
+    if K > 1:
+        kinds[1:] = [o[0][0] for o in out]
+        G[1:] = [o[0][1] for o in out]
+        gerr[1:] = [o[0][2] for o in out]
+        P[1:], V[1:], A[1:] = [o[1] for o in out], [o[2] for o in out], [o[3] for o in out]
     err = pointing_errors(lines.L, P, T)
     on = kinds == "ok"
     kinds[on] = np.where(err[on] <= TRACKING_TOL, "tracking", "slewing")

@@ -175,8 +175,8 @@ def _rot(w: np.ndarray, t: float) -> np.ndarray:
     return np.eye(3) + math.sin(t) * K + (1.0 - math.cos(t)) * (K @ K)
 
 
-def wraps(theta: np.ndarray, current, limits: MotionLimits, nearest: bool = False) -> list:
-    """Candidates ``[[theta1, theta2], ...]``: each solution of ``theta (M, 2)`` at every
+def wraps(theta, current, limits: MotionLimits, nearest: bool = False) -> list:
+    """Candidates ``[[theta1, theta2], ...]``: each solution of ``theta (M, 2)`` (array or list) at every
     ``+ 2 pi k`` within the limits.
 
     A continuous joint takes the three representatives nearest ``current`` (2,)
@@ -187,7 +187,7 @@ def wraps(theta: np.ndarray, current, limits: MotionLimits, nearest: bool = Fals
     out = []
     cont = limits.continuous.tolist()
     lo, hi = limits.lower.tolist(), limits.upper.tolist()
-    for x0, x1 in theta.tolist():
+    for x0, x1 in (theta.tolist() if isinstance(theta, np.ndarray) else theta):
         opts = []
         for j, x in enumerate((x0, x1)):
             if cont[j]:

@@ -138,6 +138,7 @@ class Tracker:
         #: a duration [s] from which the further wraps of a continuous joint may be sooner
         self._far = min([math.pi / self._vmax[j] for j in range(2) if cont[j]], default=math.inf)
         self._bounded = not bool(cont.all())
+        self._free = not self._bounded          # both joints continuous: no position limit
         #: a bound [rad] of each joint's stopping distance from any state: from full speed, plus
         #: v_max x A / J travelled while a full acceleration is ramped down (farther: always safe)
         self._stop_full = [stop_distance(self._vmax[j], self._amax[j], self._jmax[j]) +
@@ -212,19 +213,24 @@ class Tracker:
             error [rad].
         """
         ok = (face != 0) if self.face == "nearest" else (face == self.face)   # face 0: no solution
-        sols = theta[ok]
-        if len(sols) == 0 and status[0] == "singular":
-            sols, f = lines.on_axis(T, self._theta1_now(step))
-            if self.face != "nearest":
-                sols = sols[f == self.face]
+        return self.advance_rows(lines, T, theta[ok].tolist(), str(status[0]),
+                                 bool((status == "ok").any()), step)
+
+    def advance_rows(self, lines: Lines, T: np.ndarray, sols: list, status0: str, any_ok: bool,
+                     step: float) -> tuple[str, list, float]:
+        """:meth:`advance` from the solutions of the tracker's face as a list ``[[t1, t2], ...]``,
+        the status of the target's first row and whether any row is ``ok`` (of either face)."""
+        if not sols and status0 == "singular":
+            th, f = lines.on_axis(T, self._theta1_now(step))
+            sols = (th if self.face == "nearest" else th[f == self.face]).tolist()
         found = self._soonest(sols, step) if len(sols) else None
         if found is not None:
             goal, gv, (p, v, a, _) = found
             kind, goal_err = "ok", 0.0
         else:
-            goal, goal_err = self._best(lines, T, status[0] == "singular")
+            goal, goal_err = self._best(lines, T, status0 == "singular")
             goal, gv, (p, v, a, _) = self._soonest_of([goal], step)
-            kind = "out_of_limits" if len(sols) or bool((status == "ok").any()) else "unreachable"
+            kind = "out_of_limits" if sols or any_ok else "unreachable"
         p, v, a = self._checked(p, v, a, goal, step)
         self.p, self.v, self.a = p, v, a
         self._hist = [goal] + self._hist[:2] if self._continues(goal, step) else [goal]
@@ -295,6 +301,8 @@ class Tracker:
     def _near_limit(self, goal, gv, ga) -> bool:
         """True when a goal moving at ``gv``, accelerating at ``ga``, is within twice its stopping
         distance of a position limit (the goal then gets no acceleration)."""
+        if self._free:
+            return False
         for j in range(2):
             room = min(self._hi[j] - goal[j], goal[j] - self._lo[j])
             if math.isfinite(room):
@@ -305,6 +313,8 @@ class Tracker:
 
     def _stoppable(self, goal, gv) -> list[float]:
         """``gv`` [rad/s] within the speed from which each joint stops before its limit from ``goal``."""
+        if self._free:
+            return gv
         out = list(gv)
         for j in range(2):
             g = out[j]
@@ -323,13 +333,19 @@ class Tracker:
         others', and only those below the bound are timed.  A continuous joint's wraps other
         than the nearest one are at least pi away: they are added only when the best
         duration found is not below ``pi / v_max``."""
-        goals = wraps(sols, self.p, self.limits, nearest=True)
+        goals = self._near_wraps(sols) if self._free else wraps(sols, self.p, self.limits, nearest=True)
         if not goals:
             return None
         found = self._soonest_of(goals, step)
         if found[2][3] >= self._far:
             found = self._soonest_of(wraps(sols, self.p, self.limits), step)
         return found
+
+    def _near_wraps(self, sols: list) -> list:
+        """:func:`wraps` with ``nearest`` for two continuous joints: each angle nearest the current."""
+        p0, p1 = self.p
+        tp = TWO_PI
+        return [[x + tp * round((p0 - x) / tp), y + tp * round((p1 - y) / tp)] for x, y in sols]
 
     def _soonest_of(self, goals: list, step: float):
         """:meth:`_soonest` over the candidates ``goals``: ``(goal, goal velocity, step)``.
