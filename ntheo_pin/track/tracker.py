@@ -324,8 +324,8 @@ class Tracker:
                 out[j] = max(-cap, min(cap, g))
         return out
 
-    def _soonest(self, sols: np.ndarray, step: float):
-        """The candidate of smallest ruckig duration among the wraps of ``sols (m, 2)``, its goal
+    def _soonest(self, sols: list, step: float):
+        """The candidate of smallest ruckig duration among the wraps of ``sols`` ([[t1, t2], ...]), its goal
         velocity, and the step towards it (``None`` when no wrap lies within the limits).
 
         Candidates are visited by the lower bound ``max_j |g_j - p_j| / v_max_j`` of their
