@@ -11,6 +11,7 @@ played faster and noted): the moving parts posed at ``theta(t)`` (interpolated
 linearly between samples), the ray carried by them.  Paths::
 
     <prefix>/track/path          the target path (line)
+    ntheo/instrument/alidade/telescope/track_beam   the beam to the path's distance (instrument)
 
 :func:`plot_trajectory` returns PNG bytes (matplotlib's Agg canvas, no pyplot).
 Units: radians and seconds; the aimer's lengths (metres in meshcat).
@@ -108,6 +109,11 @@ def draw_trajectory(vis, aimer, t, theta, path_points=None, *, gmodel=None) -> T
         root = vis["ntheo_robot"]
         root["beams"].delete()
         root["targets"].delete()
+        if path is not None:         # the ray as long as the farthest target: it sweeps the path
+            reach = float(np.max(np.linalg.norm(path - P0[0], axis=1)))
+            root["ray"]["line"].set_object(g.Line(g.PointsGeometry(
+                np.array([[0, 0, 0], reach * aimer.beam], dtype=np.float32).T),
+                g.LineBasicMaterial(color=COLOURS["laser"])))
         data, gdata = aimer.model.createData(), pin.GeometryData(gmodel)
         moved = set()
         for j in aimer.joint_ids:
@@ -132,6 +138,12 @@ def draw_trajectory(vis, aimer, t, theta, path_points=None, *, gmodel=None) -> T
         root["beams"].delete()
         root["targets"].delete()
         display = info.display
+        if path is not None:         # the beam carried by the telescope, as long as the path is far
+            pl, vl = display.laser.point, display.laser.direction
+            reach = float(np.max(np.linalg.norm(path * aimer.metres_per_unit - pl, axis=1)))
+            root["instrument"]["alidade"]["telescope"]["track_beam"].set_object(g.Line(
+                g.PointsGeometry(np.array([pl, pl + reach * vl], dtype=np.float32).T),
+                g.LineBasicMaterial(color=COLOURS["beam"])))
         G1, G2 = pose_transforms(display, fth)
         for k in range(len(fth)):
             with anim.at_frame(vis, k) as fr:
