@@ -52,19 +52,21 @@ def tiago_targets(t: np.ndarray) -> np.ndarray:
 def online(tracker, solve, targets: np.ndarray, rounds: int) -> tuple[np.ndarray, np.ndarray]:
     """Per-tick times [s] of ``tracker.update`` and of ``solve`` alone, interleaved by rounds."""
     chunks = np.array_split(np.arange(len(targets)), rounds)
-    upd, sol = [], []
+    upd, sol, on = [], [], 0
     perf = time.perf_counter
     for idx in chunks:
         for i in idx:
             T = targets[i]
             t0 = perf()
-            tracker.update(T)
+            s = tracker.update(T)
             upd.append(perf() - t0)
+            on += s.status == "tracking"
         for i in idx:
             T1 = targets[i][None]
             t0 = perf()
             solve(T1)
             sol.append(perf() - t0)
+    print(f"  ({on} of {len(targets)} timed ticks tracking)")
     return np.array(upd), np.array(sol)
 
 
@@ -106,7 +108,6 @@ def main(argv=None) -> int:
         tr.update(x)
     lines = Lines(theo)
     upd, sol = online(tr, lines.solve, T[warm:], args.rounds)
-    print(f"  (state after the timed ticks: {tr.update(T[-1] + 0.0, t=tr.t + dt).status})")
     med = summary("paper instrument: Tracker.update", upd, args.rounds)
     summary("  peer: its exact solve alone", sol, args.rounds)
     print(f"  floor <= 30 us: {'holds' if med <= 30e-6 else 'MISSED'}")
@@ -121,7 +122,6 @@ def main(argv=None) -> int:
             trc.update(x)
         lines = Lines(chain)
         upd, sol = online(trc, lines.solve, T[warm:], args.rounds)
-        print(f"  (state after the timed ticks: {trc.update(T[-1] + 0.0, t=trc.t + dt).status})")
         med = summary("TIAGo head (fixed q): Tracker.update", upd, args.rounds)
         summary("  peer: its exact solve alone", sol, args.rounds)
         print(f"  floor <= 60 us: {'holds' if med <= 60e-6 else 'MISSED'}")

@@ -102,3 +102,16 @@ def test_missing_limits_are_a_clear_error(tmp_path, capsys):
     assert "v_max is required for an instrument" in capsys.readouterr().err
     assert main(["track", str(p), "--v-max", "1", "2", "3", "--a-max", "2", "--j-max", "20"]) == 2
     assert "--v-max takes one value or two" in capsys.readouterr().err
+
+
+def test_bench_track_quick_runs(capsys):
+    import importlib.util
+    from pathlib import Path
+    spec = importlib.util.spec_from_file_location(
+        "bench_track", Path(__file__).resolve().parent.parent / "scripts" / "bench_track.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert mod.main(["--quick"]) in (0, 3)          # numbers are not asserted on shared machines
+    out = capsys.readouterr().out
+    assert "paper instrument: Tracker.update" in out and "machine load after" in out
+    assert "trace, 1 m square" in out
