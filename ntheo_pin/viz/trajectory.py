@@ -8,7 +8,9 @@ beam and target marks by the target path (a polyline, when given) and a
 meshcat animation in real time (:data:`FPS` frames per second of the
 trajectory's own clock; at most :data:`MAX_FRAMES` frames, a longer motion is
 played faster and noted): the moving parts posed at ``theta(t)`` (interpolated
-linearly between samples), the ray carried by them.  Paths::
+linearly between samples), the ray carried by them.
+
+Scene additions (meshcat paths)::
 
     <prefix>/track/path          the target path (line)
     ntheo/instrument/alidade/telescope/track_beam   the beam to the path's distance (instrument)
