@@ -165,7 +165,11 @@ class Tracker:
         step = self._step_length(t)
         lines = self._lines_at(q)
         res = lines.solve(T[None])
-        return self._tick(lines, T, res.theta, res.status, res.face, step)
+        fc, th = res.face.tolist(), res.theta.tolist()       # face 0: a row without a solution
+        want = self.face
+        sols = [th[i] for i, f in enumerate(fc) if f and (want == "nearest" or f == want)]
+        kind, goal, goal_err = self.advance_rows(lines, T, sols, str(res.status[0]), any(fc), step)
+        return self._state(lines, T, kind, goal, goal_err)
 
     @property
     def state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -189,10 +193,8 @@ class Tracker:
             self._lines = Lines(self.aimer, q)
         return self._lines
 
-    def _tick(self, lines: Lines, T: np.ndarray, theta: np.ndarray, status: np.ndarray,
-              face: np.ndarray, step: float) -> TrackState:
-        """The tick from the solver's rows of T (``theta (m, 2)``, ``status``, ``face``)."""
-        kind, goal, goal_err = self.advance(lines, T, theta, status, face, step)
+    def _state(self, lines: Lines, T: np.ndarray, kind: str, goal, goal_err: float) -> TrackState:
+        """The :class:`TrackState` after :meth:`advance_rows`: the pointing error by the lines' POE."""
         p = self.p
         err = float(lines.errors(np.array([p]), T[None])[0])
         if kind == "ok":
