@@ -13,18 +13,18 @@ $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --upgrade pip >/dev/null
 
-$(VENV)/.stamp-run: pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install -e .
+$(VENV)/.stamp-run: pyproject.toml constraints.txt | $(BIN)/python
+	$(BIN)/python -m pip install -c constraints.txt -e .
 	$(BYTECODE)
 	touch $@
 
-$(VENV)/.stamp-docs: pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install -e '.[docs]'
+$(VENV)/.stamp-docs: pyproject.toml constraints.txt | $(BIN)/python
+	$(BIN)/python -m pip install -c constraints.txt -e '.[docs]'
 	$(BYTECODE)
 	touch $(VENV)/.stamp-run $@
 
-$(VENV)/.stamp-test: pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install -e '.[test]'
+$(VENV)/.stamp-test: pyproject.toml constraints.txt | $(BIN)/python
+	$(BIN)/python -m pip install -c constraints.txt -e '.[test]'
 	$(BYTECODE)
 	touch $(VENV)/.stamp-run $@
 
@@ -51,7 +51,7 @@ docs: $(VENV)/.stamp-docs
 	$(BIN)/python scripts/build_api_docs.py -o build/api
 
 bench: setup
-	$(BIN)/python -m pip install -e '.[bench]'
+	$(BIN)/python -m pip install -c constraints.txt -e '.[bench]'
 	$(BIN)/python scripts/bench.py
 
 clean-cache:
