@@ -20,6 +20,39 @@ plots), :mod:`.cli` (the ``ntheo`` command).
 
 from importlib import import_module
 from importlib.metadata import version
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # the real names for type checkers (``X as X``: re-exported); at run time
+    # __getattr__ below imports each on first use
+    from .analysis.accuracy import angle_covariance as angle_covariance
+    from .analysis.accuracy import pointing_covariance as pointing_covariance
+    from .analysis.calibration import CalibrationResult as CalibrationResult
+    from .analysis.calibration import calibrate as calibrate
+    from .analysis.error_model import ErrorModel as ErrorModel
+    from .analysis.intersection import GuideResult as GuideResult
+    from .analysis.intersection import IntersectionResult as IntersectionResult
+    from .analysis.intersection import guide as guide
+    from .analysis.intersection import intersect as intersect
+    from .analysis.paper import simulate_experiment as simulate_experiment
+    from .core.instrument import Axis as Axis
+    from .core.instrument import Instrument as Instrument
+    from .core.kinematics import aim_jacobian as aim_jacobian
+    from .core.kinematics import aim_residual as aim_residual
+    from .core.kinematics import face_of as face_of
+    from .core.kinematics import forward as forward
+    from .core.kinematics import spatial_jacobian as spatial_jacobian
+    from .errors import ErrorModelError as ErrorModelError
+    from .errors import InputFileError as InputFileError
+    from .errors import InstrumentError as InstrumentError
+    from .errors import NTheoError as NTheoError
+    from .errors import SolverError as SolverError
+    from .robot.chain import ChainAimer as ChainAimer
+    from .solve.dispatch import aim as aim
+    from .solve.estimate import orthogonal_estimate as orthogonal_estimate
+    from .solve.exact import aim_exact as aim_exact
+    from .solve.linear import aim_linear as aim_linear
+    from .solve.result import AimResult as AimResult
+    from .theodolite import Theodolite as Theodolite
 
 #: Where each public name lives; imported on first use (PEP 562), so that importing
 #: ``ntheo_pin`` (and starting ``ntheo``) does not load what a run does not need.
