@@ -90,13 +90,12 @@ Comparing output (shell and Python alike)
       or an exponent, and at least 12 significant digits, as repr prints a
       computed value) matches any number within a relative 1e-9 of it: the
       last digits of a computed value may change with the CPU, the libraries
-      or a reordered sum, its first ten may not.  A float below 1e-9 in
-      magnitude (rounding noise in this project's units: a residual of 3e-13
-      mm, an angle error of 9e-14 mrad) matches any other number below 1e-9;
-      the tests, not the pages, hold the accuracy floors.  Other numbers
-      ("0.5", "7000.0", "17", "2.5e-3") match exactly.  On a line with such a
-      float or a "..." a run of spaces matches any run of spaces (a table's
-      column padding follows the width of its numbers).
+      or a reordered sum, its first nine may not.  This holds at every
+      magnitude: a residual of 3.4e-13 is compared to its nine digits too, so a
+      page shows what the command prints.  Other numbers ("0.5", "7000.0",
+      "17", "9.04e-14") are the digits shown and match exactly.  On a line with
+      such a float or a "..." a run of spaces matches any run of spaces (a
+      table's column padding follows the width of its numbers).
     * Everything else must match exactly.
 
 Failures
@@ -258,7 +257,6 @@ _FLOAT = re.compile(r"(?<![\w.])[-+]?(?:\d+\.\d*|\.\d+|\d+(?=[eE]))(?:[eE][-+]?\
 _ANY_NUMBER = r"([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|nan|inf|-inf)"
 FLOAT_DIGITS = 12  # significant digits that make an expected float "computed"
 FLOAT_RTOL = 1e-9  # relative tolerance of such a float
-FLOAT_NOISE = 1e-9  # floats below this in magnitude (rounding noise) match each other
 
 
 def _significant_digits(token: str) -> int:
@@ -275,7 +273,7 @@ def _line_pattern(pattern: str) -> tuple[re.Pattern, tuple[float, ...]]:
             parts.append(".*?")
         pos = 0
         for m in _FLOAT.finditer(piece):
-            if _significant_digits(m.group()) < FLOAT_DIGITS and not abs(float(m.group())) < FLOAT_NOISE:
+            if _significant_digits(m.group()) < FLOAT_DIGITS:
                 continue
             parts.append(_literal(piece[pos:m.start()]) + _ANY_NUMBER)
             floats.append(float(m.group()))
@@ -291,8 +289,6 @@ def _literal(text: str) -> str:
 
 def _close(want: float, got: float) -> bool:
     if want == got:
-        return True
-    if abs(want) < FLOAT_NOISE and abs(got) < FLOAT_NOISE:
         return True
     return abs(want - got) <= FLOAT_RTOL * max(abs(want), abs(got))
 

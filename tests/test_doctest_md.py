@@ -33,16 +33,19 @@ import doctest_md as dm  # noqa: E402
     ("1,58.969514842786786,ok", "1,58.96951484278677,ok", True),
     ("1,58.969514842786786,ok", "1,58.96951494278677,ok", False),   # 1.7e-9 relative
     ("1,58.969514842786786,ok", "1,58.969514842786786,no", False),  # the text still counts
-    ("r 5.084229945850415e-13", "r 3.410605131648481e-13", True),   # both rounding noise
-    ("r 5.084229945850415e-13", "r 0.0", True),
+    ("r 5.084229945850415e-13", "r 5.084229945850416e-13", True),   # small: still relative
+    ("r 5.084229945850415e-13", "r 3.410605131648481e-13", False),
+    ("r 5.084229945850415e-13", "r 0.0", False),
     ("r 5.084229945850415e-03", "r 5.084229945850415e-04", False),
     ("x 0.5", "x 0.50000000001", False),                            # short: exact
     ("x 7000.0", "x 7000.000000001", False),
-    ("err 8.88e-13", "err 6.2e-14", True),                          # noise, any digits
-    ("err 8.88e-13", "err 2.0e-9", False),
+    ("err 8.88e-13", "err 8.88e-13", True),                         # short: the digits shown
+    ("err 8.88e-13", "err 8.89e-13", False),                        # third significant digit
+    ("err 9.04e-14", "err 6.08e-14", False),
     ("err 2.5e-3", "err 2.6e-3", False),
-    ("e   9.04e-14   2e-13 |", "e    6.2e-14 9.23e-14 |", True),       # padding follows the width
-    ("e   9.04e-14   2e-13 |", "e 6.2e-14 9.23e-14|", False),
+    ("e   9.040000000001e-14   2e-13 |", "e  9.040000000001e-14 2e-13 |", True),  # padding follows the width
+    ("e   9.040000000001e-14   2e-13 |", "e 9.040000000001e-14 2e-13|", False),
+    ("e   9.04e-14   2e-13 |", "e  9.04e-14 2e-13 |", False),      # no computed float: exact text
     ("took ... s, t=1.2345678901234", "took 3 s, t=1.2345678901235", True),
     ("t=1.2345678901234", "t=abc", False),
     ("n 123456789012345", "n 123456789012346", False),              # integers: exact
