@@ -773,3 +773,39 @@ class ChainAimer:
             raise SolverError(f"look_at takes one target (3,), got {np.shape(target)}")
         assert res.q is not None
         return res.q[0].copy(), res
+
+    def seed(self, configuration_or_q, target, *, face: int = 1,
+             target_frame: str | None = None) -> np.ndarray:
+        """The exact in-limit pan-tilt answer at the current posture, as a configuration.
+
+        For a whole-body solve (pink, :mod:`ntheo_pin.pink`): the start (or the
+        posture target of the head joints) at which the head part of the problem is
+        already solved, so that the iteration only moves the rest of the body for
+        what the head cannot do alone.  The head joints are set by :meth:`aim` at
+        the posture of every other joint in ``configuration_or_q``; where no
+        solution lies inside the limits (status ``out_of_limits`` or
+        ``unreachable``), by the in-limit angles of smallest pointing error.
+
+        Args:
+            configuration_or_q: A full configuration ``(model.nq,)``, or anything
+                with one in its ``q`` attribute (a ``pink.Configuration`` of this
+                chain's model).
+            target: ``(3,)`` point [m] in the world frame (or in ``target_frame``).
+            face: 1 or 2, as in :meth:`aim`.
+
+        Returns:
+            ``(nq,)`` the configuration with the head joints at the answer.
+
+        Raises:
+            SolverError: bad configuration, target or face; a singular or
+                unconverged aim (no angle to seed with).
+        """
+        q = getattr(configuration_or_q, "q", configuration_or_q)
+        res = self.aim(np.asarray(target, dtype=float).reshape(1, 3), face, q=np.asarray(q),
+                       target_frame=target_frame)
+        status = str(res.status[0])
+        if status not in ("ok", "out_of_limits", "unreachable"):
+            raise SolverError(f"cannot seed joints {self.joints}: the aim at {res.targets[0].tolist()} "
+                              f"is {status}")
+        assert res.q is not None
+        return res.q[0].copy()
