@@ -149,6 +149,13 @@ class GazeSolver:
         for name in self.hold:
             frame_id(self.model, name, file)
         self.limit = ConfigurationLimit(self.model)
+        m = self.model
+        bounded = (m.upperPositionLimit < 1e20) & (m.lowerPositionLimit > -1e20)
+        for j in range(1, m.njoints):           # only 1-coordinate joints are clipped
+            if m.joints[j].nq != 1:
+                bounded[m.joints[j].idx_q:m.joints[j].idx_q + m.joints[j].nq] = False
+        self._lo = np.where(bounded, m.lowerPositionLimit, -np.inf)
+        self._hi = np.where(bounded, m.upperPositionLimit, np.inf)
         self.package_dirs: list[str] = []
         self.aimer = None if seed_joints is None else ChainAimer(
             self.model, tuple(seed_joints), frame, _axis_name(self.axis), file=file)
@@ -252,7 +259,9 @@ class GazeSolver:
         err, herr = self._errors(conf, holds)
         while not (err <= self.tol and herr <= HOLD_TOL) and its < self.max_iterations:
             v = solve_ik(conf, tasks, 1.0, self.solver, damping=self.damping, limits=[self.limit])
-            conf.update(pin.integrate(self.model, conf.q, v))
+            # the QP keeps the limits to its own tolerance (daqp: ~1e-7): clip the bounded
+            # coordinates so that the returned q is within them exactly
+            conf.update(np.clip(pin.integrate(self.model, conf.q, v), self._lo, self._hi))
             its += 1
             err, herr = self._errors(conf, holds)
             if float(np.linalg.norm(v)) < STALL_STEP:
