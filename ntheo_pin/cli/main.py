@@ -33,7 +33,7 @@ from .common import EXIT_BROKEN_PIPE, EXIT_INPUT
 __all__ = ["main", "build_parser", "COMMANDS", "Interrupted", "SIGNALS"]
 
 #: The commands (each the name of its module in this package), in help order.
-COMMANDS = ("aim", "forward", "reproduce", "demo", "urdf", "view", "experiment", "error-map",
+COMMANDS = ("aim", "forward", "reproduce", "demo", "urdf", "view", "gaze", "experiment", "error-map",
             "calibrate", "guide", "intersect", "examples")
 
 

@@ -65,11 +65,12 @@ def serve(theo: Theodolite, result, *, face: int = 1, exaggerate: float = 1.0,
                                          visuals=visuals), announce, stop)
 
 
-def robot_html(chain, result, gmodel) -> tuple[str, RobotScene]:
-    """Self-contained page of a robot aiming its head (:func:`ntheo_pin.viz.robot.draw_robot_aimed`)."""
+def robot_html(chain, result, gmodel, *, poses=None) -> tuple[str, RobotScene]:
+    """Self-contained page of a robot aiming its head (:func:`ntheo_pin.viz.robot.draw_robot_aimed`;
+    ``poses``: its whole-body animation frames)."""
     with LocalMeshcatServer() as server:
         vis = server.visualizer()
-        info = draw_robot_aimed(vis, chain, result, gmodel)
+        info = draw_robot_aimed(vis, chain, result, gmodel, poses=poses)
         html = vis.static_html()
     return html, info
 

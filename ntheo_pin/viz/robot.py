@@ -57,7 +57,7 @@ from .scene import (
 )
 
 __all__ = ["MeshNotFoundWarning", "RobotScene", "visual_model", "draw_robot_aimed",
-           "example_robot_data_share", "mesh_search_dirs"]
+           "example_robot_data_share", "mesh_search_dirs", "pose_frames"]
 
 
 class MeshNotFoundWarning(UserWarning):
@@ -191,7 +191,7 @@ def _placements(chain, gmodel, q) -> tuple[list, np.ndarray]:
 
 
 def draw_robot_aimed(vis, chain, result, gmodel, *, prefix: str = "ntheo_robot",
-                     animate: bool = True) -> RobotScene:
+                     animate: bool = True, poses: np.ndarray | None = None) -> RobotScene:
     # long: robot, ray, beams, targets, animation and camera in one scene
     """Draw the robot posed at the first aimed configuration, beams, targets and the head turning.
 
@@ -200,6 +200,11 @@ def draw_robot_aimed(vis, chain, result, gmodel, *, prefix: str = "ntheo_robot",
         chain: :class:`~ntheo_pin.robot.chain.ChainAimer`.
         result: Its :class:`~ntheo_pin.solve.result.AimResult` (with ``q``).
         gmodel: Visual GeometryModel of ``chain.model`` (:func:`visual_model`).
+        poses: ``(F, nq)`` configurations to animate, one per frame (a whole-body
+            motion, :func:`pose_frames`); default the head turning from its angles
+            in q to each target.  With poses, only ``chain.model``, ``frame_id``
+            and ``beam`` are read (any posed robot), and ``result`` needs ``q``,
+            ``targets`` and ``status``.
 
     Raises:
         NTheoError: empty result, too many rows, a result without configurations.
@@ -235,20 +240,22 @@ def draw_robot_aimed(vis, chain, result, gmodel, *, prefix: str = "ntheo_robot",
         sph.set_object(g.Sphere(r_t), g.MeshPhongMaterial(
             color=COLOURS["reached" if reached[i] else "not_reached"], reflectivity=0.3))
         sph.set_transform(transform(p=targets[i]))
-    # animation: the head turning from its angles in q to each target in turn
-    head0 = chain.head_angles(Q[0])
-    stops = np.asarray(result.theta[:MAX_ANIMATED], dtype=float)
-    frames = animation_angles(stops - head0) + head0 if len(stops) else np.zeros((0, 2))
-    moved = set()
-    for j in chain.joint_ids:
-        moved.update(chain.model.subtrees[j])
-    tracks = [i for i in paths if gmodel.geometryObjects[i].parentJoint in moved]
-    duration = len(frames) / ANIMATION_FPS
-    if animate and len(frames):
+    if poses is None:   # animation: the head turning from its angles in q to each target in turn
+        head0 = chain.head_angles(Q[0])
+        stops = np.asarray(result.theta[:MAX_ANIMATED], dtype=float)
+        frames = animation_angles(stops - head0) + head0 if len(stops) else np.zeros((0, 2))
+        moved = set()
+        for j in chain.joint_ids:
+            moved.update(chain.model.subtrees[j])
+        tracks = [i for i in paths if gmodel.geometryObjects[i].parentJoint in moved]
+        qs = [chain.with_head(Q[0], th) for th in frames]
+    else:
+        qs, tracks = list(np.asarray(poses, dtype=float)), list(paths)
+    duration = len(qs) / ANIMATION_FPS
+    if animate and len(qs):
         anim = Animation(default_framerate=ANIMATION_FPS)
-        base = Q[0]
-        for k, th in enumerate(frames):
-            oMg_k, oMf_k = _placements(chain, gmodel, chain.with_head(base, th))
+        for k, qk in enumerate(qs):
+            oMg_k, oMf_k = _placements(chain, gmodel, qk)
             with anim.at_frame(vis, k) as fr:
                 for i in tracks:
                     fr[paths[i]].set_transform(oMg_k[i])
@@ -259,6 +266,25 @@ def draw_robot_aimed(vis, chain, result, gmodel, *, prefix: str = "ntheo_robot",
     return RobotScene(paths={gmodel.geometryObjects[i].name: p for i, p in paths.items()},
                       skipped=skipped, ray_origin=origins, targets=targets, reached=reached,
                       camera=cam, duration=duration, notes=notes)
+
+
+def pose_frames(model, q_start: np.ndarray, Q: np.ndarray) -> np.ndarray:
+    """``(F, nq)`` animation frames: from ``q_start`` to each configuration of ``Q (M, nq)`` in
+    turn (at most :data:`~ntheo_pin.viz.scene.MAX_ANIMATED`), holding at each.
+
+    The timing of :func:`~ntheo_pin.viz.scene.animation_angles` (smoothstep moves, holds),
+    along Pinocchio's ``interpolate`` (free-flyer and continuous joints included).
+    """
+    Q = np.asarray(Q, dtype=float)[:MAX_ANIMATED]
+    stops = [np.asarray(q_start, dtype=float)] + list(Q)
+    # the smoothstep parameter of each frame: animation_angles of a 0 -> 1 ramp per move
+    ramp = animation_angles(np.array([[float(k + 1), 0.0] for k in range(len(Q))]))[:, 0]
+    out = []
+    for s in ramp:
+        k = min(int(math.floor(s)), len(Q) - 1) if len(Q) else 0
+        a, b = stops[k], stops[min(k + 1, len(stops) - 1)]
+        out.append(pin.interpolate(model, a, b, float(min(max(s - k, 0.0), 1.0))))
+    return np.array(out)
 
 
 def _camera(vis, pts: np.ndarray, pad: float) -> np.ndarray:
