@@ -41,6 +41,11 @@ TALOS_FREE = ["root_joint", *LEGS, "torso_1_joint", "torso_2_joint", "head_1_joi
 FEET = ("left_sole_link", "right_sole_link")
 
 
+
+def angle_between(u, v):
+    """Angle [rad] between two vectors (atan2: accurate near 0, unlike acos)."""
+    return math.atan2(float(np.linalg.norm(np.cross(u, v))), float(np.dot(u, v)))
+
 def head_angles(fk, q):
     return np.array([math.atan2(q[j.idx_q + 1], q[j.idx_q]) if j.nq == 2 else q[j.idx_q]
                      for j in fk.jq])
@@ -112,7 +117,7 @@ def test_talos_whole_body_feet_held_targets_up_to_120_deg_to_the_side(seeded):
         assert res.status[i] == "ok", (i, res.status[i], res.pointing_error[i])
         M = placements(model, q, [TALOS_FRAME])[0]
         u = (T[i] - M.translation) / np.linalg.norm(T[i] - M.translation)
-        phi = math.acos(min(1.0, float(u @ M.rotation[:, 2])))
+        phi = angle_between(u, M.rotation[:, 2])
         assert phi <= 1e-6, (i, phi)
         for F0, F in zip(feet0, placements(model, q, FEET)):
             assert np.linalg.norm(F.translation - F0.translation) <= 1e-6
@@ -180,7 +185,7 @@ def test_valkyrie_three_joint_neck_reaches_what_no_fixed_third_joint_does():
     for i, q in enumerate(res.q):           # independent check by the full model's kinematics
         M = placements(model, q, [VAL_FRAME])[0]
         u = (T[i] - M.translation) / np.linalg.norm(T[i] - M.translation)
-        assert math.acos(min(1.0, float(u @ M.rotation[:, 2]))) <= 1e-9
+        assert angle_between(u, M.rotation[:, 2]) <= 1e-9
     jq = {n: model.joints[model.getJointId(n)].idx_q for n in NECK}
     # the third joint fixed (each possible choice), the other two aimed exactly:
     for pair, fixed in (((NECK[1], NECK[2]), NECK[0]), ((NECK[0], NECK[1]), NECK[2])):

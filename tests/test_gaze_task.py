@@ -35,6 +35,11 @@ EPS = 1e-6
 FD_REL_TOL = 1e-6
 
 
+
+def angle_between(u, v):
+    """Angle [rad] between two vectors (atan2: accurate near 0, unlike acos)."""
+    return math.atan2(float(np.linalg.norm(np.cross(u, v))), float(np.dot(u, v)))
+
 def _valkyrie_path():
     try:
         import rtbdata
@@ -141,7 +146,7 @@ def test_error_is_the_pointing_angle_across_the_axis(case):
         conf = Configuration(model, model.createData(), q)
         e = task.compute_error(conf)
         u = (p - P) / np.linalg.norm(p - P)
-        phi = math.acos(min(1.0, max(-1.0, float(u @ V))))   # independent: from the ray
+        phi = angle_between(u, V)   # independent: from the ray
         assert abs(np.linalg.norm(e) - phi) <= 1e-7 * max(1.0, phi) + 1e-15
         assert abs(task.pointing_error(conf) - phi) <= 1e-7 * max(1.0, phi) + 1e-15
         if phi > 1e-6:    # direction: the target's components across the axis, in the frame
