@@ -142,6 +142,8 @@ class LookAtTask(Task):
         self.frame = frame
         self.axis = _axis_vector(axis)
         self.basis = across_basis(self.axis)
+        self._rows = (tuple(self.basis[0].tolist()), tuple(self.basis[1].tolist()),
+                      tuple(self.axis.tolist()))
         self.target: np.ndarray | None = None
         if target is not None:
             self.set_target(target)
@@ -170,23 +172,28 @@ class LookAtTask(Task):
         self.set_target(M.translation + distance * (M.rotation @ self.axis))
 
     # ------------------------------------------------------------------ error
-    def _direction(self, configuration: Configuration):
-        """``(x (3,), r, M)``: the target in the frame [m], its distance, the frame's placement."""
+    def _geometry(self, configuration: Configuration):
+        """``(x, r, d, s, c, sigma, phi)`` in Python floats (3-tuples, a 2-tuple ``s``): the
+        target in the frame [m], its distance, direction, components across and along the axis,
+        and the pointing angle.  Plain floats: these 3-vectors cost less than numpy calls."""
         if self.target is None:
             raise TargetNotSet(f"no target set for frame '{self.frame}'")
         M = configuration.get_transform_frame_to_world(self.frame)
-        x = M.rotation.T @ (self.target - M.translation)
-        r = float(np.linalg.norm(x))
+        x0, x1, x2 = M.actInv(self.target).tolist()                # R^T (p - o)
+        r = math.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
         if not r > 0.0:
             raise SolverError(f"the target {self.target.tolist()} is at the origin of frame "
                               f"'{self.frame}': no direction to look in")
-        return x, r, M
+        d = (x0 / r, x1 / r, x2 / r)
+        (b0, b1, b2), (b3, b4, b5), (a0, a1, a2) = self._rows
+        s = (b0 * d[0] + b1 * d[1] + b2 * d[2], b3 * d[0] + b4 * d[1] + b5 * d[2])
+        c = a0 * d[0] + a1 * d[1] + a2 * d[2]
+        sigma = math.hypot(s[0], s[1])
+        return (x0, x1, x2), r, d, s, c, sigma, math.atan2(sigma, c)
 
     def pointing_error(self, configuration: Configuration) -> float:
         """Angle ``phi`` [rad] between the axis and the direction to the target, in [0, pi]."""
-        x, r, _ = self._direction(configuration)
-        s = self.basis @ x
-        return math.atan2(math.hypot(float(s[0]), float(s[1])), float(self.axis @ x))
+        return self._geometry(configuration)[6]
 
     def compute_error(self, configuration: Configuration) -> np.ndarray:
         r"""Task error :math:`e(q) = \phi\, s / |s|` (2,) [rad] (module docstring).
@@ -195,46 +202,48 @@ class LookAtTask(Task):
             TargetNotSet: no target.
             SolverError: the target at the frame's origin.
         """
-        x, r, _ = self._direction(configuration)
-        d = x / r
-        s = self.basis @ d
-        c = float(self.axis @ d)
-        sigma = math.hypot(float(s[0]), float(s[1]))
-        phi = math.atan2(sigma, c)
+        _, _, _, s, c, sigma, phi = self._geometry(configuration)
         if c < 0.0 and sigma < BACK_TOL:
-            u = s / sigma if sigma > 0.0 else np.array([1.0, 0.0])
-            return phi * u
-        return _h(sigma, c, phi) * s
+            u = (s[0] / sigma, s[1] / sigma) if sigma > 0.0 else (1.0, 0.0)
+            return np.array([phi * u[0], phi * u[1]])
+        h = _h(sigma, c, phi)
+        return np.array([h * s[0], h * s[1]])
 
     def compute_jacobian(self, configuration: Configuration) -> np.ndarray:
         r"""Task Jacobian :math:`J(q) = \partial e / \partial q` (2, nv) (module docstring).
+
+        Computed as one product ``[-K, K [x]x] J6`` with ``K = G (I - d d^T) / r`` (2 x 3,
+        ``de/dx``) and ``G = de/dd`` (module docstring); row ``k`` of ``K [x]x`` is ``k x x``.
 
         Raises:
             TargetNotSet: no target.
             SolverError: the target at the frame's origin.
         """
-        x, r, _ = self._direction(configuration)
-        J6 = configuration.get_frame_jacobian(self.frame)      # LOCAL, [v; w]
-        d = x / r
-        X = np.cross(x, J6[3:].T).T - J6[:3]                    # dx/dq = [x]x Jw - Jv
-        D = (X - np.outer(d, d @ X)) / r                        # dd/dq
-        dS = self.basis @ D                                     # ds/dq (2, nv)
-        dc = self.axis @ D                                      # dc/dq (nv,)
-        s = self.basis @ d
-        c = float(self.axis @ d)
-        sigma = math.hypot(float(s[0]), float(s[1]))
-        phi = math.atan2(sigma, c)
+        x, r, d, s, c, sigma, phi = self._geometry(configuration)
         rho = sigma * sigma + c * c
+        B0, B1, a = self._rows
         if c < 0.0 and sigma < BACK_TOL:                        # only phi linearised
-            u = s / sigma if sigma > 0.0 else np.array([1.0, 0.0])
-            return np.outer(u, (c * (u @ dS) - sigma * dc) / rho)
-        h = _h(sigma, c, phi)
-        if c > 0.0 and sigma < SERIES_TOL * c:
-            t2 = (sigma / c) ** 2
-            m = (-2.0 / 3.0 + t2 * (4.0 / 5.0 - t2 * 6.0 / 7.0)) / c ** 3
+            u = (s[0] / sigma, s[1] / sigma) if sigma > 0.0 else (1.0, 0.0)
+            w = [(c * (u[0] * B0[j] + u[1] * B1[j]) - sigma * a[j]) / rho for j in range(3)]
+            G = [[u[0] * w[j] for j in range(3)], [u[1] * w[j] for j in range(3)]]
         else:
-            m = (c * sigma / rho - phi) / sigma ** 3
-        return h * dS + m * np.outer(s, s @ dS) - np.outer(s, dc) / rho
+            if c > 0.0 and sigma < SERIES_TOL * c:
+                t2 = (sigma / c) ** 2
+                m = (-2.0 / 3.0 + t2 * (4.0 / 5.0 - t2 * 6.0 / 7.0)) / c ** 3
+            else:
+                m = (c * sigma / rho - phi) / sigma ** 3
+            h = _h(sigma, c, phi)
+            w = [m * (s[0] * B0[j] + s[1] * B1[j]) - a[j] / rho for j in range(3)]
+            G = [[h * B0[j] + s[0] * w[j] for j in range(3)],                 # de/dd (2, 3)
+                 [h * B1[j] + s[1] * w[j] for j in range(3)]]
+        A = []
+        for g in G:
+            gd = g[0] * d[0] + g[1] * d[1] + g[2] * d[2]
+            k0, k1, k2 = ((g[j] - gd * d[j]) / r for j in range(3))           # row of de/dx
+            A.append([-k0, -k1, -k2, k1 * x[2] - k2 * x[1], k2 * x[0] - k0 * x[2],
+                      k0 * x[1] - k1 * x[0]])
+        J6 = configuration.get_frame_jacobian(self.frame)      # LOCAL, [v; w]
+        return np.array(A) @ J6
 
     def __repr__(self) -> str:
         """Human-readable representation of the task."""
