@@ -3,14 +3,18 @@
 Notation: frame ``f`` at ``oMf = (R, o)`` (rotation, origin) in the world
 ``o``; ``a`` the unit axis in ``f`` (the camera's optical axis, a laser);
 ``B = [b1; b2]`` (2 x 3) two unit vectors of ``f`` across it (``b1 x b2 = a``);
-``p`` the target [m] in the world.  The target in ``f`` and its direction::
+``p`` the target [m] in the world.  The target in ``f`` and its direction:
+
+::
 
     x = R^T (p - o)   (3,) [m],   r = |x|,   d = x / r
 
 The error (2,) [rad] is the Riemannian logarithm on the unit sphere at ``a``,
 written in ``B``: with ``s = B d`` (the direction's components across the
 axis), ``sigma = |s|``, ``c = a . d`` and ``phi = atan2(sigma, c)`` the pointing
-angle::
+angle:
+
+::
 
     e(q) = phi s / sigma        |e| = phi in [0, pi]
 
@@ -22,14 +26,17 @@ line pointing away from it, as the bare cross components ``s`` would (they also
 vanish at ``d = -a``).  Roll about ``a`` is free: ``e`` depends on ``d`` only.
 
 Jacobian (2 x nv), from Pinocchio's LOCAL frame Jacobian ``J = [Jv; Jw]``
-(body twist, linear first)::
+(body twist, linear first):
+
+::
 
     dx/dt = x x w - v  ->  X = [x]x Jw - Jv                      (3 x nv)
     D = (I - d d^T) X / r                                        (dd/dq, 3 x nv)
     J_e = h B D + m s (s^T B D) - s (a^T D) / (sigma^2 + c^2)
 
-with ``h = phi / sigma`` and ``m = (dh / dsigma) / sigma = (c sigma / (sigma^2 +
-c^2) - phi) / sigma^3`` (both by their series in ``t = sigma / c`` near the axis,
+with ``h = phi / sigma`` and ``m = (dh / dsigma) / sigma``, that is
+``(c sigma / (sigma^2 + c^2) - phi) / sigma^3``
+(both by their series in ``t = sigma / c`` near the axis,
 :data:`SERIES_TOL`).  Within :data:`BACK_TOL` of the back line the direction of
 ``s`` is kept and only the change of ``phi`` is linearised.
 """

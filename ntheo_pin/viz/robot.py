@@ -270,7 +270,7 @@ def draw_robot_aimed(vis, chain, result, gmodel, *, prefix: str = "ntheo_robot",
 
 def pose_frames(model, q_start: np.ndarray, Q: np.ndarray) -> np.ndarray:
     """``(F, nq)`` animation frames: from ``q_start`` to each configuration of ``Q (M, nq)`` in
-    turn (at most :data:`~ntheo_pin.viz.scene.MAX_ANIMATED`), holding at each.
+    turn (the first ``MAX_ANIMATED`` of the scene module), holding at each.
 
     The timing of :func:`~ntheo_pin.viz.scene.animation_angles` (smoothstep moves, holds),
     along Pinocchio's ``interpolate`` (free-flyer and continuous joints included).
