@@ -117,6 +117,29 @@ class GazeSolver:
                  tol: float = POINTING_TOL, max_iterations: int = MAX_ITERATIONS,
                  damping: float = DAMPING, solver: str | None = None,
                  file: str | None = None) -> None:
+        """Args:
+            model: Pinocchio model of the whole robot (metres; a free-flyer ``root_joint``
+                or not).
+            frame: Frame carrying the axis (a camera's optical frame).
+            axis: ``x``, ``y``, ``z``, ``-x``, ``-y``, ``-z`` or a 3-vector in ``frame``.
+            joints: Names of the joints that may move, any number.
+            q0: Start posture of the whole robot: ``(nq,)``, or a map of 1-dof joints
+                (others neutral); within the limits.  Default neutral.
+            hold: Frames kept at their placement at the start of each solve (feet).
+            seed_joints: ``(pan, tilt)`` among ``joints``: each solve starts at
+                :meth:`ChainAimer.seed` (``axis`` must be a frame axis then).
+            tol: Pointing tolerance [rad].
+            max_iterations: Pink steps per target at most.
+            damping: Tikhonov damping of each step (:data:`DAMPING`).
+            solver: QP solver name (default: the first of :data:`QP_SOLVERS` installed).
+            file: The URDF, named by error messages.
+
+        Raises:
+            SolverError: arguments of the wrong kind, q0 outside the limits, an unknown
+                QP solver.
+            InputFileError: unknown joints or frames (naming ``file``), seed joints that
+                cannot aim.
+        """
         if not isinstance(model, pin.Model):
             raise SolverError(f"model must be a pinocchio.Model, got {type(model).__name__}")
         if isinstance(joints, str) or not joints or not all(isinstance(j, str) for j in joints):
@@ -242,6 +265,9 @@ class GazeSolver:
         p = np.asarray(target, dtype=float)
         if p.shape != (3,) or not np.isfinite(p).all():
             raise SolverError(f"target must be three finite numbers [m], got {target!r}")
+        if q is not None and np.shape(q) != (self.full_model.nq,):
+            raise SolverError(f"q must have shape ({self.full_model.nq},) (the full model's nq), "
+                              f"got {np.shape(q)}")
         qr = self.q0_reduced.copy() if q is None else self.reduced_q(q)
         conf = Configuration(self.model, self.data, qr, copy_data=False)
         holds = []
