@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 
 import numpy as np
 
@@ -83,7 +84,8 @@ def add_urdf_chain_args(p: argparse.ArgumentParser) -> None:
     """Add the URDF chain options ``--urdf --joints --frame --axis --q0`` (aim, view)."""
     g = p.add_argument_group("URDF chain (targets in metres, URDF root frame)")
     g.add_argument("--urdf", metavar="ROBOT.urdf",
-                   help="aim a pan-tilt chain of this URDF instead of an instrument: a file, or "
+                   help="aim a pan-tilt chain of this URDF instead of an instrument: a file, a "
+                   "xacro file (X.xacro, X.urdf.xacro; needs pip install 'ntheo_pin[xacro]'), or "
                    "package://PKG/... (found in --package-dir, ROS_PACKAGE_PATH or an installed "
                    "example-robot-data) (default: none)")
     g.add_argument("--joints", nargs=2, metavar=("PAN", "TILT"),
@@ -95,14 +97,16 @@ def add_urdf_chain_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--q0", metavar="FILE",
                    help="posture of the rest of the robot: a JSON map joint name -> value "
                    "(1-dof joints), or a full configuration of length nq as a JSON list or a "
-                   ".npy (free-flyer x y z qx qy qz qw first with --floating-base) "
+                   ".npy (free-flyer x y z qx qy qz qw first with --floating-base; with mimic "
+                   "joints, of either model: with mimic joints following, or independent) "
                    "(default: neutral)")
     g.add_argument("--floating-base", action="store_true",
                    help="build the model with a free-flyer root joint (nq += 7) (default: fixed base)")
-    g.add_argument("--package-dir", metavar="DIR", action="append", default=None,
-                   help="folder holding the packages of package:// mesh names (repeatable; "
-                   "the URDF's folder and an installed example-robot-data are also searched) "
-                   "(default: none)")
+    g.add_argument("--package-dir", metavar="[NAME=]DIR", action="append", default=None,
+                   help="ROS package folders for $(find NAME) in xacro and package://NAME/ names: "
+                   "NAME=DIR (package NAME is DIR) or DIR (a folder holding packages, with or "
+                   "without package.xml) (repeatable; ROS_PACKAGE_PATH, the URDF's folder and an "
+                   "installed example-robot-data are also searched) (default: none)")
 
 
 def add_threads_arg(p: argparse.ArgumentParser) -> None:
@@ -251,12 +255,34 @@ def _q0_list(values: list, path: str) -> np.ndarray:
 
 
 def chain_from_args(args: argparse.Namespace):
-    """The :class:`~ntheo_pin.robot.chain.ChainAimer` of the URDF chain options."""
+    """The :class:`~ntheo_pin.robot.chain.ChainAimer` of the URDF chain options.
+
+    Its warnings (:class:`~ntheo_pin.robot.hints.ChainWarning`) are printed on
+    stderr once each, ``ntheo CMD: warning: ...``; with a ``--q0`` vector and
+    mimic joints, a note says which model the length selected.
+    """
+    import warnings
+
     from ..robot.chain import ChainAimer  # pinocchio: only for --urdf
-    return ChainAimer.from_urdf(args.urdf, joints=tuple(args.joints), frame=args.frame,
-                                axis=args.axis, q0=read_q0(args.q0), q0_file=args.q0,
-                                floating_base=args.floating_base,
-                                package_dirs=args.package_dir or [])
+    from ..robot.hints import ChainWarning
+    q0 = read_q0(args.q0)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ChainWarning)
+        chain = ChainAimer.from_urdf(args.urdf, joints=tuple(args.joints), frame=args.frame,
+                                     axis=args.axis, q0=q0, q0_file=args.q0,
+                                     floating_base=args.floating_base,
+                                     package_dirs=args.package_dir or [])
+    cmd = f"ntheo {args.command}" if getattr(args, "command", None) else "ntheo"
+    seen = set()
+    for w in caught:
+        if issubclass(w.category, ChainWarning) and str(w.message) not in seen:
+            seen.add(str(w.message))
+            print(f"{cmd}: warning: {w.message}", file=sys.stderr)
+        elif not issubclass(w.category, ChainWarning):
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    if chain.model_note and q0 is not None and not isinstance(q0, dict):
+        print(f"{cmd}: note: {chain.model_note}", file=sys.stderr)
+    return chain
 
 
 def angle_out(a: np.ndarray, degrees: bool) -> np.ndarray:

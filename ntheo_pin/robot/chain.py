@@ -56,8 +56,9 @@ from ..solve.limits import best_pointing
 from ..solve.linear import gauss_newton
 from ..solve.lines import aim_face_limits, aim_face_lines, forward_lines, frame_lines, into_limits, reachable_face
 from ..solve.result import MAX_TARGET_COORD, RESIDUAL_TOL, SINGULAR_TOL, STATUSES, AimResult, check_targets
+from . import hints
 from ._chain_kernels import finish_one, posture_configs
-from .model import fixed_joint_names, frame_id, is_revolute, joint_id, model_from_urdf_file
+from .model import fixed_joint_names, frame_id, is_revolute, joint_id, mimic_supported, robot_models
 from .urdf import BEAM_AXES
 from .urdf_read import resolve_urdf_path
 
@@ -137,6 +138,8 @@ class ChainAimer:
                  name: str = "chain") -> None:
         self.file = file
         self.package_dirs: list[str] = []
+        self.mimic = any("Mimic" in jm.shortname() for jm in getattr(model, "joints", ()))
+        self.model_note: str | None = None
         if not isinstance(model, pin.Model):
             raise SolverError(f"model must be a pinocchio.Model, got {type(model).__name__}")
         if isinstance(joints, str) or not hasattr(joints, "__len__") or len(joints) != 2 or \
@@ -180,8 +183,18 @@ class ChainAimer:
         try:
             self.lines = home.instrument(name)
         except InstrumentError as exc:
-            raise InputFileError(f"joints {self.joints} and frame '{self.frame}' cannot aim: "
-                                 f"{exc.reason}", file=file) from exc
+            raise InputFileError(self._refusal(exc.reason), file=file) from exc
+        hints.warn_chain(model, self.joints, self.joint_ids, self.frame_id, frame, axis,
+                         self.beam, self.q_home)
+
+    def _refusal(self, reason: str) -> str:
+        """The message of lines the instrument refuses (``reason``), in robot words."""
+        a = (self.model, self.joints, self.frame_id, self.frame, self.axis, self.beam)
+        if "laser axis is parallel" in reason:
+            return hints.beam_along_tilt(*a, q=self.q_home)
+        if "vertical and horizontal axes are parallel" in reason:
+            return hints.parallel_axes(*a, q=self.q_home)
+        return f"joints {self.joints} and frame '{self.frame}' cannot aim: {reason}"
 
     # ------------------------------------------------------------------ set-up
     def _path_model(self) -> None:
@@ -226,22 +239,21 @@ class ChainAimer:
 
     def _check_structure(self) -> None:
         model, file = self.model, self.file
+        fid, frame, beam = self.frame_id, self.frame, self.beam
         if self.joint_ids[0] == self.joint_ids[1]:
-            raise InputFileError(f"pan and tilt are the same joint '{self.joints[0]}'", file=file)
+            raise InputFileError(hints.same_joint(model, self.joints[0], fid, frame, beam),
+                                 file=file)
         for n, jid in zip(self.joints, self.joint_ids):
             if not is_revolute(model, jid):
-                raise InputFileError(f"joint '{n}' is {model.joints[jid].shortname()}, "
-                                     "not a revolute (or continuous) joint", file=file)
+                raise InputFileError(hints.not_revolute(model, n, jid, fid, frame, beam), file=file)
         fr = model.frames[self.frame_id]
         fjoint = fr.parentJoint if hasattr(fr, "parentJoint") else fr.parent
         pan, tilt = self.joint_ids
         if tilt not in list(model.supports[fjoint]):
-            raise InputFileError(f"frame '{self.frame}' is not moved by joint '{self.joints[1]}'",
-                                 file=file)
+            raise InputFileError(hints.not_moved(model, self.joints, fid, frame, beam), file=file)
         if pan not in list(model.supports[tilt]):
-            raise InputFileError(f"joint '{self.joints[0]}' (pan) does not carry joint "
-                                 f"'{self.joints[1]}' (tilt); give the joint nearer the root first",
-                                 file=file)
+            raise InputFileError(hints.wrong_order(model, self.joints, self.joint_ids, fid, frame,
+                                                   beam), file=file)
 
     def _read_limits(self) -> np.ndarray:
         lim = np.empty((2, 2))
@@ -317,11 +329,13 @@ class ChainAimer:
     @classmethod
     def from_urdf(cls, path, joints, frame, axis: str = "x", q0=None, *,
                   q0_file: str | os.PathLike | None = None, floating_base: bool = False,
-                  package_dirs=None) -> ChainAimer:
+                  package_dirs=None, mimic: bool | None = None) -> ChainAimer:
         """Load a URDF (securely parsed) and set up the chain.
 
         Args:
-            path: URDF file (lengths in metres), or ``package://PKG/...``
+            path: URDF file (lengths in metres), a xacro file (``X.xacro``,
+                ``X.urdf.xacro``, expanded with xacrodoc: the extra
+                ``ntheo_pin[xacro]``), or ``package://PKG/...``
                 (:func:`~ntheo_pin.robot.urdf_read.resolve_urdf_path`; e.g.
                 ``package://example-robot-data/robots/tiago_description/robots/tiago.urdf``).
             joints: ``(pan, tilt)`` names of two revolute/continuous joints, pan
@@ -332,7 +346,14 @@ class ChainAimer:
                 (1-dof joints, within their limits) or a full ``(nq,)`` vector.
             q0_file: The file ``q0`` was read from, named by q0 errors.
             floating_base: Build the model with a free-flyer root joint (nq += 7).
-            package_dirs: Folders for ``package://`` meshes (kept for viewers).
+            package_dirs: Package folders (:mod:`ntheo_pin.robot.packages`:
+                ``NAME=DIR`` or a folder holding packages) for ``$(find NAME)``
+                in xacro and ``package://`` names (kept for viewers).
+            mimic: Build mimic joints as Pinocchio's mimic joints (True), as
+                independent joints (False), or (None, default) mimic-aware where
+                this Pinocchio supports it, unless ``q0`` is a vector of the
+                other model's length.  ``chain.mimic`` says which was built and
+                ``chain.model_note`` says why (None for a URDF without mimic joints).
 
         Raises:
             InputFileError: naming the URDF (unreadable, unsafe, unknown
@@ -342,10 +363,11 @@ class ChainAimer:
         if not isinstance(path, (str, os.PathLike)):
             raise SolverError(f"path must be a file name, got {path!r}")
         path = resolve_urdf_path(os.fspath(path), package_dirs or [])
-        model = model_from_urdf_file(path, floating_base=bool(floating_base))
+        model, used, note = _pick_model(path, q0, bool(floating_base), package_dirs or [], mimic)
         chain = cls(model, joints, frame, axis, q0, file=path, q0_file=q0_file,
                     name=model.name or "chain")
         chain.package_dirs = [os.fspath(d) for d in (package_dirs or [])]
+        chain.mimic, chain.model_note = used, note
         return chain
 
     # ------------------------------------------------------------------ configurations
@@ -364,7 +386,7 @@ class ChainAimer:
                               f"dtype {arr.dtype}")
         if arr.shape != (self.model.nq,):
             raise SolverError(f"q must have shape ({self.model.nq},) (model.nq), got "
-                              f"{np.shape(q)}")
+                              f"{np.shape(q)}" + hints.q_shape_hint(self.model, arr.size))
         arr = np.array(arr, dtype=float)
         if not np.isfinite(arr).all():
             raise SolverError(f"q is not finite: {arr}")
@@ -452,14 +474,13 @@ class ChainAimer:
         (largest differences ``dp`` of point, relative, and ``dv`` of direction)."""
         gap = math.atan2(math.sqrt(float(prm[29])), abs(float(prm[28])))
         if not gap >= PARALLEL_AXES_TOL:
-            raise InputFileError(f"joints {self.joints} cannot aim: their axes are {gap:.3g} rad "
-                                 f"from parallel (at least {PARALLEL_AXES_TOL:g} rad needed; both "
-                                 "joints turn the ray about nearly the same line)", file=self.file)
+            raise InputFileError(hints.parallel_axes(self.model, self.joints, self.frame_id,
+                                                     self.frame, self.axis, self.beam, gap)
+                                 + f" (at least {PARALLEL_AXES_TOL:g} rad apart needed)",
+                                 file=self.file)
         if not (dp <= LINE_CHECK_TOL and dv <= LINE_CHECK_TOL):
-            raise SolverError(f"the POE of the lines of joints {self.joints} differs from "
-                              f"Pinocchio's forward kinematics at theta {CHECK_ANGLES.tolist()} "
-                              f"by {dp:.3g} (relative), {dv:.3g}: this chain is not an "
-                              "N-theodolite")
+            raise SolverError(hints.not_theodolite(self.joints, self.frame, dp, dv)
+                              + f" (checked at theta {CHECK_ANGLES.tolist()})")
 
     # ------------------------------------------------------------------ kinematics
     def forward(self, theta, q=None) -> tuple[np.ndarray, np.ndarray]:
@@ -773,3 +794,27 @@ class ChainAimer:
             raise SolverError(f"look_at takes one target (3,), got {np.shape(target)}")
         assert res.q is not None
         return res.q[0].copy(), res
+
+
+def _pick_model(path: str, q0, floating_base: bool, package_dirs, mimic: bool | None):
+    """``(model, mimic used, note)`` for :meth:`ChainAimer.from_urdf` (see its ``mimic``)."""
+    want = mimic_supported() if mimic is None else bool(mimic)
+    if mimic is True and not want:
+        raise InputFileError(f"mimic=True needs a Pinocchio that builds mimic joints (3.2 or "
+                             f"newer), this is {pin.__version__}", file=path)
+    build, n_mimic = robot_models(path, floating_base=floating_base, package_dirs=package_dirs)
+    plain = build(False)
+    if n_mimic == 0 or not want:
+        note = None if n_mimic == 0 else (
+            f"{n_mimic} mimic joints built as independent joints (nq {plain.nq})"
+            + ("" if mimic is False else f": Pinocchio {pin.__version__} has no mimic joints"))
+        return plain, False, note
+    aware = build(True)
+    n = None if q0 is None or isinstance(q0, dict) else int(np.size(q0))
+    if mimic is None and n == plain.nq and n != aware.nq:
+        return plain, False, (f"q0 has {n} values: the model with the {n_mimic} mimic joints as "
+                              f"independent joints (nq {plain.nq}; the mimic-aware one has nq "
+                              f"{aware.nq})")
+    return aware, True, (f"the mimic-aware model: {n_mimic} mimic joints follow their joints "
+                         f"(nq {aware.nq}; a q0 of {plain.nq} values selects the model with "
+                         "independent mimic joints)")

@@ -36,7 +36,7 @@ from ..core.lie import swap_twist_order
 from ..core.units import UNITS
 from ..errors import InputFileError
 from .urdf import instrument_to_urdf
-from .urdf_read import read_urdf_bytes, urdf_document
+from .urdf_read import read_robot_file, urdf_document
 
 __all__ = [
     "InstrumentModel",
@@ -48,7 +48,9 @@ __all__ = [
     "is_revolute",
     "joint_angle",
     "joint_id",
+    "mimic_supported",
     "model_from_urdf_file",
+    "robot_models",
     "model_from_urdf_text",
     "set_joint_angle",
 ]
@@ -59,12 +61,27 @@ _REVOLUTE_SHORTNAMES = {
 }
 
 
-def build_model(text: str, file: str | None = None, *, floating_base: bool = False):
-    """``pin.buildModelFromXML`` (with a free-flyer root joint when asked), errors as ours."""
+def mimic_supported() -> bool:
+    """True when the Pinocchio in use builds mimic joints (``buildModelFromXML(..., mimic=True)``, pin 3.2+)."""
+    try:
+        pin.buildModelFromXML('<robot name="r"><link name="a"/></robot>', mimic=True)
+    except (TypeError, ValueError, RuntimeError):   # Boost.Python.ArgumentError is a TypeError
+        return False
+    return True
+
+
+def build_model(text: str, file: str | None = None, *, floating_base: bool = False,
+                mimic: bool = False):
+    """``pin.buildModelFromXML`` (with a free-flyer root joint when asked), errors as ours.
+
+    ``mimic=True`` builds mimic joints as Pinocchio's ``JointModelMimic`` (no
+    entry of their own in q); else each is an independent joint.
+    """
+    kw = {"mimic": True} if mimic else {}
     try:
         if floating_base:
-            return pin.buildModelFromXML(text, pin.JointModelFreeFlyer())
-        return pin.buildModelFromXML(text)
+            return pin.buildModelFromXML(text, pin.JointModelFreeFlyer(), **kw)
+        return pin.buildModelFromXML(text, **kw)
     except (ValueError, RuntimeError) as exc:
         raise InputFileError(f"Pinocchio cannot build the model: {exc}", file=file) from exc
 
@@ -90,16 +107,34 @@ def model_from_urdf_text(text: str | bytes, file: str | None = None, *,
     return build_model(decoded, file, floating_base=floating_base)
 
 
-def model_from_urdf_file(path: str | os.PathLike, *, floating_base: bool = False):
+def model_from_urdf_file(path: str | os.PathLike, *, floating_base: bool = False,
+                         package_dirs=(), mimic: bool = False):
     """Build a ``pin.Model`` from a URDF file (read as bytes, secure parse, then Pinocchio).
+
+    A ``.xacro`` file is expanded first
+    (:func:`~ntheo_pin.robot.urdf_read.read_robot_file`, ``$(find NAME)`` from
+    ``package_dirs``).  ``mimic``: as :func:`build_model`.
 
     Raises:
         InputFileError: missing, a directory or device, too large, invalid or
             unsafe file (located messages), or Pinocchio rejecting it.
     """
+    build, _ = robot_models(path, floating_base=floating_base, package_dirs=package_dirs)
+    return build(mimic)
+
+
+def robot_models(path: str | os.PathLike, *, floating_base: bool = False, package_dirs=()):
+    """``(build, n_mimic)`` of a URDF or xacro file read and checked once: ``build(mimic)``
+    gives the ``pin.Model`` (:func:`build_model`), ``n_mimic`` counts the mimic joints."""
     path = os.fspath(path)
-    _, decoded = urdf_document(read_urdf_bytes(path), path)
-    return build_model(decoded, path, floating_base=floating_base)
+    data, label = read_robot_file(path, package_dirs)
+    robot, decoded = urdf_document(data, label)
+    n_mimic = sum(1 for j in robot.joints if j.mimic is not None)
+
+    def build(mimic: bool = False):
+        return build_model(decoded, label, floating_base=floating_base, mimic=mimic)
+
+    return build, n_mimic
 
 
 def fixed_joint_names(model) -> list[str]:

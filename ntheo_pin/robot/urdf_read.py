@@ -46,9 +46,12 @@ from lxml import etree
 
 from ..errors import InputFileError
 from ..lazy import lazy_module
+from .packages import missing_package_hint, package_file
+from .xacro import expand_xacro, is_xacro
 
 __all__ = ["MAX_URDF_BYTES", "JOINT_TYPES", "read_urdf_bytes", "parse_urdf_bytes",
-           "urdf_document", "resolve_mesh_filename", "example_robot_data_share", "resolve_urdf_path"]
+           "urdf_document", "resolve_mesh_filename", "example_robot_data_share", "resolve_urdf_path",
+           "read_robot_file"]
 
 #: Largest URDF file read [bytes]; the largest of example-robot-data is under 1 MB.
 MAX_URDF_BYTES = 128 * 1024 * 1024
@@ -452,19 +455,15 @@ def resolve_mesh_filename(filename: str, urdf_path: str | None = None,
                           package_dirs=()) -> str | None:
     """Local path of a mesh file name, or None when it is not found.
 
-    ``package://PKG/rest`` (also ``package:///PKG/rest``) is ``DIR/PKG/rest``
-    for the first ``DIR`` of ``package_dirs`` that has it, then of
-    ``ROS_PACKAGE_PATH``; ``file:///abs`` and absolute names are themselves; a
+    ``package://PKG/rest`` (also ``package:///PKG/rest``) is ``DIR/rest`` for
+    an entry ``PKG=DIR`` of ``package_dirs``, else ``DIR/PKG/rest`` (or the
+    folder whose ``package.xml`` names ``PKG``) for the first folder ``DIR`` of
+    ``package_dirs`` that has it, then of ``ROS_PACKAGE_PATH``
+    (:func:`ntheo_pin.robot.packages.package_file`); ``file:///abs`` and absolute names are themselves; a
     relative name is taken relative to the URDF's folder.
     """
     if filename.startswith("package://"):
-        rest = filename[len("package://"):].lstrip("/")
-        env = [p for p in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if p]
-        for d in [*map(os.fspath, package_dirs), *env]:
-            cand = os.path.join(d, rest)
-            if os.path.isfile(cand):
-                return os.path.abspath(cand)
-        return None
+        return package_file(filename[len("package://"):], package_dirs)
     cand = filename[len("file://"):] if filename.startswith("file://") else filename
     if not os.path.isabs(cand):
         base = os.path.dirname(os.path.abspath(urdf_path)) if urdf_path else os.getcwd()
@@ -501,5 +500,27 @@ def resolve_urdf_path(path: str, package_dirs=()) -> str:
     found = resolve_mesh_filename(path, None, dirs)
     if found is None:
         raise InputFileError("URDF not found in the package folders (--package-dir, "
-                             "ROS_PACKAGE_PATH, example-robot-data)", file=path)
+                             "ROS_PACKAGE_PATH, example-robot-data)"
+                             + missing_package_hint(path, share is not None), file=path)
     return found
+
+
+def read_robot_file(path: str | os.PathLike, package_dirs=()) -> tuple[bytes, str]:
+    """``(URDF bytes, name for messages)`` of a ``.urdf``, or of a ``.xacro`` expanded.
+
+    A xacro file (:func:`ntheo_pin.robot.xacro.is_xacro`) is read as a URDF is
+    (:func:`read_urdf_bytes`), securely parsed once (no ``<!DOCTYPE>``, root
+    ``<robot>``), then expanded (:func:`ntheo_pin.robot.xacro.expand_xacro`,
+    ``$(find NAME)`` from ``package_dirs``); its messages name
+    ``"FILE (expanded by xacro)"`` with lines of the expanded document.
+
+    Raises:
+        InputFileError: as :func:`read_urdf_bytes`, :func:`parse_root`, and
+            the xacro expansion.
+    """
+    path = os.fspath(path)
+    data = read_urdf_bytes(path)
+    if not is_xacro(path):
+        return data, path
+    parse_root(data, path)
+    return expand_xacro(data, path, package_dirs), f"{path} (expanded by xacro)"

@@ -41,7 +41,8 @@ from lxml import etree
 from meshcat.animation import Animation
 
 from ..errors import NTheoError
-from ..robot.urdf_read import example_robot_data_share, parse_root, read_urdf_bytes, resolve_mesh_filename
+from ..robot.packages import missing_package_hint
+from ..robot.urdf_read import example_robot_data_share, parse_root, read_robot_file, resolve_mesh_filename
 from .scene import (
     ANIMATION_FPS,
     BACKGROUND_BOTTOM,
@@ -111,8 +112,10 @@ def visual_model(chain, urdf: str, package_dirs=()):
     """
     urdf = os.fspath(urdf)
     dirs = mesh_search_dirs(urdf, package_dirs)
-    root, _ = parse_root(read_urdf_bytes(urdf), urdf)
+    data, label = read_robot_file(urdf, package_dirs)   # a xacro expanded again
+    root, _ = parse_root(data, label)
     notes = []
+    share = example_robot_data_share()
     for link in root.findall("link"):
         for vis in link.findall("visual"):
             mesh = vis.find("geometry/mesh")
@@ -121,9 +124,10 @@ def visual_model(chain, urdf: str, package_dirs=()):
             name = mesh.get("filename", "")
             found = resolve_mesh_filename(name, urdf, dirs)
             if found is None:
-                msg = (f"{urdf}:{mesh.sourceline}: link '{link.get('name')}': mesh '{name}' not "
+                msg = (f"{label}:{mesh.sourceline}: link '{link.get('name')}': mesh '{name}' not "
                        "found (searched: --package-dir, the URDF's folder, example-robot-data); "
-                       "visual not drawn")
+                       "visual not drawn" + (missing_package_hint(name, share is not None)
+                                             if name.startswith("package://") else ""))
                 warnings.warn(MeshNotFoundWarning(msg), stacklevel=2)
                 notes.append(msg)
                 link.remove(vis)
