@@ -806,15 +806,16 @@ def _pick_model(path: str, q0, floating_base: bool, package_dirs, mimic: bool | 
     plain = build(False)
     if n_mimic == 0 or not want:
         note = None if n_mimic == 0 else (
-            f"{n_mimic} mimic joints built as independent joints (nq {plain.nq})"
+            f"{hints.plural(n_mimic, 'mimic joint')} built as independent joints (nq {plain.nq})"
             + ("" if mimic is False else f": Pinocchio {pin.__version__} has no mimic joints"))
         return plain, False, note
     aware = build(True)
     n = None if q0 is None or isinstance(q0, dict) else int(np.size(q0))
     if mimic is None and n == plain.nq and n != aware.nq:
-        return plain, False, (f"q0 has {n} values: the model with the {n_mimic} mimic joints as "
-                              f"independent joints (nq {plain.nq}; the mimic-aware one has nq "
+        return plain, False, (f"q0 has {n} values: the model with the "
+                              f"{hints.plural(n_mimic, 'mimic joint')} as independent joints (nq "
+                              f"{plain.nq}; the mimic-aware one has nq "
                               f"{aware.nq})")
-    return aware, True, (f"the mimic-aware model: {n_mimic} mimic joints follow their joints "
-                         f"(nq {aware.nq}; a q0 of {plain.nq} values selects the model with "
+    return aware, True, (f"the mimic-aware model: {hints.plural(n_mimic, 'mimic joint')} follow "
+                         f"their joints (nq {aware.nq}; a q0 of {plain.nq} values selects the model with "
                          "independent mimic joints)")

@@ -30,7 +30,7 @@ from .model import is_revolute
 __all__ = ["ChainWarning", "GOOD_ANGLE", "NEAR_TILT_DEG", "is_optical",
            "frame_joints", "suggest_pairs", "beam_along_tilt", "parallel_axes", "not_moved",
            "wrong_order", "not_revolute", "same_joint", "not_theodolite", "q_shape_hint",
-           "warn_chain", "pair_text"]
+           "warn_chain", "pair_text", "plural"]
 
 #: Smallest angle [rad] between the suggested joints' axes, and between the beam and the tilt axis.
 GOOD_ANGLE = math.radians(10.0)
@@ -111,6 +111,11 @@ def suggest_pairs(model, fid: int, beam, q=None, limit: int = 2) -> list[tuple[s
     return out
 
 
+def plural(n: int, word: str) -> str:
+    """``"1 joint"``, ``"2 joints"``."""
+    return f"{n} {word}" if n == 1 else f"{n} {word}s"
+
+
 def pair_text(pairs: list[tuple[str, str]], lead: str = "e.g.") -> str:
     """``"e.g. --joints a b (or c d)"`` of suggested pairs, or "" without any."""
     if not pairs:
@@ -182,7 +187,11 @@ def wrong_order(model, joints, jids, fid: int, frame: str, beam) -> str:
 
 def not_revolute(model, name: str, jid: int, fid: int, frame: str, beam) -> str:
     """A head joint that does not turn (prismatic, planar, free-flyer, ...)."""
-    kind = model.joints[jid].shortname().replace("JointModel", "")
+    short = model.joints[jid].shortname().replace("JointModel", "")
+    kinds = {"FreeFlyer": "free-flyer", "Planar": "planar", "Spherical": "spherical",
+             "Mimic": "mimic", "Composite": "composite"}
+    kind = kinds.get(short, "prismatic" if short.startswith("P") else short)
+    kind += f" ({short})" if kind != short else ""
     msg = (f"joint '{name}' is a {kind} joint, not a revolute (or continuous) one: it does not "
            f"turn the beam; the revolute joints that move frame '{frame}', root first: "
            f"{frame_joints(model, fid)}")
@@ -211,7 +220,7 @@ def q_shape_hint(model, n: int) -> str:
              if "Mimic" in model.joints[j].shortname()]
     if not mimic:
         return ""
-    return (f"; this model has {len(mimic)} mimic joints (e.g. '{mimic[0]}') that follow other "
+    return (f"; this model has {plural(len(mimic), 'mimic joint')} (e.g. '{mimic[0]}') that follow other "
             "joints and have no entry in q: a q of the model with independent mimic joints is "
             "longer (ChainAimer.from_urdf picks the model from the length of q0)")
 
