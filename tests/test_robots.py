@@ -72,7 +72,8 @@ def chain_of(head, floating_base=False) -> ChainAimer:
     key = (head[0], floating_base)
     if key not in _CACHE:
         _CACHE[key] = ChainAimer.from_urdf(os.path.join(ROBOTS, head[0]), head[1:3], head[3],
-                                           head[4], floating_base=floating_base)
+                                           head[4], floating_base=floating_base,
+                                           mimic=False)   # as IndependentFK builds them
     return _CACHE[key]
 
 

@@ -476,7 +476,7 @@ class ChainAimer:
         if not gap >= PARALLEL_AXES_TOL:
             raise InputFileError(hints.parallel_axes(self.model, self.joints, self.frame_id,
                                                      self.frame, self.axis, self.beam, gap)
-                                 + f" (at least {PARALLEL_AXES_TOL:g} rad apart needed)",
+                                 + f" (at least {PARALLEL_AXES_TOL:g} rad needed)",
                                  file=self.file)
         if not (dp <= LINE_CHECK_TOL and dv <= LINE_CHECK_TOL):
             raise SolverError(hints.not_theodolite(self.joints, self.frame, dp, dv)
@@ -809,7 +809,14 @@ def _pick_model(path: str, q0, floating_base: bool, package_dirs, mimic: bool | 
             f"{hints.plural(n_mimic, 'mimic joint')} built as independent joints (nq {plain.nq})"
             + ("" if mimic is False else f": Pinocchio {pin.__version__} has no mimic joints"))
         return plain, False, note
-    aware = build(True)
+    try:
+        aware = build(True)
+    except InputFileError as exc:
+        if mimic:
+            raise
+        return plain, False, (f"{hints.plural(n_mimic, 'mimic joint')} built as independent "
+                              f"joints (nq {plain.nq}): Pinocchio cannot build them as mimic "
+                              f"joints ({exc.reason.split(': ', 1)[-1]})")
     n = None if q0 is None or isinstance(q0, dict) else int(np.size(q0))
     if mimic is None and n == plain.nq and n != aware.nq:
         return plain, False, (f"q0 has {n} values: the model with the "

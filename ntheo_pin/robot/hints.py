@@ -153,7 +153,7 @@ def beam_along_tilt(model, joints, fid: int, frame: str, axis: str, beam, q=None
 def parallel_axes(model, joints, fid: int, frame: str, axis: str, beam, gap: float | None = None,
                   q=None) -> str:
     """The pan and tilt axes are parallel: the beam sweeps one plane only."""
-    at = f" ({gap:.3g} rad apart at this posture)" if gap is not None else ""
+    at = f" ({gap:.3g} rad from parallel at this posture)" if gap is not None else ""
     msg = (f"joints '{joints[0]}' and '{joints[1]}' turn about parallel axes{at}: together "
            f"they swing the beam of frame '{frame}' (--axis {axis}) in one plane only and cannot "
            "aim it at points off that plane")

@@ -19,7 +19,8 @@ Scene layout (meshcat paths)::
     ntheo_robot/robot/<geom>          placement oMg of geometry object <geom> (animated)
     ntheo_robot/robot/<geom>/shape    the mesh or primitive, with its static scale / turn
     ntheo_robot/ray                   the camera frame (animated), a line along the ray
-    ntheo_robot/beams/<i>             ray origin at the aimed q_i to target i
+    ntheo_robot/beams/<i>             the beam at the aimed q_i: ray origin to target i
+                                      (any other row: along the ray, as far as its target)
     ntheo_robot/targets/<i>           sphere, coloured by status (reached = ``ok``)
 
 Two levels per geometry because meshcat animation tracks keep position and
@@ -58,7 +59,7 @@ from .scene import (
 )
 
 __all__ = ["MeshNotFoundWarning", "RobotScene", "visual_model", "draw_robot_aimed",
-           "example_robot_data_share", "mesh_search_dirs"]
+           "example_robot_data_share", "mesh_search_dirs", "beam_segments", "framed_points"]
 
 
 class MeshNotFoundWarning(UserWarning):
@@ -72,7 +73,8 @@ class RobotScene:
     Attributes:
         paths: geometry name -> meshcat path of its placement node.
         skipped: names of visuals not drawn, with the reason.
-        ray_origin: (M, 3) ray origin at each aimed configuration.
+        ray_origin: (M, 3) ray origin at each aimed configuration; beam_end: (M, 3)
+            where its drawn beam ends (:func:`beam_segments`).
         targets: (M, 3); reached: (M,) bool.
         camera: (3,) camera position (it looks at the origin).
         duration: animation length [s].
@@ -82,6 +84,7 @@ class RobotScene:
     paths: dict
     skipped: list
     ray_origin: np.ndarray
+    beam_end: np.ndarray
     targets: np.ndarray
     reached: np.ndarray
     camera: np.ndarray
@@ -223,8 +226,12 @@ def draw_robot_aimed(vis, chain, result, gmodel, *, prefix: str = "ntheo_robot",
         vis[path].set_transform(oMg[i])
     targets = np.asarray(result.targets, dtype=float)
     reached = np.asarray(result.status == "ok")
-    origins = np.array([_placements(chain, gmodel, q)[1][:3, 3] for q in Q[:MAX_TARGETS]])
-    span = float(np.max(np.linalg.norm(targets - origins, axis=1)))
+    origins, ends = beam_segments(chain, gmodel, Q, targets)
+    body = np.concatenate([np.array([M[:3, 3] for M in oMg]).reshape(-1, 3), origins[:1],
+                           np.zeros((1, 3))])
+    size = max(float(np.max(np.linalg.norm(body, axis=1))), 0.3)       # the robot's reach [m]
+    span_i = np.linalg.norm(ends - origins, axis=1)
+    span = min(float(np.max(span_i)), 4.0 * size)
     root["ray"].set_transform(oMf)
     root["ray"]["line"].set_object(g.Line(g.PointsGeometry(
         np.array([[0, 0, 0], 0.25 * span * chain.beam], dtype=np.float32).T),
@@ -232,8 +239,11 @@ def draw_robot_aimed(vis, chain, result, gmodel, *, prefix: str = "ntheo_robot",
     r_t = max(0.015 * span, 0.02)
     for i in range(len(result)):
         colour = COLOURS["beam"] if reached[i] else COLOURS["beam_missed"]
+        # a strip through a point near the robot: a far end behind the first camera would
+        # hide the whole line (three.js), the part near the robot stays drawn
+        near = origins[i] + min(1.0, 3.0 * size / max(span_i[i], 1e-9)) * (ends[i] - origins[i])
         root["beams"][str(i)].set_object(g.Line(g.PointsGeometry(
-            np.array([origins[i], targets[i]], dtype=np.float32).T),
+            np.array([origins[i], near, ends[i]], dtype=np.float32).T),
             g.LineBasicMaterial(color=colour)))
         sph = root["targets"][str(i)]
         sph.set_object(g.Sphere(r_t), g.MeshPhongMaterial(
@@ -258,11 +268,42 @@ def draw_robot_aimed(vis, chain, result, gmodel, *, prefix: str = "ntheo_robot",
                     fr[paths[i]].set_transform(oMg_k[i])
                 fr[prefix]["ray"].set_transform(oMf_k)
         vis.set_animation(anim, play=True, repetitions=1000)
-    cam = _camera(vis, np.concatenate([targets, origins, np.zeros((1, 3))]), r_t)
+    cam = _camera(vis, framed_points(body, origins, ends, targets, size), r_t)
     notes = [f"visual '{n}' not drawn: {why}" for n, why in skipped]
     return RobotScene(paths={gmodel.geometryObjects[i].name: p for i, p in paths.items()},
-                      skipped=skipped, ray_origin=origins, targets=targets, reached=reached,
+                      skipped=skipped, ray_origin=origins, beam_end=ends, targets=targets, reached=reached,
                       camera=cam, duration=duration, notes=notes)
+
+
+def beam_segments(chain, gmodel, Q: np.ndarray, targets: np.ndarray):
+    """``(origins (M, 3), ends (M, 3))`` of the beam drawn for each row [m], world frame.
+
+    The beam of the returned configuration ``Q[i]``: from the ray origin ``P``
+    along the ray ``V`` (Pinocchio's forward kinematics) for the distance to the
+    target, ``P + |T - P| V``.  On an ``ok`` row it ends at the target; on any
+    other row it shows where the head really points (the best in-limit pointing).
+    """
+    origins, ends = np.empty((len(Q), 3)), np.empty((len(Q), 3))
+    for i, q in enumerate(Q):
+        M = _placements(chain, gmodel, q)[1]
+        P, V = M[:3, 3], M[:3, :3] @ chain.beam
+        origins[i], ends[i] = P, P + float(np.linalg.norm(targets[i] - P)) * V
+    return origins, ends
+
+
+def framed_points(body: np.ndarray, origins: np.ndarray, ends: np.ndarray, targets: np.ndarray,
+                  size: float, reach: float = 3.0) -> np.ndarray:
+    """Points the first camera frames: the robot and the targets within ``reach * size`` [m].
+
+    A farther target (or beam end) is framed at ``reach * size`` from the origin
+    along its direction, so the robot stays large in the page and the beams leave
+    it towards the far targets (orbit or zoom out to see them).
+    """
+    pts = np.concatenate([targets, ends])
+    n = np.linalg.norm(pts, axis=1)
+    far = n > reach * size
+    pts[far] *= (reach * size / n[far])[:, None]
+    return np.concatenate([body, origins, pts])
 
 
 def _camera(vis, pts: np.ndarray, pad: float) -> np.ndarray:
