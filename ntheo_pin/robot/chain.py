@@ -264,7 +264,8 @@ class ChainAimer:
             iq = self.model.joints[j].idx_q
             lim[i] = (self.model.lowerPositionLimit[iq], self.model.upperPositionLimit[iq])
             if not (np.all(np.isfinite(lim[i])) and lim[i, 0] <= lim[i, 1]):
-                raise InputFileError(f"joint '{self.joints[i]}' has invalid limits {lim[i]}",
+                raise InputFileError(f"joint '{self.joints[i]}' has invalid limits {lim[i]} "
+                                     "(its <limit lower upper> must be finite, lower <= upper)",
                                      file=self.file)
         return lim
 

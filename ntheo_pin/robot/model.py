@@ -25,6 +25,7 @@ instrument's unit, for cross-checks against the POE code.
 
 from __future__ import annotations
 
+import difflib
 import math
 import os
 import re
@@ -143,6 +144,12 @@ def fixed_joint_names(model) -> list[str]:
             if f.type == pin.FrameType.FIXED_JOINT and f.name != "universe"]
 
 
+def _did_you_mean(name: str, names: list[str]) -> str:
+    """``" (did you mean 'x'?)"`` for the closest names, or ""."""
+    close = difflib.get_close_matches(str(name), names, n=2, cutoff=0.6)
+    return f" (did you mean {' or '.join(repr(c) for c in close)}?)" if close else ""
+
+
 def joint_id(model, name: str, file: str | None = None) -> int:
     """Index of a movable joint by name.
 
@@ -155,7 +162,8 @@ def joint_id(model, name: str, file: str | None = None) -> int:
         if name in fixed_joint_names(model):
             raise InputFileError(f"joint '{name}' exists but is fixed, not revolute or "
                                  f"continuous; movable joints: {names}", file=file)
-        raise InputFileError(f"no joint named '{name}'; joints: {names}", file=file)
+        raise InputFileError(f"no joint named '{name}'{_did_you_mean(name, names)}; joints: "
+                             f"{names}", file=file)
     return int(model.getJointId(name))
 
 
@@ -167,7 +175,8 @@ def frame_id(model, name: str, file: str | None = None) -> int:
     """
     if not model.existFrame(name):
         names = sorted({f.name for f in model.frames if f.name != "universe"})
-        raise InputFileError(f"no frame named '{name}'; frames: {names}", file=file)
+        raise InputFileError(f"no frame named '{name}'{_did_you_mean(name, names)}; frames: "
+                             f"{names}", file=file)
     return int(model.getFrameId(name))
 
 
