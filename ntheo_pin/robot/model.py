@@ -26,6 +26,7 @@ instrument's unit, for cross-checks against the POE code.
 from __future__ import annotations
 
 import difflib
+import functools
 import math
 import os
 import re
@@ -62,6 +63,7 @@ _REVOLUTE_SHORTNAMES = {
 }
 
 
+@functools.lru_cache(maxsize=1)
 def mimic_supported() -> bool:
     """True when the Pinocchio in use builds mimic joints (``buildModelFromXML(..., mimic=True)``, pin 3.2+)."""
     try:
