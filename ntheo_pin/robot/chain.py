@@ -824,6 +824,6 @@ def _pick_model(path: str, q0, floating_base: bool, package_dirs, mimic: bool | 
                               f"{hints.plural(n_mimic, 'mimic joint')} as independent joints (nq "
                               f"{plain.nq}; the mimic-aware one has nq "
                               f"{aware.nq})")
-    return aware, True, (f"the mimic-aware model: {hints.plural(n_mimic, 'mimic joint')} follow "
-                         f"their joints (nq {aware.nq}; a q0 of {plain.nq} values selects the model with "
+    return aware, True, (f"the mimic-aware model: {hints.plural(n_mimic, 'mimic joint')} "
+                         f"following their joints (nq {aware.nq}; a q0 of {plain.nq} values selects the model with "
                          "independent mimic joints)")
