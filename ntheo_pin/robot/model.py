@@ -25,6 +25,8 @@ instrument's unit, for cross-checks against the POE code.
 
 from __future__ import annotations
 
+import difflib
+import functools
 import math
 import os
 import re
@@ -36,7 +38,7 @@ from ..core.lie import swap_twist_order
 from ..core.units import UNITS
 from ..errors import InputFileError
 from .urdf import instrument_to_urdf
-from .urdf_read import read_urdf_bytes, urdf_document
+from .urdf_read import read_robot_file, urdf_document
 
 __all__ = [
     "InstrumentModel",
@@ -48,7 +50,9 @@ __all__ = [
     "is_revolute",
     "joint_angle",
     "joint_id",
+    "mimic_supported",
     "model_from_urdf_file",
+    "robot_models",
     "model_from_urdf_text",
     "set_joint_angle",
 ]
@@ -59,12 +63,28 @@ _REVOLUTE_SHORTNAMES = {
 }
 
 
-def build_model(text: str, file: str | None = None, *, floating_base: bool = False):
-    """``pin.buildModelFromXML`` (with a free-flyer root joint when asked), errors as ours."""
+@functools.lru_cache(maxsize=1)
+def mimic_supported() -> bool:
+    """True when the Pinocchio in use builds mimic joints (``buildModelFromXML(..., mimic=True)``, pin 3.2+)."""
+    try:
+        pin.buildModelFromXML('<robot name="r"><link name="a"/></robot>', mimic=True)
+    except (TypeError, ValueError, RuntimeError):   # Boost.Python.ArgumentError is a TypeError
+        return False
+    return True
+
+
+def build_model(text: str, file: str | None = None, *, floating_base: bool = False,
+                mimic: bool = False):
+    """``pin.buildModelFromXML`` (with a free-flyer root joint when asked), errors as ours.
+
+    ``mimic=True`` builds mimic joints as Pinocchio's ``JointModelMimic`` (no
+    entry of their own in q); else each is an independent joint.
+    """
+    kw = {"mimic": True} if mimic else {}
     try:
         if floating_base:
-            return pin.buildModelFromXML(text, pin.JointModelFreeFlyer())
-        return pin.buildModelFromXML(text)
+            return pin.buildModelFromXML(text, pin.JointModelFreeFlyer(), **kw)
+        return pin.buildModelFromXML(text, **kw)
     except (ValueError, RuntimeError) as exc:
         raise InputFileError(f"Pinocchio cannot build the model: {exc}", file=file) from exc
 
@@ -90,22 +110,46 @@ def model_from_urdf_text(text: str | bytes, file: str | None = None, *,
     return build_model(decoded, file, floating_base=floating_base)
 
 
-def model_from_urdf_file(path: str | os.PathLike, *, floating_base: bool = False):
+def model_from_urdf_file(path: str | os.PathLike, *, floating_base: bool = False,
+                         package_dirs=(), mimic: bool = False):
     """Build a ``pin.Model`` from a URDF file (read as bytes, secure parse, then Pinocchio).
+
+    A ``.xacro`` file is expanded first
+    (:func:`~ntheo_pin.robot.urdf_read.read_robot_file`, ``$(find NAME)`` from
+    ``package_dirs``).  ``mimic``: as :func:`build_model`.
 
     Raises:
         InputFileError: missing, a directory or device, too large, invalid or
             unsafe file (located messages), or Pinocchio rejecting it.
     """
+    build, _ = robot_models(path, floating_base=floating_base, package_dirs=package_dirs)
+    return build(mimic)
+
+
+def robot_models(path: str | os.PathLike, *, floating_base: bool = False, package_dirs=()):
+    """``(build, n_mimic)`` of a URDF or xacro file read and checked once: ``build(mimic)``
+    gives the ``pin.Model`` (:func:`build_model`), ``n_mimic`` counts the mimic joints."""
     path = os.fspath(path)
-    _, decoded = urdf_document(read_urdf_bytes(path), path)
-    return build_model(decoded, path, floating_base=floating_base)
+    data, label = read_robot_file(path, package_dirs)
+    robot, decoded = urdf_document(data, label)
+    n_mimic = sum(1 for j in robot.joints if j.mimic is not None)
+
+    def build(mimic: bool = False):
+        return build_model(decoded, label, floating_base=floating_base, mimic=mimic)
+
+    return build, n_mimic
 
 
 def fixed_joint_names(model) -> list[str]:
     """Names of the URDF's fixed joints: Pinocchio keeps them as ``FIXED_JOINT`` frames, not joints."""
     return [f.name for f in model.frames
             if f.type == pin.FrameType.FIXED_JOINT and f.name != "universe"]
+
+
+def _did_you_mean(name: str, names: list[str]) -> str:
+    """``" (did you mean 'x'?)"`` for the closest names, or ""."""
+    close = difflib.get_close_matches(str(name), names, n=2, cutoff=0.6)
+    return f" (did you mean {' or '.join(repr(c) for c in close)}?)" if close else ""
 
 
 def joint_id(model, name: str, file: str | None = None) -> int:
@@ -120,7 +164,8 @@ def joint_id(model, name: str, file: str | None = None) -> int:
         if name in fixed_joint_names(model):
             raise InputFileError(f"joint '{name}' exists but is fixed, not revolute or "
                                  f"continuous; movable joints: {names}", file=file)
-        raise InputFileError(f"no joint named '{name}'; joints: {names}", file=file)
+        raise InputFileError(f"no joint named '{name}'{_did_you_mean(name, names)}; joints: "
+                             f"{names}", file=file)
     return int(model.getJointId(name))
 
 
@@ -132,7 +177,8 @@ def frame_id(model, name: str, file: str | None = None) -> int:
     """
     if not model.existFrame(name):
         names = sorted({f.name for f in model.frames if f.name != "universe"})
-        raise InputFileError(f"no frame named '{name}'; frames: {names}", file=file)
+        raise InputFileError(f"no frame named '{name}'{_did_you_mean(name, names)}; frames: "
+                             f"{names}", file=file)
     return int(model.getFrameId(name))
 
 
