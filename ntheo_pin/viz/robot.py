@@ -19,7 +19,8 @@ Scene layout (meshcat paths)::
     ntheo_robot/robot/<geom>          placement oMg of geometry object <geom> (animated)
     ntheo_robot/robot/<geom>/shape    the mesh or primitive, with its static scale / turn
     ntheo_robot/ray                   the camera frame (animated), a line along the ray
-    ntheo_robot/beams/<i>             ray origin at the aimed q_i to target i
+    ntheo_robot/beams/<i>             the beam at the aimed q_i: ray origin to target i
+                                      (any other row: along the ray, as far as its target)
     ntheo_robot/targets/<i>           sphere, coloured by status (reached = ``ok``)
 
 Two levels per geometry because meshcat animation tracks keep position and
@@ -41,7 +42,8 @@ from lxml import etree
 from meshcat.animation import Animation
 
 from ..errors import NTheoError
-from ..robot.urdf_read import example_robot_data_share, parse_root, read_urdf_bytes, resolve_mesh_filename
+from ..robot.packages import missing_package_hint
+from ..robot.urdf_read import example_robot_data_share, parse_root, read_robot_file, resolve_mesh_filename
 from .scene import (
     ANIMATION_FPS,
     BACKGROUND_BOTTOM,
@@ -57,7 +59,8 @@ from .scene import (
 )
 
 __all__ = ["MeshNotFoundWarning", "RobotScene", "visual_model", "draw_robot_aimed",
-           "example_robot_data_share", "mesh_search_dirs"]
+           "example_robot_data_share", "mesh_search_dirs", "pose_frames", "beam_segments",
+           "framed_points"]
 
 
 class MeshNotFoundWarning(UserWarning):
@@ -71,7 +74,8 @@ class RobotScene:
     Attributes:
         paths: geometry name -> meshcat path of its placement node.
         skipped: names of visuals not drawn, with the reason.
-        ray_origin: (M, 3) ray origin at each aimed configuration.
+        ray_origin: (M, 3) ray origin at each aimed configuration; beam_end: (M, 3)
+            where its drawn beam ends (:func:`beam_segments`).
         targets: (M, 3); reached: (M,) bool.
         camera: (3,) camera position (it looks at the origin).
         duration: animation length [s].
@@ -81,6 +85,7 @@ class RobotScene:
     paths: dict
     skipped: list
     ray_origin: np.ndarray
+    beam_end: np.ndarray
     targets: np.ndarray
     reached: np.ndarray
     camera: np.ndarray
@@ -111,8 +116,10 @@ def visual_model(chain, urdf: str, package_dirs=()):
     """
     urdf = os.fspath(urdf)
     dirs = mesh_search_dirs(urdf, package_dirs)
-    root, _ = parse_root(read_urdf_bytes(urdf), urdf)
+    data, label = read_robot_file(urdf, package_dirs)   # a xacro expanded again
+    root, _ = parse_root(data, label)
     notes = []
+    share = example_robot_data_share()
     for link in root.findall("link"):
         for vis in link.findall("visual"):
             mesh = vis.find("geometry/mesh")
@@ -121,9 +128,10 @@ def visual_model(chain, urdf: str, package_dirs=()):
             name = mesh.get("filename", "")
             found = resolve_mesh_filename(name, urdf, dirs)
             if found is None:
-                msg = (f"{urdf}:{mesh.sourceline}: link '{link.get('name')}': mesh '{name}' not "
+                msg = (f"{label}:{mesh.sourceline}: link '{link.get('name')}': mesh '{name}' not "
                        "found (searched: --package-dir, the URDF's folder, example-robot-data); "
-                       "visual not drawn")
+                       "visual not drawn" + (missing_package_hint(name, share is not None)
+                                             if name.startswith("package://") else ""))
                 warnings.warn(MeshNotFoundWarning(msg), stacklevel=2)
                 notes.append(msg)
                 link.remove(vis)
@@ -191,7 +199,7 @@ def _placements(chain, gmodel, q) -> tuple[list, np.ndarray]:
 
 
 def draw_robot_aimed(vis, chain, result, gmodel, *, prefix: str = "ntheo_robot",
-                     animate: bool = True) -> RobotScene:
+                     animate: bool = True, poses: np.ndarray | None = None) -> RobotScene:
     # long: robot, ray, beams, targets, animation and camera in one scene
     """Draw the robot posed at the first aimed configuration, beams, targets and the head turning.
 
@@ -200,6 +208,11 @@ def draw_robot_aimed(vis, chain, result, gmodel, *, prefix: str = "ntheo_robot",
         chain: :class:`~ntheo_pin.robot.chain.ChainAimer`.
         result: Its :class:`~ntheo_pin.solve.result.AimResult` (with ``q``).
         gmodel: Visual GeometryModel of ``chain.model`` (:func:`visual_model`).
+        poses: ``(F, nq)`` configurations to animate, one per frame (a whole-body
+            motion, :func:`pose_frames`); default the head turning from its angles
+            in q to each target.  With poses, only ``chain.model``, ``frame_id``
+            and ``beam`` are read (any posed robot), and ``result`` needs ``q``,
+            ``targets`` and ``status``.
 
     Raises:
         NTheoError: empty result, too many rows, a result without configurations.
@@ -219,8 +232,12 @@ def draw_robot_aimed(vis, chain, result, gmodel, *, prefix: str = "ntheo_robot",
         vis[path].set_transform(oMg[i])
     targets = np.asarray(result.targets, dtype=float)
     reached = np.asarray(result.status == "ok")
-    origins = np.array([_placements(chain, gmodel, q)[1][:3, 3] for q in Q[:MAX_TARGETS]])
-    span = float(np.max(np.linalg.norm(targets - origins, axis=1)))
+    origins, ends = beam_segments(chain, gmodel, Q, targets)
+    body = np.concatenate([np.array([M[:3, 3] for M in oMg]).reshape(-1, 3), origins[:1],
+                           np.zeros((1, 3))])
+    size = max(float(np.max(np.linalg.norm(body, axis=1))), 0.3)       # the robot's reach [m]
+    span_i = np.linalg.norm(ends - origins, axis=1)
+    span = min(float(np.max(span_i)), 4.0 * size)
     root["ray"].set_transform(oMf)
     root["ray"]["line"].set_object(g.Line(g.PointsGeometry(
         np.array([[0, 0, 0], 0.25 * span * chain.beam], dtype=np.float32).T),
@@ -228,37 +245,91 @@ def draw_robot_aimed(vis, chain, result, gmodel, *, prefix: str = "ntheo_robot",
     r_t = max(0.015 * span, 0.02)
     for i in range(len(result)):
         colour = COLOURS["beam"] if reached[i] else COLOURS["beam_missed"]
+        # a strip through a point near the robot: a far end behind the first camera would
+        # hide the whole line (three.js), the part near the robot stays drawn
+        near = origins[i] + min(1.0, 3.0 * size / max(span_i[i], 1e-9)) * (ends[i] - origins[i])
         root["beams"][str(i)].set_object(g.Line(g.PointsGeometry(
-            np.array([origins[i], targets[i]], dtype=np.float32).T),
+            np.array([origins[i], near, ends[i]], dtype=np.float32).T),
             g.LineBasicMaterial(color=colour)))
         sph = root["targets"][str(i)]
         sph.set_object(g.Sphere(r_t), g.MeshPhongMaterial(
             color=COLOURS["reached" if reached[i] else "not_reached"], reflectivity=0.3))
         sph.set_transform(transform(p=targets[i]))
-    # animation: the head turning from its angles in q to each target in turn
-    head0 = chain.head_angles(Q[0])
-    stops = np.asarray(result.theta[:MAX_ANIMATED], dtype=float)
-    frames = animation_angles(stops - head0) + head0 if len(stops) else np.zeros((0, 2))
-    moved = set()
-    for j in chain.joint_ids:
-        moved.update(chain.model.subtrees[j])
-    tracks = [i for i in paths if gmodel.geometryObjects[i].parentJoint in moved]
-    duration = len(frames) / ANIMATION_FPS
-    if animate and len(frames):
+    if poses is None:   # animation: the head turning from its angles in q to each target in turn
+        head0 = chain.head_angles(Q[0])
+        stops = np.asarray(result.theta[:MAX_ANIMATED], dtype=float)
+        frames = animation_angles(stops - head0) + head0 if len(stops) else np.zeros((0, 2))
+        moved = set()
+        for j in chain.joint_ids:
+            moved.update(chain.model.subtrees[j])
+        tracks = [i for i in paths if gmodel.geometryObjects[i].parentJoint in moved]
+        qs = [chain.with_head(Q[0], th) for th in frames]
+    else:
+        qs, tracks = list(np.asarray(poses, dtype=float)), list(paths)
+    duration = len(qs) / ANIMATION_FPS
+    if animate and len(qs):
         anim = Animation(default_framerate=ANIMATION_FPS)
-        base = Q[0]
-        for k, th in enumerate(frames):
-            oMg_k, oMf_k = _placements(chain, gmodel, chain.with_head(base, th))
+        for k, qk in enumerate(qs):
+            oMg_k, oMf_k = _placements(chain, gmodel, qk)
             with anim.at_frame(vis, k) as fr:
                 for i in tracks:
                     fr[paths[i]].set_transform(oMg_k[i])
                 fr[prefix]["ray"].set_transform(oMf_k)
         vis.set_animation(anim, play=True, repetitions=1000)
-    cam = _camera(vis, np.concatenate([targets, origins, np.zeros((1, 3))]), r_t)
+    cam = _camera(vis, framed_points(body, origins, ends, targets, size), r_t)
     notes = [f"visual '{n}' not drawn: {why}" for n, why in skipped]
     return RobotScene(paths={gmodel.geometryObjects[i].name: p for i, p in paths.items()},
-                      skipped=skipped, ray_origin=origins, targets=targets, reached=reached,
+                      skipped=skipped, ray_origin=origins, beam_end=ends, targets=targets, reached=reached,
                       camera=cam, duration=duration, notes=notes)
+
+
+def pose_frames(model, q_start: np.ndarray, Q: np.ndarray) -> np.ndarray:
+    """``(F, nq)`` animation frames: from ``q_start`` to each configuration of ``Q (M, nq)`` in
+    turn (the first ``MAX_ANIMATED`` of the scene module), holding at each.
+
+    The timing of :func:`~ntheo_pin.viz.scene.animation_angles` (smoothstep moves, holds),
+    along Pinocchio's ``interpolate`` (free-flyer and continuous joints included).
+    """
+    Q = np.asarray(Q, dtype=float)[:MAX_ANIMATED]
+    stops = [np.asarray(q_start, dtype=float)] + list(Q)
+    # the smoothstep parameter of each frame: animation_angles of a 0 -> 1 ramp per move
+    ramp = animation_angles(np.array([[float(k + 1), 0.0] for k in range(len(Q))]))[:, 0]
+    out = []
+    for s in ramp:
+        k = min(int(math.floor(s)), len(Q) - 1) if len(Q) else 0
+        a, b = stops[k], stops[min(k + 1, len(stops) - 1)]
+        out.append(pin.interpolate(model, a, b, float(min(max(s - k, 0.0), 1.0))))
+    return np.array(out)
+
+def beam_segments(chain, gmodel, Q: np.ndarray, targets: np.ndarray):
+    """``(origins (M, 3), ends (M, 3))`` of the beam drawn for each row [m], world frame.
+
+    The beam of the returned configuration ``Q[i]``: from the ray origin ``P``
+    along the ray ``V`` (Pinocchio's forward kinematics) for the distance to the
+    target, ``P + |T - P| V``.  On an ``ok`` row it ends at the target; on any
+    other row it shows where the head really points (the best in-limit pointing).
+    """
+    origins, ends = np.empty((len(Q), 3)), np.empty((len(Q), 3))
+    for i, q in enumerate(Q):
+        M = _placements(chain, gmodel, q)[1]
+        P, V = M[:3, 3], M[:3, :3] @ chain.beam
+        origins[i], ends[i] = P, P + float(np.linalg.norm(targets[i] - P)) * V
+    return origins, ends
+
+
+def framed_points(body: np.ndarray, origins: np.ndarray, ends: np.ndarray, targets: np.ndarray,
+                  size: float, reach: float = 3.0) -> np.ndarray:
+    """Points the first camera frames: the robot and the targets within ``reach * size`` [m].
+
+    A farther target (or beam end) is framed at ``reach * size`` from the origin
+    along its direction, so the robot stays large in the page and the beams leave
+    it towards the far targets (orbit or zoom out to see them).
+    """
+    pts = np.concatenate([targets, ends])
+    n = np.linalg.norm(pts, axis=1)
+    far = n > reach * size
+    pts[far] *= (reach * size / n[far])[:, None]
+    return np.concatenate([body, origins, pts])
 
 
 def _camera(vis, pts: np.ndarray, pad: float) -> np.ndarray:
