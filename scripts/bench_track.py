@@ -107,7 +107,7 @@ def main(argv=None) -> int:
     for x in T[:warm]:
         tr.update(x)
     lines = Lines(theo)
-    upd, sol = online(tr, lines.solve, T[warm:], args.rounds)
+    upd, sol = online(tr, lines.solve_one, T[warm:], args.rounds)
     med = summary("paper instrument: Tracker.update", upd, args.rounds)
     summary("  peer: its exact solve alone", sol, args.rounds)
     print(f"  floor <= 30 us: {'holds' if med <= 30e-6 else 'MISSED'}")
@@ -121,7 +121,7 @@ def main(argv=None) -> int:
         for x in T[:warm]:
             trc.update(x)
         lines = Lines(chain)
-        upd, sol = online(trc, lines.solve, T[warm:], args.rounds)
+        upd, sol = online(trc, lines.solve_one, T[warm:], args.rounds)
         med = summary("TIAGo head (fixed q): Tracker.update", upd, args.rounds)
         summary("  peer: its exact solve alone", sol, args.rounds)
         print(f"  floor <= 60 us: {'holds' if med <= 60e-6 else 'MISSED'}")

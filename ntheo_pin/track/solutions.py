@@ -29,14 +29,15 @@ import numpy as np
 from ..core.geometry import angle_about
 from ..solve.exact import aim_exact_centred, centred_cached
 from ..solve.limits import best_pointing
-from ..solve.lines import forward_lines
-from ..solve.result import RESIDUAL_TOL
+from ..solve.lines import aim_face_lines, forward_lines, line_params
+from ..solve.result import RESIDUAL_TOL, STATUSES
 from .limits import MotionLimits, is_chain
 
 __all__ = ["Lines", "fixed_theta1_solutions", "wraps", "pointing_errors", "accepts_theta1_hint",
            "TWO_PI", "POSITION_TOL"]
 
 TWO_PI = 2.0 * math.pi
+_OK, _SINGULAR = STATUSES.index("ok"), STATUSES.index("singular")
 #: An angle this close [rad] outside a position limit counts as at the limit (then clipped to it).
 POSITION_TOL = 1e-12
 
@@ -130,12 +131,41 @@ class Lines:
         self.size = float(inst.size)
         self.theo_c, self.C = centred_cached(inst)
         self.params = {k: self.L[i] for i, k in enumerate(("w1", "p1", "w2", "p2", "wl", "pl"))}
+        self._prm, self._shift = line_params(self.L)
         self._hint = accepts_theta1_hint(aimer.aim)
 
     def solve(self, T: np.ndarray):
         """Every front solution of targets ``T (N, 3)``: the solver's face-"all" result (one row per
         solution, ``index`` naming the target; a target without one: one row, its status)."""
         return aim_exact_centred(self.theo_c, T, "all", shift=self.C, threads=1)
+
+    def solve_one(self, T: np.ndarray) -> tuple[list, list, str, bool]:
+        """Every front solution of one target ``T (1, 3)``: ``(thetas [[t1, t2], ...], faces,
+        status of the first row, any solution)``.
+
+        The face kernel of each face (:func:`ntheo_pin.solve.lines.aim_face_lines`, one
+        compiled call each) gives each face's solution and the number of front solutions of
+        the target; when these are all (two faces, one each) they are the answer, else (a
+        face holding two, the pan axis) the face-"all" pass (:meth:`solve`) gives them.
+        """
+        r1 = aim_face_lines(self._prm, T, 1, self._shift)
+        r2 = aim_face_lines(self._prm, T, 2, self._shift)
+        c1, c2 = int(r1[4][0]), int(r2[4][0])
+        found = (c1 == _OK) + (c2 == _OK)
+        if c1 != _SINGULAR and c2 != _SINGULAR and int(r1[7][0]) == found:
+            th, fc = [], []
+            if c1 == _OK:
+                th.append(r1[0][0].tolist())
+                fc.append(1)
+            if c2 == _OK:
+                th.append(r2[0][0].tolist())
+                fc.append(2)
+            return th, fc, STATUSES[c1 if c1 == _OK else c2], bool(found)
+        res = self.solve(T)
+        fcs = res.face.tolist()
+        rows = res.theta.tolist()
+        keep = [i for i, f in enumerate(fcs) if f]
+        return [rows[i] for i in keep], [fcs[i] for i in keep], str(res.status[0]), bool(keep)
 
     def on_axis(self, T: np.ndarray, theta1: float) -> tuple[np.ndarray, np.ndarray]:
         """Solutions ``(theta (M, 2), face (M,))`` of a target ``T (3,)`` on the pan axis at theta1."""

@@ -164,11 +164,10 @@ class Tracker:
         T = _target(target)
         step = self._step_length(t)
         lines = self._lines_at(q)
-        res = lines.solve(T[None])
-        fc, th = res.face.tolist(), res.theta.tolist()       # face 0: a row without a solution
+        th, fc, status0, any_ok = lines.solve_one(T[None])
         want = self.face
-        sols = [th[i] for i, f in enumerate(fc) if f and (want == "nearest" or f == want)]
-        kind, goal, goal_err = self.advance_rows(lines, T, sols, str(res.status[0]), any(fc), step)
+        sols = th if want == "nearest" else [x for x, f in zip(th, fc) if f == want]
+        kind, goal, goal_err = self.advance_rows(lines, T, sols, status0, any_ok, step)
         return self._state(lines, T, kind, goal, goal_err)
 
     @property
