@@ -7,9 +7,11 @@ One adapter over the two kinds of aimer (frames and units as the aimer's own):
   ``aimer.posture(q)`` (metres, the model's world frame; the head joints'
   angles are the line angles, :mod:`ntheo_pin.robot.chain`).
 
-Per target (:meth:`Lines.solutions`): the exact all-branch solver's front
-solutions (:func:`ntheo_pin.solve.exact.aim_exact_centred`, ``face="all"``,
-one compiled pass), each checked by the lines' POE.  A target on the pan axis
+Per target: the exact all-branch solver's front solutions, each checked by the
+lines' POE (:meth:`Lines.solve`: ``face="all"`` of
+:func:`ntheo_pin.solve.exact.aim_exact_centred`, one compiled pass over a
+batch; :meth:`Lines.solve_one`: one target by the two face kernels when they
+hold every front solution).  A target on the pan axis
 (status ``singular``: theta1 free) gets the solutions at the given theta1
 (the tracker's current one): from ``aim(..., theta1_hint=...)`` where the
 aimer's ``aim`` takes that keyword, else by :func:`fixed_theta1_solutions`.
