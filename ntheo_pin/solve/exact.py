@@ -120,6 +120,7 @@ from ._kernels import (
 )
 from ._reference import candidate_gap, select_numpy, solve_numpy
 from .estimate import orthogonal_estimate
+from .axis import axis_all_rows, axis_face_rows, theta1_hints
 from .limits import best_effort_rows
 from .result import (
     RESIDUAL_TOL,
@@ -130,6 +131,7 @@ from .result import (
     centred,
     check_targets,
     default_limits,
+    set_pointing_error,
 )
 
 __all__ = ["aim_exact", "aim_exact_centred", "solve_lines", "kernel_params", "BACKENDS",
@@ -288,7 +290,8 @@ def _backend(backend: str) -> str:
 
 def aim_exact(theo, targets: np.ndarray, face: int | str = 1, *,
               residual_tol: float = RESIDUAL_TOL, singular_tol: float = SINGULAR_TOL,
-              backend: str = "auto", threads: int | None = None) -> AimResult:
+              backend: str = "auto", threads: int | None = None,
+              theta1_hint: float | np.ndarray | None = None) -> AimResult:
     """Aim exactly: every front solution, or the one of a face (module docstring).
 
     Solved in the instrument-centred frame (:func:`ntheo_pin.solve.result.centred`),
@@ -314,6 +317,9 @@ def aim_exact(theo, targets: np.ndarray, face: int | str = 1, *,
         threads: Threads of the compiled kernels: None (default) every core,
             1 the calling thread only.  Results are bit-for-bit the same for
             every count (fixed chunks of targets, no reductions).
+        theta1_hint: theta1 [rad] for targets on the vertical axis (within
+            ``singular_tol``), where every theta1 is a solution or none is: a
+            number or an ``(N,)`` array; default 0 (:mod:`ntheo_pin.solve.axis`).
 
     Returns:
         :class:`~ntheo_pin.solve.result.AimResult`: N rows for face 1/2; for "all",
@@ -328,6 +334,7 @@ def aim_exact(theo, targets: np.ndarray, face: int | str = 1, *,
     T0 = check_targets(targets)
     backend = _backend(backend)
     threads = check_threads(threads)
+    hints = None if theta1_hint is None else theta1_hints(theta1_hint, T0.shape[0])
     theo_c, C = centred_cached(theo)
     res = aim_exact_centred(theo_c, T0, face, residual_tol=residual_tol,
                              singular_tol=singular_tol, backend=backend, shift=C, threads=threads)
@@ -335,12 +342,33 @@ def aim_exact(theo, targets: np.ndarray, face: int | str = 1, *,
         res.targets = T0
     elif backend != "numba":  # the numba path's rows already carry T0[index]
         res.targets = T0[res.index]
+    res.extra["theta1_free"] = np.zeros(len(res), bool)
+    axis = np.flatnonzero(res.status == "singular")
+    if axis.size:
+        hints = theta1_hints(0.0 if hints is None else hints, T0.shape[0])
+        if face == "all":
+            res = axis_all_rows(theo, theo_c, C, res, hints, residual_tol, lambda T: aim_exact_centred(
+                theo_c, T, "all", residual_tol=residual_tol, singular_tol=0.0, backend=backend, shift=C))
+            axis = np.zeros(0, np.int64)
     _finite(theo_c, T0, C, res)
     apply_limits(theo, res)
     if face != "all" and not default_limits(theo):
         _other_in_limits(theo, theo_c, T0, C, face, res, residual_tol, singular_tol, backend)
         best_effort_rows(theo, res, np.flatnonzero(res.status == "out_of_limits"), int(face))
+    if axis.size:
+        assert hints is not None
+        axis_face_rows(theo, theo_c, C, res, axis, int(face), hints, residual_tol,
+                       lambda rows: _near_axis(theo, theo_c, C, T0[rows], face, residual_tol, backend))
+    set_pointing_error(res)
     return res
+
+
+def _near_axis(theo, theo_c, C, T, face, residual_tol, backend) -> AimResult:
+    """The general face solver on targets near the vertical axis (no axis cut-off), limits applied."""
+    sub = aim_exact_centred(theo_c, T, face, residual_tol=residual_tol, singular_tol=0.0,
+                            backend=backend, shift=C)
+    apply_limits(theo, sub)
+    return sub
 
 
 def _finite(theo_c, T0, C, res) -> None:

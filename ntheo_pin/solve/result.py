@@ -49,6 +49,7 @@ __all__ = [
     "centred",
     "default_limits",
     "apply_limits",
+    "set_pointing_error",
 ]
 
 STATUSES = ("ok", "not_converged", "unreachable", "singular", "out_of_limits")
@@ -222,4 +223,17 @@ def apply_limits(theo, res: AimResult) -> AimResult:
     st = res.status.copy()
     st[ok[~inside]] = "out_of_limits"
     res.status = st
+    return res
+
+
+def set_pointing_error(res: AimResult) -> AimResult:
+    """``res.pointing_error = atan2(residual, range)``, in place, on every row.
+
+    With ``residual = |(T - P) x V|`` and ``range = (T - P) . V`` of the
+    returned angles' forward kinematics (V unit), this is the angle between
+    the beam and the direction from its origin to the target,
+    ``atan2(|(T - P) x V|, (T - P) . V)`` in [0, pi]: 0 only where the beam
+    passes through the target in front, tiny (rounding) on ``ok`` rows.
+    """
+    res.pointing_error = np.arctan2(res.residual, res.range)
     return res
