@@ -18,7 +18,6 @@ from ..solve.result import STATUSES
 __all__ = ["posture_configs", "finish_one"]
 
 _OK = STATUSES.index("ok")
-_SINGULAR = STATUSES.index("singular")
 _NOT_CONVERGED = STATUSES.index("not_converged")
 
 
@@ -82,9 +81,9 @@ def finish_one(th, res, k, code, lo, hi, size, residual_tol, q_base, head, theta
     ``Q (1, nq)`` (``q_base`` with the head at ``theta``).
 
     Returns:
-        The status code (``ok``, ``not_converged`` when the residual check of
-        :meth:`ntheo_pin.robot.chain.ChainAimer.aim` fails, ``singular``), or -1
-        for an ``ok`` answer outside the limits and for ``unreachable``.
+        The status code (``ok``, or ``not_converged`` when the residual check of
+        :meth:`ntheo_pin.robot.chain.ChainAimer.aim` fails), or -1 for an ``ok``
+        answer outside the limits, for ``unreachable`` and on the pan axis (``singular``).
     """
     inside = np.empty(1, np.bool_)
     limit_rows(th, lo, hi, theta, inside)
@@ -94,7 +93,7 @@ def finish_one(th, res, k, code, lo, hi, size, residual_tol, q_base, head, theta
             return -1
         if not (res[0] <= residual_tol * max(abs(k[0]), size) and k[0] > 0):
             c = _NOT_CONVERGED
-    elif c != _SINGULAR:
+    else:       # unreachable, or on the pan axis (theta1 free): the general path decides
         return -1
     for j in range(q_base.shape[0]):
         Q[0, j] = q_base[j]

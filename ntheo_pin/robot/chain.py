@@ -51,6 +51,7 @@ from ..core.geometry import direction_solution
 from ..core.instrument import Instrument
 from ..core.kinematics import wrap_angle
 from ..errors import InputFileError, InstrumentError, SolverError
+from ..solve.axis import axis_lines, held_best_pointing, theta1_hints
 from ..solve.exact import solve_lines
 from ..solve.limits import best_pointing
 from ..solve.linear import gauss_newton
@@ -535,11 +536,44 @@ class ChainAimer:
         return c[r, k], np.isfinite(cost[r, k]), fc[r, k]
 
     def _lines_candidates(self, post: Posture, T: np.ndarray, residual_tol, singular_tol):
-        """Every line through each target from the exact solver: ``(cand (n, 8, 2), front (n, 8))``."""
-        out, _, _ = solve_lines(post.instrument(self.name), T, residual_tol=residual_tol,
-                                singular_tol=singular_tol)
+        """Every line through each target from the exact solver: ``(cand (n, 8, 2), front (n, 8),
+        on_axis (n,))`` (``on_axis``: within ``singular_tol`` of the pan axis, no lines given)."""
+        out, _, sing = solve_lines(post.instrument(self.name), T, residual_tol=residual_tol,
+                                   singular_tol=singular_tol)
         cand = np.stack([out["t1"], out["t2"]], axis=-1)
-        return cand, out["valid"] & (out["k"] > 0)
+        return cand, out["valid"] & (out["k"] > 0), sing
+
+    def _axis_candidates(self, post: Posture, T: np.ndarray, hold: np.ndarray, residual_tol):
+        """The front lines through targets on the pan axis at theta1 = ``hold (n,)``
+        (:func:`ntheo_pin.solve.axis.axis_lines`): ``(cand (n, 3, 2), front (n, 3))``."""
+        t2, _, _, valid = axis_lines(post.L, T, hold, residual_tol, float(post.prm[18]))
+        cand = np.stack([np.broadcast_to(hold[:, None], t2.shape), t2], axis=-1)
+        return cand, valid
+
+    def _hints(self, post: Posture, theta1_hint, n: int) -> np.ndarray:
+        """theta1 of on-axis rows: the hint (default the pan angle in q), in the pan limits."""
+        return theta1_hints(theta1_hint, n, default=float(post.head[0]), limits=self.limits[0])
+
+    def _axis_face(self, post, T, rows, face, hints, residual_tol, theta, code, fcol, hold, free):
+        """Face 1/2 rows on the pan axis, in place: the hinted lines in the limits (the requested
+        face first, nearest the head's tilt), else near the axis the general solver without the
+        axis cut-off, else ``out_of_limits`` / ``unreachable`` with ``hold`` set (best pointing at
+        the hinted theta1)."""
+        h = hints[rows]
+        cand, good = self._axis_candidates(post, T[rows], h, residual_tol)
+        th, found, fc = self._select(post, cand, good, face)
+        theta[rows[found]], fcol[rows[found]], code[rows[found]] = th[found], fc[found], _OK
+        free[rows[found]] = True
+        miss = rows[~found]
+        near = miss[np.linalg.norm(np.cross(T[miss] - post.L[1], post.L[0]), axis=1) > 0]
+        if near.size:
+            c2, g2, _ = self._lines_candidates(post, T[near], residual_tol, 0.0)
+            th2, f2, fc2 = self._select(post, c2, g2, face)
+            theta[near[f2]], fcol[near[f2]], code[near[f2]] = th2[f2], fc2[f2], _OK
+        left = ~found & (code[rows] != _OK)
+        code[rows[left]] = np.where(good[left].any(axis=1), _OUT, _UNREACHABLE)
+        fcol[rows[left]] = 0
+        hold[rows[left]] = h[left]
 
     def _linear(self, post: Posture, T: np.ndarray, face: int, residual_tol: float):
         """The paper's linear model from both direction-problem branches: candidates (n, 2, 2)."""
@@ -575,7 +609,22 @@ class ChainAimer:
         lo, hi = self._tilt_limits
         return int(reachable_face(post.prm, lo, hi, face))
 
-    def _solve_face(self, post, T, face, method, residual_tol, singular_tol):
+    def _solve_face(self, post, T, face, method, residual_tol, singular_tol, theta1_hint=None):
+        """(theta, code, face, iterations, kernel rows, redone rows, hold, theta1_free) per target:
+        in-limit solutions, failures diagnosed; ``hold`` the hinted theta1 of on-axis rows
+        without a solution (NaN elsewhere)."""
+        theta, code, fcol, its, kern, redo = self._solve_rows(post, T, face, method, residual_tol,
+                                                              singular_tol)
+        hold = np.full(T.shape[0], np.nan)
+        free = np.zeros(T.shape[0], bool)
+        axis = np.flatnonzero(code == _SINGULAR)
+        if axis.size:
+            hints = self._hints(post, theta1_hint, T.shape[0])
+            self._axis_face(post, T, axis, face, hints, residual_tol, theta, code, fcol, hold, free)
+            redo = axis if redo is None else np.union1d(redo, axis)
+        return theta, code, fcol, its, kern, redo, hold, free
+
+    def _solve_rows(self, post, T, face, method, residual_tol, singular_tol):
         """(theta, code, face, iterations) per target: in-limit solutions, failures diagnosed."""
 
         if method == "exact":
@@ -600,7 +649,7 @@ class ChainAimer:
             code[sing] = _SINGULAR
             redo = redo[~sing[redo]]
         if redo.size:
-            cand, good = self._lines_candidates(post, T[redo], residual_tol, singular_tol)
+            cand, good, _ = self._lines_candidates(post, T[redo], residual_tol, singular_tol)
             th2, found, f2 = self._select(post, cand, good, face)
             inl = found if method == "exact" else np.zeros_like(found)
             theta[redo[inl]], fcol[redo[inl]] = th2[inl], f2[inl]
@@ -614,10 +663,26 @@ class ChainAimer:
         return (theta, code.astype(np.int64), fcol.astype(np.int64), np.asarray(its, np.int64),
                 kern, redo)
 
-    def _solve_all(self, post, T, residual_tol, singular_tol):
-        """face="all": every distinct in-limit front solution; one failure row per target without."""
+    def _solve_all(self, post, T, residual_tol, singular_tol, theta1_hint=None):
+        """face="all": every distinct in-limit front solution; one failure row per target without.
 
-        cand, good = self._lines_candidates(post, T, residual_tol, singular_tol)
+        Targets on the pan axis: the hinted lines (theta1_free), near it the general solver
+        without the axis cut-off; ``hold`` (per row) the hinted theta1 of failure rows there."""
+        cand, good, sing = self._lines_candidates(post, T, residual_tol, singular_tol)
+        axis = np.flatnonzero(sing)
+        hold_t = np.full(T.shape[0], np.nan)
+        free_t = np.zeros(T.shape[0], bool)
+        if axis.size:
+            h = self._hints(post, theta1_hint, T.shape[0])[axis]
+            ca, ga = self._axis_candidates(post, T[axis], h, residual_tol)
+            cand[axis], good[axis] = 0.0, False
+            cand[axis, :3], good[axis, :3] = ca, ga
+            none = axis[~ga.any(axis=1)]
+            near = none[np.linalg.norm(np.cross(T[none] - post.L[1], post.L[0]), axis=1) > 0]
+            if near.size:
+                cand[near], good[near], _ = self._lines_candidates(post, T[near], residual_tol, 0.0)
+            free_t[axis] = ga.any(axis=1)
+            hold_t[axis] = h
         c = self.to_limits(cand)
         keep = good & self.in_limits(c)
         for a in range(cand.shape[1]):            # duplicates (same line twice) merged
@@ -632,12 +697,16 @@ class ChainAimer:
                                np.where(good[none].any(axis=1), _OUT, _UNREACHABLE)])
         fcol = np.where(code == _OK, self._faces(post.prm, theta[:, 1]), 0)
         order = np.lexsort((theta[:, 0], fcol, idx))
-        return (idx[order], theta[order], code[order].astype(np.int64),
-                fcol[order].astype(np.int64), np.zeros(idx.size, np.int64))
+        idx = idx[order]
+        hold = np.where(code[order] == _OK, np.nan, hold_t[idx])
+        free = free_t[idx] & (code[order] == _OK)
+        return (idx, theta[order], code[order].astype(np.int64),
+                fcol[order].astype(np.int64), np.zeros(idx.size, np.int64), hold, free)
 
     def aim(self, targets, face: int | str = 1, *, q=None, target_frame: str | None = None,
             method: str = "exact", verify: str = "poe", residual_tol: float = RESIDUAL_TOL,
-            singular_tol: float = SINGULAR_TOL) -> AimResult:
+            singular_tol: float = SINGULAR_TOL,
+            theta1_hint: float | np.ndarray | None = None) -> AimResult:
         # long: one pass from the posture to the result, statuses, best effort and verification
         """Head angles that put the ray through each target, within the URDF limits.
 
@@ -656,13 +725,19 @@ class ChainAimer:
                 against Pinocchio when the lines are taken) or ``"pinocchio"``
                 (Pinocchio's forward kinematics for every row; slower).
             residual_tol, singular_tol: as in :func:`ntheo_pin.solve.exact.aim_exact`.
+            theta1_hint: The pan angle [rad] for targets on the pan axis (within
+                ``singular_tol``), where every pan angle is a solution or none is
+                (:mod:`ntheo_pin.solve.axis`): a number or ``(N,)``; default the pan
+                angle in ``q``; projected into the pan limits.
 
         Returns:
             :class:`~ntheo_pin.solve.result.AimResult` [m, rad]: ``targets`` in
             the world frame; ``q (M, nq)`` the given configuration with the head
-            joints set; ``pointing_error`` 0 on ok rows, else the angle still
-            missed by the in-limit angles of smallest pointing error (rows
-            ``out_of_limits`` and ``unreachable``).
+            joints set; rows ``out_of_limits`` and ``unreachable`` carry the
+            in-limit angles of smallest pointing error; ``pointing_error`` of
+            every row is ``atan2(residual, range)`` of its angles' forward
+            kinematics (the lines' POE, or Pinocchio's with ``verify="pinocchio"``);
+            ``extra["theta1_free"]`` marks the ok rows on the pan axis.
 
         Raises:
             SolverError: bad targets, face, q, method or verify.
@@ -677,25 +752,34 @@ class ChainAimer:
         if target_frame is None and method == "exact" and verify == "poe" and face != "all" and \
                 isinstance(targets, np.ndarray) and targets.dtype == np.float64 and \
                 targets.shape in ((1, 3), (3,)):
+            if theta1_hint is not None:
+                self._hints(post, theta1_hint, 1)           # checked whether used or not
             one = self._aim_one(post, targets.reshape(1, 3), int(face), residual_tol,
                                 singular_tol)
             if one is not None:
                 return one
         T = self._targets(targets, target_frame, post)
+        if theta1_hint is not None:
+            self._hints(post, theta1_hint, T.shape[0])      # checked whether used or not
         if face == "all":
             if method != "exact":
                 raise SolverError("face='all' needs method='exact'")
-            idx, theta, code, fcol, its = self._solve_all(post, T, residual_tol, singular_tol)
+            idx, theta, code, fcol, its, hold, free = self._solve_all(post, T, residual_tol,
+                                                                      singular_tol, theta1_hint)
             kern, redo = None, None
         else:
-            theta, code, fcol, its, kern, redo = self._solve_face(post, T, int(face), method,
-                                                                  residual_tol, singular_tol)
+            theta, code, fcol, its, kern, redo, hold, free = self._solve_face(
+                post, T, int(face), method, residual_tol, singular_tol, theta1_hint)
             idx = np.arange(T.shape[0])
         Ti = T[idx] if face == "all" else T
-        err = np.zeros(len(idx))
         best = np.flatnonzero((code == _OUT) | (code == _UNREACHABLE))
         if best.size:
-            theta[best], err[best] = best_pointing(post.params(), Ti[best], self.limits)
+            held = np.isfinite(hold[best])
+            b, a = best[~held], best[held]
+            if b.size:
+                theta[b] = best_pointing(post.params(), Ti[b], self.limits)[0]
+            if a.size:     # on the pan axis: at the hinted pan angle
+                theta[a] = held_best_pointing(post.params(), Ti[a], hold[a], self.limits[1])[0]
         if kern is None:
             _, _, res, k, ad = forward_lines(post.L, theta, Ti)
         else:   # the kernel's own POE check of its rows (centred frame); redone rows here
@@ -711,8 +795,7 @@ class ChainAimer:
         bad = (code == _OK) & ~((res <= residual_tol * np.maximum(np.abs(k), size)) & (k > 0))
         code = np.where(bad, _NOT_CONVERGED, code)
         fcol = np.where(code == _OK, fcol, 0)
-        if verify == "pinocchio" and best.size:
-            err[best] = np.arctan2(res[best], k[best])
+        err = np.arctan2(res, k)           # the FK angle of the returned angles, every row
         Q = np.repeat(post.q_base[None], len(idx), axis=0)
         for i in range(2):
             a = self.idx_q[i]
@@ -723,13 +806,14 @@ class ChainAimer:
         return AimResult(theta=theta, residual=res, range=k, iterations=its,
                          status=_STATUS_NAMES[code], face=fcol, index=idx, axis_distance=ad,
                          targets=Ti, method=method, pointing_error=err, q=Q,
-                         extra={"joints": self.joints, "frame": self.frame, "verify": verify})
+                         extra={"joints": self.joints, "frame": self.frame, "verify": verify,
+                                "theta1_free": free & (code == _OK)})
 
     def _aim_one(self, post: Posture, T: np.ndarray, face: int, residual_tol: float,
                  singular_tol: float) -> AimResult | None:
         """:meth:`aim` of one target ``T (1, 3)`` (face 1 or 2, exact, ``verify="poe"``) with
         little numpy: the result when the face kernel's answer stands (``ok`` inside the
-        limits, or ``singular``), else None (the general path decides; bad targets too)."""
+        limits), else None (the general path decides; bad targets and the pan axis too)."""
         x, y, z = T[0].tolist()
         if not (abs(x) <= MAX_TARGET_COORD and abs(y) <= MAX_TARGET_COORD and
                 abs(z) <= MAX_TARGET_COORD):
@@ -746,8 +830,9 @@ class ChainAimer:
                          status=_STATUS_NAMES[c:c + 1].copy(),
                          face=np.full(1, face if c == _OK else 0, dtype=np.int64),
                          index=np.zeros(1, dtype=np.int64), axis_distance=ad, targets=T,
-                         method="exact", pointing_error=np.zeros(1), q=Q,
-                         extra={"joints": self.joints, "frame": self.frame, "verify": "poe"})
+                         method="exact", pointing_error=np.array([math.atan2(res[0], k[0])]), q=Q,
+                         extra={"joints": self.joints, "frame": self.frame, "verify": "poe",
+                                "theta1_free": np.zeros(1, bool)})
 
     def _pinocchio_rows(self, post: Posture, theta: np.ndarray, T: np.ndarray):
         """Residual and range of every row by Pinocchio's forward kinematics."""
@@ -761,14 +846,15 @@ class ChainAimer:
         return res, k
 
     def look_at(self, target, q=None, *, face: int = 1, target_frame: str | None = None,
-                verify: str = "poe") -> tuple[np.ndarray, AimResult]:
+                verify: str = "poe", theta1_hint: float | None = None) -> tuple[np.ndarray, AimResult]:
         """One target in a control loop: ``(q_new (nq,), the one-row AimResult)``.
 
         ``q_new`` is ``q`` with the head joints set to the answer (the best
-        in-limit pointing when the target cannot be reached).
+        in-limit pointing when the target cannot be reached); ``theta1_hint`` as in
+        :meth:`aim` (default: on the pan axis the pan angle stays that of ``q``).
         """
         res = self.aim(np.asarray(target).reshape(1, 3) if np.ndim(target) == 1 else target,
-                       face, q=q, target_frame=target_frame, verify=verify)
+                       face, q=q, target_frame=target_frame, verify=verify, theta1_hint=theta1_hint)
         if len(res) != 1:
             raise SolverError(f"look_at takes one target (3,), got {np.shape(target)}")
         assert res.q is not None

@@ -59,9 +59,11 @@ from ..core.kinematics import axis_distance, face_of, forward, lines_params, res
 from ..core.lie import dot
 from ..errors import SolverError
 from ._linear_kernels import aim_linear_numba
+from .axis import theta1_hints
 from .estimate import orthogonal_estimate
 from .exact import (
     STATUS_NAMES,
+    aim_exact,
     aim_exact_centred,
     centred_cached,
     check_face,
@@ -77,6 +79,7 @@ from .result import (
     AimResult,
     apply_limits,
     check_targets,
+    set_pointing_error,
 )
 
 __all__ = ["gauss_newton", "aim_linear", "exact_diagnosis", "finish_rows"]
@@ -151,7 +154,8 @@ def gauss_newton(params: dict, targets: np.ndarray, theta0: np.ndarray, *,
 def aim_linear(theo, targets: np.ndarray, face: int = 1, *, step_tol: float = STEP_TOL,
                residual_tol: float = RESIDUAL_TOL, singular_tol: float = SINGULAR_TOL,
                max_iter: int = MAX_ITER, theta0: np.ndarray | None = None,
-               diagnose: bool = True, backend: str = "auto", threads: int | None = None) -> AimResult:
+               diagnose: bool = True, backend: str = "auto", threads: int | None = None,
+               theta1_hint: float | np.ndarray | None = None) -> AimResult:
     """Aim by the paper's linear model (eqs. 11-24, Fig. 6), vectorised over targets.
 
     Args:
@@ -174,6 +178,9 @@ def aim_linear(theo, targets: np.ndarray, face: int = 1, *, step_tol: float = ST
             :func:`exact_diagnosis`).  Same statuses, angles equal to rounding.
         threads: Threads of the compiled kernel (None: every core); results are
             bit-for-bit the same for every count.
+        theta1_hint: theta1 [rad] for targets on the vertical axis (number or
+            ``(N,)``, default 0): there the iteration's Jacobian is singular and
+            the rows are those of the exact solver (:mod:`ntheo_pin.solve.axis`).
 
     Solved in the instrument-centred frame (:func:`~ntheo_pin.solve.result.centred`);
     ``ok`` rows with theta2 outside ``theo.horizontal_limits`` become
@@ -212,7 +219,8 @@ def aim_linear(theo, targets: np.ndarray, face: int = 1, *, step_tol: float = ST
                 res.extra["exact_status"] = status
             else:
                 res.extra["exact_status"] = STATUS_NAMES[out["exact_code"]]
-        return apply_limits(theo0, res)
+        return _axis_rows(theo0, T0, face, apply_limits(theo0, res), theta1_hint, residual_tol,
+                          singular_tol)
     T = T0 - C
     if theta0 is None:
         theta0, _ = orthogonal_estimate(theo, T, face)
@@ -229,7 +237,31 @@ def aim_linear(theo, targets: np.ndarray, face: int = 1, *, step_tol: float = ST
     if diagnose:
         exact_diagnosis(theo, T, face, res, residual_tol=residual_tol, singular_tol=singular_tol)
     res.targets = T0
-    return apply_limits(theo0, res)
+    return _axis_rows(theo0, T0, face, apply_limits(theo0, res), theta1_hint, residual_tol, singular_tol,
+                      backend="numpy")
+
+
+def _axis_rows(theo, T0, face, res, theta1_hint, residual_tol, singular_tol, backend="auto") -> AimResult:
+    """Rows on the vertical axis (``singular``) replaced by the exact solver's (theta1 from the
+    hint, :mod:`ntheo_pin.solve.axis`); ``pointing_error`` of every row (:func:`set_pointing_error`)."""
+    hints = None if theta1_hint is None else theta1_hints(theta1_hint, T0.shape[0])
+    res.extra["theta1_free"] = np.zeros(len(res), bool)
+    rows = np.flatnonzero(res.status == "singular")
+    if rows.size:
+        ex = aim_exact(theo, T0[rows], face, residual_tol=residual_tol, singular_tol=singular_tol,
+                       backend=backend, theta1_hint=None if hints is None else hints[rows])
+        res.theta[rows], res.residual[rows], res.range[rows] = ex.theta, ex.residual, ex.range
+        res.iterations[rows], res.face[rows] = ex.iterations, ex.face
+        res.extra["theta1_free"][rows] = ex.extra["theta1_free"]
+        st = res.status.copy()
+        st[rows] = ex.status
+        res.status = st
+        if "exact_status" in res.extra:
+            es = np.array(res.extra["exact_status"], copy=True)
+            es[rows] = ex.status
+            res.extra["exact_status"] = es
+            res.extra["other_branch"][rows] = False
+    return set_pointing_error(res)
 
 
 def exact_diagnosis(theo, T, face, res, *, residual_tol, singular_tol) -> None:
