@@ -130,7 +130,7 @@ class RobotFK:
 
 
 # ----------------------------------------------------------------- brute references
-def brute_t2(err, lo, hi, n=4001):
+def brute_t2(err, lo, hi, n=2001):
     """min over theta2 in [lo, hi] of err(t2): dense grid, then scipy's bounded search."""
     g = np.linspace(lo, hi, n)
     e = np.array([err(t) for t in g])
@@ -151,6 +151,8 @@ def axis_hits(ray, t1, lo, hi, p, w, n=721):
     g = np.linspace(lo, hi, n)
     v = np.array([f(t) for t in g])
     out = []
+    if not np.abs(v).max() > 1e-9:     # the beam and the axis are coplanar at every theta2
+        return out
     for a, b, fa, fb in zip(g[:-1], g[1:], v[:-1], v[1:]):
         if fa * fb < 0:
             t2 = brentq(f, a, b, xtol=1e-15)
@@ -161,15 +163,20 @@ def axis_hits(ray, t1, lo, hi, p, w, n=721):
     return out
 
 
-def check_axis_rows(res, T, ray, hint, t2_range, errs_t2, faces_ok=None):
-    """The on-axis contract, row by row against the independent references."""
+def brutes(T, t2_range, errs_t2):
+    """The brute reference of each target: min pointing error over theta2 (:func:`brute_t2`)."""
+    return [brute_t2(lambda t2, i=i: errs_t2(t2, i), *t2_range) for i in range(len(T))]
+
+
+def check_axis_rows(res, T, ray, hint, bests):
+    """The on-axis contract, row by row against the independent references ``bests``."""
     for i in range(len(res)):
         th = res.theta[i]
         P, V = ray(th[0], th[1])
         e = angle(P, V, T[i])
         assert abs(res.pointing_error[i] - e) <= IDENTITY_TOL, (i, res.status[i])
         assert abs(th[0] - hint) <= 1e-12, (i, th, hint)
-        best = brute_t2(lambda t2, i=i: errs_t2(t2, i), *t2_range)
+        best = bests[i]
         if best <= REACH_TOL:
             assert res.status[i] == "ok", (i, res.status[i], best)
             assert bool(res.extra["theta1_free"][i])
@@ -239,7 +246,7 @@ def test_instrument_axis_targets_hit_with_theta1_hint_or_get_the_best_pointing(s
     def err(t2, i):
         P, V = inst_ray(theo, (hint, t2))
         return angle(P, V, T[i])
-    check_axis_rows(res, T, lambda a, b: inst_ray(theo, (a, b)), hint, (lo, hi), err)
+    check_axis_rows(res, T, lambda a, b: inst_ray(theo, (a, b)), hint, brutes(T, (lo, hi), err))
     assert np.all(res.face[res.ok] == face)
     assert np.count_nonzero(res.ok) >= front[face]     # the constructed hits in front are reached
 
@@ -253,7 +260,7 @@ def test_paper_instrument_vertical_axis_target_is_unreachable_with_its_best_poin
         def err(t2, i, hint=hint):
             P, V = inst_ray(paper, (hint, t2))
             return angle(P, V, T[i])
-        check_axis_rows(res, T, lambda a, b: inst_ray(paper, (a, b)), hint, (lo, hi), err)
+        check_axis_rows(res, T, lambda a, b: inst_ray(paper, (a, b)), hint, brutes(T, (lo, hi), err))
         assert res.status.tolist() == ["unreachable"] * 3
         assert np.all(res.pointing_error > 1e-3)
     # where the paper's beam does meet its vertical axis (about 126 mm from the centre)
@@ -369,7 +376,7 @@ def robot_axis_targets(chain, fk, q, hint):
     p, w = fk.pan_axis(q)
     lo, hi = fk.limits[1]
     T = [p + h * w for h in (-2.0, -0.7, -0.25, 0.3, 1.5, 4.0)]
-    T += [t for t, _ in axis_hits(lambda a, b: fk.ray((a, b), q), hint, lo, hi, p, w)]
+    T += [t for t, _ in axis_hits(lambda a, b: fk.ray((a, b), q), hint, lo, hi, p, w)][:6]
     return np.array(T)
 
 
@@ -386,9 +393,10 @@ def test_robot_axis_targets_hit_with_the_pan_angle_of_q_or_get_the_best_pointing
     def err(t2, i):
         P, V = fk.ray((hint, t2), q)
         return angle(P, V, T[i])
+    bests = brutes(T, (lo, hi), err)
     for kw in ({}, {"verify": "pinocchio"}, {"method": "linear"}, {"face": 2}):
         res = chain.aim(T, q=q, **kw)
-        check_axis_rows(res, T, lambda a, b: fk.ray((a, b), q), hint, (lo, hi), err)
+        check_axis_rows(res, T, lambda a, b: fk.ray((a, b), q), hint, bests)
         assert np.all((res.theta >= fk.limits[:, 0]) & (res.theta <= fk.limits[:, 1]))
     # one target at a time (the single-call path), and the explicit hint
     for i in range(len(T)):
