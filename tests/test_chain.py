@@ -205,11 +205,19 @@ def test_pinocchio_verification_and_linear_method_agree_with_exact():
     assert b.extra["verify"] == "pinocchio"
 
 
-def test_target_on_the_pan_axis_is_singular():
+def test_target_on_the_pan_axis_gets_the_best_pointing_at_the_pan_angle_of_q():
+    # straight above this head the camera (offset from the pan axis) never looks through the
+    # axis: unreachable, the best in-limit pointing with the pan angle of q kept
     chain = ChainAimer.from_urdf(PAN_TILT, joints=JOINTS, frame="camera_link")
     L = chain.lines.vertical
-    res = chain.aim(L.point + 3.0 * L.direction)
-    assert res.status.tolist() == ["singular"] and res.face.tolist() == [0]
+    T = L.point + 3.0 * L.direction
+    res = chain.aim(T)
+    assert res.status.tolist() == ["unreachable"] and res.face.tolist() == [0]
+    assert res.theta[0, 0] == 0.0 and res.theta[0, 1] == pytest.approx(LIMITS[1, 0])
+    P, V = IndependentFK(PAN_TILT, "camera_link", (1, 0, 0)).ray(res.theta)
+    D = T - P[0]
+    assert res.pointing_error[0] == pytest.approx(
+        np.arctan2(np.linalg.norm(np.cross(D, V[0])), D @ V[0]), abs=1e-12)
 
 
 def test_chain_errors_name_file_and_list_what_exists():
@@ -623,7 +631,7 @@ def test_one_target_fast_path_equals_the_general_path():
     for face in (1, 2):
         q[iq] = rng.uniform(0.0, 0.3)
         L = chain.posture(q).L
-        T[0] = L[1] + 2.0 * L[0]                                # on the pan axis: singular
+        T[0] = L[1] + 2.0 * L[0]                                # on the pan axis: unreachable
         batch = chain.aim(np.vstack([T, T[:1]]), face, q=q)      # N > 1: the general path
         for i in range(len(T)):
             one = chain.aim(T[i], face, q=q)
@@ -633,4 +641,4 @@ def test_one_target_fast_path_equals_the_general_path():
                                            rtol=1e-12, atol=1e-12, err_msg=name)
             assert one.iterations[0] == batch.iterations[i] and one.index.tolist() == [0]
             np.testing.assert_array_equal(one.targets[0], T[i])
-        assert {"ok", "singular", "out_of_limits"} <= set(batch.status.tolist())
+        assert {"ok", "unreachable", "out_of_limits"} <= set(batch.status.tolist())

@@ -230,13 +230,16 @@ def test_statuses_at_instrument_axis_and_unreachable_region(paper):
             r = aim(paper, cone, face=f, method=method)
             assert np.all(r.status == "unreachable"), method
             r = aim(paper, on_axis, face=f, method=method)
-            assert np.all(r.status == "singular"), method
+            # on the vertical axis no beam of this instrument reaches these: the best pointing
+            # at theta1 = 0 (the default hint), its true pointing error
+            assert np.all(r.status == "unreachable"), method
             assert np.all(r.axis_distance <= 1e-7 + 1e-12)
-            assert np.all(np.isfinite(r.theta))
+            assert np.all(np.isfinite(r.theta)) and np.all(r.theta[:, 0] == 0.0)
+            assert np.all(r.pointing_error > 1e-3)
     # face="all": one row per such target, with its status
     r = aim_exact(paper, np.concatenate([inner[:3], on_axis[:2]]), face="all")
     assert list(r.index) == [0, 1, 2, 3, 4]
-    assert list(r.status) == ["unreachable"] * 3 + ["singular"] * 2
+    assert list(r.status) == ["unreachable"] * 5
     assert np.all(r.face == 0)
 
 
@@ -256,7 +259,7 @@ def test_face_all_rows_and_index(paper):
     r = aim(paper, T, face="all")
     assert r.method == "exact" and len(r) == 2 * 20 + 1
     assert np.array_equal(np.bincount(r.index), [2] * 10 + [1] + [2] * 10)
-    assert r.status[r.index == 10][0] == "singular"
+    assert r.status[r.index == 10][0] == "unreachable"   # the vertical axis point: no beam reaches it
     assert np.array_equal(r.targets, T[r.index])
     assert r.extra["n_front"].shape == (len(r),) and r.extra["root_gap"].shape == (len(r),)
 
@@ -403,7 +406,7 @@ def test_linear_reports_the_exact_statuses():
     for f in (1, 2):
         ex = aim_exact(theo, T, face=f)
         li = aim_linear(theo, T, face=f)
-        assert set(np.unique(ex.status)) >= {"ok", "unreachable", "singular"}
+        assert set(np.unique(ex.status)) >= {"ok", "unreachable"}
         bad = ex.status != "ok"
         assert np.array_equal(li.status[bad], ex.status[bad])
         assert np.all(np.isin(li.status[~bad], ["ok", "not_converged"]))
@@ -746,7 +749,7 @@ def test_horizontal_limits_give_out_of_limits(method):
             assert np.array_equal(r.face, np.where(inside, f, 0))
             out = ~inside
             assert np.all((r.theta[out, 1] >= 0.2) & (r.theta[out, 1] <= 2.0))
-            assert np.all(r.pointing_error[inside] == 0)
+            assert np.all(r.pointing_error[inside] <= 1e-12)   # the FK angle of an exact hit
             # face 2 lies wholly outside these limits: the best in-limit pointing is then on
             # face 1 (the face-1 solution itself when that is inside: error ~0)
             assert np.all(r.pointing_error[out] > 0) if f == 1 else \

@@ -125,12 +125,20 @@ def test_orthogonal_estimate_solves_direction_problem_exactly():
     np.testing.assert_allclose(Ve, V, atol=1e-12)
 
 
-def test_singular_target_on_vertical_axis(paper):
+def test_target_on_vertical_axis_gets_the_exact_solvers_row(paper):
+    # the iteration's Jacobian is singular there; the rows are the exact solver's (theta1 from
+    # the hint; the paper's beam reaches none of these: best pointing, its true error)
     T = np.array([[0.0, 5000.0, 0.0], [0.0, -3000.0, 0.0], [1e-9, 8000.0, 0.0]])
-    res = paper.aim(T, method="linear")
-    assert list(res.status) == ["singular"] * 3
+    res = paper.aim(T, method="linear", theta1_hint=0.3)
+    ex = paper.aim(T, theta1_hint=0.3)
+    assert list(res.status) == ["unreachable"] * 3 == list(ex.status)
+    assert np.array_equal(res.theta, ex.theta) and np.all(res.theta[:, 0] == 0.3)
     assert np.all(np.isfinite(res.theta))
     assert np.all(res.axis_distance < 1e-8)
+    P, V = paper.forward(res.theta)
+    D = T - P
+    np.testing.assert_allclose(res.pointing_error, np.arctan2(np.linalg.norm(np.cross(D, V), axis=1),
+                                                              np.einsum("ij,ij->i", D, V)), atol=1e-12)
 
 
 def test_target_at_laser_point_gives_valid_answer_or_status(paper):
