@@ -16,14 +16,15 @@ other joints included; kept until the next different q):
    must give Pinocchio's ray at :data:`CHECK_ANGLES` (one compiled call,
    :func:`ntheo_pin.solve.lines.frame_lines`, after one forward kinematics per
    check angle);
-2. aims them with the exact all-branch solver's face kernel
-   (:func:`ntheo_pin.solve.lines.aim_face_lines`; ``method="linear"`` keeps the
-   paper's Gauss-Newton);
-3. applies the URDF limits of both joints: an angle is moved by multiples of
-   2 pi when that brings it inside; when the requested face's solution is
-   outside, the other face's is tried, then every other front solution
-   (:func:`ntheo_pin.solve.exact.solve_lines`), the one nearest to the head's
+2. aims them with the exact all-branch solver's face kernel and applies the
+   URDF limits of both joints in one compiled pass
+   (:func:`ntheo_pin.solve.lines.aim_limits_rows`; ``method="linear"`` keeps
+   the paper's Gauss-Newton): an angle is moved by multiples of 2 pi when that
+   brings it inside; when the requested face's solution is outside, the other
+   face's is tried, then every front solution, the one nearest to the head's
    angles in q first;
+3. targets on the pan axis (theta1 free): the pan angle of q (or
+   ``theta1_hint``) and theta2 in closed form (:mod:`ntheo_pin.solve.axis`);
 4. when no solution lies inside the limits: status ``out_of_limits`` with the
    in-limit angles of smallest pointing error
    (:func:`ntheo_pin.solve.limits.best_pointing`), as for unreachable targets;
@@ -55,7 +56,7 @@ from ..solve.axis import axis_lines, held_best_pointing, theta1_hints
 from ..solve.exact import solve_lines
 from ..solve.limits import best_pointing
 from ..solve.linear import gauss_newton
-from ..solve.lines import aim_face_limits, aim_face_lines, forward_lines, frame_lines, into_limits, reachable_face
+from ..solve.lines import aim_limits_rows, forward_lines, frame_lines, into_limits, reachable_face
 from ..solve.result import MAX_TARGET_COORD, RESIDUAL_TOL, SINGULAR_TOL, STATUSES, AimResult, check_targets
 from ._chain_kernels import finish_one, posture_configs
 from .model import fixed_joint_names, frame_id, is_revolute, joint_id, model_from_urdf_file
@@ -627,39 +628,30 @@ class ChainAimer:
     def _solve_rows(self, post, T, face, method, residual_tol, singular_tol):
         """(theta, code, face, iterations) per target: in-limit solutions, failures diagnosed."""
 
-        if method == "exact":
+        if method == "exact":    # face, other face and every line with the limits: one compiled pass
             face = self._reachable_face(post, face)
-            theta, inside, res, k, its, code, ad = aim_face_limits(
-                post.prm, T, face, post.C, self._lo, self._hi, residual_tol=residual_tol,
+            theta, res, k, its, code, ad, fcol = aim_limits_rows(
+                post.prm, T, face, post.C, self._lo, self._hi, post.head, residual_tol=residual_tol,
                 singular_tol=singular_tol)
-            kern = (res, k, ad)
-            fcol = np.where(code == _OK, face, 0)
-            redo = np.flatnonzero(((code == _OK) & ~inside) | (code == _UNREACHABLE))
-        else:
-            kern = None
-            cand, good, itb = self._linear(post, T, face, residual_tol)
-            theta, found, fcol = self._select(post, cand, good, face)
-            its = itb.max(axis=1)
-            code = np.where(found, _OK, _NOT_CONVERGED)
-            fcol = np.where(found, fcol, 0)
-            redo = np.flatnonzero(~found)
-            ad = np.linalg.norm(np.cross(T - post.L[1], post.L[0]), axis=1)
-            sing = ad <= singular_tol * np.maximum(np.linalg.norm(T - post.L[1], axis=1),
-                                                   post.prm[18])
-            code[sing] = _SINGULAR
-            redo = redo[~sing[redo]]
-        if redo.size:
+            return theta, code, fcol, its, (res, k, ad), np.zeros(0, np.int64)
+        cand, good, itb = self._linear(post, T, face, residual_tol)
+        theta, found, fcol = self._select(post, cand, good, face)
+        its = itb.max(axis=1)
+        code = np.where(found, _OK, _NOT_CONVERGED)
+        fcol = np.where(found, fcol, 0)
+        ad = np.linalg.norm(np.cross(T - post.L[1], post.L[0]), axis=1)
+        sing = ad <= singular_tol * np.maximum(np.linalg.norm(T - post.L[1], axis=1), post.prm[18])
+        code[sing] = _SINGULAR
+        redo = np.flatnonzero(~found & ~sing)
+        if redo.size:             # the exact diagnosis of the rows the iteration did not solve
             cand, good, _ = self._lines_candidates(post, T[redo], residual_tol, singular_tol)
-            th2, found, f2 = self._select(post, cand, good, face)
-            inl = found if method == "exact" else np.zeros_like(found)
-            theta[redo[inl]], fcol[redo[inl]] = th2[inl], f2[inl]
-            code[redo[inl]] = _OK
-            missed = found & ~inl                     # linear: a solution the iteration missed
-            code[redo[missed]] = _NOT_CONVERGED
+            _, found, _ = self._select(post, cand, good, face)
+            code[redo[found]] = _NOT_CONVERGED        # a solution the iteration missed
             front = good.any(axis=1) & ~found
             code[redo[front]] = _OUT
             code[redo[~front & ~found]] = _UNREACHABLE
-            fcol[redo[~inl]] = 0
+            fcol[redo] = 0
+        kern = None
         return (theta, code.astype(np.int64), fcol.astype(np.int64), np.asarray(its, np.int64),
                 kern, redo)
 
@@ -819,8 +811,9 @@ class ChainAimer:
                 abs(z) <= MAX_TARGET_COORD):
             return None
         face = self._reachable_face(post, face)
-        th, res, k, its, code, ad, _, _, _ = aim_face_lines(
-            post.prm, T, face, post.C, residual_tol=residual_tol, singular_tol=singular_tol)
+        th, res, k, its, code, ad, fc = aim_limits_rows(
+            post.prm, T, face, post.C, self._lo, self._hi, post.head, residual_tol=residual_tol,
+            singular_tol=singular_tol)
         theta, Q = np.empty((1, 2)), np.empty((1, self.model.nq))
         c = finish_one(th, res, k, code, self._lo, self._hi, post.prm[18], residual_tol,
                        post.q_base, self._head_q, theta, Q)
@@ -828,7 +821,7 @@ class ChainAimer:
             return None
         return AimResult(theta=theta, residual=res, range=k, iterations=its,
                          status=_STATUS_NAMES[c:c + 1].copy(),
-                         face=np.full(1, face if c == _OK else 0, dtype=np.int64),
+                         face=fc if c == _OK else np.zeros(1, dtype=np.int64),
                          index=np.zeros(1, dtype=np.int64), axis_distance=ad, targets=T,
                          method="exact", pointing_error=np.array([math.atan2(res[0], k[0])]), q=Q,
                          extra={"joints": self.joints, "frame": self.frame, "verify": "poe",

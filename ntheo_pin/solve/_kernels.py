@@ -1537,6 +1537,14 @@ def face_solve_one(prm, tn, face, residual_tol, singular_tol, th, res, k, it, co
 
 
 @_njit
+def lines_solve_one(prm, tn, residual_tol, singular_tol, t1, t2, k, res, val, it, gap, z, cand):
+    """Every line through one centred target ``tn`` (3,) into 8 candidate slots (the per-target
+    body of :func:`solve_numba`: certified fast lines, else the quartic path);
+    ``(axis distance, singular, n_lines)``.  ``z (4,) complex``, ``cand (4, 8)``: scratch."""
+    return _nb_lines_one(prm, tn, residual_tol, singular_tol, True, t1, t2, k, res, val, it, gap, z, cand)
+
+
+@_njit
 def face_unique_at(prm, t0, t1, t2, face, c1, s1, c2, s2, singular_tol, sn):
     """True when the certified fast path proves that the pose ``(q1, q2)`` [rad] is, to ``tol`` [rad],
     the exact solution of ``face`` for the centred target (t0, t1, t2): the face's only front

@@ -23,12 +23,12 @@ import numba
 import numpy as np
 
 from ..core.geometry import CENTRE_MAX_SIZES
-from ._kernels import PRM_SIZE, aim_face_numba
-from .result import RESIDUAL_TOL, SINGULAR_TOL
+from ._kernels import PRM_SIZE, aim_face_numba, face_solve_one, lines_solve_one
+from .result import RESIDUAL_TOL, SINGULAR_TOL, STATUSES
 
 __all__ = ["line_params", "aim_face_lines", "forward_lines", "into_limits", "check_lines",
            "frame_lines", "aim_face_limits", "reachable_face", "limit_rows",
-           "N_PARAMS"]
+           "N_PARAMS", "aim_limits_rows", "OTHER_FACE_PREF"]
 
 #: Length of the packed constants (the layout of :func:`ntheo_pin.solve.exact.kernel_params`).
 N_PARAMS = 32
@@ -124,6 +124,148 @@ def aim_face_limits(prm: np.ndarray, T: np.ndarray, face: int, shift: np.ndarray
     out, inside = np.empty_like(th), np.empty(th.shape[0], dtype=np.bool_)
     limit_rows(th, lo, hi, out, inside)
     return out, inside, res, k, it, code, ad
+
+
+_OK = STATUSES.index("ok")
+_UNREACHABLE = STATUSES.index("unreachable")
+_SINGULAR = STATUSES.index("singular")
+_OUT = STATUSES.index("out_of_limits")
+#: Selection cost of a candidate off the requested face [rad]: above any sum of two wrapped
+#: angle distances (2 pi), so a face's in-limit solution always wins over the other face's.
+OTHER_FACE_PREF = 100.0
+
+
+@numba.njit(cache=True, nogil=True)
+def _wrap(a):
+    """``a`` wrapped to (-pi, pi] (as :func:`ntheo_pin.core.kinematics.wrap_angle`)."""
+    w = a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))
+    return math.pi if w == -math.pi else w
+
+
+@numba.njit(cache=True, nogil=True)
+def _into(x, lo, hi):
+    """One angle as :func:`limit_rows` moves it: ``(angle, inside)``."""
+    two_pi = 2.0 * math.pi
+    x = x - two_pi * math.floor((x + math.pi) / two_pi)
+    if x == -math.pi:
+        x = math.pi
+    if not (lo <= x <= hi):
+        for j in (-1.0, 1.0, -2.0, 2.0):
+            c = x + two_pi * j
+            if lo <= c <= hi:
+                return c, True
+    return x, lo <= x <= hi
+
+
+@numba.njit(cache=True, nogil=True)
+def _select_lines(prm, face, lo, hi, head, t1, t2, k, val):
+    """Slot of the in-limit front line to take (``face`` first, then the nearest to ``head``
+    in summed wrapped angle), -1 if none; ``(slot, theta1, theta2, any front line)``."""
+    best, j, b1, b2, front = np.inf, -1, 0.0, 0.0, False
+    for i in range(t1.shape[0]):
+        if not (val[i] and k[i] > 0):
+            continue
+        front = True
+        a1, in1 = _into(t1[i], lo[0], hi[0])
+        a2, in2 = _into(t2[i], lo[1], hi[1])
+        if not (in1 and in2):
+            continue
+        g = prm[30] * math.cos(a2) + prm[31] * math.sin(a2)
+        f = 1 if g > 0 else (2 if g < 0 else 0)
+        cost = (0.0 if f == face else OTHER_FACE_PREF) + abs(_wrap(a1 - head[0])) + abs(_wrap(a2 - head[1]))
+        if cost < best:
+            best, j, b1, b2 = cost, i, a1, a2
+    return j, b1, b2, front
+
+
+@numba.njit(cache=True, nogil=True)
+def _limits_rows(prm, T, shift, face, lo, hi, head, residual_tol, singular_tol, th, res, k, it, code, ad,
+                 fc):
+    # long: per target the face kernel, the other face's, then every line with the limits, in one pass
+    """:func:`aim_limits_rows`, compiled (one pass per target, scratch allocated once)."""
+    z = np.empty(4, np.complex128)
+    tn = np.empty(3)
+    bt1, bt2, bk, br = np.empty(8), np.empty(8), np.empty(8), np.empty(8)
+    bv, bi = np.empty(8, np.bool_), np.empty(8, np.int64)
+    cand = np.empty((4, 8))
+    s_th, s_fl, s_int = np.empty((1, 2)), np.empty((4, 1)), np.empty((4, 1), np.int64)
+    gap = np.empty(8)
+    for n in range(T.shape[0]):
+        tn[0], tn[1], tn[2] = T[n, 0] - shift[0], T[n, 1] - shift[1], T[n, 2] - shift[2]
+        f = face
+        done = False
+        for attempt in range(2):
+            face_solve_one(prm, tn, f, residual_tol, singular_tol, s_th, s_fl[0], s_fl[1], s_int[0],
+                           s_int[1], s_fl[2], s_int[2], s_int[3], s_fl[3], 0, z, bt1, bt2, bk, br, bv, bi,
+                           cand)
+            c = s_int[1, 0]
+            ad[n] = s_fl[2, 0]
+            if c == _SINGULAR:
+                th[n, 0], th[n, 1], res[n], k[n], it[n], code[n], fc[n] = s_th[0, 0], s_th[0, 1], \
+                    s_fl[0, 0], s_fl[1, 0], 0, _SINGULAR, 0
+                done = True
+                break
+            a1, in1 = _into(s_th[0, 0], lo[0], hi[0])
+            a2, in2 = _into(s_th[0, 1], lo[1], hi[1])
+            if c == _OK and in1 and in2:
+                th[n, 0], th[n, 1], res[n], k[n], it[n], code[n], fc[n] = a1, a2, s_fl[0, 0], s_fl[1, 0], \
+                    s_int[0, 0], _OK, f
+                done = True
+                break
+            # the other face's kernel answer is the selection's only where each face holds one
+            # front line (n_front 2, this face's one outside the limits); else every line
+            if not (attempt == 0 and c == _OK and s_int[3, 0] == 2):
+                break
+            f = 3 - face
+        if done:
+            continue
+        a, sg, _ = lines_solve_one(prm, tn, residual_tol, singular_tol, bt1, bt2, bk, br, bv, bi, gap,
+                                   z, cand)
+        ad[n] = a
+        j, a1, a2, front = _select_lines(prm, face, lo, hi, head, bt1, bt2, bk, bv)
+        if j < 0:
+            th[n, 0], th[n, 1], res[n], k[n], it[n] = s_th[0, 0], s_th[0, 1], s_fl[0, 0], s_fl[1, 0], 0
+            code[n] = _SINGULAR if sg else (_OUT if front else _UNREACHABLE)
+            fc[n] = 0
+            continue
+        g = prm[30] * math.cos(a2) + prm[31] * math.sin(a2)
+        th[n, 0], th[n, 1], res[n], k[n], it[n] = a1, a2, br[j], bk[j], bi[j]
+        code[n], fc[n] = _OK, (1 if g > 0 else (2 if g < 0 else 0))
+
+
+def aim_limits_rows(prm: np.ndarray, T: np.ndarray, face: int, shift: np.ndarray, lo: np.ndarray,
+                    hi: np.ndarray, head: np.ndarray, *, residual_tol: float = RESIDUAL_TOL,
+                    singular_tol: float = SINGULAR_TOL):
+    """In-limit exact aiming of targets ``T - shift``: the face kernel, then the other face, then
+    every line, per target in one compiled pass (URDF chains with joint limits).
+
+    Per target: the face kernel's solution of ``face`` (:func:`aim_face_lines`) when it lies in
+    ``[lo, hi]`` (moved by multiples of 2 pi, :func:`limit_rows`); else, where each face holds
+    one front line, the other face's kernel answer when inside; else every line
+    (the solver of :func:`ntheo_pin.solve.exact.solve_lines`) and the in-limit front line on
+    ``face`` first, then on the other face, nearest to ``head`` (summed wrapped angles) among
+    equals.  Same selection as taking every line at once; the fast path costs one face
+    kernel for most targets and two where the other face is used.
+
+    Args:
+        prm, T, shift: as :func:`aim_face_lines` (``T (N, 3)`` float, contiguous).
+        face: 1 or 2.
+        lo, hi: ``(2,)`` joint limits [rad] (infinite: free).
+        head: ``(2,)`` the head's angles in q [rad] (the tie-break).
+
+    Returns:
+        ``(theta (N, 2), residual, range, iterations, code, axis_distance, face (N,))``:
+        code ``ok`` (theta in the limits, residual and range of its check), ``out_of_limits``
+        (front lines, none inside), ``unreachable`` or ``singular`` (on the pan axis).
+    """
+    N = T.shape[0]
+    th, res, k, ad = np.empty((N, 2)), np.empty(N), np.empty(N), np.empty(N)
+    it, code, fc = np.empty(N, np.int64), np.empty(N, np.int64), np.empty(N, np.int64)
+    if not (T.dtype == np.float64 and T.flags.c_contiguous):
+        T = np.ascontiguousarray(T, dtype=np.float64)
+    _limits_rows(prm, T, shift, int(face), lo, hi, head, float(residual_tol), float(singular_tol), th, res,
+                 k, it, code, ad, fc)
+    return th, res, k, it, code, ad, fc
 
 
 @numba.njit(cache=True, nogil=True)
