@@ -61,12 +61,12 @@ def test_aim_output_file_and_degrees(tmp_path, targets_csv, capsys):
 
 def test_aim_exit_3_when_some_target_not_ok(tmp_path, capsys):
     p = tmp_path / "t.csv"
-    p.write_text("x,y,z\n1000,2000,3000\n0,5000,0\n")  # second: on the vertical axis
+    p.write_text("x,y,z\n1000,2000,3000\n0,5000,0\n")  # second: on the vertical axis, no beam there
     o = tmp_path / "o.csv"
     rc, out, err = run(["aim", p, "-o", o, "--method", "linear"], capsys)
     assert rc == 3
     rows = parse_csv(o.read_text())
-    assert [r["status"] for r in rows] == ["ok", "singular"]
+    assert [r["status"] for r in rows] == ["ok", "unreachable"]
     assert all(np.isfinite(float(r["theta1"])) for r in rows)
 
 

@@ -249,7 +249,7 @@ def test_cli_guide_singular_target_exit_3(tmp_path, capsys):
     rc = main(["guide", str(nom), "--station", str(f), "--method", "linear"])
     out = capsys.readouterr().out
     assert rc == 3
-    assert [r["status"] for r in rows(out)] == ["singular", "ok"]
+    assert [r["status"] for r in rows(out)] == ["unreachable", "ok"]   # on the vertical axis: no beam
 
 
 @pytest.mark.parametrize("kind", ["missing_station_columns", "extra_station_columns", "nan_row",

@@ -148,7 +148,9 @@ def check_rows(fk, res, T, q_rest=None):
             for j in fk.jq:
                 mask[j.idx_q:j.idx_q + j.nq] = False
             np.testing.assert_array_equal(qi[mask], q_rest[mask])
-    assert np.all(res.pointing_error == 0)
+        # pointing_error is the angle of the returned pose's own ray (rounding on a hit)
+        assert abs(res.pointing_error[i] - np.arctan2(np.linalg.norm(np.cross(D, V)), D @ V)) <= 1e-12
+    assert np.all(res.pointing_error <= 1e-12)
 
 
 def targets_along_ray(fk, q, rng, n, margin=0.02):
@@ -276,7 +278,7 @@ def test_cli_aims_tiago_and_talos(tmp_path, head, base):
     with open(tmp_path / "o.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
     assert [r["status"] for r in rows] == ["ok"] * len(T)
-    assert all(float(r["pointing_error"]) == 0 for r in rows)
+    assert all(float(r["pointing_error"]) <= 1e-12 for r in rows)   # the FK angle of a hit
     for r, t in zip(rows, T):
         P, V = fk.ray(fk.set_head(q, [float(r["theta1"]), float(r["theta2"])]))
         assert np.linalg.norm(np.cross(t - P, V)) <= MISS_TOL_M and (t - P) @ V > 0

@@ -119,8 +119,8 @@ from ._kernels import (
     solve_numba,
 )
 from ._reference import candidate_gap, select_numpy, solve_numpy
-from .estimate import orthogonal_estimate
 from .axis import axis_all_rows, axis_face_rows, theta1_hints
+from .estimate import orthogonal_estimate
 from .limits import best_effort_rows
 from .result import (
     RESIDUAL_TOL,
