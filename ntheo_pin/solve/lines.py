@@ -200,6 +200,8 @@ def _limits_rows(prm, T, shift, face, lo, hi, head, residual_tol, singular_tol, 
                            cand)
             c = s_int[1, 0]
             ad[n] = s_fl[2, 0]
+            if attempt == 0:
+                it[n] = s_int[0, 0]     # a failed row keeps the requested face's count
             if c == _SINGULAR:
                 th[n, 0], th[n, 1], res[n], k[n], it[n], code[n], fc[n] = s_th[0, 0], s_th[0, 1], \
                     s_fl[0, 0], s_fl[1, 0], 0, _SINGULAR, 0
@@ -224,7 +226,7 @@ def _limits_rows(prm, T, shift, face, lo, hi, head, residual_tol, singular_tol, 
         ad[n] = a
         j, a1, a2, front = _select_lines(prm, face, lo, hi, head, bt1, bt2, bk, bv)
         if j < 0:
-            th[n, 0], th[n, 1], res[n], k[n], it[n] = s_th[0, 0], s_th[0, 1], s_fl[0, 0], s_fl[1, 0], 0
+            th[n, 0], th[n, 1], res[n], k[n] = s_th[0, 0], s_th[0, 1], s_fl[0, 0], s_fl[1, 0]
             code[n] = _SINGULAR if sg else (_OUT if front else _UNREACHABLE)
             fc[n] = 0
             continue
