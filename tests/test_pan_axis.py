@@ -526,3 +526,40 @@ def test_pointing_error_is_the_fk_angle_on_every_status_robots(kuka, panda, head
                 assert abs(r.pointing_error[i] - angle(P, V, T[r.index[i]])) <= IDENTITY_TOL, \
                     (kw, i, r.status[i])
     assert {"ok", "out_of_limits"} <= seen
+
+
+def test_other_face_path_takes_the_in_limit_line_of_the_requested_face_first(panda, kuka):
+    # every line through each target from the all-lines solver (solve_lines on the posture's
+    # lines), the limits applied here: the answer is an in-limit front line, on face 1 when one
+    # of those is on face 1, and the only one of its face when its face holds one
+    from ntheo_pin.solve.exact import solve_lines
+    rng = np.random.default_rng(21)
+    for chain, fk in (panda, kuka):
+        q = _random_q(fk, rng)
+        lines = chain.posture(q).instrument()
+        th = rng.uniform(fk.limits[:, 0] - 0.5, fk.limits[:, 1] + 0.5, (300, 2))
+        P, V = lines.forward(th)
+        T = P + rng.uniform(0.1, 3.0, (300, 1)) * V
+        res = chain.aim(T, q=q)
+        out, _, _ = solve_lines(lines, T)
+        lo, hi = fk.limits[:, 0], fk.limits[:, 1]
+        for i in range(len(T)):
+            cand = []
+            for j in np.flatnonzero(out["valid"][i] & (out["k"][i] > 0)):
+                t = np.array([out["t1"][i, j], out["t2"][i, j]])
+                t = np.array([min((x + 2 * np.pi * m for m in (-2, -1, 0, 1, 2) if lo[a] <= x + 2 * np.pi * m
+                                   <= hi[a]), key=abs, default=np.nan) for a, x in enumerate(t)])
+                if np.isfinite(t).all():
+                    cand.append((t, int(chain.face_of(t[None], q)[0])))
+            if not cand:
+                assert res.status[i] in ("out_of_limits", "unreachable"), i
+                continue
+            assert res.status[i] == "ok", (i, res.status[i])
+            d = [np.abs(np.angle(np.exp(1j * (res.theta[i] - t)))).max() for t, _ in cand]
+            assert min(d) <= 1e-9, i                                   # one of the in-limit lines
+            faces = {f for _, f in cand}
+            assert res.face[i] == (1 if 1 in faces else min(faces)), i
+            same = [t for t, f in cand if f == res.face[i]]
+            if len(same) == 1:
+                assert np.abs(np.angle(np.exp(1j * (res.theta[i] - same[0])))).max() <= 1e-9
+        assert 0 < np.count_nonzero(res.face == 2) and np.count_nonzero(res.face == 1) > 0

@@ -15,8 +15,8 @@ __all__ = ["aim", "METHODS"]
 METHODS = ("exact", "linear")
 
 
-def aim(theo, targets: np.ndarray, face: int | str = 1, method: str | None = None,
-        **kw) -> AimResult:
+def aim(theo, targets: np.ndarray, face: int | str = 1, method: str | None = None, *,
+        theta1_hint: float | np.ndarray | None = None, **kw) -> AimResult:
     """Aim the instrument at targets.
 
     Args:
@@ -26,6 +26,9 @@ def aim(theo, targets: np.ndarray, face: int | str = 1, method: str | None = Non
         method: ``"exact"`` (closed-form all-branch solver, :mod:`ntheo_pin.solve.exact`;
             the default, also for ``None``) or ``"linear"`` (the paper's model,
             :func:`aim_linear`).
+        theta1_hint: theta1 [rad] for targets on the vertical axis, where every
+            theta1 is a solution or none is: a number or ``(N,)``; default 0
+            (:mod:`ntheo_pin.solve.axis`).
         **kw: Tolerances passed to the method.
 
     Returns:
@@ -37,7 +40,7 @@ def aim(theo, targets: np.ndarray, face: int | str = 1, method: str | None = Non
         if face == "all":
             raise SolverError("face='all' needs method='exact'")
         check_face(face, (1, 2))  # so that True or 1.0 are refused, not turned into 1
-        return aim_linear(theo, targets, face=int(face), **kw)
+        return aim_linear(theo, targets, face=int(face), theta1_hint=theta1_hint, **kw)
     if method == "exact":
-        return aim_exact(theo, targets, face=face, **kw)
+        return aim_exact(theo, targets, face=face, theta1_hint=theta1_hint, **kw)
     raise SolverError(f"unknown method {method!r}; use 'linear' or 'exact'")

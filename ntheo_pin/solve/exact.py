@@ -52,12 +52,17 @@ Statuses: ``ok`` (a front solution on the requested face);
 ``unreachable`` (no laser line through the target has it in front on that
 face: e.g. nearer to the horizontal axis than the laser line comes, inside
 the cone of half-angle ~asin(c) about the vertical axis that the beam never
-sweeps, or behind the laser only); ``singular`` (axis distance
-<= ``singular_tol * max(distance from P1, size)``, where theta1 is undefined; the
-row's ``axis_distance`` tells how close a target is, theta1's sensitivity to a
-target error being ~1 / axis_distance [rad per unit]); ``out_of_limits``
-(the face's front solution has theta2 outside ``theo.horizontal_limits``; the
-row carries it).
+sweeps, or behind the laser only); ``out_of_limits`` (the face's front
+solution has theta2 outside ``theo.horizontal_limits``; the row carries the
+best in-limit pointing).  On the vertical axis (axis distance
+<= ``singular_tol * max(distance from P1, size)``) every theta1 is a solution
+or none is, and the scalar equation above vanishes (``rho = 0``): those rows,
+which the kernels flag ``singular``, are solved afterwards at the hinted
+theta1 (``theta1_hint``, :mod:`ntheo_pin.solve.axis`; ``ok`` with
+``extra["theta1_free"]``, or the best pointing at that theta1); the row's
+``axis_distance`` tells how close a target is, theta1's sensitivity to a
+target error being ~1 / axis_distance [rad per unit].  ``pointing_error`` is
+``atan2(residual, range)`` of every row's angles.
 
 Faces (general definition, :mod:`ntheo_pin.solve.result`): face 1 <=>
 ``V . ((R1 w2) x w1) > 0``, which for a candidate with ``theta2 = atan2(Y, X)``
@@ -311,7 +316,8 @@ def aim_exact(theo, targets: np.ndarray, face: int | str = 1, *,
             or ``"all"``.
         residual_tol: A line is accepted when the target's distance from it is
             at most ``residual_tol * max(|range|, size)`` [relative].
-        singular_tol: ``singular`` when axis distance
+        singular_tol: A target is on the vertical axis (theta1 from
+            ``theta1_hint``) when its axis distance
             <= ``singular_tol * max(distance from P1, size)``.
         backend: ``"auto"``, ``"numba"`` or ``"numpy"`` (same results).
         threads: Threads of the compiled kernels: None (default) every core,

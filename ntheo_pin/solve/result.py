@@ -12,13 +12,20 @@ Statuses (never a silent NaN):
 ``unreachable``
     no laser line through the target has it in front on the requested face.
 ``singular``
-    the target is within ``singular_tol`` (angle seen from the vertical axis,
-    i.e. axis distance / distance) of the vertical axis line, where theta1 is
-    undefined.
+    not returned by the solvers any more; kept so that files and callers that
+    know it still read.  A target within ``singular_tol`` (axis distance /
+    distance) of the vertical axis line, where theta1 is free, is solved at a
+    hinted theta1 (:mod:`ntheo_pin.solve.axis`): ``ok`` with
+    ``extra["theta1_free"]``, else ``unreachable`` / ``out_of_limits`` with
+    the best pointing.
 ``out_of_limits``
     the solution of the requested face has theta2 outside
     ``theo.horizontal_limits`` (URDF chains: no solution lies within the joint
-    limits).  The row carries that solution (theta, residual, range, face).
+    limits).  The row carries the best in-limit pointing (the exact method),
+    or that solution (``face="all"`` rows and the linear method).
+
+Every row's ``pointing_error`` is the angle of its own angles' beam to the
+target (:func:`set_pointing_error`).
 
 Frames: every solver works in the instrument-centred frame (:func:`centred`),
 so results do not depend on where the base frame's origin is; targets, ranges
@@ -87,10 +94,11 @@ class AimResult:
         targets: ``(M, 3)`` the target of each row [instrument unit].
         method: ``"linear"`` or ``"exact"``.
         extra: Method-specific arrays and values.
-        pointing_error: ``(M,)`` angle [rad] between the ray and the direction
-            from the ray's origin to the target: 0 on ``ok`` rows; on
-            ``out_of_limits`` rows that of the best in-limit angles
-            (:mod:`ntheo_pin.solve.limits`).  Default zeros.
+        pointing_error: ``(M,)`` angle [rad] between the row's ray and the
+            direction from the ray's origin to the target,
+            ``atan2(residual, range)`` of the row's angles (rounding on ``ok``
+            rows; on ``out_of_limits`` rows that of the best in-limit angles,
+            :mod:`ntheo_pin.solve.limits`).  Default zeros (set by the solvers).
         q: ``(M, nq)`` Pinocchio configurations of the rows (URDF chains), else None.
     """
 
