@@ -57,7 +57,15 @@ from ..solve.exact import solve_lines
 from ..solve.limits import best_pointing
 from ..solve.linear import gauss_newton
 from ..solve.lines import aim_limits_rows, forward_lines, frame_lines, into_limits, reachable_face
-from ..solve.result import MAX_TARGET_COORD, RESIDUAL_TOL, SINGULAR_TOL, STATUSES, AimResult, check_targets
+from ..solve.result import (
+    MAX_TARGET_COORD,
+    RESIDUAL_TOL,
+    SINGULAR_TOL,
+    STATUSES,
+    AimResult,
+    check_targets,
+    pointing_angles,
+)
 from ._chain_kernels import finish_one, posture_configs
 from .model import fixed_joint_names, frame_id, is_revolute, joint_id, model_from_urdf_file
 from .urdf import BEAM_AXES
@@ -622,6 +630,8 @@ class ChainAimer:
         if axis.size:
             hints = self._hints(post, theta1_hint, T.shape[0])
             self._axis_face(post, T, axis, face, hints, residual_tol, theta, code, fcol, hold, free)
+            its = np.asarray(its, np.int64).copy()
+            its[axis] = 0                          # closed form (or the best pointing)
             redo = axis if redo is None else np.union1d(redo, axis)
         return theta, code, fcol, its, kern, redo, hold, free
 
@@ -787,7 +797,7 @@ class ChainAimer:
         bad = (code == _OK) & ~((res <= residual_tol * np.maximum(np.abs(k), size)) & (k > 0))
         code = np.where(bad, _NOT_CONVERGED, code)
         fcol = np.where(code == _OK, fcol, 0)
-        err = np.arctan2(res, k)           # the FK angle of the returned angles, every row
+        err = pointing_angles(res, k)      # the FK angle of the returned angles, every row
         Q = np.repeat(post.q_base[None], len(idx), axis=0)
         for i in range(2):
             a = self.idx_q[i]

@@ -349,7 +349,8 @@ def aim_exact(theo, targets: np.ndarray, face: int | str = 1, *,
     elif backend != "numba":  # the numba path's rows already carry T0[index]
         res.targets = T0[res.index]
     res.extra["theta1_free"] = np.zeros(len(res), bool)
-    axis = np.flatnonzero(res.status == "singular")
+    # rows on the vertical axis (rare): every one has face 0, so an all-solved call costs one compare
+    axis = np.flatnonzero(res.status == "singular") if not res.face.all() else np.zeros(0, np.int64)
     if axis.size:
         hints = theta1_hints(0.0 if hints is None else hints, T0.shape[0])
         if face == "all":

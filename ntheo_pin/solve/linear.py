@@ -246,7 +246,7 @@ def _axis_rows(theo, T0, face, res, theta1_hint, residual_tol, singular_tol, bac
     hint, :mod:`ntheo_pin.solve.axis`); ``pointing_error`` of every row (:func:`set_pointing_error`)."""
     hints = None if theta1_hint is None else theta1_hints(theta1_hint, T0.shape[0])
     res.extra["theta1_free"] = np.zeros(len(res), bool)
-    rows = np.flatnonzero(res.status == "singular")
+    rows = np.flatnonzero(res.status == "singular") if not res.face.all() else np.zeros(0, np.int64)
     if rows.size:
         ex = aim_exact(theo, T0[rows], face, residual_tol=residual_tol, singular_tol=singular_tol,
                        backend=backend, theta1_hint=None if hints is None else hints[rows])

@@ -57,6 +57,8 @@ __all__ = [
     "default_limits",
     "apply_limits",
     "set_pointing_error",
+    "pointing_angles",
+    "ATAN_LINEAR_MAX",
 ]
 
 STATUSES = ("ok", "not_converged", "unreachable", "singular", "out_of_limits")
@@ -234,14 +236,29 @@ def apply_limits(theo, res: AimResult) -> AimResult:
     return res
 
 
-def set_pointing_error(res: AimResult) -> AimResult:
-    """``res.pointing_error = atan2(residual, range)``, in place, on every row.
+#: Below this ratio residual / range, atan2(residual, range) = residual / range to rounding
+#: (the next term of the series, ratio^3 / 3, is below half an ulp of the ratio).
+ATAN_LINEAR_MAX = 1e-8
 
-    With ``residual = |(T - P) x V|`` and ``range = (T - P) . V`` of the
-    returned angles' forward kinematics (V unit), this is the angle between
-    the beam and the direction from its origin to the target,
-    ``atan2(|(T - P) x V|, (T - P) . V)`` in [0, pi]: 0 only where the beam
-    passes through the target in front, tiny (rounding) on ``ok`` rows.
-    """
-    res.pointing_error = np.arctan2(res.residual, res.range)
+
+def pointing_angles(residual: np.ndarray, rng: np.ndarray) -> np.ndarray:
+    """``atan2(residual, range)`` [rad] of ``(M,)`` rows: the angle between a beam and the
+    direction from its origin to the target, when ``residual = |(T - P) x V|`` and
+    ``range = (T - P) . V`` (V unit), in [0, pi]; 0 only where the beam passes through the
+    target in front.  Computed as ``residual / range`` where that ratio is below
+    :data:`ATAN_LINEAR_MAX` and the range positive (equal to rounding; the usual hit rows),
+    else by ``atan2``."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = residual / rng
+    near = (out < ATAN_LINEAR_MAX) & (rng > 0)
+    if not near.all():
+        far = ~near
+        out[far] = np.arctan2(residual[far], rng[far])
+    return out
+
+
+def set_pointing_error(res: AimResult) -> AimResult:
+    """``res.pointing_error = atan2(residual, range)`` (:func:`pointing_angles`), in place,
+    on every row, from the residual and range of the returned angles' forward kinematics."""
+    res.pointing_error = pointing_angles(res.residual, res.range)
     return res
