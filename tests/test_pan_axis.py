@@ -563,3 +563,36 @@ def test_other_face_path_takes_the_in_limit_line_of_the_requested_face_first(pan
             if len(same) == 1:
                 assert np.abs(np.angle(np.exp(1j * (res.theta[i] - same[0])))).max() <= 1e-9
         assert 0 < np.count_nonzero(res.face == 2) and np.count_nonzero(res.face == 1) > 0
+
+
+def test_targets_just_off_a_reached_axis_point_are_solved_near_the_axis():
+    # within singular_tol of the axis but farther than the residual tolerance: not on the free
+    # family at the hint, solved by the general solver without the axis cut-off
+    rng = np.random.default_rng(33)
+    done = general = 0
+    for _ in range(40):
+        theo = skew(rng)
+        w1, p1 = theo.vertical.direction, theo.vertical.point
+        lo, hi = face_interval_ref(theo, 1)
+        hits = [(t, k) for t, k in axis_hits(lambda a, b, theo=theo: inst_ray(theo, (a, b)), 0.0, lo, hi, p1, w1)
+                if k > 50.0]
+        if not hits:
+            continue
+        t, k = hits[0]
+        perp = np.cross(w1, rng.normal(size=3))
+        perp /= np.linalg.norm(perp)
+        sweep = np.cross(theo.horizontal.direction, t - theo.horizontal.point)   # what theta2 moves
+        perp = np.cross(w1, sweep) if rng.uniform() < 0.7 else perp     # mostly beyond theta2's reach
+        perp /= np.linalg.norm(perp)
+        T = t + 9e-10 * np.linalg.norm(t - p1) * perp
+        r = theo.aim(T, face=1)
+        P, V = inst_ray(theo, r.theta[0])
+        D = T - P
+        assert r.status[0] == "ok", r.status
+        assert float(np.linalg.norm(np.cross(D, V))) <= MISS_REL * float(D @ V) and float(D @ V) > 0
+        assert abs(r.pointing_error[0] - angle(P, V, T)) <= IDENTITY_TOL
+        general += not r.extra["theta1_free"][0]       # the general solver's line, theta1 moved
+        done += 1
+        if done == 5:
+            break
+    assert done == 5 and general >= 1
