@@ -368,6 +368,14 @@ def yumi(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
+def fetch():
+    """Fetch's head from rtb-data (optional: skipped when rtb-data is not installed)."""
+    rtbdata = pytest.importorskip("rtbdata")
+    path = Path(rtbdata.__file__).parent / "xacro" / "fetch_description" / "robots" / "fetch_camera.urdf"
+    return chain_of((path, ("head_pan_joint", "head_tilt_joint"), "head_camera_link", "x"))
+
+
+@pytest.fixture(scope="module")
 def head():
     return chain_of((PAN_TILT, ("head_pan", "head_tilt"), "camera_link", "x"))
 
@@ -380,7 +388,7 @@ def robot_axis_targets(chain, fk, q, hint):
     return np.array(T)
 
 
-@pytest.mark.parametrize("name", ["kuka", "panda", "yumi", "head"])
+@pytest.mark.parametrize("name", ["kuka", "panda", "yumi", "head", "fetch"])
 def test_robot_axis_targets_hit_with_the_pan_angle_of_q_or_get_the_best_pointing(name, request):
     chain, fk = request.getfixturevalue(name)
     rng = np.random.default_rng(5)
