@@ -1537,6 +1537,23 @@ def face_solve_one(prm, tn, face, residual_tol, singular_tol, th, res, k, it, co
 
 
 @_njit
+def face_scalars(prm, tn, face, residual_tol, singular_tol, th, fl, ints, z, bt1, bt2, bk, br, bv, bi, cand):
+    """:func:`face_solve_one` of one centred target ``tn`` (3,) returned as scalars:
+    ``(theta1, theta2, residual, range, iterations, code, axis distance, n_front)``.
+
+    The fused fast path returns straight away; the general path writes row 0 of the
+    scratch ``th (1, 2)``, ``fl (4, 1)``, ``ints (4, 1)`` (as :func:`face_solve_one`) first.
+    """
+    ok, a1, a2, rr, kk, nit, adn, g, nlines, cd = _nb_fast_one(prm, tn[0], tn[1], tn[2], face, residual_tol,
+                                                               singular_tol)
+    if ok:
+        return a1, a2, rr, kk, nit, cd, adn, 2
+    _nb_face_general(prm, tn, face, residual_tol, singular_tol, th, fl[0], fl[1], ints[0], ints[1], fl[2],
+                     ints[2], ints[3], fl[3], 0, True, cd, z, bt1, bt2, bk, br, bv, bi, cand)
+    return th[0, 0], th[0, 1], fl[0, 0], fl[1, 0], ints[0, 0], ints[1, 0], fl[2, 0], ints[3, 0]
+
+
+@_njit
 def lines_solve_one(prm, tn, residual_tol, singular_tol, t1, t2, k, res, val, it, gap, z, cand):
     """Every line through one centred target ``tn`` (3,) into 8 candidate slots (the per-target
     body of :func:`solve_numba`: certified fast lines, else the quartic path);

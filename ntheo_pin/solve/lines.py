@@ -23,7 +23,7 @@ import numba
 import numpy as np
 
 from ..core.geometry import CENTRE_MAX_SIZES
-from ._kernels import PRM_SIZE, aim_face_numba, face_solve_one, lines_solve_one
+from ._kernels import PRM_SIZE, aim_face_numba, face_scalars, lines_solve_one
 from .result import RESIDUAL_TOL, SINGULAR_TOL, STATUSES
 
 __all__ = ["line_params", "aim_face_lines", "forward_lines", "into_limits", "check_lines",
@@ -194,29 +194,27 @@ def _limits_rows(prm, T, shift, face, lo, hi, head, residual_tol, singular_tol, 
         tn[0], tn[1], tn[2] = T[n, 0] - shift[0], T[n, 1] - shift[1], T[n, 2] - shift[2]
         f = face
         done = False
+        e1 = e2 = er = ek = 0.0
         for attempt in range(2):
-            face_solve_one(prm, tn, f, residual_tol, singular_tol, s_th, s_fl[0], s_fl[1], s_int[0],
-                           s_int[1], s_fl[2], s_int[2], s_int[3], s_fl[3], 0, z, bt1, bt2, bk, br, bv, bi,
-                           cand)
-            c = s_int[1, 0]
-            ad[n] = s_fl[2, 0]
+            r1, r2, rr, kk, nit, c, adn, nf = face_scalars(prm, tn, f, residual_tol, singular_tol, s_th, s_fl,
+                                                       s_int, z, bt1, bt2, bk, br, bv, bi, cand)
+            ad[n] = adn
             if attempt == 0:
-                it[n] = s_int[0, 0]     # a failed row keeps the requested face's count
+                it[n] = nit      # a failed row keeps the requested face's count
+                e1, e2, er, ek = r1, r2, rr, kk
             if c == _SINGULAR:
-                th[n, 0], th[n, 1], res[n], k[n], it[n], code[n], fc[n] = s_th[0, 0], s_th[0, 1], \
-                    s_fl[0, 0], s_fl[1, 0], 0, _SINGULAR, 0
+                th[n, 0], th[n, 1], res[n], k[n], it[n], code[n], fc[n] = r1, r2, rr, kk, 0, _SINGULAR, 0
                 done = True
                 break
-            a1, in1 = _into(s_th[0, 0], lo[0], hi[0])
-            a2, in2 = _into(s_th[0, 1], lo[1], hi[1])
+            a1, in1 = _into(r1, lo[0], hi[0])
+            a2, in2 = _into(r2, lo[1], hi[1])
             if c == _OK and in1 and in2:
-                th[n, 0], th[n, 1], res[n], k[n], it[n], code[n], fc[n] = a1, a2, s_fl[0, 0], s_fl[1, 0], \
-                    s_int[0, 0], _OK, f
+                th[n, 0], th[n, 1], res[n], k[n], it[n], code[n], fc[n] = a1, a2, rr, kk, nit, _OK, f
                 done = True
                 break
             # the other face's kernel answer is the selection's only where each face holds one
             # front line (n_front 2, this face's one outside the limits); else every line
-            if not (attempt == 0 and c == _OK and s_int[3, 0] == 2):
+            if not (attempt == 0 and c == _OK and nf == 2):
                 break
             f = 3 - face
         if done:
@@ -226,7 +224,7 @@ def _limits_rows(prm, T, shift, face, lo, hi, head, residual_tol, singular_tol, 
         ad[n] = a
         j, a1, a2, front = _select_lines(prm, face, lo, hi, head, bt1, bt2, bk, bv)
         if j < 0:
-            th[n, 0], th[n, 1], res[n], k[n] = s_th[0, 0], s_th[0, 1], s_fl[0, 0], s_fl[1, 0]
+            th[n, 0], th[n, 1], res[n], k[n] = e1, e2, er, ek
             code[n] = _SINGULAR if sg else (_OUT if front else _UNREACHABLE)
             fc[n] = 0
             continue
