@@ -102,7 +102,10 @@ class RobotFK:
     """A URDF frame's ray by Pinocchio, built here (not through ntheo_pin)."""
 
     def __init__(self, path, joints, frame, axis):
-        self.model = pin.buildModelFromUrdf(str(path))
+        try:        # mimic joints following their leaders, as ChainAimer.from_urdf builds where it can
+            self.model = pin.buildModelFromUrdf(str(path), mimic=True)
+        except TypeError:
+            self.model = pin.buildModelFromUrdf(str(path))
         self.data = self.model.createData()
         self.fid = self.model.getFrameId(frame)
         self.beam = np.array(AXES[axis])
