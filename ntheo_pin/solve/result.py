@@ -12,13 +12,20 @@ Statuses (never a silent NaN):
 ``unreachable``
     no laser line through the target has it in front on the requested face.
 ``singular``
-    the target is within ``singular_tol`` (angle seen from the vertical axis,
-    i.e. axis distance / distance) of the vertical axis line, where theta1 is
-    undefined.
+    not returned by the solvers any more; kept so that files and callers that
+    know it still read.  A target within ``singular_tol`` (axis distance /
+    distance) of the vertical axis line, where theta1 is free, is solved at a
+    hinted theta1 (:mod:`ntheo_pin.solve.axis`): ``ok`` with
+    ``extra["theta1_free"]``, else ``unreachable`` / ``out_of_limits`` with
+    the best pointing.
 ``out_of_limits``
     the solution of the requested face has theta2 outside
     ``theo.horizontal_limits`` (URDF chains: no solution lies within the joint
-    limits).  The row carries that solution (theta, residual, range, face).
+    limits).  The row carries the best in-limit pointing (the exact method),
+    or that solution (``face="all"`` rows and the linear method).
+
+Every row's ``pointing_error`` is the angle of its own angles' beam to the
+target (:func:`set_pointing_error`).
 
 Frames: every solver works in the instrument-centred frame (:func:`centred`),
 so results do not depend on where the base frame's origin is; targets, ranges
@@ -49,6 +56,9 @@ __all__ = [
     "centred",
     "default_limits",
     "apply_limits",
+    "set_pointing_error",
+    "pointing_angles",
+    "ATAN_LINEAR_MAX",
 ]
 
 STATUSES = ("ok", "not_converged", "unreachable", "singular", "out_of_limits")
@@ -86,10 +96,11 @@ class AimResult:
         targets: ``(M, 3)`` the target of each row [instrument unit].
         method: ``"linear"`` or ``"exact"``.
         extra: Method-specific arrays and values.
-        pointing_error: ``(M,)`` angle [rad] between the ray and the direction
-            from the ray's origin to the target: 0 on ``ok`` rows; on
-            ``out_of_limits`` rows that of the best in-limit angles
-            (:mod:`ntheo_pin.solve.limits`).  Default zeros.
+        pointing_error: ``(M,)`` angle [rad] between the row's ray and the
+            direction from the ray's origin to the target,
+            ``atan2(residual, range)`` of the row's angles (rounding on ``ok``
+            rows; on ``out_of_limits`` rows that of the best in-limit angles,
+            :mod:`ntheo_pin.solve.limits`).  Default zeros (set by the solvers).
         q: ``(M, nq)`` Pinocchio configurations of the rows (URDF chains), else None.
     """
 
@@ -222,4 +233,32 @@ def apply_limits(theo, res: AimResult) -> AimResult:
     st = res.status.copy()
     st[ok[~inside]] = "out_of_limits"
     res.status = st
+    return res
+
+
+#: Below this ratio residual / range, atan2(residual, range) = residual / range to rounding
+#: (the next term of the series, ratio^3 / 3, is below half an ulp of the ratio).
+ATAN_LINEAR_MAX = 1e-8
+
+
+def pointing_angles(residual: np.ndarray, rng: np.ndarray) -> np.ndarray:
+    """``atan2(residual, range)`` [rad] of ``(M,)`` rows: the angle between a beam and the
+    direction from its origin to the target, when ``residual = |(T - P) x V|`` and
+    ``range = (T - P) . V`` (V unit), in [0, pi]; 0 only where the beam passes through the
+    target in front.  Computed as ``residual / range`` where that ratio is below
+    :data:`ATAN_LINEAR_MAX` and the range positive (equal to rounding; the usual hit rows),
+    else by ``atan2``."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = residual / rng
+    near = (out < ATAN_LINEAR_MAX) & (rng > 0)
+    if not near.all():
+        far = ~near
+        out[far] = np.arctan2(residual[far], rng[far])
+    return out
+
+
+def set_pointing_error(res: AimResult) -> AimResult:
+    """``res.pointing_error = atan2(residual, range)`` (:func:`pointing_angles`), in place,
+    on every row, from the residual and range of the returned angles' forward kinematics."""
+    res.pointing_error = pointing_angles(res.residual, res.range)
     return res
