@@ -189,7 +189,8 @@ def axis_point(theo) -> np.ndarray:
 def test_paper_instrument_keeps_theta1_through_the_pan_axis():
     theo = Theodolite.paper()
     X0 = axis_point(theo)
-    assert theo.aim(X0[None], face="all").status[0] == "singular"
+    on_axis = theo.aim(X0[None], face="all")         # theta1 is free there: hit at the hint
+    assert on_axis.status[0] == "ok" and on_axis.extra["theta1_free"][0]
     dt = 0.01
     x = np.linspace(-20.0, 20.0, 401)                   # mm, x = 0 exactly at sample 200
     T = X0 + np.stack([x, np.zeros_like(x), np.zeros_like(x)], axis=1)
