@@ -4,8 +4,11 @@ Parses arguments, calls the library, formats output; no math here.  Each
 command is one module of this package with ``register(subparsers)`` and
 ``run(args) -> int``; :data:`COMMANDS` lists them in help order.  Only the
 module of the command being run is imported (``ntheo aim`` does not load the
-viewer, the plots or the URDF writer); ``ntheo --help`` imports them all.
-Exit codes: :mod:`.common`.
+viewer, the plots or the URDF writer); ``ntheo --help`` imports none of them
+(it reads each one's ``help=`` from its source).  Exit codes: :mod:`.common`;
+an unusable ``NUMBA_NUM_THREADS`` or ``NTHEO_MAX_INPUT_BYTES`` is refused (exit
+2) by every command.  A kernel compiled during a command (a first run) is
+announced on stderr (:func:`ntheo_pin.numba_setup.compile_notice`).
 
 SIGINT (Ctrl-C), SIGTERM and SIGHUP stop a command cleanly: the outputs being
 written are discarded (their temporaries removed; see
@@ -18,6 +21,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import os
+import re
 import signal
 import sys
 from importlib import import_module
@@ -26,15 +30,20 @@ from typing import Iterator, Sequence
 
 from ..errors import NTheoError
 from ..files.atomic import remove_temporaries
-from ..files.inputs import DEFAULT_MAX_INPUT_BYTES, MAX_INPUT_BYTES_ENV, parse_size
-from ..robot.urdf import BEAM_AXES
-from .common import EXIT_BROKEN_PIPE, EXIT_INPUT
+from ..files.inputs import DEFAULT_MAX_INPUT_BYTES, MAX_INPUT_BYTES_ENV, max_input_bytes, parse_size
+from ..numba_setup import check_numba_threads
+
+# numpy, numba and the commands' modules are imported only for the command being run
+# (their exit codes, from .common, too): `ntheo --help` lists the commands without them
 
 __all__ = ["main", "build_parser", "COMMANDS", "Interrupted", "SIGNALS"]
 
 #: The commands (each the name of its module in this package), in help order.
 COMMANDS = ("aim", "forward", "reproduce", "demo", "urdf", "view", "experiment", "error-map",
-            "calibrate", "guide", "intersect", "examples")
+            "calibrate", "guide", "intersect", "examples", "warmup")
+
+#: A command module's ``sub.add_parser("name", help="...")``, read without importing it.
+_HELP_CALL = re.compile(r'add_parser\(\s*"([\w-]+)",\s*help=((?:\s*"[^"\\\n]*")+)\s*,')
 
 
 #: Signals that stop a command cleanly (exit 128 + signal number).
@@ -117,8 +126,26 @@ def _input_limit(limit: int | None) -> Iterator[None]:
             os.environ[MAX_INPUT_BYTES_ENV] = saved
 
 
-def build_parser(commands: Sequence[str] = COMMANDS) -> argparse.ArgumentParser:
-    """The argument parser with the commands ``commands`` (default: every one of :data:`COMMANDS`)."""
+def _summary(sub, name: str) -> None:
+    """Add command ``name`` with only its one-line help, read from its module's source (else imported)."""
+    path = os.path.join(os.path.dirname(__file__), name.replace("-", "_") + ".py")
+    try:
+        with open(path, encoding="utf-8") as fh:
+            m = _HELP_CALL.search(fh.read())
+    except OSError:
+        m = None
+    if m is None or m.group(1) != name:
+        import_module(f"{__package__}.{name.replace('-', '_')}").register(sub)
+        return
+    sub.add_parser(name, help="".join(re.findall(r'"([^"]*)"', m.group(2))))
+
+
+def build_parser(commands: Sequence[str] = COMMANDS, *, summary: bool = False) -> argparse.ArgumentParser:
+    """The argument parser with the commands ``commands`` (default: every one of :data:`COMMANDS`).
+
+    ``summary``: each command with its one-line help only, its module not imported
+    (enough for ``ntheo --help`` and for a missing or unknown command).
+    """
     parser = argparse.ArgumentParser(
         prog="ntheo", description="Non-orthogonal shafting laser theodolite: aim, "
         "forward kinematics, URDF/Pinocchio, meshcat.")
@@ -129,7 +156,10 @@ def build_parser(commands: Sequence[str] = COMMANDS) -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for name in commands:
-        import_module(f"{__package__}.{name.replace('-', '_')}").register(sub)
+        if summary:
+            _summary(sub, name)
+        else:
+            import_module(f"{__package__}.{name.replace('-', '_')}").register(sub)
     return parser
 
 
@@ -147,12 +177,17 @@ def _command_of(argv: list[str]) -> tuple[str, ...]:
     return COMMANDS
 
 
+def _beam_axes():
+    from ..robot.urdf import BEAM_AXES
+    return BEAM_AXES
+
+
 def _join_axis_values(argv: list[str]) -> list[str]:
     """``--axis -x`` as ``--axis=-x``: argparse takes a value starting with '-' for an option."""
     out: list[str] = []
     i = 0
     while i < len(argv):
-        if argv[i] == "--axis" and i + 1 < len(argv) and argv[i + 1] in BEAM_AXES:
+        if argv[i] == "--axis" and i + 1 < len(argv) and argv[i + 1] in _beam_axes():
             out.append(f"--axis={argv[i + 1]}")
             i += 2
             continue
@@ -173,11 +208,29 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 128 + exc.signum
 
 
+def _check_environment(args: argparse.Namespace) -> None:
+    """Refuse an unusable NTHEO_MAX_INPUT_BYTES (NTheoError naming it) unless the option overrides it."""
+    if args.max_input_size is None:
+        max_input_bytes()
+
+
 def _run(argv: Sequence[str] | None) -> int:
+    from ..numba_setup import compile_notice
+
     words = _join_axis_values(list(sys.argv[1:] if argv is None else argv))
-    args = build_parser(_command_of(words)).parse_args(words)
+    commands = _command_of(words)
     try:
-        with _input_limit(args.max_input_size):
+        if len(commands) == 1:      # a command is named (else: help or a usage error)
+            check_numba_threads()   # before its module imports numba
+        args = build_parser(commands, summary=len(commands) > 1).parse_args(words)
+    except NTheoError as exc:
+        print(f"ntheo: error: {exc}", file=sys.stderr)
+        return 2
+    from .common import EXIT_BROKEN_PIPE, EXIT_INPUT
+    try:
+        _check_environment(args)
+        notice = compile_notice() if "numba" in sys.modules else contextlib.nullcontext()
+        with _input_limit(args.max_input_size), notice:
             return int(args.func(args))
     except NTheoError as exc:
         print(f"ntheo: error: {exc}", file=sys.stderr)

@@ -15,6 +15,8 @@ import re
 import stat
 from typing import Callable
 
+from ..errors import NTheoError
+
 __all__ = ["DEFAULT_MAX_INPUT_BYTES", "MAX_INPUT_BYTES_ENV", "max_input_bytes",
            "parse_size", "read_input_bytes"]
 
@@ -44,14 +46,20 @@ def parse_size(text: str) -> int:
 
 
 def max_input_bytes() -> int:
-    """The size limit of JSON and URDF inputs [bytes]: :data:`MAX_INPUT_BYTES_ENV` or the default."""
+    """The size limit of JSON and URDF inputs [bytes]: :data:`MAX_INPUT_BYTES_ENV` (unset or
+    empty: the default).
+
+    Raises:
+        NTheoError: the variable is set to something that is not a size > 0.
+    """
     text = os.environ.get(MAX_INPUT_BYTES_ENV)
     if not text:
         return DEFAULT_MAX_INPUT_BYTES
     try:
         return parse_size(text)
-    except ValueError:
-        return DEFAULT_MAX_INPUT_BYTES
+    except ValueError as exc:
+        raise NTheoError(f"environment variable {MAX_INPUT_BYTES_ENV}: {exc}; unset it for the "
+                         f"default ({DEFAULT_MAX_INPUT_BYTES >> 20}M)") from None
 
 
 def _kind(mode: int) -> str:

@@ -5,3 +5,7 @@ solver (:mod:`.exact`, compiled kernels in :mod:`._kernels`, a numpy reference
 backend in :mod:`._reference`) is the default method, the paper's linear model
 (:mod:`.linear`) the other.
 """
+
+from ..numba_setup import configure
+
+configure()   # the kernels' cache folder, before numba is imported (ntheo_pin.numba_setup)

@@ -1,0 +1,106 @@
+"""``ntheo warmup``: compile (or load) every aiming kernel now, so that no later command waits.
+
+Numba compiles a kernel on its first call for each kind of argument and caches
+it (:mod:`ntheo_pin.numba_setup`); a first ``ntheo aim`` waits about 20 s, and
+a later call that takes another path (``--face all`` on several threads, a URDF
+chain, joint limits) would compile again.  This command calls every path once:
+the exact and linear solvers for faces 1, 2 and ``all``, one target and more
+than one parallel chunk, on one thread and on every core; joint limits and the
+best in-limit pointing; the candidate lines; a URDF chain (the instrument's own
+URDF, with limits) at two postures.  With a warm cache it only loads them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+from ..core.kinematics import forward
+from ..numba_setup import configure
+from ..robot.chain import ChainAimer
+from ..solve.exact import solve_lines
+from ..theodolite import Theodolite
+from .common import EXIT_OK, exit_codes
+
+__all__ = ["register", "run", "warm", "PARALLEL_ROWS"]
+
+#: Targets of the many-target calls: more than one parallel chunk of the kernels (2048 rows).
+PARALLEL_ROWS = 4100
+
+
+def _targets(theo: Theodolite, n: int, seed: int = 24) -> np.ndarray:
+    """``n`` targets [instrument unit] on beams at theta2 in 0.3..1.9 rad (inside the limited
+    instrument's limits), ranges 500..1e5, and a few hard ones (on the vertical axis, far, at the centre)."""
+    rng = np.random.default_rng(seed)
+    theta = np.column_stack([rng.uniform(-np.pi, np.pi, n), rng.uniform(0.3, 1.9, n)])
+    P, V = forward(theo, theta)
+    T = P + V * np.exp(rng.uniform(np.log(500.0), np.log(1e5), size=(n, 1)))
+    hard = np.array([[0.0, 5000.0, 0.0], [1e7, 2e6, -3e5], [0.0, 0.0, 0.0], [3e3, -2e3, 1e3]])
+    T[:min(n, 4)] = hard[:n]
+    return T
+
+
+def _instrument_calls(theo: Theodolite, faces_many: tuple = (1, 2, "all")) -> list:
+    """The aims of the instrument form: (label, call) pairs (many targets: for ``faces_many``)."""
+    one, many = np.array([[1000.0, 2000.0, 500.0]]), _targets(theo, PARALLEL_ROWS)
+    calls = []
+    for T, rows, faces in ((one, "1 target", (1, 2, "all")), (many, f"{PARALLEL_ROWS} targets", faces_many)):
+        for threads in (1, None):
+            for face in faces:
+                calls.append((f"exact face {face}, {rows}, threads {threads or 'all'}",
+                              lambda T=T, f=face, t=threads: theo.aim(T, face=f, threads=t)))
+                if face != "all":
+                    calls.append((f"linear face {face}, {rows}, threads {threads or 'all'}",
+                                  lambda T=T, f=face, t=threads: theo.aim(T, face=f, method="linear",
+                                                                          threads=t)))
+    calls.append(("candidate lines", lambda: solve_lines(theo, many)))
+    return calls
+
+
+def _chain_calls(theo: Theodolite, urdf: str) -> list:
+    """The aims of a URDF chain (the instrument's URDF, metres): (label, call) pairs."""
+    chain = ChainAimer.from_urdf(urdf, ["vertical", "horizontal"], "laser", "x")
+    many = _targets(theo, PARALLEL_ROWS) / 1000.0
+    q1 = chain.q([0.3, 0.5])     # the head joints only break ties between equal solutions
+    calls = [("chain, 1 target", lambda: chain.aim(many[4]))]
+    for face in (1, "all"):
+        calls.append((f"chain face {face}", lambda f=face: chain.aim(many, face=f)))
+    calls.append(("chain face 2", lambda: chain.aim(many[:50], face=2)))
+    calls.append(("chain linear", lambda: chain.aim(many, method="linear")))
+    calls.append(("chain, another posture", lambda: chain.aim(many[:10], q=q1)))
+    return calls
+
+
+def warm(stream=None) -> int:
+    """Run every kernel path once (module docstring); returns the number of calls.
+
+    ``stream``: where to print one line per call (None: nothing).
+    """
+    paper = Theodolite.paper()
+    limited = Theodolite.from_dict({**paper.to_dict(), "horizontal_limits": [0.2, 2.0]})
+    with tempfile.TemporaryDirectory() as d:
+        urdf = os.path.join(d, "instrument.urdf")
+        limited.to_urdf(urdf)
+        calls = (_instrument_calls(paper) + _instrument_calls(limited, (1, "all"))
+                 + _chain_calls(limited, urdf))
+        for label, call in calls:
+            t0 = time.perf_counter()
+            call()
+            if stream is not None:
+                print(f"  {label}: {time.perf_counter() - t0:.2f} s", file=stream, flush=True)
+    return len(calls)
+
+
+def run(args: argparse.Namespace) -> int:
+    choice = configure()
+    t0 = time.perf_counter()
+    n = warm()
+    where = f"cached in {choice.path}" if choice.path is not None else "in memory, not cached"
+    print(f"warmup: {n} aiming paths ready in {time.perf_counter() - t0:.1f} s ({where})",
+          file=sys.stderr)
+    return EXIT_OK

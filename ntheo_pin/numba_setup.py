@@ -1,0 +1,364 @@
+"""Where numba caches the compiled kernels, what a first run says, and the thread setting.
+
+Numba compiles the kernels (``@numba.njit(cache=True)`` in :mod:`ntheo_pin.solve`
+and :mod:`ntheo_pin.robot`) on their first call, about 20 s for all of them, and
+caches the machine code on disk.  :func:`configure`, run by those two packages'
+``__init__`` before numba is imported, points the cache (the environment
+variable ``NUMBA_CACHE_DIR``) to a folder named after the package version and
+a hash of the source of every kernel module and of every package module they
+import (:func:`cache_key`).  Editing any of them gives a new folder, so a kernel
+never runs stale code of another file (numba alone checks only the function's
+own file).  The first writable of:
+
+1. ``$NUMBA_CACHE_DIR/ntheo_pin/KEY`` when the user set ``NUMBA_CACHE_DIR``;
+2. ``<package>/__pycache__/kernels-KEY`` (a writable install, a clone);
+3. ``$XDG_CACHE_HOME/ntheo_pin/KEY``, by default ``~/.cache/ntheo_pin/KEY``
+   (a read-only install: system site-packages, a container image).
+
+Where none is writable the kernels are compiled in memory for the run (a
+one-line note on stderr), never an error.  Folders of other keys not used for
+a day are removed when a new one is made.  Setting ``NUMBA_CACHE_DIR`` for the
+process also moves the cache of any other numba code in it.
+
+:func:`compile_notice` says on stderr when a kernel must be compiled (a cache
+miss), with a progress line on a terminal.  :func:`check_numba_threads`
+refuses a ``NUMBA_NUM_THREADS`` that numba cannot use.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import os
+import re
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Iterator, NamedTuple, TextIO
+
+from .errors import NTheoError
+
+__all__ = ["CACHE_ENV", "THREADS_ENV", "CacheChoice", "cache_key", "cache_candidates", "configure",
+           "check_numba_threads", "compile_notice", "kernel_files", "kernel_modules", "usable_cores",
+           "user_cache_root", "NOTICE"]
+
+#: numba's cache folder variable: set by :func:`configure`; the user's value is a root.
+CACHE_ENV = "NUMBA_CACHE_DIR"
+#: numba's thread-pool size variable.
+THREADS_ENV = "NUMBA_NUM_THREADS"
+#: The value :func:`configure` gave :data:`CACHE_ENV` (so that a child process that
+#: inherits it does not take it for the user's).
+_OURS_ENV = "_NTHEO_PIN_NUMBA_CACHE_DIR"
+#: Folders of other keys unused this long are removed when a new one is made [s].
+STALE_AFTER_S = 86400.0
+
+#: The first line on stderr when a kernel must be compiled.
+NOTICE = "ntheo: compiling the aiming kernels for this machine, once (about 20 s)..."
+_NOTICE_MEMORY = ("ntheo: compiling the aiming kernels for this machine, for this run only "
+                  "(about 20 s)...")
+
+_PKG = Path(__file__).resolve().parent
+_SELF = "numba_setup.py"          # imports numba for the notice; defines no kernel
+_NUMBA_IMPORT = re.compile(rb"(?:import|from)[ \t]+numba\b")
+_RELATIVE_IMPORT = re.compile(rb"from[ \t]+(\.+)([\w.]*)[ \t]+import[ \t]+\(?([\w, \t]*)")
+
+
+class CacheChoice(NamedTuple):
+    """The outcome of :func:`configure`."""
+
+    path: Path | None
+    """The cache folder in use (None: compiled in memory)."""
+    tried: list[Path]
+    """The folders tried, in order (:func:`cache_candidates`)."""
+
+
+_choice: CacheChoice | None = None
+
+
+def _sources(pkg: Path) -> dict[str, bytes]:
+    """Every ``.py`` file of the package, by its path relative to ``pkg`` (``solve/_kernels.py``)."""
+    out = {}
+    for root, dirs, files in os.walk(pkg):
+        dirs[:] = sorted(d for d in dirs if d != "__pycache__")
+        for name in sorted(files):
+            if name.endswith(".py"):
+                path = os.path.join(root, name)
+                with open(path, "rb") as fh:
+                    out[os.path.relpath(path, pkg).replace(os.sep, "/")] = fh.read()
+    return out
+
+
+def _imported(rel: str, text: bytes, known: dict[str, bytes]) -> set[str]:
+    """The package files that ``rel`` imports with ``from .x import y`` (modules or their names)."""
+    out = set()
+    here = rel.split("/")[:-1]
+    lines = (ln.lstrip() for ln in text.splitlines() if b"from ." in ln)
+    for m in filter(None, map(_RELATIVE_IMPORT.match, lines)):
+        dots, mod, names = m.group(1).decode(), m.group(2).decode(), m.group(3).decode()
+        base = here[:len(here) - (len(dots) - 1)] if len(dots) > 1 else list(here)
+        parts = base + [p for p in mod.split(".") if p]
+        for name in [n.strip() for n in names.split(",") if n.strip()] + [""]:
+            stem = "/".join(parts + ([name] if name else []))
+            for cand in (f"{stem}.py", f"{stem}/__init__.py"):
+                if cand in known:
+                    out.add(cand)
+    return out
+
+
+def kernel_modules(pkg: Path = _PKG) -> dict[str, bytes]:
+    """The files the compiled kernels depend on: those that import numba, and every package
+    file they import, transitively (their constants are compiled into the kernels).
+
+    Returns:
+        ``{path relative to pkg: bytes}``.
+    """
+    known = _sources(pkg)
+    todo = [rel for rel, text in known.items() if rel != _SELF and b"numba" in text
+            and any(_NUMBA_IMPORT.match(ln.lstrip()) for ln in text.splitlines() if b"numba" in ln)]
+    seen: set[str] = set()
+    while todo:
+        rel = todo.pop()
+        if rel in seen:
+            continue
+        seen.add(rel)
+        todo.extend(_imported(rel, known[rel], known) - seen)
+    return {rel: known[rel] for rel in sorted(seen)}
+
+
+def kernel_files(pkg: Path = _PKG) -> list[str]:
+    """The paths (relative to ``pkg``) that :func:`cache_key` hashes."""
+    return list(kernel_modules(pkg))
+
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        return version("ntheo_pin")
+    except PackageNotFoundError:
+        return "unknown"
+
+
+def cache_key(pkg: Path = _PKG) -> str:
+    """``VERSION-HASH``: the package version and 16 hex digits of the SHA-256 of
+    :func:`kernel_modules` (names and bytes), the name of the cache folder."""
+    h = hashlib.sha256()
+    for rel, text in kernel_modules(pkg).items():
+        h.update(rel.encode() + b"\0" + str(len(text)).encode() + b"\0" + text)
+    return f"{_version()}-{h.hexdigest()[:16]}"
+
+
+def user_cache_root(environ: os._Environ | dict = os.environ) -> Path:
+    """``$XDG_CACHE_HOME/ntheo_pin`` (an absolute value), else ``~/.cache/ntheo_pin``."""
+    xdg = environ.get("XDG_CACHE_HOME", "")
+    if xdg and os.path.isabs(xdg):
+        return Path(xdg) / "ntheo_pin"
+    return Path(os.path.expanduser("~")) / ".cache" / "ntheo_pin"
+
+
+def cache_candidates(key: str, pkg: Path = _PKG, environ: os._Environ | dict = os.environ) -> list[Path]:
+    """The cache folders :func:`configure` tries, in order (module docstring)."""
+    out = []
+    user = environ.get(CACHE_ENV, "")
+    if user and user != environ.get(_OURS_ENV):
+        out.append(Path(user) / "ntheo_pin" / key)
+    out.append(pkg / "__pycache__" / f"kernels-{key}")
+    out.append(user_cache_root(environ) / key)
+    return out
+
+
+def _writable(path: Path) -> bool:
+    """Make ``path`` (and its parents) and check that a file can be created in it."""
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=path):
+            pass
+    except OSError:
+        return False
+    return True
+
+
+def _prune(path: Path) -> None:
+    """Remove the sibling folders of ``path`` of other keys, unused for :data:`STALE_AFTER_S`."""
+    prefix = "kernels-" if path.name.startswith("kernels-") else ""
+    now = time.time()
+    try:
+        entries = list(os.scandir(path.parent))
+    except OSError:
+        return
+    for e in entries:
+        if e.name == path.name or not e.name.startswith(prefix) or not e.is_dir(follow_symlinks=False):
+            continue
+        if prefix == "" and not re.fullmatch(r"[\w.+]+-[0-9a-f]{16}", e.name):
+            continue                      # only folders this module names
+        with contextlib.suppress(OSError):
+            if now - e.stat(follow_symlinks=False).st_mtime > STALE_AFTER_S:
+                shutil.rmtree(e.path, ignore_errors=True)
+
+
+def _use(path: Path) -> None:
+    """Point numba's cache to ``path`` (the environment, and numba's config if already imported)."""
+    os.environ[CACHE_ENV] = os.environ[_OURS_ENV] = str(path)
+    config = sys.modules.get("numba.core.config")
+    if config is not None:
+        config.CACHE_DIR = str(path)    # type: ignore[attr-defined]
+
+
+def _compile_in_memory(pkg: Path) -> None:
+    """Kernels of ``pkg`` keep numba's no-op cache: ``cache=True`` does nothing for them."""
+    from numba.core.dispatcher import Dispatcher
+
+    original = Dispatcher.enable_caching
+    if getattr(original, "ntheo_pin_in_memory", False):
+        return
+    root = str(pkg) + os.sep
+
+    def enable_caching(self) -> None:
+        path = getattr(getattr(self.py_func, "__code__", None), "co_filename", "")
+        if os.path.abspath(path).startswith(root):
+            return
+        original(self)
+
+    enable_caching.ntheo_pin_in_memory = True     # type: ignore[attr-defined]
+    Dispatcher.enable_caching = enable_caching    # type: ignore[method-assign]
+
+
+def configure(pkg: Path = _PKG) -> CacheChoice:
+    """Choose the kernels' cache folder before numba is imported (module docstring); once per process.
+
+    Returns:
+        The choice (``path`` None: compiled in memory, after a one-line note on stderr).
+
+    Raises:
+        NTheoError: :data:`THREADS_ENV` is set to something numba cannot use
+            (:func:`check_numba_threads` without the core limit).
+    """
+    global _choice
+    if _choice is not None:
+        return _choice
+    check_numba_threads(limit_to_cores=False)
+    key = cache_key(pkg)
+    tried = cache_candidates(key, pkg)
+    for path in tried:
+        existed = path.is_dir()
+        if _writable(path):
+            if not existed:
+                _prune(path)
+            else:
+                with contextlib.suppress(OSError):
+                    os.utime(path)
+            _use(path)
+            _choice = CacheChoice(path, tried)
+            return _choice
+    print("ntheo: note: no writable folder for the compiled kernels ("
+          + ", ".join(str(p) for p in tried) + "): they are compiled in memory for this run",
+          file=sys.stderr)
+    _compile_in_memory(pkg)
+    _choice = CacheChoice(None, tried)
+    return _choice
+
+
+def usable_cores() -> int:
+    """The cores this process may run on (its CPU affinity), as numba counts them."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:            # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def check_numba_threads(limit_to_cores: bool = True, environ: os._Environ | dict = os.environ) -> None:
+    """Refuse a :data:`THREADS_ENV` that is not a whole number from 1 to the usable cores.
+
+    Args:
+        limit_to_cores: Also refuse more threads than :func:`usable_cores` (numba
+            accepts them; the command line refuses them).
+
+    Raises:
+        NTheoError: naming the variable, its value and the accepted range.
+    """
+    text = environ.get(THREADS_ENV)
+    if text is None:
+        return
+    cores = usable_cores()
+    fix = f"unset it or give a whole number from 1 to {cores} (the cores this process may use)"
+    try:
+        n = int(text.strip())
+    except ValueError:
+        raise NTheoError(f"{THREADS_ENV}={text!r} is not a number of threads: {fix}") from None
+    if n < 1:
+        raise NTheoError(f"{THREADS_ENV}={text!r}: the number of threads must be at least 1: {fix}")
+    if limit_to_cores and n > cores:
+        raise NTheoError(f"{THREADS_ENV}={text!r}: more threads than the {cores} cores this process "
+                         f"may use: {fix}")
+
+
+class _Progress:
+    """Counts our kernels' compiles; the first prints :data:`NOTICE`, a terminal gets a progress line."""
+
+    def __init__(self, stream: TextIO, pkg: Path) -> None:
+        self.stream = stream
+        self.root = str(pkg) + os.sep
+        self.tty = bool(getattr(stream, "isatty", lambda: False)())
+        self.started = self.done = 0
+        self.t0 = 0.0
+
+    def ours(self, event) -> bool:
+        disp = (event.data or {}).get("dispatcher")
+        code = getattr(getattr(disp, "py_func", None), "__code__", None)
+        return code is not None and os.path.abspath(code.co_filename).startswith(self.root)
+
+    def start(self, event) -> None:
+        if not self.ours(event):
+            return
+        if self.started == 0:
+            self.t0 = time.perf_counter()
+            in_memory = _choice is not None and _choice.path is None
+            print(_NOTICE_MEMORY if in_memory else NOTICE, file=self.stream, flush=True)
+        self.started += 1
+        self.show(event.data["dispatcher"].py_func.__name__)
+
+    def end(self, event) -> None:
+        if self.ours(event):
+            self.done += 1
+
+    def show(self, name: str) -> None:
+        if self.tty:
+            line = f"  {self.done}/{self.started} compiled, {time.perf_counter() - self.t0:.0f} s: {name}"
+            self.stream.write("\r" + line[:79].ljust(79))
+            self.stream.flush()
+
+    def finish(self) -> None:
+        if self.tty and self.started:
+            self.stream.write("\r" + " " * 79 + "\r")
+            print(f"  compiled {self.done} kernels in {time.perf_counter() - self.t0:.0f} s",
+                  file=self.stream, flush=True)
+
+
+@contextlib.contextmanager
+def compile_notice(stream: TextIO | None = None, pkg: Path = _PKG) -> Iterator[None]:
+    """While the block runs, say on ``stream`` (default stderr) when one of our kernels is compiled.
+
+    The first compile (a cache miss) prints :data:`NOTICE` at once; on a terminal a
+    progress line follows and a summary replaces it at the end.  Loading a cached
+    kernel prints nothing.  Numba's event API (``numba:compile``) is used, so numba
+    is imported here.
+    """
+    from numba.core import event
+
+    progress = _Progress(sys.stderr if stream is None else stream, pkg)
+
+    class Listener(event.Listener):
+        def on_start(self, ev) -> None:
+            progress.start(ev)
+
+        def on_end(self, ev) -> None:
+            progress.end(ev)
+
+    listener = Listener()
+    event.register("numba:compile", listener)
+    try:
+        yield
+    finally:
+        event.unregister("numba:compile", listener)
+        progress.finish()
