@@ -36,7 +36,10 @@ setup-test: $(VENV)/.stamp-test
 sysdeps:
 	@bash scripts/install_sysdeps.sh
 
+# the aiming kernels are compiled for this machine once (about 20 s; cached, see
+# ntheo_pin/numba_setup.py): `ntheo warmup` does it ahead, so that the first command is fast
 demo: setup
+	$(BIN)/ntheo warmup
 	$(BIN)/ntheo demo
 
 lint: setup-test
@@ -44,6 +47,7 @@ lint: setup-test
 	$(BIN)/mypy
 
 test: setup-test sysdeps lint
+	$(BIN)/ntheo warmup
 	$(BIN)/python -m pytest -q
 
 # API reference from the docstrings (pdoc) in build/api/; fails on any warning
@@ -54,8 +58,11 @@ bench: setup
 	$(BIN)/python -m pip install -e '.[bench]'
 	$(BIN)/python scripts/bench.py
 
+# numba's caches: beside the sources (older versions), the package's kernels-* folders
+# and the per-user folder of read-only installs
 clean-cache:
 	find ntheo_pin -name "*.nbi" -delete -o -name "*.nbc" -delete
+	rm -rf ntheo_pin/__pycache__/kernels-* "$${XDG_CACHE_HOME:-$$HOME/.cache}/ntheo_pin"
 
 clean: clean-cache
 	rm -rf $(VENV) build *.egg-info

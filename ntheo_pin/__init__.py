@@ -19,7 +19,6 @@ plots), :mod:`.cli` (the ``ntheo`` command).
 """
 
 from importlib import import_module
-from importlib.metadata import version
 
 #: Where each public name lives; imported on first use (PEP 562), so that importing
 #: ``ntheo_pin`` (and starting ``ntheo``) does not load what a run does not need.
@@ -40,14 +39,17 @@ _HOMES = {
     "guide": "analysis.intersection", "intersect": "analysis.intersection",
 }
 
-#: The installed distribution's version (declared once, in pyproject.toml).
-__version__ = version("ntheo_pin")
-
 __all__ = sorted(_HOMES)
 
 
 def __getattr__(name: str):
-    """The public name ``name``, imported from its home module on first use."""
+    """The public name ``name``, imported from its home module on first use; ``__version__``:
+    the installed distribution's version (declared once, in pyproject.toml; read on first use,
+    as importlib.metadata costs a few tens of ms at start-up)."""
+    if name == "__version__":
+        from importlib.metadata import version
+        globals()[name] = value = version("ntheo_pin")
+        return value
     home = _HOMES.get(name)
     if home is None:
         raise AttributeError(f"module 'ntheo_pin' has no attribute {name!r}")

@@ -31,9 +31,7 @@ import contextlib
 import hashlib
 import os
 import re
-import shutil
 import sys
-import tempfile
 import time
 from pathlib import Path
 from typing import Iterator, NamedTuple, TextIO
@@ -170,6 +168,7 @@ def cache_candidates(key: str, pkg: Path = _PKG, environ: os._Environ | dict = o
 
 def _writable(path: Path) -> bool:
     """Make ``path`` (and its parents) and check that a file can be created in it."""
+    import tempfile
     try:
         path.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryFile(dir=path):
@@ -181,6 +180,7 @@ def _writable(path: Path) -> bool:
 
 def _prune(path: Path) -> None:
     """Remove the sibling folders of ``path`` of other keys, unused for :data:`STALE_AFTER_S`."""
+    import shutil
     prefix = "kernels-" if path.name.startswith("kernels-") else ""
     now = time.time()
     try:

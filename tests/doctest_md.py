@@ -83,6 +83,9 @@ Python blocks
 Comparing output (shell and Python alike)
     * Trailing whitespace of every line, and blank lines at the start and end of
       the output, are ignored on both sides.
+    * The line a first run prints while numba compiles the kernels ("ntheo:
+      compiling the aiming kernels ...", ntheo_pin.numba_setup) is ignored: it
+      depends on the machine's cache, not on the command.
     * An expected line that is just "..." matches any number of lines (also none).
     * "..." inside an expected line matches any text within that line, e.g.
       "done in ... s" or "theta1 mean ... mrad".
@@ -244,8 +247,13 @@ def parse_page(path: str | os.PathLike) -> list[Block]:
 # --------------------------------------------------------------------------- matching
 
 
+#: The first-run compile notice (ignored: it depends on the cache, not on the command).
+_COMPILE_NOTICE = "ntheo: compiling the aiming kernels for this machine"
+
+
 def _normalise(text: str) -> list[str]:
-    lines = [ln.rstrip() for ln in text.replace("\r\n", "\n").split("\n")]
+    lines = [ln.rstrip() for ln in text.replace("\r\n", "\n").split("\n")
+             if not ln.startswith(_COMPILE_NOTICE)]
     while lines and not lines[0]:
         lines.pop(0)
     while lines and not lines[-1]:

@@ -19,7 +19,7 @@ PKG = pathlib.Path(ntheo_pin.__file__).parent
 
 #: Layers, bottom first (``a|b``: two modules in one layer): a module may import its own
 #: layer and the ones below it.
-LAYERS = ["errors|lazy", "core", "files", "solve", "robot", "theodolite", "analysis", "viz", "cli",
+LAYERS = ["errors|lazy|numba_setup", "core", "files", "solve", "robot", "theodolite", "analysis", "viz", "cli",
           "__init__"]
 
 #: Functions longer than this many lines (body without the docstring) need a reason.

@@ -25,7 +25,6 @@ import re
 import signal
 import sys
 from importlib import import_module
-from importlib.metadata import version
 from typing import Iterator, Sequence
 
 from ..errors import NTheoError
@@ -126,6 +125,14 @@ def _input_limit(limit: int | None) -> Iterator[None]:
             os.environ[MAX_INPUT_BYTES_ENV] = saved
 
 
+class _Version(argparse.Action):
+    """``--version``: the installed version, read (importlib.metadata) only when asked for."""
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        from importlib.metadata import version
+        parser.exit(message=f"ntheo {version('ntheo_pin')}\n")
+
+
 def _summary(sub, name: str) -> None:
     """Add command ``name`` with only its one-line help, read from its module's source (else imported)."""
     path = os.path.join(os.path.dirname(__file__), name.replace("-", "_") + ".py")
@@ -149,7 +156,8 @@ def build_parser(commands: Sequence[str] = COMMANDS, *, summary: bool = False) -
     parser = argparse.ArgumentParser(
         prog="ntheo", description="Non-orthogonal shafting laser theodolite: aim, "
         "forward kinematics, URDF/Pinocchio, meshcat.")
-    parser.add_argument("--version", action="version", version=f"ntheo {version('ntheo_pin')}")
+    parser.add_argument("--version", action=_Version, nargs=0, default=argparse.SUPPRESS,
+                        help="show program's version number and exit")
     parser.add_argument("--max-input-size", metavar="BYTES", type=_size, default=None,
                         help="largest JSON or URDF input file read (e.g. 64M; default "
                         f"{DEFAULT_MAX_INPUT_BYTES >> 20}M, or ${MAX_INPUT_BYTES_ENV})")

@@ -17,20 +17,35 @@ import os
 import sys
 import tempfile
 import time
+from functools import partial
+from typing import Callable
 
 import numpy as np
 
 from ..core.kinematics import forward
 from ..numba_setup import configure
 from ..robot.chain import ChainAimer
-from ..solve.exact import solve_lines
+from ..solve.exact import CHUNK, solve_lines
 from ..theodolite import Theodolite
 from .common import EXIT_OK, exit_codes
 
 __all__ = ["register", "run", "warm", "PARALLEL_ROWS"]
 
+#: Labelled calls, each run once.
+Calls = list[tuple[str, Callable[[], object]]]
+
 #: Targets of the many-target calls: more than one parallel chunk of the kernels (2048 rows).
 PARALLEL_ROWS = 4100
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "warmup", help="compile every aiming kernel now (a first run), so no later command waits",
+        description="Compile, or load from the cache, every compiled aiming kernel: the exact and "
+        "linear solvers for each face on one thread and on every core, joint limits, URDF chains. "
+        "Once per machine and version (about 20 s); with a warm cache it takes a few seconds. "
+        + exit_codes("(not used)"))
+    p.set_defaults(func=run)
 
 
 def _targets(theo: Theodolite, n: int, seed: int = 24) -> np.ndarray:
@@ -45,34 +60,35 @@ def _targets(theo: Theodolite, n: int, seed: int = 24) -> np.ndarray:
     return T
 
 
-def _instrument_calls(theo: Theodolite, faces_many: tuple = (1, 2, "all")) -> list:
+def _instrument_calls(theo: Theodolite, faces_many: tuple = (1, 2, "all")) -> Calls:
     """The aims of the instrument form: (label, call) pairs (many targets: for ``faces_many``)."""
     one, many = np.array([[1000.0, 2000.0, 500.0]]), _targets(theo, PARALLEL_ROWS)
-    calls = []
+    calls: Calls = []
     for T, rows, faces in ((one, "1 target", (1, 2, "all")), (many, f"{PARALLEL_ROWS} targets", faces_many)):
         for threads in (1, None):
             for face in faces:
                 calls.append((f"exact face {face}, {rows}, threads {threads or 'all'}",
-                              lambda T=T, f=face, t=threads: theo.aim(T, face=f, threads=t)))
+                              partial(theo.aim, T, face=face, threads=threads)))
                 if face != "all":
                     calls.append((f"linear face {face}, {rows}, threads {threads or 'all'}",
-                                  lambda T=T, f=face, t=threads: theo.aim(T, face=f, method="linear",
-                                                                          threads=t)))
-    calls.append(("candidate lines", lambda: solve_lines(theo, many)))
+                                  partial(theo.aim, T, face=face, method="linear", threads=threads)))
+    tail = _targets(theo, CHUNK + 5)   # face "all" in chunks: the last one, small, runs serially
+    calls.append((f"exact face all, {CHUNK + 5} targets, threads all", partial(theo.aim, tail, face="all")))
+    calls.append(("candidate lines", partial(solve_lines, theo, many)))
     return calls
 
 
-def _chain_calls(theo: Theodolite, urdf: str) -> list:
+def _chain_calls(theo: Theodolite, urdf: str) -> Calls:
     """The aims of a URDF chain (the instrument's URDF, metres): (label, call) pairs."""
     chain = ChainAimer.from_urdf(urdf, ["vertical", "horizontal"], "laser", "x")
     many = _targets(theo, PARALLEL_ROWS) / 1000.0
     q1 = chain.q([0.3, 0.5])     # the head joints only break ties between equal solutions
-    calls = [("chain, 1 target", lambda: chain.aim(many[4]))]
+    calls: Calls = [("chain, 1 target", partial(chain.aim, many[4]))]
     for face in (1, "all"):
-        calls.append((f"chain face {face}", lambda f=face: chain.aim(many, face=f)))
-    calls.append(("chain face 2", lambda: chain.aim(many[:50], face=2)))
-    calls.append(("chain linear", lambda: chain.aim(many, method="linear")))
-    calls.append(("chain, another posture", lambda: chain.aim(many[:10], q=q1)))
+        calls.append((f"chain face {face}", partial(chain.aim, many, face=face)))
+    calls.append(("chain face 2", partial(chain.aim, many[:50], face=2)))
+    calls.append(("chain linear", partial(chain.aim, many, method="linear")))
+    calls.append(("chain, another posture", partial(chain.aim, many[:10], q=q1)))
     return calls
 
 
