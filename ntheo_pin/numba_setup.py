@@ -281,16 +281,16 @@ def check_numba_threads(limit_to_cores: bool = True, environ: os._Environ | dict
     if text is None:
         return
     cores = usable_cores()
+    head = f"environment variable {THREADS_ENV}: {text!r}"
     fix = f"unset it or give a whole number from 1 to {cores} (the cores this process may use)"
     try:
         n = int(text.strip())
     except ValueError:
-        raise NTheoError(f"{THREADS_ENV}={text!r} is not a number of threads: {fix}") from None
+        raise NTheoError(f"{head} is not a whole number of threads; {fix}") from None
     if n < 1:
-        raise NTheoError(f"{THREADS_ENV}={text!r}: the number of threads must be at least 1: {fix}")
+        raise NTheoError(f"{head}: the number of threads must be at least 1; {fix}")
     if limit_to_cores and n > cores:
-        raise NTheoError(f"{THREADS_ENV}={text!r}: more threads than the {cores} cores this process "
-                         f"may use: {fix}")
+        raise NTheoError(f"{head} is more threads than the {cores} cores this process may use; {fix}")
 
 
 class _Progress:

@@ -216,27 +216,29 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 128 + exc.signum
 
 
-def _check_environment(args: argparse.Namespace) -> None:
-    """Refuse an unusable NTHEO_MAX_INPUT_BYTES (NTheoError naming it) unless the option overrides it."""
-    if args.max_input_size is None:
+def _check_environment(words: list[str]) -> None:
+    """Refuse an unusable NUMBA_NUM_THREADS, or NTHEO_MAX_INPUT_BYTES unless ``--max-input-size``
+    overrides it, before the command's module is imported (NTheoError naming the variable)."""
+    check_numba_threads()
+    if not any(w == "--max-input-size" or w.startswith("--max-input-size=") for w in words):
         max_input_bytes()
 
 
 def _run(argv: Sequence[str] | None) -> int:
     from ..numba_setup import compile_notice
 
-    words = _join_axis_values(list(sys.argv[1:] if argv is None else argv))
-    commands = _command_of(words)
+    raw = list(sys.argv[1:] if argv is None else argv)
+    commands = _command_of(raw)
     try:
         if len(commands) == 1:      # a command is named (else: help or a usage error)
-            check_numba_threads()   # before its module imports numba
+            _check_environment(raw)
+        words = _join_axis_values(raw)
         args = build_parser(commands, summary=len(commands) > 1).parse_args(words)
     except NTheoError as exc:
         print(f"ntheo: error: {exc}", file=sys.stderr)
-        return 2
+        return 2                    # EXIT_INPUT (of .common, not imported yet)
     from .common import EXIT_BROKEN_PIPE, EXIT_INPUT
     try:
-        _check_environment(args)
         notice = compile_notice() if "numba" in sys.modules else contextlib.nullcontext()
         with _input_limit(args.max_input_size), notice:
             return int(args.func(args))
