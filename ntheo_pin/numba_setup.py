@@ -46,9 +46,10 @@ __all__ = ["CACHE_ENV", "THREADS_ENV", "CacheChoice", "cache_key", "cache_candid
 CACHE_ENV = "NUMBA_CACHE_DIR"
 #: numba's thread-pool size variable.
 THREADS_ENV = "NUMBA_NUM_THREADS"
-#: The value :func:`configure` gave :data:`CACHE_ENV` (so that a child process that
-#: inherits it does not take it for the user's).
+#: The value :func:`configure` gave :data:`CACHE_ENV`, and the user's value it replaced
+#: (empty: none), so that a child process that inherits them does not take ours for the user's.
 _OURS_ENV = "_NTHEO_PIN_NUMBA_CACHE_DIR"
+_ROOT_ENV = "_NTHEO_PIN_USER_NUMBA_CACHE_DIR"
 #: Folders of other keys unused this long are removed when a new one is made [s].
 STALE_AFTER_S = 86400.0
 
@@ -152,14 +153,23 @@ def user_cache_root(environ: os._Environ | dict = os.environ) -> Path:
     xdg = environ.get("XDG_CACHE_HOME", "")
     if xdg and os.path.isabs(xdg):
         return Path(xdg) / "ntheo_pin"
-    return Path(os.path.expanduser("~")) / ".cache" / "ntheo_pin"
+    home = environ.get("HOME") or os.path.expanduser("~")
+    return Path(home) / ".cache" / "ntheo_pin"
+
+
+def _user_root(environ: os._Environ | dict) -> str:
+    """The user's :data:`CACHE_ENV` ("" when unset), also in a child of a configured process."""
+    value = environ.get(CACHE_ENV, "")
+    if value and value == environ.get(_OURS_ENV):   # set by configure() in a parent process
+        return environ.get(_ROOT_ENV, "")
+    return value
 
 
 def cache_candidates(key: str, pkg: Path = _PKG, environ: os._Environ | dict = os.environ) -> list[Path]:
     """The cache folders :func:`configure` tries, in order (module docstring)."""
     out = []
-    user = environ.get(CACHE_ENV, "")
-    if user and user != environ.get(_OURS_ENV):
+    user = _user_root(environ)
+    if user:
         out.append(Path(user) / "ntheo_pin" / key)
     out.append(pkg / "__pycache__" / f"kernels-{key}")
     out.append(user_cache_root(environ) / key)
@@ -199,6 +209,7 @@ def _prune(path: Path) -> None:
 
 def _use(path: Path) -> None:
     """Point numba's cache to ``path`` (the environment, and numba's config if already imported)."""
+    os.environ[_ROOT_ENV] = _user_root(os.environ)
     os.environ[CACHE_ENV] = os.environ[_OURS_ENV] = str(path)
     config = sys.modules.get("numba.core.config")
     if config is not None:
