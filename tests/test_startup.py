@@ -271,7 +271,20 @@ def _unprivileged() -> list[str]:
 
 @pytest.mark.skipif(not hasattr(os, "geteuid") or os.geteuid() != 0 or shutil.which("setpriv") is None,
                     reason="needs root and setpriv to run as an unprivileged user")
-def test_a_read_only_install_runs_for_a_user_without_a_writable_home(tmp_path):
+def test_a_read_only_install_runs_for_a_user_without_a_writable_home():
+    import tempfile
+    tmp_path = Path(tempfile.mkdtemp(prefix="ntheo-read-only-"))   # pytest's is root's only
+    try:
+        _read_only_run(tmp_path)
+    finally:
+        os.chmod(tmp_path, 0o755)
+        for root, dirs, _ in os.walk(tmp_path):
+            for name in dirs:
+                os.chmod(os.path.join(root, name), 0o755)
+        shutil.rmtree(tmp_path)
+
+
+def _read_only_run(tmp_path: Path) -> None:
     base = tmp_path / "site"
     pkg = _copy_package(base)
     work = tmp_path / "work"
@@ -285,20 +298,14 @@ def test_a_read_only_install_runs_for_a_user_without_a_writable_home(tmp_path):
                 stat.S_IXUSR | stat.S_IXGRP | stat.S_IXOTH if stat.S_ISDIR(mode) else 0))
                 & ~(stat.S_IWUSR | stat.S_IWGRP | stat.S_IWOTH))
     os.chmod(tmp_path, 0o555)
-    try:
-        env = _env(PYTHONPATH=str(base), HOME="/nonexistent", PYTHONDONTWRITEBYTECODE="1")
-        env.pop("XDG_CACHE_HOME", None)
-        code = "import ntheo_pin, sys; print(ntheo_pin.__file__)"
-        where = subprocess.run(_unprivileged() + [sys.executable, "-c", code], env=env, cwd=work,
-                               capture_output=True, text=True)
-        assert where.stdout.strip() == str(pkg / "__init__.py"), where.stderr
-        p = subprocess.run(_unprivileged() + [sys.executable, "-m", "ntheo_pin.cli", "aim", "one.csv"],
-                           env=env, cwd=work, capture_output=True, text=True, timeout=900)
-    finally:
-        os.chmod(tmp_path, 0o755)
-        for root, dirs, _ in os.walk(tmp_path):
-            for name in dirs:
-                os.chmod(os.path.join(root, name), 0o755)
+    env = _env(PYTHONPATH=str(base), HOME="/nonexistent", PYTHONDONTWRITEBYTECODE="1")
+    env.pop("XDG_CACHE_HOME", None)
+    code = "import ntheo_pin, sys; print(ntheo_pin.__file__)"
+    where = subprocess.run(_unprivileged() + [sys.executable, "-c", code], env=env, cwd=work,
+                           capture_output=True, text=True)
+    assert where.stdout.strip() == str(pkg / "__init__.py"), where.stderr
+    p = subprocess.run(_unprivileged() + [sys.executable, "-m", "ntheo_pin.cli", "aim", "one.csv"],
+                       env=env, cwd=work, capture_output=True, text=True, timeout=900)
     assert p.returncode == 0, p.stderr
     assert p.stdout.splitlines()[1].startswith("0,1000.0,2000.0,500.0,1,1.0988762441195"), p.stdout
     err = p.stderr.splitlines()
