@@ -38,6 +38,7 @@ Usage::
     python scripts/bench.py                # full run (1,000,000 targets, 10M-row CSV memory run)
     python scripts/bench.py --speed-only   # the speed floors only
     python scripts/bench.py --quick        # smoke run (seconds)
+    python scripts/bench.py --startup-only # one-row ntheo aim, ntheo --help, a cold first run
     python scripts/bench.py --speed-only --instrument my-instrument.json   # another instrument
     python scripts/bench.py --speed-only --no-cli --range 0.05 1 --theta2 1 10   # other targets
 """
@@ -521,6 +522,61 @@ def cli_seconds(T: np.ndarray, rounds: int) -> float:
         return t
 
 
+def _wall(cmd: list[str], env: dict | None = None) -> float:
+    """Wall time [s] of a command that must exit 0 (subprocess, output discarded)."""
+    t0 = time.perf_counter()
+    p = subprocess.run(cmd, capture_output=True, text=True, env=env)
+    wall = time.perf_counter() - t0
+    if p.returncode != 0:
+        raise RuntimeError(f"{cmd} failed ({p.returncode}): {p.stderr[-500:]}")
+    return wall
+
+
+def _spread(ts: list[float]) -> str:
+    return f"median {statistics.median(ts):.3f} s (min {min(ts):.3f}, max {max(ts):.3f})"
+
+
+def startup_table(rounds: int = 10, cold: bool = True) -> None:
+    """Start-up of ``ntheo`` (subprocess): a one-row ``ntheo aim`` with a warm kernel cache and
+    ``ntheo --help``, interleaved round by round with the peer ``python -c "import numpy"``;
+    then (``cold``) a one-row aim with an empty cache folder: the time to its first stderr line
+    (the compile notice) and in total.
+    """
+    ntheo = [sys.executable, "-m", "ntheo_pin.cli"]
+    with tempfile.TemporaryDirectory() as d:
+        one = os.path.join(d, "one.csv")
+        with open(one, "w") as fh:
+            fh.write("x,y,z\n1000,2000,500\n")
+        aim = ntheo + ["aim", one, "-o", os.path.join(d, "out.csv")]
+        _wall(aim)                                   # fill the cache (a first run compiles)
+        peer, one_row, helps = [], [], []
+        for _ in range(rounds):
+            peer.append(_wall([sys.executable, "-c", "import numpy"]))
+            one_row.append(_wall(aim))
+            helps.append(_wall(ntheo + ["--help"]))
+        ratio = statistics.median(one_row) / statistics.median(peer)
+        print(f"\nntheo start-up, {rounds} interleaved rounds (subprocess; {loadavg()})")
+        print(f"  python -c 'import numpy' (peer): {_spread(peer)}")
+        print(f"  ntheo aim, one row, warm cache:  {_spread(one_row)}, {ratio:.1f}x the peer "
+              "(floors <= 0.35 s, <= 3x)")
+        print(f"  ntheo --help:                    {_spread(helps)} (floor <= 0.2 s)")
+        if not cold:
+            return
+        env = dict(os.environ, NUMBA_CACHE_DIR=os.path.join(d, "cold-cache"))
+        for k in ("_NTHEO_PIN_NUMBA_CACHE_DIR", "_NTHEO_PIN_USER_NUMBA_CACHE_DIR"):
+            env.pop(k, None)
+        t0 = time.perf_counter()
+        p = subprocess.Popen(aim, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        assert p.stderr is not None
+        first = p.stderr.readline()
+        t_first = time.perf_counter() - t0
+        rest = p.stderr.read()
+        rc = p.wait()
+        total = time.perf_counter() - t0
+        print(f"  cold cache, one row: first stderr line after {t_first:.2f} s (floor <= 1 s), "
+              f"done in {total:.1f} s, exit {rc}: {first.strip()!r}" + (f" then {rest.strip()!r}" if rest else ""))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the benchmark and print the table; returns 0."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -532,6 +588,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--ikpy-subset", type=int, default=None,
                     help="targets for the ikpy loop (default 200, quick 5)")
     ap.add_argument("--no-cli", action="store_true", help="skip the ntheo aim end-to-end timing")
+    ap.add_argument("--startup-only", action="store_true",
+                    help="only the start-up section (one-row ntheo aim, ntheo --help, a cold cache)")
     ap.add_argument("--no-chain", action="store_true",
                     help="skip the robot head (scripts/bench_chain.py: TIAGo beside the instrument)")
     ap.add_argument("--speed-only", action="store_true",
@@ -553,6 +611,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     nsub = args.pin_subset or (20 if args.quick else 2000)
     nik = args.ikpy_subset or (5 if args.quick else 200)
 
+    if args.startup_only:
+        startup_table(args.rounds or 10)
+        return 0
     theo = Theodolite.from_json(args.instrument) if args.instrument else Theodolite.paper()
     extra = ["--instrument", args.instrument] if args.instrument else []
     print(f"instrument '{theo.name}'" + (f" ({args.instrument})" if args.instrument else " (embedded)"))
@@ -566,6 +627,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not args.no_cli:
         cli_table(sets["random"][0], 1 if args.quick else 3,
                   args.big_csv if args.big_csv is not None else (0 if args.quick else 10_000_000), extra)
+        startup_table(3 if args.quick else 10, cold=not args.quick)
     if args.speed_only:
         return 0
     import numba
