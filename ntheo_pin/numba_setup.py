@@ -32,6 +32,7 @@ import hashlib
 import os
 import re
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Iterator, NamedTuple, TextIO
@@ -305,14 +306,20 @@ def check_numba_threads(limit_to_cores: bool = True, environ: os._Environ | dict
 
 
 class _Progress:
-    """Counts our kernels' compiles; the first prints :data:`NOTICE`, a terminal gets a progress line."""
+    """Counts our kernels' compiles; the first prints :data:`NOTICE`, a terminal gets a progress
+    line (redrawn each second while a compile runs: LLVM releases the GIL)."""
 
-    def __init__(self, stream: TextIO, pkg: Path) -> None:
+    def __init__(self, stream: TextIO, pkg: Path, tick_s: float = 1.0) -> None:
         self.stream = stream
         self.root = str(pkg) + os.sep
         self.tty = bool(getattr(stream, "isatty", lambda: False)())
         self.started = self.done = 0
         self.t0 = 0.0
+        self.name = ""
+        self.lock = threading.Lock()
+        self.stop = threading.Event()
+        self.tick_s = tick_s
+        self.ticker: threading.Thread | None = None
 
     def ours(self, event) -> bool:
         disp = (event.data or {}).get("dispatcher")
@@ -322,24 +329,40 @@ class _Progress:
     def start(self, event) -> None:
         if not self.ours(event):
             return
-        if self.started == 0:
-            self.t0 = time.perf_counter()
-            in_memory = _choice is not None and _choice.path is None
-            print(_NOTICE_MEMORY if in_memory else NOTICE, file=self.stream, flush=True)
-        self.started += 1
-        self.show(event.data["dispatcher"].py_func.__name__)
+        with self.lock:
+            if self.started == 0:
+                self.t0 = time.perf_counter()
+                in_memory = _choice is not None and _choice.path is None
+                print(_NOTICE_MEMORY if in_memory else NOTICE, file=self.stream, flush=True)
+                if self.tty:
+                    self.ticker = threading.Thread(target=self.tick, daemon=True)
+                    self.ticker.start()
+            self.started += 1
+            self.name = event.data["dispatcher"].py_func.__name__
+            self.show()
 
     def end(self, event) -> None:
         if self.ours(event):
-            self.done += 1
+            with self.lock:
+                self.done += 1
 
-    def show(self, name: str) -> None:
+    def tick(self) -> None:
+        while not self.stop.wait(self.tick_s):
+            with self.lock:
+                if self.started > self.done:
+                    self.show()
+
+    def show(self) -> None:
+        """Redraw the progress line (terminal only; the caller holds the lock)."""
         if self.tty:
-            line = f"  {self.done}/{self.started} compiled, {time.perf_counter() - self.t0:.0f} s: {name}"
+            line = f"  {self.done}/{self.started} compiled, {time.perf_counter() - self.t0:.0f} s: {self.name}"
             self.stream.write("\r" + line[:79].ljust(79))
             self.stream.flush()
 
     def finish(self) -> None:
+        self.stop.set()
+        if self.ticker is not None:
+            self.ticker.join()
         if self.tty and self.started:
             self.stream.write("\r" + " " * 79 + "\r")
             print(f"  compiled {self.done} kernels in {time.perf_counter() - self.t0:.0f} s",

@@ -17,6 +17,7 @@ import shutil
 import stat
 import subprocess
 import sys
+import time
 import types
 from pathlib import Path
 
@@ -146,10 +147,22 @@ def test_the_notice_comes_once_and_only_for_our_kernels(tty):
     text = out.getvalue()
     assert text.startswith(NOTICE + "\n") and text.count(NOTICE_HEAD) == 1
     if tty:     # progress lines on a terminal (overwritten), then the summary
-        assert "\r  0/2 compiled" in text and "_nb_quartic" in text
+        assert "\r  0/2 compiled, 0 s: _nb_quartic" in text
         assert text.rstrip().endswith("compiled 1 kernels in 0 s")
     else:
         assert text == NOTICE + "\n"
+
+
+def test_the_progress_line_is_redrawn_while_a_compile_runs():
+    out = _Tty()
+    progress = numba_setup._Progress(out, PKG, tick_s=0.01)
+    progress.start(_event(str(PKG / "solve" / "_kernels.py"), "_nb_face_serial"))
+    deadline = time.monotonic() + 10
+    while out.getvalue().count("\r  0/1 compiled") < 3 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    progress.finish()
+    assert out.getvalue().count("\r  0/1 compiled") >= 3 and progress.ticker is not None
+    assert not progress.ticker.is_alive()
 
 
 # --------------------------------------------------------------------------- environment
