@@ -233,13 +233,15 @@ def test_the_summary_help_is_each_commands_own_read_without_importing_it():
 
 # --------------------------------------------------------------------------- cold caches
 def _dispatchers() -> list[tuple[str, str]]:
-    """``(module, index file name)`` of every numba dispatcher of the kernel modules."""
+    """``(module, index file name)`` of every numba dispatcher of the kernel modules (on one
+    core, the parallel ones are never called: left out)."""
     from numba.core.registry import CPUDispatcher
     out = []
     for rel in kernel_files():
         mod = importlib.import_module("ntheo_pin." + rel[:-3].replace("/", "."))
         for value in vars(mod).values():
-            if isinstance(value, CPUDispatcher) and value.py_func.__module__ == mod.__name__:
+            if isinstance(value, CPUDispatcher) and value.py_func.__module__ == mod.__name__ and (
+                    CORES > 1 or not value.targetoptions.get("parallel")):
                 f = value.py_func
                 stem = Path(f.__code__.co_filename).stem
                 out.append((mod.__name__, f"{stem}.{f.__qualname__}-{f.__code__.co_firstlineno}"
