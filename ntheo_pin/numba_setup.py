@@ -133,11 +133,17 @@ def kernel_files(pkg: Path = _PKG) -> list[str]:
 
 
 def _version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
-    try:
-        return version("ntheo_pin")
-    except PackageNotFoundError:
-        return "unknown"
+    """The installed version, from the name of the first ``ntheo_pin-VERSION.dist-info`` on
+    sys.path (as importlib.metadata finds it, without its 10-20 ms of parsing); "unknown" if none."""
+    for entry in sys.path:
+        try:
+            names = os.listdir(entry or ".")
+        except OSError:
+            continue
+        for name in names:
+            if name.startswith("ntheo_pin-") and name.endswith(".dist-info"):
+                return name[len("ntheo_pin-"):-len(".dist-info")]
+    return "unknown"
 
 
 def cache_key(pkg: Path = _PKG) -> str:
