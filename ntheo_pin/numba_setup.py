@@ -97,7 +97,7 @@ def _imported(rel: str, text: bytes, known: dict[str, bytes]) -> set[str]:
     lines = (ln.lstrip() for ln in text.splitlines() if b"from ." in ln)
     for m in filter(None, map(_RELATIVE_IMPORT.match, lines)):
         dots, mod, names = m.group(1).decode(), m.group(2).decode(), m.group(3).decode()
-        base = here[:len(here) - (len(dots) - 1)] if len(dots) > 1 else list(here)
+        base = here[:len(here) - len(dots) + 1]     # '.': this package, '..': its parent
         parts = base + [p for p in mod.split(".") if p]
         for name in [n.strip() for n in names.split(",") if n.strip()] + [""]:
             stem = "/".join(parts + ([name] if name else []))
