@@ -35,7 +35,7 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import Iterator, NamedTuple, TextIO
+from typing import Iterator, TextIO
 
 from .errors import NTheoError
 
@@ -65,13 +65,19 @@ _NUMBA_IMPORT = re.compile(rb"(?:import|from)[ \t]+numba\b")
 _RELATIVE_IMPORT = re.compile(rb"from[ \t]+(\.+)([\w.]*)[ \t]+import[ \t]+\(?([\w, \t]*)")
 
 
-class CacheChoice(NamedTuple):
-    """The outcome of :func:`configure`."""
+class CacheChoice:
+    """The outcome of :func:`configure` (a plain class: dataclasses would slow ``ntheo --help``)."""
 
-    path: Path | None
-    """The cache folder in use (None: compiled in memory)."""
-    tried: list[Path]
-    """The folders tried, in order (:func:`cache_candidates`)."""
+    __slots__ = ("path", "tried")
+
+    def __init__(self, path: Path | None, tried: list[Path]) -> None:
+        #: The cache folder in use (None: compiled in memory).
+        self.path = path
+        #: The folders tried, in order (:func:`cache_candidates`).
+        self.tried = tried
+
+    def __repr__(self) -> str:
+        return f"CacheChoice(path={self.path!r}, tried={self.tried!r})"
 
 
 _choice: CacheChoice | None = None
