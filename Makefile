@@ -36,8 +36,8 @@ setup-test: $(VENV)/.stamp-test
 sysdeps:
 	@bash scripts/install_sysdeps.sh
 
-# the aiming kernels are compiled for this machine once (about 20 s; cached, see
-# ntheo_pin/numba_setup.py): `ntheo warmup` does it ahead, so that the first command is fast
+# the aiming kernels are compiled for this machine once (cached, see ntheo_pin/numba_setup.py):
+# `ntheo warmup` compiles all of them ahead (about a minute), so that the first command is fast
 demo: setup
 	$(BIN)/ntheo warmup
 	$(BIN)/ntheo demo

@@ -54,10 +54,12 @@ _ROOT_ENV = "_NTHEO_PIN_USER_NUMBA_CACHE_DIR"
 #: Folders of other keys unused this long are removed when a new one is made [s].
 STALE_AFTER_S = 86400.0
 
-#: The first line on stderr when a kernel must be compiled.
-NOTICE = "ntheo: compiling the aiming kernels for this machine, once (about 20 s)..."
-_NOTICE_MEMORY = ("ntheo: compiling the aiming kernels for this machine, for this run only "
-                  "(about 20 s)...")
+#: How long a first command compiles (an aim's kernels; ``ntheo warmup``, all of them: about a minute).
+ESTIMATE = "about 20 s"
+#: The first line on stderr when a kernel must be compiled (``{when}``: once / for this run only).
+_NOTICE = "ntheo: compiling the aiming kernels for this machine, {when} ({estimate})..."
+NOTICE = _NOTICE.format(when="once", estimate=ESTIMATE)
+_NOTICE_MEMORY = _NOTICE.format(when="for this run only", estimate=ESTIMATE)
 
 _PKG = Path(__file__).resolve().parent
 _SELF = "numba_setup.py"          # imports numba for the notice; defines no kernel
@@ -321,8 +323,9 @@ class _Progress:
     """Counts our kernels' compiles; the first prints :data:`NOTICE`, a terminal gets a progress
     line (redrawn each second while a compile runs: LLVM releases the GIL)."""
 
-    def __init__(self, stream: TextIO, pkg: Path, tick_s: float = 1.0) -> None:
+    def __init__(self, stream: TextIO, pkg: Path, tick_s: float = 1.0, estimate: str = ESTIMATE) -> None:
         self.stream = stream
+        self.estimate = estimate
         self.root = str(pkg) + os.sep
         self.tty = bool(getattr(stream, "isatty", lambda: False)())
         self.started = self.done = 0
@@ -344,8 +347,8 @@ class _Progress:
         with self.lock:
             if self.started == 0:
                 self.t0 = time.perf_counter()
-                in_memory = _choice is not None and _choice.path is None
-                print(_NOTICE_MEMORY if in_memory else NOTICE, file=self.stream, flush=True)
+                when = "for this run only" if _choice is not None and _choice.path is None else "once"
+                print(_NOTICE.format(when=when, estimate=self.estimate), file=self.stream, flush=True)
                 if self.tty:
                     self.ticker = threading.Thread(target=self.tick, daemon=True)
                     self.ticker.start()
@@ -382,7 +385,8 @@ class _Progress:
 
 
 @contextlib.contextmanager
-def compile_notice(stream: TextIO | None = None, pkg: Path = _PKG) -> Iterator[None]:
+def compile_notice(stream: TextIO | None = None, pkg: Path = _PKG,
+                   estimate: str = ESTIMATE) -> Iterator[None]:
     """While the block runs, say on ``stream`` (default stderr) when one of our kernels is compiled.
 
     The first compile (a cache miss) prints :data:`NOTICE` at once; on a terminal a
@@ -392,7 +396,7 @@ def compile_notice(stream: TextIO | None = None, pkg: Path = _PKG) -> Iterator[N
     """
     from numba.core import event
 
-    progress = _Progress(sys.stderr if stream is None else stream, pkg)
+    progress = _Progress(sys.stderr if stream is None else stream, pkg, estimate=estimate)
 
     class Listener(event.Listener):
         def on_start(self, ev) -> None:

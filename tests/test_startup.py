@@ -254,7 +254,8 @@ def test_warmup_from_a_cold_cache_speaks_compiles_every_kernel_and_later_command
     p = _ntheo(["warmup"], env, cwd=tmp_path)
     assert p.returncode == 0, p.stderr
     lines = p.stderr.splitlines()
-    assert lines[0] == NOTICE and lines[-1].startswith("warmup: ") and len(lines) == 2, p.stderr
+    assert lines[0] == NOTICE.replace("about 20 s", "about a minute"), p.stderr
+    assert lines[-1].startswith("warmup: ") and len(lines) == 2, p.stderr
     assert str(tmp_path / "cache" / "ntheo_pin" / cache_key()) in lines[-1]
     made = {f.name for f in (tmp_path / "cache").rglob("*.nbi")}
     missing = [d for d in _dispatchers() if d[1] not in made]

@@ -239,7 +239,8 @@ def _run(argv: Sequence[str] | None) -> int:
         return 2                    # EXIT_INPUT (of .common, not imported yet)
     from .common import EXIT_BROKEN_PIPE, EXIT_INPUT
     try:
-        notice = compile_notice() if "numba" in sys.modules else contextlib.nullcontext()
+        notice = (compile_notice(estimate=getattr(args, "compile_estimate", "about 20 s"))
+                  if "numba" in sys.modules else contextlib.nullcontext())
         with _input_limit(args.max_input_size), notice:
             return int(args.func(args))
     except NTheoError as exc:

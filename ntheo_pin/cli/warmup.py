@@ -43,9 +43,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "warmup", help="compile every aiming kernel now (a first run), so no later command waits",
         description="Compile, or load from the cache, every compiled aiming kernel: the exact and "
         "linear solvers for each face on one thread and on every core, joint limits, URDF chains. "
-        "Once per machine and version (about 20 s); with a warm cache it takes a few seconds. "
+        "Once per machine and version (about a minute); with a warm cache it takes a few seconds. "
         + exit_codes("(not used)"))
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, compile_estimate="about a minute")   # the notice of a cold cache
 
 
 def _targets(theo: Theodolite, n: int, seed: int = 24) -> np.ndarray:
