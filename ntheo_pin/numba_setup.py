@@ -21,7 +21,9 @@ a day are removed when a new one is made.  Setting ``NUMBA_CACHE_DIR`` for the
 process also moves the cache of any other numba code in it.
 
 :func:`compile_notice` says on stderr when a kernel must be compiled (a cache
-miss), with a progress line on a terminal.  :func:`check_numba_threads`
+miss), with a progress line on a terminal; :func:`announce` says it at once,
+before numba is imported, where :func:`cache_is_empty` tells that a command
+will compile.  :func:`check_numba_threads`
 refuses a ``NUMBA_NUM_THREADS`` that numba cannot use.
 """
 
@@ -39,7 +41,8 @@ from typing import Iterator, TextIO
 
 from .errors import NTheoError
 
-__all__ = ["CACHE_ENV", "THREADS_ENV", "CacheChoice", "cache_key", "cache_candidates", "configure",
+__all__ = ["CACHE_ENV", "THREADS_ENV", "CacheChoice", "announce", "cache_is_empty", "cache_key",
+           "cache_candidates", "configure",
            "check_numba_threads", "compile_notice", "kernel_files", "kernel_modules", "usable_cores",
            "user_cache_root", "NOTICE"]
 
@@ -83,6 +86,7 @@ class CacheChoice:
 
 
 _choice: CacheChoice | None = None
+_announced = False
 
 
 def _sources(pkg: Path) -> dict[str, bytes]:
@@ -285,6 +289,34 @@ def configure(pkg: Path = _PKG) -> CacheChoice:
     return _choice
 
 
+def cache_is_empty(pkg: Path = _PKG) -> bool:
+    """True when no kernel of these sources is cached yet (no index file in the folder of
+    :func:`configure`, or compiled in memory): the next kernel call compiles."""
+    path = configure(pkg).path
+    if path is None:
+        return True
+    try:
+        for sub in os.scandir(path):
+            if sub.is_dir(follow_symlinks=False):
+                with os.scandir(sub.path) as entries:
+                    if any(e.name.endswith(".nbi") for e in entries):
+                        return False
+    except OSError:
+        pass
+    return True
+
+
+def announce(stream: TextIO | None = None, estimate: str = ESTIMATE) -> None:
+    """Print the compile notice (:data:`NOTICE`) on ``stream`` (default stderr), once per process."""
+    global _announced
+    if _announced:
+        return
+    _announced = True
+    when = "for this run only" if _choice is not None and _choice.path is None else "once"
+    print(_NOTICE.format(when=when, estimate=estimate), file=sys.stderr if stream is None else stream,
+          flush=True)
+
+
 def usable_cores() -> int:
     """The cores this process may run on (its CPU affinity), as numba counts them."""
     try:
@@ -347,8 +379,7 @@ class _Progress:
         with self.lock:
             if self.started == 0:
                 self.t0 = time.perf_counter()
-                when = "for this run only" if _choice is not None and _choice.path is None else "once"
-                print(_NOTICE.format(when=when, estimate=self.estimate), file=self.stream, flush=True)
+                announce(self.stream, self.estimate)
                 if self.tty:
                     self.ticker = threading.Thread(target=self.tick, daemon=True)
                     self.ticker.start()

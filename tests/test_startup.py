@@ -133,6 +133,11 @@ def _event(path: str, name: str = "kernel"):
     return types.SimpleNamespace(data={"dispatcher": types.SimpleNamespace(py_func=func)})
 
 
+@pytest.fixture(autouse=True)
+def _not_announced(monkeypatch):
+    monkeypatch.setattr(numba_setup, "_announced", False)
+
+
 @pytest.mark.parametrize("tty", [False, True])
 def test_the_notice_comes_once_and_only_for_our_kernels(tty):
     out = _Tty() if tty else io.StringIO()
@@ -151,6 +156,25 @@ def test_the_notice_comes_once_and_only_for_our_kernels(tty):
         assert text.rstrip().endswith("compiled 1 kernels in 0 s")
     else:
         assert text == NOTICE + "\n"
+
+
+def test_announced_early_the_notice_is_not_repeated_at_the_first_compile():
+    out = io.StringIO()
+    numba_setup.announce(out, "about a minute")
+    numba_setup.announce(out)
+    progress = numba_setup._Progress(out, PKG)
+    progress.start(_event(str(PKG / "solve" / "_kernels.py")))
+    assert out.getvalue() == NOTICE.replace("about 20 s", "about a minute") + "\n"
+
+
+def test_an_empty_cache_folder_is_told_from_a_filled_one(tmp_path):
+    code = ("from ntheo_pin.numba_setup import cache_is_empty, configure; import pathlib; "
+            "print(cache_is_empty()); d = configure().path / 'solve_x'; d.mkdir(); "
+            "(d / 'k.f-1.py311.nbc').touch(); print(cache_is_empty()); "
+            "(d / 'k.f-1.py311.nbi').touch(); print(cache_is_empty())")
+    p = subprocess.run([sys.executable, "-c", code], env=_env(NUMBA_CACHE_DIR=str(tmp_path)),
+                       capture_output=True, text=True)
+    assert p.stdout.split() == ["True", "True", "False"], p.stderr
 
 
 def test_the_progress_line_is_redrawn_while_a_compile_runs():

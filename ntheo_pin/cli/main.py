@@ -30,7 +30,7 @@ from typing import Iterator, Sequence
 from ..errors import NTheoError
 from ..files.atomic import remove_temporaries
 from ..files.inputs import DEFAULT_MAX_INPUT_BYTES, MAX_INPUT_BYTES_ENV, max_input_bytes, parse_size
-from ..numba_setup import check_numba_threads
+from ..numba_setup import ESTIMATE, announce, cache_is_empty, check_numba_threads
 
 # numpy, numba and the commands' modules are imported only for the command being run
 # (their exit codes, from .common, too): `ntheo --help` lists the commands without them
@@ -40,6 +40,11 @@ __all__ = ["main", "build_parser", "COMMANDS", "Interrupted", "SIGNALS"]
 #: The commands (each the name of its module in this package), in help order.
 COMMANDS = ("aim", "forward", "reproduce", "demo", "urdf", "view", "experiment", "error-map",
             "calibrate", "guide", "intersect", "examples", "warmup")
+
+#: Commands that aim whatever their input: on an empty kernel cache they say at once that they compile.
+AIMING = ("aim", "reproduce", "demo", "view", "experiment", "error-map", "guide", "warmup")
+#: How long a command compiles on an empty cache, where not :data:`~ntheo_pin.numba_setup.ESTIMATE`.
+_ESTIMATES = {"warmup": "about a minute"}
 
 #: A command module's ``sub.add_parser("name", help="...")``, read without importing it.
 _HELP_CALL = re.compile(r'add_parser\(\s*"([\w-]+)",\s*help=((?:\s*"[^"\\\n]*")+)\s*,')
@@ -224,6 +229,13 @@ def _check_environment(words: list[str]) -> None:
         max_input_bytes()
 
 
+def _announce_a_first_run(command: str, words: list[str]) -> None:
+    """The compile notice at once (before numba is imported) when ``command`` aims and no kernel
+    is cached yet; else it comes, if at all, at the first compile."""
+    if command in AIMING and not {"-h", "--help"} & set(words) and cache_is_empty():
+        announce(estimate=_ESTIMATES.get(command, ESTIMATE))
+
+
 def _run(argv: Sequence[str] | None) -> int:
     from ..numba_setup import compile_notice
 
@@ -232,6 +244,7 @@ def _run(argv: Sequence[str] | None) -> int:
     try:
         if len(commands) == 1:      # a command is named (else: help or a usage error)
             _check_environment(raw)
+            _announce_a_first_run(commands[0], raw)
         words = _join_axis_values(raw)
         args = build_parser(commands, summary=len(commands) > 1).parse_args(words)
     except NTheoError as exc:
@@ -239,7 +252,7 @@ def _run(argv: Sequence[str] | None) -> int:
         return 2                    # EXIT_INPUT (of .common, not imported yet)
     from .common import EXIT_BROKEN_PIPE, EXIT_INPUT
     try:
-        notice = (compile_notice(estimate=getattr(args, "compile_estimate", "about 20 s"))
+        notice = (compile_notice(estimate=_ESTIMATES.get(args.command, ESTIMATE))
                   if "numba" in sys.modules else contextlib.nullcontext())
         with _input_limit(args.max_input_size), notice:
             return int(args.func(args))

@@ -45,7 +45,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "linear solvers for each face on one thread and on every core, joint limits, URDF chains. "
         "Once per machine and version (about a minute); with a warm cache it takes a few seconds. "
         + exit_codes("(not used)"))
-    p.set_defaults(func=run, compile_estimate="about a minute")   # the notice of a cold cache
+    p.set_defaults(func=run)
 
 
 def _targets(theo: Theodolite, n: int, seed: int = 24) -> np.ndarray:
