@@ -189,6 +189,28 @@ def test_the_progress_line_is_redrawn_while_a_compile_runs():
     assert not progress.ticker.is_alive()
 
 
+def test_a_stop_signal_lost_in_a_c_callback_still_stops_the_command(tmp_path):
+    # numba compiling: a SIGINT/SIGTERM can land in llvmlite's ctypes callback, where the
+    # handler's exception is "ignored"; sys.unraisablehook then ends the command
+    code = (
+        "import os, sys\n"
+        "from ntheo_pin.cli import main as m\n"
+        "m = sys.modules['ntheo_pin.cli.main']\n"
+        "from ntheo_pin.files.atomic import Outputs\n"
+        "class Lost:\n"
+        "    def __del__(self):\n"
+        "        raise m.Interrupted(15)\n"
+        "with m._signals_handled(), Outputs() as outs:\n"
+        f"    out = outs.add({str(tmp_path / 'out.csv')!r})\n"
+        "    out.file.write(b'partial')\n"
+        "    x = Lost(); del x\n"
+        "    print('went on', flush=True)\n")
+    p = subprocess.run([sys.executable, "-c", code], env=_env(), capture_output=True, text=True)
+    assert p.returncode == 143 and "went on" not in p.stdout, (p.stdout, p.stderr)
+    assert p.stderr == "ntheo: interrupted (SIGTERM); unfinished outputs removed\n", p.stderr
+    assert os.listdir(tmp_path) == []
+
+
 # --------------------------------------------------------------------------- environment
 CORES = numba_setup.usable_cores()
 BAD_ENV = [("NUMBA_NUM_THREADS", "0"), ("NUMBA_NUM_THREADS", "junk"), ("NUMBA_NUM_THREADS", "-1"),

@@ -87,7 +87,11 @@ def _signals_handled() -> Iterator[None]:
 
     A second signal while the first unwinds removes the temporaries and exits
     at once.  Signals that were ignored (``nohup``) stay ignored; outside the
-    main thread nothing is installed.
+    main thread nothing is installed.  Where the signal lands in a callback
+    from C, which cannot raise (numba compiling a kernel: llvmlite's object
+    cache callback), the lost :class:`Interrupted` reaches ``sys.unraisablehook``:
+    then the temporaries are removed and the process exits at once, as for a
+    second signal (else a first-run compile would go on after Ctrl-C).
     """
     hit: list[int] = []
 
@@ -99,6 +103,16 @@ def _signals_handled() -> Iterator[None]:
         hit.append(signum)
         raise Interrupted(signum)
 
+    previous_hook = sys.unraisablehook
+
+    def unraisable(info) -> None:
+        if isinstance(info.exc_value, Interrupted):
+            remove_temporaries()
+            os.write(2, f"ntheo: interrupted ({_signal_name(info.exc_value.signum)}); unfinished "
+                     "outputs removed\n".encode())
+            os._exit(128 + info.exc_value.signum)
+        previous_hook(info)
+
     old = {}
     try:
         for sig in SIGNALS:
@@ -106,11 +120,15 @@ def _signals_handled() -> Iterator[None]:
                 old[sig] = signal.signal(sig, handler)
     except ValueError:          # not the main thread: leave the handlers alone
         pass
+    if old:
+        sys.unraisablehook = unraisable
     try:
         yield
     finally:
         for sig, h in old.items():
             signal.signal(sig, h)
+        if old:
+            sys.unraisablehook = previous_hook
 
 
 @contextlib.contextmanager
