@@ -19,11 +19,11 @@ plots), :mod:`.cli` (the ``ntheo`` command).
 """
 
 from importlib import import_module
-from importlib.metadata import version
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:  # the real names for type checkers (``X as X``: re-exported); at run time
     # __getattr__ below imports each on first use
+    __version__: str
     from .analysis.accuracy import angle_covariance as angle_covariance
     from .analysis.accuracy import pointing_covariance as pointing_covariance
     from .analysis.calibration import CalibrationResult as CalibrationResult
@@ -73,14 +73,17 @@ _HOMES = {
     "guide": "analysis.intersection", "intersect": "analysis.intersection",
 }
 
-#: The installed distribution's version (declared once, in pyproject.toml).
-__version__ = version("ntheo_pin")
-
 __all__ = sorted(_HOMES)
 
 
 def __getattr__(name: str):
-    """The public name ``name``, imported from its home module on first use."""
+    """The public name ``name``, imported from its home module on first use; ``__version__``:
+    the installed distribution's version (declared once, in pyproject.toml; read on first use,
+    as importlib.metadata costs a few tens of ms at start-up)."""
+    if name == "__version__":
+        from importlib.metadata import version
+        globals()[name] = value = version("ntheo_pin")
+        return value
     home = _HOMES.get(name)
     if home is None:
         raise AttributeError(f"module 'ntheo_pin' has no attribute {name!r}")
