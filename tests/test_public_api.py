@@ -15,6 +15,8 @@ def _type_checking_imports() -> dict[str, str]:
     for node in tree.body:
         if isinstance(node, ast.If) and ast.unparse(node.test) == "TYPE_CHECKING":
             for imp in node.body:
+                if isinstance(imp, ast.AnnAssign):  # __version__: str (read on first use)
+                    continue
                 assert isinstance(imp, ast.ImportFrom) and imp.level == 1
                 for alias in imp.names:
                     assert alias.asname == alias.name, f"{alias.name} is not re-exported as itself"
