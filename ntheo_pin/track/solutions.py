@@ -142,8 +142,9 @@ class Lines:
         return aim_exact_centred(self.theo_c, T, "all", shift=self.C, threads=1)
 
     def solve_one(self, T: np.ndarray) -> tuple[list, list, str, bool]:
-        """Every front solution of one target ``T (1, 3)``: ``(thetas [[t1, t2], ...], faces,
-        status of the first row, any solution)``.
+        """Every front solution of one target ``T (1, 3)``, as ``(thetas, faces, status, found)``:
+        the ``[t1, t2]`` of each solution [rad], their faces, the status of the first row and
+        whether there is any solution.
 
         The face kernel of each face (:func:`ntheo_pin.solve.lines.aim_face_lines`, one
         compiled call each) gives each face's solution and the number of front solutions of
