@@ -11,24 +11,59 @@ SIGINT (Ctrl-C), SIGTERM and SIGHUP stop a command cleanly: the outputs being
 written are discarded (their temporaries removed; see
 :mod:`ntheo_pin.files.atomic`), one line is printed on stderr, and the exit
 code is 128 + the signal number (130, 143, 129), as for a process killed by it.
+A signal while this module's own imports run (the start-up of ``ntheo``)
+exits the same way at once: nothing has been written yet.
+
+The standard streams: a closed standard output or error (``>&-``, ``2>&-``)
+is an unusable output (exit 2, the message on the other one if it is open);
+a closed standard input is refused only when ``-`` is read.  The standard
+output is written through :class:`~ntheo_pin.files.atomic.FdWriter` (every
+byte, also on a non-blocking pipe); a failed write (``/dev/full``) is one
+message and exit 2, a reader that went away exit 141, for every command
+(``--help`` and ``--version`` too).
 """
 
 from __future__ import annotations
 
-import argparse
-import contextlib
 import os
 import signal
 import sys
-from importlib import import_module
-from importlib.metadata import version
-from typing import Iterator, Sequence
 
-from ..errors import NTheoError
-from ..files.atomic import remove_temporaries
-from ..files.inputs import DEFAULT_MAX_INPUT_BYTES, MAX_INPUT_BYTES_ENV, parse_size
-from ..robot.urdf import BEAM_AXES
-from .common import EXIT_BROKEN_PIPE, EXIT_INPUT
+
+def _early_exit(signum: int, frame) -> None:   # pragma: no cover - start-up only
+    os.write(2, f"ntheo: interrupted ({signal.Signals(signum).name})\n".encode())
+    os._exit(128 + signum)
+
+
+def _early_handlers() -> dict:
+    """Exit at once on SIGINT/SIGTERM/SIGHUP while the imports below run (restored after them)."""
+    old = {}
+    try:
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+            if signal.getsignal(sig) is not signal.SIG_IGN:
+                old[sig] = signal.signal(sig, _early_exit)
+    except ValueError:          # imported outside the main thread
+        pass
+    return old
+
+
+_STARTUP_HANDLERS = _early_handlers()
+
+import argparse  # noqa: E402 - after the start-up handlers on purpose
+import contextlib  # noqa: E402
+import io  # noqa: E402
+from importlib import import_module  # noqa: E402
+from importlib.metadata import version  # noqa: E402
+from typing import Iterator, Sequence  # noqa: E402
+
+from ..errors import NTheoError  # noqa: E402
+from ..files.atomic import FdWriter, defer_signal, remove_temporaries, same_file  # noqa: E402
+from ..files.inputs import DEFAULT_MAX_INPUT_BYTES, MAX_INPUT_BYTES_ENV, parse_size  # noqa: E402
+from ..robot.urdf import BEAM_AXES  # noqa: E402
+from .common import EXIT_BROKEN_PIPE, EXIT_INPUT, EXIT_OK  # noqa: E402
+
+for _sig, _handler in _STARTUP_HANDLERS.items():
+    signal.signal(_sig, _handler)
 
 __all__ = ["main", "build_parser", "COMMANDS", "Interrupted", "SIGNALS"]
 
@@ -79,6 +114,8 @@ def _signals_handled() -> Iterator[None]:
     hit: list[int] = []
 
     def handler(signum: int, frame) -> None:
+        if defer_signal(signum):   # outputs being renamed: raised again when they are
+            return
         if hit:
             remove_temporaries()
             os.write(2, f"ntheo: interrupted ({_signal_name(signum)})\n".encode())
@@ -130,6 +167,7 @@ def build_parser(commands: Sequence[str] = COMMANDS) -> argparse.ArgumentParser:
     sub.required = True
     for name in commands:
         import_module(f"{__package__}.{name.replace('-', '_')}").register(sub)
+    parser.command_parsers = sub.choices      # type: ignore[attr-defined]  # usage of each command
     return parser
 
 
@@ -161,22 +199,175 @@ def _join_axis_values(argv: list[str]) -> list[str]:
     return out
 
 
+#: The options and positionals that name input files, and those that name outputs
+#: (argparse ``dest``s of every command): an output may not be one of the inputs.
+INPUT_DESTS = ("targets", "angles", "observations", "nominal", "instrument", "initial",
+               "error_model", "q0", "urdf", "station")
+OUTPUT_DESTS = ("output", "report", "html", "csv")
+
+
+def _paths(args: argparse.Namespace, dests: Sequence[str]) -> list[tuple[str, str]]:
+    """``(dest, path)`` of every file named by ``dests`` in ``args`` (``-`` and package:// left out)."""
+    out = []
+    for dest in dests:
+        value = getattr(args, dest, None)
+        for v in value if isinstance(value, list) else [value]:
+            if isinstance(v, str) and v and v not in ("-",) and not v.startswith("package://"):
+                out.append((dest, v))
+    return out
+
+
+def _refuse_output_onto_input(args: argparse.Namespace) -> None:
+    """Refuse an output that is one of the inputs (``os.stat`` identity: links, hard links).
+
+    Raises:
+        NTheoError: naming both options and paths.
+    """
+    inputs = []
+    for dest, path in _paths(args, INPUT_DESTS):
+        try:
+            inputs.append((dest, path, os.stat(path)))
+        except OSError:
+            pass                    # its reader names the problem
+    for odest, opath in _paths(args, OUTPUT_DESTS):
+        try:
+            ost = os.stat(opath)
+        except OSError:
+            continue
+        for idest, ipath, ist in inputs:
+            if same_file(ost, ist):
+                raise NTheoError(f"the output {_option(odest)} {opath!r} is the input "
+                                 f"{_option(idest)} {ipath!r} (the same file): refusing to "
+                                 "overwrite an input; write the output elsewhere")
+
+
+def _option(dest: str) -> str:
+    return {"output": "-o", "targets": "TARGETS", "angles": "ANGLES",
+            "observations": "OBSERVATIONS", "nominal": "NOMINAL"}.get(
+                dest, "--" + dest.replace("_", "-"))
+
+
+def _closed_streams() -> list[str]:
+    """Names of the standard streams that are closed; their descriptors are taken by /dev/null.
+
+    Taking them keeps a file opened later from becoming descriptor 1 (and
+    receiving what is printed).
+    """
+    closed = []
+    for fd, name in ((0, "stdin"), (1, "stdout"), (2, "stderr")):
+        try:
+            os.fstat(fd)
+            fd_closed = False
+        except OSError:
+            fd_closed = True
+            nfd = os.open(os.devnull, os.O_RDWR)
+            if nfd != fd:
+                os.dup2(nfd, fd)
+                os.close(nfd)
+        if getattr(sys, name) is None or (fd_closed and getattr(sys, name) is getattr(sys, f"__{name}__")):
+            closed.append(name)
+    return closed
+
+
+def _refuse_closed(closed: list[str]) -> int:
+    """Exit 2 for a closed standard output or error, the message on the stream that is left."""
+    names = {"stdout": "the standard output", "stderr": "the standard error"}
+    what = " and ".join(names[n] for n in closed)
+    message = f"ntheo: error: {what} {'is' if len(closed) == 1 else 'are'} closed: an unusable output\n"
+    for name in ("stderr", "stdout"):
+        stream = getattr(sys, name)
+        if name not in closed and stream is not None:
+            try:
+                stream.write(message)
+                stream.flush()
+            except (OSError, ValueError):
+                continue
+            break
+    return EXIT_INPUT
+
+
+class _Stdout:
+    """The process's standard output written through :class:`FdWriter` while a command runs.
+
+    Only the interpreter's own ``sys.stdout`` is replaced (not a test's capture).
+    :meth:`finish` flushes it and turns a failed write into the exit code.
+    """
+
+    def __init__(self) -> None:
+        self.saved = sys.stdout
+        self.raw: FdWriter | None = None
+        if sys.stdout is None or sys.stdout is not sys.__stdout__:
+            return
+        try:
+            fd = sys.stdout.fileno()
+            sys.stdout.flush()
+        except (OSError, ValueError):
+            return
+        self.raw = FdWriter(fd)
+        sys.stdout = io.TextIOWrapper(io.BufferedWriter(self.raw, 1 << 16),
+                                      encoding=self.saved.encoding, errors=self.saved.errors,
+                                      line_buffering=self.saved.line_buffering)
+
+    def failed(self) -> bool:
+        """True once a write to the standard output failed."""
+        return self.raw is not None and self.raw.error is not None
+
+    def finish(self, rc: int) -> int:
+        """Flush; the exit code: ``rc``, 141 (reader gone) or 2 (write failed: one message)."""
+        if self.raw is None:
+            return rc
+        try:
+            sys.stdout.flush()
+        except OSError:
+            pass                    # kept in self.raw.error
+        error = self.raw.error
+        sys.stdout = self.saved
+        if error is None:
+            return rc
+        if isinstance(error, BrokenPipeError):
+            return EXIT_BROKEN_PIPE
+        if rc != EXIT_INPUT:        # not yet reported
+            print(f"ntheo: error: cannot write the standard output: {error.strerror or error}",
+                  file=sys.stderr)
+        return EXIT_INPUT
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ntheo`` console script; returns the exit code."""
-    with _signals_handled():
-        try:
-            return _run(argv)
-        except Interrupted as exc:
-            remove_temporaries()
-            print(f"ntheo: interrupted ({_signal_name(exc.signum)}); unfinished outputs removed",
-                  file=sys.stderr)
-            return 128 + exc.signum
-
-
-def _run(argv: Sequence[str] | None) -> int:
-    words = _join_axis_values(list(sys.argv[1:] if argv is None else argv))
-    args = build_parser(_command_of(words)).parse_args(words)
+    closed = _closed_streams()
+    if "stdout" in closed or "stderr" in closed:
+        return _refuse_closed([n for n in closed if n != "stdin"])
+    out = _Stdout()
     try:
+        with _signals_handled():
+            try:
+                rc = _run(argv, out)
+            except Interrupted as exc:
+                remove_temporaries()
+                print(f"ntheo: interrupted ({_signal_name(exc.signum)}); unfinished outputs "
+                      "removed", file=sys.stderr)
+                rc = 128 + exc.signum
+    except SystemExit as exc:       # argparse: --help, --version, a usage error
+        code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else EXIT_INPUT)
+        raise SystemExit(out.finish(code)) from None
+    return out.finish(rc)
+
+
+def _parse(words: list[str]) -> argparse.Namespace:
+    """The parsed arguments; an unknown option is reported with its command's usage."""
+    parser = build_parser(_command_of(words))
+    args, extra = parser.parse_known_args(words)
+    if extra:
+        sub = getattr(parser, "command_parsers", {}).get(getattr(args, "command", None))
+        (sub or parser).error(f"unrecognized arguments: {' '.join(extra)}")
+    return args
+
+
+def _run(argv: Sequence[str] | None, out: _Stdout) -> int:
+    words = _join_axis_values(list(sys.argv[1:] if argv is None else argv))
+    args = _parse(words)
+    try:
+        _refuse_output_onto_input(args)
         with _input_limit(args.max_input_size):
             return int(args.func(args))
     except NTheoError as exc:
@@ -189,3 +380,7 @@ def _run(argv: Sequence[str] | None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return EXIT_BROKEN_PIPE
+    except OSError:
+        if out.failed():            # a print to the standard output failed: finish() says so
+            return EXIT_OK       # replaced by finish(): 2, or 141
+        raise

@@ -183,6 +183,8 @@ def _fast_block(block: bytes, lay: _Layout) -> np.ndarray | None:
 
 def _open(path: str):
     if path == "-":
+        if sys.stdin is None:       # started with the standard input closed (<&-)
+            raise InputFileError("the standard input is closed: nothing to read", file=path)
         return sys.stdin.buffer
     try:
         return open(path, "rb")
@@ -266,7 +268,7 @@ def iter_csv(path: str, columns: Sequence[str], finite: bool = True) -> Iterator
         if nrows == 0:
             raise InputFileError("the file has a header but no data rows", file=path, line=lay.line + 1)
     finally:
-        if fh is not sys.stdin.buffer:
+        if sys.stdin is None or fh is not sys.stdin.buffer:
             fh.close()
 
 
@@ -362,6 +364,9 @@ def npy_header(path: str):
                              file=path)
     count = 1
     for d in shape:
+        if int(d) < 0:
+            raise InputFileError(f"cannot read .npy file: the header's shape {shape} has a "
+                                 "negative dimension", file=path)
         count *= int(d)
     if count * dtype.itemsize > size - offset:
         raise InputFileError(f"the header says shape {shape} ({count * dtype.itemsize} bytes of data), the "

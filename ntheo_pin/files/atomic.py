@@ -21,8 +21,13 @@ One mechanism for every command and every writer of the package
    Two outputs naming the same file, or two on the standard output, are refused;
    so is binary output (a PNG) on a terminal.
 2. **Written to temporaries.**  A regular destination gets a temporary
-   ``.tmp-XXXX-<name>`` in its own folder (same file system: the rename is
-   atomic), created when the first byte is written; streams and the standard
+   ``.tmp-<pid>-<start>-<random>-<name>`` in its own folder (same file system:
+   the rename is atomic), created when the first byte is written.  ``<pid>`` and
+   ``<start>`` (the writer's process id and start time) tell a later run whether
+   the writer still runs: the temporaries of the same destination whose writer
+   is gone (killed by SIGKILL, a power cut) are removed when a new one is
+   created.  Each temporary is registered before it is created, so a signal at
+   any moment finds it; streams and the standard
    output are spooled in an anonymous file in ``TMPDIR`` (no name, so nothing
    can be left behind), so a failed run prints nothing.  A write error (a full
    disk, a full ``TMPDIR``) is an :class:`~ntheo_pin.errors.InputFileError`
@@ -30,19 +35,34 @@ One mechanism for every command and every writer of the package
 3. **Committed together, or none.**  :meth:`Outputs.commit` flushes and syncs every
    temporary, then writes the streams (they cannot be rolled back: if one fails,
    ``/dev/full`` say, no regular file has been touched yet), then renames every
-   temporary over its destination with SIGINT, SIGTERM and SIGHUP blocked.  On
+   temporary over its destination with SIGINT, SIGTERM and SIGHUP held back
+   (blocked in this thread, and deferred by the command line's handler, which
+   asks :func:`defer_signal`, whichever thread the kernel chose).  A replaced
+   file keeps its mode and, when the writer may set it (root), its owner.  On
    an error (or :meth:`Outputs.discard`, or leaving the ``with`` block by an
    exception) every temporary is removed and nothing is written.
 
 The named temporaries alive at any moment are listed in a registry that
 :func:`remove_temporaries` empties; the command line calls it from its signal
 handlers, and it runs at interpreter exit too.
+
+Every write to a stream (the standard output, a device, a pipe) goes through
+:func:`write_all`: it loops until every byte is written (a pipe takes a
+short write), waits for a non-blocking descriptor to become writable instead
+of dropping the rest, and lets ``BrokenPipeError`` through (the reader went
+away).  :class:`FdWriter` is that loop as a raw stream, for the command
+line's standard output.
 """
 
 from __future__ import annotations
 
 import atexit
+import errno
+import io
 import os
+import re
+import secrets
+import select
 import signal
 import stat
 import sys
@@ -62,6 +82,10 @@ __all__ = [
     "atomic_write_text",
     "atomic_write_bytes",
     "format_float",
+    "write_all",
+    "FdWriter",
+    "defer_signal",
+    "same_file",
 ]
 
 
@@ -95,6 +119,177 @@ def remove_temporaries() -> None:
 
 
 atexit.register(remove_temporaries)
+
+
+#: Signals received while temporaries are renamed (held back by :func:`defer_signal`).
+_HELD: list[int] = []
+#: True while :meth:`Outputs._rename_all` runs.
+_COMMITTING = [False]
+
+
+def defer_signal(signum: int) -> bool:
+    """Called by a signal handler: True (the signal is held back) while outputs are renamed.
+
+    The signal is raised again when the renames are done.  Python runs its
+    handlers in the main thread, but the kernel may deliver a process signal to
+    any thread (numba's, a writer's), where blocking it in the main thread does
+    not help; this is the hold that works in every case.
+    """
+    if _COMMITTING[0]:
+        _HELD.append(signum)
+        return True
+    return False
+
+
+def _release_held() -> None:
+    _COMMITTING[0] = False
+    held = list(_HELD)
+    _HELD.clear()
+    for signum in held[:1]:
+        signal.raise_signal(signum)
+
+
+def _process_start(pid: int) -> int | None:
+    """Start time of process ``pid`` (clock ticks since boot, ``/proc``), or None when unknown."""
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as fh:
+            fields = fh.read().rsplit(b")", 1)[1].split()
+        return int(fields[19])
+    except (OSError, IndexError, ValueError):
+        return None
+
+
+#: This process's start time, in the names of its temporaries (0: unknown).
+_START = _process_start(os.getpid()) or 0
+
+_TMP_NAME = re.compile(r"\.tmp-([0-9]+)-([0-9]+)-[0-9a-f]+-(.+)\Z", re.S)
+
+
+def _writer_gone(pid: int, start: int) -> bool:
+    """True when the process that named a temporary ``pid``/``start`` no longer runs."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    except OSError:
+        pass                    # it exists (another user's): compare the start times
+    now = _process_start(pid)
+    return now is not None and start != 0 and now != start
+
+
+def _remove_abandoned(folder: str, base: str) -> None:
+    """Unlink the temporaries of destination ``base`` in ``folder`` whose writer is gone."""
+    try:
+        names = os.listdir(folder)
+    except OSError:
+        return
+    for name in names:
+        m = _TMP_NAME.match(name)
+        if m is None or m.group(3) != base:
+            continue
+        if _writer_gone(int(m.group(1)), int(m.group(2))):
+            try:
+                os.unlink(os.path.join(folder, name))
+            except OSError:
+                pass
+
+
+def _create_temporary(folder: str, base: str) -> tuple[int, str]:
+    """``(fd, path)`` of a new temporary for ``base``, registered before it exists."""
+    _remove_abandoned(folder, base)
+    for _ in range(100):
+        tmp = os.path.join(folder, f".tmp-{os.getpid()}-{_START}-{secrets.token_hex(4)}-{base}")
+        _LIVE.add(tmp)              # first: a signal right after the creation finds it
+        try:
+            fd = os.open(tmp, os.O_RDWR | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0),
+                         0o600)
+        except FileExistsError:
+            _LIVE.discard(tmp)
+            continue
+        except OSError:
+            _LIVE.discard(tmp)
+            raise
+        return fd, tmp
+    raise FileExistsError(errno.EEXIST, "no free temporary file name", folder)
+
+
+def _wait_writable(fd: int) -> None:
+    """Block until a non-blocking descriptor takes more bytes (or has an error to report)."""
+    if hasattr(select, "poll"):
+        p = select.poll()
+        p.register(fd, select.POLLOUT)
+        p.poll()
+    else:                       # pragma: no cover - systems without poll
+        select.select([], [fd], [fd])
+
+
+def write_all(fd: int, data) -> None:
+    """Write every byte of ``data`` to descriptor ``fd``.
+
+    A short write (a pipe, a signal) is continued where it stopped; on a
+    non-blocking descriptor (``EAGAIN``) the rest is written when ``poll`` says
+    the descriptor is writable again.
+
+    Raises:
+        BrokenPipeError: the reader went away.
+        OSError: any other write error (``ENOSPC`` of ``/dev/full``...).
+    """
+    view = memoryview(data).cast("B")
+    while len(view):
+        try:
+            n = os.write(fd, view)
+        except BlockingIOError:
+            _wait_writable(fd)
+            continue
+        if n <= 0:
+            raise OSError(errno.EIO, "the write made no progress")
+        view = view[n:]
+
+
+class FdWriter(io.RawIOBase):
+    """A raw, write-only stream on a descriptor whose every write is :func:`write_all`.
+
+    It never closes the descriptor.  After a failed write it keeps the error
+    (:attr:`error`) and drops what it is given afterwards (the caller has been
+    told; a second failure at interpreter exit would only print "Exception
+    ignored").
+    """
+
+    def __init__(self, fd: int) -> None:
+        super().__init__()
+        self.fd = fd
+        self.error: OSError | None = None
+
+    def writable(self) -> bool:
+        return True
+
+    def fileno(self) -> int:
+        return self.fd
+
+    def isatty(self) -> bool:
+        try:
+            return os.isatty(self.fd)
+        except OSError:
+            return False
+
+    def write(self, b) -> int:  # type: ignore[override]
+        n = len(memoryview(b).cast("B"))
+        if self.error is not None:
+            return n
+        try:
+            write_all(self.fd, b)
+        except OSError as exc:
+            self.error = exc
+            raise
+        return n
+
+    def close(self) -> None:
+        super().close()         # the descriptor stays open
+
+
+def same_file(a: os.stat_result, b: os.stat_result) -> bool:
+    """True when two ``os.stat`` results are the same file (``st_dev`` and ``st_ino``)."""
+    return (a.st_dev, a.st_ino) == (b.st_dev, b.st_ino)
 
 
 def _refuse(message: str, shown: str) -> InputFileError:
@@ -135,16 +330,11 @@ class Output:
     def _open(self) -> IO[bytes]:
         if self.kind == "file":
             folder = os.path.dirname(self.real)
-            blocked = _block_signals()   # no signal between creating and registering it
             try:
-                fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix="-" + os.path.basename(self.real),
-                                           dir=folder)
-                _LIVE.add(tmp)
+                fd, tmp = _create_temporary(folder, os.path.basename(self.real))
             except OSError as exc:
                 raise _refuse(f"cannot create a temporary file in {folder!r}: "
                               f"{exc.strerror or exc}", self.path) from exc
-            finally:
-                _unblock_signals(blocked)
             self._tmp = tmp
             return os.fdopen(fd, "w+b")
         folder = tempfile.gettempdir()
@@ -205,10 +395,11 @@ class Output:
                 if binary is None:      # a text-only stand-in (a test's StringIO)
                     sys.stdout.write(fh.read().decode("utf-8", "surrogateescape"))
                 else:
+                    binary.flush()
                     _copy(fh, binary)
                     binary.flush()
             else:
-                with open(self.real, "wb") as dest:
+                with open(self.real, "wb", buffering=0) as dest:
                     _copy(fh, dest)
         except BrokenPipeError:
             raise
@@ -222,10 +413,16 @@ class Output:
         umask = os.umask(0)
         os.umask(umask)
         try:
-            mode = os.stat(self.real).st_mode & 0o7777
+            st: os.stat_result | None = os.stat(self.real)
         except OSError:
-            mode = 0o666 & ~umask
-        os.chmod(self._tmp, mode)   # mkstemp makes 0600; keep the usual (or the old) mode
+            st = None
+        mode = 0o666 & ~umask if st is None else st.st_mode & 0o7777
+        if st is not None and (st.st_uid, st.st_gid) != (os.geteuid(), os.getegid()):
+            try:                    # root keeps the owner; anyone may keep a group of theirs
+                os.chown(self._tmp, st.st_uid, st.st_gid)
+            except OSError:
+                pass
+        os.chmod(self._tmp, mode)   # created 0600; keep the usual (or the old) mode
         os.replace(self._tmp, self.real)
         _LIVE.discard(self._tmp)
         self._tmp = None
@@ -295,11 +492,19 @@ class _Syncer:
 
 
 def _copy(src: IO[bytes], dest) -> None:
+    """Copy ``src`` to ``dest``: every byte (:func:`write_all` where ``dest`` has a descriptor)."""
+    try:
+        fd: int | None = dest.fileno()
+    except (AttributeError, OSError, ValueError):
+        fd = None                   # a test's in-memory stand-in
     while True:
         block = src.read(1 << 22)
         if not block:
             return
-        dest.write(block)
+        if fd is None:
+            dest.write(block)
+        else:
+            write_all(fd, block)
 
 
 def _classify(shown: str, what: str) -> tuple[str, str, tuple[int, int] | None]:
@@ -427,6 +632,7 @@ class Outputs:
         if not files:
             return
         blocked = _block_signals()
+        _COMMITTING[0] = True
         try:
             for o in files:
                 try:
@@ -437,6 +643,7 @@ class Outputs:
                                   f"{done or 'none'})", o.path) from exc
         finally:
             _unblock_signals(blocked)
+            _release_held()
 
     def discard(self) -> None:
         """Remove every temporary; destinations not yet committed are left untouched."""
