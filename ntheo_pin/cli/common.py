@@ -9,12 +9,14 @@ reader of standard output went away (as a process killed by SIGPIPE).
 from __future__ import annotations
 
 import argparse
+import io
 import math
 
 import numpy as np
 
 from ..core.instrument import as_float, name_problem
 from ..errors import InputFileError, NTheoError, line_of, short_repr
+from ..files.inputs import read_input_bytes
 from ..files.jsonfile import read_json
 from ..files.tables import iter_table, read_table
 from ..robot.urdf import BEAM_AXES
@@ -190,7 +192,10 @@ def read_q0(path: str | None):
     """The ``--q0`` posture (URDF chains): a dict joint name -> number, a list/array of
     numbers (a full configuration), or None without a path.
 
-    A ``.npy`` file holds a 1-D float array; anything else is read as JSON.
+    A ``.npy`` file holds a 1-D float array; anything else is read as JSON.  Both
+    are read with the size limit of small inputs
+    (:func:`~ntheo_pin.files.inputs.read_input_bytes`: a configuration is a few
+    hundred bytes), so a huge or sparse file is refused before it is read.
 
     Raises:
         InputFileError: unreadable file, invalid JSON, neither an object of
@@ -199,8 +204,9 @@ def read_q0(path: str | None):
     if not path:
         return None
     if str(path).lower().endswith(".npy"):
+        data = read_input_bytes(path, InputFileError, "--q0")
         try:
-            arr = np.load(path, allow_pickle=False)
+            arr = np.load(io.BytesIO(data), allow_pickle=False)
         except (OSError, ValueError, EOFError, SyntaxError, OverflowError) as exc:
             raise InputFileError(f"--q0: cannot read the .npy file: {exc}", file=path) from None
         if arr.ndim != 1 or arr.dtype.kind not in "iuf" or arr.size == 0:

@@ -25,7 +25,10 @@ from ..viz.plots import QUANTITIES, plot_error_map
 from .common import EXIT_NOT_OK, EXIT_OK, add_instrument_arg, exit_codes, load_instrument
 from .report import progress_bar
 
-__all__ = ["register", "run"]
+__all__ = ["register", "run", "MAX_MC_SAMPLES"]
+
+#: Most Monte Carlo samples per spot check (1e6 take about half a minute each).
+MAX_MC_SAMPLES = 1_000_000
 
 CSV_COLUMNS = ["x", "y", "z", "u", "v", "status", "range_m", "miss_um", "angle_urad",
                "theta1_urad", "theta2_urad"]
@@ -59,8 +62,8 @@ def register(subparsers) -> None:
     p.add_argument("--mc-check", type=int, default=5, metavar="K",
                    help="Monte Carlo spot checks at K grid points (default 5, 0 to skip)")
     p.add_argument("--mc-samples", type=int, default=4000, metavar="S",
-                   help="samples per spot check (default 4000)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the spot checks (default 0)")
+                   help=f"samples per spot check, 10 to {MAX_MC_SAMPLES} (default 4000)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the spot checks, >= 0 (default 0)")
     p.add_argument("-o", "--output", required=True, metavar="MAP.png",
                    help="output PNG ('-': standard output, not a terminal)")
     p.add_argument("--csv", metavar="OUT.csv", help="also write the grid values as CSV ('-': "
@@ -169,8 +172,9 @@ def run(args) -> int:
 
 def _compute(args):
     """Everything before writing: ``(values, png, ok, checks, table, where, instrument)``."""
-    if args.mc_check < 0 or args.mc_samples < 10:
-        raise NTheoError("--mc-check must be >= 0 and --mc-samples >= 10")
+    if args.mc_check < 0 or not 10 <= args.mc_samples <= MAX_MC_SAMPLES or args.seed < 0:
+        raise NTheoError(f"--mc-check must be >= 0, --mc-samples from 10 to {MAX_MC_SAMPLES} "
+                         "and --seed >= 0")
     model = ErrorModel.paper() if args.error_model is None else ErrorModel.from_json(args.error_model)
     theo = load_instrument(args.instrument)
     check_axes_separable(theo)

@@ -17,7 +17,11 @@ from ..analysis.error_model import SOURCES, ErrorModel
 from ..analysis.paper import experiment_report
 from .common import EXIT_NOT_OK, EXIT_OK, add_instrument_arg, exit_codes, load_instrument
 
-__all__ = ["register", "run"]
+__all__ = ["register", "run", "MAX_TARGETS"]
+
+#: Most simulated targets: the run holds them all (about 7 kB each with the budget
+#: runs; 100000 take about 0.7 GB and half a minute).
+MAX_TARGETS = 100_000
 
 
 def _positive_int(text: str) -> int:
@@ -27,6 +31,20 @@ def _positive_int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
     if n < 1:
         raise argparse.ArgumentTypeError(f"must be >= 1, got {n}")
+    if n > MAX_TARGETS:
+        raise argparse.ArgumentTypeError(f"at most {MAX_TARGETS} targets (every one is held in "
+                                         f"memory), got {n}")
+    return n
+
+
+def seed_int(text: str) -> int:
+    """A random seed: an integer >= 0 (numpy's generators refuse negative seeds)."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {n}")
     return n
 
 
@@ -38,9 +56,10 @@ def register(subparsers) -> None:
         "readings (mrad) beside Table 3, and the budget with each error source alone. "
         + exit_codes("some target could not be computed on the readings' branch"))
     add_instrument_arg(p)
-    p.add_argument("--seed", type=int, default=0, help="seed of every random draw (default 0)")
+    p.add_argument("--seed", type=seed_int, default=0,
+                   help="seed of every random draw, >= 0 (default 0)")
     p.add_argument("--targets", type=_positive_int, default=100, metavar="N",
-                   help="number of random targets within 10 m (default 100)")
+                   help=f"number of random targets within 10 m, at most {MAX_TARGETS} (default 100)")
     p.add_argument("--error-model", metavar="FILE.json", default=None,
                    help="error model (default: the paper's figures, data/error-model-paper.json)")
     p.add_argument("--json", action="store_true", help="print the result as JSON (default: tables)")

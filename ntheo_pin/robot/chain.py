@@ -73,6 +73,9 @@ CHECK_ANGLES = np.array([[0.7, -0.4], [-1.9, 1.1]])
 #: Largest difference of point [m, relative to max(1, |P|)] and direction allowed in that check.
 LINE_CHECK_TOL = 1e-9
 #: Ways of computing each row's residual and range.
+#: Largest nv whose full-model Pinocchio data the set-up creates (about 34 nv**3
+#: bytes: 9 MB at 64, 0.9 GB at 300); a larger model is always aimed on its path model.
+FULL_DATA_NV = 64
 VERIFY = ("poe", "pinocchio")
 _OK = STATUSES.index("ok")
 _UNREACHABLE = STATUSES.index("unreachable")
@@ -146,7 +149,7 @@ class ChainAimer:
             raise SolverError(f"frame must be a frame name, got {frame!r}")
         if not isinstance(axis, str) or axis not in BEAM_AXES:
             raise SolverError(f"unknown axis {axis!r}; use one of {list(BEAM_AXES)}")
-        self.model, self.data = model, model.createData()
+        self.model, self._data = model, None     # full-model data: on first use (nv**3 bytes)
         self.name = name
         self.joints = (joints[0], joints[1])
         self.joint_ids = tuple(joint_id(model, n, file) for n in self.joints)
@@ -155,6 +158,7 @@ class ChainAimer:
         self.beam_sign = float(self.beam[self.beam_index])
         self.frame_id = frame_id(model, frame, file)
         self._check_structure()
+        self._path_model()
         self.idx_q = tuple(int(model.joints[j].idx_q) for j in self.joint_ids)
         self.idx_v = tuple(int(model.joints[j].idx_v) for j in self.joint_ids)
         self.continuous = np.array([model.joints[j].nq == 2 for j in self.joint_ids])
@@ -173,7 +177,6 @@ class ChainAimer:
         self._axes = np.array(self.local_axes)         # (2, 3), read by every new posture
         self.local_axes = [self._axes[0], self._axes[1]]
         self._H = np.empty((3 + CHECK_ANGLES.shape[0], 4, 4))
-        self._path_model()
         self.q_home = self._q0_config(q0, None if q0_file is None else os.fspath(q0_file))
         self._posture: Posture | None = None
         home = self.posture(self.q_home)
@@ -184,6 +187,20 @@ class ChainAimer:
                                  f"{exc.reason}", file=file) from exc
 
     # ------------------------------------------------------------------ set-up
+    @property
+    def data(self):
+        """Pinocchio's data of the full model, created on first use.
+
+        Its size grows as the cube of the model's nv (Pinocchio's second-order
+        derivative tensors: 0.9 GB at nv = 300), so set-up and aiming use the
+        path model's data (:meth:`_path_model`) and only the full-model
+        operations (another ``target_frame``, ``verify="pinocchio"``,
+        :meth:`forward`) create this one.
+        """
+        if self._data is None:
+            self._data = self.model.createData()
+        return self._data
+
     def _path_model(self) -> None:
         """Pinocchio's model of the joints between the root and the camera frame only.
 
@@ -191,38 +208,49 @@ class ChainAimer:
         at zero and at :data:`CHECK_ANGLES`); only the joints that support the
         frame move it, so the others (arms, legs, fingers) are locked out by
         ``pinocchio.buildReducedModel`` once here.  ``_pq``: the indices of the
-        full q that make the reduced model's q.  Checked against the full model
-        at three configurations; the full model is kept where they differ, and for
-        models under 20 configuration values or losing less than half their joints.
+        full q that make the reduced model's q.  Checked at three random
+        configurations q against the model reduced with its locked joints at q
+        (the full model's placement there, without the full model's data); the
+        full model is kept where they differ, and for models under 20
+        configuration values or losing less than half their joints unless
+        their data would be large (nv > :data:`FULL_DATA_NV`).
         """
         model = self.model
         fr = model.frames[self.frame_id]
         fjoint = fr.parentJoint if hasattr(fr, "parentJoint") else fr.parent
         keep = sorted(int(j) for j in model.supports[fjoint] if j > 0)
         lock = [j for j in range(1, model.njoints) if j not in keep]
-        self._pm, self._pd = model, self.data
+        self._pm, self._pd = model, None
         self._pjoints, self._pframe = self.joint_ids, self.frame_id
         self._pq: np.ndarray | None = None
-        if model.nq < 20 or len(lock) * 2 < model.njoints - 1:
-            return  # a small model: its forward kinematics costs less than the index copy
-        pm = pin.buildReducedModel(model, lock, pin.neutral(model))
-        pq = np.concatenate([np.arange(model.joints[j].idx_q, model.joints[j].idx_q + model.joints[j].nq)
-                             for j in keep]).astype(np.int64)
-        pj = tuple(int(pm.getJointId(n)) for n in self.joints)
-        pf = frame_id(pm, self.frame, self.file)
-        if pm.nq != pq.size or any(j >= pm.njoints for j in pj):
-            return
-        pd = pm.createData()
-        rng = np.random.default_rng(0)
-        for _ in range(3):
-            q = pin.integrate(model, pin.neutral(model), rng.uniform(-1.5, 1.5, model.nv))
-            pin.forwardKinematics(model, self.data, q)
-            a = pin.updateFramePlacement(model, self.data, self.frame_id).homogeneous
-            pin.forwardKinematics(pm, pd, q[pq])
-            b = pin.updateFramePlacement(pm, pd, pf).homogeneous
-            if not np.allclose(a, b, rtol=0.0, atol=1e-12 * max(1.0, float(np.abs(a).max()))):
+        try:
+            small = model.nv <= FULL_DATA_NV and (model.nq < 20 or len(lock) * 2 < model.njoints - 1)
+            if small or not lock:
+                return  # a small model: its forward kinematics costs less than the index copy
+            pm = pin.buildReducedModel(model, lock, pin.neutral(model))
+            pq = np.concatenate([np.arange(model.joints[j].idx_q, model.joints[j].idx_q + model.joints[j].nq)
+                                 for j in keep]).astype(np.int64)
+            pj = tuple(int(pm.getJointId(n)) for n in self.joints)
+            pf = frame_id(pm, self.frame, self.file)
+            if pm.nq != pq.size or any(j >= pm.njoints for j in pj) or \
+                    list(pm.names)[1:] != [model.names[j] for j in keep]:
                 return
-        self._pm, self._pd, self._pjoints, self._pframe, self._pq = pm, pd, pj, pf, pq
+            pd = pm.createData()
+            rng = np.random.default_rng(0)
+            for _ in range(3):
+                q = pin.integrate(model, pin.neutral(model), rng.uniform(-1.5, 1.5, model.nv))
+                ref = pin.buildReducedModel(model, lock, q)     # the full model at q
+                rd = ref.createData()
+                pin.forwardKinematics(ref, rd, q[pq])
+                a = pin.updateFramePlacement(ref, rd, frame_id(ref, self.frame, self.file)).homogeneous
+                pin.forwardKinematics(pm, pd, q[pq])
+                b = pin.updateFramePlacement(pm, pd, pf).homogeneous
+                if not np.allclose(a, b, rtol=0.0, atol=1e-12 * max(1.0, float(np.abs(a).max()))):
+                    return
+            self._pm, self._pd, self._pjoints, self._pframe, self._pq = pm, pd, pj, pf, pq
+        finally:
+            if self._pd is None:
+                self._pd = self.data
 
     def _check_structure(self) -> None:
         model, file = self.model, self.file
@@ -258,11 +286,11 @@ class ChainAimer:
 
     def _local_axes(self) -> list[np.ndarray]:
         """Each head joint's axis in its own frame (constant): the LOCAL Jacobian's angular column."""
-        q = pin.neutral(self.model)
-        pin.computeJointJacobians(self.model, self.data, q)
+        model, data = self._pm, self._pd          # the path model: the head joints are in it
+        pin.computeJointJacobians(model, data, pin.neutral(model))
         out = []
-        for j, iv in zip(self.joint_ids, (self.model.joints[j].idx_v for j in self.joint_ids)):
-            a = np.array(pin.getJointJacobian(self.model, self.data, j, pin.LOCAL)[3:, iv])
+        for j, iv in zip(self._pjoints, (model.joints[j].idx_v for j in self._pjoints)):
+            a = np.array(pin.getJointJacobian(model, data, j, pin.LOCAL)[3:, iv])
             out.append(a / np.linalg.norm(a))
         return out
 

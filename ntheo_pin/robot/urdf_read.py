@@ -47,7 +47,7 @@ from lxml import etree
 from ..errors import InputFileError
 from ..lazy import lazy_module
 
-__all__ = ["MAX_URDF_BYTES", "JOINT_TYPES", "read_urdf_bytes", "parse_urdf_bytes",
+__all__ = ["MAX_URDF_BYTES", "MAX_URDF_LINKS", "MAX_URDF_DEPTH", "JOINT_TYPES", "read_urdf_bytes", "parse_urdf_bytes",
            "urdf_document", "resolve_mesh_filename", "example_robot_data_share", "resolve_urdf_path"]
 
 #: Largest URDF file read [bytes]; the largest of example-robot-data is under 1 MB.
@@ -409,10 +409,50 @@ def parse_urdf_bytes(data: bytes, file: str | None = None):
     return build_robot(parse_root(data, file)[0], file)
 
 
+#: Most ``<link>`` (and most ``<joint>``) elements of a URDF.  The largest robots
+#: of example-robot-data have 83 links; Pinocchio's data grows with the cube of
+#: the joint count, and its parser recurses once per link of a chain.
+MAX_URDF_LINKS = 1000
+#: Most joints between the root and any link (example-robot-data: at most 15;
+#: Pinocchio's parser crashed on a chain of 5000 fixed links).
+MAX_URDF_DEPTH = 100
+
+
+def check_limits(rd: Reader, root, robot=None) -> None:
+    """Refuse a URDF with too many links or joints (``robot`` None) or too deep a tree.
+
+    Raises:
+        InputFileError: naming the count or the deepest link and the limit.
+    """
+    if robot is None:
+        for tag in ("link", "joint"):
+            n = sum(1 for el in root if el.tag == tag)
+            if n > MAX_URDF_LINKS:
+                rd.fail(f"{n} <{tag}> elements: more than the limit of {MAX_URDF_LINKS} (real "
+                        "robots have fewer than 100)", root, "<robot>")
+        return
+    parent = {j.child: j.parent for j in robot.joints}
+    depth: dict = {}
+    for link in parent:
+        path = []
+        while link in parent and link not in depth:
+            path.append(link)
+            link = parent[link]
+        d = depth.get(link, 0)
+        for n in reversed(path):
+            d += 1
+            depth[n] = d
+    deepest = max(depth, key=depth.__getitem__, default=None)
+    if deepest is not None and depth[deepest] > MAX_URDF_DEPTH:
+        rd.fail(f"link '{deepest}' is {depth[deepest]} joints from the root: more than the limit "
+                f"of {MAX_URDF_DEPTH} (real robots have fewer than 30)", root, "<robot>")
+
+
 def build_robot(root, file: str | None):
     """The ``yourdfpy.Robot`` of a parsed ``<robot>`` element (direct children only), checked."""
     rd = Reader(file)
     rname = rd.name(root, "<robot>")
+    check_limits(rd, root)
     links, joints, mats, link_els, joint_els = [], [], [], [], []
     for el in root:  # direct children only
         if el.tag == "link":
@@ -427,6 +467,7 @@ def build_robot(root, file: str | None):
         rd.fail("no <link>", root, "<robot>")
     robot = y.Robot(name=rname, links=links, joints=joints, materials=mats)
     check_tree(rd, robot, link_els, joint_els, root)
+    check_limits(rd, root, robot)
     return robot
 
 
