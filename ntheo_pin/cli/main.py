@@ -54,7 +54,7 @@ import contextlib  # noqa: E402
 import io  # noqa: E402
 from importlib import import_module  # noqa: E402
 from importlib.metadata import version  # noqa: E402
-from typing import Iterator, Sequence  # noqa: E402
+from typing import Any, Iterator, Sequence  # noqa: E402
 
 from ..errors import NTheoError  # noqa: E402
 from ..files.atomic import FdWriter, defer_signal, remove_temporaries, same_file  # noqa: E402
@@ -294,19 +294,20 @@ class _Stdout:
     """
 
     def __init__(self) -> None:
-        self.saved = sys.stdout
+        saved: Any = sys.stdout
+        self.saved = saved
         self.raw: FdWriter | None = None
-        if sys.stdout is None or sys.stdout is not sys.__stdout__:
+        if saved is None or saved is not sys.__stdout__:
             return
         try:
-            fd = sys.stdout.fileno()
-            sys.stdout.flush()
+            fd = saved.fileno()
+            saved.flush()
         except (OSError, ValueError):
             return
         self.raw = FdWriter(fd)
         sys.stdout = io.TextIOWrapper(io.BufferedWriter(self.raw, 1 << 16),
-                                      encoding=self.saved.encoding, errors=self.saved.errors,
-                                      line_buffering=self.saved.line_buffering)
+                                      encoding=saved.encoding, errors=saved.errors,
+                                      line_buffering=bool(saved.line_buffering))
 
     def failed(self) -> bool:
         """True once a write to the standard output failed."""

@@ -70,6 +70,10 @@ def register(subparsers) -> None:
                    help="display factor for the deviations from the orthogonal, intersecting "
                    "instrument (angles and offsets; default 1 = true scale)")
     add_urdf_chain_args(p)
+    p.add_argument("--allow-mesh-outside", action="store_true",
+                   help="with --urdf, also draw meshes outside their package:// folder or the "
+                   "URDF's folder tree (default: such a mesh is a warning and not drawn; "
+                   "absolute paths are always read)")
     p.set_defaults(func=run)
 
 
@@ -97,7 +101,8 @@ def _run_robot(args, T: np.ndarray, face: int) -> int:
     chain = chain_from_args(args)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", MeshNotFoundWarning)
-        gmodel, notes = visual_model(chain, chain.file, args.package_dir or [])
+        gmodel, notes = visual_model(chain, chain.file, args.package_dir or [],
+                                     allow_outside=args.allow_mesh_outside)
     for w in caught:
         if not issubclass(w.category, MeshNotFoundWarning):
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)

@@ -272,7 +272,7 @@ class FdWriter(io.RawIOBase):
         except OSError:
             return False
 
-    def write(self, b) -> int:  # type: ignore[override]
+    def write(self, b) -> int:
         n = len(memoryview(b).cast("B"))
         if self.error is not None:
             return n

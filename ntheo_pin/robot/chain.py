@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import math
 import os
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -220,7 +221,8 @@ class ChainAimer:
         fjoint = fr.parentJoint if hasattr(fr, "parentJoint") else fr.parent
         keep = sorted(int(j) for j in model.supports[fjoint] if j > 0)
         lock = [j for j in range(1, model.njoints) if j not in keep]
-        self._pm, self._pd = model, None
+        self._pm = model
+        self._pd: Any = None        # the full model's data when left None (finally below)
         self._pjoints, self._pframe = self.joint_ids, self.frame_id
         self._pq: np.ndarray | None = None
         try:

@@ -83,18 +83,17 @@ def serve_robot(chain, result, gmodel, *, announce: Callable[[str], None] = prin
 def _serve(draw: Callable, announce: Callable[[str], None], stop: threading.Event | None):
     """Start a 127.0.0.1 meshcat server, ``draw(vis)``, announce the URL, serve until stopped.
 
-    Ctrl-C (or SIGTERM/SIGHUP, raised as KeyboardInterrupt by the CLI) or ``stop`` ends
-    serving; the server is stopped in any case.  Returns what ``draw`` returned.
+    ``stop`` ends serving (and returns what ``draw`` returned); Ctrl-C (or
+    SIGTERM/SIGHUP, raised as KeyboardInterrupt by the CLI) ends it too and goes
+    on up, so that the command exits 130 (143, 129) as for any interrupted
+    command.  The server is stopped in any case.
     """
     server = LocalMeshcatServer().start()
     try:
         info = draw(server.visualizer())
         announce(str(server.web_url))
         ev = stop or threading.Event()
-        try:
-            while not ev.wait(0.5):
-                pass
-        except KeyboardInterrupt:
+        while not ev.wait(0.5):
             pass
         return info
     finally:

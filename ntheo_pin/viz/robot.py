@@ -14,6 +14,14 @@ the URDF's folder); a mesh that cannot be found is a
 :class:`MeshNotFoundWarning` naming file, line, link and file name, and its
 visual is left out (Pinocchio would refuse the whole robot).
 
+Which mesh files are read (their bytes go into the page): a
+``package://NAME/...`` mesh only inside NAME's folder, and a relative one only
+inside the URDF's folder tree, both after resolving ``..`` and symbolic links;
+an absolute name (``/abs/x.stl``, ``file:///abs/x.stl``) as written.  Any other
+mesh, and a mesh file larger than :data:`MAX_MESH_BYTES`, is a
+:class:`MeshRefusedWarning` and not drawn (``allow_outside=True``, the command
+line's ``--allow-mesh-outside``, lifts the folder rule, not the size limit).
+
 Scene layout (meshcat paths)::
 
     ntheo_robot/robot/<geom>          placement oMg of geometry object <geom> (animated)
@@ -56,12 +64,66 @@ from .scene import (
     unit,
 )
 
-__all__ = ["MeshNotFoundWarning", "RobotScene", "visual_model", "draw_robot_aimed",
-           "example_robot_data_share", "mesh_search_dirs"]
+__all__ = ["MeshNotFoundWarning", "MeshRefusedWarning", "MAX_MESH_BYTES", "RobotScene",
+           "visual_model", "draw_robot_aimed", "example_robot_data_share", "mesh_search_dirs",
+           "mesh_refusal"]
 
 
 class MeshNotFoundWarning(UserWarning):
     """A ``<visual>`` mesh of the URDF could not be found; that visual is not drawn."""
+
+
+class MeshRefusedWarning(MeshNotFoundWarning):
+    """A ``<visual>`` mesh outside its package (or the URDF's folder), or too large: not drawn."""
+
+
+#: Largest mesh file read [bytes] (the meshes of example-robot-data are under 10 MB).
+MAX_MESH_BYTES = 128 << 20
+
+
+def _inside(path: str, folder: str) -> bool:
+    """True when ``path`` is ``folder`` or below it (both already real paths)."""
+    try:
+        return os.path.commonpath([path, folder]) == folder
+    except ValueError:          # different drives
+        return False
+
+
+def mesh_refusal(name: str, found: str, urdf: str, dirs, allow_outside: bool = False) -> str | None:
+    """Why the resolved mesh ``found`` (written ``name`` in ``urdf``) is not read, or None.
+
+    ``package://NAME/...`` must lie in ``DIR/NAME`` of some searched ``DIR``
+    (``dirs``, ``ROS_PACKAGE_PATH``), a relative name in the URDF's folder,
+    after ``..`` and symbolic links are resolved; absolute names are allowed.
+    """
+    real = os.path.realpath(found)
+    try:
+        size = os.stat(real).st_size
+    except OSError as exc:
+        return f"cannot read it: {exc.strerror or exc}"
+    if size > MAX_MESH_BYTES:
+        return f"{size} bytes, larger than the limit of {MAX_MESH_BYTES} bytes for mesh files"
+    if allow_outside:
+        return None
+    if name.startswith("package://"):
+        pkg = name[len("package://"):].lstrip("/").split("/", 1)[0]
+        env = [d for d in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if d]
+        roots = [os.path.realpath(os.path.join(os.fspath(d), pkg)) for d in [*dirs, *env]]
+        if pkg and any(_inside(real, r) for r in roots):
+            return None
+        return (f"resolves to {real!r}, outside the folder of package '{pkg}' (after '..' and "
+                f"symbolic links; {_ALLOW} reads it)")
+    bare = name[len("file://"):] if name.startswith("file://") else name
+    if os.path.isabs(bare):
+        return None
+    base = os.path.realpath(os.path.dirname(os.path.abspath(urdf)))
+    if _inside(real, base):
+        return None
+    return (f"resolves to {real!r}, outside the URDF's folder {base!r} (after '..' and symbolic "
+            f"links; {_ALLOW} reads it)")
+
+
+_ALLOW = "--allow-mesh-outside"
 
 
 @dataclass
@@ -103,11 +165,15 @@ def mesh_search_dirs(urdf: str, package_dirs=()) -> list[str]:
     return out
 
 
-def visual_model(chain, urdf: str, package_dirs=()):
+def visual_model(chain, urdf: str, package_dirs=(), *, allow_outside: bool = False):
     """Pinocchio's visual GeometryModel of ``chain.model`` from ``urdf``; missing meshes warned.
 
+    Args:
+        allow_outside: Read meshes outside their package or the URDF's folder too.
+
     Returns:
-        ``(geometry_model, notes)``; each missing mesh also issues a :class:`MeshNotFoundWarning`.
+        ``(geometry_model, notes)``; each missing mesh also issues a
+        :class:`MeshNotFoundWarning`, each refused one a :class:`MeshRefusedWarning`.
     """
     urdf = os.fspath(urdf)
     dirs = mesh_search_dirs(urdf, package_dirs)
@@ -120,12 +186,17 @@ def visual_model(chain, urdf: str, package_dirs=()):
                 continue
             name = mesh.get("filename", "")
             found = resolve_mesh_filename(name, urdf, dirs)
-            if found is None:
-                msg = (f"{urdf}:{mesh.sourceline}: link '{link.get('name')}': mesh '{name}' not "
-                       "found (searched: --package-dir, the URDF's folder, example-robot-data); "
-                       "visual not drawn")
-                warnings.warn(MeshNotFoundWarning(msg), stacklevel=2)
-                notes.append(msg)
+            why = None if found is None else mesh_refusal(name, found, urdf, dirs, allow_outside)
+            if found is None or why is not None:
+                where = f"{urdf}:{mesh.sourceline}: link '{link.get('name')}': mesh '{name}'"
+                if found is None:
+                    warning: MeshNotFoundWarning = MeshNotFoundWarning(
+                        f"{where} not found (searched: --package-dir, the URDF's folder, "
+                        "example-robot-data); visual not drawn")
+                else:
+                    warning = MeshRefusedWarning(f"{where} {why}; visual not drawn")
+                warnings.warn(warning, stacklevel=2)
+                notes.append(str(warning))
                 link.remove(vis)
             else:
                 mesh.set("filename", found)

@@ -5,11 +5,19 @@ meshcat's ``meshcat-server`` binds zmq to 127.0.0.1 but calls tornado's
 interface (anyone on the network could watch and drive the scene);
 :class:`LocalMeshcatServer` runs meshcat's own ``ZMQWebSocketBridge`` with
 both its web (tornado) port and its zmq port bound to 127.0.0.1.
+
+Binding to 127.0.0.1 does not stop a web page elsewhere from reaching it: a
+DNS-rebinding page (``evil.example.com`` resolving to 127.0.0.1) sends its own
+name as ``Host``, and any page may open a websocket to 127.0.0.1 with its own
+``Origin``.  Every request (page, static files, websocket) whose ``Host`` is
+not ``127.0.0.1``, ``localhost`` or ``[::1]`` (with any port), or that carries
+an ``Origin`` other than ``http://`` one of those, gets 403 (:func:`host_allowed`).
 """
 
 from __future__ import annotations
 
 import asyncio
+import re
 import threading
 from typing import Any
 
@@ -20,12 +28,39 @@ from meshcat.visualizer import ViewerWindow
 
 from ..errors import NTheoError
 
-__all__ = ["LocalMeshcatServer"]
+__all__ = ["LocalMeshcatServer", "host_allowed", "origin_allowed"]
+
+_LOOPBACK = r"(?:127\.0\.0\.1|localhost|\[::1\])(?::[0-9]{1,5})?"
+
+
+def host_allowed(host: str | None) -> bool:
+    """True for a ``Host`` header ``127.0.0.1``, ``localhost`` or ``[::1]``, each with an optional port."""
+    return host is not None and re.fullmatch(_LOOPBACK, host.strip(), re.IGNORECASE) is not None
+
+
+def origin_allowed(origin: str | None) -> bool:
+    """True without an ``Origin`` header, or for ``http://`` + an allowed host (the served page's)."""
+    return origin is None or re.fullmatch("http://" + _LOOPBACK, origin.strip(),
+                                          re.IGNORECASE) is not None
+
+
+class _Forbidden(tornado.web.RequestHandler):
+    """403 for every method: the request's Host or Origin is not the loopback's."""
+
+    def prepare(self) -> None:
+        self.set_status(403)
+        self.finish("403 Forbidden: this meshcat server answers http://127.0.0.1 only\n")
 
 
 def _loopback_application_class():
     class _LoopbackApplication(tornado.web.Application):
-        """tornado Application whose ``listen`` binds 127.0.0.1 only and remembers its servers."""
+        """tornado Application bound to 127.0.0.1 only, answering loopback Host/Origin only."""
+
+        def find_handler(self, request, **kwargs):
+            if not (host_allowed(request.headers.get("Host", "127.0.0.1"))
+                    and origin_allowed(request.headers.get("Origin"))):
+                return self.get_handler_delegate(request, _Forbidden)
+            return super().find_handler(request, **kwargs)
 
         def listen(self, port, address=None, **kwargs):  # noqa: D401
             if address not in (None, "127.0.0.1"):
