@@ -297,7 +297,8 @@ class _Stdout:
         saved: Any = sys.stdout
         self.saved = saved
         self.raw: FdWriter | None = None
-        if saved is None or saved is not sys.__stdout__:
+        original: Any = sys.__stdout__
+        if saved is None or saved is not original:
             return
         try:
             fd = saved.fileno()

@@ -537,7 +537,7 @@ class ChainAimer:
             raise SolverError(f"targets must be real numbers, got dtype {arr.dtype}")
         T = check_targets(arr)
         if target_frame is None:
-            return T
+            return T.copy()            # the result's targets: not the caller's array
         if not isinstance(target_frame, str):
             raise SolverError(f"target_frame must be a frame name, got {target_frame!r}")
         if target_frame not in post.frames:
@@ -775,7 +775,7 @@ class ChainAimer:
         return AimResult(theta=theta, residual=res, range=k, iterations=its,
                          status=_STATUS_NAMES[c:c + 1].copy(),
                          face=np.full(1, face if c == _OK else 0, dtype=np.int64),
-                         index=np.zeros(1, dtype=np.int64), axis_distance=ad, targets=T,
+                         index=np.zeros(1, dtype=np.int64), axis_distance=ad, targets=T.copy(),
                          method="exact", pointing_error=np.zeros(1), q=Q,
                          extra={"joints": self.joints, "frame": self.frame, "verify": "poe"})
 

@@ -332,7 +332,7 @@ def aim_exact(theo, targets: np.ndarray, face: int | str = 1, *,
     res = aim_exact_centred(theo_c, T0, face, residual_tol=residual_tol,
                              singular_tol=singular_tol, backend=backend, shift=C, threads=threads)
     if face != "all":
-        res.targets = T0
+        res.targets = T0.copy()   # not the caller's array
     elif backend != "numba":  # the numba path's rows already carry T0[index]
         res.targets = T0[res.index]
     _finite(theo_c, T0, C, res)

@@ -202,7 +202,7 @@ def aim_linear(theo, targets: np.ndarray, face: int = 1, *, step_tol: float = ST
         status = STATUS_NAMES[out["code"]]
         res = AimResult(theta=out["theta"], residual=out["residual"], range=out["range"],
                         iterations=out["iterations"], status=status, face=out["face"],
-                        index=np.arange(N), axis_distance=out["axis_distance"], targets=T0,
+                        index=np.arange(N), axis_distance=out["axis_distance"], targets=T0.copy(),
                         method="linear")
         if diagnose:
             res.extra["other_branch"] = out["other_branch"]
@@ -228,7 +228,7 @@ def aim_linear(theo, targets: np.ndarray, face: int = 1, *, step_tol: float = ST
                   residual_tol=residual_tol, singular_tol=singular_tol)
     if diagnose:
         exact_diagnosis(theo, T, face, res, residual_tol=residual_tol, singular_tol=singular_tol)
-    res.targets = T0
+    res.targets = T0.copy()   # not the caller's array
     return apply_limits(theo0, res)
 
 

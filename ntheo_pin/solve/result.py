@@ -83,8 +83,7 @@ class AimResult:
         axis_distance: ``(M,)`` distance of the target from the vertical axis line
             [instrument unit] (theta1 is undefined at 0; its sensitivity to target
             errors grows as 1 / axis_distance).
-        targets: ``(M, 3)`` the target of each row [instrument unit] (a copy: never the
-            array the caller passed in).
+        targets: ``(M, 3)`` the target of each row [instrument unit].
         method: ``"linear"`` or ``"exact"``.
         extra: Method-specific arrays and values.
         pointing_error: ``(M,)`` angle [rad] between the ray and the direction
@@ -109,7 +108,6 @@ class AimResult:
     q: np.ndarray | None = None
 
     def __post_init__(self) -> None:
-        self.targets = np.array(self.targets, dtype=float)   # never the caller's array
         if self.pointing_error is None:
             self.pointing_error = np.zeros(len(self.status))
 
