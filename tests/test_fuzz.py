@@ -12,7 +12,13 @@ Readers (the command used to reach each):
     instrument      ntheo urdf --instrument F.json -o out.urdf
     error-model     ntheo experiment --targets 1 --error-model F.json
     q0              ntheo aim T.csv --urdf pan_tilt.urdf ... --q0 F.json
+    q0-npy          ntheo aim T.csv --urdf pan_tilt.urdf ... --q0 F.npy
     urdf            ntheo aim T.csv --urdf F.urdf --joints head_pan head_tilt --frame camera_link
+    mesh-stl/obj/dae  ntheo view T.csv --urdf R.urdf ... --html out.html  (R's one mesh is F)
+
+and the live viewer's request handling: random ``Host``/``Origin`` headers and
+paths give 403 exactly when the headers are not the loopback's, otherwise a
+page, a 404 or another 4xx, never a 5xx (an exception in the server).
 
 For the JSON readers (instrument, error-model, q0) the message of exit 2 must
 also name the input file.
@@ -93,7 +99,22 @@ SEEDS = {
     "error-model": json.dumps(ErrorModel.paper().to_dict(), indent=2).encode(),
     "q0": b'{\n  "torso_lift": 0.1,\n  "arm_joint": 0.2\n}\n',
     "urdf": PAN_TILT.read_bytes(),
+    "q0-npy": _npy_bytes(np.array([0.1, 0.2, 0.0, 0.0])),
+    "mesh-stl": b"solid s\nfacet normal 0 0 1\n outer loop\n  vertex 0 0 0\n  vertex 0.1 0 0\n"
+                b"  vertex 0 0.1 0\n endloop\nendfacet\nendsolid s\n",
+    "mesh-obj": b"v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nf 1 2 3\n",
+    "mesh-dae": b"",          # filled below: trimesh's COLLADA of the same triangle
 }
+
+
+def _dae_triangle() -> bytes:
+    import trimesh
+    tri = trimesh.Trimesh(vertices=np.array([[0.0, 0.0, 0.0], [0.1, 0.0, 0.0], [0.0, 0.1, 0.0]]),
+                          faces=np.array([[0, 1, 2]]))
+    return tri.export(file_type="dae")
+
+
+SEEDS["mesh-dae"] = _dae_triangle()
 
 TOKENS = {
     "csv": [b"\r", b"\r\n", b"\x00", b",", b'"', b'""', b"\n", b"\n\n", b" ", b"\t", b"-",
@@ -111,7 +132,16 @@ TOKENS = {
             b"(", b")", b"\x00", b"\n"],
 }
 FAMILY = {"csv-targets": "csv", "csv-angles": "csv", "npy": "npy", "npy-structured": "npy",
-          "instrument": "json", "error-model": "json", "q0": "json", "urdf": "xml"}
+          "instrument": "json", "error-model": "json", "q0": "json", "urdf": "xml",
+          "q0-npy": "npy", "mesh-stl": "csv", "mesh-obj": "csv", "mesh-dae": "xml"}
+#: A pan-tilt head whose camera link's one visual is the fuzzed mesh file.
+MESH_ROBOT = """<robot name="m"><link name="base"/><link name="pan_link"/>
+<link name="cam"><visual><geometry><mesh filename="{mesh}"/></geometry></visual></link>
+<joint name="pan" type="revolute"><parent link="base"/><child link="pan_link"/><axis xyz="0 0 1"/>
+<limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+<joint name="tilt" type="revolute"><parent link="pan_link"/><child link="cam"/><origin xyz="0.02 0 0.1"/>
+<axis xyz="0 1 0"/><limit lower="-1.5" upper="1.5" effort="1" velocity="1"/></joint></robot>
+"""
 
 
 @st.composite
@@ -159,8 +189,9 @@ def _run(reader: str, data: bytes, suffix: str) -> None:
     d = Path(tempfile.mkdtemp(dir=WORK))
     f = d / ("input" + suffix)
     f.write_bytes(data)
-    out_csv, out_npy, out_urdf = d / "out.csv", d / "out.npy", d / "out.urdf"
-    for o in (out_csv, out_npy, out_urdf):
+    out_csv, out_npy, out_urdf, out_html = d / "out.csv", d / "out.npy", d / "out.urdf", d / "out.html"
+    (d / "r.urdf").write_text(MESH_ROBOT.format(mesh=f.name))
+    for o in (out_csv, out_npy, out_urdf, out_html):
         o.write_bytes(OLD)
     targets = d / "t.csv"
     targets.write_text("x,y,z\n1.5,0.3,1.2\n")
@@ -171,8 +202,9 @@ def _run(reader: str, data: bytes, suffix: str) -> None:
         "instrument": ["urdf", "--instrument", f, "-o", out_urdf],
         "error-model": ["experiment", "--targets", "1", "--error-model", f],
         "q0": ["aim", targets, "--urdf", PAN_TILT, *CHAIN, "--q0", f, "-o", out_csv],
+        "q0-npy": ["aim", targets, "--urdf", PAN_TILT, *CHAIN, "--q0", f, "-o", out_csv],
         "urdf": ["aim", targets, "--urdf", f, *CHAIN, "-o", out_csv],
-    }[reader]
+    }.get(reader) or ["view", targets, "--urdf", d / "r.urdf", *MESH_CHAIN, "--html", out_html]
     stdout = io.TextIOWrapper(io.BytesIO(), encoding="utf-8")
     stderr = io.StringIO()
     try:
@@ -188,9 +220,9 @@ def _run(reader: str, data: bytes, suffix: str) -> None:
     assert "Traceback" not in err
     if rc == 2:
         assert err.startswith("ntheo: error: "), err[:300]
-        if reader in ("instrument", "error-model", "q0"):
+        if reader in ("instrument", "error-model", "q0", "q0-npy"):
             assert str(f) in err, f"{reader}: the message does not name the file: {err[:300]}"
-        for o in (out_csv, out_npy, out_urdf):
+        for o in (out_csv, out_npy, out_urdf, out_html):
             assert o.read_bytes() == OLD, f"{reader}: {o.name} modified by a failed run"
     leftovers = [n for n in os.listdir(d) if n.startswith(".tmp-")]
     assert not leftovers, leftovers
@@ -198,7 +230,13 @@ def _run(reader: str, data: bytes, suffix: str) -> None:
 
 
 SUFFIX = {"csv-targets": ".csv", "csv-angles": ".csv", "npy": ".npy", "instrument": ".json",
-          "error-model": ".json", "q0": ".json", "urdf": ".urdf"}
+          "error-model": ".json", "q0": ".json", "urdf": ".urdf", "q0-npy": ".npy"}
+MESHES = {"mesh-stl": ".stl", "mesh-obj": ".obj", "mesh-dae": ".dae"}
+MESH_CHAIN = ["--joints", "pan", "tilt", "--frame", "cam", "--axis", "x"]
+#: A view with a mesh costs about ten readers' runs: a quarter of the budget.
+MESH_FUZZ = settings(FUZZ, max_examples=max(3, EXAMPLES // 4))
+
+
 def _readers(strategy: str) -> list:
     """Every reader, for one strategy (``strategy`` names the test's draws)."""
     return list(SUFFIX)
@@ -230,3 +268,67 @@ def test_fuzz_mutated_valid_file(reader, data):
 def test_fuzz_crafted_npy_header(blob):
     STATS["npy"]["examples: crafted header"] += 1
     _run("npy", blob, ".npy")
+
+
+@pytest.mark.parametrize("reader", sorted(MESHES))
+@MESH_FUZZ
+@given(data=st.data())
+def test_fuzz_mesh_file_through_view(reader, data):
+    """Arbitrary bytes or a mutated small mesh as the robot's STL/OBJ/DAE, through ``ntheo view --urdf``."""
+    if data.draw(st.booleans()):
+        blob = data.draw(st.binary(max_size=512))
+        STATS[reader]["examples: arbitrary bytes"] += 1
+    else:
+        blob = data.draw(mutated(SEEDS[reader], TOKENS[FAMILY[reader]]))
+        STATS[reader]["examples: mutated"] += 1
+    _run(reader, blob, MESHES[reader])
+
+
+# ----------------------------------------------------------------------------- the live viewer
+@pytest.fixture(scope="module")
+def live_server():
+    from ntheo_pin.viz.server import LocalMeshcatServer
+    server = LocalMeshcatServer().start()
+    assert server.web_url is not None
+    yield int(server.web_url.rsplit(":", 1)[1].split("/")[0])
+    server.stop()
+
+
+_HOSTS = st.one_of(st.sampled_from(["127.0.0.1", "localhost", "[::1]", "LocalHost", "evil.example.com",
+                                    "127.0.0.1.evil.com", "0.0.0.0", "10.0.0.1", "[::2]", ""]),
+                   st.text(st.characters(min_codepoint=33, max_codepoint=126), max_size=30))
+_PORTS = st.one_of(st.just(""), st.integers(0, 99999).map(lambda p: f":{p}"), st.just(":"))
+_PATHS = st.one_of(st.sampled_from(["/", "/static/", "/static/main.min.js", "/static/../../etc/passwd",
+                                    "/static/%2e%2e/%2e%2e/etc/passwd", "/nothing", "//"]),
+                   st.text(st.characters(min_codepoint=33, max_codepoint=126), max_size=40)
+                   .map(lambda t: "/" + t.replace("#", "").replace("?", "")))
+
+
+@FUZZ
+@given(host=_HOSTS, port=_PORTS, origin=st.one_of(st.none(), st.sampled_from(
+    ["http://127.0.0.1:7000", "http://localhost", "http://evil.example.com", "null", "https://127.0.0.1"])),
+    path=_PATHS, websocket=st.booleans())
+def test_fuzz_viewer_requests(live_server, host, port, origin, path, websocket):
+    """403 exactly for a foreign Host or Origin; else a page, 101, 404 or another 4xx; never a 5xx."""
+    import http.client
+
+    from ntheo_pin.viz.server import host_allowed, origin_allowed
+    hdrs = [("Host", host + port)] + ([("Origin", origin)] if origin is not None else [])
+    if websocket:
+        hdrs += [("Upgrade", "websocket"), ("Connection", "Upgrade"),
+                 ("Sec-WebSocket-Key", "dGhlIHNhbXBsZSBub25jZQ=="), ("Sec-WebSocket-Version", "13")]
+    c = http.client.HTTPConnection("127.0.0.1", live_server, timeout=10)
+    try:
+        c.putrequest("GET", path, skip_host=True, skip_accept_encoding=True)
+        for k, v in hdrs:
+            c.putheader(k, v)
+        c.endheaders()
+        status = c.getresponse().status
+    finally:
+        c.close()
+    STATS["viewer-http"][f"HTTP {status}"] += 1
+    assert status < 500, (host + port, origin, path, status)
+    if status == 400:          # tornado refuses a malformed request line or Host before routing
+        return
+    allowed = host_allowed(host + port) and origin_allowed(origin)
+    assert (status == 403) == (not allowed), (host + port, origin, path, status)

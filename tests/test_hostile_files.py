@@ -335,3 +335,22 @@ def test_item12_chain_result_targets_do_not_share_the_callers_array(face):
     T[:] = 7.0
     assert not np.shares_memory(res.targets, T)
     np.testing.assert_array_equal(res.targets[0], [1.0, 2.0, 0.5])
+
+
+@pytest.mark.parametrize("shape", ["(1000000000000,)", "(-4,)", "(4, 1)"])
+def test_item8_q0_npy_header_that_lies_refused_without_allocating(targets, tmp_path, capsys, shape):
+    header = f"{{'descr': '<f8', 'fortran_order': False, 'shape': {shape}, }}".encode()
+    header += b" " * (64 - (10 + len(header) + 1) % 64) + b"\n"
+    q0 = tmp_path / "q0.npy"
+    q0.write_bytes(b"\x93NUMPY\x01\x00" + struct.pack("<H", len(header)) + header + b"\0" * 32)
+    rc, out, err = run(["aim", targets, "--urdf", PAN_TILT, *CHAIN, "--q0", q0], capsys)
+    assert rc == 2, err
+    assert "q0.npy" in err and out == ""
+
+
+def test_item8_q0_npy_truncated_header_is_our_error(targets, tmp_path, capsys):
+    q0 = tmp_path / "q0.npy"
+    q0.write_bytes(b"\x93NUMPY\x01\x00\x76\x00{'descr': '<f8', 'fortran_order': False, 'shape': (4")
+    rc, out, err = run(["aim", targets, "--urdf", PAN_TILT, *CHAIN, "--q0", q0], capsys)
+    assert rc == 2, err
+    assert "cannot read the .npy file" in err

@@ -204,18 +204,7 @@ def read_q0(path: str | None):
     if not path:
         return None
     if str(path).lower().endswith(".npy"):
-        data = read_input_bytes(path, InputFileError, "--q0")
-        try:
-            arr = np.load(io.BytesIO(data), allow_pickle=False)
-        except (OSError, ValueError, EOFError, SyntaxError, OverflowError) as exc:
-            raise InputFileError(f"--q0: cannot read the .npy file: {exc}", file=path) from None
-        if arr.ndim != 1 or arr.dtype.kind not in "iuf" or arr.size == 0:
-            raise InputFileError(f"--q0 .npy must hold a 1-D real array (a configuration), "
-                                 f"got shape {arr.shape}, dtype {arr.dtype}", file=path)
-        out_q = np.asarray(arr, dtype=float)
-        if not np.isfinite(out_q).all():
-            raise InputFileError("--q0 .npy holds NaN or infinity", file=path)
-        return out_q
+        return _q0_npy(path)
     q0, text = read_json(path, InputFileError, "--q0")
     if isinstance(q0, list):
         return _q0_list(q0, path)
@@ -238,6 +227,36 @@ def read_q0(path: str | None):
                                  "infinity or too large for a float)", file=path, line=line)
         out[name] = x
     return out
+
+
+def _q0_npy(path: str) -> np.ndarray:
+    """A ``--q0`` ``.npy``: its header checked against its bytes before any array is made.
+
+    (``np.load`` of a file object allocates the shape its header claims before
+    reading, and its header parser raises half a dozen kinds of exception.)
+    """
+    data = read_input_bytes(path, InputFileError, "--q0")
+    fh = io.BytesIO(data)
+    try:
+        version = np.lib.format.read_magic(fh)
+        reader = {(1, 0): np.lib.format.read_array_header_1_0,
+                  (2, 0): np.lib.format.read_array_header_2_0}.get(version)
+        if reader is None:
+            raise ValueError(f"unsupported .npy version {version}")
+        shape, _, dtype = reader(fh, max_header_size=1 << 16)
+    except Exception as exc:  # noqa: BLE001 - numpy raises ValueError, EOFError, SyntaxError, TokenError...
+        raise InputFileError(f"--q0: cannot read the .npy file: {type(exc).__name__}: "
+                             f"{str(exc)[:100]}", file=path) from None
+    if len(shape) != 1 or dtype.kind not in "iuf" or dtype.hasobject or not shape[0] > 0:
+        raise InputFileError(f"--q0 .npy must hold a 1-D real array (a configuration), "
+                             f"got shape {shape}, dtype {dtype}", file=path)
+    if shape[0] * dtype.itemsize > len(data) - fh.tell():
+        raise InputFileError(f"--q0 .npy: the header says shape {shape}, the file holds "
+                             f"{len(data) - fh.tell()} bytes of data", file=path)
+    out_q = np.frombuffer(data, dtype=dtype, count=shape[0], offset=fh.tell()).astype(float)
+    if not np.isfinite(out_q).all():
+        raise InputFileError("--q0 .npy holds NaN or infinity", file=path)
+    return out_q
 
 
 def _q0_list(values: list, path: str) -> np.ndarray:
