@@ -253,7 +253,7 @@ def _draw_geometries(vis, gmodel, prefix: str) -> tuple[dict, list]:
 
 
 def _placements(chain, gmodel, q) -> tuple[list, np.ndarray]:
-    data = chain.model.createData()
+    data = chain.data            # created once per chain (its size grows as nv**3)
     gdata = pin.GeometryData(gmodel)
     pin.forwardKinematics(chain.model, data, q)
     pin.updateGeometryPlacements(chain.model, data, gmodel, gdata)
