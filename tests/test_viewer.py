@@ -503,7 +503,7 @@ def test_live_view_command_listens_on_loopback_only(tmp_path) -> None:
         with urllib.request.urlopen(url, timeout=10) as r:
             assert r.status == 200
         proc.send_signal(signal.SIGINT)                 # Ctrl-C
-        assert proc.wait(timeout=15) == 0
+        assert proc.wait(timeout=15) == 130             # as any command stopped by SIGINT
     finally:
         if proc.poll() is None:
             proc.kill()
