@@ -336,12 +336,12 @@ class _Stdout:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ntheo`` console script; returns the exit code."""
-    closed = _closed_streams()
-    if "stdout" in closed or "stderr" in closed:
-        return _refuse_closed([n for n in closed if n != "stdin"])
-    out = _Stdout()
-    try:
-        with _signals_handled():
+    with _signals_handled():
+        closed = _closed_streams()
+        if "stdout" in closed or "stderr" in closed:
+            return _refuse_closed([n for n in closed if n != "stdin"])
+        out = _Stdout()
+        try:
             try:
                 rc = _run(argv, out)
             except Interrupted as exc:
@@ -349,10 +349,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                 print(f"ntheo: interrupted ({_signal_name(exc.signum)}); unfinished outputs "
                       "removed", file=sys.stderr)
                 rc = 128 + exc.signum
-    except SystemExit as exc:       # argparse: --help, --version, a usage error
-        code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else EXIT_INPUT)
-        raise SystemExit(out.finish(code)) from None
-    return out.finish(rc)
+        except SystemExit as exc:   # argparse: --help, --version, a usage error
+            code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else EXIT_INPUT)
+            raise SystemExit(out.finish(code)) from None
+        return out.finish(rc)
 
 
 def _parse(words: list[str]) -> argparse.Namespace:
