@@ -271,9 +271,9 @@ def _helps(parser: argparse.ArgumentParser) -> dict[str, str | None]:
 
 def test_the_summary_help_is_each_commands_own_read_without_importing_it():
     for name in cli_main.COMMANDS:   # each one's help is found in its source (no import fallback)
-        src = (PKG / "cli" / (name.replace("-", "_") + ".py")).read_text(encoding="utf-8")
-        m = cli_main._HELP_CALL.search(src)
-        assert m is not None and m.group(1) == name, name
+        module = cli_main._SHARED.get(name, (name, "register"))[0]
+        src = (PKG / "cli" / (module.replace("-", "_") + ".py")).read_text(encoding="utf-8")
+        assert name in [m.group(1) for m in cli_main._HELP_CALL.finditer(src)], name
     assert _helps(cli_main.build_parser(summary=True)) == _helps(cli_main.build_parser())
 
 

@@ -191,7 +191,8 @@ class _Version(argparse.Action):
 
     def __call__(self, parser, namespace, values, option_string=None) -> None:
         from importlib.metadata import version
-        parser.exit(message=f"ntheo {version('ntheo_pin')}\n")
+        parser._print_message(f"ntheo {version('ntheo_pin')}\n", sys.stdout)  # stdout, as argparse's
+        parser.exit()
 
 
 def _register(sub, name: str) -> None:

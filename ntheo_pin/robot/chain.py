@@ -198,8 +198,7 @@ class ChainAimer:
             self.lines = home.instrument(name)
         except InstrumentError as exc:
             raise InputFileError(self._refusal(exc.reason), file=file) from exc
-        hints.warn_chain(model, self.joints, self.joint_ids, self.frame_id, frame, axis,
-                         self.beam, self.q_home)
+        hints.warn_chain(self.joints, frame, axis, home.L[2], home.L[4])
 
     def _refusal(self, reason: str) -> str:
         """The message of lines the instrument refuses (``reason``), in robot words."""

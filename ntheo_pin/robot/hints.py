@@ -225,24 +225,24 @@ def q_shape_hint(model, n: int) -> str:
             "longer (ChainAimer.from_urdf picks the model from the length of q0)")
 
 
-def warn_chain(model, joints, jids, fid: int, frame: str, axis: str, beam, q) -> None:
+def warn_chain(joints, frame: str, axis: str, tilt_axis, V) -> None:
     """:class:`ChainWarning` for a choice that aims but likely not as meant (once per message).
 
-    An optical frame aimed along another axis than z; a beam within
-    :data:`NEAR_TILT_DEG` of the tilt axis at ``q``.
+    An optical frame aimed along another axis than z; a beam ``V (3,)`` within
+    :data:`NEAR_TILT_DEG` of the tilt axis ``tilt_axis (3,)`` (both in one frame; the
+    angle between them does not change as the head turns).  Takes the chain's lines
+    rather than the model, so that no full-model Pinocchio data is made (its size
+    grows as nv**3).
     """
-    data, axes = _axes(model, q)
-    V = np.array(data.oMf[fid].rotation) @ np.asarray(beam, dtype=float)
-    if jids[1] in axes:
-        ang = math.degrees(_angle(axes[jids[1]], V))
-        if ang < NEAR_TILT_DEG:
-            warnings.warn(ChainWarning(
-                f"the beam of frame '{frame}' (--axis {axis}) is {ang:.3g} deg from the axis of "
-                f"joint '{joints[1]}' (tilt): the tilt hardly moves it and the angles lose "
-                "digits near that axis" + (_optical_fix(frame, axis) or
-                                           "; choose another --axis or other joints")),
-                stacklevel=3)
-            return
+    ang = math.degrees(_angle(np.asarray(tilt_axis, dtype=float), np.asarray(V, dtype=float)))
+    if ang < NEAR_TILT_DEG:
+        warnings.warn(ChainWarning(
+            f"the beam of frame '{frame}' (--axis {axis}) is {ang:.3g} deg from the axis of "
+            f"joint '{joints[1]}' (tilt): the tilt hardly moves it and the angles lose "
+            "digits near that axis" + (_optical_fix(frame, axis) or
+                                       "; choose another --axis or other joints")),
+            stacklevel=3)
+        return
     if is_optical(frame) and axis != "z":
         warnings.warn(ChainWarning(
             f"frame '{frame}' is an optical frame ({_REP103}): --axis {axis} aims a side axis of "

@@ -22,7 +22,7 @@ import re
 from lxml import etree
 
 __all__ = ["MAX_PACKAGE_XML_BYTES", "split_package_dirs", "package_map", "find_package",
-           "package_file", "ros_package_path", "missing_package_hint"]
+           "package_file", "package_roots", "ros_package_path", "missing_package_hint"]
 
 #: Largest ``package.xml`` read [bytes] (they are a few kB).
 MAX_PACKAGE_XML_BYTES = 1024 * 1024
@@ -95,6 +95,19 @@ def package_map(entries=(), *, with_env: bool = True) -> dict[str, str]:
 def find_package(name: str, entries=()) -> str | None:
     """The folder of package ``name`` (module docstring), or None."""
     return package_map(entries).get(name)
+
+
+def package_roots(name: str, entries=()) -> list[str]:
+    """Every folder that :func:`package_file` may take as package ``name``'s (absolute, in its
+    order): a ``NAME=DIR`` entry, ``D/NAME`` of each plain folder and of ``ROS_PACKAGE_PATH``,
+    and the folder whose ``package.xml`` names it."""
+    named, plain = split_package_dirs(entries)
+    out = [named[name]] if name in named else []
+    out += [os.path.join(d, name) for d in [*plain, *ros_package_path()]]
+    folder = find_package(name, entries) if name else None
+    if folder is not None:
+        out.append(folder)
+    return [os.path.abspath(d) for d in out]
 
 
 def package_file(rest: str, entries=()) -> str | None:

@@ -50,7 +50,7 @@ from lxml import etree
 from meshcat.animation import Animation
 
 from ..errors import NTheoError
-from ..robot.packages import missing_package_hint
+from ..robot.packages import missing_package_hint, package_roots
 from ..robot.urdf_read import example_robot_data_share, parse_root, read_robot_file, resolve_mesh_filename
 from .scene import (
     ANIMATION_FPS,
@@ -94,8 +94,9 @@ def _inside(path: str, folder: str) -> bool:
 def mesh_refusal(name: str, found: str, urdf: str, dirs, allow_outside: bool = False) -> str | None:
     """Why the resolved mesh ``found`` (written ``name`` in ``urdf``) is not read, or None.
 
-    ``package://NAME/...`` must lie in ``DIR/NAME`` of some searched ``DIR``
-    (``dirs``, ``ROS_PACKAGE_PATH``), a relative name in the URDF's folder,
+    ``package://NAME/...`` must lie in a folder that is package NAME's
+    (:func:`ntheo_pin.robot.packages.package_roots` of ``dirs``: ``NAME=DIR``,
+    ``DIR/NAME``, ``ROS_PACKAGE_PATH``, a ``package.xml`` naming it), a relative name in the URDF's folder,
     after ``..`` and symbolic links are resolved; absolute names are allowed.
     """
     real = os.path.realpath(found)
@@ -109,8 +110,7 @@ def mesh_refusal(name: str, found: str, urdf: str, dirs, allow_outside: bool = F
         return None
     if name.startswith("package://"):
         pkg = name[len("package://"):].lstrip("/").split("/", 1)[0]
-        env = [d for d in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if d]
-        roots = [os.path.realpath(os.path.join(os.fspath(d), pkg)) for d in [*dirs, *env]]
+        roots = [os.path.realpath(d) for d in package_roots(pkg, dirs)] if pkg else []
         if pkg and any(_inside(real, r) for r in roots):
             return None
         return (f"resolves to {real!r}, outside the folder of package '{pkg}' (after '..' and "
