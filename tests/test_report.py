@@ -28,10 +28,10 @@ def hard_targets(tmp_path):
 def test_aim_exit_3_prints_one_summary_line_on_stderr(hard_targets, capsys):
     assert main(["aim", hard_targets, "-o", hard_targets + ".out.csv"]) == 3
     assert capsys.readouterr().err == (
-        "ntheo aim: 2 of 3 targets not ok (singular 1, unreachable 1, ok 1); exit 3\n")
+        "ntheo aim: 2 of 3 targets not ok (unreachable 2, ok 1); exit 3\n")  # (0, 5000, 0): no beam meets the axis there
     assert main(["aim", hard_targets, "--face", "all", "-o", hard_targets + ".out.csv"]) == 3
     assert capsys.readouterr().err == (
-        "ntheo aim: 2 of 4 rows not ok (singular 1, unreachable 1, ok 2); exit 3\n")
+        "ntheo aim: 2 of 4 rows not ok (unreachable 2, ok 2); exit 3\n")
 
 
 def test_quiet_silences_the_summary_and_exit_0_prints_none(hard_targets, tmp_path, capsys):

@@ -144,8 +144,8 @@ def _page(solver, res, args) -> str:
     from ..viz.scene import MAX_TARGETS
     if len(res) > MAX_TARGETS:
         raise NTheoError(f"--html: {len(res)} targets: the viewer draws at most {MAX_TARGETS}")
-    robot = types.SimpleNamespace(model=solver.full_model, frame_id=solver.frame_id,
-                                  beam=solver.beam)
+    robot = types.SimpleNamespace(model=solver.full_model, data=solver.full_model.createData(),
+                                  frame_id=solver.frame_id, beam=solver.beam)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", MeshNotFoundWarning)
         gmodel, notes = visual_model(robot, solver.file, args.package_dir or [])
