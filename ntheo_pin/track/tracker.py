@@ -175,6 +175,23 @@ class Tracker:
         """``(theta, dtheta, ddtheta)`` now, each ``(2,)``."""
         return np.array(self.p), np.array(self.v), np.array(self.a)
 
+    @property
+    def goals(self) -> list:
+        """The last (up to three) goals of the current branch [rad], newest first."""
+        return [list(g) for g in self._hist]
+
+    @property
+    def on_goal(self) -> bool:
+        """True when the state is on its goal (the last tick reached it) with three goals of the branch."""
+        return len(self._hist) == 3 and self.p == self._hist[0]
+
+    def resume(self, p: list, v: list, a: list, goals: list, t: float) -> None:
+        """Set the state ``(p, v, a)`` (two floats each) at time ``t`` [s] with the branch's last
+        ``goals`` (newest first): as after ticks that ended on them (:func:`ntheo_pin.track.track`)."""
+        self.p, self.v, self.a = list(p), list(v), list(a)
+        self._hist = [list(g) for g in goals[:3]]
+        self.t = float(t)
+
     # ------------------------------------------------------------------ one tick
     def _step_length(self, t) -> float:
         if t is None:
