@@ -4,8 +4,11 @@ Parses arguments, calls the library, formats output; no math here.  Each
 command is one module of this package with ``register(subparsers)`` and
 ``run(args) -> int``; :data:`COMMANDS` lists them in help order.  Only the
 module of the command being run is imported (``ntheo aim`` does not load the
-viewer, the plots or the URDF writer); ``ntheo --help`` imports them all.
-Exit codes: :mod:`.common`.
+viewer, the plots or the URDF writer); ``ntheo --help`` imports none of them
+(it reads each one's ``help=`` from its source).  Exit codes: :mod:`.common`;
+an unusable ``NUMBA_NUM_THREADS`` or ``NTHEO_MAX_INPUT_BYTES`` is refused (exit
+2) by every command.  A kernel compiled during a command (a first run) is
+announced on stderr (:func:`ntheo_pin.numba_setup.compile_notice`).
 
 SIGINT (Ctrl-C), SIGTERM and SIGHUP stop a command cleanly: the outputs being
 written are discarded (their temporaries removed; see
@@ -18,25 +21,36 @@ from __future__ import annotations
 import argparse
 import contextlib
 import os
+import re
 import signal
 import sys
 from importlib import import_module
-from importlib.metadata import version
 from typing import Iterator, Sequence
 
 from ..errors import NTheoError
 from ..files.atomic import remove_temporaries
-from ..files.inputs import DEFAULT_MAX_INPUT_BYTES, MAX_INPUT_BYTES_ENV, parse_size
-from ..robot.urdf import BEAM_AXES
-from .common import EXIT_BROKEN_PIPE, EXIT_INPUT
+from ..files.inputs import DEFAULT_MAX_INPUT_BYTES, MAX_INPUT_BYTES_ENV, max_input_bytes, parse_size
+from ..numba_setup import ESTIMATE, announce, cache_is_empty, check_numba_threads
+
+# numpy, numba and the commands' modules are imported only for the command being run
+# (their exit codes, from .common, too): `ntheo --help` lists the commands without them
 
 __all__ = ["main", "build_parser", "COMMANDS", "Interrupted", "SIGNALS"]
 
 #: The commands (each the name of its module in this package), in help order.
 COMMANDS = ("aim", "forward", "reproduce", "demo", "urdf", "view", "gaze", "experiment", "error-map",
-            "calibrate", "guide", "intersect", "track", "trace", "examples")
+            "calibrate", "guide", "intersect", "track", "trace", "examples", "warmup")
 #: Commands registered by another command's module: name -> (module, register function).
 _SHARED = {"trace": ("track", "register_trace")}
+
+#: Commands that aim whatever their input: on an empty kernel cache they say at once that they compile.
+AIMING = ("aim", "reproduce", "demo", "view", "gaze", "experiment", "error-map", "guide", "track", "trace",
+          "warmup")
+#: How long a command compiles on an empty cache, where not :data:`~ntheo_pin.numba_setup.ESTIMATE`.
+_ESTIMATES = {"warmup": "about a minute"}
+
+#: A command module's ``sub.add_parser("name", help="...")``, read without importing it.
+_HELP_CALL = re.compile(r'add_parser\(\s*"([\w-]+)",\s*help=((?:\s*"[^"\\\n]*")+)\s*,')
 
 
 #: Signals that stop a command cleanly (exit 128 + signal number).
@@ -76,7 +90,11 @@ def _signals_handled() -> Iterator[None]:
 
     A second signal while the first unwinds removes the temporaries and exits
     at once.  Signals that were ignored (``nohup``) stay ignored; outside the
-    main thread nothing is installed.
+    main thread nothing is installed.  Where the signal lands in a callback
+    from C, which cannot raise (numba compiling a kernel: llvmlite's object
+    cache callback), the lost :class:`Interrupted` reaches ``sys.unraisablehook``:
+    then the temporaries are removed and the process exits at once, as for a
+    second signal (else a first-run compile would go on after Ctrl-C).
     """
     hit: list[int] = []
 
@@ -88,6 +106,16 @@ def _signals_handled() -> Iterator[None]:
         hit.append(signum)
         raise Interrupted(signum)
 
+    previous_hook = sys.unraisablehook
+
+    def unraisable(info) -> None:
+        if isinstance(info.exc_value, Interrupted):
+            remove_temporaries()
+            os.write(2, f"ntheo: interrupted ({_signal_name(info.exc_value.signum)}); unfinished "
+                     "outputs removed\n".encode())
+            os._exit(128 + info.exc_value.signum)
+        previous_hook(info)
+
     old = {}
     try:
         for sig in SIGNALS:
@@ -95,11 +123,15 @@ def _signals_handled() -> Iterator[None]:
                 old[sig] = signal.signal(sig, handler)
     except ValueError:          # not the main thread: leave the handlers alone
         pass
+    if old:
+        sys.unraisablehook = unraisable
     try:
         yield
     finally:
         for sig, h in old.items():
             signal.signal(sig, h)
+        if old:
+            sys.unraisablehook = previous_hook
 
 
 @contextlib.contextmanager
@@ -119,20 +151,56 @@ def _input_limit(limit: int | None) -> Iterator[None]:
             os.environ[MAX_INPUT_BYTES_ENV] = saved
 
 
-def build_parser(commands: Sequence[str] = COMMANDS) -> argparse.ArgumentParser:
-    """The argument parser with the commands ``commands`` (default: every one of :data:`COMMANDS`)."""
+class _Version(argparse.Action):
+    """``--version``: the installed version, read (importlib.metadata) only when asked for."""
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        from importlib.metadata import version
+        parser.exit(message=f"ntheo {version('ntheo_pin')}\n")
+
+
+def _register(sub, name: str) -> None:
+    """Add command ``name`` with all its options (its module imported)."""
+    module, func = _SHARED.get(name, (name, "register"))
+    getattr(import_module(f"{__package__}.{module.replace('-', '_')}"), func)(sub)
+
+
+def _summary(sub, name: str) -> None:
+    """Add command ``name`` with only its one-line help, read from its module's source (else imported)."""
+    module = _SHARED.get(name, (name, "register"))[0]
+    path = os.path.join(os.path.dirname(__file__), module.replace("-", "_") + ".py")
+    try:
+        with open(path, encoding="utf-8") as fh:
+            found = [m for m in _HELP_CALL.finditer(fh.read()) if m.group(1) == name]
+    except OSError:
+        found = []
+    if not found:
+        _register(sub, name)
+        return
+    sub.add_parser(name, help="".join(re.findall(r'"([^"]*)"', found[0].group(2))))
+
+
+def build_parser(commands: Sequence[str] = COMMANDS, *, summary: bool = False) -> argparse.ArgumentParser:
+    """The argument parser with the commands ``commands`` (default: every one of :data:`COMMANDS`).
+
+    ``summary``: each command with its one-line help only, its module not imported
+    (enough for ``ntheo --help`` and for a missing or unknown command).
+    """
     parser = argparse.ArgumentParser(
         prog="ntheo", description="Non-orthogonal shafting laser theodolite: aim, "
         "forward kinematics, URDF/Pinocchio, meshcat.")
-    parser.add_argument("--version", action="version", version=f"ntheo {version('ntheo_pin')}")
+    parser.add_argument("--version", action=_Version, nargs=0, default=argparse.SUPPRESS,
+                        help="show program's version number and exit")
     parser.add_argument("--max-input-size", metavar="BYTES", type=_size, default=None,
                         help="largest JSON or URDF input file read (e.g. 64M; default "
                         f"{DEFAULT_MAX_INPUT_BYTES >> 20}M, or ${MAX_INPUT_BYTES_ENV})")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for name in commands:
-        module, func = _SHARED.get(name, (name, "register"))
-        getattr(import_module(f"{__package__}.{module.replace('-', '_')}"), func)(sub)
+        if summary:
+            _summary(sub, name)
+        else:
+            _register(sub, name)
     return parser
 
 
@@ -150,12 +218,17 @@ def _command_of(argv: list[str]) -> tuple[str, ...]:
     return COMMANDS
 
 
+def _beam_axes():
+    from ..robot.urdf import BEAM_AXES
+    return BEAM_AXES
+
+
 def _join_axis_values(argv: list[str]) -> list[str]:
     """``--axis -x`` as ``--axis=-x``: argparse takes a value starting with '-' for an option."""
     out: list[str] = []
     i = 0
     while i < len(argv):
-        if argv[i] == "--axis" and i + 1 < len(argv) and argv[i + 1] in BEAM_AXES:
+        if argv[i] == "--axis" and i + 1 < len(argv) and argv[i + 1] in _beam_axes():
             out.append(f"--axis={argv[i + 1]}")
             i += 2
             continue
@@ -176,11 +249,40 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 128 + exc.signum
 
 
+def _check_environment(words: list[str]) -> None:
+    """Refuse an unusable NUMBA_NUM_THREADS, or NTHEO_MAX_INPUT_BYTES unless ``--max-input-size``
+    overrides it, before the command's module is imported (NTheoError naming the variable)."""
+    check_numba_threads()
+    if not any(w == "--max-input-size" or w.startswith("--max-input-size=") for w in words):
+        max_input_bytes()
+
+
+def _announce_a_first_run(command: str, words: list[str]) -> None:
+    """The compile notice at once (before numba is imported) when ``command`` aims and no kernel
+    is cached yet; else it comes, if at all, at the first compile."""
+    if command in AIMING and not {"-h", "--help"} & set(words) and cache_is_empty():
+        announce(estimate=_ESTIMATES.get(command, ESTIMATE))
+
+
 def _run(argv: Sequence[str] | None) -> int:
-    words = _join_axis_values(list(sys.argv[1:] if argv is None else argv))
-    args = build_parser(_command_of(words)).parse_args(words)
+    from ..numba_setup import compile_notice
+
+    raw = list(sys.argv[1:] if argv is None else argv)
+    commands = _command_of(raw)
     try:
-        with _input_limit(args.max_input_size):
+        if len(commands) == 1:      # a command is named (else: help or a usage error)
+            _check_environment(raw)
+            _announce_a_first_run(commands[0], raw)
+        words = _join_axis_values(raw)
+        args = build_parser(commands, summary=len(commands) > 1).parse_args(words)
+    except NTheoError as exc:
+        print(f"ntheo: error: {exc}", file=sys.stderr)
+        return 2                    # EXIT_INPUT (of .common, not imported yet)
+    from .common import EXIT_BROKEN_PIPE, EXIT_INPUT
+    try:
+        notice = (compile_notice(estimate=_ESTIMATES.get(args.command, ESTIMATE))
+                  if "numba" in sys.modules else contextlib.nullcontext())
+        with _input_limit(args.max_input_size), notice:
             return int(args.func(args))
     except NTheoError as exc:
         print(f"ntheo: error: {exc}", file=sys.stderr)
