@@ -177,9 +177,9 @@ def _run(tr: Tracker, lines, T: np.ndarray, t: np.ndarray, res, face, out) -> No
 
 
 # ------------------------------------------------------------------ the vectorised stretches
-#: Largest jerk [1 x j_max] of the quadratic jerk profile between two path samples taken as
-#: certainly reachable by ruckig in the tick (a margin against its tolerances).
-FAST_JERK = 0.5
+#: Largest jerk [1 x j_max] of a jerk profile between two path samples (:func:`_reachable`)
+#: taken as certainly reachable by ruckig in the tick (a margin against its tolerances).
+FAST_JERK = 0.75
 #: Relative margin [1] kept from every threshold a vectorised sample is decided by.
 FAST_MARGIN = 1e-6
 #: Samples of the first vectorised attempt from an on-path state (doubled after a full one).
@@ -187,11 +187,14 @@ FAST_CHUNK = 64
 #: Longest vectorised attempt [samples].
 FAST_CHUNK_MAX = 1 << 16
 
-# (c0, c1, c2) of the jerk j(u) = c0 + c1 u + c2 u^2, u = s / h in [0, 1], from its moments
-# (int j ds / h, int (h - s) j ds / h^2, 2 int (h - s)^2 / 2 j ds / h^3)
-_MOMENTS = np.array([[1.0, 1.0 / 2.0, 1.0 / 3.0], [1.0 / 2.0, 1.0 / 6.0, 1.0 / 12.0],
-                     [1.0 / 3.0, 1.0 / 12.0, 1.0 / 30.0]])
-_JERK_OF_MOMENTS = np.linalg.inv(_MOMENTS)
+# Two jerk profiles over a tick u = s / h in [0, 1], each from its three moments
+# b = (int j du, int (1 - u) j du, int (1 - u)^2 j du): the quadratic c0 + c1 u + c2 u^2 (the least
+# L2 norm) and the constant jerks p1, p2, p3 on the thirds (nearer the bang-bang optimum).
+_QUADRATIC = np.linalg.inv(np.array([[1.0, 1.0 / 2.0, 1.0 / 3.0], [1.0 / 2.0, 1.0 / 6.0, 1.0 / 12.0],
+                                     [1.0 / 3.0, 1.0 / 12.0, 1.0 / 30.0]]))
+_EDGES = np.array([0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0])
+_THIRDS = np.linalg.inv(np.stack([np.diff(_EDGES), -np.diff((1.0 - _EDGES) ** 2) / 2.0,
+                                  -np.diff((1.0 - _EDGES) ** 3) / 3.0]))
 
 
 def _faces_table(res, K: int, face) -> tuple[np.ndarray, np.ndarray]:
@@ -222,8 +225,7 @@ def _unwrapped(x: np.ndarray, start: float, lo: float, hi: float, cont: bool):
         prev = np.empty_like(x)
         prev[0] = start
         prev[1:] = x[:-1]
-        step = np.round((prev - x) / TWO_PI)
-        step[0] = round((start - x[0]) / TWO_PI)
+        step = np.round((prev - x) / TWO_PI)            # half to even, as Python's round
         n = np.cumsum(step)
         g = x + TWO_PI * n
         prev[1:] = g[:-1]
@@ -300,26 +302,30 @@ def _path_motion(tr, H: np.ndarray, dt: np.ndarray):
 
 def _reachable(tr, P: np.ndarray, V: np.ndarray, A: np.ndarray, h: np.ndarray) -> np.ndarray:
     """``(n,)`` True where state n of ``P, V, A (n + 1, 2)`` is certainly reached from state n - 1
-    in exactly ``h (n,)`` [s] within the limits: the quadratic jerk profile matching the change of
-    position, velocity and acceleration stays within :data:`FAST_JERK` j_max, and the velocity and
-    acceleration within theirs along it (so ruckig's step of the tick ends on the sample)."""
+    in exactly ``h (n,)`` [s] within the limits: a jerk profile matching the change of position,
+    velocity and acceleration over the tick (per joint, with ``d = h``:
+    ``int j = a1 - a0``, ``int (h - s) j = v1 - v0 - a0 h``,
+    ``int (h - s)^2 / 2 j = p1 - p0 - v0 h - a0 h^2 / 2``), the quadratic or the one constant on
+    the thirds, stays within :data:`FAST_JERK` j_max, and the velocity and acceleration within
+    theirs along it; such a profile exists, so ruckig's step of the tick ends on the sample."""
     lim = tr.limits
     vmax, amax, jmax = lim.v_max, lim.a_max, lim.j_max
     d = h[:, None]
     P0, V0, A0, P1, V1, A1 = P[:-1], V[:-1], A[:-1], P[1:], V[1:], A[1:]
     b = np.stack([(A1 - A0) / d, (V1 - V0 - A0 * d) / (d * d),
                   2.0 * (P1 - P0 - V0 * d - 0.5 * A0 * d * d) / (d * d * d)], axis=-1)
-    c = b @ _JERK_OF_MOMENTS.T                                  # (n, 2, 3)
+    c = b @ _QUADRATIC.T                                        # (n, 2, 3)
     c0, c1, c2 = c[..., 0], c[..., 1], c[..., 2]
-    peak = np.maximum(np.abs(c0), np.abs(c0 + c1 + c2))
+    quad = np.maximum(np.abs(c0), np.abs(c0 + c1 + c2))
     with np.errstate(divide="ignore", invalid="ignore"):
         u = -c1 / (2.0 * c2)
         inner = (u > 0.0) & (u < 1.0)
-        peak = np.where(inner, np.maximum(peak, np.abs(c0 - c1 * c1 / (4.0 * c2))), peak)
-    jm = FAST_JERK * jmax
-    a_top = np.maximum(np.abs(A0), np.abs(A1)) + jm * d
+        quad = np.where(inner, np.maximum(quad, np.abs(c0 - c1 * c1 / (4.0 * c2))), quad)
+    peak = np.minimum(quad, np.abs(b @ _THIRDS.T).max(axis=-1))
+    a_top = np.maximum(np.abs(A0), np.abs(A1)) + peak * d
     v_top = np.maximum(np.abs(V0), np.abs(V1)) + a_top * d
-    ok = (peak <= jm) & (a_top <= amax * (1.0 - FAST_MARGIN)) & (v_top <= vmax * (1.0 - FAST_MARGIN))
+    ok = (peak <= FAST_JERK * jmax) & (a_top <= amax * (1.0 - FAST_MARGIN)) & \
+        (v_top <= vmax * (1.0 - FAST_MARGIN))
     return np.all(ok, axis=1)
 
 
