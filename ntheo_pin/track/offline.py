@@ -146,14 +146,12 @@ def _run(tr: Tracker, lines, T: np.ndarray, t: np.ndarray, res, face, out) -> No
     K = T.shape[0]
     cut = np.searchsorted(res.index, np.arange(K + 1))
     keep = (res.face != 0) if face == "nearest" else (res.face == face)
-    rows = res.theta.tolist()
-    keep_l, cut_l = keep.tolist(), cut.tolist()
-    first_status = res.status[cut[:-1]].tolist()
-    any_ok = np.logical_or.reduceat(res.status == "ok", cut[:-1]).tolist()
+    cut_l = cut.tolist()
+    status0 = res.status[cut[:-1]]
+    any_ok = np.logical_or.reduceat(res.status == "ok", cut[:-1])
     dts = np.diff(t)
-    dts_l = dts.tolist()
     C, simple = _faces_table(res, K, face)
-    advance = tr.advance_rows
+    advance, rows = tr.advance_rows, res.theta
     k, chunk, wait, misses = 1, FAST_CHUNK, 0, 0
     while k < K:
         if wait <= 0 and tr.on_goal:
@@ -169,8 +167,9 @@ def _run(tr: Tracker, lines, T: np.ndarray, t: np.ndarray, res, face, out) -> No
                 misses += 1
             wait = min(64, 1 << misses) if misses else 0
         a, b = cut_l[k], cut_l[k + 1]
-        sols = [rows[i] for i in range(a, b) if keep_l[i]]
-        kinds[k], G[k], gerr[k] = advance(lines, T[k], sols, first_status[k], any_ok[k], dts_l[k - 1])
+        sols = rows[a:b][keep[a:b]].tolist()             # the rows of the ticks only: no list of all
+        kinds[k], G[k], gerr[k] = advance(lines, T[k], sols, str(status0[k]), bool(any_ok[k]),
+                                          float(dts[k - 1]))
         P[k], V[k], A[k] = tr.p, tr.v, tr.a
         k += 1
         wait -= 1
