@@ -2,10 +2,25 @@
 over given times and targets and returns the :class:`Trajectory`.
 
 The targets are solved in one batch (the exact solver's face-"all" pass over
-all K targets), then each sample is one :meth:`Tracker.advance` from the
-previous one, so the offline result is the online one sample for sample.
-Sample 0 is the start state (at rest) against target 0.  Pointing errors
-are the lines' POE at the returned angles (:func:`ntheo_pin.track.solutions.pointing_errors`).
+all K targets).  Sample 0 is the start state (at rest) against target 0.  The
+others are the tracker's ticks, sample for sample, taken two ways:
+
+* on a stretch where the tracker is on its goal, vectorised (:func:`_stretch`):
+  the goals are the branch's solutions (the same face, each at the 2 pi wrap
+  nearest the previous goal), their velocity and acceleration the tracker's
+  (the three-point differences of the goals, within the limits), and a sample
+  is taken as it stands where the tick would certainly end on it: no other
+  candidate within v_max x tick, not on the pan axis, no stopping cap active,
+  the step reachable in the tick (:func:`steps_reachable`: a jerk profile
+  within the limits exists) and the stop available near a position limit;
+* from the first sample where one of these is not certain (the target too
+  fast, a branch switch, the pan axis, a limit) until the tracker is on its
+  goal again, one :meth:`Tracker.advance_rows` (ruckig) per sample.
+
+Both give the same numbers (a tick that ends on its goal returns the goal and
+its velocity and acceleration as computed here), so the offline result is the
+online one sample for sample.  Pointing errors are the lines' POE at the
+returned angles (:func:`ntheo_pin.track.solutions.pointing_errors`).
 
 Units: the aimer's (instrument unit, or metres for a chain), radians, seconds.
 """
@@ -19,10 +34,11 @@ import numpy as np
 
 from ..errors import SolverError
 from ..solve.result import check_targets
+from .limits import MotionLimits
 from .solutions import POSITION_TOL, TWO_PI, pointing_errors
 from .tracker import STOP_MARGIN, TRACK_STATUSES, TRACKING_TOL, Tracker
 
-__all__ = ["Trajectory", "track", "TRAJECTORY_COLUMNS", "check_times"]
+__all__ = ["Trajectory", "track", "TRAJECTORY_COLUMNS", "check_times", "steps_reachable"]
 
 #: Columns of a trajectory file (``ntheo track -o``, :meth:`Trajectory.columns`).
 TRAJECTORY_COLUMNS = ["t", "theta1", "theta2", "dtheta1", "dtheta2", "pointing_error", "status"]
@@ -155,7 +171,7 @@ def _run(tr: Tracker, lines, T: np.ndarray, t: np.ndarray, res, face, out) -> No
     k, chunk, wait, misses = 1, FAST_CHUNK, 0, 0
     while k < K:
         if wait <= 0 and tr.on_goal:
-            f, Pf, Vf, Af = _stretch(tr, C, simple, dts, k, chunk)
+            f, Pf, Vf, Af = _stretch(tr, C, simple, t, k, chunk)
             if f:
                 P[k:k + f], V[k:k + f], A[k:k + f], G[k:k + f] = Pf, Vf, Af, Pf
                 chunk = min(2 * chunk, FAST_CHUNK_MAX) if f == chunk else FAST_CHUNK
@@ -176,7 +192,7 @@ def _run(tr: Tracker, lines, T: np.ndarray, t: np.ndarray, res, face, out) -> No
 
 
 # ------------------------------------------------------------------ the vectorised stretches
-#: Largest jerk [1 x j_max] of a jerk profile between two path samples (:func:`_reachable`)
+#: Largest jerk [1 x j_max] of a jerk profile between two path samples (:func:`steps_reachable`)
 #: taken as certainly reachable by ruckig in the tick (a margin against its tolerances).
 FAST_JERK = 0.75
 #: Relative margin [1] kept from every threshold a vectorised sample is decided by.
@@ -299,15 +315,22 @@ def _path_motion(tr, H: np.ndarray, dt: np.ndarray):
     return gv, acc, ok
 
 
-def _reachable(tr, P: np.ndarray, V: np.ndarray, A: np.ndarray, h: np.ndarray) -> np.ndarray:
+def steps_reachable(limits: MotionLimits, P: np.ndarray, V: np.ndarray, A: np.ndarray,
+                    h: np.ndarray) -> np.ndarray:
     """``(n,)`` True where state n of ``P, V, A (n + 1, 2)`` is certainly reached from state n - 1
     in exactly ``h (n,)`` [s] within the limits: a jerk profile matching the change of position,
     velocity and acceleration over the tick (per joint, with ``d = h``:
     ``int j = a1 - a0``, ``int (h - s) j = v1 - v0 - a0 h``,
     ``int (h - s)^2 / 2 j = p1 - p0 - v0 h - a0 h^2 / 2``), the quadratic or the one constant on
     the thirds, stays within :data:`FAST_JERK` j_max, and the velocity and acceleration within
-    theirs along it; such a profile exists, so ruckig's step of the tick ends on the sample."""
-    lim = tr.limits
+    theirs along it; such a profile exists, so ruckig's step of the tick ends on the sample.
+
+    Args:
+        limits: the joints' :class:`~ntheo_pin.track.limits.MotionLimits`.
+        P, V, A: ``(n + 1, 2)`` positions [rad], velocities [rad/s], accelerations [rad/s^2].
+        h: ``(n,)`` the ticks [s] between them.
+    """
+    lim = limits
     vmax, amax, jmax = lim.v_max, lim.a_max, lim.j_max
     d = h[:, None]
     P0, V0, A0, P1, V1, A1 = P[:-1], V[:-1], A[:-1], P[1:], V[1:], A[1:]
@@ -348,18 +371,18 @@ def _can_stop(tr, P: np.ndarray, V: np.ndarray, A: np.ndarray) -> np.ndarray:
     return ok
 
 
-def _stretch(tr, C: np.ndarray, simple: np.ndarray, dts: np.ndarray, k: int, n: int):
+def _stretch(tr, C: np.ndarray, simple: np.ndarray, t: np.ndarray, k: int, n: int):
     """Samples ``k..k+f-1`` on the path from the tracker's on-target state: ``f`` and their
     ``(theta, dtheta, ddtheta)`` (each ``(f, 2)``), the first ``f`` of the next ``n`` samples where
     the tracker's tick would certainly end on its goal, the branch continued
     (:func:`_branch`: the same slot, no rival within v_max x tick, no pan axis), the goal's
-    motion decided (:func:`_path_motion`), the step reachable (:func:`_reachable`) and the
+    motion decided (:func:`_path_motion`), the step reachable (:func:`steps_reachable`) and the
     stop available (:func:`_can_stop`).  The samples are then the goals themselves, as the
     tracker's ticks give them."""
     e = min(C.shape[0], k + n)
     h = np.array(tr.goals)                                   # newest first
     g0 = h[0]
-    dt = dts[k - 1:e - 1]
+    dt = t[k:e] - t[k - 1:e - 1]                          # as np.diff(t): the ticks' steps
     vmax = tr.limits.v_max
     G, good, rivals = _branch(tr, C, k, e, g0)
     good &= simple[k:e] & (dt < tr._far * (1.0 - FAST_MARGIN))
@@ -375,9 +398,9 @@ def _stretch(tr, C: np.ndarray, simple: np.ndarray, dts: np.ndarray, k: int, n: 
     P_ = np.vstack([g0[None], G])
     V_ = np.vstack([np.array(tr.v)[None], V])
     A_ = np.vstack([np.array(tr.a)[None], A])
-    good &= _reachable(tr, P_, V_, A_, dt) & _can_stop(tr, G, V, A)
+    good &= steps_reachable(tr.limits, P_, V_, A_, dt) & _can_stop(tr, G, V, A)
     f = int(np.argmin(good)) if not good.all() else len(good)
     if f:
         tr.resume(G[f - 1].tolist(), V[f - 1].tolist(), A[f - 1].tolist(),
-                  H[f:f + 3][::-1].tolist(), tr.t + float(np.sum(dt[:f])))
+                  H[f:f + 3][::-1].tolist(), float(t[k + f - 1]))
     return f, G[:f], V[:f], A[:f]
