@@ -412,3 +412,78 @@ def test_bad_times_and_targets_are_named():
     with pytest.raises(SolverError, match="outside the joint limits"):
         Tracker(Theodolite.from_dict({**theo.to_dict(), "horizontal_limits": [0.0, 1.0]}),
                 theta=[0.0, 2.0], v_max=1, a_max=1, j_max=1)
+
+
+# ------------------------------------------------------------------ offline: vectorised stretches
+def wobbling_target(t):
+    """A target 5 m from the instrument circling slowly, with a side-to-side wobble fast enough
+    that the joints' jerk limit (20 rad/s^3) is reached now and then [mm]."""
+    return np.stack([5000 * np.cos(0.2 * t), 1000 + 300 * np.sin(0.3 * t) + 400 * np.sin(3 * t) * np.sin(0.7 * t),
+                     5000 * np.sin(0.2 * t)], axis=1)
+
+
+def test_offline_stretches_equal_the_online_ticks_sample_for_sample(monkeypatch):
+    theo = Theodolite.paper()
+    dt, jm = 1e-3, 20.0
+    t = np.arange(0.0, 4.0, dt)
+    T = wobbling_target(t)
+    start = theo.aim(T[:1], face=1).theta[0]
+    kw = dict(theta=start, v_max=1.0, a_max=2.0, j_max=jm)
+    ticked = []
+    advance_rows = Tracker.advance_rows
+
+    def counted(self, *args):
+        ticked.append(round((self.t - t[0]) / dt) + 1)          # the sample this tick computes
+        return advance_rows(self, *args)
+
+    monkeypatch.setattr(Tracker, "advance_rows", counted)
+    off = track(theo, t, T, **kw)
+    monkeypatch.undo()
+    # both forms were used: vectorised stretches, ticks between them, stretches resumed after ticks
+    ticked = np.array(ticked)
+    vec = np.setdiff1d(np.arange(1, len(t)), ticked)
+    assert vec.size > 0.25 * len(t) and ticked.size > 0.1 * len(t)
+    assert np.count_nonzero(np.diff(vec) > 1) >= 5                     # >= 5 runs of ticks inside
+    assert np.any(off.status[ticked] == "slewing") and np.all(off.status[vec] == "tracking")
+    tr = Tracker(theo, t0=t[0], **kw)
+    on = [tr.update(x, t=tk) for x, tk in zip(T[1:], t[1:])]
+    for name, field in (("theta", "theta"), ("dtheta", "dtheta"), ("ddtheta", "ddtheta"), ("goal", "goal"),
+                        ("status", "status"), ("pointing_error", "pointing_error")):
+        np.testing.assert_array_equal(np.array([getattr(s, name) for s in on]), getattr(off, field)[1:],
+                                      err_msg=name)
+    inf = np.full(2, np.inf)
+    assert_within_limits(off, -inf, inf, np.full(2, 1.0), np.full(2, 2.0), np.full(2, jm), dt)
+
+
+def test_steps_reachable_are_reached_by_ruckig_within_the_tick():
+    """Every step :func:`steps_reachable` accepts is reached by ruckig (called here directly) in
+    exactly the tick; a step needing more than j_max is refused (brute force over random states)."""
+    from ntheo_pin.track.offline import steps_reachable
+    rng = np.random.default_rng(3)
+    lim = motion_limits(Theodolite.paper(), 1.0, 2.0, 20.0)
+    v, a, j = 1.0, 2.0, 20.0
+    n, h = 4000, 1e-3
+    P0 = rng.uniform(-3, 3, (n, 2))
+    V0 = rng.uniform(-0.9, 0.9, (n, 2))
+    A0 = rng.uniform(-1.8, 1.8, (n, 2))
+    jerk = rng.uniform(-1.5, 1.5, (n, 2)) * j                     # constant jerk over the tick
+    off = rng.normal(0, 1, (n, 3, 2)) * np.array([[1e-4], [1e-4], [0.0]])  # off the cubic
+    P1 = P0 + V0 * h + A0 * h * h / 2 + jerk * h ** 3 / 6 + off[:, 0] * h * h
+    V1 = V0 + A0 * h + jerk * h * h / 2 + off[:, 1] * h
+    A1 = A0 + jerk * h
+    ok = np.array([steps_reachable(lim, np.stack([P0[i], P1[i]]), np.stack([V0[i], V1[i]]),
+                                   np.stack([A0[i], A1[i]]), np.array([h]))[0] for i in range(n)])
+    assert 0.1 * n < ok.sum() < 0.9 * n
+    assert not np.any(ok & (np.abs(A1 - A0) > j * h).any(axis=1))     # more than j_max h of acceleration
+    r = ruckig.Ruckig(2)
+    inp = ruckig.InputParameter(2)
+    inp.max_velocity, inp.max_acceleration, inp.max_jerk = [v, v], [a, a], [j, j]
+    out = ruckig.Trajectory(2)
+    for i in np.flatnonzero(ok):
+        inp.current_position, inp.current_velocity, inp.current_acceleration = P0[i], V0[i], A0[i]
+        inp.target_position, inp.target_velocity, inp.target_acceleration = P1[i], V1[i], A1[i]
+        inp.minimum_duration = h
+        assert r.calculate(inp, out) in (ruckig.Result.Working, ruckig.Result.Finished), i
+        assert out.duration <= h * (1 + 1e-12), i
+        q, qd, qdd = out.at_time(h)
+        np.testing.assert_allclose(q, P1[i], rtol=0, atol=1e-9)

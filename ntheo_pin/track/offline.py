@@ -204,12 +204,20 @@ FAST_CHUNK_MAX = 1 << 16
 
 # Two jerk profiles over a tick u = s / h in [0, 1], each from its three moments
 # b = (int j du, int (1 - u) j du, int (1 - u)^2 j du): the quadratic c0 + c1 u + c2 u^2 (the least
-# L2 norm) and the constant jerks p1, p2, p3 on the thirds (nearer the bang-bang optimum).
+# L2 norm) and constant jerks p1, p2, p3 on three pieces (nearer the bang-bang optimum).
 _QUADRATIC = np.linalg.inv(np.array([[1.0, 1.0 / 2.0, 1.0 / 3.0], [1.0 / 2.0, 1.0 / 6.0, 1.0 / 12.0],
                                      [1.0 / 3.0, 1.0 / 12.0, 1.0 / 30.0]]))
-_EDGES = np.array([0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0])
-_THIRDS = np.linalg.inv(np.stack([np.diff(_EDGES), -np.diff((1.0 - _EDGES) ** 2) / 2.0,
-                                  -np.diff((1.0 - _EDGES) ** 3) / 3.0]))
+
+
+def _pieces(edges) -> np.ndarray:
+    """The map from the moments b to the constant jerks on the pieces ``[0, u1, u2, 1]``."""
+    e = np.asarray(edges, dtype=float)
+    return np.linalg.inv(np.stack([np.diff(e), -np.diff((1.0 - e) ** 2) / 2.0, -np.diff((1.0 - e) ** 3) / 3.0]))
+
+
+_THIRDS = _pieces([0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0])
+# every split [0, u1, u2, 1] on a 1/12 grid: the least peak over them nears the bang-bang optimum
+_SPLITS = np.stack([_pieces([0.0, i / 12.0, k / 12.0, 1.0]) for i in range(1, 11) for k in range(i + 1, 12)])
 
 
 def _faces_table(res, K: int, face) -> tuple[np.ndarray, np.ndarray]:
@@ -321,9 +329,10 @@ def steps_reachable(limits: MotionLimits, P: np.ndarray, V: np.ndarray, A: np.nd
     in exactly ``h (n,)`` [s] within the limits: a jerk profile matching the change of position,
     velocity and acceleration over the tick (per joint, with ``d = h``:
     ``int j = a1 - a0``, ``int (h - s) j = v1 - v0 - a0 h``,
-    ``int (h - s)^2 / 2 j = p1 - p0 - v0 h - a0 h^2 / 2``), the quadratic or the one constant on
-    the thirds, stays within :data:`FAST_JERK` j_max, and the velocity and acceleration within
-    theirs along it; such a profile exists, so ruckig's step of the tick ends on the sample.
+    ``int (h - s)^2 / 2 j = p1 - p0 - v0 h - a0 h^2 / 2``), the quadratic, or constant on three
+    pieces (the thirds, or the best split on a 1/12 grid), stays within :data:`FAST_JERK` j_max,
+    and the velocity and acceleration within theirs along it; such a profile exists, so ruckig's
+    step of the tick ends on the sample.
 
     Args:
         limits: the joints' :class:`~ntheo_pin.track.limits.MotionLimits`.
@@ -344,6 +353,10 @@ def steps_reachable(limits: MotionLimits, P: np.ndarray, V: np.ndarray, A: np.nd
         inner = (u > 0.0) & (u < 1.0)
         quad = np.where(inner, np.maximum(quad, np.abs(c0 - c1 * c1 / (4.0 * c2))), quad)
     peak = np.minimum(quad, np.abs(b @ _THIRDS.T).max(axis=-1))
+    hard = np.flatnonzero((peak > FAST_JERK * jmax).any(axis=1))
+    if hard.size:                                               # the splits, where these two are not enough
+        split = np.abs(np.einsum("njk,pik->njpi", b[hard], _SPLITS)).max(axis=-1).min(axis=-1)
+        peak[hard] = np.minimum(peak[hard], split)
     a_top = np.maximum(np.abs(A0), np.abs(A1)) + peak * d
     v_top = np.maximum(np.abs(V0), np.abs(V1)) + a_top * d
     ok = (peak <= FAST_JERK * jmax) & (a_top <= amax * (1.0 - FAST_MARGIN)) & \
