@@ -6,8 +6,9 @@ The path of one call:
   :class:`~ntheo_pin.track.solutions.Lines` (the exact solver's front solutions,
   the pan-axis case, 2 pi wraps) -> the candidate reachable soonest -> one step of
   :class:`~ntheo_pin.track.motion.JerkLimited` (our adapter over ruckig);
-* :func:`~ntheo_pin.track.offline.track` (offline): the same ticks over given
-  times and targets, the targets solved in one batch, into a
+* :func:`~ntheo_pin.track.offline.track` (offline): the same samples as those ticks
+  over given times and targets, the targets solved in one batch, stretches on
+  the target taken in whole arrays, into a
   :class:`~ntheo_pin.track.offline.Trajectory`;
 * :func:`~ntheo_pin.track.trace.trace` (offline): a polyline sampled densely,
   one continuous branch of exact solutions, time-parameterized by
