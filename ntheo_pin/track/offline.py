@@ -374,9 +374,7 @@ def _can_stop(tr, P: np.ndarray, V: np.ndarray, A: np.ndarray) -> np.ndarray:
     lim = tr.limits
     for j in range(2):
         lo, hi = float(lim.lower[j]), float(lim.upper[j])
-        if lim.continuous[j]:
-            continue
-        room = np.minimum(P[:, j] - lo, hi - P[:, j])
+        room = np.minimum(P[:, j] - lo, hi - P[:, j])         # inf for a continuous joint
         A_, J = float(lim.a_max[j]), float(lim.j_max[j])
         vv = np.abs(V[:, j]) + A[:, j] * A[:, j] / (2.0 * J)
         bound = _stop_distance(vv, A_, J) + vv * np.abs(A[:, j]) / J
