@@ -16,22 +16,32 @@ to end together.  Two uses here:
 Position limits are ours (the open-source ruckig does not keep them): the
 goal lies within the limits, its velocity lets the joint stop before a
 limit (:func:`ntheo_pin.track.limits.stop_distance`), and the step is
-checked on the returned sample.  Units: rad, rad/s, rad/s^2, rad/s^3.
+checked on the returned sample.  A target state ruckig refuses (its check: a
+goal velocity or acceleration it cannot arrive with; the tracker's goals
+respect these, so none is known) falls back to the goal with acceleration 0,
+then at rest, then the shortest stop: every returned state stays within
+v_max, a_max and j_max.  Units: rad, rad/s, rad/s^2, rad/s^3.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
 from ..errors import SolverError
 from .limits import MotionLimits
 
-__all__ = ["JerkLimited", "ARRIVAL_TOL"]
+__all__ = ["JerkLimited", "ARRIVAL_TOL", "FALLBACKS"]
 
 _ZERO = [0.0, 0.0]
 #: Largest distance [rad] of ruckig's final sample from the goal taken as the goal itself
 #: (ruckig reaches a target to about 1e-9 rad; the tracker's "on target" needs 1e-9 rad of pointing).
 ARRIVAL_TOL = 1e-7
+#: What a plan fell back to where ruckig refused the target state (:attr:`JerkLimited.fallback`):
+#: the goal with acceleration 0, the goal at rest, the shortest stop (:meth:`JerkLimited.step`),
+#: no plan at all (:meth:`JerkLimited.duration` then gives inf).
+FALLBACKS = ("goal_acceleration", "goal_at_rest", "brake", "no_plan")
 
 
 class JerkLimited:
@@ -55,51 +65,91 @@ class JerkLimited:
         inp.max_jerk = limits.j_max.tolist()
         inp.target_acceleration = [0.0, 0.0]
         self._ok = (ruckig.Result.Working, ruckig.Result.Finished)
+        self._error = ruckig.RuckigError
         self._position, self._velocity = ruckig.ControlInterface.Position, ruckig.ControlInterface.Velocity
-        #: duration [s] of the last :meth:`step`'s trajectory
+        #: duration [s] of the last :meth:`step`'s trajectory (inf after a :meth:`brake` fallback)
         self.last_duration = 0.0
+        #: None when the last plan reached the requested target state, else one of :data:`FALLBACKS`
+        self.fallback: str | None = None
 
-    def _calc(self, p, v, a, goal, goal_v, minimum: float | None, goal_a=None) -> None:
+    def _try(self, goal_v, goal_a) -> bool:
+        """One ruckig plan to ``(target position, goal_v, goal_a)``; False where ruckig refuses it."""
+        inp = self._inp
+        inp.target_velocity, inp.target_acceleration = goal_v, goal_a
+        try:
+            return self._r.calculate(inp, self._traj) in self._ok
+        except self._error:                 # a target state ruckig finds infeasible (its own check)
+            return False
+
+    def _calc(self, p, v, a, goal, goal_v, minimum: float | None, goal_a=None) -> bool:
+        """Plan from ``(p, v, a)`` to ``(goal, goal_v, goal_a)``; where ruckig refuses that
+        target state, to it with acceleration 0, then at rest (:data:`FALLBACKS`, in
+        :attr:`fallback`).  Returns False when even the goal at rest is refused (no plan).
+        The state after every plan is within v_max, a_max and j_max (ruckig's)."""
         inp = self._inp
         inp.current_position, inp.current_velocity, inp.current_acceleration = p, v, a
-        inp.target_position, inp.target_velocity = goal, goal_v
-        inp.target_acceleration = _ZERO if goal_a is None else goal_a
+        inp.target_position = goal
         inp.minimum_duration = minimum
-        result = self._r.calculate(inp, self._traj)
-        if result not in self._ok and goal_a is not None:     # an infeasible goal acceleration
-            inp.target_acceleration = _ZERO
-            result = self._r.calculate(inp, self._traj)
-        if result not in self._ok:
-            raise SolverError(f"ruckig cannot plan from position {p}, velocity {v}, acceleration "
-                              f"{a} to {goal} at velocity {goal_v}: {result}")
+        tries: list[tuple[list, list, str | None]] = [(goal_v, _ZERO if goal_a is None else goal_a, None)]
+        if goal_a is not None and any(goal_a):
+            tries.append((goal_v, _ZERO, "goal_acceleration"))
+        if any(goal_v):
+            tries.append((_ZERO, _ZERO, "goal_at_rest"))
+        for gv, ga, fallback in tries:
+            if self._try(gv, ga):
+                self.fallback = fallback
+                return True
+        self.fallback = "no_plan"
+        return False
 
     def duration(self, p, v, a, goal, goal_v) -> float:
-        """Time [s] of the time-optimal trajectory from ``(p, v, a)`` to ``(goal, goal_v, 0)``."""
-        self._calc(p, v, a, goal, goal_v, None)
+        """Time [s] of the time-optimal trajectory from ``(p, v, a)`` to ``(goal, goal_v, 0)``
+        (to the goal at rest where ruckig refuses ``goal_v``; inf where it refuses that too:
+        a goal never sooner than another, and :meth:`step` towards it brakes)."""
+        if not self._calc(p, v, a, goal, goal_v, None):
+            return math.inf
         return float(self._traj.duration)
 
     def step(self, p, v, a, goal, goal_v, dt: float, arrive: float | None = None, goal_a=None):
         """The state ``(p, v, a)`` (lists) after ``dt`` [s] towards ``(goal, goal_v, 0)``, and the
         trajectory's duration: ``arrive`` (default ``dt``) when the goal can be reached then, more
         when only later (the time-optimal trajectory).  ``goal_a``: the goal's acceleration
-        (default 0; 0 where ruckig finds it infeasible with the goal velocity)."""
-        self._calc(p, v, a, goal, goal_v, dt if arrive is None else arrive, goal_a)
+        (default 0).  Where ruckig refuses the goal's state, the goal with acceleration 0, then
+        at rest; where it refuses even that, :meth:`brake` (:attr:`fallback` says which).
+
+        Raises:
+            SolverError: ruckig plans no stop either (none is known).
+        """
+        if not self._calc(p, v, a, goal, goal_v, dt if arrive is None else arrive, goal_a):
+            q, qd, qdd, duration = self.brake(p, v, a, dt)
+            self.fallback = "brake"
+            self.last_duration = math.inf          # the goal is not reached on this plan
+            return q, qd, qdd, self.last_duration
         q, qd, qdd = self._traj.at_time(dt)
         duration = self.last_duration = float(self._traj.duration)
         if duration <= dt and max(abs(q[0] - goal[0]), abs(q[1] - goal[1])) <= ARRIVAL_TOL:
             # the trajectory ends at the goal: its state, not ruckig's rounding of it (~1e-9 rad)
-            ga = self._inp.target_acceleration
-            return list(goal), list(goal_v), [float(ga[0]), float(ga[1])], duration
+            gv, ga = self._inp.target_velocity, self._inp.target_acceleration
+            return list(goal), [float(gv[0]), float(gv[1])], [float(ga[0]), float(ga[1])], duration
         return list(q), list(qd), list(qdd), duration
 
     def brake(self, p, v, a, dt: float):
-        """The state ``(p, v, a)`` after ``dt`` [s] of the shortest jerk-limited stop (velocity control to 0)."""
+        """The state ``(p, v, a)`` after ``dt`` [s] of the shortest jerk-limited stop (velocity
+        control to 0), and the stop's duration [s].
+
+        Raises:
+            SolverError: ruckig plans no stop from ``(p, v, a)`` (a state beyond the limits).
+        """
         inp = self._inp
         inp.control_interface = self._velocity
+        inp.current_position, inp.current_velocity, inp.current_acceleration = p, v, a
+        inp.minimum_duration = None
         try:
-            self._calc(p, v, a, p, [0.0, 0.0], None)
+            ok = self._try(_ZERO, _ZERO)
         finally:
             inp.control_interface = self._position
+        if not ok:
+            raise SolverError(f"ruckig cannot stop from position {p}, velocity {v}, acceleration {a}")
         q, qd, qdd = self._traj.at_time(dt)
         return list(q), list(qd), list(qdd), float(self._traj.duration)
 

@@ -59,6 +59,9 @@ INTERCEPT_ROUNDS = 12
 INTERCEPT_HORIZON = 30.0
 #: Fraction [1] of the stopping speed allowed at a goal near a position limit (room for the acceleration).
 STOP_MARGIN = 0.9
+#: Relative margin [1] of a goal's velocity room below v_max (:meth:`Tracker._feasible_acc`): at the
+#: exact bound ruckig's own check of the target state may fail by rounding.
+GOAL_MARGIN = 1e-9
 
 
 @dataclass
@@ -301,11 +304,20 @@ class Tracker:
         gv = [max(-self._vmax[j], min(self._vmax[j], gv[j])) for j in range(2)]
         capped = self._stoppable(goal, gv)
         if ga is not None:
-            if capped != gv or self._near_limit(goal, capped, ga):
-                ga = None
-            else:
-                ga = [max(-self._amax[j], min(self._amax[j], ga[j])) for j in range(2)]
+            ga = None if (capped != gv or self._near_limit(goal, capped, ga)) else self._feasible_acc(capped, ga)
         return capped, ga
+
+    def _feasible_acc(self, gv, ga) -> list[float]:
+        """``ga`` [rad/s^2] within a_max and within ``sqrt(2 j_max (v_max - |gv|))``: a goal state
+        ``(gv, ga)`` ruckig can arrive in (arriving decelerating at ``|ga|`` from ``|gv|``, the
+        speed just before was ``|gv| + ga^2 / (2 j_max)``; on either side, the check of
+        :func:`ntheo_pin.track.offline._path_motion`), less :data:`GOAL_MARGIN` of v_max."""
+        out = []
+        for j in range(2):
+            room = self._vmax[j] * (1.0 - GOAL_MARGIN) - abs(gv[j])
+            cap = min(self._amax[j], math.sqrt(2.0 * self._jmax[j] * room) if room > 0.0 else 0.0)
+            out.append(max(-cap, min(cap, ga[j])))
+        return out
 
     def _continues(self, goal, step: float) -> bool:
         """True when ``goal`` continues the previous goal's branch (moved at most
@@ -432,7 +444,7 @@ class Tracker:
             g = [min(max(goal[j] + (gv[j] + 0.5 * acc[j] * d) * d, lo[j]), hi[j]) for j in range(2)]
             w = [max(-vm[j], min(vm[j], gv[j] + acc[j] * d)) for j in range(2)]
             w2 = self._stoppable(g, w)
-            wa = None if (ga is None or w2 != w or self._near_limit(g, w2, acc)) else acc
+            wa = None if (ga is None or w2 != w or self._near_limit(g, w2, acc)) else self._feasible_acc(w2, acc)
             return g, w2, wa
 
         def reached(tau):
