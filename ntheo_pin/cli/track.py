@@ -16,11 +16,12 @@ written but some sample not; 2 unusable input (file, line and field named; nothi
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 
 import numpy as np
 
-from ..errors import InputFileError, NTheoError
+from ..errors import InputFileError, NTheoError, SolverError
 from ..files.atomic import check_output_path
 from ..files.tables import TableWriter, read_table
 from .common import (
@@ -40,6 +41,11 @@ from .report import StatusCounts, add_quiet_arg, report_summary
 __all__ = ["register", "register_trace", "run_track", "run_trace", "COLUMNS"]
 
 COLUMNS = ["t", "theta1", "theta2", "dtheta1", "dtheta2", "pointing_error", "status"]
+#: The options that give the Python parameters named in the messages of track and trace.
+_OPTIONS = {"v_max": "--v-max", "a_max": "--a-max", "j_max": "--j-max", "beam_speed": "--speed"}
+#: Parameters whose names are ordinary words: translated only where they open the message.
+_LEADING = {"dt": "--dt", "spacing": "--spacing"}
+_NAMES = re.compile(r"(?<![\w-])(" + "|".join(_OPTIONS) + r")\b")
 
 
 def _limit_args(p: argparse.ArgumentParser, jerk: bool) -> None:
@@ -110,6 +116,18 @@ def _per_joint(values, name: str):
     return values[0] if len(values) == 1 else values
 
 
+def _in_option_words(exc: SolverError) -> SolverError:
+    """``exc`` (from :func:`~ntheo_pin.track.track` or :func:`~ntheo_pin.track.trace`) with the
+    parameter names it says replaced by the command line's options (``v_max`` -> ``--v-max``)."""
+    if type(exc) is not SolverError:          # a subclass carries its own fields: as it is
+        return exc
+    msg = _NAMES.sub(lambda m: _OPTIONS[m.group(1)], str(exc))
+    head = msg.split(" ", 1)[0]
+    if head in _LEADING:
+        msg = _LEADING[head] + msg[len(head):]
+    return SolverError(msg)
+
+
 def _face(text: str):
     return text if text == "nearest" else int(text)
 
@@ -145,9 +163,12 @@ def run_track(args: argparse.Namespace) -> int:
     aimer = _aimer(args)
     unit = "metres" if args.urdf else "instrument units"
     t, T = _read_timed_targets(args.targets, unit)
-    traj = track(aimer, t, T, v_max=_per_joint(args.v_max, "--v-max"),
-                 a_max=_per_joint(args.a_max, "--a-max"), j_max=_per_joint(args.j_max, "--j-max"),
-                 face=_face(args.face))
+    try:
+        traj = track(aimer, t, T, v_max=_per_joint(args.v_max, "--v-max"),
+                     a_max=_per_joint(args.a_max, "--a-max"), j_max=_per_joint(args.j_max, "--j-max"),
+                     face=_face(args.face))
+    except SolverError as exc:
+        raise _in_option_words(exc) from exc
     return _write(args, traj)
 
 
@@ -159,9 +180,12 @@ def run_trace(args: argparse.Namespace) -> int:
     cols = read_table(args.path, ["x", "y", "z"])
     P = np.stack([cols["x"], cols["y"], cols["z"]], axis=1)
     check_target_rows(P, args.path, unit)
-    traj = trace(aimer, P, args.speed, v_max=_per_joint(args.v_max, "--v-max"),
-                 a_max=_per_joint(args.a_max, "--a-max"), face=_face(args.face), dt=args.dt,
-                 spacing=args.spacing)
+    try:
+        traj = trace(aimer, P, args.speed, v_max=_per_joint(args.v_max, "--v-max"),
+                     a_max=_per_joint(args.a_max, "--a-max"), face=_face(args.face), dt=args.dt,
+                     spacing=args.spacing)
+    except SolverError as exc:
+        raise _in_option_words(exc) from exc
     for seg, s0, s1, v in traj.extra["slow"]:
         print(f"ntheo trace: segment {seg}, path length {s0:.6g} to {s1:.6g}: the velocity "
               f"limits allow at most {v:.6g} per second there (requested {args.speed:g})",
