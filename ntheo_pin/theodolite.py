@@ -64,14 +64,17 @@ class Theodolite(Instrument):
         atomic_write_text(path, json.dumps(self.to_dict(), indent=2) + "\n")
 
     def aim(self, targets: np.ndarray, face: int | str = 1, method: str | None = None, *,
-            theta1_hint: float | np.ndarray | None = None, **kw) -> AimResult:
+            face_rule: str = "strict", theta1_hint: float | np.ndarray | None = None,
+            **kw) -> AimResult:
         """Angles that put the beam through ``targets`` (default: the exact solver).
 
         See :func:`ntheo_pin.solve.dispatch.aim` (``targets`` (N, 3) in the
-        instrument unit, base frame; ``face`` 1, 2 or ``"all"``; ``theta1_hint``
-        [rad] the theta1 of targets on the vertical axis, default 0).
+        instrument unit, base frame; ``face`` 1, 2 or ``"all"``; ``face_rule``
+        ``"strict"`` or ``"prefer"``, :mod:`ntheo_pin.solve.options`;
+        ``theta1_hint`` [rad] the theta1 of targets on the vertical axis, default 0).
         """
-        return aim(self, targets, face=face, method=method, theta1_hint=theta1_hint, **kw)
+        return aim(self, targets, face=face, method=method, face_rule=face_rule,
+                   theta1_hint=theta1_hint, **kw)
 
     def to_urdf(self, path: str | os.PathLike | None = None) -> str:
         """URDF text of this instrument (skewed revolute joints, metres), written to ``path`` if given."""

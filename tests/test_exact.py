@@ -741,21 +741,18 @@ def test_horizontal_limits_give_out_of_limits(method):
         t2 = free[f].theta[:, 1]
         inside = (t2 >= 0.2) & (t2 <= 2.0)
         assert np.array_equal(r.status, np.where(inside, "ok", "out_of_limits"))
-        if method == "linear":
-            assert np.array_equal(r.theta, free[f].theta)  # the solution is still reported
-            assert np.array_equal(r.face, np.full(600, f))
-        else:  # the best in-limit pointing instead (issue 11), checked against a grid
-            assert np.array_equal(r.theta[inside], free[f].theta[inside])
-            assert np.array_equal(r.face, np.where(inside, f, 0))
-            out = ~inside
-            assert np.all((r.theta[out, 1] >= 0.2) & (r.theta[out, 1] <= 2.0))
-            assert np.all(r.pointing_error[inside] <= 1e-12)   # the FK angle of an exact hit
-            # face 2 lies wholly outside these limits: the best in-limit pointing is then on
-            # face 1 (the face-1 solution itself when that is inside: error ~0)
-            assert np.all(r.pointing_error[out] > 0) if f == 1 else \
-                np.all(r.pointing_error[out] >= 0)
-            _check_best_effort_against_grid(lim, T[out][:20], r.theta[out][:20],
-                                            r.pointing_error[out][:20], (0.2, 2.0))
+        # both methods: the best in-limit pointing, face 0, checked against a grid
+        assert np.array_equal(r.theta[inside], free[f].theta[inside])
+        assert np.array_equal(r.face, np.where(inside, f, 0))
+        out = ~inside
+        assert np.all((r.theta[out, 1] >= 0.2) & (r.theta[out, 1] <= 2.0))
+        assert np.all(r.pointing_error[inside] <= 1e-12)   # the FK angle of an exact hit
+        # face 2 lies wholly outside these limits: the best in-limit pointing is then on
+        # face 1 (the face-1 solution itself when that is inside: error ~0)
+        assert np.all(r.pointing_error[out] > 0) if f == 1 else \
+            np.all(r.pointing_error[out] >= 0)
+        _check_best_effort_against_grid(lim, T[out][:20], r.theta[out][:20],
+                                        r.pointing_error[out][:20], (0.2, 2.0))
         if f == 1:
             assert inside.sum() > 100 and (~inside).sum() > 100
         else:
@@ -798,11 +795,10 @@ def test_limits_beyond_pi_report_theta2_inside():
         want = np.where(t2 < -0.5, t2 + 2 * np.pi, t2)
         inside = want <= 5.5
         assert np.array_equal(r.status, np.where(inside, "ok", "out_of_limits"))
-        if method == "linear":
-            np.testing.assert_array_equal(r.theta[:, 1], np.where(inside, want, t2))
-        else:   # out of limits: the best in-limit pointing (limits.py)
-            np.testing.assert_array_equal(r.theta[inside, 1], want[inside])
-            assert np.all((r.theta[~inside, 1] >= -0.5) & (r.theta[~inside, 1] <= 5.5))
+        # out of limits (both methods): the best in-limit pointing (limits.py), face 0
+        np.testing.assert_array_equal(r.theta[inside, 1], want[inside])
+        assert np.all((r.theta[~inside, 1] >= -0.5) & (r.theta[~inside, 1] <= 5.5))
+        assert np.all(r.face[~inside] == 0)
         assert inside.sum() > 100 and (~inside).sum() > 10
         assert np.any(r.theta[:, 1] > np.pi)
 

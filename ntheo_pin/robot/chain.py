@@ -54,7 +54,8 @@ from ..core.kinematics import wrap_angle
 from ..errors import InputFileError, InstrumentError, SolverError
 from ..solve.axis import axis_lines, held_best_pointing, theta1_hints
 from ..solve.exact import solve_lines
-from ..solve.limits import best_pointing
+from ..solve.limits import best_pointing, face_interval
+from ..solve.options import VERIFY, check_aim_options
 from ..solve.linear import gauss_newton
 from ..solve.lines import aim_limits_rows, forward_lines, frame_lines, into_limits, reachable_face
 from ..solve.result import (
@@ -83,8 +84,6 @@ PARALLEL_AXES_TOL = 1e-4
 CHECK_ANGLES = np.array([[0.7, -0.4], [-1.9, 1.1]])
 #: Largest difference of point [m, relative to max(1, |P|)] and direction allowed in that check.
 LINE_CHECK_TOL = 1e-9
-#: Ways of computing each row's residual and range.
-VERIFY = ("poe", "pinocchio")
 _OK = STATUSES.index("ok")
 _UNREACHABLE = STATUSES.index("unreachable")
 _SINGULAR = STATUSES.index("singular")
@@ -550,9 +549,11 @@ class ChainAimer:
         R, p = post.frames[target_frame]
         return T @ R.T + p
 
-    def _select(self, post: Posture, cand: np.ndarray, good: np.ndarray, face: int):
-        """Per row, the good candidate inside the limits: on ``face``, else the other face; nearest
-        to the head's angles in q among equals.  ``cand (n, K, 2)``, ``good (n, K)``.
+    def _select(self, post: Posture, cand: np.ndarray, good: np.ndarray, face: int,
+                strict: bool = False):
+        """Per row, the good candidate inside the limits: on ``face``, else (not ``strict``) the
+        other face; nearest to the head's angles in q among equals.  ``cand (n, K, 2)``,
+        ``good (n, K)``.
 
         Returns:
             ``(theta (n, 2), found (n,) bool, face (n,))``.
@@ -561,7 +562,8 @@ class ChainAimer:
         fc = self._faces(post.prm, c[..., 1])
         pref = np.where(fc == face, 0.0, 1.0) * 100.0
         dist = np.abs(wrap_angle(c - post.head)).sum(axis=-1)
-        cost = np.where(good & self.in_limits(c), pref + dist, np.inf)
+        ok = good & self.in_limits(c) & ((fc == face) if strict else True)
+        cost = np.where(ok, pref + dist, np.inf)
         k = np.argmin(cost, axis=1)
         r = np.arange(len(k))
         return c[r, k], np.isfinite(cost[r, k]), fc[r, k]
@@ -585,24 +587,26 @@ class ChainAimer:
         """theta1 of on-axis rows: the hint (default the pan angle in q), in the pan limits."""
         return theta1_hints(theta1_hint, n, default=float(post.head[0]), limits=self.limits[0])
 
-    def _axis_face(self, post, T, rows, face, hints, residual_tol, theta, code, fcol, hold, free):
+    def _axis_face(self, post, T, rows, face, hints, residual_tol, theta, code, fcol, hold, free,
+                   strict=False):
         """Face 1/2 rows on the pan axis, in place: the hinted lines in the limits (the requested
         face first, nearest the head's tilt), else near the axis the general solver without the
         axis cut-off, else ``out_of_limits`` / ``unreachable`` with ``hold`` set (best pointing at
         the hinted theta1)."""
         h = hints[rows]
         cand, good = self._axis_candidates(post, T[rows], h, residual_tol)
-        th, found, fc = self._select(post, cand, good, face)
+        th, found, fc = self._select(post, cand, good, face, strict)
         theta[rows[found]], fcol[rows[found]], code[rows[found]] = th[found], fc[found], _OK
         free[rows[found]] = True
         miss = rows[~found]
         near = miss[np.linalg.norm(np.cross(T[miss] - post.L[1], post.L[0]), axis=1) > 0]
         if near.size:
             c2, g2, _ = self._lines_candidates(post, T[near], residual_tol, 0.0)
-            th2, f2, fc2 = self._select(post, c2, g2, face)
+            th2, f2, fc2 = self._select(post, c2, g2, face, strict)
             theta[near[f2]], fcol[near[f2]], code[near[f2]] = th2[f2], fc2[f2], _OK
         left = ~found & (code[rows] != _OK)
-        code[rows[left]] = np.where(good[left].any(axis=1), _OUT, _UNREACHABLE)
+        front = self._front(post, cand[left], good[left], face, strict)
+        code[rows[left]] = np.where(front, _OUT, _UNREACHABLE)
         fcol[rows[left]] = 0
         hold[rows[left]] = h[left]
 
@@ -640,34 +644,38 @@ class ChainAimer:
         lo, hi = self._tilt_limits
         return int(reachable_face(post.prm, lo, hi, face))
 
-    def _solve_face(self, post, T, face, method, residual_tol, singular_tol, theta1_hint=None):
+    def _solve_face(self, post, T, face, method, residual_tol, singular_tol, theta1_hint=None,
+                    strict=False):
         """(theta, code, face, iterations, kernel rows, redone rows, hold, theta1_free) per target:
         in-limit solutions, failures diagnosed; ``hold`` the hinted theta1 of on-axis rows
         without a solution (NaN elsewhere)."""
         theta, code, fcol, its, kern, redo = self._solve_rows(post, T, face, method, residual_tol,
-                                                              singular_tol)
+                                                              singular_tol, strict)
         hold = np.full(T.shape[0], np.nan)
         free = np.zeros(T.shape[0], bool)
         axis = np.flatnonzero(code == _SINGULAR)
         if axis.size:
             hints = self._hints(post, theta1_hint, T.shape[0])
-            self._axis_face(post, T, axis, face, hints, residual_tol, theta, code, fcol, hold, free)
+            self._axis_face(post, T, axis, face, hints, residual_tol, theta, code, fcol, hold, free,
+                            strict)
             its = np.asarray(its, np.int64).copy()
             its[axis] = 0                          # closed form (or the best pointing)
             redo = axis if redo is None else np.union1d(redo, axis)
         return theta, code, fcol, its, kern, redo, hold, free
 
-    def _solve_rows(self, post, T, face, method, residual_tol, singular_tol):
+    def _solve_rows(self, post, T, face, method, residual_tol, singular_tol, strict=False):
         """(theta, code, face, iterations) per target: in-limit solutions, failures diagnosed."""
 
         if method == "exact":    # face, other face and every line with the limits: one compiled pass
-            face = self._reachable_face(post, face)
             theta, res, k, its, code, ad, fcol = aim_limits_rows(
-                post.prm, T, face, post.C, self._lo, self._hi, post.head, residual_tol=residual_tol,
-                singular_tol=singular_tol)
-            return theta, code, fcol, its, (res, k, ad), np.zeros(0, np.int64)
+                post.prm, T, face if strict else self._reachable_face(post, face), post.C,
+                self._lo, self._hi, post.head, residual_tol=residual_tol, singular_tol=singular_tol)
+            redo = np.zeros(0, np.int64)
+            if strict:
+                redo = self._strict_rows(post, T, face, code, fcol, residual_tol, singular_tol)
+            return theta, code, fcol, its, (res, k, ad), redo
         cand, good, itb = self._linear(post, T, face, residual_tol)
-        theta, found, fcol = self._select(post, cand, good, face)
+        theta, found, fcol = self._select(post, cand, good, face, strict)
         its = itb.max(axis=1)
         code = np.where(found, _OK, _NOT_CONVERGED)
         fcol = np.where(found, fcol, 0)
@@ -677,15 +685,33 @@ class ChainAimer:
         redo = np.flatnonzero(~found & ~sing)
         if redo.size:             # the exact diagnosis of the rows the iteration did not solve
             cand, good, _ = self._lines_candidates(post, T[redo], residual_tol, singular_tol)
-            _, found, _ = self._select(post, cand, good, face)
+            _, found, _ = self._select(post, cand, good, face, strict)
             code[redo[found]] = _NOT_CONVERGED        # a solution the iteration missed
-            front = good.any(axis=1) & ~found
+            front = self._front(post, cand, good, face, strict) & ~found
             code[redo[front]] = _OUT
             code[redo[~front & ~found]] = _UNREACHABLE
             fcol[redo] = 0
         kern = None
         return (theta, code.astype(np.int64), fcol.astype(np.int64), np.asarray(its, np.int64),
                 kern, redo)
+
+    def _front(self, post: Posture, cand: np.ndarray, good: np.ndarray, face: int,
+               strict: bool) -> np.ndarray:
+        """``(n,)`` rows with a front line (``good (n, K)``) at all, or (``strict``) on ``face``."""
+        if not strict:
+            return good.any(axis=1)
+        return (good & (self._faces(post.prm, cand[..., 1]) == face)).any(axis=1)
+
+    def _strict_rows(self, post, T, face, code, fcol, residual_tol, singular_tol) -> np.ndarray:
+        """``face_rule="strict"``, in place: the kernel's rows on the other face and its
+        ``out_of_limits`` rows become ``out_of_limits`` when ``face`` has a front line through
+        the target, else ``unreachable`` (as the instrument form says); returns those rows."""
+        rows = np.flatnonzero(((code == _OK) & (fcol != face)) | (code == _OUT))
+        if rows.size:
+            cand, good, _ = self._lines_candidates(post, T[rows], residual_tol, singular_tol)
+            code[rows] = np.where(self._front(post, cand, good, face, True), _OUT, _UNREACHABLE)
+            fcol[rows] = 0
+        return rows
 
     def _solve_all(self, post, T, residual_tol, singular_tol, theta1_hint=None):
         """face="all": every distinct in-limit front solution; one failure row per target without.
@@ -728,7 +754,8 @@ class ChainAimer:
                 fcol[order].astype(np.int64), np.zeros(idx.size, np.int64), hold, free)
 
     def aim(self, targets, face: int | str = 1, *, q=None, target_frame: str | None = None,
-            method: str = "exact", verify: str = "poe", residual_tol: float = RESIDUAL_TOL,
+            method: str = "exact", face_rule: str = "prefer", verify: str = "poe",
+            residual_tol: float = RESIDUAL_TOL,
             singular_tol: float = SINGULAR_TOL,
             theta1_hint: float | np.ndarray | None = None) -> AimResult:
         # long: one pass from the posture to the result, statuses, best effort and verification
@@ -738,13 +765,18 @@ class ChainAimer:
             targets: ``(N, 3)`` points [m] in the model's world frame, or in
                 ``target_frame`` at ``q``.
             face: 1, 2 (module docstring) or ``"all"`` (every in-limit front
-                solution, one row each; ``index`` names the target).  When the
-                face's solution is outside the limits, the other face's is taken.
+                solution, one row each; ``index`` names the target).
+            face_rule: ``"prefer"`` (default: when the face has no solution inside
+                the limits, the other face's is taken; the row's ``face`` says
+                which) or ``"strict"`` (rows on ``face`` only, else
+                ``unreachable`` / ``out_of_limits``), as the instrument form's
+                (:mod:`ntheo_pin.solve.options`).
             q: Full configuration ``(model.nq,)`` of the robot (free-flyer and
                 every other joint; the head joints' values are only the
                 tie-break between equal solutions).  Default ``q_home``.
             target_frame: Frame of the targets (at ``q``); default the world.
-            method: ``"exact"`` (all-branch solver) or ``"linear"`` (the paper's model).
+            method: ``"exact"`` (all-branch solver; also for None) or ``"linear"``
+                (the paper's model).
             verify: ``"poe"`` (residual and range from the lines' POE, checked
                 against Pinocchio when the lines are taken) or ``"pinocchio"``
                 (Pinocchio's forward kinematics for every row; slower).
@@ -764,14 +796,11 @@ class ChainAimer:
             ``extra["theta1_free"]`` marks the ok rows on the pan axis.
 
         Raises:
-            SolverError: bad targets, face, q, method or verify.
+            SolverError: bad targets, q, or options (face, method, face_rule, verify:
+                :func:`~ntheo_pin.solve.options.check_aim_options`, the instrument's messages).
         """
-        if isinstance(face, bool) or face not in (1, 2, "all"):
-            raise SolverError(f"face must be 1, 2 or 'all', got {face!r}")
-        if method not in ("exact", "linear"):
-            raise SolverError(f"unknown method {method!r}; use 'exact' or 'linear'")
-        if verify not in VERIFY:
-            raise SolverError(f"unknown verify {verify!r}; use one of {list(VERIFY)}")
+        method = check_aim_options(face, method, face_rule, verify)
+        strict = face_rule == "strict"
         post = self.posture(q)
         if target_frame is None and method == "exact" and verify == "poe" and face != "all" and \
                 isinstance(targets, np.ndarray) and targets.dtype == np.float64 and \
@@ -779,31 +808,32 @@ class ChainAimer:
             if theta1_hint is not None:
                 self._hints(post, theta1_hint, 1)           # checked whether used or not
             one = self._aim_one(post, targets.reshape(1, 3), int(face), residual_tol,
-                                singular_tol)
+                                singular_tol, strict)
             if one is not None:
                 return one
         T = self._targets(targets, target_frame, post)
         if theta1_hint is not None:
             self._hints(post, theta1_hint, T.shape[0])      # checked whether used or not
         if face == "all":
-            if method != "exact":
-                raise SolverError("face='all' needs method='exact'")
             idx, theta, code, fcol, its, hold, free = self._solve_all(post, T, residual_tol,
                                                                       singular_tol, theta1_hint)
             kern, redo = None, None
         else:
             theta, code, fcol, its, kern, redo, hold, free = self._solve_face(
-                post, T, int(face), method, residual_tol, singular_tol, theta1_hint)
+                post, T, int(face), method, residual_tol, singular_tol, theta1_hint, strict)
             idx = np.arange(T.shape[0])
         Ti = T[idx] if face == "all" else T
         best = np.flatnonzero((code == _OUT) | (code == _UNREACHABLE))
         if best.size:
             held = np.isfinite(hold[best])
             b, a = best[~held], best[held]
+            tilt = self.limits[1]
+            if strict and face != "all":   # on the requested face where the limits allow, as the instrument
+                tilt = face_interval(post.instrument(self.name), int(face), *tilt)
             if b.size:
-                theta[b] = best_pointing(post.params(), Ti[b], self.limits)[0]
+                theta[b] = best_pointing(post.params(), Ti[b], [self.limits[0], tilt])[0]
             if a.size:     # on the pan axis: at the hinted pan angle
-                theta[a] = held_best_pointing(post.params(), Ti[a], hold[a], self.limits[1])[0]
+                theta[a] = held_best_pointing(post.params(), Ti[a], hold[a], tilt)[0]
         if kern is None:
             _, _, res, k, ad = forward_lines(post.L, theta, Ti)
         else:   # the kernel's own POE check of its rows (centred frame); redone rows here
@@ -834,7 +864,7 @@ class ChainAimer:
                                 "theta1_free": free & (code == _OK)})
 
     def _aim_one(self, post: Posture, T: np.ndarray, face: int, residual_tol: float,
-                 singular_tol: float) -> AimResult | None:
+                 singular_tol: float, strict: bool = False) -> AimResult | None:
         """:meth:`aim` of one target ``T (1, 3)`` (face 1 or 2, exact, ``verify="poe"``) with
         little numpy: the result when the face kernel's answer stands (``ok`` inside the
         limits), else None (the general path decides; bad targets and the pan axis too)."""
@@ -842,14 +872,13 @@ class ChainAimer:
         if not (abs(x) <= MAX_TARGET_COORD and abs(y) <= MAX_TARGET_COORD and
                 abs(z) <= MAX_TARGET_COORD):
             return None
-        face = self._reachable_face(post, face)
         th, res, k, its, code, ad, fc = aim_limits_rows(
-            post.prm, T, face, post.C, self._lo, self._hi, post.head, residual_tol=residual_tol,
+            post.prm, T, face if strict else self._reachable_face(post, face), post.C, self._lo, self._hi, post.head, residual_tol=residual_tol,
             singular_tol=singular_tol)
         theta, Q = np.empty((1, 2)), np.empty((1, self.model.nq))
         c = finish_one(th, res, k, code, self._lo, self._hi, post.prm[18], residual_tol,
                        post.q_base, self._head_q, theta, Q)
-        if c < 0:
+        if c < 0 or (strict and fc[0] != face):
             return None
         return AimResult(theta=theta, residual=res, range=k, iterations=its,
                          status=_STATUS_NAMES[c:c + 1].copy(),
@@ -870,16 +899,22 @@ class ChainAimer:
             res[i], k[i] = float(np.linalg.norm(np.cross(D, V))), float(D @ V)
         return res, k
 
-    def look_at(self, target, q=None, *, face: int = 1, target_frame: str | None = None,
-                verify: str = "poe", theta1_hint: float | None = None) -> tuple[np.ndarray, AimResult]:
+    def look_at(self, target, q=None, *, face: int = 1, face_rule: str = "prefer",
+                target_frame: str | None = None, verify: str = "poe",
+                theta1_hint: float | None = None) -> tuple[np.ndarray, AimResult]:
         """One target in a control loop: ``(q_new (nq,), the one-row AimResult)``.
 
         ``q_new`` is ``q`` with the head joints set to the answer (the best
-        in-limit pointing when the target cannot be reached); ``theta1_hint`` as in
-        :meth:`aim` (default: on the pan axis the pan angle stays that of ``q``).
+        in-limit pointing when the target cannot be reached); ``face``,
+        ``face_rule``, ``verify`` and ``theta1_hint`` as in :meth:`aim` (default: on
+        the pan axis the pan angle stays that of ``q``).
+
+        Raises:
+            SolverError: as :meth:`aim`; more than one target.
         """
         res = self.aim(np.asarray(target).reshape(1, 3) if np.ndim(target) == 1 else target,
-                       face, q=q, target_frame=target_frame, verify=verify, theta1_hint=theta1_hint)
+                       face, q=q, face_rule=face_rule, target_frame=target_frame, verify=verify,
+                       theta1_hint=theta1_hint)
         if len(res) != 1:
             raise SolverError(f"look_at takes one target (3,), got {np.shape(target)}")
         assert res.q is not None

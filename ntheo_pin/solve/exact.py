@@ -127,6 +127,7 @@ from ._reference import candidate_gap, select_numpy, solve_numpy
 from .axis import axis_all_rows, axis_face_rows, theta1_hints
 from .estimate import orthogonal_estimate
 from .limits import best_effort_rows
+from .options import check_aim_options, check_face
 from .result import (
     RESIDUAL_TOL,
     SINGULAR_TOL,
@@ -261,17 +262,6 @@ def _concat(parts: list, starts: list) -> AimResult:
         method="exact", extra={k: cat([p.extra[k] for p in parts]) for k in parts[0].extra})
 
 
-def check_face(face, allowed: tuple) -> None:
-    """Refuse a face not in ``allowed`` (1, 2, "all"); ``True`` and ``1.0`` are not faces.
-
-    Raises:
-        SolverError: naming the value.
-    """
-    if type(face) not in (int, str) or face not in allowed:
-        names = "1, 2 or 'all'" if "all" in allowed else "1 or 2"
-        raise SolverError(f"face must be {names}, got {face!r}")
-
-
 def check_threads(threads) -> int | None:
     """``threads`` as the kernels take it: None (every core) or a positive int.
 
@@ -336,7 +326,7 @@ def aim_exact(theo, targets: np.ndarray, face: int | str = 1, *,
     Raises:
         SolverError: bad targets, bad face, bad backend, bad thread count.
     """
-    check_face(face, (1, 2, "all"))
+    check_aim_options(face, "exact")
     T0 = check_targets(targets)
     backend = _backend(backend)
     threads = check_threads(threads)

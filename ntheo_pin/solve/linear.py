@@ -61,12 +61,13 @@ from ..errors import SolverError
 from ._linear_kernels import aim_linear_numba
 from .axis import theta1_hints
 from .estimate import orthogonal_estimate
+from .limits import best_effort_rows
+from .options import check_aim_options
 from .exact import (
     STATUS_NAMES,
     aim_exact,
     aim_exact_centred,
     centred_cached,
-    check_face,
     check_threads,
     kernel_params_cached,
 )
@@ -184,7 +185,8 @@ def aim_linear(theo, targets: np.ndarray, face: int = 1, *, step_tol: float = ST
 
     Solved in the instrument-centred frame (:func:`~ntheo_pin.solve.result.centred`);
     ``ok`` rows with theta2 outside ``theo.horizontal_limits`` become
-    ``out_of_limits`` (:func:`~ntheo_pin.solve.result.apply_limits`).
+    ``out_of_limits`` (:func:`~ntheo_pin.solve.result.apply_limits`) and carry
+    the best in-limit pointing, face 0 (:func:`~ntheo_pin.solve.limits.best_effort_rows`).
 
     Returns:
         :class:`AimResult` with one row per target (targets, ranges, residuals
@@ -194,7 +196,7 @@ def aim_linear(theo, targets: np.ndarray, face: int = 1, *, step_tol: float = ST
         SolverError: bad targets shape, non-finite targets, face not 1 or 2,
             unknown backend, bad thread count.
     """
-    check_face(face, (1, 2))
+    check_aim_options(face, "linear")
     T0 = check_targets(targets)
     N = T0.shape[0]
     threads = check_threads(threads)
@@ -219,7 +221,7 @@ def aim_linear(theo, targets: np.ndarray, face: int = 1, *, step_tol: float = ST
                 res.extra["exact_status"] = status
             else:
                 res.extra["exact_status"] = STATUS_NAMES[out["exact_code"]]
-        return _axis_rows(theo0, T0, face, apply_limits(theo0, res), theta1_hint, residual_tol,
+        return _axis_rows(theo0, T0, face, _limited(theo0, res, face), theta1_hint, residual_tol,
                           singular_tol)
     T = T0 - C
     if theta0 is None:
@@ -237,8 +239,17 @@ def aim_linear(theo, targets: np.ndarray, face: int = 1, *, step_tol: float = ST
     if diagnose:
         exact_diagnosis(theo, T, face, res, residual_tol=residual_tol, singular_tol=singular_tol)
     res.targets = T0
-    return _axis_rows(theo0, T0, face, apply_limits(theo0, res), theta1_hint, residual_tol, singular_tol,
+    return _axis_rows(theo0, T0, face, _limited(theo0, res, face), theta1_hint, residual_tol, singular_tol,
                       backend="numpy")
+
+
+def _limited(theo, res: AimResult, face: int) -> AimResult:
+    """``horizontal_limits`` applied (:func:`~ntheo_pin.solve.result.apply_limits`), in place: the
+    ``out_of_limits`` rows carry the best in-limit pointing, face 0, as the exact method's
+    (:func:`~ntheo_pin.solve.limits.best_effort_rows`)."""
+    apply_limits(theo, res)
+    best_effort_rows(theo, res, np.flatnonzero(res.status == "out_of_limits"), int(face))
+    return res
 
 
 def _axis_rows(theo, T0, face, res, theta1_hint, residual_tol, singular_tol, backend="auto") -> AimResult:

@@ -88,13 +88,14 @@ class AimResult:
         status: ``(M,)`` strings from :data:`STATUSES`.
         face: ``(M,)`` 1 or 2 by the general face definition (module docstring,
             :func:`face_of`; for the usual instrument 1 is theta2 in (0, pi)),
-            0 if the row has no solution (``out_of_limits`` rows keep theirs).
+            0 if the row has no solution (``unreachable``; ``out_of_limits``,
+            whose row carries the best in-limit pointing).
         index: ``(M,)`` index of the target each row belongs to.
         axis_distance: ``(M,)`` distance of the target from the vertical axis line
             [instrument unit] (theta1 is undefined at 0; its sensitivity to target
             errors grows as 1 / axis_distance).
         targets: ``(M, 3)`` the target of each row [instrument unit].
-        method: ``"linear"`` or ``"exact"``.
+        method: ``"exact"`` (the default method) or ``"linear"``.
         extra: Method-specific arrays and values.
         pointing_error: ``(M,)`` angle [rad] between the row's ray and the
             direction from the ray's origin to the target,
@@ -113,7 +114,7 @@ class AimResult:
     index: np.ndarray
     axis_distance: np.ndarray
     targets: np.ndarray
-    method: str = "linear"
+    method: str = "exact"
     extra: dict = field(default_factory=dict)
     pointing_error: np.ndarray | None = None
     q: np.ndarray | None = None
