@@ -12,8 +12,8 @@ import json
 import re
 from typing import Sequence
 
-__all__ = ["NTheoError", "InstrumentError", "InputFileError", "SolverError", "ErrorModelError",
-           "line_of", "short_repr"]
+__all__ = ["NTheoError", "InstrumentError", "InputFileError", "SolverError", "ViewerError",
+           "ErrorModelError", "line_of", "short_repr"]
 
 
 class NTheoError(Exception):
@@ -107,7 +107,20 @@ class InputFileError(NTheoError, ValueError):
 
 
 class SolverError(NTheoError, ValueError):
-    """A solver was called with arguments it cannot use (bad shapes, bad face...)."""
+    """A solver was called with arguments it cannot use (bad shapes, bad face...).
+
+    The one error class of the solve layer and of the URDF chain's aiming
+    (``ChainAimer.aim``): both check their options in :mod:`ntheo_pin.solve.options`.
+    """
+
+
+class ViewerError(SolverError):
+    """The viewer (:mod:`ntheo_pin.viz`) cannot draw what it was given: a bad face, an empty
+    or too large result, a trajectory out of order, a page it cannot write.
+
+    A :class:`SolverError`, so that a bad face or result is caught by the same
+    ``except`` whether it reached a solver or the viewer.
+    """
 
 
 class ErrorModelError(NTheoError, ValueError):

@@ -56,3 +56,37 @@ def test_reproduce_table_rows_line_up_with_the_header(capsys):
         got = [m.end() for m in re.finditer(r"-?\d\.\d+e[-+]\d+", row)]
         assert got and set(got) <= set(ends), (row, ends)
     assert lines[-1].endswith("[3060/3060 ok, max 1 iteration]")
+
+
+def _module_sources(name: str) -> str:
+    """The source of the command's module (and of the helper modules it runs, view's trajectory)."""
+    import importlib
+    import pathlib
+
+    cli_main = importlib.import_module("ntheo_pin.cli.main")
+    module = cli_main._SHARED.get(name, (name, ""))[0].replace("-", "_")
+    folder = pathlib.Path(cli_main.__file__).parent
+    files = [folder / f"{module}.py"] + sorted(folder.glob(f"{module}_*.py"))
+    return "".join(f.read_text(encoding="utf-8") for f in files)
+
+
+def _options(name: str) -> set[str]:
+    return {o for a in SUB[name]._actions for o in a.option_strings}
+
+
+@pytest.mark.parametrize("name", sorted(SUB))
+def test_exit_3_is_stated_with_quiet_where_it_can_happen(name):
+    text = " ".join((SUB[name].description or "").split())
+    can_exit_3 = "EXIT_NOT_OK" in _module_sources(name)       # read from the source, not the help
+    if can_exit_3:
+        assert "; 3 " in text and "unless --quiet" in text, text
+        assert "--quiet" in _options(name)
+    else:
+        assert "; 3 " not in text and "Never 3" in text, text
+        assert "(not used)" not in text
+
+
+@pytest.mark.parametrize("name", ["error-map", "experiment", "view", "reproduce", "demo"])
+def test_commands_that_gained_quiet_print_their_summary_through_report(name):
+    src = _module_sources(name)
+    assert "report_summary(" in src or "report_not_ok(" in src

@@ -25,7 +25,7 @@ from ..theodolite import Theodolite
 
 __all__ = [
     "EXIT_OK", "EXIT_INTERNAL", "EXIT_INPUT", "EXIT_NOT_OK", "EXIT_BROKEN_PIPE",
-    "exit_codes", "add_instrument_arg", "add_face_arg", "add_method_arg", "add_output_arg",
+    "exit_codes", "cli_words", "CLI_WORDS", "add_instrument_arg", "add_face_arg", "add_method_arg", "add_output_arg",
     "add_degrees_arg", "add_urdf_chain_args", "check_chain_options", "load_instrument",
     "read_targets", "read_q0", "chain_from_args", "angle_out", "face_value", "add_threads_arg",
     "iter_targets", "check_target_rows",
@@ -41,10 +41,27 @@ FACE_HELP = ("1: beam on the positive side of the plane of the vertical and the 
              "horizontal axis (theta2 in (0, pi) for a usual instrument); 2: the other side")
 
 
-def exit_codes(not_ok: str) -> str:
-    """The ``Exit codes`` paragraph of a command's help; ``not_ok`` says what exit 3 means."""
-    return (f"Exit codes: 0 success; 3 {not_ok}; 2 unusable input (the message names file, "
-            "line and field; nothing is written); 1 internal error.")
+#: Library messages in Python spelling and the same words on the command line (:func:`cli_words`).
+CLI_WORDS = (("face='all' needs method='exact'", "--face all needs --method exact"),)
+
+
+def cli_words(message: str) -> str:
+    """``message`` of a library error in the command line's words (``--face all``, not
+    ``face='all'``): each Python phrase of :data:`CLI_WORDS` replaced by its option spelling."""
+    for python, cli in CLI_WORDS:
+        message = message.replace(python, cli)
+    return message
+
+
+def exit_codes(not_ok: str | None) -> str:
+    """The ``Exit codes`` paragraph of a command's help; ``not_ok`` says what exit 3 means
+    (with a one-line summary on stderr, silenced by ``--quiet``), None for a command that
+    never exits 3."""
+    three = (f"3 {not_ok} (a one-line summary on stderr, unless --quiet); " if not_ok is not None
+             else "")
+    never = "" if not_ok is not None else " Never 3: no row of its output can fail."
+    return (f"Exit codes: 0 success; {three}2 unusable input (the message names file, "
+            f"line and field; nothing is written); 1 internal error.{never}")
 
 
 def add_instrument_arg(p: argparse.ArgumentParser) -> None:

@@ -13,8 +13,9 @@ from ..files.atomic import Outputs
 from ..theodolite import Theodolite
 from ..viz.page import scene_html
 from ..viz.scene import DEMO_EXAGGERATE
-from .common import exit_codes
-from .reproduce import print_table2
+from .common import EXIT_NOT_OK, exit_codes
+from .report import add_quiet_arg, report_summary
+from .reproduce import NOT_OK_SUMMARY, print_table2
 
 __all__ = ["register", "run", "DEMO_TARGETS_MM", "write_demo_page"]
 
@@ -38,6 +39,7 @@ def register(sub) -> None:
     p.add_argument("--html", metavar="OUT.html", default=None,
                    help="where to write the meshcat page (default: ntheo-demo.html; '-': "
                    "standard output, the tables then go to stderr)")
+    add_quiet_arg(p)
     p.set_defaults(func=run)
 
 
@@ -93,4 +95,6 @@ def run(args: argparse.Namespace) -> int:
     with contextlib.redirect_stdout(fh):
         rc = print_table2(theo, ["linear", "exact"])
     print(f"\nmeshcat page: {page}", file=fh)
+    if rc == EXIT_NOT_OK:
+        report_summary(args, "demo", NOT_OK_SUMMARY)
     return rc

@@ -23,7 +23,7 @@ from ..files.atomic import Outputs
 from ..files.tables import TableWriter
 from ..viz.plots import QUANTITIES, plot_error_map
 from .common import EXIT_NOT_OK, EXIT_OK, add_instrument_arg, exit_codes, load_instrument
-from .report import progress_bar
+from .report import add_quiet_arg, progress_bar, report_summary
 
 __all__ = ["register", "run"]
 
@@ -56,6 +56,7 @@ def register(subparsers) -> None:
                    help="grid points per side: N or NU NV (default 121; sphere 181 81)")
     p.add_argument("--quantity", choices=sorted(QUANTITIES), default="miss_um",
                    help="what to map (default miss_um)")
+    add_quiet_arg(p)
     p.add_argument("--mc-check", type=int, default=5, metavar="K",
                    help="Monte Carlo spot checks at K grid points (default 5, 0 to skip)")
     p.add_argument("--mc-samples", type=int, default=4000, metavar="S",
@@ -229,4 +230,8 @@ def _summary(args, vals, ok, checks, table, where, theo, fh) -> int:
               f"Monte Carlo {mc:.4g} um ({args.mc_samples} samples), ratio {mc / fo:.4f}",
               file=fh)
     print(f"wrote {args.output}" + (f" and {args.csv}" if args.csv else ""), file=fh)
-    return EXIT_OK if bool(np.all(ok)) else EXIT_NOT_OK
+    if bool(np.all(ok)):
+        return EXIT_OK
+    report_summary(args, "error-map", f"{int(ok.size - ok.sum())} of {ok.size} grid points not "
+                   "aimed at")
+    return EXIT_NOT_OK

@@ -31,7 +31,8 @@ def register(sub) -> None:
         "example instruments, the default error model, calibration observations and station "
         "files, TIAGo head targets in metres) into DIR, creating it if needed. Existing files "
         "are never replaced without --force. Exit codes: 0 success; 2 unusable input (a file "
-        "would be replaced, or DIR is not a folder; nothing is written); 1 internal error.")
+        "would be replaced, or DIR is not a folder; nothing is written); 1 internal error. "
+        "Never 3: no row of its output can fail.")
     p.add_argument("folder", metavar="DIR", help="folder to write into (created if missing)")
     p.add_argument("--force", action="store_true",
                    help="replace files that already exist (default: refuse, exit 2)")

@@ -16,6 +16,7 @@ import sys
 from ..analysis.error_model import SOURCES, ErrorModel
 from ..analysis.paper import experiment_report
 from .common import EXIT_NOT_OK, EXIT_OK, add_instrument_arg, exit_codes, load_instrument
+from .report import add_quiet_arg, report_summary
 
 __all__ = ["register", "run"]
 
@@ -44,6 +45,7 @@ def register(subparsers) -> None:
     p.add_argument("--error-model", metavar="FILE.json", default=None,
                    help="error model (default: the paper's figures, data/error-model-paper.json)")
     p.add_argument("--json", action="store_true", help="print the result as JSON (default: tables)")
+    add_quiet_arg(p)
     p.set_defaults(func=run)
 
 
@@ -96,4 +98,8 @@ def run(args) -> int:
                   f"{_f(b['theta2_rmse_mrad']):>10s}{_f(b['theta2_predicted_rmse_mrad']):>10s}")
     for line in _not_ok_lines(rep):
         print(f"ntheo: warning: {line}", file=sys.stderr)
-    return EXIT_OK if rep["all_ok"] else EXIT_NOT_OK
+    if rep["all_ok"]:
+        return EXIT_OK
+    report_summary(args, "experiment", f"{rep['n'] - rep['ok']} of {rep['n']} targets not computed "
+                   "on the readings' branch (warnings above)")
+    return EXIT_NOT_OK

@@ -19,7 +19,7 @@ def register(sub) -> None:
         "forward", help="moved laser line at given angles (eqs. 9-10)",
         description="The laser point P and unit beam direction V at each (theta1, theta2), in "
         "the instrument's base frame and unit (columns theta1,theta2,px,py,pz,vx,vy,vz). "
-        + exit_codes("(not used)"))
+        + exit_codes(None))
     p.add_argument("angles", metavar="ANGLES", help="CSV with header theta1,theta2 (or .npy)")
     add_instrument_arg(p)
     add_degrees_arg(p, "read")

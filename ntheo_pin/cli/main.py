@@ -278,14 +278,14 @@ def _run(argv: Sequence[str] | None) -> int:
     except NTheoError as exc:
         print(f"ntheo: error: {exc}", file=sys.stderr)
         return 2                    # EXIT_INPUT (of .common, not imported yet)
-    from .common import EXIT_BROKEN_PIPE, EXIT_INPUT
+    from .common import EXIT_BROKEN_PIPE, EXIT_INPUT, cli_words
     try:
         notice = (compile_notice(estimate=_ESTIMATES.get(args.command, ESTIMATE))
                   if "numba" in sys.modules else contextlib.nullcontext())
         with _input_limit(args.max_input_size), notice:
             return int(args.func(args))
     except NTheoError as exc:
-        print(f"ntheo: error: {exc}", file=sys.stderr)
+        print(f"ntheo: error: {cli_words(str(exc))}", file=sys.stderr)
         return EXIT_INPUT
     except BrokenPipeError:
         # the reader went away (e.g. `| head`): stop quietly, without a second

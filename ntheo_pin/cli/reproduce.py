@@ -6,6 +6,7 @@ import argparse
 
 from ..analysis.paper import PAPER_TABLE2, table2_errors
 from .common import EXIT_NOT_OK, EXIT_OK, add_instrument_arg, exit_codes, load_instrument
+from .report import add_quiet_arg, report_summary
 
 __all__ = ["register", "run", "print_table2"]
 
@@ -23,7 +24,12 @@ def register(sub) -> None:
     add_instrument_arg(p)
     p.add_argument("--method", choices=["linear", "exact", "both"], default="both",
                    help="which solver to compare (default both)")
+    add_quiet_arg(p)
     p.set_defaults(func=run)
+
+
+#: The exit-3 summary of ``reproduce`` and ``demo`` (the counts are in the table's [ok/n] column).
+NOT_OK_SUMMARY = "some Table 2 target not ok (the [ok/n] column counts them)"
 
 
 def print_table2(theo, methods: list[str]) -> int:
@@ -53,4 +59,7 @@ def print_table2(theo, methods: list[str]) -> int:
 def run(args: argparse.Namespace) -> int:
     """Print the Table 2 comparison; the exit code."""
     theo = load_instrument(args.instrument)
-    return print_table2(theo, ["linear", "exact"] if args.method == "both" else [args.method])
+    rc = print_table2(theo, ["linear", "exact"] if args.method == "both" else [args.method])
+    if rc == EXIT_NOT_OK:
+        report_summary(args, "reproduce", NOT_OK_SUMMARY)
+    return rc

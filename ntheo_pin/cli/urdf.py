@@ -22,7 +22,7 @@ def register(subparsers) -> None:
         "urdf", help="write the instrument as a URDF (skewed revolute joints, metres)",
         description="Write the instrument as a URDF: base -> vertical (continuous) -> alidade "
         "-> horizontal (revolute) -> telescope -> laser_joint (fixed) -> laser (+x = beam). "
-        "Lengths in metres. " + exit_codes("(not used)"))
+        "Lengths in metres. " + exit_codes(None))
     add_instrument_arg(p)
     p.add_argument("-o", "--output", metavar="FILE.urdf", required=True,
                    help="output URDF file (written atomically; '-': standard output)")

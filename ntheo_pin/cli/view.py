@@ -47,6 +47,7 @@ from .common import (
     load_instrument,
     read_targets,
 )
+from .report import StatusCounts, add_quiet_arg, report_not_ok
 
 __all__ = ["register", "run"]
 
@@ -78,6 +79,7 @@ def register(subparsers) -> None:
     g.add_argument("--plot", metavar="OUT.png", default=None,
                    help="with --trajectory: also write the pointing error and joint velocities "
                    "against time as a PNG (default: none)")
+    add_quiet_arg(p)
     p.set_defaults(func=run)
 
 
@@ -111,7 +113,7 @@ def _run_robot(args, T: np.ndarray, face: int) -> int:
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     res = chain.aim(T, face=face, method=args.method or "exact")
     n_ok = int(np.count_nonzero(res.status == "ok"))
-    print(f"ntheo view: {n_ok}/{len(res)} targets reached (face {face}, URDF chain "
+    print(f"ntheo view: {n_ok}/{len(res)} targets reached ({faces_text(res)}, URDF chain "
           f"{chain.joints[0]}, {chain.joints[1]}; {gmodel.ngeoms} visual geometries)",
           file=sys.stderr)
     if args.exaggerate != 1.0:
@@ -123,7 +125,7 @@ def _run_robot(args, T: np.ndarray, face: int) -> int:
     else:
         info = serve_robot(chain, res, gmodel, announce=_announce)
         _print_notes(notes + info.notes)
-    return EXIT_OK if n_ok == len(res) else EXIT_NOT_OK
+    return _exit(args, res)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -145,7 +147,7 @@ def run(args: argparse.Namespace) -> int:
     res = theo.aim(T, face=face, method=args.method)
     exaggerated_instrument(theo, args.exaggerate)     # validate before any output
     n_ok = int(np.count_nonzero(res.status == "ok"))
-    print(f"ntheo view: {n_ok}/{len(res)} targets reached (face {face}, method "
+    print(f"ntheo view: {n_ok}/{len(res)} targets reached ({faces_text(res)}, method "
           f"{args.method or 'exact'}, exaggerate {args.exaggerate:g})", file=sys.stderr)
     kw = dict(face=face, exaggerate=args.exaggerate)
     if args.html:
@@ -155,7 +157,26 @@ def run(args: argparse.Namespace) -> int:
     else:
         info = serve(theo, res, announce=_announce, **kw)
         _print_notes(info.notes)
-    return EXIT_OK if n_ok == len(res) else EXIT_NOT_OK
+    return _exit(args, res)
+
+
+def faces_text(res) -> str:
+    """The faces of the result's ``ok`` rows, for the summary line: ``face 2``, ``faces 1 and 2``,
+    or ``no face`` (no row reached; a row's face may differ from ``--face``, e.g. TIAGo's head,
+    whose tilt limits lie on face 2)."""
+    faces = sorted({int(f) for f in res.face[res.status == "ok"]})
+    if not faces:
+        return "no face"
+    return f"face {faces[0]}" if len(faces) == 1 else "faces " + " and ".join(map(str, faces))
+
+
+def _exit(args: argparse.Namespace, res) -> int:
+    """0 when every row is ``ok``, else the exit-3 summary (unless ``--quiet``) and 3."""
+    counts = StatusCounts(res.status)
+    if counts.not_ok == 0:
+        return EXIT_OK
+    report_not_ok(args, "view", counts)
+    return EXIT_NOT_OK
 
 
 def _print_notes(notes: list[str]) -> None:

@@ -12,6 +12,7 @@ from ..errors import NTheoError
 from ..files.atomic import Outputs
 from ..files.tables import read_table
 from .common import EXIT_NOT_OK, EXIT_OK, chain_from_args, load_instrument
+from .report import report_summary
 
 __all__ = ["run_trajectory", "TRAJECTORY_INPUT"]
 
@@ -62,4 +63,7 @@ def run_trajectory(args: argparse.Namespace, emit_html, announce, print_notes) -
         info = serve_trajectory(aimer, t, theta, path, gmodel=gmodel, announce=announce)
         print_notes(notes + info.notes)
     miss = int(np.count_nonzero(cols["pointing_error"] > TRACKING_TOL))
+    if miss:
+        report_summary(args, "view", f"{miss} of {len(t)} samples miss their target by more than "
+                       f"{TRACKING_TOL:g} rad")
     return EXIT_NOT_OK if miss else EXIT_OK

@@ -44,7 +44,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Compile, or load from the cache, every compiled aiming kernel: the exact and "
         "linear solvers for each face on one thread and on every core, joint limits, URDF chains. "
         "Once per machine and version (about a minute); with a warm cache it takes a few seconds. "
-        + exit_codes("(not used)"))
+        + exit_codes(None))
     p.set_defaults(func=run)
 
 

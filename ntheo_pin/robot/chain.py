@@ -55,9 +55,9 @@ from ..errors import InputFileError, InstrumentError, SolverError
 from ..solve.axis import axis_lines, held_best_pointing, theta1_hints
 from ..solve.exact import solve_lines
 from ..solve.limits import best_pointing, face_interval
-from ..solve.options import VERIFY, check_aim_options
 from ..solve.linear import gauss_newton
 from ..solve.lines import aim_limits_rows, forward_lines, frame_lines, into_limits, reachable_face
+from ..solve.options import VERIFY, check_aim_options
 from ..solve.result import (
     MAX_TARGET_COORD,
     RESIDUAL_TOL,
@@ -698,9 +698,9 @@ class ChainAimer:
     def _front(self, post: Posture, cand: np.ndarray, good: np.ndarray, face: int,
                strict: bool) -> np.ndarray:
         """``(n,)`` rows with a front line (``good (n, K)``) at all, or (``strict``) on ``face``."""
-        if not strict:
-            return good.any(axis=1)
-        return (good & (self._faces(post.prm, cand[..., 1]) == face)).any(axis=1)
+        if strict:
+            good = good & (self._faces(post.prm, cand[..., 1]) == face)
+        return np.asarray(good.any(axis=1), dtype=bool)
 
     def _strict_rows(self, post, T, face, code, fcol, residual_tol, singular_tol) -> np.ndarray:
         """``face_rule="strict"``, in place: the kernel's rows on the other face and its
@@ -873,8 +873,8 @@ class ChainAimer:
                 abs(z) <= MAX_TARGET_COORD):
             return None
         th, res, k, its, code, ad, fc = aim_limits_rows(
-            post.prm, T, face if strict else self._reachable_face(post, face), post.C, self._lo, self._hi, post.head, residual_tol=residual_tol,
-            singular_tol=singular_tol)
+            post.prm, T, face if strict else self._reachable_face(post, face), post.C, self._lo,
+            self._hi, post.head, residual_tol=residual_tol, singular_tol=singular_tol)
         theta, Q = np.empty((1, 2)), np.empty((1, self.model.nq))
         c = finish_one(th, res, k, code, self._lo, self._hi, post.prm[18], residual_tol,
                        post.q_base, self._head_q, theta, Q)

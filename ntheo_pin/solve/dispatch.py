@@ -46,7 +46,7 @@ def aim(theo, targets: np.ndarray, face: int | str = 1, method: str | None = Non
     """
     method = check_aim_options(face, method, face_rule)
     solver = aim_exact if method == "exact" else aim_linear
-    res = solver(theo, targets, face=face, theta1_hint=theta1_hint, **kw)
+    res = solver(theo, targets, face=face, theta1_hint=theta1_hint, **kw)  # type: ignore[arg-type]
     if face_rule == "prefer" and face != "all":
         _other_face_rows(theo, solver, targets, int(face), theta1_hint, kw, res)
     return res

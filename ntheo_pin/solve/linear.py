@@ -61,8 +61,6 @@ from ..errors import SolverError
 from ._linear_kernels import aim_linear_numba
 from .axis import theta1_hints
 from .estimate import orthogonal_estimate
-from .limits import best_effort_rows
-from .options import check_aim_options
 from .exact import (
     STATUS_NAMES,
     aim_exact,
@@ -71,6 +69,8 @@ from .exact import (
     check_threads,
     kernel_params_cached,
 )
+from .limits import best_effort_rows
+from .options import check_aim_options
 from .result import (
     BRANCH_TOL,
     MAX_ITER,

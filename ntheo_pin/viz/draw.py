@@ -38,7 +38,8 @@ import numpy as np
 from meshcat.animation import Animation
 
 from ..core.geometry import point_foot
-from ..errors import NTheoError
+from ..errors import SolverError, ViewerError
+from ..solve.options import check_face
 from ..theodolite import Theodolite
 from .scene import (
     ANIMATION_FPS,
@@ -237,16 +238,18 @@ def draw_aimed(vis, theo: Theodolite, result, *, face: int = 1, exaggerate: floa
         :class:`SceneInfo` with the world coordinates of what was drawn.
 
     Raises:
-        NTheoError: empty result or more than :data:`MAX_TARGETS` rows, face not
+        ViewerError: empty result or more than :data:`MAX_TARGETS` rows, face not
             1 or 2, bad exaggeration factor.
     """
     if len(result) == 0:
-        raise NTheoError("nothing to show: no targets")
+        raise ViewerError("nothing to show: no targets")
     if len(result) > MAX_TARGETS:
-        raise NTheoError(f"{len(result)} targets: the viewer draws at most {MAX_TARGETS} "
+        raise ViewerError(f"{len(result)} targets: the viewer draws at most {MAX_TARGETS} "
                          "(one meshcat object each); select a subset")
-    if face not in (1, 2):
-        raise NTheoError(f"face must be 1 or 2, got {face!r}")
+    try:
+        check_face(face, (1, 2))      # the solvers' check and message (True, 1.0 refused)
+    except SolverError as exc:
+        raise ViewerError(str(exc)) from None
     exaggerate = float(exaggerate)
     mpu = theo.metres_per_unit
     true_m = theo.in_unit("m")

@@ -6,7 +6,7 @@ import os
 import threading
 from typing import Callable
 
-from ..errors import NTheoError
+from ..errors import ViewerError
 from ..files.atomic import atomic_write_text
 from ..theodolite import Theodolite
 from .draw import SceneInfo, draw_aimed
@@ -39,13 +39,13 @@ def write_page(path: str | os.PathLike, theo: Theodolite, result, *, face: int =
     """Write the self-contained page of :func:`scene_html` to ``path`` atomically.
 
     Raises:
-        NTheoError: as :func:`draw_aimed`, or the file cannot be written (nothing is left behind).
+        ViewerError: as :func:`draw_aimed`, or the file cannot be written (nothing is left behind).
     """
     html, info = scene_html(theo, result, face=face, exaggerate=exaggerate, visuals=visuals)
     try:
         atomic_write_text(path, html)
     except OSError as exc:
-        raise NTheoError(f"cannot write {os.fspath(path)}: {exc.strerror or exc}") from exc
+        raise ViewerError(f"cannot write {os.fspath(path)}: {exc.strerror or exc}") from exc
     return info
 
 

@@ -41,7 +41,7 @@ import pinocchio as pin
 from lxml import etree
 from meshcat.animation import Animation
 
-from ..errors import NTheoError
+from ..errors import ViewerError
 from ..robot.packages import missing_package_hint
 from ..robot.urdf_read import example_robot_data_share, parse_root, read_robot_file, resolve_mesh_filename
 from .scene import (
@@ -142,7 +142,7 @@ def visual_model(chain, urdf: str, package_dirs=()):
         geom = pin.buildGeomFromUrdfString(chain.model, text, pin.GeometryType.VISUAL,
                                            package_dirs=dirs)
     except (ValueError, RuntimeError) as exc:
-        raise NTheoError(f"{urdf}: Pinocchio cannot load the visual geometry: {exc}") from exc
+        raise ViewerError(f"{urdf}: Pinocchio cannot load the visual geometry: {exc}") from exc
     return geom, notes
 
 
@@ -215,14 +215,14 @@ def draw_robot_aimed(vis, chain, result, gmodel, *, prefix: str = "ntheo_robot",
             ``targets`` and ``status``.
 
     Raises:
-        NTheoError: empty result, too many rows, a result without configurations.
+        ViewerError: empty result, too many rows, a result without configurations.
     """
     if len(result) == 0:
-        raise NTheoError("nothing to show: no targets")
+        raise ViewerError("nothing to show: no targets")
     if len(result) > MAX_TARGETS:
-        raise NTheoError(f"{len(result)} targets: the viewer draws at most {MAX_TARGETS}")
+        raise ViewerError(f"{len(result)} targets: the viewer draws at most {MAX_TARGETS}")
     if result.q is None:
-        raise NTheoError("the result has no configurations (aim with a ChainAimer)")
+        raise ViewerError("the result has no configurations (aim with a ChainAimer)")
     root = vis[prefix]
     root.delete()
     paths, skipped = _draw_geometries(vis, gmodel, prefix)

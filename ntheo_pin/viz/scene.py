@@ -16,7 +16,7 @@ import numpy as np
 from ..core.geometry import instrument_centre, point_foot
 from ..core.kinematics import face_of
 from ..core.lie import exp_twist, rotation
-from ..errors import NTheoError
+from ..errors import NTheoError, ViewerError
 from ..solve.linear import aim_linear
 from ..theodolite import Theodolite
 
@@ -115,7 +115,7 @@ def exaggerate_direction(ideal: np.ndarray, actual: np.ndarray, factor: float,
         return actual.copy()
     big = factor * angle
     if big > MAX_DISPLAY_DEVIATION:
-        raise NTheoError(
+        raise ViewerError(
             f"--exaggerate {factor:g} turns the {name} axis {math.degrees(big):.1f} deg away "
             f"from its orthogonal ideal (true deviation {math.degrees(angle):.4g} deg); the "
             f"limit is {math.degrees(MAX_DISPLAY_DEVIATION):.0f} deg: use a smaller factor")
@@ -141,11 +141,11 @@ def exaggerated_instrument(theo: Theodolite, factor: float) -> Theodolite:
         A :class:`Theodolite` in unit ``"m"``, name ``"<name> x<factor>"``.
 
     Raises:
-        NTheoError: factor negative or not finite, or an exaggerated angle beyond
+        ViewerError: factor negative or not finite, or an exaggerated angle beyond
             :data:`MAX_DISPLAY_DEVIATION`.
     """
     if not (isinstance(factor, (int, float)) and math.isfinite(factor) and factor >= 0):
-        raise NTheoError(f"--exaggerate must be a finite number >= 0, got {factor!r}")
+        raise ViewerError(f"--exaggerate must be a finite number >= 0, got {factor!r}")
     t = theo.in_unit("m")
     C, w1, w2o, vlo = nearest_orthogonal(t)
     axes = []

@@ -31,7 +31,7 @@ import numpy as np
 import pinocchio as pin
 from meshcat.animation import Animation
 
-from ..errors import NTheoError
+from ..errors import ViewerError
 from ..solve.result import AimResult
 from .draw import draw_aimed
 from .robot import draw_robot_aimed
@@ -87,12 +87,12 @@ def draw_trajectory(vis, aimer, t, theta, path_points=None, *, gmodel=None) -> T
         path_points: ``(P, 3)`` the target path [aimer unit], or None.
 
     Raises:
-        NTheoError: fewer than two samples, times not increasing, a chain without ``gmodel``.
+        ViewerError: fewer than two samples, times not increasing, a chain without ``gmodel``.
     """
     t = np.asarray(t, dtype=float).reshape(-1)
     theta = np.asarray(theta, dtype=float).reshape(-1, 2)
     if len(t) < 2 or len(theta) != len(t) or np.any(np.diff(t) <= 0):
-        raise NTheoError("a trajectory needs at least two samples at increasing times")
+        raise ViewerError("a trajectory needs at least two samples at increasing times")
     ft, fth, speedup = _frames(t, theta)
     notes = [] if speedup == 1.0 else [f"the animation plays {speedup:.3g} times faster than "
                                        f"real time (at most {MAX_FRAMES} frames)"]
@@ -101,7 +101,7 @@ def draw_trajectory(vis, aimer, t, theta, path_points=None, *, gmodel=None) -> T
     anim = Animation(default_framerate=FPS)
     if chain:
         if gmodel is None:
-            raise NTheoError("a URDF chain's trajectory needs its visual model")
+            raise ViewerError("a URDF chain's trajectory needs its visual model")
         # where the ray points at the first sample, for the framing (no target needed)
         P0, V0 = aimer.forward(theta[:1])
         end = path[0] if path is not None else P0[0] + 2.0 * V0[0]
