@@ -163,3 +163,19 @@ def test_look_at_takes_the_face_rule(limited):
     assert one.status.tolist() == ["out_of_limits"] and one.face.tolist() == [0]
     _, one = chain.look_at(T[i] * 1e-3, face=2)
     assert one.status.tolist() == ["ok"] and one.face.tolist() == [1]
+
+
+def test_face_all_is_the_same_on_instrument_and_chain(limited):
+    theo, chain = limited
+    T = _targets(theo)
+    a = theo.aim(T, "all")
+    b = chain.aim(T * 1e-3, "all")
+    assert a.index.tolist() == b.index.tolist()
+    assert a.status.tolist() == b.status.tolist()
+    np.testing.assert_array_equal(a.face, b.face)
+    ok = a.ok
+    assert np.abs(wrap_angle(a.theta[ok] - b.theta[ok])).max() <= 1e-9
+    out = a.status == "out_of_limits"
+    assert out.any() and np.all(a.face[out] == 0) and np.all(a.pointing_error[out] > 0)
+    # the best in-limit pointing of either face: the same angle off on both forms
+    np.testing.assert_allclose(a.pointing_error[out], b.pointing_error[out], rtol=0, atol=1e-7)

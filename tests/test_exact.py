@@ -758,11 +758,21 @@ def test_horizontal_limits_give_out_of_limits(method):
         else:
             assert not inside.any()
     if method == "exact":
+        # "all": the in-limit solutions; one out_of_limits row (best pointing, face 0) for a
+        # target without any, as the URDF chain's face="all"
         a = aim(lim, T, face="all")
-        t2 = a.theta[:, 1]
-        inside = (t2 >= 0.2) & (t2 <= 2.0)
-        assert np.array_equal(a.status, np.where(inside, "ok", "out_of_limits"))
-        assert np.array_equal(np.bincount(a.index), [2] * 600)
+        every = aim(paper, T, face="all")
+        assert np.array_equal(np.bincount(every.index), [2] * 600)
+        t2 = every.theta[:, 1]
+        n_in = np.bincount(every.index, weights=(t2 >= 0.2) & (t2 <= 2.0), minlength=600)
+        assert np.array_equal(np.bincount(a.index, minlength=600), np.maximum(n_in, 1))
+        ok = a.status == "ok"
+        assert np.all((a.theta[ok, 1] >= 0.2) & (a.theta[ok, 1] <= 2.0))
+        out = a.status == "out_of_limits"
+        assert np.array_equal(np.sort(a.index[out]), np.flatnonzero(n_in == 0))
+        assert np.all(a.face[out] == 0) and np.all(a.pointing_error[out] > 0)
+        assert np.all((a.theta[out, 1] >= 0.2) & (a.theta[out, 1] <= 2.0))
+        assert set(a.status.tolist()) == {"ok", "out_of_limits"}
 
 
 def _check_best_effort_against_grid(theo, T, theta, err, lim):

@@ -352,11 +352,35 @@ def aim_exact(theo, targets: np.ndarray, face: int | str = 1, *,
     if face != "all" and not default_limits(theo):
         _other_in_limits(theo, theo_c, T0, C, face, res, residual_tol, singular_tol, backend)
         best_effort_rows(theo, res, np.flatnonzero(res.status == "out_of_limits"), int(face))
+    elif face == "all" and not default_limits(theo):
+        res = _all_in_limits(theo, res)
     if axis.size:
         assert hints is not None
         axis_face_rows(theo, theo_c, C, res, axis, int(face), hints, residual_tol,
                        lambda rows: _near_axis(theo, theo_c, C, T0[rows], face, residual_tol, backend))
     set_pointing_error(res)
+    return res
+
+
+def _all_in_limits(theo, res: AimResult) -> AimResult:
+    """``face="all"`` with limits: the in-limit solutions only; a target whose solutions all lie
+    outside gets one ``out_of_limits`` row with the best in-limit pointing of either face, face 0
+    (as the URDF chain's ``face="all"``)."""
+    out = res.status == "out_of_limits"
+    if not out.any():
+        return res
+    has_ok = np.zeros(int(res.index.max()) + 1, bool)
+    has_ok[res.index[res.status == "ok"]] = True
+    first = np.r_[True, res.index[1:] != res.index[:-1]]      # rows are ordered by target
+    keep = ~out | (~has_ok[res.index] & first)
+    M = len(res)
+    for name in ("theta", "residual", "range", "iterations", "status", "face", "index",
+                 "axis_distance", "targets", "pointing_error"):
+        setattr(res, name, getattr(res, name)[keep])
+    for key, col in list(res.extra.items()):
+        if isinstance(col, np.ndarray) and col.shape[:1] == (M,):
+            res.extra[key] = col[keep]
+    best_effort_rows(theo, res, np.flatnonzero(res.status == "out_of_limits"), 0)
     return res
 
 

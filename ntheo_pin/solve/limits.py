@@ -176,7 +176,8 @@ def best_effort_rows(theo, res: AimResult, rows: np.ndarray, face: int) -> None:
     """Instrument form, in place: ``rows`` of ``res`` get the best in-limit pointing.
 
     theta1 is free, theta2 within ``theo.horizontal_limits`` and on the
-    requested face where the limits allow (:func:`face_interval`); residual,
+    requested face where the limits allow (:func:`face_interval`; ``face`` 0:
+    either face, for ``face="all"``); residual,
     range (forward kinematics of ``theo``) and ``pointing_error`` are those of
     the new angles; face 0 (the row has no solution); the status is kept.
     """
@@ -185,7 +186,8 @@ def best_effort_rows(theo, res: AimResult, rows: np.ndarray, face: int) -> None:
     theo_c, C = centred(theo)          # solve where the numbers are of the target distance
     params = lines_params(theo_c)
     T = res.targets[rows] - C
-    limits = [(-math.inf, math.inf), face_interval(theo, face, *theo.horizontal_limits)]
+    lim = theo.horizontal_limits
+    limits = [(-math.inf, math.inf), face_interval(theo, face, *lim) if face in (1, 2) else lim]
     theta, err = best_pointing(params, T, limits)
     P, V = forward_params(params, theta)
     D = T - P
