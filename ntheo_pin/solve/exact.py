@@ -52,9 +52,9 @@ Statuses: ``ok`` (a front solution on the requested face);
 ``unreachable`` (no laser line through the target has it in front on that
 face: e.g. nearer to the horizontal axis than the laser line comes, inside
 the cone of half-angle ~asin(c) about the vertical axis that the beam never
-sweeps, or behind the laser only); ``out_of_limits`` (the face's front
-solution has theta2 outside ``theo.horizontal_limits``; the row carries the
-best in-limit pointing).  On the vertical axis (axis distance
+sweeps, or behind the laser only); ``out_of_limits`` (no front solution of
+the face has theta2 inside ``theo.horizontal_limits``; the row carries the
+best in-limit pointing, face 0, and its ``pointing_error``).  On the vertical axis (axis distance
 <= ``singular_tol * max(distance from P1, size)``) every theta1 is a solution
 or none is, and the scalar equation above vanishes (``rho = 0``): those rows,
 which the kernels flag ``singular``, are solved afterwards at the hinted

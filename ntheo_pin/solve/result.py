@@ -19,10 +19,10 @@ Statuses (never a silent NaN):
     ``extra["theta1_free"]``, else ``unreachable`` / ``out_of_limits`` with
     the best pointing.
 ``out_of_limits``
-    the solution of the requested face has theta2 outside
-    ``theo.horizontal_limits`` (URDF chains: no solution lies within the joint
-    limits).  The row carries the best in-limit pointing (the exact method),
-    or that solution (``face="all"`` rows and the linear method).
+    no solution of the requested face lies inside ``theo.horizontal_limits``
+    (URDF chains: the joint limits).  The row carries the best in-limit
+    pointing, face 0, and its ``pointing_error`` (both methods; ``face="all"``:
+    one such row for a target without any in-limit solution).
 
 Every row's ``pointing_error`` is the angle of its own angles' beam to the
 target (:func:`set_pointing_error`).
@@ -219,7 +219,9 @@ def apply_limits(theo, res: AimResult) -> AimResult:
 
     A row whose theta2 has a representative ``theta2 + 2 pi j`` in [lo, hi]
     keeps status ``ok`` and gets the smallest such value; other ``ok`` rows get
-    ``out_of_limits`` (theta, residual, range and face of the solution kept).
+    ``out_of_limits`` (theta, residual, range and face of the solution kept here;
+    the solvers then give them the best in-limit pointing and face 0,
+    :func:`ntheo_pin.solve.limits.best_effort_rows`).
     The default limits (-pi, pi) contain every wrapped theta2: nothing changes.
     """
     if default_limits(theo):
