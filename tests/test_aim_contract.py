@@ -179,3 +179,33 @@ def test_face_all_is_the_same_on_instrument_and_chain(limited):
     assert out.any() and np.all(a.face[out] == 0) and np.all(a.pointing_error[out] > 0)
     # the best in-limit pointing of either face: the same angle off on both forms
     np.testing.assert_allclose(a.pointing_error[out], b.pointing_error[out], rtol=0, atol=1e-7)
+
+
+def test_cli_says_the_face_all_refusal_in_option_words(tmp_path, capsys):
+    from ntheo_pin.cli.main import main
+    csv = tmp_path / "t.csv"
+    csv.write_text("x,y,z\n2000.0,1500.0,3000.0\n")
+    rc = main(["aim", str(csv), "--face", "all", "--method", "linear"])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert "ntheo: error: --face all needs --method exact" in err
+    assert "face='all'" not in err
+
+
+def test_cli_words_only_rewrites_the_python_phrases():
+    from ntheo_pin.cli.common import CLI_WORDS, cli_words
+    for python, cli in CLI_WORDS:
+        assert cli_words(f"x: {python}") == f"x: {cli}"
+        assert "=" not in cli
+    assert cli_words("face must be 1, 2 or 'all', got 3") == "face must be 1, 2 or 'all', got 3"
+
+
+def test_view_summary_names_the_faces_of_the_rows():
+    from types import SimpleNamespace
+
+    from ntheo_pin.cli.view import faces_text
+    def res(faces, statuses):
+        return SimpleNamespace(face=np.array(faces), status=np.array(statuses))
+    assert faces_text(res([2, 2, 2, 2], ["ok"] * 4)) == "face 2"        # TIAGo's head, asked face 1
+    assert faces_text(res([1, 2, 0], ["ok", "ok", "unreachable"])) == "faces 1 and 2"
+    assert faces_text(res([0], ["out_of_limits"])) == "no face"
