@@ -536,6 +536,11 @@ def test_pan_tilt_chain_and_instrument_form_find_the_same_solutions_face_of_labe
     lim = chain.aim(T, face="all")
     assert np.all(lim.status == "ok") and np.all(np.bincount(lim.index) == 1)
     assert np.all(lim.face == 1) and np.abs(lim.theta - rc.theta[rc.face == 1]).max() <= 1e-12
+    # the instrument form with the URDF's limits lists the in-limit lines only, as the chain
+    assert np.array_equal(np.bincount(theo.aim(T, face="all").index), np.bincount(lim.index))
+    d = theo.to_dict()
+    d.pop("horizontal_limits", None)
+    theo = Theodolite.from_dict(d)      # without limits: both lines per target, as `free`
     ri = theo.aim(T, face="all", method="exact")
     assert np.all(np.bincount(rc.index) == 2) and np.all(np.bincount(ri.index) == 2)
     w1 = theo.vertical.direction
