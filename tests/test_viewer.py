@@ -34,7 +34,7 @@ from conftest import random_instrument
 from ntheo_pin import Theodolite
 from ntheo_pin.cli import main
 from ntheo_pin.cli.demo import DEMO_TARGETS_MM, write_demo_page
-from ntheo_pin.errors import NTheoError
+from ntheo_pin.errors import NTheoError, SolverError, ViewerError
 from ntheo_pin.viz import draw as viz_draw
 from ntheo_pin.viz import page as viz_page
 from ntheo_pin.viz import scene
@@ -263,6 +263,10 @@ def test_draw_rejects_empty_result_and_bad_face() -> None:
         viz_draw.draw_aimed(vis, theo, empty)
     with pytest.raises(NTheoError, match="face"):
         viz_draw.draw_aimed(vis, theo, theo.aim(DEMO_TARGETS_MM, face=1), face=3)
+    # the viewer's error class is a SolverError with the solvers' message (1.0 is no face)
+    with pytest.raises(ViewerError) as exc:
+        viz_draw.draw_aimed(vis, theo, theo.aim(DEMO_TARGETS_MM, face=1), face=1.0)
+    assert isinstance(exc.value, SolverError) and str(exc.value) == "face must be 1 or 2, got 1.0"
 
 
 # ----------------------------------------------------------------------------- static page
