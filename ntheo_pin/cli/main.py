@@ -469,7 +469,7 @@ def _run(argv: Sequence[str] | None, out: _Stdout) -> int:
     except NTheoError as exc:
         print(f"ntheo: error: {exc}", file=sys.stderr)
         return _EXIT_INPUT
-    from .common import EXIT_BROKEN_PIPE, EXIT_INPUT
+    from .common import EXIT_BROKEN_PIPE, EXIT_INPUT, cli_words
     try:
         _refuse_output_onto_input(args)
         notice = (compile_notice(estimate=_ESTIMATES.get(args.command, ESTIMATE))
@@ -477,7 +477,7 @@ def _run(argv: Sequence[str] | None, out: _Stdout) -> int:
         with _input_limit(args.max_input_size), notice:
             return int(args.func(args))
     except NTheoError as exc:
-        print(f"ntheo: error: {exc}", file=sys.stderr)
+        print(f"ntheo: error: {cli_words(str(exc))}", file=sys.stderr)
         return EXIT_INPUT
     except BrokenPipeError:
         # the reader went away (e.g. `| head`): stop quietly, without a second

@@ -52,9 +52,9 @@ Statuses: ``ok`` (a front solution on the requested face);
 ``unreachable`` (no laser line through the target has it in front on that
 face: e.g. nearer to the horizontal axis than the laser line comes, inside
 the cone of half-angle ~asin(c) about the vertical axis that the beam never
-sweeps, or behind the laser only); ``out_of_limits`` (the face's front
-solution has theta2 outside ``theo.horizontal_limits``; the row carries the
-best in-limit pointing).  On the vertical axis (axis distance
+sweeps, or behind the laser only); ``out_of_limits`` (no front solution of
+the face has theta2 inside ``theo.horizontal_limits``; the row carries the
+best in-limit pointing, face 0, and its ``pointing_error``).  On the vertical axis (axis distance
 <= ``singular_tol * max(distance from P1, size)``) every theta1 is a solution
 or none is, and the scalar equation above vanishes (``rho = 0``): those rows,
 which the kernels flag ``singular``, are solved afterwards at the hinted
@@ -127,6 +127,7 @@ from ._reference import candidate_gap, select_numpy, solve_numpy
 from .axis import axis_all_rows, axis_face_rows, theta1_hints
 from .estimate import orthogonal_estimate
 from .limits import best_effort_rows
+from .options import check_aim_options, check_face
 from .result import (
     RESIDUAL_TOL,
     SINGULAR_TOL,
@@ -261,17 +262,6 @@ def _concat(parts: list, starts: list) -> AimResult:
         method="exact", extra={k: cat([p.extra[k] for p in parts]) for k in parts[0].extra})
 
 
-def check_face(face, allowed: tuple) -> None:
-    """Refuse a face not in ``allowed`` (1, 2, "all"); ``True`` and ``1.0`` are not faces.
-
-    Raises:
-        SolverError: naming the value.
-    """
-    if type(face) not in (int, str) or face not in allowed:
-        names = "1, 2 or 'all'" if "all" in allowed else "1 or 2"
-        raise SolverError(f"face must be {names}, got {face!r}")
-
-
 def check_threads(threads) -> int | None:
     """``threads`` as the kernels take it: None (every core) or a positive int.
 
@@ -336,7 +326,7 @@ def aim_exact(theo, targets: np.ndarray, face: int | str = 1, *,
     Raises:
         SolverError: bad targets, bad face, bad backend, bad thread count.
     """
-    check_face(face, (1, 2, "all"))
+    check_aim_options(face, "exact")
     T0 = check_targets(targets)
     backend = _backend(backend)
     threads = check_threads(threads)
@@ -362,11 +352,35 @@ def aim_exact(theo, targets: np.ndarray, face: int | str = 1, *,
     if face != "all" and not default_limits(theo):
         _other_in_limits(theo, theo_c, T0, C, face, res, residual_tol, singular_tol, backend)
         best_effort_rows(theo, res, np.flatnonzero(res.status == "out_of_limits"), int(face))
+    elif face == "all" and not default_limits(theo):
+        res = _all_in_limits(theo, res)
     if axis.size:
         assert hints is not None
         axis_face_rows(theo, theo_c, C, res, axis, int(face), hints, residual_tol,
                        lambda rows: _near_axis(theo, theo_c, C, T0[rows], face, residual_tol, backend))
     set_pointing_error(res)
+    return res
+
+
+def _all_in_limits(theo, res: AimResult) -> AimResult:
+    """``face="all"`` with limits: the in-limit solutions only; a target whose solutions all lie
+    outside gets one ``out_of_limits`` row with the best in-limit pointing of either face, face 0
+    (as the URDF chain's ``face="all"``)."""
+    out = res.status == "out_of_limits"
+    if not out.any():
+        return res
+    has_ok = np.zeros(int(res.index.max()) + 1, bool)
+    has_ok[res.index[res.status == "ok"]] = True
+    first = np.r_[True, res.index[1:] != res.index[:-1]]      # rows are ordered by target
+    keep = ~out | (~has_ok[res.index] & first)
+    M = len(res)
+    for name in ("theta", "residual", "range", "iterations", "status", "face", "index",
+                 "axis_distance", "targets", "pointing_error"):
+        setattr(res, name, getattr(res, name)[keep])
+    for key, col in list(res.extra.items()):
+        if isinstance(col, np.ndarray) and col.shape[:1] == (M,):
+            res.extra[key] = col[keep]
+    best_effort_rows(theo, res, np.flatnonzero(res.status == "out_of_limits"), 0)
     return res
 
 

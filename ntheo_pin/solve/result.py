@@ -19,10 +19,10 @@ Statuses (never a silent NaN):
     ``extra["theta1_free"]``, else ``unreachable`` / ``out_of_limits`` with
     the best pointing.
 ``out_of_limits``
-    the solution of the requested face has theta2 outside
-    ``theo.horizontal_limits`` (URDF chains: no solution lies within the joint
-    limits).  The row carries the best in-limit pointing (the exact method),
-    or that solution (``face="all"`` rows and the linear method).
+    no solution of the requested face lies inside ``theo.horizontal_limits``
+    (URDF chains: the joint limits).  The row carries the best in-limit
+    pointing, face 0, and its ``pointing_error`` (both methods; ``face="all"``:
+    one such row for a target without any in-limit solution).
 
 Every row's ``pointing_error`` is the angle of its own angles' beam to the
 target (:func:`set_pointing_error`).
@@ -88,13 +88,14 @@ class AimResult:
         status: ``(M,)`` strings from :data:`STATUSES`.
         face: ``(M,)`` 1 or 2 by the general face definition (module docstring,
             :func:`face_of`; for the usual instrument 1 is theta2 in (0, pi)),
-            0 if the row has no solution (``out_of_limits`` rows keep theirs).
+            0 if the row has no solution (``unreachable``; ``out_of_limits``,
+            whose row carries the best in-limit pointing).
         index: ``(M,)`` index of the target each row belongs to.
         axis_distance: ``(M,)`` distance of the target from the vertical axis line
             [instrument unit] (theta1 is undefined at 0; its sensitivity to target
             errors grows as 1 / axis_distance).
         targets: ``(M, 3)`` the target of each row [instrument unit].
-        method: ``"linear"`` or ``"exact"``.
+        method: ``"exact"`` (the default method) or ``"linear"``.
         extra: Method-specific arrays and values.
         pointing_error: ``(M,)`` angle [rad] between the row's ray and the
             direction from the ray's origin to the target,
@@ -113,7 +114,7 @@ class AimResult:
     index: np.ndarray
     axis_distance: np.ndarray
     targets: np.ndarray
-    method: str = "linear"
+    method: str = "exact"
     extra: dict = field(default_factory=dict)
     pointing_error: np.ndarray | None = None
     q: np.ndarray | None = None
@@ -218,7 +219,9 @@ def apply_limits(theo, res: AimResult) -> AimResult:
 
     A row whose theta2 has a representative ``theta2 + 2 pi j`` in [lo, hi]
     keeps status ``ok`` and gets the smallest such value; other ``ok`` rows get
-    ``out_of_limits`` (theta, residual, range and face of the solution kept).
+    ``out_of_limits`` (theta, residual, range and face of the solution kept here;
+    the solvers then give them the best in-limit pointing and face 0,
+    :func:`ntheo_pin.solve.limits.best_effort_rows`).
     The default limits (-pi, pi) contain every wrapped theta2: nothing changes.
     """
     if default_limits(theo):
