@@ -487,3 +487,122 @@ def test_steps_reachable_are_reached_by_ruckig_within_the_tick():
         assert out.duration <= h * (1 + 1e-12), i
         q, qd, qdd = out.at_time(h)
         np.testing.assert_allclose(q, P1[i], rtol=0, atol=1e-9)
+
+
+# ------------------------------------------------------------------ target states ruckig can arrive in
+def recording_plans(monkeypatch):
+    """Every plan's requested target state and what it fell back to: ``[(gv, ga, fallback), ...]``."""
+    from ntheo_pin.track.motion import JerkLimited
+    plans = []
+    calc = JerkLimited._calc
+
+    def recorded(self, p, v, a, goal, goal_v, minimum, goal_a=None):
+        ok = calc(self, p, v, a, goal, goal_v, minimum, goal_a)
+        plans.append((list(goal_v), None if goal_a is None else list(goal_a), self.fallback))
+        return ok
+
+    monkeypatch.setattr(JerkLimited, "_calc", recorded)
+    return plans
+
+
+def assert_arrivable(plans, v, j):
+    """Each requested goal state within ``|gv| + ga^2 / (2 j) <= v`` (ruckig's check of a target
+    arrived at decelerating, on either side), and no plan fell back."""
+    for gv, ga, fallback in plans:
+        ga = [0.0, 0.0] if ga is None else ga
+        assert np.all(np.abs(gv) + np.square(ga) / (2.0 * j) <= v), (gv, ga)
+        assert fallback is None, (gv, ga, fallback)
+
+
+def test_target_over_the_pan_axis_at_full_pan_speed_stays_within_the_limits(monkeypatch):
+    """A target crossing the paper instrument's pan axis (the y axis) at x = 0, t = 4 s: the goal
+    speed is at v_max and its acceleration estimate at a_max; the goal state handed to ruckig
+    must still be one it can arrive in (offline and online alike)."""
+    theo = Theodolite.paper()
+    t = np.arange(0, 4.15, 0.01)
+    T = np.stack([-2000 + 500 * t, np.full_like(t, 3000.0), np.zeros_like(t)], 1)
+    kw = dict(v_max=1.0, a_max=2.0, j_max=20.0)
+    plans = recording_plans(monkeypatch)
+    off = track(theo, t, T, **kw)
+    tr = Tracker(theo, t0=t[0], **kw)
+    on = [tr.update(x, t=tk) for x, tk in zip(T[1:], t[1:])]
+    np.testing.assert_array_equal(np.array([s.theta for s in on]), off.theta[1:])
+    np.testing.assert_array_equal(np.array([s.status for s in on]), off.status[1:])
+    inf = np.full(2, np.inf)
+    assert_within_limits(off, -inf, inf, np.full(2, 1.0), np.full(2, 2.0), np.full(2, 20.0), 0.01)
+    assert np.abs(off.dtheta[:, 0]).max() > 0.99           # the pan at full speed over the axis
+    assert_arrivable(plans, np.full(2, 1.0), np.full(2, 20.0))
+    assert off.status[-1] != "unreachable" and np.count_nonzero(off.status == "tracking") > 100
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_targets_sweeping_over_the_pan_axis_stay_within_the_limits(monkeypatch, seed):
+    """Straight lines over (or just beside) the pan axis at several heights, speeds, directions and
+    limits: no error, every sample within the limits by finite differences, the online ticks
+    equal to the offline track, every goal state arrivable."""
+    rng = np.random.default_rng(seed)
+    theo = Theodolite.paper()
+    plans = recording_plans(monkeypatch)
+    dt = 0.01
+    for _ in range(3):
+        h = rng.uniform(500.0, 5000.0)
+        speed = h * rng.uniform(0.3, 3.0)                  # mm/s: 0.3 .. 3 rad/s of pan rate far off
+        ang = rng.uniform(0.0, 2.0 * np.pi)
+        u = np.array([np.cos(ang), 0.0, np.sin(ang)])
+        miss = rng.choice([0.0, rng.uniform(-0.05, 0.05) * h])   # through the axis, or beside it
+        perp = np.array([-u[2], 0.0, u[0]])
+        t = np.arange(0.0, rng.uniform(1.5, 3.0), dt)
+        tc = rng.uniform(0.4, 0.8) * t[-1]                  # the crossing
+        T = np.array([0.0, h, 0.0]) + miss * perp + (t - tc)[:, None] * speed * u
+        v = rng.uniform(0.5, 2.0, 2)
+        a = rng.uniform(1.0, 4.0, 2)
+        j = rng.uniform(10.0, 50.0, 2)
+        kw = dict(v_max=v, a_max=a, j_max=j)
+        off = track(theo, t, T, **kw)
+        tr = Tracker(theo, t0=t[0], **kw)
+        on = [tr.update(x, t=tk) for x, tk in zip(T[1:], t[1:])]
+        np.testing.assert_array_equal(np.array([s.theta for s in on]), off.theta[1:])
+        inf = np.full(2, np.inf)
+        assert_within_limits(off, -inf, inf, v, a, j, dt)
+        assert_arrivable(plans, v, j)
+        plans.clear()
+
+
+def test_ruckig_refusing_a_target_state_falls_back_within_the_limits(monkeypatch):
+    """The adapter: a goal state ruckig refuses (arriving at 0.95 v_max decelerating at a_max
+    needs 0.95 + a_max^2 / (2 j_max) = 1.05 v_max just before) is planned with acceleration 0; a goal velocity above v_max at rest;
+    no plan at all brakes (duration inf).  Every returned state within the limits."""
+    from ntheo_pin.track.motion import JerkLimited
+    lim = motion_limits(Theodolite.paper(), 1.0, 2.0, 20.0)
+    gen = JerkLimited(lim)
+    p, v, a = [0.0, 0.0], [0.5, 0.0], [0.0, 0.0]
+    with pytest.raises(ruckig.RuckigError):            # ruckig itself refuses it
+        r, inp = ruckig.Ruckig(1), ruckig.InputParameter(1)
+        inp.max_velocity, inp.max_acceleration, inp.max_jerk = [1.0], [2.0], [20.0]
+        inp.target_position, inp.target_velocity, inp.target_acceleration = [0.3], [0.95], [-2.0]
+        r.calculate(inp, ruckig.Trajectory(1))
+    q, qd, qdd, d = gen.step(p, v, a, [0.3, 0.0], [0.95, 0.0], 0.01, goal_a=[-2.0, 0.0])
+    assert gen.fallback == "goal_acceleration" and math.isfinite(d)
+    assert gen.duration(p, v, a, [0.3, 0.0], [1.5, 0.0]) > 0 and gen.fallback == "goal_at_rest"
+
+    def states_ok(q, qd, qdd, q0, v0):
+        assert np.all(np.abs(qd) <= 1.0 + 1e-9) and np.all(np.abs(qdd) <= 2.0 + 1e-9)
+        assert np.all(np.abs(np.subtract(qd, v0)) <= 2.0 * 0.01 * (1 + 1e-9))
+        assert np.all(np.abs(np.subtract(q, q0)) <= 1.0 * 0.01 * (1 + 1e-9))
+
+    states_ok(q, qd, qdd, p, v)
+    real = gen._r
+
+    class Refusing:                                     # refuses every position-control plan
+        def calculate(self, inp, traj):
+            if inp.control_interface == ruckig.ControlInterface.Position:
+                raise ruckig.RuckigError("refused")
+            return real.calculate(inp, traj)
+
+    monkeypatch.setattr(gen, "_r", Refusing())
+    assert gen.duration(p, v, a, [0.3, 0.0], [0.0, 0.0]) == math.inf and gen.fallback == "no_plan"
+    q2, qd2, qdd2, d2 = gen.step(p, v, a, [0.3, 0.0], [0.9, 0.0], 0.01)
+    assert gen.fallback == "brake" and d2 == math.inf
+    states_ok(q2, qd2, qdd2, p, v)
+    assert qd2[0] < v[0] and qdd2[0] < 0.0                   # braking, within the jerk limit
+    assert abs(qdd2[0]) <= 20.0 * 0.01 * (1 + 1e-9)
