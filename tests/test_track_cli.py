@@ -99,9 +99,47 @@ def test_track_errors_name_file_line_and_field_and_write_nothing(tmp_path, capsy
 def test_missing_limits_are_a_clear_error(tmp_path, capsys):
     p, _, _ = targets(tmp_path, n=5)
     assert main(["track", str(p), "--a-max", "2", "--j-max", "20"]) == 2
-    assert "v_max is required for an instrument" in capsys.readouterr().err
+    assert "--v-max is required for an instrument" in capsys.readouterr().err
     assert main(["track", str(p), "--v-max", "1", "2", "3", "--a-max", "2", "--j-max", "20"]) == 2
     assert "--v-max takes one value or two" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("command, options, said", [
+    ("track", ["--v-max", "1"], "--a-max is required for an instrument"),
+    ("track", ["--v-max", "1", "--a-max", "2"], "--j-max is required for an instrument"),
+    ("track", ["--v-max", "-1", "--a-max", "2", "--j-max", "20"],
+     "--v-max must be positive and finite, got [-1.0, -1.0]"),
+    ("track", ["--v-max", "1", "2", "--a-max", "0", "--j-max", "20"], "--a-max must be positive"),
+    ("trace", ["--speed", "0", "--v-max", "1", "--a-max", "2"], "--speed must be a positive number"),
+    ("trace", ["--speed", "10", "--v-max", "1", "--a-max", "2", "--dt", "0"],
+     "--dt must be a positive number"),
+    ("trace", ["--speed", "10", "--v-max", "1", "--a-max", "2", "--spacing", "-1"],
+     "--spacing must be a positive length"),
+])
+def test_limit_and_speed_errors_name_the_options(tmp_path, capsys, command, options, said):
+    """The command line's messages say its options, not the Python parameters."""
+    if command == "track":
+        p, _, _ = targets(tmp_path, n=5)
+    else:
+        p = tmp_path / "wall.csv"
+        write_rows(p, ["x", "y", "z"], [[1000.0, 0.0, 0.0], [1000.0, 0.0, 100.0]])
+    out = tmp_path / "traj.csv"
+    assert main([command, str(p), *options, "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert said in err, err
+    for python_name in ("v_max", "a_max", "j_max", "beam_speed"):
+        assert python_name not in err, err
+    assert not out.exists()
+
+
+def test_the_python_api_keeps_its_parameter_names():
+    from ntheo_pin import Theodolite
+    from ntheo_pin.errors import SolverError
+    from ntheo_pin.track import trace, track
+    with pytest.raises(SolverError, match=r"^a_max is required"):
+        track(Theodolite.paper(), [0.0, 0.01], [[1000.0, 0, 0], [1000.0, 0, 1]], v_max=1.0)
+    with pytest.raises(SolverError, match=r"^beam_speed must be a positive number"):
+        trace(Theodolite.paper(), [[1000.0, 0, 0], [1000.0, 0, 100]], 0.0, v_max=1.0, a_max=2.0)
 
 
 def test_bench_track_quick_runs(capsys):
