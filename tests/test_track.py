@@ -570,8 +570,9 @@ def test_targets_sweeping_over_the_pan_axis_stay_within_the_limits(monkeypatch, 
 
 def test_ruckig_refusing_a_target_state_falls_back_within_the_limits(monkeypatch):
     """The adapter: a goal state ruckig refuses (arriving at 0.95 v_max decelerating at a_max
-    needs 0.95 + a_max^2 / (2 j_max) = 1.05 v_max just before) is planned with acceleration 0; a goal velocity above v_max at rest;
-    no plan at all brakes (duration inf).  Every returned state within the limits."""
+    needs 0.95 + a_max^2 / (2 j_max) = 1.05 v_max just before) is planned with acceleration 0; a
+    goal velocity above v_max at rest; no plan at all brakes (duration inf).  Every returned state
+    within the limits."""
     from ntheo_pin.track.motion import JerkLimited
     lim = motion_limits(Theodolite.paper(), 1.0, 2.0, 20.0)
     gen = JerkLimited(lim)

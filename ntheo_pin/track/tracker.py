@@ -310,8 +310,8 @@ class Tracker:
     def _feasible_acc(self, gv, ga) -> list[float]:
         """``ga`` [rad/s^2] within a_max and within ``sqrt(2 j_max (v_max - |gv|))``: a goal state
         ``(gv, ga)`` ruckig can arrive in (arriving decelerating at ``|ga|`` from ``|gv|``, the
-        speed just before was ``|gv| + ga^2 / (2 j_max)``; on either side, the check of
-        :func:`ntheo_pin.track.offline._path_motion`), less :data:`GOAL_MARGIN` of v_max."""
+        speed just before was ``|gv| + ga^2 / (2 j_max)``; bounded on either side, as the
+        offline stretches check it), less :data:`GOAL_MARGIN` of v_max.  Units: rad/s, rad/s^2."""
         out = []
         for j in range(2):
             room = self._vmax[j] * (1.0 - GOAL_MARGIN) - abs(gv[j])
