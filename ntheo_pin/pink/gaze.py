@@ -38,7 +38,7 @@ from ..robot.urdf_read import resolve_urdf_path
 from .look_at import LookAtTask
 
 __all__ = ["GazeSolver", "GazeResult", "POINTING_TOL", "HOLD_TOL", "AT_LIMIT", "MAX_ITERATIONS",
-           "DAMPING", "QP_SOLVERS", "STALL_STEP"]
+           "DAMPING", "QP_SOLVERS", "STALL_STEP", "LINE_SEARCH", "GRADIENT_TOL"]
 
 #: Default pointing tolerance [rad].
 POINTING_TOL = 1e-6
@@ -56,6 +56,10 @@ DAMPING = 1e-8
 QP_SOLVERS = ("daqp", "proxqp", "quadprog")
 #: A step of tangent norm below this [rad] ends the iteration (it has stopped moving).
 STALL_STEP = 1e-13
+#: Halvings of a step tried before the iteration is taken to have stopped.
+LINE_SEARCH = 30
+#: Largest norm of the projected cost gradient at a verified constrained minimum [rad].
+GRADIENT_TOL = 1e-6
 #: Pinocchio's free-flyer joint name (``--floating-base``).
 ROOT_JOINT = "root_joint"
 
@@ -281,32 +285,77 @@ class GazeSolver:
             conf.update(self.aimer.seed(conf.q, p))
         self.task.set_target(p)
         tasks = [self.task, *holds]
-        its = 0
+        its, stuck = 0, False
         err, herr = self._errors(conf, holds)
         while not (err <= self.tol and herr <= HOLD_TOL) and its < self.max_iterations:
             v = solve_ik(conf, tasks, 1.0, self.solver, damping=self.damping, limits=[self.limit])
-            # the QP keeps the limits to its own tolerance (daqp: ~1e-7): clip the bounded
-            # coordinates so that the returned q is within them exactly
-            conf.update(np.clip(pin.integrate(self.model, conf.q, v), self._lo, self._hi))
             its += 1
-            err, herr = self._errors(conf, holds)
-            if float(np.linalg.norm(v)) < STALL_STEP:
+            step = self._line_search(conf, holds, v, err, herr)
+            if step is None:                    # no step along v lowers the error: stopped
+                stuck = True
                 break
-        status = "ok" if err <= self.tol and herr <= HOLD_TOL else self._failure(conf.q)
+            conf.update(step[0])
+            err, herr = step[1], step[2]
+        status = "ok" if err <= self.tol and herr <= HOLD_TOL else \
+            self._failure(conf, tasks, stuck)
         return self.full_q(np.array(conf.q)), err, herr, its, status
 
+    def _line_search(self, conf: Configuration, holds: list, v: np.ndarray, err: float,
+                     herr: float):
+        """``(q, err, herr)`` of the longest step ``2^-k v`` (k < :data:`LINE_SEARCH`) that
+        lowers the merit ``err + herr`` (pointing [rad] + hold), or None.
+
+        A full Gauss-Newton step overshoots where the error is far from linear (a target
+        out of reach: the constrained minimum has a large residual); the halving keeps every
+        accepted iterate better than the one before, so the answer is never worse than the
+        start or the seed.  The bounded coordinates are clipped to the limits exactly (the QP
+        keeps them to its own tolerance, daqp ~1e-7).
+        """
+        q_start = np.array(conf.q)
+        if float(np.linalg.norm(v)) < STALL_STEP:
+            return None
+        alpha = 1.0
+        for _ in range(LINE_SEARCH):
+            q = np.clip(pin.integrate(self.model, q_start, alpha * v), self._lo, self._hi)
+            conf.update(q)
+            e, h = self._errors(conf, holds)
+            if e + h < err + herr:
+                return q, e, h
+            alpha *= 0.5
+        conf.update(q_start)
+        return None
     def _errors(self, conf: Configuration, holds: list) -> tuple[float, float]:
         herr = 0.0
         for ft in holds:
             herr = max(herr, float(np.abs(ft.compute_error(conf)).max()))
         return self.task.pointing_error(conf), herr
 
-    def _failure(self, qr: np.ndarray) -> str:
-        m = self.model
+    def _failure(self, conf: Configuration, tasks: list, stuck: bool) -> str:
+        """``out_of_limits`` at a verified constrained minimum with a free joint within
+        :data:`AT_LIMIT` of a limit; ``not_converged`` otherwise.
+
+        Verified: the iteration stopped because no step lowers the error (not by the
+        iteration limit), and the gradient ``J^T W e`` of the cost, with the components
+        pushing a joint at a limit further out dropped, is at most :data:`GRADIENT_TOL`.
+        """
+        m, qr = self.model, np.asarray(conf.q)
         lo, hi = m.lowerPositionLimit, m.upperPositionLimit
         bounded = (hi < 1e20) & (lo > -1e20)
-        near = bounded & ((qr - lo <= AT_LIMIT) | (hi - qr <= AT_LIMIT))
-        return "out_of_limits" if bool(near.any()) else "not_converged"
+        at_lo = bounded & (qr - lo <= AT_LIMIT)
+        at_hi = bounded & (hi - qr <= AT_LIMIT)
+        if not (stuck and bool((at_lo | at_hi).any())):
+            return "not_converged"
+        g = np.zeros(m.nv)
+        for task in tasks:
+            e, J = task.compute_error(conf), task.compute_jacobian(conf)
+            g += J.T @ (np.broadcast_to(task.cost, e.shape) ** 2 * e)
+        for j in range(1, m.njoints):           # 1-coordinate joints: q index = v index
+            jm = m.joints[j]
+            if jm.nq == 1 and jm.nv == 1:
+                i, k = jm.idx_q, jm.idx_v
+                if (at_lo[i] and g[k] > 0.0) or (at_hi[i] and g[k] < 0.0):
+                    g[k] = 0.0
+        return "out_of_limits" if float(np.linalg.norm(g)) <= GRADIENT_TOL else "not_converged"
 
     def solve_targets(self, targets, q=None, *, seed: bool | None = None) -> GazeResult:
         """Every target ``(M, 3)`` [m], each from the same start (:meth:`solve`)."""
