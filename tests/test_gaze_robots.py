@@ -252,3 +252,73 @@ def test_chainaimer_seed_is_its_exact_answer_at_the_current_posture():
     np.testing.assert_array_equal(s, res.q[0])
     with pytest.raises(SolverError):
         chain.seed(q[:-1], T[0])
+
+
+PR2_URDF = os.path.join(ROBOTS, "pr2_description/urdf/pr2.urdf")
+PR2_FRAME = "wide_stereo_optical_frame"
+PR2_UP = np.array([0.5, 0.0, 4.0])          # above the head: out of the head's tilt range
+
+
+def grid_minimum(model, names, target, frame, n=(41, 41, 41), rounds=4):
+    """Brute force, independent of the solver: the smallest angle [rad] between the frame's z
+    axis and the direction to ``target`` over a grid of the named joints' limits (the others
+    neutral), refined ``rounds`` times around the best point (the grid's span shrunk 8x)."""
+    fid = model.getFrameId(frame)
+    data = model.createData()
+    idx = [model.joints[model.getJointId(j)].idx_q for j in names]
+    lo, hi = model.lowerPositionLimit[idx].copy(), model.upperPositionLimit[idx].copy()
+    a, b = lo.copy(), hi.copy()
+    best, best_v = math.inf, None
+    for _ in range(rounds):
+        axes = [np.linspace(a[k], b[k], n[k]) for k in range(len(idx))]
+        for v in np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, len(idx)):
+            q = pin.neutral(model)
+            q[idx] = v
+            pin.forwardKinematics(model, data, q)
+            M = pin.updateFramePlacement(model, data, fid)
+            phi = angle_between(M.rotation[:, 2], target - M.translation)
+            if phi < best:
+                best, best_v = phi, v
+        span = (b - a) / 8.0
+        a, b = np.maximum(lo, best_v - span), np.minimum(hi, best_v + span)
+    return best
+
+
+@pytest.mark.parametrize("joints, seed", [
+    (("head_pan_joint", "head_tilt_joint"), None),
+    (("torso_lift_joint", "head_pan_joint", "head_tilt_joint"), ("head_pan_joint",
+                                                                 "head_tilt_joint"))])
+def test_out_of_reach_target_ends_at_the_in_limit_minimum(joints, seed):
+    """PR2 looking straight up: beyond the tilt limit.  The answer is the grid minimum (or
+    better), never worse than the seed, within the limits, and out_of_limits as converged."""
+    model = pin.buildModelFromUrdf(PR2_URDF)
+    g = GazeSolver(model, PR2_FRAME, "z", list(joints), seed_joints=seed)
+    q, err, _, its, status = g.solve(PR2_UP)
+    ref = grid_minimum(model, joints, PR2_UP, PR2_FRAME, n=(21,) * len(joints))
+    assert ref > 0.8                                 # truly out of reach
+    assert err <= ref + 1e-3, (err, ref)
+    assert status == "out_of_limits" and its < g.max_iterations
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q)
+    M = data.oMf[model.getFrameId(PR2_FRAME)]
+    assert abs(angle_between(M.rotation[:, 2], PR2_UP - M.translation) - err) <= 1e-12
+    lo, hi = model.lowerPositionLimit, model.upperPositionLimit
+    assert np.all((q >= lo) & (q <= hi))
+    if seed is not None:                             # never worse than the exact seed
+        s = g.aimer.seed(g.q0_reduced, PR2_UP)
+        from pink.configuration import Configuration
+        assert err <= g.task.pointing_error(Configuration(g.model, g.model.createData(), s))
+
+
+def test_iteration_limit_is_not_converged_and_never_worse_than_the_start():
+    """Stopped by max_iterations away from the minimum: not_converged, not out_of_limits."""
+    model = pin.buildModelFromUrdf(PR2_URDF)
+    joints = ["head_pan_joint", "head_tilt_joint"]
+    g = GazeSolver(model, PR2_FRAME, "z", joints, max_iterations=3)
+    q, err, _, its, status = g.solve(PR2_UP)
+    assert its == 3 and status == "not_converged"
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, g.q0)
+    M = data.oMf[model.getFrameId(PR2_FRAME)]
+    start = angle_between(M.rotation[:, 2], PR2_UP - M.translation)
+    assert err < start
