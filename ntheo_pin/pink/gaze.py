@@ -13,9 +13,13 @@ until the pointing angle is at most ``tol`` and every held frame within
 replaced by :meth:`ntheo_pin.robot.chain.ChainAimer.seed` (the exact in-limit
 answer of those two joints at the start posture).
 
-Statuses: ``ok``; ``out_of_limits`` (the iteration stopped, not converged, with a
-free joint within :data:`AT_LIMIT` of a limit: the target needs more than the
-limits allow); ``not_converged`` (otherwise).  Units: metres, radians.
+Each step is halved until it lowers the error (:meth:`GazeSolver._line_search`), so
+every iterate is better than the one before, the seed included.  Statuses: ``ok``;
+``out_of_limits`` (stopped because no step lowers the error, at a verified
+constrained minimum: a free joint within :data:`AT_LIMIT` of a limit and the
+projected gradient at most :data:`GRADIENT_TOL`; the target needs more than the
+limits allow); ``not_converged`` (otherwise, e.g. :data:`MAX_ITERATIONS` reached).
+Units: metres, radians.
 """
 
 from __future__ import annotations
