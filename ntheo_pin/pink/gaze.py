@@ -60,6 +60,9 @@ DAMPING = 1e-8
 QP_SOLVERS = ("daqp", "proxqp", "quadprog")
 #: A step of tangent norm below this [rad] ends the iteration (it has stopped moving).
 STALL_STEP = 1e-13
+#: Fraction of the distance to a limit one step may cover (pink's ``config_limit_gain``; its
+#: default 0.5 halves the distance each step, so a joint reaches its limit only slowly).
+LIMIT_GAIN = 1.0
 #: Halvings of a step tried before the iteration is taken to have stopped.
 LINE_SEARCH = 30
 #: Largest norm of the projected cost gradient at a verified constrained minimum [rad].
@@ -179,7 +182,7 @@ class GazeSolver:
         self.hold = tuple(hold)
         for name in self.hold:
             frame_id(self.model, name, file)
-        self.limit = ConfigurationLimit(self.model)
+        self.limit = ConfigurationLimit(self.model, config_limit_gain=LIMIT_GAIN)
         m = self.model
         bounded = (m.upperPositionLimit < 1e20) & (m.lowerPositionLimit > -1e20)
         for j in range(1, m.njoints):           # only 1-coordinate joints are clipped
@@ -318,14 +321,24 @@ class GazeSolver:
         q_start = np.array(conf.q)
         if float(np.linalg.norm(v)) < STALL_STEP:
             return None
-        alpha = 1.0
-        for _ in range(LINE_SEARCH):
+        def trial(alpha: float):
             q = np.clip(pin.integrate(self.model, q_start, alpha * v), self._lo, self._hi)
             conf.update(q)
-            e, h = self._errors(conf, holds)
-            if e + h < err + herr:
-                return q, e, h
-            alpha *= 0.5
+            return (q, *self._errors(conf, holds))
+
+        f0, alpha, f2 = err + herr, 1.0, None
+        for _ in range(LINE_SEARCH):
+            best = trial(alpha)
+            f1 = best[1] + best[2]
+            if f1 < f0:
+                if f2 is not None and f0 - 2.0 * f1 + f2 > 0.0:   # the parabola's vertex
+                    x = alpha * (3.0 * f0 - 4.0 * f1 + f2) / (2.0 * (f0 - 2.0 * f1 + f2))
+                    other = trial(x)
+                    if other[1] + other[2] < f1:
+                        best = other
+                conf.update(best[0])
+                return best
+            alpha, f2 = 0.5 * alpha, f1
         conf.update(q_start)
         return None
     def _errors(self, conf: Configuration, holds: list) -> tuple[float, float]:
