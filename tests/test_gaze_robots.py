@@ -322,3 +322,14 @@ def test_iteration_limit_is_not_converged_and_never_worse_than_the_start():
     M = data.oMf[model.getFrameId(PR2_FRAME)]
     start = angle_between(M.rotation[:, 2], PR2_UP - M.translation)
     assert err < start
+
+
+def test_valkyrie_neck_out_of_reach_ends_at_the_in_limit_minimum():
+    """Valkyrie's three neck joints, a target above: the grid minimum or better, converged."""
+    model = pin.buildModelFromUrdf(valkyrie_path())
+    T = np.array([0.5, 0.0, 3.0])
+    g = GazeSolver(model, VAL_FRAME, "z", list(NECK))
+    q, err, _, its, status = g.solve(T)
+    ref = grid_minimum(model, NECK, T, VAL_FRAME, n=(15, 15, 15))
+    assert ref > 0.5 and err <= ref + 1e-3, (err, ref)
+    assert status == "out_of_limits" and its < g.max_iterations
