@@ -71,14 +71,15 @@ def posture_configs(q, parts, head, theta, Q, angles):
 
 
 @numba.njit(cache=True, nogil=True)
-def finish_one(th, res, k, code, lo, hi, size, residual_tol, q_base, head, theta, Q):
+def finish_one(th, res, k, code, lo, hi, size, residual_tol, q_base, head, theta, Q, ref):
     """One target's face-kernel answer made final, or -1 when the general path must decide.
 
     ``th (1, 2)``, ``res, k, code (1,)``: :func:`ntheo_pin.solve.lines.aim_face_lines`
     output; ``lo, hi (2,)`` the joint limits; ``size`` the lines' size
     (``prm[18]``); ``head`` as in :func:`posture_configs`.  Writes ``theta (1, 2)``
     (moved into the limits, :func:`ntheo_pin.solve.lines.limit_rows`) and
-    ``Q (1, nq)`` (``q_base`` with the head at ``theta``).
+    ``Q (1, nq)`` (``q_base`` with the head at ``theta``); ``ref (2,)`` the head's angles
+    in q [rad] (of several in-limit representatives the nearest is taken).
 
     Returns:
         The status code (``ok``, or ``not_converged`` when the residual check of
@@ -86,7 +87,7 @@ def finish_one(th, res, k, code, lo, hi, size, residual_tol, q_base, head, theta
         answer outside the limits, for ``unreachable`` and on the pan axis (``singular``).
     """
     inside = np.empty(1, np.bool_)
-    limit_rows(th, lo, hi, theta, inside)
+    limit_rows(th, lo, hi, theta, inside, ref)
     c = code[0]
     if c == _OK:
         if not inside[0]:

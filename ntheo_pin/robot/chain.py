@@ -57,7 +57,8 @@ from ..solve.axis import axis_lines, held_best_pointing, theta1_hints
 from ..solve.exact import solve_lines
 from ..solve.limits import best_pointing
 from ..solve.linear import gauss_newton
-from ..solve.lines import aim_limits_rows, forward_lines, frame_lines, into_limits, reachable_face
+from ..solve.lines import (aim_limits_rows, forward_lines, frame_lines, into_limits,
+                           limit_representatives, reachable_face)
 from ..solve.result import (
     MAX_TARGET_COORD,
     RESIDUAL_TOL,
@@ -552,13 +553,15 @@ class ChainAimer:
         th = np.asarray(theta, dtype=float)
         return np.all((th >= self.limits[:, 0]) & (th <= self.limits[:, 1]), axis=-1)
 
-    def to_limits(self, theta) -> np.ndarray:
+    def to_limits(self, theta, near=None) -> np.ndarray:
         """Each angle moved by a multiple of 2 pi into the limits when one lands inside, else wrapped.
 
-        Continuous joints are wrapped to (-pi, pi] (:func:`ntheo_pin.solve.lines.into_limits`).
+        Where several land inside (limits spanning more than 2 pi), the one nearest ``near
+        (2,)`` [rad] (default 0).  Continuous joints are wrapped to (-pi, pi]
+        (:func:`ntheo_pin.solve.lines.into_limits`).
         """
         th = np.asarray(theta, dtype=float)
-        return into_limits(th.reshape(-1, 2), self.limits)[0].reshape(th.shape)
+        return into_limits(th.reshape(-1, 2), self.limits, near)[0].reshape(th.shape)
 
     # ------------------------------------------------------------------ aiming
     def _targets(self, targets, target_frame, post: Posture) -> np.ndarray:
@@ -581,12 +584,13 @@ class ChainAimer:
 
     def _select(self, post: Posture, cand: np.ndarray, good: np.ndarray, face: int):
         """Per row, the good candidate inside the limits: on ``face``, else the other face; nearest
-        to the head's angles in q among equals.  ``cand (n, K, 2)``, ``good (n, K)``.
+        to the head's angles in q among equals (and among a solution's 2 pi representatives).
+        ``cand (n, K, 2)``, ``good (n, K)``.
 
         Returns:
             ``(theta (n, 2), found (n,) bool, face (n,))``.
         """
-        c = self.to_limits(cand)
+        c = self.to_limits(cand, post.head)
         fc = self._faces(post.prm, c[..., 1])
         pref = np.where(fc == face, 0.0, 1.0) * 100.0
         dist = np.abs(wrap_angle(c - post.head)).sum(axis=-1)
@@ -717,7 +721,8 @@ class ChainAimer:
                 kern, redo)
 
     def _solve_all(self, post, T, residual_tol, singular_tol, theta1_hint=None):
-        """face="all": every distinct in-limit front solution; one failure row per target without.
+        """face="all": every distinct in-limit front solution, each of its 2 pi representatives in
+        the limits one row; one failure row per target without.
 
         Targets on the pan axis: the hinted lines (theta1_free), near it the general solver
         without the axis cut-off; ``hold`` (per row) the hinted theta1 of failure rows there."""
@@ -743,9 +748,11 @@ class ChainAimer:
                 same = np.abs(wrap_angle(c[:, a] - c[:, b])).max(axis=-1) <= 1e-9
                 keep[:, a] &= ~(same & keep[:, b])
         rows, cols = np.nonzero(keep)
+        rep, ang = limit_representatives(c[rows, cols], self.limits)   # each 2 pi one in the limits
+        rows = rows[rep]
         none = np.flatnonzero(~keep.any(axis=1))
         idx = np.concatenate([rows, none])
-        theta = np.concatenate([c[rows, cols], np.zeros((none.size, 2))])
+        theta = np.concatenate([ang, np.zeros((none.size, 2))])
         code = np.concatenate([np.full(rows.size, _OK),
                                np.where(good[none].any(axis=1), _OUT, _UNREACHABLE)])
         fcol = np.where(code == _OK, self._faces(post.prm, theta[:, 1]), 0)
@@ -877,7 +884,7 @@ class ChainAimer:
             singular_tol=singular_tol)
         theta, Q = np.empty((1, 2)), np.empty((1, self.model.nq))
         c = finish_one(th, res, k, code, self._lo, self._hi, post.prm[18], residual_tol,
-                       post.q_base, self._head_q, theta, Q)
+                       post.q_base, self._head_q, theta, Q, post.head)
         if c < 0:
             return None
         return AimResult(theta=theta, residual=res, range=k, iterations=its,

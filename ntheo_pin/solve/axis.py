@@ -66,8 +66,9 @@ def theta1_hints(hint, n: int, default=0.0, limits=None) -> np.ndarray:
     """The hinted theta1 of ``n`` rows: ``(n,)`` [rad], in ``limits`` (lo, hi) when given.
 
     ``hint``: None (``default``), a number or an ``(n,)`` array of finite
-    numbers [rad].  Each value is wrapped to (-pi, pi], moved by a multiple
-    of 2 pi into the limits when one lands inside, else clipped to the nearer limit.
+    numbers [rad].  A value inside the limits is kept; else it is wrapped to
+    (-pi, pi], moved by a multiple of 2 pi into the limits when one lands
+    inside, else clipped to the nearer limit.
 
     Raises:
         SolverError: not finite, not real, or of another length than ``n``.
@@ -97,7 +98,7 @@ def theta1_hints(hint, n: int, default=0.0, limits=None) -> np.ndarray:
         bad = (out < lo) | (out > hi)
         take = bad & (moved >= lo) & (moved <= hi)
         out = np.where(take, moved, out)
-    return np.clip(out, lo, hi)
+    return np.where((arr >= lo) & (arr <= hi), arr, np.clip(out, lo, hi))
 
 
 def _rotate(w, t, x):

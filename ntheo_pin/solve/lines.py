@@ -27,7 +27,7 @@ from ._kernels import PRM_SIZE, aim_face_numba, face_scalars, lines_solve_one
 from .result import RESIDUAL_TOL, SINGULAR_TOL, STATUSES
 
 __all__ = ["line_params", "aim_face_lines", "forward_lines", "into_limits", "check_lines",
-           "frame_lines", "aim_face_limits", "reachable_face", "limit_rows",
+           "frame_lines", "aim_face_limits", "reachable_face", "limit_rows", "limit_representatives",
            "N_PARAMS", "aim_limits_rows", "OTHER_FACE_PREF"]
 
 #: Length of the packed constants (the layout of :func:`ntheo_pin.solve.exact.kernel_params`).
@@ -112,9 +112,9 @@ def aim_face_lines(prm: np.ndarray, T: np.ndarray, face: int, shift: np.ndarray,
 
 def aim_face_limits(prm: np.ndarray, T: np.ndarray, face: int, shift: np.ndarray, lo: np.ndarray,
                     hi: np.ndarray, *, residual_tol: float = RESIDUAL_TOL,
-                    singular_tol: float = SINGULAR_TOL):
+                    singular_tol: float = SINGULAR_TOL, head: np.ndarray | None = None):
     """:func:`aim_face_lines`, then its angles :func:`into_limits` ``[lo, hi]`` (two ``(2,)``
-    contiguous float arrays).
+    contiguous float arrays), nearest ``head (2,)`` [rad] (default 0) among representatives.
 
     Returns:
         ``(theta (N, 2), inside (N,) bool, residual, range, iterations, code, axis_distance)``.
@@ -122,7 +122,8 @@ def aim_face_limits(prm: np.ndarray, T: np.ndarray, face: int, shift: np.ndarray
     th, res, k, it, code, ad, _, _, _ = aim_face_numba(prm, T, face, residual_tol, singular_tol,
                                                        shift=shift, threads=None)
     out, inside = np.empty_like(th), np.empty(th.shape[0], dtype=np.bool_)
-    limit_rows(th, lo, hi, out, inside)
+    ref = np.zeros(2) if head is None else np.ascontiguousarray(head, dtype=float)
+    limit_rows(th, lo, hi, out, inside, ref)
     return out, inside, res, k, it, code, ad
 
 
@@ -143,18 +144,26 @@ def _wrap(a):
 
 
 @numba.njit(cache=True, nogil=True)
-def _into(x, lo, hi):
-    """One angle as :func:`limit_rows` moves it: ``(angle, inside)``."""
+def _into(x, lo, hi, ref):
+    """One angle as :func:`limit_rows` moves it: ``(angle, inside)``.
+
+    ``x`` wrapped to (-pi, pi]; with finite limits, of its representatives ``x + 2 pi j``
+    inside ``[lo, hi]`` the one nearest ``ref`` [rad] (limits spanning more than 2 pi hold
+    several); the wrapped angle when none is inside or the joint is continuous.
+    """
     two_pi = 2.0 * math.pi
     x = x - two_pi * math.floor((x + math.pi) / two_pi)
     if x == -math.pi:
         x = math.pi
-    if not (lo <= x <= hi):
-        for j in (-1.0, 1.0, -2.0, 2.0):
-            c = x + two_pi * j
-            if lo <= c <= hi:
-                return c, True
-    return x, lo <= x <= hi
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        return x, lo <= x <= hi
+    jlo, jhi = math.ceil((lo - x) / two_pi), math.floor((hi - x) / two_pi)
+    j = min(max(float(round((ref - x) / two_pi)), jlo), jhi) if math.isfinite(ref) else jlo
+    for d in (0.0, -1.0, 1.0):      # rounding at a limit: the neighbours
+        c = x + two_pi * (j + d)
+        if lo <= c <= hi:
+            return c, True
+    return x, False
 
 
 @numba.njit(cache=True, nogil=True)
@@ -166,8 +175,8 @@ def _select_lines(prm, face, lo, hi, head, t1, t2, k, val):
         if not (val[i] and k[i] > 0):
             continue
         front = True
-        a1, in1 = _into(t1[i], lo[0], hi[0])
-        a2, in2 = _into(t2[i], lo[1], hi[1])
+        a1, in1 = _into(t1[i], lo[0], hi[0], head[0])
+        a2, in2 = _into(t2[i], lo[1], hi[1], head[1])
         if not (in1 and in2):
             continue
         g = prm[30] * math.cos(a2) + prm[31] * math.sin(a2)
@@ -206,8 +215,8 @@ def _limits_rows(prm, T, shift, face, lo, hi, head, residual_tol, singular_tol, 
                 th[n, 0], th[n, 1], res[n], k[n], it[n], code[n], fc[n] = r1, r2, rr, kk, 0, _SINGULAR, 0
                 done = True
                 break
-            a1, in1 = _into(r1, lo[0], hi[0])
-            a2, in2 = _into(r2, lo[1], hi[1])
+            a1, in1 = _into(r1, lo[0], hi[0], head[0])
+            a2, in2 = _into(r2, lo[1], hi[1], head[1])
             if c == _OK and in1 and in2:
                 th[n, 0], th[n, 1], res[n], k[n], it[n], code[n], fc[n] = a1, a2, rr, kk, nit, _OK, f
                 done = True
@@ -251,7 +260,8 @@ def aim_limits_rows(prm: np.ndarray, T: np.ndarray, face: int, shift: np.ndarray
         prm, T, shift: as :func:`aim_face_lines` (``T (N, 3)`` float, contiguous).
         face: 1 or 2.
         lo, hi: ``(2,)`` joint limits [rad] (infinite: free).
-        head: ``(2,)`` the head's angles in q [rad] (the tie-break).
+        head: ``(2,)`` the head's angles in q [rad] (the tie-break; of a solution's in-limit
+            representatives the nearest is taken).
 
     Returns:
         ``(theta (N, 2), residual, range, iterations, code, axis_distance, face (N,))``:
@@ -321,39 +331,61 @@ def forward_lines(L: np.ndarray, theta: np.ndarray, T: np.ndarray):
 
 
 @numba.njit(cache=True, nogil=True)
-def limit_rows(theta, lo, hi, out, inside):
+def limit_rows(theta, lo, hi, out, inside, ref):
     """Compiled core of :func:`into_limits` (callable from other kernels): ``theta (N, 2)`` into
-    ``out (N, 2)``, ``inside (N,)`` bool, limits ``lo, hi (2,)``."""
-    two_pi = 2.0 * math.pi
+    ``out (N, 2)``, ``inside (N,)`` bool, limits ``lo, hi (2,)``, representatives nearest
+    ``ref (2,)`` [rad]."""
     for i in range(theta.shape[0]):
         ok = True
         for j in range(2):
-            x = theta[i, j]
-            x = x - two_pi * math.floor((x + math.pi) / two_pi)     # [-pi, pi)
-            if x == -math.pi:
-                x = math.pi
-            if not (lo[j] <= x <= hi[j]):
-                for k in (-1.0, 1.0, -2.0, 2.0):
-                    c = x + two_pi * k
-                    if lo[j] <= c <= hi[j]:
-                        x = c
-                        break
+            x, inj = _into(theta[i, j], lo[j], hi[j], ref[j])
             out[i, j] = x
-            ok = ok and (lo[j] <= x <= hi[j])
+            ok = ok and inj
         inside[i] = ok
 
 
-def into_limits(theta: np.ndarray, limits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def into_limits(theta: np.ndarray, limits: np.ndarray,
+                near: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Angles ``(N, 2)`` wrapped to (-pi, pi], then moved by a multiple of 2 pi into
     ``limits (2, 2)`` when one lands inside; ``(theta, inside (N,) bool)``.
 
-    Infinite limits (continuous joints) keep the wrapped angle.
+    Where several multiples land inside (limits spanning more than 2 pi), the angle nearest
+    ``near (2,)`` [rad] (default 0) is taken.  Infinite limits (continuous joints) keep the
+    wrapped angle.
     """
     th = np.ascontiguousarray(theta, dtype=float).reshape(-1, 2)
+    ref = np.zeros(2) if near is None else np.ascontiguousarray(near, dtype=float).reshape(2)
     out, inside = np.empty_like(th), np.empty(th.shape[0], dtype=np.bool_)
     limit_rows(th, np.ascontiguousarray(limits[:, 0], dtype=float),
-                 np.ascontiguousarray(limits[:, 1], dtype=float), out, inside)
+               np.ascontiguousarray(limits[:, 1], dtype=float), out, inside, ref)
     return out, inside
+
+
+def limit_representatives(theta: np.ndarray, limits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Every representative ``theta + 2 pi (j1, j2)`` of angles ``theta (N, 2)`` inside
+    ``limits (2, 2)`` [rad]: ``(rows (M,), angles (M, 2))``, ``rows`` naming the input row.
+
+    A joint with infinite limits (continuous) has one, its angle wrapped to (-pi, pi]; a row
+    with no representative inside gives none.
+    """
+    two_pi = 2.0 * math.pi
+    w = np.asarray(theta, dtype=float).reshape(-1, 2)
+    w = w - two_pi * np.floor((w + math.pi) / two_pi)
+    w = np.where(w == -math.pi, math.pi, w)
+    per = []
+    for j in range(2):
+        lo, hi = float(limits[j, 0]), float(limits[j, 1])
+        if not (math.isfinite(lo) and math.isfinite(hi)):
+            per.append((w[:, j:j + 1], np.ones((w.shape[0], 1), bool)))
+            continue
+        ks = np.arange(math.floor((lo - math.pi) / two_pi), math.ceil((hi + math.pi) / two_pi) + 1,
+                       dtype=float)
+        a = w[:, j:j + 1] + two_pi * ks        # as _into computes them
+        per.append((a, (a >= lo) & (a <= hi)))
+    (a1, v1), (a2, v2) = per
+    ok = v1[:, :, None] & v2[:, None, :]
+    rows, i1, i2 = np.nonzero(ok)
+    return rows, np.stack([a1[rows, i1], a2[rows, i2]], axis=-1)
 
 
 @numba.njit(cache=True, nogil=True)
