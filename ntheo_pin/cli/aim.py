@@ -20,6 +20,7 @@ from .common import (
     add_threads_arg,
     add_urdf_chain_args,
     angle_out,
+    chain_aim_q,
     chain_from_args,
     check_chain_options,
     exit_codes,
@@ -71,7 +72,8 @@ def run(args: argparse.Namespace) -> int:
     unit = "metres" if args.urdf else "instrument units"
     if args.urdf:
         chain = chain_from_args(args)
-        aimer = lambda chunk: chain.aim(chunk, face=face,  # noqa: E731
+        q_aim = chain_aim_q(chain, args)
+        aimer = lambda chunk: chain.aim(chunk, face=face, q=q_aim,  # noqa: E731
                                         method=args.method or "exact")
     else:
         theo = load_instrument(args.instrument)

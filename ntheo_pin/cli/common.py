@@ -29,7 +29,7 @@ __all__ = [
     "EXIT_OK", "EXIT_INTERNAL", "EXIT_INPUT", "EXIT_NOT_OK", "EXIT_BROKEN_PIPE",
     "exit_codes", "add_instrument_arg", "add_face_arg", "add_method_arg", "add_output_arg",
     "add_degrees_arg", "add_urdf_chain_args", "check_chain_options", "load_instrument",
-    "read_targets", "read_q0", "chain_from_args", "angle_out", "face_value", "add_threads_arg",
+    "read_targets", "read_q0", "chain_from_args", "chain_aim_q", "angle_out", "face_value", "add_threads_arg",
     "iter_targets", "check_target_rows",
 ]
 
@@ -100,7 +100,9 @@ def add_urdf_chain_args(p: argparse.ArgumentParser) -> None:
                    help="posture of the rest of the robot: a JSON map joint name -> value "
                    "(1-dof joints), or a full configuration of length nq as a JSON list or a "
                    ".npy (free-flyer x y z qx qy qz qw first with --floating-base; with mimic "
-                   "joints, of either model: with mimic joints following, or independent) "
+                   "joints, of either model: with mimic joints following, or independent); "
+                   "a full configuration's head joint values are the head's angles in q (the pan "
+                   "angle for targets on the pan axis, the tie-break between solutions) "
                    "(default: neutral)")
     g.add_argument("--floating-base", action="store_true",
                    help="build the model with a free-flyer root joint (nq += 7) (default: fixed base)")
@@ -308,6 +310,16 @@ def chain_from_args(args: argparse.Namespace):
     if chain.model_note and q0 is not None and not isinstance(q0, dict):
         print(f"{cmd}: note: {chain.model_note}", file=sys.stderr)
     return chain
+
+
+def chain_aim_q(chain, args: argparse.Namespace) -> np.ndarray:
+    """The configuration ``(nq,)`` that ``ntheo aim`` aims from: ``chain.q_home``, or a full
+    ``--q0`` vector as given, its head joints' values kept as the head angles (the pan-axis hint
+    and the nearest-solution choice, as ``ChainAimer.aim(T, q=q0)``)."""
+    q0 = read_q0(args.q0)
+    if q0 is None or isinstance(q0, dict):
+        return chain.q_home
+    return chain.config(q0)
 
 
 def angle_out(a: np.ndarray, degrees: bool) -> np.ndarray:
