@@ -741,7 +741,7 @@ class ChainAimer:
                 cand[near], good[near], _ = self._lines_candidates(post, T[near], residual_tol, 0.0)
             free_t[axis] = ga.any(axis=1)
             hold_t[axis] = h
-        c = self.to_limits(cand)
+        c = self.to_limits(cand, post.head)
         keep = good & self.in_limits(c)
         for a in range(cand.shape[1]):            # duplicates (same line twice) merged
             for b in range(a):
@@ -749,6 +749,10 @@ class ChainAimer:
                 keep[:, a] &= ~(same & keep[:, b])
         rows, cols = np.nonzero(keep)
         rep, ang = limit_representatives(c[rows, cols], self.limits)   # each 2 pi one in the limits
+        c0 = c[rows[rep], cols[rep], 0]
+        one = ~free_t[rows[rep]] | (np.abs(ang[:, 0] - c0) < 1e-9)    # on the axis: the hint only
+        rep, ang = rep[one], ang[one]
+        ang[:, 0] = np.where(free_t[rows[rep]], c0[one], ang[:, 0])
         rows = rows[rep]
         none = np.flatnonzero(~keep.any(axis=1))
         idx = np.concatenate([rows, none])

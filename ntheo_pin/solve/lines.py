@@ -149,9 +149,11 @@ def _into(x, lo, hi, ref):
 
     ``x`` wrapped to (-pi, pi]; with finite limits, of its representatives ``x + 2 pi j``
     inside ``[lo, hi]`` the one nearest ``ref`` [rad] (limits spanning more than 2 pi hold
-    several); the wrapped angle when none is inside or the joint is continuous.
+    several; ``x`` itself, unrounded, when it is that one); the wrapped angle when none is
+    inside or the joint is continuous.
     """
     two_pi = 2.0 * math.pi
+    x0 = x
     x = x - two_pi * math.floor((x + math.pi) / two_pi)
     if x == -math.pi:
         x = math.pi
@@ -162,7 +164,7 @@ def _into(x, lo, hi, ref):
     for d in (0.0, -1.0, 1.0):      # rounding at a limit: the neighbours
         c = x + two_pi * (j + d)
         if lo <= c <= hi:
-            return c, True
+            return (x0 if abs(c - x0) < 1.0 and lo <= x0 <= hi else c), True   # x0 itself: unrounded
     return x, False
 
 
