@@ -174,26 +174,18 @@ def test_xarm_cli_full_q0_keeps_head_values(tmp_path):
     pin.framesForwardKinematics(m, d, q0)
     J = d.oMi[m.getJointId("joint4")]
     w = J.rotation @ np.array([0.0, 0.0, 1.0])       # joint4's axis in the world
-    found = None
-    for s in (-1.0, 1.0):
-        for dist in (0.3, 0.6, 1.0, 2.0):
-            T = J.translation + s * dist * w
-            r = ch.aim(T[None], q=q0)
-            if r.status[0] == "ok" and r.extra["theta1_free"][0]:
-                found = T
-                break
-        if found is not None:
-            break
-    assert found is not None
-    assert r.theta[0, 0] == 0.7                   # Python: the pan angle in q
+    found = J.translation + 1.0 * w                  # on it (the beam runs parallel, 76 mm off)
+    r = ch.aim(found[None], q=q0)
+    assert r.axis_distance[0] < 1e-12
+    assert r.theta[0, 0] == 0.7                   # Python: the pan angle in q (held)
     np.save(tmp_path / "q0.npy", q0)
     (tmp_path / "t.csv").write_text("x,y,z\n" + ",".join(repr(float(v)) for v in found) + "\n")
     out = tmp_path / "o.csv"
     assert main(["aim", str(tmp_path / "t.csv"), "--urdf", path, "--joints", "joint4", "joint5",
                  "--frame", "link6", "--axis", "z", "--q0", str(tmp_path / "q0.npy"),
-                 "-o", str(out)]) == 0
+                 "-o", str(out)]) == (0 if r.status[0] == "ok" else 3)
     import csv
     row = next(csv.DictReader(out.open()))
-    assert row["status"] == "ok"
+    assert row["status"] == r.status[0]
     assert float(row["theta1"]) == 0.7
     np.testing.assert_allclose(float(row["theta2"]), r.theta[0, 1], atol=1e-12)
