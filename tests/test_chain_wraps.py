@@ -113,7 +113,7 @@ def test_wide_pan_nearest_to_q_and_all_complete(wide, pan_q):
             _check_rows(chain, q, T, r, 0)
             one = chain.aim(T[:1].copy(), face=face, q=q, method=method)
             assert np.array_equal(one.theta[0], r.theta[0])
-            for i, th in enumerate(r.theta):   # nearest to q among this solution's 2 pi shifts
+            for th in r.theta:   # nearest to q among this solution's 2 pi shifts
                 shifts = th[0] + TWO_PI * np.arange(-4, 5)
                 shifts = shifts[(shifts >= chain.limits[0, 0]) & (shifts <= chain.limits[0, 1])]
                 assert abs(th[0] - pan_q) <= np.abs(shifts - pan_q).min() + 1e-12

@@ -57,8 +57,14 @@ from ..solve.axis import axis_lines, held_best_pointing, theta1_hints
 from ..solve.exact import solve_lines
 from ..solve.limits import best_pointing
 from ..solve.linear import gauss_newton
-from ..solve.lines import (aim_limits_rows, forward_lines, frame_lines, into_limits,
-                           limit_representatives, reachable_face)
+from ..solve.lines import (
+    aim_limits_rows,
+    forward_lines,
+    frame_lines,
+    into_limits,
+    limit_representatives,
+    reachable_face,
+)
 from ..solve.result import (
     MAX_TARGET_COORD,
     RESIDUAL_TOL,
