@@ -57,7 +57,14 @@ from ..solve.axis import axis_lines, held_best_pointing, theta1_hints
 from ..solve.exact import solve_lines
 from ..solve.limits import best_pointing, face_interval
 from ..solve.linear import gauss_newton
-from ..solve.lines import aim_limits_rows, forward_lines, frame_lines, into_limits, reachable_face
+from ..solve.lines import (
+    aim_limits_rows,
+    forward_lines,
+    frame_lines,
+    into_limits,
+    limit_representatives,
+    reachable_face,
+)
 from ..solve.options import VERIFY, check_aim_options
 from ..solve.result import (
     MAX_TARGET_COORD,
@@ -551,13 +558,15 @@ class ChainAimer:
         th = np.asarray(theta, dtype=float)
         return np.all((th >= self.limits[:, 0]) & (th <= self.limits[:, 1]), axis=-1)
 
-    def to_limits(self, theta) -> np.ndarray:
+    def to_limits(self, theta, near=None) -> np.ndarray:
         """Each angle moved by a multiple of 2 pi into the limits when one lands inside, else wrapped.
 
-        Continuous joints are wrapped to (-pi, pi] (:func:`ntheo_pin.solve.lines.into_limits`).
+        Where several land inside (limits spanning more than 2 pi), the one nearest ``near
+        (2,)`` [rad] (default 0).  Continuous joints are wrapped to (-pi, pi]
+        (:func:`ntheo_pin.solve.lines.into_limits`).
         """
         th = np.asarray(theta, dtype=float)
-        return into_limits(th.reshape(-1, 2), self.limits)[0].reshape(th.shape)
+        return into_limits(th.reshape(-1, 2), self.limits, near)[0].reshape(th.shape)
 
     # ------------------------------------------------------------------ aiming
     def _targets(self, targets, target_frame, post: Posture) -> np.ndarray:
@@ -581,13 +590,13 @@ class ChainAimer:
     def _select(self, post: Posture, cand: np.ndarray, good: np.ndarray, face: int,
                 strict: bool = False):
         """Per row, the good candidate inside the limits: on ``face``, else (not ``strict``) the
-        other face; nearest to the head's angles in q among equals.  ``cand (n, K, 2)``,
-        ``good (n, K)``.
+        other face; nearest to the head's angles in q among equals (and among a solution's 2 pi
+        representatives).  ``cand (n, K, 2)``, ``good (n, K)``.
 
         Returns:
             ``(theta (n, 2), found (n,) bool, face (n,))``.
         """
-        c = self.to_limits(cand)
+        c = self.to_limits(cand, post.head)
         fc = self._faces(post.prm, c[..., 1])
         pref = np.where(fc == face, 0.0, 1.0) * 100.0
         dist = np.abs(wrap_angle(c - post.head)).sum(axis=-1)
@@ -743,7 +752,8 @@ class ChainAimer:
         return rows
 
     def _solve_all(self, post, T, residual_tol, singular_tol, theta1_hint=None):
-        """face="all": every distinct in-limit front solution; one failure row per target without.
+        """face="all": every distinct in-limit front solution, each of its 2 pi representatives in
+        the limits one row; one failure row per target without.
 
         Targets on the pan axis: the hinted lines (theta1_free), near it the general solver
         without the axis cut-off; ``hold`` (per row) the hinted theta1 of failure rows there."""
@@ -762,16 +772,22 @@ class ChainAimer:
                 cand[near], good[near], _ = self._lines_candidates(post, T[near], residual_tol, 0.0)
             free_t[axis] = ga.any(axis=1)
             hold_t[axis] = h
-        c = self.to_limits(cand)
+        c = self.to_limits(cand, post.head)
         keep = good & self.in_limits(c)
         for a in range(cand.shape[1]):            # duplicates (same line twice) merged
             for b in range(a):
                 same = np.abs(wrap_angle(c[:, a] - c[:, b])).max(axis=-1) <= 1e-9
                 keep[:, a] &= ~(same & keep[:, b])
         rows, cols = np.nonzero(keep)
+        rep, ang = limit_representatives(c[rows, cols], self.limits)   # each 2 pi one in the limits
+        c0 = c[rows[rep], cols[rep], 0]
+        one = ~free_t[rows[rep]] | (np.abs(ang[:, 0] - c0) < 1e-9)    # on the axis: the hint only
+        rep, ang = rep[one], ang[one]
+        ang[:, 0] = np.where(free_t[rows[rep]], c0[one], ang[:, 0])
+        rows = rows[rep]
         none = np.flatnonzero(~keep.any(axis=1))
         idx = np.concatenate([rows, none])
-        theta = np.concatenate([c[rows, cols], np.zeros((none.size, 2))])
+        theta = np.concatenate([ang, np.zeros((none.size, 2))])
         code = np.concatenate([np.full(rows.size, _OK),
                                np.where(good[none].any(axis=1), _OUT, _UNREACHABLE)])
         fcol = np.where(code == _OK, self._faces(post.prm, theta[:, 1]), 0)
@@ -906,7 +922,7 @@ class ChainAimer:
             self._hi, post.head, residual_tol=residual_tol, singular_tol=singular_tol)
         theta, Q = np.empty((1, 2)), np.empty((1, self.model.nq))
         c = finish_one(th, res, k, code, self._lo, self._hi, post.prm[18], residual_tol,
-                       post.q_base, self._head_q, theta, Q)
+                       post.q_base, self._head_q, theta, Q, post.head)
         if c < 0 or (strict and fc[0] != face):
             return None
         return AimResult(theta=theta, residual=res, range=k, iterations=its,
