@@ -72,8 +72,13 @@ class StatusCounts:
 
 
 def report_summary(args: argparse.Namespace, command: str, text: str) -> None:
-    """Print ``ntheo COMMAND: TEXT; exit 3`` on stderr, unless ``--quiet``."""
+    """Print ``ntheo COMMAND: TEXT; exit 3`` on stderr, unless ``--quiet``; what the command
+    printed on stdout before is flushed first, so that a terminal shows both in their order."""
     if not getattr(args, "quiet", False):
+        try:
+            sys.stdout.flush()
+        except (OSError, ValueError):
+            pass                    # a failed stdout is the exit code's business (cli.main)
         print(f"ntheo {command}: {text}; exit 3", file=sys.stderr)
 
 
