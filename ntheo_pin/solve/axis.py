@@ -44,7 +44,7 @@ import math
 
 import numpy as np
 
-from ..core.kinematics import face_coefficients, forward_params, lines_params
+from ..core.kinematics import face_coefficients, forward_params, lines_params, wrap_angle
 from ..core.lie import dot
 from ..errors import SolverError
 from .estimate import orthogonal_estimate
@@ -234,9 +234,12 @@ def axis_face_rows(theo, theo_c, C, res, rows: np.ndarray, face: int, hints: np.
         dst = rows[miss]
         st[dst] = np.where(onface[miss].any(axis=1), "out_of_limits", "unreachable")
         params = lines_params(theo_c)
-        if lo <= -math.pi and hi >= math.pi:   # no limit: the whole half-turn of the face
+        free = lo <= -math.pi and hi >= math.pi
+        if free:   # no limit: the whole half-turn of the face
             lo, hi = -3.0 * math.pi, 3.0 * math.pi
         theta, _ = held_best_pointing(params, T[miss], h[miss], face_interval(theo, face, lo, hi))
+        if free:   # back to (-pi, pi] (AimResult)
+            theta[:, 1] = wrap_angle(theta[:, 1])
         P, V = forward_params(params, theta)
         D = T[miss] - P
         res.theta[dst] = theta

@@ -126,7 +126,7 @@ from ._kernels import (
 from ._reference import candidate_gap, select_numpy, solve_numpy
 from .axis import axis_all_rows, axis_face_rows, theta1_hints
 from .estimate import orthogonal_estimate
-from .limits import best_effort_rows
+from .limits import best_effort_rows, missed_rows
 from .result import (
     RESIDUAL_TOL,
     SINGULAR_TOL,
@@ -135,6 +135,7 @@ from .result import (
     apply_limits,
     centred,
     check_targets,
+    close_range,
     default_limits,
     set_pointing_error,
 )
@@ -361,11 +362,13 @@ def aim_exact(theo, targets: np.ndarray, face: int | str = 1, *,
     apply_limits(theo, res)
     if face != "all" and not default_limits(theo):
         _other_in_limits(theo, theo_c, T0, C, face, res, residual_tol, singular_tol, backend)
-        best_effort_rows(theo, res, np.flatnonzero(res.status == "out_of_limits"), int(face))
+    if face != "all" and not res.face.all():   # rows that do not hit: the best pointing
+        best_effort_rows(theo, res, missed_rows(res), int(face))
     if axis.size:
         assert hints is not None
         axis_face_rows(theo, theo_c, C, res, axis, int(face), hints, residual_tol,
                        lambda rows: _near_axis(theo, theo_c, C, T0[rows], face, residual_tol, backend))
+    close_range(theo, res)
     set_pointing_error(res)
     return res
 

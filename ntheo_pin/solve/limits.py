@@ -37,13 +37,13 @@ import math
 
 import numpy as np
 
-from ..core.kinematics import face_coefficients, forward_params, lines_params
+from ..core.kinematics import face_coefficients, forward_params, lines_params, wrap_angle
 from ..core.lie import dot
 from ._limits_kernels import best_pointing_numba
 from .result import AimResult, centred, default_limits
 
 __all__ = ["GRID", "ZOOM", "ROUNDS", "STARTS", "pointing_error", "best_pointing",
-           "limit_box", "face_interval", "best_effort_rows"]
+           "limit_box", "face_interval", "best_effort_rows", "missed_rows"]
 
 GRID = 48
 ZOOM = 9
@@ -172,21 +172,32 @@ def face_interval(theo, face: int, lo: float, hi: float) -> tuple[float, float]:
     return best[0], best[1]
 
 
+def missed_rows(res: AimResult) -> np.ndarray:
+    """Indices of the rows that do not hit: ``out_of_limits`` or ``unreachable``."""
+    return np.flatnonzero((res.status == "out_of_limits") | (res.status == "unreachable"))
+
+
 def best_effort_rows(theo, res: AimResult, rows: np.ndarray, face: int) -> None:
     """Instrument form, in place: ``rows`` of ``res`` get the best in-limit pointing.
 
     theta1 is free, theta2 within ``theo.horizontal_limits`` and on the
-    requested face where the limits allow (:func:`face_interval`); residual,
-    range (forward kinematics of ``theo``) and ``pointing_error`` are those of
-    the new angles; face 0 (the row has no solution); the status is kept.
+    requested face where the limits allow (:func:`face_interval`; without
+    limits the face's whole half-turn, theta2 then wrapped to (-pi, pi]);
+    theta1 is wrapped to (-pi, pi].  Residual, range (forward kinematics of
+    ``theo``) and ``pointing_error`` are those of the new angles; face 0 (the
+    row has no solution); the status is kept.
     """
-    if rows.size == 0 or default_limits(theo):
+    if rows.size == 0:
         return
+    free = default_limits(theo)
+    lo, hi = (-3.0 * math.pi, 3.0 * math.pi) if free else theo.horizontal_limits
     theo_c, C = centred(theo)          # solve where the numbers are of the target distance
     params = lines_params(theo_c)
     T = res.targets[rows] - C
-    limits = [(-math.inf, math.inf), face_interval(theo, face, *theo.horizontal_limits)]
-    theta, err = best_pointing(params, T, limits)
+    theta, err = best_pointing(params, T, [(-math.inf, math.inf), face_interval(theo, face, lo, hi)])
+    theta[:, 0] = wrap_angle(theta[:, 0])
+    if free:
+        theta[:, 1] = wrap_angle(theta[:, 1])
     P, V = forward_params(params, theta)
     D = T - P
     res.theta[rows] = theta

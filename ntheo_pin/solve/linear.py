@@ -70,6 +70,7 @@ from .exact import (
     check_threads,
     kernel_params_cached,
 )
+from .limits import best_effort_rows, missed_rows
 from .result import (
     BRANCH_TOL,
     MAX_ITER,
@@ -79,6 +80,7 @@ from .result import (
     AimResult,
     apply_limits,
     check_targets,
+    close_range,
     set_pointing_error,
 )
 
@@ -246,6 +248,8 @@ def _axis_rows(theo, T0, face, res, theta1_hint, residual_tol, singular_tol, bac
     hint, :mod:`ntheo_pin.solve.axis`); ``pointing_error`` of every row (:func:`set_pointing_error`)."""
     hints = None if theta1_hint is None else theta1_hints(theta1_hint, T0.shape[0])
     res.extra["theta1_free"] = np.zeros(len(res), bool)
+    if not res.face.all():   # rows that do not hit: the best pointing (as aim_exact; axis rows below)
+        best_effort_rows(theo, res, missed_rows(res), face)
     rows = np.flatnonzero(res.status == "singular") if not res.face.all() else np.zeros(0, np.int64)
     if rows.size:
         ex = aim_exact(theo, T0[rows], face, residual_tol=residual_tol, singular_tol=singular_tol,
@@ -261,7 +265,7 @@ def _axis_rows(theo, T0, face, res, theta1_hint, residual_tol, singular_tol, bac
             es[rows] = ex.status
             res.extra["exact_status"] = es
             res.extra["other_branch"][rows] = False
-    return set_pointing_error(res)
+    return set_pointing_error(close_range(theo, res))
 
 
 def exact_diagnosis(theo, T, face, res, *, residual_tol, singular_tol) -> None:

@@ -44,6 +44,7 @@ from ..errors import SolverError
 
 __all__ = [
     "AimResult",
+    "close_range",
     "STATUSES",
     "STEP_TOL",
     "RESIDUAL_TOL",
@@ -255,6 +256,15 @@ def pointing_angles(residual: np.ndarray, rng: np.ndarray) -> np.ndarray:
         far = ~near
         out[far] = np.arctan2(residual[far], rng[far])
     return out
+
+
+def close_range(theo, res: AimResult) -> AimResult:
+    """Angles of exactly -pi (``atan2(-0.0, x < 0)``) made pi, in place: theta1 always,
+    theta2 without limits, so the angles lie in (-pi, pi] (:class:`AimResult`)."""
+    for j in (0, 1) if default_limits(theo) else (0,):
+        col = res.theta[:, j]
+        col[col == -math.pi] = math.pi
+    return res
 
 
 def set_pointing_error(res: AimResult) -> AimResult:
