@@ -362,7 +362,7 @@ def aim_exact(theo, targets: np.ndarray, face: int | str = 1, *,
     apply_limits(theo, res)
     if face != "all" and not default_limits(theo):
         _other_in_limits(theo, theo_c, T0, C, face, res, residual_tol, singular_tol, backend)
-    if face != "all" and not res.face.all():   # rows that do not hit: the best pointing
+    if face != "all" and not (res.face.all() and default_limits(theo)):   # missed rows: the best pointing
         best_effort_rows(theo, res, missed_rows(res), int(face))
     if axis.size:
         assert hints is not None

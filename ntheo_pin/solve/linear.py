@@ -81,6 +81,7 @@ from .result import (
     apply_limits,
     check_targets,
     close_range,
+    default_limits,
     set_pointing_error,
 )
 
@@ -248,7 +249,7 @@ def _axis_rows(theo, T0, face, res, theta1_hint, residual_tol, singular_tol, bac
     hint, :mod:`ntheo_pin.solve.axis`); ``pointing_error`` of every row (:func:`set_pointing_error`)."""
     hints = None if theta1_hint is None else theta1_hints(theta1_hint, T0.shape[0])
     res.extra["theta1_free"] = np.zeros(len(res), bool)
-    if not res.face.all():   # rows that do not hit: the best pointing (as aim_exact; axis rows below)
+    if not (res.face.all() and default_limits(theo)):   # missed rows: the best pointing (as aim_exact)
         best_effort_rows(theo, res, missed_rows(res), face)
     rows = np.flatnonzero(res.status == "singular") if not res.face.all() else np.zeros(0, np.int64)
     if rows.size:
