@@ -90,10 +90,12 @@ def test_unreachable_rows_without_limits_carry_the_best_pointing(method):
     res = (aim_exact if method == "exact" else aim_linear)(theo, T, 1)
     assert (res.status == "unreachable").all()
     assert res.pointing_error is not None
+    assert (np.abs(res.theta[:, 1]) >= 0.5 * math.pi - 1e-12).all()
     for n in range(len(T)):
-        ref = _grid_minimum(theo, T[n], -math.pi, math.pi)
-        # face 1 only: at least the unrestricted grid's minimum, never above the face's best
-        assert res.pointing_error[n] >= ref - 1e-9
+        # face 1 of this instrument (laser at right angles to both axes, 20 mm above them):
+        # |theta2| > pi/2 (at theta2 = 0.15 the first target is hit on face 2)
+        ref = _grid_minimum(theo, T[n], 0.5 * math.pi, 1.5 * math.pi)
+        assert abs(res.pointing_error[n] - ref) <= 1e-9, (n, res.pointing_error[n], ref)
         own = float(_error(theo, res.theta[n, 0], res.theta[n, 1], T[n]))
         assert abs(own - res.pointing_error[n]) <= 1e-12
 
