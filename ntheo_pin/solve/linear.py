@@ -70,7 +70,7 @@ from .exact import (
     check_threads,
     kernel_params_cached,
 )
-from .limits import best_effort_rows, missed_rows
+from .limits import best_effort_rows
 from .result import (
     BRANCH_TOL,
     MAX_ITER,
@@ -81,7 +81,6 @@ from .result import (
     apply_limits,
     check_targets,
     close_range,
-    default_limits,
     set_pointing_error,
 )
 
@@ -249,8 +248,8 @@ def _axis_rows(theo, T0, face, res, theta1_hint, residual_tol, singular_tol, bac
     hint, :mod:`ntheo_pin.solve.axis`); ``pointing_error`` of every row (:func:`set_pointing_error`)."""
     hints = None if theta1_hint is None else theta1_hints(theta1_hint, T0.shape[0])
     res.extra["theta1_free"] = np.zeros(len(res), bool)
-    if not (res.face.all() and default_limits(theo)):   # missed rows: the best pointing (as aim_exact)
-        best_effort_rows(theo, res, missed_rows(res), face)
+    if not res.face.all():   # unreachable rows: the best pointing (out_of_limits rows keep the solution)
+        best_effort_rows(theo, res, np.flatnonzero(res.status == "unreachable"), face)
     rows = np.flatnonzero(res.status == "singular") if not res.face.all() else np.zeros(0, np.int64)
     if rows.size:
         ex = aim_exact(theo, T0[rows], face, residual_tol=residual_tol, singular_tol=singular_tol,
