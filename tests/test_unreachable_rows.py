@@ -126,4 +126,6 @@ def test_every_angle_is_in_its_documented_range(path, method, face):
         rows = np.isin(res.status, ("ok", "unreachable", "out_of_limits"))
         if face == "all":
             rows &= res.status == "ok"
+        if method == "linear":   # its out_of_limits rows keep the solution found (docs/aiming.md)
+            rows &= res.status != "out_of_limits"
         assert ((t2[rows] >= lo) & (t2[rows] <= hi)).all(), res.status[rows][(t2[rows] < lo) | (t2[rows] > hi)]
