@@ -308,7 +308,9 @@ def aim_exact(theo, targets: np.ndarray, face: int | str = 1, *,
     of the same face inside the limits is taken instead when there is one,
     else the row gets the in-limit angles that point nearest the target
     (:func:`ntheo_pin.solve.limits.best_effort_rows`, its ``pointing_error``
-    > 0, face 0).
+    > 0, face 0); ``unreachable`` rows of face 1/2 get the best pointing too,
+    with limits or without.  Angles are in (-pi, pi] (theta2 inside the limits
+    where these reach beyond).
 
     Args:
         theo: Instrument.

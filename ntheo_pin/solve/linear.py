@@ -186,7 +186,9 @@ def aim_linear(theo, targets: np.ndarray, face: int = 1, *, step_tol: float = ST
 
     Solved in the instrument-centred frame (:func:`~ntheo_pin.solve.result.centred`);
     ``ok`` rows with theta2 outside ``theo.horizontal_limits`` become
-    ``out_of_limits`` (:func:`~ntheo_pin.solve.result.apply_limits`).
+    ``out_of_limits`` (:func:`~ntheo_pin.solve.result.apply_limits`), keeping
+    the solution; ``unreachable`` rows get the best pointing
+    (:func:`ntheo_pin.solve.limits.best_effort_rows`).
 
     Returns:
         :class:`AimResult` with one row per target (targets, ranges, residuals
