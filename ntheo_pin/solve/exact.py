@@ -126,7 +126,7 @@ from ._kernels import (
 from ._reference import candidate_gap, select_numpy, solve_numpy
 from .axis import axis_all_rows, axis_face_rows, theta1_hints
 from .estimate import orthogonal_estimate
-from .limits import best_effort_rows
+from .limits import best_effort_rows, missed_rows
 from .options import check_aim_options, check_face
 from .result import (
     RESIDUAL_TOL,
@@ -136,6 +136,7 @@ from .result import (
     apply_limits,
     centred,
     check_targets,
+    close_range,
     default_limits,
     set_pointing_error,
 )
@@ -297,7 +298,9 @@ def aim_exact(theo, targets: np.ndarray, face: int | str = 1, *,
     of the same face inside the limits is taken instead when there is one,
     else the row gets the in-limit angles that point nearest the target
     (:func:`ntheo_pin.solve.limits.best_effort_rows`, its ``pointing_error``
-    > 0, face 0).
+    > 0, face 0); ``unreachable`` rows of face 1/2 get the best pointing too,
+    with limits or without.  Angles are in (-pi, pi] (theta2 inside the limits
+    where these reach beyond).
 
     Args:
         theo: Instrument.
@@ -351,13 +354,15 @@ def aim_exact(theo, targets: np.ndarray, face: int | str = 1, *,
     apply_limits(theo, res)
     if face != "all" and not default_limits(theo):
         _other_in_limits(theo, theo_c, T0, C, face, res, residual_tol, singular_tol, backend)
-        best_effort_rows(theo, res, np.flatnonzero(res.status == "out_of_limits"), int(face))
     elif face == "all" and not default_limits(theo):
         res = _all_in_limits(theo, res)
+    if face != "all" and not (res.face.all() and default_limits(theo)):   # missed rows: the best pointing
+        best_effort_rows(theo, res, missed_rows(res), int(face))
     if axis.size:
         assert hints is not None
         axis_face_rows(theo, theo_c, C, res, axis, int(face), hints, residual_tol,
                        lambda rows: _near_axis(theo, theo_c, C, T0[rows], face, residual_tol, backend))
+    close_range(theo, res)
     set_pointing_error(res)
     return res
 

@@ -80,6 +80,7 @@ from .result import (
     AimResult,
     apply_limits,
     check_targets,
+    close_range,
     set_pointing_error,
 )
 
@@ -186,7 +187,8 @@ def aim_linear(theo, targets: np.ndarray, face: int = 1, *, step_tol: float = ST
     Solved in the instrument-centred frame (:func:`~ntheo_pin.solve.result.centred`);
     ``ok`` rows with theta2 outside ``theo.horizontal_limits`` become
     ``out_of_limits`` (:func:`~ntheo_pin.solve.result.apply_limits`) and carry
-    the best in-limit pointing, face 0 (:func:`~ntheo_pin.solve.limits.best_effort_rows`).
+    the best in-limit pointing, face 0 (:func:`~ntheo_pin.solve.limits.best_effort_rows`);
+    so do ``unreachable`` rows.
 
     Returns:
         :class:`AimResult` with one row per target (targets, ranges, residuals
@@ -257,6 +259,8 @@ def _axis_rows(theo, T0, face, res, theta1_hint, residual_tol, singular_tol, bac
     hint, :mod:`ntheo_pin.solve.axis`); ``pointing_error`` of every row (:func:`set_pointing_error`)."""
     hints = None if theta1_hint is None else theta1_hints(theta1_hint, T0.shape[0])
     res.extra["theta1_free"] = np.zeros(len(res), bool)
+    if not res.face.all():   # unreachable rows: the best pointing (out_of_limits ones have it: _limited)
+        best_effort_rows(theo, res, np.flatnonzero(res.status == "unreachable"), face)
     rows = np.flatnonzero(res.status == "singular") if not res.face.all() else np.zeros(0, np.int64)
     if rows.size:
         ex = aim_exact(theo, T0[rows], face, residual_tol=residual_tol, singular_tol=singular_tol,
@@ -272,7 +276,7 @@ def _axis_rows(theo, T0, face, res, theta1_hint, residual_tol, singular_tol, bac
             es[rows] = ex.status
             res.extra["exact_status"] = es
             res.extra["other_branch"][rows] = False
-    return set_pointing_error(res)
+    return set_pointing_error(close_range(theo, res))
 
 
 def exact_diagnosis(theo, T, face, res, *, residual_tol, singular_tol) -> None:
