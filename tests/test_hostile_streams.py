@@ -286,11 +286,11 @@ def test_item6_import_leaves_the_handlers_as_they_were():
 # ============================================================================ item 12
 def test_item12_unknown_option_prints_the_commands_usage(targets, capsys):
     with pytest.raises(SystemExit) as exc:
-        main(["view", str(targets), "--quiet"])
+        main(["view", str(targets), "--no-such-option"])   # (view has --quiet now)
     err = capsys.readouterr().err
     assert exc.value.code == 2
     assert err.startswith("usage: ntheo view "), err
-    assert "unrecognized arguments: --quiet" in err
+    assert "unrecognized arguments: --no-such-option" in err
 
 
 def test_item12_unknown_option_of_aim_prints_aims_usage(targets, capsys):
