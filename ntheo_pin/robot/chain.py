@@ -561,8 +561,8 @@ class ChainAimer:
     def to_limits(self, theta, near=None) -> np.ndarray:
         """Each angle moved by a multiple of 2 pi into the limits when one lands inside, else wrapped.
 
-        Where several land inside (limits spanning more than 2 pi), the one nearest ``near
-        (2,)`` [rad] (default 0).  Continuous joints are wrapped to (-pi, pi]
+        Where several land inside (limits spanning more than 2 pi), the one nearest
+        ``near (2,)`` [rad] (default 0).  Continuous joints are wrapped to (-pi, pi]
         (:func:`ntheo_pin.solve.lines.into_limits`).
         """
         th = np.asarray(theta, dtype=float)
