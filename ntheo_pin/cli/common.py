@@ -19,7 +19,7 @@ from ..core.instrument import as_float, name_problem
 from ..errors import InputFileError, NTheoError, line_of, short_repr
 from ..files.inputs import read_input_bytes
 from ..files.jsonfile import read_json
-from ..files.tables import iter_table, read_table
+from ..files.tables import iter_table, parse_npy_header, read_table
 from ..robot.urdf import BEAM_AXES
 from ..solve.dispatch import METHODS
 from ..solve.result import MAX_TARGET_COORD, first_out_of_range
@@ -261,15 +261,9 @@ def _q0_npy(path: str) -> np.ndarray:
     data = read_input_bytes(path, InputFileError, "--q0")
     fh = io.BytesIO(data)
     try:
-        version = np.lib.format.read_magic(fh)
-        reader = {(1, 0): np.lib.format.read_array_header_1_0,
-                  (2, 0): np.lib.format.read_array_header_2_0}.get(version)
-        if reader is None:
-            raise ValueError(f"unsupported .npy version {version}")
-        shape, _, dtype = reader(fh, max_header_size=1 << 16)
-    except Exception as exc:  # noqa: BLE001 - numpy raises ValueError, EOFError, SyntaxError, TokenError...
-        raise InputFileError(f"--q0: cannot read the .npy file: {type(exc).__name__}: "
-                             f"{str(exc)[:100]}", file=path) from None
+        shape, _, dtype = parse_npy_header(fh, 1 << 16)
+    except ValueError as exc:
+        raise InputFileError(f"--q0: cannot read the .npy file: {exc}", file=path) from None
     if len(shape) != 1 or dtype.kind not in "iuf" or dtype.hasobject or not shape[0] > 0:
         raise InputFileError(f"--q0 .npy must hold a 1-D real array (a configuration), "
                              f"got shape {shape}, dtype {dtype}", file=path)

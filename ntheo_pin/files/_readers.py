@@ -33,7 +33,7 @@ import numpy as np
 
 from ..errors import InputFileError
 
-__all__ = ["iter_csv", "iter_npy", "npy_header", "NUMBER", "BLOCK", "FIELD_LIMIT", "MAX_LINE"]
+__all__ = ["iter_csv", "iter_npy", "npy_header", "parse_npy_header", "NUMBER", "BLOCK", "FIELD_LIMIT", "MAX_LINE"]
 
 #: Bytes per CSV block (one block is parsed at a time).
 BLOCK = 8 << 20
@@ -333,6 +333,25 @@ class _Joined(io.RawIOBase):
 
 
 # --------------------------------------------------------------------------- NPY
+def parse_npy_header(fh, max_header_size: int) -> tuple[tuple, bool, np.dtype]:
+    """``(shape, fortran_order, dtype)`` of the ``.npy`` header at ``fh``'s position (versions
+    1.0 and 2.0), read without making the array.
+
+    Raises:
+        ValueError: ``"Kind: message"`` of whatever numpy's header parser raised (ValueError,
+            EOFError, SyntaxError, TokenError...), for the caller's located message.
+    """
+    try:
+        version = np.lib.format.read_magic(fh)
+        reader = {(1, 0): np.lib.format.read_array_header_1_0,
+                  (2, 0): np.lib.format.read_array_header_2_0}.get(version)
+        if reader is None:
+            raise ValueError(f"unsupported .npy version {version}")
+        return reader(fh, max_header_size=max_header_size)
+    except Exception as exc:  # noqa: BLE001 - numpy raises ValueError, EOFError, SyntaxError, TokenError...
+        raise ValueError(f"{type(exc).__name__}: {str(exc)[:100]}") from None
+
+
 def npy_header(path: str):
     """``(shape, fortran_order, dtype, data offset)`` of a ``.npy`` file, checked against its size.
 
@@ -349,15 +368,9 @@ def npy_header(path: str):
         if size == 0:
             raise InputFileError("cannot read .npy file: the file is empty (0 bytes)", file=path)
         try:
-            version = np.lib.format.read_magic(fh)
-            reader = {(1, 0): np.lib.format.read_array_header_1_0,
-                      (2, 0): np.lib.format.read_array_header_2_0}.get(version)
-            if reader is None:
-                raise ValueError(f"unsupported .npy version {version}")
-            shape, fortran, dtype = reader(fh, max_header_size=1 << 20)
-        except Exception as exc:  # noqa: BLE001 - numpy raises ValueError, EOFError, SyntaxError, TokenError...
-            why = f"{type(exc).__name__}: {str(exc)[:100]}"
-            raise InputFileError(f"cannot read .npy file: not a valid .npy header ({why})", file=path) from None
+            shape, fortran, dtype = parse_npy_header(fh, 1 << 20)
+        except ValueError as exc:
+            raise InputFileError(f"cannot read .npy file: not a valid .npy header ({exc})", file=path) from None
         offset = fh.tell()
     if dtype.hasobject:
         raise InputFileError("not a .npy file of numbers (object arrays and other formats are refused)",

@@ -24,10 +24,11 @@ from typing import Iterable, Iterator, Mapping, Sequence
 import numpy as np
 
 from ..errors import InputFileError
-from ._readers import iter_csv, iter_npy, npy_header
+from ._readers import iter_csv, iter_npy, npy_header, parse_npy_header
 from .atomic import Output, Outputs, is_npy
 
-__all__ = ["read_table", "iter_table", "TableWriter", "format_floats", "CHUNK_ROWS", "MAX_TABLE_ROWS"]
+__all__ = ["read_table", "iter_table", "TableWriter", "format_floats", "parse_npy_header", "CHUNK_ROWS",
+           "MAX_TABLE_ROWS"]
 
 
 #: Rows per chunk of :func:`iter_table` on ``.npy`` input (CSV comes in blocks of about 8 MiB).
