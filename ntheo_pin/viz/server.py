@@ -26,7 +26,7 @@ import tornado.web
 from meshcat.servers.zmqserver import ZMQWebSocketBridge
 from meshcat.visualizer import ViewerWindow
 
-from ..errors import NTheoError
+from ..errors import ViewerError
 
 __all__ = ["LocalMeshcatServer", "host_allowed", "origin_allowed"]
 
@@ -64,7 +64,7 @@ def _loopback_application_class():
 
         def listen(self, port, address=None, **kwargs):  # noqa: D401
             if address not in (None, "127.0.0.1"):
-                raise NTheoError(f"refusing to listen on {address!r}: 127.0.0.1 only")
+                raise ViewerError(f"refusing to listen on {address!r}: 127.0.0.1 only")
             server = super().listen(port, address="127.0.0.1", **kwargs)
             self.__dict__.setdefault("_ntheo_servers", []).append(server)
             return server
@@ -102,13 +102,13 @@ class LocalMeshcatServer:
         """Start the bridge thread; return when both ports are listening.
 
         Raises:
-            NTheoError: the bridge could not start (e.g. no free port).
+            ViewerError: the bridge could not start (e.g. no free port).
         """
         self._thread = threading.Thread(target=self._run, name="ntheo-meshcat", daemon=True)
         self._thread.start()
         self._ready.wait(30.0)
         if self._error is not None or self.web_url is None:
-            raise NTheoError(f"cannot start the meshcat server: {self._error}")
+            raise ViewerError(f"cannot start the meshcat server: {self._error}")
         return self
 
     def _run(self) -> None:
@@ -164,6 +164,8 @@ class LocalMeshcatServer:
             def close(self) -> None:
                 self.zmq_socket.close(linger=0)
 
+        if self.zmq_url is None or self.web_url is None:
+            raise ViewerError("the viewer server is not running (start() it first)")
         window = _QuietWindow(self.zmq_url, self.web_url)
         self._windows.append(window)
         return meshcat.Visualizer(window=window)
