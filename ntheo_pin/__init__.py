@@ -77,9 +77,11 @@ __all__ = sorted(_HOMES)
 
 
 def __getattr__(name: str):
-    """The public name ``name``, imported from its home module on first use; ``__version__``:
-    the installed distribution's version (declared once, in pyproject.toml; read on first use,
-    as importlib.metadata costs a few tens of ms at start-up)."""
+    """The public name ``name``, imported from its home module on first use; ``__version__``.
+
+    The installed distribution's version (declared once, in pyproject.toml; read on first use, as
+    importlib.metadata costs a few tens of ms at start-up).
+    """
     if name == "__version__":
         from importlib.metadata import version
         globals()[name] = value = version("ntheo_pin")

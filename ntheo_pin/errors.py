@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 import re
-from typing import Sequence
+from collections.abc import Sequence
 
 __all__ = ["NTheoError", "InstrumentError", "InputFileError", "SolverError", "ViewerError",
            "ErrorModelError", "line_of", "short_repr"]
@@ -48,7 +48,7 @@ def line_of(text: str | None, path: Sequence[str]) -> int | None:
     pos = 0
     for key in path:
         spellings = {re.escape(f'"{key}"'), re.escape(json.dumps(key))}   # as is, or escaped
-        m = re.compile(r"(?:%s)\s*:" % "|".join(sorted(spellings))).search(text, pos)
+        m = re.compile(r"(?:{})\s*:".format("|".join(sorted(spellings)))).search(text, pos)
         if m is None:
             break
         pos = m.start()
@@ -115,8 +115,9 @@ class SolverError(NTheoError, ValueError):
 
 
 class ViewerError(SolverError):
-    """The viewer (:mod:`ntheo_pin.viz`) cannot draw what it was given: a bad face, an empty
-    or too large result, a trajectory out of order, a page it cannot write.
+    """The viewer (:mod:`ntheo_pin.viz`) cannot draw what it was given.
+
+    A bad face, an empty or too large result, a trajectory out of order, a page it cannot write.
 
     A :class:`SolverError`, so that a bad face or result is caught by the same
     ``except`` whether it reached a solver or the viewer.

@@ -8,7 +8,6 @@ writing instrument JSON files (:mod:`ntheo_pin.files`) and URDF
 instrument accepts either class.
 
 Example:
-
 ```python
 from ntheo_pin import Theodolite
 theo = Theodolite.paper()                 # Table 1 instrument, mm
@@ -44,7 +43,7 @@ class Theodolite(Instrument):
     """
 
     @classmethod
-    def from_json(cls, path: str | os.PathLike) -> "Theodolite":
+    def from_json(cls, path: str | os.PathLike) -> Theodolite:
         """Read an instrument JSON file (format in :mod:`ntheo_pin.core.instrument`).
 
         Raises:
@@ -54,7 +53,7 @@ class Theodolite(Instrument):
         return cls.from_dict(data, file=os.fspath(path), text=text)
 
     @classmethod
-    def paper(cls) -> "Theodolite":
+    def paper(cls) -> Theodolite:
         """The paper's Table 1 instrument (points in mm), the embedded default."""
         data, text, file = read_data_json("paper-table1.json")
         return cls.from_dict(data, file=file, text=text)
@@ -83,7 +82,7 @@ class Theodolite(Instrument):
     @classmethod
     def from_urdf(cls, path: str | os.PathLike, vertical_joint: str = "vertical",
                   horizontal_joint: str = "horizontal", laser_frame: str = "laser",
-                  beam_axis: str = "x", unit: str = "mm") -> "Theodolite":
+                  beam_axis: str = "x", unit: str = "mm") -> Theodolite:
         """Recover the axis lines from a URDF; see :func:`ntheo_pin.robot.urdf.instrument_dict_from_urdf`."""
         data = instrument_dict_from_urdf(path, vertical_joint=vertical_joint,
                                          horizontal_joint=horizontal_joint,

@@ -118,8 +118,10 @@ def random_q(model, rng):
 
 
 def groups(chain, rng, n: int, q=None):
-    """Targets on the ray at random in-limit angles (posture q), split by the face of the answer:
-    ``(first face, first-face targets, other-face targets)``, each up to n."""
+    """Targets on the ray at random in-limit angles (posture q), split by the face of the answer.
+
+    ``(first face, first-face targets, other-face targets)``, each up to n.
+    """
     lo, hi = chain.limits[:, 0], chain.limits[:, 1]
     lo, hi = np.maximum(lo, -np.pi), np.minimum(hi, np.pi)
     th = rng.uniform(lo, hi, (3 * n, 2))

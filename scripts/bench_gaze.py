@@ -77,8 +77,7 @@ def solver_for(case, seeded: bool):
 
 
 def targets_for(solver, n: int, seed: int = 0, azimuth_deg: float = 120.0) -> np.ndarray:
-    """Targets 1.5-3 m from the camera at azimuths up to ``azimuth_deg`` and elevations
-    -30..30 deg."""
+    """Targets 1.5-3 m from the camera at azimuths up to ``azimuth_deg`` and elevations -30..30 deg."""
     import pinocchio as pin
     data = solver.full_model.createData()
     pin.framesForwardKinematics(solver.full_model, data, solver.q0)

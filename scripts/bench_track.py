@@ -1,5 +1,7 @@
-"""Benchmark of tracking: the online cost per ``Tracker.update`` (exact solve + ruckig step) and
-the offline ``track`` / ``trace`` throughput.
+"""Benchmark of tracking.
+
+The online cost per ``Tracker.update`` (exact solve + ruckig step) and the offline ``track`` /
+``trace`` throughput.
 
 * online: ``--ticks`` (default 10,000) updates of a tracker already on a smoothly moving target
   (1 kHz ticks), each timed; the paper's instrument (floor: median <= 30 us) and TIAGo's

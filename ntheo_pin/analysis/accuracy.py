@@ -51,8 +51,8 @@ Progress of long Monte Carlo runs is reported through an optional callback
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import replace
-from typing import Callable
 
 import numpy as np
 
@@ -281,6 +281,9 @@ def solve_params(params: dict, targets: np.ndarray, theta0: np.ndarray, *,
         params: Axis arrays broadcastable to ``(..., 3)``.
         targets: ``(..., 3)`` [instrument unit].
         theta0: ``(..., 2)`` start [rad], e.g. the nominal solution.
+        step_tol: Stop when every step is below this [rad].
+        max_iter: Iteration cap.
+        max_jump: Largest accepted distance of a solution from its start [rad].
 
     Returns:
         ``(..., 2)`` angles [rad] (not wrapped).

@@ -108,9 +108,10 @@ class ErrorModel:
     comment: str = ""
 
     # ------------------------------------------------------------------ creation
+    # complex by design: one check per field of the file format, each naming its field and line
     @classmethod
-    def from_dict(cls, data: Any, *, file: str | None = None,
-                  text: str | None = None) -> "ErrorModel":
+    def from_dict(cls, data: Any, *, file: str | None = None,  # noqa: C901
+                  text: str | None = None) -> ErrorModel:
         """Build and validate an error model from a parsed JSON object.
 
         Every section (``turntable``, ``tracker``, ``psd``, ``axes``) and every
@@ -188,7 +189,7 @@ class ErrorModel:
         return cls(**kw)
 
     @classmethod
-    def from_json(cls, path: str | os.PathLike) -> "ErrorModel":
+    def from_json(cls, path: str | os.PathLike) -> ErrorModel:
         """Read an error-model JSON file (format: :meth:`to_dict`).
 
         Raises:
@@ -198,13 +199,13 @@ class ErrorModel:
         return cls.from_dict(data, file=os.fspath(path), text=text)
 
     @classmethod
-    def paper(cls) -> "ErrorModel":
+    def paper(cls) -> ErrorModel:
         """The default model of the paper's experiment (``data/error-model-paper.json``)."""
         data, text, file = read_data_json("error-model-paper.json")
         return cls.from_dict(data, file=file, text=text)
 
     @classmethod
-    def zero(cls) -> "ErrorModel":
+    def zero(cls) -> ErrorModel:
         """No errors at all."""
         return cls()
 
@@ -227,7 +228,7 @@ class ErrorModel:
         return out
 
     # ------------------------------------------------------------------ selection
-    def only(self, source: str) -> "ErrorModel":
+    def only(self, source: str) -> ErrorModel:
         """The same model with every source but ``source`` set to zero (distributions kept)."""
         if source not in SOURCES:
             raise ErrorModelError(f"unknown error source {source!r}; use one of {list(SOURCES)}")

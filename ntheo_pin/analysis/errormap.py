@@ -9,7 +9,7 @@ to first order (:func:`ntheo_pin.analysis.accuracy.pointing_covariance`,
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -70,6 +70,7 @@ def sphere_grid(theo, radius: float, extent_deg: Sequence[float],
     about it from the frame of :func:`sphere_frame`.
 
     Args:
+        theo: Instrument.
         radius: [instrument unit].
         extent_deg: ``(az_min, az_max, el_min, el_max)`` [deg].
         resolution: ``(n_az, n_el)``.

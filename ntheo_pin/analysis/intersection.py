@@ -49,8 +49,8 @@ Frames and units: the common frame; lengths in the stations' unit; angles rad.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
 

@@ -135,8 +135,9 @@ class Instrument:
     horizontal_limits: tuple[float, float] = (-math.pi, math.pi)
 
     # ------------------------------------------------------------------ creation
+    # complex by design: one check per field of the file format, each naming its field and line
     @classmethod
-    def from_dict(cls: type[_I], data: Any, *, file: str | None = None,
+    def from_dict(cls: type[_I], data: Any, *, file: str | None = None,  # noqa: C901
                   text: str | None = None) -> _I:
         """Build and validate an instrument from a parsed JSON object.
 

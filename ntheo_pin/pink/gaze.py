@@ -128,22 +128,17 @@ class GazeSolver:
                  tol: float = POINTING_TOL, max_iterations: int = MAX_ITERATIONS,
                  damping: float = DAMPING, solver: str | None = None,
                  file: str | None = None) -> None:
-        """Args:
-            model: Pinocchio model of the whole robot (metres; a free-flyer ``root_joint``
-                or not).
-            frame: Frame carrying the axis (a camera's optical frame).
-            axis: ``x``, ``y``, ``z``, ``-x``, ``-y``, ``-z`` or a 3-vector in ``frame``.
-            joints: Names of the joints that may move, any number.
-            q0: Start posture of the whole robot: ``(nq,)``, or a map of 1-dof joints
-                (others neutral); within the limits.  Default neutral.
-            hold: Frames kept at their placement at the start of each solve (feet).
-            seed_joints: ``(pan, tilt)`` among ``joints``: each solve starts at
-                :meth:`ChainAimer.seed` (``axis`` must be a frame axis then).
-            tol: Pointing tolerance [rad].
-            max_iterations: Pink steps per target at most.
-            damping: Tikhonov damping of each step (:data:`DAMPING`).
-            solver: QP solver name (default: the first of :data:`QP_SOLVERS` installed).
-            file: The URDF, named by error messages.
+        """Args: model: Pinocchio model of the whole robot (metres; a free-flyer ``root_joint`` or not).
+
+        frame: Frame carrying the axis (a camera's optical frame). axis: ``x``, ``y``, ``z``,
+        ``-x``, ``-y``, ``-z`` or a 3-vector in ``frame``. joints: Names of the joints that may
+        move, any number. q0: Start posture of the whole robot: ``(nq,)``, or a map of 1-dof joints
+        (others neutral); within the limits.  Default neutral. hold: Frames kept at their placement
+        at the start of each solve (feet). seed_joints: ``(pan, tilt)`` among ``joints``: each solve
+        starts at :meth:`ChainAimer.seed` (``axis`` must be a frame axis then). tol: Pointing
+        tolerance [rad]. max_iterations: Pink steps per target at most. damping: Tikhonov damping of
+        each step (:data:`DAMPING`). solver: QP solver name (default: the first of
+        :data:`QP_SOLVERS` installed). file: The URDF, named by error messages.
 
         Raises:
             SolverError: arguments of the wrong kind, q0 outside the limits, an unknown
@@ -309,8 +304,10 @@ class GazeSolver:
 
     def _line_search(self, conf: Configuration, holds: list, v: np.ndarray, err: float,
                      herr: float):
-        """``(q, err, herr)`` of the longest step ``2^-k v`` (k < :data:`LINE_SEARCH`) that
-        lowers the merit ``err + herr`` (pointing [rad] + hold), or None.
+        """``(q, err, herr)`` of the longest halved step that lowers the merit, or None.
+
+        The step is ``2^-k v`` (k < :data:`LINE_SEARCH`), the merit ``err + herr``
+        (pointing [rad] + hold).
 
         A full Gauss-Newton step overshoots where the error is far from linear (a target
         out of reach: the constrained minimum has a large residual); the halving keeps every
@@ -348,8 +345,9 @@ class GazeSolver:
         return self.task.pointing_error(conf), herr
 
     def _failure(self, conf: Configuration, tasks: list, stuck: bool) -> str:
-        """``out_of_limits`` at a verified constrained minimum with a free joint within
-        :data:`AT_LIMIT` of a limit; ``not_converged`` otherwise.
+        """``out_of_limits`` at a verified constrained minimum with a free joint within :data:`AT_LIMIT` of a limit.
+
+        ``not_converged`` otherwise.
 
         Verified: the iteration stopped because no step lowers the error (not by the
         iteration limit), and the gradient ``J^T W e`` of the cost, with the components

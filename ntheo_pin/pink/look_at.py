@@ -44,7 +44,7 @@ with ``h = phi / sigma`` and ``m = (dh / dsigma) / sigma``, that is
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 from pink.configuration import Configuration  # the pink library (absolute import)
@@ -127,13 +127,12 @@ class LookAtTask(Task):
                  target: Sequence[float] | np.ndarray | None = None, *,
                  cost: float | Sequence[float] = 1.0, gain: float = 1.0,
                  lm_damping: float = 0.0) -> None:
-        """Args:
-            frame: Frame of the robot description (link, joint or fixed-joint frame).
-            axis: ``x``, ``y``, ``z``, ``-x``, ``-y``, ``-z`` or a 3-vector in the frame.
-            target: World point [m]; or set later (:meth:`set_target`).
-            cost: [cost] / [rad], one number or one per error component.
-            gain: Task gain in [0, 1] (1: dead-beat).
-            lm_damping: Levenberg-Marquardt damping (pink's :class:`~pink.tasks.Task`).
+        """Args: frame: Frame of the robot description (link, joint or fixed-joint frame).
+
+        axis: ``x``, ``y``, ``z``, ``-x``, ``-y``, ``-z`` or a 3-vector in the frame. target: World
+        point [m]; or set later (:meth:`set_target`). cost: [cost] / [rad], one number or one per
+        error component. gain: Task gain in [0, 1] (1: dead-beat). lm_damping: Levenberg-Marquardt
+        damping (pink's :class:`~pink.tasks.Task`).
 
         Raises:
             SolverError: a bad frame name, axis, target, cost or gain.
@@ -180,9 +179,11 @@ class LookAtTask(Task):
 
     # ------------------------------------------------------------------ error
     def _geometry(self, configuration: Configuration):
-        """``(x, r, d, s, c, sigma, phi)`` in Python floats (3-tuples, a 2-tuple ``s``): the
-        target in the frame [m], its distance, direction, components across and along the axis,
-        and the pointing angle.  Plain floats: these 3-vectors cost less than numpy calls."""
+        """``(x, r, d, s, c, sigma, phi)`` in Python floats (3-tuples, a 2-tuple ``s``).
+
+        The target in the frame [m], its distance, direction, components across and along the axis,
+        and the pointing angle.  Plain floats: these 3-vectors cost less than numpy calls.
+        """
         if self.target is None:
             raise TargetNotSet(f"no target set for frame '{self.frame}'")
         M = configuration.get_transform_frame_to_world(self.frame)

@@ -127,8 +127,11 @@ def model_from_urdf_file(path: str | os.PathLike, *, floating_base: bool = False
 
 
 def robot_models(path: str | os.PathLike, *, floating_base: bool = False, package_dirs=()):
-    """``(build, n_mimic)`` of a URDF or xacro file read and checked once: ``build(mimic)``
-    gives the ``pin.Model`` (:func:`build_model`), ``n_mimic`` counts the mimic joints."""
+    """``(build, n_mimic)`` of a URDF or xacro file read and checked once.
+
+    ``build(mimic)`` gives the ``pin.Model`` (:func:`build_model`), ``n_mimic`` counts the mimic
+    joints.
+    """
     path = os.fspath(path)
     data, label = read_robot_file(path, package_dirs)
     robot, decoded = urdf_document(data, label)
@@ -226,6 +229,10 @@ def frame_jacobian(model, data, q: np.ndarray, fid: int, reference=None) -> np.n
     """Frame Jacobian ``(6, nv)`` in ``[v; omega]`` order (Pinocchio's ``computeFrameJacobian``).
 
     Args:
+        model: Pinocchio model.
+        data: Its data.
+        q: ``(nq,)`` configuration.
+        fid: Frame id.
         reference: ``pin.WORLD`` (default; spatial twists, eq. 17 up to the
             order of halves), ``pin.LOCAL_WORLD_ALIGNED`` (velocity of the frame
             origin, world axes) or ``pin.LOCAL``.

@@ -98,9 +98,11 @@ def find_package(name: str, entries=()) -> str | None:
 
 
 def package_roots(name: str, entries=()) -> list[str]:
-    """Every folder that :func:`package_file` may take as package ``name``'s (absolute, in its
-    order): a ``NAME=DIR`` entry, ``D/NAME`` of each plain folder and of ``ROS_PACKAGE_PATH``,
-    and the folder whose ``package.xml`` names it."""
+    """Every folder that :func:`package_file` may take as package ``name``'s (absolute, in its order).
+
+    A ``NAME=DIR`` entry, ``D/NAME`` of each plain folder and of ``ROS_PACKAGE_PATH``, and the
+    folder whose ``package.xml`` names it.
+    """
     named, plain = split_package_dirs(entries)
     out = [named[name]] if name in named else []
     out += [os.path.join(d, name) for d in [*plain, *ros_package_path()]]

@@ -82,10 +82,12 @@ class JerkLimited:
             return False
 
     def _calc(self, p, v, a, goal, goal_v, minimum: float | None, goal_a=None) -> bool:
-        """Plan from ``(p, v, a)`` to ``(goal, goal_v, goal_a)``; where ruckig refuses that
-        target state, to it with acceleration 0, then at rest (:data:`FALLBACKS`, in
-        :attr:`fallback`).  Returns False when even the goal at rest is refused (no plan).
-        The state after every plan is within v_max, a_max and j_max (ruckig's)."""
+        """Plan from ``(p, v, a)`` to ``(goal, goal_v, goal_a)``.
+
+        Where ruckig refuses that target state, to it with acceleration 0, then at rest
+        (:data:`FALLBACKS`, in :attr:`fallback`).  Returns False when even the goal at rest is
+        refused (no plan). The state after every plan is within v_max, a_max and j_max (ruckig's).
+        """
         inp = self._inp
         inp.current_position, inp.current_velocity, inp.current_acceleration = p, v, a
         inp.target_position = goal
@@ -103,19 +105,23 @@ class JerkLimited:
         return False
 
     def duration(self, p, v, a, goal, goal_v) -> float:
-        """Time [s] of the time-optimal trajectory from ``(p, v, a)`` to ``(goal, goal_v, 0)``
-        (to the goal at rest where ruckig refuses ``goal_v``; inf where it refuses that too:
-        a goal never sooner than another, and :meth:`step` towards it brakes)."""
+        """Time [s] of the time-optimal trajectory from ``(p, v, a)`` to ``(goal, goal_v, 0)``.
+
+        To the goal at rest where ruckig refuses ``goal_v``; inf where it refuses that too (a
+        goal never sooner than another, and :meth:`step` towards it brakes).
+        """
         if not self._calc(p, v, a, goal, goal_v, None):
             return math.inf
         return float(self._traj.duration)
 
     def step(self, p, v, a, goal, goal_v, dt: float, arrive: float | None = None, goal_a=None):
-        """The state ``(p, v, a)`` (lists) after ``dt`` [s] towards ``(goal, goal_v, 0)``, and the
-        trajectory's duration: ``arrive`` (default ``dt``) when the goal can be reached then, more
-        when only later (the time-optimal trajectory).  ``goal_a``: the goal's acceleration
-        (default 0).  Where ruckig refuses the goal's state, the goal with acceleration 0, then
-        at rest; where it refuses even that, :meth:`brake` (:attr:`fallback` says which).
+        """The state ``(p, v, a)`` (lists) after ``dt`` [s] towards the goal, and the trajectory's duration.
+
+        The goal state is ``(goal, goal_v, 0)``; the duration is ``arrive`` (default ``dt``) when the
+        goal can be reached then, more when only later (the time-optimal trajectory).
+        ``goal_a``: the goal's acceleration (default 0).  Where ruckig refuses the goal's state,
+        the goal with acceleration 0, then at rest; where it refuses even that, :meth:`brake`
+        (:attr:`fallback` says which).
 
         Raises:
             SolverError: ruckig plans no stop either (none is known).
@@ -134,8 +140,9 @@ class JerkLimited:
         return list(q), list(qd), list(qdd), duration
 
     def brake(self, p, v, a, dt: float):
-        """The state ``(p, v, a)`` after ``dt`` [s] of the shortest jerk-limited stop (velocity
-        control to 0), and the stop's duration [s].
+        """The state ``(p, v, a)`` after ``dt`` [s] of the shortest stop, and the stop's duration [s].
+
+        The stop is jerk-limited (ruckig's velocity control to 0).
 
         Raises:
             SolverError: ruckig plans no stop from ``(p, v, a)`` (a state beyond the limits).

@@ -1,5 +1,7 @@
-"""Offline tracking: :func:`track` runs the online :class:`~ntheo_pin.track.tracker.Tracker`
-over given times and targets and returns the :class:`Trajectory`.
+"""Offline tracking: the online tracker run over given times and targets.
+
+:func:`track` runs :class:`~ntheo_pin.track.tracker.Tracker` over the samples and
+returns the :class:`Trajectory`.
 
 The targets are solved in one batch (the exact solver's face-"all" pass over
 all K targets).  Sample 0 is the start state (at rest) against target 0.  The
@@ -156,8 +158,11 @@ def track(aimer, times, targets, *, q=None, theta=None, v_max=None, a_max=None, 
 
 
 def _run(tr: Tracker, lines, T: np.ndarray, t: np.ndarray, res, face, out) -> None:
-    """Samples 1..K-1 into ``out = (P, V, A, G, gerr, kinds)``: vectorised stretches
-    (:func:`_stretch`) wherever the tracker is on its goal, ticks of the tracker elsewhere."""
+    """Samples 1..K-1 into ``out = (P, V, A, G, gerr, kinds)``.
+
+    Vectorised stretches (:func:`_stretch`) wherever the tracker is on its goal, ticks of the
+    tracker elsewhere.
+    """
     P, V, A, G, gerr, kinds = out
     K = T.shape[0]
     cut = np.searchsorted(res.index, np.arange(K + 1))
@@ -221,9 +226,11 @@ _SPLITS = np.stack([_pieces([0.0, i / 12.0, k / 12.0, 1.0]) for i in range(1, 11
 
 
 def _faces_table(res, K: int, face) -> tuple[np.ndarray, np.ndarray]:
-    """Per target, the raw solution of each face the tracker may take: ``C (K, F, 2)`` (NaN: none;
-    F = 2 for ``"nearest"``, else 1) and ``simple (K,)``: at most one solution per face, not on
-    the pan axis (the samples a vectorised stretch may hold)."""
+    """Per target, the raw solution of each face the tracker may take.
+
+    ``C (K, F, 2)`` (NaN: none; F = 2 for ``"nearest"``, else 1) and ``simple (K,)``: at most one
+    solution per face, not on the pan axis (the samples a vectorised stretch may hold).
+    """
     faces = (1, 2) if face == "nearest" else (face,)
     C = np.full((K, len(faces), 2), np.nan)
     simple = np.ones(K, dtype=bool)
@@ -241,9 +248,12 @@ def _faces_table(res, K: int, face) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _unwrapped(x: np.ndarray, start: float, lo: float, hi: float, cont: bool):
-    """The representatives of angles ``x (n,)`` the tracker takes, each nearest the previous one
-    (the first nearest ``start``): :func:`~ntheo_pin.track.solutions.wraps`, vectorised, and a mask
-    of the samples where that is one value (a bounded joint: one representative within the limits)."""
+    """The representatives of angles ``x (n,)`` the tracker takes, and where they are unique.
+
+    Each is nearest the previous one (the first nearest ``start``):
+    :func:`~ntheo_pin.track.solutions.wraps`, vectorised, and a mask
+    of the samples where that is one value (a bounded joint: one representative within the limits).
+    """
     if cont:
         prev = np.empty_like(x)
         prev[0] = start
@@ -274,9 +284,11 @@ def _stop_velocity(d: np.ndarray, A: float, J: float) -> np.ndarray:
 
 
 def _branch(tr, C: np.ndarray, k: int, e: int, g0: np.ndarray):
-    """The branch the tracker continues from its goal ``g0`` over samples ``k..e-1``: the face slot
-    nearest ``g0`` by the lower bound at k, its representatives ``G (n, 2)``, the mask where they
-    are one value, and the other slots' raw solutions."""
+    """The branch the tracker continues from its goal ``g0`` over samples ``k..e-1``.
+
+    The face slot nearest ``g0`` by the lower bound at k, its representatives ``G (n, 2)``, the mask
+    where they are one value, and the other slots' raw solutions.
+    """
     lim, v = tr.limits, tr.limits.v_max
     lo, hi, cont = lim.lower.tolist(), lim.upper.tolist(), lim.continuous.tolist()
     best = None
@@ -293,9 +305,12 @@ def _branch(tr, C: np.ndarray, k: int, e: int, g0: np.ndarray):
 
 
 def _path_motion(tr, H: np.ndarray, dt: np.ndarray):
-    """The tracker's goal velocity and acceleration along the goals ``H (n + 3, 2)`` (three
-    before the stretch, then its n): :meth:`Tracker._goal_motion` on a continued branch, vectorised;
-    and the mask where the caps near a position limit are decided (by :data:`FAST_MARGIN`)."""
+    """The tracker's goal velocity and acceleration along the goals ``H (n + 3, 2)``.
+
+    ``H`` holds three goals before the stretch, then its n: :meth:`Tracker._goal_motion` on a
+    continued branch, vectorised;
+    and the mask where the caps near a position limit are decided (by :data:`FAST_MARGIN`).
+    """
     lim = tr.limits
     vmax, amax, jmax = lim.v_max, lim.a_max, lim.j_max
     G, G1, G2 = H[3:], H[2:-1], H[1:-2]
@@ -325,8 +340,9 @@ def _path_motion(tr, H: np.ndarray, dt: np.ndarray):
 
 def steps_reachable(limits: MotionLimits, P: np.ndarray, V: np.ndarray, A: np.ndarray,
                     h: np.ndarray) -> np.ndarray:
-    """``(n,)`` True where state n of ``P, V, A (n + 1, 2)`` is certainly reached from state n - 1
-    in exactly ``h (n,)`` [s] within the limits: a jerk profile matching the change of position,
+    """``(n,)`` True where state n of ``P, V, A (n + 1, 2)`` is certainly reached from state n - 1.
+
+    Reached in exactly ``h (n,)`` [s] within the limits: a jerk profile matching the change of position,
     velocity and acceleration over the tick (per joint, with ``d = h``:
     ``int j = a1 - a0``, ``int (h - s) j = v1 - v0 - a0 h``,
     ``int (h - s)^2 / 2 j = p1 - p0 - v0 h - a0 h^2 / 2``), the quadratic, or constant on three
@@ -365,9 +381,12 @@ def steps_reachable(limits: MotionLimits, P: np.ndarray, V: np.ndarray, A: np.nd
 
 
 def _can_stop(tr, P: np.ndarray, V: np.ndarray, A: np.ndarray) -> np.ndarray:
-    """``(n,)`` True where :meth:`Tracker._can_stop` certainly holds at the states: each bounded
-    joint farther from its limits than its stopping distance at full speed, or than twice a bound
-    of its stopping distance from the state (the acceleration ramped to 0, then the stop)."""
+    """``(n,)`` True where :meth:`Tracker._can_stop` certainly holds at the states.
+
+    Each bounded joint farther from its limits than its stopping distance at full speed, or than
+    twice a bound of its stopping distance from the state (the acceleration ramped to 0, then the
+    stop).
+    """
     ok = np.ones(len(P), dtype=bool)
     if not tr._bounded:
         return ok
@@ -383,13 +402,15 @@ def _can_stop(tr, P: np.ndarray, V: np.ndarray, A: np.ndarray) -> np.ndarray:
 
 
 def _stretch(tr, C: np.ndarray, simple: np.ndarray, t: np.ndarray, k: int, n: int):
-    """Samples ``k..k+f-1`` on the path from the tracker's on-target state: ``f`` and their
-    ``(theta, dtheta, ddtheta)`` (each ``(f, 2)``), the first ``f`` of the next ``n`` samples where
-    the tracker's tick would certainly end on its goal, the branch continued
-    (:func:`_branch`: the same slot, no rival within v_max x tick, no pan axis), the goal's
-    motion decided (:func:`_path_motion`), the step reachable (:func:`steps_reachable`) and the
-    stop available (:func:`_can_stop`).  The samples are then the goals themselves, as the
-    tracker's ticks give them."""
+    """Samples ``k..k+f-1`` on the path from the tracker's on-target state.
+
+    ``f`` and their ``(theta, dtheta, ddtheta)`` (each ``(f, 2)``), the first ``f`` of the next
+    ``n`` samples where the tracker's tick would certainly end on its goal, the branch continued
+    (:func:`_branch`: the same slot, no rival within v_max x tick, no pan axis), the goal's motion
+    decided (:func:`_path_motion`), the step reachable (:func:`steps_reachable`) and the stop
+    available (:func:`_can_stop`).  The samples are then the goals themselves, as the tracker's
+    ticks give them.
+    """
     e = min(C.shape[0], k + n)
     h = np.array(tr.goals)                                   # newest first
     g0 = h[0]

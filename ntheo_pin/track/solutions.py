@@ -137,13 +137,17 @@ class Lines:
         self._hint = accepts_theta1_hint(aimer.aim)
 
     def solve(self, T: np.ndarray):
-        """Every front solution of targets ``T (N, 3)``: the solver's face-"all" result (one row per
-        solution, ``index`` naming the target; a target without one: one row, its status)."""
+        """Every front solution of targets ``T (N, 3)``.
+
+        The solver's face-"all" result (one row per solution, ``index`` naming the target; a target
+        without one: one row, its status).
+        """
         return aim_exact_centred(self.theo_c, T, "all", shift=self.C, threads=1)
 
     def solve_one(self, T: np.ndarray) -> tuple[list, list, str, bool]:
-        """Every front solution of one target ``T (1, 3)``, as ``(thetas, faces, status, found)``:
-        the ``[t1, t2]`` of each solution [rad], their faces, the status of the first row and
+        """Every front solution of one target ``T (1, 3)``, as ``(thetas, faces, status, found)``.
+
+        The ``[t1, t2]`` of each solution [rad], their faces, the status of the first row and
         whether there is any solution.
 
         The face kernel of each face (:func:`ntheo_pin.solve.lines.aim_face_lines`, one
@@ -193,8 +197,10 @@ class Lines:
         return out
 
     def best(self, T: np.ndarray, box: np.ndarray) -> tuple[np.ndarray, float]:
-        """In-limit angles ``(2,)`` of smallest pointing error at ``T (3,)`` within ``box (2, 2)``,
-        and that error [rad] (:func:`ntheo_pin.solve.limits.best_pointing`)."""
+        """In-limit angles ``(2,)`` of smallest pointing error at ``T (3,)``, and that error [rad].
+
+        Searched within ``box (2, 2)`` (:func:`ntheo_pin.solve.limits.best_pointing`).
+        """
         th, err = best_pointing(self.params, T.reshape(1, 3), box)
         return th[0], float(err[0])
 
@@ -209,8 +215,9 @@ def _rot(w: np.ndarray, t: float) -> np.ndarray:
 
 
 def wraps(theta, current, limits: MotionLimits, nearest: bool = False) -> list:
-    """Candidates ``[[theta1, theta2], ...]``: each solution of ``theta (M, 2)`` (array or list) at every
-    ``+ 2 pi k`` within the limits.
+    """Candidates ``[[theta1, theta2], ...]``.
+
+    Each solution of ``theta (M, 2)`` (array or list) at every ``+ 2 pi k`` within the limits.
 
     A continuous joint takes the three representatives nearest ``current`` (2,)
     (with ``nearest``: the nearest one only);

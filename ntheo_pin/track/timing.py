@@ -1,5 +1,7 @@
-"""Our one adapter over toppra: the time-optimal speed along a joint path under velocity and
-acceleration limits and a cap on the speed of the path parameter.
+"""Our one adapter over toppra.
+
+The time-optimal speed along a joint path under velocity and acceleration limits and a cap on the
+speed of the path parameter.
 
 TOPP-RA (``pip install toppra``; Pham and Pham, "A new approach to time-optimal path
 parameterization based on reachability analysis", IEEE T-RO 2018) finds, for a

@@ -1,5 +1,6 @@
-"""Tracing a path: the spot of the ray moved along a polyline at a given speed, time-optimally
-within the joint limits (laser projection, contour scans).
+"""Tracing a path: the spot of the ray moved along a polyline at a given speed.
+
+Time-optimally within the joint limits (laser projection, contour scans).
 
 :func:`trace`, per segment of the polyline (the spot stops at each vertex: the
 direction of a sharp corner cannot be turned at speed):
@@ -160,6 +161,7 @@ def trace(aimer, path_points, beam_speed: float, *, q=None, theta=None, v_max=No
         aimer: a Theodolite/Instrument or a ChainAimer (at posture ``q``).
         path_points: ``(P, 3)`` vertices [aimer unit, aimer frame], P >= 2.
         beam_speed: spot speed along the path [aimer unit/s].
+        q: the chain's posture (fixed over the motion); None for an instrument.
         theta: ``(2,)`` start angles the branch begins nearest to (default the head's, or 0).
         v_max, a_max: joint limits (:func:`ntheo_pin.track.limits.motion_limits`; no jerk limit).
         face: 1, 2 or ``"nearest"`` (either face).

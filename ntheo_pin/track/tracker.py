@@ -1,5 +1,6 @@
-"""Online tracking: :class:`Tracker` follows a moving target within position, velocity,
-acceleration and jerk limits, one :meth:`Tracker.update` per control tick.
+"""Online tracking: a moving target followed within position, velocity, acceleration and jerk limits.
+
+:class:`Tracker` does one :meth:`Tracker.update` per control tick.
 
 Each tick (target T at time t, state (p, v, a) of the two joints at the previous tick):
 
@@ -189,8 +190,10 @@ class Tracker:
         return len(self._hist) == 3 and self.p == self._hist[0]
 
     def resume(self, p: list, v: list, a: list, goals: list, t: float) -> None:
-        """Set the state ``(p, v, a)`` (two floats each) at time ``t`` [s] with the branch's last
-        ``goals`` (newest first): as after ticks that ended on them (:func:`ntheo_pin.track.track`)."""
+        """Set the state ``(p, v, a)`` (two floats each) at time ``t`` [s] and the branch's last goals.
+
+        ``goals`` newest first: as after ticks that ended on them (:func:`ntheo_pin.track.track`).
+        """
         self.p, self.v, self.a = list(p), list(v), list(a)
         self._hist = [list(g) for g in goals[:3]]
         self.t = float(t)
@@ -225,8 +228,9 @@ class Tracker:
 
     def advance(self, lines: Lines, T: np.ndarray, theta: np.ndarray, status: np.ndarray,
                 face: np.ndarray, step: float) -> tuple[str, list, float]:
-        """Move the state one tick of ``step`` [s] towards target ``T (3,)`` given the solver's rows
-        of it (``theta (m, 2)``, ``status (m,)``, ``face (m,)``, as :meth:`Lines.solve` gives them).
+        """Move the state one tick of ``step`` [s] towards target ``T (3,)`` given the solver's rows.
+
+        The rows are ``theta (m, 2)``, ``status (m,)``, ``face (m,)``, as :meth:`Lines.solve` gives them.
 
         Returns:
             ``(kind, goal, goal_error)``: kind ``"ok"`` (a solution within the limits is the
@@ -239,8 +243,10 @@ class Tracker:
 
     def advance_rows(self, lines: Lines, T: np.ndarray, sols: list, status0: str, any_ok: bool,
                      step: float) -> tuple[str, list, float]:
-        """:meth:`advance` from the solutions of the tracker's face as a list ``[[t1, t2], ...]``,
-        the status of the target's first row and whether any row is ``ok`` (of either face)."""
+        """:meth:`advance` from the solutions of the tracker's face as a list ``[[t1, t2], ...]``.
+
+        Also given: the status of the target's first row and whether any row is ``ok`` (of either face).
+        """
         if not sols and status0 == "singular":
             th, f = lines.on_axis(T, self._theta1_now(step))
             sols = (th if self.face == "nearest" else th[f == self.face]).tolist()
@@ -259,8 +265,11 @@ class Tracker:
         return kind, goal, goal_err
 
     def _theta1_now(self, step: float) -> float:
-        """theta1 for a target on the pan axis (free there): the branch's, carried on to now
-        (the quadratic through the last three goals), else the current angle."""
+        """theta1 for a target on the pan axis (free there).
+
+        The branch's, carried on to now (the quadratic through the last three goals), else the
+        current angle.
+        """
         h = self._hist
         if len(h) < 2:
             return self.p[0]
@@ -285,11 +294,13 @@ class Tracker:
                           goal=np.array(p), goal_error=0.0)
 
     def _goal_motion(self, goal, step: float):
-        """The goal's velocity and acceleration ``(gv, ga)`` on its branch: the derivatives at the
-        goal of the quadratic through it and the two previous goals (one previous: the
-        difference quotient, ga None), within v_max, a_max and the speed that can still stop
-        before a position limit; ``([0, 0], None)`` on a new branch (a jump above
-        :data:`BRANCH_FACTOR` v_max x tick)."""
+        """The goal's velocity and acceleration ``(gv, ga)`` on its branch.
+
+        The derivatives at the goal of the quadratic through it and the two previous goals (one
+        previous: the difference quotient, ga None), within v_max, a_max and the speed that can
+        still stop before a position limit; ``([0, 0], None)`` on a new branch (a jump above
+        :data:`BRANCH_FACTOR` v_max x tick).
+        """
         h = self._hist
         if not self._continues(goal, step):
             return [0.0, 0.0], None
@@ -308,10 +319,12 @@ class Tracker:
         return capped, ga
 
     def _feasible_acc(self, gv, ga) -> list[float]:
-        """``ga`` [rad/s^2] within a_max and within ``sqrt(2 j_max (v_max - |gv|))``: a goal state
-        ``(gv, ga)`` ruckig can arrive in (arriving decelerating at ``|ga|`` from ``|gv|``, the
-        speed just before was ``|gv| + ga^2 / (2 j_max)``; bounded on either side, as the
-        offline stretches check it), less :data:`GOAL_MARGIN` of v_max.  Units: rad/s, rad/s^2."""
+        """``ga`` [rad/s^2] within a_max and within ``sqrt(2 j_max (v_max - |gv|))``.
+
+        A goal state ``(gv, ga)`` ruckig can arrive in (arriving decelerating at ``|ga|`` from
+        ``|gv|``, the speed just before was ``|gv| + ga^2 / (2 j_max)``; bounded on either side, as
+        the offline stretches check it), less :data:`GOAL_MARGIN` of v_max.  Units: rad/s, rad/s^2.
+        """
         out = []
         for j in range(2):
             room = self._vmax[j] * (1.0 - GOAL_MARGIN) - abs(gv[j])
@@ -320,8 +333,10 @@ class Tracker:
         return out
 
     def _continues(self, goal, step: float) -> bool:
-        """True when ``goal`` continues the previous goal's branch (moved at most
-        :data:`BRANCH_FACTOR` x v_max x tick)."""
+        """True when ``goal`` continues the previous goal's branch (moved <= BRANCH_FACTOR v_max tick).
+
+        :data:`BRANCH_FACTOR` x v_max x tick is the largest move of a continued branch.
+        """
         if not self._hist:
             return False
         g1 = self._hist[0]
@@ -329,8 +344,10 @@ class Tracker:
             abs(goal[1] - g1[1]) <= BRANCH_FACTOR * self._vmax[1] * step
 
     def _near_limit(self, goal, gv, ga) -> bool:
-        """True when a goal moving at ``gv``, accelerating at ``ga``, is within twice its stopping
-        distance of a position limit (the goal then gets no acceleration)."""
+        """True when a goal moving at ``gv``, accelerating at ``ga``, is near a position limit.
+
+        Near: within twice its stopping distance (the goal then gets no acceleration).
+        """
         if self._free:
             return False
         for j in range(2):
@@ -355,14 +372,16 @@ class Tracker:
         return out
 
     def _soonest(self, sols: list, step: float):
-        """The candidate of smallest ruckig duration among the wraps of ``sols`` ([[t1, t2], ...]), its goal
-        velocity, and the step towards it (``None`` when no wrap lies within the limits).
+        """The wrap of ``sols`` of smallest ruckig duration, its goal velocity and the step towards it.
+
+        ``sols`` is ``[[t1, t2], ...]``; ``None`` when no wrap lies within the limits.
 
         Candidates are visited by the lower bound ``max_j |g_j - p_j| / v_max_j`` of their
         duration; the first one's step (reaching it at the tick's end or later) bounds the
         others', and only those below the bound are timed.  A continuous joint's wraps other
         than the nearest one are at least pi away: they are added only when the best
-        duration found is not below ``pi / v_max``."""
+        duration found is not below ``pi / v_max``.
+        """
         goals = self._near_wraps(sols) if self._free else wraps(sols, self.p, self.limits, nearest=True)
         if not goals:
             return None
@@ -382,7 +401,8 @@ class Tracker:
 
         Tracking (the nearest candidate by the lower bound reachable within the tick): its
         step, unless a rival's ruckig duration is shorter.  Slewing: every candidate's
-        intercept time (:meth:`_intercept_time`: the goals move), the soonest one's plan."""
+        intercept time (:meth:`_intercept_time`: the goals move), the soonest one's plan.
+        """
         p, v, a, gen = self.p, self.v, self.a, self._gen
         iv0, iv1 = 1.0 / self._vmax[0], 1.0 / self._vmax[1]
         p0, p1 = p
@@ -424,8 +444,9 @@ class Tracker:
         return g, gv, self._gen.step(self.p, self.v, self.a, gt, w, step, arrive=tau, goal_a=wa)
 
     def _intercept_time(self, goal, gv, ga, step: float):
-        """When a goal moving at ``gv``, accelerating at ``ga`` (None: 0), can be reached:
-        ``(tau, (g(tau), its velocity, its acceleration))``.
+        """When a goal moving at ``gv``, accelerating at ``ga`` (None.
+
+        0), can be reached: ``(tau, (g(tau), its velocity, its acceleration))``.
 
         The goal at time tau after the previous tick is ``g(tau) = goal + gv d + ga d^2 / 2``,
         ``d = tau - tick`` (within the limits; velocity ``gv + ga d`` within v_max and the
@@ -466,8 +487,10 @@ class Tracker:
         return t_hi, at(t_hi)
 
     def _best(self, lines: Lines, T: np.ndarray, on_axis: bool) -> tuple[list[float], float]:
-        """The in-limit pose of smallest pointing error (theta1 kept on the pan axis), wrapped
-        nearest the current angles on continuous joints."""
+        """The in-limit pose of smallest pointing error (theta1 kept on the pan axis).
+
+        Wrapped nearest the current angles on continuous joints.
+        """
         box = self._box.copy()
         if on_axis:
             box[0] = (self.p[0], self.p[0])
@@ -479,8 +502,9 @@ class Tracker:
         return goal, err
 
     def _checked(self, p, v, a, goal, step: float):
-        """The stepped state if it lies within the position limits and can still stop there, else
-        the state after a tick of the shortest stop from the current one.
+        """The stepped state if it lies within the position limits and can still stop there.
+
+        Else the state after a tick of the shortest stop from the current one.
 
         The invariant: every accepted state can stop within the limits (the start at rest
         can), so the stop is always available.  "Can stop" is checked by the stop's own

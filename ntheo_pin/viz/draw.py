@@ -167,7 +167,7 @@ def _draw_instrument(root, display: Theodolite, C: np.ndarray, L: float,
 
 
 def _animate(vis, prefix: str, display: Theodolite, frames: np.ndarray) -> None:
-    """meshcat animation: the moving parts posed at each row of ``frames`` (F, 2) [rad] (eq. 9)."""
+    """Meshcat animation: the moving parts posed at each row of ``frames`` (F, 2) [rad] (eq. 9)."""
     anim = Animation(default_framerate=ANIMATION_FPS)
     G1, G2 = pose_transforms(display, frames)
     for k in range(len(frames)):

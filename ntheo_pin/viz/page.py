@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 import threading
-from typing import Callable
+from collections.abc import Callable
 
 from ..errors import ViewerError
 from ..files.atomic import atomic_write_text
@@ -55,6 +55,12 @@ def serve(theo: Theodolite, result, *, face: int = 1, exaggerate: float = 1.0,
     """Draw the scene in a live meshcat server on 127.0.0.1 and serve until interrupted.
 
     Args:
+        theo: Instrument.
+        result: Its :class:`~ntheo_pin.solve.result.AimResult`.
+        face: Face of the drawn rows.
+        exaggerate: Factor on the axis offsets and tilts drawn (1: the true instrument,
+            :func:`ntheo_pin.viz.scene.exaggerated_instrument`).
+        visuals: URDF visuals to draw (:func:`ntheo_pin.viz.urdf_visuals.urdf_visuals`), or None.
         announce: Called once with the page URL when the scene is ready.
         stop: Optional event that ends serving when set (Ctrl-C always does).
 
@@ -66,8 +72,10 @@ def serve(theo: Theodolite, result, *, face: int = 1, exaggerate: float = 1.0,
 
 
 def robot_html(chain, result, gmodel, *, poses=None) -> tuple[str, RobotScene]:
-    """Self-contained page of a robot aiming its head (:func:`ntheo_pin.viz.robot.draw_robot_aimed`;
-    ``poses``: its whole-body animation frames)."""
+    """Self-contained page of a robot aiming its head (:func:`ntheo_pin.viz.robot.draw_robot_aimed`; ``poses``.
+
+    Its whole-body animation frames).
+    """
     with LocalMeshcatServer() as server:
         vis = server.visualizer()
         info = draw_robot_aimed(vis, chain, result, gmodel, poses=poses)

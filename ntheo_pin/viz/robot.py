@@ -155,9 +155,11 @@ class RobotScene:
 
 
 def mesh_search_dirs(urdf: str, package_dirs=()) -> list[str]:
-    """Folders searched for ``package://`` meshes: the given ones, the URDF's folder and its
-    parents (a package's ``robots/x.urdf`` sits two levels below the share folder), then
-    example-robot-data's share folder."""
+    """Folders searched for ``package://`` meshes.
+
+    The given ones, the URDF's folder and its parents (a package's ``robots/x.urdf`` sits two levels
+    below the share folder), then example-robot-data's share folder.
+    """
     out = [os.fspath(d) for d in package_dirs]
     d = os.path.dirname(os.path.abspath(urdf))
     for _ in range(4):
@@ -173,6 +175,9 @@ def visual_model(chain, urdf: str, package_dirs=(), *, allow_outside: bool = Fal
     """Pinocchio's visual GeometryModel of ``chain.model`` from ``urdf``; missing meshes warned.
 
     Args:
+        chain: :class:`~ntheo_pin.robot.chain.ChainAimer` whose model is drawn.
+        urdf: Path of its URDF (or xacro) file.
+        package_dirs: Extra folders searched for ``package://`` meshes.
         allow_outside: Read meshes outside their package or the URDF's folder too.
 
     Returns:
@@ -278,6 +283,8 @@ def draw_robot_aimed(vis, chain, result, gmodel, *, prefix: str = "ntheo_robot",
         chain: :class:`~ntheo_pin.robot.chain.ChainAimer`.
         result: Its :class:`~ntheo_pin.solve.result.AimResult` (with ``q``).
         gmodel: Visual GeometryModel of ``chain.model`` (:func:`visual_model`).
+        prefix: meshcat path under which the scene is drawn.
+        animate: Add the animation of the head turning (or of ``poses``).
         poses: ``(F, nq)`` configurations to animate, one per frame (a whole-body
             motion, :func:`pose_frames`); default the head turning from its angles
             in q to each target.  With poses, only ``chain.model``, ``frame_id``
@@ -354,8 +361,10 @@ def draw_robot_aimed(vis, chain, result, gmodel, *, prefix: str = "ntheo_robot",
 
 
 def pose_frames(model, q_start: np.ndarray, Q: np.ndarray) -> np.ndarray:
-    """``(F, nq)`` animation frames: from ``q_start`` to each configuration of ``Q (M, nq)`` in
-    turn (the first ``MAX_ANIMATED`` of the scene module), holding at each.
+    """``(F, nq)`` animation frames.
+
+    From ``q_start`` to each configuration of ``Q (M, nq)`` in turn (the first ``MAX_ANIMATED`` of
+    the scene module), holding at each.
 
     The timing of :func:`~ntheo_pin.viz.scene.animation_angles` (smoothstep moves, holds),
     along Pinocchio's ``interpolate`` (free-flyer and continuous joints included).

@@ -81,6 +81,7 @@ Y_TO_Z = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 
 
 def unit(v: np.ndarray) -> np.ndarray:
+    """``v / |v|`` for a vector ``(3,)``."""
     return v / np.linalg.norm(v)
 
 
@@ -174,6 +175,7 @@ def rotation_to(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def transform(R: np.ndarray | None = None, p: np.ndarray | None = None) -> np.ndarray:
+    """Homogeneous transform ``(4, 4)`` of rotation ``R (3, 3)`` and translation ``p (3,)`` (None: identity, 0)."""
     T = np.eye(4)
     if R is not None:
         T[:3, :3] = R

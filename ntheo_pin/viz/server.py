@@ -17,6 +17,7 @@ an ``Origin`` other than ``http://`` one of those, gets 403 (:func:`host_allowed
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import re
 import threading
 from typing import Any
@@ -98,7 +99,7 @@ class LocalMeshcatServer:
         self._ready = threading.Event()
         self._windows: list = []
 
-    def start(self) -> "LocalMeshcatServer":
+    def start(self) -> LocalMeshcatServer:
         """Start the bridge thread; return when both ports are listening.
 
         Raises:
@@ -138,14 +139,10 @@ class LocalMeshcatServer:
         finally:
             for server in bridge.app.__dict__.get("_ntheo_servers", []):
                 server.stop()
-            try:
+            with contextlib.suppress(Exception):
                 bridge.zmq_stream.close()
-            except Exception:
-                pass
-            try:
+            with contextlib.suppress(Exception):
                 bridge.zmq_socket.unbind(bridge.zmq_url)
-            except Exception:
-                pass
             bridge.zmq_socket.close(linger=0)     # zmq's I/O thread releases the port shortly
             for ws in list(bridge.websocket_pool):
                 ws.close()
@@ -173,17 +170,15 @@ class LocalMeshcatServer:
     def stop(self) -> None:
         """Close client sockets, stop the loop, join the thread (idempotent)."""
         for w in self._windows:
-            try:
+            with contextlib.suppress(Exception):
                 w.close()
-            except Exception:
-                pass
         self._windows.clear()
         if self._bridge is not None and self._thread is not None and self._thread.is_alive():
             self._bridge.ioloop.add_callback(self._bridge.ioloop.stop)
             self._thread.join(10.0)
         self._bridge = None
 
-    def __enter__(self) -> "LocalMeshcatServer":
+    def __enter__(self) -> LocalMeshcatServer:
         return self.start()
 
     def __exit__(self, *exc) -> None:

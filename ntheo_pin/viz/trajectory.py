@@ -1,5 +1,6 @@
-"""A joint trajectory played in meshcat (instrument or robot), and its plot (pointing error and
-joint velocities against time).
+"""A joint trajectory played in meshcat (instrument or robot), and its plot.
+
+The plot shows the pointing error and the joint velocities against time.
 
 :func:`draw_trajectory` draws the scene of the first sample with the existing
 drawings (:func:`ntheo_pin.viz.draw.draw_aimed` for an instrument,
@@ -23,8 +24,8 @@ from __future__ import annotations
 
 import io
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import meshcat.geometry as g
 import numpy as np
@@ -84,7 +85,10 @@ def draw_trajectory(vis, aimer, t, theta, path_points=None, *, gmodel=None) -> T
     Args:
         vis: the root ``meshcat.Visualizer``.
         aimer: a Theodolite or a ChainAimer (then ``gmodel``, its visual GeometryModel, is required).
+        t: ``(K,)`` sample times [s], increasing.
+        theta: ``(K, 2)`` joint angles [rad] at the samples.
         path_points: ``(P, 3)`` the target path [aimer unit], or None.
+        gmodel: Visual GeometryModel of a chain (:func:`ntheo_pin.viz.robot.visual_model`).
 
     Raises:
         ViewerError: fewer than two samples, times not increasing, a chain without ``gmodel``.

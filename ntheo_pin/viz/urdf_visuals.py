@@ -114,7 +114,7 @@ def urdf_visuals(chain, path: str | os.PathLike) -> tuple[list[UrdfVisual], list
 
 
 def visual_geometry(v: UrdfVisual):
-    """meshcat geometry of a URDF visual primitive (sizes in metres)."""
+    """Meshcat geometry of a URDF visual primitive (sizes in metres)."""
     if v.kind == "box":
         return g.Box(list(v.size))
     if v.kind == "cylinder":
