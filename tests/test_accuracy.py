@@ -184,7 +184,7 @@ def test_residual_derivatives_match_central_differences(theo):
         e = np.zeros(3)
         e[k] = 1e-3
         fd = (aim_residual(theo, th, T + e) - aim_residual(theo, th, T - e)) / 2e-3
-        np.testing.assert_allclose(s["M_T"][:, :, k], fd, atol=1e-9)
+        np.testing.assert_allclose(s.M_T[:, :, k], fd, atol=1e-9)
     # dr/dp: directions stepped 1e-6 rad, points 1e-4 mm.  Truncation error of the
     # central difference ~ h^2 |r'''| with |r'''| ~ range: 1e-12 * 1e4 = 1e-8 (direction);
     # rounding ~ 1e-16 * 1e4 / 1e-6 = 1e-6 mm/rad against columns of size ~1e4.
@@ -195,7 +195,7 @@ def test_residual_derivatives_match_central_differences(theo):
                 rm = aim_residual(_shift_axis(theo, i, kind, n, -h), th, T)
                 fd = (rp - rm) / (2 * h)
                 scale = max(1.0, float(np.abs(fd).max()))
-                np.testing.assert_allclose(s["M_p"][:, :, col], fd, atol=1e-8 * scale,
+                np.testing.assert_allclose(s.M_p[:, :, col], fd, atol=1e-8 * scale,
                                            err_msg=f"axis {i} {kind} {j}")
 
 
@@ -205,8 +205,8 @@ def test_implicit_function_theorem_matches_re_aiming(theo):
     T = TARGETS_MM
     th = theo.aim(T).theta
     s = A.sensitivities(theo, th, T)
-    H = s["Jpinv"] @ s["M_p"]
-    G = s["Jpinv"] @ s["M_T"]
+    H = s.J_pinv @ s.M_p
+    G = s.J_pinv @ s.M_T
     # aim converges to ~1e-15 rad; with h = 1e-6 the difference quotient carries ~1e-9
     # rounding, truncation h^2 ~ 1e-12: compare at 1e-7 of the largest entry.
     for i, (n1, _) in enumerate(A.axis_bases(theo)):
@@ -519,7 +519,7 @@ def test_tracker_distance_is_measured_from_the_instrument_centre():
     C = theo.horizontal.point              # paper: horizontal axis through 0 meets the vertical
     d_m = np.linalg.norm(T[0] - C) * 1e-3  # within 0.081 mm of the vertical axis
     s = A.sensitivities(theo, theo.aim(T).theta, T)
-    G = s["Jpinv"][0] @ s["M_T"][0]
+    G = s.J_pinv[0] @ s.M_T[0]
     expect = G @ G.T * (10.0 * d_m * 1e-6 / 1e-3) ** 2
     got = A.angle_covariance(theo, model, T)["tracker"][0]
     np.testing.assert_allclose(got, expect, rtol=1e-3)  # C vs the 0.081 mm-off foot: 1e-5 of d
@@ -592,3 +592,14 @@ def test_cli_experiment_with_unaimable_targets_says_so_and_exits_3(tmp_path, cap
     assert d["ok"] < d["n"] and not d["all_ok"]
     assert sum(v for k, v in d["status_counts"].items() if k != "ok") == d["n"] - d["ok"]
     assert "ntheo: warning: run with all sources:" in err and "could not be computed" in err
+
+
+def test_source_covariance_reads_by_name_and_sums_the_sources():
+    theo = Theodolite.paper()
+    cov = A.angle_covariance(theo, ErrorModel.paper(), TARGETS_MM)
+    assert list(cov) == list(SOURCES) + ["all"]
+    assert cov["all"] is cov.total
+    parts = sum(getattr(cov, k) for k in SOURCES)
+    np.testing.assert_allclose(cov.total, parts, rtol=1e-15, atol=0)
+    with pytest.raises(KeyError, match="unknown error source 'laser'"):
+        cov["laser"]

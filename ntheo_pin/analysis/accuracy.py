@@ -52,7 +52,7 @@ Progress of long Monte Carlo runs is reported through an optional callback
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -77,6 +77,8 @@ __all__ = [
     "solve_rows",
     "solve_params",
     "sensitivities",
+    "Sensitivities",
+    "SourceCovariance",
     "angle_covariance",
     "pointing_covariance",
     "monte_carlo_angles",
@@ -304,7 +306,80 @@ def solve_params(params: dict, targets: np.ndarray, theta0: np.ndarray, *,
 
 
 # =========================================================================== first order
-def sensitivities(theo, theta: np.ndarray, targets: np.ndarray) -> dict:
+@dataclass(frozen=True)
+class Sensitivities:
+    """First-order sensitivities of the aiming residual ``r = (T - P) x V`` (eq. 12) at solved poses.
+
+    Shapes for N poses (or any leading shape ``...`` of the inputs); base frame,
+    instrument unit, radians.
+
+    Attributes:
+        J: ``(N, 3, 2)`` ``-dr/dtheta`` (eq. 22) [unit/rad].
+        J_pinv: ``(N, 2, 3)`` its least-squares inverse ``(J^T J)^-1 J^T`` [rad/unit].
+        M_T: ``(N, 3, 3)`` ``dr/dT = -hat(V)`` [dimensionless].
+        M_p: ``(N, 3, 12)`` ``dr/dp`` of the 12 axis parameters (two direction tilts [unit/rad]
+            and two point shifts [dimensionless] per axis: vertical, horizontal, laser).
+        P: ``(N, 3)`` laser point at the pose [unit].
+        V: ``(N, 3)`` unit laser direction at the pose.
+        beam_range: ``(N,)`` range ``(T - P).V`` of the target [unit].
+    """
+
+    J: np.ndarray
+    J_pinv: np.ndarray
+    M_T: np.ndarray
+    M_p: np.ndarray
+    P: np.ndarray
+    V: np.ndarray
+    beam_range: np.ndarray
+
+
+@dataclass(frozen=True)
+class SourceCovariance:
+    """A first-order covariance per error source and of all of them together.
+
+    The sources are :data:`~ntheo_pin.analysis.error_model.SOURCES`.
+
+    Each field is ``(N, 2, 2)`` [rad^2] for angles (:func:`angle_covariance`) or
+    ``(N, 3, 3)`` [instrument unit^2] for miss vectors (:func:`pointing_covariance`).
+    ``cov["tracker"]`` (a source name, or ``"all"`` for ``total``) reads the same
+    field; iterating gives the names, ``"all"`` included.
+
+    Attributes:
+        turntable, tracker, psd, vertical_axis, horizontal_axis, laser_axis: One source each.
+        total: Their sum (the sources are independent).
+    """
+
+    turntable: np.ndarray
+    tracker: np.ndarray
+    psd: np.ndarray
+    vertical_axis: np.ndarray
+    horizontal_axis: np.ndarray
+    laser_axis: np.ndarray
+    total: np.ndarray
+
+    def __getitem__(self, source: str) -> np.ndarray:
+        """The covariance of ``source`` (one of :data:`SOURCES`, or ``"all"``)."""
+        if source == "all":
+            return self.total
+        if source not in SOURCES:
+            raise KeyError(f"unknown error source {source!r}; one of {', '.join(SOURCES)} or 'all'")
+        return getattr(self, source)
+
+    def __iter__(self):
+        """The source names, then ``"all"``."""
+        return iter(SOURCES + ("all",))
+
+    def keys(self) -> tuple[str, ...]:
+        """The source names, then ``"all"``."""
+        return SOURCES + ("all",)
+
+
+def _source_covariance(parts: dict[str, np.ndarray]) -> SourceCovariance:
+    """A :class:`SourceCovariance` of the per-source arrays ``parts`` (their sum as ``total``)."""
+    return SourceCovariance(**parts, total=np.sum([parts[k] for k in SOURCES], axis=0))
+
+
+def sensitivities(theo, theta: np.ndarray, targets: np.ndarray) -> Sensitivities:
     """Derivatives of the aiming residual ``r = (T - P) x V`` (eq. 12) at a solved pose.
 
     Parameters p (12): for each of the vertical, horizontal and laser axes
@@ -327,10 +402,10 @@ def sensitivities(theo, theta: np.ndarray, targets: np.ndarray) -> dict:
         targets: ``(N, 3)`` [instrument unit].
 
     Returns:
-        Dict with ``J`` (N, 3, 2) = -dr/dtheta (eq. 22, [unit/rad]), ``Jpinv``
+        :class:`Sensitivities`: ``J`` (N, 3, 2) = -dr/dtheta (eq. 22, [unit/rad]), ``J_pinv``
         (N, 2, 3), ``M_T`` (N, 3, 3) = dr/dT, ``M_p`` (N, 3, 12) = dr/dp
         ([unit/rad] for directions, dimensionless for points), ``P``, ``V``
-        (N, 3) and ``range`` (N,) = (T - P).V [instrument unit].
+        (N, 3) and ``beam_range`` (N,) = (T - P).V [instrument unit].
     """
     theta = np.asarray(theta, dtype=float)
     T = np.asarray(targets, dtype=float)
@@ -381,8 +456,8 @@ def sensitivities(theo, theta: np.ndarray, targets: np.ndarray) -> dict:
     dP = np.cross(om, Pb) + v
     dV = np.cross(om, Vb)
     dr = -np.cross(dP, Vb) + np.cross(Db, dV)          # (N, 12, 3)
-    return {"J": J, "Jpinv": Jpinv, "M_T": M_T, "M_p": np.swapaxes(dr, -1, -2),
-            "P": P, "V": V, "range": dot(D, V)}
+    return Sensitivities(J=J, J_pinv=Jpinv, M_T=M_T, M_p=np.swapaxes(dr, -1, -2), P=P, V=V,
+                         beam_range=dot(D, V))
 
 
 def _sandwich(A: np.ndarray, s2: np.ndarray) -> np.ndarray:
@@ -401,7 +476,7 @@ def distance_m(theo, T: np.ndarray) -> np.ndarray:
 
 
 def angle_covariance(theo, model: ErrorModel, targets: np.ndarray,
-                     theta: np.ndarray | None = None, sens: dict | None = None) -> dict:
+                     theta: np.ndarray | None = None, sens: Sensitivities | None = None) -> SourceCovariance:
     """First-order covariance of computed angles minus turntable readings, per source.
 
     ``e = J^+ (M_T (dT_tracker + dT_psd) + M_p dp) - e_turntable`` (module docstring).
@@ -414,8 +489,8 @@ def angle_covariance(theo, model: ErrorModel, targets: np.ndarray,
         sens: Precomputed :func:`sensitivities` (optional).
 
     Returns:
-        Dict source -> ``(N, 2, 2)`` covariance [rad^2] for each of :data:`SOURCES`,
-        plus ``"all"`` (their sum; the sources are independent).
+        :class:`SourceCovariance`: ``(N, 2, 2)`` [rad^2] for each of :data:`SOURCES`,
+        and ``total`` (``cov["all"]``: their sum; the sources are independent).
 
     Raises:
         SolverError: when ``theta`` is not given and some target cannot be aimed at.
@@ -425,24 +500,23 @@ def angle_covariance(theo, model: ErrorModel, targets: np.ndarray,
         theta = _aim_ok(theo, T)
     s = sens if sens is not None else sensitivities(theo, theta, T)
     N = T.shape[0]
-    G = s["Jpinv"] @ s["M_T"]                     # (N, 2, 3)
+    G = s.J_pinv @ s.M_T                     # (N, 2, 3)
     GGt = G @ np.swapaxes(G, -1, -2)
     out = {"turntable": np.broadcast_to(np.diag(model.turntable_sigma() ** 2), (N, 2, 2)).copy()}
     unit = theo.metres_per_unit
     out["tracker"] = GGt * ((model.point_sigma("tracker", distance_m(theo, T)) / unit) ** 2)[:, None, None]
-    out["psd"] = GGt * ((model.point_sigma("psd", s["range"] * unit) / unit) ** 2)[:, None, None]
-    H = s["Jpinv"] @ s["M_p"]                     # (N, 2, 12)
+    out["psd"] = GGt * ((model.point_sigma("psd", s.beam_range * unit) / unit) ** 2)[:, None, None]
+    H = s.J_pinv @ s.M_p                     # (N, 2, 12)
     sig2 = model.axis_sigma(unit) ** 2
     for i, src in enumerate(AXIS_SOURCES):
         m = np.zeros(12)
         m[4 * i:4 * i + 4] = 1.0
         out[src] = _sandwich(H, sig2 * m)
-    out["all"] = np.sum([out[k] for k in SOURCES], axis=0)
-    return out
+    return _source_covariance(out)
 
 
 def pointing_covariance(theo, model: ErrorModel, targets: np.ndarray,
-                        theta: np.ndarray | None = None, sens: dict | None = None) -> dict:
+                        theta: np.ndarray | None = None, sens: Sensitivities | None = None) -> SourceCovariance:
     """First-order covariance of the miss vector at the target when aiming, per source.
 
     ``m = -J e_turntable - M_p dp - M_T dT_tracker`` (module docstring): the
@@ -450,8 +524,8 @@ def pointing_covariance(theo, model: ErrorModel, targets: np.ndarray,
     positions with its error.  The PSD term is zero here (no spot is measured).
 
     Returns:
-        Dict source -> ``(N, 3, 3)`` covariance [instrument unit^2] for each of
-        :data:`SOURCES` and ``"all"``; the RMS miss distance is
+        :class:`SourceCovariance`: ``(N, 3, 3)`` [instrument unit^2] for each of
+        :data:`SOURCES` and ``total`` (``cov["all"]``); the RMS miss distance is
         ``sqrt(trace)``, the RMS angular error ``sqrt(trace) / range``.
     """
     T = np.asarray(targets, dtype=float)
@@ -460,17 +534,16 @@ def pointing_covariance(theo, model: ErrorModel, targets: np.ndarray,
     s = sens if sens is not None else sensitivities(theo, theta, T)
     N = T.shape[0]
     unit = theo.metres_per_unit
-    out = {"turntable": _sandwich(s["J"], np.broadcast_to(model.turntable_sigma() ** 2, (N, 2)))}
-    MMt = s["M_T"] @ np.swapaxes(s["M_T"], -1, -2)
+    out = {"turntable": _sandwich(s.J, np.broadcast_to(model.turntable_sigma() ** 2, (N, 2)))}
+    MMt = s.M_T @ np.swapaxes(s.M_T, -1, -2)
     out["tracker"] = MMt * ((model.point_sigma("tracker", distance_m(theo, T)) / unit) ** 2)[:, None, None]
     out["psd"] = np.zeros((N, 3, 3))
     sig2 = model.axis_sigma(unit) ** 2
     for i, src in enumerate(AXIS_SOURCES):
         m = np.zeros(12)
         m[4 * i:4 * i + 4] = 1.0
-        out[src] = _sandwich(s["M_p"], sig2 * m)
-    out["all"] = np.sum([out[k] for k in SOURCES], axis=0)
-    return out
+        out[src] = _sandwich(s.M_p, sig2 * m)
+    return _source_covariance(out)
 
 
 def _aim_ok(theo, T: np.ndarray) -> np.ndarray:
@@ -535,7 +608,7 @@ def _mc_draws(theo, model: ErrorModel, T: np.ndarray, theta: np.ndarray,
         / DISTRIBUTIONS[model.tracker_distribution]
     if with_psd:
         s = sensitivities(theo, theta, T)
-        sd_psd = model.point_sigma("psd", s["range"] * unit) / unit \
+        sd_psd = model.point_sigma("psd", s.beam_range * unit) / unit \
             / DISTRIBUTIONS[model.psd_distribution]
     sd_tt = model.turntable_sigma() / DISTRIBUTIONS[model.turntable_distribution]
     for k, a in enumerate(range(0, n_samples, chunk)):

@@ -125,9 +125,9 @@ def error_map(theo, model: ErrorModel, targets: np.ndarray) -> dict:
         Tk, th = T[ok], res.theta[ok]
         s = sensitivities(theo, th, Tk)
         pc = pointing_covariance(theo, model, Tk, theta=th, sens=s)
-        ac = angle_covariance(theo, model, Tk, theta=th, sens=s)["all"]
-        rng_m = s["range"] * unit
-        miss = np.sqrt(np.trace(pc["all"], axis1=-2, axis2=-1)) * unit * 1e6
+        ac = angle_covariance(theo, model, Tk, theta=th, sens=s).total
+        rng_m = s.beam_range * unit
+        miss = np.sqrt(np.trace(pc.total, axis1=-2, axis2=-1)) * unit * 1e6
         out["range_m"][ok] = rng_m
         out["miss_um"][ok] = miss
         out["angle_urad"][ok] = miss / rng_m

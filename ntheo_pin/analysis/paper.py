@@ -234,7 +234,7 @@ def simulate_experiment(theo, model: ErrorModel, n_targets: int = 100,
     computed, status = solve_rows(lines_params(cal), measured, readings)
     computed = np.stack([wrap_angle(computed[:, 0]), wrap_angle(computed[:, 1])], axis=1)
     err = wrap_angle(computed - readings) * 1e3
-    cov = angle_covariance(theo, model, T, theta=th)["all"]
+    cov = angle_covariance(theo, model, T, theta=th).total
     pred = np.sqrt(np.mean(cov[:, [0, 1], [0, 1]], axis=0)) * 1e3
     return ExperimentResult(targets=T, theta_true=th, readings=readings, measured=measured,
                             computed=computed, error_mrad=err, status=status,
