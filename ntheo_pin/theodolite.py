@@ -21,15 +21,14 @@ from __future__ import annotations
 import json
 import os
 
-import numpy as np
-
 from .core.instrument import Instrument
+from .core.types import ArrayLike, Backend, FaceOrAll, FaceRule, Method
 from .errors import InstrumentError
 from .files.atomic import atomic_write_text
 from .files.jsonfile import read_data_json, read_json
 from .robot.urdf import instrument_dict_from_urdf, instrument_to_urdf
 from .solve.dispatch import aim
-from .solve.result import AimResult
+from .solve.result import RESIDUAL_TOL, SINGULAR_TOL, AimResult
 
 __all__ = ["Theodolite"]
 
@@ -62,18 +61,25 @@ class Theodolite(Instrument):
         """Write the instrument as JSON (atomically: no half-written file)."""
         atomic_write_text(path, json.dumps(self.to_dict(), indent=2) + "\n")
 
-    def aim(self, targets: np.ndarray, face: int | str = 1, method: str | None = None, *,
-            face_rule: str = "strict", theta1_hint: float | np.ndarray | None = None,
-            **kw) -> AimResult:
+    def aim(self, targets: ArrayLike, face: FaceOrAll = 1, method: Method | None = None, *,
+            face_rule: FaceRule = "strict", theta1_hint: float | ArrayLike | None = None,
+            residual_tol: float = RESIDUAL_TOL, singular_tol: float = SINGULAR_TOL,
+            backend: Backend = "auto", threads: int | None = None,
+            step_tol: float | None = None, max_iter: int | None = None,
+            theta0: ArrayLike | None = None, diagnose: bool | None = None) -> AimResult:
         """Angles that put the beam through ``targets`` (default: the exact solver).
 
-        See :func:`ntheo_pin.solve.dispatch.aim` (``targets`` (N, 3) in the
-        instrument unit, base frame; ``face`` 1, 2 or ``"all"``; ``face_rule``
-        ``"strict"`` or ``"prefer"``, :mod:`ntheo_pin.solve.options`;
-        ``theta1_hint`` [rad] the theta1 of targets on the vertical axis, default 0).
+        The arguments are those of :func:`ntheo_pin.solve.dispatch.aim`: ``targets``
+        ``(N, 3)`` in the instrument unit, base frame; ``face`` 1, 2 or ``"all"``;
+        ``face_rule`` ``"strict"`` or ``"prefer"`` (:mod:`ntheo_pin.solve.options`);
+        ``theta1_hint`` [rad] the theta1 of targets on the vertical axis (default 0);
+        the tolerances, backend and threads of the solvers; ``step_tol``,
+        ``max_iter``, ``theta0``, ``diagnose`` for the linear method only.
         """
         return aim(self, targets, face=face, method=method, face_rule=face_rule,
-                   theta1_hint=theta1_hint, **kw)
+                   theta1_hint=theta1_hint, residual_tol=residual_tol, singular_tol=singular_tol,
+                   backend=backend, threads=threads, step_tol=step_tol, max_iter=max_iter,
+                   theta0=theta0, diagnose=diagnose)
 
     def to_urdf(self, path: str | os.PathLike | None = None) -> str:
         """URDF text of this instrument (skewed revolute joints, metres), written to ``path`` if given."""

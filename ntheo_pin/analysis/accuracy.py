@@ -57,10 +57,11 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..core.geometry import instrument_centre
-from ..core.instrument import Axis
+from ..core.instrument import Axis, Instrument
 from ..core.kinematics import aim_jacobian, forward, forward_params, lines_params, wrap_angle
 from ..core.lie import adjoint_about_line, dot
 from ..errors import InstrumentError, SolverError
+from ..solve.dispatch import aim
 from ..solve.linear import gauss_newton
 from .error_model import AXIS_SOURCES, DISTRIBUTIONS, SOURCES, ErrorModel, draw
 
@@ -113,7 +114,7 @@ def rng_for(seed: int, stream: str, chunk: int | None = None) -> np.random.Gener
 
 
 # =========================================================================== parameters
-def check_axes_separable(theo) -> None:
+def check_axes_separable(theo: Instrument) -> None:
     """Check that the vertical and horizontal axes are at least :data:`MIN_AXIS_ANGLE` from parallel.
 
     The angle between the lines is ``atan2(|w1 x w2|, |w1 . w2|)`` [rad].
@@ -132,7 +133,7 @@ def check_axes_separable(theo) -> None:
             field="horizontal_axis.direction")
 
 
-def instrument_frame(theo) -> np.ndarray:
+def instrument_frame(theo: Instrument) -> np.ndarray:
     """Orthonormal instrument frame, rows ``(e1, e2, e3)`` in the base frame, (3, 3).
 
     ``e3`` = vertical axis direction, ``e1`` = the horizontal axis direction made
@@ -167,7 +168,7 @@ def perpendicular_basis(d: np.ndarray, frame: np.ndarray | None = None) -> tuple
     return n1, np.cross(d, n1)
 
 
-def axis_bases(theo) -> list[tuple[np.ndarray, np.ndarray]]:
+def axis_bases(theo: Instrument) -> list[tuple[np.ndarray, np.ndarray]]:
     """Per axis (vertical, horizontal, laser) the basis ``(n1, n2)`` of its 4 error parameters.
 
     :func:`perpendicular_basis` in :func:`instrument_frame`; used alike by
@@ -183,7 +184,7 @@ _PKEYS = (("w1", "p1"), ("w2", "p2"), ("wl", "pl"))
 nominal_params = lines_params
 
 
-def perturbed_params(theo, model: ErrorModel, rng: Callable[[str], np.random.Generator],
+def perturbed_params(theo: Instrument, model: ErrorModel, rng: Callable[[str], np.random.Generator],
                      shape: tuple) -> dict:
     """Axis lines with calibration errors drawn from ``model``, arrays of shape ``shape + (3,)``.
 
@@ -216,7 +217,7 @@ def perturbed_params(theo, model: ErrorModel, rng: Callable[[str], np.random.Gen
     return out
 
 
-def perturbed_instrument(theo, model: ErrorModel, seed: int):
+def perturbed_instrument(theo: Instrument, model: ErrorModel, seed: int) -> Instrument:
     """One calibrated instrument: ``theo`` with one draw of the axis errors (seeded, same class)."""
     p = perturbed_params(theo, model, lambda s: rng_for(seed, s), ())
     return replace(theo, name=f"{theo.name}-calibrated", vertical=Axis(p["w1"], p["p1"]),
@@ -379,7 +380,7 @@ def _source_covariance(parts: dict[str, np.ndarray]) -> SourceCovariance:
     return SourceCovariance(**parts, total=np.sum([parts[k] for k in SOURCES], axis=0))
 
 
-def sensitivities(theo, theta: np.ndarray, targets: np.ndarray) -> Sensitivities:
+def sensitivities(theo: Instrument, theta: np.ndarray, targets: np.ndarray) -> Sensitivities:
     """Derivatives of the aiming residual ``r = (T - P) x V`` (eq. 12) at a solved pose.
 
     Parameters p (12): for each of the vertical, horizontal and laser axes
@@ -465,7 +466,7 @@ def _sandwich(A: np.ndarray, s2: np.ndarray) -> np.ndarray:
     return (A * s2[..., None, :]) @ np.swapaxes(A, -1, -2)
 
 
-def distance_m(theo, T: np.ndarray) -> np.ndarray:
+def distance_m(theo: Instrument, T: np.ndarray) -> np.ndarray:
     """Distance [m] of points ``(..., 3)`` from the instrument centre (the tracker's ``d``).
 
     Raises:
@@ -475,7 +476,7 @@ def distance_m(theo, T: np.ndarray) -> np.ndarray:
     return np.linalg.norm(T - instrument_centre(theo), axis=-1) * theo.metres_per_unit
 
 
-def angle_covariance(theo, model: ErrorModel, targets: np.ndarray,
+def angle_covariance(theo: Instrument, model: ErrorModel, targets: np.ndarray,
                      theta: np.ndarray | None = None, sens: Sensitivities | None = None) -> SourceCovariance:
     """First-order covariance of computed angles minus turntable readings, per source.
 
@@ -485,7 +486,7 @@ def angle_covariance(theo, model: ErrorModel, targets: np.ndarray,
         theo: Nominal instrument.
         model: Error model.
         targets: ``(N, 3)`` [instrument unit].
-        theta: ``(N, 2)`` solution for the targets (default: ``theo.aim``, face 1).
+        theta: ``(N, 2)`` solution for the targets (default: the exact solver's face 1).
         sens: Precomputed :func:`sensitivities` (optional).
 
     Returns:
@@ -515,7 +516,7 @@ def angle_covariance(theo, model: ErrorModel, targets: np.ndarray,
     return _source_covariance(out)
 
 
-def pointing_covariance(theo, model: ErrorModel, targets: np.ndarray,
+def pointing_covariance(theo: Instrument, model: ErrorModel, targets: np.ndarray,
                         theta: np.ndarray | None = None, sens: Sensitivities | None = None) -> SourceCovariance:
     """First-order covariance of the miss vector at the target when aiming, per source.
 
@@ -547,7 +548,7 @@ def pointing_covariance(theo, model: ErrorModel, targets: np.ndarray,
 
 
 def _aim_ok(theo, T: np.ndarray) -> np.ndarray:
-    res = theo.aim(T, face=1)
+    res = aim(theo, T, face=1)
     if not np.all(res.ok):
         bad = int(np.flatnonzero(~res.ok)[0])
         raise SolverError(f"target {bad} {T[bad].tolist()} cannot be aimed at "
@@ -560,7 +561,7 @@ def _aim_ok(theo, T: np.ndarray) -> np.ndarray:
 Progress = Callable[[int, int], None]
 
 
-def monte_carlo_angles(theo, model: ErrorModel, targets: np.ndarray,
+def monte_carlo_angles(theo: Instrument, model: ErrorModel, targets: np.ndarray,
                        n_samples: int, seed: int = 0, *, chunk: int = 5000,
                        progress: Progress | None = None) -> np.ndarray:
     """Monte Carlo of the experiment's angle error at fixed targets (seeded, vectorised).
@@ -627,7 +628,7 @@ def _mc_draws(theo, model: ErrorModel, T: np.ndarray, theta: np.ndarray,
             progress(b, n_samples)
 
 
-def monte_carlo_pointing(theo, model: ErrorModel, targets: np.ndarray,
+def monte_carlo_pointing(theo: Instrument, model: ErrorModel, targets: np.ndarray,
                          n_samples: int, seed: int = 0, *, chunk: int = 5000,
                          progress: Progress | None = None) -> np.ndarray:
     """Monte Carlo of the miss vector when aiming at fixed targets (seeded, vectorised).

@@ -274,7 +274,7 @@ class ErrorModel:
         return np.asarray(out)
 
 
-def draw(rng: np.random.Generator, distribution: str, shape) -> np.ndarray:
+def draw(rng: np.random.Generator, distribution: str, shape: int | tuple[int, ...]) -> np.ndarray:
     """Unit draws of a distribution: uniform on [-1, 1] or standard normal, of ``shape``."""
     if distribution == "uniform":
         return rng.uniform(-1.0, 1.0, size=shape)

@@ -14,6 +14,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..core.geometry import instrument_centre
+from ..core.instrument import Instrument
+from ..solve.dispatch import aim
 from .accuracy import angle_covariance, check_axes_separable, pointing_covariance, sensitivities
 from .error_model import SOURCES, ErrorModel
 
@@ -53,7 +55,7 @@ def plane_grid(axis: str, value: float, extent: Sequence[float],
     return T, u, v, ("xyz"[ui], "xyz"[vi])
 
 
-def sphere_frame(theo) -> np.ndarray:
+def sphere_frame(theo: Instrument) -> np.ndarray:
     """Rows ``(e1, e2, up)``: up = vertical axis, e1 = base x (or z) made perpendicular to it."""
     up = theo.vertical.direction
     e = np.array([1.0, 0.0, 0.0]) if abs(up[0]) < 0.9 else np.array([0.0, 0.0, 1.0])
@@ -62,7 +64,7 @@ def sphere_frame(theo) -> np.ndarray:
     return np.stack([e1, np.cross(up, e1), up])
 
 
-def sphere_grid(theo, radius: float, extent_deg: Sequence[float],
+def sphere_grid(theo: Instrument, radius: float, extent_deg: Sequence[float],
                 resolution: Sequence[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Targets on a sphere about :func:`instrument_centre`, by azimuth and elevation.
 
@@ -87,7 +89,7 @@ def sphere_grid(theo, radius: float, extent_deg: Sequence[float],
 
 
 # =========================================================================== first-order map
-def error_map(theo, model: ErrorModel, targets: np.ndarray) -> dict:
+def error_map(theo: Instrument, model: ErrorModel, targets: np.ndarray) -> dict:
     """First-order pointing and measurement errors at many targets (fast, vectorised).
 
     Targets that cannot be aimed at (status not ``ok``) get NaN values and their
@@ -112,7 +114,7 @@ def error_map(theo, model: ErrorModel, targets: np.ndarray) -> dict:
     check_axes_separable(theo)
     T = np.asarray(targets, dtype=float).reshape(-1, 3)
     M = T.shape[0]
-    res = theo.aim(T, face=1)
+    res = aim(theo, T, face=1)
     ok = res.ok
     unit = theo.metres_per_unit
     out: dict[str, np.ndarray] = {"status": res.status.copy()}

@@ -18,8 +18,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..core.instrument import Instrument
 from ..core.kinematics import face_of, lines_params, wrap_angle
+from ..core.types import Method
 from ..errors import ErrorModelError
+from ..solve.dispatch import aim
 from .accuracy import (
     angle_covariance,
     check_axes_separable,
@@ -42,7 +45,7 @@ PAPER_TABLE2 = {"theta1_mean": 1.68e-11, "theta2_mean": 8.18e-15,
 TABLE2_RANGES_M = (2.0, 4.0, 6.0, 8.0, 10.0)
 
 
-def table2_grid(theo) -> tuple[np.ndarray, np.ndarray]:
+def table2_grid(theo: Instrument) -> tuple[np.ndarray, np.ndarray]:
     """Targets and generating angles of the Table 2 grid.
 
     Returns:
@@ -58,7 +61,7 @@ def table2_grid(theo) -> tuple[np.ndarray, np.ndarray]:
     return targets, np.repeat(th, len(k), axis=0)
 
 
-def table2_errors(theo, method: str | None = None) -> dict:
+def table2_errors(theo: Instrument, method: Method | None = None) -> dict:
     """Angle errors on the Table 2 grid [mrad].
 
     Each target is aimed on the face of its generating pose
@@ -79,7 +82,7 @@ def table2_errors(theo, method: str | None = None) -> dict:
     for f in (1, 2):
         rows = np.flatnonzero(faces == f)
         if rows.size:
-            r = theo.aim(targets[rows], face=f, method=method)
+            r = aim(theo, targets[rows], face=f, method=method)
             theta[rows], ok[rows], iterations[rows] = r.theta, r.status == "ok", r.iterations
     e = wrap_angle(theta - th) * 1e3
     # A pose near the face boundary can share its target with another solution
@@ -156,9 +159,10 @@ class ExperimentResult:
         return out
 
 
-def experiment_targets(theo, n_targets: int, seed: int, *,
+def experiment_targets(theo: Instrument, n_targets: int, seed: int, *,
                        range_m: tuple[float, float] = (2.0, 10.0),
-                       zenith_deg: tuple[float, float] = (10.0, 170.0)):
+                       zenith_deg: tuple[float, float] = (10.0, 170.0)
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Random poses and spots of the experiment: ``(theta_true (N, 2), targets (N, 3), k_m (N,))``.
 
     theta1 uniform in (-pi, pi]; theta2 with cos(theta2) uniform between the
@@ -176,7 +180,7 @@ def experiment_targets(theo, n_targets: int, seed: int, *,
     return th, P + (k_m / theo.metres_per_unit)[:, None] * V, k_m
 
 
-def simulate_experiment(theo, model: ErrorModel, n_targets: int = 100,
+def simulate_experiment(theo: Instrument, model: ErrorModel, n_targets: int = 100,
                         seed: int = 0, *, range_m: tuple[float, float] = (2.0, 10.0),
                         zenith_deg: tuple[float, float] = (10.0, 170.0)) -> ExperimentResult:
     """Simulate the paper's experiment (section 5, Table 3) once.
@@ -241,7 +245,7 @@ def simulate_experiment(theo, model: ErrorModel, n_targets: int = 100,
                             range_m=k_m, predicted_rmse_mrad=pred, calibrated=cal)
 
 
-def experiment_report(theo, model: ErrorModel, n_targets: int = 100,
+def experiment_report(theo: Instrument, model: ErrorModel, n_targets: int = 100,
                       seed: int = 0) -> dict:
     """Experiment with all sources, and the budget with each source alone (same seed).
 

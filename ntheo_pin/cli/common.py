@@ -12,10 +12,12 @@ import argparse
 import io
 import math
 import sys
+from typing import cast
 
 import numpy as np
 
 from ..core.instrument import as_float, name_problem
+from ..core.types import FaceOrAll
 from ..errors import InputFileError, NTheoError, line_of, short_repr
 from ..files.inputs import read_input_bytes
 from ..files.jsonfile import read_json
@@ -338,6 +340,6 @@ def angle_out(a: np.ndarray, degrees: bool) -> np.ndarray:
     return np.rad2deg(a) if degrees else a
 
 
-def face_value(text: str) -> int | str:
-    """``--face`` as the API takes it: 1, 2 or ``"all"``."""
-    return text if text == "all" else int(text)
+def face_value(text: str) -> FaceOrAll:
+    """``--face`` as the API takes it: 1, 2 or ``"all"`` (argparse allowed only these)."""
+    return cast(FaceOrAll, text if text == "all" else int(text))

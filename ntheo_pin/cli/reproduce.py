@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import argparse
+from typing import cast
 
 from ..analysis.paper import PAPER_TABLE2, table2_errors
+from ..core.instrument import Instrument
+from ..core.types import Method
 from .common import EXIT_NOT_OK, EXIT_OK, add_instrument_arg, exit_codes, load_instrument
 from .report import add_quiet_arg, report_summary
 
@@ -32,7 +35,7 @@ def register(sub) -> None:
 NOT_OK_SUMMARY = "some Table 2 target not ok (the [ok/n] column counts them)"
 
 
-def print_table2(theo, methods: list[str]) -> int:
+def print_table2(theo: Instrument, methods: list[Method]) -> int:
     """Print the Table 2 comparison for ``methods``; the exit code."""
     print(f"Table 2 simulation on instrument '{theo.name}': theta1 0..350 deg, "
           "theta2 10..170 deg in 10 deg steps, targets at 2, 4, 6, 8, 10 m on the beam")
@@ -59,7 +62,8 @@ def print_table2(theo, methods: list[str]) -> int:
 def run(args: argparse.Namespace) -> int:
     """Print the Table 2 comparison; the exit code."""
     theo = load_instrument(args.instrument)
-    rc = print_table2(theo, ["linear", "exact"] if args.method == "both" else [args.method])
+    methods: list[Method] = ["linear", "exact"] if args.method == "both" else [cast(Method, args.method)]
+    rc = print_table2(theo, methods)
     if rc == EXIT_NOT_OK:
         report_summary(args, "reproduce", NOT_OK_SUMMARY)
     return rc

@@ -29,6 +29,7 @@ import warnings
 
 import numpy as np
 
+from ..core.types import Face
 from ..errors import NTheoError
 from ..files.atomic import atomic_write_text
 from ..viz.page import robot_html, scene_html, serve, serve_robot
@@ -141,7 +142,7 @@ def run(args: argparse.Namespace) -> int:
         return run_trajectory(args, _emit_html, _announce, _print_notes)
     if not args.targets:
         raise NTheoError("TARGETS is required (or --trajectory)")
-    face = int(args.face)
+    face: Face = 1 if args.face == "1" else 2
     T = read_targets(args.targets, "metres" if args.urdf else "instrument units")
     if T.shape[0] > MAX_TARGETS:          # before loading or aiming anything
         raise NTheoError(f"{args.targets}: {T.shape[0]} targets: the viewer draws at most "

@@ -9,11 +9,15 @@ which rounds to 0 for lines 1e-8 rad apart: it is computed as ``|w_a x w_b|^2``.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..errors import InstrumentError
 from .lie import dot
+
+if TYPE_CHECKING:
+    from .instrument import Instrument
 
 __all__ = ["CENTRE_MAX_SIZES", "line_foot", "point_foot", "axes_centre", "instrument_centre",
            "angle_about", "direction_solution"]
@@ -75,7 +79,7 @@ def axes_centre(w1: np.ndarray, p1: np.ndarray, w2: np.ndarray, p2: np.ndarray,
     return p2 + t * w2
 
 
-def instrument_centre(theo) -> np.ndarray:
+def instrument_centre(theo: Instrument) -> np.ndarray:
     """Instrument centre C: the point of the horizontal axis nearest the vertical axis, (3,).
 
     :func:`axes_centre` with ``max_offset = CENTRE_MAX_SIZES * theo.size``

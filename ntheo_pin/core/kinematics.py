@@ -21,11 +21,15 @@ cheap over large batches.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..errors import SolverError
 from .lie import dot, rotate_about_line, rotate_vector
+
+if TYPE_CHECKING:   # instrument.py imports this module
+    from .instrument import Instrument
 
 __all__ = [
     "lines_params",
@@ -53,7 +57,7 @@ def _split_theta(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return theta[..., 0], theta[..., 1]
 
 
-def lines_params(theo) -> dict[str, np.ndarray]:
+def lines_params(theo: Instrument) -> dict[str, np.ndarray]:
     """The instrument's axis lines as a dict ``w1, p1, w2, p2, wl, pl`` of (3,) arrays.
 
     ``w`` are unit directions, ``p`` points [instrument unit]; the batched
@@ -117,7 +121,7 @@ def residual_jacobian(params: dict, theta: np.ndarray,
     return np.cross(D, V), cols[0], cols[1], P
 
 
-def forward(theo, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def forward(theo: Instrument, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Moved laser line at angles theta (eqs. 9-10).
 
     Args:
@@ -137,7 +141,7 @@ def forward(theo, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return forward_params(prm, np.stack([t1, t2], axis=-1))
 
 
-def spatial_jacobian(theo, theta: np.ndarray) -> np.ndarray:
+def spatial_jacobian(theo: Instrument, theta: np.ndarray) -> np.ndarray:
     """Spatial Jacobian of the instrument (eqs. 17-18).
 
     Column 1 is the home twist ``xi1 = [w1; p1 x w1]``; column 2 is
@@ -166,7 +170,7 @@ def spatial_jacobian(theo, theta: np.ndarray) -> np.ndarray:
     return J
 
 
-def aim_residual(theo, theta: np.ndarray, targets: np.ndarray) -> np.ndarray:
+def aim_residual(theo: Instrument, theta: np.ndarray, targets: np.ndarray) -> np.ndarray:
     """Aiming residual ``r = (T - P) x V`` (eq. 12), shape ``(..., 3)`` [instrument unit].
 
     Its norm is the perpendicular distance of the target from the beam line.
@@ -175,13 +179,13 @@ def aim_residual(theo, theta: np.ndarray, targets: np.ndarray) -> np.ndarray:
     return np.cross(np.asarray(targets, dtype=float) - P, V)
 
 
-def beam_range(theo, theta: np.ndarray, targets: np.ndarray) -> np.ndarray:
+def beam_range(theo: Instrument, theta: np.ndarray, targets: np.ndarray) -> np.ndarray:
     """Signed distance ``k = (T - P) . V`` along the beam to the target's foot (eq. 11), shape ``(...)``."""
     P, V = forward(theo, theta)
     return dot(np.asarray(targets, dtype=float) - P, V)
 
 
-def aim_jacobian(theo, theta: np.ndarray, targets: np.ndarray) -> np.ndarray:
+def aim_jacobian(theo: Instrument, theta: np.ndarray, targets: np.ndarray) -> np.ndarray:
     """Jacobian J of the aiming residual, eq. 22, with the paper's sign ``r0 = J dtheta``.
 
     ``J = A [[-hat(V0), 0], [-hat(P0), I]] [xi1, Ad(exp(xi1^ theta1)) xi2]``,
@@ -211,13 +215,13 @@ def wrap_angle(a: np.ndarray) -> np.ndarray:
     return np.where(w <= -np.pi, w + 2.0 * np.pi, w)
 
 
-def axis_distance(theo, targets: np.ndarray) -> np.ndarray:
+def axis_distance(theo: Instrument, targets: np.ndarray) -> np.ndarray:
     """Distance of points from the vertical axis line, shape ``(N,)`` [instrument unit]."""
     d = np.asarray(targets, dtype=float) - theo.vertical.point
     return np.linalg.norm(np.cross(d, theo.vertical.direction), axis=-1)
 
 
-def face_coefficients(theo) -> tuple[float, float]:
+def face_coefficients(theo: Instrument) -> tuple[float, float]:
     """``(A, B)`` with ``V . ((R1 w2) x w1) = rho (A cos theta2 + B sin theta2)``, ``rho > 0``.
 
     ``n = w2 x w1``, ``A = VL . n``, ``B = (w2 x VL) . n`` (as R2 fixes w2,
@@ -231,14 +235,14 @@ def face_coefficients(theo) -> tuple[float, float]:
     return A / r, B / r
 
 
-def faces_of_theta2(theo, t2: np.ndarray) -> np.ndarray:
+def faces_of_theta2(theo: Instrument, t2: np.ndarray) -> np.ndarray:
     """Face 1, 2 (0 on the plane) of theta2 values [rad], any shape (see :func:`face_of`)."""
     A, B = face_coefficients(theo)
     s = A * np.cos(t2) + B * np.sin(t2)
     return np.where(s > 0, 1, np.where(s < 0, 2, 0)).astype(np.int64)
 
 
-def face_of(theo, theta: np.ndarray) -> np.ndarray:
+def face_of(theo: Instrument, theta: np.ndarray) -> np.ndarray:
     """Face of poses by the general definition: ``(N,)`` int 1, 2 or 0.
 
     With ``w1`` the vertical axis direction, ``R1 w2`` the horizontal axis

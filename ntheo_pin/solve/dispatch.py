@@ -6,19 +6,28 @@ The options follow the aiming contract of :mod:`ntheo_pin.solve.options`
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any
+
 import numpy as np
 
+from ..core.instrument import Instrument
+from ..core.types import ArrayLike, Backend, FaceOrAll, FaceRule, Method
+from ..errors import SolverError
 from .exact import aim_exact
 from .linear import aim_linear
 from .options import METHODS, check_aim_options
-from .result import AimResult, check_targets
+from .result import RESIDUAL_TOL, SINGULAR_TOL, AimResult, check_targets
 
 __all__ = ["aim", "METHODS"]
 
 
-def aim(theo, targets: np.ndarray, face: int | str = 1, method: str | None = None, *,
-        face_rule: str = "strict", theta1_hint: float | np.ndarray | None = None,
-        **kw) -> AimResult:
+def aim(theo: Instrument, targets: ArrayLike, face: FaceOrAll = 1, method: Method | None = None, *,
+        face_rule: FaceRule = "strict", theta1_hint: float | ArrayLike | None = None,
+        residual_tol: float = RESIDUAL_TOL, singular_tol: float = SINGULAR_TOL,
+        backend: Backend = "auto", threads: int | None = None,
+        step_tol: float | None = None, max_iter: int | None = None,
+        theta0: ArrayLike | None = None, diagnose: bool | None = None) -> AimResult:
     """Aim the instrument at targets.
 
     Args:
@@ -35,18 +44,35 @@ def aim(theo, targets: np.ndarray, face: int | str = 1, method: str | None = Non
         theta1_hint: theta1 [rad] for targets on the vertical axis, where every
             theta1 is a solution or none is: a number or ``(N,)``; default 0
             (:mod:`ntheo_pin.solve.axis`).
-        **kw: Tolerances passed to the method.
+        residual_tol: A line is accepted when the target's distance from it is at most
+            ``residual_tol * max(|range|, size)`` [relative] (both methods).
+        singular_tol: Axis distance below which a target is on the vertical axis [relative].
+        backend: ``"auto"`` (the compiled kernels), ``"numba"`` or ``"numpy"`` (the numpy
+            implementation of the same algorithm: no compiled code is loaded).
+        threads: Threads of the compiled kernels (None: every core).
+        step_tol: Linear method only: stop when the step is below this [rad]
+            (default :data:`~ntheo_pin.solve.result.STEP_TOL`).
+        max_iter: Linear method only: iteration cap (default :data:`~ntheo_pin.solve.result.MAX_ITER`).
+        theta0: Linear method only: ``(N, 2)`` start angles [rad] (default the orthogonal estimate, eq. 14).
+        diagnose: Linear method only: name the cause of each failed row (default True).
 
     Returns:
         :class:`AimResult`.
 
     Raises:
-        SolverError: a bad option (:func:`~ntheo_pin.solve.options.check_aim_options`),
-            or as the method.
+        SolverError: a bad option (:func:`~ntheo_pin.solve.options.check_aim_options`;
+            a linear-only option with the exact method), or as the method.
     """
-    method = check_aim_options(face, method, face_rule)
-    solver = aim_exact if method == "exact" else aim_linear
-    res = solver(theo, targets, face=face, theta1_hint=theta1_hint, **kw)  # type: ignore[arg-type]
+    chosen = check_aim_options(face, method, face_rule)
+    kw: dict[str, Any] = {"residual_tol": residual_tol, "singular_tol": singular_tol,
+                          "backend": backend, "threads": threads}
+    linear_only = {"step_tol": step_tol, "max_iter": max_iter, "theta0": theta0, "diagnose": diagnose}
+    given = [k for k, v in linear_only.items() if v is not None]
+    if chosen == "exact" and given:
+        raise SolverError(f"{given[0]} is an option of method='linear' only")
+    kw.update({k: linear_only[k] for k in given})
+    solver: Callable[..., AimResult] = aim_exact if chosen == "exact" else aim_linear
+    res = solver(theo, targets, face=face, theta1_hint=theta1_hint, **kw)
     if face_rule == "prefer" and face != "all":
         _other_face_rows(theo, solver, targets, int(face), theta1_hint, kw, res)
     return res
