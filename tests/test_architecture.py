@@ -63,11 +63,24 @@ def _resolve(module: str, node: ast.ImportFrom) -> list[str]:
     return out
 
 
-def _imports() -> dict[str, set[str]]:
+def _type_only(tree: ast.AST) -> set[int]:
+    """ids of the import nodes under ``if TYPE_CHECKING:`` (annotations only: no run-time edge)."""
+    out: set[int] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and isinstance(node.test, ast.Name) and node.test.id == "TYPE_CHECKING":
+            out.update(id(n) for stmt in node.body for n in ast.walk(stmt))
+    return out
+
+
+def _imports(runtime_only: bool = False) -> dict[str, set[str]]:
     graph: dict[str, set[str]] = {}
     for name, path in MODULES.items():
         deps: set[str] = set()
-        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        skip = _type_only(tree) if runtime_only else set()
+        for node in ast.walk(tree):
+            if id(node) in skip:
+                continue
             if isinstance(node, ast.ImportFrom):
                 deps.update(_resolve(name, node))
             elif isinstance(node, ast.Import):
@@ -77,6 +90,8 @@ def _imports() -> dict[str, set[str]]:
 
 
 GRAPH = _imports()
+#: The imports that run (not those under ``if TYPE_CHECKING:``): cycles are checked on these.
+RUNTIME_GRAPH = _imports(runtime_only=True)
 
 
 def _layer(module: str) -> int:
@@ -93,6 +108,12 @@ def test_the_graph_sees_imports_inside_functions():
     assert _resolve("ntheo_pin.theodolite", node) == ["ntheo_pin.core.lie"]
 
 
+def test_type_only_imports_are_no_runtime_edge():
+    # core.kinematics names the Instrument class in annotations only (instrument.py imports it)
+    assert "ntheo_pin.core.instrument" in GRAPH["ntheo_pin.core.kinematics"]
+    assert "ntheo_pin.core.instrument" not in RUNTIME_GRAPH["ntheo_pin.core.kinematics"]
+
+
 def test_no_import_cycles():
     state: dict[str, int] = {}
     stack: list[str] = []
@@ -101,7 +122,7 @@ def test_no_import_cycles():
     def visit(m: str) -> None:
         state[m] = 1
         stack.append(m)
-        for d in sorted(GRAPH[m]):
+        for d in sorted(RUNTIME_GRAPH[m]):
             if state.get(d) == 1:
                 cycles.append(stack[stack.index(d):] + [d])
             elif d not in state:
@@ -109,7 +130,7 @@ def test_no_import_cycles():
         stack.pop()
         state[m] = 2
 
-    for m in sorted(GRAPH):
+    for m in sorted(RUNTIME_GRAPH):
         if m not in state:
             visit(m)
     assert not cycles, "import cycles:\n" + "\n".join(" -> ".join(c) for c in cycles)
@@ -159,8 +180,8 @@ def test_functions_are_short_or_say_why_not():
         for node in ast.walk(ast.parse("\n".join(lines))):
             if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
                 n = _body_lines(node)
-                reason = any("# long:" in lines[i] for i in range(node.lineno - 1,
-                                                                     min(node.lineno + 3, len(lines))))
+                # the reason sits in the signature or on the line after it (before the docstring)
+                reason = any("# long:" in lines[i] for i in range(node.lineno - 1, node.body[0].lineno))
                 if n > MAX_FUNCTION_LINES and not reason:
                     long.append(f"{name}.{node.name}: {n} lines")
     assert not long, "functions over %d lines without a '# long:' reason:\n%s" % (

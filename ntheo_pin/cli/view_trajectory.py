@@ -38,7 +38,7 @@ def run_trajectory(args: argparse.Namespace, emit_html, announce, print_notes) -
     if args.targets:
         pc = read_table(args.targets, ["x", "y", "z"])
         path = np.stack([pc["x"], pc["y"], pc["z"]], axis=1)
-    gmodel, notes = None, []
+    gmodel, notes = None, list[str]()
     if args.urdf:
         from ..viz.robot import MeshNotFoundWarning, visual_model
         aimer = chain_from_args(args)

@@ -25,7 +25,9 @@ Units: metres, radians.
 from __future__ import annotations
 
 import os
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
@@ -41,8 +43,22 @@ from ..robot.model import frame_id, joint_id, model_from_urdf_file
 from ..robot.urdf_read import resolve_urdf_path
 from .look_at import LookAtTask
 
-__all__ = ["GazeSolver", "GazeResult", "POINTING_TOL", "HOLD_TOL", "AT_LIMIT", "MAX_ITERATIONS",
-           "DAMPING", "QP_SOLVERS", "STALL_STEP", "LINE_SEARCH", "GRADIENT_TOL"]
+if TYPE_CHECKING:
+    from ..core.types import ArrayLike
+
+__all__ = [
+    "GazeSolver",
+    "GazeResult",
+    "POINTING_TOL",
+    "HOLD_TOL",
+    "AT_LIMIT",
+    "MAX_ITERATIONS",
+    "DAMPING",
+    "QP_SOLVERS",
+    "STALL_STEP",
+    "LINE_SEARCH",
+    "GRADIENT_TOL",
+]
 
 #: Default pointing tolerance [rad].
 POINTING_TOL = 1e-6
@@ -124,10 +140,22 @@ class GazeSolver:
         frame_id: the frame's id in ``full_model``; ``beam`` the axis (3,) (for the viewer).
     """
 
-    def __init__(self, model, frame: str, axis, joints, q0=None, *, hold=(), seed_joints=None,
-                 tol: float = POINTING_TOL, max_iterations: int = MAX_ITERATIONS,
-                 damping: float = DAMPING, solver: str | None = None,
-                 file: str | None = None) -> None:
+    def __init__(
+        self,
+        model: pin.Model,
+        frame: str,
+        axis: str | Sequence[float] | np.ndarray,
+        joints: Sequence[str],
+        q0: ArrayLike | None = None,
+        *,
+        hold: Sequence[str] = (),
+        seed_joints: Sequence[str] | None = None,
+        tol: float = POINTING_TOL,
+        max_iterations: int = MAX_ITERATIONS,
+        damping: float = DAMPING,
+        solver: str | None = None,
+        file: str | None = None,
+    ) -> None:
         """Args: model: Pinocchio model of the whole robot (metres; a free-flyer ``root_joint`` or not).
 
         frame: Frame carrying the axis (a camera's optical frame). axis: ``x``, ``y``, ``z``,
@@ -154,8 +182,7 @@ class GazeSolver:
             raise SolverError(f"joints named twice in {list(joints)}")
         if not (isinstance(tol, (int, float)) and 0.0 < tol < 1.0):
             raise SolverError(f"tol must be a number in (0, 1) [rad], got {tol!r}")
-        if isinstance(max_iterations, bool) or not isinstance(max_iterations, int) or \
-                max_iterations < 1:
+        if isinstance(max_iterations, bool) or not isinstance(max_iterations, int) or max_iterations < 1:
             raise SolverError(f"max_iterations must be a positive integer, got {max_iterations!r}")
         self.file, self.full_model, self.frame = file, model, frame
         self.joints = tuple(joints)
@@ -169,9 +196,9 @@ class GazeSolver:
         lock = [j for j in range(1, model.njoints) if j not in keep]
         self.model = pin.buildReducedModel(model, lock, self.q0) if lock else model.copy()
         self.data = self.model.createData()
-        self.index_q = np.concatenate([np.arange(model.joints[j].idx_q,
-                                                 model.joints[j].idx_q + model.joints[j].nq)
-                                       for j in keep]).astype(np.int64)
+        self.index_q = np.concatenate(
+            [np.arange(model.joints[j].idx_q, model.joints[j].idx_q + model.joints[j].nq) for j in keep]
+        ).astype(np.int64)
         self.q0_reduced = self.q0[self.index_q].copy()
         self._check_reduction()
         self.hold = tuple(hold)
@@ -180,18 +207,31 @@ class GazeSolver:
         self.limit = ConfigurationLimit(self.model, config_limit_gain=LIMIT_GAIN)
         m = self.model
         bounded = (m.upperPositionLimit < 1e20) & (m.lowerPositionLimit > -1e20)
-        for j in range(1, m.njoints):           # only 1-coordinate joints are clipped
+        for j in range(1, m.njoints):  # only 1-coordinate joints are clipped
             if m.joints[j].nq != 1:
-                bounded[m.joints[j].idx_q:m.joints[j].idx_q + m.joints[j].nq] = False
+                bounded[m.joints[j].idx_q : m.joints[j].idx_q + m.joints[j].nq] = False
         self._lo = np.where(bounded, m.lowerPositionLimit, -np.inf)
         self._hi = np.where(bounded, m.upperPositionLimit, np.inf)
         self.package_dirs: list[str] = []
-        self.aimer = None if seed_joints is None else ChainAimer(
-            self.model, tuple(seed_joints), frame, _axis_name(self.axis), file=file)
+        self.aimer = (
+            None
+            if seed_joints is None
+            else ChainAimer(self.model, tuple(seed_joints), frame, _axis_name(self.axis), file=file)
+        )
 
     @classmethod
-    def from_urdf(cls, path, frame: str, axis, joints, q0=None, *, floating_base: bool = False,
-                  package_dirs=None, **kwargs) -> GazeSolver:
+    def from_urdf(
+        cls,
+        path: str | os.PathLike,
+        frame: str,
+        axis: str | Sequence[float] | np.ndarray,
+        joints: Sequence[str],
+        q0: ArrayLike | None = None,
+        *,
+        floating_base: bool = False,
+        package_dirs: Iterable[str] | None = None,
+        **kwargs: Any,
+    ) -> GazeSolver:
         """Load a URDF (securely parsed; ``package://`` resolved) and set up the solver.
 
         Raises:
@@ -216,23 +256,25 @@ class GazeSolver:
             for name, value in q0.items():
                 jm = model.joints[joint_id(model, str(name), self.file)]
                 if jm.nq != 1 or isinstance(value, bool) or not isinstance(value, (int, float)):
-                    raise InputFileError(f"q0: joint '{name}' needs a 1-dof joint and a number",
-                                         file=self.file)
+                    raise InputFileError(f"q0: joint '{name}' needs a 1-dof joint and a number", file=self.file)
                 q[jm.idx_q] = float(value)
         else:
             arr = np.asarray(q0, dtype=float)
             if arr.shape != (model.nq,) or not np.isfinite(arr).all():
-                raise SolverError(f"q0 must be {model.nq} finite numbers (model.nq), got shape "
-                                  f"{arr.shape}")
+                raise SolverError(f"q0 must be {model.nq} finite numbers (model.nq), got shape {arr.shape}")
             q = pin.normalize(model, arr.copy())
         lo, hi = model.lowerPositionLimit, model.upperPositionLimit
         bad = np.flatnonzero(((q < lo - 1e-9) | (q > hi + 1e-9)) & (hi < 1e20) & (lo > -1e20))
         if bad.size:
             i = int(bad[0])
-            name = next(model.names[j] for j in range(1, model.njoints)
-                        if model.joints[j].idx_q <= i < model.joints[j].idx_q + model.joints[j].nq)
-            raise SolverError(f"q0: joint '{name}' at {float(q[i])!r} is outside its limits "
-                              f"[{float(lo[i])!r}, {float(hi[i])!r}]")
+            name = next(
+                model.names[j]
+                for j in range(1, model.njoints)
+                if model.joints[j].idx_q <= i < model.joints[j].idx_q + model.joints[j].nq
+            )
+            raise SolverError(
+                f"q0: joint '{name}' at {float(q[i])!r} is outside its limits [{float(lo[i])!r}, {float(hi[i])!r}]"
+            )
         return q
 
     def _check_reduction(self) -> None:
@@ -256,7 +298,9 @@ class GazeSolver:
         return np.asarray(q_full, dtype=float)[self.index_q].copy()
 
     # ------------------------------------------------------------------ solving
-    def solve(self, target, q=None, *, seed: bool | None = None):
+    def solve(
+        self, target: ArrayLike, q: np.ndarray | None = None, *, seed: bool | None = None
+    ) -> tuple[np.ndarray, float, float, int, str]:
         """One target: ``(q_full (nq,), pointing error [rad], hold error, iterations, status)``.
 
         Args:
@@ -272,8 +316,7 @@ class GazeSolver:
         if p.shape != (3,) or not np.isfinite(p).all():
             raise SolverError(f"target must be three finite numbers [m], got {target!r}")
         if q is not None and np.shape(q) != (self.full_model.nq,):
-            raise SolverError(f"q must have shape ({self.full_model.nq},) (the full model's nq), "
-                              f"got {np.shape(q)}")
+            raise SolverError(f"q must have shape ({self.full_model.nq},) (the full model's nq), got {np.shape(q)}")
         qr = self.q0_reduced.copy() if q is None else self.reduced_q(q)
         conf = Configuration(self.model, self.data, qr, copy_data=False)
         holds = []
@@ -293,17 +336,15 @@ class GazeSolver:
             v = solve_ik(conf, tasks, 1.0, self.solver, damping=self.damping, limits=[self.limit])
             its += 1
             step = self._line_search(conf, holds, v, err, herr)
-            if step is None:                    # no step along v lowers the error: stopped
+            if step is None:  # no step along v lowers the error: stopped
                 stuck = True
                 break
             conf.update(step[0])
             err, herr = step[1], step[2]
-        status = "ok" if err <= self.tol and herr <= HOLD_TOL else \
-            self._failure(conf, tasks, stuck)
+        status = "ok" if err <= self.tol and herr <= HOLD_TOL else self._failure(conf, tasks, stuck)
         return self.full_q(np.array(conf.q)), err, herr, its, status
 
-    def _line_search(self, conf: Configuration, holds: list, v: np.ndarray, err: float,
-                     herr: float):
+    def _line_search(self, conf: Configuration, holds: list, v: np.ndarray, err: float, herr: float):
         """``(q, err, herr)`` of the longest halved step that lowers the merit, or None.
 
         The step is ``2^-k v`` (k < :data:`LINE_SEARCH`), the merit ``err + herr``
@@ -318,6 +359,7 @@ class GazeSolver:
         q_start = np.array(conf.q)
         if float(np.linalg.norm(v)) < STALL_STEP:
             return None
+
         def trial(alpha: float):
             q = np.clip(pin.integrate(self.model, q_start, alpha * v), self._lo, self._hi)
             conf.update(q)
@@ -328,7 +370,7 @@ class GazeSolver:
             best = trial(alpha)
             f1 = best[1] + best[2]
             if f1 < f0:
-                if f2 is not None and f0 - 2.0 * f1 + f2 > 0.0:   # the parabola's vertex
+                if f2 is not None and f0 - 2.0 * f1 + f2 > 0.0:  # the parabola's vertex
                     x = alpha * (3.0 * f0 - 4.0 * f1 + f2) / (2.0 * (f0 - 2.0 * f1 + f2))
                     other = trial(x)
                     if other[1] + other[2] < f1:
@@ -338,6 +380,7 @@ class GazeSolver:
             alpha, f2 = 0.5 * alpha, f1
         conf.update(q_start)
         return None
+
     def _errors(self, conf: Configuration, holds: list) -> tuple[float, float]:
         herr = 0.0
         for ft in holds:
@@ -364,7 +407,7 @@ class GazeSolver:
         for task in tasks:
             e, J = task.compute_error(conf), task.compute_jacobian(conf)
             g += J.T @ (np.broadcast_to(task.cost, e.shape) ** 2 * e)
-        for j in range(1, m.njoints):           # 1-coordinate joints: q index = v index
+        for j in range(1, m.njoints):  # 1-coordinate joints: q index = v index
             jm = m.joints[j]
             if jm.nq == 1 and jm.nv == 1:
                 i, k = jm.idx_q, jm.idx_v
@@ -372,7 +415,7 @@ class GazeSolver:
                     g[k] = 0.0
         return "out_of_limits" if float(np.linalg.norm(g)) <= GRADIENT_TOL else "not_converged"
 
-    def solve_targets(self, targets, q=None, *, seed: bool | None = None) -> GazeResult:
+    def solve_targets(self, targets: ArrayLike, q: np.ndarray | None = None, *, seed: bool | None = None) -> GazeResult:
         """Every target ``(M, 3)`` [m], each from the same start (:meth:`solve`)."""
         T = np.asarray(targets, dtype=float)
         if T.ndim != 2 or T.shape[1] != 3:
@@ -385,9 +428,16 @@ class GazeSolver:
         for i in range(M):
             Q[i], err[i], herr[i], its[i], status[i] = self.solve(T[i], q, seed=seed)
         seeded = bool(seed or (seed is None and self.aimer is not None))
-        return GazeResult(q=Q, targets=T.copy(), pointing_error=err, hold_error=herr,
-                          iterations=its, status=status, seeded=seeded,
-                          extra={"joints": self.joints, "frame": self.frame})
+        return GazeResult(
+            q=Q,
+            targets=T.copy(),
+            pointing_error=err,
+            hold_error=herr,
+            iterations=its,
+            status=status,
+            seeded=seeded,
+            extra={"joints": self.joints, "frame": self.frame},
+        )
 
 
 def _axis_name(axis: np.ndarray) -> str:
@@ -402,4 +452,3 @@ def _placement(model, q: np.ndarray, frame: str) -> np.ndarray:
     data = model.createData()
     pin.framesForwardKinematics(model, data, q)
     return data.oMf[model.getFrameId(frame)].homogeneous.copy()
-

@@ -21,16 +21,36 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 
 from .model import is_revolute
 
-__all__ = ["ChainWarning", "GOOD_ANGLE", "NEAR_TILT_DEG", "is_optical",
-           "frame_joints", "suggest_pairs", "beam_along_tilt", "parallel_axes", "not_moved",
-           "wrong_order", "not_revolute", "same_joint", "not_theodolite", "q_shape_hint",
-           "warn_chain", "pair_text", "plural"]
+if TYPE_CHECKING:
+    from ..core.types import ArrayLike
+
+__all__ = [
+    "ChainWarning",
+    "GOOD_ANGLE",
+    "NEAR_TILT_DEG",
+    "is_optical",
+    "frame_joints",
+    "suggest_pairs",
+    "beam_along_tilt",
+    "parallel_axes",
+    "not_moved",
+    "wrong_order",
+    "not_revolute",
+    "same_joint",
+    "not_theodolite",
+    "q_shape_hint",
+    "warn_chain",
+    "pair_text",
+    "plural",
+]
 
 #: Smallest angle [rad] between the suggested joints' axes, and between the beam and the tilt axis.
 GOOD_ANGLE = math.radians(10.0)
@@ -58,10 +78,9 @@ def _frame_joint(model, fid: int) -> int:
     return int(fr.parentJoint if hasattr(fr, "parentJoint") else fr.parent)
 
 
-def frame_joints(model, fid: int) -> list[str]:
+def frame_joints(model: pin.Model, fid: int) -> list[str]:
     """Names of the revolute joints that move frame ``fid``, root first."""
-    return [model.names[j] for j in model.supports[_frame_joint(model, fid)]
-            if j > 0 and _revolute(model, j)]
+    return [model.names[j] for j in model.supports[_frame_joint(model, fid)] if j > 0 and _revolute(model, j)]
 
 
 def _axes(model, q) -> tuple[pin.Data, dict]:
@@ -84,7 +103,9 @@ def _angle(a, b) -> float:
     return math.atan2(float(np.linalg.norm(np.cross(a, b))), abs(float(a @ b)))
 
 
-def suggest_pairs(model, fid: int, beam, q=None, limit: int = 2) -> list[tuple[str, str]]:
+def suggest_pairs(
+    model: pin.Model, fid: int, beam: ArrayLike, q: np.ndarray | None = None, limit: int = 2
+) -> list[tuple[str, str]]:
     """Up to ``limit`` (pan, tilt) pairs that aim the beam of frame ``fid`` well at ``q``.
 
     Pairs of revolute joints moving the frame, the tilt nearest the frame
@@ -132,12 +153,22 @@ def _optical_fix(frame: str, axis: str) -> str:
     return ""
 
 
-def beam_along_tilt(model, joints, fid: int, frame: str, axis: str, beam, q=None) -> str:
+def beam_along_tilt(
+    model: pin.Model,
+    joints: Sequence[str],
+    fid: int,
+    frame: str,
+    axis: str,
+    beam: ArrayLike,
+    q: np.ndarray | None = None,
+) -> str:
     """The beam lies along the tilt axis: turning the tilt joint does not move it."""
     tilt = joints[1]
-    msg = (f"joint '{tilt}' turns frame '{frame}' about its own {axis.lstrip('-')} axis "
-           f"(--axis {axis}, the beam): the beam does not move when '{tilt}' turns, so "
-           f"joints '{joints[0]}', '{tilt}' cannot aim it")
+    msg = (
+        f"joint '{tilt}' turns frame '{frame}' about its own {axis.lstrip('-')} axis "
+        f"(--axis {axis}, the beam): the beam does not move when '{tilt}' turns, so "
+        f"joints '{joints[0]}', '{tilt}' cannot aim it"
+    )
     fix = _optical_fix(frame, axis)
     if fix:
         return msg + fix
@@ -146,86 +177,111 @@ def beam_along_tilt(model, joints, fid: int, frame: str, axis: str, beam, q=None
     if names and names[-1] == tilt and pairs:
         return msg + f"; choose the two joints before it, {pair_text(pairs)}, or another --axis"
     hint = pair_text(pairs)
-    return msg + (f"; choose other joints, {hint}, or another --axis" if hint
-                  else "; choose another --axis")
+    return msg + (f"; choose other joints, {hint}, or another --axis" if hint else "; choose another --axis")
 
 
-def parallel_axes(model, joints, fid: int, frame: str, axis: str, beam, gap: float | None = None,
-                  q=None) -> str:
+def parallel_axes(
+    model: pin.Model,
+    joints: Sequence[str],
+    fid: int,
+    frame: str,
+    axis: str,
+    beam: ArrayLike,
+    gap: float | None = None,
+    q: np.ndarray | None = None,
+) -> str:
     """The pan and tilt axes are parallel: the beam sweeps one plane only."""
     at = f" ({gap:.3g} rad from parallel at this posture)" if gap is not None else ""
-    msg = (f"joints '{joints[0]}' and '{joints[1]}' turn about parallel axes{at}: together "
-           f"they swing the beam of frame '{frame}' (--axis {axis}) in one plane only and cannot "
-           "aim it at points off that plane")
+    msg = (
+        f"joints '{joints[0]}' and '{joints[1]}' turn about parallel axes{at}: together "
+        f"they swing the beam of frame '{frame}' (--axis {axis}) in one plane only and cannot "
+        "aim it at points off that plane"
+    )
     hint = pair_text(suggest_pairs(model, fid, beam, q))
-    return msg + (f"; choose two joints whose axes cross, {hint}" if hint else
-                  "; choose two joints whose axes cross")
+    return msg + (f"; choose two joints whose axes cross, {hint}" if hint else "; choose two joints whose axes cross")
 
 
-def not_moved(model, joints, fid: int, frame: str, beam) -> str:
+def not_moved(model: pin.Model, joints: Sequence[str], fid: int, frame: str, beam: ArrayLike) -> str:
     """The frame is not below the tilt joint."""
     names = frame_joints(model, fid)
-    msg = (f"frame '{frame}' is not moved by joint '{joints[1]}': '{joints[1]}' is not between "
-           f"the root and '{frame}' (the revolute joints that move it, root first: {names})")
+    msg = (
+        f"frame '{frame}' is not moved by joint '{joints[1]}': '{joints[1]}' is not between "
+        f"the root and '{frame}' (the revolute joints that move it, root first: {names})"
+    )
     hint = pair_text(suggest_pairs(model, fid, beam))
     return msg + (f"; {hint}" if hint else "; choose a frame below the tilt joint")
 
 
-def wrong_order(model, joints, jids, fid: int, frame: str, beam) -> str:
+def wrong_order(
+    model: pin.Model, joints: Sequence[str], jids: Sequence[int], fid: int, frame: str, beam: ArrayLike
+) -> str:
     """The pan joint does not carry the tilt joint: swapped, or on different branches."""
     pan, tilt = joints
     if jids[1] in list(model.supports[jids[0]]):
-        return (f"joint '{pan}' (pan) is further from the root than '{tilt}' (tilt): '{tilt}' "
-                f"carries '{pan}'; give the joint nearer the root first: --joints {tilt} {pan}")
+        return (
+            f"joint '{pan}' (pan) is further from the root than '{tilt}' (tilt): '{tilt}' "
+            f"carries '{pan}'; give the joint nearer the root first: --joints {tilt} {pan}"
+        )
     names = frame_joints(model, fid)
-    msg = (f"joint '{pan}' (pan) does not carry joint '{tilt}' (tilt): they lie on different "
-           f"branches of the tree; the revolute joints that move frame '{frame}', root first: "
-           f"{names}")
+    msg = (
+        f"joint '{pan}' (pan) does not carry joint '{tilt}' (tilt): they lie on different "
+        f"branches of the tree; the revolute joints that move frame '{frame}', root first: "
+        f"{names}"
+    )
     hint = pair_text(suggest_pairs(model, fid, beam))
     return msg + (f"; {hint}" if hint else "")
 
 
-def not_revolute(model, name: str, jid: int, fid: int, frame: str, beam) -> str:
+def not_revolute(model: pin.Model, name: str, jid: int, fid: int, frame: str, beam: ArrayLike) -> str:
     """A head joint that does not turn (prismatic, planar, free-flyer, ...)."""
     short = model.joints[jid].shortname().replace("JointModel", "")
-    kinds = {"FreeFlyer": "free-flyer", "Planar": "planar", "Spherical": "spherical",
-             "Mimic": "mimic", "Composite": "composite"}
+    kinds = {
+        "FreeFlyer": "free-flyer",
+        "Planar": "planar",
+        "Spherical": "spherical",
+        "Mimic": "mimic",
+        "Composite": "composite",
+    }
     kind = kinds.get(short, "prismatic" if short.startswith("P") else short)
     kind += f" ({short})" if kind != short else ""
-    msg = (f"joint '{name}' is a {kind} joint, not a revolute (or continuous) one: it does not "
-           f"turn the beam; the revolute joints that move frame '{frame}', root first: "
-           f"{frame_joints(model, fid)}")
+    msg = (
+        f"joint '{name}' is a {kind} joint, not a revolute (or continuous) one: it does not "
+        f"turn the beam; the revolute joints that move frame '{frame}', root first: "
+        f"{frame_joints(model, fid)}"
+    )
     hint = pair_text(suggest_pairs(model, fid, beam))
     return msg + (f"; {hint}" if hint else "")
 
 
-def same_joint(model, name: str, fid: int, frame: str, beam) -> str:
+def same_joint(model: pin.Model, name: str, fid: int, frame: str, beam: ArrayLike) -> str:
     """Pan and tilt given as one joint."""
     hint = pair_text(suggest_pairs(model, fid, beam))
-    return (f"pan and tilt are the same joint '{name}': two different joints are needed"
-            + (f", {hint}" if hint else ""))
+    return f"pan and tilt are the same joint '{name}': two different joints are needed" + (f", {hint}" if hint else "")
 
 
-def not_theodolite(joints, frame: str, dp: float, dv: float) -> str:
+def not_theodolite(joints: Sequence[str], frame: str, dp: float, dv: float) -> str:
     """The POE of the three lines disagrees with Pinocchio: something else moves with the head."""
-    return (f"turning joints '{joints[0]}', '{joints[1]}' does not move frame '{frame}' as two "
-            f"fixed revolute axes would (the lines' POE differs from Pinocchio's forward "
-            f"kinematics by {dp:.3g} (relative) and {dv:.3g}): another joint moves with the "
-            "head (a mimic joint of a head joint?); this chain is not an N-theodolite")
+    return (
+        f"turning joints '{joints[0]}', '{joints[1]}' does not move frame '{frame}' as two "
+        f"fixed revolute axes would (the lines' POE differs from Pinocchio's forward "
+        f"kinematics by {dp:.3g} (relative) and {dv:.3g}): another joint moves with the "
+        "head (a mimic joint of a head joint?); this chain is not an N-theodolite"
+    )
 
 
-def q_shape_hint(model, n: int) -> str:
+def q_shape_hint(model: pin.Model, n: int) -> str:
     """What to add to "q must have shape (nq,)" for a model with mimic joints ("" without)."""
-    mimic = [model.names[j] for j in range(1, model.njoints)
-             if "Mimic" in model.joints[j].shortname()]
+    mimic = [model.names[j] for j in range(1, model.njoints) if "Mimic" in model.joints[j].shortname()]
     if not mimic:
         return ""
-    return (f"; this model has {plural(len(mimic), 'mimic joint')} (e.g. '{mimic[0]}') that follow other "
-            "joints and have no entry in q: a q of the model with independent mimic joints is "
-            "longer (ChainAimer.from_urdf picks the model from the length of q0)")
+    return (
+        f"; this model has {plural(len(mimic), 'mimic joint')} (e.g. '{mimic[0]}') that follow other "
+        "joints and have no entry in q: a q of the model with independent mimic joints is "
+        "longer (ChainAimer.from_urdf picks the model from the length of q0)"
+    )
 
 
-def warn_chain(joints, frame: str, axis: str, tilt_axis, V) -> None:
+def warn_chain(joints: Sequence[str], frame: str, axis: str, tilt_axis: np.ndarray, V: np.ndarray) -> None:
     """:class:`ChainWarning` for a choice that aims but likely not as meant (once per message).
 
     An optical frame aimed along another axis than z; a beam ``V (3,)`` within
@@ -236,14 +292,20 @@ def warn_chain(joints, frame: str, axis: str, tilt_axis, V) -> None:
     """
     ang = math.degrees(_angle(np.asarray(tilt_axis, dtype=float), np.asarray(V, dtype=float)))
     if ang < NEAR_TILT_DEG:
-        warnings.warn(ChainWarning(
-            f"the beam of frame '{frame}' (--axis {axis}) is {ang:.3g} deg from the axis of "
-            f"joint '{joints[1]}' (tilt): the tilt hardly moves it and the angles lose "
-            "digits near that axis" + (_optical_fix(frame, axis) or
-                                       "; choose another --axis or other joints")),
-            stacklevel=3)
+        warnings.warn(
+            ChainWarning(
+                f"the beam of frame '{frame}' (--axis {axis}) is {ang:.3g} deg from the axis of "
+                f"joint '{joints[1]}' (tilt): the tilt hardly moves it and the angles lose "
+                "digits near that axis" + (_optical_fix(frame, axis) or "; choose another --axis or other joints")
+            ),
+            stacklevel=3,
+        )
         return
     if is_optical(frame) and axis != "z":
-        warnings.warn(ChainWarning(
-            f"frame '{frame}' is an optical frame ({_REP103}): --axis {axis} aims a side axis of "
-            "the camera, not where it looks; use --axis z"), stacklevel=3)
+        warnings.warn(
+            ChainWarning(
+                f"frame '{frame}' is an optical frame ({_REP103}): --axis {axis} aims a side axis of "
+                "the camera, not where it looks; use --axis z"
+            ),
+            stacklevel=3,
+        )

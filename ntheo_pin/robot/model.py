@@ -30,6 +30,8 @@ import functools
 import math
 import os
 import re
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
@@ -39,6 +41,10 @@ from ..core.units import UNITS
 from ..errors import InputFileError
 from .urdf import instrument_to_urdf
 from .urdf_read import read_robot_file, urdf_document
+
+if TYPE_CHECKING:
+    from ..core.instrument import Instrument
+    from ..core.types import ArrayLike
 
 __all__ = [
     "InstrumentModel",
@@ -58,8 +64,14 @@ __all__ = [
 ]
 
 _REVOLUTE_SHORTNAMES = {
-    "JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned",
-    "JointModelRUBX", "JointModelRUBY", "JointModelRUBZ", "JointModelRevoluteUnboundedUnaligned",
+    "JointModelRX",
+    "JointModelRY",
+    "JointModelRZ",
+    "JointModelRevoluteUnaligned",
+    "JointModelRUBX",
+    "JointModelRUBY",
+    "JointModelRUBZ",
+    "JointModelRevoluteUnboundedUnaligned",
 }
 
 
@@ -68,13 +80,12 @@ def mimic_supported() -> bool:
     """True when the Pinocchio in use builds mimic joints (``buildModelFromXML(..., mimic=True)``, pin 3.2+)."""
     try:
         pin.buildModelFromXML('<robot name="r"><link name="a"/></robot>', mimic=True)
-    except (TypeError, ValueError, RuntimeError):   # Boost.Python.ArgumentError is a TypeError
+    except (TypeError, ValueError, RuntimeError):  # Boost.Python.ArgumentError is a TypeError
         return False
     return True
 
 
-def build_model(text: str, file: str | None = None, *, floating_base: bool = False,
-                mimic: bool = False):
+def build_model(text: str, file: str | None = None, *, floating_base: bool = False, mimic: bool = False) -> pin.Model:
     """``pin.buildModelFromXML`` (with a free-flyer root joint when asked), errors as ours.
 
     ``mimic=True`` builds mimic joints as Pinocchio's ``JointModelMimic`` (no
@@ -89,8 +100,7 @@ def build_model(text: str, file: str | None = None, *, floating_base: bool = Fal
         raise InputFileError(f"Pinocchio cannot build the model: {exc}", file=file) from exc
 
 
-def model_from_urdf_text(text: str | bytes, file: str | None = None, *,
-                         floating_base: bool = False):
+def model_from_urdf_text(text: str | bytes, file: str | None = None, *, floating_base: bool = False) -> pin.Model:
     """Build a ``pin.Model`` from URDF text or bytes (checked first by the secure parser).
 
     Args:
@@ -110,8 +120,9 @@ def model_from_urdf_text(text: str | bytes, file: str | None = None, *,
     return build_model(decoded, file, floating_base=floating_base)
 
 
-def model_from_urdf_file(path: str | os.PathLike, *, floating_base: bool = False,
-                         package_dirs=(), mimic: bool = False):
+def model_from_urdf_file(
+    path: str | os.PathLike, *, floating_base: bool = False, package_dirs: Sequence[str] = (), mimic: bool = False
+) -> pin.Model:
     """Build a ``pin.Model`` from a URDF file (read as bytes, secure parse, then Pinocchio).
 
     A ``.xacro`` file is expanded first
@@ -126,7 +137,9 @@ def model_from_urdf_file(path: str | os.PathLike, *, floating_base: bool = False
     return build(mimic)
 
 
-def robot_models(path: str | os.PathLike, *, floating_base: bool = False, package_dirs=()):
+def robot_models(
+    path: str | os.PathLike, *, floating_base: bool = False, package_dirs: Sequence[str] = ()
+) -> tuple[Callable[[bool], pin.Model], int]:
     """``(build, n_mimic)`` of a URDF or xacro file read and checked once.
 
     ``build(mimic)`` gives the ``pin.Model`` (:func:`build_model`), ``n_mimic`` counts the mimic
@@ -143,10 +156,9 @@ def robot_models(path: str | os.PathLike, *, floating_base: bool = False, packag
     return build, n_mimic
 
 
-def fixed_joint_names(model) -> list[str]:
+def fixed_joint_names(model: pin.Model) -> list[str]:
     """Names of the URDF's fixed joints: Pinocchio keeps them as ``FIXED_JOINT`` frames, not joints."""
-    return [f.name for f in model.frames
-            if f.type == pin.FrameType.FIXED_JOINT and f.name != "universe"]
+    return [f.name for f in model.frames if f.type == pin.FrameType.FIXED_JOINT and f.name != "universe"]
 
 
 def _did_you_mean(name: str, names: list[str]) -> str:
@@ -155,7 +167,7 @@ def _did_you_mean(name: str, names: list[str]) -> str:
     return f" (did you mean {' or '.join(repr(c) for c in close)}?)" if close else ""
 
 
-def joint_id(model, name: str, file: str | None = None) -> int:
+def joint_id(model: pin.Model, name: str, file: str | None = None) -> int:
     """Index of a movable joint by name.
 
     Raises:
@@ -165,14 +177,14 @@ def joint_id(model, name: str, file: str | None = None) -> int:
     if not model.existJointName(name) or name == "universe":
         names = [n for n in model.names if n != "universe"]
         if name in fixed_joint_names(model):
-            raise InputFileError(f"joint '{name}' exists but is fixed, not revolute or "
-                                 f"continuous; movable joints: {names}", file=file)
-        raise InputFileError(f"no joint named '{name}'{_did_you_mean(name, names)}; joints: "
-                             f"{names}", file=file)
+            raise InputFileError(
+                f"joint '{name}' exists but is fixed, not revolute or continuous; movable joints: {names}", file=file
+            )
+        raise InputFileError(f"no joint named '{name}'{_did_you_mean(name, names)}; joints: {names}", file=file)
     return int(model.getJointId(name))
 
 
-def frame_id(model, name: str, file: str | None = None) -> int:
+def frame_id(model: pin.Model, name: str, file: str | None = None) -> int:
     """Index of a frame (link, joint or fixed-joint frame) by name.
 
     Raises:
@@ -180,17 +192,16 @@ def frame_id(model, name: str, file: str | None = None) -> int:
     """
     if not model.existFrame(name):
         names = sorted({f.name for f in model.frames if f.name != "universe"})
-        raise InputFileError(f"no frame named '{name}'{_did_you_mean(name, names)}; frames: "
-                             f"{names}", file=file)
+        raise InputFileError(f"no frame named '{name}'{_did_you_mean(name, names)}; frames: {names}", file=file)
     return int(model.getFrameId(name))
 
 
-def is_revolute(model, jid: int) -> bool:
+def is_revolute(model: pin.Model, jid: int) -> bool:
     """True for a one-degree-of-freedom revolute joint (bounded or continuous, any axis)."""
     return model.joints[jid].shortname() in _REVOLUTE_SHORTNAMES
 
 
-def set_joint_angle(model, q: np.ndarray, jid: int, value: float) -> None:
+def set_joint_angle(model: pin.Model, q: np.ndarray, jid: int, value: float) -> None:
     """Write joint ``jid``'s coordinate into ``q`` in place.
 
     Revolute (nq = 1) and prismatic joints take ``value`` directly; a
@@ -211,7 +222,7 @@ def set_joint_angle(model, q: np.ndarray, jid: int, value: float) -> None:
         raise ValueError(f"joint '{model.names[jid]}' has nq = {j.nq}")
 
 
-def joint_angle(model, q: np.ndarray, jid: int) -> float:
+def joint_angle(model: pin.Model, q: np.ndarray, jid: int) -> float:
     """Joint coordinate of ``jid`` in ``q``: the angle ``atan2(sin, cos)`` of a continuous joint."""
     j = model.joints[jid]
     if j.nq == 2 and j.nv == 1:
@@ -219,13 +230,15 @@ def joint_angle(model, q: np.ndarray, jid: int) -> float:
     return float(q[j.idx_q])
 
 
-def frame_placement(model, data, q: np.ndarray, fid: int):
+def frame_placement(model: pin.Model, data: pin.Data, q: np.ndarray, fid: int) -> pin.SE3:
     """``oMf``: placement of frame ``fid`` in the world at ``q`` (``pin.SE3``, metres)."""
     pin.forwardKinematics(model, data, q)
     return pin.updateFramePlacement(model, data, fid).copy()
 
 
-def frame_jacobian(model, data, q: np.ndarray, fid: int, reference=None) -> np.ndarray:
+def frame_jacobian(
+    model: pin.Model, data: pin.Data, q: np.ndarray, fid: int, reference: pin.ReferenceFrame | None = None
+) -> np.ndarray:
     """Frame Jacobian ``(6, nv)`` in ``[v; omega]`` order (Pinocchio's ``computeFrameJacobian``).
 
     Args:
@@ -250,9 +263,16 @@ class InstrumentModel:
         unit_per_metre: factor from metres to the instrument unit.
     """
 
-    def __init__(self, model, *, vertical_joint: str = "vertical",
-                 horizontal_joint: str = "horizontal", laser_frame: str = "laser",
-                 unit_per_metre: float = 1.0, file: str | None = None) -> None:
+    def __init__(
+        self,
+        model: pin.Model,
+        *,
+        vertical_joint: str = "vertical",
+        horizontal_joint: str = "horizontal",
+        laser_frame: str = "laser",
+        unit_per_metre: float = 1.0,
+        file: str | None = None,
+    ) -> None:
         self.model = model
         self.data = model.createData()
         self.vertical = joint_id(model, vertical_joint, file)
@@ -260,21 +280,20 @@ class InstrumentModel:
         self.laser = frame_id(model, laser_frame, file)
         for jid in (self.vertical, self.horizontal):
             if not is_revolute(model, jid):
-                raise InputFileError(f"joint '{model.names[jid]}' is "
-                                     f"{model.joints[jid].shortname()}, not revolute", file=file)
+                raise InputFileError(
+                    f"joint '{model.names[jid]}' is {model.joints[jid].shortname()}, not revolute", file=file
+                )
         self.unit_per_metre = float(unit_per_metre)
 
     @classmethod
-    def from_theodolite(cls, theo) -> InstrumentModel:
+    def from_theodolite(cls, theo: Instrument) -> InstrumentModel:
         """Generate the instrument's URDF (:func:`ntheo_pin.robot.urdf.instrument_to_urdf`) and load it."""
-        return cls(model_from_urdf_text(instrument_to_urdf(theo)),
-                   unit_per_metre=1.0 / theo.metres_per_unit)
+        return cls(model_from_urdf_text(instrument_to_urdf(theo)), unit_per_metre=1.0 / theo.metres_per_unit)
 
     @classmethod
-    def from_urdf(cls, path: str | os.PathLike, unit: str = "mm", **names) -> InstrumentModel:
+    def from_urdf(cls, path: str | os.PathLike, unit: str = "mm", **names: str) -> InstrumentModel:
         """Load a theodolite URDF file; lengths reported in ``unit``."""
-        return cls(model_from_urdf_file(path), unit_per_metre=1.0 / UNITS[unit],
-                   file=os.fspath(path), **names)
+        return cls(model_from_urdf_file(path), unit_per_metre=1.0 / UNITS[unit], file=os.fspath(path), **names)
 
     def q(self, theta: np.ndarray) -> np.ndarray:
         """Pinocchio configuration ``(nq,)`` for ``theta = (theta1, theta2)`` [rad], others neutral."""
@@ -285,8 +304,7 @@ class InstrumentModel:
 
     def theta(self, q: np.ndarray) -> np.ndarray:
         """Inverse of :meth:`q`: ``(theta1, theta2)`` [rad]."""
-        return np.array([joint_angle(self.model, q, self.vertical),
-                         joint_angle(self.model, q, self.horizontal)])
+        return np.array([joint_angle(self.model, q, self.vertical), joint_angle(self.model, q, self.horizontal)])
 
     def placement(self, theta: np.ndarray) -> np.ndarray:
         """``T_base_laser`` (4, 4) at theta, translation in the instrument unit."""
@@ -295,7 +313,7 @@ class InstrumentModel:
         T[:3, 3] *= self.unit_per_metre
         return T
 
-    def forward(self, theta: np.ndarray, beam=(1.0, 0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
+    def forward(self, theta: np.ndarray, beam: ArrayLike = (1.0, 0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
         """Moved laser line from Pinocchio, ``(P, V)`` for ``theta (..., 2)``; ``P`` in the instrument unit.
 
         ``P = oMf.translation``, ``V = oMf.rotation @ beam`` (eq. 10 computed by Pinocchio).

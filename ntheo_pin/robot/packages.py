@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import os
 import re
+from collections.abc import Iterable
 
 from lxml import etree
 
@@ -30,7 +31,7 @@ MAX_PACKAGE_XML_BYTES = 1024 * 1024
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_.-]*$")
 
 
-def split_package_dirs(entries) -> tuple[dict[str, str], list[str]]:
+def split_package_dirs(entries: Iterable[str]) -> tuple[dict[str, str], list[str]]:
     """``({NAME: DIR}, [DIR, ...])`` of a package folder list (module docstring).
 
     An entry ``A=B`` is ``NAME=DIR`` when ``A`` is a package name and the whole
@@ -69,7 +70,7 @@ def _package_xml_name(folder: str) -> str | None:
     return name or None
 
 
-def package_map(entries=(), *, with_env: bool = True) -> dict[str, str]:
+def package_map(entries: Iterable[str]=(), *, with_env: bool = True) -> dict[str, str]:
     """Every package the folder list (and ``ROS_PACKAGE_PATH``) names: ``{NAME: DIR}``."""
     named, plain = split_package_dirs(entries)
     out = dict(named)
@@ -92,12 +93,12 @@ def package_map(entries=(), *, with_env: bool = True) -> dict[str, str]:
     return out
 
 
-def find_package(name: str, entries=()) -> str | None:
+def find_package(name: str, entries: Iterable[str]=()) -> str | None:
     """The folder of package ``name`` (module docstring), or None."""
     return package_map(entries).get(name)
 
 
-def package_roots(name: str, entries=()) -> list[str]:
+def package_roots(name: str, entries: Iterable[str]=()) -> list[str]:
     """Every folder that :func:`package_file` may take as package ``name``'s (absolute, in its order).
 
     A ``NAME=DIR`` entry, ``D/NAME`` of each plain folder and of ``ROS_PACKAGE_PATH``, and the
@@ -112,7 +113,7 @@ def package_roots(name: str, entries=()) -> list[str]:
     return [os.path.abspath(d) for d in out]
 
 
-def package_file(rest: str, entries=()) -> str | None:
+def package_file(rest: str, entries: Iterable[str]=()) -> str | None:
     """``package://rest`` (``rest`` = ``NAME/path``) as an existing file's absolute path, or None.
 
     Tried in order: ``NAME=DIR`` entries (``DIR/path``), then each plain

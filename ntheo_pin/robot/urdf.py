@@ -30,6 +30,7 @@ from __future__ import annotations
 import math
 import os
 import re
+from typing import TYPE_CHECKING
 
 import numpy as np
 from lxml import etree
@@ -41,6 +42,9 @@ from ..errors import InputFileError, InstrumentError
 from ..files.atomic import atomic_write_text
 from ..lazy import lazy_module
 from .urdf_read import parse_urdf_bytes, read_urdf_bytes
+
+if TYPE_CHECKING:
+    import yourdfpy
 
 #: yourdfpy (imports trimesh, about a second), loaded when a URDF is first built or read.
 yourdfpy = lazy_module("yourdfpy")
@@ -103,7 +107,7 @@ def laser_rotation(theo: Instrument) -> np.ndarray:
     return np.column_stack([x, y, np.cross(x, y)])
 
 
-def instrument_robot(theo: Instrument):
+def instrument_robot(theo: Instrument) -> yourdfpy.Robot:
     """The URDF model of an instrument as a ``yourdfpy.Robot`` (structure in the module docstring).
 
     Lengths are converted to metres (``theo.metres_per_unit``).  Visuals, named
@@ -191,7 +195,7 @@ def instrument_to_urdf(theo: Instrument, path: str | os.PathLike | None = None) 
 
 
 # ----------------------------------------------------------------------------- reading
-def parse_urdf_file(path: str | os.PathLike):
+def parse_urdf_file(path: str | os.PathLike) -> yourdfpy.Robot:
     """Parse a URDF file securely into a ``yourdfpy.Robot`` (:mod:`ntheo_pin.robot.urdf_read`).
 
     Raises:
@@ -203,7 +207,7 @@ def parse_urdf_file(path: str | os.PathLike):
     return parse_urdf_bytes(read_urdf_bytes(path), path)
 
 
-def parse_urdf_text(text: str | bytes, file: str | None = None):
+def parse_urdf_text(text: str | bytes, file: str | None = None) -> yourdfpy.Robot:
     """Parse URDF text securely into a ``yourdfpy.Robot`` (as :func:`parse_urdf_file`).
 
     Bytes are parsed with their declared encoding; text has its XML declaration
@@ -214,7 +218,7 @@ def parse_urdf_text(text: str | bytes, file: str | None = None):
     return parse_urdf_bytes(text, file)
 
 
-def link_poses(robot, file: str | None = None) -> tuple[dict, dict, str]:
+def link_poses(robot: yourdfpy.Robot, file: str | None = None) -> tuple[dict, dict, str]:
     """Poses of all links and joint frames at the zero configuration, in the root link's frame.
 
     ``T_root_link = prod(origin_j)`` along the tree (every joint at q = 0, so

@@ -30,6 +30,7 @@ import contextlib
 import io
 import os
 import threading
+from collections.abc import Iterable
 
 from ..errors import InputFileError
 from .packages import package_map
@@ -67,7 +68,7 @@ def _modules(path: str):
     return xacro, xacrodoc, packages
 
 
-def expand_xacro(data: bytes, path: str | os.PathLike, package_dirs=()) -> bytes:
+def expand_xacro(data: bytes, path: str | os.PathLike, package_dirs: Iterable[str]=()) -> bytes:
     """The URDF (UTF-8 bytes) of the xacro document ``data`` read from ``path``.
 
     Args:

@@ -40,6 +40,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..core.geometry import instrument_centre
+from ..core.types import ArrayLike
 from ..errors import SolverError
 
 __all__ = [
@@ -138,7 +139,7 @@ class AimResult:
                 if np.any(self.status == s)}
 
 
-def check_targets(targets: np.ndarray) -> np.ndarray:
+def check_targets(targets: ArrayLike) -> np.ndarray:
     """Validate targets: real numbers, finite, shape ``(N, 3)`` (a single ``(3,)`` is promoted).
 
     Only real numbers (numpy kinds ``i``, ``u``, ``f``) are accepted: complex

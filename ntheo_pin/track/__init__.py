@@ -22,5 +22,14 @@ from .offline import TRAJECTORY_COLUMNS, Trajectory, track
 from .trace import trace
 from .tracker import TRACK_STATUSES, Tracker, TrackState
 
-__all__ = ["Tracker", "TrackState", "Trajectory", "track", "trace", "MotionLimits", "motion_limits",
-           "TRACK_STATUSES", "TRAJECTORY_COLUMNS"]
+__all__ = [
+    "Tracker",
+    "TrackState",
+    "Trajectory",
+    "track",
+    "trace",
+    "MotionLimits",
+    "motion_limits",
+    "TRACK_STATUSES",
+    "TRAJECTORY_COLUMNS",
+]

@@ -21,12 +21,23 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, TypeGuard
 
 import numpy as np
 
 from ..core.instrument import Instrument
 from ..errors import SolverError
 from ..solve.result import default_limits
+
+if TYPE_CHECKING:
+    from ..core.instrument import Instrument
+    from ..core.types import ArrayLike
+    from ..robot.chain import ChainAimer
+
+    #: What a tracker moves: an instrument or a URDF chain.
+    Aimer = Instrument | ChainAimer
+    #: A joint limit given by the caller: one number for both joints, two, or None (the aimer's).
+    Limit = float | ArrayLike | None
 
 __all__ = ["MotionLimits", "motion_limits", "is_chain", "stop_distance", "stop_velocity", "LIMIT_SLACK"]
 
@@ -56,7 +67,7 @@ class MotionLimits:
         return np.stack([self.lower, self.upper], axis=1)
 
 
-def is_chain(aimer) -> bool:
+def is_chain(aimer: object) -> TypeGuard[ChainAimer]:
     """True for a URDF chain (:class:`~ntheo_pin.robot.chain.ChainAimer`-like: ``posture``, ``joint_ids``)."""
     return hasattr(aimer, "posture") and hasattr(aimer, "joint_ids")
 
@@ -76,7 +87,9 @@ def _per_joint(value, name: str, default=None) -> np.ndarray:
     return arr
 
 
-def motion_limits(aimer, v_max=None, a_max=None, j_max=None, *, jerk: bool = True) -> MotionLimits:
+def motion_limits(
+    aimer: Aimer, v_max: Limit = None, a_max: Limit = None, j_max: Limit = None, *, jerk: bool = True
+) -> MotionLimits:
     """The :class:`MotionLimits` of ``aimer`` with the given overrides (module docstring).
 
     Args:
@@ -93,18 +106,21 @@ def motion_limits(aimer, v_max=None, a_max=None, j_max=None, *, jerk: bool = Tru
         cont = np.asarray(aimer.continuous, dtype=bool).copy()
         urdf_v = np.array([aimer.model.velocityLimit[i] for i in aimer.idx_v], dtype=float)
         if v_max is None and not (np.all(np.isfinite(urdf_v)) and np.all(urdf_v > 0)):
-            raise SolverError(f"the URDF gives joints {aimer.joints} no usable velocity limit "
-                              f"({urdf_v.tolist()} rad/s): give v_max")
+            raise SolverError(
+                f"the URDF gives joints {aimer.joints} no usable velocity limit ({urdf_v.tolist()} rad/s): give v_max"
+            )
         for name, value in (("a_max", a_max), ("j_max", j_max if jerk else 1.0)):
             if value is None:
-                raise SolverError(f"{name} is required for a URDF chain (URDF joints carry no "
-                                  "acceleration or jerk limit)")
+                raise SolverError(
+                    f"{name} is required for a URDF chain (URDF joints carry no acceleration or jerk limit)"
+                )
         v = _per_joint(v_max, "v_max", urdf_v)
     elif isinstance(aimer, Instrument):
         for name, value in (("v_max", v_max), ("a_max", a_max), ("j_max", j_max if jerk else 1.0)):
             if value is None:
-                raise SolverError(f"{name} is required for an instrument (its file carries no "
-                                  "velocity, acceleration or jerk limit)")
+                raise SolverError(
+                    f"{name} is required for an instrument (its file carries no velocity, acceleration or jerk limit)"
+                )
         free2 = default_limits(aimer)
         h_lo, h_hi = (float(x) for x in aimer.horizontal_limits)
         lo = np.array([-math.inf, -math.inf if free2 else h_lo])
@@ -112,11 +128,9 @@ def motion_limits(aimer, v_max=None, a_max=None, j_max=None, *, jerk: bool = Tru
         cont = np.array([True, free2])
         v = _per_joint(v_max, "v_max")
     else:
-        raise SolverError(f"cannot track with {type(aimer).__name__}: give a Theodolite, an "
-                          "Instrument or a ChainAimer")
+        raise SolverError(f"cannot track with {type(aimer).__name__}: give a Theodolite, an Instrument or a ChainAimer")
     j = _per_joint(j_max, "j_max") if (jerk or j_max is not None) else np.full(2, math.inf)
-    return MotionLimits(lower=lo, upper=hi, continuous=cont, v_max=v,
-                        a_max=_per_joint(a_max, "a_max"), j_max=j)
+    return MotionLimits(lower=lo, upper=hi, continuous=cont, v_max=v, a_max=_per_joint(a_max, "a_max"), j_max=j)
 
 
 def stop_distance(v: float, a_max: float, j_max: float) -> float:

@@ -26,6 +26,7 @@ v_max, a_max and j_max.  Units: rad, rad/s, rad/s^2, rad/s^3.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -78,7 +79,7 @@ class JerkLimited:
         inp.target_velocity, inp.target_acceleration = goal_v, goal_a
         try:
             return self._r.calculate(inp, self._traj) in self._ok
-        except self._error:                 # a target state ruckig finds infeasible (its own check)
+        except self._error:  # a target state ruckig finds infeasible (its own check)
             return False
 
     def _calc(self, p, v, a, goal, goal_v, minimum: float | None, goal_a=None) -> bool:
@@ -104,7 +105,9 @@ class JerkLimited:
         self.fallback = "no_plan"
         return False
 
-    def duration(self, p, v, a, goal, goal_v) -> float:
+    def duration(
+        self, p: Sequence[float], v: Sequence[float], a: Sequence[float], goal: Sequence[float], goal_v: Sequence[float]
+    ) -> float:
         """Time [s] of the time-optimal trajectory from ``(p, v, a)`` to ``(goal, goal_v, 0)``.
 
         To the goal at rest where ruckig refuses ``goal_v``; inf where it refuses that too (a
@@ -114,7 +117,17 @@ class JerkLimited:
             return math.inf
         return float(self._traj.duration)
 
-    def step(self, p, v, a, goal, goal_v, dt: float, arrive: float | None = None, goal_a=None):
+    def step(
+        self,
+        p: Sequence[float],
+        v: Sequence[float],
+        a: Sequence[float],
+        goal: Sequence[float],
+        goal_v: Sequence[float],
+        dt: float,
+        arrive: float | None = None,
+        goal_a: Sequence[float] | None = None,
+    ) -> tuple[list[float], list[float], list[float], float]:
         """The state ``(p, v, a)`` (lists) after ``dt`` [s] towards the goal, and the trajectory's duration.
 
         The goal state is ``(goal, goal_v, 0)``; the duration is ``arrive`` (default ``dt``) when the
@@ -129,7 +142,7 @@ class JerkLimited:
         if not self._calc(p, v, a, goal, goal_v, dt if arrive is None else arrive, goal_a):
             q, qd, qdd, duration = self.brake(p, v, a, dt)
             self.fallback = "brake"
-            self.last_duration = math.inf          # the goal is not reached on this plan
+            self.last_duration = math.inf  # the goal is not reached on this plan
             return q, qd, qdd, self.last_duration
         q, qd, qdd = self._traj.at_time(dt)
         duration = self.last_duration = float(self._traj.duration)
@@ -139,7 +152,9 @@ class JerkLimited:
             return list(goal), [float(gv[0]), float(gv[1])], [float(ga[0]), float(ga[1])], duration
         return list(q), list(qd), list(qdd), duration
 
-    def brake(self, p, v, a, dt: float):
+    def brake(
+        self, p: Sequence[float], v: Sequence[float], a: Sequence[float], dt: float
+    ) -> tuple[list[float], list[float], list[float], float]:
         """The state ``(p, v, a)`` after ``dt`` [s] of the shortest stop, and the stop's duration [s].
 
         The stop is jerk-limited (ruckig's velocity control to 0).

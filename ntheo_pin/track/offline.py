@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
@@ -39,6 +40,11 @@ from ..solve.result import check_targets
 from .limits import MotionLimits
 from .solutions import POSITION_TOL, TWO_PI, pointing_errors
 from .tracker import STOP_MARGIN, TRACK_STATUSES, TRACKING_TOL, Tracker
+
+if TYPE_CHECKING:
+    from ..core.types import ArrayLike
+    from ..robot.chain import ChainAimer
+    from .limits import Aimer, Limit
 
 __all__ = ["Trajectory", "track", "TRAJECTORY_COLUMNS", "check_times", "steps_reachable"]
 
@@ -85,17 +91,22 @@ class Trajectory:
 
     def counts(self) -> dict:
         """Number of samples per status."""
-        return {s: int(np.count_nonzero(self.status == s)) for s in TRACK_STATUSES
-                if np.any(self.status == s)}
+        return {s: int(np.count_nonzero(self.status == s)) for s in TRACK_STATUSES if np.any(self.status == s)}
 
     def columns(self) -> dict:
         """The file columns :data:`TRAJECTORY_COLUMNS` as arrays."""
-        return {"t": self.t, "theta1": self.theta[:, 0], "theta2": self.theta[:, 1],
-                "dtheta1": self.dtheta[:, 0], "dtheta2": self.dtheta[:, 1],
-                "pointing_error": self.pointing_error, "status": self.status}
+        return {
+            "t": self.t,
+            "theta1": self.theta[:, 0],
+            "theta2": self.theta[:, 1],
+            "dtheta1": self.dtheta[:, 0],
+            "dtheta2": self.dtheta[:, 1],
+            "pointing_error": self.pointing_error,
+            "status": self.status,
+        }
 
 
-def check_times(times, n: int | None = None) -> np.ndarray:
+def check_times(times: ArrayLike, n: int | None = None) -> np.ndarray:
     """Times ``(K,)`` [s]: finite, strictly increasing (``n`` of them when given).
 
     Raises:
@@ -114,8 +125,18 @@ def check_times(times, n: int | None = None) -> np.ndarray:
     return t
 
 
-def track(aimer, times, targets, *, q=None, theta=None, v_max=None, a_max=None, j_max=None,
-          face: int | str = "nearest") -> Trajectory:
+def track(
+    aimer: Aimer,
+    times: ArrayLike,
+    targets: ArrayLike,
+    *,
+    q: ArrayLike | None = None,
+    theta: ArrayLike | None = None,
+    v_max: Limit = None,
+    a_max: Limit = None,
+    j_max: Limit = None,
+    face: int | str = "nearest",
+) -> Trajectory:
     """Track ``targets (K, 3)`` at ``times (K,)`` [s] with a :class:`Tracker` (module docstring).
 
     Args:
@@ -136,8 +157,7 @@ def track(aimer, times, targets, *, q=None, theta=None, v_max=None, a_max=None, 
     t = check_times(times, T.shape[0])
     if T.shape[0] == 0:
         raise SolverError("no samples to track")
-    tr = Tracker(aimer, q=q, theta=theta, v_max=v_max, a_max=a_max, j_max=j_max, face=face,
-                 t0=float(t[0]), dt=1.0)
+    tr = Tracker(aimer, q=q, theta=theta, v_max=v_max, a_max=a_max, j_max=j_max, face=face, t0=float(t[0]), dt=1.0)
     lines = tr._lines
     res = lines.solve(T)
     K = T.shape[0]
@@ -152,9 +172,20 @@ def track(aimer, times, targets, *, q=None, theta=None, v_max=None, a_max=None, 
     kinds[on] = np.where(err[on] <= TRACKING_TOL, "tracking", "slewing")
     Q = None
     if tr.chain:
-        Q = np.stack([aimer.with_head(lines.q_base, p) for p in P])
-    return Trajectory(t=t, theta=P, dtheta=V, ddtheta=A, pointing_error=err,
-                      status=kinds.astype("<U13"), targets=T, q=Q, goal=G, goal_error=gerr)
+        chain = cast("ChainAimer", aimer)
+        Q = np.stack([chain.with_head(lines.q_base, p) for p in P])
+    return Trajectory(
+        t=t,
+        theta=P,
+        dtheta=V,
+        ddtheta=A,
+        pointing_error=err,
+        status=kinds.astype("<U13"),
+        targets=T,
+        q=Q,
+        goal=G,
+        goal_error=gerr,
+    )
 
 
 def _run(tr: Tracker, lines, T: np.ndarray, t: np.ndarray, res, face, out) -> None:
@@ -178,7 +209,7 @@ def _run(tr: Tracker, lines, T: np.ndarray, t: np.ndarray, res, face, out) -> No
         if wait <= 0 and tr.on_goal:
             f, Pf, Vf, Af = _stretch(tr, C, simple, t, k, chunk)
             if f:
-                P[k:k + f], V[k:k + f], A[k:k + f], G[k:k + f] = Pf, Vf, Af, Pf
+                P[k : k + f], V[k : k + f], A[k : k + f], G[k : k + f] = Pf, Vf, Af, Pf
                 chunk = min(2 * chunk, FAST_CHUNK_MAX) if f == chunk else FAST_CHUNK
                 misses = 0 if f >= 8 else misses + 1
                 k += f
@@ -188,9 +219,8 @@ def _run(tr: Tracker, lines, T: np.ndarray, t: np.ndarray, res, face, out) -> No
                 misses += 1
             wait = min(64, 1 << misses) if misses else 0
         a, b = cut_l[k], cut_l[k + 1]
-        sols = rows[a:b][keep[a:b]].tolist()             # the rows of the ticks only: no list of all
-        kinds[k], G[k], gerr[k] = advance(lines, T[k], sols, str(status0[k]), bool(any_ok[k]),
-                                          float(dts[k - 1]))
+        sols = rows[a:b][keep[a:b]].tolist()  # the rows of the ticks only: no list of all
+        kinds[k], G[k], gerr[k] = advance(lines, T[k], sols, str(status0[k]), bool(any_ok[k]), float(dts[k - 1]))
         P[k], V[k], A[k] = tr.p, tr.v, tr.a
         k += 1
         wait -= 1
@@ -210,8 +240,9 @@ FAST_CHUNK_MAX = 1 << 16
 # Two jerk profiles over a tick u = s / h in [0, 1], each from its three moments
 # b = (int j du, int (1 - u) j du, int (1 - u)^2 j du): the quadratic c0 + c1 u + c2 u^2 (the least
 # L2 norm) and constant jerks p1, p2, p3 on three pieces (nearer the bang-bang optimum).
-_QUADRATIC = np.linalg.inv(np.array([[1.0, 1.0 / 2.0, 1.0 / 3.0], [1.0 / 2.0, 1.0 / 6.0, 1.0 / 12.0],
-                                     [1.0 / 3.0, 1.0 / 12.0, 1.0 / 30.0]]))
+_QUADRATIC = np.linalg.inv(
+    np.array([[1.0, 1.0 / 2.0, 1.0 / 3.0], [1.0 / 2.0, 1.0 / 6.0, 1.0 / 12.0], [1.0 / 3.0, 1.0 / 12.0, 1.0 / 30.0]])
+)
 
 
 def _pieces(edges) -> np.ndarray:
@@ -258,11 +289,11 @@ def _unwrapped(x: np.ndarray, start: float, lo: float, hi: float, cont: bool):
         prev = np.empty_like(x)
         prev[0] = start
         prev[1:] = x[:-1]
-        step = np.round((prev - x) / TWO_PI)            # half to even, as Python's round
+        step = np.round((prev - x) / TWO_PI)  # half to even, as Python's round
         n = np.cumsum(step)
         g = x + TWO_PI * n
         prev[1:] = g[:-1]
-        same = np.round((prev - x) / TWO_PI) == n          # the tracker's rounding, from its own previous
+        same = np.round((prev - x) / TWO_PI) == n  # the tracker's rounding, from its own previous
         return g, same & np.isfinite(x)
     k_lo = np.ceil((lo - POSITION_TOL - x) / TWO_PI)
     k_hi = np.floor((hi + POSITION_TOL - x) / TWO_PI)
@@ -327,7 +358,7 @@ def _path_motion(tr, H: np.ndarray, dt: np.ndarray):
                 continue
             room = np.where(gv[:, j] > 0, hi - G[:, j], G[:, j] - lo)
             cap = STOP_MARGIN * _stop_velocity(room, amax[j], jmax[j])
-            ok &= np.abs(gv[:, j]) < cap * (1.0 - FAST_MARGIN)       # the stopping cap is not active
+            ok &= np.abs(gv[:, j]) < cap * (1.0 - FAST_MARGIN)  # the stopping cap is not active
             room = np.minimum(hi - G[:, j], G[:, j] - lo)
             fast = np.abs(gv[:, j]) + np.abs(ga[:, j]) * amax[j] / jmax[j]
             two = 2.0 * _stop_distance(fast, amax[j], jmax[j])
@@ -338,8 +369,7 @@ def _path_motion(tr, H: np.ndarray, dt: np.ndarray):
     return gv, acc, ok
 
 
-def steps_reachable(limits: MotionLimits, P: np.ndarray, V: np.ndarray, A: np.ndarray,
-                    h: np.ndarray) -> np.ndarray:
+def steps_reachable(limits: MotionLimits, P: np.ndarray, V: np.ndarray, A: np.ndarray, h: np.ndarray) -> np.ndarray:
     """``(n,)`` True where state n of ``P, V, A (n + 1, 2)`` is certainly reached from state n - 1.
 
     Reached in exactly ``h (n,)`` [s] within the limits: a jerk profile matching the change of position,
@@ -359,9 +389,11 @@ def steps_reachable(limits: MotionLimits, P: np.ndarray, V: np.ndarray, A: np.nd
     vmax, amax, jmax = lim.v_max, lim.a_max, lim.j_max
     d = h[:, None]
     P0, V0, A0, P1, V1, A1 = P[:-1], V[:-1], A[:-1], P[1:], V[1:], A[1:]
-    b = np.stack([(A1 - A0) / d, (V1 - V0 - A0 * d) / (d * d),
-                  2.0 * (P1 - P0 - V0 * d - 0.5 * A0 * d * d) / (d * d * d)], axis=-1)
-    c = b @ _QUADRATIC.T                                        # (n, 2, 3)
+    b = np.stack(
+        [(A1 - A0) / d, (V1 - V0 - A0 * d) / (d * d), 2.0 * (P1 - P0 - V0 * d - 0.5 * A0 * d * d) / (d * d * d)],
+        axis=-1,
+    )
+    c = b @ _QUADRATIC.T  # (n, 2, 3)
     c0, c1, c2 = c[..., 0], c[..., 1], c[..., 2]
     quad = np.maximum(np.abs(c0), np.abs(c0 + c1 + c2))
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -370,13 +402,12 @@ def steps_reachable(limits: MotionLimits, P: np.ndarray, V: np.ndarray, A: np.nd
         quad = np.where(inner, np.maximum(quad, np.abs(c0 - c1 * c1 / (4.0 * c2))), quad)
     peak = np.minimum(quad, np.abs(b @ _THIRDS.T).max(axis=-1))
     hard = np.flatnonzero((peak > FAST_JERK * jmax).any(axis=1))
-    if hard.size:                                               # the splits, where these two are not enough
+    if hard.size:  # the splits, where these two are not enough
         split = np.abs(np.einsum("njk,pik->njpi", b[hard], _SPLITS)).max(axis=-1).min(axis=-1)
         peak[hard] = np.minimum(peak[hard], split)
     a_top = np.maximum(np.abs(A0), np.abs(A1)) + peak * d
     v_top = np.maximum(np.abs(V0), np.abs(V1)) + a_top * d
-    ok = (peak <= FAST_JERK * jmax) & (a_top <= amax * (1.0 - FAST_MARGIN)) & \
-        (v_top <= vmax * (1.0 - FAST_MARGIN))
+    ok = (peak <= FAST_JERK * jmax) & (a_top <= amax * (1.0 - FAST_MARGIN)) & (v_top <= vmax * (1.0 - FAST_MARGIN))
     return np.all(ok, axis=1)
 
 
@@ -393,7 +424,7 @@ def _can_stop(tr, P: np.ndarray, V: np.ndarray, A: np.ndarray) -> np.ndarray:
     lim = tr.limits
     for j in range(2):
         lo, hi = float(lim.lower[j]), float(lim.upper[j])
-        room = np.minimum(P[:, j] - lo, hi - P[:, j])         # inf for a continuous joint
+        room = np.minimum(P[:, j] - lo, hi - P[:, j])  # inf for a continuous joint
         A_, J = float(lim.a_max[j]), float(lim.j_max[j])
         vv = np.abs(V[:, j]) + A[:, j] * A[:, j] / (2.0 * J)
         bound = _stop_distance(vv, A_, J) + vv * np.abs(A[:, j]) / J
@@ -412,18 +443,18 @@ def _stretch(tr, C: np.ndarray, simple: np.ndarray, t: np.ndarray, k: int, n: in
     ticks give them.
     """
     e = min(C.shape[0], k + n)
-    h = np.array(tr.goals)                                   # newest first
+    h = np.array(tr.goals)  # newest first
     g0 = h[0]
-    dt = t[k:e] - t[k - 1:e - 1]                          # as np.diff(t): the ticks' steps
+    dt = t[k:e] - t[k - 1 : e - 1]  # as np.diff(t): the ticks' steps
     vmax = tr.limits.v_max
     G, good, rivals = _branch(tr, C, k, e, g0)
     good &= simple[k:e] & (dt < tr._far * (1.0 - FAST_MARGIN))
     prev = np.vstack([g0[None], G[:-1]])
-    for R in rivals:                                        # the nearest wrap: a lower bound of the rival's
+    for R in rivals:  # the nearest wrap: a lower bound of the rival's
         Rw = R + TWO_PI * np.round((prev - R) / TWO_PI)
         lb = np.max(np.abs(Rw - prev) / vmax, axis=1)
-        good &= ~(lb <= dt * (1.0 + FAST_MARGIN))           # NaN (no rival) is not near
-    G = np.where(good[:, None], G, g0)                      # finite beyond the first bad sample
+        good &= ~(lb <= dt * (1.0 + FAST_MARGIN))  # NaN (no rival) is not near
+    G = np.where(good[:, None], G, g0)  # finite beyond the first bad sample
     H = np.vstack([h[::-1], G])
     V, A, ok = _path_motion(tr, H, dt)
     good &= ok
@@ -433,6 +464,7 @@ def _stretch(tr, C: np.ndarray, simple: np.ndarray, t: np.ndarray, k: int, n: in
     good &= steps_reachable(tr.limits, P_, V_, A_, dt) & _can_stop(tr, G, V, A)
     f = int(np.argmin(good)) if not good.all() else len(good)
     if f:
-        tr.resume(G[f - 1].tolist(), V[f - 1].tolist(), A[f - 1].tolist(),
-                  H[f:f + 3][::-1].tolist(), float(t[k + f - 1]))
+        tr.resume(
+            G[f - 1].tolist(), V[f - 1].tolist(), A[f - 1].tolist(), H[f : f + 3][::-1].tolist(), float(t[k + f - 1])
+        )
     return f, G[:f], V[:f], A[:f]

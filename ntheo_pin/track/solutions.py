@@ -23,20 +23,36 @@ angle), the candidates of :class:`ntheo_pin.track.tracker.Tracker`.
 
 from __future__ import annotations
 
+import functools
 import inspect
 import math
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
 from ..core.geometry import angle_about
+from ..solve.dispatch import aim
 from ..solve.exact import aim_exact_centred, centred_cached
 from ..solve.limits import best_pointing
 from ..solve.lines import aim_face_lines, forward_lines, line_params
-from ..solve.result import RESIDUAL_TOL, STATUSES
+from ..solve.result import RESIDUAL_TOL, STATUSES, AimResult
 from .limits import MotionLimits, is_chain
 
-__all__ = ["Lines", "fixed_theta1_solutions", "wraps", "pointing_errors", "accepts_theta1_hint",
-           "TWO_PI", "POSITION_TOL"]
+if TYPE_CHECKING:
+    from ..core.instrument import Instrument
+    from ..core.types import ArrayLike
+    from .limits import Aimer
+
+__all__ = [
+    "Lines",
+    "fixed_theta1_solutions",
+    "wraps",
+    "pointing_errors",
+    "accepts_theta1_hint",
+    "TWO_PI",
+    "POSITION_TOL",
+]
 
 TWO_PI = 2.0 * math.pi
 _OK, _SINGULAR = STATUSES.index("ok"), STATUSES.index("singular")
@@ -44,7 +60,7 @@ _OK, _SINGULAR = STATUSES.index("ok"), STATUSES.index("singular")
 POSITION_TOL = 1e-12
 
 
-def accepts_theta1_hint(aim) -> bool:
+def accepts_theta1_hint(aim: Callable[..., object]) -> bool:
     """True when the callable ``aim`` takes the keyword ``theta1_hint``."""
     try:
         return "theta1_hint" in inspect.signature(aim).parameters
@@ -53,8 +69,16 @@ def accepts_theta1_hint(aim) -> bool:
 
 
 def _lines_array(inst) -> np.ndarray:
-    return np.stack([inst.vertical.direction, inst.vertical.point, inst.horizontal.direction,
-                     inst.horizontal.point, inst.laser.direction, inst.laser.point]).astype(float)
+    return np.stack(
+        [
+            inst.vertical.direction,
+            inst.vertical.point,
+            inst.horizontal.direction,
+            inst.horizontal.point,
+            inst.laser.direction,
+            inst.laser.point,
+        ]
+    ).astype(float)
 
 
 def pointing_errors(L: np.ndarray, theta: np.ndarray, T: np.ndarray) -> np.ndarray:
@@ -63,8 +87,9 @@ def pointing_errors(L: np.ndarray, theta: np.ndarray, T: np.ndarray) -> np.ndarr
     return np.arctan2(res, k)
 
 
-def fixed_theta1_solutions(L: np.ndarray, size: float, T: np.ndarray, theta1: float,
-                           residual_tol: float = RESIDUAL_TOL) -> np.ndarray:
+def fixed_theta1_solutions(
+    L: np.ndarray, size: float, T: np.ndarray, theta1: float, residual_tol: float = RESIDUAL_TOL
+) -> np.ndarray:
     """Front solutions ``(M, 2)`` with theta1 fixed: the tilt angles that put the ray through ``T (3,)``.
 
     With the target moved into the alidade frame, ``T' = R1(-theta1)(T - P1) + P1``,
@@ -80,7 +105,7 @@ def fixed_theta1_solutions(L: np.ndarray, size: float, T: np.ndarray, theta1: fl
     w1, p1, w2, p2, vl, pl = L
     c1, s1 = math.cos(-theta1), math.sin(-theta1)
     d = T - p1
-    Tp = p1 + d * c1 + np.cross(w1, d) * s1 + w1 * (w1 @ d) * (1.0 - c1)   # Rodrigues
+    Tp = p1 + d * c1 + np.cross(w1, d) * s1 + w1 * (w1 @ d) * (1.0 - c1)  # Rodrigues
     y0 = pl - p2
     c, h0, b = float(w2 @ vl), float(w2 @ y0), float(y0 @ vl)
     H = float(w2 @ (Tp - p2))
@@ -98,9 +123,8 @@ def fixed_theta1_solutions(L: np.ndarray, size: float, T: np.ndarray, theta1: fl
     _, _, res, k, _ = forward_lines(L, theta, np.repeat(T[None], len(ss), axis=0))
     good = (res <= residual_tol * np.maximum(np.abs(k), size)) & (k > 0)
     out = theta[good]
-    if len(out) > 1:     # the same line found twice
-        keep = [0] + [i for i in range(1, len(out))
-                      if np.abs(out[:i, 1] - out[i, 1]).min() > 1e-9]
+    if len(out) > 1:  # the same line found twice
+        keep = [0] + [i for i in range(1, len(out)) if np.abs(out[:i, 1] - out[i, 1]).min() > 1e-9]
         out = out[keep]
     return out
 
@@ -114,17 +138,17 @@ class Lines:
         params: the lines as :func:`ntheo_pin.core.kinematics.lines_params` gives them.
     """
 
-    def __init__(self, aimer, q=None) -> None:
+    def __init__(self, aimer: Aimer, q: ArrayLike | None = None) -> None:
         self.aimer = aimer
         self.chain = is_chain(aimer)
-        if self.chain:
+        if is_chain(aimer):
             post = aimer.posture(q)
             self.q_base = post.q_base
             inst = post.instrument(aimer.name)
             self.L = np.ascontiguousarray(post.L, dtype=float)
             self.key = post.key
         else:
-            inst = aimer
+            inst = cast("Instrument", aimer)
             self.q_base = None
             self.L = _lines_array(inst)
             self.key = None
@@ -134,9 +158,14 @@ class Lines:
         self.theo_c, self.C = centred_cached(inst)
         self.params = {k: self.L[i] for i, k in enumerate(("w1", "p1", "w2", "p2", "wl", "pl"))}
         self._prm, self._shift = line_params(self.L)
-        self._hint = accepts_theta1_hint(aimer.aim)
+        # the aimer's own aim (a chain's at posture q; a Theodolite's), else the solver's (any Instrument)
+        own = getattr(aimer, "aim", None)
+        self._aim: Callable[..., AimResult] = (
+            own if callable(own) else functools.partial(aim, cast("Instrument", aimer))
+        )
+        self._hint = accepts_theta1_hint(self._aim)
 
-    def solve(self, T: np.ndarray):
+    def solve(self, T: np.ndarray) -> AimResult:
         """Every front solution of targets ``T (N, 3)``.
 
         The solver's face-"all" result (one row per solution, ``index`` naming the target; a target
@@ -178,7 +207,7 @@ class Lines:
         """Solutions ``(theta (M, 2), face (M,))`` of a target ``T (3,)`` on the pan axis at theta1."""
         if self._hint:
             kw = {"q": self.q} if self.chain else {}
-            res = self.aimer.aim(T[None], face="all", theta1_hint=theta1, **kw)
+            res = self._aim(T[None], face="all", theta1_hint=theta1, **kw)
             ok = res.status == "ok"
             return res.theta[ok], res.face[ok]
         th = fixed_theta1_solutions(self.L, self.size, T, theta1)
@@ -214,7 +243,12 @@ def _rot(w: np.ndarray, t: float) -> np.ndarray:
     return np.eye(3) + math.sin(t) * K + (1.0 - math.cos(t)) * (K @ K)
 
 
-def wraps(theta, current, limits: MotionLimits, nearest: bool = False) -> list:
+def wraps(
+    theta: Sequence[Sequence[float]] | np.ndarray,
+    current: Sequence[float] | np.ndarray,
+    limits: MotionLimits,
+    nearest: bool = False,
+) -> list:
     """Candidates ``[[theta1, theta2], ...]``.
 
     Each solution of ``theta (M, 2)`` (array or list) at every ``+ 2 pi k`` within the limits.
@@ -227,16 +261,18 @@ def wraps(theta, current, limits: MotionLimits, nearest: bool = False) -> list:
     out = []
     cont = limits.continuous.tolist()
     lo, hi = limits.lower.tolist(), limits.upper.tolist()
-    for x0, x1 in (theta.tolist() if isinstance(theta, np.ndarray) else theta):
+    for x0, x1 in theta.tolist() if isinstance(theta, np.ndarray) else theta:
         opts = []
         for j, x in enumerate((x0, x1)):
             if cont[j]:
                 k0 = round((current[j] - x) / TWO_PI)
-                opts.append([x + TWO_PI * k0] if nearest else
-                            [x + TWO_PI * (k0 - 1), x + TWO_PI * k0, x + TWO_PI * (k0 + 1)])
+                opts.append(
+                    [x + TWO_PI * k0] if nearest else [x + TWO_PI * (k0 - 1), x + TWO_PI * k0, x + TWO_PI * (k0 + 1)]
+                )
             else:
-                ks = range(math.ceil((lo[j] - POSITION_TOL - x) / TWO_PI),
-                           math.floor((hi[j] + POSITION_TOL - x) / TWO_PI) + 1)
+                ks = range(
+                    math.ceil((lo[j] - POSITION_TOL - x) / TWO_PI), math.floor((hi[j] + POSITION_TOL - x) / TWO_PI) + 1
+                )
                 opts.append([min(max(x + TWO_PI * k, lo[j]), hi[j]) for k in ks])
         out += [[a, b] for a in opts[0] for b in opts[1]]
     return out

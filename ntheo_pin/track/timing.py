@@ -16,6 +16,8 @@ Units: s [path length unit], theta [rad], t [s].
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from ..errors import SolverError
@@ -36,11 +38,11 @@ class Timing:
         S: the path length [unit]; :meth:`path` the joint path ``theta(s)`` and its derivatives.
     """
 
-    def __init__(self, traj, path, S: float) -> None:
+    def __init__(self, traj: Any, path: Any, S: float) -> None:
         self._traj, self._path, self.S = traj, path, S
         self.duration = float(traj.duration)
 
-    def at(self, t: np.ndarray):
+    def at(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(s, sdot, sddot)`` each ``(n,)`` at times ``t (n,)`` in ``[0, duration]``."""
         t = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
         S = self.S
@@ -49,11 +51,12 @@ class Timing:
 
     def path(self, s: np.ndarray, order: int = 0) -> np.ndarray:
         """The joint path's ``order``-th derivative with respect to s at ``s (n,)``: ``(n, 2)``."""
-        return self._path(np.asarray(s, dtype=float) / self.S, order)[:, :2] / self.S ** order
+        return self._path(np.asarray(s, dtype=float) / self.S, order)[:, :2] / self.S**order
 
 
-def parameterize(s: np.ndarray, theta: np.ndarray, v_max: np.ndarray, a_max: np.ndarray,
-                 speed: float, grid: int = GRID_POINTS) -> Timing:
+def parameterize(
+    s: np.ndarray, theta: np.ndarray, v_max: np.ndarray, a_max: np.ndarray, speed: float, grid: int = GRID_POINTS
+) -> Timing:
     """Time-optimal ``s(t)`` along the joint path through ``(s (n,), theta (n, 2))``, from and to rest.
 
     Args:
@@ -74,17 +77,15 @@ def parameterize(s: np.ndarray, theta: np.ndarray, v_max: np.ndarray, a_max: np.
         raise SolverError("trace needs toppra: pip install toppra (extra 'track')") from None
     toppra.setup_logging("WARNING")
     S = float(s[-1])
-    sigma = s / S                        # toppra's parameter in [0, 1]: a well-scaled problem
+    sigma = s / S  # toppra's parameter in [0, 1]: a well-scaled problem
     way = np.column_stack([theta, sigma])
     path = toppra.SplineInterpolator(sigma, way)
     cap = speed / S
     vlim = np.array([[-v_max[0], v_max[0]], [-v_max[1], v_max[1]], [-cap, cap]])
     free = FREE_ACCELERATION * cap
     alim = np.array([[-a_max[0], a_max[0]], [-a_max[1], a_max[1]], [-free, free]])
-    cons = [constraint.JointVelocityConstraint(vlim),
-            constraint.JointAccelerationConstraint(alim)]
-    inst = algo.TOPPRA(cons, path, gridpoints=np.linspace(0.0, 1.0, grid),
-                       parametrizer="ParametrizeConstAccel")
+    cons = [constraint.JointVelocityConstraint(vlim), constraint.JointAccelerationConstraint(alim)]
+    inst = algo.TOPPRA(cons, path, gridpoints=np.linspace(0.0, 1.0, grid), parametrizer="ParametrizeConstAccel")
     traj = inst.compute_trajectory(0.0, 0.0)
     if traj is None:
         raise SolverError("toppra found no time parameterization of the path")

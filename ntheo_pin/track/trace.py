@@ -35,6 +35,7 @@ per second), radians, seconds.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
@@ -45,6 +46,11 @@ from .offline import Trajectory
 from .solutions import Lines, wraps
 from .timing import parameterize
 from .tracker import TRACKING_TOL
+
+if TYPE_CHECKING:
+    from ..core.types import ArrayLike
+    from ..robot.chain import ChainAimer
+    from .limits import Aimer, Limit
 
 __all__ = ["trace", "SPACING_TIME", "MAX_STEP", "LIMIT_MARGIN", "SLOW_TOL"]
 
@@ -70,8 +76,7 @@ def _polyline(points) -> np.ndarray:
     return P
 
 
-def _branch(lines: Lines, X: np.ndarray, start: np.ndarray, limits: MotionLimits, face,
-            where: str) -> np.ndarray:
+def _branch(lines: Lines, X: np.ndarray, start: np.ndarray, limits: MotionLimits, face, where: str) -> np.ndarray:
     """One continuous branch of exact solutions along the samples ``X (n, 3)``, from ``start (2,)``.
 
     Raises:
@@ -93,14 +98,17 @@ def _branch(lines: Lines, X: np.ndarray, start: np.ndarray, limits: MotionLimits
                 sols = sols[f == face]
         cand = np.array(wraps(sols, prev, limits)).reshape(-1, 2) if len(sols) else np.zeros((0, 2))
         if len(cand) == 0:
-            why = "unreachable" if len(sols) == 0 and not (res.status[a:b] == "ok").any() \
-                else "outside the joint limits"
+            why = (
+                "unreachable" if len(sols) == 0 and not (res.status[a:b] == "ok").any() else "outside the joint limits"
+            )
             raise SolverError(f"{where}: the spot at {X[k].tolist()} is {why}: the path cannot be traced")
         cost = (np.abs(cand - prev) * iv).max(axis=1)
         j = int(np.argmin(cost))
         if k and np.abs(cand[j] - prev).max() > MAX_STEP:
-            raise SolverError(f"{where}: no continuous branch at {X[k].tolist()} (the nearest "
-                              f"solution is {np.abs(cand[j] - prev).max():.3g} rad away)")
+            raise SolverError(
+                f"{where}: no continuous branch at {X[k].tolist()} (the nearest "
+                f"solution is {np.abs(cand[j] - prev).max():.3g} rad away)"
+            )
         out[k] = prev = cand[j]
     return out
 
@@ -147,13 +155,24 @@ def _slow_stretches(s: np.ndarray, d1: np.ndarray, v_max: np.ndarray, speed: flo
         j = k
         while j + 1 < len(s) and slow[j + 1]:
             j += 1
-        out.append((seg, float(s[k]), float(s[j]), float(allowed[k:j + 1].min())))
+        out.append((seg, float(s[k]), float(s[j]), float(allowed[k : j + 1].min())))
         k = j + 1
     return out
 
 
-def trace(aimer, path_points, beam_speed: float, *, q=None, theta=None, v_max=None, a_max=None,
-          face: int | str = "nearest", dt: float = 0.01, spacing: float | None = None) -> Trajectory:
+def trace(
+    aimer: Aimer,
+    path_points: ArrayLike,
+    beam_speed: float,
+    *,
+    q: ArrayLike | None = None,
+    theta: ArrayLike | None = None,
+    v_max: Limit = None,
+    a_max: Limit = None,
+    face: int | str = "nearest",
+    dt: float = 0.01,
+    spacing: float | None = None,
+) -> Trajectory:
     # long: one pass over the segments: branch, parameterization, samples, report
     """Move the spot along the polyline ``path_points (P, 3)`` at ``beam_speed`` (module docstring).
 
@@ -188,8 +207,10 @@ def trace(aimer, path_points, beam_speed: float, *, q=None, theta=None, v_max=No
         raise SolverError(f"spacing must be a positive length, got {spacing!r}")
     limits = motion_limits(aimer, v_max, a_max, jerk=False)
     lines = Lines(aimer, q)
-    start = np.asarray(aimer.posture(q).head if theta is None and is_chain(aimer) else
-                       (np.zeros(2) if theta is None else theta), dtype=float).reshape(2)
+    start = np.asarray(
+        aimer.posture(q).head if theta is None and is_chain(aimer) else (np.zeros(2) if theta is None else theta),
+        dtype=float,
+    ).reshape(2)
     parts: dict[str, list] = {k: [] for k in ("t", "theta", "d", "dd", "X", "s", "seg", "sd")}
     slow: list = []
     t0, s0 = 0.0, 0.0
@@ -201,13 +222,12 @@ def trace(aimer, path_points, beam_speed: float, *, q=None, theta=None, v_max=No
         X = A + u[:, None] * (B - A)
         where = f"path segment {i} ({A.tolist()} to {B.tolist()})"
         th = _branch(lines, X, start, limits, face, where)
-        timing = parameterize(u * L, th, limits.v_max * LIMIT_MARGIN, limits.a_max * LIMIT_MARGIN,
-                              beam_speed)
+        timing = parameterize(u * L, th, limits.v_max * LIMIT_MARGIN, limits.a_max * LIMIT_MARGIN, beam_speed)
         t, s, sd, sdd = _samples(timing, dt, t0)
         d1, d2 = timing.path(s, 1), timing.path(s, 2)
         near = timing.path(s)
         Xs = A + (s / L)[:, None] * (B - A)
-        first = 0 if i == 0 else 1          # the vertex sample is the previous segment's last
+        first = 0 if i == 0 else 1  # the vertex sample is the previous segment's last
         parts["t"].append(t[first:])
         parts["theta"].append(_exact_at(lines, Xs, near, limits)[first:])
         parts["d"].append((d1 * sd[:, None])[first:])
@@ -216,15 +236,29 @@ def trace(aimer, path_points, beam_speed: float, *, q=None, theta=None, v_max=No
         parts["s"].append(s[first:] + s0)
         parts["seg"].append(np.full(len(t) - first, i))
         parts["sd"].append(sd[first:])
-        slow += _slow_stretches(u * L + s0, timing.path(u * L, 1), limits.v_max,
-                                beam_speed, i)
+        slow += _slow_stretches(u * L + s0, timing.path(u * L, 1), limits.v_max, beam_speed, i)
         t0, s0, start = float(t[-1]), s0 + L, th[-1]
     cat = {k: np.concatenate(v) for k, v in parts.items()}
     err = lines.errors(cat["theta"], cat["X"])
     status = np.where(err <= TRACKING_TOL, "tracking", "slewing").astype("<U13")
-    Q = np.stack([aimer.with_head(lines.q_base, p) for p in cat["theta"]]) if lines.chain else None
-    return Trajectory(t=cat["t"], theta=cat["theta"], dtheta=cat["d"], ddtheta=cat["dd"],
-                      pointing_error=err, status=status, targets=cat["X"], q=Q, goal=cat["theta"],
-                      goal_error=np.zeros(len(err)),
-                      extra={"s": cat["s"], "segment": cat["seg"], "spot_speed": cat["sd"],
-                             "slow": slow, "duration": t0, "speed": float(beam_speed)})
+    Q = np.stack([cast("ChainAimer", aimer).with_head(lines.q_base, p) for p in cat["theta"]]) if lines.chain else None
+    return Trajectory(
+        t=cat["t"],
+        theta=cat["theta"],
+        dtheta=cat["d"],
+        ddtheta=cat["dd"],
+        pointing_error=err,
+        status=status,
+        targets=cat["X"],
+        q=Q,
+        goal=cat["theta"],
+        goal_error=np.zeros(len(err)),
+        extra={
+            "s": cat["s"],
+            "segment": cat["seg"],
+            "spot_speed": cat["sd"],
+            "slow": slow,
+            "duration": t0,
+            "speed": float(beam_speed),
+        },
+    )

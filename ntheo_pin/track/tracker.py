@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
@@ -44,6 +45,11 @@ from ..solve.result import MAX_TARGET_COORD, check_targets
 from .limits import LIMIT_SLACK, MotionLimits, is_chain, motion_limits, stop_distance, stop_velocity
 from .motion import JerkLimited
 from .solutions import TWO_PI, Lines, wraps
+
+if TYPE_CHECKING:
+    from ..core.types import ArrayLike
+    from ..robot.chain import ChainAimer
+    from .limits import Aimer, Limit
 
 __all__ = ["Tracker", "TrackState", "TRACK_STATUSES", "TRACKING_TOL", "FACES"]
 
@@ -110,8 +116,19 @@ class Tracker:
             ruckig not installed.
     """
 
-    def __init__(self, aimer, *, q=None, theta=None, v_max=None, a_max=None, j_max=None,
-                 dt: float = 0.01, face: int | str = "nearest", t0: float = 0.0) -> None:
+    def __init__(
+        self,
+        aimer: Aimer,
+        *,
+        q: ArrayLike | None = None,
+        theta: ArrayLike | None = None,
+        v_max: Limit = None,
+        a_max: Limit = None,
+        j_max: Limit = None,
+        dt: float = 0.01,
+        face: int | str = "nearest",
+        t0: float = 0.0,
+    ) -> None:
         if isinstance(face, bool) or face not in FACES:
             raise SolverError(f"face must be 1, 2 or 'nearest', got {face!r}")
         if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
@@ -121,17 +138,16 @@ class Tracker:
         self.chain = is_chain(aimer)
         self._lines = Lines(aimer, q)
         if theta is None:
-            theta = aimer.posture(q).head if self.chain else np.zeros(2)
+            theta = aimer.posture(q).head if is_chain(aimer) else np.zeros(2)
         th = np.asarray(theta, dtype=float).reshape(-1)
         if th.shape != (2,) or not np.all(np.isfinite(th)):
             raise SolverError(f"theta must be two finite angles [rad], got {theta!r}")
         lo, hi = self.limits.lower, self.limits.upper
         if np.any(th < lo) or np.any(th > hi):
-            raise SolverError(f"start angles {th.tolist()} are outside the joint limits "
-                              f"{self.limits.box().tolist()}")
+            raise SolverError(f"start angles {th.tolist()} are outside the joint limits {self.limits.box().tolist()}")
         self.t = float(t0)
         self.p, self.v, self.a = th.tolist(), [0.0, 0.0], [0.0, 0.0]
-        self._hist: list[list[float]] = []      # the last three goals of the branch, newest first
+        self._hist: list[list[float]] = []  # the last three goals of the branch, newest first
         self._gen = JerkLimited(self.limits)
         self._box = self.limits.box()
         self._vmax = self.limits.v_max.tolist()
@@ -142,18 +158,22 @@ class Tracker:
         #: a duration [s] from which the further wraps of a continuous joint may be sooner
         self._far = min([math.pi / self._vmax[j] for j in range(2) if cont[j]], default=math.inf)
         self._bounded = not bool(cont.all())
-        self._free = not self._bounded          # both joints continuous: no position limit
+        self._free = not self._bounded  # both joints continuous: no position limit
         #: a bound [rad] of each joint's stopping distance from any state: from full speed, plus
         #: v_max x A / J travelled while a full acceleration is ramped down (farther: always safe)
-        self._stop_full = [stop_distance(self._vmax[j], self._amax[j], self._jmax[j]) +
-                           self._vmax[j] * self._amax[j] / self._jmax[j] for j in range(2)]
+        self._stop_full = [
+            stop_distance(self._vmax[j], self._amax[j], self._jmax[j]) + self._vmax[j] * self._amax[j] / self._jmax[j]
+            for j in range(2)
+        ]
 
     def __repr__(self) -> str:
-        return (f"Tracker({type(self.aimer).__name__}, face={self.face!r}, dt={self.dt}, "
-                f"v_max={self._vmax}, a_max={self._amax}, j_max={self._jmax})")
+        return (
+            f"Tracker({type(self.aimer).__name__}, face={self.face!r}, dt={self.dt}, "
+            f"v_max={self._vmax}, a_max={self._amax}, j_max={self._jmax})"
+        )
 
     # ------------------------------------------------------------------ API
-    def update(self, target, t: float | None = None, q=None) -> TrackState:
+    def update(self, target: ArrayLike, t: float | None = None, q: ArrayLike | None = None) -> TrackState:
         """One tick: the state at time ``t`` (default: previous time + dt) following ``target (3,)``.
 
         Args:
@@ -210,7 +230,7 @@ class Tracker:
     def _lines_at(self, q) -> Lines:
         if q is None or not self.chain:
             return self._lines
-        post = self.aimer.posture(q)
+        post = cast("ChainAimer", self.aimer).posture(q)
         if post.key != self._lines.key:
             self._lines = Lines(self.aimer, q)
         return self._lines
@@ -221,13 +241,22 @@ class Tracker:
         err = float(lines.errors(np.array([p]), T[None])[0])
         if kind == "ok":
             kind = "tracking" if err <= TRACKING_TOL else "slewing"
-        qn = self.aimer.with_head(lines.q_base, p) if self.chain else None
-        return TrackState(t=self.t, theta=np.array(p), dtheta=np.array(self.v),
-                          ddtheta=np.array(self.a), q=qn, pointing_error=err, status=kind,
-                          goal=np.array(goal), goal_error=goal_err)
+        qn = cast("ChainAimer", self.aimer).with_head(lines.q_base, p) if self.chain else None
+        return TrackState(
+            t=self.t,
+            theta=np.array(p),
+            dtheta=np.array(self.v),
+            ddtheta=np.array(self.a),
+            q=qn,
+            pointing_error=err,
+            status=kind,
+            goal=np.array(goal),
+            goal_error=goal_err,
+        )
 
-    def advance(self, lines: Lines, T: np.ndarray, theta: np.ndarray, status: np.ndarray,
-                face: np.ndarray, step: float) -> tuple[str, list, float]:
+    def advance(
+        self, lines: Lines, T: np.ndarray, theta: np.ndarray, status: np.ndarray, face: np.ndarray, step: float
+    ) -> tuple[str, list, float]:
         """Move the state one tick of ``step`` [s] towards target ``T (3,)`` given the solver's rows.
 
         The rows are ``theta (m, 2)``, ``status (m,)``, ``face (m,)``, as :meth:`Lines.solve` gives them.
@@ -237,12 +266,12 @@ class Tracker:
             goal), ``"out_of_limits"`` or ``"unreachable"``; the goal [rad] and its pointing
             error [rad].
         """
-        ok = (face != 0) if self.face == "nearest" else (face == self.face)   # face 0: no solution
-        return self.advance_rows(lines, T, theta[ok].tolist(), str(status[0]),
-                                 bool((status == "ok").any()), step)
+        ok = (face != 0) if self.face == "nearest" else (face == self.face)  # face 0: no solution
+        return self.advance_rows(lines, T, theta[ok].tolist(), str(status[0]), bool((status == "ok").any()), step)
 
-    def advance_rows(self, lines: Lines, T: np.ndarray, sols: list, status0: str, any_ok: bool,
-                     step: float) -> tuple[str, list, float]:
+    def advance_rows(
+        self, lines: Lines, T: np.ndarray, sols: list, status0: str, any_ok: bool, step: float
+    ) -> tuple[str, list, float]:
         """:meth:`advance` from the solutions of the tracker's face as a list ``[[t1, t2], ...]``.
 
         Also given: the status of the target's first row and whether any row is ``ok`` (of either face).
@@ -277,7 +306,7 @@ class Tracker:
             return 2.0 * h[0][0] - h[1][0]
         return 3.0 * h[0][0] - 3.0 * h[1][0] + h[2][0]
 
-    def observe(self, target) -> TrackState:
+    def observe(self, target: ArrayLike) -> TrackState:
         """The state now (no motion) against ``target (3,)``: its pointing error and status."""
         T = _target(target)
         lines = self._lines
@@ -286,12 +315,23 @@ class Tracker:
         inside = bool(len(sols)) and bool(wraps(sols, self.p, self.limits, nearest=True))
         p = self.p
         err = float(lines.errors(np.array([p]), T[None])[0])
-        kind = ("tracking" if err <= TRACKING_TOL else "slewing") if inside else \
-            ("out_of_limits" if len(sols) else "unreachable")
-        qn = self.aimer.with_head(lines.q_base, p) if self.chain else None
-        return TrackState(t=self.t, theta=np.array(p), dtheta=np.array(self.v),
-                          ddtheta=np.array(self.a), q=qn, pointing_error=err, status=kind,
-                          goal=np.array(p), goal_error=0.0)
+        kind = (
+            ("tracking" if err <= TRACKING_TOL else "slewing")
+            if inside
+            else ("out_of_limits" if len(sols) else "unreachable")
+        )
+        qn = cast("ChainAimer", self.aimer).with_head(lines.q_base, p) if self.chain else None
+        return TrackState(
+            t=self.t,
+            theta=np.array(p),
+            dtheta=np.array(self.v),
+            ddtheta=np.array(self.a),
+            q=qn,
+            pointing_error=err,
+            status=kind,
+            goal=np.array(p),
+            goal_error=0.0,
+        )
 
     def _goal_motion(self, goal, step: float):
         """The goal's velocity and acceleration ``(gv, ga)`` on its branch.
@@ -340,8 +380,10 @@ class Tracker:
         if not self._hist:
             return False
         g1 = self._hist[0]
-        return abs(goal[0] - g1[0]) <= BRANCH_FACTOR * self._vmax[0] * step and \
-            abs(goal[1] - g1[1]) <= BRANCH_FACTOR * self._vmax[1] * step
+        return (
+            abs(goal[0] - g1[0]) <= BRANCH_FACTOR * self._vmax[0] * step
+            and abs(goal[1] - g1[1]) <= BRANCH_FACTOR * self._vmax[1] * step
+        )
 
     def _near_limit(self, goal, gv, ga) -> bool:
         """True when a goal moving at ``gv``, accelerating at ``ga``, is near a position limit.
@@ -438,15 +480,15 @@ class Tracker:
                 best = (tau, g, gv, plan)
         assert best is not None
         tau, g, gv, plan = best
-        if math.isinf(tau):          # beyond the horizon: towards where the goal is now
+        if math.isinf(tau):  # beyond the horizon: towards where the goal is now
             return g, gv, self._gen.step(self.p, self.v, self.a, g, gv, step)
         gt, w, wa = plan
         return g, gv, self._gen.step(self.p, self.v, self.a, gt, w, step, arrive=tau, goal_a=wa)
 
     def _intercept_time(self, goal, gv, ga, step: float):
-        """When a goal moving at ``gv``, accelerating at ``ga`` (None.
+        """When a goal moving at ``gv``, accelerating at ``ga`` can be reached.
 
-        0), can be reached: ``(tau, (g(tau), its velocity, its acceleration))``.
+        Returns ``(tau, (g(tau), its velocity, its acceleration))``; ``ga`` None means 0.
 
         The goal at time tau after the previous tick is ``g(tau) = goal + gv d + ga d^2 / 2``,
         ``d = tau - tick`` (within the limits; velocity ``gv + ga d`` within v_max and the
@@ -519,8 +561,10 @@ class Tracker:
             p, v, a, _ = self._gen.brake(self.p, self.v, self.a, step)
         for j in range(2):
             if not (lo[j] - LIMIT_SLACK <= p[j] <= hi[j] + LIMIT_SLACK):
-                raise SolverError(f"joint {j + 1} would leave its position limits [{lo[j]}, "
-                                  f"{hi[j]}] at {p[j]} rad (velocity {self.v[j]} rad/s)")
+                raise SolverError(
+                    f"joint {j + 1} would leave its position limits [{lo[j]}, "
+                    f"{hi[j]}] at {p[j]} rad (velocity {self.v[j]} rad/s)"
+                )
             p[j] = min(max(p[j], lo[j]), hi[j])
         return p, v, a
 
@@ -537,8 +581,7 @@ class Tracker:
             return True
         self._gen.brake(p, v, a, 0.0)
         ext = self._gen.extrema()
-        return all(ext[j][0] >= lo[j] - LIMIT_SLACK and ext[j][1] <= hi[j] + LIMIT_SLACK
-                   for j in range(2))
+        return all(ext[j][0] >= lo[j] - LIMIT_SLACK and ext[j][1] <= hi[j] + LIMIT_SLACK for j in range(2))
 
 
 def _target(target) -> np.ndarray:

@@ -32,6 +32,7 @@ Colours (0xRRGGBB, unlit line colours are exact in the rendered image):
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import meshcat.geometry as g
 import numpy as np
@@ -40,6 +41,7 @@ from meshcat.animation import Animation
 from ..core.geometry import point_foot
 from ..errors import SolverError, ViewerError
 from ..solve.options import check_face
+from ..solve.result import AimResult
 from ..theodolite import Theodolite
 from .scene import (
     ANIMATION_FPS,
@@ -62,6 +64,11 @@ from .scene import (
     y_to,
 )
 from .urdf_visuals import UrdfVisual, visual_extent, visual_geometry
+
+if TYPE_CHECKING:
+    import meshcat
+
+    from ..core.types import ArrayLike
 
 __all__ = ["SceneInfo", "draw_aimed"]
 
@@ -101,19 +108,28 @@ class SceneInfo:
     visual_paths: dict[str, str] = field(default_factory=dict)
 
 
-def line(points, colour: int):
+def line(points: ArrayLike, colour: int) -> g.Line:
     """A meshcat line through ``points`` (sequence of (3,) points [m]) in one colour (0xRRGGBB)."""
-    return g.Line(g.PointsGeometry(np.asarray(points, dtype=np.float32).T),
-                  g.LineBasicMaterial(color=colour))
+    return g.Line(g.PointsGeometry(np.asarray(points, dtype=np.float32).T), g.LineBasicMaterial(color=colour))
 
 
-def phong(colour: int):
+def phong(colour: int) -> g.MeshPhongMaterial:
     return g.MeshPhongMaterial(color=colour, reflectivity=0.3)
 
 
-def draw_generic_body(base, alidade, tele, L: float, body: np.ndarray, d1: np.ndarray,
-                       d2: np.ndarray, dl: np.ndarray, p1: np.ndarray, p2: np.ndarray,
-                       pl: np.ndarray) -> None:
+def draw_generic_body(
+    base: meshcat.Visualizer,
+    alidade: meshcat.Visualizer,
+    tele: meshcat.Visualizer,
+    L: float,
+    body: np.ndarray,
+    d1: np.ndarray,
+    d2: np.ndarray,
+    dl: np.ndarray,
+    p1: np.ndarray,
+    p2: np.ndarray,
+    pl: np.ndarray,
+) -> None:
     """Pedestal (fixed), alidade plate and arms, trunnion, strut and tube, home pose, size L [m]."""
     base["pedestal"].set_object(g.Cylinder(0.35 * L, radius=0.42 * L), phong(COLOURS["body"]))
     base["pedestal"].set_transform(y_to(d1, p1 - d1 * 1.35 * L))
@@ -125,16 +141,14 @@ def draw_generic_body(base, alidade, tele, L: float, body: np.ndarray, d1: np.nd
     tele["trunnion"].set_object(g.Cylinder(1.05 * L, radius=0.07 * L), phong(COLOURS["telescope"]))
     tele["trunnion"].set_transform(y_to(d2, p2))
     strut = pl - p2
-    if np.linalg.norm(strut) > 0.05 * L:        # the laser's offset from the trunnion
-        tele["strut"].set_object(g.Cylinder(float(np.linalg.norm(strut)), radius=0.05 * L),
-                                 phong(COLOURS["telescope"]))
+    if np.linalg.norm(strut) > 0.05 * L:  # the laser's offset from the trunnion
+        tele["strut"].set_object(g.Cylinder(float(np.linalg.norm(strut)), radius=0.05 * L), phong(COLOURS["telescope"]))
         tele["strut"].set_transform(y_to(strut, 0.5 * (p2 + pl)))
     tele["tube"].set_object(g.Cylinder(0.95 * L, radius=0.13 * L), phong(COLOURS["telescope"]))
     tele["tube"].set_transform(y_to(dl, pl))
 
 
-def _draw_instrument(root, display: Theodolite, C: np.ndarray, L: float,
-                     visuals: list[UrdfVisual] | None):
+def _draw_instrument(root, display: Theodolite, C: np.ndarray, L: float, visuals: list[UrdfVisual] | None):
     """Axis lines and body (URDF visuals or the generic one) at home, under ``root/instrument``.
 
     Returns ``(alidade node, telescope node, visual name -> meshcat path)``.
@@ -143,14 +157,12 @@ def _draw_instrument(root, display: Theodolite, C: np.ndarray, L: float,
     p2 = point_foot(display.horizontal.direction, display.horizontal.point, C)
     pl = point_foot(display.laser.direction, display.laser.point, C)
     d1, d2, dl = display.vertical.direction, display.horizontal.direction, display.laser.direction
-    body = frame(d2, d1)       # x along the horizontal axis, y along the vertical one
+    body = frame(d2, d1)  # x along the horizontal axis, y along the vertical one
     inst = root["instrument"]
     base = inst["base"]
     alidade, tele = inst["alidade"], inst["alidade"]["telescope"]
-    base["vertical_axis"].set_object(line([p1 - d1 * 1.9 * L, p1 + d1 * 1.9 * L],
-                                           COLOURS["vertical"]))
-    alidade["horizontal_axis"].set_object(line([p2 - d2 * 1.5 * L, p2 + d2 * 1.5 * L],
-                                                COLOURS["horizontal"]))
+    base["vertical_axis"].set_object(line([p1 - d1 * 1.9 * L, p1 + d1 * 1.9 * L], COLOURS["vertical"]))
+    alidade["horizontal_axis"].set_object(line([p2 - d2 * 1.5 * L, p2 + d2 * 1.5 * L], COLOURS["horizontal"]))
     tele["laser_axis"].set_object(line([pl - dl * 0.9 * L, pl + dl * 2.4 * L], COLOURS["laser"]))
     visual_paths: dict[str, str] = {}
     if visuals:
@@ -177,8 +189,9 @@ def _animate(vis, prefix: str, display: Theodolite, frames: np.ndarray) -> None:
     vis.set_animation(anim, play=True, repetitions=1000)
 
 
-def _world_and_camera(vis, pts: np.ndarray, R_root: np.ndarray, c_scene: np.ndarray, L: float,
-                      span: float, r_t: float) -> np.ndarray:
+def _world_and_camera(
+    vis, pts: np.ndarray, R_root: np.ndarray, c_scene: np.ndarray, L: float, span: float, r_t: float
+) -> np.ndarray:
     """Hide the axes, set the background, lay the grid under the scene, frame it; camera (3,)."""
     vis["/Axes"].set_property("visible", False)
     vis["/Background"].set_property("top_color", list(BACKGROUND_TOP))
@@ -186,7 +199,7 @@ def _world_and_camera(vis, pts: np.ndarray, R_root: np.ndarray, c_scene: np.ndar
     ground = float(min(((R_root @ (pts - c_scene).T)[2]).min(), -1.6 * L)) - 0.05 * span
     world_pts = (R_root @ (pts - c_scene).T).T
     extent = float(np.max(np.linalg.norm(world_pts, axis=1)))
-    grid_scale = max(1.0, extent / 8.0)             # meshcat's grid is 20 m x 20 m
+    grid_scale = max(1.0, extent / 8.0)  # meshcat's grid is 20 m x 20 m
     vis["/Grid"].set_transform(transform(np.eye(3) * grid_scale, np.array([0.0, 0.0, ground])))
     view_dir = unit(np.array([1.0, -1.7, 0.7]))
     dist = fit_distance(world_pts, view_dir, pad=r_t + 0.3 * L)
@@ -195,14 +208,23 @@ def _world_and_camera(vis, pts: np.ndarray, R_root: np.ndarray, c_scene: np.ndar
     cam_obj = vis["/Cameras/default/rotated/<object>"]
     # the camera's parent "rotated" is Rx(+90 deg): world (x, y, z) is local (x, z, -y)
     cam_obj.set_property("position", [float(cam[0]), float(cam[2]), float(-cam[1])])
-    cam_obj.set_property("far", float(max(100.0, 4.0 * (dist + extent))))   # default 100 m
+    cam_obj.set_property("far", float(max(100.0, 4.0 * (dist + extent))))  # default 100 m
 
     return cam
 
 
-def draw_aimed(vis, theo: Theodolite, result, *, face: int = 1, exaggerate: float = 1.0,
-               animate: bool = True, prefix: str = "ntheo",
-               visuals: list[UrdfVisual] | None = None) -> SceneInfo:
+def draw_aimed(
+    vis: meshcat.Visualizer,
+    theo: Theodolite,
+    result: AimResult,
+    *,
+    face: int = 1,
+    exaggerate: float = 1.0,
+    animate: bool = True,
+    prefix: str = "ntheo",
+    visuals: list[UrdfVisual] | None = None,
+) -> SceneInfo:
+    # long: body, beams, targets, animation and camera of one scene, in drawing order
     """Draw the instrument aimed at targets into a ``meshcat.Visualizer``.
 
     Draws (see the module docstring for paths and colours) the display
@@ -244,36 +266,41 @@ def draw_aimed(vis, theo: Theodolite, result, *, face: int = 1, exaggerate: floa
     if len(result) == 0:
         raise ViewerError("nothing to show: no targets")
     if len(result) > MAX_TARGETS:
-        raise ViewerError(f"{len(result)} targets: the viewer draws at most {MAX_TARGETS} "
-                         "(one meshcat object each); select a subset")
+        raise ViewerError(
+            f"{len(result)} targets: the viewer draws at most {MAX_TARGETS} (one meshcat object each); select a subset"
+        )
     try:
-        check_face(face, (1, 2))      # the solvers' check and message (True, 1.0 refused)
+        check_face(face, (1, 2))  # the solvers' check and message (True, 1.0 refused)
     except SolverError as exc:
         raise ViewerError(str(exc)) from None
     exaggerate = float(exaggerate)
     mpu = theo.metres_per_unit
     true_m = theo.in_unit("m")
     display = true_m if exaggerate == 1.0 else exaggerated_instrument(theo, exaggerate)
-    targets = np.asarray(result.targets, dtype=float) * mpu                 # [m]
+    targets = np.asarray(result.targets, dtype=float) * mpu  # [m]
     reached = np.asarray(result.status == "ok")
     theta, hit = display_angles(display, targets, result, exaggerate)
-    P, V = display.forward(theta)                                           # (M, 3) [m]
+    P, V = display.forward(theta)  # (M, 3) [m]
     dist = np.linalg.norm(targets - P, axis=1)
     ends = np.where(reached[:, None], targets, P + V * dist[:, None])
     notes: list[str] = []
     if np.any(reached & ~hit):
-        notes.append(f"{int(np.count_nonzero(reached & ~hit))} target(s) reached by the true "
-                     "instrument could not be aimed by the exaggerated copy: their beams run "
-                     "straight from the drawn laser point to the target")
+        notes.append(
+            f"{int(np.count_nonzero(reached & ~hit))} target(s) reached by the true "
+            "instrument could not be aimed by the exaggerated copy: their beams run "
+            "straight from the drawn laser point to the target"
+        )
     if visuals and exaggerate != 1.0:
         notes.append("URDF visuals are drawn at true size, moved by the exaggerated axes")
 
     C, w1, w2, vl = nearest_orthogonal(display)
     pts = np.concatenate([targets, P, C[None]])
     span = float(np.max(np.linalg.norm(pts - C, axis=1)))
-    offsets = max(float(np.linalg.norm(point_foot(a.direction, a.point, C) - C))
-                  for a in (display.vertical, display.horizontal, display.laser))
-    L = max(0.06 * span, 2.2 * offsets, 0.05)       # body size [m]
+    offsets = max(
+        float(np.linalg.norm(point_foot(a.direction, a.point, C) - C))
+        for a in (display.vertical, display.horizontal, display.laser)
+    )
+    L = max(0.06 * span, 2.2 * offsets, 0.05)  # body size [m]
 
     R_root = rotation_to(w1, np.array([0.0, 0.0, 1.0]))
     body_pts = C + L * np.array([1.9 * w1, -1.9 * w1, 1.5 * w2, -1.5 * w2])
@@ -312,8 +339,18 @@ def draw_aimed(vis, theo: Theodolite, result, *, face: int = 1, exaggerate: floa
     def to_world(x: np.ndarray) -> np.ndarray:
         return (R_root @ (np.asarray(x) - c_scene).T).T
 
-    return SceneInfo(T_world_instrument=T_root, targets_world=to_world(targets), reached=reached,
-                     beam_start_world=to_world(P), beam_end_world=to_world(ends),
-                     target_radius=r_t, camera_world=cam, body_size=L, display=display,
-                     display_theta=theta, duration=duration, notes=notes,
-                     visual_paths=visual_paths)
+    return SceneInfo(
+        T_world_instrument=T_root,
+        targets_world=to_world(targets),
+        reached=reached,
+        beam_start_world=to_world(P),
+        beam_end_world=to_world(ends),
+        target_radius=r_t,
+        camera_world=cam,
+        body_size=L,
+        display=display,
+        display_theta=theta,
+        duration=duration,
+        notes=notes,
+        visual_paths=visual_paths,
+    )

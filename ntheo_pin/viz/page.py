@@ -5,20 +5,34 @@ from __future__ import annotations
 import os
 import threading
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 from ..errors import ViewerError
 from ..files.atomic import atomic_write_text
+from ..solve.result import AimResult
 from ..theodolite import Theodolite
 from .draw import SceneInfo, draw_aimed
-from .robot import RobotScene, draw_robot_aimed
+from .robot import PosedRobot, RobotScene, draw_robot_aimed
 from .server import LocalMeshcatServer
 from .urdf_visuals import UrdfVisual
+
+if TYPE_CHECKING:
+    import numpy as np
+    import pinocchio as pin
+
+    from ..robot.chain import ChainAimer
 
 __all__ = ["scene_html", "write_page", "serve", "robot_html", "serve_robot"]
 
 
-def scene_html(theo: Theodolite, result, *, face: int = 1, exaggerate: float = 1.0,
-               visuals: list[UrdfVisual] | None = None) -> tuple[str, SceneInfo]:
+def scene_html(
+    theo: Theodolite,
+    result: AimResult,
+    *,
+    face: int = 1,
+    exaggerate: float = 1.0,
+    visuals: list[UrdfVisual] | None = None,
+) -> tuple[str, SceneInfo]:
     """Self-contained HTML page of the aimed scene (meshcat's ``static_html()``).
 
     The page inlines meshcat's viewer script and the scene commands (as
@@ -34,8 +48,15 @@ def scene_html(theo: Theodolite, result, *, face: int = 1, exaggerate: float = 1
     return html, info
 
 
-def write_page(path: str | os.PathLike, theo: Theodolite, result, *, face: int = 1,
-               exaggerate: float = 1.0, visuals: list[UrdfVisual] | None = None) -> SceneInfo:
+def write_page(
+    path: str | os.PathLike,
+    theo: Theodolite,
+    result: AimResult,
+    *,
+    face: int = 1,
+    exaggerate: float = 1.0,
+    visuals: list[UrdfVisual] | None = None,
+) -> SceneInfo:
     """Write the self-contained page of :func:`scene_html` to ``path`` atomically.
 
     Raises:
@@ -49,9 +70,16 @@ def write_page(path: str | os.PathLike, theo: Theodolite, result, *, face: int =
     return info
 
 
-def serve(theo: Theodolite, result, *, face: int = 1, exaggerate: float = 1.0,
-          visuals: list[UrdfVisual] | None = None, announce: Callable[[str], None] = print,
-          stop: threading.Event | None = None) -> SceneInfo:
+def serve(
+    theo: Theodolite,
+    result: AimResult,
+    *,
+    face: int = 1,
+    exaggerate: float = 1.0,
+    visuals: list[UrdfVisual] | None = None,
+    announce: Callable[[str], None] = print,
+    stop: threading.Event | None = None,
+) -> SceneInfo:
     """Draw the scene in a live meshcat server on 127.0.0.1 and serve until interrupted.
 
     Args:
@@ -67,14 +95,17 @@ def serve(theo: Theodolite, result, *, face: int = 1, exaggerate: float = 1.0,
     Returns:
         The :class:`SceneInfo` of the drawn scene, after the server stopped.
     """
-    return _serve(lambda vis: draw_aimed(vis, theo, result, face=face, exaggerate=exaggerate,
-                                         visuals=visuals), announce, stop)
+    return _serve(
+        lambda vis: draw_aimed(vis, theo, result, face=face, exaggerate=exaggerate, visuals=visuals), announce, stop
+    )
 
 
-def robot_html(chain, result, gmodel, *, poses=None) -> tuple[str, RobotScene]:
-    """Self-contained page of a robot aiming its head (:func:`ntheo_pin.viz.robot.draw_robot_aimed`; ``poses``.
+def robot_html(
+    chain: ChainAimer | PosedRobot, result: AimResult, gmodel: pin.GeometryModel, *, poses: np.ndarray | None = None
+) -> tuple[str, RobotScene]:
+    """Self-contained page of a robot aiming its head (:func:`ntheo_pin.viz.robot.draw_robot_aimed`).
 
-    Its whole-body animation frames).
+    ``poses``: its whole-body animation frames (or None: the head turning).
     """
     with LocalMeshcatServer() as server:
         vis = server.visualizer()
@@ -83,8 +114,14 @@ def robot_html(chain, result, gmodel, *, poses=None) -> tuple[str, RobotScene]:
     return html, info
 
 
-def serve_robot(chain, result, gmodel, *, announce: Callable[[str], None] = print,
-                stop: threading.Event | None = None) -> RobotScene:
+def serve_robot(
+    chain: ChainAimer,
+    result: AimResult,
+    gmodel: pin.GeometryModel,
+    *,
+    announce: Callable[[str], None] = print,
+    stop: threading.Event | None = None,
+) -> RobotScene:
     """The robot scene in a live meshcat server on 127.0.0.1, served until interrupted."""
     return _serve(lambda vis: draw_robot_aimed(vis, chain, result, gmodel), announce, stop)
 

@@ -25,14 +25,23 @@ QUANTITIES = {
 }
 
 
-def plot_error_map(u: np.ndarray, v: np.ndarray, values: np.ndarray, *, quantity: str,
-                   xlabel: str, ylabel: str, title: str,
-                   instrument_uv: Sequence[float] | None = None,
-                   instrument_label: str = "instrument",
-                   singular_uv: Sequence[float] | None = None,
-                   note: str | None = None, equal_aspect: bool = True,
-                   vertical_uvn: Sequence[float] | None = None,
-                   dpi: int = 120) -> bytes:
+def plot_error_map(
+    u: np.ndarray,
+    v: np.ndarray,
+    values: np.ndarray,
+    *,
+    quantity: str,
+    xlabel: str,
+    ylabel: str,
+    title: str,
+    instrument_uv: Sequence[float] | None = None,
+    instrument_label: str = "instrument",
+    singular_uv: Sequence[float] | None = None,
+    note: str | None = None,
+    equal_aspect: bool = True,
+    vertical_uvn: Sequence[float] | None = None,
+    dpi: int = 120,
+) -> bytes:
     """Heat map of ``values`` over the grid ``(u, v)`` with a colour bar; returns PNG bytes.
 
     Args:
@@ -69,15 +78,29 @@ def plot_error_map(u: np.ndarray, v: np.ndarray, values: np.ndarray, *, quantity
     cb = fig.colorbar(mesh, ax=ax)
     cb.set_label(label)
     if instrument_uv is not None:
-        ax.plot([instrument_uv[0]], [instrument_uv[1]], marker="*", markersize=16,
-                color="red", markeredgecolor="white", linestyle="none", label=instrument_label)
+        ax.plot(
+            [instrument_uv[0]],
+            [instrument_uv[1]],
+            marker="*",
+            markersize=16,
+            color="red",
+            markeredgecolor="white",
+            linestyle="none",
+            label=instrument_label,
+        )
     if singular_uv is not None:
-        ax.plot([singular_uv[0]], [singular_uv[1]], marker="x", markersize=10, color="white",
-                linestyle="none", label="vertical axis crosses (theta1 undefined)")
+        ax.plot(
+            [singular_uv[0]],
+            [singular_uv[1]],
+            marker="x",
+            markersize=10,
+            color="white",
+            linestyle="none",
+            label="vertical axis crosses (theta1 undefined)",
+        )
     n_bad = int(np.count_nonzero(np.ma.getmaskarray(vals)))
     if n_bad:
-        ax.plot([], [], marker="s", color="0.8", linestyle="none",
-                label=f"not aimable ({n_bad} cells)")
+        ax.plot([], [], marker="s", color="0.8", linestyle="none", label=f"not aimable ({n_bad} cells)")
     if instrument_uv is not None or singular_uv is not None or n_bad:
         ax.legend(loc="upper right", fontsize=8, framealpha=0.8)
     ax.set_xlabel(xlabel)
@@ -87,18 +110,32 @@ def plot_error_map(u: np.ndarray, v: np.ndarray, values: np.ndarray, *, quantity
     if vertical_uvn is not None:
         du, dv, dn = (float(c) for c in vertical_uvn)
         ang = float(np.degrees(np.arctan2(dv, du)))
-        where = ("normal to this plot" if abs(dn) > 0.95 else
-                 next((w for a, w in ((90, "up"), (-90, "down"), (0, "right"), (180, "left"),
-                                      (-180, "left")) if abs(ang - a) < 5),
-                      f"{ang:.0f} deg from the {xlabel.split()[0]} axis"))
+        where = (
+            "normal to this plot"
+            if abs(dn) > 0.95
+            else next(
+                (
+                    w
+                    for a, w in ((90, "up"), (-90, "down"), (0, "right"), (180, "left"), (-180, "left"))
+                    if abs(ang - a) < 5
+                ),
+                f"{ang:.0f} deg from the {xlabel.split()[0]} axis",
+            )
+        )
         where += "" if abs(dn) > 0.95 else " in this plot"
         lines.append(f"instrument's vertical axis (theta1): {where}")
         if abs(dn) <= 0.95:
-            ax.annotate("vertical axis", xy=(0.1 + 0.1 * du / np.hypot(du, dv),
-                                             0.1 + 0.1 * dv / np.hypot(du, dv)),
-                        xytext=(0.1, 0.1), xycoords="axes fraction", color="white", fontsize=8,
-                        ha="center", va="center",
-                        arrowprops={"arrowstyle": "->", "color": "white"})
+            ax.annotate(
+                "vertical axis",
+                xy=(0.1 + 0.1 * du / np.hypot(du, dv), 0.1 + 0.1 * dv / np.hypot(du, dv)),
+                xytext=(0.1, 0.1),
+                xycoords="axes fraction",
+                color="white",
+                fontsize=8,
+                ha="center",
+                va="center",
+                arrowprops={"arrowstyle": "->", "color": "white"},
+            )
     ax.set_title("\n".join(lines), fontsize=10)
     fig.tight_layout()
     buf = io.BytesIO()

@@ -41,7 +41,9 @@ import math
 import os
 import re
 import warnings
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Protocol, cast
 
 import meshcat.geometry as g
 import numpy as np
@@ -52,6 +54,7 @@ from meshcat.animation import Animation
 from ..errors import ViewerError
 from ..robot.packages import missing_package_hint, package_roots
 from ..robot.urdf_read import example_robot_data_share, parse_root, read_robot_file, resolve_mesh_filename
+from ..solve.result import AimResult
 from .scene import (
     ANIMATION_FPS,
     BACKGROUND_BOTTOM,
@@ -66,9 +69,25 @@ from .scene import (
     unit,
 )
 
-__all__ = ["MeshNotFoundWarning", "MeshRefusedWarning", "MAX_MESH_BYTES", "RobotScene",
-           "visual_model", "draw_robot_aimed", "example_robot_data_share", "mesh_search_dirs",
-           "mesh_refusal", "pose_frames", "beam_segments", "framed_points"]
+if TYPE_CHECKING:
+    import meshcat
+
+    from ..robot.chain import ChainAimer
+
+__all__ = [
+    "MeshNotFoundWarning",
+    "MeshRefusedWarning",
+    "MAX_MESH_BYTES",
+    "RobotScene",
+    "visual_model",
+    "draw_robot_aimed",
+    "example_robot_data_share",
+    "mesh_search_dirs",
+    "mesh_refusal",
+    "pose_frames",
+    "beam_segments",
+    "framed_points",
+]
 
 
 class MeshNotFoundWarning(UserWarning):
@@ -87,11 +106,11 @@ def _inside(path: str, folder: str) -> bool:
     """True when ``path`` is ``folder`` or below it (both already real paths)."""
     try:
         return os.path.commonpath([path, folder]) == folder
-    except ValueError:          # different drives
+    except ValueError:  # different drives
         return False
 
 
-def mesh_refusal(name: str, found: str, urdf: str, dirs, allow_outside: bool = False) -> str | None:
+def mesh_refusal(name: str, found: str, urdf: str, dirs: Sequence[str], allow_outside: bool = False) -> str | None:
     """Why the resolved mesh ``found`` (written ``name`` in ``urdf``) is not read, or None.
 
     ``package://NAME/...`` must lie in a folder that is package NAME's
@@ -109,20 +128,23 @@ def mesh_refusal(name: str, found: str, urdf: str, dirs, allow_outside: bool = F
     if allow_outside:
         return None
     if name.startswith("package://"):
-        pkg = name[len("package://"):].lstrip("/").split("/", 1)[0]
+        pkg = name[len("package://") :].lstrip("/").split("/", 1)[0]
         roots = [os.path.realpath(d) for d in package_roots(pkg, dirs)] if pkg else []
         if pkg and any(_inside(real, r) for r in roots):
             return None
-        return (f"resolves to {real!r}, outside the folder of package '{pkg}' (after '..' and "
-                f"symbolic links; {_ALLOW} reads it)")
-    bare = name[len("file://"):] if name.startswith("file://") else name
+        return (
+            f"resolves to {real!r}, outside the folder of package '{pkg}' (after '..' and "
+            f"symbolic links; {_ALLOW} reads it)"
+        )
+    bare = name[len("file://") :] if name.startswith("file://") else name
     if os.path.isabs(bare):
         return None
     base = os.path.realpath(os.path.dirname(os.path.abspath(urdf)))
     if _inside(real, base):
         return None
-    return (f"resolves to {real!r}, outside the URDF's folder {base!r} (after '..' and symbolic "
-            f"links; {_ALLOW} reads it)")
+    return (
+        f"resolves to {real!r}, outside the URDF's folder {base!r} (after '..' and symbolic links; {_ALLOW} reads it)"
+    )
 
 
 _ALLOW = "--allow-mesh-outside"
@@ -154,7 +176,7 @@ class RobotScene:
     notes: list[str] = field(default_factory=list)
 
 
-def mesh_search_dirs(urdf: str, package_dirs=()) -> list[str]:
+def mesh_search_dirs(urdf: str, package_dirs: Iterable[str] = ()) -> list[str]:
     """Folders searched for ``package://`` meshes.
 
     The given ones, the URDF's folder and its parents (a package's ``robots/x.urdf`` sits two levels
@@ -171,7 +193,9 @@ def mesh_search_dirs(urdf: str, package_dirs=()) -> list[str]:
     return out
 
 
-def visual_model(chain, urdf: str, package_dirs=(), *, allow_outside: bool = False):
+def visual_model(
+    chain: ChainAimer | PosedRobot, urdf: str, package_dirs: Iterable[str] = (), *, allow_outside: bool = False
+) -> tuple[pin.GeometryModel, list[str]]:
     """Pinocchio's visual GeometryModel of ``chain.model`` from ``urdf``; missing meshes warned.
 
     Args:
@@ -186,7 +210,7 @@ def visual_model(chain, urdf: str, package_dirs=(), *, allow_outside: bool = Fal
     """
     urdf = os.fspath(urdf)
     dirs = mesh_search_dirs(urdf, package_dirs)
-    data, label = read_robot_file(urdf, package_dirs)   # a xacro expanded again
+    data, label = read_robot_file(urdf, package_dirs)  # a xacro expanded again
     root, _ = parse_root(data, label)
     notes = []
     share = example_robot_data_share()
@@ -204,7 +228,8 @@ def visual_model(chain, urdf: str, package_dirs=(), *, allow_outside: bool = Fal
                     warning: MeshNotFoundWarning = MeshNotFoundWarning(
                         f"{where} not found (searched: --package-dir, the URDF's folder, "
                         "example-robot-data); visual not drawn"
-                        + (missing_package_hint(name, share is not None) if name.startswith("package://") else ""))
+                        + (missing_package_hint(name, share is not None) if name.startswith("package://") else "")
+                    )
                 else:
                     warning = MeshRefusedWarning(f"{where} {why}; visual not drawn")
                 warnings.warn(warning, stacklevel=2)
@@ -214,8 +239,7 @@ def visual_model(chain, urdf: str, package_dirs=(), *, allow_outside: bool = Fal
                 mesh.set("filename", found)
     text = etree.tostring(root, encoding="unicode")
     try:
-        geom = pin.buildGeomFromUrdfString(chain.model, text, pin.GeometryType.VISUAL,
-                                           package_dirs=dirs)
+        geom = pin.buildGeomFromUrdfString(chain.model, text, pin.GeometryType.VISUAL, package_dirs=dirs)
     except (ValueError, RuntimeError) as exc:
         raise ViewerError(f"{urdf}: Pinocchio cannot load the visual geometry: {exc}") from exc
     return geom, notes
@@ -255,8 +279,9 @@ def _draw_geometries(vis, gmodel, prefix: str) -> tuple[dict, list]:
             skipped.append((obj.name, extra))
             continue
         colour, alpha = _colour(obj.meshColor)
-        mat = g.MeshPhongMaterial(color=colour, reflectivity=0.3,
-                                  **({"transparent": True, "opacity": alpha} if alpha < 1 else {}))
+        mat = g.MeshPhongMaterial(
+            color=colour, reflectivity=0.3, **({"transparent": True, "opacity": alpha} if alpha < 1 else {})
+        )
         path = f"{prefix}/robot/{re.sub(r'[^A-Za-z0-9_.-]', '_', obj.name)}"
         vis[path]["shape"].set_object(geo, mat)
         vis[path]["shape"].set_transform(extra)
@@ -264,8 +289,32 @@ def _draw_geometries(vis, gmodel, prefix: str) -> tuple[dict, list]:
     return paths, skipped
 
 
+class PosedRobot(Protocol):
+    """What the viewer reads of a robot drawn at given poses (``draw_robot_aimed(poses=...)``).
+
+    A :class:`~ntheo_pin.robot.chain.ChainAimer` is one; so is any object with
+    these members (the whole-body gaze page draws its full model this way).
+    """
+
+    @property
+    def model(self) -> pin.Model:
+        """Pinocchio model (metres)."""
+
+    @property
+    def data(self) -> pin.Data:
+        """Its data."""
+
+    @property
+    def frame_id(self) -> int:
+        """Frame of the ray."""
+
+    @property
+    def beam(self) -> np.ndarray:
+        """``(3,)`` unit beam direction in that frame."""
+
+
 def _placements(chain, gmodel, q) -> tuple[list, np.ndarray]:
-    data = chain.data            # created once per chain (its size grows as nv**3)
+    data = chain.data  # created once per chain (its size grows as nv**3)
     gdata = pin.GeometryData(gmodel)
     pin.forwardKinematics(chain.model, data, q)
     pin.updateGeometryPlacements(chain.model, data, gmodel, gdata)
@@ -273,8 +322,16 @@ def _placements(chain, gmodel, q) -> tuple[list, np.ndarray]:
     return [gdata.oMg[i].homogeneous.copy() for i in range(gmodel.ngeoms)], M.homogeneous.copy()
 
 
-def draw_robot_aimed(vis, chain, result, gmodel, *, prefix: str = "ntheo_robot",
-                     animate: bool = True, poses: np.ndarray | None = None) -> RobotScene:
+def draw_robot_aimed(
+    vis: meshcat.Visualizer,
+    chain: ChainAimer | PosedRobot,
+    result: AimResult,
+    gmodel: pin.GeometryModel,
+    *,
+    prefix: str = "ntheo_robot",
+    animate: bool = True,
+    poses: np.ndarray | None = None,
+) -> RobotScene:
     # long: robot, ray, beams, targets, animation and camera in one scene
     """Draw the robot posed at the first aimed configuration, beams, targets and the head turning.
 
@@ -310,29 +367,37 @@ def draw_robot_aimed(vis, chain, result, gmodel, *, prefix: str = "ntheo_robot",
     targets = np.asarray(result.targets, dtype=float)
     reached = np.asarray(result.status == "ok")
     origins, ends = beam_segments(chain, gmodel, Q, targets)
-    body = np.concatenate([np.array([M[:3, 3] for M in oMg]).reshape(-1, 3), origins[:1],
-                           np.zeros((1, 3))])
-    size = max(float(np.max(np.linalg.norm(body, axis=1))), 0.3)       # the robot's reach [m]
+    body = np.concatenate([np.array([M[:3, 3] for M in oMg]).reshape(-1, 3), origins[:1], np.zeros((1, 3))])
+    size = max(float(np.max(np.linalg.norm(body, axis=1))), 0.3)  # the robot's reach [m]
     span_i = np.linalg.norm(ends - origins, axis=1)
     span = min(float(np.max(span_i)), 4.0 * size)
     root["ray"].set_transform(oMf)
-    root["ray"]["line"].set_object(g.Line(g.PointsGeometry(
-        np.array([[0, 0, 0], 0.25 * span * chain.beam], dtype=np.float32).T),
-        g.LineBasicMaterial(color=COLOURS["laser"])))
+    root["ray"]["line"].set_object(
+        g.Line(
+            g.PointsGeometry(np.array([[0, 0, 0], 0.25 * span * chain.beam], dtype=np.float32).T),
+            g.LineBasicMaterial(color=COLOURS["laser"]),
+        )
+    )
     r_t = max(0.015 * span, 0.02)
     for i in range(len(result)):
         colour = COLOURS["beam"] if reached[i] else COLOURS["beam_missed"]
         # a strip through a point near the robot: a far end behind the first camera would
         # hide the whole line (three.js), the part near the robot stays drawn
         near = origins[i] + min(1.0, 3.0 * size / max(span_i[i], 1e-9)) * (ends[i] - origins[i])
-        root["beams"][str(i)].set_object(g.Line(g.PointsGeometry(
-            np.array([origins[i], near, ends[i]], dtype=np.float32).T),
-            g.LineBasicMaterial(color=colour)))
+        root["beams"][str(i)].set_object(
+            g.Line(
+                g.PointsGeometry(np.array([origins[i], near, ends[i]], dtype=np.float32).T),
+                g.LineBasicMaterial(color=colour),
+            )
+        )
         sph = root["targets"][str(i)]
-        sph.set_object(g.Sphere(r_t), g.MeshPhongMaterial(
-            color=COLOURS["reached" if reached[i] else "not_reached"], reflectivity=0.3))
+        sph.set_object(
+            g.Sphere(r_t),
+            g.MeshPhongMaterial(color=COLOURS["reached" if reached[i] else "not_reached"], reflectivity=0.3),
+        )
         sph.set_transform(transform(p=targets[i]))
-    if poses is None:   # animation: the head turning from its angles in q to each target in turn
+    if poses is None:  # animation: the head turning from its angles in q to each target in turn
+        chain = cast("ChainAimer", chain)  # without poses the caller passes a chain (docstring)
         head0 = chain.head_angles(Q[0])
         stops = np.asarray(result.theta[:MAX_ANIMATED], dtype=float)
         frames = animation_angles(stops - head0) + head0 if len(stops) else np.zeros((0, 2))
@@ -355,12 +420,20 @@ def draw_robot_aimed(vis, chain, result, gmodel, *, prefix: str = "ntheo_robot",
         vis.set_animation(anim, play=True, repetitions=1000)
     cam = _camera(vis, framed_points(body, origins, ends, targets, size), r_t)
     notes = [f"visual '{n}' not drawn: {why}" for n, why in skipped]
-    return RobotScene(paths={gmodel.geometryObjects[i].name: p for i, p in paths.items()},
-                      skipped=skipped, ray_origin=origins, beam_end=ends, targets=targets, reached=reached,
-                      camera=cam, duration=duration, notes=notes)
+    return RobotScene(
+        paths={gmodel.geometryObjects[i].name: p for i, p in paths.items()},
+        skipped=skipped,
+        ray_origin=origins,
+        beam_end=ends,
+        targets=targets,
+        reached=reached,
+        camera=cam,
+        duration=duration,
+        notes=notes,
+    )
 
 
-def pose_frames(model, q_start: np.ndarray, Q: np.ndarray) -> np.ndarray:
+def pose_frames(model: pin.Model, q_start: np.ndarray, Q: np.ndarray) -> np.ndarray:
     """``(F, nq)`` animation frames.
 
     From ``q_start`` to each configuration of ``Q (M, nq)`` in turn (the first ``MAX_ANIMATED`` of
@@ -380,7 +453,10 @@ def pose_frames(model, q_start: np.ndarray, Q: np.ndarray) -> np.ndarray:
         out.append(pin.interpolate(model, a, b, float(min(max(s - k, 0.0), 1.0))))
     return np.array(out)
 
-def beam_segments(chain, gmodel, Q: np.ndarray, targets: np.ndarray):
+
+def beam_segments(
+    chain: ChainAimer | PosedRobot, gmodel: pin.GeometryModel, Q: np.ndarray, targets: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """``(origins (M, 3), ends (M, 3))`` of the beam drawn for each row [m], world frame.
 
     The beam of the returned configuration ``Q[i]``: from the ray origin ``P``
@@ -396,8 +472,9 @@ def beam_segments(chain, gmodel, Q: np.ndarray, targets: np.ndarray):
     return origins, ends
 
 
-def framed_points(body: np.ndarray, origins: np.ndarray, ends: np.ndarray, targets: np.ndarray,
-                  size: float, reach: float = 3.0) -> np.ndarray:
+def framed_points(
+    body: np.ndarray, origins: np.ndarray, ends: np.ndarray, targets: np.ndarray, size: float, reach: float = 3.0
+) -> np.ndarray:
     """Points the first camera frames: the robot and the targets within ``reach * size`` [m].
 
     A farther target (or beam end) is framed at ``reach * size`` from the origin

@@ -18,6 +18,7 @@ from ..core.kinematics import face_of
 from ..core.lie import exp_twist, rotation
 from ..errors import NTheoError, ViewerError
 from ..solve.linear import aim_linear
+from ..solve.result import AimResult
 from ..theodolite import Theodolite
 
 __all__ = [
@@ -39,15 +40,15 @@ __all__ = [
 
 #: Display colours (0xRRGGBB).
 COLOURS = {
-    "vertical": 0x1f4fff,      # vertical axis line (blue)
-    "horizontal": 0xff8c00,    # horizontal axis line (orange)
-    "laser": 0xff00ff,         # laser axis line carried by the telescope (magenta)
-    "beam": 0xff0000,          # beam from the moved laser point to a reached target (red)
-    "beam_missed": 0x7f7f7f,   # beam of a target not reached (grey)
-    "reached": 0x00c800,       # target sphere, status ok (green)
-    "not_reached": 0x8a2be2,   # target sphere, any other status (violet)
-    "body": 0xb8bcc4,          # pedestal and alidade
-    "telescope": 0x3a3f4a,     # telescope tube
+    "vertical": 0x1F4FFF,  # vertical axis line (blue)
+    "horizontal": 0xFF8C00,  # horizontal axis line (orange)
+    "laser": 0xFF00FF,  # laser axis line carried by the telescope (magenta)
+    "beam": 0xFF0000,  # beam from the moved laser point to a reached target (red)
+    "beam_missed": 0x7F7F7F,  # beam of a target not reached (grey)
+    "reached": 0x00C800,  # target sphere, status ok (green)
+    "not_reached": 0x8A2BE2,  # target sphere, any other status (violet)
+    "body": 0xB8BCC4,  # pedestal and alidade
+    "telescope": 0x3A3F4A,  # telescope tube
 }
 
 #: Background gradient of the page (RGB in [0, 1]).
@@ -106,8 +107,7 @@ def nearest_orthogonal(theo: Theodolite) -> tuple[np.ndarray, np.ndarray, np.nda
     return instrument_centre(theo), w1, w2o, vlo
 
 
-def exaggerate_direction(ideal: np.ndarray, actual: np.ndarray, factor: float,
-                          name: str) -> np.ndarray:
+def exaggerate_direction(ideal: np.ndarray, actual: np.ndarray, factor: float, name: str) -> np.ndarray:
     """Rotate ``ideal`` towards ``actual`` by ``factor`` times the angle between them."""
     axis = np.cross(ideal, actual)
     s = float(np.linalg.norm(axis))
@@ -119,7 +119,8 @@ def exaggerate_direction(ideal: np.ndarray, actual: np.ndarray, factor: float,
         raise ViewerError(
             f"--exaggerate {factor:g} turns the {name} axis {math.degrees(big):.1f} deg away "
             f"from its orthogonal ideal (true deviation {math.degrees(angle):.4g} deg); the "
-            f"limit is {math.degrees(MAX_DISPLAY_DEVIATION):.0f} deg: use a smaller factor")
+            f"limit is {math.degrees(MAX_DISPLAY_DEVIATION):.0f} deg: use a smaller factor"
+        )
     R = rotation(axis / s, big)
     return R @ ideal
 
@@ -150,13 +151,11 @@ def exaggerated_instrument(theo: Theodolite, factor: float) -> Theodolite:
     t = theo.in_unit("m")
     C, w1, w2o, vlo = nearest_orthogonal(t)
     axes = []
-    for name, ax, ideal in (("vertical", t.vertical, w1), ("horizontal", t.horizontal, w2o),
-                            ("laser", t.laser, vlo)):
+    for name, ax, ideal in (("vertical", t.vertical, w1), ("horizontal", t.horizontal, w2o), ("laser", t.laser, vlo)):
         d = exaggerate_direction(ideal, ax.direction, float(factor), name)
         f = point_foot(ax.direction, ax.point, C)
         axes += [d, C + factor * (f - C)]
-    return Theodolite.from_axes(*axes, unit="m", name=f"{theo.name} x{factor:g}",
-                                horizontal_limits=t.horizontal_limits)
+    return Theodolite.from_axes(*axes, unit="m", name=f"{theo.name} x{factor:g}", horizontal_limits=t.horizontal_limits)
 
 
 def rotation_to(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -196,8 +195,9 @@ def frame(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return np.stack([x, y, np.cross(x, y)], axis=1)
 
 
-def display_angles(display: Theodolite, targets_m: np.ndarray, result,
-                    exaggerate: float) -> tuple[np.ndarray, np.ndarray]:
+def display_angles(
+    display: Theodolite, targets_m: np.ndarray, result: AimResult, exaggerate: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Angles posing the display instrument, and where its beam passes through the target.
 
     With ``exaggerate == 1`` these are the result's angles.  Otherwise the
@@ -236,8 +236,9 @@ def display_angles(display: Theodolite, targets_m: np.ndarray, result,
     return theta, hit
 
 
-def exact_fallback(display: Theodolite, targets_m: np.ndarray, rows: np.ndarray, face: int,
-                    theta: np.ndarray, hit: np.ndarray) -> None:
+def exact_fallback(
+    display: Theodolite, targets_m: np.ndarray, rows: np.ndarray, face: int, theta: np.ndarray, hit: np.ndarray
+) -> None:
     """Re-aim ``rows`` of the display instrument exactly on ``face``; update theta, hit in place.
 
     Of the exact solver's front solutions on ``face`` the one nearest (theta1
@@ -272,7 +273,7 @@ def animation_angles(theta: np.ndarray) -> np.ndarray:
     frames = [stops[0]] * HOLD_FRAMES
     for a, b in zip(stops[:-1], stops[1:]):
         d = b - a
-        d[0] = (d[0] + math.pi) % (2 * math.pi) - math.pi    # shortest turn in theta1
+        d[0] = (d[0] + math.pi) % (2 * math.pi) - math.pi  # shortest turn in theta1
         for k in range(1, MOVE_FRAMES + 1):
             s = k / MOVE_FRAMES
             frames.append(a + d * (3 * s * s - 2 * s * s * s))
@@ -280,8 +281,9 @@ def animation_angles(theta: np.ndarray) -> np.ndarray:
     return np.array(frames)
 
 
-def fit_distance(points: np.ndarray, view_dir: np.ndarray, *, pad: float,
-                  aspect: float = 4.0 / 3.0, fill: float = 0.9) -> float:
+def fit_distance(
+    points: np.ndarray, view_dir: np.ndarray, *, pad: float, aspect: float = 4.0 / 3.0, fill: float = 0.9
+) -> float:
     """Smallest camera distance along ``view_dir`` framing ``points`` (N, 3) [m].
 
     The camera sits at ``d * view_dir`` looking at the origin, +z up, with

@@ -41,8 +41,7 @@ def host_allowed(host: str | None) -> bool:
 
 def origin_allowed(origin: str | None) -> bool:
     """True without an ``Origin`` header, or for ``http://`` + an allowed host (the served page's)."""
-    return origin is None or re.fullmatch("http://" + _LOOPBACK, origin.strip(),
-                                          re.IGNORECASE) is not None
+    return origin is None or re.fullmatch("http://" + _LOOPBACK, origin.strip(), re.IGNORECASE) is not None
 
 
 class _Forbidden(tornado.web.RequestHandler):
@@ -58,8 +57,9 @@ def _loopback_application_class():
         """tornado Application bound to 127.0.0.1 only, answering loopback Host/Origin only."""
 
         def find_handler(self, request, **kwargs):
-            if not (host_allowed(request.headers.get("Host", "127.0.0.1"))
-                    and origin_allowed(request.headers.get("Origin"))):
+            if not (
+                host_allowed(request.headers.get("Host", "127.0.0.1")) and origin_allowed(request.headers.get("Origin"))
+            ):
                 return self.get_handler_delegate(request, _Forbidden)
             return super().find_handler(request, **kwargs)
 
@@ -143,14 +143,15 @@ class LocalMeshcatServer:
                 bridge.zmq_stream.close()
             with contextlib.suppress(Exception):
                 bridge.zmq_socket.unbind(bridge.zmq_url)
-            bridge.zmq_socket.close(linger=0)     # zmq's I/O thread releases the port shortly
+            bridge.zmq_socket.close(linger=0)  # zmq's I/O thread releases the port shortly
             for ws in list(bridge.websocket_pool):
                 ws.close()
             loop.run_until_complete(asyncio.sleep(0))
             loop.close()
 
-    def visualizer(self):
+    def visualizer(self) -> meshcat.Visualizer:
         """A ``meshcat.Visualizer`` connected to this server (prints nothing)."""
+
         class _QuietWindow(ViewerWindow):
             def __init__(self, zmq_url: str, web_url: str) -> None:
                 self.server_proc = None

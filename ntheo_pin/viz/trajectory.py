@@ -26,6 +26,7 @@ import io
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, cast
 
 import meshcat.geometry as g
 import numpy as np
@@ -39,8 +40,23 @@ from .robot import draw_robot_aimed
 from .scene import COLOURS, pose_transforms
 from .server import LocalMeshcatServer
 
-__all__ = ["TrajectoryScene", "draw_trajectory", "trajectory_html", "serve_trajectory",
-           "plot_trajectory", "FPS", "MAX_FRAMES"]
+if TYPE_CHECKING:
+    import meshcat
+
+    from ..core.instrument import Instrument
+    from ..core.types import ArrayLike
+    from ..robot.chain import ChainAimer
+    from ..theodolite import Theodolite
+
+__all__ = [
+    "TrajectoryScene",
+    "draw_trajectory",
+    "trajectory_html",
+    "serve_trajectory",
+    "plot_trajectory",
+    "FPS",
+    "MAX_FRAMES",
+]
 
 #: Animation frames per second of the trajectory's clock.
 FPS = 30
@@ -72,13 +88,29 @@ def _frames(t: np.ndarray, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, f
 def _first(theta: np.ndarray, target: np.ndarray) -> AimResult:
     """A one-row result posing the scene at the first sample."""
     one = np.zeros(1)
-    return AimResult(theta=theta[:1].copy(), residual=one, range=one + 1.0,
-                     iterations=np.zeros(1, np.int64), status=np.array(["ok"]),
-                     face=np.ones(1, np.int64), index=np.zeros(1, np.int64), axis_distance=one,
-                     targets=target.reshape(1, 3), method="exact")
+    return AimResult(
+        theta=theta[:1].copy(),
+        residual=one,
+        range=one + 1.0,
+        iterations=np.zeros(1, np.int64),
+        status=np.array(["ok"]),
+        face=np.ones(1, np.int64),
+        index=np.zeros(1, np.int64),
+        axis_distance=one,
+        targets=target.reshape(1, 3),
+        method="exact",
+    )
 
 
-def draw_trajectory(vis, aimer, t, theta, path_points=None, *, gmodel=None) -> TrajectoryScene:
+def draw_trajectory(
+    vis: meshcat.Visualizer,
+    aimer: Instrument | ChainAimer,
+    t: ArrayLike,
+    theta: ArrayLike,
+    path_points: ArrayLike | None = None,
+    *,
+    gmodel: pin.GeometryModel | None = None,
+) -> TrajectoryScene:
     # long: two scene kinds (instrument, robot) with their animation tracks
     """Draw ``aimer`` moving along ``theta (K, 2)`` at times ``t (K,)`` [s] (module docstring).
 
@@ -98,73 +130,92 @@ def draw_trajectory(vis, aimer, t, theta, path_points=None, *, gmodel=None) -> T
     if len(t) < 2 or len(theta) != len(t) or np.any(np.diff(t) <= 0):
         raise ViewerError("a trajectory needs at least two samples at increasing times")
     ft, fth, speedup = _frames(t, theta)
-    notes = [] if speedup == 1.0 else [f"the animation plays {speedup:.3g} times faster than "
-                                       f"real time (at most {MAX_FRAMES} frames)"]
+    notes = (
+        []
+        if speedup == 1.0
+        else [f"the animation plays {speedup:.3g} times faster than real time (at most {MAX_FRAMES} frames)"]
+    )
     chain = hasattr(aimer, "joint_ids")
     path = None if path_points is None else np.asarray(path_points, dtype=float).reshape(-1, 3)
     anim = Animation(default_framerate=FPS)
     if chain:
+        robot = cast("ChainAimer", aimer)
         if gmodel is None:
             raise ViewerError("a URDF chain's trajectory needs its visual model")
         # where the ray points at the first sample, for the framing (no target needed)
-        P0, V0 = aimer.forward(theta[:1])
+        P0, V0 = robot.forward(theta[:1])
         end = path[0] if path is not None else P0[0] + 2.0 * V0[0]
         res = _first(theta, end)
-        res.q = aimer.with_head(aimer.q_home, theta[0])[None]
-        scene = draw_robot_aimed(vis, aimer, res, gmodel, prefix="ntheo_robot", animate=False)
+        res.q = robot.with_head(robot.q_home, theta[0])[None]
+        scene = draw_robot_aimed(vis, robot, res, gmodel, prefix="ntheo_robot", animate=False)
         root = vis["ntheo_robot"]
         root["beams"].delete()
         root["targets"].delete()
-        if path is not None:         # the ray as long as the farthest target: it sweeps the path
+        if path is not None:  # the ray as long as the farthest target: it sweeps the path
             reach = float(np.max(np.linalg.norm(path - P0[0], axis=1)))
-            root["ray"]["line"].set_object(g.Line(g.PointsGeometry(
-                np.array([[0, 0, 0], reach * aimer.beam], dtype=np.float32).T),
-                g.LineBasicMaterial(color=COLOURS["laser"])))
-        data, gdata = aimer.model.createData(), pin.GeometryData(gmodel)
+            root["ray"]["line"].set_object(
+                g.Line(
+                    g.PointsGeometry(np.array([[0, 0, 0], reach * robot.beam], dtype=np.float32).T),
+                    g.LineBasicMaterial(color=COLOURS["laser"]),
+                )
+            )
+        data, gdata = robot.model.createData(), pin.GeometryData(gmodel)
         moved = set()
-        for j in aimer.joint_ids:
-            moved.update(aimer.model.subtrees[j])
+        for j in robot.joint_ids:
+            moved.update(robot.model.subtrees[j])
         names = {gmodel.geometryObjects[i].name: i for i in range(gmodel.ngeoms)}
-        tracks = [(p, names[n]) for n, p in scene.paths.items()
-                  if gmodel.geometryObjects[names[n]].parentJoint in moved]
+        tracks = [
+            (p, names[n]) for n, p in scene.paths.items() if gmodel.geometryObjects[names[n]].parentJoint in moved
+        ]
         for k, th in enumerate(fth):
-            q = aimer.with_head(aimer.q_home, th)
-            pin.forwardKinematics(aimer.model, data, q)
-            pin.updateGeometryPlacements(aimer.model, data, gmodel, gdata)
-            M = pin.updateFramePlacement(aimer.model, data, aimer.frame_id)
+            q = robot.with_head(robot.q_home, th)
+            pin.forwardKinematics(robot.model, data, q)
+            pin.updateGeometryPlacements(robot.model, data, gmodel, gdata)
+            M = pin.updateFramePlacement(robot.model, data, robot.frame_id)
             with anim.at_frame(vis, k) as fr:
                 for p, i in tracks:
                     fr[p].set_transform(gdata.oMg[i].homogeneous)
                 fr["ntheo_robot"]["ray"].set_transform(M.homogeneous)
         scale = 1.0
     else:
-        end = path[0] if path is not None else aimer.forward(theta[:1])[0][0] * 2.0
-        info = draw_aimed(vis, aimer, _first(theta, end), animate=False)
+        theo = cast("Theodolite", aimer)
+        end = path[0] if path is not None else theo.forward(theta[:1])[0][0] * 2.0
+        info = draw_aimed(vis, theo, _first(theta, end), animate=False)
         root = vis["ntheo"]
         root["beams"].delete()
         root["targets"].delete()
         display = info.display
-        if path is not None:         # the beam carried by the telescope, as long as the path is far
+        if path is not None:  # the beam carried by the telescope, as long as the path is far
             pl, vl = display.laser.point, display.laser.direction
-            reach = float(np.max(np.linalg.norm(path * aimer.metres_per_unit - pl, axis=1)))
-            root["instrument"]["alidade"]["telescope"]["track_beam"].set_object(g.Line(
-                g.PointsGeometry(np.array([pl, pl + reach * vl], dtype=np.float32).T),
-                g.LineBasicMaterial(color=COLOURS["beam"])))
+            reach = float(np.max(np.linalg.norm(path * theo.metres_per_unit - pl, axis=1)))
+            root["instrument"]["alidade"]["telescope"]["track_beam"].set_object(
+                g.Line(
+                    g.PointsGeometry(np.array([pl, pl + reach * vl], dtype=np.float32).T),
+                    g.LineBasicMaterial(color=COLOURS["beam"]),
+                )
+            )
         G1, G2 = pose_transforms(display, fth)
         for k in range(len(fth)):
             with anim.at_frame(vis, k) as fr:
                 fr["ntheo"]["instrument"]["alidade"].set_transform(G1[k])
                 fr["ntheo"]["instrument"]["alidade"]["telescope"].set_transform(G2[k])
-        scale = aimer.metres_per_unit
+        scale = theo.metres_per_unit
     if path is not None and len(path) >= 2:
-        root["track"]["path"].set_object(g.Line(
-            g.PointsGeometry((path * scale).astype(np.float32).T),
-            g.LineBasicMaterial(color=COLOURS["reached"])))
+        root["track"]["path"].set_object(
+            g.Line(g.PointsGeometry((path * scale).astype(np.float32).T), g.LineBasicMaterial(color=COLOURS["reached"]))
+        )
     vis.set_animation(anim, play=True, repetitions=1000)
     return TrajectoryScene(frame_times=ft, speedup=speedup, notes=notes)
 
 
-def trajectory_html(aimer, t, theta, path_points=None, *, gmodel=None) -> tuple[str, TrajectoryScene]:
+def trajectory_html(
+    aimer: Instrument | ChainAimer,
+    t: ArrayLike,
+    theta: ArrayLike,
+    path_points: ArrayLike | None = None,
+    *,
+    gmodel: pin.GeometryModel | None = None,
+) -> tuple[str, TrajectoryScene]:
     """Self-contained page of :func:`draw_trajectory` (meshcat's ``static_html()``; nothing fetched)."""
     with LocalMeshcatServer() as server:
         vis = server.visualizer()
@@ -173,9 +224,16 @@ def trajectory_html(aimer, t, theta, path_points=None, *, gmodel=None) -> tuple[
     return html, info
 
 
-def serve_trajectory(aimer, t, theta, path_points=None, *, gmodel=None,
-                     announce: Callable[[str], None] = print,
-                     stop: threading.Event | None = None) -> TrajectoryScene:
+def serve_trajectory(
+    aimer: Instrument | ChainAimer,
+    t: ArrayLike,
+    theta: ArrayLike,
+    path_points: ArrayLike | None = None,
+    *,
+    gmodel: pin.GeometryModel | None = None,
+    announce: Callable[[str], None] = print,
+    stop: threading.Event | None = None,
+) -> TrajectoryScene:
     """:func:`draw_trajectory` in a live meshcat server on 127.0.0.1, served until Ctrl-C (or ``stop``)."""
     server = LocalMeshcatServer().start()
     try:
@@ -192,7 +250,14 @@ def serve_trajectory(aimer, t, theta, path_points=None, *, gmodel=None,
         server.stop()
 
 
-def plot_trajectory(t, dtheta, pointing_error, *, v_max=None, title: str = "") -> bytes:
+def plot_trajectory(
+    t: ArrayLike,
+    dtheta: ArrayLike,
+    pointing_error: ArrayLike,
+    *,
+    v_max: float | ArrayLike | None = None,
+    title: str = "",
+) -> bytes:
     """PNG of the pointing error [rad, log scale] and the joint velocities [rad/s] against time [s].
 
     ``v_max`` (one or two numbers) draws the velocity limits as dashed lines.

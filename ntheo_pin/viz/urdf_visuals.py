@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import meshcat.geometry as g
 import numpy as np
@@ -13,6 +14,11 @@ import pinocchio as pin
 from ..errors import InputFileError
 from ..robot.urdf import parse_urdf_file
 from .scene import COLOURS
+
+if TYPE_CHECKING:
+    import yourdfpy
+
+    from ..robot.chain import ChainAimer
 
 __all__ = ["UrdfVisual", "urdf_visuals", "visual_geometry", "visual_extent", "rgba_colour"]
 
@@ -41,7 +47,7 @@ class UrdfVisual:
     colour: int
 
 
-def rgba_colour(material, named: dict) -> int:
+def rgba_colour(material: yourdfpy.Material | None, named: dict) -> int:
     """0xRRGGBB of a yourdfpy material (inline colour, else the robot's named one)."""
     for m in (material, named.get(getattr(material, "name", None))):
         rgba = getattr(getattr(m, "color", None), "rgba", None)
@@ -51,7 +57,7 @@ def rgba_colour(material, named: dict) -> int:
     return COLOURS["body"]
 
 
-def urdf_visuals(chain, path: str | os.PathLike) -> tuple[list[UrdfVisual], list[str]]:
+def urdf_visuals(chain: ChainAimer, path: str | os.PathLike) -> tuple[list[UrdfVisual], list[str]]:
     """The box, cylinder and sphere visuals of a URDF, placed at the chain's home configuration.
 
     The URDF is parsed by the secure parser (:func:`ntheo_pin.robot.urdf.parse_urdf_file`:
@@ -97,8 +103,7 @@ def urdf_visuals(chain, path: str | os.PathLike) -> tuple[list[UrdfVisual], list
                 notes.append(f"visual {label}: mesh not drawn (boxes, cylinders and spheres only)")
                 continue
             if not (all(math.isfinite(x) and x > 0 for x in size)):
-                raise InputFileError(f"visual {label}: {kind} size {size} must be positive",
-                                     file=path)
+                raise InputFileError(f"visual {label}: {kind} size {size} must be positive", file=path)
             if not model.existFrame(link.name, pin.FrameType.BODY):
                 raise InputFileError(f"visual {label}: link not in the Pinocchio model", file=path)
             fid = model.getFrameId(link.name, pin.FrameType.BODY)
@@ -108,12 +113,11 @@ def urdf_visuals(chain, path: str | os.PathLike) -> tuple[list[UrdfVisual], list
             part = "telescope" if tilt in supports else "alidade" if pan in supports else "base"
             origin = np.eye(4) if vis.origin is None else np.asarray(vis.origin, dtype=float)
             home = np.asarray(data.oMf[fid].homogeneous) @ origin
-            out.append(UrdfVisual(label, kind, size, part, home,
-                                  rgba_colour(vis.material, named)))
+            out.append(UrdfVisual(label, kind, size, part, home, rgba_colour(vis.material, named)))
     return out, notes
 
 
-def visual_geometry(v: UrdfVisual):
+def visual_geometry(v: UrdfVisual) -> g.Geometry:
     """Meshcat geometry of a URDF visual primitive (sizes in metres)."""
     if v.kind == "box":
         return g.Box(list(v.size))
