@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Iterable, Sequence
 from typing import Any
 
 import numpy as np
@@ -52,6 +53,7 @@ import pinocchio as pin
 from ..core.geometry import direction_solution
 from ..core.instrument import Instrument
 from ..core.kinematics import wrap_angle
+from ..core.types import ArrayLike, Face, FaceOrAll, FaceRule, Method
 from ..errors import InputFileError, InstrumentError, SolverError
 from ..solve.axis import axis_lines, held_best_pointing, theta1_hints
 from ..solve.exact import solve_lines
@@ -118,7 +120,8 @@ class Posture:
         head: ``(2,)`` the head joint angles in q [rad].
     """
 
-    def __init__(self, q, q_base, L, prm, C, head, key: bytes | None = None) -> None:
+    def __init__(self, q: np.ndarray, q_base: np.ndarray, L: np.ndarray, prm: np.ndarray, C: np.ndarray,
+                 head: np.ndarray, key: bytes | None = None) -> None:
         self.q, self.q_base, self.L, self.prm, self.C, self.head = q, q_base, L, prm, C, head
         self.key = q.tobytes() if key is None else key
         self._lines: Instrument | None = None
@@ -153,7 +156,8 @@ class ChainAimer:
         file, package_dirs: the URDF and mesh folders (:meth:`from_urdf`).
     """
 
-    def __init__(self, model, joints, frame, axis: str = "x", q0=None, *,
+    def __init__(self, model: pin.Model, joints: Sequence[str], frame: str, axis: str = "x",
+                 q0: ArrayLike | None = None, *,
                  file: str | None = None, q0_file: str | os.PathLike | None = None,
                  name: str = "chain") -> None:
         self.file = file
@@ -217,7 +221,7 @@ class ChainAimer:
 
     # ------------------------------------------------------------------ set-up
     @property
-    def data(self):
+    def data(self) -> pin.Data:
         """Pinocchio's data of the full model, created on first use.
 
         Its size grows as the cube of the model's nv (Pinocchio's second-order
@@ -373,9 +377,10 @@ class ChainAimer:
 
     # ------------------------------------------------------------------ creation
     @classmethod
-    def from_urdf(cls, path, joints, frame, axis: str = "x", q0=None, *,
+    def from_urdf(cls, path: str | os.PathLike, joints: Sequence[str], frame: str, axis: str = "x",
+                  q0: ArrayLike | None = None, *,
                   q0_file: str | os.PathLike | None = None, floating_base: bool = False,
-                  package_dirs=None, mimic: bool | None = None) -> ChainAimer:
+                  package_dirs: Iterable[str] | None = None, mimic: bool | None = None) -> ChainAimer:
         """Load a URDF (securely parsed) and set up the chain.
 
         Args:
@@ -417,7 +422,7 @@ class ChainAimer:
         return chain
 
     # ------------------------------------------------------------------ configurations
-    def config(self, q) -> np.ndarray:
+    def config(self, q: ArrayLike | None) -> np.ndarray:
         """A full configuration ``(nq,)`` checked: finite, unit quaternions / (cos, sin) pairs.
 
         Parts that must have unit norm (free-flyer and spherical quaternions,
@@ -432,7 +437,7 @@ class ChainAimer:
                               f"dtype {arr.dtype}")
         if arr.shape != (self.model.nq,):
             raise SolverError(f"q must have shape ({self.model.nq},) (model.nq), got "
-                              f"{np.shape(q)}" + hints.q_shape_hint(self.model, arr.size))
+                              f"{arr.shape}" + hints.q_shape_hint(self.model, arr.size))
         arr = np.array(arr, dtype=float)
         if not np.isfinite(arr).all():
             raise SolverError(f"q is not finite: {arr}")
@@ -445,7 +450,7 @@ class ChainAimer:
                 arr[a:b] /= n
         return arr
 
-    def with_head(self, q: np.ndarray, theta) -> np.ndarray:
+    def with_head(self, q: np.ndarray, theta: Sequence[float] | np.ndarray) -> np.ndarray:
         """Copy of ``q`` with the head joints at ``theta = (pan, tilt)`` [rad] (Pinocchio encoding)."""
         q = np.array(q, dtype=float)
         for i in range(2):
@@ -465,11 +470,11 @@ class ChainAimer:
             out[..., i] = np.arctan2(q[..., a + 1], q[..., a]) if self.continuous[i] else q[..., a]
         return out
 
-    def q(self, theta, q=None) -> np.ndarray:
+    def q(self, theta: ArrayLike, q: ArrayLike | None = None) -> np.ndarray:
         """Configuration ``(nq,)`` with the head at ``theta`` and the rest at ``q`` (default q_home)."""
-        return self.with_head(self.q_home if q is None else self.config(q), theta)
+        return self.with_head(self.q_home if q is None else self.config(q), np.asarray(theta, dtype=float))
 
-    def posture(self, q=None) -> Posture:
+    def posture(self, q: ArrayLike | None = None) -> Posture:
         """The lines at configuration ``q`` (default ``q_home``), computed once per distinct q.
 
         A new q costs one compiled pass over the configurations
@@ -529,7 +534,7 @@ class ChainAimer:
                               + f" (checked at theta {CHECK_ANGLES.tolist()})")
 
     # ------------------------------------------------------------------ kinematics
-    def forward(self, theta, q=None) -> tuple[np.ndarray, np.ndarray]:
+    def forward(self, theta: ArrayLike, q: ArrayLike | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Ray ``(P, V)`` by Pinocchio's forward kinematics, ``theta (..., 2)`` -> ``(..., 3)`` each.
 
         The rest of the body at ``q`` (default ``q_home``).
@@ -544,7 +549,7 @@ class ChainAimer:
             P[i], V[i] = M.translation, M.rotation @ self.beam
         return P.reshape(th.shape[:-1] + (3,)), V.reshape(th.shape[:-1] + (3,))
 
-    def face_of(self, theta, q=None) -> np.ndarray:
+    def face_of(self, theta: ArrayLike, q: ArrayLike | None = None) -> np.ndarray:
         """Face of angles ``theta (N, 2)``: 1, 2, or 0 on the plane (general definition)."""
         return self._faces(self.posture(q).prm, np.asarray(theta, dtype=float)[..., 1])
 
@@ -553,12 +558,12 @@ class ChainAimer:
         s = prm[30] * np.cos(t2) + prm[31] * np.sin(t2)
         return np.where(s > 0, 1, np.where(s < 0, 2, 0)).astype(np.int64)
 
-    def in_limits(self, theta) -> np.ndarray:
+    def in_limits(self, theta: ArrayLike) -> np.ndarray:
         """``(...)`` True where both joint coordinates are within the URDF limits."""
         th = np.asarray(theta, dtype=float)
         return np.all((th >= self.limits[:, 0]) & (th <= self.limits[:, 1]), axis=-1)
 
-    def to_limits(self, theta, near=None) -> np.ndarray:
+    def to_limits(self, theta: ArrayLike, near: ArrayLike | None = None) -> np.ndarray:
         """Each angle moved by a multiple of 2 pi into the limits when one lands inside, else wrapped.
 
         Where several land inside (limits spanning more than 2 pi), the one nearest
@@ -566,7 +571,8 @@ class ChainAimer:
         (:func:`ntheo_pin.solve.lines.into_limits`).
         """
         th = np.asarray(theta, dtype=float)
-        return into_limits(th.reshape(-1, 2), self.limits, near)[0].reshape(th.shape)
+        ref = None if near is None else np.asarray(near, dtype=float)
+        return into_limits(th.reshape(-1, 2), self.limits, ref)[0].reshape(th.shape)
 
     # ------------------------------------------------------------------ aiming
     def _targets(self, targets, target_frame, post: Posture) -> np.ndarray:
@@ -798,8 +804,9 @@ class ChainAimer:
         return (idx, theta[order], code[order].astype(np.int64),
                 fcol[order].astype(np.int64), np.zeros(idx.size, np.int64), hold, free)
 
-    def aim(self, targets, face: int | str = 1, *, q=None, target_frame: str | None = None,
-            method: str = "exact", face_rule: str = "prefer", verify: str = "poe",
+    def aim(self, targets: ArrayLike, face: FaceOrAll = 1, *, q: ArrayLike | None = None,
+            target_frame: str | None = None,
+            method: Method = "exact", face_rule: FaceRule = "prefer", verify: str = "poe",
             residual_tol: float = RESIDUAL_TOL,
             singular_tol: float = SINGULAR_TOL,
             theta1_hint: float | np.ndarray | None = None) -> AimResult:
@@ -944,7 +951,7 @@ class ChainAimer:
             res[i], k[i] = float(np.linalg.norm(np.cross(D, V))), float(D @ V)
         return res, k
 
-    def look_at(self, target, q=None, *, face: int = 1, face_rule: str = "prefer",
+    def look_at(self, target: ArrayLike, q: ArrayLike | None = None, *, face: Face = 1, face_rule: FaceRule = "prefer",
                 target_frame: str | None = None, verify: str = "poe",
                 theta1_hint: float | None = None) -> tuple[np.ndarray, AimResult]:
         """One target in a control loop: ``(q_new (nq,), the one-row AimResult)``.
@@ -965,7 +972,7 @@ class ChainAimer:
         assert res.q is not None
         return res.q[0].copy(), res
 
-    def seed(self, configuration_or_q, target, *, face: int = 1,
+    def seed(self, configuration_or_q: Any, target: ArrayLike, *, face: Face = 1,
              target_frame: str | None = None) -> np.ndarray:
         """The exact in-limit pan-tilt answer at the current posture, as a configuration.
 

@@ -27,6 +27,9 @@ message.
 
 from __future__ import annotations
 
+from typing import cast
+
+from ..core.types import Method
 from ..errors import SolverError
 
 __all__ = ["FACES", "METHODS", "FACE_RULES", "VERIFY", "check_aim_options", "check_face"]
@@ -58,7 +61,7 @@ def check_face(face: object, allowed: tuple = FACES) -> None:
 
 
 def check_aim_options(face: object, method: object = None, face_rule: object = "strict",
-                      verify: object = None) -> str:
+                      verify: object = None) -> Method:
     """Validate the options of an aim (module docstring) and return the method (None: "exact").
 
     Checked in this order: face, method, ``face="all"`` with the linear method,
@@ -78,4 +81,4 @@ def check_aim_options(face: object, method: object = None, face_rule: object = "
         raise SolverError(f"unknown face_rule {face_rule!r}; use {_choices(FACE_RULES)}")
     if verify is not None and (type(verify) is not str or verify not in VERIFY):
         raise SolverError(f"unknown verify {verify!r}; use {_choices(VERIFY)}")
-    return method
+    return cast(Method, method)

@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, cast
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -43,7 +43,6 @@ from .tracker import STOP_MARGIN, TRACK_STATUSES, TRACKING_TOL, Tracker
 
 if TYPE_CHECKING:
     from ..core.types import ArrayLike
-    from ..robot.chain import ChainAimer
     from .limits import Aimer, Limit
 
 __all__ = ["Trajectory", "track", "TRAJECTORY_COLUMNS", "check_times", "steps_reachable"]
@@ -172,8 +171,7 @@ def track(
     kinds[on] = np.where(err[on] <= TRACKING_TOL, "tracking", "slewing")
     Q = None
     if tr.chain:
-        chain = cast("ChainAimer", aimer)
-        Q = np.stack([chain.with_head(lines.q_base, p) for p in P])
+        Q = np.stack([lines.head_config(p) for p in P])
     return Trajectory(
         t=t,
         theta=P,

@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING, cast
 import numpy as np
 
 from ..core.geometry import angle_about
+from ..errors import SolverError
 from ..solve.dispatch import aim
 from ..solve.exact import aim_exact_centred, centred_cached
 from ..solve.limits import best_pointing
@@ -42,6 +43,7 @@ from .limits import MotionLimits, is_chain
 if TYPE_CHECKING:
     from ..core.instrument import Instrument
     from ..core.types import ArrayLike
+    from ..robot.chain import ChainAimer
     from .limits import Aimer
 
 __all__ = [
@@ -143,10 +145,10 @@ class Lines:
         self.chain = is_chain(aimer)
         if is_chain(aimer):
             post = aimer.posture(q)
-            self.q_base = post.q_base
+            self.q_base: np.ndarray | None = post.q_base
             inst = post.instrument(aimer.name)
             self.L = np.ascontiguousarray(post.L, dtype=float)
-            self.key = post.key
+            self.key: bytes | None = post.key
         else:
             inst = cast("Instrument", aimer)
             self.q_base = None
@@ -164,6 +166,16 @@ class Lines:
             own if callable(own) else functools.partial(aim, cast("Instrument", aimer))
         )
         self._hint = accepts_theta1_hint(self._aim)
+
+    def head_config(self, theta: Sequence[float] | np.ndarray) -> np.ndarray:
+        """The chain's configuration ``(nq,)``: its base posture with the head at ``theta (2,)`` [rad].
+
+        Raises:
+            SolverError: the aimer is an instrument (it has no configuration).
+        """
+        if self.q_base is None:
+            raise SolverError("an instrument has no configuration q")
+        return cast("ChainAimer", self.aimer).with_head(self.q_base, theta)
 
     def solve(self, T: np.ndarray) -> AimResult:
         """Every front solution of targets ``T (N, 3)``.

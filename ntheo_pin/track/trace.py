@@ -35,7 +35,7 @@ per second), radians, seconds.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, cast
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -49,7 +49,6 @@ from .tracker import TRACKING_TOL
 
 if TYPE_CHECKING:
     from ..core.types import ArrayLike
-    from ..robot.chain import ChainAimer
     from .limits import Aimer, Limit
 
 __all__ = ["trace", "SPACING_TIME", "MAX_STEP", "LIMIT_MARGIN", "SLOW_TOL"]
@@ -241,7 +240,7 @@ def trace(
     cat = {k: np.concatenate(v) for k, v in parts.items()}
     err = lines.errors(cat["theta"], cat["X"])
     status = np.where(err <= TRACKING_TOL, "tracking", "slewing").astype("<U13")
-    Q = np.stack([cast("ChainAimer", aimer).with_head(lines.q_base, p) for p in cat["theta"]]) if lines.chain else None
+    Q = np.stack([lines.head_config(p) for p in cat["theta"]]) if lines.chain else None
     return Trajectory(
         t=cat["t"],
         theta=cat["theta"],

@@ -241,7 +241,7 @@ class Tracker:
         err = float(lines.errors(np.array([p]), T[None])[0])
         if kind == "ok":
             kind = "tracking" if err <= TRACKING_TOL else "slewing"
-        qn = cast("ChainAimer", self.aimer).with_head(lines.q_base, p) if self.chain else None
+        qn = lines.head_config(p) if self.chain else None
         return TrackState(
             t=self.t,
             theta=np.array(p),
@@ -320,7 +320,7 @@ class Tracker:
             if inside
             else ("out_of_limits" if len(sols) else "unreachable")
         )
-        qn = cast("ChainAimer", self.aimer).with_head(lines.q_base, p) if self.chain else None
+        qn = lines.head_config(p) if self.chain else None
         return TrackState(
             t=self.t,
             theta=np.array(p),
