@@ -357,7 +357,8 @@ def orthogonal_start(theta: np.ndarray, points: np.ndarray, unit: str = "mm") ->
        Then ``V1 = Q e_z``, ``V2 = Q e_x``, ``VL = Q Rx(c) e_y``, all lines through C.
 
     Args:
-        theta: (M, 2) angles [rad]; points: (M, 3) [unit].
+        theta: (M, 2) angles [rad].
+        points: (M, 3) [unit].
         unit: Unit of the points.
 
     Returns:

@@ -119,7 +119,8 @@ def direction_solution(w1: np.ndarray, w2: np.ndarray, vl: np.ndarray, u: np.nda
     (:func:`ntheo_pin.core.kinematics.face_of`), ``+1`` the one on face 2.
 
     Args:
-        w1, w2: Unit axis directions (3,); vl: unit ray direction at theta = 0 (3,).
+        w1, w2: Unit axis directions (3,).
+        vl: Unit ray direction at theta = 0 (3,).
         u: Unit desired directions, ``(N, 3)``.
         sign: -1.0 or +1.0, the branch.
 

@@ -101,7 +101,8 @@ def residual_jacobian(params: dict, theta: np.ndarray,
 
     Args:
         params: axis arrays broadcastable to ``(..., 3)`` (:func:`lines_params`).
-        theta: ``(..., 2)`` [rad]; targets: ``(..., 3)`` [instrument unit].
+        theta: ``(..., 2)`` [rad].
+        targets: ``(..., 3)`` [instrument unit].
 
     Returns:
         ``(r, J1, J2, P)``, each ``(..., 3)``; P the moved laser point.

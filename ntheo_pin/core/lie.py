@@ -178,7 +178,8 @@ def adjoint_apply(R: np.ndarray, b: np.ndarray, eta: np.ndarray) -> np.ndarray:
     """``Ad(g) eta`` (eq. 18) for many motions g = [R b] and a set of twists (matrix form).
 
     Args:
-        R: ``(M, 3, 3)`` rotations; b: ``(M, 3)`` translations.
+        R: ``(M, 3, 3)`` rotations.
+        b: ``(M, 3)`` translations.
         eta: ``(K, 6)`` twists ``[omega; v]``.
 
     Returns:

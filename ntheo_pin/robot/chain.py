@@ -990,6 +990,7 @@ class ChainAimer:
                 chain's model).
             target: ``(3,)`` point [m] in the world frame (or in ``target_frame``).
             face: 1 or 2, as in :meth:`aim`.
+            target_frame: Frame of ``target`` (default the world), as in :meth:`aim`.
 
         Returns:
             ``(nq,)`` the configuration with the head joints at the answer.
