@@ -11,7 +11,7 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import random_instrument
+from helpers import random_instrument
 
 from ntheo_pin import Theodolite
 from ntheo_pin.analysis import accuracy as A

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import random_instrument
+from helpers import random_instrument
 
 from ntheo_pin import SolverError
 from ntheo_pin.core.kinematics import wrap_angle

@@ -12,7 +12,7 @@ import json
 
 import numpy as np
 import pytest
-from conftest import random_instrument
+from helpers import random_instrument
 from scipy.spatial.transform import Rotation
 from scipy.stats import chi2
 

@@ -139,7 +139,7 @@ def test_hand_written_head_reports_out_of_limits_and_no_in_limit_solution_exists
     for face in (1, 2):
         res = chain.aim(T, face=face)
         assert res.status.tolist() == ["out_of_limits"] * len(T)
-        # the best reachable pointing instead (issue 11): in-limit angles, their pointing error
+        # the best reachable pointing instead: in-limit angles, their pointing error
         # recomputed by independent FK, no worse than the grid's best (+1e-6 rad)
         assert np.all((res.theta >= LIMITS[:, 0]) & (res.theta <= LIMITS[:, 1]))
         P_, V_ = fk.ray(res.theta)
@@ -556,7 +556,7 @@ def test_pan_tilt_chain_and_instrument_form_find_the_same_solutions_face_of_labe
             assert np.abs(d).max() <= ANGLE_TOL, (n, f, a, b)
 
 
-# ------------------------------------------------------------------ bad arguments (hostile issue, item 7)
+# ------------------------------------------------------------------ bad arguments
 def _refuses(f):
     import warnings
     with warnings.catch_warnings():

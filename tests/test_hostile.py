@@ -1,12 +1,12 @@
 """Hostile input and interrupted runs: no corrupted output, no traceback, nothing half-written.
 
-One test per item (or sub-item) of issue 13 handled by the output-commit helper
-(:mod:`ntheo_pin.files.atomic`), the bounded JSON reader
-(:mod:`ntheo_pin.files.jsonfile`, :mod:`ntheo_pin.files.inputs`) and the signal
-handling of :func:`ntheo_pin.cli.main`: items 1, 2, 3, 8 and the JSON, instrument-name,
-spool and ``intersect`` parts of items 4 and 5.  Each failed on the code before
-the fix (commit ee1d4c5).  The CSV/NPY reader parts (items 4-6), the URDF
-messages (item 6) and the API checks (item 7) are tested with their fixes.
+The output-commit helper (:mod:`ntheo_pin.files.atomic`): outputs replaced, not
+appended, every path checked before any work, nothing left behind by a signal;
+the bounded JSON reader (:mod:`ntheo_pin.files.jsonfile`,
+:mod:`ntheo_pin.files.inputs`): huge numbers, deep nesting, endless or oversized
+files refused with the file and line; the signal handling of
+:func:`ntheo_pin.cli.main`.  The CSV/NPY readers are tested in test_readers.py,
+the URDF messages in test_hostile_urdf.py.
 
 Only the public surface is used: ``ntheo_pin.cli.main`` (in process, captured
 with capsys/capsysbinary) or the same entry point in a subprocess
@@ -31,45 +31,20 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import OLD, named_line, no_traceback, old, run_cli, run_cli_bytes, temporaries, untouched
 
 from ntheo_pin import ErrorModel
-from ntheo_pin.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 PAN_TILT = ROOT / "tests" / "data" / "pan_tilt.urdf"
 OBS_A = ROOT / "docs" / "example" / "obs_A.csv"
 HORIZONTAL_LASER = ROOT / "docs" / "example" / "instruments" / "horizontal-laser.json"
 ENTRY = "import sys; from ntheo_pin.cli import main; sys.exit(main())"
-OLD = b"OLD CONTENT, must survive\n"
 TARGETS = "x,y,z\n1000,2000,500\n-3000,1500,800\n"
 CHAIN = ["--joints", "head_pan", "head_tilt", "--frame", "camera_link", "--axis", "x"]
 
 
 # ----------------------------------------------------------------------------- helpers
-def run(argv, capsys):
-    """Call main in process; (rc, stdout, stderr).  An escaping exception is reported as rc."""
-    try:
-        rc = main([str(a) for a in argv])
-    except SystemExit as exc:          # argparse
-        rc = exc.code
-    except BaseException as exc:       # noqa: BLE001 - that is the bug being tested
-        rc = f"escaped {type(exc).__name__}: {exc}"[:300]
-    out, err = capsys.readouterr()
-    return rc, out, err
-
-
-def run_bin(argv, capsysbinary):
-    """As run(), with stdout as bytes (for binary or huge outputs)."""
-    try:
-        rc = main([str(a) for a in argv])
-    except SystemExit as exc:
-        rc = exc.code
-    except BaseException as exc:       # noqa: BLE001
-        rc = f"escaped {type(exc).__name__}: {exc}"[:300]
-    out, err = capsysbinary.readouterr()
-    return rc, out, err.decode("utf-8", "replace")
-
-
 def spawn(argv, *, cwd=None, env=None, as_limit=None, **kw):
     """The entry point in a subprocess (optionally under RLIMIT_AS)."""
     def pre():
@@ -103,28 +78,10 @@ def peak_rss_mib(argv, **kw):
     return p.returncode, err, ru.ru_maxrss / 1024.0
 
 
-def temporaries(folder) -> list[str]:
-    return sorted(n for n in os.listdir(folder) if n.startswith(".tmp-"))
-
-
-def no_traceback(err: str) -> None:
-    assert "Traceback" not in err, err[-2000:]
-
-
 def one_error_line(err: str) -> str:
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert len(lines) == 1, f"expected one line on stderr, got {len(lines)}:\n{err[-2000:]}"
     return lines[0]
-
-
-def old(path: Path) -> Path:
-    path.write_bytes(OLD)
-    return path
-
-
-def untouched(path: Path) -> None:
-    assert path.read_bytes() == OLD, f"{path} was modified"
-    assert temporaries(path.parent) == [], temporaries(path.parent)
 
 
 def line_range(text: str, start_pat: str, end_pat: str) -> range:
@@ -133,11 +90,6 @@ def line_range(text: str, start_pat: str, end_pat: str) -> range:
     a = next(i for i, ln in enumerate(lines) if re.search(start_pat, ln))
     b = next(i for i in range(a, len(lines)) if re.search(end_pat, lines[i]))
     return range(a + 1, b + 2)
-
-
-def named_line(err: str, fname: str) -> int | None:
-    m = re.search(re.escape(fname) + r":(\d+):", err)
-    return int(m.group(1)) if m else None
 
 
 @pytest.fixture
@@ -157,7 +109,7 @@ def angles_1m(tmp_path_factory) -> Path:
     return p
 
 
-# ============================================================================ item 1
+# ================== outputs on /dev/shm and through /proc/self/cwd are replaced
 @pytest.fixture
 def shm_dir():
     d = Path("/dev/shm")
@@ -170,11 +122,11 @@ def shm_dir():
             os.unlink(d / n)
 
 
-def test_item1_output_under_dev_shm_is_replaced_not_appended_csv(targets, shm_dir, capsys):
+def test_output_under_dev_shm_is_replaced_not_appended_csv(targets, shm_dir, capsys):
     d, name = shm_dir
     out = d / f"{name}.csv"
     for _ in range(2):
-        rc, _, err = run(["aim", targets, "-o", out], capsys)
+        rc, _, err = run_cli(["aim", targets, "-o", out], capsys)
         assert rc == 0, err
     text = out.read_text()
     assert text.count("target,x,y,z") == 1, "second run appended a second header:\n" + text
@@ -182,24 +134,24 @@ def test_item1_output_under_dev_shm_is_replaced_not_appended_csv(targets, shm_di
     assert [n for n in os.listdir(d) if name in n] == [out.name]  # no .tmp-* left
 
 
-def test_item1_output_under_dev_shm_is_replaced_not_appended_npy(targets, shm_dir, tmp_path,
+def test_output_under_dev_shm_is_replaced_not_appended_npy(targets, shm_dir, tmp_path,
                                                                   capsys):
     d, name = shm_dir
     out = d / f"{name}.npy"
     ref = tmp_path / "ref.npy"
-    assert run(["aim", targets, "-o", ref], capsys)[0] == 0
+    assert run_cli(["aim", targets, "-o", ref], capsys)[0] == 0
     for _ in range(2):
-        rc, _, err = run(["aim", targets, "-o", out], capsys)
+        rc, _, err = run_cli(["aim", targets, "-o", out], capsys)
         assert rc == 0, err
     assert out.stat().st_size == ref.stat().st_size, "trailing garbage after the .npy array"
     assert out.read_bytes() == ref.read_bytes()
     assert [n for n in os.listdir(d) if name in n] == [out.name]
 
 
-def test_item1_output_through_proc_self_cwd_is_replaced(targets, tmp_path, monkeypatch, capsys):
+def test_output_through_proc_self_cwd_is_replaced(targets, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     for _ in range(2):
-        rc, _, err = run(["aim", targets, "-o", "/proc/self/cwd/y.csv"], capsys)
+        rc, _, err = run_cli(["aim", targets, "-o", "/proc/self/cwd/y.csv"], capsys)
         assert rc == 0, err
     text = (tmp_path / "y.csv").read_text()
     assert text.count("target,x,y,z") == 1, text
@@ -207,32 +159,32 @@ def test_item1_output_through_proc_self_cwd_is_replaced(targets, tmp_path, monke
     assert temporaries(tmp_path) == []
 
 
-# ============================================================================ item 2
-def test_item2_calibrate_report_is_a_directory_leaves_output_untouched(tmp_path, capsys):
+# ==================================== every output path checked before any work
+def test_calibrate_report_is_a_directory_leaves_output_untouched(tmp_path, capsys):
     a = old(tmp_path / "A.json")
     (tmp_path / "reportdir").mkdir()
-    rc, out, err = run(["calibrate", OBS_A, "-o", a, "--report", tmp_path / "reportdir"], capsys)
+    rc, out, err = run_cli(["calibrate", OBS_A, "-o", a, "--report", tmp_path / "reportdir"], capsys)
     assert rc == 2, err
     assert "reportdir" in err and "directory" in err
     assert out == "", "work was done before the outputs were checked"
     untouched(a)
 
 
-def test_item2_calibrate_report_on_dev_full_leaves_output_untouched(tmp_path, capsys):
+def test_calibrate_report_on_dev_full_leaves_output_untouched(tmp_path, capsys):
     if not os.path.exists("/dev/full"):
         pytest.skip("no /dev/full")
     a = old(tmp_path / "A.json")
-    rc, out, err = run(["calibrate", OBS_A, "-o", a, "--report", "/dev/full"], capsys)
+    rc, out, err = run_cli(["calibrate", OBS_A, "-o", a, "--report", "/dev/full"], capsys)
     assert rc == 2, err
     assert "/dev/full" in err
     untouched(a)  # all outputs or none
 
 
-def test_item2_error_map_output_is_a_directory_leaves_csv_untouched(tmp_path, capsys):
+def test_error_map_output_is_a_directory_leaves_csv_untouched(tmp_path, capsys):
     g = old(tmp_path / "g.csv")
     (tmp_path / "map.png").mkdir()
     t0 = time.time()
-    rc, out, err = run(["error-map", "-o", tmp_path / "map.png", "--csv", g,
+    rc, out, err = run_cli(["error-map", "-o", tmp_path / "map.png", "--csv", g,
                         "--resolution", "3", "--mc-check", "0"], capsys)
     assert rc == 2, err
     assert "map.png" in err and "directory" in err
@@ -241,7 +193,7 @@ def test_item2_error_map_output_is_a_directory_leaves_csv_untouched(tmp_path, ca
     untouched(g)
 
 
-# ============================================================================ item 3
+# ======================================= a signal while the output is committed
 def _interrupt_while_committing(tmp_path, angles_1m, sig):
     """Run `forward` into out.npy (old content there), send `sig` as soon as anything
     besides out.npy appears in the folder (the temporary being written or renamed)."""
@@ -273,26 +225,26 @@ def _check_interrupted(rc, err, d, dest, code):
         assert arr.shape == (1_000_000,)
 
 
-def test_item3_sigterm_while_committing_removes_temporary(tmp_path, angles_1m):
+def test_sigterm_while_committing_removes_temporary(tmp_path, angles_1m):
     _check_interrupted(*_interrupt_while_committing(tmp_path, angles_1m, signal.SIGTERM), 143)
 
 
-def test_item3_sighup_while_committing_removes_temporary(tmp_path, angles_1m):
+def test_sighup_while_committing_removes_temporary(tmp_path, angles_1m):
     _check_interrupted(*_interrupt_while_committing(tmp_path, angles_1m, signal.SIGHUP), 129)
 
 
-def test_item3_ctrl_c_prints_one_line_not_a_traceback(tmp_path, angles_1m):
+def test_ctrl_c_prints_one_line_not_a_traceback(tmp_path, angles_1m):
     rc, err, d, dest = _interrupt_while_committing(tmp_path, angles_1m, signal.SIGINT)
     _check_interrupted(rc, err, d, dest, 130)
 
 
-# ============================================================================ item 4
-def test_item4_empty_npy_exit_2_in_intersect(tmp_path, capsys):
+# ========================================== hostile JSON, NPY and spool folders
+def test_empty_npy_exit_2_in_intersect(tmp_path, capsys):
     """`intersect` peeks at the .npy with its own np.load: the same EOFError escapes there."""
     src = tmp_path / "empty.npy"
     src.write_bytes(b"")
     dest = old(tmp_path / "out.csv")
-    rc, out, err = run(["intersect", src, "--station", HORIZONTAL_LASER, "--station",
+    rc, out, err = run_cli(["intersect", src, "--station", HORIZONTAL_LASER, "--station",
                         HORIZONTAL_LASER, "-o", dest], capsys)
     assert rc == 2, err
     assert src.name in err, err
@@ -317,14 +269,14 @@ DEEP = "[" * 100000 + "]" * 100000
 
 @pytest.mark.parametrize("digits", [400, 5000])
 @pytest.mark.parametrize("where", ["instrument", "station"])
-def test_item4_instrument_json_huge_integer_exit_2(tmp_path, capsys, digits, where):
+def test_instrument_json_huge_integer_exit_2(tmp_path, capsys, digits, where):
     f = tmp_path / f"inst{digits}.json"
     f.write_text(_instrument_json("1" * digits))
     dest = old(tmp_path / "out.csv")
     (tmp_path / "t.csv").write_text(TARGETS)
     argv = (["aim", tmp_path / "t.csv", "--instrument", f] if where == "instrument"
             else ["guide", tmp_path / "t.csv", "--station", f])
-    rc, out, err = run(argv + ["-o", dest], capsys)
+    rc, out, err = run_cli(argv + ["-o", dest], capsys)
     assert rc == 2, err
     assert named_line(err, f.name) == 4, err[:500]
     if digits == 400:
@@ -334,7 +286,7 @@ def test_item4_instrument_json_huge_integer_exit_2(tmp_path, capsys, digits, whe
 
 
 @pytest.mark.parametrize("where", ["instrument", "station", "error-model", "q0"])
-def test_item4_json_nested_100000_deep_exit_2(tmp_path, capsys, where):
+def test_json_nested_100000_deep_exit_2(tmp_path, capsys, where):
     f = tmp_path / f"deep-{where}.json"
     f.write_text(DEEP)
     (tmp_path / "t.csv").write_text(TARGETS)
@@ -344,18 +296,18 @@ def test_item4_json_nested_100000_deep_exit_2(tmp_path, capsys, where):
         "error-model": ["experiment", "--targets", "1", "--error-model", f],
         "q0": ["aim", tmp_path / "t.csv", "--urdf", PAN_TILT, *CHAIN, "--q0", f],
     }[where]
-    rc, out, err = run(argv, capsys)
+    rc, out, err = run_cli(argv, capsys)
     assert rc == 2, err
     assert named_line(err, f.name) == 1, err[:500]
     assert out == ""
 
 
 @pytest.mark.parametrize("digits", [400, 5000])
-def test_item4_error_model_json_huge_integer_exit_2(tmp_path, capsys, digits):
+def test_error_model_json_huge_integer_exit_2(tmp_path, capsys, digits):
     f = tmp_path / f"em{digits}.json"
     text, line = _error_model_json("1" * digits)
     f.write_text(text)
-    rc, out, err = run(["experiment", "--targets", "1", "--error-model", f], capsys)
+    rc, out, err = run_cli(["experiment", "--targets", "1", "--error-model", f], capsys)
     assert rc == 2, err
     assert named_line(err, f.name) == line, err[:500]
     if digits == 400:
@@ -364,12 +316,12 @@ def test_item4_error_model_json_huge_integer_exit_2(tmp_path, capsys, digits):
 
 
 @pytest.mark.parametrize("digits", [400, 5000])
-def test_item4_q0_json_huge_integer_exit_2(tmp_path, capsys, digits):
+def test_q0_json_huge_integer_exit_2(tmp_path, capsys, digits):
     f = tmp_path / f"q0_{digits}.json"
     f.write_text('{\n  "torso_lift": ' + "1" * digits + "\n}\n")
     (tmp_path / "t.csv").write_text("x,y,z\n1.5,0.3,1.2\n")
     dest = old(tmp_path / "out.csv")
-    rc, out, err = run(["aim", tmp_path / "t.csv", "--urdf", PAN_TILT, *CHAIN, "--q0", f,
+    rc, out, err = run_cli(["aim", tmp_path / "t.csv", "--urdf", PAN_TILT, *CHAIN, "--q0", f,
                         "-o", dest], capsys)
     assert rc == 2, err
     assert named_line(err, f.name) == 2 and "torso_lift" in err, err[:500]
@@ -378,13 +330,13 @@ def test_item4_q0_json_huge_integer_exit_2(tmp_path, capsys, digits):
 
 @pytest.mark.parametrize("char", ["\x00", "\x01", "\x1b", "\ud800"],
                          ids=["nul", "soh", "esc", "lone_surrogate"])
-def test_item4_instrument_name_with_control_character_then_urdf_exit_2(tmp_path, capsys, char):
+def test_instrument_name_with_control_character_then_urdf_exit_2(tmp_path, capsys, char):
     data = json.loads(HORIZONTAL_LASER.read_text())
     data["name"] = "bad" + char + "name"
     f = tmp_path / "inst.json"
     f.write_text(json.dumps(data, indent=2))   # \u0000 / \ud800 escapes: valid JSON
     dest = old(tmp_path / "out.urdf")
-    rc, out, err = run(["urdf", "--instrument", f, "-o", dest], capsys)
+    rc, out, err = run_cli(["urdf", "--instrument", f, "-o", dest], capsys)
     assert rc == 2, err
     assert named_line(err, f.name) == 2 and "name" in err, err[:500]
     untouched(dest)
@@ -414,13 +366,13 @@ def angles_200k(tmp_path_factory) -> Path:
     return p
 
 
-def test_item4_full_tmpdir_while_spooling_to_a_file_exit_2_or_done(tmp_path, full_tmpdir,
+def test_full_tmpdir_while_spooling_to_a_file_exit_2_or_done(tmp_path, full_tmpdir,
                                                                     angles_200k, monkeypatch,
                                                                     capsys):
     monkeypatch.setenv("TMPDIR", str(full_tmpdir))
     monkeypatch.setattr(tempfile, "tempdir", str(full_tmpdir))
     dest = old(tmp_path / "out.csv")
-    rc, out, err = run(["forward", angles_200k, "-o", dest], capsys)
+    rc, out, err = run_cli(["forward", angles_200k, "-o", dest], capsys)
     assert rc in (0, 2), err[-1500:] if isinstance(rc, int) else rc
     no_traceback(err)
     if rc == 0:   # temporaries beside the destination: TMPDIR not needed at all
@@ -432,11 +384,11 @@ def test_item4_full_tmpdir_while_spooling_to_a_file_exit_2_or_done(tmp_path, ful
     assert os.listdir(full_tmpdir) == []
 
 
-def test_item4_full_tmpdir_while_spooling_to_stdout_exit_2_or_done(full_tmpdir, angles_200k,
+def test_full_tmpdir_while_spooling_to_stdout_exit_2_or_done(full_tmpdir, angles_200k,
                                                                     monkeypatch, capsysbinary):
     monkeypatch.setenv("TMPDIR", str(full_tmpdir))
     monkeypatch.setattr(tempfile, "tempdir", str(full_tmpdir))
-    rc, out, err = run_bin(["forward", angles_200k], capsysbinary)
+    rc, out, err = run_cli_bytes(["forward", angles_200k], capsysbinary)
     assert rc in (0, 2), rc
     no_traceback(err)
     if rc == 2:
@@ -447,7 +399,7 @@ def test_item4_full_tmpdir_while_spooling_to_stdout_exit_2_or_done(full_tmpdir, 
     assert os.listdir(full_tmpdir) == []
 
 
-# ============================================================================ item 5
+# ================================= inputs too large for memory refused up front
 AS_LIMIT = 3 << 30   # 3 GiB of address space: the program itself needs ~1.5 GiB
 
 
@@ -465,7 +417,7 @@ def _refused_promptly(argv, fname, t_max=6.0, **kw):
 
 
 @pytest.mark.parametrize("option", ["--instrument", "--q0"])
-def test_item5_json_symlink_to_dev_zero_refused(tmp_path, targets, option):
+def test_json_symlink_to_dev_zero_refused(tmp_path, targets, option):
     (tmp_path / "zero.json").symlink_to("/dev/zero")
     extra = ["--urdf", PAN_TILT, *CHAIN] if option == "--q0" else []
     _refused_promptly(["aim", targets, *extra, option, tmp_path / "zero.json"], "zero.json")
@@ -478,41 +430,41 @@ def _sparse(path: Path, size: int, head: bytes = b"") -> Path:
     return path
 
 
-def test_item5_json_over_the_size_limit_refused_up_front(tmp_path, targets):
+def test_json_over_the_size_limit_refused_up_front(tmp_path, targets):
     big = _sparse(tmp_path / "big.json", 2 << 30, b'{"name": "x"')   # 2 GiB, sparse
     err = _refused_promptly(["aim", targets, "--instrument", big], "big.json")
     assert re.search(r"limit|too large|larger than", err, re.I), err
 
 
-# ============================================================================ item 8
-def test_item8_urdf_dash_is_stdout(tmp_path, monkeypatch, capsys):
+# =================================================== '-' is the standard output
+def test_urdf_dash_is_stdout(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
-    rc, out, err = run(["urdf", "-o", "-"], capsys)
+    rc, out, err = run_cli(["urdf", "-o", "-"], capsys)
     assert rc == 0, err
     assert not (tmp_path / "-").exists(), "a file named '-' was created"
     assert out.startswith("<?xml") and "<robot" in out
 
 
-def test_item8_calibrate_dash_is_stdout(tmp_path, monkeypatch, capsys):
+def test_calibrate_dash_is_stdout(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
-    rc, out, err = run(["calibrate", OBS_A, "-o", "-"], capsys)
+    rc, out, err = run_cli(["calibrate", OBS_A, "-o", "-"], capsys)
     assert rc == 0, err
     assert not (tmp_path / "-").exists(), "a file named '-' was created"
     assert "vertical_axis" in json.loads(out)   # the summary goes to stderr then
 
 
-def test_item8_calibrate_report_dash_is_stdout(tmp_path, monkeypatch, capsys):
+def test_calibrate_report_dash_is_stdout(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
-    rc, out, err = run(["calibrate", OBS_A, "-o", "A.json", "--report", "-"], capsys)
+    rc, out, err = run_cli(["calibrate", OBS_A, "-o", "A.json", "--report", "-"], capsys)
     assert rc == 0, err
     assert not (tmp_path / "-").exists(), "a file named '-' was created"
     json.loads(out)
     assert (tmp_path / "A.json").exists() and temporaries(tmp_path) == []
 
 
-def test_item8_error_map_csv_dash_is_stdout(tmp_path, monkeypatch, capsys):
+def test_error_map_csv_dash_is_stdout(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
-    rc, out, err = run(["error-map", "-o", "m.png", "--csv", "-", "--resolution", "3",
+    rc, out, err = run_cli(["error-map", "-o", "m.png", "--csv", "-", "--resolution", "3",
                         "--mc-check", "0"], capsys)
     assert rc == 0, err
     assert not (tmp_path / "-").exists()
@@ -531,7 +483,7 @@ def test_every_command_checks_its_output_before_reading_any_input(tmp_path, monk
                                                                    command):
     monkeypatch.chdir(tmp_path)
     (tmp_path / "outdir").mkdir()
-    rc, out, err = run([*command, "-o", "outdir"], capsys)
+    rc, out, err = run_cli([*command, "-o", "outdir"], capsys)
     assert rc == 2, err
     assert "outdir" in err and "directory" in err and "missing" not in err, err
     assert out == "" and temporaries(tmp_path) == []
@@ -541,21 +493,21 @@ def test_two_outputs_on_one_file_are_refused(tmp_path, capsys):
     a = old(tmp_path / "A.json")
     (tmp_path / "B.json").symlink_to(a)
     for report in (a, tmp_path / "B.json"):
-        rc, out, err = run(["calibrate", OBS_A, "-o", a, "--report", report], capsys)
+        rc, out, err = run_cli(["calibrate", OBS_A, "-o", a, "--report", report], capsys)
         assert rc == 2 and "same file" in err, err
         untouched(a)
-    rc, out, err = run(["calibrate", OBS_A, "-o", "-", "--report", "/dev/stdout"], capsys)
+    rc, out, err = run_cli(["calibrate", OBS_A, "-o", "-", "--report", "/dev/stdout"], capsys)
     assert rc == 2 and "standard output" in err and out == "", err
 
 
 def test_error_map_png_to_stdout_but_not_to_a_terminal(tmp_path, monkeypatch, capsysbinary):
     monkeypatch.chdir(tmp_path)
     argv = ["error-map", "-o", "-", "--resolution", "3", "--mc-check", "0"]
-    rc, out, err = run_bin(argv, capsysbinary)
+    rc, out, err = run_cli_bytes(argv, capsysbinary)
     assert rc == 0, err
     assert out.startswith(b"\x89PNG\r\n\x1a\n") and os.listdir(tmp_path) == []
     monkeypatch.setattr(sys.stdout, "isatty", lambda: True)
-    rc, out, err = run_bin(argv, capsysbinary)
+    rc, out, err = run_cli_bytes(argv, capsysbinary)
     assert rc == 2 and "terminal" in err and out == b"", err
 
 
@@ -567,7 +519,7 @@ def test_output_to_a_fifo_is_written_once_not_replaced(tmp_path, targets, capsys
     got: list[bytes] = []
     reader = threading.Thread(target=lambda: got.append(fifo.read_bytes()), daemon=True)
     reader.start()
-    rc, out, err = run(["aim", targets, "-o", fifo], capsys)
+    rc, out, err = run_cli(["aim", targets, "-o", fifo], capsys)
     reader.join(10)
     assert rc == 0, err
     assert got and got[0].decode().count("target,x,y,z") == 1 and len(got[0].splitlines()) == 3
@@ -575,21 +527,21 @@ def test_output_to_a_fifo_is_written_once_not_replaced(tmp_path, targets, capsys
 
 
 def test_dev_null_output_is_accepted_and_a_directory_is_named(tmp_path, targets, capsys):
-    rc, out, err = run(["aim", targets, "-o", "/dev/null"], capsys)
+    rc, out, err = run_cli(["aim", targets, "-o", "/dev/null"], capsys)
     assert rc == 0 and out == "", err
-    rc, out, err = run(["aim", targets, "-o", tmp_path], capsys)
+    rc, out, err = run_cli(["aim", targets, "-o", tmp_path], capsys)
     assert rc == 2 and "is a directory" in err, err
 
 
 def test_json_size_limit_can_be_raised(tmp_path, targets, capsys, monkeypatch):
     inst = tmp_path / "inst.json"
     inst.write_text(HORIZONTAL_LASER.read_text() + " " * 5000)   # ~5.5 kB
-    rc, out, err = run(["--max-input-size", "4k", "aim", targets, "--instrument", inst], capsys)
+    rc, out, err = run_cli(["--max-input-size", "4k", "aim", targets, "--instrument", inst], capsys)
     assert rc == 2 and "inst.json" in err and "limit" in err, err
-    rc, out, err = run(["--max-input-size", "1M", "aim", targets, "--instrument", inst], capsys)
+    rc, out, err = run_cli(["--max-input-size", "1M", "aim", targets, "--instrument", inst], capsys)
     assert rc == 0, err
     monkeypatch.setenv("NTHEO_MAX_INPUT_BYTES", "4096")
-    rc, out, err = run(["aim", targets, "--instrument", inst], capsys)
+    rc, out, err = run_cli(["aim", targets, "--instrument", inst], capsys)
     assert rc == 2 and "NTHEO_MAX_INPUT_BYTES" in err, err
 
 
@@ -597,20 +549,20 @@ def test_json_size_limit_can_be_raised(tmp_path, targets, capsys, monkeypatch):
 def test_json_path_that_is_not_a_file_says_what_it_is(tmp_path, targets, capsys, where):
     path = {"directory": tmp_path, "device": Path("/dev/null"),
             "missing": tmp_path / "nope.json"}[where]
-    rc, out, err = run(["aim", targets, "--instrument", path], capsys)
+    rc, out, err = run_cli(["aim", targets, "--instrument", path], capsys)
     assert rc == 2, err
     want = {"directory": "a directory", "device": "character device",
             "missing": "not found"}[where]
     assert str(path) in err and want in err, err
 
 
-def test_item4_q0_joint_name_with_lone_surrogate_exit_2(tmp_path, capsys):
+def test_q0_joint_name_with_lone_surrogate_exit_2(tmp_path, capsys):
     """Found by test_fuzz.py (long run): the name reached Pinocchio -> UnicodeEncodeError."""
     f = tmp_path / "q0.json"
     f.write_text('{\n  "torso_lift": 0.1,\n  "\\ud800arm_joint": 0.2\n}\n')
     (tmp_path / "t.csv").write_text("x,y,z\n1.5,0.3,1.2\n")
     dest = old(tmp_path / "out.csv")
-    rc, out, err = run(["aim", tmp_path / "t.csv", "--urdf", PAN_TILT, *CHAIN, "--q0", f,
+    rc, out, err = run_cli(["aim", tmp_path / "t.csv", "--urdf", PAN_TILT, *CHAIN, "--q0", f,
                         "-o", dest], capsys)
     assert rc == 2, err
     assert named_line(err, f.name) == 3 and "joint name" in err, err[:500]

@@ -1,8 +1,9 @@
 """Hostile files: output onto input, abandoned temporaries, owner and mode, sizes, bad numbers.
 
-Items 4, 5, 8, 9 (``experiment --seed -1``, a ``.npy`` header with a negative
-dimension) and 12 (owner and mode of a replaced file, ``res.targets``) of the
-second hostile-environment round.  In process through ``ntheo_pin.cli.main``
+An output onto an input, the temporaries of a killed writer, inputs over the
+size limit, numbers out of range (``experiment --seed -1``, a ``.npy`` header
+with a negative dimension), the owner and mode of a replaced file and
+``res.targets``.  In process through ``ntheo_pin.cli.main``
 (captured by capsys), or a child process where a process must die without
 cleaning up.  No wall-clock assertion; no sleep.
 """
@@ -19,9 +20,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import run_cli, temporaries
 
 from ntheo_pin import Theodolite
-from ntheo_pin.cli import main
 from ntheo_pin.files import atomic
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -29,19 +30,6 @@ EX = ROOT / "docs" / "example"
 PAN_TILT = ROOT / "tests" / "data" / "pan_tilt.urdf"
 CHAIN = ["--joints", "head_pan", "head_tilt", "--frame", "camera_link", "--axis", "x"]
 TARGETS = "x,y,z\n1000,2000,500\n-3000,1500,800\n"
-
-
-def run(argv, capsys):
-    try:
-        rc = main([str(a) for a in argv])
-    except SystemExit as exc:
-        rc = exc.code
-    out, err = capsys.readouterr()
-    return rc, out, err
-
-
-def temporaries(folder) -> list[str]:
-    return sorted(n for n in os.listdir(folder) if n.startswith(".tmp-"))
 
 
 def env() -> dict:
@@ -56,7 +44,7 @@ def targets(tmp_path) -> Path:
     return p
 
 
-# ============================================================================ item 4
+# =================================== an output onto one of the command's inputs
 def _refused(rc, out, err, path: Path, before: bytes) -> None:
     assert rc == 2, err
     assert "is the input" in err and "the same file" in err, err
@@ -65,75 +53,75 @@ def _refused(rc, out, err, path: Path, before: bytes) -> None:
     assert temporaries(path.parent) == []
 
 
-def test_item4_aim_output_onto_its_targets(targets, capsys):
+def test_aim_output_onto_its_targets(targets, capsys):
     before = targets.read_bytes()
-    _refused(*run(["aim", targets, "-o", targets], capsys), targets, before)
+    _refused(*run_cli(["aim", targets, "-o", targets], capsys), targets, before)
 
 
-def test_item4_aim_output_onto_its_targets_through_a_symlink(targets, tmp_path, capsys):
+def test_aim_output_onto_its_targets_through_a_symlink(targets, tmp_path, capsys):
     link = tmp_path / "link.csv"
     link.symlink_to(targets)
     before = targets.read_bytes()
-    _refused(*run(["aim", targets, "-o", link], capsys), targets, before)
+    _refused(*run_cli(["aim", targets, "-o", link], capsys), targets, before)
     assert link.is_symlink()
 
 
-def test_item4_aim_output_onto_its_targets_through_a_hard_link(targets, tmp_path, capsys):
+def test_aim_output_onto_its_targets_through_a_hard_link(targets, tmp_path, capsys):
     hard = tmp_path / "hard.csv"
     os.link(targets, hard)
     before = targets.read_bytes()
-    _refused(*run(["aim", hard, "-o", targets], capsys), targets, before)
+    _refused(*run_cli(["aim", hard, "-o", targets], capsys), targets, before)
 
 
-def test_item4_aim_npy_output_onto_its_npy_targets(tmp_path, capsys):
+def test_aim_npy_output_onto_its_npy_targets(tmp_path, capsys):
     t = tmp_path / "t.npy"
     np.save(t, np.array([[1000.0, 2000.0, 500.0]]))
     before = t.read_bytes()
-    _refused(*run(["aim", t, "-o", t], capsys), t, before)
+    _refused(*run_cli(["aim", t, "-o", t], capsys), t, before)
 
 
-def test_item4_calibrate_output_onto_its_observations(tmp_path, capsys):
+def test_calibrate_output_onto_its_observations(tmp_path, capsys):
     obs = tmp_path / "obs.csv"
     obs.write_bytes((EX / "obs_A.csv").read_bytes())
     before = obs.read_bytes()
-    _refused(*run(["calibrate", obs, "-o", obs], capsys), obs, before)
+    _refused(*run_cli(["calibrate", obs, "-o", obs], capsys), obs, before)
 
 
-def test_item4_calibrate_report_onto_its_observations(tmp_path, capsys):
+def test_calibrate_report_onto_its_observations(tmp_path, capsys):
     obs = tmp_path / "obsB.csv"
     obs.write_bytes((EX / "obs_B.csv").read_bytes())
     before = obs.read_bytes()
-    rc, out, err = run(["calibrate", obs, "-o", tmp_path / "rep.json", "--report", obs], capsys)
+    rc, out, err = run_cli(["calibrate", obs, "-o", tmp_path / "rep.json", "--report", obs], capsys)
     _refused(rc, out, err, obs, before)
     assert "--report" in err
     assert not (tmp_path / "rep.json").exists()
 
 
-def test_item4_urdf_output_onto_its_instrument(tmp_path, capsys):
+def test_urdf_output_onto_its_instrument(tmp_path, capsys):
     inst = tmp_path / "inst.json"
     inst.write_bytes((EX / "true_A.json").read_bytes())
     before = inst.read_bytes()
-    _refused(*run(["urdf", "--instrument", inst, "-o", inst], capsys), inst, before)
+    _refused(*run_cli(["urdf", "--instrument", inst, "-o", inst], capsys), inst, before)
 
 
-def test_item4_view_page_onto_its_targets(targets, capsys):
+def test_view_page_onto_its_targets(targets, capsys):
     before = targets.read_bytes()
-    _refused(*run(["view", targets, "--html", targets], capsys), targets, before)
+    _refused(*run_cli(["view", targets, "--html", targets], capsys), targets, before)
 
 
-def test_item4_output_beside_the_input_is_fine(targets, tmp_path, capsys):
-    rc, _, err = run(["aim", targets, "-o", tmp_path / "other.csv"], capsys)
+def test_output_beside_the_input_is_fine(targets, tmp_path, capsys):
+    rc, _, err = run_cli(["aim", targets, "-o", tmp_path / "other.csv"], capsys)
     assert rc == 0, err
 
 
-# ============================================================================ item 5
+# =============================================== temporaries of a killed writer
 def _dead_pid() -> int:
     p = subprocess.Popen([sys.executable, "-c", "pass"])
     p.wait()
     return p.pid
 
 
-def test_item5_temporary_name_carries_pid_and_start_time(tmp_path):
+def test_temporary_name_carries_pid_and_start_time(tmp_path):
     outs = atomic.Outputs()
     out = outs.add(tmp_path / "out.csv")
     assert out is not None
@@ -149,7 +137,7 @@ def test_item5_temporary_name_carries_pid_and_start_time(tmp_path):
     assert temporaries(tmp_path) == []
 
 
-def test_item5_a_killed_writers_temporary_is_removed_by_the_next_run(targets, tmp_path, capsys):
+def test_a_killed_writers_temporary_is_removed_by_the_next_run(targets, tmp_path, capsys):
     dest = tmp_path / "out.csv"
     code = ("import os, sys; from ntheo_pin.files.atomic import Outputs; o = Outputs(); "
             "out = o.add(sys.argv[1]); out.write(b'half-written'); out.file.flush(); os._exit(9)")
@@ -161,13 +149,13 @@ def test_item5_a_killed_writers_temporary_is_removed_by_the_next_run(targets, tm
     assert len(left[0]) == 1 and len(left[1]) == 1 and left[0] != left[1], left
     other = tmp_path / f".tmp-{_dead_pid()}-1-abcdef01-other.csv"   # another destination's
     other.write_bytes(b"not ours")
-    rc, _, err = run(["aim", targets, "-o", dest], capsys)
+    rc, _, err = run_cli(["aim", targets, "-o", dest], capsys)
     assert rc == 0, err
     assert temporaries(tmp_path) == [other.name]
     assert dest.read_text().startswith("target,x,y,z")
 
 
-def test_item5_a_live_writers_temporary_is_kept(tmp_path):
+def test_a_live_writers_temporary_is_kept(tmp_path):
     live = tmp_path / f".tmp-{os.getpid()}-{atomic._START}-abcdef01-out.csv"
     live.write_bytes(b"being written")
     dead = tmp_path / f".tmp-{_dead_pid()}-1-abcdef02-out.csv"
@@ -183,7 +171,7 @@ def test_item5_a_live_writers_temporary_is_kept(tmp_path):
     assert (tmp_path / "out.csv").read_bytes() == b"new"
 
 
-def test_item5_signal_right_after_the_temporary_is_created_leaves_nothing(tmp_path, monkeypatch):
+def test_signal_right_after_the_temporary_is_created_leaves_nothing(tmp_path, monkeypatch):
     """The race of the flaky SIGHUP test: the signal's exception between creating and registering."""
     real_open = os.open
 
@@ -204,7 +192,7 @@ def test_item5_signal_right_after_the_temporary_is_created_leaves_nothing(tmp_pa
     assert temporaries(tmp_path) == []
 
 
-def test_item5_signal_while_renaming_is_deferred_until_the_renames_are_done(tmp_path, monkeypatch):
+def test_signal_while_renaming_is_deferred_until_the_renames_are_done(tmp_path, monkeypatch):
     """A handler asking defer_signal during the renames holds the signal; it comes again after them."""
     seen: list[str] = []
 
@@ -234,72 +222,72 @@ def test_item5_signal_while_renaming_is_deferred_until_the_renames_are_done(tmp_
     assert sorted(os.listdir(tmp_path)) == ["a.csv", "b.csv"]
 
 
-# ============================================================================ item 8
-def test_item8_huge_sparse_q0_npy_refused_before_reading(targets, tmp_path, capsys):
+# ============================ inputs over the size limit refused before reading
+def test_huge_sparse_q0_npy_refused_before_reading(targets, tmp_path, capsys):
     q0 = tmp_path / "q0.npy"
     with open(q0, "wb") as fh:
         fh.truncate(4 << 30)            # 4 GiB, sparse
-    rc, out, err = run(["aim", targets, "--urdf", PAN_TILT, *CHAIN, "--q0", q0], capsys)
+    rc, out, err = run_cli(["aim", targets, "--urdf", PAN_TILT, *CHAIN, "--q0", q0], capsys)
     assert rc == 2, err
     assert "q0.npy" in err and "larger than the limit" in err
     assert out == ""
 
 
-def test_item8_q0_npy_still_read(targets, tmp_path, capsys):
+def test_q0_npy_of_the_right_length_is_read(targets, tmp_path, capsys):
     q0 = tmp_path / "q0.npy"
     np.save(q0, np.array([0.1, 0.2, 0.0, 0.0]))   # nq = 4
-    rc, out, err = run(["aim", targets, "--urdf", PAN_TILT, *CHAIN, "--q0", q0], capsys)
+    rc, out, err = run_cli(["aim", targets, "--urdf", PAN_TILT, *CHAIN, "--q0", q0], capsys)
     assert rc in (0, 3), err
 
 
-def test_item8_experiment_huge_target_count_refused(capsys):
-    rc, out, err = run(["experiment", "--targets", "1000000000000"], capsys)
+def test_experiment_huge_target_count_refused(capsys):
+    rc, out, err = run_cli(["experiment", "--targets", "1000000000000"], capsys)
     assert rc == 2
     assert "--targets" in err and "at most 100000" in err
 
 
-def test_item8_error_map_huge_monte_carlo_sample_count_refused(tmp_path, capsys):
-    rc, out, err = run(["error-map", "-o", tmp_path / "m.png", "--mc-samples", "1000000000"],
+def test_error_map_huge_monte_carlo_sample_count_refused(tmp_path, capsys):
+    rc, out, err = run_cli(["error-map", "-o", tmp_path / "m.png", "--mc-samples", "1000000000"],
                        capsys)
     assert rc == 2
     assert "--mc-samples" in err and "1000000" in err
     assert not (tmp_path / "m.png").exists()
 
 
-# ============================================================================ item 9
-def test_item9_experiment_negative_seed_exit_2(capsys):
-    rc, out, err = run(["experiment", "--seed", "-1"], capsys)
+# ========================================================= numbers out of range
+def test_experiment_negative_seed_exit_2(capsys):
+    rc, out, err = run_cli(["experiment", "--seed", "-1"], capsys)
     assert rc == 2
     assert "--seed" in err and ">= 0" in err
     assert "Traceback" not in err
 
 
-def test_item9_error_map_negative_seed_exit_2(tmp_path, capsys):
-    rc, _, err = run(["error-map", "-o", tmp_path / "m.png", "--seed", "-1"], capsys)
+def test_error_map_negative_seed_exit_2(tmp_path, capsys):
+    rc, _, err = run_cli(["error-map", "-o", tmp_path / "m.png", "--seed", "-1"], capsys)
     assert rc == 2
     assert "--seed" in err
 
 
 @pytest.mark.parametrize("shape", ["(-2, 3)", "(2, -3)", "(-1,)"])
-def test_item9_npy_header_with_a_negative_dimension_exit_2(tmp_path, capsys, shape):
+def test_npy_header_with_a_negative_dimension_exit_2(tmp_path, capsys, shape):
     header = f"{{'descr': '<f8', 'fortran_order': False, 'shape': {shape}, }}".encode()
     header += b" " * (64 - (10 + len(header) + 1) % 64) + b"\n"
     f = tmp_path / "neg.npy"
     f.write_bytes(b"\x93NUMPY\x01\x00" + struct.pack("<H", len(header)) + header + b"\0" * 48)
-    rc, out, err = run(["aim", f, "-o", tmp_path / "o.csv"], capsys)
+    rc, out, err = run_cli(["aim", f, "-o", tmp_path / "o.csv"], capsys)
     assert rc == 2, err
     assert "negative dimension" in err and "neg.npy" in err
     assert not (tmp_path / "o.csv").exists()
 
 
-# ============================================================================ item 12
+# ============================================ owner and mode of a replaced file
 @pytest.mark.skipif(not hasattr(os, "geteuid") or os.geteuid() != 0, reason="needs root")
-def test_item12_root_replacing_nobodys_file_keeps_owner_and_mode(targets, tmp_path, capsys):
+def test_root_replacing_nobodys_file_keeps_owner_and_mode(targets, tmp_path, capsys):
     out = tmp_path / "out.csv"
     out.write_text("old\n")
     os.chown(out, 65534, 65534)
     os.chmod(out, 0o600)
-    rc, _, err = run(["aim", targets, "-o", out], capsys)
+    rc, _, err = run_cli(["aim", targets, "-o", out], capsys)
     assert rc == 0, err
     st = out.stat()
     assert (st.st_uid, st.st_gid) == (65534, 65534)
@@ -307,16 +295,16 @@ def test_item12_root_replacing_nobodys_file_keeps_owner_and_mode(targets, tmp_pa
     assert out.read_text().startswith("target,")
 
 
-def test_item12_replacing_keeps_the_mode(targets, tmp_path, capsys):
+def test_replacing_keeps_the_mode(targets, tmp_path, capsys):
     out = tmp_path / "out.csv"
     out.write_text("old\n")
     os.chmod(out, 0o640)
-    assert run(["aim", targets, "-o", out], capsys)[0] == 0
+    assert run_cli(["aim", targets, "-o", out], capsys)[0] == 0
     assert out.stat().st_mode & 0o7777 == 0o640
 
 
 @pytest.mark.parametrize("kw", [{}, {"method": "linear"}, {"face": "all"}, {"backend": "numpy"}])
-def test_item12_result_targets_do_not_share_the_callers_array(kw):
+def test_result_targets_do_not_share_the_callers_array(kw):
     theo = Theodolite.paper()
     T = np.array([[1000.0, 2000.0, 500.0], [-3000.0, 1500.0, 800.0]])
     res = theo.aim(T, **kw)
@@ -327,7 +315,7 @@ def test_item12_result_targets_do_not_share_the_callers_array(kw):
 
 
 @pytest.mark.parametrize("face", [1, "all"])
-def test_item12_chain_result_targets_do_not_share_the_callers_array(face):
+def test_chain_result_targets_do_not_share_the_callers_array(face):
     from ntheo_pin import ChainAimer
     chain = ChainAimer.from_urdf(PAN_TILT, ("head_pan", "head_tilt"), "camera_link")
     T = np.array([[1.0, 2.0, 0.5]])
@@ -338,19 +326,19 @@ def test_item12_chain_result_targets_do_not_share_the_callers_array(face):
 
 
 @pytest.mark.parametrize("shape", ["(1000000000000,)", "(-4,)", "(4, 1)"])
-def test_item8_q0_npy_header_that_lies_refused_without_allocating(targets, tmp_path, capsys, shape):
+def test_q0_npy_header_that_lies_refused_without_allocating(targets, tmp_path, capsys, shape):
     header = f"{{'descr': '<f8', 'fortran_order': False, 'shape': {shape}, }}".encode()
     header += b" " * (64 - (10 + len(header) + 1) % 64) + b"\n"
     q0 = tmp_path / "q0.npy"
     q0.write_bytes(b"\x93NUMPY\x01\x00" + struct.pack("<H", len(header)) + header + b"\0" * 32)
-    rc, out, err = run(["aim", targets, "--urdf", PAN_TILT, *CHAIN, "--q0", q0], capsys)
+    rc, out, err = run_cli(["aim", targets, "--urdf", PAN_TILT, *CHAIN, "--q0", q0], capsys)
     assert rc == 2, err
     assert "q0.npy" in err and out == ""
 
 
-def test_item8_q0_npy_truncated_header_is_our_error(targets, tmp_path, capsys):
+def test_q0_npy_truncated_header_is_our_error(targets, tmp_path, capsys):
     q0 = tmp_path / "q0.npy"
     q0.write_bytes(b"\x93NUMPY\x01\x00\x76\x00{'descr': '<f8', 'fortran_order': False, 'shape': (4")
-    rc, out, err = run(["aim", targets, "--urdf", PAN_TILT, *CHAIN, "--q0", q0], capsys)
+    rc, out, err = run_cli(["aim", targets, "--urdf", PAN_TILT, *CHAIN, "--q0", q0], capsys)
     assert rc == 2, err
     assert "cannot read the .npy file" in err

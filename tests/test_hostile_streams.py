@@ -1,7 +1,7 @@
 """Hostile standard streams: closed, full, short writes, non-blocking pipes, start-up signals.
 
-Items 1, 2, 3 and 6 of the second hostile-environment round and the usage of an
-unknown option (item 12).  The streams are the real descriptors of a child
+A closed or full standard output, short writes, non-blocking pipes, signals
+during start-up and the usage of an unknown option.  The streams are the real descriptors of a child
 process (``python -c "from ntheo_pin.cli.main import main; ..."``, the import
 the ``ntheo`` console script does), since a closed descriptor, ``/dev/full``
 or a non-blocking pipe cannot be faked with pytest's capture; the write loop
@@ -74,28 +74,28 @@ def targets_npy(tmp_path_factory) -> Path:
     return p
 
 
-# ============================================================================ item 1
-def test_item1_closed_stdout_is_an_unusable_output(targets):
+# ===================================================== a closed standard output
+def test_closed_stdout_is_an_unusable_output(targets):
     rc, _, err = child(["aim", targets], close=(1,), stdout=None)
     assert rc == 2, err
     clean(err)
     assert err.strip() == "ntheo: error: the standard output is closed: an unusable output"
 
 
-def test_item1_closed_stderr_is_named_on_stdout(targets):
+def test_closed_stderr_is_named_on_stdout(targets):
     rc, out, _ = child(["aim", targets], close=(2,), stderr=None)
     assert rc == 2
     assert out.strip() == "ntheo: error: the standard error is closed: an unusable output"
 
 
-def test_item1_closed_stdout_and_stderr_exit_2_silently(targets, tmp_path):
+def test_closed_stdout_and_stderr_exit_2_silently(targets, tmp_path):
     rc, _, _ = child(["aim", targets, "-o", tmp_path / "o.csv"], close=(1, 2), stdout=None,
                      stderr=None)
     assert rc == 2
     assert not (tmp_path / "o.csv").exists()
 
 
-def test_item1_closed_stdin_read_as_dash_exit_2(tmp_path):
+def test_closed_stdin_read_as_dash_exit_2(tmp_path):
     rc, out, err = child(["aim", "-", "-o", tmp_path / "o.csv"], close=(0,), stdin=None)
     assert rc == 2, err
     clean(err)
@@ -103,20 +103,20 @@ def test_item1_closed_stdin_read_as_dash_exit_2(tmp_path):
     assert not (tmp_path / "o.csv").exists()
 
 
-def test_item1_closed_stdin_not_read_is_no_problem(targets):
+def test_closed_stdin_not_read_is_no_problem(targets):
     rc, out, err = child(["aim", targets], close=(0,), stdin=None)
     assert rc == 0, err
     assert out.startswith("target,x,y,z")
 
 
-def test_item1_closed_stdout_in_process(targets, monkeypatch, capsys):
+def test_closed_stdout_in_process_is_exit_2_named_on_stderr(targets, monkeypatch, capsys):
     monkeypatch.setattr(sys, "stdout", None)
     rc = main(["aim", str(targets)])
     assert rc == 2
     assert "standard output is closed" in capsys.readouterr().err
 
 
-# ============================================================================ item 2
+# =========================================== a full standard output (/dev/full)
 FULL = [
     ["aim", "{t}"], ["forward", ANGLES], ["reproduce"], ["experiment"],
     ["experiment", "--json"], ["calibrate", EX / "obs_A.csv", "-o", "-"],
@@ -131,7 +131,7 @@ FULL = [
 
 @pytest.mark.skipif(not os.path.exists("/dev/full"), reason="no /dev/full")
 @pytest.mark.parametrize("argv", FULL, ids=lambda a: " ".join(str(x) for x in a)[:40])
-def test_item2_stdout_on_dev_full_is_one_message_exit_2(argv, targets, tmp_path):
+def test_stdout_on_dev_full_is_one_message_exit_2(argv, targets, tmp_path):
     words = [str(a).format(t=targets, d=tmp_path) for a in argv]
     with open("/dev/full", "wb") as full:
         rc, _, err = child(words, stdout=full, cwd=tmp_path)
@@ -142,8 +142,8 @@ def test_item2_stdout_on_dev_full_is_one_message_exit_2(argv, targets, tmp_path)
     assert "No space left on device" in errors[0]
 
 
-# ============================================================================ item 3
-def test_item3_unbuffered_stdout_to_head_is_not_exit_0(targets_npy):
+# ========================================== short writes and non-blocking pipes
+def test_unbuffered_stdout_to_head_is_not_exit_0(targets_npy):
     """`PYTHONUNBUFFERED=1 ntheo aim ok.npy | head -c 10`: a raw write wrote part of the bytes."""
     p = subprocess.Popen([sys.executable, "-c", ENTRY, "aim", str(targets_npy), "-o", "-"],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env(PYTHONUNBUFFERED="1"))
@@ -158,7 +158,7 @@ def test_item3_unbuffered_stdout_to_head_is_not_exit_0(targets_npy):
 
 
 @pytest.mark.parametrize("unbuffered", ["0", "1"])
-def test_item3_non_blocking_stdout_pipe_gets_every_byte(targets_npy, tmp_path, unbuffered):
+def test_non_blocking_stdout_pipe_gets_every_byte(targets_npy, tmp_path, unbuffered):
     ref = tmp_path / "ref.csv"
     assert main(["aim", str(targets_npy), "-o", str(ref)]) == 0
     r, w = os.pipe()
@@ -182,7 +182,7 @@ def test_item3_non_blocking_stdout_pipe_gets_every_byte(targets_npy, tmp_path, u
     assert b"".join(chunks) == ref.read_bytes()
 
 
-def test_item3_write_all_continues_short_writes(monkeypatch):
+def test_write_all_continues_short_writes(monkeypatch):
     real = os.write
     calls = []
 
@@ -204,7 +204,7 @@ def test_item3_write_all_continues_short_writes(monkeypatch):
     assert len(calls) == -(-len(data) // 777)
 
 
-def test_item3_write_all_waits_on_a_full_non_blocking_pipe():
+def test_write_all_waits_on_a_full_non_blocking_pipe():
     r, w = os.pipe()
     os.set_blocking(w, False)
     data = os.urandom(1 << 20)         # 16 times what a Linux pipe holds
@@ -225,7 +225,7 @@ def test_item3_write_all_waits_on_a_full_non_blocking_pipe():
     assert done.is_set() and bytes(got) == data
 
 
-def test_item3_write_all_broken_pipe_is_raised():
+def test_write_all_broken_pipe_is_raised():
     r, w = os.pipe()
     os.close(r)
     with pytest.raises(BrokenPipeError):
@@ -233,7 +233,7 @@ def test_item3_write_all_broken_pipe_is_raised():
     os.close(w)
 
 
-def test_item3_fd_writer_keeps_the_error_and_drops_the_rest():
+def test_fd_writer_keeps_the_error_and_drops_the_rest():
     r, w = os.pipe()
     os.close(r)
     fw = atomic.FdWriter(w)
@@ -244,7 +244,7 @@ def test_item3_fd_writer_keeps_the_error_and_drops_the_rest():
     os.close(w)
 
 
-# ============================================================================ item 6
+# ====================================================== signals during start-up
 HOOK = """
 import os, signal, sys
 class Hook:
@@ -261,7 +261,7 @@ sys.exit(main())
 
 @pytest.mark.parametrize("sig,code", [("SIGINT", 130), ("SIGTERM", 143), ("SIGHUP", 129)])
 @pytest.mark.parametrize("mod", ["numpy", "ntheo_pin.cli.common"])
-def test_item6_signal_during_start_up_exits_quietly(targets, mod, sig, code):
+def test_signal_during_start_up_exits_quietly(targets, mod, sig, code):
     """The signal arrives while the command line's modules are imported (start-up)."""
     rc, out, err = child(["aim", targets], code=HOOK.format(mod=mod, sig=sig))
     clean(err)
@@ -270,21 +270,21 @@ def test_item6_signal_during_start_up_exits_quietly(targets, mod, sig, code):
     assert out == ""
 
 
-def test_item6_signal_while_the_command_module_is_imported(targets):
+def test_signal_while_the_command_module_is_imported(targets):
     rc, out, err = child(["aim", targets], code=HOOK.format(mod="ntheo_pin.cli.aim", sig="SIGINT"))
     clean(err)
     assert rc == 130, err
     assert out == ""
 
 
-def test_item6_import_leaves_the_handlers_as_they_were():
+def test_import_leaves_the_handlers_as_they_were():
     code = ("import signal; before = signal.getsignal(signal.SIGINT); "
             "import ntheo_pin.cli.main; assert signal.getsignal(signal.SIGINT) is before")
     assert subprocess.run([sys.executable, "-c", code], env=env(), timeout=60).returncode == 0
 
 
-# ============================================================================ item 12
-def test_item12_unknown_option_prints_the_commands_usage(targets, capsys):
+# =================================================== usage of an unknown option
+def test_unknown_option_prints_the_commands_usage(targets, capsys):
     with pytest.raises(SystemExit) as exc:
         main(["view", str(targets), "--no-such-option"])   # (view has --quiet now)
     err = capsys.readouterr().err
@@ -293,7 +293,7 @@ def test_item12_unknown_option_prints_the_commands_usage(targets, capsys):
     assert "unrecognized arguments: --no-such-option" in err
 
 
-def test_item12_unknown_option_of_aim_prints_aims_usage(targets, capsys):
+def test_unknown_option_of_aim_prints_aims_usage(targets, capsys):
     with pytest.raises(SystemExit):
         main(["aim", str(targets), "--no-such-option"])
     assert capsys.readouterr().err.startswith("usage: ntheo aim ")

@@ -1,6 +1,6 @@
 """Hostile URDFs and meshes: huge trees refused before Pinocchio, memory, meshes outside a package.
 
-Items 7, 8 (mesh size) and 10 of the second hostile-environment round.  The
+Huge trees, the mesh size limit and meshes outside their package.  The
 deep chain runs in a child process (Pinocchio crashed on it: a crash must not
 take pytest with it), the memory of a 300-joint model is the peak RSS of a
 child; the mesh rules are checked through :func:`ntheo_pin.viz.robot.visual_model`
@@ -17,8 +17,8 @@ import warnings
 from pathlib import Path
 
 import pytest
+from helpers import run_cli
 
-from ntheo_pin.cli import main
 from ntheo_pin.robot import urdf_read
 
 #: The limits (read from the module when it has them: the file also runs on older code).
@@ -53,15 +53,6 @@ def env() -> dict:
         [str(ROOT)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]))
 
 
-def run(argv, capsys):
-    try:
-        rc = main([str(a) for a in argv])
-    except SystemExit as exc:
-        rc = exc.code
-    out, err = capsys.readouterr()
-    return rc, out, err
-
-
 def robot(extra: str = "", visual: str = "", name: str = "r") -> str:
     return HEAD.format(name=name, visual=visual) + extra + "</robot>\n"
 
@@ -88,13 +79,13 @@ def targets(tmp_path) -> Path:
     return p
 
 
-# ============================================================================ item 7
-def test_item7_limits_are_generous_for_real_robots():
+# ===================================== huge URDF trees refused before Pinocchio
+def test_limits_are_generous_for_real_robots():
     assert urdf_read.MAX_URDF_LINKS == MAX_URDF_LINKS and urdf_read.MAX_URDF_DEPTH == MAX_URDF_DEPTH
     assert MAX_URDF_LINKS >= 10 * 83 and MAX_URDF_DEPTH >= 5 * 15   # example-robot-data's largest
 
 
-def test_item7_5000_fixed_links_in_a_chain_refused_not_a_crash(targets, tmp_path):
+def test_5000_fixed_links_in_a_chain_refused_not_a_crash(targets, tmp_path):
     u = tmp_path / "deep.urdf"
     u.write_text(fixed_chain(5000))
     p = subprocess.run([sys.executable, "-c", "import sys; from ntheo_pin.cli import main; "
@@ -104,26 +95,26 @@ def test_item7_5000_fixed_links_in_a_chain_refused_not_a_crash(targets, tmp_path
     assert "deep.urdf" in p.stderr and f"limit of {MAX_URDF_LINKS}" in p.stderr
 
 
-def test_item7_deeper_than_the_depth_limit_refused(targets, tmp_path, capsys):
+def test_deeper_than_the_depth_limit_refused(targets, tmp_path, capsys):
     u = tmp_path / "deep.urdf"
     u.write_text(fixed_chain(MAX_URDF_DEPTH + 50))
-    rc, out, err = run(["aim", targets, "--urdf", u, *CHAIN], capsys)
+    rc, out, err = run_cli(["aim", targets, "--urdf", u, *CHAIN], capsys)
     assert rc == 2, err
     assert f"link 'f{MAX_URDF_DEPTH + 49}' is {MAX_URDF_DEPTH + 50} joints from the root" in err
     assert out == ""
 
 
-def test_item7_at_the_depth_limit_accepted(targets, tmp_path, capsys):
+def test_at_the_depth_limit_accepted(targets, tmp_path, capsys):
     u = tmp_path / "deep.urdf"
     u.write_text(fixed_chain(MAX_URDF_DEPTH - 1))
-    rc, _, err = run(["aim", targets, "--urdf", u, *CHAIN], capsys)
+    rc, _, err = run_cli(["aim", targets, "--urdf", u, *CHAIN], capsys)
     assert rc == 0, err
 
 
-def test_item7_2000_joints_on_one_link_refused(targets, tmp_path, capsys):
+def test_2000_joints_on_one_link_refused(targets, tmp_path, capsys):
     u = tmp_path / "star.urdf"
     u.write_text(star(2000))
-    rc, out, err = run(["aim", targets, "--urdf", u, *CHAIN], capsys)
+    rc, out, err = run_cli(["aim", targets, "--urdf", u, *CHAIN], capsys)
     assert rc == 2, err
     assert "2003 <link> elements: more than the limit of 1000" in err and "star.urdf" in err
 
@@ -142,7 +133,7 @@ print((peak - base) / 1024.0, ",".join(res.status))
 """
 
 
-def test_item7_300_joints_on_one_link_stay_under_200_mb(tmp_path):
+def test_300_joints_on_one_link_stay_under_200_mb(tmp_path):
     """Peak RSS of setting up and aiming a 300-joint model, beyond the same for a small one."""
     u = tmp_path / "star300.urdf"
     u.write_text(star(300))
@@ -154,7 +145,7 @@ def test_item7_300_joints_on_one_link_stay_under_200_mb(tmp_path):
     assert float(mib) < 200.0, f"{mib} MiB more for 300 joints"
 
 
-# ============================================================================ items 10 and 8
+# ======================================== meshes outside the package, mesh size
 @pytest.fixture
 def workspace(tmp_path):
     """tmp/secret/x.stl outside; tmp/ws/src/mypkg/{meshes,urdf}; a link in meshes/ to the secret."""
@@ -191,7 +182,7 @@ def _drawn(pkg: Path, filename: str, **kw) -> tuple[bool, list[str]]:
 
 
 @pytest.mark.parametrize("name", ["package://mypkg/meshes/ok.stl", "ok.stl", "./ok.stl"])
-def test_item10_meshes_inside_are_drawn(workspace, name):
+def test_meshes_inside_are_drawn(workspace, name):
     _, pkg = workspace
     drawn, warned = _drawn(pkg, name)
     assert drawn and warned == []
@@ -203,7 +194,7 @@ def test_item10_meshes_inside_are_drawn(workspace, name):
     ("package://mypkg/../../../secret/x.stl", "outside the folder of package 'mypkg'"),
     ("package://mypkg/meshes/link.stl", "outside the folder of package 'mypkg'"),
 ])
-def test_item10_meshes_outside_are_a_named_warning_and_not_drawn(workspace, name, why):
+def test_meshes_outside_are_a_named_warning_and_not_drawn(workspace, name, why):
     _, pkg = workspace
     drawn, warned = _drawn(pkg, name)
     assert not drawn
@@ -212,36 +203,36 @@ def test_item10_meshes_outside_are_a_named_warning_and_not_drawn(workspace, name
     assert "--allow-mesh-outside" in warned[0]
 
 
-def test_item10_allow_mesh_outside_draws_them(workspace):
+def test_allow_mesh_outside_draws_them(workspace):
     _, pkg = workspace
     drawn, warned = _drawn(pkg, "../../../../secret/x.stl", allow_outside=True)
     assert drawn and warned == []
 
 
-def test_item10_absolute_file_url_stays_allowed(workspace):
+def test_absolute_file_url_stays_allowed(workspace):
     tmp, pkg = workspace
     drawn, warned = _drawn(pkg, f"file://{tmp / 'secret' / 'x.stl'}")
     assert drawn and warned == []
 
 
-def test_item10_view_page_does_not_embed_an_outside_mesh(workspace, tmp_path, capsys):
+def test_view_page_does_not_embed_an_outside_mesh(workspace, tmp_path, capsys):
     tmp, pkg = workspace
     u = _mesh_robot(pkg, "package://mypkg/../../../secret/x.stl")
     t = tmp_path / "t.csv"
     t.write_text("x,y,z\n1.0,2.0,0.5\n")
     page = tmp_path / "page.html"
-    rc, out, err = run(["view", t, "--urdf", u, *CHAIN, "--package-dir", pkg.parent,
+    rc, out, err = run_cli(["view", t, "--urdf", u, *CHAIN, "--package-dir", pkg.parent,
                         "--html", page], capsys)
     assert rc == 0, err
     assert "outside the folder of package 'mypkg'" in err
     html = page.read_bytes()
     assert b"solid secret" not in html and base64.b64encode(STL)[:40] not in html
-    rc, _, err = run(["view", t, "--urdf", u, *CHAIN, "--package-dir", pkg.parent,
+    rc, _, err = run_cli(["view", t, "--urdf", u, *CHAIN, "--package-dir", pkg.parent,
                       "--html", page, "--allow-mesh-outside"], capsys)
     assert rc == 0 and "outside" not in err, err
 
 
-def test_item8_mesh_file_over_the_size_limit_not_read(workspace):
+def test_mesh_file_over_the_size_limit_not_read(workspace):
     from ntheo_pin.viz import robot as viz_robot
     MAX_MESH_BYTES = getattr(viz_robot, "MAX_MESH_BYTES", 128 << 20)
     _, pkg = workspace

@@ -7,7 +7,7 @@ import io
 
 import numpy as np
 import pytest
-from conftest import random_instrument
+from helpers import random_instrument
 from scipy.spatial.transform import Rotation
 
 from ntheo_pin import Theodolite

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import random_instrument
+from helpers import random_instrument
 from scipy.spatial.transform import Rotation
 
 from ntheo_pin.core.kinematics import aim_residual, beam_range, wrap_angle

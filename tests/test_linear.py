@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import random_instrument
+from helpers import random_instrument
 from test_exact import face_ref, horizontal_laser
 
 from ntheo_pin import SolverError, Theodolite

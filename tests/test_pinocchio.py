@@ -6,7 +6,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import yourdfpy
-from conftest import random_instrument
+from helpers import random_instrument
 
 from ntheo_pin import InputFileError, Theodolite
 from ntheo_pin.core.lie import swap_twist_order

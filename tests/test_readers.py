@@ -15,41 +15,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import named_line, old, run_cli, untouched
 
-from ntheo_pin.cli import main
 from ntheo_pin.errors import InputFileError
 from ntheo_pin.files import _readers
 from ntheo_pin.files.tables import format_floats, iter_table, read_table
-
-OLD = b"OLD CONTENT, must survive\n"
-
-
-def run(argv, capsys):
-    """main() in process: (exit code, stdout, stderr); an escaping exception is reported as the code."""
-    try:
-        rc = main([str(a) for a in argv])
-    except SystemExit as exc:
-        rc = exc.code
-    except BaseException as exc:  # noqa: BLE001 - that is the bug being tested
-        rc = f"escaped {type(exc).__name__}: {exc}"[:300]
-    out, err = capsys.readouterr()
-    return rc, out, err
-
-
-def old(path: Path) -> Path:
-    path.write_bytes(OLD)
-    return path
-
-
-def untouched(path: Path) -> None:
-    assert path.read_bytes() == OLD
-    assert not [n for n in os.listdir(path.parent) if n.startswith(".tmp-")]
-
-
-def named_line(err: str, name: str) -> int | None:
-    import re
-    m = re.search(re.escape(name) + r":(\d+):", err)
-    return int(m.group(1)) if m else None
 
 
 # ----------------------------------------------------------------------------- CSV, hostile
@@ -59,7 +29,7 @@ def test_carriage_returns_are_our_error_with_the_line(tmp_path, capsys, body):
     src = tmp_path / "cr.csv"
     src.write_bytes(body)
     dest = old(tmp_path / "out.csv")
-    rc, _, err = run(["aim", src, "-o", dest], capsys)
+    rc, _, err = run_cli(["aim", src, "-o", dest], capsys)
     assert rc == 2, err
     assert named_line(err, src.name) in (1, 2) and "carriage return" in err, err
     untouched(dest)
@@ -69,7 +39,7 @@ def test_field_over_131072_characters_names_line_and_column(tmp_path, capsys):
     src = tmp_path / "long.csv"
     src.write_text("x,y,z\n1000,2000," + "5" * 140000 + "\n")
     dest = old(tmp_path / "out.csv")
-    rc, _, err = run(["aim", src, "-o", dest], capsys)
+    rc, _, err = run_cli(["aim", src, "-o", dest], capsys)
     assert rc == 2, err
     assert named_line(err, src.name) == 2 and "'z'" in err and len(err) < 2000, err[:500]
     untouched(dest)
@@ -78,7 +48,7 @@ def test_field_over_131072_characters_names_line_and_column(tmp_path, capsys):
 def test_huge_field_in_an_ignored_column_names_that_column(tmp_path, capsys):
     src = tmp_path / "note.csv"
     src.write_text("x,y,z,note\n1000,2000,500," + "a" * 140000 + "\n")
-    rc, _, err = run(["aim", src, "-o", tmp_path / "o.csv"], capsys)
+    rc, _, err = run_cli(["aim", src, "-o", tmp_path / "o.csv"], capsys)
     assert rc == 2, err
     assert named_line(err, src.name) == 2 and "'note'" in err and len(err) < 2000, err[:500]
 
@@ -88,7 +58,7 @@ def test_non_ascii_digits_are_not_numbers(tmp_path, capsys, digit):
     src = tmp_path / "t.csv"
     src.write_text(f"x,y,z\n{digit}000,2000,500\n", encoding="utf-8")
     dest = old(tmp_path / "out.csv")
-    rc, _, err = run(["aim", src, "-o", dest], capsys)
+    rc, _, err = run_cli(["aim", src, "-o", dest], capsys)
     assert rc == 2, err
     assert named_line(err, src.name) == 2 and "'x'" in err and "not a number" in err, err
     untouched(dest)
@@ -120,7 +90,7 @@ def test_empty_npy_is_our_error(tmp_path, capsys):
     src = tmp_path / "empty.npy"
     src.write_bytes(b"")
     dest = old(tmp_path / "out.csv")
-    rc, _, err = run(["aim", src, "-o", dest], capsys)
+    rc, _, err = run_cli(["aim", src, "-o", dest], capsys)
     assert rc == 2, err
     assert src.name in err and "empty" in err, err
     untouched(dest)
@@ -131,7 +101,7 @@ def test_npy_header_with_unbalanced_parenthesis_is_our_error(tmp_path, capsys):
     np.save(b, np.zeros((2, 3)))
     src = tmp_path / "tok.npy"
     src.write_bytes(b.getvalue().replace(b"(2, 3)", b"(2, 3"))
-    rc, _, err = run(["aim", src, "-o", tmp_path / "o.csv"], capsys)
+    rc, _, err = run_cli(["aim", src, "-o", tmp_path / "o.csv"], capsys)
     assert rc == 2, err
     assert src.name in err and "header" in err, err
 
@@ -142,7 +112,7 @@ def test_npy_header_with_an_overflowing_shape_is_our_error(tmp_path, capsys):
         np.lib.format.write_array_header_1_0(fh, {"descr": "<f8", "fortran_order": False,
                                                   "shape": (2, 10 ** 9, 10 ** 9)})
         fh.write(b"\0" * 48)
-    rc, _, err = run(["aim", src, "-o", tmp_path / "o.csv"], capsys)
+    rc, _, err = run_cli(["aim", src, "-o", tmp_path / "o.csv"], capsys)
     assert rc == 2, err
     assert src.name in err, err
 

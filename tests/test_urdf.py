@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import random_instrument
+from helpers import random_instrument
 
 from ntheo_pin import InputFileError, InstrumentError, Theodolite
 from ntheo_pin.cli import main
@@ -283,7 +283,6 @@ def test_nearly_parallel_skew_axes_keep_visuals_near_the_instrument(tmp_path):
 
 
 # ------------------------------------------------------------------ located URDF messages
-# (ported from the hostile-input issue, items 6 and 7)
 from ntheo_pin.cli import main as _cli_main  # noqa: E402
 
 _PAN_TILT = Path(__file__).resolve().parent / "data" / "pan_tilt.urdf"

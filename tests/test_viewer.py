@@ -29,7 +29,7 @@ from html.parser import HTMLParser
 
 import numpy as np
 import pytest
-from conftest import random_instrument
+from helpers import random_instrument
 
 from ntheo_pin import Theodolite
 from ntheo_pin.cli import main

@@ -1,9 +1,8 @@
 """The live viewer: only loopback Host and Origin headers answered; SIGINT/SIGHUP exit codes.
 
-Item 11 (a DNS-rebinding page must not read the scene: 403 for a foreign
-``Host``, for the page, the static files and the websocket) and the viewer part
-of item 12 (``ntheo view`` stopped by SIGINT/SIGHUP exits 130/129) of the
-second hostile-environment round.  Requests are raw ``http.client`` requests
+A DNS-rebinding page must not read the scene: 403 for a foreign ``Host``, for
+the page, the static files and the websocket; ``ntheo view`` stopped by
+SIGINT/SIGHUP exits 130/129.  Requests are raw ``http.client`` requests
 with the headers set by hand; the child viewer is waited for on its announced
 URL (a blocking read), not by sleeping.
 """
@@ -49,7 +48,7 @@ def live():
 
 @pytest.mark.parametrize("host", ["127.0.0.1", "127.0.0.1:{port}", "localhost", "LOCALHOST:{port}",
                                   "[::1]", "[::1]:{port}"])
-def test_item11_loopback_hosts_answered(live, host):
+def test_loopback_hosts_answered(live, host):
     _, port = live
     assert request(port, "/static/", [("Host", host.format(port=port))]) == 200
 
@@ -58,29 +57,29 @@ def test_item11_loopback_hosts_answered(live, host):
                                   "localhost.evil.com:{port}", "127.0.0.2:{port}", "0.0.0.0:{port}",
                                   "[::2]:{port}", "127.0.0.1:{port}:1", ""])
 @pytest.mark.parametrize("path", ["/static/", "/static/main.min.js", "/", "/nothing"])
-def test_item11_foreign_hosts_get_403(live, host, path):
+def test_foreign_hosts_get_403(live, host, path):
     _, port = live
     assert request(port, path, [("Host", host.format(port=port))]) == 403
 
 
-def test_item11_malformed_host_refused(live):
+def test_malformed_host_refused(live):
     _, port = live
     assert request(port, "/static/", [("Host", "127.0.0.1 evil")]) in (400, 403)  # tornado: 400
 
 
-def test_item11_websocket_with_a_foreign_host_gets_403_not_the_scene(live):
+def test_websocket_with_a_foreign_host_gets_403_not_the_scene(live):
     _, port = live
     evil = f"evil.example.com:{port}"
     assert request(port, "/", [("Host", evil), ("Origin", f"http://{evil}")] + WS_HEADERS) == 403
 
 
-def test_item11_websocket_from_a_foreign_origin_gets_403(live):
+def test_websocket_from_a_foreign_origin_gets_403(live):
     _, port = live
     assert request(port, "/", [("Host", f"127.0.0.1:{port}"), ("Origin", "http://evil.example.com")]
                    + WS_HEADERS) == 403
 
 
-def test_item11_websocket_from_the_served_page_is_accepted(live):
+def test_websocket_from_the_served_page_is_accepted(live):
     _, port = live
     assert request(port, "/", [("Host", f"127.0.0.1:{port}"), ("Origin", f"http://127.0.0.1:{port}")]
                    + WS_HEADERS) == 101
@@ -89,20 +88,20 @@ def test_item11_websocket_from_the_served_page_is_accepted(live):
 @pytest.mark.parametrize("value,ok", [("127.0.0.1", True), ("localhost:1", True), ("[::1]:65535", True),
                                       (None, False), ("127.0.0.1:", False), ("localhost:123456", False),
                                       ("example.com", False), ("127.0.0.1\r\nX: y", False)])
-def test_item11_host_allowed(value, ok):
+def test_host_header_allowed_only_for_a_loopback_name_and_valid_port(value, ok):
     assert viz_server.host_allowed(value) is ok
 
 
 @pytest.mark.parametrize("value,ok", [(None, True), ("http://127.0.0.1:7000", True), ("http://localhost", True),
                                       ("https://127.0.0.1", False), ("null", False),
                                       ("http://evil.example.com", False), ("http://127.0.0.1.evil.com", False)])
-def test_item11_origin_allowed(value, ok):
+def test_websocket_origin_allowed_only_when_absent_or_loopback_http(value, ok):
     assert viz_server.origin_allowed(value) is ok
 
 
-# ============================================================================ item 12
+# ========================================== the live viewer stopped by a signal
 @pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGHUP, 129)])
-def test_item12_live_viewer_stopped_by_a_signal_exits_128_plus_it(tmp_path, sig, code):
+def test_live_viewer_stopped_by_a_signal_exits_128_plus_it(tmp_path, sig, code):
     t = tmp_path / "t.csv"
     t.write_text("x,y,z\n1000,2000,500\n")
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(
