@@ -7,6 +7,9 @@ from __future__ import annotations
 
 import os
 import re
+import resource
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -98,3 +101,48 @@ def named_line(err: str, fname: str) -> int | None:
 def no_traceback(err: str) -> None:
     """Assert stderr holds no Python traceback."""
     assert "Traceback" not in err, err[-2000:]
+
+
+# ----------------------------------------------------------------------------- child processes
+ROOT = Path(__file__).resolve().parents[1]
+
+#: The entry point in a child that also reports how many bytes it read while ``main`` ran:
+#: ``rchar`` of ``/proc/self/io`` (every ``read``-like system call: files, devices, pipes)
+#: after minus before, written to the file named by the first argument.
+COUNTING_ENTRY = r'''
+import sys
+def rchar():
+    with open("/proc/self/io") as fh:
+        return int(next(ln for ln in fh if ln.startswith("rchar:")).split()[1])
+report = sys.argv.pop(1)
+from ntheo_pin.cli import main
+before = rchar()
+try:
+    rc = main()
+finally:
+    with open(report, "w") as fh:
+        fh.write(str(rchar() - before))
+sys.exit(rc)
+'''
+
+
+def child_env() -> dict:
+    """``os.environ`` with this checkout first on ``PYTHONPATH``."""
+    rest = [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
+    return dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), *rest]))
+
+
+def run_counting_reads(argv, report: Path, *, as_limit: int | None = None,
+                       timeout: float = 120) -> tuple[int, str, int]:
+    """Run ``ntheo ARGV`` in a child (under ``RLIMIT_AS`` = ``as_limit`` bytes when given).
+
+    Returns ``(exit code, stderr, bytes read while main ran)``; ``report`` is the scratch
+    file the child writes the count to.  ``timeout`` only guards against a hang.
+    """
+    def limit():
+        if as_limit:
+            resource.setrlimit(resource.RLIMIT_AS, (as_limit, as_limit))
+    p = subprocess.run([sys.executable, "-c", COUNTING_ENTRY, str(report), *map(str, argv)],
+                       env=child_env(), preexec_fn=limit, stdout=subprocess.DEVNULL,
+                       stderr=subprocess.PIPE, timeout=timeout, check=False)
+    return p.returncode, p.stderr.decode("utf-8", "replace"), int(report.read_text())

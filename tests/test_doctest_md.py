@@ -1,7 +1,9 @@
 """Tests of the Markdown doc-test runner itself (tests/doctest_md.py): matching, parsing, running, failures."""
 
+import contextlib
+import os
 import sys
-import time
+import threading
 from pathlib import Path
 
 import pytest
@@ -159,9 +161,34 @@ def test_stdout_and_stderr_merged_in_order(tmp_path):
 
 
 def test_background_child_does_not_block(tmp_path):
-    t = time.monotonic()
-    run(tmp_path, "```console\n$ sleep 60 & echo started\nstarted\n```\n")
-    assert time.monotonic() - t < 10
+    """The runner returns while a background child that shares its output still runs.
+
+    The child (``cat GATE``) blocks until the test opens the FIFO GATE for writing, which
+    it does only after the runner returned or a hang guard of 120 s ran out: a runner
+    that waits for the child returns only after the release, and the test fails.
+    """
+    gate = tmp_path / "gate"
+    os.mkfifo(gate)
+    released = threading.Event()
+    outcome: dict = {}
+
+    def page():
+        try:
+            run(tmp_path, f"```console\n$ cat {gate} & echo started\nstarted\n```\n")
+        except BaseException as exc:  # noqa: BLE001 - reported below
+            outcome["error"] = exc
+        outcome["returned_before_release"] = not released.is_set()
+
+    runner = threading.Thread(target=page, daemon=True)
+    runner.start()
+    runner.join(timeout=120)          # a hang guard, not a measurement
+    released.set()
+    with contextlib.suppress(OSError):  # ENXIO: the child is gone already (killed by the runner)
+        os.close(os.open(gate, os.O_WRONLY | os.O_NONBLOCK))
+    runner.join(timeout=120)
+    assert not runner.is_alive(), "the runner did not return even after the child was released"
+    assert "error" not in outcome, outcome.get("error")
+    assert outcome["returned_before_release"], "the runner waited for the background child"
 
 
 def test_wrappers_first_on_path_run_this_interpreter_and_package(tmp_path):

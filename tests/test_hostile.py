@@ -20,18 +20,27 @@ from __future__ import annotations
 import json
 import os
 import re
-import resource
 import signal
 import subprocess
 import sys
 import tempfile
-import time
 import uuid
 from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import OLD, named_line, no_traceback, old, run_cli, run_cli_bytes, temporaries, untouched
+from helpers import (
+    OLD,
+    child_env,
+    named_line,
+    no_traceback,
+    old,
+    run_cli,
+    run_cli_bytes,
+    run_counting_reads,
+    temporaries,
+    untouched,
+)
 
 from ntheo_pin import ErrorModel
 
@@ -39,43 +48,19 @@ ROOT = Path(__file__).resolve().parents[1]
 PAN_TILT = ROOT / "tests" / "data" / "pan_tilt.urdf"
 OBS_A = ROOT / "docs" / "example" / "obs_A.csv"
 HORIZONTAL_LASER = ROOT / "docs" / "example" / "instruments" / "horizontal-laser.json"
-ENTRY = "import sys; from ntheo_pin.cli import main; sys.exit(main())"
 TARGETS = "x,y,z\n1000,2000,500\n-3000,1500,800\n"
 CHAIN = ["--joints", "head_pan", "head_tilt", "--frame", "camera_link", "--axis", "x"]
 
 
 # ----------------------------------------------------------------------------- helpers
-def spawn(argv, *, cwd=None, env=None, as_limit=None, **kw):
-    """The entry point in a subprocess (optionally under RLIMIT_AS)."""
-    def pre():
-        if as_limit:
-            resource.setrlimit(resource.RLIMIT_AS, (as_limit, as_limit))
-    if env is None:
-        env = dict(os.environ, PYTHONPATH=os.pathsep.join(
-            [str(ROOT)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]))
-    return subprocess.Popen([sys.executable, "-c", ENTRY, *[str(a) for a in argv]], cwd=cwd,
-                            env=env, preexec_fn=pre, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, **kw)
-
-
-def finish(p, timeout=20):
-    """(exit code, stderr text, peak RSS MiB) of a spawned child."""
-    t_end = time.time() + timeout
-    while p.poll() is None and time.time() < t_end:
-        time.sleep(0.01)
-    if p.poll() is None:
+def finish(p, timeout=60):
+    """(exit code, stderr text) of a spawned child; ``timeout`` only guards against a hang."""
+    try:
+        _, err = p.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
         p.kill()
-    err = p.stderr.read().decode("utf-8", "replace")
-    return p.returncode, err
-
-
-def peak_rss_mib(argv, **kw):
-    """Run the entry point to completion; (exit code, stderr, peak RSS of that child in MiB)."""
-    p = spawn(argv, **kw)
-    err = p.stderr.read().decode("utf-8", "replace")
-    _, status, ru = os.wait4(p.pid, 0)
-    p.returncode = os.waitstatus_to_exitcode(status)
-    return p.returncode, err, ru.ru_maxrss / 1024.0
+        _, err = p.communicate()
+    return p.returncode, err.decode("utf-8", "replace")
 
 
 def one_error_line(err: str) -> str:
@@ -100,16 +85,15 @@ def targets(tmp_path) -> Path:
 
 
 @pytest.fixture(scope="module")
-def angles_1m(tmp_path_factory) -> Path:
-    """1,000,000 rows theta1,theta2 (.npy): `ntheo forward` on it spends ~1 s, writes 64 MB."""
+def angles_1k(tmp_path_factory) -> Path:
+    """1000 rows theta1,theta2 (.npy) for `ntheo forward`."""
     rng = np.random.default_rng(0)
-    n = 1_000_000
-    p = tmp_path_factory.mktemp("big") / "ang1m.npy"
+    n = 1000
+    p = tmp_path_factory.mktemp("angles") / "ang1k.npy"
     np.save(p, np.column_stack([rng.uniform(0, 6, n), rng.uniform(0.2, 2.9, n)]))
     return p
 
 
-# ================== outputs on /dev/shm and through /proc/self/cwd are replaced
 @pytest.fixture
 def shm_dir():
     d = Path("/dev/shm")
@@ -180,62 +164,135 @@ def test_calibrate_report_on_dev_full_leaves_output_untouched(tmp_path, capsys):
     untouched(a)  # all outputs or none
 
 
-def test_error_map_output_is_a_directory_leaves_csv_untouched(tmp_path, capsys):
+def test_error_map_output_is_a_directory_leaves_csv_untouched(tmp_path, capsys, monkeypatch):
     g = old(tmp_path / "g.csv")
     (tmp_path / "map.png").mkdir()
-    t0 = time.time()
+    work = _record_error_map_work(monkeypatch)
     rc, out, err = run_cli(["error-map", "-o", tmp_path / "map.png", "--csv", g,
-                        "--resolution", "3", "--mc-check", "0"], capsys)
+                            "--resolution", "3", "--mc-check", "0"], capsys)
     assert rc == 2, err
-    assert "map.png" in err and "directory" in err
+    assert "map.png" in err
+    assert "directory" in err
     assert out == ""
-    assert time.time() - t0 < 1.0, "the output paths must be checked before any work"
+    assert work == [], f"work done before the output paths were checked: {work}"
     untouched(g)
+    # the same recorder sees the work of a run whose outputs are fine (it can fail)
+    rc, out, err = run_cli(["error-map", "-o", tmp_path / "map2.png", "--csv", tmp_path / "g2.csv",
+                            "--resolution", "3", "--mc-check", "0"], capsys)
+    assert rc == 0, err
+    assert {"load_instrument", "error_map", "plot_error_map"} <= set(work), work
+
+
+def _record_error_map_work(monkeypatch) -> list[str]:
+    """Record (and let run) every call of error-map's work: instrument, map, picture."""
+    from ntheo_pin.cli import error_map as cmd
+    calls: list[str] = []
+    for name in ("load_instrument", "error_map", "plot_error_map"):
+        real = getattr(cmd, name)
+
+        def spy(*a, _real=real, _name=name, **k):
+            calls.append(_name)
+            return _real(*a, **k)
+        monkeypatch.setattr(cmd, name, spy)
+    return calls
 
 
 # ======================================= a signal while the output is committed
-def _interrupt_while_committing(tmp_path, angles_1m, sig):
-    """Run `forward` into out.npy (old content there), send `sig` as soon as anything
-    besides out.npy appears in the folder (the temporary being written or renamed)."""
+#: The entry point in a child whose first temporary output (``.tmp-*``, created by
+#: ``os.open``) or whose rename of it (``os.replace``) is a gate: the child writes one byte
+#: to the descriptor ANNOUNCE and waits for a byte (or EOF) on GO before going on.  The
+#: parent signals the child at that moment: no polling, no timing.
+GATED_ENTRY = r'''
+import os, sys
+announce, go, where = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3]
+del sys.argv[1:4]
+real_open, real_replace, gated = os.open, os.replace, []
+
+def gate():
+    gated.append(where)
+    os.write(announce, b"!")
+    os.close(announce)
+    os.read(go, 1)
+
+def is_temporary(path):
+    return os.path.basename(os.fspath(path)).startswith(".tmp-")
+
+def gated_open(path, flags, *args, **kw):
+    fd = real_open(path, flags, *args, **kw)
+    if where == "create" and not gated and flags & os.O_CREAT and is_temporary(path):
+        gate()
+    return fd
+
+def gated_replace(src, dst, *args, **kw):
+    if where == "rename" and not gated and is_temporary(src):
+        gate()
+    return real_replace(src, dst, *args, **kw)
+
+os.open, os.replace = gated_open, gated_replace
+from ntheo_pin.cli import main
+sys.exit(main())
+'''
+
+
+def _interrupt_at(tmp_path, angles, sig, where):
+    """Run `forward` into out.npy (old content there); send `sig` when the child stands
+    at `where`: "create" (its temporary was just created: the signal interrupts the
+    write) or "rename" (about to rename the temporary over out.npy, with the signals
+    held back: the signal is handled after the commit)."""
     d = tmp_path / "dest"
     d.mkdir()
     dest = old(d / "out.npy")
-    p = spawn(["forward", angles_1m, "-o", dest])
-    seen = False
-    t_end = time.time() + 9
-    while p.poll() is None and time.time() < t_end:
-        if any(n != "out.npy" for n in os.listdir(d)):
+    announce_r, announce_w = os.pipe()
+    go_r, go_w = os.pipe()
+    p = subprocess.Popen([sys.executable, "-c", GATED_ENTRY, str(announce_w), str(go_r), where,
+                          "forward", str(angles), "-o", str(dest)],
+                         env=child_env(), pass_fds=(announce_w, go_r),
+                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    os.close(announce_w)
+    os.close(go_r)
+    try:
+        announced = os.read(announce_r, 1)   # b"" (EOF): the child ended without the gate
+        if announced:
+            assert temporaries(d) != [], "the gate came before the temporary existed"
             p.send_signal(sig)
-            seen = True
-            break
-        time.sleep(0.0005)
-    rc, err = finish(p, timeout=9)
-    assert seen, f"no temporary file seen in {d} while the output was written (rc {rc})"
+    finally:
+        os.close(announce_r)
+        os.close(go_w)                        # lets the child go on (EOF) if it still waits
+    rc, err = finish(p)
+    assert announced, f"the child never created/renamed a temporary in {d} (rc {rc}): {err[-1500:]}"
     return rc, err, d, dest
 
 
-def _check_interrupted(rc, err, d, dest, code):
+def _check_interrupted(rc, err, d, code):
     assert rc == code, f"exit {rc}, expected {code}; stderr:\n{err[-2000:]}"
     no_traceback(err)
     one_error_line(err)
     assert sorted(os.listdir(d)) == ["out.npy"], f"left behind: {os.listdir(d)}"
-    data = dest.read_bytes()
-    if data != OLD:  # the signal came after the commit: then the new file must be complete
-        arr = np.load(dest)
-        assert arr.shape == (1_000_000,)
 
 
-def test_sigterm_while_committing_removes_temporary(tmp_path, angles_1m):
-    _check_interrupted(*_interrupt_while_committing(tmp_path, angles_1m, signal.SIGTERM), 143)
+@pytest.mark.parametrize(("sig", "code"), [(signal.SIGTERM, 143), (signal.SIGHUP, 129),
+                                           (signal.SIGINT, 130)], ids=["term", "hup", "int"])
+def test_signal_while_the_output_is_written_removes_the_temporary(tmp_path, angles_1k, sig,
+                                                                   code):
+    rc, err, d, dest = _interrupt_at(tmp_path, angles_1k, sig, "create")
+    _check_interrupted(rc, err, d, code)
+    assert dest.read_bytes() == OLD, "the old output was replaced by an interrupted run"
 
 
-def test_sighup_while_committing_removes_temporary(tmp_path, angles_1m):
-    _check_interrupted(*_interrupt_while_committing(tmp_path, angles_1m, signal.SIGHUP), 129)
+@pytest.mark.parametrize(("sig", "code"), [(signal.SIGTERM, 143), (signal.SIGHUP, 129),
+                                           (signal.SIGINT, 130)], ids=["term", "hup", "int"])
+def test_signal_while_the_output_is_renamed_is_held_until_it_is_complete(tmp_path, angles_1k,
+                                                                         sig, code):
+    rc, err, d, dest = _interrupt_at(tmp_path, angles_1k, sig, "rename")
+    _check_interrupted(rc, err, d, code)
+    assert dest.read_bytes() != OLD, "a signal held back during the rename stopped it"
+    assert np.load(dest).shape == (1000,), "the output must be the new, complete file"
 
 
-def test_ctrl_c_prints_one_line_not_a_traceback(tmp_path, angles_1m):
-    rc, err, d, dest = _interrupt_while_committing(tmp_path, angles_1m, signal.SIGINT)
-    _check_interrupted(rc, err, d, dest, 130)
+def test_ctrl_c_prints_one_line_not_a_traceback(tmp_path, angles_1k):
+    rc, err, d, dest = _interrupt_at(tmp_path, angles_1k, signal.SIGINT, "create")
+    assert rc == 130, err
+    assert one_error_line(err).startswith("ntheo: interrupted (SIGINT)"), err
 
 
 # ========================================== hostile JSON, NPY and spool folders
@@ -403,16 +460,20 @@ def test_full_tmpdir_while_spooling_to_stdout_exit_2_or_done(full_tmpdir, angles
 AS_LIMIT = 3 << 30   # 3 GiB of address space: the program itself needs ~1.5 GiB
 
 
-def _refused_promptly(argv, fname, t_max=6.0, **kw):
-    t0 = time.time()
-    p = spawn(argv, as_limit=AS_LIMIT, **kw)
-    rc, err = finish(p, timeout=15)
-    dt = time.time() - t0
+#: Bytes a refused command may read in all (its own modules' files, the other inputs);
+#: the JSON size limit is 16 MiB, the refused inputs here are endless or 2 GiB.
+READ_BUDGET = 64 << 20
+
+
+def _refused_unread(argv, fname, tmp_path):
+    """Exit 2 naming `fname`, in bounded memory, having read less than READ_BUDGET bytes."""
+    rc, err, read = run_counting_reads(argv, tmp_path / "read-count", as_limit=AS_LIMIT)
     assert rc == 2, f"exit {rc}; stderr:\n{err[-1500:]}"
     no_traceback(err)
-    assert "MemoryError" not in err and "Cannot allocate memory" not in err, err
+    assert "MemoryError" not in err
+    assert "Cannot allocate memory" not in err, err
     assert fname in err, err
-    assert dt < t_max, f"took {dt:.1f} s: the input was read instead of refused"
+    assert read < READ_BUDGET, f"read {read} bytes: the input was read instead of refused"
     return err
 
 
@@ -420,7 +481,7 @@ def _refused_promptly(argv, fname, t_max=6.0, **kw):
 def test_json_symlink_to_dev_zero_refused(tmp_path, targets, option):
     (tmp_path / "zero.json").symlink_to("/dev/zero")
     extra = ["--urdf", PAN_TILT, *CHAIN] if option == "--q0" else []
-    _refused_promptly(["aim", targets, *extra, option, tmp_path / "zero.json"], "zero.json")
+    _refused_unread(["aim", targets, *extra, option, tmp_path / "zero.json"], "zero.json", tmp_path)
 
 
 def _sparse(path: Path, size: int, head: bytes = b"") -> Path:
@@ -432,7 +493,7 @@ def _sparse(path: Path, size: int, head: bytes = b"") -> Path:
 
 def test_json_over_the_size_limit_refused_up_front(tmp_path, targets):
     big = _sparse(tmp_path / "big.json", 2 << 30, b'{"name": "x"')   # 2 GiB, sparse
-    err = _refused_promptly(["aim", targets, "--instrument", big], "big.json")
+    err = _refused_unread(["aim", targets, "--instrument", big], "big.json", tmp_path)
     assert re.search(r"limit|too large|larger than", err, re.I), err
 
 

@@ -10,12 +10,11 @@ import io
 import os
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import named_line, old, run_cli, untouched
+from helpers import named_line, old, run_cli, run_counting_reads, untouched
 
 from ntheo_pin.errors import InputFileError
 from ntheo_pin.files import _readers
@@ -72,16 +71,16 @@ def test_trailing_comma_names_the_column(tmp_path):
     assert ei.value.line == 2 and ei.value.column == "z" and "trailing comma" in str(ei.value)
 
 
-def test_dev_zero_csv_is_refused_promptly_in_bounded_memory(tmp_path):
+def test_dev_zero_csv_is_refused_in_bounded_memory_after_one_bounded_line(tmp_path):
+    """The first line of an endless file is cut at the line limit (4 MiB), not read on."""
     (tmp_path / "zero.csv").symlink_to("/dev/zero")
-    code = ("import sys, resource; resource.setrlimit(resource.RLIMIT_AS, (3 << 30, 3 << 30)); "
-            "from ntheo_pin.cli import main; sys.exit(main(sys.argv[1:]))")
-    t0 = time.time()
-    p = subprocess.run([sys.executable, "-c", code, "aim", str(tmp_path / "zero.csv"), "-o",
-                        str(tmp_path / "o.csv")], capture_output=True, text=True, timeout=60)
-    assert p.returncode == 2, p.stderr[-1500:]
-    assert "zero.csv" in p.stderr and "Traceback" not in p.stderr and "MemoryError" not in p.stderr
-    assert time.time() - t0 < 30
+    rc, err, read = run_counting_reads(["aim", tmp_path / "zero.csv", "-o", tmp_path / "o.csv"],
+                                       tmp_path / "read-count", as_limit=3 << 30)
+    assert rc == 2, err[-1500:]
+    assert "zero.csv" in err
+    assert "Traceback" not in err
+    assert "MemoryError" not in err
+    assert read < 64 << 20, f"read {read} bytes of an endless input"
     assert not (tmp_path / "o.csv").exists()
 
 
