@@ -311,7 +311,7 @@ def line_matches(want: str, got: str) -> bool:
     m = rx.fullmatch(got)
     if m is None:
         return False
-    return all(_close(w, float(g)) for w, g in zip(floats, m.groups()))
+    return all(_close(w, float(g)) for w, g in zip(floats, m.groups(), strict=False))
 
 
 def output_matches(expected: str, actual: str) -> bool:

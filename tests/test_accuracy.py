@@ -49,13 +49,15 @@ def write(tmp_path, name, text):
 # ----------------------------------------------------------------------------- error model
 def test_paper_model_holds_the_papers_figures_and_converts_units():
     m = ErrorModel.paper()
-    assert m.turntable_arcsec == (3.0, 3.0) and m.turntable_distribution == "uniform"
+    assert m.turntable_arcsec == (3.0, 3.0)
+    assert m.turntable_distribution == "uniform"
     assert (m.tracker_a_um, m.tracker_b_um_per_m) == (7.5, 3.0)
     # uniform +-a -> sigma a / sqrt(3); exact arithmetic up to rounding (1e-15 relative)
     assert np.allclose(m.turntable_sigma(), 3.0 * math.pi / 648000 / math.sqrt(3), rtol=1e-15)
     assert np.isclose(m.point_sigma("tracker", 2.0), (7.5 + 6.0) * 1e-6 / math.sqrt(3), rtol=1e-15)
     s = m.axis_sigma(1e-3)   # mm instrument: 15 um -> 0.015 mm; gaussian: sigma = value
-    assert np.isclose(s[10], 0.015, rtol=1e-15) and np.isclose(s[8], 2.5e-6, rtol=1e-15)
+    assert np.isclose(s[10], 0.015, rtol=1e-15)
+    assert np.isclose(s[8], 2.5e-6, rtol=1e-15)
 
 
 def test_error_model_round_trips_through_its_dict():
@@ -66,13 +68,16 @@ def test_error_model_round_trips_through_its_dict():
 def test_only_keeps_one_source():
     m = ErrorModel.paper()
     t = m.only("laser_axis")
-    assert t.turntable_arcsec == (0.0, 0.0) and t.tracker_a_um == 0.0 and t.psd_a_um == 0.0
-    assert t.axis_direction_urad == (0.0, 0.0, 2.5) and t.axis_point_um == (0.0, 0.0, 15.0)
+    assert t.turntable_arcsec == (0.0, 0.0)
+    assert t.tracker_a_um == 0.0
+    assert t.psd_a_um == 0.0
+    assert t.axis_direction_urad == (0.0, 0.0, 2.5)
+    assert t.axis_point_um == (0.0, 0.0, 15.0)
     with pytest.raises(ErrorModelError, match="unknown error source"):
         m.only("wind")
 
 
-@pytest.mark.parametrize("text, field, words", [
+@pytest.mark.parametrize(("text", "field", "words"), [
     ('{"turntable": {"theta1_arcsec": 3}, "wind": 1}', "wind", "unknown key"),
     ('{"tracker": {"a_um": 7.5, "c_um": 1}}', "tracker.c_um", "unknown key"),
     ('{"axes": {"laser_axis": {"direction_urad": 1, "pointum": 2}}}', "axes.laser_axis.pointum",
@@ -92,8 +97,10 @@ def test_bad_error_model_is_rejected_naming_field_and_file(tmp_path, text, field
     with pytest.raises(ErrorModelError) as ei:
         ErrorModel.from_json(p)
     msg = str(ei.value)
-    assert ei.value.field == field and f"'{field}'" in msg
-    assert str(p) in msg and words in msg
+    assert ei.value.field == field
+    assert f"'{field}'" in msg
+    assert str(p) in msg
+    assert words in msg
     assert ei.value.line == 2           # the text starts on line 2 of the file
 
 
@@ -122,7 +129,7 @@ _LINE_TEXT = """{
 }"""
 
 
-@pytest.mark.parametrize("path, line", [
+@pytest.mark.parametrize(("path", "line"), [
     ([], 1),                            # top level
     (["tracker"], 3),
     (["tracker", "a_um"], 4),
@@ -136,14 +143,17 @@ _LINE_TEXT = """{
 def test_line_of_finds_keys_and_falls_back_to_the_deepest_present(path, line):
     assert line_of(_LINE_TEXT, path) == line
     assert line_of(_LINE_TEXT, tuple(path)) == line
-    assert line_of("", path) is None and line_of(None, path) is None
+    assert line_of("", path) is None
+    assert line_of(None, path) is None
 
 
 def test_top_level_error_model_error_gives_line_1(tmp_path):
     # line_of's top-level fallback (as in instrument.py): a non-object file is at line 1
     with pytest.raises(ErrorModelError) as ei:
         ErrorModel.from_json(write(tmp_path, "list.json", "\n[1, 2]"))
-    assert ei.value.line == 1 and ei.value.field is None and "list.json:1:" in str(ei.value)
+    assert ei.value.line == 1
+    assert ei.value.field is None
+    assert "list.json:1:" in str(ei.value)
 
 
 # ----------------------------------------------------------------------------- module layout
@@ -357,14 +367,19 @@ def test_cli_experiment_json_shape(capsys):
 def test_cli_experiment_text_table(capsys):
     rc, out, err = run(["experiment", "--targets", "10"], capsys)
     assert rc == 0, err
-    assert "paper Table 3, RMSE" in out and "turntable" in out and "laser_axis" in out
+    assert "paper Table 3, RMSE" in out
+    assert "turntable" in out
+    assert "laser_axis" in out
 
 
 @pytest.mark.parametrize("text", ['{"tracker": {"a_um": -1}}', '{"foo": 1}', "{"])
 def test_cli_experiment_bad_model_exits_2(tmp_path, capsys, text):
     p = write(tmp_path, "m.json", text)
     rc, out, err = run(["experiment", "--error-model", p], capsys)
-    assert rc == 2 and out == "" and "ntheo: error:" in err and "m.json" in err
+    assert rc == 2
+    assert out == ""
+    assert "ntheo: error:" in err
+    assert "m.json" in err
 
 
 def test_cli_experiment_bad_targets_exit_2(capsys):
@@ -381,7 +396,8 @@ def test_cli_error_map_writes_png_and_csv(tmp_path, capsys):
     assert rc == 0, err
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     rows = list(csv.DictReader(io.StringIO(out_csv.read_text())))
-    assert len(rows) == 63 and {r["status"] for r in rows} == {"ok"}
+    assert len(rows) == 63
+    assert {r["status"] for r in rows} == {"ok"}
     assert all(float(r["z"]) == 5000.0 and float(r["miss_um"]) > 0 for r in rows)
     assert out.count("MC check") == 2
     # 400 samples: ~4 % scatter of an RMS; the spot checks must agree within 20 %
@@ -411,13 +427,16 @@ def test_cli_error_map_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, ex
     extra = [str(bad) if x == "BAD" else x for x in extra]
     png, out_csv = tmp_path / "map.png", tmp_path / "map.csv"
     rc, out, err = run(["error-map", *extra, "-o", png, "--csv", out_csv], capsys)
-    assert rc == 2 and "ntheo: error:" in err
-    assert not png.exists() and not out_csv.exists()
+    assert rc == 2
+    assert "ntheo: error:" in err
+    assert not png.exists()
+    assert not out_csv.exists()
 
 
 def test_cli_error_map_missing_output_directory_exits_2(tmp_path, capsys):
     rc, out, err = run(["error-map", "-o", tmp_path / "nope" / "map.png"], capsys)
-    assert rc == 2 and "does not exist" in err
+    assert rc == 2
+    assert "does not exist" in err
 
 
 # ----------------------------------------------------------------------------- QA fixes
@@ -446,7 +465,9 @@ def test_line_foot_matches_least_squares_and_survives_near_parallel_lines():
     # amplification on a 10 mm offset).
     wa = np.array([1e-8, 0.0, 1.0]) / math.hypot(1e-8, 1.0)
     foot = line_foot(wa, np.array([0.0, 0.0, 10.0]), np.array([0.0, 0.0, 1.0]), np.zeros(3))
-    assert np.all(np.isfinite(foot)) and abs(foot[0]) < 1e-6 and abs(foot[1]) < 1e-6
+    assert np.all(np.isfinite(foot))
+    assert abs(foot[0]) < 1e-6
+    assert abs(foot[1]) < 1e-6
 
 
 def _nearpar(angle):
@@ -471,11 +492,16 @@ def test_cli_nearly_parallel_axes_exit_2_without_traceback(tmp_path, capsys):
     inst = tmp_path / "np.json"
     _nearpar(1e-8).to_json(inst)
     rc, out, err = run(["experiment", "--instrument", inst, "--targets", "5"], capsys)
-    assert rc == 2 and "parallel" in err and "Traceback" not in err
+    assert rc == 2
+    assert "parallel" in err
+    assert "Traceback" not in err
     png = tmp_path / "np.png"
     rc, out, err = run(["error-map", "--instrument", inst, "-o", png, "--resolution", "5",
                         "--mc-check", "0"], capsys)
-    assert rc == 2 and "parallel" in err and "Traceback" not in err and not png.exists()
+    assert rc == 2
+    assert "parallel" in err
+    assert "Traceback" not in err
+    assert not png.exists()
 
 
 def test_results_are_invariant_under_a_rigid_motion_of_the_set_up():
@@ -589,6 +615,8 @@ def test_cli_experiment_with_unaimable_targets_says_so_and_exits_3(tmp_path, cap
     rc, out, err = run(["experiment", "--error-model", m, "--targets", "10", "--json"], capsys)
     assert rc == 3
     d = json.loads(out)
-    assert d["ok"] < d["n"] and not d["all_ok"]
+    assert d["ok"] < d["n"]
+    assert not d["all_ok"]
     assert sum(v for k, v in d["status_counts"].items() if k != "ok") == d["n"] - d["ok"]
-    assert "ntheo: warning: run with all sources:" in err and "could not be computed" in err
+    assert "ntheo: warning: run with all sources:" in err
+    assert "could not be computed" in err

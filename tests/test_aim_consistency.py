@@ -16,7 +16,7 @@ def _own_check(theo, theta, T):
         W = np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
         return np.eye(3) + np.sin(t) * W + (1 - np.cos(t)) * W @ W
     out = []
-    for (t1, t2), x in zip(theta, T):
+    for (t1, t2), x in zip(theta, T, strict=True):
         R1, R2 = rot(theo.vertical.direction, t1), rot(theo.horizontal.direction, t2)
         p = R1 @ (R2 @ (theo.laser.point - theo.horizontal.point) + theo.horizontal.point
                   - theo.vertical.point) + theo.vertical.point

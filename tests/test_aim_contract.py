@@ -133,8 +133,10 @@ def test_face_rule_is_the_same_on_instrument_and_chain(limited, method, face, fa
     lo, hi = theo.horizontal_limits
     assert np.all((b.theta[:, 1] >= lo - 1e-12) & (b.theta[:, 1] <= hi + 1e-12))
     bad = ~ok
-    assert np.all(a.face[bad] == 0) and np.all(b.face[bad] == 0)
-    assert np.all(a.pointing_error[bad] > 0) and np.all(b.pointing_error[bad] > 0)
+    assert np.all(a.face[bad] == 0)
+    assert np.all(b.face[bad] == 0)
+    assert np.all(a.pointing_error[bad] > 0)
+    assert np.all(b.pointing_error[bad] > 0)
     if face_rule == "strict":
         assert np.all(a.face[ok] == face)
     elif face == 2:     # the limits (0.6, 3.6) lie mostly on face 1: rows move there
@@ -160,9 +162,11 @@ def test_look_at_takes_the_face_rule(limited):
     prefer = theo.aim(T, 2, face_rule="prefer")
     i = int(np.flatnonzero((strict.status == "out_of_limits") & prefer.ok)[0])
     _, one = chain.look_at(T[i] * 1e-3, face=2, face_rule="strict")
-    assert one.status.tolist() == ["out_of_limits"] and one.face.tolist() == [0]
+    assert one.status.tolist() == ["out_of_limits"]
+    assert one.face.tolist() == [0]
     _, one = chain.look_at(T[i] * 1e-3, face=2)
-    assert one.status.tolist() == ["ok"] and one.face.tolist() == [1]
+    assert one.status.tolist() == ["ok"]
+    assert one.face.tolist() == [1]
 
 
 def test_face_all_is_the_same_on_instrument_and_chain(limited):
@@ -176,7 +180,9 @@ def test_face_all_is_the_same_on_instrument_and_chain(limited):
     ok = a.ok
     assert np.abs(wrap_angle(a.theta[ok] - b.theta[ok])).max() <= 1e-9
     out = a.status == "out_of_limits"
-    assert out.any() and np.all(a.face[out] == 0) and np.all(a.pointing_error[out] > 0)
+    assert out.any()
+    assert np.all(a.face[out] == 0)
+    assert np.all(a.pointing_error[out] > 0)
     # the best in-limit pointing of either face: the same angle off on both forms
     np.testing.assert_allclose(a.pointing_error[out], b.pointing_error[out], rtol=0, atol=1e-7)
 

@@ -57,5 +57,7 @@ def g():
     mod = _load()
     assert mod.main(["-o", str(tmp_path / "api"), "probe"]) == 1
     out = capsys.readouterr().out
-    assert "literal-block marker" in out and "raw ``" in out and "3 problem(s)" in out, out
+    assert "literal-block marker" in out, out
+    assert "raw ``" in out, out
+    assert "3 problem(s)" in out, out
     sys.modules.pop("probe", None)

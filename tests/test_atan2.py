@@ -19,7 +19,7 @@ def _many(y, x, out):
 def _ulps(y: np.ndarray, x: np.ndarray) -> np.ndarray:
     out = np.empty_like(y)
     _many(y, x, out)
-    ref = np.array([math.atan2(a, b) for a, b in zip(y, x)])
+    ref = np.array([math.atan2(a, b) for a, b in zip(y, x, strict=True)])
     return np.abs(out - ref) / np.spacing(np.abs(ref))
 
 
@@ -50,5 +50,7 @@ def test_zeros_infinities_nan_and_extremes_follow_the_c_library():
              (1.0, -1e-320), (1e308, 1e-308), (-1e308, 1e308)]
     for y, x in cases:
         a, b = atan2(y, x), math.atan2(y, x)
-        assert a == b and math.copysign(1.0, a) == math.copysign(1.0, b), (y, x)
-    assert math.isnan(atan2(math.nan, 1.0)) and math.isnan(atan2(1.0, math.nan))
+        assert a == b, (y, x)
+        assert math.copysign(1.0, a) == math.copysign(1.0, b), (y, x)
+    assert math.isnan(atan2(math.nan, 1.0))
+    assert math.isnan(atan2(1.0, math.nan))

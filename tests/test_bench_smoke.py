@@ -31,7 +31,8 @@ def test_bench_quick_prints_the_table(capsys):
     # 4 methods x 2 data sets, plus ikpy's 2 rows when it is installed (else "skipped")
     assert len(solved) == (10 if load().ikpy_available() else 8)
     for ln in solved:  # on-beam targets at 0.5..100 m: no solver may fail
-        assert int(ln[30:40]) > 0 and int(ln[75:85]) == 0, ln
+        assert int(ln[30:40]) > 0, ln
+        assert int(ln[75:85]) == 0, ln
 
 
 def test_pinocchio_loop_matches_exact(paper):
@@ -41,7 +42,8 @@ def test_pinocchio_loop_matches_exact(paper):
     im = InstrumentModel.from_theodolite(paper)
     pth, pst = bench.pinocchio_loop(paper, im, T)
     ex = paper.aim(T, face=1, method="exact")
-    assert np.all(pst == "ok") and np.all(ex.status == "ok")
+    assert np.all(pst == "ok")
+    assert np.all(ex.status == "ok")
     # independent Gauss-Newton through Pinocchio's kinematics: 1e-10 rad (both at machine precision,
     # Pinocchio's model is the URDF text round trip of the instrument)
     assert np.abs(bench.wrap_angle(pth - ex.theta)).max() <= 1e-10
@@ -61,7 +63,8 @@ def test_ikpy_loop_matches_exact(paper):
     T, th = bench.random_targets(paper, 6, seed=4)
     ith, ist = bench.ikpy_loop(paper, bench.ikpy_chain(paper), T)
     ex = paper.aim(T, face=1, method="exact")
-    assert np.all(ist == "ok") and np.all(ex.status == "ok")
+    assert np.all(ist == "ok")
+    assert np.all(ex.status == "ok")
     # ikpy's forward kinematics is its own (URDF text, metres): 1e-10 rad as for Pinocchio
     assert np.abs(bench.wrap_angle(ith - ex.theta)).max() <= 1e-10
     assert np.abs(bench.wrap_angle(ith - th)).max() <= 1e-10

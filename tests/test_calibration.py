@@ -80,7 +80,7 @@ def line_errors(est: Theodolite, true: Theodolite):
     """Per axis: angle between directions [rad], distance of est's point from the true line."""
     out = []
     for a, b in zip((est.vertical, est.horizontal, est.laser),
-                    (true.vertical, true.horizontal, true.laser)):
+                    (true.vertical, true.horizontal, true.laser), strict=True):
         ang = np.arctan2(np.linalg.norm(np.cross(a.direction, b.direction)), a.direction @ b.direction)
         off = np.linalg.norm(np.cross(a.point - b.point, b.direction))
         out.append((float(ang), float(off)))
@@ -92,7 +92,7 @@ def true_parameters(res, true: Theodolite) -> np.ndarray:
     delta = np.empty(N_PARAMS)
     for k, (e, t) in enumerate(zip((res.instrument.vertical, res.instrument.horizontal,
                                     res.instrument.laser),
-                                   (true.vertical, true.horizontal, true.laser))):
+                                   (true.vertical, true.horizontal, true.laser), strict=True)):
         e1, e2 = res.basis[k]
         delta[4 * k] = t.direction @ e1
         delta[4 * k + 1] = t.direction @ e2
@@ -154,7 +154,8 @@ def test_noise_free_calibration_recovers_the_lines_to_1e_9():
         true = true_instrument(seed)
         th, X = observations(true, rng, n_poses=20, n_points=3)
         res = calibrate(th, X, unit="mm")
-        assert res.converged and res.warnings == []
+        assert res.converged
+        assert res.warnings == []
         for ang, off in line_errors(res.instrument, true):
             assert ang < 1e-9   # [rad]
             assert off < 1e-9   # [mm] (stricter than 1e-9 m)
@@ -170,7 +171,8 @@ def test_noisy_round_trip_meets_the_issue_accuracy(seed):
     true = true_instrument(seed)
     th, X = observations(true, rng, n_poses=24, n_points=4, sigma=SIGMA_MM)
     res = calibrate(th, X, unit="mm")
-    assert res.converged and res.warnings == []
+    assert res.converged
+    assert res.warnings == []
     # residuals: perpendicular part of 3-D isotropic noise has E|r|^2 = 2 sigma^2;
     # 96 points -> the rms is within ~15% of sigma sqrt(2) at many sigma
     assert 0.8 < res.rms / (SIGMA_MM * np.sqrt(2)) < 1.2
@@ -225,7 +227,7 @@ def test_reported_covariance_agrees_with_monte_carlo():
         m2.append(d @ np.linalg.solve(res.covariance, d))
     z = np.array(z)
     # the sample std of 80 unit normals is 1 +- 0.08 (1 sigma); 0.75..1.25 is > 3 sigma
-    assert np.all((0.75 < z.std(axis=0)) & (z.std(axis=0) < 1.25)), z.std(axis=0)
+    assert np.all((z.std(axis=0) > 0.75) & (z.std(axis=0) < 1.25)), z.std(axis=0)
     # the mean of 80 chi^2(12) draws is 12 +- 0.55 (1 sigma); 10..14 is > 3.5 sigma
     assert 10.0 < np.mean(m2) < 14.0, np.mean(m2)
 
@@ -237,7 +239,8 @@ def test_encoder_zero_offsets_are_absorbed_by_the_home_lines():
     th, X = observations(true, rng, n_poses=20, n_points=3)
     readings = th - np.array([0.2, -0.1])  # true angle = reading + offset
     res = calibrate(readings, X, unit="mm")
-    assert res.converged and res.max < 1e-9  # [mm]: the offset instrument explains the data exactly
+    assert res.converged
+    assert res.max < 1e-9
     q = np.stack([rng.uniform(-np.pi, np.pi, 50), rng.uniform(0.1, 3.0, 50)], axis=1)
     Pt, Vt = beam(true, q + np.array([0.2, -0.1]))
     Pc, Vc = beam(res.instrument, q)
@@ -255,9 +258,11 @@ def test_initial_instrument_and_metre_unit_give_the_same_lines():
     c = calibrate(th, X / 1000.0, unit="m")
     assert c.instrument.unit == "m"
     for ang, off in line_errors(b.instrument, a.instrument):
-        assert ang < 1e-9 and off < 1e-6  # same minimum from both starts (converged to 1e-13)
+        assert ang < 1e-9
+        assert off < 1e-6
     for ang, off in line_errors(c.instrument.in_unit("mm"), a.instrument):
-        assert ang < 1e-9 and off < 1e-6
+        assert ang < 1e-9
+        assert off < 1e-6
     assert c.rms * 1000.0 == pytest.approx(a.rms, rel=1e-6)
 
 
@@ -265,7 +270,8 @@ def test_initial_instrument_and_metre_unit_give_the_same_lines():
 def test_distinct_angles_is_circular():
     assert distinct_angles(np.array([np.pi - 1e-9, -np.pi + 1e-9]))[0] == 1
     n, span = distinct_angles(np.array([3.0, -3.0, 0.0]))
-    assert n == 3 and span == pytest.approx(2 * np.pi - 3.0)
+    assert n == 3
+    assert span == pytest.approx(2 * np.pi - 3.0)
 
 
 def test_two_theta2_values_warn_poorly_conditioned():
@@ -308,7 +314,7 @@ def test_bad_input_raises_clear_errors():
 
 # ----------------------------------------------------------------- command line
 def write_obs(path, th, X, header="theta1,theta2,x,y,z"):
-    lines = [header] + [",".join(repr(float(v)) for v in (*t, *x)) for t, x in zip(th, X)]
+    lines = [header] + [",".join(repr(float(v)) for v in (*t, *x)) for t, x in zip(th, X, strict=True)]
     path.write_text("\n".join(lines) + "\n")
 
 
@@ -326,12 +332,15 @@ def test_cli_calibrate_writes_instrument_and_report(tmp_path, capsys):
     cal = Theodolite.from_json(out)
     ref = calibrate(th, X, unit="mm")
     for ang, off in line_errors(cal, ref.instrument):
-        assert ang < 1e-12 and off < 1e-9  # the same computation (degrees converted exactly enough)
+        assert ang < 1e-12
+        assert off < 1e-9
     report = json.loads(rep.read_text())
     assert report["parameters"] == list(PARAM_NAMES)
-    assert len(report["std"]) == 12 and np.shape(report["correlation"]) == (12, 12)
+    assert len(report["std"]) == 12
+    assert np.shape(report["correlation"]) == (12, 12)
     assert report["residual_rms"] == pytest.approx(ref.rms, rel=1e-9)
-    assert report["warnings"] == [] and report["converged"] is True
+    assert report["warnings"] == []
+    assert report["converged"] is True
 
 
 def test_cli_poorly_conditioned_writes_but_exits_3(tmp_path, capsys):
@@ -346,8 +355,10 @@ def test_cli_poorly_conditioned_writes_but_exits_3(tmp_path, capsys):
     out = tmp_path / "cal.json"
     rc = main(["calibrate", str(obs), "-o", str(out)])
     err = capsys.readouterr().err
-    assert rc == 3 and out.exists()
-    assert "warning" in err and "theta2" in err
+    assert rc == 3
+    assert out.exists()
+    assert "warning" in err
+    assert "theta2" in err
 
 
 def _bad_case(tmp_path, kind):
@@ -387,8 +398,10 @@ def test_cli_bad_input_exit_2_and_nothing_written(tmp_path, capsys, kind):
     rc = main(["calibrate", str(obs), "-o", str(out), "--report", str(rep)])
     err = capsys.readouterr().err
     assert rc == 2
-    assert err.startswith("ntheo: error:") and needle in err, err
-    assert not out.exists() and not rep.exists()
+    assert err.startswith("ntheo: error:"), err
+    assert needle in err, err
+    assert not out.exists()
+    assert not rep.exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == [obs.name]  # no temporary files left
 
 
@@ -465,19 +478,23 @@ def test_points_close_together_on_each_beam_warn_even_when_converged(tmp_path, c
     th, X = close_observations(true, np.random.default_rng(5))
     res = calibrate(th, X, unit="mm")
     assert res.spread_median < 0.02
-    assert any("poorly spread" in w for w in res.warnings) and not res.ok
+    assert any("poorly spread" in w for w in res.warnings)
+    assert not res.ok
     # the CLI prints the warning and the report JSON carries it
     obs = tmp_path / "close.csv"
     write_obs(obs, th, X)
     out, rep = tmp_path / "cal.json", tmp_path / "rep.json"
     rc = main(["calibrate", str(obs), "-o", str(out), "--report", str(rep)])
     err = capsys.readouterr().err
-    assert rc == 3 and "poorly spread" in err
+    assert rc == 3
+    assert "poorly spread" in err
     r = json.loads(rep.read_text())
-    assert any("poorly spread" in w for w in r["warnings"]) and r["spread_median"] < 0.02
+    assert any("poorly spread" in w for w in r["warnings"])
+    assert r["spread_median"] < 0.02
     # well spread points (2-10 m) do not warn
     good = calibrate(*observations(true, np.random.default_rng(5), sigma=SIGMA_MM), unit="mm")
-    assert good.spread_median > 0.3 and not any("spread" in w for w in good.warnings)
+    assert good.spread_median > 0.3
+    assert not any("spread" in w for w in good.warnings)
 
 
 def test_chi2_quantile_matches_scipy():
@@ -493,16 +510,19 @@ def test_stated_sigma_flags_implausible_residuals_only():
     true = true_instrument(23)
     th, X = observations(true, rng, sigma=SIGMA_MM)
     ok = calibrate(th, X, unit="mm", sigma=SIGMA_MM)
-    assert ok.warnings == [] and ok.sigma_ratio == pytest.approx(1.0, abs=0.2)
+    assert ok.warnings == []
+    assert ok.sigma_ratio == pytest.approx(1.0, abs=0.2)
     big = calibrate(th, X, unit="mm", sigma=SIGMA_MM / 10)
-    assert any("implausibly large" in w for w in big.warnings) and not big.ok
+    assert any("implausibly large" in w for w in big.warnings)
+    assert not big.ok
     small = calibrate(th, X, unit="mm", sigma=SIGMA_MM * 10)
     assert any("implausibly small" in w for w in small.warnings)
     # a fit that converges but cannot explain the data: three 1 mm outliers
     X3 = X.copy()
     X3[[5, 40, 77]] += [1.0, -1.0, 0.5]
     res = calibrate(th, X3, unit="mm", sigma=SIGMA_MM)
-    assert res.converged and any("implausibly large" in w for w in res.warnings)
+    assert res.converged
+    assert any("implausibly large" in w for w in res.warnings)
     with pytest.raises(SolverError, match="sigma"):
         calibrate(th, X, unit="mm", sigma=-1.0)
 
@@ -516,9 +536,11 @@ def test_cli_sigma_warning_is_printed_and_reported(tmp_path, capsys):
     out, rep = tmp_path / "cal.json", tmp_path / "rep.json"
     rc = main(["calibrate", str(obs), "-o", str(out), "--report", str(rep), "--sigma", "0.001"])
     err = capsys.readouterr().err
-    assert rc == 3 and "implausibly large" in err
+    assert rc == 3
+    assert "implausibly large" in err
     r = json.loads(rep.read_text())
-    assert r["sigma"] == 0.001 and r["sigma_ratio"] > 5
+    assert r["sigma"] == 0.001
+    assert r["sigma_ratio"] > 5
     assert any("implausibly large" in w for w in r["warnings"])
     rc = main(["calibrate", str(obs), "-o", str(out), "--sigma", "0.01"])
     assert rc == 0

@@ -71,7 +71,7 @@ def _in_limit_angles(rng, n, margin=1e-6):
     return rng.uniform(lo, hi, (n, 2))
 
 
-@pytest.mark.parametrize("frame,axis,vec", [("camera_link", "x", [1, 0, 0]),
+@pytest.mark.parametrize(("frame", "axis", "vec"), [("camera_link", "x", [1, 0, 0]),
                                             ("camera_optical_frame", "z", [0, 0, 1])])
 def test_hand_written_head_reaches_every_reachable_in_limit_target(frame, axis, vec):
     q0 = {"torso_lift": 0.12, "arm_joint": 0.5}
@@ -179,7 +179,8 @@ def test_face_all_returns_both_faces_with_limit_status(paper):
     T = T[::97] * 1e-3
     res = chain.aim(T, face="all")
     assert np.all(np.bincount(res.index) == 2)
-    assert sorted(set(res.face.tolist())) == [1, 2] and np.all(res.status == "ok")
+    assert sorted(set(res.face.tolist())) == [1, 2]
+    assert np.all(res.status == "ok")
     for f in (1, 2):
         ref = paper.aim(T * 1e3, face=f, method="linear")
         got = res.theta[res.face == f]
@@ -198,8 +199,11 @@ def test_pinocchio_verification_and_linear_method_agree_with_exact():
     a = chain.aim(T)
     b = chain.aim(T, verify="pinocchio")
     c = chain.aim(T, method="linear")
-    assert np.all(a.ok) and np.all(b.ok) and np.all(c.ok)
-    assert np.abs(a.theta - b.theta).max() == 0 and np.abs(a.theta - c.theta).max() <= 1e-10
+    assert np.all(a.ok)
+    assert np.all(b.ok)
+    assert np.all(c.ok)
+    assert np.abs(a.theta - b.theta).max() == 0
+    assert np.abs(a.theta - c.theta).max() <= 1e-10
     np.testing.assert_allclose(a.residual, b.residual, atol=1e-12)
     np.testing.assert_allclose(a.range, b.range, atol=1e-12)
     assert b.extra["verify"] == "pinocchio"
@@ -212,8 +216,10 @@ def test_target_on_the_pan_axis_gets_the_best_pointing_at_the_pan_angle_of_q():
     L = chain.lines.vertical
     T = L.point + 3.0 * L.direction
     res = chain.aim(T)
-    assert res.status.tolist() == ["unreachable"] and res.face.tolist() == [0]
-    assert res.theta[0, 0] == 0.0 and res.theta[0, 1] == pytest.approx(LIMITS[1, 0])
+    assert res.status.tolist() == ["unreachable"]
+    assert res.face.tolist() == [0]
+    assert res.theta[0, 0] == 0.0
+    assert res.theta[0, 1] == pytest.approx(LIMITS[1, 0])
     P, V = IndependentFK(PAN_TILT, "camera_link", (1, 0, 0)).ray(res.theta)
     D = T - P[0]
     assert res.pointing_error[0] == pytest.approx(
@@ -281,7 +287,8 @@ def test_cli_urdf_form_equals_instrument_form_on_table2_grid(tmp_path, paper, ca
     assert len(u) == len(i) == len(T_mm) == 3060
     tu = np.array([[float(r["theta1"]), float(r["theta2"])] for r in u])
     ti = np.array([[float(r["theta1"]), float(r["theta2"])] for r in i])
-    assert {r["status"] for r in u} == {"ok"} and {r["face"] for r in u} == {"1"}
+    assert {r["status"] for r in u} == {"ok"}
+    assert {r["face"] for r in u} == {"1"}
     assert np.abs(wrap_angle(tu - ti)).max() <= ANGLE_TOL
     assert np.abs(wrap_angle(tu - theta)).max() <= ANGLE_TOL  # the generating angles
     np.testing.assert_allclose([float(r["range"]) for r in u],
@@ -308,13 +315,16 @@ def test_cli_pan_tilt_with_q0_exit_codes(tmp_path, capsys):
     out2 = tmp_path / "out2.csv"
     assert main(argv[:-1] + [str(out2)]) == 2
     err = capsys.readouterr().err
-    assert "ntheo: error:" in err and "knee" in err and "pan_tilt.urdf" in err
+    assert "ntheo: error:" in err
+    assert "knee" in err
+    assert "pan_tilt.urdf" in err
     assert not out2.exists()
     assert main(["aim", str(tmp_path / "t.csv"), "--urdf", str(PAN_TILT),
                  "--frame", "camera_link"]) == 2
     assert main(["aim", str(tmp_path / "t.csv"), "--urdf", str(PAN_TILT), "--joints", "a", "b",
                  "--frame", "camera_link", "-o", str(out2)]) == 2
-    assert "no joint named 'a'" in capsys.readouterr().err and not out2.exists()
+    assert "no joint named 'a'" in capsys.readouterr().err
+    assert not out2.exists()
 
 
 # ------------------------------------------------------------------ QA fixes
@@ -367,7 +377,8 @@ def test_direction_solutions_reproduce_reachable_directions_for_nearly_parallel_
     branches = [direction_solution(w1, w2, vl, u, sign) for sign in (1.0, -1.0)]
     sol = np.stack([np.stack(b[:2], axis=-1) for b in branches], axis=1)
     exact = branches[0][2] & branches[1][2]
-    assert np.all(exact) and np.all(np.isfinite(sol))
+    assert np.all(exact)
+    assert np.all(np.isfinite(sol))
     miss = [np.linalg.norm(_rot(w1, sol[:, b, 0], _rot(w2, sol[:, b, 1],
                                                         np.broadcast_to(vl, (200, 3)))) - u, axis=1)
             for b in range(2)]
@@ -395,7 +406,8 @@ def test_chain_on_nearly_parallel_instrument_urdf_is_a_clear_error(tmp_path, gap
     out = tmp_path / "o.csv"
     assert main(["aim", str(tmp_path / "t.csv"), "--urdf", str(path), "--joints", "vertical",
                  "horizontal", "--frame", "laser", "-o", str(out)]) == 2
-    assert "from parallel" in capsys.readouterr().err and not out.exists()
+    assert "from parallel" in capsys.readouterr().err
+    assert not out.exists()
 
 
 def test_chain_just_above_the_parallel_limit_aims_correctly(tmp_path):
@@ -411,12 +423,14 @@ def test_chain_just_above_the_parallel_limit_aims_correctly(tmp_path):
     P, V = fk.ray(theta)
     T = P + rng.uniform(0.05, 5.0, (60, 1)) * V
     res = chain.aim(T, face="all")
-    assert np.all(np.isfinite(res.theta)) and set(res.status) <= {"ok", "not_converged"}
+    assert np.all(np.isfinite(res.theta))
+    assert set(res.status) <= {"ok", "not_converged"}
     assert np.unique(res.index).size == len(T)
     ok = res.status == "ok"
     assert np.unique(res.index[ok]).size >= 0.95 * len(T)
     miss, k = _miss_and_range(fk, res.theta[ok], T[res.index[ok]])
-    assert miss.max() <= MISS_TOL_M and np.all(k > 0)
+    assert miss.max() <= MISS_TOL_M
+    assert np.all(k > 0)
 
 
 def test_q0_errors_name_the_q0_file_and_check_limits_and_fixed_joints(tmp_path):
@@ -465,7 +479,8 @@ def test_truly_unreachable_target_is_unreachable_in_both_forms(paper):
     for face in (1, 2, "all"):
         res = chain.aim(T, face=face)
         assert res.status.tolist() == ["unreachable"] * 3, res.status  # was not_converged
-        assert np.all(np.isfinite(res.theta)) and np.all(res.face == 0)
+        assert np.all(np.isfinite(res.theta))
+        assert np.all(res.face == 0)
     for face in (1, 2):
         assert paper.aim(T * 1e3, face=face, method="exact").status.tolist() == ["unreachable"] * 3
 
@@ -504,15 +519,18 @@ def test_paper_urdf_faces_agree_with_instrument_form_for_theta2_5_to_175_deg(pap
     T_mm = P + rng.uniform(2000.0, 10000.0, (n, 1)) * V
     chain = ChainAimer.from_urdf(PAPER_URDF, joints=("vertical", "horizontal"), frame="laser")
     got = chain.aim(T_mm * 1e-3, face=face)
-    assert set(got.status) == {"ok"} and np.all(got.face == face)
+    assert set(got.status) == {"ok"}
+    assert np.all(got.face == face)
     for method in ("linear", "exact"):
         ref = paper.aim(T_mm, face=face, method=method)
-        assert set(ref.status) == {"ok"} and np.all(ref.face == face)
+        assert set(ref.status) == {"ok"}
+        assert np.all(ref.face == face)
         assert np.abs(wrap_angle(got.theta - ref.theta)).max() <= ANGLE_TOL
     assert np.abs(wrap_angle(got.theta - theta)).max() <= ANGLE_TOL
     # the other face's request is answered on the other side
     other = chain.aim(T_mm * 1e-3, face=3 - face)
-    assert np.all(other.face == 3 - face) and np.all(np.sign(other.theta[:, 1]) == -np.sign(t2))
+    assert np.all(other.face == 3 - face)
+    assert np.all(np.sign(other.theta[:, 1]) == -np.sign(t2))
 
 
 def test_pan_tilt_chain_and_instrument_form_find_the_same_solutions_face_of_labels_them():
@@ -534,15 +552,18 @@ def test_pan_tilt_chain_and_instrument_form_find_the_same_solutions_face_of_labe
     free.continuous = np.array([False, False])
     rc = free.aim(T, face="all")
     lim = chain.aim(T, face="all")
-    assert np.all(lim.status == "ok") and np.all(np.bincount(lim.index) == 1)
-    assert np.all(lim.face == 1) and np.abs(lim.theta - rc.theta[rc.face == 1]).max() <= 1e-12
+    assert np.all(lim.status == "ok")
+    assert np.all(np.bincount(lim.index) == 1)
+    assert np.all(lim.face == 1)
+    assert np.abs(lim.theta - rc.theta[rc.face == 1]).max() <= 1e-12
     # the instrument form with the URDF's limits lists the in-limit lines only, as the chain
     assert np.array_equal(np.bincount(theo.aim(T, face="all").index), np.bincount(lim.index))
     d = theo.to_dict()
     d.pop("horizontal_limits", None)
     theo = Theodolite.from_dict(d)      # without limits: both lines per target, as `free`
     ri = theo.aim(T, face="all", method="exact")
-    assert np.all(np.bincount(rc.index) == 2) and np.all(np.bincount(ri.index) == 2)
+    assert np.all(np.bincount(rc.index) == 2)
+    assert np.all(np.bincount(ri.index) == 2)
     w1 = theo.vertical.direction
     _, Vi = theo.forward(ri.theta)
     w2m = _rot(w1, ri.theta[:, 0], np.broadcast_to(theo.horizontal.direction, Vi.shape))
@@ -551,7 +572,8 @@ def test_pan_tilt_chain_and_instrument_form_find_the_same_solutions_face_of_labe
         a, b = rc.theta[rc.index == n], ri.theta[ri.index == n]
         fa, fb = rc.face[rc.index == n], fi[ri.index == n]
         for f in (1, 2):
-            assert np.sum(fa == f) == 1 and np.sum(fb == f) == 1
+            assert np.sum(fa == f) == 1
+            assert np.sum(fb == f) == 1
             d = wrap_angle(a[fa == f] - b[fb == f])
             assert np.abs(d).max() <= ANGLE_TOL, (n, f, a, b)
 
@@ -591,7 +613,8 @@ def test_full_q_vector_and_look_at():
     fk = IndependentFK(PAN_TILT, "camera_link", [1, 0, 0], {"torso_lift": 0.15})
     P, V = fk.ray(np.array([[0.4, 0.3]]))
     q_new, row = chain.look_at(P[0] + 2.0 * V[0], q)
-    assert row.status.tolist() == ["ok"] and q_new[iq] == 0.15
+    assert row.status.tolist() == ["ok"]
+    assert q_new[iq] == 0.15
     np.testing.assert_allclose(chain.head_angles(q_new), [0.4, 0.3], atol=1e-10)
     # the same posture as a q0 vector gives the same default
     c2 = ChainAimer.from_urdf(PAN_TILT, joints=JOINTS, frame="camera_link", q0=q)
@@ -613,7 +636,8 @@ def test_a_new_q_retakes_the_lines_and_checks_them_again():
     np.testing.assert_allclose(second.theta, [[0.4, 0.3]], atol=1e-10)
     np.testing.assert_allclose(second.theta, fresh.aim(T).theta, atol=1e-12)
     assert np.abs(first.theta - second.theta).max() > 1e-3
-    assert second.q[0, iq] == 0.25 and first.q[0, iq] == 0.05
+    assert second.q[0, iq] == 0.25
+    assert first.q[0, iq] == 0.05
     # look_at at q1 again gives the q1 answer
     np.testing.assert_allclose(chain.look_at(T, q1)[1].theta, first.theta, atol=1e-12)
     # the POE check runs for every new q: a corrupted tilt axis is refused at the next new q
@@ -640,10 +664,12 @@ def test_one_target_fast_path_equals_the_general_path():
         batch = chain.aim(np.vstack([T, T[:1]]), face, q=q)      # N > 1: the general path
         for i in range(len(T)):
             one = chain.aim(T[i], face, q=q)
-            assert one.status[0] == batch.status[i] and one.face[0] == batch.face[i]
+            assert one.status[0] == batch.status[i]
+            assert one.face[0] == batch.face[i]
             for name in ("theta", "residual", "range", "axis_distance", "pointing_error", "q"):
                 np.testing.assert_allclose(getattr(one, name)[0], getattr(batch, name)[i],
                                            rtol=1e-12, atol=1e-12, err_msg=name)
-            assert one.iterations[0] == batch.iterations[i] and one.index.tolist() == [0]
+            assert one.iterations[0] == batch.iterations[i]
+            assert one.index.tolist() == [0]
             np.testing.assert_array_equal(one.targets[0], T[i])
         assert {"ok", "unreachable", "out_of_limits"} <= set(batch.status.tolist())

@@ -90,9 +90,10 @@ def _check_rows(chain, q, T, res, col):
     assert np.all(res.status == "ok")
     assert np.all(chain.in_limits(res.theta))
     Ts = np.asarray(T, dtype=float).reshape(-1, 3)[res.index]
-    for th, t in zip(res.theta, Ts):
+    for th, t in zip(res.theta, Ts, strict=True):
         P, V = _ray(model, data, fid, chain.with_head(q, th), col)
-        assert np.linalg.norm(np.cross(t - P, V)) < 1e-9 and (t - P) @ V > 0
+        assert np.linalg.norm(np.cross(t - P, V)) < 1e-9
+        assert (t - P) @ V > 0
 
 
 @pytest.fixture
@@ -133,7 +134,8 @@ def test_wide_pan_axis_hint_is_q_pan_angle(wide):
         q = chain.with_head(chain.q_home, (pan_q, 0.0))
         for face in (1, 2, "all"):
             r = chain.aim(T, face=face, q=q)
-            assert np.all(r.status == "ok") and np.all(r.extra["theta1_free"])
+            assert np.all(r.status == "ok")
+            assert np.all(r.extra["theta1_free"])
             assert np.all(r.theta[:, 0] == pan_q)
             _check_rows(chain, q, T[0], r, 0)
 

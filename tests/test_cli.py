@@ -55,7 +55,7 @@ def test_aim_output_file_and_degrees(tmp_path, targets_csv, capsys):
     assert run(["aim", targets_csv, "-o", out_deg, "--degrees", "--method", "linear"], capsys)[0] == 0
     r = parse_csv(out_rad.read_text())
     d = parse_csv(out_deg.read_text())
-    for a, b in zip(r, d):
+    for a, b in zip(r, d, strict=True):
         assert abs(np.rad2deg(float(a["theta1"])) - float(b["theta1"])) < 1e-12
 
 
@@ -70,7 +70,7 @@ def test_aim_exit_3_when_some_target_not_ok(tmp_path, capsys):
     assert all(np.isfinite(float(r["theta1"])) for r in rows)
 
 
-@pytest.mark.parametrize("content,line,words", [
+@pytest.mark.parametrize(("content", "line", "words"), [
     ("x,y\n1,2\n", 1, "missing column"),
     ("x,y,z\n1,2,3\n4,five,6\n", 3, "'five' is not a number"),
     ("", 1, "empty"),
@@ -99,7 +99,8 @@ def test_bad_instrument_exits_2_naming_field(tmp_path, targets_csv, capsys):
     o = tmp_path / "o.csv"
     rc, out, err = run(["aim", targets_csv, "--instrument", inst, "-o", o], capsys)
     assert rc == 2
-    assert "laser_axis.direction" in err and str(inst) in err
+    assert "laser_axis.direction" in err
+    assert str(inst) in err
     assert not o.exists()
 
 
@@ -145,7 +146,9 @@ def test_npy_in_and_out(tmp_path, capsys):
 def test_reproduce_prints_paper_and_ours(capsys):
     rc, out, err = run(["reproduce", "--method", "linear"], capsys)
     assert rc == 0, err
-    assert "paper (Table 2)" in out and "5.95e-11" in out and "ours, linear" in out
+    assert "paper (Table 2)" in out
+    assert "5.95e-11" in out
+    assert "ours, linear" in out
 
 
 def test_console_script_entry_point(targets_csv):
@@ -157,4 +160,5 @@ def test_console_script_entry_point(targets_csv):
     assert p.returncode == 0, p.stderr
     assert p.stdout.startswith("target,x,y,z,")
     p = subprocess.run([exe, "aim", "/nonexistent.csv"], capture_output=True, text=True, timeout=120)
-    assert p.returncode == 2 and "/nonexistent.csv" in p.stderr
+    assert p.returncode == 2
+    assert "/nonexistent.csv" in p.stderr

@@ -25,7 +25,8 @@ def test_every_command_module_has_a_parser():
 @pytest.mark.parametrize("name", sorted(SUB))
 def test_help_states_the_exit_codes(name):
     text = SUB[name].description or ""
-    assert "Exit codes: 0 " in text and "2 unusable input" in text, text
+    assert "Exit codes: 0 " in text, text
+    assert "2 unusable input" in text, text
 
 
 @pytest.mark.parametrize("name", sorted(SUB))
@@ -35,10 +36,7 @@ def test_every_option_has_a_help_text_with_its_default(name):
         if isinstance(action, argparse._HelpAction) or not action.option_strings:
             continue
         text = action.help or ""
-        if action.required:
-            ok = bool(text)
-        else:
-            ok = "default" in text
+        ok = bool(text) if action.required else "default" in text
         if not ok:
             missing.append(f"{'/'.join(action.option_strings)}: {text!r}")
     assert not missing, missing
@@ -54,7 +52,8 @@ def test_reproduce_table_rows_line_up_with_the_header(capsys):
     ends = [m.end() for m in re.finditer(r"theta\d (mean|RMSE)|max \|err\|", header)]
     for row in lines[2:]:
         got = [m.end() for m in re.finditer(r"-?\d\.\d+e[-+]\d+", row)]
-        assert got and set(got) <= set(ends), (row, ends)
+        assert got, (row, ends)
+        assert set(got) <= set(ends), (row, ends)
     assert lines[-1].endswith("[3060/3060 ok, max 1 iteration]")
 
 
@@ -79,10 +78,12 @@ def test_exit_3_is_stated_with_quiet_where_it_can_happen(name):
     text = " ".join((SUB[name].description or "").split())
     can_exit_3 = "EXIT_NOT_OK" in _module_sources(name)       # read from the source, not the help
     if can_exit_3:
-        assert "; 3 " in text and "unless --quiet" in text, text
+        assert "; 3 " in text, text
+        assert "unless --quiet" in text, text
         assert "--quiet" in _options(name)
     else:
-        assert "; 3 " not in text and "Never 3" in text, text
+        assert "; 3 " not in text, text
+        assert "Never 3" in text, text
         assert "(not used)" not in text
 
 

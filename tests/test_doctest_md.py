@@ -13,7 +13,7 @@ import doctest_md as dm  # noqa: E402
 
 
 # ----------------------------------------------------------------- matching
-@pytest.mark.parametrize("want,got,ok", [
+@pytest.mark.parametrize(("want", "got", "ok"), [
     ("a\nb", "a\nb\n", True),
     ("a  \nb", "a\nb   \n\n", True),            # trailing whitespace / blank lines
     ("a\nb", "a\nc", False),
@@ -94,7 +94,7 @@ x = 1
     assert b[3].lines == ["not run"]
 
 
-@pytest.mark.parametrize("text,msg", [
+@pytest.mark.parametrize(("text", "msg"), [
     ("```bash\necho\n", "never closed"),
     ("<!-- doctest: skp -->\n```bash\n```\n", "unknown doctest directive option 'skp'"),
     ("<!-- doctest: skip -->\ntext\n```bash\n```\n", "not followed by a code fence"),
@@ -279,7 +279,7 @@ x = [1, 2]
 }
 
 
-@pytest.mark.parametrize("page,pieces", [
+@pytest.mark.parametrize(("page", "pieces"), [
     ("output.md", ["output.md:6: output differs", "$ printf",
                    "first difference at output line 2", "expected: 'x'", "actual:   'b'",
                    "1 later command(s)", "1 later block(s)"]),

@@ -58,6 +58,8 @@ def test_default_error_model_comment_agrees_with_the_code_and_links_existing_pag
     import json
     import re
     comment = json.loads((ROOT / "ntheo_pin/data/error-model-paper.json").read_text())["comment"]
-    assert "from the instrument centre" in comment and "never from the base origin" in comment
+    assert "from the instrument centre" in comment
+    assert "never from the base origin" in comment
     pages = re.findall(r"docs/[\w./-]+\.md", comment)
-    assert pages and all((ROOT / p).is_file() for p in pages), pages
+    assert pages, pages
+    assert all((ROOT / p).is_file() for p in pages), pages

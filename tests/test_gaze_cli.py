@@ -48,7 +48,8 @@ def test_rows_are_what_the_written_q_does(tmp_path, capsys):
     out = tmp_path / "out.csv"
     assert main(["gaze", t, *ARGS, "-o", str(out)]) == 3
     err = capsys.readouterr().err
-    assert "2/3 targets reached" in err and "out_of_limits 1" in err
+    assert "2/3 targets reached" in err
+    assert "out_of_limits 1" in err
     model = pin.buildModelFromUrdf(TALOS)
     data = model.createData()
     fid = model.getFrameId(FRAME)
@@ -101,7 +102,8 @@ def test_bad_inputs_exit_2_and_write_nothing(tmp_path, capsys):
         assert not out.exists()
     bad = write(tmp_path, "x,y,z\n1,2,nan\n", "bad.csv")
     assert main(["gaze", bad, *ARGS, "-o", str(out)]) == 2
-    assert "bad.csv" in capsys.readouterr().err and not out.exists()
+    assert "bad.csv" in capsys.readouterr().err
+    assert not out.exists()
     assert main(["gaze", t, *ARGS, "-o", str(out), "--html", str(tmp_path / "no" / "p.html")]) == 2
     assert not out.exists()
 
@@ -111,7 +113,9 @@ def test_html_poses_the_whole_robot(tmp_path, capsys):
     page = tmp_path / "p.html"
     assert main(["gaze", t, *ARGS, "-o", str(tmp_path / "o.csv"), "--html", str(page)]) == 0
     html = page.read_text()
-    assert "<html" in html.lower() and "meshcat" in html.lower() and len(html) > 100_000
+    assert "<html" in html.lower()
+    assert "meshcat" in html.lower()
+    assert len(html) > 100_000
 
 
 def test_three_joint_neck_by_name(tmp_path):

@@ -65,9 +65,11 @@ def test_head_only_pink_converges_to_an_exact_chainaimer_answer(head):
     exact = chain.aim(T, face="all")
     for i, p in enumerate(T):
         q, err, _, its, status = gaze.solve(p)
-        assert status == "ok" and err <= TIGHT, (i, status, err, its)
+        assert status == "ok", (i, status, err, its)
+        assert err <= TIGHT, (i, status, err, its)
         P, V = fk.ray(q)                        # independent check of the pointing
-        assert np.linalg.norm(np.cross(p - P, V)) <= 1e-9 and (p - P) @ V > 0
+        assert np.linalg.norm(np.cross(p - P, V)) <= 1e-9
+        assert (p - P) @ V > 0
         th = head_angles(fk, q)
         sols = exact.theta[(exact.index == i) & (exact.status == "ok")]
         assert len(sols), i
@@ -119,16 +121,18 @@ def test_talos_whole_body_feet_held_targets_up_to_120_deg_to_the_side(seeded):
         u = (T[i] - M.translation) / np.linalg.norm(T[i] - M.translation)
         phi = angle_between(u, M.rotation[:, 2])
         assert phi <= 1e-6, (i, phi)
-        for F0, F in zip(feet0, placements(model, q, FEET)):
+        for F0, F in zip(feet0, placements(model, q, FEET), strict=True):
             assert np.linalg.norm(F.translation - F0.translation) <= 1e-6
             assert np.linalg.norm(pin.log3(F0.rotation.T @ F.rotation)) <= 1e-6
         assert np.all((q[bounded] >= lo[bounded]) & (q[bounded] <= hi[bounded])), i
         np.testing.assert_array_equal(q[arms], q0[arms])
     # the far targets need the torso (and legs): the head alone turns at most 75 deg
     yaw = res.q[:, model.joints[model.getJointId("torso_1_joint")].idx_q]
-    assert abs(yaw[0]) > 0.5 and abs(yaw[-1]) > 0.5
+    assert abs(yaw[0]) > 0.5
+    assert abs(yaw[-1]) > 0.5
     if seeded:  # within the head's own reach the exact seed is the answer: no pink step
-        assert res.iterations[3] == 0 and res.seeded
+        assert res.iterations[3] == 0
+        assert res.seeded
 
 
 def valkyrie_path():
@@ -197,14 +201,16 @@ def test_valkyrie_three_joint_neck_reaches_what_no_fixed_third_joint_does():
         assert not any({0, 1} <= s for s in sets), fixed     # never both on the grid
         assert max(len(s) for s in sets) <= 2
         # between grid points too: target 0's range of the fixed joint ends before target 1's starts
-        up = [v for v, s in zip(grid, sets) if 0 in s]
-        down = [v for v, s in zip(grid, sets) if 1 in s]
-        assert up and down
+        up = [v for v, s in zip(grid, sets, strict=True) if 0 in s]
+        down = [v for v, s in zip(grid, sets, strict=True) if 1 in s]
+        assert up
+        assert down
         end0 = edge(aimer, model, T, idx, 0, max(up), min(v for v in grid if v > max(up)))
         end1 = edge(aimer, model, T, idx, 1, min(down), max(v for v in grid if v < min(down)))
         assert end0[1] < end1[1], (fixed, end0, end1)
         # and the three-joint answers use the fixed joint inside each target's own range
-        assert res.q[0][idx] <= end0[1] + 1e-6 and res.q[1][idx] >= end1[1] - 1e-6
+        assert res.q[0][idx] <= end0[1] + 1e-6
+        assert res.q[1][idx] >= end1[1] - 1e-6
 
 
 def test_gaze_solver_input_errors():
@@ -228,7 +234,8 @@ def test_gaze_solver_input_errors():
         g.solve([1.0, 0.0, 1.0], seed=True)
     # out of reach of the head alone: stopped at a limit, not "ok"
     q, err, _, its, status = g.solve([-2.0, 0.1, 1.0])
-    assert status == "out_of_limits" and err > 0.5
+    assert status == "out_of_limits"
+    assert err > 0.5
 
 
 def test_chainaimer_seed_is_its_exact_answer_at_the_current_posture():
@@ -243,7 +250,8 @@ def test_chainaimer_seed_is_its_exact_answer_at_the_current_posture():
         for given in (q, Configuration(chain.model, chain.model.createData(), q)):
             s = chain.seed(given, p)
             P, V = fk.ray(s)
-            assert np.linalg.norm(np.cross(p - P, V)) <= 1e-9 and (p - P) @ V > 0
+            assert np.linalg.norm(np.cross(p - P, V)) <= 1e-9
+            assert (p - P) @ V > 0
             np.testing.assert_array_equal(s, chain.aim(p.reshape(1, 3), q=q).q[0])
     far = fk.ray(q)[0] - 3.0 * fk.ray(q)[1]          # behind: best in-limit pointing
     s = chain.seed(q, far)
@@ -284,7 +292,7 @@ def grid_minimum(model, names, target, frame, n=(41, 41, 41), rounds=4):
     return best
 
 
-@pytest.mark.parametrize("joints, seed", [
+@pytest.mark.parametrize(("joints", "seed"), [
     (("head_pan_joint", "head_tilt_joint"), None),
     (("torso_lift_joint", "head_pan_joint", "head_tilt_joint"), ("head_pan_joint",
                                                                  "head_tilt_joint"))])
@@ -297,7 +305,8 @@ def test_out_of_reach_target_ends_at_the_in_limit_minimum(joints, seed):
     ref = grid_minimum(model, joints, PR2_UP, PR2_FRAME, n=(21,) * len(joints))
     assert ref > 0.8                                 # truly out of reach
     assert err <= ref + 1e-3, (err, ref)
-    assert status == "out_of_limits" and its < g.max_iterations
+    assert status == "out_of_limits"
+    assert its < g.max_iterations
     data = model.createData()
     pin.framesForwardKinematics(model, data, q)
     M = data.oMf[model.getFrameId(PR2_FRAME)]
@@ -316,7 +325,8 @@ def test_iteration_limit_is_not_converged_and_never_worse_than_the_start():
     joints = ["head_pan_joint", "head_tilt_joint"]
     g = GazeSolver(model, PR2_FRAME, "z", joints, max_iterations=3)
     q, err, _, its, status = g.solve(PR2_UP)
-    assert its == 3 and status == "not_converged"
+    assert its == 3
+    assert status == "not_converged"
     data = model.createData()
     pin.framesForwardKinematics(model, data, g.q0)
     M = data.oMf[model.getFrameId(PR2_FRAME)]
@@ -331,5 +341,7 @@ def test_valkyrie_neck_out_of_reach_ends_at_the_in_limit_minimum():
     g = GazeSolver(model, VAL_FRAME, "z", list(NECK))
     q, err, _, its, status = g.solve(T)
     ref = grid_minimum(model, NECK, T, VAL_FRAME, n=(15, 15, 15))
-    assert ref > 0.5 and err <= ref + 1e-3, (err, ref)
-    assert status == "out_of_limits" and its < g.max_iterations
+    assert ref > 0.5, (err, ref)
+    assert err <= ref + 1e-3, (err, ref)
+    assert status == "out_of_limits"
+    assert its < g.max_iterations

@@ -173,11 +173,14 @@ def test_series_and_closed_form_agree_at_the_switch():
 def test_pink_task_contract_and_errors():
     task = LookAtTask("camera", "-x", [1, 2, 3], cost=[1.0, 2.0], gain=0.5, lm_damping=1e-3)
     assert isinstance(task, Task)
-    assert np.allclose(task.axis, [-1, 0, 0]) and np.allclose(np.cross(*task.basis), task.axis)
-    assert "LookAtTask(frame=camera" in repr(task) and "[1.0, 2.0, 3.0]" in repr(task)
+    assert np.allclose(task.axis, [-1, 0, 0])
+    assert np.allclose(np.cross(*task.basis), task.axis)
+    assert "LookAtTask(frame=camera" in repr(task)
+    assert "[1.0, 2.0, 3.0]" in repr(task)
     for a in ("x", "y", "z", "-x", "-y", "-z", [0.3, -0.2, 0.9]):
         B = across_basis(LookAtTask("f", a).axis)
-        assert np.allclose(B @ B.T, np.eye(2)) and np.allclose(B @ LookAtTask("f", a).axis, 0)
+        assert np.allclose(B @ B.T, np.eye(2))
+        assert np.allclose(B @ LookAtTask("f", a).axis, 0)
     with pytest.raises(SolverError, match="axis"):
         LookAtTask("f", "w")
     with pytest.raises(SolverError, match="axis"):
@@ -284,5 +287,6 @@ def test_exact_back_line_error_is_nonzero_with_a_usable_jacobian():
     conf = Configuration(model, model.createData(), q)
     e, J = task.compute_error(conf), task.compute_jacobian(conf)
     assert abs(np.linalg.norm(e) - math.pi) <= 1e-12
-    assert np.isfinite(J).all() and np.abs(J).max() > 0.1
+    assert np.isfinite(J).all()
+    assert np.abs(J).max() > 0.1
     assert BACK_TOL < 1e-6

@@ -149,7 +149,8 @@ def test_calibrate_report_is_a_directory_leaves_output_untouched(tmp_path, capsy
     (tmp_path / "reportdir").mkdir()
     rc, out, err = run_cli(["calibrate", OBS_A, "-o", a, "--report", tmp_path / "reportdir"], capsys)
     assert rc == 2, err
-    assert "reportdir" in err and "directory" in err
+    assert "reportdir" in err
+    assert "directory" in err
     assert out == "", "work was done before the outputs were checked"
     untouched(a)
 
@@ -381,7 +382,8 @@ def test_q0_json_huge_integer_exit_2(tmp_path, capsys, digits):
     rc, out, err = run_cli(["aim", tmp_path / "t.csv", "--urdf", PAN_TILT, *CHAIN, "--q0", f,
                         "-o", dest], capsys)
     assert rc == 2, err
-    assert named_line(err, f.name) == 2 and "torso_lift" in err, err[:500]
+    assert named_line(err, f.name) == 2, err[:500]
+    assert "torso_lift" in err, err[:500]
     untouched(dest)
 
 
@@ -395,7 +397,8 @@ def test_instrument_name_with_control_character_then_urdf_exit_2(tmp_path, capsy
     dest = old(tmp_path / "out.urdf")
     rc, out, err = run_cli(["urdf", "--instrument", f, "-o", dest], capsys)
     assert rc == 2, err
-    assert named_line(err, f.name) == 2 and "name" in err, err[:500]
+    assert named_line(err, f.name) == 2, err[:500]
+    assert "name" in err, err[:500]
     untouched(dest)
 
 
@@ -503,7 +506,8 @@ def test_urdf_dash_is_stdout(tmp_path, monkeypatch, capsys):
     rc, out, err = run_cli(["urdf", "-o", "-"], capsys)
     assert rc == 0, err
     assert not (tmp_path / "-").exists(), "a file named '-' was created"
-    assert out.startswith("<?xml") and "<robot" in out
+    assert out.startswith("<?xml")
+    assert "<robot" in out
 
 
 def test_calibrate_dash_is_stdout(tmp_path, monkeypatch, capsys):
@@ -520,7 +524,8 @@ def test_calibrate_report_dash_is_stdout(tmp_path, monkeypatch, capsys):
     assert rc == 0, err
     assert not (tmp_path / "-").exists(), "a file named '-' was created"
     json.loads(out)
-    assert (tmp_path / "A.json").exists() and temporaries(tmp_path) == []
+    assert (tmp_path / "A.json").exists()
+    assert temporaries(tmp_path) == []
 
 
 def test_error_map_csv_dash_is_stdout(tmp_path, monkeypatch, capsys):
@@ -530,7 +535,8 @@ def test_error_map_csv_dash_is_stdout(tmp_path, monkeypatch, capsys):
     assert rc == 0, err
     assert not (tmp_path / "-").exists()
     assert out.splitlines()[0].startswith("x,y,z,u,v,status")
-    assert len(out.splitlines()) == 10 and (tmp_path / "m.png").exists()
+    assert len(out.splitlines()) == 10
+    assert (tmp_path / "m.png").exists()
 
 
 # ============================================================================ the shared mechanism
@@ -546,8 +552,11 @@ def test_every_command_checks_its_output_before_reading_any_input(tmp_path, monk
     (tmp_path / "outdir").mkdir()
     rc, out, err = run_cli([*command, "-o", "outdir"], capsys)
     assert rc == 2, err
-    assert "outdir" in err and "directory" in err and "missing" not in err, err
-    assert out == "" and temporaries(tmp_path) == []
+    assert "outdir" in err, err
+    assert "directory" in err, err
+    assert "missing" not in err, err
+    assert out == ""
+    assert temporaries(tmp_path) == []
 
 
 def test_two_outputs_on_one_file_are_refused(tmp_path, capsys):
@@ -555,10 +564,13 @@ def test_two_outputs_on_one_file_are_refused(tmp_path, capsys):
     (tmp_path / "B.json").symlink_to(a)
     for report in (a, tmp_path / "B.json"):
         rc, out, err = run_cli(["calibrate", OBS_A, "-o", a, "--report", report], capsys)
-        assert rc == 2 and "same file" in err, err
+        assert rc == 2, err
+        assert "same file" in err, err
         untouched(a)
     rc, out, err = run_cli(["calibrate", OBS_A, "-o", "-", "--report", "/dev/stdout"], capsys)
-    assert rc == 2 and "standard output" in err and out == "", err
+    assert rc == 2, err
+    assert "standard output" in err, err
+    assert out == "", err
 
 
 def test_error_map_png_to_stdout_but_not_to_a_terminal(tmp_path, monkeypatch, capsysbinary):
@@ -566,10 +578,13 @@ def test_error_map_png_to_stdout_but_not_to_a_terminal(tmp_path, monkeypatch, ca
     argv = ["error-map", "-o", "-", "--resolution", "3", "--mc-check", "0"]
     rc, out, err = run_cli_bytes(argv, capsysbinary)
     assert rc == 0, err
-    assert out.startswith(b"\x89PNG\r\n\x1a\n") and os.listdir(tmp_path) == []
+    assert out.startswith(b"\x89PNG\r\n\x1a\n")
+    assert os.listdir(tmp_path) == []
     monkeypatch.setattr(sys.stdout, "isatty", lambda: True)
     rc, out, err = run_cli_bytes(argv, capsysbinary)
-    assert rc == 2 and "terminal" in err and out == b"", err
+    assert rc == 2, err
+    assert "terminal" in err, err
+    assert out == b"", err
 
 
 def test_output_to_a_fifo_is_written_once_not_replaced(tmp_path, targets, capsys):
@@ -583,27 +598,35 @@ def test_output_to_a_fifo_is_written_once_not_replaced(tmp_path, targets, capsys
     rc, out, err = run_cli(["aim", targets, "-o", fifo], capsys)
     reader.join(10)
     assert rc == 0, err
-    assert got and got[0].decode().count("target,x,y,z") == 1 and len(got[0].splitlines()) == 3
-    assert stat.S_ISFIFO(os.stat(fifo).st_mode) and temporaries(tmp_path) == []
+    assert got
+    assert got[0].decode().count("target,x,y,z") == 1
+    assert len(got[0].splitlines()) == 3
+    assert stat.S_ISFIFO(os.stat(fifo).st_mode)
+    assert temporaries(tmp_path) == []
 
 
 def test_dev_null_output_is_accepted_and_a_directory_is_named(tmp_path, targets, capsys):
     rc, out, err = run_cli(["aim", targets, "-o", "/dev/null"], capsys)
-    assert rc == 0 and out == "", err
+    assert rc == 0, err
+    assert out == "", err
     rc, out, err = run_cli(["aim", targets, "-o", tmp_path], capsys)
-    assert rc == 2 and "is a directory" in err, err
+    assert rc == 2, err
+    assert "is a directory" in err, err
 
 
 def test_json_size_limit_can_be_raised(tmp_path, targets, capsys, monkeypatch):
     inst = tmp_path / "inst.json"
     inst.write_text(HORIZONTAL_LASER.read_text() + " " * 5000)   # ~5.5 kB
     rc, out, err = run_cli(["--max-input-size", "4k", "aim", targets, "--instrument", inst], capsys)
-    assert rc == 2 and "inst.json" in err and "limit" in err, err
+    assert rc == 2, err
+    assert "inst.json" in err, err
+    assert "limit" in err, err
     rc, out, err = run_cli(["--max-input-size", "1M", "aim", targets, "--instrument", inst], capsys)
     assert rc == 0, err
     monkeypatch.setenv("NTHEO_MAX_INPUT_BYTES", "4096")
     rc, out, err = run_cli(["aim", targets, "--instrument", inst], capsys)
-    assert rc == 2 and "NTHEO_MAX_INPUT_BYTES" in err, err
+    assert rc == 2, err
+    assert "NTHEO_MAX_INPUT_BYTES" in err, err
 
 
 @pytest.mark.parametrize("where", ["directory", "device", "missing"])
@@ -614,7 +637,8 @@ def test_json_path_that_is_not_a_file_says_what_it_is(tmp_path, targets, capsys,
     assert rc == 2, err
     want = {"directory": "a directory", "device": "character device",
             "missing": "not found"}[where]
-    assert str(path) in err and want in err, err
+    assert str(path) in err, err
+    assert want in err, err
 
 
 def test_q0_joint_name_with_lone_surrogate_exit_2(tmp_path, capsys):
@@ -626,5 +650,6 @@ def test_q0_joint_name_with_lone_surrogate_exit_2(tmp_path, capsys):
     rc, out, err = run_cli(["aim", tmp_path / "t.csv", "--urdf", PAN_TILT, *CHAIN, "--q0", f,
                         "-o", dest], capsys)
     assert rc == 2, err
-    assert named_line(err, f.name) == 3 and "joint name" in err, err[:500]
+    assert named_line(err, f.name) == 3, err[:500]
+    assert "joint name" in err, err[:500]
     untouched(dest)

@@ -47,7 +47,8 @@ def targets(tmp_path) -> Path:
 # =================================== an output onto one of the command's inputs
 def _refused(rc, out, err, path: Path, before: bytes) -> None:
     assert rc == 2, err
-    assert "is the input" in err and "the same file" in err, err
+    assert "is the input" in err, err
+    assert "the same file" in err, err
     assert out == "", "work was done before the refusal"
     assert path.read_bytes() == before, f"{path} was modified"
     assert temporaries(path.parent) == []
@@ -146,7 +147,9 @@ def test_a_killed_writers_temporary_is_removed_by_the_next_run(targets, tmp_path
         assert subprocess.run([sys.executable, "-c", code, str(dest)], env=env(),
                               timeout=60).returncode == 9
         left.append(temporaries(tmp_path))
-    assert len(left[0]) == 1 and len(left[1]) == 1 and left[0] != left[1], left
+    assert len(left[0]) == 1, left
+    assert len(left[1]) == 1, left
+    assert left[0] != left[1], left
     other = tmp_path / f".tmp-{_dead_pid()}-1-abcdef01-other.csv"   # another destination's
     other.write_bytes(b"not ours")
     rc, _, err = run_cli(["aim", targets, "-o", dest], capsys)
@@ -217,7 +220,8 @@ def test_signal_while_renaming_is_deferred_until_the_renames_are_done(tmp_path, 
     finally:
         signal.signal(signal.SIGUSR1, old)
     assert seen.count("renamed") == 2
-    assert seen[-1] == "delivered" and seen.count("delivered") == 1, seen
+    assert seen[-1] == "delivered", seen
+    assert seen.count("delivered") == 1, seen
     assert set(seen[:-1]) == {"held", "renamed"}, seen
     assert sorted(os.listdir(tmp_path)) == ["a.csv", "b.csv"]
 
@@ -229,7 +233,8 @@ def test_huge_sparse_q0_npy_refused_before_reading(targets, tmp_path, capsys):
         fh.truncate(4 << 30)            # 4 GiB, sparse
     rc, out, err = run_cli(["aim", targets, "--urdf", PAN_TILT, *CHAIN, "--q0", q0], capsys)
     assert rc == 2, err
-    assert "q0.npy" in err and "larger than the limit" in err
+    assert "q0.npy" in err
+    assert "larger than the limit" in err
     assert out == ""
 
 
@@ -243,14 +248,16 @@ def test_q0_npy_of_the_right_length_is_read(targets, tmp_path, capsys):
 def test_experiment_huge_target_count_refused(capsys):
     rc, out, err = run_cli(["experiment", "--targets", "1000000000000"], capsys)
     assert rc == 2
-    assert "--targets" in err and "at most 100000" in err
+    assert "--targets" in err
+    assert "at most 100000" in err
 
 
 def test_error_map_huge_monte_carlo_sample_count_refused(tmp_path, capsys):
     rc, out, err = run_cli(["error-map", "-o", tmp_path / "m.png", "--mc-samples", "1000000000"],
                        capsys)
     assert rc == 2
-    assert "--mc-samples" in err and "1000000" in err
+    assert "--mc-samples" in err
+    assert "1000000" in err
     assert not (tmp_path / "m.png").exists()
 
 
@@ -258,7 +265,8 @@ def test_error_map_huge_monte_carlo_sample_count_refused(tmp_path, capsys):
 def test_experiment_negative_seed_exit_2(capsys):
     rc, out, err = run_cli(["experiment", "--seed", "-1"], capsys)
     assert rc == 2
-    assert "--seed" in err and ">= 0" in err
+    assert "--seed" in err
+    assert ">= 0" in err
     assert "Traceback" not in err
 
 
@@ -276,7 +284,8 @@ def test_npy_header_with_a_negative_dimension_exit_2(tmp_path, capsys, shape):
     f.write_bytes(b"\x93NUMPY\x01\x00" + struct.pack("<H", len(header)) + header + b"\0" * 48)
     rc, out, err = run_cli(["aim", f, "-o", tmp_path / "o.csv"], capsys)
     assert rc == 2, err
-    assert "negative dimension" in err and "neg.npy" in err
+    assert "negative dimension" in err
+    assert "neg.npy" in err
     assert not (tmp_path / "o.csv").exists()
 
 
@@ -333,7 +342,8 @@ def test_q0_npy_header_that_lies_refused_without_allocating(targets, tmp_path, c
     q0.write_bytes(b"\x93NUMPY\x01\x00" + struct.pack("<H", len(header)) + header + b"\0" * 32)
     rc, out, err = run_cli(["aim", targets, "--urdf", PAN_TILT, *CHAIN, "--q0", q0], capsys)
     assert rc == 2, err
-    assert "q0.npy" in err and out == ""
+    assert "q0.npy" in err
+    assert out == ""
 
 
 def test_q0_npy_truncated_header_is_our_error(targets, tmp_path, capsys):

@@ -147,7 +147,8 @@ def test_unbuffered_stdout_to_head_is_not_exit_0(targets_npy):
     """`PYTHONUNBUFFERED=1 ntheo aim ok.npy | head -c 10`: a raw write wrote part of the bytes."""
     p = subprocess.Popen([sys.executable, "-c", ENTRY, "aim", str(targets_npy), "-o", "-"],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env(PYTHONUNBUFFERED="1"))
-    assert p.stdout is not None and p.stderr is not None
+    assert p.stdout is not None
+    assert p.stderr is not None
     head = p.stdout.read(10)
     p.stdout.close()                   # the reader goes away
     err = p.stderr.read().decode()
@@ -222,7 +223,8 @@ def test_write_all_waits_on_a_full_non_blocking_pipe():
     os.close(w)
     t.join(60)
     os.close(r)
-    assert done.is_set() and bytes(got) == data
+    assert done.is_set()
+    assert bytes(got) == data
 
 
 def test_write_all_broken_pipe_is_raised():
@@ -259,7 +261,7 @@ sys.exit(main())
 """
 
 
-@pytest.mark.parametrize("sig,code", [("SIGINT", 130), ("SIGTERM", 143), ("SIGHUP", 129)])
+@pytest.mark.parametrize(("sig", "code"), [("SIGINT", 130), ("SIGTERM", 143), ("SIGHUP", 129)])
 @pytest.mark.parametrize("mod", ["numpy", "ntheo_pin.cli.common"])
 def test_signal_during_start_up_exits_quietly(targets, mod, sig, code):
     """The signal arrives while the command line's modules are imported (start-up)."""

@@ -81,8 +81,10 @@ def targets(tmp_path) -> Path:
 
 # ===================================== huge URDF trees refused before Pinocchio
 def test_limits_are_generous_for_real_robots():
-    assert urdf_read.MAX_URDF_LINKS == MAX_URDF_LINKS and urdf_read.MAX_URDF_DEPTH == MAX_URDF_DEPTH
-    assert MAX_URDF_LINKS >= 10 * 83 and MAX_URDF_DEPTH >= 5 * 15   # example-robot-data's largest
+    assert urdf_read.MAX_URDF_LINKS == MAX_URDF_LINKS
+    assert urdf_read.MAX_URDF_DEPTH == MAX_URDF_DEPTH
+    assert MAX_URDF_LINKS >= 10 * 83
+    assert MAX_URDF_DEPTH >= 5 * 15
 
 
 def test_5000_fixed_links_in_a_chain_refused_not_a_crash(targets, tmp_path):
@@ -92,7 +94,8 @@ def test_5000_fixed_links_in_a_chain_refused_not_a_crash(targets, tmp_path):
                         "sys.exit(main())", "aim", str(targets), "--urdf", str(u), *CHAIN],
                        capture_output=True, text=True, env=env(), timeout=120)
     assert p.returncode == 2, (p.returncode, p.stderr[-2000:])
-    assert "deep.urdf" in p.stderr and f"limit of {MAX_URDF_LINKS}" in p.stderr
+    assert "deep.urdf" in p.stderr
+    assert f"limit of {MAX_URDF_LINKS}" in p.stderr
 
 
 def test_deeper_than_the_depth_limit_refused(targets, tmp_path, capsys):
@@ -116,7 +119,8 @@ def test_2000_joints_on_one_link_refused(targets, tmp_path, capsys):
     u.write_text(star(2000))
     rc, out, err = run_cli(["aim", targets, "--urdf", u, *CHAIN], capsys)
     assert rc == 2, err
-    assert "2003 <link> elements: more than the limit of 1000" in err and "star.urdf" in err
+    assert "2003 <link> elements: more than the limit of 1000" in err
+    assert "star.urdf" in err
 
 
 MEMORY = """
@@ -185,10 +189,11 @@ def _drawn(pkg: Path, filename: str, **kw) -> tuple[bool, list[str]]:
 def test_meshes_inside_are_drawn(workspace, name):
     _, pkg = workspace
     drawn, warned = _drawn(pkg, name)
-    assert drawn and warned == []
+    assert drawn
+    assert warned == []
 
 
-@pytest.mark.parametrize("name,why", [
+@pytest.mark.parametrize(("name", "why"), [
     ("../../../../secret/x.stl", "outside the URDF's folder"),
     ("../meshes/ok.stl", "outside the URDF's folder"),
     ("package://mypkg/../../../secret/x.stl", "outside the folder of package 'mypkg'"),
@@ -198,21 +203,26 @@ def test_meshes_outside_are_a_named_warning_and_not_drawn(workspace, name, why):
     _, pkg = workspace
     drawn, warned = _drawn(pkg, name)
     assert not drawn
-    assert len(warned) == 1 and why in warned[0] and name in warned[0], warned
-    assert "robot.urdf:" in warned[0] and "link 'cam'" in warned[0]
+    assert len(warned) == 1, warned
+    assert why in warned[0], warned
+    assert name in warned[0], warned
+    assert "robot.urdf:" in warned[0]
+    assert "link 'cam'" in warned[0]
     assert "--allow-mesh-outside" in warned[0]
 
 
 def test_allow_mesh_outside_draws_them(workspace):
     _, pkg = workspace
     drawn, warned = _drawn(pkg, "../../../../secret/x.stl", allow_outside=True)
-    assert drawn and warned == []
+    assert drawn
+    assert warned == []
 
 
 def test_absolute_file_url_stays_allowed(workspace):
     tmp, pkg = workspace
     drawn, warned = _drawn(pkg, f"file://{tmp / 'secret' / 'x.stl'}")
-    assert drawn and warned == []
+    assert drawn
+    assert warned == []
 
 
 def test_view_page_does_not_embed_an_outside_mesh(workspace, tmp_path, capsys):
@@ -226,10 +236,12 @@ def test_view_page_does_not_embed_an_outside_mesh(workspace, tmp_path, capsys):
     assert rc == 0, err
     assert "outside the folder of package 'mypkg'" in err
     html = page.read_bytes()
-    assert b"solid secret" not in html and base64.b64encode(STL)[:40] not in html
+    assert b"solid secret" not in html
+    assert base64.b64encode(STL)[:40] not in html
     rc, _, err = run_cli(["view", t, "--urdf", u, *CHAIN, "--package-dir", pkg.parent,
                       "--html", page, "--allow-mesh-outside"], capsys)
-    assert rc == 0 and "outside" not in err, err
+    assert rc == 0, err
+    assert "outside" not in err, err
 
 
 def test_mesh_file_over_the_size_limit_not_read(workspace):
@@ -240,4 +252,5 @@ def test_mesh_file_over_the_size_limit_not_read(workspace):
         fh.truncate(MAX_MESH_BYTES + 1)          # sparse: nothing is written to the disk
     drawn, warned = _drawn(pkg, "package://mypkg/meshes/huge.stl")
     assert not drawn
-    assert len(warned) == 1 and "larger than the limit" in warned[0], warned
+    assert len(warned) == 1, warned
+    assert "larger than the limit" in warned[0], warned

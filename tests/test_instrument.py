@@ -30,7 +30,8 @@ def test_paper_instrument_is_table1(paper):
     np.testing.assert_allclose(paper.laser.direction, v / np.linalg.norm(v), rtol=0, atol=1e-15)
     np.testing.assert_array_equal(paper.laser.point, [-0.511, 0, -19.473])
     np.testing.assert_array_equal(paper.vertical.point, [0, 0.081, 0])
-    assert paper.unit == "mm" and paper.metres_per_unit == 1e-3
+    assert paper.unit == "mm"
+    assert paper.metres_per_unit == 1e-3
 
 
 def test_directions_are_normalised(tmp_path):
@@ -62,7 +63,7 @@ def _mutate(path, value):
     return d
 
 
-@pytest.mark.parametrize("path,value,field,words", [
+@pytest.mark.parametrize(("path", "value", "field", "words"), [
     (["laser_axis", "point"], KeyError, "laser_axis.point", "missing"),
     (["unit"], KeyError, "unit", "missing"),
     (["colour"], "red", "colour", "unknown"),
@@ -85,7 +86,8 @@ def test_bad_instrument_is_rejected_naming_field_and_line(tmp_path, path, value,
     assert e.field == field
     assert words in str(e)
     assert str(p) in str(e)
-    assert e.line is not None and e.line >= 1
+    assert e.line is not None
+    assert e.line >= 1
     # the reported line really holds the field's last key (or its parent for missing keys)
     text = p.read_text().splitlines()
     key = field.split(".")[-1] if "missing" not in words else field.split(".")[0]

@@ -64,7 +64,8 @@ def test_noise_free_angles_give_the_point_to_1e_9_m(k):
     assert (res.status == "ok").all()
     err_m = np.linalg.norm(res.point - T, axis=1) * 1e-3
     assert err_m.max() < 1e-9, err_m.max()
-    assert res.miss.max() * 1e-3 < 1e-9 and res.separation.max() * 1e-3 < 1e-9
+    assert res.miss.max() * 1e-3 < 1e-9
+    assert res.separation.max() * 1e-3 < 1e-9
     # the same in metres
     st_m = [s.in_unit("m") for s in st]
     res_m = intersect(st_m, aim_all(st_m, T * 1e-3))
@@ -151,7 +152,8 @@ def test_parallel_and_nearly_parallel_beams_are_ill_conditioned():
                    [[0.3, 1.0], [0.3 + 0.2, 1.0]]])     # clearly crossing
     res = intersect([a, shifted], th)
     assert list(res.status[:2]) == ["ill_conditioned"] * 2
-    assert np.isnan(res.point[:2]).all() and np.isnan(res.std[:2]).all()
+    assert np.isnan(res.point[:2]).all()
+    assert np.isnan(res.std[:2]).all()
     assert np.isfinite(res.separation).all()  # still the distance of the two beams
     assert res.status[2] in ("ok", "behind")
 
@@ -199,7 +201,7 @@ def test_cli_guide_then_intersect_round_trip(tmp_path, capsys):
     T = targets(rng, 6)
     nom = tmp_path / "nominal.csv"
     nom.write_text("x,y,z\n" + "\n".join(",".join(repr(float(v)) for v in t) for t in T) + "\n")
-    files = [write_station(tmp_path, s, n) for s, n in zip(STATIONS, "ABC")]
+    files = [write_station(tmp_path, s, n) for s, n in zip(STATIONS, "ABC", strict=True)]
     sargs = [a for f in files for a in ("--station", str(f))]
     ang = tmp_path / "angles.csv"
     assert main(["guide", str(nom), *sargs, "-o", str(ang), "--method", "linear"]) == 0
@@ -245,7 +247,8 @@ def test_cli_guide_singular_target_exit_3(tmp_path, capsys):
     f = write_station(tmp_path, a, "A")
     on_axis = a.vertical.point + 5000.0 * a.vertical.direction
     nom = tmp_path / "n.csv"
-    nom.write_text("x,y,z\n%r,%r,%r\n3000,4000,3000\n" % tuple(map(float, on_axis)))
+    x, y, z = map(float, on_axis)
+    nom.write_text(f"x,y,z\n{x!r},{y!r},{z!r}\n3000,4000,3000\n")
     rc = main(["guide", str(nom), "--station", str(f), "--method", "linear"])
     out = capsys.readouterr().out
     assert rc == 3
@@ -287,7 +290,9 @@ def test_cli_intersect_bad_input_exit_2_nothing_written(tmp_path, capsys, kind):
     rc = main(["intersect", str(ang), *[a for f in st for a in ("--station", str(f))],
                "-o", str(out)])
     err = capsys.readouterr().err
-    assert rc == 2 and err.startswith("ntheo: error:") and needle in err, err
+    assert rc == 2, err
+    assert err.startswith("ntheo: error:"), err
+    assert needle in err, err
     assert not out.exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == before
 
@@ -303,7 +308,8 @@ def test_cli_guide_bad_input_exit_2(tmp_path, capsys):
     nom.write_text("x,y,z\n1,2,3\n")
     assert main(["guide", str(nom), "--station", str(A), "--station", str(Bm), "-o", str(out)]) == 2
     err = capsys.readouterr().err
-    assert "one unit" in err and not out.exists()
+    assert "one unit" in err
+    assert not out.exists()
 
 
 # ----------------------------------------------------------------- consistency (QA: beams 1.7 m apart were ok)
@@ -371,7 +377,8 @@ def test_cli_beams_that_do_not_meet_are_inconsistent_and_exit_3(tmp_path, capsys
     r = rows(capsys.readouterr().out)
     assert rc == 3
     assert [x["status"] for x in r] == ["ok", "inconsistent"]
-    assert float(r[1]["separation_sigmas"]) > 1e3 and float(r[0]["separation_sigmas"]) < 1e-3
+    assert float(r[1]["separation_sigmas"]) > 1e3
+    assert float(r[0]["separation_sigmas"]) < 1e-3
     # a threshold above the offset lets it through; a bad threshold is exit 2
     assert main(["intersect", str(ang), "--station", str(A), "--station", str(B),
                  "--max-sigmas", "1e9"]) == 0

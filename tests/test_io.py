@@ -31,7 +31,7 @@ def test_special_files_are_written_not_replaced(tmp_path):
     fifo = tmp_path / "pipe"
     os.mkfifo(fifo)
     got = []
-    reader = threading.Thread(target=lambda: got.append(open(fifo).read()), daemon=True)
+    reader = threading.Thread(target=lambda: got.append(fifo.read_text()), daemon=True)
     reader.start()
     atomic_write_text(fifo, "x\n")
     reader.join(10)
@@ -70,10 +70,12 @@ def _csv(tmp_path, text, name="t.csv", mode="w"):
 def test_bom_crlf_whitespace_and_column_order_are_accepted(tmp_path):
     p = _csv(tmp_path, "\ufeffz , x,y,extra\r\n 3 ,1e3,2,foo\r\n", mode="w")
     t = read_table(p, ["x", "y", "z"])
-    assert t["x"][0] == 1000.0 and t["y"][0] == 2.0 and t["z"][0] == 3.0
+    assert t["x"][0] == 1000.0
+    assert t["y"][0] == 2.0
+    assert t["z"][0] == 3.0
 
 
-@pytest.mark.parametrize("text,line,words", [
+@pytest.mark.parametrize(("text", "line", "words"), [
     ("x,y,z,x\n1,2,3,4\n", 1, "duplicate column"),
     ("x,y,z\n1_000,2,3\n", 2, "not a number"),
     ("x,y,z\n1,2,3,4\n", 2, "fields"),
@@ -84,14 +86,16 @@ def test_strict_csv(tmp_path, text, line, words):
     p = _csv(tmp_path, text)
     with pytest.raises(InputFileError) as ei:
         read_table(p, ["x", "y", "z"])
-    assert ei.value.line == line and words in str(ei.value)
+    assert ei.value.line == line
+    assert words in str(ei.value)
 
 
 def test_non_utf8_csv_names_the_line(tmp_path):
     p = _csv(tmp_path, b"x,y,z\n1,2,3\n4,\xff,6\n", mode="wb")
     with pytest.raises(InputFileError) as ei:
         read_table(p, ["x", "y", "z"])
-    assert ei.value.line == 3 and "UTF-8" in str(ei.value)
+    assert ei.value.line == 3
+    assert "UTF-8" in str(ei.value)
 
 
 def test_npy_plain_and_structured(tmp_path):
@@ -106,7 +110,7 @@ def test_npy_plain_and_structured(tmp_path):
     np.testing.assert_array_equal(t["x"], [1.0, 2.0])
 
 
-@pytest.mark.parametrize("make,words", [
+@pytest.mark.parametrize(("make", "words"), [
     (lambda: np.zeros((2, 4)), "shape (N, 3)"),
     (lambda: np.zeros((2, 3), dtype=complex), "real numbers"),
     (lambda: np.zeros(2, dtype=[("x", "<U3"), ("y", "<f8"), ("z", "<f8")]), "not a real number"),
@@ -119,7 +123,8 @@ def test_bad_npy_is_refused_naming_the_file(tmp_path, make, words):
     np.save(p, make())
     with pytest.raises(InputFileError) as ei:
         read_table(p, ["x", "y", "z"])
-    assert words in str(ei.value) and str(p) in str(ei.value)
+    assert words in str(ei.value)
+    assert str(p) in str(ei.value)
 
 
 def test_text_file_named_npy_is_refused(tmp_path):
@@ -165,7 +170,7 @@ def test_huge_coordinates_and_directions(tmp_path):
 
 
 def test_instrument_arrays_are_read_only(paper):
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="read-only"):
         paper.vertical.direction[0] = 99.0
 
 
@@ -179,7 +184,8 @@ def test_face_all_rows_carry_the_target_index(tmp_path, capsys):
     src = _csv(tmp_path, "x,y,z\n1000,2000,3000\n1000,2000,3000\n")
     rc = main(["aim", str(src)])
     out = capsys.readouterr().out.splitlines()
-    assert rc == 0 and out[0].startswith("target,")
+    assert rc == 0
+    assert out[0].startswith("target,")
     assert [r.split(",")[0] for r in out[1:]] == ["0", "1"]
 
 
@@ -199,8 +205,10 @@ def test_npy_output_streams_many_chunks(tmp_path):
             w.write({"i": np.arange(k * 10, k * 10 + 10), "x": np.full(10, k + 0.5),
                      "status": np.array(["ok"] * 9 + ["ill_conditioned"])})
     a = np.load(p)
-    assert a.shape == (50,) and list(a["i"]) == list(range(50))
-    assert a["status"][9] == "ill_conditioned" and a["x"][-1] == 4.5
+    assert a.shape == (50,)
+    assert list(a["i"]) == list(range(50))
+    assert a["status"][9] == "ill_conditioned"
+    assert a["x"][-1] == 4.5
 
 
 def test_csv_output_streams_many_chunks_and_nothing_on_error(tmp_path):
@@ -209,14 +217,20 @@ def test_csv_output_streams_many_chunks_and_nothing_on_error(tmp_path):
         for k in range(3):
             w.write({"a": np.array([k, k]), "b": np.array([0.1, 1 / 3])})
     lines = p.read_text().splitlines()
-    assert lines[0] == "a,b" and len(lines) == 7 and lines[1] == "0,0.1"
+    assert lines[0] == "a,b"
+    assert len(lines) == 7
+    assert lines[1] == "0,0.1"
     assert float(lines[2].split(",")[1]) == 1 / 3
     q = tmp_path / "q.csv"
-    with pytest.raises(RuntimeError):
+
+    def fail_while_writing():
         with TableWriter(q, ["a"]) as w:
             w.write({"a": np.array([1])})
             raise RuntimeError("boom")
-    assert not q.exists() and [f for f in os.listdir(tmp_path) if f.startswith(".tmp")] == []
+    with pytest.raises(RuntimeError, match="boom"):
+        fail_while_writing()
+    assert not q.exists()
+    assert [f for f in os.listdir(tmp_path) if f.startswith(".tmp")] == []
 
 
 def test_dev_stdout_is_the_same_stdout(tmp_path, capsys):
@@ -230,7 +244,9 @@ def test_out_of_range_target_names_file_row_and_column(tmp_path, capsys):
     o = tmp_path / "o.csv"
     assert main(["aim", str(src), "-o", str(o)]) == 2
     err = capsys.readouterr().err
-    assert str(src) in err and "column 'x'" in err and "data row 3" in err
+    assert str(src) in err
+    assert "column 'x'" in err
+    assert "data row 3" in err
     assert not o.exists()
     # a big .npy: the row is counted in the file, not in the chunk being solved
     from ntheo_pin.cli import aim as cli

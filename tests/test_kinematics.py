@@ -64,7 +64,8 @@ def test_forward_is_vectorised_over_any_batch_shape(paper):
     rng = np.random.default_rng(2)
     th = rng.uniform(-3, 3, (4, 5, 2))
     P, V = paper.forward(th)
-    assert P.shape == (4, 5, 3) and V.shape == (4, 5, 3)
+    assert P.shape == (4, 5, 3)
+    assert V.shape == (4, 5, 3)
     P1, V1 = paper.forward(th[2, 3])
     np.testing.assert_array_equal(P[2, 3], P1)
     np.testing.assert_allclose(np.linalg.norm(V, axis=-1), 1.0, atol=1e-15)
@@ -154,9 +155,11 @@ def test_beam_range_and_residual_on_the_beam(paper):
 def test_wrap_angle_range():
     a = np.array([-np.pi, np.pi, 3 * np.pi, -3 * np.pi, 0.5, 7.0])
     w = wrap_angle(a)
-    assert np.all(w > -np.pi) and np.all(w <= np.pi)
+    assert np.all(w > -np.pi)
+    assert np.all(w <= np.pi)
     np.testing.assert_allclose(np.cos(w), np.cos(a), atol=1e-15)
-    assert w[0] == np.pi and w[1] == np.pi
+    assert w[0] == np.pi
+    assert w[1] == np.pi
 
 
 def test_swap_twist_order():

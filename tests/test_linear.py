@@ -17,7 +17,8 @@ from ntheo_pin.solve.linear import aim_linear
 def test_table2_grid_is_the_papers(paper):
     T, th = table2_grid(paper)
     assert T.shape == (36 * 17 * 5, 3)
-    assert np.isclose(np.rad2deg(th[:, 1]).min(), 10) and np.isclose(np.rad2deg(th[:, 1]).max(), 170)
+    assert np.isclose(np.rad2deg(th[:, 1]).min(), 10)
+    assert np.isclose(np.rad2deg(th[:, 1]).max(), 170)
     P, V = paper.forward(th)
     k = np.einsum("ij,ij->i", T - P, V)
     np.testing.assert_allclose(np.unique(np.round(k)), [2000, 4000, 6000, 8000, 10000])
@@ -27,7 +28,8 @@ def test_table2_floors_linear(paper):
     # issue floor: RMSE <= 1e-12 mrad and max <= 1e-11 mrad for both angles
     s = table2_errors(paper, method="linear")
     assert s["ok"] == s["n"] == 3060
-    assert s["theta1_rmse"] <= 1e-12 and s["theta2_rmse"] <= 1e-12
+    assert s["theta1_rmse"] <= 1e-12
+    assert s["theta2_rmse"] <= 1e-12
     assert s["max_abs"] <= 1e-11
 
 
@@ -57,12 +59,16 @@ def test_face2_is_the_other_solution(paper):
     T = P + 5000.0 * V
     r1 = paper.aim(T, face=1, method="linear")
     r2 = paper.aim(T, face=2, method="linear")
-    assert np.all(r1.status == "ok") and np.all(r2.status == "ok")
+    assert np.all(r1.status == "ok")
+    assert np.all(r2.status == "ok")
     # general face definition: sign of V . ((R1 w2) x w1), built directly; for Table 1
     # it is theta2 in (-0.031, 179.969) deg, so here also the sign of theta2
-    assert np.all(face_ref(paper, r1.theta) == 1) and np.all(face_ref(paper, r2.theta) == 2)
-    assert np.all(r1.theta[:, 1] > 0) and np.all(r2.theta[:, 1] < 0)
-    assert np.all(r1.face == 1) and np.all(r2.face == 2)
+    assert np.all(face_ref(paper, r1.theta) == 1)
+    assert np.all(face_ref(paper, r2.theta) == 2)
+    assert np.all(r1.theta[:, 1] > 0)
+    assert np.all(r2.theta[:, 1] < 0)
+    assert np.all(r1.face == 1)
+    assert np.all(r2.face == 2)
     # the face-2 beam also passes through the target, in front
     P2, V2 = paper.forward(r2.theta)
     D = T - P2
@@ -93,7 +99,8 @@ def test_horizontal_laser_both_faces_for_every_reachable_target(method):
     for face in (1, 2):
         res = theo.aim(T, face=face, method=method)
         assert np.all(res.status == "ok"), res.counts()
-        assert np.all(res.face == face) and np.all(face_ref(theo, res.theta) == face)
+        assert np.all(res.face == face)
+        assert np.all(face_ref(theo, res.theta) == face)
         P2, V2 = theo.forward(res.theta)
         D = T - P2
         assert np.all(np.einsum("ij,ij->i", D, V2) > 0)
@@ -107,7 +114,8 @@ def test_horizontal_laser_both_faces_for_every_reachable_target(method):
 def test_theta1_wrapped(paper):
     T = np.array([[-3000.0, 100.0, -1.0], [-3000.0, 100.0, 1.0]])
     res = paper.aim(T, method="linear")
-    assert np.all(res.theta[:, 0] > -np.pi) and np.all(res.theta[:, 0] <= np.pi)
+    assert np.all(res.theta[:, 0] > -np.pi)
+    assert np.all(res.theta[:, 0] <= np.pi)
 
 
 def test_orthogonal_estimate_solves_direction_problem_exactly():
@@ -132,7 +140,8 @@ def test_target_on_vertical_axis_gets_the_exact_solvers_row(paper):
     res = paper.aim(T, method="linear", theta1_hint=0.3)
     ex = paper.aim(T, theta1_hint=0.3)
     assert list(res.status) == ["unreachable"] * 3 == list(ex.status)
-    assert np.array_equal(res.theta, ex.theta) and np.all(res.theta[:, 0] == 0.3)
+    assert np.array_equal(res.theta, ex.theta)
+    assert np.all(res.theta[:, 0] == 0.3)
     assert np.all(np.isfinite(res.theta))
     assert np.all(res.axis_distance < 1e-8)
     P, V = paper.forward(res.theta)
@@ -146,7 +155,8 @@ def test_target_at_laser_point_gives_valid_answer_or_status(paper):
     res = paper.aim(paper.laser.point[None, :], method="linear")
     assert np.all(np.isfinite(res.theta))
     if res.status[0] == "ok":
-        assert res.range[0] > 0 and res.residual[0] <= 1e-9 * paper.size
+        assert res.range[0] > 0
+        assert res.residual[0] <= 1e-9 * paper.size
 
 
 def test_never_ok_behind_the_laser():

@@ -156,7 +156,7 @@ def axis_hits(ray, t1, lo, hi, p, w, n=721):
     out = []
     if not np.abs(v).max() > 1e-9:     # the beam and the axis are coplanar at every theta2
         return out
-    for a, b, fa, fb in zip(g[:-1], g[1:], v[:-1], v[1:]):
+    for a, b, fa, fb in zip(g[:-1], g[1:], v[:-1], v[1:], strict=True):
         if fa * fb < 0:
             t2 = brentq(f, a, b, xtol=1e-15)
             P, V = ray(t1, t2)
@@ -275,7 +275,9 @@ def test_paper_instrument_vertical_axis_target_is_unreachable_with_its_best_poin
             r = paper.aim(t, face=face)
             ok = [inst_face(paper, (0.0, x)) for x in r.theta[:, 1]]
             if r.ok[0]:
-                assert k > 0 and ok[0] == face and r.theta[0, 0] == 0.0
+                assert k > 0
+                assert ok[0] == face
+                assert r.theta[0, 0] == 0.0
 
 
 def test_instrument_face_all_linear_numpy_and_dispatch_agree_on_axis_targets():
@@ -298,7 +300,8 @@ def test_instrument_face_all_linear_numpy_and_dispatch_agree_on_axis_targets():
                 assert allr.theta[r, 0] == pytest.approx(hint, abs=1e-12)
                 assert allr.extra["theta1_free"][r]
         if not ok:
-            assert len(rows) == 1 and allr.pointing_error[rows[0]] > 0
+            assert len(rows) == 1
+            assert allr.pointing_error[rows[0]] > 0
     for f in (1, 2):
         lin = aim(theo, T, face=f, method="linear", theta1_hint=hint)
         num = aim_exact(theo, T, face=f, theta1_hint=hint, backend="numpy")
@@ -412,12 +415,15 @@ def test_robot_axis_targets_hit_with_the_pan_angle_of_q_or_get_the_best_pointing
     # one target at a time (the single-call path), and the explicit hint
     for i in range(len(T)):
         one = chain.aim(T[i], q=q)
-        assert one.status[0] == res.status[i] and one.theta[0, 0] == hint
+        assert one.status[0] == res.status[i]
+        assert one.theta[0, 0] == hint
         qn, r = chain.look_at(T[i], q)
-        assert r.status[0] == res.status[i] and qn[fk.iq[0]] == hint
+        assert r.status[0] == res.status[i]
+        assert qn[fk.iq[0]] == hint
     h2 = float(0.5 * fk.limits[0, 1])
     r2 = chain.aim(T, q=q, theta1_hint=h2)
-    assert np.all(r2.theta[:, 0] == h2) and r2.status.tolist() == res.status.tolist()
+    assert np.all(r2.theta[:, 0] == h2)
+    assert r2.status.tolist() == res.status.tolist()
     r3 = chain.aim(T, q=q, theta1_hint=100.0)    # projected into the pan limits
     assert np.all((r3.theta[:, 0] >= fk.limits[0, 0]) & (r3.theta[:, 0] <= fk.limits[0, 1]))
 
@@ -441,7 +447,8 @@ def test_kuka_behind_on_the_joint5_axis_is_out_of_limits_with_its_best_pointing(
     assert allr.status.tolist() == ["out_of_limits"]
     assert allr.pointing_error[0] == pytest.approx(res.pointing_error[0], abs=1e-9)
     front = chain.aim(p + s * 1.5 * w, face="all")
-    assert set(front.status.tolist()) == {"ok"} and np.all(front.theta[:, 0] == 0.0)
+    assert set(front.status.tolist()) == {"ok"}
+    assert np.all(front.theta[:, 0] == 0.0)
     for th in front.theta:
         P, V = fk.ray(th, q)
         assert angle(P, V, p + s * 1.5 * w) <= 1e-9
@@ -475,7 +482,8 @@ def test_robot_random_reachable_targets_are_hit_by_independent_fk(name, request)
         assert np.all((res.theta >= fk.limits[:, 0]) & (res.theta <= fk.limits[:, 1]))
         for i in range(3):                            # the single-call path
             one = chain.aim(T[i], q=q)
-            assert one.ok[0] and abs(one.pointing_error[0] - angle(*fk.ray(one.theta[0], q), T[i])) <= 1e-12
+            assert one.ok[0]
+            assert abs(one.pointing_error[0] - angle(*fk.ray(one.theta[0], q), T[i])) <= 1e-12
 
 
 def _brute_box(fk, q, T, n=61):
@@ -488,8 +496,8 @@ def _brute_box(fk, q, T, n=61):
     g1, g2 = np.linspace(lo[0], hi[0], n), np.linspace(lo[1], hi[1], n)
     E = np.array([[e((a, b)) for b in g2] for a in g1])
     best = float(E.min())
-    for i, j in zip(*np.unravel_index(np.argsort(E, axis=None)[:3], E.shape)):
-        r = minimize(e, (g1[i], g2[j]), method="L-BFGS-B", bounds=list(zip(lo, hi)),
+    for i, j in zip(*np.unravel_index(np.argsort(E, axis=None)[:3], E.shape), strict=True):
+        r = minimize(e, (g1[i], g2[j]), method="L-BFGS-B", bounds=list(zip(lo, hi, strict=True)),
                      options={"ftol": 1e-15, "gtol": 1e-12})
         best = min(best, float(r.fun))
     return best
@@ -573,7 +581,8 @@ def test_other_face_path_takes_the_in_limit_line_of_the_requested_face_first(pan
             same = [t for t, f in cand if f == res.face[i]]
             if len(same) == 1:
                 assert np.abs(np.angle(np.exp(1j * (res.theta[i] - same[0])))).max() <= 1e-9
-        assert 0 < np.count_nonzero(res.face == 2) and np.count_nonzero(res.face == 1) > 0
+        assert np.count_nonzero(res.face == 2) > 0
+        assert np.count_nonzero(res.face == 1) > 0
 
 
 def test_targets_just_off_a_reached_axis_point_are_solved_near_the_axis():
@@ -600,10 +609,12 @@ def test_targets_just_off_a_reached_axis_point_are_solved_near_the_axis():
         P, V = inst_ray(theo, r.theta[0])
         D = T - P
         assert r.status[0] == "ok", r.status
-        assert float(np.linalg.norm(np.cross(D, V))) <= MISS_REL * float(D @ V) and float(D @ V) > 0
+        assert float(np.linalg.norm(np.cross(D, V))) <= MISS_REL * float(D @ V)
+        assert float(D @ V) > 0
         assert abs(r.pointing_error[0] - angle(P, V, T)) <= IDENTITY_TOL
         general += not r.extra["theta1_free"][0]       # the general solver's line, theta1 moved
         done += 1
         if done == 5:
             break
-    assert done == 5 and general >= 1
+    assert done == 5
+    assert general >= 1

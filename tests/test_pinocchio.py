@@ -66,7 +66,7 @@ def test_theta_to_q_matches_pin_integrate_and_inverts(paper):
         np.testing.assert_allclose(m.theta(m.q(th)), th, atol=1e-15)
 
 
-@pytest.mark.parametrize("theo,theta", CASES)
+@pytest.mark.parametrize(("theo", "theta"), CASES)
 def test_laser_frame_pinocchio_equals_poe(theo, theta):
     m = InstrumentModel.from_theodolite(theo)
     P, V = m.forward(theta)
@@ -75,7 +75,7 @@ def test_laser_frame_pinocchio_equals_poe(theo, theta):
     np.testing.assert_allclose(V, V0, rtol=0, atol=FK_TOL)
 
 
-@pytest.mark.parametrize("theo,theta", CASES[:4])
+@pytest.mark.parametrize(("theo", "theta"), CASES[:4])
 def test_laser_frame_yourdfpy_equals_poe_and_pinocchio(theo, theta):
     """yourdfpy's own forward kinematics (update_cfg / get_transform) on the generated URDF."""
     robot = parse_urdf_text(instrument_to_urdf(theo))
@@ -91,7 +91,7 @@ def test_laser_frame_yourdfpy_equals_poe_and_pinocchio(theo, theta):
         np.testing.assert_allclose(m.placement(th)[:3, :3], T[:3, :3], rtol=0, atol=FK_TOL)
 
 
-@pytest.mark.parametrize("theo,theta", CASES)
+@pytest.mark.parametrize(("theo", "theta"), CASES)
 def test_world_frame_jacobian_equals_spatial_jacobian_eq17(theo, theta):
     """Pinocchio WORLD [v; omega] reordered to [omega; v] is eq. 17's [xi1, Ad(exp(xi1 t1)) xi2]."""
     m = InstrumentModel.from_theodolite(theo)
@@ -101,7 +101,7 @@ def test_world_frame_jacobian_equals_spatial_jacobian_eq17(theo, theta):
     np.testing.assert_allclose(Jp[..., 3:, :], J0[..., 3:, :], rtol=0, atol=FK_TOL * theo.size)
 
 
-@pytest.mark.parametrize("theo,theta", CASES[:3])
+@pytest.mark.parametrize(("theo", "theta"), CASES[:3])
 def test_local_world_aligned_linear_part_is_laser_point_velocity(theo, theta):
     """LOCAL_WORLD_ALIGNED differs from WORLD: its linear part is dP/dtheta = omega x P + v.
 

@@ -17,7 +17,8 @@ def _type_checking_imports() -> dict[str, str]:
             for imp in node.body:
                 if isinstance(imp, ast.AnnAssign):  # __version__: str (read on first use)
                     continue
-                assert isinstance(imp, ast.ImportFrom) and imp.level == 1
+                assert isinstance(imp, ast.ImportFrom)
+                assert imp.level == 1
                 for alias in imp.names:
                     assert alias.asname == alias.name, f"{alias.name} is not re-exported as itself"
                     found[alias.name] = imp.module

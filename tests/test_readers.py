@@ -30,7 +30,8 @@ def test_carriage_returns_are_our_error_with_the_line(tmp_path, capsys, body):
     dest = old(tmp_path / "out.csv")
     rc, _, err = run_cli(["aim", src, "-o", dest], capsys)
     assert rc == 2, err
-    assert named_line(err, src.name) in (1, 2) and "carriage return" in err, err
+    assert named_line(err, src.name) in (1, 2), err
+    assert "carriage return" in err, err
     untouched(dest)
 
 
@@ -40,7 +41,9 @@ def test_field_over_131072_characters_names_line_and_column(tmp_path, capsys):
     dest = old(tmp_path / "out.csv")
     rc, _, err = run_cli(["aim", src, "-o", dest], capsys)
     assert rc == 2, err
-    assert named_line(err, src.name) == 2 and "'z'" in err and len(err) < 2000, err[:500]
+    assert named_line(err, src.name) == 2, err[:500]
+    assert "'z'" in err, err[:500]
+    assert len(err) < 2000, err[:500]
     untouched(dest)
 
 
@@ -49,7 +52,9 @@ def test_huge_field_in_an_ignored_column_names_that_column(tmp_path, capsys):
     src.write_text("x,y,z,note\n1000,2000,500," + "a" * 140000 + "\n")
     rc, _, err = run_cli(["aim", src, "-o", tmp_path / "o.csv"], capsys)
     assert rc == 2, err
-    assert named_line(err, src.name) == 2 and "'note'" in err and len(err) < 2000, err[:500]
+    assert named_line(err, src.name) == 2, err[:500]
+    assert "'note'" in err, err[:500]
+    assert len(err) < 2000, err[:500]
 
 
 @pytest.mark.parametrize("digit", ["\u0661", "\uff11", "\u0967"], ids=["arabic_indic", "fullwidth", "devanagari"])
@@ -59,7 +64,9 @@ def test_non_ascii_digits_are_not_numbers(tmp_path, capsys, digit):
     dest = old(tmp_path / "out.csv")
     rc, _, err = run_cli(["aim", src, "-o", dest], capsys)
     assert rc == 2, err
-    assert named_line(err, src.name) == 2 and "'x'" in err and "not a number" in err, err
+    assert named_line(err, src.name) == 2, err
+    assert "'x'" in err, err
+    assert "not a number" in err, err
     untouched(dest)
 
 
@@ -68,7 +75,9 @@ def test_trailing_comma_names_the_column(tmp_path):
     src.write_text("x,y,z\n1000,2000,500,\n")
     with pytest.raises(InputFileError) as ei:
         read_table(src, ["x", "y", "z"])
-    assert ei.value.line == 2 and ei.value.column == "z" and "trailing comma" in str(ei.value)
+    assert ei.value.line == 2
+    assert ei.value.column == "z"
+    assert "trailing comma" in str(ei.value)
 
 
 def test_dev_zero_csv_is_refused_in_bounded_memory_after_one_bounded_line(tmp_path):
@@ -91,7 +100,8 @@ def test_empty_npy_is_our_error(tmp_path, capsys):
     dest = old(tmp_path / "out.csv")
     rc, _, err = run_cli(["aim", src, "-o", dest], capsys)
     assert rc == 2, err
-    assert src.name in err and "empty" in err, err
+    assert src.name in err, err
+    assert "empty" in err, err
     untouched(dest)
 
 
@@ -102,7 +112,8 @@ def test_npy_header_with_unbalanced_parenthesis_is_our_error(tmp_path, capsys):
     src.write_bytes(b.getvalue().replace(b"(2, 3)", b"(2, 3"))
     rc, _, err = run_cli(["aim", src, "-o", tmp_path / "o.csv"], capsys)
     assert rc == 2, err
-    assert src.name in err and "header" in err, err
+    assert src.name in err, err
+    assert "header" in err, err
 
 
 def test_npy_header_with_an_overflowing_shape_is_our_error(tmp_path, capsys):
@@ -171,7 +182,8 @@ def test_csv_over_many_blocks_equals_numpy_and_names_a_late_bad_line(tmp_path, m
     src.write_text("\n".join(lines) + "\n")
     with pytest.raises(InputFileError) as ei:
         list(iter_table(src, ["x", "y", "z"]))
-    assert ei.value.line == 4601 and ei.value.column == "y"
+    assert ei.value.line == 4601
+    assert ei.value.column == "y"
 
 
 def test_quoted_fields_spanning_lines_keep_line_numbers(tmp_path):
@@ -179,10 +191,12 @@ def test_quoted_fields_spanning_lines_keep_line_numbers(tmp_path):
     src.write_text('x,y,z,note\n1,2,3,"two\nlines"\n4,5,6,plain\n7,oops,9,x\n')
     with pytest.raises(InputFileError) as ei:
         read_table(src, ["x", "y", "z"])
-    assert ei.value.line == 5 and ei.value.column == "y"
+    assert ei.value.line == 5
+    assert ei.value.column == "y"
     src.write_text('x,y,z,note\n1,2,3,"two\nlines"\n"4",5,6,plain\n')
     t = read_table(src, ["x", "y", "z"])
-    assert t["x"].tolist() == [1.0, 4.0] and t["z"].tolist() == [3.0, 6.0]
+    assert t["x"].tolist() == [1.0, 4.0]
+    assert t["z"].tolist() == [3.0, 6.0]
 
 
 def test_csv_from_a_pipe_streams(tmp_path):

@@ -70,5 +70,7 @@ def test_progress_bar_only_on_a_terminal(monkeypatch):
     monkeypatch.setattr("sys.stderr", tty)
     with report.progress_bar(10, "aim", "target") as bar:
         bar.callback(4)(6, 6)
-        assert bar._bar is not None and bar._bar.n == 10
-    assert "aim" in tty.getvalue() and "10" in tty.getvalue()
+        assert bar._bar is not None
+        assert bar._bar.n == 10
+    assert "aim" in tty.getvalue()
+    assert "10" in tty.getvalue()

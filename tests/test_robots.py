@@ -14,6 +14,7 @@ import os
 import shutil
 import subprocess
 import tempfile
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -101,7 +102,7 @@ class IndependentFK:
 
     def set_head(self, q, th):
         q = q.copy()
-        for j, t in zip(self.jq, th):
+        for j, t in zip(self.jq, th, strict=True):
             if j.nq == 2:
                 q[j.idx_q:j.idx_q + 2] = np.cos(t), np.sin(t)
             else:
@@ -249,7 +250,8 @@ def test_compiled_best_pointing_equals_the_numpy_reference(head):
     T = post.L[1] + rng.normal(size=(150, 3)) * 2.0
     a_th, a_e = best_pointing(post.params(), T, chain.limits)
     b_th, b_e = best_pointing(post.params(), T, chain.limits, backend="numpy")
-    assert np.abs(a_e - b_e).max() <= 1e-12 and np.count_nonzero(a_e > 1e-3) > 50
+    assert np.abs(a_e - b_e).max() <= 1e-12
+    assert np.count_nonzero(a_e > 1e-3) > 50
     assert np.all((a_th >= chain.limits[:, 0]) & (a_th <= chain.limits[:, 1]))
     with pytest.raises(ValueError, match="unknown backend"):
         best_pointing(post.params(), T[:1], chain.limits, backend="torch")
@@ -263,7 +265,7 @@ def _write(path, T):
         w.writerows([[repr(float(x)) for x in row] for row in T])
 
 
-@pytest.mark.parametrize("head,base", [(TIAGO, False), (TALOS, False), (TALOS, True)],
+@pytest.mark.parametrize(("head", "base"), [(TIAGO, False), (TALOS, False), (TALOS, True)],
                          ids=["tiago", "talos", "talos-free-flyer"])
 def test_cli_aims_tiago_and_talos(tmp_path, head, base):
     fk = IndependentFK(head, floating_base=base)
@@ -280,9 +282,10 @@ def test_cli_aims_tiago_and_talos(tmp_path, head, base):
         rows = list(csv.DictReader(fh))
     assert [r["status"] for r in rows] == ["ok"] * len(T)
     assert all(float(r["pointing_error"]) <= 1e-12 for r in rows)   # the FK angle of a hit
-    for r, t in zip(rows, T):
+    for r, t in zip(rows, T, strict=True):
         P, V = fk.ray(fk.set_head(q, [float(r["theta1"]), float(r["theta2"])]))
-        assert np.linalg.norm(np.cross(t - P, V)) <= MISS_TOL_M and (t - P) @ V > 0
+        assert np.linalg.norm(np.cross(t - P, V)) <= MISS_TOL_M
+        assert (t - P) @ V > 0
 
 
 def test_cli_axis_with_a_space_and_behind_target_pointing_error(tmp_path, capsys):
@@ -291,7 +294,8 @@ def test_cli_axis_with_a_space_and_behind_target_pointing_error(tmp_path, capsys
             "--joints", TIAGO[1], TIAGO[2], "--frame", TIAGO[3], "--axis", "-z"]
     assert main(argv) == 3
     out = capsys.readouterr().out.splitlines()
-    assert out[0].endswith(",pointing_error") and ",out_of_limits," in out[1]
+    assert out[0].endswith(",pointing_error")
+    assert ",out_of_limits," in out[1]
     assert float(out[1].split(",")[-1]) > 0
 
 
@@ -312,7 +316,8 @@ def test_tiago_page_draws_the_robot_meshes_in_headless_chromium(tmp_path, capsys
                  "--joints", TIAGO[1], TIAGO[2], "--frame", TIAGO[3], "--axis", TIAGO[4],
                  "--html", str(page)]) == 0
     html = page.read_text()
-    assert 'src="http' not in html and "<script" in html     # one self-contained file
+    assert 'src="http' not in html
+    assert "<script" in html
     assert page.stat().st_size < 30e6
     png = tmp_path / "tiago.png"
     with tempfile.TemporaryDirectory() as profile:
@@ -323,7 +328,8 @@ def test_tiago_page_draws_the_robot_meshes_in_headless_chromium(tmp_path, capsys
              "--proxy-server=http://127.0.0.1:9", f"--screenshot={png}", "--window-size=1024,768",
              "--virtual-time-budget=3000", "--run-all-compositor-stages-before-draw",
              "file://" + str(page)], capture_output=True, text=True, timeout=180)
-    assert proc.returncode == 0 and png.exists(), proc.stderr[-2000:]
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert png.exists(), proc.stderr[-2000:]
     from PIL import Image
     px = np.asarray(Image.open(png).convert("RGB")).astype(int)
     r, g, b = px[..., 0], px[..., 1], px[..., 2]
@@ -331,13 +337,14 @@ def test_tiago_page_draws_the_robot_meshes_in_headless_chromium(tmp_path, capsys
     beam = (r > 200) & (g < 70) & (b < 70)
     green = (g > 60) & (g > 2 * r) & (g > 2 * b)
     assert orange.sum() > 150, orange.sum()
-    assert beam.sum() > 50 and green.sum() > 50
+    assert beam.sum() > 50
+    assert green.sum() > 50
 
 
 def test_missing_mesh_is_a_named_warning_not_a_crash(tmp_path):
     from ntheo_pin.viz.robot import MeshNotFoundWarning, visual_model
     src = os.path.join(ROBOTS, TIAGO[0])
-    text = open(src, encoding="utf-8").read()
+    text = Path(src).read_text(encoding="utf-8")
     i = text.index("head_1.stl") if "head_1.stl" in text else text.index(".stl")
     j = text.rindex('"', 0, i) + 1
     text = text[:j] + "package://nowhere/NO_SUCH" + text[i + 4 + (0 if "head_1.stl" not in text else 6):]
@@ -347,7 +354,8 @@ def test_missing_mesh_is_a_named_warning_not_a_crash(tmp_path):
     chain = ChainAimer.from_urdf(bad, TIAGO[1:3], TIAGO[3], TIAGO[4])
     with pytest.warns(MeshNotFoundWarning, match=r"tiago_missing\.urdf:\d+: link '.*NO_SUCH"):
         gmodel, notes = visual_model(chain, bad, [SHARE])
-    assert len(notes) == 1 and gmodel.ngeoms >= 20
+    assert len(notes) == 1
+    assert gmodel.ngeoms >= 20
 
 
 def test_bench_chain_quick_runs(capsys):
@@ -359,4 +367,5 @@ def test_bench_chain_quick_runs(capsys):
     spec.loader.exec_module(mod)
     assert mod.main(["--quick"]) in (0, 3)          # numbers are not asserted on shared machines
     out = capsys.readouterr().out
-    assert "TIAGo head (ChainAimer)" in out and "machine load" in out
+    assert "TIAGo head (ChainAimer)" in out
+    assert "machine load" in out

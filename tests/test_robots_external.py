@@ -87,7 +87,7 @@ class FK:
 
     def set_head(self, q, th):
         q = q.copy()
-        for j, t in zip(self.jq, th):
+        for j, t in zip(self.jq, th, strict=True):
             if j.nq == 2:
                 q[j.idx_q:j.idx_q + 2] = np.cos(t), np.sin(t)
             else:
@@ -197,8 +197,10 @@ def test_random_reachable_targets_hit_by_independent_fk(name):
         rest = [i for i in range(fk.model.nq) if i not in head]
         for i, qi in enumerate(res.q):
             miss, k = _miss(fk, qi, T[i])
-            assert miss <= MISS_REL * max(1.0, float(np.linalg.norm(T[i]))) and k > 0
-            assert np.all(res.theta[i] >= lim[:, 0] - 1e-12) and np.all(res.theta[i] <= lim[:, 1] + 1e-12)
+            assert miss <= MISS_REL * max(1.0, float(np.linalg.norm(T[i])))
+            assert k > 0
+            assert np.all(res.theta[i] >= lim[:, 0] - 1e-12)
+            assert np.all(res.theta[i] <= lim[:, 1] + 1e-12)
             np.testing.assert_array_equal(qi[rest], q[rest])   # the rest of the body untouched
 
 
@@ -229,11 +231,13 @@ def test_out_of_limits_targets_point_no_worse_than_a_grid(name):
     for i, T in enumerate(targets):
         if res.status[i] == "ok":
             miss, k = _miss(fk, res.q[i], T)
-            assert miss <= MISS_REL * max(1.0, float(np.linalg.norm(T))) and k > 0
+            assert miss <= MISS_REL * max(1.0, float(np.linalg.norm(T)))
+            assert k > 0
             continue
         assert res.status[i] in ("out_of_limits", "unreachable")
         lim = fk.limits()
-        assert np.all(res.theta[i] >= lim[:, 0] - 1e-12) and np.all(res.theta[i] <= lim[:, 1] + 1e-12)
+        assert np.all(res.theta[i] >= lim[:, 0] - 1e-12)
+        assert np.all(res.theta[i] <= lim[:, 1] + 1e-12)
         miss, k = _miss(fk, res.q[i], T)
         err = float(np.arctan2(miss, k))
         assert err <= _grid_best(fk, q, T, 61 if name == "pr2_xacro" else 121) + 1e-6
@@ -250,18 +254,20 @@ def test_small_xacro_with_macros_properties_find_and_includes():
     text = _expand_here(PTU_XACRO, {"ptu_parts": f"{PTU}/parts",
                                     "ptu_description": f"{PTU}/ptu_description"})
     model = pin.buildModelFromXML(text, mimic=True)
-    assert chain.model.nq == model.nq == 3 and chain.mimic       # the blade mimic joint has no q
+    assert chain.model.nq == model.nq == 3
+    assert chain.mimic
     np.testing.assert_allclose(chain.limits[1], [-np.pi / 3, np.pi / 3], rtol=0, atol=1e-15)
     fk = FK(model, "cam_optical_frame", "z", ("pan", "tilt"))
     rng = np.random.default_rng(5)
     th = rng.uniform([-3, -1], [3, 1], (30, 2))
     T = np.array([sum(fk.ray(fk.set_head(pin.neutral(model), t)) * np.array([[1.0], [d]]))
-                  for t, d in zip(th, rng.uniform(0.3, 4, 30))])
+                  for t, d in zip(th, rng.uniform(0.3, 4, 30), strict=True)])
     res = chain.aim(T)
     assert list(res.status) == ["ok"] * 30
     for i in range(30):
         miss, k = _miss(fk, res.q[i], T[i])
-        assert miss <= MISS_REL * max(1.0, np.linalg.norm(T[i])) and k > 0
+        assert miss <= MISS_REL * max(1.0, np.linalg.norm(T[i]))
+        assert k > 0
 
 
 def test_package_dir_forms_find_the_same_packages(tmp_path):
@@ -316,7 +322,8 @@ def test_cli_aim_on_a_xacro_with_package_dir(tmp_path, capsys):
     assert out.read_text().count(",ok,") == 2
     out.unlink()
     assert main(args) == 2                                    # $(find ptu_parts) not given
-    assert "--package-dir ptu_parts=DIR" in capsys.readouterr().err and not out.exists()
+    assert "--package-dir ptu_parts=DIR" in capsys.readouterr().err
+    assert not out.exists()
 
 
 def test_view_of_a_xacro_draws_its_package_mesh(tmp_path, capsys):
@@ -328,7 +335,9 @@ def test_view_of_a_xacro_draws_its_package_mesh(tmp_path, capsys):
                  "cam_optical_frame", "--axis", "z", "--package-dir", f"ptu_parts={PTU}/parts",
                  "--html", str(page)]) == 0
     err = capsys.readouterr().err
-    assert "not found" not in err and "4 visual geometries" in err and page.stat().st_size > 1000
+    assert "not found" not in err
+    assert "4 visual geometries" in err
+    assert page.stat().st_size > 1000
 
 
 # ----------------------------------------------------------------------------- mimic joints
@@ -337,7 +346,8 @@ def test_q0_of_either_model_length_is_taken_and_said(tmp_path, capsys):
     X = _rtb_xacro()
     path = os.path.join(X, "pr2_description", "robots", "pr2.urdf.xacro")
     chain, fk = robot("pr2_xacro")
-    assert chain.mimic and chain.model.nq == 58
+    assert chain.mimic
+    assert chain.model.nq == 58
     csv = tmp_path / "t.csv"
     csv.write_text("x,y,z\n3.0,1.0,1.5\n")
     common = ["aim", str(csv), "--urdf", path, "--package-dir", X, "--joints", "head_pan_joint",
@@ -358,12 +368,13 @@ def test_q0_of_either_model_length_is_taken_and_said(tmp_path, capsys):
 def test_panda_mimic_finger_has_no_q_entry():
     chain, fk = robot("panda")
     independent = pin.buildModelFromUrdf(os.path.join(_pybullet_data(), "franka_panda/panda.urdf"))
-    assert chain.mimic and chain.model.nq == independent.nq - 1
+    assert chain.mimic
+    assert chain.model.nq == independent.nq - 1
     assert "1 mimic joint" in chain.model_note
 
 
 # ----------------------------------------------------------------------------- robot words
-@pytest.mark.parametrize("rel,joints,frame,fix", [
+@pytest.mark.parametrize(("rel", "joints", "frame", "fix"), [
     ("kuka_iiwa/model.urdf", ("lbr_iiwa_joint_6", "lbr_iiwa_joint_7"), "lbr_iiwa_link_7",
      "--joints lbr_iiwa_joint_5 lbr_iiwa_joint_6"),
     ("franka_panda/panda.urdf", ("panda_joint6", "panda_joint7"), "panda_hand",
@@ -375,8 +386,10 @@ def test_wrist_joints_6_7_are_refused_in_robot_words(rel, joints, frame, fix):
         ChainAimer.from_urdf(path, joints, frame, "z")
     msg = str(err.value)
     assert f"joint '{joints[1]}' turns frame '{frame}' about its own z axis" in msg
-    assert "the beam does not move" in msg and "choose the two joints before it" in msg
-    assert fix in msg and "horizontal axis" not in msg         # no theodolite words
+    assert "the beam does not move" in msg
+    assert "choose the two joints before it" in msg
+    assert fix in msg
+    assert "horizontal axis" not in msg
     ChainAimer.from_urdf(path, tuple(fix.split()[1:]), frame, "z")   # the suggestion aims
 
 
@@ -418,7 +431,7 @@ def test_beam_near_the_tilt_axis_is_a_warning(tmp_path):
         ChainAimer.from_urdf(urdf, ("pan", "tilt"), "cam", "x")
 
 
-@pytest.mark.parametrize("joints,words", [
+@pytest.mark.parametrize(("joints", "words"), [
     (("tilt", "pan"), "give the joint nearer the root first: --joints pan tilt"),
     (("pan", "pan"), "same joint 'pan'"),
     (("pan", "cam_blade_a_joint"), "frame 'cam_optical_frame' is not moved by joint 'cam_blade_a_joint'"),
@@ -451,7 +464,8 @@ def test_view_draws_best_effort_beams_and_frames_the_robot():
     side = np.cross(V, [0.3, 0.4, 0.5])
     T = np.array([P + 6.0 * V, P - 6.0 * V + 1.5 * side / np.linalg.norm(side)])
     res = chain.aim(T, q=q)
-    assert res.status[0] == "ok" and res.status[1] != "ok"
+    assert res.status[0] == "ok"
+    assert res.status[1] != "ok"
     gmodel = pin.GeometryModel()          # no meshes needed for the beams and the camera
 
     class Recorder:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import os
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -75,7 +76,8 @@ class PinRay:
 def assert_within_limits(traj, lo, hi, v, a, j, dt):
     """Positions, velocities, accelerations and jerks of the samples, returned and by finite differences."""
     th, dth, ddth = traj.theta, traj.dtheta, traj.ddtheta
-    assert np.all(th >= lo - 1e-12) and np.all(th <= hi + 1e-12)
+    assert np.all(th >= lo - 1e-12)
+    assert np.all(th <= hi + 1e-12)
     assert np.all(np.abs(dth) <= v * (1 + SLACK))
     assert np.all(np.abs(ddth) <= a * (1 + SLACK))
     assert np.all(np.abs(np.diff(th, axis=0)) <= v * dt * (1 + SLACK))      # no jump above v_max dt
@@ -120,7 +122,7 @@ def test_tiago_tracks_a_target_circling_the_robot_within_every_limit(v_max):
     v = np.array([lim[n][3] for n in HEAD]) if v_max is None else np.full(2, v_max)
     assert_within_limits(traj, lo, hi, v, np.full(2, 3.0), np.full(2, 30.0), dt)
     ray = PinRay(TIAGO_URDF)
-    err = np.array([ray.error(q, x) for q, x in zip(traj.q, T)])
+    err = np.array([ray.error(q, x) for q, x in zip(traj.q, T, strict=True)])
     np.testing.assert_allclose(err, traj.pointing_error, rtol=0, atol=1e-9)
     on = traj.status == "tracking"
     assert on.sum() > 0.3 * len(t)
@@ -162,7 +164,7 @@ def test_online_updates_equal_the_offline_track():
     T = circle(t, speed=0.8) + [0.0, 0.0, 0.1]
     off = track(chain, t, T, a_max=3.0, j_max=30.0)
     tr = Tracker(chain, a_max=3.0, j_max=30.0, t0=t[0])
-    on = [tr.update(x, t=tk) for x, tk in zip(T[1:], t[1:])]
+    on = [tr.update(x, t=tk) for x, tk in zip(T[1:], t[1:], strict=True)]
     np.testing.assert_array_equal(np.array([s.theta for s in on]), off.theta[1:])
     np.testing.assert_array_equal(np.array([s.status for s in on]), off.status[1:])
     np.testing.assert_array_equal(np.array([s.q for s in on]), off.q[1:])
@@ -190,7 +192,8 @@ def test_paper_instrument_keeps_theta1_through_the_pan_axis():
     theo = Theodolite.paper()
     X0 = axis_point(theo)
     on_axis = theo.aim(X0[None], face="all")         # theta1 is free there: hit at the hint
-    assert on_axis.status[0] == "ok" and on_axis.extra["theta1_free"][0]
+    assert on_axis.status[0] == "ok"
+    assert on_axis.extra["theta1_free"][0]
     dt = 0.01
     x = np.linspace(-20.0, 20.0, 401)                   # mm, x = 0 exactly at sample 200
     T = X0 + np.stack([x, np.zeros_like(x), np.zeros_like(x)], axis=1)
@@ -221,7 +224,7 @@ def test_trace_through_the_pan_axis_is_continuous_and_time_optimal():
 # ------------------------------------------------------------------ continuous joints
 @needs_tiago
 def test_continuous_pan_joint_has_no_two_pi_jumps_over_ten_turns(tmp_path):
-    text = open(TIAGO_URDF, encoding="utf-8").read()
+    text = Path(TIAGO_URDF).read_text(encoding="utf-8")
     i = text.index('<joint name="head_1_joint" type="revolute">')
     text = text[:i] + text[i:].replace('type="revolute"', 'type="continuous"', 1)
     path = tmp_path / "tiago_continuous_pan.urdf"
@@ -236,7 +239,8 @@ def test_continuous_pan_joint_has_no_two_pi_jumps_over_ten_turns(tmp_path):
     th1 = traj.theta[:, 0]
     assert np.abs(np.diff(th1)).max() <= 3.0 * dt * (1 + SLACK)          # no 2 pi jump
     k0 = int(np.argmax(traj.status == "tracking"))                       # caught up (from rest)
-    assert t[k0] < 8.0 and (traj.status[k0:] == "tracking").all()
+    assert t[k0] < 8.0
+    assert (traj.status[k0:] == "tracking").all()
     assert th1[-1] - th1[k0] > 10 * 2 * np.pi                             # ten turns, unwrapped
     np.testing.assert_allclose(th1[-1] - th1[k0], w * (t[-1] - t[k0]), atol=0.1)
     q = traj.q[:, chain.idx_q[0]:chain.idx_q[0] + 2]                       # Pinocchio's cos, sin
@@ -256,7 +260,7 @@ def wall_spot(theo, theta, z_wall):
 
 def distance_to_polyline(X, path):
     d = np.full(len(X), np.inf)
-    for A, B in zip(path[:-1], path[1:]):
+    for A, B in zip(path[:-1], path[1:], strict=True):
         u = np.clip(((X - A) @ (B - A)) / ((B - A) @ (B - A)), 0.0, 1.0)
         d = np.minimum(d, np.linalg.norm(X - (A + u[:, None] * (B - A)), axis=1))
     return d
@@ -275,7 +279,8 @@ def check_time_optimal(theo, traj, path, speed, v, a):
     at_limit = ((np.abs(dth) >= 0.99 * v) | (np.abs(ddth) >= 0.99 * a)).any(axis=1)
     slow = np.flatnonzero(spot < 0.99 * speed)
     assert np.all(at_limit[slow] | at_limit[slow + 1]), slow[~(at_limit[slow] | at_limit[slow + 1])]
-    assert np.all(np.abs(dth) <= v * (1 + SLACK)) and np.all(np.abs(ddth) <= a * (1 + 1e-3))
+    assert np.all(np.abs(dth) <= v * (1 + SLACK))
+    assert np.all(np.abs(ddth) <= a * (1 + 1e-3))
     # the returned velocities are those of the positions: the trapezoid rule misses at most
     # a_max dt / 4 where the acceleration jumps (toppra's is piecewise constant in time)
     np.testing.assert_allclose(np.diff(traj.theta, axis=0) / dt[:, None],
@@ -304,7 +309,9 @@ def test_trace_reports_where_the_velocity_limit_slows_the_spot():
     slow = traj.extra["slow"]
     assert slow, "a 1 m/s spot at 3 m needs more than 0.2 rad/s"
     seg, s_from, s_to, allowed = slow[0]
-    assert seg == 0 and 0 < allowed < 1000.0 and s_from < 2000.0 < s_to       # around the nearest point
+    assert seg == 0
+    assert 0 < allowed < 1000.0
+    assert s_from < 2000.0 < s_to
     check_time_optimal(theo, traj, path, 1000.0, v, a)
 
 
@@ -442,11 +449,13 @@ def test_offline_stretches_equal_the_online_ticks_sample_for_sample(monkeypatch)
     # both forms were used: vectorised stretches, ticks between them, stretches resumed after ticks
     ticked = np.array(ticked)
     vec = np.setdiff1d(np.arange(1, len(t)), ticked)
-    assert vec.size > 0.25 * len(t) and ticked.size > 0.1 * len(t)
+    assert vec.size > 0.25 * len(t)
+    assert ticked.size > 0.1 * len(t)
     assert np.count_nonzero(np.diff(vec) > 1) >= 5                     # >= 5 runs of ticks inside
-    assert np.any(off.status[ticked] == "slewing") and np.all(off.status[vec] == "tracking")
+    assert np.any(off.status[ticked] == "slewing")
+    assert np.all(off.status[vec] == "tracking")
     tr = Tracker(theo, t0=t[0], **kw)
-    on = [tr.update(x, t=tk) for x, tk in zip(T[1:], t[1:])]
+    on = [tr.update(x, t=tk) for x, tk in zip(T[1:], t[1:], strict=True)]
     for name, field in (("theta", "theta"), ("dtheta", "dtheta"), ("ddtheta", "ddtheta"), ("goal", "goal"),
                         ("status", "status"), ("pointing_error", "pointing_error")):
         np.testing.assert_array_equal(np.array([getattr(s, name) for s in on]), getattr(off, field)[1:],
@@ -525,14 +534,15 @@ def test_target_over_the_pan_axis_at_full_pan_speed_stays_within_the_limits(monk
     plans = recording_plans(monkeypatch)
     off = track(theo, t, T, **kw)
     tr = Tracker(theo, t0=t[0], **kw)
-    on = [tr.update(x, t=tk) for x, tk in zip(T[1:], t[1:])]
+    on = [tr.update(x, t=tk) for x, tk in zip(T[1:], t[1:], strict=True)]
     np.testing.assert_array_equal(np.array([s.theta for s in on]), off.theta[1:])
     np.testing.assert_array_equal(np.array([s.status for s in on]), off.status[1:])
     inf = np.full(2, np.inf)
     assert_within_limits(off, -inf, inf, np.full(2, 1.0), np.full(2, 2.0), np.full(2, 20.0), 0.01)
     assert np.abs(off.dtheta[:, 0]).max() > 0.99           # the pan at full speed over the axis
     assert_arrivable(plans, np.full(2, 1.0), np.full(2, 20.0))
-    assert off.status[-1] != "unreachable" and np.count_nonzero(off.status == "tracking") > 100
+    assert off.status[-1] != "unreachable"
+    assert np.count_nonzero(off.status == "tracking") > 100
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -560,7 +570,7 @@ def test_targets_sweeping_over_the_pan_axis_stay_within_the_limits(monkeypatch, 
         kw = dict(v_max=v, a_max=a, j_max=j)
         off = track(theo, t, T, **kw)
         tr = Tracker(theo, t0=t[0], **kw)
-        on = [tr.update(x, t=tk) for x, tk in zip(T[1:], t[1:])]
+        on = [tr.update(x, t=tk) for x, tk in zip(T[1:], t[1:], strict=True)]
         np.testing.assert_array_equal(np.array([s.theta for s in on]), off.theta[1:])
         inf = np.full(2, np.inf)
         assert_within_limits(off, -inf, inf, v, a, j, dt)
@@ -577,17 +587,20 @@ def test_ruckig_refusing_a_target_state_falls_back_within_the_limits(monkeypatch
     lim = motion_limits(Theodolite.paper(), 1.0, 2.0, 20.0)
     gen = JerkLimited(lim)
     p, v, a = [0.0, 0.0], [0.5, 0.0], [0.0, 0.0]
+    r, inp = ruckig.Ruckig(1), ruckig.InputParameter(1)
+    inp.max_velocity, inp.max_acceleration, inp.max_jerk = [1.0], [2.0], [20.0]
+    inp.target_position, inp.target_velocity, inp.target_acceleration = [0.3], [0.95], [-2.0]
     with pytest.raises(ruckig.RuckigError):            # ruckig itself refuses it
-        r, inp = ruckig.Ruckig(1), ruckig.InputParameter(1)
-        inp.max_velocity, inp.max_acceleration, inp.max_jerk = [1.0], [2.0], [20.0]
-        inp.target_position, inp.target_velocity, inp.target_acceleration = [0.3], [0.95], [-2.0]
         r.calculate(inp, ruckig.Trajectory(1))
     q, qd, qdd, d = gen.step(p, v, a, [0.3, 0.0], [0.95, 0.0], 0.01, goal_a=[-2.0, 0.0])
-    assert gen.fallback == "goal_acceleration" and math.isfinite(d)
-    assert gen.duration(p, v, a, [0.3, 0.0], [1.5, 0.0]) > 0 and gen.fallback == "goal_at_rest"
+    assert gen.fallback == "goal_acceleration"
+    assert math.isfinite(d)
+    assert gen.duration(p, v, a, [0.3, 0.0], [1.5, 0.0]) > 0
+    assert gen.fallback == "goal_at_rest"
 
     def states_ok(q, qd, qdd, q0, v0):
-        assert np.all(np.abs(qd) <= 1.0 + 1e-9) and np.all(np.abs(qdd) <= 2.0 + 1e-9)
+        assert np.all(np.abs(qd) <= 1.0 + 1e-9)
+        assert np.all(np.abs(qdd) <= 2.0 + 1e-9)
         assert np.all(np.abs(np.subtract(qd, v0)) <= 2.0 * 0.01 * (1 + 1e-9))
         assert np.all(np.abs(np.subtract(q, q0)) <= 1.0 * 0.01 * (1 + 1e-9))
 
@@ -601,9 +614,12 @@ def test_ruckig_refusing_a_target_state_falls_back_within_the_limits(monkeypatch
             return real.calculate(inp, traj)
 
     monkeypatch.setattr(gen, "_r", Refusing())
-    assert gen.duration(p, v, a, [0.3, 0.0], [0.0, 0.0]) == math.inf and gen.fallback == "no_plan"
+    assert gen.duration(p, v, a, [0.3, 0.0], [0.0, 0.0]) == math.inf
+    assert gen.fallback == "no_plan"
     q2, qd2, qdd2, d2 = gen.step(p, v, a, [0.3, 0.0], [0.9, 0.0], 0.01)
-    assert gen.fallback == "brake" and d2 == math.inf
+    assert gen.fallback == "brake"
+    assert d2 == math.inf
     states_ok(q2, qd2, qdd2, p, v)
-    assert qd2[0] < v[0] and qdd2[0] < 0.0                   # braking, within the jerk limit
+    assert qd2[0] < v[0]
+    assert qdd2[0] < 0.0
     assert abs(qdd2[0]) <= 20.0 * 0.01 * (1 + 1e-9)

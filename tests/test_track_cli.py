@@ -43,9 +43,11 @@ def test_track_writes_the_columns_and_exits_3_while_slewing(tmp_path, capsys):
     out = tmp_path / "traj.csv"
     assert main(["track", str(p), *LIMITS, "-o", str(out)]) == 3     # starts at rest, away from it
     rows = read_rows(out)
-    assert list(rows[0]) == COLUMNS and len(rows) == len(t)
+    assert list(rows[0]) == COLUMNS
+    assert len(rows) == len(t)
     assert {r["status"] for r in rows} == {"slewing", "tracking"}
-    assert rows[-1]["status"] == "tracking" and float(rows[-1]["pointing_error"]) <= 1e-9
+    assert rows[-1]["status"] == "tracking"
+    assert float(rows[-1]["pointing_error"]) <= 1e-9
     assert "samples not tracking" in capsys.readouterr().err
     np.testing.assert_array_equal([float(r["t"]) for r in rows], t)   # round-trip floats
 
@@ -65,7 +67,8 @@ def test_track_of_an_urdf_chain_and_npy_output(tmp_path):
                  "--j-max", "30", "-o", str(out)])
     assert code in (0, 3)
     a = np.load(out)
-    assert list(a.dtype.names) == COLUMNS and len(a) == len(t)
+    assert list(a.dtype.names) == COLUMNS
+    assert len(a) == len(t)
     assert np.abs(a["dtheta1"]).max() <= 3.0 * (1 + 1e-6)              # the URDF's velocity limit
     assert a["status"][-1] == "tracking"
 
@@ -78,10 +81,11 @@ def test_trace_of_a_path_exits_0_when_every_sample_is_on_it(tmp_path):
                  "-o", str(out)]) == 0
     rows = read_rows(out)
     assert {r["status"] for r in rows} == {"tracking"}
-    assert float(rows[0]["t"]) == 0.0 and float(rows[-1]["dtheta1"]) == pytest.approx(0, abs=1e-9)
+    assert float(rows[0]["t"]) == 0.0
+    assert float(rows[-1]["dtheta1"]) == pytest.approx(0, abs=1e-9)
 
 
-@pytest.mark.parametrize("content,match", [
+@pytest.mark.parametrize(("content", "match"), [
     ("t,x,y,z\n0,1000,0,0\n0,1000,0,1\n", r"targets\.csv:3: column 't': t = 0\.0 is not after"),
     ("t,x,y,z\n0,1000,0,0\n1,1000,zero,1\n", r"targets\.csv:3: column 'y'"),
     ("t,x,y\n0,1000,0\n", r"targets\.csv.*'z'"),
@@ -104,7 +108,7 @@ def test_missing_limits_are_a_clear_error(tmp_path, capsys):
     assert "--v-max takes one value or two" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("command, options, said", [
+@pytest.mark.parametrize(("command", "options", "said"), [
     ("track", ["--v-max", "1"], "--a-max is required for an instrument"),
     ("track", ["--v-max", "1", "--a-max", "2"], "--j-max is required for an instrument"),
     ("track", ["--v-max", "-1", "--a-max", "2", "--j-max", "20"],
@@ -151,5 +155,6 @@ def test_bench_track_quick_runs(capsys):
     spec.loader.exec_module(mod)
     assert mod.main(["--quick"]) in (0, 3)          # numbers are not asserted on shared machines
     out = capsys.readouterr().out
-    assert "paper instrument: Tracker.update" in out and "machine load after" in out
+    assert "paper instrument: Tracker.update" in out
+    assert "machine load after" in out
     assert "trace, 1 m square" in out

@@ -37,7 +37,8 @@ def screenshot(page, png):
              "--proxy-server=http://127.0.0.1:9", f"--screenshot={png}", "--window-size=1024,768",
              "--virtual-time-budget=3000", "--run-all-compositor-stages-before-draw",
              "file://" + str(page)], capture_output=True, text=True, timeout=180)
-    assert proc.returncode == 0 and png.exists(), proc.stderr[-2000:]
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert png.exists(), proc.stderr[-2000:]
     from PIL import Image
     return np.asarray(Image.open(png).convert("RGB")).astype(int)
 
@@ -59,7 +60,8 @@ def test_tiago_trajectory_page_and_plot(tmp_path):
     assert main(["view", str(tmp_path / "circle.csv"), "--trajectory", str(traj), *chain,
                  "--html", str(page), "--plot", str(plot)]) in (0, 3)
     html = page.read_text()
-    assert 'src="http' not in html and "animation" in html.lower()
+    assert 'src="http' not in html
+    assert "animation" in html.lower()
     from PIL import Image
     assert Image.open(plot).size == (800, 550)
     px = screenshot(page, tmp_path / "shot.png")
@@ -67,7 +69,9 @@ def test_tiago_trajectory_page_and_plot(tmp_path):
     orange = (r > 180) & (g > 70) & (g < 170) & (b < 80)          # TIAGo's base ring
     green = (g > 100) & (g > 1.5 * r) & (g > 1.5 * b)             # the target path
     magenta = (r > 150) & (b > 150) & (g < 100)                   # the ray
-    assert orange.sum() > 150 and green.sum() > 100 and magenta.sum() > 20
+    assert orange.sum() > 150
+    assert green.sum() > 100
+    assert magenta.sum() > 20
 
 
 def test_instrument_trajectory_page(tmp_path):

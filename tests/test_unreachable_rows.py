@@ -110,7 +110,7 @@ def _targets() -> np.ndarray:
 
 
 @pytest.mark.parametrize("path", [HORIZONTAL, LIMITED, INSTRUMENTS / "near-parallel.json"])
-@pytest.mark.parametrize("method,face", [("exact", 1), ("exact", 2), ("exact", "all"),
+@pytest.mark.parametrize(("method", "face"), [("exact", 1), ("exact", 2), ("exact", "all"),
                                          ("linear", 1), ("linear", 2)])
 def test_every_angle_is_in_its_documented_range(path, method, face):
     theo = Theodolite.from_json(path)

@@ -31,7 +31,8 @@ def _instruments(n, seed):
 
 
 def _same_instrument(a: Theodolite, b: Theodolite, tol: float) -> None:
-    assert a.unit == b.unit and a.name == b.name
+    assert a.unit == b.unit
+    assert a.name == b.name
     for x, y in ((a.vertical, b.vertical), (a.horizontal, b.horizontal), (a.laser, b.laser)):
         np.testing.assert_allclose(y.direction, x.direction, rtol=0, atol=tol)
         np.testing.assert_allclose(y.point, x.point, rtol=0, atol=tol * a.size)
@@ -57,7 +58,8 @@ def test_structure_joint_types_origins_and_axes(paper):
     np.testing.assert_allclose(j["horizontal"].axis, paper.horizontal.direction, atol=1e-16)
     lim = j["horizontal"].limit
     assert (lim.lower, lim.upper) == (-math.pi, math.pi)
-    assert lim.effort > 0 and lim.velocity > 0
+    assert lim.effort > 0
+    assert lim.velocity > 0
     # laser frame: +x is the beam (REP 103)
     R = j["laser_joint"].origin[:3, :3]
     np.testing.assert_allclose(R[:, 0], paper.laser.direction, atol=1e-14)
@@ -79,7 +81,7 @@ def test_links_have_named_visuals_of_instrument_size(paper):
 def test_urdf_lengths_are_metres_for_a_metre_instrument(paper):
     a = parse_urdf_text(instrument_to_urdf(paper))
     b = parse_urdf_text(instrument_to_urdf(paper.in_unit("m")))
-    for ja, jb in zip(a.joints, b.joints):
+    for ja, jb in zip(a.joints, b.joints, strict=True):
         np.testing.assert_allclose(jb.origin, ja.origin, rtol=0, atol=1e-15)
 
 
@@ -168,7 +170,8 @@ def test_cli_urdf_bad_instrument_exit_2_and_no_output(tmp_path, capsys):
     out = tmp_path / "never.urdf"
     assert main(["urdf", "--instrument", str(js), "-o", str(out)]) == 2
     err = capsys.readouterr().err
-    assert "bad.json" in err and "ntheo: error:" in err
+    assert "bad.json" in err
+    assert "ntheo: error:" in err
     assert not out.exists()
     assert main(["urdf", "-o", str(tmp_path / "no" / "dir.urdf")]) == 2
     assert "dir.urdf" in capsys.readouterr().err
@@ -192,7 +195,7 @@ def test_external_entity_is_not_resolved(tmp_path):
 
 def test_billion_laughs_is_refused(tmp_path):
     ents = '<!ENTITY a "aaaaaaaaaa">' + "".join(
-        f'<!ENTITY {c} "{("&" + p + ";") * 10}">' for p, c in zip("abcdefg", "bcdefgh"))
+        f'<!ENTITY {c} "{("&" + p + ";") * 10}">' for p, c in zip("abcdefg", "bcdefgh", strict=True))
     path = tmp_path / "lol.urdf"
     path.write_text(f'<?xml version="1.0"?><!DOCTYPE robot [{ents}]><robot name="&h;"/>')
     with pytest.raises(InputFileError, match=r"DOCTYPE|amplification"):
@@ -204,7 +207,8 @@ def test_malformed_xml_names_file_and_line(tmp_path):
     path.write_text('<?xml version="1.0"?>\n<robot name="r">\n  <link name="base">\n</robot>\n')
     with pytest.raises(InputFileError) as exc:
         parse_urdf_file(path)
-    assert exc.value.file == str(path) and exc.value.line is not None
+    assert exc.value.file == str(path)
+    assert exc.value.line is not None
     with pytest.raises(InputFileError, match="not found"):
         parse_urdf_file(tmp_path / "missing.urdf")
     path.write_text('<robot name="r"><link name="a"/><joint name="j" type="fixed">'
@@ -262,14 +266,16 @@ def test_nearly_parallel_vertical_and_horizontal_axes_give_a_finite_urdf(tmp_pat
     out = tmp_path / "np.urdf"
     assert main(["urdf", "--instrument", str(js), "-o", str(out)]) == 0, capsys.readouterr().err
     text = out.read_text(encoding="utf-8")
-    assert "nan" not in text.lower() and "inf" not in text.lower()
+    assert "nan" not in text.lower()
+    assert "inf" not in text.lower()
     _same_instrument(theo, Theodolite.from_urdf(out), ROUND_TRIP_TOL)
     # visuals stay at the instrument: every visual origin within 2 m of it (L = 0.05 m here;
     # the nearest point of nearly parallel axes would run off by |offset| / gap otherwise)
     robot = parse_urdf_file(out)
     for link in robot.links:
         for vis in link.visuals:
-            assert np.all(np.isfinite(vis.origin)) and np.linalg.norm(vis.origin[:3, 3]) < 2.0
+            assert np.all(np.isfinite(vis.origin))
+            assert np.linalg.norm(vis.origin[:3, 3]) < 2.0
 
 
 def test_nearly_parallel_skew_axes_keep_visuals_near_the_instrument(tmp_path):
@@ -323,7 +329,9 @@ def test_missing_link_named_with_its_line(tmp_path, capsys):
     u, text = _variant(tmp_path, "missing.urdf", '<child link="arm_link"/>',
                        '<child link="no_such_link"/>')
     rc, err = _aim(tmp_path, u, capsys)
-    assert rc == 2 and "no_such_link" in err and "arm_joint" in err, err
+    assert rc == 2, err
+    assert "no_such_link" in err, err
+    assert "arm_joint" in err, err
     assert _named_line(err, u.name) in _line_range(text, r'joint name="arm_joint"', r"</joint>")
 
 
@@ -332,22 +340,29 @@ def test_attached_cycle_named(tmp_path, capsys):
                     '<joint name="loop" type="fixed"><parent link="camera_link"/>'
                     '<child link="base_link"/></joint></robot>')
     rc, err = _aim(tmp_path, u, capsys)
-    assert rc == 2 and u.name in err and "cycle" in err and "'base_link'" in err, err
+    assert rc == 2, err
+    assert u.name in err, err
+    assert "cycle" in err, err
+    assert "'base_link'" in err, err
 
 
 @pytest.mark.parametrize("axis", ["1 0", "nan 0 1", "1 0 0 0"])
 def test_bad_axis_named_with_its_line(tmp_path, capsys, axis):
     u, text = _variant(tmp_path, "badaxis.urdf", '<axis xyz="1 0 0"/>', f'<axis xyz="{axis}"/>')
     rc, err = _aim(tmp_path, u, capsys)
-    assert rc == 2 and "arm_joint" in err and "axis" in err, err
+    assert rc == 2, err
+    assert "arm_joint" in err, err
+    assert "axis" in err, err
     assert _named_line(err, u.name) in _line_range(text, r'joint name="arm_joint"', r"</joint>")
 
 
 def test_zero_axis_said_to_be_zero(tmp_path, capsys):
     u, text = _variant(tmp_path, "zeroaxis.urdf", '<axis xyz="0 1 0"/>', '<axis xyz="0 0 0"/>')
     rc, err = _aim(tmp_path, u, capsys)
-    assert rc == 2 and "NaN or infinity" not in err
-    assert "head_tilt" in err and "zero" in err.lower(), err
+    assert rc == 2
+    assert "NaN or infinity" not in err
+    assert "head_tilt" in err, err
+    assert "zero" in err.lower(), err
     assert _named_line(err, u.name) in _line_range(text, r'joint name="head_tilt"', r"</joint>")
 
 
@@ -355,13 +370,18 @@ def test_directory_or_device_not_called_not_found(tmp_path, capsys):
     d = tmp_path / "robot.urdf"
     d.mkdir()
     rc, err = _aim(tmp_path, d, capsys)
-    assert rc == 2 and "not found" not in err and "directory" in err, err
+    assert rc == 2, err
+    assert "not found" not in err, err
+    assert "directory" in err, err
     rc, err = _aim(tmp_path, "/dev/null", capsys)
-    assert rc == 2 and "not found" not in err and "/dev/null" in err, err
+    assert rc == 2, err
+    assert "not found" not in err, err
+    assert "/dev/null" in err, err
     with pytest.raises(InputFileError, match="directory"):
         Theodolite.from_urdf(d)
     rc, err = _aim(tmp_path, tmp_path / "none.urdf", capsys)
-    assert rc == 2 and "URDF file not found" in err
+    assert rc == 2
+    assert "URDF file not found" in err
 
 
 def test_urdf_over_the_size_limit_refused_up_front(tmp_path, capsys):
@@ -370,7 +390,9 @@ def test_urdf_over_the_size_limit_refused_up_front(tmp_path, capsys):
         fh.write(b'<?xml version="1.0"?>\n<robot name="r">')
         fh.truncate(2 << 30)                     # 2 GiB, sparse
     rc, err = _aim(tmp_path, big, capsys)
-    assert rc == 2 and "too large" in err and "limit" in err, err
+    assert rc == 2, err
+    assert "too large" in err, err
+    assert "limit" in err, err
 
 
 def test_detached_cycle_refused_by_aim_and_from_urdf_with_the_names(tmp_path, capsys, paper):
@@ -381,13 +403,17 @@ def test_detached_cycle_refused_by_aim_and_from_urdf_with_the_names(tmp_path, ca
     c = tmp_path / "theo_cycle.urdf"
     c.write_text(text)
     rc, err = _aim(tmp_path, c, capsys, ["--joints", "vertical", "horizontal", "--frame", "laser"])
-    assert rc == 2 and c.name in err and "'ca'" in err and "'cb'" in err, err
+    assert rc == 2, err
+    assert c.name in err, err
+    assert "'ca'" in err, err
+    assert "'cb'" in err, err
     from ntheo_pin import ChainAimer
     for make in (lambda: Theodolite.from_urdf(c),
                  lambda: ChainAimer.from_urdf(c, joints=("vertical", "horizontal"), frame="laser")):
         with pytest.raises(InputFileError) as ei:
             make()
-        assert "'ca'" in str(ei.value) and "'cb'" in str(ei.value)
+        assert "'ca'" in str(ei.value)
+        assert "'cb'" in str(ei.value)
 
 
 def test_iso_8859_1_urdf_accepted(tmp_path, capsys):
@@ -402,7 +428,8 @@ def test_iso_8859_1_urdf_accepted(tmp_path, capsys):
     ref = capsys.readouterr().out
     rc = _cli_main(["aim", str(t), "--urdf", str(u), *_CHAIN])
     out = capsys.readouterr().out
-    assert rc == rc_ref == 0 and out == ref
+    assert rc == rc_ref == 0
+    assert out == ref
 
 
 def test_transmission_gazebo_and_mimic_are_accepted(tmp_path):

@@ -136,7 +136,8 @@ def test_exaggerate_zero_gives_orthogonal_intersecting_axes() -> None:
     theo = random_instrument(rng)
     d = scene.exaggerated_instrument(theo, 0.0)
     w1, w2, vl = d.vertical.direction, d.horizontal.direction, d.laser.direction
-    assert abs(w1 @ w2) < 1e-12 and abs(vl @ w2) < 1e-12
+    assert abs(w1 @ w2) < 1e-12
+    assert abs(vl @ w2) < 1e-12
     # all three lines pass through one point: pairwise line distances vanish
     assert _line_distance(w1, d.vertical.point, w2, d.horizontal.point) < 1e-12
     assert _line_distance(vl, d.laser.point, w2, d.horizontal.point) < 1e-12
@@ -185,7 +186,7 @@ def test_exaggerate_rejects_bad_factors(factor: float) -> None:
 
 
 # ----------------------------------------------------------------------------- drawn scene
-@pytest.mark.parametrize("exaggerate,face", [(1.0, 1), (25.0, 1), (25.0, 2)])
+@pytest.mark.parametrize(("exaggerate", "face"), [(1.0, 1), (25.0, 1), (25.0, 2)])
 def test_drawn_animation_turns_onto_each_target(exaggerate: float, face: int) -> None:
     theo = Theodolite.paper()
     res = _demo_result_with_miss(theo, face)
@@ -212,7 +213,8 @@ def test_drawn_animation_turns_onto_each_target(exaggerate: float, face: int) ->
         miss = np.linalg.norm(np.cross(D, V))
         if res.status[i] == "ok":
             # the displayed beam passes through the target (aim tolerance, 1e-7 m at 10 m)
-            assert miss < 1e-7 and D @ V > 0
+            assert miss < 1e-7
+            assert D @ V > 0
             assert (info.display_theta[i, 1] > 0) == (face == 1)
     assert info.reached.tolist() == [True] * len(DEMO_TARGETS_MM) + [False]
 
@@ -266,7 +268,8 @@ def test_draw_rejects_empty_result_and_bad_face() -> None:
     # the viewer's error class is a SolverError with the solvers' message (1.0 is no face)
     with pytest.raises(ViewerError) as exc:
         viz_draw.draw_aimed(vis, theo, theo.aim(DEMO_TARGETS_MM, face=1), face=1.0)
-    assert isinstance(exc.value, SolverError) and str(exc.value) == "face must be 1 or 2, got 1.0"
+    assert isinstance(exc.value, SolverError)
+    assert str(exc.value) == "face must be 1 or 2, got 1.0"
 
 
 # ----------------------------------------------------------------------------- static page
@@ -297,7 +300,8 @@ def test_static_page_is_self_contained(tmp_path) -> None:
     assert "MeshCat.Viewer" in html
     # scene commands are fetched from data: URIs only; one per drawn command at least
     fetched = re.findall(r'fetch\("([^"]*)"\)', html)
-    assert len(fetched) > 20 and all(u.startswith("data:") for u in fetched)
+    assert len(fetched) > 20
+    assert all(u.startswith("data:") for u in fetched)
     # no URL to fetch anywhere; the only http text is the XHTML namespace name
     urls = set(re.findall(r"https?://[^\s\"'`)]+", html))
     assert urls <= {"http://www.w3.org/1999/xhtml"}
@@ -317,7 +321,8 @@ def test_cli_view_html_exit_codes(tmp_path, capsys) -> None:
     csv.write_text("x,y,z\n2000,1500,3000\n-4000,2500,1000\n")
     out = tmp_path / "v.html"
     assert main(["view", str(csv), "--html", str(out), "--exaggerate", "10"]) == 0
-    assert out.exists() and capsys.readouterr().out.strip() == str(out)
+    assert out.exists()
+    assert capsys.readouterr().out.strip() == str(out)
     csv.write_text("x,y,z\n2000,1500,3000\n0,5000,0\n")       # second one singular
     assert main(["view", str(csv), "--html", str(out), "--face", "2"]) == 3
 
@@ -331,7 +336,8 @@ def test_cli_view_bad_input_writes_nothing(tmp_path, capsys) -> None:
     csv.write_text("x,y,z\n2000,oops,3000\n")
     assert main(["view", str(csv), "--html", str(out)]) == 2
     err = capsys.readouterr().err
-    assert "t.csv" in err and ":2" in err
+    assert "t.csv" in err
+    assert ":2" in err
     assert main(["view", str(csv), "--html", str(out), "--joints", "a", "b"]) == 2
     csv.write_text("x,y,z\n2000,1500,3000\n")
     assert main(["view", str(csv), "--html", str(tmp_path / "no" / "v.html")]) == 2
@@ -370,7 +376,8 @@ def test_urdf_chain_view_draws_pinocchio_poses(tmp_path) -> None:
     out = tmp_path / "u.html"
     rc = main(["view", str(csv), "--urdf", str(urdf), "--joints", "vertical", "horizontal",
                "--frame", "laser", "--axis", "x", "--html", str(out), "--exaggerate", "10"])
-    assert rc == 0 and out.stat().st_size > 100_000
+    assert rc == 0
+    assert out.stat().st_size > 100_000
 
 
 # ----------------------------------------------------------------------------- browser
@@ -392,7 +399,8 @@ def _screenshot(exe: str, page: str, png: str, width: int = 1024, height: int = 
                "--virtual-time-budget=3000", "--run-all-compositor-stages-before-draw",
                "file://" + os.path.abspath(page)]
         proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-        assert proc.returncode == 0 and os.path.exists(png), proc.stderr[-2000:]
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        assert os.path.exists(png), proc.stderr[-2000:]
 
 
 def _is_beam(px: np.ndarray) -> np.ndarray:
@@ -442,7 +450,8 @@ def test_static_page_renders_in_headless_chromium(tmp_path) -> None:
         frac = float(np.mean(test(img[disc])))
         assert frac > 0.5, f"target {i} at ({x:.0f}, {y:.0f}): {frac:.2f} of the disc in colour"
         # and the colour does not appear far from any target (e.g. the top-left area)
-    assert not np.any(_is_reached(img[30:120, 10:150])) and not np.any(_is_beam(img[30:120, 10:150]))
+    assert not np.any(_is_reached(img[30:120, 10:150]))
+    assert not np.any(_is_beam(img[30:120, 10:150]))
 
     # beams: red pixels along the projected segment of each reached target's beam
     a, _ = _project(info.beam_start_world, info.camera_world, W, H)
@@ -478,7 +487,8 @@ def test_live_server_thread_binds_loopback_and_stops() -> None:
         assert len(ours) == 2
         assert all(c.laddr.ip == "127.0.0.1" for c in ours)
         with urllib.request.urlopen(server.web_url, timeout=10) as r:
-            assert r.status == 200 and b"meshcat" in r.read().lower()
+            assert r.status == 200
+            assert b"meshcat" in r.read().lower()
     finally:
         server.stop()
     # zmq closes its listener asynchronously in its I/O thread: allow it up to 5 s
@@ -644,7 +654,7 @@ def _world_pose(commands: list, path: str, frame: int | None) -> np.ndarray:
             clips = {a["path"]: a["clip"] for a in c["animations"]}
     T = np.eye(4)
     parts = path.split("/")
-    for k in range(len("/meshcat/ntheo/".split("/")), len(parts) + 1):
+    for k in range(len(["", "meshcat", "ntheo", ""]), len(parts) + 1):
         p = "/".join(parts[:k])
         if frame is not None and p in clips:
             T = T @ _track_pose(clips[p], frame)
@@ -676,7 +686,7 @@ def test_urdf_visuals_drawn_at_pinocchio_placements(q0) -> None:
     for i in range(len(res)):
         pin.updateGeometryPlacements(chain.model, chain.data, geom, gdata, chain.q(res.theta[i]))
         frames = [hold + (i + 1) * move + i * hold] + ([None] if i == 0 else [])
-        for obj, oMg, v in zip(geom.geometryObjects, gdata.oMg, visuals):
+        for obj, oMg, v in zip(geom.geometryObjects, gdata.oMg, visuals, strict=True):
             ref = np.asarray(oMg.homogeneous)
             path = info.visual_paths[v.name]
             drawn = objs[path]["geometries"][0]
@@ -713,7 +723,10 @@ def test_urdf_mesh_visual_skipped_with_a_note(tmp_path) -> None:
     urdf.write_text(text)
     chain = ChainAimer.from_urdf(urdf, joints=("head_pan", "head_tilt"), frame="camera_link")
     visuals, notes = viz_urdf.urdf_visuals(chain, urdf)
-    assert len(visuals) == 4 and len(notes) == 1 and "neck" in notes[0] and "mesh" in notes[0]
+    assert len(visuals) == 4
+    assert len(notes) == 1
+    assert "neck" in notes[0]
+    assert "mesh" in notes[0]
 
 
 def test_cli_view_urdf_q0(tmp_path, capsys, monkeypatch) -> None:

@@ -85,14 +85,14 @@ def test_websocket_from_the_served_page_is_accepted(live):
                    + WS_HEADERS) == 101
 
 
-@pytest.mark.parametrize("value,ok", [("127.0.0.1", True), ("localhost:1", True), ("[::1]:65535", True),
+@pytest.mark.parametrize(("value", "ok"), [("127.0.0.1", True), ("localhost:1", True), ("[::1]:65535", True),
                                       (None, False), ("127.0.0.1:", False), ("localhost:123456", False),
                                       ("example.com", False), ("127.0.0.1\r\nX: y", False)])
 def test_host_header_allowed_only_for_a_loopback_name_and_valid_port(value, ok):
     assert viz_server.host_allowed(value) is ok
 
 
-@pytest.mark.parametrize("value,ok", [(None, True), ("http://127.0.0.1:7000", True), ("http://localhost", True),
+@pytest.mark.parametrize(("value", "ok"), [(None, True), ("http://127.0.0.1:7000", True), ("http://localhost", True),
                                       ("https://127.0.0.1", False), ("null", False),
                                       ("http://evil.example.com", False), ("http://127.0.0.1.evil.com", False)])
 def test_websocket_origin_allowed_only_when_absent_or_loopback_http(value, ok):
@@ -100,7 +100,7 @@ def test_websocket_origin_allowed_only_when_absent_or_loopback_http(value, ok):
 
 
 # ========================================== the live viewer stopped by a signal
-@pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGHUP, 129)])
+@pytest.mark.parametrize(("sig", "code"), [(signal.SIGINT, 130), (signal.SIGHUP, 129)])
 def test_live_viewer_stopped_by_a_signal_exits_128_plus_it(tmp_path, sig, code):
     t = tmp_path / "t.csv"
     t.write_text("x,y,z\n1000,2000,500\n")
@@ -110,7 +110,8 @@ def test_live_viewer_stopped_by_a_signal_exits_128_plus_it(tmp_path, sig, code):
                           "sys.exit(main())", "view", str(t)], stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, env=env)
     try:
-        assert p.stdout is not None and p.stderr is not None
+        assert p.stdout is not None
+        assert p.stderr is not None
         url = p.stdout.readline().decode()      # announced once the scene is served
         assert url.startswith("http://127.0.0.1:"), url
         p.send_signal(sig)
