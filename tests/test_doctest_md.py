@@ -1,7 +1,9 @@
 """Tests of the Markdown doc-test runner itself (tests/doctest_md.py): matching, parsing, running, failures."""
 
+import contextlib
+import os
 import sys
-import time
+import threading
 from pathlib import Path
 
 import pytest
@@ -11,7 +13,7 @@ import doctest_md as dm  # noqa: E402
 
 
 # ----------------------------------------------------------------- matching
-@pytest.mark.parametrize("want,got,ok", [
+@pytest.mark.parametrize(("want", "got", "ok"), [
     ("a\nb", "a\nb\n", True),
     ("a  \nb", "a\nb   \n\n", True),            # trailing whitespace / blank lines
     ("a\nb", "a\nc", False),
@@ -92,7 +94,7 @@ x = 1
     assert b[3].lines == ["not run"]
 
 
-@pytest.mark.parametrize("text,msg", [
+@pytest.mark.parametrize(("text", "msg"), [
     ("```bash\necho\n", "never closed"),
     ("<!-- doctest: skp -->\n```bash\n```\n", "unknown doctest directive option 'skp'"),
     ("<!-- doctest: skip -->\ntext\n```bash\n```\n", "not followed by a code fence"),
@@ -159,9 +161,34 @@ def test_stdout_and_stderr_merged_in_order(tmp_path):
 
 
 def test_background_child_does_not_block(tmp_path):
-    t = time.monotonic()
-    run(tmp_path, "```console\n$ sleep 60 & echo started\nstarted\n```\n")
-    assert time.monotonic() - t < 10
+    """The runner returns while a background child that shares its output still runs.
+
+    The child (``cat GATE``) blocks until the test opens the FIFO GATE for writing, which
+    it does only after the runner returned or a hang guard of 120 s ran out: a runner
+    that waits for the child returns only after the release, and the test fails.
+    """
+    gate = tmp_path / "gate"
+    os.mkfifo(gate)
+    released = threading.Event()
+    outcome: dict = {}
+
+    def page():
+        try:
+            run(tmp_path, f"```console\n$ cat {gate} & echo started\nstarted\n```\n")
+        except BaseException as exc:  # noqa: BLE001 - reported below
+            outcome["error"] = exc
+        outcome["returned_before_release"] = not released.is_set()
+
+    runner = threading.Thread(target=page, daemon=True)
+    runner.start()
+    runner.join(timeout=120)          # a hang guard, not a measurement
+    released.set()
+    with contextlib.suppress(OSError):  # ENXIO: the child is gone already (killed by the runner)
+        os.close(os.open(gate, os.O_WRONLY | os.O_NONBLOCK))
+    runner.join(timeout=120)
+    assert not runner.is_alive(), "the runner did not return even after the child was released"
+    assert "error" not in outcome, outcome.get("error")
+    assert outcome["returned_before_release"], "the runner waited for the background child"
 
 
 def test_wrappers_first_on_path_run_this_interpreter_and_package(tmp_path):
@@ -252,7 +279,7 @@ x = [1, 2]
 }
 
 
-@pytest.mark.parametrize("page,pieces", [
+@pytest.mark.parametrize(("page", "pieces"), [
     ("output.md", ["output.md:6: output differs", "$ printf",
                    "first difference at output line 2", "expected: 'x'", "actual:   'b'",
                    "1 later command(s)", "1 later block(s)"]),

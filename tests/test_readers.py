@@ -10,46 +10,15 @@ import io
 import os
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import named_line, old, run_cli, run_counting_reads, untouched
 
-from ntheo_pin.cli import main
 from ntheo_pin.errors import InputFileError
 from ntheo_pin.files import _readers
 from ntheo_pin.files.tables import format_floats, iter_table, read_table
-
-OLD = b"OLD CONTENT, must survive\n"
-
-
-def run(argv, capsys):
-    """main() in process: (exit code, stdout, stderr); an escaping exception is reported as the code."""
-    try:
-        rc = main([str(a) for a in argv])
-    except SystemExit as exc:
-        rc = exc.code
-    except BaseException as exc:  # noqa: BLE001 - that is the bug being tested
-        rc = f"escaped {type(exc).__name__}: {exc}"[:300]
-    out, err = capsys.readouterr()
-    return rc, out, err
-
-
-def old(path: Path) -> Path:
-    path.write_bytes(OLD)
-    return path
-
-
-def untouched(path: Path) -> None:
-    assert path.read_bytes() == OLD
-    assert not [n for n in os.listdir(path.parent) if n.startswith(".tmp-")]
-
-
-def named_line(err: str, name: str) -> int | None:
-    import re
-    m = re.search(re.escape(name) + r":(\d+):", err)
-    return int(m.group(1)) if m else None
 
 
 # ----------------------------------------------------------------------------- CSV, hostile
@@ -59,9 +28,10 @@ def test_carriage_returns_are_our_error_with_the_line(tmp_path, capsys, body):
     src = tmp_path / "cr.csv"
     src.write_bytes(body)
     dest = old(tmp_path / "out.csv")
-    rc, _, err = run(["aim", src, "-o", dest], capsys)
+    rc, _, err = run_cli(["aim", src, "-o", dest], capsys)
     assert rc == 2, err
-    assert named_line(err, src.name) in (1, 2) and "carriage return" in err, err
+    assert named_line(err, src.name) in (1, 2), err
+    assert "carriage return" in err, err
     untouched(dest)
 
 
@@ -69,18 +39,22 @@ def test_field_over_131072_characters_names_line_and_column(tmp_path, capsys):
     src = tmp_path / "long.csv"
     src.write_text("x,y,z\n1000,2000," + "5" * 140000 + "\n")
     dest = old(tmp_path / "out.csv")
-    rc, _, err = run(["aim", src, "-o", dest], capsys)
+    rc, _, err = run_cli(["aim", src, "-o", dest], capsys)
     assert rc == 2, err
-    assert named_line(err, src.name) == 2 and "'z'" in err and len(err) < 2000, err[:500]
+    assert named_line(err, src.name) == 2, err[:500]
+    assert "'z'" in err, err[:500]
+    assert len(err) < 2000, err[:500]
     untouched(dest)
 
 
 def test_huge_field_in_an_ignored_column_names_that_column(tmp_path, capsys):
     src = tmp_path / "note.csv"
     src.write_text("x,y,z,note\n1000,2000,500," + "a" * 140000 + "\n")
-    rc, _, err = run(["aim", src, "-o", tmp_path / "o.csv"], capsys)
+    rc, _, err = run_cli(["aim", src, "-o", tmp_path / "o.csv"], capsys)
     assert rc == 2, err
-    assert named_line(err, src.name) == 2 and "'note'" in err and len(err) < 2000, err[:500]
+    assert named_line(err, src.name) == 2, err[:500]
+    assert "'note'" in err, err[:500]
+    assert len(err) < 2000, err[:500]
 
 
 @pytest.mark.parametrize("digit", ["\u0661", "\uff11", "\u0967"], ids=["arabic_indic", "fullwidth", "devanagari"])
@@ -88,9 +62,11 @@ def test_non_ascii_digits_are_not_numbers(tmp_path, capsys, digit):
     src = tmp_path / "t.csv"
     src.write_text(f"x,y,z\n{digit}000,2000,500\n", encoding="utf-8")
     dest = old(tmp_path / "out.csv")
-    rc, _, err = run(["aim", src, "-o", dest], capsys)
+    rc, _, err = run_cli(["aim", src, "-o", dest], capsys)
     assert rc == 2, err
-    assert named_line(err, src.name) == 2 and "'x'" in err and "not a number" in err, err
+    assert named_line(err, src.name) == 2, err
+    assert "'x'" in err, err
+    assert "not a number" in err, err
     untouched(dest)
 
 
@@ -99,19 +75,21 @@ def test_trailing_comma_names_the_column(tmp_path):
     src.write_text("x,y,z\n1000,2000,500,\n")
     with pytest.raises(InputFileError) as ei:
         read_table(src, ["x", "y", "z"])
-    assert ei.value.line == 2 and ei.value.column == "z" and "trailing comma" in str(ei.value)
+    assert ei.value.line == 2
+    assert ei.value.column == "z"
+    assert "trailing comma" in str(ei.value)
 
 
-def test_dev_zero_csv_is_refused_promptly_in_bounded_memory(tmp_path):
+def test_dev_zero_csv_is_refused_in_bounded_memory_after_one_bounded_line(tmp_path):
+    """The first line of an endless file is cut at the line limit (4 MiB), not read on."""
     (tmp_path / "zero.csv").symlink_to("/dev/zero")
-    code = ("import sys, resource; resource.setrlimit(resource.RLIMIT_AS, (3 << 30, 3 << 30)); "
-            "from ntheo_pin.cli import main; sys.exit(main(sys.argv[1:]))")
-    t0 = time.time()
-    p = subprocess.run([sys.executable, "-c", code, "aim", str(tmp_path / "zero.csv"), "-o",
-                        str(tmp_path / "o.csv")], capture_output=True, text=True, timeout=60)
-    assert p.returncode == 2, p.stderr[-1500:]
-    assert "zero.csv" in p.stderr and "Traceback" not in p.stderr and "MemoryError" not in p.stderr
-    assert time.time() - t0 < 30
+    rc, err, read = run_counting_reads(["aim", tmp_path / "zero.csv", "-o", tmp_path / "o.csv"],
+                                       tmp_path / "read-count", as_limit=3 << 30)
+    assert rc == 2, err[-1500:]
+    assert "zero.csv" in err
+    assert "Traceback" not in err
+    assert "MemoryError" not in err
+    assert read < 64 << 20, f"read {read} bytes of an endless input"
     assert not (tmp_path / "o.csv").exists()
 
 
@@ -120,9 +98,10 @@ def test_empty_npy_is_our_error(tmp_path, capsys):
     src = tmp_path / "empty.npy"
     src.write_bytes(b"")
     dest = old(tmp_path / "out.csv")
-    rc, _, err = run(["aim", src, "-o", dest], capsys)
+    rc, _, err = run_cli(["aim", src, "-o", dest], capsys)
     assert rc == 2, err
-    assert src.name in err and "empty" in err, err
+    assert src.name in err, err
+    assert "empty" in err, err
     untouched(dest)
 
 
@@ -131,9 +110,10 @@ def test_npy_header_with_unbalanced_parenthesis_is_our_error(tmp_path, capsys):
     np.save(b, np.zeros((2, 3)))
     src = tmp_path / "tok.npy"
     src.write_bytes(b.getvalue().replace(b"(2, 3)", b"(2, 3"))
-    rc, _, err = run(["aim", src, "-o", tmp_path / "o.csv"], capsys)
+    rc, _, err = run_cli(["aim", src, "-o", tmp_path / "o.csv"], capsys)
     assert rc == 2, err
-    assert src.name in err and "header" in err, err
+    assert src.name in err, err
+    assert "header" in err, err
 
 
 def test_npy_header_with_an_overflowing_shape_is_our_error(tmp_path, capsys):
@@ -142,7 +122,7 @@ def test_npy_header_with_an_overflowing_shape_is_our_error(tmp_path, capsys):
         np.lib.format.write_array_header_1_0(fh, {"descr": "<f8", "fortran_order": False,
                                                   "shape": (2, 10 ** 9, 10 ** 9)})
         fh.write(b"\0" * 48)
-    rc, _, err = run(["aim", src, "-o", tmp_path / "o.csv"], capsys)
+    rc, _, err = run_cli(["aim", src, "-o", tmp_path / "o.csv"], capsys)
     assert rc == 2, err
     assert src.name in err, err
 
@@ -202,7 +182,8 @@ def test_csv_over_many_blocks_equals_numpy_and_names_a_late_bad_line(tmp_path, m
     src.write_text("\n".join(lines) + "\n")
     with pytest.raises(InputFileError) as ei:
         list(iter_table(src, ["x", "y", "z"]))
-    assert ei.value.line == 4601 and ei.value.column == "y"
+    assert ei.value.line == 4601
+    assert ei.value.column == "y"
 
 
 def test_quoted_fields_spanning_lines_keep_line_numbers(tmp_path):
@@ -210,10 +191,12 @@ def test_quoted_fields_spanning_lines_keep_line_numbers(tmp_path):
     src.write_text('x,y,z,note\n1,2,3,"two\nlines"\n4,5,6,plain\n7,oops,9,x\n')
     with pytest.raises(InputFileError) as ei:
         read_table(src, ["x", "y", "z"])
-    assert ei.value.line == 5 and ei.value.column == "y"
+    assert ei.value.line == 5
+    assert ei.value.column == "y"
     src.write_text('x,y,z,note\n1,2,3,"two\nlines"\n"4",5,6,plain\n')
     t = read_table(src, ["x", "y", "z"])
-    assert t["x"].tolist() == [1.0, 4.0] and t["z"].tolist() == [3.0, 6.0]
+    assert t["x"].tolist() == [1.0, 4.0]
+    assert t["z"].tolist() == [3.0, 6.0]
 
 
 def test_csv_from_a_pipe_streams(tmp_path):
