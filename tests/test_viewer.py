@@ -23,7 +23,6 @@ import signal
 import subprocess
 import sys
 import tempfile
-import time
 import urllib.request
 from html.parser import HTMLParser
 
@@ -491,13 +490,8 @@ def test_live_server_thread_binds_loopback_and_stops() -> None:
             assert b"meshcat" in r.read().lower()
     finally:
         server.stop()
-    # zmq closes its listener asynchronously in its I/O thread: allow it up to 5 s
-    deadline = time.monotonic() + 5.0
-    while True:
-        left = [c for c in _listening(os.getpid()) if c.laddr.port in ports]
-        if not left or time.monotonic() > deadline:
-            break
-        time.sleep(0.05)
+    # stop() returns after zmq's I/O thread let go of the port (the bridge's own context)
+    left = [c for c in _listening(os.getpid()) if c.laddr.port in ports]
     assert left == []
 
 

@@ -24,6 +24,7 @@ from typing import Any
 
 import meshcat
 import tornado.web
+import zmq
 from meshcat.servers.zmqserver import ZMQWebSocketBridge
 from meshcat.visualizer import ViewerWindow
 
@@ -119,6 +120,12 @@ class LocalMeshcatServer:
             app_cls = _loopback_application_class()
 
             class _Bridge(ZMQWebSocketBridge):
+                def __init__(self, **kw) -> None:
+                    # a context of our own (meshcat shares one per class): destroying it at the
+                    # end joins zmq's I/O thread, so the port is released when stop() returns
+                    self.context = zmq.Context()
+                    super().__init__(**kw)
+
                 def make_app(self):
                     app = super().make_app()
                     app.__class__ = app_cls
@@ -143,7 +150,8 @@ class LocalMeshcatServer:
                 bridge.zmq_stream.close()
             with contextlib.suppress(Exception):
                 bridge.zmq_socket.unbind(bridge.zmq_url)
-            bridge.zmq_socket.close(linger=0)  # zmq's I/O thread releases the port shortly
+            bridge.zmq_socket.close(linger=0)
+            bridge.context.destroy(linger=0)  # joins zmq's I/O thread: the port is free now
             for ws in list(bridge.websocket_pool):
                 ws.close()
             loop.run_until_complete(asyncio.sleep(0))
