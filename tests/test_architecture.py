@@ -184,3 +184,57 @@ def test_the_version_is_declared_once_and_read_from_the_metadata():
 
 def test_typed_marker_ships():
     assert (PKG / "py.typed").is_file()
+
+
+#: Modules outside ``ntheo_pin/files/`` allowed to open files, each with its reason.
+FILE_READ_EXCEPTIONS = {
+    "ntheo_pin.numba_setup": "layer 0, below files/: hashes the package's own kernel sources "
+                             "to name the numba cache folder, before numba is imported",
+}
+_NUMPY_READERS = {"load", "fromfile", "loadtxt", "genfromtxt", "memmap"}
+
+
+def _file_reads(tree: ast.AST) -> list[tuple[int, str]]:
+    """``(line, call)`` of each call in ``tree`` that opens or reads a file by itself."""
+    found = []
+    for node in ast.walk(tree):
+        if not isinstance(node, ast.Call):
+            continue
+        f = node.func
+        if isinstance(f, ast.Name) and f.id == "open":
+            found.append((node.lineno, "open("))
+        elif isinstance(f, ast.Attribute):
+            owner = f.value.id if isinstance(f.value, ast.Name) else None
+            if f.attr in ("read_bytes", "read_text"):
+                found.append((node.lineno, f".{f.attr}("))
+            elif owner in ("np", "numpy") and f.attr in _NUMPY_READERS:
+                found.append((node.lineno, f"{owner}.{f.attr}("))
+            elif f.attr in ("open", "fdopen"):
+                devnull = (owner == "os" and node.args and isinstance(node.args[0], ast.Attribute)
+                           and node.args[0].attr == "devnull")   # /dev/null, to fill a closed fd
+                if not devnull:
+                    found.append((node.lineno, f"{owner or '...'}.{f.attr}("))
+    return found
+
+
+def test_the_file_read_scan_finds_each_kind_of_read():
+    src = ("open(p)\nnp.load(p)\nnumpy.fromfile(p)\npathlib.Path(p).read_bytes()\nx.read_text()\n"
+           "io.open(p)\nos.open(p, 0)\nos.open(os.devnull, os.O_RDWR)\nnp.frombuffer(b)\n")
+    assert [c for _, c in _file_reads(ast.parse(src))] == [
+        "open(", "np.load(", "numpy.fromfile(", ".read_bytes(", ".read_text(", "io.open(", "os.open("]
+
+
+def test_only_the_files_layer_opens_files():
+    """Every file is read through ``ntheo_pin/files/`` (its size limits, its located messages)."""
+    offenders = []
+    for name, path in sorted(MODULES.items()):
+        if name == "ntheo_pin.files" or name.startswith("ntheo_pin.files."):
+            continue
+        if name in FILE_READ_EXCEPTIONS:
+            continue
+        for line, call in _file_reads(ast.parse(path.read_text(encoding="utf-8"))):
+            offenders.append(f"{path.relative_to(PKG)}:{line}: {call}")
+    assert not offenders, "read files through ntheo_pin/files/:\n" + "\n".join(offenders)
+    for name in FILE_READ_EXCEPTIONS:
+        assert name in MODULES and _file_reads(ast.parse(MODULES[name].read_text())), \
+            f"{name} no longer reads files: drop its exception"

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import argparse
-from concurrent.futures import Future, ThreadPoolExecutor
+import contextlib
+from typing import TYPE_CHECKING, Callable, Iterator
 
 import numpy as np
 
+from ..errors import NTheoError
 from ..files.atomic import check_output_path
 from ..files.tables import TableWriter
 from .common import (
@@ -26,14 +28,25 @@ from .common import (
     exit_codes,
     face_value,
     iter_targets,
-    load_instrument,
+    load_plain_instrument,
 )
 from .report import StatusCounts, add_quiet_arg, progress_bar, report_not_ok
 
-__all__ = ["register", "run", "AIM_COLUMNS", "CHUNK_ROWS"]
+if TYPE_CHECKING:
+    from concurrent.futures import Future, ThreadPoolExecutor
+
+__all__ = ["register", "run", "AIM_COLUMNS", "CHUNK_ROWS", "BACKENDS", "SMALL_INPUT_ROWS",
+           "choose_backend"]
 
 #: Rows processed per chunk (bounds memory on big inputs).
 CHUNK_ROWS = 262144
+
+#: ``--backend`` values.
+BACKENDS = ("auto", "numba", "numpy")
+#: ``--backend auto`` aims an input of at most this many rows with the numpy backend (the
+#: same algorithm, agreeing with the compiled kernels to rounding), which needs no
+#: compiled kernel loaded; larger inputs use the compiled (numba) kernels.
+SMALL_INPUT_ROWS = 64
 
 AIM_COLUMNS = ["target", "x", "y", "z", "face", "theta1", "theta2", "residual", "range",
                "iterations", "status", "axis_distance", "pointing_error"]
@@ -54,8 +67,41 @@ def register(sub) -> None:
     add_output_arg(p)
     add_urdf_chain_args(p)
     add_threads_arg(p)
+    p.add_argument("--backend", choices=BACKENDS, default="auto",
+                   help="solver implementation for an instrument: numba (compiled kernels), "
+                   "numpy (the same algorithm in numpy, the same results to rounding, no "
+                   "compiled kernel to load: quicker to start), or auto: numpy for an input of "
+                   f"at most {SMALL_INPUT_ROWS} rows, else numba (default auto)")
     add_quiet_arg(p)
     p.set_defaults(func=run)
+
+
+def choose_backend(backend: str, rows: int | None) -> str:
+    """The backend of ``--backend`` for an input of ``rows`` rows (None: more than one chunk).
+
+    ``auto``: ``numpy`` up to :data:`SMALL_INPUT_ROWS` rows, else ``numba``.
+    """
+    if backend != "auto":
+        return backend
+    return "numpy" if rows is not None and rows <= SMALL_INPUT_ROWS else "numba"
+
+
+def _chunks(path: str, unit: str) -> tuple[int | None, Iterator[tuple[int, np.ndarray]]]:
+    """``(rows, chunks)``: the targets' chunks, and their row count when the first chunk is
+    the only one (None when more follow: a large input)."""
+    it = iter_targets(path, unit)
+    first = next(it, None)
+    if first is None:
+        return 0, iter(())
+    second = next(it, None)
+    if second is None:
+        return first[1].shape[0], iter([first])
+
+    def rest() -> Iterator[tuple[int, np.ndarray]]:
+        yield first
+        yield second
+        yield from it
+    return None, rest()
 
 
 def run(args: argparse.Namespace) -> int:
@@ -70,32 +116,67 @@ def run(args: argparse.Namespace) -> int:
     check_output_path(args.output or "-")    # before any work (TableWriter checks it again)
     face = face_value(args.face)
     unit = "metres" if args.urdf else "instrument units"
+    aimer: Callable
     if args.urdf:
+        if args.backend != "auto":
+            raise NTheoError("--backend applies to an instrument; a --urdf chain is aimed by the "
+                             "compiled kernels")
         chain = chain_from_args(args)
         q_aim = chain_aim_q(chain, args)
         aimer = lambda chunk: chain.aim(chunk, face=face, q=q_aim,  # noqa: E731
                                         method=args.method or "exact")
+        rows, chunks = None, iter_targets(args.targets, unit)
     else:
-        theo = load_instrument(args.instrument)
-        aimer = lambda chunk: theo.aim(chunk, face=face, method=args.method,  # noqa: E731
-                                       threads=args.threads)
+        from ..solve.dispatch import aim
+        inst = load_plain_instrument(args.instrument)
+        rows, chunks = _chunks(args.targets, unit)
+        backend = choose_backend(args.backend, rows)
+        aimer = lambda chunk: aim(inst, chunk, face=face, method=args.method,  # noqa: E731
+                                  threads=args.threads, backend=backend)
     counts = StatusCounts()
     with TableWriter(args.output, AIM_COLUMNS) as out, progress_bar(None, "aim", "target") as bar, \
-            ThreadPoolExecutor(1) as writer:   # writes chunk i while chunk i + 1 is aimed
-        pending: Future | None = None
-        for first, T in iter_targets(args.targets, unit):
+            _Writer(rows is None) as writer:   # writes chunk i while chunk i + 1 is aimed
+        for first, T in chunks:
             for start in range(0, T.shape[0], CHUNK_ROWS):
                 res = aimer(T[start:start + CHUNK_ROWS])
                 counts.add(res.status)
-                if pending is not None:
-                    pending.result()           # in order; a write error stops the run here
-                pending = writer.submit(_write_rows, out, res, first + start, args.degrees)
+                writer.submit(_write_rows, out, res, first + start, args.degrees)
                 bar.set(first + start + len(T[start:start + CHUNK_ROWS]))
-        if pending is not None:
-            pending.result()
+        writer.wait()
     if counts.not_ok:
         report_not_ok(args, "aim", counts, "rows" if face == "all" else "targets")
     return EXIT_NOT_OK if counts.not_ok else EXIT_OK
+
+
+class _Writer(contextlib.AbstractContextManager):
+    """Writes each chunk in order: in one worker thread when ``overlap`` (chunk i written while
+    chunk i + 1 is aimed: the kernels and pyarrow release the GIL), else at once (one chunk:
+    no thread started, ``concurrent.futures`` not imported)."""
+
+    def __init__(self, overlap: bool) -> None:
+        self._pool: ThreadPoolExecutor | None = None
+        self._pending: Future | None = None
+        if overlap:
+            from concurrent.futures import ThreadPoolExecutor
+            self._pool = ThreadPoolExecutor(1)
+
+    def submit(self, fn: Callable, *args) -> None:
+        """Write one chunk (after the previous one; its write error stops the run here)."""
+        if self._pool is None:
+            fn(*args)
+            return
+        self.wait()
+        self._pending = self._pool.submit(fn, *args)
+
+    def wait(self) -> None:
+        """Wait for the chunk being written (raising its error)."""
+        if self._pending is not None:
+            pending, self._pending = self._pending, None
+            pending.result()
+
+    def __exit__(self, *exc) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
 
 
 def _write_rows(out: TableWriter, res, start: int, degrees: bool) -> None:

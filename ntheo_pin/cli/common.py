@@ -12,25 +12,27 @@ import argparse
 import io
 import math
 import sys
+from typing import TYPE_CHECKING, Iterator
 
 import numpy as np
 
-from ..core.instrument import as_float, name_problem
-from ..errors import InputFileError, NTheoError, line_of, short_repr
+from ..core.instrument import Instrument, as_float, name_problem
+from ..errors import InputFileError, InstrumentError, NTheoError, line_of, short_repr
 from ..files.inputs import read_input_bytes
-from ..files.jsonfile import read_json
+from ..files.jsonfile import read_data_json, read_json
 from ..files.tables import iter_table, parse_npy_header, read_table
-from ..robot.urdf import BEAM_AXES
-from ..solve.dispatch import METHODS
+from ..solve.options import METHODS
 from ..solve.result import MAX_TARGET_COORD, first_out_of_range
-from ..theodolite import Theodolite
+
+if TYPE_CHECKING:
+    from ..theodolite import Theodolite
 
 __all__ = [
     "EXIT_OK", "EXIT_INTERNAL", "EXIT_INPUT", "EXIT_NOT_OK", "EXIT_BROKEN_PIPE",
     "exit_codes", "cli_words", "CLI_WORDS", "add_instrument_arg", "add_face_arg", "add_method_arg", "add_output_arg",
     "add_degrees_arg", "add_urdf_chain_args", "check_chain_options", "load_instrument",
     "read_targets", "read_q0", "chain_from_args", "chain_aim_q", "angle_out", "face_value", "add_threads_arg",
-    "iter_targets", "check_target_rows",
+    "iter_targets", "check_target_rows", "load_plain_instrument", "BEAM_AXIS_CHOICES",
 ]
 
 EXIT_OK = 0
@@ -64,6 +66,28 @@ def exit_codes(not_ok: str | None) -> str:
     never = "" if not_ok is not None else " Never 3: no row of its output can fail."
     return (f"Exit codes: 0 success; {three}2 unusable input (the message names file, "
             f"line and field; nothing is written); 1 internal error.{never}")
+
+
+class _BeamAxes:
+    """The ``--axis`` choices (:data:`ntheo_pin.robot.urdf.BEAM_AXES`, sorted), looked up only
+    when an ``--axis`` is given or a help printed: the URDF module (lxml) stays unloaded otherwise."""
+
+    def _axes(self) -> list[str]:
+        from ..robot.urdf import BEAM_AXES
+        return sorted(BEAM_AXES)
+
+    def __contains__(self, value: object) -> bool:
+        return value in self._axes()
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._axes())
+
+    def __len__(self) -> int:
+        return len(self._axes())
+
+
+#: ``--axis`` choices (the beam axes of a URDF frame).
+BEAM_AXIS_CHOICES = _BeamAxes()
 
 
 def add_instrument_arg(p: argparse.ArgumentParser) -> None:
@@ -111,7 +135,7 @@ def add_urdf_chain_args(p: argparse.ArgumentParser) -> None:
                    help="the two revolute joints, the one nearer the root first (no default; needed "
                    "with --urdf)")
     g.add_argument("--frame", metavar="FRAME", help="frame carrying the ray (no default; needed with --urdf)")
-    g.add_argument("--axis", default="x", choices=sorted(BEAM_AXES),
+    g.add_argument("--axis", default="x", choices=BEAM_AXIS_CHOICES,
                    help="ray direction in FRAME (default x)")
     g.add_argument("--q0", metavar="FILE",
                    help="posture of the rest of the robot: a JSON map joint name -> value "
@@ -166,7 +190,24 @@ def check_chain_options(args: argparse.Namespace) -> None:
 
 def load_instrument(path: str | None) -> Theodolite:
     """The instrument of ``--instrument`` or the embedded default."""
+    from ..theodolite import Theodolite
     return Theodolite.paper() if path is None else Theodolite.from_json(path)
+
+
+def load_plain_instrument(path: str | None) -> Instrument:
+    """The instrument of ``--instrument`` or the embedded default as the core
+    :class:`~ntheo_pin.core.instrument.Instrument` (what aiming needs), read as
+    :meth:`ntheo_pin.theodolite.Theodolite.from_json` reads it (same checks and
+    messages) without loading the URDF and JSON writers of ``Theodolite``.
+
+    Raises:
+        InstrumentError: naming file, line and field for any invalid content.
+    """
+    if path is None:
+        data, text, file = read_data_json("paper-table1.json")
+        return Instrument.from_dict(data, file=file, text=text)
+    data, text = read_json(path, InstrumentError, "instrument")
+    return Instrument.from_dict(data, file=str(path), text=text)
 
 
 def read_targets(path: str, unit: str) -> np.ndarray:

@@ -9,11 +9,10 @@ from __future__ import annotations
 
 import argparse
 import os
-from importlib.resources import files
-from importlib.resources.abc import Traversable
 
 from ..errors import NTheoError
 from ..files.atomic import atomic_write_bytes
+from ..files.inputs import package_data
 from .common import EXIT_OK
 
 __all__ = ["register", "run", "example_files"]
@@ -39,22 +38,9 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def _walk(node: Traversable, prefix: str = ""):
-    for child in sorted(node.iterdir(), key=lambda c: c.name):
-        rel = prefix + child.name
-        if child.is_dir():
-            yield from _walk(child, rel + "/")
-        elif not child.name.startswith("."):
-            yield rel, child
-
-
 def example_files() -> dict[str, bytes]:
     """The sample files: relative path (``/``-separated) -> content, sorted by path."""
-    data = files("ntheo_pin").joinpath("data")
-    out = {rel: node.read_bytes() for rel, node in _walk(data.joinpath("examples"))}
-    for rel, name in RENAMED.items():
-        out[rel] = data.joinpath(name).read_bytes()
-    return dict(sorted(out.items()))
+    return package_data("examples", RENAMED)
 
 
 def _listing(names: list[str]) -> list[str]:

@@ -3,17 +3,14 @@
 from __future__ import annotations
 
 import argparse
-import csv
 import math
-import tokenize
 
 import numpy as np
 
 from ..analysis.intersection import check_stations, intersect
 from ..core.units import ARCSEC
-from ..errors import InputFileError, NTheoError, short_repr
-from ..files.atomic import is_npy
-from ..files.tables import TableWriter, read_table
+from ..errors import InputFileError, NTheoError
+from ..files.tables import TableWriter, read_table, table_layout
 from ..theodolite import Theodolite
 from .common import EXIT_NOT_OK, EXIT_OK, add_degrees_arg, add_output_arg, exit_codes
 from .report import StatusCounts, add_quiet_arg, report_not_ok
@@ -60,38 +57,10 @@ def check_angle_columns(path: str, n_stations: int) -> None:
         InputFileError: the file has theta1_k/theta2_k columns for k > n_stations
             (CSV header, structured .npy), or a plain .npy has other than 2K columns.
     """
-    if path == "-":
-        return
-    names: list[str] | None = None
-    if is_npy(path):
-        try:
-            arr = np.load(path, mmap_mode="r", allow_pickle=False)
-        except EOFError:
-            raise InputFileError("cannot read .npy file: the file is empty or cut short",
-                                 file=path) from None
-        except (OSError, ValueError, SyntaxError, tokenize.TokenError, OverflowError,
-                MemoryError) as exc:
-            # numpy's header parser raises tokenize errors (SyntaxError-like) and
-            # OverflowError for lying shapes; read_table gives the detailed message
-            raise InputFileError(f"cannot read .npy file: {short_repr(str(exc), 200)}",
-                                 file=path) from None
-        if arr.dtype.names:
-            names = list(arr.dtype.names)
-        elif arr.ndim == 2 and arr.shape[1] != 2 * n_stations:
-            raise InputFileError(f"a plain array needs {2 * n_stations} columns for "
-                                 f"{n_stations} stations, got shape {arr.shape}", file=path)
-    else:
-        try:
-            with open(path, encoding="utf-8-sig", newline="") as fh:
-                for _ in range(1000):             # the header: the first non-blank line
-                    line = fh.readline(1 << 20)   # bounded, whatever the file is
-                    row = next(csv.reader([line]), []) if line else []
-                    if any(c.strip() for c in row):
-                        names = [c.strip() for c in row]
-                    if names or not line:
-                        break
-        except (OSError, UnicodeDecodeError, csv.Error):
-            return          # read_table reads the file again and names what is wrong
+    names, shape = table_layout(path)
+    if names is None and shape is not None and len(shape) == 2 and shape[1] != 2 * n_stations:
+        raise InputFileError(f"a plain array needs {2 * n_stations} columns for "
+                             f"{n_stations} stations, got shape {shape}", file=path)
     if not names:
         return
     extra = []

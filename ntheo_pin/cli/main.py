@@ -54,8 +54,10 @@ from ..files.atomic import FdWriter, defer_signal, remove_temporaries, same_file
 from ..files.inputs import (  # noqa: E402
     DEFAULT_MAX_INPUT_BYTES,
     MAX_INPUT_BYTES_ENV,
+    input_limit,
     max_input_bytes,
     parse_size,
+    read_package_text,
 )
 from ..numba_setup import ESTIMATE, announce, cache_is_empty, check_numba_threads  # noqa: E402
 
@@ -169,23 +171,6 @@ def _signals_handled() -> Iterator[None]:
             sys.unraisablehook = previous_hook
 
 
-@contextlib.contextmanager
-def _input_limit(limit: int | None) -> Iterator[None]:
-    """``--max-input-size``: set :data:`MAX_INPUT_BYTES_ENV` for the command, then restore it."""
-    if limit is None:
-        yield
-        return
-    saved = os.environ.get(MAX_INPUT_BYTES_ENV)
-    os.environ[MAX_INPUT_BYTES_ENV] = str(limit)
-    try:
-        yield
-    finally:
-        if saved is None:
-            os.environ.pop(MAX_INPUT_BYTES_ENV, None)
-        else:
-            os.environ[MAX_INPUT_BYTES_ENV] = saved
-
-
 class _Version(argparse.Action):
     """``--version``: the installed version, read (importlib.metadata) only when asked for."""
 
@@ -205,11 +190,8 @@ def _summary(sub, name: str) -> None:
     """Add command ``name`` with only its one-line help, read from its module's source (else imported)."""
     module = _SHARED.get(name, (name, "register"))[0]
     path = os.path.join(os.path.dirname(__file__), module.replace("-", "_") + ".py")
-    try:
-        with open(path, encoding="utf-8") as fh:
-            found = [m for m in _HELP_CALL.finditer(fh.read()) if m.group(1) == name]
-    except OSError:
-        found = []
+    source = read_package_text(path)
+    found = [m for m in _HELP_CALL.finditer(source or "") if m.group(1) == name]
     if not found:
         _register(sub, name)
         return
@@ -474,7 +456,7 @@ def _run(argv: Sequence[str] | None, out: _Stdout) -> int:
         _refuse_output_onto_input(args)
         notice = (compile_notice(estimate=_ESTIMATES.get(args.command, ESTIMATE))
                   if "numba" in sys.modules else contextlib.nullcontext())
-        with _input_limit(args.max_input_size), notice:
+        with input_limit(args.max_input_size), notice:
             return int(args.func(args))
     except NTheoError as exc:
         print(f"ntheo: error: {cli_words(str(exc))}", file=sys.stderr)

@@ -33,7 +33,8 @@ import numpy as np
 
 from ..errors import InputFileError
 
-__all__ = ["iter_csv", "iter_npy", "npy_header", "parse_npy_header", "NUMBER", "BLOCK", "FIELD_LIMIT", "MAX_LINE"]
+__all__ = ["iter_csv", "iter_npy", "npy_header", "csv_header", "parse_npy_header", "NUMBER", "BLOCK",
+           "FIELD_LIMIT", "MAX_LINE"]
 
 #: Bytes per CSV block (one block is parsed at a time).
 BLOCK = 8 << 20
@@ -41,6 +42,9 @@ BLOCK = 8 << 20
 FIELD_LIMIT = 131072
 #: Longest line [bytes]; a longer one is refused (bounded memory).
 MAX_LINE = 4 << 20
+#: A block of at most this many bytes goes to the exact scan directly: for a few hundred
+#: rows it is quicker than importing pyarrow (the same values either way).
+SMALL_BLOCK = 16 << 10
 #: A number field: ASCII digits only (``re.ASCII``: no Arabic-Indic, fullwidth or Devanagari digits).
 NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?|[+-]?(?:nan|inf|infinity)",
                     re.IGNORECASE | re.ASCII)
@@ -150,8 +154,9 @@ def _exact_rows(lines: list[str], lay: _Layout, line0: int, finite: bool) -> np.
 
 
 def _fast_block(block: bytes, lay: _Layout) -> np.ndarray | None:
-    """pyarrow's parse of a block, or None when anything is doubtful (the exact scan decides)."""
-    if not block.isascii() or b'"' in block:
+    """pyarrow's parse of a block, or None when anything is doubtful (the exact scan decides),
+    or when the block is small (:data:`SMALL_BLOCK`)."""
+    if len(block) <= SMALL_BLOCK or not block.isascii() or b'"' in block:
         return None
     ncr = block.count(b"\r")
     if ncr and ncr != block.count(b"\r\n"):
@@ -228,6 +233,21 @@ def _header(fh, path: str, columns: Sequence[str]) -> tuple[_Layout, bytes, int]
         if any(c.strip(_BLANK) for c in row):
             return _Layout([c.strip(_BLANK) for c in row], line, columns, path), buf[pos:], line + 1
         line += 1
+
+
+def csv_header(path: str) -> list[str]:
+    """The column names of a CSV file's header (its first non-blank line), read alone.
+
+    Raises:
+        InputFileError: as :func:`iter_csv` for the header (not found, empty,
+            not UTF-8, a stray CR, a line or field too long, duplicate names).
+    """
+    fh = _open(path)
+    try:
+        return _header(fh, path, ())[0].header
+    finally:
+        if sys.stdin is None or fh is not sys.stdin.buffer:
+            fh.close()
 
 
 def iter_csv(path: str, columns: Sequence[str], finite: bool = True) -> Iterator[tuple[int, np.ndarray]]:

@@ -4,21 +4,26 @@ Instrument, station, error-model and ``--q0`` files are a few kilobytes; a
 path that is a directory, a device (``/dev/zero``), or a file of gigabytes is
 refused up front with a message that says so, instead of being read until the
 memory runs out.  The limit, :data:`DEFAULT_MAX_INPUT_BYTES` by default, is
-raised with the environment variable :data:`MAX_INPUT_BYTES_ENV` (or the
-command line's ``ntheo --max-input-size BYTES``).
+a parameter of every reader here (``limit=``); where a caller gives none, the
+limit of the enclosing :func:`input_limit` block (the command line's
+``ntheo --max-input-size BYTES``), else the environment variable
+:data:`MAX_INPUT_BYTES_ENV`, else the default.  This is the only module, with
+the table readers, that opens input files (an architecture test keeps it so).
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import stat
-from typing import Callable
+from contextvars import ContextVar
+from typing import Callable, Iterator
 
 from ..errors import NTheoError
 
-__all__ = ["DEFAULT_MAX_INPUT_BYTES", "MAX_INPUT_BYTES_ENV", "max_input_bytes",
-           "parse_size", "read_input_bytes"]
+__all__ = ["DEFAULT_MAX_INPUT_BYTES", "MAX_INPUT_BYTES_ENV", "max_input_bytes", "input_limit",
+           "parse_size", "read_input_bytes", "read_package_text", "package_data"]
 
 #: Largest JSON or URDF input read by default [bytes] (16 MiB).
 DEFAULT_MAX_INPUT_BYTES = 16 << 20
@@ -27,6 +32,9 @@ DEFAULT_MAX_INPUT_BYTES = 16 << 20
 MAX_INPUT_BYTES_ENV = "NTHEO_MAX_INPUT_BYTES"
 
 _SUFFIX = {"": 1, "k": 1 << 10, "m": 1 << 20, "g": 1 << 30}
+
+#: The limit of the enclosing :func:`input_limit` block (None: none is open).
+_LIMIT: ContextVar[int | None] = ContextVar("ntheo_max_input_bytes", default=None)
 
 
 def parse_size(text: str) -> int:
@@ -45,13 +53,35 @@ def parse_size(text: str) -> int:
     return n
 
 
+@contextlib.contextmanager
+def input_limit(limit: int | None) -> Iterator[None]:
+    """The default ``limit`` of the readers of this module inside the block (None: unchanged).
+
+    The command line opens one around a command for ``--max-input-size``; the
+    environment is not touched.
+    """
+    if limit is None:
+        yield
+        return
+    if limit <= 0:
+        raise ValueError(f"input limit must be > 0 bytes, got {limit}")
+    token = _LIMIT.set(int(limit))
+    try:
+        yield
+    finally:
+        _LIMIT.reset(token)
+
+
 def max_input_bytes() -> int:
-    """The size limit of JSON and URDF inputs [bytes]: :data:`MAX_INPUT_BYTES_ENV` (unset or
-    empty: the default).
+    """The size limit of JSON and URDF inputs [bytes]: that of the enclosing
+    :func:`input_limit`, else :data:`MAX_INPUT_BYTES_ENV` (unset or empty: the default).
 
     Raises:
         NTheoError: the variable is set to something that is not a size > 0.
     """
+    scoped = _LIMIT.get()
+    if scoped is not None:
+        return scoped
     text = os.environ.get(MAX_INPUT_BYTES_ENV)
     if not text:
         return DEFAULT_MAX_INPUT_BYTES
@@ -88,8 +118,9 @@ def read_input_bytes(path: str | os.PathLike, error: Callable[..., Exception], w
         limit: Size limit [bytes] (default :func:`max_input_bytes`).
 
     Raises:
-        error: ``"cannot read <what> file: ..."`` naming the reason (not found,
-            a directory, a character device...) or the size and the limit.
+        error: ``"<what> file not found"``, or ``"cannot read <what> file: ..."``
+            naming the reason (a directory, a character device...) or the size
+            and the limit.
     """
     shown = os.fspath(path)
     limit = max_input_bytes() if limit is None else limit
@@ -100,7 +131,7 @@ def read_input_bytes(path: str | os.PathLike, error: Callable[..., Exception], w
     try:
         st = os.stat(shown)
     except FileNotFoundError:
-        raise fail("file not found") from None
+        raise error(f"{what} file not found", file=shown) from None
     except OSError as exc:
         raise fail(exc.strerror or str(exc)) from None
     if not (stat.S_ISREG(st.st_mode) or stat.S_ISFIFO(st.st_mode)):
@@ -108,7 +139,7 @@ def read_input_bytes(path: str | os.PathLike, error: Callable[..., Exception], w
     too_big = (f"larger than the limit of {limit} bytes for {what} files (raise it with "
                f"{MAX_INPUT_BYTES_ENV}=BYTES or ntheo --max-input-size BYTES)")
     if stat.S_ISREG(st.st_mode) and st.st_size > limit:
-        raise fail(f"{st.st_size} bytes, {too_big}")
+        raise fail(f"too large: {st.st_size} bytes, {too_big}")
     try:
         with open(shown, "rb") as fh:
             mode = os.fstat(fh.fileno()).st_mode   # what was opened, not what was looked at
@@ -118,5 +149,42 @@ def read_input_bytes(path: str | os.PathLike, error: Callable[..., Exception], w
     except OSError as exc:
         raise fail(exc.strerror or str(exc)) from None
     if len(data) > limit:
-        raise fail(too_big)
+        raise fail(f"too large: {too_big}")
     return data
+
+
+def read_package_text(path: str | os.PathLike) -> str | None:
+    """The UTF-8 text of one of the package's own files (its source, for a help summary),
+    or None when it cannot be read (the caller falls back to importing the module)."""
+    try:
+        with open(path, encoding="utf-8") as fh:
+            return fh.read()
+    except (OSError, UnicodeDecodeError):
+        return None
+
+
+def package_data(folder: str = "", names: dict[str, str] | None = None) -> dict[str, bytes]:
+    """Files shipped in ``ntheo_pin/data``: relative path (``/``-separated) -> bytes.
+
+    Every file under ``data/<folder>`` (recursively, dot files left out) when
+    ``folder`` is given, plus each ``names`` entry ``key -> file of data/``
+    stored under ``key``.  Sorted by path.
+    """
+    from importlib.resources import files
+
+    data = files("ntheo_pin").joinpath("data")
+    out: dict[str, bytes] = {}
+
+    def walk(node, prefix: str) -> None:
+        for child in sorted(node.iterdir(), key=lambda c: c.name):
+            rel = prefix + child.name
+            if child.is_dir():
+                walk(child, rel + "/")
+            elif not child.name.startswith("."):
+                out[rel] = child.read_bytes()
+
+    if folder:
+        walk(data.joinpath(folder), "")
+    for rel, name in (names or {}).items():
+        out[rel] = data.joinpath(name).read_bytes()
+    return dict(sorted(out.items()))

@@ -42,7 +42,7 @@ def _too_deep(text: str) -> int | None:
 
 
 def read_json(path: str | os.PathLike, error: Callable[..., Exception],
-              what: str) -> tuple[Any, str]:
+              what: str, *, limit: int | None = None) -> tuple[Any, str]:
     """Read and parse a UTF-8 JSON file, returning ``(data, text)``, in bounded memory.
 
     The text is returned too, so that validation errors can name a line
@@ -57,6 +57,8 @@ def read_json(path: str | os.PathLike, error: Callable[..., Exception],
         error: Exception class called as ``error(message, file=, line=)``, e.g.
             :class:`ntheo_pin.errors.InstrumentError`.
         what: What the file holds, for the message (``"error-model"``).
+        limit: Size limit [bytes] (default
+            :func:`~ntheo_pin.files.inputs.max_input_bytes`).
 
     Raises:
         error: ``"cannot read <what> file: ..."`` (no line: not found, a
@@ -64,7 +66,7 @@ def read_json(path: str | os.PathLike, error: Callable[..., Exception],
             line of the syntax error or of the nesting too deep.
     """
     path = os.fspath(path)
-    raw = read_input_bytes(path, error, what)
+    raw = read_input_bytes(path, error, what, limit)
     try:
         text = raw.decode("utf-8-sig")  # a leading BOM (as some editors write) is fine
     except UnicodeDecodeError as exc:

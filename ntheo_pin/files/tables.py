@@ -18,16 +18,15 @@ Conventions:
 from __future__ import annotations
 
 import os
-from concurrent.futures import ThreadPoolExecutor
 from typing import Iterable, Iterator, Mapping, Sequence
 
 import numpy as np
 
 from ..errors import InputFileError
-from ._readers import iter_csv, iter_npy, npy_header, parse_npy_header
+from ._readers import csv_header, iter_csv, iter_npy, npy_header, parse_npy_header
 from .atomic import Output, Outputs, is_npy
 
-__all__ = ["read_table", "iter_table", "TableWriter", "format_floats", "parse_npy_header", "CHUNK_ROWS",
+__all__ = ["read_table", "iter_table", "table_layout", "TableWriter", "format_floats", "parse_npy_header", "CHUNK_ROWS",
            "MAX_TABLE_ROWS"]
 
 
@@ -35,6 +34,10 @@ __all__ = ["read_table", "iter_table", "TableWriter", "format_floats", "parse_np
 CHUNK_ROWS = 262144
 #: Most rows :func:`read_table` holds in memory; bigger inputs are for the streaming readers.
 MAX_TABLE_ROWS = 50_000_000
+#: CSV chunks of at most this many rows are formatted in plain Python (the same bytes as
+#: pyarrow's path, :func:`format_floats`), which saves importing pyarrow (about 0.1 s) for a
+#: small table; bigger chunks go through pyarrow (C speed, threads).
+SMALL_CSV_ROWS = 2048
 
 
 def iter_table(path: str | os.PathLike, columns: Sequence[str], *, chunk_rows: int = CHUNK_ROWS,
@@ -62,6 +65,25 @@ def iter_table(path: str | os.PathLike, columns: Sequence[str], *, chunk_rows: i
     for _, a in iter_csv(path, columns, finite):
         yield first, {c: np.ascontiguousarray(a[:, i]) for i, c in enumerate(columns)}
         first += a.shape[0]
+
+
+def table_layout(path: str | os.PathLike) -> tuple[list[str] | None, tuple[int, ...] | None]:
+    """``(column names, shape)`` of a table file, read from its header alone.
+
+    CSV: the header's names, shape None.  ``.npy``: the field names of a
+    structured array (None for a plain one) and the array's shape.  The
+    standard input (``-``) is not peeked at: ``(None, None)``.
+
+    Raises:
+        InputFileError: as :func:`iter_table` for the header (the same message).
+    """
+    path = os.fspath(path)
+    if path == "-":
+        return None, None
+    if is_npy(path):
+        shape, _, dtype, _ = npy_header(path)
+        return (list(dtype.names) if dtype.names else None), shape
+    return csv_header(path), None
 
 
 def read_table(path: str | os.PathLike, columns: Sequence[str], *,
@@ -218,7 +240,17 @@ class TableWriter:
         self._rows += n
 
     def _write_csv(self, cols: dict[str, np.ndarray]) -> None:
-        """Format the chunk column by column (C speed, :func:`format_floats`) and append it to the spool."""
+        """Format the chunk column by column (C speed, :func:`format_floats`) and append it to the spool.
+
+        A chunk of at most :data:`SMALL_CSV_ROWS` rows is formatted in plain Python
+        (:func:`_small_csv`: the same bytes).
+        """
+        small = _small_csv([cols[c] for c in self.columns]) \
+            if len(cols[self.columns[0]]) <= SMALL_CSV_ROWS else None
+        if small is not None:
+            if small:
+                self._spool.write(small)
+            return
         import pyarrow as pa
         import pyarrow.csv as pacsv
         def text(a):
@@ -232,6 +264,7 @@ class TableWriter:
 
         big = [c for c in self.columns if np.issubdtype(cols[c].dtype, np.floating)]
         if len(cols[self.columns[0]]) > 65536 and len(big) > 1:  # pyarrow's cast releases the GIL
+            from concurrent.futures import ThreadPoolExecutor
             with ThreadPoolExecutor(min(len(big), os.cpu_count() or 1)) as pool:
                 done = dict(zip(big, pool.map(text, [cols[c] for c in big])))
         else:
@@ -317,6 +350,32 @@ class TableWriter:
             self.close()
         else:
             self.discard()
+
+
+#: Characters that pyarrow's writer (``quoting_style="none"``) cannot write unquoted.
+_NEEDS_QUOTES = frozenset(',"\n\r')
+
+
+def _small_csv(arrays: list[np.ndarray]) -> bytes | None:
+    """CSV rows of a small chunk in plain Python, byte for byte as the pyarrow path writes them.
+
+    Floats as ``repr`` (shortest round trip: ``nan``, ``inf``, ``-0.0``, ``1e-07``),
+    integers as ``str``, texts as they are, booleans as ``str``; LF line ends.
+    None where a text needs quoting (the pyarrow path decides what happens).
+    """
+    columns = []
+    for a in arrays:
+        a = np.asarray(a)
+        if np.issubdtype(a.dtype, np.floating):
+            columns.append([repr(x) for x in a.astype(np.float64).tolist()])
+        elif np.issubdtype(a.dtype, np.integer):
+            columns.append([str(x) for x in a.astype(np.int64).tolist()])
+        else:
+            texts = [str(x) for x in a.tolist()]
+            if any(_NEEDS_QUOTES.intersection(t) for t in texts):
+                return None
+            columns.append(texts)
+    return "".join(",".join(row) + "\n" for row in zip(*columns)).encode()
 
 
 def _longest_text(a: np.ndarray) -> int:

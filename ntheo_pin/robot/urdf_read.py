@@ -2,8 +2,9 @@
 
 What is read, and how:
 
-* **Bytes first.**  The file is read as bytes (at most :data:`MAX_URDF_BYTES`;
-  a directory, a device or a missing file each get their own message) and
+* **Bytes first.**  The file is read as bytes by the files layer (the limit of
+  small inputs, at most :data:`MAX_URDF_BYTES`; a directory, a device or a
+  missing file each get their own message) and
   parsed by lxml, which honours the XML declaration's encoding (a correctly
   declared ISO-8859-1 file is read as such).  :func:`urdf_document` also
   returns the decoded text for Pinocchio, so both see the same characters.
@@ -39,12 +40,12 @@ import importlib.metadata
 import math
 import os
 import re
-import stat
 
 import numpy as np
 from lxml import etree
 
 from ..errors import InputFileError
+from ..files.inputs import max_input_bytes, read_input_bytes
 from ..lazy import lazy_module
 from .packages import missing_package_hint, package_file
 from .xacro import expand_xacro, is_xacro
@@ -349,37 +350,22 @@ def secure_parser() -> etree.XMLParser:
                            remove_pis=True, collect_ids=False)
 
 
-def read_urdf_bytes(path: str | os.PathLike) -> bytes:
-    """The bytes of a URDF file, refusing what cannot be one before reading it.
+def read_urdf_bytes(path: str | os.PathLike, limit: int | None = None) -> bytes:
+    """The bytes of a URDF file (:func:`ntheo_pin.files.inputs.read_input_bytes`), refusing
+    what cannot be one before reading it.
+
+    Args:
+        path: The file (a regular file or a FIFO).
+        limit: Size limit [bytes] (default: that of every small input,
+            :func:`~ntheo_pin.files.inputs.max_input_bytes`, at most :data:`MAX_URDF_BYTES`).
 
     Raises:
-        InputFileError: not found, a directory, not a regular file (a device,
-            a pipe), larger than :data:`MAX_URDF_BYTES`, unreadable.
+        InputFileError: not found, a directory, a device or socket, larger than
+            the limit, unreadable.
     """
-    path = os.fspath(path)
-    try:
-        st = os.stat(path)
-    except FileNotFoundError:
-        raise InputFileError("URDF file not found", file=path) from None
-    except OSError as exc:
-        raise InputFileError(f"cannot read URDF file: {exc.strerror or exc}", file=path) from None
-    if stat.S_ISDIR(st.st_mode):
-        raise InputFileError("is a directory, not a URDF file", file=path)
-    if not stat.S_ISREG(st.st_mode):
-        raise InputFileError("not a regular file (a device, pipe or socket); a URDF must be "
-                             "a file", file=path)
-    if st.st_size > MAX_URDF_BYTES:
-        raise InputFileError(f"URDF file is too large: {st.st_size} bytes, the limit is "
-                             f"{MAX_URDF_BYTES} bytes", file=path)
-    try:
-        with open(path, "rb") as fh:
-            data = fh.read(MAX_URDF_BYTES + 1)
-    except OSError as exc:
-        raise InputFileError(f"cannot read URDF file: {exc.strerror or exc}", file=path) from None
-    if len(data) > MAX_URDF_BYTES:
-        raise InputFileError(f"URDF file is too large: the limit is {MAX_URDF_BYTES} bytes",
-                             file=path)
-    return data
+    if limit is None:
+        limit = min(max_input_bytes(), MAX_URDF_BYTES)
+    return read_input_bytes(path, InputFileError, "URDF", limit)
 
 
 def parse_root(data: bytes, file: str | None):
