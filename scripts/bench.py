@@ -478,15 +478,26 @@ def cli_table(T: np.ndarray, rounds: int, big_rows: int, extra: Sequence[str] = 
         with open(csvp, "w") as fh:
             fh.write("x,y,z\n")
             np.savetxt(fh, T, fmt="%.17g", delimiter=",")
+        one = os.path.join(d, "one.csv")
+        with open(one, "w") as fh:
+            fh.write("x,y,z\n1000,2000,500\n")
+        start = [sys.executable, "-m", "ntheo_pin.cli", "aim", one, "-o", os.path.join(d, "one-out.csv"), *extra]
+        _wall(start)                                 # a first run may compile
         print(f"\nntheo aim end to end, {T.shape[0]} targets (subprocess, /usr/bin/time -v; best and median "
-              f"of {rounds})")
-        for src, dst in ((npy, "o.npy"), (csvp, "o.csv")):
+              f"of {rounds}, each round beside a one-row ntheo aim: the start-up of the same run)")
+        for src, dst, floor in ((npy, "o.npy", 1.2), (csvp, "o.csv", 2.5)):
             cmd = [sys.executable, "-m", "ntheo_pin.cli", "aim", src, "-o", os.path.join(d, dst), *extra]
-            runs = [rss_run(cmd) for _ in range(rounds)]
+            runs, starts, loads = [], [], []
+            for _ in range(rounds):
+                starts.append(_wall(start))
+                runs.append(rss_run(cmd))
+                loads.append(loadavg())
             walls = [r[0] for r in runs]
+            s0 = statistics.median(starts)
             print(f"  {os.path.basename(src)} -> {dst}: best {min(walls):.2f} s, median "
-                  f"{statistics.median(walls):.2f} s, peak RSS {max(r[1] for r in runs):.0f} MB, exit "
-                  f"{runs[-1][2]} ({loadavg()}; floors .npy <= 1.5 s, CSV <= 3 s)")
+                  f"{statistics.median(walls):.2f} s (one-row start-up {s0:.2f} s: "
+                  f"{statistics.median(walls) - s0:.2f} s beyond it), peak RSS {max(r[1] for r in runs):.0f} MB, "
+                  f"exit {runs[-1][2]} ({', '.join(loads)}; floor <= {floor} s)")
         if big_rows:
             big = os.path.join(d, "big.csv")
             rng = np.random.default_rng(9)
@@ -540,8 +551,13 @@ def startup_table(rounds: int = 10, cold: bool = True) -> None:
     """Start-up of ``ntheo`` (subprocess): a one-row ``ntheo aim`` with a warm kernel cache and
     ``ntheo --help``, interleaved round by round with the peer ``python -c "import numpy"``;
     then (``cold``) a one-row aim with an empty cache folder: the time to its first stderr line
-    (the compile notice) and in total.
+    (the compile notice) and in total.  The package's bytecode is written first (as in
+    :func:`cli_table`).
     """
+    import compileall
+
+    import ntheo_pin
+    compileall.compile_dir(os.path.dirname(ntheo_pin.__file__), quiet=1)
     ntheo = [sys.executable, "-m", "ntheo_pin.cli"]
     with tempfile.TemporaryDirectory() as d:
         one = os.path.join(d, "one.csv")
@@ -549,16 +565,30 @@ def startup_table(rounds: int = 10, cold: bool = True) -> None:
             fh.write("x,y,z\n1000,2000,500\n")
         aim = ntheo + ["aim", one, "-o", os.path.join(d, "out.csv")]
         _wall(aim)                                   # fill the cache (a first run compiles)
-        peer, one_row, helps = [], [], []
+        aim_numba = aim + ["--backend", "numba"]
+        _wall(aim_numba)
+        peer, numba_peer, one_row, one_numba, helps = [], [], [], [], []
         for _ in range(rounds):
             peer.append(_wall([sys.executable, "-c", "import numpy"]))
             one_row.append(_wall(aim))
+            numba_peer.append(_wall([sys.executable, "-c", "import numba"]))
+            one_numba.append(_wall(aim_numba))
             helps.append(_wall(ntheo + ["--help"]))
-        ratio = statistics.median(one_row) / statistics.median(peer)
+        med = statistics.median
+        ratio = med(one_row) / med(peer)
+        imports_numba = subprocess.run(
+            [sys.executable, "-c", "import sys, ntheo_pin.solve.exact; print('numba' in sys.modules)"],
+            capture_output=True, text=True).stdout.strip() == "True"
         print(f"\nntheo start-up, {rounds} interleaved rounds (subprocess; {loadavg()})")
         print(f"  python -c 'import numpy' (peer): {_spread(peer)}")
+        print(f"  python -c 'import numba':        {_spread(numba_peer)}")
         print(f"  ntheo aim, one row, warm cache:  {_spread(one_row)}, {ratio:.1f}x the peer "
               "(floors <= 0.35 s, <= 3x)")
+        if imports_numba:
+            rest = med(one_row) - (med(numba_peer) - med(peer))   # numba's own import taken out
+            print(f"    the solver modules still import numba: without numba's import {rest:.3f} s, "
+                  f"{rest / med(peer):.1f}x the peer (one-row time - (import numba - import numpy))")
+        print(f"  ntheo aim, one row, --backend numba: {_spread(one_numba)}")
         print(f"  ntheo --help:                    {_spread(helps)} (floor <= 0.2 s)")
         if not cold:
             return
