@@ -9,7 +9,6 @@ reader of standard output went away (as a process killed by SIGPIPE).
 from __future__ import annotations
 
 import argparse
-import io
 import math
 import sys
 from typing import TYPE_CHECKING, Iterator
@@ -18,9 +17,8 @@ import numpy as np
 
 from ..core.instrument import Instrument, as_float, name_problem
 from ..errors import InputFileError, InstrumentError, NTheoError, line_of, short_repr
-from ..files.inputs import read_input_bytes
 from ..files.jsonfile import read_data_json, read_json
-from ..files.tables import iter_table, parse_npy_header, read_table
+from ..files.tables import iter_table, read_npy_vector, read_table
 from ..solve.options import METHODS
 from ..solve.result import MAX_TARGET_COORD, first_out_of_range
 
@@ -256,8 +254,8 @@ def read_q0(path: str | None):
     """The ``--q0`` posture (URDF chains): a dict joint name -> number, a list/array of
     numbers (a full configuration), or None without a path.
 
-    A ``.npy`` file holds a 1-D float array; anything else is read as JSON.  Both
-    are read with the size limit of small inputs
+    A ``.npy`` file holds a 1-D float array (:func:`~ntheo_pin.files.tables.read_npy_vector`);
+    anything else is read as JSON.  Both are read with the size limit of small inputs
     (:func:`~ntheo_pin.files.inputs.read_input_bytes`: a configuration is a few
     hundred bytes), so a huge or sparse file is refused before it is read.
 
@@ -268,7 +266,7 @@ def read_q0(path: str | None):
     if not path:
         return None
     if str(path).lower().endswith(".npy"):
-        return _q0_npy(path)
+        return read_npy_vector(path, "--q0")
     q0, text = read_json(path, InputFileError, "--q0")
     if isinstance(q0, list):
         return _q0_list(q0, path)
@@ -291,30 +289,6 @@ def read_q0(path: str | None):
                                  "infinity or too large for a float)", file=path, line=line)
         out[name] = x
     return out
-
-
-def _q0_npy(path: str) -> np.ndarray:
-    """A ``--q0`` ``.npy``: its header checked against its bytes before any array is made.
-
-    (``np.load`` of a file object allocates the shape its header claims before
-    reading, and its header parser raises half a dozen kinds of exception.)
-    """
-    data = read_input_bytes(path, InputFileError, "--q0")
-    fh = io.BytesIO(data)
-    try:
-        shape, _, dtype = parse_npy_header(fh, 1 << 16)
-    except ValueError as exc:
-        raise InputFileError(f"--q0: cannot read the .npy file: {exc}", file=path) from None
-    if len(shape) != 1 or dtype.kind not in "iuf" or dtype.hasobject or not shape[0] > 0:
-        raise InputFileError(f"--q0 .npy must hold a 1-D real array (a configuration), "
-                             f"got shape {shape}, dtype {dtype}", file=path)
-    if shape[0] * dtype.itemsize > len(data) - fh.tell():
-        raise InputFileError(f"--q0 .npy: the header says shape {shape}, the file holds "
-                             f"{len(data) - fh.tell()} bytes of data", file=path)
-    out_q = np.frombuffer(data, dtype=dtype, count=shape[0], offset=fh.tell()).astype(float)
-    if not np.isfinite(out_q).all():
-        raise InputFileError("--q0 .npy holds NaN or infinity", file=path)
-    return out_q
 
 
 def _q0_list(values: list, path: str) -> np.ndarray:

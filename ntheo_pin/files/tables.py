@@ -26,7 +26,8 @@ from ..errors import InputFileError
 from ._readers import csv_header, iter_csv, iter_npy, npy_header, parse_npy_header
 from .atomic import Output, Outputs, is_npy
 
-__all__ = ["read_table", "iter_table", "table_layout", "TableWriter", "format_floats", "parse_npy_header", "CHUNK_ROWS",
+__all__ = ["read_table", "iter_table", "table_layout", "read_npy_vector", "TableWriter", "format_floats",
+           "parse_npy_header", "CHUNK_ROWS",
            "MAX_TABLE_ROWS"]
 
 
@@ -84,6 +85,41 @@ def table_layout(path: str | os.PathLike) -> tuple[list[str] | None, tuple[int, 
         shape, _, dtype, _ = npy_header(path)
         return (list(dtype.names) if dtype.names else None), shape
     return csv_header(path), None
+
+
+def read_npy_vector(path: str | os.PathLike, what: str, *, limit: int | None = None) -> np.ndarray:
+    """A small ``.npy`` file holding a 1-D real array (a configuration), as float64 ``(n,)``.
+
+    Read with the size limit of small inputs
+    (:func:`~ntheo_pin.files.inputs.read_input_bytes`), its header checked
+    against its bytes before any array is made (``np.load`` of a file object
+    allocates the shape its header claims before reading).
+
+    Raises:
+        InputFileError: unreadable or too large, a malformed header, not a
+            1-D real array, fewer bytes than the header says, NaN or infinity;
+            messages start with ``what`` (``"--q0"``) and name the file.
+    """
+    import io
+
+    from .inputs import read_input_bytes
+    path = os.fspath(path)
+    data = read_input_bytes(path, InputFileError, what, limit)
+    fh = io.BytesIO(data)
+    try:
+        shape, _, dtype = parse_npy_header(fh, 1 << 16)
+    except ValueError as exc:
+        raise InputFileError(f"{what}: cannot read the .npy file: {exc}", file=path) from None
+    if len(shape) != 1 or dtype.kind not in "iuf" or dtype.hasobject or not shape[0] > 0:
+        raise InputFileError(f"{what} .npy must hold a 1-D real array (a configuration), "
+                             f"got shape {shape}, dtype {dtype}", file=path)
+    if shape[0] * dtype.itemsize > len(data) - fh.tell():
+        raise InputFileError(f"{what} .npy: the header says shape {shape}, the file holds "
+                             f"{len(data) - fh.tell()} bytes of data", file=path)
+    out = np.frombuffer(data, dtype=dtype, count=shape[0], offset=fh.tell()).astype(float)
+    if not np.isfinite(out).all():
+        raise InputFileError(f"{what} .npy holds NaN or infinity", file=path)
+    return out
 
 
 def read_table(path: str | os.PathLike, columns: Sequence[str], *,
