@@ -550,9 +550,10 @@ def _spread(ts: list[float]) -> str:
 def startup_table(rounds: int = 10, cold: bool = True) -> None:
     """Start-up of ``ntheo`` (subprocess): a one-row ``ntheo aim`` with a warm kernel cache and
     ``ntheo --help``, interleaved round by round with the peer ``python -c "import numpy"``;
-    then (``cold``) a one-row aim with an empty cache folder: the time to its first stderr line
-    (the compile notice) and in total.  The package's bytecode is written first (as in
-    :func:`cli_table`).
+    then (``cold``) a one-row aim with ``--backend numba`` (the compiled kernels; a one-row input
+    is aimed by the numpy backend by default, which compiles nothing) with an empty cache
+    folder: the time to its first stderr line (the compile notice) and in total.  The package's
+    bytecode is written first (as in :func:`cli_table`).
     """
     import compileall
 
@@ -596,14 +597,14 @@ def startup_table(rounds: int = 10, cold: bool = True) -> None:
         for k in ("_NTHEO_PIN_NUMBA_CACHE_DIR", "_NTHEO_PIN_USER_NUMBA_CACHE_DIR"):
             env.pop(k, None)
         t0 = time.perf_counter()
-        p = subprocess.Popen(aim, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        p = subprocess.Popen(aim_numba, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         assert p.stderr is not None
         first = p.stderr.readline()
         t_first = time.perf_counter() - t0
         rest = p.stderr.read()
         rc = p.wait()
         total = time.perf_counter() - t0
-        print(f"  cold cache, one row: first stderr line after {t_first:.2f} s (floor <= 1 s), "
+        print(f"  cold cache, one row, --backend numba: first stderr line after {t_first:.2f} s (floor <= 1 s), "
               f"done in {total:.1f} s, exit {rc}: {first.strip()!r}" + (f" then {rest.strip()!r}" if rest else ""))
 
 

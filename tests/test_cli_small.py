@@ -200,3 +200,14 @@ def test_max_input_size_limits_a_urdf(tmp_path, capsys):
     rc, _, err = _run(["--max-input-size", str(size), "aim", t, "--urdf", urdf,
                        "--joints", "vertical", "horizontal", "--frame", "laser"], capsys)
     assert rc == 0, err
+
+
+def test_a_one_row_aim_on_an_empty_kernel_cache_compiles_nothing_and_says_nothing(tmp_path):
+    one = _write_csv(tmp_path / "one.csv", np.array([[1000.0, 200.0, 300.0]]))
+    env = {k: v for k, v in os.environ.items() if not k.startswith("_NTHEO_PIN_")}
+    env["NUMBA_CACHE_DIR"] = str(tmp_path / "empty-cache")
+    p = subprocess.run([sys.executable, "-m", "ntheo_pin.cli", "aim", str(one)], capture_output=True,
+                       text=True, env=env, timeout=120)
+    assert p.returncode == 0 and p.stderr == "", p.stderr
+    assert not list((tmp_path / "empty-cache").rglob("*.nbi"))       # no kernel compiled
+    assert _rows(p.stdout)[0]["status"] == "ok"

@@ -366,7 +366,12 @@ def _read_only_run(tmp_path: Path) -> None:
     where = subprocess.run(_unprivileged() + [sys.executable, "-c", code], env=env, cwd=work,
                            capture_output=True, text=True)
     assert where.stdout.strip() == str(pkg / "__init__.py"), where.stderr
-    p = subprocess.run(_unprivileged() + [sys.executable, "-m", "ntheo_pin.cli", "aim", "one.csv"],
+    small = subprocess.run(_unprivileged() + [sys.executable, "-m", "ntheo_pin.cli", "aim", "one.csv"],
+                           env=env, cwd=work, capture_output=True, text=True, timeout=900)
+    assert small.returncode == 0 and "Traceback" not in small.stderr, small.stderr
+    assert numba_setup._NOTICE_MEMORY not in small.stderr   # the numpy backend: nothing compiled
+    p = subprocess.run(_unprivileged() + [sys.executable, "-m", "ntheo_pin.cli", "aim", "one.csv",
+                                          "--backend", "numba"],
                        env=env, cwd=work, capture_output=True, text=True, timeout=900)
     assert p.returncode == 0, p.stderr
     assert p.stdout.splitlines()[1].startswith("0,1000.0,2000.0,500.0,1,1.0988762441195"), p.stdout

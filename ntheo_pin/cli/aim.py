@@ -117,25 +117,43 @@ def run(args: argparse.Namespace) -> int:
     face = face_value(args.face)
     unit = "metres" if args.urdf else "instrument units"
     aimer: Callable
-    if args.urdf:
-        if args.backend != "auto":
-            raise NTheoError("--backend applies to an instrument; a --urdf chain is aimed by the "
-                             "compiled kernels")
-        chain = chain_from_args(args)
-        q_aim = chain_aim_q(chain, args)
-        aimer = lambda chunk: chain.aim(chunk, face=face, q=q_aim,  # noqa: E731
-                                        method=args.method or "exact")
-        rows, chunks = None, iter_targets(args.targets, unit)
-    else:
-        from ..solve.dispatch import aim
-        inst = load_plain_instrument(args.instrument)
-        rows, chunks = _chunks(args.targets, unit)
-        backend = choose_backend(args.backend, rows)
-        aimer = lambda chunk: aim(inst, chunk, face=face, method=args.method,  # noqa: E731
-                                  threads=args.threads, backend=backend)
+    with contextlib.ExitStack() as stack:
+        if args.urdf:
+            if args.backend != "auto":
+                raise NTheoError("--backend applies to an instrument; a --urdf chain is aimed by the "
+                                 "compiled kernels")
+            stack.enter_context(_compile_notice())   # the chain's set-up may compile too
+            chain = chain_from_args(args)
+            q_aim = chain_aim_q(chain, args)
+            aimer = lambda chunk: chain.aim(chunk, face=face, q=q_aim,  # noqa: E731
+                                            method=args.method or "exact")
+            rows, chunks = None, iter_targets(args.targets, unit)
+        else:
+            inst = load_plain_instrument(args.instrument)
+            rows, chunks = _chunks(args.targets, unit)
+            backend = choose_backend(args.backend, rows)
+            if backend == "numba":
+                stack.enter_context(_compile_notice())
+            from ..solve.dispatch import aim
+            aimer = lambda chunk: aim(inst, chunk, face=face, method=args.method,  # noqa: E731
+                                      threads=args.threads, backend=backend)
+        return _aim_rows(args, chunks, aimer, rows is None, face)
+
+
+def _compile_notice() -> contextlib.AbstractContextManager:
+    """The compile notice of the compiled kernels about to be used: at once when none is cached
+    yet, else at the first compile, if any (:mod:`ntheo_pin.numba_setup`)."""
+    from ..numba_setup import announce, cache_is_empty, compile_notice
+    if cache_is_empty():
+        announce()
+    return compile_notice()
+
+
+def _aim_rows(args: argparse.Namespace, chunks, aimer: Callable, overlap: bool, face) -> int:
+    """Aim and write the chunks; the exit code."""
     counts = StatusCounts()
     with TableWriter(args.output, AIM_COLUMNS) as out, progress_bar(None, "aim", "target") as bar, \
-            _Writer(rows is None) as writer:   # writes chunk i while chunk i + 1 is aimed
+            _Writer(overlap) as writer:   # writes chunk i while chunk i + 1 is aimed
         for first, T in chunks:
             for start in range(0, T.shape[0], CHUNK_ROWS):
                 res = aimer(T[start:start + CHUNK_ROWS])

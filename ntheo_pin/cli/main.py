@@ -81,6 +81,9 @@ _SHARED = {"trace": ("track", "register_trace")}
 #: Commands that aim whatever their input: on an empty kernel cache they say at once that they compile.
 AIMING = ("aim", "reproduce", "demo", "view", "gaze", "experiment", "error-map", "guide", "track", "trace",
           "warmup")
+#: Aiming commands that say themselves whether they compile (``aim``: its numpy path for a small
+#: input loads no compiled kernel, which it knows once the input is read).
+_SELF_ANNOUNCED = ("aim",)
 #: How long a command compiles on an empty cache, where not :data:`~ntheo_pin.numba_setup.ESTIMATE`.
 _ESTIMATES = {"warmup": "about a minute"}
 
@@ -433,7 +436,8 @@ def _check_environment(words: list[str]) -> None:
 def _announce_a_first_run(command: str, words: list[str]) -> None:
     """The compile notice at once (before numba is imported) when ``command`` aims and no kernel
     is cached yet; else it comes, if at all, at the first compile."""
-    if command in AIMING and not {"-h", "--help"} & set(words) and cache_is_empty():
+    if command in AIMING and command not in _SELF_ANNOUNCED and not {"-h", "--help"} & set(words) \
+            and cache_is_empty():
         announce(estimate=_ESTIMATES.get(command, ESTIMATE))
 
 
@@ -454,8 +458,9 @@ def _run(argv: Sequence[str] | None, out: _Stdout) -> int:
     from .common import EXIT_BROKEN_PIPE, EXIT_INPUT, cli_words
     try:
         _refuse_output_onto_input(args)
+        kernels = args.command not in _SELF_ANNOUNCED and ("numba" in sys.modules or args.command in AIMING)
         notice = (compile_notice(estimate=_ESTIMATES.get(args.command, ESTIMATE))
-                  if "numba" in sys.modules else contextlib.nullcontext())
+                  if kernels else contextlib.nullcontext())
         with input_limit(args.max_input_size), notice:
             return int(args.func(args))
     except NTheoError as exc:
