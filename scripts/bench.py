@@ -481,10 +481,13 @@ def cli_table(T: np.ndarray, rounds: int, big_rows: int, extra: Sequence[str] = 
         one = os.path.join(d, "one.csv")
         with open(one, "w") as fh:
             fh.write("x,y,z\n1000,2000,500\n")
-        start = [sys.executable, "-m", "ntheo_pin.cli", "aim", one, "-o", os.path.join(d, "one-out.csv"), *extra]
+        # the start-up of a big run: imports and the compiled kernels loaded (a one-row input alone
+        # would take the numpy backend)
+        start = [sys.executable, "-m", "ntheo_pin.cli", "aim", one, "-o", os.path.join(d, "one-out.csv"),
+                 "--backend", "numba", *extra]
         _wall(start)                                 # a first run may compile
         print(f"\nntheo aim end to end, {T.shape[0]} targets (subprocess, /usr/bin/time -v; best and median "
-              f"of {rounds}, each round beside a one-row ntheo aim: the start-up of the same run)")
+              f"of {rounds}, each round beside a one-row ntheo aim --backend numba: the start-up of the same run)")
         for src, dst, floor in ((npy, "o.npy", 1.2), (csvp, "o.csv", 2.5)):
             cmd = [sys.executable, "-m", "ntheo_pin.cli", "aim", src, "-o", os.path.join(d, dst), *extra]
             runs, starts, loads = [], [], []
