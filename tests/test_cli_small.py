@@ -211,3 +211,32 @@ def test_a_one_row_aim_on_an_empty_kernel_cache_compiles_nothing_and_says_nothin
     assert p.returncode == 0 and p.stderr == "", p.stderr
     assert not list((tmp_path / "empty-cache").rglob("*.nbi"))       # no kernel compiled
     assert _rows(p.stdout)[0]["status"] == "ok"
+
+
+def _console(tmp_path, argv: list[str], prelude: str = "") -> subprocess.CompletedProcess:
+    code = (f"import atexit, sys, threading, time\n{prelude}\n"
+            "atexit.register(lambda: print('exit handler ran', file=sys.stderr))\n"
+            f"sys.argv = ['ntheo'] + {argv!r}\n"
+            "from ntheo_pin.cli.main import console_main\nconsole_main()\n")
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path,
+                          timeout=120)
+
+
+def test_the_console_script_keeps_exit_codes_output_and_exit_handlers(tmp_path):
+    _write_csv(tmp_path / "one.csv", np.array([[1000.0, 200.0, 300.0]]))
+    p = _console(tmp_path, ["aim", "one.csv"])
+    assert p.returncode == 0 and len(_rows(p.stdout)) == 1, p.stderr
+    assert p.stderr.strip().endswith("exit handler ran"), p.stderr
+    p = _console(tmp_path, ["aim", "missing.csv"])
+    assert p.returncode == 2 and "missing.csv" in p.stderr and "exit handler ran" in p.stderr, p.stderr
+    p = _console(tmp_path, ["--help"])
+    assert p.returncode == 0 and "usage: ntheo" in p.stdout, p.stderr
+
+
+def test_the_console_script_waits_for_a_thread_still_running(tmp_path):
+    _write_csv(tmp_path / "one.csv", np.array([[1000.0, 200.0, 300.0]]))
+    late = ("def late():\n    time.sleep(0.5)\n    open('late.txt', 'w').write('done')\n"
+            "threading.Thread(target=late).start()")
+    p = _console(tmp_path, ["aim", "one.csv"], late)
+    assert p.returncode == 0, p.stderr
+    assert (tmp_path / "late.txt").read_text() == "done"

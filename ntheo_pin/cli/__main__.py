@@ -1,7 +1,5 @@
 """``python -m ntheo_pin.cli``: the ``ntheo`` command."""
 
-import sys
+from .main import console_main
 
-from .main import main
-
-sys.exit(main())
+console_main()

@@ -70,7 +70,7 @@ _EXIT_OK, _EXIT_INPUT, _EXIT_BROKEN_PIPE = 0, 2, 141
 # numpy, numba and the commands' modules are imported only for the command being run
 # (their exit codes, from .common, too): `ntheo --help` lists the commands without them
 
-__all__ = ["main", "build_parser", "COMMANDS", "Interrupted", "SIGNALS"]
+__all__ = ["main", "console_main", "build_parser", "COMMANDS", "Interrupted", "SIGNALS"]
 
 #: The commands (each the name of its module in this package), in help order.
 COMMANDS = ("aim", "forward", "reproduce", "demo", "urdf", "view", "gaze", "experiment", "error-map",
@@ -413,6 +413,35 @@ def main(argv: Sequence[str] | None = None) -> int:
             code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else _EXIT_INPUT)
             raise SystemExit(out.finish(code)) from None
         return out.finish(rc)
+
+
+def console_main() -> None:
+    """The ``ntheo`` console script (and ``python -m ntheo_pin.cli``): :func:`main`, then exit.
+
+    When the command is done and only the main thread is left, the exit handlers
+    (``atexit``) run, the standard streams are flushed and the process ends at once
+    (``os._exit``): the interpreter's teardown of every loaded module (numba, scipy,
+    pyarrow: 0.1 s after a one-row aim, 0.3 s after a million rows, measured) is skipped.
+    Anything else (a thread still running, a flush that fails) takes the usual exit.
+    """
+    try:
+        rc = main()
+    except SystemExit as exc:
+        if not isinstance(exc.code, (int, type(None))):
+            raise
+        rc = exc.code or 0
+    import atexit
+    import threading
+    if threading.active_count() == 1:
+        atexit._run_exitfuncs()
+        try:
+            for stream in (sys.stdout, sys.stderr):
+                if stream is not None:
+                    stream.flush()
+        except (OSError, ValueError):
+            sys.exit(rc)            # the usual exit reports what it can
+        os._exit(rc)
+    sys.exit(rc)
 
 
 def _parse(words: list[str], commands: tuple[str, ...]) -> argparse.Namespace:
