@@ -158,8 +158,7 @@ def _fast_block(block: bytes, lay: _Layout) -> np.ndarray | None:
     or when the block is small (:data:`SMALL_BLOCK`)."""
     if len(block) <= SMALL_BLOCK or not block.isascii() or b'"' in block:
         return None
-    ncr = block.count(b"\r")
-    if ncr and ncr != block.count(b"\r\n"):
+    if b"\r" in block and block.count(b"\r") != block.count(b"\r\n"):   # (a search, not a count, without CR)
         return None
     ends = np.flatnonzero(np.frombuffer(block, np.uint8) == 10)
     if ends.size == 0 or int(ends[0]) > FIELD_LIMIT or (ends.size > 1 and int(np.diff(ends).max()) > FIELD_LIMIT):
