@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import os
 import re
-from importlib import resources
 from typing import Any, Callable
 
 from .inputs import read_input_bytes
@@ -113,6 +112,12 @@ def read_data_json(name: str) -> tuple[Any, str, str]:
 
     ``file`` is the path of the resource, for error messages.
     """
+    beside = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "data", name)
+    if os.path.isfile(beside):    # an installed package: a plain file (no importlib.resources to load)
+        with open(beside, encoding="utf-8") as fh:
+            text = fh.read()
+        return json.loads(text), text, beside
+    from importlib import resources
     ref = resources.files("ntheo_pin") / "data" / name
     text = ref.read_text(encoding="utf-8")
     return json.loads(text), text, str(ref)
