@@ -118,9 +118,8 @@ def read_input_bytes(path: str | os.PathLike, error: Callable[..., Exception], w
         limit: Size limit [bytes] (default :func:`max_input_bytes`).
 
     Raises:
-        error: ``"<what> file not found"``, or ``"cannot read <what> file: ..."``
-            naming the reason (a directory, a character device...) or the size
-            and the limit.
+        error: ``"cannot read <what> file: ..."`` naming the reason (not found,
+            a directory, a character device...) or the size and the limit.
     """
     shown = os.fspath(path)
     limit = max_input_bytes() if limit is None else limit
@@ -131,7 +130,7 @@ def read_input_bytes(path: str | os.PathLike, error: Callable[..., Exception], w
     try:
         st = os.stat(shown)
     except FileNotFoundError:
-        raise error(f"{what} file not found", file=shown) from None
+        raise fail("file not found") from None
     except OSError as exc:
         raise fail(exc.strerror or str(exc)) from None
     if not (stat.S_ISREG(st.st_mode) or stat.S_ISFIFO(st.st_mode)):

@@ -363,6 +363,8 @@ def read_urdf_bytes(path: str | os.PathLike, limit: int | None = None) -> bytes:
         InputFileError: not found, a directory, a device or socket, larger than
             the limit, unreadable.
     """
+    if not os.path.lexists(path):
+        raise InputFileError("URDF file not found", file=os.fspath(path))
     if limit is None:
         limit = min(max_input_bytes(), MAX_URDF_BYTES)
     return read_input_bytes(path, InputFileError, "URDF", limit)
