@@ -149,7 +149,8 @@ def run(args: argparse.Namespace) -> int:
     if args.urdf:
         return _run_robot(args, T, face)
     theo = load_instrument(args.instrument)
-    res = theo.aim(T, face=face, method=args.method)
+    from .aim import choose_backend  # the backend ntheo aim takes for these rows: the same angles
+    res = theo.aim(T, face=face, method=args.method, backend=choose_backend("auto", T.shape[0]))
     exaggerated_instrument(theo, args.exaggerate)     # validate before any output
     n_ok = int(np.count_nonzero(res.status == "ok"))
     print(f"ntheo view: {n_ok}/{len(res)} targets reached ({faces_text(res)}, method "
