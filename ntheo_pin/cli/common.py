@@ -9,30 +9,29 @@ reader of standard output went away (as a process killed by SIGPIPE).
 from __future__ import annotations
 
 import argparse
-import io
 import math
 import sys
-from typing import cast
+from typing import TYPE_CHECKING, Iterator, cast
 
 import numpy as np
 
-from ..core.instrument import as_float, name_problem
+from ..core.instrument import Instrument, as_float, name_problem
 from ..core.types import FaceOrAll
-from ..errors import InputFileError, NTheoError, line_of, short_repr
-from ..files.inputs import read_input_bytes
-from ..files.jsonfile import read_json
-from ..files.tables import iter_table, parse_npy_header, read_table
-from ..robot.urdf import BEAM_AXES
-from ..solve.dispatch import METHODS
+from ..errors import InputFileError, InstrumentError, NTheoError, line_of, short_repr
+from ..files.jsonfile import read_data_json, read_json
+from ..files.tables import iter_table, read_npy_vector, read_table
+from ..solve.options import METHODS
 from ..solve.result import MAX_TARGET_COORD, first_out_of_range
-from ..theodolite import Theodolite
+
+if TYPE_CHECKING:
+    from ..theodolite import Theodolite
 
 __all__ = [
     "EXIT_OK", "EXIT_INTERNAL", "EXIT_INPUT", "EXIT_NOT_OK", "EXIT_BROKEN_PIPE",
     "exit_codes", "cli_words", "CLI_WORDS", "add_instrument_arg", "add_face_arg", "add_method_arg", "add_output_arg",
     "add_degrees_arg", "add_urdf_chain_args", "check_chain_options", "load_instrument",
     "read_targets", "read_q0", "chain_from_args", "chain_aim_q", "angle_out", "face_value", "add_threads_arg",
-    "iter_targets", "check_target_rows",
+    "iter_targets", "check_target_rows", "load_plain_instrument", "BEAM_AXIS_CHOICES",
 ]
 
 EXIT_OK = 0
@@ -66,6 +65,28 @@ def exit_codes(not_ok: str | None) -> str:
     never = "" if not_ok is not None else " Never 3: no row of its output can fail."
     return (f"Exit codes: 0 success; {three}2 unusable input (the message names file, "
             f"line and field; nothing is written); 1 internal error.{never}")
+
+
+class _BeamAxes:
+    """The ``--axis`` choices (:data:`ntheo_pin.robot.urdf.BEAM_AXES`, sorted), looked up only
+    when an ``--axis`` is given or a help printed: the URDF module (lxml) stays unloaded otherwise."""
+
+    def _axes(self) -> list[str]:
+        from ..robot.urdf import BEAM_AXES
+        return sorted(BEAM_AXES)
+
+    def __contains__(self, value: object) -> bool:
+        return value in self._axes()
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._axes())
+
+    def __len__(self) -> int:
+        return len(self._axes())
+
+
+#: ``--axis`` choices (the beam axes of a URDF frame).
+BEAM_AXIS_CHOICES = _BeamAxes()
 
 
 def add_instrument_arg(p: argparse.ArgumentParser) -> None:
@@ -113,7 +134,7 @@ def add_urdf_chain_args(p: argparse.ArgumentParser) -> None:
                    help="the two revolute joints, the one nearer the root first (no default; needed "
                    "with --urdf)")
     g.add_argument("--frame", metavar="FRAME", help="frame carrying the ray (no default; needed with --urdf)")
-    g.add_argument("--axis", default="x", choices=sorted(BEAM_AXES),
+    g.add_argument("--axis", default="x", choices=BEAM_AXIS_CHOICES,
                    help="ray direction in FRAME (default x)")
     g.add_argument("--q0", metavar="FILE",
                    help="posture of the rest of the robot: a JSON map joint name -> value "
@@ -168,7 +189,24 @@ def check_chain_options(args: argparse.Namespace) -> None:
 
 def load_instrument(path: str | None) -> Theodolite:
     """The instrument of ``--instrument`` or the embedded default."""
+    from ..theodolite import Theodolite
     return Theodolite.paper() if path is None else Theodolite.from_json(path)
+
+
+def load_plain_instrument(path: str | None) -> Instrument:
+    """The instrument of ``--instrument`` or the embedded default as the core
+    :class:`~ntheo_pin.core.instrument.Instrument` (what aiming needs), read as
+    :meth:`ntheo_pin.theodolite.Theodolite.from_json` reads it (same checks and
+    messages) without loading the URDF and JSON writers of ``Theodolite``.
+
+    Raises:
+        InstrumentError: naming file, line and field for any invalid content.
+    """
+    if path is None:
+        data, text, file = read_data_json("paper-table1.json")
+        return Instrument.from_dict(data, file=file, text=text)
+    data, text = read_json(path, InstrumentError, "instrument")
+    return Instrument.from_dict(data, file=str(path), text=text)
 
 
 def read_targets(path: str, unit: str) -> np.ndarray:
@@ -217,8 +255,8 @@ def read_q0(path: str | None):
     """The ``--q0`` posture (URDF chains): a dict joint name -> number, a list/array of
     numbers (a full configuration), or None without a path.
 
-    A ``.npy`` file holds a 1-D float array; anything else is read as JSON.  Both
-    are read with the size limit of small inputs
+    A ``.npy`` file holds a 1-D float array (:func:`~ntheo_pin.files.tables.read_npy_vector`);
+    anything else is read as JSON.  Both are read with the size limit of small inputs
     (:func:`~ntheo_pin.files.inputs.read_input_bytes`: a configuration is a few
     hundred bytes), so a huge or sparse file is refused before it is read.
 
@@ -229,7 +267,7 @@ def read_q0(path: str | None):
     if not path:
         return None
     if str(path).lower().endswith(".npy"):
-        return _q0_npy(path)
+        return read_npy_vector(path, "--q0")
     q0, text = read_json(path, InputFileError, "--q0")
     if isinstance(q0, list):
         return _q0_list(q0, path)
@@ -252,30 +290,6 @@ def read_q0(path: str | None):
                                  "infinity or too large for a float)", file=path, line=line)
         out[name] = x
     return out
-
-
-def _q0_npy(path: str) -> np.ndarray:
-    """A ``--q0`` ``.npy``: its header checked against its bytes before any array is made.
-
-    (``np.load`` of a file object allocates the shape its header claims before
-    reading, and its header parser raises half a dozen kinds of exception.)
-    """
-    data = read_input_bytes(path, InputFileError, "--q0")
-    fh = io.BytesIO(data)
-    try:
-        shape, _, dtype = parse_npy_header(fh, 1 << 16)
-    except ValueError as exc:
-        raise InputFileError(f"--q0: cannot read the .npy file: {exc}", file=path) from None
-    if len(shape) != 1 or dtype.kind not in "iuf" or dtype.hasobject or not shape[0] > 0:
-        raise InputFileError(f"--q0 .npy must hold a 1-D real array (a configuration), "
-                             f"got shape {shape}, dtype {dtype}", file=path)
-    if shape[0] * dtype.itemsize > len(data) - fh.tell():
-        raise InputFileError(f"--q0 .npy: the header says shape {shape}, the file holds "
-                             f"{len(data) - fh.tell()} bytes of data", file=path)
-    out_q = np.frombuffer(data, dtype=dtype, count=shape[0], offset=fh.tell()).astype(float)
-    if not np.isfinite(out_q).all():
-        raise InputFileError("--q0 .npy holds NaN or infinity", file=path)
-    return out_q
 
 
 def _q0_list(values: list, path: str) -> np.ndarray:

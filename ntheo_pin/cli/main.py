@@ -54,8 +54,10 @@ from ..files.atomic import FdWriter, defer_signal, remove_temporaries, same_file
 from ..files.inputs import (  # noqa: E402
     DEFAULT_MAX_INPUT_BYTES,
     MAX_INPUT_BYTES_ENV,
+    input_limit,
     max_input_bytes,
     parse_size,
+    read_package_text,
 )
 from ..numba_setup import ESTIMATE, announce, cache_is_empty, check_numba_threads  # noqa: E402
 
@@ -68,7 +70,7 @@ _EXIT_OK, _EXIT_INPUT, _EXIT_BROKEN_PIPE = 0, 2, 141
 # numpy, numba and the commands' modules are imported only for the command being run
 # (their exit codes, from .common, too): `ntheo --help` lists the commands without them
 
-__all__ = ["main", "build_parser", "COMMANDS", "Interrupted", "SIGNALS"]
+__all__ = ["main", "console_main", "build_parser", "COMMANDS", "Interrupted", "SIGNALS"]
 
 #: The commands (each the name of its module in this package), in help order.
 COMMANDS = ("aim", "forward", "reproduce", "demo", "urdf", "view", "gaze", "experiment", "error-map",
@@ -79,6 +81,9 @@ _SHARED = {"trace": ("track", "register_trace")}
 #: Commands that aim whatever their input: on an empty kernel cache they say at once that they compile.
 AIMING = ("aim", "reproduce", "demo", "view", "gaze", "experiment", "error-map", "guide", "track", "trace",
           "warmup")
+#: Aiming commands that say themselves whether they compile (``aim``: its numpy path for a small
+#: input loads no compiled kernel, which it knows once the input is read).
+_SELF_ANNOUNCED = ("aim",)
 #: How long a command compiles on an empty cache, where not :data:`~ntheo_pin.numba_setup.ESTIMATE`.
 _ESTIMATES = {"warmup": "about a minute"}
 
@@ -169,23 +174,6 @@ def _signals_handled() -> Iterator[None]:
             sys.unraisablehook = previous_hook
 
 
-@contextlib.contextmanager
-def _input_limit(limit: int | None) -> Iterator[None]:
-    """``--max-input-size``: set :data:`MAX_INPUT_BYTES_ENV` for the command, then restore it."""
-    if limit is None:
-        yield
-        return
-    saved = os.environ.get(MAX_INPUT_BYTES_ENV)
-    os.environ[MAX_INPUT_BYTES_ENV] = str(limit)
-    try:
-        yield
-    finally:
-        if saved is None:
-            os.environ.pop(MAX_INPUT_BYTES_ENV, None)
-        else:
-            os.environ[MAX_INPUT_BYTES_ENV] = saved
-
-
 class _Version(argparse.Action):
     """``--version``: the installed version, read (importlib.metadata) only when asked for."""
 
@@ -205,11 +193,8 @@ def _summary(sub, name: str) -> None:
     """Add command ``name`` with only its one-line help, read from its module's source (else imported)."""
     module = _SHARED.get(name, (name, "register"))[0]
     path = os.path.join(os.path.dirname(__file__), module.replace("-", "_") + ".py")
-    try:
-        with open(path, encoding="utf-8") as fh:
-            found = [m for m in _HELP_CALL.finditer(fh.read()) if m.group(1) == name]
-    except OSError:
-        found = []
+    source = read_package_text(path)
+    found = [m for m in _HELP_CALL.finditer(source or "") if m.group(1) == name]
     if not found:
         _register(sub, name)
         return
@@ -430,6 +415,35 @@ def main(argv: Sequence[str] | None = None) -> int:
         return out.finish(rc)
 
 
+def console_main() -> None:
+    """The ``ntheo`` console script (and ``python -m ntheo_pin.cli``): :func:`main`, then exit.
+
+    When the command is done and only the main thread is left, the exit handlers
+    (``atexit``) run, the standard streams are flushed and the process ends at once
+    (``os._exit``): the interpreter's teardown of every loaded module (numba, scipy,
+    pyarrow: 0.1 s after a one-row aim, 0.3 s after a million rows, measured) is skipped.
+    Anything else (a thread still running, a flush that fails) takes the usual exit.
+    """
+    try:
+        rc = main()
+    except SystemExit as exc:
+        if not isinstance(exc.code, (int, type(None))):
+            raise
+        rc = exc.code or 0
+    import atexit
+    import threading
+    if threading.active_count() == 1:
+        atexit._run_exitfuncs()
+        try:
+            for stream in (sys.stdout, sys.stderr):
+                if stream is not None:
+                    stream.flush()
+        except (OSError, ValueError):
+            sys.exit(rc)            # the usual exit reports what it can
+        os._exit(rc)
+    sys.exit(rc)
+
+
 def _parse(words: list[str], commands: tuple[str, ...]) -> argparse.Namespace:
     """The parsed arguments; an unknown option is reported with its command's usage."""
     parser = build_parser(commands, summary=len(commands) > 1)
@@ -451,7 +465,8 @@ def _check_environment(words: list[str]) -> None:
 def _announce_a_first_run(command: str, words: list[str]) -> None:
     """The compile notice at once (before numba is imported) when ``command`` aims and no kernel
     is cached yet; else it comes, if at all, at the first compile."""
-    if command in AIMING and not {"-h", "--help"} & set(words) and cache_is_empty():
+    if command in AIMING and command not in _SELF_ANNOUNCED and not {"-h", "--help"} & set(words) \
+            and cache_is_empty():
         announce(estimate=_ESTIMATES.get(command, ESTIMATE))
 
 
@@ -472,9 +487,10 @@ def _run(argv: Sequence[str] | None, out: _Stdout) -> int:
     from .common import EXIT_BROKEN_PIPE, EXIT_INPUT, cli_words
     try:
         _refuse_output_onto_input(args)
+        kernels = args.command not in _SELF_ANNOUNCED and ("numba" in sys.modules or args.command in AIMING)
         notice = (compile_notice(estimate=_ESTIMATES.get(args.command, ESTIMATE))
-                  if "numba" in sys.modules else contextlib.nullcontext())
-        with _input_limit(args.max_input_size), notice:
+                  if kernels else contextlib.nullcontext())
+        with input_limit(args.max_input_size), notice:
             return int(args.func(args))
     except NTheoError as exc:
         print(f"ntheo: error: {cli_words(str(exc))}", file=sys.stderr)

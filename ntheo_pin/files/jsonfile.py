@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import os
 import re
-from importlib import resources
 from typing import Any, Callable
 
 from .inputs import read_input_bytes
@@ -42,7 +41,7 @@ def _too_deep(text: str) -> int | None:
 
 
 def read_json(path: str | os.PathLike, error: Callable[..., Exception],
-              what: str) -> tuple[Any, str]:
+              what: str, *, limit: int | None = None) -> tuple[Any, str]:
     """Read and parse a UTF-8 JSON file, returning ``(data, text)``, in bounded memory.
 
     The text is returned too, so that validation errors can name a line
@@ -57,6 +56,8 @@ def read_json(path: str | os.PathLike, error: Callable[..., Exception],
         error: Exception class called as ``error(message, file=, line=)``, e.g.
             :class:`ntheo_pin.errors.InstrumentError`.
         what: What the file holds, for the message (``"error-model"``).
+        limit: Size limit [bytes] (default
+            :func:`~ntheo_pin.files.inputs.max_input_bytes`).
 
     Raises:
         error: ``"cannot read <what> file: ..."`` (no line: not found, a
@@ -64,7 +65,7 @@ def read_json(path: str | os.PathLike, error: Callable[..., Exception],
             line of the syntax error or of the nesting too deep.
     """
     path = os.fspath(path)
-    raw = read_input_bytes(path, error, what)
+    raw = read_input_bytes(path, error, what, limit)
     try:
         text = raw.decode("utf-8-sig")  # a leading BOM (as some editors write) is fine
     except UnicodeDecodeError as exc:
@@ -111,6 +112,12 @@ def read_data_json(name: str) -> tuple[Any, str, str]:
 
     ``file`` is the path of the resource, for error messages.
     """
+    beside = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "data", name)
+    if os.path.isfile(beside):    # an installed package: a plain file (no importlib.resources to load)
+        with open(beside, encoding="utf-8") as fh:
+            text = fh.read()
+        return json.loads(text), text, beside
+    from importlib import resources
     ref = resources.files("ntheo_pin") / "data" / name
     text = ref.read_text(encoding="utf-8")
     return json.loads(text), text, str(ref)
