@@ -1,4 +1,4 @@
-"""The kernels' own atan2 (ntheo_pin.solve._atan2) against the C library's math.atan2."""
+"""The kernels' own atan2 (ntheo_pin.solve.kernels.atan2) against the C library's math.atan2."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import numba
 import numpy as np
 
-from ntheo_pin.solve._atan2 import atan2
+from ntheo_pin.solve.kernels.atan2 import atan2
 
 
 @numba.njit(cache=False)

@@ -291,8 +291,8 @@ def test_chunked_results_equal_unchunked(paper, monkeypatch):
 def test_certified_fast_path_equals_quartic_path():
     # the face kernel's quartic-free fast path (exact._nb_fast_face) against the
     # general quartic + polish path on the same targets
-    from ntheo_pin.solve._kernels import aim_face_numba as _aim_face_numba
     from ntheo_pin.solve.exact import kernel_params as _params
+    from ntheo_pin.solve.kernels.drivers import aim_face_numba as _aim_face_numba
     from ntheo_pin.solve.result import RESIDUAL_TOL, SINGULAR_TOL
     rng = np.random.default_rng(41)
     for theo in [Theodolite.paper(), skew_instrument(rng), skew_instrument(rng),
@@ -315,7 +315,7 @@ def test_certified_fast_path_equals_quartic_path():
 
 
 def test_linear_diagnosis_certificate_never_claims_a_false_uniqueness():
-    # solve._kernels.face_unique_at (the linear model's cheap diagnosis) against the
+    # solve.kernels.linear.face_unique_at (the linear model's cheap diagnosis) against the
     # all-branch exact solver: True only where the given pose is the face's solution:
     # its only front solution, or of two the one face selection takes (aim_exact with
     # that face); a pose 1e-5 rad off, the other face's solution or the face's other
@@ -323,8 +323,8 @@ def test_linear_diagnosis_certificate_never_claims_a_false_uniqueness():
     # the other-face proof work (and fail) for real
     import math
 
-    from ntheo_pin.solve._kernels import face_unique_at
     from ntheo_pin.solve.exact import kernel_params as _params
+    from ntheo_pin.solve.kernels.linear import face_unique_at
     from ntheo_pin.solve.result import BRANCH_TOL, SINGULAR_TOL, centred
     rng = np.random.default_rng(8)
     sn = math.sin(BRANCH_TOL)
@@ -419,8 +419,8 @@ def test_counted_lines_near_strongly_skewed_instruments_equal_the_quartic_path()
     # usual certificate fails, the fast path counts the lines (discriminant) and finds
     # them by Newton and deflation, or certifies refined arcs; every field against the
     # quartic path, the numpy reference and the generating poses
-    from ntheo_pin.solve._kernels import aim_face_numba as _aim_face_numba
     from ntheo_pin.solve.exact import kernel_params as _params
+    from ntheo_pin.solve.kernels.drivers import aim_face_numba as _aim_face_numba
     from ntheo_pin.solve.result import RESIDUAL_TOL, SINGULAR_TOL
     rng = np.random.default_rng(77)
     for dev, rad in ((10.0, 100.0), (20.0, 300.0), (30.0, 300.0), (45.0, 500.0)):
@@ -465,9 +465,9 @@ def test_statuses_agree_at_the_edge_of_the_reachable_region():
     # where two lines merge and vanish, the counted fast path must say what the quartic path
     # and the numpy reference say: just outside the edge, lines that pass within the residual
     # tolerance still count (found by a review: the count alone said "unreachable" there)
-    from ntheo_pin.solve._kernels import aim_face_numba as _aim_face_numba
     from ntheo_pin.solve.exact import kernel_params as _params
     from ntheo_pin.solve.exact import solve_lines
+    from ntheo_pin.solve.kernels.drivers import aim_face_numba as _aim_face_numba
     from ntheo_pin.solve.result import RESIDUAL_TOL, SINGULAR_TOL, centred
     rng = np.random.default_rng(3)
     checked = 0
@@ -503,9 +503,9 @@ def test_statuses_agree_at_the_edge_of_the_reachable_region():
 
 
 def test_closed_form_real_quartic_roots():
-    # solve._kernels.quartic_real (Ferrari in real numbers, used where the lines are counted)
+    # solve.kernels.roots.quartic_real (Ferrari in real numbers, used where the lines are counted)
     # against quartics built from their roots, and np.roots
-    from ntheo_pin.solve._kernels import quartic_real
+    from ntheo_pin.solve.kernels.roots import quartic_real
     rng = np.random.default_rng(5)
     for _ in range(300):
         a = rng.uniform(0.1, 10.0) * rng.choice([-1.0, 1.0])
@@ -953,8 +953,9 @@ def test_small_calls_return_the_same_as_big_ones(paper):
 def test_the_two_packings_of_the_kernel_constants_agree():
     # solve.exact.kernel_params (numpy, instruments) and solve.lines.line_params (numba, robot
     # chains) pack the same PRM_SIZE constants; the kernels read them without index checks
-    from ntheo_pin.solve._kernels import PRM_SIZE, aim_face_numba
     from ntheo_pin.solve.exact import kernel_params as _params
+    from ntheo_pin.solve.kernels.drivers import aim_face_numba
+    from ntheo_pin.solve.kernels.layout import PRM_SIZE
     from ntheo_pin.solve.lines import line_params
     from ntheo_pin.solve.result import RESIDUAL_TOL, SINGULAR_TOL, centred
     rng = np.random.default_rng(15)

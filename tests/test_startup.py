@@ -61,7 +61,7 @@ def test_the_key_covers_every_kernel_module_and_what_they_import():
                      if "import numba" in p.read_text(encoding="utf-8") and p.name != "numba_setup.py"}
     assert imports_numba and imports_numba <= files
     # constants compiled into the kernels come from these (imported by the kernel modules)
-    assert {"solve/result.py", "solve/_atan2.py", "core/geometry.py"} <= files
+    assert {"solve/result.py", "solve/kernels/atan2.py", "core/geometry.py"} <= files
     assert not any(f.startswith("cli/") for f in files) and "solve/exact.py" not in files
 
 
@@ -70,8 +70,8 @@ def test_editing_a_kernel_or_a_module_it_imports_changes_the_key(tmp_path):
     k0 = cache_key(pkg)
     assert k0 == cache_key(pkg) and k0.split("-")[0] == ntheo_pin.__version__
     for rel, changes_key in (("cli/aim.py", False), ("solve/exact.py", False),
-                             ("solve/result.py", True), ("solve/_kernels.py", True),
-                             ("robot/_chain_kernels.py", True)):
+                             ("solve/result.py", True), ("solve/kernels/drivers.py", True),
+                             ("solve/kernels/layout.py", True), ("robot/_chain_kernels.py", True)):
         path = pkg / rel
         text = path.read_text(encoding="utf-8")
         path.write_text(text + "\n# edited\n", encoding="utf-8")
@@ -145,9 +145,9 @@ def test_the_notice_comes_once_and_only_for_our_kernels(tty):
     progress.start(_event("/elsewhere/theirs.py"))
     progress.end(_event("/elsewhere/theirs.py"))
     assert out.getvalue() == ""
-    for name in ("_nb_face_serial", "_nb_quartic"):
-        progress.start(_event(str(PKG / "solve" / "_kernels.py"), name))
-    progress.end(_event(str(PKG / "solve" / "_kernels.py")))
+    for name in ("face_serial", "_nb_quartic"):
+        progress.start(_event(str(PKG / "solve" / "kernels" / "drivers.py"), name))
+    progress.end(_event(str(PKG / "solve" / "kernels" / "drivers.py")))
     progress.finish()
     text = out.getvalue()
     assert text.startswith(NOTICE + "\n") and text.count(NOTICE_HEAD) == 1
@@ -163,7 +163,7 @@ def test_announced_early_the_notice_is_not_repeated_at_the_first_compile():
     numba_setup.announce(out, "about a minute")
     numba_setup.announce(out)
     progress = numba_setup._Progress(out, PKG)
-    progress.start(_event(str(PKG / "solve" / "_kernels.py")))
+    progress.start(_event(str(PKG / "solve" / "kernels" / "drivers.py")))
     assert out.getvalue() == NOTICE.replace("about 20 s", "about a minute") + "\n"
 
 
@@ -180,7 +180,7 @@ def test_an_empty_cache_folder_is_told_from_a_filled_one(tmp_path):
 def test_the_progress_line_is_redrawn_while_a_compile_runs():
     out = _Tty()
     progress = numba_setup._Progress(out, PKG, tick_s=0.01)
-    progress.start(_event(str(PKG / "solve" / "_kernels.py"), "_nb_face_serial"))
+    progress.start(_event(str(PKG / "solve" / "kernels" / "drivers.py"), "face_serial"))
     deadline = time.monotonic() + 10
     while out.getvalue().count("\r  0/1 compiled") < 3 and time.monotonic() < deadline:
         time.sleep(0.01)

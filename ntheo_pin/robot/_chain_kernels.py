@@ -12,7 +12,7 @@ import math
 import numba
 import numpy as np
 
-from ..solve.lines import limit_rows
+from ..solve.kernels.lines import limit_rows
 from ..solve.result import STATUSES
 
 __all__ = ["posture_configs", "finish_one"]
@@ -76,8 +76,8 @@ def finish_one(th, res, k, code, lo, hi, size, residual_tol, q_base, head, theta
 
     ``th (1, 2)``, ``res, k, code (1,)``: :func:`ntheo_pin.solve.lines.aim_face_lines`
     output; ``lo, hi (2,)`` the joint limits; ``size`` the lines' size
-    (``prm[18]``); ``head`` as in :func:`posture_configs`.  Writes ``theta (1, 2)``
-    (moved into the limits, :func:`ntheo_pin.solve.lines.limit_rows`) and
+    (``prm[P_SIZE]``); ``head`` as in :func:`posture_configs`.  Writes ``theta (1, 2)``
+    (moved into the limits, :func:`ntheo_pin.solve.kernels.lines.limit_rows`) and
     ``Q (1, nq)`` (``q_base`` with the head at ``theta``); ``ref (2,)`` the head's angles
     in q [rad] (of several in-limit representatives the nearest is taken).
 

@@ -55,6 +55,7 @@ from ..core.kinematics import wrap_angle
 from ..errors import InputFileError, InstrumentError, SolverError
 from ..solve.axis import axis_lines, held_best_pointing, theta1_hints
 from ..solve.exact import solve_lines
+from ..solve.kernels.layout import P_C12, P_FACE_A, P_FACE_B, P_N12_SQ, P_SIZE
 from ..solve.limits import best_pointing, face_interval
 from ..solve.linear import gauss_newton
 from ..solve.lines import (
@@ -518,7 +519,7 @@ class ChainAimer:
     def _check_lines(self, prm: np.ndarray, dp: float, dv: float) -> None:
         """Parallel axes refused; the lines' POE must match Pinocchio's ray at :data:`CHECK_ANGLES`
         (largest differences ``dp`` of point, relative, and ``dv`` of direction)."""
-        gap = math.atan2(math.sqrt(float(prm[29])), abs(float(prm[28])))
+        gap = math.atan2(math.sqrt(float(prm[P_N12_SQ])), abs(float(prm[P_C12])))
         if not gap >= PARALLEL_AXES_TOL:
             raise InputFileError(hints.parallel_axes(self.model, self.joints, self.frame_id,
                                                      self.frame, self.axis, self.beam, gap)
@@ -550,7 +551,7 @@ class ChainAimer:
 
     @staticmethod
     def _faces(prm: np.ndarray, t2: np.ndarray) -> np.ndarray:
-        s = prm[30] * np.cos(t2) + prm[31] * np.sin(t2)
+        s = prm[P_FACE_A] * np.cos(t2) + prm[P_FACE_B] * np.sin(t2)
         return np.where(s > 0, 1, np.where(s < 0, 2, 0)).astype(np.int64)
 
     def in_limits(self, theta) -> np.ndarray:
@@ -617,7 +618,7 @@ class ChainAimer:
     def _axis_candidates(self, post: Posture, T: np.ndarray, hold: np.ndarray, residual_tol):
         """The front lines through targets on the pan axis at theta1 = ``hold (n,)``
         (:func:`ntheo_pin.solve.axis.axis_lines`): ``(cand (n, 3, 2), front (n, 3))``."""
-        t2, _, _, valid = axis_lines(post.L, T, hold, residual_tol, float(post.prm[18]))
+        t2, _, _, valid = axis_lines(post.L, T, hold, residual_tol, float(post.prm[P_SIZE]))
         cand = np.stack([np.broadcast_to(hold[:, None], t2.shape), t2], axis=-1)
         return cand, valid
 
@@ -663,13 +664,13 @@ class ChainAimer:
             th = np.where(np.isfinite(th), th, np.stack([t1, t2], axis=-1))
             _, _, res, k, _ = forward_lines(L, th, T)
             cand[:, b], its[:, b] = th, it
-            good[:, b] = cv & (res <= residual_tol * np.maximum(np.abs(k), post.prm[18])) & (k > 0)
+            good[:, b] = cv & (res <= residual_tol * np.maximum(np.abs(k), post.prm[P_SIZE])) & (k > 0)
         return cand, good, its
 
     def _reachable_face(self, post: Posture, face: int) -> int:
         """``face``, or the other one when the tilt limits lie wholly on the other face.
 
-        Face 1 is ``cos(theta2 - phi) > 0`` (face coefficients ``prm[30:32]``);
+        Face 1 is ``cos(theta2 - phi) > 0`` (face coefficients ``prm[P_FACE_A], prm[P_FACE_B]``);
         e.g. TIAGo's tilt axis is -y, so its forward-looking face is 2: asked
         for face 1, every face-1 solution would be outside the limits.
         """
@@ -718,7 +719,7 @@ class ChainAimer:
         code = np.where(found, _OK, _NOT_CONVERGED)
         fcol = np.where(found, fcol, 0)
         ad = np.linalg.norm(np.cross(T - post.L[1], post.L[0]), axis=1)
-        sing = ad <= singular_tol * np.maximum(np.linalg.norm(T - post.L[1], axis=1), post.prm[18])
+        sing = ad <= singular_tol * np.maximum(np.linalg.norm(T - post.L[1], axis=1), post.prm[P_SIZE])
         code[sing] = _SINGULAR
         redo = np.flatnonzero(~found & ~sing)
         if redo.size:             # the exact diagnosis of the rows the iteration did not solve
@@ -890,7 +891,7 @@ class ChainAimer:
                                                                       Ti[again])
         if verify == "pinocchio":
             res, k = self._pinocchio_rows(post, theta, Ti)
-        size = post.prm[18]
+        size = post.prm[P_SIZE]
         bad = (code == _OK) & ~((res <= residual_tol * np.maximum(np.abs(k), size)) & (k > 0))
         code = np.where(bad, _NOT_CONVERGED, code)
         fcol = np.where(code == _OK, fcol, 0)
@@ -921,7 +922,7 @@ class ChainAimer:
             post.prm, T, face if strict else self._reachable_face(post, face), post.C, self._lo,
             self._hi, post.head, residual_tol=residual_tol, singular_tol=singular_tol)
         theta, Q = np.empty((1, 2)), np.empty((1, self.model.nq))
-        c = finish_one(th, res, k, code, self._lo, self._hi, post.prm[18], residual_tol,
+        c = finish_one(th, res, k, code, self._lo, self._hi, post.prm[P_SIZE], residual_tol,
                        post.q_base, self._head_q, theta, Q, post.head)
         if c < 0 or (strict and fc[0] != face):
             return None

@@ -15,15 +15,35 @@ import numpy as np
 
 from ..core.kinematics import faces_of_theta2, forward_params, wrap_angle
 from ..core.lie import dot
-from ._kernels import AMBIGUOUS, CT_HI, CT_LO, DEDUP_TOL, LEAD_TINY, NEWTON_MAX, NEWTON_TOL
 from .estimate import orthogonal_estimate
+from .kernels.layout import (
+    AMBIGUOUS,
+    CT_HI,
+    CT_LO,
+    DEDUP_TOL,
+    LEAD_TINY,
+    NEWTON_MAX,
+    NEWTON_TOL,
+    P_B,
+    P_C,
+    P_H0,
+    P_P1,
+    P_P2,
+    P_PL,
+    P_SIZE,
+    P_VL,
+    P_W1,
+    P_W2,
+    VEC,
+)
 
 __all__ = ["solve_numpy", "select_numpy", "candidate_gap", "prm_lines"]
 
 
 def prm_lines(prm: np.ndarray) -> dict[str, np.ndarray]:
     """The axis lines packed in the kernel constants ``prm`` (:func:`ntheo_pin.solve.exact.kernel_params`)."""
-    return {k: prm[3 * i:3 * i + 3] for i, k in enumerate(("w1", "p1", "w2", "p2", "wl", "pl"))}
+    slots = (P_W1, P_P1, P_W2, P_P2, P_VL, P_PL)
+    return {k: prm[i:i + VEC] for i, k in zip(slots, ("w1", "p1", "w2", "p2", "wl", "pl"))}
 
 
 def _quad_np(beta, gamma):
@@ -75,8 +95,8 @@ def solve_numpy(prm: np.ndarray, T: np.ndarray, residual_tol: float, singular_to
     ``t1, t2, k, res, valid, it`` to ``(N, 8)`` candidate-slot arrays (4 quartic
     roots x 2 branches; the second branch only where ambiguous).
     """
-    w1, p1, w2, p2, vl, pl = (prm[3 * i:3 * i + 3] for i in range(6))
-    size, c, h0, b = prm[18], prm[19], prm[20], prm[21]
+    w1, p1, w2, p2, vl, pl = (prm[i:i + VEC] for i in (P_W1, P_P1, P_W2, P_P2, P_VL, P_PL))
+    size, c, h0, b = prm[P_SIZE], prm[P_C], prm[P_H0], prm[P_B]
     y0 = pl - p2
     N = T.shape[0]
     q = T - p1

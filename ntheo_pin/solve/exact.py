@@ -110,22 +110,10 @@ from ..core.instrument import Instrument
 from ..core.kinematics import face_coefficients, faces_of_theta2, forward
 from ..core.lie import dot
 from ..errors import SolverError
-from ._kernels import (
-    AMBIGUOUS,
-    CIRCLE_TOL,
-    DEDUP_TOL,
-    OK_CODE,
-    SINGULAR_CODE,
-    UNREACHABLE_CODE,
-    aim_all_numba,
-    aim_all_serial_numba,
-    aim_face_numba,
-    runs_serially,
-    solve_numba,
-)
 from ._reference import candidate_gap, select_numpy, solve_numpy
 from .axis import axis_all_rows, axis_face_rows, theta1_hints
 from .estimate import orthogonal_estimate
+from .kernels.layout import AMBIGUOUS, CIRCLE_TOL, DEDUP_TOL, OK_CODE, SINGULAR_CODE, UNREACHABLE_CODE
 from .limits import best_effort_rows, missed_rows
 from .options import check_aim_options, check_face
 from .result import (
@@ -155,6 +143,13 @@ CHUNK = 65536
 STATUS_NAMES = np.array(STATUSES, dtype="<U13")
 #: ``FACE_OF_CODE[face][code]``: the face of a row of status ``code`` (0 unless ok).
 FACE_OF_CODE = {f: np.array([f if s == "ok" else 0 for s in STATUSES], np.int64) for f in (1, 2)}
+
+def _drivers():
+    """The compiled kernels' entry points (:mod:`.kernels.drivers`), imported at the first call
+    that runs one: importing numba costs about 0.3 s, the numpy backend never pays it."""
+    from .kernels import drivers
+    return drivers
+
 
 def kernel_params(theo) -> np.ndarray:
     """Instrument constants packed for the kernels, (40,) float.
@@ -240,7 +235,7 @@ def _lines(theo, T, residual_tol, singular_tol, backend):
     """:func:`solve_lines` for a centred instrument and targets in its frame."""
     prm = kernel_params(theo)
     if backend == "numba":
-        return solve_numba(prm, T, residual_tol, singular_tol)
+        return _drivers().solve_numba(prm, T, residual_tol, singular_tol)
     return solve_numpy(prm, T, residual_tol, singular_tol)
 
 
@@ -468,18 +463,19 @@ def _aim_numba(theo, T, face, residual_tol, singular_tol, shift, threads) -> Aim
     N = T.shape[0]
     prm = kernel_params_cached(theo)
     if face != "all":
-        th, res, k, it, code, ad, nl, nf, gap = aim_face_numba(prm, T, face, residual_tol, singular_tol,
-                                                                shift=shift, threads=threads)
+        th, res, k, it, code, ad, nl, nf, gap = _drivers().aim_face_numba(
+            prm, T, face, residual_tol, singular_tol, shift=shift, threads=threads)
         return AimResult(theta=th, residual=res, range=k, iterations=it,
                          status=STATUS_NAMES[code], face=FACE_OF_CODE[face][code],
                          index=np.arange(N), axis_distance=ad, targets=T, method="exact",
                          extra={"n_lines": nl, "n_front": nf, "root_gap": gap})
-    if runs_serially(N, threads):  # one pass straight into the rows
-        r = aim_all_serial_numba(prm, T, shift, residual_tol, singular_tol)
+    drivers = _drivers()
+    if drivers.runs_serially(N, threads):  # one pass straight into the rows
+        r = drivers.aim_all_serial_numba(prm, T, shift, residual_tol, singular_tol)
         targets = r["targets"]
     else:
         Tc = T if shift is None else T - shift
-        parts = [aim_all_numba(prm, Tc[i:i + CHUNK], residual_tol, singular_tol, threads=threads, start=i)
+        parts = [drivers.aim_all_numba(prm, Tc[i:i + CHUNK], residual_tol, singular_tol, threads=threads, start=i)
                  for i in range(0, max(N, 1), CHUNK)]
         r = parts[0] if len(parts) == 1 else {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
         targets = T[r["index"]]

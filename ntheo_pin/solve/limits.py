@@ -39,7 +39,6 @@ import numpy as np
 
 from ..core.kinematics import face_coefficients, forward_params, lines_params, wrap_angle
 from ..core.lie import dot
-from ._limits_kernels import best_pointing_numba
 from .result import AimResult, centred, default_limits
 
 __all__ = ["GRID", "ZOOM", "ROUNDS", "STARTS", "pointing_error", "best_pointing",
@@ -136,6 +135,7 @@ def best_pointing(params: dict, T: np.ndarray, limits, backend: str = "auto") ->
     if backend in ("auto", "numba"):
         L = np.stack([np.asarray(params[k], dtype=float).reshape(3)
                       for k in ("w1", "p1", "w2", "p2", "wl", "pl")])
+        from .kernels.limits import best_pointing_numba
         return best_pointing_numba(L, T, box, GRID, ZOOM, ROUNDS, STARTS)
     if backend != "numpy":
         raise ValueError(f"unknown backend {backend!r}; use 'auto', 'numba' or 'numpy'")

@@ -58,7 +58,6 @@ import numpy as np
 from ..core.kinematics import axis_distance, face_of, forward, lines_params, residual_jacobian, wrap_angle
 from ..core.lie import dot
 from ..errors import SolverError
-from ._linear_kernels import aim_linear_numba
 from .axis import theta1_hints
 from .estimate import orthogonal_estimate
 from .exact import (
@@ -207,6 +206,7 @@ def aim_linear(theo, targets: np.ndarray, face: int = 1, *, step_tol: float = ST
     theo0 = theo
     theo, C = centred_cached(theo0)  # origin invariance (module docstring)
     if backend != "numpy":
+        from .kernels.linear import aim_linear_numba
         out = aim_linear_numba(kernel_params_cached(theo), T0, C, face, step_tol=step_tol,
                                max_iter=max_iter, residual_tol=residual_tol, singular_tol=singular_tol,
                                diagnose=diagnose, branch_tol=BRANCH_TOL, theta0=theta0, threads=threads)

@@ -17,33 +17,30 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
-from ._atan2 import atan2
-from ._kernels import rotate_one
+from .atan2 import atan2
+from .geometry import rotate
+from .jit import njit
 
 __all__ = ["best_pointing_numba"]
 
-_njit = numba.njit(cache=True, nogil=True, error_model="numpy")
-
-
-@_njit
+@njit
 def _error(L, t0, t1, t2, a1, a2):
     """Pointing error [rad] of the pose ``(a1, a2)`` at the target (t0, t1, t2) (module docstring)."""
     c1, s1, c2, s2 = math.cos(a1), math.sin(a1), math.cos(a2), math.sin(a2)
-    x0, x1, x2 = rotate_one(L[2, 0], L[2, 1], L[2, 2], c2, s2, L[5, 0] - L[3, 0], L[5, 1] - L[3, 1],
+    x0, x1, x2 = rotate(L[2, 0], L[2, 1], L[2, 2], c2, s2, L[5, 0] - L[3, 0], L[5, 1] - L[3, 1],
                             L[5, 2] - L[3, 2])
-    P0, P1, P2 = rotate_one(L[0, 0], L[0, 1], L[0, 2], c1, s1, x0 + L[3, 0] - L[1, 0],
+    P0, P1, P2 = rotate(L[0, 0], L[0, 1], L[0, 2], c1, s1, x0 + L[3, 0] - L[1, 0],
                             x1 + L[3, 1] - L[1, 1], x2 + L[3, 2] - L[1, 2])
-    v0, v1, v2 = rotate_one(L[2, 0], L[2, 1], L[2, 2], c2, s2, L[4, 0], L[4, 1], L[4, 2])
-    V0, V1, V2 = rotate_one(L[0, 0], L[0, 1], L[0, 2], c1, s1, v0, v1, v2)
+    v0, v1, v2 = rotate(L[2, 0], L[2, 1], L[2, 2], c2, s2, L[4, 0], L[4, 1], L[4, 2])
+    V0, V1, V2 = rotate(L[0, 0], L[0, 1], L[0, 2], c1, s1, v0, v1, v2)
     D0, D1, D2 = t0 - P0 - L[1, 0], t1 - P1 - L[1, 1], t2 - P2 - L[1, 2]
     r0, r1, r2 = D1 * V2 - D2 * V1, D2 * V0 - D0 * V2, D0 * V1 - D1 * V0
     return atan2(math.sqrt(r0 * r0 + r1 * r1 + r2 * r2), D0 * V0 + D1 * V1 + D2 * V2)
 
 
-@_njit
+@njit
 def _one(L, t0, t1, t2, box, grid, zoom, rounds, starts, e, cand):
     # long: the grid, its local minima, the zoom of each start, the best: as the numpy reference
     """``(theta1, theta2, error)`` of one target; ``e (grid, grid)`` and ``cand (starts, 3)`` scratch."""
@@ -112,7 +109,7 @@ def _one(L, t0, t1, t2, box, grid, zoom, rounds, starts, e, cand):
     return best1, best2, bestv
 
 
-@_njit
+@njit
 def _all(L, T, box, grid, zoom, rounds, starts, theta, err):
     e = np.empty((grid, grid))
     cand = np.empty((starts, 3))

@@ -29,12 +29,16 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
+
+from .jit import njit
 
 __all__ = ["atan2"]
 
-_njit = numba.njit(cache=True, nogil=True, error_model="numpy")
+#: Inputs with the smaller coordinate below this or the sum above :data:`_HUGE` (and zeros,
+#: infinities, NaN) go to ``math.atan2``: the series needs neither underflow nor overflow.
+_TINY = 1e-300
+_HUGE = 1e300
 
 #: ``c_k = tan(k pi / 32)``, k = 0..8 (``c_0 = 0``, ``c_8 = 1`` exactly).
 _C = np.array([0.0] + [math.tan(k * math.pi / 32.0) for k in range(1, 8)] + [1.0])
@@ -49,12 +53,12 @@ _PI_LO = 1.2246467991473532e-16  # pi - _PI_HI
 _B0, _B1, _B2, _B3, _B4, _B5, _B6, _B7 = (float(b) for b in _B)
 
 
-@_njit
+@njit
 def atan2(y, x):
     """``atan2(y, x)`` [rad], as ``math.atan2`` to a few ulp (module docstring); scalars."""
     ax, ay = abs(x), abs(y)
     a, b = min(ax, ay), max(ax, ay)
-    if not (a >= 1e-300 and ax + ay <= 1e300):  # zeros, infinities, NaN (in the sum), extremes
+    if not (a >= _TINY and ax + ay <= _HUGE):  # zeros, infinities, NaN (in the sum), extremes
         return math.atan2(y, x)
     k = (int(a > _B0 * b) + int(a > _B1 * b) + int(a > _B2 * b) + int(a > _B3 * b)
          + int(a > _B4 * b) + int(a > _B5 * b) + int(a > _B6 * b) + int(a > _B7 * b))

@@ -1,0 +1,426 @@
+"""Entry points of the exact solver's kernels: loops over targets (serial, and parallel over
+fixed chunks of :data:`~.layout.PAR_CHUNK` targets, so that results are bit-identical for
+any thread count), the per-target bodies other kernels call, and the Python functions that
+allocate the outputs and run them (:func:`aim_face_numba`, :func:`aim_all_numba`,
+:func:`aim_all_serial_numba`, :func:`solve_numba`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from .fast import all_fast, fast_one
+from .general import all_one, face_general, lines_one
+from .geometry import check_pose, estimate
+from .jit import njit, njit_par
+from .layout import OK_CODE, PAR_CHUNK, PRM_SIZE, SINGULAR_CODE, UNREACHABLE_CODE
+
+__all__ = ["face_range", "face_serial", "face_parallel", "lines_range", "all_range", "all_rows",
+           "all_gather", "all_pass1_serial", "all_pass1_parallel", "all_pass2_serial",
+           "all_pass2_parallel", "lines_serial", "face_solve_one", "face_scalars",
+           "lines_solve_one", "thread_count", "check_prm", "run_kernel", "solve_numba",
+           "aim_face_numba", "aim_all_numba", "runs_serially", "aim_all_serial_numba"]
+
+_ZERO3 = np.zeros(3)  # never written (a writable array: one compiled signature for every call)
+
+#: Row arrays of face "all": name, dtype, extra shape.
+_ALL_ROWS = (("theta", np.float64, (2,)), ("residual", np.float64, ()), ("range", np.float64, ()),
+             ("iterations", np.int64, ()), ("code", np.int64, ()), ("face", np.int64, ()),
+             ("index", np.int64, ()), ("axis_distance", np.float64, ()), ("n_lines", np.int64, ()),
+             ("n_front", np.int64, ()), ("root_gap", np.float64, ()), ("targets", np.float64, (3,)))
+
+
+@njit
+def face_range(prm, T, shift, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl, nf,
+                   gap, fast, lo, hi):
+    """Face 1/2 solution of targets ``T[lo:hi] - shift`` (shift: the centre, so no shifted copy)."""
+    z = np.empty(4, np.complex128)
+    tn = np.empty(3)
+    bt1, bt2, bk, br = np.empty(8), np.empty(8), np.empty(8), np.empty(8)
+    bv, bi = np.empty(8, np.bool_), np.empty(8, np.int64)
+    cand = np.empty((4, 8))
+    for n in range(lo, hi):
+        tn[0], tn[1], tn[2] = T[n, 0] - shift[0], T[n, 1] - shift[1], T[n, 2] - shift[2]
+        hint = -1
+        if fast:
+            ok, a1, a2, rr, kk, nit, adn, g, nlines, cd = fast_one(prm, tn[0], tn[1], tn[2], face,
+                                                                       residual_tol, singular_tol)
+            if ok:  # both sigma = +1 lines in front: n_front 2
+                th[n, 0], th[n, 1], res[n], k[n], it[n], code[n], ad[n], nl[n], nf[n], gap[n] = (
+                    a1, a2, rr, kk, nit, cd, adn, nlines, 2, g)
+                continue
+            hint = cd
+        face_general(prm, tn, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl, nf,
+                         gap, n, fast, hint, z, bt1, bt2, bk, br, bv, bi, cand)
+
+
+@njit
+def face_serial(prm, T, shift, face, residual_tol, singular_tol, th, fl, ints, fast):
+    """Face kernel on every target; ``fl`` (4, N): residual, range, axis distance, gap;
+    ``ints`` (4, N): iterations, code, n_lines, n_front."""
+    face_range(prm, T, shift, face, residual_tol, singular_tol, th, fl[0], fl[1], ints[0], ints[1],
+                   fl[2], ints[2], ints[3], fl[3], fast, 0, T.shape[0])
+
+
+@njit_par
+def face_parallel(prm, T, shift, face, residual_tol, singular_tol, th, fl, ints, fast):
+    """:func:`face_serial` over fixed chunks of :data:`PAR_CHUNK` targets in parallel."""
+    N = T.shape[0]
+    for ci in numba.prange((N + PAR_CHUNK - 1) // PAR_CHUNK):
+        face_range(prm, T, shift, face, residual_tol, singular_tol, th, fl[0], fl[1], ints[0], ints[1],
+                       fl[2], ints[2], ints[3], fl[3], fast, ci * PAR_CHUNK, min(N, ci * PAR_CHUNK + PAR_CHUNK))
+
+
+@njit
+def lines_range(prm, T, residual_tol, singular_tol, t1, t2, k, res, val, it, ad, sing, gap, nl,
+                    fast, lo, hi):
+    z = np.empty(4, np.complex128)
+    cand = np.empty((4, 8))
+    for n in range(lo, hi):
+        ad[n], sing[n], nl[n] = lines_one(prm, T[n], residual_tol, singular_tol, fast, t1[n], t2[n],
+                                              k[n], res[n], val[n], it[n], gap[n], z, cand)
+
+
+@njit
+def all_range(prm, T, residual_tol, singular_tol, fast, st1, st2, sk, sres, sit, sgap, sface,
+                  nfront, ad, sing, nl, lo, hi):
+    """Pass 1 of face "all": the front solutions of each target, sorted (face, theta1), in slots."""
+    z = np.empty(4, np.complex128)
+    cand = np.empty((4, 8))
+    t1, t2, k, res, gap = np.empty(8), np.empty(8), np.empty(8), np.empty(8), np.empty(8)
+    val, it = np.empty(8, np.bool_), np.empty(8, np.int64)
+    order = np.empty(8, np.int64)
+    fc = np.empty(8, np.int64)
+    for n in range(lo, hi):
+        if fast:
+            okf, a, g, nlf, l0, l1 = all_fast(prm, T[n, 0], T[n, 1], T[n, 2], residual_tol, singular_tol)
+            if okf:
+                ad[n], sing[n], nl[n], nfront[n] = a, False, nlf, 2
+                st1[n, 0], st2[n, 0], sk[n, 0], sres[n, 0], sit[n, 0], sface[n, 0] = l0
+                st1[n, 1], st2[n, 1], sk[n, 1], sres[n, 1], sit[n, 1], sface[n, 1] = l1
+                sgap[n, 0] = sgap[n, 1] = g
+                continue
+        m, ad[n], sing[n], nl[n] = all_one(prm, T[n], residual_tol, singular_tol, fast, t1, t2, k,
+                                               res, val, it, gap, z, cand, order, fc)
+        nfront[n] = m
+        for p in range(m):
+            i = order[p]
+            st1[n, p], st2[n, p], sk[n, p], sres[n, p] = t1[i], t2[i], k[i], res[i]
+            sit[n, p], sgap[n, p], sface[n, p] = it[i], gap[i], fc[i]
+
+
+@njit
+def all_rows(prm, T, shift, start, residual_tol, singular_tol, fast, lo, r0, th, res, k, it, code,
+                 face, index, oad, onl, onf, ogap, tg):
+    # long: face "all" in one pass (solve, sort, rows), the same values as pass 1 + pass 2
+    """Face "all" of targets ``T[lo:] - shift`` straight into rows from ``r0`` (serial, one pass).
+
+    Stops before a target that might not fit (fewer than 8 free rows): returns
+    ``(next target, next row)``; the caller grows the arrays and calls again.
+    ``tg`` receives each row's target ``T[n]`` (uncentred).
+    """
+    z = np.empty(4, np.complex128)
+    cand = np.empty((4, 8))
+    tn = np.empty(3)
+    t1, t2, kk, rr, gap = np.empty(8), np.empty(8), np.empty(8), np.empty(8), np.empty(8)
+    val, itv = np.empty(8, np.bool_), np.empty(8, np.int64)
+    order = np.empty(8, np.int64)
+    fc = np.empty(8, np.int64)
+    cap = th.shape[0]
+    r = r0
+    for n in range(lo, T.shape[0]):
+        if r + 8 > cap:
+            return n, r
+        tn[0], tn[1], tn[2] = T[n, 0] - shift[0], T[n, 1] - shift[1], T[n, 2] - shift[2]
+        if fast:
+            okf, a, g, nlf, l0, l1 = all_fast(prm, tn[0], tn[1], tn[2], residual_tol, singular_tol)
+            if okf:
+                for p in range(2):
+                    ln = l0 if p == 0 else l1
+                    th[r, 0], th[r, 1], k[r], res[r], it[r], face[r] = ln
+                    code[r], ogap[r], index[r] = OK_CODE, g, start + n
+                    oad[r], onl[r], onf[r] = a, nlf, 2
+                    tg[r, 0], tg[r, 1], tg[r, 2] = T[n, 0], T[n, 1], T[n, 2]
+                    r += 1
+                continue
+        m, a, sg, nlines = all_one(prm, tn, residual_tol, singular_tol, fast, t1, t2, kk, rr, val,
+                                       itv, gap, z, cand, order, fc)
+        if m == 0:
+            e1, e2 = estimate(prm, tn[0], tn[1], tn[2], 1)
+            th[r, 0], th[r, 1] = e1, e2
+            k[r], res[r] = check_pose(prm, tn[0], tn[1], tn[2], math.cos(e1), math.sin(e1),
+                                     math.cos(e2), math.sin(e2))
+            it[r], code[r], face[r], ogap[r] = 0, SINGULAR_CODE if sg else UNREACHABLE_CODE, 0, math.pi
+            index[r], oad[r], onl[r], onf[r] = start + n, a, nlines, 0
+            tg[r, 0], tg[r, 1], tg[r, 2] = T[n, 0], T[n, 1], T[n, 2]
+            r += 1
+            continue
+        for p in range(m):
+            i = order[p]
+            th[r, 0], th[r, 1] = t1[i], t2[i]
+            k[r], res[r], it[r], code[r] = kk[i], rr[i], itv[i], OK_CODE
+            face[r], ogap[r], index[r] = fc[i], gap[i], start + n
+            oad[r], onl[r], onf[r] = a, nlines, m
+            tg[r, 0], tg[r, 1], tg[r, 2] = T[n, 0], T[n, 1], T[n, 2]
+            r += 1
+    return T.shape[0], r
+
+
+@njit
+def all_gather(prm, T, start, st1, st2, sk, sres, sit, sgap, sface, nfront, ad, sing, nl, off, th,
+                   res, k, it, code, face, index, oad, onl, onf, ogap, lo, hi):
+    """Pass 2 of face "all": rows from ``off[n]`` on (one per front solution, or one status row)."""
+    for n in range(lo, hi):
+        r = off[n]
+        m = nfront[n]
+        if m == 0:
+            e1, e2 = estimate(prm, T[n, 0], T[n, 1], T[n, 2], 1)
+            th[r, 0], th[r, 1] = e1, e2
+            k[r], res[r] = check_pose(prm, T[n, 0], T[n, 1], T[n, 2], math.cos(e1), math.sin(e1),
+                                     math.cos(e2), math.sin(e2))
+            it[r], code[r], face[r], ogap[r] = 0, SINGULAR_CODE if sing[n] else UNREACHABLE_CODE, 0, math.pi
+            index[r], oad[r], onl[r], onf[r] = start + n, ad[n], nl[n], 0
+            continue
+        for p in range(m):
+            th[r + p, 0], th[r + p, 1] = st1[n, p], st2[n, p]
+            k[r + p], res[r + p], it[r + p], code[r + p] = sk[n, p], sres[n, p], sit[n, p], OK_CODE
+            face[r + p], ogap[r + p], index[r + p] = sface[n, p], sgap[n, p], start + n
+            oad[r + p], onl[r + p], onf[r + p] = ad[n], nl[n], m
+
+
+@njit
+def all_pass1_serial(prm, T, residual_tol, singular_tol, fast, st1, st2, sk, sres, sit, sgap, sface,
+                         nfront, ad, sing, nl):
+    all_range(prm, T, residual_tol, singular_tol, fast, st1, st2, sk, sres, sit, sgap, sface,
+                  nfront, ad, sing, nl, 0, T.shape[0])
+
+
+@njit_par
+def all_pass1_parallel(prm, T, residual_tol, singular_tol, fast, st1, st2, sk, sres, sit, sgap,
+                           sface, nfront, ad, sing, nl):
+    N = T.shape[0]
+    for ci in numba.prange((N + PAR_CHUNK - 1) // PAR_CHUNK):
+        all_range(prm, T, residual_tol, singular_tol, fast, st1, st2, sk, sres, sit, sgap, sface,
+                      nfront, ad, sing, nl, ci * PAR_CHUNK, min(N, ci * PAR_CHUNK + PAR_CHUNK))
+
+
+@njit
+def all_pass2_serial(prm, T, start, st1, st2, sk, sres, sit, sgap, sface, nfront, ad, sing, nl, off,
+                         th, res, k, it, code, face, index, oad, onl, onf, ogap):
+    all_gather(prm, T, start, st1, st2, sk, sres, sit, sgap, sface, nfront, ad, sing, nl, off, th,
+                   res, k, it, code, face, index, oad, onl, onf, ogap, 0, T.shape[0])
+
+
+@njit_par
+def all_pass2_parallel(prm, T, start, st1, st2, sk, sres, sit, sgap, sface, nfront, ad, sing, nl,
+                           off, th, res, k, it, code, face, index, oad, onl, onf, ogap):
+    N = T.shape[0]
+    for ci in numba.prange((N + PAR_CHUNK - 1) // PAR_CHUNK):
+        all_gather(prm, T, start, st1, st2, sk, sres, sit, sgap, sface, nfront, ad, sing, nl, off,
+                       th, res, k, it, code, face, index, oad, onl, onf, ogap, ci * PAR_CHUNK,
+                       min(N, ci * PAR_CHUNK + PAR_CHUNK))
+
+
+@njit
+def lines_serial(prm, T, residual_tol, singular_tol, t1, t2, k, res, val, it, ad, sing, gap, nl,
+                     fast):
+    lines_range(prm, T, residual_tol, singular_tol, t1, t2, k, res, val, it, ad, sing, gap, nl,
+                    fast, 0, T.shape[0])
+
+
+@njit
+def face_solve_one(prm, tn, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl, nf, gap, n,
+                   z, bt1, bt2, bk, br, bv, bi, cand):
+    """Exact face ``face`` solution of one centred target ``tn`` (3,) into row ``n`` of the outputs.
+
+    The per-target body of the face kernel (fused fast path, then the general
+    path); ``z, bt1 .. cand`` are scratch arrays as allocated by
+    :func:`face_range`.  Called by the linear model's diagnosis (:mod:`._linear_kernels`).
+    """
+    ok, a1, a2, rr, kk, nit, adn, g, nlines, cd = fast_one(prm, tn[0], tn[1], tn[2], face, residual_tol,
+                                                               singular_tol)
+    if ok:  # both sigma = +1 lines in front: n_front 2
+        th[n, 0], th[n, 1], res[n], k[n], it[n], code[n], ad[n], nl[n], nf[n], gap[n] = (
+            a1, a2, rr, kk, nit, cd, adn, nlines, 2, g)
+        return
+    face_general(prm, tn, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl, nf, gap,
+                     n, True, cd, z, bt1, bt2, bk, br, bv, bi, cand)
+
+
+@njit
+def face_scalars(prm, tn, face, residual_tol, singular_tol, th, fl, ints, z, bt1, bt2, bk, br, bv, bi, cand):
+    """:func:`face_solve_one` of one centred target ``tn`` (3,) returned as scalars:
+    ``(theta1, theta2, residual, range, iterations, code, axis distance, n_front)``.
+
+    The fused fast path returns straight away; the general path writes row 0 of the
+    scratch ``th (1, 2)``, ``fl (4, 1)``, ``ints (4, 1)`` (as :func:`face_solve_one`) first.
+    """
+    ok, a1, a2, rr, kk, nit, adn, g, nlines, cd = fast_one(prm, tn[0], tn[1], tn[2], face, residual_tol,
+                                                               singular_tol)
+    if ok:
+        return a1, a2, rr, kk, nit, cd, adn, 2
+    face_general(prm, tn, face, residual_tol, singular_tol, th, fl[0], fl[1], ints[0], ints[1], fl[2],
+                     ints[2], ints[3], fl[3], 0, True, cd, z, bt1, bt2, bk, br, bv, bi, cand)
+    return th[0, 0], th[0, 1], fl[0, 0], fl[1, 0], ints[0, 0], ints[1, 0], fl[2, 0], ints[3, 0]
+
+
+@njit
+def lines_solve_one(prm, tn, residual_tol, singular_tol, t1, t2, k, res, val, it, gap, z, cand):
+    """Every line through one centred target ``tn`` (3,) into 8 candidate slots (the per-target
+    body of :func:`solve_numba`: certified fast lines, else the quartic path);
+    ``(axis distance, singular, n_lines)``.  ``z (4,) complex``, ``cand (4, 8)``: scratch."""
+    return lines_one(prm, tn, residual_tol, singular_tol, True, t1, t2, k, res, val, it, gap, z, cand)
+
+
+def thread_count(threads: int | None) -> int:
+    """Threads to use: ``None`` -> every core numba may use, else ``threads`` capped at that.
+
+    Raises:
+        ValueError: ``threads`` not a positive integer (checked by the API layer as SolverError).
+    """
+    top = int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
+    if threads is None:
+        return top
+    return max(1, min(int(threads), top))
+
+
+def check_prm(prm: np.ndarray) -> None:
+    """Refuse packed constants of any length but :data:`PRM_SIZE` (the kernels do not check indices).
+
+    Raises:
+        ValueError: the shape is not ``(PRM_SIZE,)``.
+    """
+    if prm.shape != (PRM_SIZE,):
+        raise ValueError(f"packed constants of shape {prm.shape}, need ({PRM_SIZE},)")
+
+
+def run_kernel(serial, parallel, n: int, threads: int | None, *args) -> None:
+    """Run ``serial(*args)`` on one thread, else ``parallel(*args)`` on ``threads`` numba threads.
+
+    Inputs of at most one :data:`PAR_CHUNK` always run serially.  The thread
+    count is set for this call and restored afterwards.  ``args[0]`` is the
+    packed constants ``prm``: anything but :data:`PRM_SIZE` floats is refused
+    (the kernels do not check their indices).
+    """
+    check_prm(args[0])
+    if n <= PAR_CHUNK or threads == 1 or thread_count(threads) == 1:
+        serial(*args)
+        return
+    nt = thread_count(threads)
+    old = numba.get_num_threads()
+    numba.set_num_threads(nt)
+    try:
+        parallel(*args)
+    finally:
+        numba.set_num_threads(old)
+
+
+def solve_numba(prm, T, residual_tol, singular_tol, fast=True):
+    """Every line through each target of ``T`` (N, 3) (centred): ``(out, ad (N,), singular (N,))``.
+
+    ``out`` maps ``t1 t2 k res gap`` (N, 8) floats, ``valid`` (N, 8) bool,
+    ``it`` (N, 8) and ``n_lines`` (N,) ints (see :func:`ntheo_pin.solve.exact.solve_lines`).
+    """
+    check_prm(prm)
+    N = T.shape[0]
+    out = {n: np.zeros((N, 8)) for n in ("t1", "t2", "k", "res", "gap")}
+    out["valid"] = np.zeros((N, 8), bool)
+    out["it"] = np.zeros((N, 8), np.int64)
+    out["n_lines"] = np.zeros(N, np.int64)
+    ad = np.empty(N)
+    sing = np.empty(N, bool)
+    lines_serial(prm, np.ascontiguousarray(T), float(residual_tol), float(singular_tol),
+                     out["t1"], out["t2"], out["k"], out["res"], out["valid"], out["it"], ad, sing,
+                     out["gap"], out["n_lines"], bool(fast))
+    return out, ad, sing
+
+
+def aim_face_numba(prm, T, face, residual_tol, singular_tol, fast=True, shift=None, threads=1,
+                   out=None):
+    """Face kernel on targets ``T - shift`` (``shift`` (3,), default 0).
+
+    Returns ``(theta (N, 2), residual, range, iterations, code, axis_distance,
+    n_lines, n_front, root_gap)``; ``code`` indexes :data:`STATUSES`.  ``out``:
+    optional preallocated ``(theta, floats (4, N), ints (4, N))`` (floats:
+    residual, range, axis distance, gap; ints: iterations, code, n_lines, n_front).
+    """
+    N = T.shape[0]
+    shift = _ZERO3 if shift is None else shift
+    if out is None:
+        out = (np.empty((N, 2)), np.empty((4, N)), np.empty((4, N), np.int64))
+    th, fl, ints = out
+    if not (T.dtype == np.float64 and T.flags.c_contiguous):
+        T = np.ascontiguousarray(T, dtype=np.float64)
+    run_kernel(face_serial, face_parallel, N, threads, prm, T, shift, int(face), float(residual_tol),
+               float(singular_tol), th, fl, ints, bool(fast))
+    return th, fl[0], fl[1], ints[0], ints[1], fl[2], ints[2], ints[3], fl[3]
+
+
+def aim_all_numba(prm, T, residual_tol, singular_tol, threads=1, fast=True, start=0):
+    """Face "all" on centred targets ``T`` (N, 3): rows ordered by target, face, theta1.
+
+    Returns a dict of row arrays ``theta (M, 2), residual, range, iterations,
+    code, face, index (start + target), axis_distance, n_lines, n_front,
+    root_gap``; a target without a front solution gets one row (its status,
+    face 0, the face-1 orthogonal estimate as theta).
+    """
+    N = T.shape[0]
+    T = np.ascontiguousarray(T, dtype=float)
+    slots = [np.empty((N, 8)) for _ in range(5)]
+    sit, sface = np.empty((N, 8), np.int64), np.empty((N, 8), np.int64)
+    nfront, nl = np.empty(N, np.int64), np.empty(N, np.int64)
+    ad, sing = np.empty(N), np.empty(N, np.bool_)
+    st1, st2, sk, sres, sgap = slots
+    run_kernel(all_pass1_serial, all_pass1_parallel, N, threads, prm, T, float(residual_tol),
+               float(singular_tol), bool(fast), st1, st2, sk, sres, sit, sgap, sface, nfront, ad, sing, nl)
+    off = np.zeros(N + 1, np.int64)
+    np.cumsum(np.maximum(nfront, 1), out=off[1:])
+    M = int(off[-1])
+    r = {"theta": np.empty((M, 2)), "residual": np.empty(M), "range": np.empty(M),
+         "iterations": np.empty(M, np.int64), "code": np.empty(M, np.int64),
+         "face": np.empty(M, np.int64), "index": np.empty(M, np.int64), "axis_distance": np.empty(M),
+         "n_lines": np.empty(M, np.int64), "n_front": np.empty(M, np.int64), "root_gap": np.empty(M)}
+    run_kernel(all_pass2_serial, all_pass2_parallel, N, threads, prm, T, int(start), st1, st2,
+               sk, sres, sit, sgap, sface, nfront, ad, sing, nl, off, r["theta"], r["residual"],
+               r["range"], r["iterations"], r["code"], r["face"], r["index"], r["axis_distance"],
+               r["n_lines"], r["n_front"], r["root_gap"])
+    return r
+
+
+def runs_serially(n: int, threads: int | None) -> bool:
+    """True when :func:`run_kernel` would run ``n`` targets on ``threads`` on the calling thread only."""
+    return n <= PAR_CHUNK or threads == 1 or thread_count(threads) == 1
+
+
+def aim_all_serial_numba(prm, T, shift, residual_tol, singular_tol, fast=True):
+    """Face "all" on targets ``T - shift`` (N, 3) in one serial pass, no per-target slot arrays.
+
+    Returns the dict of :func:`aim_all_numba` (``index`` from 0) plus ``targets``
+    (M, 3), the rows of ``T``.  Rows are written in place; the arrays start at
+    two rows per target (the usual count) and grow when a target has more.
+    Same values as :func:`aim_all_numba`.
+    """
+    check_prm(prm)
+    N = T.shape[0]
+    if not (T.dtype == np.float64 and T.flags.c_contiguous):
+        T = np.ascontiguousarray(T, dtype=np.float64)
+    shift = _ZERO3 if shift is None else np.asarray(shift, dtype=np.float64)
+    cap = 2 * N + 16
+    arrs = {name: np.empty((cap,) + shp, dt) for name, dt, shp in _ALL_ROWS}
+    n, r = 0, 0
+    while True:
+        n, r = all_rows(prm, T, shift, 0, float(residual_tol), float(singular_tol), bool(fast), n, r,
+                            *(arrs[name] for name, _, _ in _ALL_ROWS))
+        if n >= N:
+            break
+        cap = cap + max(cap // 2, 8 * (N - n) // 4 + 16)
+        grown = {name: np.empty((cap,) + shp, dt) for name, dt, shp in _ALL_ROWS}
+        for name in arrs:
+            grown[name][:r] = arrs[name][:r]
+        arrs = grown
+    if 4 * r < 3 * cap:  # grown by more than needed: do not keep the slack alive
+        return {name: a[:r].copy() for name, a in arrs.items()}
+    return {name: a[:r] for name, a in arrs.items()}
