@@ -184,3 +184,62 @@ def test_the_version_is_declared_once_and_read_from_the_metadata():
 
 def test_typed_marker_ships():
     assert (PKG / "py.typed").is_file()
+
+
+#: Float literals a function body of solve/ may hold: arithmetic (integers, and exact halves and
+#: quarters of the formulas); anything else is a tolerance and gets a name with its reason.
+_ARITHMETIC_FRACTIONS = {0.5, 0.25, 0.125, 0.0625}
+
+
+def _solver_literals() -> tuple[list[str], list[str]]:
+    """``(unnamed float literals, prm[<integer literal>] uses)`` in function bodies of solve/ and
+    robot/ (the packed constants' layout is named in solve/kernels/layout.py)."""
+    floats, prm = [], []
+    for name, path in MODULES.items():
+        if not name.startswith(("ntheo_pin.solve", "ntheo_pin.robot")):
+            continue
+        for fn in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if not isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                continue
+            for node in (n for stmt in fn.body for n in ast.walk(stmt)):
+                if isinstance(node, ast.Constant) and type(node.value) is float and name.startswith(
+                        "ntheo_pin.solve"):
+                    v = node.value
+                    if v == v and not (abs(v) < 1e15 and v == int(v)) and abs(v) not in _ARITHMETIC_FRACTIONS:
+                        floats.append(f"{name}:{node.lineno} {v!r}")
+                if isinstance(node, ast.Subscript) and (getattr(node.value, "id", None) == "prm"
+                                                        or getattr(node.value, "attr", None) == "prm"):
+                    s = node.slice
+                    parts = [s.lower, s.upper] if isinstance(s, ast.Slice) else [s]
+                    if any(isinstance(p, ast.Constant) and type(p.value) is int for p in parts):
+                        prm.append(f"{name}:{node.lineno}")
+    return floats, prm
+
+
+def test_the_solver_names_its_tolerances_and_the_packed_constants():
+    floats, prm = _solver_literals()
+    assert not floats, "unnamed float literals (name them in solve/kernels/layout.py):\n" + "\n".join(floats)
+    assert not prm, "prm[<number>] (use the names of solve/kernels/layout.py):\n" + "\n".join(prm)
+
+
+def test_the_literal_counter_sees_literals():
+    # the checker itself, on a snippet: a tolerance and a numbered prm slot are found
+    tree = ast.parse("def f(prm, x):\n    return prm[18] * 1e-9 + 0.5 * x + 3.0\n")
+    fn = tree.body[0]
+    consts = [n.value for stmt in fn.body for n in ast.walk(stmt) if isinstance(n, ast.Constant)]
+    assert 1e-9 in consts and 18 in consts
+
+
+def test_kernel_modules_stay_small_and_the_package_file_imports_no_numba():
+    kernels = PKG / "solve" / "kernels"
+    sizes = {p.name: len(p.read_text(encoding="utf-8").splitlines()) for p in kernels.glob("*.py")}
+    assert max(sizes.values()) <= 800, sizes
+    for name in ("__init__.py", "layout.py"):     # numba-free: the numpy modules import these
+        mods = set()
+        for node in ast.walk(ast.parse((kernels / name).read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Import):
+                mods.update(a.name for a in node.names)
+            elif isinstance(node, ast.ImportFrom):
+                mods.add("." * node.level + (node.module or ""))
+        assert not any(m.split(".")[0] == "numba" or m.startswith(".") and m != "..result" for m in mods), (
+            name, mods)

@@ -12,6 +12,7 @@ import math
 import numba
 import numpy as np
 
+from ..solve.kernels.geometry import accepted
 from ..solve.kernels.lines import limit_rows
 from ..solve.result import STATUSES
 
@@ -92,7 +93,7 @@ def finish_one(th, res, k, code, lo, hi, size, residual_tol, q_base, head, theta
     if c == _OK:
         if not inside[0]:
             return -1
-        if not (res[0] <= residual_tol * max(abs(k[0]), size) and k[0] > 0):
+        if not (accepted(res[0], k[0], residual_tol, size) and k[0] > 0):
             c = _NOT_CONVERGED
     else:       # unreachable, or on the pan axis (theta1 free): the general path decides
         return -1

@@ -55,7 +55,7 @@ from ..core.kinematics import wrap_angle
 from ..errors import InputFileError, InstrumentError, SolverError
 from ..solve.axis import axis_lines, held_best_pointing, theta1_hints
 from ..solve.exact import solve_lines
-from ..solve.kernels.layout import P_C12, P_FACE_A, P_FACE_B, P_N12_SQ, P_SIZE
+from ..solve.kernels.layout import P_C12, P_FACE_A, P_FACE_B, P_N12_SQ, P_SIZE, accepted
 from ..solve.limits import best_pointing, face_interval
 from ..solve.linear import gauss_newton
 from ..solve.lines import (
@@ -664,7 +664,7 @@ class ChainAimer:
             th = np.where(np.isfinite(th), th, np.stack([t1, t2], axis=-1))
             _, _, res, k, _ = forward_lines(L, th, T)
             cand[:, b], its[:, b] = th, it
-            good[:, b] = cv & (res <= residual_tol * np.maximum(np.abs(k), post.prm[P_SIZE])) & (k > 0)
+            good[:, b] = cv & accepted(res, k, residual_tol, post.prm[P_SIZE]) & (k > 0)
         return cand, good, its
 
     def _reachable_face(self, post: Posture, face: int) -> int:
@@ -892,7 +892,7 @@ class ChainAimer:
         if verify == "pinocchio":
             res, k = self._pinocchio_rows(post, theta, Ti)
         size = post.prm[P_SIZE]
-        bad = (code == _OK) & ~((res <= residual_tol * np.maximum(np.abs(k), size)) & (k > 0))
+        bad = (code == _OK) & ~(accepted(res, k, residual_tol, size) & (k > 0))
         code = np.where(bad, _NOT_CONVERGED, code)
         fcol = np.where(code == _OK, fcol, 0)
         err = pointing_angles(res, k)      # the FK angle of the returned angles, every row

@@ -34,6 +34,8 @@ from .kernels.layout import (
     P_VL,
     P_W1,
     P_W2,
+    QUARTIC_ZERO,
+    SQRT_FLOOR,
     VEC,
 )
 
@@ -75,7 +77,7 @@ def _quartic_np(a, b, c, d) -> np.ndarray:
         best = np.where(np.abs(2.0 * m - p) > np.abs(2.0 * best - p), m, best)
     m = best
     S = np.sqrt(2.0 * m - p)
-    tiny = np.abs(S) <= 1e-300
+    tiny = np.abs(S) <= QUARTIC_ZERO
     Ss = np.where(tiny, 1.0, S)
     y1, y2 = _quad_np(-Ss, m + q / (2.0 * Ss))
     y3, y4 = _quad_np(Ss, m - q / (2.0 * Ss))
@@ -164,7 +166,7 @@ def solve_numpy(prm: np.ndarray, T: np.ndarray, residual_tol: float, singular_to
         tt = t[live]
         ct, st = np.cos(tt), np.sin(tt)
         Qx = q0_[live] + qc1[live] * ct + qs1[live] * st
-        sQ = np.sqrt(np.maximum(Qx, 1e-300))
+        sQ = np.sqrt(np.maximum(Qx, SQRT_FLOOR))
         f = al[live] + rh[live] * ct - sgn[live] * c * sQ
         dQ = -qc1[live] * st + qs1[live] * ct
         df = -rh[live] * st - sgn[live] * c * dQ / (2.0 * sQ)

@@ -48,6 +48,7 @@ from ..core.kinematics import face_coefficients, forward_params, lines_params, w
 from ..core.lie import dot
 from ..errors import SolverError
 from .estimate import orthogonal_estimate
+from .kernels.layout import accepted
 from .limits import best_pointing, face_interval
 from .lines import forward_lines
 
@@ -107,7 +108,8 @@ def _rotate(w, t, x):
     return x * c + np.cross(w, x) * s + w * (x @ w)[:, None] * (1.0 - c)
 
 
-def axis_lines(L: np.ndarray, T: np.ndarray, theta1: np.ndarray, residual_tol: float, size: float):
+def axis_lines(L: np.ndarray, T: np.ndarray, theta1: np.ndarray, residual_tol: float, size: float,
+               backend: str = "numba"):
     """The front lines through targets at a fixed theta1 (module docstring).
 
     Args:
@@ -138,10 +140,15 @@ def axis_lines(L: np.ndarray, T: np.ndarray, theta1: np.ndarray, residual_tol: f
     t2 = np.arctan2(Y, X)
     t2 = np.where(np.isfinite(t2), t2, 0.0)
     th = np.stack([np.repeat(theta1, AXIS_SLOTS), t2.ravel()], axis=1)
-    _, _, res, k, _ = forward_lines(L, th, np.repeat(T, AXIS_SLOTS, axis=0))
+    Tr = np.repeat(T, AXIS_SLOTS, axis=0)
+    if backend == "numpy":   # the POE in numpy (no compiled kernel for a few rows)
+        P, V = forward_params(dict(zip(("w1", "p1", "w2", "p2", "wl", "pl"), (w1, p1, w2, p2, vl, pl))), th)
+        D = Tr - P
+        k, res = dot(D, V), np.linalg.norm(np.cross(D, V), axis=1)
+    else:
+        _, _, res, k, _ = forward_lines(L, th, Tr)
     res, k = res.reshape(n, AXIS_SLOTS), k.reshape(n, AXIS_SLOTS)
-    valid = np.isfinite(s) & (res <= residual_tol * np.maximum(np.abs(k), size)) & \
-        (k > residual_tol * size)
+    valid = np.isfinite(s) & accepted(res, k, residual_tol, size) & (k > 0)
     for a in range(1, AXIS_SLOTS):              # duplicates (the same line twice) merged
         for j in range(a):
             d = np.abs(np.angle(np.exp(1j * (t2[:, a] - t2[:, j]))))
@@ -166,18 +173,18 @@ def _t2_into(t2: np.ndarray, lo: float, hi: float) -> tuple[np.ndarray, np.ndarr
     return rep, rep <= hi
 
 
-def held_best_pointing(params: dict, T: np.ndarray, theta1: np.ndarray, t2_limits) -> tuple:
+def held_best_pointing(params: dict, T: np.ndarray, theta1: np.ndarray, t2_limits, backend: str = "auto") -> tuple:
     """Best pointing with theta1 held at ``theta1 (n,)`` and theta2 in ``t2_limits``: one
     :func:`ntheo_pin.solve.limits.best_pointing` per distinct theta1; ``(theta (n, 2), error (n,))``."""
     theta, err = np.empty((T.shape[0], 2)), np.empty(T.shape[0])
     for h in np.unique(theta1):
         g = np.flatnonzero(theta1 == h)
-        theta[g], err[g] = best_pointing(params, T[g], [(h, h), tuple(t2_limits)])
+        theta[g], err[g] = best_pointing(params, T[g], [(h, h), tuple(t2_limits)], backend=backend)
     return theta, err
 
 
 def axis_face_rows(theo, theo_c, C, res, rows: np.ndarray, face: int, hints: np.ndarray,
-                   residual_tol: float, resolve) -> None:
+                   residual_tol: float, resolve, backend: str = "numba") -> None:
     # long: the on-axis rows of a face call, step for step: hinted lines, near-axis solve, best pointing
     """Instrument form, face 1 or 2, in place: the ``singular`` rows of ``res`` made final.
 
@@ -189,6 +196,7 @@ def axis_face_rows(theo, theo_c, C, res, rows: np.ndarray, face: int, hints: np.
         hints: ``(len(res),)`` hinted theta1 per row [rad] (:func:`theta1_hints`).
         resolve: ``resolve(rows) -> AimResult`` the general solver without the axis cut-off
             (limits applied) on those rows' targets.
+        backend: ``"numba"`` or ``"numpy"`` (the call's backend: the numpy one imports no numba).
 
     A row with a front line on the face at the hinted theta1 inside the limits
     gets it (``ok``, ``theta1_free`` True, the theta2 nearest the orthogonal
@@ -203,7 +211,7 @@ def axis_face_rows(theo, theo_c, C, res, rows: np.ndarray, face: int, hints: np.
     T = res.targets[rows] - C
     h = hints[rows]
     L = lines_array(theo_c)
-    t2, k, r, valid = axis_lines(L, T, h, residual_tol, theo_c.size)
+    t2, k, r, valid = axis_lines(L, T, h, residual_tol, theo_c.size, backend)
     rep, inside = _t2_into(t2, lo, hi)
     onface = valid & (face_codes(face_coefficients(theo_c), t2) == face)
     est = orthogonal_estimate(theo_c, T, face)[0][:, 1]
@@ -238,7 +246,7 @@ def axis_face_rows(theo, theo_c, C, res, rows: np.ndarray, face: int, hints: np.
         free = lo <= -math.pi and hi >= math.pi
         if free:   # no limit: the whole half-turn of the face
             lo, hi = -3.0 * math.pi, 3.0 * math.pi
-        theta, _ = held_best_pointing(params, T[miss], h[miss], face_interval(theo, face, lo, hi))
+        theta, _ = held_best_pointing(params, T[miss], h[miss], face_interval(theo, face, lo, hi), backend)
         if free:   # back to (-pi, pi] (AimResult)
             theta[:, 1] = wrap_angle(theta[:, 1])
         P, V = forward_params(params, theta)
@@ -256,7 +264,8 @@ def lines_array(theo) -> np.ndarray:
                      theo.horizontal.point, theo.laser.direction, theo.laser.point]).astype(float)
 
 
-def axis_all_rows(theo, theo_c, C, res, hints: np.ndarray, residual_tol: float, resolve):
+def axis_all_rows(theo, theo_c, C, res, hints: np.ndarray, residual_tol: float, resolve,
+                  backend: str = "numba"):
     # long: face "all" on the axis rows: every hinted line as a row, near-axis solve, best pointing, re-sort
     """Instrument form, face "all": ``res`` with its ``singular`` rows replaced (a new result).
 
@@ -274,7 +283,7 @@ def axis_all_rows(theo, theo_c, C, res, hints: np.ndarray, residual_tol: float, 
     tgt = res.index[rows]
     T = res.targets[rows] - C
     h = hints[tgt]
-    t2, k, r, valid = axis_lines(lines_array(theo_c), T, h, residual_tol, theo_c.size)
+    t2, k, r, valid = axis_lines(lines_array(theo_c), T, h, residual_tol, theo_c.size, backend)
     a, b = np.nonzero(valid)
     new = {"theta": np.stack([h[a], t2[a, b]], axis=1), "range": k[a, b], "residual": r[a, b],
            "status": np.full(a.size, "ok", dtype="<U13"), "face": face_codes(face_coefficients(theo_c), t2[a, b]),
@@ -294,7 +303,7 @@ def axis_all_rows(theo, theo_c, C, res, hints: np.ndarray, residual_tol: float, 
         none = np.setdiff1d(none, near[np.unique(sub.index[g])])
     if none.size:
         params = lines_params(theo_c)
-        theta, _ = held_best_pointing(params, T[none], h[none], (lo, hi))
+        theta, _ = held_best_pointing(params, T[none], h[none], (lo, hi), backend)
         P, V = forward_params(params, theta)
         D = T[none] - P
         parts.append({"theta": theta, "range": dot(D, V), "residual": np.linalg.norm(np.cross(D, V), axis=1),

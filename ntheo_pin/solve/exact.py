@@ -87,13 +87,15 @@ Near-parallel vertical and horizontal axes: ``1 - (w1.w2)^2`` enters only as
 every candidate is checked by the forward kinematics, so degenerate cases
 end in a status with finite angles and residual, never NaN.
 
-Implementation: a compiled numba kernel when numba is importable
-(the private module ``solve/_kernels.py``; one pass per target, no temporaries; for face
-1/2 a certified quartic-free fast path, ``_nb_fast_face``, with the quartic
-path as fallback), else the same
-algorithm in vectorised numpy (``backend="numpy"``, or environment variable
-``NTHEO_PIN_NO_NUMBA=1``); both give the same statuses and agree to rounding
-(tested).  The numpy path and the parallel ``face="all"`` work in chunks of
+Implementation: two backends with the same statuses, agreeing to rounding (tested).
+``backend="numba"`` (also ``"auto"``, the default): compiled kernels (the package
+:mod:`ntheo_pin.solve.kernels`; numba is a required dependency, imported at the first
+call that runs a kernel); one pass per target, no temporaries; for face 1/2 a certified
+quartic-free fast path (``kernels.fast``) with the quartic path as fallback
+(``kernels.general``).  ``backend="numpy"``: the same algorithm in vectorised numpy
+(:mod:`._reference`), which never imports numba (nor do the post-passes of its rows:
+targets on the vertical axis, best in-limit pointing), so that a few rows cost no
+compiler start-up.  The numpy path and the parallel ``face="all"`` work in chunks of
 ``CHUNK`` targets to bound memory; on one thread ``face="all"`` is one
 compiled pass straight into the result rows (``aim_all_serial_numba``), the
 same per-target code and the same rows.
@@ -221,7 +223,7 @@ def solve_lines(theo, targets: np.ndarray, *, residual_tol: float = RESIDUAL_TOL
         ``t1, t2, k, res, valid, it`` to ``(N, 8)`` arrays of candidate slots (``valid`` marks
         distinct accepted lines; k is the range, negative behind the laser).
         The numba backend also gives ``gap (N, 8)`` and ``n_lines (N,)``: its
-        certified fast path (in the private module ``solve/_kernels.py``) may leave out the lines
+        certified fast path (``solve/kernels/fast.py``) may leave out the lines
         it proves to be behind the laser, which ``n_lines`` still counts.
 
     Raises:
@@ -343,26 +345,27 @@ def aim_exact(theo, targets: np.ndarray, face: int | str = 1, *,
         hints = theta1_hints(0.0 if hints is None else hints, T0.shape[0])
         if face == "all":
             res = axis_all_rows(theo, theo_c, C, res, hints, residual_tol, lambda T: aim_exact_centred(
-                theo_c, T, "all", residual_tol=residual_tol, singular_tol=0.0, backend=backend, shift=C))
+                theo_c, T, "all", residual_tol=residual_tol, singular_tol=0.0, backend=backend, shift=C),
+                backend)
             axis = np.zeros(0, np.int64)
     _finite(theo_c, T0, C, res)
     apply_limits(theo, res)
     if face != "all" and not default_limits(theo):
         _other_in_limits(theo, theo_c, T0, C, face, res, residual_tol, singular_tol, backend)
     elif face == "all" and not default_limits(theo):
-        res = _all_in_limits(theo, res)
+        res = _all_in_limits(theo, res, backend)
     if face != "all" and not (res.face.all() and default_limits(theo)):   # missed rows: the best pointing
-        best_effort_rows(theo, res, missed_rows(res), int(face))
+        best_effort_rows(theo, res, missed_rows(res), int(face), backend)
     if axis.size:
         assert hints is not None
         axis_face_rows(theo, theo_c, C, res, axis, int(face), hints, residual_tol,
-                       lambda rows: _near_axis(theo, theo_c, C, T0[rows], face, residual_tol, backend))
+                       lambda rows: _near_axis(theo, theo_c, C, T0[rows], face, residual_tol, backend), backend)
     close_range(theo, res)
     set_pointing_error(res)
     return res
 
 
-def _all_in_limits(theo, res: AimResult) -> AimResult:
+def _all_in_limits(theo, res: AimResult, backend: str) -> AimResult:
     """``face="all"`` with limits: the in-limit solutions only; a target whose solutions all lie
     outside gets one ``out_of_limits`` row with the best in-limit pointing of either face, face 0
     (as the URDF chain's ``face="all"``)."""
@@ -380,7 +383,7 @@ def _all_in_limits(theo, res: AimResult) -> AimResult:
     for key, col in list(res.extra.items()):
         if isinstance(col, np.ndarray) and col.shape[:1] == (M,):
             res.extra[key] = col[keep]
-    best_effort_rows(theo, res, np.flatnonzero(res.status == "out_of_limits"), 0)
+    best_effort_rows(theo, res, np.flatnonzero(res.status == "out_of_limits"), 0, backend)
     return res
 
 

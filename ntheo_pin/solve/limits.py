@@ -177,7 +177,7 @@ def missed_rows(res: AimResult) -> np.ndarray:
     return np.flatnonzero((res.status == "out_of_limits") | (res.status == "unreachable"))
 
 
-def best_effort_rows(theo, res: AimResult, rows: np.ndarray, face: int) -> None:
+def best_effort_rows(theo, res: AimResult, rows: np.ndarray, face: int, backend: str = "auto") -> None:
     """Instrument form, in place: ``rows`` of ``res`` get the best in-limit pointing.
 
     theta1 is free, theta2 within ``theo.horizontal_limits`` and on the
@@ -186,6 +186,7 @@ def best_effort_rows(theo, res: AimResult, rows: np.ndarray, face: int) -> None:
     theta2 then wrapped to (-pi, pi]); theta1 is wrapped to (-pi, pi].
     Residual, range (forward kinematics of ``theo``) and ``pointing_error`` are
     those of the new angles; face 0 (the row has no solution); the status is kept.
+    ``backend``: that of :func:`best_pointing` (the numpy one imports no numba).
     """
     if rows.size == 0:
         return
@@ -195,7 +196,7 @@ def best_effort_rows(theo, res: AimResult, rows: np.ndarray, face: int) -> None:
     params = lines_params(theo_c)
     T = res.targets[rows] - C
     box = face_interval(theo, face, lo, hi) if face in (1, 2) else ((-math.pi, math.pi) if free else (lo, hi))
-    theta, err = best_pointing(params, T, [(-math.inf, math.inf), box])
+    theta, err = best_pointing(params, T, [(-math.inf, math.inf), box], backend=backend)
     theta[:, 0] = wrap_angle(theta[:, 0])
     if free:
         theta[:, 1] = wrap_angle(theta[:, 1])

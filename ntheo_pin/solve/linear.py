@@ -68,6 +68,7 @@ from .exact import (
     check_threads,
     kernel_params_cached,
 )
+from .kernels.layout import SQRT_FLOOR
 from .limits import best_effort_rows
 from .options import check_aim_options
 from .result import (
@@ -83,7 +84,11 @@ from .result import (
     set_pointing_error,
 )
 
-__all__ = ["gauss_newton", "aim_linear", "exact_diagnosis", "finish_rows"]
+__all__ = ["gauss_newton", "aim_linear", "exact_diagnosis", "finish_rows", "ROUNDING_FLOOR"]
+
+#: ``rounding_floor`` of :func:`gauss_newton`: a step below this times ``(|T| + |P|) / |T - P|``
+#: [rad] is lost in the rounding of coordinates far from the origin (a few ulps).
+ROUNDING_FLOOR = 1e-15
 
 
 def gauss_newton(params: dict, targets: np.ndarray, theta0: np.ndarray, *,
@@ -139,8 +144,8 @@ def gauss_newton(params: dict, targets: np.ndarray, theta0: np.ndarray, *,
         step = np.maximum(np.abs(s1), np.abs(s2))
         tol = step_tol
         if rounding_floor:
-            tol = np.maximum(step_tol, 1e-15 * (np.linalg.norm(Tn, axis=-1) + np.linalg.norm(P, axis=-1))
-                             / np.maximum(np.linalg.norm(Tn - P, axis=-1), 1e-300))
+            tol = np.maximum(step_tol, ROUNDING_FLOOR * (np.linalg.norm(Tn, axis=-1) + np.linalg.norm(P, axis=-1))
+                             / np.maximum(np.linalg.norm(Tn - P, axis=-1), SQRT_FLOOR))
         theta[active, 0] = th[:, 0] + s1
         theta[active, 1] = th[:, 1] + s2
         iters[active] += 1
@@ -239,18 +244,19 @@ def aim_linear(theo, targets: np.ndarray, face: int = 1, *, step_tol: float = ST
     res = finish_rows(theo, T, theta, iters, conv, face, "linear",
                   residual_tol=residual_tol, singular_tol=singular_tol)
     if diagnose:
-        exact_diagnosis(theo, T, face, res, residual_tol=residual_tol, singular_tol=singular_tol)
+        exact_diagnosis(theo, T, face, res, residual_tol=residual_tol, singular_tol=singular_tol,
+                        backend="numpy")
     res.targets = T0.copy()   # not the caller's array
-    return _axis_rows(theo0, T0, face, _limited(theo0, res, face), theta1_hint, residual_tol, singular_tol,
-                      backend="numpy")
+    return _axis_rows(theo0, T0, face, _limited(theo0, res, face, "numpy"), theta1_hint, residual_tol,
+                      singular_tol, backend="numpy")
 
 
-def _limited(theo, res: AimResult, face: int) -> AimResult:
+def _limited(theo, res: AimResult, face: int, backend: str = "auto") -> AimResult:
     """``horizontal_limits`` applied (:func:`~ntheo_pin.solve.result.apply_limits`), in place: the
     ``out_of_limits`` rows carry the best in-limit pointing, face 0, as the exact method's
     (:func:`~ntheo_pin.solve.limits.best_effort_rows`)."""
     apply_limits(theo, res)
-    best_effort_rows(theo, res, np.flatnonzero(res.status == "out_of_limits"), int(face))
+    best_effort_rows(theo, res, np.flatnonzero(res.status == "out_of_limits"), int(face), backend)
     return res
 
 
@@ -260,7 +266,7 @@ def _axis_rows(theo, T0, face, res, theta1_hint, residual_tol, singular_tol, bac
     hints = None if theta1_hint is None else theta1_hints(theta1_hint, T0.shape[0])
     res.extra["theta1_free"] = np.zeros(len(res), bool)
     if not res.face.all():   # unreachable rows: the best pointing (out_of_limits ones have it: _limited)
-        best_effort_rows(theo, res, np.flatnonzero(res.status == "unreachable"), face)
+        best_effort_rows(theo, res, np.flatnonzero(res.status == "unreachable"), face, backend)
     rows = np.flatnonzero(res.status == "singular") if not res.face.all() else np.zeros(0, np.int64)
     if rows.size:
         ex = aim_exact(theo, T0[rows], face, residual_tol=residual_tol, singular_tol=singular_tol,
@@ -279,7 +285,7 @@ def _axis_rows(theo, T0, face, res, theta1_hint, residual_tol, singular_tol, bac
     return set_pointing_error(close_range(theo, res))
 
 
-def exact_diagnosis(theo, T, face, res, *, residual_tol, singular_tol) -> None:
+def exact_diagnosis(theo, T, face, res, *, residual_tol, singular_tol, backend: str = "auto") -> None:
     """Make the linear method's statuses those of the exact diagnosis (in place).
 
     ``theo`` is the centred instrument and ``T`` the targets in its frame.
@@ -292,9 +298,10 @@ def exact_diagnosis(theo, T, face, res, *, residual_tol, singular_tol) -> None:
     or with strongly skewed axes) the face's solution is defined as the one
     nearest the orthogonal estimate (eq. 14), as in the exact solver; an
     iteration that ended on the other one is ``not_converged`` too, so the two
-    methods agree wherever both report ``ok``.
+    methods agree wherever both report ``ok``.  ``backend``: that of the exact solver.
     """
-    ex = aim_exact_centred(theo, T, face, residual_tol=residual_tol, singular_tol=singular_tol)
+    ex = aim_exact_centred(theo, T, face, residual_tol=residual_tol, singular_tol=singular_tol,
+                           backend=backend)
     st = res.status.copy()
     bad = ex.status != "ok"
     st[bad] = ex.status[bad]

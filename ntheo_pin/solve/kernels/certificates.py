@@ -11,7 +11,19 @@ import math
 
 from .geometry import newton_step
 from .jit import njit
-from .layout import FAST_STEP, FRONT_COS_MAX, NEWTON_MAX
+from .layout import (
+    ARC_SLACK,
+    CASE_CERTIFIED,
+    CASE_NONE,
+    CASE_REFINED,
+    CASE_TWO_BRANCH,
+    FAST_STEP,
+    FRONT_COS_MAX,
+    NEWTON_MAX,
+    Q_SLACK,
+    SQRT_FLOOR,
+    WIDE_START,
+)
 from .roots import line_count
 
 __all__ = ["front_cert", "refined_arcs", "branch_arcs", "branch_newton", "front_root",
@@ -56,31 +68,31 @@ def front_cert(alpha, rho, c, b, Q0, qc, qs):
     Qa = math.sqrt(qc * qc + qs * qs)
     Qmin = Q0 - Qa
     if not Qmin > 0:
-        return 0, 0.0, 0.0, 1.0, Qa, 0.0, 0.0, 0
+        return CASE_NONE, 0.0, 0.0, 1.0, Qa, 0.0, 0.0, 0
     sQmin = math.sqrt(Qmin)
     if not sQmin > abs(b):
-        return 2, 0.0, 0.0, 1.0, Qa, sQmin, 0.0, 0
+        return CASE_TWO_BRANCH, 0.0, 0.0, 1.0, Qa, sQmin, 0.0, 0
     sQmax = math.sqrt(Q0 + Qa)
     ir = 1.0 / rho
     C0, cr = -alpha * ir, c * ir
     lo, hi, hm, one = branch_arcs(C0, cr, sQmin, sQmax, rho, c, Qa, Qmin)
-    case = 1
+    case = CASE_CERTIFIED
     if not one:
         lo, hi, hm, one = refined_arcs(C0, cr, Q0, qc, qs, Qa, rho, c, lo, hi)
         if not one:
-            return 0, lo, hi, hm, Qa, sQmin, sQmax, 0
-        case = 3
+            return CASE_NONE, lo, hi, hm, Qa, sQmin, sQmax, 0
+        case = CASE_REFINED
     # the sigma = -1 lines (behind): none when their cos interval misses [-1, 1], else
     # one per arc under the same two conditions, else the discriminant's count
     lb, hb, _, oneb = branch_arcs(C0, -cr, sQmin, sQmax, rho, c, Qa, Qmin)
-    if lb > 1.0 + 1e-9 or hb < -1.0 - 1e-9:
+    if lb > 1.0 + ARC_SLACK or hb < -1.0 - ARC_SLACK:
         return case, lo, hi, hm, Qa, sQmin, sQmax, 2
     if oneb:
         return case, lo, hi, hm, Qa, sQmin, sQmax, 4
     nl = line_count(alpha, rho, c, Q0, qc, qs)[0]
     if nl == 2 or nl == 4:
         return case, lo, hi, hm, Qa, sQmin, sQmax, nl
-    return 0, lo, hi, hm, Qa, sQmin, sQmax, 0
+    return CASE_NONE, lo, hi, hm, Qa, sQmin, sQmax, 0
 
 
 @njit
@@ -102,7 +114,7 @@ def refined_arcs(C0, cr, Q0, qc, qs, Qa, rho, c, lo, hi):
     ``|cos tau|`` on them, and whether both arcs passed.  Rounding: each Q
     bound moved out by 1e-12 of the largest Q.
     """
-    slack = 1e-12 * (Q0 + Qa)
+    slack = Q_SLACK * (Q0 + Qa)
     cm = qc / Qa if Qa > 0 else 2.0
     ulo, uhi, hm = 1.0, -1.0, 0.0
     one = True
@@ -173,7 +185,7 @@ def front_root(alpha, rho, c, Q0, qc, qs, lo, hi, arc):
     ~1e-18 / smin (quadratic convergence).
     """
     conv, ct, st, nit = branch_root(alpha, rho, c, Q0, qc, qs, lo, hi, arc, 1.0)
-    return conv and (lo - 1e-9 <= ct <= hi + 1e-9) and st * arc > 0, ct, st, nit
+    return conv and (lo - ARC_SLACK <= ct <= hi + ARC_SLACK) and st * arc > 0, ct, st, nit
 
 
 @njit
@@ -189,9 +201,9 @@ def branch_root(alpha, rho, c, Q0, qc, qs, lo, hi, arc, sig):
     iterations)``; the caller decides what the root proves.
     """
     cs = 0.5 * (lo + hi)
-    if hi - lo > 1e-7:  # a wide interval: one Newton step in x = cos tau first
+    if hi - lo > WIDE_START:  # a wide interval: one Newton step in x = cos tau first
         sx = math.sqrt(1.0 - cs * cs)
-        sQ = math.sqrt(max(Q0 + qc * cs + qs * arc * sx, 1e-300))
+        sQ = math.sqrt(max(Q0 + qc * cs + qs * arc * sx, SQRT_FLOOR))
         # g(x) = rho x + alpha - sig c sqrt(Q(x)), Q(x) = Q0 + qc x + qs arc sqrt(1 - x^2);
         # x - g / g' with g' = rho - sig c (qc - qs arc x / sx) / (2 sQ), times 2 sQ sx
         sc = sig * c

@@ -16,7 +16,13 @@ from .fast import all_fast, fast_one
 from .general import all_one, face_general, lines_one
 from .geometry import check_pose, estimate
 from .jit import njit, njit_par
-from .layout import OK_CODE, PAR_CHUNK, PRM_SIZE, SINGULAR_CODE, UNREACHABLE_CODE
+from .layout import (
+    OK_CODE,
+    PAR_CHUNK,
+    PRM_SIZE,
+    SINGULAR_CODE,
+    UNREACHABLE_CODE,
+)
 
 __all__ = ["face_range", "face_serial", "face_parallel", "lines_range", "all_range", "all_rows",
            "all_gather", "all_pass1_serial", "all_pass1_parallel", "all_pass2_serial",

@@ -14,18 +14,39 @@ import numpy as np
 
 from .atan2 import atan2
 from .certificates import arc_root, branch_newton, front_cert, front_root
-from .geometry import check_pose, estimate, estimate_cs, face_of, line_at, pick_key, reduce_target
+from .geometry import accepted, check_pose, estimate, estimate_cs, face_of, line_at, on_axis, pick_key, reduce_target
 from .jit import njit
-from .layout import EPS, FAST_COS_MAX, OK_CODE, P_B, P_C, P_FACE_A, P_FACE_B, P_SIZE, UNREACHABLE_CODE
+from .layout import (
+    ARC_SLACK,
+    CASE_CERTIFIED,
+    CASE_NONE,
+    CASE_REFINED,
+    CASE_TWO_BRANCH,
+    EPS,
+    FACE_CLEAR_SQ,
+    FAST_COS_MAX,
+    HINT_ALL,
+    HINT_COUNT,
+    OK_CODE,
+    P_B,
+    P_C,
+    P_FACE_A,
+    P_FACE_B,
+    P_SIZE,
+    Q_POSITIVE,
+    ROOT_ERROR,
+    ROOT_POLISHED,
+    ROOTS_APART,
+    UNREACHABLE_CODE,
+)
 from .roots import line_count, pair_off_axis, quartic_real, turn_cs
 
-__all__ = ["count_lines", "fast_lines", "two_branch_lines", "fast_face", "fast_unreachable",
+__all__ = ["count_lines", "fast_lines", "two_arc_lines", "two_branch_lines", "fast_face", "fast_unreachable",
            "fast_one", "fast_none", "all_fast"]
 
 
 @njit
-def count_lines(prm, alpha, rho, c, Q0, qc, qs, Qa, cph, sph, qp0, qp1, qp2, m0, m1, m2, e0, e1, e2,
-                    cand):
+def count_lines(prm, r, Qa, cand):
     # long: the counted quartic's real roots, each polished and put on its branch
     """Every line through a target, complete by the count of :func:`line_count`.
 
@@ -44,8 +65,10 @@ def count_lines(prm, alpha, rho, c, Q0, qc, qs, Qa, cph, sph, qp0, qp1, qp2, m0,
     the target is at the edge of the reachable region, where the quartic path
     accepts lines that pass within the residual tolerance.  Returns the number of lines
     (rows ``cand[:n]`` as in :func:`fast_lines`), or -1 (not certified:
-    use the quartic path).
+    use the quartic path).  ``r``: the target (:class:`~.geometry.Reduced`); ``Qa = |(qc, qs)|``.
     """
+    c = prm[P_C]
+    alpha, rho, Q0, qc, qs = r.alpha, r.rho, r.Q0, r.qc, r.qs
     m, a, b, q, d, e, turn, E = line_count(alpha, rho, c, Q0, qc, qs)
     if m <= 0:
         return -1
@@ -55,7 +78,7 @@ def count_lines(prm, alpha, rho, c, Q0, qc, qs, Qa, cph, sph, qp0, qp1, qp2, m0,
     ts = (r0, r1, r2, r3)
     Qmax = Q0 + Qa
     tfirst = 0.0
-    qtol = 1e-12 * max(Qmax, 0.0)
+    qtol = Q_POSITIVE * max(Qmax, 0.0)
     for i in range(m):
         t = ts[i]
         # two Newton steps on the quartic (the closed form's rounding) and the error bound of t
@@ -83,16 +106,15 @@ def count_lines(prm, alpha, rho, c, Q0, qc, qs, Qa, cph, sph, qp0, qp1, qp2, m0,
         nit = 2
         # tau within 2 dt / (1 + t^2) of the root: below 1e-13, the root as it is; else
         # Newton on the unsquared phi_sigma (the squared equation may have lost digits)
-        if not (abs(h) <= 1e-9 * (1.0 + at) and (E + 8.0 * EPS) * tsum <= 5e-14 * tt * abs(dp)):
+        if not (abs(h) <= ROOT_POLISHED * (1.0 + at) and (E + 8.0 * EPS) * tsum <= ROOT_ERROR * tt * abs(dp)):
             conv, ct, st, n_ = branch_newton(alpha, rho, c, Q0, qc, qs, sig, ct, st)
             nit += n_
             if not (conv and Q0 + qc * ct + qs * st > qtol):
                 return -1
         for j in range(i):
-            if (cand[j, 6] - ct) ** 2 + (cand[j, 7] - st) ** 2 < 1e-12:
+            if (cand[j, 6] - ct) ** 2 + (cand[j, 7] - st) ** 2 < ROOTS_APART:
                 return -1
-        s_, c1, s1, X, Y = line_at(prm, sig, ct, st, Q0, qc, qs, cph, sph, qp0, qp1, qp2, m0, m1, m2,
-                                    e0, e1, e2)
+        s_, c1, s1, X, Y = line_at(prm, r, sig, ct, st)
         cand[i, 0], cand[i, 1], cand[i, 2], cand[i, 3], cand[i, 4], cand[i, 5] = s_, c1, s1, X, Y, nit
         cand[i, 6], cand[i, 7] = ct, st
     return m
@@ -123,40 +145,60 @@ def fast_lines(prm, t0, t1, t2, singular_tol, cand, hint):
     Any doubt (a Newton iterate leaving its arc, a failed residual check, no
     front solution on the face) returns False.
     """
-    size, c, b = prm[P_SIZE], prm[P_C], prm[P_B]
-    (adn, dist, rho, alpha, cph, sph, Q0, qc, qs, qp0, qp1, qp2, m0, m1, m2, e0, e1,
-     e2) = reduce_target(prm, t0, t1, t2)
-    if adn <= singular_tol * max(dist, size) or not rho > 0:
+    r = reduce_target(prm, t0, t1, t2)
+    if on_axis(prm, r, singular_tol):
         return False, 0, 0, 0.0, 0
-    case, lo, hi, hm, Qa, sQmin, sQmax, nlines = 0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0
-    if hint != 0:  # hint 0: :func:`fast_one` found no certificate (or its roots failed): count at once
-        case, lo, hi, hm, Qa, sQmin, sQmax, nlines = front_cert(alpha, rho, c, b, Q0, qc, qs)
-    if case == 1 or case == 3:
-        done = True
-        for i in range(2):
-            okr, ct, st, nit = front_root(alpha, rho, c, Q0, qc, qs, lo, hi, 1.0 if i == 0 else -1.0)
-            if not okr:
-                done = False
-                break
-            s, c1, s1, X, Y = line_at(prm, 1.0, ct, st, Q0, qc, qs, cph, sph, qp0, qp1, qp2, m0, m1,
-                                       m2, e0, e1, e2)
-            cand[i, 0], cand[i, 1], cand[i, 2], cand[i, 3], cand[i, 4], cand[i, 5] = s, c1, s1, X, Y, nit
-        if done:
-            return True, 2, 1, adn, nlines
-    elif case == 2 and two_branch_lines(prm, alpha, rho, c, Q0, qc, qs, Qa, cph, sph, qp0, qp1, qp2,
-                                            m0, m1, m2, e0, e1, e2, cand):
-        return True, 4, 2, adn, 4
-    n = count_lines(prm, alpha, rho, c, Q0, qc, qs, math.sqrt(qc * qc + qs * qs), cph, sph, qp0, qp1,
-                        qp2, m0, m1, m2, e0, e1, e2, cand)
+    if hint != HINT_COUNT:  # HINT_COUNT: fast_one found no certificate (or its roots failed): count at once
+        state, nlines, Qa, la, lb = two_arc_lines(prm, r)
+        if state == CASE_CERTIFIED:
+            cand[0, 0], cand[0, 1], cand[0, 2], cand[0, 3], cand[0, 4], cand[0, 5] = la
+            cand[1, 0], cand[1, 1], cand[1, 2], cand[1, 3], cand[1, 4], cand[1, 5] = lb
+            return True, 2, 1, r.ad, nlines
+        if state == CASE_TWO_BRANCH and two_branch_lines(prm, r, Qa, cand):
+            return True, 4, 2, r.ad, 4
+    n = count_lines(prm, r, math.sqrt(r.qc * r.qc + r.qs * r.qs), cand)
     if n < 0:
         return False, 0, 0, 0.0, 0
-    return True, n, 2, adn, n
+    return True, n, 2, r.ad, n
 
 
 @njit
-def two_branch_lines(prm, alpha, rho, c, Q0, qc, qs, Qa, cph, sph, qp0, qp1, qp2, m0, m1, m2, e0, e1,
-                         e2, cand):
+def two_arc_lines(prm, r):
+    """The usual case, written once: the two sigma = +1 lines of target ``r``, one per arc of tau.
+
+    :func:`~.certificates.front_cert` proves that the front lines are the two sigma = +1
+    roots, one per arc (the sigma = -1 lines behind the laser), and
+    :func:`~.certificates.front_root` finds each (arc +1 first).  Returns ``(state,
+    n_lines, Qa, line A, line B)``, each line ``(s (= range k), cos t1, sin t1, X, Y,
+    iterations)`` with ``theta2 = atan2(Y, X)``; ``state``: :data:`~.layout.CASE_CERTIFIED`
+    (both lines found; also on refined arcs), :data:`~.layout.CASE_TWO_BRANCH`
+    (sigma = -1 lines may be in front: the two-branch certificate, :func:`two_branch_lines`,
+    with this ``Qa``), :data:`~.layout.CASE_NONE` (no certificate, or a root failed: count
+    the lines).  Used by :func:`fast_lines`, :func:`fast_one` and :func:`all_fast`.
+    """
+    c = prm[P_C]
+    none = (0.0, 0.0, 0.0, 0.0, 0.0, 0)
+    case, lo, hi, hm, Qa, sQmin, sQmax, nlines = front_cert(r.alpha, r.rho, c, prm[P_B], r.Q0, r.qc, r.qs)
+    if case == CASE_TWO_BRANCH:
+        return CASE_TWO_BRANCH, nlines, Qa, none, none
+    if case != CASE_CERTIFIED and case != CASE_REFINED:
+        return CASE_NONE, nlines, Qa, none, none
+    okA, ctA, stA, nA = front_root(r.alpha, r.rho, c, r.Q0, r.qc, r.qs, lo, hi, 1.0)
+    if not okA:
+        return CASE_NONE, nlines, Qa, none, none
+    okB, ctB, stB, nB = front_root(r.alpha, r.rho, c, r.Q0, r.qc, r.qs, lo, hi, -1.0)
+    if not okB:
+        return CASE_NONE, nlines, Qa, none, none
+    sA, c1A, s1A, XA, YA = line_at(prm, r, 1.0, ctA, stA)
+    sB, c1B, s1B, XB, YB = line_at(prm, r, 1.0, ctB, stB)
+    return CASE_CERTIFIED, nlines, Qa, (sA, c1A, s1A, XA, YA, nA), (sB, c1B, s1B, XB, YB, nB)
+
+
+@njit
+def two_branch_lines(prm, r, Qa, cand):
     """The four lines of the two-branch case of :func:`fast_lines` into ``cand[:4]``; False: not certified."""
+    c = prm[P_C]
+    alpha, rho, Q0, qc, qs = r.alpha, r.rho, r.Q0, r.qc, r.qs
     Qmin = Q0 - Qa
     C0 = -alpha / rho
     dl = abs(c) * math.sqrt(Q0 + Qa) / rho
@@ -175,11 +217,9 @@ def two_branch_lines(prm, alpha, rho, c, Q0, qc, qs, Qa, cph, sph, qp0, qp1, qp2
             conv, ct, st, nit = arc_root(alpha, rho, c, Q0, qc, qs, C0, sc, arc, sig)
             if not conv:
                 return False
-            slack = 1e-9
-            if not (lo_c - slack <= ct <= hi_c + slack) or st * arc <= 0:
+            if not (lo_c - ARC_SLACK <= ct <= hi_c + ARC_SLACK) or st * arc <= 0:
                 return False
-            s, c1, s1, X, Y = line_at(prm, sig, ct, st, Q0, qc, qs, cph, sph, qp0, qp1, qp2, m0, m1,
-                                       m2, e0, e1, e2)
+            s, c1, s1, X, Y = line_at(prm, r, sig, ct, st)
             cand[i, 0], cand[i, 1], cand[i, 2], cand[i, 3], cand[i, 4], cand[i, 5] = s, c1, s1, X, Y, nit
             i += 1
     return True
@@ -220,7 +260,7 @@ def fast_face(prm, t0, t1, t2, face, residual_tol, singular_tol, th, res, k, it,
     if not r2 > 0:
         return False
     kk, rr = check_pose(prm, t0, t1, t2, c1, s1, X / r2, Y / r2)
-    if not rr <= residual_tol * max(abs(kk), size) or abs(kk) <= residual_tol * size:
+    if not accepted(rr, kk, residual_tol, size):
         return False
     # nearest other front solution in theta1 (chord, then one atan2)
     bi = -1
@@ -260,11 +300,11 @@ def fast_unreachable(prm, t0, t1, t2, face, residual_tol, ncand, cand, th, res, 
         if not r2 > 0:
             return False
         g = prm[P_FACE_A] * X + prm[P_FACE_B] * Y
-        if cand[i, 0] > 0 and not g * g > 1e-18 * r2:
+        if cand[i, 0] > 0 and not g * g > FACE_CLEAR_SQ * r2:
             return False
         r = math.sqrt(r2)
         kk, rr = check_pose(prm, t0, t1, t2, cand[i, 1], cand[i, 2], X / r, Y / r)
-        if not rr <= residual_tol * max(abs(kk), size) or abs(kk) <= residual_tol * size:
+        if not accepted(rr, kk, residual_tol, size):
             return False
         if (kk > 0) != (cand[i, 0] > 0):
             return False
@@ -293,28 +333,20 @@ def fast_one(prm, t0, t1, t2, face, residual_tol, singular_tol):
     restricted to ``nsig = 1`` (only the two sigma = +1 lines, one per arc, are
     in front): the two arcs are unrolled and no candidate array is used.
     """
-    size, c, b = prm[P_SIZE], prm[P_C], prm[P_B]
-    bad = (False, 0.0, 0.0, 0.0, 0.0, 0, 0.0, 0.0, 0, -1)
-    count = (False, 0.0, 0.0, 0.0, 0.0, 0, 0.0, 0.0, 0, 0)  # the hint: count the lines
-    (adn, dist, rho, alpha, cph, sph, Q0, qc, qs, qp0, qp1, qp2, m0, m1, m2, e0, e1,
-     e2) = reduce_target(prm, t0, t1, t2)
-    if adn <= singular_tol * max(dist, size) or not rho > 0:
+    size = prm[P_SIZE]
+    bad = (False, 0.0, 0.0, 0.0, 0.0, 0, 0.0, 0.0, 0, HINT_ALL)
+    count = (False, 0.0, 0.0, 0.0, 0.0, 0, 0.0, 0.0, 0, HINT_COUNT)
+    r = reduce_target(prm, t0, t1, t2)
+    if on_axis(prm, r, singular_tol):
         return bad
-    case, lo, hi, hm, Qa, sQmin, sQmax, nlines = front_cert(alpha, rho, c, b, Q0, qc, qs)
-    if case == 2:
+    state, nlines, _, la, lb = two_arc_lines(prm, r)
+    if state == CASE_TWO_BRANCH:
         return bad  # sigma = -1 lines may be in front: the general fast path
-    if case != 1 and case != 3:
+    if state != CASE_CERTIFIED:
         return count
-    okA, ctA, stA, nA = front_root(alpha, rho, c, Q0, qc, qs, lo, hi, 1.0)
-    if not okA:
-        return count
-    okB, ctB, stB, nB = front_root(alpha, rho, c, Q0, qc, qs, lo, hi, -1.0)
-    if not okB:
-        return count
-    sA, c1A, s1A, XA, YA = line_at(prm, 1.0, ctA, stA, Q0, qc, qs, cph, sph, qp0, qp1, qp2,
-                                    m0, m1, m2, e0, e1, e2)
-    sB, c1B, s1B, XB, YB = line_at(prm, 1.0, ctB, stB, Q0, qc, qs, cph, sph, qp0, qp1, qp2,
-                                    m0, m1, m2, e0, e1, e2)
+    adn = r.ad
+    sA, c1A, s1A, XA, YA, nA = la
+    sB, c1B, s1B, XB, YB, nB = lb
     fA = sA > 0 and face_of(prm, XA, YA) == face
     fB = sB > 0 and face_of(prm, XB, YB) == face
     if fA and fB:  # two on the face: the one nearest the orthogonal estimate (A on a tie)
@@ -334,7 +366,7 @@ def fast_one(prm, t0, t1, t2, face, residual_tol, singular_tol):
     if not r2 > 0:
         return bad
     kk, rr = check_pose(prm, t0, t1, t2, c1, s1, X / r2, Y / r2)
-    if not rr <= residual_tol * max(abs(kk), size) or abs(kk) <= residual_tol * size:
+    if not accepted(rr, kk, residual_tol, size):
         return bad
     g = abs(atan2(c1 * osn - s1 * oc, c1 * oc + s1 * osn)) if oth else math.pi
     return True, atan2(s1, c1), atan2(Y, X), rr, kk, nit, adn, g, nlines, OK_CODE
@@ -355,11 +387,11 @@ def fast_none(prm, t0, t1, t2, face, residual_tol, adn, nlines, c1A, s1A, XA, YA
     for c1, s1, X, Y in ((c1A, s1A, XA, YA), (c1B, s1B, XB, YB)):
         r2 = X * X + Y * Y
         g = prm[P_FACE_A] * X + prm[P_FACE_B] * Y
-        if not (r2 > 0 and g * g > 1e-18 * r2):
+        if not (r2 > 0 and g * g > FACE_CLEAR_SQ * r2):
             return bad
         r = math.sqrt(r2)
         kk, rr = check_pose(prm, t0, t1, t2, c1, s1, X / r, Y / r)
-        if not rr <= residual_tol * max(abs(kk), size) or abs(kk) <= residual_tol * size:
+        if not accepted(rr, kk, residual_tol, size):
             return bad
     g1, g2 = estimate(prm, t0, t1, t2, face)
     kk, rr = check_pose(prm, t0, t1, t2, math.cos(g1), math.sin(g1), math.cos(g2), math.sin(g2))
@@ -379,33 +411,25 @@ def all_fast(prm, t0, t1, t2, residual_tol, singular_tol):
     order (face, theta1).  Scalars only: no arrays cross the call.  ok False ->
     the general path (:func:`all_one`).
     """
-    size, c, b = prm[P_SIZE], prm[P_C], prm[P_B]
+    size = prm[P_SIZE]
     bad = (False, 0.0, 0.0, 0, (0.0, 0.0, 0.0, 0.0, 0, 0), (0.0, 0.0, 0.0, 0.0, 0, 0))
-    (adn, dist, rho, alpha, cph, sph, Q0, qc, qs, qp0, qp1, qp2, m0, m1, m2, e0, e1,
-     e2) = reduce_target(prm, t0, t1, t2)
-    if adn <= singular_tol * max(dist, size) or not rho > 0:
+    r = reduce_target(prm, t0, t1, t2)
+    if on_axis(prm, r, singular_tol):
         return bad
-    case, lo, hi, hm, Qa, sQmin, sQmax, nlines = front_cert(alpha, rho, c, b, Q0, qc, qs)
-    if case != 1 and case != 3:
+    state, nlines, _, la, lb = two_arc_lines(prm, r)
+    if state != CASE_CERTIFIED:
         return bad
-    okA, ctA, stA, nA = front_root(alpha, rho, c, Q0, qc, qs, lo, hi, 1.0)
-    if not okA:
-        return bad
-    okB, ctB, stB, nB = front_root(alpha, rho, c, Q0, qc, qs, lo, hi, -1.0)
-    if not okB:
-        return bad
-    _, c1A, s1A, XA, YA = line_at(prm, 1.0, ctA, stA, Q0, qc, qs, cph, sph, qp0, qp1, qp2, m0, m1, m2,
-                                   e0, e1, e2)
-    _, c1B, s1B, XB, YB = line_at(prm, 1.0, ctB, stB, Q0, qc, qs, cph, sph, qp0, qp1, qp2, m0, m1, m2,
-                                   e0, e1, e2)
+    adn = r.ad
+    _, c1A, s1A, XA, YA, nA = la
+    _, c1B, s1B, XB, YB, nB = lb
     rA, rB = math.sqrt(XA * XA + YA * YA), math.sqrt(XB * XB + YB * YB)
     if not (rA > 0 and rB > 0):
         return bad
     kA, resA = check_pose(prm, t0, t1, t2, c1A, s1A, XA / rA, YA / rA)
     kB, resB = check_pose(prm, t0, t1, t2, c1B, s1B, XB / rB, YB / rB)
-    if not resA <= residual_tol * max(abs(kA), size) or abs(kA) <= residual_tol * size or not kA > 0:
+    if not (accepted(resA, kA, residual_tol, size) and kA > 0):
         return bad
-    if not resB <= residual_tol * max(abs(kB), size) or abs(kB) <= residual_tol * size or not kB > 0:
+    if not (accepted(resB, kB, residual_tol, size) and kB > 0):
         return bad
     lA = (atan2(s1A, c1A), atan2(YA, XA), kA, resA, nA, face_of(prm, XA, YA))
     lB = (atan2(s1B, c1B), atan2(YB, XB), kB, resB, nB, face_of(prm, XB, YB))

@@ -13,7 +13,7 @@ import numpy as np
 
 from .atan2 import atan2
 from .fast import fast_face, fast_lines
-from .geometry import check_pose, estimate, face_of, line_at, newton_step, reduce_target, wrap
+from .geometry import accepted, check_pose, estimate, face_of, line_at, newton_step, on_axis, reduce_target, wrap
 from .jit import njit
 from .layout import (
     AMBIGUOUS,
@@ -27,6 +27,7 @@ from .layout import (
     P_C,
     P_SIZE,
     SINGULAR_CODE,
+    SLOTS,
     UNREACHABLE_CODE,
 )
 from .roots import degree1_starts, quartic_complex
@@ -37,13 +38,13 @@ __all__ = ["quartic_lines", "face_general", "lines_one", "all_one"]
 @njit
 def quartic_lines(prm, T, residual_tol, singular_tol, o_t1, o_t2, o_k, o_res, o_val, o_it, z):
     size, c = prm[P_SIZE], prm[P_C]
-    for j in range(8):
+    for j in range(SLOTS):
         o_val[j] = False
         o_it[j] = 0
-    (ad, dist, rho, alpha, cph, sph, Q0, qc, qs, qp0, qp1, qp2, m0, m1, m2, e0, e1,
-     e2) = reduce_target(prm, T[0], T[1], T[2])
-    if ad <= singular_tol * max(dist, size) or not rho > 0:
-        return ad, True
+    r = reduce_target(prm, T[0], T[1], T[2])
+    if on_axis(prm, r, singular_tol):
+        return r.ad, True
+    ad, rho, alpha, Q0, qc, qs = r.ad, r.rho, r.alpha, r.Q0, r.qc, r.qs
     K0 = alpha * alpha + 0.5 * rho * rho - c * c * Q0
     K1 = 2.0 * alpha * rho - c * c * qc
     K2 = -c * c * qs
@@ -75,15 +76,14 @@ def quartic_lines(prm, T, residual_tol, singular_tol, o_t1, o_t2, o_k, o_res, o_
                 break
         nr = math.sqrt(ct * ct + st * st)
         ct, st = ct / nr, st / nr
-        s, c1, s1, X, Y = line_at(prm, sig, ct, st, Q0, qc, qs, cph, sph, qp0, qp1, qp2, m0, m1, m2,
-                                   e0, e1, e2)
+        s, c1, s1, X, Y = line_at(prm, r, sig, ct, st)
         t1 = atan2(s1, c1)
         t2 = atan2(Y, X)
         r2 = math.hypot(X, Y)
         c2, s2 = (X / r2, Y / r2) if r2 > 0 else (1.0, 0.0)
         k, res = check_pose(prm, T[0], T[1], T[2], c1, s1, c2, s2)
         o_it[slot] = it
-        if not res <= residual_tol * max(abs(k), size) or abs(k) <= residual_tol * size:
+        if not accepted(res, k, residual_tol, size):
             continue  # not through the target, or through it at the laser point (k ~ 0)
         dup = False
         for i in range(slot):
@@ -173,7 +173,7 @@ def lines_one(prm, tn, residual_tol, singular_tol, fast, t1, t2, k, res, val, it
                     done = False
                     break
                 kk, rr = check_pose(prm, tn[0], tn[1], tn[2], c1, s1, X / r2, Y / r2)
-                if not rr <= residual_tol * max(abs(kk), size) or abs(kk) <= residual_tol * size:
+                if not accepted(rr, kk, residual_tol, size):
                     done = False
                     break
                 t1[i], t2[i] = atan2(s1, c1), atan2(Y, X)

@@ -10,10 +10,15 @@ constants ``prm`` in the layout of :mod:`.layout`.
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 
+from . import layout
 from .atan2 import atan2
 from .jit import njit
 from .layout import (
+    FACE_1,
+    FACE_2,
+    FACE_NONE,
     P_B,
     P_C,
     P_C12,
@@ -26,14 +31,28 @@ from .layout import (
     P_P1,
     P_P2,
     P_PL,
+    P_SIZE,
     P_SN,
     P_VL,
     P_W1,
     P_W2,
+    SERIES_STEP,
+    SQRT_FLOOR,
 )
 
-__all__ = ["vec", "wrap", "rotate", "check_pose", "about3", "estimate_cs", "estimate", "pick_key",
-           "face_of", "reduce_target", "newton_step", "line_at"]
+__all__ = ["Reduced", "accepted", "on_axis", "vec", "wrap", "rotate", "check_pose", "about3", "estimate_cs",
+           "estimate", "pick_key", "face_of", "reduce_target", "newton_step", "line_at"]
+
+
+#: A target reduced to its scalar equation (:func:`reduce_target`): axis distance ``ad``,
+#: ``dist = |T - P1|``, ``u = alpha + rho cos(tau)``, ``Q = Q0 + qc cos(tau) + qs sin(tau)``,
+#: ``tau = t1 - ph`` with ``(cph, sph) = (cos ph, sin ph)``; ``q_perp = (qp0, qp1, qp2)``,
+#: ``m = (m0, m1, m2)`` and ``e = (e0, e1, e2)`` of the back-substitution (:func:`line_at`).
+Reduced = namedtuple("Reduced", ["ad", "dist", "rho", "alpha", "cph", "sph", "Q0", "qc", "qs",
+                                 "qp0", "qp1", "qp2", "m0", "m1", "m2", "e0", "e1", "e2"])
+
+#: :func:`ntheo_pin.solve.kernels.layout.accepted`, compiled (one test for the kernels and numpy).
+accepted = njit(layout.accepted)
 
 
 @njit
@@ -148,15 +167,15 @@ def pick_key(ec1, es1, ec2, es2, c1, s1, X, Y):
 def face_of(prm, X, Y):
     """Face of ``theta2 = atan2(Y, X)`` (general definition): 1, 2, or 0 on the plane."""
     sg = prm[P_FACE_A] * X + prm[P_FACE_B] * Y
-    return 1 if sg > 0 else (2 if sg < 0 else 0)
+    return FACE_1 if sg > 0 else (FACE_2 if sg < 0 else FACE_NONE)
 
 
 @njit
 def reduce_target(prm, t0, t1, t2):
     """Per-target constants of the scalar equation (derivation in :mod:`ntheo_pin.solve.exact`).
 
-    Returns ``(axis distance, |T - P1|, rho, alpha, cos ph, sin ph, Q0, qc, qs,
-    q_perp (3), m (3), e (3))``: ``u = alpha + rho cos(tau)``,
+    Returns :class:`Reduced` ``(axis distance, |T - P1|, rho, alpha, cos ph, sin ph, Q0, qc,
+    qs, q_perp (3), m (3), e (3))``: ``u = alpha + rho cos(tau)``,
     ``Q = Q0 + qc cos(tau) + qs sin(tau)``, ``tau = t1 - ph``.
     """
     c, h0, b = prm[P_C], prm[P_H0], prm[P_B]
@@ -182,7 +201,14 @@ def reduce_target(prm, t0, t1, t2):
     Qs_ = -2.0 * (e0 * m0 + e1 * m1 + e2 * m2)
     qc = Qc_ * cph + Qs_ * sph
     qs = -Qc_ * sph + Qs_ * cph
-    return ad, dist, rho, alpha, cph, sph, Q0, qc, qs, qp0, qp1, qp2, m0, m1, m2, e0, e1, e2
+    return Reduced(ad, dist, rho, alpha, cph, sph, Q0, qc, qs, qp0, qp1, qp2, m0, m1, m2, e0, e1, e2)
+
+
+@njit
+def on_axis(prm, r, singular_tol):
+    """True for a target on the vertical axis (axis distance <= ``singular_tol max(|T - P1|,
+    size)``) or where ``rho`` vanishes: every theta1 is a solution or none is."""
+    return r.ad <= singular_tol * max(r.dist, prm[P_SIZE]) or not r.rho > 0
 
 
 @njit
@@ -192,13 +218,13 @@ def newton_step(alpha, rho, c, Q0, qc, qs, sig, ct, st):
     Works on ``(cos tau, sin tau)`` (angle-difference update, short series for
     small steps).  Returns ``(ok, step, cos, sin)``; ok False where phi' = 0.
     """
-    sQ = math.sqrt(max(Q0 + qc * ct + qs * st, 1e-300))
+    sQ = math.sqrt(max(Q0 + qc * ct + qs * st, SQRT_FLOOR))
     f = alpha + rho * ct - sig * c * sQ
     df2 = -2.0 * sQ * rho * st - sig * c * (-qc * st + qs * ct)  # phi' times 2 sqrt(Q): one division
     if df2 == 0:
         return False, 0.0, ct, st
     d = 2.0 * sQ * f / df2
-    if abs(d) > 1e-3:
+    if abs(d) > SERIES_STEP:
         cd, sd = math.cos(d), math.sin(d)
     else:
         d2 = d * d
@@ -208,12 +234,15 @@ def newton_step(alpha, rho, c, Q0, qc, qs, sig, ct, st):
 
 
 @njit
-def line_at(prm, sig, ct, st, Q0, qc, qs, cph, sph, qp0, qp1, qp2, m0, m1, m2, e0, e1, e2):
-    """Back-substitution at a root tau: ``(s = k, cos t1, sin t1, X, Y)``, theta2 = atan2(Y, X).
+def line_at(prm, r, sig, ct, st):
+    """Back-substitution at a root tau of target ``r`` (:class:`Reduced`): ``(s = k, cos t1,
+    sin t1, X, Y)``, theta2 = atan2(Y, X).
 
     ``s = -b + sigma sqrt(Q)``; theta2 by subproblem 1, the angle about w2 from
     ``PL + s VL - P2`` to ``T'(t1) - P2``.
     """
+    Q0, qc, qs, cph, sph = r.Q0, r.qc, r.qs, r.cph, r.sph
+    qp0, qp1, qp2, m0, m1, m2, e0, e1, e2 = r.qp0, r.qp1, r.qp2, r.m0, r.m1, r.m2, r.e0, r.e1, r.e2
     b = prm[P_B]
     y00, y01, y02 = prm[P_PL] - prm[P_P2], prm[P_PL + 1] - prm[P_P2 + 1], prm[P_PL + 2] - prm[P_P2 + 2]
     s = -b + sig * math.sqrt(max(Q0 + qc * ct + qs * st, 0.0))

@@ -42,6 +42,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from ..result import STATUSES
 
 __all__ = [
@@ -52,6 +54,7 @@ __all__ = [
     "FAST_COS_MAX", "FRONT_COS_MAX", "EPS", "LEAD_TINY", "NEAR_REAL",
     "SQRT_FLOOR", "QUARTIC_ZERO", "SERIES_STEP", "ARC_SLACK", "WIDE_START", "Q_SLACK", "POLY_STEP",
     "BIQUADRATIC", "ROOT_POLISHED", "ROOT_ERROR", "ROOTS_APART", "FACE_CLEAR_SQ", "SIZE_ROUNDING",
+    "RANGE_ROUNDING", "Q_POSITIVE",
     "HM_ROUNDING", "SHRINK", "OTHER_STEP", "OTHER_NEWTON_TOL", "LIP_SLACK", "PHI_ROUNDING",
     "FACE_ROUNDING", "PICK_MARGIN", "PICK_SLACK", "HALF_ANGLE_MIN",
     "OK_CODE", "UNREACHABLE_CODE", "SINGULAR_CODE", "NOT_CONVERGED_CODE", "OUT_OF_LIMITS_CODE",
@@ -60,7 +63,7 @@ __all__ = [
     "HINT_ALL", "HINT_COUNT",
     "SIDE_UNPROVED", "SIDE_OTHER", "SIDE_SAME",
     "TURN_0", "TURN_PI", "TURN_HALF_PI", "TURN_MINUS_HALF_PI",
-    "SLOTS", "PAR_CHUNK", "OTHER_FACE_PREF",
+    "SLOTS", "PAR_CHUNK", "OTHER_FACE_PREF", "accepted",
 ]
 
 # --------------------------------------------------------------------------- prm layout
@@ -119,8 +122,9 @@ LEAD_TINY = 1e-4
 #: turned half-angle variable) has ``y < NEAR_REAL (1 + x^2)``: a target that near the edge of
 #: the reachable region may have lines within the residual tolerance (the quartic path's).
 NEAR_REAL = 1e-3
-#: Floor of Q under a square root in Newton's step: Q clipped at 0 would divide by zero,
-#: and any positive floor far below the squares of lengths in use gives the same step.
+#: Floor of a non-negative quantity under a square root that divides (Q in Newton's step)
+#: or of a denominator: clipped at 0 it would divide by zero, and any positive floor far
+#: below the squares of lengths in use gives the same result.
 SQRT_FLOOR = 1e-300
 #: Complex Ferrari: the resolvent's square root below this is zero (a biquadratic).
 QUARTIC_ZERO = 1e-300
@@ -150,8 +154,14 @@ ROOTS_APART = 1e-12
 #: A line is clearly off the face boundary when ``(A X + B Y)^2 > FACE_CLEAR_SQ |(X, Y)|^2``
 #: (the face value beyond 1e-9 of its scale).
 FACE_CLEAR_SQ = 1e-18
-#: A range |s| beyond this times the size is not a rounded zero (the laser point itself).
+#: A range |s| beyond this times the size ...
 SIZE_ROUNDING = 1e-9
+#: ... plus this times ``sqrt(max Q)`` (the rounding of ``s = -b + sigma sqrt(Q)``) is not
+#: a rounded zero (the laser point itself).
+RANGE_ROUNDING = 1e-12
+#: At a counted root Q must exceed this fraction of its largest value: a root of F, not of
+#: the clipped square root.
+Q_POSITIVE = 1e-12
 #: Rounding of the certified interval's ends, added to its largest |cos tau|.
 HM_ROUNDING = 2e-9
 #: Relative shrink of a proved lower bound (or a tolerance) against rounding: a tie is
@@ -213,3 +223,15 @@ PAR_CHUNK = 2048
 #: :mod:`ntheo_pin.solve.lines`): above any sum of two wrapped angle distances (2 pi), so a
 #: face's in-limit solution always wins over the other face's.
 OTHER_FACE_PREF = 100.0
+
+
+def accepted(res, k, tol, size):
+    """The line-acceptance test: the target is on the line at range ``k`` with residual ``res``.
+
+    ``res <= tol max(|k|, size)`` (the target's distance from the line, relative to the
+    range or the instrument's size) and ``|k| > tol size`` (not at the laser point itself,
+    where every line passes).  Scalars or numpy arrays (element-wise); compiled for the
+    kernels as :func:`ntheo_pin.solve.kernels.geometry.accepted`.  NaN: not accepted.
+    """
+    a = np.abs(k)
+    return (res <= tol * np.maximum(a, size)) & (a > tol * size)

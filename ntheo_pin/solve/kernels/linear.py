@@ -49,6 +49,7 @@ from .geometry import (
     face_of,
     line_at,
     newton_step,
+    on_axis,
     pick_key,
     reduce_target,
     rotate,
@@ -57,10 +58,21 @@ from .geometry import (
 )
 from .jit import njit, njit_par
 from .layout import (
+    CASE_CERTIFIED,
+    CASE_REFINED,
     EPS,
+    FACE_1,
+    FACE_2,
+    FACE_CLEAR_SQ,
+    FACE_ROUNDING,
+    HALF_ANGLE_MIN,
+    HM_ROUNDING,
+    LIP_SLACK,
     NEWTON_MAX,
     NOT_CONVERGED_CODE,
     OK_CODE,
+    OTHER_NEWTON_TOL,
+    OTHER_STEP,
     P_B,
     P_C,
     P_FACE_A,
@@ -74,7 +86,21 @@ from .layout import (
     P_W2,
     P_Y0_LEN,
     PAR_CHUNK,
+    PHI_ROUNDING,
+    PICK_MARGIN,
+    PICK_SLACK,
+    Q_POSITIVE,
+    RANGE_ROUNDING,
+    ROOT_ERROR,
+    ROOT_POLISHED,
+    ROOTS_APART,
+    SERIES_STEP,
+    SHRINK,
+    SIDE_OTHER,
+    SIDE_SAME,
+    SIDE_UNPROVED,
     SINGULAR_CODE,
+    SIZE_ROUNDING,
     UNREACHABLE_CODE,
 )
 from .roots import cubic_real, line_count, pair_off_axis, turn_cs
@@ -89,7 +115,7 @@ def _cross(a0, a1, a2, b0, b1, b2):
 @njit
 def _turn(c, s, d):
     """(cos, sin) of ``q + d`` from those of q (short series for |d| < 1e-3)."""
-    if abs(d) < 1e-3:
+    if abs(d) < SERIES_STEP:
         e = d * d
         cd, sd = 1.0 - 0.5 * e + e * e / 24.0, d * (1.0 - e / 6.0 + e * e / 120.0)
     else:
@@ -333,79 +359,72 @@ def face_unique_at(prm, t0, t1, t2, face, c1, s1, c2, s2, singular_tol, sn):
     instead (:func:`unique_counted`).  False means "not proved" (then the
     full exact kernel decides), never "no".
     """
-    size = prm[P_SIZE]
-    (adn, dist, rho, alpha, cph, sph, Q0, qc, qs, qp0, qp1, qp2, m0, m1, m2, e0, e1,
-     e2) = reduce_target(prm, t0, t1, t2)
-    if adn <= singular_tol * max(dist, size) or not rho > 0:
+    r = reduce_target(prm, t0, t1, t2)
+    if on_axis(prm, r, singular_tol):
         return False
-    if unique_bounds(prm, t0, t1, t2, face, c1, s1, c2, s2, sn, adn, rho, alpha, cph, sph, Q0, qc, qs,
-                         qp0, qp1, qp2, m0, m1, m2, e0, e1, e2):
+    if unique_bounds(prm, t0, t1, t2, face, c1, s1, c2, s2, sn, r):
         return True
-    return unique_counted(prm, t0, t1, t2, face, c1, s1, c2, s2, sn, rho, alpha, cph, sph, Q0, qc, qs,
-                              qp0, qp1, qp2, m0, m1, m2, e0, e1, e2)
+    return unique_counted(prm, t0, t1, t2, face, c1, s1, c2, s2, sn, r)
 
 
 @njit
-def unique_bounds(prm, t0, t1, t2, face, c1, s1, c2, s2, sn, adn, rho, alpha, cph, sph, Q0, qc, qs,
-                      qp0, qp1, qp2, m0, m1, m2, e0, e1, e2):
+def unique_bounds(prm, t0, t1, t2, face, c1, s1, c2, s2, sn, r):
     # long: the fast path's certificate, then two root-distance bounds (the pose's root, the other)
     """The proof of :func:`face_unique_at` by the usual certificate and root-distance bounds.
 
-    False: not proved.
+    False: not proved.  ``r``: the target (:class:`~.geometry.Reduced`).
     """
     c, b = prm[P_C], prm[P_B]
+    adn, rho, alpha, cph, sph, Q0, qc, qs = r.ad, r.rho, r.alpha, r.cph, r.sph, r.Q0, r.qc, r.qs
     case, lo, hi, hm, Qa, sQmin, sQmax, nlines = front_cert(alpha, rho, c, b, Q0, qc, qs)
-    if case != 1 and case != 3:  # 3: refined arcs; the bound below holds wherever |cos tau| <= hm
+    # refined arcs too: the bound below holds wherever |cos tau| <= hm
+    if case != CASE_CERTIFIED and case != CASE_REFINED:
         return False
-    hm = hm + 2e-9  # rounding of the interval's ends
+    hm = hm + HM_ROUNDING  # rounding of the interval's ends
     qd = Qa / (2.0 * sQmin)
-    m = (rho * (1.0 - hm * hm) - abs(c) * qd) * (1.0 - 1e-9)
+    m = (rho * (1.0 - hm * hm) - abs(c) * qd) * (1.0 - SHRINK)
     if not (hm < 1.0 and m > 0):
         return False
-    lip, f_eps, g_eps = line_speed(prm, alpha, rho, c, qd, sQmax, e0, e1, e2, adn)
+    lip, f_eps, g_eps = line_speed(prm, alpha, rho, c, qd, sQmax, r.e0, r.e1, r.e2, adn)
     ct, st = c1 * cph + s1 * sph, s1 * cph - c1 * sph  # tau = q1 - phase
     if not (abs(ct) <= hm and st != 0.0):
         return False
     sQ = math.sqrt(max(Q0 + qc * ct + qs * st, 0.0))
     delta = (abs(alpha + rho * ct - c * sQ) + f_eps) / m
-    sn = sn * (1.0 - 1e-9)
+    sn = sn * (1.0 - SHRINK)
     if not delta <= 0.5 * sn:
         return False
-    _, _, _, XA, YA = line_at(prm, 1.0, ct, st, Q0, qc, qs, cph, sph, qp0, qp1, qp2, m0, m1, m2,
-                               e0, e1, e2)
+    _, _, _, XA, YA = line_at(prm, r, 1.0, ct, st)
     r2 = XA * XA + YA * YA
     cr2, dt2 = c2 * YA - s2 * XA, c2 * XA + s2 * YA
     if not (dt2 > 0 and cr2 * cr2 <= 0.25 * sn * sn * r2 and (lip * delta) ** 2 <= 0.0625 * sn * sn * r2):
         return False
     g = prm[P_FACE_A] * XA + prm[P_FACE_B] * YA
-    if not (abs(g) > lip * delta + g_eps and (1 if g > 0 else 2) == face):
+    if not (abs(g) > lip * delta + g_eps and (FACE_1 if g > 0 else FACE_2) == face):
         return False
     arc = 1.0 if st > 0 else -1.0
-    side, cto, sto = other_face(prm, face, alpha, rho, c, Q0, qc, qs, hm, m, lip, f_eps, g_eps, -arc, ct,
-                                    -st, cph, sph, qp0, qp1, qp2, m0, m1, m2, e0, e1, e2)
-    if side != 2:
-        return side == 1
+    side, cto, sto = other_face(prm, face, r, hm, m, lip, f_eps, g_eps, -arc, ct, -st)
+    if side != SIDE_SAME:
+        return side == SIDE_OTHER
     # both front solutions on the face: the pose is the face's solution when it is the nearer
     # to the orthogonal estimate (face selection), by more than its own error can change
     for _ in range(NEWTON_MAX):
         good, d, cto, sto = newton_step(alpha, rho, c, Q0, qc, qs, 1.0, cto, sto)
         if not good:
             return False
-        if abs(d) <= 1e-12:
+        if abs(d) <= OTHER_NEWTON_TOL:
             break
     else:
         return False
-    _, c1o, s1o, Xo, Yo = line_at(prm, 1.0, cto, sto, Q0, qc, qs, cph, sph, qp0, qp1, qp2, m0, m1, m2,
-                                   e0, e1, e2)
+    _, c1o, s1o, Xo, Yo = line_at(prm, r, 1.0, cto, sto)
     _, _, ec1, es1, ec2, es2 = estimate_cs(prm, t0, t1, t2, face)
     kp = pick_key(ec1, es1, ec2, es2, c1, s1, c2, s2)
     ko = pick_key(ec1, es1, ec2, es2, c1o, s1o, Xo, Yo)
-    return ko - kp > 13.0 * math.asin(min(sn, 1.0)) + 1e-9
+    return ko - kp > PICK_MARGIN * math.asin(min(sn, 1.0)) + PICK_SLACK
 
 
 @njit
-def unique_counted(prm, t0, t1, t2, face, c1, s1, c2, s2, sn, rho, alpha, cph, sph, Q0, qc, qs, qp0, qp1,
-                       qp2, m0, m1, m2, e0, e1, e2):
+def unique_counted(prm, t0, t1, t2, face, c1, s1, c2, s2, sn, r):
     # long: the pose's root deflated from the counted quartic, then every other line judged
     """The proof of :func:`face_unique_at` from the count of lines; False: not proved.
 
@@ -424,18 +443,20 @@ def unique_counted(prm, t0, t1, t2, face, c1, s1, c2, s2, sn, rho, alpha, cph, s
     the others (1e-6 rad), clearly in front or behind and clearly on a face,
     and a front one on ``face`` farther from the orthogonal estimate than the
     pose by more than ``13 tol`` (face selection, as in :func:`face_unique_at`).
+    ``r``: the target (:class:`~.geometry.Reduced`).
     """
     size, c = prm[P_SIZE], prm[P_C]
+    rho, alpha, cph, sph, Q0, qc, qs = r.rho, r.alpha, r.cph, r.sph, r.Q0, r.qc, r.qs
     m, a, b, q, d, e, turn, E = line_count(alpha, rho, c, Q0, qc, qs)
     if m <= 0:
         return False
     tol = math.asin(min(sn, 1.0))
     Qmax = Q0 + math.sqrt(qc * qc + qs * qs)
-    qtol = 1e-12 * max(Qmax, 0.0)
-    smin = 1e-9 * size + 1e-12 * math.sqrt(max(Qmax, 0.0))  # |s| beyond rounding
+    qtol = Q_POSITIVE * max(Qmax, 0.0)
+    smin = SIZE_ROUNDING * size + RANGE_ROUNDING * math.sqrt(max(Qmax, 0.0))  # |s| beyond rounding
     ct, st = c1 * cph + s1 * sph, s1 * cph - c1 * sph
     cp, sp = turn_cs(turn, ct, st, False)
-    if not 1.0 + cp > 1e-6:
+    if not 1.0 + cp > HALF_ANGLE_MIN:
         return False
     tstart = sp / (1.0 + cp)
     n3, r0, r1, r2 = 0, 0.0, 0.0, 0.0
@@ -459,27 +480,26 @@ def unique_counted(prm, t0, t1, t2, face, c1, s1, c2, s2, sn, rho, alpha, cph, s
         if not Q0 + qc * cr + qs * sr > qtol:
             return False
         sig = 1.0 if (alpha + rho * cr) * c >= 0 else -1.0
-        if not (abs(h) <= 1e-9 * (1.0 + at) and (E + 8.0 * EPS) * tsum <= 5e-14 * tt * abs(dp)):
+        if not (abs(h) <= ROOT_POLISHED * (1.0 + at) and (E + 8.0 * EPS) * tsum <= ROOT_ERROR * tt * abs(dp)):
             # not known to 1e-13 rad from the quartic: Newton on the unsquared phi_sigma
             conv, cr, sr, _ = branch_newton(alpha, rho, c, Q0, qc, qs, sig, cr, sr)
             if not (conv and Q0 + qc * cr + qs * sr > qtol):
                 return False
             cp, sp = turn_cs(turn, cr, sr, False)
-            if not 1.0 + cp > 1e-6:
+            if not 1.0 + cp > HALF_ANGLE_MIN:
                 return False
             t = sp / (1.0 + cp)
-        s_, c1r, s1r, X, Y = line_at(prm, sig, cr, sr, Q0, qc, qs, cph, sph, qp0, qp1, qp2, m0, m1, m2,
-                                      e0, e1, e2)
+        s_, c1r, s1r, X, Y = line_at(prm, r, sig, cr, sr)
         r2_ = X * X + Y * Y
         g = prm[P_FACE_A] * X + prm[P_FACE_B] * Y
-        if not (abs(s_) > smin and r2_ > 0 and g * g > 1e-18 * r2_):
+        if not (abs(s_) > smin and r2_ > 0 and g * g > FACE_CLEAR_SQ * r2_):
             return False
         if i == 0:
             # the pose's root: theta1 within tol (tau moved < tol / 4), theta2 within tol / 2
             dtau = 2.0 * abs(t - tstart) / (1.0 + min(t * t, tstart * tstart))
             cr2, dt2 = c2 * Y - s2 * X, c2 * X + s2 * Y
             if not (dtau <= 0.25 * tol and dt2 > 0 and cr2 * cr2 <= 0.25 * sn * sn * r2_ and s_ > 0
-                    and (1 if g > 0 else 2) == face):
+                    and (FACE_1 if g > 0 else FACE_2) == face):
                 return False
             b1 = b + a * t  # deflation by the pose's root: the cubic a t^3 + b1 t^2 + q1 t + d1
             q1 = q + b1 * t
@@ -494,14 +514,14 @@ def unique_counted(prm, t0, t1, t2, face, c1, s1, c2, s2, sn, rho, alpha, cph, s
         if m == 2 and not pair_off_axis(a, b1, q1, t):
             return False  # the other two roots nearly real: lines within tolerance may exist there
         if min((px - cr) ** 2 + (py - sr) ** 2, (ux - cr) ** 2 + (uy - sr) ** 2,
-               (vx - cr) ** 2 + (vy - sr) ** 2) < 1e-12:
+               (vx - cr) ** 2 + (vy - sr) ** 2) < ROOTS_APART:
             return False
         if i == 1:
             ux, uy = cr, sr
         else:
             vx, vy = cr, sr
-        if s_ > 0 and (1 if g > 0 else 2) == face:
-            if not pick_key(ec1, es1, ec2, es2, c1r, s1r, X, Y) - kp > 13.0 * tol + 1e-9:
+        if s_ > 0 and (FACE_1 if g > 0 else FACE_2) == face:
+            if not pick_key(ec1, es1, ec2, es2, c1r, s1r, X, Y) - kp > PICK_MARGIN * tol + PICK_SLACK:
                 return False
     return True
 
@@ -521,18 +541,18 @@ def line_speed(prm, alpha, rho, c, qd, sQmax, e0, e1, e2, ad):
     """
     ymax = abs(e0) + abs(e1) + abs(e2) + ad
     xmax = prm[P_Y0_LEN] + abs(prm[P_B]) + sQmax
-    lip = (qd * ymax + xmax * ad) * (1.0 + 1e-6)
-    return lip, 1e-13 * (abs(alpha) + rho + abs(c) * sQmax), 1e-12 * xmax * ymax
+    lip = (qd * ymax + xmax * ad) * (1.0 + LIP_SLACK)
+    return lip, PHI_ROUNDING * (abs(alpha) + rho + abs(c) * sQmax), FACE_ROUNDING * xmax * ymax
 
 
 @njit
-def other_face(prm, face, alpha, rho, c, Q0, qc, qs, hm, m, lip, f_eps, g_eps, arc, ct, st,
-                   cph, sph, qp0, qp1, qp2, m0, m1, m2, e0, e1, e2):
+def other_face(prm, face, r, hm, m, lip, f_eps, g_eps, arc, ct, st):
     """Which face the sigma = +1 root on arc ``arc`` is proved to lie on: ``(side, cos tau, sin tau)``.
 
-    ``side`` 1: the face other than ``face``; 2: ``face`` itself (then the
-    iterate ``(cos tau, sin tau)`` returned lies on the root's arc, in the
-    region of the bounds); 0: not proved.
+    ``side`` :data:`~.layout.SIDE_OTHER`: the face other than ``face``;
+    :data:`~.layout.SIDE_SAME`: ``face`` itself (then the iterate ``(cos tau, sin tau)``
+    returned lies on the root's arc, in the region of the bounds);
+    :data:`~.layout.SIDE_UNPROVED`: not proved.  ``r``: the target (:class:`~.geometry.Reduced`).
 
     The bounds of :func:`face_unique_at` (``|phi'| >= m`` where ``|cos tau| <= hm``
     on the arc, ``(X, Y)`` moving at most ``lip`` per radian): the face value
@@ -541,16 +561,17 @@ def other_face(prm, face, alpha, rho, c, Q0, qc, qs, hm, m, lip, f_eps, g_eps, a
     ``(cos tau, sin tau) = (ct, st)`` stop as soon as that holds, usually at
     once, instead of converging.
     """
+    c = prm[P_C]
+    alpha, rho, Q0, qc, qs = r.alpha, r.rho, r.Q0, r.qc, r.qs
     for _ in range(NEWTON_MAX):
         if not abs(ct) <= hm or st * arc <= 0:
-            return 0, ct, st  # not on the arc: the bound does not apply
+            return SIDE_UNPROVED, ct, st  # not on the arc: the bound does not apply
         f = alpha + rho * ct - c * math.sqrt(max(Q0 + qc * ct + qs * st, 0.0))
-        _, _, _, XB, YB = line_at(prm, 1.0, ct, st, Q0, qc, qs, cph, sph, qp0, qp1, qp2, m0, m1, m2,
-                                   e0, e1, e2)
+        _, _, _, XB, YB = line_at(prm, r, 1.0, ct, st)
         g = prm[P_FACE_A] * XB + prm[P_FACE_B] * YB
         if abs(g) * m > lip * (abs(f) + f_eps) + g_eps * m:
-            return (1 if (1 if g > 0 else 2) != face else 2), ct, st
+            return (SIDE_OTHER if (FACE_1 if g > 0 else FACE_2) != face else SIDE_SAME), ct, st
         good, d, ct, st = newton_step(alpha, rho, c, Q0, qc, qs, 1.0, ct, st)
-        if not good or abs(d) <= 1e-15:
-            return 0, ct, st
-    return 0, ct, st
+        if not good or abs(d) <= OTHER_STEP:
+            return SIDE_UNPROVED, ct, st
+    return SIDE_UNPROVED, ct, st

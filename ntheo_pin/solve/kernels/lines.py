@@ -14,6 +14,9 @@ import numpy as np
 from .drivers import face_scalars, lines_solve_one
 from .jit import njit_raising
 from .layout import (
+    FACE_1,
+    FACE_2,
+    FACE_NONE,
     OK_CODE,
     OTHER_FACE_PREF,
     OUT_OF_LIMITS_CODE,
@@ -205,7 +208,7 @@ def limits_rows(prm, T, shift, face, lo, hi, head, residual_tol, singular_tol, t
             continue
         g = prm[P_FACE_A] * math.cos(a2) + prm[P_FACE_B] * math.sin(a2)
         th[n, 0], th[n, 1], res[n], k[n], it[n] = a1, a2, br[j], bk[j], bi[j]
-        code[n], fc[n] = OK_CODE, (1 if g > 0 else (2 if g < 0 else 0))
+        code[n], fc[n] = OK_CODE, (FACE_1 if g > 0 else (FACE_2 if g < 0 else FACE_NONE))
 
 
 @njit_raising

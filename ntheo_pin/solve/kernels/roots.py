@@ -13,7 +13,14 @@ import numpy as np
 
 from .atan2 import atan2
 from .jit import njit
-from .layout import EPS, NEAR_REAL, NEWTON_MAX
+from .layout import (
+    BIQUADRATIC,
+    EPS,
+    NEAR_REAL,
+    NEWTON_MAX,
+    POLY_STEP,
+    QUARTIC_ZERO,
+)
 
 __all__ = ["quad_roots", "cbrt_complex", "quartic_complex", "degree1_starts", "line_count",
            "turn_cs", "poly_root", "cubic_real", "cubic_root", "quartic_real", "pair_off_axis"]
@@ -64,7 +71,7 @@ def quartic_complex(a, b, c, d, z):
     if abs(2.0 * m3 - p) > abs(2.0 * m - p):
         m = m3
     S = np.sqrt(2.0 * m - p)
-    if abs(S) <= 1e-300:
+    if abs(S) <= QUARTIC_ZERO:
         w1, w2 = quad_roots(p, r)
         b1, b2 = np.sqrt(w1), np.sqrt(w2)
         z[0], z[1], z[2], z[3] = b1, -b1, b2, -b2
@@ -193,7 +200,7 @@ def poly_root(a, b, q, d, e, t):
         t -= h
         if last:
             return True, t, nit
-        last = abs(h) <= 1e-8 * (1.0 + abs(t))
+        last = abs(h) <= POLY_STEP * (1.0 + abs(t))
     return False, t, nit
 
 
@@ -255,7 +262,7 @@ def quartic_real(a, b, q, d, e):
     s2 = 2.0 * m - p
     if not ok:
         return -1, 0.0, 0.0, 0.0, 0.0
-    if not s2 > 1e-12 * (abs(p) + abs(m)):  # (nearly) biquadratic, r1 ~ 0: y^2 from a quadratic
+    if not s2 > BIQUADRATIC * (abs(p) + abs(m)):  # (nearly) biquadratic, r1 ~ 0: y^2 from a quadratic
         disc = p * p - 4.0 * r0
         if disc < 0:
             return 0, 0.0, 0.0, 0.0, 0.0
