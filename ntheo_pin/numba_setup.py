@@ -90,7 +90,7 @@ _announced = False
 
 
 def _sources(pkg: Path) -> dict[str, bytes]:
-    """Every ``.py`` file of the package, by its path relative to ``pkg`` (``solve/_kernels.py``)."""
+    """Every ``.py`` file of the package, by its path relative to ``pkg`` (``solve/kernels/drivers.py``)."""
     out = {}
     for root, dirs, files in os.walk(pkg):
         dirs[:] = sorted(d for d in dirs if d != "__pycache__")

@@ -1,6 +1,6 @@
 """Reference backend of the exact solver in vectorised numpy (``backend="numpy"``).
 
-The same algorithm as the compiled kernels of :mod:`._kernels` (derivation in
+The same algorithm as the compiled kernels of :mod:`.kernels` (derivation in
 :mod:`ntheo_pin.solve.exact`), written with whole-array operations over
 candidate slots: 4 quartic roots x 2 branches per target.  It is slower and is
 kept as an independent implementation that the tests compare the kernels

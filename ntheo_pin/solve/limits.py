@@ -121,7 +121,7 @@ def best_pointing(params: dict, T: np.ndarray, limits, backend: str = "auto") ->
         T: ``(N, 3)`` targets in the lines' frame and unit.
         limits: ``(2, 2)`` [[lo1, hi1], [lo2, hi2]] [rad]; infinite = free.
         backend: ``"auto"``/``"numba"``: the compiled search (private module
-            ``_limits_kernels``, about 0.3 ms per target); ``"numpy"``: the
+            ``solve/kernels/limits.py``, about 0.3 ms per target); ``"numpy"``: the
             vectorised reference below (the same search; errors equal to rounding).
 
     Returns:

@@ -179,7 +179,7 @@ def aim_linear(theo, targets: np.ndarray, face: int = 1, *, step_tol: float = ST
             exact diagnosis (:func:`ntheo_pin.solve.exact.aim_exact`), and report
             ``not_converged`` where a solution exists but the iteration missed it.
         backend: ``"auto"``/``"numba"``: one compiled pass per target
-            (the private module ``_linear_kernels``); ``"numpy"``: the vectorised
+            (``solve/kernels/linear.py``); ``"numpy"``: the vectorised
             reference (:func:`gauss_newton`, :func:`finish_rows`,
             :func:`exact_diagnosis`).  Same statuses, angles equal to rounding.
         threads: Threads of the compiled kernel (None: every core); results are

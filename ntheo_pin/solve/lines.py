@@ -26,7 +26,7 @@ from .kernels.layout import OTHER_FACE_PREF, P_FACE_A, P_FACE_B
 from .result import RESIDUAL_TOL, SINGULAR_TOL
 
 __all__ = ["line_params", "aim_face_lines", "forward_lines", "into_limits", "check_lines",
-           "frame_lines", "aim_face_limits", "reachable_face", "limit_representatives",
+           "frame_lines", "reachable_face", "limit_representatives",
            "aim_limits_rows", "OTHER_FACE_PREF"]
 
 
@@ -62,24 +62,6 @@ def aim_face_lines(prm: np.ndarray, T: np.ndarray, face: int, shift: np.ndarray,
     """
     from .kernels.drivers import aim_face_numba
     return aim_face_numba(prm, T, face, residual_tol, singular_tol, shift=shift, threads=None)
-
-
-def aim_face_limits(prm: np.ndarray, T: np.ndarray, face: int, shift: np.ndarray, lo: np.ndarray,
-                    hi: np.ndarray, *, residual_tol: float = RESIDUAL_TOL,
-                    singular_tol: float = SINGULAR_TOL, head: np.ndarray | None = None):
-    """:func:`aim_face_lines`, then its angles :func:`into_limits` ``[lo, hi]`` (two ``(2,)``
-    contiguous float arrays), nearest ``head (2,)`` [rad] (default 0) among representatives.
-
-    Returns:
-        ``(theta (N, 2), inside (N,) bool, residual, range, iterations, code, axis_distance)``.
-    """
-    from .kernels.drivers import aim_face_numba
-    th, res, k, it, code, ad, _, _, _ = aim_face_numba(prm, T, face, residual_tol, singular_tol,
-                                                       shift=shift, threads=None)
-    out, inside = np.empty_like(th), np.empty(th.shape[0], dtype=np.bool_)
-    ref = np.zeros(2) if head is None else np.ascontiguousarray(head, dtype=float)
-    _kernels().limit_rows(th, lo, hi, out, inside, ref)
-    return out, inside, res, k, it, code, ad
 
 
 def aim_limits_rows(prm: np.ndarray, T: np.ndarray, face: int, shift: np.ndarray, lo: np.ndarray,

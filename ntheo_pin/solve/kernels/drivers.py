@@ -13,10 +13,11 @@ import numba
 import numpy as np
 
 from .fast import all_fast, fast_one
-from .general import all_one, face_general, lines_one
+from .general import all_one, face_general, face_scratch, lines_one
 from .geometry import check_pose, estimate
 from .jit import njit, njit_par
 from .layout import (
+    HINT_ALL,
     OK_CODE,
     PAR_CHUNK,
     PRM_SIZE,
@@ -24,9 +25,10 @@ from .layout import (
     UNREACHABLE_CODE,
 )
 
-__all__ = ["face_range", "face_serial", "face_parallel", "lines_range", "all_range", "all_rows",
+__all__ = ["face_row", "face_range", "face_rows", "face_serial", "face_parallel", "lines_range", "all_range",
+           "all_rows",
            "all_gather", "all_pass1_serial", "all_pass1_parallel", "all_pass2_serial",
-           "all_pass2_parallel", "lines_serial", "face_solve_one", "face_scalars",
+           "all_pass2_parallel", "lines_serial", "face_scalars",
            "lines_solve_one", "thread_count", "check_prm", "run_kernel", "solve_numba",
            "aim_face_numba", "aim_all_numba", "runs_serially", "aim_all_serial_numba"]
 
@@ -40,35 +42,49 @@ _ALL_ROWS = (("theta", np.float64, (2,)), ("residual", np.float64, ()), ("range"
 
 
 @njit
-def face_range(prm, T, shift, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl, nf,
-                   gap, fast, lo, hi):
+def face_row(prm, tn, face, residual_tol, singular_tol, rows, n, fast, scratch):
+    """Exact face ``face`` solution of one centred target ``tn`` (3,) into row ``n`` of ``rows``.
+
+    The per-target body of the face kernel: the fused fast path (:func:`~.fast.fast_one`,
+    when ``fast``), then the general path (:func:`~.general.face_general`, with the fast
+    path's hint).  ``rows``, ``scratch``: as :func:`~.general.face_general`.  Also called by
+    the linear model's diagnosis (:mod:`.linear`).
+    """
+    hint = HINT_ALL
+    if fast:
+        ok, a1, a2, rr, kk, nit, adn, g, nlines, cd = fast_one(prm, tn[0], tn[1], tn[2], face, residual_tol,
+                                                               singular_tol)
+        if ok:  # both sigma = +1 lines in front: n_front 2
+            th, res, k, it, code, ad, nl, nf, gap = rows
+            th[n, 0], th[n, 1], res[n], k[n], it[n], code[n], ad[n], nl[n], nf[n], gap[n] = (
+                a1, a2, rr, kk, nit, cd, adn, nlines, 2, g)
+            return
+        hint = cd
+    face_general(prm, tn, face, residual_tol, singular_tol, rows, n, fast, hint, scratch)
+
+
+@njit
+def face_range(prm, T, shift, face, residual_tol, singular_tol, rows, fast, lo, hi):
     """Face 1/2 solution of targets ``T[lo:hi] - shift`` (shift: the centre, so no shifted copy)."""
-    z = np.empty(4, np.complex128)
+    scratch = face_scratch()
     tn = np.empty(3)
-    bt1, bt2, bk, br = np.empty(8), np.empty(8), np.empty(8), np.empty(8)
-    bv, bi = np.empty(8, np.bool_), np.empty(8, np.int64)
-    cand = np.empty((4, 8))
     for n in range(lo, hi):
         tn[0], tn[1], tn[2] = T[n, 0] - shift[0], T[n, 1] - shift[1], T[n, 2] - shift[2]
-        hint = -1
-        if fast:
-            ok, a1, a2, rr, kk, nit, adn, g, nlines, cd = fast_one(prm, tn[0], tn[1], tn[2], face,
-                                                                       residual_tol, singular_tol)
-            if ok:  # both sigma = +1 lines in front: n_front 2
-                th[n, 0], th[n, 1], res[n], k[n], it[n], code[n], ad[n], nl[n], nf[n], gap[n] = (
-                    a1, a2, rr, kk, nit, cd, adn, nlines, 2, g)
-                continue
-            hint = cd
-        face_general(prm, tn, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl, nf,
-                         gap, n, fast, hint, z, bt1, bt2, bk, br, bv, bi, cand)
+        face_row(prm, tn, face, residual_tol, singular_tol, rows, n, fast, scratch)
+
+
+@njit
+def face_rows(th, fl, ints):
+    """The output arrays of :func:`face_row` from ``th (N, 2)``, ``fl (4, N)`` (residual, range,
+    axis distance, gap) and ``ints (4, N)`` (iterations, code, n_lines, n_front)."""
+    return th, fl[0], fl[1], ints[0], ints[1], fl[2], ints[2], ints[3], fl[3]
 
 
 @njit
 def face_serial(prm, T, shift, face, residual_tol, singular_tol, th, fl, ints, fast):
     """Face kernel on every target; ``fl`` (4, N): residual, range, axis distance, gap;
     ``ints`` (4, N): iterations, code, n_lines, n_front."""
-    face_range(prm, T, shift, face, residual_tol, singular_tol, th, fl[0], fl[1], ints[0], ints[1],
-                   fl[2], ints[2], ints[3], fl[3], fast, 0, T.shape[0])
+    face_range(prm, T, shift, face, residual_tol, singular_tol, face_rows(th, fl, ints), fast, 0, T.shape[0])
 
 
 @njit_par
@@ -76,8 +92,8 @@ def face_parallel(prm, T, shift, face, residual_tol, singular_tol, th, fl, ints,
     """:func:`face_serial` over fixed chunks of :data:`PAR_CHUNK` targets in parallel."""
     N = T.shape[0]
     for ci in numba.prange((N + PAR_CHUNK - 1) // PAR_CHUNK):
-        face_range(prm, T, shift, face, residual_tol, singular_tol, th, fl[0], fl[1], ints[0], ints[1],
-                       fl[2], ints[2], ints[3], fl[3], fast, ci * PAR_CHUNK, min(N, ci * PAR_CHUNK + PAR_CHUNK))
+        face_range(prm, T, shift, face, residual_tol, singular_tol, face_rows(th, fl, ints), fast,
+                   ci * PAR_CHUNK, min(N, ci * PAR_CHUNK + PAR_CHUNK))
 
 
 @njit
@@ -238,38 +254,18 @@ def lines_serial(prm, T, residual_tol, singular_tol, t1, t2, k, res, val, it, ad
 
 
 @njit
-def face_solve_one(prm, tn, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl, nf, gap, n,
-                   z, bt1, bt2, bk, br, bv, bi, cand):
-    """Exact face ``face`` solution of one centred target ``tn`` (3,) into row ``n`` of the outputs.
-
-    The per-target body of the face kernel (fused fast path, then the general
-    path); ``z, bt1 .. cand`` are scratch arrays as allocated by
-    :func:`face_range`.  Called by the linear model's diagnosis (:mod:`._linear_kernels`).
-    """
-    ok, a1, a2, rr, kk, nit, adn, g, nlines, cd = fast_one(prm, tn[0], tn[1], tn[2], face, residual_tol,
-                                                               singular_tol)
-    if ok:  # both sigma = +1 lines in front: n_front 2
-        th[n, 0], th[n, 1], res[n], k[n], it[n], code[n], ad[n], nl[n], nf[n], gap[n] = (
-            a1, a2, rr, kk, nit, cd, adn, nlines, 2, g)
-        return
-    face_general(prm, tn, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl, nf, gap,
-                     n, True, cd, z, bt1, bt2, bk, br, bv, bi, cand)
-
-
-@njit
-def face_scalars(prm, tn, face, residual_tol, singular_tol, th, fl, ints, z, bt1, bt2, bk, br, bv, bi, cand):
-    """:func:`face_solve_one` of one centred target ``tn`` (3,) returned as scalars:
+def face_scalars(prm, tn, face, residual_tol, singular_tol, th, fl, ints, scratch):
+    """:func:`face_row` of one centred target ``tn`` (3,) returned as scalars:
     ``(theta1, theta2, residual, range, iterations, code, axis distance, n_front)``.
 
     The fused fast path returns straight away; the general path writes row 0 of the
-    scratch ``th (1, 2)``, ``fl (4, 1)``, ``ints (4, 1)`` (as :func:`face_solve_one`) first.
+    scratch ``th (1, 2)``, ``fl (4, 1)``, ``ints (4, 1)`` (:func:`face_rows`) first.
     """
     ok, a1, a2, rr, kk, nit, adn, g, nlines, cd = fast_one(prm, tn[0], tn[1], tn[2], face, residual_tol,
-                                                               singular_tol)
+                                                           singular_tol)
     if ok:
         return a1, a2, rr, kk, nit, cd, adn, 2
-    face_general(prm, tn, face, residual_tol, singular_tol, th, fl[0], fl[1], ints[0], ints[1], fl[2],
-                     ints[2], ints[3], fl[3], 0, True, cd, z, bt1, bt2, bk, br, bv, bi, cand)
+    face_general(prm, tn, face, residual_tol, singular_tol, face_rows(th, fl, ints), 0, True, cd, scratch)
     return th[0, 0], th[0, 1], fl[0, 0], fl[1, 0], ints[0, 0], ints[1, 0], fl[2, 0], ints[3, 0]
 
 

@@ -226,9 +226,10 @@ def two_branch_lines(prm, r, Qa, cand):
 
 
 @njit
-def fast_face(prm, t0, t1, t2, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl,
-                  nf, gap, n, cand, hint):
-    """Face selection on the certified fast path (:func:`fast_lines`); False -> general path."""
+def fast_face(prm, t0, t1, t2, face, residual_tol, singular_tol, rows, n, cand, hint):
+    """Face selection on the certified fast path (:func:`fast_lines`) into row ``n`` of ``rows``
+    (:func:`~.general.face_general`); False -> general path."""
+    th, res, k, it, code, ad, nl, nf, gap = rows
     okf, ncand, nsig, adn, nlines = fast_lines(prm, t0, t1, t2, singular_tol, cand, hint)
     if not okf:
         return False
@@ -244,8 +245,7 @@ def fast_face(prm, t0, t1, t2, face, residual_tol, singular_tol, th, res, k, it,
                 if j < 0:
                     j = i
     if cnt == 0:
-        return fast_unreachable(prm, t0, t1, t2, face, residual_tol, ncand, cand, th, res, k, it, code,
-                                    ad, nl, nf, gap, n, adn, nlines, nfront)
+        return fast_unreachable(prm, t0, t1, t2, face, residual_tol, ncand, cand, rows, n, adn, nlines, nfront)
     if cnt > 1:
         _, _, ec1, es1, ec2, es2 = estimate_cs(prm, t0, t1, t2, face)
         best = np.inf
@@ -283,8 +283,7 @@ def fast_face(prm, t0, t1, t2, face, residual_tol, singular_tol, th, res, k, it,
 
 
 @njit
-def fast_unreachable(prm, t0, t1, t2, face, residual_tol, ncand, cand, th, res, k, it, code, ad, nl, nf,
-                         gap, n, adn, nlines, nfront):
+def fast_unreachable(prm, t0, t1, t2, face, residual_tol, ncand, cand, rows, n, adn, nlines, nfront):
     """Row n for a target whose certified lines ``cand[:ncand]`` have no front solution on ``face``.
 
     What :func:`face_general` writes then (as :func:`fast_none` for
@@ -293,6 +292,7 @@ def fast_unreachable(prm, t0, t1, t2, face, residual_tol, ncand, cand, th, res, 
     residual check and every front line lie clearly off the face boundary
     (``|A X + B Y| > 1e-9 |(X, Y)|``), else False (the general path decides).
     """
+    th, res, k, it, code, ad, nl, nf, gap = rows
     size = prm[P_SIZE]
     for i in range(ncand):
         X, Y = cand[i, 3], cand[i, 4]

@@ -32,7 +32,7 @@ from .layout import (
 )
 from .roots import degree1_starts, quartic_complex
 
-__all__ = ["quartic_lines", "face_general", "lines_one", "all_one"]
+__all__ = ["face_scratch", "quartic_lines", "face_general", "lines_one", "all_one"]
 
 
 @njit
@@ -96,15 +96,25 @@ def quartic_lines(prm, T, residual_tol, singular_tol, o_t1, o_t2, o_k, o_res, o_
 
 
 @njit
-def face_general(prm, tn, face, residual_tol, singular_tol, th, res, k, it, code, ad, nl, nf, gap,
-                     n, fast, hint, z, bt1, bt2, bk, br, bv, bi, cand):
+def face_scratch():
+    """Scratch arrays of one target's face solution: ``(z (4,) complex, t1, t2, k, res (8,),
+    valid (8,) bool, iterations (8,) int, cand (4, 8))`` (:func:`face_general`)."""
+    return (np.empty(4, np.complex128), np.empty(SLOTS), np.empty(SLOTS), np.empty(SLOTS), np.empty(SLOTS),
+            np.empty(SLOTS, np.bool_), np.empty(SLOTS, np.int64), np.empty((4, SLOTS)))
+
+
+@njit
+def face_general(prm, tn, face, residual_tol, singular_tol, rows, n, fast, hint, scratch):
     # long: face selection over the candidate slots of the quartic path, step for step as select_numpy
     """Face ``face`` solution of target ``tn`` (centred) into row n: fast path, else the quartic path.
 
-    ``hint``: that of :func:`fast_lines` (-1 when unknown).
+    ``hint``: that of :func:`fast_lines` (:data:`~.layout.HINT_ALL` when unknown).  ``rows``:
+    the output arrays ``(theta (N, 2), residual, range, iterations, code, axis distance,
+    n_lines, n_front, root_gap)``; ``scratch``: :func:`face_scratch`.
     """
-    if fast and fast_face(prm, tn[0], tn[1], tn[2], face, residual_tol, singular_tol,
-                              th, res, k, it, code, ad, nl, nf, gap, n, cand, hint):
+    th, res, k, it, code, ad, nl, nf, gap = rows
+    z, bt1, bt2, bk, br, bv, bi, cand = scratch
+    if fast and fast_face(prm, tn[0], tn[1], tn[2], face, residual_tol, singular_tol, rows, n, cand, hint):
         return
     a, sg = quartic_lines(prm, tn, residual_tol, singular_tol, bt1, bt2, bk, br, bv, bi, z)
     ad[n] = a

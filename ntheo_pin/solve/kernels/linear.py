@@ -43,7 +43,8 @@ import numba
 import numpy as np
 
 from .certificates import branch_newton, front_cert
-from .drivers import face_solve_one, run_kernel
+from .drivers import face_row, run_kernel
+from .general import face_scratch
 from .geometry import (
     estimate_cs,
     face_of,
@@ -236,14 +237,12 @@ def _linear_range(prm, T, shift, theta0, face, step_tol, max_iter, residual_tol,
                   diagnose, branch_tol, th, it, code, res, rng, ad, fc, ecode, other, eth, ef, ei, lo, hi):
     # long: estimate, iteration, statuses and the exact diagnosis of one target, in one pass
     """Targets ``T[lo:hi] - shift``: the linear model's rows (and the diagnosis) into the outputs."""
-    z = np.empty(4, np.complex128)
+    scratch = face_scratch()
     tn = np.empty(3)
-    bt1, bt2, bk, br = np.empty(8), np.empty(8), np.empty(8), np.empty(8)
-    bv, bi = np.empty(8, np.bool_), np.empty(8, np.int64)
-    cand = np.empty((4, 8))
     sin_tol = math.sin(branch_tol)
     er, ek, ead, egap = ef[0], ef[1], ef[2], ef[3]
     eit, enl, enf = ei[0], ei[1], ei[2]
+    erows = (eth, er, ek, eit, ecode, ead, enl, enf, egap)
     for n in range(lo, hi):
         t0, t1, t2 = T[n, 0] - shift[0], T[n, 1] - shift[1], T[n, 2] - shift[2]
         if theta0.shape[0] > 0:
@@ -266,8 +265,7 @@ def _linear_range(prm, T, shift, theta0, face, step_tol, max_iter, residual_tol,
             ecode[n] = OK_CODE  # certified: the exact solution of the face is this one
         elif diagnose:
             tn[0], tn[1], tn[2] = t0, t1, t2
-            face_solve_one(prm, tn, face, residual_tol, singular_tol, eth, er, ek, eit, ecode, ead, enl,
-                           enf, egap, n, z, bt1, bt2, bk, br, bv, bi, cand)
+            face_row(prm, tn, face, residual_tol, singular_tol, erows, n, True, scratch)
             if ecode[n] != OK_CODE:
                 st = ecode[n]
             elif st != OK_CODE:

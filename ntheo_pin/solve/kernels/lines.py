@@ -12,6 +12,7 @@ import math
 import numpy as np
 
 from .drivers import face_scalars, lines_solve_one
+from .general import face_scratch
 from .jit import njit_raising
 from .layout import (
     FACE_1,
@@ -161,11 +162,9 @@ def limits_rows(prm, T, shift, face, lo, hi, head, residual_tol, singular_tol, t
                  fc):
     # long: per target the face kernel, the other face's, then every line with the limits, in one pass
     """:func:`aim_limits_rows`, compiled (one pass per target, scratch allocated once)."""
-    z = np.empty(4, np.complex128)
+    scratch = face_scratch()
+    z, bt1, bt2, bk, br, bv, bi, cand = scratch
     tn = np.empty(3)
-    bt1, bt2, bk, br = np.empty(8), np.empty(8), np.empty(8), np.empty(8)
-    bv, bi = np.empty(8, np.bool_), np.empty(8, np.int64)
-    cand = np.empty((4, 8))
     s_th, s_fl, s_int = np.empty((1, 2)), np.empty((4, 1)), np.empty((4, 1), np.int64)
     gap = np.empty(8)
     for n in range(T.shape[0]):
@@ -175,7 +174,7 @@ def limits_rows(prm, T, shift, face, lo, hi, head, residual_tol, singular_tol, t
         e1 = e2 = er = ek = 0.0
         for attempt in range(2):
             r1, r2, rr, kk, nit, c, adn, nf = face_scalars(prm, tn, f, residual_tol, singular_tol, s_th, s_fl,
-                                                       s_int, z, bt1, bt2, bk, br, bv, bi, cand)
+                                                           s_int, scratch)
             ad[n] = adn
             if attempt == 0:
                 it[n] = nit      # a failed row keeps the requested face's count

@@ -20,6 +20,9 @@ from .layout import (
     NEWTON_MAX,
     POLY_STEP,
     QUARTIC_ZERO,
+    TURN_0,
+    TURN_HALF_PI,
+    TURN_PI,
 )
 
 __all__ = ["quad_roots", "cbrt_complex", "quartic_complex", "degree1_starts", "line_count",
@@ -141,7 +144,7 @@ def line_count(alpha, rho, c, Q0, qc, qs):
     K2 = -cc * qs
     L1, L2, L3 = K1, K2, K3
     best = abs(K0 - K1 + K3)
-    turn = 0
+    turn = TURN_0
     for r in range(1, 4):
         M1, M2, M3 = (-K1, -K2, K3) if r == 1 else ((K2, -K1, -K3) if r == 2 else (-K2, K1, -K3))
         v = abs(K0 - M1 + M3)
@@ -172,11 +175,11 @@ def line_count(alpha, rho, c, Q0, qc, qs):
 @njit
 def turn_cs(turn, ct, st, back):
     """``(cos, sin)`` of ``tau - tau0`` (``back`` False) or ``tau' + tau0`` (True); ``tau0`` of ``turn``."""
-    if turn == 0:
+    if turn == TURN_0:
         return ct, st
-    if turn == 1:
+    if turn == TURN_PI:
         return -ct, -st
-    if (turn == 2) != back:  # tau - pi / 2, or tau' - pi / 2
+    if (turn == TURN_HALF_PI) != back:  # tau - pi / 2, or tau' - pi / 2 (else TURN_MINUS_HALF_PI)
         return st, -ct
     return -st, ct
 
