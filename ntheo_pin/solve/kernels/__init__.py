@@ -16,23 +16,27 @@ Modules, bottom first (each imports only those above it):
   in-limit pointing), :mod:`.lines` (raw lines of URDF chains).
 
 Call map: one target of ``theo.aim(T, face=1)`` (numba backend), from the entry point
-to the roots::
+to the roots:
 
+```text
     exact.aim_exact -> exact._aim_numba -> drivers.aim_face_numba -> drivers.run_kernel
-      -> drivers.face_serial | face_parallel -> drivers.face_range (per target):
+      -> drivers.face_serial | face_parallel -> drivers.face_range -> drivers.face_row:
          fast.fast_one                         the usual case, in scalars
-           geometry.reduce_target              alpha, rho, Q0, qc, qs, ... (Reduced)
+           geometry.reduce_target, on_axis     alpha, rho, Q0, qc, qs, ... (Reduced)
            fast.two_arc_lines
              certificates.front_cert           one sigma = +1 root per arc, proved
              certificates.front_root x 2       -> branch_root -> branch_newton -> geometry.newton_step
              geometry.line_at x 2              back-substitution: range, theta1, theta2
            geometry.face_of, estimate_cs, pick_key   face selection
            geometry.check_pose, accepted       the forward-kinematics check
-         else general.face_general (with fast.fast_lines's hint):
-           fast.fast_face -> fast.fast_lines   two-branch case, or the counted lines
-             (fast.count_lines -> roots.line_count, roots.quartic_real, certificates.branch_newton)
+         else general.face_general (with fast_one's hint):
+           fast.fast_face -> fast.fast_lines   two_arc_lines again (unless the hint says count),
+                                               the two-branch case, or the counted lines
+                                               (fast.count_lines -> roots.line_count,
+                                               roots.quartic_real, certificates.branch_newton)
            else general.quartic_lines          roots.quartic_complex (or roots.degree1_starts),
                                                Newton on each branch, check, dedup
+```
 
 Every kernel module is hashed into the cache key of :mod:`ntheo_pin.numba_setup`
 (moving code never runs a stale kernel).  Import the modules where a compiled kernel

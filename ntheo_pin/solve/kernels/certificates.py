@@ -34,8 +34,8 @@ __all__ = ["front_cert", "refined_arcs", "branch_arcs", "branch_newton", "front_
 def front_cert(alpha, rho, c, b, Q0, qc, qs):
     """Certificate of the usual case: the front lines are two sigma = +1 roots, one per arc of tau.
 
-    Returns ``(case, lo, hi, hm, Qa, sQmin, sQmax, n_lines)``.  ``Q(tau) = Q0 + qc cos
-    tau + qs sin tau`` lies in ``[Qmin, Qmax] = [Q0 - Qa, Q0 + Qa]``.  If
+    Returns ``(case, lo, hi, hm, Qa, sQmin, sQmax, n_lines)``.  ``Q(tau) = Q0 + qc cos tau + qs sin tau`` lies in
+    ``[Qmin, Qmax] = [Q0 - Qa, Q0 + Qa]``.  If
     ``Qmin > 0`` and ``sQmin = sqrt(Qmin) > |b|``, every sigma = +1 line
     (``s = -b + sqrt(Q) > 0``) has the target in front and every sigma = -1
     line behind.  A sigma = +1 root has ``cos tau = C0 + c sqrt(Q) / rho``
@@ -177,8 +177,8 @@ def branch_newton(alpha, rho, c, Q0, qc, qs, sig, ct, st):
 def front_root(alpha, rho, c, Q0, qc, qs, lo, hi, arc):
     """The sigma = +1 root on arc ``arc`` (+1 or -1: the sign of sin tau) certified by :func:`front_cert`.
 
-    :func:`branch_root` from ``[lo, hi]``.  Returns ``(ok, cos tau, sin tau,
-    iterations)``; ok False (a failed step, no convergence, a root off the arc
+    :func:`branch_root` from ``[lo, hi]``.  Returns ``(ok, cos tau, sin tau, iterations)``; ok False (a failed step,
+    no convergence, a root off the arc
     or outside ``[lo, hi]``) sends the caller to the general path.  On the
     certificate's arcs ``|phi'| >= rho smin / 2`` and ``|phi''|`` is of order
     rho, so after a step below ``FAST_STEP`` the next would be below
@@ -197,8 +197,8 @@ def branch_root(alpha, rho, c, Q0, qc, qs, lo, hi, arc, sig):
     ``rho x + alpha - sig c sqrt(Q(x))`` in ``x = cos tau`` from the middle
     (clipped to the interval; usually within 1e-9 of the root, so that one step
     in tau is enough); then Newton steps in tau (:func:`newton_step`) until one
-    is below ``FAST_STEP``.  Returns ``(converged, cos tau, sin tau,
-    iterations)``; the caller decides what the root proves.
+    is below ``FAST_STEP``.  Returns ``(converged, cos tau, sin tau, iterations)``; the caller decides what the root
+    proves.
     """
     cs = 0.5 * (lo + hi)
     if hi - lo > WIDE_START:  # a wide interval: one Newton step in x = cos tau first

@@ -67,10 +67,20 @@ def face_row(prm, tn, face, residual_tol, singular_tol, rows, n, fast, scratch):
 def face_range(prm, T, shift, face, residual_tol, singular_tol, rows, fast, lo, hi):
     """Face 1/2 solution of targets ``T[lo:hi] - shift`` (shift: the centre, so no shifted copy)."""
     scratch = face_scratch()
+    th, res, k, it, code, ad, nl, nf, gap = rows
     tn = np.empty(3)
     for n in range(lo, hi):
         tn[0], tn[1], tn[2] = T[n, 0] - shift[0], T[n, 1] - shift[1], T[n, 2] - shift[2]
-        face_row(prm, tn, face, residual_tol, singular_tol, rows, n, fast, scratch)
+        hint = HINT_ALL
+        if fast:  # face_row's body, written in the loop as before (no call per target)
+            ok, a1, a2, rr, kk, nit, adn, g, nlines, cd = fast_one(prm, tn[0], tn[1], tn[2], face,
+                                                                   residual_tol, singular_tol)
+            if ok:  # both sigma = +1 lines in front: n_front 2
+                th[n, 0], th[n, 1], res[n], k[n], it[n], code[n], ad[n], nl[n], nf[n], gap[n] = (
+                    a1, a2, rr, kk, nit, cd, adn, nlines, 2, g)
+                continue
+            hint = cd
+        face_general(prm, tn, face, residual_tol, singular_tol, rows, n, fast, hint, scratch)
 
 
 @njit
@@ -344,8 +354,8 @@ def aim_face_numba(prm, T, face, residual_tol, singular_tol, fast=True, shift=No
                    out=None):
     """Face kernel on targets ``T - shift`` (``shift`` (3,), default 0).
 
-    Returns ``(theta (N, 2), residual, range, iterations, code, axis_distance,
-    n_lines, n_front, root_gap)``; ``code`` indexes :data:`STATUSES`.  ``out``:
+    Returns ``(theta (N, 2), residual, range, iterations, code, axis_distance, n_lines, n_front, root_gap)``;
+    ``code`` indexes :data:`STATUSES`.  ``out``:
     optional preallocated ``(theta, floats (4, N), ints (4, N))`` (floats:
     residual, range, axis distance, gap; ints: iterations, code, n_lines, n_front).
     """
@@ -364,10 +374,10 @@ def aim_face_numba(prm, T, face, residual_tol, singular_tol, fast=True, shift=No
 def aim_all_numba(prm, T, residual_tol, singular_tol, threads=1, fast=True, start=0):
     """Face "all" on centred targets ``T`` (N, 3): rows ordered by target, face, theta1.
 
-    Returns a dict of row arrays ``theta (M, 2), residual, range, iterations,
-    code, face, index (start + target), axis_distance, n_lines, n_front,
-    root_gap``; a target without a front solution gets one row (its status,
-    face 0, the face-1 orthogonal estimate as theta).
+    Returns a dict of row arrays ``theta (M, 2)``, ``residual``, ``range``, ``iterations``,
+    ``code``, ``face``, ``index`` (start + target), ``axis_distance``, ``n_lines``, ``n_front``,
+    ``root_gap``; a target without a front solution gets one row (its status, face 0, the
+    face-1 orthogonal estimate as theta).
     """
     N = T.shape[0]
     T = np.ascontiguousarray(T, dtype=float)

@@ -168,9 +168,9 @@ def two_arc_lines(prm, r):
 
     :func:`~.certificates.front_cert` proves that the front lines are the two sigma = +1
     roots, one per arc (the sigma = -1 lines behind the laser), and
-    :func:`~.certificates.front_root` finds each (arc +1 first).  Returns ``(state,
-    n_lines, Qa, line A, line B)``, each line ``(s (= range k), cos t1, sin t1, X, Y,
-    iterations)`` with ``theta2 = atan2(Y, X)``; ``state``: :data:`~.layout.CASE_CERTIFIED`
+    :func:`~.certificates.front_root` finds each (arc +1 first).  Returns ``(state, n_lines, Qa, line A, line B)``,
+    each line ``(s (= range k), cos t1, sin t1, X, Y, iterations)`` with ``theta2 = atan2(Y, X)``; ``state``:
+    :data:`~.layout.CASE_CERTIFIED`
     (both lines found; also on refined arcs), :data:`~.layout.CASE_TWO_BRANCH`
     (sigma = -1 lines may be in front: the two-branch certificate, :func:`two_branch_lines`,
     with this ``Qa``), :data:`~.layout.CASE_NONE` (no certificate, or a root failed: count
@@ -321,8 +321,8 @@ def fast_one(prm, t0, t1, t2, face, residual_tol, singular_tol):
     # long: the certified fast path fused into straight-line code (two arcs unrolled, no scratch)
     """The usual case of :func:`fast_face` as straight-line code, in scalars.
 
-    Returns ``(ok, theta1, theta2, residual, range, iterations, axis distance,
-    root gap, n_lines, code)``; ``n_front`` 2; code ok, or unreachable when both
+    Returns ``(ok, theta1, theta2, residual, range, iterations, axis distance, root gap, n_lines, code)``;
+    ``n_front`` 2; code ok, or unreachable when both
     front lines are on the other face (:func:`fast_none`).  ok False
     -> :func:`face_general`, with ``code`` the hint of :func:`fast_lines`
     (0: no certificate, or its roots failed: count the lines at once; -1: all

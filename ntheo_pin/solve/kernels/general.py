@@ -97,8 +97,9 @@ def quartic_lines(prm, T, residual_tol, singular_tol, o_t1, o_t2, o_k, o_res, o_
 
 @njit
 def face_scratch():
-    """Scratch arrays of one target's face solution: ``(z (4,) complex, t1, t2, k, res (8,),
-    valid (8,) bool, iterations (8,) int, cand (4, 8))`` (:func:`face_general`)."""
+    """Scratch arrays of one target's face solution:
+    ``(z (4,) complex, t1, t2, k, res (8,), valid (8,) bool, iterations (8,) int, cand (4, 8))``
+    (:func:`face_general`)."""
     return (np.empty(4, np.complex128), np.empty(SLOTS), np.empty(SLOTS), np.empty(SLOTS), np.empty(SLOTS),
             np.empty(SLOTS, np.bool_), np.empty(SLOTS, np.int64), np.empty((4, SLOTS)))
 
@@ -109,8 +110,9 @@ def face_general(prm, tn, face, residual_tol, singular_tol, rows, n, fast, hint,
     """Face ``face`` solution of target ``tn`` (centred) into row n: fast path, else the quartic path.
 
     ``hint``: that of :func:`fast_lines` (:data:`~.layout.HINT_ALL` when unknown).  ``rows``:
-    the output arrays ``(theta (N, 2), residual, range, iterations, code, axis distance,
-    n_lines, n_front, root_gap)``; ``scratch``: :func:`face_scratch`.
+    the output arrays
+    ``(theta (N, 2), residual, range, iterations, code, axis distance, n_lines, n_front, root_gap)``; ``scratch``:
+    :func:`face_scratch`.
     """
     th, res, k, it, code, ad, nl, nf, gap = rows
     z, bt1, bt2, bk, br, bv, bi, cand = scratch

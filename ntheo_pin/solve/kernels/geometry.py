@@ -40,7 +40,7 @@ from .layout import (
     SQRT_FLOOR,
 )
 
-__all__ = ["Reduced", "accepted", "on_axis", "vec", "wrap", "rotate", "check_pose", "about3", "estimate_cs",
+__all__ = ["Reduced", "accepted", "on_axis", "wrap", "rotate", "check_pose", "about3", "estimate_cs",
            "estimate", "pick_key", "face_of", "reduce_target", "newton_step", "line_at"]
 
 
@@ -53,12 +53,6 @@ Reduced = namedtuple("Reduced", ["ad", "dist", "rho", "alpha", "cph", "sph", "Q0
 
 #: :func:`ntheo_pin.solve.kernels.layout.accepted`, compiled (one test for the kernels and numpy).
 accepted = njit(layout.accepted)
-
-
-@njit
-def vec(prm, i):
-    """The 3-vector ``prm[i:i + 3]`` as a tuple (``i`` one of the vector slots of :mod:`.layout`)."""
-    return prm[i], prm[i + 1], prm[i + 2]
 
 
 @njit
@@ -80,13 +74,13 @@ def rotate(w0, w1_, w2_, c, s, x0, x1, x2):
 @njit
 def check_pose(prm, t0, t1, t2, c1, s1, c2, s2):
     """Range k and residual |(T - P) x V| at (cos, sin) of theta (eqs. 9-12)."""
-    w1, p1, w2, p2, vl, pl = vec(prm, P_W1), vec(prm, P_P1), vec(prm, P_W2), vec(prm, P_P2), vec(prm, P_VL), \
-        vec(prm, P_PL)
-    a0, a1, a2 = rotate(w2[0], w2[1], w2[2], c2, s2, pl[0] - p2[0], pl[1] - p2[1], pl[2] - p2[2])
-    P0, P1, P2 = rotate(w1[0], w1[1], w1[2], c1, s1, a0 + p2[0] - p1[0], a1 + p2[1] - p1[1], a2 + p2[2] - p1[2])
-    v0, v1, v2 = rotate(w2[0], w2[1], w2[2], c2, s2, vl[0], vl[1], vl[2])
-    V0, V1, V2 = rotate(w1[0], w1[1], w1[2], c1, s1, v0, v1, v2)
-    D0, D1, D2 = t0 - P0 - p1[0], t1 - P1 - p1[1], t2 - P2 - p1[2]
+    a0, a1, a2 = rotate(prm[P_W2], prm[P_W2 + 1], prm[P_W2 + 2], c2, s2, prm[P_PL] - prm[P_P2],
+                        prm[P_PL + 1] - prm[P_P2 + 1], prm[P_PL + 2] - prm[P_P2 + 2])
+    P0, P1, P2 = rotate(prm[P_W1], prm[P_W1 + 1], prm[P_W1 + 2], c1, s1, a0 + prm[P_P2] - prm[P_P1],
+                        a1 + prm[P_P2 + 1] - prm[P_P1 + 1], a2 + prm[P_P2 + 2] - prm[P_P1 + 2])
+    v0, v1, v2 = rotate(prm[P_W2], prm[P_W2 + 1], prm[P_W2 + 2], c2, s2, prm[P_VL], prm[P_VL + 1], prm[P_VL + 2])
+    V0, V1, V2 = rotate(prm[P_W1], prm[P_W1 + 1], prm[P_W1 + 2], c1, s1, v0, v1, v2)
+    D0, D1, D2 = t0 - P0 - prm[P_P1], t1 - P1 - prm[P_P1 + 1], t2 - P2 - prm[P_P1 + 2]
     k = D0 * V0 + D1 * V1 + D2 * V2
     r0 = D1 * V2 - D2 * V1
     r1 = D2 * V0 - D0 * V2
@@ -119,15 +113,14 @@ def estimate_cs(prm, t0, t1, t2, face):
     """
     w10, w11, w12, w20, w21, w22 = prm[P_W1], prm[P_W1 + 1], prm[P_W1 + 2], prm[P_W2], prm[P_W2 + 1], prm[P_W2 + 2]
     c12 = prm[P_C12]
-    C = vec(prm, P_CENTRE)
-    u0, u1, u2 = t0 - C[0], t1 - C[1], t2 - C[2]  # not normalised: the angles are scale-free
+    u0, u1, u2 = t0 - prm[P_CENTRE], t1 - prm[P_CENTRE + 1], t2 - prm[P_CENTRE + 2]  # not normalised
     n = math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
     if not n > 0:
         n = 1.0
     # orthonormal basis e1 = w1, e2 = nn x w1, nn = (w1 x w2) / s (no 1 - c^2 cancellation)
     s = prm[P_SN]
-    nn0, nn1, nn2 = vec(prm, P_NN)
-    e0, e1, e2 = vec(prm, P_E2)
+    nn0, nn1, nn2 = prm[P_NN], prm[P_NN + 1], prm[P_NN + 2]
+    e0, e1, e2 = prm[P_E2], prm[P_E2 + 1], prm[P_E2 + 2]
     x = (u0 * w10 + u1 * w11 + u2 * w12) / n
     y = (prm[P_C] - c12 * x) / s
     g = math.sqrt(max(1.0 - x * x - y * y, 0.0))
@@ -154,8 +147,8 @@ def estimate(prm, t0, t1, t2, face):
 def pick_key(ec1, es1, ec2, es2, c1, s1, X, Y):
     """Squared angular distance of a line from the orthogonal estimate, for face selection.
 
-    The estimate as ``(cos, sin)`` of its two angles, the line as ``(cos t1,
-    sin t1)`` and ``(X, Y)`` with ``theta2 = atan2(Y, X)``: each difference
+    The estimate as ``(cos, sin)`` of its two angles, the line as ``(cos t1, sin t1)`` and ``(X, Y)`` with
+    ``theta2 = atan2(Y, X)``: each difference
     is the atan2 of a cross and a dot product (in (-pi, pi], no wrap).
     """
     d1 = atan2(s1 * ec1 - c1 * es1, c1 * ec1 + s1 * es1)
@@ -174,8 +167,9 @@ def face_of(prm, X, Y):
 def reduce_target(prm, t0, t1, t2):
     """Per-target constants of the scalar equation (derivation in :mod:`ntheo_pin.solve.exact`).
 
-    Returns :class:`Reduced` ``(axis distance, |T - P1|, rho, alpha, cos ph, sin ph, Q0, qc,
-    qs, q_perp (3), m (3), e (3))``: ``u = alpha + rho cos(tau)``,
+    Returns :class:`Reduced`
+    ``(axis distance, |T - P1|, rho, alpha, cos ph, sin ph, Q0, qc, qs, q_perp (3), m (3), e (3))``:
+    ``u = alpha + rho cos(tau)``,
     ``Q = Q0 + qc cos(tau) + qs sin(tau)``, ``tau = t1 - ph``.
     """
     c, h0, b = prm[P_C], prm[P_H0], prm[P_B]
@@ -206,8 +200,8 @@ def reduce_target(prm, t0, t1, t2):
 
 @njit
 def on_axis(prm, r, singular_tol):
-    """True for a target on the vertical axis (axis distance <= ``singular_tol max(|T - P1|,
-    size)``) or where ``rho`` vanishes: every theta1 is a solution or none is."""
+    """True for a target on the vertical axis (axis distance <= ``singular_tol max(|T - P1|, size)``) or where
+    ``rho`` vanishes: every theta1 is a solution or none is."""
     return r.ad <= singular_tol * max(r.dist, prm[P_SIZE]) or not r.rho > 0
 
 
@@ -235,8 +229,8 @@ def newton_step(alpha, rho, c, Q0, qc, qs, sig, ct, st):
 
 @njit
 def line_at(prm, r, sig, ct, st):
-    """Back-substitution at a root tau of target ``r`` (:class:`Reduced`): ``(s = k, cos t1,
-    sin t1, X, Y)``, theta2 = atan2(Y, X).
+    """Back-substitution at a root tau of target ``r`` (:class:`Reduced`): ``(s = k, cos t1, sin t1, X, Y)``, theta2
+    = atan2(Y, X).
 
     ``s = -b + sigma sqrt(Q)``; theta2 by subproblem 1, the angle about w2 from
     ``PL + s VL - P2`` to ``T'(t1) - P2``.

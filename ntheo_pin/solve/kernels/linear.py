@@ -54,7 +54,6 @@ from .geometry import (
     pick_key,
     reduce_target,
     rotate,
-    vec,
     wrap,
 )
 from .jit import njit, njit_par
@@ -135,11 +134,11 @@ def _wrap_near(a):
 @njit
 def _alidade(prm, t0, t1, t2, c1, s1, c2, s2):
     """``D' = T' - X`` and ``V'`` in the alidade frame (module docstring), and X - P1, X - P2."""
-    w1, p1, w2, p2, vl, pl = vec(prm, P_W1), vec(prm, P_P1), vec(prm, P_W2), vec(prm, P_P2), vec(prm, P_VL), \
-        vec(prm, P_PL)
-    q0, q1, q2 = rotate(w1[0], w1[1], w1[2], c1, -s1, t0 - p1[0], t1 - p1[1], t2 - p1[2])
-    x0, x1, x2 = rotate(w2[0], w2[1], w2[2], c2, s2, pl[0] - p2[0], pl[1] - p2[1], pl[2] - p2[2])
-    v0, v1, v2 = rotate(w2[0], w2[1], w2[2], c2, s2, vl[0], vl[1], vl[2])
+    q0, q1, q2 = rotate(prm[P_W1], prm[P_W1 + 1], prm[P_W1 + 2], c1, -s1, t0 - prm[P_P1], t1 - prm[P_P1 + 1],
+                        t2 - prm[P_P1 + 2])
+    x0, x1, x2 = rotate(prm[P_W2], prm[P_W2 + 1], prm[P_W2 + 2], c2, s2, prm[P_PL] - prm[P_P2],
+                        prm[P_PL + 1] - prm[P_P2 + 1], prm[P_PL + 2] - prm[P_P2 + 2])
+    v0, v1, v2 = rotate(prm[P_W2], prm[P_W2 + 1], prm[P_W2 + 2], c2, s2, prm[P_VL], prm[P_VL + 1], prm[P_VL + 2])
     # X - P1 = x + P2 - P1; D' = (q + P1) - (x + P2)
     a0, a1, a2 = x0 + prm[P_P2] - prm[P_P1], x1 + prm[P_P2 + 1] - prm[P_P1 + 1], x2 + prm[P_P2 + 2] - prm[P_P1 + 2]
     return q0 - a0, q1 - a1, q2 - a2, v0, v1, v2, a0, a1, a2, x0, x1, x2
@@ -161,8 +160,8 @@ def _gauss_newton(prm, t0, t1, t2, q1, q2, c1, s1, c2, s2, step_tol, max_iter):
 
     Stops when the largest step component is <= ``step_tol`` (converged), when
     ``J^T J`` is singular or not finite, when the step is not finite, or after
-    ``max_iter`` steps.  Returns ``(q1, q2 not wrapped, iterations, converged,
-    cos q1, sin q1, cos q2, sin q2, rr, k)`` (cos, sin carried by the
+    ``max_iter`` steps.  Returns
+    ``(q1, q2 not wrapped, iterations, converged, cos q1, sin q1, cos q2, sin q2, rr, k)`` (cos, sin carried by the
     addition formulas; ``k = D . V`` of the last evaluation, at the pose before
     the last step; ``rr = |r0|^2`` there, or on convergence ``|r0 - J d|^2``, the
     residual after the last step to first order, see :func:`_finish`).
@@ -529,8 +528,8 @@ def line_speed(prm, alpha, rho, c, qd, sQmax, e0, e1, e2, ad):
     """``(L, f_eps, g_eps)``: a bound on ``|d(X, Y)/dtau|`` of :func:`line_at` and rounding slacks.
 
     ``(X, Y)`` is the bilinear projection of ``x = PL + s VL - P2`` and
-    ``y = e + qp cos t1 - m sin t1`` perpendicular to w2 (``|(X, Y)| =
-    |x_perp| |y_perp|``), so it moves at most ``|s'| |y| + |x| |y'|`` per
+    ``y = e + qp cos t1 - m sin t1`` perpendicular to w2 (``|(X, Y)| = |x_perp| |y_perp|``), so it moves at most
+    ``|s'| |y| + |x| |y'|`` per
     radian of tau, with ``|s'| <= qd = Qa / (2 sqrt(Qmin))``, ``|y| <= |e| + ad``
     (``|e| <= |e0| + |e1| + |e2|``), ``|y'| = ad`` (``qp`` and ``m`` are
     orthogonal, both of length ad) and ``|x| <= |PL - P2| + |b| + sqrt(Qmax)``.

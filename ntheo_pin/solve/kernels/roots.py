@@ -120,16 +120,16 @@ def line_count(alpha, rho, c, Q0, qc, qs):
     2, 3: ``tau0`` = 0, pi, pi / 2, -pi / 2; :func:`turn_cs`) and the
     bound E on the error of each scaled coefficient.
 
-    The lines are the real roots of ``F(tau) = u^2 - c^2 Q = K0 + K1 cos tau +
-    K2 sin tau + K3 cos 2 tau`` (:mod:`ntheo_pin.solve.exact`; F > 0 where
+    The lines are the real roots of ``F(tau) = u^2 - c^2 Q = K0 + K1 cos tau + K2 sin tau + K3 cos 2 tau``
+    (:mod:`ntheo_pin.solve.exact`; F > 0 where
     Q < 0, so every real root is a line).  Turned by a quarter turn ``tau0``
     (the one of the largest ``|F(tau0 + pi)|``) and written in
     ``t = tan((tau - tau0) / 2)``, ``(1 + t^2)^2 F`` is the real quartic
     ``(K0 - L1 + L3) t^4 + 2 L2 t^3 + (2 K0 - 6 L3) t^2 + 2 L2 t + K0 + L1 + L3``
     (``L`` the turned ``K``), whose leading coefficient ``F(tau0 + pi)`` is not
     zero: its real roots are the lines, one to one.  Discriminant ``D < 0``: two
-    real roots; ``D > 0``: four (when ``8 a c - 3 b^2 < 0`` and ``64 a^3 e -
-    16 a^2 c^2 + 16 a b^2 c - 16 a^2 b d - 3 b^4 < 0``) or none.  The sign of D
+    real roots; ``D > 0``: four (when ``8 a c - 3 b^2 < 0`` and
+    ``64 a^3 e - 16 a^2 c^2 + 16 a b^2 c - 16 a^2 b d - 3 b^4 < 0``) or none.  The sign of D
     is trusted only beyond a bound on its rounding: coefficients scaled to
     ``max = 1``, each with an absolute error below ``E`` (16 ulps of the size
     of the terms of F), D moves by less than ``1069 (7 E + 40 eps)`` (1069:
@@ -211,8 +211,8 @@ def poly_root(a, b, q, d, e, t):
 def cubic_real(a, b, c, d):
     """The real roots of ``a t^3 + b t^2 + c t + d`` (a != 0) in closed form: ``(n, t0, t1, t2)``, t0 the largest.
 
-    Depressed cubic ``y^3 + p y + r`` (``t = y - b / (3 a)``): where ``(r / 2)^2 +
-    (p / 3)^3 > 0`` one real root (n = 1) by Cardano's formula in its
+    Depressed cubic ``y^3 + p y + r`` (``t = y - b / (3 a)``): where ``(r / 2)^2 + (p / 3)^3 > 0`` one real root (n
+    = 1) by Cardano's formula in its
     cancellation-free form, else three (n = 3) by the trigonometric form.
     Unpolished.
     """
@@ -246,12 +246,12 @@ def quartic_real(a, b, q, d, e):
     """The real roots of ``a t^4 + b t^3 + q t^2 + d t + e`` (a != 0) by Ferrari's method in real numbers.
 
     Depressed (``t = y - b / (4 a)``): ``y^4 + p y^2 + r1 y + r0``; with m the
-    largest real root of the resolvent cubic ``m^3 - (p / 2) m^2 - r0 m + p r0 / 2
-    - r1^2 / 8`` (:func:`cubic_root`; m > p / 2), ``s = sqrt(2 m - p)``,
-    ``(y^2 + m)^2 = (s y - r1 / (2 s))^2``: the quadratics ``y^2 -+ s y + m +-
-    r1 / (2 s)``, each solved without cancellation; where ``2 m - p`` vanishes
-    (``r1`` = 0: biquadratic) ``y^2`` from its quadratic.  Returns ``(n, t0, t1, t2,
-    t3)``, the n real roots first; n = -1 where the method breaks down (then no
+    largest real root of the resolvent cubic ``m^3 - (p / 2) m^2 - r0 m + p r0 / 2 - r1^2 / 8`` (:func:`cubic_root`;
+    m > p / 2), ``s = sqrt(2 m - p)``,
+    ``(y^2 + m)^2 = (s y - r1 / (2 s))^2``: the quadratics ``y^2 -+ s y + m +- r1 / (2 s)``, each solved without
+    cancellation; where ``2 m - p`` vanishes
+    (``r1`` = 0: biquadratic) ``y^2`` from its quadratic.  Returns ``(n, t0, t1, t2, t3)``, the n real roots first;
+    n = -1 where the method breaks down (then no
     answer).  Accurate to a few ulps of the coefficients' scale divided by the
     derivative at the root, not better: the caller polishes.
     """
