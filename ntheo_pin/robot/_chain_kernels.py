@@ -12,7 +12,8 @@ import math
 import numba
 import numpy as np
 
-from ..solve.lines import limit_rows
+from ..solve.kernels.geometry import accepted
+from ..solve.kernels.lines import limit_rows
 from ..solve.result import STATUSES
 
 __all__ = ["posture_configs", "finish_one"]
@@ -76,8 +77,8 @@ def finish_one(th, res, k, code, lo, hi, size, residual_tol, q_base, head, theta
 
     ``th (1, 2)``, ``res, k, code (1,)``: :func:`ntheo_pin.solve.lines.aim_face_lines`
     output; ``lo, hi (2,)`` the joint limits; ``size`` the lines' size
-    (``prm[18]``); ``head`` as in :func:`posture_configs`.  Writes ``theta (1, 2)``
-    (moved into the limits, :func:`ntheo_pin.solve.lines.limit_rows`) and
+    (``prm[P_SIZE]``); ``head`` as in :func:`posture_configs`.  Writes ``theta (1, 2)``
+    (moved into the limits, :func:`ntheo_pin.solve.kernels.lines.limit_rows`) and
     ``Q (1, nq)`` (``q_base`` with the head at ``theta``); ``ref (2,)`` the head's angles
     in q [rad] (of several in-limit representatives the nearest is taken).
 
@@ -92,7 +93,7 @@ def finish_one(th, res, k, code, lo, hi, size, residual_tol, q_base, head, theta
     if c == _OK:
         if not inside[0]:
             return -1
-        if not (res[0] <= residual_tol * max(abs(k[0]), size) and k[0] > 0):
+        if not (accepted(res[0], k[0], residual_tol, size) and k[0] > 0):
             c = _NOT_CONVERGED
     else:       # unreachable, or on the pan axis (theta1 free): the general path decides
         return -1

@@ -87,13 +87,15 @@ Near-parallel vertical and horizontal axes: ``1 - (w1.w2)^2`` enters only as
 every candidate is checked by the forward kinematics, so degenerate cases
 end in a status with finite angles and residual, never NaN.
 
-Implementation: a compiled numba kernel when numba is importable
-(the private module ``solve/_kernels.py``; one pass per target, no temporaries; for face
-1/2 a certified quartic-free fast path, ``_nb_fast_face``, with the quartic
-path as fallback), else the same
-algorithm in vectorised numpy (``backend="numpy"``, or environment variable
-``NTHEO_PIN_NO_NUMBA=1``); both give the same statuses and agree to rounding
-(tested).  The numpy path and the parallel ``face="all"`` work in chunks of
+Implementation: two backends with the same statuses, agreeing to rounding (tested).
+``backend="numba"`` (also ``"auto"``, the default): compiled kernels (the package
+:mod:`ntheo_pin.solve.kernels`; numba is a required dependency, imported at the first
+call that runs a kernel); one pass per target, no temporaries; for face 1/2 a certified
+quartic-free fast path (``kernels.fast``) with the quartic path as fallback
+(``kernels.general``).  ``backend="numpy"``: the same algorithm in vectorised numpy
+(:mod:`._reference`), which never imports numba (nor do the post-passes of its rows:
+targets on the vertical axis, best in-limit pointing), so that a few rows cost no
+compiler start-up.  The numpy path and the parallel ``face="all"`` work in chunks of
 ``CHUNK`` targets to bound memory; on one thread ``face="all"`` is one
 compiled pass straight into the result rows (``aim_all_serial_numba``), the
 same per-target code and the same rows.
@@ -110,22 +112,10 @@ from ..core.instrument import Instrument
 from ..core.kinematics import face_coefficients, faces_of_theta2, forward
 from ..core.lie import dot
 from ..errors import SolverError
-from ._kernels import (
-    AMBIGUOUS,
-    CIRCLE_TOL,
-    DEDUP_TOL,
-    OK_CODE,
-    SINGULAR_CODE,
-    UNREACHABLE_CODE,
-    aim_all_numba,
-    aim_all_serial_numba,
-    aim_face_numba,
-    runs_serially,
-    solve_numba,
-)
 from ._reference import candidate_gap, select_numpy, solve_numpy
 from .axis import axis_all_rows, axis_face_rows, theta1_hints
 from .estimate import orthogonal_estimate
+from .kernels.layout import AMBIGUOUS, CIRCLE_TOL, DEDUP_TOL, OK_CODE, SINGULAR_CODE, UNREACHABLE_CODE
 from .limits import best_effort_rows, missed_rows
 from .options import check_aim_options, check_face
 from .result import (
@@ -155,6 +145,13 @@ CHUNK = 65536
 STATUS_NAMES = np.array(STATUSES, dtype="<U13")
 #: ``FACE_OF_CODE[face][code]``: the face of a row of status ``code`` (0 unless ok).
 FACE_OF_CODE = {f: np.array([f if s == "ok" else 0 for s in STATUSES], np.int64) for f in (1, 2)}
+
+def _drivers():
+    """The compiled kernels' entry points (:mod:`.kernels.drivers`), imported at the first call
+    that runs one: importing numba costs about 0.3 s, the numpy backend never pays it."""
+    from .kernels import drivers
+    return drivers
+
 
 def kernel_params(theo) -> np.ndarray:
     """Instrument constants packed for the kernels, (40,) float.
@@ -226,7 +223,7 @@ def solve_lines(theo, targets: np.ndarray, *, residual_tol: float = RESIDUAL_TOL
         ``t1, t2, k, res, valid, it`` to ``(N, 8)`` arrays of candidate slots (``valid`` marks
         distinct accepted lines; k is the range, negative behind the laser).
         The numba backend also gives ``gap (N, 8)`` and ``n_lines (N,)``: its
-        certified fast path (in the private module ``solve/_kernels.py``) may leave out the lines
+        certified fast path (``solve/kernels/fast.py``) may leave out the lines
         it proves to be behind the laser, which ``n_lines`` still counts.
 
     Raises:
@@ -240,7 +237,7 @@ def _lines(theo, T, residual_tol, singular_tol, backend):
     """:func:`solve_lines` for a centred instrument and targets in its frame."""
     prm = kernel_params(theo)
     if backend == "numba":
-        return solve_numba(prm, T, residual_tol, singular_tol)
+        return _drivers().solve_numba(prm, T, residual_tol, singular_tol)
     return solve_numpy(prm, T, residual_tol, singular_tol)
 
 
@@ -348,26 +345,27 @@ def aim_exact(theo, targets: np.ndarray, face: int | str = 1, *,
         hints = theta1_hints(0.0 if hints is None else hints, T0.shape[0])
         if face == "all":
             res = axis_all_rows(theo, theo_c, C, res, hints, residual_tol, lambda T: aim_exact_centred(
-                theo_c, T, "all", residual_tol=residual_tol, singular_tol=0.0, backend=backend, shift=C))
+                theo_c, T, "all", residual_tol=residual_tol, singular_tol=0.0, backend=backend, shift=C),
+                backend)
             axis = np.zeros(0, np.int64)
     _finite(theo_c, T0, C, res)
     apply_limits(theo, res)
     if face != "all" and not default_limits(theo):
         _other_in_limits(theo, theo_c, T0, C, face, res, residual_tol, singular_tol, backend)
     elif face == "all" and not default_limits(theo):
-        res = _all_in_limits(theo, res)
+        res = _all_in_limits(theo, res, backend)
     if face != "all" and not (res.face.all() and default_limits(theo)):   # missed rows: the best pointing
-        best_effort_rows(theo, res, missed_rows(res), int(face))
+        best_effort_rows(theo, res, missed_rows(res), int(face), backend)
     if axis.size:
         assert hints is not None
         axis_face_rows(theo, theo_c, C, res, axis, int(face), hints, residual_tol,
-                       lambda rows: _near_axis(theo, theo_c, C, T0[rows], face, residual_tol, backend))
+                       lambda rows: _near_axis(theo, theo_c, C, T0[rows], face, residual_tol, backend), backend)
     close_range(theo, res)
     set_pointing_error(res)
     return res
 
 
-def _all_in_limits(theo, res: AimResult) -> AimResult:
+def _all_in_limits(theo, res: AimResult, backend: str) -> AimResult:
     """``face="all"`` with limits: the in-limit solutions only; a target whose solutions all lie
     outside gets one ``out_of_limits`` row with the best in-limit pointing of either face, face 0
     (as the URDF chain's ``face="all"``)."""
@@ -385,7 +383,7 @@ def _all_in_limits(theo, res: AimResult) -> AimResult:
     for key, col in list(res.extra.items()):
         if isinstance(col, np.ndarray) and col.shape[:1] == (M,):
             res.extra[key] = col[keep]
-    best_effort_rows(theo, res, np.flatnonzero(res.status == "out_of_limits"), 0)
+    best_effort_rows(theo, res, np.flatnonzero(res.status == "out_of_limits"), 0, backend)
     return res
 
 
@@ -468,18 +466,19 @@ def _aim_numba(theo, T, face, residual_tol, singular_tol, shift, threads) -> Aim
     N = T.shape[0]
     prm = kernel_params_cached(theo)
     if face != "all":
-        th, res, k, it, code, ad, nl, nf, gap = aim_face_numba(prm, T, face, residual_tol, singular_tol,
-                                                                shift=shift, threads=threads)
+        th, res, k, it, code, ad, nl, nf, gap = _drivers().aim_face_numba(
+            prm, T, face, residual_tol, singular_tol, shift=shift, threads=threads)
         return AimResult(theta=th, residual=res, range=k, iterations=it,
                          status=STATUS_NAMES[code], face=FACE_OF_CODE[face][code],
                          index=np.arange(N), axis_distance=ad, targets=T, method="exact",
                          extra={"n_lines": nl, "n_front": nf, "root_gap": gap})
-    if runs_serially(N, threads):  # one pass straight into the rows
-        r = aim_all_serial_numba(prm, T, shift, residual_tol, singular_tol)
+    drivers = _drivers()
+    if drivers.runs_serially(N, threads):  # one pass straight into the rows
+        r = drivers.aim_all_serial_numba(prm, T, shift, residual_tol, singular_tol)
         targets = r["targets"]
     else:
         Tc = T if shift is None else T - shift
-        parts = [aim_all_numba(prm, Tc[i:i + CHUNK], residual_tol, singular_tol, threads=threads, start=i)
+        parts = [drivers.aim_all_numba(prm, Tc[i:i + CHUNK], residual_tol, singular_tol, threads=threads, start=i)
                  for i in range(0, max(N, 1), CHUNK)]
         r = parts[0] if len(parts) == 1 else {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
         targets = T[r["index"]]

@@ -39,7 +39,6 @@ import numpy as np
 
 from ..core.kinematics import face_coefficients, forward_params, lines_params, wrap_angle
 from ..core.lie import dot
-from ._limits_kernels import best_pointing_numba
 from .result import AimResult, centred, default_limits
 
 __all__ = ["GRID", "ZOOM", "ROUNDS", "STARTS", "pointing_error", "best_pointing",
@@ -122,7 +121,7 @@ def best_pointing(params: dict, T: np.ndarray, limits, backend: str = "auto") ->
         T: ``(N, 3)`` targets in the lines' frame and unit.
         limits: ``(2, 2)`` [[lo1, hi1], [lo2, hi2]] [rad]; infinite = free.
         backend: ``"auto"``/``"numba"``: the compiled search (private module
-            ``_limits_kernels``, about 0.3 ms per target); ``"numpy"``: the
+            ``solve/kernels/limits.py``, about 0.3 ms per target); ``"numpy"``: the
             vectorised reference below (the same search; errors equal to rounding).
 
     Returns:
@@ -136,6 +135,7 @@ def best_pointing(params: dict, T: np.ndarray, limits, backend: str = "auto") ->
     if backend in ("auto", "numba"):
         L = np.stack([np.asarray(params[k], dtype=float).reshape(3)
                       for k in ("w1", "p1", "w2", "p2", "wl", "pl")])
+        from .kernels.limits import best_pointing_numba
         return best_pointing_numba(L, T, box, GRID, ZOOM, ROUNDS, STARTS)
     if backend != "numpy":
         raise ValueError(f"unknown backend {backend!r}; use 'auto', 'numba' or 'numpy'")
@@ -177,7 +177,7 @@ def missed_rows(res: AimResult) -> np.ndarray:
     return np.flatnonzero((res.status == "out_of_limits") | (res.status == "unreachable"))
 
 
-def best_effort_rows(theo, res: AimResult, rows: np.ndarray, face: int) -> None:
+def best_effort_rows(theo, res: AimResult, rows: np.ndarray, face: int, backend: str = "auto") -> None:
     """Instrument form, in place: ``rows`` of ``res`` get the best in-limit pointing.
 
     theta1 is free, theta2 within ``theo.horizontal_limits`` and on the
@@ -186,6 +186,7 @@ def best_effort_rows(theo, res: AimResult, rows: np.ndarray, face: int) -> None:
     theta2 then wrapped to (-pi, pi]); theta1 is wrapped to (-pi, pi].
     Residual, range (forward kinematics of ``theo``) and ``pointing_error`` are
     those of the new angles; face 0 (the row has no solution); the status is kept.
+    ``backend``: that of :func:`best_pointing` (the numpy one imports no numba).
     """
     if rows.size == 0:
         return
@@ -195,7 +196,7 @@ def best_effort_rows(theo, res: AimResult, rows: np.ndarray, face: int) -> None:
     params = lines_params(theo_c)
     T = res.targets[rows] - C
     box = face_interval(theo, face, lo, hi) if face in (1, 2) else ((-math.pi, math.pi) if free else (lo, hi))
-    theta, err = best_pointing(params, T, [(-math.inf, math.inf), box])
+    theta, err = best_pointing(params, T, [(-math.inf, math.inf), box], backend=backend)
     theta[:, 0] = wrap_angle(theta[:, 0])
     if free:
         theta[:, 1] = wrap_angle(theta[:, 1])
