@@ -331,6 +331,7 @@ def check_numba_threads(limit_to_cores: bool = True, environ: os._Environ | dict
     Args:
         limit_to_cores: Also refuse more threads than :func:`usable_cores` (numba
             accepts them; the command line refuses them).
+        environ: The environment to read (default the process's).
 
     Raises:
         NTheoError: naming the variable, its value and the accepted range.

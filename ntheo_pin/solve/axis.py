@@ -118,6 +118,7 @@ def axis_lines(L: np.ndarray, T: np.ndarray, theta1: np.ndarray, residual_tol: f
         theta1: ``(n,)`` the fixed theta1 [rad].
         residual_tol: Acceptance, relative (as :func:`ntheo_pin.solve.exact.aim_exact`).
         size: The instrument's size (the acceptance floor) [unit of L].
+        backend: ``"numba"`` or ``"numpy"`` (the call's backend: the numpy one imports no numba).
 
     Returns:
         ``(theta2 (n, 3), range (n, 3), residual (n, 3), valid (n, 3))``:
@@ -194,6 +195,7 @@ def axis_face_rows(theo, theo_c, C, res, rows: np.ndarray, face: int, hints: np.
         rows: the rows whose target is within ``singular_tol`` of the vertical axis.
         face: the requested face.
         hints: ``(len(res),)`` hinted theta1 per row [rad] (:func:`theta1_hints`).
+        residual_tol: Line acceptance, relative (as :func:`ntheo_pin.solve.exact.aim_exact`).
         resolve: ``resolve(rows) -> AimResult`` the general solver without the axis cut-off
             (limits applied) on those rows' targets.
         backend: ``"numba"`` or ``"numpy"`` (the call's backend: the numpy one imports no numba).

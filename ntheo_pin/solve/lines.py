@@ -84,6 +84,7 @@ def aim_limits_rows(prm: np.ndarray, T: np.ndarray, face: int, shift: np.ndarray
         lo, hi: ``(2,)`` joint limits [rad] (infinite: free).
         head: ``(2,)`` the head's angles in q [rad] (the tie-break; of a solution's in-limit
             representatives the nearest is taken).
+        residual_tol, singular_tol: as :func:`ntheo_pin.solve.exact.aim_exact`.
 
     Returns:
         ``(theta (N, 2), residual, range, iterations, code, axis_distance, face (N,))``:
@@ -180,6 +181,7 @@ def frame_lines(H: np.ndarray, axes: np.ndarray, beam_index: int, beam_sign: flo
             ``beam_index`` of the frame's rotation.
         theta: ``(n, 2)`` the head angles of the check placements [rad].
         L: ``(6, 3)`` output: ``w1, p1, w2, p2, vl, pl``.
+        min_size: Floor of the characteristic size [length unit of L] (as :func:`line_params`).
 
     Returns:
         ``(prm (40,), C (3,), dp, dv)``: :func:`line_params` of ``L`` and
