@@ -316,5 +316,6 @@ def test_kernel_modules_stay_small_and_the_package_file_imports_no_numba():
                 mods.update(a.name for a in node.names)
             elif isinstance(node, ast.ImportFrom):
                 mods.add("." * node.level + (node.module or ""))
-        assert not any(m.split(".")[0] == "numba" or m.startswith(".") and m != "..result" for m in mods), (
-            name, mods)
+        numba_free = {"..result", "...errors"}        # relative imports that load no kernel
+        assert not any(m.split(".")[0] == "numba" or m.startswith(".") and m not in numba_free
+                       for m in mods), (name, mods)

@@ -42,7 +42,7 @@ def test_aim_writes_required_columns_with_round_trip_floats(tmp_path, targets_cs
     for c in ["x", "y", "z", "theta1", "theta2", "residual", "range", "iterations", "status"]:
         assert c in rows[0]
     T = np.array([[float(r[c]) for c in "xyz"] for r in rows])
-    ref = Theodolite.paper().aim(T, method="linear", backend="numpy")  # --backend auto: <= 64 rows
+    ref = Theodolite.paper().aim(T, method="linear")  # --backend auto (interpreted kernels): the compiled results
     th = np.array([[float(r["theta1"]), float(r["theta2"])] for r in rows])
     np.testing.assert_array_equal(th, ref.theta)  # repr floats: bit-exact round trip
     assert [r["status"] for r in rows] == ["ok"] * 3
@@ -138,7 +138,7 @@ def test_npy_in_and_out(tmp_path, capsys):
     assert rc in (0, 3), err
     out = np.load(dst)
     np.testing.assert_array_equal(out["x"], T[:, 0])
-    ref = Theodolite.paper().aim(T, method="linear", backend="numpy")  # --backend auto: <= 64 rows
+    ref = Theodolite.paper().aim(T, method="linear")  # --backend auto (interpreted kernels): the compiled results
     np.testing.assert_array_equal(out["theta2"], ref.theta[:, 1])
     assert list(out["status"]) == list(ref.status)
 

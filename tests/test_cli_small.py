@@ -1,8 +1,9 @@
-"""A small ``ntheo aim``: the numpy backend for small inputs, and nothing loaded that it does not need.
+"""A small ``ntheo aim``: the interpreted kernels for small inputs, and nothing loaded that it does not need.
 
-``--backend auto`` aims an input of at most ``SMALL_INPUT_ROWS`` rows with the numpy backend
-and a larger one with the compiled kernels; both must give the same angles, checked here
-against a forward kinematics written in this file (Rodrigues about each axis line).  The
+``--backend auto`` aims an input of at most ``SMALL_INPUT_ROWS`` rows with the compiled
+kernels' source run as plain Python and a larger one with the compiled kernels; both must
+print the same rows byte for byte, and the angles are checked here against a forward
+kinematics written in this file (Rodrigues about each axis line).  The
 small CSV reader and writer (plain Python, no pyarrow) must give the bytes and values of
 the pyarrow paths.
 """
@@ -73,9 +74,9 @@ def _write_csv(path, T):
     return path
 
 
-def test_auto_uses_numpy_up_to_the_small_size_and_numba_above():
-    assert cli_aim.choose_backend("auto", 1) == "numpy"
-    assert cli_aim.choose_backend("auto", cli_aim.SMALL_INPUT_ROWS) == "numpy"
+def test_auto_uses_the_interpreted_kernels_up_to_the_small_size_and_numba_above():
+    assert cli_aim.choose_backend("auto", 1) == "python"
+    assert cli_aim.choose_backend("auto", cli_aim.SMALL_INPUT_ROWS) == "python"
     assert cli_aim.choose_backend("auto", cli_aim.SMALL_INPUT_ROWS + 1) == "numba"
     assert cli_aim.choose_backend("auto", None) == "numba"          # more than one chunk
     assert cli_aim.choose_backend("numba", 1) == "numba"
@@ -93,12 +94,11 @@ def test_small_and_large_inputs_give_the_same_angles_and_hit_the_targets(tmp_pat
     rc1, out1, err1 = _run(["aim", small], capsys)
     rc2, out2, err2 = _run(["aim", large], capsys)
     assert (rc1, rc2) == (0, 0), err1 + err2
-    assert used == ["numpy", "numba"]
+    assert used == ["python", "numba"]
     a, b = _rows(out1), _rows(out2)[:10]
-    for ra, rb in zip(a, b):
-        assert ra["status"] == rb["status"] == "ok"
-        for c in ("theta1", "theta2"):
-            assert abs(float(ra[c]) - float(rb[c])) <= 1e-12, (c, ra[c], rb[c])
+    assert a == b                               # every column, as printed: the same kernels
+    for ra in a:
+        assert ra["status"] == "ok"
     for r in a + _rows(out2):
         T = np.array([float(r[c]) for c in "xyz"])
         # 1e-9 mm at ~5 m: a few hundred ulps of the target's coordinates
@@ -136,9 +136,7 @@ def _solver_imports_numba() -> bool:
 
 
 def test_a_one_row_aim_loads_no_numba(tmp_path):
-    if _solver_imports_numba():
-        pytest.skip("import ntheo_pin.solve.exact still imports numba (its kernels are not "
-                    "imported lazily yet): the numpy path cannot avoid it")
+    assert not _solver_imports_numba()
     loaded = _imports_of_a_one_row_aim(tmp_path)
     assert "numba" not in loaded and "scipy" not in loaded
 

@@ -43,10 +43,10 @@ __all__ = ["register", "run", "AIM_COLUMNS", "CHUNK_ROWS", "BACKENDS", "SMALL_IN
 CHUNK_ROWS = 262144
 
 #: ``--backend`` values.
-BACKENDS = ("auto", "numba", "numpy")
-#: ``--backend auto`` aims an input of at most this many rows with the numpy backend (the
-#: same algorithm, agreeing with the compiled kernels to rounding), which needs no
-#: compiled kernel loaded; larger inputs use the compiled (numba) kernels.
+BACKENDS = ("auto", "numba", "python", "numpy")
+#: ``--backend auto`` aims an input of at most this many rows with the compiled kernels'
+#: source run as plain Python (``python``: their results bit for bit, about 0.1 ms a target,
+#: nothing compiled or loaded); larger inputs load the compiled (numba) kernels.
 SMALL_INPUT_ROWS = 64
 
 AIM_COLUMNS = ["target", "x", "y", "z", "face", "theta1", "theta2", "residual", "range",
@@ -69,10 +69,12 @@ def register(sub) -> None:
     add_urdf_chain_args(p)
     add_threads_arg(p)
     p.add_argument("--backend", choices=BACKENDS, default="auto",
-                   help="solver implementation for an instrument: numba (compiled kernels), "
-                   "numpy (the same algorithm in numpy, the same results to rounding, no "
-                   "compiled kernel to load: quicker to start), or auto: numpy for an input of "
-                   f"at most {SMALL_INPUT_ROWS} rows, else numba (default auto)")
+                   help="solver implementation for an instrument: numba (the compiled kernels), "
+                   "python (the same kernels run as plain Python: the same results bit for bit, "
+                   "nothing to compile or load, about 0.1 ms a target: quicker for a few "
+                   "targets), numpy (the vectorised reference: the same results to rounding), or "
+                   f"auto: python for an input of at most {SMALL_INPUT_ROWS} rows, else numba "
+                   "(default auto)")
     add_quiet_arg(p)
     p.set_defaults(func=run)
 
@@ -80,11 +82,11 @@ def register(sub) -> None:
 def choose_backend(backend: str, rows: int | None) -> Backend:
     """The backend of ``--backend`` for an input of ``rows`` rows (None: more than one chunk).
 
-    ``auto``: ``numpy`` up to :data:`SMALL_INPUT_ROWS` rows, else ``numba``.
+    ``auto``: ``python`` up to :data:`SMALL_INPUT_ROWS` rows, else ``numba``.
     """
     if backend != "auto":
-        return cast(Backend, backend)    # argparse allowed only auto, numba and numpy
-    return "numpy" if rows is not None and rows <= SMALL_INPUT_ROWS else "numba"
+        return cast(Backend, backend)    # argparse allowed only the BACKENDS
+    return "python" if rows is not None and rows <= SMALL_INPUT_ROWS else "numba"
 
 
 def _chunks(path: str, unit: str) -> tuple[int | None, Iterator[tuple[int, np.ndarray]]]:

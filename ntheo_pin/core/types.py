@@ -23,7 +23,8 @@ FaceOrAll = Union[Literal[1, 2], Literal["all"]]
 FaceRule = Literal["strict", "prefer"]
 #: Aiming method: the closed-form all-branch solver or the paper's linear model.
 Method = Literal["exact", "linear"]
-#: Implementation of the exact solver: compiled kernels, the numpy reference, or the default.
-Backend = Literal["auto", "numba", "numpy"]
+#: Implementation of the solvers: the compiled kernels (``"auto"``, ``"numba"``), their source run
+#: as plain Python (``"python"``: the same results, nothing compiled or loaded), the numpy reference.
+Backend = Literal["auto", "numba", "python", "numpy"]
 #: The face a tracker keeps: 1, 2 or ``"nearest"`` (either, the nearer).
 TrackFace = Union[Literal[1, 2], Literal["nearest"]]

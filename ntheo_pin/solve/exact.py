@@ -148,9 +148,10 @@ FACE_OF_CODE = {f: np.array([f if s == "ok" else 0 for s in STATUSES], np.int64)
 
 def _drivers():
     """The compiled kernels' entry points (:mod:`.kernels.drivers`), imported at the first call
-    that runs one: importing numba costs about 0.3 s, the numpy backend never pays it."""
-    from .kernels import drivers
-    return drivers
+    that runs one: importing numba costs about 0.3 s, the numpy backend never pays it (nor the
+    interpreted kernels, :func:`ntheo_pin.solve.kernels.interpreted`)."""
+    from .kernels import load
+    return load("drivers")
 
 
 def kernel_params(theo) -> np.ndarray:
@@ -277,7 +278,7 @@ def _backend(backend: str) -> str:
     if backend == "auto":
         return "numba"
     if backend not in BACKENDS:
-        raise SolverError(f"unknown backend {backend!r}; use 'auto', 'numba' or 'numpy'")
+        raise SolverError(f"unknown backend {backend!r}; use 'auto', 'numba', 'python' or 'numpy'")
     return backend
 
 
@@ -309,7 +310,10 @@ def aim_exact(theo, targets: np.ndarray, face: int | str = 1, *,
         singular_tol: A target is on the vertical axis (theta1 from
             ``theta1_hint``) when its axis distance
             <= ``singular_tol * max(distance from P1, size)``.
-        backend: ``"auto"``, ``"numba"`` or ``"numpy"`` (same results).
+        backend: ``"auto"`` or ``"numba"`` (the compiled kernels), ``"python"`` (their source
+            run as plain Python: the same results bit for bit, numba not imported; about
+            0.1 ms per target) or ``"numpy"`` (the vectorised reference: the same results
+            to rounding).
         threads: Threads of the compiled kernels: None (default) every core,
             1 the calling thread only.  Results are bit-for-bit the same for
             every count (fixed chunks of targets, no reductions).
@@ -327,6 +331,11 @@ def aim_exact(theo, targets: np.ndarray, face: int | str = 1, *,
         SolverError: bad targets, bad face, bad backend, bad thread count.
     """
     check_aim_options(face, "exact")
+    if backend == "python":    # the compiled kernels' source run as plain Python: their results
+        from .kernels import run_interpreted
+        return run_interpreted(lambda: aim_exact(
+            theo, targets, face, residual_tol=residual_tol, singular_tol=singular_tol,
+            backend="numba", threads=threads, theta1_hint=theta1_hint))
     T0 = check_targets(targets)
     backend = _backend(backend)
     threads = check_threads(threads)

@@ -48,6 +48,9 @@ GRID = 48
 ZOOM = 9
 ROUNDS = 26
 STARTS = 3
+#: Inside :func:`ntheo_pin.solve.kernels.interpreted`, searches of at most this many targets run
+#: interpreted (about 60 ms each); more load the compiled kernel (about 0.5 s once, then microseconds).
+INTERPRETED_SEARCH_ROWS = 4
 #: Rows per block of the grid search (bounds memory: ROWS x GRID^2 poses).
 ROWS = 128
 
@@ -135,8 +138,10 @@ def best_pointing(params: dict, T: np.ndarray, limits, backend: str = "auto") ->
     if backend in ("auto", "numba"):
         L = np.stack([np.asarray(params[k], dtype=float).reshape(3)
                       for k in ("w1", "p1", "w2", "p2", "wl", "pl")])
-        from .kernels.limits import best_pointing_numba
-        return best_pointing_numba(L, T, box, GRID, ZOOM, ROUNDS, STARTS)
+        from .kernels import load
+        # interpreted, a search costs ~60 ms per target: beyond a few rows loading numba pays
+        kern = load("limits", allow_interpreted=T.shape[0] <= INTERPRETED_SEARCH_ROWS)
+        return kern.best_pointing_numba(L, T, box, GRID, ZOOM, ROUNDS, STARTS)
     if backend != "numpy":
         raise ValueError(f"unknown backend {backend!r}; use 'auto', 'numba' or 'numpy'")
     theta = np.zeros((T.shape[0], 2))

@@ -206,12 +206,19 @@ def aim_linear(theo, targets: np.ndarray, face: int = 1, *, step_tol: float = ST
     T0 = check_targets(targets)
     N = T0.shape[0]
     threads = check_threads(threads)
+    if backend == "python":    # the compiled kernels' source run as plain Python: their results
+        from .kernels import run_interpreted
+        return run_interpreted(lambda: aim_linear(
+            theo, targets, face, step_tol=step_tol, residual_tol=residual_tol,
+            singular_tol=singular_tol, max_iter=max_iter, theta0=theta0, diagnose=diagnose,
+            backend="numba", threads=threads, theta1_hint=theta1_hint))
     if backend not in ("auto", "numba", "numpy"):
-        raise SolverError(f"unknown backend {backend!r}; use 'auto', 'numba' or 'numpy'")
+        raise SolverError(f"unknown backend {backend!r}; use 'auto', 'numba', 'python' or 'numpy'")
     theo0 = theo
     theo, C = centred_cached(theo0)  # origin invariance (module docstring)
     if backend != "numpy":
-        from .kernels.linear import aim_linear_numba
+        from .kernels import load
+        aim_linear_numba = load("linear").aim_linear_numba
         out = aim_linear_numba(kernel_params_cached(theo), T0, C, face, step_tol=step_tol,
                                max_iter=max_iter, residual_tol=residual_tol, singular_tol=singular_tol,
                                diagnose=diagnose, branch_tol=BRANCH_TOL, theta0=theta0, threads=threads)

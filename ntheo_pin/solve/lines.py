@@ -32,9 +32,10 @@ __all__ = ["line_params", "aim_face_lines", "forward_lines", "into_limits", "che
 
 def _kernels():
     """The compiled kernels of this module (:mod:`.kernels.lines`), imported at the first call
-    that needs them (importing numba costs about 0.3 s)."""
-    from .kernels import lines
-    return lines
+    that needs them (importing numba costs about 0.3 s; interpreted in
+    :func:`ntheo_pin.solve.kernels.interpreted`)."""
+    from .kernels import load
+    return load("lines")
 
 
 def line_params(L: np.ndarray, min_size: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
@@ -60,8 +61,8 @@ def aim_face_lines(prm: np.ndarray, T: np.ndarray, face: int, shift: np.ndarray,
         ``axis_distance``, ``n_lines``, ``n_front``, ``root_gap``; ``code`` indexes
         :data:`ntheo_pin.solve.result.STATUSES`.
     """
-    from .kernels.drivers import aim_face_numba
-    return aim_face_numba(prm, T, face, residual_tol, singular_tol, shift=shift, threads=None)
+    from .kernels import load
+    return load("drivers").aim_face_numba(prm, T, face, residual_tol, singular_tol, shift=shift, threads=None)
 
 
 def aim_limits_rows(prm: np.ndarray, T: np.ndarray, face: int, shift: np.ndarray, lo: np.ndarray,

@@ -42,3 +42,79 @@ Every kernel module is hashed into the cache key of :mod:`ntheo_pin.numba_setup`
 (moving code never runs a stale kernel).  Import the modules where a compiled kernel
 is called, not at the top of a numpy module: importing numba costs about 0.3 s.
 """
+
+from __future__ import annotations
+
+import contextlib
+import contextvars
+import importlib
+import importlib.util
+import sys
+from collections.abc import Callable, Iterator
+from types import ModuleType
+from typing import TypeVar
+
+import numpy as np
+
+__all__ = ["INTERPRETED_PACKAGE", "interpreted", "is_interpreted", "load", "run_interpreted"]
+
+#: Name of the second copy of this package whose kernels run as plain Python (:mod:`.jit`).
+INTERPRETED_PACKAGE = __name__.rsplit(".", 1)[0] + "._interpreted_kernels"
+
+_INTERPRETED = contextvars.ContextVar("ntheo_pin_interpreted_kernels", default=False)
+
+
+@contextlib.contextmanager
+def interpreted() -> Iterator[None]:
+    """Inside this context :func:`load` gives the interpreted kernels (the same source as plain
+    Python: the compiled kernels' results, numba never imported); per thread and task."""
+    token = _INTERPRETED.set(True)
+    try:
+        yield
+    finally:
+        _INTERPRETED.reset(token)
+
+
+def is_interpreted() -> bool:
+    """True inside :func:`interpreted`."""
+    return _INTERPRETED.get()
+
+
+def load(name: str, *, allow_interpreted: bool = True) -> ModuleType:
+    """The kernel module ``name`` (``"drivers"``, ``"lines"``, ``"limits"``, ``"linear"``):
+    compiled, or inside :func:`interpreted` (and ``allow_interpreted``) its interpreted copy.
+
+    The copy is this package's files imported a second time under
+    :data:`INTERPRETED_PACKAGE` (its :mod:`.jit` then decorates nothing).
+    """
+    if not (allow_interpreted and _INTERPRETED.get()):
+        return importlib.import_module(f"{__name__}.{name}")
+    if INTERPRETED_PACKAGE not in sys.modules:
+        spec = importlib.util.spec_from_file_location(
+            INTERPRETED_PACKAGE, __file__, submodule_search_locations=list(__path__))
+        assert spec is not None and spec.loader is not None   # a file of this package
+        package = importlib.util.module_from_spec(spec)
+        sys.modules[INTERPRETED_PACKAGE] = package
+        spec.loader.exec_module(package)
+    return importlib.import_module(f"{INTERPRETED_PACKAGE}.{name}")
+
+
+_R = TypeVar("_R")
+
+
+def run_interpreted(call: Callable[[], _R]) -> _R:
+    """``call()`` inside :func:`interpreted`, numpy's float warnings off (the compiled kernels'
+    error model gives inf or NaN there silently).
+
+    Where plain Python raises instead (a float division by zero or a math domain error: numba
+    gives inf or NaN, which the kernels test for), ``call()`` runs again with the compiled
+    kernels, so the result is always theirs.
+    """
+    from ...errors import NTheoError
+    try:
+        with interpreted(), np.errstate(all="ignore"):
+            return call()
+    except NTheoError:
+        raise                      # a refused input: the compiled kernels would refuse it too
+    except (ArithmeticError, ValueError):
+        return call()

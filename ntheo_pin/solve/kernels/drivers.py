@@ -9,13 +9,12 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
 from .fast import all_fast, fast_one
 from .general import all_one, face_general, face_scratch, lines_one
 from .geometry import check_pose, estimate
-from .jit import njit, njit_par
+from .jit import get_num_threads, njit, njit_par, prange, set_num_threads, thread_limit
 from .layout import (
     HINT_ALL,
     OK_CODE,
@@ -101,7 +100,7 @@ def face_serial(prm, T, shift, face, residual_tol, singular_tol, th, fl, ints, f
 def face_parallel(prm, T, shift, face, residual_tol, singular_tol, th, fl, ints, fast):
     """:func:`face_serial` over fixed chunks of :data:`PAR_CHUNK` targets in parallel."""
     N = T.shape[0]
-    for ci in numba.prange((N + PAR_CHUNK - 1) // PAR_CHUNK):
+    for ci in prange((N + PAR_CHUNK - 1) // PAR_CHUNK):
         face_range(prm, T, shift, face, residual_tol, singular_tol, face_rows(th, fl, ints), fast,
                    ci * PAR_CHUNK, min(N, ci * PAR_CHUNK + PAR_CHUNK))
 
@@ -234,7 +233,7 @@ def all_pass1_serial(prm, T, residual_tol, singular_tol, fast, st1, st2, sk, sre
 def all_pass1_parallel(prm, T, residual_tol, singular_tol, fast, st1, st2, sk, sres, sit, sgap,
                            sface, nfront, ad, sing, nl):
     N = T.shape[0]
-    for ci in numba.prange((N + PAR_CHUNK - 1) // PAR_CHUNK):
+    for ci in prange((N + PAR_CHUNK - 1) // PAR_CHUNK):
         all_range(prm, T, residual_tol, singular_tol, fast, st1, st2, sk, sres, sit, sgap, sface,
                       nfront, ad, sing, nl, ci * PAR_CHUNK, min(N, ci * PAR_CHUNK + PAR_CHUNK))
 
@@ -250,7 +249,7 @@ def all_pass2_serial(prm, T, start, st1, st2, sk, sres, sit, sgap, sface, nfront
 def all_pass2_parallel(prm, T, start, st1, st2, sk, sres, sit, sgap, sface, nfront, ad, sing, nl,
                            off, th, res, k, it, code, face, index, oad, onl, onf, ogap):
     N = T.shape[0]
-    for ci in numba.prange((N + PAR_CHUNK - 1) // PAR_CHUNK):
+    for ci in prange((N + PAR_CHUNK - 1) // PAR_CHUNK):
         all_gather(prm, T, start, st1, st2, sk, sres, sit, sgap, sface, nfront, ad, sing, nl, off,
                        th, res, k, it, code, face, index, oad, onl, onf, ogap, ci * PAR_CHUNK,
                        min(N, ci * PAR_CHUNK + PAR_CHUNK))
@@ -293,7 +292,7 @@ def thread_count(threads: int | None) -> int:
     Raises:
         ValueError: ``threads`` not a positive integer (checked by the API layer as SolverError).
     """
-    top = int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
+    top = thread_limit()
     if threads is None:
         return top
     return max(1, min(int(threads), top))
@@ -322,12 +321,12 @@ def run_kernel(serial, parallel, n: int, threads: int | None, *args) -> None:
         serial(*args)
         return
     nt = thread_count(threads)
-    old = numba.get_num_threads()
-    numba.set_num_threads(nt)
+    old = get_num_threads()
+    set_num_threads(nt)
     try:
         parallel(*args)
     finally:
-        numba.set_num_threads(old)
+        set_num_threads(old)
 
 
 def solve_numba(prm, T, residual_tol, singular_tol, fast=True):

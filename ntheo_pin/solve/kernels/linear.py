@@ -39,7 +39,6 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
 from .certificates import branch_newton, front_cert
@@ -56,7 +55,7 @@ from .geometry import (
     rotate,
     wrap,
 )
-from .jit import njit, njit_par
+from .jit import njit, njit_par, prange
 from .layout import (
     CASE_CERTIFIED,
     CASE_REFINED,
@@ -287,7 +286,7 @@ def _linear_serial(prm, T, shift, theta0, face, step_tol, max_iter, residual_tol
 def _linear_parallel(prm, T, shift, theta0, face, step_tol, max_iter, residual_tol, singular_tol,
                      diagnose, branch_tol, th, it, code, res, rng, ad, fc, ecode, other, eth, ef, ei):
     N = T.shape[0]
-    for ci in numba.prange((N + PAR_CHUNK - 1) // PAR_CHUNK):
+    for ci in prange((N + PAR_CHUNK - 1) // PAR_CHUNK):
         _linear_range(prm, T, shift, theta0, face, step_tol, max_iter, residual_tol, singular_tol,
                       diagnose, branch_tol, th, it, code, res, rng, ad, fc, ecode, other, eth, ef, ei,
                       ci * PAR_CHUNK, min(N, ci * PAR_CHUNK + PAR_CHUNK))
