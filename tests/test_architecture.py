@@ -184,8 +184,7 @@ def test_functions_are_short_or_say_why_not():
                 reason = any("# long:" in lines[i] for i in range(node.lineno - 1, node.body[0].lineno))
                 if n > MAX_FUNCTION_LINES and not reason:
                     long.append(f"{name}.{node.name}: {n} lines")
-    assert not long, "functions over %d lines without a '# long:' reason:\n%s" % (
-        MAX_FUNCTION_LINES, "\n".join(long))
+    assert not long, f"functions over {MAX_FUNCTION_LINES} lines without a '# long:' reason:\n" + "\n".join(long)
 
 
 @pytest.mark.parametrize("name", ntheo_pin.__all__)
@@ -257,8 +256,8 @@ def test_only_the_files_layer_opens_files():
             offenders.append(f"{path.relative_to(PKG)}:{line}: {call}")
     assert not offenders, "read files through ntheo_pin/files/:\n" + "\n".join(offenders)
     for name in FILE_READ_EXCEPTIONS:
-        assert name in MODULES and _file_reads(ast.parse(MODULES[name].read_text())), \
-            f"{name} no longer reads files: drop its exception"
+        assert name in MODULES, f"{name} no longer reads files: drop its exception"
+        assert _file_reads(ast.parse(MODULES[name].read_text())), f"{name} no longer reads files: drop its exception"
 
 
 #: Float literals a function body of solve/ may hold: arithmetic (integers, and exact halves and
@@ -302,7 +301,8 @@ def test_the_literal_counter_sees_literals():
     tree = ast.parse("def f(prm, x):\n    return prm[18] * 1e-9 + 0.5 * x + 3.0\n")
     fn = tree.body[0]
     consts = [n.value for stmt in fn.body for n in ast.walk(stmt) if isinstance(n, ast.Constant)]
-    assert 1e-9 in consts and 18 in consts
+    assert 1e-9 in consts
+    assert 18 in consts
 
 
 def test_kernel_modules_stay_small_and_the_package_file_imports_no_numba():

@@ -109,7 +109,8 @@ def test_backend_is_refused_for_a_urdf_chain(tmp_path, capsys):
     t = _write_csv(tmp_path / "t.csv", np.array([[1.0, 0.2, 0.3]]))
     rc, _, err = _run(["aim", t, "--urdf", "none.urdf", "--joints", "a", "b", "--frame", "f",
                        "--backend", "numpy"], capsys)
-    assert rc == 2 and "--backend" in err, err
+    assert rc == 2, err
+    assert "--backend" in err, err
 
 
 def _imports_of_a_one_row_aim(tmp_path) -> set[str]:
@@ -138,7 +139,8 @@ def _solver_imports_numba() -> bool:
 def test_a_one_row_aim_loads_no_numba(tmp_path):
     assert not _solver_imports_numba()
     loaded = _imports_of_a_one_row_aim(tmp_path)
-    assert "numba" not in loaded and "scipy" not in loaded
+    assert "numba" not in loaded
+    assert "scipy" not in loaded
 
 
 SPECIAL = np.array([np.nan, np.inf, -np.inf, -0.0, 0.0, 1e-7, 1e22, 1.5, 1e16, 1e15, 123456789.0,
@@ -160,7 +162,8 @@ def test_the_small_and_pyarrow_csv_writers_give_the_same_bytes(tmp_path, monkeyp
         out[name] = path.read_bytes()
     assert out["small"] == out["pyarrow"]
     lines = out["small"].decode().splitlines()
-    assert lines[0] == "a,n,status,b,flag" and len(lines) == x.size + 1
+    assert lines[0] == "a,n,status,b,flag"
+    assert len(lines) == x.size + 1
     if not zeros:   # every float as repr writes it (independent of both writers)
         assert [ln.split(",")[0] for ln in lines[1:]] == [repr(float(v)) for v in SPECIAL]
 
@@ -194,7 +197,9 @@ def test_max_input_size_limits_a_urdf(tmp_path, capsys):
     size = os.path.getsize(urdf)
     rc, _, err = _run(["--max-input-size", str(size - 1), "aim", t, "--urdf", urdf,
                        "--joints", "vertical", "horizontal", "--frame", "laser"], capsys)
-    assert rc == 2 and "t.urdf" in err and "larger than the limit" in err, err
+    assert rc == 2, err
+    assert "t.urdf" in err, err
+    assert "larger than the limit" in err, err
     rc, _, err = _run(["--max-input-size", str(size), "aim", t, "--urdf", urdf,
                        "--joints", "vertical", "horizontal", "--frame", "laser"], capsys)
     assert rc == 0, err
@@ -206,7 +211,8 @@ def test_a_one_row_aim_on_an_empty_kernel_cache_compiles_nothing_and_says_nothin
     env["NUMBA_CACHE_DIR"] = str(tmp_path / "empty-cache")
     p = subprocess.run([sys.executable, "-m", "ntheo_pin.cli", "aim", str(one)], capture_output=True,
                        text=True, env=env, timeout=120)
-    assert p.returncode == 0 and p.stderr == "", p.stderr
+    assert p.returncode == 0, p.stderr
+    assert p.stderr == "", p.stderr
     assert not list((tmp_path / "empty-cache").rglob("*.nbi"))       # no kernel compiled
     assert _rows(p.stdout)[0]["status"] == "ok"
 
@@ -223,12 +229,16 @@ def _console(tmp_path, argv: list[str], prelude: str = "") -> subprocess.Complet
 def test_the_console_script_keeps_exit_codes_output_and_exit_handlers(tmp_path):
     _write_csv(tmp_path / "one.csv", np.array([[1000.0, 200.0, 300.0]]))
     p = _console(tmp_path, ["aim", "one.csv"])
-    assert p.returncode == 0 and len(_rows(p.stdout)) == 1, p.stderr
+    assert p.returncode == 0, p.stderr
+    assert len(_rows(p.stdout)) == 1, p.stderr
     assert p.stderr.strip().endswith("exit handler ran"), p.stderr
     p = _console(tmp_path, ["aim", "missing.csv"])
-    assert p.returncode == 2 and "missing.csv" in p.stderr and "exit handler ran" in p.stderr, p.stderr
+    assert p.returncode == 2, p.stderr
+    assert "missing.csv" in p.stderr, p.stderr
+    assert "exit handler ran" in p.stderr, p.stderr
     p = _console(tmp_path, ["--help"])
-    assert p.returncode == 0 and "usage: ntheo" in p.stdout, p.stderr
+    assert p.returncode == 0, p.stderr
+    assert "usage: ntheo" in p.stdout, p.stderr
 
 
 def test_the_console_script_waits_for_a_thread_still_running(tmp_path):

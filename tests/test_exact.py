@@ -76,7 +76,8 @@ def check_rows(theo, res, rel):
     assert np.all(k > 0)
     assert np.all(r <= rel * k)
     assert np.array_equal(face_ref(theo, res.theta[ok]), res.face[ok])
-    assert np.all(np.isfinite(res.theta)) and np.all(np.isfinite(res.residual))
+    assert np.all(np.isfinite(res.theta))
+    assert np.all(np.isfinite(res.residual))
 
 
 # ----------------------------------------------------------------------------- Table 2
@@ -138,7 +139,7 @@ def dense_solutions(theo, T, n1=120, n2=120):
     R = np.linalg.norm(np.cross(T - P, V), axis=-1)
     nb = np.stack([np.roll(np.roll(R, i, 0), j, 1) for i in (-1, 0, 1) for j in (-1, 0, 1)
                    if (i, j) != (0, 0)])
-    mins = np.argwhere(np.all(R <= nb, axis=0))
+    mins = np.argwhere(np.all(nb >= R, axis=0))
     scale = max(np.linalg.norm(T - theo.vertical.point), theo.size)
     found = []
     for i, j in mins:
@@ -150,9 +151,9 @@ def dense_solutions(theo, T, n1=120, n2=120):
         p, v = forward(theo, th)
         k = (T - p) @ v
         r = np.linalg.norm(np.cross(T - p, v))
-        if k > 1e-6 * scale and r <= 1e-10 * max(k, theo.size):
-            if not any(np.abs(wrap_angle(th - x)).max() < 1e-6 for x in found):
-                found.append(th)
+        new = not any(np.abs(wrap_angle(th - x)).max() < 1e-6 for x in found)
+        if k > 1e-6 * scale and r <= 1e-10 * max(k, theo.size) and new:
+            found.append(th)
     return found
 
 
@@ -213,7 +214,8 @@ def test_statuses_at_instrument_axis_and_unreachable_region(paper):
     # distance from P2 to the laser line; P2 is on the vertical axis for the paper
     # instrument, so every moved laser line keeps that distance from P2
     dmin = np.linalg.norm(np.cross(y0, paper.laser.direction))
-    assert np.linalg.norm(np.cross(p2 - p1, w1)) < 1e-12 and dmin > 19.0
+    assert np.linalg.norm(np.cross(p2 - p1, w1)) < 1e-12
+    assert dmin > 19.0
     rng = np.random.default_rng(5)
     inner = p2 + log_targets(rng, 200, np.zeros(3), 1.0, 0.95 * dmin)
     # the beam direction V satisfies (R1 w2).V = w2.VL = c, and R1 w2 is
@@ -234,7 +236,8 @@ def test_statuses_at_instrument_axis_and_unreachable_region(paper):
             # at theta1 = 0 (the default hint), its true pointing error
             assert np.all(r.status == "unreachable"), method
             assert np.all(r.axis_distance <= 1e-7 + 1e-12)
-            assert np.all(np.isfinite(r.theta)) and np.all(r.theta[:, 0] == 0.0)
+            assert np.all(np.isfinite(r.theta))
+            assert np.all(r.theta[:, 0] == 0.0)
             assert np.all(r.pointing_error > 1e-3)
     # face="all": one row per such target, with its status
     r = aim_exact(paper, np.concatenate([inner[:3], on_axis[:2]]), face="all")
@@ -248,7 +251,8 @@ def test_behind_only_and_far_targets(paper):
     w1, p1 = paper.vertical.direction, paper.vertical.point
     T = p1 + 1e5 * (np.cos(0.01) * w1 + np.sin(0.01) * np.array([1.0, 0, 0]))
     r = aim_exact(paper, T[None], face="all")
-    assert np.all(r.status == "ok") and len(r) == 2
+    assert np.all(r.status == "ok")
+    assert len(r) == 2
     np.testing.assert_allclose(r.axis_distance, 1e5 * np.sin(0.01), rtol=1e-12)
     check_rows(paper, r, 1e-12)
 
@@ -257,11 +261,13 @@ def test_face_all_rows_and_index(paper):
     T, _ = table2_grid(paper)
     T = np.concatenate([T[:10], [paper.vertical.point], T[10:20]])
     r = aim(paper, T, face="all")
-    assert r.method == "exact" and len(r) == 2 * 20 + 1
+    assert r.method == "exact"
+    assert len(r) == 2 * 20 + 1
     assert np.array_equal(np.bincount(r.index), [2] * 10 + [1] + [2] * 10)
     assert r.status[r.index == 10][0] == "unreachable"   # the vertical axis point: no beam reaches it
     assert np.array_equal(r.targets, T[r.index])
-    assert r.extra["n_front"].shape == (len(r),) and r.extra["root_gap"].shape == (len(r),)
+    assert r.extra["n_front"].shape == (len(r),)
+    assert r.extra["root_gap"].shape == (len(r),)
 
 
 def test_default_method_is_exact_and_bad_input(paper):
@@ -283,7 +289,8 @@ def test_chunked_results_equal_unchunked(paper, monkeypatch):
     whole = aim_exact(paper, T, face="all", backend="numpy")
     monkeypatch.setattr(ex, "CHUNK", 128)
     parts = aim_exact(paper, T, face="all", backend="numpy")
-    assert np.array_equal(whole.index, parts.index) and np.array_equal(whole.status, parts.status)
+    assert np.array_equal(whole.index, parts.index)
+    assert np.array_equal(whole.status, parts.status)
     assert np.array_equal(whole.theta, parts.theta)
     assert np.array_equal(whole.extra["n_lines"], parts.extra["n_lines"])
 
@@ -354,12 +361,14 @@ def test_linear_diagnosis_certificate_never_claims_a_false_uniqueness():
                     fired += 1
                     assert same_face == 1 or (same_face == 2 and chosen), (theo.name, i)
                     two += same_face == 2
-                assert not cert(q1 + 1e-5, q2) and not cert(q1, q2 - 1e-5)
+                assert not cert(q1 + 1e-5, q2)
+                assert not cert(q1, q2 - 1e-5)
                 assert not cert(q1, q2, 3 - f)
                 for o in rows:
                     if ex.face[o] != f:
                         assert not cert(*ex.theta[o])
-    assert fired > 5000 and two > 20, (fired, two)
+    assert fired > 5000, (fired, two)
+    assert two > 20, (fired, two)
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
@@ -393,7 +402,8 @@ def test_cli_aim_face_all_npy(tmp_path, paper):
     np.save(src, T[:50])
     assert main(["aim", str(src), "--face", "all", "-o", str(dst)]) == 0
     out = np.load(dst)
-    assert out.shape == (100,) and sorted(set(out["face"].tolist())) == [1, 2]
+    assert out.shape == (100,)
+    assert sorted(set(out["face"].tolist())) == [1, 2]
     assert np.all(out["status"] == "ok")
     assert np.all(out["residual"] <= 1e-12 * out["range"])
 
@@ -454,7 +464,8 @@ def test_counted_lines_near_strongly_skewed_instruments_equal_the_quartic_path()
         assert hit.all()
         c = aim_exact(theo, T, face="all", backend="numpy")
         d = aim_exact(theo, T, face="all", backend="numba")
-        assert np.array_equal(c.index, d.index) and np.array_equal(c.status, d.status)
+        assert np.array_equal(c.index, d.index)
+        assert np.array_equal(c.status, d.status)
         tol = 1e-12 + 1e-14 / c.extra["root_gap"]
         assert (np.abs(wrap_angle(c.theta - d.theta)).max(axis=1) <= tol).all()
         for key in ("n_lines", "n_front"):
@@ -549,7 +560,8 @@ def test_face_all_numba_fast_path_numpy_agree():
         T = log_targets(rng, 5000, theo.vertical.point, 5.0, 1e6)
         a = aim_exact(theo, T, face="all", backend="numba")
         b = aim_exact(theo, T, face="all", backend="numpy")
-        assert np.array_equal(a.index, b.index) and np.array_equal(a.status, b.status)
+        assert np.array_equal(a.index, b.index)
+        assert np.array_equal(a.status, b.status)
         assert np.array_equal(a.face, b.face)
         assert np.abs(wrap_angle(a.theta - b.theta)).max() <= 1e-12
         for key in ("n_lines", "n_front"):
@@ -578,7 +590,8 @@ def test_far_near_zenith_solutions_are_on_different_faces(paper, backend):
     P, V = paper.forward(th)
     T = P + 1e6 * V
     res = aim_exact(paper, T, face="all", backend=backend)
-    assert np.all(res.status == "ok") and np.array_equal(np.bincount(res.index), [2] * 400)
+    assert np.all(res.status == "ok")
+    assert np.array_equal(np.bincount(res.index), [2] * 400)
     check_rows(paper, res, 1e-12)
     for f in (1, 2):
         assert np.array_equal(np.sort(res.index[res.face == f]), np.arange(400))
@@ -587,12 +600,14 @@ def test_far_near_zenith_solutions_are_on_different_faces(paper, backend):
     assert np.mean(pos != 1) > 0.3  # the literal rule would not separate these
     for f in (1, 2):
         r = aim_exact(paper, T, face=f, backend=backend)
-        assert np.all(r.status == "ok") and np.all(face_ref(paper, r.theta) == f)
+        assert np.all(r.status == "ok")
+        assert np.all(face_ref(paper, r.theta) == f)
         # the paper's iteration, started from the zero-offset estimate, sometimes lands
         # on the other face's solution here (about 1 degree away): not_converged, honestly
         li = aim_linear(paper, T, face=f)
         ok = li.status == "ok"
-        assert ok.mean() > 0.9 and set(np.unique(li.status)) <= {"ok", "not_converged"}
+        assert ok.mean() > 0.9
+        assert set(np.unique(li.status)) <= {"ok", "not_converged"}
         assert np.all(face_ref(paper, li.theta[ok]) == f)
         assert np.abs(wrap_angle(li.theta[ok] - r.theta[ok])).max() <= 1e-9
 
@@ -617,7 +632,8 @@ def test_horizontal_laser_face_all_cli_labels_1_and_2(tmp_path):
     np.save(src, T)
     assert main(["aim", str(src), "--instrument", str(inst), "--face", "all", "-o", str(dst)]) == 0
     out = np.load(dst)
-    assert out.shape == (80,) and np.all(out["status"] == "ok")
+    assert out.shape == (80,)
+    assert np.all(out["status"] == "ok")
     for i in range(40):
         assert sorted(out["face"][out["target"] == i].tolist()) == [1, 2]
     theta = np.stack([out["theta1"], out["theta2"]], axis=1)
@@ -633,7 +649,7 @@ def moved(theo, R, shift, unit):
     return Theodolite.from_axes(*ax[0], *ax[1], *ax[2], unit=unit, name="moved")
 
 
-@pytest.mark.parametrize("unit,shift,rotate,lo_mm,ad_mm", [("m", 5e6, False, 2e4, 1e4),
+@pytest.mark.parametrize(("unit", "shift", "rotate", "lo_mm", "ad_mm"), [("m", 5e6, False, 2e4, 1e4),
                                                          ("mm", 1e7, True, 500.0, 100.0)])
 def test_results_do_not_depend_on_the_origin(unit, shift, rotate, lo_mm, ad_mm):
     # the same instrument and targets, once near the origin and once 5e6 m (unit m) or
@@ -663,7 +679,8 @@ def test_results_do_not_depend_on_the_origin(unit, shift, rotate, lo_mm, ad_mm):
             a = aim(near, Tn, face=face, method=method)
             b = aim(far, Tf, face=face, method=method)
             assert np.array_equal(a.status, b.status), (method, face, a.counts(), b.counts())
-            assert np.array_equal(a.index, b.index) and np.array_equal(a.face, b.face)
+            assert np.array_equal(a.index, b.index)
+            assert np.array_equal(a.face, b.face)
             ok = a.status == "ok"
             assert ok.mean() > 0.9, (method, face, a.counts())
             assert np.abs(wrap_angle(a.theta[ok] - b.theta[ok])).max() <= 1e-9
@@ -693,7 +710,8 @@ def test_nearly_parallel_axes_never_nan(angle, backend):
                                 [0, 5.0, 10.0], unit="mm")
     from ntheo_pin.core.geometry import instrument_centre
     C = instrument_centre(theo)
-    assert np.all(np.isfinite(C)) and np.linalg.norm(C) <= 10 * theo.size
+    assert np.all(np.isfinite(C))
+    assert np.linalg.norm(C) <= 10 * theo.size
     rng = np.random.default_rng(2)
     th = rng.uniform(-np.pi, np.pi, (300, 2))
     P, V = theo.forward(th)
@@ -709,7 +727,8 @@ def test_nearly_parallel_axes_never_nan(angle, backend):
         if face == "all":  # a target on a beam has a front solution (the rho ~ 0 quartic kept it)
             assert np.isin(np.arange(300), r.index[r.status == "ok"]).all()
             other = aim_exact(theo, T, face="all", backend="numba" if backend == "numpy" else "numpy")
-            assert np.array_equal(r.index, other.index) and np.array_equal(r.status, other.status)
+            assert np.array_equal(r.index, other.index)
+            assert np.array_equal(r.status, other.status)
             assert np.array_equal(r.extra["n_lines"], other.extra["n_lines"])
     for face in (1, 2):
         r = aim_linear(theo, T, face=face)
@@ -754,7 +773,8 @@ def test_horizontal_limits_give_out_of_limits(method):
         _check_best_effort_against_grid(lim, T[out][:20], r.theta[out][:20],
                                         r.pointing_error[out][:20], (0.2, 2.0))
         if f == 1:
-            assert inside.sum() > 100 and (~inside).sum() > 100
+            assert inside.sum() > 100
+            assert (~inside).sum() > 100
         else:
             assert not inside.any()
     if method == "exact":
@@ -770,7 +790,8 @@ def test_horizontal_limits_give_out_of_limits(method):
         assert np.all((a.theta[ok, 1] >= 0.2) & (a.theta[ok, 1] <= 2.0))
         out = a.status == "out_of_limits"
         assert np.array_equal(np.sort(a.index[out]), np.flatnonzero(n_in == 0))
-        assert np.all(a.face[out] == 0) and np.all(a.pointing_error[out] > 0)
+        assert np.all(a.face[out] == 0)
+        assert np.all(a.pointing_error[out] > 0)
         assert np.all((a.theta[out, 1] >= 0.2) & (a.theta[out, 1] <= 2.0))
         assert set(a.status.tolist()) == {"ok", "out_of_limits"}
 
@@ -809,7 +830,8 @@ def test_limits_beyond_pi_report_theta2_inside():
         np.testing.assert_array_equal(r.theta[inside, 1], want[inside])
         assert np.all((r.theta[~inside, 1] >= -0.5) & (r.theta[~inside, 1] <= 5.5))
         assert np.all(r.face[~inside] == 0)
-        assert inside.sum() > 100 and (~inside).sum() > 10
+        assert inside.sum() > 100
+        assert (~inside).sum() > 10
         assert np.any(r.theta[:, 1] > np.pi)
 
 
@@ -829,7 +851,8 @@ def test_limits_take_the_faces_other_solution_inside():
     assert abs(other[1] - r1.theta[0, 1]) > 2e-3
     lim = limited(other[1] - 1e-3, other[1] + 1e-3)
     r = aim_exact(lim, T[i:i + 1], face=1)
-    assert r.status[0] == "ok" and np.abs(wrap_angle(r.theta[0] - other)).max() <= 1e-12
+    assert r.status[0] == "ok"
+    assert np.abs(wrap_angle(r.theta[0] - other)).max() <= 1e-12
 
 
 def test_non_finite_rows_get_a_status_and_finite_values(paper, monkeypatch):
@@ -847,8 +870,10 @@ def test_non_finite_rows_get_a_status_and_finite_values(paper, monkeypatch):
     T, _ = table2_grid(paper)
     r = aim_exact(paper, T[:5], face=1)
     assert list(r.status) == ["unreachable"] * 2 + ["ok"] * 3
-    assert np.all(np.isfinite(r.theta)) and np.all(np.isfinite(r.residual))
-    assert np.all(np.isfinite(r.range)) and list(r.face) == [0, 0, 1, 1, 1]
+    assert np.all(np.isfinite(r.theta))
+    assert np.all(np.isfinite(r.residual))
+    assert np.all(np.isfinite(r.range))
+    assert list(r.face) == [0, 0, 1, 1, 1]
 
 
 # ----------------------------------------------------------------------------- hostile arguments, threads, backends
@@ -887,7 +912,7 @@ def _same(a, b):
         assert np.array_equal(a.extra[key], b.extra[key]), key
 
 
-@pytest.mark.parametrize("method,face", [("exact", 1), ("exact", 2), ("exact", "all"), ("linear", 1),
+@pytest.mark.parametrize(("method", "face"), [("exact", 1), ("exact", 2), ("exact", "all"), ("linear", 1),
                                          ("linear", 2)])
 def test_results_are_bit_identical_for_any_thread_count(method, face):
     rng = np.random.default_rng(77)
@@ -937,7 +962,8 @@ def test_linear_theta0_and_limits_through_the_compiled_path(paper):
     start = aim_exact(paper, T).theta + 1e-4
     a = aim_linear(paper, T, theta0=start)
     b = aim_linear(paper, T, theta0=start, backend="numpy")
-    assert np.array_equal(a.status, b.status) and np.all(a.status == "ok")
+    assert np.array_equal(a.status, b.status)
+    assert np.all(a.status == "ok")
     assert np.abs(wrap_angle(a.theta - b.theta)).max() <= 1e-12
 
 
@@ -946,8 +972,10 @@ def test_small_calls_return_the_same_as_big_ones(paper):
     big = paper.aim(T[:10])
     for i in range(10):
         one = paper.aim(T[i])
-        assert one.theta.shape == (1, 2) and np.array_equal(one.theta[0], big.theta[i])
-        assert one.status[0] == big.status[i] and one.extra["root_gap"][0] == big.extra["root_gap"][i]
+        assert one.theta.shape == (1, 2)
+        assert np.array_equal(one.theta[0], big.theta[i])
+        assert one.status[0] == big.status[i]
+        assert one.extra["root_gap"][0] == big.extra["root_gap"][i]
 
 
 def test_the_two_packings_of_the_kernel_constants_agree():

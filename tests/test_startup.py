@@ -59,16 +59,19 @@ def test_the_key_covers_every_kernel_module_and_what_they_import():
     files = set(kernel_files())
     imports_numba = {str(p.relative_to(PKG)) for p in PKG.rglob("*.py")
                      if "import numba" in p.read_text(encoding="utf-8") and p.name != "numba_setup.py"}
-    assert imports_numba and imports_numba <= files
+    assert imports_numba
+    assert imports_numba <= files
     # constants compiled into the kernels come from these (imported by the kernel modules)
     assert {"solve/result.py", "solve/kernels/atan2.py", "core/geometry.py"} <= files
-    assert not any(f.startswith("cli/") for f in files) and "solve/exact.py" not in files
+    assert not any(f.startswith("cli/") for f in files)
+    assert "solve/exact.py" not in files
 
 
 def test_editing_a_kernel_or_a_module_it_imports_changes_the_key(tmp_path):
     pkg = _copy_package(tmp_path)
     k0 = cache_key(pkg)
-    assert k0 == cache_key(pkg) and k0.split("-")[0] == ntheo_pin.__version__
+    assert k0 == cache_key(pkg)
+    assert k0.split("-")[0] == ntheo_pin.__version__
     for rel, changes_key in (("cli/aim.py", False), ("solve/exact.py", False),
                              ("solve/result.py", True), ("solve/kernels/drivers.py", True),
                              ("solve/kernels/layout.py", True), ("robot/_chain_kernels.py", True)):
@@ -118,7 +121,9 @@ def test_stale_sibling_folders_are_pruned_when_a_new_key_is_made(tmp_path):
     os.utime(old, (1.0, 1.0))
     os.utime(other, (1.0, 1.0))
     numba_setup._prune(root / "0.1.0-00000000000000cc")
-    assert not old.exists() and recent.exists() and other.exists()   # only our names, only unused
+    assert not old.exists()
+    assert recent.exists()
+    assert other.exists()
 
 
 # --------------------------------------------------------------------------- the notice
@@ -150,7 +155,8 @@ def test_the_notice_comes_once_and_only_for_our_kernels(tty):
     progress.end(_event(str(PKG / "solve" / "kernels" / "drivers.py")))
     progress.finish()
     text = out.getvalue()
-    assert text.startswith(NOTICE + "\n") and text.count(NOTICE_HEAD) == 1
+    assert text.startswith(NOTICE + "\n")
+    assert text.count(NOTICE_HEAD) == 1
     if tty:     # progress lines on a terminal (overwritten), then the summary
         assert "\r  0/2 compiled, 0 s: _nb_quartic" in text
         assert text.rstrip().endswith("compiled 1 kernels in 0 s")
@@ -185,7 +191,8 @@ def test_the_progress_line_is_redrawn_while_a_compile_runs():
     while out.getvalue().count("\r  0/1 compiled") < 3 and time.monotonic() < deadline:
         time.sleep(0.01)
     progress.finish()
-    assert out.getvalue().count("\r  0/1 compiled") >= 3 and progress.ticker is not None
+    assert out.getvalue().count("\r  0/1 compiled") >= 3
+    assert progress.ticker is not None
     assert not progress.ticker.is_alive()
 
 
@@ -206,7 +213,8 @@ def test_a_stop_signal_lost_in_a_c_callback_still_stops_the_command(tmp_path):
         "    x = Lost(); del x\n"
         "    print('went on', flush=True)\n")
     p = subprocess.run([sys.executable, "-c", code], env=_env(), capture_output=True, text=True)
-    assert p.returncode == 143 and "went on" not in p.stdout, (p.stdout, p.stderr)
+    assert p.returncode == 143, (p.stdout, p.stderr)
+    assert "went on" not in p.stdout, (p.stdout, p.stderr)
     assert p.stderr == "ntheo: interrupted (SIGTERM); unfinished outputs removed\n", p.stderr
     assert os.listdir(tmp_path) == []
 
@@ -219,16 +227,19 @@ BAD_ENV = [("NUMBA_NUM_THREADS", "0"), ("NUMBA_NUM_THREADS", "junk"), ("NUMBA_NU
            ("NTHEO_MAX_INPUT_BYTES", "0")]
 
 
-@pytest.mark.parametrize("var,value", BAD_ENV)
+@pytest.mark.parametrize(("var", "value"), BAD_ENV)
 def test_a_bad_environment_value_is_refused_by_ntheo_aim(var, value, tmp_path):
     (tmp_path / "one.csv").write_text("x,y,z\n1000,2000,500\n")
     p = _ntheo(["aim", "one.csv"], _env(**{var: value}), cwd=tmp_path)
     assert p.returncode == 2, p.stderr
-    assert p.stderr.startswith("ntheo: error: environment variable ") and var in p.stderr
-    assert repr(value) in p.stderr and "Traceback" not in p.stderr and p.stdout == ""
+    assert p.stderr.startswith("ntheo: error: environment variable ")
+    assert var in p.stderr
+    assert repr(value) in p.stderr
+    assert "Traceback" not in p.stderr
+    assert p.stdout == ""
 
 
-@pytest.mark.parametrize("var,value", [("NUMBA_NUM_THREADS", "0"), ("NTHEO_MAX_INPUT_BYTES", "-5")])
+@pytest.mark.parametrize(("var", "value"), [("NUMBA_NUM_THREADS", "0"), ("NTHEO_MAX_INPUT_BYTES", "-5")])
 def test_every_command_refuses_a_bad_environment_value(var, value, monkeypatch, capsys):
     monkeypatch.setenv(var, value)
     for name in cli_main.COMMANDS:
@@ -301,7 +312,8 @@ def test_warmup_from_a_cold_cache_speaks_compiles_every_kernel_and_later_command
     assert p.returncode == 0, p.stderr
     lines = p.stderr.splitlines()
     assert lines[0] == NOTICE.replace("about 20 s", "about a minute"), p.stderr
-    assert lines[-1].startswith("warmup: ") and len(lines) == 2, p.stderr
+    assert lines[-1].startswith("warmup: "), p.stderr
+    assert len(lines) == 2, p.stderr
     assert str(tmp_path / "cache" / "ntheo_pin" / cache_key()) in lines[-1]
     made = {f.name for f in (tmp_path / "cache").rglob("*.nbi")}
     missing = [d for d in _dispatchers() if d[1] not in made]
@@ -324,7 +336,8 @@ def test_warmup_from_a_cold_cache_speaks_compiles_every_kernel_and_later_command
             ["reproduce"]]
     for args in runs:
         r = _ntheo(args, env, cwd=tmp_path)
-        assert r.returncode in (0, 3) and NOTICE_HEAD not in r.stderr, (args, r.stderr[-2000:])
+        assert r.returncode in (0, 3), (args, r.stderr[-2000:])
+        assert NOTICE_HEAD not in r.stderr, (args, r.stderr[-2000:])
 
 
 def _unprivileged() -> list[str]:
@@ -368,7 +381,8 @@ def _read_only_run(tmp_path: Path) -> None:
     assert where.stdout.strip() == str(pkg / "__init__.py"), where.stderr
     small = subprocess.run(_unprivileged() + [sys.executable, "-m", "ntheo_pin.cli", "aim", "one.csv"],
                            env=env, cwd=work, capture_output=True, text=True, timeout=900)
-    assert small.returncode == 0 and "Traceback" not in small.stderr, small.stderr
+    assert small.returncode == 0, small.stderr
+    assert "Traceback" not in small.stderr, small.stderr
     assert numba_setup._NOTICE_MEMORY not in small.stderr   # the numpy backend: nothing compiled
     p = subprocess.run(_unprivileged() + [sys.executable, "-m", "ntheo_pin.cli", "aim", "one.csv",
                                           "--backend", "numba"],
@@ -377,5 +391,7 @@ def _read_only_run(tmp_path: Path) -> None:
     assert p.stdout.splitlines()[1].startswith("0,1000.0,2000.0,500.0,1,1.0988762441195"), p.stdout
     err = p.stderr.splitlines()
     assert err[0].startswith("ntheo: note: no writable folder for the compiled kernels"), p.stderr
-    assert "compiled in memory for this run" in err[0] and "Traceback" not in p.stderr
-    assert err[1] == numba_setup._NOTICE_MEMORY and len(err) == 2, p.stderr
+    assert "compiled in memory for this run" in err[0]
+    assert "Traceback" not in p.stderr
+    assert err[1] == numba_setup._NOTICE_MEMORY, p.stderr
+    assert len(err) == 2, p.stderr

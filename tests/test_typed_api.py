@@ -37,9 +37,9 @@ def _walk(body, prefix=""):
     for n in body:
         if isinstance(n, ast.ClassDef) and not n.name.startswith("_"):
             yield from _walk(n.body, f"{prefix}{n.name}.")
-        elif isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef)):
-            if not n.name.startswith("_") or n.name == "__init__":
-                yield prefix + n.name, n
+        elif isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef)) and (
+                not n.name.startswith("_") or n.name == "__init__"):
+            yield prefix + n.name, n
 
 
 def _params(node: ast.FunctionDef) -> list[ast.arg]:
