@@ -57,9 +57,11 @@ import numpy as np
 from ..core.geometry import line_foot
 from ..core.instrument import Instrument
 from ..core.kinematics import forward, spatial_jacobian
+from ..core.types import ArrayLike, Backend, Face, FaceRule, Method
 from ..core.units import ARCSEC
 from ..errors import SolverError
-from ..solve.result import check_targets
+from ..solve.dispatch import aim
+from ..solve.result import RESIDUAL_TOL, SINGULAR_TOL, check_targets
 
 __all__ = [
     "ARCSEC",
@@ -301,16 +303,29 @@ class GuideResult:
         return (self.status == "ok").all(axis=1)
 
 
-def guide(stations: Sequence, targets: np.ndarray, *, face: int = 1,
-          method: str = "linear", **kw) -> GuideResult:
+def guide(stations: Sequence[Instrument], targets: ArrayLike, *, face: Face = 1,
+          method: Method = "linear", face_rule: FaceRule = "strict",
+          theta1_hint: float | ArrayLike | None = None, residual_tol: float = RESIDUAL_TOL,
+          singular_tol: float = SINGULAR_TOL, backend: Backend = "auto", threads: int | None = None,
+          step_tol: float | None = None, max_iter: int | None = None,
+          diagnose: bool | None = None) -> GuideResult:
     """Aim every station at each nominal point (automatic guidance).
 
     Args:
         stations: K >= 1 instruments in one common frame and unit.
         targets: (N, 3) nominal points [unit].
         face: 1 or 2 (see :mod:`ntheo_pin.solve.result`), the same for every station.
-        method: Aiming method passed to :meth:`Theodolite.aim`.
-        **kw: Tolerances passed to the aiming method.
+        method: Aiming method (:func:`ntheo_pin.solve.dispatch.aim`, as every keyword below).
+        face_rule: ``"strict"`` (every row on ``face``) or ``"prefer"`` (the other face where
+            ``face`` has no in-limit solution; per station and row).
+        theta1_hint: theta1 [rad] for targets on a station's vertical axis: a number or ``(N,)``.
+        residual_tol: Line acceptance tolerance [relative].
+        singular_tol: Axis distance below which a target is on the vertical axis [relative].
+        backend: ``"auto"``, ``"numba"`` or ``"numpy"`` (the exact method's implementation).
+        threads: Threads of the compiled kernels (None: every core).
+        step_tol: Linear method only: stop when the step is below this [rad].
+        max_iter: Linear method only: iteration cap.
+        diagnose: Linear method only: name the cause of each failed row.
 
     Returns:
         :class:`GuideResult`; ``theta[:, k]`` is station k's aim (one row per target).
@@ -327,7 +342,9 @@ def guide(stations: Sequence, targets: np.ndarray, *, face: int = 1,
     residual = np.empty((N, K))
     rng = np.empty((N, K))
     for k, s in enumerate(stations):
-        res = s.aim(T, face=face, method=method, **kw)
+        res = aim(s, T, face=face, method=method, face_rule=face_rule, theta1_hint=theta1_hint,
+                  residual_tol=residual_tol, singular_tol=singular_tol, backend=backend,
+                  threads=threads, step_tol=step_tol, max_iter=max_iter, diagnose=diagnose)
         if len(res) != N or not np.array_equal(res.index, np.arange(N)):
             raise SolverError("aiming returned other than one row per target")
         theta[:, k] = res.theta

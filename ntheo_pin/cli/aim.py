@@ -53,7 +53,7 @@ AIM_COLUMNS = ["target", "x", "y", "z", "face", "theta1", "theta2", "residual", 
                "iterations", "status", "axis_distance", "pointing_error"]
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``aim`` parser."""
     p = sub.add_parser(
         "aim", help="angles that aim the laser at target points",

@@ -20,7 +20,7 @@ from .report import add_quiet_arg, report_summary
 OBS_COLUMNS = ["theta1", "theta2", "x", "y", "z"]
 
 
-def register(subparsers) -> None:
+def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``calibrate`` sub-command."""
     p = subparsers.add_parser(
         "calibrate", help="calibrate the axis lines from tracker points on the beam",

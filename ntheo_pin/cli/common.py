@@ -24,6 +24,7 @@ from ..solve.options import METHODS
 from ..solve.result import MAX_TARGET_COORD, first_out_of_range
 
 if TYPE_CHECKING:
+    from ..robot.chain import ChainAimer
     from ..theodolite import Theodolite
 
 __all__ = [
@@ -237,7 +238,7 @@ def check_target_rows(T: np.ndarray, path: str, unit: str, first: int = 0) -> No
                              file=path, column="xyz"[j])
 
 
-def iter_targets(path: str, unit: str):
+def iter_targets(path: str, unit: str) -> Iterator[tuple[int, np.ndarray]]:
     """Targets in chunks, streamed in bounded memory: yields ``(first data row, T (n, 3))``.
 
     Each chunk is checked as :func:`read_targets` checks the whole table.
@@ -251,7 +252,7 @@ def iter_targets(path: str, unit: str):
         yield first, T
 
 
-def read_q0(path: str | None):
+def read_q0(path: str | None) -> dict[str, float] | np.ndarray | None:
     """The ``--q0`` posture (URDF chains): a dict joint name -> number, a list/array of
     numbers (a full configuration), or None without a path.
 
@@ -308,7 +309,7 @@ def _q0_list(values: list, path: str) -> np.ndarray:
     return np.array(out)
 
 
-def chain_from_args(args: argparse.Namespace):
+def chain_from_args(args: argparse.Namespace) -> ChainAimer:
     """The :class:`~ntheo_pin.robot.chain.ChainAimer` of the URDF chain options.
 
     Its warnings (:class:`~ntheo_pin.robot.hints.ChainWarning`) are printed on
@@ -339,7 +340,7 @@ def chain_from_args(args: argparse.Namespace):
     return chain
 
 
-def chain_aim_q(chain, args: argparse.Namespace) -> np.ndarray:
+def chain_aim_q(chain: ChainAimer, args: argparse.Namespace) -> np.ndarray:
     """The configuration ``(nq,)`` that ``ntheo aim`` aims from: ``chain.q_home``, or a full
     ``--q0`` vector as given, its head joints' values kept as the head angles (the pan-axis hint
     and the nearest-solution choice, as ``ChainAimer.aim(T, q=q0)``)."""

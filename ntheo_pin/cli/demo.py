@@ -29,7 +29,7 @@ DEMO_TARGETS_MM = np.array([
 ])
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``demo`` parser."""
     p = sub.add_parser(
         "demo", help="the main job on the embedded instrument",

@@ -8,6 +8,7 @@ Lengths on the command line are in the instrument unit (mm for the paper's).
 
 from __future__ import annotations
 
+import argparse
 import math
 import re
 import sys
@@ -34,7 +35,7 @@ CSV_COLUMNS = ["x", "y", "z", "u", "v", "status", "range_m", "miss_um", "angle_u
                "theta1_urad", "theta2_urad"]
 
 
-def register(subparsers) -> None:
+def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``error-map`` sub-command."""
     p = subparsers.add_parser(
         "error-map", help="heat map of the pointing error over a plane or sphere of targets",
@@ -153,7 +154,7 @@ def _mc_checks(args, theo, model, T: np.ndarray, ok: np.ndarray) -> list:
     return checks
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     """Compute, draw and write the map; 0 if every grid point was aimed at, else 3.
 
     Both outputs are checked before any work and committed together (or neither).

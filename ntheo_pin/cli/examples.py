@@ -22,7 +22,7 @@ RENAMED = {"instruments/paper-table1.json": "paper-table1.json",
            "error-model.json": "error-model-paper.json"}
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``examples`` parser."""
     p = sub.add_parser(
         "examples", help="write the sample input files of the documentation into a folder",

@@ -49,7 +49,7 @@ def seed_int(text: str) -> int:
     return n
 
 
-def register(subparsers) -> None:
+def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``experiment`` sub-command."""
     p = subparsers.add_parser(
         "experiment", help="simulate the paper's experiment (Table 3) with an error budget",
@@ -85,7 +85,7 @@ def _not_ok_lines(rep: dict) -> list[str]:
     return lines
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     """Run the simulation and print the table (or JSON); 0 if every target was computed, else 3.
 
     Targets that could not be computed on the readings' branch (any run) are

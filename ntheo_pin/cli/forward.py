@@ -13,7 +13,7 @@ from .common import EXIT_OK, add_degrees_arg, add_instrument_arg, add_output_arg
 __all__ = ["register", "run"]
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``forward`` parser."""
     p = sub.add_parser(
         "forward", help="moved laser line at given angles (eqs. 9-10)",

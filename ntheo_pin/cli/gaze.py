@@ -23,6 +23,7 @@ import argparse
 import sys
 import types
 import warnings
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -33,6 +34,9 @@ from ..robot.urdf import BEAM_AXES
 from .common import EXIT_NOT_OK, EXIT_OK, add_output_arg, exit_codes, read_q0, read_targets
 from .report import StatusCounts, add_quiet_arg, report_not_ok
 
+if TYPE_CHECKING:  # pinocchio: imported only where a URDF is read
+    import pinocchio
+
 __all__ = ["register", "run", "GAZE_COLUMNS", "MAX_GAZE_TARGETS"]
 
 #: The columns before the configuration's.
@@ -41,7 +45,7 @@ GAZE_COLUMNS = ["target", "x", "y", "z", "status", "iterations", "pointing_error
 MAX_GAZE_TARGETS = 2000
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``gaze`` parser."""
     p = sub.add_parser(
         "gaze", help="whole-body gaze: chosen joints point a frame axis at targets (pink)",
@@ -95,7 +99,7 @@ def _solver(args: argparse.Namespace):
                                 max_iterations=args.max_iterations)
 
 
-def q_columns(model) -> list[str]:
+def q_columns(model: pinocchio.Model) -> list[str]:
     """Column names of a configuration: ``q_<joint>``, or ``q_<joint>_<k>`` per coordinate."""
     out = []
     for j in range(1, model.njoints):

@@ -7,6 +7,7 @@ import argparse
 import numpy as np
 
 from ..analysis.intersection import check_stations, guide
+from ..core.types import Face
 from ..files.atomic import Outputs
 from ..files.tables import TableWriter, read_table
 from ..theodolite import Theodolite
@@ -14,7 +15,7 @@ from .common import EXIT_NOT_OK, EXIT_OK, add_degrees_arg, add_face_arg, add_met
 from .report import StatusCounts, add_quiet_arg, report_not_ok
 
 
-def register(subparsers) -> None:
+def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``guide`` sub-command."""
     p = subparsers.add_parser(
         "guide", help="aim every station at each nominal point",
@@ -43,7 +44,8 @@ def run(args: argparse.Namespace) -> int:
         check_stations(stations, minimum=1)
         cols = read_table(args.nominal, ["x", "y", "z"])
         T = np.stack([cols["x"], cols["y"], cols["z"]], axis=1)
-        res = guide(stations, T, face=int(args.face), method=args.method or "exact")
+        face: Face = 1 if args.face == "1" else 2        # --face choices: 1, 2
+        res = guide(stations, T, face=face, method=args.method or "exact")
         names = ["x", "y", "z"]
         data = {"x": T[:, 0], "y": T[:, 1], "z": T[:, 2]}
         for k in range(len(stations)):

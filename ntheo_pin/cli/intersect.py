@@ -19,7 +19,7 @@ OUT_COLUMNS = ["x", "y", "z", "miss", "separation", "std_x", "std_y", "std_z", "
                "separation_sigmas", "status"]
 
 
-def register(subparsers) -> None:
+def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``intersect`` sub-command."""
     p = subparsers.add_parser(
         "intersect", help="points from the angles of two or more stations",

@@ -17,7 +17,7 @@ __all__ = ["register", "run", "print_table2"]
 LABEL = 25
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``reproduce`` parser."""
     p = sub.add_parser(
         "reproduce", help="the paper's Table 2 simulation",

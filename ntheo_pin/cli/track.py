@@ -63,7 +63,7 @@ def _limit_args(p: argparse.ArgumentParser, jerk: bool) -> None:
                    "(default nearest)")
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``track`` parser."""
     p = sub.add_parser(
         "track", help="follow moving targets within velocity, acceleration and jerk limits",
@@ -75,7 +75,7 @@ def register(sub) -> None:
     p.set_defaults(func=run_track)
 
 
-def register_trace(sub) -> None:
+def register_trace(sub: argparse._SubParsersAction) -> None:
     """Add the ``trace`` parser."""
     p = sub.add_parser(
         "trace", help="move the spot along a polyline at a given speed (time-optimal)",

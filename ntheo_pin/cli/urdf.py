@@ -16,7 +16,7 @@ from .common import EXIT_OK, add_instrument_arg, exit_codes, load_instrument
 __all__ = ["register", "run"]
 
 
-def register(subparsers) -> None:
+def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``urdf`` sub-command."""
     p = subparsers.add_parser(
         "urdf", help="write the instrument as a URDF (skewed revolute joints, metres)",

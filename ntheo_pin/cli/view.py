@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import sys
 import warnings
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -50,10 +51,13 @@ from .common import (
 )
 from .report import StatusCounts, add_quiet_arg, report_not_ok
 
+if TYPE_CHECKING:
+    from ..solve.result import AimResult
+
 __all__ = ["register", "run"]
 
 
-def register(subparsers) -> None:
+def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``view`` parser."""
     p = subparsers.add_parser(
         "view", help="meshcat view of the aimed laser (live server or self-contained page)",
@@ -107,9 +111,10 @@ def _announce(url: str) -> None:
           flush=True)
 
 
-def _run_robot(args, T: np.ndarray, face: int) -> int:
+def _run_robot(args: argparse.Namespace, T: np.ndarray, face: Face) -> int:
     """``--urdf``: the robot's own meshes, posed at each aimed configuration (root frame)."""
     chain = chain_from_args(args)
+    assert chain.file is not None  # from_urdf sets it
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", MeshNotFoundWarning)
         gmodel, notes = visual_model(chain, chain.file, args.package_dir or [],
@@ -167,7 +172,7 @@ def run(args: argparse.Namespace) -> int:
     return _exit(args, res)
 
 
-def faces_text(res) -> str:
+def faces_text(res: AimResult) -> str:
     """The faces of the result's ``ok`` rows, for the summary line: ``face 2``, ``faces 1 and 2``,
     or ``no face`` (no row reached; a row's face may differ from ``--face``, e.g. TIAGo's head,
     whose tilt limits lie on face 2)."""

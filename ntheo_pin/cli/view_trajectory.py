@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import warnings
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
@@ -14,13 +15,19 @@ from ..files.tables import read_table
 from .common import EXIT_NOT_OK, EXIT_OK, chain_from_args, load_instrument
 from .report import report_summary
 
+if TYPE_CHECKING:
+    from ..core.instrument import Instrument
+    from ..robot.chain import ChainAimer
+
 __all__ = ["run_trajectory", "TRAJECTORY_INPUT"]
 
 #: Columns read from a trajectory file (the status is given by the pointing error).
 TRAJECTORY_INPUT = ["t", "theta1", "theta2", "dtheta1", "dtheta2", "pointing_error"]
 
 
-def run_trajectory(args: argparse.Namespace, emit_html, announce, print_notes) -> int:
+def run_trajectory(args: argparse.Namespace, emit_html: Callable[[str, str], None],
+                   announce: Callable[[str], None],
+                   print_notes: Callable[[list[str]], None]) -> int:
     """Read the trajectory (and the target path), plot and show it; exit 3 when some sample
     misses its target by more than 1e-9 rad."""
     from ..track.tracker import TRACKING_TOL
@@ -39,9 +46,11 @@ def run_trajectory(args: argparse.Namespace, emit_html, announce, print_notes) -
         pc = read_table(args.targets, ["x", "y", "z"])
         path = np.stack([pc["x"], pc["y"], pc["z"]], axis=1)
     gmodel, notes = None, list[str]()
+    aimer: ChainAimer | Instrument
     if args.urdf:
         from ..viz.robot import MeshNotFoundWarning, visual_model
         aimer = chain_from_args(args)
+        assert aimer.file is not None  # from_urdf sets it
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", MeshNotFoundWarning)
             gmodel, notes = visual_model(aimer, aimer.file, args.package_dir or [])

@@ -18,7 +18,7 @@ import sys
 import tempfile
 import time
 from functools import partial
-from typing import Callable
+from typing import IO, Callable
 
 import numpy as np
 
@@ -92,7 +92,7 @@ def _chain_calls(theo: Theodolite, urdf: str) -> Calls:
     return calls
 
 
-def warm(stream=None) -> int:
+def warm(stream: IO[str] | None = None) -> int:
     """Run every kernel path once (module docstring); returns the number of calls.
 
     ``stream``: where to print one line per call (None: nothing).

@@ -67,9 +67,12 @@ import signal
 import stat
 import sys
 import tempfile
-from typing import IO, Callable
+from typing import IO, TYPE_CHECKING, Callable
 
 from ..errors import InputFileError
+
+if TYPE_CHECKING:  # bytes, bytearray, memoryview, arrays: anything with the buffer protocol
+    from typing_extensions import Buffer
 
 __all__ = [
     "STDOUT_NAMES",
@@ -223,7 +226,7 @@ def _wait_writable(fd: int) -> None:
         select.select([], [fd], [fd])
 
 
-def write_all(fd: int, data) -> None:
+def write_all(fd: int, data: Buffer) -> None:
     """Write every byte of ``data`` to descriptor ``fd``.
 
     A short write (a pipe, a signal) is continued where it stopped; on a
@@ -272,7 +275,7 @@ class FdWriter(io.RawIOBase):
         except OSError:
             return False
 
-    def write(self, b) -> int:
+    def write(self, b: Buffer) -> int:
         n = len(memoryview(b).cast("B"))
         if self.error is not None:
             return n

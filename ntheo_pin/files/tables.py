@@ -18,13 +18,16 @@ Conventions:
 from __future__ import annotations
 
 import os
-from typing import Iterable, Iterator, Mapping, Sequence
+from typing import TYPE_CHECKING, Iterable, Iterator, Mapping, Sequence
 
 import numpy as np
 
 from ..errors import InputFileError
 from ._readers import csv_header, iter_csv, iter_npy, npy_header, parse_npy_header
 from .atomic import Output, Outputs, is_npy
+
+if TYPE_CHECKING:  # pyarrow is imported where a table is written (start-up time)
+    import pyarrow as pa
 
 __all__ = ["read_table", "iter_table", "table_layout", "read_npy_vector", "TableWriter", "format_floats",
            "parse_npy_header", "CHUNK_ROWS",
@@ -156,7 +159,7 @@ def read_table(path: str | os.PathLike, columns: Sequence[str], *,
     return {c: (v[0] if len(v) == 1 else np.concatenate(v)) for c, v in parts.items()}
 
 
-def format_floats(a: np.ndarray):
+def format_floats(a: np.ndarray) -> pa.StringArray:
     """Text of float64 values exactly as ``repr`` writes them (shortest round trip), as a pyarrow array.
 
     pyarrow's cast to string gives the same shortest digits as ``repr`` but

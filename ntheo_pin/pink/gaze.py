@@ -25,7 +25,7 @@ Units: metres, radians.
 from __future__ import annotations
 
 import os
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -146,7 +146,7 @@ class GazeSolver:
         frame: str,
         axis: str | Sequence[float] | np.ndarray,
         joints: Sequence[str],
-        q0: ArrayLike | None = None,
+        q0: Mapping[str, float] | ArrayLike | None = None,
         *,
         hold: Sequence[str] = (),
         seed_joints: Sequence[str] | None = None,
@@ -226,7 +226,7 @@ class GazeSolver:
         frame: str,
         axis: str | Sequence[float] | np.ndarray,
         joints: Sequence[str],
-        q0: ArrayLike | None = None,
+        q0: Mapping[str, float] | ArrayLike | None = None,
         *,
         floating_base: bool = False,
         package_dirs: Iterable[str] | None = None,

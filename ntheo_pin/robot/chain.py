@@ -44,7 +44,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -158,7 +158,7 @@ class ChainAimer:
     """
 
     def __init__(self, model: pin.Model, joints: Sequence[str], frame: str, axis: str = "x",
-                 q0: ArrayLike | None = None, *,
+                 q0: Mapping[str, float] | ArrayLike | None = None, *,
                  file: str | None = None, q0_file: str | os.PathLike | None = None,
                  name: str = "chain") -> None:
         self.file = file
@@ -379,7 +379,7 @@ class ChainAimer:
     # ------------------------------------------------------------------ creation
     @classmethod
     def from_urdf(cls, path: str | os.PathLike, joints: Sequence[str], frame: str, axis: str = "x",
-                  q0: ArrayLike | None = None, *,
+                  q0: Mapping[str, float] | ArrayLike | None = None, *,
                   q0_file: str | os.PathLike | None = None, floating_base: bool = False,
                   package_dirs: Iterable[str] | None = None, mimic: bool | None = None) -> ChainAimer:
         """Load a URDF (securely parsed) and set up the chain.

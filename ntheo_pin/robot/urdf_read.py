@@ -40,6 +40,8 @@ import importlib.metadata
 import math
 import os
 import re
+from collections.abc import Iterable
+from typing import TYPE_CHECKING, NoReturn, TypeAlias
 
 import numpy as np
 from lxml import etree
@@ -49,6 +51,12 @@ from ..files.inputs import max_input_bytes, read_input_bytes
 from ..lazy import lazy_module
 from .packages import missing_package_hint, package_file
 from .xacro import expand_xacro, is_xacro
+
+if TYPE_CHECKING:  # yourdfpy imports trimesh (about a second): loaded lazily below
+    import yourdfpy
+
+#: A parsed XML element (lxml's element class, spelled as an attribute: no private import).
+Element: TypeAlias = etree._Element
 
 __all__ = ["MAX_URDF_BYTES", "MAX_URDF_LINKS", "MAX_URDF_DEPTH", "JOINT_TYPES", "read_urdf_bytes",
            "parse_urdf_bytes", "urdf_document", "resolve_mesh_filename", "example_robot_data_share",
@@ -65,7 +73,7 @@ y = lazy_module("yourdfpy")
 
 
 # ----------------------------------------------------------------------------- helpers
-def describe(el) -> str:
+def describe(el: Element) -> str:
     """``<joint name='x'>`` style description of an element (for messages)."""
     name = el.get("name")
     return f"<{el.tag} name='{name}'>" if name is not None else f"<{el.tag}>"
@@ -77,14 +85,16 @@ class Reader:
     def __init__(self, file: str | None) -> None:
         self.file = file
 
-    def fail(self, msg: str, el=None, what: str | None = None, attribute: str | None = None):
+    def fail(self, msg: str, el: Element | None = None, what: str | None = None,
+             attribute: str | None = None) -> NoReturn:
         where = what if what is not None else (describe(el) if el is not None else "")
         if attribute:
             where += f" attribute '{attribute}'"
         text = f"{where}: {msg}" if where else msg
         raise InputFileError(text, file=self.file, line=getattr(el, "sourceline", None))
 
-    def floats(self, el, attr: str, n: int | None, default, what: str) -> np.ndarray:
+    def floats(self, el: Element, attr: str, n: int | None, default: tuple[float, ...] | None,
+               what: str) -> np.ndarray:
         raw = el.get(attr)
         if raw is None:
             if default is None:
@@ -101,7 +111,8 @@ class Reader:
             self.fail(f"not finite: {raw!r}", el, what, attr)
         return vals
 
-    def number(self, el, attr: str, default=None, required: bool = False, what: str = ""):
+    def number(self, el: Element, attr: str, default: float | None = None, required: bool = False,
+               what: str = "") -> float | None:
         raw = el.get(attr)
         if raw is None:
             if required:
@@ -115,14 +126,14 @@ class Reader:
             self.fail(f"not finite: {raw!r}", el, what, attr)
         return v
 
-    def name(self, el, what: str | None = None) -> str:
+    def name(self, el: Element, what: str | None = None) -> str:
         n = el.get("name")
         if n is None or not n.strip():
             self.fail("missing name", el, what or f"<{el.tag}>", "name")
         return n
 
 
-def rpy_matrix(rpy) -> np.ndarray:
+def rpy_matrix(rpy: Iterable[float]) -> np.ndarray:
     """Rotation (3, 3) of URDF ``rpy``: ``Rz(yaw) Ry(pitch) Rx(roll)``."""
     r, p, w = (float(a) for a in rpy)
     cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), \
@@ -132,7 +143,7 @@ def rpy_matrix(rpy) -> np.ndarray:
                      [-sp, cp * sr, cp * cr]])
 
 
-def read_origin(rd: Reader, parent, pdesc: str):
+def read_origin(rd: Reader, parent: Element, pdesc: str) -> np.ndarray | None:
     """The ``<origin>`` child as a 4x4 matrix, or None without one."""
     o = parent.find("origin")
     if o is None:
@@ -144,7 +155,7 @@ def read_origin(rd: Reader, parent, pdesc: str):
     return T
 
 
-def read_geometry(rd: Reader, parent, pdesc: str):
+def read_geometry(rd: Reader, parent: Element, pdesc: str) -> yourdfpy.Geometry:
     g = parent.find("geometry")
     if g is None:
         rd.fail("missing <geometry>", parent, pdesc)
@@ -175,7 +186,7 @@ def read_geometry(rd: Reader, parent, pdesc: str):
     rd.fail(f"unknown geometry <{s.tag}>", s, what)
 
 
-def read_material(rd: Reader, el, pdesc: str | None):
+def read_material(rd: Reader, el: Element, pdesc: str | None) -> yourdfpy.Material:
     what = f"{pdesc} <material>" if pdesc else describe(el)
     m = y.Material(name=el.get("name"))
     c = el.find("color")
@@ -187,7 +198,7 @@ def read_material(rd: Reader, el, pdesc: str | None):
     return m
 
 
-def read_link(rd: Reader, el):
+def read_link(rd: Reader, el: Element) -> yourdfpy.Link:
     link = y.Link(name=rd.name(el))
     d = describe(el)
     ine = el.find("inertial")
@@ -220,7 +231,7 @@ def read_link(rd: Reader, el):
     return link
 
 
-def read_joint_ends(rd: Reader, el, name: str, d: str) -> dict:
+def read_joint_ends(rd: Reader, el: Element, name: str, d: str) -> dict[str, str]:
     ends = {}
     for tag in ("parent", "child"):
         sub = el.findall(tag)
@@ -233,7 +244,7 @@ def read_joint_ends(rd: Reader, el, name: str, d: str) -> dict:
     return ends
 
 
-def read_joint(rd: Reader, el):
+def read_joint(rd: Reader, el: Element) -> yourdfpy.Joint:
     name = rd.name(el)
     d = describe(el)
     jtype = el.get("type")
@@ -278,7 +289,8 @@ def read_joint(rd: Reader, el):
 
 
 # ----------------------------------------------------------------------------- tree
-def check_names(rd: Reader, robot, link_els, joint_els) -> tuple[dict, dict]:
+def check_names(rd: Reader, robot: yourdfpy.Robot, link_els: list[Element],
+                joint_els: list[Element]) -> tuple[dict, dict]:
     """Duplicate link and joint names; returns (link name -> element, joint name -> element)."""
     link_el: dict = {}
     for ln, el in zip(robot.links, link_els):
@@ -295,7 +307,8 @@ def check_names(rd: Reader, robot, link_els, joint_els) -> tuple[dict, dict]:
     return link_el, joint_el
 
 
-def check_tree(rd: Reader, robot, link_els, joint_els, robot_el) -> str:
+def check_tree(rd: Reader, robot: yourdfpy.Robot, link_els: list[Element], joint_els: list[Element],
+               robot_el: Element) -> str:
     """Links exist, one parent each, no cycle, one root; mimics of unknown joints dropped.
 
     Returns:
@@ -370,7 +383,7 @@ def read_urdf_bytes(path: str | os.PathLike, limit: int | None = None) -> bytes:
     return read_input_bytes(path, InputFileError, "URDF", limit)
 
 
-def parse_root(data: bytes, file: str | None):
+def parse_root(data: bytes, file: str | None) -> tuple[Element, str]:
     """The ``<robot>`` element of URDF bytes (secure parse), and the document's encoding."""
     if len(data) > MAX_URDF_BYTES:
         raise InputFileError(f"URDF is too large: {len(data)} bytes, the limit is "
@@ -391,7 +404,7 @@ def parse_root(data: bytes, file: str | None):
     return root, tree.docinfo.encoding or "UTF-8"
 
 
-def parse_urdf_bytes(data: bytes, file: str | None = None):
+def parse_urdf_bytes(data: bytes, file: str | None = None) -> yourdfpy.Robot:
     """Parse URDF bytes (the declared encoding is honoured) into a ``yourdfpy.Robot``.
 
     Raises:
@@ -409,7 +422,7 @@ MAX_URDF_LINKS = 1000
 MAX_URDF_DEPTH = 100
 
 
-def check_limits(rd: Reader, root, robot=None) -> None:
+def check_limits(rd: Reader, root: Element, robot: yourdfpy.Robot | None = None) -> None:
     """Refuse a URDF with too many links or joints (``robot`` None) or too deep a tree.
 
     Raises:
@@ -439,7 +452,7 @@ def check_limits(rd: Reader, root, robot=None) -> None:
                 f"of {MAX_URDF_DEPTH} (real robots have fewer than 30)", root, "<robot>")
 
 
-def build_robot(root, file: str | None):
+def build_robot(root: Element, file: str | None) -> yourdfpy.Robot:
     """The ``yourdfpy.Robot`` of a parsed ``<robot>`` element (direct children only), checked."""
     rd = Reader(file)
     rname = rd.name(root, "<robot>")
@@ -465,7 +478,7 @@ def build_robot(root, file: str | None):
 _DECLARATION = re.compile(rb"^\s*<\?xml[^>]*\?>")
 
 
-def urdf_document(data: bytes, file: str | None = None):
+def urdf_document(data: bytes, file: str | None = None) -> tuple[yourdfpy.Robot, str]:
     """``(robot, text)``: the checked model and the document decoded for Pinocchio.
 
     The text is the file decoded with its declared encoding, declaration
@@ -481,7 +494,7 @@ def urdf_document(data: bytes, file: str | None = None):
 
 
 def resolve_mesh_filename(filename: str, urdf_path: str | None = None,
-                          package_dirs=()) -> str | None:
+                          package_dirs: Iterable[str] = ()) -> str | None:
     """Local path of a mesh file name, or None when it is not found.
 
     ``package://PKG/rest`` (also ``package:///PKG/rest``) is ``DIR/rest`` for
@@ -512,7 +525,7 @@ def example_robot_data_share() -> str | None:
     return None
 
 
-def resolve_urdf_path(path: str, package_dirs=()) -> str:
+def resolve_urdf_path(path: str, package_dirs: Iterable[str] = ()) -> str:
     """A URDF given as ``package://PKG/rest`` made a local path (any other path unchanged).
 
     Searched: ``package_dirs``, ``ROS_PACKAGE_PATH``, then the share folder of an
@@ -534,7 +547,7 @@ def resolve_urdf_path(path: str, package_dirs=()) -> str:
     return found
 
 
-def read_robot_file(path: str | os.PathLike, package_dirs=()) -> tuple[bytes, str]:
+def read_robot_file(path: str | os.PathLike, package_dirs: Iterable[str] = ()) -> tuple[bytes, str]:
     """``(URDF bytes, name for messages)`` of a ``.urdf``, or of a ``.xacro`` expanded.
 
     A xacro file (:func:`ntheo_pin.robot.xacro.is_xacro`) is read as a URDF is
