@@ -30,6 +30,7 @@ and URDF live in the layers above (:class:`ntheo_pin.Theodolite` adds them).
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass, replace
 from typing import Any, TypeVar
 
@@ -228,19 +229,18 @@ class Instrument:
         return theo
 
     @classmethod
-    def from_axes(cls: type[_I], v1, p1, v2, p2, vl, pl, *, unit: str = "mm",
-                  name: str = "custom", **kw) -> _I:
+    def from_axes(cls: type[_I], v1: Iterable[float], p1: Iterable[float], v2: Iterable[float],
+                  p2: Iterable[float], vl: Iterable[float], pl: Iterable[float], *, unit: str = "mm",
+                  name: str = "custom", horizontal_limits: Iterable[float] | None = None) -> _I:
         """Build from direction/point arrays (directions normalised, validated as JSON input)."""
-        data = {
+        data: dict[str, Any] = {
             "name": name, "unit": unit,
             "vertical_axis": {"direction": list(map(float, v1)), "point": list(map(float, p1))},
             "horizontal_axis": {"direction": list(map(float, v2)), "point": list(map(float, p2))},
             "laser_axis": {"direction": list(map(float, vl)), "point": list(map(float, pl))},
         }
-        if "horizontal_limits" in kw:
-            data["horizontal_limits"] = list(kw.pop("horizontal_limits"))
-        if kw:
-            raise TypeError(f"unexpected keyword arguments {sorted(kw)}")
+        if horizontal_limits is not None:
+            data["horizontal_limits"] = list(horizontal_limits)
         return cls.from_dict(data)
 
     # ------------------------------------------------------------------ output

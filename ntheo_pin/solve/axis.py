@@ -41,6 +41,8 @@ targets in one frame and unit; angles [rad].
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -51,6 +53,11 @@ from .estimate import orthogonal_estimate
 from .kernels.layout import accepted
 from .limits import best_pointing, face_interval
 from .lines import forward_lines
+
+if TYPE_CHECKING:
+    from ..core.instrument import Instrument
+    from ..core.types import ArrayLike
+    from .result import AimResult
 
 __all__ = ["AXIS_SLOTS", "theta1_hints", "axis_lines", "face_codes", "HEIGHT_C_MIN", "held_best_pointing",
            "axis_face_rows", "axis_all_rows", "lines_array", "AXIS_DEDUP"]
@@ -63,7 +70,8 @@ HEIGHT_C_MIN = 1e-12
 AXIS_DEDUP = 1e-8
 
 
-def theta1_hints(hint, n: int, default=0.0, limits=None) -> np.ndarray:
+def theta1_hints(hint: float | ArrayLike | None, n: int, default: float = 0.0,
+                 limits: Sequence[float] | None = None) -> np.ndarray:
     """The hinted theta1 of ``n`` rows: ``(n,)`` [rad], in ``limits`` (lo, hi) when given.
 
     ``hint``: None (``default``), a number or an ``(n,)`` array of finite
@@ -109,7 +117,7 @@ def _rotate(w, t, x):
 
 
 def axis_lines(L: np.ndarray, T: np.ndarray, theta1: np.ndarray, residual_tol: float, size: float,
-               backend: str = "numba"):
+               backend: str = "numba") -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The front lines through targets at a fixed theta1 (module docstring).
 
     Args:
@@ -157,7 +165,7 @@ def axis_lines(L: np.ndarray, T: np.ndarray, theta1: np.ndarray, residual_tol: f
     return t2, k, res, valid
 
 
-def face_codes(AB, t2: np.ndarray) -> np.ndarray:
+def face_codes(AB: tuple[float, float], t2: np.ndarray) -> np.ndarray:
     """Faces 1 / 2 / 0 of theta2 values by the face coefficients ``AB = (A, B)`` (sign of A cos + B sin)."""
     g = AB[0] * np.cos(t2) + AB[1] * np.sin(t2)
     return np.where(g > 0, 1, np.where(g < 0, 2, 0)).astype(np.int64)
@@ -174,7 +182,8 @@ def _t2_into(t2: np.ndarray, lo: float, hi: float) -> tuple[np.ndarray, np.ndarr
     return rep, rep <= hi
 
 
-def held_best_pointing(params: dict, T: np.ndarray, theta1: np.ndarray, t2_limits, backend: str = "auto") -> tuple:
+def held_best_pointing(params: dict, T: np.ndarray, theta1: np.ndarray, t2_limits: Sequence[float],
+                       backend: str = "auto") -> tuple[np.ndarray, np.ndarray]:
     """Best pointing with theta1 held at ``theta1 (n,)`` and theta2 in ``t2_limits``: one
     :func:`ntheo_pin.solve.limits.best_pointing` per distinct theta1; ``(theta (n, 2), error (n,))``."""
     theta, err = np.empty((T.shape[0], 2)), np.empty(T.shape[0])
@@ -184,8 +193,9 @@ def held_best_pointing(params: dict, T: np.ndarray, theta1: np.ndarray, t2_limit
     return theta, err
 
 
-def axis_face_rows(theo, theo_c, C, res, rows: np.ndarray, face: int, hints: np.ndarray,
-                   residual_tol: float, resolve, backend: str = "numba") -> None:
+def axis_face_rows(theo: Instrument, theo_c: Instrument, C: np.ndarray, res: AimResult, rows: np.ndarray,
+                   face: int, hints: np.ndarray, residual_tol: float,
+                   resolve: Callable[[np.ndarray], AimResult], backend: str = "numba") -> None:
     # long: the on-axis rows of a face call, step for step: hinted lines, near-axis solve, best pointing
     """Instrument form, face 1 or 2, in place: the ``singular`` rows of ``res`` made final.
 
@@ -260,14 +270,15 @@ def axis_face_rows(theo, theo_c, C, res, rows: np.ndarray, face: int, hints: np.
     res.status = st
 
 
-def lines_array(theo) -> np.ndarray:
+def lines_array(theo: Instrument) -> np.ndarray:
     """``(6, 3)`` lines ``w1, p1, w2, p2, vl, pl`` of an instrument."""
     return np.stack([theo.vertical.direction, theo.vertical.point, theo.horizontal.direction,
                      theo.horizontal.point, theo.laser.direction, theo.laser.point]).astype(float)
 
 
-def axis_all_rows(theo, theo_c, C, res, hints: np.ndarray, residual_tol: float, resolve,
-                  backend: str = "numba"):
+def axis_all_rows(theo: Instrument, theo_c: Instrument, C: np.ndarray, res: AimResult, hints: np.ndarray,
+                  residual_tol: float, resolve: Callable[[np.ndarray], AimResult],
+                  backend: str = "numba") -> AimResult:
     # long: face "all" on the axis rows: every hinted line as a row, near-axis solve, best pointing, re-sort
     """Instrument form, face "all": ``res`` with its ``singular`` rows replaced (a new result).
 

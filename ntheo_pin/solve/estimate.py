@@ -2,15 +2,20 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from ..core.geometry import direction_solution, instrument_centre
 from ..core.kinematics import wrap_angle
 
+if TYPE_CHECKING:
+    from ..core.instrument import Instrument
+
 __all__ = ["orthogonal_estimate"]
 
 
-def orthogonal_estimate(theo, targets: np.ndarray, face: int = 1) -> tuple[np.ndarray, np.ndarray]:
+def orthogonal_estimate(theo: Instrument, targets: np.ndarray, face: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """Initial estimate theta0 by the orthogonal, zero-offset approximation (eq. 14).
 
     Treats the three axes as lines through one centre C (:func:`instrument_centre`)

@@ -153,7 +153,7 @@ def _drivers():
     return drivers
 
 
-def kernel_params(theo) -> np.ndarray:
+def kernel_params(theo: Instrument) -> np.ndarray:
     """Instrument constants packed for the kernels, (40,) float.
 
     ``w1 p1 w2 p2 vl pl``, ``size, c = w2.VL, h0 = w2.y0, b = y0.VL``,
@@ -197,19 +197,20 @@ def _cached(table: dict, theo, make):
     return value
 
 
-def centred_cached(theo):
+def centred_cached(theo: Instrument) -> tuple[Instrument, np.ndarray]:
     """:func:`ntheo_pin.solve.result.centred` of ``theo``, computed once per instrument object."""
     return _cached(_CENTRED, theo, centred)
 
 
-def kernel_params_cached(theo) -> np.ndarray:
+def kernel_params_cached(theo: Instrument) -> np.ndarray:
     """:func:`kernel_params` of ``theo``, computed once per instrument object (callers must not write it)."""
     return _cached(_PARAMS, theo, kernel_params)
 
 
 # --------------------------------------------------------------------------- API
-def solve_lines(theo, targets: np.ndarray, *, residual_tol: float = RESIDUAL_TOL,
-                singular_tol: float = SINGULAR_TOL, backend: str = "auto"):
+def solve_lines(theo: Instrument, targets: np.ndarray, *, residual_tol: float = RESIDUAL_TOL,
+                singular_tol: float = SINGULAR_TOL,
+                backend: str = "auto") -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray]:
     """Every laser line through each target (front and back), before face selection.
 
     Args:
@@ -260,7 +261,7 @@ def _concat(parts: list, starts: list) -> AimResult:
         method="exact", extra={k: cat([p.extra[k] for p in parts]) for k in parts[0].extra})
 
 
-def check_threads(threads) -> int | None:
+def check_threads(threads: object) -> int | None:
     """``threads`` as the kernels take it: None (every core) or a positive int.
 
     Raises:
@@ -281,7 +282,7 @@ def _backend(backend: str) -> str:
     return backend
 
 
-def aim_exact(theo, targets: np.ndarray, face: int | str = 1, *,
+def aim_exact(theo: Instrument, targets: np.ndarray, face: int | str = 1, *,
               residual_tol: float = RESIDUAL_TOL, singular_tol: float = SINGULAR_TOL,
               backend: str = "auto", threads: int | None = None,
               theta1_hint: float | np.ndarray | None = None) -> AimResult:
@@ -437,8 +438,10 @@ def _other_in_limits(theo, theo_c, T, C, face, res, residual_tol, singular_tol, 
     res.status = st
 
 
-def aim_exact_centred(theo, T, face, *, residual_tol=RESIDUAL_TOL, singular_tol=SINGULAR_TOL,
-                       backend="auto", shift=None, threads=None) -> AimResult:
+def aim_exact_centred(theo: Instrument, T: np.ndarray, face: int | str, *,
+                       residual_tol: float = RESIDUAL_TOL, singular_tol: float = SINGULAR_TOL,
+                       backend: str = "auto", shift: np.ndarray | None = None,
+                       threads: int | None = None) -> AimResult:
     """:func:`aim_exact` for an instrument already centred, on targets ``T - shift``.
 
     ``shift`` (3,) [instrument unit] is the centre (None: T is in the centred

@@ -34,12 +34,17 @@ and for URDF chains (limits on both joints) by :class:`ntheo_pin.robot.chain.Cha
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..core.kinematics import face_coefficients, forward_params, lines_params, wrap_angle
 from ..core.lie import dot
 from .result import AimResult, centred, default_limits
+
+if TYPE_CHECKING:
+    from ..core.instrument import Instrument
+    from ..core.types import ArrayLike
 
 __all__ = ["GRID", "ZOOM", "ROUNDS", "STARTS", "pointing_error", "best_pointing",
            "limit_box", "face_interval", "best_effort_rows", "missed_rows"]
@@ -62,7 +67,7 @@ def pointing_error(params: dict, theta: np.ndarray, T: np.ndarray) -> np.ndarray
     return np.arctan2(np.linalg.norm(np.cross(D, V), axis=-1), dot(D, V))
 
 
-def limit_box(limits) -> np.ndarray:
+def limit_box(limits: ArrayLike) -> np.ndarray:
     """``(2, 2)`` finite box: infinite or wider than 2 pi limits become [-pi, pi]."""
     box = np.array(limits, dtype=float).reshape(2, 2)
     for i in range(2):
@@ -112,7 +117,8 @@ def zoom(params: dict, T: np.ndarray, box: np.ndarray, theta: np.ndarray,
     return theta, value
 
 
-def best_pointing(params: dict, T: np.ndarray, limits, backend: str = "auto") -> tuple[np.ndarray, np.ndarray]:
+def best_pointing(params: dict, T: np.ndarray, limits: ArrayLike,
+                  backend: str = "auto") -> tuple[np.ndarray, np.ndarray]:
     """In-limit angles with the smallest pointing error at each target (module docstring).
 
     Args:
@@ -153,7 +159,7 @@ def best_pointing(params: dict, T: np.ndarray, limits, backend: str = "auto") ->
     return theta, err
 
 
-def face_interval(theo, face: int, lo: float, hi: float) -> tuple[float, float]:
+def face_interval(theo: Instrument, face: int, lo: float, hi: float) -> tuple[float, float]:
     """The part of ``[lo, hi]`` (theta2 [rad]) on ``face``; all of it if none is.
 
     Face 1 is ``cos(theta2 - phi) > 0`` with ``(cos phi, sin phi)`` the face
@@ -177,7 +183,8 @@ def missed_rows(res: AimResult) -> np.ndarray:
     return np.flatnonzero((res.status == "out_of_limits") | (res.status == "unreachable"))
 
 
-def best_effort_rows(theo, res: AimResult, rows: np.ndarray, face: int, backend: str = "auto") -> None:
+def best_effort_rows(theo: Instrument, res: AimResult, rows: np.ndarray, face: int,
+                     backend: str = "auto") -> None:
     """Instrument form, in place: ``rows`` of ``res`` get the best in-limit pointing.
 
     theta1 is free, theta2 within ``theo.horizontal_limits`` and on the

@@ -53,6 +53,8 @@ method).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from ..core.kinematics import axis_distance, face_of, forward, lines_params, residual_jacobian, wrap_angle
@@ -83,6 +85,9 @@ from .result import (
     close_range,
     set_pointing_error,
 )
+
+if TYPE_CHECKING:
+    from ..core.instrument import Instrument
 
 __all__ = ["gauss_newton", "aim_linear", "exact_diagnosis", "finish_rows", "ROUNDING_FLOOR"]
 
@@ -157,7 +162,7 @@ def gauss_newton(params: dict, targets: np.ndarray, theta0: np.ndarray, *,
             sing.reshape(shape))
 
 
-def aim_linear(theo, targets: np.ndarray, face: int = 1, *, step_tol: float = STEP_TOL,
+def aim_linear(theo: Instrument, targets: np.ndarray, face: int = 1, *, step_tol: float = STEP_TOL,
                residual_tol: float = RESIDUAL_TOL, singular_tol: float = SINGULAR_TOL,
                max_iter: int = MAX_ITER, theta0: np.ndarray | None = None,
                diagnose: bool = True, backend: str = "auto", threads: int | None = None,
@@ -285,7 +290,8 @@ def _axis_rows(theo, T0, face, res, theta1_hint, residual_tol, singular_tol, bac
     return set_pointing_error(close_range(theo, res))
 
 
-def exact_diagnosis(theo, T, face, res, *, residual_tol, singular_tol, backend: str = "auto") -> None:
+def exact_diagnosis(theo: Instrument, T: np.ndarray, face: int | str, res: AimResult, *, residual_tol: float,
+                    singular_tol: float, backend: str = "auto") -> None:
     """Make the linear method's statuses those of the exact diagnosis (in place).
 
     ``theo`` is the centred instrument and ``T`` the targets in its frame.
@@ -315,8 +321,9 @@ def exact_diagnosis(theo, T, face, res, *, residual_tol, singular_tol, backend: 
     res.extra["exact_status"] = ex.status
 
 
-def finish_rows(theo, T, theta, iters, conv, face, method, *, residual_tol, singular_tol,
-                index=None) -> AimResult:
+def finish_rows(theo: Instrument, T: np.ndarray, theta: np.ndarray, iters: np.ndarray, conv: np.ndarray,
+                face: int | str, method: str, *, residual_tol: float, singular_tol: float,
+                index: np.ndarray | None = None) -> AimResult:
     """Residual, range, face and status of candidate solutions (:mod:`.result` statuses)."""
     P, V = forward(theo, theta)
     D = T - P

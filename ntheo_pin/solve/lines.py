@@ -52,7 +52,8 @@ def line_params(L: np.ndarray, min_size: float = 1e-3) -> tuple[np.ndarray, np.n
 
 
 def aim_face_lines(prm: np.ndarray, T: np.ndarray, face: int, shift: np.ndarray, *,
-                   residual_tol: float = RESIDUAL_TOL, singular_tol: float = SINGULAR_TOL):
+                   residual_tol: float = RESIDUAL_TOL,
+                   singular_tol: float = SINGULAR_TOL) -> tuple[np.ndarray, ...]:
     """The exact solver's face kernel on targets ``T - shift``.
 
     Returns:
@@ -66,7 +67,7 @@ def aim_face_lines(prm: np.ndarray, T: np.ndarray, face: int, shift: np.ndarray,
 
 def aim_limits_rows(prm: np.ndarray, T: np.ndarray, face: int, shift: np.ndarray, lo: np.ndarray,
                     hi: np.ndarray, head: np.ndarray, *, residual_tol: float = RESIDUAL_TOL,
-                    singular_tol: float = SINGULAR_TOL):
+                    singular_tol: float = SINGULAR_TOL) -> tuple[np.ndarray, ...]:
     """In-limit exact aiming of targets ``T - shift``: the face kernel, then the other face, then
     every line, per target in one compiled pass (URDF chains with joint limits).
 
@@ -101,7 +102,8 @@ def aim_limits_rows(prm: np.ndarray, T: np.ndarray, face: int, shift: np.ndarray
     return th, res, k, it, code, ad, fc
 
 
-def forward_lines(L: np.ndarray, theta: np.ndarray, T: np.ndarray):
+def forward_lines(L: np.ndarray, theta: np.ndarray,
+                  T: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """POE of the lines (eqs. 9-12), compiled: ``(P, V, residual, range, axis_distance)``.
 
     At ``theta (N, 2)``: ``P = g(theta) pl``, ``V = R1 R2 vl``; residual
@@ -169,7 +171,8 @@ def check_lines(L: np.ndarray, theta: np.ndarray, got: np.ndarray) -> tuple[floa
 
 
 def frame_lines(H: np.ndarray, axes: np.ndarray, beam_index: int, beam_sign: float,
-                theta: np.ndarray, L: np.ndarray, min_size: float = 1e-3):
+                theta: np.ndarray, L: np.ndarray,
+                min_size: float = 1e-3) -> tuple[np.ndarray, np.ndarray, float, float]:
     """A pan-tilt chain's lines from frame placements, and their POE checked, in one compiled call.
 
     Args:

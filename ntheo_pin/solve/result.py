@@ -36,12 +36,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..core.geometry import instrument_centre
 from ..core.types import ArrayLike
 from ..errors import SolverError
+
+if TYPE_CHECKING:
+    from ..core.instrument import Instrument
 
 __all__ = [
     "AimResult",
@@ -196,7 +200,7 @@ def first_out_of_range(T: np.ndarray) -> tuple[int, int] | None:
     return int(i), int(j)
 
 
-def centred(theo):
+def centred(theo: Instrument) -> tuple[Instrument, np.ndarray]:
     """The instrument in its centred frame: ``(theo_c, C)``, points moved by ``-C``.
 
     ``C = instrument_centre(theo)`` (3,) [instrument unit]; a target T of the
@@ -210,13 +214,13 @@ def centred(theo):
     return theo.moved(-C), C
 
 
-def default_limits(theo) -> bool:
+def default_limits(theo: Instrument) -> bool:
     """True when ``theo.horizontal_limits`` admit every wrapped theta2 (no limit in effect)."""
     lo, hi = theo.horizontal_limits
     return lo <= -math.pi and hi >= math.pi
 
 
-def apply_limits(theo, res: AimResult) -> AimResult:
+def apply_limits(theo: Instrument, res: AimResult) -> AimResult:
     """Respect ``theo.horizontal_limits`` (lo, hi) [rad] on ``ok`` rows, in place.
 
     A row whose theta2 has a representative ``theta2 + 2 pi j`` in [lo, hi]
@@ -262,7 +266,7 @@ def pointing_angles(residual: np.ndarray, rng: np.ndarray) -> np.ndarray:
     return out
 
 
-def close_range(theo, res: AimResult) -> AimResult:
+def close_range(theo: Instrument, res: AimResult) -> AimResult:
     """Angles of exactly -pi (``atan2(-0.0, x < 0)``) made pi, in place: theta1 always,
     theta2 without limits, so the angles lie in (-pi, pi] (:class:`AimResult`)."""
     for j in (0, 1) if default_limits(theo) else (0,):
