@@ -54,7 +54,7 @@ _B0, _B1, _B2, _B3, _B4, _B5, _B6, _B7 = (float(b) for b in _B)
 
 
 @njit
-def atan2(y, x):
+def atan2(y: float, x: float) -> float:
     """``atan2(y, x)`` [rad], as ``math.atan2`` to a few ulp (module docstring); scalars."""
     ax, ay = abs(x), abs(y)
     a, b = min(ax, ay), max(ax, ay)

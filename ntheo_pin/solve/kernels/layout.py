@@ -225,7 +225,8 @@ PAR_CHUNK = 2048
 OTHER_FACE_PREF = 100.0
 
 
-def accepted(res, k, tol, size):
+def accepted(res: float | np.ndarray, k: float | np.ndarray, tol: float,
+             size: float) -> bool | np.bool_ | np.ndarray:
     """The line-acceptance test: the target is on the line at range ``k`` with residual ``res``.
 
     ``res <= tol max(|k|, size)`` (the target's distance from the line, relative to the

@@ -30,7 +30,7 @@ __all__ = ["quad_roots", "cbrt_complex", "quartic_complex", "degree1_starts", "l
 
 
 @njit
-def quad_roots(beta, gamma):
+def quad_roots(beta: complex, gamma: complex) -> tuple[complex, complex]:
     d = np.sqrt(beta * beta - 4.0 * gamma)
     if (np.conj(beta) * d).real < 0:
         d = -d
@@ -40,7 +40,7 @@ def quad_roots(beta, gamma):
 
 
 @njit
-def cbrt_complex(w):
+def cbrt_complex(w: complex) -> complex:
     """Principal complex cube root."""
     r = abs(w)
     if r == 0:
@@ -51,7 +51,7 @@ def cbrt_complex(w):
 
 
 @njit
-def quartic_complex(a, b, c, d, z):
+def quartic_complex(a: complex, b: complex, c: complex, d: complex, z: np.ndarray) -> None:
     a4 = a / 4.0
     p = b - 6.0 * a4 * a4
     a42 = a4 * a4
@@ -86,7 +86,7 @@ def quartic_complex(a, b, c, d, z):
 
 
 @njit
-def degree1_starts(K0, K1, K2, z):
+def degree1_starts(K0: float, K1: float, K2: float, z: np.ndarray) -> None:
     """Starts ``z = exp(i tau)`` where the quartic's leading coefficient ``rho^2 / 4`` vanishes.
 
     Then ``F = K0 + K1 cos tau + K2 sin tau + (rho^2 / 2) cos 2 tau`` is a first
@@ -111,7 +111,8 @@ def degree1_starts(K0, K1, K2, z):
 
 
 @njit
-def line_count(alpha, rho, c, Q0, qc, qs):
+def line_count(alpha: float, rho: float, c: float, Q0: float, qc: float,
+               qs: float) -> tuple[int, float, float, float, float, float, int, float]:
     # long: the discriminant of a quartic is 16 monomials, written out once
     """Number of lines through the target, from the discriminant: 0, 2, 4, or -1 when not certain.
 
@@ -173,7 +174,7 @@ def line_count(alpha, rho, c, Q0, qc, qs):
 
 
 @njit
-def turn_cs(turn, ct, st, back):
+def turn_cs(turn: int, ct: float, st: float, back: bool) -> tuple[float, float]:
     """``(cos, sin)`` of ``tau - tau0`` (``back`` False) or ``tau' + tau0`` (True); ``tau0`` of ``turn``."""
     if turn == TURN_0:
         return ct, st
@@ -185,7 +186,7 @@ def turn_cs(turn, ct, st, back):
 
 
 @njit
-def poly_root(a, b, q, d, e, t):
+def poly_root(a: float, b: float, q: float, d: float, e: float, t: float) -> tuple[bool, float, int]:
     """Newton's method on the polynomial ``a t^4 + b t^3 + q t^2 + d t + e`` (``a = 0``: a cubic) from t.
 
     Stops one step after a step below ``1e-8 (1 + |t|)`` (quadratic
@@ -208,7 +209,7 @@ def poly_root(a, b, q, d, e, t):
 
 
 @njit
-def cubic_real(a, b, c, d):
+def cubic_real(a: float, b: float, c: float, d: float) -> tuple[int, float, float, float]:
     """The real roots of ``a t^3 + b t^2 + c t + d`` (a != 0) in closed form: ``(n, t0, t1, t2)``, t0 the largest.
 
     Depressed cubic ``y^3 + p y + r`` (``t = y - b / (3 a)``): where ``(r / 2)^2 + (p / 3)^3 > 0`` one real root (n
@@ -234,7 +235,7 @@ def cubic_real(a, b, c, d):
 
 
 @njit
-def cubic_root(a, b, c, d):
+def cubic_root(a: float, b: float, c: float, d: float) -> tuple[bool, float, int]:
     """The largest real root of ``a t^3 + b t^2 + c t + d`` (a != 0) (:func:`cubic_real`), polished by
     Newton's method on the cubic (:func:`poly_root`): ``(ok, t, iterations)``."""
     _, y, _, _ = cubic_real(a, b, c, d)
@@ -242,7 +243,8 @@ def cubic_root(a, b, c, d):
 
 
 @njit
-def quartic_real(a, b, q, d, e):
+def quartic_real(a: float, b: float, q: float, d: float,
+                 e: float) -> tuple[int, float, float, float, float]:
     """The real roots of ``a t^4 + b t^3 + q t^2 + d t + e`` (a != 0) by Ferrari's method in real numbers.
 
     Depressed (``t = y - b / (4 a)``): ``y^4 + p y^2 + r1 y + r0``; with m the
@@ -304,7 +306,7 @@ def quartic_real(a, b, q, d, e):
 
 
 @njit
-def pair_off_axis(a, b, c, t):
+def pair_off_axis(a: float, b: float, c: float, t: float) -> bool:
     """True when the quadratic left by deflating ``a t'^3 + b t'^2 + c t' + d`` by its root ``t`` has its
     complex pair ``x +- i y`` off the real axis: ``y >= NEAR_REAL (1 + x^2)``."""
     b2 = b + a * t
