@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from collections import namedtuple
+from typing import TYPE_CHECKING
 
 from . import layout
 from .atan2 import atan2
@@ -40,6 +41,9 @@ from .layout import (
     SQRT_FLOOR,
 )
 
+if TYPE_CHECKING:  # annotations only (numba ignores them)
+    import numpy as np
+
 __all__ = ["Reduced", "accepted", "on_axis", "wrap", "rotate", "check_pose", "about3", "estimate_cs",
            "estimate", "pick_key", "face_of", "reduce_target", "newton_step", "line_at"]
 
@@ -56,7 +60,7 @@ accepted = njit(layout.accepted)
 
 
 @njit
-def wrap(a):
+def wrap(a: float) -> float:
     w = (a + math.pi) % (2.0 * math.pi) - math.pi
     if w <= -math.pi:
         w += 2.0 * math.pi
@@ -64,7 +68,8 @@ def wrap(a):
 
 
 @njit
-def rotate(w0, w1_, w2_, c, s, x0, x1, x2):
+def rotate(w0: float, w1_: float, w2_: float, c: float, s: float, x0: float, x1: float,
+           x2: float) -> tuple[float, float, float]:
     d = (w0 * x0 + w1_ * x1 + w2_ * x2) * (1.0 - c)
     return (x0 * c + (w1_ * x2 - w2_ * x1) * s + w0 * d,
             x1 * c + (w2_ * x0 - w0 * x2) * s + w1_ * d,
@@ -72,7 +77,8 @@ def rotate(w0, w1_, w2_, c, s, x0, x1, x2):
 
 
 @njit
-def check_pose(prm, t0, t1, t2, c1, s1, c2, s2):
+def check_pose(prm: np.ndarray, t0: float, t1: float, t2: float, c1: float, s1: float, c2: float,
+               s2: float) -> tuple[float, float]:
     """Range k and residual |(T - P) x V| at (cos, sin) of theta (eqs. 9-12)."""
     a0, a1, a2 = rotate(prm[P_W2], prm[P_W2 + 1], prm[P_W2 + 2], c2, s2, prm[P_PL] - prm[P_P2],
                         prm[P_PL + 1] - prm[P_P2 + 1], prm[P_PL + 2] - prm[P_P2 + 2])
@@ -89,7 +95,8 @@ def check_pose(prm, t0, t1, t2, c1, s1, c2, s2):
 
 
 @njit
-def about3(w0, w1, w2, a0, a1, a2, b0, b1, b2):
+def about3(w0: float, w1: float, w2: float, a0: float, a1: float, a2: float, b0: float, b1: float,
+           b2: float) -> tuple[float, float, float]:
     """Angle about unit (w0, w1, w2) from a to b (their parts perpendicular to w) [rad]."""
     da = a0 * w0 + a1 * w1 + a2 * w2
     db = b0 * w0 + b1 * w1 + b2 * w2
@@ -104,7 +111,8 @@ def about3(w0, w1, w2, a0, a1, a2, b0, b1, b2):
 
 
 @njit
-def estimate_cs(prm, t0, t1, t2, face):
+def estimate_cs(prm: np.ndarray, t0: float, t1: float, t2: float,
+                face: int) -> tuple[float, float, float, float, float, float]:
     """Orthogonal estimate (eq. 14): ``(theta1, theta2, cos theta1, sin theta1, cos theta2, sin theta2)``.
 
     The angles are atan2 values in [-pi, pi], not wrapped; cos and sin come
@@ -137,14 +145,15 @@ def estimate_cs(prm, t0, t1, t2, face):
 
 
 @njit
-def estimate(prm, t0, t1, t2, face):
+def estimate(prm: np.ndarray, t0: float, t1: float, t2: float, face: int) -> tuple[float, float]:
     """Orthogonal estimate (eq. 14), as :func:`ntheo_pin.solve.estimate.orthogonal_estimate`."""
     bt1, bt2, _, _, _, _ = estimate_cs(prm, t0, t1, t2, face)
     return wrap(bt1), wrap(bt2)
 
 
 @njit
-def pick_key(ec1, es1, ec2, es2, c1, s1, X, Y):
+def pick_key(ec1: float, es1: float, ec2: float, es2: float, c1: float, s1: float, X: float,
+             Y: float) -> float:
     """Squared angular distance of a line from the orthogonal estimate, for face selection.
 
     The estimate as ``(cos, sin)`` of its two angles, the line as ``(cos t1, sin t1)`` and ``(X, Y)`` with
@@ -157,14 +166,14 @@ def pick_key(ec1, es1, ec2, es2, c1, s1, X, Y):
 
 
 @njit
-def face_of(prm, X, Y):
+def face_of(prm: np.ndarray, X: float, Y: float) -> int:
     """Face of ``theta2 = atan2(Y, X)`` (general definition): 1, 2, or 0 on the plane."""
     sg = prm[P_FACE_A] * X + prm[P_FACE_B] * Y
     return FACE_1 if sg > 0 else (FACE_2 if sg < 0 else FACE_NONE)
 
 
 @njit
-def reduce_target(prm, t0, t1, t2):
+def reduce_target(prm: np.ndarray, t0: float, t1: float, t2: float) -> Reduced:
     """Per-target constants of the scalar equation (derivation in :mod:`ntheo_pin.solve.exact`).
 
     Returns :class:`Reduced`
@@ -199,14 +208,15 @@ def reduce_target(prm, t0, t1, t2):
 
 
 @njit
-def on_axis(prm, r, singular_tol):
+def on_axis(prm: np.ndarray, r: Reduced, singular_tol: float) -> bool:
     """True for a target on the vertical axis (axis distance <= ``singular_tol max(|T - P1|, size)``) or where
     ``rho`` vanishes: every theta1 is a solution or none is."""
     return r.ad <= singular_tol * max(r.dist, prm[P_SIZE]) or not r.rho > 0
 
 
 @njit
-def newton_step(alpha, rho, c, Q0, qc, qs, sig, ct, st):
+def newton_step(alpha: float, rho: float, c: float, Q0: float, qc: float, qs: float, sig: float, ct: float,
+                st: float) -> tuple[bool, float, float, float]:
     """One Newton step on ``phi_sigma(tau) = alpha + rho cos(tau) - sigma c sqrt(Q(tau))``.
 
     Works on ``(cos tau, sin tau)`` (angle-difference update, short series for
@@ -228,7 +238,8 @@ def newton_step(alpha, rho, c, Q0, qc, qs, sig, ct, st):
 
 
 @njit
-def line_at(prm, r, sig, ct, st):
+def line_at(prm: np.ndarray, r: Reduced, sig: float, ct: float,
+            st: float) -> tuple[float, float, float, float, float]:
     """Back-substitution at a root tau of target ``r`` (:class:`Reduced`): ``(s = k, cos t1, sin t1, X, Y)``, theta2
     = atan2(Y, X).
 
