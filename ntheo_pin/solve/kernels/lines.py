@@ -53,13 +53,14 @@ __all__ = ["cross", "centre", "size_of", "params", "wrap_pi", "into", "select_li
 
 
 @njit_raising
-def cross(a, b):
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
                      a[0] * b[1] - a[1] * b[0]])
 
 
 @njit_raising
-def centre(w1, p1, w2, p2, max_offset):
+def centre(w1: np.ndarray, p1: np.ndarray, w2: np.ndarray, p2: np.ndarray,
+           max_offset: float) -> np.ndarray:
     """:func:`ntheo_pin.core.geometry.axes_centre`, compiled."""
     d = p2 - p1
     n = cross(w1, w2)
@@ -71,14 +72,14 @@ def centre(w1, p1, w2, p2, max_offset):
 
 
 @njit_raising
-def size_of(p1, p2, pl, floor):
+def size_of(p1: np.ndarray, p2: np.ndarray, pl: np.ndarray, floor: float) -> float:
     s = max(np.sqrt(((p1 - p2) ** 2).sum()), np.sqrt(((p1 - pl) ** 2).sum()),
             np.sqrt(((p2 - pl) ** 2).sum()))
     return max(s, floor)
 
 
 @njit_raising
-def params(L, min_size, centre_sizes):
+def params(L: np.ndarray, min_size: float, centre_sizes: float) -> tuple[np.ndarray, np.ndarray]:
     w1, w2, vl = L[0], L[2], L[4]
     size = size_of(L[1], L[3], L[5], min_size)
     C = centre(w1, L[1], w2, L[3], centre_sizes * size)
@@ -105,14 +106,14 @@ def params(L, min_size, centre_sizes):
 
 
 @njit_raising
-def wrap_pi(a):
+def wrap_pi(a: float) -> float:
     """``a`` wrapped to (-pi, pi] (as :func:`ntheo_pin.core.kinematics.wrap_angle`)."""
     w = a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))
     return math.pi if w == -math.pi else w
 
 
 @njit_raising
-def into(x, lo, hi, ref):
+def into(x: float, lo: float, hi: float, ref: float) -> tuple[float, bool]:
     """One angle as :func:`limit_rows` moves it: ``(angle, inside)``.
 
     ``x`` wrapped to (-pi, pi]; with finite limits, of its representatives ``x + 2 pi j``
@@ -137,7 +138,8 @@ def into(x, lo, hi, ref):
 
 
 @njit_raising
-def select_lines(prm, face, lo, hi, head, t1, t2, k, val):
+def select_lines(prm: np.ndarray, face: int, lo: np.ndarray, hi: np.ndarray, head: np.ndarray, t1: np.ndarray,
+                 t2: np.ndarray, k: np.ndarray, val: np.ndarray) -> tuple[int, float, float, bool]:
     """Slot of the in-limit front line to take (``face`` first, then the nearest to ``head``
     in summed wrapped angle), -1 if none; ``(slot, theta1, theta2, any front line)``."""
     best, j, b1, b2, front = np.inf, -1, 0.0, 0.0, False
@@ -158,8 +160,9 @@ def select_lines(prm, face, lo, hi, head, t1, t2, k, val):
 
 
 @njit_raising
-def limits_rows(prm, T, shift, face, lo, hi, head, residual_tol, singular_tol, th, res, k, it, code, ad,
-                 fc):
+def limits_rows(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, face: int, lo: np.ndarray, hi: np.ndarray,
+                head: np.ndarray, residual_tol: float, singular_tol: float, th: np.ndarray, res: np.ndarray,
+                k: np.ndarray, it: np.ndarray, code: np.ndarray, ad: np.ndarray, fc: np.ndarray) -> None:
     # long: per target the face kernel, the other face's, then every line with the limits, in one pass
     """:func:`aim_limits_rows`, compiled (one pass per target, scratch allocated once)."""
     scratch = face_scratch()
@@ -211,7 +214,8 @@ def limits_rows(prm, T, shift, face, lo, hi, head, residual_tol, singular_tol, t
 
 
 @njit_raising
-def rotate_about(w, c, s, x0, x1, x2):
+def rotate_about(w: np.ndarray, c: float, s: float, x0: float, x1: float,
+                 x2: float) -> tuple[float, float, float]:
     """Rodrigues: ``x`` turned about unit ``w`` by the angle whose (cos, sin) is ``(c, s)``."""
     w0, w1, w2 = w[0], w[1], w[2]
     d = (w0 * x0 + w1 * x1 + w2 * x2) * (1.0 - c)
@@ -221,7 +225,8 @@ def rotate_about(w, c, s, x0, x1, x2):
 
 
 @njit_raising
-def pose(L, t1, t2):
+def pose(L: np.ndarray, t1: float,
+         t2: float) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
     """The moved ray at ``(t1, t2)``: ``(P, V)`` as two 3-tuples (eqs. 9-12, no temporaries)."""
     c1, s1, c2, s2 = math.cos(t1), math.sin(t1), math.cos(t2), math.sin(t2)
     x0, x1, x2 = rotate_about(L[2], c2, s2, L[5, 0] - L[3, 0], L[5, 1] - L[3, 1], L[5, 2] - L[3, 2])
@@ -232,7 +237,8 @@ def pose(L, t1, t2):
 
 
 @njit_raising
-def forward_rows(L, theta, T, P, V, res, k, ad):
+def forward_rows(L: np.ndarray, theta: np.ndarray, T: np.ndarray, P: np.ndarray, V: np.ndarray,
+                 res: np.ndarray, k: np.ndarray, ad: np.ndarray) -> None:
     for i in range(theta.shape[0]):
         e0, e1, e2 = T[i, 0] - L[1, 0], T[i, 1] - L[1, 1], T[i, 2] - L[1, 2]
         a0, a1, a2 = e1 * L[0, 2] - e2 * L[0, 1], e2 * L[0, 0] - e0 * L[0, 2], \
@@ -247,7 +253,8 @@ def forward_rows(L, theta, T, P, V, res, k, ad):
 
 
 @njit_raising
-def limit_rows(theta, lo, hi, out, inside, ref):
+def limit_rows(theta: np.ndarray, lo: np.ndarray, hi: np.ndarray, out: np.ndarray, inside: np.ndarray,
+               ref: np.ndarray) -> None:
     """Compiled core of :func:`into_limits` (callable from other kernels): ``theta (N, 2)`` into
     ``out (N, 2)``, ``inside (N,)`` bool, limits ``lo, hi (2,)``, representatives nearest
     ``ref (2,)`` [rad]."""
@@ -261,7 +268,7 @@ def limit_rows(theta, lo, hi, out, inside, ref):
 
 
 @njit_raising
-def check_rows(L, theta, got):
+def check_rows(L: np.ndarray, theta: np.ndarray, got: np.ndarray) -> tuple[float, float]:
     dp, dv = 0.0, 0.0
     for i in range(theta.shape[0]):
         P, V = pose(L, theta[i, 0], theta[i, 1])
@@ -273,7 +280,8 @@ def check_rows(L, theta, got):
 
 
 @njit_raising
-def frame_rows(H, axes, beam_index, beam_sign, theta, min_size, centre_sizes, L):
+def frame_rows(H: np.ndarray, axes: np.ndarray, beam_index: int, beam_sign: float, theta: np.ndarray,
+               min_size: float, centre_sizes: float, L: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]:
     for r in range(3):
         for i in range(2):
             L[2 * i, r] = H[i, r, 0] * axes[i, 0] + H[i, r, 1] * axes[i, 1] + \
