@@ -31,7 +31,8 @@ __all__ = ["front_cert", "refined_arcs", "branch_arcs", "branch_newton", "front_
 
 
 @njit
-def front_cert(alpha, rho, c, b, Q0, qc, qs):
+def front_cert(alpha: float, rho: float, c: float, b: float, Q0: float, qc: float, qs: float
+              ) -> tuple[int, float, float, float, float, float, float, int]:
     """Certificate of the usual case: the front lines are two sigma = +1 roots, one per arc of tau.
 
     Returns ``(case, lo, hi, hm, Qa, sQmin, sQmax, n_lines)``.  ``Q(tau) = Q0 + qc cos tau + qs sin tau`` lies in
@@ -96,7 +97,8 @@ def front_cert(alpha, rho, c, b, Q0, qc, qs):
 
 
 @njit
-def refined_arcs(C0, cr, Q0, qc, qs, Qa, rho, c, lo, hi):
+def refined_arcs(C0: float, cr: float, Q0: float, qc: float, qs: float, Qa: float, rho: float, c: float, lo: float,
+                 hi: float) -> tuple[float, float, float, bool]:
     """The certificate of :func:`front_cert` on narrower arcs: ``(lo, hi, hm, one)``.
 
     Where Q varies much around the circle, the interval ``[lo, hi]`` of the
@@ -144,7 +146,8 @@ def refined_arcs(C0, cr, Q0, qc, qs, Qa, rho, c, lo, hi):
 
 
 @njit
-def branch_arcs(C0, cr, sQmin, sQmax, rho, c, Qa, Qmin):
+def branch_arcs(C0: float, cr: float, sQmin: float, sQmax: float, rho: float, c: float, Qa: float, Qmin: float
+               ) -> tuple[float, float, float, bool]:
     """One branch's cos interval ``[lo, hi]`` (between ``C0 + cr sQmin`` and ``C0 + cr sQmax``),
     ``hm = max(|lo|, |hi|)`` and whether it holds one root per arc (:func:`front_cert`)."""
     u1, u2 = C0 + cr * sQmin, C0 + cr * sQmax
@@ -155,7 +158,8 @@ def branch_arcs(C0, cr, sQmin, sQmax, rho, c, Qa, Qmin):
 
 
 @njit
-def branch_newton(alpha, rho, c, Q0, qc, qs, sig, ct, st):
+def branch_newton(alpha: float, rho: float, c: float, Q0: float, qc: float, qs: float, sig: float, ct: float,
+                  st: float) -> tuple[bool, float, float, int]:
     """Newton's method (:func:`newton_step`) on ``phi_sig`` from ``(cos tau, sin tau) = (ct, st)``.
 
     Stops after a step below ``FAST_STEP`` (then in the quadratic regime, see
@@ -174,7 +178,8 @@ def branch_newton(alpha, rho, c, Q0, qc, qs, sig, ct, st):
 
 
 @njit
-def front_root(alpha, rho, c, Q0, qc, qs, lo, hi, arc):
+def front_root(alpha: float, rho: float, c: float, Q0: float, qc: float, qs: float, lo: float, hi: float,
+               arc: float) -> tuple[bool, float, float, int]:
     """The sigma = +1 root on arc ``arc`` (+1 or -1: the sign of sin tau) certified by :func:`front_cert`.
 
     :func:`branch_root` from ``[lo, hi]``.  Returns ``(ok, cos tau, sin tau, iterations)``; ok False (a failed step,
@@ -189,7 +194,8 @@ def front_root(alpha, rho, c, Q0, qc, qs, lo, hi, arc):
 
 
 @njit
-def branch_root(alpha, rho, c, Q0, qc, qs, lo, hi, arc, sig):
+def branch_root(alpha: float, rho: float, c: float, Q0: float, qc: float, qs: float, lo: float, hi: float,
+                arc: float, sig: float) -> tuple[bool, float, float, int]:
     """Newton's method on ``phi_sig(tau) = alpha + rho cos tau - sig c sqrt(Q(tau))`` started on arc ``arc``.
 
     Start: the middle of ``[lo, hi]`` (an interval of ``cos tau`` holding the
@@ -214,7 +220,8 @@ def branch_root(alpha, rho, c, Q0, qc, qs, lo, hi, arc, sig):
 
 
 @njit
-def arc_root(alpha, rho, c, Q0, qc, qs, C0, sc, arc, sig):
+def arc_root(alpha: float, rho: float, c: float, Q0: float, qc: float, qs: float, C0: float, sc: float, arc: float,
+             sig: float) -> tuple[bool, float, float, int]:
     """Certified Newton root of ``phi_sig`` on one arc (as :func:`fast_lines`): ``(ok, ct, st, nit)``."""
     Qm = max(Q0 + qc * C0 + qs * arc * sc, 0.0)
     cs = min(max(C0 + sig * c * math.sqrt(Qm) / rho, -1.0), 1.0)

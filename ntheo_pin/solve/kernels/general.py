@@ -36,7 +36,9 @@ __all__ = ["face_scratch", "quartic_lines", "face_general", "lines_one", "all_on
 
 
 @njit
-def quartic_lines(prm, T, residual_tol, singular_tol, o_t1, o_t2, o_k, o_res, o_val, o_it, z):
+def quartic_lines(prm: np.ndarray, T: np.ndarray, residual_tol: float, singular_tol: float, o_t1: np.ndarray,
+                  o_t2: np.ndarray, o_k: np.ndarray, o_res: np.ndarray, o_val: np.ndarray, o_it: np.ndarray,
+                  z: np.ndarray) -> tuple[float, bool]:
     size, c = prm[P_SIZE], prm[P_C]
     for j in range(SLOTS):
         o_val[j] = False
@@ -96,7 +98,8 @@ def quartic_lines(prm, T, residual_tol, singular_tol, o_t1, o_t2, o_k, o_res, o_
 
 
 @njit
-def face_scratch():
+def face_scratch() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                             np.ndarray]:
     """Scratch arrays of one target's face solution:
     ``(z (4,) complex, t1, t2, k, res (8,), valid (8,) bool, iterations (8,) int, cand (4, 8))``
     (:func:`face_general`)."""
@@ -105,7 +108,9 @@ def face_scratch():
 
 
 @njit
-def face_general(prm, tn, face, residual_tol, singular_tol, rows, n, fast, hint, scratch):
+def face_general(prm: np.ndarray, tn: np.ndarray, face: int, residual_tol: float, singular_tol: float,
+                 rows: tuple[np.ndarray, ...], n: int, fast: bool, hint: int, scratch: tuple[np.ndarray, ...]
+                ) -> None:
     # long: face selection over the candidate slots of the quartic path, step for step as select_numpy
     """Face ``face`` solution of target ``tn`` (centred) into row n: fast path, else the quartic path.
 
@@ -165,7 +170,9 @@ def face_general(prm, tn, face, residual_tol, singular_tol, rows, n, fast, hint,
 
 
 @njit
-def lines_one(prm, tn, residual_tol, singular_tol, fast, t1, t2, k, res, val, it, gap, z, cand):
+def lines_one(prm: np.ndarray, tn: np.ndarray, residual_tol: float, singular_tol: float, fast: bool,
+              t1: np.ndarray, t2: np.ndarray, k: np.ndarray, res: np.ndarray, val: np.ndarray, it: np.ndarray,
+              gap: np.ndarray, z: np.ndarray, cand: np.ndarray) -> tuple[float, bool, int]:
     # long: certified fast lines with their checks, else the quartic path, then the gaps
     """Every line through target ``tn`` (centred) into 8 candidate slots; ``(axis distance, singular, n_lines)``."""
     size = prm[P_SIZE]
@@ -210,8 +217,9 @@ def lines_one(prm, tn, residual_tol, singular_tol, fast, t1, t2, k, res, val, it
 
 
 @njit
-def all_one(prm, tn, residual_tol, singular_tol, fast, t1, t2, k, res, val, it, gap, z, cand, order,
-                fc):
+def all_one(prm: np.ndarray, tn: np.ndarray, residual_tol: float, singular_tol: float, fast: bool, t1: np.ndarray,
+            t2: np.ndarray, k: np.ndarray, res: np.ndarray, val: np.ndarray, it: np.ndarray, gap: np.ndarray,
+            z: np.ndarray, cand: np.ndarray, order: np.ndarray, fc: np.ndarray) -> tuple[int, float, bool, int]:
     """Front lines of target ``tn`` (centred), sorted (face, theta1) (stable, as the numpy lexsort).
 
     Slots ``order[:m]`` of the 8-slot scratch ``t1 .. gap`` hold them, ``fc`` their faces.
