@@ -9,6 +9,7 @@ path (:func:`fast_lines`, which adds the two-branch case and the counted lines).
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -41,12 +42,15 @@ from .layout import (
 )
 from .roots import line_count, pair_off_axis, quartic_real, turn_cs
 
+if TYPE_CHECKING:  # annotations only (numba ignores them)
+    from .geometry import Reduced
+
 __all__ = ["count_lines", "fast_lines", "two_arc_lines", "two_branch_lines", "fast_face", "fast_unreachable",
            "fast_one", "fast_none", "all_fast"]
 
 
 @njit
-def count_lines(prm, r, Qa, cand):
+def count_lines(prm: np.ndarray, r: Reduced, Qa: float, cand: np.ndarray) -> int:
     # long: the counted quartic's real roots, each polished and put on its branch
     """Every line through a target, complete by the count of :func:`line_count`.
 
@@ -121,7 +125,8 @@ def count_lines(prm, r, Qa, cand):
 
 
 @njit
-def fast_lines(prm, t0, t1, t2, singular_tol, cand, hint):
+def fast_lines(prm: np.ndarray, t0: float, t1: float, t2: float, singular_tol: float, cand: np.ndarray, hint: int
+              ) -> tuple[bool, int, int, float, int]:
     """Certified quartic-free lines through one target; ``(False, ...)`` -> use the general path.
 
     ``hint`` 0 skips the certificates of the usual and the two-branch cases
@@ -163,7 +168,8 @@ def fast_lines(prm, t0, t1, t2, singular_tol, cand, hint):
 
 
 @njit
-def two_arc_lines(prm, r):
+def two_arc_lines(prm: np.ndarray, r: Reduced) -> tuple[int, int, float, tuple[float, float, float, float, float, int],
+                                                          tuple[float, float, float, float, float, int]]:
     """The usual case, written once: the two sigma = +1 lines of target ``r``, one per arc of tau.
 
     :func:`~.certificates.front_cert` proves that the front lines are the two sigma = +1
@@ -195,7 +201,7 @@ def two_arc_lines(prm, r):
 
 
 @njit
-def two_branch_lines(prm, r, Qa, cand):
+def two_branch_lines(prm: np.ndarray, r: Reduced, Qa: float, cand: np.ndarray) -> bool:
     """The four lines of the two-branch case of :func:`fast_lines` into ``cand[:4]``; False: not certified."""
     c = prm[P_C]
     alpha, rho, Q0, qc, qs = r.alpha, r.rho, r.Q0, r.qc, r.qs
@@ -226,7 +232,8 @@ def two_branch_lines(prm, r, Qa, cand):
 
 
 @njit
-def fast_face(prm, t0, t1, t2, face, residual_tol, singular_tol, rows, n, cand, hint):
+def fast_face(prm: np.ndarray, t0: float, t1: float, t2: float, face: int, residual_tol: float,
+              singular_tol: float, rows: tuple[np.ndarray, ...], n: int, cand: np.ndarray, hint: int) -> bool:
     """Face selection on the certified fast path (:func:`fast_lines`) into row ``n`` of ``rows``
     (:func:`~.general.face_general`); False -> general path."""
     th, res, k, it, code, ad, nl, nf, gap = rows
@@ -283,7 +290,9 @@ def fast_face(prm, t0, t1, t2, face, residual_tol, singular_tol, rows, n, cand, 
 
 
 @njit
-def fast_unreachable(prm, t0, t1, t2, face, residual_tol, ncand, cand, rows, n, adn, nlines, nfront):
+def fast_unreachable(prm: np.ndarray, t0: float, t1: float, t2: float, face: int, residual_tol: float, ncand: int,
+                     cand: np.ndarray, rows: tuple[np.ndarray, ...], n: int, adn: float, nlines: int, nfront: int
+                    ) -> bool:
     """Row n for a target whose certified lines ``cand[:ncand]`` have no front solution on ``face``.
 
     What :func:`face_general` writes then (as :func:`fast_none` for
@@ -317,7 +326,8 @@ def fast_unreachable(prm, t0, t1, t2, face, residual_tol, ncand, cand, rows, n, 
 
 
 @njit
-def fast_one(prm, t0, t1, t2, face, residual_tol, singular_tol):
+def fast_one(prm: np.ndarray, t0: float, t1: float, t2: float, face: int, residual_tol: float, singular_tol: float
+            ) -> tuple[bool, float, float, float, float, int, float, float, int, int]:
     # long: the certified fast path fused into straight-line code (two arcs unrolled, no scratch)
     """The usual case of :func:`fast_face` as straight-line code, in scalars.
 
@@ -373,7 +383,9 @@ def fast_one(prm, t0, t1, t2, face, residual_tol, singular_tol):
 
 
 @njit
-def fast_none(prm, t0, t1, t2, face, residual_tol, adn, nlines, c1A, s1A, XA, YA, c1B, s1B, XB, YB):
+def fast_none(prm: np.ndarray, t0: float, t1: float, t2: float, face: int, residual_tol: float, adn: float,
+              nlines: int, c1A: float, s1A: float, XA: float, YA: float, c1B: float, s1B: float, XB: float,
+              YB: float) -> tuple[bool, float, float, float, float, int, float, float, int, int]:
     """The row of a target whose two certified front lines A, B are both off ``face``.
 
     What :func:`face_general` writes when no front line is on the face:
@@ -399,7 +411,9 @@ def fast_none(prm, t0, t1, t2, face, residual_tol, adn, nlines, c1A, s1A, XA, YA
 
 
 @njit
-def all_fast(prm, t0, t1, t2, residual_tol, singular_tol):
+def all_fast(prm: np.ndarray, t0: float, t1: float, t2: float, residual_tol: float, singular_tol: float
+             ) -> tuple[bool, float, float, int, tuple[float, float, float, float, int, int],
+                        tuple[float, float, float, float, int, int]]:
     # long: the certified two-line case of face "all" as straight-line code (both arcs unrolled)
     """The usual case of face "all" in scalars: ``(ok, axis distance, gap, n_lines, line, line)``, sorted.
 
