@@ -38,6 +38,7 @@ instrument unit, radians.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numba
 import numpy as np
@@ -104,6 +105,9 @@ from .layout import (
     UNREACHABLE_CODE,
 )
 from .roots import cubic_real, line_count, pair_off_axis, turn_cs
+
+if TYPE_CHECKING:  # annotations only (numba ignores them)
+    from .geometry import Reduced
 
 __all__ = ["aim_linear_numba", "face_unique_at"]
 
@@ -293,8 +297,9 @@ def _linear_parallel(prm, T, shift, theta0, face, step_tol, max_iter, residual_t
                       ci * PAR_CHUNK, min(N, ci * PAR_CHUNK + PAR_CHUNK))
 
 
-def aim_linear_numba(prm, T, shift, face, *, step_tol, max_iter, residual_tol, singular_tol, diagnose,
-                     branch_tol, theta0=None, threads=1) -> dict:
+def aim_linear_numba(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, face: int, *, step_tol: float,
+                     max_iter: int, residual_tol: float, singular_tol: float, diagnose: bool, branch_tol: float,
+                     theta0: np.ndarray | None = None, threads: int | None = 1) -> dict[str, np.ndarray]:
     """The linear model on targets ``T - shift`` (N, 3), centred instrument constants ``prm``.
 
     Returns a dict of ``(N,)`` arrays ``theta (N, 2)`` (wrapped), ``iterations``,
@@ -322,7 +327,8 @@ def aim_linear_numba(prm, T, shift, face, *, step_tol, max_iter, residual_tol, s
 # --------------------------------------------------------------------------- the diagnosis's certificate
 
 @njit
-def face_unique_at(prm, t0, t1, t2, face, c1, s1, c2, s2, singular_tol, sn):
+def face_unique_at(prm: np.ndarray, t0: float, t1: float, t2: float, face: int, c1: float, s1: float, c2: float,
+                   s2: float, singular_tol: float, sn: float) -> bool:
     """True when the certified fast path proves that the pose ``(q1, q2)`` [rad] is, to ``tol`` [rad],
     the exact solution of ``face`` for the centred target (t0, t1, t2): the face's only front
     solution, or the one of two that face selection takes.
@@ -365,7 +371,8 @@ def face_unique_at(prm, t0, t1, t2, face, c1, s1, c2, s2, singular_tol, sn):
 
 
 @njit
-def unique_bounds(prm, t0, t1, t2, face, c1, s1, c2, s2, sn, r):
+def unique_bounds(prm: np.ndarray, t0: float, t1: float, t2: float, face: int, c1: float, s1: float, c2: float,
+                  s2: float, sn: float, r: Reduced) -> bool:
     # long: the fast path's certificate, then two root-distance bounds (the pose's root, the other)
     """The proof of :func:`face_unique_at` by the usual certificate and root-distance bounds.
 
@@ -421,7 +428,8 @@ def unique_bounds(prm, t0, t1, t2, face, c1, s1, c2, s2, sn, r):
 
 
 @njit
-def unique_counted(prm, t0, t1, t2, face, c1, s1, c2, s2, sn, r):
+def unique_counted(prm: np.ndarray, t0: float, t1: float, t2: float, face: int, c1: float, s1: float, c2: float,
+                   s2: float, sn: float, r: Reduced) -> bool:
     # long: the pose's root deflated from the counted quartic, then every other line judged
     """The proof of :func:`face_unique_at` from the count of lines; False: not proved.
 
@@ -524,7 +532,8 @@ def unique_counted(prm, t0, t1, t2, face, c1, s1, c2, s2, sn, r):
 
 
 @njit
-def line_speed(prm, alpha, rho, c, qd, sQmax, e0, e1, e2, ad):
+def line_speed(prm: np.ndarray, alpha: float, rho: float, c: float, qd: float, sQmax: float, e0: float, e1: float,
+               e2: float, ad: float) -> tuple[float, float, float]:
     """``(L, f_eps, g_eps)``: a bound on ``|d(X, Y)/dtau|`` of :func:`line_at` and rounding slacks.
 
     ``(X, Y)`` is the bilinear projection of ``x = PL + s VL - P2`` and
@@ -543,7 +552,8 @@ def line_speed(prm, alpha, rho, c, qd, sQmax, e0, e1, e2, ad):
 
 
 @njit
-def other_face(prm, face, r, hm, m, lip, f_eps, g_eps, arc, ct, st):
+def other_face(prm: np.ndarray, face: int, r: Reduced, hm: float, m: float, lip: float, f_eps: float, g_eps: float,
+               arc: float, ct: float, st: float) -> tuple[int, float, float]:
     """Which face the sigma = +1 root on arc ``arc`` is proved to lie on: ``(side, cos tau, sin tau)``.
 
     ``side`` :data:`~.layout.SIDE_OTHER`: the face other than ``face``;
