@@ -13,17 +13,11 @@ import pathlib
 
 PKG = pathlib.Path(__file__).resolve().parent.parent / "ntheo_pin"
 
-#: Folders not scanned yet, with the reason (empty: the whole package is held to it).
-#: The numba kernels' signatures are being annotated separately (numba ignores the
-#: annotations; they must still be true), so they are excluded until that lands.
-EXCLUDED: dict[str, str] = {"solve/kernels": "numba kernel signatures not annotated yet"}
-
 
 def _public_modules() -> list[pathlib.Path]:
     return [p for p in sorted(PKG.rglob("*.py"))
             if not any(part.startswith("_") and part != "__init__.py"
-                       for part in p.relative_to(PKG).parts)
-            and not any(p.relative_to(PKG).as_posix().startswith(f"{d}/") for d in EXCLUDED)]
+                       for part in p.relative_to(PKG).parts)]
 
 
 def _missing(fn: ast.FunctionDef | ast.AsyncFunctionDef) -> list[str]:
@@ -63,6 +57,7 @@ def test_the_scan_sees_the_package():
     # the scan must look at real code: the public modules and their functions are there
     mods = _public_modules()
     assert PKG / "theodolite.py" in mods and PKG / "solve" / "dispatch.py" in mods
+    assert PKG / "solve" / "kernels" / "drivers.py" in mods   # the numba kernels too
     assert not any("_reference" in str(m) for m in mods)
 
 

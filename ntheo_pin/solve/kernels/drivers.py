@@ -8,6 +8,8 @@ allocate the outputs and run them (:func:`aim_face_numba`, :func:`aim_all_numba`
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import Any
 
 import numba
 import numpy as np
@@ -42,7 +44,8 @@ _ALL_ROWS = (("theta", np.float64, (2,)), ("residual", np.float64, ()), ("range"
 
 
 @njit
-def face_row(prm, tn, face, residual_tol, singular_tol, rows, n, fast, scratch):
+def face_row(prm: np.ndarray, tn: np.ndarray, face: int, residual_tol: float, singular_tol: float,
+             rows: tuple[np.ndarray, ...], n: int, fast: bool, scratch: tuple[np.ndarray, ...]) -> None:
     """Exact face ``face`` solution of one centred target ``tn`` (3,) into row ``n`` of ``rows``.
 
     The per-target body of the face kernel: the fused fast path (:func:`~.fast.fast_one`,
@@ -64,7 +67,8 @@ def face_row(prm, tn, face, residual_tol, singular_tol, rows, n, fast, scratch):
 
 
 @njit
-def face_range(prm, T, shift, face, residual_tol, singular_tol, rows, fast, lo, hi):
+def face_range(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, face: int, residual_tol: float,
+               singular_tol: float, rows: tuple[np.ndarray, ...], fast: bool, lo: int, hi: int) -> None:
     """Face 1/2 solution of targets ``T[lo:hi] - shift`` (shift: the centre, so no shifted copy)."""
     scratch = face_scratch()
     th, res, k, it, code, ad, nl, nf, gap = rows
@@ -84,21 +88,23 @@ def face_range(prm, T, shift, face, residual_tol, singular_tol, rows, fast, lo, 
 
 
 @njit
-def face_rows(th, fl, ints):
+def face_rows(th: np.ndarray, fl: np.ndarray, ints: np.ndarray) -> tuple[np.ndarray, ...]:
     """The output arrays of :func:`face_row` from ``th (N, 2)``, ``fl (4, N)`` (residual, range,
     axis distance, gap) and ``ints (4, N)`` (iterations, code, n_lines, n_front)."""
     return th, fl[0], fl[1], ints[0], ints[1], fl[2], ints[2], ints[3], fl[3]
 
 
 @njit
-def face_serial(prm, T, shift, face, residual_tol, singular_tol, th, fl, ints, fast):
+def face_serial(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, face: int, residual_tol: float,
+                singular_tol: float, th: np.ndarray, fl: np.ndarray, ints: np.ndarray, fast: bool) -> None:
     """Face kernel on every target; ``fl`` (4, N): residual, range, axis distance, gap;
     ``ints`` (4, N): iterations, code, n_lines, n_front."""
     face_range(prm, T, shift, face, residual_tol, singular_tol, face_rows(th, fl, ints), fast, 0, T.shape[0])
 
 
 @njit_par
-def face_parallel(prm, T, shift, face, residual_tol, singular_tol, th, fl, ints, fast):
+def face_parallel(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, face: int, residual_tol: float,
+                  singular_tol: float, th: np.ndarray, fl: np.ndarray, ints: np.ndarray, fast: bool) -> None:
     """:func:`face_serial` over fixed chunks of :data:`PAR_CHUNK` targets in parallel."""
     N = T.shape[0]
     for ci in numba.prange((N + PAR_CHUNK - 1) // PAR_CHUNK):
@@ -107,8 +113,9 @@ def face_parallel(prm, T, shift, face, residual_tol, singular_tol, th, fl, ints,
 
 
 @njit
-def lines_range(prm, T, residual_tol, singular_tol, t1, t2, k, res, val, it, ad, sing, gap, nl,
-                    fast, lo, hi):
+def lines_range(prm: np.ndarray, T: np.ndarray, residual_tol: float, singular_tol: float, t1: np.ndarray,
+                t2: np.ndarray, k: np.ndarray, res: np.ndarray, val: np.ndarray, it: np.ndarray, ad: np.ndarray,
+                sing: np.ndarray, gap: np.ndarray, nl: np.ndarray, fast: bool, lo: int, hi: int) -> None:
     z = np.empty(4, np.complex128)
     cand = np.empty((4, 8))
     for n in range(lo, hi):
@@ -117,8 +124,10 @@ def lines_range(prm, T, residual_tol, singular_tol, t1, t2, k, res, val, it, ad,
 
 
 @njit
-def all_range(prm, T, residual_tol, singular_tol, fast, st1, st2, sk, sres, sit, sgap, sface,
-                  nfront, ad, sing, nl, lo, hi):
+def all_range(prm: np.ndarray, T: np.ndarray, residual_tol: float, singular_tol: float, fast: bool,
+              st1: np.ndarray, st2: np.ndarray, sk: np.ndarray, sres: np.ndarray, sit: np.ndarray,
+              sgap: np.ndarray, sface: np.ndarray, nfront: np.ndarray, ad: np.ndarray, sing: np.ndarray,
+              nl: np.ndarray, lo: int, hi: int) -> None:
     """Pass 1 of face "all": the front solutions of each target, sorted (face, theta1), in slots."""
     z = np.empty(4, np.complex128)
     cand = np.empty((4, 8))
@@ -145,8 +154,10 @@ def all_range(prm, T, residual_tol, singular_tol, fast, st1, st2, sk, sres, sit,
 
 
 @njit
-def all_rows(prm, T, shift, start, residual_tol, singular_tol, fast, lo, r0, th, res, k, it, code,
-                 face, index, oad, onl, onf, ogap, tg):
+def all_rows(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, start: int, residual_tol: float,
+             singular_tol: float, fast: bool, lo: int, r0: int, th: np.ndarray, res: np.ndarray, k: np.ndarray,
+             it: np.ndarray, code: np.ndarray, face: np.ndarray, index: np.ndarray, oad: np.ndarray,
+             onl: np.ndarray, onf: np.ndarray, ogap: np.ndarray, tg: np.ndarray) -> tuple[int, int]:
     # long: face "all" in one pass (solve, sort, rows), the same values as pass 1 + pass 2
     """Face "all" of targets ``T[lo:] - shift`` straight into rows from ``r0`` (serial, one pass).
 
@@ -202,8 +213,11 @@ def all_rows(prm, T, shift, start, residual_tol, singular_tol, fast, lo, r0, th,
 
 
 @njit
-def all_gather(prm, T, start, st1, st2, sk, sres, sit, sgap, sface, nfront, ad, sing, nl, off, th,
-                   res, k, it, code, face, index, oad, onl, onf, ogap, lo, hi):
+def all_gather(prm: np.ndarray, T: np.ndarray, start: int, st1: np.ndarray, st2: np.ndarray, sk: np.ndarray,
+               sres: np.ndarray, sit: np.ndarray, sgap: np.ndarray, sface: np.ndarray, nfront: np.ndarray,
+               ad: np.ndarray, sing: np.ndarray, nl: np.ndarray, off: np.ndarray, th: np.ndarray, res: np.ndarray,
+               k: np.ndarray, it: np.ndarray, code: np.ndarray, face: np.ndarray, index: np.ndarray,
+               oad: np.ndarray, onl: np.ndarray, onf: np.ndarray, ogap: np.ndarray, lo: int, hi: int) -> None:
     """Pass 2 of face "all": rows from ``off[n]`` on (one per front solution, or one status row)."""
     for n in range(lo, hi):
         r = off[n]
@@ -224,15 +238,19 @@ def all_gather(prm, T, start, st1, st2, sk, sres, sit, sgap, sface, nfront, ad, 
 
 
 @njit
-def all_pass1_serial(prm, T, residual_tol, singular_tol, fast, st1, st2, sk, sres, sit, sgap, sface,
-                         nfront, ad, sing, nl):
+def all_pass1_serial(prm: np.ndarray, T: np.ndarray, residual_tol: float, singular_tol: float, fast: bool,
+                     st1: np.ndarray, st2: np.ndarray, sk: np.ndarray, sres: np.ndarray, sit: np.ndarray,
+                     sgap: np.ndarray, sface: np.ndarray, nfront: np.ndarray, ad: np.ndarray, sing: np.ndarray,
+                     nl: np.ndarray) -> None:
     all_range(prm, T, residual_tol, singular_tol, fast, st1, st2, sk, sres, sit, sgap, sface,
                   nfront, ad, sing, nl, 0, T.shape[0])
 
 
 @njit_par
-def all_pass1_parallel(prm, T, residual_tol, singular_tol, fast, st1, st2, sk, sres, sit, sgap,
-                           sface, nfront, ad, sing, nl):
+def all_pass1_parallel(prm: np.ndarray, T: np.ndarray, residual_tol: float, singular_tol: float, fast: bool,
+                       st1: np.ndarray, st2: np.ndarray, sk: np.ndarray, sres: np.ndarray, sit: np.ndarray,
+                       sgap: np.ndarray, sface: np.ndarray, nfront: np.ndarray, ad: np.ndarray, sing: np.ndarray,
+                       nl: np.ndarray) -> None:
     N = T.shape[0]
     for ci in numba.prange((N + PAR_CHUNK - 1) // PAR_CHUNK):
         all_range(prm, T, residual_tol, singular_tol, fast, st1, st2, sk, sres, sit, sgap, sface,
@@ -240,15 +258,23 @@ def all_pass1_parallel(prm, T, residual_tol, singular_tol, fast, st1, st2, sk, s
 
 
 @njit
-def all_pass2_serial(prm, T, start, st1, st2, sk, sres, sit, sgap, sface, nfront, ad, sing, nl, off,
-                         th, res, k, it, code, face, index, oad, onl, onf, ogap):
+def all_pass2_serial(prm: np.ndarray, T: np.ndarray, start: int, st1: np.ndarray, st2: np.ndarray, sk: np.ndarray,
+                     sres: np.ndarray, sit: np.ndarray, sgap: np.ndarray, sface: np.ndarray, nfront: np.ndarray,
+                     ad: np.ndarray, sing: np.ndarray, nl: np.ndarray, off: np.ndarray, th: np.ndarray,
+                     res: np.ndarray, k: np.ndarray, it: np.ndarray, code: np.ndarray, face: np.ndarray,
+                     index: np.ndarray, oad: np.ndarray, onl: np.ndarray, onf: np.ndarray, ogap: np.ndarray
+                    ) -> None:
     all_gather(prm, T, start, st1, st2, sk, sres, sit, sgap, sface, nfront, ad, sing, nl, off, th,
                    res, k, it, code, face, index, oad, onl, onf, ogap, 0, T.shape[0])
 
 
 @njit_par
-def all_pass2_parallel(prm, T, start, st1, st2, sk, sres, sit, sgap, sface, nfront, ad, sing, nl,
-                           off, th, res, k, it, code, face, index, oad, onl, onf, ogap):
+def all_pass2_parallel(prm: np.ndarray, T: np.ndarray, start: int, st1: np.ndarray, st2: np.ndarray,
+                       sk: np.ndarray, sres: np.ndarray, sit: np.ndarray, sgap: np.ndarray, sface: np.ndarray,
+                       nfront: np.ndarray, ad: np.ndarray, sing: np.ndarray, nl: np.ndarray, off: np.ndarray,
+                       th: np.ndarray, res: np.ndarray, k: np.ndarray, it: np.ndarray, code: np.ndarray,
+                       face: np.ndarray, index: np.ndarray, oad: np.ndarray, onl: np.ndarray, onf: np.ndarray,
+                       ogap: np.ndarray) -> None:
     N = T.shape[0]
     for ci in numba.prange((N + PAR_CHUNK - 1) // PAR_CHUNK):
         all_gather(prm, T, start, st1, st2, sk, sres, sit, sgap, sface, nfront, ad, sing, nl, off,
@@ -257,14 +283,17 @@ def all_pass2_parallel(prm, T, start, st1, st2, sk, sres, sit, sgap, sface, nfro
 
 
 @njit
-def lines_serial(prm, T, residual_tol, singular_tol, t1, t2, k, res, val, it, ad, sing, gap, nl,
-                     fast):
+def lines_serial(prm: np.ndarray, T: np.ndarray, residual_tol: float, singular_tol: float, t1: np.ndarray,
+                 t2: np.ndarray, k: np.ndarray, res: np.ndarray, val: np.ndarray, it: np.ndarray, ad: np.ndarray,
+                 sing: np.ndarray, gap: np.ndarray, nl: np.ndarray, fast: bool) -> None:
     lines_range(prm, T, residual_tol, singular_tol, t1, t2, k, res, val, it, ad, sing, gap, nl,
                     fast, 0, T.shape[0])
 
 
 @njit
-def face_scalars(prm, tn, face, residual_tol, singular_tol, th, fl, ints, scratch):
+def face_scalars(prm: np.ndarray, tn: np.ndarray, face: int, residual_tol: float, singular_tol: float,
+                 th: np.ndarray, fl: np.ndarray, ints: np.ndarray, scratch: tuple[np.ndarray, ...]
+                ) -> tuple[float, float, float, float, int, int, float, int]:
     """:func:`face_row` of one centred target ``tn`` (3,) returned as scalars:
     ``(theta1, theta2, residual, range, iterations, code, axis distance, n_front)``.
 
@@ -280,7 +309,9 @@ def face_scalars(prm, tn, face, residual_tol, singular_tol, th, fl, ints, scratc
 
 
 @njit
-def lines_solve_one(prm, tn, residual_tol, singular_tol, t1, t2, k, res, val, it, gap, z, cand):
+def lines_solve_one(prm: np.ndarray, tn: np.ndarray, residual_tol: float, singular_tol: float, t1: np.ndarray,
+                    t2: np.ndarray, k: np.ndarray, res: np.ndarray, val: np.ndarray, it: np.ndarray,
+                    gap: np.ndarray, z: np.ndarray, cand: np.ndarray) -> tuple[float, bool, int]:
     """Every line through one centred target ``tn`` (3,) into 8 candidate slots (the per-target
     body of :func:`solve_numba`: certified fast lines, else the quartic path);
     ``(axis distance, singular, n_lines)``.  ``z (4,) complex``, ``cand (4, 8)``: scratch."""
@@ -309,7 +340,8 @@ def check_prm(prm: np.ndarray) -> None:
         raise ValueError(f"packed constants of shape {prm.shape}, need ({PRM_SIZE},)")
 
 
-def run_kernel(serial, parallel, n: int, threads: int | None, *args) -> None:
+def run_kernel(serial: Callable[..., None], parallel: Callable[..., None], n: int, threads: int | None,
+               *args: Any) -> None:
     """Run ``serial(*args)`` on one thread, else ``parallel(*args)`` on ``threads`` numba threads.
 
     Inputs of at most one :data:`PAR_CHUNK` always run serially.  The thread
@@ -330,7 +362,8 @@ def run_kernel(serial, parallel, n: int, threads: int | None, *args) -> None:
         numba.set_num_threads(old)
 
 
-def solve_numba(prm, T, residual_tol, singular_tol, fast=True):
+def solve_numba(prm: np.ndarray, T: np.ndarray, residual_tol: float, singular_tol: float, fast: bool = True
+               ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray]:
     """Every line through each target of ``T`` (N, 3) (centred): ``(out, ad (N,), singular (N,))``.
 
     ``out`` maps ``t1 t2 k res gap`` (N, 8) floats, ``valid`` (N, 8) bool,
@@ -338,7 +371,7 @@ def solve_numba(prm, T, residual_tol, singular_tol, fast=True):
     """
     check_prm(prm)
     N = T.shape[0]
-    out = {n: np.zeros((N, 8)) for n in ("t1", "t2", "k", "res", "gap")}
+    out: dict[str, np.ndarray] = {n: np.zeros((N, 8)) for n in ("t1", "t2", "k", "res", "gap")}
     out["valid"] = np.zeros((N, 8), bool)
     out["it"] = np.zeros((N, 8), np.int64)
     out["n_lines"] = np.zeros(N, np.int64)
@@ -350,8 +383,9 @@ def solve_numba(prm, T, residual_tol, singular_tol, fast=True):
     return out, ad, sing
 
 
-def aim_face_numba(prm, T, face, residual_tol, singular_tol, fast=True, shift=None, threads=1,
-                   out=None):
+def aim_face_numba(prm: np.ndarray, T: np.ndarray, face: int, residual_tol: float, singular_tol: float,
+                   fast: bool = True, shift: np.ndarray | None = None, threads: int | None = 1,
+                   out: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, ...]:
     """Face kernel on targets ``T - shift`` (``shift`` (3,), default 0).
 
     Returns ``(theta (N, 2), residual, range, iterations, code, axis_distance, n_lines, n_front, root_gap)``;
@@ -371,7 +405,8 @@ def aim_face_numba(prm, T, face, residual_tol, singular_tol, fast=True, shift=No
     return th, fl[0], fl[1], ints[0], ints[1], fl[2], ints[2], ints[3], fl[3]
 
 
-def aim_all_numba(prm, T, residual_tol, singular_tol, threads=1, fast=True, start=0):
+def aim_all_numba(prm: np.ndarray, T: np.ndarray, residual_tol: float, singular_tol: float,
+                  threads: int | None = 1, fast: bool = True, start: int = 0) -> dict[str, np.ndarray]:
     """Face "all" on centred targets ``T`` (N, 3): rows ordered by target, face, theta1.
 
     Returns a dict of row arrays ``theta (M, 2)``, ``residual``, ``range``, ``iterations``,
@@ -407,7 +442,8 @@ def runs_serially(n: int, threads: int | None) -> bool:
     return n <= PAR_CHUNK or threads == 1 or thread_count(threads) == 1
 
 
-def aim_all_serial_numba(prm, T, shift, residual_tol, singular_tol, fast=True):
+def aim_all_serial_numba(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, residual_tol: float,
+                         singular_tol: float, fast: bool = True) -> dict[str, np.ndarray]:
     """Face "all" on targets ``T - shift`` (N, 3) in one serial pass, no per-target slot arrays.
 
     Returns the dict of :func:`aim_all_numba` (``index`` from 0) plus ``targets``
