@@ -36,8 +36,9 @@ import re
 import sys
 import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Iterator, TextIO
+from typing import TextIO
 
 from .errors import NTheoError
 
@@ -120,8 +121,10 @@ def _imported(rel: str, text: bytes, known: dict[str, bytes]) -> set[str]:
 
 
 def kernel_modules(pkg: Path = _PKG) -> dict[str, bytes]:
-    """The files the compiled kernels depend on: those that import numba, and every package
-    file they import, transitively (their constants are compiled into the kernels).
+    """The files the compiled kernels depend on.
+
+    Those that import numba, and every package file they import, transitively (their constants are
+    compiled into the kernels).
 
     Returns:
         ``{path relative to pkg: bytes}``.
@@ -145,8 +148,10 @@ def kernel_files(pkg: Path = _PKG) -> list[str]:
 
 
 def _version() -> str:
-    """The installed version, from the name of the first ``ntheo_pin-VERSION.dist-info`` on
-    sys.path (as importlib.metadata finds it, without its 10-20 ms of parsing); "unknown" if none."""
+    """The installed version, from the name of the first ``ntheo_pin-VERSION.dist-info`` on sys.path.
+
+    As importlib.metadata finds it, without its 10-20 ms of parsing; "unknown" if none.
+    """
     for entry in sys.path:
         try:
             names = os.listdir(entry or ".")
@@ -159,8 +164,11 @@ def _version() -> str:
 
 
 def cache_key(pkg: Path = _PKG) -> str:
-    """``VERSION-HASH``: the package version and 16 hex digits of the SHA-256 of
-    :func:`kernel_modules` (names and bytes), the name of the cache folder."""
+    """``VERSION-HASH``.
+
+    The package version and 16 hex digits of the SHA-256 of :func:`kernel_modules` (names and
+    bytes), the name of the cache folder.
+    """
     h = hashlib.sha256()
     for rel, text in kernel_modules(pkg).items():
         h.update(rel.encode() + b"\0" + str(len(text)).encode() + b"\0" + text)
@@ -290,8 +298,10 @@ def configure(pkg: Path = _PKG) -> CacheChoice:
 
 
 def cache_is_empty(pkg: Path = _PKG) -> bool:
-    """True when no kernel of these sources is cached yet (no index file in the folder of
-    :func:`configure`, or compiled in memory): the next kernel call compiles."""
+    """True when no kernel of these sources is cached yet: the next kernel call compiles.
+
+    No index file in the folder of :func:`configure`, or the kernels are compiled in memory.
+    """
     path = configure(pkg).path
     if path is None:
         return True
@@ -353,8 +363,11 @@ def check_numba_threads(limit_to_cores: bool = True, environ: os._Environ | dict
 
 
 class _Progress:
-    """Counts our kernels' compiles; the first prints :data:`NOTICE`, a terminal gets a progress
-    line (redrawn each second while a compile runs: LLVM releases the GIL)."""
+    """Counts our kernels' compiles.
+
+    The first prints :data:`NOTICE`, a terminal gets a progress line (redrawn each second while a
+    compile runs: LLVM releases the GIL).
+    """
 
     def __init__(self, stream: TextIO, pkg: Path, tick_s: float = 1.0, estimate: str = ESTIMATE) -> None:
         self.stream = stream

@@ -53,7 +53,7 @@ import sys
 import tempfile
 import time
 import tracemalloc
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -170,7 +170,7 @@ def ikpy_available() -> bool:
 
 
 def ikpy_chain(theo: Theodolite):
-    """ikpy chain of the instrument, built from our URDF (metres; laser frame +x = beam)."""
+    """Ikpy chain of the instrument, built from our URDF (metres; laser frame +x = beam)."""
     import warnings
 
     import ikpy.chain

@@ -618,7 +618,8 @@ def _format_exc(exc: BaseException) -> str:
     return "".join(traceback.format_exception(type(exc), exc, tb))
 
 
-def run_python_block(block: Block, state: PageState) -> None:
+# complex by design: one branch per block kind and output rule of the runner
+def run_python_block(block: Block, state: PageState) -> None:  # noqa: C901
     timeout = block.options.get("timeout", DEFAULT_TIMEOUT)
     if "exit" in block.options:
         raise PageError(f"{block.where}: exit=N applies to shell script blocks only")

@@ -56,7 +56,8 @@ def unannotated(path: pathlib.Path, root: pathlib.Path = PKG) -> list[str]:
 def test_the_scan_sees_the_package():
     # the scan must look at real code: the public modules and their functions are there
     mods = _public_modules()
-    assert PKG / "theodolite.py" in mods and PKG / "solve" / "dispatch.py" in mods
+    assert PKG / "theodolite.py" in mods
+    assert PKG / "solve" / "dispatch.py" in mods
     assert PKG / "solve" / "kernels" / "drivers.py" in mods   # the numba kernels too
     assert not any("_reference" in str(m) for m in mods)
 

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-from typing import TYPE_CHECKING, Callable, Iterator, cast
+from collections.abc import Callable, Iterator
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
@@ -90,8 +91,11 @@ def choose_backend(backend: str, rows: int | None) -> Backend:
 
 
 def _chunks(path: str, unit: str) -> tuple[int | None, Iterator[tuple[int, np.ndarray]]]:
-    """``(rows, chunks)``: the targets' chunks, and their row count when the first chunk is
-    the only one (None when more follow: a large input)."""
+    """``(rows, chunks)``.
+
+    The targets' chunks, and their row count when the first chunk is the only one (None when more
+    follow: a large input).
+    """
     it = iter_targets(path, unit)
     first = next(it, None)
     if first is None:
@@ -144,8 +148,11 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _compile_notice() -> contextlib.AbstractContextManager:
-    """The compile notice of the compiled kernels about to be used: at once when none is cached
-    yet, else at the first compile, if any (:mod:`ntheo_pin.numba_setup`)."""
+    """The compile notice of the compiled kernels about to be used.
+
+    At once when none is cached yet, else at the first compile, if any
+    (:mod:`ntheo_pin.numba_setup`).
+    """
     from ..numba_setup import announce, cache_is_empty, compile_notice
     if cache_is_empty():
         announce()
@@ -170,9 +177,12 @@ def _aim_rows(args: argparse.Namespace, chunks, aimer: Callable, overlap: bool, 
 
 
 class _Writer(contextlib.AbstractContextManager):
-    """Writes each chunk in order: in one worker thread when ``overlap`` (chunk i written while
-    chunk i + 1 is aimed: the kernels and pyarrow release the GIL), else at once (one chunk:
-    no thread started, ``concurrent.futures`` not imported)."""
+    """Writes each chunk in order.
+
+    In one worker thread when ``overlap`` (chunk i written while chunk i + 1 is aimed: the kernels
+    and pyarrow release the GIL), else at once (one chunk: no thread started, ``concurrent.futures``
+    not imported).
+    """
 
     def __init__(self, overlap: bool) -> None:
         self._pool: ThreadPoolExecutor | None = None

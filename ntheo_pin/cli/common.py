@@ -11,7 +11,8 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-from typing import TYPE_CHECKING, Iterator, cast
+from collections.abc import Iterator
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
@@ -50,17 +51,21 @@ CLI_WORDS = (("face='all' needs method='exact'", "--face all needs --method exac
 
 
 def cli_words(message: str) -> str:
-    """``message`` of a library error in the command line's words (``--face all``, not
-    ``face='all'``): each Python phrase of :data:`CLI_WORDS` replaced by its option spelling."""
+    """``message`` of a library error in the command line's words (``--face all``, not ``face='all'``).
+
+    Each Python phrase of :data:`CLI_WORDS` replaced by its option spelling.
+    """
     for python, cli in CLI_WORDS:
         message = message.replace(python, cli)
     return message
 
 
 def exit_codes(not_ok: str | None) -> str:
-    """The ``Exit codes`` paragraph of a command's help; ``not_ok`` says what exit 3 means
-    (with a one-line summary on stderr, silenced by ``--quiet``), None for a command that
-    never exits 3."""
+    """The ``Exit codes`` paragraph of a command's help.
+
+    ``not_ok`` says what exit 3 means (with a one-line summary on stderr, silenced by ``--quiet``),
+    None for a command that never exits 3.
+    """
     three = (f"3 {not_ok} (a one-line summary on stderr, unless --quiet); " if not_ok is not None
              else "")
     never = "" if not_ok is not None else " Never 3: no row of its output can fail."
@@ -69,8 +74,11 @@ def exit_codes(not_ok: str | None) -> str:
 
 
 class _BeamAxes:
-    """The ``--axis`` choices (:data:`ntheo_pin.robot.urdf.BEAM_AXES`, sorted), looked up only
-    when an ``--axis`` is given or a help printed: the URDF module (lxml) stays unloaded otherwise."""
+    """The ``--axis`` choices (:data:`ntheo_pin.robot.urdf.BEAM_AXES`, sorted).
+
+    Looked up only when an ``--axis`` is given or a help printed: the URDF module (lxml) stays
+    unloaded otherwise.
+    """
 
     def _axes(self) -> list[str]:
         from ..robot.urdf import BEAM_AXES
@@ -195,10 +203,11 @@ def load_instrument(path: str | None) -> Theodolite:
 
 
 def load_plain_instrument(path: str | None) -> Instrument:
-    """The instrument of ``--instrument`` or the embedded default as the core
-    :class:`~ntheo_pin.core.instrument.Instrument` (what aiming needs), read as
-    :meth:`ntheo_pin.theodolite.Theodolite.from_json` reads it (same checks and
-    messages) without loading the URDF and JSON writers of ``Theodolite``.
+    """The instrument of ``--instrument`` or the embedded default, as the core ``Instrument``.
+
+    That is what aiming needs (:class:`~ntheo_pin.core.instrument.Instrument`), read as
+    :meth:`ntheo_pin.theodolite.Theodolite.from_json` reads it (same checks and messages) without
+    loading the URDF and JSON writers of ``Theodolite``.
 
     Raises:
         InstrumentError: naming file, line and field for any invalid content.
@@ -253,8 +262,10 @@ def iter_targets(path: str, unit: str) -> Iterator[tuple[int, np.ndarray]]:
 
 
 def read_q0(path: str | None) -> dict[str, float] | np.ndarray | None:
-    """The ``--q0`` posture (URDF chains): a dict joint name -> number, a list/array of
-    numbers (a full configuration), or None without a path.
+    """The ``--q0`` posture (URDF chains).
+
+    A dict joint name -> number, a list/array of numbers (a full configuration), or None without a
+    path.
 
     A ``.npy`` file holds a 1-D float array (:func:`~ntheo_pin.files.tables.read_npy_vector`);
     anything else is read as JSON.  Both are read with the size limit of small inputs
@@ -341,9 +352,11 @@ def chain_from_args(args: argparse.Namespace) -> ChainAimer:
 
 
 def chain_aim_q(chain: ChainAimer, args: argparse.Namespace) -> np.ndarray:
-    """The configuration ``(nq,)`` that ``ntheo aim`` aims from: ``chain.q_home``, or a full
-    ``--q0`` vector as given, its head joints' values kept as the head angles (the pan-axis hint
-    and the nearest-solution choice, as ``ChainAimer.aim(T, q=q0)``)."""
+    """The configuration ``(nq,)`` that ``ntheo aim`` aims from.
+
+    ``chain.q_home``, or a full ``--q0`` vector as given, its head joints' values kept as the head
+    angles (the pan-axis hint and the nearest-solution choice, as ``ChainAimer.aim(T, q=q0)``).
+    """
     q0 = read_q0(args.q0)
     if q0 is None or isinstance(q0, dict):
         return chain.q_home

@@ -110,7 +110,7 @@ def _grid(args, theo, ext, res, centre):
             raise NTheoError(f"--sphere radius must be a positive number, got {args.sphere}")
         if ext is None:
             ext = (-180.0, 180.0, -80.0, 80.0)
-        if not (-90.0 <= ext[2] and ext[3] <= 90.0):
+        if not (ext[2] >= -90.0 and ext[3] <= 90.0):
             raise NTheoError("--extent elevations must lie in [-90, 90] deg")
         T, u, v = sphere_grid(theo, args.sphere, ext, res or (181, 81))
         xlabel = "azimuth about the vertical axis [deg]"

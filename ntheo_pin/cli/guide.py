@@ -37,7 +37,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``ntheo guide``; returns the exit code."""
-
     with Outputs() as outs:                   # the output checked before any work
         dest = outs.add("-" if args.output is None else args.output, "-o")
         stations = [Theodolite.from_json(s) for s in args.station]

@@ -75,7 +75,6 @@ def check_angle_columns(path: str, n_stations: int) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``ntheo intersect``; returns the exit code."""
-
     with TableWriter(args.output, OUT_COLUMNS) as out:   # the output checked before any work
         stations = [Theodolite.from_json(s) for s in args.station]
         check_stations(stations)

@@ -46,8 +46,9 @@ import contextlib  # noqa: E402
 import io  # noqa: E402
 import re  # noqa: E402
 import sys  # noqa: E402
+from collections.abc import Iterator, Sequence  # noqa: E402
 from importlib import import_module  # noqa: E402
-from typing import Any, Iterator, Sequence  # noqa: E402
+from typing import Any  # noqa: E402
 
 from ..errors import NTheoError  # noqa: E402
 from ..files.atomic import FdWriter, defer_signal, remove_temporaries, same_file  # noqa: E402
@@ -455,16 +456,21 @@ def _parse(words: list[str], commands: tuple[str, ...]) -> argparse.Namespace:
 
 
 def _check_environment(words: list[str]) -> None:
-    """Refuse an unusable NUMBA_NUM_THREADS, or NTHEO_MAX_INPUT_BYTES unless ``--max-input-size``
-    overrides it, before the command's module is imported (NTheoError naming the variable)."""
+    """Refuse an unusable NUMBA_NUM_THREADS or NTHEO_MAX_INPUT_BYTES (NTheoError naming it).
+
+    Checked before the command's module is imported; ``--max-input-size`` overrides
+    NTHEO_MAX_INPUT_BYTES.
+    """
     check_numba_threads()
     if not any(w == "--max-input-size" or w.startswith("--max-input-size=") for w in words):
         max_input_bytes()
 
 
 def _announce_a_first_run(command: str, words: list[str]) -> None:
-    """The compile notice at once (before numba is imported) when ``command`` aims and no kernel
-    is cached yet; else it comes, if at all, at the first compile."""
+    """The compile notice at once (before numba is imported) when ``command`` aims and no kernel is cached yet.
+
+    Else it comes, if at all, at the first compile.
+    """
     if command in AIMING and command not in _SELF_ANNOUNCED and not {"-h", "--help"} & set(words) \
             and cache_is_empty():
         announce(estimate=_ESTIMATES.get(command, ESTIMATE))

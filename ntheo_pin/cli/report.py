@@ -14,7 +14,7 @@ from __future__ import annotations
 import argparse
 import sys
 from collections import Counter
-from typing import Callable, Iterable
+from collections.abc import Callable, Iterable
 
 import numpy as np
 
@@ -72,8 +72,11 @@ class StatusCounts:
 
 
 def report_summary(args: argparse.Namespace, command: str, text: str) -> None:
-    """Print ``ntheo COMMAND: TEXT; exit 3`` on stderr, unless ``--quiet``; what the command
-    printed on stdout before is flushed first, so that a terminal shows both in their order."""
+    """Print ``ntheo COMMAND: TEXT; exit 3`` on stderr, unless ``--quiet``.
+
+    What the command printed on stdout before is flushed first, so that a terminal shows both in
+    their order.
+    """
     if not getattr(args, "quiet", False):
         try:
             sys.stdout.flush()

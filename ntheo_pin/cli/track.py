@@ -1,5 +1,7 @@
-"""``ntheo track`` and ``ntheo trace``: joint trajectories that follow moving targets or trace a
-path within the joints' velocity, acceleration (and, for ``track``, jerk) limits.
+"""``ntheo track`` and ``ntheo trace``.
+
+Joint trajectories that follow moving targets or trace a path within the joints' velocity,
+acceleration (and, for ``track``, jerk) limits.
 
 ::
 
@@ -117,8 +119,11 @@ def _per_joint(values, name: str):
 
 
 def _in_option_words(exc: SolverError) -> SolverError:
-    """``exc`` (from :func:`~ntheo_pin.track.track` or :func:`~ntheo_pin.track.trace`) with the
-    parameter names it says replaced by the command line's options (``v_max`` -> ``--v-max``)."""
+    """``exc`` with the parameter names it says replaced by the command line's options.
+
+    ``exc`` comes from :func:`~ntheo_pin.track.track` or :func:`~ntheo_pin.track.trace`; ``v_max``
+    becomes ``--v-max``.
+    """
     if type(exc) is not SolverError:          # a subclass carries its own fields: as it is
         return exc
     msg = _NAMES.sub(lambda m: _OPTIONS[m.group(1)], str(exc))

@@ -173,9 +173,11 @@ def run(args: argparse.Namespace) -> int:
 
 
 def faces_text(res: AimResult) -> str:
-    """The faces of the result's ``ok`` rows, for the summary line: ``face 2``, ``faces 1 and 2``,
-    or ``no face`` (no row reached; a row's face may differ from ``--face``, e.g. TIAGo's head,
-    whose tilt limits lie on face 2)."""
+    """The faces of the result's ``ok`` rows, for the summary line.
+
+    ``face 2``, ``faces 1 and 2``, or ``no face`` (no row reached; a row's face may differ from
+    ``--face``, e.g. TIAGo's head, whose tilt limits lie on face 2).
+    """
     faces = sorted({int(f) for f in res.face[res.status == "ok"]})
     if not faces:
         return "no face"

@@ -1,11 +1,14 @@
-"""``ntheo view --trajectory TRAJ.csv [TARGETS] [--plot OUT.png]``: play a trajectory of
-``ntheo track`` / ``ntheo trace`` in meshcat (page or live server) and plot it."""
+"""``ntheo view --trajectory TRAJ.csv [TARGETS] [--plot OUT.png]``.
+
+Play a trajectory of ``ntheo track`` / ``ntheo trace`` in meshcat (page or live server) and plot it.
+"""
 
 from __future__ import annotations
 
 import argparse
 import warnings
-from typing import TYPE_CHECKING, Callable
+from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -28,8 +31,10 @@ TRAJECTORY_INPUT = ["t", "theta1", "theta2", "dtheta1", "dtheta2", "pointing_err
 def run_trajectory(args: argparse.Namespace, emit_html: Callable[[str, str], None],
                    announce: Callable[[str], None],
                    print_notes: Callable[[list[str]], None]) -> int:
-    """Read the trajectory (and the target path), plot and show it; exit 3 when some sample
-    misses its target by more than 1e-9 rad."""
+    """Read the trajectory (and the target path), plot and show it.
+
+    Exit 3 when some sample misses its target by more than 1e-9 rad.
+    """
     from ..track.tracker import TRACKING_TOL
     from ..viz.trajectory import plot_trajectory, serve_trajectory, trajectory_html
     if not args.trajectory:

@@ -17,8 +17,9 @@ import os
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from functools import partial
-from typing import IO, Callable
+from typing import IO
 
 import numpy as np
 
@@ -39,6 +40,7 @@ PARALLEL_ROWS = 4100
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``warmup`` parser."""
     p = sub.add_parser(
         "warmup", help="compile every aiming kernel now (a first run), so no later command waits",
         description="Compile, or load from the cache, every compiled aiming kernel: the exact and "
@@ -49,8 +51,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _targets(theo: Theodolite, n: int, seed: int = 24) -> np.ndarray:
-    """``n`` targets [instrument unit] on beams at theta2 in 0.3..1.9 rad (inside the limited
-    instrument's limits), ranges 500..1e5, and a few hard ones (on the vertical axis, far, at the centre)."""
+    """``n`` targets [instrument unit] that reach every compiled path.
+
+    Beams at theta2 in 0.3..1.9 rad (inside the limited instrument's limits), ranges 500..1e5, and a
+    few hard ones (on the vertical axis, far, at the centre).
+    """
     rng = np.random.default_rng(seed)
     theta = np.column_stack([rng.uniform(-np.pi, np.pi, n), rng.uniform(0.3, 1.9, n)])
     P, V = forward(theo, theta)
@@ -113,6 +118,7 @@ def warm(stream: IO[str] | None = None) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Compile (or load) every aiming kernel, print where they are cached; the exit code."""
     choice = configure()
     t0 = time.perf_counter()
     n = warm()

@@ -6,7 +6,7 @@ aliases themselves (``numpy.typing`` is imported only when type checking).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Literal, Union
+from typing import TYPE_CHECKING, Literal
 
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike as ArrayLike
@@ -18,7 +18,7 @@ __all__ = ["ArrayLike", "Face", "FaceOrAll", "FaceRule", "Method", "Backend", "T
 #: The face of a solution: 1 or 2 (:func:`ntheo_pin.core.kinematics.face_of`).
 Face = Literal[1, 2]
 #: A face, or ``"all"``: every front solution (the exact method only).
-FaceOrAll = Union[Literal[1, 2], Literal["all"]]
+FaceOrAll = Literal[1, 2, "all"]
 #: Where a face has no in-limit solution: refuse (``"strict"``) or take the other face (``"prefer"``).
 FaceRule = Literal["strict", "prefer"]
 #: Aiming method: the closed-form all-branch solver or the paper's linear model.
@@ -27,4 +27,4 @@ Method = Literal["exact", "linear"]
 #: as plain Python (``"python"``: the same results, nothing compiled or loaded), the numpy reference.
 Backend = Literal["auto", "numba", "python", "numpy"]
 #: The face a tracker keeps: 1, 2 or ``"nearest"`` (either, the nearer).
-TrackFace = Union[Literal[1, 2], Literal["nearest"]]
+TrackFace = Literal[1, 2, "nearest"]

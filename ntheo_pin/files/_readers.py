@@ -27,7 +27,7 @@ import io
 import os
 import re
 import sys
-from typing import Iterator, Sequence
+from collections.abc import Iterator, Sequence
 
 import numpy as np
 
@@ -154,8 +154,10 @@ def _exact_rows(lines: list[str], lay: _Layout, line0: int, finite: bool) -> np.
 
 
 def _fast_block(block: bytes, lay: _Layout) -> np.ndarray | None:
-    """pyarrow's parse of a block, or None when anything is doubtful (the exact scan decides),
-    or when the block is small (:data:`SMALL_BLOCK`)."""
+    """Pyarrow's parse of a block, or None when anything is doubtful or the block is small.
+
+    None makes the exact scan decide; small is below :data:`SMALL_BLOCK`.
+    """
     if len(block) <= SMALL_BLOCK or not block.isascii() or b'"' in block:
         return None
     if b"\r" in block and block.count(b"\r") != block.count(b"\r\n"):   # (a search, not a count, without CR)
@@ -353,8 +355,9 @@ class _Joined(io.RawIOBase):
 
 # --------------------------------------------------------------------------- NPY
 def parse_npy_header(fh, max_header_size: int) -> tuple[tuple, bool, np.dtype]:
-    """``(shape, fortran_order, dtype)`` of the ``.npy`` header at ``fh``'s position (versions
-    1.0 and 2.0), read without making the array.
+    """``(shape, fortran_order, dtype)`` of the ``.npy`` header at ``fh``'s position.
+
+    Versions 1.0 and 2.0, read without making the array.
 
     Raises:
         ValueError: ``"Kind: message"`` of whatever numpy's header parser raised (ValueError,
@@ -380,7 +383,7 @@ def npy_header(path: str):
     """
     try:
         size = os.path.getsize(path)
-        fh = open(path, "rb")
+        fh = open(path, "rb")  # noqa: SIM115 (closed by the with below; open errors named here)
     except OSError as exc:
         raise InputFileError(f"cannot read .npy file: {exc.strerror or exc}", file=path) from None
     with fh:
@@ -406,7 +409,8 @@ def npy_header(path: str):
     return tuple(int(d) for d in shape), bool(fortran), dtype, offset
 
 
-def iter_npy(path: str, columns: Sequence[str], chunk_rows: int,
+# complex by design: one check per header field and failure, each with its located message
+def iter_npy(path: str, columns: Sequence[str], chunk_rows: int,  # noqa: C901
              finite: bool = True) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
     # long: plain and structured arrays, C and Fortran order, each checked and read slice by slice
     """Yield ``(first row, {column: (n,) float})`` slices of a ``.npy`` file (layouts in :mod:`.tables`).

@@ -57,6 +57,7 @@ line's standard output.
 from __future__ import annotations
 
 import atexit
+import contextlib
 import errno
 import io
 import os
@@ -67,7 +68,8 @@ import signal
 import stat
 import sys
 import tempfile
-from typing import IO, TYPE_CHECKING, Callable
+from collections.abc import Callable
+from typing import IO, TYPE_CHECKING
 
 from ..errors import InputFileError
 
@@ -114,10 +116,8 @@ def remove_temporaries() -> None:
     Only ``os.unlink`` calls: safe from a signal handler.
     """
     for path in list(_LIVE):
-        try:
+        with contextlib.suppress(OSError):
             os.unlink(path)
-        except OSError:
-            pass
         _LIVE.discard(path)
 
 
@@ -191,10 +191,8 @@ def _remove_abandoned(folder: str, base: str) -> None:
         if m is None or m.group(3) != base:
             continue
         if _writer_gone(int(m.group(1)), int(m.group(2))):
-            try:
+            with contextlib.suppress(OSError):
                 os.unlink(os.path.join(folder, name))
-            except OSError:
-                pass
 
 
 def _create_temporary(folder: str, base: str) -> tuple[int, str]:
@@ -264,18 +262,22 @@ class FdWriter(io.RawIOBase):
         self.error: OSError | None = None
 
     def writable(self) -> bool:
+        """True: a writer."""
         return True
 
     def fileno(self) -> int:
+        """The file descriptor written to."""
         return self.fd
 
     def isatty(self) -> bool:
+        """True when the descriptor is a terminal (False once it is unusable)."""
         try:
             return os.isatty(self.fd)
         except OSError:
             return False
 
     def write(self, b: Buffer) -> int:
+        """Write all of ``b`` (retrying short writes); after a failure, swallow it (kept in :attr:`error`)."""
         n = len(memoryview(b).cast("B"))
         if self.error is not None:
             return n
@@ -287,6 +289,7 @@ class FdWriter(io.RawIOBase):
         return n
 
     def close(self) -> None:
+        """Mark the writer closed; the descriptor stays open (it is the process's)."""
         super().close()         # the descriptor stays open
 
 
@@ -411,7 +414,8 @@ class Output:
         self.committed = True
 
     def _rename(self) -> None:
-        assert self._fh is not None and self._tmp is not None
+        assert self._fh is not None
+        assert self._tmp is not None
         self._fh.close()
         umask = os.umask(0)
         os.umask(umask)
@@ -438,15 +442,11 @@ class Output:
         except OSError:
             pass
         if self._fh is not None and not self._fh.closed:
-            try:
+            with contextlib.suppress(OSError):
                 self._fh.close()
-            except OSError:
-                pass
         if self._tmp is not None:
-            try:
+            with contextlib.suppress(OSError):
                 os.unlink(self._tmp)
-            except OSError:
-                pass
             _LIVE.discard(self._tmp)
             self._tmp = None
 
@@ -553,7 +553,6 @@ class Outputs:
     """The outputs of one command: checked when declared, committed together or not at all.
 
     Example:
-
     ```python
     with Outputs() as outs:                      # before any work
         inst = outs.add(args.output, "-o")       # '-' is the standard output
@@ -654,7 +653,7 @@ class Outputs:
             o.discard()
         self.done = True
 
-    def __enter__(self) -> "Outputs":
+    def __enter__(self) -> Outputs:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:

@@ -17,8 +17,8 @@ import contextlib
 import os
 import re
 import stat
+from collections.abc import Callable, Iterator
 from contextvars import ContextVar
-from typing import Callable, Iterator
 
 from ..errors import NTheoError
 
@@ -73,8 +73,10 @@ def input_limit(limit: int | None) -> Iterator[None]:
 
 
 def max_input_bytes() -> int:
-    """The size limit of JSON and URDF inputs [bytes]: that of the enclosing
-    :func:`input_limit`, else :data:`MAX_INPUT_BYTES_ENV` (unset or empty: the default).
+    """The size limit of JSON and URDF inputs [bytes].
+
+    That of the enclosing :func:`input_limit`, else :data:`MAX_INPUT_BYTES_ENV` (unset or empty: the
+    default).
 
     Raises:
         NTheoError: the variable is set to something that is not a size > 0.
@@ -153,8 +155,10 @@ def read_input_bytes(path: str | os.PathLike, error: Callable[..., Exception], w
 
 
 def read_package_text(path: str | os.PathLike) -> str | None:
-    """The UTF-8 text of one of the package's own files (its source, for a help summary),
-    or None when it cannot be read (the caller falls back to importing the module)."""
+    """The UTF-8 text of one of the package's own files, or None when it cannot be read.
+
+    Its source, for a help summary; on None the caller falls back to importing the module.
+    """
     try:
         with open(path, encoding="utf-8") as fh:
             return fh.read()

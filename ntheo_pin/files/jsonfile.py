@@ -5,7 +5,8 @@ from __future__ import annotations
 import json
 import os
 import re
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 from .inputs import read_input_bytes
 
@@ -103,7 +104,7 @@ def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict:
 
 def _line_of_duplicate(text: str, key: str) -> int | None:
     """Line of the second occurrence of ``"key":`` in text (best effort)."""
-    hits = [m.start() for m in re.finditer(r'"%s"\s*:' % re.escape(key), text)]
+    hits = [m.start() for m in re.finditer(rf'"{re.escape(key)}"\s*:', text)]
     return text.count("\n", 0, hits[1]) + 1 if len(hits) > 1 else None
 
 

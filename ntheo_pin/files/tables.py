@@ -18,7 +18,8 @@ Conventions:
 from __future__ import annotations
 
 import os
-from typing import TYPE_CHECKING, Iterable, Iterator, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -381,7 +382,7 @@ class TableWriter:
         if self._group is not None:
             self._group.discard()
 
-    def __enter__(self) -> "TableWriter":
+    def __enter__(self) -> TableWriter:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
@@ -444,7 +445,8 @@ def _npy_header(dtype: np.dtype, rows: int, size: int = 0) -> bytes:
     spaces before the final newline, which numpy's reader allows.
     """
     descr = np.lib.format.dtype_to_descr(dtype)
-    body = ("{'descr': %r, 'fortran_order': False, 'shape': (%d,), }" % (descr, rows)).encode(
+    # numpy's own header layout, written as numpy.lib.format writes it
+    body = ("{'descr': %r, 'fortran_order': False, 'shape': (%d,), }" % (descr, rows)).encode(  # noqa: UP031
         "latin-1")
     fixed = 10 + len(body) + 1
     pad = size - fixed if size else (-fixed) % 64

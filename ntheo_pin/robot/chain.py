@@ -522,8 +522,11 @@ class ChainAimer:
         return post
 
     def _check_lines(self, prm: np.ndarray, dp: float, dv: float) -> None:
-        """Parallel axes refused; the lines' POE must match Pinocchio's ray at :data:`CHECK_ANGLES`
-        (largest differences ``dp`` of point, relative, and ``dv`` of direction)."""
+        """Parallel axes refused.
+
+        The lines' POE must match Pinocchio's ray at :data:`CHECK_ANGLES` (largest differences
+        ``dp`` of point, relative, and ``dv`` of direction).
+        """
         gap = math.atan2(math.sqrt(float(prm[P_N12_SQ])), abs(float(prm[P_C12])))
         if not gap >= PARALLEL_AXES_TOL:
             raise InputFileError(hints.parallel_axes(self.model, self.joints, self.frame_id,
@@ -596,9 +599,10 @@ class ChainAimer:
 
     def _select(self, post: Posture, cand: np.ndarray, good: np.ndarray, face: int,
                 strict: bool = False):
-        """Per row, the good candidate inside the limits: on ``face``, else (not ``strict``) the
-        other face; nearest to the head's angles in q among equals (and among a solution's 2 pi
-        representatives).  ``cand (n, K, 2)``, ``good (n, K)``.
+        """Per row, the good candidate inside the limits.
+
+        On ``face``, else (not ``strict``) the other face; nearest to the head's angles in q among
+        equals (and among a solution's 2 pi representatives).  ``cand (n, K, 2)``, ``good (n, K)``.
 
         Returns:
             ``(theta (n, 2), found (n,) bool, face (n,))``.
@@ -614,16 +618,21 @@ class ChainAimer:
         return c[r, k], np.isfinite(cost[r, k]), fc[r, k]
 
     def _lines_candidates(self, post: Posture, T: np.ndarray, residual_tol, singular_tol):
-        """Every line through each target from the exact solver: ``(cand (n, 8, 2), front (n, 8),
-        on_axis (n,))`` (``on_axis``: within ``singular_tol`` of the pan axis, no lines given)."""
+        """Every line through each target from the exact solver.
+
+        ``(cand (n, 8, 2), front (n, 8), on_axis (n,))`` (``on_axis``: within ``singular_tol`` of
+        the pan axis, no lines given).
+        """
         out, _, sing = solve_lines(post.instrument(self.name), T, residual_tol=residual_tol,
                                    singular_tol=singular_tol)
         cand = np.stack([out["t1"], out["t2"]], axis=-1)
         return cand, out["valid"] & (out["k"] > 0), sing
 
     def _axis_candidates(self, post: Posture, T: np.ndarray, hold: np.ndarray, residual_tol):
-        """The front lines through targets on the pan axis at theta1 = ``hold (n,)``
-        (:func:`ntheo_pin.solve.axis.axis_lines`): ``(cand (n, 3, 2), front (n, 3))``."""
+        """The front lines through targets on the pan axis at theta1 = ``hold (n,)``.
+
+        By :func:`ntheo_pin.solve.axis.axis_lines`: ``(cand (n, 3, 2), front (n, 3))``.
+        """
         t2, _, _, valid = axis_lines(post.L, T, hold, residual_tol, float(post.prm[P_SIZE]))
         cand = np.stack([np.broadcast_to(hold[:, None], t2.shape), t2], axis=-1)
         return cand, valid
@@ -634,10 +643,12 @@ class ChainAimer:
 
     def _axis_face(self, post, T, rows, face, hints, residual_tol, theta, code, fcol, hold, free,
                    strict=False):
-        """Face 1/2 rows on the pan axis, in place: the hinted lines in the limits (the requested
-        face first, nearest the head's tilt), else near the axis the general solver without the
-        axis cut-off, else ``out_of_limits`` / ``unreachable`` with ``hold`` set (best pointing at
-        the hinted theta1)."""
+        """Face 1/2 rows on the pan axis, in place.
+
+        The hinted lines in the limits (the requested face first, nearest the head's tilt), else
+        near the axis the general solver without the axis cut-off, else ``out_of_limits`` /
+        ``unreachable`` with ``hold`` set (best pointing at the hinted theta1).
+        """
         h = hints[rows]
         cand, good = self._axis_candidates(post, T[rows], h, residual_tol)
         th, found, fc = self._select(post, cand, good, face, strict)
@@ -691,9 +702,11 @@ class ChainAimer:
 
     def _solve_face(self, post, T, face, method, residual_tol, singular_tol, theta1_hint=None,
                     strict=False):
-        """(theta, code, face, iterations, kernel rows, redone rows, hold, theta1_free) per target:
-        in-limit solutions, failures diagnosed; ``hold`` the hinted theta1 of on-axis rows
-        without a solution (NaN elsewhere)."""
+        """(theta, code, face, iterations, kernel rows, redone rows, hold, theta1_free) per target.
+
+        In-limit solutions, failures diagnosed; ``hold`` the hinted theta1 of on-axis rows without a
+        solution (NaN elsewhere).
+        """
         theta, code, fcol, its, kern, redo = self._solve_rows(post, T, face, method, residual_tol,
                                                               singular_tol, strict)
         hold = np.full(T.shape[0], np.nan)
@@ -710,7 +723,6 @@ class ChainAimer:
 
     def _solve_rows(self, post, T, face, method, residual_tol, singular_tol, strict=False):
         """(theta, code, face, iterations) per target: in-limit solutions, failures diagnosed."""
-
         if method == "exact":    # face, other face and every line with the limits: one compiled pass
             theta, res, k, its, code, ad, fcol = aim_limits_rows(
                 post.prm, T, face if strict else self._reachable_face(post, face), post.C,
@@ -748,9 +760,12 @@ class ChainAimer:
         return np.asarray(good.any(axis=1), dtype=bool)
 
     def _strict_rows(self, post, T, face, code, fcol, residual_tol, singular_tol) -> np.ndarray:
-        """``face_rule="strict"``, in place: the kernel's rows on the other face and its
-        ``out_of_limits`` rows become ``out_of_limits`` when ``face`` has a front line through
-        the target, else ``unreachable`` (as the instrument form says); returns those rows."""
+        """``face_rule="strict"``, in place.
+
+        The kernel's rows on the other face and its ``out_of_limits`` rows become ``out_of_limits``
+        when ``face`` has a front line through the target, else ``unreachable`` (as the instrument
+        form says); returns those rows.
+        """
         rows = np.flatnonzero(((code == _OK) & (fcol != face)) | (code == _OUT))
         if rows.size:
             cand, good, _ = self._lines_candidates(post, T[rows], residual_tol, singular_tol)
@@ -759,11 +774,13 @@ class ChainAimer:
         return rows
 
     def _solve_all(self, post, T, residual_tol, singular_tol, theta1_hint=None):
-        """face="all": every distinct in-limit front solution, each of its 2 pi representatives in
-        the limits one row; one failure row per target without.
+        """face="all": every distinct in-limit front solution, each of its 2 pi representatives in the limits one row.
+
+        One failure row per target without.
 
         Targets on the pan axis: the hinted lines (theta1_free), near it the general solver
-        without the axis cut-off; ``hold`` (per row) the hinted theta1 of failure rows there."""
+        without the axis cut-off; ``hold`` (per row) the hinted theta1 of failure rows there.
+        """
         cand, good, sing = self._lines_candidates(post, T, residual_tol, singular_tol)
         axis = np.flatnonzero(sing)
         hold_t = np.full(T.shape[0], np.nan)
@@ -918,9 +935,11 @@ class ChainAimer:
 
     def _aim_one(self, post: Posture, T: np.ndarray, face: int, residual_tol: float,
                  singular_tol: float, strict: bool = False) -> AimResult | None:
-        """:meth:`aim` of one target ``T (1, 3)`` (face 1 or 2, exact, ``verify="poe"``) with
-        little numpy: the result when the face kernel's answer stands (``ok`` inside the
-        limits), else None (the general path decides; bad targets and the pan axis too)."""
+        """:meth:`aim` of one target ``T (1, 3)`` (face 1 or 2, exact, ``verify="poe"``) with little numpy.
+
+        The result when the face kernel's answer stands (``ok`` inside the limits), else None (the
+        general path decides; bad targets and the pan axis too).
+        """
         x, y, z = T[0].tolist()
         if not (abs(x) <= MAX_TARGET_COORD and abs(y) <= MAX_TARGET_COORD and
                 abs(z) <= MAX_TARGET_COORD):

@@ -80,7 +80,7 @@ def describe(el: Element) -> str:
 
 
 class Reader:
-    """Element readers that raise located :class:`InputFileError`\\ s for one file."""
+    """Element readers that raise located :class:`InputFileError` exceptions for one file."""
 
     def __init__(self, file: str | None) -> None:
         self.file = file
@@ -357,15 +357,16 @@ def check_tree(rd: Reader, robot: yourdfpy.Robot, link_els: list[Element], joint
 
 # ----------------------------------------------------------------------------- entry points
 def secure_parser() -> etree.XMLParser:
-    """lxml parser without DTDs, entity expansion, network access or huge text nodes."""
+    """Lxml parser without DTDs, entity expansion, network access or huge text nodes."""
     return etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False,
                            dtd_validation=False, huge_tree=False, remove_comments=True,
                            remove_pis=True, collect_ids=False)
 
 
 def read_urdf_bytes(path: str | os.PathLike, limit: int | None = None) -> bytes:
-    """The bytes of a URDF file (:func:`ntheo_pin.files.inputs.read_input_bytes`), refusing
-    what cannot be one before reading it.
+    """The bytes of a URDF file, refusing what cannot be one before reading it.
+
+    Read by :func:`ntheo_pin.files.inputs.read_input_bytes`.
 
     Args:
         path: The file (a regular file or a FIFO).

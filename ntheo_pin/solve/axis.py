@@ -173,8 +173,10 @@ def face_codes(AB: tuple[float, float], t2: np.ndarray) -> np.ndarray:
 
 # --------------------------------------------------------------------------- instrument form
 def _t2_into(t2: np.ndarray, lo: float, hi: float) -> tuple[np.ndarray, np.ndarray]:
-    """theta2 moved by 2 pi j to its smallest representative >= lo (as
-    :func:`ntheo_pin.solve.result.apply_limits`); ``(theta2, inside)``."""
+    """theta2 moved by 2 pi j to its smallest representative >= lo (as :func:`ntheo_pin.solve.result.apply_limits`).
+
+    ``(theta2, inside)``.
+    """
     if lo <= -math.pi and hi >= math.pi:
         return t2, np.ones(t2.shape, bool)
     rep = t2 + 2.0 * math.pi * np.ceil((lo - t2) / (2.0 * math.pi))
@@ -184,8 +186,11 @@ def _t2_into(t2: np.ndarray, lo: float, hi: float) -> tuple[np.ndarray, np.ndarr
 
 def held_best_pointing(params: dict, T: np.ndarray, theta1: np.ndarray, t2_limits: Sequence[float],
                        backend: str = "auto") -> tuple[np.ndarray, np.ndarray]:
-    """Best pointing with theta1 held at ``theta1 (n,)`` and theta2 in ``t2_limits``: one
-    :func:`ntheo_pin.solve.limits.best_pointing` per distinct theta1; ``(theta (n, 2), error (n,))``."""
+    """Best pointing with theta1 held at ``theta1 (n,)`` and theta2 in ``t2_limits``.
+
+    One :func:`ntheo_pin.solve.limits.best_pointing` per distinct theta1;
+    ``(theta (n, 2), error (n,))``.
+    """
     theta, err = np.empty((T.shape[0], 2)), np.empty(T.shape[0])
     for h in np.unique(theta1):
         g = np.flatnonzero(theta1 == h)

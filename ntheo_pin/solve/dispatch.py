@@ -83,8 +83,11 @@ _RETRY = ("unreachable", "out_of_limits")
 
 
 def _other_face_rows(theo, solver, targets, face: int, theta1_hint, kw: dict, res: AimResult) -> None:
-    """``face_rule="prefer"``, in place: rows without an in-limit solution on ``face`` take the
-    other face's row where that is ``ok``, or ``out_of_limits`` where ``face`` was unreachable."""
+    """``face_rule="prefer"``, in place.
+
+    Rows without an in-limit solution on ``face`` take the other face's row where that is ``ok``, or
+    ``out_of_limits`` where ``face`` was unreachable.
+    """
     rows = np.flatnonzero(np.isin(res.status, _RETRY))
     if rows.size == 0:
         return

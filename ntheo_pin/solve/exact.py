@@ -149,7 +149,8 @@ FACE_OF_CODE = {f: np.array([f if s == "ok" else 0 for s in STATUSES], np.int64)
 def _drivers():
     """The compiled kernels' entry points (:mod:`.kernels.drivers`), imported at the first call
     that runs one: importing numba costs about 0.3 s, the numpy backend never pays it (nor the
-    interpreted kernels, :func:`ntheo_pin.solve.kernels.interpreted`)."""
+    interpreted kernels, :func:`ntheo_pin.solve.kernels.interpreted`).
+    """
     from .kernels import load
     return load("drivers")
 
@@ -378,7 +379,8 @@ def aim_exact(theo: Instrument, targets: np.ndarray, face: int | str = 1, *,
 def _all_in_limits(theo, res: AimResult, backend: str) -> AimResult:
     """``face="all"`` with limits: the in-limit solutions only; a target whose solutions all lie
     outside gets one ``out_of_limits`` row with the best in-limit pointing of either face, face 0
-    (as the URDF chain's ``face="all"``)."""
+    (as the URDF chain's ``face="all"``).
+    """
     out = res.status == "out_of_limits"
     if not out.any():
         return res
@@ -407,7 +409,8 @@ def _near_axis(theo, theo_c, C, T, face, residual_tol, backend) -> AimResult:
 
 def _finite(theo_c, T0, C, res) -> None:
     """Safety net, in place: a row with a non-finite angle, range or residual (none is known)
-    gets the orthogonal estimate, its range and residual, and a non-ok status."""
+    gets the orthogonal estimate, its range and residual, and a non-ok status.
+    """
     if len(res) <= 32:  # small calls: Python floats cost less than three reductions
         if math.isfinite(sum(res.theta.ravel().tolist()) + sum(res.residual.tolist()) + sum(res.range.tolist())):
             return

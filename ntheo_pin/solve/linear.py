@@ -264,17 +264,22 @@ def aim_linear(theo: Instrument, targets: np.ndarray, face: int = 1, *, step_tol
 
 
 def _limited(theo, res: AimResult, face: int, backend: str = "auto") -> AimResult:
-    """``horizontal_limits`` applied (:func:`~ntheo_pin.solve.result.apply_limits`), in place: the
-    ``out_of_limits`` rows carry the best in-limit pointing, face 0, as the exact method's
-    (:func:`~ntheo_pin.solve.limits.best_effort_rows`)."""
+    """``horizontal_limits`` applied (:func:`~ntheo_pin.solve.result.apply_limits`), in place.
+
+    The ``out_of_limits`` rows carry the best in-limit pointing, face 0, as the exact method's
+    (:func:`~ntheo_pin.solve.limits.best_effort_rows`).
+    """
     apply_limits(theo, res)
     best_effort_rows(theo, res, np.flatnonzero(res.status == "out_of_limits"), int(face), backend)
     return res
 
 
 def _axis_rows(theo, T0, face, res, theta1_hint, residual_tol, singular_tol, backend="auto") -> AimResult:
-    """Rows on the vertical axis (``singular``) replaced by the exact solver's (theta1 from the
-    hint, :mod:`ntheo_pin.solve.axis`); ``pointing_error`` of every row (:func:`set_pointing_error`)."""
+    """Rows on the vertical axis (``singular``) replaced by the exact solver's, and every row's pointing error.
+
+    theta1 from the hint (:mod:`ntheo_pin.solve.axis`); ``pointing_error`` by
+    :func:`set_pointing_error`.
+    """
     hints = None if theta1_hint is None else theta1_hints(theta1_hint, T0.shape[0])
     res.extra["theta1_free"] = np.zeros(len(res), bool)
     if not res.face.all():   # unreachable rows: the best pointing (out_of_limits ones have it: _limited)

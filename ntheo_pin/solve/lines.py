@@ -31,9 +31,10 @@ __all__ = ["line_params", "aim_face_lines", "forward_lines", "into_limits", "che
 
 
 def _kernels():
-    """The compiled kernels of this module (:mod:`.kernels.lines`), imported at the first call
-    that needs them (importing numba costs about 0.3 s; interpreted in
-    :func:`ntheo_pin.solve.kernels.interpreted`)."""
+    """The compiled kernels of this module (:mod:`.kernels.lines`), imported at the first call that needs them.
+
+    Importing numba costs about 0.3 s; interpreted in :func:`ntheo_pin.solve.kernels.interpreted`.
+    """
     from .kernels import load
     return load("lines")
 
@@ -69,8 +70,10 @@ def aim_face_lines(prm: np.ndarray, T: np.ndarray, face: int, shift: np.ndarray,
 def aim_limits_rows(prm: np.ndarray, T: np.ndarray, face: int, shift: np.ndarray, lo: np.ndarray,
                     hi: np.ndarray, head: np.ndarray, *, residual_tol: float = RESIDUAL_TOL,
                     singular_tol: float = SINGULAR_TOL) -> tuple[np.ndarray, ...]:
-    """In-limit exact aiming of targets ``T - shift``: the face kernel, then the other face, then
-    every line, per target in one compiled pass (URDF chains with joint limits).
+    """In-limit exact aiming of targets ``T - shift``.
+
+    The face kernel, then the other face, then every line, per target in one compiled pass (URDF
+    chains with joint limits).
 
     Per target: the face kernel's solution of ``face`` (:func:`aim_face_lines`) when it lies in
     ``[lo, hi]`` (moved by multiples of 2 pi, :func:`limit_rows`); else, where each face holds
@@ -122,8 +125,9 @@ def forward_lines(L: np.ndarray, theta: np.ndarray,
 
 def into_limits(theta: np.ndarray, limits: np.ndarray,
                 near: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Angles ``(N, 2)`` wrapped to (-pi, pi], then moved by a multiple of 2 pi into
-    ``limits (2, 2)`` when one lands inside; ``(theta, inside (N,) bool)``.
+    """Angles ``(N, 2)`` wrapped to (-pi, pi], then moved into ``limits (2, 2)`` where they can be.
+
+    Moved by a multiple of 2 pi when one lands inside; ``(theta, inside (N,) bool)``.
 
     Where several multiples land inside (limits spanning more than 2 pi), the angle nearest
     ``near (2,)`` [rad] (default 0) is taken.  Infinite limits (continuous joints) keep the
@@ -138,8 +142,9 @@ def into_limits(theta: np.ndarray, limits: np.ndarray,
 
 
 def limit_representatives(theta: np.ndarray, limits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Every representative ``theta + 2 pi (j1, j2)`` of angles ``theta (N, 2)`` inside
-    ``limits (2, 2)`` [rad]: ``(rows (M,), angles (M, 2))``, ``rows`` naming the input row.
+    """Every representative ``theta + 2 pi (j1, j2)`` of angles ``theta (N, 2)`` inside ``limits (2, 2)`` [rad].
+
+    ``(rows (M,), angles (M, 2))``, ``rows`` naming the input row.
 
     A joint with infinite limits (continuous) has one, its angle wrapped to (-pi, pi]; a row
     with no representative inside gives none.
@@ -165,8 +170,10 @@ def limit_representatives(theta: np.ndarray, limits: np.ndarray) -> tuple[np.nda
 
 
 def check_lines(L: np.ndarray, theta: np.ndarray, got: np.ndarray) -> tuple[float, float]:
-    """Largest differences between the lines' POE and rays ``got (n, 6)`` (point, direction)
-    at ``theta (n, 2)``: ``(point / max(1, |P|), direction)``."""
+    """Largest differences between the lines' POE and rays ``got (n, 6)`` (point, direction) at ``theta (n, 2)``.
+
+    ``(point / max(1, |P|), direction)``.
+    """
     return _kernels().check_rows(np.ascontiguousarray(L, dtype=float), np.ascontiguousarray(theta, float),
                         np.ascontiguousarray(got, dtype=float))
 

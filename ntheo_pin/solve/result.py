@@ -184,8 +184,9 @@ def check_targets(targets: ArrayLike) -> np.ndarray:
 
 
 def first_out_of_range(T: np.ndarray) -> tuple[int, int] | None:
-    """``(row, column)`` of the first coordinate that is NaN, infinite or beyond
-    :data:`MAX_TARGET_COORD` in ``T`` (N, 3), or None.
+    """``(row, column)`` of the first unusable coordinate of ``T`` (N, 3), or None.
+
+    Unusable: NaN, infinite or beyond :data:`MAX_TARGET_COORD`.
 
     The usual all-good case costs two reductions (NaN fails the comparison).
     """
@@ -194,7 +195,7 @@ def first_out_of_range(T: np.ndarray) -> tuple[int, int] | None:
     if T.size <= 96:  # small calls: a Python loop costs less than two reductions (NaN fails it)
         if all(-MAX_TARGET_COORD <= x <= MAX_TARGET_COORD for x in T.ravel().tolist()):
             return None
-    elif -MAX_TARGET_COORD <= T.min() and T.max() <= MAX_TARGET_COORD:
+    elif T.min() >= -MAX_TARGET_COORD and T.max() <= MAX_TARGET_COORD:
         return None
     i, j = np.argwhere(~(np.abs(T) <= MAX_TARGET_COORD))[0]
     return int(i), int(j)
@@ -251,12 +252,14 @@ ATAN_LINEAR_MAX = 1e-8
 
 
 def pointing_angles(residual: np.ndarray, rng: np.ndarray) -> np.ndarray:
-    """``atan2(residual, range)`` [rad] of ``(M,)`` rows: the angle between a beam and the
-    direction from its origin to the target, when ``residual = |(T - P) x V|`` and
-    ``range = (T - P) . V`` (V unit), in [0, pi]; 0 only where the beam passes through the
-    target in front.  Computed as ``residual / range`` where that ratio is below
-    :data:`ATAN_LINEAR_MAX` and the range positive (equal to rounding; the usual hit rows),
-    else by ``atan2``."""
+    """``atan2(residual, range)`` [rad] of ``(M,)`` rows.
+
+    The angle between a beam and the direction from its origin to the target, when
+    ``residual = |(T - P) x V|`` and ``range = (T - P) . V`` (V unit), in [0, pi]; 0 only where the
+    beam passes through the target in front.  Computed as ``residual / range`` where that ratio is
+    below :data:`ATAN_LINEAR_MAX` and the range positive (equal to rounding; the usual hit rows),
+    else by ``atan2``.
+    """
     with np.errstate(divide="ignore", invalid="ignore"):
         out = residual / rng
     near = (out < ATAN_LINEAR_MAX) & (rng > 0)
@@ -267,8 +270,10 @@ def pointing_angles(residual: np.ndarray, rng: np.ndarray) -> np.ndarray:
 
 
 def close_range(theo: Instrument, res: AimResult) -> AimResult:
-    """Angles of exactly -pi (``atan2(-0.0, x < 0)``) made pi, in place: theta1 always,
-    theta2 without limits, so the angles lie in (-pi, pi] (:class:`AimResult`)."""
+    """Angles of exactly -pi (``atan2(-0.0, x < 0)``) made pi, in place.
+
+    Theta1 always, theta2 without limits, so the angles lie in (-pi, pi] (:class:`AimResult`).
+    """
     for j in (0, 1) if default_limits(theo) else (0,):
         col = res.theta[:, j]
         col[col == -math.pi] = math.pi
@@ -276,7 +281,9 @@ def close_range(theo: Instrument, res: AimResult) -> AimResult:
 
 
 def set_pointing_error(res: AimResult) -> AimResult:
-    """``res.pointing_error = atan2(residual, range)`` (:func:`pointing_angles`), in place,
-    on every row, from the residual and range of the returned angles' forward kinematics."""
+    """``res.pointing_error = atan2(residual, range)`` (:func:`pointing_angles`), in place, on every row.
+
+    From the residual and range of the returned angles' forward kinematics.
+    """
     res.pointing_error = pointing_angles(res.residual, res.range)
     return res

@@ -66,8 +66,10 @@ _INTERPRETED = contextvars.ContextVar("ntheo_pin_interpreted_kernels", default=F
 
 @contextlib.contextmanager
 def interpreted() -> Iterator[None]:
-    """Inside this context :func:`load` gives the interpreted kernels (the same source as plain
-    Python: the compiled kernels' results, numba never imported); per thread and task."""
+    """Inside this context :func:`load` gives the interpreted kernels; per thread and task.
+
+    The same source as plain Python: the compiled kernels' results, numba never imported.
+    """
     token = _INTERPRETED.set(True)
     try:
         yield
@@ -81,8 +83,9 @@ def is_interpreted() -> bool:
 
 
 def load(name: str, *, allow_interpreted: bool = True) -> ModuleType:
-    """The kernel module ``name`` (``"drivers"``, ``"lines"``, ``"limits"``, ``"linear"``):
-    compiled, or inside :func:`interpreted` (and ``allow_interpreted``) its interpreted copy.
+    """The kernel module ``name`` (``"drivers"``, ``"lines"``, ``"limits"``, ``"linear"``).
+
+    Compiled, or inside :func:`interpreted` (and ``allow_interpreted``) its interpreted copy.
 
     The copy is this package's files imported a second time under
     :data:`INTERPRETED_PACKAGE` (its :mod:`.jit` then decorates nothing).
@@ -92,7 +95,8 @@ def load(name: str, *, allow_interpreted: bool = True) -> ModuleType:
     if INTERPRETED_PACKAGE not in sys.modules:
         spec = importlib.util.spec_from_file_location(
             INTERPRETED_PACKAGE, __file__, submodule_search_locations=list(__path__))
-        assert spec is not None and spec.loader is not None   # a file of this package
+        assert spec is not None
+        assert spec.loader is not None
         package = importlib.util.module_from_spec(spec)
         sys.modules[INTERPRETED_PACKAGE] = package
         spec.loader.exec_module(package)
@@ -103,8 +107,9 @@ _R = TypeVar("_R")
 
 
 def run_interpreted(call: Callable[[], _R]) -> _R:
-    """``call()`` inside :func:`interpreted`, numpy's float warnings off (the compiled kernels'
-    error model gives inf or NaN there silently).
+    """``call()`` inside :func:`interpreted`, numpy's float warnings off.
+
+    The compiled kernels' error model gives inf or NaN there silently.
 
     Where plain Python raises instead (a float division by zero or a math domain error: numba
     gives inf or NaN, which the kernels test for), ``call()`` runs again with the compiled

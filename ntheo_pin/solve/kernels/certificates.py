@@ -1,5 +1,7 @@
-"""Certificates of the fast paths: intervals of ``cos tau`` holding exactly one root of a branch
-function per arc of tau, and the certified Newton roots on them.
+"""Certificates of the fast paths.
+
+Intervals of ``cos tau`` holding exactly one root of a branch function per arc of tau, and the
+certified Newton roots on them.
 
 A certificate proves the number and place of the lines through a target without the
 quartic (proofs in the docstrings); anything unproved sends the caller to the general path.
@@ -148,8 +150,10 @@ def refined_arcs(C0: float, cr: float, Q0: float, qc: float, qs: float, Qa: floa
 @njit
 def branch_arcs(C0: float, cr: float, sQmin: float, sQmax: float, rho: float, c: float, Qa: float, Qmin: float
                ) -> tuple[float, float, float, bool]:
-    """One branch's cos interval ``[lo, hi]`` (between ``C0 + cr sQmin`` and ``C0 + cr sQmax``),
-    ``hm = max(|lo|, |hi|)`` and whether it holds one root per arc (:func:`front_cert`)."""
+    """One branch's cos interval ``[lo, hi]``, ``hm = max(|lo|, |hi|)`` and whether it holds one root per arc.
+
+    The interval lies between ``C0 + cr sQmin`` and ``C0 + cr sQmax`` (:func:`front_cert`).
+    """
     u1, u2 = C0 + cr * sQmin, C0 + cr * sQmax
     lo, hi = min(u1, u2), max(u1, u2)
     hm = max(abs(lo), abs(hi))

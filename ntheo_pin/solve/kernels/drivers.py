@@ -1,8 +1,9 @@
-"""Entry points of the exact solver's kernels: loops over targets (serial, and parallel over
-fixed chunks of :data:`~.layout.PAR_CHUNK` targets, so that results are bit-identical for
-any thread count), the per-target bodies other kernels call, and the Python functions that
-allocate the outputs and run them (:func:`aim_face_numba`, :func:`aim_all_numba`,
-:func:`aim_all_serial_numba`, :func:`solve_numba`).
+"""Entry points of the exact solver's kernels.
+
+Loops over targets (serial, and parallel over fixed chunks of :data:`~.layout.PAR_CHUNK` targets, so
+that results are bit-identical for any thread count), the per-target bodies other kernels call, and
+the Python functions that allocate the outputs and run them (:func:`aim_face_numba`,
+:func:`aim_all_numba`, :func:`aim_all_serial_numba`, :func:`solve_numba`).
 """
 
 from __future__ import annotations
@@ -88,16 +89,20 @@ def face_range(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, face: int, res
 
 @njit
 def face_rows(th: np.ndarray, fl: np.ndarray, ints: np.ndarray) -> tuple[np.ndarray, ...]:
-    """The output arrays of :func:`face_row` from ``th (N, 2)``, ``fl (4, N)`` (residual, range,
-    axis distance, gap) and ``ints (4, N)`` (iterations, code, n_lines, n_front)."""
+    """The output arrays of :func:`face_row` from ``th (N, 2)``, ``fl (4, N)`` and ``ints (4, N)``.
+
+    ``fl``: residual, range, axis distance, gap; ``ints``: iterations, code, n_lines, n_front.
+    """
     return th, fl[0], fl[1], ints[0], ints[1], fl[2], ints[2], ints[3], fl[3]
 
 
 @njit
 def face_serial(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, face: int, residual_tol: float,
                 singular_tol: float, th: np.ndarray, fl: np.ndarray, ints: np.ndarray, fast: bool) -> None:
-    """Face kernel on every target; ``fl`` (4, N): residual, range, axis distance, gap;
-    ``ints`` (4, N): iterations, code, n_lines, n_front."""
+    """Face kernel on every target; ``fl`` (4, N).
+
+    Residual, range, axis distance, gap; ``ints`` (4, N): iterations, code, n_lines, n_front.
+    """
     face_range(prm, T, shift, face, residual_tol, singular_tol, face_rows(th, fl, ints), fast, 0, T.shape[0])
 
 
@@ -115,6 +120,7 @@ def face_parallel(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, face: int, 
 def lines_range(prm: np.ndarray, T: np.ndarray, residual_tol: float, singular_tol: float, t1: np.ndarray,
                 t2: np.ndarray, k: np.ndarray, res: np.ndarray, val: np.ndarray, it: np.ndarray, ad: np.ndarray,
                 sing: np.ndarray, gap: np.ndarray, nl: np.ndarray, fast: bool, lo: int, hi: int) -> None:
+    """Every line through targets ``lo..hi-1`` of ``T`` into their candidate slots (:func:`lines_solve_one` each)."""
     z = np.empty(4, np.complex128)
     cand = np.empty((4, 8))
     for n in range(lo, hi):
@@ -241,6 +247,7 @@ def all_pass1_serial(prm: np.ndarray, T: np.ndarray, residual_tol: float, singul
                      st1: np.ndarray, st2: np.ndarray, sk: np.ndarray, sres: np.ndarray, sit: np.ndarray,
                      sgap: np.ndarray, sface: np.ndarray, nfront: np.ndarray, ad: np.ndarray, sing: np.ndarray,
                      nl: np.ndarray) -> None:
+    """Face ``all``, first pass on one thread: each target's front solutions into its slots and counts."""
     all_range(prm, T, residual_tol, singular_tol, fast, st1, st2, sk, sres, sit, sgap, sface,
                   nfront, ad, sing, nl, 0, T.shape[0])
 
@@ -250,6 +257,7 @@ def all_pass1_parallel(prm: np.ndarray, T: np.ndarray, residual_tol: float, sing
                        st1: np.ndarray, st2: np.ndarray, sk: np.ndarray, sres: np.ndarray, sit: np.ndarray,
                        sgap: np.ndarray, sface: np.ndarray, nfront: np.ndarray, ad: np.ndarray, sing: np.ndarray,
                        nl: np.ndarray) -> None:
+    """Face ``all``, first pass over fixed chunks of :data:`PAR_CHUNK` targets in parallel."""
     N = T.shape[0]
     for ci in prange((N + PAR_CHUNK - 1) // PAR_CHUNK):
         all_range(prm, T, residual_tol, singular_tol, fast, st1, st2, sk, sres, sit, sgap, sface,
@@ -263,6 +271,7 @@ def all_pass2_serial(prm: np.ndarray, T: np.ndarray, start: int, st1: np.ndarray
                      res: np.ndarray, k: np.ndarray, it: np.ndarray, code: np.ndarray, face: np.ndarray,
                      index: np.ndarray, oad: np.ndarray, onl: np.ndarray, onf: np.ndarray, ogap: np.ndarray
                     ) -> None:
+    """Face ``all``, second pass on one thread: the slots gathered into the rows at offsets ``off``."""
     all_gather(prm, T, start, st1, st2, sk, sres, sit, sgap, sface, nfront, ad, sing, nl, off, th,
                    res, k, it, code, face, index, oad, onl, onf, ogap, 0, T.shape[0])
 
@@ -274,6 +283,7 @@ def all_pass2_parallel(prm: np.ndarray, T: np.ndarray, start: int, st1: np.ndarr
                        th: np.ndarray, res: np.ndarray, k: np.ndarray, it: np.ndarray, code: np.ndarray,
                        face: np.ndarray, index: np.ndarray, oad: np.ndarray, onl: np.ndarray, onf: np.ndarray,
                        ogap: np.ndarray) -> None:
+    """Face ``all``, second pass over fixed chunks of :data:`PAR_CHUNK` targets in parallel."""
     N = T.shape[0]
     for ci in prange((N + PAR_CHUNK - 1) // PAR_CHUNK):
         all_gather(prm, T, start, st1, st2, sk, sres, sit, sgap, sface, nfront, ad, sing, nl, off,
@@ -285,6 +295,7 @@ def all_pass2_parallel(prm: np.ndarray, T: np.ndarray, start: int, st1: np.ndarr
 def lines_serial(prm: np.ndarray, T: np.ndarray, residual_tol: float, singular_tol: float, t1: np.ndarray,
                  t2: np.ndarray, k: np.ndarray, res: np.ndarray, val: np.ndarray, it: np.ndarray, ad: np.ndarray,
                  sing: np.ndarray, gap: np.ndarray, nl: np.ndarray, fast: bool) -> None:
+    """Every line through every target of ``T`` on one thread (:func:`lines_range`)."""
     lines_range(prm, T, residual_tol, singular_tol, t1, t2, k, res, val, it, ad, sing, gap, nl,
                     fast, 0, T.shape[0])
 
@@ -293,7 +304,8 @@ def lines_serial(prm: np.ndarray, T: np.ndarray, residual_tol: float, singular_t
 def face_scalars(prm: np.ndarray, tn: np.ndarray, face: int, residual_tol: float, singular_tol: float,
                  th: np.ndarray, fl: np.ndarray, ints: np.ndarray, scratch: tuple[np.ndarray, ...]
                 ) -> tuple[float, float, float, float, int, int, float, int]:
-    """:func:`face_row` of one centred target ``tn`` (3,) returned as scalars:
+    """:func:`face_row` of one centred target ``tn`` (3,) returned as scalars.
+
     ``(theta1, theta2, residual, range, iterations, code, axis distance, n_front)``.
 
     The fused fast path returns straight away; the general path writes row 0 of the
@@ -311,9 +323,11 @@ def face_scalars(prm: np.ndarray, tn: np.ndarray, face: int, residual_tol: float
 def lines_solve_one(prm: np.ndarray, tn: np.ndarray, residual_tol: float, singular_tol: float, t1: np.ndarray,
                     t2: np.ndarray, k: np.ndarray, res: np.ndarray, val: np.ndarray, it: np.ndarray,
                     gap: np.ndarray, z: np.ndarray, cand: np.ndarray) -> tuple[float, bool, int]:
-    """Every line through one centred target ``tn`` (3,) into 8 candidate slots (the per-target
-    body of :func:`solve_numba`: certified fast lines, else the quartic path);
-    ``(axis distance, singular, n_lines)``.  ``z (4,) complex``, ``cand (4, 8)``: scratch."""
+    """Every line through one centred target ``tn`` (3,) into 8 candidate slots.
+
+    The per-target body of :func:`solve_numba` (certified fast lines, else the quartic path);
+    returns ``(axis distance, singular, n_lines)``.  ``z (4,) complex``, ``cand (4, 8)``: scratch.
+    """
     return lines_one(prm, tn, residual_tol, singular_tol, True, t1, t2, k, res, val, it, gap, z, cand)
 
 

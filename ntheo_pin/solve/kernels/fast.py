@@ -91,7 +91,7 @@ def count_lines(prm: np.ndarray, r: Reduced, Qa: float, cand: np.ndarray) -> int
         for _ in range(2):
             p = (((a * t + b) * t + q) * t + d) * t + e
             dp = ((4.0 * a * t + 3.0 * b) * t + 2.0 * q) * t + d
-            if not dp != 0.0:
+            if dp == 0.0:
                 return -1
             h = p / dp
             t -= h
@@ -231,11 +231,14 @@ def two_branch_lines(prm: np.ndarray, r: Reduced, Qa: float, cand: np.ndarray) -
     return True
 
 
+# complex by design: the certified cases of the fast path in one scalar body (no calls in the hot loop)
 @njit
-def fast_face(prm: np.ndarray, t0: float, t1: float, t2: float, face: int, residual_tol: float,
+def fast_face(prm: np.ndarray, t0: float, t1: float, t2: float, face: int, residual_tol: float,  # noqa: C901
               singular_tol: float, rows: tuple[np.ndarray, ...], n: int, cand: np.ndarray, hint: int) -> bool:
-    """Face selection on the certified fast path (:func:`fast_lines`) into row ``n`` of ``rows``
-    (:func:`~.general.face_general`); False -> general path."""
+    """Face selection on the certified fast path (:func:`fast_lines`) into row ``n`` of ``rows``.
+
+    As :func:`~.general.face_general`; False -> the general path.
+    """
     th, res, k, it, code, ad, nl, nf, gap = rows
     okf, ncand, nsig, adn, nlines = fast_lines(prm, t0, t1, t2, singular_tol, cand, hint)
     if not okf:

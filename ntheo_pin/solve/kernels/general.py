@@ -1,8 +1,9 @@
-"""The general (quartic) path of the exact solver's kernels and the per-target bodies that fall
-back to it: :func:`quartic_lines` (every line from the quartic's roots, polished by Newton's
-method on the unsquared branch functions), face selection over its candidate slots
-(:func:`face_general`, step for step as the numpy reference's ``select_numpy``), every line of
-a target (:func:`lines_one`) and the sorted front lines of face "all" (:func:`all_one`).
+"""The general (quartic) path of the exact solver's kernels and the per-target bodies that fall back to it.
+
+:func:`quartic_lines` (every line from the quartic's roots, polished by Newton's method on the
+unsquared branch functions), face selection over its candidate slots (:func:`face_general`, step for
+step as the numpy reference's ``select_numpy``), every line of a target (:func:`lines_one`) and the
+sorted front lines of face "all" (:func:`all_one`).
 """
 
 from __future__ import annotations
@@ -39,6 +40,10 @@ __all__ = ["face_scratch", "quartic_lines", "face_general", "lines_one", "all_on
 def quartic_lines(prm: np.ndarray, T: np.ndarray, residual_tol: float, singular_tol: float, o_t1: np.ndarray,
                   o_t2: np.ndarray, o_k: np.ndarray, o_res: np.ndarray, o_val: np.ndarray, o_it: np.ndarray,
                   z: np.ndarray) -> tuple[float, bool]:
+    """The lines of one centred target by the quartic in z; ``(axis distance, singular)``.
+
+    Newton on both branches from each root, each line checked and deduplicated.
+    """
     size, c = prm[P_SIZE], prm[P_C]
     for j in range(SLOTS):
         o_val[j] = False
@@ -100,9 +105,11 @@ def quartic_lines(prm: np.ndarray, T: np.ndarray, residual_tol: float, singular_
 @njit
 def face_scratch() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                              np.ndarray]:
-    """Scratch arrays of one target's face solution:
+    """Scratch arrays of one target's face solution.
+
     ``(z (4,) complex, t1, t2, k, res (8,), valid (8,) bool, iterations (8,) int, cand (4, 8))``
-    (:func:`face_general`)."""
+    (:func:`face_general`).
+    """
     return (np.empty(4, np.complex128), np.empty(SLOTS), np.empty(SLOTS), np.empty(SLOTS), np.empty(SLOTS),
             np.empty(SLOTS, np.bool_), np.empty(SLOTS, np.int64), np.empty((4, SLOTS)))
 

@@ -1,7 +1,9 @@
-"""Per-target geometry of the exact solver's kernels: rotations, the forward-kinematics check
-of a pose, the orthogonal estimate (eq. 14), faces, the reduction of a target to the scalar
-equation ``phi_sigma(tau) = alpha + rho cos tau - sigma c sqrt(Q(tau))`` (:class:`Reduced`),
-Newton's step on it and the back-substitution of a root to a line.
+"""Per-target geometry of the exact solver's kernels.
+
+Rotations, the forward-kinematics check of a pose, the orthogonal estimate (eq. 14), faces, the
+reduction of a target to the scalar equation
+``phi_sigma(tau) = alpha + rho cos tau - sigma c sqrt(Q(tau))`` (:class:`Reduced`), Newton's step on
+it and the back-substitution of a root to a line.
 
 Frames, units: the instrument-centred frame, instrument unit, radians; instrument
 constants ``prm`` in the layout of :mod:`.layout`.
@@ -61,6 +63,7 @@ accepted = njit(layout.accepted)
 
 @njit
 def wrap(a: float) -> float:
+    """``a`` [rad] wrapped to (-pi, pi]."""
     w = (a + math.pi) % (2.0 * math.pi) - math.pi
     if w <= -math.pi:
         w += 2.0 * math.pi
@@ -70,6 +73,7 @@ def wrap(a: float) -> float:
 @njit
 def rotate(w0: float, w1_: float, w2_: float, c: float, s: float, x0: float, x1: float,
            x2: float) -> tuple[float, float, float]:
+    """``x`` rotated about the unit axis ``w`` by the angle of ``(c, s) = (cos, sin)`` (Rodrigues)."""
     d = (w0 * x0 + w1_ * x1 + w2_ * x2) * (1.0 - c)
     return (x0 * c + (w1_ * x2 - w2_ * x1) * s + w0 * d,
             x1 * c + (w2_ * x0 - w0 * x2) * s + w1_ * d,
@@ -209,8 +213,11 @@ def reduce_target(prm: np.ndarray, t0: float, t1: float, t2: float) -> Reduced:
 
 @njit
 def on_axis(prm: np.ndarray, r: Reduced, singular_tol: float) -> bool:
-    """True for a target on the vertical axis (axis distance <= ``singular_tol max(|T - P1|, size)``) or where
-    ``rho`` vanishes: every theta1 is a solution or none is."""
+    """True for a target on the vertical axis or where ``rho`` vanishes.
+
+    On the axis: axis distance <= ``singular_tol max(|T - P1|, size)``; there every theta1 is a
+    solution or none is.
+    """
     return r.ad <= singular_tol * max(r.dist, prm[P_SIZE]) or not r.rho > 0
 
 
@@ -240,8 +247,9 @@ def newton_step(alpha: float, rho: float, c: float, Q0: float, qc: float, qs: fl
 @njit
 def line_at(prm: np.ndarray, r: Reduced, sig: float, ct: float,
             st: float) -> tuple[float, float, float, float, float]:
-    """Back-substitution at a root tau of target ``r`` (:class:`Reduced`): ``(s = k, cos t1, sin t1, X, Y)``, theta2
-    = atan2(Y, X).
+    """Back-substitution at a root tau of target ``r`` (:class:`Reduced`).
+
+    ``(s = k, cos t1, sin t1, X, Y)``, theta2 = atan2(Y, X).
 
     ``s = -b + sigma sqrt(Q)``; theta2 by subproblem 1, the angle about w2 from
     ``PL + s VL - P2`` to ``T'(t1) - P2``.

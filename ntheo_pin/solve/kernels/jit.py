@@ -19,7 +19,8 @@ fresh process.
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 __all__ = ["INTERPRETED", "njit", "njit_par", "njit_raising", "prange", "thread_limit",
            "get_num_threads", "set_num_threads"]

@@ -1,5 +1,7 @@
-"""The kernels' data layout and constants, without numba: the packed instrument constants,
-the solver's tolerances (each with its reason) and the integer codes.
+"""The kernels' data layout and constants, without numba.
+
+The packed instrument constants, the solver's tolerances (each with its reason) and the integer
+codes.
 
 Imported by the compiled kernels (their values are compiled in) and by the numpy
 code of :mod:`ntheo_pin.solve` (which must not import numba for it).

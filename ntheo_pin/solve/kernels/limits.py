@@ -40,8 +40,9 @@ def _error(L, t0, t1, t2, a1, a2):
     return atan2(math.sqrt(r0 * r0 + r1 * r1 + r2 * r2), D0 * V0 + D1 * V1 + D2 * V2)
 
 
+# complex by design: the grid, zoom and restarts of one search in one scalar body
 @njit
-def _one(L, t0, t1, t2, box, grid, zoom, rounds, starts, e, cand):
+def _one(L, t0, t1, t2, box, grid, zoom, rounds, starts, e, cand):  # noqa: C901
     # long: the grid, its local minima, the zoom of each start, the best: as the numpy reference
     """``(theta1, theta2, error)`` of one target; ``e (grid, grid)`` and ``cand (starts, 3)`` scratch."""
     lo1, hi1, lo2, hi2 = box[0, 0], box[0, 1], box[1, 0], box[1, 1]

@@ -328,9 +328,10 @@ def aim_linear_numba(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, face: in
 @njit
 def face_unique_at(prm: np.ndarray, t0: float, t1: float, t2: float, face: int, c1: float, s1: float, c2: float,
                    s2: float, singular_tol: float, sn: float) -> bool:
-    """True when the certified fast path proves that the pose ``(q1, q2)`` [rad] is, to ``tol`` [rad],
-    the exact solution of ``face`` for the centred target (t0, t1, t2): the face's only front
-    solution, or the one of two that face selection takes.
+    """True when the certified fast path proves the pose ``(q1, q2)`` [rad] exact for ``face``.
+
+    Exact to ``tol`` [rad] for the centred target (t0, t1, t2): the face's only front solution, or
+    the one of two that face selection takes.
 
     The pose is given by ``(c1, s1, c2, s2)``, cos and sin of q1 and q2 (unit
     to rounding); ``sn = sin(tol)``, ``tol`` < pi / 2.  Used by the linear
@@ -426,8 +427,9 @@ def unique_bounds(prm: np.ndarray, t0: float, t1: float, t2: float, face: int, c
     return ko - kp > PICK_MARGIN * math.asin(min(sn, 1.0)) + PICK_SLACK
 
 
+# complex by design: each counted case of the uniqueness proof in one scalar body
 @njit
-def unique_counted(prm: np.ndarray, t0: float, t1: float, t2: float, face: int, c1: float, s1: float, c2: float,
+def unique_counted(prm: np.ndarray, t0: float, t1: float, t2: float, face: int, c1: float, s1: float, c2: float,  # noqa: C901
                    s2: float, sn: float, r: Reduced) -> bool:
     # long: the pose's root deflated from the counted quartic, then every other line judged
     """The proof of :func:`face_unique_at` from the count of lines; False: not proved.
@@ -472,7 +474,7 @@ def unique_counted(prm: np.ndarray, t0: float, t1: float, t2: float, face: int, 
         h, dp = 0.0, 0.0
         for _ in range(2):
             dp = ((4.0 * a * t + 3.0 * b) * t + 2.0 * q) * t + d
-            if not dp != 0.0:
+            if dp == 0.0:
                 return False
             h = ((((a * t + b) * t + q) * t + d) * t + e) / dp
             t -= h
@@ -524,9 +526,9 @@ def unique_counted(prm: np.ndarray, t0: float, t1: float, t2: float, face: int, 
             ux, uy = cr, sr
         else:
             vx, vy = cr, sr
-        if s_ > 0 and (FACE_1 if g > 0 else FACE_2) == face:
-            if not pick_key(ec1, es1, ec2, es2, c1r, s1r, X, Y) - kp > PICK_MARGIN * tol + PICK_SLACK:
-                return False
+        if s_ > 0 and (FACE_1 if g > 0 else FACE_2) == face and \
+                not pick_key(ec1, es1, ec2, es2, c1r, s1r, X, Y) - kp > PICK_MARGIN * tol + PICK_SLACK:
+            return False
     return True
 
 

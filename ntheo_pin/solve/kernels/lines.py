@@ -1,5 +1,7 @@
-"""Compiled (numba) kernels of :mod:`ntheo_pin.solve.lines`: the packed constants of raw lines,
-the lines' POE and its check, angles into joint limits, and in-limit exact aiming per target.
+"""Compiled (numba) kernels of :mod:`ntheo_pin.solve.lines`.
+
+The packed constants of raw lines, the lines' POE and its check, angles into joint limits, and in-
+limit exact aiming per target.
 
 Lines ``L (6, 3)`` = ``w1, p1, w2, p2, vl, pl``; ``prm`` in the layout of :mod:`.layout`.
 Docstrings of the Python entry points are in :mod:`ntheo_pin.solve.lines`.
@@ -54,6 +56,7 @@ __all__ = ["cross", "centre", "size_of", "params", "wrap_pi", "into", "select_li
 
 @njit_raising
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a x b`` of two ``(3,)`` vectors."""
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
                      a[0] * b[1] - a[1] * b[0]])
 
@@ -73,6 +76,7 @@ def centre(w1: np.ndarray, p1: np.ndarray, w2: np.ndarray, p2: np.ndarray,
 
 @njit_raising
 def size_of(p1: np.ndarray, p2: np.ndarray, pl: np.ndarray, floor: float) -> float:
+    """The lines' characteristic size: the largest distance between their points, at least ``floor``."""
     s = max(np.sqrt(((p1 - p2) ** 2).sum()), np.sqrt(((p1 - pl) ** 2).sum()),
             np.sqrt(((p2 - pl) ** 2).sum()))
     return max(s, floor)
@@ -80,6 +84,7 @@ def size_of(p1: np.ndarray, p2: np.ndarray, pl: np.ndarray, floor: float) -> flo
 
 @njit_raising
 def params(L: np.ndarray, min_size: float, centre_sizes: float) -> tuple[np.ndarray, np.ndarray]:
+    """Packed kernel constants ``(prm (40,), C (3,))`` of the lines ``L (6, 3)``, centred on ``C``."""
     w1, w2, vl = L[0], L[2], L[4]
     size = size_of(L[1], L[3], L[5], min_size)
     C = centre(w1, L[1], w2, L[3], centre_sizes * size)
@@ -140,8 +145,11 @@ def into(x: float, lo: float, hi: float, ref: float) -> tuple[float, bool]:
 @njit_raising
 def select_lines(prm: np.ndarray, face: int, lo: np.ndarray, hi: np.ndarray, head: np.ndarray, t1: np.ndarray,
                  t2: np.ndarray, k: np.ndarray, val: np.ndarray) -> tuple[int, float, float, bool]:
-    """Slot of the in-limit front line to take (``face`` first, then the nearest to ``head``
-    in summed wrapped angle), -1 if none; ``(slot, theta1, theta2, any front line)``."""
+    """Slot of the in-limit front line to take, -1 if none.
+
+    ``face`` first, then the nearest to ``head`` in summed wrapped angle;
+    ``(slot, theta1, theta2, any front line)``.
+    """
     best, j, b1, b2, front = np.inf, -1, 0.0, 0.0, False
     for i in range(t1.shape[0]):
         if not (val[i] and k[i] > 0):
@@ -239,6 +247,7 @@ def pose(L: np.ndarray, t1: float,
 @njit_raising
 def forward_rows(L: np.ndarray, theta: np.ndarray, T: np.ndarray, P: np.ndarray, V: np.ndarray,
                  res: np.ndarray, k: np.ndarray, ad: np.ndarray) -> None:
+    """Per row: the POE pose at ``theta[i]`` and the target's residual, range and axis distance (in place)."""
     for i in range(theta.shape[0]):
         e0, e1, e2 = T[i, 0] - L[1, 0], T[i, 1] - L[1, 1], T[i, 2] - L[1, 2]
         a0, a1, a2 = e1 * L[0, 2] - e2 * L[0, 1], e2 * L[0, 0] - e0 * L[0, 2], \
@@ -255,9 +264,11 @@ def forward_rows(L: np.ndarray, theta: np.ndarray, T: np.ndarray, P: np.ndarray,
 @njit_raising
 def limit_rows(theta: np.ndarray, lo: np.ndarray, hi: np.ndarray, out: np.ndarray, inside: np.ndarray,
                ref: np.ndarray) -> None:
-    """Compiled core of :func:`into_limits` (callable from other kernels): ``theta (N, 2)`` into
-    ``out (N, 2)``, ``inside (N,)`` bool, limits ``lo, hi (2,)``, representatives nearest
-    ``ref (2,)`` [rad]."""
+    """Compiled core of :func:`into_limits` (callable from other kernels).
+
+    ``theta (N, 2)`` into ``out (N, 2)``, ``inside (N,)`` bool, limits ``lo, hi (2,)``,
+    representatives nearest ``ref (2,)`` [rad].
+    """
     for i in range(theta.shape[0]):
         ok = True
         for j in range(2):
@@ -269,6 +280,7 @@ def limit_rows(theta: np.ndarray, lo: np.ndarray, hi: np.ndarray, out: np.ndarra
 
 @njit_raising
 def check_rows(L: np.ndarray, theta: np.ndarray, got: np.ndarray) -> tuple[float, float]:
+    """Largest point and direction differences between the POE poses at ``theta`` and the placements ``got``."""
     dp, dv = 0.0, 0.0
     for i in range(theta.shape[0]):
         P, V = pose(L, theta[i, 0], theta[i, 1])
@@ -282,6 +294,10 @@ def check_rows(L: np.ndarray, theta: np.ndarray, got: np.ndarray) -> tuple[float
 @njit_raising
 def frame_rows(H: np.ndarray, axes: np.ndarray, beam_index: int, beam_sign: float, theta: np.ndarray,
                min_size: float, centre_sizes: float, L: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """The lines ``L`` from frame placements, packed, and their POE check.
+
+    The kernel of :func:`ntheo_pin.solve.lines.frame_lines`.
+    """
     for r in range(3):
         for i in range(2):
             L[2 * i, r] = H[i, r, 0] * axes[i, 0] + H[i, r, 1] * axes[i, 1] + \

@@ -1,6 +1,7 @@
-"""Polynomial roots of the exact solver's kernels: the quartic in z (complex Ferrari), the
-counted real quartic (its discriminant, Ferrari in real numbers, the resolvent cubic) and the
-starts where the quartic degenerates.
+"""Polynomial roots of the exact solver's kernels.
+
+The quartic in z (complex Ferrari), the counted real quartic (its discriminant, Ferrari in real
+numbers, the resolvent cubic) and the starts where the quartic degenerates.
 
 Derivation in :mod:`ntheo_pin.solve.exact`; every function here is scalar and pure.
 """
@@ -31,6 +32,7 @@ __all__ = ["quad_roots", "cbrt_complex", "quartic_complex", "degree1_starts", "l
 
 @njit
 def quad_roots(beta: complex, gamma: complex) -> tuple[complex, complex]:
+    """Both roots of ``y^2 + beta y + gamma`` (complex), without cancellation."""
     d = np.sqrt(beta * beta - 4.0 * gamma)
     if (np.conj(beta) * d).real < 0:
         d = -d
@@ -52,6 +54,7 @@ def cbrt_complex(w: complex) -> complex:
 
 @njit
 def quartic_complex(a: complex, b: complex, c: complex, d: complex, z: np.ndarray) -> None:
+    """The four roots of ``z^4 + a z^3 + b z^2 + c z + d`` (Ferrari, complex) into ``z (4,)``."""
     a4 = a / 4.0
     p = b - 6.0 * a4 * a4
     a42 = a4 * a4
@@ -236,8 +239,11 @@ def cubic_real(a: float, b: float, c: float, d: float) -> tuple[int, float, floa
 
 @njit
 def cubic_root(a: float, b: float, c: float, d: float) -> tuple[bool, float, int]:
-    """The largest real root of ``a t^3 + b t^2 + c t + d`` (a != 0) (:func:`cubic_real`), polished by
-    Newton's method on the cubic (:func:`poly_root`): ``(ok, t, iterations)``."""
+    """The largest real root of ``a t^3 + b t^2 + c t + d`` (a != 0), polished.
+
+    By :func:`cubic_real`, then Newton's method on the cubic (:func:`poly_root`):
+    ``(ok, t, iterations)``.
+    """
     _, y, _, _ = cubic_real(a, b, c, d)
     return poly_root(0.0, a, b, c, d, y)
 
@@ -307,8 +313,11 @@ def quartic_real(a: float, b: float, q: float, d: float,
 
 @njit
 def pair_off_axis(a: float, b: float, c: float, t: float) -> bool:
-    """True when the quadratic left by deflating ``a t'^3 + b t'^2 + c t' + d`` by its root ``t`` has its
-    complex pair ``x +- i y`` off the real axis: ``y >= NEAR_REAL (1 + x^2)``."""
+    """True when the deflated quadratic's complex pair is off the real axis.
+
+    The quadratic left by deflating ``a t'^3 + b t'^2 + c t' + d`` by its root ``t`` has roots
+    ``x +- i y``; off the axis: ``y >= NEAR_REAL (1 + x^2)``.
+    """
     b2 = b + a * t
     q2 = c + b2 * t
     disc = b2 * b2 - 4.0 * a * q2
