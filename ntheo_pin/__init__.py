@@ -57,20 +57,35 @@ if TYPE_CHECKING:  # the real names for type checkers (``X as X``: re-exported);
 #: Where each public name lives; imported on first use (PEP 562), so that importing
 #: ``ntheo_pin`` (and starting ``ntheo``) does not load what a run does not need.
 _HOMES = {
-    "Axis": "core.instrument", "Instrument": "core.instrument",
-    "aim_jacobian": "core.kinematics", "aim_residual": "core.kinematics",
-    "face_of": "core.kinematics", "forward": "core.kinematics",
+    "Axis": "core.instrument",
+    "Instrument": "core.instrument",
+    "aim_jacobian": "core.kinematics",
+    "aim_residual": "core.kinematics",
+    "face_of": "core.kinematics",
+    "forward": "core.kinematics",
     "spatial_jacobian": "core.kinematics",
-    "ErrorModelError": "errors", "InputFileError": "errors", "InstrumentError": "errors",
-    "NTheoError": "errors", "SolverError": "errors",
-    "AimResult": "solve.result", "aim": "solve.dispatch", "aim_exact": "solve.exact",
-    "aim_linear": "solve.linear", "orthogonal_estimate": "solve.estimate",
-    "ChainAimer": "robot.chain", "Theodolite": "theodolite",
-    "ErrorModel": "analysis.error_model", "angle_covariance": "analysis.accuracy",
-    "pointing_covariance": "analysis.accuracy", "simulate_experiment": "analysis.paper",
-    "CalibrationResult": "analysis.calibration", "calibrate": "analysis.calibration",
-    "GuideResult": "analysis.intersection", "IntersectionResult": "analysis.intersection",
-    "guide": "analysis.intersection", "intersect": "analysis.intersection",
+    "ErrorModelError": "errors",
+    "InputFileError": "errors",
+    "InstrumentError": "errors",
+    "NTheoError": "errors",
+    "SolverError": "errors",
+    "AimResult": "solve.result",
+    "aim": "solve.dispatch",
+    "aim_exact": "solve.exact",
+    "aim_linear": "solve.linear",
+    "orthogonal_estimate": "solve.estimate",
+    "ChainAimer": "robot.chain",
+    "Theodolite": "theodolite",
+    "ErrorModel": "analysis.error_model",
+    "angle_covariance": "analysis.accuracy",
+    "pointing_covariance": "analysis.accuracy",
+    "simulate_experiment": "analysis.paper",
+    "CalibrationResult": "analysis.calibration",
+    "calibrate": "analysis.calibration",
+    "GuideResult": "analysis.intersection",
+    "IntersectionResult": "analysis.intersection",
+    "guide": "analysis.intersection",
+    "intersect": "analysis.intersection",
 }
 
 __all__ = sorted(_HOMES)
@@ -84,6 +99,7 @@ def __getattr__(name: str):
     """
     if name == "__version__":
         from importlib.metadata import version
+
         globals()[name] = value = version("ntheo_pin")
         return value
     home = _HOMES.get(name)

@@ -12,8 +12,16 @@ import json
 import re
 from collections.abc import Sequence
 
-__all__ = ["NTheoError", "InstrumentError", "InputFileError", "SolverError", "ViewerError",
-           "ErrorModelError", "line_of", "short_repr"]
+__all__ = [
+    "NTheoError",
+    "InstrumentError",
+    "InputFileError",
+    "SolverError",
+    "ViewerError",
+    "ErrorModelError",
+    "line_of",
+    "short_repr",
+]
 
 
 class NTheoError(Exception):
@@ -47,7 +55,7 @@ def line_of(text: str | None, path: Sequence[str]) -> int | None:
         return None
     pos = 0
     for key in path:
-        spellings = {re.escape(f'"{key}"'), re.escape(json.dumps(key))}   # as is, or escaped
+        spellings = {re.escape(f'"{key}"'), re.escape(json.dumps(key))}  # as is, or escaped
         m = re.compile(r"(?:{})\s*:".format("|".join(sorted(spellings)))).search(text, pos)
         if m is None:
             break
@@ -61,10 +69,10 @@ def short_repr(x: object, limit: int = 40) -> str:
     An integer of 40 digits or more is described by its size (its text may be
     too long to convert).
     """
-    if isinstance(x, int) and abs(x) >= 10 ** 40:
+    if isinstance(x, int) and abs(x) >= 10**40:
         return f"<an integer of about {int(x.bit_length() * 0.30103) + 1} digits>"
     r = repr(x)
-    return r if len(r) <= limit else r[:limit - 3] + "..."
+    return r if len(r) <= limit else r[: limit - 3] + "..."
 
 
 class InstrumentError(NTheoError, ValueError):
@@ -76,8 +84,9 @@ class InstrumentError(NTheoError, ValueError):
         line: 1-based line number in that file where the field is, or None.
     """
 
-    def __init__(self, message: str, field: str | None = None,
-                 file: str | None = None, line: int | None = None) -> None:
+    def __init__(
+        self, message: str, field: str | None = None, file: str | None = None, line: int | None = None
+    ) -> None:
         self.field = field
         self.file = file
         self.line = line
@@ -96,8 +105,9 @@ class InputFileError(NTheoError, ValueError):
         column: Name of the offending column, or None.
     """
 
-    def __init__(self, message: str, file: str | None = None,
-                 line: int | None = None, column: str | None = None) -> None:
+    def __init__(
+        self, message: str, file: str | None = None, line: int | None = None, column: str | None = None
+    ) -> None:
         self.file = file
         self.line = line
         self.column = column
@@ -133,8 +143,9 @@ class ErrorModelError(NTheoError, ValueError):
         line: 1-based line of the field in the file, or None.
     """
 
-    def __init__(self, message: str, field: str | None = None,
-                 file: str | None = None, line: int | None = None) -> None:
+    def __init__(
+        self, message: str, field: str | None = None, file: str | None = None, line: int | None = None
+    ) -> None:
         self.field, self.file, self.line, self.reason = field, file, line, message
         fld = f"field '{field}': " if field else ""
         super().__init__(f"{_where(file, line)}{fld}{message}")

@@ -42,10 +42,23 @@ from typing import TextIO
 
 from .errors import NTheoError
 
-__all__ = ["CACHE_ENV", "THREADS_ENV", "CacheChoice", "announce", "cache_is_empty", "cache_key",
-           "cache_candidates", "configure",
-           "check_numba_threads", "compile_notice", "kernel_files", "kernel_modules", "usable_cores",
-           "user_cache_root", "NOTICE"]
+__all__ = [
+    "CACHE_ENV",
+    "THREADS_ENV",
+    "CacheChoice",
+    "announce",
+    "cache_is_empty",
+    "cache_key",
+    "cache_candidates",
+    "configure",
+    "check_numba_threads",
+    "compile_notice",
+    "kernel_files",
+    "kernel_modules",
+    "usable_cores",
+    "user_cache_root",
+    "NOTICE",
+]
 
 #: numba's cache folder variable: set by :func:`configure`; the user's value is a root.
 CACHE_ENV = "NUMBA_CACHE_DIR"
@@ -66,7 +79,7 @@ NOTICE = _NOTICE.format(when="once", estimate=ESTIMATE)
 _NOTICE_MEMORY = _NOTICE.format(when="for this run only", estimate=ESTIMATE)
 
 _PKG = Path(__file__).resolve().parent
-_SELF = "numba_setup.py"          # imports numba for the notice; defines no kernel
+_SELF = "numba_setup.py"  # imports numba for the notice; defines no kernel
 _NUMBA_IMPORT = re.compile(rb"(?:import|from)[ \t]+numba\b")
 _RELATIVE_IMPORT = re.compile(rb"from[ \t]+(\.+)([\w.]*)[ \t]+import[ \t]+\(?([\w, \t]*)")
 
@@ -110,7 +123,7 @@ def _imported(rel: str, text: bytes, known: dict[str, bytes]) -> set[str]:
     lines = (ln.lstrip() for ln in text.splitlines() if b"from ." in ln)
     for m in filter(None, map(_RELATIVE_IMPORT.match, lines)):
         dots, mod, names = m.group(1).decode(), m.group(2).decode(), m.group(3).decode()
-        base = here[:len(here) - len(dots) + 1]     # '.': this package, '..': its parent
+        base = here[: len(here) - len(dots) + 1]  # '.': this package, '..': its parent
         parts = base + [p for p in mod.split(".") if p]
         for name in [n.strip() for n in names.split(",") if n.strip()] + [""]:
             stem = "/".join(parts + ([name] if name else []))
@@ -130,8 +143,13 @@ def kernel_modules(pkg: Path = _PKG) -> dict[str, bytes]:
         ``{path relative to pkg: bytes}``.
     """
     known = _sources(pkg)
-    todo = [rel for rel, text in known.items() if rel != _SELF and b"numba" in text
-            and any(_NUMBA_IMPORT.match(ln.lstrip()) for ln in text.splitlines() if b"numba" in ln)]
+    todo = [
+        rel
+        for rel, text in known.items()
+        if rel != _SELF
+        and b"numba" in text
+        and any(_NUMBA_IMPORT.match(ln.lstrip()) for ln in text.splitlines() if b"numba" in ln)
+    ]
     seen: set[str] = set()
     while todo:
         rel = todo.pop()
@@ -159,7 +177,7 @@ def _version() -> str:
             continue
         for name in names:
             if name.startswith("ntheo_pin-") and name.endswith(".dist-info"):
-                return name[len("ntheo_pin-"):-len(".dist-info")]
+                return name[len("ntheo_pin-") : -len(".dist-info")]
     return "unknown"
 
 
@@ -187,7 +205,7 @@ def user_cache_root(environ: os._Environ | dict = os.environ) -> Path:
 def _user_root(environ: os._Environ | dict) -> str:
     """The user's :data:`CACHE_ENV` ("" when unset), also in a child of a configured process."""
     value = environ.get(CACHE_ENV, "")
-    if value and value == environ.get(_OURS_ENV):   # set by configure() in a parent process
+    if value and value == environ.get(_OURS_ENV):  # set by configure() in a parent process
         return environ.get(_ROOT_ENV, "")
     return value
 
@@ -206,6 +224,7 @@ def cache_candidates(key: str, pkg: Path = _PKG, environ: os._Environ | dict = o
 def _writable(path: Path) -> bool:
     """Make ``path`` (and its parents) and check that a file can be created in it."""
     import tempfile
+
     try:
         path.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryFile(dir=path):
@@ -218,6 +237,7 @@ def _writable(path: Path) -> bool:
 def _prune(path: Path) -> None:
     """Remove the sibling folders of ``path`` of other keys, unused for :data:`STALE_AFTER_S`."""
     import shutil
+
     prefix = "kernels-" if path.name.startswith("kernels-") else ""
     now = time.time()
     try:
@@ -228,7 +248,7 @@ def _prune(path: Path) -> None:
         if e.name == path.name or not e.name.startswith(prefix) or not e.is_dir(follow_symlinks=False):
             continue
         if prefix == "" and not re.fullmatch(r"[\w.+]+-[0-9a-f]{16}", e.name):
-            continue                      # only folders this module names
+            continue  # only folders this module names
         with contextlib.suppress(OSError):
             if now - e.stat(follow_symlinks=False).st_mtime > STALE_AFTER_S:
                 shutil.rmtree(e.path, ignore_errors=True)
@@ -240,7 +260,7 @@ def _use(path: Path) -> None:
     os.environ[CACHE_ENV] = os.environ[_OURS_ENV] = str(path)
     config = sys.modules.get("numba.core.config")
     if config is not None:
-        config.CACHE_DIR = str(path)    # type: ignore[attr-defined]
+        config.CACHE_DIR = str(path)  # type: ignore[attr-defined]
 
 
 def _compile_in_memory(pkg: Path) -> None:
@@ -258,8 +278,8 @@ def _compile_in_memory(pkg: Path) -> None:
             return
         original(self)
 
-    enable_caching.ntheo_pin_in_memory = True     # type: ignore[attr-defined]
-    Dispatcher.enable_caching = enable_caching    # type: ignore[method-assign]
+    enable_caching.ntheo_pin_in_memory = True  # type: ignore[attr-defined]
+    Dispatcher.enable_caching = enable_caching  # type: ignore[method-assign]
 
 
 def configure(pkg: Path = _PKG) -> CacheChoice:
@@ -289,9 +309,12 @@ def configure(pkg: Path = _PKG) -> CacheChoice:
             _use(path)
             _choice = CacheChoice(path, tried)
             return _choice
-    print("ntheo: note: no writable folder for the compiled kernels ("
-          + ", ".join(str(p) for p in tried) + "): they are compiled in memory for this run",
-          file=sys.stderr)
+    print(
+        "ntheo: note: no writable folder for the compiled kernels ("
+        + ", ".join(str(p) for p in tried)
+        + "): they are compiled in memory for this run",
+        file=sys.stderr,
+    )
     _compile_in_memory(pkg)
     _choice = CacheChoice(None, tried)
     return _choice
@@ -323,15 +346,14 @@ def announce(stream: TextIO | None = None, estimate: str = ESTIMATE) -> None:
         return
     _announced = True
     when = "for this run only" if _choice is not None and _choice.path is None else "once"
-    print(_NOTICE.format(when=when, estimate=estimate), file=sys.stderr if stream is None else stream,
-          flush=True)
+    print(_NOTICE.format(when=when, estimate=estimate), file=sys.stderr if stream is None else stream, flush=True)
 
 
 def usable_cores() -> int:
     """The cores this process may run on (its CPU affinity), as numba counts them."""
     try:
         return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:            # not on Linux
+    except AttributeError:  # not on Linux
         return max(1, os.cpu_count() or 1)
 
 
@@ -425,13 +447,13 @@ class _Progress:
             self.ticker.join()
         if self.tty and self.started:
             self.stream.write("\r" + " " * 79 + "\r")
-            print(f"  compiled {self.done} kernels in {time.perf_counter() - self.t0:.0f} s",
-                  file=self.stream, flush=True)
+            print(
+                f"  compiled {self.done} kernels in {time.perf_counter() - self.t0:.0f} s", file=self.stream, flush=True
+            )
 
 
 @contextlib.contextmanager
-def compile_notice(stream: TextIO | None = None, pkg: Path = _PKG,
-                   estimate: str = ESTIMATE) -> Iterator[None]:
+def compile_notice(stream: TextIO | None = None, pkg: Path = _PKG, estimate: str = ESTIMATE) -> Iterator[None]:
     """While the block runs, say on ``stream`` (default stderr) when one of our kernels is compiled.
 
     The first compile (a cache miss) prints :data:`NOTICE` at once; on a terminal a

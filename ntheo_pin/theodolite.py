@@ -61,12 +61,23 @@ class Theodolite(Instrument):
         """Write the instrument as JSON (atomically: no half-written file)."""
         atomic_write_text(path, json.dumps(self.to_dict(), indent=2) + "\n")
 
-    def aim(self, targets: ArrayLike, face: FaceOrAll = 1, method: Method | None = None, *,
-            face_rule: FaceRule = "strict", theta1_hint: float | ArrayLike | None = None,
-            residual_tol: float = RESIDUAL_TOL, singular_tol: float = SINGULAR_TOL,
-            backend: Backend = "auto", threads: int | None = None,
-            step_tol: float | None = None, max_iter: int | None = None,
-            theta0: ArrayLike | None = None, diagnose: bool | None = None) -> AimResult:
+    def aim(
+        self,
+        targets: ArrayLike,
+        face: FaceOrAll = 1,
+        method: Method | None = None,
+        *,
+        face_rule: FaceRule = "strict",
+        theta1_hint: float | ArrayLike | None = None,
+        residual_tol: float = RESIDUAL_TOL,
+        singular_tol: float = SINGULAR_TOL,
+        backend: Backend = "auto",
+        threads: int | None = None,
+        step_tol: float | None = None,
+        max_iter: int | None = None,
+        theta0: ArrayLike | None = None,
+        diagnose: bool | None = None,
+    ) -> AimResult:
         """Angles that put the beam through ``targets`` (default: the exact solver).
 
         The arguments are those of :func:`ntheo_pin.solve.dispatch.aim`: ``targets``
@@ -76,21 +87,44 @@ class Theodolite(Instrument):
         the tolerances, backend and threads of the solvers; ``step_tol``,
         ``max_iter``, ``theta0``, ``diagnose`` for the linear method only.
         """
-        return aim(self, targets, face=face, method=method, face_rule=face_rule,
-                   theta1_hint=theta1_hint, residual_tol=residual_tol, singular_tol=singular_tol,
-                   backend=backend, threads=threads, step_tol=step_tol, max_iter=max_iter,
-                   theta0=theta0, diagnose=diagnose)
+        return aim(
+            self,
+            targets,
+            face=face,
+            method=method,
+            face_rule=face_rule,
+            theta1_hint=theta1_hint,
+            residual_tol=residual_tol,
+            singular_tol=singular_tol,
+            backend=backend,
+            threads=threads,
+            step_tol=step_tol,
+            max_iter=max_iter,
+            theta0=theta0,
+            diagnose=diagnose,
+        )
 
     def to_urdf(self, path: str | os.PathLike | None = None) -> str:
         """URDF text of this instrument (skewed revolute joints, metres), written to ``path`` if given."""
         return instrument_to_urdf(self, path)
 
     @classmethod
-    def from_urdf(cls, path: str | os.PathLike, vertical_joint: str = "vertical",
-                  horizontal_joint: str = "horizontal", laser_frame: str = "laser",
-                  beam_axis: str = "x", unit: str = "mm") -> Theodolite:
+    def from_urdf(
+        cls,
+        path: str | os.PathLike,
+        vertical_joint: str = "vertical",
+        horizontal_joint: str = "horizontal",
+        laser_frame: str = "laser",
+        beam_axis: str = "x",
+        unit: str = "mm",
+    ) -> Theodolite:
         """Recover the axis lines from a URDF; see :func:`ntheo_pin.robot.urdf.instrument_dict_from_urdf`."""
-        data = instrument_dict_from_urdf(path, vertical_joint=vertical_joint,
-                                         horizontal_joint=horizontal_joint,
-                                         laser_frame=laser_frame, beam_axis=beam_axis, unit=unit)
+        data = instrument_dict_from_urdf(
+            path,
+            vertical_joint=vertical_joint,
+            horizontal_joint=horizontal_joint,
+            laser_frame=laser_frame,
+            beam_axis=beam_axis,
+            unit=unit,
+        )
         return cls.from_dict(data, file=os.fspath(path))

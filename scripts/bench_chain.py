@@ -50,10 +50,8 @@ FRAME = "xtion_rgb_optical_frame"
 #: joints, frame, axis, single-call floor [s]).
 PRESETS = {
     "tiago": (ROBOT, JOINTS, FRAME, "z", 50e-6),
-    "panda": ("pybullet:franka_panda/panda.urdf", ("panda_joint5", "panda_joint6"), "panda_hand", "z",
-              60e-6),
-    "kuka": ("pybullet:kuka_iiwa/model.urdf", ("lbr_iiwa_joint_5", "lbr_iiwa_joint_6"), "lbr_iiwa_link_7",
-             "z", 60e-6),
+    "panda": ("pybullet:franka_panda/panda.urdf", ("panda_joint5", "panda_joint6"), "panda_hand", "z", 60e-6),
+    "kuka": ("pybullet:kuka_iiwa/model.urdf", ("lbr_iiwa_joint_5", "lbr_iiwa_joint_6"), "lbr_iiwa_link_7", "z", 60e-6),
 }
 NAMES = {"tiago": "TIAGo", "panda": "Panda", "kuka": "KUKA iiwa"}
 
@@ -97,7 +95,7 @@ def find_urdf(spec: str) -> str | None:
             import pybullet_data
         except ImportError:
             return None
-        path = os.path.join(pybullet_data.getDataPath(), spec[len("pybullet:"):])
+        path = os.path.join(pybullet_data.getDataPath(), spec[len("pybullet:") :])
         return path if os.path.isfile(path) else None
     return robot_urdf(spec)
 
@@ -109,6 +107,7 @@ def median_spread(xs) -> tuple[float, float, float]:
 def random_q(model, rng):
     """Neutral configuration with every bounded 1-dof joint at a random in-limit value."""
     import pinocchio as pin
+
     q = pin.neutral(model)
     for jid in range(1, model.njoints):
         j = model.joints[jid]
@@ -139,11 +138,12 @@ def bench_robot(name, path, joints, frame, axis, floor, args, theo, Ti, rng) -> 
     # long: one robot's table: batch rounds interleaved with the instrument form, single calls
     """Print one robot's rows; True when its floors hold."""
     from ntheo_pin import ChainAimer
+
     chain = ChainAimer.from_urdf(path, tuple(joints), frame, axis)
     first, TA, TB = groups(chain, rng, args.n)
-    chain.aim(TA[:10]), chain.aim(TB[:10]), theo.aim(Ti[:10])          # compile / warm up
+    chain.aim(TA[:10]), chain.aim(TB[:10]), theo.aim(Ti[:10])  # compile / warm up
     ta, tb, tin = [], [], []
-    for _ in range(args.rounds):                                       # interleaved rounds
+    for _ in range(args.rounds):  # interleaved rounds
         for arr, out, f in ((TA, ta, chain.aim), (TB, tb, chain.aim), (Ti, tin, theo.aim)):
             if len(arr):
                 t = time.perf_counter()
@@ -151,10 +151,14 @@ def bench_robot(name, path, joints, frame, axis, floor, args, theo, Ti, rng) -> 
                 out.append((time.perf_counter() - t) / len(arr))
     inst = median_spread(tin)
     rows = [("first", TA, ta), ("other", TB, tb)]
-    print(f"{name}: joints {joints[0]} {joints[1]}, frame {frame} {axis}; first face {first}; "
-          f"targets {len(TA)} first-face, {len(TB)} other-face")
-    print(f"  {'instrument form, exact, batch':46s} {inst[0] * 1e6:9.3f} us/target "
-          f"[{inst[1] * 1e6:.3f}-{inst[2] * 1e6:.3f}]")
+    print(
+        f"{name}: joints {joints[0]} {joints[1]}, frame {frame} {axis}; first face {first}; "
+        f"targets {len(TA)} first-face, {len(TB)} other-face"
+    )
+    print(
+        f"  {'instrument form, exact, batch':46s} {inst[0] * 1e6:9.3f} us/target "
+        f"[{inst[1] * 1e6:.3f}-{inst[2] * 1e6:.3f}]"
+    )
     ok = True
     med = {}
     for label, arr, ts in rows:
@@ -165,8 +169,10 @@ def bench_robot(name, path, joints, frame, axis, floor, args, theo, Ti, rng) -> 
         med[label] = m[0]
         ratio = m[0] / inst[0]
         ok &= ratio <= 3.0
-        print(f"  {f'batch of {len(arr)}, {label}-face targets':46s} {m[0] * 1e6:9.3f} us/target "
-              f"[{m[1] * 1e6:.3f}-{m[2] * 1e6:.3f}]   ratio to instrument {ratio:.2f} (floor 3)")
+        print(
+            f"  {f'batch of {len(arr)}, {label}-face targets':46s} {m[0] * 1e6:9.3f} us/target "
+            f"[{m[1] * 1e6:.3f}-{m[2] * 1e6:.3f}]   ratio to instrument {ratio:.2f} (floor 3)"
+        )
     if "first" in med and "other" in med:
         r = med["other"] / med["first"]
         ok &= r <= 2.0
@@ -199,12 +205,16 @@ def bench_robot(name, path, joints, frame, axis, floor, args, theo, Ti, rng) -> 
             m = median_spread(times[key])
             meds[key] = m[0]
             ok &= m[0] <= floor
-            print(f"  {f'one target, new q, {label} face (median of {len(times[key])})':46s} "
-                  f"{m[0] * 1e6:9.1f} us   best {m[1] * 1e6:.1f} us   (floor {floor * 1e6:.0f} us)")
+            print(
+                f"  {f'one target, new q, {label} face (median of {len(times[key])})':46s} "
+                f"{m[0] * 1e6:9.1f} us   best {m[1] * 1e6:.1f} us   (floor {floor * 1e6:.0f} us)"
+            )
         if looks[key]:
             m = median_spread(looks[key])
-            print(f"  {f'look_at, same q, {label} face (median of {len(looks[key])})':46s} "
-                  f"{m[0] * 1e6:9.1f} us   best {m[1] * 1e6:.1f} us")
+            print(
+                f"  {f'look_at, same q, {label} face (median of {len(looks[key])})':46s} "
+                f"{m[0] * 1e6:9.1f} us   best {m[1] * 1e6:.1f} us"
+            )
     if 1 in meds and 2 in meds:
         r = meds[2] / meds[1]
         ok &= r <= 2.0
@@ -219,21 +229,32 @@ def main(argv=None) -> int:
     ap.add_argument("--single", type=int, default=1000, help="single calls (default 1000)")
     ap.add_argument("--rounds", type=int, default=5, help="interleaved batch rounds (default 5)")
     ap.add_argument("--quick", action="store_true", help="small smoke run")
-    ap.add_argument("--preset", nargs="+", choices=sorted(PRESETS) + ["all"], default=None,
-                    help="robots to run (default tiago; 'all': tiago, panda, kuka)")
-    ap.add_argument("--robot", default=None,
-                    help="URDF path (or its end inside example-robot-data) instead of a preset")
-    ap.add_argument("--joints", nargs=2, default=list(JOINTS), metavar=("PAN", "TILT"),
-                    help="the pan and tilt joints of --robot (default: TIAGo's)")
+    ap.add_argument(
+        "--preset",
+        nargs="+",
+        choices=sorted(PRESETS) + ["all"],
+        default=None,
+        help="robots to run (default tiago; 'all': tiago, panda, kuka)",
+    )
+    ap.add_argument(
+        "--robot", default=None, help="URDF path (or its end inside example-robot-data) instead of a preset"
+    )
+    ap.add_argument(
+        "--joints",
+        nargs=2,
+        default=list(JOINTS),
+        metavar=("PAN", "TILT"),
+        help="the pan and tilt joints of --robot (default: TIAGo's)",
+    )
     ap.add_argument("--frame", default=FRAME, help=f"ray frame of --robot (default {FRAME})")
     ap.add_argument("--axis", default="z", help="ray axis of the frame (default z)")
     args = ap.parse_args(argv)
     if args.quick:
         args.n, args.single, args.rounds = 2000, 50, 2
     from ntheo_pin import Theodolite
+
     if args.robot is not None:
-        runs = [(os.path.basename(args.robot).rsplit(".", 1)[0], args.robot, args.joints, args.frame,
-                 args.axis, 60e-6)]
+        runs = [(os.path.basename(args.robot).rsplit(".", 1)[0], args.robot, args.joints, args.frame, args.axis, 60e-6)]
     else:
         names = args.preset or ["tiago"]
         names = list(PRESETS) if "all" in names else names

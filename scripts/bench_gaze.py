@@ -32,12 +32,22 @@ import numpy as np
 
 LEGS = [f"leg_{s}_{i}_joint" for s in ("left", "right") for i in range(1, 7)]
 #: (URDF, camera frame, free joints, held frames, seed joints, largest target azimuth [deg])
-TALOS = ("talos_data/robots/talos_reduced.urdf", "rgbd_rgb_optical_frame",
-         ["root_joint", *LEGS, "torso_1_joint", "torso_2_joint", "head_1_joint", "head_2_joint"],
-         ("left_sole_link", "right_sole_link"), ("head_1_joint", "head_2_joint"), 120.0)
-TIAGO = ("tiago_description/robots/tiago_no_hand.urdf", "xtion_rgb_optical_frame",
-         ["torso_lift_joint", "head_1_joint", "head_2_joint"], (), ("head_1_joint", "head_2_joint"),
-         70.0)
+TALOS = (
+    "talos_data/robots/talos_reduced.urdf",
+    "rgbd_rgb_optical_frame",
+    ["root_joint", *LEGS, "torso_1_joint", "torso_2_joint", "head_1_joint", "head_2_joint"],
+    ("left_sole_link", "right_sole_link"),
+    ("head_1_joint", "head_2_joint"),
+    120.0,
+)
+TIAGO = (
+    "tiago_description/robots/tiago_no_hand.urdf",
+    "xtion_rgb_optical_frame",
+    ["torso_lift_joint", "head_1_joint", "head_2_joint"],
+    (),
+    ("head_1_joint", "head_2_joint"),
+    70.0,
+)
 
 
 def load() -> str:
@@ -51,6 +61,7 @@ def load() -> str:
 
 def robots_dir() -> str:
     from ntheo_pin.viz.robot import example_robot_data_share
+
     share = example_robot_data_share()
     if share is None:
         raise SystemExit("bench_gaze: example-robot-data is not installed")
@@ -62,23 +73,23 @@ def solver_for(case, seeded: bool):
     import pinocchio as pin
 
     from ntheo_pin.pink import GazeSolver
+
     urdf, frame, joints, hold, head, _ = case
     path = os.path.join(robots_dir(), urdf)
     if joints[0] == "root_joint":
         model = pin.buildModelFromUrdf(path, pin.JointModelFreeFlyer())
-        pin.loadReferenceConfigurations(model, os.path.join(robots_dir(),
-                                                            "talos_data/srdf/talos.srdf"))
+        pin.loadReferenceConfigurations(model, os.path.join(robots_dir(), "talos_data/srdf/talos.srdf"))
         q0 = model.referenceConfigurations["half_sitting"].copy()
     else:
         model = pin.buildModelFromUrdf(path)
         q0 = pin.neutral(model)
-    return GazeSolver(model, frame, "z", joints, q0, hold=hold, seed_joints=head if seeded else None,
-                      file=path)
+    return GazeSolver(model, frame, "z", joints, q0, hold=hold, seed_joints=head if seeded else None, file=path)
 
 
 def targets_for(solver, n: int, seed: int = 0, azimuth_deg: float = 120.0) -> np.ndarray:
     """Targets 1.5-3 m from the camera at azimuths up to ``azimuth_deg`` and elevations -30..30 deg."""
     import pinocchio as pin
+
     data = solver.full_model.createData()
     pin.framesForwardKinematics(solver.full_model, data, solver.q0)
     P = data.oMf[solver.frame_id].translation
@@ -86,8 +97,7 @@ def targets_for(solver, n: int, seed: int = 0, azimuth_deg: float = 120.0) -> np
     az = np.radians(rng.uniform(-azimuth_deg, azimuth_deg, n))
     el = np.radians(rng.uniform(-30, 30, n))
     r = rng.uniform(1.5, 3.0, n)
-    return P + r[:, None] * np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az),
-                                      np.sin(el)], axis=1)
+    return P + r[:, None] * np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], axis=1)
 
 
 def spread(x) -> str:
@@ -98,11 +108,11 @@ def spread(x) -> str:
 def bench_seeding(case, name: str, n: int, rounds: int) -> None:
     plain, seeded = solver_for(case, False), solver_for(case, True)
     T = targets_for(plain, n, azimuth_deg=case[5])
-    seeded.solve_targets(T[:2])                      # compile the seed's kernels once
+    seeded.solve_targets(T[:2])  # compile the seed's kernels once
     times: dict = {False: [], True: []}
     its, ok = {}, {}
     for r in range(rounds):
-        for s in ((False, True) if r % 2 == 0 else (True, False)):
+        for s in (False, True) if r % 2 == 0 else (True, False):
             solver = seeded if s else plain
             t = time.perf_counter()
             res = solver.solve_targets(T)
@@ -110,9 +120,11 @@ def bench_seeding(case, name: str, n: int, rounds: int) -> None:
             its[s], ok[s] = res.iterations, int(np.count_nonzero(res.status == "ok"))
     for s in (False, True):
         label = "seeded (ChainAimer.seed)" if s else "from the start posture"
-        print(f"{name:8s} {label:26s} {ok[s]:3d}/{n:<3d} steps median {np.median(its[s]):4.1f} "
-              f"mean {np.mean(its[s]):5.2f} max {int(np.max(its[s])):3d}   "
-              f"ms/target {spread(times[s])}")
+        print(
+            f"{name:8s} {label:26s} {ok[s]:3d}/{n:<3d} steps median {np.median(its[s]):4.1f} "
+            f"mean {np.mean(its[s]):5.2f} max {int(np.max(its[s])):3d}   "
+            f"ms/target {spread(times[s])}"
+        )
     print(f"{'':8s} targets solved in 0 steps when seeded: {int(np.count_nonzero(its[True] == 0))}/{n}")
 
 
@@ -123,6 +135,7 @@ def bench_step(steps: int, rounds: int) -> None:
     from pink.tasks import FrameTask
 
     from ntheo_pin.pink import LookAtTask
+
     solver = solver_for(TALOS, False)
     model, q0 = solver.model, solver.q0_reduced
     conf = Configuration(model, model.createData(), q0, copy_data=False)
@@ -142,8 +155,8 @@ def bench_step(steps: int, rounds: int) -> None:
         def run():
             for q in Q:
                 conf.update(q)
-                solve_ik(conf, [task, *feet], 1.0, solver.solver, damping=1e-8,
-                         limits=[solver.limit])
+                solve_ik(conf, [task, *feet], 1.0, solver.solver, damping=1e-8, limits=[solver.limit])
+
         return run
 
     def task_only(task):
@@ -151,15 +164,19 @@ def bench_step(steps: int, rounds: int) -> None:
             for _ in range(steps):
                 task.compute_error(conf)
                 task.compute_jacobian(conf)
+
         return run
 
     conf.update(q0)
-    cases = [("pink step, LookAtTask + feet", step(look)), ("pink step, FrameTask + feet", step(frame)),
-             ("LookAtTask error + Jacobian", task_only(look)),
-             ("FrameTask error + Jacobian", task_only(frame))]
+    cases = [
+        ("pink step, LookAtTask + feet", step(look)),
+        ("pink step, FrameTask + feet", step(frame)),
+        ("LookAtTask error + Jacobian", task_only(look)),
+        ("FrameTask error + Jacobian", task_only(frame)),
+    ]
     times: dict = {c[0]: [] for c in cases}
     for r in range(rounds):
-        for label, f in (cases if r % 2 == 0 else cases[::-1]):
+        for label, f in cases if r % 2 == 0 else cases[::-1]:
             t = time.perf_counter()
             f()
             times[label].append((time.perf_counter() - t) / steps * 1e6)
@@ -178,16 +195,23 @@ def main(argv=None) -> int:
     if args.quick:
         args.n, args.rounds, args.steps = 4, 2, 5
     import pink
-    print(f"bench_gaze: pink {pink.__version__}, python {sys.version.split()[0]}; the machine may be "
-          "shared: times vary with its load")
+
+    print(
+        f"bench_gaze: pink {pink.__version__}, python {sys.version.split()[0]}; the machine may be "
+        "shared: times vary with its load"
+    )
     print(f"load before: {load()}")
-    print(f"\nseeding: {args.n} targets 1.5-3 m away (azimuth up to 120 deg for Talos, 70 for "
-          "TIAGo), tolerance 1e-6 rad; "
-          f"{args.rounds} interleaved rounds, median [min-max]")
+    print(
+        f"\nseeding: {args.n} targets 1.5-3 m away (azimuth up to 120 deg for Talos, 70 for "
+        "TIAGo), tolerance 1e-6 rad; "
+        f"{args.rounds} interleaved rounds, median [min-max]"
+    )
     bench_seeding(TALOS, "talos", args.n, args.rounds)
     bench_seeding(TIAGO, "tiago", args.n, args.rounds)
-    print(f"\nstep: {args.steps} calls per round at postures near half-sitting, {args.rounds} "
-          "interleaved rounds, median [min-max]")
+    print(
+        f"\nstep: {args.steps} calls per round at postures near half-sitting, {args.rounds} "
+        "interleaved rounds, median [min-max]"
+    )
     bench_step(args.steps, args.rounds)
     print(f"\nload after: {load()}")
     return 0
@@ -195,4 +219,3 @@ def main(argv=None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
-

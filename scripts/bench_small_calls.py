@@ -41,8 +41,7 @@ def _fresh(code: str) -> tuple[float, float, bool]:
 
 
 def _fmt(xs: list[float], unit: float, name: str) -> str:
-    return (f"{statistics.median(xs) * unit:9.3f} (min {min(xs) * unit:.3f}, max {max(xs) * unit:.3f})"
-            f"  {name}")
+    return f"{statistics.median(xs) * unit:9.3f} (min {min(xs) * unit:.3f}, max {max(xs) * unit:.3f})  {name}"
 
 
 def main() -> None:
@@ -50,9 +49,11 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=7)
     ap.add_argument("--calls", type=int, default=300)
     args = ap.parse_args()
-    rows: dict[str, list[float]] = {"peer: python -c 'import numpy' [s]": [],
-                                    "import ntheo_pin + one numpy aim, whole interpreter [s]": [],
-                                    "  of which inside the script [s]": []}
+    rows: dict[str, list[float]] = {
+        "peer: python -c 'import numpy' [s]": [],
+        "import ntheo_pin + one numpy aim, whole interpreter [s]": [],
+        "  of which inside the script [s]": [],
+    }
     numba_seen = set()
     for _ in range(args.rounds):
         w, _, _ = _fresh(_PEER)
@@ -69,14 +70,18 @@ def main() -> None:
     import numpy as np
 
     from ntheo_pin import Theodolite
+
     theo = Theodolite.paper()
     T = np.array([[1000.0, 2000.0, 500.0]])
-    cases = {"numpy face 1": dict(face=1, backend="numpy"), "numpy face 2": dict(face=2, backend="numpy"),
-             "numpy face all": dict(face="all", backend="numpy"),
-             "numpy linear face 1": dict(face=1, method="linear", backend="numpy"),
-             "numba face 1 (peer)": dict(face=1, backend="numba")}
+    cases = {
+        "numpy face 1": dict(face=1, backend="numpy"),
+        "numpy face 2": dict(face=2, backend="numpy"),
+        "numpy face all": dict(face="all", backend="numpy"),
+        "numpy linear face 1": dict(face=1, method="linear", backend="numpy"),
+        "numba face 1 (peer)": dict(face=1, backend="numba"),
+    }
     for kw in cases.values():
-        theo.aim(T, **kw)          # warm (the numba row loads its kernels here)
+        theo.aim(T, **kw)  # warm (the numba row loads its kernels here)
     per: dict[str, list[float]] = {name: [] for name in cases}
     for _ in range(args.rounds):
         for name, kw in cases.items():

@@ -43,8 +43,12 @@ from ntheo_pin import Theodolite  # noqa: E402
 from ntheo_pin.core.lie import rotate_vector  # noqa: E402
 
 #: (name, range [m], theta2 [deg]) of the target sets.
-TARGET_SETS = (("std", (0.5, 100.0), (5.0, 175.0)), ("near", (0.05, 1.0), (5.0, 175.0)),
-               ("far", (100.0, 2000.0), (5.0, 175.0)), ("zenith", (0.5, 100.0), (1.0, 10.0)))
+TARGET_SETS = (
+    ("std", (0.5, 100.0), (5.0, 175.0)),
+    ("near", (0.05, 1.0), (5.0, 175.0)),
+    ("far", (100.0, 2000.0), (5.0, 175.0)),
+    ("zenith", (0.5, 100.0), (1.0, 10.0)),
+)
 #: (tilt [deg], offset [mm]) of the instruments; (0, 0) is the paper's.
 INSTRUMENTS = ((0.0, 0.0), (5.0, 50.0), (10.0, 100.0), (20.0, 300.0), (30.0, 300.0))
 
@@ -66,9 +70,15 @@ def skewed(tilt_deg: float, offset_mm: float) -> Theodolite:
     w1 = rotate_vector(z, t, base.vertical.direction)
     vl = rotate_vector(x, 0.5 * t, rotate_vector(z, t, base.laser.direction))
     return Theodolite.from_axes(
-        w1, base.vertical.point + offset_mm * np.array([1.0, 0.0, 1.0]) / np.sqrt(2.0),
-        base.horizontal.direction, base.horizontal.point + offset_mm * z,
-        vl, base.laser.point - offset_mm * z, unit="mm", name=f"skewed-{tilt_deg:g}deg-{offset_mm:g}mm")
+        w1,
+        base.vertical.point + offset_mm * np.array([1.0, 0.0, 1.0]) / np.sqrt(2.0),
+        base.horizontal.direction,
+        base.horizontal.point + offset_mm * z,
+        vl,
+        base.laser.point - offset_mm * z,
+        unit="mm",
+        name=f"skewed-{tilt_deg:g}deg-{offset_mm:g}mm",
+    )
 
 
 def best_ns(fns: dict[str, Callable[[], object]], n: int, rounds: int) -> dict[str, float]:
@@ -92,25 +102,35 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = ap.parse_args(argv)
     rng = np.random.default_rng(args.seed)
     print(f"{args.n} targets per row, best of {args.rounds} rounds, one thread, {bench.loadavg()}")
-    print(f"{'tilt':>5s}{'offset':>7s} {'targets':8s}{'peer ns':>8s}{'conv':>7s}{'exact/peer':>12s}"
-          f"{'all/exact':>11s}{'linear/peer':>13s}{'ok':>8s}")
+    print(
+        f"{'tilt':>5s}{'offset':>7s} {'targets':8s}{'peer ns':>8s}{'conv':>7s}{'exact/peer':>12s}"
+        f"{'all/exact':>11s}{'linear/peer':>13s}{'ok':>8s}"
+    )
     for tilt, offset in INSTRUMENTS:
         theo = skewed(tilt, offset)
         for name, range_m, theta2 in TARGET_SETS:
-            T, _ = bench.random_targets(theo, args.n, seed=int(rng.integers(1 << 30)), range_m=range_m,
-                                        theta2_deg=theta2)
-            ns = best_ns({"peer": lambda th=theo, X=T: bench.peer_aim(th, X),
-                          "exact": lambda th=theo, X=T: th.aim(X, threads=1),
-                          "all": lambda th=theo, X=T: th.aim(X, face="all", threads=1),
-                          "linear": lambda th=theo, X=T: th.aim(X, method="linear", threads=1)},
-                         args.n, args.rounds)
+            T, _ = bench.random_targets(
+                theo, args.n, seed=int(rng.integers(1 << 30)), range_m=range_m, theta2_deg=theta2
+            )
+            ns = best_ns(
+                {
+                    "peer": lambda th=theo, X=T: bench.peer_aim(th, X),
+                    "exact": lambda th=theo, X=T: th.aim(X, threads=1),
+                    "all": lambda th=theo, X=T: th.aim(X, face="all", threads=1),
+                    "linear": lambda th=theo, X=T: th.aim(X, method="linear", threads=1),
+                },
+                args.n,
+                args.rounds,
+            )
             peer, exact, every, linear = ns["peer"], ns["exact"], ns["all"], ns["linear"]
             conv = bench.peer_aim(theo, T)[2].mean()
             ok = (theo.aim(T, threads=1).status == "ok").mean()
             r1, r2, r3 = exact / peer, every / exact, linear / peer
-            print(f"{tilt:5g}{offset:7g} {name:8s}{peer:8.0f}{conv:7.1%}{r1:10.2f}x{'<' if r1 > 1.0 else ' '}"
-                  f"{r2:9.2f}x{'<' if r2 > 2.5 else ' '}{r3:11.2f}x{'<' if r3 > 1.5 else ' '}{ok:8.1%}",
-                  flush=True)
+            print(
+                f"{tilt:5g}{offset:7g} {name:8s}{peer:8.0f}{conv:7.1%}{r1:10.2f}x{'<' if r1 > 1.0 else ' '}"
+                f"{r2:9.2f}x{'<' if r2 > 2.5 else ' '}{r3:11.2f}x{'<' if r3 > 1.5 else ' '}{ok:8.1%}",
+                flush=True,
+            )
     return 0
 
 

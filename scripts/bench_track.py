@@ -76,8 +76,10 @@ def summary(name: str, a: np.ndarray, rounds: int) -> float:
     med = float(np.median(a))
     p10, p90 = np.percentile(a, [10, 90])
     per_round = [float(np.median(c)) for c in np.array_split(a, rounds)]
-    print(f"  {name:<34} median {med * 1e6:7.1f} us  (p10 {p10 * 1e6:6.1f}, p90 {p90 * 1e6:6.1f}; "
-          f"rounds {min(per_round) * 1e6:.1f}-{max(per_round) * 1e6:.1f} us)")
+    print(
+        f"  {name:<34} median {med * 1e6:7.1f} us  (p10 {p10 * 1e6:6.1f}, p90 {p90 * 1e6:6.1f}; "
+        f"rounds {min(per_round) * 1e6:.1f}-{max(per_round) * 1e6:.1f} us)"
+    )
     return med
 
 
@@ -116,8 +118,12 @@ def main(argv=None) -> int:
     ok &= med <= 30e-6
     share = example_robot_data_share()
     if share is not None:
-        chain = ChainAimer.from_urdf(os.path.join(share, "example-robot-data", "robots", TIAGO),
-                                     ("head_1_joint", "head_2_joint"), "xtion_rgb_optical_frame", "z")
+        chain = ChainAimer.from_urdf(
+            os.path.join(share, "example-robot-data", "robots", TIAGO),
+            ("head_1_joint", "head_2_joint"),
+            "xtion_rgb_optical_frame",
+            "z",
+        )
         T = tiago_targets(t)
         trc = Tracker(chain, a_max=3.0, j_max=30.0, dt=dt, theta=chain.aim(T[:1]).theta[0])
         for x in T[:warm]:
@@ -139,18 +145,23 @@ def main(argv=None) -> int:
         t0 = time.perf_counter()
         traj = track(theo, ts, T, theta=start, v_max=1.0, a_max=2.0, j_max=20.0)
         best = min(best, time.perf_counter() - t0)
-    print(f"  track, {args.n} samples (paper instrument): best {best:.3f} s "
-          f"({best / args.n * 1e6:.1f} us per sample; {traj.counts()})")
+    print(
+        f"  track, {args.n} samples (paper instrument): best {best:.3f} s "
+        f"({best / args.n * 1e6:.1f} us per sample; {traj.counts()})"
+    )
     floor = args.n / 1e5
     print(f"  floor <= {floor:g} s: {'holds' if best <= floor else 'MISSED'}")
     ok &= best <= floor
-    sq = np.array([[-500, 500, 5000], [500, 500, 5000], [500, 1500, 5000], [-500, 1500, 5000],
-                   [-500, 500, 5000]], dtype=float)
+    sq = np.array(
+        [[-500, 500, 5000], [500, 500, 5000], [500, 1500, 5000], [-500, 1500, 5000], [-500, 500, 5000]], dtype=float
+    )
     t0 = time.perf_counter()
     traj = trace(theo, sq, 500.0, v_max=1.0, a_max=0.3, dt=0.005)
     el = time.perf_counter() - t0
-    print(f"  trace, 1 m square at 5 m, 0.5 m/s: {el:.3f} s for {len(traj)} samples "
-          f"({traj.extra['duration']:.3f} s of motion)")
+    print(
+        f"  trace, 1 m square at 5 m, 0.5 m/s: {el:.3f} s for {len(traj)} samples "
+        f"({traj.extra['duration']:.3f} s of motion)"
+    )
     print(f"machine load after: {load()}")
     return 0 if ok else 3
 

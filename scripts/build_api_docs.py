@@ -36,9 +36,9 @@ class DocScan(HTMLParser):
     def __init__(self, package):
         super().__init__(convert_charrefs=True)
         self.package = package
-        self.depth = 0          # >0 inside <div class="docstring">
+        self.depth = 0  # >0 inside <div class="docstring">
         self.in_a = 0
-        self.code = None        # text of the current <code> (outside <a>), else None
+        self.code = None  # text of the current <code> (outside <a>), else None
         self.last_id = ""
         self.findings = []
         self.text = []
@@ -52,11 +52,11 @@ class DocScan(HTMLParser):
                 self.depth += 1
         elif self.depth and tag == "a":
             self.in_a += 1
-            self.code = None      # <code><a>..</a></code>: pdoc resolved it
+            self.code = None  # <code><a>..</a></code>: pdoc resolved it
         elif self.depth and tag == "code" and not self.in_a:
             self.code = ""
         elif self.depth and tag == "pre":
-            self.in_a += 1000     # ignore code blocks entirely
+            self.in_a += 1000  # ignore code blocks entirely
 
     def handle_endtag(self, tag):
         if tag == "div" and self.depth:
@@ -84,14 +84,14 @@ class DocScan(HTMLParser):
 
     def check(self, text):
         for m in re.finditer(r"``[^`]", text):
-            s = text[max(0, m.start() - 30): m.end() + 30].replace("\n", " ")
+            s = text[max(0, m.start() - 30) : m.end() + 30].replace("\n", " ")
             self.findings.append((self.last_id, f"raw `` in text: ...{s}..."))
             break
         for m in ROLE.finditer(text):
-            self.findings.append((self.last_id, f"reST role left as text: {text[m.start():m.start() + 50]!r}"))
+            self.findings.append((self.last_id, f"reST role left as text: {text[m.start() : m.start() + 50]!r}"))
             break
         for m in re.finditer(r"\w::\s*$", text, re.M):
-            where = text[max(0, m.start() - 20):m.end()].strip()
+            where = text[max(0, m.start() - 20) : m.end()].strip()
             self.findings.append((self.last_id, f"literal-block marker left as text: {where!r}"))
 
 
@@ -130,10 +130,10 @@ def public_modules(package: str = "ntheo_pin") -> list[str]:
 def main(argv: list[str] | None = None) -> int:
     """Build the API reference; 0 when pdoc and the scan found nothing, else 1."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("-o", "--output", default=os.path.join("build", "api"),
-                    help="output folder, emptied first (default build/api)")
-    ap.add_argument("modules", nargs="*",
-                    help="modules to document (default: ntheo_pin and all its public submodules)")
+    ap.add_argument(
+        "-o", "--output", default=os.path.join("build", "api"), help="output folder, emptied first (default build/api)"
+    )
+    ap.add_argument("modules", nargs="*", help="modules to document (default: ntheo_pin and all its public submodules)")
     args = ap.parse_args(argv)
     # pdoc walks every submodule of a package spec: exclude the private ones
     modules = args.modules or public_modules() + [r"!ntheo_pin\..*\._"]  # (regular expression)
@@ -143,8 +143,7 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     n = build(out, modules)
     pages = len(list(out.rglob("*.html")))
-    print(f"API reference: {pages} pages in {out}/ ({time.perf_counter() - t0:.1f} s), "
-          f"{n} problem(s)")
+    print(f"API reference: {pages} pages in {out}/ ({time.perf_counter() - t0:.1f} s), {n} problem(s)")
     return 1 if n else 0
 
 

@@ -25,8 +25,7 @@ import numpy as np
 from ntheo_pin import Theodolite
 from ntheo_pin.solve.exact import solve_lines
 
-FIELDS = ("theta", "residual", "range", "iterations", "status", "face", "index",
-          "axis_distance", "pointing_error")
+FIELDS = ("theta", "residual", "range", "iterations", "status", "face", "index", "axis_distance", "pointing_error")
 
 
 def _tilt(v, max_angle, rng):
@@ -47,10 +46,17 @@ def random_instrument(rng, max_tilt_deg=5.0, max_offset_mm=50.0, limits=None):
         return p + d / np.linalg.norm(d) * rng.uniform(0, max_offset_mm)
 
     kw = {} if limits is None else {"horizontal_limits": limits}
-    return Theodolite.from_axes(_tilt(base.vertical.direction, t, rng), move(base.vertical.point),
-                                _tilt(base.horizontal.direction, t, rng), move(base.horizontal.point),
-                                _tilt(base.laser.direction, t, rng), move(base.laser.point),
-                                unit="mm", name="random", **kw)
+    return Theodolite.from_axes(
+        _tilt(base.vertical.direction, t, rng),
+        move(base.vertical.point),
+        _tilt(base.horizontal.direction, t, rng),
+        move(base.horizontal.point),
+        _tilt(base.laser.direction, t, rng),
+        move(base.laser.point),
+        unit="mm",
+        name="random",
+        **kw,
+    )
 
 
 def target_sets(theo, rng):
@@ -63,13 +69,12 @@ def target_sets(theo, rng):
     p2, w2 = theo.horizontal.point, theo.horizontal.direction
     h = rng.uniform(-5000.0, 5000.0, size=(n, 1))
     off = rng.normal(size=(n, 3)) * 10.0 ** rng.uniform(-9, 1, size=(n, 1))
-    zenith = p1 + h * w1 + off * np.abs(h) * 1e-3          # near the vertical axis, tiny offsets
+    zenith = p1 + h * w1 + off * np.abs(h) * 1e-3  # near the vertical axis, tiny offsets
     pan_axis = p1 + h * w1 + rng.normal(size=(n, 3)) * 1e-12 * np.abs(h)
     s = rng.uniform(-50.0, 50.0, size=(n, 1))
-    near_tilt = p2 + s * w2 + rng.normal(size=(n, 3)) * 5.0   # nearer the tilt axis than the beam
+    near_tilt = p2 + s * w2 + rng.normal(size=(n, 3)) * 5.0  # nearer the tilt axis than the beam
     behind = -rand * 1e-3
-    return {"random": rand, "zenith": zenith, "pan_axis": pan_axis, "near_tilt": near_tilt,
-            "behind": behind}
+    return {"random": rand, "zenith": zenith, "pan_axis": pan_axis, "near_tilt": near_tilt, "behind": behind}
 
 
 def res_arrays(res):
@@ -99,22 +104,32 @@ def calls(backend):
     for i in range(3):
         theos.append((f"skew{i}", random_instrument(rng)))
     theos.append(("limited", random_instrument(rng, limits=(-1.2, 2.0))))
-    theos.append(("paper_limited", Theodolite.from_dict({**Theodolite.paper().to_dict(),
-                                                         "horizontal_limits": [0.3, 2.6]})))
+    theos.append(
+        ("paper_limited", Theodolite.from_dict({**Theodolite.paper().to_dict(), "horizontal_limits": [0.3, 2.6]}))
+    )
     out = []
     for tname, theo in theos:
         for sname, T in target_sets(theo, rng).items():
             for face in (1, 2, "all"):
                 for threads in (1, None):
-                    out.append((f"{tname}/{sname}/face={face}/threads={threads}",
-                                lambda theo=theo, T=T, face=face, threads=threads:
-                                res_arrays(theo.aim(T, face=face, backend=backend, threads=threads))))
+                    out.append(
+                        (
+                            f"{tname}/{sname}/face={face}/threads={threads}",
+                            lambda theo=theo, T=T, face=face, threads=threads: res_arrays(
+                                theo.aim(T, face=face, backend=backend, threads=threads)
+                            ),
+                        )
+                    )
             for face in (1, 2):
-                out.append((f"{tname}/{sname}/linear/face={face}",
-                            lambda theo=theo, T=T, face=face:
-                            res_arrays(theo.aim(T, face=face, method="linear", backend=backend))))
-            out.append((f"{tname}/{sname}/solve_lines",
-                        lambda theo=theo, T=T: _lines(theo, T, backend)))
+                out.append(
+                    (
+                        f"{tname}/{sname}/linear/face={face}",
+                        lambda theo=theo, T=T, face=face: res_arrays(
+                            theo.aim(T, face=face, method="linear", backend=backend)
+                        ),
+                    )
+                )
+            out.append((f"{tname}/{sname}/solve_lines", lambda theo=theo, T=T: _lines(theo, T, backend)))
     return out
 
 
@@ -125,6 +140,7 @@ def _lines(theo, T, backend):
 
 def chain_calls():
     from ntheo_pin.robot.chain import ChainAimer
+
     paper = Theodolite.paper()
     rng = np.random.default_rng(7)
     with tempfile.TemporaryDirectory() as tmp:
@@ -138,9 +154,12 @@ def chain_calls():
             for method in ("exact", "linear"):
                 if face == "all" and method == "linear":
                     continue
-                out.append((f"chain/{sname}/face={face}/{method}",
-                            lambda T=T, face=face, method=method:
-                            res_arrays(chain.aim(T * 1e-3, face=face, method=method))))
+                out.append(
+                    (
+                        f"chain/{sname}/face={face}/{method}",
+                        lambda T=T, face=face, method=method: res_arrays(chain.aim(T * 1e-3, face=face, method=method)),
+                    )
+                )
     return out
 
 

@@ -68,25 +68,28 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = ap.parse_args(argv)
     rng = np.random.default_rng(args.seed)
     os.makedirs(args.out, exist_ok=True)
-    stations = [make_station(rng, [0.0, 0.0, 0.0], 0.3, "A"),
-                make_station(rng, [6000.0, 500.0, 200.0], 2.6, "B")]
+    stations = [make_station(rng, [0.0, 0.0, 0.0], 0.3, "A"), make_station(rng, [6000.0, 500.0, 200.0], 2.6, "B")]
     for st in stations:
         st.to_json(os.path.join(args.out, f"true_{st.name}.json"))
         th = np.stack([rng.uniform(-np.pi, np.pi, 24), rng.uniform(0.35, 2.8, 24)], axis=1)
-        rows, X = simulate_observations(st, th, rng.uniform(2000.0, 10000.0, (24, 4)),
-                                        noise=0.010, rng=rng)
-        _write(os.path.join(args.out, f"obs_{st.name}.csv"), ["theta1", "theta2", "x", "y", "z"],
-               {"theta1": rows[:, 0], "theta2": rows[:, 1],
-                "x": X[:, 0], "y": X[:, 1], "z": X[:, 2]})
+        rows, X = simulate_observations(st, th, rng.uniform(2000.0, 10000.0, (24, 4)), noise=0.010, rng=rng)
+        _write(
+            os.path.join(args.out, f"obs_{st.name}.csv"),
+            ["theta1", "theta2", "x", "y", "z"],
+            {"theta1": rows[:, 0], "theta2": rows[:, 1], "x": X[:, 0], "y": X[:, 1], "z": X[:, 2]},
+        )
     # an object 4-6 m in front of both stations: a 3 x 3 grid on a vertical plane
     u, v = np.meshgrid([-1000.0, 0.0, 1000.0], [-800.0, 0.0, 800.0])
-    nominal = np.column_stack([3000.0 + u.ravel() * 0.6, 4500.0 + u.ravel() * 0.8,
-                               500.0 + v.ravel()])
+    nominal = np.column_stack([3000.0 + u.ravel() * 0.6, 4500.0 + u.ravel() * 0.8, 500.0 + v.ravel()])
     actual = nominal + rng.normal(scale=0.2, size=nominal.shape)
-    _write(os.path.join(args.out, "nominal.csv"), ["x", "y", "z"],
-           {"x": nominal[:, 0], "y": nominal[:, 1], "z": nominal[:, 2]})
-    _write(os.path.join(args.out, "actual.csv"), ["x", "y", "z"],
-           {"x": actual[:, 0], "y": actual[:, 1], "z": actual[:, 2]})
+    _write(
+        os.path.join(args.out, "nominal.csv"),
+        ["x", "y", "z"],
+        {"x": nominal[:, 0], "y": nominal[:, 1], "z": nominal[:, 2]},
+    )
+    _write(
+        os.path.join(args.out, "actual.csv"), ["x", "y", "z"], {"x": actual[:, 0], "y": actual[:, 1], "z": actual[:, 2]}
+    )
     data = {}
     for k, st in enumerate(stations, start=1):
         res = st.aim(actual, face=1)

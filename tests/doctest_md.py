@@ -148,9 +148,9 @@ class BlockFailure(AssertionError):
 @dataclass
 class Block:
     page: Path
-    line: int               # 1-based line of the opening fence
-    lang: str               # first word of the info string, lower case
-    lines: list[str]        # content lines, fence indentation removed
+    line: int  # 1-based line of the opening fence
+    lang: str  # first word of the info string, lower case
+    lines: list[str]  # content lines, fence indentation removed
     options: dict = field(default_factory=dict)
 
     @property
@@ -184,8 +184,9 @@ def _parse_directive(text: str, page: Path, lineno: int) -> dict:
             else:
                 raise ValueError
         except ValueError:
-            raise PageError(f"{page}:{lineno}: unknown doctest directive option {word!r} "
-                            "(known: skip, exit=N, timeout=S)") from None
+            raise PageError(
+                f"{page}:{lineno}: unknown doctest directive option {word!r} (known: skip, exit=N, timeout=S)"
+            ) from None
     return opts
 
 
@@ -251,8 +252,7 @@ _COMPILE_NOTICE = "ntheo: compiling the aiming kernels for this machine"
 
 
 def _normalise(text: str) -> list[str]:
-    lines = [ln.rstrip() for ln in text.replace("\r\n", "\n").split("\n")
-             if not ln.startswith(_COMPILE_NOTICE)]
+    lines = [ln.rstrip() for ln in text.replace("\r\n", "\n").split("\n") if not ln.startswith(_COMPILE_NOTICE)]
     while lines and not lines[0]:
         lines.pop(0)
     while lines and not lines[-1]:
@@ -283,7 +283,7 @@ def _line_pattern(pattern: str) -> tuple[re.Pattern, tuple[float, ...]]:
         for m in _FLOAT.finditer(piece):
             if _significant_digits(m.group()) < FLOAT_DIGITS:
                 continue
-            parts.append(_literal(piece[pos:m.start()]) + _ANY_NUMBER)
+            parts.append(_literal(piece[pos : m.start()]) + _ANY_NUMBER)
             floats.append(float(m.group()))
             pos = m.end()
         parts.append(_literal(piece[pos:]))
@@ -348,9 +348,11 @@ def _first_difference(expected: str, actual: str) -> str:
         g = got[j] if j < len(got) else None
         ok = g is not None and line_matches(w, g)
         if not ok:
-            return (f"first difference at output line {i + 1}:\n"
-                    f"  expected: {w!r}\n  actual:   {g!r}" if g is not None else
-                    f"first difference at output line {i + 1}:\n  expected: {w!r}\n  actual:   <end of output>")
+            return (
+                f"first difference at output line {i + 1}:\n  expected: {w!r}\n  actual:   {g!r}"
+                if g is not None
+                else f"first difference at output line {i + 1}:\n  expected: {w!r}\n  actual:   <end of output>"
+            )
         j += 1
     if j < len(got):
         return f"first difference at output line {j + 1}:\n  expected: <end of output>\n  actual:   {got[j]!r}"
@@ -362,12 +364,20 @@ def _indent(text: str, prefix: str = "    | ") -> str:
     return "\n".join(prefix + ln for ln in lines) if lines else prefix + "<nothing>"
 
 
-def _report(block: Block, head: str, *, line: int | None, source: str,
-            exp_status=None, got_status=None, expected: str | None = None,
-            actual: str = "", note: str = "") -> str:
+def _report(
+    block: Block,
+    head: str,
+    *,
+    line: int | None,
+    source: str,
+    exp_status=None,
+    got_status=None,
+    expected: str | None = None,
+    actual: str = "",
+    note: str = "",
+) -> str:
     at = line if line is not None else block.line
-    what = "command" if block.kind == "shell" and line is not None else (
-        "example" if line is not None else "block")
+    what = "command" if block.kind == "shell" and line is not None else ("example" if line is not None else "block")
     parts = [f"{block.page}:{at}: {head}  [{what} of the ```{block.lang} block starting at line {block.line}]"]
     parts.append(_indent(source, "    "))
     if exp_status is not None and (exp_status != got_status or exp_status != 0):
@@ -390,8 +400,8 @@ def _report(block: Block, head: str, *, line: int | None, source: str,
 
 @dataclass
 class PageState:
-    workdir: Path                       # the page's temporary directory
-    cwd: Path                           # current directory ("cd" carries over)
+    workdir: Path  # the page's temporary directory
+    cwd: Path  # current directory ("cd" carries over)
     env: dict
     namespace: dict
     # --update: (first output line, number of output lines, new output) per mismatch
@@ -423,10 +433,8 @@ def make_env(bin_dir: str | os.PathLike) -> dict:
     env = dict(os.environ)
     env["PATH"] = str(bin_dir) + os.pathsep + env.get("PATH", "/usr/bin:/bin")
     if env.get("PYTHONPATH"):  # absolute, so that it still works from the page's directory
-        env["PYTHONPATH"] = os.pathsep.join(
-            str(Path(p).resolve()) for p in env["PYTHONPATH"].split(os.pathsep) if p)
-    env.update(COLUMNS="80", LINES="24", TERM="dumb", NO_COLOR="1",
-               LC_ALL="C.UTF-8", PYTHONHASHSEED="0")
+        env["PYTHONPATH"] = os.pathsep.join(str(Path(p).resolve()) for p in env["PYTHONPATH"].split(os.pathsep) if p)
+    env.update(COLUMNS="80", LINES="24", TERM="dumb", NO_COLOR="1", LC_ALL="C.UTF-8", PYTHONHASHSEED="0")
     return env
 
 
@@ -437,11 +445,17 @@ def _run_bash(state: PageState, script: str, args: list[str], timeout: float) ->
         env = dict(state.env, DOCTEST_MD_CWD_FILE=str(cwd_path))
         # The trap records the final directory (also after `exit`); same line as the
         # command so bash's error messages say "line 1".
-        wrapped = "trap 'printf %s \"$PWD\" > \"$DOCTEST_MD_CWD_FILE\"' EXIT; " + script
+        wrapped = 'trap \'printf %s "$PWD" > "$DOCTEST_MD_CWD_FILE"\' EXIT; ' + script
         with open(out_path, "wb") as out:  # a file, not a pipe: stray children can't block us
-            proc = subprocess.Popen(["bash", *args, "-c", wrapped], cwd=state.cwd, env=env,
-                                    stdin=subprocess.DEVNULL, stdout=out, stderr=subprocess.STDOUT,
-                                    start_new_session=True)
+            proc = subprocess.Popen(
+                ["bash", *args, "-c", wrapped],
+                cwd=state.cwd,
+                env=env,
+                stdin=subprocess.DEVNULL,
+                stdout=out,
+                stderr=subprocess.STDOUT,
+                start_new_session=True,
+            )
             try:
                 status: int | None = proc.wait(timeout=timeout)
             except subprocess.TimeoutExpired:
@@ -459,8 +473,8 @@ def _run_bash(state: PageState, script: str, args: list[str], timeout: float) ->
 
 @dataclass
 class Command:
-    line: int          # page line of the "$ " line
-    source: str        # the command, without "$ " and continuation marks kept
+    line: int  # page line of the "$ " line
+    source: str  # the command, without "$ " and continuation marks kept
     expected: str
     status: int
 
@@ -480,8 +494,9 @@ def parse_shell_commands(block: Block) -> list[Command] | None:
         ln = block.lines[i]
         if not (ln.startswith("$ ") or ln == "$"):
             if ln.strip():
-                raise PageError(f"{block.page}:{block.content_line(i)}: text before the first "
-                                f"'$ ' line in a shell block: {ln!r}")
+                raise PageError(
+                    f"{block.page}:{block.content_line(i)}: text before the first '$ ' line in a shell block: {ln!r}"
+                )
             i += 1
             continue
         start = i
@@ -509,30 +524,48 @@ def run_shell_block(block: Block, state: PageState) -> None:
         want = block.options.get("exit", 0)
         status, output = _run_bash(state, script, ["-e", "-o", "pipefail"], timeout)
         if status != want:
-            head = (f"script timed out after {timeout:g} s" if status is None
-                    else f"script exited with status {status}")
-            raise BlockFailure(_report(block, head, line=None, source=script,
-                                       exp_status=want, got_status=status, actual=output))
+            head = f"script timed out after {timeout:g} s" if status is None else f"script exited with status {status}"
+            raise BlockFailure(
+                _report(block, head, line=None, source=script, exp_status=want, got_status=status, actual=output)
+            )
         return
     if "exit" in block.options:
-        raise PageError(f"{block.where}: exit=N is for script blocks; write '# exit N' "
-                        "at the end of the '$ ' line instead")
+        raise PageError(
+            f"{block.where}: exit=N is for script blocks; write '# exit N' at the end of the '$ ' line instead"
+        )
     for k, cmd in enumerate(cmds):
         status, output = _run_bash(state, cmd.source, [], timeout)
         rest = len(cmds) - k - 1
         note = f"({rest} later command(s) of this block and the rest of the page not run)" if rest else ""
         if status is None:
-            raise BlockFailure(_report(block, f"command timed out after {timeout:g} s", line=cmd.line,
-                                       source="$ " + cmd.source, actual=output, note=note))
-        if (state.updates is not None and status == cmd.status
-                and not output_matches(cmd.expected, output)):
+            raise BlockFailure(
+                _report(
+                    block,
+                    f"command timed out after {timeout:g} s",
+                    line=cmd.line,
+                    source="$ " + cmd.source,
+                    actual=output,
+                    note=note,
+                )
+            )
+        if state.updates is not None and status == cmd.status and not output_matches(cmd.expected, output):
             state.updates.append((cmd.output_line, cmd.expected, output, cmd.line))
             continue
         if status != cmd.status or not output_matches(cmd.expected, output):
             head = "exit status differs" if status != cmd.status else "output differs"
-            raise BlockFailure(_report(block, head, line=cmd.line, source="$ " + cmd.source,
-                                       exp_status=cmd.status, got_status=status,
-                                       expected=cmd.expected, actual=output, note=note))
+            raise BlockFailure(
+                _report(
+                    block,
+                    head,
+                    line=cmd.line,
+                    source="$ " + cmd.source,
+                    exp_status=cmd.status,
+                    got_status=status,
+                    expected=cmd.expected,
+                    actual=output,
+                    note=note,
+                )
+            )
 
 
 @dataclass
@@ -565,8 +598,9 @@ def parse_examples(block: Block) -> list[Example] | None:
         ln = lines[i]
         if not (ln.startswith(">>> ") or ln == ">>>"):
             if ln.strip():
-                raise PageError(f"{block.page}:{block.content_line(i)}: text before the first "
-                                f"'>>> ' line in a Python block: {ln!r}")
+                raise PageError(
+                    f"{block.page}:{block.content_line(i)}: text before the first '>>> ' line in a Python block: {ln!r}"
+                )
             i += 1
             continue
         start = i
@@ -594,8 +628,10 @@ def _python_context(state: PageState, timeout: float):
     old_cwd = os.getcwd()
     use_alarm = threading.current_thread() is threading.main_thread() and hasattr(signal, "setitimer")
     if use_alarm:
+
         def on_alarm(signum, frame):
             raise _Timeout()
+
         old_handler = signal.signal(signal.SIGALRM, on_alarm)
         signal.setitimer(signal.ITIMER_REAL, timeout)
     os.chdir(state.cwd)
@@ -638,17 +674,18 @@ def run_python_block(block: Block, state: PageState) -> None:  # noqa: C901
                 else:
                     err = None
         except _Timeout:
-            raise BlockFailure(_report(block, f"timed out after {timeout:g} s", line=None,
-                                       source=source, actual=buf.getvalue())) from None
+            raise BlockFailure(
+                _report(block, f"timed out after {timeout:g} s", line=None, source=source, actual=buf.getvalue())
+            ) from None
         if err is not None:
             out = buf.getvalue() + _format_exc(err)
-            raise BlockFailure(_report(block, f"raised {type(err).__name__}", line=None,
-                                       source=source, actual=out))
+            raise BlockFailure(_report(block, f"raised {type(err).__name__}", line=None, source=source, actual=out))
         return
 
     for k, ex in enumerate(examples):
-        src_shown = "\n".join((">>> " if j == 0 else "... ") + s
-                              for j, s in enumerate(ex.source.rstrip("\n").split("\n")))
+        src_shown = "\n".join(
+            (">>> " if j == 0 else "... ") + s for j, s in enumerate(ex.source.rstrip("\n").split("\n"))
+        )
         rest = len(examples) - k - 1
         note = f"({rest} later example(s) of this block and the rest of the page not run)" if rest else ""
         err = None
@@ -661,32 +698,70 @@ def run_python_block(block: Block, state: PageState) -> None:  # noqa: C901
                 except BaseException as e:
                     err = e
         except _Timeout:
-            raise BlockFailure(_report(block, f"timed out after {timeout:g} s", line=ex.line,
-                                       source=src_shown, actual=buf.getvalue(), note=note)) from None
+            raise BlockFailure(
+                _report(
+                    block,
+                    f"timed out after {timeout:g} s",
+                    line=ex.line,
+                    source=src_shown,
+                    actual=buf.getvalue(),
+                    note=note,
+                )
+            ) from None
         output = buf.getvalue()
         want = ex.expected
         want_lines = _normalise(want)
         if want_lines and want_lines[0].startswith("Traceback (most recent call last):"):
             if err is None:
-                raise BlockFailure(_report(block, "expected an exception, none raised", line=ex.line,
-                                           source=src_shown, expected=want, actual=output, note=note))
+                raise BlockFailure(
+                    _report(
+                        block,
+                        "expected an exception, none raised",
+                        line=ex.line,
+                        source=src_shown,
+                        expected=want,
+                        actual=output,
+                        note=note,
+                    )
+                )
             # compare the exception message lines: the non-indented lines after the header
             want_exc = "\n".join(ln for ln in want_lines[1:] if ln and not ln[0].isspace() and ln.strip() != _ELLIPSIS)
             got_exc = "".join(traceback.format_exception_only(type(err), err))
             if not output_matches(want_exc, got_exc):
-                raise BlockFailure(_report(block, "exception differs", line=ex.line, source=src_shown,
-                                           expected=want_exc, actual=got_exc, note=note))
+                raise BlockFailure(
+                    _report(
+                        block,
+                        "exception differs",
+                        line=ex.line,
+                        source=src_shown,
+                        expected=want_exc,
+                        actual=got_exc,
+                        note=note,
+                    )
+                )
             continue
         if err is not None:
             output += _format_exc(err)
             if not output_matches(want, output):
-                raise BlockFailure(_report(block, f"raised {type(err).__name__}", line=ex.line,
-                                           source=src_shown, expected=want, actual=output, note=note))
+                raise BlockFailure(
+                    _report(
+                        block,
+                        f"raised {type(err).__name__}",
+                        line=ex.line,
+                        source=src_shown,
+                        expected=want,
+                        actual=output,
+                        note=note,
+                    )
+                )
         elif state.updates is not None and not output_matches(want, output):
             state.updates.append((ex.output_line, want, output, ex.line))
         elif not output_matches(want, output):
-            raise BlockFailure(_report(block, "output differs", line=ex.line, source=src_shown,
-                                       expected=want, actual=output, note=note))
+            raise BlockFailure(
+                _report(
+                    block, "output differs", line=ex.line, source=src_shown, expected=want, actual=output, note=note
+                )
+            )
 
 
 @dataclass
@@ -697,8 +772,9 @@ class PageResult:
     not_run_kind: int
 
 
-def run_page(path: str | os.PathLike, workdir: str | os.PathLike,
-             bin_dir: str | os.PathLike | None = None, update: bool = False) -> PageResult:
+def run_page(
+    path: str | os.PathLike, workdir: str | os.PathLike, bin_dir: str | os.PathLike | None = None, update: bool = False
+) -> PageResult:
     """Run every block of the page in the (fresh, empty) directory workdir.
 
     ``bin_dir`` holds the wrapper commands (:func:`make_bin_dir`); by default
@@ -713,8 +789,7 @@ def run_page(path: str | os.PathLike, workdir: str | os.PathLike,
     workdir.mkdir(parents=True, exist_ok=True)
     if bin_dir is None:
         bin_dir = make_bin_dir(Path(tempfile.mkdtemp(prefix="doctest-md-bin-")))
-    state = PageState(workdir, workdir, make_env(bin_dir), {"__name__": "__main__"},
-                      [] if update else None)
+    state = PageState(workdir, workdir, make_env(bin_dir), {"__name__": "__main__"}, [] if update else None)
     ran = skipped = other = 0
     runnable = [b for b in blocks if b.kind]
     for block in blocks:
@@ -749,7 +824,7 @@ def _write_updates(page: Path, updates: list) -> None:
             old.pop()
         new = [ln.rstrip() for ln in _normalise(actual)]
         indent = re.match(r"^ *", lines[prompt - 1]).group(0)  # the prompt line's indentation
-        lines[first - 1:first - 1 + len(old)] = [indent + ln if ln else ln for ln in new]
+        lines[first - 1 : first - 1 + len(old)] = [indent + ln if ln else ln for ln in new]
     page.write_text("\n".join(lines), encoding="utf-8")
 
 

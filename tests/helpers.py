@@ -32,8 +32,9 @@ def tilt(v: np.ndarray, max_angle: float, rng: np.random.Generator) -> np.ndarra
     return v * np.cos(ang) + np.cross(a, v) * np.sin(ang)
 
 
-def random_instrument(rng: np.random.Generator, max_tilt_deg: float = 5.0,
-                      max_offset_mm: float = 50.0, base: Theodolite | None = None) -> Theodolite:
+def random_instrument(
+    rng: np.random.Generator, max_tilt_deg: float = 5.0, max_offset_mm: float = 50.0, base: Theodolite | None = None
+) -> Theodolite:
     """The paper's instrument with axis directions tilted and points moved at random."""
     base = base or Theodolite.paper()
     t = np.deg2rad(max_tilt_deg)
@@ -43,19 +44,24 @@ def random_instrument(rng: np.random.Generator, max_tilt_deg: float = 5.0,
         return p + d / np.linalg.norm(d) * rng.uniform(0, max_offset_mm)
 
     return Theodolite.from_axes(
-        tilt(base.vertical.direction, t, rng), move(base.vertical.point),
-        tilt(base.horizontal.direction, t, rng), move(base.horizontal.point),
-        tilt(base.laser.direction, t, rng), move(base.laser.point),
-        unit="mm", name="random")
+        tilt(base.vertical.direction, t, rng),
+        move(base.vertical.point),
+        tilt(base.horizontal.direction, t, rng),
+        move(base.horizontal.point),
+        tilt(base.laser.direction, t, rng),
+        move(base.laser.point),
+        unit="mm",
+        name="random",
+    )
 
 
 # ----------------------------------------------------------------------------- the command line
 def _call_main(argv) -> int | str:
     try:
         return main([str(a) for a in argv])
-    except SystemExit as exc:          # argparse
+    except SystemExit as exc:  # argparse
         return exc.code
-    except BaseException as exc:       # noqa: BLE001 - an escaping exception is the bug tested
+    except BaseException as exc:  # noqa: BLE001 - an escaping exception is the bug tested
         return f"escaped {type(exc).__name__}: {exc}"[:300]
 
 
@@ -109,7 +115,7 @@ ROOT = Path(__file__).resolve().parents[1]
 #: The entry point in a child that also reports how many bytes it read while ``main`` ran:
 #: ``rchar`` of ``/proc/self/io`` (every ``read``-like system call: files, devices, pipes)
 #: after minus before, written to the file named by the first argument.
-COUNTING_ENTRY = r'''
+COUNTING_ENTRY = r"""
 import sys
 def rchar():
     with open("/proc/self/io") as fh:
@@ -123,7 +129,7 @@ finally:
     with open(report, "w") as fh:
         fh.write(str(rchar() - before))
 sys.exit(rc)
-'''
+"""
 
 
 def child_env() -> dict:
@@ -132,17 +138,26 @@ def child_env() -> dict:
     return dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), *rest]))
 
 
-def run_counting_reads(argv, report: Path, *, as_limit: int | None = None,
-                       timeout: float = 120) -> tuple[int, str, int]:
+def run_counting_reads(
+    argv, report: Path, *, as_limit: int | None = None, timeout: float = 120
+) -> tuple[int, str, int]:
     """Run ``ntheo ARGV`` in a child (under ``RLIMIT_AS`` = ``as_limit`` bytes when given).
 
     Returns ``(exit code, stderr, bytes read while main ran)``; ``report`` is the scratch
     file the child writes the count to.  ``timeout`` only guards against a hang.
     """
+
     def limit():
         if as_limit:
             resource.setrlimit(resource.RLIMIT_AS, (as_limit, as_limit))
-    p = subprocess.run([sys.executable, "-c", COUNTING_ENTRY, str(report), *map(str, argv)],
-                       env=child_env(), preexec_fn=limit, stdout=subprocess.DEVNULL,
-                       stderr=subprocess.PIPE, timeout=timeout, check=False)
+
+    p = subprocess.run(
+        [sys.executable, "-c", COUNTING_ENTRY, str(report), *map(str, argv)],
+        env=child_env(),
+        preexec_fn=limit,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        timeout=timeout,
+        check=False,
+    )
     return p.returncode, p.stderr.decode("utf-8", "replace"), int(report.read_text())

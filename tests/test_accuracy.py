@@ -25,13 +25,15 @@ from ntheo_pin.errors import SolverError, line_of
 from ntheo_pin.viz.plots import plot_error_map
 
 # Targets at 2..9 m in different directions, away from the zenith singularity [mm].
-TARGETS_MM = np.array([
-    [2000.0, 1500.0, 3000.0],
-    [-4000.0, 2500.0, 1000.0],
-    [500.0, 8000.0, -2500.0],
-    [-1500.0, -1000.0, -6000.0],
-    [7000.0, 300.0, 0.0],
-])
+TARGETS_MM = np.array(
+    [
+        [2000.0, 1500.0, 3000.0],
+        [-4000.0, 2500.0, 1000.0],
+        [500.0, 8000.0, -2500.0],
+        [-1500.0, -1000.0, -6000.0],
+        [7000.0, 300.0, 0.0],
+    ]
+)
 
 
 def run(argv, capsys):
@@ -55,7 +57,7 @@ def test_paper_model_holds_the_papers_figures_and_converts_units():
     # uniform +-a -> sigma a / sqrt(3); exact arithmetic up to rounding (1e-15 relative)
     assert np.allclose(m.turntable_sigma(), 3.0 * math.pi / 648000 / math.sqrt(3), rtol=1e-15)
     assert np.isclose(m.point_sigma("tracker", 2.0), (7.5 + 6.0) * 1e-6 / math.sqrt(3), rtol=1e-15)
-    s = m.axis_sigma(1e-3)   # mm instrument: 15 um -> 0.015 mm; gaussian: sigma = value
+    s = m.axis_sigma(1e-3)  # mm instrument: 15 um -> 0.015 mm; gaussian: sigma = value
     assert np.isclose(s[10], 0.015, rtol=1e-15)
     assert np.isclose(s[8], 2.5e-6, rtol=1e-15)
 
@@ -77,21 +79,23 @@ def test_only_keeps_one_source():
         m.only("wind")
 
 
-@pytest.mark.parametrize(("text", "field", "words"), [
-    ('{"turntable": {"theta1_arcsec": 3}, "wind": 1}', "wind", "unknown key"),
-    ('{"tracker": {"a_um": 7.5, "c_um": 1}}', "tracker.c_um", "unknown key"),
-    ('{"axes": {"laser_axis": {"direction_urad": 1, "pointum": 2}}}', "axes.laser_axis.pointum",
-     "unknown key"),
-    ('{"tracker": {"a_um": -7.5}}', "tracker.a_um", ">= 0"),
-    ('{"axes": {"vertical_axis": {"point_um": -1e-9}}}', "axes.vertical_axis.point_um", ">= 0"),
-    ('{"turntable": {"theta2_arcsec": "3"}}', "turntable.theta2_arcsec", "must be a number"),
-    ('{"turntable": {"theta2_arcsec": true}}', "turntable.theta2_arcsec", "must be a number"),
-    ('{"psd": {"a_um": [1]}}', "psd.a_um", "must be a number"),
-    ('{"psd": {"a_um": NaN}}', "psd.a_um", "NaN"),
-    ('{"psd": {"distribution": "triangular"}}', "psd.distribution", "unknown distribution"),
-    ('{"tracker": 7.5}', "tracker", "JSON object"),
-    ('{"comment": 3}', "comment", "string"),
-])
+@pytest.mark.parametrize(
+    ("text", "field", "words"),
+    [
+        ('{"turntable": {"theta1_arcsec": 3}, "wind": 1}', "wind", "unknown key"),
+        ('{"tracker": {"a_um": 7.5, "c_um": 1}}', "tracker.c_um", "unknown key"),
+        ('{"axes": {"laser_axis": {"direction_urad": 1, "pointum": 2}}}', "axes.laser_axis.pointum", "unknown key"),
+        ('{"tracker": {"a_um": -7.5}}', "tracker.a_um", ">= 0"),
+        ('{"axes": {"vertical_axis": {"point_um": -1e-9}}}', "axes.vertical_axis.point_um", ">= 0"),
+        ('{"turntable": {"theta2_arcsec": "3"}}', "turntable.theta2_arcsec", "must be a number"),
+        ('{"turntable": {"theta2_arcsec": true}}', "turntable.theta2_arcsec", "must be a number"),
+        ('{"psd": {"a_um": [1]}}', "psd.a_um", "must be a number"),
+        ('{"psd": {"a_um": NaN}}', "psd.a_um", "NaN"),
+        ('{"psd": {"distribution": "triangular"}}', "psd.distribution", "unknown distribution"),
+        ('{"tracker": 7.5}', "tracker", "JSON object"),
+        ('{"comment": 3}', "comment", "string"),
+    ],
+)
 def test_bad_error_model_is_rejected_naming_field_and_file(tmp_path, text, field, words):
     p = write(tmp_path, "model.json", "\n" + text + "\n")
     with pytest.raises(ErrorModelError) as ei:
@@ -101,7 +105,7 @@ def test_bad_error_model_is_rejected_naming_field_and_file(tmp_path, text, field
     assert f"'{field}'" in msg
     assert str(p) in msg
     assert words in msg
-    assert ei.value.line == 2           # the text starts on line 2 of the file
+    assert ei.value.line == 2  # the text starts on line 2 of the file
 
 
 def test_invalid_json_and_top_level_type_are_rejected(tmp_path):
@@ -129,17 +133,20 @@ _LINE_TEXT = """{
 }"""
 
 
-@pytest.mark.parametrize(("path", "line"), [
-    ([], 1),                            # top level
-    (["tracker"], 3),
-    (["tracker", "a_um"], 4),
-    (["psd", "a_um"], 7),               # the second "a_um", not the tracker's
-    (["psd", "b.um"], 9),               # regex metacharacters are taken literally
-    (["psd", "distribution"], 6),
-    (["psd", "missing"], 6),            # missing key: the deepest present one
-    (["missing", "a_um"], 1),           # missing section: the top level
-    (["comment"], 2),
-])
+@pytest.mark.parametrize(
+    ("path", "line"),
+    [
+        ([], 1),  # top level
+        (["tracker"], 3),
+        (["tracker", "a_um"], 4),
+        (["psd", "a_um"], 7),  # the second "a_um", not the tracker's
+        (["psd", "b.um"], 9),  # regex metacharacters are taken literally
+        (["psd", "distribution"], 6),
+        (["psd", "missing"], 6),  # missing key: the deepest present one
+        (["missing", "a_um"], 1),  # missing section: the top level
+        (["comment"], 2),
+    ],
+)
 def test_line_of_finds_keys_and_falls_back_to_the_deepest_present(path, line):
     assert line_of(_LINE_TEXT, path) == line
     assert line_of(_LINE_TEXT, tuple(path)) == line
@@ -158,8 +165,10 @@ def test_top_level_error_model_error_gives_line_1(tmp_path):
 
 # ----------------------------------------------------------------------------- module layout
 def test_importing_the_package_and_errormap_does_not_import_matplotlib():
-    code = ("import sys, ntheo_pin, ntheo_pin.analysis.errormap, ntheo_pin.analysis.accuracy as a; "
-            "print(sorted(m for m in sys.modules if m.split('.')[0] == 'matplotlib'))")
+    code = (
+        "import sys, ntheo_pin, ntheo_pin.analysis.errormap, ntheo_pin.analysis.accuracy as a; "
+        "print(sorted(m for m in sys.modules if m.split('.')[0] == 'matplotlib'))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
 
@@ -205,8 +214,7 @@ def test_residual_derivatives_match_central_differences(theo):
                 rm = aim_residual(_shift_axis(theo, i, kind, n, -h), th, T)
                 fd = (rp - rm) / (2 * h)
                 scale = max(1.0, float(np.abs(fd).max()))
-                np.testing.assert_allclose(s.M_p[:, :, col], fd, atol=1e-8 * scale,
-                                           err_msg=f"axis {i} {kind} {j}")
+                np.testing.assert_allclose(s.M_p[:, :, col], fd, atol=1e-8 * scale, err_msg=f"axis {i} {kind} {j}")
 
 
 @pytest.mark.parametrize("theo", _instruments(), ids=["paper", "random"])
@@ -283,8 +291,8 @@ def test_vertical_axis_error_vanishes_at_theta1_zero():
     T = P + 5000.0 * V
     out = M.error_map(theo, ErrorModel.paper(), T)
     assert out["status"][0] == "ok"
-    assert out["miss_um_vertical_axis"][0] < 1e-6        # 1e-6 um: rounding only
-    assert out["miss_um_horizontal_axis"][0] > 10.0      # the other axis still matters
+    assert out["miss_um_vertical_axis"][0] < 1e-6  # 1e-6 um: rounding only
+    assert out["miss_um_horizontal_axis"][0] > 10.0  # the other axis still matters
 
 
 # ----------------------------------------------------------------------------- experiment
@@ -309,7 +317,8 @@ def test_experiment_with_the_papers_figures_is_of_the_order_of_table_3():
     # -> RMSE 3"/sqrt(3) = 0.0084 mrad; 100 samples give ~5 % scatter, 20 % band
     for i in (1, 2):
         assert rep["budget"]["turntable"][f"theta{i}_rmse_mrad"] == pytest.approx(
-            3 * math.pi / 648000 / math.sqrt(3) * 1e3, rel=0.2)
+            3 * math.pi / 648000 / math.sqrt(3) * 1e3, rel=0.2
+        )
     assert set(rep["budget"]) == set(SOURCES)
 
 
@@ -343,8 +352,9 @@ def test_plot_returns_png_with_masked_cells():
     v = np.linspace(0, 2, 4)
     vals = np.outer(v, u)
     vals[0, 0] = np.nan
-    png = plot_error_map(u, v, vals, quantity="miss_um", xlabel="x [mm]", ylabel="z [mm]",
-                         title="t", instrument_uv=(0.5, 1.0))
+    png = plot_error_map(
+        u, v, vals, quantity="miss_um", xlabel="x [mm]", ylabel="z [mm]", title="t", instrument_uv=(0.5, 1.0)
+    )
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
 
 
@@ -390,9 +400,25 @@ def test_cli_experiment_bad_targets_exit_2(capsys):
 
 def test_cli_error_map_writes_png_and_csv(tmp_path, capsys):
     png, out_csv = tmp_path / "map.png", tmp_path / "map.csv"
-    rc, out, err = run(["error-map", "--plane", "z=5000", "--resolution", "9", "7",
-                        "--mc-check", "2", "--mc-samples", "400", "-o", png, "--csv", out_csv],
-                       capsys)
+    rc, out, err = run(
+        [
+            "error-map",
+            "--plane",
+            "z=5000",
+            "--resolution",
+            "9",
+            "7",
+            "--mc-check",
+            "2",
+            "--mc-samples",
+            "400",
+            "-o",
+            png,
+            "--csv",
+            out_csv,
+        ],
+        capsys,
+    )
     assert rc == 0, err
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     rows = list(csv.DictReader(io.StringIO(out_csv.read_text())))
@@ -407,21 +433,23 @@ def test_cli_error_map_writes_png_and_csv(tmp_path, capsys):
 
 def test_cli_error_map_sphere_default(tmp_path, capsys):
     png = tmp_path / "s.png"
-    rc, out, err = run(["error-map", "--resolution", "12", "6", "--mc-check", "0", "-o", png],
-                       capsys)
+    rc, out, err = run(["error-map", "--resolution", "12", "6", "--mc-check", "0", "-o", png], capsys)
     assert rc == 0, err
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "sphere of radius 5000 mm" in out
 
 
-@pytest.mark.parametrize("extra", [
-    ["--plane", "w=3"],
-    ["--plane", "z=abc"],
-    ["--plane", "z=5000", "--extent", "1", "0", "0", "1"],
-    ["--plane", "z=5000", "--resolution", "1"],
-    ["--sphere", "-5"],
-    ["--error-model", "BAD"],
-])
+@pytest.mark.parametrize(
+    "extra",
+    [
+        ["--plane", "w=3"],
+        ["--plane", "z=abc"],
+        ["--plane", "z=5000", "--extent", "1", "0", "0", "1"],
+        ["--plane", "z=5000", "--resolution", "1"],
+        ["--sphere", "-5"],
+        ["--error-model", "BAD"],
+    ],
+)
 def test_cli_error_map_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, extra):
     bad = write(tmp_path, "bad.json", '{"axes": {"vertical_axis": {"direction_urad": -3}}}')
     extra = [str(bad) if x == "BAD" else x for x in extra]
@@ -443,12 +471,14 @@ def test_cli_error_map_missing_output_directory_exits_2(tmp_path, capsys):
 def _moved(theo, R, t):
     """theo after the rigid motion x -> R x + t (independent construction from the axes)."""
     ax = [theo.vertical, theo.horizontal, theo.laser]
-    return Theodolite.from_axes(*(v for a in ax for v in (R @ a.direction, R @ a.point + t)),
-                                unit=theo.unit, name=theo.name)
+    return Theodolite.from_axes(
+        *(v for a in ax for v in (R @ a.direction, R @ a.point + t)), unit=theo.unit, name=theo.name
+    )
 
 
 def _rotation(rotvec):
     from scipy.spatial.transform import Rotation
+
     return Rotation.from_rotvec(rotvec).as_matrix()
 
 
@@ -471,16 +501,20 @@ def test_line_foot_matches_least_squares_and_survives_near_parallel_lines():
 
 
 def _nearpar(angle):
-    return Theodolite.from_axes([0, 0, 1], [0, 0, 0], [angle, 0, 1], [0, 0, 10],
-                                [1, 0, 0.3], [0, 5, 10], unit="mm", name="qa")
+    return Theodolite.from_axes(
+        [0, 0, 1], [0, 0, 0], [angle, 0, 1], [0, 0, 10], [1, 0, 0.3], [0, 5, 10], unit="mm", name="qa"
+    )
 
 
 def test_nearly_parallel_axes_raise_a_clear_instrument_error():
     from ntheo_pin.errors import InstrumentError
-    theo = _nearpar(1e-8)                          # the QA file nearpar_1e-08.json
-    for call in (lambda: PAPER.simulate_experiment(theo, ErrorModel.paper(), 5),
-                 lambda: M.error_map(theo, ErrorModel.paper(), TARGETS_MM),
-                 lambda: A.distance_m(theo, TARGETS_MM)):
+
+    theo = _nearpar(1e-8)  # the QA file nearpar_1e-08.json
+    for call in (
+        lambda: PAPER.simulate_experiment(theo, ErrorModel.paper(), 5),
+        lambda: M.error_map(theo, ErrorModel.paper(), TARGETS_MM),
+        lambda: A.distance_m(theo, TARGETS_MM),
+    ):
         with pytest.raises(InstrumentError, match="parallel") as ei:
             call()
         assert ei.value.field == "horizontal_axis.direction"
@@ -496,8 +530,7 @@ def test_cli_nearly_parallel_axes_exit_2_without_traceback(tmp_path, capsys):
     assert "parallel" in err
     assert "Traceback" not in err
     png = tmp_path / "np.png"
-    rc, out, err = run(["error-map", "--instrument", inst, "-o", png, "--resolution", "5",
-                        "--mc-check", "0"], capsys)
+    rc, out, err = run(["error-map", "--instrument", inst, "-o", png, "--resolution", "5", "--mc-check", "0"], capsys)
     assert rc == 2
     assert "parallel" in err
     assert "Traceback" not in err
@@ -542,7 +575,7 @@ def test_tracker_distance_is_measured_from_the_instrument_centre():
     theo = _moved(Theodolite.paper(), np.eye(3), np.array([0.0, 0.0, 2e4]))
     model = ErrorModel(tracker_a_um=0.0, tracker_b_um_per_m=10.0, tracker_distribution="gaussian")
     T = TARGETS_MM[:1] + [0.0, 0.0, 2e4]
-    C = theo.horizontal.point              # paper: horizontal axis through 0 meets the vertical
+    C = theo.horizontal.point  # paper: horizontal axis through 0 meets the vertical
     d_m = np.linalg.norm(T[0] - C) * 1e-3  # within 0.081 mm of the vertical axis
     s = A.sensitivities(theo, theo.aim(T).theta, T)
     G = s.J_pinv[0] @ s.M_T[0]
@@ -556,8 +589,9 @@ HLASER = dict(v1=[0, 0, 1], p1=[0, 0, 0], v2=[1, 0, 0], p2=[0, 0, 0], vl=[0, 1, 
 
 def _hlaser():
     h = HLASER
-    return Theodolite.from_axes(h["v1"], h["p1"], h["v2"], h["p2"], h["vl"], h["pl"],
-                                unit="mm", name="horizontal-laser")
+    return Theodolite.from_axes(
+        h["v1"], h["p1"], h["v2"], h["p2"], h["vl"], h["pl"], unit="mm", name="horizontal-laser"
+    )
 
 
 def test_experiment_on_a_horizontal_laser_compares_angles_on_the_same_branch():
@@ -565,7 +599,7 @@ def test_experiment_on_a_horizontal_laser_compares_angles_on_the_same_branch():
     theo = _hlaser()
     r0 = PAPER.simulate_experiment(theo, ErrorModel.zero(), 100, seed=0)
     assert np.all(r0.status == "ok")
-    assert np.abs(r0.error_mrad).max() <= 1e-12          # a few ulp, as for the paper
+    assert np.abs(r0.error_mrad).max() <= 1e-12  # a few ulp, as for the paper
     r = PAPER.simulate_experiment(theo, ErrorModel.paper(), 100, seed=0)
     assert np.all(r.status == "ok")
     st = r.stats()
@@ -604,7 +638,7 @@ def test_solve_rows_flags_back_solutions_and_jumps_and_solve_params_raises():
     # where accepted it is a true solution (residual ~0, in front): independent check
     r = aim_residual(theo, sol[ok], TARGETS_MM[ok])
     assert np.abs(r).max() < 1e-6
-    _, st = A.solve_rows(prm, TARGETS_MM, th + 1e-4)     # near start: ok, same branch
+    _, st = A.solve_rows(prm, TARGETS_MM, th + 1e-4)  # near start: ok, same branch
     assert np.all(st == "ok")
 
 

@@ -12,14 +12,18 @@ from ntheo_pin.core.kinematics import wrap_angle
 
 def _own_check(theo, theta, T):
     """Range and perpendicular miss from a direct construction (rotation matrices)."""
+
     def rot(w, t):
         W = np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
         return np.eye(3) + np.sin(t) * W + (1 - np.cos(t)) * W @ W
+
     out = []
     for (t1, t2), x in zip(theta, T, strict=True):
         R1, R2 = rot(theo.vertical.direction, t1), rot(theo.horizontal.direction, t2)
-        p = R1 @ (R2 @ (theo.laser.point - theo.horizontal.point) + theo.horizontal.point
-                  - theo.vertical.point) + theo.vertical.point
+        p = (
+            R1 @ (R2 @ (theo.laser.point - theo.horizontal.point) + theo.horizontal.point - theo.vertical.point)
+            + theo.vertical.point
+        )
         v = R1 @ R2 @ theo.laser.direction
         d = x - p
         out.append((d @ v, np.linalg.norm(np.cross(d, v))))

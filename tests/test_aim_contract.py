@@ -41,10 +41,16 @@ CASES = [
 def limited(tmp_path_factory) -> tuple[Theodolite, ChainAimer]:
     """The paper's instrument with tilt limits that cut into both faces, and its URDF chain."""
     base = Theodolite.paper()
-    theo = Theodolite.from_axes(base.vertical.direction, base.vertical.point,
-                                base.horizontal.direction, base.horizontal.point,
-                                base.laser.direction, base.laser.point,
-                                name="limited", horizontal_limits=(0.6, 3.6))
+    theo = Theodolite.from_axes(
+        base.vertical.direction,
+        base.vertical.point,
+        base.horizontal.direction,
+        base.horizontal.point,
+        base.laser.direction,
+        base.laser.point,
+        name="limited",
+        horizontal_limits=(0.6, 3.6),
+    )
     path = tmp_path_factory.mktemp("contract") / "limited.urdf"
     theo.to_urdf(path)
     return theo, ChainAimer.from_urdf(path, joints=("vertical", "horizontal"), frame="laser")
@@ -63,12 +69,11 @@ def _outcome(call):
 def test_both_forms_accept_and_refuse_alike(limited, options, message):
     theo, chain = limited
     face, method, face_rule, verify = options
-    chain_method = "exact" if method is None else method   # the chain's default spelt out
+    chain_method = "exact" if method is None else method  # the chain's default spelt out
     instrument = _outcome(lambda: theo.aim(T_MM, face, method, face_rule=face_rule))
     function = _outcome(lambda: aim(theo, T_MM, face, method, face_rule=face_rule))
-    chained = _outcome(lambda: chain.aim(T_MM * 1e-3, face, method=chain_method, face_rule=face_rule,
-                                         verify=verify))
-    if verify == "poe":   # the instrument form has no verify: only the chain sees a bad one
+    chained = _outcome(lambda: chain.aim(T_MM * 1e-3, face, method=chain_method, face_rule=face_rule, verify=verify))
+    if verify == "poe":  # the instrument form has no verify: only the chain sees a bad one
         assert instrument == function == chained == message
     else:
         assert chained == message
@@ -83,11 +88,14 @@ def test_chain_method_none_is_the_default(limited):
     np.testing.assert_array_equal(a.theta, b.theta)
 
 
-@pytest.mark.parametrize(("face", "message"), [
-    (1.0, "face must be 1, 2 or 'all', got 1.0"),
-    ("all", "face='all' needs method='exact'"),
-    (5, "face must be 1, 2 or 'all', got 5"),
-])
+@pytest.mark.parametrize(
+    ("face", "message"),
+    [
+        (1.0, "face must be 1, 2 or 'all', got 1.0"),
+        ("all", "face='all' needs method='exact'"),
+        (5, "face must be 1, 2 or 'all', got 5"),
+    ],
+)
 def test_method_functions_and_look_at_give_the_same_messages(limited, face, message):
     theo, chain = limited
     with pytest.raises(SolverError) as lin:
@@ -104,8 +112,17 @@ def test_method_functions_and_look_at_give_the_same_messages(limited, face, mess
 
 def test_aim_result_method_defaults_to_exact():
     z = np.zeros(0)
-    res = AimResult(theta=np.zeros((0, 2)), residual=z, range=z, iterations=z, status=z, face=z,
-                    index=z, axis_distance=z, targets=np.zeros((0, 3)))
+    res = AimResult(
+        theta=np.zeros((0, 2)),
+        residual=z,
+        range=z,
+        iterations=z,
+        status=z,
+        face=z,
+        index=z,
+        axis_distance=z,
+        targets=np.zeros((0, 3)),
+    )
     assert res.method == "exact"
 
 
@@ -128,7 +145,7 @@ def test_face_rule_is_the_same_on_instrument_and_chain(limited, method, face, fa
     assert a.status.tolist() == b.status.tolist()
     np.testing.assert_array_equal(a.face, b.face)
     ok = a.ok
-    assert 0 < ok.sum() < len(T)       # the limits cut: both outcomes are tested
+    assert 0 < ok.sum() < len(T)  # the limits cut: both outcomes are tested
     assert np.abs(wrap_angle(a.theta[ok] - b.theta[ok])).max() <= 1e-9
     lo, hi = theo.horizontal_limits
     assert np.all((b.theta[:, 1] >= lo - 1e-12) & (b.theta[:, 1] <= hi + 1e-12))
@@ -139,7 +156,7 @@ def test_face_rule_is_the_same_on_instrument_and_chain(limited, method, face, fa
     assert np.all(b.pointing_error[bad] > 0)
     if face_rule == "strict":
         assert np.all(a.face[ok] == face)
-    elif face == 2:     # the limits (0.6, 3.6) lie mostly on face 1: rows move there
+    elif face == 2:  # the limits (0.6, 3.6) lie mostly on face 1: rows move there
         assert set(a.face[ok].tolist()) == {1, 2}
 
 
@@ -189,6 +206,7 @@ def test_face_all_is_the_same_on_instrument_and_chain(limited):
 
 def test_cli_says_the_face_all_refusal_in_option_words(tmp_path, capsys):
     from ntheo_pin.cli.main import main
+
     csv = tmp_path / "t.csv"
     csv.write_text("x,y,z\n2000.0,1500.0,3000.0\n")
     rc = main(["aim", str(csv), "--face", "all", "--method", "linear"])
@@ -200,6 +218,7 @@ def test_cli_says_the_face_all_refusal_in_option_words(tmp_path, capsys):
 
 def test_cli_words_only_rewrites_the_python_phrases():
     from ntheo_pin.cli.common import CLI_WORDS, cli_words
+
     for python, cli in CLI_WORDS:
         assert cli_words(f"x: {python}") == f"x: {cli}"
         assert "=" not in cli
@@ -210,8 +229,10 @@ def test_view_summary_names_the_faces_of_the_rows():
     from types import SimpleNamespace
 
     from ntheo_pin.cli.view import faces_text
+
     def res(faces, statuses):
         return SimpleNamespace(face=np.array(faces), status=np.array(statuses))
-    assert faces_text(res([2, 2, 2, 2], ["ok"] * 4)) == "face 2"        # TIAGo's head, asked face 1
+
+    assert faces_text(res([2, 2, 2, 2], ["ok"] * 4)) == "face 2"  # TIAGo's head, asked face 1
     assert faces_text(res([1, 2, 0], ["ok", "ok", "unreachable"])) == "faces 1 and 2"
     assert faces_text(res([0], ["out_of_limits"])) == "no face"

@@ -24,8 +24,12 @@ def test_api_reference_builds_without_problems(tmp_path, capsys):
     assert mod.main(["-o", str(tmp_path / "api")]) == 0, capsys.readouterr().out
     out = capsys.readouterr().out
     assert "0 problem(s)" in out
-    for page in ("ntheo_pin.html", "ntheo_pin/theodolite.html", "ntheo_pin/solve/exact.html",
-                 "ntheo_pin/cli/examples.html"):
+    for page in (
+        "ntheo_pin.html",
+        "ntheo_pin/theodolite.html",
+        "ntheo_pin/solve/exact.html",
+        "ntheo_pin/cli/examples.html",
+    ):
         assert (tmp_path / "api" / page).is_file(), page
     assert "_kernels" not in {p.stem for p in (tmp_path / "api").rglob("*.html")}
 

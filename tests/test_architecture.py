@@ -19,8 +19,19 @@ PKG = pathlib.Path(ntheo_pin.__file__).parent
 
 #: Layers, bottom first (``a|b``: two modules in one layer): a module may import its own
 #: layer and the ones below it.
-LAYERS = ["errors|lazy|numba_setup", "core", "files", "solve", "robot", "theodolite|pink", "track", "analysis",
-          "viz", "cli", "__init__"]
+LAYERS = [
+    "errors|lazy|numba_setup",
+    "core",
+    "files",
+    "solve",
+    "robot",
+    "theodolite|pink",
+    "track",
+    "analysis",
+    "viz",
+    "cli",
+    "__init__",
+]
 
 #: Functions longer than this many lines (body without the docstring) need a reason.
 MAX_FUNCTION_LINES = 80
@@ -50,7 +61,7 @@ def _resolve(module: str, node: ast.ImportFrom) -> list[str]:
         base = module.split(".")
         if not _is_package(module):
             base = base[:-1]
-        base = base[:len(base) - (node.level - 1)]
+        base = base[: len(base) - (node.level - 1)]
         target = ".".join(base + ([node.module] if node.module else []))
     else:
         target = node.module or ""
@@ -124,7 +135,7 @@ def test_no_import_cycles():
         stack.append(m)
         for d in sorted(RUNTIME_GRAPH[m]):
             if state.get(d) == 1:
-                cycles.append(stack[stack.index(d):] + [d])
+                cycles.append(stack[stack.index(d) :] + [d])
             elif d not in state:
                 visit(d)
         stack.pop()
@@ -137,8 +148,12 @@ def test_no_import_cycles():
 
 
 def test_lower_layers_never_import_higher_ones():
-    bad = [f"{m} (layer {LAYERS[_layer(m)]}) imports {d} (layer {LAYERS[_layer(d)]})"
-           for m, deps in GRAPH.items() for d in deps if _layer(d) > _layer(m)]
+    bad = [
+        f"{m} (layer {LAYERS[_layer(m)]}) imports {d} (layer {LAYERS[_layer(d)]})"
+        for m, deps in GRAPH.items()
+        for d in deps
+        if _layer(d) > _layer(m)
+    ]
     assert not bad, "\n".join(sorted(bad))
 
 
@@ -165,8 +180,7 @@ def test_no_private_name_crosses_a_module_boundary():
 def _body_lines(node: ast.FunctionDef | ast.AsyncFunctionDef) -> int:
     body = node.body
     first = body[0]
-    if (isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant)
-            and isinstance(first.value.value, str)):
+    if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant) and isinstance(first.value.value, str):
         if len(body) == 1:
             return 0
         first = body[1]
@@ -198,8 +212,9 @@ def test_public_names_of_the_top_level_still_work(name):
 
 def test_the_version_is_declared_once_and_read_from_the_metadata():
     from importlib.metadata import version
+
     assert ntheo_pin.__version__ == version("ntheo_pin")
-    assert "__version__ = \"" not in (PKG / "__init__.py").read_text()
+    assert '__version__ = "' not in (PKG / "__init__.py").read_text()
 
 
 def test_typed_marker_ships():
@@ -209,7 +224,7 @@ def test_typed_marker_ships():
 #: Modules outside ``ntheo_pin/files/`` allowed to open files, each with its reason.
 FILE_READ_EXCEPTIONS = {
     "ntheo_pin.numba_setup": "layer 0, below files/: hashes the package's own kernel sources "
-                             "to name the numba cache folder, before numba is imported",
+    "to name the numba cache folder, before numba is imported",
 }
 _NUMPY_READERS = {"load", "fromfile", "loadtxt", "genfromtxt", "memmap"}
 
@@ -230,18 +245,31 @@ def _file_reads(tree: ast.AST) -> list[tuple[int, str]]:
             elif owner in ("np", "numpy") and f.attr in _NUMPY_READERS:
                 found.append((node.lineno, f"{owner}.{f.attr}("))
             elif f.attr in ("open", "fdopen"):
-                devnull = (owner == "os" and node.args and isinstance(node.args[0], ast.Attribute)
-                           and node.args[0].attr == "devnull")   # /dev/null, to fill a closed fd
+                devnull = (
+                    owner == "os"
+                    and node.args
+                    and isinstance(node.args[0], ast.Attribute)
+                    and node.args[0].attr == "devnull"
+                )  # /dev/null, to fill a closed fd
                 if not devnull:
                     found.append((node.lineno, f"{owner or '...'}.{f.attr}("))
     return found
 
 
 def test_the_file_read_scan_finds_each_kind_of_read():
-    src = ("open(p)\nnp.load(p)\nnumpy.fromfile(p)\npathlib.Path(p).read_bytes()\nx.read_text()\n"
-           "io.open(p)\nos.open(p, 0)\nos.open(os.devnull, os.O_RDWR)\nnp.frombuffer(b)\n")
+    src = (
+        "open(p)\nnp.load(p)\nnumpy.fromfile(p)\npathlib.Path(p).read_bytes()\nx.read_text()\n"
+        "io.open(p)\nos.open(p, 0)\nos.open(os.devnull, os.O_RDWR)\nnp.frombuffer(b)\n"
+    )
     assert [c for _, c in _file_reads(ast.parse(src))] == [
-        "open(", "np.load(", "numpy.fromfile(", ".read_bytes(", ".read_text(", "io.open(", "os.open("]
+        "open(",
+        "np.load(",
+        "numpy.fromfile(",
+        ".read_bytes(",
+        ".read_text(",
+        "io.open(",
+        "os.open(",
+    ]
 
 
 def test_only_the_files_layer_opens_files():
@@ -276,13 +304,13 @@ def _solver_literals() -> tuple[list[str], list[str]]:
             if not isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
                 continue
             for node in (n for stmt in fn.body for n in ast.walk(stmt)):
-                if isinstance(node, ast.Constant) and type(node.value) is float and name.startswith(
-                        "ntheo_pin.solve"):
+                if isinstance(node, ast.Constant) and type(node.value) is float and name.startswith("ntheo_pin.solve"):
                     v = node.value
                     if v == v and not (abs(v) < 1e15 and v == int(v)) and abs(v) not in _ARITHMETIC_FRACTIONS:
                         floats.append(f"{name}:{node.lineno} {v!r}")
-                if isinstance(node, ast.Subscript) and (getattr(node.value, "id", None) == "prm"
-                                                        or getattr(node.value, "attr", None) == "prm"):
+                if isinstance(node, ast.Subscript) and (
+                    getattr(node.value, "id", None) == "prm" or getattr(node.value, "attr", None) == "prm"
+                ):
                     s = node.slice
                     parts = [s.lower, s.upper] if isinstance(s, ast.Slice) else [s]
                     if any(isinstance(p, ast.Constant) and type(p.value) is int for p in parts):
@@ -309,13 +337,15 @@ def test_kernel_modules_stay_small_and_the_package_file_imports_no_numba():
     kernels = PKG / "solve" / "kernels"
     sizes = {p.name: len(p.read_text(encoding="utf-8").splitlines()) for p in kernels.glob("*.py")}
     assert max(sizes.values()) <= 800, sizes
-    for name in ("__init__.py", "layout.py"):     # numba-free: the numpy modules import these
+    for name in ("__init__.py", "layout.py"):  # numba-free: the numpy modules import these
         mods = set()
         for node in ast.walk(ast.parse((kernels / name).read_text(encoding="utf-8"))):
             if isinstance(node, ast.Import):
                 mods.update(a.name for a in node.names)
             elif isinstance(node, ast.ImportFrom):
                 mods.add("." * node.level + (node.module or ""))
-        numba_free = {"..result", "...errors"}        # relative imports that load no kernel
-        assert not any(m.split(".")[0] == "numba" or m.startswith(".") and m not in numba_free
-                       for m in mods), (name, mods)
+        numba_free = {"..result", "...errors"}  # relative imports that load no kernel
+        assert not any(m.split(".")[0] == "numba" or m.startswith(".") and m not in numba_free for m in mods), (
+            name,
+            mods,
+        )

@@ -45,9 +45,23 @@ def test_interval_boundaries_octants_and_small_angles():
 
 
 def test_zeros_infinities_nan_and_extremes_follow_the_c_library():
-    cases = [(0.0, 1.0), (-0.0, 1.0), (0.0, -1.0), (-0.0, -1.0), (1.0, 0.0), (-1.0, -0.0), (0.0, 0.0),
-             (-0.0, -0.0), (math.inf, 1.0), (1.0, -math.inf), (math.inf, -math.inf), (1e-310, 1.0),
-             (1.0, -1e-320), (1e308, 1e-308), (-1e308, 1e308)]
+    cases = [
+        (0.0, 1.0),
+        (-0.0, 1.0),
+        (0.0, -1.0),
+        (-0.0, -1.0),
+        (1.0, 0.0),
+        (-1.0, -0.0),
+        (0.0, 0.0),
+        (-0.0, -0.0),
+        (math.inf, 1.0),
+        (1.0, -math.inf),
+        (math.inf, -math.inf),
+        (1e-310, 1.0),
+        (1.0, -1e-320),
+        (1e308, 1e-308),
+        (-1e308, 1e308),
+    ]
     for y, x in cases:
         a, b = atan2(y, x), math.atan2(y, x)
         assert a == b, (y, x)

@@ -22,8 +22,7 @@ def test_bench_quick_prints_the_table(capsys):
     rc = load().main(["--quick", "-n", "300", "--pin-subset", "5", "--no-cli"])
     out = capsys.readouterr().out
     assert rc == 0
-    for label in ("exact (theo.aim)", "exact numpy backend", "linear (eq. 24)", "pinocchio loop",
-                  "ikpy"):
+    for label in ("exact (theo.aim)", "exact numpy backend", "linear (eq. 24)", "pinocchio loop", "ikpy"):
         assert sum(ln[8:30].strip() == label for ln in out.splitlines()) == 2, label
     # fixed-width table: method [8:30], targets [30:40], failures [75:85]
     rows = [ln for ln in out.splitlines() if ln.startswith(("table2", "random"))]
@@ -38,6 +37,7 @@ def test_bench_quick_prints_the_table(capsys):
 def test_pinocchio_loop_matches_exact(paper):
     bench = load()
     from ntheo_pin.robot.model import InstrumentModel
+
     T, th = bench.random_targets(paper, 8, seed=3)
     im = InstrumentModel.from_theodolite(paper)
     pth, pst = bench.pinocchio_loop(paper, im, T)
@@ -82,7 +82,5 @@ def test_bench_sweep_prints_every_instrument_and_target_set(capsys):
         assert float(r[-1].rstrip("%")) > 50.0, r
     # the skewed instruments are what they say: axes sin(tilt) from orthogonal, points offset apart
     theo = sweep.skewed(20.0, 300.0)
-    assert abs(theo.vertical.direction @ theo.horizontal.direction) == pytest.approx(np.sin(np.deg2rad(20.0)),
-                                                                                    rel=0.02)
-    assert np.linalg.norm(theo.horizontal.point - sweep.skewed(0.0, 0.0).horizontal.point) == \
-        pytest.approx(300.0)
+    assert abs(theo.vertical.direction @ theo.horizontal.direction) == pytest.approx(np.sin(np.deg2rad(20.0)), rel=0.02)
+    assert np.linalg.norm(theo.horizontal.point - sweep.skewed(0.0, 0.0).horizontal.point) == pytest.approx(300.0)

@@ -49,8 +49,9 @@ def beam(theo: Theodolite, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def to_tracker(theo: Theodolite, R: np.ndarray, t: np.ndarray) -> Theodolite:
     """The instrument seen in a tracker frame: x_tracker = R x + t."""
     ax = [theo.vertical, theo.horizontal, theo.laser]
-    return Theodolite.from_axes(*(v for a in ax for v in (R @ a.direction, R @ a.point + t)),
-                                unit=theo.unit, name="true")
+    return Theodolite.from_axes(
+        *(v for a in ax for v in (R @ a.direction, R @ a.point + t)), unit=theo.unit, name="true"
+    )
 
 
 def true_instrument(seed: int) -> Theodolite:
@@ -63,8 +64,7 @@ def true_instrument(seed: int) -> Theodolite:
 
 def observations(theo, rng, n_poses=24, n_points=4, sigma=0.0, theta2_range=(0.3, 2.8)):
     """Random poses; points on the beam 2-10 m from P, plus isotropic noise [mm]."""
-    th = np.stack([rng.uniform(-np.pi, np.pi, n_poses),
-                   rng.uniform(*theta2_range, n_poses)], axis=1)
+    th = np.stack([rng.uniform(-np.pi, np.pi, n_poses), rng.uniform(*theta2_range, n_poses)], axis=1)
     s = rng.uniform(2000.0, 10000.0, (n_poses, n_points))
     P, V = beam(theo, th)
     X = P[:, None] + s[..., None] * V[:, None]
@@ -79,8 +79,9 @@ def lines_of(theo):
 def line_errors(est: Theodolite, true: Theodolite):
     """Per axis: angle between directions [rad], distance of est's point from the true line."""
     out = []
-    for a, b in zip((est.vertical, est.horizontal, est.laser),
-                    (true.vertical, true.horizontal, true.laser), strict=True):
+    for a, b in zip(
+        (est.vertical, est.horizontal, est.laser), (true.vertical, true.horizontal, true.laser), strict=True
+    ):
         ang = np.arctan2(np.linalg.norm(np.cross(a.direction, b.direction)), a.direction @ b.direction)
         off = np.linalg.norm(np.cross(a.point - b.point, b.direction))
         out.append((float(ang), float(off)))
@@ -90,9 +91,13 @@ def line_errors(est: Theodolite, true: Theodolite):
 def true_parameters(res, true: Theodolite) -> np.ndarray:
     """The 12 parameters (first order) that take the estimate to the truth, in the estimate's bases."""
     delta = np.empty(N_PARAMS)
-    for k, (e, t) in enumerate(zip((res.instrument.vertical, res.instrument.horizontal,
-                                    res.instrument.laser),
-                                   (true.vertical, true.horizontal, true.laser), strict=True)):
+    for k, (e, t) in enumerate(
+        zip(
+            (res.instrument.vertical, res.instrument.horizontal, res.instrument.laser),
+            (true.vertical, true.horizontal, true.laser),
+            strict=True,
+        )
+    ):
         e1, e2 = res.basis[k]
         delta[4 * k] = t.direction @ e1
         delta[4 * k + 1] = t.direction @ e2
@@ -123,8 +128,9 @@ def test_analytic_jacobian_matches_central_differences():
         rm, _ = residuals_and_jacobian(apply_update(lines, -e), th, X)
         fd = (rp - rm) / (2 * h)
         # central differences: truncation O(h^2) and rounding ~1e-12/h relative to |J| ~ 1e4
-        np.testing.assert_allclose(J[:, :, i], fd, rtol=0, atol=1e-6 * np.abs(J[:, :, i]).max() + 1e-8,
-                                   err_msg=PARAM_NAMES[i])
+        np.testing.assert_allclose(
+            J[:, :, i], fd, rtol=0, atol=1e-6 * np.abs(J[:, :, i]).max() + 1e-8, err_msg=PARAM_NAMES[i]
+        )
 
 
 def test_single_angle_value_leaves_four_null_directions():
@@ -157,9 +163,9 @@ def test_noise_free_calibration_recovers_the_lines_to_1e_9():
         assert res.converged
         assert res.warnings == []
         for ang, off in line_errors(res.instrument, true):
-            assert ang < 1e-9   # [rad]
-            assert off < 1e-9   # [mm] (stricter than 1e-9 m)
-        assert res.max < 1e-9   # [mm]
+            assert ang < 1e-9  # [rad]
+            assert off < 1e-9  # [mm] (stricter than 1e-9 m)
+        assert res.max < 1e-9  # [mm]
 
 
 # Each 3-sigma comparison below fails with probability 0.27% for a correct covariance
@@ -390,8 +396,7 @@ def _bad_case(tmp_path, kind):
     raise AssertionError(kind)
 
 
-@pytest.mark.parametrize("kind", ["few_poses", "single_theta2", "nan_row", "missing_column",
-                                  "short_row"])
+@pytest.mark.parametrize("kind", ["few_poses", "single_theta2", "nan_row", "missing_column", "short_row"])
 def test_cli_bad_input_exit_2_and_nothing_written(tmp_path, capsys, kind):
     obs, needle = _bad_case(tmp_path, kind)
     out, rep = tmp_path / "cal.json", tmp_path / "rep.json"
@@ -409,6 +414,7 @@ def test_cli_bad_input_exit_2_and_nothing_written(tmp_path, capsys, kind):
 def _load_script():
     import importlib.util
     from pathlib import Path
+
     path = Path(__file__).resolve().parent.parent / "scripts" / "make_calibration_example.py"
     spec = importlib.util.spec_from_file_location("make_calibration_example", path)
     mod = importlib.util.module_from_spec(spec)
@@ -418,6 +424,7 @@ def _load_script():
 
 def test_example_script_reproduces_docs_example_and_the_walk_through_works(tmp_path, capsys):
     from ntheo_pin.files.tables import read_table
+
     mod, docs = _load_script()
     assert mod.main(["--out", str(tmp_path)]) == 0
     # the checked-in example is what the script writes (values, not bytes: libm may differ
@@ -439,8 +446,7 @@ def test_example_script_reproduces_docs_example_and_the_walk_through_works(tmp_p
             assert ang < 20e-6
     st = ["--station", str(tmp_path / "A.json"), "--station", str(tmp_path / "B.json")]
     assert main(["guide", str(tmp_path / "nominal.csv"), *st, "-o", str(tmp_path / "aim.csv")]) == 0
-    assert main(["intersect", str(tmp_path / "measured_angles.csv"), *st,
-                 "-o", str(tmp_path / "points.csv")]) == 0
+    assert main(["intersect", str(tmp_path / "measured_angles.csv"), *st, "-o", str(tmp_path / "points.csv")]) == 0
     capsys.readouterr()
     got = read_table(tmp_path / "points.csv", ["x", "y", "z", "std"])
     act = read_table(tmp_path / "actual.csv", ["x", "y", "z"])
@@ -462,7 +468,8 @@ def close_observations(theo, rng, n_poses=24, near=200.0, spread=2.0):
 
 def test_pose_spread_is_span_along_beam_over_distance_from_the_centre():
     from ntheo_pin.analysis.calibration import pose_spread
-    theo = Theodolite.paper()                          # C = origin to 1e-4 mm (Table 1)
+
+    theo = Theodolite.paper()  # C = origin to 1e-4 mm (Table 1)
     th = np.array([[0.3, 1.0], [0.3, 1.0], [-1.0, 2.0], [-1.0, 2.0], [-1.0, 2.0], [2.0, 0.5]])
     P, V = beam(theo, th)
     s = np.array([1000.0, 3000.0, 2000.0, 2500.0, 6000.0, 4000.0])
@@ -499,6 +506,7 @@ def test_points_close_together_on_each_beam_warn_even_when_converged(tmp_path, c
 
 def test_chi2_quantile_matches_scipy():
     from ntheo_pin.analysis.calibration import chi2_quantile
+
     for dof in (12, 36, 180, 2000):
         for p, tol in ((1e-3, 0.05), (0.5, 2e-3), (0.999, 5e-3)):
             # Wilson-Hilferty: worst in the lower tail at small dof (4.3 % at dof 12)

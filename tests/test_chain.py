@@ -71,8 +71,9 @@ def _in_limit_angles(rng, n, margin=1e-6):
     return rng.uniform(lo, hi, (n, 2))
 
 
-@pytest.mark.parametrize(("frame", "axis", "vec"), [("camera_link", "x", [1, 0, 0]),
-                                            ("camera_optical_frame", "z", [0, 0, 1])])
+@pytest.mark.parametrize(
+    ("frame", "axis", "vec"), [("camera_link", "x", [1, 0, 0]), ("camera_optical_frame", "z", [0, 0, 1])]
+)
 def test_hand_written_head_reaches_every_reachable_in_limit_target(frame, axis, vec):
     q0 = {"torso_lift": 0.12, "arm_joint": 0.5}
     fk = IndependentFK(PAN_TILT, frame, vec, q0)
@@ -101,8 +102,7 @@ def test_hand_written_head_reports_out_of_limits_and_no_in_limit_solution_exists
     rng = np.random.default_rng(8)
     n = 12
     # pan beyond its limits (behind the robot), or tilt looking up past -0.9 rad
-    pan_out = np.column_stack([rng.choice([-1, 1], n) * rng.uniform(2.8, np.pi, n),
-                               rng.uniform(-0.8, 1.1, n)])
+    pan_out = np.column_stack([rng.choice([-1, 1], n) * rng.uniform(2.8, np.pi, n), rng.uniform(-0.8, 1.1, n)])
     tilt_out = np.column_stack([rng.uniform(-2.4, 2.4, n), rng.uniform(-1.5, -1.05, n)])
     theta = np.vstack([pan_out, tilt_out])
     P, V = fk.ray(theta)
@@ -113,8 +113,9 @@ def test_hand_written_head_reports_out_of_limits_and_no_in_limit_solution_exists
     # yourdfpy (checked against Pinocchio below).  Grid step 0.02 rad: a node lies within
     # 0.01 rad per joint of any in-limit pose; the angle changes by at most (1 + lever 0.25 m /
     # distance >= 0.8 m) per rad per joint, i.e. < 0.03 rad, so a minimum > 0.05 rad proves it.
-    lines = Theodolite.from_urdf(PAN_TILT, vertical_joint=JOINTS[0], horizontal_joint=JOINTS[1],
-                                 laser_frame="camera_link", unit="m")
+    lines = Theodolite.from_urdf(
+        PAN_TILT, vertical_joint=JOINTS[0], horizontal_joint=JOINTS[1], laser_frame="camera_link", unit="m"
+    )
     chk = np.random.default_rng(1).uniform(-1, 1, (10, 2))
     Pl, Vl = lines.forward(chk)
     Pf, Vf = fk.ray(chk)
@@ -134,8 +135,7 @@ def test_hand_written_head_reports_out_of_limits_and_no_in_limit_solution_exists
     grid_min = []
     for t in T:
         D = t - Pg
-        grid_min.append(np.arctan2(np.linalg.norm(np.cross(D, Vg), axis=1),
-                                   np.einsum("ij,ij->i", D, Vg)).min())
+        grid_min.append(np.arctan2(np.linalg.norm(np.cross(D, Vg), axis=1), np.einsum("ij,ij->i", D, Vg)).min())
     for face in (1, 2):
         res = chain.aim(T, face=face)
         assert res.status.tolist() == ["out_of_limits"] * len(T)
@@ -157,10 +157,16 @@ def test_other_face_is_used_when_limits_exclude_the_requested_one(tmp_path, pape
     P, V = paper.forward(theta)
     T = P + 3000.0 * V  # [mm]
     for lim, face_in, face_out in (((-3.0, -0.05), 1, 2), ((0.05, 3.0), 2, 1)):
-        theo = Theodolite.from_axes(paper.vertical.direction, paper.vertical.point,
-                                    paper.horizontal.direction, paper.horizontal.point,
-                                    paper.laser.direction, paper.laser.point,
-                                    name="limited", horizontal_limits=lim)
+        theo = Theodolite.from_axes(
+            paper.vertical.direction,
+            paper.vertical.point,
+            paper.horizontal.direction,
+            paper.horizontal.point,
+            paper.laser.direction,
+            paper.laser.point,
+            name="limited",
+            horizontal_limits=lim,
+        )
         path = tmp_path / "limited.urdf"
         theo.to_urdf(path)
         chain = ChainAimer.from_urdf(path, joints=("vertical", "horizontal"), frame="laser")
@@ -189,8 +195,7 @@ def test_face_all_returns_both_faces_with_limit_status(paper):
 
 def test_pinocchio_verification_and_linear_method_agree_with_exact():
     q0 = {"torso_lift": 0.05}
-    chain = ChainAimer.from_urdf(PAN_TILT, joints=JOINTS, frame="camera_optical_frame",
-                                 axis="z", q0=q0)
+    chain = ChainAimer.from_urdf(PAN_TILT, joints=JOINTS, frame="camera_optical_frame", axis="z", q0=q0)
     fk = IndependentFK(PAN_TILT, "camera_optical_frame", [0, 0, 1], q0)
     rng = np.random.default_rng(5)
     theta = _in_limit_angles(rng, 40)
@@ -222,8 +227,7 @@ def test_target_on_the_pan_axis_gets_the_best_pointing_at_the_pan_angle_of_q():
     assert res.theta[0, 1] == pytest.approx(LIMITS[1, 0])
     P, V = IndependentFK(PAN_TILT, "camera_link", (1, 0, 0)).ray(res.theta)
     D = T - P[0]
-    assert res.pointing_error[0] == pytest.approx(
-        np.arctan2(np.linalg.norm(np.cross(D, V[0])), D @ V[0]), abs=1e-12)
+    assert res.pointing_error[0] == pytest.approx(np.arctan2(np.linalg.norm(np.cross(D, V[0])), D @ V[0]), abs=1e-12)
 
 
 def test_chain_errors_name_file_and_list_what_exists():
@@ -277,11 +281,24 @@ def test_cli_urdf_form_equals_instrument_form_on_table2_grid(tmp_path, paper, ca
     T_mm, theta = table2_grid(paper)
     _write_csv(tmp_path / "t_mm.csv", T_mm)
     _write_csv(tmp_path / "t_m.csv", T_mm * 1e-3)
-    rc_u = main(["aim", str(tmp_path / "t_m.csv"), "--urdf", str(PAPER_URDF),
-                 "--joints", "vertical", "horizontal", "--frame", "laser", "--axis", "x",
-                 "-o", str(tmp_path / "u.csv")])
-    rc_i = main(["aim", str(tmp_path / "t_mm.csv"), "--method", "linear",
-                 "-o", str(tmp_path / "i.csv")])
+    rc_u = main(
+        [
+            "aim",
+            str(tmp_path / "t_m.csv"),
+            "--urdf",
+            str(PAPER_URDF),
+            "--joints",
+            "vertical",
+            "horizontal",
+            "--frame",
+            "laser",
+            "--axis",
+            "x",
+            "-o",
+            str(tmp_path / "u.csv"),
+        ]
+    )
+    rc_i = main(["aim", str(tmp_path / "t_mm.csv"), "--method", "linear", "-o", str(tmp_path / "i.csv")])
     assert (rc_u, rc_i) == (0, 0), capsys.readouterr().err
     u, i = _read_csv(tmp_path / "u.csv"), _read_csv(tmp_path / "i.csv")
     assert len(u) == len(i) == len(T_mm) == 3060
@@ -291,8 +308,7 @@ def test_cli_urdf_form_equals_instrument_form_on_table2_grid(tmp_path, paper, ca
     assert {r["face"] for r in u} == {"1"}
     assert np.abs(wrap_angle(tu - ti)).max() <= ANGLE_TOL
     assert np.abs(wrap_angle(tu - theta)).max() <= ANGLE_TOL  # the generating angles
-    np.testing.assert_allclose([float(r["range"]) for r in u],
-                               [float(r["range"]) * 1e-3 for r in i], rtol=1e-12)
+    np.testing.assert_allclose([float(r["range"]) for r in u], [float(r["range"]) * 1e-3 for r in i], rtol=1e-12)
 
 
 def test_cli_pan_tilt_with_q0_exit_codes(tmp_path, capsys):
@@ -302,14 +318,26 @@ def test_cli_pan_tilt_with_q0_exit_codes(tmp_path, capsys):
     T = P + 2.0 * V
     _write_csv(tmp_path / "t.csv", T)
     (tmp_path / "q0.json").write_text(json.dumps(q0))
-    argv = ["aim", str(tmp_path / "t.csv"), "--urdf", str(PAN_TILT), "--joints", *JOINTS,
-            "--frame", "camera_link", "--q0", str(tmp_path / "q0.json"),
-            "-o", str(tmp_path / "out.csv")]
+    argv = [
+        "aim",
+        str(tmp_path / "t.csv"),
+        "--urdf",
+        str(PAN_TILT),
+        "--joints",
+        *JOINTS,
+        "--frame",
+        "camera_link",
+        "--q0",
+        str(tmp_path / "q0.json"),
+        "-o",
+        str(tmp_path / "out.csv"),
+    ]
     assert main(argv) == 3
     rows = _read_csv(tmp_path / "out.csv")
     assert [r["status"] for r in rows] == ["ok", "ok", "out_of_limits"]
-    np.testing.assert_allclose([[float(r["theta1"]), float(r["theta2"])] for r in rows[:2]],
-                               [[0.3, 0.2], [-1.0, -0.4]], atol=1e-10)
+    np.testing.assert_allclose(
+        [[float(r["theta1"]), float(r["theta2"])] for r in rows[:2]], [[0.3, 0.2], [-1.0, -0.4]], atol=1e-10
+    )
 
     (tmp_path / "q0.json").write_text(json.dumps({"knee": 1.0}))
     out2 = tmp_path / "out2.csv"
@@ -319,10 +347,25 @@ def test_cli_pan_tilt_with_q0_exit_codes(tmp_path, capsys):
     assert "knee" in err
     assert "pan_tilt.urdf" in err
     assert not out2.exists()
-    assert main(["aim", str(tmp_path / "t.csv"), "--urdf", str(PAN_TILT),
-                 "--frame", "camera_link"]) == 2
-    assert main(["aim", str(tmp_path / "t.csv"), "--urdf", str(PAN_TILT), "--joints", "a", "b",
-                 "--frame", "camera_link", "-o", str(out2)]) == 2
+    assert main(["aim", str(tmp_path / "t.csv"), "--urdf", str(PAN_TILT), "--frame", "camera_link"]) == 2
+    assert (
+        main(
+            [
+                "aim",
+                str(tmp_path / "t.csv"),
+                "--urdf",
+                str(PAN_TILT),
+                "--joints",
+                "a",
+                "b",
+                "--frame",
+                "camera_link",
+                "-o",
+                str(out2),
+            ]
+        )
+        == 2
+    )
     assert "no joint named 'a'" in capsys.readouterr().err
     assert not out2.exists()
 
@@ -336,8 +379,9 @@ def _unit(v):
 def _rot(w, t, x):
     """Rodrigues rotation of x about unit w by t, written out here (independent of the package)."""
     t = np.asarray(t, dtype=float)[..., None]
-    return (x * np.cos(t) + np.cross(w, x) * np.sin(t)
-            + w * (np.einsum("...i,i->...", x, w)[..., None] * (1 - np.cos(t))))
+    return (
+        x * np.cos(t) + np.cross(w, x) * np.sin(t) + w * (np.einsum("...i,i->...", x, w)[..., None] * (1 - np.cos(t)))
+    )
 
 
 @pytest.mark.parametrize("gap", [1e-2, 1e-4, 1e-6, 1e-8])
@@ -346,6 +390,7 @@ def test_axes_centre_is_the_common_perpendicular_foot_for_nearly_parallel_axes(g
     # (n the common normal).  Conditioning of the nearest point: |d| eps / gap, |d| ~ 10, so
     # 1e-6 allows gap = 1e-8.  The old 1 - c^2 formula divided by zero at 1e-8.
     from ntheo_pin.core.geometry import axes_centre
+
     w1 = np.array([0.0, 0.0, 1.0])
     w2 = np.array([np.sin(gap), 0.0, np.cos(gap)])
     n = _unit(np.cross(w1, w2))
@@ -358,8 +403,9 @@ def test_axes_centre_is_the_common_perpendicular_foot_for_nearly_parallel_axes(g
     # exactly parallel, or a nearest point beyond max_offset: the foot of p1 on line 2
     foot = p2 - ((p2 - p1) @ w1) * w1
     np.testing.assert_allclose(axes_centre(w1, p1, w1, p2), foot, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(axes_centre(w1, p1, w2, p2, max_offset=1.0),
-                               p2 - ((p2 - p1) @ w2) * w2, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        axes_centre(w1, p1, w2, p2, max_offset=1.0), p2 - ((p2 - p1) @ w2) * w2, rtol=0, atol=1e-12
+    )
 
 
 @pytest.mark.parametrize("gap", [1e-4, 1e-6, 1e-8])
@@ -368,6 +414,7 @@ def test_direction_solutions_reproduce_reachable_directions_for_nearly_parallel_
     # 1e-13: a few hundred ulps; the old 1 - c^2 formula missed by 2.6e-10 at 1e-6 rad and
     # returned NaN at 1e-8 rad.
     from ntheo_pin.core.geometry import direction_solution
+
     rng = np.random.default_rng(3)
     w1 = np.array([0.0, 0.0, 1.0])
     w2 = np.array([np.sin(gap), 0.0, np.cos(gap)])
@@ -379,9 +426,10 @@ def test_direction_solutions_reproduce_reachable_directions_for_nearly_parallel_
     exact = branches[0][2] & branches[1][2]
     assert np.all(exact)
     assert np.all(np.isfinite(sol))
-    miss = [np.linalg.norm(_rot(w1, sol[:, b, 0], _rot(w2, sol[:, b, 1],
-                                                        np.broadcast_to(vl, (200, 3)))) - u, axis=1)
-            for b in range(2)]
+    miss = [
+        np.linalg.norm(_rot(w1, sol[:, b, 0], _rot(w2, sol[:, b, 1], np.broadcast_to(vl, (200, 3)))) - u, axis=1)
+        for b in range(2)
+    ]
     assert np.minimum(*miss).max() <= 1e-13
     with pytest.raises(InstrumentError, match="parallel"):
         direction_solution(w1, w1, vl, u, 1.0)
@@ -392,8 +440,7 @@ def _nearly_parallel(gap):
 
     Vertical axis z, horizontal axis ``gap`` rad off it.
     """
-    return Theodolite.from_axes([0, 0, 1], [0, 0, 0], [gap, 0, 1], [0, 0, 10], [1, 0, 0.3],
-                                [0, 5, 10], name="nearpar")
+    return Theodolite.from_axes([0, 0, 1], [0, 0, 0], [gap, 0, 1], [0, 0, 10], [1, 0, 0.3], [0, 5, 10], name="nearpar")
 
 
 @pytest.mark.parametrize("gap", [1e-8, 1e-6])
@@ -404,8 +451,24 @@ def test_chain_on_nearly_parallel_instrument_urdf_is_a_clear_error(tmp_path, gap
         ChainAimer.from_urdf(path, joints=("vertical", "horizontal"), frame="laser")
     _write_csv(tmp_path / "t.csv", [[1.0, 0.0, 0.3]])
     out = tmp_path / "o.csv"
-    assert main(["aim", str(tmp_path / "t.csv"), "--urdf", str(path), "--joints", "vertical",
-                 "horizontal", "--frame", "laser", "-o", str(out)]) == 2
+    assert (
+        main(
+            [
+                "aim",
+                str(tmp_path / "t.csv"),
+                "--urdf",
+                str(path),
+                "--joints",
+                "vertical",
+                "horizontal",
+                "--frame",
+                "laser",
+                "-o",
+                str(out),
+            ]
+        )
+        == 2
+    )
     assert "from parallel" in capsys.readouterr().err
     assert not out.exists()
 
@@ -439,12 +502,18 @@ def test_q0_errors_name_the_q0_file_and_check_limits_and_fixed_joints(tmp_path):
     def make(q0, **kw):
         return ChainAimer.from_urdf(PAN_TILT, joints=JOINTS, frame="camera_link", q0=q0, **kw)
 
-    with pytest.raises(InputFileError, match=r"q0\.json: q0: no joint named 'knee' in "
-                                             r"pan_tilt\.urdf; joints") as exc:
+    with pytest.raises(
+        InputFileError,
+        match=r"q0\.json: q0: no joint named 'knee' in "
+        r"pan_tilt\.urdf; joints",
+    ) as exc:
         make({"knee": 1.0}, q0_file=q0_file)
     assert exc.value.file == q0_file
-    with pytest.raises(InputFileError, match=r"q0: value 5\.0 of joint 'torso_lift' is outside "
-                                             r"its limits \[0\.0, 0\.3\]") as exc:
+    with pytest.raises(
+        InputFileError,
+        match=r"q0: value 5\.0 of joint 'torso_lift' is outside "
+        r"its limits \[0\.0, 0\.3\]",
+    ) as exc:
         make({"torso_lift": 5.0}, q0_file=q0_file)
     assert exc.value.file == q0_file
     with pytest.raises(InputFileError, match=r"arm_joint.*outside its limits \[-1\.0, 1\.0\]"):
@@ -456,8 +525,11 @@ def test_q0_errors_name_the_q0_file_and_check_limits_and_fixed_joints(tmp_path):
 
 
 def test_fixed_joint_as_aimed_joint_is_said_to_be_fixed(paper, tmp_path):
-    with pytest.raises(InputFileError, match=r"paper-table1\.urdf: joint 'laser_joint' exists "
-                                             r"but is fixed, not revolute or continuous"):
+    with pytest.raises(
+        InputFileError,
+        match=r"paper-table1\.urdf: joint 'laser_joint' exists "
+        r"but is fixed, not revolute or continuous",
+    ):
         ChainAimer.from_urdf(PAPER_URDF, joints=("vertical", "laser_joint"), frame="laser")
 
 
@@ -495,11 +567,11 @@ def test_face_of_is_the_general_definition():
     # The package's face_of (theta2 only, A cos + B sin) against the definition evaluated on
     # rays moved by an independent Rodrigues, over random instruments and poses.
     from ntheo_pin.core.kinematics import face_of
+
     rng = np.random.default_rng(4)
     for _ in range(20):
         w1, w2, vl = (_unit(rng.normal(size=3)) for _ in range(3))
-        theo = Theodolite.from_axes(w1, rng.normal(size=3), w2, rng.normal(size=3), vl,
-                                    rng.normal(size=3), unit="m")
+        theo = Theodolite.from_axes(w1, rng.normal(size=3), w2, rng.normal(size=3), vl, rng.normal(size=3), unit="m")
         th = rng.uniform(-np.pi, np.pi, (300, 2))
         V = _rot(w1, th[:, 0], _rot(w2, th[:, 1], np.broadcast_to(vl, (300, 3))))
         w2m = _rot(w1, th[:, 0], np.broadcast_to(w2, (300, 3)))
@@ -538,8 +610,9 @@ def test_pan_tilt_chain_and_instrument_form_find_the_same_solutions_face_of_labe
     # target (set equality, 1e-10 rad), and chain.face_of's general definition applied to
     # the instrument form's solutions gives the chain's face labels (the instrument form's
     # own theta2-sign labels differ here: the head's beam is horizontal at home).
-    theo = Theodolite.from_urdf(PAN_TILT, vertical_joint=JOINTS[0], horizontal_joint=JOINTS[1],
-                                laser_frame="camera_link", unit="m")
+    theo = Theodolite.from_urdf(
+        PAN_TILT, vertical_joint=JOINTS[0], horizontal_joint=JOINTS[1], laser_frame="camera_link", unit="m"
+    )
     chain = ChainAimer.from_urdf(PAN_TILT, joints=JOINTS, frame="camera_link")
     rng = np.random.default_rng(22)
     th = _in_limit_angles(rng, 40)
@@ -560,7 +633,7 @@ def test_pan_tilt_chain_and_instrument_form_find_the_same_solutions_face_of_labe
     assert np.array_equal(np.bincount(theo.aim(T, face="all").index), np.bincount(lim.index))
     d = theo.to_dict()
     d.pop("horizontal_limits", None)
-    theo = Theodolite.from_dict(d)      # without limits: both lines per target, as `free`
+    theo = Theodolite.from_dict(d)  # without limits: both lines per target, as `free`
     ri = theo.aim(T, face="all", method="exact")
     assert np.all(np.bincount(rc.index) == 2)
     assert np.all(np.bincount(ri.index) == 2)
@@ -581,8 +654,9 @@ def test_pan_tilt_chain_and_instrument_form_find_the_same_solutions_face_of_labe
 # ------------------------------------------------------------------ bad arguments
 def _refuses(f):
     import warnings
+
     with warnings.catch_warnings():
-        warnings.simplefilter("error")        # a ComplexWarning is not a refusal
+        warnings.simplefilter("error")  # a ComplexWarning is not a refusal
         with pytest.raises(SolverError):
             f()
 
@@ -630,7 +704,7 @@ def test_a_new_q_retakes_the_lines_and_checks_them_again():
     P, V = fk2.ray(np.array([[0.4, 0.3]]))
     T = P[0] + 2.0 * V[0]
     first = chain.aim(T[None], q=q1)
-    second = chain.aim(T[None], q=q2)          # the lines of q2, not those kept from q1
+    second = chain.aim(T[None], q=q2)  # the lines of q2, not those kept from q1
     fresh = ChainAimer.from_urdf(PAN_TILT, joints=JOINTS, frame="camera_link", q0=q2)
     assert second.status.tolist() == ["ok"] == fresh.aim(T).status.tolist()
     np.testing.assert_allclose(second.theta, [[0.4, 0.3]], atol=1e-10)
@@ -660,15 +734,16 @@ def test_one_target_fast_path_equals_the_general_path():
     for face in (1, 2):
         q[iq] = rng.uniform(0.0, 0.3)
         L = chain.posture(q).L
-        T[0] = L[1] + 2.0 * L[0]                                # on the pan axis: unreachable
-        batch = chain.aim(np.vstack([T, T[:1]]), face, q=q)      # N > 1: the general path
+        T[0] = L[1] + 2.0 * L[0]  # on the pan axis: unreachable
+        batch = chain.aim(np.vstack([T, T[:1]]), face, q=q)  # N > 1: the general path
         for i in range(len(T)):
             one = chain.aim(T[i], face, q=q)
             assert one.status[0] == batch.status[i]
             assert one.face[0] == batch.face[i]
             for name in ("theta", "residual", "range", "axis_distance", "pointing_error", "q"):
-                np.testing.assert_allclose(getattr(one, name)[0], getattr(batch, name)[i],
-                                           rtol=1e-12, atol=1e-12, err_msg=name)
+                np.testing.assert_allclose(
+                    getattr(one, name)[0], getattr(batch, name)[i], rtol=1e-12, atol=1e-12, err_msg=name
+                )
             assert one.iterations[0] == batch.iterations[i]
             assert one.index.tolist() == [0]
             np.testing.assert_array_equal(one.targets[0], T[i])

@@ -114,22 +114,22 @@ def test_wide_pan_nearest_to_q_and_all_complete(wide, pan_q):
             _check_rows(chain, q, T, r, 0)
             one = chain.aim(T[:1].copy(), face=face, q=q, method=method)
             assert np.array_equal(one.theta[0], r.theta[0])
-            for th in r.theta:   # nearest to q among this solution's 2 pi shifts
+            for th in r.theta:  # nearest to q among this solution's 2 pi shifts
                 shifts = th[0] + TWO_PI * np.arange(-4, 5)
                 shifts = shifts[(shifts >= chain.limits[0, 0]) & (shifts <= chain.limits[0, 1])]
                 assert abs(th[0] - pan_q) <= np.abs(shifts - pan_q).min() + 1e-12
     full = chain.aim(T, face="all", q=q)
     for i in range(T.shape[0]):
         rows = full.index == i
-        _check_rows(chain, q, T[i], chain.aim(T[i:i + 1], q=q), 0)
+        _check_rows(chain, q, T[i], chain.aim(T[i : i + 1], q=q), 0)
         ref = _brute(chain, q, T[i], 0)
-        assert ref.shape[0] >= 3              # 3 pan turns of each solution
+        assert ref.shape[0] >= 3  # 3 pan turns of each solution
         _same_set(full.theta[rows], ref)
 
 
 def test_wide_pan_axis_hint_is_q_pan_angle(wide):
     chain, _ = wide
-    T = np.array([[0.0, 0.0, 0.6]])           # on the pan axis, tilt -pi / 4
+    T = np.array([[0.0, 0.0, 0.6]])  # on the pan axis, tilt -pi / 4
     for pan_q in (-7.9, 3.7503, 8.8):
         q = chain.with_head(chain.q_home, (pan_q, 0.0))
         for face in (1, 2, "all"):
@@ -155,10 +155,10 @@ def test_xarm_wrist_turn_nearest_and_all():
     d = m.createData()
     pin.framesForwardKinematics(m, d, q)
     M = d.oMf[m.getFrameId("link6")]
-    T = M.translation + M.rotation[:, 2] * 1.0      # 1 m along the current beam
+    T = M.translation + M.rotation[:, 2] * 1.0  # 1 m along the current beam
     for method in ("exact", "linear"):
         r = ch.aim(T[None], q=q, method=method)
-        np.testing.assert_allclose(r.theta[0], [4.5, 0.6], atol=1e-9)   # no motion needed
+        np.testing.assert_allclose(r.theta[0], [4.5, 0.6], atol=1e-9)  # no motion needed
     assert np.allclose(ch.look_at(T, q=q)[0][3], 4.5, atol=1e-9)
     full = ch.aim(T[None], q=q, face="all")
     _check_rows(ch, q, T, full, 2)
@@ -175,18 +175,35 @@ def test_xarm_cli_full_q0_keeps_head_values(tmp_path):
     d = m.createData()
     pin.framesForwardKinematics(m, d, q0)
     J = d.oMi[m.getJointId("joint4")]
-    w = J.rotation @ np.array([0.0, 0.0, 1.0])       # joint4's axis in the world
-    found = J.translation + 1.0 * w                  # on it (the beam runs parallel, 76 mm off)
+    w = J.rotation @ np.array([0.0, 0.0, 1.0])  # joint4's axis in the world
+    found = J.translation + 1.0 * w  # on it (the beam runs parallel, 76 mm off)
     r = ch.aim(found[None], q=q0)
     assert r.axis_distance[0] < 1e-12
-    assert r.theta[0, 0] == 0.7                   # Python: the pan angle in q (held)
+    assert r.theta[0, 0] == 0.7  # Python: the pan angle in q (held)
     np.save(tmp_path / "q0.npy", q0)
     (tmp_path / "t.csv").write_text("x,y,z\n" + ",".join(repr(float(v)) for v in found) + "\n")
     out = tmp_path / "o.csv"
-    assert main(["aim", str(tmp_path / "t.csv"), "--urdf", path, "--joints", "joint4", "joint5",
-                 "--frame", "link6", "--axis", "z", "--q0", str(tmp_path / "q0.npy"),
-                 "-o", str(out)]) == (0 if r.status[0] == "ok" else 3)
+    assert main(
+        [
+            "aim",
+            str(tmp_path / "t.csv"),
+            "--urdf",
+            path,
+            "--joints",
+            "joint4",
+            "joint5",
+            "--frame",
+            "link6",
+            "--axis",
+            "z",
+            "--q0",
+            str(tmp_path / "q0.npy"),
+            "-o",
+            str(out),
+        ]
+    ) == (0 if r.status[0] == "ok" else 3)
     import csv
+
     row = next(csv.DictReader(out.open()))
     assert row["status"] == r.status[0]
     assert float(row["theta1"]) == 0.7

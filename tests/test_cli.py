@@ -70,14 +70,17 @@ def test_aim_exit_3_when_some_target_not_ok(tmp_path, capsys):
     assert all(np.isfinite(float(r["theta1"])) for r in rows)
 
 
-@pytest.mark.parametrize(("content", "line", "words"), [
-    ("x,y\n1,2\n", 1, "missing column"),
-    ("x,y,z\n1,2,3\n4,five,6\n", 3, "'five' is not a number"),
-    ("", 1, "empty"),
-    ("x,y,z\n", 2, "no data rows"),
-    ("x,y,z\n1,2,3\n4,5\n", 3, "fields"),
-    ("x,y,z\n1,2,nan\n", 2, "not a finite number"),
-])
+@pytest.mark.parametrize(
+    ("content", "line", "words"),
+    [
+        ("x,y\n1,2\n", 1, "missing column"),
+        ("x,y,z\n1,2,3\n4,five,6\n", 3, "'five' is not a number"),
+        ("", 1, "empty"),
+        ("x,y,z\n", 2, "no data rows"),
+        ("x,y,z\n1,2,3\n4,5\n", 3, "fields"),
+        ("x,y,z\n1,2,nan\n", 2, "not a finite number"),
+    ],
+)
 def test_malformed_csv_exits_2_naming_the_line_and_writes_nothing(tmp_path, capsys, content, line, words):
     p = tmp_path / "bad.csv"
     p.write_text(content)
@@ -155,8 +158,9 @@ def test_console_script_entry_point(targets_csv):
     exe = os.path.join(os.path.dirname(sys.executable), "ntheo")
     if not os.path.exists(exe):
         pytest.skip("console script not installed in this environment")
-    p = subprocess.run([exe, "aim", str(targets_csv), "--method", "linear"],
-                       capture_output=True, text=True, timeout=120)
+    p = subprocess.run(
+        [exe, "aim", str(targets_csv), "--method", "linear"], capture_output=True, text=True, timeout=120
+    )
     assert p.returncode == 0, p.stderr
     assert p.stdout.startswith("target,x,y,z,")
     p = subprocess.run([exe, "aim", "/nonexistent.csv"], capture_output=True, text=True, timeout=120)

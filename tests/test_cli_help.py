@@ -46,6 +46,7 @@ def test_reproduce_table_rows_line_up_with_the_header(capsys):
     import re
 
     from ntheo_pin.cli.main import main
+
     assert main(["reproduce", "--method", "exact"]) == 0
     lines = capsys.readouterr().out.splitlines()
     header = lines[1]
@@ -76,7 +77,7 @@ def _options(name: str) -> set[str]:
 @pytest.mark.parametrize("name", sorted(SUB))
 def test_exit_3_is_stated_with_quiet_where_it_can_happen(name):
     text = " ".join((SUB[name].description or "").split())
-    can_exit_3 = "EXIT_NOT_OK" in _module_sources(name)       # read from the source, not the help
+    can_exit_3 = "EXIT_NOT_OK" in _module_sources(name)  # read from the source, not the help
     if can_exit_3:
         assert "; 3 " in text, text
         assert "unless --quiet" in text, text

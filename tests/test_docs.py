@@ -54,6 +54,7 @@ PENDING = {"docs/robots.md"}
 @pytest.mark.parametrize("page", PAGES, ids=[p.relative_to(ROOT).as_posix() for p in PAGES])
 def test_relative_links_point_to_existing_files(page):
     import re
+
     text = page.read_text(encoding="utf-8")
     missing = []
     for target in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", text):

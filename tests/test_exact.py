@@ -27,8 +27,7 @@ def unit(v):
     return v / np.linalg.norm(v)
 
 
-def skew_instrument(rng: np.random.Generator, max_dev_deg: float = 10.0,
-                    max_radius_mm: float = 100.0) -> Theodolite:
+def skew_instrument(rng: np.random.Generator, max_dev_deg: float = 10.0, max_radius_mm: float = 100.0) -> Theodolite:
     """Random instrument: w1.w2 and w2.VL each deviate <= max_dev_deg from orthogonal;
     axis points in a ball of radius max_radius_mm (so <= 200 mm apart); random pose."""
     w1 = unit(rng.normal(size=3))
@@ -123,8 +122,13 @@ def test_random_skew_instruments_linear_agrees_where_both_succeed(seed):
         assert both.sum() >= 300
         # the linear iteration may settle on the other solution of a face that
         # holds two (near the instrument); compare where the face holds one
-        one = np.array([np.count_nonzero((a.index == i) & (a.face == f)) == 1
-                        for a in [aim_exact(theo, T[both], face="all")] for i in range(both.sum())])
+        one = np.array(
+            [
+                np.count_nonzero((a.index == i) & (a.face == f)) == 1
+                for a in [aim_exact(theo, T[both], face="all")]
+                for i in range(both.sum())
+            ]
+        )
         d = np.abs(wrap_angle(ex.theta[both] - li.theta[both]))[one]
         assert d.max() <= 1e-12
 
@@ -137,15 +141,16 @@ def dense_solutions(theo, T, n1=120, n2=120):
     G = np.stack(np.meshgrid(t1, t2, indexing="ij"), axis=-1)
     P, V = forward(theo, G)
     R = np.linalg.norm(np.cross(T - P, V), axis=-1)
-    nb = np.stack([np.roll(np.roll(R, i, 0), j, 1) for i in (-1, 0, 1) for j in (-1, 0, 1)
-                   if (i, j) != (0, 0)])
+    nb = np.stack([np.roll(np.roll(R, i, 0), j, 1) for i in (-1, 0, 1) for j in (-1, 0, 1) if (i, j) != (0, 0)])
     mins = np.argwhere(np.all(nb >= R, axis=0))
     scale = max(np.linalg.norm(T - theo.vertical.point), theo.size)
     found = []
     for i, j in mins:
+
         def fun(th):
             p, v = forward(theo, th)
             return np.cross(T - p, v) / scale
+
         sol = least_squares(fun, G[i, j], method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15)
         th = np.array([wrap_angle(sol.x[0]), wrap_angle(sol.x[1])])
         p, v = forward(theo, th)
@@ -162,8 +167,9 @@ def test_no_front_solution_is_missed_dense_sampling(seed):
     rng = np.random.default_rng(900 + seed)
     theo = skew_instrument(rng)
     # near targets (where a face can hold 0, 1 or 2 solutions) and far ones
-    T = np.concatenate([log_targets(rng, 14, theo.vertical.point, 50.0, 400.0),
-                        log_targets(rng, 6, theo.vertical.point, 400.0, 1e6)])
+    T = np.concatenate(
+        [log_targets(rng, 14, theo.vertical.point, 50.0, 400.0), log_targets(rng, 6, theo.vertical.point, 400.0, 1e6)]
+    )
     res = aim_exact(theo, T, face="all")
     check_rows(theo, res, 1e-9)
     for i, t in enumerate(T):
@@ -222,8 +228,7 @@ def test_statuses_at_instrument_axis_and_unreachable_region(paper):
     # perpendicular to w1, so V stays >= asin(c) ~ 0.235 deg from w1: a far
     # target within 0.1 deg of the axis is never hit
     perp = np.array([1.0, 0.0, 0.0])
-    cone = np.array([p1 + 1e5 * (np.cos(a) * w1 + np.sin(a) * perp)
-                     for a in np.deg2rad([0.01, 0.05, 0.1])])
+    cone = np.array([p1 + 1e5 * (np.cos(a) * w1 + np.sin(a) * perp) for a in np.deg2rad([0.01, 0.05, 0.1])])
     on_axis = np.array([p1, p1 + 5000 * w1, p1 - 3000 * w1, p1 + 5000 * w1 + 1e-7 * perp])
     for method in ("exact", "linear"):
         for f in (1, 2):
@@ -264,7 +269,7 @@ def test_face_all_rows_and_index(paper):
     assert r.method == "exact"
     assert len(r) == 2 * 20 + 1
     assert np.array_equal(np.bincount(r.index), [2] * 10 + [1] + [2] * 10)
-    assert r.status[r.index == 10][0] == "unreachable"   # the vertical axis point: no beam reaches it
+    assert r.status[r.index == 10][0] == "unreachable"  # the vertical axis point: no beam reaches it
     assert np.array_equal(r.targets, T[r.index])
     assert r.extra["n_front"].shape == (len(r),)
     assert r.extra["root_gap"].shape == (len(r),)
@@ -284,6 +289,7 @@ def test_default_method_is_exact_and_bad_input(paper):
 
 def test_chunked_results_equal_unchunked(paper, monkeypatch):
     import ntheo_pin.solve.exact as ex
+
     rng = np.random.default_rng(8)
     T = log_targets(rng, 700, paper.vertical.point, 10.0, 1e5)
     whole = aim_exact(paper, T, face="all", backend="numpy")
@@ -301,10 +307,16 @@ def test_certified_fast_path_equals_quartic_path():
     from ntheo_pin.solve.exact import kernel_params as _params
     from ntheo_pin.solve.kernels.drivers import aim_face_numba as _aim_face_numba
     from ntheo_pin.solve.result import RESIDUAL_TOL, SINGULAR_TOL
+
     rng = np.random.default_rng(41)
-    for theo in [Theodolite.paper(), skew_instrument(rng), skew_instrument(rng),
-                 skew_instrument(rng, max_dev_deg=0.0), skew_instrument(rng, 20.0, 300.0),
-                 skew_instrument(rng, 30.0, 600.0)]:
+    for theo in [
+        Theodolite.paper(),
+        skew_instrument(rng),
+        skew_instrument(rng),
+        skew_instrument(rng, max_dev_deg=0.0),
+        skew_instrument(rng, 20.0, 300.0),
+        skew_instrument(rng, 30.0, 600.0),
+    ]:
         T = log_targets(rng, 20000, theo.vertical.point, 20.0, 1e6)
         for f in (1, 2):
             a = _aim_face_numba(_params(theo), T, f, RESIDUAL_TOL, SINGULAR_TOL, fast=True)
@@ -333,11 +345,16 @@ def test_linear_diagnosis_certificate_never_claims_a_false_uniqueness():
     from ntheo_pin.solve.exact import kernel_params as _params
     from ntheo_pin.solve.kernels.linear import face_unique_at
     from ntheo_pin.solve.result import BRANCH_TOL, SINGULAR_TOL, centred
+
     rng = np.random.default_rng(8)
     sn = math.sin(BRANCH_TOL)
     fired = two = 0
-    for theo in [Theodolite.paper(), skew_instrument(rng), skew_instrument(rng, 20.0, 300.0),
-                 skew_instrument(rng, 30.0, 600.0)]:
+    for theo in [
+        Theodolite.paper(),
+        skew_instrument(rng),
+        skew_instrument(rng, 20.0, 300.0),
+        skew_instrument(rng, 30.0, 600.0),
+    ]:
         tc, C = centred(theo)
         prm = _params(tc)
         T = log_targets(rng, 1500, theo.vertical.point, 20.0, 1e5)
@@ -353,8 +370,19 @@ def test_linear_diagnosis_certificate_never_claims_a_false_uniqueness():
                 same_face = int(np.count_nonzero(ex.face[rows] == f))
 
                 def cert(a, b, face=f, t=t, prm=prm):
-                    return face_unique_at(prm, t[0], t[1], t[2], face, math.cos(a), math.sin(a),
-                                          math.cos(b), math.sin(b), SINGULAR_TOL, sn)
+                    return face_unique_at(
+                        prm,
+                        t[0],
+                        t[1],
+                        t[2],
+                        face,
+                        math.cos(a),
+                        math.sin(a),
+                        math.cos(b),
+                        math.sin(b),
+                        SINGULAR_TOL,
+                        sn,
+                    )
 
                 chosen = np.abs(wrap_angle(ex.theta[r] - sel[f][i])).max() <= 1e-12
                 if cert(q1, q2):
@@ -376,8 +404,7 @@ def test_exactly_orthogonal_laser_c_zero(backend):
     # w2.VL = 0 exactly: the two branch roots coincide in theta1 (double quartic
     # roots); both lines must still be found, one per face
     # laser along the vertical axis at home (as in the paper), offset from both axes
-    theo = Theodolite.from_axes([0, 0, 1], [0, 0, 0], [1, 0, 0], [0, 0, 50.0], [0, 0, 1],
-                                [0, 30.0, 60.0], unit="mm")
+    theo = Theodolite.from_axes([0, 0, 1], [0, 0, 0], [1, 0, 0], [0, 0, 50.0], [0, 0, 1], [0, 30.0, 60.0], unit="mm")
     assert theo.horizontal.direction @ theo.laser.direction == 0.0
     rng = np.random.default_rng(12)
     th = np.stack([rng.uniform(-np.pi, np.pi, 300), rng.uniform(0.2, np.pi - 0.2, 300)], axis=1)
@@ -397,6 +424,7 @@ def test_exactly_orthogonal_laser_c_zero(backend):
 
 def test_cli_aim_face_all_npy(tmp_path, paper):
     from ntheo_pin.cli import main
+
     T, _ = table2_grid(paper)
     src, dst = tmp_path / "t.npy", tmp_path / "o.npy"
     np.save(src, T[:50])
@@ -411,8 +439,12 @@ def test_cli_aim_face_all_npy(tmp_path, paper):
 def test_linear_reports_the_exact_statuses():
     rng = np.random.default_rng(64)
     theo = skew_instrument(rng)
-    T = np.concatenate([log_targets(rng, 3000, theo.vertical.point, 5.0, 1e6),
-                        theo.vertical.point + np.outer([0.0, 10.0, 1e4], theo.vertical.direction)])
+    T = np.concatenate(
+        [
+            log_targets(rng, 3000, theo.vertical.point, 5.0, 1e6),
+            theo.vertical.point + np.outer([0.0, 10.0, 1e4], theo.vertical.direction),
+        ]
+    )
     for f in (1, 2):
         ex = aim_exact(theo, T, face=f)
         li = aim_linear(theo, T, face=f)
@@ -432,6 +464,7 @@ def test_counted_lines_near_strongly_skewed_instruments_equal_the_quartic_path()
     from ntheo_pin.solve.exact import kernel_params as _params
     from ntheo_pin.solve.kernels.drivers import aim_face_numba as _aim_face_numba
     from ntheo_pin.solve.result import RESIDUAL_TOL, SINGULAR_TOL
+
     rng = np.random.default_rng(77)
     for dev, rad in ((10.0, 100.0), (20.0, 300.0), (30.0, 300.0), (45.0, 500.0)):
         theo = skew_instrument(rng, dev, rad)
@@ -480,6 +513,7 @@ def test_statuses_agree_at_the_edge_of_the_reachable_region():
     from ntheo_pin.solve.exact import solve_lines
     from ntheo_pin.solve.kernels.drivers import aim_face_numba as _aim_face_numba
     from ntheo_pin.solve.result import RESIDUAL_TOL, SINGULAR_TOL, centred
+
     rng = np.random.default_rng(3)
     checked = 0
     for dev, rad in ((5.0, 50.0), (10.0, 100.0), (20.0, 300.0)):
@@ -517,6 +551,7 @@ def test_closed_form_real_quartic_roots():
     # solve.kernels.roots.quartic_real (Ferrari in real numbers, used where the lines are counted)
     # against quartics built from their roots, and np.roots
     from ntheo_pin.solve.kernels.roots import quartic_real
+
     rng = np.random.default_rng(5)
     for _ in range(300):
         a = rng.uniform(0.1, 10.0) * rng.choice([-1.0, 1.0])
@@ -543,7 +578,7 @@ def test_closed_form_real_quartic_roots():
                 if kind == "biquadratic 2":  # roots +-y and +-i w: (t^2 - y^2) (t^2 + w^2)
                     w = rng.uniform(0.1, 3.0)
                     r = np.array([-y[0], y[0]])
-                    coef = a * np.array([1.0, 0.0, w * w - y[0] ** 2, 0.0, -(y[0] * w) ** 2])
+                    coef = a * np.array([1.0, 0.0, w * w - y[0] ** 2, 0.0, -((y[0] * w) ** 2)])
             n, *t = quartic_real(*coef)
             assert n == len(r), (kind, n, coef)
             got = np.sort(np.array(t[:n]))
@@ -574,6 +609,7 @@ def test_face_of_is_the_general_definition():
     # face_of (two instrument constants) against the direct construction
     # V . ((R1 w2) x w1) on random poses of random skew instruments
     from ntheo_pin.core.kinematics import face_of
+
     rng = np.random.default_rng(3)
     for theo in [Theodolite.paper()] + [skew_instrument(rng) for _ in range(4)]:
         th = rng.uniform(-np.pi, np.pi, (5000, 2))
@@ -614,12 +650,14 @@ def test_far_near_zenith_solutions_are_on_different_faces(paper, backend):
 
 def horizontal_laser() -> Theodolite:
     """An instrument with the laser horizontal at home (docs/example/instruments/horizontal-laser.json)."""
-    return Theodolite.from_axes([0, 0, 1], [0, 0, 0], [1, 0, 0], [0, 0, 0], [0, 1, 0],
-                                [0, 0, 20.0], unit="mm", name="horizontal-laser")
+    return Theodolite.from_axes(
+        [0, 0, 1], [0, 0, 0], [1, 0, 0], [0, 0, 0], [0, 1, 0], [0, 0, 20.0], unit="mm", name="horizontal-laser"
+    )
 
 
 def test_horizontal_laser_face_all_cli_labels_1_and_2(tmp_path):
     from ntheo_pin.cli import main
+
     theo = horizontal_laser()
     inst = tmp_path / "hl.json"
     theo.to_json(inst)
@@ -644,13 +682,13 @@ def test_horizontal_laser_face_all_cli_labels_1_and_2(tmp_path):
 def moved(theo, R, shift, unit):
     """The instrument with every axis rotated by R and translated by shift (in ``unit``)."""
     f = theo.metres_per_unit / {"mm": 1e-3, "m": 1.0}[unit]
-    ax = [(R @ a.direction, R @ (a.point * f) + shift) for a in (theo.vertical, theo.horizontal,
-                                                                 theo.laser)]
+    ax = [(R @ a.direction, R @ (a.point * f) + shift) for a in (theo.vertical, theo.horizontal, theo.laser)]
     return Theodolite.from_axes(*ax[0], *ax[1], *ax[2], unit=unit, name="moved")
 
 
-@pytest.mark.parametrize(("unit", "shift", "rotate", "lo_mm", "ad_mm"), [("m", 5e6, False, 2e4, 1e4),
-                                                         ("mm", 1e7, True, 500.0, 100.0)])
+@pytest.mark.parametrize(
+    ("unit", "shift", "rotate", "lo_mm", "ad_mm"), [("m", 5e6, False, 2e4, 1e4), ("mm", 1e7, True, 500.0, 100.0)]
+)
 def test_results_do_not_depend_on_the_origin(unit, shift, rotate, lo_mm, ad_mm):
     # the same instrument and targets, once near the origin and once 5e6 m (unit m) or
     # 1e7 mm away (and rotated): same statuses, angles equal to the input rounding
@@ -706,18 +744,24 @@ def unit_vec(rng):
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_nearly_parallel_axes_never_nan(angle, backend):
     # docs/example/instruments/near-parallel.json (the validator rejects only < 1e-9 rad)
-    theo = Theodolite.from_axes([0, 0, 1], [0, 0, 0], [angle, 0, 1], [0, 0, 10.0], [1, 0, 0.3],
-                                [0, 5.0, 10.0], unit="mm")
+    theo = Theodolite.from_axes(
+        [0, 0, 1], [0, 0, 0], [angle, 0, 1], [0, 0, 10.0], [1, 0, 0.3], [0, 5.0, 10.0], unit="mm"
+    )
     from ntheo_pin.core.geometry import instrument_centre
+
     C = instrument_centre(theo)
     assert np.all(np.isfinite(C))
     assert np.linalg.norm(C) <= 10 * theo.size
     rng = np.random.default_rng(2)
     th = rng.uniform(-np.pi, np.pi, (300, 2))
     P, V = theo.forward(th)
-    T = np.concatenate([P + rng.uniform(100.0, 1e5, 300)[:, None] * V,      # on a beam
-                        log_targets(rng, 300, np.zeros(3), 10.0, 1e5),      # anywhere
-                        [[2000.0, 1500.0, 3000.0], [-4000.0, 2500.0, 1000.0], [0, 0, 500.0]]])
+    T = np.concatenate(
+        [
+            P + rng.uniform(100.0, 1e5, 300)[:, None] * V,  # on a beam
+            log_targets(rng, 300, np.zeros(3), 10.0, 1e5),  # anywhere
+            [[2000.0, 1500.0, 3000.0], [-4000.0, 2500.0, 1000.0], [0, 0, 500.0]],
+        ]
+    )
     for face in (1, 2, "all"):
         r = aim_exact(theo, T, face=face, backend=backend)
         for a in (r.theta, r.residual, r.range, r.axis_distance):
@@ -765,13 +809,11 @@ def test_horizontal_limits_give_out_of_limits(method):
         assert np.array_equal(r.face, np.where(inside, f, 0))
         out = ~inside
         assert np.all((r.theta[out, 1] >= 0.2) & (r.theta[out, 1] <= 2.0))
-        assert np.all(r.pointing_error[inside] <= 1e-12)   # the FK angle of an exact hit
+        assert np.all(r.pointing_error[inside] <= 1e-12)  # the FK angle of an exact hit
         # face 2 lies wholly outside these limits: the best in-limit pointing is then on
         # face 1 (the face-1 solution itself when that is inside: error ~0)
-        assert np.all(r.pointing_error[out] > 0) if f == 1 else \
-            np.all(r.pointing_error[out] >= 0)
-        _check_best_effort_against_grid(lim, T[out][:20], r.theta[out][:20],
-                                        r.pointing_error[out][:20], (0.2, 2.0))
+        assert np.all(r.pointing_error[out] > 0) if f == 1 else np.all(r.pointing_error[out] >= 0)
+        _check_best_effort_against_grid(lim, T[out][:20], r.theta[out][:20], r.pointing_error[out][:20], (0.2, 2.0))
         if f == 1:
             assert inside.sum() > 100
             assert (~inside).sum() > 100
@@ -802,8 +844,9 @@ def _check_best_effort_against_grid(theo, T, theta, err, lim):
     D = T - P
     e = np.arctan2(np.linalg.norm(np.cross(D, V), axis=1), np.einsum("ij,ij->i", D, V))
     np.testing.assert_allclose(e, err, rtol=0, atol=1e-12)
-    g = np.stack(np.meshgrid(np.linspace(-np.pi, np.pi, 361), np.linspace(*lim, 201),
-                             indexing="ij"), axis=-1).reshape(-1, 2)
+    g = np.stack(np.meshgrid(np.linspace(-np.pi, np.pi, 361), np.linspace(*lim, 201), indexing="ij"), axis=-1).reshape(
+        -1, 2
+    )
     Pg, Vg = theo.forward(g)
     for t, ek in zip(T, err):
         Dg = t - Pg
@@ -845,12 +888,12 @@ def test_limits_take_the_faces_other_solution_inside():
     two = [i for i in range(len(T)) if np.count_nonzero((a.index == i) & (a.face == 1)) == 2]
     assert len(two) >= 1
     i = two[0]
-    r1 = aim_exact(paper, T[i:i + 1], face=1)
+    r1 = aim_exact(paper, T[i : i + 1], face=1)
     rows = a.theta[(a.index == i) & (a.face == 1)]
     other = rows[np.abs(wrap_angle(rows[:, 1] - r1.theta[0, 1])).argmax()]
     assert abs(other[1] - r1.theta[0, 1]) > 2e-3
     lim = limited(other[1] - 1e-3, other[1] + 1e-3)
-    r = aim_exact(lim, T[i:i + 1], face=1)
+    r = aim_exact(lim, T[i : i + 1], face=1)
     assert r.status[0] == "ok"
     assert np.abs(wrap_angle(r.theta[0] - other)).max() <= 1e-12
 
@@ -858,6 +901,7 @@ def test_limits_take_the_faces_other_solution_inside():
 def test_non_finite_rows_get_a_status_and_finite_values(paper, monkeypatch):
     # the safety net of aim_exact: whatever a kernel returns, no NaN leaves the solver
     import ntheo_pin.solve.exact as ex
+
     orig = ex.aim_exact_centred
 
     def broken(*a, **kw):
@@ -878,12 +922,20 @@ def test_non_finite_rows_get_a_status_and_finite_values(paper, monkeypatch):
 
 # ----------------------------------------------------------------------------- hostile arguments, threads, backends
 @pytest.mark.parametrize("method", ["exact", "linear"])
-@pytest.mark.parametrize("bad", [np.array([[1000 + 1j, 2000, 500]]), np.array([[True, False, True]]),
-                                 np.array([["1000", "2000", "500"]]), np.array([[1000, None, 500]], dtype=object),
-                                 [[1000, "x", 500]]],
-                         ids=["complex", "bool", "strings", "objects", "mixed_list"])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        np.array([[1000 + 1j, 2000, 500]]),
+        np.array([[True, False, True]]),
+        np.array([["1000", "2000", "500"]]),
+        np.array([[1000, None, 500]], dtype=object),
+        [[1000, "x", 500]],
+    ],
+    ids=["complex", "bool", "strings", "objects", "mixed_list"],
+)
 def test_targets_that_are_not_real_numbers_are_refused(paper, method, bad):
     import warnings
+
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # a ComplexWarning is not a refusal
         with pytest.raises(SolverError, match="real numbers"):
@@ -904,16 +956,16 @@ def test_bad_thread_counts_are_refused(paper, threads):
 
 
 def _same(a, b):
-    for key in ("theta", "residual", "range", "iterations", "status", "face", "index", "axis_distance",
-                "targets"):
+    for key in ("theta", "residual", "range", "iterations", "status", "face", "index", "axis_distance", "targets"):
         assert np.array_equal(getattr(a, key), getattr(b, key)), key
     assert a.extra.keys() == b.extra.keys()
     for key in a.extra:
         assert np.array_equal(a.extra[key], b.extra[key]), key
 
 
-@pytest.mark.parametrize(("method", "face"), [("exact", 1), ("exact", 2), ("exact", "all"), ("linear", 1),
-                                         ("linear", 2)])
+@pytest.mark.parametrize(
+    ("method", "face"), [("exact", 1), ("exact", 2), ("exact", "all"), ("linear", 1), ("linear", 2)]
+)
 def test_results_are_bit_identical_for_any_thread_count(method, face):
     rng = np.random.default_rng(77)
     for theo in [Theodolite.paper(), skew_instrument(rng)]:
@@ -929,8 +981,13 @@ def test_compiled_linear_model_equals_the_numpy_reference():
     # way: they are counted, and must be rare
     rng = np.random.default_rng(5)
     limit_rows = 0
-    for theo in [Theodolite.paper(), skew_instrument(rng), skew_instrument(rng), skew_instrument(rng),
-                 skew_instrument(rng, 20.0, 300.0)]:
+    for theo in [
+        Theodolite.paper(),
+        skew_instrument(rng),
+        skew_instrument(rng),
+        skew_instrument(rng),
+        skew_instrument(rng, 20.0, 300.0),
+    ]:
         T = log_targets(rng, 6000, theo.vertical.point, 5.0, 1e6)
         for f in (1, 2):
             a = aim_linear(theo, T, face=f)
@@ -949,7 +1006,8 @@ def test_compiled_linear_model_equals_the_numpy_reference():
             assert np.all(np.abs(a.range[ok] - b.range[ok]) <= 1e-12 * scale)
             assert np.all(np.abs(a.residual[ok] - b.residual[ok]) <= 1e-12 * scale)
             assert np.array_equal(a.axis_distance, b.axis_distance) or np.allclose(
-                a.axis_distance, b.axis_distance, rtol=1e-13, atol=0)
+                a.axis_distance, b.axis_distance, rtol=1e-13, atol=0
+            )
             # without the diagnosis, the iteration's own statuses agree too
             a2 = aim_linear(theo, T, face=f, diagnose=False)
             b2 = aim_linear(theo, T, face=f, diagnose=False, backend="numpy")
@@ -986,10 +1044,19 @@ def test_the_two_packings_of_the_kernel_constants_agree():
     from ntheo_pin.solve.kernels.layout import PRM_SIZE
     from ntheo_pin.solve.lines import line_params
     from ntheo_pin.solve.result import RESIDUAL_TOL, SINGULAR_TOL, centred
+
     rng = np.random.default_rng(15)
     for theo in [Theodolite.paper(), skew_instrument(rng), skew_instrument(rng, 20.0, 300.0)]:
-        L = np.array([theo.vertical.direction, theo.vertical.point, theo.horizontal.direction,
-                      theo.horizontal.point, theo.laser.direction, theo.laser.point])
+        L = np.array(
+            [
+                theo.vertical.direction,
+                theo.vertical.point,
+                theo.horizontal.direction,
+                theo.horizontal.point,
+                theo.laser.direction,
+                theo.laser.point,
+            ]
+        )
         a, Ca = _params(centred(theo)[0]), centred(theo)[1]
         b, Cb = line_params(L)
         assert a.shape == b.shape == (PRM_SIZE,)

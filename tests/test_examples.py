@@ -15,11 +15,18 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_examples_writes_every_sample_file_with_the_shipped_content(tmp_path, capsys):
     assert main(["examples", str(tmp_path / "x")]) == 0
     content = example_files()
-    written = {p.relative_to(tmp_path / "x").as_posix(): p.read_bytes()
-               for p in (tmp_path / "x").rglob("*") if p.is_file()}
+    written = {
+        p.relative_to(tmp_path / "x").as_posix(): p.read_bytes() for p in (tmp_path / "x").rglob("*") if p.is_file()
+    }
     assert written == content
-    assert {"targets.csv", "angles.csv", "error-model.json", "instruments/paper-table1.json",
-            "calibration/obs_A.csv", "robot/tiago-head-targets.csv"} <= set(content)
+    assert {
+        "targets.csv",
+        "angles.csv",
+        "error-model.json",
+        "instruments/paper-table1.json",
+        "calibration/obs_A.csv",
+        "robot/tiago-head-targets.csv",
+    } <= set(content)
     assert f"wrote {len(content)} example files" in capsys.readouterr().out
 
 
@@ -28,7 +35,7 @@ def test_examples_refuses_to_replace_a_file_unless_forced(tmp_path, capsys):
     assert main(["examples", str(tmp_path)]) == 2
     assert "exist already" in capsys.readouterr().err
     assert (tmp_path / "targets.csv").read_text() == "mine\n"
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["targets.csv"]   # nothing written
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["targets.csv"]  # nothing written
     assert main(["examples", str(tmp_path), "--force"]) == 0
     assert (tmp_path / "targets.csv").read_bytes() == example_files()["targets.csv"]
 
@@ -39,8 +46,14 @@ def test_examples_refuses_a_file_as_the_folder(tmp_path, capsys):
     assert "not a folder" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("rel", sorted(p.relative_to(ROOT / "docs" / "example").as_posix()
-                                       for p in (ROOT / "docs" / "example").rglob("*") if p.is_file()))
+@pytest.mark.parametrize(
+    "rel",
+    sorted(
+        p.relative_to(ROOT / "docs" / "example").as_posix()
+        for p in (ROOT / "docs" / "example").rglob("*")
+        if p.is_file()
+    ),
+)
 def test_shipped_copies_equal_the_repository_examples(rel):
     """docs/example (written by scripts/make_calibration_example.py) and the package data agree."""
     content = example_files()
@@ -57,6 +70,7 @@ def test_shipped_paper_instrument_and_error_model_are_the_embedded_ones():
 def test_default_error_model_comment_agrees_with_the_code_and_links_existing_pages():
     import json
     import re
+
     comment = json.loads((ROOT / "ntheo_pin/data/error-model-paper.json").read_text())["comment"]
     assert "from the instrument centre" in comment
     assert "never from the base origin" in comment

@@ -54,8 +54,7 @@ from ntheo_pin.cli import main
 EXAMPLES = int(os.environ.get("NTHEO_FUZZ_EXAMPLES", "20"))
 #: Shrinking makes failures readable but slow; on by default only for long runs.
 SHRINK = os.environ.get("NTHEO_FUZZ_SHRINK", "1" if EXAMPLES > 100 else "0") == "1"
-REPORT = Path(os.environ.get("NTHEO_FUZZ_REPORT",
-                             os.path.join(tempfile.gettempdir(), "ntheo-fuzz-report.json")))
+REPORT = Path(os.environ.get("NTHEO_FUZZ_REPORT", os.path.join(tempfile.gettempdir(), "ntheo-fuzz-report.json")))
 ROOT = Path(__file__).resolve().parents[1]
 PAN_TILT = ROOT / "tests" / "data" / "pan_tilt.urdf"
 HORIZONTAL_LASER = ROOT / "docs" / "example" / "instruments" / "horizontal-laser.json"
@@ -64,12 +63,15 @@ OLD = b"OLD CONTENT\n"
 
 #: Default runs are reproducible (hypothesis derandomized); long runs draw afresh.
 DERANDOMIZE = os.environ.get("NTHEO_FUZZ_RANDOM", "0" if EXAMPLES <= 100 else "1") != "1"
-FUZZ = settings(max_examples=EXAMPLES, deadline=None, database=None, derandomize=DERANDOMIZE,
-                report_multiple_bugs=False,
-                phases=[Phase.explicit, Phase.reuse, Phase.generate]
-                + ([Phase.shrink] if SHRINK else []),
-                suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much,
-                                       HealthCheck.data_too_large])
+FUZZ = settings(
+    max_examples=EXAMPLES,
+    deadline=None,
+    database=None,
+    derandomize=DERANDOMIZE,
+    report_multiple_bugs=False,
+    phases=[Phase.explicit, Phase.reuse, Phase.generate] + ([Phase.shrink] if SHRINK else []),
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much, HealthCheck.data_too_large],
+)
 
 WORK = Path(tempfile.mkdtemp(prefix="ntheo-fuzz-"))
 STATS: dict[str, collections.Counter] = collections.defaultdict(collections.Counter)
@@ -93,47 +95,137 @@ SEEDS = {
     "csv-targets": b"x,y,z\n1000,2000,500\n-3000,1500,800\n",
     "csv-angles": b"theta1,theta2\n0.1,1.2\n2.0,0.5\n",
     "npy": _npy_bytes(np.array([[1000.0, 2000.0, 500.0], [-3000.0, 1500.0, 800.0]])),
-    "npy-structured": _npy_bytes(np.array([(1000.0, 2000.0, 500.0)],
-                                          dtype=[("x", "<f8"), ("y", "<f8"), ("z", "<f8")])),
+    "npy-structured": _npy_bytes(np.array([(1000.0, 2000.0, 500.0)], dtype=[("x", "<f8"), ("y", "<f8"), ("z", "<f8")])),
     "instrument": HORIZONTAL_LASER.read_bytes(),
     "error-model": json.dumps(ErrorModel.paper().to_dict(), indent=2).encode(),
     "q0": b'{\n  "torso_lift": 0.1,\n  "arm_joint": 0.2\n}\n',
     "urdf": PAN_TILT.read_bytes(),
     "q0-npy": _npy_bytes(np.array([0.1, 0.2, 0.0, 0.0])),
     "mesh-stl": b"solid s\nfacet normal 0 0 1\n outer loop\n  vertex 0 0 0\n  vertex 0.1 0 0\n"
-                b"  vertex 0 0.1 0\n endloop\nendfacet\nendsolid s\n",
+    b"  vertex 0 0.1 0\n endloop\nendfacet\nendsolid s\n",
     "mesh-obj": b"v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nf 1 2 3\n",
-    "mesh-dae": b"",          # filled below: trimesh's COLLADA of the same triangle
+    "mesh-dae": b"",  # filled below: trimesh's COLLADA of the same triangle
 }
 
 
 def _dae_triangle() -> bytes:
     import trimesh
-    tri = trimesh.Trimesh(vertices=np.array([[0.0, 0.0, 0.0], [0.1, 0.0, 0.0], [0.0, 0.1, 0.0]]),
-                          faces=np.array([[0, 1, 2]]))
+
+    tri = trimesh.Trimesh(
+        vertices=np.array([[0.0, 0.0, 0.0], [0.1, 0.0, 0.0], [0.0, 0.1, 0.0]]), faces=np.array([[0, 1, 2]])
+    )
     return tri.export(file_type="dae")
 
 
 SEEDS["mesh-dae"] = _dae_triangle()
 
 TOKENS = {
-    "csv": [b"\r", b"\r\n", b"\x00", b",", b'"', b'""', b"\n", b"\n\n", b" ", b"\t", b"-",
-            b"nan", b"inf", b"1e999", b"1e-999", b"\xef\xbb\xbf", b"\xff", "\u0661".encode(),
-            "\uff11".encode(), b"1" * 400, b"5" * 140000, b"x", b"y,z", b"\x1a"],
-    "json": [b"1" * 400, b"1" * 5000, b"[" * 5000, b"\\u0000", b"\\ud800", b'"', b"{", b"}",
-             b"[", b"]", b",", b":", b"null", b"true", b"1e400", b"-0", b"NaN", b"Infinity",
-             b"\x00", b"\xff", b'"name"', b'"unit"', b'"direction"', b"\n"],
-    "xml": [b"<", b">", b"/>", b"&amp;", b"&#0;", b"&x;", b"<!DOCTYPE r>", b'"', b"\x00",
-            b'xyz="0 0 0"', b'xyz="nan 0 1"', b'xyz="1 0"', b'rpy="1e400 0 0"', b"<joint",
-            b"</joint>", b"<link name=\"l\"/>", b'<?xml version="1.0" encoding="ISO-8859-1"?>',
-            b"\xe9", b"</robot>", b"<robot>", b'type="floating"', b'link="camera_link"'],
-    "npy": [b"\x93NUMPY", b"\x01\x00", b"\x02\x00", b"\x03\x00", b"'shape': (1000000000, 3)",
-            b"'descr': '|O'", b"'descr': '<c16'", b"'descr': '|b1'", b"'fortran_order': True",
-            b"(", b")", b"\x00", b"\n"],
+    "csv": [
+        b"\r",
+        b"\r\n",
+        b"\x00",
+        b",",
+        b'"',
+        b'""',
+        b"\n",
+        b"\n\n",
+        b" ",
+        b"\t",
+        b"-",
+        b"nan",
+        b"inf",
+        b"1e999",
+        b"1e-999",
+        b"\xef\xbb\xbf",
+        b"\xff",
+        "\u0661".encode(),
+        "\uff11".encode(),
+        b"1" * 400,
+        b"5" * 140000,
+        b"x",
+        b"y,z",
+        b"\x1a",
+    ],
+    "json": [
+        b"1" * 400,
+        b"1" * 5000,
+        b"[" * 5000,
+        b"\\u0000",
+        b"\\ud800",
+        b'"',
+        b"{",
+        b"}",
+        b"[",
+        b"]",
+        b",",
+        b":",
+        b"null",
+        b"true",
+        b"1e400",
+        b"-0",
+        b"NaN",
+        b"Infinity",
+        b"\x00",
+        b"\xff",
+        b'"name"',
+        b'"unit"',
+        b'"direction"',
+        b"\n",
+    ],
+    "xml": [
+        b"<",
+        b">",
+        b"/>",
+        b"&amp;",
+        b"&#0;",
+        b"&x;",
+        b"<!DOCTYPE r>",
+        b'"',
+        b"\x00",
+        b'xyz="0 0 0"',
+        b'xyz="nan 0 1"',
+        b'xyz="1 0"',
+        b'rpy="1e400 0 0"',
+        b"<joint",
+        b"</joint>",
+        b'<link name="l"/>',
+        b'<?xml version="1.0" encoding="ISO-8859-1"?>',
+        b"\xe9",
+        b"</robot>",
+        b"<robot>",
+        b'type="floating"',
+        b'link="camera_link"',
+    ],
+    "npy": [
+        b"\x93NUMPY",
+        b"\x01\x00",
+        b"\x02\x00",
+        b"\x03\x00",
+        b"'shape': (1000000000, 3)",
+        b"'descr': '|O'",
+        b"'descr': '<c16'",
+        b"'descr': '|b1'",
+        b"'fortran_order': True",
+        b"(",
+        b")",
+        b"\x00",
+        b"\n",
+    ],
 }
-FAMILY = {"csv-targets": "csv", "csv-angles": "csv", "npy": "npy", "npy-structured": "npy",
-          "instrument": "json", "error-model": "json", "q0": "json", "urdf": "xml",
-          "q0-npy": "npy", "mesh-stl": "csv", "mesh-obj": "csv", "mesh-dae": "xml"}
+FAMILY = {
+    "csv-targets": "csv",
+    "csv-angles": "csv",
+    "npy": "npy",
+    "npy-structured": "npy",
+    "instrument": "json",
+    "error-model": "json",
+    "q0": "json",
+    "urdf": "xml",
+    "q0-npy": "npy",
+    "mesh-stl": "csv",
+    "mesh-obj": "csv",
+    "mesh-dae": "xml",
+}
 #: A pan-tilt head whose camera link's one visual is the fuzzed mesh file.
 MESH_ROBOT = """<robot name="m"><link name="base"/><link name="pan_link"/>
 <link name="cam"><visual><geometry><mesh filename="{mesh}"/></geometry></visual></link>
@@ -159,9 +251,9 @@ def mutated(draw, seed: bytes, tokens: list[bytes]) -> bytes:
             j = min(len(data), i + draw(st.integers(1, 8)))
             data[i:j] = draw(st.sampled_from(tokens))
         elif op == "delete":
-            del data[i:i + draw(st.integers(1, 16))]
+            del data[i : i + draw(st.integers(1, 16))]
         elif op == "dup":
-            data[i:i] = data[i:i + draw(st.integers(1, 64))] * draw(st.integers(1, 4))
+            data[i:i] = data[i : i + draw(st.integers(1, 64))] * draw(st.integers(1, 4))
         elif op == "truncate":
             del data[i:]
     return bytes(data)
@@ -170,10 +262,27 @@ def mutated(draw, seed: bytes, tokens: list[bytes]) -> bytes:
 @st.composite
 def crafted_npy(draw) -> bytes:
     """A .npy header written by hand (any descr/shape/order, even lies) and random data."""
-    descr = draw(st.sampled_from(["'<f8'", "'>f8'", "'<f4'", "'<i8'", "'|b1'", "'<c16'", "'|O'",
-                                  "'<U4'", "'|V8'", "'<M8[s]'", "[('x', '<f8'), ('y', '<f8'), "
-                                  "('z', '<f8')]", "[('x', '<f8')]", "[('x', '|O')]", "'<f2'"]))
-    dims = draw(st.lists(st.sampled_from([0, 1, 2, 3, 4, 7, 10 ** 9, 2 ** 62]), max_size=3))
+    descr = draw(
+        st.sampled_from(
+            [
+                "'<f8'",
+                "'>f8'",
+                "'<f4'",
+                "'<i8'",
+                "'|b1'",
+                "'<c16'",
+                "'|O'",
+                "'<U4'",
+                "'|V8'",
+                "'<M8[s]'",
+                "[('x', '<f8'), ('y', '<f8'), ('z', '<f8')]",
+                "[('x', '<f8')]",
+                "[('x', '|O')]",
+                "'<f2'",
+            ]
+        )
+    )
+    dims = draw(st.lists(st.sampled_from([0, 1, 2, 3, 4, 7, 10**9, 2**62]), max_size=3))
     shape = "(" + "".join(f"{d}, " for d in dims) + ")"
     fortran = draw(st.booleans())
     header = f"{{'descr': {descr}, 'fortran_order': {fortran}, 'shape': {shape}, }}"
@@ -212,8 +321,7 @@ def _run(reader: str, data: bytes, suffix: str) -> None:
             rc = main([str(a) for a in argv])
     except BaseException as exc:  # noqa: BLE001 - this is what we are looking for
         STATS[reader][f"escaped {type(exc).__name__}"] += 1
-        raise AssertionError(f"{reader}: {type(exc).__name__}: {str(exc)[:300]} "
-                             f"on input {data[:200]!r}...") from exc
+        raise AssertionError(f"{reader}: {type(exc).__name__}: {str(exc)[:300]} on input {data[:200]!r}...") from exc
     STATS[reader][f"exit {rc}"] += 1
     err = stderr.getvalue()
     assert rc in (0, 2, 3), f"{reader}: exit {rc}: {err[-500:]}"
@@ -229,8 +337,16 @@ def _run(reader: str, data: bytes, suffix: str) -> None:
     shutil.rmtree(d, ignore_errors=True)
 
 
-SUFFIX = {"csv-targets": ".csv", "csv-angles": ".csv", "npy": ".npy", "instrument": ".json",
-          "error-model": ".json", "q0": ".json", "urdf": ".urdf", "q0-npy": ".npy"}
+SUFFIX = {
+    "csv-targets": ".csv",
+    "csv-angles": ".csv",
+    "npy": ".npy",
+    "instrument": ".json",
+    "error-model": ".json",
+    "q0": ".json",
+    "urdf": ".urdf",
+    "q0-npy": ".npy",
+}
 MESHES = {"mesh-stl": ".stl", "mesh-obj": ".obj", "mesh-dae": ".dae"}
 MESH_CHAIN = ["--joints", "pan", "tilt", "--frame", "cam", "--axis", "x"]
 #: A view with a mesh costs about ten readers' runs: a quarter of the budget.
@@ -288,35 +404,76 @@ def test_fuzz_mesh_file_through_view(reader, data):
 @pytest.fixture(scope="module")
 def live_server():
     from ntheo_pin.viz.server import LocalMeshcatServer
+
     server = LocalMeshcatServer().start()
     assert server.web_url is not None
     yield int(server.web_url.rsplit(":", 1)[1].split("/")[0])
     server.stop()
 
 
-_HOSTS = st.one_of(st.sampled_from(["127.0.0.1", "localhost", "[::1]", "LocalHost", "evil.example.com",
-                                    "127.0.0.1.evil.com", "0.0.0.0", "10.0.0.1", "[::2]", ""]),
-                   st.text(st.characters(min_codepoint=33, max_codepoint=126), max_size=30))
+_HOSTS = st.one_of(
+    st.sampled_from(
+        [
+            "127.0.0.1",
+            "localhost",
+            "[::1]",
+            "LocalHost",
+            "evil.example.com",
+            "127.0.0.1.evil.com",
+            "0.0.0.0",
+            "10.0.0.1",
+            "[::2]",
+            "",
+        ]
+    ),
+    st.text(st.characters(min_codepoint=33, max_codepoint=126), max_size=30),
+)
 _PORTS = st.one_of(st.just(""), st.integers(0, 99999).map(lambda p: f":{p}"), st.just(":"))
-_PATHS = st.one_of(st.sampled_from(["/", "/static/", "/static/main.min.js", "/static/../../etc/passwd",
-                                    "/static/%2e%2e/%2e%2e/etc/passwd", "/nothing", "//"]),
-                   st.text(st.characters(min_codepoint=33, max_codepoint=126), max_size=40)
-                   .map(lambda t: "/" + t.replace("#", "").replace("?", "")))
+_PATHS = st.one_of(
+    st.sampled_from(
+        [
+            "/",
+            "/static/",
+            "/static/main.min.js",
+            "/static/../../etc/passwd",
+            "/static/%2e%2e/%2e%2e/etc/passwd",
+            "/nothing",
+            "//",
+        ]
+    ),
+    st.text(st.characters(min_codepoint=33, max_codepoint=126), max_size=40).map(
+        lambda t: "/" + t.replace("#", "").replace("?", "")
+    ),
+)
 
 
 @FUZZ
-@given(host=_HOSTS, port=_PORTS, origin=st.one_of(st.none(), st.sampled_from(
-    ["http://127.0.0.1:7000", "http://localhost", "http://evil.example.com", "null", "https://127.0.0.1"])),
-    path=_PATHS, websocket=st.booleans())
+@given(
+    host=_HOSTS,
+    port=_PORTS,
+    origin=st.one_of(
+        st.none(),
+        st.sampled_from(
+            ["http://127.0.0.1:7000", "http://localhost", "http://evil.example.com", "null", "https://127.0.0.1"]
+        ),
+    ),
+    path=_PATHS,
+    websocket=st.booleans(),
+)
 def test_fuzz_viewer_requests(live_server, host, port, origin, path, websocket):
     """403 exactly for a foreign Host or Origin; else a page, 101, 404 or another 4xx; never a 5xx."""
     import http.client
 
     from ntheo_pin.viz.server import host_allowed, origin_allowed
+
     hdrs = [("Host", host + port)] + ([("Origin", origin)] if origin is not None else [])
     if websocket:
-        hdrs += [("Upgrade", "websocket"), ("Connection", "Upgrade"),
-                 ("Sec-WebSocket-Key", "dGhlIHNhbXBsZSBub25jZQ=="), ("Sec-WebSocket-Version", "13")]
+        hdrs += [
+            ("Upgrade", "websocket"),
+            ("Connection", "Upgrade"),
+            ("Sec-WebSocket-Key", "dGhlIHNhbXBsZSBub25jZQ=="),
+            ("Sec-WebSocket-Version", "13"),
+        ]
     c = http.client.HTTPConnection("127.0.0.1", live_server, timeout=10)
     try:
         c.putrequest("GET", path, skip_host=True, skip_accept_encoding=True)
@@ -328,7 +485,7 @@ def test_fuzz_viewer_requests(live_server, host, port, origin, path, websocket):
         c.close()
     STATS["viewer-http"][f"HTTP {status}"] += 1
     assert status < 500, (host + port, origin, path, status)
-    if status == 400:          # tornado refuses a malformed request line or Host before routing
+    if status == 400:  # tornado refuses a malformed request line or Host before routing
         return
     allowed = host_allowed(host + port) and origin_allowed(origin)
     assert (status == 403) == (not allowed), (host + port, origin, path, status)

@@ -21,7 +21,11 @@ def test_bench_gaze_quick_prints_both_tables(capsys):
     for robot in ("talos", "tiago"):
         rows = [ln for ln in out.splitlines() if ln.startswith(robot) and "steps median" in ln]
         assert len(rows) == 2, out
-        assert all(" 4/4 " in ln for ln in rows), rows       # every target reached
-    for label in ("pink step, LookAtTask + feet", "pink step, FrameTask + feet",
-                  "LookAtTask error + Jacobian", "FrameTask error + Jacobian"):
+        assert all(" 4/4 " in ln for ln in rows), rows  # every target reached
+    for label in (
+        "pink step, LookAtTask + feet",
+        "pink step, FrameTask + feet",
+        "LookAtTask error + Jacobian",
+        "FrameTask error + Jacobian",
+    ):
         assert label in out

@@ -19,18 +19,17 @@ from ntheo_pin.viz.robot import example_robot_data_share  # noqa: E402
 
 SHARE = example_robot_data_share()
 pytestmark = pytest.mark.skipif(SHARE is None, reason="example-robot-data is not installed")
-TALOS = os.path.join(SHARE or "", "example-robot-data", "robots", "talos_data", "robots",
-                     "talos_reduced.urdf")
+TALOS = os.path.join(SHARE or "", "example-robot-data", "robots", "talos_data", "robots", "talos_reduced.urdf")
 FRAME = "rgbd_rgb_optical_frame"
 TORSO_HEAD = ["torso_1_joint", "torso_2_joint", "head_1_joint", "head_2_joint"]
 ARGS = ["--urdf", TALOS, "--frame", FRAME, "--joints", *TORSO_HEAD]
-TARGETS = "x,y,z\n1.5,1.5,1.2\n2.0,0.0,0.8\n-1.0,1.732,1.5\n"   # the last: beyond the limits
-
+TARGETS = "x,y,z\n1.5,1.5,1.2\n2.0,0.0,0.8\n-1.0,1.732,1.5\n"  # the last: beyond the limits
 
 
 def angle_between(u, v):
     """Angle [rad] between two vectors (atan2: accurate near 0, unlike acos)."""
     return math.atan2(float(np.linalg.norm(np.cross(u, v))), float(np.dot(u, v)))
+
 
 def write(tmp_path, text=TARGETS, name="t.csv"):
     p = tmp_path / name
@@ -68,7 +67,7 @@ def test_rows_are_what_the_written_q_does(tmp_path, capsys):
         if r["status"] == "ok":
             assert phi <= 1e-6
         assert np.all((q >= model.lowerPositionLimit) & (q <= model.upperPositionLimit))
-        assert all(float(r[c]) == 0.0 for c in names if c not in free)   # the rest at neutral
+        assert all(float(r[c]) == 0.0 for c in names if c not in free)  # the rest at neutral
     assert float(R[2]["pointing_error"]) > 1e-3
 
 
@@ -79,7 +78,7 @@ def test_npy_output_equals_the_csv_to_the_bit(tmp_path):
     A = np.load(tmp_path / "a.npy")
     for i, r in enumerate(rows(tmp_path / "a.csv")):
         for c in ("pointing_error", "q_head_2_joint", "q_torso_1_joint"):
-            assert float(r[c]) == A[c][i]          # repr floats: the round trip is exact
+            assert float(r[c]) == A[c][i]  # repr floats: the round trip is exact
 
 
 def test_seed_starts_at_the_exact_head_answer(tmp_path):
@@ -92,10 +91,12 @@ def test_seed_starts_at_the_exact_head_answer(tmp_path):
 def test_bad_inputs_exit_2_and_write_nothing(tmp_path, capsys):
     t = write(tmp_path)
     out = tmp_path / "o.csv"
-    for extra, msg in ((["--joints", "nope_joint"], "nope_joint"),
-                       (["--hold", "no_such_frame"], "no_such_frame"),
-                       (["--tol", "2"], "--tol"),
-                       (["--seed", "torso_1_joint", "torso_1_joint"], "same joint")):
+    for extra, msg in (
+        (["--joints", "nope_joint"], "nope_joint"),
+        (["--hold", "no_such_frame"], "no_such_frame"),
+        (["--tol", "2"], "--tol"),
+        (["--seed", "torso_1_joint", "torso_1_joint"], "same joint"),
+    ):
         args = ARGS if extra[0] != "--joints" else ["--urdf", TALOS, "--frame", FRAME]
         assert main(["gaze", t, *args, *extra, "-o", str(out)]) == 2, extra
         assert msg in capsys.readouterr().err, extra
@@ -120,13 +121,31 @@ def test_html_poses_the_whole_robot(tmp_path, capsys):
 
 def test_three_joint_neck_by_name(tmp_path):
     rtbdata = pytest.importorskip("rtbdata")
-    urdf = os.path.join(os.path.dirname(rtbdata.__file__), "xacro", "val_description", "model",
-                        "robots", "valkyrie_sim.urdf")
+    urdf = os.path.join(
+        os.path.dirname(rtbdata.__file__), "xacro", "val_description", "model", "robots", "valkyrie_sim.urdf"
+    )
     t = write(tmp_path, "x,y,z\n1.9,0.4,1.6\n1.0,-0.4,-1.0\n")
     out = tmp_path / "v.csv"
-    assert main(["gaze", t, "--urdf", urdf, "--floating-base", "--frame",
-                 "left_camera_optical_frame", "--joints", "lowerNeckPitch", "neckYaw",
-                 "upperNeckPitch", "-o", str(out)]) == 0
+    assert (
+        main(
+            [
+                "gaze",
+                t,
+                "--urdf",
+                urdf,
+                "--floating-base",
+                "--frame",
+                "left_camera_optical_frame",
+                "--joints",
+                "lowerNeckPitch",
+                "neckYaw",
+                "upperNeckPitch",
+                "-o",
+                str(out),
+            ]
+        )
+        == 0
+    )
     R = rows(out)
     assert [r["status"] for r in R] == ["ok", "ok"]
     assert all(float(r["pointing_error"]) <= 1e-6 for r in R)

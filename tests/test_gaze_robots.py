@@ -36,19 +36,17 @@ HEAD_TOL = 1e-8
 TALOS_URDF = os.path.join(ROBOTS, "talos_data/robots/talos_reduced.urdf")
 TALOS_FRAME = "rgbd_rgb_optical_frame"
 LEGS = [f"leg_{s}_{i}_joint" for s in ("left", "right") for i in range(1, 7)]
-TALOS_FREE = ["root_joint", *LEGS, "torso_1_joint", "torso_2_joint", "head_1_joint",
-              "head_2_joint"]
+TALOS_FREE = ["root_joint", *LEGS, "torso_1_joint", "torso_2_joint", "head_1_joint", "head_2_joint"]
 FEET = ("left_sole_link", "right_sole_link")
-
 
 
 def angle_between(u, v):
     """Angle [rad] between two vectors (atan2: accurate near 0, unlike acos)."""
     return math.atan2(float(np.linalg.norm(np.cross(u, v))), float(np.dot(u, v)))
 
+
 def head_angles(fk, q):
-    return np.array([math.atan2(q[j.idx_q + 1], q[j.idx_q]) if j.nq == 2 else q[j.idx_q]
-                     for j in fk.jq])
+    return np.array([math.atan2(q[j.idx_q + 1], q[j.idx_q]) if j.nq == 2 else q[j.idx_q] for j in fk.jq])
 
 
 @pytest.mark.parametrize("head", HEADS, ids=[os.path.basename(h[0])[:-5] for h in HEADS])
@@ -67,7 +65,7 @@ def test_head_only_pink_converges_to_an_exact_chainaimer_answer(head):
         q, err, _, its, status = gaze.solve(p)
         assert status == "ok", (i, status, err, its)
         assert err <= TIGHT, (i, status, err, its)
-        P, V = fk.ray(q)                        # independent check of the pointing
+        P, V = fk.ray(q)  # independent check of the pointing
         assert np.linalg.norm(np.cross(p - P, V)) <= 1e-9
         assert (p - P) @ V > 0
         th = head_angles(fk, q)
@@ -75,9 +73,9 @@ def test_head_only_pink_converges_to_an_exact_chainaimer_answer(head):
         assert len(sols), i
         gap = np.abs((sols - th + np.pi) % (2 * np.pi) - np.pi).max(axis=1)
         assert gap.min() <= HEAD_TOL, (i, th, sols, gap)
-        mask = np.ones(fk.model.nq, bool)       # nothing else moved
+        mask = np.ones(fk.model.nq, bool)  # nothing else moved
         for j in fk.jq:
-            mask[j.idx_q:j.idx_q + j.nq] = False
+            mask[j.idx_q : j.idx_q + j.nq] = False
         np.testing.assert_array_equal(q[mask], q0[mask])
 
 
@@ -103,8 +101,15 @@ def side_targets(P, degrees, dist=2.0):
 @pytest.mark.parametrize("seeded", [False, True], ids=["unseeded", "seeded"])
 def test_talos_whole_body_feet_held_targets_up_to_120_deg_to_the_side(seeded):
     model, q0 = talos()
-    gaze = GazeSolver(model, TALOS_FRAME, "z", TALOS_FREE, q0, hold=FEET,
-                      seed_joints=("head_1_joint", "head_2_joint") if seeded else None)
+    gaze = GazeSolver(
+        model,
+        TALOS_FRAME,
+        "z",
+        TALOS_FREE,
+        q0,
+        hold=FEET,
+        seed_joints=("head_1_joint", "head_2_joint") if seeded else None,
+    )
     cam = placements(model, q0, [TALOS_FRAME])[0]
     T = side_targets(cam.translation, [-120, -90, -45, 20, 60, 100, 120])
     res = gaze.solve_targets(T)
@@ -137,8 +142,9 @@ def test_talos_whole_body_feet_held_targets_up_to_120_deg_to_the_side(seeded):
 
 def valkyrie_path():
     rtbdata = pytest.importorskip("rtbdata")
-    p = os.path.join(os.path.dirname(rtbdata.__file__), "xacro", "val_description", "model",
-                     "robots", "valkyrie_sim.urdf")
+    p = os.path.join(
+        os.path.dirname(rtbdata.__file__), "xacro", "val_description", "model", "robots", "valkyrie_sim.urdf"
+    )
     if not os.path.isfile(p):
         pytest.skip("rtb-data has no valkyrie_sim.urdf")
     return p
@@ -154,8 +160,8 @@ def valkyrie_targets(model):
 
     def at(el, az):
         el, az = math.radians(el), math.radians(az)
-        return P + 2.0 * np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az),
-                                   math.sin(el)])
+        return P + 2.0 * np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
+
     return np.array([at(30, 10), at(-55, -20), at(-10, 40)])
 
 
@@ -186,7 +192,7 @@ def test_valkyrie_three_joint_neck_reaches_what_no_fixed_third_joint_does():
     gaze = GazeSolver(model, VAL_FRAME, "z", list(NECK), tol=1e-10)
     res = gaze.solve_targets(T)
     assert list(res.status) == ["ok"] * 3, res.pointing_error
-    for i, q in enumerate(res.q):           # independent check by the full model's kinematics
+    for i, q in enumerate(res.q):  # independent check by the full model's kinematics
         M = placements(model, q, [VAL_FRAME])[0]
         u = (T[i] - M.translation) / np.linalg.norm(T[i] - M.translation)
         assert angle_between(u, M.rotation[:, 2]) <= 1e-9
@@ -198,7 +204,7 @@ def test_valkyrie_three_joint_neck_reaches_what_no_fixed_third_joint_does():
         lo, hi = float(model.lowerPositionLimit[idx]), float(model.upperPositionLimit[idx])
         grid = np.linspace(lo, hi, 60)
         sets = [reached(aimer, model, T, idx, v) for v in grid]
-        assert not any({0, 1} <= s for s in sets), fixed     # never both on the grid
+        assert not any({0, 1} <= s for s in sets), fixed  # never both on the grid
         assert max(len(s) for s in sets) <= 2
         # between grid points too: target 0's range of the fixed joint ends before target 1's starts
         up = [v for v, s in zip(grid, sets, strict=True) if 0 in s]
@@ -239,13 +245,14 @@ def test_gaze_solver_input_errors():
 
 
 def test_chainaimer_seed_is_its_exact_answer_at_the_current_posture():
-    head = HEADS[4]                                 # Talos, free-flyer
+    head = HEADS[4]  # Talos, free-flyer
     fk = IndependentFK(head, floating_base=True)
     chain = chain_of(head, floating_base=True)
     rng = np.random.default_rng(8)
     q = fk.random_posture(rng, base=True)
     T = targets_along_ray(fk, q, rng, 2)
     from pink.configuration import Configuration
+
     for p in T:
         for given in (q, Configuration(chain.model, chain.model.createData(), q)):
             s = chain.seed(given, p)
@@ -253,7 +260,7 @@ def test_chainaimer_seed_is_its_exact_answer_at_the_current_posture():
             assert np.linalg.norm(np.cross(p - P, V)) <= 1e-9
             assert (p - P) @ V > 0
             np.testing.assert_array_equal(s, chain.aim(p.reshape(1, 3), q=q).q[0])
-    far = fk.ray(q)[0] - 3.0 * fk.ray(q)[1]          # behind: best in-limit pointing
+    far = fk.ray(q)[0] - 3.0 * fk.ray(q)[1]  # behind: best in-limit pointing
     s = chain.seed(q, far)
     res = chain.aim(far.reshape(1, 3), q=q)
     assert res.status[0] == "out_of_limits"
@@ -264,7 +271,7 @@ def test_chainaimer_seed_is_its_exact_answer_at_the_current_posture():
 
 PR2_URDF = os.path.join(ROBOTS, "pr2_description/urdf/pr2.urdf")
 PR2_FRAME = "wide_stereo_optical_frame"
-PR2_UP = np.array([0.5, 0.0, 4.0])          # above the head: out of the head's tilt range
+PR2_UP = np.array([0.5, 0.0, 4.0])  # above the head: out of the head's tilt range
 
 
 def grid_minimum(model, names, target, frame, n=(41, 41, 41), rounds=4):
@@ -292,10 +299,13 @@ def grid_minimum(model, names, target, frame, n=(41, 41, 41), rounds=4):
     return best
 
 
-@pytest.mark.parametrize(("joints", "seed"), [
-    (("head_pan_joint", "head_tilt_joint"), None),
-    (("torso_lift_joint", "head_pan_joint", "head_tilt_joint"), ("head_pan_joint",
-                                                                 "head_tilt_joint"))])
+@pytest.mark.parametrize(
+    ("joints", "seed"),
+    [
+        (("head_pan_joint", "head_tilt_joint"), None),
+        (("torso_lift_joint", "head_pan_joint", "head_tilt_joint"), ("head_pan_joint", "head_tilt_joint")),
+    ],
+)
 def test_out_of_reach_target_ends_at_the_in_limit_minimum(joints, seed):
     """PR2 looking straight up: beyond the tilt limit.  The answer is the grid minimum (or
     better), never worse than the seed, within the limits, and out_of_limits as converged."""
@@ -303,7 +313,7 @@ def test_out_of_reach_target_ends_at_the_in_limit_minimum(joints, seed):
     g = GazeSolver(model, PR2_FRAME, "z", list(joints), seed_joints=seed)
     q, err, _, its, status = g.solve(PR2_UP)
     ref = grid_minimum(model, joints, PR2_UP, PR2_FRAME, n=(21,) * len(joints))
-    assert ref > 0.8                                 # truly out of reach
+    assert ref > 0.8  # truly out of reach
     assert err <= ref + 1e-3, (err, ref)
     assert status == "out_of_limits"
     assert its < g.max_iterations
@@ -313,9 +323,10 @@ def test_out_of_reach_target_ends_at_the_in_limit_minimum(joints, seed):
     assert abs(angle_between(M.rotation[:, 2], PR2_UP - M.translation) - err) <= 1e-12
     lo, hi = model.lowerPositionLimit, model.upperPositionLimit
     assert np.all((q >= lo) & (q <= hi))
-    if seed is not None:                             # never worse than the exact seed
+    if seed is not None:  # never worse than the exact seed
         s = g.aimer.seed(g.q0_reduced, PR2_UP)
         from pink.configuration import Configuration
+
         assert err <= g.task.pointing_error(Configuration(g.model, g.model.createData(), s))
 
 

@@ -35,28 +35,27 @@ EPS = 1e-6
 FD_REL_TOL = 1e-6
 
 
-
 def angle_between(u, v):
     """Angle [rad] between two vectors (atan2: accurate near 0, unlike acos)."""
     return math.atan2(float(np.linalg.norm(np.cross(u, v))), float(np.dot(u, v)))
+
 
 def _valkyrie_path():
     try:
         import rtbdata
     except ImportError:
         return None
-    p = os.path.join(os.path.dirname(rtbdata.__file__), "xacro", "val_description", "model",
-                     "robots", "valkyrie_sim.urdf")
+    p = os.path.join(
+        os.path.dirname(rtbdata.__file__), "xacro", "val_description", "model", "robots", "valkyrie_sim.urdf"
+    )
     return p if os.path.isfile(p) else None
 
 
 VALKYRIE = _valkyrie_path()
 #: (name, URDF, free-flyer, camera frame, axis)
 ROBOT_CASES = [
-    ("tiago", os.path.join(ROBOTS, "tiago_description/robots/tiago.urdf"), False,
-     "xtion_rgb_optical_frame", "z"),
-    ("talos", os.path.join(ROBOTS, "talos_data/robots/talos_reduced.urdf"), True,
-     "rgbd_rgb_optical_frame", "z"),
+    ("tiago", os.path.join(ROBOTS, "tiago_description/robots/tiago.urdf"), False, "xtion_rgb_optical_frame", "z"),
+    ("talos", os.path.join(ROBOTS, "talos_data/robots/talos_reduced.urdf"), True, "rgbd_rgb_optical_frame", "z"),
     ("valkyrie-3-joint-neck", VALKYRIE or "", True, "left_camera_optical_frame", "z"),
 ]
 _MODELS: dict = {}
@@ -67,8 +66,7 @@ def model_of(path: str, free: bool):
         pytest.skip(f"{path or 'rtb-data'} is not installed")
     key = (path, free)
     if key not in _MODELS:
-        _MODELS[key] = (pin.buildModelFromUrdf(path, pin.JointModelFreeFlyer()) if free
-                        else pin.buildModelFromUrdf(path))
+        _MODELS[key] = pin.buildModelFromUrdf(path, pin.JointModelFreeFlyer()) if free else pin.buildModelFromUrdf(path)
     return _MODELS[key]
 
 
@@ -84,8 +82,7 @@ def ray(model, q, frame, axis):
     data = model.createData()
     pin.framesForwardKinematics(model, data, q)
     M = data.oMf[model.getFrameId(frame)]
-    return M.translation.copy(), M.rotation @ np.array({"x": [1.0, 0, 0], "y": [0, 1.0, 0],
-                                                         "z": [0, 0, 1.0]}[axis])
+    return M.translation.copy(), M.rotation @ np.array({"x": [1.0, 0, 0], "y": [0, 1.0, 0], "z": [0, 0, 1.0]}[axis])
 
 
 def target_at(P, V, angle, rng, dist=None):
@@ -103,10 +100,8 @@ def fd_jacobian(task, model, q):
     for k in range(model.nv):
         dv = np.zeros(model.nv)
         dv[k] = EPS
-        ep = task.compute_error(Configuration(model, data, pin.integrate(model, q, dv),
-                                              copy_data=False))
-        em = task.compute_error(Configuration(model, data, pin.integrate(model, q, -dv),
-                                              copy_data=False))
+        ep = task.compute_error(Configuration(model, data, pin.integrate(model, q, dv), copy_data=False))
+        em = task.compute_error(Configuration(model, data, pin.integrate(model, q, -dv), copy_data=False))
         J[:, k] = (ep - em) / (2 * EPS)
     return J
 
@@ -129,7 +124,7 @@ def test_jacobian_matches_central_differences_on_random_configurations(case):
         rel = np.abs(J - Jfd).max() / np.abs(Jfd).max()
         worst = max(worst, rel)
         assert rel <= FD_REL_TOL, (angle, rel)
-    assert worst > 0.0     # the comparison compared something
+    assert worst > 0.0  # the comparison compared something
 
 
 @pytest.mark.parametrize("case", ROBOT_CASES[:2], ids=[c[0] for c in ROBOT_CASES[:2]])
@@ -146,10 +141,10 @@ def test_error_is_the_pointing_angle_across_the_axis(case):
         conf = Configuration(model, model.createData(), q)
         e = task.compute_error(conf)
         u = (p - P) / np.linalg.norm(p - P)
-        phi = angle_between(u, V)   # independent: from the ray
+        phi = angle_between(u, V)  # independent: from the ray
         assert abs(np.linalg.norm(e) - phi) <= 1e-7 * max(1.0, phi) + 1e-15
         assert abs(task.pointing_error(conf) - phi) <= 1e-7 * max(1.0, phi) + 1e-15
-        if phi > 1e-6:    # direction: the target's components across the axis, in the frame
+        if phi > 1e-6:  # direction: the target's components across the axis, in the frame
             M = conf.get_transform_frame_to_world(frame)
             s = task.basis @ (M.rotation.T @ u)
             assert np.allclose(e / np.linalg.norm(e), s / np.linalg.norm(s), atol=1e-9)
@@ -232,8 +227,7 @@ def talos_whole_body():
     lock = [j for j in range(1, full.njoints) if full.names[j].startswith(("arm", "gripper"))]
     model = pin.buildReducedModel(full, lock, q0)
     keep = [j for j in range(1, full.njoints) if j not in lock]
-    qr = np.concatenate([q0[full.joints[j].idx_q:full.joints[j].idx_q + full.joints[j].nq]
-                         for j in keep])
+    qr = np.concatenate([q0[full.joints[j].idx_q : full.joints[j].idx_q + full.joints[j].nq] for j in keep])
     return model, qr
 
 
@@ -265,7 +259,7 @@ def test_targets_behind_turn_forward_never_to_the_back_line(behind_deg):
         feet.append(ft)
     look = LookAtTask(frame, "z", p)
     phi0 = look.pointing_error(conf0)
-    assert phi0 > math.pi / 2                           # behind the camera
+    assert phi0 > math.pi / 2  # behind the camera
     conf = iterate(model, q0, [look, *feet], 60)
     phi = look.pointing_error(conf)
     # turned toward the target: far from the back line, and in front wherever reachable
@@ -273,7 +267,7 @@ def test_targets_behind_turn_forward_never_to_the_back_line(behind_deg):
     if behind_deg <= 150.0:
         assert phi <= 1e-9
     naive = CrossOnlyTask(frame, "z", p)
-    if behind_deg < 180.0:     # the bare cross components settle on the back-facing line
+    if behind_deg < 180.0:  # the bare cross components settle on the back-facing line
         conf_n = iterate(model, q0, [naive, *feet], 60)
         assert look.pointing_error(conf_n) >= math.pi - 1e-6
 

@@ -118,8 +118,7 @@ def test_output_under_dev_shm_is_replaced_not_appended_csv(targets, shm_dir, cap
     assert [n for n in os.listdir(d) if name in n] == [out.name]  # no .tmp-* left
 
 
-def test_output_under_dev_shm_is_replaced_not_appended_npy(targets, shm_dir, tmp_path,
-                                                                  capsys):
+def test_output_under_dev_shm_is_replaced_not_appended_npy(targets, shm_dir, tmp_path, capsys):
     d, name = shm_dir
     out = d / f"{name}.npy"
     ref = tmp_path / "ref.npy"
@@ -169,8 +168,9 @@ def test_error_map_output_is_a_directory_leaves_csv_untouched(tmp_path, capsys, 
     g = old(tmp_path / "g.csv")
     (tmp_path / "map.png").mkdir()
     work = _record_error_map_work(monkeypatch)
-    rc, out, err = run_cli(["error-map", "-o", tmp_path / "map.png", "--csv", g,
-                            "--resolution", "3", "--mc-check", "0"], capsys)
+    rc, out, err = run_cli(
+        ["error-map", "-o", tmp_path / "map.png", "--csv", g, "--resolution", "3", "--mc-check", "0"], capsys
+    )
     assert rc == 2, err
     assert "map.png" in err
     assert "directory" in err
@@ -178,8 +178,20 @@ def test_error_map_output_is_a_directory_leaves_csv_untouched(tmp_path, capsys, 
     assert work == [], f"work done before the output paths were checked: {work}"
     untouched(g)
     # the same recorder sees the work of a run whose outputs are fine (it can fail)
-    rc, out, err = run_cli(["error-map", "-o", tmp_path / "map2.png", "--csv", tmp_path / "g2.csv",
-                            "--resolution", "3", "--mc-check", "0"], capsys)
+    rc, out, err = run_cli(
+        [
+            "error-map",
+            "-o",
+            tmp_path / "map2.png",
+            "--csv",
+            tmp_path / "g2.csv",
+            "--resolution",
+            "3",
+            "--mc-check",
+            "0",
+        ],
+        capsys,
+    )
     assert rc == 0, err
     assert {"load_instrument", "error_map", "plot_error_map"} <= set(work), work
 
@@ -187,6 +199,7 @@ def test_error_map_output_is_a_directory_leaves_csv_untouched(tmp_path, capsys, 
 def _record_error_map_work(monkeypatch) -> list[str]:
     """Record (and let run) every call of error-map's work: instrument, map, picture."""
     from ntheo_pin.cli import error_map as cmd
+
     calls: list[str] = []
     for name in ("load_instrument", "error_map", "plot_error_map"):
         real = getattr(cmd, name)
@@ -194,6 +207,7 @@ def _record_error_map_work(monkeypatch) -> list[str]:
         def spy(*a, _real=real, _name=name, **k):
             calls.append(_name)
             return _real(*a, **k)
+
         monkeypatch.setattr(cmd, name, spy)
     return calls
 
@@ -203,7 +217,7 @@ def _record_error_map_work(monkeypatch) -> list[str]:
 #: ``os.open``) or whose rename of it (``os.replace``) is a gate: the child writes one byte
 #: to the descriptor ANNOUNCE and waits for a byte (or EOF) on GO before going on.  The
 #: parent signals the child at that moment: no polling, no timing.
-GATED_ENTRY = r'''
+GATED_ENTRY = r"""
 import os, sys
 announce, go, where = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3]
 del sys.argv[1:4]
@@ -232,7 +246,7 @@ def gated_replace(src, dst, *args, **kw):
 os.open, os.replace = gated_open, gated_replace
 from ntheo_pin.cli import main
 sys.exit(main())
-'''
+"""
 
 
 def _interrupt_at(tmp_path, angles, sig, where):
@@ -245,20 +259,23 @@ def _interrupt_at(tmp_path, angles, sig, where):
     dest = old(d / "out.npy")
     announce_r, announce_w = os.pipe()
     go_r, go_w = os.pipe()
-    p = subprocess.Popen([sys.executable, "-c", GATED_ENTRY, str(announce_w), str(go_r), where,
-                          "forward", str(angles), "-o", str(dest)],
-                         env=child_env(), pass_fds=(announce_w, go_r),
-                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    p = subprocess.Popen(
+        [sys.executable, "-c", GATED_ENTRY, str(announce_w), str(go_r), where, "forward", str(angles), "-o", str(dest)],
+        env=child_env(),
+        pass_fds=(announce_w, go_r),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
     os.close(announce_w)
     os.close(go_r)
     try:
-        announced = os.read(announce_r, 1)   # b"" (EOF): the child ended without the gate
+        announced = os.read(announce_r, 1)  # b"" (EOF): the child ended without the gate
         if announced:
             assert temporaries(d) != [], "the gate came before the temporary existed"
             p.send_signal(sig)
     finally:
         os.close(announce_r)
-        os.close(go_w)                        # lets the child go on (EOF) if it still waits
+        os.close(go_w)  # lets the child go on (EOF) if it still waits
     rc, err = finish(p)
     assert announced, f"the child never created/renamed a temporary in {d} (rc {rc}): {err[-1500:]}"
     return rc, err, d, dest
@@ -271,19 +288,19 @@ def _check_interrupted(rc, err, d, code):
     assert sorted(os.listdir(d)) == ["out.npy"], f"left behind: {os.listdir(d)}"
 
 
-@pytest.mark.parametrize(("sig", "code"), [(signal.SIGTERM, 143), (signal.SIGHUP, 129),
-                                           (signal.SIGINT, 130)], ids=["term", "hup", "int"])
-def test_signal_while_the_output_is_written_removes_the_temporary(tmp_path, angles_1k, sig,
-                                                                   code):
+@pytest.mark.parametrize(
+    ("sig", "code"), [(signal.SIGTERM, 143), (signal.SIGHUP, 129), (signal.SIGINT, 130)], ids=["term", "hup", "int"]
+)
+def test_signal_while_the_output_is_written_removes_the_temporary(tmp_path, angles_1k, sig, code):
     rc, err, d, dest = _interrupt_at(tmp_path, angles_1k, sig, "create")
     _check_interrupted(rc, err, d, code)
     assert dest.read_bytes() == OLD, "the old output was replaced by an interrupted run"
 
 
-@pytest.mark.parametrize(("sig", "code"), [(signal.SIGTERM, 143), (signal.SIGHUP, 129),
-                                           (signal.SIGINT, 130)], ids=["term", "hup", "int"])
-def test_signal_while_the_output_is_renamed_is_held_until_it_is_complete(tmp_path, angles_1k,
-                                                                         sig, code):
+@pytest.mark.parametrize(
+    ("sig", "code"), [(signal.SIGTERM, 143), (signal.SIGHUP, 129), (signal.SIGINT, 130)], ids=["term", "hup", "int"]
+)
+def test_signal_while_the_output_is_renamed_is_held_until_it_is_complete(tmp_path, angles_1k, sig, code):
     rc, err, d, dest = _interrupt_at(tmp_path, angles_1k, sig, "rename")
     _check_interrupted(rc, err, d, code)
     assert dest.read_bytes() != OLD, "a signal held back during the rename stopped it"
@@ -302,18 +319,21 @@ def test_empty_npy_exit_2_in_intersect(tmp_path, capsys):
     src = tmp_path / "empty.npy"
     src.write_bytes(b"")
     dest = old(tmp_path / "out.csv")
-    rc, out, err = run_cli(["intersect", src, "--station", HORIZONTAL_LASER, "--station",
-                        HORIZONTAL_LASER, "-o", dest], capsys)
+    rc, out, err = run_cli(
+        ["intersect", src, "--station", HORIZONTAL_LASER, "--station", HORIZONTAL_LASER, "-o", dest], capsys
+    )
     assert rc == 2, err
     assert src.name in err, err
     untouched(dest)
 
 
 def _instrument_json(big: str) -> str:
-    return ('{\n  "name": "big",\n  "unit": "mm",\n'
-            f'  "vertical_axis": {{"direction": [0, 0, {big}], "point": [0, 0, 0]}},\n'
-            '  "horizontal_axis": {"direction": [1, 0, 0], "point": [0, 0, 0]},\n'
-            '  "laser_axis": {"direction": [0, 1, 0], "point": [0, 0, 20]}\n}\n')
+    return (
+        '{\n  "name": "big",\n  "unit": "mm",\n'
+        f'  "vertical_axis": {{"direction": [0, 0, {big}], "point": [0, 0, 0]}},\n'
+        '  "horizontal_axis": {"direction": [1, 0, 0], "point": [0, 0, 0]},\n'
+        '  "laser_axis": {"direction": [0, 1, 0], "point": [0, 0, 20]}\n}\n'
+    )
 
 
 def _error_model_json(big: str) -> tuple[str, int]:
@@ -332,8 +352,11 @@ def test_instrument_json_huge_integer_exit_2(tmp_path, capsys, digits, where):
     f.write_text(_instrument_json("1" * digits))
     dest = old(tmp_path / "out.csv")
     (tmp_path / "t.csv").write_text(TARGETS)
-    argv = (["aim", tmp_path / "t.csv", "--instrument", f] if where == "instrument"
-            else ["guide", tmp_path / "t.csv", "--station", f])
+    argv = (
+        ["aim", tmp_path / "t.csv", "--instrument", f]
+        if where == "instrument"
+        else ["guide", tmp_path / "t.csv", "--station", f]
+    )
     rc, out, err = run_cli(argv + ["-o", dest], capsys)
     assert rc == 2, err
     assert named_line(err, f.name) == 4, err[:500]
@@ -379,21 +402,19 @@ def test_q0_json_huge_integer_exit_2(tmp_path, capsys, digits):
     f.write_text('{\n  "torso_lift": ' + "1" * digits + "\n}\n")
     (tmp_path / "t.csv").write_text("x,y,z\n1.5,0.3,1.2\n")
     dest = old(tmp_path / "out.csv")
-    rc, out, err = run_cli(["aim", tmp_path / "t.csv", "--urdf", PAN_TILT, *CHAIN, "--q0", f,
-                        "-o", dest], capsys)
+    rc, out, err = run_cli(["aim", tmp_path / "t.csv", "--urdf", PAN_TILT, *CHAIN, "--q0", f, "-o", dest], capsys)
     assert rc == 2, err
     assert named_line(err, f.name) == 2, err[:500]
     assert "torso_lift" in err, err[:500]
     untouched(dest)
 
 
-@pytest.mark.parametrize("char", ["\x00", "\x01", "\x1b", "\ud800"],
-                         ids=["nul", "soh", "esc", "lone_surrogate"])
+@pytest.mark.parametrize("char", ["\x00", "\x01", "\x1b", "\ud800"], ids=["nul", "soh", "esc", "lone_surrogate"])
 def test_instrument_name_with_control_character_then_urdf_exit_2(tmp_path, capsys, char):
     data = json.loads(HORIZONTAL_LASER.read_text())
     data["name"] = "bad" + char + "name"
     f = tmp_path / "inst.json"
-    f.write_text(json.dumps(data, indent=2))   # \u0000 / \ud800 escapes: valid JSON
+    f.write_text(json.dumps(data, indent=2))  # \u0000 / \ud800 escapes: valid JSON
     dest = old(tmp_path / "out.urdf")
     rc, out, err = run_cli(["urdf", "--instrument", f, "-o", dest], capsys)
     assert rc == 2, err
@@ -407,8 +428,7 @@ def full_tmpdir(tmp_path):
     """A 64 KiB tmpfs (root only); yields its path, unmounts afterwards."""
     d = tmp_path / "full"
     d.mkdir()
-    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(d)],
-                       capture_output=True)
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(d)], capture_output=True)
     if r.returncode != 0:
         pytest.skip(f"cannot mount a small tmpfs: {r.stderr.decode().strip()}")
     try:
@@ -426,16 +446,14 @@ def angles_200k(tmp_path_factory) -> Path:
     return p
 
 
-def test_full_tmpdir_while_spooling_to_a_file_exit_2_or_done(tmp_path, full_tmpdir,
-                                                                    angles_200k, monkeypatch,
-                                                                    capsys):
+def test_full_tmpdir_while_spooling_to_a_file_exit_2_or_done(tmp_path, full_tmpdir, angles_200k, monkeypatch, capsys):
     monkeypatch.setenv("TMPDIR", str(full_tmpdir))
     monkeypatch.setattr(tempfile, "tempdir", str(full_tmpdir))
     dest = old(tmp_path / "out.csv")
     rc, out, err = run_cli(["forward", angles_200k, "-o", dest], capsys)
     assert rc in (0, 2), err[-1500:] if isinstance(rc, int) else rc
     no_traceback(err)
-    if rc == 0:   # temporaries beside the destination: TMPDIR not needed at all
+    if rc == 0:  # temporaries beside the destination: TMPDIR not needed at all
         assert len(dest.read_text().splitlines()) == 200_001
         assert temporaries(tmp_path) == []
     else:
@@ -444,8 +462,7 @@ def test_full_tmpdir_while_spooling_to_a_file_exit_2_or_done(tmp_path, full_tmpd
     assert os.listdir(full_tmpdir) == []
 
 
-def test_full_tmpdir_while_spooling_to_stdout_exit_2_or_done(full_tmpdir, angles_200k,
-                                                                    monkeypatch, capsysbinary):
+def test_full_tmpdir_while_spooling_to_stdout_exit_2_or_done(full_tmpdir, angles_200k, monkeypatch, capsysbinary):
     monkeypatch.setenv("TMPDIR", str(full_tmpdir))
     monkeypatch.setattr(tempfile, "tempdir", str(full_tmpdir))
     rc, out, err = run_cli_bytes(["forward", angles_200k], capsysbinary)
@@ -460,7 +477,7 @@ def test_full_tmpdir_while_spooling_to_stdout_exit_2_or_done(full_tmpdir, angles
 
 
 # ================================= inputs too large for memory refused up front
-AS_LIMIT = 3 << 30   # 3 GiB of address space: the program itself needs ~1.5 GiB
+AS_LIMIT = 3 << 30  # 3 GiB of address space: the program itself needs ~1.5 GiB
 
 
 #: Bytes a refused command may read in all (its own modules' files, the other inputs);
@@ -495,7 +512,7 @@ def _sparse(path: Path, size: int, head: bytes = b"") -> Path:
 
 
 def test_json_over_the_size_limit_refused_up_front(tmp_path, targets):
-    big = _sparse(tmp_path / "big.json", 2 << 30, b'{"name": "x"')   # 2 GiB, sparse
+    big = _sparse(tmp_path / "big.json", 2 << 30, b'{"name": "x"')  # 2 GiB, sparse
     err = _refused_unread(["aim", targets, "--instrument", big], "big.json", tmp_path)
     assert re.search(r"limit|too large|larger than", err, re.I), err
 
@@ -515,7 +532,7 @@ def test_calibrate_dash_is_stdout(tmp_path, monkeypatch, capsys):
     rc, out, err = run_cli(["calibrate", OBS_A, "-o", "-"], capsys)
     assert rc == 0, err
     assert not (tmp_path / "-").exists(), "a file named '-' was created"
-    assert "vertical_axis" in json.loads(out)   # the summary goes to stderr then
+    assert "vertical_axis" in json.loads(out)  # the summary goes to stderr then
 
 
 def test_calibrate_report_dash_is_stdout(tmp_path, monkeypatch, capsys):
@@ -530,8 +547,7 @@ def test_calibrate_report_dash_is_stdout(tmp_path, monkeypatch, capsys):
 
 def test_error_map_csv_dash_is_stdout(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
-    rc, out, err = run_cli(["error-map", "-o", "m.png", "--csv", "-", "--resolution", "3",
-                        "--mc-check", "0"], capsys)
+    rc, out, err = run_cli(["error-map", "-o", "m.png", "--csv", "-", "--resolution", "3", "--mc-check", "0"], capsys)
     assert rc == 0, err
     assert not (tmp_path / "-").exists()
     assert out.splitlines()[0].startswith("x,y,z,u,v,status")
@@ -540,14 +556,18 @@ def test_error_map_csv_dash_is_stdout(tmp_path, monkeypatch, capsys):
 
 
 # ============================================================================ the shared mechanism
-@pytest.mark.parametrize("command", [
-    ["aim", "missing.csv"], ["forward", "missing.csv"],
-    ["guide", "missing.csv", "--station", "missing.json"],
-    ["intersect", "missing.csv", "--station", "missing.json", "--station", "missing.json"],
-    ["calibrate", "missing.csv"], ["urdf", "--instrument", "missing.json"],
-])
-def test_every_command_checks_its_output_before_reading_any_input(tmp_path, monkeypatch, capsys,
-                                                                   command):
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["aim", "missing.csv"],
+        ["forward", "missing.csv"],
+        ["guide", "missing.csv", "--station", "missing.json"],
+        ["intersect", "missing.csv", "--station", "missing.json", "--station", "missing.json"],
+        ["calibrate", "missing.csv"],
+        ["urdf", "--instrument", "missing.json"],
+    ],
+)
+def test_every_command_checks_its_output_before_reading_any_input(tmp_path, monkeypatch, capsys, command):
     monkeypatch.chdir(tmp_path)
     (tmp_path / "outdir").mkdir()
     rc, out, err = run_cli([*command, "-o", "outdir"], capsys)
@@ -590,6 +610,7 @@ def test_error_map_png_to_stdout_but_not_to_a_terminal(tmp_path, monkeypatch, ca
 def test_output_to_a_fifo_is_written_once_not_replaced(tmp_path, targets, capsys):
     import stat
     import threading
+
     fifo = tmp_path / "pipe"
     os.mkfifo(fifo)
     got: list[bytes] = []
@@ -616,7 +637,7 @@ def test_dev_null_output_is_accepted_and_a_directory_is_named(tmp_path, targets,
 
 def test_json_size_limit_can_be_raised(tmp_path, targets, capsys, monkeypatch):
     inst = tmp_path / "inst.json"
-    inst.write_text(HORIZONTAL_LASER.read_text() + " " * 5000)   # ~5.5 kB
+    inst.write_text(HORIZONTAL_LASER.read_text() + " " * 5000)  # ~5.5 kB
     rc, out, err = run_cli(["--max-input-size", "4k", "aim", targets, "--instrument", inst], capsys)
     assert rc == 2, err
     assert "inst.json" in err, err
@@ -631,12 +652,10 @@ def test_json_size_limit_can_be_raised(tmp_path, targets, capsys, monkeypatch):
 
 @pytest.mark.parametrize("where", ["directory", "device", "missing"])
 def test_json_path_that_is_not_a_file_says_what_it_is(tmp_path, targets, capsys, where):
-    path = {"directory": tmp_path, "device": Path("/dev/null"),
-            "missing": tmp_path / "nope.json"}[where]
+    path = {"directory": tmp_path, "device": Path("/dev/null"), "missing": tmp_path / "nope.json"}[where]
     rc, out, err = run_cli(["aim", targets, "--instrument", path], capsys)
     assert rc == 2, err
-    want = {"directory": "a directory", "device": "character device",
-            "missing": "not found"}[where]
+    want = {"directory": "a directory", "device": "character device", "missing": "not found"}[where]
     assert str(path) in err, err
     assert want in err, err
 
@@ -647,8 +666,7 @@ def test_q0_joint_name_with_lone_surrogate_exit_2(tmp_path, capsys):
     f.write_text('{\n  "torso_lift": 0.1,\n  "\\ud800arm_joint": 0.2\n}\n')
     (tmp_path / "t.csv").write_text("x,y,z\n1.5,0.3,1.2\n")
     dest = old(tmp_path / "out.csv")
-    rc, out, err = run_cli(["aim", tmp_path / "t.csv", "--urdf", PAN_TILT, *CHAIN, "--q0", f,
-                        "-o", dest], capsys)
+    rc, out, err = run_cli(["aim", tmp_path / "t.csv", "--urdf", PAN_TILT, *CHAIN, "--q0", f, "-o", dest], capsys)
     assert rc == 2, err
     assert named_line(err, f.name) == 3, err[:500]
     assert "joint name" in err, err[:500]

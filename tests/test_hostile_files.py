@@ -33,8 +33,10 @@ TARGETS = "x,y,z\n1000,2000,500\n-3000,1500,800\n"
 
 
 def env() -> dict:
-    return dict(os.environ, PYTHONPATH=os.pathsep.join(
-        [str(ROOT)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]))
+    return dict(
+        os.environ,
+        PYTHONPATH=os.pathsep.join([str(ROOT)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]),
+    )
 
 
 @pytest.fixture
@@ -140,17 +142,18 @@ def test_temporary_name_carries_pid_and_start_time(tmp_path):
 
 def test_a_killed_writers_temporary_is_removed_by_the_next_run(targets, tmp_path, capsys):
     dest = tmp_path / "out.csv"
-    code = ("import os, sys; from ntheo_pin.files.atomic import Outputs; o = Outputs(); "
-            "out = o.add(sys.argv[1]); out.write(b'half-written'); out.file.flush(); os._exit(9)")
+    code = (
+        "import os, sys; from ntheo_pin.files.atomic import Outputs; o = Outputs(); "
+        "out = o.add(sys.argv[1]); out.write(b'half-written'); out.file.flush(); os._exit(9)"
+    )
     left = []
-    for _ in range(2):              # each killed run leaves its temporary, removes the last one
-        assert subprocess.run([sys.executable, "-c", code, str(dest)], env=env(),
-                              timeout=60).returncode == 9
+    for _ in range(2):  # each killed run leaves its temporary, removes the last one
+        assert subprocess.run([sys.executable, "-c", code, str(dest)], env=env(), timeout=60).returncode == 9
         left.append(temporaries(tmp_path))
     assert len(left[0]) == 1, left
     assert len(left[1]) == 1, left
     assert left[0] != left[1], left
-    other = tmp_path / f".tmp-{_dead_pid()}-1-abcdef01-other.csv"   # another destination's
+    other = tmp_path / f".tmp-{_dead_pid()}-1-abcdef01-other.csv"  # another destination's
     other.write_bytes(b"not ours")
     rc, _, err = run_cli(["aim", targets, "-o", dest], capsys)
     assert rc == 0, err
@@ -163,7 +166,7 @@ def test_a_live_writers_temporary_is_kept(tmp_path):
     live.write_bytes(b"being written")
     dead = tmp_path / f".tmp-{_dead_pid()}-1-abcdef02-out.csv"
     dead.write_bytes(b"abandoned")
-    reused = tmp_path / ".tmp-1-1-abcdef03-out.csv"   # pid 1 runs, but started at another time
+    reused = tmp_path / ".tmp-1-1-abcdef03-out.csv"  # pid 1 runs, but started at another time
     reused.write_bytes(b"abandoned, pid reused")
     atomic.atomic_write_bytes(tmp_path / "out.csv", b"new")
     left = temporaries(tmp_path)
@@ -181,7 +184,7 @@ def test_signal_right_after_the_temporary_is_created_leaves_nothing(tmp_path, mo
     def interrupted_open(path, flags, *a, **kw):
         fd = real_open(path, flags, *a, **kw)
         if os.path.basename(os.fspath(path)).startswith(".tmp-"):
-            raise KeyboardInterrupt       # as the CLI's handler raises it, right after creation
+            raise KeyboardInterrupt  # as the CLI's handler raises it, right after creation
         return fd
 
     monkeypatch.setattr(os, "open", interrupted_open)
@@ -191,7 +194,7 @@ def test_signal_right_after_the_temporary_is_created_leaves_nothing(tmp_path, mo
     with pytest.raises(KeyboardInterrupt):
         out.write(b"x")
     monkeypatch.undo()
-    atomic.remove_temporaries()           # what the CLI does on the way out
+    atomic.remove_temporaries()  # what the CLI does on the way out
     assert temporaries(tmp_path) == []
 
 
@@ -205,7 +208,7 @@ def test_signal_while_renaming_is_deferred_until_the_renames_are_done(tmp_path, 
     real_replace = os.replace
 
     def replace_and_signal(a, b):
-        signal.raise_signal(signal.SIGUSR1)       # a signal in the middle of the renames
+        signal.raise_signal(signal.SIGUSR1)  # a signal in the middle of the renames
         real_replace(a, b)
         seen.append("renamed")
 
@@ -230,7 +233,7 @@ def test_signal_while_renaming_is_deferred_until_the_renames_are_done(tmp_path, 
 def test_huge_sparse_q0_npy_refused_before_reading(targets, tmp_path, capsys):
     q0 = tmp_path / "q0.npy"
     with open(q0, "wb") as fh:
-        fh.truncate(4 << 30)            # 4 GiB, sparse
+        fh.truncate(4 << 30)  # 4 GiB, sparse
     rc, out, err = run_cli(["aim", targets, "--urdf", PAN_TILT, *CHAIN, "--q0", q0], capsys)
     assert rc == 2, err
     assert "q0.npy" in err
@@ -240,7 +243,7 @@ def test_huge_sparse_q0_npy_refused_before_reading(targets, tmp_path, capsys):
 
 def test_q0_npy_of_the_right_length_is_read(targets, tmp_path, capsys):
     q0 = tmp_path / "q0.npy"
-    np.save(q0, np.array([0.1, 0.2, 0.0, 0.0]))   # nq = 4
+    np.save(q0, np.array([0.1, 0.2, 0.0, 0.0]))  # nq = 4
     rc, out, err = run_cli(["aim", targets, "--urdf", PAN_TILT, *CHAIN, "--q0", q0], capsys)
     assert rc in (0, 3), err
 
@@ -253,8 +256,7 @@ def test_experiment_huge_target_count_refused(capsys):
 
 
 def test_error_map_huge_monte_carlo_sample_count_refused(tmp_path, capsys):
-    rc, out, err = run_cli(["error-map", "-o", tmp_path / "m.png", "--mc-samples", "1000000000"],
-                       capsys)
+    rc, out, err = run_cli(["error-map", "-o", tmp_path / "m.png", "--mc-samples", "1000000000"], capsys)
     assert rc == 2
     assert "--mc-samples" in err
     assert "1000000" in err
@@ -326,6 +328,7 @@ def test_result_targets_do_not_share_the_callers_array(kw):
 @pytest.mark.parametrize("face", [1, "all"])
 def test_chain_result_targets_do_not_share_the_callers_array(face):
     from ntheo_pin import ChainAimer
+
     chain = ChainAimer.from_urdf(PAN_TILT, ("head_pan", "head_tilt"), "camera_link")
     T = np.array([[1.0, 2.0, 0.5]])
     res = chain.aim(T, face=face)

@@ -32,22 +32,42 @@ TARGETS = "x,y,z\n1000,2000,500\n-3000,1500,800\n"
 
 
 def env(**extra) -> dict:
-    e = dict(os.environ, PYTHONPATH=os.pathsep.join(
-        [str(ROOT)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]))
+    e = dict(
+        os.environ,
+        PYTHONPATH=os.pathsep.join([str(ROOT)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]),
+    )
     e.pop("PYTHONUNBUFFERED", None)
     e.update(extra)
     return e
 
 
-def child(argv, *, close=(), stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-          stderr=subprocess.PIPE, code=ENTRY, cwd=None, **kw):
+def child(
+    argv,
+    *,
+    close=(),
+    stdin=subprocess.DEVNULL,
+    stdout=subprocess.PIPE,
+    stderr=subprocess.PIPE,
+    code=ENTRY,
+    cwd=None,
+    **kw,
+):
     """Run the entry point with descriptors ``close`` closed; (rc, stdout, stderr) as text."""
+
     def pre():
         for fd in close:
             os.close(fd)
-    p = subprocess.run([sys.executable, "-c", code, *[str(a) for a in argv]], stdin=stdin,
-                       stdout=stdout, stderr=stderr, preexec_fn=pre, env=env(**kw), cwd=cwd,
-                       timeout=120)
+
+    p = subprocess.run(
+        [sys.executable, "-c", code, *[str(a) for a in argv]],
+        stdin=stdin,
+        stdout=stdout,
+        stderr=stderr,
+        preexec_fn=pre,
+        env=env(**kw),
+        cwd=cwd,
+        timeout=120,
+    )
     dec = lambda b: b.decode("utf-8", "replace") if isinstance(b, bytes) else ""  # noqa: E731
     return p.returncode, dec(p.stdout), dec(p.stderr)
 
@@ -69,8 +89,9 @@ def targets_npy(tmp_path_factory) -> Path:
     """4000 targets: `aim` writes 4000 rows (> 64 KiB, more than a pipe holds)."""
     rng = np.random.default_rng(1)
     p = tmp_path_factory.mktemp("npy") / "t.npy"
-    np.save(p, np.column_stack([rng.uniform(500, 3000, 4000), rng.uniform(500, 3000, 4000),
-                                rng.uniform(-300, 300, 4000)]))
+    np.save(
+        p, np.column_stack([rng.uniform(500, 3000, 4000), rng.uniform(500, 3000, 4000), rng.uniform(-300, 300, 4000)])
+    )
     return p
 
 
@@ -89,8 +110,7 @@ def test_closed_stderr_is_named_on_stdout(targets):
 
 
 def test_closed_stdout_and_stderr_exit_2_silently(targets, tmp_path):
-    rc, _, _ = child(["aim", targets, "-o", tmp_path / "o.csv"], close=(1, 2), stdout=None,
-                     stderr=None)
+    rc, _, _ = child(["aim", targets, "-o", tmp_path / "o.csv"], close=(1, 2), stdout=None, stderr=None)
     assert rc == 2
     assert not (tmp_path / "o.csv").exists()
 
@@ -118,13 +138,19 @@ def test_closed_stdout_in_process_is_exit_2_named_on_stderr(targets, monkeypatch
 
 # =========================================== a full standard output (/dev/full)
 FULL = [
-    ["aim", "{t}"], ["forward", ANGLES], ["reproduce"], ["experiment"],
-    ["experiment", "--json"], ["calibrate", EX / "obs_A.csv", "-o", "-"],
-    ["intersect", EX / "measured_angles.csv", "--station", EX / "true_A.json",
-     "--station", EX / "true_B.json"],
-    ["examples", "{d}/ex"], ["demo", "--html", "{d}/demo.html"], ["--help"], ["--version"],
-    ["aim", "--help"], ["error-map", "-o", "{d}/m.png", "--csv", "-", "--resolution", "3",
-                        "--mc-check", "0"],
+    ["aim", "{t}"],
+    ["forward", ANGLES],
+    ["reproduce"],
+    ["experiment"],
+    ["experiment", "--json"],
+    ["calibrate", EX / "obs_A.csv", "-o", "-"],
+    ["intersect", EX / "measured_angles.csv", "--station", EX / "true_A.json", "--station", EX / "true_B.json"],
+    ["examples", "{d}/ex"],
+    ["demo", "--html", "{d}/demo.html"],
+    ["--help"],
+    ["--version"],
+    ["aim", "--help"],
+    ["error-map", "-o", "{d}/m.png", "--csv", "-", "--resolution", "3", "--mc-check", "0"],
     ["view", "{t}", "--html", "-"],
 ]
 
@@ -145,12 +171,16 @@ def test_stdout_on_dev_full_is_one_message_exit_2(argv, targets, tmp_path):
 # ========================================== short writes and non-blocking pipes
 def test_unbuffered_stdout_to_head_is_not_exit_0(targets_npy):
     """`PYTHONUNBUFFERED=1 ntheo aim ok.npy | head -c 10`: a raw write wrote part of the bytes."""
-    p = subprocess.Popen([sys.executable, "-c", ENTRY, "aim", str(targets_npy), "-o", "-"],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env(PYTHONUNBUFFERED="1"))
+    p = subprocess.Popen(
+        [sys.executable, "-c", ENTRY, "aim", str(targets_npy), "-o", "-"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        env=env(PYTHONUNBUFFERED="1"),
+    )
     assert p.stdout is not None
     assert p.stderr is not None
     head = p.stdout.read(10)
-    p.stdout.close()                   # the reader goes away
+    p.stdout.close()  # the reader goes away
     err = p.stderr.read().decode()
     rc = p.wait(120)
     assert len(head) == 10
@@ -165,11 +195,12 @@ def test_non_blocking_stdout_pipe_gets_every_byte(targets_npy, tmp_path, unbuffe
     r, w = os.pipe()
     fcntl.fcntl(w, fcntl.F_SETFL, fcntl.fcntl(w, fcntl.F_GETFL) | os.O_NONBLOCK)
     env_kw = {"PYTHONUNBUFFERED": "1"} if unbuffered == "1" else {}
-    p = subprocess.Popen([sys.executable, "-c", ENTRY, "aim", str(targets_npy)], stdout=w,
-                         stderr=subprocess.PIPE, env=env(**env_kw))
+    p = subprocess.Popen(
+        [sys.executable, "-c", ENTRY, "aim", str(targets_npy)], stdout=w, stderr=subprocess.PIPE, env=env(**env_kw)
+    )
     os.close(w)
     chunks = []
-    while True:                        # small reads: the pipe fills, the writer gets EAGAIN
+    while True:  # small reads: the pipe fills, the writer gets EAGAIN
         b = os.read(r, 4096)
         if not b:
             break
@@ -192,7 +223,7 @@ def test_write_all_continues_short_writes(monkeypatch):
         return real(fd, bytes(memoryview(data)[:777]))
 
     r, w = os.pipe()
-    data = bytes(range(256)) * 40      # 10240 bytes, fits in the pipe
+    data = bytes(range(256)) * 40  # 10240 bytes, fits in the pipe
     monkeypatch.setattr(os, "write", short)
     atomic.write_all(w, data)
     monkeypatch.undo()
@@ -208,7 +239,7 @@ def test_write_all_continues_short_writes(monkeypatch):
 def test_write_all_waits_on_a_full_non_blocking_pipe():
     r, w = os.pipe()
     os.set_blocking(w, False)
-    data = os.urandom(1 << 20)         # 16 times what a Linux pipe holds
+    data = os.urandom(1 << 20)  # 16 times what a Linux pipe holds
     got = bytearray()
     done = threading.Event()
 
@@ -242,7 +273,7 @@ def test_fd_writer_keeps_the_error_and_drops_the_rest():
     with pytest.raises(BrokenPipeError):
         fw.write(b"abc")
     assert isinstance(fw.error, BrokenPipeError)
-    assert fw.write(b"defg") == 4      # dropped: no second error at interpreter exit
+    assert fw.write(b"defg") == 4  # dropped: no second error at interpreter exit
     os.close(w)
 
 
@@ -280,15 +311,17 @@ def test_signal_while_the_command_module_is_imported(targets):
 
 
 def test_import_leaves_the_handlers_as_they_were():
-    code = ("import signal; before = signal.getsignal(signal.SIGINT); "
-            "import ntheo_pin.cli.main; assert signal.getsignal(signal.SIGINT) is before")
+    code = (
+        "import signal; before = signal.getsignal(signal.SIGINT); "
+        "import ntheo_pin.cli.main; assert signal.getsignal(signal.SIGINT) is before"
+    )
     assert subprocess.run([sys.executable, "-c", code], env=env(), timeout=60).returncode == 0
 
 
 # =================================================== usage of an unknown option
 def test_unknown_option_prints_the_commands_usage(targets, capsys):
     with pytest.raises(SystemExit) as exc:
-        main(["view", str(targets), "--no-such-option"])   # (view has --quiet now)
+        main(["view", str(targets), "--no-such-option"])  # (view has --quiet now)
     err = capsys.readouterr().err
     assert exc.value.code == 2
     assert err.startswith("usage: ntheo view "), err
@@ -299,4 +332,3 @@ def test_unknown_option_of_aim_prints_aims_usage(targets, capsys):
     with pytest.raises(SystemExit):
         main(["aim", str(targets), "--no-such-option"])
     assert capsys.readouterr().err.startswith("usage: ntheo aim ")
-

@@ -49,8 +49,10 @@ endsolid secret
 
 
 def env() -> dict:
-    return dict(os.environ, PYTHONPATH=os.pathsep.join(
-        [str(ROOT)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]))
+    return dict(
+        os.environ,
+        PYTHONPATH=os.pathsep.join([str(ROOT)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]),
+    )
 
 
 def robot(extra: str = "", visual: str = "", name: str = "r") -> str:
@@ -59,16 +61,22 @@ def robot(extra: str = "", visual: str = "", name: str = "r") -> str:
 
 def fixed_chain(n: int) -> str:
     """A pan-tilt head on a chain of n fixed links."""
-    parts = [f'<link name="f{i}"/><joint name="fj{i}" type="fixed"><parent link="{"base" if i == 0 else f"f{i - 1}"}"/>'
-             f'<child link="f{i}"/></joint>' for i in range(n)]
+    parts = [
+        f'<link name="f{i}"/><joint name="fj{i}" type="fixed"><parent link="{"base" if i == 0 else f"f{i - 1}"}"/>'
+        f'<child link="f{i}"/></joint>'
+        for i in range(n)
+    ]
     return robot("\n".join(parts))
 
 
 def star(n: int) -> str:
     """A pan-tilt head and n revolute joints on the base link (a 50 kB file for n = 300)."""
-    parts = [f'<link name="l{i}"/><joint name="j{i}" type="revolute"><parent link="base"/>'
-             f'<child link="l{i}"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" '
-             'velocity="1"/></joint>' for i in range(n)]
+    parts = [
+        f'<link name="l{i}"/><joint name="j{i}" type="revolute"><parent link="base"/>'
+        f'<child link="l{i}"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" '
+        'velocity="1"/></joint>'
+        for i in range(n)
+    ]
     return robot("\n".join(parts))
 
 
@@ -90,9 +98,22 @@ def test_limits_are_generous_for_real_robots():
 def test_5000_fixed_links_in_a_chain_refused_not_a_crash(targets, tmp_path):
     u = tmp_path / "deep.urdf"
     u.write_text(fixed_chain(5000))
-    p = subprocess.run([sys.executable, "-c", "import sys; from ntheo_pin.cli import main; "
-                        "sys.exit(main())", "aim", str(targets), "--urdf", str(u), *CHAIN],
-                       capture_output=True, text=True, env=env(), timeout=120)
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            "import sys; from ntheo_pin.cli import main; sys.exit(main())",
+            "aim",
+            str(targets),
+            "--urdf",
+            str(u),
+            *CHAIN,
+        ],
+        capture_output=True,
+        text=True,
+        env=env(),
+        timeout=120,
+    )
     assert p.returncode == 2, (p.returncode, p.stderr[-2000:])
     assert "deep.urdf" in p.stderr
     assert f"limit of {MAX_URDF_LINKS}" in p.stderr
@@ -141,8 +162,9 @@ def test_300_joints_on_one_link_stay_under_200_mb(tmp_path):
     """Peak RSS of setting up and aiming a 300-joint model, beyond the same for a small one."""
     u = tmp_path / "star300.urdf"
     u.write_text(star(300))
-    p = subprocess.run([sys.executable, "-c", MEMORY, str(u), str(PAN_TILT)], capture_output=True,
-                       text=True, env=env(), timeout=300)
+    p = subprocess.run(
+        [sys.executable, "-c", MEMORY, str(u), str(PAN_TILT)], capture_output=True, text=True, env=env(), timeout=300
+    )
     assert p.returncode == 0, p.stderr[-2000:]
     mib, status = p.stdout.split()
     assert status == "ok,ok"
@@ -167,8 +189,7 @@ def workspace(tmp_path):
 
 def _mesh_robot(pkg: Path, filename: str) -> Path:
     u = pkg / "urdf" / "robot.urdf"
-    u.write_text(robot(visual=f'<visual name="shell"><geometry><mesh filename="{filename}"/>'
-                       "</geometry></visual>"))
+    u.write_text(robot(visual=f'<visual name="shell"><geometry><mesh filename="{filename}"/></geometry></visual>'))
     return u
 
 
@@ -176,6 +197,7 @@ def _drawn(pkg: Path, filename: str, **kw) -> tuple[bool, list[str]]:
     """Is the mesh in the visual model; the warnings issued."""
     from ntheo_pin.robot.chain import ChainAimer
     from ntheo_pin.viz.robot import MeshNotFoundWarning, visual_model
+
     u = _mesh_robot(pkg, filename)
     chain = ChainAimer.from_urdf(u, ("pan", "tilt"), "cam")
     with warnings.catch_warnings(record=True) as caught:
@@ -193,12 +215,15 @@ def test_meshes_inside_are_drawn(workspace, name):
     assert warned == []
 
 
-@pytest.mark.parametrize(("name", "why"), [
-    ("../../../../secret/x.stl", "outside the URDF's folder"),
-    ("../meshes/ok.stl", "outside the URDF's folder"),
-    ("package://mypkg/../../../secret/x.stl", "outside the folder of package 'mypkg'"),
-    ("package://mypkg/meshes/link.stl", "outside the folder of package 'mypkg'"),
-])
+@pytest.mark.parametrize(
+    ("name", "why"),
+    [
+        ("../../../../secret/x.stl", "outside the URDF's folder"),
+        ("../meshes/ok.stl", "outside the URDF's folder"),
+        ("package://mypkg/../../../secret/x.stl", "outside the folder of package 'mypkg'"),
+        ("package://mypkg/meshes/link.stl", "outside the folder of package 'mypkg'"),
+    ],
+)
 def test_meshes_outside_are_a_named_warning_and_not_drawn(workspace, name, why):
     _, pkg = workspace
     drawn, warned = _drawn(pkg, name)
@@ -231,25 +256,26 @@ def test_view_page_does_not_embed_an_outside_mesh(workspace, tmp_path, capsys):
     t = tmp_path / "t.csv"
     t.write_text("x,y,z\n1.0,2.0,0.5\n")
     page = tmp_path / "page.html"
-    rc, out, err = run_cli(["view", t, "--urdf", u, *CHAIN, "--package-dir", pkg.parent,
-                        "--html", page], capsys)
+    rc, out, err = run_cli(["view", t, "--urdf", u, *CHAIN, "--package-dir", pkg.parent, "--html", page], capsys)
     assert rc == 0, err
     assert "outside the folder of package 'mypkg'" in err
     html = page.read_bytes()
     assert b"solid secret" not in html
     assert base64.b64encode(STL)[:40] not in html
-    rc, _, err = run_cli(["view", t, "--urdf", u, *CHAIN, "--package-dir", pkg.parent,
-                      "--html", page, "--allow-mesh-outside"], capsys)
+    rc, _, err = run_cli(
+        ["view", t, "--urdf", u, *CHAIN, "--package-dir", pkg.parent, "--html", page, "--allow-mesh-outside"], capsys
+    )
     assert rc == 0, err
     assert "outside" not in err, err
 
 
 def test_mesh_file_over_the_size_limit_not_read(workspace):
     from ntheo_pin.viz import robot as viz_robot
+
     MAX_MESH_BYTES = getattr(viz_robot, "MAX_MESH_BYTES", 128 << 20)
     _, pkg = workspace
     with open(pkg / "meshes" / "huge.stl", "wb") as fh:
-        fh.truncate(MAX_MESH_BYTES + 1)          # sparse: nothing is written to the disk
+        fh.truncate(MAX_MESH_BYTES + 1)  # sparse: nothing is written to the disk
     drawn, warned = _drawn(pkg, "package://mypkg/meshes/huge.stl")
     assert not drawn
     assert len(warned) == 1, warned

@@ -11,7 +11,8 @@ import pytest
 from ntheo_pin import InstrumentError, Theodolite
 
 GOOD = {
-    "name": "t", "unit": "mm",
+    "name": "t",
+    "unit": "mm",
     "vertical_axis": {"direction": [0, 2, 0], "point": [0, 0.081, 0]},
     "horizontal_axis": {"direction": [0.999999, 0, -0.000328], "point": [0, 0, 0]},
     "laser_axis": {"direction": [0.004097, 0.999991, 0.000549], "point": [-0.511, 0, -19.473]},
@@ -45,8 +46,7 @@ def test_json_round_trip_is_exact(tmp_path, paper):
     p = tmp_path / "out.json"
     paper.to_json(p)
     back = Theodolite.from_json(p)
-    for a, b in ((paper.vertical, back.vertical), (paper.horizontal, back.horizontal),
-                 (paper.laser, back.laser)):
+    for a, b in ((paper.vertical, back.vertical), (paper.horizontal, back.horizontal), (paper.laser, back.laser)):
         np.testing.assert_array_equal(a.direction, b.direction)  # repr floats round-trip
         np.testing.assert_array_equal(a.point, b.point)
 
@@ -63,21 +63,24 @@ def _mutate(path, value):
     return d
 
 
-@pytest.mark.parametrize(("path", "value", "field", "words"), [
-    (["laser_axis", "point"], KeyError, "laser_axis.point", "missing"),
-    (["unit"], KeyError, "unit", "missing"),
-    (["colour"], "red", "colour", "unknown"),
-    (["vertical_axis", "colour"], "red", "vertical_axis.colour", "unknown"),
-    (["horizontal_axis", "direction"], [0, 0, 0], "horizontal_axis.direction", "zero length"),
-    (["laser_axis", "point"], [0, float("nan"), 0], "laser_axis.point", "NaN"),
-    (["laser_axis", "direction"], [0, float("inf"), 0], "laser_axis.direction", "infinity"),
-    (["vertical_axis", "point"], [0, 1], "vertical_axis.point", "3 numbers"),
-    (["vertical_axis", "point"], [0, 1, 2, 3], "vertical_axis.point", "3 numbers"),
-    (["vertical_axis", "point"], [0, "a", 2], "vertical_axis.point", "not a number"),
-    (["unit"], "inch", "unit", "unknown unit"),
-    (["horizontal_axis", "direction"], [0, -3, 1e-12], "horizontal_axis.direction", "parallel"),
-    (["laser_axis", "direction"], [1, 0, -0.000328], "laser_axis.direction", "parallel"),
-])
+@pytest.mark.parametrize(
+    ("path", "value", "field", "words"),
+    [
+        (["laser_axis", "point"], KeyError, "laser_axis.point", "missing"),
+        (["unit"], KeyError, "unit", "missing"),
+        (["colour"], "red", "colour", "unknown"),
+        (["vertical_axis", "colour"], "red", "vertical_axis.colour", "unknown"),
+        (["horizontal_axis", "direction"], [0, 0, 0], "horizontal_axis.direction", "zero length"),
+        (["laser_axis", "point"], [0, float("nan"), 0], "laser_axis.point", "NaN"),
+        (["laser_axis", "direction"], [0, float("inf"), 0], "laser_axis.direction", "infinity"),
+        (["vertical_axis", "point"], [0, 1], "vertical_axis.point", "3 numbers"),
+        (["vertical_axis", "point"], [0, 1, 2, 3], "vertical_axis.point", "3 numbers"),
+        (["vertical_axis", "point"], [0, "a", 2], "vertical_axis.point", "not a number"),
+        (["unit"], "inch", "unit", "unknown unit"),
+        (["horizontal_axis", "direction"], [0, -3, 1e-12], "horizontal_axis.direction", "parallel"),
+        (["laser_axis", "direction"], [1, 0, -0.000328], "laser_axis.direction", "parallel"),
+    ],
+)
 def test_bad_instrument_is_rejected_naming_field_and_line(tmp_path, path, value, field, words):
     p = write(tmp_path, _mutate(path, value))
     with pytest.raises(InstrumentError) as ei:

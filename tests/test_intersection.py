@@ -24,8 +24,9 @@ def station(seed: int, position_mm, unit: str = "mm") -> Theodolite:
     R = Rotation.from_rotvec(rng.normal(scale=0.2, size=3)).as_matrix()  # roughly upright
     t = np.asarray(position_mm, dtype=float)
     ax = [theo.vertical, theo.horizontal, theo.laser]
-    s = Theodolite.from_axes(*(v for a in ax for v in (R @ a.direction, R @ a.point + t)),
-                             unit="mm", name=f"station-{seed}")
+    s = Theodolite.from_axes(
+        *(v for a in ax for v in (R @ a.direction, R @ a.point + t)), unit="mm", name=f"station-{seed}"
+    )
     return s if unit == "mm" else s.in_unit(unit)
 
 
@@ -34,8 +35,7 @@ STATIONS = [station(1, [0, 0, 0]), station(2, [6000, 0, 500]), station(3, [3000,
 
 def targets(rng, n):
     """Points in front of all three stations, 3-9 m away, off the vertical axes."""
-    return np.column_stack([rng.uniform(1000, 5000, n), rng.uniform(2000, 6000, n),
-                            rng.uniform(1500, 5500, n)])
+    return np.column_stack([rng.uniform(1000, 5000, n), rng.uniform(2000, 6000, n), rng.uniform(1500, 5500, n)])
 
 
 def beam_of(theo, theta):
@@ -100,9 +100,8 @@ def test_miss_is_the_largest_distance_from_any_beam_for_three_stations():
     # least squares: moving the point increases the sum of squared distances
     for e in np.eye(3):
         for h in (1e-3, -1e-3):
-            d2 = np.stack([dist_to_line(res.point + h * e, *beam_of(s, th[:, k]))
-                           for k, s in enumerate(STATIONS)], 1)
-            assert np.all((d2 ** 2).sum(1) >= (d ** 2).sum(1))
+            d2 = np.stack([dist_to_line(res.point + h * e, *beam_of(s, th[:, k])) for k, s in enumerate(STATIONS)], 1)
+            assert np.all((d2**2).sum(1) >= (d**2).sum(1))
 
 
 # ----------------------------------------------------------------- uncertainty
@@ -116,8 +115,7 @@ def test_first_order_sensitivity_matches_finite_differences():
         for c in range(2):
             d = np.zeros_like(th)
             d[:, k, c] = h
-            G[:, :, 2 * k + c] = (intersect(STATIONS, th + d).point
-                                  - intersect(STATIONS, th - d).point) / (2 * h)
+            G[:, :, 2 * k + c] = (intersect(STATIONS, th + d).point - intersect(STATIONS, th - d).point) / (2 * h)
     cov = np.einsum("nik,njk->nij", G, G)
     # central differences: O(h^2) truncation, rounding ~1e-12 mm / 1e-6 rad relative to ~1e4
     np.testing.assert_allclose(res.covariance, cov, rtol=1e-5, atol=1e-3)
@@ -137,19 +135,29 @@ def test_first_order_std_agrees_with_monte_carlo_within_5_percent(k):
         pts = intersect(st, noisy).point
         mc = pts.std(axis=0)
         np.testing.assert_allclose(res.std[i], mc, rtol=0.05)
-        assert res.std_total[i] == pytest.approx(np.sqrt((mc ** 2).sum()), rel=0.05)
+        assert res.std_total[i] == pytest.approx(np.sqrt((mc**2).sum()), rel=0.05)
 
 
 # ----------------------------------------------------------------- conditioning and statuses
 def test_parallel_and_nearly_parallel_beams_are_ill_conditioned():
     a = STATIONS[0]
     shifted = Theodolite.from_axes(
-        a.vertical.direction, a.vertical.point + [1000, 0, 0], a.horizontal.direction,
-        a.horizontal.point + [1000, 0, 0], a.laser.direction, a.laser.point + [1000, 0, 0],
-        unit="mm", name="shifted")
-    th = np.array([[[0.3, 1.0], [0.3, 1.0]],            # exactly parallel
-                   [[0.3, 1.0], [0.3 + 2e-4, 1.0]],     # 0.2 mrad apart: below the 1 mrad limit
-                   [[0.3, 1.0], [0.3 + 0.2, 1.0]]])     # clearly crossing
+        a.vertical.direction,
+        a.vertical.point + [1000, 0, 0],
+        a.horizontal.direction,
+        a.horizontal.point + [1000, 0, 0],
+        a.laser.direction,
+        a.laser.point + [1000, 0, 0],
+        unit="mm",
+        name="shifted",
+    )
+    th = np.array(
+        [
+            [[0.3, 1.0], [0.3, 1.0]],  # exactly parallel
+            [[0.3, 1.0], [0.3 + 2e-4, 1.0]],  # 0.2 mrad apart: below the 1 mrad limit
+            [[0.3, 1.0], [0.3 + 0.2, 1.0]],
+        ]
+    )  # clearly crossing
     res = intersect([a, shifted], th)
     assert list(res.status[:2]) == ["ill_conditioned"] * 2
     assert np.isnan(res.point[:2]).all()
@@ -212,17 +220,26 @@ def test_cli_guide_then_intersect_round_trip(tmp_path, capsys):
     out = capsys.readouterr().out
     assert rc == 0
     r = rows(out)
-    assert list(r[0]) == ["x", "y", "z", "miss", "separation", "std_x", "std_y", "std_z", "std",
-                          "separation_sigmas",
-                          "status"]
+    assert list(r[0]) == [
+        "x",
+        "y",
+        "z",
+        "miss",
+        "separation",
+        "std_x",
+        "std_y",
+        "std_z",
+        "std",
+        "separation_sigmas",
+        "status",
+    ]
     P = np.array([[float(x[c]) for c in "xyz"] for x in r])
     assert np.abs(P - T).max() * 1e-3 < 1e-9  # [m]
     # std scales linearly with --angle-sigma; degrees input gives the same points
     deg = tmp_path / "deg.csv"
     assert main(["guide", str(nom), *sargs, "-o", str(deg), "--degrees", "--method", "linear"]) == 0
     out2 = tmp_path / "pts.csv"
-    assert main(["intersect", str(deg), *sargs, "--degrees", "--angle-sigma", "2",
-                 "-o", str(out2)]) == 0
+    assert main(["intersect", str(deg), *sargs, "--degrees", "--angle-sigma", "2", "-o", str(out2)]) == 0
     r2 = rows(out2.read_text())
     P2 = np.array([[float(x[c]) for c in "xyz"] for x in r2])
     assert np.abs(P2 - T).max() * 1e-3 < 1e-9
@@ -236,8 +253,7 @@ def test_cli_ill_conditioned_rows_exit_3(tmp_path, capsys):
     ang = tmp_path / "a.csv"
     ang.write_text("theta1_1,theta2_1,theta1_2,theta2_2\n0.3,1.0,0.3,1.0\n")
     out = tmp_path / "o.csv"
-    rc = main(["intersect", str(ang), "--station", str(files[0]), "--station", str(files[1]),
-               "-o", str(out)])
+    rc = main(["intersect", str(ang), "--station", str(files[0]), "--station", str(files[1]), "-o", str(out)])
     assert rc == 3
     assert rows(out.read_text())[0]["status"] == "ill_conditioned"
 
@@ -252,11 +268,12 @@ def test_cli_guide_singular_target_exit_3(tmp_path, capsys):
     rc = main(["guide", str(nom), "--station", str(f), "--method", "linear"])
     out = capsys.readouterr().out
     assert rc == 3
-    assert [r["status"] for r in rows(out)] == ["unreachable", "ok"]   # on the vertical axis: no beam
+    assert [r["status"] for r in rows(out)] == ["unreachable", "ok"]  # on the vertical axis: no beam
 
 
-@pytest.mark.parametrize("kind", ["missing_station_columns", "extra_station_columns", "nan_row",
-                                  "mixed_units", "one_station", "bad_json"])
+@pytest.mark.parametrize(
+    "kind", ["missing_station_columns", "extra_station_columns", "nan_row", "mixed_units", "one_station", "bad_json"]
+)
 def test_cli_intersect_bad_input_exit_2_nothing_written(tmp_path, capsys, kind):
     A = write_station(tmp_path, STATIONS[0], "A")
     B = write_station(tmp_path, STATIONS[1], "B")
@@ -287,8 +304,7 @@ def test_cli_intersect_bad_input_exit_2_nothing_written(tmp_path, capsys, kind):
         needle = "invalid JSON"
     before = sorted(p.name for p in tmp_path.iterdir())
     out = tmp_path / "out.csv"
-    rc = main(["intersect", str(ang), *[a for f in st for a in ("--station", str(f))],
-               "-o", str(out)])
+    rc = main(["intersect", str(ang), *[a for f in st for a in ("--station", str(f))], "-o", str(out)])
     err = capsys.readouterr().err
     assert rc == 2, err
     assert err.startswith("ntheo: error:"), err
@@ -354,12 +370,12 @@ def test_separation_sigmas_of_noisy_consistent_angles_are_standard_normal(k):
     z = res.separation_sigmas
     if k == 2:
         # one pair: E z^2 = 1; the sample mean of z^2 over 1000 rows scatters by sqrt(2/1000) = 4.5 %
-        assert np.mean(z ** 2) == pytest.approx(1.0, abs=0.2)
+        assert np.mean(z**2) == pytest.approx(1.0, abs=0.2)
     # P(|N| > 5) = 5.7e-7 per pair: no row of 1000 should be flagged
     assert (res.status == "ok").all()
     # a 20-sigma offset of one beam is flagged
     bad = th.copy()
-    bad[:, 1, 1] += 20 * sigma * 3   # several sigma_d on every pair that contains station 2
+    bad[:, 1, 1] += 20 * sigma * 3  # several sigma_d on every pair that contains station 2
     assert (intersect(st, bad, angle_sigma=sigma).status == "inconsistent").mean() > 0.9
 
 
@@ -371,8 +387,10 @@ def test_cli_beams_that_do_not_meet_are_inconsistent_and_exit_3(tmp_path, capsys
     # row 2: station B aims at a point 1.7 m away (the QA mismatch)
     th[1, 1] = aim_all(STATIONS[1:2], T[1:2] + [1700.0, 0.0, 0.0])[0, 0]
     ang = tmp_path / "a.csv"
-    ang.write_text("theta1_1,theta2_1,theta1_2,theta2_2\n" + "".join(
-        ",".join(repr(float(x)) for x in row.ravel()) + "\n" for row in th))
+    ang.write_text(
+        "theta1_1,theta2_1,theta1_2,theta2_2\n"
+        + "".join(",".join(repr(float(x)) for x in row.ravel()) + "\n" for row in th)
+    )
     rc = main(["intersect", str(ang), "--station", str(A), "--station", str(B)])
     r = rows(capsys.readouterr().out)
     assert rc == 3
@@ -380,8 +398,6 @@ def test_cli_beams_that_do_not_meet_are_inconsistent_and_exit_3(tmp_path, capsys
     assert float(r[1]["separation_sigmas"]) > 1e3
     assert float(r[0]["separation_sigmas"]) < 1e-3
     # a threshold above the offset lets it through; a bad threshold is exit 2
-    assert main(["intersect", str(ang), "--station", str(A), "--station", str(B),
-                 "--max-sigmas", "1e9"]) == 0
+    assert main(["intersect", str(ang), "--station", str(A), "--station", str(B), "--max-sigmas", "1e9"]) == 0
     capsys.readouterr()
-    assert main(["intersect", str(ang), "--station", str(A), "--station", str(B),
-                 "--max-sigmas", "0"]) == 2
+    assert main(["intersect", str(ang), "--station", str(A), "--station", str(B), "--max-sigmas", "0"]) == 2

@@ -28,6 +28,7 @@ def test_special_files_are_written_not_replaced(tmp_path):
     # a FIFO stands in for /dev/null, /dev/stdout...: it must be written through, not replaced
     import stat
     import threading
+
     fifo = tmp_path / "pipe"
     os.mkfifo(fifo)
     got = []
@@ -75,13 +76,16 @@ def test_bom_crlf_whitespace_and_column_order_are_accepted(tmp_path):
     assert t["z"][0] == 3.0
 
 
-@pytest.mark.parametrize(("text", "line", "words"), [
-    ("x,y,z,x\n1,2,3,4\n", 1, "duplicate column"),
-    ("x,y,z\n1_000,2,3\n", 2, "not a number"),
-    ("x,y,z\n1,2,3,4\n", 2, "fields"),
-    ("x,y,z\n1,2\n", 2, "column 'z'"),
-    ("x,y,z\n0x10,2,3\n", 2, "not a number"),
-])
+@pytest.mark.parametrize(
+    ("text", "line", "words"),
+    [
+        ("x,y,z,x\n1,2,3,4\n", 1, "duplicate column"),
+        ("x,y,z\n1_000,2,3\n", 2, "not a number"),
+        ("x,y,z\n1,2,3,4\n", 2, "fields"),
+        ("x,y,z\n1,2\n", 2, "column 'z'"),
+        ("x,y,z\n0x10,2,3\n", 2, "not a number"),
+    ],
+)
 def test_strict_csv(tmp_path, text, line, words):
     p = _csv(tmp_path, text)
     with pytest.raises(InputFileError) as ei:
@@ -110,14 +114,17 @@ def test_npy_plain_and_structured(tmp_path):
     np.testing.assert_array_equal(t["x"], [1.0, 2.0])
 
 
-@pytest.mark.parametrize(("make", "words"), [
-    (lambda: np.zeros((2, 4)), "shape (N, 3)"),
-    (lambda: np.zeros((2, 3), dtype=complex), "real numbers"),
-    (lambda: np.zeros(2, dtype=[("x", "<U3"), ("y", "<f8"), ("z", "<f8")]), "not a real number"),
-    (lambda: np.zeros((2, 2), dtype=[("x", "<f8"), ("y", "<f8"), ("z", "<f8")]), "1-D"),
-    (lambda: np.array([[1.0, np.nan, 3.0]]), "not finite"),
-    (lambda: np.zeros((0, 3)), "no rows"),
-])
+@pytest.mark.parametrize(
+    ("make", "words"),
+    [
+        (lambda: np.zeros((2, 4)), "shape (N, 3)"),
+        (lambda: np.zeros((2, 3), dtype=complex), "real numbers"),
+        (lambda: np.zeros(2, dtype=[("x", "<U3"), ("y", "<f8"), ("z", "<f8")]), "not a real number"),
+        (lambda: np.zeros((2, 2), dtype=[("x", "<f8"), ("y", "<f8"), ("z", "<f8")]), "1-D"),
+        (lambda: np.array([[1.0, np.nan, 3.0]]), "not finite"),
+        (lambda: np.zeros((0, 3)), "no rows"),
+    ],
+)
 def test_bad_npy_is_refused_naming_the_file(tmp_path, make, words):
     p = tmp_path / "b.npy"
     np.save(p, make())
@@ -163,10 +170,10 @@ def test_huge_coordinates_and_directions(tmp_path):
     p.write_text(json.dumps(d))
     with pytest.raises(InstrumentError, match="laser_axis.direction.*out of range"):
         Theodolite.from_json(p)
-    d["laser_axis"]["direction"] = [1e-200, 1e-200, 0]   # tiny but not zero: normalised safely
+    d["laser_axis"]["direction"] = [1e-200, 1e-200, 0]  # tiny but not zero: normalised safely
     p.write_text(json.dumps(d))
     theo = Theodolite.from_json(p)
-    np.testing.assert_allclose(theo.laser.direction, [2 ** -0.5, 2 ** -0.5, 0], atol=1e-16)
+    np.testing.assert_allclose(theo.laser.direction, [2**-0.5, 2**-0.5, 0], atol=1e-16)
 
 
 def test_instrument_arrays_are_read_only(paper):
@@ -176,6 +183,7 @@ def test_instrument_arrays_are_read_only(paper):
 
 def test_forward_refuses_nan(paper):
     from ntheo_pin import SolverError
+
     with pytest.raises(SolverError, match="NaN"):
         paper.forward([np.nan, 0.0])
 
@@ -193,8 +201,24 @@ def test_urdf_options_conflict(tmp_path, capsys):
     src = _csv(tmp_path, "x,y,z\n1,2,3\n")
     assert main(["aim", str(src), "--joints", "a", "b"]) == 2
     assert "--urdf" in capsys.readouterr().err
-    assert main(["aim", str(src), "--urdf", "urdf/paper-table1.urdf", "--joints", "vertical",
-                 "horizontal", "--frame", "laser", "--instrument", "x.json"]) == 2
+    assert (
+        main(
+            [
+                "aim",
+                str(src),
+                "--urdf",
+                "urdf/paper-table1.urdf",
+                "--joints",
+                "vertical",
+                "horizontal",
+                "--frame",
+                "laser",
+                "--instrument",
+                "x.json",
+            ]
+        )
+        == 2
+    )
     assert "exclude" in capsys.readouterr().err
 
 
@@ -202,8 +226,13 @@ def test_npy_output_streams_many_chunks(tmp_path):
     p = tmp_path / "o.npy"
     with TableWriter(p, ["i", "x", "status"]) as w:
         for k in range(5):
-            w.write({"i": np.arange(k * 10, k * 10 + 10), "x": np.full(10, k + 0.5),
-                     "status": np.array(["ok"] * 9 + ["ill_conditioned"])})
+            w.write(
+                {
+                    "i": np.arange(k * 10, k * 10 + 10),
+                    "x": np.full(10, k + 0.5),
+                    "status": np.array(["ok"] * 9 + ["ill_conditioned"]),
+                }
+            )
     a = np.load(p)
     assert a.shape == (50,)
     assert list(a["i"]) == list(range(50))
@@ -227,6 +256,7 @@ def test_csv_output_streams_many_chunks_and_nothing_on_error(tmp_path):
         with TableWriter(q, ["a"]) as w:
             w.write({"a": np.array([1])})
             raise RuntimeError("boom")
+
     with pytest.raises(RuntimeError, match="boom"):
         fail_while_writing()
     assert not q.exists()
@@ -250,6 +280,7 @@ def test_out_of_range_target_names_file_row_and_column(tmp_path, capsys):
     assert not o.exists()
     # a big .npy: the row is counted in the file, not in the chunk being solved
     from ntheo_pin.cli import aim as cli
+
     T = np.tile([[1000.0, 2000.0, 3000.0]], (cli.CHUNK_ROWS + 10, 1))
     T[cli.CHUNK_ROWS + 5, 2] = -1e13
     np.save(tmp_path / "big.npy", T)
@@ -260,8 +291,14 @@ def test_out_of_range_target_names_file_row_and_column(tmp_path, capsys):
 def test_closed_pipe_is_not_success(tmp_path):
     import subprocess
     import sys
+
     src = _csv(tmp_path, "x,y,z\n" + "1000,2000,3000\n" * 2000)
-    p = subprocess.run(f"'{sys.executable}' -m ntheo_pin.cli aim '{src}' | true; "
-                       "echo ${PIPESTATUS[0]}", shell=True, executable="/bin/bash",
-                       capture_output=True, text=True, timeout=120)
+    p = subprocess.run(
+        f"'{sys.executable}' -m ntheo_pin.cli aim '{src}' | true; echo ${{PIPESTATUS[0]}}",
+        shell=True,
+        executable="/bin/bash",
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert p.stdout.strip() == "141", p.stdout + p.stderr

@@ -35,7 +35,8 @@ def test_forward_matches_scipy_rotations_about_lines(seed):
         q = scipy_rotate_about_line(theo.horizontal.direction, theo.horizontal.point, t2, theo.laser.point)
         q = scipy_rotate_about_line(theo.vertical.direction, theo.vertical.point, t1, q)
         v = Rotation.from_rotvec(theo.vertical.direction * t1).as_matrix() @ (
-            Rotation.from_rotvec(theo.horizontal.direction * t2).as_matrix() @ theo.laser.direction)
+            Rotation.from_rotvec(theo.horizontal.direction * t2).as_matrix() @ theo.laser.direction
+        )
         P, V = theo.forward([t1, t2])
         # 1e-12 of the instrument size: a few ulps of mm-scale coordinates
         np.testing.assert_allclose(P, q, rtol=0, atol=1e-12 * theo.size)

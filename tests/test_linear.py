@@ -122,8 +122,9 @@ def test_orthogonal_estimate_solves_direction_problem_exactly():
     # With zero offsets the estimate is the exact answer: R1 R2 VL = unit(T - C)
     rng = np.random.default_rng(7)
     theo0 = random_instrument(rng, max_tilt_deg=8.0, max_offset_mm=0.0)
-    theo = Theodolite.from_axes(theo0.vertical.direction, [0, 0, 0], theo0.horizontal.direction,
-                                [0, 0, 0], theo0.laser.direction, [0, 0, 0])
+    theo = Theodolite.from_axes(
+        theo0.vertical.direction, [0, 0, 0], theo0.horizontal.direction, [0, 0, 0], theo0.laser.direction, [0, 0, 0]
+    )
     th = np.stack([rng.uniform(-np.pi, np.pi, 100), rng.uniform(0.3, 2.8, 100)], axis=1)
     _, V = theo.forward(th)
     T = 1000.0 * V
@@ -146,8 +147,9 @@ def test_target_on_vertical_axis_gets_the_exact_solvers_row(paper):
     assert np.all(res.axis_distance < 1e-8)
     P, V = paper.forward(res.theta)
     D = T - P
-    np.testing.assert_allclose(res.pointing_error, np.arctan2(np.linalg.norm(np.cross(D, V), axis=1),
-                                                              np.einsum("ij,ij->i", D, V)), atol=1e-12)
+    np.testing.assert_allclose(
+        res.pointing_error, np.arctan2(np.linalg.norm(np.cross(D, V), axis=1), np.einsum("ij,ij->i", D, V)), atol=1e-12
+    )
 
 
 def test_target_at_laser_point_gives_valid_answer_or_status(paper):

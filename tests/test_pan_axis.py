@@ -32,8 +32,7 @@ pybullet_data = pytest.importorskip("pybullet_data")
 REPO = Path(__file__).resolve().parents[1]
 PAN_TILT = REPO / "tests" / "data" / "pan_tilt.urdf"
 DATA = Path(pybullet_data.getDataPath())
-KUKA = (DATA / "kuka_iiwa" / "model.urdf", ("lbr_iiwa_joint_5", "lbr_iiwa_joint_6"), "lbr_iiwa_link_7",
-        "z")
+KUKA = (DATA / "kuka_iiwa" / "model.urdf", ("lbr_iiwa_joint_5", "lbr_iiwa_joint_6"), "lbr_iiwa_link_7", "z")
 PANDA = (DATA / "franka_panda" / "panda.urdf", ("panda_joint5", "panda_joint6"), "panda_hand", "z")
 AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
 
@@ -102,7 +101,7 @@ class RobotFK:
     """A URDF frame's ray by Pinocchio, built here (not through ntheo_pin)."""
 
     def __init__(self, path, joints, frame, axis):
-        try:        # mimic joints following their leaders, as ChainAimer.from_urdf builds where it can
+        try:  # mimic joints following their leaders, as ChainAimer.from_urdf builds where it can
             self.model = pin.buildModelFromUrdf(str(path), mimic=True)
         except TypeError:
             self.model = pin.buildModelFromUrdf(str(path))
@@ -111,8 +110,7 @@ class RobotFK:
         self.beam = np.array(AXES[axis])
         self.jids = [self.model.getJointId(n) for n in joints]
         self.iq = [self.model.joints[j].idx_q for j in self.jids]
-        self.limits = np.array([[self.model.lowerPositionLimit[i], self.model.upperPositionLimit[i]]
-                                for i in self.iq])
+        self.limits = np.array([[self.model.lowerPositionLimit[i], self.model.upperPositionLimit[i]] for i in self.iq])
 
     def ray(self, theta, q):
         q = np.array(q, float)
@@ -148,13 +146,15 @@ def brute_t2(err, lo, hi, n=2001):
 def axis_hits(ray, t1, lo, hi, p, w, n=721):
     """Points of the axis (p, w) that the beam meets at theta1 = t1, theta2 in [lo, hi]:
     roots of the signed line-line distance; ``[(target, range)]``."""
+
     def f(t2):
         P, V = ray(t1, t2)
         return float((P - p) @ np.cross(V, w))
+
     g = np.linspace(lo, hi, n)
     v = np.array([f(t) for t in g])
     out = []
-    if not np.abs(v).max() > 1e-9:     # the beam and the axis are coplanar at every theta2
+    if not np.abs(v).max() > 1e-9:  # the beam and the axis are coplanar at every theta2
         return out
     for a, b, fa, fb in zip(g[:-1], g[1:], v[:-1], v[1:], strict=True):
         if fa * fb < 0:
@@ -197,6 +197,7 @@ def check_axis_rows(res, T, ray, hint, bests):
 def skew(rng, dev_deg=10.0, radius=100.0):
     def unit(v):
         return v / np.linalg.norm(v)
+
     w1 = unit(rng.normal(size=3))
     n = unit(np.cross(w1, rng.normal(size=3)))
     d1, d2 = np.deg2rad(rng.uniform(-dev_deg, dev_deg, 2))
@@ -206,6 +207,7 @@ def skew(rng, dev_deg=10.0, radius=100.0):
 
     def pt():
         return unit(rng.normal(size=3)) * radius * rng.uniform() ** (1 / 3)
+
     return Theodolite.from_axes(w1, pt(), w2, pt(), vl, pt(), unit="mm", name="skew")
 
 
@@ -216,6 +218,7 @@ def face_interval_ref(theo, face):
 
     def f(t):
         return sign * inst_face_value(theo, (0.0, t))
+
     g = np.linspace(-math.pi, math.pi, 721)
     v = np.array([f(t) for t in g])
     i = np.flatnonzero((v[:-1] <= 0) & (v[1:] > 0))[0]
@@ -249,9 +252,10 @@ def test_instrument_axis_targets_hit_with_theta1_hint_or_get_the_best_pointing(s
     def err(t2, i):
         P, V = inst_ray(theo, (hint, t2))
         return angle(P, V, T[i])
+
     check_axis_rows(res, T, lambda a, b: inst_ray(theo, (a, b)), hint, brutes(T, (lo, hi), err))
     assert np.all(res.face[res.ok] == face)
-    assert np.count_nonzero(res.ok) >= front[face]     # the constructed hits in front are reached
+    assert np.count_nonzero(res.ok) >= front[face]  # the constructed hits in front are reached
 
 
 def test_paper_instrument_vertical_axis_target_is_unreachable_with_its_best_pointing(paper):
@@ -263,12 +267,14 @@ def test_paper_instrument_vertical_axis_target_is_unreachable_with_its_best_poin
         def err(t2, i, hint=hint):
             P, V = inst_ray(paper, (hint, t2))
             return angle(P, V, T[i])
+
         check_axis_rows(res, T, lambda a, b: inst_ray(paper, (a, b)), hint, brutes(T, (lo, hi), err))
         assert res.status.tolist() == ["unreachable"] * 3
         assert np.all(res.pointing_error > 1e-3)
     # where the paper's beam does meet its vertical axis (about 126 mm from the centre)
-    hits = axis_hits(lambda a, b: inst_ray(paper, (a, b)), 0.0, -math.pi, math.pi,
-                     paper.vertical.point, paper.vertical.direction)
+    hits = axis_hits(
+        lambda a, b: inst_ray(paper, (a, b)), 0.0, -math.pi, math.pi, paper.vertical.point, paper.vertical.direction
+    )
     assert hits
     for t, k in hits:
         for face in (1, 2):
@@ -329,16 +335,27 @@ def test_pointing_error_is_the_fk_angle_on_every_status_random_instruments(seed)
     rng = np.random.default_rng(300 + seed)
     theo = skew(rng)
     lim = sorted(rng.uniform(-2.5, 2.5, 2))
-    theo = Theodolite.from_axes(theo.vertical.direction, theo.vertical.point, theo.horizontal.direction,
-                                theo.horizontal.point, theo.laser.direction, theo.laser.point,
-                                unit="mm", horizontal_limits=lim)
+    theo = Theodolite.from_axes(
+        theo.vertical.direction,
+        theo.vertical.point,
+        theo.horizontal.direction,
+        theo.horizontal.point,
+        theo.laser.direction,
+        theo.laser.point,
+        unit="mm",
+        horizontal_limits=lim,
+    )
     d = rng.normal(size=(60, 3))
     d /= np.linalg.norm(d, axis=1)[:, None]
-    T = np.concatenate([d * rng.uniform(20, 5e4, (60, 1)),
-                        instrument_axis_targets(theo, rng, 0.0)[0]])
+    T = np.concatenate([d * rng.uniform(20, 5e4, (60, 1)), instrument_axis_targets(theo, rng, 0.0)[0]])
     seen = set()
-    for kw in ({"face": 1}, {"face": 2}, {"face": "all"}, {"face": 1, "method": "linear"},
-               {"face": 2, "backend": "numpy"}):
+    for kw in (
+        {"face": 1},
+        {"face": 2},
+        {"face": "all"},
+        {"face": 1, "method": "linear"},
+        {"face": 2, "backend": "numpy"},
+    ):
         r = theo.aim(T, **kw)
         seen |= set(r.status.tolist())
         for i in range(len(r)):
@@ -407,6 +424,7 @@ def test_robot_axis_targets_hit_with_the_pan_angle_of_q_or_get_the_best_pointing
     def err(t2, i):
         P, V = fk.ray((hint, t2), q)
         return angle(P, V, T[i])
+
     bests = brutes(T, (lo, hi), err)
     for kw in ({}, {"verify": "pinocchio"}, {"method": "linear"}, {"face": 2}):
         res = chain.aim(T, q=q, **kw)
@@ -424,7 +442,7 @@ def test_robot_axis_targets_hit_with_the_pan_angle_of_q_or_get_the_best_pointing
     r2 = chain.aim(T, q=q, theta1_hint=h2)
     assert np.all(r2.theta[:, 0] == h2)
     assert r2.status.tolist() == res.status.tolist()
-    r3 = chain.aim(T, q=q, theta1_hint=100.0)    # projected into the pan limits
+    r3 = chain.aim(T, q=q, theta1_hint=100.0)  # projected into the pan limits
     assert np.all((r3.theta[:, 0] >= fk.limits[0, 0]) & (r3.theta[:, 0] <= fk.limits[0, 1]))
 
 
@@ -434,9 +452,9 @@ def test_kuka_behind_on_the_joint5_axis_is_out_of_limits_with_its_best_pointing(
     p, w = fk.pan_axis(q)
     P0, V0 = fk.ray((0.0, 0.0), q)
     s = 1.0 if w @ V0 > 0 else -1.0
-    T = p - s * 1.5 * w                      # behind the tool, on the joint-5 axis
+    T = p - s * 1.5 * w  # behind the tool, on the joint-5 axis
     res = chain.aim(T)
-    assert res.status[0] == "out_of_limits"   # a beam through it exists: theta2 = pi, beyond 2.09
+    assert res.status[0] == "out_of_limits"  # a beam through it exists: theta2 = pi, beyond 2.09
     assert abs(res.theta[0, 1]) <= fk.limits[1, 1] + 1e-12
     P, V = fk.ray(res.theta[0], q)
     assert abs(res.pointing_error[0] - angle(P, V, T)) <= IDENTITY_TOL
@@ -459,8 +477,7 @@ def _random_q(fk, rng):
     for j in range(1, fk.model.njoints):
         jm = fk.model.joints[j]
         if jm.nq == 1:
-            q[jm.idx_q] = rng.uniform(fk.model.lowerPositionLimit[jm.idx_q],
-                                      fk.model.upperPositionLimit[jm.idx_q])
+            q[jm.idx_q] = rng.uniform(fk.model.lowerPositionLimit[jm.idx_q], fk.model.upperPositionLimit[jm.idx_q])
     return q
 
 
@@ -480,7 +497,7 @@ def test_robot_random_reachable_targets_are_hit_by_independent_fk(name, request)
             assert float(np.linalg.norm(np.cross(D, V))) <= MISS_REL * max(float(D @ V), 1.0)
             assert abs(res.pointing_error[i] - angle(P, V, T[i])) <= IDENTITY_TOL
         assert np.all((res.theta >= fk.limits[:, 0]) & (res.theta <= fk.limits[:, 1]))
-        for i in range(3):                            # the single-call path
+        for i in range(3):  # the single-call path
             one = chain.aim(T[i], q=q)
             assert one.ok[0]
             assert abs(one.pointing_error[0] - angle(*fk.ray(one.theta[0], q), T[i])) <= 1e-12
@@ -493,12 +510,18 @@ def _brute_box(fk, q, T, n=61):
     def e(th):
         P, V = fk.ray(th, q)
         return angle(P, V, T)
+
     g1, g2 = np.linspace(lo[0], hi[0], n), np.linspace(lo[1], hi[1], n)
     E = np.array([[e((a, b)) for b in g2] for a in g1])
     best = float(E.min())
     for i, j in zip(*np.unravel_index(np.argsort(E, axis=None)[:3], E.shape), strict=True):
-        r = minimize(e, (g1[i], g2[j]), method="L-BFGS-B", bounds=list(zip(lo, hi, strict=True)),
-                     options={"ftol": 1e-15, "gtol": 1e-12})
+        r = minimize(
+            e,
+            (g1[i], g2[j]),
+            method="L-BFGS-B",
+            bounds=list(zip(lo, hi, strict=True)),
+            options={"ftol": 1e-15, "gtol": 1e-12},
+        )
         best = min(best, float(r.fun))
     return best
 
@@ -509,9 +532,8 @@ def test_robot_out_of_limit_targets_get_a_pointing_no_worse_than_a_brute_grid(na
     rng = np.random.default_rng(3)
     q = pin.neutral(fk.model)
     T = []
-    for _ in range(4):   # beyond the tilt limits
-        t2 = fk.limits[1, 1] + rng.uniform(0.3, 0.8) if rng.uniform() < 0.5 else fk.limits[1, 0] - \
-            rng.uniform(0.3, 0.8)
+    for _ in range(4):  # beyond the tilt limits
+        t2 = fk.limits[1, 1] + rng.uniform(0.3, 0.8) if rng.uniform() < 0.5 else fk.limits[1, 0] - rng.uniform(0.3, 0.8)
         P, V = fk.ray((rng.uniform(*fk.limits[0]), t2), q)
         T.append(P + rng.uniform(0.3, 2.0) * V)
     T = np.array(T)
@@ -535,15 +557,13 @@ def test_pointing_error_is_the_fk_angle_on_every_status_robots(kuka, panda, head
         p, w = fk.pan_axis(q)
         d = rng.normal(size=(40, 3))
         d /= np.linalg.norm(d, axis=1)[:, None]
-        T = np.concatenate([p + d * rng.uniform(0.05, 4.0, (40, 1)),
-                            [p + h * w for h in (-1.0, 0.5, 2.0)]])
+        T = np.concatenate([p + d * rng.uniform(0.05, 4.0, (40, 1)), [p + h * w for h in (-1.0, 0.5, 2.0)]])
         for kw in ({}, {"face": 2}, {"face": "all"}, {"verify": "pinocchio"}, {"method": "linear"}):
             r = chain.aim(T, q=q, **kw)
             seen |= set(r.status.tolist())
             for i in range(len(r)):
                 P, V = fk.ray(r.theta[i], q)
-                assert abs(r.pointing_error[i] - angle(P, V, T[r.index[i]])) <= IDENTITY_TOL, \
-                    (kw, i, r.status[i])
+                assert abs(r.pointing_error[i] - angle(P, V, T[r.index[i]])) <= IDENTITY_TOL, (kw, i, r.status[i])
     assert {"ok", "out_of_limits"} <= seen
 
 
@@ -552,6 +572,7 @@ def test_other_face_path_takes_the_in_limit_line_of_the_requested_face_first(pan
     # lines), the limits applied here: the answer is an in-limit front line, on face 1 when one
     # of those is on face 1, and the only one of its face when its face holds one
     from ntheo_pin.solve.exact import solve_lines
+
     rng = np.random.default_rng(21)
     for chain, fk in (panda, kuka):
         q = _random_q(fk, rng)
@@ -566,8 +587,16 @@ def test_other_face_path_takes_the_in_limit_line_of_the_requested_face_first(pan
             cand = []
             for j in np.flatnonzero(out["valid"][i] & (out["k"][i] > 0)):
                 t = np.array([out["t1"][i, j], out["t2"][i, j]])
-                t = np.array([min((x + 2 * np.pi * m for m in (-2, -1, 0, 1, 2) if lo[a] <= x + 2 * np.pi * m
-                                   <= hi[a]), key=abs, default=np.nan) for a, x in enumerate(t)])
+                t = np.array(
+                    [
+                        min(
+                            (x + 2 * np.pi * m for m in (-2, -1, 0, 1, 2) if lo[a] <= x + 2 * np.pi * m <= hi[a]),
+                            key=abs,
+                            default=np.nan,
+                        )
+                        for a, x in enumerate(t)
+                    ]
+                )
                 if np.isfinite(t).all():
                     cand.append((t, int(chain.face_of(t[None], q)[0])))
             if not cand:
@@ -575,7 +604,7 @@ def test_other_face_path_takes_the_in_limit_line_of_the_requested_face_first(pan
                 continue
             assert res.status[i] == "ok", (i, res.status[i])
             d = [np.abs(np.angle(np.exp(1j * (res.theta[i] - t)))).max() for t, _ in cand]
-            assert min(d) <= 1e-9, i                                   # one of the in-limit lines
+            assert min(d) <= 1e-9, i  # one of the in-limit lines
             faces = {f for _, f in cand}
             assert res.face[i] == (1 if 1 in faces else min(faces)), i
             same = [t for t, f in cand if f == res.face[i]]
@@ -594,15 +623,18 @@ def test_targets_just_off_a_reached_axis_point_are_solved_near_the_axis():
         theo = skew(rng)
         w1, p1 = theo.vertical.direction, theo.vertical.point
         lo, hi = face_interval_ref(theo, 1)
-        hits = [(t, k) for t, k in axis_hits(lambda a, b, theo=theo: inst_ray(theo, (a, b)), 0.0, lo, hi, p1, w1)
-                if k > 50.0]
+        hits = [
+            (t, k)
+            for t, k in axis_hits(lambda a, b, theo=theo: inst_ray(theo, (a, b)), 0.0, lo, hi, p1, w1)
+            if k > 50.0
+        ]
         if not hits:
             continue
         t, k = hits[0]
         perp = np.cross(w1, rng.normal(size=3))
         perp /= np.linalg.norm(perp)
-        sweep = np.cross(theo.horizontal.direction, t - theo.horizontal.point)   # what theta2 moves
-        perp = np.cross(w1, sweep) if rng.uniform() < 0.7 else perp     # mostly beyond theta2's reach
+        sweep = np.cross(theo.horizontal.direction, t - theo.horizontal.point)  # what theta2 moves
+        perp = np.cross(w1, sweep) if rng.uniform() < 0.7 else perp  # mostly beyond theta2's reach
         perp /= np.linalg.norm(perp)
         T = t + 9e-10 * np.linalg.norm(t - p1) * perp
         r = theo.aim(T, face=1)
@@ -612,7 +644,7 @@ def test_targets_just_off_a_reached_axis_point_are_solved_near_the_axis():
         assert float(np.linalg.norm(np.cross(D, V))) <= MISS_REL * float(D @ V)
         assert float(D @ V) > 0
         assert abs(r.pointing_error[0] - angle(P, V, T)) <= IDENTITY_TOL
-        general += not r.extra["theta1_free"][0]       # the general solver's line, theta1 moved
+        general += not r.extra["theta1_free"][0]  # the general solver's line, theta1 moved
         done += 1
         if done == 5:
             break

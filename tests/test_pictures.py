@@ -22,7 +22,7 @@ def load_maker():
     assert spec is not None
     assert spec.loader is not None
     mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod           # dataclasses look their module up
+    sys.modules[spec.name] = mod  # dataclasses look their module up
     spec.loader.exec_module(mod)
     return mod
 
@@ -52,11 +52,12 @@ def test_every_command_of_a_picture_is_on_its_page(name):
     page = flat((ROOT / pic.page).read_text(encoding="utf-8"))
     assert f"{name}.png" in page, f"{pic.page} does not name {name}.png"
     for command in pic.commands:
-        if command.startswith("ntheo examples "):   # the sample files every page starts from
+        if command.startswith("ntheo examples "):  # the sample files every page starts from
             continue
         assert shown(command) in page, f"{pic.page} does not show: {command}"
-    assert re.search(rf"make_pictures\.py [\w ]*\b{name}\b", page), \
+    assert re.search(rf"make_pictures\.py [\w ]*\b{name}\b", page), (
         f"{pic.page} does not say which command makes {name}.png"
+    )
 
 
 @pytest.mark.parametrize("name", sorted(PICTURES))

@@ -85,8 +85,7 @@ def test_laser_frame_yourdfpy_equals_poe_and_pinocchio(theo, theta):
     for i, th in enumerate(theta):
         model.update_cfg({"vertical": th[0], "horizontal": th[1]})
         T = model.get_transform("laser", "base")
-        np.testing.assert_allclose(T[:3, 3] / theo.metres_per_unit, P0[i], rtol=0,
-                                   atol=FK_TOL * theo.size)
+        np.testing.assert_allclose(T[:3, 3] / theo.metres_per_unit, P0[i], rtol=0, atol=FK_TOL * theo.size)
         np.testing.assert_allclose(T[:3, 0], V0[i], rtol=0, atol=FK_TOL)
         np.testing.assert_allclose(m.placement(th)[:3, :3], T[:3, :3], rtol=0, atol=FK_TOL)
 
@@ -124,8 +123,7 @@ def test_local_world_aligned_linear_part_is_laser_point_velocity(theo, theta):
             lin = J[:3, i] / theo.metres_per_unit
             np.testing.assert_allclose(lin, dP, rtol=0, atol=FD_TOL * theo.size)
             np.testing.assert_allclose(np.cross(J[3:, i], V), dV, rtol=0, atol=FD_TOL)
-            np.testing.assert_allclose(lin, np.cross(S[:3, i], P) + S[3:, i], rtol=0,
-                                       atol=FK_TOL * theo.size)
+            np.testing.assert_allclose(lin, np.cross(S[:3, i], P) + S[3:, i], rtol=0, atol=FK_TOL * theo.size)
         # and WORLD is not that (except by accident): the laser is ~20 mm off the axes
         Jw = frame_jacobian(m.model, m.data, m.q(th), m.laser)[:, cols]
         assert np.abs(Jw[:3] - J[:3]).max() > 1e-6
@@ -145,8 +143,7 @@ def test_set_joint_angle_and_frame_placement_low_level(tmp_path, paper):
     q = pin.neutral(model)
     jv = model.getJointId("vertical")
     set_joint_angle(model, q, jv, 2.5)
-    assert q[model.joints[jv].idx_q:model.joints[jv].idx_q + 2].tolist() == [np.cos(2.5),
-                                                                          np.sin(2.5)]
+    assert q[model.joints[jv].idx_q : model.joints[jv].idx_q + 2].tolist() == [np.cos(2.5), np.sin(2.5)]
     assert joint_angle(model, q, jv) == pytest.approx(2.5, abs=1e-15)
     M = frame_placement(model, data, q, model.getFrameId("laser"))
     P0, V0 = paper.forward([2.5, 0.0])
@@ -158,8 +155,9 @@ def test_model_loading_errors(tmp_path, paper):
     with pytest.raises(InputFileError, match="not found"):
         model_from_urdf_file(tmp_path / "none.urdf")
     with pytest.raises(InputFileError, match="DOCTYPE"):
-        model_from_urdf_text('<?xml version="1.0"?><!DOCTYPE robot [<!ENTITY a "b">]>'
-                             '<robot name="r"><link name="a"/></robot>')
+        model_from_urdf_text(
+            '<?xml version="1.0"?><!DOCTYPE robot [<!ENTITY a "b">]><robot name="r"><link name="a"/></robot>'
+        )
     path = tmp_path / "p.urdf"
     paper.to_urdf(path)
     with pytest.raises(InputFileError, match=r"no joint named 'pan'.*vertical"):
@@ -167,21 +165,24 @@ def test_model_loading_errors(tmp_path, paper):
     with pytest.raises(InputFileError, match=r"no frame named 'cam'.*laser"):
         InstrumentModel.from_urdf(path, laser_frame="cam")
     m = InstrumentModel.from_urdf(path, unit="mm")
-    np.testing.assert_allclose(m.forward([0.3, 0.4])[0], paper.forward([0.3, 0.4])[0],
-                               atol=FK_TOL * paper.size)
+    np.testing.assert_allclose(m.forward([0.3, 0.4])[0], paper.forward([0.3, 0.4])[0], atol=FK_TOL * paper.size)
 
 
 def test_fixed_joint_is_said_to_be_fixed_not_missing(tmp_path, paper):
     # Pinocchio keeps URDF fixed joints as FIXED_JOINT frames, not joints: the QA saw
     # "no joint named 'laser_joint'" for a joint that does exist.
     from ntheo_pin.robot.model import fixed_joint_names, joint_id
+
     path = tmp_path / "p.urdf"
     paper.to_urdf(path)
     model = model_from_urdf_file(path)
     assert fixed_joint_names(model) == ["laser_joint"]
-    with pytest.raises(InputFileError, match=r"p\.urdf: joint 'laser_joint' exists but is fixed, "
-                                             r"not revolute or continuous; movable joints: "
-                                             r"\['vertical', 'horizontal'\]"):
+    with pytest.raises(
+        InputFileError,
+        match=r"p\.urdf: joint 'laser_joint' exists but is fixed, "
+        r"not revolute or continuous; movable joints: "
+        r"\['vertical', 'horizontal'\]",
+    ):
         joint_id(model, "laser_joint", str(path))
     with pytest.raises(InputFileError, match="exists but is fixed"):
         InstrumentModel.from_urdf(path, horizontal_joint="laser_joint")

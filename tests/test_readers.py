@@ -22,8 +22,11 @@ from ntheo_pin.files.tables import format_floats, iter_table, read_table
 
 
 # ----------------------------------------------------------------------------- CSV, hostile
-@pytest.mark.parametrize("body", [b"x,y,z\r1000,2000,500\r-3000,1500,800\r", b"x,y,z\n1000,2000\r,500\n"],
-                         ids=["cr_only_line_ends", "stray_cr_in_row"])
+@pytest.mark.parametrize(
+    "body",
+    [b"x,y,z\r1000,2000,500\r-3000,1500,800\r", b"x,y,z\n1000,2000\r,500\n"],
+    ids=["cr_only_line_ends", "stray_cr_in_row"],
+)
 def test_carriage_returns_are_our_error_with_the_line(tmp_path, capsys, body):
     src = tmp_path / "cr.csv"
     src.write_bytes(body)
@@ -83,8 +86,9 @@ def test_trailing_comma_names_the_column(tmp_path):
 def test_dev_zero_csv_is_refused_in_bounded_memory_after_one_bounded_line(tmp_path):
     """The first line of an endless file is cut at the line limit (4 MiB), not read on."""
     (tmp_path / "zero.csv").symlink_to("/dev/zero")
-    rc, err, read = run_counting_reads(["aim", tmp_path / "zero.csv", "-o", tmp_path / "o.csv"],
-                                       tmp_path / "read-count", as_limit=3 << 30)
+    rc, err, read = run_counting_reads(
+        ["aim", tmp_path / "zero.csv", "-o", tmp_path / "o.csv"], tmp_path / "read-count", as_limit=3 << 30
+    )
     assert rc == 2, err[-1500:]
     assert "zero.csv" in err
     assert "Traceback" not in err
@@ -119,15 +123,14 @@ def test_npy_header_with_unbalanced_parenthesis_is_our_error(tmp_path, capsys):
 def test_npy_header_with_an_overflowing_shape_is_our_error(tmp_path, capsys):
     src = tmp_path / "over.npy"
     with open(src, "wb") as fh:
-        np.lib.format.write_array_header_1_0(fh, {"descr": "<f8", "fortran_order": False,
-                                                  "shape": (2, 10 ** 9, 10 ** 9)})
+        np.lib.format.write_array_header_1_0(fh, {"descr": "<f8", "fortran_order": False, "shape": (2, 10**9, 10**9)})
         fh.write(b"\0" * 48)
     rc, _, err = run_cli(["aim", src, "-o", tmp_path / "o.csv"], capsys)
     assert rc == 2, err
     assert src.name in err, err
 
 
-def _huge_npy(path: Path, n: int = 10 ** 9) -> Path:
+def _huge_npy(path: Path, n: int = 10**9) -> Path:
     with open(path, "wb") as fh:
         np.lib.format.write_array_header_1_0(fh, {"descr": "<f8", "fortran_order": False, "shape": (n, 3)})
         fh.truncate(fh.tell() + n * 24)  # sparse: 24 GB that take no disk
@@ -139,9 +142,11 @@ def test_npy_of_1e9_rows_is_refused_by_read_table_and_streamed_by_iter_table(tmp
     with pytest.raises(InputFileError, match="1000000000 rows"):
         read_table(src, ["x", "y", "z"])
     # the streaming reader: two chunks in bounded memory and address space (no 24 GB map)
-    code = ("import sys, resource; resource.setrlimit(resource.RLIMIT_AS, (3 << 30, 3 << 30)); "
-            "from ntheo_pin.files.tables import iter_table; it = iter_table(sys.argv[1], ['x', 'y', 'z']); "
-            "a = next(it); b = next(it); print(a[0], b[0], len(b[1]['x']))")
+    code = (
+        "import sys, resource; resource.setrlimit(resource.RLIMIT_AS, (3 << 30, 3 << 30)); "
+        "from ntheo_pin.files.tables import iter_table; it = iter_table(sys.argv[1], ['x', 'y', 'z']); "
+        "a = next(it); b = next(it); print(a[0], b[0], len(b[1]['x']))"
+    )
     p = subprocess.run([sys.executable, "-c", code, str(src)], capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr[-1500:]
     assert p.stdout.split() == ["0", "262144", "262144"]
@@ -169,8 +174,8 @@ def test_csv_over_many_blocks_equals_numpy_and_names_a_late_bad_line(tmp_path, m
     rng = np.random.default_rng(1)
     a = rng.normal(size=(5000, 3)) * 10.0 ** rng.integers(-5, 8, size=(5000, 3))
     lines = ["z,x,y,note"] + [f"{r[2]!r},{r[0]!r},{r[1]!r},n{i}" for i, r in enumerate(a.tolist())]
-    lines.insert(1000, "")          # blank lines are skipped
-    lines.insert(3000, " , , , ")   # so are rows of blanks
+    lines.insert(1000, "")  # blank lines are skipped
+    lines.insert(3000, " , , , ")  # so are rows of blanks
     src = tmp_path / "big.csv"
     src.write_text("\r\n".join(lines) + "\r\n")
     chunks = list(iter_table(src, ["x", "y", "z"]))
@@ -202,8 +207,9 @@ def test_quoted_fields_spanning_lines_keep_line_numbers(tmp_path):
 def test_csv_from_a_pipe_streams(tmp_path):
     code = "import sys; from ntheo_pin.cli import main; sys.exit(main(sys.argv[1:]))"
     text = "x,y,z\n" + "".join(f"{1000 + i},2000,500\n" for i in range(3000))
-    p = subprocess.run([sys.executable, "-c", code, "aim", "-"], input=text, capture_output=True, text=True,
-                       timeout=120)
+    p = subprocess.run(
+        [sys.executable, "-c", code, "aim", "-"], input=text, capture_output=True, text=True, timeout=120
+    )
     assert p.returncode == 0, p.stderr[-1500:]
     assert len(p.stdout.splitlines()) == 3001
 
@@ -211,13 +217,38 @@ def test_csv_from_a_pipe_streams(tmp_path):
 # ----------------------------------------------------------------------------- CSV float text
 def test_csv_float_text_is_repr_and_round_trips():
     rng = np.random.default_rng(7)
-    bits = rng.integers(0, 2 ** 63, 200000, dtype=np.int64).view(np.float64)
-    bits.view(np.int64)[::2] ^= np.int64(-2 ** 63)  # flip the sign bit of every other one
+    bits = rng.integers(0, 2**63, 200000, dtype=np.int64).view(np.float64)
+    bits.view(np.int64)[::2] ^= np.int64(-(2**63))  # flip the sign bit of every other one
     mags = 10.0 ** rng.uniform(-320, 308, 200000) * rng.choice([-1, 1], 200000)
-    special = np.array([0.0, -0.0, 1.0, -1.0, 100.0, 1e16, 1e15, 9999999999.0, 1e10, np.nan, np.inf, -np.inf,
-                        5e-324, 2.2250738585072014e-308, 1.7976931348623157e308, 1e-4, 1e-5, 1e-6, 1e-7,
-                        9.999999999999999e-05, 1e22, 123456789012345678.0, 0.1, 2.5e-7])
-    ints = rng.integers(-10 ** 12, 10 ** 12, 50000).astype(float)
+    special = np.array(
+        [
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            100.0,
+            1e16,
+            1e15,
+            9999999999.0,
+            1e10,
+            np.nan,
+            np.inf,
+            -np.inf,
+            5e-324,
+            2.2250738585072014e-308,
+            1.7976931348623157e308,
+            1e-4,
+            1e-5,
+            1e-6,
+            1e-7,
+            9.999999999999999e-05,
+            1e22,
+            123456789012345678.0,
+            0.1,
+            2.5e-7,
+        ]
+    )
+    ints = rng.integers(-(10**12), 10**12, 50000).astype(float)
     for a in (bits, mags, special, ints):
         text = format_floats(a).to_pylist()
         assert text == [repr(x) for x in a.tolist()]
@@ -236,8 +267,10 @@ def test_peak_memory_of_a_streamed_csv_does_not_grow_with_rows(tmp_path):
             fh.write("x,y,z\n")
             np.savetxt(fh, T, fmt="%.6f", delimiter=",")
         code = "import sys; from ntheo_pin.cli import main; sys.exit(main(sys.argv[1:]))"
-        p = subprocess.Popen([sys.executable, "-c", code, "aim", str(src), "-o", str(tmp_path / f"o{n}.npy"),
-                              "--threads", "1"], stderr=subprocess.PIPE)
+        p = subprocess.Popen(
+            [sys.executable, "-c", code, "aim", str(src), "-o", str(tmp_path / f"o{n}.npy"), "--threads", "1"],
+            stderr=subprocess.PIPE,
+        )
         err = p.stderr.read()
         _, status, ru = os.wait4(p.pid, 0)
         assert os.waitstatus_to_exitcode(status) in (0, 3), err[-1500:]

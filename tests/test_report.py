@@ -28,10 +28,10 @@ def hard_targets(tmp_path):
 def test_aim_exit_3_prints_one_summary_line_on_stderr(hard_targets, capsys):
     assert main(["aim", hard_targets, "-o", hard_targets + ".out.csv"]) == 3
     assert capsys.readouterr().err == (
-        "ntheo aim: 2 of 3 targets not ok (unreachable 2, ok 1); exit 3\n")  # (0, 5000, 0): no beam meets the axis
+        "ntheo aim: 2 of 3 targets not ok (unreachable 2, ok 1); exit 3\n"
+    )  # (0, 5000, 0): no beam meets the axis
     assert main(["aim", hard_targets, "--face", "all", "-o", hard_targets + ".out.csv"]) == 3
-    assert capsys.readouterr().err == (
-        "ntheo aim: 2 of 4 rows not ok (unreachable 2, ok 2); exit 3\n")
+    assert capsys.readouterr().err == ("ntheo aim: 2 of 4 rows not ok (unreachable 2, ok 2); exit 3\n")
 
 
 def test_quiet_silences_the_summary_and_exit_0_prints_none(hard_targets, tmp_path, capsys):
@@ -45,12 +45,25 @@ def test_quiet_silences_the_summary_and_exit_0_prints_none(hard_targets, tmp_pat
 
 def test_intersect_exit_3_counts_point_statuses(capsys, tmp_path):
     from ntheo_pin.cli.examples import example_files
-    for rel in ("calibration/mismatch/A.json", "calibration/mismatch/B.json",
-                "calibration/mismatch/mismatch.csv"):
+
+    for rel in ("calibration/mismatch/A.json", "calibration/mismatch/B.json", "calibration/mismatch/mismatch.csv"):
         (tmp_path / rel.rsplit("/", 1)[1]).write_bytes(example_files()[rel])
     d = str(tmp_path)
-    assert main(["intersect", f"{d}/mismatch.csv", "--station", f"{d}/A.json", "--station",
-                 f"{d}/B.json", "-o", f"{d}/p.csv"]) == 3
+    assert (
+        main(
+            [
+                "intersect",
+                f"{d}/mismatch.csv",
+                "--station",
+                f"{d}/A.json",
+                "--station",
+                f"{d}/B.json",
+                "-o",
+                f"{d}/p.csv",
+            ]
+        )
+        == 3
+    )
     assert capsys.readouterr().err == "ntheo intersect: 1 of 1 points not ok (inconsistent 1); exit 3\n"
 
 

@@ -33,36 +33,24 @@ MISS_TOL_M = 1e-9
 #: Every pan-tilt head of example-robot-data 6.0.0 (/tmp/h11/REPORT.md): URDF, pan, tilt,
 #: camera frame, ray axis.  Pan is the joint nearer the root (Talos and iCub turn pitch first).
 HEADS = [
-    ("tiago_description/robots/tiago_no_hand.urdf", "head_1_joint", "head_2_joint",
-     "xtion_rgb_optical_frame", "z"),
-    ("tiago_description/robots/tiago.urdf", "head_1_joint", "head_2_joint",
-     "xtion_rgb_optical_frame", "z"),
-    ("tiago_description/robots/tiago_dual.urdf", "head_1_joint", "head_2_joint",
-     "xtion_rgb_optical_frame", "z"),
-    ("tiago_pro_description/robots/tiago_pro.urdf", "head_1_joint", "head_2_joint",
-     "head_front_camera_link", "x"),
-    ("talos_data/robots/talos_reduced.urdf", "head_1_joint", "head_2_joint",
-     "rgbd_rgb_optical_frame", "z"),
-    ("talos_data/robots/talos_reduced_box.urdf", "head_1_joint", "head_2_joint",
-     "rgbd_rgb_optical_frame", "z"),
-    ("talos_data/robots/talos_reduced_corrected.urdf", "head_1_joint", "head_2_joint",
-     "rgbd_rgb_optical_frame", "z"),
-    ("talos_data/robots/talos_full_v2.urdf", "head_1_joint", "head_2_joint",
-     "rgbd_rgb_optical_frame", "z"),
-    ("talos_data/robots/talos_full_v2_box.urdf", "head_1_joint", "head_2_joint",
-     "rgbd_rgb_optical_frame", "z"),
-    ("pr2_description/urdf/pr2.urdf", "head_pan_joint", "head_tilt_joint",
-     "high_def_optical_frame", "z"),
+    ("tiago_description/robots/tiago_no_hand.urdf", "head_1_joint", "head_2_joint", "xtion_rgb_optical_frame", "z"),
+    ("tiago_description/robots/tiago.urdf", "head_1_joint", "head_2_joint", "xtion_rgb_optical_frame", "z"),
+    ("tiago_description/robots/tiago_dual.urdf", "head_1_joint", "head_2_joint", "xtion_rgb_optical_frame", "z"),
+    ("tiago_pro_description/robots/tiago_pro.urdf", "head_1_joint", "head_2_joint", "head_front_camera_link", "x"),
+    ("talos_data/robots/talos_reduced.urdf", "head_1_joint", "head_2_joint", "rgbd_rgb_optical_frame", "z"),
+    ("talos_data/robots/talos_reduced_box.urdf", "head_1_joint", "head_2_joint", "rgbd_rgb_optical_frame", "z"),
+    ("talos_data/robots/talos_reduced_corrected.urdf", "head_1_joint", "head_2_joint", "rgbd_rgb_optical_frame", "z"),
+    ("talos_data/robots/talos_full_v2.urdf", "head_1_joint", "head_2_joint", "rgbd_rgb_optical_frame", "z"),
+    ("talos_data/robots/talos_full_v2_box.urdf", "head_1_joint", "head_2_joint", "rgbd_rgb_optical_frame", "z"),
+    ("pr2_description/urdf/pr2.urdf", "head_pan_joint", "head_tilt_joint", "high_def_optical_frame", "z"),
     ("romeo_description/urdf/romeo.urdf", "NeckYaw", "NeckPitch", "CameraLeft_frame", "x"),
     ("romeo_description/urdf/romeo_small.urdf", "NeckYaw", "NeckPitch", "CameraLeft_frame", "x"),
-    ("romeo_description/urdf/romeo_laas_small.urdf", "NeckYaw_joint", "NeckPitch_joint",
-     "CameraLeft_sensor", "x"),
+    ("romeo_description/urdf/romeo_laas_small.urdf", "NeckYaw_joint", "NeckPitch_joint", "CameraLeft_sensor", "x"),
     ("icub_description/robots/icub.urdf", "neck_pitch", "neck_yaw", "head", "x"),
     ("alex_description/urdf/alex_nub_hands.urdf", "NeckYaw", "NeckPitch", "Head", "x"),
     ("alex_description/urdf/alex_psyonic_hands.urdf", "NeckYaw", "NeckPitch", "Head", "x"),
     ("alex_description/urdf/alex_sake_hands.urdf", "NeckYaw", "NeckPitch", "Head", "x"),
-    ("centauro_description/urdf/centauro.urdf", "torso_yaw", "d435_head_joint",
-     "D435_head_camera_link", "x"),
+    ("centauro_description/urdf/centauro.urdf", "torso_yaw", "d435_head_joint", "D435_head_camera_link", "x"),
 ]
 TIAGO = HEADS[0]
 TALOS = HEADS[4]
@@ -72,9 +60,9 @@ _CACHE: dict = {}
 def chain_of(head, floating_base=False) -> ChainAimer:
     key = (head[0], floating_base)
     if key not in _CACHE:
-        _CACHE[key] = ChainAimer.from_urdf(os.path.join(ROBOTS, head[0]), head[1:3], head[3],
-                                           head[4], floating_base=floating_base,
-                                           mimic=False)   # as IndependentFK builds them
+        _CACHE[key] = ChainAimer.from_urdf(
+            os.path.join(ROBOTS, head[0]), head[1:3], head[3], head[4], floating_base=floating_base, mimic=False
+        )  # as IndependentFK builds them
     return _CACHE[key]
 
 
@@ -83,8 +71,9 @@ class IndependentFK:
 
     def __init__(self, head, floating_base=False):
         path = os.path.join(ROBOTS, head[0])
-        self.model = (pin.buildModelFromUrdf(path, pin.JointModelFreeFlyer()) if floating_base
-                      else pin.buildModelFromUrdf(path))
+        self.model = (
+            pin.buildModelFromUrdf(path, pin.JointModelFreeFlyer()) if floating_base else pin.buildModelFromUrdf(path)
+        )
         self.data = self.model.createData()
         self.fid = self.model.getFrameId(head[3])
         self.axis = np.array(AXES[head[4]])
@@ -104,7 +93,7 @@ class IndependentFK:
         q = q.copy()
         for j, t in zip(self.jq, th, strict=True):
             if j.nq == 2:
-                q[j.idx_q:j.idx_q + 2] = np.cos(t), np.sin(t)
+                q[j.idx_q : j.idx_q + 2] = np.cos(t), np.sin(t)
             else:
                 q[j.idx_q] = t
         return q
@@ -112,8 +101,11 @@ class IndependentFK:
     def head_limits(self):
         out = []
         for j in self.jq:
-            out.append((-np.pi, np.pi) if j.nq == 2 else
-                       (self.model.lowerPositionLimit[j.idx_q], self.model.upperPositionLimit[j.idx_q]))
+            out.append(
+                (-np.pi, np.pi)
+                if j.nq == 2
+                else (self.model.lowerPositionLimit[j.idx_q], self.model.upperPositionLimit[j.idx_q])
+            )
         return np.array(out)
 
     def random_posture(self, rng, base=False):
@@ -148,7 +140,7 @@ def check_rows(fk, res, T, q_rest=None):
         if q_rest is not None:
             mask = np.ones(len(qi), bool)
             for j in fk.jq:
-                mask[j.idx_q:j.idx_q + j.nq] = False
+                mask[j.idx_q : j.idx_q + j.nq] = False
             np.testing.assert_array_equal(qi[mask], q_rest[mask])
         # pointing_error is the angle of the returned pose's own ray (rounding on a hit)
         assert abs(res.pointing_error[i] - np.arctan2(np.linalg.norm(np.cross(D, V)), D @ V)) <= 1e-12
@@ -203,7 +195,7 @@ def test_talos_free_flyer_world_and_frame_targets():
         T = targets_along_ray(fk, q, rng, 8)
         check_rows(fk, chain.aim(T, q=q), T, q_rest=q)
         R, p = fk.frame("torso_2_link", q)
-        T_local = (T - p) @ R               # the same points in the torso frame at q
+        T_local = (T - p) @ R  # the same points in the torso frame at q
         res = chain.aim(T_local, q=q, target_frame="torso_2_link")
         check_rows(fk, res, T, q_rest=q)
         np.testing.assert_allclose(res.targets, T, atol=1e-12)
@@ -222,8 +214,9 @@ def test_behind_the_robot_best_effort_beats_a_dense_grid(head):
     res = chain.aim(T)
     assert list(res.status) == ["out_of_limits"] * len(T)
     lim = fk.head_limits()
-    G = np.stack(np.meshgrid(np.linspace(*lim[0], 121), np.linspace(*lim[1], 121),
-                             indexing="ij"), axis=-1).reshape(-1, 2)
+    G = np.stack(np.meshgrid(np.linspace(*lim[0], 121), np.linspace(*lim[1], 121), indexing="ij"), axis=-1).reshape(
+        -1, 2
+    )
     rays = [fk.ray(fk.set_head(q, g)) for g in G]
     Pg = np.array([r[0] for r in rays])
     Vg = np.array([r[1] for r in rays])
@@ -244,6 +237,7 @@ def test_compiled_best_pointing_equals_the_numpy_reference(head):
     # the same search (grid, local minima, zooms) compiled and in numpy: errors equal to
     # rounding, angles in the limits; on targets all around the head (most out of reach)
     from ntheo_pin.solve.limits import best_pointing
+
     chain = chain_of(head)
     post = chain.posture(pin.neutral(chain.model))
     rng = np.random.default_rng(12)
@@ -265,8 +259,9 @@ def _write(path, T):
         w.writerows([[repr(float(x)) for x in row] for row in T])
 
 
-@pytest.mark.parametrize(("head", "base"), [(TIAGO, False), (TALOS, False), (TALOS, True)],
-                         ids=["tiago", "talos", "talos-free-flyer"])
+@pytest.mark.parametrize(
+    ("head", "base"), [(TIAGO, False), (TALOS, False), (TALOS, True)], ids=["tiago", "talos", "talos-free-flyer"]
+)
 def test_cli_aims_tiago_and_talos(tmp_path, head, base):
     fk = IndependentFK(head, floating_base=base)
     rng = np.random.default_rng(5)
@@ -274,14 +269,28 @@ def test_cli_aims_tiago_and_talos(tmp_path, head, base):
     T = targets_along_ray(fk, q, rng, 10)
     _write(tmp_path / "t.csv", T)
     np.save(tmp_path / "q.npy", q)
-    argv = ["aim", str(tmp_path / "t.csv"), "--urdf", os.path.join(ROBOTS, head[0]),
-            "--joints", head[1], head[2], "--frame", head[3], "--axis", head[4],
-            "--q0", str(tmp_path / "q.npy"), "-o", str(tmp_path / "o.csv")]
+    argv = [
+        "aim",
+        str(tmp_path / "t.csv"),
+        "--urdf",
+        os.path.join(ROBOTS, head[0]),
+        "--joints",
+        head[1],
+        head[2],
+        "--frame",
+        head[3],
+        "--axis",
+        head[4],
+        "--q0",
+        str(tmp_path / "q.npy"),
+        "-o",
+        str(tmp_path / "o.csv"),
+    ]
     assert main(argv + (["--floating-base"] if base else [])) == 0
     with open(tmp_path / "o.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
     assert [r["status"] for r in rows] == ["ok"] * len(T)
-    assert all(float(r["pointing_error"]) <= 1e-12 for r in rows)   # the FK angle of a hit
+    assert all(float(r["pointing_error"]) <= 1e-12 for r in rows)  # the FK angle of a hit
     for r, t in zip(rows, T, strict=True):
         P, V = fk.ray(fk.set_head(q, [float(r["theta1"]), float(r["theta2"])]))
         assert np.linalg.norm(np.cross(t - P, V)) <= MISS_TOL_M
@@ -289,9 +298,20 @@ def test_cli_aims_tiago_and_talos(tmp_path, head, base):
 
 
 def test_cli_axis_with_a_space_and_behind_target_pointing_error(tmp_path, capsys):
-    _write(tmp_path / "t.csv", [[3.0, 0.0, 1.0]])      # in front: behind the reversed ray -z
-    argv = ["aim", str(tmp_path / "t.csv"), "--urdf", os.path.join(ROBOTS, TIAGO[0]),
-            "--joints", TIAGO[1], TIAGO[2], "--frame", TIAGO[3], "--axis", "-z"]
+    _write(tmp_path / "t.csv", [[3.0, 0.0, 1.0]])  # in front: behind the reversed ray -z
+    argv = [
+        "aim",
+        str(tmp_path / "t.csv"),
+        "--urdf",
+        os.path.join(ROBOTS, TIAGO[0]),
+        "--joints",
+        TIAGO[1],
+        TIAGO[2],
+        "--frame",
+        TIAGO[3],
+        "--axis",
+        "-z",
+    ]
     assert main(argv) == 3
     out = capsys.readouterr().out.splitlines()
     assert out[0].endswith(",pointing_error")
@@ -312,9 +332,26 @@ def test_tiago_page_draws_the_robot_meshes_in_headless_chromium(tmp_path, capsys
     T = np.array([[2.0, 0.6, 1.3], [2.5, -0.8, 0.7], [1.8, 0.1, 0.4]])
     _write(tmp_path / "t.csv", T)
     page = tmp_path / "tiago.html"
-    assert main(["view", str(tmp_path / "t.csv"), "--urdf", os.path.join(ROBOTS, TIAGO[0]),
-                 "--joints", TIAGO[1], TIAGO[2], "--frame", TIAGO[3], "--axis", TIAGO[4],
-                 "--html", str(page)]) == 0
+    assert (
+        main(
+            [
+                "view",
+                str(tmp_path / "t.csv"),
+                "--urdf",
+                os.path.join(ROBOTS, TIAGO[0]),
+                "--joints",
+                TIAGO[1],
+                TIAGO[2],
+                "--frame",
+                TIAGO[3],
+                "--axis",
+                TIAGO[4],
+                "--html",
+                str(page),
+            ]
+        )
+        == 0
+    )
     html = page.read_text()
     assert 'src="http' not in html
     assert "<script" in html
@@ -322,18 +359,36 @@ def test_tiago_page_draws_the_robot_meshes_in_headless_chromium(tmp_path, capsys
     png = tmp_path / "tiago.png"
     with tempfile.TemporaryDirectory() as profile:
         proc = subprocess.run(
-            [exe, "--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
-             "--disable-background-networking", "--disable-component-update", "--disable-sync",
-             "--no-first-run", f"--user-data-dir={profile}", "--host-resolver-rules=MAP * ~NOTFOUND",
-             "--proxy-server=http://127.0.0.1:9", f"--screenshot={png}", "--window-size=1024,768",
-             "--virtual-time-budget=3000", "--run-all-compositor-stages-before-draw",
-             "file://" + str(page)], capture_output=True, text=True, timeout=180)
+            [
+                exe,
+                "--headless",
+                "--no-sandbox",
+                "--disable-gpu",
+                "--enable-unsafe-swiftshader",
+                "--disable-background-networking",
+                "--disable-component-update",
+                "--disable-sync",
+                "--no-first-run",
+                f"--user-data-dir={profile}",
+                "--host-resolver-rules=MAP * ~NOTFOUND",
+                "--proxy-server=http://127.0.0.1:9",
+                f"--screenshot={png}",
+                "--window-size=1024,768",
+                "--virtual-time-budget=3000",
+                "--run-all-compositor-stages-before-draw",
+                "file://" + str(page),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=180,
+        )
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert png.exists(), proc.stderr[-2000:]
     from PIL import Image
+
     px = np.asarray(Image.open(png).convert("RGB")).astype(int)
     r, g, b = px[..., 0], px[..., 1], px[..., 2]
-    orange = (r > 180) & (g > 70) & (g < 170) & (b < 80)        # TIAGo's base ring (its mesh colour)
+    orange = (r > 180) & (g > 70) & (g < 170) & (b < 80)  # TIAGo's base ring (its mesh colour)
     beam = (r > 200) & (g < 70) & (b < 70)
     green = (g > 60) & (g > 2 * r) & (g > 2 * b)
     assert orange.sum() > 150, orange.sum()
@@ -343,14 +398,14 @@ def test_tiago_page_draws_the_robot_meshes_in_headless_chromium(tmp_path, capsys
 
 def test_missing_mesh_is_a_named_warning_not_a_crash(tmp_path):
     from ntheo_pin.viz.robot import MeshNotFoundWarning, visual_model
+
     src = os.path.join(ROBOTS, TIAGO[0])
     text = Path(src).read_text(encoding="utf-8")
     i = text.index("head_1.stl") if "head_1.stl" in text else text.index(".stl")
     j = text.rindex('"', 0, i) + 1
-    text = text[:j] + "package://nowhere/NO_SUCH" + text[i + 4 + (0 if "head_1.stl" not in text else 6):]
+    text = text[:j] + "package://nowhere/NO_SUCH" + text[i + 4 + (0 if "head_1.stl" not in text else 6) :]
     bad = tmp_path / "tiago_missing.urdf"
-    bad.write_text(text.replace("package://example-robot-data",
-                                "package://example-robot-data"), encoding="utf-8")
+    bad.write_text(text.replace("package://example-robot-data", "package://example-robot-data"), encoding="utf-8")
     chain = ChainAimer.from_urdf(bad, TIAGO[1:3], TIAGO[3], TIAGO[4])
     with pytest.warns(MeshNotFoundWarning, match=r"tiago_missing\.urdf:\d+: link '.*NO_SUCH"):
         gmodel, notes = visual_model(chain, bad, [SHARE])
@@ -361,11 +416,13 @@ def test_missing_mesh_is_a_named_warning_not_a_crash(tmp_path):
 def test_bench_chain_quick_runs(capsys):
     import importlib.util
     from pathlib import Path
+
     spec = importlib.util.spec_from_file_location(
-        "bench_chain", Path(__file__).resolve().parent.parent / "scripts" / "bench_chain.py")
+        "bench_chain", Path(__file__).resolve().parent.parent / "scripts" / "bench_chain.py"
+    )
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
-    assert mod.main(["--quick"]) in (0, 3)          # numbers are not asserted on shared machines
+    assert mod.main(["--quick"]) in (0, 3)  # numbers are not asserted on shared machines
     out = capsys.readouterr().out
     assert "TIAGo head (ChainAimer)" in out
     assert "machine load" in out

@@ -44,9 +44,11 @@ def test_the_numpy_backend_never_imports_numba_or_scipy():
 
 
 def test_the_numba_backend_still_loads_the_kernels():
-    script = ("import sys, numpy as np\nfrom ntheo_pin import Theodolite\n"
-              "Theodolite.paper().aim(np.array([[1000.0, 2000.0, 500.0]]))\n"
-              "print('numba' in sys.modules)\n")
+    script = (
+        "import sys, numpy as np\nfrom ntheo_pin import Theodolite\n"
+        "Theodolite.paper().aim(np.array([[1000.0, 2000.0, 500.0]]))\n"
+        "print('numba' in sys.modules)\n"
+    )
     run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, run.stderr
     assert run.stdout.strip().splitlines()[-1] == "True"

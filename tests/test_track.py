@@ -29,8 +29,7 @@ ruckig = pytest.importorskip("ruckig")
 pytest.importorskip("toppra")
 
 SHARE = example_robot_data_share()
-TIAGO_URDF = os.path.join(SHARE or "", "example-robot-data", "robots", "tiago_description", "robots",
-                          "tiago.urdf")
+TIAGO_URDF = os.path.join(SHARE or "", "example-robot-data", "robots", "tiago_description", "robots", "tiago.urdf")
 needs_tiago = pytest.mark.skipif(SHARE is None, reason="example-robot-data is not installed")
 HEAD = ("head_1_joint", "head_2_joint")
 FRAME = "xtion_rgb_optical_frame"
@@ -53,8 +52,12 @@ def urdf_limits(path: str) -> dict:
     for j in root.findall("joint"):
         lim = j.find("limit")
         if lim is not None:
-            out[j.get("name")] = (j.get("type"), float(lim.get("lower", "nan")),
-                                  float(lim.get("upper", "nan")), float(lim.get("velocity", "nan")))
+            out[j.get("name")] = (
+                j.get("type"),
+                float(lim.get("lower", "nan")),
+                float(lim.get("upper", "nan")),
+                float(lim.get("velocity", "nan")),
+            )
     return out
 
 
@@ -80,7 +83,7 @@ def assert_within_limits(traj, lo, hi, v, a, j, dt):
     assert np.all(th <= hi + 1e-12)
     assert np.all(np.abs(dth) <= v * (1 + SLACK))
     assert np.all(np.abs(ddth) <= a * (1 + SLACK))
-    assert np.all(np.abs(np.diff(th, axis=0)) <= v * dt * (1 + SLACK))      # no jump above v_max dt
+    assert np.all(np.abs(np.diff(th, axis=0)) <= v * dt * (1 + SLACK))  # no jump above v_max dt
     assert np.all(np.abs(np.diff(dth, axis=0)) <= a * dt * (1 + SLACK))
     assert np.all(np.abs(np.diff(ddth, axis=0)) <= j * dt * (1 + SLACK))
 
@@ -113,7 +116,7 @@ def test_tiago_limits_come_from_the_urdf_and_acceleration_is_required():
 @pytest.mark.parametrize("v_max", [None, 1.5], ids=["urdf-velocity", "v1.5"])
 def test_tiago_tracks_a_target_circling_the_robot_within_every_limit(v_max):
     chain, dt = tiago(), 0.01
-    t = np.arange(0.0, 16.0, dt)                       # 1.27 turns at 1 m/s on a 2 m circle
+    t = np.arange(0.0, 16.0, dt)  # 1.27 turns at 1 m/s on a 2 m circle
     T = circle(t)
     traj = track(chain, t, T, v_max=v_max, a_max=3.0, j_max=30.0)
     lim = urdf_limits(TIAGO_URDF)
@@ -143,18 +146,17 @@ def test_tiago_tracks_a_target_circling_the_robot_within_every_limit(v_max):
     for i, k in enumerate(rows):
         D = T[k] - P
         best[i] = np.arctan2(np.linalg.norm(np.cross(D, V), axis=1), np.einsum("ij,ij->i", D, V)).min()
-    grid_step = 1.3 * max((hi - lo) / np.array([180, 120]))   # the grid misses at most this much
+    grid_step = 1.3 * max((hi - lo) / np.array([180, 120]))  # the grid misses at most this much
     st = traj.status[rows]
     assert set(traj.status) <= {"tracking", "slewing", "out_of_limits"}
     assert np.all(best[st == "out_of_limits"] > 0)
-    assert np.all(best[st != "out_of_limits"] <= grid_step)             # reachable: never "out of limits"
+    assert np.all(best[st != "out_of_limits"] <= grid_step)  # reachable: never "out of limits"
     assert np.any(st == "out_of_limits")
     # settled out_of_limits samples point as well as the best in-limit pose (not worse than the grid)
     settled = (st == "out_of_limits") & (np.abs(traj.theta[rows] - traj.goal[rows]).max(axis=1) < 1e-6)
     assert settled.sum() >= 5
     assert np.all(traj.pointing_error[rows][settled] <= best[settled] + 1e-6)
-    np.testing.assert_allclose(traj.pointing_error[rows][settled], traj.goal_error[rows][settled],
-                               atol=1e-5)
+    np.testing.assert_allclose(traj.pointing_error[rows][settled], traj.goal_error[rows][settled], atol=1e-5)
 
 
 @needs_tiago
@@ -175,6 +177,7 @@ def axis_point(theo) -> np.ndarray:
     """A point of the pan axis that the beam reaches (the beam line meets the axis line), by a
     1-D search of the core POE at theta1 = 0 (independent of the tracker)."""
     from scipy.optimize import minimize_scalar
+
     w1, p1 = theo.vertical.direction, theo.vertical.point
 
     def dist(t2):
@@ -185,24 +188,24 @@ def axis_point(theo) -> np.ndarray:
     r = minimize_scalar(dist, bounds=(-1.0, 1.0), method="bounded", options={"xatol": 1e-15})
     P, V = forward(theo, np.array([[0.0, r.x]]))
     s, u = np.linalg.lstsq(np.stack([V[0], -w1], 1), p1 - P[0], rcond=None)[0]
-    return p1 + u * w1                              # on the axis exactly
+    return p1 + u * w1  # on the axis exactly
 
 
 def test_paper_instrument_keeps_theta1_through_the_pan_axis():
     theo = Theodolite.paper()
     X0 = axis_point(theo)
-    on_axis = theo.aim(X0[None], face="all")         # theta1 is free there: hit at the hint
+    on_axis = theo.aim(X0[None], face="all")  # theta1 is free there: hit at the hint
     assert on_axis.status[0] == "ok"
     assert on_axis.extra["theta1_free"][0]
     dt = 0.01
-    x = np.linspace(-20.0, 20.0, 401)                   # mm, x = 0 exactly at sample 200
+    x = np.linspace(-20.0, 20.0, 401)  # mm, x = 0 exactly at sample 200
     T = X0 + np.stack([x, np.zeros_like(x), np.zeros_like(x)], axis=1)
     t = np.arange(len(x)) * dt
     start = theo.aim(T[:1], face=1).theta[0]
     traj = track(theo, t, T, theta=start, v_max=1.0, a_max=2.0, j_max=20.0)
-    assert np.all(traj.status[50:] == "tracking"), traj.counts()     # after the start from rest
+    assert np.all(traj.status[50:] == "tracking"), traj.counts()  # after the start from rest
     th1 = traj.theta[:, 0]
-    assert np.abs(np.diff(th1)).max() < 1e-3             # no pi (nor pi/2) flip at the axis
+    assert np.abs(np.diff(th1)).max() < 1e-3  # no pi (nor pi/2) flip at the axis
     assert abs(th1[200] - th1[199]) < 1e-3
     P, V = forward(theo, traj.theta)
     D = T - P
@@ -214,7 +217,7 @@ def test_trace_through_the_pan_axis_is_continuous_and_time_optimal():
     theo = Theodolite.paper()
     X0 = axis_point(theo)
     path = np.array([X0 - [20.0, 0, 0], X0 + [20.0, 0, 0]])
-    speed = 30.0                                          # mm/s
+    speed = 30.0  # mm/s
     v, a = np.array([1.0, 1.0]), np.array([2.0, 2.0])
     traj = trace(theo, path, speed, v_max=v, a_max=a, dt=0.005, spacing=0.05)
     assert np.abs(np.diff(traj.theta[:, 0])).max() < 1e-3
@@ -232,18 +235,18 @@ def test_continuous_pan_joint_has_no_two_pi_jumps_over_ten_turns(tmp_path):
     assert urdf_limits(str(path))["head_1_joint"][0] == "continuous"
     chain = ChainAimer.from_urdf(path, HEAD, FRAME, "z", package_dirs=[SHARE])
     assert chain.continuous[0]
-    dt, w = 0.01, 2.5                                      # rad/s of the target about the robot
+    dt, w = 0.01, 2.5  # rad/s of the target about the robot
     t = np.arange(0.0, 10 * 2 * np.pi / w + 8.0, dt)
     T = np.stack([2 * np.cos(w * t), 2 * np.sin(w * t), np.full_like(t, 1.2)], axis=1)
     traj = track(chain, t, T, a_max=3.0, j_max=30.0)
     th1 = traj.theta[:, 0]
-    assert np.abs(np.diff(th1)).max() <= 3.0 * dt * (1 + SLACK)          # no 2 pi jump
-    k0 = int(np.argmax(traj.status == "tracking"))                       # caught up (from rest)
+    assert np.abs(np.diff(th1)).max() <= 3.0 * dt * (1 + SLACK)  # no 2 pi jump
+    k0 = int(np.argmax(traj.status == "tracking"))  # caught up (from rest)
     assert t[k0] < 8.0
     assert (traj.status[k0:] == "tracking").all()
-    assert th1[-1] - th1[k0] > 10 * 2 * np.pi                             # ten turns, unwrapped
+    assert th1[-1] - th1[k0] > 10 * 2 * np.pi  # ten turns, unwrapped
     np.testing.assert_allclose(th1[-1] - th1[k0], w * (t[-1] - t[k0]), atol=0.1)
-    q = traj.q[:, chain.idx_q[0]:chain.idx_q[0] + 2]                       # Pinocchio's cos, sin
+    q = traj.q[:, chain.idx_q[0] : chain.idx_q[0] + 2]  # Pinocchio's cos, sin
     np.testing.assert_allclose(q, np.stack([np.cos(th1), np.sin(th1)], axis=1), atol=1e-12)
     ray = PinRay(str(path))
     ks = np.arange(k0, len(t), 97)
@@ -271,9 +274,9 @@ def check_time_optimal(theo, traj, path, speed, v, a):
     P, V = forward(theo, traj.theta)
     D = traj.targets - P
     assert np.all(np.linalg.norm(np.cross(D, V), axis=1) <= 1e-9 * np.linalg.norm(D, axis=1) + 1e-12)
-    assert np.all(distance_to_polyline(traj.targets, path) <= 1e-3)     # 1e-6 m in mm
+    assert np.all(distance_to_polyline(traj.targets, path) <= 1e-3)  # 1e-6 m in mm
     dt = np.diff(traj.t)
-    spot = np.linalg.norm(np.diff(traj.targets, axis=0), axis=1) / dt   # by finite differences
+    spot = np.linalg.norm(np.diff(traj.targets, axis=0), axis=1) / dt  # by finite differences
     assert spot.max() <= speed * 1.01
     dth, ddth = traj.dtheta, traj.ddtheta
     at_limit = ((np.abs(dth) >= 0.99 * v) | (np.abs(ddth) >= 0.99 * a)).any(axis=1)
@@ -283,19 +286,22 @@ def check_time_optimal(theo, traj, path, speed, v, a):
     assert np.all(np.abs(ddth) <= a * (1 + 1e-3))
     # the returned velocities are those of the positions: the trapezoid rule misses at most
     # a_max dt / 4 where the acceleration jumps (toppra's is piecewise constant in time)
-    np.testing.assert_allclose(np.diff(traj.theta, axis=0) / dt[:, None],
-                               0.5 * (dth[1:] + dth[:-1]), atol=a.max() * dt.max() / 4 + 1e-9)
+    np.testing.assert_allclose(
+        np.diff(traj.theta, axis=0) / dt[:, None], 0.5 * (dth[1:] + dth[:-1]), atol=a.max() * dt.max() / 4 + 1e-9
+    )
 
 
 def test_trace_of_a_square_on_a_wall_is_on_the_path_and_time_optimal():
-    theo = Theodolite.paper()                                # mm
+    theo = Theodolite.paper()  # mm
     y0, z = 1000.0, 5000.0
-    sq = np.array([[-500, y0 - 500, z], [500, y0 - 500, z], [500, y0 + 500, z],
-                   [-500, y0 + 500, z], [-500, y0 - 500, z]], dtype=float)
+    sq = np.array(
+        [[-500, y0 - 500, z], [500, y0 - 500, z], [500, y0 + 500, z], [-500, y0 + 500, z], [-500, y0 - 500, z]],
+        dtype=float,
+    )
     v, a = np.array([1.0, 1.0]), np.array([0.3, 0.3])
     traj = trace(theo, sq, 500.0, v_max=v, a_max=a, dt=0.005)
     spot = wall_spot(theo, traj.theta, z)
-    assert distance_to_polyline(spot, sq).max() <= 1e-3                 # 1e-6 m
+    assert distance_to_polyline(spot, sq).max() <= 1e-3  # 1e-6 m
     assert np.all(traj.status == "tracking")
     check_time_optimal(theo, traj, sq, 500.0, v, a)
     assert np.mean(np.linalg.norm(np.diff(traj.targets, axis=0), axis=1) / np.diff(traj.t) > 495) > 0.5
@@ -317,7 +323,7 @@ def test_trace_reports_where_the_velocity_limit_slows_the_spot():
 
 def test_trace_refuses_a_path_outside_the_limits_naming_the_segment():
     theo = Theodolite.paper()
-    path = np.array([[0.0, 1000.0, 3000.0], [0.0, 1000.0, -3000.0]])     # through the instrument's plane
+    path = np.array([[0.0, 1000.0, 3000.0], [0.0, 1000.0, -3000.0]])  # through the instrument's plane
     with pytest.raises(SolverError, match="path segment 0"):
         trace(theo, path, 100.0, v_max=1.0, a_max=1.0, spacing=50.0)
 
@@ -357,17 +363,18 @@ def test_branch_choice_agrees_with_a_brute_force_reference(seed):
     dt = 0.02
     t = np.arange(0.0, 8.0, dt)
     az = rng.uniform(-np.pi, np.pi) + np.cumsum(rng.uniform(0.2, 0.9) * dt * np.ones_like(t))
-    el = 0.3 + 0.6 * np.sin(rng.uniform(0.3, 1.0) * t + rng.uniform(0, 6))   # over the horizon
+    el = 0.3 + 0.6 * np.sin(rng.uniform(0.3, 1.0) * t + rng.uniform(0, 6))  # over the horizon
     r = 4000.0 + 500.0 * np.sin(0.7 * t)
     T = np.stack([r * np.cos(el) * np.cos(az), r * np.sin(el), r * np.cos(el) * np.sin(az)], axis=1)
     start = theo.aim(T[:1], face=1).theta[0]
     traj = track(theo, t, T, theta=start, v_max=1.5, a_max=4.0, j_max=40.0)
     lim = motion_limits(theo, 1.5, 4.0, 40.0)
     for k in range(1, len(t), 3):
-        ref = reference_choice(theo, T[k], traj.theta[k - 1].tolist(), traj.dtheta[k - 1].tolist(),
-                               traj.ddtheta[k - 1].tolist(), lim)
+        ref = reference_choice(
+            theo, T[k], traj.theta[k - 1].tolist(), traj.dtheta[k - 1].tolist(), traj.ddtheta[k - 1].tolist(), lim
+        )
         np.testing.assert_allclose(traj.goal[k], ref, atol=1e-9, err_msg=f"sample {k}")
-    assert (traj.status == "tracking").mean() > 0.5      # compared while tracking and while slewing
+    assert (traj.status == "tracking").mean() > 0.5  # compared while tracking and while slewing
 
 
 @needs_tiago
@@ -381,8 +388,15 @@ def test_branch_choice_agrees_with_a_brute_force_reference_on_tiago():
     traj = track(chain, t, T, a_max=3.0, j_max=30.0)
     lim = motion_limits(chain, None, 3.0, 30.0)
     for k in range(1, len(t), 3):
-        ref = reference_choice(chain, T[k], traj.theta[k - 1].tolist(), traj.dtheta[k - 1].tolist(),
-                               traj.ddtheta[k - 1].tolist(), lim, wraps_k=1)
+        ref = reference_choice(
+            chain,
+            T[k],
+            traj.theta[k - 1].tolist(),
+            traj.dtheta[k - 1].tolist(),
+            traj.ddtheta[k - 1].tolist(),
+            lim,
+            wraps_k=1,
+        )
         np.testing.assert_allclose(traj.goal[k], ref, atol=1e-9, err_msg=f"sample {k}")
 
 
@@ -417,16 +431,27 @@ def test_bad_times_and_targets_are_named():
     with pytest.raises(SolverError, match="not after"):
         tr.update([1000.0, 0, 0], t=-1.0)
     with pytest.raises(SolverError, match="outside the joint limits"):
-        Tracker(Theodolite.from_dict({**theo.to_dict(), "horizontal_limits": [0.0, 1.0]}),
-                theta=[0.0, 2.0], v_max=1, a_max=1, j_max=1)
+        Tracker(
+            Theodolite.from_dict({**theo.to_dict(), "horizontal_limits": [0.0, 1.0]}),
+            theta=[0.0, 2.0],
+            v_max=1,
+            a_max=1,
+            j_max=1,
+        )
 
 
 # ------------------------------------------------------------------ offline: vectorised stretches
 def wobbling_target(t):
     """A target 5 m from the instrument circling slowly, with a side-to-side wobble fast enough
     that the joints' jerk limit (20 rad/s^3) is reached now and then [mm]."""
-    return np.stack([5000 * np.cos(0.2 * t), 1000 + 300 * np.sin(0.3 * t) + 400 * np.sin(3 * t) * np.sin(0.7 * t),
-                     5000 * np.sin(0.2 * t)], axis=1)
+    return np.stack(
+        [
+            5000 * np.cos(0.2 * t),
+            1000 + 300 * np.sin(0.3 * t) + 400 * np.sin(3 * t) * np.sin(0.7 * t),
+            5000 * np.sin(0.2 * t),
+        ],
+        axis=1,
+    )
 
 
 def test_offline_stretches_equal_the_online_ticks_sample_for_sample(monkeypatch):
@@ -440,7 +465,7 @@ def test_offline_stretches_equal_the_online_ticks_sample_for_sample(monkeypatch)
     advance_rows = Tracker.advance_rows
 
     def counted(self, *args):
-        ticked.append(round((self.t - t[0]) / dt) + 1)          # the sample this tick computes
+        ticked.append(round((self.t - t[0]) / dt) + 1)  # the sample this tick computes
         return advance_rows(self, *args)
 
     monkeypatch.setattr(Tracker, "advance_rows", counted)
@@ -451,15 +476,20 @@ def test_offline_stretches_equal_the_online_ticks_sample_for_sample(monkeypatch)
     vec = np.setdiff1d(np.arange(1, len(t)), ticked)
     assert vec.size > 0.25 * len(t)
     assert ticked.size > 0.1 * len(t)
-    assert np.count_nonzero(np.diff(vec) > 1) >= 5                     # >= 5 runs of ticks inside
+    assert np.count_nonzero(np.diff(vec) > 1) >= 5  # >= 5 runs of ticks inside
     assert np.any(off.status[ticked] == "slewing")
     assert np.all(off.status[vec] == "tracking")
     tr = Tracker(theo, t0=t[0], **kw)
     on = [tr.update(x, t=tk) for x, tk in zip(T[1:], t[1:], strict=True)]
-    for name, field in (("theta", "theta"), ("dtheta", "dtheta"), ("ddtheta", "ddtheta"), ("goal", "goal"),
-                        ("status", "status"), ("pointing_error", "pointing_error")):
-        np.testing.assert_array_equal(np.array([getattr(s, name) for s in on]), getattr(off, field)[1:],
-                                      err_msg=name)
+    for name, field in (
+        ("theta", "theta"),
+        ("dtheta", "dtheta"),
+        ("ddtheta", "ddtheta"),
+        ("goal", "goal"),
+        ("status", "status"),
+        ("pointing_error", "pointing_error"),
+    ):
+        np.testing.assert_array_equal(np.array([getattr(s, name) for s in on]), getattr(off, field)[1:], err_msg=name)
     inf = np.full(2, np.inf)
     assert_within_limits(off, -inf, inf, np.full(2, 1.0), np.full(2, 2.0), np.full(2, jm), dt)
 
@@ -468,6 +498,7 @@ def test_steps_reachable_are_reached_by_ruckig_within_the_tick():
     """Every step :func:`steps_reachable` accepts is reached by ruckig (called here directly) in
     exactly the tick; a step needing more than j_max is refused (brute force over random states)."""
     from ntheo_pin.track.offline import steps_reachable
+
     rng = np.random.default_rng(3)
     lim = motion_limits(Theodolite.paper(), 1.0, 2.0, 20.0)
     v, a, j = 1.0, 2.0, 20.0
@@ -475,15 +506,21 @@ def test_steps_reachable_are_reached_by_ruckig_within_the_tick():
     P0 = rng.uniform(-3, 3, (n, 2))
     V0 = rng.uniform(-0.9, 0.9, (n, 2))
     A0 = rng.uniform(-1.8, 1.8, (n, 2))
-    jerk = rng.uniform(-1.5, 1.5, (n, 2)) * j                     # constant jerk over the tick
+    jerk = rng.uniform(-1.5, 1.5, (n, 2)) * j  # constant jerk over the tick
     off = rng.normal(0, 1, (n, 3, 2)) * np.array([[1e-4], [1e-4], [0.0]])  # off the cubic
-    P1 = P0 + V0 * h + A0 * h * h / 2 + jerk * h ** 3 / 6 + off[:, 0] * h * h
+    P1 = P0 + V0 * h + A0 * h * h / 2 + jerk * h**3 / 6 + off[:, 0] * h * h
     V1 = V0 + A0 * h + jerk * h * h / 2 + off[:, 1] * h
     A1 = A0 + jerk * h
-    ok = np.array([steps_reachable(lim, np.stack([P0[i], P1[i]]), np.stack([V0[i], V1[i]]),
-                                   np.stack([A0[i], A1[i]]), np.array([h]))[0] for i in range(n)])
+    ok = np.array(
+        [
+            steps_reachable(
+                lim, np.stack([P0[i], P1[i]]), np.stack([V0[i], V1[i]]), np.stack([A0[i], A1[i]]), np.array([h])
+            )[0]
+            for i in range(n)
+        ]
+    )
     assert 0.1 * n < ok.sum() < 0.9 * n
-    assert not np.any(ok & (np.abs(A1 - A0) > j * h).any(axis=1))     # more than j_max h of acceleration
+    assert not np.any(ok & (np.abs(A1 - A0) > j * h).any(axis=1))  # more than j_max h of acceleration
     r = ruckig.Ruckig(2)
     inp = ruckig.InputParameter(2)
     inp.max_velocity, inp.max_acceleration, inp.max_jerk = [v, v], [a, a], [j, j]
@@ -502,6 +539,7 @@ def test_steps_reachable_are_reached_by_ruckig_within_the_tick():
 def recording_plans(monkeypatch):
     """Every plan's requested target state and what it fell back to: ``[(gv, ga, fallback), ...]``."""
     from ntheo_pin.track.motion import JerkLimited
+
     plans = []
     calc = JerkLimited._calc
 
@@ -539,7 +577,7 @@ def test_target_over_the_pan_axis_at_full_pan_speed_stays_within_the_limits(monk
     np.testing.assert_array_equal(np.array([s.status for s in on]), off.status[1:])
     inf = np.full(2, np.inf)
     assert_within_limits(off, -inf, inf, np.full(2, 1.0), np.full(2, 2.0), np.full(2, 20.0), 0.01)
-    assert np.abs(off.dtheta[:, 0]).max() > 0.99           # the pan at full speed over the axis
+    assert np.abs(off.dtheta[:, 0]).max() > 0.99  # the pan at full speed over the axis
     assert_arrivable(plans, np.full(2, 1.0), np.full(2, 20.0))
     assert off.status[-1] != "unreachable"
     assert np.count_nonzero(off.status == "tracking") > 100
@@ -556,13 +594,13 @@ def test_targets_sweeping_over_the_pan_axis_stay_within_the_limits(monkeypatch, 
     dt = 0.01
     for _ in range(3):
         h = rng.uniform(500.0, 5000.0)
-        speed = h * rng.uniform(0.3, 3.0)                  # mm/s: 0.3 .. 3 rad/s of pan rate far off
+        speed = h * rng.uniform(0.3, 3.0)  # mm/s: 0.3 .. 3 rad/s of pan rate far off
         ang = rng.uniform(0.0, 2.0 * np.pi)
         u = np.array([np.cos(ang), 0.0, np.sin(ang)])
-        miss = rng.choice([0.0, rng.uniform(-0.05, 0.05) * h])   # through the axis, or beside it
+        miss = rng.choice([0.0, rng.uniform(-0.05, 0.05) * h])  # through the axis, or beside it
         perp = np.array([-u[2], 0.0, u[0]])
         t = np.arange(0.0, rng.uniform(1.5, 3.0), dt)
-        tc = rng.uniform(0.4, 0.8) * t[-1]                  # the crossing
+        tc = rng.uniform(0.4, 0.8) * t[-1]  # the crossing
         T = np.array([0.0, h, 0.0]) + miss * perp + (t - tc)[:, None] * speed * u
         v = rng.uniform(0.5, 2.0, 2)
         a = rng.uniform(1.0, 4.0, 2)
@@ -584,13 +622,14 @@ def test_ruckig_refusing_a_target_state_falls_back_within_the_limits(monkeypatch
     goal velocity above v_max at rest; no plan at all brakes (duration inf).  Every returned state
     within the limits."""
     from ntheo_pin.track.motion import JerkLimited
+
     lim = motion_limits(Theodolite.paper(), 1.0, 2.0, 20.0)
     gen = JerkLimited(lim)
     p, v, a = [0.0, 0.0], [0.5, 0.0], [0.0, 0.0]
     r, inp = ruckig.Ruckig(1), ruckig.InputParameter(1)
     inp.max_velocity, inp.max_acceleration, inp.max_jerk = [1.0], [2.0], [20.0]
     inp.target_position, inp.target_velocity, inp.target_acceleration = [0.3], [0.95], [-2.0]
-    with pytest.raises(ruckig.RuckigError):            # ruckig itself refuses it
+    with pytest.raises(ruckig.RuckigError):  # ruckig itself refuses it
         r.calculate(inp, ruckig.Trajectory(1))
     q, qd, qdd, d = gen.step(p, v, a, [0.3, 0.0], [0.95, 0.0], 0.01, goal_a=[-2.0, 0.0])
     assert gen.fallback == "goal_acceleration"
@@ -607,7 +646,7 @@ def test_ruckig_refusing_a_target_state_falls_back_within_the_limits(monkeypatch
     states_ok(q, qd, qdd, p, v)
     real = gen._r
 
-    class Refusing:                                     # refuses every position-control plan
+    class Refusing:  # refuses every position-control plan
         def calculate(self, inp, traj):
             if inp.control_interface == ruckig.ControlInterface.Position:
                 raise ruckig.RuckigError("refused")

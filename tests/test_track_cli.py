@@ -41,7 +41,7 @@ def targets(tmp_path, n=200, dt=0.01):
 def test_track_writes_the_columns_and_exits_3_while_slewing(tmp_path, capsys):
     p, t, _ = targets(tmp_path)
     out = tmp_path / "traj.csv"
-    assert main(["track", str(p), *LIMITS, "-o", str(out)]) == 3     # starts at rest, away from it
+    assert main(["track", str(p), *LIMITS, "-o", str(out)]) == 3  # starts at rest, away from it
     rows = read_rows(out)
     assert list(rows[0]) == COLUMNS
     assert len(rows) == len(t)
@@ -49,7 +49,7 @@ def test_track_writes_the_columns_and_exits_3_while_slewing(tmp_path, capsys):
     assert rows[-1]["status"] == "tracking"
     assert float(rows[-1]["pointing_error"]) <= 1e-9
     assert "samples not tracking" in capsys.readouterr().err
-    np.testing.assert_array_equal([float(r["t"]) for r in rows], t)   # round-trip floats
+    np.testing.assert_array_equal([float(r["t"]) for r in rows], t)  # round-trip floats
 
 
 def test_track_of_an_urdf_chain_and_npy_output(tmp_path):
@@ -62,14 +62,32 @@ def test_track_of_an_urdf_chain_and_npy_output(tmp_path):
     p = tmp_path / "t.csv"
     write_rows(p, ["t", "x", "y", "z"], np.column_stack([t, T]))
     out = tmp_path / "traj.npy"
-    code = main(["track", str(p), "--urdf", urdf, "--joints", "head_1_joint", "head_2_joint",
-                 "--frame", "xtion_rgb_optical_frame", "--axis", "z", "--a-max", "3",
-                 "--j-max", "30", "-o", str(out)])
+    code = main(
+        [
+            "track",
+            str(p),
+            "--urdf",
+            urdf,
+            "--joints",
+            "head_1_joint",
+            "head_2_joint",
+            "--frame",
+            "xtion_rgb_optical_frame",
+            "--axis",
+            "z",
+            "--a-max",
+            "3",
+            "--j-max",
+            "30",
+            "-o",
+            str(out),
+        ]
+    )
     assert code in (0, 3)
     a = np.load(out)
     assert list(a.dtype.names) == COLUMNS
     assert len(a) == len(t)
-    assert np.abs(a["dtheta1"]).max() <= 3.0 * (1 + 1e-6)              # the URDF's velocity limit
+    assert np.abs(a["dtheta1"]).max() <= 3.0 * (1 + 1e-6)  # the URDF's velocity limit
     assert a["status"][-1] == "tracking"
 
 
@@ -77,19 +95,21 @@ def test_trace_of_a_path_exits_0_when_every_sample_is_on_it(tmp_path):
     p = tmp_path / "path.csv"
     write_rows(p, ["x", "y", "z"], [[-500, 500, 5000], [500, 500, 5000], [500, 1500, 5000]])
     out = tmp_path / "traj.csv"
-    assert main(["trace", str(p), "--speed", "500", "--v-max", "1", "--a-max", "2",
-                 "-o", str(out)]) == 0
+    assert main(["trace", str(p), "--speed", "500", "--v-max", "1", "--a-max", "2", "-o", str(out)]) == 0
     rows = read_rows(out)
     assert {r["status"] for r in rows} == {"tracking"}
     assert float(rows[0]["t"]) == 0.0
     assert float(rows[-1]["dtheta1"]) == pytest.approx(0, abs=1e-9)
 
 
-@pytest.mark.parametrize(("content", "match"), [
-    ("t,x,y,z\n0,1000,0,0\n0,1000,0,1\n", r"targets\.csv:3: column 't': t = 0\.0 is not after"),
-    ("t,x,y,z\n0,1000,0,0\n1,1000,zero,1\n", r"targets\.csv:3: column 'y'"),
-    ("t,x,y\n0,1000,0\n", r"targets\.csv.*'z'"),
-])
+@pytest.mark.parametrize(
+    ("content", "match"),
+    [
+        ("t,x,y,z\n0,1000,0,0\n0,1000,0,1\n", r"targets\.csv:3: column 't': t = 0\.0 is not after"),
+        ("t,x,y,z\n0,1000,0,0\n1,1000,zero,1\n", r"targets\.csv:3: column 'y'"),
+        ("t,x,y\n0,1000,0\n", r"targets\.csv.*'z'"),
+    ],
+)
 def test_track_errors_name_file_line_and_field_and_write_nothing(tmp_path, capsys, content, match):
     p = tmp_path / "targets.csv"
     p.write_text(content)
@@ -97,6 +117,7 @@ def test_track_errors_name_file_line_and_field_and_write_nothing(tmp_path, capsy
     assert main(["track", str(p), *LIMITS, "-o", str(out)]) == 2
     assert not out.exists()
     import re
+
     assert re.search(match, capsys.readouterr().err)
 
 
@@ -108,18 +129,26 @@ def test_missing_limits_are_a_clear_error(tmp_path, capsys):
     assert "--v-max takes one value or two" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize(("command", "options", "said"), [
-    ("track", ["--v-max", "1"], "--a-max is required for an instrument"),
-    ("track", ["--v-max", "1", "--a-max", "2"], "--j-max is required for an instrument"),
-    ("track", ["--v-max", "-1", "--a-max", "2", "--j-max", "20"],
-     "--v-max must be positive and finite, got [-1.0, -1.0]"),
-    ("track", ["--v-max", "1", "2", "--a-max", "0", "--j-max", "20"], "--a-max must be positive"),
-    ("trace", ["--speed", "0", "--v-max", "1", "--a-max", "2"], "--speed must be a positive number"),
-    ("trace", ["--speed", "10", "--v-max", "1", "--a-max", "2", "--dt", "0"],
-     "--dt must be a positive number"),
-    ("trace", ["--speed", "10", "--v-max", "1", "--a-max", "2", "--spacing", "-1"],
-     "--spacing must be a positive length"),
-])
+@pytest.mark.parametrize(
+    ("command", "options", "said"),
+    [
+        ("track", ["--v-max", "1"], "--a-max is required for an instrument"),
+        ("track", ["--v-max", "1", "--a-max", "2"], "--j-max is required for an instrument"),
+        (
+            "track",
+            ["--v-max", "-1", "--a-max", "2", "--j-max", "20"],
+            "--v-max must be positive and finite, got [-1.0, -1.0]",
+        ),
+        ("track", ["--v-max", "1", "2", "--a-max", "0", "--j-max", "20"], "--a-max must be positive"),
+        ("trace", ["--speed", "0", "--v-max", "1", "--a-max", "2"], "--speed must be a positive number"),
+        ("trace", ["--speed", "10", "--v-max", "1", "--a-max", "2", "--dt", "0"], "--dt must be a positive number"),
+        (
+            "trace",
+            ["--speed", "10", "--v-max", "1", "--a-max", "2", "--spacing", "-1"],
+            "--spacing must be a positive length",
+        ),
+    ],
+)
 def test_limit_and_speed_errors_name_the_options(tmp_path, capsys, command, options, said):
     """The command line's messages say its options, not the Python parameters."""
     if command == "track":
@@ -140,6 +169,7 @@ def test_the_python_api_keeps_its_parameter_names():
     from ntheo_pin import Theodolite
     from ntheo_pin.errors import SolverError
     from ntheo_pin.track import trace, track
+
     with pytest.raises(SolverError, match=r"^a_max is required"):
         track(Theodolite.paper(), [0.0, 0.01], [[1000.0, 0, 0], [1000.0, 0, 1]], v_max=1.0)
     with pytest.raises(SolverError, match=r"^beam_speed must be a positive number"):
@@ -149,11 +179,13 @@ def test_the_python_api_keeps_its_parameter_names():
 def test_bench_track_quick_runs(capsys):
     import importlib.util
     from pathlib import Path
+
     spec = importlib.util.spec_from_file_location(
-        "bench_track", Path(__file__).resolve().parent.parent / "scripts" / "bench_track.py")
+        "bench_track", Path(__file__).resolve().parent.parent / "scripts" / "bench_track.py"
+    )
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
-    assert mod.main(["--quick"]) in (0, 3)          # numbers are not asserted on shared machines
+    assert mod.main(["--quick"]) in (0, 3)  # numbers are not asserted on shared machines
     out = capsys.readouterr().out
     assert "paper instrument: Tracker.update" in out
     assert "machine load after" in out

@@ -38,7 +38,8 @@ def _walk(body, prefix=""):
         if isinstance(n, ast.ClassDef) and not n.name.startswith("_"):
             yield from _walk(n.body, f"{prefix}{n.name}.")
         elif isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef)) and (
-                not n.name.startswith("_") or n.name == "__init__"):
+            not n.name.startswith("_") or n.name == "__init__"
+        ):
             yield prefix + n.name, n
 
 
@@ -59,7 +60,7 @@ def _documented(doc: str) -> set[str] | None:
     for line in block.splitlines():
         if line.strip() and len(line) - len(line.lstrip()) == indent:
             head = line.strip().split(":", 1)[0]
-            head = re.sub(r"\s*\(.*\)$", "", head)          # "name (type)"
+            head = re.sub(r"\s*\(.*\)$", "", head)  # "name (type)"
             names.update(h.strip().lstrip("*") for h in head.split(","))
     return names
 
@@ -75,14 +76,15 @@ def test_the_two_aim_entry_points_take_the_same_keywords():
     assert not any(p.kind is p.VAR_KEYWORD for p in theirs.values())
 
 
-@pytest.mark.parametrize("option", [{"step_tol": 1e-9}, {"max_iter": 3}, {"diagnose": False},
-                                    {"theta0": np.zeros((1, 2))}])
+@pytest.mark.parametrize(
+    "option", [{"step_tol": 1e-9}, {"max_iter": 3}, {"diagnose": False}, {"theta0": np.zeros((1, 2))}]
+)
 def test_a_linear_only_option_with_the_exact_method_is_refused(option):
     theo = Theodolite.paper()
     name = next(iter(option))
     with pytest.raises(SolverError, match=f"{name} is an option of method='linear' only"):
         theo.aim(TARGET, **option)
-    res = theo.aim(TARGET, method="linear", **option)       # and taken by the linear method
+    res = theo.aim(TARGET, method="linear", **option)  # and taken by the linear method
     assert len(res) == 1
 
 

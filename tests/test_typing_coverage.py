@@ -6,6 +6,7 @@ top-level function or a method of a public class whose name does not start with 
 ``**kwargs`` too) and the return (not required of ``__init__``).  Nested functions are not
 public and not scanned.
 """
+
 from __future__ import annotations
 
 import ast
@@ -15,16 +16,23 @@ PKG = pathlib.Path(__file__).resolve().parent.parent / "ntheo_pin"
 
 
 def _public_modules() -> list[pathlib.Path]:
-    return [p for p in sorted(PKG.rglob("*.py"))
-            if not any(part.startswith("_") and part != "__init__.py"
-                       for part in p.relative_to(PKG).parts)]
+    return [
+        p
+        for p in sorted(PKG.rglob("*.py"))
+        if not any(part.startswith("_") and part != "__init__.py" for part in p.relative_to(PKG).parts)
+    ]
 
 
 def _missing(fn: ast.FunctionDef | ast.AsyncFunctionDef) -> list[str]:
     """The names of ``fn``'s unannotated parameters, and ``return`` when its return is missing."""
     a = fn.args
-    params = [*a.posonlyargs, *a.args, *a.kwonlyargs, *([a.vararg] if a.vararg else []),
-              *([a.kwarg] if a.kwarg else [])]
+    params = [
+        *a.posonlyargs,
+        *a.args,
+        *a.kwonlyargs,
+        *([a.vararg] if a.vararg else []),
+        *([a.kwarg] if a.kwarg else []),
+    ]
     out = [p.arg for p in params if p.arg not in ("self", "cls") and p.annotation is None]
     if fn.returns is None and fn.name != "__init__":
         out.append("return")
@@ -58,7 +66,7 @@ def test_the_scan_sees_the_package():
     mods = _public_modules()
     assert PKG / "theodolite.py" in mods
     assert PKG / "solve" / "dispatch.py" in mods
-    assert PKG / "solve" / "kernels" / "drivers.py" in mods   # the numba kernels too
+    assert PKG / "solve" / "kernels" / "drivers.py" in mods  # the numba kernels too
     assert not any("_reference" in str(m) for m in mods)
 
 
@@ -80,10 +88,11 @@ def test_the_scan_finds_a_missing_annotation(tmp_path):
         "    @classmethod\n"
         "    def k(cls) -> None: pass\n"
         "class _Hidden:\n"
-        "    def m(self, y): pass\n", encoding="utf-8")
+        "    def m(self, y): pass\n",
+        encoding="utf-8",
+    )
     got = [line.split(" ", 1)[1] for line in unannotated(src, src.parent)]
-    assert got == ["no_return (missing return)", "no_param (missing a)",
-                   "no_star (missing a, k)", "C.m (missing y)"]
+    assert got == ["no_return (missing return)", "no_param (missing a)", "no_star (missing a, k)", "C.m (missing y)"]
 
 
 def test_every_public_function_is_fully_annotated():

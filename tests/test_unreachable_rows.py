@@ -86,7 +86,7 @@ def test_missed_rows_of_a_limited_instrument_carry_the_best_in_limit_pointing(me
 @pytest.mark.parametrize("method", ["exact", "linear"])
 def test_unreachable_rows_without_limits_carry_the_best_pointing(method):
     theo = Theodolite.from_json(HORIZONTAL)
-    T = np.array([[3.0, 4.0, 21.0], [0.0, 5.0, 15.0]])   # beside the beam's reach, off the axis
+    T = np.array([[3.0, 4.0, 21.0], [0.0, 5.0, 15.0]])  # beside the beam's reach, off the axis
     res = (aim_exact if method == "exact" else aim_linear)(theo, T, 1)
     assert (res.status == "unreachable").all()
     assert res.pointing_error is not None
@@ -104,14 +104,14 @@ def _targets() -> np.ndarray:
     rng = np.random.default_rng(19)
     R = rng.normal(size=(300, 3))
     R *= (10.0 ** rng.uniform(0, 4, 300) / np.linalg.norm(R, axis=1))[:, None]
-    axis = np.array([[0.0, 0.0, -5000.0], [0.0, 0.0, 5000.0], [0.0, 0.0, 10.0], [0.0, 0.0, 30.0],
-                     [0.0, 1e-9, 100.0]])
+    axis = np.array([[0.0, 0.0, -5000.0], [0.0, 0.0, 5000.0], [0.0, 0.0, 10.0], [0.0, 0.0, 30.0], [0.0, 1e-9, 100.0]])
     return np.vstack([HZ_TARGETS, R, axis, -R[:20] * 1e-3])
 
 
 @pytest.mark.parametrize("path", [HORIZONTAL, LIMITED, INSTRUMENTS / "near-parallel.json"])
-@pytest.mark.parametrize(("method", "face"), [("exact", 1), ("exact", 2), ("exact", "all"),
-                                         ("linear", 1), ("linear", 2)])
+@pytest.mark.parametrize(
+    ("method", "face"), [("exact", 1), ("exact", 2), ("exact", "all"), ("linear", 1), ("linear", 2)]
+)
 def test_every_angle_is_in_its_documented_range(path, method, face):
     theo = Theodolite.from_json(path)
     T = _targets()
@@ -122,10 +122,10 @@ def test_every_angle_is_in_its_documented_range(path, method, face):
     lo, hi = theo.horizontal_limits
     if lo <= -math.pi and hi >= math.pi:
         assert ((t2 > -math.pi) & (t2 <= math.pi)).all(), t2[(t2 <= -math.pi) | (t2 > math.pi)]
-    else:   # inside the limits wherever a row hits or carries the best pointing
+    else:  # inside the limits wherever a row hits or carries the best pointing
         rows = np.isin(res.status, ("ok", "unreachable", "out_of_limits"))
         if face == "all":
             rows &= res.status == "ok"
-        if method == "linear":   # its out_of_limits rows keep the solution found (docs/aiming.md)
+        if method == "linear":  # its out_of_limits rows keep the solution found (docs/aiming.md)
             rows &= res.status != "out_of_limits"
         assert ((t2[rows] >= lo) & (t2[rows] <= hi)).all(), res.status[rows][(t2[rows] < lo) | (t2[rows] > hi)]

@@ -46,14 +46,16 @@ def test_structure_joint_types_origins_and_axes(paper):
     assert [(x.name, x.type, x.parent, x.child) for x in robot.joints] == [
         ("vertical", "continuous", "base", "alidade"),
         ("horizontal", "revolute", "alidade", "telescope"),
-        ("laser_joint", "fixed", "telescope", "laser")]
+        ("laser_joint", "fixed", "telescope", "laser"),
+    ]
     m = paper.metres_per_unit
     # identity rotations on the joint origins: the axis is the direction, origins at the points
     np.testing.assert_allclose(j["vertical"].origin[:3, :3], np.eye(3), atol=1e-15)
     np.testing.assert_allclose(j["horizontal"].origin[:3, :3], np.eye(3), atol=1e-15)
     np.testing.assert_allclose(j["vertical"].origin[:3, 3], paper.vertical.point * m, atol=1e-16)
-    np.testing.assert_allclose(j["vertical"].origin[:3, 3] + j["horizontal"].origin[:3, 3],
-                               paper.horizontal.point * m, atol=1e-16)
+    np.testing.assert_allclose(
+        j["vertical"].origin[:3, 3] + j["horizontal"].origin[:3, 3], paper.horizontal.point * m, atol=1e-16
+    )
     np.testing.assert_allclose(j["vertical"].axis, paper.vertical.direction, atol=1e-16)
     np.testing.assert_allclose(j["horizontal"].axis, paper.horizontal.direction, atol=1e-16)
     lim = j["horizontal"].limit
@@ -69,12 +71,17 @@ def test_structure_joint_types_origins_and_axes(paper):
 def test_links_have_named_visuals_of_instrument_size(paper):
     robot = parse_urdf_text(instrument_to_urdf(paper))
     names = {ln.name: [v.name for v in ln.visuals] for ln in robot.links}
-    assert names == {"base": ["base_cylinder"], "alidade": ["alidade_yoke"],
-                     "telescope": ["telescope_tube"], "laser": ["laser_aperture"]}
+    assert names == {
+        "base": ["base_cylinder"],
+        "alidade": ["alidade_yoke"],
+        "telescope": ["telescope_tube"],
+        "laser": ["laser_aperture"],
+    }
     for ln in robot.links:
         g = ln.visuals[0].geometry
-        dims = [g.cylinder.radius, g.cylinder.length] if g.cylinder else \
-            list(g.box.size) if g.box else [g.sphere.radius]
+        dims = (
+            [g.cylinder.radius, g.cylinder.length] if g.cylinder else list(g.box.size) if g.box else [g.sphere.radius]
+        )
         assert all(1e-3 <= d <= 0.2 for d in dims), (ln.name, dims)  # mm..dm: desk-top size [m]
 
 
@@ -88,17 +95,24 @@ def test_urdf_lengths_are_metres_for_a_metre_instrument(paper):
 def test_write_then_read_round_trip_random_instruments(tmp_path):
     for i, theo in enumerate(_instruments(20, seed=3)):
         lim = (-2.0 + 0.01 * i, 1.5)
-        theo = Theodolite.from_axes(theo.vertical.direction, theo.vertical.point,
-                                    theo.horizontal.direction, theo.horizontal.point,
-                                    theo.laser.direction, theo.laser.point,
-                                    name=f"random-{i}", horizontal_limits=lim)
+        theo = Theodolite.from_axes(
+            theo.vertical.direction,
+            theo.vertical.point,
+            theo.horizontal.direction,
+            theo.horizontal.point,
+            theo.laser.direction,
+            theo.laser.point,
+            name=f"random-{i}",
+            horizontal_limits=lim,
+        )
         path = tmp_path / f"r{i}.urdf"
         theo.to_urdf(path)
         back = Theodolite.from_urdf(path)
         _same_instrument(theo, back, ROUND_TRIP_TOL)
         back_m = Theodolite.from_urdf(path, unit="m")
-        np.testing.assert_allclose(back_m.laser.point, theo.laser.point * 1e-3,
-                                   rtol=0, atol=ROUND_TRIP_TOL * theo.size * 1e-3)
+        np.testing.assert_allclose(
+            back_m.laser.point, theo.laser.point * 1e-3, rtol=0, atol=ROUND_TRIP_TOL * theo.size * 1e-3
+        )
 
 
 def test_round_trip_paper_instrument(tmp_path, paper):
@@ -120,8 +134,10 @@ def test_from_urdf_with_other_beam_axis_and_joint_frame(tmp_path, paper):
     np.testing.assert_allclose(j.laser.direction, paper.laser.direction, atol=1e-12)
 
 
-@pytest.mark.skipif(shutil.which("check_urdf") is None and os.environ.get("CI") != "true",
-                    reason="check_urdf (Debian liburdfdom-tools) not installed")
+@pytest.mark.skipif(
+    shutil.which("check_urdf") is None and os.environ.get("CI") != "true",
+    reason="check_urdf (Debian liburdfdom-tools) not installed",
+)
 def test_check_urdf_accepts_generated_files(tmp_path, paper):
     exe = shutil.which("check_urdf")
     assert exe is not None, "check_urdf missing in CI (scripts/install_sysdeps.sh installs it)"
@@ -136,11 +152,13 @@ def test_check_urdf_accepts_generated_files(tmp_path, paper):
 
 def test_checked_in_urdf_equals_regenerated(paper):
     assert CHECKED_IN.read_text(encoding="utf-8") == instrument_to_urdf(paper), (
-        "urdf/paper-table1.urdf drifted: regenerate with `ntheo urdf -o urdf/paper-table1.urdf`")
+        "urdf/paper-table1.urdf drifted: regenerate with `ntheo urdf -o urdf/paper-table1.urdf`"
+    )
 
 
 def test_awkward_instrument_name_survives_xml(tmp_path, paper):
     import dataclasses
+
     theo = dataclasses.replace(paper, name='a--b <&> "c"-')
     path = tmp_path / "n.urdf"
     theo.to_urdf(path)
@@ -165,8 +183,7 @@ def test_cli_urdf_writes_file_equal_to_library(tmp_path, capsys, paper):
 
 def test_cli_urdf_bad_instrument_exit_2_and_no_output(tmp_path, capsys):
     js = tmp_path / "bad.json"
-    js.write_text('{"name": "x", "unit": "mm",\n "vertical_axis": {"direction": [0, 0, 0], '
-                  '"point": [0, 0, 0]}}\n')
+    js.write_text('{"name": "x", "unit": "mm",\n "vertical_axis": {"direction": [0, 0, 0], "point": [0, 0, 0]}}\n')
     out = tmp_path / "never.urdf"
     assert main(["urdf", "--instrument", str(js), "-o", str(out)]) == 2
     err = capsys.readouterr().err
@@ -182,8 +199,7 @@ def test_external_entity_is_not_resolved(tmp_path):
     secret = tmp_path / "secret.txt"
     secret.write_text("TOPSECRET")
     dtd = f'<!DOCTYPE robot [<!ENTITY x SYSTEM "file://{secret}">]>'
-    for body in ('<robot name="&x;"><link name="base"/></robot>',
-                 '<robot name="r"><link name="base"/>&x;</robot>'):
+    for body in ('<robot name="&x;"><link name="base"/></robot>', '<robot name="r"><link name="base"/>&x;</robot>'):
         path = tmp_path / "xxe.urdf"
         path.write_text(f'<?xml version="1.0"?>\n{dtd}\n{body}\n')
         with pytest.raises(InputFileError, match=r"DOCTYPE|external entity") as exc:
@@ -195,7 +211,8 @@ def test_external_entity_is_not_resolved(tmp_path):
 
 def test_billion_laughs_is_refused(tmp_path):
     ents = '<!ENTITY a "aaaaaaaaaa">' + "".join(
-        f'<!ENTITY {c} "{("&" + p + ";") * 10}">' for p, c in zip("abcdefg", "bcdefgh", strict=True))
+        f'<!ENTITY {c} "{("&" + p + ";") * 10}">' for p, c in zip("abcdefg", "bcdefgh", strict=True)
+    )
     path = tmp_path / "lol.urdf"
     path.write_text(f'<?xml version="1.0"?><!DOCTYPE robot [{ents}]><robot name="&h;"/>')
     with pytest.raises(InputFileError, match=r"DOCTYPE|amplification"):
@@ -211,11 +228,10 @@ def test_malformed_xml_names_file_and_line(tmp_path):
     assert exc.value.line is not None
     with pytest.raises(InputFileError, match="not found"):
         parse_urdf_file(tmp_path / "missing.urdf")
-    path.write_text('<robot name="r"><link name="a"/><joint name="j" type="fixed">'
-                    '<parent link="a"/></joint></robot>')
+    path.write_text('<robot name="r"><link name="a"/><joint name="j" type="fixed"><parent link="a"/></joint></robot>')
     with pytest.raises(InputFileError, match="child"):
         parse_urdf_file(path)
-    path.write_text('<notrobot/>')
+    path.write_text("<notrobot/>")
     with pytest.raises(InputFileError, match="robot"):
         parse_urdf_file(path)
 
@@ -234,16 +250,17 @@ def test_from_urdf_errors_list_what_exists(tmp_path, paper):
     with pytest.raises(InstrumentError, match="beam"):
         Theodolite.from_urdf(path, beam_axis="w")
     # the laser frame's z is perpendicular to V2 (V2 lies in its x-y plane): a valid instrument
-    assert abs(Theodolite.from_urdf(path, beam_axis="z").laser.direction @
-               paper.horizontal.direction) < 1e-12
+    assert abs(Theodolite.from_urdf(path, beam_axis="z").laser.direction @ paper.horizontal.direction) < 1e-12
 
 
 def test_from_hand_written_urdf_matches_pinocchio_lines():
     """Loading a URDF not written by us: lines agree with the Pinocchio-extracted ones."""
     from ntheo_pin.robot.chain import ChainAimer
+
     path = REPO / "tests" / "data" / "pan_tilt.urdf"
-    theo = Theodolite.from_urdf(path, vertical_joint="head_pan", horizontal_joint="head_tilt",
-                                laser_frame="camera_link", unit="m")
+    theo = Theodolite.from_urdf(
+        path, vertical_joint="head_pan", horizontal_joint="head_tilt", laser_frame="camera_link", unit="m"
+    )
     c = ChainAimer.from_urdf(path, joints=("head_pan", "head_tilt"), frame="camera_link")
     assert theo.horizontal_limits == (-0.9, 1.2)
     for a, b in ((theo.vertical, c.lines.vertical), (theo.horizontal, c.lines.horizontal)):
@@ -259,8 +276,7 @@ def test_nearly_parallel_vertical_and_horizontal_axes_give_a_finite_urdf(tmp_pat
     # The near-parallel instrument (docs/example/instruments/near-parallel.json): vertical z, horizontal gap rad off,
     # accepted by the instrument validation (tolerance 1e-9 rad).  Before the fix the visual
     # centre divided by 1 - c^2 = 0: ZeroDivisionError, exit 1.
-    theo = Theodolite.from_axes([0, 0, 1], [0, 0, 0], [gap, 0, 1], [0, 0, 10], [1, 0, 0.3],
-                                [0, 5, 10], name="nearpar")
+    theo = Theodolite.from_axes([0, 0, 1], [0, 0, 0], [gap, 0, 1], [0, 0, 10], [1, 0, 0.3], [0, 5, 10], name="nearpar")
     js = tmp_path / "np.json"
     theo.to_json(js)
     out = tmp_path / "np.urdf"
@@ -281,8 +297,7 @@ def test_nearly_parallel_vertical_and_horizontal_axes_give_a_finite_urdf(tmp_pat
 def test_nearly_parallel_skew_axes_keep_visuals_near_the_instrument(tmp_path):
     # Skew axes 1e-8 rad apart, 1 mm apart: their nearest points are ~100 m away along them;
     # the visual centre falls back to the foot of P1 (chain.axes_centre, max 10 sizes).
-    theo = Theodolite.from_axes([0, 0, 1], [0, 0, 0], [1e-8, 0, 1], [0, 1, 10], [1, 0, 0.3],
-                                [0, 5, 10], name="skew")
+    theo = Theodolite.from_axes([0, 0, 1], [0, 0, 0], [1e-8, 0, 1], [0, 1, 10], [1, 0, 0.3], [0, 5, 10], name="skew")
     robot = parse_urdf_text(instrument_to_urdf(theo))
     base = {v.name: v for link in robot.links for v in link.visuals}["base_cylinder"]
     assert np.linalg.norm(base.origin[:3, 3]) < 1.0
@@ -306,6 +321,7 @@ def _variant(tmp_path, name, old, new):
 
 def _line_range(text, start, end):
     import re
+
     lines = text.splitlines()
     a = next(i for i, ln in enumerate(lines) if re.search(start, ln))
     b = next(i for i in range(a, len(lines)) if re.search(end, lines[i]))
@@ -314,6 +330,7 @@ def _line_range(text, start, end):
 
 def _named_line(err, fname):
     import re
+
     m = re.search(re.escape(fname) + r":(\d+):", err)
     return int(m.group(1)) if m else None
 
@@ -326,8 +343,7 @@ def _aim(tmp_path, urdf, capsys, chain=_CHAIN):
 
 
 def test_missing_link_named_with_its_line(tmp_path, capsys):
-    u, text = _variant(tmp_path, "missing.urdf", '<child link="arm_link"/>',
-                       '<child link="no_such_link"/>')
+    u, text = _variant(tmp_path, "missing.urdf", '<child link="arm_link"/>', '<child link="no_such_link"/>')
     rc, err = _aim(tmp_path, u, capsys)
     assert rc == 2, err
     assert "no_such_link" in err, err
@@ -336,9 +352,12 @@ def test_missing_link_named_with_its_line(tmp_path, capsys):
 
 
 def test_attached_cycle_named(tmp_path, capsys):
-    u, _ = _variant(tmp_path, "loop.urdf", "</robot>",
-                    '<joint name="loop" type="fixed"><parent link="camera_link"/>'
-                    '<child link="base_link"/></joint></robot>')
+    u, _ = _variant(
+        tmp_path,
+        "loop.urdf",
+        "</robot>",
+        '<joint name="loop" type="fixed"><parent link="camera_link"/><child link="base_link"/></joint></robot>',
+    )
     rc, err = _aim(tmp_path, u, capsys)
     assert rc == 2, err
     assert u.name in err, err
@@ -388,7 +407,7 @@ def test_urdf_over_the_size_limit_refused_up_front(tmp_path, capsys):
     big = tmp_path / "big.urdf"
     with open(big, "wb") as fh:
         fh.write(b'<?xml version="1.0"?>\n<robot name="r">')
-        fh.truncate(2 << 30)                     # 2 GiB, sparse
+        fh.truncate(2 << 30)  # 2 GiB, sparse
     rc, err = _aim(tmp_path, big, capsys)
     assert rc == 2, err
     assert "too large" in err, err
@@ -397,9 +416,11 @@ def test_urdf_over_the_size_limit_refused_up_front(tmp_path, capsys):
 
 def test_detached_cycle_refused_by_aim_and_from_urdf_with_the_names(tmp_path, capsys, paper):
     text = paper.to_urdf().replace(
-        "</robot>", '<link name="ca"/><link name="cb"/>'
+        "</robot>",
+        '<link name="ca"/><link name="cb"/>'
         '<joint name="jab" type="fixed"><parent link="ca"/><child link="cb"/></joint>'
-        '<joint name="jba" type="fixed"><parent link="cb"/><child link="ca"/></joint></robot>')
+        '<joint name="jba" type="fixed"><parent link="cb"/><child link="ca"/></joint></robot>',
+    )
     c = tmp_path / "theo_cycle.urdf"
     c.write_text(text)
     rc, err = _aim(tmp_path, c, capsys, ["--joints", "vertical", "horizontal", "--frame", "laser"])
@@ -408,8 +429,11 @@ def test_detached_cycle_refused_by_aim_and_from_urdf_with_the_names(tmp_path, ca
     assert "'ca'" in err, err
     assert "'cb'" in err, err
     from ntheo_pin import ChainAimer
-    for make in (lambda: Theodolite.from_urdf(c),
-                 lambda: ChainAimer.from_urdf(c, joints=("vertical", "horizontal"), frame="laser")):
+
+    for make in (
+        lambda: Theodolite.from_urdf(c),
+        lambda: ChainAimer.from_urdf(c, joints=("vertical", "horizontal"), frame="laser"),
+    ):
         with pytest.raises(InputFileError) as ei:
             make()
         assert "'ca'" in str(ei.value)
@@ -417,9 +441,11 @@ def test_detached_cycle_refused_by_aim_and_from_urdf_with_the_names(tmp_path, ca
 
 
 def test_iso_8859_1_urdf_accepted(tmp_path, capsys):
-    text = _PAN_TILT.read_text().replace(
-        '<?xml version="1.0"?>', '<?xml version="1.0" encoding="ISO-8859-1"?>').replace(
-        "Hand-written", "\u00c9crit \u00e0 la main")
+    text = (
+        _PAN_TILT.read_text()
+        .replace('<?xml version="1.0"?>', '<?xml version="1.0" encoding="ISO-8859-1"?>')
+        .replace("Hand-written", "\u00c9crit \u00e0 la main")
+    )
     u = tmp_path / "latin1.urdf"
     u.write_bytes(text.encode("latin-1"))
     t = tmp_path / "T.csv"
@@ -434,15 +460,24 @@ def test_iso_8859_1_urdf_accepted(tmp_path, capsys):
 
 def test_transmission_gazebo_and_mimic_are_accepted(tmp_path):
     from ntheo_pin.robot.urdf import parse_urdf_file
-    text = _PAN_TILT.read_text().replace("</robot>", """
+
+    text = (
+        _PAN_TILT.read_text()
+        .replace(
+            "</robot>",
+            """
   <transmission name="t"><type>x</type><joint name="wheel"><hardwareInterface>h</hardwareInterface></joint>
     <actuator name="m"/></transmission>
   <gazebo reference="base_link"><material>Gazebo/Grey</material></gazebo>
   <ros2_control name="rc" type="system"><joint name="ghost"/></ros2_control>
-</robot>""").replace('<axis xyz="1 0 0"/>', '<axis xyz="1 0 0"/><mimic joint="head_pan" multiplier="2"/>', 1)
+</robot>""",
+        )
+        .replace('<axis xyz="1 0 0"/>', '<axis xyz="1 0 0"/><mimic joint="head_pan" multiplier="2"/>', 1)
+    )
     u = tmp_path / "ros.urdf"
     u.write_text(text)
     robot = parse_urdf_file(u)
     assert "wheel" not in [j.name for j in robot.joints]
     from ntheo_pin import ChainAimer
+
     ChainAimer.from_urdf(u, joints=("head_pan", "head_tilt"), frame="camera_link")

@@ -72,17 +72,20 @@ class _RecordingWindow:
 
 def _recording_visualizer():
     import meshcat
+
     window = _RecordingWindow()
     return meshcat.Visualizer(window=window), window
 
 
 def _quat_xyzw_to_matrix(q) -> np.ndarray:
     x, y, z, w = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def _track_pose(clip: dict, frame: int) -> np.ndarray:
@@ -96,8 +99,9 @@ def _track_pose(clip: dict, frame: int) -> np.ndarray:
     return T
 
 
-def _project(X: np.ndarray, cam: np.ndarray, width: int, height: int,
-             fov_deg: float = 75.0) -> tuple[np.ndarray, np.ndarray]:
+def _project(
+    X: np.ndarray, cam: np.ndarray, width: int, height: int, fov_deg: float = 75.0
+) -> tuple[np.ndarray, np.ndarray]:
     """Pixel coordinates (N, 2) and depth (N,) of world points seen by a three.js
     PerspectiveCamera (vertical fov) at ``cam`` looking at the origin, +z up."""
     f = -cam / np.linalg.norm(cam)
@@ -123,8 +127,7 @@ def test_exaggerate_one_keeps_the_true_lines() -> None:
     theo = random_instrument(rng)
     disp = scene.exaggerated_instrument(theo, 1.0)
     t = theo.in_unit("m")
-    for a, b in ((t.vertical, disp.vertical), (t.horizontal, disp.horizontal),
-                 (t.laser, disp.laser)):
+    for a, b in ((t.vertical, disp.vertical), (t.horizontal, disp.horizontal), (t.laser, disp.laser)):
         # same direction and the new point on the old line (exact algebra, 1e-12)
         np.testing.assert_allclose(b.direction, a.direction, atol=1e-12)
         assert _point_line_distance(b.point, a.direction, a.point) < 1e-12
@@ -157,25 +160,25 @@ def test_exaggerate_scales_deviations_and_offsets(seed: int) -> None:
     # laser vs the ideal (orthogonalised) horizontal direction
     w2o = (w2 - w1 * (w2 @ w1)) / np.linalg.norm(w2 - w1 * (w2 @ w1))
     assert _deviation_from_perpendicular(d.laser.direction, w2o) == pytest.approx(
-        F * _deviation_from_perpendicular(theo.laser.direction, w2o), rel=1e-9)
+        F * _deviation_from_perpendicular(theo.laser.direction, w2o), rel=1e-9
+    )
     # vertical-horizontal common-perpendicular length scales by F
     dist = _line_distance(w1, theo.vertical.point, w2, theo.horizontal.point)
-    dist_f = _line_distance(d.vertical.direction, d.vertical.point,
-                            d.horizontal.direction, d.horizontal.point)
+    dist_f = _line_distance(d.vertical.direction, d.vertical.point, d.horizontal.direction, d.horizontal.point)
     assert dist_f == pytest.approx(F * dist, rel=1e-9)
 
 
 def test_exaggerate_paper_is_visible_and_bounded() -> None:
     paper = Theodolite.paper()
     d = scene.exaggerated_instrument(paper, scene.DEMO_EXAGGERATE)
-    C = np.zeros(3)   # paper: horizontal axis through the origin, vertical axis meets it there
+    C = np.zeros(3)  # paper: horizontal axis through the origin, vertical axis meets it there
     off = _point_line_distance(C, d.laser.direction, d.laser.point)
     true_off = _point_line_distance(C, paper.laser.direction, paper.laser.point * 1e-3)
     # laser offset ~19.5 mm -> about 25 x; a few tens of cm on screen
     assert true_off == pytest.approx(0.01948, abs=1e-4)
     assert 0.3 < off < 0.7
     dev = math.degrees(_deviation_from_perpendicular(d.laser.direction, d.horizontal.direction))
-    assert 4.0 < dev < 8.0          # 25 x 0.2347 deg, minus the horizontal's own tilt (none here)
+    assert 4.0 < dev < 8.0  # 25 x 0.2347 deg, minus the horizontal's own tilt (none here)
 
 
 @pytest.mark.parametrize("factor", [-1.0, float("nan"), float("inf"), 1000.0])
@@ -200,7 +203,7 @@ def test_drawn_animation_turns_onto_each_target(exaggerate: float, face: int) ->
     T_m = res.targets * theo.metres_per_unit
     hold, move = scene.HOLD_FRAMES, scene.MOVE_FRAMES
     for i in range(len(res)):
-        frame = hold + (i + 1) * move + i * hold       # last frame of the turn onto target i
+        frame = hold + (i + 1) * move + i * hold  # last frame of the turn onto target i
         g = _track_pose(ali, frame) @ _track_pose(tel, frame)
         P = g[:3, :3] @ disp.laser.point + g[:3, 3]
         V = g[:3, :3] @ disp.laser.direction
@@ -225,7 +228,7 @@ def test_drawn_beams_and_targets_are_where_computed() -> None:
     info = viz_draw.draw_aimed(vis, theo, res, face=1, exaggerate=25.0)
     objs = {c["path"]: c for c in window.commands if c["type"] == "set_object"}
     tfs = {c["path"]: c for c in window.commands if c["type"] == "set_transform"}
-    T_root = np.array(tfs["/meshcat/ntheo"]["matrix"]).reshape(4, 4).T   # column-major
+    T_root = np.array(tfs["/meshcat/ntheo"]["matrix"]).reshape(4, 4).T  # column-major
     R = T_root[:3, :3]
     np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-12)
     # the instrument's vertical axis is drawn upright (meshcat +z)
@@ -238,13 +241,12 @@ def test_drawn_beams_and_targets_are_where_computed() -> None:
         assert colour == want
         pos = np.array(tfs[f"/meshcat/ntheo/targets/{i}"]["matrix"]).reshape(4, 4).T[:3, 3]
         np.testing.assert_allclose(pos, T_m[i], atol=1e-12)
-        np.testing.assert_allclose(T_root[:3, :3] @ T_m[i] + T_root[:3, 3],
-                                   info.targets_world[i], atol=1e-12)
+        np.testing.assert_allclose(T_root[:3, :3] @ T_m[i] + T_root[:3, 3], info.targets_world[i], atol=1e-12)
         beam = objs[f"/meshcat/ntheo/beams/{i}"]["object"]
         assert beam["object"]["type"] == "Line"
         xyz = _beam_vertices(beam)
         P_ref, _ = info.display.forward(info.display_theta[i])
-        np.testing.assert_allclose(xyz[0], P_ref, atol=1e-5)   # float32 positions: 1e-5 m
+        np.testing.assert_allclose(xyz[0], P_ref, atol=1e-5)  # float32 positions: 1e-5 m
         if res.status[i] == "ok":
             np.testing.assert_allclose(xyz[1], T_m[i], atol=1e-5)
             assert beam["materials"][0]["color"] == scene.COLOURS["beam"]
@@ -304,7 +306,7 @@ def test_static_page_is_self_contained(tmp_path) -> None:
     # no URL to fetch anywhere; the only http text is the XHTML namespace name
     urls = set(re.findall(r"https?://[^\s\"'`)]+", html))
     assert urls <= {"http://www.w3.org/1999/xhtml"}
-    assert "ws://" not in html.replace("ws://${", "")   # the live viewer's websocket template only
+    assert "ws://" not in html.replace("ws://${", "")  # the live viewer's websocket template only
 
 
 def test_write_demo_page_default_name(tmp_path, monkeypatch) -> None:
@@ -312,7 +314,7 @@ def test_write_demo_page_default_name(tmp_path, monkeypatch) -> None:
     path = write_demo_page()
     assert path == "ntheo-demo.html"
     assert (tmp_path / "ntheo-demo.html").stat().st_size > 100_000
-    assert [p.name for p in tmp_path.iterdir()] == ["ntheo-demo.html"]   # no temp file left
+    assert [p.name for p in tmp_path.iterdir()] == ["ntheo-demo.html"]  # no temp file left
 
 
 def test_cli_view_html_exit_codes(tmp_path, capsys) -> None:
@@ -322,7 +324,7 @@ def test_cli_view_html_exit_codes(tmp_path, capsys) -> None:
     assert main(["view", str(csv), "--html", str(out), "--exaggerate", "10"]) == 0
     assert out.exists()
     assert capsys.readouterr().out.strip() == str(out)
-    csv.write_text("x,y,z\n2000,1500,3000\n0,5000,0\n")       # second one singular
+    csv.write_text("x,y,z\n2000,1500,3000\n0,5000,0\n")  # second one singular
     assert main(["view", str(csv), "--html", str(out), "--face", "2"]) == 3
 
 
@@ -356,25 +358,41 @@ def test_urdf_chain_view_draws_pinocchio_poses(tmp_path) -> None:
     theo = Theodolite.paper()
     urdf = tmp_path / "paper.urdf"
     theo.to_urdf(urdf)
-    chain = chain_mod.ChainAimer.from_urdf(urdf, joints=("vertical", "horizontal"),
-                                           frame="laser", axis="x")
+    chain = chain_mod.ChainAimer.from_urdf(urdf, joints=("vertical", "horizontal"), frame="laser", axis="x")
     T = np.array([[2.0, 1.5, 3.0], [-4.0, 2.5, 1.0]])
     res = chain.aim(T, face=1)
     assert list(res.status) == ["ok", "ok"]
     vis, window = _recording_visualizer()
     viz_draw.draw_aimed(vis, chain.lines, res, face=1)
     objs = {c["path"]: c for c in window.commands if c["type"] == "set_object"}
-    P_pin, _ = chain.forward(res.theta)            # Pinocchio's forward kinematics
+    P_pin, _ = chain.forward(res.theta)  # Pinocchio's forward kinematics
     for i in range(2):
         xyz = _beam_vertices(objs[f"/meshcat/ntheo/beams/{i}"]["object"])
-        np.testing.assert_allclose(xyz[0], P_pin[i], atol=1e-5)   # float32 vertices
+        np.testing.assert_allclose(xyz[0], P_pin[i], atol=1e-5)  # float32 vertices
         np.testing.assert_allclose(xyz[1], T[i], atol=1e-5)
     # the command line form
     csv = tmp_path / "t.csv"
     csv.write_text("x,y,z\n2.0,1.5,3.0\n-4.0,2.5,1.0\n")
     out = tmp_path / "u.html"
-    rc = main(["view", str(csv), "--urdf", str(urdf), "--joints", "vertical", "horizontal",
-               "--frame", "laser", "--axis", "x", "--html", str(out), "--exaggerate", "10"])
+    rc = main(
+        [
+            "view",
+            str(csv),
+            "--urdf",
+            str(urdf),
+            "--joints",
+            "vertical",
+            "horizontal",
+            "--frame",
+            "laser",
+            "--axis",
+            "x",
+            "--html",
+            str(out),
+            "--exaggerate",
+            "10",
+        ]
+    )
     assert rc == 0
     assert out.stat().st_size > 100_000
 
@@ -389,14 +407,27 @@ def _chromium() -> str | None:
 
 def _screenshot(exe: str, page: str, png: str, width: int = 1024, height: int = 768) -> None:
     with tempfile.TemporaryDirectory(prefix="ntheo-chromium-") as profile:
-        cmd = [exe, "--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
-               "--disable-quic", "--no-first-run", "--disable-background-networking",
-               "--disable-component-update", "--disable-sync", f"--user-data-dir={profile}",
-               # offline: every host name fails to resolve and any proxy use hits a closed port
-               "--host-resolver-rules=MAP * ~NOTFOUND", "--proxy-server=http://127.0.0.1:9",
-               f"--screenshot={png}", f"--window-size={width},{height}",
-               "--virtual-time-budget=3000", "--run-all-compositor-stages-before-draw",
-               "file://" + os.path.abspath(page)]
+        cmd = [
+            exe,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--enable-unsafe-swiftshader",
+            "--disable-quic",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            f"--user-data-dir={profile}",
+            # offline: every host name fails to resolve and any proxy use hits a closed port
+            "--host-resolver-rules=MAP * ~NOTFOUND",
+            "--proxy-server=http://127.0.0.1:9",
+            f"--screenshot={png}",
+            f"--window-size={width},{height}",
+            "--virtual-time-budget=3000",
+            "--run-all-compositor-stages-before-draw",
+            "file://" + os.path.abspath(page),
+        ]
         proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
         assert proc.returncode == 0, proc.stderr[-2000:]
         assert os.path.exists(png), proc.stderr[-2000:]
@@ -412,7 +443,7 @@ def _is_reached(px: np.ndarray) -> np.ndarray:
     return (g > 60) & (g > 2 * r) & (g > 2 * b)
 
 
-def _is_not_reached(px: np.ndarray) -> np.ndarray:     # violet 0x8a2be2, shaded
+def _is_not_reached(px: np.ndarray) -> np.ndarray:  # violet 0x8a2be2, shaded
     r, g, b = (px[..., k].astype(int) for k in range(3))
     return (b > 60) & (r > 0.35 * b) & (g < 0.55 * r) & (b > g + 40)
 
@@ -422,6 +453,7 @@ def test_static_page_renders_in_headless_chromium(tmp_path) -> None:
     if exe is None:
         pytest.skip("chromium not installed")
     from PIL import Image
+
     theo = Theodolite.paper()
     res = _demo_result_with_miss(theo)
     page = tmp_path / "page.html"
@@ -440,7 +472,7 @@ def test_static_page_renders_in_headless_chromium(tmp_path) -> None:
     px, depth = _project(info.targets_world, info.camera_world, W, H)
     focal = H / 2 / math.tan(math.radians(75.0) / 2)
     for i in range(len(res)):
-        rad = info.target_radius * focal / depth[i]       # projected radius [px]
+        rad = info.target_radius * focal / depth[i]  # projected radius [px]
         assert rad > 3, "targets too small to check"
         x, y = px[i]
         yy, xx = np.mgrid[0:H, 0:W]
@@ -461,7 +493,7 @@ def test_static_page_renders_in_headless_chromium(tmp_path) -> None:
         samples = np.linspace(0.25, 0.75, 21)
         for s in samples:
             x, y = (a[i] + s * (b[i] - a[i])).round().astype(int)
-            win = red[max(y - 2, 0):y + 3, max(x - 2, 0):x + 3]
+            win = red[max(y - 2, 0) : y + 3, max(x - 2, 0) : x + 3]
             hits += bool(win.any())
         assert hits >= 0.8 * len(samples), f"beam {i}: red at {hits}/{len(samples)} samples"
     # the red does not fill the picture: beams are thin lines
@@ -471,6 +503,7 @@ def test_static_page_renders_in_headless_chromium(tmp_path) -> None:
 # ----------------------------------------------------------------------------- live server
 def _listening(proc_pid: int) -> list:
     import psutil
+
     p = psutil.Process(proc_pid)
     conns = p.net_connections(kind="inet") if hasattr(p, "net_connections") else p.connections("inet")
     return [c for c in conns if c.status == psutil.CONN_LISTEN]
@@ -480,8 +513,7 @@ def test_live_server_thread_binds_loopback_and_stops() -> None:
     server = viz_server.LocalMeshcatServer().start()
     try:
         mine = _listening(os.getpid())
-        ports = {int(server.web_url.rsplit(":", 1)[1].split("/")[0]),
-                 int(server.zmq_url.rsplit(":", 1)[1])}
+        ports = {int(server.web_url.rsplit(":", 1)[1].split("/")[0]), int(server.zmq_url.rsplit(":", 1)[1])}
         ours = [c for c in mine if c.laddr.port in ports]
         assert len(ours) == 2
         assert all(c.laddr.ip == "127.0.0.1" for c in ours)
@@ -500,18 +532,21 @@ def test_live_view_command_listens_on_loopback_only(tmp_path) -> None:
     csv.write_text("x,y,z\n2000,1500,3000\n-4000,2500,1000\n")
     proc = subprocess.Popen(
         [sys.executable, "-m", "ntheo_pin.cli", "view", str(csv), "--exaggerate", "20"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     try:
         url = proc.stdout.readline().strip()
         assert url.startswith("http://127.0.0.1:"), (url, proc.stderr.read() if proc.poll() else "")
         listening = _listening(proc.pid)
-        assert len(listening) >= 2                      # web (tornado) and zmq
+        assert len(listening) >= 2  # web (tornado) and zmq
         assert all(c.laddr.ip == "127.0.0.1" for c in listening), listening
         with urllib.request.urlopen(url, timeout=10) as r:
             assert r.status == 200
-        proc.send_signal(signal.SIGINT)                 # Ctrl-C
-        assert proc.wait(timeout=15) == 130             # as any command stopped by SIGINT
+        proc.send_signal(signal.SIGINT)  # Ctrl-C
+        assert proc.wait(timeout=15) == 130  # as any command stopped by SIGINT
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -524,26 +559,30 @@ def test_live_view_command_listens_on_loopback_only(tmp_path) -> None:
 #: QA round 2 instrument (metres) whose three face-2 targets the exact solver
 #: reaches and the linear model does not (a strongly skewed instrument).
 QA_INSTRUMENT = {
-    "name": "qa-random", "unit": "m",
-    "vertical_axis": {"direction": [-0.9644153507888067, 0.05558517282640518, 0.25848272616320367],
-                      "point": [-0.0064606475274676676, -0.007300354791668617,
-                                -0.005043827473463791]},
-    "horizontal_axis": {"direction": [-0.15130527367676846, -0.9858498517879746,
-                                      0.07215804797267421],
-                        "point": [0.039802202641571735, 0.037486859607944734,
-                                  0.051660362446881804]},
-    "laser_axis": {"direction": [0.3102343755889871, 0.02400511355524828, 0.9503569785749515],
-                   "point": [0.004033735512908132, -0.008503564230072433,
-                             -0.016920498042280532]},
+    "name": "qa-random",
+    "unit": "m",
+    "vertical_axis": {
+        "direction": [-0.9644153507888067, 0.05558517282640518, 0.25848272616320367],
+        "point": [-0.0064606475274676676, -0.007300354791668617, -0.005043827473463791],
+    },
+    "horizontal_axis": {
+        "direction": [-0.15130527367676846, -0.9858498517879746, 0.07215804797267421],
+        "point": [0.039802202641571735, 0.037486859607944734, 0.051660362446881804],
+    },
+    "laser_axis": {
+        "direction": [0.3102343755889871, 0.02400511355524828, 0.9503569785749515],
+        "point": [0.004033735512908132, -0.008503564230072433, -0.016920498042280532],
+    },
 }
-QA_TARGETS_M = np.array([
-    [-2.622616488155625, -0.09926851355179812, 0.9227143727356553],
-    [-1.6842517733264009, 0.006887291327520673, 0.6552825205215026],
-    [-1.5363617247663746, -0.027996732369831457, 0.5784672442496966],
-])
+QA_TARGETS_M = np.array(
+    [
+        [-2.622616488155625, -0.09926851355179812, 0.9227143727356553],
+        [-1.6842517733264009, 0.006887291327520673, 0.6552825205215026],
+        [-1.5363617247663746, -0.027996732369831457, 0.5784672442496966],
+    ]
+)
 PAN_TILT_URDF = os.path.join(os.path.dirname(__file__), "data", "pan_tilt.urdf")
-PAN_TILT_ARGS = ["--urdf", PAN_TILT_URDF, "--joints", "head_pan", "head_tilt",
-                 "--frame", "camera_link", "--axis", "x"]
+PAN_TILT_ARGS = ["--urdf", PAN_TILT_URDF, "--joints", "head_pan", "head_tilt", "--frame", "camera_link", "--axis", "x"]
 PAN_TILT_TARGETS_M = np.array([[2.0, 0.5, 1.2], [1.5, -1.0, 0.8], [0.4, 1.8, 1.6]])
 
 
@@ -554,6 +593,7 @@ def _write_csv(path, T: np.ndarray) -> str:
 
 def _qa_files(tmp_path) -> tuple[str, str]:
     import json
+
     inst = tmp_path / "qa.json"
     inst.write_text(json.dumps(QA_INSTRUMENT))
     return str(inst), _write_csv(tmp_path / "qa.csv", QA_TARGETS_M)
@@ -578,15 +618,13 @@ def test_cli_view_aims_like_ntheo_aim(tmp_path, capsys, monkeypatch) -> None:
     for method, want_rc in ((None, 0), ("linear", 3), ("exact", 0)):
         extra = [] if method is None else ["--method", method]
         aim_out = tmp_path / "aim.csv"
-        rc_aim = main(["aim", csv, "--instrument", inst, "--face", "2", "-o", str(aim_out)]
-                      + extra)
+        rc_aim = main(["aim", csv, "--instrument", inst, "--face", "2", "-o", str(aim_out)] + extra)
         aimed = np.genfromtxt(aim_out, delimiter=",", names=True, dtype=None, encoding="utf-8")
         calls = _record_draws(monkeypatch)
-        rc_view = main(["view", csv, "--instrument", inst, "--face", "2", "--html", str(out)]
-                       + extra)
+        rc_view = main(["view", csv, "--instrument", inst, "--face", "2", "--html", str(out)] + extra)
         assert (rc_aim, rc_view) == (want_rc, want_rc), method
         # the view draws the angles and statuses `ntheo aim` printed (repr floats: exact)
-        (_, res, _), = calls
+        ((_, res, _),) = calls
         assert list(res.status) == list(aimed["status"])
         np.testing.assert_array_equal(res.theta[:, 0], aimed["theta1"])
         np.testing.assert_array_equal(res.theta[:, 1], aimed["theta2"])
@@ -599,7 +637,7 @@ def test_cli_view_aims_like_ntheo_aim(tmp_path, capsys, monkeypatch) -> None:
 
 def test_exaggerated_view_draws_truly_reached_targets_reached() -> None:
     theo = Theodolite.from_dict(QA_INSTRUMENT)
-    res = theo.aim(QA_TARGETS_M, face=2)                 # exact: all three ok
+    res = theo.aim(QA_TARGETS_M, face=2)  # exact: all three ok
     assert list(res.status) == ["ok"] * 3
     vis, window = _recording_visualizer()
     # at x1.5 the exaggerated copy cannot reach these targets (exact solver: unreachable)
@@ -631,6 +669,7 @@ def test_cli_view_checks_the_target_count_before_aiming(tmp_path, capsys, monkey
 def _pin_geometry(chain):
     """Pinocchio's own visual GeometryModel of pan_tilt.urdf (its URDF parser, not yourdfpy)."""
     import pinocchio as pin
+
     with open(PAN_TILT_URDF, encoding="utf-8") as fh:
         text = fh.read()
     geom = pin.buildGeomFromUrdfString(chain.model, text, pin.VISUAL)
@@ -640,8 +679,7 @@ def _pin_geometry(chain):
 def _world_pose(commands: list, path: str, frame: int | None) -> np.ndarray:
     """Pose (4, 4) of meshcat ``path`` in the instrument frame: static transforms along the
     path, alidade and telescope from the animation keyframe ``frame`` (None: static ones)."""
-    tfs = {c["path"]: np.array(c["matrix"]).reshape(4, 4).T
-           for c in commands if c["type"] == "set_transform"}
+    tfs = {c["path"]: np.array(c["matrix"]).reshape(4, 4).T for c in commands if c["type"] == "set_transform"}
     clips = {}
     for c in commands:
         if c["type"] == "set_animation":
@@ -662,8 +700,8 @@ def test_urdf_visuals_drawn_at_pinocchio_placements(q0) -> None:
     import pinocchio as pin
 
     from ntheo_pin.robot.chain import ChainAimer
-    chain = ChainAimer.from_urdf(PAN_TILT_URDF, joints=("head_pan", "head_tilt"),
-                                 frame="camera_link", axis="x", q0=q0)
+
+    chain = ChainAimer.from_urdf(PAN_TILT_URDF, joints=("head_pan", "head_tilt"), frame="camera_link", axis="x", q0=q0)
     res = chain.aim(PAN_TILT_TARGETS_M, face=1)
     assert list(res.status) == ["ok"] * 3
     visuals, notes = viz_urdf.urdf_visuals(chain, PAN_TILT_URDF)
@@ -684,7 +722,7 @@ def test_urdf_visuals_drawn_at_pinocchio_placements(q0) -> None:
             ref = np.asarray(oMg.homogeneous)
             path = info.visual_paths[v.name]
             drawn = objs[path]["geometries"][0]
-            for frame in frames:                    # the keyframe, and the static pose at target 0
+            for frame in frames:  # the keyframe, and the static pose at target 0
                 T = _world_pose(window.commands, path, frame)
                 # float64 keyframes and matrices: 1e-9 m / 1e-9 rad
                 np.testing.assert_allclose(T[:3, 3], ref[:3, 3], atol=1e-9)
@@ -697,8 +735,7 @@ def test_urdf_visuals_drawn_at_pinocchio_placements(q0) -> None:
                     np.testing.assert_allclose(T[:3, :3], ref[:3, :3], atol=1e-9)
             if drawn["type"] == "BoxGeometry":
                 size = 2 * np.asarray(obj.geometry.halfSide)
-                np.testing.assert_allclose([drawn["width"], drawn["height"], drawn["depth"]],
-                                           size, atol=1e-12)
+                np.testing.assert_allclose([drawn["width"], drawn["height"], drawn["depth"]], size, atol=1e-12)
             else:
                 assert drawn["type"] == "CylinderGeometry"
                 assert drawn["height"] == pytest.approx(2 * obj.geometry.halfLength, abs=1e-12)
@@ -709,10 +746,13 @@ def test_urdf_visuals_drawn_at_pinocchio_placements(q0) -> None:
 
 def test_urdf_mesh_visual_skipped_with_a_note(tmp_path) -> None:
     from ntheo_pin.robot.chain import ChainAimer
+
     with open(PAN_TILT_URDF, encoding="utf-8") as fh:
         text = fh.read()
-    text = text.replace('<link name="neck"/>', '<link name="neck"><visual><geometry>'
-                        '<mesh filename="package://nowhere/neck.stl"/></geometry></visual></link>')
+    text = text.replace(
+        '<link name="neck"/>',
+        '<link name="neck"><visual><geometry><mesh filename="package://nowhere/neck.stl"/></geometry></visual></link>',
+    )
     urdf = tmp_path / "mesh.urdf"
     urdf.write_text(text)
     chain = ChainAimer.from_urdf(urdf, joints=("head_pan", "head_tilt"), frame="camera_link")
@@ -726,6 +766,7 @@ def test_urdf_mesh_visual_skipped_with_a_note(tmp_path) -> None:
 def test_cli_view_urdf_q0(tmp_path, capsys, monkeypatch) -> None:
     from ntheo_pin.robot.chain import ChainAimer
     from ntheo_pin.viz import robot as viz_robot
+
     csv = _write_csv(tmp_path / "pt.csv", PAN_TILT_TARGETS_M)
     q0 = tmp_path / "q0.json"
     q0.write_text('{"torso_lift": 0.2}')
@@ -739,22 +780,23 @@ def test_cli_view_urdf_q0(tmp_path, capsys, monkeypatch) -> None:
 
     monkeypatch.setattr(viz_page, "draw_robot_aimed", spy)
     assert main(["view", csv, "--html", str(out), "--q0", str(q0)] + PAN_TILT_ARGS) == 0
-    (chain, res, gmodel), = calls
-    ref = ChainAimer.from_urdf(PAN_TILT_URDF, joints=("head_pan", "head_tilt"),
-                               frame="camera_link", q0={"torso_lift": 0.2})
+    ((chain, res, gmodel),) = calls
+    ref = ChainAimer.from_urdf(
+        PAN_TILT_URDF, joints=("head_pan", "head_tilt"), frame="camera_link", q0={"torso_lift": 0.2}
+    )
     # the drawn configurations have the torso lifted and the head at the aimed angles
     iq = ref.model.joints[ref.model.getJointId("torso_lift")].idx_q
     assert np.all(res.q[:, iq] == 0.2)
     P_ref, V_ref = ref.forward(res.theta)
     assert np.all(np.linalg.norm(np.cross(PAN_TILT_TARGETS_M - P_ref, V_ref), axis=1) < 1e-9)
-    assert gmodel.ngeoms == 4       # the URDF's own visuals, by Pinocchio
+    assert gmodel.ngeoms == 4  # the URDF's own visuals, by Pinocchio
     monkeypatch.undo()
     # errors: q0 naming the file, q0 without --urdf, nothing written
     out.unlink()
     q0.write_text('{"torso_lift": 9.0}')
     assert main(["view", csv, "--html", str(out), "--q0", str(q0)] + PAN_TILT_ARGS) == 2
     assert "q0.json" in capsys.readouterr().err
-    q0.write_text('[1, 2]')
+    q0.write_text("[1, 2]")
     assert main(["view", csv, "--html", str(out), "--q0", str(q0)] + PAN_TILT_ARGS) == 2
     assert "q0.json" in capsys.readouterr().err
     assert main(["view", csv, "--html", str(out), "--q0", str(q0)]) == 2

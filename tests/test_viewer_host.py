@@ -21,8 +21,12 @@ import pytest
 from ntheo_pin.viz import server as viz_server
 
 ROOT = Path(__file__).resolve().parents[1]
-WS_HEADERS = [("Upgrade", "websocket"), ("Connection", "Upgrade"),
-              ("Sec-WebSocket-Key", "dGhlIHNhbXBsZSBub25jZQ=="), ("Sec-WebSocket-Version", "13")]
+WS_HEADERS = [
+    ("Upgrade", "websocket"),
+    ("Connection", "Upgrade"),
+    ("Sec-WebSocket-Key", "dGhlIHNhbXBsZSBub25jZQ=="),
+    ("Sec-WebSocket-Version", "13"),
+]
 
 
 def request(port: int, path: str, headers) -> int:
@@ -46,16 +50,28 @@ def live():
     server.stop()
 
 
-@pytest.mark.parametrize("host", ["127.0.0.1", "127.0.0.1:{port}", "localhost", "LOCALHOST:{port}",
-                                  "[::1]", "[::1]:{port}"])
+@pytest.mark.parametrize(
+    "host", ["127.0.0.1", "127.0.0.1:{port}", "localhost", "LOCALHOST:{port}", "[::1]", "[::1]:{port}"]
+)
 def test_loopback_hosts_answered(live, host):
     _, port = live
     assert request(port, "/static/", [("Host", host.format(port=port))]) == 200
 
 
-@pytest.mark.parametrize("host", ["evil.example.com", "evil.example.com:{port}", "127.0.0.1.evil.com",
-                                  "localhost.evil.com:{port}", "127.0.0.2:{port}", "0.0.0.0:{port}",
-                                  "[::2]:{port}", "127.0.0.1:{port}:1", ""])
+@pytest.mark.parametrize(
+    "host",
+    [
+        "evil.example.com",
+        "evil.example.com:{port}",
+        "127.0.0.1.evil.com",
+        "localhost.evil.com:{port}",
+        "127.0.0.2:{port}",
+        "0.0.0.0:{port}",
+        "[::2]:{port}",
+        "127.0.0.1:{port}:1",
+        "",
+    ],
+)
 @pytest.mark.parametrize("path", ["/static/", "/static/main.min.js", "/", "/nothing"])
 def test_foreign_hosts_get_403(live, host, path):
     _, port = live
@@ -75,26 +91,47 @@ def test_websocket_with_a_foreign_host_gets_403_not_the_scene(live):
 
 def test_websocket_from_a_foreign_origin_gets_403(live):
     _, port = live
-    assert request(port, "/", [("Host", f"127.0.0.1:{port}"), ("Origin", "http://evil.example.com")]
-                   + WS_HEADERS) == 403
+    assert (
+        request(port, "/", [("Host", f"127.0.0.1:{port}"), ("Origin", "http://evil.example.com")] + WS_HEADERS) == 403
+    )
 
 
 def test_websocket_from_the_served_page_is_accepted(live):
     _, port = live
-    assert request(port, "/", [("Host", f"127.0.0.1:{port}"), ("Origin", f"http://127.0.0.1:{port}")]
-                   + WS_HEADERS) == 101
+    assert (
+        request(port, "/", [("Host", f"127.0.0.1:{port}"), ("Origin", f"http://127.0.0.1:{port}")] + WS_HEADERS) == 101
+    )
 
 
-@pytest.mark.parametrize(("value", "ok"), [("127.0.0.1", True), ("localhost:1", True), ("[::1]:65535", True),
-                                      (None, False), ("127.0.0.1:", False), ("localhost:123456", False),
-                                      ("example.com", False), ("127.0.0.1\r\nX: y", False)])
+@pytest.mark.parametrize(
+    ("value", "ok"),
+    [
+        ("127.0.0.1", True),
+        ("localhost:1", True),
+        ("[::1]:65535", True),
+        (None, False),
+        ("127.0.0.1:", False),
+        ("localhost:123456", False),
+        ("example.com", False),
+        ("127.0.0.1\r\nX: y", False),
+    ],
+)
 def test_host_header_allowed_only_for_a_loopback_name_and_valid_port(value, ok):
     assert viz_server.host_allowed(value) is ok
 
 
-@pytest.mark.parametrize(("value", "ok"), [(None, True), ("http://127.0.0.1:7000", True), ("http://localhost", True),
-                                      ("https://127.0.0.1", False), ("null", False),
-                                      ("http://evil.example.com", False), ("http://127.0.0.1.evil.com", False)])
+@pytest.mark.parametrize(
+    ("value", "ok"),
+    [
+        (None, True),
+        ("http://127.0.0.1:7000", True),
+        ("http://localhost", True),
+        ("https://127.0.0.1", False),
+        ("null", False),
+        ("http://evil.example.com", False),
+        ("http://127.0.0.1.evil.com", False),
+    ],
+)
 def test_websocket_origin_allowed_only_when_absent_or_loopback_http(value, ok):
     assert viz_server.origin_allowed(value) is ok
 
@@ -104,15 +141,20 @@ def test_websocket_origin_allowed_only_when_absent_or_loopback_http(value, ok):
 def test_live_viewer_stopped_by_a_signal_exits_128_plus_it(tmp_path, sig, code):
     t = tmp_path / "t.csv"
     t.write_text("x,y,z\n1000,2000,500\n")
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
-        [str(ROOT)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]))
-    p = subprocess.Popen([sys.executable, "-c", "import sys; from ntheo_pin.cli import main; "
-                          "sys.exit(main())", "view", str(t)], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, env=env)
+    env = dict(
+        os.environ,
+        PYTHONPATH=os.pathsep.join([str(ROOT)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]),
+    )
+    p = subprocess.Popen(
+        [sys.executable, "-c", "import sys; from ntheo_pin.cli import main; sys.exit(main())", "view", str(t)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        env=env,
+    )
     try:
         assert p.stdout is not None
         assert p.stderr is not None
-        url = p.stdout.readline().decode()      # announced once the scene is served
+        url = p.stdout.readline().decode()  # announced once the scene is served
         assert url.startswith("http://127.0.0.1:"), url
         p.send_signal(sig)
         rc = p.wait(60)

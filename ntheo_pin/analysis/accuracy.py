@@ -98,8 +98,15 @@ MIN_AXIS_ANGLE = 1e-6
 BRANCH_JUMP = 0.1
 
 #: Random-number stream of each part of a simulation (independent, seeded).
-_STREAM = {"targets": 0, "turntable": 1, "tracker": 2, "psd": 3,
-           "vertical_axis": 4, "horizontal_axis": 5, "laser_axis": 6}
+_STREAM = {
+    "targets": 0,
+    "turntable": 1,
+    "tracker": 2,
+    "psd": 3,
+    "vertical_axis": 4,
+    "horizontal_axis": 5,
+    "laser_axis": 6,
+}
 
 
 def rng_for(seed: int, stream: str, chunk: int | None = None) -> np.random.Generator:
@@ -122,15 +129,19 @@ def check_axes_separable(theo: Instrument) -> None:
     Raises:
         InstrumentError: naming ``horizontal_axis.direction`` and the angle.
     """
-    ang = float(np.arctan2(np.linalg.norm(np.cross(theo.vertical.direction,
-                                                   theo.horizontal.direction)),
-                           abs(float(theo.vertical.direction @ theo.horizontal.direction))))
+    ang = float(
+        np.arctan2(
+            np.linalg.norm(np.cross(theo.vertical.direction, theo.horizontal.direction)),
+            abs(float(theo.vertical.direction @ theo.horizontal.direction)),
+        )
+    )
     if not ang >= MIN_AXIS_ANGLE:
         raise InstrumentError(
             f"instrument '{theo.name}': the vertical and horizontal axes are only {ang:.3g} rad "
             f"from parallel (the accuracy simulation needs >= {MIN_AXIS_ANGLE:g} rad): theta1 "
             "and theta2 turn about nearly the same direction and cannot be told apart",
-            field="horizontal_axis.direction")
+            field="horizontal_axis.direction",
+        )
 
 
 def instrument_frame(theo: Instrument) -> np.ndarray:
@@ -160,7 +171,7 @@ def perpendicular_basis(d: np.ndarray, frame: np.ndarray | None = None) -> tuple
     """
     d = np.asarray(d, dtype=float)
     rows = np.eye(3) if frame is None else np.asarray(frame, dtype=float)
-    for e in rows:          # at least two rows have |e x d| >= 1/sqrt(2)
+    for e in rows:  # at least two rows have |e x d| >= 1/sqrt(2)
         n1 = e - d * float(e @ d)
         if np.linalg.norm(n1) > 0.5:
             break
@@ -184,8 +195,9 @@ _PKEYS = (("w1", "p1"), ("w2", "p2"), ("wl", "pl"))
 nominal_params = lines_params
 
 
-def perturbed_params(theo: Instrument, model: ErrorModel, rng: Callable[[str], np.random.Generator],
-                     shape: tuple) -> dict:
+def perturbed_params(
+    theo: Instrument, model: ErrorModel, rng: Callable[[str], np.random.Generator], shape: tuple
+) -> dict:
     """Axis lines with calibration errors drawn from ``model``, arrays of shape ``shape + (3,)``.
 
     Each line is turned about its point by a direction error ``a1 n1 + a2 n2``
@@ -220,14 +232,25 @@ def perturbed_params(theo: Instrument, model: ErrorModel, rng: Callable[[str], n
 def perturbed_instrument(theo: Instrument, model: ErrorModel, seed: int) -> Instrument:
     """One calibrated instrument: ``theo`` with one draw of the axis errors (seeded, same class)."""
     p = perturbed_params(theo, model, lambda s: rng_for(seed, s), ())
-    return replace(theo, name=f"{theo.name}-calibrated", vertical=Axis(p["w1"], p["p1"]),
-                   horizontal=Axis(p["w2"], p["p2"]), laser=Axis(p["wl"], p["pl"]))
+    return replace(
+        theo,
+        name=f"{theo.name}-calibrated",
+        vertical=Axis(p["w1"], p["p1"]),
+        horizontal=Axis(p["w2"], p["p2"]),
+        laser=Axis(p["wl"], p["pl"]),
+    )
 
 
 # =========================================================================== solving
-def solve_rows(params: dict, targets: np.ndarray, theta0: np.ndarray, *,
-               step_tol: float = 1e-14, max_iter: int = 30,
-               max_jump: float = BRANCH_JUMP) -> tuple[np.ndarray, np.ndarray]:
+def solve_rows(
+    params: dict,
+    targets: np.ndarray,
+    theta0: np.ndarray,
+    *,
+    step_tol: float = 1e-14,
+    max_iter: int = 30,
+    max_jump: float = BRANCH_JUMP,
+) -> tuple[np.ndarray, np.ndarray]:
     """Iterate eq. 24 from ``theta0`` for batches of instruments and targets, with a status per row.
 
     :func:`ntheo_pin.solve.linear.gauss_newton` (the paper's eq. 24): every row
@@ -255,11 +278,11 @@ def solve_rows(params: dict, targets: np.ndarray, theta0: np.ndarray, *,
     Returns:
         ``(theta (..., 2) [rad] not wrapped, status (...) str)``.
     """
-    start = np.broadcast_to(theta0, np.broadcast_shapes(np.shape(theta0),
-                                                        np.shape(targets)[:-1] + (2,)))
+    start = np.broadcast_to(theta0, np.broadcast_shapes(np.shape(theta0), np.shape(targets)[:-1] + (2,)))
     T = np.asarray(targets, dtype=float)
-    th, _, done, sing = gauss_newton(params, T, start, step_tol=step_tol, max_iter=max_iter,
-                                     det_rel=1e-24, rounding_floor=True)
+    th, _, done, sing = gauss_newton(
+        params, T, start, step_tol=step_tol, max_iter=max_iter, det_rel=1e-24, rounding_floor=True
+    )
     P, V = forward_params(params, th)
     k = dot(T - P, V)
     jump = np.max(np.abs(wrap_angle(th - start)), axis=-1)
@@ -271,9 +294,15 @@ def solve_rows(params: dict, targets: np.ndarray, theta0: np.ndarray, *,
     return th, status
 
 
-def solve_params(params: dict, targets: np.ndarray, theta0: np.ndarray, *,
-                 step_tol: float = 1e-14, max_iter: int = 30,
-                 max_jump: float = BRANCH_JUMP) -> np.ndarray:
+def solve_params(
+    params: dict,
+    targets: np.ndarray,
+    theta0: np.ndarray,
+    *,
+    step_tol: float = 1e-14,
+    max_iter: int = 30,
+    max_jump: float = BRANCH_JUMP,
+) -> np.ndarray:
     """Aim batches of instruments at batches of targets by iterating eq. 24 from ``theta0``.
 
     Meant for small perturbations of a solved pose (Monte Carlo): :func:`solve_rows`,
@@ -295,14 +324,15 @@ def solve_params(params: dict, targets: np.ndarray, theta0: np.ndarray, *,
         SolverError: some sample did not converge, hit a singular J, converged
             behind the laser or more than ``max_jump`` from its start.
     """
-    th, status = solve_rows(params, targets, theta0, step_tol=step_tol, max_iter=max_iter,
-                            max_jump=max_jump)
+    th, status = solve_rows(params, targets, theta0, step_tol=step_tol, max_iter=max_iter, max_jump=max_jump)
     bad = status != "ok"
     if np.any(bad):
         kinds = {str(k): int(n) for k, n in zip(*np.unique(status[bad], return_counts=True))}
-        raise SolverError(f"Monte Carlo solve failed for {int(bad.sum())} of {bad.size} samples "
-                          f"({kinds}; far_from_start: farther than {max_jump} rad from the start, "
-                          "singular: target on the vertical axis)")
+        raise SolverError(
+            f"Monte Carlo solve failed for {int(bad.sum())} of {bad.size} samples "
+            f"({kinds}; far_from_start: farther than {max_jump} rad from the start, "
+            "singular: target on the vertical axis)"
+        )
     return th
 
 
@@ -418,8 +448,9 @@ def sensitivities(theo: Instrument, theta: np.ndarray, targets: np.ndarray) -> S
     bad = ~(det > 1e-24 * JtJ[..., 0, 0] * JtJ[..., 1, 1])
     if np.any(bad):
         i = int(np.flatnonzero(np.ravel(bad))[0])
-        raise SolverError(f"singular aiming Jacobian at target {i} "
-                          f"{np.reshape(T, (-1, 3))[i].tolist()} (on the vertical axis?)")
+        raise SolverError(
+            f"singular aiming Jacobian at target {i} {np.reshape(T, (-1, 3))[i].tolist()} (on the vertical axis?)"
+        )
     Jpinv = np.linalg.solve(JtJ, np.swapaxes(J, -1, -2))
     hatV = np.zeros(V.shape[:-1] + (3, 3))
     hatV[..., 0, 1], hatV[..., 0, 2] = -V[..., 2], V[..., 1]
@@ -456,9 +487,8 @@ def sensitivities(theo: Instrument, theta: np.ndarray, targets: np.ndarray) -> S
     Pb, Vb, Db = P[..., None, :], V[..., None, :], D[..., None, :]
     dP = np.cross(om, Pb) + v
     dV = np.cross(om, Vb)
-    dr = -np.cross(dP, Vb) + np.cross(Db, dV)          # (N, 12, 3)
-    return Sensitivities(J=J, J_pinv=Jpinv, M_T=M_T, M_p=np.swapaxes(dr, -1, -2), P=P, V=V,
-                         beam_range=dot(D, V))
+    dr = -np.cross(dP, Vb) + np.cross(Db, dV)  # (N, 12, 3)
+    return Sensitivities(J=J, J_pinv=Jpinv, M_T=M_T, M_p=np.swapaxes(dr, -1, -2), P=P, V=V, beam_range=dot(D, V))
 
 
 def _sandwich(A: np.ndarray, s2: np.ndarray) -> np.ndarray:
@@ -476,8 +506,13 @@ def distance_m(theo: Instrument, T: np.ndarray) -> np.ndarray:
     return np.linalg.norm(T - instrument_centre(theo), axis=-1) * theo.metres_per_unit
 
 
-def angle_covariance(theo: Instrument, model: ErrorModel, targets: np.ndarray,
-                     theta: np.ndarray | None = None, sens: Sensitivities | None = None) -> SourceCovariance:
+def angle_covariance(
+    theo: Instrument,
+    model: ErrorModel,
+    targets: np.ndarray,
+    theta: np.ndarray | None = None,
+    sens: Sensitivities | None = None,
+) -> SourceCovariance:
     """First-order covariance of computed angles minus turntable readings, per source.
 
     ``e = J^+ (M_T (dT_tracker + dT_psd) + M_p dp) - e_turntable`` (module docstring).
@@ -501,23 +536,28 @@ def angle_covariance(theo: Instrument, model: ErrorModel, targets: np.ndarray,
         theta = _aim_ok(theo, T)
     s = sens if sens is not None else sensitivities(theo, theta, T)
     N = T.shape[0]
-    G = s.J_pinv @ s.M_T                     # (N, 2, 3)
+    G = s.J_pinv @ s.M_T  # (N, 2, 3)
     GGt = G @ np.swapaxes(G, -1, -2)
     out = {"turntable": np.broadcast_to(np.diag(model.turntable_sigma() ** 2), (N, 2, 2)).copy()}
     unit = theo.metres_per_unit
     out["tracker"] = GGt * ((model.point_sigma("tracker", distance_m(theo, T)) / unit) ** 2)[:, None, None]
     out["psd"] = GGt * ((model.point_sigma("psd", s.beam_range * unit) / unit) ** 2)[:, None, None]
-    H = s.J_pinv @ s.M_p                     # (N, 2, 12)
+    H = s.J_pinv @ s.M_p  # (N, 2, 12)
     sig2 = model.axis_sigma(unit) ** 2
     for i, src in enumerate(AXIS_SOURCES):
         m = np.zeros(12)
-        m[4 * i:4 * i + 4] = 1.0
+        m[4 * i : 4 * i + 4] = 1.0
         out[src] = _sandwich(H, sig2 * m)
     return _source_covariance(out)
 
 
-def pointing_covariance(theo: Instrument, model: ErrorModel, targets: np.ndarray,
-                        theta: np.ndarray | None = None, sens: Sensitivities | None = None) -> SourceCovariance:
+def pointing_covariance(
+    theo: Instrument,
+    model: ErrorModel,
+    targets: np.ndarray,
+    theta: np.ndarray | None = None,
+    sens: Sensitivities | None = None,
+) -> SourceCovariance:
     """First-order covariance of the miss vector at the target when aiming, per source.
 
     ``m = -J e_turntable - M_p dp - M_T dT_tracker`` (module docstring): the
@@ -542,7 +582,7 @@ def pointing_covariance(theo: Instrument, model: ErrorModel, targets: np.ndarray
     sig2 = model.axis_sigma(unit) ** 2
     for i, src in enumerate(AXIS_SOURCES):
         m = np.zeros(12)
-        m[4 * i:4 * i + 4] = 1.0
+        m[4 * i : 4 * i + 4] = 1.0
         out[src] = _sandwich(s.M_p, sig2 * m)
     return _source_covariance(out)
 
@@ -551,8 +591,7 @@ def _aim_ok(theo, T: np.ndarray) -> np.ndarray:
     res = aim(theo, T, face=1)
     if not np.all(res.ok):
         bad = int(np.flatnonzero(~res.ok)[0])
-        raise SolverError(f"target {bad} {T[bad].tolist()} cannot be aimed at "
-                          f"(status {res.status[bad]})")
+        raise SolverError(f"target {bad} {T[bad].tolist()} cannot be aimed at (status {res.status[bad]})")
     return res.theta
 
 
@@ -561,9 +600,16 @@ def _aim_ok(theo, T: np.ndarray) -> np.ndarray:
 Progress = Callable[[int, int], None]
 
 
-def monte_carlo_angles(theo: Instrument, model: ErrorModel, targets: np.ndarray,
-                       n_samples: int, seed: int = 0, *, chunk: int = 5000,
-                       progress: Progress | None = None) -> np.ndarray:
+def monte_carlo_angles(
+    theo: Instrument,
+    model: ErrorModel,
+    targets: np.ndarray,
+    n_samples: int,
+    seed: int = 0,
+    *,
+    chunk: int = 5000,
+    progress: Progress | None = None,
+) -> np.ndarray:
     """Monte Carlo of the experiment's angle error at fixed targets (seeded, vectorised).
 
     Per sample: a calibrated instrument (axis errors), the spot measured with
@@ -586,15 +632,24 @@ def monte_carlo_angles(theo: Instrument, model: ErrorModel, targets: np.ndarray,
     T = np.asarray(targets, dtype=float)
     theta = _aim_ok(theo, T)
     out = np.empty((n_samples, T.shape[0], 2))
-    for a, b, e_tt, dT, params in _mc_draws(theo, model, T, theta, n_samples, seed, chunk,
-                                            progress, with_psd=True):
+    for a, b, e_tt, dT, params in _mc_draws(theo, model, T, theta, n_samples, seed, chunk, progress, with_psd=True):
         th = solve_params(params, T + dT, theta)
         out[a:b] = wrap_angle(th - theta - e_tt)
     return out
 
 
-def _mc_draws(theo, model: ErrorModel, T: np.ndarray, theta: np.ndarray,
-              n_samples: int, seed: int, chunk: int, progress: Progress | None, *, with_psd: bool):
+def _mc_draws(
+    theo,
+    model: ErrorModel,
+    T: np.ndarray,
+    theta: np.ndarray,
+    n_samples: int,
+    seed: int,
+    chunk: int,
+    progress: Progress | None,
+    *,
+    with_psd: bool,
+):
     """Yield ``(a, b, e_tt, dT, params)`` per chunk of Monte Carlo samples ``a:b``.
 
     ``e_tt`` ``(n, N, 2)`` turntable errors [rad]; ``dT`` ``(n, N, 3)`` tracker
@@ -604,13 +659,11 @@ def _mc_draws(theo, model: ErrorModel, T: np.ndarray, theta: np.ndarray,
     """
     N = T.shape[0]
     unit = theo.metres_per_unit
-    F = instrument_frame(theo)          # coordinate errors drawn along its axes
-    sd_tr = model.point_sigma("tracker", distance_m(theo, T)) / unit \
-        / DISTRIBUTIONS[model.tracker_distribution]
+    F = instrument_frame(theo)  # coordinate errors drawn along its axes
+    sd_tr = model.point_sigma("tracker", distance_m(theo, T)) / unit / DISTRIBUTIONS[model.tracker_distribution]
     if with_psd:
         s = sensitivities(theo, theta, T)
-        sd_psd = model.point_sigma("psd", s.beam_range * unit) / unit \
-            / DISTRIBUTIONS[model.psd_distribution]
+        sd_psd = model.point_sigma("psd", s.beam_range * unit) / unit / DISTRIBUTIONS[model.psd_distribution]
     sd_tt = model.turntable_sigma() / DISTRIBUTIONS[model.turntable_distribution]
     for k, a in enumerate(range(0, n_samples, chunk)):
         b = min(n_samples, a + chunk)
@@ -628,9 +681,16 @@ def _mc_draws(theo, model: ErrorModel, T: np.ndarray, theta: np.ndarray,
             progress(b, n_samples)
 
 
-def monte_carlo_pointing(theo: Instrument, model: ErrorModel, targets: np.ndarray,
-                         n_samples: int, seed: int = 0, *, chunk: int = 5000,
-                         progress: Progress | None = None) -> np.ndarray:
+def monte_carlo_pointing(
+    theo: Instrument,
+    model: ErrorModel,
+    targets: np.ndarray,
+    n_samples: int,
+    seed: int = 0,
+    *,
+    chunk: int = 5000,
+    progress: Progress | None = None,
+) -> np.ndarray:
     """Monte Carlo of the miss vector when aiming at fixed targets (seeded, vectorised).
 
     Per sample: a calibrated instrument aims (eq. 24 iterated) at the
@@ -644,8 +704,7 @@ def monte_carlo_pointing(theo: Instrument, model: ErrorModel, targets: np.ndarra
     theta = _aim_ok(theo, T)
     nom = nominal_params(theo)
     out = np.empty((n_samples, T.shape[0], 3))
-    for a, b, e_tt, dT, params in _mc_draws(theo, model, T, theta, n_samples, seed, chunk,
-                                            progress, with_psd=False):
+    for a, b, e_tt, dT, params in _mc_draws(theo, model, T, theta, n_samples, seed, chunk, progress, with_psd=False):
         th_cmd = solve_params(params, T + dT, theta)
         P, V = forward_params(nom, th_cmd + e_tt)
         out[a:b] = np.cross(T - P, V)

@@ -118,8 +118,7 @@ def _tangent_basis(d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def _lines_of(theo: Theodolite) -> np.ndarray:
     """(3, 2, 3) array: [axis][direction, point]."""
-    return np.array([[a.direction, a.point] for a in (theo.vertical, theo.horizontal, theo.laser)],
-                    dtype=float)
+    return np.array([[a.direction, a.point] for a in (theo.vertical, theo.horizontal, theo.laser)], dtype=float)
 
 
 def _recentre(lines: np.ndarray) -> np.ndarray:
@@ -134,8 +133,9 @@ def _recentre(lines: np.ndarray) -> np.ndarray:
 
 
 def _theo(lines: np.ndarray, unit: str, name: str) -> Theodolite:
-    return Theodolite.from_axes(lines[0, 0], lines[0, 1], lines[1, 0], lines[1, 1],
-                                lines[2, 0], lines[2, 1], unit=unit, name=name)
+    return Theodolite.from_axes(
+        lines[0, 0], lines[0, 1], lines[1, 0], lines[1, 1], lines[2, 0], lines[2, 1], unit=unit, name=name
+    )
 
 
 def line_parameters(lines: np.ndarray) -> np.ndarray:
@@ -174,7 +174,7 @@ def apply_update(lines: np.ndarray, delta: np.ndarray) -> np.ndarray:
     for k in range(3):
         d, p = lines[k]
         e1, e2 = _tangent_basis(d)
-        a, b, c, e = delta[4 * k: 4 * k + 4]
+        a, b, c, e = delta[4 * k : 4 * k + 4]
         u = a * e1 + b * e2
         s = math.hypot(a, b)
         out[k, 0] = d * math.cos(s) + (u / s * math.sin(s) if s > 0 else 0.0)
@@ -182,8 +182,7 @@ def apply_update(lines: np.ndarray, delta: np.ndarray) -> np.ndarray:
     return _recentre(out)
 
 
-def residuals_and_jacobian(lines: np.ndarray, theta: np.ndarray,
-                           points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def residuals_and_jacobian(lines: np.ndarray, theta: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Point-to-beam residuals and their analytic Jacobian w.r.t. the 12 parameters.
 
     ``r = D - (D.V) V`` with ``D = X - P(theta)`` (eqs. 9-10).  A parameter
@@ -229,7 +228,7 @@ def residuals_and_jacobian(lines: np.ndarray, theta: np.ndarray,
     dV = np.cross(w, V[:, None, :])
     dPV = np.einsum("mki,mi->mk", dP, V)
     DdV = np.einsum("mi,mki->mk", D, dV)
-    dr = (-dP + (dPV - DdV)[..., None] * V[:, None, :] - k[:, None, None] * dV)
+    dr = -dP + (dPV - DdV)[..., None] * V[:, None, :] - k[:, None, None] * dV
     return r, np.transpose(dr, (0, 2, 1))
 
 
@@ -271,8 +270,7 @@ def _check_inputs(theta: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np
     if theta.ndim != 2 or theta.shape[1] != 2:
         raise SolverError(f"theta must have shape (M, 2), got {theta.shape}")
     if points.shape != (theta.shape[0], 3):
-        raise SolverError(f"points must have shape ({theta.shape[0]}, 3) to match theta, "
-                          f"got {points.shape}")
+        raise SolverError(f"points must have shape ({theta.shape[0]}, 3) to match theta, got {points.shape}")
     for name, arr in (("theta", theta), ("points", points)):
         bad = ~np.isfinite(arr).all(axis=1)
         if bad.any():
@@ -321,24 +319,44 @@ def chi2_quantile(p: float, dof: int) -> float:
     if not 0.0 < p < 1.0:
         raise SolverError(f"probability must be in (0, 1), got {p}")
     # Acklam's inverse normal
-    a = (-3.969683028665376e+01, 2.209460984245205e+02, -2.759285104469687e+02,
-         1.383577518672690e+02, -3.066479806614716e+01, 2.506628277459239e+00)
-    b = (-5.447609879822406e+01, 1.615858368580409e+02, -1.556989798598866e+02,
-         6.680131188771972e+01, -1.328068155288572e+01)
-    c = (-7.784894002430293e-03, -3.223964580411365e-01, -2.400758277161838e+00,
-         -2.549732539343734e+00, 4.374664141464968e+00, 2.938163982698783e+00)
-    d = (7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e+00,
-         3.754408661907416e+00)
+    a = (
+        -3.969683028665376e01,
+        2.209460984245205e02,
+        -2.759285104469687e02,
+        1.383577518672690e02,
+        -3.066479806614716e01,
+        2.506628277459239e00,
+    )
+    b = (
+        -5.447609879822406e01,
+        1.615858368580409e02,
+        -1.556989798598866e02,
+        6.680131188771972e01,
+        -1.328068155288572e01,
+    )
+    c = (
+        -7.784894002430293e-03,
+        -3.223964580411365e-01,
+        -2.400758277161838e00,
+        -2.549732539343734e00,
+        4.374664141464968e00,
+        2.938163982698783e00,
+    )
+    d = (7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e00, 3.754408661907416e00)
     lo = 0.02425
     if lo <= p <= 1.0 - lo:
         u = p - 0.5
         r = u * u
-        z = (((((a[0] * r + a[1]) * r + a[2]) * r + a[3]) * r + a[4]) * r + a[5]) * u / \
-            (((((b[0] * r + b[1]) * r + b[2]) * r + b[3]) * r + b[4]) * r + 1.0)
+        z = (
+            (((((a[0] * r + a[1]) * r + a[2]) * r + a[3]) * r + a[4]) * r + a[5])
+            * u
+            / (((((b[0] * r + b[1]) * r + b[2]) * r + b[3]) * r + b[4]) * r + 1.0)
+        )
     else:
         t = math.sqrt(-2.0 * math.log(min(p, 1.0 - p)))
-        z = (((((c[0] * t + c[1]) * t + c[2]) * t + c[3]) * t + c[4]) * t + c[5]) / \
-            ((((d[0] * t + d[1]) * t + d[2]) * t + d[3]) * t + 1.0)
+        z = (((((c[0] * t + c[1]) * t + c[2]) * t + c[3]) * t + c[4]) * t + c[5]) / (
+            (((d[0] * t + d[1]) * t + d[2]) * t + d[3]) * t + 1.0
+        )
         z = z if p < 0.5 else -z
     h = 2.0 / (9.0 * dof)
     return dof * max(1.0 - h + z * math.sqrt(h), 0.0) ** 3
@@ -385,7 +403,8 @@ def orthogonal_start(theta: np.ndarray, points: np.ndarray, unit: str = "mm") ->
     if len(dirs) < 3:
         raise SolverError(
             f"only {len(dirs)} pose(s) have two or more distinct points on the beam; "
-            "the orthogonal start needs 3 (measure several points per pose, or give --initial)")
+            "the orthogonal start needs 3 (measure several points per pose, or give --initial)"
+        )
     cents_a, dirs_a, th_a = np.array(cents), np.array(dirs), np.array(th)
     Pi = np.eye(3)[None] - dirs_a[:, :, None] * dirs_a[:, None, :]
     A = Pi.sum(axis=0)
@@ -490,8 +509,10 @@ class CalibrationResult:
 
     def to_report(self) -> dict:
         """JSON-ready report (floats at round-trip precision)."""
+
         def fl(a):
             return np.asarray(a, dtype=float).tolist()
+
         return {
             "unit": self.instrument.unit,
             "instrument": self.instrument.to_dict(),
@@ -511,8 +532,7 @@ class CalibrationResult:
             "parameter_units": ["rad", "rad", "unit", "unit"] * 3,
             "std": fl(self.std),
             "correlation": fl(self.correlation),
-            "basis": {a: {"e1": fl(self.basis[k, 0]), "e2": fl(self.basis[k, 1])}
-                      for k, a in enumerate(_AXES)},
+            "basis": {a: {"e1": fl(self.basis[k, 0]), "e2": fl(self.basis[k, 1])} for k, a in enumerate(_AXES)},
             "direction_std": {a: fl(self.direction_std[k]) for k, a in enumerate(_AXES)},
             "point_std": {a: fl(self.point_std[k]) for k, a in enumerate(_AXES)},
             "spread_median": self.spread_median,
@@ -524,8 +544,9 @@ class CalibrationResult:
 
 
 # ---------------------------------------------------------------- solver
-def _levenberg_marquardt(lines: np.ndarray, theta: np.ndarray, points: np.ndarray,
-                         scale: np.ndarray, max_iter: int, step_tol: float):
+def _levenberg_marquardt(
+    lines: np.ndarray, theta: np.ndarray, points: np.ndarray, scale: np.ndarray, max_iter: int, step_tol: float
+):
     """Levenberg-Marquardt (Marquardt's diagonal scaling) on ``sum |r|^2`` from ``lines``.
 
     Returns ``(lines, r, J, cost, converged, steps)`` at the solution (steps: accepted steps).
@@ -599,11 +620,12 @@ def _covariance(J: np.ndarray, cost: float, M: int):
     if not cond < 1e12:
         raise SolverError(
             f"the poses do not determine the 12 line parameters (condition number {cond:.3g}); "
-            "use more distinct, well-spread theta1 and theta2 values")
+            "use more distinct, well-spread theta1 and theta2 values"
+        )
     dof = 2 * M - N_PARAMS
     sigma0 = math.sqrt(cost / dof) if dof > 0 else math.nan
     Ainv = np.linalg.inv(Jf.T @ Jf)
-    cov = sigma0 ** 2 * Ainv
+    cov = sigma0**2 * Ainv
     std = np.sqrt(np.maximum(np.diag(cov), 0.0))
     sc = np.sqrt(np.diag(Ainv))
     corr = Ainv / np.outer(sc, sc)
@@ -620,41 +642,58 @@ def _axis_stds(lines: np.ndarray, cov: np.ndarray):
         e1, e2 = _tangent_basis(lines[k, 0])
         basis[k] = (e1, e2)
         E = np.stack([e1, e2], axis=1)
-        dstd[k] = np.sqrt(np.maximum(np.diag(E @ cov[4 * k:4 * k + 2, 4 * k:4 * k + 2] @ E.T), 0))
-        pstd[k] = np.sqrt(np.maximum(np.diag(E @ cov[4 * k + 2:4 * k + 4, 4 * k + 2:4 * k + 4] @ E.T), 0))
+        dstd[k] = np.sqrt(np.maximum(np.diag(E @ cov[4 * k : 4 * k + 2, 4 * k : 4 * k + 2] @ E.T), 0))
+        pstd[k] = np.sqrt(np.maximum(np.diag(E @ cov[4 * k + 2 : 4 * k + 4, 4 * k + 2 : 4 * k + 4] @ E.T), 0))
 
     return basis, dstd, pstd
 
 
-def _warnings(theo, theta: np.ndarray, points: np.ndarray, counts, cond: float,
-              corr: np.ndarray, converged: bool, steps: int, sigma: float | None, cost: float,
-              dof: int, sigma0: float, unit: str):
+def _warnings(
+    theo,
+    theta: np.ndarray,
+    points: np.ndarray,
+    counts,
+    cond: float,
+    corr: np.ndarray,
+    converged: bool,
+    steps: int,
+    sigma: float | None,
+    cost: float,
+    dof: int,
+    sigma0: float,
+    unit: str,
+):
     """Human-readable warnings of a calibration, and ``(spread_median, sigma_ratio, chi2_bounds)``."""
     n1, span1, n2, span2 = counts
     warnings = []
     if np.abs(theta).max() > 2.0 * np.pi + 1e-9:
-        warnings.append("some angles exceed 2 pi in magnitude: degrees read as radians? "
-                        "(use --degrees)")
+        warnings.append("some angles exceed 2 pi in magnitude: degrees read as radians? (use --degrees)")
     for nm, n, span in (("theta1", n1, span1), ("theta2", n2, span2)):
         if n < MIN_DISTINCT:
-            warnings.append(f"only {n} distinct {nm} values: poorly conditioned "
-                            f"(use at least {MIN_DISTINCT}, well spread)")
+            warnings.append(
+                f"only {n} distinct {nm} values: poorly conditioned (use at least {MIN_DISTINCT}, well spread)"
+            )
         elif span < MIN_SPAN:
-            warnings.append(f"{nm} spans only {math.degrees(span):.3g} deg: poorly conditioned "
-                            f"(spread the poses over at least {math.degrees(MIN_SPAN):.0f} deg)")
+            warnings.append(
+                f"{nm} spans only {math.degrees(span):.3g} deg: poorly conditioned "
+                f"(spread the poses over at least {math.degrees(MIN_SPAN):.0f} deg)"
+            )
     if cond > MAX_CONDITION:
-        warnings.append(f"condition number {cond:.3g} of the scaled Jacobian exceeds "
-                        f"{MAX_CONDITION:.0e}: poorly conditioned")
+        warnings.append(
+            f"condition number {cond:.3g} of the scaled Jacobian exceeds {MAX_CONDITION:.0e}: poorly conditioned"
+        )
     iu = np.triu_indices(N_PARAMS, 1)
     high = np.abs(corr[iu]) > MAX_CORRELATION
     for i, j in zip(iu[0][high], iu[1][high]):
-        warnings.append(f"parameters {PARAM_NAMES[i]} and {PARAM_NAMES[j]} correlate "
-                        f"{corr[i, j]:+.6f}: poorly conditioned")
+        warnings.append(
+            f"parameters {PARAM_NAMES[i]} and {PARAM_NAMES[j]} correlate {corr[i, j]:+.6f}: poorly conditioned"
+        )
     P, V = theo.forward(theta)
     behind = int(np.count_nonzero(np.einsum("mi,mi->m", points - P, V) <= 0))
     if behind:
-        warnings.append(f"{behind} point(s) lie behind the laser of the calibrated instrument "
-                        "(wrong start? give --initial)")
+        warnings.append(
+            f"{behind} point(s) lie behind the laser of the calibrated instrument (wrong start? give --initial)"
+        )
     if not converged:
         warnings.append(f"Levenberg-Marquardt did not converge in {steps} iterations")
     spread = pose_spread(theo, theta, points)
@@ -664,32 +703,41 @@ def _warnings(theo, theta: np.ndarray, points: np.ndarray, counts, cond: float,
             f"points poorly spread along the beams: a pose's points span {spread_median:.3g} "
             f"of their distance from the instrument (median over {spread.size} multi-point "
             f"poses; want >= {MIN_SPREAD:g}): the fit may be a wrong local minimum even if it "
-            "converged; measure each beam near and far")
+            "converged; measure each beam near and far"
+        )
     sigma_ratio = chi2_lo = chi2_hi = None
     if sigma is not None and dof > 0:
         sigma_ratio = sigma0 / sigma
-        stat = cost / sigma ** 2
+        stat = cost / sigma**2
         chi2_lo, chi2_hi = chi2_quantile(CHI2_ALPHA, dof), chi2_quantile(1.0 - CHI2_ALPHA, dof)
         if stat > chi2_hi:
             warnings.append(
                 f"residuals implausibly large for tracker noise {sigma:g} {unit}: sigma0 "
                 f"{sigma0:.4g} {unit} is {sigma_ratio:.3g} x sigma (chi-square {stat:.4g} > "
                 f"{chi2_hi:.4g}, the {1 - CHI2_ALPHA:g} quantile for {dof} dof): wrong solution "
-                "(local minimum), outliers, or --sigma too small")
+                "(local minimum), outliers, or --sigma too small"
+            )
         elif stat < chi2_lo:
             warnings.append(
                 f"residuals implausibly small for tracker noise {sigma:g} {unit}: sigma0 "
                 f"{sigma0:.4g} {unit} is {sigma_ratio:.3g} x sigma (chi-square {stat:.4g} < "
-                f"{chi2_lo:.4g}, the {CHI2_ALPHA:g} quantile): --sigma too large?")
+                f"{chi2_lo:.4g}, the {CHI2_ALPHA:g} quantile): --sigma too large?"
+            )
 
-    return warnings, spread_median, sigma_ratio, \
-        (None if chi2_lo is None else (chi2_lo, chi2_hi))
+    return warnings, spread_median, sigma_ratio, (None if chi2_lo is None else (chi2_lo, chi2_hi))
 
 
-def calibrate(theta: np.ndarray, points: np.ndarray, unit: str = "mm",
-              initial: Theodolite | None = None, *, name: str = "calibrated",
-              max_iter: int = 200, step_tol: float = 1e-13,
-              sigma: float | None = None) -> CalibrationResult:
+def calibrate(
+    theta: np.ndarray,
+    points: np.ndarray,
+    unit: str = "mm",
+    initial: Theodolite | None = None,
+    *,
+    name: str = "calibrated",
+    max_iter: int = 200,
+    step_tol: float = 1e-13,
+    sigma: float | None = None,
+) -> CalibrationResult:
     """Estimate the three home axis lines from tracker points on the beam (12 parameters).
 
     Levenberg-Marquardt (Marquardt's diagonal scaling) on ``sum |r|^2`` with
@@ -732,44 +780,68 @@ def calibrate(theta: np.ndarray, points: np.ndarray, unit: str = "mm",
     pose_theta, _ = group_poses(theta)
     K = pose_theta.shape[0]
     if K < N_PARAMS:
-        raise SolverError(f"only {K} distinct pose(s) (theta1, theta2); at least {N_PARAMS} "
-                          f"are needed, one per parameter")
+        raise SolverError(
+            f"only {K} distinct pose(s) (theta1, theta2); at least {N_PARAMS} are needed, one per parameter"
+        )
     n1, span1 = distinct_angles(pose_theta[:, 0])
     n2, span2 = distinct_angles(pose_theta[:, 1])
     for nm, n in (("theta1", n1), ("theta2", n2)):
         if n < 2:
             raise SolverError(
                 f"all poses have a single {nm} value; the axis lines are not identifiable "
-                f"(turn {nm} to at least 3 well-spread values)")
+                f"(turn {nm} to at least 3 well-spread values)"
+            )
     start = initial.in_unit(unit) if initial is not None else orthogonal_start(theta, points, unit)
     lines = _recentre(_lines_of(start))
     length = float(np.sqrt(np.mean(np.sum((points - lines[1, 1]) ** 2, axis=1)))) or 1.0
     scale = np.array([1.0, 1.0, length, length] * 3)  # rad, rad, unit, unit
 
-    lines, r, J, cost, converged, steps = _levenberg_marquardt(lines, theta, points, scale,
-                                                                max_iter, step_tol)
+    lines, r, J, cost, converged, steps = _levenberg_marquardt(lines, theta, points, scale, max_iter, step_tol)
     cond, dof, sigma0, cov, std, corr = _covariance(J, cost, M)
     res = np.linalg.norm(r, axis=1)
     basis, dstd, pstd = _axis_stds(lines, cov)
     theo = _theo(lines, unit, name)
     warnings, spread_median, sigma_ratio, chi2_bounds = _warnings(
-        theo, theta, points, (n1, span1, n2, span2), cond, corr, converged, steps, sigma, cost,
-        dof, sigma0, unit)
+        theo, theta, points, (n1, span1, n2, span2), cond, corr, converged, steps, sigma, cost, dof, sigma0, unit
+    )
     return CalibrationResult(
-        instrument=theo, residuals=res,
-        rms=float(np.sqrt(np.mean(res ** 2))), max=float(res.max()), sigma0=sigma0,
-        std=std, covariance=cov, correlation=corr, basis=basis, direction_std=dstd,
-        point_std=pstd, condition_number=cond, iterations=steps, converged=converged,
-        n_observations=M, n_poses=K, distinct_theta1=n1, distinct_theta2=n2,
-        span_theta1=span1, span_theta2=span2, warnings=warnings, start=start,
-        spread_median=spread_median, sigma=sigma, sigma_ratio=sigma_ratio,
-        chi2_bounds=chi2_bounds)
+        instrument=theo,
+        residuals=res,
+        rms=float(np.sqrt(np.mean(res**2))),
+        max=float(res.max()),
+        sigma0=sigma0,
+        std=std,
+        covariance=cov,
+        correlation=corr,
+        basis=basis,
+        direction_std=dstd,
+        point_std=pstd,
+        condition_number=cond,
+        iterations=steps,
+        converged=converged,
+        n_observations=M,
+        n_poses=K,
+        distinct_theta1=n1,
+        distinct_theta2=n2,
+        span_theta1=span1,
+        span_theta2=span2,
+        warnings=warnings,
+        start=start,
+        spread_median=spread_median,
+        sigma=sigma,
+        sigma_ratio=sigma_ratio,
+        chi2_bounds=chi2_bounds,
+    )
 
 
 # ---------------------------------------------------------------- simulation
-def simulate_observations(theo: Theodolite, theta: np.ndarray, distances: np.ndarray,
-                          noise: float = 0.0,
-                          rng: np.random.Generator | None = None) -> tuple[np.ndarray, np.ndarray]:
+def simulate_observations(
+    theo: Theodolite,
+    theta: np.ndarray,
+    distances: np.ndarray,
+    noise: float = 0.0,
+    rng: np.random.Generator | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """Tracker points on the beam: ``X = P(theta) + s V(theta) + noise`` (eqs. 9-10).
 
     Args:

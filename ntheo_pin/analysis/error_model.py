@@ -110,8 +110,13 @@ class ErrorModel:
     # ------------------------------------------------------------------ creation
     # complex by design: one check per field of the file format, each naming its field and line
     @classmethod
-    def from_dict(cls, data: Any, *, file: str | None = None,  # noqa: C901
-                  text: str | None = None) -> ErrorModel:
+    def from_dict(  # noqa: C901
+        cls,
+        data: Any,
+        *,
+        file: str | None = None,
+        text: str | None = None,
+    ) -> ErrorModel:
         """Build and validate an error model from a parsed JSON object.
 
         Every section (``turntable``, ``tracker``, ``psd``, ``axes``) and every
@@ -124,16 +129,14 @@ class ErrorModel:
         """
 
         def err(msg: str, path: list[str]) -> ErrorModelError:
-            return ErrorModelError(msg, field=".".join(path) or None, file=file,
-                                   line=line_of(text, path))
+            return ErrorModelError(msg, field=".".join(path) or None, file=file, line=line_of(text, path))
 
         def obj(value: Any, allowed: set, path: list[str]) -> dict:
             if not isinstance(value, dict):
                 raise err("must be a JSON object", path)
             unknown = sorted(set(value) - allowed)
             if unknown:
-                raise err(f"unknown key(s) {unknown}; allowed: {sorted(allowed)}",
-                          path + [unknown[0]])
+                raise err(f"unknown key(s) {unknown}; allowed: {sorted(allowed)}", path + [unknown[0]])
             return value
 
         def num(section: dict, key: str, path: list[str]) -> float:
@@ -153,8 +156,9 @@ class ErrorModel:
         def dist(section: dict, default: str, path: list[str]) -> str:
             d = section.get("distribution", default)
             if not isinstance(d, str) or d not in DISTRIBUTIONS:
-                raise err(f"unknown distribution {short_repr(d)}; use one of {sorted(DISTRIBUTIONS)}",
-                          path + ["distribution"])
+                raise err(
+                    f"unknown distribution {short_repr(d)}; use one of {sorted(DISTRIBUTIONS)}", path + ["distribution"]
+                )
             return d
 
         top = obj(data, _TOP_KEYS, [])
@@ -167,8 +171,7 @@ class ErrorModel:
             kw["comment"] = top["comment"]
         if "turntable" in top:
             s = obj(top["turntable"], _SECTION_KEYS["turntable"], ["turntable"])
-            kw["turntable_arcsec"] = (num(s, "theta1_arcsec", ["turntable"]),
-                                      num(s, "theta2_arcsec", ["turntable"]))
+            kw["turntable_arcsec"] = (num(s, "theta1_arcsec", ["turntable"]), num(s, "theta2_arcsec", ["turntable"]))
             kw["turntable_distribution"] = dist(s, "uniform", ["turntable"])
         for name in ("tracker", "psd"):
             if name in top:
@@ -214,17 +217,20 @@ class ErrorModel:
         out: dict[str, Any] = {}
         if self.comment:
             out["comment"] = self.comment
-        out["turntable"] = {"distribution": self.turntable_distribution,
-                            "theta1_arcsec": self.turntable_arcsec[0],
-                            "theta2_arcsec": self.turntable_arcsec[1]}
-        out["tracker"] = {"distribution": self.tracker_distribution,
-                          "a_um": self.tracker_a_um, "b_um_per_m": self.tracker_b_um_per_m}
-        out["psd"] = {"distribution": self.psd_distribution,
-                      "a_um": self.psd_a_um, "b_um_per_m": self.psd_b_um_per_m}
+        out["turntable"] = {
+            "distribution": self.turntable_distribution,
+            "theta1_arcsec": self.turntable_arcsec[0],
+            "theta2_arcsec": self.turntable_arcsec[1],
+        }
+        out["tracker"] = {
+            "distribution": self.tracker_distribution,
+            "a_um": self.tracker_a_um,
+            "b_um_per_m": self.tracker_b_um_per_m,
+        }
+        out["psd"] = {"distribution": self.psd_distribution, "a_um": self.psd_a_um, "b_um_per_m": self.psd_b_um_per_m}
         out["axes"] = {"distribution": self.axes_distribution}
         for i, ax in enumerate(AXIS_SOURCES):
-            out["axes"][ax] = {"direction_urad": self.axis_direction_urad[i],
-                               "point_um": self.axis_point_um[i]}
+            out["axes"][ax] = {"direction_urad": self.axis_direction_urad[i], "point_um": self.axis_point_um[i]}
         return out
 
     # ------------------------------------------------------------------ selection
@@ -232,15 +238,23 @@ class ErrorModel:
         """The same model with every source but ``source`` set to zero (distributions kept)."""
         if source not in SOURCES:
             raise ErrorModelError(f"unknown error source {source!r}; use one of {list(SOURCES)}")
-        z = ErrorModel(turntable_distribution=self.turntable_distribution,
-                       tracker_distribution=self.tracker_distribution,
-                       psd_distribution=self.psd_distribution,
-                       axes_distribution=self.axes_distribution, comment=self.comment)
+        z = ErrorModel(
+            turntable_distribution=self.turntable_distribution,
+            tracker_distribution=self.tracker_distribution,
+            psd_distribution=self.psd_distribution,
+            axes_distribution=self.axes_distribution,
+            comment=self.comment,
+        )
         if source == "turntable":
             return replace(z, turntable_arcsec=self.turntable_arcsec)
         if source in ("tracker", "psd"):
-            return replace(z, **{f"{source}_a_um": getattr(self, f"{source}_a_um"),
-                                 f"{source}_b_um_per_m": getattr(self, f"{source}_b_um_per_m")})
+            return replace(
+                z,
+                **{
+                    f"{source}_a_um": getattr(self, f"{source}_a_um"),
+                    f"{source}_b_um_per_m": getattr(self, f"{source}_b_um_per_m"),
+                },
+            )
         i = AXIS_SOURCES.index(source)
         d = [0.0, 0.0, 0.0]
         p = [0.0, 0.0, 0.0]

@@ -28,8 +28,9 @@ __all__ = [
 
 
 # =========================================================================== grids
-def plane_grid(axis: str, value: float, extent: Sequence[float],
-               resolution: Sequence[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple]:
+def plane_grid(
+    axis: str, value: float, extent: Sequence[float], resolution: Sequence[int]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple]:
     """Targets on the plane ``axis = value`` (base frame).
 
     The grid spans the two other coordinates in order (x: y, z; y: x, z; z: x, y).
@@ -64,8 +65,9 @@ def sphere_frame(theo: Instrument) -> np.ndarray:
     return np.stack([e1, np.cross(up, e1), up])
 
 
-def sphere_grid(theo: Instrument, radius: float, extent_deg: Sequence[float],
-                resolution: Sequence[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def sphere_grid(
+    theo: Instrument, radius: float, extent_deg: Sequence[float], resolution: Sequence[int]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Targets on a sphere about :func:`instrument_centre`, by azimuth and elevation.
 
     Elevation is measured from the plane normal to the vertical axis, azimuth
@@ -119,8 +121,7 @@ def error_map(theo: Instrument, model: ErrorModel, targets: np.ndarray) -> dict:
     unit = theo.metres_per_unit
     out: dict[str, np.ndarray] = {"status": res.status.copy()}
     nan = np.full(M, np.nan)
-    names = ["range_m", "miss_um", "angle_urad", "theta1_urad", "theta2_urad"] + \
-        [f"miss_um_{s}" for s in SOURCES]
+    names = ["range_m", "miss_um", "angle_urad", "theta1_urad", "theta2_urad"] + [f"miss_um_{s}" for s in SOURCES]
     for k in names:
         out[k] = nan.copy()
     if np.any(ok):

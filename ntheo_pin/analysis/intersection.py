@@ -174,15 +174,24 @@ def _pair_sigmas(P, V, S, i, j, angle_sigma, min_angle):
         for c in range(2):
             w, v = S[k][:, :3, c], S[k][:, 3:, c]
             var += (sign * np.einsum("ni,ni->n", n, np.cross(w, F) + v)) ** 2
-    scale = (np.linalg.norm(Fi - P[:, i], axis=-1) + np.linalg.norm(Fj - P[:, j], axis=-1)
-             + np.linalg.norm(P[:, i] - P[:, j], axis=-1))
+    scale = (
+        np.linalg.norm(Fi - P[:, i], axis=-1)
+        + np.linalg.norm(Fj - P[:, j], axis=-1)
+        + np.linalg.norm(P[:, i] - P[:, j], axis=-1)
+    )
     sd = np.maximum(angle_sigma * np.sqrt(var), 1e-12 * scale)
     return np.where(usable, np.abs(d) / np.where(sd > 0, sd, 1.0), 0.0)
 
 
-def intersect(stations: Sequence[Instrument], angles: np.ndarray, *,
-              angle_sigma: float = ARCSEC, min_angle: float = MIN_ANGLE,
-              max_sigmas: float = MAX_SIGMAS) -> IntersectionResult:
+def intersect(
+    stations: Sequence[Instrument],
+    angles: np.ndarray,
+    *,
+    angle_sigma: float = ARCSEC,
+    min_angle: float = MIN_ANGLE,
+    max_sigmas: float = MAX_SIGMAS,
+) -> IntersectionResult:
+    # long: the least-squares point, its covariance and the per-station diagnostics
     """Least-squares point nearest the beams of K >= 2 stations (module docstring).
 
     Args:
@@ -222,7 +231,7 @@ def intersect(stations: Sequence[Instrument], angles: np.ndarray, *,
     V = np.empty((N, K, 3))
     for k, s in enumerate(stations):
         P[:, k], V[:, k] = forward(s, th[:, k])
-    Pi = np.eye(3) - V[..., :, None] * V[..., None, :]            # (N, K, 3, 3)
+    Pi = np.eye(3) - V[..., :, None] * V[..., None, :]  # (N, K, 3, 3)
     A = Pi.sum(axis=1)
     b = np.einsum("nkij,nkj->ni", Pi, P)
     lam, Q = np.linalg.eigh(A)
@@ -241,7 +250,7 @@ def intersect(stations: Sequence[Instrument], angles: np.ndarray, *,
             sep = np.maximum(sep, line_separation(P[:, i], V[:, i], P[:, j], V[:, j]))
     # first-order sensitivity G = dX/dtheta (N, 3, 2K)
     G = np.empty((N, 3, 2 * K))
-    Sj = [spatial_jacobian(s, th[:, k]) for k, s in enumerate(stations)]   # (N, 6, 2) each
+    Sj = [spatial_jacobian(s, th[:, k]) for k, s in enumerate(stations)]  # (N, 6, 2) each
     zsep = np.zeros(N)
     for i in range(K):
         for j in range(i + 1, K):
@@ -254,11 +263,13 @@ def intersect(stations: Sequence[Instrument], angles: np.ndarray, *,
             w, v = S[:, :3, c], S[:, 3:, c]
             dP = np.cross(w, Pk) + v
             dV = np.cross(w, Vk)
-            rhs = (np.einsum("nij,nj->ni", Pi[:, k], dP)
-                   - dV * np.einsum("ni,ni->n", Vk, PX)[:, None]
-                   - Vk * np.einsum("ni,ni->n", dV, PX)[:, None])
+            rhs = (
+                np.einsum("nij,nj->ni", Pi[:, k], dP)
+                - dV * np.einsum("ni,ni->n", Vk, PX)[:, None]
+                - Vk * np.einsum("ni,ni->n", dV, PX)[:, None]
+            )
             G[:, :, 2 * k + c] = np.einsum("nij,nj->ni", Ainv, rhs)
-    cov = angle_sigma ** 2 * np.einsum("nik,njk->nij", G, G)
+    cov = angle_sigma**2 * np.einsum("nik,njk->nij", G, G)
     std = np.sqrt(np.maximum(np.einsum("nii->ni", cov), 0.0))
     total = np.sqrt(np.maximum(np.einsum("nii->n", cov), 0.0))
     status = np.full(N, "ok", dtype="<U15")
@@ -272,9 +283,19 @@ def intersect(stations: Sequence[Instrument], angles: np.ndarray, *,
     std[nan] = np.nan
     total[nan] = np.nan
     rng[nan] = np.nan
-    return IntersectionResult(point=X, miss=miss, separation=sep, covariance=cov, std=std,
-                              std_total=total, range=rng, min_eigenvalue=lmin, status=status,
-                              angle_sigma=float(angle_sigma), separation_sigmas=zsep)
+    return IntersectionResult(
+        point=X,
+        miss=miss,
+        separation=sep,
+        covariance=cov,
+        std=std,
+        std_total=total,
+        range=rng,
+        min_eigenvalue=lmin,
+        status=status,
+        angle_sigma=float(angle_sigma),
+        separation_sigmas=zsep,
+    )
 
 
 @dataclass
@@ -303,12 +324,22 @@ class GuideResult:
         return (self.status == "ok").all(axis=1)
 
 
-def guide(stations: Sequence[Instrument], targets: ArrayLike, *, face: Face = 1,
-          method: Method = "linear", face_rule: FaceRule = "strict",
-          theta1_hint: float | ArrayLike | None = None, residual_tol: float = RESIDUAL_TOL,
-          singular_tol: float = SINGULAR_TOL, backend: Backend = "auto", threads: int | None = None,
-          step_tol: float | None = None, max_iter: int | None = None,
-          diagnose: bool | None = None) -> GuideResult:
+def guide(
+    stations: Sequence[Instrument],
+    targets: ArrayLike,
+    *,
+    face: Face = 1,
+    method: Method = "linear",
+    face_rule: FaceRule = "strict",
+    theta1_hint: float | ArrayLike | None = None,
+    residual_tol: float = RESIDUAL_TOL,
+    singular_tol: float = SINGULAR_TOL,
+    backend: Backend = "auto",
+    threads: int | None = None,
+    step_tol: float | None = None,
+    max_iter: int | None = None,
+    diagnose: bool | None = None,
+) -> GuideResult:
     """Aim every station at each nominal point (automatic guidance).
 
     Args:
@@ -342,9 +373,21 @@ def guide(stations: Sequence[Instrument], targets: ArrayLike, *, face: Face = 1,
     residual = np.empty((N, K))
     rng = np.empty((N, K))
     for k, s in enumerate(stations):
-        res = aim(s, T, face=face, method=method, face_rule=face_rule, theta1_hint=theta1_hint,
-                  residual_tol=residual_tol, singular_tol=singular_tol, backend=backend,
-                  threads=threads, step_tol=step_tol, max_iter=max_iter, diagnose=diagnose)
+        res = aim(
+            s,
+            T,
+            face=face,
+            method=method,
+            face_rule=face_rule,
+            theta1_hint=theta1_hint,
+            residual_tol=residual_tol,
+            singular_tol=singular_tol,
+            backend=backend,
+            threads=threads,
+            step_tol=step_tol,
+            max_iter=max_iter,
+            diagnose=diagnose,
+        )
         if len(res) != N or not np.array_equal(res.index, np.arange(N)):
             raise SolverError("aiming returned other than one row per target")
         theta[:, k] = res.theta

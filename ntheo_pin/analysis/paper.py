@@ -34,13 +34,20 @@ from .accuracy import (
 )
 from .error_model import DISTRIBUTIONS, SOURCES, ErrorModel, draw
 
-__all__ = ["PAPER_TABLE2", "TABLE2_RANGES_M", "table2_grid", "table2_errors",
-           "PAPER_TABLE3", "ExperimentResult", "experiment_targets", "simulate_experiment",
-           "experiment_report"]
+__all__ = [
+    "PAPER_TABLE2",
+    "TABLE2_RANGES_M",
+    "table2_grid",
+    "table2_errors",
+    "PAPER_TABLE3",
+    "ExperimentResult",
+    "experiment_targets",
+    "simulate_experiment",
+    "experiment_report",
+]
 
 #: The paper's Table 2 [mrad].
-PAPER_TABLE2 = {"theta1_mean": 1.68e-11, "theta2_mean": 8.18e-15,
-                "theta1_rmse": 5.95e-11, "theta2_rmse": 3.32e-11}
+PAPER_TABLE2 = {"theta1_mean": 1.68e-11, "theta2_mean": 8.18e-15, "theta1_rmse": 5.95e-11, "theta2_rmse": 3.32e-11}
 
 TABLE2_RANGES_M = (2.0, 4.0, 6.0, 8.0, 10.0)
 
@@ -92,12 +99,15 @@ def table2_errors(theo: Instrument, method: Method | None = None) -> dict:
     D = targets - P
     k = np.einsum("ij,ij->i", D, V)
     valid = ok & (k > 0) & (np.linalg.norm(np.cross(D, V), axis=1) <= 1e-9 * np.maximum(k, theo.size))
-    other = valid & (np.abs(e).max(axis=1) > 1e-3)      # > 1 urad from the generating pose
+    other = valid & (np.abs(e).max(axis=1) > 1e-3)  # > 1 urad from the generating pose
     e = e[~other]
-    out = {"n": int(len(th)), "ok": int(np.count_nonzero(ok)),
-           "other_solution": int(np.count_nonzero(other)),
-           "max_iterations": int(iterations.max()),
-           "max_abs": float(np.abs(e).max()) if e.size else 0.0}
+    out = {
+        "n": int(len(th)),
+        "ok": int(np.count_nonzero(ok)),
+        "other_solution": int(np.count_nonzero(other)),
+        "max_iterations": int(iterations.max()),
+        "max_abs": float(np.abs(e).max()) if e.size else 0.0,
+    }
     for i in (0, 1):
         out[f"theta{i + 1}_mean"] = float(e[:, i].mean())
         out[f"theta{i + 1}_mean_abs"] = float(np.abs(e[:, i]).mean())
@@ -106,8 +116,7 @@ def table2_errors(theo: Instrument, method: Method | None = None) -> dict:
 
 
 #: The paper's Table 3, computed angles minus turntable readings [mrad].
-PAPER_TABLE3 = {"theta1_mean": 0.019, "theta2_mean": 0.013,
-                "theta1_rmse": 0.021, "theta2_rmse": 0.016}
+PAPER_TABLE3 = {"theta1_mean": 0.019, "theta2_mean": 0.013, "theta1_rmse": 0.021, "theta2_rmse": 0.016}
 
 
 @dataclass
@@ -144,25 +153,31 @@ class ExperimentResult:
         """Mean, mean |e|, RMSE, max |e| per angle over the ``ok`` rows [mrad]."""
         ok = self.status == "ok"
         e = self.error_mrad[ok]
-        out = {"n": int(len(ok)), "ok": int(np.count_nonzero(ok)),
-               "status_counts": {str(k): int(c) for k, c in
-                                 zip(*np.unique(self.status, return_counts=True))}}
+        out = {
+            "n": int(len(ok)),
+            "ok": int(np.count_nonzero(ok)),
+            "status_counts": {str(k): int(c) for k, c in zip(*np.unique(self.status, return_counts=True))},
+        }
         for i in (0, 1):
             x = e[:, i]
             out[f"theta{i + 1}"] = {
                 "mean_mrad": float(x.mean()) if x.size else None,
                 "mean_abs_mrad": float(np.abs(x).mean()) if x.size else None,
-                "rmse_mrad": float(np.sqrt((x ** 2).mean())) if x.size else None,
+                "rmse_mrad": float(np.sqrt((x**2).mean())) if x.size else None,
                 "max_abs_mrad": float(np.abs(x).max()) if x.size else None,
                 "predicted_rmse_mrad": float(self.predicted_rmse_mrad[i]),
             }
         return out
 
 
-def experiment_targets(theo: Instrument, n_targets: int, seed: int, *,
-                       range_m: tuple[float, float] = (2.0, 10.0),
-                       zenith_deg: tuple[float, float] = (10.0, 170.0)
-                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def experiment_targets(
+    theo: Instrument,
+    n_targets: int,
+    seed: int,
+    *,
+    range_m: tuple[float, float] = (2.0, 10.0),
+    zenith_deg: tuple[float, float] = (10.0, 170.0),
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Random poses and spots of the experiment: ``(theta_true (N, 2), targets (N, 3), k_m (N,))``.
 
     theta1 uniform in (-pi, pi]; theta2 with cos(theta2) uniform between the
@@ -172,17 +187,22 @@ def experiment_targets(theo: Instrument, n_targets: int, seed: int, *,
     """
     rng = rng_for(seed, "targets")
     t1 = wrap_angle(rng.uniform(-math.pi, math.pi, n_targets))
-    c = rng.uniform(math.cos(math.radians(zenith_deg[1])), math.cos(math.radians(zenith_deg[0])),
-                    n_targets)
+    c = rng.uniform(math.cos(math.radians(zenith_deg[1])), math.cos(math.radians(zenith_deg[0])), n_targets)
     th = np.stack([t1, np.arccos(c)], axis=1)
     k_m = rng.uniform(range_m[0], range_m[1], n_targets)
     P, V = theo.forward(th)
     return th, P + (k_m / theo.metres_per_unit)[:, None] * V, k_m
 
 
-def simulate_experiment(theo: Instrument, model: ErrorModel, n_targets: int = 100,
-                        seed: int = 0, *, range_m: tuple[float, float] = (2.0, 10.0),
-                        zenith_deg: tuple[float, float] = (10.0, 170.0)) -> ExperimentResult:
+def simulate_experiment(
+    theo: Instrument,
+    model: ErrorModel,
+    n_targets: int = 100,
+    seed: int = 0,
+    *,
+    range_m: tuple[float, float] = (2.0, 10.0),
+    zenith_deg: tuple[float, float] = (10.0, 170.0),
+) -> ExperimentResult:
     """Simulate the paper's experiment (section 5, Table 3) once.
 
     The nominal ``theo`` is the truth.  One calibrated instrument is drawn from
@@ -222,14 +242,20 @@ def simulate_experiment(theo: Instrument, model: ErrorModel, n_targets: int = 10
     n = int(n_targets)
     unit = theo.metres_per_unit
     th, T, k_m = experiment_targets(theo, n, seed, range_m=range_m, zenith_deg=zenith_deg)
-    e_tt = draw(rng_for(seed, "turntable"), model.turntable_distribution, (n, 2)) \
-        * (model.turntable_sigma() / DISTRIBUTIONS[model.turntable_distribution])
+    e_tt = draw(rng_for(seed, "turntable"), model.turntable_distribution, (n, 2)) * (
+        model.turntable_sigma() / DISTRIBUTIONS[model.turntable_distribution]
+    )
     readings = th + e_tt
     sd_tr = model.point_sigma("tracker", distance_m(theo, T)) / DISTRIBUTIONS[model.tracker_distribution]
     sd_psd = model.point_sigma("psd", k_m) / DISTRIBUTIONS[model.psd_distribution]
-    dT = (draw(rng_for(seed, "tracker"), model.tracker_distribution, (n, 3)) * sd_tr[:, None]
-          + draw(rng_for(seed, "psd"), model.psd_distribution, (n, 3)) * sd_psd[:, None]) \
-        @ instrument_frame(theo) / unit
+    dT = (
+        (
+            draw(rng_for(seed, "tracker"), model.tracker_distribution, (n, 3)) * sd_tr[:, None]
+            + draw(rng_for(seed, "psd"), model.psd_distribution, (n, 3)) * sd_psd[:, None]
+        )
+        @ instrument_frame(theo)
+        / unit
+    )
     measured = T + dT
     cal = perturbed_instrument(theo, model, seed)
     # eq. 24 iterated from the readings: the computed angles are on the solution
@@ -240,13 +266,21 @@ def simulate_experiment(theo: Instrument, model: ErrorModel, n_targets: int = 10
     err = wrap_angle(computed - readings) * 1e3
     cov = angle_covariance(theo, model, T, theta=th).total
     pred = np.sqrt(np.mean(cov[:, [0, 1], [0, 1]], axis=0)) * 1e3
-    return ExperimentResult(targets=T, theta_true=th, readings=readings, measured=measured,
-                            computed=computed, error_mrad=err, status=status,
-                            range_m=k_m, predicted_rmse_mrad=pred, calibrated=cal)
+    return ExperimentResult(
+        targets=T,
+        theta_true=th,
+        readings=readings,
+        measured=measured,
+        computed=computed,
+        error_mrad=err,
+        status=status,
+        range_m=k_m,
+        predicted_rmse_mrad=pred,
+        calibrated=cal,
+    )
 
 
-def experiment_report(theo: Instrument, model: ErrorModel, n_targets: int = 100,
-                      seed: int = 0) -> dict:
+def experiment_report(theo: Instrument, model: ErrorModel, n_targets: int = 100, seed: int = 0) -> dict:
     """Experiment with all sources, and the budget with each source alone (same seed).
 
     Returns:
@@ -263,16 +297,19 @@ def experiment_report(theo: Instrument, model: ErrorModel, n_targets: int = 100,
     budget = {}
     for src in SOURCES:
         st = simulate_experiment(theo, model.only(src), n_targets, seed).stats()
-        budget[src] = {"ok": st["ok"], "status_counts": st["status_counts"],
-                       "theta1_rmse_mrad": st["theta1"]["rmse_mrad"],
-                       "theta2_rmse_mrad": st["theta2"]["rmse_mrad"],
-                       "theta1_predicted_rmse_mrad": st["theta1"]["predicted_rmse_mrad"],
-                       "theta2_predicted_rmse_mrad": st["theta2"]["predicted_rmse_mrad"]}
+        budget[src] = {
+            "ok": st["ok"],
+            "status_counts": st["status_counts"],
+            "theta1_rmse_mrad": st["theta1"]["rmse_mrad"],
+            "theta2_rmse_mrad": st["theta2"]["rmse_mrad"],
+            "theta1_predicted_rmse_mrad": st["theta1"]["predicted_rmse_mrad"],
+            "theta2_predicted_rmse_mrad": st["theta2"]["predicted_rmse_mrad"],
+        }
     out["budget"] = budget
     out["all_ok"] = out["ok"] == out["n"] and all(b["ok"] == out["n"] for b in budget.values())
-    out["paper_table3"] = {"theta1": {"mean_mrad": PAPER_TABLE3["theta1_mean"],
-                                      "rmse_mrad": PAPER_TABLE3["theta1_rmse"]},
-                           "theta2": {"mean_mrad": PAPER_TABLE3["theta2_mean"],
-                                      "rmse_mrad": PAPER_TABLE3["theta2_rmse"]}}
+    out["paper_table3"] = {
+        "theta1": {"mean_mrad": PAPER_TABLE3["theta1_mean"], "rmse_mrad": PAPER_TABLE3["theta1_rmse"]},
+        "theta2": {"mean_mrad": PAPER_TABLE3["theta2_mean"], "rmse_mrad": PAPER_TABLE3["theta2_rmse"]},
+    }
     out["error_model"] = model.to_dict()
     return out

@@ -37,8 +37,7 @@ from .report import StatusCounts, add_quiet_arg, progress_bar, report_not_ok
 if TYPE_CHECKING:
     from concurrent.futures import Future, ThreadPoolExecutor
 
-__all__ = ["register", "run", "AIM_COLUMNS", "CHUNK_ROWS", "BACKENDS", "SMALL_INPUT_ROWS",
-           "choose_backend"]
+__all__ = ["register", "run", "AIM_COLUMNS", "CHUNK_ROWS", "BACKENDS", "SMALL_INPUT_ROWS", "choose_backend"]
 
 #: Rows processed per chunk (bounds memory on big inputs).
 CHUNK_ROWS = 262144
@@ -50,17 +49,34 @@ BACKENDS = ("auto", "numba", "python", "numpy")
 #: nothing compiled or loaded); larger inputs load the compiled (numba) kernels.
 SMALL_INPUT_ROWS = 64
 
-AIM_COLUMNS = ["target", "x", "y", "z", "face", "theta1", "theta2", "residual", "range",
-               "iterations", "status", "axis_distance", "pointing_error"]
+AIM_COLUMNS = [
+    "target",
+    "x",
+    "y",
+    "z",
+    "face",
+    "theta1",
+    "theta2",
+    "residual",
+    "range",
+    "iterations",
+    "status",
+    "axis_distance",
+    "pointing_error",
+]
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``aim`` parser."""
     p = sub.add_parser(
-        "aim", help="angles that aim the laser at target points",
+        "aim",
+        help="angles that aim the laser at target points",
         description="Angles (theta1, theta2) that put the beam through each target, with the "
         "residual, range, iterations and status of every row (columns: "
-        + ",".join(AIM_COLUMNS) + "). " + exit_codes("output written but some target not ok"))
+        + ",".join(AIM_COLUMNS)
+        + "). "
+        + exit_codes("output written but some target not ok"),
+    )
     p.add_argument("targets", metavar="TARGETS", help="CSV with header x,y,z (or .npy)")
     add_instrument_arg(p)
     add_face_arg(p, allow_all=True)
@@ -69,13 +85,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_output_arg(p)
     add_urdf_chain_args(p)
     add_threads_arg(p)
-    p.add_argument("--backend", choices=BACKENDS, default="auto",
-                   help="solver implementation for an instrument: numba (the compiled kernels), "
-                   "python (the same kernels run as plain Python: the same results bit for bit, "
-                   "nothing to compile or load, about 0.1 ms a target: quicker for a few "
-                   "targets), numpy (the vectorised reference: the same results to rounding), or "
-                   f"auto: python for an input of at most {SMALL_INPUT_ROWS} rows, else numba "
-                   "(default auto)")
+    p.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="auto",
+        help="solver implementation for an instrument: numba (the compiled kernels), "
+        "python (the same kernels run as plain Python: the same results bit for bit, "
+        "nothing to compile or load, about 0.1 ms a target: quicker for a few "
+        "targets), numpy (the vectorised reference: the same results to rounding), or "
+        f"auto: python for an input of at most {SMALL_INPUT_ROWS} rows, else numba "
+        "(default auto)",
+    )
     add_quiet_arg(p)
     p.set_defaults(func=run)
 
@@ -86,7 +106,7 @@ def choose_backend(backend: str, rows: int | None) -> Backend:
     ``auto``: ``python`` up to :data:`SMALL_INPUT_ROWS` rows, else ``numba``.
     """
     if backend != "auto":
-        return cast(Backend, backend)    # argparse allowed only the BACKENDS
+        return cast(Backend, backend)  # argparse allowed only the BACKENDS
     return "python" if rows is not None and rows <= SMALL_INPUT_ROWS else "numba"
 
 
@@ -108,6 +128,7 @@ def _chunks(path: str, unit: str) -> tuple[int | None, Iterator[tuple[int, np.nd
         yield first
         yield second
         yield from it
+
     return None, rest()
 
 
@@ -120,20 +141,23 @@ def run(args: argparse.Namespace) -> int:
     with nothing written.
     """
     check_chain_options(args)
-    check_output_path(args.output or "-")    # before any work (TableWriter checks it again)
+    check_output_path(args.output or "-")  # before any work (TableWriter checks it again)
     face = face_value(args.face)
     unit = "metres" if args.urdf else "instrument units"
     aimer: Callable
     with contextlib.ExitStack() as stack:
         if args.urdf:
             if args.backend != "auto":
-                raise NTheoError("--backend applies to an instrument; a --urdf chain is aimed by the "
-                                 "compiled kernels")
-            stack.enter_context(_compile_notice())   # the chain's set-up may compile too
+                raise NTheoError("--backend applies to an instrument; a --urdf chain is aimed by the compiled kernels")
+            stack.enter_context(_compile_notice())  # the chain's set-up may compile too
             chain = chain_from_args(args)
             q_aim = chain_aim_q(chain, args)
-            aimer = lambda chunk: chain.aim(chunk, face=face, q=q_aim,  # noqa: E731
-                                            method=args.method or "exact")
+            aimer = lambda chunk: chain.aim(
+                chunk,
+                face=face,
+                q=q_aim,  # noqa: E731
+                method=args.method or "exact",
+            )
             rows, chunks = None, iter_targets(args.targets, unit)
         else:
             inst = load_plain_instrument(args.instrument)
@@ -142,8 +166,15 @@ def run(args: argparse.Namespace) -> int:
             if backend == "numba":
                 stack.enter_context(_compile_notice())
             from ..solve.dispatch import aim
-            aimer = lambda chunk: aim(inst, chunk, face=face, method=args.method,  # noqa: E731
-                                      threads=args.threads, backend=backend)
+
+            aimer = lambda chunk: aim(
+                inst,
+                chunk,
+                face=face,
+                method=args.method,  # noqa: E731
+                threads=args.threads,
+                backend=backend,
+            )
         return _aim_rows(args, chunks, aimer, rows is None, face)
 
 
@@ -154,6 +185,7 @@ def _compile_notice() -> contextlib.AbstractContextManager:
     (:mod:`ntheo_pin.numba_setup`).
     """
     from ..numba_setup import announce, cache_is_empty, compile_notice
+
     if cache_is_empty():
         announce()
     return compile_notice()
@@ -162,14 +194,17 @@ def _compile_notice() -> contextlib.AbstractContextManager:
 def _aim_rows(args: argparse.Namespace, chunks, aimer: Callable, overlap: bool, face) -> int:
     """Aim and write the chunks; the exit code."""
     counts = StatusCounts()
-    with TableWriter(args.output, AIM_COLUMNS) as out, progress_bar(None, "aim", "target") as bar, \
-            _Writer(overlap) as writer:   # writes chunk i while chunk i + 1 is aimed
+    with (
+        TableWriter(args.output, AIM_COLUMNS) as out,
+        progress_bar(None, "aim", "target") as bar,
+        _Writer(overlap) as writer,
+    ):  # writes chunk i while chunk i + 1 is aimed
         for first, T in chunks:
             for start in range(0, T.shape[0], CHUNK_ROWS):
-                res = aimer(T[start:start + CHUNK_ROWS])
+                res = aimer(T[start : start + CHUNK_ROWS])
                 counts.add(res.status)
                 writer.submit(_write_rows, out, res, first + start, args.degrees)
-                bar.set(first + start + len(T[start:start + CHUNK_ROWS]))
+                bar.set(first + start + len(T[start : start + CHUNK_ROWS]))
         writer.wait()
     if counts.not_ok:
         report_not_ok(args, "aim", counts, "rows" if face == "all" else "targets")
@@ -189,6 +224,7 @@ class _Writer(contextlib.AbstractContextManager):
         self._pending: Future | None = None
         if overlap:
             from concurrent.futures import ThreadPoolExecutor
+
             self._pool = ThreadPoolExecutor(1)
 
     def submit(self, fn: Callable, *args) -> None:
@@ -212,14 +248,20 @@ class _Writer(contextlib.AbstractContextManager):
 
 def _write_rows(out: TableWriter, res, start: int, degrees: bool) -> None:
     """Write the rows of one aimed chunk whose first target is data row ``start`` (0-based)."""
-    out.write({
-        "target": (res.index + start).astype(np.int64),
-        "x": res.targets[:, 0], "y": res.targets[:, 1], "z": res.targets[:, 2],
-        "face": res.face.astype(np.int64),
-        "theta1": angle_out(res.theta[:, 0], degrees),
-        "theta2": angle_out(res.theta[:, 1], degrees),
-        "residual": res.residual, "range": res.range,
-        "iterations": res.iterations.astype(np.int64), "status": res.status,
-        "axis_distance": res.axis_distance,
-        "pointing_error": angle_out(res.pointing_error, degrees),
-    })
+    out.write(
+        {
+            "target": (res.index + start).astype(np.int64),
+            "x": res.targets[:, 0],
+            "y": res.targets[:, 1],
+            "z": res.targets[:, 2],
+            "face": res.face.astype(np.int64),
+            "theta1": angle_out(res.theta[:, 0], degrees),
+            "theta2": angle_out(res.theta[:, 1], degrees),
+            "residual": res.residual,
+            "range": res.range,
+            "iterations": res.iterations.astype(np.int64),
+            "status": res.status,
+            "axis_distance": res.axis_distance,
+            "pointing_error": angle_out(res.pointing_error, degrees),
+        }
+    )

@@ -20,25 +20,33 @@ from .reproduce import NOT_OK_SUMMARY, print_table2
 __all__ = ["register", "run", "DEMO_TARGETS_MM", "write_demo_page"]
 
 #: The demo's targets [mm], base frame of the paper's instrument.
-DEMO_TARGETS_MM = np.array([
-    [2000.0, 1500.0, 3000.0],
-    [-4000.0, 2500.0, 1000.0],
-    [500.0, 8000.0, -2500.0],
-    [-1500.0, -1000.0, -6000.0],
-    [7000.0, 300.0, 0.0],
-])
+DEMO_TARGETS_MM = np.array(
+    [
+        [2000.0, 1500.0, 3000.0],
+        [-4000.0, 2500.0, 1000.0],
+        [500.0, 8000.0, -2500.0],
+        [-1500.0, -1000.0, -6000.0],
+        [7000.0, 300.0, 0.0],
+    ]
+)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``demo`` parser."""
     p = sub.add_parser(
-        "demo", help="the main job on the embedded instrument",
+        "demo",
+        help="the main job on the embedded instrument",
         description="Aim the paper's Table 1 instrument at five targets, print the angles and "
         "the Table 2 comparison, and write a self-contained meshcat page of the aimed "
-        "instrument. " + exit_codes("some target not ok"))
-    p.add_argument("--html", metavar="OUT.html", default=None,
-                   help="where to write the meshcat page (default: ntheo-demo.html; '-': "
-                   "standard output, the tables then go to stderr)")
+        "instrument. " + exit_codes("some target not ok"),
+    )
+    p.add_argument(
+        "--html",
+        metavar="OUT.html",
+        default=None,
+        help="where to write the meshcat page (default: ntheo-demo.html; '-': "
+        "standard output, the tables then go to stderr)",
+    )
     add_quiet_arg(p)
     p.set_defaults(func=run)
 
@@ -77,20 +85,25 @@ def run(args: argparse.Namespace) -> int:
     """
     theo = Theodolite.paper()
     page = args.html if args.html is not None else "ntheo-demo.html"
-    with Outputs() as outs:                    # checked before any work
+    with Outputs() as outs:  # checked before any work
         html = outs.add(page, "--html")
         assert html is not None
         html.write_text(_demo_html())
     fh = sys.stderr if outs.uses_stdout else sys.stdout
     print(f"ntheo demo: instrument '{theo.name}' (paper Table 1, unit {theo.unit})", file=fh)
     res = theo.aim(DEMO_TARGETS_MM, face=1)
-    print(f"{'x':>9s}{'y':>9s}{'z':>9s}{'theta1 deg':>16s}{'theta2 deg':>16s}"
-          f"{'residual':>11s}{'range':>10s}  status", file=fh)
+    print(
+        f"{'x':>9s}{'y':>9s}{'z':>9s}{'theta1 deg':>16s}{'theta2 deg':>16s}{'residual':>11s}{'range':>10s}  status",
+        file=fh,
+    )
     for i in range(len(res)):
         x, y, z = res.targets[i]
         t1, t2 = np.rad2deg(res.theta[i])
-        print(f"{x:9.1f}{y:9.1f}{z:9.1f}{t1:16.10f}{t2:16.10f}{res.residual[i]:11.2e}"
-              f"{res.range[i]:10.1f}  {res.status[i]}", file=fh)
+        print(
+            f"{x:9.1f}{y:9.1f}{z:9.1f}{t1:16.10f}{t2:16.10f}{res.residual[i]:11.2e}"
+            f"{res.range[i]:10.1f}  {res.status[i]}",
+            file=fh,
+        )
     print(file=fh)
     with contextlib.redirect_stdout(fh):
         rc = print_table2(theo, ["linear", "exact"])

@@ -18,23 +18,23 @@ from .common import EXIT_OK
 __all__ = ["register", "run", "example_files"]
 
 #: Files of ``ntheo_pin/data/`` written under another name: destination -> resource.
-RENAMED = {"instruments/paper-table1.json": "paper-table1.json",
-           "error-model.json": "error-model-paper.json"}
+RENAMED = {"instruments/paper-table1.json": "paper-table1.json", "error-model.json": "error-model-paper.json"}
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``examples`` parser."""
     p = sub.add_parser(
-        "examples", help="write the sample input files of the documentation into a folder",
+        "examples",
+        help="write the sample input files of the documentation into a folder",
         description="Write the sample inputs (targets in mm for the paper's instrument, "
         "example instruments, the default error model, calibration observations and station "
         "files, TIAGo head targets in metres) into DIR, creating it if needed. Existing files "
         "are never replaced without --force. Exit codes: 0 success; 2 unusable input (a file "
         "would be replaced, or DIR is not a folder; nothing is written); 1 internal error. "
-        "Never 3: no row of its output can fail.")
+        "Never 3: no row of its output can fail.",
+    )
     p.add_argument("folder", metavar="DIR", help="folder to write into (created if missing)")
-    p.add_argument("--force", action="store_true",
-                   help="replace files that already exist (default: refuse, exit 2)")
+    p.add_argument("--force", action="store_true", help="replace files that already exist (default: refuse, exit 2)")
     p.set_defaults(func=run)
 
 
@@ -62,9 +62,11 @@ def run(args: argparse.Namespace) -> int:
     if not args.force:
         there = [rel for rel, path in targets.items() if os.path.lexists(path)]
         if there:
-            raise NTheoError(f"{root}: {len(there)} of the example files exist already "
-                             f"({', '.join(there[:3])}{', ...' if len(there) > 3 else ''}); "
-                             "nothing written; use --force to replace them")
+            raise NTheoError(
+                f"{root}: {len(there)} of the example files exist already "
+                f"({', '.join(there[:3])}{', ...' if len(there) > 3 else ''}); "
+                "nothing written; use --force to replace them"
+            )
     for rel, path in targets.items():
         os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
         atomic_write_bytes(path, content[rel])

@@ -33,8 +33,7 @@ def _positive_int(text: str) -> int:
     if n < 1:
         raise argparse.ArgumentTypeError(f"must be >= 1, got {n}")
     if n > MAX_TARGETS:
-        raise argparse.ArgumentTypeError(f"at most {MAX_TARGETS} targets (every one is held in "
-                                         f"memory), got {n}")
+        raise argparse.ArgumentTypeError(f"at most {MAX_TARGETS} targets (every one is held in memory), got {n}")
     return n
 
 
@@ -52,17 +51,27 @@ def seed_int(text: str) -> int:
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``experiment`` sub-command."""
     p = subparsers.add_parser(
-        "experiment", help="simulate the paper's experiment (Table 3) with an error budget",
+        "experiment",
+        help="simulate the paper's experiment (Table 3) with an error budget",
         description="Simulate section 5 of the paper: computed angles minus turntable "
         "readings (mrad) beside Table 3, and the budget with each error source alone. "
-        + exit_codes("some target could not be computed on the readings' branch"))
+        + exit_codes("some target could not be computed on the readings' branch"),
+    )
     add_instrument_arg(p)
-    p.add_argument("--seed", type=seed_int, default=0,
-                   help="seed of every random draw, >= 0 (default 0)")
-    p.add_argument("--targets", type=_positive_int, default=100, metavar="N",
-                   help=f"number of random targets within 10 m, at most {MAX_TARGETS} (default 100)")
-    p.add_argument("--error-model", metavar="FILE.json", default=None,
-                   help="error model (default: the paper's figures, data/error-model-paper.json)")
+    p.add_argument("--seed", type=seed_int, default=0, help="seed of every random draw, >= 0 (default 0)")
+    p.add_argument(
+        "--targets",
+        type=_positive_int,
+        default=100,
+        metavar="N",
+        help=f"number of random targets within 10 m, at most {MAX_TARGETS} (default 100)",
+    )
+    p.add_argument(
+        "--error-model",
+        metavar="FILE.json",
+        default=None,
+        help="error model (default: the paper's figures, data/error-model-paper.json)",
+    )
     p.add_argument("--json", action="store_true", help="print the result as JSON (default: tables)")
     add_quiet_arg(p)
     p.set_defaults(func=run)
@@ -79,9 +88,11 @@ def _not_ok_lines(rep: dict) -> list[str]:
     for what, r in runs:
         if r["ok"] != rep["n"]:
             bad = {k: v for k, v in r["status_counts"].items() if k != "ok"}
-            lines.append(f"run with {what}: {rep['n'] - r['ok']} of {rep['n']} targets could not "
-                         f"be computed on the turntable's solution branch {bad}; its statistics "
-                         f"use the other {r['ok']}")
+            lines.append(
+                f"run with {what}: {rep['n'] - r['ok']} of {rep['n']} targets could not "
+                f"be computed on the turntable's solution branch {bad}; its statistics "
+                f"use the other {r['ok']}"
+            )
     return lines
 
 
@@ -98,27 +109,36 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(rep, indent=2))
     else:
         p = rep["paper_table3"]
-        print(f"Experiment (section 5) simulated on '{theo.name}': {rep['ok']}/{rep['n']} targets, "
-              f"seed {rep['seed']}; computed angles minus turntable readings [mrad]")
+        print(
+            f"Experiment (section 5) simulated on '{theo.name}': {rep['ok']}/{rep['n']} targets, "
+            f"seed {rep['seed']}; computed angles minus turntable readings [mrad]"
+        )
         print(f"{'':30s}{'theta1':>10s}{'theta2':>10s}")
-        print(f"{'paper Table 3, mean error':30s}{p['theta1']['mean_mrad']:10.4f}"
-              f"{p['theta2']['mean_mrad']:10.4f}")
-        print(f"{'paper Table 3, RMSE':30s}{p['theta1']['rmse_mrad']:10.4f}"
-              f"{p['theta2']['rmse_mrad']:10.4f}")
-        for key, name in (("mean_mrad", "ours, mean e"), ("mean_abs_mrad", "ours, mean |e|"),
-                          ("rmse_mrad", "ours, RMSE"), ("max_abs_mrad", "ours, max |e|"),
-                          ("predicted_rmse_mrad", "first-order RMSE (expected)")):
+        print(f"{'paper Table 3, mean error':30s}{p['theta1']['mean_mrad']:10.4f}{p['theta2']['mean_mrad']:10.4f}")
+        print(f"{'paper Table 3, RMSE':30s}{p['theta1']['rmse_mrad']:10.4f}{p['theta2']['rmse_mrad']:10.4f}")
+        for key, name in (
+            ("mean_mrad", "ours, mean e"),
+            ("mean_abs_mrad", "ours, mean |e|"),
+            ("rmse_mrad", "ours, RMSE"),
+            ("max_abs_mrad", "ours, max |e|"),
+            ("predicted_rmse_mrad", "first-order RMSE (expected)"),
+        ):
             print(f"{name:30s}{_f(rep['theta1'][key]):>10s}{_f(rep['theta2'][key]):>10s}")
         print("\nbudget, each source alone (RMSE this run / first-order expected) [mrad]")
         print(f"{'source':18s}{'theta1':>10s}{'expected':>10s}{'theta2':>10s}{'expected':>10s}")
         for src in SOURCES:
             b = rep["budget"][src]
-            print(f"{src:18s}{_f(b['theta1_rmse_mrad']):>10s}{_f(b['theta1_predicted_rmse_mrad']):>10s}"
-                  f"{_f(b['theta2_rmse_mrad']):>10s}{_f(b['theta2_predicted_rmse_mrad']):>10s}")
+            print(
+                f"{src:18s}{_f(b['theta1_rmse_mrad']):>10s}{_f(b['theta1_predicted_rmse_mrad']):>10s}"
+                f"{_f(b['theta2_rmse_mrad']):>10s}{_f(b['theta2_predicted_rmse_mrad']):>10s}"
+            )
     for line in _not_ok_lines(rep):
         print(f"ntheo: warning: {line}", file=sys.stderr)
     if rep["all_ok"]:
         return EXIT_OK
-    report_summary(args, "experiment", f"{rep['n'] - rep['ok']} of {rep['n']} targets not computed "
-                   "on the readings' branch (warnings above)")
+    report_summary(
+        args,
+        "experiment",
+        f"{rep['n'] - rep['ok']} of {rep['n']} targets not computed on the readings' branch (warnings above)",
+    )
     return EXIT_NOT_OK

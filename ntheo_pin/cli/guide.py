@@ -18,15 +18,17 @@ from .report import StatusCounts, add_quiet_arg, report_not_ok
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``guide`` sub-command."""
     p = subparsers.add_parser(
-        "guide", help="aim every station at each nominal point",
+        "guide",
+        help="aim every station at each nominal point",
         description="For each nominal point (columns x,y,z) the angles of every station "
         "(instrument JSON files in one common frame and unit). Output x,y,z, then "
         "theta1_k,theta2_k,status_k per station k, then status (ok when every station is ok); "
-        "the angle columns are the input format of 'ntheo intersect'. "
-        + exit_codes("some rows not ok"))
+        "the angle columns are the input format of 'ntheo intersect'. " + exit_codes("some rows not ok"),
+    )
     p.add_argument("nominal", metavar="NOMINAL.csv", help="CSV (or .npy) with columns x,y,z")
-    p.add_argument("--station", metavar="A.json", action="append", required=True,
-                   help="station instrument JSON (repeat)")
+    p.add_argument(
+        "--station", metavar="A.json", action="append", required=True, help="station instrument JSON (repeat)"
+    )
     add_face_arg(p)
     add_method_arg(p)
     add_degrees_arg(p)
@@ -37,13 +39,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``ntheo guide``; returns the exit code."""
-    with Outputs() as outs:                   # the output checked before any work
+    with Outputs() as outs:  # the output checked before any work
         dest = outs.add("-" if args.output is None else args.output, "-o")
         stations = [Theodolite.from_json(s) for s in args.station]
         check_stations(stations, minimum=1)
         cols = read_table(args.nominal, ["x", "y", "z"])
         T = np.stack([cols["x"], cols["y"], cols["z"]], axis=1)
-        face: Face = 1 if args.face == "1" else 2        # --face choices: 1, 2
+        face: Face = 1 if args.face == "1" else 2  # --face choices: 1, 2
         res = guide(stations, T, face=face, method=args.method or "exact")
         names = ["x", "y", "z"]
         data = {"x": T[:, 0], "y": T[:, 1], "z": T[:, 2]}

@@ -22,7 +22,7 @@ import os
 import signal
 
 
-def _early_exit(signum: int, frame) -> None:   # pragma: no cover - start-up only
+def _early_exit(signum: int, frame) -> None:  # pragma: no cover - start-up only
     os.write(2, f"ntheo: interrupted ({signal.Signals(signum).name})\n".encode())
     os._exit(128 + signum)
 
@@ -34,7 +34,7 @@ def _early_handlers() -> dict:
         for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
             if signal.getsignal(sig) is not signal.SIG_IGN:
                 old[sig] = signal.signal(sig, _early_exit)
-    except ValueError:          # imported outside the main thread
+    except ValueError:  # imported outside the main thread
         pass
     return old
 
@@ -74,14 +74,29 @@ _EXIT_OK, _EXIT_INPUT, _EXIT_BROKEN_PIPE = 0, 2, 141
 __all__ = ["main", "console_main", "build_parser", "COMMANDS", "Interrupted", "SIGNALS"]
 
 #: The commands (each the name of its module in this package), in help order.
-COMMANDS = ("aim", "forward", "reproduce", "demo", "urdf", "view", "gaze", "experiment", "error-map",
-            "calibrate", "guide", "intersect", "track", "trace", "examples", "warmup")
+COMMANDS = (
+    "aim",
+    "forward",
+    "reproduce",
+    "demo",
+    "urdf",
+    "view",
+    "gaze",
+    "experiment",
+    "error-map",
+    "calibrate",
+    "guide",
+    "intersect",
+    "track",
+    "trace",
+    "examples",
+    "warmup",
+)
 #: Commands registered by another command's module: name -> (module, register function).
 _SHARED = {"trace": ("track", "register_trace")}
 
 #: Commands that aim whatever their input: on an empty kernel cache they say at once that they compile.
-AIMING = ("aim", "reproduce", "demo", "view", "gaze", "experiment", "error-map", "guide", "track", "trace",
-          "warmup")
+AIMING = ("aim", "reproduce", "demo", "view", "gaze", "experiment", "error-map", "guide", "track", "trace", "warmup")
 #: Aiming commands that say themselves whether they compile (``aim``: its numpy path for a small
 #: input loads no compiled kernel, which it knows once the input is read).
 _SELF_ANNOUNCED = ("aim",)
@@ -138,7 +153,7 @@ def _signals_handled() -> Iterator[None]:
     hit: list[int] = []
 
     def handler(signum: int, frame) -> None:
-        if defer_signal(signum):   # outputs being renamed: raised again when they are
+        if defer_signal(signum):  # outputs being renamed: raised again when they are
             return
         if hit:
             remove_temporaries()
@@ -152,8 +167,9 @@ def _signals_handled() -> Iterator[None]:
     def unraisable(info) -> None:
         if isinstance(info.exc_value, Interrupted):
             remove_temporaries()
-            os.write(2, f"ntheo: interrupted ({_signal_name(info.exc_value.signum)}); unfinished "
-                     "outputs removed\n".encode())
+            os.write(
+                2, f"ntheo: interrupted ({_signal_name(info.exc_value.signum)}); unfinished outputs removed\n".encode()
+            )
             os._exit(128 + info.exc_value.signum)
         previous_hook(info)
 
@@ -162,7 +178,7 @@ def _signals_handled() -> Iterator[None]:
         for sig in SIGNALS:
             if signal.getsignal(sig) is not signal.SIG_IGN:
                 old[sig] = signal.signal(sig, handler)
-    except ValueError:          # not the main thread: leave the handlers alone
+    except ValueError:  # not the main thread: leave the handlers alone
         pass
     if old:
         sys.unraisablehook = unraisable
@@ -180,6 +196,7 @@ class _Version(argparse.Action):
 
     def __call__(self, parser, namespace, values, option_string=None) -> None:
         from importlib.metadata import version
+
         parser._print_message(f"ntheo {version('ntheo_pin')}\n", sys.stdout)  # stdout, as argparse's
         parser.exit()
 
@@ -209,13 +226,20 @@ def build_parser(commands: Sequence[str] = COMMANDS, *, summary: bool = False) -
     (enough for ``ntheo --help`` and for a missing or unknown command).
     """
     parser = argparse.ArgumentParser(
-        prog="ntheo", description="Non-orthogonal shafting laser theodolite: aim, "
-        "forward kinematics, URDF/Pinocchio, meshcat.")
-    parser.add_argument("--version", action=_Version, nargs=0, default=argparse.SUPPRESS,
-                        help="show program's version number and exit")
-    parser.add_argument("--max-input-size", metavar="BYTES", type=_size, default=None,
-                        help="largest JSON or URDF input file read (e.g. 64M; default "
-                        f"{DEFAULT_MAX_INPUT_BYTES >> 20}M, or ${MAX_INPUT_BYTES_ENV})")
+        prog="ntheo",
+        description="Non-orthogonal shafting laser theodolite: aim, forward kinematics, URDF/Pinocchio, meshcat.",
+    )
+    parser.add_argument(
+        "--version", action=_Version, nargs=0, default=argparse.SUPPRESS, help="show program's version number and exit"
+    )
+    parser.add_argument(
+        "--max-input-size",
+        metavar="BYTES",
+        type=_size,
+        default=None,
+        help="largest JSON or URDF input file read (e.g. 64M; default "
+        f"{DEFAULT_MAX_INPUT_BYTES >> 20}M, or ${MAX_INPUT_BYTES_ENV})",
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for name in commands:
@@ -223,7 +247,7 @@ def build_parser(commands: Sequence[str] = COMMANDS, *, summary: bool = False) -
             _summary(sub, name)
         else:
             _register(sub, name)
-    parser.command_parsers = sub.choices      # type: ignore[attr-defined]  # usage of each command
+    parser.command_parsers = sub.choices  # type: ignore[attr-defined]  # usage of each command
     return parser
 
 
@@ -243,6 +267,7 @@ def _command_of(argv: list[str]) -> tuple[str, ...]:
 
 def _beam_axes():
     from ..robot.urdf import BEAM_AXES
+
     return BEAM_AXES
 
 
@@ -262,8 +287,18 @@ def _join_axis_values(argv: list[str]) -> list[str]:
 
 #: The options and positionals that name input files, and those that name outputs
 #: (argparse ``dest``s of every command): an output may not be one of the inputs.
-INPUT_DESTS = ("targets", "angles", "observations", "nominal", "instrument", "initial",
-               "error_model", "q0", "urdf", "station")
+INPUT_DESTS = (
+    "targets",
+    "angles",
+    "observations",
+    "nominal",
+    "instrument",
+    "initial",
+    "error_model",
+    "q0",
+    "urdf",
+    "station",
+)
 OUTPUT_DESTS = ("output", "report", "html", "csv")
 
 
@@ -289,7 +324,7 @@ def _refuse_output_onto_input(args: argparse.Namespace) -> None:
         try:
             inputs.append((dest, path, os.stat(path)))
         except OSError:
-            pass                    # its reader names the problem
+            pass  # its reader names the problem
     for odest, opath in _paths(args, OUTPUT_DESTS):
         try:
             ost = os.stat(opath)
@@ -297,15 +332,21 @@ def _refuse_output_onto_input(args: argparse.Namespace) -> None:
             continue
         for idest, ipath, ist in inputs:
             if same_file(ost, ist):
-                raise NTheoError(f"the output {_option(odest)} {opath!r} is the input "
-                                 f"{_option(idest)} {ipath!r} (the same file): refusing to "
-                                 "overwrite an input; write the output elsewhere")
+                raise NTheoError(
+                    f"the output {_option(odest)} {opath!r} is the input "
+                    f"{_option(idest)} {ipath!r} (the same file): refusing to "
+                    "overwrite an input; write the output elsewhere"
+                )
 
 
 def _option(dest: str) -> str:
-    return {"output": "-o", "targets": "TARGETS", "angles": "ANGLES",
-            "observations": "OBSERVATIONS", "nominal": "NOMINAL"}.get(
-                dest, "--" + dest.replace("_", "-"))
+    return {
+        "output": "-o",
+        "targets": "TARGETS",
+        "angles": "ANGLES",
+        "observations": "OBSERVATIONS",
+        "nominal": "NOMINAL",
+    }.get(dest, "--" + dest.replace("_", "-"))
 
 
 def _closed_streams() -> list[str]:
@@ -367,9 +408,12 @@ class _Stdout:
         except (OSError, ValueError):
             return
         self.raw = FdWriter(fd)
-        sys.stdout = io.TextIOWrapper(io.BufferedWriter(self.raw, 1 << 16),
-                                      encoding=saved.encoding, errors=saved.errors,
-                                      line_buffering=bool(saved.line_buffering))
+        sys.stdout = io.TextIOWrapper(
+            io.BufferedWriter(self.raw, 1 << 16),
+            encoding=saved.encoding,
+            errors=saved.errors,
+            line_buffering=bool(saved.line_buffering),
+        )
 
     def failed(self) -> bool:
         """True once a write to the standard output failed."""
@@ -382,16 +426,15 @@ class _Stdout:
         try:
             sys.stdout.flush()
         except OSError:
-            pass                    # kept in self.raw.error
+            pass  # kept in self.raw.error
         error = self.raw.error
         sys.stdout = self.saved
         if error is None:
             return rc
         if isinstance(error, BrokenPipeError):
             return _EXIT_BROKEN_PIPE
-        if rc != _EXIT_INPUT:        # not yet reported
-            print(f"ntheo: error: cannot write the standard output: {error.strerror or error}",
-                  file=sys.stderr)
+        if rc != _EXIT_INPUT:  # not yet reported
+            print(f"ntheo: error: cannot write the standard output: {error.strerror or error}", file=sys.stderr)
         return _EXIT_INPUT
 
 
@@ -407,10 +450,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                 rc = _run(argv, out)
             except Interrupted as exc:
                 remove_temporaries()
-                print(f"ntheo: interrupted ({_signal_name(exc.signum)}); unfinished outputs "
-                      "removed", file=sys.stderr)
+                print(f"ntheo: interrupted ({_signal_name(exc.signum)}); unfinished outputs removed", file=sys.stderr)
                 rc = 128 + exc.signum
-        except SystemExit as exc:   # argparse: --help, --version, a usage error
+        except SystemExit as exc:  # argparse: --help, --version, a usage error
             code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else _EXIT_INPUT)
             raise SystemExit(out.finish(code)) from None
         return out.finish(rc)
@@ -433,6 +475,7 @@ def console_main() -> None:
         rc = exc.code or 0
     import atexit
     import threading
+
     if threading.active_count() == 1:
         atexit._run_exitfuncs()
         try:
@@ -440,7 +483,7 @@ def console_main() -> None:
                 if stream is not None:
                     stream.flush()
         except (OSError, ValueError):
-            sys.exit(rc)            # the usual exit reports what it can
+            sys.exit(rc)  # the usual exit reports what it can
         os._exit(rc)
     sys.exit(rc)
 
@@ -471,8 +514,7 @@ def _announce_a_first_run(command: str, words: list[str]) -> None:
 
     Else it comes, if at all, at the first compile.
     """
-    if command in AIMING and command not in _SELF_ANNOUNCED and not {"-h", "--help"} & set(words) \
-            and cache_is_empty():
+    if command in AIMING and command not in _SELF_ANNOUNCED and not {"-h", "--help"} & set(words) and cache_is_empty():
         announce(estimate=_ESTIMATES.get(command, ESTIMATE))
 
 
@@ -482,7 +524,7 @@ def _run(argv: Sequence[str] | None, out: _Stdout) -> int:
     raw = list(sys.argv[1:] if argv is None else argv)
     commands = _command_of(raw)
     try:
-        if len(commands) == 1:      # a command is named (else: help or a usage error)
+        if len(commands) == 1:  # a command is named (else: help or a usage error)
             _check_environment(raw)
             _announce_a_first_run(commands[0], raw)
         words = _join_axis_values(raw)
@@ -491,11 +533,13 @@ def _run(argv: Sequence[str] | None, out: _Stdout) -> int:
         print(f"ntheo: error: {exc}", file=sys.stderr)
         return _EXIT_INPUT
     from .common import EXIT_BROKEN_PIPE, EXIT_INPUT, cli_words
+
     try:
         _refuse_output_onto_input(args)
         kernels = args.command not in _SELF_ANNOUNCED and ("numba" in sys.modules or args.command in AIMING)
-        notice = (compile_notice(estimate=_ESTIMATES.get(args.command, ESTIMATE))
-                  if kernels else contextlib.nullcontext())
+        notice = (
+            compile_notice(estimate=_ESTIMATES.get(args.command, ESTIMATE)) if kernels else contextlib.nullcontext()
+        )
         with input_limit(args.max_input_size), notice:
             return int(args.func(args))
     except NTheoError as exc:
@@ -509,6 +553,6 @@ def _run(argv: Sequence[str] | None, out: _Stdout) -> int:
         os.dup2(devnull, sys.stdout.fileno())
         return EXIT_BROKEN_PIPE
     except OSError:
-        if out.failed():            # a print to the standard output failed: finish() says so
-            return _EXIT_OK         # replaced by finish(): 2, or 141
+        if out.failed():  # a print to the standard output failed: finish() says so
+            return _EXIT_OK  # replaced by finish(): 2, or 141
         raise

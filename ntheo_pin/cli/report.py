@@ -18,8 +18,15 @@ from collections.abc import Callable, Iterable
 
 import numpy as np
 
-__all__ = ["PROGRESS_DELAY", "add_quiet_arg", "StatusCounts", "report_summary", "report_not_ok",
-           "progress_bar", "ProgressBar"]
+__all__ = [
+    "PROGRESS_DELAY",
+    "add_quiet_arg",
+    "StatusCounts",
+    "report_summary",
+    "report_not_ok",
+    "progress_bar",
+    "ProgressBar",
+]
 
 #: Seconds a run must last before its progress bar appears.
 PROGRESS_DELAY = 3.0
@@ -27,9 +34,11 @@ PROGRESS_DELAY = 3.0
 
 def add_quiet_arg(p: argparse.ArgumentParser) -> None:
     """Add ``--quiet``: no summary line on stderr when the exit code is 3."""
-    p.add_argument("--quiet", action="store_true",
-                   help="do not print the one-line summary on stderr when some row is not ok "
-                   "(default: print it)")
+    p.add_argument(
+        "--quiet",
+        action="store_true",
+        help="do not print the one-line summary on stderr when some row is not ok (default: print it)",
+    )
 
 
 class StatusCounts:
@@ -41,9 +50,12 @@ class StatusCounts:
 
     def add(self, statuses: Iterable[str] | np.ndarray) -> None:
         """Count one more chunk of statuses."""
-        a = statuses.ravel() if isinstance(statuses, np.ndarray) and statuses.dtype.kind == "U" \
+        a = (
+            statuses.ravel()
+            if isinstance(statuses, np.ndarray) and statuses.dtype.kind == "U"
             else np.asarray(list(statuses), dtype=str)
-        for _ in range(8):   # a few statuses: one comparison each beats sorting the chunk
+        )
+        for _ in range(8):  # a few statuses: one comparison each beats sorting the chunk
             if not a.size:
                 return
             same = a == a[0]
@@ -64,8 +76,7 @@ class StatusCounts:
 
     def text(self) -> str:
         """``unreachable 2, singular 1, ok 5``: the other statuses by count, then ok."""
-        other = sorted(((s, n) for s, n in self.counts.items() if s != "ok"),
-                       key=lambda sn: (-sn[1], sn[0]))
+        other = sorted(((s, n) for s, n in self.counts.items() if s != "ok"), key=lambda sn: (-sn[1], sn[0]))
         if self.counts.get("ok"):
             other.append(("ok", self.counts["ok"]))
         return ", ".join(f"{s} {n}" for s, n in other)
@@ -81,12 +92,11 @@ def report_summary(args: argparse.Namespace, command: str, text: str) -> None:
         try:
             sys.stdout.flush()
         except (OSError, ValueError):
-            pass                    # a failed stdout is the exit code's business (cli.main)
+            pass  # a failed stdout is the exit code's business (cli.main)
         print(f"ntheo {command}: {text}; exit 3", file=sys.stderr)
 
 
-def report_not_ok(args: argparse.Namespace, command: str, counts: StatusCounts,
-                  noun: str = "targets") -> None:
+def report_not_ok(args: argparse.Namespace, command: str, counts: StatusCounts, noun: str = "targets") -> None:
     """Print the exit-3 summary line of ``command`` (rows per status) on stderr, unless ``--quiet``."""
     report_summary(args, command, f"{counts.not_ok} of {counts.total} {noun} not ok ({counts.text()})")
 
@@ -98,9 +108,17 @@ class ProgressBar:
         self._bar = None
         if sys.stderr.isatty():
             from tqdm import tqdm
-            self._bar = tqdm(total=total, desc=desc, unit=unit, unit_scale=True,
-                             delay=PROGRESS_DELAY, leave=False, file=sys.stderr,
-                             dynamic_ncols=True)
+
+            self._bar = tqdm(
+                total=total,
+                desc=desc,
+                unit=unit,
+                unit_scale=True,
+                delay=PROGRESS_DELAY,
+                leave=False,
+                file=sys.stderr,
+                dynamic_ncols=True,
+            )
 
     def set(self, done: int) -> None:
         """Move the bar to ``done`` units."""

@@ -19,13 +19,20 @@ __all__ = ["register", "run"]
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``urdf`` sub-command."""
     p = subparsers.add_parser(
-        "urdf", help="write the instrument as a URDF (skewed revolute joints, metres)",
+        "urdf",
+        help="write the instrument as a URDF (skewed revolute joints, metres)",
         description="Write the instrument as a URDF: base -> vertical (continuous) -> alidade "
         "-> horizontal (revolute) -> telescope -> laser_joint (fixed) -> laser (+x = beam). "
-        "Lengths in metres. " + exit_codes(None))
+        "Lengths in metres. " + exit_codes(None),
+    )
     add_instrument_arg(p)
-    p.add_argument("-o", "--output", metavar="FILE.urdf", required=True,
-                   help="output URDF file (written atomically; '-': standard output)")
+    p.add_argument(
+        "-o",
+        "--output",
+        metavar="FILE.urdf",
+        required=True,
+        help="output URDF file (written atomically; '-': standard output)",
+    )
     p.set_defaults(func=run)
 
 

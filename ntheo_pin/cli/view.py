@@ -60,34 +60,60 @@ __all__ = ["register", "run"]
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``view`` parser."""
     p = subparsers.add_parser(
-        "view", help="meshcat view of the aimed laser (live server or self-contained page)",
+        "view",
+        help="meshcat view of the aimed laser (live server or self-contained page)",
         description="Aim at the targets and show instrument, axis lines, beams and targets "
         "in meshcat: a live server on 127.0.0.1 (default) or a self-contained HTML page. "
-        + exit_codes("some target not reached (status not ok)"))
-    p.add_argument("targets", metavar="TARGETS", nargs="?",
-                   help="CSV with header x,y,z (or .npy); instrument unit, or metres with --urdf "
-                   "(with --trajectory: the target path drawn, optional)")
+        + exit_codes("some target not reached (status not ok)"),
+    )
+    p.add_argument(
+        "targets",
+        metavar="TARGETS",
+        nargs="?",
+        help="CSV with header x,y,z (or .npy); instrument unit, or metres with --urdf "
+        "(with --trajectory: the target path drawn, optional)",
+    )
     add_instrument_arg(p)
-    p.add_argument("--html", metavar="OUT.html", default=None,
-                   help="write a self-contained page instead of serving ('-': standard output) "
-                   "(default: serve on 127.0.0.1 until Ctrl-C)")
+    p.add_argument(
+        "--html",
+        metavar="OUT.html",
+        default=None,
+        help="write a self-contained page instead of serving ('-': standard output) "
+        "(default: serve on 127.0.0.1 until Ctrl-C)",
+    )
     add_face_arg(p)
     add_method_arg(p)
-    p.add_argument("--exaggerate", type=float, default=1.0, metavar="F",
-                   help="display factor for the deviations from the orthogonal, intersecting "
-                   "instrument (angles and offsets; default 1 = true scale)")
+    p.add_argument(
+        "--exaggerate",
+        type=float,
+        default=1.0,
+        metavar="F",
+        help="display factor for the deviations from the orthogonal, intersecting "
+        "instrument (angles and offsets; default 1 = true scale)",
+    )
     add_urdf_chain_args(p)
     g = p.add_argument_group("trajectories (ntheo track / ntheo trace output)")
-    g.add_argument("--trajectory", metavar="TRAJ.csv", default=None,
-                   help="play this trajectory (columns t,theta1,theta2,dtheta1,dtheta2,"
-                   "pointing_error) instead of aiming at the targets (default: none)")
-    g.add_argument("--plot", metavar="OUT.png", default=None,
-                   help="with --trajectory: also write the pointing error and joint velocities "
-                   "against time as a PNG (default: none)")
-    p.add_argument("--allow-mesh-outside", action="store_true",
-                   help="with --urdf, also draw meshes outside their package:// folder or the "
-                   "URDF's folder tree (default: such a mesh is a warning and not drawn; "
-                   "absolute paths are always read)")
+    g.add_argument(
+        "--trajectory",
+        metavar="TRAJ.csv",
+        default=None,
+        help="play this trajectory (columns t,theta1,theta2,dtheta1,dtheta2,"
+        "pointing_error) instead of aiming at the targets (default: none)",
+    )
+    g.add_argument(
+        "--plot",
+        metavar="OUT.png",
+        default=None,
+        help="with --trajectory: also write the pointing error and joint velocities "
+        "against time as a PNG (default: none)",
+    )
+    p.add_argument(
+        "--allow-mesh-outside",
+        action="store_true",
+        help="with --urdf, also draw meshes outside their package:// folder or the "
+        "URDF's folder tree (default: such a mesh is a warning and not drawn; "
+        "absolute paths are always read)",
+    )
     add_quiet_arg(p)
     p.set_defaults(func=run)
 
@@ -107,8 +133,7 @@ def _emit_html(path: str, html: str) -> None:
 
 def _announce(url: str) -> None:
     print(url, flush=True)
-    print("ntheo view: serving on 127.0.0.1 only; press Ctrl-C to stop", file=sys.stderr,
-          flush=True)
+    print("ntheo view: serving on 127.0.0.1 only; press Ctrl-C to stop", file=sys.stderr, flush=True)
 
 
 def _run_robot(args: argparse.Namespace, T: np.ndarray, face: Face) -> int:
@@ -117,16 +142,17 @@ def _run_robot(args: argparse.Namespace, T: np.ndarray, face: Face) -> int:
     assert chain.file is not None  # from_urdf sets it
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", MeshNotFoundWarning)
-        gmodel, notes = visual_model(chain, chain.file, args.package_dir or [],
-                                     allow_outside=args.allow_mesh_outside)
+        gmodel, notes = visual_model(chain, chain.file, args.package_dir or [], allow_outside=args.allow_mesh_outside)
     for w in caught:
         if not issubclass(w.category, MeshNotFoundWarning):
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     res = chain.aim(T, face=face, method=args.method or "exact")
     n_ok = int(np.count_nonzero(res.status == "ok"))
-    print(f"ntheo view: {n_ok}/{len(res)} targets reached ({faces_text(res)}, URDF chain "
-          f"{chain.joints[0]}, {chain.joints[1]}; {gmodel.ngeoms} visual geometries)",
-          file=sys.stderr)
+    print(
+        f"ntheo view: {n_ok}/{len(res)} targets reached ({faces_text(res)}, URDF chain "
+        f"{chain.joints[0]}, {chain.joints[1]}; {gmodel.ngeoms} visual geometries)",
+        file=sys.stderr,
+    )
     if args.exaggerate != 1.0:
         notes.append("--exaggerate applies to the instrument view; the robot is drawn as it is")
     if args.html:
@@ -144,23 +170,30 @@ def run(args: argparse.Namespace) -> int:
     check_chain_options(args)
     if args.trajectory or args.plot:
         from .view_trajectory import run_trajectory
+
         return run_trajectory(args, _emit_html, _announce, _print_notes)
     if not args.targets:
         raise NTheoError("TARGETS is required (or --trajectory)")
     face: Face = 1 if args.face == "1" else 2
     T = read_targets(args.targets, "metres" if args.urdf else "instrument units")
-    if T.shape[0] > MAX_TARGETS:          # before loading or aiming anything
-        raise NTheoError(f"{args.targets}: {T.shape[0]} targets: the viewer draws at most "
-                         f"{MAX_TARGETS} (one meshcat object each); select a subset")
+    if T.shape[0] > MAX_TARGETS:  # before loading or aiming anything
+        raise NTheoError(
+            f"{args.targets}: {T.shape[0]} targets: the viewer draws at most "
+            f"{MAX_TARGETS} (one meshcat object each); select a subset"
+        )
     if args.urdf:
         return _run_robot(args, T, face)
     theo = load_instrument(args.instrument)
     from .aim import choose_backend  # the backend ntheo aim takes for these rows: the same angles
+
     res = theo.aim(T, face=face, method=args.method, backend=choose_backend("auto", T.shape[0]))
-    exaggerated_instrument(theo, args.exaggerate)     # validate before any output
+    exaggerated_instrument(theo, args.exaggerate)  # validate before any output
     n_ok = int(np.count_nonzero(res.status == "ok"))
-    print(f"ntheo view: {n_ok}/{len(res)} targets reached ({faces_text(res)}, method "
-          f"{args.method or 'exact'}, exaggerate {args.exaggerate:g})", file=sys.stderr)
+    print(
+        f"ntheo view: {n_ok}/{len(res)} targets reached ({faces_text(res)}, method "
+        f"{args.method or 'exact'}, exaggerate {args.exaggerate:g})",
+        file=sys.stderr,
+    )
     kw = dict(face=face, exaggerate=args.exaggerate)
     if args.html:
         html, info = scene_html(theo, res, **kw)

@@ -28,15 +28,19 @@ __all__ = ["run_trajectory", "TRAJECTORY_INPUT"]
 TRAJECTORY_INPUT = ["t", "theta1", "theta2", "dtheta1", "dtheta2", "pointing_error"]
 
 
-def run_trajectory(args: argparse.Namespace, emit_html: Callable[[str, str], None],
-                   announce: Callable[[str], None],
-                   print_notes: Callable[[list[str]], None]) -> int:
+def run_trajectory(
+    args: argparse.Namespace,
+    emit_html: Callable[[str, str], None],
+    announce: Callable[[str], None],
+    print_notes: Callable[[list[str]], None],
+) -> int:
     """Read the trajectory (and the target path), plot and show it.
 
     Exit 3 when some sample misses its target by more than 1e-9 rad.
     """
     from ..track.tracker import TRACKING_TOL
     from ..viz.trajectory import plot_trajectory, serve_trajectory, trajectory_html
+
     if not args.trajectory:
         raise NTheoError("--plot needs --trajectory")
     cols = read_table(args.trajectory, TRAJECTORY_INPUT)
@@ -54,6 +58,7 @@ def run_trajectory(args: argparse.Namespace, emit_html: Callable[[str, str], Non
     aimer: ChainAimer | Instrument
     if args.urdf:
         from ..viz.robot import MeshNotFoundWarning, visual_model
+
         aimer = chain_from_args(args)
         assert aimer.file is not None  # from_urdf sets it
         with warnings.catch_warnings():
@@ -62,8 +67,7 @@ def run_trajectory(args: argparse.Namespace, emit_html: Callable[[str, str], Non
     else:
         aimer = load_instrument(args.instrument)
     if args.plot:
-        png = plot_trajectory(t, dtheta, cols["pointing_error"],
-                              title=f"{args.trajectory}: {len(t)} samples")
+        png = plot_trajectory(t, dtheta, cols["pointing_error"], title=f"{args.trajectory}: {len(t)} samples")
         with Outputs() as outs:
             out = outs.add(args.plot, "--plot", suffix=".png", binary=True)
             assert out is not None
@@ -78,6 +82,5 @@ def run_trajectory(args: argparse.Namespace, emit_html: Callable[[str, str], Non
         print_notes(notes + info.notes)
     miss = int(np.count_nonzero(cols["pointing_error"] > TRACKING_TOL))
     if miss:
-        report_summary(args, "view", f"{miss} of {len(t)} samples miss their target by more than "
-                       f"{TRACKING_TOL:g} rad")
+        report_summary(args, "view", f"{miss} of {len(t)} samples miss their target by more than {TRACKING_TOL:g} rad")
     return EXIT_NOT_OK if miss else EXIT_OK

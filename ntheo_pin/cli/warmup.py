@@ -42,11 +42,12 @@ PARALLEL_ROWS = 4100
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``warmup`` parser."""
     p = sub.add_parser(
-        "warmup", help="compile every aiming kernel now (a first run), so no later command waits",
+        "warmup",
+        help="compile every aiming kernel now (a first run), so no later command waits",
         description="Compile, or load from the cache, every compiled aiming kernel: the exact and "
         "linear solvers for each face on one thread and on every core, joint limits, URDF chains. "
-        "Once per machine and version (about a minute); with a warm cache it takes a few seconds. "
-        + exit_codes(None))
+        "Once per machine and version (about a minute); with a warm cache it takes a few seconds. " + exit_codes(None),
+    )
     p.set_defaults(func=run)
 
 
@@ -61,7 +62,7 @@ def _targets(theo: Theodolite, n: int, seed: int = 24) -> np.ndarray:
     P, V = forward(theo, theta)
     T = P + V * np.exp(rng.uniform(np.log(500.0), np.log(1e5), size=(n, 1)))
     hard = np.array([[0.0, 5000.0, 0.0], [1e7, 2e6, -3e5], [0.0, 0.0, 0.0], [3e3, -2e3, 1e3]])
-    T[:min(n, 4)] = hard[:n]
+    T[: min(n, 4)] = hard[:n]
     return T
 
 
@@ -72,12 +73,20 @@ def _instrument_calls(theo: Theodolite, faces_many: tuple = (1, 2, "all")) -> Ca
     for T, rows, faces in ((one, "1 target", (1, 2, "all")), (many, f"{PARALLEL_ROWS} targets", faces_many)):
         for threads in (1, None):
             for face in faces:
-                calls.append((f"exact face {face}, {rows}, threads {threads or 'all'}",
-                              partial(theo.aim, T, face=face, threads=threads)))
+                calls.append(
+                    (
+                        f"exact face {face}, {rows}, threads {threads or 'all'}",
+                        partial(theo.aim, T, face=face, threads=threads),
+                    )
+                )
                 if face != "all":
-                    calls.append((f"linear face {face}, {rows}, threads {threads or 'all'}",
-                                  partial(theo.aim, T, face=face, method="linear", threads=threads)))
-    tail = _targets(theo, CHUNK + 5)   # face "all" in chunks: the last one, small, runs serially
+                    calls.append(
+                        (
+                            f"linear face {face}, {rows}, threads {threads or 'all'}",
+                            partial(theo.aim, T, face=face, method="linear", threads=threads),
+                        )
+                    )
+    tail = _targets(theo, CHUNK + 5)  # face "all" in chunks: the last one, small, runs serially
     calls.append((f"exact face all, {CHUNK + 5} targets, threads all", partial(theo.aim, tail, face="all")))
     calls.append(("candidate lines", partial(solve_lines, theo, many)))
     return calls
@@ -87,7 +96,7 @@ def _chain_calls(theo: Theodolite, urdf: str) -> Calls:
     """The aims of a URDF chain (the instrument's URDF, metres): (label, call) pairs."""
     chain = ChainAimer.from_urdf(urdf, ["vertical", "horizontal"], "laser", "x")
     many = _targets(theo, PARALLEL_ROWS) / 1000.0
-    q1 = chain.q([0.3, 0.5])     # the head joints only break ties between equal solutions
+    q1 = chain.q([0.3, 0.5])  # the head joints only break ties between equal solutions
     calls: Calls = [("chain, 1 target", partial(chain.aim, many[4]))]
     for face in (1, "all"):
         calls.append((f"chain face {face}", partial(chain.aim, many, face=face)))
@@ -107,8 +116,7 @@ def warm(stream: IO[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as d:
         urdf = os.path.join(d, "instrument.urdf")
         limited.to_urdf(urdf)
-        calls = (_instrument_calls(paper) + _instrument_calls(limited, (1, "all"))
-                 + _chain_calls(limited, urdf))
+        calls = _instrument_calls(paper) + _instrument_calls(limited, (1, "all")) + _chain_calls(limited, urdf)
         for label, call in calls:
             t0 = time.perf_counter()
             call()
@@ -123,6 +131,5 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     n = warm()
     where = f"cached in {choice.path}" if choice.path is not None else "in memory, not cached"
-    print(f"warmup: {n} aiming paths ready in {time.perf_counter() - t0:.1f} s ({where})",
-          file=sys.stderr)
+    print(f"warmup: {n} aiming paths ready in {time.perf_counter() - t0:.1f} s ({where})", file=sys.stderr)
     return EXIT_OK

@@ -19,8 +19,15 @@ from .lie import dot
 if TYPE_CHECKING:
     from .instrument import Instrument
 
-__all__ = ["CENTRE_MAX_SIZES", "line_foot", "point_foot", "axes_centre", "instrument_centre",
-           "angle_about", "direction_solution"]
+__all__ = [
+    "CENTRE_MAX_SIZES",
+    "line_foot",
+    "point_foot",
+    "axes_centre",
+    "instrument_centre",
+    "angle_about",
+    "direction_solution",
+]
 
 #: :func:`axes_centre` falls back to the foot of P1 when the nearest point lies
 #: farther than this many instrument sizes along the horizontal axis (nearly
@@ -53,8 +60,9 @@ def point_foot(direction: np.ndarray, point: np.ndarray, x: np.ndarray) -> np.nd
     return point + direction * float((x - point) @ direction)
 
 
-def axes_centre(w1: np.ndarray, p1: np.ndarray, w2: np.ndarray, p2: np.ndarray,
-                max_offset: float = math.inf) -> np.ndarray:
+def axes_centre(
+    w1: np.ndarray, p1: np.ndarray, w2: np.ndarray, p2: np.ndarray, max_offset: float = math.inf
+) -> np.ndarray:
     """Point of the horizontal axis line (w2, p2) nearest to the vertical axis line (w1, p1).
 
     ``C = p2 + t w2`` with ``t = ((p2 - p1) x w1) . n / |n|^2``, ``n = w1 x w2``.
@@ -87,9 +95,13 @@ def instrument_centre(theo: Instrument) -> np.ndarray:
     not depend on where the base origin is), the accuracy simulation measures
     tracker distances from it, the viewer draws the ideal instrument about it.
     """
-    return axes_centre(theo.vertical.direction, theo.vertical.point,
-                       theo.horizontal.direction, theo.horizontal.point,
-                       max_offset=CENTRE_MAX_SIZES * theo.size)
+    return axes_centre(
+        theo.vertical.direction,
+        theo.vertical.point,
+        theo.horizontal.direction,
+        theo.horizontal.point,
+        max_offset=CENTRE_MAX_SIZES * theo.size,
+    )
 
 
 def angle_about(w: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -103,8 +115,9 @@ def angle_about(w: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.arctan2(dot(np.broadcast_to(w, ap.shape), np.cross(ap, bp)), dot(ap, bp))
 
 
-def direction_solution(w1: np.ndarray, w2: np.ndarray, vl: np.ndarray, u: np.ndarray,
-                       sign: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def direction_solution(
+    w1: np.ndarray, w2: np.ndarray, vl: np.ndarray, u: np.ndarray, sign: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """One solution of ``R1(t1) R2(t2) vl = u`` (Paden-Kahan subproblem 2), the zero-offset aim.
 
     The intermediate ``z = R2 vl = R1^T u`` satisfies ``w1.z = w1.u``,
@@ -134,8 +147,7 @@ def direction_solution(w1: np.ndarray, w2: np.ndarray, vl: np.ndarray, u: np.nda
     n12 = np.cross(w1, w2)
     s = float(np.linalg.norm(n12))
     if not s > 0.0:
-        raise InstrumentError("the two rotation axes are parallel: the direction problem has "
-                              "no isolated solutions")
+        raise InstrumentError("the two rotation axes are parallel: the direction problem has no isolated solutions")
     n = n12 / s
     e2 = np.cross(n, w1)
     c = float(w1 @ w2)

@@ -40,8 +40,7 @@ from ..errors import InstrumentError, line_of, short_repr
 from .kinematics import aim_jacobian, forward, spatial_jacobian
 from .units import UNITS
 
-__all__ = ["Axis", "Instrument", "UNITS", "PARALLEL_TOL", "MAX_COORD", "MAX_NAME_LENGTH",
-           "as_float", "name_problem"]
+__all__ = ["Axis", "Instrument", "UNITS", "PARALLEL_TOL", "MAX_COORD", "MAX_NAME_LENGTH", "as_float", "name_problem"]
 
 _I = TypeVar("_I", bound="Instrument")
 
@@ -91,8 +90,10 @@ def name_problem(name: Any) -> str | None:
         return "must be a non-empty string"
     for ch in name:
         if not ch.isprintable():
-            return (f"must be printable text: character U+{ord(ch):04X} (a control character, "
-                    "a lone surrogate or a separator) is not allowed")
+            return (
+                f"must be printable text: character U+{ord(ch):04X} (a control character, "
+                "a lone surrogate or a separator) is not allowed"
+            )
     if len(name) > MAX_NAME_LENGTH:
         return f"longer than {MAX_NAME_LENGTH} characters"
     return None
@@ -138,8 +139,14 @@ class Instrument:
     # ------------------------------------------------------------------ creation
     # complex by design: one check per field of the file format, each naming its field and line
     @classmethod
-    def from_dict(cls: type[_I], data: Any, *, file: str | None = None,  # noqa: C901
-                  text: str | None = None) -> _I:
+    def from_dict(  # noqa: C901
+        cls: type[_I],
+        data: Any,
+        *,
+        file: str | None = None,
+        text: str | None = None,
+    ) -> _I:
+        # long: one located check per field of the file format
         """Build and validate an instrument from a parsed JSON object.
 
         Raises:
@@ -149,8 +156,7 @@ class Instrument:
         """
 
         def err(msg: str, path: list[str]) -> InstrumentError:
-            return InstrumentError(msg, field=".".join(path) or None, file=file,
-                                   line=line_of(text, path))
+            return InstrumentError(msg, field=".".join(path) or None, file=file, line=line_of(text, path))
 
         if not isinstance(data, dict):
             raise err("the instrument must be a JSON object", [])
@@ -177,8 +183,7 @@ class Instrument:
                     raise err(f"element {short_repr(x)} is not a number", path)
                 f = as_float(x)
                 if not math.isfinite(f):
-                    raise err("NaN or infinity is not allowed (or a number too large for a "
-                              "float)", path)
+                    raise err("NaN or infinity is not allowed (or a number too large for a float)", path)
                 if abs(f) > MAX_COORD:
                     raise err(f"{short_repr(x)} is out of range (|value| <= {MAX_COORD:g})", path)
                 out.append(f)
@@ -191,8 +196,7 @@ class Instrument:
                 raise err("must be an object with 'direction' and 'point'", [key])
             unknown = sorted(set(a) - _AXIS_KEYS)
             if unknown:
-                raise err(f"unknown key(s) {unknown}; allowed: {sorted(_AXIS_KEYS)}",
-                          [key, unknown[0]])
+                raise err(f"unknown key(s) {unknown}; allowed: {sorted(_AXIS_KEYS)}", [key, unknown[0]])
             missing = sorted(_AXIS_KEYS - set(a))
             if missing:
                 raise err(f"missing key(s) {missing}", [key, missing[0]])
@@ -202,7 +206,7 @@ class Instrument:
                 raise err("direction has zero length", [key, "direction"])
             n = float(np.linalg.norm(d))
             if not (1e-150 < n < 1e150):
-                d = d / big          # rescale first: no overflow or underflow in the norm
+                d = d / big  # rescale first: no overflow or underflow in the norm
                 n = float(np.linalg.norm(d))
             p = vec(a["point"], [key, "point"])
             # keep an already-unit vector bit for bit, so JSON round trips are exact
@@ -212,16 +216,24 @@ class Instrument:
         if "horizontal_limits" in data:
             lim = data["horizontal_limits"]
             path = ["horizontal_limits"]
-            if (not isinstance(lim, (list, tuple)) or len(lim) != 2
-                    or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in lim)):
+            if (
+                not isinstance(lim, (list, tuple))
+                or len(lim) != 2
+                or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in lim)
+            ):
                 raise err("must be [lower, upper] in radians", path)
             if not all(math.isfinite(as_float(x)) for x in lim) or not lim[0] < lim[1]:
                 raise err("must be finite with lower < upper", path)
             limits = (as_float(lim[0]), as_float(lim[1]))
 
-        theo = cls(name=name, unit=unit, vertical=axes["vertical_axis"],
-                   horizontal=axes["horizontal_axis"], laser=axes["laser_axis"],
-                   horizontal_limits=limits)
+        theo = cls(
+            name=name,
+            unit=unit,
+            vertical=axes["vertical_axis"],
+            horizontal=axes["horizontal_axis"],
+            laser=axes["laser_axis"],
+            horizontal_limits=limits,
+        )
         if _angle_between_lines(theo.vertical.direction, theo.horizontal.direction) < PARALLEL_TOL:
             raise err("vertical and horizontal axes are parallel", ["horizontal_axis", "direction"])
         if _angle_between_lines(theo.laser.direction, theo.horizontal.direction) < PARALLEL_TOL:
@@ -229,12 +241,23 @@ class Instrument:
         return theo
 
     @classmethod
-    def from_axes(cls: type[_I], v1: Iterable[float], p1: Iterable[float], v2: Iterable[float],
-                  p2: Iterable[float], vl: Iterable[float], pl: Iterable[float], *, unit: str = "mm",
-                  name: str = "custom", horizontal_limits: Iterable[float] | None = None) -> _I:
+    def from_axes(
+        cls: type[_I],
+        v1: Iterable[float],
+        p1: Iterable[float],
+        v2: Iterable[float],
+        p2: Iterable[float],
+        vl: Iterable[float],
+        pl: Iterable[float],
+        *,
+        unit: str = "mm",
+        name: str = "custom",
+        horizontal_limits: Iterable[float] | None = None,
+    ) -> _I:
         """Build from direction/point arrays (directions normalised, validated as JSON input)."""
         data: dict[str, Any] = {
-            "name": name, "unit": unit,
+            "name": name,
+            "unit": unit,
             "vertical_axis": {"direction": list(map(float, v1)), "point": list(map(float, p1))},
             "horizontal_axis": {"direction": list(map(float, v2)), "point": list(map(float, p2))},
             "laser_axis": {"direction": list(map(float, vl)), "point": list(map(float, pl))},
@@ -246,13 +269,17 @@ class Instrument:
     # ------------------------------------------------------------------ output
     def to_dict(self) -> dict:
         """JSON-ready dict; floats keep round-trip precision."""
+
         def ax(a: Axis) -> dict:
-            return {"direction": [float(x) for x in a.direction],
-                    "point": [float(x) for x in a.point]}
-        out = {"name": self.name, "unit": self.unit,
-               "vertical_axis": ax(self.vertical),
-               "horizontal_axis": ax(self.horizontal),
-               "laser_axis": ax(self.laser)}
+            return {"direction": [float(x) for x in a.direction], "point": [float(x) for x in a.point]}
+
+        out = {
+            "name": self.name,
+            "unit": self.unit,
+            "vertical_axis": ax(self.vertical),
+            "horizontal_axis": ax(self.horizontal),
+            "laser_axis": ax(self.laser),
+        }
         if self.horizontal_limits != (-math.pi, math.pi):
             out["horizontal_limits"] = [float(x) for x in self.horizontal_limits]
         return out
@@ -276,20 +303,25 @@ class Instrument:
 
     def twists(self) -> np.ndarray:
         """Unit twists of the two rotation axes at home, ``[xi1, xi2]``, shape (2, 6) (eq. 2)."""
-        return np.stack([
-            np.concatenate([self.vertical.direction, self.vertical.moment()]),
-            np.concatenate([self.horizontal.direction, self.horizontal.moment()]),
-        ])
+        return np.stack(
+            [
+                np.concatenate([self.vertical.direction, self.vertical.moment()]),
+                np.concatenate([self.horizontal.direction, self.horizontal.moment()]),
+            ]
+        )
 
     def in_unit(self: _I, unit: str) -> _I:
         """The same instrument with points expressed in another unit (same class)."""
         if unit not in UNITS:
             raise InstrumentError(f"unknown unit {unit!r}", field="unit")
         f = self.metres_per_unit / UNITS[unit]
-        return replace(self, unit=unit,
-                       vertical=Axis(self.vertical.direction, self.vertical.point * f),
-                       horizontal=Axis(self.horizontal.direction, self.horizontal.point * f),
-                       laser=Axis(self.laser.direction, self.laser.point * f))
+        return replace(
+            self,
+            unit=unit,
+            vertical=Axis(self.vertical.direction, self.vertical.point * f),
+            horizontal=Axis(self.horizontal.direction, self.horizontal.point * f),
+            laser=Axis(self.laser.direction, self.laser.point * f),
+        )
 
     def moved(self: _I, shift: np.ndarray) -> _I:
         """The same instrument with every axis point moved by ``shift`` (3,) [instrument unit].
@@ -297,9 +329,12 @@ class Instrument:
         Directions, unit, name and limits are unchanged (same class).
         """
         d = np.asarray(shift, dtype=float)
-        return replace(self, vertical=Axis(self.vertical.direction, self.vertical.point + d),
-                       horizontal=Axis(self.horizontal.direction, self.horizontal.point + d),
-                       laser=Axis(self.laser.direction, self.laser.point + d))
+        return replace(
+            self,
+            vertical=Axis(self.vertical.direction, self.vertical.point + d),
+            horizontal=Axis(self.horizontal.direction, self.horizontal.point + d),
+            laser=Axis(self.laser.direction, self.laser.point + d),
+        )
 
     # ------------------------------------------------------------------ kinematics
     def forward(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

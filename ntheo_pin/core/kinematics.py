@@ -28,7 +28,7 @@ import numpy as np
 from ..errors import SolverError
 from .lie import dot, rotate_about_line, rotate_vector
 
-if TYPE_CHECKING:   # instrument.py imports this module
+if TYPE_CHECKING:  # instrument.py imports this module
     from .instrument import Instrument
 
 __all__ = [
@@ -65,8 +65,7 @@ def lines_params(theo: Instrument) -> dict[str, np.ndarray]:
     (many instruments at once: Monte Carlo, calibration).
     """
     out = {}
-    for (wk, pk), ax in zip((("w1", "p1"), ("w2", "p2"), ("wl", "pl")),
-                            (theo.vertical, theo.horizontal, theo.laser)):
+    for (wk, pk), ax in zip((("w1", "p1"), ("w2", "p2"), ("wl", "pl")), (theo.vertical, theo.horizontal, theo.laser)):
         out[wk] = np.array(ax.direction, dtype=float)
         out[pk] = np.array(ax.point, dtype=float)
     return out
@@ -91,8 +90,9 @@ def forward_params(params: dict, theta: np.ndarray) -> tuple[np.ndarray, np.ndar
     return P, V
 
 
-def residual_jacobian(params: dict, theta: np.ndarray,
-                      targets: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def residual_jacobian(
+    params: dict, theta: np.ndarray, targets: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Residual ``r = (T - P) x V`` (eq. 12) and the two columns of J (eq. 22), batched.
 
     Per column with the spatial twist ``(w, v)`` of eq. 17 (``[w1; p1 x w1]`` and

@@ -96,8 +96,7 @@ def rotate_vector(w: ArrayLike, theta: ArrayLike, x: ArrayLike) -> np.ndarray:
     return x * c + np.cross(w, x) * s + w * (dot(w, x)[..., None] * (1.0 - c))
 
 
-def rotate_about_line(w: ArrayLike, p: ArrayLike, theta: ArrayLike,
-                      x: ArrayLike) -> np.ndarray:
+def rotate_about_line(w: ArrayLike, p: ArrayLike, theta: ArrayLike, x: ArrayLike) -> np.ndarray:
     """Rotate points about the line through ``p`` along unit ``w``: ``R (x - p) + p`` (eqs. 6-8).
 
     Shapes as in :func:`rotate_vector`; ``p`` is ``(3,)`` or ``(..., 3)``.
@@ -158,8 +157,9 @@ def adjoint(g: np.ndarray) -> np.ndarray:
     return out
 
 
-def adjoint_about_line(w: np.ndarray, p: np.ndarray, theta: np.ndarray, om: np.ndarray,
-                       v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def adjoint_about_line(
+    w: np.ndarray, p: np.ndarray, theta: np.ndarray, om: np.ndarray, v: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Adjoint (eq. 18) of the rotation about the line (w, p) by theta, applied to twists ``[om; v]``.
 
     ``Ad(g) [om; v] = [R om; R v + b x R om]`` with ``b = (I - R) p``

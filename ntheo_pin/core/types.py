@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Literal
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike as ArrayLike
 else:
-    ArrayLike = object   # at run time only a name: annotations are strings (PEP 563)
+    ArrayLike = object  # at run time only a name: annotations are strings (PEP 563)
 
 __all__ = ["ArrayLike", "Face", "FaceOrAll", "FaceRule", "Method", "Backend", "TrackFace"]
 

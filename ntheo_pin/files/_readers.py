@@ -33,8 +33,17 @@ import numpy as np
 
 from ..errors import InputFileError
 
-__all__ = ["iter_csv", "iter_npy", "npy_header", "csv_header", "parse_npy_header", "NUMBER", "BLOCK",
-           "FIELD_LIMIT", "MAX_LINE"]
+__all__ = [
+    "iter_csv",
+    "iter_npy",
+    "npy_header",
+    "csv_header",
+    "parse_npy_header",
+    "NUMBER",
+    "BLOCK",
+    "FIELD_LIMIT",
+    "MAX_LINE",
+]
 
 #: Bytes per CSV block (one block is parsed at a time).
 BLOCK = 8 << 20
@@ -46,8 +55,9 @@ MAX_LINE = 4 << 20
 #: rows it is quicker than importing pyarrow (the same values either way).
 SMALL_BLOCK = 16 << 10
 #: A number field: ASCII digits only (``re.ASCII``: no Arabic-Indic, fullwidth or Devanagari digits).
-NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?|[+-]?(?:nan|inf|infinity)",
-                    re.IGNORECASE | re.ASCII)
+NUMBER = re.compile(
+    r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?|[+-]?(?:nan|inf|infinity)", re.IGNORECASE | re.ASCII
+)
 _BLANK = " \t"
 
 
@@ -56,8 +66,9 @@ def _decode(raw: bytes, path: str, line0: int) -> str:
         return raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         col = exc.start - raw.rfind(b"\n", 0, exc.start)
-        raise InputFileError(f"not UTF-8 text (byte {col} of the line)", file=path,
-                             line=line0 + raw.count(b"\n", 0, exc.start)) from None
+        raise InputFileError(
+            f"not UTF-8 text (byte {col} of the line)", file=path, line=line0 + raw.count(b"\n", 0, exc.start)
+        ) from None
 
 
 def _lines(text: str, path: str, line0: int) -> list[str]:
@@ -70,8 +81,12 @@ def _lines(text: str, path: str, line0: int) -> list[str]:
             if ln.endswith("\r") and "\r" not in ln[:-1]:
                 lines[i] = ln[:-1]
             else:
-                raise InputFileError("carriage return (CR) inside a line: CR-only line ends (old Mac) "
-                                     "or a stray CR; use LF or CRLF line ends", file=path, line=line0 + i)
+                raise InputFileError(
+                    "carriage return (CR) inside a line: CR-only line ends (old Mac) "
+                    "or a stray CR; use LF or CRLF line ends",
+                    file=path,
+                    line=line0 + i,
+                )
     return lines
 
 
@@ -82,13 +97,11 @@ class _Layout:
         seen: set[str] = set()
         for c in header:
             if c and c in seen:
-                raise InputFileError(f"duplicate column name {c!r} in the header", file=path, line=line,
-                                     column=c)
+                raise InputFileError(f"duplicate column name {c!r} in the header", file=path, line=line, column=c)
             seen.add(c)
         for c in columns:
             if c not in header:
-                raise InputFileError(f"missing column; the header has {header}", file=path, line=line,
-                                     column=c)
+                raise InputFileError(f"missing column; the header has {header}", file=path, line=line, column=c)
         self.header, self.line, self.columns, self.path = header, line, list(columns), path
         self.index = [header.index(c) for c in columns]
 
@@ -103,13 +116,21 @@ def _row_values(row: list[str], lay: _Layout, line: int, finite: bool) -> list[f
     nh = len(lay.header)
     if len(row) > nh:
         trailing = " (a trailing comma?)" if row[-1].strip(_BLANK) == "" else ""
-        raise InputFileError(f"row has {len(row)} fields, the header {nh}{trailing}: extra field "
-                             f"(column {nh + 1}) after the last column", file=lay.path, line=line,
-                             column=lay.header[-1])
+        raise InputFileError(
+            f"row has {len(row)} fields, the header {nh}{trailing}: extra field "
+            f"(column {nh + 1}) after the last column",
+            file=lay.path,
+            line=line,
+            column=lay.header[-1],
+        )
     if len(row) < nh:
         short = [c for c, j in zip(lay.columns, lay.index) if j >= len(row)]
-        raise InputFileError(f"row has {len(row)} fields, the header {nh}", file=lay.path, line=line,
-                             column=short[0] if short else lay.column_of(len(row)))
+        raise InputFileError(
+            f"row has {len(row)} fields, the header {nh}",
+            file=lay.path,
+            line=line,
+            column=short[0] if short else lay.column_of(len(row)),
+        )
     out = []
     for c, j in zip(lay.columns, lay.index):
         cell = row[j].strip(_BLANK)
@@ -130,8 +151,7 @@ def _csv_error(exc: csv.Error, lines: list[str], i: int, lay: _Layout | None, pa
         fields = lines[i].split(",") if i < len(lines) else []
         j = next((j for j, f in enumerate(fields) if len(f) > FIELD_LIMIT), None)
         col = lay.column_of(j) if (lay is not None and j is not None) else None
-        return InputFileError(f"a field is longer than {FIELD_LIMIT} characters", file=path, line=line,
-                              column=col)
+        return InputFileError(f"a field is longer than {FIELD_LIMIT} characters", file=path, line=line, column=col)
     return InputFileError(f"cannot parse the line: {msg}", file=path, line=line)
 
 
@@ -145,8 +165,7 @@ def _exact_rows(lines: list[str], lay: _Layout, line0: int, finite: bool) -> np.
         except StopIteration:
             break
         except csv.Error as exc:
-            raise _csv_error(exc, lines, reader.line_num - 1, lay, lay.path, line0 + reader.line_num - 1) \
-                from None
+            raise _csv_error(exc, lines, reader.line_num - 1, lay, lay.path, line0 + reader.line_num - 1) from None
         vals = _row_values(row, lay, line0 + reader.line_num - 1, finite)
         if vals is not None:
             out.append(vals)
@@ -160,13 +179,14 @@ def _fast_block(block: bytes, lay: _Layout) -> np.ndarray | None:
     """
     if len(block) <= SMALL_BLOCK or not block.isascii() or b'"' in block:
         return None
-    if b"\r" in block and block.count(b"\r") != block.count(b"\r\n"):   # (a search, not a count, without CR)
+    if b"\r" in block and block.count(b"\r") != block.count(b"\r\n"):  # (a search, not a count, without CR)
         return None
     ends = np.flatnonzero(np.frombuffer(block, np.uint8) == 10)
     if ends.size == 0 or int(ends[0]) > FIELD_LIMIT or (ends.size > 1 and int(np.diff(ends).max()) > FIELD_LIMIT):
         return None
     import pyarrow as pa
     import pyarrow.csv as pacsv
+
     names = [f"c{i}" for i in range(len(lay.header))]
     want = [names[j] for j in lay.index]
     try:
@@ -174,8 +194,13 @@ def _fast_block(block: bytes, lay: _Layout) -> np.ndarray | None:
             io.BytesIO(block),
             read_options=pacsv.ReadOptions(column_names=names, use_threads=False, block_size=len(block) + 1),
             parse_options=pacsv.ParseOptions(newlines_in_values=False, quote_char=False),
-            convert_options=pacsv.ConvertOptions(include_columns=want, column_types={w: pa.float64() for w in want},
-                                                 null_values=[], strings_can_be_null=False))
+            convert_options=pacsv.ConvertOptions(
+                include_columns=want,
+                column_types={w: pa.float64() for w in want},
+                null_values=[],
+                strings_can_be_null=False,
+            ),
+        )
     except (pa.ArrowInvalid, pa.ArrowTypeError, pa.ArrowNotImplementedError):
         return None
     a = np.empty((table.num_rows, len(want)))
@@ -189,7 +214,7 @@ def _fast_block(block: bytes, lay: _Layout) -> np.ndarray | None:
 
 def _open(path: str):
     if path == "-":
-        if sys.stdin is None:       # started with the standard input closed (<&-)
+        if sys.stdin is None:  # started with the standard input closed (<&-)
             raise InputFileError("the standard input is closed: nothing to read", file=path)
         return sys.stdin.buffer
     try:
@@ -265,8 +290,7 @@ def iter_csv(path: str, columns: Sequence[str], finite: bool = True) -> Iterator
         while True:
             while not eof and (len(buf) < BLOCK or buf.rfind(b"\n") < 0):
                 if len(buf) > MAX_LINE and buf.rfind(b"\n") < 0:
-                    raise InputFileError(f"line longer than {MAX_LINE} bytes (no line end)", file=path,
-                                         line=line)
+                    raise InputFileError(f"line longer than {MAX_LINE} bytes (no line end)", file=path, line=line)
                 more = _read(fh, BLOCK, path)
                 eof = not more
                 buf += more
@@ -280,8 +304,11 @@ def iter_csv(path: str, columns: Sequence[str], finite: bool = True) -> Iterator
                     yield first, a
                 break
             fast = _fast_block(block, lay)
-            a = fast if fast is not None else _exact_rows(
-                _lines(_decode(block, path, line), path, line), lay, line, finite)
+            a = (
+                fast
+                if fast is not None
+                else _exact_rows(_lines(_decode(block, path, line), path, line), lay, line, finite)
+            )
             if a.shape[0]:
                 nrows += a.shape[0]
                 yield line, a
@@ -293,8 +320,9 @@ def iter_csv(path: str, columns: Sequence[str], finite: bool = True) -> Iterator
             fh.close()
 
 
-def _iter_quoted(head: bytes, fh, lay: _Layout, line: int, finite: bool,
-                 rows: int = 65536) -> Iterator[tuple[int, np.ndarray]]:
+def _iter_quoted(
+    head: bytes, fh, lay: _Layout, line: int, finite: bool, rows: int = 65536
+) -> Iterator[tuple[int, np.ndarray]]:
     """The exact scan of ``head`` then the rest of ``fh``, streamed; lines bounded by :data:`MAX_LINE`."""
     text = io.TextIOWrapper(io.BufferedReader(_Joined(head, fh)), encoding="utf-8", newline="")
     state = {"line": line}
@@ -323,8 +351,7 @@ def _iter_quoted(head: bytes, fh, lay: _Layout, line: int, finite: bool,
         except StopIteration:
             break
         except csv.Error as exc:
-            raise InputFileError(f"cannot parse the line: {exc}"[:200], file=lay.path, line=state["line"] - 1) \
-                from None
+            raise InputFileError(f"cannot parse the line: {exc}"[:200], file=lay.path, line=state["line"] - 1) from None
         vals = _row_values(row, lay, line + reader.line_num - 1, finite)
         if vals is not None:
             out.append(vals)
@@ -365,8 +392,7 @@ def parse_npy_header(fh, max_header_size: int) -> tuple[tuple, bool, np.dtype]:
     """
     try:
         version = np.lib.format.read_magic(fh)
-        reader = {(1, 0): np.lib.format.read_array_header_1_0,
-                  (2, 0): np.lib.format.read_array_header_2_0}.get(version)
+        reader = {(1, 0): np.lib.format.read_array_header_1_0, (2, 0): np.lib.format.read_array_header_2_0}.get(version)
         if reader is None:
             raise ValueError(f"unsupported .npy version {version}")
         return reader(fh, max_header_size=max_header_size)
@@ -395,23 +421,29 @@ def npy_header(path: str):
             raise InputFileError(f"cannot read .npy file: not a valid .npy header ({exc})", file=path) from None
         offset = fh.tell()
     if dtype.hasobject:
-        raise InputFileError("not a .npy file of numbers (object arrays and other formats are refused)",
-                             file=path)
+        raise InputFileError("not a .npy file of numbers (object arrays and other formats are refused)", file=path)
     count = 1
     for d in shape:
         if int(d) < 0:
-            raise InputFileError(f"cannot read .npy file: the header's shape {shape} has a "
-                                 "negative dimension", file=path)
+            raise InputFileError(
+                f"cannot read .npy file: the header's shape {shape} has a negative dimension", file=path
+            )
         count *= int(d)
     if count * dtype.itemsize > size - offset:
-        raise InputFileError(f"the header says shape {shape} ({count * dtype.itemsize} bytes of data), the "
-                             f"file holds {size - offset}", file=path)
+        raise InputFileError(
+            f"the header says shape {shape} ({count * dtype.itemsize} bytes of data), the file holds {size - offset}",
+            file=path,
+        )
     return tuple(int(d) for d in shape), bool(fortran), dtype, offset
 
 
 # complex by design: one check per header field and failure, each with its located message
-def iter_npy(path: str, columns: Sequence[str], chunk_rows: int,  # noqa: C901
-             finite: bool = True) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
+def iter_npy(  # noqa: C901
+    path: str,
+    columns: Sequence[str],
+    chunk_rows: int,
+    finite: bool = True,
+) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
     # long: plain and structured arrays, C and Fortran order, each checked and read slice by slice
     """Yield ``(first row, {column: (n,) float})`` slices of a ``.npy`` file (layouts in :mod:`.tables`).
 
@@ -434,7 +466,9 @@ def iter_npy(path: str, columns: Sequence[str], chunk_rows: int,  # noqa: C901
         if len(shape) != 2 or shape[1] != len(columns):
             raise InputFileError(
                 f"expected a float array of shape (N, {len(columns)}) with columns {list(columns)}, got shape "
-                f"{shape} (use a structured array with named fields to carry extra columns)", file=path)
+                f"{shape} (use a structured array with named fields to carry extra columns)",
+                file=path,
+            )
     n = shape[0] if shape else 0
     if n == 0:
         raise InputFileError("the file holds no rows", file=path)
@@ -448,8 +482,11 @@ def iter_npy(path: str, columns: Sequence[str], chunk_rows: int,  # noqa: C901
                 a = np.fromfile(fh, dtype=dtype, count=m * width)
                 if a.size != m * width:
                     raise InputFileError("the file is shorter than its header says", file=path)
-                out = ({c: a[c].astype(float) for c in columns} if dtype.names else
-                       {c: a[i::width].astype(float) for i, c in enumerate(columns)})
+                out = (
+                    {c: a[c].astype(float) for c in columns}
+                    if dtype.names
+                    else {c: a[i::width].astype(float) for i, c in enumerate(columns)}
+                )
             else:
                 for i, c in enumerate(columns):
                     fh.seek(offset + (i * n + start) * dtype.itemsize)

@@ -175,7 +175,7 @@ def _writer_gone(pid: int, start: int) -> bool:
     except ProcessLookupError:
         return True
     except OSError:
-        pass                    # it exists (another user's): compare the start times
+        pass  # it exists (another user's): compare the start times
     now = _process_start(pid)
     return now is not None and start != 0 and now != start
 
@@ -200,10 +200,9 @@ def _create_temporary(folder: str, base: str) -> tuple[int, str]:
     _remove_abandoned(folder, base)
     for _ in range(100):
         tmp = os.path.join(folder, f".tmp-{os.getpid()}-{_START}-{secrets.token_hex(4)}-{base}")
-        _LIVE.add(tmp)              # first: a signal right after the creation finds it
+        _LIVE.add(tmp)  # first: a signal right after the creation finds it
         try:
-            fd = os.open(tmp, os.O_RDWR | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0),
-                         0o600)
+            fd = os.open(tmp, os.O_RDWR | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0), 0o600)
         except FileExistsError:
             _LIVE.discard(tmp)
             continue
@@ -220,7 +219,7 @@ def _wait_writable(fd: int) -> None:
         p = select.poll()
         p.register(fd, select.POLLOUT)
         p.poll()
-    else:                       # pragma: no cover - systems without poll
+    else:  # pragma: no cover - systems without poll
         select.select([], [fd], [fd])
 
 
@@ -290,7 +289,7 @@ class FdWriter(io.RawIOBase):
 
     def close(self) -> None:
         """Mark the writer closed; the descriptor stays open (it is the process's)."""
-        super().close()         # the descriptor stays open
+        super().close()  # the descriptor stays open
 
 
 def same_file(a: os.stat_result, b: os.stat_result) -> bool:
@@ -339,13 +338,14 @@ class Output:
             try:
                 fd, tmp = _create_temporary(folder, os.path.basename(self.real))
             except OSError as exc:
-                raise _refuse(f"cannot create a temporary file in {folder!r}: "
-                              f"{exc.strerror or exc}", self.path) from exc
+                raise _refuse(
+                    f"cannot create a temporary file in {folder!r}: {exc.strerror or exc}", self.path
+                ) from exc
             self._tmp = tmp
             return os.fdopen(fd, "w+b")
         folder = tempfile.gettempdir()
         try:
-            return tempfile.TemporaryFile(dir=folder)   # anonymous: nothing to clean up
+            return tempfile.TemporaryFile(dir=folder)  # anonymous: nothing to clean up
         except OSError as exc:
             raise self.spool_error(exc) from exc
 
@@ -353,8 +353,11 @@ class Output:
         """The error for a failed write of this output's temporary (names the folder)."""
         if self.kind == "file":
             return _refuse(exc.strerror or str(exc), self.path)
-        return _refuse(f"cannot spool the output in the temporary folder "
-                       f"{tempfile.gettempdir()!r} (TMPDIR): {exc.strerror or exc}", self.path)
+        return _refuse(
+            f"cannot spool the output in the temporary folder "
+            f"{tempfile.gettempdir()!r} (TMPDIR): {exc.strerror or exc}",
+            self.path,
+        )
 
     def write(self, data: bytes | memoryview) -> None:
         """Append bytes to the temporary file (write errors are our own error)."""
@@ -364,7 +367,7 @@ class Output:
             raise self.spool_error(exc) from exc
         if self.kind == "file":
             self._unsynced += len(data)
-            if self._unsynced >= SYNC_BYTES:   # the disk writes while we work on
+            if self._unsynced >= SYNC_BYTES:  # the disk writes while we work on
                 self._unsynced = 0
                 if self._syncer is None:
                     self._syncer = _Syncer()
@@ -376,7 +379,7 @@ class Output:
 
     # ------------------------------------------------------------------ committing
     def _flush(self) -> None:
-        fh = self.file          # an output never written is committed empty
+        fh = self.file  # an output never written is committed empty
         try:
             self._stop_syncer()
             fh.flush()
@@ -398,7 +401,7 @@ class Output:
             if self.kind == "stdout":
                 sys.stdout.flush()
                 binary = getattr(sys.stdout, "buffer", None)
-                if binary is None:      # a text-only stand-in (a test's StringIO)
+                if binary is None:  # a text-only stand-in (a test's StringIO)
                     sys.stdout.write(fh.read().decode("utf-8", "surrogateescape"))
                 else:
                     binary.flush()
@@ -425,11 +428,11 @@ class Output:
             st = None
         mode = 0o666 & ~umask if st is None else st.st_mode & 0o7777
         if st is not None and (st.st_uid, st.st_gid) != (os.geteuid(), os.getegid()):
-            try:                    # root keeps the owner; anyone may keep a group of theirs
+            try:  # root keeps the owner; anyone may keep a group of theirs
                 os.chown(self._tmp, st.st_uid, st.st_gid)
             except OSError:
                 pass
-        os.chmod(self._tmp, mode)   # created 0600; keep the usual (or the old) mode
+        os.chmod(self._tmp, mode)  # created 0600; keep the usual (or the old) mode
         os.replace(self._tmp, self.real)
         _LIVE.discard(self._tmp)
         self._tmp = None
@@ -438,7 +441,7 @@ class Output:
     def discard(self) -> None:
         """Close and remove the temporary file; the destination is not touched."""
         try:
-            self._stop_syncer()         # before the file is closed
+            self._stop_syncer()  # before the file is closed
         except OSError:
             pass
         if self._fh is not None and not self._fh.closed:
@@ -466,17 +469,19 @@ class _Syncer:
 
     def __init__(self) -> None:
         import threading
+
         self._pending: threading.Thread | None = None
         self._error: OSError | None = None
 
     def sync(self, fh: IO[bytes]) -> None:
         import threading
+
         if self._pending is not None and self._pending.is_alive():
             return
         try:
             fh.flush()
         except OSError:
-            return                      # the caller's next write or the final flush reports it
+            return  # the caller's next write or the final flush reports it
         self._pending = threading.Thread(target=self._run, args=(fh.fileno(),), daemon=True)
         self._pending.start()
 
@@ -499,7 +504,7 @@ def _copy(src: IO[bytes], dest) -> None:
     try:
         fd: int | None = dest.fileno()
     except (AttributeError, OSError, ValueError):
-        fd = None                   # a test's in-memory stand-in
+        fd = None  # a test's in-memory stand-in
     while True:
         block = src.read(1 << 22)
         if not block:
@@ -539,8 +544,11 @@ def _classify(shown: str, what: str) -> tuple[str, str, tuple[int, int] | None]:
         if not os.access(real, os.W_OK):
             raise _refuse("the output file is not writable", shown)
         if not os.access(os.path.dirname(real), os.W_OK):
-            raise _refuse(f"the output folder {os.path.dirname(real)!r} is not writable "
-                          "(the file is replaced, not rewritten in place)", shown)
+            raise _refuse(
+                f"the output folder {os.path.dirname(real)!r} is not writable "
+                "(the file is replaced, not rewritten in place)",
+                shown,
+            )
         return "file", real, ident
     if stat.S_ISCHR(mode) or stat.S_ISFIFO(mode) or stat.S_ISSOCK(mode):
         if not os.access(shown, os.W_OK):
@@ -578,8 +586,9 @@ class Outputs:
         """True when some output goes to the standard output (summaries go to stderr then)."""
         return any(o.kind == "stdout" for o in self.items)
 
-    def add(self, path: str | os.PathLike | None, what: str = "-o", *,
-            suffix: str | None = None, binary: bool = False) -> Output | None:
+    def add(
+        self, path: str | os.PathLike | None, what: str = "-o", *, suffix: str | None = None, binary: bool = False
+    ) -> Output | None:
         """Declare and check one output; ``None`` (output not wanted) returns None.
 
         Args:
@@ -593,21 +602,21 @@ class Outputs:
             return None
         shown = os.fspath(path)
         kind, real, ident = _classify(shown, what)
-        if kind == "file" and suffix and not real.lower().endswith(suffix) \
-                and not shown.lower().endswith(suffix):
-            raise InputFileError(f"{what} {shown!r} must end in {suffix} (or be '-' for the "
-                                 "standard output)", file=shown)
+        if kind == "file" and suffix and not real.lower().endswith(suffix) and not shown.lower().endswith(suffix):
+            raise InputFileError(
+                f"{what} {shown!r} must end in {suffix} (or be '-' for the standard output)", file=shown
+            )
         if kind == "stdout" and binary and _stdout_is_a_tty():
-            raise InputFileError(f"{what}: binary output on a terminal; redirect it or "
-                                 "name a file", file=shown)
+            raise InputFileError(f"{what}: binary output on a terminal; redirect it or name a file", file=shown)
         keys: list[object] = [("real", real)] if kind != "stdout" else ["stdout"]
         if ident is not None:
             keys.append(ident)
         for key in keys:
             if key in self._idents:
-                raise InputFileError(f"{what} and {self._idents[key]} name the same "
-                                     f"{'standard output' if key == 'stdout' else 'file'}",
-                                     file=shown)
+                raise InputFileError(
+                    f"{what} and {self._idents[key]} name the same {'standard output' if key == 'stdout' else 'file'}",
+                    file=shown,
+                )
         for key in keys:
             self._idents[key] = what
         out = Output(shown, kind, real, what)
@@ -641,8 +650,7 @@ class Outputs:
                     o._rename()
                 except OSError as exc:
                     done = [p.path for p in files if p.committed]
-                    raise _refuse(f"{exc.strerror or exc} (already replaced: "
-                                  f"{done or 'none'})", o.path) from exc
+                    raise _refuse(f"{exc.strerror or exc} (already replaced: {done or 'none'})", o.path) from exc
         finally:
             _unblock_signals(blocked)
             _release_held()

@@ -22,8 +22,16 @@ from contextvars import ContextVar
 
 from ..errors import NTheoError
 
-__all__ = ["DEFAULT_MAX_INPUT_BYTES", "MAX_INPUT_BYTES_ENV", "max_input_bytes", "input_limit",
-           "parse_size", "read_input_bytes", "read_package_text", "package_data"]
+__all__ = [
+    "DEFAULT_MAX_INPUT_BYTES",
+    "MAX_INPUT_BYTES_ENV",
+    "max_input_bytes",
+    "input_limit",
+    "parse_size",
+    "read_input_bytes",
+    "read_package_text",
+    "package_data",
+]
 
 #: Largest JSON or URDF input read by default [bytes] (16 MiB).
 DEFAULT_MAX_INPUT_BYTES = 16 << 20
@@ -90,8 +98,10 @@ def max_input_bytes() -> int:
     try:
         return parse_size(text)
     except ValueError as exc:
-        raise NTheoError(f"environment variable {MAX_INPUT_BYTES_ENV}: {exc}; unset it for the "
-                         f"default ({DEFAULT_MAX_INPUT_BYTES >> 20}M)") from None
+        raise NTheoError(
+            f"environment variable {MAX_INPUT_BYTES_ENV}: {exc}; unset it for the "
+            f"default ({DEFAULT_MAX_INPUT_BYTES >> 20}M)"
+        ) from None
 
 
 def _kind(mode: int) -> str:
@@ -106,8 +116,9 @@ def _kind(mode: int) -> str:
     return "not a regular file"
 
 
-def read_input_bytes(path: str | os.PathLike, error: Callable[..., Exception], what: str,
-                     limit: int | None = None) -> bytes:
+def read_input_bytes(
+    path: str | os.PathLike, error: Callable[..., Exception], what: str, limit: int | None = None
+) -> bytes:
     """The bytes of a small input file, refusing what is not a file or is too large.
 
     A regular file (links followed) or a FIFO is read; a regular file larger
@@ -137,13 +148,15 @@ def read_input_bytes(path: str | os.PathLike, error: Callable[..., Exception], w
         raise fail(exc.strerror or str(exc)) from None
     if not (stat.S_ISREG(st.st_mode) or stat.S_ISFIFO(st.st_mode)):
         raise fail(_kind(st.st_mode))
-    too_big = (f"larger than the limit of {limit} bytes for {what} files (raise it with "
-               f"{MAX_INPUT_BYTES_ENV}=BYTES or ntheo --max-input-size BYTES)")
+    too_big = (
+        f"larger than the limit of {limit} bytes for {what} files (raise it with "
+        f"{MAX_INPUT_BYTES_ENV}=BYTES or ntheo --max-input-size BYTES)"
+    )
     if stat.S_ISREG(st.st_mode) and st.st_size > limit:
         raise fail(f"too large: {st.st_size} bytes, {too_big}")
     try:
         with open(shown, "rb") as fh:
-            mode = os.fstat(fh.fileno()).st_mode   # what was opened, not what was looked at
+            mode = os.fstat(fh.fileno()).st_mode  # what was opened, not what was looked at
             if not (stat.S_ISREG(mode) or stat.S_ISFIFO(mode)):
                 raise fail(_kind(mode))
             data = fh.read(limit + 1)

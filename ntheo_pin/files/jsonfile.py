@@ -41,8 +41,9 @@ def _too_deep(text: str) -> int | None:
     return None
 
 
-def read_json(path: str | os.PathLike, error: Callable[..., Exception],
-              what: str, *, limit: int | None = None) -> tuple[Any, str]:
+def read_json(
+    path: str | os.PathLike, error: Callable[..., Exception], what: str, *, limit: int | None = None
+) -> tuple[Any, str]:
     """Read and parse a UTF-8 JSON file, returning ``(data, text)``, in bounded memory.
 
     The text is returned too, so that validation errors can name a line
@@ -74,17 +75,21 @@ def read_json(path: str | os.PathLike, error: Callable[..., Exception],
         raise error(f"not UTF-8 text (byte {exc.start})", file=path, line=line) from None
     deep = _too_deep(text)
     if deep is not None:
-        raise error(f"invalid JSON: nested deeper than {MAX_JSON_DEPTH} levels", file=path,
-                    line=text.count("\n", 0, deep) + 1)
+        raise error(
+            f"invalid JSON: nested deeper than {MAX_JSON_DEPTH} levels", file=path, line=text.count("\n", 0, deep) + 1
+        )
     try:
         data = json.loads(text, object_pairs_hook=_no_duplicates, parse_int=_parse_int)
     except json.JSONDecodeError as exc:
         raise error(f"invalid JSON: {exc.msg}", file=path, line=exc.lineno) from None
     except _DuplicateKey as exc:
         key = exc.args[0]
-        raise error(f"duplicate key {key!r} (JSON would silently keep the last one)",
-                    file=path, line=_line_of_duplicate(text, key)) from None
-    except (ValueError, RecursionError, OverflowError) as exc:   # a net: never a traceback
+        raise error(
+            f"duplicate key {key!r} (JSON would silently keep the last one)",
+            file=path,
+            line=_line_of_duplicate(text, key),
+        ) from None
+    except (ValueError, RecursionError, OverflowError) as exc:  # a net: never a traceback
         raise error(f"invalid JSON: {type(exc).__name__}", file=path, line=1) from None
     return data, text
 
@@ -114,11 +119,12 @@ def read_data_json(name: str) -> tuple[Any, str, str]:
     ``file`` is the path of the resource, for error messages.
     """
     beside = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "data", name)
-    if os.path.isfile(beside):    # an installed package: a plain file (no importlib.resources to load)
+    if os.path.isfile(beside):  # an installed package: a plain file (no importlib.resources to load)
         with open(beside, encoding="utf-8") as fh:
             text = fh.read()
         return json.loads(text), text, beside
     from importlib import resources
+
     ref = resources.files("ntheo_pin") / "data" / name
     text = ref.read_text(encoding="utf-8")
     return json.loads(text), text, str(ref)

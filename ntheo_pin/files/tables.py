@@ -30,9 +30,17 @@ from .atomic import Output, Outputs, is_npy
 if TYPE_CHECKING:  # pyarrow is imported where a table is written (start-up time)
     import pyarrow as pa
 
-__all__ = ["read_table", "iter_table", "table_layout", "read_npy_vector", "TableWriter", "format_floats",
-           "parse_npy_header", "CHUNK_ROWS",
-           "MAX_TABLE_ROWS"]
+__all__ = [
+    "read_table",
+    "iter_table",
+    "table_layout",
+    "read_npy_vector",
+    "TableWriter",
+    "format_floats",
+    "parse_npy_header",
+    "CHUNK_ROWS",
+    "MAX_TABLE_ROWS",
+]
 
 
 #: Rows per chunk of :func:`iter_table` on ``.npy`` input (CSV comes in blocks of about 8 MiB).
@@ -45,8 +53,9 @@ MAX_TABLE_ROWS = 50_000_000
 SMALL_CSV_ROWS = 2048
 
 
-def iter_table(path: str | os.PathLike, columns: Sequence[str], *, chunk_rows: int = CHUNK_ROWS,
-               finite: bool = True) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
+def iter_table(
+    path: str | os.PathLike, columns: Sequence[str], *, chunk_rows: int = CHUNK_ROWS, finite: bool = True
+) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
     """Read named float columns from a CSV (with header) or ``.npy`` file in chunks, in bounded memory.
 
     Yields ``(first, cols)``: ``first`` the 0-based data row of the chunk's
@@ -107,6 +116,7 @@ def read_npy_vector(path: str | os.PathLike, what: str, *, limit: int | None = N
     import io
 
     from .inputs import read_input_bytes
+
     path = os.fspath(path)
     data = read_input_bytes(path, InputFileError, what, limit)
     fh = io.BytesIO(data)
@@ -115,19 +125,21 @@ def read_npy_vector(path: str | os.PathLike, what: str, *, limit: int | None = N
     except ValueError as exc:
         raise InputFileError(f"{what}: cannot read the .npy file: {exc}", file=path) from None
     if len(shape) != 1 or dtype.kind not in "iuf" or dtype.hasobject or not shape[0] > 0:
-        raise InputFileError(f"{what} .npy must hold a 1-D real array (a configuration), "
-                             f"got shape {shape}, dtype {dtype}", file=path)
+        raise InputFileError(
+            f"{what} .npy must hold a 1-D real array (a configuration), got shape {shape}, dtype {dtype}", file=path
+        )
     if shape[0] * dtype.itemsize > len(data) - fh.tell():
-        raise InputFileError(f"{what} .npy: the header says shape {shape}, the file holds "
-                             f"{len(data) - fh.tell()} bytes of data", file=path)
+        raise InputFileError(
+            f"{what} .npy: the header says shape {shape}, the file holds {len(data) - fh.tell()} bytes of data",
+            file=path,
+        )
     out = np.frombuffer(data, dtype=dtype, count=shape[0], offset=fh.tell()).astype(float)
     if not np.isfinite(out).all():
         raise InputFileError(f"{what} .npy holds NaN or infinity", file=path)
     return out
 
 
-def read_table(path: str | os.PathLike, columns: Sequence[str], *,
-               finite: bool = True) -> dict[str, np.ndarray]:
+def read_table(path: str | os.PathLike, columns: Sequence[str], *, finite: bool = True) -> dict[str, np.ndarray]:
     """Read named float columns from a CSV (with header) or ``.npy`` file, all at once.
 
     Args:
@@ -146,15 +158,17 @@ def read_table(path: str | os.PathLike, columns: Sequence[str], *,
     if is_npy(path):
         shape = npy_header(path)[0]
         if shape and shape[0] > MAX_TABLE_ROWS:
-            raise InputFileError(f"the file holds {shape[0]} rows; this command reads at most "
-                                 f"{MAX_TABLE_ROWS} rows at once", file=path)
+            raise InputFileError(
+                f"the file holds {shape[0]} rows; this command reads at most {MAX_TABLE_ROWS} rows at once", file=path
+            )
     parts: dict[str, list[np.ndarray]] = {c: [] for c in columns}
     rows = 0
     for _, cols in iter_table(path, columns, finite=finite):
         rows += len(cols[columns[0]]) if columns else 0
         if rows > MAX_TABLE_ROWS:
-            raise InputFileError(f"more than {MAX_TABLE_ROWS} rows; this command reads at most "
-                                 f"{MAX_TABLE_ROWS} rows at once", file=path)
+            raise InputFileError(
+                f"more than {MAX_TABLE_ROWS} rows; this command reads at most {MAX_TABLE_ROWS} rows at once", file=path
+            )
         for c in columns:
             parts[c].append(cols[c])
     return {c: (v[0] if len(v) == 1 else np.concatenate(v)) for c, v in parts.items()}
@@ -172,6 +186,7 @@ def format_floats(a: np.ndarray) -> pa.StringArray:
     """
     import pyarrow as pa
     import pyarrow.compute as pc
+
     a = np.ascontiguousarray(a, dtype=np.float64)
     with np.errstate(invalid="ignore"):  # signalling NaNs
         zeros = a.size and not a.any() and not np.signbit(a).any()
@@ -195,12 +210,13 @@ def format_floats(a: np.ndarray) -> pa.StringArray:
 def _text_column(a: np.ndarray):
     """A 1-D unicode array as a pyarrow string array; a column of few texts (statuses) by codes."""
     import pyarrow as pa
+
     codes = np.empty(a.size, np.int32)
     names: list[str] = []
     left = np.ones(a.size, bool)
     first = 0
     while a.size and left[first]:
-        if len(names) == 16:          # many texts: pyarrow converts them one by one
+        if len(names) == 16:  # many texts: pyarrow converts them one by one
             return pa.array(a, pa.string())
         same = a == a[first]
         codes[same] = len(names)
@@ -214,10 +230,11 @@ def _fix_where(s, mask: np.ndarray, fix):
     """String array ``s`` with ``fix`` (a pyarrow string function) applied where ``mask`` is true."""
     import pyarrow as pa
     import pyarrow.compute as pc
+
     where = np.flatnonzero(mask)
     if not where.size:
         return s
-    if where.size * 4 > len(s):   # most of the column: on all of it
+    if where.size * 4 > len(s):  # most of the column: on all of it
         return pc.if_else(pa.array(mask), fix(s), s)
     return pc.replace_with_mask(s, pa.array(mask), fix(s.take(pa.array(where))))
 
@@ -252,7 +269,7 @@ class TableWriter:
         if isinstance(path, Output):
             out = path
         else:
-            self._group = Outputs()   # fail before any work, not after it
+            self._group = Outputs()  # fail before any work, not after it
             added = self._group.add("-" if path is None else path, "-o")
             assert added is not None
             out = added
@@ -285,14 +302,14 @@ class TableWriter:
         A chunk of at most :data:`SMALL_CSV_ROWS` rows is formatted in plain Python
         (:func:`_small_csv`: the same bytes).
         """
-        small = _small_csv([cols[c] for c in self.columns]) \
-            if len(cols[self.columns[0]]) <= SMALL_CSV_ROWS else None
+        small = _small_csv([cols[c] for c in self.columns]) if len(cols[self.columns[0]]) <= SMALL_CSV_ROWS else None
         if small is not None:
             if small:
                 self._spool.write(small)
             return
         import pyarrow as pa
         import pyarrow.csv as pacsv
+
         def text(a):
             if np.issubdtype(a.dtype, np.floating):
                 return format_floats(a)
@@ -305,6 +322,7 @@ class TableWriter:
         big = [c for c in self.columns if np.issubdtype(cols[c].dtype, np.floating)]
         if len(cols[self.columns[0]]) > 65536 and len(big) > 1:  # pyarrow's cast releases the GIL
             from concurrent.futures import ThreadPoolExecutor
+
             with ThreadPoolExecutor(min(len(big), os.cpu_count() or 1)) as pool:
                 done = dict(zip(big, pool.map(text, [cols[c] for c in big])))
         else:
@@ -313,8 +331,7 @@ class TableWriter:
         if arrays and len(arrays[0]):
             opts = pacsv.WriteOptions(include_header=False, quoting_style="none")
             buf = pa.BufferOutputStream()
-            pacsv.write_csv(pa.Table.from_arrays(arrays, names=[f"c{i}" for i in range(len(arrays))]),
-                            buf, opts)
+            pacsv.write_csv(pa.Table.from_arrays(arrays, names=[f"c{i}" for i in range(len(arrays))]), buf, opts)
             self._spool.write(memoryview(buf.getvalue()))
 
     def _write_npy(self, cols: dict[str, np.ndarray], n: int) -> None:
@@ -346,14 +363,13 @@ class TableWriter:
         if self._out.started:
             return
         if self._npy:
-            self._reserve = len(_npy_header(self._npy_dtype(), 10 ** 19))
+            self._reserve = len(_npy_header(self._npy_dtype(), 10**19))
             self._out.write(b" " * self._reserve)
         else:
             self._out.write((",".join(self.columns) + "\n").encode())
 
     def _npy_dtype(self) -> np.dtype:
-        return self._dtype if self._dtype is not None else np.dtype(
-            [(c, "<f8") for c in self.columns])
+        return self._dtype if self._dtype is not None else np.dtype([(c, "<f8") for c in self.columns])
 
     def close(self) -> None:
         """Complete the table and commit it (atomically), unless it belongs to a group."""
@@ -447,7 +463,8 @@ def _npy_header(dtype: np.dtype, rows: int, size: int = 0) -> bytes:
     descr = np.lib.format.dtype_to_descr(dtype)
     # numpy's own header layout, written as numpy.lib.format writes it
     body = ("{'descr': %r, 'fortran_order': False, 'shape': (%d,), }" % (descr, rows)).encode(  # noqa: UP031
-        "latin-1")
+        "latin-1"
+    )
     fixed = 10 + len(body) + 1
     pad = size - fixed if size else (-fixed) % 64
     if pad < 0 or fixed + pad - 10 > 0xFFFF:

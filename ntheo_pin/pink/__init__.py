@@ -16,8 +16,9 @@ from __future__ import annotations
 try:
     import pink as _pink  # noqa: F401  (the library; checked here for a clear message)
 except ImportError as exc:  # pragma: no cover - depends on the installation
-    raise ImportError("ntheo_pin.pink needs the pink library: pip install 'ntheo_pin[pink]' "
-                      f"(pin-pink and daqp) ({exc})") from exc
+    raise ImportError(
+        f"ntheo_pin.pink needs the pink library: pip install 'ntheo_pin[pink]' (pin-pink and daqp) ({exc})"
+    ) from exc
 
 from .gaze import GazeResult, GazeSolver
 from .look_at import LookAtTask

@@ -88,8 +88,7 @@ def _axis_vector(axis) -> np.ndarray:
     a = np.asarray(axis, dtype=float)
     n = float(np.linalg.norm(a)) if a.shape == (3,) else 0.0
     if not (a.shape == (3,) and math.isfinite(n) and n > 0):
-        raise SolverError(f"axis must be one of {list(BEAM_AXES)} or a non-zero finite 3-vector, "
-                          f"got {axis!r}")
+        raise SolverError(f"axis must be one of {list(BEAM_AXES)} or a non-zero finite 3-vector, got {axis!r}")
     return a / n
 
 
@@ -123,10 +122,16 @@ class LookAtTask(Task):
         target: ``(3,)`` target point [m] in the world frame, or None.
     """
 
-    def __init__(self, frame: str, axis: str | Sequence[float] | np.ndarray = "z",
-                 target: Sequence[float] | np.ndarray | None = None, *,
-                 cost: float | Sequence[float] = 1.0, gain: float = 1.0,
-                 lm_damping: float = 0.0) -> None:
+    def __init__(
+        self,
+        frame: str,
+        axis: str | Sequence[float] | np.ndarray = "z",
+        target: Sequence[float] | np.ndarray | None = None,
+        *,
+        cost: float | Sequence[float] = 1.0,
+        gain: float = 1.0,
+        lm_damping: float = 0.0,
+    ) -> None:
         """Args: frame: Frame of the robot description (link, joint or fixed-joint frame).
 
         axis: ``x``, ``y``, ``z``, ``-x``, ``-y``, ``-z`` or a 3-vector in the frame. target: World
@@ -141,15 +146,13 @@ class LookAtTask(Task):
             raise SolverError(f"frame must be a frame name, got {frame!r}")
         if isinstance(gain, bool) or not (isinstance(gain, (int, float)) and 0.0 <= gain <= 1.0):
             raise SolverError(f"gain must be a number in [0, 1], got {gain!r}")
-        if isinstance(lm_damping, bool) or not (isinstance(lm_damping, (int, float))
-                                                and 0.0 <= lm_damping < math.inf):
+        if isinstance(lm_damping, bool) or not (isinstance(lm_damping, (int, float)) and 0.0 <= lm_damping < math.inf):
             raise SolverError(f"lm_damping must be a finite number >= 0, got {lm_damping!r}")
         super().__init__(cost=_cost(cost), gain=float(gain), lm_damping=float(lm_damping))
         self.frame = frame
         self.axis = _axis_vector(axis)
         self.basis = across_basis(self.axis)
-        self._rows = (tuple(self.basis[0].tolist()), tuple(self.basis[1].tolist()),
-                      tuple(self.axis.tolist()))
+        self._rows = (tuple(self.basis[0].tolist()), tuple(self.basis[1].tolist()), tuple(self.axis.tolist()))
         self.target: np.ndarray | None = None
         if target is not None:
             self.set_target(target)
@@ -166,8 +169,7 @@ class LookAtTask(Task):
             raise SolverError(f"target must be three finite numbers [m], got {target!r}")
         self.target = p
 
-    def set_target_from_configuration(self, configuration: Configuration,
-                                      distance: float = 1.0) -> None:
+    def set_target_from_configuration(self, configuration: Configuration, distance: float = 1.0) -> None:
         """Set the target on the axis as it points at ``configuration``: ``o + distance R a``.
 
         The error is then zero at that configuration.  ``distance`` [m] > 0.
@@ -187,11 +189,12 @@ class LookAtTask(Task):
         if self.target is None:
             raise TargetNotSet(f"no target set for frame '{self.frame}'")
         M = configuration.get_transform_frame_to_world(self.frame)
-        x0, x1, x2 = M.actInv(self.target).tolist()                # R^T (p - o)
+        x0, x1, x2 = M.actInv(self.target).tolist()  # R^T (p - o)
         r = math.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
         if not r > 0.0:
-            raise SolverError(f"the target {self.target.tolist()} is at the origin of frame "
-                              f"'{self.frame}': no direction to look in")
+            raise SolverError(
+                f"the target {self.target.tolist()} is at the origin of frame '{self.frame}': no direction to look in"
+            )
         d = (x0 / r, x1 / r, x2 / r)
         (b0, b1, b2), (b3, b4, b5), (a0, a1, a2) = self._rows
         s = (b0 * d[0] + b1 * d[1] + b2 * d[2], b3 * d[0] + b4 * d[1] + b5 * d[2])
@@ -230,34 +233,37 @@ class LookAtTask(Task):
         x, r, d, s, c, sigma, phi = self._geometry(configuration)
         rho = sigma * sigma + c * c
         B0, B1, a = self._rows
-        if c < 0.0 and sigma < BACK_TOL:                        # only phi linearised
+        if c < 0.0 and sigma < BACK_TOL:  # only phi linearised
             u = (s[0] / sigma, s[1] / sigma) if sigma > 0.0 else (1.0, 0.0)
             w = [(c * (u[0] * B0[j] + u[1] * B1[j]) - sigma * a[j]) / rho for j in range(3)]
             G = [[u[0] * w[j] for j in range(3)], [u[1] * w[j] for j in range(3)]]
         else:
             if c > 0.0 and sigma < SERIES_TOL * c:
                 t2 = (sigma / c) ** 2
-                m = (-2.0 / 3.0 + t2 * (4.0 / 5.0 - t2 * 6.0 / 7.0)) / c ** 3
+                m = (-2.0 / 3.0 + t2 * (4.0 / 5.0 - t2 * 6.0 / 7.0)) / c**3
             else:
-                m = (c * sigma / rho - phi) / sigma ** 3
+                m = (c * sigma / rho - phi) / sigma**3
             h = _h(sigma, c, phi)
             w = [m * (s[0] * B0[j] + s[1] * B1[j]) - a[j] / rho for j in range(3)]
-            G = [[h * B0[j] + s[0] * w[j] for j in range(3)],                 # de/dd (2, 3)
-                 [h * B1[j] + s[1] * w[j] for j in range(3)]]
+            G = [
+                [h * B0[j] + s[0] * w[j] for j in range(3)],  # de/dd (2, 3)
+                [h * B1[j] + s[1] * w[j] for j in range(3)],
+            ]
         A = []
         for g in G:
             gd = g[0] * d[0] + g[1] * d[1] + g[2] * d[2]
-            k0, k1, k2 = ((g[j] - gd * d[j]) / r for j in range(3))           # row of de/dx
-            A.append([-k0, -k1, -k2, k1 * x[2] - k2 * x[1], k2 * x[0] - k0 * x[2],
-                      k0 * x[1] - k1 * x[0]])
-        J6 = configuration.get_frame_jacobian(self.frame)      # LOCAL, [v; w]
+            k0, k1, k2 = ((g[j] - gd * d[j]) / r for j in range(3))  # row of de/dx
+            A.append([-k0, -k1, -k2, k1 * x[2] - k2 * x[1], k2 * x[0] - k0 * x[2], k0 * x[1] - k1 * x[0]])
+        J6 = configuration.get_frame_jacobian(self.frame)  # LOCAL, [v; w]
         return np.array(A) @ J6
 
     def __repr__(self) -> str:
         """Human-readable representation of the task."""
         target = None if self.target is None else self.target.tolist()
-        return (f"LookAtTask(frame={self.frame}, axis={self.axis.tolist()}, target={target}, "
-                f"cost={self.cost}, gain={self.gain}, lm_damping={self.lm_damping})")
+        return (
+            f"LookAtTask(frame={self.frame}, axis={self.axis.tolist()}, target={target}, "
+            f"cost={self.cost}, gain={self.gain}, lm_damping={self.lm_damping})"
+        )
 
 
 def _h(sigma: float, c: float, phi: float) -> float:

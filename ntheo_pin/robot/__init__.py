@@ -2,4 +2,4 @@
 
 from ..numba_setup import configure
 
-configure()   # the kernels' cache folder, before numba is imported (ntheo_pin.numba_setup)
+configure()  # the kernels' cache folder, before numba is imported (ntheo_pin.numba_setup)

@@ -95,7 +95,7 @@ def finish_one(th, res, k, code, lo, hi, size, residual_tol, q_base, head, theta
             return -1
         if not (accepted(res[0], k[0], residual_tol, size) and k[0] > 0):
             c = _NOT_CONVERGED
-    else:       # unreachable, or on the pan axis (theta1 free): the general path decides
+    else:  # unreachable, or on the pan axis (theta1 free): the general path decides
         return -1
     for j in range(q_base.shape[0]):
         Q[0, j] = q_base[j]

@@ -84,8 +84,7 @@ from .model import fixed_joint_names, frame_id, is_revolute, joint_id, mimic_sup
 from .urdf import BEAM_AXES
 from .urdf_read import resolve_urdf_path
 
-__all__ = ["ChainAimer", "Posture", "PARALLEL_AXES_TOL", "CHECK_ANGLES", "LINE_CHECK_TOL",
-           "VERIFY"]
+__all__ = ["ChainAimer", "Posture", "PARALLEL_AXES_TOL", "CHECK_ANGLES", "LINE_CHECK_TOL", "VERIFY"]
 
 #: Smallest angle [rad] between the pan and tilt axis lines accepted: below it
 #: both joints turn the ray about nearly the same line and the angles lose
@@ -105,9 +104,15 @@ _OUT = STATUSES.index("out_of_limits")
 _NOT_CONVERGED = STATUSES.index("not_converged")
 _STATUS_NAMES = np.array(STATUSES, dtype="<U13")
 #: Unit-norm parts of configuration vectors, by joint short name: (offset, length).
-_UNIT_PARTS = {"JointModelFreeFlyer": (3, 4), "JointModelSpherical": (0, 4),
-               "JointModelPlanar": (2, 2), "JointModelRUBX": (0, 2), "JointModelRUBY": (0, 2),
-               "JointModelRUBZ": (0, 2), "JointModelRevoluteUnboundedUnaligned": (0, 2)}
+_UNIT_PARTS = {
+    "JointModelFreeFlyer": (3, 4),
+    "JointModelSpherical": (0, 4),
+    "JointModelPlanar": (2, 2),
+    "JointModelRUBX": (0, 2),
+    "JointModelRUBY": (0, 2),
+    "JointModelRUBZ": (0, 2),
+    "JointModelRevoluteUnboundedUnaligned": (0, 2),
+}
 
 
 class Posture:
@@ -121,8 +126,16 @@ class Posture:
         head: ``(2,)`` the head joint angles in q [rad].
     """
 
-    def __init__(self, q: np.ndarray, q_base: np.ndarray, L: np.ndarray, prm: np.ndarray, C: np.ndarray,
-                 head: np.ndarray, key: bytes | None = None) -> None:
+    def __init__(
+        self,
+        q: np.ndarray,
+        q_base: np.ndarray,
+        L: np.ndarray,
+        prm: np.ndarray,
+        C: np.ndarray,
+        head: np.ndarray,
+        key: bytes | None = None,
+    ) -> None:
         self.q, self.q_base, self.L, self.prm, self.C, self.head = q, q_base, L, prm, C, head
         self.key = q.tobytes() if key is None else key
         self._lines: Instrument | None = None
@@ -137,8 +150,7 @@ class Posture:
         """The lines as a validated :class:`Instrument` [m] (built once per posture)."""
         if self._lines is None:
             L = self.L
-            self._lines = Instrument.from_axes(L[0], L[1], L[2], L[3], L[4], L[5], unit="m",
-                                               name=name)
+            self._lines = Instrument.from_axes(L[0], L[1], L[2], L[3], L[4], L[5], unit="m", name=name)
         return self._lines
 
 
@@ -157,24 +169,36 @@ class ChainAimer:
         file, package_dirs: the URDF and mesh folders (:meth:`from_urdf`).
     """
 
-    def __init__(self, model: pin.Model, joints: Sequence[str], frame: str, axis: str = "x",
-                 q0: Mapping[str, float] | ArrayLike | None = None, *,
-                 file: str | None = None, q0_file: str | os.PathLike | None = None,
-                 name: str = "chain") -> None:
+    def __init__(
+        self,
+        model: pin.Model,
+        joints: Sequence[str],
+        frame: str,
+        axis: str = "x",
+        q0: Mapping[str, float] | ArrayLike | None = None,
+        *,
+        file: str | None = None,
+        q0_file: str | os.PathLike | None = None,
+        name: str = "chain",
+    ) -> None:
         self.file = file
         self.package_dirs: list[str] = []
         self.mimic = any("Mimic" in jm.shortname() for jm in getattr(model, "joints", ()))
         self.model_note: str | None = None
         if not isinstance(model, pin.Model):
             raise SolverError(f"model must be a pinocchio.Model, got {type(model).__name__}")
-        if isinstance(joints, str) or not hasattr(joints, "__len__") or len(joints) != 2 or \
-                not all(isinstance(j, str) for j in joints):
+        if (
+            isinstance(joints, str)
+            or not hasattr(joints, "__len__")
+            or len(joints) != 2
+            or not all(isinstance(j, str) for j in joints)
+        ):
             raise SolverError(f"joints must be the names (pan, tilt) of two joints, got {joints!r}")
         if not isinstance(frame, str):
             raise SolverError(f"frame must be a frame name, got {frame!r}")
         if not isinstance(axis, str) or axis not in BEAM_AXES:
             raise SolverError(f"unknown axis {axis!r}; use one of {list(BEAM_AXES)}")
-        self.model, self._data = model, None     # full-model data: on first use (nv**3 bytes)
+        self.model, self._data = model, None  # full-model data: on first use (nv**3 bytes)
         self.name = name
         self.joints = (joints[0], joints[1])
         self.joint_ids = tuple(joint_id(model, n, file) for n in self.joints)
@@ -192,14 +216,14 @@ class ChainAimer:
         self._tilt_limits = (float(self.limits[1, 0]), float(self.limits[1, 1]))
         self.local_axes = self._local_axes()
         self.visual_model = None
-        self.unit_parts = [(model.joints[j].idx_q + part[0], model.joints[j].idx_q + sum(part),
-                            model.names[j]) for j in range(1, model.njoints)
-                           if (part := _UNIT_PARTS.get(model.joints[j].shortname())) is not None]
-        self._parts = np.array([(a, b) for a, b, _ in self.unit_parts], dtype=np.int64
-                               ).reshape(-1, 2)
-        self._head_q = np.array([(self.idx_q[i], int(self.continuous[i])) for i in range(2)],
-                                dtype=np.int64)
-        self._axes = np.array(self.local_axes)         # (2, 3), read by every new posture
+        self.unit_parts = [
+            (model.joints[j].idx_q + part[0], model.joints[j].idx_q + sum(part), model.names[j])
+            for j in range(1, model.njoints)
+            if (part := _UNIT_PARTS.get(model.joints[j].shortname())) is not None
+        ]
+        self._parts = np.array([(a, b) for a, b, _ in self.unit_parts], dtype=np.int64).reshape(-1, 2)
+        self._head_q = np.array([(self.idx_q[i], int(self.continuous[i])) for i in range(2)], dtype=np.int64)
+        self._axes = np.array(self.local_axes)  # (2, 3), read by every new posture
         self.local_axes = [self._axes[0], self._axes[1]]
         self._H = np.empty((3 + CHECK_ANGLES.shape[0], 4, 4))
         self.q_home = self._q0_config(q0, None if q0_file is None else os.fspath(q0_file))
@@ -255,7 +279,7 @@ class ChainAimer:
         keep = sorted(int(j) for j in model.supports[fjoint] if j > 0)
         lock = [j for j in range(1, model.njoints) if j not in keep]
         self._pm = model
-        self._pd: Any = None        # the full model's data when left None (finally below)
+        self._pd: Any = None  # the full model's data when left None (finally below)
         self._pjoints, self._pframe = self.joint_ids, self.frame_id
         self._pq: np.ndarray | None = None
         try:
@@ -263,18 +287,22 @@ class ChainAimer:
             if small or not lock:
                 return  # a small model: its forward kinematics costs less than the index copy
             pm = pin.buildReducedModel(model, lock, pin.neutral(model))
-            pq = np.concatenate([np.arange(model.joints[j].idx_q, model.joints[j].idx_q + model.joints[j].nq)
-                                 for j in keep]).astype(np.int64)
+            pq = np.concatenate(
+                [np.arange(model.joints[j].idx_q, model.joints[j].idx_q + model.joints[j].nq) for j in keep]
+            ).astype(np.int64)
             pj = tuple(int(pm.getJointId(n)) for n in self.joints)
             pf = frame_id(pm, self.frame, self.file)
-            if pm.nq != pq.size or any(j >= pm.njoints for j in pj) or \
-                    list(pm.names)[1:] != [model.names[j] for j in keep]:
+            if (
+                pm.nq != pq.size
+                or any(j >= pm.njoints for j in pj)
+                or list(pm.names)[1:] != [model.names[j] for j in keep]
+            ):
                 return
             pd = pm.createData()
             rng = np.random.default_rng(0)
             for _ in range(3):
                 q = pin.integrate(model, pin.neutral(model), rng.uniform(-1.5, 1.5, model.nv))
-                ref = pin.buildReducedModel(model, lock, q)     # the full model at q
+                ref = pin.buildReducedModel(model, lock, q)  # the full model at q
                 rd = ref.createData()
                 pin.forwardKinematics(ref, rd, q[pq])
                 a = pin.updateFramePlacement(ref, rd, frame_id(ref, self.frame, self.file)).homogeneous
@@ -291,8 +319,7 @@ class ChainAimer:
         model, file = self.model, self.file
         fid, frame, beam = self.frame_id, self.frame, self.beam
         if self.joint_ids[0] == self.joint_ids[1]:
-            raise InputFileError(hints.same_joint(model, self.joints[0], fid, frame, beam),
-                                 file=file)
+            raise InputFileError(hints.same_joint(model, self.joints[0], fid, frame, beam), file=file)
         for n, jid in zip(self.joints, self.joint_ids):
             if not is_revolute(model, jid):
                 raise InputFileError(hints.not_revolute(model, n, jid, fid, frame, beam), file=file)
@@ -302,8 +329,7 @@ class ChainAimer:
         if tilt not in list(model.supports[fjoint]):
             raise InputFileError(hints.not_moved(model, self.joints, fid, frame, beam), file=file)
         if pan not in list(model.supports[tilt]):
-            raise InputFileError(hints.wrong_order(model, self.joints, self.joint_ids, fid, frame,
-                                                   beam), file=file)
+            raise InputFileError(hints.wrong_order(model, self.joints, self.joint_ids, fid, frame, beam), file=file)
 
     def _read_limits(self) -> np.ndarray:
         lim = np.empty((2, 2))
@@ -314,14 +340,16 @@ class ChainAimer:
             iq = self.model.joints[j].idx_q
             lim[i] = (self.model.lowerPositionLimit[iq], self.model.upperPositionLimit[iq])
             if not (np.all(np.isfinite(lim[i])) and lim[i, 0] <= lim[i, 1]):
-                raise InputFileError(f"joint '{self.joints[i]}' has invalid limits {lim[i]} "
-                                     "(its <limit lower upper> must be finite, lower <= upper)",
-                                     file=self.file)
+                raise InputFileError(
+                    f"joint '{self.joints[i]}' has invalid limits {lim[i]} "
+                    "(its <limit lower upper> must be finite, lower <= upper)",
+                    file=self.file,
+                )
         return lim
 
     def _local_axes(self) -> list[np.ndarray]:
         """Each head joint's axis in its own frame (constant): the LOCAL Jacobian's angular column."""
-        model, data = self._pm, self._pd          # the path model: the head joints are in it
+        model, data = self._pm, self._pd  # the path model: the head joints are in it
         pin.computeJointJacobians(model, data, pin.neutral(model))
         out = []
         for j, iv in zip(self._pjoints, (model.joints[j].idx_v for j in self._pjoints)):
@@ -348,40 +376,51 @@ class ChainAimer:
         for key, value in (q0 or {}).items():
             key = str(key)
             if key in fixed_joint_names(model):
-                raise InputFileError(f"q0: joint '{key}'{urdf} exists but is fixed; only "
-                                     "movable joints can be set", file=q0_file)
+                raise InputFileError(
+                    f"q0: joint '{key}'{urdf} exists but is fixed; only movable joints can be set", file=q0_file
+                )
             if not model.existJointName(key) or key == "universe":
-                raise InputFileError(f"q0: no joint named '{key}'{urdf}; joints: "
-                                     f"{[n for n in model.names if n != 'universe']}",
-                                     file=q0_file)
+                raise InputFileError(
+                    f"q0: no joint named '{key}'{urdf}; joints: {[n for n in model.names if n != 'universe']}",
+                    file=q0_file,
+                )
             if key in self.joints:
-                raise InputFileError(f"q0: '{key}' is an aimed joint; q0 only sets the other "
-                                     "joints", file=q0_file)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or \
-                    not math.isfinite(value):
-                raise InputFileError(f"q0: value of '{key}' must be a finite number, got "
-                                     f"{value!r}", file=q0_file)
+                raise InputFileError(f"q0: '{key}' is an aimed joint; q0 only sets the other joints", file=q0_file)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise InputFileError(f"q0: value of '{key}' must be a finite number, got {value!r}", file=q0_file)
             jm = model.joints[int(model.getJointId(key))]
             if jm.nv != 1:
-                raise InputFileError(f"q0: joint '{key}' has {jm.nv} degrees of freedom; a map "
-                                     "sets 1-dof joints (give a full q vector instead)",
-                                     file=q0_file)
+                raise InputFileError(
+                    f"q0: joint '{key}' has {jm.nv} degrees of freedom; a map "
+                    "sets 1-dof joints (give a full q vector instead)",
+                    file=q0_file,
+                )
             if jm.nq == 1:
-                lo, hi = float(model.lowerPositionLimit[jm.idx_q]), \
-                    float(model.upperPositionLimit[jm.idx_q])
+                lo, hi = float(model.lowerPositionLimit[jm.idx_q]), float(model.upperPositionLimit[jm.idx_q])
                 if not lo <= float(value) <= hi:
-                    raise InputFileError(f"q0: value {float(value)!r} of joint '{key}' is outside "
-                                         f"its limits [{lo!r}, {hi!r}]{urdf}", file=q0_file)
+                    raise InputFileError(
+                        f"q0: value {float(value)!r} of joint '{key}' is outside its limits [{lo!r}, {hi!r}]{urdf}",
+                        file=q0_file,
+                    )
                 q[jm.idx_q] = float(value)
             else:
-                q[jm.idx_q:jm.idx_q + 2] = (math.cos(value), math.sin(value))
+                q[jm.idx_q : jm.idx_q + 2] = (math.cos(value), math.sin(value))
 
     # ------------------------------------------------------------------ creation
     @classmethod
-    def from_urdf(cls, path: str | os.PathLike, joints: Sequence[str], frame: str, axis: str = "x",
-                  q0: Mapping[str, float] | ArrayLike | None = None, *,
-                  q0_file: str | os.PathLike | None = None, floating_base: bool = False,
-                  package_dirs: Iterable[str] | None = None, mimic: bool | None = None) -> ChainAimer:
+    def from_urdf(
+        cls,
+        path: str | os.PathLike,
+        joints: Sequence[str],
+        frame: str,
+        axis: str = "x",
+        q0: Mapping[str, float] | ArrayLike | None = None,
+        *,
+        q0_file: str | os.PathLike | None = None,
+        floating_base: bool = False,
+        package_dirs: Iterable[str] | None = None,
+        mimic: bool | None = None,
+    ) -> ChainAimer:
         """Load a URDF (securely parsed) and set up the chain.
 
         Args:
@@ -416,8 +455,7 @@ class ChainAimer:
             raise SolverError(f"path must be a file name, got {path!r}")
         path = resolve_urdf_path(os.fspath(path), package_dirs or [])
         model, used, note = _pick_model(path, q0, bool(floating_base), package_dirs or [], mimic)
-        chain = cls(model, joints, frame, axis, q0, file=path, q0_file=q0_file,
-                    name=model.name or "chain")
+        chain = cls(model, joints, frame, axis, q0, file=path, q0_file=q0_file, name=model.name or "chain")
         chain.package_dirs = [os.fspath(d) for d in (package_dirs or [])]
         chain.mimic, chain.model_note = used, note
         return chain
@@ -434,20 +472,22 @@ class ChainAimer:
         """
         arr = np.asarray(q)
         if arr.dtype.kind not in "iuf":
-            raise SolverError(f"q must be a real vector of {self.model.nq} numbers, got "
-                              f"dtype {arr.dtype}")
+            raise SolverError(f"q must be a real vector of {self.model.nq} numbers, got dtype {arr.dtype}")
         if arr.shape != (self.model.nq,):
-            raise SolverError(f"q must have shape ({self.model.nq},) (model.nq), got "
-                              f"{arr.shape}" + hints.q_shape_hint(self.model, arr.size))
+            raise SolverError(
+                f"q must have shape ({self.model.nq},) (model.nq), got "
+                f"{arr.shape}" + hints.q_shape_hint(self.model, arr.size)
+            )
         arr = np.array(arr, dtype=float)
         if not np.isfinite(arr).all():
             raise SolverError(f"q is not finite: {arr}")
         for a, b, name in self.unit_parts:
             n = math.sqrt(float(arr[a:b] @ arr[a:b]))
             if abs(n - 1.0) > 1e-6:
-                raise SolverError(f"q[{a}:{b}] of joint '{name}' must have unit norm "
-                                  f"(quaternion x, y, z, w or cos, sin), has {n!r}")
-            if abs(n - 1.0) > 1e-12:      # a unit vector to rounding is kept as given
+                raise SolverError(
+                    f"q[{a}:{b}] of joint '{name}' must have unit norm (quaternion x, y, z, w or cos, sin), has {n!r}"
+                )
+            if abs(n - 1.0) > 1e-12:  # a unit vector to rounding is kept as given
                 arr[a:b] /= n
         return arr
 
@@ -497,15 +537,15 @@ class ChainAimer:
                 return self._posture
             src = q
         else:
-            src = self.config(q)     # raises the located messages
+            src = self.config(q)  # raises the located messages
             key = None
         Q = np.empty((2 + CHECK_ANGLES.shape[0], nq))
         head = np.empty(2)
         if not posture_configs(src, self._parts, self._head_q, CHECK_ANGLES, Q, head):
-            self.config(src)         # raises the located message
+            self.config(src)  # raises the located message
             raise SolverError(f"q is not a valid configuration: {src}")
         model, data, H, fid, jids = self._pm, self._pd, self._H, self._pframe, self._pjoints
-        Qp = Q if self._pq is None else Q[:, self._pq]   # the joints that move the frame (_path_model)
+        Qp = Q if self._pq is None else Q[:, self._pq]  # the joints that move the frame (_path_model)
         pin.forwardKinematics(model, data, Qp[1])
         H[2] = pin.updateFramePlacement(model, data, fid).homogeneous
         oMi = data.oMi
@@ -514,8 +554,7 @@ class ChainAimer:
             pin.forwardKinematics(model, data, Qp[2 + i])
             H[3 + i] = pin.updateFramePlacement(model, data, fid).homogeneous
         L = np.empty((6, 3))
-        prm, C, dp, dv = frame_lines(H, self._axes, self.beam_index, self.beam_sign,
-                                     CHECK_ANGLES, L)
+        prm, C, dp, dv = frame_lines(H, self._axes, self.beam_index, self.beam_sign, CHECK_ANGLES, L)
         self._check_lines(prm, dp, dv)
         post = Posture(Q[0], Q[1], L, prm, C, head, key)
         self._posture = post
@@ -529,13 +568,15 @@ class ChainAimer:
         """
         gap = math.atan2(math.sqrt(float(prm[P_N12_SQ])), abs(float(prm[P_C12])))
         if not gap >= PARALLEL_AXES_TOL:
-            raise InputFileError(hints.parallel_axes(self.model, self.joints, self.frame_id,
-                                                     self.frame, self.axis, self.beam, gap)
-                                 + f" (at least {PARALLEL_AXES_TOL:g} rad needed)",
-                                 file=self.file)
+            raise InputFileError(
+                hints.parallel_axes(self.model, self.joints, self.frame_id, self.frame, self.axis, self.beam, gap)
+                + f" (at least {PARALLEL_AXES_TOL:g} rad needed)",
+                file=self.file,
+            )
         if not (dp <= LINE_CHECK_TOL and dv <= LINE_CHECK_TOL):
-            raise SolverError(hints.not_theodolite(self.joints, self.frame, dp, dv)
-                              + f" (checked at theta {CHECK_ANGLES.tolist()})")
+            raise SolverError(
+                hints.not_theodolite(self.joints, self.frame, dp, dv) + f" (checked at theta {CHECK_ANGLES.tolist()})"
+            )
 
     # ------------------------------------------------------------------ kinematics
     def forward(self, theta: ArrayLike, q: ArrayLike | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -586,7 +627,7 @@ class ChainAimer:
             raise SolverError(f"targets must be real numbers, got dtype {arr.dtype}")
         T = check_targets(arr)
         if target_frame is None:
-            return T.copy()            # the result's targets: not the caller's array
+            return T.copy()  # the result's targets: not the caller's array
         if not isinstance(target_frame, str):
             raise SolverError(f"target_frame must be a frame name, got {target_frame!r}")
         if target_frame not in post.frames:
@@ -597,8 +638,7 @@ class ChainAimer:
         R, p = post.frames[target_frame]
         return T @ R.T + p
 
-    def _select(self, post: Posture, cand: np.ndarray, good: np.ndarray, face: int,
-                strict: bool = False):
+    def _select(self, post: Posture, cand: np.ndarray, good: np.ndarray, face: int, strict: bool = False):
         """Per row, the good candidate inside the limits.
 
         On ``face``, else (not ``strict``) the other face; nearest to the head's angles in q among
@@ -623,8 +663,7 @@ class ChainAimer:
         ``(cand (n, 8, 2), front (n, 8), on_axis (n,))`` (``on_axis``: within ``singular_tol`` of
         the pan axis, no lines given).
         """
-        out, _, sing = solve_lines(post.instrument(self.name), T, residual_tol=residual_tol,
-                                   singular_tol=singular_tol)
+        out, _, sing = solve_lines(post.instrument(self.name), T, residual_tol=residual_tol, singular_tol=singular_tol)
         cand = np.stack([out["t1"], out["t2"]], axis=-1)
         return cand, out["valid"] & (out["k"] > 0), sing
 
@@ -641,8 +680,7 @@ class ChainAimer:
         """theta1 of on-axis rows: the hint (default the pan angle in q), in the pan limits."""
         return theta1_hints(theta1_hint, n, default=float(post.head[0]), limits=self.limits[0])
 
-    def _axis_face(self, post, T, rows, face, hints, residual_tol, theta, code, fcol, hold, free,
-                   strict=False):
+    def _axis_face(self, post, T, rows, face, hints, residual_tol, theta, code, fcol, hold, free, strict=False):
         """Face 1/2 rows on the pan axis, in place.
 
         The hinted lines in the limits (the requested face first, nearest the head's tilt), else
@@ -700,33 +738,38 @@ class ChainAimer:
         lo, hi = self._tilt_limits
         return int(reachable_face(post.prm, lo, hi, face))
 
-    def _solve_face(self, post, T, face, method, residual_tol, singular_tol, theta1_hint=None,
-                    strict=False):
+    def _solve_face(self, post, T, face, method, residual_tol, singular_tol, theta1_hint=None, strict=False):
         """(theta, code, face, iterations, kernel rows, redone rows, hold, theta1_free) per target.
 
         In-limit solutions, failures diagnosed; ``hold`` the hinted theta1 of on-axis rows without a
         solution (NaN elsewhere).
         """
-        theta, code, fcol, its, kern, redo = self._solve_rows(post, T, face, method, residual_tol,
-                                                              singular_tol, strict)
+        theta, code, fcol, its, kern, redo = self._solve_rows(post, T, face, method, residual_tol, singular_tol, strict)
         hold = np.full(T.shape[0], np.nan)
         free = np.zeros(T.shape[0], bool)
         axis = np.flatnonzero(code == _SINGULAR)
         if axis.size:
             hints = self._hints(post, theta1_hint, T.shape[0])
-            self._axis_face(post, T, axis, face, hints, residual_tol, theta, code, fcol, hold, free,
-                            strict)
+            self._axis_face(post, T, axis, face, hints, residual_tol, theta, code, fcol, hold, free, strict)
             its = np.asarray(its, np.int64).copy()
-            its[axis] = 0                          # closed form (or the best pointing)
+            its[axis] = 0  # closed form (or the best pointing)
             redo = axis if redo is None else np.union1d(redo, axis)
         return theta, code, fcol, its, kern, redo, hold, free
 
     def _solve_rows(self, post, T, face, method, residual_tol, singular_tol, strict=False):
         """(theta, code, face, iterations) per target: in-limit solutions, failures diagnosed."""
-        if method == "exact":    # face, other face and every line with the limits: one compiled pass
+        if method == "exact":  # face, other face and every line with the limits: one compiled pass
             theta, res, k, its, code, ad, fcol = aim_limits_rows(
-                post.prm, T, face if strict else self._reachable_face(post, face), post.C,
-                self._lo, self._hi, post.head, residual_tol=residual_tol, singular_tol=singular_tol)
+                post.prm,
+                T,
+                face if strict else self._reachable_face(post, face),
+                post.C,
+                self._lo,
+                self._hi,
+                post.head,
+                residual_tol=residual_tol,
+                singular_tol=singular_tol,
+            )
             redo = np.zeros(0, np.int64)
             if strict:
                 redo = self._strict_rows(post, T, face, code, fcol, residual_tol, singular_tol)
@@ -740,20 +783,18 @@ class ChainAimer:
         sing = ad <= singular_tol * np.maximum(np.linalg.norm(T - post.L[1], axis=1), post.prm[P_SIZE])
         code[sing] = _SINGULAR
         redo = np.flatnonzero(~found & ~sing)
-        if redo.size:             # the exact diagnosis of the rows the iteration did not solve
+        if redo.size:  # the exact diagnosis of the rows the iteration did not solve
             cand, good, _ = self._lines_candidates(post, T[redo], residual_tol, singular_tol)
             _, found, _ = self._select(post, cand, good, face, strict)
-            code[redo[found]] = _NOT_CONVERGED        # a solution the iteration missed
+            code[redo[found]] = _NOT_CONVERGED  # a solution the iteration missed
             front = self._front(post, cand, good, face, strict) & ~found
             code[redo[front]] = _OUT
             code[redo[~front & ~found]] = _UNREACHABLE
             fcol[redo] = 0
         kern = None
-        return (theta, code.astype(np.int64), fcol.astype(np.int64), np.asarray(its, np.int64),
-                kern, redo)
+        return (theta, code.astype(np.int64), fcol.astype(np.int64), np.asarray(its, np.int64), kern, redo)
 
-    def _front(self, post: Posture, cand: np.ndarray, good: np.ndarray, face: int,
-               strict: bool) -> np.ndarray:
+    def _front(self, post: Posture, cand: np.ndarray, good: np.ndarray, face: int, strict: bool) -> np.ndarray:
         """``(n,)`` rows with a front line (``good (n, K)``) at all, or (``strict``) on ``face``."""
         if strict:
             good = good & (self._faces(post.prm, cand[..., 1]) == face)
@@ -798,36 +839,50 @@ class ChainAimer:
             hold_t[axis] = h
         c = self.to_limits(cand, post.head)
         keep = good & self.in_limits(c)
-        for a in range(cand.shape[1]):            # duplicates (same line twice) merged
+        for a in range(cand.shape[1]):  # duplicates (same line twice) merged
             for b in range(a):
                 same = np.abs(wrap_angle(c[:, a] - c[:, b])).max(axis=-1) <= 1e-9
                 keep[:, a] &= ~(same & keep[:, b])
         rows, cols = np.nonzero(keep)
-        rep, ang = limit_representatives(c[rows, cols], self.limits)   # each 2 pi one in the limits
+        rep, ang = limit_representatives(c[rows, cols], self.limits)  # each 2 pi one in the limits
         c0 = c[rows[rep], cols[rep], 0]
-        one = ~free_t[rows[rep]] | (np.abs(ang[:, 0] - c0) < 1e-9)    # on the axis: the hint only
+        one = ~free_t[rows[rep]] | (np.abs(ang[:, 0] - c0) < 1e-9)  # on the axis: the hint only
         rep, ang = rep[one], ang[one]
         ang[:, 0] = np.where(free_t[rows[rep]], c0[one], ang[:, 0])
         rows = rows[rep]
         none = np.flatnonzero(~keep.any(axis=1))
         idx = np.concatenate([rows, none])
         theta = np.concatenate([ang, np.zeros((none.size, 2))])
-        code = np.concatenate([np.full(rows.size, _OK),
-                               np.where(good[none].any(axis=1), _OUT, _UNREACHABLE)])
+        code = np.concatenate([np.full(rows.size, _OK), np.where(good[none].any(axis=1), _OUT, _UNREACHABLE)])
         fcol = np.where(code == _OK, self._faces(post.prm, theta[:, 1]), 0)
         order = np.lexsort((theta[:, 0], fcol, idx))
         idx = idx[order]
         hold = np.where(code[order] == _OK, np.nan, hold_t[idx])
         free = free_t[idx] & (code[order] == _OK)
-        return (idx, theta[order], code[order].astype(np.int64),
-                fcol[order].astype(np.int64), np.zeros(idx.size, np.int64), hold, free)
+        return (
+            idx,
+            theta[order],
+            code[order].astype(np.int64),
+            fcol[order].astype(np.int64),
+            np.zeros(idx.size, np.int64),
+            hold,
+            free,
+        )
 
-    def aim(self, targets: ArrayLike, face: FaceOrAll = 1, *, q: ArrayLike | None = None,
-            target_frame: str | None = None,
-            method: Method = "exact", face_rule: FaceRule = "prefer", verify: str = "poe",
-            residual_tol: float = RESIDUAL_TOL,
-            singular_tol: float = SINGULAR_TOL,
-            theta1_hint: float | np.ndarray | None = None) -> AimResult:
+    def aim(
+        self,
+        targets: ArrayLike,
+        face: FaceOrAll = 1,
+        *,
+        q: ArrayLike | None = None,
+        target_frame: str | None = None,
+        method: Method = "exact",
+        face_rule: FaceRule = "prefer",
+        verify: str = "poe",
+        residual_tol: float = RESIDUAL_TOL,
+        singular_tol: float = SINGULAR_TOL,
+        theta1_hint: float | np.ndarray | None = None,
+    ) -> AimResult:
         # long: one pass from the posture to the result, statuses, best effort and verification
         """Head angles that put the ray through each target, within the URDF limits.
 
@@ -872,25 +927,30 @@ class ChainAimer:
         method = check_aim_options(face, method, face_rule, verify)
         strict = face_rule == "strict"
         post = self.posture(q)
-        if target_frame is None and method == "exact" and verify == "poe" and face != "all" and \
-                isinstance(targets, np.ndarray) and targets.dtype == np.float64 and \
-                targets.shape in ((1, 3), (3,)):
+        if (
+            target_frame is None
+            and method == "exact"
+            and verify == "poe"
+            and face != "all"
+            and isinstance(targets, np.ndarray)
+            and targets.dtype == np.float64
+            and targets.shape in ((1, 3), (3,))
+        ):
             if theta1_hint is not None:
-                self._hints(post, theta1_hint, 1)           # checked whether used or not
-            one = self._aim_one(post, targets.reshape(1, 3), int(face), residual_tol,
-                                singular_tol, strict)
+                self._hints(post, theta1_hint, 1)  # checked whether used or not
+            one = self._aim_one(post, targets.reshape(1, 3), int(face), residual_tol, singular_tol, strict)
             if one is not None:
                 return one
         T = self._targets(targets, target_frame, post)
         if theta1_hint is not None:
-            self._hints(post, theta1_hint, T.shape[0])      # checked whether used or not
+            self._hints(post, theta1_hint, T.shape[0])  # checked whether used or not
         if face == "all":
-            idx, theta, code, fcol, its, hold, free = self._solve_all(post, T, residual_tol,
-                                                                      singular_tol, theta1_hint)
+            idx, theta, code, fcol, its, hold, free = self._solve_all(post, T, residual_tol, singular_tol, theta1_hint)
             kern, redo = None, None
         else:
             theta, code, fcol, its, kern, redo, hold, free = self._solve_face(
-                post, T, int(face), method, residual_tol, singular_tol, theta1_hint, strict)
+                post, T, int(face), method, residual_tol, singular_tol, theta1_hint, strict
+            )
             idx = np.arange(T.shape[0])
         Ti = T[idx] if face == "all" else T
         best = np.flatnonzero((code == _OUT) | (code == _UNREACHABLE))
@@ -898,28 +958,27 @@ class ChainAimer:
             held = np.isfinite(hold[best])
             b, a = best[~held], best[held]
             tilt = self.limits[1]
-            if strict and face != "all":   # on the requested face where the limits allow, as the instrument
+            if strict and face != "all":  # on the requested face where the limits allow, as the instrument
                 tilt = face_interval(post.instrument(self.name), int(face), *tilt)
             if b.size:
                 theta[b] = best_pointing(post.params(), Ti[b], [self.limits[0], tilt])[0]
-            if a.size:     # on the pan axis: at the hinted pan angle
+            if a.size:  # on the pan axis: at the hinted pan angle
                 theta[a] = held_best_pointing(post.params(), Ti[a], hold[a], tilt)[0]
         if kern is None:
             _, _, res, k, ad = forward_lines(post.L, theta, Ti)
-        else:   # the kernel's own POE check of its rows (centred frame); redone rows here
+        else:  # the kernel's own POE check of its rows (centred frame); redone rows here
             res, k, ad = kern
             assert redo is not None
             again = redo if best.size == 0 else np.union1d(redo, best)
             if again.size:
-                _, _, res[again], k[again], ad[again] = forward_lines(post.L, theta[again],
-                                                                      Ti[again])
+                _, _, res[again], k[again], ad[again] = forward_lines(post.L, theta[again], Ti[again])
         if verify == "pinocchio":
             res, k = self._pinocchio_rows(post, theta, Ti)
         size = post.prm[P_SIZE]
         bad = (code == _OK) & ~(accepted(res, k, residual_tol, size) & (k > 0))
         code = np.where(bad, _NOT_CONVERGED, code)
         fcol = np.where(code == _OK, fcol, 0)
-        err = pointing_angles(res, k)      # the FK angle of the returned angles, every row
+        err = pointing_angles(res, k)  # the FK angle of the returned angles, every row
         Q = np.repeat(post.q_base[None], len(idx), axis=0)
         for i in range(2):
             a = self.idx_q[i]
@@ -927,38 +986,77 @@ class ChainAimer:
                 Q[:, a], Q[:, a + 1] = np.cos(theta[:, i]), np.sin(theta[:, i])
             else:
                 Q[:, a] = theta[:, i]
-        return AimResult(theta=theta, residual=res, range=k, iterations=its,
-                         status=_STATUS_NAMES[code], face=fcol, index=idx, axis_distance=ad,
-                         targets=Ti, method=method, pointing_error=err, q=Q,
-                         extra={"joints": self.joints, "frame": self.frame, "verify": verify,
-                                "theta1_free": free & (code == _OK)})
+        return AimResult(
+            theta=theta,
+            residual=res,
+            range=k,
+            iterations=its,
+            status=_STATUS_NAMES[code],
+            face=fcol,
+            index=idx,
+            axis_distance=ad,
+            targets=Ti,
+            method=method,
+            pointing_error=err,
+            q=Q,
+            extra={"joints": self.joints, "frame": self.frame, "verify": verify, "theta1_free": free & (code == _OK)},
+        )
 
-    def _aim_one(self, post: Posture, T: np.ndarray, face: int, residual_tol: float,
-                 singular_tol: float, strict: bool = False) -> AimResult | None:
+    def _aim_one(
+        self, post: Posture, T: np.ndarray, face: int, residual_tol: float, singular_tol: float, strict: bool = False
+    ) -> AimResult | None:
         """:meth:`aim` of one target ``T (1, 3)`` (face 1 or 2, exact, ``verify="poe"``) with little numpy.
 
         The result when the face kernel's answer stands (``ok`` inside the limits), else None (the
         general path decides; bad targets and the pan axis too).
         """
         x, y, z = T[0].tolist()
-        if not (abs(x) <= MAX_TARGET_COORD and abs(y) <= MAX_TARGET_COORD and
-                abs(z) <= MAX_TARGET_COORD):
+        if not (abs(x) <= MAX_TARGET_COORD and abs(y) <= MAX_TARGET_COORD and abs(z) <= MAX_TARGET_COORD):
             return None
         th, res, k, its, code, ad, fc = aim_limits_rows(
-            post.prm, T, face if strict else self._reachable_face(post, face), post.C, self._lo,
-            self._hi, post.head, residual_tol=residual_tol, singular_tol=singular_tol)
+            post.prm,
+            T,
+            face if strict else self._reachable_face(post, face),
+            post.C,
+            self._lo,
+            self._hi,
+            post.head,
+            residual_tol=residual_tol,
+            singular_tol=singular_tol,
+        )
         theta, Q = np.empty((1, 2)), np.empty((1, self.model.nq))
-        c = finish_one(th, res, k, code, self._lo, self._hi, post.prm[P_SIZE], residual_tol,
-                       post.q_base, self._head_q, theta, Q, post.head)
+        c = finish_one(
+            th,
+            res,
+            k,
+            code,
+            self._lo,
+            self._hi,
+            post.prm[P_SIZE],
+            residual_tol,
+            post.q_base,
+            self._head_q,
+            theta,
+            Q,
+            post.head,
+        )
         if c < 0 or (strict and fc[0] != face):
             return None
-        return AimResult(theta=theta, residual=res, range=k, iterations=its,
-                         status=_STATUS_NAMES[c:c + 1].copy(),
-                         face=fc if c == _OK else np.zeros(1, dtype=np.int64),
-                         index=np.zeros(1, dtype=np.int64), axis_distance=ad, targets=T.copy(),
-                         method="exact", pointing_error=np.array([math.atan2(res[0], k[0])]), q=Q,
-                         extra={"joints": self.joints, "frame": self.frame, "verify": "poe",
-                                "theta1_free": np.zeros(1, bool)})
+        return AimResult(
+            theta=theta,
+            residual=res,
+            range=k,
+            iterations=its,
+            status=_STATUS_NAMES[c : c + 1].copy(),
+            face=fc if c == _OK else np.zeros(1, dtype=np.int64),
+            index=np.zeros(1, dtype=np.int64),
+            axis_distance=ad,
+            targets=T.copy(),
+            method="exact",
+            pointing_error=np.array([math.atan2(res[0], k[0])]),
+            q=Q,
+            extra={"joints": self.joints, "frame": self.frame, "verify": "poe", "theta1_free": np.zeros(1, bool)},
+        )
 
     def _pinocchio_rows(self, post: Posture, theta: np.ndarray, T: np.ndarray):
         """Residual and range of every row by Pinocchio's forward kinematics."""
@@ -971,9 +1069,17 @@ class ChainAimer:
             res[i], k[i] = float(np.linalg.norm(np.cross(D, V))), float(D @ V)
         return res, k
 
-    def look_at(self, target: ArrayLike, q: ArrayLike | None = None, *, face: Face = 1, face_rule: FaceRule = "prefer",
-                target_frame: str | None = None, verify: str = "poe",
-                theta1_hint: float | None = None) -> tuple[np.ndarray, AimResult]:
+    def look_at(
+        self,
+        target: ArrayLike,
+        q: ArrayLike | None = None,
+        *,
+        face: Face = 1,
+        face_rule: FaceRule = "prefer",
+        target_frame: str | None = None,
+        verify: str = "poe",
+        theta1_hint: float | None = None,
+    ) -> tuple[np.ndarray, AimResult]:
         """One target in a control loop: ``(q_new (nq,), the one-row AimResult)``.
 
         ``q_new`` is ``q`` with the head joints set to the answer (the best
@@ -984,16 +1090,23 @@ class ChainAimer:
         Raises:
             SolverError: as :meth:`aim`; more than one target.
         """
-        res = self.aim(np.asarray(target).reshape(1, 3) if np.ndim(target) == 1 else target,
-                       face, q=q, face_rule=face_rule, target_frame=target_frame, verify=verify,
-                       theta1_hint=theta1_hint)
+        res = self.aim(
+            np.asarray(target).reshape(1, 3) if np.ndim(target) == 1 else target,
+            face,
+            q=q,
+            face_rule=face_rule,
+            target_frame=target_frame,
+            verify=verify,
+            theta1_hint=theta1_hint,
+        )
         if len(res) != 1:
             raise SolverError(f"look_at takes one target (3,), got {np.shape(target)}")
         assert res.q is not None
         return res.q[0].copy(), res
 
-    def seed(self, configuration_or_q: Any, target: ArrayLike, *, face: Face = 1,
-             target_frame: str | None = None) -> np.ndarray:
+    def seed(
+        self, configuration_or_q: Any, target: ArrayLike, *, face: Face = 1, target_frame: str | None = None
+    ) -> np.ndarray:
         """The exact in-limit pan-tilt answer at the current posture, as a configuration.
 
         For a whole-body solve (pink, :mod:`ntheo_pin.pink`): the start (or the
@@ -1020,12 +1133,10 @@ class ChainAimer:
                 unconverged aim (no angle to seed with).
         """
         q = getattr(configuration_or_q, "q", configuration_or_q)
-        res = self.aim(np.asarray(target, dtype=float).reshape(1, 3), face, q=np.asarray(q),
-                       target_frame=target_frame)
+        res = self.aim(np.asarray(target, dtype=float).reshape(1, 3), face, q=np.asarray(q), target_frame=target_frame)
         status = str(res.status[0])
         if status not in ("ok", "out_of_limits", "unreachable"):
-            raise SolverError(f"cannot seed joints {self.joints}: the aim at {res.targets[0].tolist()} "
-                              f"is {status}")
+            raise SolverError(f"cannot seed joints {self.joints}: the aim at {res.targets[0].tolist()} is {status}")
         assert res.q is not None
         return res.q[0].copy()
 
@@ -1034,29 +1145,54 @@ def _pick_model(path: str, q0, floating_base: bool, package_dirs, mimic: bool | 
     """``(model, mimic used, note)`` for :meth:`ChainAimer.from_urdf` (see its ``mimic``)."""
     want = mimic_supported() if mimic is None else bool(mimic)
     if mimic is True and not want:
-        raise InputFileError(f"mimic=True needs a Pinocchio that builds mimic joints (3.2 or "
-                             f"newer), this is {pin.__version__}", file=path)
+        raise InputFileError(
+            f"mimic=True needs a Pinocchio that builds mimic joints (3.2 or newer), this is {pin.__version__}",
+            file=path,
+        )
     build, n_mimic = robot_models(path, floating_base=floating_base, package_dirs=package_dirs)
     plain = build(False)
     if n_mimic == 0 or not want:
-        note = None if n_mimic == 0 else (
-            f"{hints.plural(n_mimic, 'mimic joint')} built as independent joints (nq {plain.nq})"
-            + ("" if mimic is False else f": Pinocchio {pin.__version__} has no mimic joints"))
+        note = (
+            None
+            if n_mimic == 0
+            else (
+                f"{hints.plural(n_mimic, 'mimic joint')} built as independent joints (nq {plain.nq})"
+                + ("" if mimic is False else f": Pinocchio {pin.__version__} has no mimic joints")
+            )
+        )
         return plain, False, note
     try:
         aware = build(True)
     except InputFileError as exc:
         if mimic:
             raise
-        return plain, False, (f"{hints.plural(n_mimic, 'mimic joint')} built as independent "
-                              f"joints (nq {plain.nq}): Pinocchio cannot build them as mimic "
-                              f"joints ({exc.reason.split(': ', 1)[-1]})")
+        return (
+            plain,
+            False,
+            (
+                f"{hints.plural(n_mimic, 'mimic joint')} built as independent "
+                f"joints (nq {plain.nq}): Pinocchio cannot build them as mimic "
+                f"joints ({exc.reason.split(': ', 1)[-1]})"
+            ),
+        )
     n = None if q0 is None or isinstance(q0, dict) else int(np.size(q0))
     if mimic is None and n == plain.nq and n != aware.nq:
-        return plain, False, (f"q0 has {n} values: the model with the "
-                              f"{hints.plural(n_mimic, 'mimic joint')} as independent joints (nq "
-                              f"{plain.nq}; the mimic-aware one has nq "
-                              f"{aware.nq})")
-    return aware, True, (f"the mimic-aware model: {hints.plural(n_mimic, 'mimic joint')} "
-                         f"following their joints (nq {aware.nq}; a q0 of {plain.nq} values selects the model with "
-                         "independent mimic joints)")
+        return (
+            plain,
+            False,
+            (
+                f"q0 has {n} values: the model with the "
+                f"{hints.plural(n_mimic, 'mimic joint')} as independent joints (nq "
+                f"{plain.nq}; the mimic-aware one has nq "
+                f"{aware.nq})"
+            ),
+        )
+    return (
+        aware,
+        True,
+        (
+            f"the mimic-aware model: {hints.plural(n_mimic, 'mimic joint')} "
+            f"following their joints (nq {aware.nq}; a q0 of {plain.nq} values selects the model with "
+            "independent mimic joints)"
+        ),
+    )

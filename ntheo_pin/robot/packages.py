@@ -22,8 +22,16 @@ from collections.abc import Iterable
 
 from lxml import etree
 
-__all__ = ["MAX_PACKAGE_XML_BYTES", "split_package_dirs", "package_map", "find_package",
-           "package_file", "package_roots", "ros_package_path", "missing_package_hint"]
+__all__ = [
+    "MAX_PACKAGE_XML_BYTES",
+    "split_package_dirs",
+    "package_map",
+    "find_package",
+    "package_file",
+    "package_roots",
+    "ros_package_path",
+    "missing_package_hint",
+]
 
 #: Largest ``package.xml`` read [bytes] (they are a few kB).
 MAX_PACKAGE_XML_BYTES = 1024 * 1024
@@ -60,8 +68,7 @@ def _package_xml_name(folder: str) -> str | None:
     try:
         if not os.path.isfile(path) or os.path.getsize(path) > MAX_PACKAGE_XML_BYTES:
             return None
-        parser = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False,
-                                 huge_tree=False)
+        parser = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False, huge_tree=False)
         root = etree.parse(path, parser).getroot()
     except (OSError, etree.XMLSyntaxError):
         return None
@@ -70,7 +77,7 @@ def _package_xml_name(folder: str) -> str | None:
     return name or None
 
 
-def package_map(entries: Iterable[str]=(), *, with_env: bool = True) -> dict[str, str]:
+def package_map(entries: Iterable[str] = (), *, with_env: bool = True) -> dict[str, str]:
     """Every package the folder list (and ``ROS_PACKAGE_PATH``) names: ``{NAME: DIR}``."""
     named, plain = split_package_dirs(entries)
     out = dict(named)
@@ -93,12 +100,12 @@ def package_map(entries: Iterable[str]=(), *, with_env: bool = True) -> dict[str
     return out
 
 
-def find_package(name: str, entries: Iterable[str]=()) -> str | None:
+def find_package(name: str, entries: Iterable[str] = ()) -> str | None:
     """The folder of package ``name`` (module docstring), or None."""
     return package_map(entries).get(name)
 
 
-def package_roots(name: str, entries: Iterable[str]=()) -> list[str]:
+def package_roots(name: str, entries: Iterable[str] = ()) -> list[str]:
     """Every folder that :func:`package_file` may take as package ``name``'s (absolute, in its order).
 
     A ``NAME=DIR`` entry, ``D/NAME`` of each plain folder and of ``ROS_PACKAGE_PATH``, and the
@@ -113,7 +120,7 @@ def package_roots(name: str, entries: Iterable[str]=()) -> list[str]:
     return [os.path.abspath(d) for d in out]
 
 
-def package_file(rest: str, entries: Iterable[str]=()) -> str | None:
+def package_file(rest: str, entries: Iterable[str] = ()) -> str | None:
     """``package://rest`` (``rest`` = ``NAME/path``) as an existing file's absolute path, or None.
 
     Tried in order: ``NAME=DIR`` entries (``DIR/path``), then each plain
@@ -137,7 +144,7 @@ def missing_package_hint(path: str, erd_installed: bool) -> str:
     """What to add to "URDF not found" for ``package://PKG/...`` (leading ``"; "``), or ""."""
     if path.startswith("package://example-robot-data/") and not erd_installed:
         return "; example-robot-data is not installed: pip install example-robot-data"
-    pkg = path[len("package://"):].lstrip("/").split("/", 1)[0]
+    pkg = path[len("package://") :].lstrip("/").split("/", 1)[0]
     if pkg and pkg != "example-robot-data":
         return f"; give the package's folder: --package-dir {pkg}=DIR"
     return ""

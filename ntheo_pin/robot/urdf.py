@@ -63,8 +63,11 @@ __all__ = [
 
 #: Unit vectors of the ``beam_axis`` / ``--axis`` names, in the frame that carries the ray.
 BEAM_AXES = {
-    "x": np.array([1.0, 0.0, 0.0]), "y": np.array([0.0, 1.0, 0.0]), "z": np.array([0.0, 0.0, 1.0]),
-    "-x": np.array([-1.0, 0.0, 0.0]), "-y": np.array([0.0, -1.0, 0.0]),
+    "x": np.array([1.0, 0.0, 0.0]),
+    "y": np.array([0.0, 1.0, 0.0]),
+    "z": np.array([0.0, 0.0, 1.0]),
+    "-x": np.array([-1.0, 0.0, 0.0]),
+    "-y": np.array([0.0, -1.0, 0.0]),
     "-z": np.array([0.0, 0.0, -1.0]),
 }
 
@@ -108,6 +111,7 @@ def laser_rotation(theo: Instrument) -> np.ndarray:
 
 
 def instrument_robot(theo: Instrument) -> yourdfpy.Robot:
+    # long: the four links, their joints and visuals, in the order of the URDF
     """The URDF model of an instrument as a ``yourdfpy.Robot`` (structure in the module docstring).
 
     Lengths are converted to metres (``theo.metres_per_unit``).  Visuals, named
@@ -132,36 +136,77 @@ def instrument_robot(theo: Instrument) -> yourdfpy.Robot:
         return yourdfpy.Material(name=name, color=yourdfpy.Color(rgba=np.array(rgba, dtype=float)))
 
     R_up = _frame_z(w1, w2)  # z = vertical axis, x ~ horizontal axis
-    base = yourdfpy.Link(name="base", visuals=[yourdfpy.Visual(
-        name="base_cylinder",
-        origin=_pose(R_up, centre - w1 * (0.75 * L)),
-        geometry=yourdfpy.Geometry(cylinder=yourdfpy.Cylinder(radius=0.5 * L, length=0.2 * L)),
-        material=material("base_grey", [0.35, 0.35, 0.38, 1.0]))])
-    alidade = yourdfpy.Link(name="alidade", visuals=[yourdfpy.Visual(
-        name="alidade_yoke",
-        origin=_pose(R_up, centre - w1 * (0.45 * L) - p1),
-        geometry=yourdfpy.Geometry(box=yourdfpy.Box(size=np.array([1.2 * L, 0.35 * L, 0.4 * L]))),
-        material=material("alidade_blue", [0.2, 0.35, 0.7, 1.0]))])
-    telescope = yourdfpy.Link(name="telescope", visuals=[yourdfpy.Visual(
-        name="telescope_tube",
-        origin=_pose(_frame_z(vl, w2), pl + vl * (0.2 * L) - p2),
-        geometry=yourdfpy.Geometry(cylinder=yourdfpy.Cylinder(radius=0.15 * L, length=0.7 * L)),
-        material=material("telescope_white", [0.9, 0.9, 0.9, 1.0]))])
-    laser = yourdfpy.Link(name="laser", visuals=[yourdfpy.Visual(
-        name="laser_aperture",
-        origin=np.eye(4),
-        geometry=yourdfpy.Geometry(sphere=yourdfpy.Sphere(radius=0.04 * L)),
-        material=material("laser_red", [0.9, 0.05, 0.05, 1.0]))])
+    base = yourdfpy.Link(
+        name="base",
+        visuals=[
+            yourdfpy.Visual(
+                name="base_cylinder",
+                origin=_pose(R_up, centre - w1 * (0.75 * L)),
+                geometry=yourdfpy.Geometry(cylinder=yourdfpy.Cylinder(radius=0.5 * L, length=0.2 * L)),
+                material=material("base_grey", [0.35, 0.35, 0.38, 1.0]),
+            )
+        ],
+    )
+    alidade = yourdfpy.Link(
+        name="alidade",
+        visuals=[
+            yourdfpy.Visual(
+                name="alidade_yoke",
+                origin=_pose(R_up, centre - w1 * (0.45 * L) - p1),
+                geometry=yourdfpy.Geometry(box=yourdfpy.Box(size=np.array([1.2 * L, 0.35 * L, 0.4 * L]))),
+                material=material("alidade_blue", [0.2, 0.35, 0.7, 1.0]),
+            )
+        ],
+    )
+    telescope = yourdfpy.Link(
+        name="telescope",
+        visuals=[
+            yourdfpy.Visual(
+                name="telescope_tube",
+                origin=_pose(_frame_z(vl, w2), pl + vl * (0.2 * L) - p2),
+                geometry=yourdfpy.Geometry(cylinder=yourdfpy.Cylinder(radius=0.15 * L, length=0.7 * L)),
+                material=material("telescope_white", [0.9, 0.9, 0.9, 1.0]),
+            )
+        ],
+    )
+    laser = yourdfpy.Link(
+        name="laser",
+        visuals=[
+            yourdfpy.Visual(
+                name="laser_aperture",
+                origin=np.eye(4),
+                geometry=yourdfpy.Geometry(sphere=yourdfpy.Sphere(radius=0.04 * L)),
+                material=material("laser_red", [0.9, 0.05, 0.05, 1.0]),
+            )
+        ],
+    )
 
     lo, hi = theo.horizontal_limits
     joints = [
-        yourdfpy.Joint(name="vertical", type="continuous", parent="base", child="alidade",
-              origin=_pose(np.eye(3), p1), axis=w1.copy()),
-        yourdfpy.Joint(name="horizontal", type="revolute", parent="alidade", child="telescope",
-              origin=_pose(np.eye(3), p2 - p1), axis=w2.copy(),
-              limit=yourdfpy.Limit(effort=EFFORT, velocity=VELOCITY, lower=float(lo), upper=float(hi))),
-        yourdfpy.Joint(name="laser_joint", type="fixed", parent="telescope", child="laser",
-              origin=_pose(laser_rotation(theo), pl - p2)),
+        yourdfpy.Joint(
+            name="vertical",
+            type="continuous",
+            parent="base",
+            child="alidade",
+            origin=_pose(np.eye(3), p1),
+            axis=w1.copy(),
+        ),
+        yourdfpy.Joint(
+            name="horizontal",
+            type="revolute",
+            parent="alidade",
+            child="telescope",
+            origin=_pose(np.eye(3), p2 - p1),
+            axis=w2.copy(),
+            limit=yourdfpy.Limit(effort=EFFORT, velocity=VELOCITY, lower=float(lo), upper=float(hi)),
+        ),
+        yourdfpy.Joint(
+            name="laser_joint",
+            type="fixed",
+            parent="telescope",
+            child="laser",
+            origin=_pose(laser_rotation(theo), pl - p2),
+        ),
     ]
     return yourdfpy.Robot(name=theo.name, links=[base, alidade, telescope, laser], joints=joints)
 
@@ -179,16 +224,18 @@ def instrument_to_urdf(theo: Instrument, path: str | os.PathLike | None = None) 
     Returns:
         The URDF document (UTF-8 text with XML declaration).
     """
-    model = yourdfpy.URDF(robot=instrument_robot(theo), build_scene_graph=False,
-                          load_meshes=False)
+    model = yourdfpy.URDF(robot=instrument_robot(theo), build_scene_graph=False, load_meshes=False)
     tree = model.write_xml()
     root = tree.getroot()
     safe_name = theo.name.replace("--", "- -").rstrip("-")  # "--" may not appear in a comment
-    root.insert(0, etree.Comment(
-        f" N-theodolite '{safe_name}' generated by ntheo_pin (ntheo urdf); lengths in metres. "
-        "Home pose (all joints 0) = theta 0; laser frame +x = beam. "))
-    text = etree.tostring(tree, pretty_print=True, xml_declaration=True,
-                          encoding="UTF-8").decode("utf-8")
+    root.insert(
+        0,
+        etree.Comment(
+            f" N-theodolite '{safe_name}' generated by ntheo_pin (ntheo urdf); lengths in metres. "
+            "Home pose (all joints 0) = theta 0; laser frame +x = beam. "
+        ),
+    )
+    text = etree.tostring(tree, pretty_print=True, xml_declaration=True, encoding="UTF-8").decode("utf-8")
     if path is not None:
         atomic_write_text(path, text)
     return text
@@ -239,8 +286,9 @@ def link_poses(robot: yourdfpy.Robot, file: str | None = None) -> tuple[dict, di
             if end not in known:
                 raise InputFileError(f"joint '{j.name}' refers to unknown link '{end}'", file=file)
         if j.child in parent_joint:
-            raise InputFileError(f"link '{j.child}' is the child of two joints "
-                                 f"('{parent_joint[j.child].name}', '{j.name}')", file=file)
+            raise InputFileError(
+                f"link '{j.child}' is the child of two joints ('{parent_joint[j.child].name}', '{j.name}')", file=file
+            )
         parent_joint[j.child] = j
     roots = [n for n in names if n not in parent_joint]
     if len(roots) != 1:
@@ -275,9 +323,14 @@ def _ancestor_joints(robot, link: str) -> list[str]:
     return out[::-1]
 
 
-def instrument_from_urdf(path: str | os.PathLike, vertical_joint: str = "vertical",
-                         horizontal_joint: str = "horizontal", laser_frame: str = "laser",
-                         beam_axis: str = "x", unit: str = "mm") -> Instrument:
+def instrument_from_urdf(
+    path: str | os.PathLike,
+    vertical_joint: str = "vertical",
+    horizontal_joint: str = "horizontal",
+    laser_frame: str = "laser",
+    beam_axis: str = "x",
+    unit: str = "mm",
+) -> Instrument:
     """Recover the three axis lines of an instrument from a URDF (:func:`instrument_dict_from_urdf`).
 
     Returns:
@@ -288,13 +341,19 @@ def instrument_from_urdf(path: str | os.PathLike, vertical_joint: str = "vertica
             the recovered lines are not a valid instrument (e.g. parallel axes).
     """
     path = os.fspath(path)
-    return Instrument.from_dict(instrument_dict_from_urdf(path, vertical_joint, horizontal_joint,
-                                                          laser_frame, beam_axis, unit), file=path)
+    return Instrument.from_dict(
+        instrument_dict_from_urdf(path, vertical_joint, horizontal_joint, laser_frame, beam_axis, unit), file=path
+    )
 
 
-def instrument_dict_from_urdf(path: str | os.PathLike, vertical_joint: str = "vertical",
-                              horizontal_joint: str = "horizontal", laser_frame: str = "laser",
-                              beam_axis: str = "x", unit: str = "mm") -> dict:
+def instrument_dict_from_urdf(
+    path: str | os.PathLike,
+    vertical_joint: str = "vertical",
+    horizontal_joint: str = "horizontal",
+    laser_frame: str = "laser",
+    beam_axis: str = "x",
+    unit: str = "mm",
+) -> dict:
     """Recover the three axis lines of an instrument from a URDF, as instrument JSON data.
 
     At the zero configuration, in the root link's frame: joint frame ``T_j``
@@ -324,8 +383,7 @@ def instrument_dict_from_urdf(path: str | os.PathLike, vertical_joint: str = "ve
     if unit not in UNITS:
         raise InstrumentError(f"unknown unit {unit!r}; use one of {sorted(UNITS)}", field="unit")
     if beam_axis not in BEAM_AXES:
-        raise InstrumentError(f"unknown beam axis {beam_axis!r}; use one of {sorted(BEAM_AXES)}",
-                              field="beam_axis")
+        raise InstrumentError(f"unknown beam axis {beam_axis!r}; use one of {sorted(BEAM_AXES)}", field="beam_axis")
     robot = parse_urdf_file(path)
     links, jposes, _root = link_poses(robot, file=path)
     jmap = {j.name: j for j in robot.joints}
@@ -335,8 +393,7 @@ def instrument_dict_from_urdf(path: str | os.PathLike, vertical_joint: str = "ve
             raise InputFileError(f"no joint named '{name}'; joints: {sorted(jmap)}", file=path)
         j = jmap[name]
         if j.type not in _REVOLUTE:
-            raise InputFileError(f"joint '{name}' is of type '{j.type}', not revolute or "
-                                 "continuous", file=path)
+            raise InputFileError(f"joint '{name}' is of type '{j.type}', not revolute or continuous", file=path)
         axis = np.array([1.0, 0.0, 0.0]) if j.axis is None else np.asarray(j.axis, dtype=float)
         n = float(np.linalg.norm(axis))
         if not (n > 0 and math.isfinite(n)):
@@ -348,27 +405,32 @@ def instrument_dict_from_urdf(path: str | os.PathLike, vertical_joint: str = "ve
     elif laser_frame in jposes:
         TL, laser_link = jposes[laser_frame], jmap[laser_frame].child
     else:
-        raise InputFileError(f"no link or joint named '{laser_frame}'; links: "
-                             f"{sorted(links)}", file=path)
+        raise InputFileError(f"no link or joint named '{laser_frame}'; links: {sorted(links)}", file=path)
     chain = _ancestor_joints(robot, laser_link)
-    if vertical_joint not in chain or horizontal_joint not in chain or \
-            chain.index(vertical_joint) > chain.index(horizontal_joint):
-        raise InputFileError(f"the chain root -> '{laser_frame}' is {chain}: it must pass through "
-                             f"'{vertical_joint}' and then '{horizontal_joint}'", file=path)
+    if (
+        vertical_joint not in chain
+        or horizontal_joint not in chain
+        or chain.index(vertical_joint) > chain.index(horizontal_joint)
+    ):
+        raise InputFileError(
+            f"the chain root -> '{laser_frame}' is {chain}: it must pass through "
+            f"'{vertical_joint}' and then '{horizontal_joint}'",
+            file=path,
+        )
     limits = [-math.pi, math.pi]
     hj = jmap[horizontal_joint]
-    if hj.type == "revolute" and hj.limit is not None and hj.limit.lower is not None \
-            and hj.limit.upper is not None:
+    if hj.type == "revolute" and hj.limit is not None and hj.limit.lower is not None and hj.limit.upper is not None:
         limits = [float(hj.limit.lower), float(hj.limit.upper)]
     f = 1.0 / UNITS[unit]
     data = {
-        "name": robot.name, "unit": unit,
-        "vertical_axis": {"direction": [float(x) for x in lines[0][0]],
-                          "point": [float(x) * f for x in lines[0][1]]},
-        "horizontal_axis": {"direction": [float(x) for x in lines[1][0]],
-                            "point": [float(x) * f for x in lines[1][1]]},
-        "laser_axis": {"direction": [float(x) for x in TL[:3, :3] @ BEAM_AXES[beam_axis]],
-                       "point": [float(x) * f for x in TL[:3, 3]]},
+        "name": robot.name,
+        "unit": unit,
+        "vertical_axis": {"direction": [float(x) for x in lines[0][0]], "point": [float(x) * f for x in lines[0][1]]},
+        "horizontal_axis": {"direction": [float(x) for x in lines[1][0]], "point": [float(x) * f for x in lines[1][1]]},
+        "laser_axis": {
+            "direction": [float(x) for x in TL[:3, :3] @ BEAM_AXES[beam_axis]],
+            "point": [float(x) * f for x in TL[:3, 3]],
+        },
     }
     if limits != [-math.pi, math.pi]:
         data["horizontal_limits"] = limits

@@ -58,9 +58,19 @@ if TYPE_CHECKING:  # yourdfpy imports trimesh (about a second): loaded lazily be
 #: A parsed XML element (lxml's element class, spelled as an attribute: no private import).
 Element: TypeAlias = etree._Element
 
-__all__ = ["MAX_URDF_BYTES", "MAX_URDF_LINKS", "MAX_URDF_DEPTH", "JOINT_TYPES", "read_urdf_bytes",
-           "parse_urdf_bytes", "urdf_document", "resolve_mesh_filename", "example_robot_data_share",
-           "resolve_urdf_path", "read_robot_file"]
+__all__ = [
+    "MAX_URDF_BYTES",
+    "MAX_URDF_LINKS",
+    "MAX_URDF_DEPTH",
+    "JOINT_TYPES",
+    "read_urdf_bytes",
+    "parse_urdf_bytes",
+    "urdf_document",
+    "resolve_mesh_filename",
+    "example_robot_data_share",
+    "resolve_urdf_path",
+    "read_robot_file",
+]
 
 #: Largest URDF file read [bytes]; the largest of example-robot-data is under 1 MB.
 MAX_URDF_BYTES = 128 * 1024 * 1024
@@ -85,16 +95,16 @@ class Reader:
     def __init__(self, file: str | None) -> None:
         self.file = file
 
-    def fail(self, msg: str, el: Element | None = None, what: str | None = None,
-             attribute: str | None = None) -> NoReturn:
+    def fail(
+        self, msg: str, el: Element | None = None, what: str | None = None, attribute: str | None = None
+    ) -> NoReturn:
         where = what if what is not None else (describe(el) if el is not None else "")
         if attribute:
             where += f" attribute '{attribute}'"
         text = f"{where}: {msg}" if where else msg
         raise InputFileError(text, file=self.file, line=getattr(el, "sourceline", None))
 
-    def floats(self, el: Element, attr: str, n: int | None, default: tuple[float, ...] | None,
-               what: str) -> np.ndarray:
+    def floats(self, el: Element, attr: str, n: int | None, default: tuple[float, ...] | None, what: str) -> np.ndarray:
         raw = el.get(attr)
         if raw is None:
             if default is None:
@@ -111,8 +121,9 @@ class Reader:
             self.fail(f"not finite: {raw!r}", el, what, attr)
         return vals
 
-    def number(self, el: Element, attr: str, default: float | None = None, required: bool = False,
-               what: str = "") -> float | None:
+    def number(
+        self, el: Element, attr: str, default: float | None = None, required: bool = False, what: str = ""
+    ) -> float | None:
         raw = el.get(attr)
         if raw is None:
             if required:
@@ -136,11 +147,14 @@ class Reader:
 def rpy_matrix(rpy: Iterable[float]) -> np.ndarray:
     """Rotation (3, 3) of URDF ``rpy``: ``Rz(yaw) Ry(pitch) Rx(roll)``."""
     r, p, w = (float(a) for a in rpy)
-    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), \
-        math.cos(w), math.sin(w)
-    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                     [-sp, cp * sr, cp * cr]])
+    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(w), math.sin(w)
+    return np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
 
 
 def read_origin(rd: Reader, parent: Element, pdesc: str) -> np.ndarray | None:
@@ -161,15 +175,18 @@ def read_geometry(rd: Reader, parent: Element, pdesc: str) -> yourdfpy.Geometry:
         rd.fail("missing <geometry>", parent, pdesc)
     kids = [c for c in g if isinstance(c.tag, str)]
     if len(kids) != 1:
-        rd.fail(f"needs exactly one of box, cylinder, sphere, mesh; has {len(kids)}", g,
-                f"{pdesc} <geometry>")
+        rd.fail(f"needs exactly one of box, cylinder, sphere, mesh; has {len(kids)}", g, f"{pdesc} <geometry>")
     s = kids[0]
     what = f"{pdesc} <geometry> <{s.tag}>"
     if s.tag == "box":
         return y.Geometry(box=y.Box(size=rd.floats(s, "size", 3, None, what)))
     if s.tag == "cylinder":
-        return y.Geometry(cylinder=y.Cylinder(radius=rd.number(s, "radius", required=True, what=what),
-                                              length=rd.number(s, "length", required=True, what=what)))
+        return y.Geometry(
+            cylinder=y.Cylinder(
+                radius=rd.number(s, "radius", required=True, what=what),
+                length=rd.number(s, "length", required=True, what=what),
+            )
+        )
     if s.tag == "sphere":
         return y.Geometry(sphere=y.Sphere(radius=rd.number(s, "radius", required=True, what=what)))
     if s.tag == "mesh":
@@ -210,24 +227,23 @@ def read_link(rd: Reader, el: Element) -> yourdfpy.Link:
             inertial.mass = rd.number(m, "value", required=True, what=f"{wi} <mass>")
         i = ine.find("inertia")
         if i is not None:
-            g = {k: rd.number(i, k, 0.0, what=f"{wi} <inertia>")
-                 for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
-            inertial.inertia = np.array([[g["ixx"], g["ixy"], g["ixz"]],
-                                         [g["ixy"], g["iyy"], g["iyz"]],
-                                         [g["ixz"], g["iyz"], g["izz"]]])
+            g = {k: rd.number(i, k, 0.0, what=f"{wi} <inertia>") for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
+            inertial.inertia = np.array(
+                [[g["ixx"], g["ixy"], g["ixz"]], [g["ixy"], g["iyy"], g["iyz"]], [g["ixz"], g["iyz"], g["izz"]]]
+            )
         link.inertial = inertial
     for v in el.findall("visual"):
         wv = f"{d} {describe(v)}"
-        vis = y.Visual(name=v.get("name"), origin=read_origin(rd, v, wv),
-                       geometry=read_geometry(rd, v, wv))
+        vis = y.Visual(name=v.get("name"), origin=read_origin(rd, v, wv), geometry=read_geometry(rd, v, wv))
         mat = v.find("material")
         if mat is not None:
             vis.material = read_material(rd, mat, wv)
         link.visuals.append(vis)
     for c in el.findall("collision"):
         wc = f"{d} {describe(c)}"
-        link.collisions.append(y.Collision(name=c.get("name"), origin=read_origin(rd, c, wc),
-                                           geometry=read_geometry(rd, c, wc)))
+        link.collisions.append(
+            y.Collision(name=c.get("name"), origin=read_origin(rd, c, wc), geometry=read_geometry(rd, c, wc))
+        )
     return link
 
 
@@ -261,20 +277,27 @@ def read_joint(rd: Reader, el: Element) -> yourdfpy.Joint:
     if ax is not None:
         v = rd.floats(ax, "xyz", 3, (1.0, 0.0, 0.0), f"{d} <axis>")
         if jtype in AXIS_TYPES and not float(np.linalg.norm(v)) > 0.0:
-            rd.fail(f"zero length axis {ax.get('xyz')!r} for joint '{name}' (a {jtype} joint "
-                    "needs a direction)", ax, f"{d} <axis>", "xyz")
+            rd.fail(
+                f"zero length axis {ax.get('xyz')!r} for joint '{name}' (a {jtype} joint needs a direction)",
+                ax,
+                f"{d} <axis>",
+                "xyz",
+            )
         j.axis = v
     lim = el.find("limit")
     if lim is not None:
         wl = f"{d} <limit>"
-        j.limit = y.Limit(effort=rd.number(lim, "effort", what=wl),
-                          velocity=rd.number(lim, "velocity", what=wl),
-                          lower=rd.number(lim, "lower", what=wl),
-                          upper=rd.number(lim, "upper", what=wl))
-    for tag, cls, keys in (("dynamics", y.Dynamics, ("damping", "friction")),
-                           ("calibration", y.Calibration, ("rising", "falling")),
-                           ("safety_controller", y.SafetyController,
-                            ("soft_lower_limit", "soft_upper_limit", "k_position", "k_velocity"))):
+        j.limit = y.Limit(
+            effort=rd.number(lim, "effort", what=wl),
+            velocity=rd.number(lim, "velocity", what=wl),
+            lower=rd.number(lim, "lower", what=wl),
+            upper=rd.number(lim, "upper", what=wl),
+        )
+    for tag, cls, keys in (
+        ("dynamics", y.Dynamics, ("damping", "friction")),
+        ("calibration", y.Calibration, ("rising", "falling")),
+        ("safety_controller", y.SafetyController, ("soft_lower_limit", "soft_upper_limit", "k_position", "k_velocity")),
+    ):
         sub = el.find(tag)
         if sub is not None:
             setattr(j, tag, cls(**{k: rd.number(sub, k, what=f"{d} <{tag}>") for k in keys}))
@@ -282,33 +305,35 @@ def read_joint(rd: Reader, el: Element) -> yourdfpy.Joint:
     if mim is not None:
         if not mim.get("joint"):
             rd.fail("missing", mim, f"{d} <mimic>", "joint")
-        j.mimic = y.Mimic(joint=mim.get("joint"),
-                          multiplier=rd.number(mim, "multiplier", 1.0, what=f"{d} <mimic>"),
-                          offset=rd.number(mim, "offset", 0.0, what=f"{d} <mimic>"))
+        j.mimic = y.Mimic(
+            joint=mim.get("joint"),
+            multiplier=rd.number(mim, "multiplier", 1.0, what=f"{d} <mimic>"),
+            offset=rd.number(mim, "offset", 0.0, what=f"{d} <mimic>"),
+        )
     return j
 
 
 # ----------------------------------------------------------------------------- tree
-def check_names(rd: Reader, robot: yourdfpy.Robot, link_els: list[Element],
-                joint_els: list[Element]) -> tuple[dict, dict]:
+def check_names(
+    rd: Reader, robot: yourdfpy.Robot, link_els: list[Element], joint_els: list[Element]
+) -> tuple[dict, dict]:
     """Duplicate link and joint names; returns (link name -> element, joint name -> element)."""
     link_el: dict = {}
     for ln, el in zip(robot.links, link_els):
         if ln.name in link_el:
-            rd.fail(f"duplicate link name '{ln.name}' (first at line "
-                    f"{link_el[ln.name].sourceline})", el)
+            rd.fail(f"duplicate link name '{ln.name}' (first at line {link_el[ln.name].sourceline})", el)
         link_el[ln.name] = el
     joint_el: dict = {}
     for j, el in zip(robot.joints, joint_els):
         if j.name in joint_el:
-            rd.fail(f"duplicate joint name '{j.name}' (first at line "
-                    f"{joint_el[j.name].sourceline})", el)
+            rd.fail(f"duplicate joint name '{j.name}' (first at line {joint_el[j.name].sourceline})", el)
         joint_el[j.name] = el
     return link_el, joint_el
 
 
-def check_tree(rd: Reader, robot: yourdfpy.Robot, link_els: list[Element], joint_els: list[Element],
-               robot_el: Element) -> str:
+def check_tree(
+    rd: Reader, robot: yourdfpy.Robot, link_els: list[Element], joint_els: list[Element], robot_el: Element
+) -> str:
     """Links exist, one parent each, no cycle, one root; mimics of unknown joints dropped.
 
     Returns:
@@ -320,14 +345,18 @@ def check_tree(rd: Reader, robot: yourdfpy.Robot, link_els: list[Element], joint
         el = joint_el[j.name]
         for tag, ln in (("parent", j.parent), ("child", j.child)):
             if ln not in link_el:
-                rd.fail(f"joint '{j.name}' refers to unknown link '{ln}'", el.find(tag),
-                        f"{describe(el)} <{tag}>", "link")
+                rd.fail(
+                    f"joint '{j.name}' refers to unknown link '{ln}'", el.find(tag), f"{describe(el)} <{tag}>", "link"
+                )
         if j.parent == j.child:
             rd.fail(f"joint '{j.name}' connects link '{j.child}' to itself (a cycle)", el)
         if j.child in parent_of:
             o = parent_of[j.child]
-            rd.fail(f"link '{j.child}' has two parents: '{o.parent}' (joint '{o.name}', line "
-                    f"{joint_el[o.name].sourceline}) and '{j.parent}' (joint '{j.name}')", el)
+            rd.fail(
+                f"link '{j.child}' has two parents: '{o.parent}' (joint '{o.name}', line "
+                f"{joint_el[o.name].sourceline}) and '{j.parent}' (joint '{j.name}')",
+                el,
+            )
         parent_of[j.child] = j
         if j.mimic is not None and j.mimic.joint not in joint_el:
             j.mimic = None  # Pinocchio and urdfdom keep such a joint as an independent one
@@ -339,28 +368,36 @@ def check_tree(rd: Reader, robot: yourdfpy.Robot, link_els: list[Element], joint
             path.append(cur)
             cur = parent_of[cur].parent if cur in parent_of else None
         if cur is not None and state.get(cur) == "open":
-            cyc = path[path.index(cur):]
+            cyc = path[path.index(cur) :]
             names = " -> ".join(f"'{n}'" for n in reversed(cyc + [cyc[0]]))
-            rd.fail(f"the joints form a cycle through links {names} (joint "
-                    f"'{parent_of[cyc[0]].name}'); a URDF must be a tree",
-                    joint_el[parent_of[cyc[0]].name])
+            rd.fail(
+                f"the joints form a cycle through links {names} (joint "
+                f"'{parent_of[cyc[0]].name}'); a URDF must be a tree",
+                joint_el[parent_of[cyc[0]].name],
+            )
         for n in path:
             state[n] = "done"
     roots = [n for n in link_el if n not in parent_of]
     if len(roots) != 1:
         shown = ", ".join(f"'{r}' (line {link_el[r].sourceline})" for r in roots[:10])
         more = f" and {len(roots) - 10} more" if len(roots) > 10 else ""
-        rd.fail(f"no single root link: {len(roots)} links have no parent joint: {shown}{more}",
-                robot_el, "<robot>")
+        rd.fail(f"no single root link: {len(roots)} links have no parent joint: {shown}{more}", robot_el, "<robot>")
     return roots[0]
 
 
 # ----------------------------------------------------------------------------- entry points
 def secure_parser() -> etree.XMLParser:
     """Lxml parser without DTDs, entity expansion, network access or huge text nodes."""
-    return etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False,
-                           dtd_validation=False, huge_tree=False, remove_comments=True,
-                           remove_pis=True, collect_ids=False)
+    return etree.XMLParser(
+        resolve_entities=False,
+        no_network=True,
+        load_dtd=False,
+        dtd_validation=False,
+        huge_tree=False,
+        remove_comments=True,
+        remove_pis=True,
+        collect_ids=False,
+    )
 
 
 def read_urdf_bytes(path: str | os.PathLike, limit: int | None = None) -> bytes:
@@ -387,8 +424,7 @@ def read_urdf_bytes(path: str | os.PathLike, limit: int | None = None) -> bytes:
 def parse_root(data: bytes, file: str | None) -> tuple[Element, str]:
     """The ``<robot>`` element of URDF bytes (secure parse), and the document's encoding."""
     if len(data) > MAX_URDF_BYTES:
-        raise InputFileError(f"URDF is too large: {len(data)} bytes, the limit is "
-                             f"{MAX_URDF_BYTES} bytes", file=file)
+        raise InputFileError(f"URDF is too large: {len(data)} bytes, the limit is {MAX_URDF_BYTES} bytes", file=file)
     try:
         root = etree.fromstring(data, parser=secure_parser())
     except etree.XMLSyntaxError as exc:
@@ -400,8 +436,7 @@ def parse_root(data: bytes, file: str | None) -> tuple[Element, str]:
     if tree.docinfo.doctype or tree.docinfo.internalDTD is not None:
         raise InputFileError("a <!DOCTYPE> (DTD, entities) is not allowed in a URDF", file=file)
     if root.tag != "robot":
-        raise InputFileError(f"the root element is <{root.tag}>, not <robot>", file=file,
-                             line=root.sourceline)
+        raise InputFileError(f"the root element is <{root.tag}>, not <robot>", file=file, line=root.sourceline)
     return root, tree.docinfo.encoding or "UTF-8"
 
 
@@ -433,8 +468,11 @@ def check_limits(rd: Reader, root: Element, robot: yourdfpy.Robot | None = None)
         for tag in ("link", "joint"):
             n = sum(1 for el in root if el.tag == tag)
             if n > MAX_URDF_LINKS:
-                rd.fail(f"{n} <{tag}> elements: more than the limit of {MAX_URDF_LINKS} (real "
-                        "robots have fewer than 100)", root, "<robot>")
+                rd.fail(
+                    f"{n} <{tag}> elements: more than the limit of {MAX_URDF_LINKS} (real robots have fewer than 100)",
+                    root,
+                    "<robot>",
+                )
         return
     parent = {j.child: j.parent for j in robot.joints}
     depth: dict = {}
@@ -449,8 +487,12 @@ def check_limits(rd: Reader, root: Element, robot: yourdfpy.Robot | None = None)
             depth[n] = d
     deepest = max(depth, key=depth.__getitem__, default=None)
     if deepest is not None and depth[deepest] > MAX_URDF_DEPTH:
-        rd.fail(f"link '{deepest}' is {depth[deepest]} joints from the root: more than the limit "
-                f"of {MAX_URDF_DEPTH} (real robots have fewer than 30)", root, "<robot>")
+        rd.fail(
+            f"link '{deepest}' is {depth[deepest]} joints from the root: more than the limit "
+            f"of {MAX_URDF_DEPTH} (real robots have fewer than 30)",
+            root,
+            "<robot>",
+        )
 
 
 def build_robot(root: Element, file: str | None) -> yourdfpy.Robot:
@@ -494,8 +536,7 @@ def urdf_document(data: bytes, file: str | None = None) -> tuple[yourdfpy.Robot,
     return robot, text
 
 
-def resolve_mesh_filename(filename: str, urdf_path: str | None = None,
-                          package_dirs: Iterable[str] = ()) -> str | None:
+def resolve_mesh_filename(filename: str, urdf_path: str | None = None, package_dirs: Iterable[str] = ()) -> str | None:
     """Local path of a mesh file name, or None when it is not found.
 
     ``package://PKG/rest`` (also ``package:///PKG/rest``) is ``DIR/rest`` for
@@ -506,8 +547,8 @@ def resolve_mesh_filename(filename: str, urdf_path: str | None = None,
     relative name is taken relative to the URDF's folder.
     """
     if filename.startswith("package://"):
-        return package_file(filename[len("package://"):], package_dirs)
-    cand = filename[len("file://"):] if filename.startswith("file://") else filename
+        return package_file(filename[len("package://") :], package_dirs)
+    cand = filename[len("file://") :] if filename.startswith("file://") else filename
     if not os.path.isabs(cand):
         base = os.path.dirname(os.path.abspath(urdf_path)) if urdf_path else os.getcwd()
         cand = os.path.join(base, cand)
@@ -542,9 +583,11 @@ def resolve_urdf_path(path: str, package_dirs: Iterable[str] = ()) -> str:
     dirs = [*map(os.fspath, package_dirs), *([share] if share else [])]
     found = resolve_mesh_filename(path, None, dirs)
     if found is None:
-        raise InputFileError("URDF not found in the package folders (--package-dir, "
-                             "ROS_PACKAGE_PATH, example-robot-data)"
-                             + missing_package_hint(path, share is not None), file=path)
+        raise InputFileError(
+            "URDF not found in the package folders (--package-dir, "
+            "ROS_PACKAGE_PATH, example-robot-data)" + missing_package_hint(path, share is not None),
+            file=path,
+        )
     return found
 
 

@@ -62,13 +62,16 @@ def _modules(path: str):
         import xacrodoc
         from xacrodoc import packages
     except ImportError as exc:
-        raise InputFileError(f"reading a .xacro file needs xacrodoc, which is not installed "
-                             f"({exc.name or exc}): {XACRO_EXTRA}, or expand it first "
-                             "(xacrodoc X.urdf.xacro -o X.urdf)", file=path) from None
+        raise InputFileError(
+            f"reading a .xacro file needs xacrodoc, which is not installed "
+            f"({exc.name or exc}): {XACRO_EXTRA}, or expand it first "
+            "(xacrodoc X.urdf.xacro -o X.urdf)",
+            file=path,
+        ) from None
     return xacro, xacrodoc, packages
 
 
-def expand_xacro(data: bytes, path: str | os.PathLike, package_dirs: Iterable[str]=()) -> bytes:
+def expand_xacro(data: bytes, path: str | os.PathLike, package_dirs: Iterable[str] = ()) -> bytes:
     """The URDF (UTF-8 bytes) of the xacro document ``data`` read from ``path``.
 
     Args:
@@ -96,12 +99,11 @@ def expand_xacro(data: bytes, path: str | os.PathLike, package_dirs: Iterable[st
             packages.update_package_cache(found)
             xacro.init_stacks(path)
             with contextlib.redirect_stderr(log), contextlib.redirect_stdout(log):
-                doc = xacrodoc.XacroDoc.from_string(text, resolve_packages=False,
-                                                    rootdir=os.path.dirname(path))
+                doc = xacrodoc.XacroDoc.from_string(text, resolve_packages=False, rootdir=os.path.dirname(path))
                 out = doc.to_urdf_string(pretty=False)
         except packages.PackageNotFoundError as exc:
             raise _not_found(path, exc, package_dirs) from None
-        except Exception as exc:   # xacro raises many kinds (XacroException, NameError, ...)
+        except Exception as exc:  # xacro raises many kinds (XacroException, NameError, ...)
             inner = getattr(exc, "exc", None)
             if isinstance(inner, packages.PackageNotFoundError):
                 raise _not_found(path, inner, package_dirs) from None
@@ -117,7 +119,10 @@ def expand_xacro(data: bytes, path: str | os.PathLike, package_dirs: Iterable[st
 def _not_found(path: str, exc, package_dirs) -> InputFileError:
     name = exc.args[0] if getattr(exc, "args", None) else str(exc)
     given = ", ".join(os.fspath(d) for d in package_dirs or ()) or "none"
-    return InputFileError(f"xacro: package '{name}' ($(find {name})) not found; give its folder "
-                          f"with --package-dir {name}=DIR (package_dirs=['{name}=DIR']) or a "
-                          f"folder holding it (--package-dir DIR); package folders given: "
-                          f"{given}", file=path)
+    return InputFileError(
+        f"xacro: package '{name}' ($(find {name})) not found; give its folder "
+        f"with --package-dir {name}=DIR (package_dirs=['{name}=DIR']) or a "
+        f"folder holding it (--package-dir DIR); package folders given: "
+        f"{given}",
+        file=path,
+    )

@@ -8,4 +8,4 @@ backend in :mod:`._reference`) is the default method, the paper's linear model
 
 from ..numba_setup import configure
 
-configure()   # the kernels' cache folder, before numba is imported (ntheo_pin.numba_setup)
+configure()  # the kernels' cache folder, before numba is imported (ntheo_pin.numba_setup)

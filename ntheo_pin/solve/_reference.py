@@ -45,7 +45,7 @@ __all__ = ["solve_numpy", "select_numpy", "candidate_gap", "prm_lines"]
 def prm_lines(prm: np.ndarray) -> dict[str, np.ndarray]:
     """The axis lines packed in the kernel constants ``prm`` (:func:`ntheo_pin.solve.exact.kernel_params`)."""
     slots = (P_W1, P_P1, P_W2, P_P2, P_VL, P_PL)
-    return {k: prm[i:i + VEC] for i, k in zip(slots, ("w1", "p1", "w2", "p2", "wl", "pl"))}
+    return {k: prm[i : i + VEC] for i, k in zip(slots, ("w1", "p1", "w2", "p2", "wl", "pl"))}
 
 
 def _quad_np(beta, gamma):
@@ -61,15 +61,15 @@ def _quartic_np(a, b, c, d) -> np.ndarray:
     """Roots of z^4 + a z^3 + b z^2 + c z + d (complex arrays (N,)), Ferrari; (N, 4)."""
     a4 = a / 4.0
     p = b - 6.0 * a4 * a4
-    q = c - 2.0 * a4 * b + 8.0 * a4 ** 3
-    r = d - a4 * c + a4 * a4 * b - 3.0 * a4 ** 4
+    q = c - 2.0 * a4 * b + 8.0 * a4**3
+    r = d - a4 * c + a4 * a4 * b - 3.0 * a4**4
     # resolvent m^3 + A m^2 + B m + C = 0 (Cardano, complex)
     A, B, C = -0.5 * p, -r, 0.5 * p * r - 0.125 * q * q
     Q3 = (A * A - 3.0 * B) / 9.0
-    R3 = (2.0 * A ** 3 - 9.0 * A * B + 27.0 * C) / 54.0
-    sq = np.sqrt(R3 * R3 - Q3 ** 3)
+    R3 = (2.0 * A**3 - 9.0 * A * B + 27.0 * C) / 54.0
+    sq = np.sqrt(R3 * R3 - Q3**3)
     sq = np.where((np.conj(R3) * sq).real >= 0, sq, -sq)
-    U = -(R3 + sq) ** (1.0 / 3.0)
+    U = -((R3 + sq) ** (1.0 / 3.0))
     V = np.where(U != 0, Q3 / np.where(U != 0, U, 1.0), 0.0)
     h = 0.5j * math.sqrt(3.0) * (U - V)
     best = (U + V) - A / 3.0
@@ -84,8 +84,9 @@ def _quartic_np(a, b, c, d) -> np.ndarray:
     # S = 0: biquadratic y^4 + p y^2 + r
     w1, w2 = _quad_np(p, r)
     b1, b2 = np.sqrt(w1), np.sqrt(w2)
-    y = np.stack([np.where(tiny, b1, y1), np.where(tiny, -b1, y2),
-                  np.where(tiny, b2, y3), np.where(tiny, -b2, y4)], axis=1)
+    y = np.stack(
+        [np.where(tiny, b1, y1), np.where(tiny, -b1, y2), np.where(tiny, b2, y3), np.where(tiny, -b2, y4)], axis=1
+    )
     return y - a4[:, None]
 
 
@@ -97,7 +98,7 @@ def solve_numpy(prm: np.ndarray, T: np.ndarray, residual_tol: float, singular_to
     ``t1, t2, k, res, valid, it`` to ``(N, 8)`` candidate-slot arrays (4 quartic
     roots x 2 branches; the second branch only where ambiguous).
     """
-    w1, p1, w2, p2, vl, pl = (prm[i:i + VEC] for i in (P_W1, P_P1, P_W2, P_P2, P_VL, P_PL))
+    w1, p1, w2, p2, vl, pl = (prm[i : i + VEC] for i in (P_W1, P_P1, P_W2, P_P2, P_VL, P_PL))
     size, c, h0, b = prm[P_SIZE], prm[P_C], prm[P_H0], prm[P_B]
     y0 = pl - p2
     N = T.shape[0]
@@ -138,7 +139,7 @@ def solve_numpy(prm: np.ndarray, T: np.ndarray, residual_tol: float, singular_to
         z1 = np.where(R > 0, (cp * x - sp * y) + 1j * (sp * x + cp * y), 0.0)
         z2 = np.where(R > 0, (cp * x + sp * y) + 1j * (sp * x - cp * y), 0.0)
         z[lead] = np.stack([z1, z2, np.zeros_like(z1), np.zeros_like(z1)], axis=1)
-    az2 = z.real ** 2 + z.imag ** 2
+    az2 = z.real**2 + z.imag**2
     tau0 = np.angle(z)
     near = (az2 >= CT_LO) & (az2 <= CT_HI) & ~(singular | (rho <= 0))[:, None]
 
@@ -199,9 +200,12 @@ def solve_numpy(prm: np.ndarray, T: np.ndarray, residual_tol: float, singular_to
     # merge duplicates (keep the first slot)
     for j in range(1, 8):
         for i in range(j):
-            same = (out["valid"][:, i] & out["valid"][:, j]
-                    & (np.abs(wrap_angle(out["t1"][:, i] - out["t1"][:, j])) <= DEDUP_TOL)
-                    & (np.abs(wrap_angle(out["t2"][:, i] - out["t2"][:, j])) <= DEDUP_TOL))
+            same = (
+                out["valid"][:, i]
+                & out["valid"][:, j]
+                & (np.abs(wrap_angle(out["t1"][:, i] - out["t1"][:, j])) <= DEDUP_TOL)
+                & (np.abs(wrap_angle(out["t2"][:, i] - out["t2"][:, j])) <= DEDUP_TOL)
+            )
             out["valid"][:, j] &= ~same
     return out, ad, singular
 
@@ -218,8 +222,7 @@ def select_numpy(out, face, theo, T):
     many = np.flatnonzero(cnt > 1)
     if many.size:
         est = orthogonal_estimate(theo, T[many], face)[0]
-        d = (wrap_angle(out["t1"][many] - est[:, :1]) ** 2
-             + wrap_angle(out["t2"][many] - est[:, 1:]) ** 2)
+        d = wrap_angle(out["t1"][many] - est[:, :1]) ** 2 + wrap_angle(out["t2"][many] - est[:, 1:]) ** 2
         j[many] = np.argmin(np.where(ok[many], d, np.inf), axis=1)
     return j
 

@@ -59,8 +59,18 @@ if TYPE_CHECKING:
     from ..core.types import ArrayLike
     from .result import AimResult
 
-__all__ = ["AXIS_SLOTS", "theta1_hints", "axis_lines", "face_codes", "HEIGHT_C_MIN", "held_best_pointing",
-           "axis_face_rows", "axis_all_rows", "lines_array", "AXIS_DEDUP"]
+__all__ = [
+    "AXIS_SLOTS",
+    "theta1_hints",
+    "axis_lines",
+    "face_codes",
+    "HEIGHT_C_MIN",
+    "held_best_pointing",
+    "axis_face_rows",
+    "axis_all_rows",
+    "lines_array",
+    "AXIS_DEDUP",
+]
 
 #: Candidates per target: the two roots of the distance equation and the height equation's.
 AXIS_SLOTS = 3
@@ -70,8 +80,9 @@ HEIGHT_C_MIN = 1e-12
 AXIS_DEDUP = 1e-8
 
 
-def theta1_hints(hint: float | ArrayLike | None, n: int, default: float = 0.0,
-                 limits: Sequence[float] | None = None) -> np.ndarray:
+def theta1_hints(
+    hint: float | ArrayLike | None, n: int, default: float = 0.0, limits: Sequence[float] | None = None
+) -> np.ndarray:
     """The hinted theta1 of ``n`` rows: ``(n,)`` [rad], in ``limits`` (lo, hi) when given.
 
     ``hint``: None (``default``), a number or an ``(n,)`` array of finite
@@ -91,8 +102,7 @@ def theta1_hints(hint: float | ArrayLike | None, n: int, default: float = 0.0,
     if arr.ndim == 0:
         arr = np.full(n, float(arr))
     elif arr.shape != (n,):
-        raise SolverError(f"theta1_hint must be a number or have shape ({n},) (one per target), "
-                          f"got shape {arr.shape}")
+        raise SolverError(f"theta1_hint must be a number or have shape ({n},) (one per target), got shape {arr.shape}")
     if not np.isfinite(arr).all():
         raise SolverError(f"theta1_hint must be finite, got {arr[~np.isfinite(arr)][0]!r}")
     out = arr - 2.0 * math.pi * np.floor((arr + math.pi) / (2.0 * math.pi))
@@ -116,8 +126,9 @@ def _rotate(w, t, x):
     return x * c + np.cross(w, x) * s + w * (x @ w)[:, None] * (1.0 - c)
 
 
-def axis_lines(L: np.ndarray, T: np.ndarray, theta1: np.ndarray, residual_tol: float, size: float,
-               backend: str = "numba") -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def axis_lines(
+    L: np.ndarray, T: np.ndarray, theta1: np.ndarray, residual_tol: float, size: float, backend: str = "numba"
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The front lines through targets at a fixed theta1 (module docstring).
 
     Args:
@@ -135,14 +146,14 @@ def axis_lines(L: np.ndarray, T: np.ndarray, theta1: np.ndarray, residual_tol: f
     """
     w1, p1, w2, p2, vl, pl = (np.asarray(L[i], float) for i in range(6))
     n = T.shape[0]
-    y = _rotate(w1, -theta1, T - p1) + p1 - p2                   # T' - P2, (n, 3)
+    y = _rotate(w1, -theta1, T - p1) + p1 - p2  # T' - P2, (n, 3)
     y0 = pl - p2
     c, h0, b = float(w2 @ vl), float(w2 @ y0), float(y0 @ vl)
     Q = b * b - float(y0 @ y0) + np.einsum("ij,ij->i", y, y)
     r = np.sqrt(np.maximum(Q, 0.0))
     hy = y @ w2
     s = np.stack([-b + r, -b - r, (hy - h0) / c if abs(c) > HEIGHT_C_MIN else np.full(n, np.nan)], axis=1)
-    x = y0[None, None, :] + s[..., None] * vl                    # (n, 3, 3)
+    x = y0[None, None, :] + s[..., None] * vl  # (n, 3, 3)
     yy = np.broadcast_to(y[:, None, :], x.shape)
     X = np.einsum("ijk,ijk->ij", x, yy) - (x @ w2) * hy[:, None]
     Y = np.cross(x, yy) @ w2
@@ -150,7 +161,7 @@ def axis_lines(L: np.ndarray, T: np.ndarray, theta1: np.ndarray, residual_tol: f
     t2 = np.where(np.isfinite(t2), t2, 0.0)
     th = np.stack([np.repeat(theta1, AXIS_SLOTS), t2.ravel()], axis=1)
     Tr = np.repeat(T, AXIS_SLOTS, axis=0)
-    if backend == "numpy":   # the POE in numpy (no compiled kernel for a few rows)
+    if backend == "numpy":  # the POE in numpy (no compiled kernel for a few rows)
         P, V = forward_params(dict(zip(("w1", "p1", "w2", "p2", "wl", "pl"), (w1, p1, w2, p2, vl, pl))), th)
         D = Tr - P
         k, res = dot(D, V), np.linalg.norm(np.cross(D, V), axis=1)
@@ -158,7 +169,7 @@ def axis_lines(L: np.ndarray, T: np.ndarray, theta1: np.ndarray, residual_tol: f
         _, _, res, k, _ = forward_lines(L, th, Tr)
     res, k = res.reshape(n, AXIS_SLOTS), k.reshape(n, AXIS_SLOTS)
     valid = np.isfinite(s) & accepted(res, k, residual_tol, size) & (k > 0)
-    for a in range(1, AXIS_SLOTS):              # duplicates (the same line twice) merged
+    for a in range(1, AXIS_SLOTS):  # duplicates (the same line twice) merged
         for j in range(a):
             d = np.abs(np.angle(np.exp(1j * (t2[:, a] - t2[:, j]))))
             valid[:, a] &= ~(valid[:, j] & (d <= AXIS_DEDUP))
@@ -184,8 +195,9 @@ def _t2_into(t2: np.ndarray, lo: float, hi: float) -> tuple[np.ndarray, np.ndarr
     return rep, rep <= hi
 
 
-def held_best_pointing(params: dict, T: np.ndarray, theta1: np.ndarray, t2_limits: Sequence[float],
-                       backend: str = "auto") -> tuple[np.ndarray, np.ndarray]:
+def held_best_pointing(
+    params: dict, T: np.ndarray, theta1: np.ndarray, t2_limits: Sequence[float], backend: str = "auto"
+) -> tuple[np.ndarray, np.ndarray]:
     """Best pointing with theta1 held at ``theta1 (n,)`` and theta2 in ``t2_limits``.
 
     One :func:`ntheo_pin.solve.limits.best_pointing` per distinct theta1;
@@ -198,9 +210,18 @@ def held_best_pointing(params: dict, T: np.ndarray, theta1: np.ndarray, t2_limit
     return theta, err
 
 
-def axis_face_rows(theo: Instrument, theo_c: Instrument, C: np.ndarray, res: AimResult, rows: np.ndarray,
-                   face: int, hints: np.ndarray, residual_tol: float,
-                   resolve: Callable[[np.ndarray], AimResult], backend: str = "numba") -> None:
+def axis_face_rows(
+    theo: Instrument,
+    theo_c: Instrument,
+    C: np.ndarray,
+    res: AimResult,
+    rows: np.ndarray,
+    face: int,
+    hints: np.ndarray,
+    residual_tol: float,
+    resolve: Callable[[np.ndarray], AimResult],
+    backend: str = "numba",
+) -> None:
     # long: the on-axis rows of a face call, step for step: hinted lines, near-axis solve, best pointing
     """Instrument form, face 1 or 2, in place: the ``singular`` rows of ``res`` made final.
 
@@ -251,8 +272,7 @@ def axis_face_rows(theo: Instrument, theo_c: Instrument, C: np.ndarray, res: Aim
         sub = resolve(rows[near])
         good = np.flatnonzero(sub.status == "ok")
         dst = rows[near][good]
-        res.theta[dst], res.range[dst], res.residual[dst] = sub.theta[good], sub.range[good], \
-            sub.residual[good]
+        res.theta[dst], res.range[dst], res.residual[dst] = sub.theta[good], sub.range[good], sub.residual[good]
         res.iterations[dst], res.face[dst], st[dst] = sub.iterations[good], face, "ok"
         res.extra["root_gap"][dst] = sub.extra["root_gap"][good]
         miss[np.flatnonzero(near)[good]] = False
@@ -261,10 +281,10 @@ def axis_face_rows(theo: Instrument, theo_c: Instrument, C: np.ndarray, res: Aim
         st[dst] = np.where(onface[miss].any(axis=1), "out_of_limits", "unreachable")
         params = lines_params(theo_c)
         free = lo <= -math.pi and hi >= math.pi
-        if free:   # no limit: the whole half-turn of the face
+        if free:  # no limit: the whole half-turn of the face
             lo, hi = -3.0 * math.pi, 3.0 * math.pi
         theta, _ = held_best_pointing(params, T[miss], h[miss], face_interval(theo, face, lo, hi), backend)
-        if free:   # back to (-pi, pi] (AimResult)
+        if free:  # back to (-pi, pi] (AimResult)
             theta[:, 1] = wrap_angle(theta[:, 1])
         P, V = forward_params(params, theta)
         D = T[miss] - P
@@ -277,13 +297,28 @@ def axis_face_rows(theo: Instrument, theo_c: Instrument, C: np.ndarray, res: Aim
 
 def lines_array(theo: Instrument) -> np.ndarray:
     """``(6, 3)`` lines ``w1, p1, w2, p2, vl, pl`` of an instrument."""
-    return np.stack([theo.vertical.direction, theo.vertical.point, theo.horizontal.direction,
-                     theo.horizontal.point, theo.laser.direction, theo.laser.point]).astype(float)
+    return np.stack(
+        [
+            theo.vertical.direction,
+            theo.vertical.point,
+            theo.horizontal.direction,
+            theo.horizontal.point,
+            theo.laser.direction,
+            theo.laser.point,
+        ]
+    ).astype(float)
 
 
-def axis_all_rows(theo: Instrument, theo_c: Instrument, C: np.ndarray, res: AimResult, hints: np.ndarray,
-                  residual_tol: float, resolve: Callable[[np.ndarray], AimResult],
-                  backend: str = "numba") -> AimResult:
+def axis_all_rows(
+    theo: Instrument,
+    theo_c: Instrument,
+    C: np.ndarray,
+    res: AimResult,
+    hints: np.ndarray,
+    residual_tol: float,
+    resolve: Callable[[np.ndarray], AimResult],
+    backend: str = "numba",
+) -> AimResult:
     # long: face "all" on the axis rows: every hinted line as a row, near-axis solve, best pointing, re-sort
     """Instrument form, face "all": ``res`` with its ``singular`` rows replaced (a new result).
 
@@ -303,10 +338,17 @@ def axis_all_rows(theo: Instrument, theo_c: Instrument, C: np.ndarray, res: AimR
     h = hints[tgt]
     t2, k, r, valid = axis_lines(lines_array(theo_c), T, h, residual_tol, theo_c.size, backend)
     a, b = np.nonzero(valid)
-    new = {"theta": np.stack([h[a], t2[a, b]], axis=1), "range": k[a, b], "residual": r[a, b],
-           "status": np.full(a.size, "ok", dtype="<U13"), "face": face_codes(face_coefficients(theo_c), t2[a, b]),
-           "src": rows[a], "free": np.ones(a.size, bool), "gap": np.zeros(a.size),
-           "iterations": np.zeros(a.size, np.int64)}
+    new = {
+        "theta": np.stack([h[a], t2[a, b]], axis=1),
+        "range": k[a, b],
+        "residual": r[a, b],
+        "status": np.full(a.size, "ok", dtype="<U13"),
+        "face": face_codes(face_coefficients(theo_c), t2[a, b]),
+        "src": rows[a],
+        "free": np.ones(a.size, bool),
+        "gap": np.zeros(a.size),
+        "iterations": np.zeros(a.size, np.int64),
+    }
     none = np.flatnonzero(~valid.any(axis=1))
     nvalid = valid.sum(axis=1)
     near = none[res.axis_distance[rows[none]] > 0]
@@ -314,46 +356,74 @@ def axis_all_rows(theo: Instrument, theo_c: Instrument, C: np.ndarray, res: AimR
     if near.size:
         sub = resolve(res.targets[rows[near]])
         g = np.flatnonzero(sub.status == "ok")
-        parts.append({"theta": sub.theta[g], "range": sub.range[g], "residual": sub.residual[g],
-                      "status": sub.status[g], "face": sub.face[g], "src": rows[near][sub.index[g]],
-                      "free": np.zeros(g.size, bool), "gap": sub.extra["root_gap"][g],
-                      "iterations": sub.iterations[g]})
+        parts.append(
+            {
+                "theta": sub.theta[g],
+                "range": sub.range[g],
+                "residual": sub.residual[g],
+                "status": sub.status[g],
+                "face": sub.face[g],
+                "src": rows[near][sub.index[g]],
+                "free": np.zeros(g.size, bool),
+                "gap": sub.extra["root_gap"][g],
+                "iterations": sub.iterations[g],
+            }
+        )
         none = np.setdiff1d(none, near[np.unique(sub.index[g])])
     if none.size:
         params = lines_params(theo_c)
         theta, _ = held_best_pointing(params, T[none], h[none], (lo, hi), backend)
         P, V = forward_params(params, theta)
         D = T[none] - P
-        parts.append({"theta": theta, "range": dot(D, V), "residual": np.linalg.norm(np.cross(D, V), axis=1),
-                      "status": np.full(none.size, "unreachable", dtype="<U13"),
-                      "face": np.zeros(none.size, np.int64), "src": rows[none],
-                      "free": np.zeros(none.size, bool), "gap": np.full(none.size, math.pi),
-                      "iterations": np.zeros(none.size, np.int64)})
+        parts.append(
+            {
+                "theta": theta,
+                "range": dot(D, V),
+                "residual": np.linalg.norm(np.cross(D, V), axis=1),
+                "status": np.full(none.size, "unreachable", dtype="<U13"),
+                "face": np.zeros(none.size, np.int64),
+                "src": rows[none],
+                "free": np.zeros(none.size, bool),
+                "gap": np.full(none.size, math.pi),
+                "iterations": np.zeros(none.size, np.int64),
+            }
+        )
     keep = np.flatnonzero(res.status != "singular")
     src = np.concatenate([keep] + [p["src"] for p in parts])
     cat = np.concatenate
 
     def col(name, mine):
         return cat([mine[keep]] + [p[name] for p in parts])
+
     theta = col("theta", res.theta)
     face = col("face", res.face)
     index = res.index[src]
     order = np.lexsort((theta[:, 0], face, index))
     lines_per_row = np.zeros(len(res), np.int64)
     lines_per_row[rows] = nvalid
-    extra = {key: (val[src] if isinstance(val, np.ndarray) and val.shape[:1] == (len(res),) else val)
-             for key, val in res.extra.items()}
+    extra = {
+        key: (val[src] if isinstance(val, np.ndarray) and val.shape[:1] == (len(res),) else val)
+        for key, val in res.extra.items()
+    }
     extra["root_gap"] = col("gap", res.extra["root_gap"])
     extra["theta1_free"] = col("free", res.extra["theta1_free"])
     for key in ("n_lines", "n_front"):
         extra[key] = np.where(np.isin(src, rows), lines_per_row[src], extra[key])
-    out = type(res)(theta=theta, residual=col("residual", res.residual), range=col("range", res.range),
-                    iterations=col("iterations", res.iterations), status=col("status", res.status),
-                    face=face, index=index, axis_distance=res.axis_distance[src],
-                    targets=res.targets[src], method=res.method,
-                    extra={key: (v[order] if isinstance(v, np.ndarray) and v.shape[:1] == src.shape else v)
-                           for key, v in extra.items()})
-    for name in ("theta", "residual", "range", "iterations", "status", "face", "index", "axis_distance",
-                 "targets"):
+    out = type(res)(
+        theta=theta,
+        residual=col("residual", res.residual),
+        range=col("range", res.range),
+        iterations=col("iterations", res.iterations),
+        status=col("status", res.status),
+        face=face,
+        index=index,
+        axis_distance=res.axis_distance[src],
+        targets=res.targets[src],
+        method=res.method,
+        extra={
+            key: (v[order] if isinstance(v, np.ndarray) and v.shape[:1] == src.shape else v) for key, v in extra.items()
+        },
+    )
+    for name in ("theta", "residual", "range", "iterations", "status", "face", "index", "axis_distance", "targets"):
         setattr(out, name, getattr(out, name)[order])
     return out

@@ -22,12 +22,23 @@ from .result import RESIDUAL_TOL, SINGULAR_TOL, AimResult, check_targets
 __all__ = ["aim", "METHODS"]
 
 
-def aim(theo: Instrument, targets: ArrayLike, face: FaceOrAll = 1, method: Method | None = None, *,
-        face_rule: FaceRule = "strict", theta1_hint: float | ArrayLike | None = None,
-        residual_tol: float = RESIDUAL_TOL, singular_tol: float = SINGULAR_TOL,
-        backend: Backend = "auto", threads: int | None = None,
-        step_tol: float | None = None, max_iter: int | None = None,
-        theta0: ArrayLike | None = None, diagnose: bool | None = None) -> AimResult:
+def aim(
+    theo: Instrument,
+    targets: ArrayLike,
+    face: FaceOrAll = 1,
+    method: Method | None = None,
+    *,
+    face_rule: FaceRule = "strict",
+    theta1_hint: float | ArrayLike | None = None,
+    residual_tol: float = RESIDUAL_TOL,
+    singular_tol: float = SINGULAR_TOL,
+    backend: Backend = "auto",
+    threads: int | None = None,
+    step_tol: float | None = None,
+    max_iter: int | None = None,
+    theta0: ArrayLike | None = None,
+    diagnose: bool | None = None,
+) -> AimResult:
     """Aim the instrument at targets.
 
     Args:
@@ -64,8 +75,12 @@ def aim(theo: Instrument, targets: ArrayLike, face: FaceOrAll = 1, method: Metho
             a linear-only option with the exact method), or as the method.
     """
     chosen = check_aim_options(face, method, face_rule)
-    kw: dict[str, Any] = {"residual_tol": residual_tol, "singular_tol": singular_tol,
-                          "backend": backend, "threads": threads}
+    kw: dict[str, Any] = {
+        "residual_tol": residual_tol,
+        "singular_tol": singular_tol,
+        "backend": backend,
+        "threads": threads,
+    }
     linear_only = {"step_tol": step_tol, "max_iter": max_iter, "theta0": theta0, "diagnose": diagnose}
     given = [k for k, v in linear_only.items() if v is not None]
     if chosen == "exact" and given:
@@ -99,8 +114,17 @@ def _other_face_rows(theo, solver, targets, face: int, theta1_hint, kw: dict, re
     take = (alt.status == "ok") | ((alt.status == "out_of_limits") & (res.status[rows] == "unreachable"))
     src, dst = np.flatnonzero(take), rows[take]
     n = len(res)
-    for name in ("theta", "residual", "range", "iterations", "status", "face", "axis_distance",
-                 "targets", "pointing_error"):
+    for name in (
+        "theta",
+        "residual",
+        "range",
+        "iterations",
+        "status",
+        "face",
+        "axis_distance",
+        "targets",
+        "pointing_error",
+    ):
         getattr(res, name)[dst] = getattr(alt, name)[src]
     for key, col in res.extra.items():
         other = alt.extra.get(key)

@@ -46,8 +46,18 @@ if TYPE_CHECKING:
     from ..core.instrument import Instrument
     from ..core.types import ArrayLike
 
-__all__ = ["GRID", "ZOOM", "ROUNDS", "STARTS", "pointing_error", "best_pointing",
-           "limit_box", "face_interval", "best_effort_rows", "missed_rows"]
+__all__ = [
+    "GRID",
+    "ZOOM",
+    "ROUNDS",
+    "STARTS",
+    "pointing_error",
+    "best_pointing",
+    "limit_box",
+    "face_interval",
+    "best_effort_rows",
+    "missed_rows",
+]
 
 GRID = 48
 ZOOM = 9
@@ -85,29 +95,30 @@ def grid_starts(params: dict, T: np.ndarray, box: np.ndarray) -> tuple[np.ndarra
     n = T.shape[0]
     g1 = np.linspace(box[0, 0], box[0, 1], GRID)
     g2 = np.linspace(box[1, 0], box[1, 1], GRID)
-    G = np.stack(np.meshgrid(g1, g2, indexing="ij"), axis=-1)           # (G, G, 2)
-    e = pointing_error(params, G[None], T[:, None, None, :])           # (n, G, G)
+    G = np.stack(np.meshgrid(g1, g2, indexing="ij"), axis=-1)  # (G, G, 2)
+    e = pointing_error(params, G[None], T[:, None, None, :])  # (n, G, G)
     pad = np.pad(e, ((0, 0), (1, 1), (1, 1)), constant_values=np.inf)
     local = np.ones_like(e, dtype=bool)
     for di in (-1, 0, 1):
         for dj in (-1, 0, 1):
             if di or dj:
-                local &= e <= pad[:, 1 + di:1 + di + GRID, 1 + dj:1 + dj + GRID]
+                local &= e <= pad[:, 1 + di : 1 + di + GRID, 1 + dj : 1 + dj + GRID]
     flat = np.where(local, e, np.inf).reshape(n, -1)
     order = np.argsort(flat, axis=1)[:, :STARTS]
     val = np.take_along_axis(flat, order, axis=1)
-    best = np.argmin(e.reshape(n, -1), axis=1)                           # always a start
+    best = np.argmin(e.reshape(n, -1), axis=1)  # always a start
     order[:, 0] = np.where(np.isfinite(val[:, 0]), order[:, 0], best)
     order = np.where(np.isfinite(val), order, order[:, :1])
     return G.reshape(-1, 2)[order], np.take_along_axis(e.reshape(n, -1), order, axis=1)
 
 
-def zoom(params: dict, T: np.ndarray, box: np.ndarray, theta: np.ndarray,
-         value: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def zoom(
+    params: dict, T: np.ndarray, box: np.ndarray, theta: np.ndarray, value: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Refine starts ``theta (m, 2)`` (targets ``T (m, 3)``) by the shrinking clipped grids."""
     h = (box[:, 1] - box[:, 0]) / (GRID - 1)
     s = np.linspace(-1.0, 1.0, ZOOM)
-    off = np.stack(np.meshgrid(s, s, indexing="ij"), axis=-1).reshape(-1, 2)   # (Z^2, 2)
+    off = np.stack(np.meshgrid(s, s, indexing="ij"), axis=-1).reshape(-1, 2)  # (Z^2, 2)
     for _ in range(ROUNDS):
         cand = np.clip(theta[:, None, :] + off[None] * h, box[:, 0], box[:, 1])
         e = pointing_error(params, cand, T[:, None, :])
@@ -120,8 +131,9 @@ def zoom(params: dict, T: np.ndarray, box: np.ndarray, theta: np.ndarray,
     return theta, value
 
 
-def best_pointing(params: dict, T: np.ndarray, limits: ArrayLike,
-                  backend: str = "auto") -> tuple[np.ndarray, np.ndarray]:
+def best_pointing(
+    params: dict, T: np.ndarray, limits: ArrayLike, backend: str = "auto"
+) -> tuple[np.ndarray, np.ndarray]:
     """In-limit angles with the smallest pointing error at each target (module docstring).
 
     Args:
@@ -142,9 +154,9 @@ def best_pointing(params: dict, T: np.ndarray, limits: ArrayLike,
     T = np.asarray(T, dtype=float).reshape(-1, 3)
     box = limit_box(limits)
     if backend in ("auto", "numba"):
-        L = np.stack([np.asarray(params[k], dtype=float).reshape(3)
-                      for k in ("w1", "p1", "w2", "p2", "wl", "pl")])
+        L = np.stack([np.asarray(params[k], dtype=float).reshape(3) for k in ("w1", "p1", "w2", "p2", "wl", "pl")])
         from .kernels import load
+
         # interpreted, a search costs ~60 ms per target: beyond a few rows loading numba pays
         kern = load("limits", allow_interpreted=T.shape[0] <= INTERPRETED_SEARCH_ROWS)
         return kern.best_pointing_numba(L, T, box, GRID, ZOOM, ROUNDS, STARTS)
@@ -153,14 +165,13 @@ def best_pointing(params: dict, T: np.ndarray, limits: ArrayLike,
     theta = np.zeros((T.shape[0], 2))
     err = np.zeros(T.shape[0])
     for a in range(0, T.shape[0], ROWS):
-        Tb = T[a:a + ROWS]
-        starts, val = grid_starts(params, Tb, box)                       # (n, S, 2), (n, S)
+        Tb = T[a : a + ROWS]
+        starts, val = grid_starts(params, Tb, box)  # (n, S, 2), (n, S)
         n, S = val.shape
-        th, v = zoom(params, np.repeat(Tb, S, axis=0), box, starts.reshape(-1, 2),
-                     val.reshape(-1))
+        th, v = zoom(params, np.repeat(Tb, S, axis=0), box, starts.reshape(-1, 2), val.reshape(-1))
         k = np.argmin(v.reshape(n, S), axis=1)
-        theta[a:a + n] = th.reshape(n, S, 2)[np.arange(n), k]
-        err[a:a + n] = v.reshape(n, S)[np.arange(n), k]
+        theta[a : a + n] = th.reshape(n, S, 2)[np.arange(n), k]
+        err[a : a + n] = v.reshape(n, S)[np.arange(n), k]
     return theta, err
 
 
@@ -188,8 +199,7 @@ def missed_rows(res: AimResult) -> np.ndarray:
     return np.flatnonzero((res.status == "out_of_limits") | (res.status == "unreachable"))
 
 
-def best_effort_rows(theo: Instrument, res: AimResult, rows: np.ndarray, face: int,
-                     backend: str = "auto") -> None:
+def best_effort_rows(theo: Instrument, res: AimResult, rows: np.ndarray, face: int, backend: str = "auto") -> None:
     """Instrument form, in place: ``rows`` of ``res`` get the best in-limit pointing.
 
     theta1 is free, theta2 within ``theo.horizontal_limits`` and on the
@@ -204,7 +214,7 @@ def best_effort_rows(theo: Instrument, res: AimResult, rows: np.ndarray, face: i
         return
     free = default_limits(theo)
     lo, hi = (-3.0 * math.pi, 3.0 * math.pi) if free else theo.horizontal_limits
-    theo_c, C = centred(theo)          # solve where the numbers are of the target distance
+    theo_c, C = centred(theo)  # solve where the numbers are of the target distance
     params = lines_params(theo_c)
     T = res.targets[rows] - C
     box = face_interval(theo, face, lo, hi) if face in (1, 2) else ((-math.pi, math.pi) if free else (lo, hi))

@@ -96,10 +96,16 @@ __all__ = ["gauss_newton", "aim_linear", "exact_diagnosis", "finish_rows", "ROUN
 ROUNDING_FLOOR = 1e-15
 
 
-def gauss_newton(params: dict, targets: np.ndarray, theta0: np.ndarray, *,
-                 step_tol: float = STEP_TOL, max_iter: int = MAX_ITER, det_rel: float = 0.0,
-                 rounding_floor: bool = False
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def gauss_newton(
+    params: dict,
+    targets: np.ndarray,
+    theta0: np.ndarray,
+    *,
+    step_tol: float = STEP_TOL,
+    max_iter: int = MAX_ITER,
+    det_rel: float = 0.0,
+    rounding_floor: bool = False,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The paper's linear correction, eq. 24 iterated (Fig. 6), vectorised over rows.
 
     ``theta <- theta + (J^T J)^-1 J^T r0`` with ``r0 = (T - P) x V`` (eq. 12) and
@@ -149,8 +155,12 @@ def gauss_newton(params: dict, targets: np.ndarray, theta0: np.ndarray, *,
         step = np.maximum(np.abs(s1), np.abs(s2))
         tol = step_tol
         if rounding_floor:
-            tol = np.maximum(step_tol, ROUNDING_FLOOR * (np.linalg.norm(Tn, axis=-1) + np.linalg.norm(P, axis=-1))
-                             / np.maximum(np.linalg.norm(Tn - P, axis=-1), SQRT_FLOOR))
+            tol = np.maximum(
+                step_tol,
+                ROUNDING_FLOOR
+                * (np.linalg.norm(Tn, axis=-1) + np.linalg.norm(P, axis=-1))
+                / np.maximum(np.linalg.norm(Tn - P, axis=-1), SQRT_FLOOR),
+            )
         theta[active, 0] = th[:, 0] + s1
         theta[active, 1] = th[:, 1] + s2
         iters[active] += 1
@@ -158,15 +168,25 @@ def gauss_newton(params: dict, targets: np.ndarray, theta0: np.ndarray, *,
         conv[active[done]] = True
         sing[active[~good]] = True
         active = active[~(done | ~good | ~np.isfinite(step))]
-    return (theta.reshape(shape + (2,)), iters.reshape(shape), conv.reshape(shape),
-            sing.reshape(shape))
+    return (theta.reshape(shape + (2,)), iters.reshape(shape), conv.reshape(shape), sing.reshape(shape))
 
 
-def aim_linear(theo: Instrument, targets: np.ndarray, face: int = 1, *, step_tol: float = STEP_TOL,
-               residual_tol: float = RESIDUAL_TOL, singular_tol: float = SINGULAR_TOL,
-               max_iter: int = MAX_ITER, theta0: np.ndarray | None = None,
-               diagnose: bool = True, backend: str = "auto", threads: int | None = None,
-               theta1_hint: float | np.ndarray | None = None) -> AimResult:
+def aim_linear(
+    theo: Instrument,
+    targets: np.ndarray,
+    face: int = 1,
+    *,
+    step_tol: float = STEP_TOL,
+    residual_tol: float = RESIDUAL_TOL,
+    singular_tol: float = SINGULAR_TOL,
+    max_iter: int = MAX_ITER,
+    theta0: np.ndarray | None = None,
+    diagnose: bool = True,
+    backend: str = "auto",
+    threads: int | None = None,
+    theta1_hint: float | np.ndarray | None = None,
+) -> AimResult:
+    # long: options, the compiled or numpy iteration, the post-passes of its rows
     """Aim by the paper's linear model (eqs. 11-24, Fig. 6), vectorised over targets.
 
     Args:
@@ -211,27 +231,60 @@ def aim_linear(theo: Instrument, targets: np.ndarray, face: int = 1, *, step_tol
     T0 = check_targets(targets)
     N = T0.shape[0]
     threads = check_threads(threads)
-    if backend == "python":    # the compiled kernels' source run as plain Python: their results
+    if backend == "python":  # the compiled kernels' source run as plain Python: their results
         from .kernels import run_interpreted
-        return run_interpreted(lambda: aim_linear(
-            theo, targets, face, step_tol=step_tol, residual_tol=residual_tol,
-            singular_tol=singular_tol, max_iter=max_iter, theta0=theta0, diagnose=diagnose,
-            backend="numba", threads=threads, theta1_hint=theta1_hint))
+
+        return run_interpreted(
+            lambda: aim_linear(
+                theo,
+                targets,
+                face,
+                step_tol=step_tol,
+                residual_tol=residual_tol,
+                singular_tol=singular_tol,
+                max_iter=max_iter,
+                theta0=theta0,
+                diagnose=diagnose,
+                backend="numba",
+                threads=threads,
+                theta1_hint=theta1_hint,
+            )
+        )
     if backend not in ("auto", "numba", "numpy"):
         raise SolverError(f"unknown backend {backend!r}; use 'auto', 'numba', 'python' or 'numpy'")
     theo0 = theo
     theo, C = centred_cached(theo0)  # origin invariance (module docstring)
     if backend != "numpy":
         from .kernels import load
+
         aim_linear_numba = load("linear").aim_linear_numba
-        out = aim_linear_numba(kernel_params_cached(theo), T0, C, face, step_tol=step_tol,
-                               max_iter=max_iter, residual_tol=residual_tol, singular_tol=singular_tol,
-                               diagnose=diagnose, branch_tol=BRANCH_TOL, theta0=theta0, threads=threads)
+        out = aim_linear_numba(
+            kernel_params_cached(theo),
+            T0,
+            C,
+            face,
+            step_tol=step_tol,
+            max_iter=max_iter,
+            residual_tol=residual_tol,
+            singular_tol=singular_tol,
+            diagnose=diagnose,
+            branch_tol=BRANCH_TOL,
+            theta0=theta0,
+            threads=threads,
+        )
         status = STATUS_NAMES[out["code"]]
-        res = AimResult(theta=out["theta"], residual=out["residual"], range=out["range"],
-                        iterations=out["iterations"], status=status, face=out["face"],
-                        index=np.arange(N), axis_distance=out["axis_distance"], targets=T0.copy(),
-                        method="linear")
+        res = AimResult(
+            theta=out["theta"],
+            residual=out["residual"],
+            range=out["range"],
+            iterations=out["iterations"],
+            status=status,
+            face=out["face"],
+            index=np.arange(N),
+            axis_distance=out["axis_distance"],
+            targets=T0.copy(),
+            method="linear",
+        )
         if diagnose:
             res.extra["other_branch"] = out["other_branch"]
             if N > 4096 and np.array_equal(out["code"], out["exact_code"]):  # no second big U13 array
@@ -240,27 +293,24 @@ def aim_linear(theo: Instrument, targets: np.ndarray, face: int = 1, *, step_tol
                 res.extra["exact_status"] = status
             else:
                 res.extra["exact_status"] = STATUS_NAMES[out["exact_code"]]
-        return _axis_rows(theo0, T0, face, _limited(theo0, res, face), theta1_hint, residual_tol,
-                          singular_tol)
+        return _axis_rows(theo0, T0, face, _limited(theo0, res, face), theta1_hint, residual_tol, singular_tol)
     T = T0 - C
     if theta0 is None:
         theta0, _ = orthogonal_estimate(theo, T, face)
     else:
         theta0 = np.asarray(theta0, dtype=float).reshape(N, 2)
-    theta, iters, conv, _ = gauss_newton(lines_params(theo), T, theta0, step_tol=step_tol,
-                                         max_iter=max_iter)
+    theta, iters, conv, _ = gauss_newton(lines_params(theo), T, theta0, step_tol=step_tol, max_iter=max_iter)
     bad = ~np.isfinite(theta).all(axis=1)
     theta[bad] = theta0[bad]
     conv &= ~bad
     theta = np.stack([wrap_angle(theta[:, 0]), wrap_angle(theta[:, 1])], axis=1)
-    res = finish_rows(theo, T, theta, iters, conv, face, "linear",
-                  residual_tol=residual_tol, singular_tol=singular_tol)
+    res = finish_rows(theo, T, theta, iters, conv, face, "linear", residual_tol=residual_tol, singular_tol=singular_tol)
     if diagnose:
-        exact_diagnosis(theo, T, face, res, residual_tol=residual_tol, singular_tol=singular_tol,
-                        backend="numpy")
-    res.targets = T0.copy()   # not the caller's array
-    return _axis_rows(theo0, T0, face, _limited(theo0, res, face, "numpy"), theta1_hint, residual_tol,
-                      singular_tol, backend="numpy")
+        exact_diagnosis(theo, T, face, res, residual_tol=residual_tol, singular_tol=singular_tol, backend="numpy")
+    res.targets = T0.copy()  # not the caller's array
+    return _axis_rows(
+        theo0, T0, face, _limited(theo0, res, face, "numpy"), theta1_hint, residual_tol, singular_tol, backend="numpy"
+    )
 
 
 def _limited(theo, res: AimResult, face: int, backend: str = "auto") -> AimResult:
@@ -282,12 +332,19 @@ def _axis_rows(theo, T0, face, res, theta1_hint, residual_tol, singular_tol, bac
     """
     hints = None if theta1_hint is None else theta1_hints(theta1_hint, T0.shape[0])
     res.extra["theta1_free"] = np.zeros(len(res), bool)
-    if not res.face.all():   # unreachable rows: the best pointing (out_of_limits ones have it: _limited)
+    if not res.face.all():  # unreachable rows: the best pointing (out_of_limits ones have it: _limited)
         best_effort_rows(theo, res, np.flatnonzero(res.status == "unreachable"), face, backend)
     rows = np.flatnonzero(res.status == "singular") if not res.face.all() else np.zeros(0, np.int64)
     if rows.size:
-        ex = aim_exact(theo, T0[rows], face, residual_tol=residual_tol, singular_tol=singular_tol,
-                       backend=backend, theta1_hint=None if hints is None else hints[rows])
+        ex = aim_exact(
+            theo,
+            T0[rows],
+            face,
+            residual_tol=residual_tol,
+            singular_tol=singular_tol,
+            backend=backend,
+            theta1_hint=None if hints is None else hints[rows],
+        )
         res.theta[rows], res.residual[rows], res.range[rows] = ex.theta, ex.residual, ex.range
         res.iterations[rows], res.face[rows] = ex.iterations, ex.face
         res.extra["theta1_free"][rows] = ex.extra["theta1_free"]
@@ -302,8 +359,16 @@ def _axis_rows(theo, T0, face, res, theta1_hint, residual_tol, singular_tol, bac
     return set_pointing_error(close_range(theo, res))
 
 
-def exact_diagnosis(theo: Instrument, T: np.ndarray, face: int | str, res: AimResult, *, residual_tol: float,
-                    singular_tol: float, backend: str = "auto") -> None:
+def exact_diagnosis(
+    theo: Instrument,
+    T: np.ndarray,
+    face: int | str,
+    res: AimResult,
+    *,
+    residual_tol: float,
+    singular_tol: float,
+    backend: str = "auto",
+) -> None:
     """Make the linear method's statuses those of the exact diagnosis (in place).
 
     ``theo`` is the centred instrument and ``T`` the targets in its frame.
@@ -318,8 +383,7 @@ def exact_diagnosis(theo: Instrument, T: np.ndarray, face: int | str, res: AimRe
     iteration that ended on the other one is ``not_converged`` too, so the two
     methods agree wherever both report ``ok``.  ``backend``: that of the exact solver.
     """
-    ex = aim_exact_centred(theo, T, face, residual_tol=residual_tol, singular_tol=singular_tol,
-                           backend=backend)
+    ex = aim_exact_centred(theo, T, face, residual_tol=residual_tol, singular_tol=singular_tol, backend=backend)
     st = res.status.copy()
     bad = ex.status != "ok"
     st[bad] = ex.status[bad]
@@ -333,9 +397,19 @@ def exact_diagnosis(theo: Instrument, T: np.ndarray, face: int | str, res: AimRe
     res.extra["exact_status"] = ex.status
 
 
-def finish_rows(theo: Instrument, T: np.ndarray, theta: np.ndarray, iters: np.ndarray, conv: np.ndarray,
-                face: int | str, method: str, *, residual_tol: float, singular_tol: float,
-                index: np.ndarray | None = None) -> AimResult:
+def finish_rows(
+    theo: Instrument,
+    T: np.ndarray,
+    theta: np.ndarray,
+    iters: np.ndarray,
+    conv: np.ndarray,
+    face: int | str,
+    method: str,
+    *,
+    residual_tol: float,
+    singular_tol: float,
+    index: np.ndarray | None = None,
+) -> AimResult:
     """Residual, range, face and status of candidate solutions (:mod:`.result` statuses)."""
     P, V = forward(theo, theta)
     D = T - P
@@ -353,7 +427,15 @@ def finish_rows(theo: Instrument, T: np.ndarray, theta: np.ndarray, iters: np.nd
     status[ok] = "ok"
     status[conv & ~fits] = "unreachable"
     status[singular] = "singular"
-    return AimResult(theta=theta, residual=res, range=k, iterations=iters, status=status,
-                     face=np.where(status == "ok", f, 0) if face != "all" else f,
-                     index=np.arange(T.shape[0]) if index is None else index,
-                     axis_distance=ad, targets=T, method=method)
+    return AimResult(
+        theta=theta,
+        residual=res,
+        range=k,
+        iterations=iters,
+        status=status,
+        face=np.where(status == "ok", f, 0) if face != "all" else f,
+        index=np.arange(T.shape[0]) if index is None else index,
+        axis_distance=ad,
+        targets=T,
+        method=method,
+    )

@@ -25,9 +25,18 @@ from ..core.geometry import CENTRE_MAX_SIZES
 from .kernels.layout import OTHER_FACE_PREF, P_FACE_A, P_FACE_B
 from .result import RESIDUAL_TOL, SINGULAR_TOL
 
-__all__ = ["line_params", "aim_face_lines", "forward_lines", "into_limits", "check_lines",
-           "frame_lines", "reachable_face", "limit_representatives",
-           "aim_limits_rows", "OTHER_FACE_PREF"]
+__all__ = [
+    "line_params",
+    "aim_face_lines",
+    "forward_lines",
+    "into_limits",
+    "check_lines",
+    "frame_lines",
+    "reachable_face",
+    "limit_representatives",
+    "aim_limits_rows",
+    "OTHER_FACE_PREF",
+]
 
 
 def _kernels():
@@ -36,6 +45,7 @@ def _kernels():
     Importing numba costs about 0.3 s; interpreted in :func:`ntheo_pin.solve.kernels.interpreted`.
     """
     from .kernels import load
+
     return load("lines")
 
 
@@ -53,9 +63,15 @@ def line_params(L: np.ndarray, min_size: float = 1e-3) -> tuple[np.ndarray, np.n
     return _kernels().params(np.ascontiguousarray(L, dtype=float), float(min_size), float(CENTRE_MAX_SIZES))
 
 
-def aim_face_lines(prm: np.ndarray, T: np.ndarray, face: int, shift: np.ndarray, *,
-                   residual_tol: float = RESIDUAL_TOL,
-                   singular_tol: float = SINGULAR_TOL) -> tuple[np.ndarray, ...]:
+def aim_face_lines(
+    prm: np.ndarray,
+    T: np.ndarray,
+    face: int,
+    shift: np.ndarray,
+    *,
+    residual_tol: float = RESIDUAL_TOL,
+    singular_tol: float = SINGULAR_TOL,
+) -> tuple[np.ndarray, ...]:
     """The exact solver's face kernel on targets ``T - shift``.
 
     Returns:
@@ -64,12 +80,22 @@ def aim_face_lines(prm: np.ndarray, T: np.ndarray, face: int, shift: np.ndarray,
         :data:`ntheo_pin.solve.result.STATUSES`.
     """
     from .kernels import load
+
     return load("drivers").aim_face_numba(prm, T, face, residual_tol, singular_tol, shift=shift, threads=None)
 
 
-def aim_limits_rows(prm: np.ndarray, T: np.ndarray, face: int, shift: np.ndarray, lo: np.ndarray,
-                    hi: np.ndarray, head: np.ndarray, *, residual_tol: float = RESIDUAL_TOL,
-                    singular_tol: float = SINGULAR_TOL) -> tuple[np.ndarray, ...]:
+def aim_limits_rows(
+    prm: np.ndarray,
+    T: np.ndarray,
+    face: int,
+    shift: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    head: np.ndarray,
+    *,
+    residual_tol: float = RESIDUAL_TOL,
+    singular_tol: float = SINGULAR_TOL,
+) -> tuple[np.ndarray, ...]:
     """In-limit exact aiming of targets ``T - shift``.
 
     The face kernel, then the other face, then every line, per target in one compiled pass (URDF
@@ -101,13 +127,15 @@ def aim_limits_rows(prm: np.ndarray, T: np.ndarray, face: int, shift: np.ndarray
     it, code, fc = np.empty(N, np.int64), np.empty(N, np.int64), np.empty(N, np.int64)
     if not (T.dtype == np.float64 and T.flags.c_contiguous):
         T = np.ascontiguousarray(T, dtype=np.float64)
-    _kernels().limits_rows(prm, T, shift, int(face), lo, hi, head, float(residual_tol), float(singular_tol), th, res,
-                 k, it, code, ad, fc)
+    _kernels().limits_rows(
+        prm, T, shift, int(face), lo, hi, head, float(residual_tol), float(singular_tol), th, res, k, it, code, ad, fc
+    )
     return th, res, k, it, code, ad, fc
 
 
-def forward_lines(L: np.ndarray, theta: np.ndarray,
-                  T: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def forward_lines(
+    L: np.ndarray, theta: np.ndarray, T: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """POE of the lines (eqs. 9-12), compiled: ``(P, V, residual, range, axis_distance)``.
 
     At ``theta (N, 2)``: ``P = g(theta) pl``, ``V = R1 R2 vl``; residual
@@ -118,13 +146,20 @@ def forward_lines(L: np.ndarray, theta: np.ndarray,
     theta = np.ascontiguousarray(theta, dtype=float).reshape(-1, 2)
     N = theta.shape[0]
     P, V, res, k, ad = np.empty((N, 3)), np.empty((N, 3)), np.empty(N), np.empty(N), np.empty(N)
-    _kernels().forward_rows(np.ascontiguousarray(L, dtype=float), theta,
-                   np.ascontiguousarray(T, dtype=float).reshape(-1, 3), P, V, res, k, ad)
+    _kernels().forward_rows(
+        np.ascontiguousarray(L, dtype=float),
+        theta,
+        np.ascontiguousarray(T, dtype=float).reshape(-1, 3),
+        P,
+        V,
+        res,
+        k,
+        ad,
+    )
     return P, V, res, k, ad
 
 
-def into_limits(theta: np.ndarray, limits: np.ndarray,
-                near: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def into_limits(theta: np.ndarray, limits: np.ndarray, near: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Angles ``(N, 2)`` wrapped to (-pi, pi], then moved into ``limits (2, 2)`` where they can be.
 
     Moved by a multiple of 2 pi when one lands inside; ``(theta, inside (N,) bool)``.
@@ -136,8 +171,14 @@ def into_limits(theta: np.ndarray, limits: np.ndarray,
     th = np.ascontiguousarray(theta, dtype=float).reshape(-1, 2)
     ref = np.zeros(2) if near is None else np.ascontiguousarray(near, dtype=float).reshape(2)
     out, inside = np.empty_like(th), np.empty(th.shape[0], dtype=np.bool_)
-    _kernels().limit_rows(th, np.ascontiguousarray(limits[:, 0], dtype=float),
-               np.ascontiguousarray(limits[:, 1], dtype=float), out, inside, ref)
+    _kernels().limit_rows(
+        th,
+        np.ascontiguousarray(limits[:, 0], dtype=float),
+        np.ascontiguousarray(limits[:, 1], dtype=float),
+        out,
+        inside,
+        ref,
+    )
     return out, inside
 
 
@@ -157,11 +198,10 @@ def limit_representatives(theta: np.ndarray, limits: np.ndarray) -> tuple[np.nda
     for j in range(2):
         lo, hi = float(limits[j, 0]), float(limits[j, 1])
         if not (math.isfinite(lo) and math.isfinite(hi)):
-            per.append((w[:, j:j + 1], np.ones((w.shape[0], 1), bool)))
+            per.append((w[:, j : j + 1], np.ones((w.shape[0], 1), bool)))
             continue
-        ks = np.arange(math.floor((lo - math.pi) / two_pi), math.ceil((hi + math.pi) / two_pi) + 1,
-                       dtype=float)
-        a = w[:, j:j + 1] + two_pi * ks        # as _into computes them
+        ks = np.arange(math.floor((lo - math.pi) / two_pi), math.ceil((hi + math.pi) / two_pi) + 1, dtype=float)
+        a = w[:, j : j + 1] + two_pi * ks  # as _into computes them
         per.append((a, (a >= lo) & (a <= hi)))
     (a1, v1), (a2, v2) = per
     ok = v1[:, :, None] & v2[:, None, :]
@@ -174,13 +214,20 @@ def check_lines(L: np.ndarray, theta: np.ndarray, got: np.ndarray) -> tuple[floa
 
     ``(point / max(1, |P|), direction)``.
     """
-    return _kernels().check_rows(np.ascontiguousarray(L, dtype=float), np.ascontiguousarray(theta, float),
-                        np.ascontiguousarray(got, dtype=float))
+    return _kernels().check_rows(
+        np.ascontiguousarray(L, dtype=float), np.ascontiguousarray(theta, float), np.ascontiguousarray(got, dtype=float)
+    )
 
 
-def frame_lines(H: np.ndarray, axes: np.ndarray, beam_index: int, beam_sign: float,
-                theta: np.ndarray, L: np.ndarray,
-                min_size: float = 1e-3) -> tuple[np.ndarray, np.ndarray, float, float]:
+def frame_lines(
+    H: np.ndarray,
+    axes: np.ndarray,
+    beam_index: int,
+    beam_sign: float,
+    theta: np.ndarray,
+    L: np.ndarray,
+    min_size: float = 1e-3,
+) -> tuple[np.ndarray, np.ndarray, float, float]:
     """A pan-tilt chain's lines from frame placements, and their POE checked, in one compiled call.
 
     Args:
@@ -198,10 +245,9 @@ def frame_lines(H: np.ndarray, axes: np.ndarray, beam_index: int, beam_sign: flo
         ``(prm (40,), C (3,), dp, dv)``: :func:`line_params` of ``L`` and
         :func:`check_lines` of the POE of ``L`` at ``theta`` against the check placements.
     """
-    return _kernels().frame_rows(H, axes, int(beam_index), float(beam_sign), theta, float(min_size),
-                        float(CENTRE_MAX_SIZES), L)
-
-
+    return _kernels().frame_rows(
+        H, axes, int(beam_index), float(beam_sign), theta, float(min_size), float(CENTRE_MAX_SIZES), L
+    )
 
 
 def reachable_face(prm: np.ndarray, lo: float, hi: float, face: int) -> int:

@@ -60,8 +60,9 @@ def check_face(face: object, allowed: tuple = FACES) -> None:
         raise SolverError(f"face must be {_choices(allowed)}, got {face!r}")
 
 
-def check_aim_options(face: object, method: object = None, face_rule: object = "strict",
-                      verify: object = None) -> Method:
+def check_aim_options(
+    face: object, method: object = None, face_rule: object = "strict", verify: object = None
+) -> Method:
     """Validate the options of an aim (module docstring) and return the method (None: "exact").
 
     Checked in this order: face, method, ``face="all"`` with the linear method,

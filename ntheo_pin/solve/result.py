@@ -139,8 +139,7 @@ class AimResult:
 
     def counts(self) -> dict:
         """Number of rows per status."""
-        return {s: int(np.count_nonzero(self.status == s)) for s in STATUSES
-                if np.any(self.status == s)}
+        return {s: int(np.count_nonzero(self.status == s)) for s in STATUSES if np.any(self.status == s)}
 
 
 def check_targets(targets: ArrayLike) -> np.ndarray:
@@ -166,8 +165,10 @@ def check_targets(targets: ArrayLike) -> np.ndarray:
         except (ValueError, TypeError) as exc:  # ragged nested lists
             raise SolverError(f"targets must be an (N, 3) array of real numbers: {exc}") from None
         if T.dtype.kind not in "iuf":
-            raise SolverError(f"targets must be real numbers, got dtype {T.dtype}"
-                              + (" (complex values are refused, not truncated)" if T.dtype.kind == "c" else ""))
+            raise SolverError(
+                f"targets must be real numbers, got dtype {T.dtype}"
+                + (" (complex values are refused, not truncated)" if T.dtype.kind == "c" else "")
+            )
         T = T.astype(np.float64, copy=False)
     if T.ndim == 1:
         T = T[None, :]
@@ -179,8 +180,7 @@ def check_targets(targets: ArrayLike) -> np.ndarray:
     i = bad[0]
     if not np.isfinite(T[i]).all():
         raise SolverError(f"target {i} is not finite: {T[i]}")
-    raise SolverError(f"target {i} is out of range "
-                      f"(|coordinate| <= {MAX_TARGET_COORD:g} instrument units): {T[i]}")
+    raise SolverError(f"target {i} is out of range (|coordinate| <= {MAX_TARGET_COORD:g} instrument units): {T[i]}")
 
 
 def first_out_of_range(T: np.ndarray) -> tuple[int, int] | None:

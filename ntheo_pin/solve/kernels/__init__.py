@@ -94,7 +94,8 @@ def load(name: str, *, allow_interpreted: bool = True) -> ModuleType:
         return importlib.import_module(f"{__name__}.{name}")
     if INTERPRETED_PACKAGE not in sys.modules:
         spec = importlib.util.spec_from_file_location(
-            INTERPRETED_PACKAGE, __file__, submodule_search_locations=list(__path__))
+            INTERPRETED_PACKAGE, __file__, submodule_search_locations=list(__path__)
+        )
         assert spec is not None
         assert spec.loader is not None
         package = importlib.util.module_from_spec(spec)
@@ -116,10 +117,11 @@ def run_interpreted(call: Callable[[], _R]) -> _R:
     kernels, so the result is always theirs.
     """
     from ...errors import NTheoError
+
     try:
         with interpreted(), np.errstate(all="ignore"):
             return call()
     except NTheoError:
-        raise                      # a refused input: the compiled kernels would refuse it too
+        raise  # a refused input: the compiled kernels would refuse it too
     except (ArithmeticError, ValueError):
         return call()

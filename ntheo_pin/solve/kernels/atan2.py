@@ -60,14 +60,23 @@ def atan2(y: float, x: float) -> float:
     a, b = min(ax, ay), max(ax, ay)
     if not (a >= _TINY and ax + ay <= _HUGE):  # zeros, infinities, NaN (in the sum), extremes
         return math.atan2(y, x)
-    k = (int(a > _B0 * b) + int(a > _B1 * b) + int(a > _B2 * b) + int(a > _B3 * b)
-         + int(a > _B4 * b) + int(a > _B5 * b) + int(a > _B6 * b) + int(a > _B7 * b))
+    k = (
+        int(a > _B0 * b)
+        + int(a > _B1 * b)
+        + int(a > _B2 * b)
+        + int(a > _B3 * b)
+        + int(a > _B4 * b)
+        + int(a > _B5 * b)
+        + int(a > _B6 * b)
+        + int(a > _B7 * b)
+    )
     c = _C[k]
     u = (a - c * b) / (b + c * a)
     z = u * u
     z2 = z * z  # Estrin's scheme: a shorter dependency chain than Horner's
-    p = z * ((-1.0 / 3.0 + z * (1.0 / 5.0)) + z2 * ((-1.0 / 7.0 + z * (1.0 / 9.0))
-                                                    + z2 * (-1.0 / 11.0 + z * (1.0 / 13.0))))
+    p = z * (
+        (-1.0 / 3.0 + z * (1.0 / 5.0)) + z2 * ((-1.0 / 7.0 + z * (1.0 / 9.0)) + z2 * (-1.0 / 11.0 + z * (1.0 / 13.0)))
+    )
     t = _A[k] + (u + u * p)
     t = (_PI_2_HI - t) + _PI_2_LO if ay > ax else t
     t = (_PI_HI - t) + _PI_LO if x < 0 else t

@@ -28,13 +28,13 @@ from .layout import (
 )
 from .roots import line_count
 
-__all__ = ["front_cert", "refined_arcs", "branch_arcs", "branch_newton", "front_root",
-           "branch_root", "arc_root"]
+__all__ = ["front_cert", "refined_arcs", "branch_arcs", "branch_newton", "front_root", "branch_root", "arc_root"]
 
 
 @njit
-def front_cert(alpha: float, rho: float, c: float, b: float, Q0: float, qc: float, qs: float
-              ) -> tuple[int, float, float, float, float, float, float, int]:
+def front_cert(
+    alpha: float, rho: float, c: float, b: float, Q0: float, qc: float, qs: float
+) -> tuple[int, float, float, float, float, float, float, int]:
     """Certificate of the usual case: the front lines are two sigma = +1 roots, one per arc of tau.
 
     Returns ``(case, lo, hi, hm, Qa, sQmin, sQmax, n_lines)``.  ``Q(tau) = Q0 + qc cos tau + qs sin tau`` lies in
@@ -99,8 +99,9 @@ def front_cert(alpha: float, rho: float, c: float, b: float, Q0: float, qc: floa
 
 
 @njit
-def refined_arcs(C0: float, cr: float, Q0: float, qc: float, qs: float, Qa: float, rho: float, c: float, lo: float,
-                 hi: float) -> tuple[float, float, float, bool]:
+def refined_arcs(
+    C0: float, cr: float, Q0: float, qc: float, qs: float, Qa: float, rho: float, c: float, lo: float, hi: float
+) -> tuple[float, float, float, bool]:
     """The certificate of :func:`front_cert` on narrower arcs: ``(lo, hi, hm, one)``.
 
     Where Q varies much around the circle, the interval ``[lo, hi]`` of the
@@ -148,8 +149,9 @@ def refined_arcs(C0: float, cr: float, Q0: float, qc: float, qs: float, Qa: floa
 
 
 @njit
-def branch_arcs(C0: float, cr: float, sQmin: float, sQmax: float, rho: float, c: float, Qa: float, Qmin: float
-               ) -> tuple[float, float, float, bool]:
+def branch_arcs(
+    C0: float, cr: float, sQmin: float, sQmax: float, rho: float, c: float, Qa: float, Qmin: float
+) -> tuple[float, float, float, bool]:
     """One branch's cos interval ``[lo, hi]``, ``hm = max(|lo|, |hi|)`` and whether it holds one root per arc.
 
     The interval lies between ``C0 + cr sQmin`` and ``C0 + cr sQmax`` (:func:`front_cert`).
@@ -162,8 +164,9 @@ def branch_arcs(C0: float, cr: float, sQmin: float, sQmax: float, rho: float, c:
 
 
 @njit
-def branch_newton(alpha: float, rho: float, c: float, Q0: float, qc: float, qs: float, sig: float, ct: float,
-                  st: float) -> tuple[bool, float, float, int]:
+def branch_newton(
+    alpha: float, rho: float, c: float, Q0: float, qc: float, qs: float, sig: float, ct: float, st: float
+) -> tuple[bool, float, float, int]:
     """Newton's method (:func:`newton_step`) on ``phi_sig`` from ``(cos tau, sin tau) = (ct, st)``.
 
     Stops after a step below ``FAST_STEP`` (then in the quadratic regime, see
@@ -182,8 +185,9 @@ def branch_newton(alpha: float, rho: float, c: float, Q0: float, qc: float, qs: 
 
 
 @njit
-def front_root(alpha: float, rho: float, c: float, Q0: float, qc: float, qs: float, lo: float, hi: float,
-               arc: float) -> tuple[bool, float, float, int]:
+def front_root(
+    alpha: float, rho: float, c: float, Q0: float, qc: float, qs: float, lo: float, hi: float, arc: float
+) -> tuple[bool, float, float, int]:
     """The sigma = +1 root on arc ``arc`` (+1 or -1: the sign of sin tau) certified by :func:`front_cert`.
 
     :func:`branch_root` from ``[lo, hi]``.  Returns ``(ok, cos tau, sin tau, iterations)``; ok False (a failed step,
@@ -198,8 +202,9 @@ def front_root(alpha: float, rho: float, c: float, Q0: float, qc: float, qs: flo
 
 
 @njit
-def branch_root(alpha: float, rho: float, c: float, Q0: float, qc: float, qs: float, lo: float, hi: float,
-                arc: float, sig: float) -> tuple[bool, float, float, int]:
+def branch_root(
+    alpha: float, rho: float, c: float, Q0: float, qc: float, qs: float, lo: float, hi: float, arc: float, sig: float
+) -> tuple[bool, float, float, int]:
     """Newton's method on ``phi_sig(tau) = alpha + rho cos tau - sig c sqrt(Q(tau))`` started on arc ``arc``.
 
     Start: the middle of ``[lo, hi]`` (an interval of ``cos tau`` holding the
@@ -224,8 +229,9 @@ def branch_root(alpha: float, rho: float, c: float, Q0: float, qc: float, qs: fl
 
 
 @njit
-def arc_root(alpha: float, rho: float, c: float, Q0: float, qc: float, qs: float, C0: float, sc: float, arc: float,
-             sig: float) -> tuple[bool, float, float, int]:
+def arc_root(
+    alpha: float, rho: float, c: float, Q0: float, qc: float, qs: float, C0: float, sc: float, arc: float, sig: float
+) -> tuple[bool, float, float, int]:
     """Certified Newton root of ``phi_sig`` on one arc (as :func:`fast_lines`): ``(ok, ct, st, nit)``."""
     Qm = max(Q0 + qc * C0 + qs * arc * sc, 0.0)
     cs = min(max(C0 + sig * c * math.sqrt(Qm) / rho, -1.0), 1.0)

@@ -27,6 +27,10 @@ from .layout import (
     UNREACHABLE_CODE,
 )
 
+# fmt: off
+# (the formatter leaves this module as written: its loops pass 15 to 28 arrays to each kernel,
+# which one parameter per line would spread over twice the lines of the module)
+
 __all__ = ["face_row", "face_range", "face_rows", "face_serial", "face_parallel", "lines_range", "all_range",
            "all_rows",
            "all_gather", "all_pass1_serial", "all_pass1_parallel", "all_pass2_serial",

@@ -45,8 +45,17 @@ from .roots import line_count, pair_off_axis, quartic_real, turn_cs
 if TYPE_CHECKING:  # annotations only (numba ignores them)
     from .geometry import Reduced
 
-__all__ = ["count_lines", "fast_lines", "two_arc_lines", "two_branch_lines", "fast_face", "fast_unreachable",
-           "fast_one", "fast_none", "all_fast"]
+__all__ = [
+    "count_lines",
+    "fast_lines",
+    "two_arc_lines",
+    "two_branch_lines",
+    "fast_face",
+    "fast_unreachable",
+    "fast_one",
+    "fast_none",
+    "all_fast",
+]
 
 
 @njit
@@ -125,8 +134,9 @@ def count_lines(prm: np.ndarray, r: Reduced, Qa: float, cand: np.ndarray) -> int
 
 
 @njit
-def fast_lines(prm: np.ndarray, t0: float, t1: float, t2: float, singular_tol: float, cand: np.ndarray, hint: int
-              ) -> tuple[bool, int, int, float, int]:
+def fast_lines(
+    prm: np.ndarray, t0: float, t1: float, t2: float, singular_tol: float, cand: np.ndarray, hint: int
+) -> tuple[bool, int, int, float, int]:
     """Certified quartic-free lines through one target; ``(False, ...)`` -> use the general path.
 
     ``hint`` 0 skips the certificates of the usual and the two-branch cases
@@ -168,8 +178,11 @@ def fast_lines(prm: np.ndarray, t0: float, t1: float, t2: float, singular_tol: f
 
 
 @njit
-def two_arc_lines(prm: np.ndarray, r: Reduced) -> tuple[int, int, float, tuple[float, float, float, float, float, int],
-                                                          tuple[float, float, float, float, float, int]]:
+def two_arc_lines(
+    prm: np.ndarray, r: Reduced
+) -> tuple[
+    int, int, float, tuple[float, float, float, float, float, int], tuple[float, float, float, float, float, int]
+]:
     """The usual case, written once: the two sigma = +1 lines of target ``r``, one per arc of tau.
 
     :func:`~.certificates.front_cert` proves that the front lines are the two sigma = +1
@@ -233,8 +246,19 @@ def two_branch_lines(prm: np.ndarray, r: Reduced, Qa: float, cand: np.ndarray) -
 
 # complex by design: the certified cases of the fast path in one scalar body (no calls in the hot loop)
 @njit
-def fast_face(prm: np.ndarray, t0: float, t1: float, t2: float, face: int, residual_tol: float,  # noqa: C901
-              singular_tol: float, rows: tuple[np.ndarray, ...], n: int, cand: np.ndarray, hint: int) -> bool:
+def fast_face(  # noqa: C901
+    prm: np.ndarray,
+    t0: float,
+    t1: float,
+    t2: float,
+    face: int,
+    residual_tol: float,
+    singular_tol: float,
+    rows: tuple[np.ndarray, ...],
+    n: int,
+    cand: np.ndarray,
+    hint: int,
+) -> bool:
     """Face selection on the certified fast path (:func:`fast_lines`) into row ``n`` of ``rows``.
 
     As :func:`~.general.face_general`; False -> the general path.
@@ -282,8 +306,7 @@ def fast_face(prm: np.ndarray, t0: float, t1: float, t2: float, face: int, resid
                 bd = dd
                 bi = i
     if bi >= 0:
-        gap[n] = abs(atan2(c1 * cand[bi, 2] - s1 * cand[bi, 1],
-                                c1 * cand[bi, 1] + s1 * cand[bi, 2]))
+        gap[n] = abs(atan2(c1 * cand[bi, 2] - s1 * cand[bi, 1], c1 * cand[bi, 1] + s1 * cand[bi, 2]))
     else:
         gap[n] = math.pi
     th[n, 0], th[n, 1] = atan2(s1, c1), atan2(Y, X)
@@ -293,9 +316,21 @@ def fast_face(prm: np.ndarray, t0: float, t1: float, t2: float, face: int, resid
 
 
 @njit
-def fast_unreachable(prm: np.ndarray, t0: float, t1: float, t2: float, face: int, residual_tol: float, ncand: int,
-                     cand: np.ndarray, rows: tuple[np.ndarray, ...], n: int, adn: float, nlines: int, nfront: int
-                    ) -> bool:
+def fast_unreachable(
+    prm: np.ndarray,
+    t0: float,
+    t1: float,
+    t2: float,
+    face: int,
+    residual_tol: float,
+    ncand: int,
+    cand: np.ndarray,
+    rows: tuple[np.ndarray, ...],
+    n: int,
+    adn: float,
+    nlines: int,
+    nfront: int,
+) -> bool:
     """Row n for a target whose certified lines ``cand[:ncand]`` have no front solution on ``face``.
 
     What :func:`face_general` writes then (as :func:`fast_none` for
@@ -329,8 +364,9 @@ def fast_unreachable(prm: np.ndarray, t0: float, t1: float, t2: float, face: int
 
 
 @njit
-def fast_one(prm: np.ndarray, t0: float, t1: float, t2: float, face: int, residual_tol: float, singular_tol: float
-            ) -> tuple[bool, float, float, float, float, int, float, float, int, int]:
+def fast_one(
+    prm: np.ndarray, t0: float, t1: float, t2: float, face: int, residual_tol: float, singular_tol: float
+) -> tuple[bool, float, float, float, float, int, float, float, int, int]:
     # long: the certified fast path fused into straight-line code (two arcs unrolled, no scratch)
     """The usual case of :func:`fast_face` as straight-line code, in scalars.
 
@@ -364,13 +400,11 @@ def fast_one(prm: np.ndarray, t0: float, t1: float, t2: float, face: int, residu
     fB = sB > 0 and face_of(prm, XB, YB) == face
     if fA and fB:  # two on the face: the one nearest the orthogonal estimate (A on a tie)
         _, _, ec1, es1, ec2, es2 = estimate_cs(prm, t0, t1, t2, face)
-        useA = not (pick_key(ec1, es1, ec2, es2, c1B, s1B, XB, YB)
-                    < pick_key(ec1, es1, ec2, es2, c1A, s1A, XA, YA))
+        useA = not (pick_key(ec1, es1, ec2, es2, c1B, s1B, XB, YB) < pick_key(ec1, es1, ec2, es2, c1A, s1A, XA, YA))
     elif fA or fB:
         useA = fA
     else:  # both front lines on the other face: unreachable on this one, as the general path says
-        return fast_none(prm, t0, t1, t2, face, residual_tol, adn, nlines, c1A, s1A, XA, YA, c1B, s1B,
-                             XB, YB)
+        return fast_none(prm, t0, t1, t2, face, residual_tol, adn, nlines, c1A, s1A, XA, YA, c1B, s1B, XB, YB)
     if useA:
         c1, s1, X, Y, nit, oth, oc, osn = c1A, s1A, XA, YA, nA, sB > 0, c1B, s1B
     else:
@@ -386,9 +420,24 @@ def fast_one(prm: np.ndarray, t0: float, t1: float, t2: float, face: int, residu
 
 
 @njit
-def fast_none(prm: np.ndarray, t0: float, t1: float, t2: float, face: int, residual_tol: float, adn: float,
-              nlines: int, c1A: float, s1A: float, XA: float, YA: float, c1B: float, s1B: float, XB: float,
-              YB: float) -> tuple[bool, float, float, float, float, int, float, float, int, int]:
+def fast_none(
+    prm: np.ndarray,
+    t0: float,
+    t1: float,
+    t2: float,
+    face: int,
+    residual_tol: float,
+    adn: float,
+    nlines: int,
+    c1A: float,
+    s1A: float,
+    XA: float,
+    YA: float,
+    c1B: float,
+    s1B: float,
+    XB: float,
+    YB: float,
+) -> tuple[bool, float, float, float, float, int, float, float, int, int]:
     """The row of a target whose two certified front lines A, B are both off ``face``.
 
     What :func:`face_general` writes when no front line is on the face:
@@ -414,9 +463,11 @@ def fast_none(prm: np.ndarray, t0: float, t1: float, t2: float, face: int, resid
 
 
 @njit
-def all_fast(prm: np.ndarray, t0: float, t1: float, t2: float, residual_tol: float, singular_tol: float
-             ) -> tuple[bool, float, float, int, tuple[float, float, float, float, int, int],
-                        tuple[float, float, float, float, int, int]]:
+def all_fast(
+    prm: np.ndarray, t0: float, t1: float, t2: float, residual_tol: float, singular_tol: float
+) -> tuple[
+    bool, float, float, int, tuple[float, float, float, float, int, int], tuple[float, float, float, float, int, int]
+]:
     # long: the certified two-line case of face "all" as straight-line code (both arcs unrolled)
     """The usual case of face "all" in scalars: ``(ok, axis distance, gap, n_lines, line, line)``, sorted.
 

@@ -37,9 +37,19 @@ __all__ = ["face_scratch", "quartic_lines", "face_general", "lines_one", "all_on
 
 
 @njit
-def quartic_lines(prm: np.ndarray, T: np.ndarray, residual_tol: float, singular_tol: float, o_t1: np.ndarray,
-                  o_t2: np.ndarray, o_k: np.ndarray, o_res: np.ndarray, o_val: np.ndarray, o_it: np.ndarray,
-                  z: np.ndarray) -> tuple[float, bool]:
+def quartic_lines(
+    prm: np.ndarray,
+    T: np.ndarray,
+    residual_tol: float,
+    singular_tol: float,
+    o_t1: np.ndarray,
+    o_t2: np.ndarray,
+    o_k: np.ndarray,
+    o_res: np.ndarray,
+    o_val: np.ndarray,
+    o_it: np.ndarray,
+    z: np.ndarray,
+) -> tuple[float, bool]:
     """The lines of one centred target by the quartic in z; ``(axis distance, singular)``.
 
     Newton on both branches from each root, each line checked and deduplicated.
@@ -94,8 +104,7 @@ def quartic_lines(prm: np.ndarray, T: np.ndarray, residual_tol: float, singular_
             continue  # not through the target, or through it at the laser point (k ~ 0)
         dup = False
         for i in range(slot):
-            if o_val[i] and abs(wrap(o_t1[i] - t1)) <= DEDUP_TOL \
-                    and abs(wrap(o_t2[i] - t2)) <= DEDUP_TOL:
+            if o_val[i] and abs(wrap(o_t1[i] - t1)) <= DEDUP_TOL and abs(wrap(o_t2[i] - t2)) <= DEDUP_TOL:
                 dup = True
         o_t1[slot], o_t2[slot], o_k[slot], o_res[slot] = t1, t2, k, res
         o_val[slot] = not dup
@@ -103,21 +112,39 @@ def quartic_lines(prm: np.ndarray, T: np.ndarray, residual_tol: float, singular_
 
 
 @njit
-def face_scratch() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
-                             np.ndarray]:
+def face_scratch() -> tuple[
+    np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray
+]:
     """Scratch arrays of one target's face solution.
 
     ``(z (4,) complex, t1, t2, k, res (8,), valid (8,) bool, iterations (8,) int, cand (4, 8))``
     (:func:`face_general`).
     """
-    return (np.empty(4, np.complex128), np.empty(SLOTS), np.empty(SLOTS), np.empty(SLOTS), np.empty(SLOTS),
-            np.empty(SLOTS, np.bool_), np.empty(SLOTS, np.int64), np.empty((4, SLOTS)))
+    return (
+        np.empty(4, np.complex128),
+        np.empty(SLOTS),
+        np.empty(SLOTS),
+        np.empty(SLOTS),
+        np.empty(SLOTS),
+        np.empty(SLOTS, np.bool_),
+        np.empty(SLOTS, np.int64),
+        np.empty((4, SLOTS)),
+    )
 
 
 @njit
-def face_general(prm: np.ndarray, tn: np.ndarray, face: int, residual_tol: float, singular_tol: float,
-                 rows: tuple[np.ndarray, ...], n: int, fast: bool, hint: int, scratch: tuple[np.ndarray, ...]
-                ) -> None:
+def face_general(
+    prm: np.ndarray,
+    tn: np.ndarray,
+    face: int,
+    residual_tol: float,
+    singular_tol: float,
+    rows: tuple[np.ndarray, ...],
+    n: int,
+    fast: bool,
+    hint: int,
+    scratch: tuple[np.ndarray, ...],
+) -> None:
     # long: face selection over the candidate slots of the quartic path, step for step as select_numpy
     """Face ``face`` solution of target ``tn`` (centred) into row n: fast path, else the quartic path.
 
@@ -169,17 +196,29 @@ def face_general(prm: np.ndarray, tn: np.ndarray, face: int, residual_tol: float
     else:
         e1, e2 = estimate(prm, tn[0], tn[1], tn[2], face)
         th[n, 0], th[n, 1] = e1, e2
-        k[n], res[n] = check_pose(prm, tn[0], tn[1], tn[2], math.cos(e1), math.sin(e1),
-                                math.cos(e2), math.sin(e2))
+        k[n], res[n] = check_pose(prm, tn[0], tn[1], tn[2], math.cos(e1), math.sin(e1), math.cos(e2), math.sin(e2))
         it[n] = 0
         code[n] = SINGULAR_CODE if sg else UNREACHABLE_CODE
         gap[n] = math.pi
 
 
 @njit
-def lines_one(prm: np.ndarray, tn: np.ndarray, residual_tol: float, singular_tol: float, fast: bool,
-              t1: np.ndarray, t2: np.ndarray, k: np.ndarray, res: np.ndarray, val: np.ndarray, it: np.ndarray,
-              gap: np.ndarray, z: np.ndarray, cand: np.ndarray) -> tuple[float, bool, int]:
+def lines_one(
+    prm: np.ndarray,
+    tn: np.ndarray,
+    residual_tol: float,
+    singular_tol: float,
+    fast: bool,
+    t1: np.ndarray,
+    t2: np.ndarray,
+    k: np.ndarray,
+    res: np.ndarray,
+    val: np.ndarray,
+    it: np.ndarray,
+    gap: np.ndarray,
+    z: np.ndarray,
+    cand: np.ndarray,
+) -> tuple[float, bool, int]:
     # long: certified fast lines with their checks, else the quartic path, then the gaps
     """Every line through target ``tn`` (centred) into 8 candidate slots; ``(axis distance, singular, n_lines)``."""
     size = prm[P_SIZE]
@@ -224,16 +263,30 @@ def lines_one(prm: np.ndarray, tn: np.ndarray, residual_tol: float, singular_tol
 
 
 @njit
-def all_one(prm: np.ndarray, tn: np.ndarray, residual_tol: float, singular_tol: float, fast: bool, t1: np.ndarray,
-            t2: np.ndarray, k: np.ndarray, res: np.ndarray, val: np.ndarray, it: np.ndarray, gap: np.ndarray,
-            z: np.ndarray, cand: np.ndarray, order: np.ndarray, fc: np.ndarray) -> tuple[int, float, bool, int]:
+def all_one(
+    prm: np.ndarray,
+    tn: np.ndarray,
+    residual_tol: float,
+    singular_tol: float,
+    fast: bool,
+    t1: np.ndarray,
+    t2: np.ndarray,
+    k: np.ndarray,
+    res: np.ndarray,
+    val: np.ndarray,
+    it: np.ndarray,
+    gap: np.ndarray,
+    z: np.ndarray,
+    cand: np.ndarray,
+    order: np.ndarray,
+    fc: np.ndarray,
+) -> tuple[int, float, bool, int]:
     """Front lines of target ``tn`` (centred), sorted (face, theta1) (stable, as the numpy lexsort).
 
     Slots ``order[:m]`` of the 8-slot scratch ``t1 .. gap`` hold them, ``fc`` their faces.
     Returns ``(m, axis distance, singular, n_lines)``.
     """
-    a, sg, nlines = lines_one(prm, tn, residual_tol, singular_tol, fast, t1, t2, k, res, val, it,
-                                  gap, z, cand)
+    a, sg, nlines = lines_one(prm, tn, residual_tol, singular_tol, fast, t1, t2, k, res, val, it, gap, z, cand)
     m = 0
     for i in range(8):
         if val[i] and k[i] > 0:

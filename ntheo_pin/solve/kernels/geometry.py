@@ -46,16 +46,51 @@ from .layout import (
 if TYPE_CHECKING:  # annotations only (numba ignores them)
     import numpy as np
 
-__all__ = ["Reduced", "accepted", "on_axis", "wrap", "rotate", "check_pose", "about3", "estimate_cs",
-           "estimate", "pick_key", "face_of", "reduce_target", "newton_step", "line_at"]
+__all__ = [
+    "Reduced",
+    "accepted",
+    "on_axis",
+    "wrap",
+    "rotate",
+    "check_pose",
+    "about3",
+    "estimate_cs",
+    "estimate",
+    "pick_key",
+    "face_of",
+    "reduce_target",
+    "newton_step",
+    "line_at",
+]
 
 
 #: A target reduced to its scalar equation (:func:`reduce_target`): axis distance ``ad``,
 #: ``dist = |T - P1|``, ``u = alpha + rho cos(tau)``, ``Q = Q0 + qc cos(tau) + qs sin(tau)``,
 #: ``tau = t1 - ph`` with ``(cph, sph) = (cos ph, sin ph)``; ``q_perp = (qp0, qp1, qp2)``,
 #: ``m = (m0, m1, m2)`` and ``e = (e0, e1, e2)`` of the back-substitution (:func:`line_at`).
-Reduced = namedtuple("Reduced", ["ad", "dist", "rho", "alpha", "cph", "sph", "Q0", "qc", "qs",
-                                 "qp0", "qp1", "qp2", "m0", "m1", "m2", "e0", "e1", "e2"])
+Reduced = namedtuple(
+    "Reduced",
+    [
+        "ad",
+        "dist",
+        "rho",
+        "alpha",
+        "cph",
+        "sph",
+        "Q0",
+        "qc",
+        "qs",
+        "qp0",
+        "qp1",
+        "qp2",
+        "m0",
+        "m1",
+        "m2",
+        "e0",
+        "e1",
+        "e2",
+    ],
+)
 
 #: :func:`ntheo_pin.solve.kernels.layout.accepted`, compiled (one test for the kernels and numpy).
 accepted = njit(layout.accepted)
@@ -71,23 +106,43 @@ def wrap(a: float) -> float:
 
 
 @njit
-def rotate(w0: float, w1_: float, w2_: float, c: float, s: float, x0: float, x1: float,
-           x2: float) -> tuple[float, float, float]:
+def rotate(
+    w0: float, w1_: float, w2_: float, c: float, s: float, x0: float, x1: float, x2: float
+) -> tuple[float, float, float]:
     """``x`` rotated about the unit axis ``w`` by the angle of ``(c, s) = (cos, sin)`` (Rodrigues)."""
     d = (w0 * x0 + w1_ * x1 + w2_ * x2) * (1.0 - c)
-    return (x0 * c + (w1_ * x2 - w2_ * x1) * s + w0 * d,
-            x1 * c + (w2_ * x0 - w0 * x2) * s + w1_ * d,
-            x2 * c + (w0 * x1 - w1_ * x0) * s + w2_ * d)
+    return (
+        x0 * c + (w1_ * x2 - w2_ * x1) * s + w0 * d,
+        x1 * c + (w2_ * x0 - w0 * x2) * s + w1_ * d,
+        x2 * c + (w0 * x1 - w1_ * x0) * s + w2_ * d,
+    )
 
 
 @njit
-def check_pose(prm: np.ndarray, t0: float, t1: float, t2: float, c1: float, s1: float, c2: float,
-               s2: float) -> tuple[float, float]:
+def check_pose(
+    prm: np.ndarray, t0: float, t1: float, t2: float, c1: float, s1: float, c2: float, s2: float
+) -> tuple[float, float]:
     """Range k and residual |(T - P) x V| at (cos, sin) of theta (eqs. 9-12)."""
-    a0, a1, a2 = rotate(prm[P_W2], prm[P_W2 + 1], prm[P_W2 + 2], c2, s2, prm[P_PL] - prm[P_P2],
-                        prm[P_PL + 1] - prm[P_P2 + 1], prm[P_PL + 2] - prm[P_P2 + 2])
-    P0, P1, P2 = rotate(prm[P_W1], prm[P_W1 + 1], prm[P_W1 + 2], c1, s1, a0 + prm[P_P2] - prm[P_P1],
-                        a1 + prm[P_P2 + 1] - prm[P_P1 + 1], a2 + prm[P_P2 + 2] - prm[P_P1 + 2])
+    a0, a1, a2 = rotate(
+        prm[P_W2],
+        prm[P_W2 + 1],
+        prm[P_W2 + 2],
+        c2,
+        s2,
+        prm[P_PL] - prm[P_P2],
+        prm[P_PL + 1] - prm[P_P2 + 1],
+        prm[P_PL + 2] - prm[P_P2 + 2],
+    )
+    P0, P1, P2 = rotate(
+        prm[P_W1],
+        prm[P_W1 + 1],
+        prm[P_W1 + 2],
+        c1,
+        s1,
+        a0 + prm[P_P2] - prm[P_P1],
+        a1 + prm[P_P2 + 1] - prm[P_P1 + 1],
+        a2 + prm[P_P2 + 2] - prm[P_P1 + 2],
+    )
     v0, v1, v2 = rotate(prm[P_W2], prm[P_W2 + 1], prm[P_W2 + 2], c2, s2, prm[P_VL], prm[P_VL + 1], prm[P_VL + 2])
     V0, V1, V2 = rotate(prm[P_W1], prm[P_W1 + 1], prm[P_W1 + 2], c1, s1, v0, v1, v2)
     D0, D1, D2 = t0 - P0 - prm[P_P1], t1 - P1 - prm[P_P1 + 1], t2 - P2 - prm[P_P1 + 2]
@@ -99,8 +154,9 @@ def check_pose(prm: np.ndarray, t0: float, t1: float, t2: float, c1: float, s1: 
 
 
 @njit
-def about3(w0: float, w1: float, w2: float, a0: float, a1: float, a2: float, b0: float, b1: float,
-           b2: float) -> tuple[float, float, float]:
+def about3(
+    w0: float, w1: float, w2: float, a0: float, a1: float, a2: float, b0: float, b1: float, b2: float
+) -> tuple[float, float, float]:
     """Angle about unit (w0, w1, w2) from a to b (their parts perpendicular to w) [rad]."""
     da = a0 * w0 + a1 * w1 + a2 * w2
     db = b0 * w0 + b1 * w1 + b2 * w2
@@ -115,8 +171,9 @@ def about3(w0: float, w1: float, w2: float, a0: float, a1: float, a2: float, b0:
 
 
 @njit
-def estimate_cs(prm: np.ndarray, t0: float, t1: float, t2: float,
-                face: int) -> tuple[float, float, float, float, float, float]:
+def estimate_cs(
+    prm: np.ndarray, t0: float, t1: float, t2: float, face: int
+) -> tuple[float, float, float, float, float, float]:
     """Orthogonal estimate (eq. 14): ``(theta1, theta2, cos theta1, sin theta1, cos theta2, sin theta2)``.
 
     The angles are atan2 values in [-pi, pi], not wrapped; cos and sin come
@@ -156,8 +213,7 @@ def estimate(prm: np.ndarray, t0: float, t1: float, t2: float, face: int) -> tup
 
 
 @njit
-def pick_key(ec1: float, es1: float, ec2: float, es2: float, c1: float, s1: float, X: float,
-             Y: float) -> float:
+def pick_key(ec1: float, es1: float, ec2: float, es2: float, c1: float, s1: float, X: float, Y: float) -> float:
     """Squared angular distance of a line from the orthogonal estimate, for face selection.
 
     The estimate as ``(cos, sin)`` of its two angles, the line as ``(cos t1, sin t1)`` and ``(X, Y)`` with
@@ -222,8 +278,9 @@ def on_axis(prm: np.ndarray, r: Reduced, singular_tol: float) -> bool:
 
 
 @njit
-def newton_step(alpha: float, rho: float, c: float, Q0: float, qc: float, qs: float, sig: float, ct: float,
-                st: float) -> tuple[bool, float, float, float]:
+def newton_step(
+    alpha: float, rho: float, c: float, Q0: float, qc: float, qs: float, sig: float, ct: float, st: float
+) -> tuple[bool, float, float, float]:
     """One Newton step on ``phi_sigma(tau) = alpha + rho cos(tau) - sigma c sqrt(Q(tau))``.
 
     Works on ``(cos tau, sin tau)`` (angle-difference update, short series for
@@ -245,8 +302,7 @@ def newton_step(alpha: float, rho: float, c: float, Q0: float, qc: float, qs: fl
 
 
 @njit
-def line_at(prm: np.ndarray, r: Reduced, sig: float, ct: float,
-            st: float) -> tuple[float, float, float, float, float]:
+def line_at(prm: np.ndarray, r: Reduced, sig: float, ct: float, st: float) -> tuple[float, float, float, float, float]:
     """Back-substitution at a root tau of target ``r`` (:class:`Reduced`).
 
     ``(s = k, cos t1, sin t1, X, Y)``, theta2 = atan2(Y, X).
@@ -264,9 +320,16 @@ def line_at(prm: np.ndarray, r: Reduced, sig: float, ct: float,
     yv1 = e1 + qp1 * c1 - m1 * s1
     yv2 = e2 + qp2 * c1 - m2 * s1
     x00, x01, x02 = y00 + s * prm[P_VL], y01 + s * prm[P_VL + 1], y02 + s * prm[P_VL + 2]
-    Y = (prm[P_W2] * (x01 * yv2 - x02 * yv1) + prm[P_W2 + 1] * (x02 * yv0 - x00 * yv2)
-         + prm[P_W2 + 2] * (x00 * yv1 - x01 * yv0))
-    X = (x00 * yv0 + x01 * yv1 + x02 * yv2
-         - (x00 * prm[P_W2] + x01 * prm[P_W2 + 1] + x02 * prm[P_W2 + 2])
-         * (yv0 * prm[P_W2] + yv1 * prm[P_W2 + 1] + yv2 * prm[P_W2 + 2]))
+    Y = (
+        prm[P_W2] * (x01 * yv2 - x02 * yv1)
+        + prm[P_W2 + 1] * (x02 * yv0 - x00 * yv2)
+        + prm[P_W2 + 2] * (x00 * yv1 - x01 * yv0)
+    )
+    X = (
+        x00 * yv0
+        + x01 * yv1
+        + x02 * yv2
+        - (x00 * prm[P_W2] + x01 * prm[P_W2 + 1] + x02 * prm[P_W2 + 2])
+        * (yv0 * prm[P_W2] + yv1 * prm[P_W2 + 1] + yv2 * prm[P_W2 + 2])
+    )
     return s, c1, s1, X, Y

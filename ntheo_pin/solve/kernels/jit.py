@@ -22,8 +22,16 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-__all__ = ["INTERPRETED", "njit", "njit_par", "njit_raising", "prange", "thread_limit",
-           "get_num_threads", "set_num_threads"]
+__all__ = [
+    "INTERPRETED",
+    "njit",
+    "njit_par",
+    "njit_raising",
+    "prange",
+    "thread_limit",
+    "get_num_threads",
+    "set_num_threads",
+]
 
 #: True in the interpreted copy of the package (its name ends in ``_interpreted_kernels``).
 INTERPRETED = (__package__ or "").rsplit(".", 1)[-1] == "_interpreted_kernels"
@@ -35,6 +43,7 @@ njit_raising: Any
 prange: Any
 
 if INTERPRETED:
+
     def _plain(f: Callable[..., Any]) -> Callable[..., Any]:
         """The function itself: interpreted kernels are plain Python."""
         return f

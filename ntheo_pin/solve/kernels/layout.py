@@ -49,23 +49,91 @@ import numpy as np
 from ..result import STATUSES
 
 __all__ = [
-    "P_W1", "P_P1", "P_W2", "P_P2", "P_VL", "P_PL", "P_SIZE", "P_C", "P_H0", "P_B", "P_CENTRE",
-    "P_N12", "P_C12", "P_N12_SQ", "P_FACE_A", "P_FACE_B", "P_Y0_LEN", "P_SN", "P_NN", "P_E2",
-    "PRM_SIZE", "VEC",
-    "AMBIGUOUS", "DEDUP_TOL", "CIRCLE_TOL", "CT_LO", "CT_HI", "NEWTON_TOL", "NEWTON_MAX", "FAST_STEP",
-    "FAST_COS_MAX", "FRONT_COS_MAX", "EPS", "LEAD_TINY", "NEAR_REAL",
-    "SQRT_FLOOR", "QUARTIC_ZERO", "SERIES_STEP", "ARC_SLACK", "WIDE_START", "Q_SLACK", "POLY_STEP",
-    "BIQUADRATIC", "ROOT_POLISHED", "ROOT_ERROR", "ROOTS_APART", "FACE_CLEAR_SQ", "SIZE_ROUNDING",
-    "RANGE_ROUNDING", "Q_POSITIVE",
-    "HM_ROUNDING", "SHRINK", "OTHER_STEP", "OTHER_NEWTON_TOL", "LIP_SLACK", "PHI_ROUNDING",
-    "FACE_ROUNDING", "PICK_MARGIN", "PICK_SLACK", "HALF_ANGLE_MIN",
-    "OK_CODE", "UNREACHABLE_CODE", "SINGULAR_CODE", "NOT_CONVERGED_CODE", "OUT_OF_LIMITS_CODE",
-    "FACE_NONE", "FACE_1", "FACE_2",
-    "CASE_NONE", "CASE_CERTIFIED", "CASE_TWO_BRANCH", "CASE_REFINED",
-    "HINT_ALL", "HINT_COUNT",
-    "SIDE_UNPROVED", "SIDE_OTHER", "SIDE_SAME",
-    "TURN_0", "TURN_PI", "TURN_HALF_PI", "TURN_MINUS_HALF_PI",
-    "SLOTS", "PAR_CHUNK", "OTHER_FACE_PREF", "accepted",
+    "P_W1",
+    "P_P1",
+    "P_W2",
+    "P_P2",
+    "P_VL",
+    "P_PL",
+    "P_SIZE",
+    "P_C",
+    "P_H0",
+    "P_B",
+    "P_CENTRE",
+    "P_N12",
+    "P_C12",
+    "P_N12_SQ",
+    "P_FACE_A",
+    "P_FACE_B",
+    "P_Y0_LEN",
+    "P_SN",
+    "P_NN",
+    "P_E2",
+    "PRM_SIZE",
+    "VEC",
+    "AMBIGUOUS",
+    "DEDUP_TOL",
+    "CIRCLE_TOL",
+    "CT_LO",
+    "CT_HI",
+    "NEWTON_TOL",
+    "NEWTON_MAX",
+    "FAST_STEP",
+    "FAST_COS_MAX",
+    "FRONT_COS_MAX",
+    "EPS",
+    "LEAD_TINY",
+    "NEAR_REAL",
+    "SQRT_FLOOR",
+    "QUARTIC_ZERO",
+    "SERIES_STEP",
+    "ARC_SLACK",
+    "WIDE_START",
+    "Q_SLACK",
+    "POLY_STEP",
+    "BIQUADRATIC",
+    "ROOT_POLISHED",
+    "ROOT_ERROR",
+    "ROOTS_APART",
+    "FACE_CLEAR_SQ",
+    "SIZE_ROUNDING",
+    "RANGE_ROUNDING",
+    "Q_POSITIVE",
+    "HM_ROUNDING",
+    "SHRINK",
+    "OTHER_STEP",
+    "OTHER_NEWTON_TOL",
+    "LIP_SLACK",
+    "PHI_ROUNDING",
+    "FACE_ROUNDING",
+    "PICK_MARGIN",
+    "PICK_SLACK",
+    "HALF_ANGLE_MIN",
+    "OK_CODE",
+    "UNREACHABLE_CODE",
+    "SINGULAR_CODE",
+    "NOT_CONVERGED_CODE",
+    "OUT_OF_LIMITS_CODE",
+    "FACE_NONE",
+    "FACE_1",
+    "FACE_2",
+    "CASE_NONE",
+    "CASE_CERTIFIED",
+    "CASE_TWO_BRANCH",
+    "CASE_REFINED",
+    "HINT_ALL",
+    "HINT_COUNT",
+    "SIDE_UNPROVED",
+    "SIDE_OTHER",
+    "SIDE_SAME",
+    "TURN_0",
+    "TURN_PI",
+    "TURN_HALF_PI",
+    "TURN_MINUS_HALF_PI",
+    "SLOTS",
+    "PAR_CHUNK",
+    "OTHER_FACE_PREF",
+    "accepted",
 ]
 
 # --------------------------------------------------------------------------- prm layout
@@ -114,7 +182,7 @@ FAST_COS_MAX = 0.99
 #: ... and below this in the usual case (certificates.front_cert: smin >= 0.014).
 FRONT_COS_MAX = 0.9999
 #: Unit roundoff of float64.
-EPS = 2.0 ** -52
+EPS = 2.0**-52
 #: The quartic path's leading coefficient rho^2 / 2 below this fraction of F's other
 #: coefficients (nearly parallel axes): the quartic in z, divided by rho^2, loses its roots
 #: on the unit circle (Ferrari lost roots up to ~3e-5 in a review sweep), so F's first-degree
@@ -227,8 +295,7 @@ PAR_CHUNK = 2048
 OTHER_FACE_PREF = 100.0
 
 
-def accepted(res: float | np.ndarray, k: float | np.ndarray, tol: float,
-             size: float) -> bool | np.bool_ | np.ndarray:
+def accepted(res: float | np.ndarray, k: float | np.ndarray, tol: float, size: float) -> bool | np.bool_ | np.ndarray:
     """The line-acceptance test: the target is on the line at range ``k`` with residual ``res``.
 
     ``res <= tol max(|k|, size)`` (the target's distance from the line, relative to the

@@ -25,14 +25,15 @@ from .jit import njit
 
 __all__ = ["best_pointing_numba"]
 
+
 @njit
 def _error(L, t0, t1, t2, a1, a2):
     """Pointing error [rad] of the pose ``(a1, a2)`` at the target (t0, t1, t2) (module docstring)."""
     c1, s1, c2, s2 = math.cos(a1), math.sin(a1), math.cos(a2), math.sin(a2)
-    x0, x1, x2 = rotate(L[2, 0], L[2, 1], L[2, 2], c2, s2, L[5, 0] - L[3, 0], L[5, 1] - L[3, 1],
-                            L[5, 2] - L[3, 2])
-    P0, P1, P2 = rotate(L[0, 0], L[0, 1], L[0, 2], c1, s1, x0 + L[3, 0] - L[1, 0],
-                            x1 + L[3, 1] - L[1, 1], x2 + L[3, 2] - L[1, 2])
+    x0, x1, x2 = rotate(L[2, 0], L[2, 1], L[2, 2], c2, s2, L[5, 0] - L[3, 0], L[5, 1] - L[3, 1], L[5, 2] - L[3, 2])
+    P0, P1, P2 = rotate(
+        L[0, 0], L[0, 1], L[0, 2], c1, s1, x0 + L[3, 0] - L[1, 0], x1 + L[3, 1] - L[1, 1], x2 + L[3, 2] - L[1, 2]
+    )
     v0, v1, v2 = rotate(L[2, 0], L[2, 1], L[2, 2], c2, s2, L[4, 0], L[4, 1], L[4, 2])
     V0, V1, V2 = rotate(L[0, 0], L[0, 1], L[0, 2], c1, s1, v0, v1, v2)
     D0, D1, D2 = t0 - P0 - L[1, 0], t1 - P1 - L[1, 1], t2 - P2 - L[1, 2]
@@ -66,7 +67,7 @@ def _one(L, t0, t1, t2, box, grid, zoom, rounds, starts, e, cand):  # noqa: C901
             if not local:
                 continue
             p = ns if ns < starts else starts
-            while p > 0 and cand[p - 1, 2] > v:   # insertion: ascending, first come first
+            while p > 0 and cand[p - 1, 2] > v:  # insertion: ascending, first come first
                 if p < starts:
                     cand[p, 0], cand[p, 1], cand[p, 2] = cand[p - 1, 0], cand[p - 1, 1], cand[p - 1, 2]
                 p -= 1
@@ -115,15 +116,24 @@ def _all(L, T, box, grid, zoom, rounds, starts, theta, err):
     e = np.empty((grid, grid))
     cand = np.empty((starts, 3))
     for n in range(T.shape[0]):
-        theta[n, 0], theta[n, 1], err[n] = _one(L, T[n, 0], T[n, 1], T[n, 2], box, grid, zoom, rounds,
-                                                starts, e, cand)
+        theta[n, 0], theta[n, 1], err[n] = _one(L, T[n, 0], T[n, 1], T[n, 2], box, grid, zoom, rounds, starts, e, cand)
 
 
-def best_pointing_numba(L: np.ndarray, T: np.ndarray, box: np.ndarray, grid: int, zoom: int,
-                        rounds: int, starts: int) -> tuple[np.ndarray, np.ndarray]:
+def best_pointing_numba(
+    L: np.ndarray, T: np.ndarray, box: np.ndarray, grid: int, zoom: int, rounds: int, starts: int
+) -> tuple[np.ndarray, np.ndarray]:
     """``(theta (N, 2) [rad], error (N,) [rad])`` for targets ``T (N, 3)``, lines ``L (6, 3)``, box ``(2, 2)``."""
     T = np.ascontiguousarray(T, dtype=float).reshape(-1, 3)
     theta, err = np.empty((T.shape[0], 2)), np.empty(T.shape[0])
-    _all(np.ascontiguousarray(L, dtype=float), T, np.ascontiguousarray(box, dtype=float), int(grid),
-         int(zoom), int(rounds), int(starts), theta, err)
+    _all(
+        np.ascontiguousarray(L, dtype=float),
+        T,
+        np.ascontiguousarray(box, dtype=float),
+        int(grid),
+        int(zoom),
+        int(rounds),
+        int(starts),
+        theta,
+        err,
+    )
     return theta, err

@@ -105,6 +105,10 @@ from .layout import (
 )
 from .roots import cubic_real, line_count, pair_off_axis, turn_cs
 
+# fmt: off
+# (the formatter leaves this module as written: its loops pass 15 to 28 arrays to each kernel,
+# which one parameter per line would spread over twice the lines of the module)
+
 if TYPE_CHECKING:  # annotations only (numba ignores them)
     from .geometry import Reduced
 

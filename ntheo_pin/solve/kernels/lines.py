@@ -49,21 +49,32 @@ from .layout import (
     VEC,
 )
 
-__all__ = ["cross", "centre", "size_of", "params", "wrap_pi", "into", "select_lines",
-           "limits_rows", "rotate_about", "pose", "forward_rows", "limit_rows", "check_rows",
-           "frame_rows"]
+__all__ = [
+    "cross",
+    "centre",
+    "size_of",
+    "params",
+    "wrap_pi",
+    "into",
+    "select_lines",
+    "limits_rows",
+    "rotate_about",
+    "pose",
+    "forward_rows",
+    "limit_rows",
+    "check_rows",
+    "frame_rows",
+]
 
 
 @njit_raising
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``a x b`` of two ``(3,)`` vectors."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
-                     a[0] * b[1] - a[1] * b[0]])
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 @njit_raising
-def centre(w1: np.ndarray, p1: np.ndarray, w2: np.ndarray, p2: np.ndarray,
-           max_offset: float) -> np.ndarray:
+def centre(w1: np.ndarray, p1: np.ndarray, w2: np.ndarray, p2: np.ndarray, max_offset: float) -> np.ndarray:
     """:func:`ntheo_pin.core.geometry.axes_centre`, compiled."""
     d = p2 - p1
     n = cross(w1, w2)
@@ -77,8 +88,7 @@ def centre(w1: np.ndarray, p1: np.ndarray, w2: np.ndarray, p2: np.ndarray,
 @njit_raising
 def size_of(p1: np.ndarray, p2: np.ndarray, pl: np.ndarray, floor: float) -> float:
     """The lines' characteristic size: the largest distance between their points, at least ``floor``."""
-    s = max(np.sqrt(((p1 - p2) ** 2).sum()), np.sqrt(((p1 - pl) ** 2).sum()),
-            np.sqrt(((p2 - pl) ** 2).sum()))
+    s = max(np.sqrt(((p1 - p2) ** 2).sum()), np.sqrt(((p1 - pl) ** 2).sum()), np.sqrt(((p2 - pl) ** 2).sum()))
     return max(s, floor)
 
 
@@ -97,16 +107,20 @@ def params(L: np.ndarray, min_size: float, centre_sizes: float) -> tuple[np.ndar
     B = cross(w2, vl) @ n21
     r = math.hypot(A, B)
     prm = np.empty(PRM_SIZE)
-    prm[P_W1:P_W1 + VEC], prm[P_P1:P_P1 + VEC], prm[P_W2:P_W2 + VEC] = w1, p1, w2
-    prm[P_P2:P_P2 + VEC], prm[P_VL:P_VL + VEC], prm[P_PL:P_PL + VEC] = p2, vl, pl
+    prm[P_W1 : P_W1 + VEC], prm[P_P1 : P_P1 + VEC], prm[P_W2 : P_W2 + VEC] = w1, p1, w2
+    prm[P_P2 : P_P2 + VEC], prm[P_VL : P_VL + VEC], prm[P_PL : P_PL + VEC] = p2, vl, pl
     prm[P_SIZE], prm[P_C], prm[P_H0], prm[P_B] = size, w2 @ vl, w2 @ y0, y0 @ vl
-    prm[P_CENTRE:P_CENTRE + VEC], prm[P_N12:P_N12 + VEC] = Cc, n12
+    prm[P_CENTRE : P_CENTRE + VEC], prm[P_N12 : P_N12 + VEC] = Cc, n12
     prm[P_C12], prm[P_N12_SQ] = w1 @ w2, n12 @ n12
     prm[P_FACE_A], prm[P_FACE_B] = (A / r, B / r) if r > 0.0 else (np.nan, np.nan)
     sn = math.sqrt(n12 @ n12)
     nn = n12 / sn
-    prm[P_Y0_LEN], prm[P_SN], prm[P_NN:P_NN + VEC], prm[P_E2:P_E2 + VEC] = (
-        math.sqrt(y0 @ y0), sn, nn, cross(nn, w1))
+    prm[P_Y0_LEN], prm[P_SN], prm[P_NN : P_NN + VEC], prm[P_E2 : P_E2 + VEC] = (
+        math.sqrt(y0 @ y0),
+        sn,
+        nn,
+        cross(nn, w1),
+    )
     return prm, C
 
 
@@ -135,16 +149,25 @@ def into(x: float, lo: float, hi: float, ref: float) -> tuple[float, bool]:
         return x, lo <= x <= hi
     jlo, jhi = math.ceil((lo - x) / two_pi), math.floor((hi - x) / two_pi)
     j = min(max(float(round((ref - x) / two_pi)), jlo), jhi) if math.isfinite(ref) else jlo
-    for d in (0.0, -1.0, 1.0):      # rounding at a limit: the neighbours
+    for d in (0.0, -1.0, 1.0):  # rounding at a limit: the neighbours
         c = x + two_pi * (j + d)
         if lo <= c <= hi:
-            return (x0 if abs(c - x0) < 1.0 and lo <= x0 <= hi else c), True   # x0 itself: unrounded
+            return (x0 if abs(c - x0) < 1.0 and lo <= x0 <= hi else c), True  # x0 itself: unrounded
     return x, False
 
 
 @njit_raising
-def select_lines(prm: np.ndarray, face: int, lo: np.ndarray, hi: np.ndarray, head: np.ndarray, t1: np.ndarray,
-                 t2: np.ndarray, k: np.ndarray, val: np.ndarray) -> tuple[int, float, float, bool]:
+def select_lines(
+    prm: np.ndarray,
+    face: int,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    head: np.ndarray,
+    t1: np.ndarray,
+    t2: np.ndarray,
+    k: np.ndarray,
+    val: np.ndarray,
+) -> tuple[int, float, float, bool]:
     """Slot of the in-limit front line to take, -1 if none.
 
     ``face`` first, then the nearest to ``head`` in summed wrapped angle;
@@ -168,9 +191,24 @@ def select_lines(prm: np.ndarray, face: int, lo: np.ndarray, hi: np.ndarray, hea
 
 
 @njit_raising
-def limits_rows(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, face: int, lo: np.ndarray, hi: np.ndarray,
-                head: np.ndarray, residual_tol: float, singular_tol: float, th: np.ndarray, res: np.ndarray,
-                k: np.ndarray, it: np.ndarray, code: np.ndarray, ad: np.ndarray, fc: np.ndarray) -> None:
+def limits_rows(
+    prm: np.ndarray,
+    T: np.ndarray,
+    shift: np.ndarray,
+    face: int,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    head: np.ndarray,
+    residual_tol: float,
+    singular_tol: float,
+    th: np.ndarray,
+    res: np.ndarray,
+    k: np.ndarray,
+    it: np.ndarray,
+    code: np.ndarray,
+    ad: np.ndarray,
+    fc: np.ndarray,
+) -> None:
     # long: per target the face kernel, the other face's, then every line with the limits, in one pass
     """:func:`aim_limits_rows`, compiled (one pass per target, scratch allocated once)."""
     scratch = face_scratch()
@@ -184,11 +222,12 @@ def limits_rows(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, face: int, lo
         done = False
         e1 = e2 = er = ek = 0.0
         for attempt in range(2):
-            r1, r2, rr, kk, nit, c, adn, nf = face_scalars(prm, tn, f, residual_tol, singular_tol, s_th, s_fl,
-                                                           s_int, scratch)
+            r1, r2, rr, kk, nit, c, adn, nf = face_scalars(
+                prm, tn, f, residual_tol, singular_tol, s_th, s_fl, s_int, scratch
+            )
             ad[n] = adn
             if attempt == 0:
-                it[n] = nit      # a failed row keeps the requested face's count
+                it[n] = nit  # a failed row keeps the requested face's count
                 e1, e2, er, ek = r1, r2, rr, kk
             if c == SINGULAR_CODE:
                 th[n, 0], th[n, 1], res[n], k[n], it[n], code[n], fc[n] = r1, r2, rr, kk, 0, SINGULAR_CODE, 0
@@ -207,8 +246,7 @@ def limits_rows(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, face: int, lo
             f = 3 - face
         if done:
             continue
-        a, sg, _ = lines_solve_one(prm, tn, residual_tol, singular_tol, bt1, bt2, bk, br, bv, bi, gap,
-                                   z, cand)
+        a, sg, _ = lines_solve_one(prm, tn, residual_tol, singular_tol, bt1, bt2, bk, br, bv, bi, gap, z, cand)
         ad[n] = a
         j, a1, a2, front = select_lines(prm, face, lo, hi, head, bt1, bt2, bk, bv)
         if j < 0:
@@ -222,19 +260,19 @@ def limits_rows(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, face: int, lo
 
 
 @njit_raising
-def rotate_about(w: np.ndarray, c: float, s: float, x0: float, x1: float,
-                 x2: float) -> tuple[float, float, float]:
+def rotate_about(w: np.ndarray, c: float, s: float, x0: float, x1: float, x2: float) -> tuple[float, float, float]:
     """Rodrigues: ``x`` turned about unit ``w`` by the angle whose (cos, sin) is ``(c, s)``."""
     w0, w1, w2 = w[0], w[1], w[2]
     d = (w0 * x0 + w1 * x1 + w2 * x2) * (1.0 - c)
-    return (x0 * c + (w1 * x2 - w2 * x1) * s + w0 * d,
-            x1 * c + (w2 * x0 - w0 * x2) * s + w1 * d,
-            x2 * c + (w0 * x1 - w1 * x0) * s + w2 * d)
+    return (
+        x0 * c + (w1 * x2 - w2 * x1) * s + w0 * d,
+        x1 * c + (w2 * x0 - w0 * x2) * s + w1 * d,
+        x2 * c + (w0 * x1 - w1 * x0) * s + w2 * d,
+    )
 
 
 @njit_raising
-def pose(L: np.ndarray, t1: float,
-         t2: float) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+def pose(L: np.ndarray, t1: float, t2: float) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
     """The moved ray at ``(t1, t2)``: ``(P, V)`` as two 3-tuples (eqs. 9-12, no temporaries)."""
     c1, s1, c2, s2 = math.cos(t1), math.sin(t1), math.cos(t2), math.sin(t2)
     x0, x1, x2 = rotate_about(L[2], c2, s2, L[5, 0] - L[3, 0], L[5, 1] - L[3, 1], L[5, 2] - L[3, 2])
@@ -245,13 +283,20 @@ def pose(L: np.ndarray, t1: float,
 
 
 @njit_raising
-def forward_rows(L: np.ndarray, theta: np.ndarray, T: np.ndarray, P: np.ndarray, V: np.ndarray,
-                 res: np.ndarray, k: np.ndarray, ad: np.ndarray) -> None:
+def forward_rows(
+    L: np.ndarray,
+    theta: np.ndarray,
+    T: np.ndarray,
+    P: np.ndarray,
+    V: np.ndarray,
+    res: np.ndarray,
+    k: np.ndarray,
+    ad: np.ndarray,
+) -> None:
     """Per row: the POE pose at ``theta[i]`` and the target's residual, range and axis distance (in place)."""
     for i in range(theta.shape[0]):
         e0, e1, e2 = T[i, 0] - L[1, 0], T[i, 1] - L[1, 1], T[i, 2] - L[1, 2]
-        a0, a1, a2 = e1 * L[0, 2] - e2 * L[0, 1], e2 * L[0, 0] - e0 * L[0, 2], \
-            e0 * L[0, 1] - e1 * L[0, 0]
+        a0, a1, a2 = e1 * L[0, 2] - e2 * L[0, 1], e2 * L[0, 0] - e0 * L[0, 2], e0 * L[0, 1] - e1 * L[0, 0]
         ad[i] = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
         (p0, p1, p2), (v0, v1, v2) = pose(L, theta[i, 0], theta[i, 1])
         d0, d1, d2 = T[i, 0] - p0, T[i, 1] - p1, T[i, 2] - p2
@@ -262,8 +307,9 @@ def forward_rows(L: np.ndarray, theta: np.ndarray, T: np.ndarray, P: np.ndarray,
 
 
 @njit_raising
-def limit_rows(theta: np.ndarray, lo: np.ndarray, hi: np.ndarray, out: np.ndarray, inside: np.ndarray,
-               ref: np.ndarray) -> None:
+def limit_rows(
+    theta: np.ndarray, lo: np.ndarray, hi: np.ndarray, out: np.ndarray, inside: np.ndarray, ref: np.ndarray
+) -> None:
     """Compiled core of :func:`into_limits` (callable from other kernels).
 
     ``theta (N, 2)`` into ``out (N, 2)``, ``inside (N,)`` bool, limits ``lo, hi (2,)``,
@@ -292,16 +338,23 @@ def check_rows(L: np.ndarray, theta: np.ndarray, got: np.ndarray) -> tuple[float
 
 
 @njit_raising
-def frame_rows(H: np.ndarray, axes: np.ndarray, beam_index: int, beam_sign: float, theta: np.ndarray,
-               min_size: float, centre_sizes: float, L: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]:
+def frame_rows(
+    H: np.ndarray,
+    axes: np.ndarray,
+    beam_index: int,
+    beam_sign: float,
+    theta: np.ndarray,
+    min_size: float,
+    centre_sizes: float,
+    L: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, float, float]:
     """The lines ``L`` from frame placements, packed, and their POE check.
 
     The kernel of :func:`ntheo_pin.solve.lines.frame_lines`.
     """
     for r in range(3):
         for i in range(2):
-            L[2 * i, r] = H[i, r, 0] * axes[i, 0] + H[i, r, 1] * axes[i, 1] + \
-                H[i, r, 2] * axes[i, 2]
+            L[2 * i, r] = H[i, r, 0] * axes[i, 0] + H[i, r, 1] * axes[i, 1] + H[i, r, 2] * axes[i, 2]
             L[2 * i + 1, r] = H[i, r, 3]
         L[4, r] = H[2, r, beam_index] * beam_sign
         L[5, r] = H[2, r, 3]

@@ -26,8 +26,19 @@ from .layout import (
     TURN_PI,
 )
 
-__all__ = ["quad_roots", "cbrt_complex", "quartic_complex", "degree1_starts", "line_count",
-           "turn_cs", "poly_root", "cubic_real", "cubic_root", "quartic_real", "pair_off_axis"]
+__all__ = [
+    "quad_roots",
+    "cbrt_complex",
+    "quartic_complex",
+    "degree1_starts",
+    "line_count",
+    "turn_cs",
+    "poly_root",
+    "cubic_real",
+    "cubic_root",
+    "quartic_real",
+    "pair_off_axis",
+]
 
 
 @njit
@@ -114,8 +125,9 @@ def degree1_starts(K0: float, K1: float, K2: float, z: np.ndarray) -> None:
 
 
 @njit
-def line_count(alpha: float, rho: float, c: float, Q0: float, qc: float,
-               qs: float) -> tuple[int, float, float, float, float, float, int, float]:
+def line_count(
+    alpha: float, rho: float, c: float, Q0: float, qc: float, qs: float
+) -> tuple[int, float, float, float, float, float, int, float]:
     # long: the discriminant of a quartic is 16 monomials, written out once
     """Number of lines through the target, from the discriminant: 0, 2, 4, or -1 when not certain.
 
@@ -161,12 +173,25 @@ def line_count(alpha: float, rho: float, c: float, Q0: float, qc: float,
     iS = 1.0 / S
     a, b, q, d, e = a * iS, b * iS, q * iS, d * iS, e * iS
     aa, bb, qq, dd, ee = a * a, b * b, q * q, d * d, e * e
-    D = (256.0 * aa * a * ee * e - 192.0 * aa * b * d * ee - 128.0 * aa * qq * ee + 144.0 * aa * q * dd * e
-         - 27.0 * aa * dd * dd + 144.0 * a * bb * q * ee - 6.0 * a * bb * dd * e - 80.0 * a * b * qq * d * e
-         + 18.0 * a * b * q * dd * d + 16.0 * a * qq * qq * e - 4.0 * a * qq * q * dd - 27.0 * bb * bb * ee
-         + 18.0 * bb * b * q * d * e - 4.0 * bb * b * dd * d - 4.0 * bb * qq * q * e + bb * qq * dd)
-    E = 16.0 * EPS * (alpha * alpha + rho * rho + 2.0 * abs(alpha) * rho
-                      + cc * (abs(Q0) + abs(qc) + abs(qs))) * iS
+    D = (
+        256.0 * aa * a * ee * e
+        - 192.0 * aa * b * d * ee
+        - 128.0 * aa * qq * ee
+        + 144.0 * aa * q * dd * e
+        - 27.0 * aa * dd * dd
+        + 144.0 * a * bb * q * ee
+        - 6.0 * a * bb * dd * e
+        - 80.0 * a * b * qq * d * e
+        + 18.0 * a * b * q * dd * d
+        + 16.0 * a * qq * qq * e
+        - 4.0 * a * qq * q * dd
+        - 27.0 * bb * bb * ee
+        + 18.0 * bb * b * q * d * e
+        - 4.0 * bb * b * dd * d
+        - 4.0 * bb * qq * q * e
+        + bb * qq * dd
+    )
+    E = 16.0 * EPS * (alpha * alpha + rho * rho + 2.0 * abs(alpha) * rho + cc * (abs(Q0) + abs(qc) + abs(qs))) * iS
     if not abs(D) > 1069.0 * (7.0 * E + 40.0 * EPS):
         return -1, a, b, q, d, e, turn, 1.0
     if D < 0:
@@ -249,8 +274,7 @@ def cubic_root(a: float, b: float, c: float, d: float) -> tuple[bool, float, int
 
 
 @njit
-def quartic_real(a: float, b: float, q: float, d: float,
-                 e: float) -> tuple[int, float, float, float, float]:
+def quartic_real(a: float, b: float, q: float, d: float, e: float) -> tuple[int, float, float, float, float]:
     """The real roots of ``a t^4 + b t^3 + q t^2 + d t + e`` (a != 0) by Ferrari's method in real numbers.
 
     Depressed (``t = y - b / (4 a)``): ``y^4 + p y^2 + r1 y + r0``; with m the
