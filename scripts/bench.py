@@ -65,8 +65,13 @@ from ntheo_pin.solve.estimate import orthogonal_estimate
 from ntheo_pin.solve.exact import aim_exact
 
 
-def random_targets(theo: Theodolite, n: int, seed: int = 2026, range_m: Sequence[float] = (0.5, 100.0),
-                   theta2_deg: Sequence[float] = (5.0, 175.0)) -> tuple[np.ndarray, np.ndarray]:
+def random_targets(
+    theo: Theodolite,
+    n: int,
+    seed: int = 2026,
+    range_m: Sequence[float] = (0.5, 100.0),
+    theta2_deg: Sequence[float] = (5.0, 175.0),
+) -> tuple[np.ndarray, np.ndarray]:
     """Targets on the beam at random poses: ``(T (n, 3) [unit], theta (n, 2) [rad])``.
 
     theta1 uniform in (-pi, pi], theta2 uniform in ``theta2_deg`` [deg] (face 1
@@ -112,8 +117,9 @@ def errors(theo, res_theta, status, T, th_true) -> tuple[float, int]:
     return float(err), int(np.count_nonzero(~ok))
 
 
-def pinocchio_loop(theo: Theodolite, im, T: np.ndarray, max_iter: int = 50,
-                   step_tol: float = 1e-12) -> tuple[np.ndarray, np.ndarray]:
+def pinocchio_loop(
+    theo: Theodolite, im, T: np.ndarray, max_iter: int = 50, step_tol: float = 1e-12
+) -> tuple[np.ndarray, np.ndarray]:
     """Per-target Gauss-Newton with Pinocchio (the robotics user's loop).
 
     ``im``: :class:`ntheo_pin.robot.model.InstrumentModel` from the
@@ -166,6 +172,7 @@ def pinocchio_loop(theo: Theodolite, im, T: np.ndarray, max_iter: int = 50,
 
 def ikpy_available() -> bool:
     import importlib.util
+
     return importlib.util.find_spec("ikpy") is not None
 
 
@@ -174,17 +181,20 @@ def ikpy_chain(theo: Theodolite):
     import warnings
 
     import ikpy.chain
+
     with tempfile.TemporaryDirectory() as d:
         path = os.path.join(d, "instrument.urdf")
         theo.to_urdf(path)
         with warnings.catch_warnings():  # ikpy warns about the fixed base/tip links
             warnings.simplefilter("ignore")
-            return ikpy.chain.Chain.from_urdf_file(path, base_elements=["base"],
-                                                   active_links_mask=[False, True, True, False])
+            return ikpy.chain.Chain.from_urdf_file(
+                path, base_elements=["base"], active_links_mask=[False, True, True, False]
+            )
 
 
-def ikpy_loop(theo: Theodolite, chain, T: np.ndarray, max_outer: int = 50,
-              step_tol: float = 1e-12) -> tuple[np.ndarray, np.ndarray]:
+def ikpy_loop(
+    theo: Theodolite, chain, T: np.ndarray, max_outer: int = 50, step_tol: float = 1e-12
+) -> tuple[np.ndarray, np.ndarray]:
     """Per-target aiming with ikpy's orientation-only IK (the pointing formulation it can express).
 
     ikpy solves for a frame position and/or the direction of one frame axis; the
@@ -213,9 +223,12 @@ def ikpy_loop(theo: Theodolite, chain, T: np.ndarray, max_outer: int = 50,
         for _ in range(max_outer):
             P = chain.forward_kinematics(q)[:3, 3]
             d = (t - P) / np.linalg.norm(t - P)
-            qn = np.asarray(chain.inverse_kinematics(target_orientation=d, orientation_mode="X",
-                                                     initial_position=q, tol=1e-15,
-                                                     optimizer_kwargs=opts), dtype=float)
+            qn = np.asarray(
+                chain.inverse_kinematics(
+                    target_orientation=d, orientation_mode="X", initial_position=q, tol=1e-15, optimizer_kwargs=opts
+                ),
+                dtype=float,
+            )
             step = np.abs(qn[1:3] - q[1:3]).max()
             q = qn
             if step <= step_tol:
@@ -248,16 +261,20 @@ def _peer_kernel():
     @numba.njit(cache=True, nogil=True, inline="always")
     def rot(w0, w1, w2, c, s, x0, x1, x2):
         d = (w0 * x0 + w1 * x1 + w2 * x2) * (1.0 - c)
-        return (x0 * c + (w1 * x2 - w2 * x1) * s + w0 * d, x1 * c + (w2 * x0 - w0 * x2) * s + w1 * d,
-                x2 * c + (w0 * x1 - w1 * x0) * s + w2 * d)
+        return (
+            x0 * c + (w1 * x2 - w2 * x1) * s + w0 * d,
+            x1 * c + (w2 * x0 - w0 * x2) * s + w1 * d,
+            x2 * c + (w0 * x1 - w1 * x0) * s + w2 * d,
+        )
 
     @numba.njit(cache=True, nogil=True, inline="always")
     def about(w0, w1, w2, a0, a1, a2, b0, b1, b2):
         da, db = a0 * w0 + a1 * w1 + a2 * w2, b0 * w0 + b1 * w1 + b2 * w2
         x0, x1, x2 = a0 - w0 * da, a1 - w1 * da, a2 - w2 * da
         y0, y1, y2 = b0 - w0 * db, b1 - w1 * db, b2 - w2 * db
-        return math.atan2(w0 * (x1 * y2 - x2 * y1) + w1 * (x2 * y0 - x0 * y2) + w2 * (x0 * y1 - x1 * y0),
-                          x0 * y0 + x1 * y1 + x2 * y2)
+        return math.atan2(
+            w0 * (x1 * y2 - x2 * y1) + w1 * (x2 * y0 - x0 * y2) + w2 * (x0 * y1 - x1 * y0), x0 * y0 + x1 * y1 + x2 * y2
+        )
 
     @numba.njit(cache=True, nogil=True, error_model="numpy")
     def kernel(ax, T, face, step_tol, max_iter, th, it, conv, res, rng):
@@ -344,11 +361,20 @@ _PEER = []
 def peer_aim(theo: Theodolite, T: np.ndarray, face: int = 1):
     """The peer on targets T (base frame): ``(theta (N, 2), iterations, converged, residual, range)``."""
     from ntheo_pin.solve.result import centred
+
     if not _PEER:
         _PEER.append(_peer_kernel())
     tc, C = centred(theo)
-    ax = np.concatenate([tc.vertical.direction, tc.vertical.point, tc.horizontal.direction,
-                         tc.horizontal.point, tc.laser.direction, tc.laser.point])
+    ax = np.concatenate(
+        [
+            tc.vertical.direction,
+            tc.vertical.point,
+            tc.horizontal.direction,
+            tc.horizontal.point,
+            tc.laser.direction,
+            tc.laser.point,
+        ]
+    )
     Tc = np.ascontiguousarray(T - C)
     N = Tc.shape[0]
     out = (np.empty((N, 2)), np.empty(N, np.int64), np.empty(N, np.bool_), np.empty(N), np.empty(N))
@@ -369,6 +395,7 @@ def speed_table(theo: Theodolite, T: np.ndarray, th: np.ndarray, rounds: int, ca
     # long: every speed floor of issue 12, each number beside its peer, in interleaved rounds
     """The speed floors, each beside its peer measured in the same rounds, with the load."""
     from ntheo_pin.core.kinematics import wrap_angle as wrap
+
     N = T.shape[0]
     runs = {
         "peer GN (numba, 1 thread)": lambda: peer_aim(theo, T),
@@ -393,22 +420,27 @@ def speed_table(theo: Theodolite, T: np.ndarray, th: np.ndarray, rounds: int, ca
     peer = peer_aim(theo, T)
     pth = peer[0]
     ex1 = theo.aim(T, threads=1)
-    same2 = all(np.array_equal(getattr(ex1, a), getattr(theo.aim(T, threads=2), a))
-                for a in ("theta", "residual", "range", "iterations", "status"))
-    print(f"\nspeed, {N} random targets, {rounds} interleaved rounds ({', '.join(loads)}); ns/target "
-          "median (best)")
+    same2 = all(
+        np.array_equal(getattr(ex1, a), getattr(theo.aim(T, threads=2), a))
+        for a in ("theta", "residual", "range", "iterations", "status")
+    )
+    print(f"\nspeed, {N} random targets, {rounds} interleaved rounds ({', '.join(loads)}); ns/target median (best)")
 
     def line(label, peer, floor):
         r, rb = med[label] / med[peer], best[label] / best[peer]
-        print(f"  {label:28s}{med[label]:8.0f} ({best[label]:5.0f})   vs {peer:28s}{med[peer]:6.0f} "
-              f"({best[peer]:4.0f}): {r:4.2f}x (best {rb:4.2f}x), floor {floor}")
+        print(
+            f"  {label:28s}{med[label]:8.0f} ({best[label]:5.0f})   vs {peer:28s}{med[peer]:6.0f} "
+            f"({best[peer]:4.0f}): {r:4.2f}x (best {rb:4.2f}x), floor {floor}"
+        )
 
     line("exact face 1, 1 thread", "peer GN (numba, 1 thread)", "<= 1.0x")
     line("exact face all, 1 thread", "exact face 1, 1 thread", "<= 2.5x")
     line("linear, 1 thread", "peer GN (numba, 1 thread)", "<= 1.5x")
     for lab, one in (("exact face 1, 2 threads", "exact face 1, 1 thread"), ("linear, 2 threads", "linear, 1 thread")):
-        print(f"  {lab:28s}{med[lab]:8.0f} ({best[lab]:5.0f})   speed-up over 1 thread {med[one] / med[lab]:4.2f}x "
-              f"(best {best[one] / best[lab]:4.2f}x), floor >= 1.7x")
+        print(
+            f"  {lab:28s}{med[lab]:8.0f} ({best[lab]:5.0f})   speed-up over 1 thread {med[one] / med[lab]:4.2f}x "
+            f"(best {best[one] / best[lab]:4.2f}x), floor >= 1.7x"
+        )
     ok1 = ex1.status == "ok"
     # compared where the same solution is meant: the generating pose and the peer's on face 1
     # (on a skewed instrument theta2 in 5..175 deg is not face 1 everywhere)
@@ -426,16 +458,20 @@ def speed_table(theo: Theodolite, T: np.ndarray, th: np.ndarray, rounds: int, ca
     wide = ex1.extra["root_gap"] >= 1e-2  # two solutions closer than this: ill-conditioned angles
     dpe = np.abs(wrap(pth - ex1.theta)).max(axis=1)
     same = both & (dpe <= 1e-9)
-    print(f"  2 threads identical to 1 thread (exact face 1): {same2}; exact vs truth max |dtheta| "
-          f"{err[sel & wide].max(initial=0.0):.1e} rad on the {sel.mean():.1%} of rows generated on face 1 where "
-          f"that is the selected solution ({err[sel].max(initial=0.0):.1e} rad with the "
-          f"{np.count_nonzero(sel & ~wide)} rows whose root_gap < 1e-2 rad; {among.sum()} more rows: face 1 "
-          f"holds two, the generating pose among face='all' rows: {bool(among.all())}); the peer converged on "
-          f"face 1 on {both.mean():.1%} of the rows, to the exact solution (max |dtheta| "
-          f"{dpe[same].max(initial=0.0):.1e} rad) on {np.count_nonzero(same)}, to the face's other solution on "
-          f"{np.count_nonzero(both & ~same)}")
-    print(f"  rows: exact ok {ok1.mean():.1%}; peer converged {peer[2].mean():.1%} (a peer that stops "
-          "early on a degenerate instrument is fast, not a fair yardstick)")
+    print(
+        f"  2 threads identical to 1 thread (exact face 1): {same2}; exact vs truth max |dtheta| "
+        f"{err[sel & wide].max(initial=0.0):.1e} rad on the {sel.mean():.1%} of rows generated on face 1 where "
+        f"that is the selected solution ({err[sel].max(initial=0.0):.1e} rad with the "
+        f"{np.count_nonzero(sel & ~wide)} rows whose root_gap < 1e-2 rad; {among.sum()} more rows: face 1 "
+        f"holds two, the generating pose among face='all' rows: {bool(among.all())}); the peer converged on "
+        f"face 1 on {both.mean():.1%} of the rows, to the exact solution (max |dtheta| "
+        f"{dpe[same].max(initial=0.0):.1e} rad) on {np.count_nonzero(same)}, to the face's other solution on "
+        f"{np.count_nonzero(both & ~same)}"
+    )
+    print(
+        f"  rows: exact ok {ok1.mean():.1%}; peer converged {peer[2].mean():.1%} (a peer that stops "
+        "early on a degenerate instrument is fast, not a fair yardstick)"
+    )
     one = T[:1].copy()
     for method in ("exact", "linear"):
         theo.aim(one, method=method)
@@ -444,8 +480,10 @@ def speed_table(theo: Theodolite, T: np.ndarray, th: np.ndarray, rounds: int, ca
             t0 = time.perf_counter()
             theo.aim(one, method=method)
             ts.append(time.perf_counter() - t0)
-        print(f"  single call, one target, {method:6s}: {statistics.median(ts) * 1e6:6.1f} us median of {calls} "
-              f"(floor <= 20 us; {loadavg()})")
+        print(
+            f"  single call, one target, {method:6s}: {statistics.median(ts) * 1e6:6.1f} us median of {calls} "
+            f"(floor <= 20 us; {loadavg()})"
+        )
 
 
 def rss_run(cmd: list[str]) -> tuple[float, float, int]:
@@ -454,8 +492,10 @@ def rss_run(cmd: list[str]) -> tuple[float, float, int]:
     if os.path.exists("/usr/bin/time"):
         p = subprocess.run(["/usr/bin/time", "-v"] + cmd, capture_output=True, text=True)
         wall = time.perf_counter() - t0
-        peak = next((float(ln.split(":")[1]) / 1024 for ln in p.stderr.splitlines()
-                     if "Maximum resident set size" in ln), float("nan"))
+        peak = next(
+            (float(ln.split(":")[1]) / 1024 for ln in p.stderr.splitlines() if "Maximum resident set size" in ln),
+            float("nan"),
+        )
         return wall, peak, p.returncode
     p = subprocess.run(cmd, capture_output=True, text=True)
     return time.perf_counter() - t0, float("nan"), p.returncode
@@ -471,6 +511,7 @@ def cli_table(T: np.ndarray, rounds: int, big_rows: int, extra: Sequence[str] = 
     import compileall
 
     import ntheo_pin
+
     compileall.compile_dir(os.path.dirname(ntheo_pin.__file__), quiet=1)
     with tempfile.TemporaryDirectory() as d:
         npy, csvp = os.path.join(d, "t.npy"), os.path.join(d, "t.csv")
@@ -483,11 +524,23 @@ def cli_table(T: np.ndarray, rounds: int, big_rows: int, extra: Sequence[str] = 
             fh.write("x,y,z\n1000,2000,500\n")
         # the start-up of a big run: imports and the compiled kernels loaded (a one-row input alone
         # would take the numpy backend)
-        start = [sys.executable, "-m", "ntheo_pin.cli", "aim", one, "-o", os.path.join(d, "one-out.csv"),
-                 "--backend", "numba", *extra]
-        _wall(start)                                 # a first run may compile
-        print(f"\nntheo aim end to end, {T.shape[0]} targets (subprocess, /usr/bin/time -v; best and median "
-              f"of {rounds}, each round beside a one-row ntheo aim --backend numba: the start-up of the same run)")
+        start = [
+            sys.executable,
+            "-m",
+            "ntheo_pin.cli",
+            "aim",
+            one,
+            "-o",
+            os.path.join(d, "one-out.csv"),
+            "--backend",
+            "numba",
+            *extra,
+        ]
+        _wall(start)  # a first run may compile
+        print(
+            f"\nntheo aim end to end, {T.shape[0]} targets (subprocess, /usr/bin/time -v; best and median "
+            f"of {rounds}, each round beside a one-row ntheo aim --backend numba: the start-up of the same run)"
+        )
         for src, dst, floor in ((npy, "o.npy", 1.2), (csvp, "o.csv", 2.5)):
             cmd = [sys.executable, "-m", "ntheo_pin.cli", "aim", src, "-o", os.path.join(d, dst), *extra]
             runs, starts, loads = [], [], []
@@ -497,23 +550,29 @@ def cli_table(T: np.ndarray, rounds: int, big_rows: int, extra: Sequence[str] = 
                 loads.append(loadavg())
             walls = [r[0] for r in runs]
             s0 = statistics.median(starts)
-            print(f"  {os.path.basename(src)} -> {dst}: best {min(walls):.2f} s, median "
-                  f"{statistics.median(walls):.2f} s (one-row start-up {s0:.2f} s: "
-                  f"{statistics.median(walls) - s0:.2f} s beyond it), peak RSS {max(r[1] for r in runs):.0f} MB, "
-                  f"exit {runs[-1][2]} ({', '.join(loads)}; floor <= {floor} s)")
+            print(
+                f"  {os.path.basename(src)} -> {dst}: best {min(walls):.2f} s, median "
+                f"{statistics.median(walls):.2f} s (one-row start-up {s0:.2f} s: "
+                f"{statistics.median(walls) - s0:.2f} s beyond it), peak RSS {max(r[1] for r in runs):.0f} MB, "
+                f"exit {runs[-1][2]} ({', '.join(loads)}; floor <= {floor} s)"
+            )
         if big_rows:
             big = os.path.join(d, "big.csv")
             rng = np.random.default_rng(9)
             with open(big, "w") as fh:
                 fh.write("x,y,z\n")
                 for i in range(0, big_rows, 1_000_000):
-                    np.savetxt(fh, rng.uniform(-1e5, 1e5, size=(min(1_000_000, big_rows - i), 3)), fmt="%.6f",
-                               delimiter=",")
-            wall, peak, rc = rss_run([sys.executable, "-m", "ntheo_pin.cli", "aim", big, "-o",
-                                      os.path.join(d, "big-out.csv"), *extra])
+                    np.savetxt(
+                        fh, rng.uniform(-1e5, 1e5, size=(min(1_000_000, big_rows - i), 3)), fmt="%.6f", delimiter=","
+                    )
+            wall, peak, rc = rss_run(
+                [sys.executable, "-m", "ntheo_pin.cli", "aim", big, "-o", os.path.join(d, "big-out.csv"), *extra]
+            )
             why = " (rows without a solution among these uniform targets)" if rc == 3 else ""
-            print(f"  {big_rows}-row CSV -> CSV: {wall:.1f} s, peak RSS {peak:.0f} MB, exit {rc}{why} ({loadavg()}; "
-                  "floor <= 1 GB)")
+            print(
+                f"  {big_rows}-row CSV -> CSV: {wall:.1f} s, peak RSS {peak:.0f} MB, exit {rc}{why} ({loadavg()}; "
+                "floor <= 1 GB)"
+            )
 
 
 def cli_seconds(T: np.ndarray, rounds: int) -> float:
@@ -551,16 +610,18 @@ def _spread(ts: list[float]) -> str:
 
 
 def startup_table(rounds: int = 10, cold: bool = True) -> None:
-    """Start-up of ``ntheo`` (subprocess): a one-row ``ntheo aim`` with a warm kernel cache and
-    ``ntheo --help``, interleaved round by round with the peer ``python -c "import numpy"``;
-    then (``cold``) a one-row aim with ``--backend numba`` (the compiled kernels; a one-row input
-    is aimed by the numpy backend by default, which compiles nothing) with an empty cache
-    folder: the time to its first stderr line (the compile notice) and in total.  The package's
-    bytecode is written first (as in :func:`cli_table`).
+    """Start-up of ``ntheo`` (subprocess).
+
+    A one-row ``ntheo aim`` with a warm kernel cache and ``ntheo --help``, interleaved round by
+    round with the peer ``python -c "import numpy"``; then (``cold``) a one-row aim with ``--backend
+    numba`` (the compiled kernels; a one-row input is aimed by the numpy backend by default, which
+    compiles nothing) with an empty cache folder: the time to its first stderr line (the compile
+    notice) and in total.  The package's bytecode is written first (as in :func:`cli_table`).
     """
     import compileall
 
     import ntheo_pin
+
     compileall.compile_dir(os.path.dirname(ntheo_pin.__file__), quiet=1)
     ntheo = [sys.executable, "-m", "ntheo_pin.cli"]
     with tempfile.TemporaryDirectory() as d:
@@ -568,7 +629,7 @@ def startup_table(rounds: int = 10, cold: bool = True) -> None:
         with open(one, "w") as fh:
             fh.write("x,y,z\n1000,2000,500\n")
         aim = ntheo + ["aim", one, "-o", os.path.join(d, "out.csv")]
-        _wall(aim)                                   # fill the cache (a first run compiles)
+        _wall(aim)  # fill the cache (a first run compiles)
         aim_numba = aim + ["--backend", "numba"]
         _wall(aim_numba)
         peer, numba_peer, one_row, one_numba, helps = [], [], [], [], []
@@ -580,18 +641,24 @@ def startup_table(rounds: int = 10, cold: bool = True) -> None:
             helps.append(_wall(ntheo + ["--help"]))
         med = statistics.median
         ratio = med(one_row) / med(peer)
-        imports_numba = subprocess.run(
-            [sys.executable, "-c", "import sys, ntheo_pin.solve.exact; print('numba' in sys.modules)"],
-            capture_output=True, text=True).stdout.strip() == "True"
+        imports_numba = (
+            subprocess.run(
+                [sys.executable, "-c", "import sys, ntheo_pin.solve.exact; print('numba' in sys.modules)"],
+                capture_output=True,
+                text=True,
+            ).stdout.strip()
+            == "True"
+        )
         print(f"\nntheo start-up, {rounds} interleaved rounds (subprocess; {loadavg()})")
         print(f"  python -c 'import numpy' (peer): {_spread(peer)}")
         print(f"  python -c 'import numba':        {_spread(numba_peer)}")
-        print(f"  ntheo aim, one row, warm cache:  {_spread(one_row)}, {ratio:.1f}x the peer "
-              "(floors <= 0.35 s, <= 3x)")
+        print(f"  ntheo aim, one row, warm cache:  {_spread(one_row)}, {ratio:.1f}x the peer (floors <= 0.35 s, <= 3x)")
         if imports_numba:
-            rest = med(one_row) - (med(numba_peer) - med(peer))   # numba's own import taken out
-            print(f"    the solver modules still import numba: without numba's import {rest:.3f} s, "
-                  f"{rest / med(peer):.1f}x the peer (one-row time - (import numba - import numpy))")
+            rest = med(one_row) - (med(numba_peer) - med(peer))  # numba's own import taken out
+            print(
+                f"    the solver modules still import numba: without numba's import {rest:.3f} s, "
+                f"{rest / med(peer):.1f}x the peer (one-row time - (import numba - import numpy))"
+            )
         print(f"  ntheo aim, one row, --backend numba: {_spread(one_numba)}")
         print(f"  ntheo --help:                    {_spread(helps)} (floor <= 0.2 s)")
         if not cold:
@@ -607,8 +674,10 @@ def startup_table(rounds: int = 10, cold: bool = True) -> None:
         rest = p.stderr.read()
         rc = p.wait()
         total = time.perf_counter() - t0
-        print(f"  cold cache, one row, --backend numba: first stderr line after {t_first:.2f} s (floor <= 1 s), "
-              f"done in {total:.1f} s, exit {rc}: {first.strip()!r}" + (f" then {rest.strip()!r}" if rest else ""))
+        print(
+            f"  cold cache, one row, --backend numba: first stderr line after {t_first:.2f} s (floor <= 1 s), "
+            f"done in {total:.1f} s, exit {rc}: {first.strip()!r}" + (f" then {rest.strip()!r}" if rest else "")
+        )
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -617,26 +686,53 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="small smoke run (a few seconds)")
     ap.add_argument("-n", type=int, default=None, help="number of random targets (default 1e6)")
     ap.add_argument("--rounds", type=int, default=None, help="timing rounds (default 5, quick 1)")
-    ap.add_argument("--pin-subset", type=int, default=None,
-                    help="targets for the Pinocchio loop (default 2000, quick 20)")
-    ap.add_argument("--ikpy-subset", type=int, default=None,
-                    help="targets for the ikpy loop (default 200, quick 5)")
+    ap.add_argument(
+        "--pin-subset", type=int, default=None, help="targets for the Pinocchio loop (default 2000, quick 20)"
+    )
+    ap.add_argument("--ikpy-subset", type=int, default=None, help="targets for the ikpy loop (default 200, quick 5)")
     ap.add_argument("--no-cli", action="store_true", help="skip the ntheo aim end-to-end timing")
-    ap.add_argument("--startup-only", action="store_true",
-                    help="only the start-up section (one-row ntheo aim, ntheo --help, a cold cache)")
-    ap.add_argument("--no-chain", action="store_true",
-                    help="skip the robot head (scripts/bench_chain.py: TIAGo beside the instrument)")
-    ap.add_argument("--speed-only", action="store_true",
-                    help="only the speed floors (peer, threads, single call, end to end)")
-    ap.add_argument("--big-csv", type=int, default=None,
-                    help="rows of the big-CSV memory run (default 10,000,000; quick 0 = skipped)")
+    ap.add_argument(
+        "--startup-only",
+        action="store_true",
+        help="only the start-up section (one-row ntheo aim, ntheo --help, a cold cache)",
+    )
+    ap.add_argument(
+        "--no-chain",
+        action="store_true",
+        help="skip the robot head (scripts/bench_chain.py: TIAGo beside the instrument)",
+    )
+    ap.add_argument(
+        "--speed-only", action="store_true", help="only the speed floors (peer, threads, single call, end to end)"
+    )
+    ap.add_argument(
+        "--big-csv",
+        type=int,
+        default=None,
+        help="rows of the big-CSV memory run (default 10,000,000; quick 0 = skipped)",
+    )
     ap.add_argument("--calls", type=int, default=None, help="single-call repetitions (default 1000)")
-    ap.add_argument("--instrument", metavar="JSON", default=None,
-                    help="instrument file to time (default: the paper's Table 1 instrument)")
-    ap.add_argument("--range", nargs=2, type=float, metavar=("LO", "HI"), default=(0.5, 100.0),
-                    help="range of the random targets along the beam [m], log-uniform (default 0.5 100)")
-    ap.add_argument("--theta2", nargs=2, type=float, metavar=("LO", "HI"), default=(5.0, 175.0),
-                    help="theta2 of their generating poses [deg], uniform (default 5 175)")
+    ap.add_argument(
+        "--instrument",
+        metavar="JSON",
+        default=None,
+        help="instrument file to time (default: the paper's Table 1 instrument)",
+    )
+    ap.add_argument(
+        "--range",
+        nargs=2,
+        type=float,
+        metavar=("LO", "HI"),
+        default=(0.5, 100.0),
+        help="range of the random targets along the beam [m], log-uniform (default 0.5 100)",
+    )
+    ap.add_argument(
+        "--theta2",
+        nargs=2,
+        type=float,
+        metavar=("LO", "HI"),
+        default=(5.0, 175.0),
+        help="theta2 of their generating poses [deg], uniform (default 5 175)",
+    )
     args = ap.parse_args(argv)
     if not (0 < args.range[0] < args.range[1]) or not args.theta2[0] < args.theta2[1]:
         ap.error("--range needs 0 < LO < HI and --theta2 LO < HI")
@@ -652,23 +748,33 @@ def main(argv: Sequence[str] | None = None) -> int:
     extra = ["--instrument", args.instrument] if args.instrument else []
     print(f"instrument '{theo.name}'" + (f" ({args.instrument})" if args.instrument else " (embedded)"))
     aim_exact(theo, np.array([[1000.0, 2000.0, 3000.0]]))  # compile / load the numba kernel
-    sets = {"table2": table2_grid(theo), "random": random_targets(theo, n, range_m=args.range,
-                                                                  theta2_deg=args.theta2)}
+    sets = {"table2": table2_grid(theo), "random": random_targets(theo, n, range_m=args.range, theta2_deg=args.theta2)}
     if tuple(args.range) != (0.5, 100.0) or tuple(args.theta2) != (5.0, 175.0):
-        print(f"random targets: range {args.range[0]!r}..{args.range[1]!r} m, theta2 "
-              f"{args.theta2[0]!r}..{args.theta2[1]!r} deg")
+        print(
+            f"random targets: range {args.range[0]!r}..{args.range[1]!r} m, theta2 "
+            f"{args.theta2[0]!r}..{args.theta2[1]!r} deg"
+        )
     speed_table(theo, *sets["random"], rounds=max(rounds, 3), calls=args.calls or (50 if args.quick else 1000))
     if not args.no_cli:
-        cli_table(sets["random"][0], 1 if args.quick else 3,
-                  args.big_csv if args.big_csv is not None else (0 if args.quick else 10_000_000), extra)
+        cli_table(
+            sets["random"][0],
+            1 if args.quick else 3,
+            args.big_csv if args.big_csv is not None else (0 if args.quick else 10_000_000),
+            extra,
+        )
         startup_table(3 if args.quick else 10, cold=not args.quick)
     if args.speed_only:
         return 0
     import numba
-    print(f"ntheo_pin aiming benchmark: instrument '{theo.name}', numba {numba.__version__}, "
-          f"rounds {rounds}, {numba.get_num_threads()} threads (the default: every core)")
-    head = (f"{'data':8s}{'method':22s}{'targets':>10s}{'ns/target':>13s}{'best':>9s}"
-            f"{'max err rad':>13s}{'failures':>10s}{'peak MB':>9s}  note")
+
+    print(
+        f"ntheo_pin aiming benchmark: instrument '{theo.name}', numba {numba.__version__}, "
+        f"rounds {rounds}, {numba.get_num_threads()} threads (the default: every core)"
+    )
+    head = (
+        f"{'data':8s}{'method':22s}{'targets':>10s}{'ns/target':>13s}{'best':>9s}"
+        f"{'max err rad':>13s}{'failures':>10s}{'peak MB':>9s}  note"
+    )
     print(head)
     print("-" * len(head))
 
@@ -686,9 +792,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     for name, (T, th) in sets.items():
         N = T.shape[0]
         nnp = min(N, 200_000)
-        methods = [("exact (theo.aim)", N, lambda: theo.aim(T, face=1, method="exact")),
-                   ("exact numpy backend", nnp, lambda: aim_exact(theo, T[:nnp], 1, backend="numpy")),
-                   ("linear (eq. 24)", N, lambda: theo.aim(T, face=1, method="linear"))]
+        methods = [
+            ("exact (theo.aim)", N, lambda: theo.aim(T, face=1, method="exact")),
+            ("exact numpy backend", nnp, lambda: aim_exact(theo, T[:nnp], 1, backend="numpy")),
+            ("linear (eq. 24)", N, lambda: theo.aim(T, face=1, method="linear")),
+        ]
         for label, n_, fn in methods:
             r_ = rounds if (N <= 10000 or label.startswith("exact (")) else max(1, min(rounds, 2))
             sec, res = timed(fn, r_)
@@ -701,8 +809,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             im = InstrumentModel.from_theodolite(theo)
             sec, (pth, pst) = timed(lambda: pinocchio_loop(theo, im, Ts), 1)
             err, fails = errors(theo, pth, pst, Ts, ths)
-            row(name, "pinocchio loop", Ts.shape[0], sec, err, fails, None,
-                f"subset of {Ts.shape[0]}, 1 round")
+            row(name, "pinocchio loop", Ts.shape[0], sec, err, fails, None, f"subset of {Ts.shape[0]}, 1 round")
         except ImportError as exc:
             row(name, "pinocchio loop", 0, None, None, None, None, f"skipped: {exc}")
         if ikpy_available():
@@ -710,8 +817,16 @@ def main(argv: Sequence[str] | None = None) -> int:
             sub = slice(0, min(nik, N))
             sec, (ith, ist) = timed(lambda: ikpy_loop(theo, chain, T[sub]), 1)
             err, fails = errors(theo, ith, ist, T[sub], th[sub])
-            row(name, "ikpy", T[sub].shape[0], sec, err, fails, None,
-                f"subset of {T[sub].shape[0]}, 1 round, orientation-only IK + fixed point")
+            row(
+                name,
+                "ikpy",
+                T[sub].shape[0],
+                sec,
+                err,
+                fails,
+                None,
+                f"subset of {T[sub].shape[0]}, 1 round, orientation-only IK + fixed point",
+            )
         else:
             row(name, "ikpy", 0, None, None, None, None, "skipped: ikpy not installed")
     if not args.no_chain:
@@ -723,9 +838,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _bench_chain():
     """scripts/bench_chain.py (the robot head beside the instrument form), as a module."""
     import importlib.util
+
     spec = importlib.util.spec_from_file_location(
-        "bench_chain", os.path.join(os.path.dirname(os.path.abspath(__file__)), "bench_chain.py"))
-    assert spec is not None and spec.loader is not None
+        "bench_chain", os.path.join(os.path.dirname(os.path.abspath(__file__)), "bench_chain.py")
+    )
+    assert spec is not None
+    assert spec.loader is not None
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module

@@ -131,9 +131,20 @@ from .result import (
     set_pointing_error,
 )
 
-__all__ = ["aim_exact", "aim_exact_centred", "solve_lines", "kernel_params", "BACKENDS",
-           "check_face", "check_threads", "centred_cached", "kernel_params_cached",
-           "AMBIGUOUS", "DEDUP_TOL", "CIRCLE_TOL"]
+__all__ = [
+    "aim_exact",
+    "aim_exact_centred",
+    "solve_lines",
+    "kernel_params",
+    "BACKENDS",
+    "check_face",
+    "check_threads",
+    "centred_cached",
+    "kernel_params_cached",
+    "AMBIGUOUS",
+    "DEDUP_TOL",
+    "CIRCLE_TOL",
+]
 
 #: Backends of the exact solver: the compiled kernels (default) and the numpy reference.
 BACKENDS = ("numba", "numpy")
@@ -146,12 +157,15 @@ STATUS_NAMES = np.array(STATUSES, dtype="<U13")
 #: ``FACE_OF_CODE[face][code]``: the face of a row of status ``code`` (0 unless ok).
 FACE_OF_CODE = {f: np.array([f if s == "ok" else 0 for s in STATUSES], np.int64) for f in (1, 2)}
 
+
 def _drivers():
-    """The compiled kernels' entry points (:mod:`.kernels.drivers`), imported at the first call
-    that runs one: importing numba costs about 0.3 s, the numpy backend never pays it (nor the
-    interpreted kernels, :func:`ntheo_pin.solve.kernels.interpreted`).
+    """The compiled kernels' entry points (:mod:`.kernels.drivers`), imported at the first call that runs one.
+
+    Importing numba costs about 0.3 s, the numpy backend never pays it (nor the interpreted kernels,
+    :func:`ntheo_pin.solve.kernels.interpreted`).
     """
     from .kernels import load
+
     return load("drivers")
 
 
@@ -172,11 +186,24 @@ def kernel_params(theo: Instrument) -> np.ndarray:
     n12 = np.cross(w1, w2)
     sn = math.sqrt(float(n12 @ n12))
     nn = n12 / sn
-    return np.concatenate([w1, p1, w2, p2, vl, pl,
-                           [theo.size, float(w2 @ vl), float(w2 @ y0), float(y0 @ vl)],
-                           instrument_centre(theo), n12, [float(w1 @ w2), float(n12 @ n12)],
-                           face_coefficients(theo), [float(np.linalg.norm(y0)), sn], nn,
-                           np.cross(nn, w1)]).astype(float)
+    return np.concatenate(
+        [
+            w1,
+            p1,
+            w2,
+            p2,
+            vl,
+            pl,
+            [theo.size, float(w2 @ vl), float(w2 @ y0), float(y0 @ vl)],
+            instrument_centre(theo),
+            n12,
+            [float(w1 @ w2), float(n12 @ n12)],
+            face_coefficients(theo),
+            [float(np.linalg.norm(y0)), sn],
+            nn,
+            np.cross(nn, w1),
+        ]
+    ).astype(float)
 
 
 #: Per-instrument constants by identity (:func:`centred_cached`); bounded.
@@ -210,9 +237,14 @@ def kernel_params_cached(theo: Instrument) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- API
-def solve_lines(theo: Instrument, targets: np.ndarray, *, residual_tol: float = RESIDUAL_TOL,
-                singular_tol: float = SINGULAR_TOL,
-                backend: str = "auto") -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray]:
+def solve_lines(
+    theo: Instrument,
+    targets: np.ndarray,
+    *,
+    residual_tol: float = RESIDUAL_TOL,
+    singular_tol: float = SINGULAR_TOL,
+    backend: str = "auto",
+) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray]:
     """Every laser line through each target (front and back), before face selection.
 
     Args:
@@ -255,12 +287,18 @@ def _concat(parts: list, starts: list) -> AimResult:
     """Join chunk results; ``index`` shifted by each chunk's first target."""
     cat = np.concatenate
     return AimResult(
-        theta=cat([p.theta for p in parts]), residual=cat([p.residual for p in parts]),
-        range=cat([p.range for p in parts]), iterations=cat([p.iterations for p in parts]),
-        status=cat([p.status for p in parts]), face=cat([p.face for p in parts]),
+        theta=cat([p.theta for p in parts]),
+        residual=cat([p.residual for p in parts]),
+        range=cat([p.range for p in parts]),
+        iterations=cat([p.iterations for p in parts]),
+        status=cat([p.status for p in parts]),
+        face=cat([p.face for p in parts]),
         index=cat([p.index + s for p, s in zip(parts, starts)]),
-        axis_distance=cat([p.axis_distance for p in parts]), targets=cat([p.targets for p in parts]),
-        method="exact", extra={k: cat([p.extra[k] for p in parts]) for k in parts[0].extra})
+        axis_distance=cat([p.axis_distance for p in parts]),
+        targets=cat([p.targets for p in parts]),
+        method="exact",
+        extra={k: cat([p.extra[k] for p in parts]) for k in parts[0].extra},
+    )
 
 
 def check_threads(threads: object) -> int | None:
@@ -284,10 +322,17 @@ def _backend(backend: str) -> str:
     return backend
 
 
-def aim_exact(theo: Instrument, targets: np.ndarray, face: int | str = 1, *,
-              residual_tol: float = RESIDUAL_TOL, singular_tol: float = SINGULAR_TOL,
-              backend: str = "auto", threads: int | None = None,
-              theta1_hint: float | np.ndarray | None = None) -> AimResult:
+def aim_exact(
+    theo: Instrument,
+    targets: np.ndarray,
+    face: int | str = 1,
+    *,
+    residual_tol: float = RESIDUAL_TOL,
+    singular_tol: float = SINGULAR_TOL,
+    backend: str = "auto",
+    threads: int | None = None,
+    theta1_hint: float | np.ndarray | None = None,
+) -> AimResult:
     """Aim exactly: every front solution, or the one of a face (module docstring).
 
     Solved in the instrument-centred frame (:func:`ntheo_pin.solve.result.centred`),
@@ -317,8 +362,9 @@ def aim_exact(theo: Instrument, targets: np.ndarray, face: int | str = 1, *,
             0.1 ms per target) or ``"numpy"`` (the vectorised reference: the same results
             to rounding).
         threads: Threads of the compiled kernels: None (default) every core,
-            1 the calling thread only.  Results are bit-for-bit the same for
-            every count (fixed chunks of targets, no reductions).
+            1 the calling thread only (``face="all"`` runs on one thread: its
+            rows are written in one memory-bound pass).  Results are bit-for-bit
+            the same for every count (fixed chunks of targets, no reductions).
         theta1_hint: theta1 [rad] for targets on the vertical axis (within
             ``singular_tol``), where every theta1 is a solution or none is: a
             number or an ``(N,)`` array; default 0 (:mod:`ntheo_pin.solve.axis`).
@@ -333,20 +379,38 @@ def aim_exact(theo: Instrument, targets: np.ndarray, face: int | str = 1, *,
         SolverError: bad targets, bad face, bad backend, bad thread count.
     """
     check_aim_options(face, "exact")
-    if backend == "python":    # the compiled kernels' source run as plain Python: their results
+    if backend == "python":  # the compiled kernels' source run as plain Python: their results
         from .kernels import run_interpreted
-        return run_interpreted(lambda: aim_exact(
-            theo, targets, face, residual_tol=residual_tol, singular_tol=singular_tol,
-            backend="numba", threads=threads, theta1_hint=theta1_hint))
+
+        return run_interpreted(
+            lambda: aim_exact(
+                theo,
+                targets,
+                face,
+                residual_tol=residual_tol,
+                singular_tol=singular_tol,
+                backend="numba",
+                threads=threads,
+                theta1_hint=theta1_hint,
+            )
+        )
     T0 = check_targets(targets)
     backend = _backend(backend)
     threads = check_threads(threads)
     hints = None if theta1_hint is None else theta1_hints(theta1_hint, T0.shape[0])
     theo_c, C = centred_cached(theo)
-    res = aim_exact_centred(theo_c, T0, face, residual_tol=residual_tol,
-                             singular_tol=singular_tol, backend=backend, shift=C, threads=threads)
+    res = aim_exact_centred(
+        theo_c,
+        T0,
+        face,
+        residual_tol=residual_tol,
+        singular_tol=singular_tol,
+        backend=backend,
+        shift=C,
+        threads=threads,
+    )
     if face != "all":
-        res.targets = T0.copy()   # not the caller's array
+        res.targets = T0.copy()  # not the caller's array
     elif backend != "numba":  # the numba path's rows already carry T0[index]
         res.targets = T0[res.index]
     res.extra["theta1_free"] = np.zeros(len(res), bool)
@@ -355,9 +419,18 @@ def aim_exact(theo: Instrument, targets: np.ndarray, face: int | str = 1, *,
     if axis.size:
         hints = theta1_hints(0.0 if hints is None else hints, T0.shape[0])
         if face == "all":
-            res = axis_all_rows(theo, theo_c, C, res, hints, residual_tol, lambda T: aim_exact_centred(
-                theo_c, T, "all", residual_tol=residual_tol, singular_tol=0.0, backend=backend, shift=C),
-                backend)
+            res = axis_all_rows(
+                theo,
+                theo_c,
+                C,
+                res,
+                hints,
+                residual_tol,
+                lambda T: aim_exact_centred(
+                    theo_c, T, "all", residual_tol=residual_tol, singular_tol=0.0, backend=backend, shift=C
+                ),
+                backend,
+            )
             axis = np.zeros(0, np.int64)
     _finite(theo_c, T0, C, res)
     apply_limits(theo, res)
@@ -365,32 +438,53 @@ def aim_exact(theo: Instrument, targets: np.ndarray, face: int | str = 1, *,
         _other_in_limits(theo, theo_c, T0, C, face, res, residual_tol, singular_tol, backend)
     elif face == "all" and not default_limits(theo):
         res = _all_in_limits(theo, res, backend)
-    if face != "all" and not (res.face.all() and default_limits(theo)):   # missed rows: the best pointing
+    if face != "all" and not (res.face.all() and default_limits(theo)):  # missed rows: the best pointing
         best_effort_rows(theo, res, missed_rows(res), int(face), backend)
     if axis.size:
         assert hints is not None
-        axis_face_rows(theo, theo_c, C, res, axis, int(face), hints, residual_tol,
-                       lambda rows: _near_axis(theo, theo_c, C, T0[rows], face, residual_tol, backend), backend)
+        axis_face_rows(
+            theo,
+            theo_c,
+            C,
+            res,
+            axis,
+            int(face),
+            hints,
+            residual_tol,
+            lambda rows: _near_axis(theo, theo_c, C, T0[rows], face, residual_tol, backend),
+            backend,
+        )
     close_range(theo, res)
     set_pointing_error(res)
     return res
 
 
 def _all_in_limits(theo, res: AimResult, backend: str) -> AimResult:
-    """``face="all"`` with limits: the in-limit solutions only; a target whose solutions all lie
-    outside gets one ``out_of_limits`` row with the best in-limit pointing of either face, face 0
-    (as the URDF chain's ``face="all"``).
+    """``face="all"`` with limits.
+
+    The in-limit solutions only; a target whose solutions all lie outside gets one ``out_of_limits``
+    row with the best in-limit pointing of either face, face 0 (as the URDF chain's ``face="all"``).
     """
     out = res.status == "out_of_limits"
     if not out.any():
         return res
     has_ok = np.zeros(int(res.index.max()) + 1, bool)
     has_ok[res.index[res.status == "ok"]] = True
-    first = np.r_[True, res.index[1:] != res.index[:-1]]      # rows are ordered by target
+    first = np.r_[True, res.index[1:] != res.index[:-1]]  # rows are ordered by target
     keep = ~out | (~has_ok[res.index] & first)
     M = len(res)
-    for name in ("theta", "residual", "range", "iterations", "status", "face", "index",
-                 "axis_distance", "targets", "pointing_error"):
+    for name in (
+        "theta",
+        "residual",
+        "range",
+        "iterations",
+        "status",
+        "face",
+        "index",
+        "axis_distance",
+        "targets",
+        "pointing_error",
+    ):
         setattr(res, name, getattr(res, name)[keep])
     for key, col in list(res.extra.items()):
         if isinstance(col, np.ndarray) and col.shape[:1] == (M,):
@@ -401,15 +495,16 @@ def _all_in_limits(theo, res: AimResult, backend: str) -> AimResult:
 
 def _near_axis(theo, theo_c, C, T, face, residual_tol, backend) -> AimResult:
     """The general face solver on targets near the vertical axis (no axis cut-off), limits applied."""
-    sub = aim_exact_centred(theo_c, T, face, residual_tol=residual_tol, singular_tol=0.0,
-                            backend=backend, shift=C)
+    sub = aim_exact_centred(theo_c, T, face, residual_tol=residual_tol, singular_tol=0.0, backend=backend, shift=C)
     apply_limits(theo, sub)
     return sub
 
 
 def _finite(theo_c, T0, C, res) -> None:
-    """Safety net, in place: a row with a non-finite angle, range or residual (none is known)
-    gets the orthogonal estimate, its range and residual, and a non-ok status.
+    """Safety net, in place.
+
+    A row with a non-finite angle, range or residual (none is known) gets the orthogonal estimate,
+    its range and residual, and a non-ok status.
     """
     if len(res) <= 32:  # small calls: Python floats cost less than three reductions
         if math.isfinite(sum(res.theta.ravel().tolist()) + sum(res.residual.tolist()) + sum(res.range.tolist())):
@@ -434,8 +529,9 @@ def _other_in_limits(theo, theo_c, T, C, face, res, residual_tol, singular_tol, 
     rows = np.flatnonzero((res.status == "out_of_limits") & (res.extra["n_front"] >= 2))
     if rows.size == 0:
         return
-    alt = aim_exact_centred(theo_c, T[rows], "all", residual_tol=residual_tol,
-                             singular_tol=singular_tol, backend=backend, shift=C)
+    alt = aim_exact_centred(
+        theo_c, T[rows], "all", residual_tol=residual_tol, singular_tol=singular_tol, backend=backend, shift=C
+    )
     apply_limits(theo, alt)
     take = np.flatnonzero((alt.status == "ok") & (alt.face == face))
     _, first = np.unique(alt.index[take], return_index=True)
@@ -450,10 +546,17 @@ def _other_in_limits(theo, theo_c, T, C, face, res, residual_tol, singular_tol, 
     res.status = st
 
 
-def aim_exact_centred(theo: Instrument, T: np.ndarray, face: int | str, *,
-                       residual_tol: float = RESIDUAL_TOL, singular_tol: float = SINGULAR_TOL,
-                       backend: str = "auto", shift: np.ndarray | None = None,
-                       threads: int | None = None) -> AimResult:
+def aim_exact_centred(
+    theo: Instrument,
+    T: np.ndarray,
+    face: int | str,
+    *,
+    residual_tol: float = RESIDUAL_TOL,
+    singular_tol: float = SINGULAR_TOL,
+    backend: str = "auto",
+    shift: np.ndarray | None = None,
+    threads: int | None = None,
+) -> AimResult:
     """:func:`aim_exact` for an instrument already centred, on targets ``T - shift``.
 
     ``shift`` (3,) [instrument unit] is the centre (None: T is in the centred
@@ -469,9 +572,12 @@ def aim_exact_centred(theo: Instrument, T: np.ndarray, face: int | str, *,
         T, shift = T - shift, None
     if N > CHUNK:
         # the candidate-slot path holds (n, 8) arrays: bound memory by chunks
-        parts = [aim_exact_centred(theo, T[i:i + CHUNK], face, residual_tol=residual_tol,
-                                    singular_tol=singular_tol, backend=backend)
-                 for i in range(0, N, CHUNK)]
+        parts = [
+            aim_exact_centred(
+                theo, T[i : i + CHUNK], face, residual_tol=residual_tol, singular_tol=singular_tol, backend=backend
+            )
+            for i in range(0, N, CHUNK)
+        ]
         return _concat(parts, [min(i, N) for i in range(0, N, CHUNK)])
     return _aim_numpy(theo, T, face, residual_tol, singular_tol)
 
@@ -482,26 +588,39 @@ def _aim_numba(theo, T, face, residual_tol, singular_tol, shift, threads) -> Aim
     prm = kernel_params_cached(theo)
     if face != "all":
         th, res, k, it, code, ad, nl, nf, gap = _drivers().aim_face_numba(
-            prm, T, face, residual_tol, singular_tol, shift=shift, threads=threads)
-        return AimResult(theta=th, residual=res, range=k, iterations=it,
-                         status=STATUS_NAMES[code], face=FACE_OF_CODE[face][code],
-                         index=np.arange(N), axis_distance=ad, targets=T, method="exact",
-                         extra={"n_lines": nl, "n_front": nf, "root_gap": gap})
-    drivers = _drivers()
-    if drivers.runs_serially(N, threads):  # one pass straight into the rows
-        r = drivers.aim_all_serial_numba(prm, T, shift, residual_tol, singular_tol)
-        targets = r["targets"]
-    else:
-        Tc = T if shift is None else T - shift
-        parts = [drivers.aim_all_numba(prm, Tc[i:i + CHUNK], residual_tol, singular_tol, threads=threads, start=i)
-                 for i in range(0, max(N, 1), CHUNK)]
-        r = parts[0] if len(parts) == 1 else {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
-        targets = T[r["index"]]
-    return AimResult(theta=r["theta"], residual=r["residual"], range=r["range"],
-                     iterations=r["iterations"], status=STATUS_NAMES[r["code"]], face=r["face"],
-                     index=r["index"], axis_distance=r["axis_distance"], targets=targets,
-                     method="exact", extra={"n_lines": r["n_lines"], "n_front": r["n_front"],
-                                            "root_gap": r["root_gap"]})
+            prm, T, face, residual_tol, singular_tol, shift=shift, threads=threads
+        )
+        return AimResult(
+            theta=th,
+            residual=res,
+            range=k,
+            iterations=it,
+            status=STATUS_NAMES[code],
+            face=FACE_OF_CODE[face][code],
+            index=np.arange(N),
+            axis_distance=ad,
+            targets=T,
+            method="exact",
+            extra={"n_lines": nl, "n_front": nf, "root_gap": gap},
+        )
+    # one serial pass straight into the rows, whatever the thread count: writing the rows is
+    # memory-bound, and the two-pass parallel path through per-target slots measured slower on
+    # two threads than this pass on one (0.54 s against 0.33 s per 1e6 targets)
+    r = _drivers().aim_all_serial_numba(prm, T, shift, residual_tol, singular_tol)
+    targets = r["targets"]
+    return AimResult(
+        theta=r["theta"],
+        residual=r["residual"],
+        range=r["range"],
+        iterations=r["iterations"],
+        status=STATUS_NAMES[r["code"]],
+        face=r["face"],
+        index=r["index"],
+        axis_distance=r["axis_distance"],
+        targets=targets,
+        method="exact",
+        extra={"n_lines": r["n_lines"], "n_front": r["n_front"], "root_gap": r["root_gap"]},
+    )
 
 
 def _aim_numpy(theo, T, face, residual_tol, singular_tol) -> AimResult:
@@ -556,7 +675,16 @@ def _aim_numpy(theo, T, face, residual_tol, singular_tol) -> AimResult:
         idx = r
     # solution rows carry the range and residual of their forward-kinematics check
     Tr = T[idx]
-    return AimResult(theta=theta, residual=rr, range=kk, iterations=it.astype(np.int64),
-                     status=status_names[code], face=f.astype(np.int64), index=idx,
-                     axis_distance=ad[idx], targets=Tr, method="exact",
-                     extra={"n_lines": n_lines[idx], "n_front": n_front[idx], "root_gap": g})
+    return AimResult(
+        theta=theta,
+        residual=rr,
+        range=kk,
+        iterations=it.astype(np.int64),
+        status=status_names[code],
+        face=f.astype(np.int64),
+        index=idx,
+        axis_distance=ad[idx],
+        targets=Tr,
+        method="exact",
+        extra={"n_lines": n_lines[idx], "n_front": n_front[idx], "root_gap": g},
+    )
