@@ -112,6 +112,7 @@ from ..core.instrument import Instrument
 from ..core.kinematics import face_coefficients, faces_of_theta2, forward
 from ..core.lie import dot
 from ..errors import SolverError
+from . import kernels  # numba-free: the loader (kernels.load) and the layout
 from ._reference import candidate_gap, select_numpy, solve_numpy
 from .axis import axis_all_rows, axis_face_rows, theta1_hints
 from .estimate import orthogonal_estimate
@@ -164,9 +165,7 @@ def _drivers():
     Importing numba costs about 0.3 s, the numpy backend never pays it (nor the interpreted kernels,
     :func:`ntheo_pin.solve.kernels.interpreted`).
     """
-    from .kernels import load
-
-    return load("drivers")
+    return kernels.load("drivers")
 
 
 def kernel_params(theo: Instrument) -> np.ndarray:

@@ -22,6 +22,7 @@ import math
 import numpy as np
 
 from ..core.geometry import CENTRE_MAX_SIZES
+from . import kernels  # numba-free: the loader (kernels.load) and the layout
 from .kernels.layout import OTHER_FACE_PREF, P_FACE_A, P_FACE_B
 from .result import RESIDUAL_TOL, SINGULAR_TOL
 
@@ -44,9 +45,7 @@ def _kernels():
 
     Importing numba costs about 0.3 s; interpreted in :func:`ntheo_pin.solve.kernels.interpreted`.
     """
-    from .kernels import load
-
-    return load("lines")
+    return kernels.load("lines")
 
 
 def line_params(L: np.ndarray, min_size: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
@@ -79,9 +78,7 @@ def aim_face_lines(
         ``axis_distance``, ``n_lines``, ``n_front``, ``root_gap``; ``code`` indexes
         :data:`ntheo_pin.solve.result.STATUSES`.
     """
-    from .kernels import load
-
-    return load("drivers").aim_face_numba(prm, T, face, residual_tol, singular_tol, shift=shift, threads=None)
+    return kernels.load("drivers").aim_face_numba(prm, T, face, residual_tol, singular_tol, shift=shift, threads=None)
 
 
 def aim_limits_rows(

@@ -61,6 +61,9 @@ __all__ = ["INTERPRETED_PACKAGE", "interpreted", "is_interpreted", "load", "run_
 #: Name of the second copy of this package whose kernels run as plain Python (:mod:`.jit`).
 INTERPRETED_PACKAGE = __name__.rsplit(".", 1)[0] + "._interpreted_kernels"
 
+#: The compiled kernel modules loaded so far, by name (:func:`load`).
+_COMPILED: dict[str, ModuleType] = {}
+
 _INTERPRETED = contextvars.ContextVar("ntheo_pin_interpreted_kernels", default=False)
 
 
@@ -91,7 +94,10 @@ def load(name: str, *, allow_interpreted: bool = True) -> ModuleType:
     :data:`INTERPRETED_PACKAGE` (its :mod:`.jit` then decorates nothing).
     """
     if not (allow_interpreted and _INTERPRETED.get()):
-        return importlib.import_module(f"{__name__}.{name}")
+        mod = _COMPILED.get(name)  # a dict look-up per call (one-target loops)
+        if mod is None:
+            mod = _COMPILED[name] = importlib.import_module(f"{__name__}.{name}")
+        return mod
     if INTERPRETED_PACKAGE not in sys.modules:
         spec = importlib.util.spec_from_file_location(
             INTERPRETED_PACKAGE, __file__, submodule_search_locations=list(__path__)
