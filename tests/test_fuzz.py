@@ -34,6 +34,7 @@ NTHEO_FUZZ_REPORT (default ``<tmp>/ntheo-fuzz-report.json``).
 
 from __future__ import annotations
 
+import urllib.parse
 import collections
 import contextlib
 import io
@@ -488,4 +489,8 @@ def test_fuzz_viewer_requests(live_server, host, port, origin, path, websocket):
     if status == 400:  # tornado refuses a malformed request line or Host before routing
         return
     allowed = host_allowed(host + port) and origin_allowed(origin)
+    if allowed and ".." in urllib.parse.unquote(path):
+        # tornado's static handler refuses a path out of its folder with 403 itself
+        assert status in (403, 404), (host + port, origin, path, status)
+        return
     assert (status == 403) == (not allowed), (host + port, origin, path, status)

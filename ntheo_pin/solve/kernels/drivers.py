@@ -3,7 +3,7 @@
 Loops over targets (serial, and parallel over fixed chunks of :data:`~.layout.PAR_CHUNK` targets, so
 that results are bit-identical for any thread count), the per-target bodies other kernels call, and
 the Python functions that allocate the outputs and run them (:func:`aim_face_numba`,
-:func:`aim_all_numba`, :func:`aim_all_serial_numba`, :func:`solve_numba`).
+:func:`aim_all_serial_numba`, :func:`solve_numba`).
 """
 
 from __future__ import annotations
@@ -31,12 +31,11 @@ from .layout import (
 # (the formatter leaves this module as written: its loops pass 15 to 28 arrays to each kernel,
 # which one parameter per line would spread over twice the lines of the module)
 
-__all__ = ["face_row", "face_range", "face_rows", "face_serial", "face_parallel", "lines_range", "all_range",
+__all__ = ["face_row", "face_range", "face_rows", "face_serial", "face_parallel", "lines_range",
            "all_rows",
-           "all_gather", "all_pass1_serial", "all_pass1_parallel", "all_pass2_serial",
-           "all_pass2_parallel", "lines_serial", "face_scalars",
+           "lines_serial", "face_scalars",
            "lines_solve_one", "thread_count", "check_prm", "run_kernel", "solve_numba",
-           "aim_face_numba", "aim_all_numba", "runs_serially", "aim_all_serial_numba"]
+           "aim_face_numba", "runs_serially", "aim_all_serial_numba"]
 
 _ZERO3 = np.zeros(3)  # never written (a writable array: one compiled signature for every call)
 
@@ -133,36 +132,6 @@ def lines_range(prm: np.ndarray, T: np.ndarray, residual_tol: float, singular_to
 
 
 @njit
-def all_range(prm: np.ndarray, T: np.ndarray, residual_tol: float, singular_tol: float, fast: bool,
-              st1: np.ndarray, st2: np.ndarray, sk: np.ndarray, sres: np.ndarray, sit: np.ndarray,
-              sgap: np.ndarray, sface: np.ndarray, nfront: np.ndarray, ad: np.ndarray, sing: np.ndarray,
-              nl: np.ndarray, lo: int, hi: int) -> None:
-    """Pass 1 of face "all": the front solutions of each target, sorted (face, theta1), in slots."""
-    z = np.empty(4, np.complex128)
-    cand = np.empty((4, 8))
-    t1, t2, k, res, gap = np.empty(8), np.empty(8), np.empty(8), np.empty(8), np.empty(8)
-    val, it = np.empty(8, np.bool_), np.empty(8, np.int64)
-    order = np.empty(8, np.int64)
-    fc = np.empty(8, np.int64)
-    for n in range(lo, hi):
-        if fast:
-            okf, a, g, nlf, l0, l1 = all_fast(prm, T[n, 0], T[n, 1], T[n, 2], residual_tol, singular_tol)
-            if okf:
-                ad[n], sing[n], nl[n], nfront[n] = a, False, nlf, 2
-                st1[n, 0], st2[n, 0], sk[n, 0], sres[n, 0], sit[n, 0], sface[n, 0] = l0
-                st1[n, 1], st2[n, 1], sk[n, 1], sres[n, 1], sit[n, 1], sface[n, 1] = l1
-                sgap[n, 0] = sgap[n, 1] = g
-                continue
-        m, ad[n], sing[n], nl[n] = all_one(prm, T[n], residual_tol, singular_tol, fast, t1, t2, k,
-                                               res, val, it, gap, z, cand, order, fc)
-        nfront[n] = m
-        for p in range(m):
-            i = order[p]
-            st1[n, p], st2[n, p], sk[n, p], sres[n, p] = t1[i], t2[i], k[i], res[i]
-            sit[n, p], sgap[n, p], sface[n, p] = it[i], gap[i], fc[i]
-
-
-@njit
 def all_rows(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, start: int, residual_tol: float,
              singular_tol: float, fast: bool, lo: int, r0: int, th: np.ndarray, res: np.ndarray, k: np.ndarray,
              it: np.ndarray, code: np.ndarray, face: np.ndarray, index: np.ndarray, oad: np.ndarray,
@@ -219,80 +188,6 @@ def all_rows(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, start: int, resi
             tg[r, 0], tg[r, 1], tg[r, 2] = T[n, 0], T[n, 1], T[n, 2]
             r += 1
     return T.shape[0], r
-
-
-@njit
-def all_gather(prm: np.ndarray, T: np.ndarray, start: int, st1: np.ndarray, st2: np.ndarray, sk: np.ndarray,
-               sres: np.ndarray, sit: np.ndarray, sgap: np.ndarray, sface: np.ndarray, nfront: np.ndarray,
-               ad: np.ndarray, sing: np.ndarray, nl: np.ndarray, off: np.ndarray, th: np.ndarray, res: np.ndarray,
-               k: np.ndarray, it: np.ndarray, code: np.ndarray, face: np.ndarray, index: np.ndarray,
-               oad: np.ndarray, onl: np.ndarray, onf: np.ndarray, ogap: np.ndarray, lo: int, hi: int) -> None:
-    """Pass 2 of face "all": rows from ``off[n]`` on (one per front solution, or one status row)."""
-    for n in range(lo, hi):
-        r = off[n]
-        m = nfront[n]
-        if m == 0:
-            e1, e2 = estimate(prm, T[n, 0], T[n, 1], T[n, 2], 1)
-            th[r, 0], th[r, 1] = e1, e2
-            k[r], res[r] = check_pose(prm, T[n, 0], T[n, 1], T[n, 2], math.cos(e1), math.sin(e1),
-                                     math.cos(e2), math.sin(e2))
-            it[r], code[r], face[r], ogap[r] = 0, SINGULAR_CODE if sing[n] else UNREACHABLE_CODE, 0, math.pi
-            index[r], oad[r], onl[r], onf[r] = start + n, ad[n], nl[n], 0
-            continue
-        for p in range(m):
-            th[r + p, 0], th[r + p, 1] = st1[n, p], st2[n, p]
-            k[r + p], res[r + p], it[r + p], code[r + p] = sk[n, p], sres[n, p], sit[n, p], OK_CODE
-            face[r + p], ogap[r + p], index[r + p] = sface[n, p], sgap[n, p], start + n
-            oad[r + p], onl[r + p], onf[r + p] = ad[n], nl[n], m
-
-
-@njit
-def all_pass1_serial(prm: np.ndarray, T: np.ndarray, residual_tol: float, singular_tol: float, fast: bool,
-                     st1: np.ndarray, st2: np.ndarray, sk: np.ndarray, sres: np.ndarray, sit: np.ndarray,
-                     sgap: np.ndarray, sface: np.ndarray, nfront: np.ndarray, ad: np.ndarray, sing: np.ndarray,
-                     nl: np.ndarray) -> None:
-    """Face ``all``, first pass on one thread: each target's front solutions into its slots and counts."""
-    all_range(prm, T, residual_tol, singular_tol, fast, st1, st2, sk, sres, sit, sgap, sface,
-                  nfront, ad, sing, nl, 0, T.shape[0])
-
-
-@njit_par
-def all_pass1_parallel(prm: np.ndarray, T: np.ndarray, residual_tol: float, singular_tol: float, fast: bool,
-                       st1: np.ndarray, st2: np.ndarray, sk: np.ndarray, sres: np.ndarray, sit: np.ndarray,
-                       sgap: np.ndarray, sface: np.ndarray, nfront: np.ndarray, ad: np.ndarray, sing: np.ndarray,
-                       nl: np.ndarray) -> None:
-    """Face ``all``, first pass over fixed chunks of :data:`PAR_CHUNK` targets in parallel."""
-    N = T.shape[0]
-    for ci in prange((N + PAR_CHUNK - 1) // PAR_CHUNK):
-        all_range(prm, T, residual_tol, singular_tol, fast, st1, st2, sk, sres, sit, sgap, sface,
-                      nfront, ad, sing, nl, ci * PAR_CHUNK, min(N, ci * PAR_CHUNK + PAR_CHUNK))
-
-
-@njit
-def all_pass2_serial(prm: np.ndarray, T: np.ndarray, start: int, st1: np.ndarray, st2: np.ndarray, sk: np.ndarray,
-                     sres: np.ndarray, sit: np.ndarray, sgap: np.ndarray, sface: np.ndarray, nfront: np.ndarray,
-                     ad: np.ndarray, sing: np.ndarray, nl: np.ndarray, off: np.ndarray, th: np.ndarray,
-                     res: np.ndarray, k: np.ndarray, it: np.ndarray, code: np.ndarray, face: np.ndarray,
-                     index: np.ndarray, oad: np.ndarray, onl: np.ndarray, onf: np.ndarray, ogap: np.ndarray
-                    ) -> None:
-    """Face ``all``, second pass on one thread: the slots gathered into the rows at offsets ``off``."""
-    all_gather(prm, T, start, st1, st2, sk, sres, sit, sgap, sface, nfront, ad, sing, nl, off, th,
-                   res, k, it, code, face, index, oad, onl, onf, ogap, 0, T.shape[0])
-
-
-@njit_par
-def all_pass2_parallel(prm: np.ndarray, T: np.ndarray, start: int, st1: np.ndarray, st2: np.ndarray,
-                       sk: np.ndarray, sres: np.ndarray, sit: np.ndarray, sgap: np.ndarray, sface: np.ndarray,
-                       nfront: np.ndarray, ad: np.ndarray, sing: np.ndarray, nl: np.ndarray, off: np.ndarray,
-                       th: np.ndarray, res: np.ndarray, k: np.ndarray, it: np.ndarray, code: np.ndarray,
-                       face: np.ndarray, index: np.ndarray, oad: np.ndarray, onl: np.ndarray, onf: np.ndarray,
-                       ogap: np.ndarray) -> None:
-    """Face ``all``, second pass over fixed chunks of :data:`PAR_CHUNK` targets in parallel."""
-    N = T.shape[0]
-    for ci in prange((N + PAR_CHUNK - 1) // PAR_CHUNK):
-        all_gather(prm, T, start, st1, st2, sk, sres, sit, sgap, sface, nfront, ad, sing, nl, off,
-                       th, res, k, it, code, face, index, oad, onl, onf, ogap, ci * PAR_CHUNK,
-                       min(N, ci * PAR_CHUNK + PAR_CHUNK))
 
 
 @njit
@@ -422,38 +317,6 @@ def aim_face_numba(prm: np.ndarray, T: np.ndarray, face: int, residual_tol: floa
     return th, fl[0], fl[1], ints[0], ints[1], fl[2], ints[2], ints[3], fl[3]
 
 
-def aim_all_numba(prm: np.ndarray, T: np.ndarray, residual_tol: float, singular_tol: float,
-                  threads: int | None = 1, fast: bool = True, start: int = 0) -> dict[str, np.ndarray]:
-    """Face "all" on centred targets ``T`` (N, 3): rows ordered by target, face, theta1.
-
-    Returns a dict of row arrays ``theta (M, 2)``, ``residual``, ``range``, ``iterations``,
-    ``code``, ``face``, ``index`` (start + target), ``axis_distance``, ``n_lines``, ``n_front``,
-    ``root_gap``; a target without a front solution gets one row (its status, face 0, the
-    face-1 orthogonal estimate as theta).
-    """
-    N = T.shape[0]
-    T = np.ascontiguousarray(T, dtype=float)
-    slots = [np.empty((N, 8)) for _ in range(5)]
-    sit, sface = np.empty((N, 8), np.int64), np.empty((N, 8), np.int64)
-    nfront, nl = np.empty(N, np.int64), np.empty(N, np.int64)
-    ad, sing = np.empty(N), np.empty(N, np.bool_)
-    st1, st2, sk, sres, sgap = slots
-    run_kernel(all_pass1_serial, all_pass1_parallel, N, threads, prm, T, float(residual_tol),
-               float(singular_tol), bool(fast), st1, st2, sk, sres, sit, sgap, sface, nfront, ad, sing, nl)
-    off = np.zeros(N + 1, np.int64)
-    np.cumsum(np.maximum(nfront, 1), out=off[1:])
-    M = int(off[-1])
-    r = {"theta": np.empty((M, 2)), "residual": np.empty(M), "range": np.empty(M),
-         "iterations": np.empty(M, np.int64), "code": np.empty(M, np.int64),
-         "face": np.empty(M, np.int64), "index": np.empty(M, np.int64), "axis_distance": np.empty(M),
-         "n_lines": np.empty(M, np.int64), "n_front": np.empty(M, np.int64), "root_gap": np.empty(M)}
-    run_kernel(all_pass2_serial, all_pass2_parallel, N, threads, prm, T, int(start), st1, st2,
-               sk, sres, sit, sgap, sface, nfront, ad, sing, nl, off, r["theta"], r["residual"],
-               r["range"], r["iterations"], r["code"], r["face"], r["index"], r["axis_distance"],
-               r["n_lines"], r["n_front"], r["root_gap"])
-    return r
-
-
 def runs_serially(n: int, threads: int | None) -> bool:
     """True when :func:`run_kernel` would run ``n`` targets on ``threads`` on the calling thread only."""
     return n <= PAR_CHUNK or threads == 1 or thread_count(threads) == 1
@@ -463,10 +326,11 @@ def aim_all_serial_numba(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, resi
                          singular_tol: float, fast: bool = True) -> dict[str, np.ndarray]:
     """Face "all" on targets ``T - shift`` (N, 3) in one serial pass, no per-target slot arrays.
 
-    Returns the dict of :func:`aim_all_numba` (``index`` from 0) plus ``targets``
-    (M, 3), the rows of ``T``.  Rows are written in place; the arrays start at
-    two rows per target (the usual count) and grow when a target has more.
-    Same values as :func:`aim_all_numba`.
+    Returns a dict of row arrays ``theta (M, 2), residual, range, iterations, code, face,
+    index (from 0), axis_distance, n_lines, n_front, root_gap`` and ``targets (M, 3)``, the rows
+    of ``T``, ordered by target, face, theta1 (a target without a front solution gets one row:
+    its status, face 0, the face-1 orthogonal estimate as theta).  Rows are written in place;
+    the arrays start at two rows per target (the usual count) and grow when a target has more.
     """
     check_prm(prm)
     N = T.shape[0]
