@@ -34,7 +34,6 @@ NTHEO_FUZZ_REPORT (default ``<tmp>/ntheo-fuzz-report.json``).
 
 from __future__ import annotations
 
-import urllib.parse
 import collections
 import contextlib
 import io
@@ -42,6 +41,7 @@ import json
 import os
 import shutil
 import tempfile
+import urllib.parse
 from pathlib import Path
 
 import numpy as np
