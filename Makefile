@@ -44,6 +44,7 @@ demo: setup
 
 lint: setup-test
 	$(BIN)/ruff check ntheo_pin scripts tests
+	$(BIN)/ruff format --check ntheo_pin scripts tests
 	$(BIN)/mypy
 
 test: setup-test sysdeps lint
