@@ -326,10 +326,11 @@ def aim_all_serial_numba(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, resi
                          singular_tol: float, fast: bool = True) -> dict[str, np.ndarray]:
     """Face "all" on targets ``T - shift`` (N, 3) in one serial pass, no per-target slot arrays.
 
-    Returns a dict of row arrays ``theta (M, 2), residual, range, iterations, code, face,
-    index (from 0), axis_distance, n_lines, n_front, root_gap`` and ``targets (M, 3)``, the rows
-    of ``T``, ordered by target, face, theta1 (a target without a front solution gets one row:
-    its status, face 0, the face-1 orthogonal estimate as theta).  Rows are written in place;
+    Returns a dict of row arrays: ``theta (M, 2)``, ``residual``, ``range``, ``iterations``,
+    ``code``, ``face``, ``index`` (from 0), ``axis_distance``, ``n_lines``, ``n_front``,
+    ``root_gap`` and ``targets (M, 3)``, the rows of ``T``, ordered by target, face, theta1
+    (a target without a front solution gets one row: its status, face 0, the face-1
+    orthogonal estimate as theta).  Rows are written in place;
     the arrays start at two rows per target (the usual count) and grow when a target has more.
     """
     check_prm(prm)
