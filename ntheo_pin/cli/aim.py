@@ -163,7 +163,7 @@ def run(args: argparse.Namespace) -> int:
             inst = load_plain_instrument(args.instrument)
             rows, chunks = _chunks(args.targets, unit)
             backend = choose_backend(args.backend, rows)
-            if backend == "numba":
+            if backend == "numba" and not _native_face(face, args.method):
                 stack.enter_context(_compile_notice())
             from ..solve.dispatch import aim
 
@@ -176,6 +176,18 @@ def run(args: argparse.Namespace) -> int:
                 backend=backend,
             )
         return _aim_rows(args, chunks, aimer, rows is None, face)
+
+
+def _native_face(face, method: str | None) -> bool:
+    """True when the face kernel's saved machine code will aim (nothing to compile, numba not imported).
+
+    ``ntheo warmup`` saves it after compiling every kernel (:mod:`ntheo_pin.solve.kernels.snapshot`).
+    """
+    if face not in (1, 2) or method not in (None, "exact"):
+        return False
+    from ..solve.kernels.snapshot import face_kernel
+
+    return face_kernel() is not None
 
 
 def _compile_notice() -> contextlib.AbstractContextManager:

@@ -19,14 +19,17 @@ import tempfile
 import time
 from collections.abc import Callable
 from functools import partial
+from pathlib import Path
 from typing import IO
 
 import numpy as np
 
 from ..core.kinematics import forward
+from ..files.native import bypassed
 from ..numba_setup import configure
 from ..robot.chain import ChainAimer
 from ..solve.exact import CHUNK, solve_lines
+from ..solve.result import RESIDUAL_TOL, SINGULAR_TOL
 from ..theodolite import Theodolite
 from .common import EXIT_OK, exit_codes
 
@@ -125,11 +128,40 @@ def warm(stream: IO[str] | None = None) -> int:
     return len(calls)
 
 
+def save_native(folder: Path) -> list[str]:
+    """Save the face kernel as machine code in ``folder`` (:mod:`ntheo_pin.solve.kernels.native`).
+
+    Kept only when it loads and gives numba's rows bit for bit on the warm-up targets of the
+    paper's instrument and of a skewed one, with and without a shift; returns the names kept.
+    """
+    from ..solve.exact import kernel_params_cached
+    from ..solve.kernels.native import save_checked
+
+    paper = Theodolite.paper()
+    skewed = Theodolite.from_dict(
+        {
+            **paper.to_dict(),
+            "horizontal_axis": {"direction": [0.97, 0.1, -0.2], "point": [0.0, 3.0, 1.0]},
+            "laser_axis": {"direction": [0.2, 0.95, 0.1], "point": [-5.0, 0.0, -20.0]},
+        }
+    )
+    cases = []
+    for theo in (paper, skewed):
+        T = _targets(theo, PARALLEL_ROWS * 3)
+        for shift in (np.zeros(3), np.array([0.25, -1.5, 3.0])):
+            cases.append((kernel_params_cached(theo), T, shift))
+    return save_checked(folder, cases, RESIDUAL_TOL, SINGULAR_TOL)
+
+
 def run(args: argparse.Namespace) -> int:
     """Compile (or load) every aiming kernel, print where they are cached; the exit code."""
     choice = configure()
     t0 = time.perf_counter()
-    n = warm()
+    with bypassed():  # numba's own kernels, every one of them
+        n = warm()
     where = f"cached in {choice.path}" if choice.path is not None else "in memory, not cached"
+    if choice.path is not None:
+        saved = save_native(choice.path / "native")
+        where += f"; saved as machine code: {', '.join(saved) or 'none'}"
     print(f"warmup: {n} aiming paths ready in {time.perf_counter() - t0:.1f} s ({where})", file=sys.stderr)
     return EXIT_OK

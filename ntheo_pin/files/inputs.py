@@ -30,6 +30,7 @@ __all__ = [
     "parse_size",
     "read_input_bytes",
     "read_package_text",
+    "read_cache_bytes",
     "package_data",
 ]
 
@@ -177,6 +178,19 @@ def read_package_text(path: str | os.PathLike) -> str | None:
             return fh.read()
     except (OSError, UnicodeDecodeError):
         return None
+
+
+def read_cache_bytes(path: str | os.PathLike, limit: int = 64 << 20) -> bytes | None:
+    """The bytes of one of the package's own cache files (at most ``limit``), or None when it cannot be read.
+
+    On None the caller does without the cache (it is rebuilt, or the slower path runs).
+    """
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read(limit + 1)
+    except OSError:
+        return None
+    return data if len(data) <= limit else None
 
 
 def package_data(folder: str = "", names: dict[str, str] | None = None) -> dict[str, bytes]:

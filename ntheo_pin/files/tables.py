@@ -17,8 +17,9 @@ Conventions:
 
 from __future__ import annotations
 
+import ctypes
 import os
-from collections.abc import Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -183,11 +184,18 @@ def format_floats(a: np.ndarray) -> pa.StringArray:
     ``.0``, and the magnitude ranges where the two choose differently between
     positional and exponent notation (1e-7 <= |x| < 1e-4, 1e10 <= |x| < 1e16)
     are formatted by ``repr`` itself.  ``nan``, ``inf``, ``-inf`` as repr.
+
+    Where ``ntheo warmup`` saved the compiled formatter (Ryu's digits in ``repr``'s layout,
+    :mod:`ntheo_pin.solve.kernels.floatrepr`, checked against ``repr`` when saved) it writes
+    the texts instead, about twice as fast, without numba (:mod:`.native`).
     """
     import pyarrow as pa
     import pyarrow.compute as pc
 
     a = np.ascontiguousarray(a, dtype=np.float64)
+    fast = _saved_reprs(a)
+    if fast is not None:
+        return fast
     with np.errstate(invalid="ignore"):  # signalling NaNs
         zeros = a.size and not a.any() and not np.signbit(a).any()
     if zeros:  # all +0.0 (e.g. pointing_error)
@@ -205,6 +213,179 @@ def format_floats(a: np.ndarray) -> pa.StringArray:
     if rare.any():  # repr of those few, put in place without a round trip through Python strings
         s = pc.replace_with_mask(s, pa.array(rare), pa.array([repr(x) for x in a[rare].tolist()], pa.string()))
     return s
+
+
+#: The saved formatter: ``int64 reprs(const uint64 *bits, int64 n, uint8 *out, int32 *offsets)``.
+REPRS_ARGTYPES = (ctypes.c_void_p, ctypes.c_int64, ctypes.c_void_p, ctypes.c_void_p)
+#: Longest text of one float64 (``-1.2345678901234567e-308``).
+REPR_MAX_CHARS = 24
+
+
+def _saved_reprs(a: np.ndarray) -> pa.StringArray | None:
+    """The texts of C-contiguous float64 ``a`` by the saved formatter (None: none saved, or too many values)."""
+    import pyarrow as pa
+
+    from .native import load
+
+    if not 0 < a.size < (1 << 31) // REPR_MAX_CHARS:
+        return None
+    fn = load("reprs", ctypes.c_int64, REPRS_ARGTYPES)
+    if fn is None:
+        return None
+    out = np.empty(a.size * REPR_MAX_CHARS, np.uint8)
+    offsets = np.empty(a.size + 1, np.int32)
+    end = fn(a.ctypes.data, a.size, out.ctypes.data, offsets.ctypes.data)
+    return pa.StringArray.from_buffers(a.size, pa.py_buffer(offsets), pa.py_buffer(out[:end]))
+
+
+def pyarrow_csv_rows(arrays: list[np.ndarray]) -> list[memoryview]:
+    """CSV rows of equal-length 1-D columns by pyarrow (floats by :func:`format_floats`), LF line ends.
+
+    Floats as ``repr``, integers as ``str``, texts as they are, booleans as ``str``.
+    """
+    import pyarrow as pa
+    import pyarrow.csv as pacsv
+
+    def text(a):
+        if np.issubdtype(a.dtype, np.floating):
+            return format_floats(a)
+        if np.issubdtype(a.dtype, np.integer):
+            return pa.array(a.astype(np.int64))
+        if a.dtype.kind == "U":
+            return _text_column(a)
+        return pa.array(np.asarray(a).astype(str).tolist(), pa.string())  # booleans as str()
+
+    big = [i for i, a in enumerate(arrays) if np.issubdtype(a.dtype, np.floating)]
+    if len(arrays[0]) > 65536 and len(big) > 1:  # pyarrow's cast releases the GIL
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(min(len(big), os.cpu_count() or 1)) as pool:
+            done = dict(zip(big, pool.map(text, [arrays[i] for i in big])))
+    else:
+        done = {}
+    columns = [done[i] if i in done else text(a) for i, a in enumerate(arrays)]
+    if not (columns and len(columns[0])):
+        return []
+    opts = pacsv.WriteOptions(include_header=False, quoting_style="none")
+    buf = pa.BufferOutputStream()
+    pacsv.write_csv(pa.Table.from_arrays(columns, names=[f"c{i}" for i in range(len(columns))]), buf, opts)
+    return [memoryview(buf.getvalue())]
+
+
+#: The saved row writer (:func:`ntheo_pin.solve.kernels.floatrepr.write_rows`): int64 rows(kinds,
+#: index, ncols, floats, nf, ints, ni, codes, nt, N, texts, n_text_bytes, starts, n_starts, out,
+#: capacity, row_max, lo, hi), pointers to C-contiguous int64 / uint64 / uint8 arrays.
+ROWS_ARGTYPES = (
+    ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int64, ctypes.c_void_p, ctypes.c_int64, ctypes.c_void_p,
+    ctypes.c_int64, ctypes.c_void_p, ctypes.c_int64, ctypes.c_int64, ctypes.c_void_p, ctypes.c_int64,
+    ctypes.c_void_p, ctypes.c_int64, ctypes.c_void_p, ctypes.c_int64, ctypes.c_int64, ctypes.c_int64,
+    ctypes.c_int64,
+)  # fmt: skip
+#: Most distinct texts of a column the row writer takes (statuses); more go through pyarrow.
+ROWS_MAX_TEXTS = 16
+
+
+def _text_codes(a: np.ndarray) -> tuple[np.ndarray, list[str]] | None:
+    """``(codes (n,) int64, texts)`` of a column of few texts (booleans as ``str``); None if more or quoted."""
+    if a.dtype.kind == "b":
+        a = np.where(a, "True", "False")
+    if a.dtype.kind != "U":
+        return None
+    codes = np.empty(a.size, np.int64)
+    names: list[str] = []
+    left = np.ones(a.size, bool)
+    first = 0
+    while a.size and left[first]:
+        if len(names) == ROWS_MAX_TEXTS:
+            return None
+        same = a == a[first]
+        codes[same] = len(names)
+        names.append(str(a[first]))
+        left &= ~same
+        first = int(left.argmax())
+    if any(_NEEDS_QUOTES.intersection(t) for t in names):
+        return None
+    return codes, names
+
+
+def saved_csv_rows(
+    arrays: list[np.ndarray], fn: Callable[..., int] | None = None, threads: int | None = None
+) -> list[memoryview] | None:
+    """The bytes of :func:`pyarrow_csv_rows` by the saved compiled row writer, in parts; None without it.
+
+    None too for a column it does not take (another dtype, more than :data:`ROWS_MAX_TEXTS`
+    texts, a text needing quotes).  ``fn``: the loaded function (default: the saved one);
+    ``threads``: pieces written at once (default: the usable cores, one piece per 65536 rows).
+    """
+    from ..numba_setup import usable_cores
+    from .native import load
+
+    fn = fn if fn is not None else load("rows", ctypes.c_int64, ROWS_ARGTYPES)
+    if fn is None or not arrays:
+        return None
+    N = len(arrays[0])
+    kinds: list[int] = []
+    index: list[int] = []
+    floats: list[np.ndarray] = []
+    ints: list[np.ndarray] = []
+    codes: list[np.ndarray] = []
+    texts: list[str] = []
+    row_max = 0
+    for a in arrays:
+        a = np.asarray(a)
+        if np.issubdtype(a.dtype, np.floating):
+            kinds.append(0)
+            index.append(len(floats))
+            floats.append(a.astype(np.float64))
+            row_max += REPR_MAX_CHARS + 1
+        elif np.issubdtype(a.dtype, np.integer) and a.dtype.kind in "iu" and a.dtype.itemsize <= 8:
+            if a.dtype == np.uint64 and a.size and int(a.max()) >= 1 << 63:
+                return None
+            kinds.append(1)
+            index.append(len(ints))
+            ints.append(a.astype(np.int64))
+            row_max += 21
+        else:
+            found = _text_codes(a)
+            if found is None:
+                return None
+            kinds.append(2)
+            index.append(len(codes))
+            codes.append(found[0] + len(texts))
+            texts += found[1]
+            row_max += max(len(t.encode()) for t in found[1]) + 1 if found[1] else 1
+    blobs = [t.encode() for t in texts]
+    text = np.frombuffer(b"".join(blobs) or b"\0", np.uint8)
+    starts = np.concatenate([[0], np.cumsum([len(b) for b in blobs], dtype=np.int64)]).astype(np.int64)
+    table = [np.ascontiguousarray(np.array(kinds, np.int64)), np.ascontiguousarray(np.array(index, np.int64))]
+    F = np.stack(floats).view(np.uint64) if floats else np.zeros((0, N), np.uint64)
+    ints_a = np.stack(ints) if ints else np.zeros((0, N), np.int64)
+    codes_a = np.stack(codes) if codes else np.zeros((0, N), np.int64)
+    nt = max(1, min(threads or usable_cores(), N // 65536))
+    bounds = [N * i // nt for i in range(nt + 1)]
+    outs = [np.empty(max(1, (bounds[i + 1] - bounds[i]) * row_max), np.uint8) for i in range(nt)]
+    ends = [0] * nt
+    head = (table[0].ctypes.data, table[1].ctypes.data, len(kinds), F.ctypes.data, F.shape[0], ints_a.ctypes.data,
+            ints_a.shape[0], codes_a.ctypes.data, codes_a.shape[0], N, text.ctypes.data, text.size,
+            starts.ctypes.data, starts.size)  # fmt: skip
+
+    def piece(i: int) -> None:
+        ends[i] = fn(*head, outs[i].ctypes.data, outs[i].size, row_max, bounds[i], bounds[i + 1])
+
+    if nt == 1:
+        piece(0)
+    else:
+        import threading
+
+        helpers = [threading.Thread(target=piece, args=(i,), daemon=True) for i in range(1, nt)]
+        for t in helpers:
+            t.start()
+        piece(0)
+        for t in helpers:
+            t.join()
+    if min(ends) < 0:  # a row that did not fit: cannot happen with row_max per row
+        return None
+    return [memoryview(out[:end].data) for out, end in zip(outs, ends)]
 
 
 def _text_column(a: np.ndarray):
@@ -297,42 +478,22 @@ class TableWriter:
         self._rows += n
 
     def _write_csv(self, cols: dict[str, np.ndarray]) -> None:
-        """Format the chunk column by column (C speed, :func:`format_floats`) and append it to the spool.
+        """Format the chunk and append it to the spool.
 
         A chunk of at most :data:`SMALL_CSV_ROWS` rows is formatted in plain Python
-        (:func:`_small_csv`: the same bytes).
+        (:func:`_small_csv`), a bigger one by the saved compiled row writer where ``ntheo warmup``
+        saved it (:func:`saved_csv_rows`), else by pyarrow (:func:`pyarrow_csv_rows`): the same bytes.
         """
-        small = _small_csv([cols[c] for c in self.columns]) if len(cols[self.columns[0]]) <= SMALL_CSV_ROWS else None
+        arrays = [cols[c] for c in self.columns]
+        small = _small_csv(arrays) if len(arrays[0]) <= SMALL_CSV_ROWS else None
         if small is not None:
             if small:
                 self._spool.write(small)
             return
-        import pyarrow as pa
-        import pyarrow.csv as pacsv
-
-        def text(a):
-            if np.issubdtype(a.dtype, np.floating):
-                return format_floats(a)
-            if np.issubdtype(a.dtype, np.integer):
-                return pa.array(a.astype(np.int64))
-            if a.dtype.kind == "U":
-                return _text_column(a)
-            return pa.array(np.asarray(a).astype(str).tolist(), pa.string())  # booleans as str()
-
-        big = [c for c in self.columns if np.issubdtype(cols[c].dtype, np.floating)]
-        if len(cols[self.columns[0]]) > 65536 and len(big) > 1:  # pyarrow's cast releases the GIL
-            from concurrent.futures import ThreadPoolExecutor
-
-            with ThreadPoolExecutor(min(len(big), os.cpu_count() or 1)) as pool:
-                done = dict(zip(big, pool.map(text, [cols[c] for c in big])))
-        else:
-            done = {}
-        arrays = [done[c] if c in done else text(cols[c]) for c in self.columns]
-        if arrays and len(arrays[0]):
-            opts = pacsv.WriteOptions(include_header=False, quoting_style="none")
-            buf = pa.BufferOutputStream()
-            pacsv.write_csv(pa.Table.from_arrays(arrays, names=[f"c{i}" for i in range(len(arrays))]), buf, opts)
-            self._spool.write(memoryview(buf.getvalue()))
+        parts = saved_csv_rows(arrays)
+        for part in pyarrow_csv_rows(arrays) if parts is None else parts:
+            if len(part):
+                self._spool.write(part)
 
     def _write_npy(self, cols: dict[str, np.ndarray], n: int) -> None:
         if self._dtype is None:

@@ -1,0 +1,155 @@
+"""The face kernel's saved machine code, run on threads (numba-free module).
+
+``ntheo warmup`` saves the face kernel (the loop of :func:`~.drivers.face_serial`, compiled by numba
+as a C function: :mod:`.native`) as object code; :func:`ntheo_pin.files.native.load` maps it with
+llvmlite alone, 0.05 s instead of the 0.7-1 s of importing numba and loading its cached
+dispatchers.  :meth:`NativeFace.run` calls it through ctypes (which releases the GIL) on pieces of
+:data:`PIECE` targets taken in turn by each thread.  Each target's row depends on that target
+only, so the rows are those of the numba kernels for every thread count (tested bit for bit).
+
+Without a usable file :func:`aim_face` gives None and the caller runs the numba kernels.  A row
+the function did not write (its code left at :data:`UNWRITTEN`, e.g. after an exception inside
+the compiled code) gives None too.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import sys
+import threading
+from typing import Any
+
+import numpy as np
+
+from ...files import native
+from . import is_interpreted
+from .layout import PAR_CHUNK, PRM_SIZE
+
+__all__ = ["NativeFace", "aim_face", "face_kernel", "thread_limit"]
+
+#: Targets per piece a thread takes at a time (a multiple of :data:`~.layout.PAR_CHUNK`).
+PIECE = 16 * PAR_CHUNK
+#: The code a row keeps when the function did not write it.
+UNWRITTEN = -1
+
+ARGTYPES = (
+    ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int64, ctypes.c_double, ctypes.c_double,
+    ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int64, ctypes.c_int64, ctypes.c_int64,
+    ctypes.c_int64,
+)  # fmt: skip
+
+
+class NativeFace:
+    """The loaded face kernel (a ctypes function) and how to run it on threads."""
+
+    def __init__(self, fn: Any) -> None:
+        self._fn = fn
+
+    def run(
+        self,
+        prm: np.ndarray,
+        T: np.ndarray,
+        shift: np.ndarray,
+        face: int,
+        residual_tol: float,
+        singular_tol: float,
+        out: tuple[np.ndarray, np.ndarray, np.ndarray],
+        threads: int,
+        fast: bool = True,
+    ) -> None:
+        """Fill ``out = (theta (N, 2), fl (4, N), ints (4, N))`` for targets ``T (N, 3) - shift (3,)``.
+
+        As :func:`~.drivers.face_serial` (``fl``: residual, range, axis distance, gap; ``ints``:
+        iterations, code, n_lines, n_front), on ``threads`` threads taking :data:`PIECE` targets
+        at a time.
+
+        Raises:
+            ValueError: an array of the wrong shape, dtype or layout (the code does not check).
+            RuntimeError: a row was not written (the caller runs the numba kernels).
+        """
+        th, fl, ints = out
+        N = T.shape[0]
+        arrays = ((prm, (PRM_SIZE,), np.float64), (T, (N, 3), np.float64), (shift, (3,), np.float64),
+                  (th, (N, 2), np.float64), (fl, (4, N), np.float64), (ints, (4, N), np.int64))  # fmt: skip
+        for a, shape, dtype in arrays:
+            if a.shape != shape or a.dtype != dtype or not a.flags.c_contiguous:
+                raise ValueError(f"native face kernel: an array {a.shape} {a.dtype}, need C-contiguous {shape} {dtype}")
+        ints[1] = UNWRITTEN
+        head = (prm.ctypes.data, T.ctypes.data, shift.ctypes.data, int(face), float(residual_tol),
+                float(singular_tol), th.ctypes.data, fl.ctypes.data, ints.ctypes.data, N, int(bool(fast)))  # fmt: skip
+        pieces = iter(range(0, N, PIECE))
+        take = threading.Lock()
+
+        def work() -> None:
+            while True:
+                with take:
+                    lo = next(pieces, None)
+                if lo is None:
+                    return
+                self._fn(*head, lo, min(N, lo + PIECE))
+
+        nt = max(1, min(int(threads), (N + PIECE - 1) // PIECE))
+        helpers = [threading.Thread(target=work, daemon=True) for _ in range(nt - 1)]
+        for t in helpers:
+            t.start()
+        work()
+        for t in helpers:
+            t.join()
+        if N and int(ints[1].min()) == UNWRITTEN:
+            raise RuntimeError("native face kernel: a row was not written")
+
+
+def thread_limit() -> int:
+    """The threads numba would use (``NUMBA_NUM_THREADS``, else the usable cores), without numba."""
+    numba = sys.modules.get("numba")
+    if numba is not None:
+        return int(numba.config.NUMBA_NUM_THREADS)
+    from ...numba_setup import THREADS_ENV, usable_cores
+
+    text = os.environ.get(THREADS_ENV, "").strip()
+    return int(text) if text.isdigit() and int(text) > 0 else usable_cores()
+
+
+def aim_face(
+    prm: np.ndarray,
+    T: np.ndarray,
+    face: int,
+    residual_tol: float,
+    singular_tol: float,
+    shift: np.ndarray | None,
+    threads: int | None,
+) -> tuple[np.ndarray, ...] | None:
+    """:func:`~.drivers.aim_face_numba` through the loaded machine code; None where it is not available.
+
+    Same returns (``theta (N, 2)``, residual, range, iterations, code, axis_distance, n_lines,
+    n_front, root_gap) for targets ``T (N, 3) - shift``; ``threads`` None: :func:`thread_limit`.
+    None also when the function left a row unwritten (the caller runs numba's kernels).
+    """
+    native = face_kernel()
+    if native is None:
+        return None
+    N = T.shape[0]
+    if not (T.dtype == np.float64 and T.flags.c_contiguous):
+        T = np.ascontiguousarray(T, dtype=np.float64)
+    shift = np.zeros(3) if shift is None else np.ascontiguousarray(shift, dtype=np.float64)
+    top = thread_limit()
+    nt = 1 if N <= PAR_CHUNK else (top if threads is None else max(1, min(int(threads), top)))
+    th, fl, ints = np.empty((N, 2)), np.empty((4, N)), np.empty((4, N), np.int64)
+    try:
+        native.run(prm, T, shift, face, residual_tol, singular_tol, (th, fl, ints), nt)
+    except RuntimeError:
+        return None
+    return th, fl[0], fl[1], ints[0], ints[1], fl[2], ints[2], ints[3], fl[3]
+
+
+def face_kernel() -> NativeFace | None:
+    """The face kernel's saved machine code, loaded once per process; None if no usable file.
+
+    Also None inside :func:`ntheo_pin.files.native.bypassed` and :func:`~ntheo_pin.solve.kernels.interpreted`
+    (the plain-Python kernels were asked for).
+    """
+    if is_interpreted():
+        return None
+    fn = native.load("face", None, ARGTYPES)
+    return None if fn is None else NativeFace(fn)
