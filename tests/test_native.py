@@ -47,7 +47,7 @@ def _targets(theo: Theodolite, n: int, seed: int) -> np.ndarray:
 @pytest.fixture(scope="module")
 def folder(tmp_path_factory):
     """The face kernel and the formatter saved (and checked) into a temporary folder."""
-    from ntheo_pin.solve.kernels.native import save_checked
+    from ntheo_pin.solve.saving import save_checked
 
     d = tmp_path_factory.mktemp("native")
     cases = [(kernel_params_cached(PAPER), _targets(PAPER, 3000, 1), np.zeros(3))]

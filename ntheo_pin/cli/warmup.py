@@ -135,7 +135,7 @@ def save_native(folder: Path) -> list[str]:
     paper's instrument and of a skewed one, with and without a shift; returns the names kept.
     """
     from ..solve.exact import kernel_params_cached
-    from ..solve.kernels.native import save_checked
+    from ..solve.saving import save_checked
 
     paper = Theodolite.paper()
     skewed = Theodolite.from_dict(

@@ -9,7 +9,7 @@ kernels' cache folder (:mod:`ntheo_pin.numba_setup`): ``NAME.o`` and its descrip
 ctypes function, which releases the GIL while it runs.
 
 The object code's external symbols are resolved as numba resolves them: numba's runtime helpers
-from numba's own extension modules (``numba._helperlib``, ``numba._dynfunc``,
+are taken from its own extension modules (``numba._helperlib``, ``numba._dynfunc``,
 ``numba.core.runtime._nrt_python``, loaded without importing the ``numba`` package and
 registered under their names, so that a later ``import numba`` shares them), Python's C API and
 the C library from the process, ``PyExc_*`` as the exception objects.  A file is used only when
@@ -149,14 +149,11 @@ def _map(obj: bytes, symbol: str, externals: list[str]) -> int:
     return int(engine.get_function_address(symbol))
 
 
-_PROCESS = ctypes.CDLL(None)
-
-
 def _process_symbol(name: str) -> int:
     """The address of a C function of the process (Python's C API, the C library); 0 if none."""
     try:
-        return ctypes.cast(getattr(_PROCESS, name), ctypes.c_void_p).value or 0
-    except AttributeError:
+        return ctypes.cast(getattr(ctypes.CDLL(None), name), ctypes.c_void_p).value or 0
+    except (AttributeError, OSError, TypeError):  # TypeError: no process handle (Windows)
         return 0
 
 
