@@ -117,7 +117,7 @@ from ._reference import candidate_gap, select_numpy, solve_numpy
 from .axis import axis_all_rows, axis_face_rows, theta1_hints
 from .estimate import orthogonal_estimate
 from .kernels import snapshot  # numba-free: the face kernel's saved machine code
-from .kernels.layout import AMBIGUOUS, CIRCLE_TOL, DEDUP_TOL, OK_CODE, SINGULAR_CODE, UNREACHABLE_CODE
+from .kernels.layout import AMBIGUOUS, CIRCLE_TOL, DEDUP_TOL, OK_CODE, PAR_CHUNK, SINGULAR_CODE, UNREACHABLE_CODE
 from .limits import best_effort_rows, missed_rows
 from .options import check_aim_options, check_face
 from .result import (
@@ -588,7 +588,9 @@ def _aim_numba(theo, T, face, residual_tol, singular_tol, shift, threads) -> Aim
     prm = kernel_params_cached(theo)
     if face != "all":
         # the face kernel as machine code saved by `ntheo warmup` (no numba import), else numba's
-        rows = snapshot.aim_face(prm, T, face, residual_tol, singular_tol, shift, threads)
+        # (also for a few targets once numba's are loaded: its dispatch costs less than ctypes')
+        small = N <= PAR_CHUNK and kernels.is_loaded("drivers")
+        rows = None if small else snapshot.aim_face(prm, T, face, residual_tol, singular_tol, shift, threads)
         if rows is None:
             rows = _drivers().aim_face_numba(prm, T, face, residual_tol, singular_tol, shift=shift, threads=threads)
         th, res, k, it, code, ad, nl, nf, gap = rows

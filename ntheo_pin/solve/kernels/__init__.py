@@ -56,7 +56,7 @@ from typing import TypeVar
 
 import numpy as np
 
-__all__ = ["INTERPRETED_PACKAGE", "interpreted", "is_interpreted", "load", "run_interpreted"]
+__all__ = ["INTERPRETED_PACKAGE", "interpreted", "is_interpreted", "is_loaded", "load", "run_interpreted"]
 
 #: Name of the second copy of this package whose kernels run as plain Python (:mod:`.jit`).
 INTERPRETED_PACKAGE = __name__.rsplit(".", 1)[0] + "._interpreted_kernels"
@@ -83,6 +83,11 @@ def interpreted() -> Iterator[None]:
 def is_interpreted() -> bool:
     """True inside :func:`interpreted`."""
     return _INTERPRETED.get()
+
+
+def is_loaded(name: str) -> bool:
+    """True once the compiled kernel module ``name`` was loaded by :func:`load` in this process."""
+    return name in _COMPILED
 
 
 def load(name: str, *, allow_interpreted: bool = True) -> ModuleType:

@@ -30,6 +30,7 @@ __all__ = ["NativeFace", "aim_face", "face_kernel", "thread_limit"]
 
 #: Targets per piece a thread takes at a time (a multiple of :data:`~.layout.PAR_CHUNK`).
 PIECE = 16 * PAR_CHUNK
+_ZERO3 = np.zeros(3)  # never written
 #: The code a row keeps when the function did not write it.
 UNWRITTEN = -1
 
@@ -75,9 +76,24 @@ class NativeFace:
         for a, shape, dtype in arrays:
             if a.shape != shape or a.dtype != dtype or not a.flags.c_contiguous:
                 raise ValueError(f"native face kernel: an array {a.shape} {a.dtype}, need C-contiguous {shape} {dtype}")
+        self._run(prm, T, shift, face, residual_tol, singular_tol, out, threads, fast)
+
+    def _run(self, prm, T, shift, face, residual_tol, singular_tol, out, threads, fast) -> None:  # noqa: ANN001
+        """:meth:`run` on arrays known to be right (no checks: the caller made them)."""
+        th, fl, ints = out
+        N = T.shape[0]
         ints[1] = UNWRITTEN
-        head = (prm.ctypes.data, T.ctypes.data, shift.ctypes.data, int(face), float(residual_tol),
-                float(singular_tol), th.ctypes.data, fl.ctypes.data, ints.ctypes.data, N, int(bool(fast)))  # fmt: skip
+        head = (_address(prm), _address(T), _address(shift), int(face), float(residual_tol), float(singular_tol),
+                _address(th), _address(fl), _address(ints), N, int(bool(fast)))  # fmt: skip
+        if N <= PIECE or threads <= 1:  # one piece, or one thread: no pool
+            self._fn(*head, 0, N)
+        else:
+            self._pool(head, N, threads)
+        if N and (UNWRITTEN in ints[1].tolist() if N <= 64 else int(ints[1].min()) == UNWRITTEN):
+            raise RuntimeError("native face kernel: a row was not written")
+
+    def _pool(self, head: tuple, N: int, threads: int) -> None:
+        """Pieces of :data:`PIECE` targets taken in turn by ``threads`` threads (this one among them)."""
         pieces = iter(range(0, N, PIECE))
         take = threading.Lock()
 
@@ -96,19 +112,34 @@ class NativeFace:
         work()
         for t in helpers:
             t.join()
-        if N and int(ints[1].min()) == UNWRITTEN:
-            raise RuntimeError("native face kernel: a row was not written")
+
+
+def _address(a: np.ndarray) -> int:
+    """The address of a C-contiguous array's first element (cheaper than numpy's ``a.ctypes.data``)."""
+    try:
+        return ctypes.addressof(ctypes.c_char.from_buffer(a))
+    except (TypeError, ValueError):  # read-only or empty
+        return a.ctypes.data
+
+
+_LIMIT: list[int] = []
 
 
 def thread_limit() -> int:
-    """The threads numba would use (``NUMBA_NUM_THREADS``, else the usable cores), without numba."""
-    numba = sys.modules.get("numba")
-    if numba is not None:
-        return int(numba.config.NUMBA_NUM_THREADS)
-    from ...numba_setup import THREADS_ENV, usable_cores
+    """The threads numba would use (``NUMBA_NUM_THREADS``, else the usable cores), without numba.
 
-    text = os.environ.get(THREADS_ENV, "").strip()
-    return int(text) if text.isdigit() and int(text) > 0 else usable_cores()
+    Read once per process, as numba reads it.
+    """
+    if not _LIMIT:
+        numba = sys.modules.get("numba")
+        if numba is not None:
+            _LIMIT.append(int(numba.config.NUMBA_NUM_THREADS))
+        else:
+            from ...numba_setup import THREADS_ENV, usable_cores
+
+            text = os.environ.get(THREADS_ENV, "").strip()
+            _LIMIT.append(int(text) if text.isdigit() and int(text) > 0 else usable_cores())
+    return _LIMIT[0]
 
 
 def aim_face(
@@ -132,12 +163,13 @@ def aim_face(
     N = T.shape[0]
     if not (T.dtype == np.float64 and T.flags.c_contiguous):
         T = np.ascontiguousarray(T, dtype=np.float64)
-    shift = np.zeros(3) if shift is None else np.ascontiguousarray(shift, dtype=np.float64)
-    top = thread_limit()
-    nt = 1 if N <= PAR_CHUNK else (top if threads is None else max(1, min(int(threads), top)))
+    shift = _ZERO3 if shift is None else np.ascontiguousarray(shift, dtype=np.float64)
+    nt = 1 if N <= PAR_CHUNK else (thread_limit() if threads is None else max(1, min(int(threads), thread_limit())))
     th, fl, ints = np.empty((N, 2)), np.empty((4, N)), np.empty((4, N), np.int64)
+    if prm.shape != (PRM_SIZE,) or prm.dtype != np.float64:
+        raise ValueError(f"packed constants of shape {prm.shape}, need ({PRM_SIZE},)")
     try:
-        native.run(prm, T, shift, face, residual_tol, singular_tol, (th, fl, ints), nt)
+        native._run(prm, T, shift, face, residual_tol, singular_tol, (th, fl, ints), nt, True)
     except RuntimeError:
         return None
     return th, fl[0], fl[1], ints[0], ints[1], fl[2], ints[2], ints[3], fl[3]
