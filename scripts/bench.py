@@ -537,9 +537,13 @@ def cli_table(T: np.ndarray, rounds: int, big_rows: int, extra: Sequence[str] = 
             *extra,
         ]
         _wall(start)  # a first run may compile
+        from ntheo_pin.files.native import folders
+
+        saved = sorted(p.stem for p in folders()[0].glob("*.json")) if folders() else []
         print(
             f"\nntheo aim end to end, {T.shape[0]} targets (subprocess, /usr/bin/time -v; best and median "
-            f"of {rounds}, each round beside a one-row ntheo aim --backend numba: the start-up of the same run)"
+            f"of {rounds}, each round beside a one-row ntheo aim --backend numba: the start-up of the same run; "
+            f"machine code saved by ntheo warmup: {', '.join(saved) or 'none'})"
         )
         for src, dst, floor in ((npy, "o.npy", 1.2), (csvp, "o.csv", 2.5)):
             cmd = [sys.executable, "-m", "ntheo_pin.cli", "aim", src, "-o", os.path.join(d, dst), *extra]

@@ -11,7 +11,7 @@ ctypes function, which releases the GIL while it runs.
 The object code's external symbols are resolved as numba resolves them: numba's runtime helpers
 are taken from its own extension modules (``numba._helperlib``, ``numba._dynfunc``,
 ``numba.core.runtime._nrt_python``, loaded without importing the ``numba`` package and
-registered under their names, so that a later ``import numba`` shares them), Python's C API and
+registered under their names, so that numba, imported later, shares them), Python's C API and
 the C library from the process, ``PyExc_*`` as the exception objects.  A file is used only when
 its format, CPU, CPU features and LLVM and llvmlite versions are this process's, its SHA-256
 matches and every symbol resolves; otherwise :func:`load` gives None and the caller takes its
