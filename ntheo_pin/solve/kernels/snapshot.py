@@ -117,7 +117,7 @@ class NativeFace:
 def _address(a: np.ndarray) -> int:
     """The address of a C-contiguous array's first element (cheaper than numpy's ``a.ctypes.data``)."""
     try:
-        return ctypes.addressof(ctypes.c_char.from_buffer(a))
+        return ctypes.addressof(ctypes.c_char.from_buffer(a.data))
     except (TypeError, ValueError):  # read-only or empty
         return a.ctypes.data
 
