@@ -175,7 +175,14 @@ def test_the_saved_row_writer_writes_the_csv_of_plain_python_and_of_pyarrow(fold
 
 @pytest.mark.parametrize(
     ("field", "value"),
-    [("cpu", "another-cpu"), ("features", "+nothing"), ("sha256", "0" * 64), ("format", 99), ("llvm", "1.0.0")],
+    [
+        ("cpu", "another-cpu"),
+        ("features", "+nothing"),
+        ("sha256", "0" * 64),
+        ("format", 99),
+        ("llvm", "1.0.0"),
+        ("numba", "0.1.0"),
+    ],
 )
 def test_a_file_built_elsewhere_or_changed_is_not_loaded(folder, tmp_path, field, value):
     meta = json.loads((folder / "face.json").read_text())

@@ -13,9 +13,9 @@ are taken from its own extension modules (``numba._helperlib``, ``numba._dynfunc
 ``numba.core.runtime._nrt_python``, loaded without importing the ``numba`` package and
 registered under their names, so that numba, imported later, shares them), Python's C API and
 the C library from the process, ``PyExc_*`` as the exception objects.  A file is used only when
-its format, CPU, CPU features and LLVM and llvmlite versions are this process's, its SHA-256
-matches and every symbol resolves; otherwise :func:`load` gives None and the caller takes its
-other path.  The folder is named after the hash of the kernels' sources, so an edit never loads
+its format, CPU, CPU features and the LLVM, llvmlite and numba versions are this process's, its
+SHA-256 matches and every symbol resolves; otherwise :func:`load` gives None and the caller
+takes its other path.  The folder is named after the hash of the kernels' sources, so an edit never loads
 an old file.
 """
 
@@ -29,6 +29,7 @@ import hashlib
 import importlib.machinery
 import importlib.util
 import json
+import os
 import sys
 import threading
 from collections.abc import Iterator
@@ -74,7 +75,7 @@ def folders() -> list[Path]:
 
 
 def describe() -> dict[str, str]:
-    """What a saved file must have been built for: this process's CPU, features, LLVM, llvmlite."""
+    """What a saved file must have been built for: this process's CPU, features, LLVM, llvmlite, numba."""
     import llvmlite
     import llvmlite.binding as llvm
 
@@ -83,7 +84,21 @@ def describe() -> dict[str, str]:
         "features": llvm.get_host_cpu_features().flatten(),
         "llvm": ".".join(map(str, llvm.llvm_version_info)),
         "llvmlite": llvmlite.__version__,
+        "numba": _numba_version(),
     }
+
+
+def _numba_version() -> str:
+    """The installed numba's version, from its ``numba-VERSION.dist-info`` folder (numba not imported)."""
+    spec = importlib.util.find_spec("numba")
+    if spec is None or not spec.submodule_search_locations:
+        return ""
+    site = Path(list(spec.submodule_search_locations)[0]).parent
+    with contextlib.suppress(OSError):
+        for entry in os.scandir(site):
+            if entry.name.startswith("numba-") and entry.name.endswith(".dist-info"):
+                return entry.name[len("numba-") : -len(".dist-info")]
+    return ""
 
 
 def load(name: str, restype: Any, argtypes: tuple) -> Any | None:
