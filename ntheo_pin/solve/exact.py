@@ -582,7 +582,7 @@ def aim_exact_centred(
 
 
 def _aim_numba(theo, T, face, residual_tol, singular_tol, shift, threads) -> AimResult:
-    """The compiled kernels: face 1/2 one row per target; "all" in one serial pass (or chunked, parallel)."""
+    """The compiled kernels: face 1/2 one row per target; "all" in one pass (rounds of blocks on threads)."""
     N = T.shape[0]
     prm = kernel_params_cached(theo)
     if face != "all":
@@ -602,10 +602,9 @@ def _aim_numba(theo, T, face, residual_tol, singular_tol, shift, threads) -> Aim
             method="exact",
             extra={"n_lines": nl, "n_front": nf, "root_gap": gap},
         )
-    # one serial pass straight into the rows, whatever the thread count: writing the rows is
-    # memory-bound, and the two-pass parallel path through per-target slots measured slower on
-    # two threads than this pass on one (0.54 s against 0.33 s per 1e6 targets)
-    r = _drivers().aim_all_serial_numba(prm, T, shift, residual_tol, singular_tol)
+    # one serial pass straight into the rows on one thread (and for small inputs); on more, rounds
+    # of blocks solved into small per-thread scratch rows, copied into the rows at their offsets
+    r = _drivers().aim_all_numba(prm, T, shift, residual_tol, singular_tol, threads=threads)
     targets = r["targets"]
     return AimResult(
         theta=r["theta"],

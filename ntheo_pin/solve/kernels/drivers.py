@@ -35,7 +35,11 @@ __all__ = ["face_row", "face_range", "face_rows", "face_serial", "face_parallel"
            "all_rows",
            "lines_serial", "face_scalars",
            "lines_solve_one", "thread_count", "check_prm", "run_kernel", "solve_numba",
-           "aim_face_numba", "runs_serially", "aim_all_serial_numba"]
+           "aim_face_numba", "runs_serially", "aim_all_serial_numba", "all_parallel",
+           "aim_all_numba", "ALL_BLOCK"]
+
+#: Targets per thread in one round of :func:`all_parallel` (its scratch: 8 rows each, about 2 MB).
+ALL_BLOCK = 2048
 
 _ZERO3 = np.zeros(3)  # never written (a writable array: one compiled signature for every call)
 
@@ -133,11 +137,11 @@ def lines_range(prm: np.ndarray, T: np.ndarray, residual_tol: float, singular_to
 
 @njit
 def all_rows(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, start: int, residual_tol: float,
-             singular_tol: float, fast: bool, lo: int, r0: int, th: np.ndarray, res: np.ndarray, k: np.ndarray,
+             singular_tol: float, fast: bool, lo: int, hi: int, r0: int, th: np.ndarray, res: np.ndarray, k: np.ndarray,
              it: np.ndarray, code: np.ndarray, face: np.ndarray, index: np.ndarray, oad: np.ndarray,
              onl: np.ndarray, onf: np.ndarray, ogap: np.ndarray, tg: np.ndarray) -> tuple[int, int]:
     # long: face "all" in one pass (solve, sort, rows), the same values as pass 1 + pass 2
-    """Face "all" of targets ``T[lo:] - shift`` straight into rows from ``r0`` (serial, one pass).
+    """Face "all" of targets ``T[lo:hi] - shift`` straight into rows from ``r0`` (serial, one pass).
 
     Stops before a target that might not fit (fewer than 8 free rows): returns
     ``(next target, next row)``; the caller grows the arrays and calls again.
@@ -152,7 +156,7 @@ def all_rows(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, start: int, resi
     fc = np.empty(8, np.int64)
     cap = th.shape[0]
     r = r0
-    for n in range(lo, T.shape[0]):
+    for n in range(lo, hi):
         if r + 8 > cap:
             return n, r
         tn[0], tn[1], tn[2] = T[n, 0] - shift[0], T[n, 1] - shift[1], T[n, 2] - shift[2]
@@ -187,7 +191,70 @@ def all_rows(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, start: int, resi
             oad[r], onl[r], onf[r] = a, nlines, m
             tg[r, 0], tg[r, 1], tg[r, 2] = T[n, 0], T[n, 1], T[n, 2]
             r += 1
-    return T.shape[0], r
+    return hi, r
+
+
+@njit_par
+def all_parallel(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, residual_tol: float, singular_tol: float,
+                 fast: bool, block: int, n0: int, r0: int, pend: bool, th: np.ndarray, res: np.ndarray,
+                 k: np.ndarray, it: np.ndarray, code: np.ndarray, face: np.ndarray, index: np.ndarray,
+                 oad: np.ndarray, onl: np.ndarray, onf: np.ndarray, ogap: np.ndarray, tg: np.ndarray,
+                 sth: np.ndarray, sres: np.ndarray, sk: np.ndarray, sit: np.ndarray, scode: np.ndarray,
+                 sface: np.ndarray, sindex: np.ndarray, soad: np.ndarray, sonl: np.ndarray, sonf: np.ndarray,
+                 sogap: np.ndarray, stg: np.ndarray, cnt: np.ndarray) -> tuple[int, int, bool]:
+    # long: one round = solve in parallel, a serial prefix sum, copy in parallel (two loops, 12 arrays)
+    """:func:`all_rows` of targets ``T[n0:] - shift`` in rounds of ``block`` targets per thread.
+
+    One round: each of the ``nt = cnt.size`` threads solves its share (at most ``block``
+    contiguous targets) into its own scratch rows (``s*`` arrays ``(nt, 8 * block, ...)``,
+    reused every round, so hot in cache), a serial prefix sum of the row counts
+    ``cnt (nt,)`` gives each share its first row, and each thread copies its rows there.
+    Every row is computed by :func:`all_rows` as in the serial pass, and the rows are in
+    target order: bit-identical to one thread.
+
+    Returns ``(next target, next row, pending)``: ``pending`` when the rows of the round of
+    ``next target`` are solved in the scratch but do not fit (the caller grows the arrays and
+    calls again with ``pend`` set: that round is copied, not solved again).
+    """
+    nt = cnt.shape[0]
+    N = T.shape[0]
+    cap = th.shape[0]
+    offs = np.empty(nt, np.int64)
+    n, r = n0, r0
+    while n < N:
+        m = min(N - n, nt * block)
+        per = (m + nt - 1) // nt
+        if not pend:
+            for i in prange(nt):
+                lo = min(n + m, n + i * per)
+                hi = min(n + m, lo + per)
+                cnt[i] = all_rows(prm, T, shift, 0, residual_tol, singular_tol, fast, lo, hi, 0, sth[i], sres[i],
+                                  sk[i], sit[i], scode[i], sface[i], sindex[i], soad[i], sonl[i], sonf[i],
+                                  sogap[i], stg[i])[1]
+        pend = False
+        total = 0
+        for i in range(nt):
+            offs[i] = r + total
+            total += cnt[i]
+        if r + total > cap:
+            return n, r, True
+        for i in prange(nt):
+            o, c = offs[i], cnt[i]
+            th[o:o + c] = sth[i, :c]
+            res[o:o + c] = sres[i, :c]
+            k[o:o + c] = sk[i, :c]
+            it[o:o + c] = sit[i, :c]
+            code[o:o + c] = scode[i, :c]
+            face[o:o + c] = sface[i, :c]
+            index[o:o + c] = sindex[i, :c]
+            oad[o:o + c] = soad[i, :c]
+            onl[o:o + c] = sonl[i, :c]
+            onf[o:o + c] = sonf[i, :c]
+            ogap[o:o + c] = sogap[i, :c]
+            tg[o:o + c] = stg[i, :c]
+        r += total
+        n += m
+    return n, r, False
 
 
 @njit
@@ -322,6 +389,35 @@ def runs_serially(n: int, threads: int | None) -> bool:
     return n <= PAR_CHUNK or threads == 1 or thread_count(threads) == 1
 
 
+def _all_arrays(cap: int, lead: tuple[int, ...] = ()) -> dict[str, np.ndarray]:
+    """Uninitialised face-"all" row arrays of ``cap`` rows (after the leading shape ``lead``)."""
+    return {name: np.empty(lead + (cap,) + shp, dt) for name, dt, shp in _ALL_ROWS}
+
+
+def _grown(arrs: dict[str, np.ndarray], r: int, cap: int, left: int) -> tuple[dict[str, np.ndarray], int]:
+    """The row arrays grown for ``left`` more targets (their first ``r`` rows kept), and the new capacity."""
+    cap = cap + max(cap // 2, 8 * left // 4 + 16)
+    grown = _all_arrays(cap)
+    for name in arrs:
+        grown[name][:r] = arrs[name][:r]
+    return grown, cap
+
+
+def _trimmed(arrs: dict[str, np.ndarray], r: int, cap: int) -> dict[str, np.ndarray]:
+    """The first ``r`` rows; copied when the arrays were grown by more than needed (no slack kept alive)."""
+    if 4 * r < 3 * cap:
+        return {name: a[:r].copy() for name, a in arrs.items()}
+    return {name: a[:r] for name, a in arrs.items()}
+
+
+def _check_all_input(prm: np.ndarray, T: np.ndarray, shift: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """``T`` as C-contiguous floats and ``shift`` (3,) floats (None: 0); refuses a wrong ``prm``."""
+    check_prm(prm)
+    if not (T.dtype == np.float64 and T.flags.c_contiguous):
+        T = np.ascontiguousarray(T, dtype=np.float64)
+    return T, (_ZERO3 if shift is None else np.asarray(shift, dtype=np.float64))
+
+
 def aim_all_serial_numba(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, residual_tol: float,
                          singular_tol: float, fast: bool = True) -> dict[str, np.ndarray]:
     """Face "all" on targets ``T - shift`` (N, 3) in one serial pass, no per-target slot arrays.
@@ -333,24 +429,50 @@ def aim_all_serial_numba(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, resi
     orthogonal estimate as theta).  Rows are written in place;
     the arrays start at two rows per target (the usual count) and grow when a target has more.
     """
-    check_prm(prm)
+    T, shift = _check_all_input(prm, T, shift)
     N = T.shape[0]
-    if not (T.dtype == np.float64 and T.flags.c_contiguous):
-        T = np.ascontiguousarray(T, dtype=np.float64)
-    shift = _ZERO3 if shift is None else np.asarray(shift, dtype=np.float64)
     cap = 2 * N + 16
-    arrs = {name: np.empty((cap,) + shp, dt) for name, dt, shp in _ALL_ROWS}
+    arrs = _all_arrays(cap)
     n, r = 0, 0
     while True:
-        n, r = all_rows(prm, T, shift, 0, float(residual_tol), float(singular_tol), bool(fast), n, r,
+        n, r = all_rows(prm, T, shift, 0, float(residual_tol), float(singular_tol), bool(fast), n, N, r,
                             *(arrs[name] for name, _, _ in _ALL_ROWS))
         if n >= N:
             break
-        cap = cap + max(cap // 2, 8 * (N - n) // 4 + 16)
-        grown = {name: np.empty((cap,) + shp, dt) for name, dt, shp in _ALL_ROWS}
-        for name in arrs:
-            grown[name][:r] = arrs[name][:r]
-        arrs = grown
-    if 4 * r < 3 * cap:  # grown by more than needed: do not keep the slack alive
-        return {name: a[:r].copy() for name, a in arrs.items()}
-    return {name: a[:r] for name, a in arrs.items()}
+        arrs, cap = _grown(arrs, r, cap, N - n)
+    return _trimmed(arrs, r, cap)
+
+
+def aim_all_numba(prm: np.ndarray, T: np.ndarray, shift: np.ndarray | None, residual_tol: float,
+                  singular_tol: float, fast: bool = True, threads: int | None = 1) -> dict[str, np.ndarray]:
+    """Face "all" on targets ``T - shift`` (N, 3) on ``threads`` numba threads (None: every core).
+
+    The rows of :func:`aim_all_serial_numba`, bit-identical for any thread count: that one
+    serial pass on one thread and for inputs of at most one :data:`PAR_CHUNK`, else
+    :func:`all_parallel` (rounds of :data:`ALL_BLOCK` targets per thread, each solved into
+    a small per-thread scratch and copied into the row arrays at its prefix-sum offset).
+    The arrays start at two rows per target and grow when the targets have more.
+    """
+    N = T.shape[0]
+    if runs_serially(N, threads):
+        return aim_all_serial_numba(prm, T, shift, residual_tol, singular_tol, fast)
+    T, shift = _check_all_input(prm, T, shift)
+    nt = thread_count(threads)
+    cap = 2 * N + 16
+    arrs = _all_arrays(cap)
+    scratch = _all_arrays(8 * ALL_BLOCK, (nt,))
+    cnt = np.zeros(nt, np.int64)
+    old = get_num_threads()
+    set_num_threads(nt)
+    try:
+        n, r, pend = 0, 0, False
+        while True:
+            n, r, pend = all_parallel(prm, T, shift, float(residual_tol), float(singular_tol), bool(fast),
+                                      ALL_BLOCK, n, r, pend, *(arrs[name] for name, _, _ in _ALL_ROWS),
+                                      *(scratch[name] for name, _, _ in _ALL_ROWS), cnt)
+            if n >= N:
+                break
+            arrs, cap = _grown(arrs, r, cap, N - n)
+    finally:
+        set_num_threads(old)
+    return _trimmed(arrs, r, cap)
