@@ -403,6 +403,7 @@ def speed_table(theo: Theodolite, T: np.ndarray, th: np.ndarray, rounds: int, ca
         "exact face all, 1 thread": lambda: theo.aim(T, face="all", threads=1),
         "linear, 1 thread": lambda: theo.aim(T, method="linear", threads=1),
         "exact face 1, 2 threads": lambda: theo.aim(T, threads=2),
+        "exact face all, 2 threads": lambda: theo.aim(T, face="all", threads=2),
         "linear, 2 threads": lambda: theo.aim(T, method="linear", threads=2),
     }
     for fn in runs.values():
@@ -434,12 +435,16 @@ def speed_table(theo: Theodolite, T: np.ndarray, th: np.ndarray, rounds: int, ca
         )
 
     line("exact face 1, 1 thread", "peer GN (numba, 1 thread)", "<= 1.0x")
-    line("exact face all, 1 thread", "exact face 1, 1 thread", "<= 2.5x")
+    line("exact face all, 1 thread", "exact face 1, 1 thread", "<= 2.0x")
     line("linear, 1 thread", "peer GN (numba, 1 thread)", "<= 1.5x")
-    for lab, one in (("exact face 1, 2 threads", "exact face 1, 1 thread"), ("linear, 2 threads", "linear, 1 thread")):
+    for lab, one, floor in (
+        ("exact face 1, 2 threads", "exact face 1, 1 thread", 1.7),
+        ("exact face all, 2 threads", "exact face all, 1 thread", 1.5),
+        ("linear, 2 threads", "linear, 1 thread", 1.7),
+    ):
         print(
             f"  {lab:28s}{med[lab]:8.0f} ({best[lab]:5.0f})   speed-up over 1 thread {med[one] / med[lab]:4.2f}x "
-            f"(best {best[one] / best[lab]:4.2f}x), floor >= 1.7x"
+            f"(best {best[one] / best[lab]:4.2f}x), floor >= {floor}x"
         )
     ok1 = ex1.status == "ok"
     # compared where the same solution is meant: the generating pose and the peer's on face 1
