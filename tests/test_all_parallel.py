@@ -1,11 +1,12 @@
 """Face "all" on several threads: the rows of the one-thread pass, bit for bit.
 
-The parallel kernel (:func:`ntheo_pin.solve.kernels.drivers.all_parallel`: rounds of blocks
-per thread into scratch rows, a prefix sum, copies to the offsets) against the serial
-one-pass kernel (:func:`~ntheo_pin.solve.kernels.drivers.aim_all_serial_numba`), on targets
-with 1, 2, 3 and 4 rows, unreachable and singular ones (the kernel's codes, before the
-vertical-axis post-pass of the API), a general skewed instrument, inputs whose rows
-outgrow the first allocation, and round sizes that cut the input unevenly.
+The parallel path (:func:`ntheo_pin.solve.kernels.drivers.all_parts`: one part per thread
+written at two rows per target, gaps closed, the targets of a part that ran out of rows solved
+after and placed behind it) against the serial one-pass kernel
+(:func:`~ntheo_pin.solve.kernels.drivers.aim_all_serial_numba`), on targets with 1, 2, 3 and
+4 rows, unreachable and singular ones (the kernel's codes, before the vertical-axis post-pass
+of the API), a general skewed instrument, rows moved down and up in place, inputs whose rows
+outgrow the first allocation, and the targets left by a part solved in parallel again.
 """
 
 from __future__ import annotations
@@ -76,16 +77,21 @@ def _serial(theo: Theodolite, T: np.ndarray) -> dict[str, np.ndarray]:
 
 @pytest.fixture
 def calls(monkeypatch):
-    """The returns of every :func:`all_parallel` call (the parallel kernel, spied on)."""
-    seen: list[tuple[int, int, bool]] = []
-    kernel = drivers.all_parallel
+    """What the parallel path did: ``parts`` (targets left per part), ``moves`` ((src, dst, rows) of each move)."""
+    seen: dict[str, list] = {"parts": [], "moves": []}
+    parts, move = drivers.all_parts, drivers.move_rows
 
-    def spy(*args):
-        out = kernel(*args)
-        seen.append(out)
-        return out
+    def parts_spy(*args):
+        parts(*args)
+        bounds, done = args[6], args[8]
+        seen["parts"].append((bounds[1:] - done[0]).tolist())
 
-    monkeypatch.setattr(drivers, "all_parallel", spy)
+    def move_spy(src, dst, n, *cols):
+        seen["moves"].append((src, dst, n))
+        move(src, dst, n, *cols)
+
+    monkeypatch.setattr(drivers, "all_parts", parts_spy)
+    monkeypatch.setattr(drivers, "move_rows", move_spy)
     return seen
 
 
@@ -115,36 +121,67 @@ def test_skewed_instrument_every_kind_of_target_same_rows_on_every_thread_count(
     assert not np.all(one["n_front"][one["code"] == OK_CODE] == 2)  # general path rows too
     for threads in (1, 2, None):
         _assert_same_rows(one, _rows(theo, T, threads))
-    assert calls  # the parallel kernel ran (threads 2 and None)
+    assert len(calls["parts"]) >= 2  # the parallel kernel ran (threads 2 and None)
+
+
+def _kinds(theo: Theodolite, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Targets of ``theo`` with 3 or more rows each, with two, and with one (no front solution)."""
+    rng = np.random.default_rng(seed)
+    pool = _shell(rng, 4000, theo.vertical.point, 100.0, 2000.0)
+    per = np.bincount(_serial(theo, pool)["index"], minlength=pool.shape[0])
+    out = pool[per >= 3], pool[per == 2], pool[per == 1]
+    assert min(x.shape[0] for x in out) >= 100
+    return out
 
 
 def test_rows_outgrowing_the_first_allocation_same_rows(calls, monkeypatch):
     theo = _skewed(2)
-    rng = np.random.default_rng(7)
-    pool = _shell(rng, 4000, theo.vertical.point, 100.0, 2000.0)
-    per = np.bincount(_serial(theo, pool)["index"], minlength=pool.shape[0])
-    many = pool[per >= 3]
-    assert many.shape[0] >= 100
+    many, _, _ = _kinds(theo, 7)
+    rng = np.random.default_rng(8)
     T = many[rng.integers(0, many.shape[0], 3 * PAR_CHUNK + 11)]  # > 2 rows per target: the rows grow
     one = _serial(theo, T)
     assert one["index"].size > 2 * T.shape[0] + 16
-    for block in (drivers.ALL_BLOCK, 97, 1):  # rounds cutting the input unevenly, down to 1 target a thread
-        monkeypatch.setattr(drivers, "ALL_BLOCK", block)
-        calls.clear()
+    for chunk in (PAR_CHUNK, 100):  # the targets a part leaves run in parallel again, down to 100 at once
+        monkeypatch.setattr(drivers, "PAR_CHUNK", chunk)
+        calls["parts"].clear()
         _assert_same_rows(one, _rows(theo, T, 2))
-        assert any(pend for _, _, pend in calls)  # a solved round did not fit and was copied after growing
-        assert calls[-1][0] == T.shape[0]
+        assert all(left > 0 for left in calls["parts"][0])  # both parts ran out of rows
+        # what they left: serially (fewer than a chunk), or in parallel again (and again)
+        assert len(calls["parts"]) == 1 if chunk == PAR_CHUNK else len(calls["parts"]) >= 3
 
 
-def test_paper_instrument_random_and_near_zenith_same_rows(calls, monkeypatch):
+@pytest.mark.parametrize("first", ["many", "single"])
+def test_rows_moved_up_or_down_in_place(calls, first):
+    # the first part with 3+ rows a target runs out of rows (its last targets solved after, the
+    # second part moved up), or with one row a target leaves a gap (the second part moved down)
+    theo = _skewed(2)
+    many, two, one_row = _kinds(theo, 9)
+    rng = np.random.default_rng(10)
+    n = 2 * PAR_CHUNK + 301
+    full = np.stack([many[rng.integers(0, many.shape[0], n)], two[rng.integers(0, two.shape[0], n)]], 1)
+    a, b = full.reshape(-1, 3)[: n // 2], one_row[rng.integers(0, one_row.shape[0], n - n // 2)]
+    T = np.concatenate([a, b] if first == "many" else [b, a])
+    one = _serial(theo, T)
+    assert one["index"].size <= 2 * n  # every row fits the first allocation
+    _assert_same_rows(one, _rows(theo, T, 2))
+    (moved,) = calls["moves"]
+    if first == "many":
+        assert calls["parts"][0][0] > 0  # the first part ran out of rows
+        assert moved[1] > moved[0]
+    else:
+        assert calls["parts"][0][0] == 0  # the first part left a gap
+        assert moved[1] < moved[0]
+
+
+def test_paper_instrument_random_and_near_zenith_same_rows(calls):
     paper = Theodolite.paper()
     for theta2 in ((5.0, 175.0), (0.5, 5.0), (-3.0, 3.0)):
         T = _beam_targets(paper, 2 * PAR_CHUNK + 2049, 11, theta2)
         one = _serial(paper, T)
-        for block in (drivers.ALL_BLOCK, 300):
-            monkeypatch.setattr(drivers, "ALL_BLOCK", block)
-            _assert_same_rows(one, _rows(paper, T, 2))
-    assert calls
+        assert one["index"].size == 2 * T.shape[0]
+        _assert_same_rows(one, _rows(paper, T, 2))
+    assert len(calls["parts"]) == 3
+    assert calls["moves"] == []  # two rows a target: the parts join as written
 
 
 def test_api_rows_equal_on_one_and_two_threads(paper):
@@ -164,9 +201,9 @@ def test_small_inputs_and_one_thread_run_the_serial_pass(calls, paper):
     T = _beam_targets(paper, PAR_CHUNK + 1, 4, (5.0, 175.0))
     small = paper.aim(T[:PAR_CHUNK], face="all", threads=2)
     paper.aim(T, face="all", threads=1)
-    assert calls == []  # at most one chunk, or one thread: the serial pass only
+    assert calls["parts"] == []  # at most one chunk, or one thread: the serial pass only
     big = paper.aim(T, face="all", threads=2)
-    assert len(calls) == 1
+    assert len(calls["parts"]) == 1
     assert np.array_equal(big.theta[: len(small)], small.theta)
 
 

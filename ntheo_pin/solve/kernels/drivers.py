@@ -35,11 +35,8 @@ __all__ = ["face_row", "face_range", "face_rows", "face_serial", "face_parallel"
            "all_rows",
            "lines_serial", "face_scalars",
            "lines_solve_one", "thread_count", "check_prm", "run_kernel", "solve_numba",
-           "aim_face_numba", "runs_serially", "aim_all_serial_numba", "all_parallel",
-           "aim_all_numba", "ALL_BLOCK"]
-
-#: Targets per thread in one round of :func:`all_parallel` (its scratch: 8 rows each, about 2 MB).
-ALL_BLOCK = 2048
+           "aim_face_numba", "runs_serially", "aim_all_serial_numba", "all_parts",
+           "move_rows", "aim_all_numba"]
 
 _ZERO3 = np.zeros(3)  # never written (a writable array: one compiled signature for every call)
 
@@ -137,14 +134,15 @@ def lines_range(prm: np.ndarray, T: np.ndarray, residual_tol: float, singular_to
 
 @njit
 def all_rows(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, start: int, residual_tol: float,
-             singular_tol: float, fast: bool, lo: int, hi: int, r0: int, th: np.ndarray, res: np.ndarray, k: np.ndarray,
-             it: np.ndarray, code: np.ndarray, face: np.ndarray, index: np.ndarray, oad: np.ndarray,
-             onl: np.ndarray, onf: np.ndarray, ogap: np.ndarray, tg: np.ndarray) -> tuple[int, int]:
+             singular_tol: float, fast: bool, lo: int, hi: int, r0: int, rend: int, th: np.ndarray,
+             res: np.ndarray, k: np.ndarray, it: np.ndarray, code: np.ndarray, face: np.ndarray,
+             index: np.ndarray, oad: np.ndarray, onl: np.ndarray, onf: np.ndarray, ogap: np.ndarray,
+             tg: np.ndarray) -> tuple[int, int]:
     # long: face "all" in one pass (solve, sort, rows), the same values as pass 1 + pass 2
-    """Face "all" of targets ``T[lo:hi] - shift`` straight into rows from ``r0`` (serial, one pass).
+    """Face "all" of targets ``T[lo:hi] - shift`` straight into rows ``r0..rend-1`` (serial, one pass).
 
-    Stops before a target that might not fit (fewer than 8 free rows): returns
-    ``(next target, next row)``; the caller grows the arrays and calls again.
+    Stops before the first target whose rows do not fit: returns ``(next target, next
+    row)``; the caller grows the arrays (or places the rest elsewhere) and calls again.
     ``tg`` receives each row's target ``T[n]`` (uncentred).
     """
     z = np.empty(4, np.complex128)
@@ -154,15 +152,15 @@ def all_rows(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, start: int, resi
     val, itv = np.empty(8, np.bool_), np.empty(8, np.int64)
     order = np.empty(8, np.int64)
     fc = np.empty(8, np.int64)
-    cap = th.shape[0]
     r = r0
     for n in range(lo, hi):
-        if r + 8 > cap:
-            return n, r
+        tight = r + 8 > rend  # a target has at most 8 rows: else no need to count them first
         tn[0], tn[1], tn[2] = T[n, 0] - shift[0], T[n, 1] - shift[1], T[n, 2] - shift[2]
         if fast:
             okf, a, g, nlf, l0, l1 = all_fast(prm, tn[0], tn[1], tn[2], residual_tol, singular_tol)
             if okf:
+                if tight and r + 2 > rend:
+                    return n, r
                 for p in range(2):
                     ln = l0 if p == 0 else l1
                     th[r, 0], th[r, 1], k[r], res[r], it[r], face[r] = ln
@@ -173,6 +171,8 @@ def all_rows(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, start: int, resi
                 continue
         m, a, sg, nlines = all_one(prm, tn, residual_tol, singular_tol, fast, t1, t2, kk, rr, val,
                                        itv, gap, z, cand, order, fc)
+        if tight and r + max(m, 1) > rend:
+            return n, r
         if m == 0:
             e1, e2 = estimate(prm, tn[0], tn[1], tn[2], 1)
             th[r, 0], th[r, 1] = e1, e2
@@ -195,66 +195,35 @@ def all_rows(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, start: int, resi
 
 
 @njit_par
-def all_parallel(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, residual_tol: float, singular_tol: float,
-                 fast: bool, block: int, n0: int, r0: int, pend: bool, th: np.ndarray, res: np.ndarray,
-                 k: np.ndarray, it: np.ndarray, code: np.ndarray, face: np.ndarray, index: np.ndarray,
-                 oad: np.ndarray, onl: np.ndarray, onf: np.ndarray, ogap: np.ndarray, tg: np.ndarray,
-                 sth: np.ndarray, sres: np.ndarray, sk: np.ndarray, sit: np.ndarray, scode: np.ndarray,
-                 sface: np.ndarray, sindex: np.ndarray, soad: np.ndarray, sonl: np.ndarray, sonf: np.ndarray,
-                 sogap: np.ndarray, stg: np.ndarray, cnt: np.ndarray) -> tuple[int, int, bool]:
-    # long: one round = solve in parallel, a serial prefix sum, copy in parallel (two loops, 12 arrays)
-    """:func:`all_rows` of targets ``T[n0:] - shift`` in rounds of ``block`` targets per thread.
+def all_parts(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, residual_tol: float, singular_tol: float,
+              fast: bool, bounds: np.ndarray, rbase: np.ndarray, done: np.ndarray, th: np.ndarray,
+              res: np.ndarray, k: np.ndarray, it: np.ndarray, code: np.ndarray, face: np.ndarray,
+              index: np.ndarray, oad: np.ndarray, onl: np.ndarray, onf: np.ndarray, ogap: np.ndarray,
+              tg: np.ndarray) -> None:
+    """:func:`all_rows` of the parts ``bounds[p]..bounds[p+1]-1`` of ``T`` in parallel, each into its own rows.
 
-    One round: each of the ``nt = cnt.size`` threads solves its share (at most ``block``
-    contiguous targets) into its own scratch rows (``s*`` arrays ``(nt, 8 * block, ...)``,
-    reused every round, so hot in cache), a serial prefix sum of the row counts
-    ``cnt (nt,)`` gives each share its first row, and each thread copies its rows there.
-    Every row is computed by :func:`all_rows` as in the serial pass, and the rows are in
-    target order: bit-identical to one thread.
-
-    Returns ``(next target, next row, pending)``: ``pending`` when the rows of the round of
-    ``next target`` are solved in the scratch but do not fit (the caller grows the arrays and
-    calls again with ``pend`` set: that round is copied, not solved again).
+    Part ``p`` (one per thread: ``bounds``, ``rbase`` of ``P + 1``) writes from row ``rbase[p]``
+    and stops before a target whose rows would pass ``rbase[p + 1]``; ``done (2, P)``
+    receives its next target and next row.  The caller closes the gaps and places the rows
+    of the targets left (:func:`aim_all_numba`).
     """
-    nt = cnt.shape[0]
-    N = T.shape[0]
-    cap = th.shape[0]
-    offs = np.empty(nt, np.int64)
-    n, r = n0, r0
-    while n < N:
-        m = min(N - n, nt * block)
-        per = (m + nt - 1) // nt
-        if not pend:
-            for i in prange(nt):
-                lo = min(n + m, n + i * per)
-                hi = min(n + m, lo + per)
-                cnt[i] = all_rows(prm, T, shift, 0, residual_tol, singular_tol, fast, lo, hi, 0, sth[i], sres[i],
-                                  sk[i], sit[i], scode[i], sface[i], sindex[i], soad[i], sonl[i], sonf[i],
-                                  sogap[i], stg[i])[1]
-        pend = False
-        total = 0
-        for i in range(nt):
-            offs[i] = r + total
-            total += cnt[i]
-        if r + total > cap:
-            return n, r, True
-        for i in prange(nt):
-            o, c = offs[i], cnt[i]
-            th[o:o + c] = sth[i, :c]
-            res[o:o + c] = sres[i, :c]
-            k[o:o + c] = sk[i, :c]
-            it[o:o + c] = sit[i, :c]
-            code[o:o + c] = scode[i, :c]
-            face[o:o + c] = sface[i, :c]
-            index[o:o + c] = sindex[i, :c]
-            oad[o:o + c] = soad[i, :c]
-            onl[o:o + c] = sonl[i, :c]
-            onf[o:o + c] = sonf[i, :c]
-            ogap[o:o + c] = sogap[i, :c]
-            tg[o:o + c] = stg[i, :c]
-        r += total
-        n += m
-    return n, r, False
+    for p in prange(bounds.shape[0] - 1):
+        done[0, p], done[1, p] = all_rows(prm, T, shift, 0, residual_tol, singular_tol, fast, bounds[p],
+                                          bounds[p + 1], rbase[p], rbase[p + 1], th, res, k, it, code, face,
+                                          index, oad, onl, onf, ogap, tg)
+
+
+@njit
+def move_rows(src: int, dst: int, n: int, th: np.ndarray, res: np.ndarray, k: np.ndarray, it: np.ndarray,
+              code: np.ndarray, face: np.ndarray, index: np.ndarray, oad: np.ndarray, onl: np.ndarray,
+              onf: np.ndarray, ogap: np.ndarray, tg: np.ndarray) -> None:
+    """Move rows ``src..src+n-1`` of the face-"all" row arrays to ``dst..`` in place (they may overlap)."""
+    step, i0 = (1, 0) if dst < src else (-1, n - 1)
+    for j in range(n):
+        a, b = src + i0 + step * j, dst + i0 + step * j
+        th[b, 0], th[b, 1], res[b], k[b], it[b], code[b] = th[a, 0], th[a, 1], res[a], k[a], it[a], code[a]
+        face[b], index[b], oad[b], onl[b], onf[b], ogap[b] = face[a], index[a], oad[a], onl[a], onf[a], ogap[a]
+        tg[b, 0], tg[b, 1], tg[b, 2] = tg[a, 0], tg[a, 1], tg[a, 2]
 
 
 @njit
@@ -418,6 +387,23 @@ def _check_all_input(prm: np.ndarray, T: np.ndarray, shift: np.ndarray | None) -
     return T, (_ZERO3 if shift is None else np.asarray(shift, dtype=np.float64))
 
 
+def _serial_rows(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, tols: tuple[float, float], fast: bool, lo: int,
+                 hi: int) -> tuple[dict[str, np.ndarray], int, int]:
+    """Rows of targets ``lo..hi-1`` in one serial pass: ``(arrays, rows, capacity)``.
+
+    The arrays start at two rows per target and grow when the targets have more.
+    """
+    cap = 2 * (hi - lo) + 16
+    arrs = _all_arrays(cap)
+    n, r = lo, 0
+    while True:
+        n, r = all_rows(prm, T, shift, 0, tols[0], tols[1], fast, n, hi, r, cap,
+                            *(arrs[name] for name, _, _ in _ALL_ROWS))
+        if n >= hi:
+            return arrs, r, cap
+        arrs, cap = _grown(arrs, r, cap, hi - n)
+
+
 def aim_all_serial_numba(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, residual_tol: float,
                          singular_tol: float, fast: bool = True) -> dict[str, np.ndarray]:
     """Face "all" on targets ``T - shift`` (N, 3) in one serial pass, no per-target slot arrays.
@@ -430,16 +416,8 @@ def aim_all_serial_numba(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, resi
     the arrays start at two rows per target (the usual count) and grow when a target has more.
     """
     T, shift = _check_all_input(prm, T, shift)
-    N = T.shape[0]
-    cap = 2 * N + 16
-    arrs = _all_arrays(cap)
-    n, r = 0, 0
-    while True:
-        n, r = all_rows(prm, T, shift, 0, float(residual_tol), float(singular_tol), bool(fast), n, N, r,
-                            *(arrs[name] for name, _, _ in _ALL_ROWS))
-        if n >= N:
-            break
-        arrs, cap = _grown(arrs, r, cap, N - n)
+    arrs, r, cap = _serial_rows(prm, T, shift, (float(residual_tol), float(singular_tol)), bool(fast), 0,
+                                T.shape[0])
     return _trimmed(arrs, r, cap)
 
 
@@ -449,30 +427,65 @@ def aim_all_numba(prm: np.ndarray, T: np.ndarray, shift: np.ndarray | None, resi
 
     The rows of :func:`aim_all_serial_numba`, bit-identical for any thread count: that one
     serial pass on one thread and for inputs of at most one :data:`PAR_CHUNK`, else
-    :func:`all_parallel` (rounds of :data:`ALL_BLOCK` targets per thread, each solved into
-    a small per-thread scratch and copied into the row arrays at its prefix-sum offset).
-    The arrays start at two rows per target and grow when the targets have more.
+    :func:`_parallel_rows`.
     """
     N = T.shape[0]
     if runs_serially(N, threads):
         return aim_all_serial_numba(prm, T, shift, residual_tol, singular_tol, fast)
     T, shift = _check_all_input(prm, T, shift)
     nt = thread_count(threads)
-    cap = 2 * N + 16
-    arrs = _all_arrays(cap)
-    scratch = _all_arrays(8 * ALL_BLOCK, (nt,))
-    cnt = np.zeros(nt, np.int64)
     old = get_num_threads()
     set_num_threads(nt)
     try:
-        n, r, pend = 0, 0, False
-        while True:
-            n, r, pend = all_parallel(prm, T, shift, float(residual_tol), float(singular_tol), bool(fast),
-                                      ALL_BLOCK, n, r, pend, *(arrs[name] for name, _, _ in _ALL_ROWS),
-                                      *(scratch[name] for name, _, _ in _ALL_ROWS), cnt)
-            if n >= N:
-                break
-            arrs, cap = _grown(arrs, r, cap, N - n)
+        arrs, r, cap = _parallel_rows(prm, T, shift, (float(residual_tol), float(singular_tol)), bool(fast), 0, N,
+                                      nt)
     finally:
         set_num_threads(old)
     return _trimmed(arrs, r, cap)
+
+
+def _parallel_rows(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, tols: tuple[float, float], fast: bool,
+                   lo: int, hi: int, nt: int) -> tuple[dict[str, np.ndarray], int, int]:
+    # long: one parallel pass, then the layout of the rows: in place, or in grown arrays
+    """Rows of targets ``lo..hi-1`` on ``nt`` threads: ``(arrays, rows, capacity)``.
+
+    :func:`all_parts`: ``nt`` contiguous parts, part ``p`` written straight into the row
+    arrays from row ``2 bounds[p]`` (two rows per target, the usual count: then the parts
+    join with nothing to move).  A part with fewer rows leaves a gap, closed by moving the
+    later parts' rows down (:func:`move_rows`); the targets of a part that ran out of rows
+    are solved after (this function again, on their range) and their rows placed behind
+    the part's (the later parts moved up, in place when the arrays hold every row, else
+    all copied into grown arrays).  The rows are those of the serial pass, in its order.
+    """
+    n = hi - lo
+    if nt == 1 or n <= PAR_CHUNK:
+        return _serial_rows(prm, T, shift, tols, fast, lo, hi)
+    cap = 2 * n + 16
+    arrs = _all_arrays(cap)
+    cols = [arrs[name] for name, _, _ in _ALL_ROWS]
+    bounds = np.array([lo + n * p // nt for p in range(nt + 1)], np.int64)
+    rbase = 2 * (bounds - lo)
+    rbase[-1] = cap
+    done = np.empty((2, nt), np.int64)
+    all_parts(prm, T, shift, tols[0], tols[1], fast, bounds, rbase, done, *cols)
+    size = done[1] - rbase[:-1]
+    rest = [_parallel_rows(prm, T, shift, tols, fast, int(done[0, p]), int(bounds[p + 1]), nt)
+            if done[0, p] < bounds[p + 1] else None for p in range(nt)]
+    more = np.array([0 if x is None else x[1] for x in rest], np.int64)
+    dst = np.concatenate([[0], np.cumsum(size + more)])
+    total = int(dst[-1])
+    if total > cap:  # more than the arrays hold: every row copied into grown ones
+        grown = _all_arrays(total)
+        for p in range(nt):
+            for name in grown:
+                grown[name][dst[p]:dst[p] + size[p]] = arrs[name][rbase[p]:rbase[p] + size[p]]
+        arrs, cap = grown, total
+    else:  # in place: parts moving up from the last, then parts moving down from the first
+        for p in [q for q in range(nt - 1, -1, -1) if dst[q] > rbase[q]] + [q for q in range(nt) if dst[q] < rbase[q]]:
+            move_rows(int(rbase[p]), int(dst[p]), int(size[p]), *cols)
+    for p, x in enumerate(rest):
+        if x is not None:
+            a = dst[p] + size[p]
+            for name in arrs:
+                arrs[name][a:a + more[p]] = x[0][name][:more[p]]
+    return arrs, total, cap
