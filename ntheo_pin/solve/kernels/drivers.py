@@ -404,7 +404,7 @@ def _serial_rows(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, tols: tuple[
         arrs, cap = _grown(arrs, r, cap, hi - n)
 
 
-def aim_all_serial_numba(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, residual_tol: float,
+def aim_all_serial_numba(prm: np.ndarray, T: np.ndarray, shift: np.ndarray | None, residual_tol: float,
                          singular_tol: float, fast: bool = True) -> dict[str, np.ndarray]:
     """Face "all" on targets ``T - shift`` (N, 3) in one serial pass, no per-target slot arrays.
 
