@@ -211,3 +211,14 @@ def test_wrong_constants_refused_before_any_thread_runs():
     T = np.ones((PAR_CHUNK + 1, 3))
     with pytest.raises(ValueError, match="packed constants"):
         drivers.aim_all_numba(np.zeros(3), T, None, RESIDUAL_TOL, SINGULAR_TOL, threads=2)
+
+
+def test_status_names_on_threads_are_numpys_take():
+    from ntheo_pin.solve.exact import STATUS_NAMES
+
+    code = np.random.default_rng(12).integers(0, STATUS_NAMES.size, 3 * PAR_CHUNK + 5)
+    for threads in (1, 2, None):
+        got = drivers.status_names(code, STATUS_NAMES, threads)
+        assert got.dtype == STATUS_NAMES.dtype
+        assert np.array_equal(got, STATUS_NAMES[code])
+    assert drivers.status_names(code[:7], STATUS_NAMES, 2).tolist() == [STATUS_NAMES[c] for c in code[:7]]

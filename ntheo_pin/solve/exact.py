@@ -604,14 +604,15 @@ def _aim_numba(theo, T, face, residual_tol, singular_tol, shift, threads) -> Aim
         )
     # one serial pass straight into the rows on one thread (and for small inputs); on more, rounds
     # of blocks solved into small per-thread scratch rows, copied into the rows at their offsets
-    r = _drivers().aim_all_numba(prm, T, shift, residual_tol, singular_tol, threads=threads)
+    drivers = _drivers()
+    r = drivers.aim_all_numba(prm, T, shift, residual_tol, singular_tol, threads=threads)
     targets = r["targets"]
     return AimResult(
         theta=r["theta"],
         residual=r["residual"],
         range=r["range"],
         iterations=r["iterations"],
-        status=STATUS_NAMES[r["code"]],
+        status=drivers.status_names(r["code"], STATUS_NAMES, threads),  # 2 rows a target: parallel too
         face=r["face"],
         index=r["index"],
         axis_distance=r["axis_distance"],

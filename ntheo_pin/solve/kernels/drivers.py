@@ -36,7 +36,7 @@ __all__ = ["face_row", "face_range", "face_rows", "face_serial", "face_parallel"
            "lines_serial", "face_scalars",
            "lines_solve_one", "thread_count", "check_prm", "run_kernel", "solve_numba",
            "aim_face_numba", "runs_serially", "aim_all_serial_numba", "all_parts",
-           "move_rows", "aim_all_numba"]
+           "move_rows", "aim_all_numba", "status_rows", "status_names"]
 
 _ZERO3 = np.zeros(3)  # never written (a writable array: one compiled signature for every call)
 
@@ -224,6 +224,21 @@ def move_rows(src: int, dst: int, n: int, th: np.ndarray, res: np.ndarray, k: np
         th[b, 0], th[b, 1], res[b], k[b], it[b], code[b] = th[a, 0], th[a, 1], res[a], k[a], it[a], code[a]
         face[b], index[b], oad[b], onl[b], onf[b], ogap[b] = face[a], index[a], oad[a], onl[a], onf[a], ogap[a]
         tg[b, 0], tg[b, 1], tg[b, 2] = tg[a, 0], tg[a, 1], tg[a, 2]
+
+
+@njit_par
+def status_rows(code: np.ndarray, names: np.ndarray, out: np.ndarray) -> None:
+    """``out[r] = names[code[r]]`` in parallel chunks of :data:`PAR_CHUNK` rows.
+
+    ``names (S, W)``, ``out (M, W)``: the status strings as their UCS-4 code units (``uint32``
+    views of ``<UW`` arrays); a code outside ``0..S-1`` is taken as ``S - 1``.
+    """
+    M, W, top = code.shape[0], names.shape[1], names.shape[0] - 1
+    for ci in prange((M + PAR_CHUNK - 1) // PAR_CHUNK):
+        for r in range(ci * PAR_CHUNK, min(M, ci * PAR_CHUNK + PAR_CHUNK)):
+            c = min(max(code[r], 0), top)
+            for j in range(W):
+                out[r, j] = names[c, j]
 
 
 @njit
@@ -489,3 +504,25 @@ def _parallel_rows(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, tols: tupl
             for name in arrs:
                 arrs[name][a:a + more[p]] = x[0][name][:more[p]]
     return arrs, total, cap
+
+
+def status_names(code: np.ndarray, names: np.ndarray, threads: int | None = 1) -> np.ndarray:
+    """``names[code]`` (``names``: a ``<UW`` array of status strings), on ``threads`` numba threads.
+
+    One thread (or at most one :data:`PAR_CHUNK` of codes): numpy's take; else
+    :func:`status_rows`, the same bytes.  ``code`` must index ``names``.
+    """
+    M = code.shape[0]
+    if runs_serially(M, threads) or names.dtype.kind != "U":
+        return names[code]
+    out = np.empty(M, names.dtype)
+    W = names.dtype.itemsize // 4
+    nt = thread_count(threads)
+    old = get_num_threads()
+    set_num_threads(nt)
+    try:
+        status_rows(np.ascontiguousarray(code, dtype=np.int64),
+                    np.ascontiguousarray(names).view(np.uint32).reshape(-1, W), out.view(np.uint32).reshape(M, W))
+    finally:
+        set_num_threads(old)
+    return out
