@@ -3,7 +3,12 @@
 Loops over targets (serial, and parallel over fixed chunks of :data:`~.layout.PAR_CHUNK` targets, so
 that results are bit-identical for any thread count), the per-target bodies other kernels call, and
 the Python functions that allocate the outputs and run them (:func:`aim_face_numba`,
-:func:`aim_all_serial_numba`, :func:`solve_numba`).
+:func:`aim_all_serial_numba`, :func:`aim_all_numba`, :func:`solve_numba`).
+
+Face "all" on several threads (:func:`aim_all_numba`): one contiguous part of the targets per
+thread, written straight into the row arrays at two rows per target (:func:`all_parts`); when
+the parts' row counts are not exactly that, the rows are moved in place (:func:`move_rows`) and
+the targets a part had no room for are solved after, so the rows are always the serial pass's.
 """
 
 from __future__ import annotations
