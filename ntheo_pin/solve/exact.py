@@ -612,7 +612,7 @@ def _aim_numba(theo, T, face, residual_tol, singular_tol, shift, threads) -> Aim
         residual=r["residual"],
         range=r["range"],
         iterations=r["iterations"],
-        status=drivers.status_names(r["code"], STATUS_NAMES, threads),  # 2 rows a target: parallel too
+        status=drivers.status_names(r["code"], STATUS_NAMES, threads),  # a kernel: numpy take of <U13 is slow
         face=r["face"],
         index=r["index"],
         axis_distance=r["axis_distance"],

@@ -41,7 +41,8 @@ __all__ = ["face_row", "face_range", "face_rows", "face_serial", "face_parallel"
            "lines_serial", "face_scalars",
            "lines_solve_one", "thread_count", "check_prm", "run_kernel", "solve_numba",
            "aim_face_numba", "runs_serially", "aim_all_serial_numba", "all_parts",
-           "move_rows", "aim_all_numba", "status_rows", "status_names"]
+           "move_rows", "aim_all_numba", "status_range", "status_serial",
+           "status_rows", "status_names"]
 
 _ZERO3 = np.zeros(3)  # never written (a writable array: one compiled signature for every call)
 
@@ -231,19 +232,32 @@ def move_rows(src: int, dst: int, n: int, th: np.ndarray, res: np.ndarray, k: np
         tg[b, 0], tg[b, 1], tg[b, 2] = tg[a, 0], tg[a, 1], tg[a, 2]
 
 
-@njit_par
-def status_rows(code: np.ndarray, names: np.ndarray, out: np.ndarray) -> None:
-    """``out[r] = names[code[r]]`` in parallel chunks of :data:`PAR_CHUNK` rows.
+@njit
+def status_range(code: np.ndarray, names: np.ndarray, out: np.ndarray, lo: int, hi: int) -> None:
+    """``out[r] = names[code[r]]`` for rows ``lo..hi-1``.
 
     ``names (S, W)``, ``out (M, W)``: the status strings as their UCS-4 code units (``uint32``
     views of ``<UW`` arrays); a code outside ``0..S-1`` is taken as ``S - 1``.
     """
-    M, W, top = code.shape[0], names.shape[1], names.shape[0] - 1
+    W, top = names.shape[1], names.shape[0] - 1
+    for r in range(lo, hi):
+        c = min(max(code[r], 0), top)
+        for j in range(W):
+            out[r, j] = names[c, j]
+
+
+@njit
+def status_serial(code: np.ndarray, names: np.ndarray, out: np.ndarray) -> None:
+    """:func:`status_range` of every row on the calling thread."""
+    status_range(code, names, out, 0, code.shape[0])
+
+
+@njit_par
+def status_rows(code: np.ndarray, names: np.ndarray, out: np.ndarray) -> None:
+    """:func:`status_range` over fixed chunks of :data:`PAR_CHUNK` rows in parallel."""
+    M = code.shape[0]
     for ci in prange((M + PAR_CHUNK - 1) // PAR_CHUNK):
-        for r in range(ci * PAR_CHUNK, min(M, ci * PAR_CHUNK + PAR_CHUNK)):
-            c = min(max(code[r], 0), top)
-            for j in range(W):
-                out[r, j] = names[c, j]
+        status_range(code, names, out, ci * PAR_CHUNK, min(M, ci * PAR_CHUNK + PAR_CHUNK))
 
 
 @njit
@@ -514,20 +528,25 @@ def _parallel_rows(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, tols: tupl
 def status_names(code: np.ndarray, names: np.ndarray, threads: int | None = 1) -> np.ndarray:
     """``names[code]`` (``names``: a ``<UW`` array of status strings), on ``threads`` numba threads.
 
-    One thread (or at most one :data:`PAR_CHUNK` of codes): numpy's take; else
-    :func:`status_rows`, the same bytes.  ``code`` must index ``names``.
+    At most one :data:`PAR_CHUNK` of codes: numpy's take; else :func:`status_serial` (one
+    thread) or :func:`status_rows`: the same bytes, written in order (numpy's take of
+    ``<U13`` items into a fresh array of millions of rows costs several times more).
+    ``code`` must index ``names``.
     """
     M = code.shape[0]
-    if runs_serially(M, threads) or names.dtype.kind != "U":
+    if M <= PAR_CHUNK or names.dtype.kind != "U":
         return names[code]
     out = np.empty(M, names.dtype)
     W = names.dtype.itemsize // 4
-    nt = thread_count(threads)
+    args = (np.ascontiguousarray(code, dtype=np.int64), np.ascontiguousarray(names).view(np.uint32).reshape(-1, W),
+            out.view(np.uint32).reshape(M, W))
+    if runs_serially(M, threads):
+        status_serial(*args)
+        return out
     old = get_num_threads()
-    set_num_threads(nt)
+    set_num_threads(thread_count(threads))
     try:
-        status_rows(np.ascontiguousarray(code, dtype=np.int64),
-                    np.ascontiguousarray(names).view(np.uint32).reshape(-1, W), out.view(np.uint32).reshape(M, W))
+        status_rows(*args)
     finally:
         set_num_threads(old)
     return out
