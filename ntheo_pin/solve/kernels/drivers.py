@@ -22,7 +22,7 @@ import numpy as np
 from .fast import all_fast, fast_one
 from .general import all_one, face_general, face_scratch, lines_one
 from .geometry import check_pose, estimate
-from .jit import get_num_threads, njit, njit_par, prange, set_num_threads, thread_limit
+from .jit import INTERPRETED, get_num_threads, njit, njit_par, prange, set_num_threads, thread_limit
 from .layout import (
     HINT_ALL,
     OK_CODE,
@@ -528,13 +528,13 @@ def _parallel_rows(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, tols: tupl
 def status_names(code: np.ndarray, names: np.ndarray, threads: int | None = 1) -> np.ndarray:
     """``names[code]`` (``names``: a ``<UW`` array of status strings), on ``threads`` numba threads.
 
-    At most one :data:`PAR_CHUNK` of codes: numpy's take; else :func:`status_serial` (one
-    thread) or :func:`status_rows`: the same bytes, written in order (numpy's take of
-    ``<U13`` items into a fresh array of millions of rows costs several times more).
-    ``code`` must index ``names``.
+    At most one :data:`PAR_CHUNK` of codes (or interpreted kernels): numpy's take; else
+    :func:`status_serial` (one thread) or :func:`status_rows`: the same bytes, written in
+    order (numpy's take of ``<U13`` items into a fresh array of millions of rows measured
+    up to several times slower).  ``code`` must index ``names``.
     """
     M = code.shape[0]
-    if M <= PAR_CHUNK or names.dtype.kind != "U":
+    if M <= PAR_CHUNK or INTERPRETED or names.dtype.kind != "U":
         return names[code]
     out = np.empty(M, names.dtype)
     W = names.dtype.itemsize // 4
