@@ -3,7 +3,12 @@
 Loops over targets (serial, and parallel over fixed chunks of :data:`~.layout.PAR_CHUNK` targets, so
 that results are bit-identical for any thread count), the per-target bodies other kernels call, and
 the Python functions that allocate the outputs and run them (:func:`aim_face_numba`,
-:func:`aim_all_serial_numba`, :func:`solve_numba`).
+:func:`aim_all_serial_numba`, :func:`aim_all_numba`, :func:`solve_numba`).
+
+Face "all" on several threads (:func:`aim_all_numba`): one contiguous part of the targets per
+thread, written straight into the row arrays at two rows per target (:func:`all_parts`); when
+the parts' row counts are not exactly that, the rows are moved in place (:func:`move_rows`) and
+the targets a part had no room for are solved after, so the rows are always the serial pass's.
 """
 
 from __future__ import annotations
@@ -17,7 +22,7 @@ import numpy as np
 from .fast import all_fast, fast_one
 from .general import all_one, face_general, face_scratch, lines_one
 from .geometry import check_pose, estimate
-from .jit import get_num_threads, njit, njit_par, prange, set_num_threads, thread_limit
+from .jit import INTERPRETED, get_num_threads, njit, njit_par, prange, set_num_threads, thread_limit
 from .layout import (
     HINT_ALL,
     OK_CODE,
@@ -35,7 +40,9 @@ __all__ = ["face_row", "face_range", "face_rows", "face_serial", "face_parallel"
            "all_rows",
            "lines_serial", "face_scalars",
            "lines_solve_one", "thread_count", "check_prm", "run_kernel", "solve_numba",
-           "aim_face_numba", "runs_serially", "aim_all_serial_numba"]
+           "aim_face_numba", "runs_serially", "aim_all_serial_numba", "all_parts",
+           "move_rows", "aim_all_numba", "status_range", "status_serial",
+           "status_rows", "status_names"]
 
 _ZERO3 = np.zeros(3)  # never written (a writable array: one compiled signature for every call)
 
@@ -133,14 +140,15 @@ def lines_range(prm: np.ndarray, T: np.ndarray, residual_tol: float, singular_to
 
 @njit
 def all_rows(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, start: int, residual_tol: float,
-             singular_tol: float, fast: bool, lo: int, r0: int, th: np.ndarray, res: np.ndarray, k: np.ndarray,
-             it: np.ndarray, code: np.ndarray, face: np.ndarray, index: np.ndarray, oad: np.ndarray,
-             onl: np.ndarray, onf: np.ndarray, ogap: np.ndarray, tg: np.ndarray) -> tuple[int, int]:
+             singular_tol: float, fast: bool, lo: int, hi: int, r0: int, rend: int, th: np.ndarray,
+             res: np.ndarray, k: np.ndarray, it: np.ndarray, code: np.ndarray, face: np.ndarray,
+             index: np.ndarray, oad: np.ndarray, onl: np.ndarray, onf: np.ndarray, ogap: np.ndarray,
+             tg: np.ndarray) -> tuple[int, int]:
     # long: face "all" in one pass (solve, sort, rows), the same values as pass 1 + pass 2
-    """Face "all" of targets ``T[lo:] - shift`` straight into rows from ``r0`` (serial, one pass).
+    """Face "all" of targets ``T[lo:hi] - shift`` straight into rows ``r0..rend-1`` (serial, one pass).
 
-    Stops before a target that might not fit (fewer than 8 free rows): returns
-    ``(next target, next row)``; the caller grows the arrays and calls again.
+    Stops before the first target whose rows do not fit: returns ``(next target, next
+    row)``; the caller grows the arrays (or places the rest elsewhere) and calls again.
     ``tg`` receives each row's target ``T[n]`` (uncentred).
     """
     z = np.empty(4, np.complex128)
@@ -150,15 +158,15 @@ def all_rows(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, start: int, resi
     val, itv = np.empty(8, np.bool_), np.empty(8, np.int64)
     order = np.empty(8, np.int64)
     fc = np.empty(8, np.int64)
-    cap = th.shape[0]
     r = r0
-    for n in range(lo, T.shape[0]):
-        if r + 8 > cap:
-            return n, r
+    for n in range(lo, hi):
+        tight = r + 8 > rend  # a target has at most 8 rows: else no need to count them first
         tn[0], tn[1], tn[2] = T[n, 0] - shift[0], T[n, 1] - shift[1], T[n, 2] - shift[2]
         if fast:
             okf, a, g, nlf, l0, l1 = all_fast(prm, tn[0], tn[1], tn[2], residual_tol, singular_tol)
             if okf:
+                if tight and r + 2 > rend:
+                    return n, r
                 for p in range(2):
                     ln = l0 if p == 0 else l1
                     th[r, 0], th[r, 1], k[r], res[r], it[r], face[r] = ln
@@ -169,6 +177,8 @@ def all_rows(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, start: int, resi
                 continue
         m, a, sg, nlines = all_one(prm, tn, residual_tol, singular_tol, fast, t1, t2, kk, rr, val,
                                        itv, gap, z, cand, order, fc)
+        if tight and r + max(m, 1) > rend:
+            return n, r
         if m == 0:
             e1, e2 = estimate(prm, tn[0], tn[1], tn[2], 1)
             th[r, 0], th[r, 1] = e1, e2
@@ -187,7 +197,67 @@ def all_rows(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, start: int, resi
             oad[r], onl[r], onf[r] = a, nlines, m
             tg[r, 0], tg[r, 1], tg[r, 2] = T[n, 0], T[n, 1], T[n, 2]
             r += 1
-    return T.shape[0], r
+    return hi, r
+
+
+@njit_par
+def all_parts(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, residual_tol: float, singular_tol: float,
+              fast: bool, bounds: np.ndarray, rbase: np.ndarray, done: np.ndarray, th: np.ndarray,
+              res: np.ndarray, k: np.ndarray, it: np.ndarray, code: np.ndarray, face: np.ndarray,
+              index: np.ndarray, oad: np.ndarray, onl: np.ndarray, onf: np.ndarray, ogap: np.ndarray,
+              tg: np.ndarray) -> None:
+    """:func:`all_rows` of the parts ``bounds[p]..bounds[p+1]-1`` of ``T`` in parallel, each into its own rows.
+
+    Part ``p`` (one per thread: ``bounds``, ``rbase`` of ``P + 1``) writes from row ``rbase[p]``
+    and stops before a target whose rows would pass ``rbase[p + 1]``; ``done (2, P)``
+    receives its next target and next row.  The caller closes the gaps and places the rows
+    of the targets left (:func:`aim_all_numba`).
+    """
+    for p in prange(bounds.shape[0] - 1):
+        done[0, p], done[1, p] = all_rows(prm, T, shift, 0, residual_tol, singular_tol, fast, bounds[p],
+                                          bounds[p + 1], rbase[p], rbase[p + 1], th, res, k, it, code, face,
+                                          index, oad, onl, onf, ogap, tg)
+
+
+@njit
+def move_rows(src: int, dst: int, n: int, th: np.ndarray, res: np.ndarray, k: np.ndarray, it: np.ndarray,
+              code: np.ndarray, face: np.ndarray, index: np.ndarray, oad: np.ndarray, onl: np.ndarray,
+              onf: np.ndarray, ogap: np.ndarray, tg: np.ndarray) -> None:
+    """Move rows ``src..src+n-1`` of the face-"all" row arrays to ``dst..`` in place (they may overlap)."""
+    step, i0 = (1, 0) if dst < src else (-1, n - 1)
+    for j in range(n):
+        a, b = src + i0 + step * j, dst + i0 + step * j
+        th[b, 0], th[b, 1], res[b], k[b], it[b], code[b] = th[a, 0], th[a, 1], res[a], k[a], it[a], code[a]
+        face[b], index[b], oad[b], onl[b], onf[b], ogap[b] = face[a], index[a], oad[a], onl[a], onf[a], ogap[a]
+        tg[b, 0], tg[b, 1], tg[b, 2] = tg[a, 0], tg[a, 1], tg[a, 2]
+
+
+@njit
+def status_range(code: np.ndarray, names: np.ndarray, out: np.ndarray, lo: int, hi: int) -> None:
+    """``out[r] = names[code[r]]`` for rows ``lo..hi-1``.
+
+    ``names (S, W)``, ``out (M, W)``: the status strings as their UCS-4 code units (``uint32``
+    views of ``<UW`` arrays); a code outside ``0..S-1`` is taken as ``S - 1``.
+    """
+    W, top = names.shape[1], names.shape[0] - 1
+    for r in range(lo, hi):
+        c = min(max(code[r], 0), top)
+        for j in range(W):
+            out[r, j] = names[c, j]
+
+
+@njit
+def status_serial(code: np.ndarray, names: np.ndarray, out: np.ndarray) -> None:
+    """:func:`status_range` of every row on the calling thread."""
+    status_range(code, names, out, 0, code.shape[0])
+
+
+@njit_par
+def status_rows(code: np.ndarray, names: np.ndarray, out: np.ndarray) -> None:
+    """:func:`status_range` over fixed chunks of :data:`PAR_CHUNK` rows in parallel."""
+    M = code.shape[0]
+    for ci in prange((M + PAR_CHUNK - 1) // PAR_CHUNK):
+        status_range(code, names, out, ci * PAR_CHUNK, min(M, ci * PAR_CHUNK + PAR_CHUNK))
 
 
 @njit
@@ -322,7 +392,53 @@ def runs_serially(n: int, threads: int | None) -> bool:
     return n <= PAR_CHUNK or threads == 1 or thread_count(threads) == 1
 
 
-def aim_all_serial_numba(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, residual_tol: float,
+def _all_arrays(cap: int, lead: tuple[int, ...] = ()) -> dict[str, np.ndarray]:
+    """Uninitialised face-"all" row arrays of ``cap`` rows (after the leading shape ``lead``)."""
+    return {name: np.empty(lead + (cap,) + shp, dt) for name, dt, shp in _ALL_ROWS}
+
+
+def _grown(arrs: dict[str, np.ndarray], r: int, cap: int, left: int) -> tuple[dict[str, np.ndarray], int]:
+    """The row arrays grown for ``left`` more targets (their first ``r`` rows kept), and the new capacity."""
+    cap = cap + max(cap // 2, 8 * left // 4 + 16)
+    grown = _all_arrays(cap)
+    for name in arrs:
+        grown[name][:r] = arrs[name][:r]
+    return grown, cap
+
+
+def _trimmed(arrs: dict[str, np.ndarray], r: int, cap: int) -> dict[str, np.ndarray]:
+    """The first ``r`` rows; copied when the arrays were grown by more than needed (no slack kept alive)."""
+    if 4 * r < 3 * cap:
+        return {name: a[:r].copy() for name, a in arrs.items()}
+    return {name: a[:r] for name, a in arrs.items()}
+
+
+def _check_all_input(prm: np.ndarray, T: np.ndarray, shift: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """``T`` as C-contiguous floats and ``shift`` (3,) floats (None: 0); refuses a wrong ``prm``."""
+    check_prm(prm)
+    if not (T.dtype == np.float64 and T.flags.c_contiguous):
+        T = np.ascontiguousarray(T, dtype=np.float64)
+    return T, (_ZERO3 if shift is None else np.asarray(shift, dtype=np.float64))
+
+
+def _serial_rows(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, tols: tuple[float, float], fast: bool, lo: int,
+                 hi: int) -> tuple[dict[str, np.ndarray], int, int]:
+    """Rows of targets ``lo..hi-1`` in one serial pass: ``(arrays, rows, capacity)``.
+
+    The arrays start at two rows per target and grow when the targets have more.
+    """
+    cap = 2 * (hi - lo) + 16
+    arrs = _all_arrays(cap)
+    n, r = lo, 0
+    while True:
+        n, r = all_rows(prm, T, shift, 0, tols[0], tols[1], fast, n, hi, r, cap,
+                            *(arrs[name] for name, _, _ in _ALL_ROWS))
+        if n >= hi:
+            return arrs, r, cap
+        arrs, cap = _grown(arrs, r, cap, hi - n)
+
+
+def aim_all_serial_numba(prm: np.ndarray, T: np.ndarray, shift: np.ndarray | None, residual_tol: float,
                          singular_tol: float, fast: bool = True) -> dict[str, np.ndarray]:
     """Face "all" on targets ``T - shift`` (N, 3) in one serial pass, no per-target slot arrays.
 
@@ -333,24 +449,104 @@ def aim_all_serial_numba(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, resi
     orthogonal estimate as theta).  Rows are written in place;
     the arrays start at two rows per target (the usual count) and grow when a target has more.
     """
-    check_prm(prm)
+    T, shift = _check_all_input(prm, T, shift)
+    arrs, r, cap = _serial_rows(prm, T, shift, (float(residual_tol), float(singular_tol)), bool(fast), 0,
+                                T.shape[0])
+    return _trimmed(arrs, r, cap)
+
+
+def aim_all_numba(prm: np.ndarray, T: np.ndarray, shift: np.ndarray | None, residual_tol: float,
+                  singular_tol: float, fast: bool = True, threads: int | None = 1) -> dict[str, np.ndarray]:
+    """Face "all" on targets ``T - shift`` (N, 3) on ``threads`` numba threads (None: every core).
+
+    The rows of :func:`aim_all_serial_numba`, bit-identical for any thread count: that one
+    serial pass on one thread and for inputs of at most one :data:`PAR_CHUNK`, else
+    :func:`_parallel_rows`.
+    """
     N = T.shape[0]
-    if not (T.dtype == np.float64 and T.flags.c_contiguous):
-        T = np.ascontiguousarray(T, dtype=np.float64)
-    shift = _ZERO3 if shift is None else np.asarray(shift, dtype=np.float64)
-    cap = 2 * N + 16
-    arrs = {name: np.empty((cap,) + shp, dt) for name, dt, shp in _ALL_ROWS}
-    n, r = 0, 0
-    while True:
-        n, r = all_rows(prm, T, shift, 0, float(residual_tol), float(singular_tol), bool(fast), n, r,
-                            *(arrs[name] for name, _, _ in _ALL_ROWS))
-        if n >= N:
-            break
-        cap = cap + max(cap // 2, 8 * (N - n) // 4 + 16)
-        grown = {name: np.empty((cap,) + shp, dt) for name, dt, shp in _ALL_ROWS}
-        for name in arrs:
-            grown[name][:r] = arrs[name][:r]
-        arrs = grown
-    if 4 * r < 3 * cap:  # grown by more than needed: do not keep the slack alive
-        return {name: a[:r].copy() for name, a in arrs.items()}
-    return {name: a[:r] for name, a in arrs.items()}
+    if runs_serially(N, threads):
+        return aim_all_serial_numba(prm, T, shift, residual_tol, singular_tol, fast)
+    T, shift = _check_all_input(prm, T, shift)
+    nt = thread_count(threads)
+    old = get_num_threads()
+    set_num_threads(nt)
+    try:
+        arrs, r, cap = _parallel_rows(prm, T, shift, (float(residual_tol), float(singular_tol)), bool(fast), 0, N,
+                                      nt)
+    finally:
+        set_num_threads(old)
+    return _trimmed(arrs, r, cap)
+
+
+def _parallel_rows(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, tols: tuple[float, float], fast: bool,
+                   lo: int, hi: int, nt: int) -> tuple[dict[str, np.ndarray], int, int]:
+    # long: one parallel pass, then the layout of the rows: in place, or in grown arrays
+    """Rows of targets ``lo..hi-1`` on ``nt`` threads: ``(arrays, rows, capacity)``.
+
+    :func:`all_parts`: ``nt`` contiguous parts, part ``p`` written straight into the row
+    arrays from row ``2 bounds[p]`` (two rows per target, the usual count: then the parts
+    join with nothing to move).  A part with fewer rows leaves a gap, closed by moving the
+    later parts' rows down (:func:`move_rows`); the targets of a part that ran out of rows
+    are solved after (this function again, on their range) and their rows placed behind
+    the part's (the later parts moved up, in place when the arrays hold every row, else
+    all copied into grown arrays).  The rows are those of the serial pass, in its order.
+    """
+    n = hi - lo
+    if nt == 1 or n <= PAR_CHUNK:
+        return _serial_rows(prm, T, shift, tols, fast, lo, hi)
+    cap = 2 * n + 16
+    arrs = _all_arrays(cap)
+    cols = [arrs[name] for name, _, _ in _ALL_ROWS]
+    bounds = np.array([lo + n * p // nt for p in range(nt + 1)], np.int64)
+    rbase = 2 * (bounds - lo)
+    rbase[-1] = cap
+    done = np.empty((2, nt), np.int64)
+    all_parts(prm, T, shift, tols[0], tols[1], fast, bounds, rbase, done, *cols)
+    size = done[1] - rbase[:-1]
+    rest = [_parallel_rows(prm, T, shift, tols, fast, int(done[0, p]), int(bounds[p + 1]), nt)
+            if done[0, p] < bounds[p + 1] else None for p in range(nt)]
+    more = np.array([0 if x is None else x[1] for x in rest], np.int64)
+    dst = np.concatenate([[0], np.cumsum(size + more)])
+    total = int(dst[-1])
+    if total > cap:  # more than the arrays hold: every row copied into grown ones
+        grown = _all_arrays(total)
+        for p in range(nt):
+            for name in grown:
+                grown[name][dst[p]:dst[p] + size[p]] = arrs[name][rbase[p]:rbase[p] + size[p]]
+        arrs, cap = grown, total
+    else:  # in place: parts moving up from the last, then parts moving down from the first
+        for p in [q for q in range(nt - 1, -1, -1) if dst[q] > rbase[q]] + [q for q in range(nt) if dst[q] < rbase[q]]:
+            move_rows(int(rbase[p]), int(dst[p]), int(size[p]), *cols)
+    for p, x in enumerate(rest):
+        if x is not None:
+            a = dst[p] + size[p]
+            for name in arrs:
+                arrs[name][a:a + more[p]] = x[0][name][:more[p]]
+    return arrs, total, cap
+
+
+def status_names(code: np.ndarray, names: np.ndarray, threads: int | None = 1) -> np.ndarray:
+    """``names[code]`` (``names``: a ``<UW`` array of status strings), on ``threads`` numba threads.
+
+    At most one :data:`PAR_CHUNK` of codes (or interpreted kernels): numpy's take; else
+    :func:`status_serial` (one thread) or :func:`status_rows`: the same bytes, written in
+    order (numpy's take of ``<U13`` items into a fresh array of millions of rows measured
+    up to several times slower).  ``code`` must index ``names``.
+    """
+    M = code.shape[0]
+    if M <= PAR_CHUNK or INTERPRETED or names.dtype.kind != "U":
+        return names[code]
+    out = np.empty(M, names.dtype)
+    W = names.dtype.itemsize // 4
+    args = (np.ascontiguousarray(code, dtype=np.int64), np.ascontiguousarray(names).view(np.uint32).reshape(-1, W),
+            out.view(np.uint32).reshape(M, W))
+    if runs_serially(M, threads):
+        status_serial(*args)
+        return out
+    old = get_num_threads()
+    set_num_threads(thread_count(threads))
+    try:
+        status_rows(*args)
+    finally:
+        set_num_threads(old)
+    return out
