@@ -95,10 +95,13 @@ quartic-free fast path (``kernels.fast``) with the quartic path as fallback
 (``kernels.general``).  ``backend="numpy"``: the same algorithm in vectorised numpy
 (:mod:`._reference`), which never imports numba (nor do the post-passes of its rows:
 targets on the vertical axis, best in-limit pointing), so that a few rows cost no
-compiler start-up.  The numpy path and the parallel ``face="all"`` work in chunks of
-``CHUNK`` targets to bound memory; on one thread ``face="all"`` is one
-compiled pass straight into the result rows (``aim_all_serial_numba``), the
-same per-target code and the same rows.
+compiler start-up.  The numpy path works in chunks of ``CHUNK`` targets to
+bound memory; ``face="all"`` is one compiled pass straight into the result rows
+(``aim_all_serial_numba``), on several threads one such pass per contiguous part
+of the targets written at two rows a target, the parts then joined in place
+(``aim_all_numba``): the same per-target code and the same rows.  Face 1/2 run
+the face kernel saved as machine code by ``ntheo warmup`` where it is
+(:mod:`.kernels.snapshot`: no numba import), else numba's.
 """
 
 from __future__ import annotations
@@ -362,9 +365,9 @@ def aim_exact(
             0.1 ms per target) or ``"numpy"`` (the vectorised reference: the same results
             to rounding).
         threads: Threads of the compiled kernels: None (default) every core,
-            1 the calling thread only (``face="all"`` runs on one thread: its
-            rows are written in one memory-bound pass).  Results are bit-for-bit
-            the same for every count (fixed chunks of targets, no reductions).
+            1 the calling thread only.  Results are bit-for-bit the same for
+            every count (each target's rows depend on that target only; no
+            reductions).
         theta1_hint: theta1 [rad] for targets on the vertical axis (within
             ``singular_tol``), where every theta1 is a solution or none is: a
             number or an ``(N,)`` array; default 0 (:mod:`ntheo_pin.solve.axis`).
@@ -583,7 +586,7 @@ def aim_exact_centred(
 
 
 def _aim_numba(theo, T, face, residual_tol, singular_tol, shift, threads) -> AimResult:
-    """The compiled kernels: face 1/2 one row per target; "all" in one pass (rounds of blocks on threads)."""
+    """The compiled kernels: face 1/2 one row per target; "all" in one pass (one part per thread on threads)."""
     N = T.shape[0]
     prm = kernel_params_cached(theo)
     if face != "all":
@@ -607,8 +610,8 @@ def _aim_numba(theo, T, face, residual_tol, singular_tol, shift, threads) -> Aim
             method="exact",
             extra={"n_lines": nl, "n_front": nf, "root_gap": gap},
         )
-    # one serial pass straight into the rows on one thread (and for small inputs); on more, rounds
-    # of blocks solved into small per-thread scratch rows, copied into the rows at their offsets
+    # one serial pass straight into the rows on one thread (and for small inputs); on more, one
+    # pass per thread over its part of the targets from row 2 * start, the parts joined in place
     drivers = _drivers()
     r = drivers.aim_all_numba(prm, T, shift, residual_tol, singular_tol, threads=threads)
     targets = r["targets"]
