@@ -147,8 +147,8 @@ def all_rows(prm: np.ndarray, T: np.ndarray, shift: np.ndarray, start: int, resi
     # long: face "all" in one pass (solve, sort, rows), the same values as pass 1 + pass 2
     """Face "all" of targets ``T[lo:hi] - shift`` straight into rows ``r0..rend-1`` (serial, one pass).
 
-    Stops before the first target whose rows do not fit: returns ``(next target, next
-    row)``; the caller grows the arrays (or places the rest elsewhere) and calls again.
+    Stops before the first target whose rows do not fit: returns the next target and the
+    next row; the caller grows the arrays (or places the rest elsewhere) and calls again.
     ``tg`` receives each row's target ``T[n]`` (uncentred).
     """
     z = np.empty(4, np.complex128)
