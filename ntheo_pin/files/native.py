@@ -61,16 +61,18 @@ def bypassed() -> Iterator[None]:
 
 
 def folders() -> list[Path]:
-    """Where saved functions may be: ``native/`` of the cache folder in use, then of the others.
+    """Where saved functions may be: ``native/`` of the cache folder in use, then of read-only ones.
 
-    The folders of :func:`ntheo_pin.numba_setup.cache_candidates` for the current sources (a
-    read-only folder holding the files of an image build is read too).
+    Of the folders of :func:`ntheo_pin.numba_setup.cache_candidates` for the current sources, the
+    one numba's cache uses, then those this process cannot write (the files of an image build in a
+    read-only install); a writable folder that numba's cache does not use is not read, so an empty
+    cache (``NUMBA_CACHE_DIR`` elsewhere, ``make clean-cache``) starts cold.
     """
     from ..numba_setup import cache_candidates, cache_key, configure
 
     choice = configure()
     out = [choice.path] if choice.path is not None else []
-    out += [p for p in cache_candidates(cache_key()) if p not in out]
+    out += [p for p in cache_candidates(cache_key()) if p not in out and p.is_dir() and not os.access(p, os.W_OK)]
     return [p / "native" for p in out]
 
 
