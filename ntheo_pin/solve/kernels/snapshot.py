@@ -31,6 +31,7 @@ __all__ = ["NativeFace", "aim_face", "face_kernel", "thread_limit"]
 #: Targets per piece a thread takes at a time (a multiple of :data:`~.layout.PAR_CHUNK`).
 PIECE = 16 * PAR_CHUNK
 _ZERO3 = np.zeros(3)  # never written
+_FACES: dict[int, NativeFace] = {}  # the one NativeFace of each loaded function
 #: The code a row keeps when the function did not write it.
 UNWRITTEN = -1
 
@@ -83,8 +84,8 @@ class NativeFace:
         th, fl, ints = out
         N = T.shape[0]
         ints[1] = UNWRITTEN
-        head = (_address(prm), _address(T), _address(shift), int(face), float(residual_tol), float(singular_tol),
-                _address(th), _address(fl), _address(ints), N, int(bool(fast)))  # fmt: skip
+        head = (_kept_address(prm), _address(T), _kept_address(shift), int(face), float(residual_tol),
+                float(singular_tol), _address(th), _address(fl), _address(ints), N, int(bool(fast)))  # fmt: skip
         if N <= PIECE or threads <= 1:  # one piece, or one thread: no pool
             self._fn(*head, 0, N)
         else:
@@ -120,6 +121,25 @@ def _address(a: np.ndarray) -> int:
         return ctypes.addressof(ctypes.c_char.from_buffer(a.data))
     except (TypeError, ValueError):  # read-only or empty
         return a.ctypes.data
+
+
+#: Addresses of the packed constants and centres (kept per instrument by the callers), by id.
+_KEPT: dict[int, tuple[np.ndarray, int]] = {}
+
+
+def _kept_address(a: np.ndarray) -> int:
+    """:func:`_address` of an array a caller keeps (the packed constants, a centre), looked up by id.
+
+    The array is held with its address, so its id cannot be reused while the entry lives.
+    """
+    hit = _KEPT.get(id(a))
+    if hit is not None and hit[0] is a:
+        return hit[1]
+    if len(_KEPT) >= 64:
+        _KEPT.clear()
+    addr = _address(a)
+    _KEPT[id(a)] = (a, addr)
+    return addr
 
 
 _LIMIT: list[int] = []
@@ -165,7 +185,8 @@ def aim_face(
         T = np.ascontiguousarray(T, dtype=np.float64)
     shift = _ZERO3 if shift is None else np.ascontiguousarray(shift, dtype=np.float64)
     nt = 1 if N <= PAR_CHUNK else (thread_limit() if threads is None else max(1, min(int(threads), thread_limit())))
-    th, fl, ints = np.empty((N, 2)), np.empty((4, N)), np.empty((4, N), np.int64)
+    block = np.empty(6 * N)  # theta (N, 2) and the floats (4, N) in one allocation
+    th, fl, ints = block[: 2 * N].reshape(N, 2), block[2 * N :].reshape(4, N), np.empty((4, N), np.int64)
     if prm.shape != (PRM_SIZE,) or prm.dtype != np.float64:
         raise ValueError(f"packed constants of shape {prm.shape}, need ({PRM_SIZE},)")
     try:
@@ -184,4 +205,9 @@ def face_kernel() -> NativeFace | None:
     if is_interpreted():
         return None
     fn = native.load("face", None, ARGTYPES)
-    return None if fn is None else NativeFace(fn)
+    if fn is None:
+        return None
+    face = _FACES.get(id(fn))
+    if face is None or face._fn is not fn:
+        face = _FACES[id(fn)] = NativeFace(fn)
+    return face
