@@ -228,6 +228,15 @@ def test_arrays_of_the_wrong_layout_are_refused_before_the_call():
     assert called == []
 
 
+def test_with_numba_jit_disabled_the_saved_code_is_not_used(folder, monkeypatch):
+    monkeypatch.setattr(saved, "_LOADED", {})
+    monkeypatch.setattr(saved, "folders", lambda: [folder])
+    assert saved.load("face", None, snapshot.ARGTYPES) is not None
+    monkeypatch.setattr(saved, "_LOADED", {})
+    monkeypatch.setenv("NUMBA_DISABLE_JIT", "1")
+    assert saved.load("face", None, snapshot.ARGTYPES) is None
+
+
 def test_inside_bypassed_and_interpreted_the_saved_code_is_not_used():
     from ntheo_pin.solve.kernels import interpreted
 

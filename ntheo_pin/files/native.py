@@ -107,9 +107,10 @@ def load(name: str, restype: Any, argtypes: tuple) -> Any | None:
     """The saved function ``name`` as a ctypes function ``restype(*argtypes)``; None if none is usable.
 
     Looked for once per process (the first usable file of :func:`folders`); None inside
-    :func:`bypassed`.
+    :func:`bypassed`, and when ``NUMBA_DISABLE_JIT`` is set (numba's kernels then run as Python:
+    no compiled code is wanted).
     """
-    if _BYPASS.get():
+    if _BYPASS.get() or os.environ.get("NUMBA_DISABLE_JIT", "0").strip() not in ("", "0"):
         return None
     if name not in _LOADED:
         with _LOCK:

@@ -15,6 +15,7 @@ import contextlib
 import ctypes
 import hashlib
 import json
+import os
 from pathlib import Path
 from typing import Any
 
@@ -153,7 +154,12 @@ def save_checked(
         The names of the functions kept (``["face", "reprs", "rows"]``; one left out was not written,
         could not be loaded, or gave other results than numba's kernels or ``repr``).
     """
-    from .kernels.native import FUNCTIONS  # compiles the three C functions (a few seconds)
+    if os.environ.get("NUMBA_DISABLE_JIT", "0").strip() not in ("", "0"):
+        return []  # numba's kernels run as Python: nothing compiled to save
+    try:
+        from .kernels.native import FUNCTIONS  # compiles the three C functions (a few seconds)
+    except Exception:  # numba cannot compile them here: the numba kernels and pyarrow serve
+        return []
 
     kept: list[str] = []
     signatures = {
@@ -163,6 +169,8 @@ def save_checked(
     }
     for name, fn in FUNCTIONS.items():
         restype, argtypes = signatures[name]
+        if not hasattr(fn, "_library"):  # not compiled (NUMBA_DISABLE_JIT): nothing to save
+            return kept
         try:
             path = save(name, fn, folder)
         except OSError:
