@@ -38,7 +38,7 @@ from typing import Any
 
 from .inputs import read_cache_bytes
 
-__all__ = ["FORMAT", "bypassed", "describe", "folders", "load", "load_file"]
+__all__ = ["FORMAT", "bypassed", "describe", "folders", "jit_disabled", "load", "load_file"]
 
 #: Version of the description files (the writer, :mod:`ntheo_pin.solve.kernels.native`, uses it too).
 FORMAT = 1
@@ -63,16 +63,16 @@ def bypassed() -> Iterator[None]:
 def folders() -> list[Path]:
     """Where saved functions may be: ``native/`` of the cache folder in use, then of read-only ones.
 
-    Of the folders of :func:`ntheo_pin.numba_setup.cache_candidates` for the current sources, the
+    Of the folders :func:`ntheo_pin.numba_setup.configure` tried for the current sources, the
     one numba's cache uses, then those this process cannot write (the files of an image build in a
     read-only install); a writable folder that numba's cache does not use is not read, so an empty
     cache (``NUMBA_CACHE_DIR`` elsewhere, ``make clean-cache``) starts cold.
     """
-    from ..numba_setup import cache_candidates, cache_key, configure
+    from ..numba_setup import configure
 
-    choice = configure()
+    choice = configure()  # its candidates are those of the current sources' key (hashed once)
     out = [choice.path] if choice.path is not None else []
-    out += [p for p in cache_candidates(cache_key()) if p not in out and p.is_dir() and not os.access(p, os.W_OK)]
+    out += [p for p in choice.tried if p not in out and p.is_dir() and not os.access(p, os.W_OK)]
     return [p / "native" for p in out]
 
 
@@ -90,17 +90,30 @@ def describe() -> dict[str, str]:
     }
 
 
-def _numba_version() -> str:
-    """The installed numba's version, from its ``numba-VERSION.dist-info`` folder (numba not imported)."""
+def _numba_folder() -> Path | None:
+    """The installed numba package's folder, found without importing numba (None: not installed)."""
     spec = importlib.util.find_spec("numba")
     if spec is None or not spec.submodule_search_locations:
+        return None
+    return Path(list(spec.submodule_search_locations)[0])
+
+
+def _numba_version() -> str:
+    """The installed numba's version, from its ``numba-VERSION.dist-info`` folder (numba not imported)."""
+    folder = _numba_folder()
+    if folder is None:
         return ""
-    site = Path(list(spec.submodule_search_locations)[0]).parent
+    site = folder.parent
     with contextlib.suppress(OSError):
         for entry in os.scandir(site):
             if entry.name.startswith("numba-") and entry.name.endswith(".dist-info"):
                 return entry.name[len("numba-") : -len(".dist-info")]
     return ""
+
+
+def jit_disabled() -> bool:
+    """True when ``NUMBA_DISABLE_JIT`` is set (to anything but 0): numba's kernels run as Python."""
+    return os.environ.get("NUMBA_DISABLE_JIT", "0").strip() not in ("", "0")
 
 
 def load(name: str, restype: Any, argtypes: tuple) -> Any | None:
@@ -110,7 +123,7 @@ def load(name: str, restype: Any, argtypes: tuple) -> Any | None:
     :func:`bypassed`, and when ``NUMBA_DISABLE_JIT`` is set (numba's kernels then run as Python:
     no compiled code is wanted).
     """
-    if _BYPASS.get() or os.environ.get("NUMBA_DISABLE_JIT", "0").strip() not in ("", "0"):
+    if _BYPASS.get() or jit_disabled():
         return None
     if name not in _LOADED:
         with _LOCK:
@@ -183,10 +196,9 @@ def _extension(name: str) -> Any:
     """
     if name in sys.modules:
         return sys.modules[name]
-    spec = importlib.util.find_spec("numba")
-    if spec is None or not spec.submodule_search_locations:
+    folder, stem = _numba_folder(), name.split(".")[1:]
+    if folder is None:
         raise ImportError("numba is not installed")
-    folder, stem = Path(list(spec.submodule_search_locations)[0]), name.split(".")[1:]
     for suffix in importlib.machinery.EXTENSION_SUFFIXES:
         path = folder.joinpath(*stem[:-1], stem[-1] + suffix)
         if path.is_file():

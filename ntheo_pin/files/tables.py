@@ -285,27 +285,36 @@ ROWS_ARGTYPES = (
 ROWS_MAX_TEXTS = 16
 
 
-def _text_codes(a: np.ndarray) -> tuple[np.ndarray, list[str]] | None:
-    """``(codes (n,) int64, texts)`` of a column of few texts (booleans as ``str``); None if more or quoted."""
-    if a.dtype.kind == "b":
-        a = np.where(a, "True", "False")
-    if a.dtype.kind != "U":
-        return None
+def _few_texts(a: np.ndarray, most: int) -> tuple[np.ndarray, list[str]] | None:
+    """``(codes (n,) int64, texts)`` of a 1-D unicode array of at most ``most`` distinct texts; None if more.
+
+    Texts in the order they first appear (one comparison pass per text: for statuses).
+    """
     codes = np.empty(a.size, np.int64)
     names: list[str] = []
     left = np.ones(a.size, bool)
     first = 0
     while a.size and left[first]:
-        if len(names) == ROWS_MAX_TEXTS:
+        if len(names) == most:
             return None
         same = a == a[first]
         codes[same] = len(names)
         names.append(str(a[first]))
         left &= ~same
         first = int(left.argmax())
-    if any(_NEEDS_QUOTES.intersection(t) for t in names):
-        return None
     return codes, names
+
+
+def _text_codes(a: np.ndarray) -> tuple[np.ndarray, list[str]] | None:
+    """:func:`_few_texts` of a text or boolean column (booleans as ``str``) for the row writer; None if quoted."""
+    if a.dtype.kind == "b":
+        a = np.where(a, "True", "False")
+    if a.dtype.kind != "U":
+        return None
+    found = _few_texts(a, ROWS_MAX_TEXTS)
+    if found is None or any(_NEEDS_QUOTES.intersection(t) for t in found[1]):
+        return None
+    return found
 
 
 def saved_csv_rows(
@@ -392,19 +401,11 @@ def _text_column(a: np.ndarray):
     """A 1-D unicode array as a pyarrow string array; a column of few texts (statuses) by codes."""
     import pyarrow as pa
 
-    codes = np.empty(a.size, np.int32)
-    names: list[str] = []
-    left = np.ones(a.size, bool)
-    first = 0
-    while a.size and left[first]:
-        if len(names) == 16:  # many texts: pyarrow converts them one by one
-            return pa.array(a, pa.string())
-        same = a == a[first]
-        codes[same] = len(names)
-        names.append(str(a[first]))
-        left &= ~same
-        first = int(left.argmax())
-    return pa.array(names, pa.string()).take(pa.array(codes))
+    found = _few_texts(a, 16)
+    if found is None:  # many texts: pyarrow converts them one by one
+        return pa.array(a, pa.string())
+    codes, names = found
+    return pa.array(names, pa.string()).take(pa.array(codes.astype(np.int32)))
 
 
 def _fix_where(s, mask: np.ndarray, fix):

@@ -15,7 +15,6 @@ import contextlib
 import ctypes
 import hashlib
 import json
-import os
 from pathlib import Path
 from typing import Any
 
@@ -23,13 +22,10 @@ import numpy as np
 
 from ..files import native as saved
 from ..files.atomic import atomic_write_bytes
-from ..files.tables import REPRS_ARGTYPES, ROWS_ARGTYPES, pyarrow_csv_rows, saved_csv_rows
+from ..files.tables import REPR_MAX_CHARS, REPRS_ARGTYPES, ROWS_ARGTYPES, pyarrow_csv_rows, saved_csv_rows
 from .kernels.snapshot import ARGTYPES, NativeFace
 
 __all__ = ["EDGE_VALUES", "check_table", "check_values", "save", "save_checked", "same_csv", "same_reprs", "same_rows"]
-
-#: Largest text of one float64 (``-1.2345678901234567e-308``).
-_MAX_CHARS = 24
 
 
 def save(name: str, fn: Any, folder: Path) -> Path:
@@ -91,7 +87,7 @@ def same_rows(
 def same_reprs(fn: Any, values: np.ndarray) -> bool:
     """True when the loaded formatter ``fn`` writes ``repr`` of every float64 of ``values`` (n,)."""
     values = np.ascontiguousarray(values, dtype=np.float64)
-    out = np.empty(values.size * _MAX_CHARS, np.uint8)
+    out = np.empty(values.size * REPR_MAX_CHARS, np.uint8)
     offsets = np.empty(values.size + 1, np.int32)
     end = fn(values.ctypes.data, values.size, out.ctypes.data, offsets.ctypes.data)
     text = out[:end].tobytes().decode("ascii")
@@ -154,7 +150,7 @@ def save_checked(
         The names of the functions kept (``["face", "reprs", "rows"]``; one left out was not written,
         could not be loaded, or gave other results than numba's kernels or ``repr``).
     """
-    if os.environ.get("NUMBA_DISABLE_JIT", "0").strip() not in ("", "0"):
+    if saved.jit_disabled():
         return []  # numba's kernels run as Python: nothing compiled to save
     try:
         from .kernels.native import FUNCTIONS  # compiles the three C functions (a few seconds)
